@@ -1,0 +1,95 @@
+"""The app factory: builds settings, storage, rig, session and broadcaster in the lifespan.
+
+Tests inject their own ``settings`` or a ready ``rig``; nothing is built at import time.
+"""
+
+from __future__ import annotations
+
+import logging
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+import plotly
+from fastapi import FastAPI, HTTPException, Request, status
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from .. import __version__
+from ..config import Settings
+from ..control.trip import HardTrip
+from ..rig.base import Rig
+from ..rig.factory import build_rig
+from ..session import CommandRejected, ControlConflict, RunConflict, Session
+from ..storage import RunNotFound, Storage
+from ..streaming import Broadcaster
+from . import ws
+from .routes import health, runs
+from .routes import rig as rig_routes
+
+log = logging.getLogger(__name__)
+
+PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
+
+
+def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> FastAPI:
+    settings = settings or Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        storage = Storage(settings.db_url)
+        interrupted = storage.mark_interrupted()
+        if interrupted:
+            log.warning("runs %s were left running by a previous server: marked interrupted", interrupted)
+        broadcaster = Broadcaster(max_hz=settings.stream_max_hz, viewer_queue=settings.viewer_queue_messages)
+        session = Session(rig or build_rig(settings), storage, broadcaster, rate_hz=settings.rate_hz,
+                          trip=HardTrip(trip_C=settings.trip_temperature_C),
+                          current_floor_A=settings.current_floor_A)
+        app.state.settings, app.state.storage = settings, storage
+        app.state.broadcaster, app.state.session = broadcaster, session
+        broadcaster.start()
+        session.start()
+        log.info("smasense %s: session %s, rig %s, db %s", __version__, session.id,
+                 session.description.kind, settings.db_url)
+        try:
+            yield
+        finally:
+            session.close()
+            await broadcaster.stop()
+            storage.close()
+
+    app = FastAPI(title="smasense", version=__version__, lifespan=lifespan,
+                  description="Self-sensing control and contact detection for SMA soft robots")
+    app.include_router(health.router)
+    app.include_router(rig_routes.router)
+    app.include_router(runs.router)
+    app.include_router(ws.router)
+    _errors(app)
+    _frontend(app, settings.frontend_dir)
+    return app
+
+
+def _errors(app: FastAPI) -> None:
+    def handler(code: int):
+        async def handle(_request: Request, exc: Exception) -> JSONResponse:
+            return JSONResponse({"detail": str(exc)}, status_code=code)
+        return handle
+
+    app.add_exception_handler(RunNotFound, handler(status.HTTP_404_NOT_FOUND))
+    app.add_exception_handler(RunConflict, handler(status.HTTP_409_CONFLICT))
+    app.add_exception_handler(ControlConflict, handler(status.HTTP_409_CONFLICT))
+    app.add_exception_handler(CommandRejected, handler(status.HTTP_422_UNPROCESSABLE_CONTENT))
+
+
+def _frontend(app: FastAPI, frontend: Path) -> None:
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(frontend / "index.html", headers={"Cache-Control": "no-cache"})
+
+    @app.get("/vendor/plotly.min.js", include_in_schema=False)
+    def plotly_js() -> FileResponse:
+        if not PLOTLY_JS.exists():
+            raise HTTPException(500, "plotly.min.js missing from the installed plotly package")
+        return FileResponse(PLOTLY_JS, media_type="application/javascript",
+                            headers={"Cache-Control": "public, max-age=86400"})
+
+    app.mount("/static", StaticFiles(directory=frontend), name="static")

@@ -1,0 +1,42 @@
+"""Typed dependencies: the session, storage and settings live on ``app.state``, built by the factory."""
+
+from __future__ import annotations
+
+import secrets
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request, status
+
+from ..config import Settings
+from ..session import Session
+from ..storage import Storage
+
+
+def get_session(request: Request) -> Session:
+    return request.app.state.session
+
+
+def get_storage(request: Request) -> Storage:
+    return request.app.state.storage
+
+
+def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def require_token(request: Request) -> None:
+    """When SMASENSE_API_TOKEN is set, state-changing requests need ``Authorization: Bearer <token>``."""
+    token = request.app.state.settings.api_token
+    if token is None:
+        return
+    given = request.headers.get("authorization", "")
+    scheme, _, value = given.partition(" ")
+    if scheme.lower() != "bearer" or not secrets.compare_digest(value.strip(), token):
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "missing or wrong bearer token",
+                            headers={"WWW-Authenticate": "Bearer"})
+
+
+SessionDep = Annotated[Session, Depends(get_session)]
+StorageDep = Annotated[Storage, Depends(get_storage)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+Writer = [Depends(require_token)]

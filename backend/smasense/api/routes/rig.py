@@ -1,0 +1,51 @@
+"""Rig routes: state, emergency stop, manual output, and the simulator's scenario and pushes."""
+
+from fastapi import APIRouter, HTTPException, status
+
+from ...rig.sim import SimulatedRig
+from ...session import Session
+from ..deps import SessionDep, Writer
+from ..schemas import OutputCommand, SimPush, SimScenario
+
+router = APIRouter(prefix="/api/rig", tags=["rig"])
+
+
+def _sim(session: Session) -> SimulatedRig:
+    if not isinstance(session.rig, SimulatedRig):
+        raise HTTPException(status.HTTP_409_CONFLICT, "the rig is not the simulator")
+    return session.rig
+
+
+@router.get("")
+def rig_state(session: SessionDep) -> dict:
+    state = session.state()
+    if isinstance(session.rig, SimulatedRig):
+        rig = session.rig
+        state["sim"] = {"plate_mm": rig.plate_mm, "T_amb_C": rig.T_amb_C, "noise": rig.noise.enabled,
+                        "speed": getattr(rig.clock, "speed", None)}
+    return state
+
+
+@router.post("/stop", dependencies=Writer)
+def emergency_stop(session: SessionDep) -> dict:
+    return session.emergency_stop()
+
+
+@router.post("/output", dependencies=Writer)
+def set_output(cmd: OutputCommand, session: SessionDep) -> dict:
+    return {"voltage": session.command_voltage(cmd.voltage)}
+
+
+@router.put("/sim", dependencies=Writer)
+def set_scenario(scenario: SimScenario, session: SessionDep) -> dict:
+    rig = _sim(session)
+    given = scenario.model_fields_set
+    rig.set_scenario(plate_mm=scenario.plate_mm if "plate_mm" in given else ...,
+                     T_amb_C=scenario.T_amb_C, noise=scenario.noise)
+    return {"plate_mm": rig.plate_mm, "T_amb_C": rig.T_amb_C, "noise": rig.noise.enabled}
+
+
+@router.post("/sim/push", dependencies=Writer)
+def push(cmd: SimPush, session: SessionDep) -> dict:
+    _sim(session).push(cmd.force_N, cmd.duration_s)
+    return {"force_N": cmd.force_N, "duration_s": cmd.duration_s}

@@ -1,0 +1,18 @@
+"""The sample contract: column names, units and meanings of one control tick (DESIGN.md)."""
+
+from __future__ import annotations
+
+COLUMNS: tuple[str, ...] = (
+    "t", "u_nom", "u", "V", "i", "R", "T", "theta", "setpoint",
+    "F_ext", "F_sma", "F_sma_hat", "F_hat", "contact",
+)
+
+UNITS: dict[str, str] = {
+    "t": "s", "u_nom": "V", "u": "V", "V": "V", "i": "A", "R": "ohm", "T": "degC",
+    "theta": "deg", "setpoint": "deg", "F_ext": "N", "F_sma": "N", "F_sma_hat": "N",
+    "F_hat": "N", "contact": "-",
+}
+
+CONTACT_LEVELS: tuple[str, ...] = ("none", "contact", "high")
+
+Sample = dict[str, float | int | None]

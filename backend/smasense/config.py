@@ -1,0 +1,46 @@
+"""Settings: the one configuration object, built at start-up from flags and SMASENSE_* variables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+class Settings(BaseSettings):
+    """Everything the server needs to start; injectable in tests.
+
+    Each field reads ``SMASENSE_<NAME>`` from the environment; command-line flags override it.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="SMASENSE_", extra="ignore")
+
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=0, le=65535)
+    db_url: str = Field(default_factory=lambda: f"sqlite:///{Path.cwd() / 'data' / 'smasense.db'}")
+    rig: str = Field("sim", description="'sim' for the simulated rig, or a path to a rig description file")
+    sim_speed: float = Field(1.0, gt=0, le=10000, description="simulated seconds per wall second")
+    sim_seed: int | None = Field(None, description="seed of the simulated rig; random when unset")
+    sim_params: Path | None = Field(None, description="JSON/TOML file overriding simulator parameters")
+    rate_hz: float = Field(20.0, gt=0, le=5000, description="control loop rate")
+    api_token: str | None = None
+    trip_temperature_C: float = Field(160.0, gt=0, le=400, description="hard trip: output to the floor above this")
+    current_floor_A: float = Field(0.2, ge=0, le=5, description="minimum current kept flowing so R = V/i stays defined")
+    frontend_dir: Path = REPO_ROOT / "frontend"
+    viewer_queue_messages: int = Field(64, ge=2, le=100000, description="per-viewer queue bound (messages)")
+    stream_max_hz: float = Field(30.0, gt=0, le=200, description="maximum messages a second to each viewer")
+
+    @field_validator("db_url")
+    @classmethod
+    def _known_scheme(cls, url: str) -> str:
+        if not url.startswith(("sqlite", "postgresql")):
+            raise ValueError("db_url must be a sqlite:/// or postgresql:// URL")
+        return url
+
+    @field_validator("api_token")
+    @classmethod
+    def _empty_token_is_none(cls, token: str | None) -> str | None:
+        return token or None

@@ -1,0 +1,1 @@
+"""Control: the hard trip now; the affine thermal model, supervisor and babbling plans beside it."""

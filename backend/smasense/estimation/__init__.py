@@ -1,0 +1,1 @@
+"""Estimation: the beam model and (later) the self-sensing polynomial estimators."""

@@ -1,0 +1,5 @@
+"""Rigs: the protocol, the simulated rig (sim/) and hardware drivers (hardware/)."""
+
+from .base import Clock, DeviceNotConnectedError, Reading, Rig, RigDescription, RigError, SimClock, WallClock
+
+__all__ = ["Clock", "DeviceNotConnectedError", "Reading", "Rig", "RigDescription", "RigError", "SimClock", "WallClock"]

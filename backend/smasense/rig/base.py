@@ -1,0 +1,99 @@
+"""The Rig protocol: what the session needs of a rig, real or simulated."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+
+class RigError(RuntimeError):
+    """A rig could not do what it was asked (disconnected, faulted, ...)."""
+
+
+class DeviceNotConnectedError(RigError):
+    pass
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One acquisition. ``None`` means the sensor gave nothing usable this tick.
+
+    ``t_s`` is the rig clock's time at acquisition.
+    """
+
+    t_s: float
+    V_V: float | None
+    i_A: float | None
+    T_C: float | None
+    theta_deg: float | None
+    F_ext_N: float | None = None
+
+
+@dataclass(frozen=True)
+class RigDescription:
+    kind: str                      # "sim" or "hardware"
+    name: str
+    V_min_V: float
+    V_max_V: float
+    R_nominal_ohm: float           # used for the current floor before the first reading
+    has_force_plate: bool
+    details: dict = field(default_factory=dict)
+
+
+class Clock(Protocol):
+    def now(self) -> float: ...
+    def sleep_until(self, t_s: float) -> None: ...
+
+
+class Rig(Protocol):
+    clock: Clock
+
+    def describe(self) -> RigDescription: ...
+    def apply(self, voltage_V: float) -> None: ...
+    def read(self) -> Reading: ...
+    def close(self) -> None: ...
+
+
+class WallClock:
+    """Real time, for hardware: seconds since construction."""
+
+    def __init__(self) -> None:
+        self._t0 = time.monotonic()
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    def sleep_until(self, t_s: float) -> None:
+        delay = t_s - self.now()
+        if delay > 0:
+            time.sleep(delay)
+
+
+class SimClock:
+    """Virtual time for the simulator: advanced by the loop, paced at ``speed`` x real time.
+
+    ``speed=None`` never waits (batch simulation). Time only moves in ``sleep_until``, so a run
+    is a deterministic function of the commands given at each tick.
+    """
+
+    def __init__(self, speed: float | None = 1.0) -> None:
+        self.speed = speed
+        self._now = 0.0
+        self._wall0 = time.monotonic()
+        self._sim0 = 0.0
+
+    def now(self) -> float:
+        return self._now
+
+    def sleep_until(self, t_s: float) -> None:
+        if t_s <= self._now:
+            return
+        if self.speed is not None:
+            wall_target = self._wall0 + (t_s - self._sim0) / self.speed
+            delay = wall_target - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -0.5:  # fell far behind (machine busy): re-anchor instead of rushing
+                self._wall0, self._sim0 = time.monotonic(), t_s
+        self._now = t_s

@@ -1,0 +1,132 @@
+"""Simulator parameters: every default in one typed object, with its source (SIMULATOR.md section 7).
+
+Load overrides from JSON or TOML with :func:`load_params`; unknown keys are an error.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+def _p(default: float, source: str, **kw) -> float:
+    return Field(default, description=source, **kw)
+
+
+class SimParams(BaseModel):
+    """Physical and sensor parameters of the simulated limb. Units are in the names."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    # Limb (paper, section II/III)
+    L_mm: float = _p(105.0, "limb length; paper", gt=0)
+    b_mm: float = _p(60.0, "limb width; paper", gt=0)
+    h_mm: float = _p(3.5, "limb thickness; paper", gt=0)
+    w_mm: float = _p(3.5, "SMA offset from the neutral axis; paper", gt=0)
+    E_limb_MPa: float = _p(1.79, "silicone Young's modulus; paper", gt=0)
+    theta_tau_s: float = _p(0.2, "limb settling time constant; SIMULATOR.md 3 (0.1-0.3 s)", gt=0)
+
+    # Wire and coil
+    d_mm: float = _p(0.508, "wire diameter, Flexinol 0.020 in; paper", gt=0)
+    D_mm: float = _p(3.0, "coil mean diameter; estimate", gt=0)
+    n_turns: float = _p(42.0, "active turns; estimate", gt=0)
+    delta0_mm: float = _p(14.4, "installed pre-extension; calibrated for about 2.5 N at 150 C", gt=0)
+    L_wire_m: float = _p(0.40, "wire length; calibrated for R_cold about 1.85 ohm", gt=0)
+    R_lead_ohm: float = _p(0.0, "lead and contact resistance; calibration knob", ge=0)
+
+    # Phase transformation (90 C Flexinol)
+    A_s_C: float = _p(88.0, "austenite start; typical Dynalloy HT")
+    A_f_C: float = _p(98.0, "austenite finish; typical Dynalloy HT")
+    M_s_C: float = _p(72.0, "martensite start; typical Dynalloy HT")
+    M_f_C: float = _p(62.0, "martensite finish; typical Dynalloy HT")
+    C_A_MPa_per_C: float = _p(10.3, "stress influence coefficient; Gilardi 2010, Brinson 1993", gt=0)
+    C_M_MPa_per_C: float = _p(10.3, "stress influence coefficient; Gilardi 2010, Brinson 1993", gt=0)
+    E_A_MPa: float = _p(75e3, "austenite modulus; Gilardi 2010", gt=0)
+    E_M_MPa: float = _p(28e3, "martensite modulus; Gilardi 2010", gt=0)
+    nu: float = _p(0.33, "Poisson ratio; Dynalloy", gt=0, lt=0.5)
+    eps_L: float = _p(0.04, "maximum recoverable strain; Brinson, Dynalloy (0.023-0.067)", gt=0)
+
+    # Thermal
+    density_kg_m3: float = _p(6450.0, "NiTi density; Dynalloy", gt=0)
+    c_J_kgK: float = _p(837.0, "specific heat; Dynalloy", gt=0)
+    H_J_kg: float = _p(24.2e3, "latent heat of transformation; Dynalloy", ge=0)
+    h_W_m2K: float = _p(50.0, "effective convection (Churchill-Chu + radiation + clamps); 30-70", gt=0)
+    T_amb_C: float = _p(25.0, "ambient temperature")
+    tc_beta: float = _p(0.92, "thermocouple coupling to the wire at the base; 0.85-1", gt=0, le=1)
+    tc_tau_s: float = _p(2.6, "thermocouple lag, 0.5 mm junction in air", gt=0)
+
+    # Resistance (Song, Kubica & Gorbet, CANSMART 2011)
+    rho_M_uohm_cm: float = _p(93.7, "martensite resistivity at 25 C", gt=0)
+    rho_A_uohm_cm: float = _p(83.4, "austenite resistivity at 25 C", gt=0)
+    alpha_M_per_K: float = _p(1.2e-3, "martensite temperature coefficient")
+    alpha_A_per_K: float = _p(1.7e-4, "austenite temperature coefficient")
+    kappa_M_per_MPa: float = _p(1.6e-4, "martensite stress coefficient")
+    kappa_A_per_MPa: float = _p(8.4e-5, "austenite stress coefficient")
+
+    # Power supply (Rigol DP832-like)
+    V_max_V: float = _p(3.2, "output limit of the simulated supply channel", gt=0)
+    psu_rate_hz: float = _p(10.0, "readback rate; 5-10 Hz", gt=0)
+    i_noise_A: float = _p(0.7e-3, "current readback noise; 0.5-1 mA", ge=0)
+    i_resolution_A: float = _p(1e-3, "current readback resolution", gt=0)
+    i_gain_err: float = _p(0.0015, "current accuracy, proportional part (per-session)", ge=0)
+    i_offset_err_A: float = _p(5e-3, "current accuracy, offset part (per-session)", ge=0)
+    V_noise_V: float = _p(3e-3, "voltage readback noise", ge=0)
+    V_resolution_V: float = _p(10e-3, "voltage readback resolution", gt=0)
+    V_gain_err: float = _p(0.0005, "voltage accuracy, proportional part (per-session)", ge=0)
+    V_offset_err_V: float = _p(10e-3, "voltage accuracy, offset part (per-session)", ge=0)
+
+    # Thermocouple (MAX31855K-like)
+    tc_rate_hz: float = _p(10.0, "conversion rate", gt=0)
+    tc_noise_C: float = _p(0.15, "white noise; 0.1-0.25 C", ge=0)
+    tc_resolution_C: float = _p(0.25, "quantisation", gt=0)
+    tc_bias_C: float = _p(1.0, "per-session bias drawn in U(-b, b)", ge=0)
+
+    # Camera (AprilTag)
+    cam_rate_hz: float = _p(30.0, "frame rate", gt=0)
+    cam_noise_deg: float = _p(0.2, "angle noise; 0.1-0.3 deg", ge=0)
+    cam_latency_s: float = _p(0.045, "latency; 30-60 ms", ge=0)
+    cam_drop_prob: float = _p(0.01, "probability a frame is lost (value held)", ge=0, le=1)
+    cam_outlier_prob: float = _p(0.002, "probability of an outlier frame", ge=0, le=1)
+    cam_outlier_deg: float = _p(5.0, "outlier size", ge=0)
+
+    # Force plate
+    plate_rate_hz: float = _p(50.0, "force plate rate", gt=0)
+    plate_noise_N: float = _p(0.003, "noise floor of a few mN", ge=0)
+
+    # Stepping
+    physics_dt_s: float = _p(0.01, "physics step; SIMULATOR.md", gt=0, le=0.05)
+
+    @property
+    def wire_area_m2(self) -> float:
+        return math.pi * (self.d_mm * 1e-3) ** 2 / 4.0
+
+    @property
+    def wire_mass_kg(self) -> float:
+        return self.density_kg_m3 * self.wire_area_m2 * self.L_wire_m
+
+    @property
+    def wire_surface_m2(self) -> float:
+        return math.pi * self.d_mm * 1e-3 * self.L_wire_m
+
+    @property
+    def thermal_tau_s(self) -> float:
+        return self.wire_mass_kg * self.c_J_kgK / (self.h_W_m2K * self.wire_surface_m2)
+
+    @property
+    def zeta_N(self) -> float:
+        return 4.0 * self.E_limb_MPa * (self.b_mm * self.h_mm**3 / 12.0) / (self.L_mm * self.w_mm)
+
+
+def load_params(path: str | Path | None = None, **overrides) -> SimParams:
+    """Defaults, then a JSON/TOML file's values, then keyword overrides."""
+    values: dict = {}
+    if path is not None:
+        path = Path(path)
+        text = path.read_bytes()
+        values = tomllib.loads(text.decode()) if path.suffix == ".toml" else json.loads(text)
+    values.update(overrides)
+    return SimParams(**values)

@@ -1,0 +1,59 @@
+"""Sensor models of the simulated rig: each samples at its own rate, adds noise, holds its value."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+
+def quantise(x: float, step: float) -> float:
+    return round(round(x / step) * step, 9)
+
+
+class SampledSensor:
+    """A sensor that takes a new value every ``1/rate_hz`` and holds it in between.
+
+    ``latency_s`` delays the value it reports (a camera's processing pipeline).
+    """
+
+    def __init__(self, rate_hz: float, latency_s: float = 0.0) -> None:
+        self.period = 1.0 / rate_hz
+        self.latency = latency_s
+        self.next_t = 0.0
+        self.value: float | None = None
+        self._pipeline: deque[tuple[float, float | None]] = deque()
+
+    def due(self, t: float) -> bool:
+        return t + 1e-12 >= self.next_t
+
+    def take(self, t: float, value: float | None) -> None:
+        """Record a measurement made at ``t`` (it becomes visible after the latency)."""
+        self.next_t += self.period * max(1, math.floor((t - self.next_t) / self.period) + 1)
+        if self.latency <= 0:
+            self.value = value
+        else:
+            self._pipeline.append((t + self.latency, value))
+
+    def visible(self, t: float) -> float | None:
+        while self._pipeline and self._pipeline[0][0] <= t + 1e-12:
+            self.value = self._pipeline.popleft()[1]
+        return self.value
+
+
+class Noise:
+    """Seeded noise source; ``enabled=False`` makes every sensor ideal (still quantised)."""
+
+    def __init__(self, seed: int | None) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.enabled = True
+
+    def normal(self, sigma: float) -> float:
+        return float(self.rng.normal(0.0, sigma)) if self.enabled and sigma > 0 else 0.0
+
+    def uniform(self, lo: float, hi: float) -> float:
+        return float(self.rng.uniform(lo, hi))
+
+    def chance(self, p: float) -> bool:
+        return self.enabled and p > 0 and float(self.rng.random()) < p

@@ -1,0 +1,313 @@
+"""The session owns one rig: the fixed-rate control loop, safety, and the run lifecycle.
+
+The loop runs on its own thread. It never waits on the web server or the database: samples leave
+through the recorder's queue (batched writes) and the broadcaster (per-viewer, drop-oldest).
+Requests from the API only set fields the loop reads at its next tick.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+import uuid
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Callable
+
+from .columns import COLUMNS, UNITS, Sample
+from .control.trip import HardTrip
+from .estimation.beam import f_sma_from_theta_deg
+from .rig.base import Reading, Rig, RigError
+from .storage import Storage
+from .storage.recorder import Recorder
+from .streaming import Broadcaster
+
+log = logging.getLogger(__name__)
+
+MANUAL_KINDS = ("manual", "contact_test")   # runs during which the operator commands the output
+RUN_KINDS = ("manual",)                      # kinds this build can start
+
+
+class RunConflict(RuntimeError):
+    """Another run is active (HTTP 409)."""
+
+
+class ControlConflict(RuntimeError):
+    """A run commands the rig; manual output is refused (HTTP 409)."""
+
+
+class CommandRejected(ValueError):
+    """A command outside the rig's limits (HTTP 422)."""
+
+
+@dataclass
+class ActiveRun:
+    id: int
+    kind: str
+    params: dict
+    t0: float | None = None            # rig time of the run's first tick
+    idx: int = 0
+    end: tuple[str, str] | None = None  # (status, reason) requested
+    ended: threading.Event = field(default_factory=threading.Event)
+    controller: Callable[[Sample], float] | None = None
+
+
+class Session:
+    def __init__(self, rig: Rig, storage: Storage, broadcaster: Broadcaster, *, rate_hz: float = 20.0,
+                 trip: HardTrip | None = None, current_floor_A: float = 0.2) -> None:
+        self.id = uuid.uuid4().hex[:12]
+        self.rig = rig
+        self.storage = storage
+        self.broadcaster = broadcaster
+        self.recorder = Recorder(storage)
+        self.rate_hz = rate_hz
+        self.period = 1.0 / rate_hz
+        self.trip = trip or HardTrip()
+        self.current_floor_A = current_floor_A
+        self.description = rig.describe()
+        self.manual_V = 0.0
+        self.fault: str | None = None
+        self.last_sample: Sample | None = None
+        self.ticks = 0
+        self.overruns = 0
+        self.tick_errors = 0
+        self._run: ActiveRun | None = None
+        self._lock = threading.Lock()
+        self._estop = threading.Event()
+        self._estop_done = threading.Event()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._t_session0: float | None = None
+        self._last_T: tuple[float, float] | None = None    # (T, t) of the last valid reading
+        self._last_R: float | None = None
+        self._wall_ticks: deque[float] = deque(maxlen=200)
+        self._cpu0 = (0.0, 0.0)
+        self.cpu_fraction = 0.0
+
+    # --- lifecycle ----------------------------------------------------------------------------
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._loop, name="smasense-loop", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        run = self._run
+        if run is not None:
+            run.end = ("interrupted", "server shut down during the run")
+        self._stop.set()
+        if self._thread:
+            self._thread.join(timeout=5)
+        if run is not None and not run.ended.is_set():
+            self._finish(run, *run.end)
+        self.recorder.close()
+        try:
+            self.rig.apply(0.0)
+        except Exception:
+            pass
+        self.rig.close()
+
+    # --- requests (any thread) ----------------------------------------------------------------
+    def command_voltage(self, voltage_V: float) -> float:
+        d = self.description
+        if not math.isfinite(voltage_V) or not d.V_min_V <= voltage_V <= d.V_max_V:
+            raise CommandRejected(f"voltage must be within the rig's limits {d.V_min_V}..{d.V_max_V} V")
+        run = self._run
+        if run is not None and run.kind not in MANUAL_KINDS:
+            raise ControlConflict(f"run {run.id} ({run.kind}) commands the rig; stop it first")
+        self.manual_V = float(voltage_V)
+        return self.manual_V
+
+    def emergency_stop(self, reason: str = "emergency stop") -> dict:
+        self.manual_V = 0.0
+        run = self._run
+        if run is not None:
+            run.end = ("aborted", reason)
+        self._estop_done.clear()
+        self._estop.set()
+        self._estop_done.wait(timeout=max(1.0, 5 * self.period))
+        if run is not None:
+            run.ended.wait(timeout=10)
+        return {"aborted_run_id": run.id if run else None, "reason": reason}
+
+    def start_run(self, kind: str, params: dict, *, controller: Callable[[Sample], float] | None = None,
+                  units: dict | None = None) -> dict:
+        with self._lock:
+            if self._run is not None:
+                raise RunConflict(f"run {self._run.id} is {self._run.kind} and still running")
+            record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id,
+                                             units=units or dict(UNITS))
+            self._run = ActiveRun(record["id"], kind, params, controller=controller)
+            return record
+
+    def stop_run(self, run_id: int, *, status: str = "stopped", reason: str = "stopped by user") -> dict:
+        run = self._run
+        if run is None or run.id != run_id:
+            return self.storage.get_run(run_id)   # raises RunNotFound; a finished run is returned as is
+        run.end = (status, reason)
+        if not run.ended.wait(timeout=max(10.0, 20 * self.period)):
+            log.warning("run %d did not end within the timeout", run_id)
+        return self.storage.get_run(run_id)
+
+    @property
+    def active_run(self) -> ActiveRun | None:
+        return self._run
+
+    def rig_info(self) -> dict:
+        d = self.description
+        return {"kind": d.kind, "name": d.name, "V_min_V": d.V_min_V, "V_max_V": d.V_max_V,
+                "has_force_plate": d.has_force_plate, **d.details}
+
+    def state(self) -> dict:
+        run = self._run
+        return {
+            "session_id": self.id, "rig": self.rig_info(), "rate_hz": self.rate_hz,
+            "achieved_rate_hz": self.achieved_rate_hz(), "cpu_fraction": self.cpu_fraction,
+            "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
+            "manual_V": self.manual_V, "fault": self.fault,
+            "run": {"id": run.id, "kind": run.kind} if run else None,
+            "last_sample": self.last_sample, "columns": list(COLUMNS), "units": UNITS,
+            "recorder": {"written": self.recorder.written, "dropped": self.recorder.dropped,
+                         "errors": self.recorder.errors},
+        }
+
+    def achieved_rate_hz(self) -> float | None:
+        ticks = self._wall_ticks
+        if len(ticks) < 2 or ticks[-1] == ticks[0]:
+            return None
+        return (len(ticks) - 1) / (ticks[-1] - ticks[0])
+
+    # --- the loop -----------------------------------------------------------------------------
+    def _loop(self) -> None:
+        clock = self.rig.clock
+        t_start = clock.now()
+        self._t_session0 = t_start
+        k = 0
+        cpu_wall = (time.thread_time(), time.monotonic())
+        while not self._stop.is_set():
+            t_k = t_start + k * self.period
+            clock.sleep_until(t_k)
+            now = clock.now()
+            if now - t_k > 2 * self.period:   # hardware fell behind: skip, do not burst
+                missed = int((now - t_k) / self.period)
+                self.overruns += missed
+                k += missed
+            try:
+                self._tick()
+            except Exception:
+                self.tick_errors += 1
+                log.exception("control tick failed")
+            self.ticks += 1
+            self._wall_ticks.append(time.monotonic())
+            if self.ticks % 50 == 0:
+                cpu, wall = time.thread_time(), time.monotonic()
+                if wall > cpu_wall[1]:
+                    self.cpu_fraction = (cpu - cpu_wall[0]) / (wall - cpu_wall[1])
+                cpu_wall = (cpu, wall)
+            k += 1
+        self._floor_output()
+
+    def _floor_voltage(self) -> float:
+        R = self._last_R or self.description.R_nominal_ohm
+        return min(self.description.V_max_V, self.current_floor_A * R * 1.03)
+
+    def _floor_output(self) -> None:
+        try:
+            self.rig.apply(self._floor_voltage())
+        except Exception:
+            log.exception("could not set the output to the floor")
+
+    def _set_fault(self, reason: str | None) -> None:
+        if reason != self.fault:
+            self.fault = reason
+            if reason:
+                log.warning("fault: %s", reason)
+                self.broadcaster.event("fault", reason=reason)
+            else:
+                self.broadcaster.event("fault_cleared")
+
+    def _tick(self) -> None:
+        run = self._run
+        try:
+            reading = self.rig.read()
+        except RigError as exc:
+            self._set_fault(f"rig: {exc}")
+            if run is not None and run.end is None:
+                run.end = ("aborted", f"rig fault: {exc}")
+            self._end_run_if_requested(run)
+            self._estop_ack()
+            return
+        t_rig = reading.t_s
+        R = reading.V_V / reading.i_A if reading.V_V is not None and reading.i_A and reading.i_A > 1e-3 else None
+        if R is not None:
+            self._last_R = R
+
+        trip = self.trip.check(reading.T_C, t_rig, *(self._last_T or (None, None)))
+        if reading.T_C is not None and trip is None:
+            self._last_T = (reading.T_C, t_rig)
+        if trip is not None:
+            self.manual_V = 0.0
+            if run is not None and run.end is None:
+                run.end = ("aborted", f"hard trip: {trip}")
+        self._set_fault(trip)
+
+        if self._estop.is_set():
+            self.manual_V = 0.0
+
+        sample: Sample = dict.fromkeys(COLUMNS)
+        sample.update(V=reading.V_V, i=reading.i_A, R=R, T=reading.T_C, theta=reading.theta_deg,
+                      F_ext=reading.F_ext_N)
+        sample["F_sma"] = f_sma_from_theta_deg(reading.theta_deg) if reading.theta_deg is not None else None
+
+        if run is not None and run.controller is not None and run.end is None:
+            u_nom = float(run.controller(sample))
+        else:
+            u_nom = self.manual_V
+        floor = self._floor_voltage()
+        u = u_nom
+        if trip is not None or self._estop.is_set():
+            u = floor
+        u = min(max(u, floor), self.description.V_max_V)
+        try:
+            self.rig.apply(u)
+        except (RigError, ValueError) as exc:
+            self._set_fault(f"rig: {exc}")
+        sample["u_nom"] = u_nom
+        sample["u"] = u
+
+        if run is not None and run.t0 is None and run.end is None:
+            run.t0 = t_rig
+            self.broadcaster.event("run_started", run_id=run.id, kind=run.kind, params=run.params)
+        if run is not None and run.t0 is not None and run.end is None:
+            sample["t"] = round(t_rig - run.t0, 9)
+            self.recorder.submit(run.id, run.idx, sample)
+            run.idx += 1
+            self.broadcaster.publish(run.id, sample)
+        else:
+            sample["t"] = round(t_rig - (self._t_session0 or 0.0), 9)
+            self.broadcaster.publish(None, sample)
+        self.last_sample = sample
+        self._end_run_if_requested(run)
+        self._estop_ack()
+
+    def _estop_ack(self) -> None:
+        if self._estop.is_set():
+            self._estop.clear()
+            self._estop_done.set()
+
+    def _end_run_if_requested(self, run: ActiveRun | None) -> None:
+        if run is None or run.end is None:
+            return
+        with self._lock:
+            self._run = None
+        status, reason = run.end
+        self.broadcaster.event("run_ended", run_id=run.id, status=status, reason=reason, n_samples=run.idx)
+        self.recorder.call(lambda: self._finish(run, status, reason))
+
+    def _finish(self, run: ActiveRun, status: str, reason: str) -> None:
+        try:
+            self.storage.finish_run(run.id, status, reason)
+        except Exception:
+            log.exception("could not close run %d", run.id)
+        finally:
+            run.ended.set()

@@ -1,0 +1,167 @@
+"""Engine set-up and the queries the rest of the app uses; no SQL outside this package."""
+
+from __future__ import annotations
+
+import logging
+import math
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+from sqlalchemy import create_engine, event, func, insert, select, update
+from sqlalchemy.engine import Engine
+from sqlalchemy.orm import Session as OrmSession, sessionmaker
+
+from ..columns import COLUMNS, Sample
+from .tables import SAMPLE_TABLE, Base, RunRow
+
+log = logging.getLogger(__name__)
+
+ACTIVE_STATUSES = ("pending", "running")
+
+
+class RunNotFound(LookupError):
+    pass
+
+
+def utcnow() -> datetime:
+    return datetime.now(timezone.utc).replace(tzinfo=None)
+
+
+def _sqlite_pragmas(dbapi_conn, _record) -> None:
+    cur = dbapi_conn.cursor()
+    cur.execute("PRAGMA journal_mode=WAL")
+    cur.execute("PRAGMA synchronous=NORMAL")
+    cur.execute("PRAGMA foreign_keys=ON")
+    cur.execute("PRAGMA busy_timeout=5000")
+    cur.close()
+
+
+def make_engine(url: str) -> Engine:
+    if url.startswith("sqlite"):
+        path = url.split(":///", 1)[-1]
+        if path and path != ":memory:":
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+        engine = create_engine(url, connect_args={"check_same_thread": False})
+        event.listen(engine, "connect", _sqlite_pragmas)
+        return engine
+    return create_engine(url, pool_pre_ping=True)
+
+
+def _clean(value: Any) -> float | None:
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def run_to_dict(row: RunRow) -> dict:
+    return {
+        "id": row.id, "kind": row.kind, "status": row.status,
+        "created_at": row.created_at.isoformat() + "Z" if row.created_at else None,
+        "started_at": row.started_at.isoformat() + "Z" if row.started_at else None,
+        "ended_at": row.ended_at.isoformat() + "Z" if row.ended_at else None,
+        "params": row.params or {}, "rig": row.rig or {}, "thermal_model": row.thermal_model,
+        "estimator": row.estimator, "units": row.units, "n_samples": row.n_samples,
+        "end_reason": row.end_reason,
+    }
+
+
+class Storage:
+    """Runs and their samples. Thread-safe: each call opens its own short ORM session."""
+
+    def __init__(self, url: str) -> None:
+        self.url = url
+        self.engine = make_engine(url)
+        Base.metadata.create_all(self.engine)
+        self._sessions = sessionmaker(self.engine, expire_on_commit=False)
+
+    def close(self) -> None:
+        self.engine.dispose()
+
+    # --- runs ---------------------------------------------------------------------------------
+    def create_run(self, kind: str, params: dict, rig: dict, *, status: str = "running",
+                   session_id: str | None = None, units: dict | None = None, **extra) -> dict:
+        now = utcnow()
+        with self._sessions.begin() as db:
+            row = RunRow(kind=kind, status=status, created_at=now,
+                         started_at=now if status == "running" else None,
+                         params=params, rig=rig, session_id=session_id, units=units, n_samples=0, **extra)
+            db.add(row)
+            db.flush()
+            return run_to_dict(row)
+
+    def get_run(self, run_id: int) -> dict:
+        with self._sessions() as db:
+            row = db.get(RunRow, run_id)
+            if row is None:
+                raise RunNotFound(f"run {run_id} not found")
+            return run_to_dict(row)
+
+    def list_runs(self, limit: int = 200, offset: int = 0) -> list[dict]:
+        with self._sessions() as db:
+            rows = db.scalars(select(RunRow).order_by(RunRow.id.desc()).limit(limit).offset(offset))
+            return [run_to_dict(r) for r in rows]
+
+    def update_run(self, run_id: int, **fields) -> dict:
+        with self._sessions.begin() as db:
+            row = db.get(RunRow, run_id)
+            if row is None:
+                raise RunNotFound(f"run {run_id} not found")
+            for key, value in fields.items():
+                setattr(row, key, value)
+            return run_to_dict(row)
+
+    def finish_run(self, run_id: int, status: str, reason: str | None) -> dict:
+        n = self.count_samples(run_id)
+        return self.update_run(run_id, status=status, end_reason=reason, ended_at=utcnow(), n_samples=n)
+
+    def mark_interrupted(self) -> list[int]:
+        """Runs left active by a server that died: ``interrupted``, keeping every sample written."""
+        with self._sessions.begin() as db:
+            rows = list(db.scalars(select(RunRow).where(RunRow.status.in_(ACTIVE_STATUSES))))
+            for row in rows:
+                row.status = "interrupted"
+                row.end_reason = "server stopped before the run finished"
+                row.ended_at = row.ended_at or utcnow()
+                row.n_samples = db.scalar(select(func.count()).select_from(SAMPLE_TABLE)
+                                          .where(SAMPLE_TABLE.c.run_id == row.id)) or 0
+            return [r.id for r in rows]
+
+    # --- samples ------------------------------------------------------------------------------
+    def insert_samples(self, rows: Iterable[tuple[int, int, Sample]]) -> int:
+        """Insert ``(run_id, idx, sample)`` rows in one transaction."""
+        payload = [{"run_id": run_id, "idx": idx, **{c: _clean(s.get(c)) for c in COLUMNS}}
+                   for run_id, idx, s in rows]
+        if not payload:
+            return 0
+        with self.engine.begin() as conn:
+            conn.execute(insert(SAMPLE_TABLE), payload)
+        return len(payload)
+
+    def count_samples(self, run_id: int) -> int:
+        with self.engine.connect() as conn:
+            return conn.scalar(select(func.count()).select_from(SAMPLE_TABLE)
+                               .where(SAMPLE_TABLE.c.run_id == run_id)) or 0
+
+    def iter_samples(self, run_id: int, chunk: int = 5000) -> Iterator[Sample]:
+        cols = [SAMPLE_TABLE.c[c] for c in COLUMNS]
+        last = -1
+        while True:
+            with self.engine.connect() as conn:
+                rows = conn.execute(
+                    select(SAMPLE_TABLE.c.idx, *cols).where(SAMPLE_TABLE.c.run_id == run_id,
+                                                            SAMPLE_TABLE.c.idx > last)
+                    .order_by(SAMPLE_TABLE.c.idx).limit(chunk)).all()
+            if not rows:
+                return
+            for row in rows:
+                yield dict(zip(COLUMNS, row[1:]))
+            last = rows[-1][0]
+
+    def samples(self, run_id: int) -> list[Sample]:
+        return list(self.iter_samples(run_id))
+
+    def set_sample_count(self, run_id: int) -> None:
+        with self._sessions.begin() as db:
+            db.execute(update(RunRow).where(RunRow.id == run_id).values(n_samples=self.count_samples(run_id)))

@@ -1,0 +1,47 @@
+"""Table definitions. Samples are one row per control tick, columns as the sample contract."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from sqlalchemy import JSON, BigInteger, Column, Float, ForeignKey, Index, Integer, String, Table, Text
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+from ..columns import COLUMNS
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class RunRow(Base):
+    __tablename__ = "runs"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    kind: Mapped[str] = mapped_column(String(32))
+    status: Mapped[str] = mapped_column(String(16), index=True)
+    created_at: Mapped[datetime]
+    started_at: Mapped[datetime | None]
+    ended_at: Mapped[datetime | None]
+    params: Mapped[dict] = mapped_column(JSON, default=dict)
+    rig: Mapped[dict] = mapped_column(JSON, default=dict)
+    thermal_model: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    estimator: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    units: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    n_samples: Mapped[int] = mapped_column(BigInteger, default=0)
+    end_reason: Mapped[str | None] = mapped_column(Text, nullable=True)
+    session_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+
+
+# SQL identifiers are case-insensitive, so "t" and "T" need distinct column names in the database.
+DB_COLUMN: dict[str, str] = {c: {"t": "t_s", "T": "temp_c"}.get(c, c) for c in COLUMNS}
+
+SAMPLE_TABLE = Table(
+    "samples",
+    Base.metadata,
+    Column("run_id", Integer, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True),
+    Column("idx", BigInteger, primary_key=True),
+    *(Column(DB_COLUMN[name], Float, nullable=True, key=name) for name in COLUMNS),
+)
+
+Index("ix_runs_created", RunRow.created_at)

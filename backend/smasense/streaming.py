@@ -1,0 +1,160 @@
+"""Live fan-out of samples and events to WebSocket viewers.
+
+The control loop calls :meth:`Broadcaster.publish` and :meth:`Broadcaster.event` from its own
+thread; both are O(1) appends that never block. A flusher task on the server's event loop turns
+what accumulated into at most ``max_hz`` messages a second per viewer. Each viewer owns a bounded
+queue: when it is full the viewer's oldest message is dropped and counted, so a stalled viewer
+costs the server a fixed amount of memory and the loop nothing.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import logging
+import threading
+from collections import deque
+from typing import Any
+
+from .columns import Sample
+
+log = logging.getLogger(__name__)
+
+
+class Viewer:
+    """One connected client: its queue, its sequence counter and its subscription."""
+
+    _ids = itertools.count(1)
+
+    def __init__(self, max_messages: int) -> None:
+        self.id = next(self._ids)
+        self.queue: deque[dict] = deque()
+        self.max_messages = max_messages
+        self.seq = 0
+        self.dropped_messages = 0
+        self.dropped_rows = 0
+        self._unreported = 0
+        self.max_hz: float | None = None
+        self._next_row_t: float | None = None
+        self.wakeup = asyncio.Event()
+
+    def thin(self, rows: list[Sample]) -> list[Sample]:
+        """Keep rows at most ``max_hz`` apart in sample time when the viewer asked for fewer."""
+        if not self.max_hz:
+            return rows
+        period = 1.0 / self.max_hz
+        kept = []
+        for row in rows:
+            t = row.get("t") or 0.0
+            if self._next_row_t is None or t >= self._next_row_t or t < self._next_row_t - 10 * period:
+                kept.append(row)
+                self._next_row_t = t + period * 0.999
+        return kept
+
+    def offer(self, message: dict) -> None:
+        if message.get("type") == "samples":
+            self.seq += 1
+            message = {**message, "seq": self.seq}
+        if len(self.queue) >= self.max_messages:
+            old = self.queue.popleft()
+            self.dropped_messages += 1
+            self._unreported += 1
+            self.dropped_rows += len(old.get("rows", ()))
+        self.queue.append(message)
+        self.wakeup.set()
+
+    def take(self) -> list[dict]:
+        """Messages to send now; a drop notice first if any were lost since the last take."""
+        out = []
+        if self._unreported:
+            out.append({"type": "event", "event": "dropped", "messages": self._unreported,
+                        "total_messages": self.dropped_messages, "total_rows": self.dropped_rows})
+            self._unreported = 0
+        out.extend(self.queue)
+        self.queue.clear()
+        self.wakeup.clear()
+        return out
+
+
+class Broadcaster:
+    def __init__(self, *, max_hz: float = 30.0, viewer_queue: int = 64, buffer_rows: int = 100_000) -> None:
+        self.max_hz = max_hz
+        self.viewer_queue = viewer_queue
+        self._pending: deque[tuple[str, Any, Any]] = deque(maxlen=buffer_rows)
+        self._lock = threading.Lock()
+        self.viewers: dict[int, Viewer] = {}
+        self._task: asyncio.Task | None = None
+
+    # --- called from any thread ---------------------------------------------------------------
+    def publish(self, run_id: int | None, sample: Sample) -> None:
+        self._pending.append(("row", run_id, sample))
+
+    def event(self, name: str, **data: Any) -> None:
+        self._pending.append(("event", name, data))
+
+    # --- event-loop side ----------------------------------------------------------------------
+    def add_viewer(self) -> Viewer:
+        viewer = Viewer(self.viewer_queue)
+        self.viewers[viewer.id] = viewer
+        return viewer
+
+    def remove_viewer(self, viewer: Viewer) -> None:
+        self.viewers.pop(viewer.id, None)
+
+    def start(self) -> None:
+        self._task = asyncio.get_running_loop().create_task(self._flush_forever(), name="smasense-broadcast")
+
+    async def stop(self) -> None:
+        if self._task:
+            self._task.cancel()
+            try:
+                await self._task
+            except asyncio.CancelledError:
+                pass
+            self._task = None
+
+    def _drain(self) -> list[dict]:
+        """Pending items as messages: consecutive rows of one run form one ``samples`` message."""
+        messages: list[dict] = []
+        rows: list[Sample] = []
+        run: Any = object()
+        while True:
+            try:
+                kind, a, b = self._pending.popleft()
+            except IndexError:
+                break
+            if kind == "row":
+                if rows and a != run:
+                    messages.append({"type": "samples", "run_id": run, "rows": rows})
+                    rows = []
+                run = a
+                rows.append(b)
+            else:
+                if rows:
+                    messages.append({"type": "samples", "run_id": run, "rows": rows})
+                    rows = []
+                messages.append({"type": "event", "event": a, **b})
+        if rows:
+            messages.append({"type": "samples", "run_id": run, "rows": rows})
+        return messages
+
+    def flush_once(self) -> int:
+        messages = self._drain()
+        for viewer in list(self.viewers.values()):
+            for message in messages:
+                if message["type"] == "samples":
+                    rows = viewer.thin(message["rows"])
+                    if not rows:
+                        continue
+                    message = {**message, "rows": rows}
+                viewer.offer(message)
+        return len(messages)
+
+    async def _flush_forever(self) -> None:
+        period = 1.0 / self.max_hz
+        while True:
+            try:
+                self.flush_once()
+            except Exception:
+                log.exception("broadcast flush failed")
+            await asyncio.sleep(period)

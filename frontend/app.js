@@ -1,0 +1,220 @@
+// smasense dashboard: live strip charts over /ws/stream, rig controls, runs.
+// Buffers are bounded, so the page stays smooth however long it stays open.
+"use strict";
+
+const MAX_POINTS = 6000;        // per series; rows are thinned by the server to SUBSCRIBE_HZ
+const SUBSCRIBE_HZ = 50;
+const REDRAW_MS = 150;
+
+const CHARTS = {
+  "chart-R": { title: "Resistance R (Ω)", series: ["R"] },
+  "chart-T": { title: "Temperature T (°C)", series: ["T"] },
+  "chart-theta": { title: "Bending angle θ (deg)", series: ["theta", "setpoint"] },
+  "chart-F": { title: "Forces (N)", series: ["F_sma", "F_ext", "F_hat", "F_sma_hat"] },
+  "chart-u": { title: "Command (V)", series: ["u_nom", "u", "V"] },
+};
+const COLORS = { R: "#7c3aed", T: "#dc2626", theta: "#2563eb", setpoint: "#94a3b8", F_sma: "#059669",
+  F_ext: "#111827", F_hat: "#f59e0b", F_sma_hat: "#0ea5e9", u_nom: "#94a3b8", u: "#2563eb", V: "#16a34a" };
+
+const state = {
+  sessionId: null, runId: null, rateHz: null, windowS: 60, rig: null, dirty: false,
+  t: [], series: {}, last: null, ws: null, retryMs: 500,
+};
+for (const c of Object.values(CHARTS)) for (const s of c.series) state.series[s] = [];
+window.smasense = state;   // for users' scripts and the browser tests
+
+const $ = (id) => document.getElementById(id);
+
+function token() { return localStorage.getItem("smasense-token"); }
+async function api(method, path, body) {
+  const headers = { "Content-Type": "application/json" };
+  if (token()) headers["Authorization"] = "Bearer " + token();
+  let res = await fetch(path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
+  if (res.status === 401) {
+    const t = prompt("This server needs its API token:");
+    if (t) { localStorage.setItem("smasense-token", t); return api(method, path, body); }
+  }
+  const text = await res.text();
+  let data = null;
+  try { data = text ? JSON.parse(text) : null; } catch (e) { data = { detail: text }; }
+  if (!res.ok) throw new Error((data && data.detail && (typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail))) || res.statusText);
+  return data;
+}
+
+// --- charts -------------------------------------------------------------------------------
+function initCharts() {
+  for (const [id, c] of Object.entries(CHARTS)) {
+    const traces = c.series.map((s) => ({ x: [], y: [], name: s, mode: "lines", type: "scatter",
+      line: { width: 1.5, color: COLORS[s], dash: s === "setpoint" || s === "u_nom" ? "dot" : "solid" },
+      connectgaps: false }));
+    Plotly.newPlot(id, traces, {
+      title: { text: c.title, font: { size: 13 }, x: 0.02 }, margin: { l: 48, r: 10, t: 30, b: 28 },
+      xaxis: { title: { text: "t (s)", standoff: 2 } }, showlegend: c.series.length > 1,
+      legend: { orientation: "h", y: 1.15, x: 1, xanchor: "right", font: { size: 11 } },
+      uirevision: "keep",
+    }, { displaylogo: false, responsive: true });
+  }
+}
+
+function clearBuffers() {
+  state.t = [];
+  for (const k of Object.keys(state.series)) state.series[k] = [];
+  state.dirty = true;
+}
+
+function addRows(rows) {
+  for (const row of rows) {
+    if (state.t.length && row.t < state.t[state.t.length - 1]) {
+      // time base changed (run start/end): keep the chart continuous by starting fresh
+      clearBuffers();
+    }
+    state.t.push(row.t);
+    for (const k of Object.keys(state.series)) state.series[k].push(row[k] ?? null);
+    state.last = row;
+  }
+  const excess = state.t.length - MAX_POINTS;
+  if (excess > 0) {
+    state.t.splice(0, excess);
+    for (const k of Object.keys(state.series)) state.series[k].splice(0, excess);
+  }
+  state.dirty = true;
+}
+
+function redraw() {
+  if (!state.dirty || !state.t.length) return;
+  state.dirty = false;
+  const tEnd = state.t[state.t.length - 1];
+  let i0 = 0;
+  while (i0 < state.t.length && state.t[i0] < tEnd - state.windowS) i0++;
+  const x = state.t.slice(i0);
+  for (const [id, c] of Object.entries(CHARTS)) {
+    const el = $(id);
+    const ys = c.series.map((s) => state.series[s].slice(i0));
+    Plotly.update(el, { x: c.series.map(() => x), y: ys }, { "xaxis.range": [Math.max(0, tEnd - state.windowS), tEnd] });
+  }
+  showReadout(state.last);
+}
+
+function fmt(v, d = 3) { return v === null || v === undefined ? "—" : Number(v).toFixed(d); }
+
+function showReadout(s) {
+  if (!s) return;
+  const rows = [["t", fmt(s.t, 2), "s"], ["u", fmt(s.u, 3), "V"], ["i", fmt(s.i, 3), "A"], ["R", fmt(s.R, 4), "Ω"],
+    ["T", fmt(s.T, 2), "°C"], ["θ", fmt(s.theta, 2), "deg"], ["F_sma", fmt(s.F_sma, 3), "N"], ["F_ext", fmt(s.F_ext, 3), "N"],
+    ["F_hat", fmt(s.F_hat, 3), "N"]];
+  $("readout").innerHTML = rows.map((r) => `<tr><td>${r[0]}</td><td>${r[1]}</td><td>${r[2]}</td></tr>`).join("");
+  const levels = ["none", "contact", "high"];
+  const st = s.contact === null || s.contact === undefined ? "unknown" : levels[s.contact] || "unknown";
+  const el = $("contact");
+  if (el.dataset.contactState !== st) { el.dataset.contactState = st; el.textContent = st; }
+  $("contact-detail").textContent = st === "unknown" ? "no estimator active" : `F_hat = ${fmt(s.F_hat, 3)} N`;
+}
+
+// --- stream -------------------------------------------------------------------------------
+function setConnection(connected) {
+  const el = $("connection");
+  el.dataset.connectionState = connected ? "connected" : "disconnected";
+  el.textContent = connected ? "connected" : "disconnected";
+}
+
+function connect() {
+  const url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws/stream";
+  const ws = new WebSocket(url);
+  state.ws = ws;
+  ws.onopen = () => { state.retryMs = 500; ws.send(JSON.stringify({ type: "subscribe", max_hz: SUBSCRIBE_HZ })); };
+  ws.onmessage = (ev) => {
+    const msg = JSON.parse(ev.data);
+    if (msg.type === "hello") {
+      if (state.sessionId !== msg.session_id) clearBuffers();
+      state.sessionId = msg.session_id; state.rateHz = msg.rate_hz;
+      setConnection(true);
+      refreshRig(); refreshRuns();
+    } else if (msg.type === "samples") {
+      addRows(msg.rows);
+    } else if (msg.type === "event") {
+      onEvent(msg);
+    }
+  };
+  ws.onclose = () => {
+    setConnection(false);
+    state.ws = null;
+    setTimeout(connect, state.retryMs);
+    state.retryMs = Math.min(3000, state.retryMs * 2);
+  };
+  ws.onerror = () => ws.close();
+}
+
+function onEvent(msg) {
+  if (msg.event === "run_started" || msg.event === "run_ended") { refreshRig(); refreshRuns(); }
+  if (msg.event === "fault") { $("fault").textContent = "Fault: " + msg.reason; $("fault").classList.remove("hidden"); }
+  if (msg.event === "fault_cleared") $("fault").classList.add("hidden");
+}
+
+// --- rig, runs ----------------------------------------------------------------------------
+async function refreshRig() {
+  try {
+    const rig = await api("GET", "/api/rig");
+    state.rig = rig;
+    $("rig-name").textContent = rig.rig.name;
+    $("loop-rate").textContent = rig.achieved_rate_hz ? `loop ${rig.achieved_rate_hz.toFixed(1)} Hz` : "";
+    for (const id of ["voltage-input", "voltage-slider"]) $(id).max = rig.rig.V_max_V;
+    state.runId = rig.run ? rig.run.id : null;
+    $("run-state").textContent = rig.run ? `run ${rig.run.id} (${rig.run.kind}) recording` : "no run";
+    $("start-run").disabled = !!rig.run;
+    $("stop-run").disabled = !rig.run;
+    $("sim-card").classList.toggle("hidden", !rig.sim);
+    if (rig.sim && document.activeElement !== $("plate-input")) $("plate-input").value = rig.sim.plate_mm ?? "";
+    if (rig.fault) { $("fault").textContent = "Fault: " + rig.fault; $("fault").classList.remove("hidden"); }
+  } catch (e) { /* server away: the stream's reconnect handles it */ }
+}
+
+async function refreshRuns() {
+  try {
+    const runs = await api("GET", "/api/runs?limit=50");
+    $("runs-table").querySelector("tbody").innerHTML = runs.map((r) => `<tr data-run-id="${r.id}">
+      <td>${r.id}</td><td>${r.kind}</td><td>${r.status}</td><td>${(r.started_at || "").replace("T", " ").slice(0, 19)}</td>
+      <td>${r.n_samples}</td><td>${r.end_reason || ""}</td>
+      <td><a href="/api/runs/${r.id}/samples?format=csv" download>CSV</a> · <a href="/api/runs/${r.id}/samples?format=parquet" download>Parquet</a></td></tr>`).join("");
+  } catch (e) { /* ignore */ }
+}
+
+function msg(id, text) { $(id).textContent = text; }
+
+function wire() {
+  $("voltage-slider").oninput = () => { $("voltage-input").value = $("voltage-slider").value; };
+  $("voltage-input").oninput = () => { $("voltage-slider").value = $("voltage-input").value; };
+  $("apply-voltage").onclick = async () => {
+    try { const r = await api("POST", "/api/rig/output", { voltage: parseFloat($("voltage-input").value) });
+      msg("output-msg", `commanded ${r.voltage} V`); } catch (e) { msg("output-msg", e.message); }
+  };
+  $("estop").onclick = async () => {
+    try { await api("POST", "/api/rig/stop"); $("voltage-input").value = 0; $("voltage-slider").value = 0;
+      msg("output-msg", "emergency stop: output at the floor"); refreshRig(); } catch (e) { msg("output-msg", e.message); }
+  };
+  $("start-run").onclick = async () => {
+    try { const r = await api("POST", "/api/runs", { kind: "manual", params: {} }); msg("run-msg", `run ${r.id} started`); refreshRig(); }
+    catch (e) { msg("run-msg", e.message); }
+  };
+  $("stop-run").onclick = async () => {
+    if (!state.runId) return;
+    try { const r = await api("POST", `/api/runs/${state.runId}/stop`); msg("run-msg", `run ${r.id} ${r.status}, ${r.n_samples} samples`); refreshRig(); refreshRuns(); }
+    catch (e) { msg("run-msg", e.message); }
+  };
+  $("set-plate").onclick = async () => {
+    const v = $("plate-input").value;
+    try { const r = await api("PUT", "/api/rig/sim", { plate_mm: v === "" ? null : parseFloat(v) });
+      msg("sim-msg", r.plate_mm === null ? "plate removed" : `plate at ${r.plate_mm} mm`); } catch (e) { msg("sim-msg", e.message); }
+  };
+  $("push").onclick = async () => {
+    try { const r = await api("POST", "/api/rig/sim/push", { force_N: parseFloat($("push-force").value), duration_s: parseFloat($("push-duration").value) });
+      msg("sim-msg", `push ${r.force_N} N for ${r.duration_s} s`); } catch (e) { msg("sim-msg", e.message); }
+  };
+  $("window-s").onchange = () => { state.windowS = parseFloat($("window-s").value); state.dirty = true; };
+}
+
+initCharts();
+wire();
+connect();
+setInterval(redraw, REDRAW_MS);
+setInterval(refreshRig, 3000);
+setInterval(refreshRuns, 10000);
