@@ -2,7 +2,8 @@
 // Buffers are bounded, so the page stays smooth however long it stays open.
 "use strict";
 
-const MAX_POINTS = 6000;        // per series; rows are thinned by the server to SUBSCRIBE_HZ
+const MAX_POINTS = 16000;       // per series: 5 min at SUBSCRIBE_HZ (the server thins rows to it)
+const DRAW_POINTS = 2000;       // per trace and redraw: longer windows are strided
 const SUBSCRIBE_HZ = 50;
 const REDRAW_MS = 150;
 
@@ -48,7 +49,7 @@ function initCharts() {
       line: { width: 1.5, color: COLORS[s], dash: s === "setpoint" || s === "u_nom" ? "dot" : "solid" },
       connectgaps: false }));
     Plotly.newPlot(id, traces, {
-      title: { text: c.title, font: { size: 13 }, x: 0.02 }, margin: { l: 48, r: 10, t: 30, b: 28 },
+      title: { text: c.title, font: { size: 13 }, x: 0.02 }, height: 240, margin: { l: 48, r: 10, t: 30, b: 28 },
       xaxis: { title: { text: "t (s)", standoff: 2 } }, showlegend: c.series.length > 1,
       legend: { orientation: "h", y: 1.15, x: 1, xanchor: "right", font: { size: 11 } },
       uirevision: "keep",
@@ -86,10 +87,12 @@ function redraw() {
   const tEnd = state.t[state.t.length - 1];
   let i0 = 0;
   while (i0 < state.t.length && state.t[i0] < tEnd - state.windowS) i0++;
-  const x = state.t.slice(i0);
+  const stride = Math.max(1, Math.ceil((state.t.length - i0) / DRAW_POINTS));
+  const pick = (arr) => { const out = []; for (let i = i0; i < arr.length; i += stride) out.push(arr[i]); return out; };
+  const x = pick(state.t);
   for (const [id, c] of Object.entries(CHARTS)) {
     const el = $(id);
-    const ys = c.series.map((s) => state.series[s].slice(i0));
+    const ys = c.series.map((s) => pick(state.series[s]));
     Plotly.update(el, { x: c.series.map(() => x), y: ys }, { "xaxis.range": [Math.max(0, tEnd - state.windowS), tEnd] });
   }
   showReadout(state.last);
@@ -156,7 +159,8 @@ async function refreshRig() {
     const rig = await api("GET", "/api/rig");
     state.rig = rig;
     $("rig-name").textContent = rig.rig.name;
-    $("loop-rate").textContent = rig.achieved_rate_hz ? `loop ${rig.achieved_rate_hz.toFixed(1)} Hz` : "";
+    const speed = rig.sim && rig.sim.speed && rig.sim.speed !== 1 ? ` (sim ×${rig.sim.speed})` : "";
+    $("loop-rate").textContent = rig.achieved_rate_hz ? `loop ${rig.achieved_rate_hz.toFixed(1)} ticks/s${speed}` : "";
     for (const id of ["voltage-input", "voltage-slider"]) $(id).max = rig.rig.V_max_V;
     state.runId = rig.run ? rig.run.id : null;
     $("run-state").textContent = rig.run ? `run ${rig.run.id} (${rig.run.kind}) recording` : "no run";

@@ -32,7 +32,7 @@ def _serve(args: argparse.Namespace) -> int:
     app = create_app(settings, rig=rig)
     print(f"smasense: dashboard on http://{settings.host}:{settings.port}/  (rig: {settings.rig}, db: {settings.db_url})",
           flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level, ws="websockets")
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level, ws="websockets-sansio")
     return 0
 
 

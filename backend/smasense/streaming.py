@@ -101,6 +101,11 @@ class Broadcaster:
     def remove_viewer(self, viewer: Viewer) -> None:
         self.viewers.pop(viewer.id, None)
 
+    def stats(self) -> list[dict]:
+        return [{"id": v.id, "queued": len(v.queue), "max_messages": v.max_messages, "seq": v.seq,
+                 "dropped_messages": v.dropped_messages, "dropped_rows": v.dropped_rows, "max_hz": v.max_hz}
+                for v in list(self.viewers.values())]
+
     def start(self) -> None:
         self._task = asyncio.get_running_loop().create_task(self._flush_forever(), name="smasense-broadcast")
 

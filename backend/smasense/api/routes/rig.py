@@ -1,6 +1,6 @@
 """Rig routes: state, emergency stop, manual output, and the simulator's scenario and pushes."""
 
-from fastapi import APIRouter, HTTPException, status
+from fastapi import APIRouter, HTTPException, Request, status
 
 from ...rig.sim import SimulatedRig
 from ...session import Session
@@ -17,8 +17,9 @@ def _sim(session: Session) -> SimulatedRig:
 
 
 @router.get("")
-def rig_state(session: SessionDep) -> dict:
+def rig_state(session: SessionDep, request: Request) -> dict:
     state = session.state()
+    state["viewers"] = request.app.state.broadcaster.stats()
     if isinstance(session.rig, SimulatedRig):
         rig = session.rig
         state["sim"] = {"plate_mm": rig.plate_mm, "T_amb_C": rig.T_amb_C, "noise": rig.noise.enabled,

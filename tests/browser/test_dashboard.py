@@ -1,0 +1,76 @@
+"""The dashboard in real Chromium (Debian's, driven by Python playwright)."""
+
+import pytest
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+@pytest.fixture
+def browser(chromium_path):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=chromium_path, headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def last_T(page) -> float:
+    return page.evaluate("() => { const y = document.getElementById('chart-T').data[0].y;"
+                         " for (let i = y.length - 1; i >= 0; i--) if (y[i] !== null) return y[i]; return null; }")
+
+
+def test_live_charts_voltage_control_and_reconnect(browser, start_server):
+    srv = start_server(args=["--sim-speed", "10", "--seed", "7"])
+    page = browser.new_page()
+    requests: list[str] = []
+    page.on("request", lambda r: requests.append(r.url))
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(srv.url + "/")
+
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    page.wait_for_function("document.getElementById('chart-T').data[0].x.length > 20", timeout=15000)
+    for chart in ("chart-R", "chart-theta", "chart-F", "chart-u"):
+        assert page.evaluate(f"document.getElementById('{chart}').data[0].x.length") > 20
+    assert page.get_attribute("[data-contact-state]", "data-contact-state") == "unknown"
+
+    T0 = last_T(page)
+    page.fill("#voltage-input", "2.3")
+    page.click("#apply-voltage")
+    page.wait_for_function(f"(() => {{ const y = document.getElementById('chart-T').data[0].y;"
+                           f" return y[y.length - 1] > {T0 + 15}; }})()", timeout=30000)
+    assert last_T(page) > T0 + 15
+
+    srv.stop()
+    page.wait_for_selector('[data-connection-state="disconnected"]', timeout=15000)
+    srv.start()
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=20000)
+    page.wait_for_function("document.getElementById('chart-T').data[0].x.length > 5", timeout=15000)
+
+    assert all(u.startswith(srv.url) or u.startswith("ws://127.0.0.1") for u in requests), \
+        f"the page loaded something from elsewhere: {[u for u in requests if not u.startswith(srv.url)]}"
+    assert not errors, errors
+
+
+def test_run_start_stop_and_csv_download_from_the_page(browser, start_server):
+    srv = start_server(args=["--sim-speed", "5", "--seed", "8"])
+    page = browser.new_page()
+    page.goto(srv.url + "/")
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    page.click("#start-run")
+    page.wait_for_function("!document.getElementById('stop-run').disabled", timeout=10000)
+    page.wait_for_timeout(1500)
+    page.click("#stop-run")
+    row = page.wait_for_selector("#runs-table tbody tr[data-run-id]", timeout=10000)
+    run_id = row.get_attribute("data-run-id")
+    page.wait_for_function(f"document.querySelector('tr[data-run-id=\"{run_id}\"]').textContent.includes('stopped')",
+                           timeout=10000)
+    with page.expect_download() as dl:
+        page.click(f'tr[data-run-id="{run_id}"] a:text("CSV")')
+    text = open(dl.value.path()).read()
+    assert text.splitlines()[0].startswith("t,u_nom,u,V,i,R,T,theta")
+    assert len(text.splitlines()) > 20

@@ -1,0 +1,127 @@
+"""Shared fixtures: real servers on free loopback ports, environment checks that fail in CI."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+
+
+def require(condition: bool, what: str) -> None:
+    """Skip outside CI when something the test needs is absent; fail in CI."""
+    if not condition:
+        if IN_CI:
+            pytest.fail(f"{what} is required in CI")
+        pytest.skip(f"{what} not available")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class ServerProcess:
+    """``smasense serve`` in a subprocess, as a user would run it."""
+
+    def __init__(self, tmp: Path, *, port: int | None = None, db_url: str | None = None,
+                 args: list[str] | None = None, env: dict | None = None) -> None:
+        self.port = port or free_port()
+        self.db_url = db_url or f"sqlite:///{tmp / 'smasense.db'}"
+        self.args = args or []
+        self.env = {**os.environ, **(env or {})}
+        self.log = tmp / f"server-{self.port}.log"
+        self.proc: subprocess.Popen | None = None
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    @property
+    def ws_url(self) -> str:
+        return f"ws://127.0.0.1:{self.port}/ws/stream"
+
+    def start(self, timeout_s: float = 30.0) -> "ServerProcess":
+        cmd = [sys.executable, "-m", "smasense.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
+               "--db", self.db_url, "--log-level", "warning", *self.args]
+        self._logf = open(self.log, "ab")
+        self.proc = subprocess.Popen(cmd, stdout=self._logf, stderr=subprocess.STDOUT, env=self.env)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited: {self.log.read_text()[-2000:]}")
+            try:
+                if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        self.stop()
+        raise RuntimeError(f"server did not come up: {self.log.read_text()[-2000:]}")
+
+    def stop(self, sig: int = signal.SIGTERM) -> None:
+        if self.proc and self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.proc = None
+
+    def client(self, **kw) -> httpx.Client:
+        return httpx.Client(base_url=self.url, timeout=20, **kw)
+
+
+@pytest.fixture
+def start_server(tmp_path):
+    servers: list[ServerProcess] = []
+
+    def start(**kw) -> ServerProcess:
+        server = ServerProcess(tmp_path, **kw).start()
+        servers.append(server)
+        return server
+
+    yield start
+    for server in servers:
+        server.stop()
+
+
+@pytest.fixture
+def server(start_server) -> ServerProcess:
+    return start_server(args=["--seed", "1"])
+
+
+@pytest.fixture(autouse=True)
+def no_leaked_threads():
+    """Fail a test that leaves smasense threads (loop, recorder) running."""
+    before = {t.ident for t in threading.enumerate()}
+    yield
+    deadline = time.monotonic() + 5
+    while True:
+        leaked = [t.name for t in threading.enumerate()
+                  if t.ident not in before and t.name.startswith("smasense") and t.is_alive()]
+        if not leaked or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
+    assert not leaked, f"threads left running: {leaked}"
+
+
+@pytest.fixture(scope="session")
+def chromium_path() -> str:
+    path = os.environ.get("SMASENSE_CHROMIUM", "/usr/bin/chromium")
+    require(Path(path).exists() or shutil.which(path) is not None, f"Chromium at {path}")
+    return path

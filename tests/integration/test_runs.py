@@ -1,0 +1,112 @@
+"""Recording runs through a real server: start, stop, export; and bad input."""
+
+import csv
+import io
+import time
+
+import pytest
+
+from smasense.columns import COLUMNS
+
+from .wsclient import read_stream, rows
+
+
+def test_recorded_csv_matches_the_streamed_samples(server):
+    import threading
+
+    result = {}
+    reader = threading.Thread(target=lambda: result.update(zip(("hello", "messages"), read_stream(server.ws_url, 6.0,
+                              until=lambda ms: any(m.get("event") == "run_ended" for m in ms)))))
+    reader.start()
+    time.sleep(0.5)
+    with server.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        assert run["status"] == "running"
+        c.post("/api/rig/output", json={"voltage": 2.0}).raise_for_status()
+        time.sleep(2.0)
+        stopped = c.post(f"/api/runs/{run['id']}/stop").json()
+        assert stopped["status"] == "stopped"
+        reader.join(timeout=10)
+        csv_text = c.get(f"/api/runs/{run['id']}/samples", params={"format": "csv"}).text
+        listed = c.get("/api/runs").json()
+    table = list(csv.reader(io.StringIO(csv_text)))
+    assert tuple(table[0]) == COLUMNS
+    recorded = [{k: (float(v) if v != "" else None) for k, v in zip(COLUMNS, line)} for line in table[1:]]
+    streamed = rows(result["messages"], run["id"])
+    assert len(recorded) == stopped["n_samples"] >= 35
+    assert recorded == streamed, "every sample of the run recorded, bit for bit"
+    assert recorded[0]["t"] == 0.0
+    assert max(r["u_nom"] for r in recorded) == 2.0
+    assert listed[0]["id"] == run["id"]
+
+
+def test_parquet_and_json_exports(server):
+    import pyarrow.parquet as pq
+
+    with server.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        time.sleep(0.6)
+        c.post(f"/api/runs/{run['id']}/stop")
+        table = pq.read_table(io.BytesIO(c.get(f"/api/runs/{run['id']}/samples?format=parquet").content))
+        js = c.get(f"/api/runs/{run['id']}/samples?format=json").json()
+    assert table.column_names == list(COLUMNS)
+    assert table.num_rows == len(js["rows"]) > 5
+
+
+def test_bad_input_gets_clear_errors_and_the_loop_survives(server):
+    with server.client() as c:
+        r = c.post("/api/rig/output", json={"voltage": 99})
+        assert r.status_code == 422 and "3.2 V" in r.json()["detail"]
+        assert c.post("/api/rig/output", json={"voltage": "hot"}).status_code == 422
+        assert c.post("/api/rig/output", content=b"{not json").status_code == 422
+        assert c.get("/api/runs/9999").status_code == 404
+        assert c.post("/api/runs/9999/stop").status_code == 404
+        assert c.get("/api/runs/9999/samples").status_code == 404
+        assert c.post("/api/runs", json={"kind": "nonsense"}).status_code == 422
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        second = c.post("/api/runs", json={"kind": "manual"})
+        assert second.status_code == 409
+        c.post(f"/api/runs/{run['id']}/stop")
+        before = c.get("/api/rig").json()["ticks"]
+        time.sleep(0.5)
+        after = c.get("/api/rig").json()
+        assert after["ticks"] > before and after["tick_errors"] == 0
+
+
+def test_emergency_stop_floors_the_output_and_aborts_the_run(server):
+    with server.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        c.post("/api/rig/output", json={"voltage": 2.5})
+        time.sleep(0.5)
+        c.post("/api/rig/stop").raise_for_status()
+        got = c.get(f"/api/runs/{run['id']}").json()
+        assert got["status"] == "aborted" and got["end_reason"] == "emergency stop"
+        time.sleep(0.3)
+        last = c.get("/api/rig").json()["last_sample"]
+    assert last["u_nom"] == 0.0 and last["u"] < 0.5 and last["i"] >= 0.19
+
+
+def test_killed_server_leaves_an_interrupted_run_with_its_samples(start_server, tmp_path):
+    import signal
+
+    srv = start_server(args=["--seed", "5"])
+    with srv.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+    time.sleep(1.5)
+    srv.stop(signal.SIGKILL)
+    again = start_server(db_url=srv.db_url, args=["--seed", "5"])
+    with again.client() as c:
+        got = c.get(f"/api/runs/{run['id']}").json()
+        assert got["status"] == "interrupted"
+        assert got["n_samples"] >= 10
+        text = c.get(f"/api/runs/{run['id']}/samples").text
+    assert len(text.strip().splitlines()) - 1 == got["n_samples"]
+
+
+def test_api_token_guards_state_changes(start_server):
+    srv = start_server(env={"SMASENSE_API_TOKEN": "s3cret"})
+    with srv.client() as c:
+        assert c.get("/api/rig").status_code == 200
+        assert c.post("/api/rig/output", json={"voltage": 1.0}).status_code == 401
+        ok = c.post("/api/rig/output", json={"voltage": 1.0}, headers={"Authorization": "Bearer s3cret"})
+        assert ok.status_code == 200

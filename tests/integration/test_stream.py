@@ -1,0 +1,89 @@
+"""/ws/stream against a real uvicorn server on a free loopback port."""
+
+import time
+
+import pytest
+
+from smasense.columns import COLUMNS, UNITS
+
+from .wsclient import read_stream, rows
+
+
+def test_stream_rate_sequence_and_columns(server):
+    t0 = time.monotonic()
+    hello, messages = read_stream(server.ws_url, 2.5)
+    wall = time.monotonic() - t0
+    assert hello["type"] == "hello" and hello["columns"] == list(COLUMNS) and hello["units"] == UNITS
+    assert hello["rate_hz"] == 20.0
+    samples = [m for m in messages if m["type"] == "samples"]
+    seqs = [m["seq"] for m in samples]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), "seq must increase by one per message"
+    got = rows(messages)
+    assert all(set(r) == set(COLUMNS) for r in got)
+    ts = [r["t"] for r in got]
+    assert all(b - a == pytest.approx(0.05, abs=1e-6) for a, b in zip(ts, ts[1:])), "no tick lost or doubled"
+    # the loop holds its rate: rows per wall second within 15 % of 20 Hz
+    assert len(got) / wall == pytest.approx(20.0, rel=0.15)
+    assert len(samples) / wall <= 32, "at most about 30 messages a second"
+    assert all(r["R"] is not None and r["i"] >= 0.19 for r in got[5:]), "current floor keeps R defined"
+    assert all(r["F_sma"] is not None for r in got if r["theta"] is not None)
+
+
+def test_fast_loop_is_batched_and_subscribe_thins(start_server):
+    srv = start_server(args=["--rate-hz", "200", "--seed", "2"])
+    _, messages = read_stream(srv.ws_url, 2.0)
+    samples = [m for m in messages if m["type"] == "samples"]
+    assert len(rows(messages)) > 300
+    assert len(samples) < 2.0 * 32
+    _, thinned = read_stream(srv.ws_url, 2.0, subscribe={"type": "subscribe", "max_hz": 10})
+    late = rows(thinned[10:])
+    span = late[-1]["t"] - late[0]["t"]
+    assert len(late) / span == pytest.approx(10, rel=0.25)
+
+
+def _stalled_viewer(port: int):
+    """A WebSocket client that completes the handshake and then never reads (tiny receive window)."""
+    import base64
+    import os
+    import socket
+
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 2048)
+    sock.connect(("127.0.0.1", port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall((f"GET /ws/stream HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                  f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n").encode())
+    assert b" 101 " in sock.recv(1024)
+    return sock
+
+
+def _rss_kB(pid: int) -> int:
+    with open(f"/proc/{pid}/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS"))
+
+
+def test_a_stalled_viewer_drops_its_own_oldest_and_others_keep_flowing(start_server):
+    srv = start_server(args=["--rate-hz", "1000", "--seed", "4"])
+    stalled = _stalled_viewer(srv.port)
+    try:
+        with srv.client() as c:
+            def stalled_stats():
+                viewers = c.get("/api/rig").json()["viewers"]
+                return max(viewers, key=lambda v: v["dropped_messages"])
+            deadline = time.monotonic() + 40        # kernel buffers fill first (a few MB)
+            while stalled_stats()["dropped_messages"] == 0 and time.monotonic() < deadline:
+                time.sleep(0.5)
+            first = stalled_stats()
+            rss_early = _rss_kB(srv.proc.pid)
+            time.sleep(4.0)
+            later = stalled_stats()
+            rss_late = _rss_kB(srv.proc.pid)
+            _, healthy = read_stream(srv.ws_url, 1.0)
+            state = c.get("/api/rig").json()
+        assert later["dropped_messages"] > first["dropped_messages"] > 0, "the stalled viewer drops"
+        assert later["queued"] <= later["max_messages"], "its queue stays bounded"
+        assert rss_late - rss_early < 20_000, "server memory does not grow with the stall"
+        assert len(rows(healthy)) > 600, "other viewers keep getting every row"
+        assert state["achieved_rate_hz"] == pytest.approx(1000, rel=0.2), "the loop is not slowed"
+    finally:
+        stalled.close()

@@ -1,0 +1,80 @@
+"""The first simulated rig: physics stepping in time (not canned curves), seeded, behind the Rig protocol."""
+
+import math
+
+import pytest
+
+from smasense.rig.base import SimClock
+from smasense.rig.sim import SimParams, SimulatedRig
+from smasense.rig.sim import physics
+
+
+def run_rig(rig: SimulatedRig, voltage: float, seconds: float, rate_hz: float = 20.0):
+    out = []
+    period = 1.0 / rate_hz
+    t0 = rig.clock.now()
+    for k in range(1, int(seconds * rate_hz) + 1):
+        rig.clock.sleep_until(t0 + k * period)
+        out.append(rig.read())
+        rig.apply(voltage)
+    return out
+
+
+def test_joule_heating_and_cooling_follow_the_thermal_time_constant():
+    p = SimParams()
+    s = physics.initial_state(25.0, p)
+    for _ in range(int(p.thermal_tau_s / p.physics_dt_s)):
+        s = physics.limb_step(s, 1.0 * 1.885, p.physics_dt_s, p, T_amb_C=25.0)   # about 1 A
+    rise_after_tau = s.T_w - 25.0
+    for _ in range(int(20 * p.thermal_tau_s / p.physics_dt_s)):
+        s = physics.limb_step(s, 1.0 * 1.885, p.physics_dt_s, p, T_amb_C=25.0)
+    # first order: 63 % of the final rise after one time constant; about +54 K at 1 A
+    assert rise_after_tau / (s.T_w - 25.0) == pytest.approx(1 - math.exp(-1), abs=0.035)  # R(T) shifts it slightly
+    assert s.T_w - 25.0 == pytest.approx(54.0, abs=6.0)
+
+
+def test_martensite_fraction_is_hysteretic():
+    p = SimParams()
+    heat = physics.initial_phase(25.0, p)
+    xs_heat = {}
+    for T in range(25, 140):
+        heat = physics.phase_update(heat, float(T), 0.0, p)
+        xs_heat[T] = heat.xi
+    cool = heat
+    xs_cool = {}
+    for T in range(140, 24, -1):
+        cool = physics.phase_update(cool, float(T), 0.0, p)
+        xs_cool[T] = cool.xi
+    assert xs_heat[80] == 1.0 and xs_cool[80] == 0.0       # same T, two phases
+    assert xs_heat[120] == 0.0 and xs_cool[40] == 1.0
+
+
+def test_heating_the_wire_bends_the_limb_and_lowers_resistance():
+    rig = SimulatedRig(seed=3, clock=SimClock(None))
+    cold = run_rig(rig, 1.2, 5)[-1]
+    hot = run_rig(rig, 2.45, 90)[-1]
+    assert cold.theta_deg < 2.0 and hot.theta_deg > 30.0
+    assert cold.V_V / cold.i_A > 1.8 and hot.V_V / hot.i_A < 1.75
+    assert hot.T_C > 100.0
+
+
+def test_plate_blocks_the_limb_and_reads_a_force():
+    rig = SimulatedRig(seed=3, clock=SimClock(None), plate_mm=20.0)
+    last = run_rig(rig, 2.45, 90)[-1]
+    theta_c = math.degrees(physics.contact_angle_rad(20.0, rig.p))
+    assert last.theta_deg == pytest.approx(theta_c, abs=1.0)
+    assert last.F_ext_N > 0.02
+
+
+def test_same_seed_same_commands_same_samples():
+    a = run_rig(SimulatedRig(seed=11, clock=SimClock(None)), 2.0, 20)
+    b = run_rig(SimulatedRig(seed=11, clock=SimClock(None)), 2.0, 20)
+    c = run_rig(SimulatedRig(seed=12, clock=SimClock(None)), 2.0, 20)
+    assert a == b
+    assert a != c
+
+
+def test_out_of_range_voltage_is_refused():
+    rig = SimulatedRig(seed=1, clock=SimClock(None))
+    with pytest.raises(ValueError, match="3.2 V"):
+        rig.apply(5.0)
