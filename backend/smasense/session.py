@@ -230,6 +230,7 @@ class Session:
         run = self._run
         try:
             reading = self.rig.read()
+            acquired = time.time()
         except RigError as exc:
             self._set_fault(f"rig: {exc}")
             if run is not None and run.end is None:
@@ -282,10 +283,10 @@ class Session:
             sample["t"] = round(t_rig - run.t0, 9)
             self.recorder.submit(run.id, run.idx, sample)
             run.idx += 1
-            self.broadcaster.publish(run.id, sample)
+            self.broadcaster.publish(run.id, sample, acquired)
         else:
             sample["t"] = round(t_rig - (self._t_session0 or 0.0), 9)
-            self.broadcaster.publish(None, sample)
+            self.broadcaster.publish(None, sample, acquired)
         self.last_sample = sample
         self._end_run_if_requested(run)
         self._estop_ack()

@@ -35,19 +35,20 @@ class Viewer:
         self.dropped_rows = 0
         self._unreported = 0
         self.max_hz: float | None = None
+        self.timing = False                 # include acquisition wall times (benchmarks, latency checks)
         self._next_row_t: float | None = None
         self.wakeup = asyncio.Event()
 
-    def thin(self, rows: list[Sample]) -> list[Sample]:
-        """Keep rows at most ``max_hz`` apart in sample time when the viewer asked for fewer."""
+    def thin(self, rows: list[Sample]) -> list[int] | None:
+        """Indices of rows at most ``max_hz`` apart in sample time; ``None`` keeps them all."""
         if not self.max_hz:
-            return rows
+            return None
         period = 1.0 / self.max_hz
         kept = []
-        for row in rows:
+        for k, row in enumerate(rows):
             t = row.get("t") or 0.0
             if self._next_row_t is None or t >= self._next_row_t or t < self._next_row_t - 10 * period:
-                kept.append(row)
+                kept.append(k)
                 self._next_row_t = t + period * 0.999
         return kept
 
@@ -86,8 +87,8 @@ class Broadcaster:
         self._task: asyncio.Task | None = None
 
     # --- called from any thread ---------------------------------------------------------------
-    def publish(self, run_id: int | None, sample: Sample) -> None:
-        self._pending.append(("row", run_id, sample))
+    def publish(self, run_id: int | None, sample: Sample, acquired_unix: float | None = None) -> None:
+        self._pending.append(("row", run_id, (sample, acquired_unix)))
 
     def event(self, name: str, **data: Any) -> None:
         self._pending.append(("event", name, data))
@@ -122,25 +123,30 @@ class Broadcaster:
         """Pending items as messages: consecutive rows of one run form one ``samples`` message."""
         messages: list[dict] = []
         rows: list[Sample] = []
+        walls: list[float | None] = []
         run: Any = object()
+
+        def close_batch() -> None:
+            nonlocal rows, walls
+            if rows:
+                messages.append({"type": "samples", "run_id": run, "rows": rows, "acquired_unix": walls})
+                rows, walls = [], []
+
         while True:
             try:
                 kind, a, b = self._pending.popleft()
             except IndexError:
                 break
             if kind == "row":
-                if rows and a != run:
-                    messages.append({"type": "samples", "run_id": run, "rows": rows})
-                    rows = []
+                if a != run:
+                    close_batch()
                 run = a
-                rows.append(b)
+                rows.append(b[0])
+                walls.append(b[1])
             else:
-                if rows:
-                    messages.append({"type": "samples", "run_id": run, "rows": rows})
-                    rows = []
+                close_batch()
                 messages.append({"type": "event", "event": a, **b})
-        if rows:
-            messages.append({"type": "samples", "run_id": run, "rows": rows})
+        close_batch()
         return messages
 
     def flush_once(self) -> int:
@@ -148,10 +154,15 @@ class Broadcaster:
         for viewer in list(self.viewers.values()):
             for message in messages:
                 if message["type"] == "samples":
-                    rows = viewer.thin(message["rows"])
-                    if not rows:
+                    keep = viewer.thin(message["rows"])
+                    if keep is not None and not keep:
                         continue
-                    message = {**message, "rows": rows}
+                    rows, walls = message["rows"], message["acquired_unix"]
+                    if keep is not None:
+                        rows, walls = [rows[k] for k in keep], [walls[k] for k in keep]
+                    message = {"type": "samples", "run_id": message["run_id"], "rows": rows}
+                    if viewer.timing:
+                        message["acquired_unix"] = walls
                 viewer.offer(message)
         return len(messages)
 

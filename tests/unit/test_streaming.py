@@ -25,6 +25,7 @@ async def test_one_message_per_flush_per_run_whatever_the_row_count():
     msgs = v.take()
     assert [m["type"] for m in msgs] == ["samples", "samples", "event", "samples"]
     assert len(msgs[0]["rows"]) == 500 and msgs[1]["run_id"] == 7
+    assert "acquired_unix" not in msgs[0], "timing only on request"
     assert [m["seq"] for m in msgs if m["type"] == "samples"] == [1, 2, 3]
 
 

@@ -41,7 +41,7 @@ async def stream(ws: WebSocket) -> None:
 
 
 async def _receive(ws: WebSocket, viewer) -> None:
-    """Client messages: ``{"type": "subscribe", "max_hz": n}``; anything else is answered with an error."""
+    """Client messages: ``{"type": "subscribe", "max_hz": n, "timing": bool}``; anything else is answered with an error."""
     try:
         while True:
             text = await ws.receive_text()
@@ -53,6 +53,7 @@ async def _receive(ws: WebSocket, viewer) -> None:
                 if max_hz is not None and not (isinstance(max_hz, (int, float)) and max_hz > 0):
                     raise ValueError("max_hz must be a positive number or null")
                 viewer.max_hz = float(max_hz) if max_hz else None
+                viewer.timing = bool(msg.get("timing", False))
             except (ValueError, AttributeError) as exc:
                 viewer.offer({"type": "event", "event": "error", "reason": f"bad client message: {exc}"})
     except WebSocketDisconnect:

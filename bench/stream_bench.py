@@ -1,0 +1,131 @@
+"""Loop rate and sample-to-viewer latency of a real server with many viewers (issue 2).
+
+    python bench/stream_bench.py [--seconds 20]
+
+Starts `smasense serve` on a free loopback port, connects viewers, and reports
+(1) at 1 kHz with 10 viewers: the loop's achieved rate and the server's CPU use;
+(2) at 100 Hz with 10 viewers: latency from acquisition to receipt in the viewer, p50/p99.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import httpx
+import websockets
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def proc_cpu_s(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def start_server(rate_hz: float, tmp: str) -> tuple[subprocess.Popen, int]:
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "smasense.cli", "serve", "--port", str(port), "--rate-hz",
+                             str(rate_hz), "--db", f"sqlite:///{tmp}/bench-{port}.db", "--log-level", "warning",
+                             "--seed", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(300):
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=1).status_code == 200:
+                return proc, port
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    proc.kill()
+    raise RuntimeError("server did not start")
+
+
+async def viewer(port: int, seconds: float, latencies: list[float] | None, counts: list[int]) -> None:
+    async with websockets.connect(f"ws://127.0.0.1:{port}/ws/stream", max_size=None) as ws:
+        await ws.recv()
+        await ws.send(json.dumps({"type": "subscribe", "max_hz": None, "timing": latencies is not None}))
+        deadline = time.monotonic() + seconds
+        n = 0
+        while time.monotonic() < deadline:
+            try:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=deadline - time.monotonic()))
+            except asyncio.TimeoutError:
+                break
+            now = time.time()
+            if msg["type"] == "samples":
+                n += len(msg["rows"])
+                if latencies is not None and msg.get("acquired_unix"):
+                    latencies.extend(now - a for a in msg["acquired_unix"] if a is not None)
+        counts.append(n)
+
+
+async def viewers(port: int, n: int, seconds: float, latencies=None) -> list[int]:
+    counts: list[int] = []
+    await asyncio.gather(*(viewer(port, seconds, latencies, counts) for _ in range(n)))
+    return counts
+
+
+def pct(values: list[float], q: float) -> float:
+    values = sorted(values)
+    return values[min(len(values) - 1, int(q * len(values)))]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--viewers", type=int, default=10)
+    args = ap.parse_args()
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        proc, port = start_server(1000, tmp)
+        try:
+            time.sleep(2)
+            cpu0, wall0 = proc_cpu_s(proc.pid), time.monotonic()
+            ticks0 = httpx.get(f"http://127.0.0.1:{port}/api/rig").json()["ticks"]
+            counts = asyncio.run(viewers(port, args.viewers, args.seconds))
+            state = httpx.get(f"http://127.0.0.1:{port}/api/rig").json()
+            wall = time.monotonic() - wall0
+            results["1kHz"] = {
+                "target_hz": 1000, "viewers": args.viewers, "seconds": round(wall, 1),
+                "achieved_hz_mean": round((state["ticks"] - ticks0) / wall, 1),
+                "achieved_hz_last_200_ticks": round(state["achieved_rate_hz"], 1),
+                "overruns": state["overruns"],
+                "server_cpu_percent_of_one_core": round(100 * (proc_cpu_s(proc.pid) - cpu0) / wall, 1),
+                "loop_thread_cpu_percent": round(100 * state["cpu_fraction"], 1),
+                "rows_per_viewer_per_s": round(statistics.mean(counts) / args.seconds, 1),
+            }
+        finally:
+            proc.terminate()
+            proc.wait()
+        proc, port = start_server(100, tmp)
+        try:
+            time.sleep(2)
+            lat: list[float] = []
+            asyncio.run(viewers(port, args.viewers, args.seconds, lat))
+            results["100Hz_latency"] = {
+                "target_hz": 100, "viewers": args.viewers, "rows_measured": len(lat),
+                "p50_ms": round(1000 * pct(lat, 0.50), 1), "p99_ms": round(1000 * pct(lat, 0.99), 1),
+                "max_ms": round(1000 * max(lat), 1),
+            }
+        finally:
+            proc.terminate()
+            proc.wait()
+    print(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
