@@ -34,8 +34,8 @@ class SimParams(BaseModel):
     d_mm: float = _p(0.508, "wire diameter, Flexinol 0.020 in; paper", gt=0)
     D_mm: float = _p(3.0, "coil mean diameter; estimate", gt=0)
     n_turns: float = _p(42.0, "active turns; estimate", gt=0)
-    delta0_mm: float = _p(14.4, "installed pre-extension; calibrated for about 2.5 N at 150 C", gt=0)
-    L_wire_m: float = _p(0.40, "wire length; calibrated for R_cold about 1.85 ohm", gt=0)
+    delta0_mm: float = _p(15.6, "installed pre-extension; calibrated: coil caps near 2.66 N (45 deg), 2.5 N at ~145 C wire", gt=0)
+    L_wire_m: float = _p(0.39, "wire length; calibrated: R about 1.80 ohm cold, 1.66-1.68 hot", gt=0)
     R_lead_ohm: float = _p(0.0, "lead and contact resistance; calibration knob", ge=0)
 
     # Phase transformation (90 C Flexinol)
@@ -43,8 +43,9 @@ class SimParams(BaseModel):
     A_f_C: float = _p(98.0, "austenite finish; typical Dynalloy HT")
     M_s_C: float = _p(72.0, "martensite start; typical Dynalloy HT")
     M_f_C: float = _p(62.0, "martensite finish; typical Dynalloy HT")
-    C_A_MPa_per_C: float = _p(10.3, "stress influence coefficient; Gilardi 2010, Brinson 1993", gt=0)
-    C_M_MPa_per_C: float = _p(10.3, "stress influence coefficient; Gilardi 2010, Brinson 1993", gt=0)
+    C_A_MPa_per_C: float = _p(5.0, "stress influence coefficient; Gilardi 2010 uses 10.3 (typical 6-13); "
+                              "5 calibrated so the coil keeps gaining force up to about 150 C", gt=0)
+    C_M_MPa_per_C: float = _p(5.0, "stress influence coefficient; as C_A", gt=0)
     E_A_MPa: float = _p(75e3, "austenite modulus; Gilardi 2010", gt=0)
     E_M_MPa: float = _p(28e3, "martensite modulus; Gilardi 2010", gt=0)
     nu: float = _p(0.33, "Poisson ratio; Dynalloy", gt=0, lt=0.5)
