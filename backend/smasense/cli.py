@@ -36,6 +36,44 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from .control.plans import BabblingParams, ThermalCalibrationParams
+    from .simulate import calibrate_thermal, new_sim_rig, simulate_babbling
+    from .storage.export import write_samples
+
+    out = Path(args.out)
+    if out.suffix not in (".csv", ".parquet"):
+        print("smasense simulate: --out must end in .csv or .parquet", file=sys.stderr)
+        return 2
+    with tqdm(total=args.duration, unit="sim s", disable=args.quiet or not sys.stderr.isatty() and not args.progress,
+              mininterval=0.5) as bar:
+        def progress(t: float) -> None:
+            bar.update(max(0.0, min(t, args.duration) - bar.n))
+
+        if args.kind == "babbling":
+            try:
+                params = BabblingParams(T_max=args.t_max, plate_mm=args.plate_mm, duration_s=args.duration,
+                                        seed=args.seed, hold_s=args.hold_s, gamma=args.gamma)
+            except Exception as exc:
+                print(f"smasense simulate: {exc}", file=sys.stderr)
+                return 2
+            samples, info = simulate_babbling(params, seed=args.seed, rate_hz=args.rate_hz, progress=progress)
+        else:
+            hold = args.duration / 9
+            rig = new_sim_rig(args.seed, plate_mm=args.plate_mm)
+            _, samples = calibrate_thermal(rig, rate_hz=args.rate_hz, params=ThermalCalibrationParams(hold_s=hold),
+                                           progress=progress)
+            info = {"end_reason": "completed"}
+        bar.update(args.duration - bar.n)
+    write_samples(samples, out)
+    print(f"wrote {len(samples)} samples ({samples[-1]['t']:.1f} s simulated) to {out}: {info['end_reason']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smasense", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -50,6 +88,21 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--seed", type=int, help="simulator seed (SMASENSE_SIM_SEED)")
     serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     serve.set_defaults(func=_serve)
+
+    sim = sub.add_parser("simulate", help="write a simulated dataset without a server, as fast as possible")
+    sim.add_argument("--kind", choices=["babbling", "thermal_calibration"], default="babbling")
+    sim.add_argument("--duration", type=float, default=600.0, help="simulated seconds")
+    sim.add_argument("--t-max", type=float, default=100.0, help="supervisor T_max, degC")
+    sim.add_argument("--gamma", type=float, default=0.8)
+    sim.add_argument("--hold-s", type=float, default=60.0, help="hold per setpoint, s")
+    sim.add_argument("--plate-mm", type=float, default=None, help="plate distance, mm (default: no plate)")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--rate-hz", type=float, default=20.0)
+    sim.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
+    sim.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
+    sim.add_argument("--quiet", action="store_true")
+    sim.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
+    sim.set_defaults(func=_simulate)
     return parser
 
 

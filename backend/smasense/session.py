@@ -14,12 +14,13 @@ import time
 import uuid
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any
 
 from .columns import COLUMNS, UNITS, Sample
+from .control.step import ControlStep
+from .control.supervisor import Supervisor
 from .control.trip import HardTrip
-from .estimation.beam import f_sma_from_theta_deg
-from .rig.base import Reading, Rig, RigError
+from .rig.base import Rig, RigError
 from .storage import Storage
 from .storage.recorder import Recorder
 from .streaming import Broadcaster
@@ -27,7 +28,7 @@ from .streaming import Broadcaster
 log = logging.getLogger(__name__)
 
 MANUAL_KINDS = ("manual", "contact_test")   # runs during which the operator commands the output
-RUN_KINDS = ("manual",)                      # kinds this build can start
+RUN_KINDS = ("manual", "contact_test", "thermal_calibration", "babbling")   # kinds the session can start
 
 
 class RunConflict(RuntimeError):
@@ -51,7 +52,9 @@ class ActiveRun:
     idx: int = 0
     end: tuple[str, str] | None = None  # (status, reason) requested
     ended: threading.Event = field(default_factory=threading.Event)
-    controller: Callable[[Sample], float] | None = None
+    plan: Any = None                    # a control.plans plan; None: the operator's manual voltage
+    supervisor: Supervisor | None = None
+    last_progress_t: float = -1e9
 
 
 class Session:
@@ -64,9 +67,8 @@ class Session:
         self.recorder = Recorder(storage)
         self.rate_hz = rate_hz
         self.period = 1.0 / rate_hz
-        self.trip = trip or HardTrip()
-        self.current_floor_A = current_floor_A
         self.description = rig.describe()
+        self.step = ControlStep(self.description, trip or HardTrip(), current_floor_A)
         self.manual_V = 0.0
         self.fault: str | None = None
         self.last_sample: Sample | None = None
@@ -80,8 +82,6 @@ class Session:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._t_session0: float | None = None
-        self._last_T: tuple[float, float] | None = None    # (T, t) of the last valid reading
-        self._last_R: float | None = None
         self._wall_ticks: deque[float] = deque(maxlen=200)
         self._cpu0 = (0.0, 0.0)
         self.cpu_fraction = 0.0
@@ -130,14 +130,15 @@ class Session:
             run.ended.wait(timeout=10)
         return {"aborted_run_id": run.id if run else None, "reason": reason}
 
-    def start_run(self, kind: str, params: dict, *, controller: Callable[[Sample], float] | None = None,
-                  units: dict | None = None) -> dict:
+    def start_run(self, kind: str, params: dict, *, plan: Any = None, supervisor: Supervisor | None = None,
+                  units: dict | None = None, **record_fields) -> dict:
+        """Record a run; with a ``plan`` the run commands the rig, else the operator does."""
         with self._lock:
             if self._run is not None:
                 raise RunConflict(f"run {self._run.id} is {self._run.kind} and still running")
             record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id,
-                                             units=units or dict(UNITS))
-            self._run = ActiveRun(record["id"], kind, params, controller=controller)
+                                             units=units or dict(UNITS), **record_fields)
+            self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor)
             return record
 
     def stop_run(self, run_id: int, *, status: str = "stopped", reason: str = "stopped by user") -> dict:
@@ -165,11 +166,19 @@ class Session:
             "achieved_rate_hz": self.achieved_rate_hz(), "cpu_fraction": self.cpu_fraction,
             "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
             "manual_V": self.manual_V, "fault": self.fault,
-            "run": {"id": run.id, "kind": run.kind} if run else None,
+            "run": self._run_state(run),
             "last_sample": self.last_sample, "columns": list(COLUMNS), "units": UNITS,
             "recorder": {"written": self.recorder.written, "dropped": self.recorder.dropped,
                          "errors": self.recorder.errors},
         }
+
+    def _run_state(self, run: ActiveRun | None) -> dict | None:
+        if run is None:
+            return None
+        out = {"id": run.id, "kind": run.kind, "n_samples": run.idx}
+        if run.plan is not None and run.t0 is not None and self.last_sample is not None:
+            out["progress"] = run.plan.progress(self.last_sample.get("t") or 0.0)
+        return out
 
     def achieved_rate_hz(self) -> float | None:
         ticks = self._wall_ticks
@@ -207,13 +216,9 @@ class Session:
             k += 1
         self._floor_output()
 
-    def _floor_voltage(self) -> float:
-        R = self._last_R or self.description.R_nominal_ohm
-        return min(self.description.V_max_V, self.current_floor_A * R * 1.03)
-
     def _floor_output(self) -> None:
         try:
-            self.rig.apply(self._floor_voltage())
+            self.rig.apply(self.step.floor_V)
         except Exception:
             log.exception("could not set the output to the floor")
 
@@ -239,51 +244,47 @@ class Session:
             self._estop_ack()
             return
         t_rig = reading.t_s
-        R = reading.V_V / reading.i_A if reading.V_V is not None and reading.i_A and reading.i_A > 1e-3 else None
-        if R is not None:
-            self._last_R = R
-
-        trip = self.trip.check(reading.T_C, t_rig, *(self._last_T or (None, None)))
-        if reading.T_C is not None and trip is None:
-            self._last_T = (reading.T_C, t_rig)
+        sample, trip = self.step.measure(reading)
         if trip is not None:
             self.manual_V = 0.0
             if run is not None and run.end is None:
                 run.end = ("aborted", f"hard trip: {trip}")
         self._set_fault(trip)
-
-        if self._estop.is_set():
+        estop = self._estop.is_set()
+        if estop:
             self.manual_V = 0.0
-
-        sample: Sample = dict.fromkeys(COLUMNS)
-        sample.update(V=reading.V_V, i=reading.i_A, R=R, T=reading.T_C, theta=reading.theta_deg,
-                      F_ext=reading.F_ext_N)
-        sample["F_sma"] = f_sma_from_theta_deg(reading.theta_deg) if reading.theta_deg is not None else None
-
-        if run is not None and run.controller is not None and run.end is None:
-            u_nom = float(run.controller(sample))
-        else:
-            u_nom = self.manual_V
-        floor = self._floor_voltage()
-        u = u_nom
-        if trip is not None or self._estop.is_set():
-            u = floor
-        u = min(max(u, floor), self.description.V_max_V)
-        try:
-            self.rig.apply(u)
-        except (RigError, ValueError) as exc:
-            self._set_fault(f"rig: {exc}")
-        sample["u_nom"] = u_nom
-        sample["u"] = u
 
         if run is not None and run.t0 is None and run.end is None:
             run.t0 = t_rig
             self.broadcaster.event("run_started", run_id=run.id, kind=run.kind, params=run.params)
-        if run is not None and run.t0 is not None and run.end is None:
-            sample["t"] = round(t_rig - run.t0, 9)
+        recording = run is not None and run.t0 is not None and run.end is None
+        t_run = t_rig - run.t0 if recording else None
+
+        setpoint = None
+        if recording and run.plan is not None:
+            cmd = run.plan.command(t_run, sample)
+            u_nom, setpoint = cmd.u_nom, cmd.setpoint
+        else:
+            u_nom = self.manual_V
+        supervisor = run.supervisor if recording else None
+        u = self.step.command(u_nom, supervisor=supervisor, tripped=trip is not None or estop)
+        try:
+            self.rig.apply(u)
+        except (RigError, ValueError) as exc:
+            self._set_fault(f"rig: {exc}")
+        sample.update(u_nom=u_nom, u=u, setpoint=setpoint)
+
+        if recording:
+            sample["t"] = round(t_run, 9)
             self.recorder.submit(run.id, run.idx, sample)
             run.idx += 1
             self.broadcaster.publish(run.id, sample, acquired)
+            if run.plan is not None:
+                if t_run - run.last_progress_t >= 1.0:
+                    run.last_progress_t = t_run
+                    self.broadcaster.event("progress", run_id=run.id, **run.plan.progress(t_run))
+                if run.plan.done(t_run) and run.end is None:
+                    run.end = ("completed", "plan finished")
         else:
             sample["t"] = round(t_rig - (self._t_session0 or 0.0), 9)
             self.broadcaster.publish(None, sample, acquired)

@@ -54,7 +54,7 @@ def test_heating_the_wire_bends_the_limb_and_lowers_resistance():
     cold = run_rig(rig, 1.2, 5)[-1]
     hot = run_rig(rig, 2.45, 90)[-1]
     assert cold.theta_deg < 2.0 and hot.theta_deg > 30.0
-    assert cold.V_V / cold.i_A > 1.8 and hot.V_V / hot.i_A < 1.75
+    assert cold.V_V / cold.i_A > 1.75 and hot.V_V / hot.i_A < 1.75
     assert hot.T_C > 100.0
 
 

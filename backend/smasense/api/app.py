@@ -20,10 +20,11 @@ from ..control.trip import HardTrip
 from ..rig.base import Rig
 from ..rig.factory import build_rig
 from ..session import CommandRejected, ControlConflict, RunConflict, Session
-from ..storage import RunNotFound, Storage
+from ..experiments import ParamError
+from ..storage import ModelNotFound, RunNotFound, Storage
 from ..streaming import Broadcaster
 from . import ws
-from .routes import health, runs
+from .routes import health, runs, thermal
 from .routes import rig as rig_routes
 
 log = logging.getLogger(__name__)
@@ -62,6 +63,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(health.router)
     app.include_router(rig_routes.router)
     app.include_router(runs.router)
+    app.include_router(thermal.router)
     app.include_router(ws.router)
     _errors(app)
     _frontend(app, settings.frontend_dir)
@@ -75,6 +77,12 @@ def _errors(app: FastAPI) -> None:
         return handle
 
     app.add_exception_handler(RunNotFound, handler(status.HTTP_404_NOT_FOUND))
+    app.add_exception_handler(ModelNotFound, handler(status.HTTP_404_NOT_FOUND))
+
+    async def param_error(_request: Request, exc: ParamError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)
+
+    app.add_exception_handler(ParamError, param_error)
     app.add_exception_handler(RunConflict, handler(status.HTTP_409_CONFLICT))
     app.add_exception_handler(ControlConflict, handler(status.HTTP_409_CONFLICT))
     app.add_exception_handler(CommandRejected, handler(status.HTTP_422_UNPROCESSABLE_CONTENT))

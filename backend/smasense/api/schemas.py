@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 RunKind = Literal["babbling", "thermal_calibration", "manual", "contact_test", "imported"]
 RunStatus = Literal["pending", "running", "completed", "stopped", "aborted", "interrupted", "failed"]
@@ -46,8 +46,31 @@ class SimScenario(Strict):
 
 
 class SimPush(Strict):
-    force_N: float = Field(..., gt=0.0, le=2.0)
+    """A finger push: a force pulse (``force_N``) or a compliant pad pressed in (``mode: "pad"``)."""
+
+    mode: Literal["pulse", "pad"] = "pulse"
+    force_N: float | None = Field(None, gt=0.0, le=2.0, description="peak tip force of a pulse, N")
     duration_s: float = Field(..., gt=0.05, le=30.0)
+    depth_mm: float | None = Field(None, gt=0.0, le=60.0, description="pad: how far it presses in, mm")
+    stiffness_N_per_mm: float = Field(0.8, gt=0.0, le=5.0, description="pad stiffness, N/mm (0.5-1 is a fingertip)")
+
+    @model_validator(mode="after")
+    def _what_the_mode_needs(self) -> "SimPush":
+        if self.mode == "pulse" and self.force_N is None:
+            raise ValueError("a pulse push needs force_N")
+        if self.mode == "pad" and self.depth_mm is None:
+            raise ValueError("a pad push needs depth_mm")
+        return self
+
+
+class SimFaults(Strict):
+    """Injected faults of the simulated rig; omitted fields keep their state."""
+
+    tc_open: bool | None = None
+    tc_dropout_prob: float | None = Field(None, ge=0.0, le=1.0)
+    camera_lost: bool | None = None
+    psu_disconnected: bool | None = None
+    current_stuck_A: float | None = Field(None, ge=0.0, le=5.0, description="null un-sticks it")
 
 
 class Health(BaseModel):
@@ -56,3 +79,7 @@ class Health(BaseModel):
     rig: str
     db: str
     version: str
+
+
+class ThermalFitRequest(Strict):
+    run_ids: list[int] = Field(..., min_length=1, max_length=1000)

@@ -1,5 +1,5 @@
 """Storage: SQLAlchemy tables and queries for runs and samples (SQLite by default, PostgreSQL by URL)."""
 
-from .db import Storage, RunNotFound
+from .db import ModelNotFound, RunNotFound, Storage
 
-__all__ = ["Storage", "RunNotFound"]
+__all__ = ["ModelNotFound", "RunNotFound", "Storage"]

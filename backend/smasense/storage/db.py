@@ -13,7 +13,7 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session as OrmSession, sessionmaker
 
 from ..columns import COLUMNS, Sample
-from .tables import SAMPLE_TABLE, Base, RunRow
+from .tables import SAMPLE_TABLE, Base, RunRow, ThermalModelRow
 
 log = logging.getLogger(__name__)
 
@@ -22,6 +22,22 @@ ACTIVE_STATUSES = ("pending", "running")
 
 class RunNotFound(LookupError):
     pass
+
+
+class ModelNotFound(LookupError):
+    pass
+
+
+def thermal_to_dict(row: ThermalModelRow, *, preview: bool = False) -> dict:
+    out = {"id": row.id, "created_at": row.created_at.isoformat() + "Z", "a1": row.a1, "a2": row.a2,
+           "a3": row.a3, "dt_s": row.dt_s, "rate_hz": 1.0 / row.dt_s, "rmse_C": row.rmse_C,
+           "n_pairs": row.n_pairs, "run_ids": row.run_ids, "u_unit": row.u_unit}
+    extra = dict(row.extra or {})
+    fit_preview = extra.pop("preview", None)
+    out.update(extra)
+    if preview:
+        out["preview"] = fit_preview
+    return out
 
 
 def utcnow() -> datetime:
@@ -127,6 +143,30 @@ class Storage:
                 row.n_samples = db.scalar(select(func.count()).select_from(SAMPLE_TABLE)
                                           .where(SAMPLE_TABLE.c.run_id == row.id)) or 0
             return [r.id for r in rows]
+
+    # --- thermal models -------------------------------------------------------------------------
+    def add_thermal_model(self, *, a1, a2, a3, dt_s, rmse_C, n_pairs, run_ids, u_unit="V", extra=None) -> dict:
+        with self._sessions.begin() as db:
+            row = ThermalModelRow(created_at=utcnow(), a1=a1, a2=a2, a3=a3, dt_s=dt_s, rmse_C=rmse_C,
+                                  n_pairs=n_pairs, run_ids=list(run_ids), u_unit=u_unit, extra=extra or {})
+            db.add(row)
+            db.flush()
+            return thermal_to_dict(row, preview=True)
+
+    def get_thermal_model(self, model_id: int, *, preview: bool = True) -> dict:
+        with self._sessions() as db:
+            row = db.get(ThermalModelRow, model_id)
+            if row is None:
+                raise ModelNotFound(f"thermal model {model_id} not found")
+            return thermal_to_dict(row, preview=preview)
+
+    def list_thermal_models(self) -> list[dict]:
+        with self._sessions() as db:
+            return [thermal_to_dict(r) for r in db.scalars(select(ThermalModelRow).order_by(ThermalModelRow.id.desc()))]
+
+    def latest_thermal_model(self) -> dict | None:
+        models = self.list_thermal_models()
+        return models[0] if models else None
 
     # --- samples ------------------------------------------------------------------------------
     def insert_samples(self, rows: Iterable[tuple[int, int, Sample]]) -> int:

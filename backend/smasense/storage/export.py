@@ -40,3 +40,17 @@ def parquet_bytes(samples: Iterable[Sample], columns: tuple[str, ...] = COLUMNS,
     buf = io.BytesIO()
     pq.write_table(table, buf)
     return buf.getvalue()
+
+
+def write_samples(samples: list[Sample], path, columns: tuple[str, ...] = COLUMNS) -> None:
+    """Write samples to ``path`` as CSV or Parquet, by its suffix."""
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".parquet":
+        path.write_bytes(parquet_bytes(samples, columns))
+    else:
+        with open(path, "w", newline="") as f:
+            for chunk in csv_lines(samples, columns):
+                f.write(chunk)

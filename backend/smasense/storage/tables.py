@@ -33,6 +33,22 @@ class RunRow(Base):
     session_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
 
 
+class ThermalModelRow(Base):
+    __tablename__ = "thermal_models"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    created_at: Mapped[datetime]
+    a1: Mapped[float] = mapped_column(Float)
+    a2: Mapped[float] = mapped_column(Float)
+    a3: Mapped[float] = mapped_column(Float)
+    dt_s: Mapped[float] = mapped_column(Float)
+    rmse_C: Mapped[float] = mapped_column(Float)
+    n_pairs: Mapped[int] = mapped_column(Integer)
+    run_ids: Mapped[list] = mapped_column(JSON)
+    u_unit: Mapped[str] = mapped_column(String(16), default="V")
+    extra: Mapped[dict] = mapped_column(JSON, default=dict)   # residual stats, fit preview for the page
+
+
 # SQL identifiers are case-insensitive, so "t" and "T" need distinct column names in the database.
 DB_COLUMN: dict[str, str] = {c: {"t": "t_s", "T": "temp_c"}.get(c, c) for c in COLUMNS}
 

@@ -1,11 +1,13 @@
 """Rig routes: state, emergency stop, manual output, and the simulator's scenario and pushes."""
 
+from dataclasses import asdict
+
 from fastapi import APIRouter, HTTPException, Request, status
 
 from ...rig.sim import SimulatedRig
 from ...session import Session
 from ..deps import SessionDep, Writer
-from ..schemas import OutputCommand, SimPush, SimScenario
+from ..schemas import OutputCommand, SimFaults, SimPush, SimScenario
 
 router = APIRouter(prefix="/api/rig", tags=["rig"])
 
@@ -23,7 +25,7 @@ def rig_state(session: SessionDep, request: Request) -> dict:
     if isinstance(session.rig, SimulatedRig):
         rig = session.rig
         state["sim"] = {"plate_mm": rig.plate_mm, "T_amb_C": rig.T_amb_C, "noise": rig.noise.enabled,
-                        "speed": getattr(rig.clock, "speed", None)}
+                        "speed": getattr(rig.clock, "speed", None), "faults": asdict(rig.faults)}
     return state
 
 
@@ -48,5 +50,15 @@ def set_scenario(scenario: SimScenario, session: SessionDep) -> dict:
 
 @router.post("/sim/push", dependencies=Writer)
 def push(cmd: SimPush, session: SessionDep) -> dict:
-    _sim(session).push(cmd.force_N, cmd.duration_s)
-    return {"force_N": cmd.force_N, "duration_s": cmd.duration_s}
+    rig = _sim(session)
+    if cmd.mode == "pulse":
+        rig.push(cmd.force_N, cmd.duration_s)
+    else:
+        rig.press(cmd.depth_mm, cmd.duration_s, cmd.stiffness_N_per_mm)
+    return cmd.model_dump()
+
+
+@router.put("/sim/faults", dependencies=Writer)
+def set_faults(faults: SimFaults, session: SessionDep) -> dict:
+    changes = {k: getattr(faults, k) for k in faults.model_fields_set}
+    return asdict(_sim(session).set_faults(**changes))

@@ -2,11 +2,11 @@
 
 from typing import Literal
 
-from fastapi import APIRouter, HTTPException, Query, Response, status
+from fastapi import APIRouter, Query, Response, status
 from fastapi.responses import StreamingResponse
 
 from ...columns import COLUMNS
-from ...session import RUN_KINDS
+from ...experiments import start_experiment
 from ...storage.export import csv_lines, parquet_bytes
 from ..deps import SessionDep, StorageDep, Writer
 from ..schemas import RunCreate, RunPublic
@@ -16,10 +16,7 @@ router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 @router.post("", response_model=RunPublic, status_code=status.HTTP_201_CREATED, dependencies=Writer)
 def start_run(body: RunCreate, session: SessionDep) -> dict:
-    if body.kind not in RUN_KINDS:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT,
-                            f"run kind {body.kind!r} cannot be started here; startable kinds: {', '.join(RUN_KINDS)}")
-    return session.start_run(body.kind, body.params)
+    return start_experiment(session, body.kind, body.params)
 
 
 @router.get("", response_model=list[RunPublic])

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
+from typing import Callable
 
 from .params import SimParams
 
@@ -131,6 +133,7 @@ def tip_jacobian_mm(theta: float, L_mm: float) -> float:
 THETA_MAX_RAD = 1.1  # F_el rises monotonically up to about 1.166 rad
 
 
+@lru_cache(maxsize=256)
 def contact_angle_rad(plate_mm: float, p: SimParams) -> float:
     """Angle at which the tip meets a plate ``plate_mm`` from its neutral position (bisection)."""
     if plate_mm >= tip_offset_mm(THETA_MAX_RAD, p.L_mm):
@@ -145,29 +148,42 @@ def contact_angle_rad(plate_mm: float, p: SimParams) -> float:
     return 0.5 * (lo + hi)
 
 
-def _net_moment_arm_force(theta: float, xi: float, push_N: float, p: SimParams) -> float:
-    """Coil force minus what holds the limb at theta (elastic + tip push mapped to the coil)."""
+TipLoad = Callable[[float], float]   # tip force (N) pushing the limb back, as a function of theta (rad)
+
+
+def no_load(_theta: float) -> float:
+    return 0.0
+
+
+def _net_force(theta: float, xi: float, load: TipLoad, p: SimParams) -> float:
+    """Coil force minus what holds the limb at theta (elastic + tip load mapped to the coil line)."""
     f_coil = coil_force_N(p.delta0_mm - p.w_mm * theta, xi, p)
-    return f_coil - elastic_force_N(theta, p.zeta_N) - push_N * tip_jacobian_mm(theta, p.L_mm) / p.w_mm
+    return f_coil - elastic_force_N(theta, p.zeta_N) - load(theta) * tip_jacobian_mm(theta, p.L_mm) / p.w_mm
 
 
-def free_equilibrium_rad(xi: float, push_N: float, p: SimParams) -> float:
-    """Bending angle where coil force balances the elastic limb and any tip push (>= 0)."""
-    if _net_moment_arm_force(0.0, xi, push_N, p) <= 0.0:
+def free_equilibrium_rad(xi: float, load: TipLoad, p: SimParams, hi: float = THETA_MAX_RAD) -> float:
+    """Bending angle in [0, hi] where the coil balances the elastic limb and the tip load.
+
+    The net force falls monotonically with theta on [0, THETA_MAX_RAD], so bisection finds the
+    unique root; the angle is clamped to ``hi`` (a plate) when the root lies beyond it.
+    """
+    if _net_force(0.0, xi, load, p) <= 0.0:
         return 0.0
-    lo, hi = 0.0, THETA_MAX_RAD
-    for _ in range(36):
+    if _net_force(hi, xi, load, p) >= 0.0:
+        return hi
+    lo = 0.0
+    for _ in range(32):
         mid = 0.5 * (lo + hi)
-        if _net_moment_arm_force(mid, xi, push_N, p) > 0.0:
+        if _net_force(mid, xi, load, p) > 0.0:
             lo = mid
         else:
             hi = mid
     return 0.5 * (lo + hi)
 
 
-def plate_force_N(theta_c: float, xi: float, push_N: float, p: SimParams) -> float:
-    """Normal force on a plate blocking the tip at theta_c: ``w (F_coil - F_el)/J - push``."""
-    net = _net_moment_arm_force(theta_c, xi, push_N, p)
+def plate_force_N(theta_c: float, xi: float, load: TipLoad, p: SimParams) -> float:
+    """Normal force on a plate blocking the tip at theta_c: ``w (F_coil - F_el)/J`` less the tip load."""
+    net = _net_force(theta_c, xi, load, p)
     return max(0.0, net * p.w_mm / tip_jacobian_mm(theta_c, p.L_mm))
 
 
@@ -214,29 +230,31 @@ class LimbState:
 
 def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
     phase = initial_phase(T_amb_C, p)
-    theta = free_equilibrium_rad(phase.xi, 0.0, p)
+    theta = free_equilibrium_rad(phase.xi, no_load, p)
     f = coil_force_N(p.delta0_mm - p.w_mm * theta, phase.xi, p)
     return LimbState(T_amb_C, T_amb_C, phase, theta, f, 0.0,
                      wire_resistance_ohm(T_amb_C, phase.xi, wire_stress_MPa(f, p), p))
 
 
 def limb_step(s: LimbState, voltage_V: float, dt_s: float, p: SimParams, *, T_amb_C: float,
-              plate_mm: float | None = None, push_N: float = 0.0) -> LimbState:
-    """One physics step: Joule heating at the applied voltage, phase, mechanics, resistance."""
+              plate_mm: float | None = None, load: TipLoad = no_load) -> LimbState:
+    """One physics step: Joule heating at the applied voltage, phase, mechanics, resistance.
+
+    ``load(theta)`` is a tip force pushing the limb back (a finger); ``plate_mm`` a rigid plate.
+    """
     i = voltage_V / (s.R_wire + p.R_lead_ohm) if voltage_V > 0 else 0.0
     T_w = wire_temperature_step(s.T_w, i * i * s.R_wire, T_amb_C, dt_s, p)
     sigma = wire_stress_MPa(s.F_coil, p)  # previous step's stress (SIMULATOR.md 1)
     phase = phase_update(s.phase, T_w, sigma, p)
     T_w += latent_heat_K(phase.xi - s.phase.xi, p)
 
-    theta_eq = free_equilibrium_rad(phase.xi, push_N, p)
     theta_c = contact_angle_rad(plate_mm, p) if plate_mm is not None else THETA_MAX_RAD
-    theta_eq = min(theta_eq, theta_c)
+    theta_eq = free_equilibrium_rad(phase.xi, load, p, theta_c)
     theta = theta_eq + (s.theta - theta_eq) * math.exp(-dt_s / p.theta_tau_s)
     if abs(theta - theta_eq) < 2e-4:
         theta = theta_eq
     theta = min(theta, theta_c)
-    F_plate = plate_force_N(theta_c, phase.xi, push_N, p) if plate_mm is not None and theta >= theta_c else 0.0
+    F_plate = plate_force_N(theta_c, phase.xi, load, p) if plate_mm is not None and theta >= theta_c else 0.0
     F_coil = coil_force_N(p.delta0_mm - p.w_mm * theta, phase.xi, p)
     R = wire_resistance_ohm(T_w, phase.xi, wire_stress_MPa(F_coil, p), p)
     T_tc = thermocouple_step(s.T_tc, T_w, T_amb_C, dt_s, p)

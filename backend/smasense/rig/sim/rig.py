@@ -29,6 +29,29 @@ class Push:
 
 
 @dataclass
+class Pad:
+    """A compliant pad (a fingertip) pressed against the tip: it starts touching the tip where the
+    tip is, moves in by ``depth_mm`` on a raised-cosine path over ``duration_s``, and pushes with
+    ``stiffness_N_per_mm`` times its overlap with the tip."""
+
+    start_s: float
+    y0_mm: float
+    depth_mm: float
+    duration_s: float
+    stiffness_N_per_mm: float
+
+    def active(self, t: float) -> bool:
+        return t <= self.start_s + self.duration_s
+
+    def load(self, t: float, L_mm: float):
+        x = (t - self.start_s) / self.duration_s
+        depth = 0.5 * self.depth_mm * (1.0 - math.cos(2.0 * math.pi * x)) if 0.0 <= x <= 1.0 else 0.0
+        y_pad = self.y0_mm - depth
+        k = self.stiffness_N_per_mm
+        return lambda theta: max(0.0, k * (physics.tip_offset_mm(theta, L_mm) - y_pad))
+
+
+@dataclass
 class Faults:
     """Injected faults (for reliability work and the safety tests)."""
 
@@ -57,6 +80,7 @@ class SimulatedRig:
         self.faults = Faults()
         self._lock = threading.Lock()
         self._pushes: list[Push] = []
+        self._pads: list[Pad] = []
         self._state = physics.initial_state(self.T_amb_C, self.p)
         self._t = self.clock.now()
         self._voltage = 0.0
@@ -118,8 +142,23 @@ class SimulatedRig:
                 self.noise.enabled = noise
 
     def push(self, force_N: float, duration_s: float) -> None:
+        """A raised-cosine force pulse of peak ``force_N`` on the tip, starting now."""
         with self._lock:
             self._pushes.append(Push(self.clock.now(), force_N, duration_s))
+
+    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8) -> None:
+        """A compliant pad pressed ``depth_mm`` into the tip, starting now."""
+        with self._lock:
+            y0 = physics.tip_offset_mm(self._state.theta, self.p.L_mm)
+            self._pads.append(Pad(self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm))
+
+    def set_faults(self, **changes) -> Faults:
+        with self._lock:
+            for key, value in changes.items():
+                if not hasattr(self.faults, key):
+                    raise ValueError(f"unknown fault {key!r}")
+                setattr(self.faults, key, value)
+            return self.faults
 
     @property
     def truth(self) -> physics.LimbState:
@@ -133,21 +172,27 @@ class SimulatedRig:
         if self.faults.psu_disconnected:
             raise DeviceNotConnectedError("power supply not responding (injected fault)")
 
-    def _push_force(self, t: float) -> float:
+    def _tip_load(self, t: float) -> physics.TipLoad:
         self._pushes = [p for p in self._pushes if t <= p.start_s + p.duration_s]
-        return sum(p.force_at(t) for p in self._pushes)
+        self._pads = [p for p in self._pads if p.active(t)]
+        if not self._pushes and not self._pads:
+            return physics.no_load
+        pulse = sum(p.force_at(t) for p in self._pushes)
+        pads = [p.load(t, self.p.L_mm) for p in self._pads]
+        return lambda theta: pulse + sum(pad(theta) for pad in pads)
 
     def _advance(self, t_end: float) -> None:
         dt_max = self.p.physics_dt_s
         while self._t < t_end - 1e-12:
             dt = min(dt_max, t_end - self._t)
-            push = self._push_force(self._t + dt)
+            load = self._tip_load(self._t + dt)
             self._state = physics.limb_step(self._state, self._voltage, dt, self.p, T_amb_C=self.T_amb_C,
-                                            plate_mm=self.plate_mm, push_N=push)
+                                            plate_mm=self.plate_mm, load=load)
             self._t += dt
-            self._sample_sensors(self._t, push)
+            self._sample_sensors(self._t, load(self._state.theta))
 
-    def _sample_sensors(self, t: float, push_N: float) -> None:
+    def _sample_sensors(self, t: float, tip_N: float) -> None:
+        """Sensors due at ``t`` take a value; ``tip_N`` is the finger's force on the tip."""
         p, s, n = self.p, self._state, self.noise
         if self._psu.due(t):
             R_total = s.R_wire + p.R_lead_ohm
@@ -163,7 +208,6 @@ class SimulatedRig:
             lost = self.faults.tc_open or n.chance(self.faults.tc_dropout_prob)
             value = None if lost else quantise(s.T_tc + self._tc_bias + n.normal(p.tc_noise_C), p.tc_resolution_C)
             self._tc.take(t, value)
-            self._tc.value = value
         if self._cam.due(t):
             if self.faults.camera_lost:
                 self._cam.take(t, None)
@@ -175,4 +219,4 @@ class SimulatedRig:
             else:
                 self._cam.next_t += self._cam.period  # frame lost: value held
         if self._plate.due(t):
-            self._plate.take(t, s.F_plate + push_N + n.normal(p.plate_noise_N))
+            self._plate.take(t, s.F_plate + tip_N + n.normal(p.plate_noise_N))

@@ -1,0 +1,184 @@
+"""Run plans: what a run commands at each tick. Plans are data, checked before anything moves.
+
+A plan's ``command(t_s, sample)`` returns the nominal command and the setpoint for run time ``t_s``;
+``done(t_s)`` says when it is over. PI feedback keeps its state in the plan object.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+
+class Command(BaseModel):
+    u_nom: float
+    setpoint: float | None = None
+
+
+class ThermalCalibrationParams(BaseModel):
+    """Open-loop voltage steps under a conservative cap, each long enough to show the time constant."""
+
+    model_config = ConfigDict(extra="forbid")
+    steps_V: list[float] | None = Field(None, description="voltages, held in order; default spans the rig's range")
+    hold_s: float = Field(45.0, gt=1.0, le=3600.0, description="hold per step, s (3 time constants)")
+    T_cap_C: float = Field(110.0, gt=30.0, le=150.0, description="output to the floor above this, degC")
+    seed: int = 0
+    plate_mm: float | None = Field(None, ge=1.0, le=100.0)
+
+    def steps(self, V_max: float) -> list[float]:
+        if self.steps_V is not None:
+            return list(self.steps_V)
+        return [round(f * V_max, 3) for f in (0.35, 0.6, 0.2, 0.7, 0.45, 0.75, 0.3, 0.65, 0.1)]
+
+    @field_validator("steps_V")
+    @classmethod
+    def _non_empty(cls, v):
+        if v is not None and (not v or any(x < 0 or not math.isfinite(x) for x in v)):
+            raise ValueError("steps_V must be a non-empty list of voltages >= 0")
+        return v
+
+
+class InlineThermalModel(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    a1: float
+    a2: float
+    a3: float
+    dt_s: float = Field(..., gt=0.0)
+
+
+class BabblingParams(BaseModel):
+    """Motor babbling: seeded random bending-angle setpoints held under the temperature supervisor."""
+
+    model_config = ConfigDict(extra="forbid")
+    T_max: float = Field(100.0, gt=30.0, description="supervisor limit, degC")
+    gamma: float = Field(0.8, description="supervisor discount, (0, 1]")
+    thermal_model_id: int | None = Field(None, description="default: the most recently fitted thermal model")
+    thermal_model: "InlineThermalModel | None" = Field(None, description="coefficients given directly instead of an id")
+    setpoints: list[float] | None = Field(None, description="deg; overrides setpoint_range")
+    setpoint_range: tuple[float, float] = Field((10.0, 40.0), description="deg, [lo, hi]")
+    n_setpoints: int = Field(10, ge=1, le=10000)
+    hold_s: float = Field(60.0, gt=0.5, le=3600.0, description="hold per setpoint, s")
+    duration_s: float | None = Field(None, gt=0.0, le=7 * 24 * 3600.0, description="default n_setpoints * hold_s")
+    rate_hz: float | None = Field(None, gt=0.0, le=5000.0, description="control rate; default the loop's")
+    seed: int = 0
+    kp: float = Field(0.04, ge=0.0, le=10.0, description="V/deg")
+    ki: float = Field(0.004, ge=0.0, le=10.0, description="V/(deg s)")
+    plate_mm: float | None = Field(None, ge=1.0, le=100.0, description="simulated rig only")
+
+    @field_validator("gamma")
+    @classmethod
+    def _gamma(cls, g: float) -> float:
+        if not 0.0 < g <= 1.0:
+            raise ValueError("gamma must be in (0, 1]")
+        return g
+
+    @field_validator("setpoints")
+    @classmethod
+    def _setpoints(cls, v):
+        if v is not None and (not v or any(not math.isfinite(x) or not 0.0 <= x <= 80.0 for x in v)):
+            raise ValueError("setpoints must be a non-empty list of angles in [0, 80] deg")
+        return v
+
+    @field_validator("setpoint_range")
+    @classmethod
+    def _range(cls, r):
+        lo, hi = r
+        if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
+            raise ValueError("setpoint_range must be [lo, hi] with lo < hi")
+        if lo < 0.0 or hi > 80.0:
+            raise ValueError("setpoint_range must lie within [0, 80] deg")
+        return r
+
+    @model_validator(mode="after")
+    def _duration(self) -> "BabblingParams":
+        if self.duration_s is None:
+            self.duration_s = len(self.setpoints or ()) * self.hold_s if self.setpoints else self.n_setpoints * self.hold_s
+        return self
+
+    def setpoint_list(self) -> list[float]:
+        if self.setpoints:
+            return list(self.setpoints)
+        lo, hi = self.setpoint_range
+        rng = np.random.default_rng(self.seed)
+        return [float(x) for x in np.round(rng.uniform(lo, hi, self.n_setpoints), 2)]
+
+
+@dataclass
+class ThermalCalibrationPlan:
+    params: ThermalCalibrationParams
+    V_max: float
+    steps: list[float] = field(init=False)
+    _capped_step: int = -1
+
+    def __post_init__(self) -> None:
+        self.steps = self.params.steps(self.V_max)
+        bad = [v for v in self.steps if v > self.V_max]
+        if bad:
+            raise ValueError(f"steps_V {bad} exceed the rig's {self.V_max} V")
+
+    @property
+    def total_s(self) -> float:
+        return len(self.steps) * self.params.hold_s
+
+    def command(self, t_s: float, sample: dict) -> Command:
+        k = min(int(t_s // self.params.hold_s), len(self.steps) - 1)
+        T = sample.get("T")
+        if T is not None and T > self.params.T_cap_C:
+            self._capped_step = k        # stays at the floor for the rest of this step
+        return Command(u_nom=0.0 if self._capped_step == k else self.steps[k])
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.total_s
+
+    def progress(self, t_s: float) -> dict:
+        k = min(int(t_s // self.params.hold_s), len(self.steps) - 1)
+        return {"elapsed_s": t_s, "total_s": self.total_s, "step": k, "n_steps": len(self.steps),
+                "voltage": self.steps[k]}
+
+
+@dataclass
+class BabblingPlan:
+    """Setpoints held in turn; PI feedback on theta produces u_nom (anti-windup by clamping)."""
+
+    params: BabblingParams
+    V_max: float
+    dt_s: float
+    setpoints: list[float] = field(init=False)
+    _integral: float = 0.0
+    _last_u: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.setpoints = self.params.setpoint_list()
+
+    @property
+    def total_s(self) -> float:
+        return float(self.params.duration_s)
+
+    def setpoint_at(self, t_s: float) -> float:
+        k = int(t_s // self.params.hold_s) % len(self.setpoints)
+        return self.setpoints[k]
+
+    def command(self, t_s: float, sample: dict) -> Command:
+        sp = self.setpoint_at(t_s)
+        theta = sample.get("theta")
+        if theta is None:                   # lost camera frame: hold the command
+            return Command(u_nom=self._last_u, setpoint=sp)
+        e = sp - theta
+        p = self.params
+        integral = self._integral + p.ki * e * self.dt_s
+        u = p.kp * e + integral
+        if 0.0 <= u <= self.V_max:           # integrate only while unsaturated
+            self._integral = integral
+        u = min(max(p.kp * e + self._integral, 0.0), self.V_max)
+        self._last_u = u
+        return Command(u_nom=u, setpoint=sp)
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.total_s
+
+    def progress(self, t_s: float) -> dict:
+        return {"elapsed_s": t_s, "total_s": self.total_s, "setpoint": self.setpoint_at(t_s),
+                "setpoint_index": int(t_s // self.params.hold_s)}

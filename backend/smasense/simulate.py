@@ -1,0 +1,86 @@
+"""Batch simulation: run a plan on the simulated rig as fast as the machine allows (no server).
+
+The per-tick logic is the live session's (:class:`~smasense.control.step.ControlStep`), so a
+batch dataset is what the same plan would have recorded through the server.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Callable
+
+import numpy as np
+
+from .columns import Sample
+from .control.plans import (BabblingParams, BabblingPlan, ThermalCalibrationParams,
+                            ThermalCalibrationPlan)
+from .control.step import ControlStep
+from .control.supervisor import Supervisor
+from .control.thermal import ThermalFit, ThermalModel, fit_thermal_model
+from .control.trip import HardTrip
+from .rig.base import SimClock
+from .rig.sim import SimParams, SimulatedRig
+
+log = logging.getLogger(__name__)
+
+
+def run_plan(rig: SimulatedRig, plan, *, rate_hz: float, supervisor: Supervisor | None = None,
+             trip: HardTrip | None = None, current_floor_A: float = 0.2,
+             progress: Callable[[float], None] | None = None) -> tuple[list[Sample], str]:
+    """Tick ``plan`` on ``rig`` until it is done or the hard trip fires; returns samples and the end reason."""
+    step = ControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
+    period = 1.0 / rate_hz
+    t0 = rig.clock.now()
+    samples: list[Sample] = []
+    k = 0
+    reason = "completed"
+    while True:
+        t = k * period
+        rig.clock.sleep_until(t0 + t)
+        sample, trip_reason = step.measure(rig.read())
+        cmd = plan.command(t, sample)
+        u = step.command(cmd.u_nom, supervisor=supervisor, tripped=trip_reason is not None)
+        rig.apply(u)
+        sample.update(t=round(t, 9), u_nom=cmd.u_nom, u=u, setpoint=cmd.setpoint)
+        samples.append(sample)
+        if trip_reason is not None:
+            reason = f"hard trip: {trip_reason}"
+            break
+        if plan.done(t):
+            break
+        k += 1
+        if progress is not None and k % 200 == 0:
+            progress(t)
+    return samples, reason
+
+
+def new_sim_rig(seed: int | None, *, plate_mm: float | None = None, params: SimParams | None = None) -> SimulatedRig:
+    return SimulatedRig(params, seed=seed, clock=SimClock(None), plate_mm=plate_mm)
+
+
+def calibrate_thermal(rig: SimulatedRig, *, rate_hz: float = 20.0, params: ThermalCalibrationParams | None = None,
+                      progress=None) -> tuple[ThermalFit, list[Sample]]:
+    plan = ThermalCalibrationPlan(params or ThermalCalibrationParams(), rig.describe().V_max_V)
+    samples, _ = run_plan(rig, plan, rate_hz=rate_hz, progress=progress)
+    T = np.array([np.nan if s["T"] is None else s["T"] for s in samples])
+    u = np.array([s["u"] for s in samples])
+    return fit_thermal_model(T, u, 1.0 / rate_hz), samples
+
+
+def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.0,
+                      thermal_model: ThermalModel | None = None, sim_params: SimParams | None = None,
+                      progress=None) -> tuple[list[Sample], dict]:
+    """A babbling dataset; without a thermal model one is calibrated first on the same rig."""
+    rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params)
+    info: dict = {}
+    if thermal_model is None:
+        cal_rig = new_sim_rig(seed + 1_000_003, params=sim_params)
+        fit, _ = calibrate_thermal(cal_rig, rate_hz=rate_hz)
+        thermal_model = fit.model
+        info["thermal_fit"] = {"a1": fit.model.a1, "a2": fit.model.a2, "a3": fit.model.a3,
+                               "dt_s": fit.model.dt_s, "rmse_C": fit.rmse_C}
+    supervisor = Supervisor(thermal_model, params.T_max, params.gamma)
+    plan = BabblingPlan(params, rig.describe().V_max_V, 1.0 / rate_hz)
+    samples, reason = run_plan(rig, plan, rate_hz=rate_hz, supervisor=supervisor, progress=progress)
+    info.update(end_reason=reason, setpoints=plan.setpoints)
+    return samples, info
