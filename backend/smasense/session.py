@@ -76,6 +76,7 @@ class Session:
         self.overruns = 0
         self.tick_errors = 0
         self._run: ActiveRun | None = None
+        self._closing: dict[int, ActiveRun] = {}    # ended runs whose record is still being finalised
         self._lock = threading.Lock()
         self._estop = threading.Event()
         self._estop_done = threading.Event()
@@ -149,6 +150,13 @@ class Session:
         if not run.ended.wait(timeout=max(10.0, 20 * self.period)):
             log.warning("run %d did not end within the timeout", run_id)
         return self.storage.get_run(run_id)
+
+    def wait_run_closed(self, run_id: int, timeout_s: float | None = None) -> bool:
+        """Block until run ``run_id`` has ended and its record is final (samples written, status set)."""
+        run = self._run
+        if run is None or run.id != run_id:
+            run = self._closing.get(run_id)
+        return True if run is None else run.ended.wait(timeout_s)
 
     @property
     def active_run(self) -> ActiveRun | None:
@@ -247,8 +255,6 @@ class Session:
         sample, trip = self.step.measure(reading)
         if trip is not None:
             self.manual_V = 0.0
-            if run is not None and run.end is None:
-                run.end = ("aborted", f"hard trip: {trip}")
         self._set_fault(trip)
         estop = self._estop.is_set()
         if estop:
@@ -288,6 +294,8 @@ class Session:
         else:
             sample["t"] = round(t_rig - (self._t_session0 or 0.0), 9)
             self.broadcaster.publish(None, sample, acquired)
+        if trip is not None and run is not None and run.end is None:
+            run.end = ("aborted", f"hard trip: {trip}")    # after recording the tick that tripped
         self.last_sample = sample
         self._end_run_if_requested(run)
         self._estop_ack()
@@ -301,6 +309,7 @@ class Session:
         if run is None or run.end is None:
             return
         with self._lock:
+            self._closing[run.id] = run
             self._run = None
         status, reason = run.end
         self.broadcaster.event("run_ended", run_id=run.id, status=status, reason=reason, n_samples=run.idx)
@@ -313,3 +322,4 @@ class Session:
             log.exception("could not close run %d", run.id)
         finally:
             run.ended.set()
+            self._closing.pop(run.id, None)

@@ -20,10 +20,12 @@ from ..control.trip import HardTrip
 from ..rig.base import Rig
 from ..rig.factory import build_rig
 from ..session import CommandRejected, ControlConflict, RunConflict, Session
+from ..campaigns import CampaignNotFound, Campaigns
 from ..experiments import ParamError
 from ..storage import ModelNotFound, RunNotFound, Storage
 from ..streaming import Broadcaster
 from . import ws
+from .routes import campaigns as campaign_routes
 from .routes import health, runs, thermal
 from .routes import rig as rig_routes
 
@@ -47,6 +49,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
                           current_floor_A=settings.current_floor_A)
         app.state.settings, app.state.storage = settings, storage
         app.state.broadcaster, app.state.session = broadcaster, session
+        app.state.campaigns = Campaigns(session)
         broadcaster.start()
         session.start()
         log.info("smasense %s: session %s, rig %s, db %s", __version__, session.id,
@@ -54,6 +57,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
         try:
             yield
         finally:
+            app.state.campaigns.close()
             session.close()
             await broadcaster.stop()
             storage.close()
@@ -64,6 +68,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(rig_routes.router)
     app.include_router(runs.router)
     app.include_router(thermal.router)
+    app.include_router(campaign_routes.router)
     app.include_router(ws.router)
     _errors(app)
     _frontend(app, settings.frontend_dir)
@@ -78,6 +83,7 @@ def _errors(app: FastAPI) -> None:
 
     app.add_exception_handler(RunNotFound, handler(status.HTTP_404_NOT_FOUND))
     app.add_exception_handler(ModelNotFound, handler(status.HTTP_404_NOT_FOUND))
+    app.add_exception_handler(CampaignNotFound, handler(status.HTTP_404_NOT_FOUND))
 
     async def param_error(_request: Request, exc: ParamError) -> JSONResponse:
         return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)

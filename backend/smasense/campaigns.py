@@ -1,0 +1,161 @@
+"""Campaigns: a queued grid of babbling runs (the paper's plate distance x T_max contact dataset).
+
+On the simulated rig the campaign moves the plate itself; on hardware it waits, before each run
+whose plate distance differs from the last, for the operator to move the plate and confirm.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import threading
+from dataclasses import dataclass, field
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from .experiments import ParamError, start_experiment
+from .rig.sim import SimulatedRig
+from .session import RunConflict, Session
+
+log = logging.getLogger(__name__)
+
+
+class CampaignCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    plate_mm: list[float] = Field([20.0, 30.0, 40.0, 50.0], min_length=1, max_length=100)
+    T_max: list[float] = Field([85.0, 100.0, 115.0, 130.0], min_length=1, max_length=100)
+    params: dict = Field(default_factory=dict, description="babbling parameters shared by every run")
+
+
+class CampaignNotFound(LookupError):
+    pass
+
+
+@dataclass
+class Campaign:
+    id: int
+    grid: list[dict]
+    params: dict
+    status: str = "running"          # running, waiting_operator, completed, stopped, failed
+    index: int = 0
+    run_ids: list[int] = field(default_factory=list)
+    reason: str | None = None
+    confirmed: threading.Event = field(default_factory=threading.Event)
+    stop: threading.Event = field(default_factory=threading.Event)
+
+    def public(self) -> dict:
+        return {"id": self.id, "status": self.status, "index": self.index, "n_runs": len(self.grid),
+                "grid": self.grid, "params": self.params, "run_ids": self.run_ids, "reason": self.reason,
+                "current": self.grid[self.index] if self.index < len(self.grid) else None}
+
+
+class Campaigns:
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self._all: dict[int, Campaign] = {}
+        self._ids = itertools.count(1)
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+
+    def create(self, body: CampaignCreate) -> dict:
+        with self._lock:
+            if any(c.status in ("running", "waiting_operator") for c in self._all.values()):
+                raise RunConflict("a campaign is already running")
+            if self.session.active_run is not None:
+                raise RunConflict(f"run {self.session.active_run.id} is running")
+            grid = [{"plate_mm": p, "T_max": t} for p in body.plate_mm for t in body.T_max]
+            # check the shared parameters once, with the first cell, before anything moves
+            self._check(body.params | {"T_max": grid[0]["T_max"]})
+            campaign = Campaign(next(self._ids), grid, body.params)
+            self._all[campaign.id] = campaign
+            self._thread = threading.Thread(target=self._run, args=(campaign,), name=f"smasense-campaign-{campaign.id}",
+                                            daemon=True)
+            self._thread.start()
+            return campaign.public()
+
+    def _check(self, params: dict) -> None:
+        from .control.plans import BabblingParams
+        from .experiments import _parse
+
+        p = _parse(BabblingParams, params)
+        trip_C = self.session.step.trip.trip_C
+        if p.T_max >= trip_C:
+            raise ParamError("T_max", f"{p.T_max} degC must be below the {trip_C} degC hard trip")
+
+    def get(self, campaign_id: int) -> Campaign:
+        try:
+            return self._all[campaign_id]
+        except KeyError:
+            raise CampaignNotFound(f"campaign {campaign_id} not found") from None
+
+    def list(self) -> list[dict]:
+        return [c.public() for c in sorted(self._all.values(), key=lambda c: -c.id)]
+
+    def confirm(self, campaign_id: int) -> dict:
+        c = self.get(campaign_id)
+        c.confirmed.set()
+        return c.public()
+
+    def stop(self, campaign_id: int) -> dict:
+        c = self.get(campaign_id)
+        c.stop.set()
+        c.confirmed.set()
+        run = self.session.active_run
+        if run is not None and run.id in c.run_ids:
+            self.session.stop_run(run.id, reason=f"campaign {c.id} stopped")
+        if self._thread:
+            self._thread.join(timeout=10)
+        return c.public()
+
+    def close(self) -> None:
+        """Server shutdown: the current run ends ``interrupted``, nothing further starts."""
+        for c in self._all.values():
+            c.stop.set()
+            c.confirmed.set()
+            run = self.session.active_run
+            if run is not None and run.id in c.run_ids:
+                self.session.stop_run(run.id, status="interrupted", reason="server shut down during the campaign")
+        if self._thread:
+            self._thread.join(timeout=10)
+
+    def _run(self, c: Campaign) -> None:
+        session = self.session
+        sim = isinstance(session.rig, SimulatedRig)
+        last_plate = None
+        try:
+            for c.index, cell in enumerate(c.grid):
+                if c.stop.is_set():
+                    break
+                params = c.params | {"T_max": cell["T_max"]}
+                if sim:
+                    params["plate_mm"] = cell["plate_mm"]
+                elif cell["plate_mm"] != last_plate:
+                    c.status = "waiting_operator"
+                    c.confirmed.clear()
+                    session.broadcaster.event("campaign_waiting", campaign_id=c.id, plate_mm=cell["plate_mm"],
+                                              message=f"move the plate to {cell['plate_mm']} mm and confirm")
+                    c.confirmed.wait()
+                    if c.stop.is_set():
+                        break
+                    c.status = "running"
+                last_plate = cell["plate_mm"]
+                run = start_experiment(session, "babbling", params)
+                session.storage.update_run(run["id"], params=run["params"] | {"campaign_id": c.id, "plate_mm": cell["plate_mm"]})
+                c.run_ids.append(run["id"])
+                session.broadcaster.event("campaign_progress", campaign_id=c.id, index=c.index, n_runs=len(c.grid),
+                                          run_id=run["id"], **cell)
+                session.wait_run_closed(run["id"])
+                ended = session.storage.get_run(run["id"])
+                if ended["status"] != "completed":
+                    c.status, c.reason = ("stopped" if c.stop.is_set() else "failed"), \
+                        f"run {run['id']} {ended['status']}: {ended['end_reason']}"
+                    return
+            if c.stop.is_set():
+                c.status, c.reason = "stopped", "stopped by user"
+            else:
+                c.index, c.status, c.reason = len(c.grid), "completed", None
+        except Exception as exc:       # a failed campaign says why; the loop itself is unaffected
+            log.exception("campaign %d failed", c.id)
+            c.status, c.reason = "failed", str(exc)
+        finally:
+            session.broadcaster.event("campaign_ended", campaign_id=c.id, status=c.status, reason=c.reason)

@@ -1,0 +1,39 @@
+"""Campaigns: the paper's plate x T_max grid, queued through REST on the simulated rig."""
+
+import time
+
+from .wsclient import read_stream
+
+
+def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server):
+    srv = start_server(args=["--sim-speed", "200", "--seed", "31"])
+    with srv.client() as c:
+        tm = {"a1": 0.998, "a2": 0.1, "a3": -0.02, "dt_s": 0.05}
+        bad = c.post("/api/campaigns", json={"plate_mm": [20], "T_max": [170], "params": {"thermal_model": tm}})
+        assert bad.status_code == 422
+        camp = c.post("/api/campaigns", json={"plate_mm": [20, 40], "T_max": [85, 115],
+                                              "params": {"thermal_model": tm, "setpoints": [35, 15], "hold_s": 25}})
+        assert camp.status_code == 201, camp.text
+        camp = camp.json()
+        assert camp["n_runs"] == 4 and camp["grid"][1] == {"plate_mm": 20, "T_max": 115}
+        assert c.post("/api/campaigns", json={"params": {"thermal_model": tm}}).status_code == 409
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and c.get(f"/api/campaigns/{camp['id']}").json()["status"] == "running":
+            time.sleep(0.2)
+        done = c.get(f"/api/campaigns/{camp['id']}").json()
+        assert done["status"] == "completed", done["reason"]
+        runs = [c.get(f"/api/runs/{rid}").json() for rid in done["run_ids"]]
+        assert [(r["params"]["plate_mm"], r["params"]["T_max"]) for r in runs] == [(20, 85), (20, 115), (40, 85), (40, 115)]
+        assert all(r["status"] == "completed" and r["params"]["campaign_id"] == camp["id"] for r in runs)
+        # the plate was really there: a 20 mm plate stops the limb near its contact angle
+        hot = c.get(f"/api/runs/{runs[1]['id']}/samples?format=json").json()["rows"]
+        assert max(r["F_ext"] for r in hot if r["F_ext"] is not None) > 0.02
+
+        # a second campaign, stopped half way: the current run ends 'stopped', nothing else starts
+        long = c.post("/api/campaigns", json={"plate_mm": [30, 50], "T_max": [100],
+                                              "params": {"thermal_model": tm, "n_setpoints": 3, "hold_s": 600}}).json()
+        _, messages = read_stream(srv.ws_url, 10, until=lambda ms: any(m.get("event") == "campaign_progress" for m in ms))
+        stopped = c.post(f"/api/campaigns/{long['id']}/stop").json()
+        assert stopped["status"] == "stopped" and len(stopped["run_ids"]) == 1
+        assert c.get(f"/api/runs/{stopped['run_ids'][0]}").json()["status"] == "stopped"
+        assert c.get("/api/rig").json()["run"] is None

@@ -1,0 +1,127 @@
+"""Thermal calibration, thermal model fit, babbling and the hard trip through a real server."""
+
+import csv
+import io
+import threading
+import time
+
+import pytest
+
+from .wsclient import read_stream, rows
+
+
+@pytest.fixture
+def fast_server(start_server):
+    return start_server(args=["--sim-speed", "50", "--seed", "21"])
+
+
+def wait_run(c, run_id, timeout=60):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        run = c.get(f"/api/runs/{run_id}").json()
+        if run["status"] not in ("pending", "running"):
+            return run
+        time.sleep(0.2)
+    raise AssertionError(f"run {run_id} still running")
+
+
+def test_calibrate_fit_babble_watch_stop_export(fast_server):
+    srv = fast_server
+    with srv.client() as c:
+        r = c.post("/api/runs", json={"kind": "babbling", "params": {}})
+        assert r.status_code == 422 and r.json()["field"] == "params.thermal_model_id"
+
+        cal = c.post("/api/runs", json={"kind": "thermal_calibration", "params": {"hold_s": 30}}).json()
+        cal = wait_run(c, cal["id"])
+        assert cal["status"] == "completed" and cal["n_samples"] >= 9 * 30 * 20
+        tm = c.post("/api/thermal-models", json={"run_ids": [cal["id"]]})
+        assert tm.status_code == 201, tm.text
+        tm = tm.json()
+        assert 0.9 < tm["a1"] < 1 and tm["a2"] > 0 and tm["rate_hz"] == pytest.approx(20.0)
+        assert tm["rmse_C"] < 0.5 and len(tm["preview"]["T_pred"]) > 100
+        assert c.get("/api/thermal-models").json()[0]["id"] == tm["id"]
+
+        result = {}
+        reader = threading.Thread(target=lambda: result.update(messages=read_stream(
+            srv.ws_url, 20.0, until=lambda ms: any(m.get("event") == "run_ended" for m in ms))[1]))
+        reader.start()
+        time.sleep(0.3)
+        run = c.post("/api/runs", json={"kind": "babbling", "params": {
+            "T_max": 100, "gamma": 0.8, "n_setpoints": 4, "hold_s": 60, "seed": 3}}).json()
+        assert run["params"]["thermal_model_id"] == tm["id"]
+        assert run["thermal_model"]["a1"] == tm["a1"] and run["thermal_model"]["T_max"] == 100
+        # manual output is refused while babbling commands the rig
+        assert c.post("/api/rig/output", json={"voltage": 1.0}).status_code == 409
+        time.sleep(3.0)                               # about 150 simulated seconds
+        stopped = c.post(f"/api/runs/{run['id']}/stop").json()
+        reader.join(timeout=20)
+        assert stopped["status"] == "stopped"
+        text = c.get(f"/api/runs/{run['id']}/samples?format=csv").text
+    progress = [m for m in result["messages"] if m.get("event") == "progress" and m["run_id"] == run["id"]]
+    assert len(progress) >= 10
+    assert all(p["total_s"] == 240 for p in progress)
+    assert progress[-1]["elapsed_s"] > progress[0]["elapsed_s"]
+    assert {p["setpoint"] for p in progress} <= set(run["params"]["setpoints_used"])
+    table = list(csv.DictReader(io.StringIO(text)))
+    assert len(table) == stopped["n_samples"] == len(rows(result["messages"], run["id"]))
+    assert all(row["setpoint"] != "" for row in table)
+    assert max(float(r["T"]) for r in table if r["T"]) <= 104.0
+
+
+@pytest.mark.parametrize("params,field", [
+    ({"gamma": 0}, "params.gamma"),
+    ({"gamma": 1.5}, "params.gamma"),
+    ({"T_max": 160}, "params.T_max"),
+    ({"T_max": 200}, "params.T_max"),
+    ({"setpoint_range": [30, 10]}, "params.setpoint_range"),
+    ({"setpoint_range": [20, 20]}, "params.setpoint_range"),
+    ({"setpoints": []}, "params.setpoints"),
+    ({"thermal_model_id": 424242}, "params.thermal_model_id"),
+    ({"thermal_model": {"a1": 0.99, "a2": -0.1, "a3": 0, "dt_s": 0.05}}, "params.thermal_model"),
+    ({"thermal_model": {"a1": 1.0, "a2": 0.1, "a3": 0, "dt_s": 0.05}}, "params.thermal_model"),
+    ({"thermal_model": {"a1": 0.99, "a2": 0.1, "a3": 0, "dt_s": 0.1}}, "params.thermal_model"),
+    ({"rate_hz": 100}, "params.rate_hz"),
+    ({"bogus": 1}, "params.bogus"),
+])
+def test_bad_babbling_parameters_name_the_field(server, params, field):
+    with server.client() as c:
+        r = c.post("/api/runs", json={"kind": "babbling", "params": params})
+        assert r.status_code == 422, r.text
+        assert r.json()["field"] == field, r.json()
+        assert c.get("/api/rig").json()["run"] is None, "nothing started"
+
+
+def test_inline_thermal_model_runs(server):
+    with server.client() as c:
+        r = c.post("/api/runs", json={"kind": "babbling", "params": {
+            "thermal_model": {"a1": 0.998, "a2": 0.1, "a3": -0.02, "dt_s": 0.05}, "hold_s": 5, "n_setpoints": 1}})
+        assert r.status_code == 201, r.text
+        run = wait_run(c, r.json()["id"], timeout=20)
+        assert run["status"] == "completed" and run["end_reason"] == "plan finished"
+
+
+def test_hard_trip_on_an_injected_thermocouple_fault(server):
+    with server.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        c.post("/api/rig/output", json={"voltage": 2.0})
+        time.sleep(0.5)
+        assert c.put("/api/rig/sim/faults", json={"tc_open": True}).json()["tc_open"] is True
+        got = wait_run(c, run["id"], timeout=10)
+        state = c.get("/api/rig").json()
+    assert got["status"] == "aborted" and "thermocouple silent" in got["end_reason"]
+    assert "thermocouple" in state["fault"]
+    assert state["manual_V"] == 0.0 and state["last_sample"]["u"] < 0.5
+
+
+def test_hard_trip_on_over_temperature(start_server):
+    srv = start_server(args=["--sim-speed", "20", "--seed", "3"], env={"SMASENSE_TRIP_TEMPERATURE_C": "70"})
+    with srv.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        c.post("/api/rig/output", json={"voltage": 3.0})
+        got = wait_run(c, run["id"], timeout=30)
+        state = c.get("/api/rig").json()
+        csv_text = c.get(f"/api/runs/{run['id']}/samples").text
+    assert got["status"] == "aborted" and "over-temperature" in got["end_reason"]
+    last = list(csv.DictReader(io.StringIO(csv_text)))[-1]
+    assert 70.0 < float(last["T"]) < 73.0
+    assert state["last_sample"]["u"] < 0.5
