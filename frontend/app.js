@@ -131,7 +131,7 @@ function connect() {
       if (state.sessionId !== msg.session_id) clearBuffers();
       state.sessionId = msg.session_id; state.rateHz = msg.rate_hz;
       setConnection(true);
-      refreshRig(); refreshRuns();
+      refreshRig(); refreshRuns(); refreshThermal(); refreshCampaigns();
     } else if (msg.type === "samples") {
       addRows(msg.rows);
     } else if (msg.type === "event") {
@@ -149,9 +149,62 @@ function connect() {
 
 function onEvent(msg) {
   if (msg.event === "run_started" || msg.event === "run_ended") { refreshRig(); refreshRuns(); }
+  if (msg.event === "run_ended") { $("run-progress").classList.add("hidden"); $("run-progress").value = 0; $("run-progress-text").textContent = `run ${msg.run_id} ${msg.status}: ${msg.reason}`; }
+  if (msg.event === "progress") showProgress(msg);
+  if (msg.event && msg.event.startsWith("campaign")) refreshCampaigns(msg);
   if (msg.event === "fault") { $("fault").textContent = "Fault: " + msg.reason; $("fault").classList.remove("hidden"); }
   if (msg.event === "fault_cleared") $("fault").classList.add("hidden");
 }
+
+function showProgress(p) {
+  const bar = $("run-progress");
+  bar.classList.remove("hidden");
+  bar.max = p.total_s; bar.value = Math.min(p.elapsed_s, p.total_s);
+  const extra = p.setpoint !== undefined ? `, setpoint ${p.setpoint.toFixed(1)}°` : p.voltage !== undefined ? `, step ${p.step + 1}/${p.n_steps} at ${p.voltage} V` : "";
+  $("run-progress-text").textContent = `${p.elapsed_s.toFixed(0)} / ${p.total_s.toFixed(0)} s${extra}`;
+}
+
+async function refreshCampaigns(msg) {
+  try {
+    const list = await api("GET", "/api/campaigns");
+    const c = list[0];
+    const active = c && (c.status === "running" || c.status === "waiting_operator");
+    $("camp-stop").disabled = !active;
+    $("camp-start").disabled = !!active;
+    $("camp-confirm").classList.toggle("hidden", !(c && c.status === "waiting_operator"));
+    $("camp-state").textContent = !c ? "" : `campaign ${c.id} ${c.status}: run ${Math.min(c.index + 1, c.n_runs)}/${c.n_runs}` +
+      (c.current ? ` (plate ${c.current.plate_mm} mm, T_max ${c.current.T_max} °C)` : "") +
+      (c.status === "waiting_operator" ? ` — move the plate to ${c.current.plate_mm} mm, then continue` : "") + (c.reason ? ` — ${c.reason}` : "");
+    state.campaignId = c ? c.id : null;
+  } catch (e) { /* ignore */ }
+}
+
+async function refreshThermal() {
+  try {
+    const models = await api("GET", "/api/thermal-models");
+    $("tm-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-tm-id="${m.id}"><td>${m.id}</td>
+      <td>${m.a1.toFixed(6)}</td><td>${m.a2.toExponential(4)}</td><td>${m.a3.toExponential(4)}</td><td>${m.rate_hz.toFixed(1)} Hz</td>
+      <td>${(m.tau_s || NaN).toFixed(1)}</td><td>${m.rmse_C.toFixed(3)}</td><td>${m.run_ids.join(", ")}</td>
+      <td><a href="#" data-show-tm="${m.id}">fit plot</a></td></tr>`).join("");
+    for (const a of document.querySelectorAll("[data-show-tm]")) a.onclick = (ev) => { ev.preventDefault(); showThermal(a.dataset.showTm); };
+  } catch (e) { /* ignore */ }
+}
+
+async function showThermal(id) {
+  const m = await api("GET", `/api/thermal-models/${id}`);
+  const el = $("chart-thermal");
+  el.classList.remove("hidden");
+  const p = m.preview;
+  Plotly.newPlot(el, [
+    { x: p.k, y: p.T_next, name: "measured T[k+1]", mode: "lines", line: { color: "#dc2626", width: 1 } },
+    { x: p.k, y: p.T_pred, name: "a1 T[k] + a2 u[k] + a3", mode: "lines", line: { color: "#2563eb", width: 1, dash: "dot" } },
+  ], { title: { text: `Thermal model ${m.id}: one-step prediction (RMSE ${m.rmse_C.toFixed(3)} °C)`, font: { size: 13 } },
+       height: 300, margin: { l: 48, r: 10, t: 30, b: 30 }, xaxis: { title: { text: "sample k" } }, yaxis: { title: { text: "T (°C)" } } },
+     { displaylogo: false, responsive: true });
+}
+
+function parseList(text) { return text.split(/[ ,;]+/).filter((x) => x !== "").map(Number); }
+function parseParams(id) { const t = $(id).value.trim(); return t ? JSON.parse(t) : {}; }
 
 // --- rig, runs ----------------------------------------------------------------------------
 async function refreshRig() {
@@ -164,6 +217,7 @@ async function refreshRig() {
     for (const id of ["voltage-input", "voltage-slider"]) $(id).max = rig.rig.V_max_V;
     state.runId = rig.run ? rig.run.id : null;
     $("run-state").textContent = rig.run ? `run ${rig.run.id} (${rig.run.kind}) recording` : "no run";
+    if (rig.run && rig.run.progress) showProgress(rig.run.progress);
     $("start-run").disabled = !!rig.run;
     $("stop-run").disabled = !rig.run;
     $("sim-card").classList.toggle("hidden", !rig.sim);
@@ -196,8 +250,23 @@ function wire() {
       msg("output-msg", "emergency stop: output at the floor"); refreshRig(); } catch (e) { msg("output-msg", e.message); }
   };
   $("start-run").onclick = async () => {
-    try { const r = await api("POST", "/api/runs", { kind: "manual", params: {} }); msg("run-msg", `run ${r.id} started`); refreshRig(); }
-    catch (e) { msg("run-msg", e.message); }
+    try {
+      const r = await api("POST", "/api/runs", { kind: $("run-kind").value, params: parseParams("run-params") });
+      msg("run-msg", `run ${r.id} (${r.kind}) started`); refreshRig();
+    } catch (e) { msg("run-msg", e.message); }
+  };
+  $("camp-start").onclick = async () => {
+    try {
+      const c = await api("POST", "/api/campaigns", { plate_mm: parseList($("camp-plates").value), T_max: parseList($("camp-tmax").value), params: parseParams("camp-params") });
+      $("camp-state").textContent = `campaign ${c.id} started: ${c.n_runs} runs`; refreshCampaigns();
+    } catch (e) { $("camp-state").textContent = e.message; }
+  };
+  $("camp-stop").onclick = async () => { if (state.campaignId) { await api("POST", `/api/campaigns/${state.campaignId}/stop`).catch((e) => msg("camp-state", e.message)); refreshCampaigns(); } };
+  $("camp-confirm").onclick = async () => { if (state.campaignId) { await api("POST", `/api/campaigns/${state.campaignId}/confirm`); refreshCampaigns(); } };
+  $("tm-fit").onclick = async () => {
+    try { const m = await api("POST", "/api/thermal-models", { run_ids: parseList($("tm-runs").value) });
+      msg("tm-msg", `model ${m.id}: a1 = ${m.a1.toFixed(5)}, RMSE ${m.rmse_C.toFixed(3)} °C`); await refreshThermal(); showThermal(m.id);
+    } catch (e) { msg("tm-msg", e.message); }
   };
   $("stop-run").onclick = async () => {
     if (!state.runId) return;

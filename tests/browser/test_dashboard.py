@@ -74,3 +74,37 @@ def test_run_start_stop_and_csv_download_from_the_page(browser, start_server):
     text = open(dl.value.path()).read()
     assert text.splitlines()[0].startswith("t,u_nom,u,V,i,R,T,theta")
     assert len(text.splitlines()) > 20
+
+
+def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
+    srv = start_server(args=["--sim-speed", "100", "--seed", "9"])
+    page = browser.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(srv.url + "/")
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+
+    page.select_option("#run-kind", "thermal_calibration")
+    page.fill("#run-params", '{"hold_s": 15}')
+    page.click("#start-run")
+    page.wait_for_function("!document.getElementById('run-progress').classList.contains('hidden')", timeout=10000)
+    row = page.wait_for_selector("#runs-table tbody tr[data-run-id]", timeout=10000)
+    run_id = row.get_attribute("data-run-id")
+    page.wait_for_function(f"document.querySelector('tr[data-run-id=\"{run_id}\"]').textContent.includes('completed')",
+                           timeout=30000)
+    page.fill("#tm-runs", run_id)
+    page.click("#tm-fit")
+    page.wait_for_function("document.getElementById('chart-thermal').data && "
+                           "document.getElementById('chart-thermal').data[1].y.length > 100", timeout=15000)
+    assert page.locator("#tm-table tbody tr").count() == 1
+
+    page.select_option("#run-kind", "babbling")
+    page.fill("#run-params", '{"T_max": 100, "hold_s": 60, "n_setpoints": 3}')
+    page.click("#start-run")
+    page.wait_for_function("document.getElementById('run-progress').value > 20", timeout=20000)
+    assert "setpoint" in page.text_content("#run-progress-text")
+    page.wait_for_function("(() => { const y = document.getElementById('chart-theta').data[1].y;"
+                           " return y.length > 0 && y[y.length - 1] !== null; })()", timeout=10000)
+    page.click("#stop-run")
+    page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000)
+    assert not errors, errors
