@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 from smasense.control.supervisor import Supervisor, SupervisorError
 from smasense.control.thermal import ThermalModel, ThermalModelError, fit_thermal_model
@@ -15,6 +15,9 @@ from smasense.control.thermal import ThermalModel, ThermalModelError, fit_therma
     start_frac=st.floats(0.0, 1.0), u_nom=st.lists(st.floats(0.0, 1e4), min_size=1, max_size=200),
 )
 def test_supervisor_keeps_the_modelled_temperature_below_T_max(a1, a2, a3, T_max, gamma, start_frac, u_nom):
+    # physical models: with no input the wire settles below T_max (a3/(1-a1) is about ambient);
+    # otherwise no command u >= 0 can hold T_max and no supervisor could
+    assume(a3 <= (1.0 - a1) * T_max)
     model = ThermalModel(a1, a2, a3, 0.05)
     sup = Supervisor(model, T_max, gamma)
     T = start_frac * T_max            # any start T <= T_max (from 0 degC)

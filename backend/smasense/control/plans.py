@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 
-class Command(BaseModel):
+class Command(NamedTuple):
     u_nom: float
     setpoint: float | None = None
 

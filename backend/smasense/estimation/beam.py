@@ -5,6 +5,7 @@ Lengths in mm, Young's modulus in N/mm^2 (MPa), forces in N, angles in rad unles
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,9 @@ def elastic_force_N(theta_rad, zeta_N: float = PAPER_LIMB.zeta_N):
 
 def f_sma_from_theta_deg(theta_deg, zeta_N: float = PAPER_LIMB.zeta_N):
     """``F_sma`` of the sample contract: the beam-model force for a bending angle in degrees."""
+    if isinstance(theta_deg, float):       # the live loop's scalar path, without numpy overhead
+        th = math.radians(theta_deg)
+        return zeta_N * math.sin(th) ** 2 / th if th != 0.0 else 0.0
     return elastic_force_N(np.deg2rad(theta_deg), zeta_N)
 
 

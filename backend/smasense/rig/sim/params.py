@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import tomllib
+from functools import cached_property
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -100,6 +101,12 @@ class SimParams(BaseModel):
 
     # Stepping
     physics_dt_s: float = _p(0.01, "physics step; SIMULATOR.md", gt=0, le=0.05)
+
+    @cached_property
+    def derived(self):
+        """Constants the physics needs every step (see physics.Derived), computed once."""
+        from .physics import _derive
+        return _derive(self)
 
     @property
     def wire_area_m2(self) -> float:

@@ -19,7 +19,7 @@ HEATING, COOLING, IDLE = 1, -1, 0
 
 # --- 1. phase kinetics (Liang-Rogers cosine, stress-shifted, Gilardi 2010 minor loops) --------
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class PhaseState:
     xi: float = 1.0          # martensite fraction
     xi_M_hat: float = 1.0    # amplitude of the heating branch
@@ -27,6 +27,7 @@ class PhaseState:
     ta_prev: float = -1e9    # T - sigma/C_A at the previous update
     tm_prev: float = -1e9    # T - sigma/C_M at the previous update
     direction: int = IDLE
+    moved: bool = False      # xi changed since the last reversal
 
 
 def heating_branch(ta_C: float, xi_M_hat: float, p: SimParams) -> float:
@@ -57,30 +58,40 @@ def phase_update(s: PhaseState, T_C: float, sigma_MPa: float, p: SimParams) -> P
     """Advance the martensite fraction for a new wire temperature and stress.
 
     On a reversal the new branch is re-anchored through the current point, so partial cycles
-    trace minor loops inside the major loop and ``xi`` never jumps.
+    trace minor loops inside the major loop and ``xi`` never jumps. A reversal that follows no
+    transformation (a dip of the stress-shifted temperature while the coil's force rises, say)
+    keeps the old branch: re-anchoring there would drift the branch with every small wobble.
     """
     ta = T_C - sigma_MPa / p.C_A_MPa_per_C
     tm = T_C - sigma_MPa / p.C_M_MPa_per_C
-    xi, xi_M_hat, xi_A_hat, direction = s.xi, s.xi_M_hat, s.xi_A_hat, s.direction
+    xi, xi_M_hat, xi_A_hat, direction, moved = s.xi, s.xi_M_hat, s.xi_A_hat, s.direction, s.moved
     if ta > s.ta_prev and s.ta_prev > -1e8:
-        if direction != HEATING:
+        if direction != HEATING and not moved and direction != IDLE:
+            direction, moved = HEATING, False
+        elif direction != HEATING:
             if p.A_s_C < ta < p.A_f_C:
                 k_A = math.cos(math.pi / (p.A_f_C - p.A_s_C) * (ta - p.A_s_C))
                 xi_M_hat = _clip01(2.0 * xi / (1.0 + k_A)) if 1.0 + k_A > 1e-9 else xi
             else:
                 xi_M_hat = xi
-            direction = HEATING
-        xi = min(xi, heating_branch(ta, xi_M_hat, p))
+            direction, moved = HEATING, False
+        new = min(xi, heating_branch(ta, xi_M_hat, p))
+        moved = moved or new != xi
+        xi = new
     elif tm < s.tm_prev:
-        if direction != COOLING:
+        if direction != COOLING and not moved and direction != IDLE:
+            direction, moved = COOLING, False
+        elif direction != COOLING:
             if p.M_f_C < tm < p.M_s_C:
                 k_M = math.cos(math.pi / (p.M_s_C - p.M_f_C) * (tm - p.M_f_C))
                 xi_A_hat = _clip01((2.0 * xi - 1.0 - k_M) / (1.0 - k_M)) if 1.0 - k_M > 1e-9 else xi
             else:
                 xi_A_hat = xi
-            direction = COOLING
-        xi = max(xi, cooling_branch(tm, xi_A_hat, p))
-    return PhaseState(_clip01(xi), xi_M_hat, xi_A_hat, ta, tm, direction)
+            direction, moved = COOLING, False
+        new = max(xi, cooling_branch(tm, xi_A_hat, p))
+        moved = moved or new != xi
+        xi = new
+    return PhaseState(_clip01(xi), xi_M_hat, xi_A_hat, ta, tm, direction, moved)
 
 
 def initial_phase(T_C: float, p: SimParams) -> PhaseState:
@@ -90,6 +101,28 @@ def initial_phase(T_C: float, p: SimParams) -> PhaseState:
 
 
 # --- 2. coil spring -----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Derived:
+    """Constants of a parameter set, computed once (the hot path runs every 10 ms of sim time)."""
+
+    k_A: float          # coil stiffness, austenite, N/mm
+    k_M: float          # coil stiffness, martensite, N/mm
+    delta_L: float      # transformation extension, mm
+    zeta: float         # beam constant, N
+    sigma_per_N: float  # equivalent wire stress per newton of coil force, MPa/N
+    tau_thermal: float  # wire thermal time constant, s
+    hA: float           # convective conductance, W/K
+
+
+def derived(p: SimParams) -> Derived:
+    return p.derived
+
+
+def _derive(p: SimParams) -> Derived:
+    return Derived(coil_stiffness_N_mm(0.0, p), coil_stiffness_N_mm(1.0, p), coil_transformation_length_mm(p),
+                   p.zeta_N, wire_stress_MPa(1.0, p), p.thermal_tau_s, p.h_W_m2K * p.wire_surface_m2)
+
 
 def coil_stiffness_N_mm(xi: float, p: SimParams) -> float:
     G_A = p.E_A_MPa / (2.0 * (1.0 + p.nu))
@@ -104,9 +137,10 @@ def coil_transformation_length_mm(p: SimParams) -> float:
 
 
 def coil_force_N(delta_mm: float, xi: float, p: SimParams) -> float:
-    """``F = k(xi) (delta - delta_L xi)+``: no compression force from a coil."""
-    stretch = delta_mm - coil_transformation_length_mm(p) * xi
-    return coil_stiffness_N_mm(xi, p) * stretch if stretch > 0.0 else 0.0
+    """``F = k(xi) (delta - delta_L xi)+``: no compression force from a coil (k is linear in xi)."""
+    d = derived(p)
+    stretch = delta_mm - d.delta_L * xi
+    return (xi * d.k_M + (1.0 - xi) * d.k_A) * stretch if stretch > 0.0 else 0.0
 
 
 def wire_stress_MPa(force_N: float, p: SimParams) -> float:
@@ -157,8 +191,13 @@ def no_load(_theta: float) -> float:
 
 def _net_force(theta: float, xi: float, load: TipLoad, p: SimParams) -> float:
     """Coil force minus what holds the limb at theta (elastic + tip load mapped to the coil line)."""
-    f_coil = coil_force_N(p.delta0_mm - p.w_mm * theta, xi, p)
-    return f_coil - elastic_force_N(theta, p.zeta_N) - load(theta) * tip_jacobian_mm(theta, p.L_mm) / p.w_mm
+    d = p.derived
+    stretch = p.delta0_mm - p.w_mm * theta - d.delta_L * xi
+    f_coil = (xi * d.k_M + (1.0 - xi) * d.k_A) * stretch if stretch > 0.0 else 0.0
+    f_el = d.zeta * math.sin(theta) ** 2 / theta if theta > 1e-12 else 0.0
+    if load is no_load:
+        return f_coil - f_el
+    return f_coil - f_el - load(theta) * tip_jacobian_mm(theta, p.L_mm) / p.w_mm
 
 
 def free_equilibrium_rad(xi: float, load: TipLoad, p: SimParams, hi: float = THETA_MAX_RAD) -> float:
@@ -167,18 +206,30 @@ def free_equilibrium_rad(xi: float, load: TipLoad, p: SimParams, hi: float = THE
     The net force falls monotonically with theta on [0, THETA_MAX_RAD], so bisection finds the
     unique root; the angle is clamped to ``hi`` (a plate) when the root lies beyond it.
     """
-    if _net_force(0.0, xi, load, p) <= 0.0:
+    f_lo = _net_force(0.0, xi, load, p)
+    if f_lo <= 0.0:
         return 0.0
-    if _net_force(hi, xi, load, p) >= 0.0:
+    f_hi = _net_force(hi, xi, load, p)
+    if f_hi >= 0.0:
         return hi
-    lo = 0.0
-    for _ in range(32):
-        mid = 0.5 * (lo + hi)
-        if _net_force(mid, xi, load, p) > 0.0:
-            lo = mid
+    # Illinois (regula falsi with halving): a handful of evaluations instead of bisection's 30
+    lo, side = 0.0, 0
+    for _ in range(60):
+        x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        fx = _net_force(x, xi, load, p)
+        if fx > 0.0:
+            lo, f_lo = x, fx
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
         else:
-            hi = mid
-    return 0.5 * (lo + hi)
+            hi, f_hi = x, fx
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
+        if hi - lo < 1e-10 or fx == 0.0:
+            break
+    return x
 
 
 def plate_force_N(theta_c: float, xi: float, load: TipLoad, p: SimParams) -> float:
@@ -191,9 +242,9 @@ def plate_force_N(theta_c: float, xi: float, load: TipLoad, p: SimParams) -> flo
 
 def wire_temperature_step(T_C: float, power_W: float, T_amb_C: float, dt_s: float, p: SimParams) -> float:
     """Exact step of ``m c dT/dt = P - h A (T - T_amb)`` for power held over dt (latent heat apart)."""
-    hA = p.h_W_m2K * p.wire_surface_m2
-    T_inf = T_amb_C + power_W / hA
-    return T_inf + (T_C - T_inf) * math.exp(-dt_s / p.thermal_tau_s)
+    d = p.derived
+    T_inf = T_amb_C + power_W / d.hA
+    return T_inf + (T_C - T_inf) * math.exp(-dt_s / d.tau_thermal)
 
 
 def latent_heat_K(dxi: float, p: SimParams) -> float:
@@ -217,7 +268,7 @@ def wire_resistance_ohm(T_C: float, xi: float, sigma_MPa: float, p: SimParams) -
 
 # --- the whole limb ------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class LimbState:
     T_w: float            # wire temperature, degC
     T_tc: float           # thermocouple junction temperature, degC
@@ -226,6 +277,8 @@ class LimbState:
     F_coil: float         # coil force, N
     F_plate: float        # plate normal force, N
     R_wire: float         # wire resistance, ohm
+    theta_eq: float = 0.0  # equilibrium angle the limb relaxes to, rad (kept to skip unchanged solves)
+    eq_key: tuple | None = None
 
 
 def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
@@ -237,19 +290,24 @@ def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
 
 
 def limb_step(s: LimbState, voltage_V: float, dt_s: float, p: SimParams, *, T_amb_C: float,
-              plate_mm: float | None = None, load: TipLoad = no_load) -> LimbState:
+              plate_mm: float | None = None, load: TipLoad = no_load, theta_c: float | None = None) -> LimbState:
     """One physics step: Joule heating at the applied voltage, phase, mechanics, resistance.
 
     ``load(theta)`` is a tip force pushing the limb back (a finger); ``plate_mm`` a rigid plate.
     """
     i = voltage_V / (s.R_wire + p.R_lead_ohm) if voltage_V > 0 else 0.0
     T_w = wire_temperature_step(s.T_w, i * i * s.R_wire, T_amb_C, dt_s, p)
-    sigma = wire_stress_MPa(s.F_coil, p)  # previous step's stress (SIMULATOR.md 1)
+    sigma = s.F_coil * p.derived.sigma_per_N  # previous step's stress (SIMULATOR.md 1)
     phase = phase_update(s.phase, T_w, sigma, p)
     T_w += latent_heat_K(phase.xi - s.phase.xi, p)
 
-    theta_c = contact_angle_rad(plate_mm, p) if plate_mm is not None else THETA_MAX_RAD
-    theta_eq = free_equilibrium_rad(phase.xi, load, p, theta_c)
+    if theta_c is None:
+        theta_c = contact_angle_rad(plate_mm, p) if plate_mm is not None else THETA_MAX_RAD
+    key = (phase.xi, theta_c)
+    if load is no_load and key == s.eq_key:
+        theta_eq = s.theta_eq                      # nothing the equilibrium depends on has changed
+    else:
+        theta_eq = free_equilibrium_rad(phase.xi, load, p, theta_c)
     theta = theta_eq + (s.theta - theta_eq) * math.exp(-dt_s / p.theta_tau_s)
     if abs(theta - theta_eq) < 2e-4:
         theta = theta_eq
@@ -258,7 +316,7 @@ def limb_step(s: LimbState, voltage_V: float, dt_s: float, p: SimParams, *, T_am
     F_coil = coil_force_N(p.delta0_mm - p.w_mm * theta, phase.xi, p)
     R = wire_resistance_ohm(T_w, phase.xi, wire_stress_MPa(F_coil, p), p)
     T_tc = thermocouple_step(s.T_tc, T_w, T_amb_C, dt_s, p)
-    return LimbState(T_w, T_tc, phase, theta, F_coil, F_plate, R)
+    return LimbState(T_w, T_tc, phase, theta, F_coil, F_plate, R, theta_eq, key if load is no_load else None)
 
 
 __all__ = [name for name in dir() if not name.startswith("_")] + ["replace"]

@@ -97,6 +97,8 @@ class SimulatedRig:
         self._V_read: float | None = None
         self._i_read: float | None = None
         self._closed = False
+        self._theta_c_for: float | None = None
+        self._theta_c_val = physics.THETA_MAX_RAD
 
     # --- Rig protocol -------------------------------------------------------------------------
     def describe(self) -> RigDescription:
@@ -172,6 +174,14 @@ class SimulatedRig:
         if self.faults.psu_disconnected:
             raise DeviceNotConnectedError("power supply not responding (injected fault)")
 
+    def _theta_c(self) -> float:
+        if self.plate_mm is None:
+            return physics.THETA_MAX_RAD
+        if self._theta_c_for != self.plate_mm:
+            self._theta_c_val = physics.contact_angle_rad(self.plate_mm, self.p)
+            self._theta_c_for = self.plate_mm
+        return self._theta_c_val
+
     def _tip_load(self, t: float) -> physics.TipLoad:
         self._pushes = [p for p in self._pushes if t <= p.start_s + p.duration_s]
         self._pads = [p for p in self._pads if p.active(t)]
@@ -187,7 +197,7 @@ class SimulatedRig:
             dt = min(dt_max, t_end - self._t)
             load = self._tip_load(self._t + dt)
             self._state = physics.limb_step(self._state, self._voltage, dt, self.p, T_amb_C=self.T_amb_C,
-                                            plate_mm=self.plate_mm, load=load)
+                                            plate_mm=self.plate_mm, load=load, theta_c=self._theta_c())
             self._t += dt
             self._sample_sensors(self._t, load(self._state.theta))
 
