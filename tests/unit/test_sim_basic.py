@@ -24,13 +24,23 @@ def test_joule_heating_and_cooling_follow_the_thermal_time_constant():
     p = SimParams()
     s = physics.initial_state(25.0, p)
     for _ in range(int(p.thermal_tau_s / p.physics_dt_s)):
-        s = physics.limb_step(s, 1.0 * 1.885, p.physics_dt_s, p, T_amb_C=25.0)   # about 1 A
+        s = physics.limb_step(s, 1.5, p.physics_dt_s, p, T_amb_C=25.0)   # about 0.8 A, below A_s
     rise_after_tau = s.T_w - 25.0
     for _ in range(int(20 * p.thermal_tau_s / p.physics_dt_s)):
-        s = physics.limb_step(s, 1.0 * 1.885, p.physics_dt_s, p, T_amb_C=25.0)
+        s = physics.limb_step(s, 1.5, p.physics_dt_s, p, T_amb_C=25.0)
     # first order: 63 % of the final rise after one time constant; about +54 K at 1 A
     assert rise_after_tau / (s.T_w - 25.0) == pytest.approx(1 - math.exp(-1), abs=0.035)  # R(T) shifts it slightly
-    assert s.T_w - 25.0 == pytest.approx(54.0, abs=6.0)
+    # steady state P/(h A)
+    i = 1.5 / s.R_wire
+    assert s.T_w - 25.0 == pytest.approx(i**2 * s.R_wire / (p.h_W_m2K * p.wire_surface_m2), rel=0.01)
+
+
+def test_steady_state_check_of_the_spec():
+    # SIMULATOR.md 4: R' = 4.3 ohm/m, h = 50 W/m2K: 1 A gives +54 K, 1.5 A gives +121 K
+    p = SimParams(h_W_m2K=50.0)
+    per_metre = 4.3 / (p.h_W_m2K * math.pi * p.d_mm * 1e-3)
+    assert per_metre * 1.0**2 == pytest.approx(54.0, abs=0.5)
+    assert per_metre * 1.5**2 == pytest.approx(121.0, abs=1.5)
 
 
 def test_martensite_fraction_is_hysteretic():

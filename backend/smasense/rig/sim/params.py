@@ -56,7 +56,8 @@ class SimParams(BaseModel):
     density_kg_m3: float = _p(6450.0, "NiTi density; Dynalloy", gt=0)
     c_J_kgK: float = _p(837.0, "specific heat; Dynalloy", gt=0)
     H_J_kg: float = _p(24.2e3, "latent heat of transformation; Dynalloy", ge=0)
-    h_W_m2K: float = _p(50.0, "effective convection (Churchill-Chu + radiation + clamps); 30-70", gt=0)
+    h_W_m2K: float = _p(45.0, "effective convection (Churchill-Chu + radiation + clamps), 30-70; "
+                         "45 gives tau about 15 s and cooling from 150 C below M_f in just over 30 s", gt=0)
     T_amb_C: float = _p(25.0, "ambient temperature")
     tc_beta: float = _p(0.92, "thermocouple coupling to the wire at the base; 0.85-1", gt=0, le=1)
     tc_tau_s: float = _p(2.6, "thermocouple lag, 0.5 mm junction in air", gt=0)
