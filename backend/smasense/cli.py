@@ -17,7 +17,7 @@ def _serve(args: argparse.Namespace) -> int:
 
     overrides = {k: v for k, v in {"host": args.host, "port": args.port, "rig": args.rig, "db_url": args.db,
                                    "sim_speed": args.sim_speed, "rate_hz": args.rate_hz,
-                                   "sim_seed": args.seed}.items() if v is not None}
+                                   "sim_seed": args.seed, "sim_params": args.sim_params}.items() if v is not None}
     try:
         settings = Settings(**overrides)
     except Exception as exc:
@@ -45,9 +45,17 @@ def _simulate(args: argparse.Namespace) -> int:
     from .simulate import calibrate_thermal, new_sim_rig, simulate_babbling
     from .storage.export import write_samples
 
+    from .rig.sim import load_params
+
     out = Path(args.out)
     if out.suffix not in (".csv", ".parquet"):
         print("smasense simulate: --out must end in .csv or .parquet", file=sys.stderr)
+        return 2
+    try:
+        overrides = {"physics_dt_s": args.physics_dt} if args.physics_dt is not None else {}
+        sim_params = load_params(args.sim_params, **overrides)
+    except Exception as exc:
+        print(f"smasense simulate: bad --sim-params: {exc}", file=sys.stderr)
         return 2
     with tqdm(total=args.duration, unit="sim s", disable=args.quiet or not sys.stderr.isatty() and not args.progress,
               mininterval=0.5) as bar:
@@ -61,10 +69,11 @@ def _simulate(args: argparse.Namespace) -> int:
             except Exception as exc:
                 print(f"smasense simulate: {exc}", file=sys.stderr)
                 return 2
-            samples, info = simulate_babbling(params, seed=args.seed, rate_hz=args.rate_hz, progress=progress)
+            samples, info = simulate_babbling(params, seed=args.seed, rate_hz=args.rate_hz, progress=progress,
+                                              sim_params=sim_params)
         else:
             hold = args.duration / 9
-            rig = new_sim_rig(args.seed, plate_mm=args.plate_mm)
+            rig = new_sim_rig(args.seed, plate_mm=args.plate_mm, params=sim_params)
             _, samples = calibrate_thermal(rig, rate_hz=args.rate_hz, params=ThermalCalibrationParams(hold_s=hold),
                                            progress=progress)
             info = {"end_reason": "completed"}
@@ -86,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--sim-speed", type=float, help="simulated seconds per wall second (SMASENSE_SIM_SPEED)")
     serve.add_argument("--rate-hz", type=float, help="control loop rate (default 20, SMASENSE_RATE_HZ)")
     serve.add_argument("--seed", type=int, help="simulator seed (SMASENSE_SIM_SEED)")
+    serve.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters (SMASENSE_SIM_PARAMS)")
     serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     serve.set_defaults(func=_serve)
 
@@ -98,6 +108,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--plate-mm", type=float, default=None, help="plate distance, mm (default: no plate)")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--rate-hz", type=float, default=20.0)
+    sim.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters")
+    sim.add_argument("--physics-dt", type=float, default=None,
+                     help="physics step, s (default 0.01; 0.05 is twice as fast and keeps the phenomena)")
     sim.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
     sim.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
     sim.add_argument("--quiet", action="store_true")

@@ -88,3 +88,23 @@ def test_out_of_range_voltage_is_refused():
     rig = SimulatedRig(seed=1, clock=SimClock(None))
     with pytest.raises(ValueError, match="3.2 V"):
         rig.apply(5.0)
+
+
+def test_every_parameter_is_documented_with_its_source():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "simulator.md").read_text()
+    for name, field in SimParams.model_fields.items():
+        assert field.description, f"{name} has no source"
+        assert f"`{name}`" in doc, f"{name} missing from docs/simulator.md"
+
+
+def test_parameters_load_from_a_file_and_unknown_keys_are_refused(tmp_path):
+    from smasense.rig.sim import load_params
+
+    (tmp_path / "p.toml").write_text("h_W_m2K = 60.0\nT_amb_C = 20.0\n")
+    p = load_params(tmp_path / "p.toml")
+    assert (p.h_W_m2K, p.T_amb_C, p.d_mm) == (60.0, 20.0, 0.508)
+    (tmp_path / "bad.json").write_text('{"h_W_m2k": 60}')
+    with pytest.raises(Exception, match="h_W_m2k"):
+        load_params(tmp_path / "bad.json")

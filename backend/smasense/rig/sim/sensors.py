@@ -43,17 +43,35 @@ class SampledSensor:
 
 
 class Noise:
-    """Seeded noise source; ``enabled=False`` makes every sensor ideal (still quantised)."""
+    """Seeded noise source; ``enabled=False`` makes every sensor ideal (still quantised).
+
+    Draws come from blocks generated ahead (one numpy call per 8192 draws), which keeps the
+    per-sample cost low in batch simulation; the sequence is still a pure function of the seed.
+    """
+
+    BLOCK = 8192
 
     def __init__(self, seed: int | None) -> None:
         self.rng = np.random.default_rng(seed)
         self.enabled = True
+        self._normals: list[float] = []
+        self._uniforms: list[float] = []
+
+    def _normal(self) -> float:
+        if not self._normals:
+            self._normals = self.rng.standard_normal(self.BLOCK).tolist()
+        return self._normals.pop()
+
+    def _uniform(self) -> float:
+        if not self._uniforms:
+            self._uniforms = self.rng.random(self.BLOCK).tolist()
+        return self._uniforms.pop()
 
     def normal(self, sigma: float) -> float:
-        return float(self.rng.normal(0.0, sigma)) if self.enabled and sigma > 0 else 0.0
+        return sigma * self._normal() if self.enabled and sigma > 0 else 0.0
 
     def uniform(self, lo: float, hi: float) -> float:
-        return float(self.rng.uniform(lo, hi))
+        return lo + (hi - lo) * self._uniform()
 
     def chance(self, p: float) -> bool:
-        return self.enabled and p > 0 and float(self.rng.random()) < p
+        return self.enabled and p > 0 and self._uniform() < p

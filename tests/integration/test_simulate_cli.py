@@ -1,0 +1,41 @@
+"""`smasense simulate` writes a dataset without a server, deterministically."""
+
+import csv
+import subprocess
+import sys
+
+import pyarrow.parquet as pq
+
+from smasense.columns import COLUMNS
+
+
+def simulate(*args):
+    return subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def test_simulate_csv_and_parquet_are_the_same_data(tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.parquet"
+    base = ["--kind", "babbling", "--duration", "120", "--t-max", "110", "--plate-mm", "30", "--seed", "4"]
+    ra = simulate(*base, "--out", str(a))
+    rb = simulate(*base, "--out", str(b), "--progress")
+    assert ra.returncode == 0 and rb.returncode == 0, ra.stderr + rb.stderr
+    assert "wrote 2401 samples" in ra.stdout
+    assert "sim s" in rb.stderr, "a progress bar"
+    rows = list(csv.DictReader(open(a)))
+    assert tuple(rows[0]) == COLUMNS and len(rows) == 2401
+    table = pq.read_table(b).to_pydict()
+    assert table["T"][100] == float(rows[100]["T"]) and table["theta"][-1] == float(rows[-1]["theta"])
+    assert max(float(r["T"]) for r in rows if r["T"]) <= 115.0
+
+
+def test_simulate_refuses_bad_arguments(tmp_path):
+    r = simulate("--out", str(tmp_path / "x.txt"))
+    assert r.returncode == 2 and ".csv or .parquet" in r.stderr
+    r = simulate("--t-max", "100", "--gamma", "2", "--out", str(tmp_path / "x.csv"))
+    assert r.returncode == 2 and "gamma" in r.stderr
+    bad = tmp_path / "p.json"
+    bad.write_text('{"nope": 1}')
+    r = simulate("--sim-params", str(bad), "--out", str(tmp_path / "x.csv"))
+    assert r.returncode == 2 and "nope" in r.stderr
+    assert not (tmp_path / "x.csv").exists()
