@@ -222,6 +222,7 @@ async function refreshRig() {
     $("stop-run").disabled = !rig.run;
     $("sim-card").classList.toggle("hidden", !rig.sim);
     if (rig.sim && document.activeElement !== $("plate-input")) $("plate-input").value = rig.sim.plate_mm ?? "";
+    if (rig.sim && document.activeElement !== $("ambient-input")) $("ambient-input").value = rig.sim.T_amb_C;
     if (rig.fault) { $("fault").textContent = "Fault: " + rig.fault; $("fault").classList.remove("hidden"); }
   } catch (e) { /* server away: the stream's reconnect handles it */ }
 }
@@ -274,13 +275,19 @@ function wire() {
     catch (e) { msg("run-msg", e.message); }
   };
   $("set-plate").onclick = async () => {
-    const v = $("plate-input").value;
-    try { const r = await api("PUT", "/api/rig/sim", { plate_mm: v === "" ? null : parseFloat(v) });
-      msg("sim-msg", r.plate_mm === null ? "plate removed" : `plate at ${r.plate_mm} mm`); } catch (e) { msg("sim-msg", e.message); }
+    const v = $("plate-input").value, amb = $("ambient-input").value;
+    const body = { plate_mm: v === "" ? null : parseFloat(v), noise: $("noise-input").checked };
+    if (amb !== "") body.T_amb_C = parseFloat(amb);
+    try { const r = await api("PUT", "/api/rig/sim", body);
+      msg("sim-msg", (r.plate_mm === null ? "no plate" : `plate at ${r.plate_mm} mm`) + `, ambient ${r.T_amb_C} °C, noise ${r.noise ? "on" : "off"}`);
+    } catch (e) { msg("sim-msg", e.message); }
   };
   $("push").onclick = async () => {
-    try { const r = await api("POST", "/api/rig/sim/push", { force_N: parseFloat($("push-force").value), duration_s: parseFloat($("push-duration").value) });
-      msg("sim-msg", `push ${r.force_N} N for ${r.duration_s} s`); } catch (e) { msg("sim-msg", e.message); }
+    const mode = $("push-mode").value, duration_s = parseFloat($("push-duration").value);
+    const body = mode === "pad" ? { mode, depth_mm: parseFloat($("push-depth").value), duration_s } : { mode, force_N: parseFloat($("push-force").value), duration_s };
+    try { const r = await api("POST", "/api/rig/sim/push", body);
+      msg("sim-msg", mode === "pad" ? `pad pressed ${r.depth_mm} mm for ${r.duration_s} s` : `push ${r.force_N} N for ${r.duration_s} s`);
+    } catch (e) { msg("sim-msg", e.message); }
   };
   $("window-s").onchange = () => { state.windowS = parseFloat($("window-s").value); state.dirty = true; };
 }

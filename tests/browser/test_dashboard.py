@@ -108,3 +108,31 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     page.click("#stop-run")
     page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000)
     assert not errors, errors
+
+
+def test_simulator_controls_set_the_plate_and_push_the_limb(browser, start_server):
+    srv = start_server(args=["--sim-speed", "10", "--seed", "11"])
+    with srv.client() as c:
+        c.post("/api/rig/output", json={"voltage": 2.4})
+    page = browser.new_page()
+    page.goto(srv.url + "/")
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    page.fill("#plate-input", "25")
+    page.fill("#ambient-input", "22")
+    page.click("#set-plate")
+    page.wait_for_function("document.getElementById('sim-msg').textContent.includes('plate at 25')", timeout=5000)
+    with srv.client() as c:
+        sim = c.get("/api/rig").json()["sim"]
+    assert sim["plate_mm"] == 25.0 and sim["T_amb_C"] == 22.0
+    # heating against the plate: the force plate reads the contact on the chart
+    page.wait_for_function("(() => { const y = document.getElementById('chart-F').data[1].y;"
+                           " return y.slice(-20).some((v) => v !== null && v > 0.03); })()", timeout=60000)
+    page.fill("#plate-input", "")
+    page.click("#set-plate")
+    page.select_option("#push-mode", "pulse")
+    page.fill("#push-force", "0.3")
+    page.fill("#push-duration", "2")
+    page.click("#push")
+    page.wait_for_function("document.getElementById('sim-msg').textContent.includes('push 0.3 N')", timeout=5000)
+    page.wait_for_function("(() => { const y = document.getElementById('chart-F').data[1].y;"
+                           " return y.slice(-40).some((v) => v !== null && v > 0.1); })()", timeout=15000)

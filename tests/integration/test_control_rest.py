@@ -125,3 +125,17 @@ def test_hard_trip_on_over_temperature(start_server):
     last = list(csv.DictReader(io.StringIO(csv_text)))[-1]
     assert 70.0 < float(last["T"]) < 73.0
     assert state["last_sample"]["u"] < 0.5
+
+
+def test_power_supply_disconnect_aborts_the_run_and_clears_when_back(server):
+    with server.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        time.sleep(0.3)
+        c.put("/api/rig/sim/faults", json={"psu_disconnected": True})
+        got = wait_run(c, run["id"], timeout=10)
+        assert got["status"] == "aborted" and "rig fault" in got["end_reason"]
+        assert c.get("/api/rig").json()["fault"].startswith("rig:")
+        c.put("/api/rig/sim/faults", json={"psu_disconnected": False})
+        time.sleep(0.5)
+        state = c.get("/api/rig").json()
+    assert state["fault"] is None and state["tick_errors"] == 0

@@ -108,3 +108,26 @@ def test_parameters_load_from_a_file_and_unknown_keys_are_refused(tmp_path):
     (tmp_path / "bad.json").write_text('{"h_W_m2k": 60}')
     with pytest.raises(Exception, match="h_W_m2k"):
         load_params(tmp_path / "bad.json")
+
+
+def test_injected_faults():
+    from smasense.rig.base import DeviceNotConnectedError
+
+    rig = SimulatedRig(seed=5, clock=SimClock(None))
+    run_rig(rig, 1.5, 2)
+    rig.set_faults(tc_dropout_prob=0.5)
+    lost = [r.T_C is None for r in run_rig(rig, 1.5, 20)]
+    # a lost conversion holds nothing: about half the 10 Hz conversions give no reading
+    assert 0.3 < sum(lost) / len(lost) < 0.7
+    rig.set_faults(tc_dropout_prob=0.0, camera_lost=True)
+    assert all(r.theta_deg is None for r in run_rig(rig, 1.5, 2)[-10:])
+    rig.set_faults(camera_lost=False, current_stuck_A=0.5)
+    stuck = run_rig(rig, 2.0, 3)
+    assert {r.i_A for r in stuck[-20:]} == {0.5}
+    rig.set_faults(current_stuck_A=None, psu_disconnected=True)
+    with pytest.raises(DeviceNotConnectedError):
+        rig.read()
+    rig.set_faults(psu_disconnected=False)
+    assert run_rig(rig, 2.0, 1)[-1].i_A != 0.5
+    with pytest.raises(ValueError, match="unknown fault"):
+        rig.set_faults(smoke=True)
