@@ -20,6 +20,7 @@ from .columns import COLUMNS, UNITS, Sample
 from .control.step import ControlStep
 from .control.supervisor import Supervisor
 from .control.trip import HardTrip
+from .estimation.live import LiveEstimator
 from .rig.base import Rig, RigError
 from .storage import Storage
 from .storage.recorder import Recorder
@@ -70,6 +71,7 @@ class Session:
         self.description = rig.describe()
         self.step = ControlStep(self.description, trip or HardTrip(), current_floor_A)
         self.manual_V = 0.0
+        self.estimator = LiveEstimator.from_active(storage.active_models())
         self.fault: str | None = None
         self.last_sample: Sample | None = None
         self.ticks = 0
@@ -137,6 +139,7 @@ class Session:
         with self._lock:
             if self._run is not None:
                 raise RunConflict(f"run {self._run.id} is {self._run.kind} and still running")
+            record_fields.setdefault("estimator", self.estimator.describe())
             record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id,
                                              units=units or dict(UNITS), **record_fields)
             self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor)
@@ -173,7 +176,7 @@ class Session:
             "session_id": self.id, "rig": self.rig_info(), "rate_hz": self.rate_hz,
             "achieved_rate_hz": self.achieved_rate_hz(), "cpu_fraction": self.cpu_fraction,
             "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
-            "manual_V": self.manual_V, "fault": self.fault,
+            "manual_V": self.manual_V, "fault": self.fault, "estimator": self.estimator.describe(),
             "run": self._run_state(run),
             "last_sample": self.last_sample, "columns": list(COLUMNS), "units": UNITS,
             "recorder": {"written": self.recorder.written, "dropped": self.recorder.dropped,
@@ -253,6 +256,11 @@ class Session:
             return
         t_rig = reading.t_s
         sample, trip = self.step.measure(reading)
+        try:
+            self.estimator.apply(sample)
+        except Exception:                      # a bad model never stops the loop
+            self.tick_errors += 1
+            log.exception("live estimator failed")
         if trip is not None:
             self.manual_V = 0.0
         self._set_fault(trip)

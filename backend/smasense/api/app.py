@@ -21,12 +21,13 @@ from ..rig.base import Rig
 from ..rig.factory import build_rig
 from ..session import CommandRejected, ControlConflict, RunConflict, Session
 from ..campaigns import CampaignNotFound, Campaigns
+from ..datasets import DatasetError
 from ..experiments import ParamError
 from ..storage import ModelNotFound, RunNotFound, Storage
 from ..streaming import Broadcaster
 from . import ws
 from .routes import campaigns as campaign_routes
-from .routes import health, runs, thermal
+from .routes import datasets, health, models, runs, thermal
 from .routes import rig as rig_routes
 
 log = logging.getLogger(__name__)
@@ -69,6 +70,8 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(runs.router)
     app.include_router(thermal.router)
     app.include_router(campaign_routes.router)
+    app.include_router(models.router)
+    app.include_router(datasets.router)
     app.include_router(ws.router)
     _errors(app)
     _frontend(app, settings.frontend_dir)
@@ -84,6 +87,7 @@ def _errors(app: FastAPI) -> None:
     app.add_exception_handler(RunNotFound, handler(status.HTTP_404_NOT_FOUND))
     app.add_exception_handler(ModelNotFound, handler(status.HTTP_404_NOT_FOUND))
     app.add_exception_handler(CampaignNotFound, handler(status.HTTP_404_NOT_FOUND))
+    app.add_exception_handler(DatasetError, handler(status.HTTP_422_UNPROCESSABLE_CONTENT))
 
     async def param_error(_request: Request, exc: ParamError) -> JSONResponse:
         return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)

@@ -13,7 +13,7 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session as OrmSession, sessionmaker
 
 from ..columns import COLUMNS, Sample
-from .tables import SAMPLE_TABLE, Base, RunRow, ThermalModelRow
+from .tables import SAMPLE_TABLE, Base, ModelRow, RunRow, ThermalModelRow
 
 log = logging.getLogger(__name__)
 
@@ -144,6 +144,23 @@ class Storage:
                                           .where(SAMPLE_TABLE.c.run_id == row.id)) or 0
             return [r.id for r in rows]
 
+    def import_run(self, kind: str, params: dict, rows: list[Sample], *, units: dict | None = None,
+                   rig: dict | None = None) -> dict:
+        """A finished run with all its samples, in one transaction: all or nothing."""
+        now = utcnow()
+        with self._sessions.begin() as db:
+            row = RunRow(kind=kind, status="completed", created_at=now, started_at=now, ended_at=now,
+                         params=params, rig=rig or {"kind": "import"}, units=units, n_samples=len(rows),
+                         end_reason="imported")
+            db.add(row)
+            db.flush()
+            conn = db.connection()
+            for start in range(0, len(rows), 5000):
+                conn.execute(insert(SAMPLE_TABLE), [{"run_id": row.id, "idx": start + k,
+                                                     **{c: _clean(r.get(c)) for c in COLUMNS}}
+                                                    for k, r in enumerate(rows[start:start + 5000])])
+            return run_to_dict(row)
+
     # --- thermal models -------------------------------------------------------------------------
     def add_thermal_model(self, *, a1, a2, a3, dt_s, rmse_C, n_pairs, run_ids, u_unit="V", extra=None) -> dict:
         with self._sessions.begin() as db:
@@ -167,6 +184,67 @@ class Storage:
     def latest_thermal_model(self) -> dict | None:
         models = self.list_thermal_models()
         return models[0] if models else None
+
+    # --- estimator models -----------------------------------------------------------------------
+    @staticmethod
+    def _model_dict(row: ModelRow, full: bool) -> dict:
+        doc = dict(row.document)
+        doc["id"] = row.id
+        out = {"id": row.id, "kind": row.kind, "created_at": row.created_at.isoformat() + "Z", "active": row.active,
+               "inputs": doc["inputs"], "target": doc["target"], "degree": doc.get("degree"),
+               "regimes": [r["name"] for r in doc["regimes"]], "training": doc["training"],
+               "validation": {k: v for k, v in doc["validation"].items() if full or k != "per_fold"},
+               "classifier": doc.get("classifier")}
+        if full:
+            out["document"] = doc
+            out["extra"] = row.extra or {}
+        return out
+
+    def add_model(self, kind: str, document: dict) -> dict:
+        with self._sessions.begin() as db:
+            row = ModelRow(created_at=utcnow(), kind=kind, document=document, active=False, extra={})
+            db.add(row)
+            db.flush()
+            return self._model_dict(row, True)
+
+    def get_model(self, model_id: int) -> dict:
+        with self._sessions() as db:
+            row = db.get(ModelRow, model_id)
+            if row is None:
+                raise ModelNotFound(f"model {model_id} not found")
+            return self._model_dict(row, True)
+
+    def list_models(self) -> list[dict]:
+        with self._sessions() as db:
+            return [self._model_dict(r, False) for r in db.scalars(select(ModelRow).order_by(ModelRow.id.desc()))]
+
+    def update_model_document(self, model_id: int, document: dict) -> None:
+        with self._sessions.begin() as db:
+            row = db.get(ModelRow, model_id)
+            if row is None:
+                raise ModelNotFound(f"model {model_id} not found")
+            row.document = {k: v for k, v in document.items() if k != "id"}
+
+    def set_model_extra(self, model_id: int, extra: dict) -> None:
+        with self._sessions.begin() as db:
+            row = db.get(ModelRow, model_id)
+            row.extra = {**(row.extra or {}), **extra}
+
+    def activate_model(self, model_id: int) -> dict:
+        """Make this model the active one of its kind (one no_contact, one contact_force)."""
+        with self._sessions.begin() as db:
+            row = db.get(ModelRow, model_id)
+            if row is None:
+                raise ModelNotFound(f"model {model_id} not found")
+            for other in db.scalars(select(ModelRow).where(ModelRow.kind == row.kind, ModelRow.active.is_(True))):
+                other.active = False
+            row.active = True
+        return self.get_model(model_id)
+
+    def active_models(self) -> dict[str, dict]:
+        with self._sessions() as db:
+            rows = db.scalars(select(ModelRow).where(ModelRow.active.is_(True)))
+            return {r.kind: self._model_dict(r, True)["document"] for r in rows}
 
     # --- samples ------------------------------------------------------------------------------
     def insert_samples(self, rows: Iterable[tuple[int, int, Sample]]) -> int:

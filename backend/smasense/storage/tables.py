@@ -49,6 +49,17 @@ class ThermalModelRow(Base):
     extra: Mapped[dict] = mapped_column(JSON, default=dict)   # residual stats, fit preview for the page
 
 
+class ModelRow(Base):
+    __tablename__ = "models"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    created_at: Mapped[datetime]
+    kind: Mapped[str] = mapped_column(String(32), index=True)
+    document: Mapped[dict] = mapped_column(JSON)           # the smasense-model/1 file
+    active: Mapped[bool] = mapped_column(default=False)
+    extra: Mapped[dict] = mapped_column(JSON, default=dict)  # previews and curves for the page
+
+
 # SQL identifiers are case-insensitive, so "t" and "T" need distinct column names in the database.
 DB_COLUMN: dict[str, str] = {c: {"t": "t_s", "T": "temp_c"}.get(c, c) for c in COLUMNS}
 

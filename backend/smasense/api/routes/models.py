@@ -1,0 +1,83 @@
+"""Estimator routes: fit, list, inspect, activate, calibrate thresholds, download; the T_max sweep."""
+
+from typing import Literal
+
+from fastapi import APIRouter, Request, Response, status
+from pydantic import BaseModel, ConfigDict, Field
+
+from ...estimation.live import LiveEstimator
+from ...models import Registry
+from ..deps import SessionDep, StorageDep, Writer
+
+router = APIRouter(tags=["models"])
+
+
+class ModelCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["no_contact", "contact_force"]
+    run_ids: list[int] = Field(..., min_length=1)
+    inputs: list[str] = Field(default_factory=lambda: ["T", "R", "theta"])
+    degree: int = 3
+    folds: int = 3
+    shuffle: bool = False
+    T_max: float | None = None
+    regimes: Literal["auto", "none", "split"] = "auto"
+    cold: dict[str, dict[str, float]] | None = Field(None, description="cold-regime bounds; default T < 100, R > 1.7")
+
+
+class ThresholdRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    objective: Literal["f1", "precision"] = "f1"
+    contact_floor_N: float = Field(0.02, gt=0.0, le=5.0, description="ground truth: contact when F_ext is above this")
+    high_force_N: float | Literal["auto"] | None = Field(
+        "auto", description="ground truth of 'high' contact, N; 'auto': the 80th percentile of F_ext in contact; null: two levels")
+    run_ids: list[int] | None = Field(None, description="default: the training runs, with out-of-fold predictions")
+    hysteresis: float = Field(1.0, gt=0.0, le=1.0, description="leave a level below this x its threshold")
+    release_drop_N: float | None = Field(None, gt=0.0, description="leave contact when F_hat drops this fast")
+
+
+def _registry(request: Request) -> Registry:
+    return Registry(request.app.state.storage)
+
+
+@router.post("/api/models", status_code=status.HTTP_201_CREATED, dependencies=Writer)
+def fit(body: ModelCreate, request: Request) -> dict:
+    return _registry(request).fit(kind=body.kind, run_ids=body.run_ids, inputs=body.inputs, degree=body.degree,
+                                  folds=body.folds, shuffle=body.shuffle, T_max=body.T_max, regimes=body.regimes,
+                                  cold=body.cold)
+
+
+@router.get("/api/models")
+def list_models(storage: StorageDep) -> list[dict]:
+    return storage.list_models()
+
+
+@router.get("/api/models/{model_id}")
+def get_model(model_id: int, request: Request) -> dict:
+    return _registry(request).get(model_id)
+
+
+@router.post("/api/models/{model_id}/activate", dependencies=Writer)
+def activate(model_id: int, storage: StorageDep, session: SessionDep) -> dict:
+    record = storage.activate_model(model_id)
+    session.estimator = LiveEstimator.from_active(storage.active_models())
+    return record
+
+
+@router.post("/api/models/{model_id}/threshold", dependencies=Writer)
+def threshold(model_id: int, body: ThresholdRequest, request: Request, storage: StorageDep, session: SessionDep) -> dict:
+    out = _registry(request).calibrate_threshold(model_id, objective=body.objective, contact_floor_N=body.contact_floor_N,
+                                                 high_force_N=body.high_force_N, run_ids=body.run_ids)
+    doc = storage.get_model(model_id)["document"]
+    doc["classifier"]["release"] = {"hysteresis": body.hysteresis, "release_drop_N": body.release_drop_N}
+    storage.update_model_document(model_id, doc)
+    out["classifier"] = doc["classifier"]
+    if out["active"]:
+        session.estimator = LiveEstimator.from_active(storage.active_models())
+    return out
+
+
+@router.get("/api/models/{model_id}/download")
+def download(model_id: int, request: Request, format: Literal["json", "c", "py"] = "json") -> Response:
+    text, media, name = _registry(request).export(model_id, format)
+    return Response(text, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})

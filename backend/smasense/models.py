@@ -1,0 +1,200 @@
+"""The estimator registry: fit self-sensing models on recorded runs, validate, calibrate, export, activate.
+
+Requests are checked here (ParamError names the field) before any numerical work; routes stay thin.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from .estimation.export import model_document, to_c, to_python
+from .estimation.poly import FitError, PAPER_COLD, fit_poly, n_terms, regime_bounds
+from .estimation.threshold import best, default_thresholds, sweep
+from .estimation.validation import NORMALISED_FLOOR_N, cross_validate
+from .experiments import ParamError
+from .storage import Storage
+
+log = logging.getLogger(__name__)
+
+ALLOWED_INPUTS = ("T", "R", "theta")
+TARGETS = {"no_contact": "F_sma", "contact_force": "F_ext"}
+
+
+@dataclass
+class Dataset:
+    X: np.ndarray
+    y: np.ndarray
+    t: np.ndarray
+    run: np.ndarray
+    hash: str
+    n_dropped: int
+
+
+def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target: str,
+                 T_max: float | None = None, extra: tuple[str, ...] = ()) -> tuple[Dataset, dict]:
+    """Rows of the runs with every needed column present (and T <= T_max when given), in time order."""
+    if not run_ids:
+        raise ParamError("run_ids", "give at least one run id")
+    cols = list(dict.fromkeys([*inputs, target, *extra, "T"] if T_max is not None else [*inputs, target, *extra]))
+    blocks, runs, ts, dropped = [], [], [], 0
+    for rid in run_ids:
+        run = storage.get_run(rid)                      # RunNotFound -> 404
+        rows = storage.samples(rid)
+        if not rows:
+            raise ParamError("run_ids", f"run {rid} has no samples")
+        missing = [c for c in cols if all(r.get(c) is None for r in rows)]
+        if missing:
+            raise ParamError("run_ids", f"run {rid} ({run['kind']}) has no {', '.join(missing)} column data")
+        a = np.array([[np.nan if r.get(c) is None else r[c] for c in cols] for r in rows], dtype=float)
+        t = np.array([r["t"] for r in rows], dtype=float)
+        ok = np.all(np.isfinite(a), axis=1)
+        if T_max is not None:
+            ok &= a[:, cols.index("T")] <= T_max
+        dropped += int((~ok).sum())
+        blocks.append(a[ok])
+        ts.append(t[ok])
+        runs.append(np.full(int(ok.sum()), rid))
+    A = np.concatenate(blocks)
+    X = A[:, [cols.index(c) for c in inputs]]
+    y = A[:, cols.index(target)]
+    digest = hashlib.sha256(np.ascontiguousarray(A[:, [cols.index(c) for c in [*inputs, target]]]).tobytes()).hexdigest()
+    named = {c: A[:, cols.index(c)] for c in extra}
+    return Dataset(X, y, np.concatenate(ts), np.concatenate(runs), digest[:16], dropped), named
+
+
+def check_request(inputs: list[str], degree: int, folds: int) -> None:
+    bad = [i for i in inputs if i not in ALLOWED_INPUTS]
+    if bad:
+        raise ParamError("inputs", f"unknown inputs {bad}; choose from {list(ALLOWED_INPUTS)}")
+    if not inputs or len(set(inputs)) != len(inputs):
+        raise ParamError("inputs", "give one or more distinct inputs")
+    if degree < 1:
+        raise ParamError("degree", "degree must be >= 1")
+    if degree > 8:
+        raise ParamError("degree", "degree above 8 is not supported (ill-conditioned and overfitted)")
+    if folds < 2:
+        raise ParamError("folds", "folds must be >= 2")
+
+
+def fit_and_validate(ds: Dataset, inputs: list[str], degree: int, *, cold: dict | None, folds: int,
+                     shuffle: bool, seed: int = 0):
+    p = n_terms(len(inputs), degree)
+    need = p * (2 if cold else 1) + 1
+    if len(ds.y) < need:
+        raise ParamError("run_ids", f"{len(ds.y)} usable samples for {p} terms per regime: too few "
+                         f"(degree {degree} needs more than {need - 1}); lower the degree or add runs")
+    if folds > len(ds.y):
+        raise ParamError("folds", f"folds ({folds}) exceed the {len(ds.y)} usable samples")
+    fit = lambda X, y: fit_poly(X, y, inputs, degree, cold=cold)
+    try:
+        model = fit(ds.X, ds.y)
+        cv = cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed)
+    except FitError as exc:
+        raise ParamError("degree" if "underdetermined" in str(exc) or "rank" in str(exc) else "regimes", str(exc)) from None
+    return model, cv
+
+
+class Registry:
+    def __init__(self, storage: Storage) -> None:
+        self.storage = storage
+
+    def fit(self, *, kind: str, run_ids: list[int], inputs: list[str], degree: int, folds: int, shuffle: bool,
+            T_max: float | None, regimes: str, cold: dict | None = None) -> dict:
+        check_request(inputs, degree, folds)
+        target = TARGETS[kind]
+        bounds = None
+        if regimes == "auto" and kind == "no_contact":
+            bounds = regime_bounds(inputs, cold or PAPER_COLD)
+        elif regimes == "split":
+            bounds = regime_bounds(inputs, cold or PAPER_COLD)
+            if bounds is None:
+                raise ParamError("regimes", "a regime split needs T or R among the inputs")
+        ds, _ = load_dataset(self.storage, run_ids, inputs, target, T_max)
+        regime_note = None
+        try:
+            model, cv = fit_and_validate(ds, inputs, degree, cold=bounds, folds=folds, shuffle=shuffle)
+        except ParamError as exc:
+            if not (regimes == "auto" and bounds is not None and exc.field == "regimes"):
+                raise
+            regime_note = f"single regime: the cold/hot split {bounds} failed ({exc}); use regimes 'split' to insist"
+            model, cv = fit_and_validate(ds, inputs, degree, cold=None, folds=folds, shuffle=shuffle)
+        if regime_note is None:
+            regime_note = "cold/hot split " + str(bounds) if bounds else "single regime"
+        training = {"run_ids": list(run_ids), "n_samples": int(len(ds.y)), "n_dropped": ds.n_dropped,
+                    "data_sha256": ds.hash, "filters": {"T_max": T_max}, "regimes": regime_note}
+        validation = {"folds": folds, "shuffle": shuffle, "mae_N": cv.mae_N, "normalised_error": cv.normalised,
+                      "normalised_floor_N": cv.floor_N, "per_fold": cv.per_fold,
+                      "target_mean_abs_N": float(np.mean(np.abs(ds.y)))}
+        doc = model_document(model, id=None, kind=kind, target=target, classifier=None,
+                             training=training, validation=validation)
+        stored = self.storage.add_model(kind, doc)
+        # a preview of out-of-fold predictions for the page (time series of measured vs predicted)
+        stride = max(1, len(ds.y) // 3000)
+        preview = {"t": ds.t[::stride].round(4).tolist(), "run_id": ds.run[::stride].tolist(),
+                   "measured": ds.y[::stride].round(6).tolist(), "predicted": cv.predictions[::stride].round(6).tolist()}
+        self.storage.set_model_extra(stored["id"], {"preview": preview})
+        return self.get(stored["id"])
+
+    def get(self, model_id: int) -> dict:
+        return self.storage.get_model(model_id)
+
+    def document(self, model_id: int) -> dict:
+        return self.storage.get_model(model_id)["document"]
+
+    def export(self, model_id: int, fmt: str) -> tuple[str, str, str]:
+        doc = self.document(model_id)
+        if fmt == "c":
+            return to_c(doc), "text/x-c", f"smasense_model_{model_id}.h"
+        if fmt == "py":
+            return to_python(doc), "text/x-python", f"smasense_model_{model_id}.py"
+        import json
+
+        return json.dumps(doc, indent=1), "application/json", f"smasense_model_{model_id}.json"
+
+    def calibrate_threshold(self, model_id: int, *, objective: str, contact_floor_N: float,
+                            high_force_N: float | None, run_ids: list[int] | None) -> dict:
+        record = self.storage.get_model(model_id)
+        doc = record["document"]
+        if doc["kind"] != "contact_force":
+            raise ParamError("model", "thresholds calibrate contact_force models")
+        runs = run_ids or doc["training"]["run_ids"]
+        T_max = (doc["training"].get("filters") or {}).get("T_max")
+        ds, _ = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max)
+        # out-of-fold predictions when calibrating on the training runs, so thresholds are honest
+        from .estimation.document import model_from_document
+
+        if run_ids is None:
+            v = doc["validation"]
+            fit = lambda X, y: fit_poly(X, y, doc["inputs"], doc["degree"], cold=doc["regimes"][0]["when"]
+                                        if len(doc["regimes"]) > 1 else None)
+            F_hat = cross_validate(ds.X, ds.y, fit, folds=v["folds"], shuffle=v["shuffle"]).predictions
+        else:
+            F_hat = model_from_document(doc).predict(ds.X)
+        truth = ds.y > contact_floor_N
+        if truth.all() or not truth.any():
+            raise ParamError("contact_floor_N", f"with a floor of {contact_floor_N} N the data have "
+                             f"{'only' if truth.all() else 'no'} contact samples; both are needed")
+        curve = sweep(F_hat, ds.y, contact_floor_N, default_thresholds(F_hat))
+        f1_best, pre_best = best(curve, "f1"), best(curve, "precision")
+        chosen = f1_best if objective == "f1" else pre_best
+        high = None
+        if high_force_N == "auto":
+            high_force_N = float(np.percentile(ds.y[truth], 80))
+        if high_force_N is not None:
+            if not (ds.y > high_force_N).any():
+                raise ParamError("high_force_N", f"no sample has F_ext above {high_force_N} N")
+            high_curve = sweep(F_hat, ds.y, high_force_N, default_thresholds(F_hat))
+            high = best(high_curve, "f1")
+        thresholds = [chosen["threshold_N"]] + ([max(high["threshold_N"], chosen["threshold_N"])] if high else [])
+        classifier = {"thresholds_N": thresholds, "levels": ["none", "contact", "high"][:len(thresholds) + 1],
+                      "objective": objective, "contact_floor_N": contact_floor_N, "high_force_N": high_force_N,
+                      "f1_optimal": f1_best, "precision_optimal": pre_best, "high": high,
+                      "calibrated_on": {"run_ids": runs, "out_of_fold": run_ids is None}}
+        doc["classifier"] = classifier
+        self.storage.update_model_document(model_id, doc)
+        self.storage.set_model_extra(model_id, {"threshold_curve": curve})
+        return self.get(model_id) | {"curve": curve}
