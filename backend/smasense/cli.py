@@ -42,7 +42,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from .control.plans import BabblingParams, ThermalCalibrationParams
-    from .simulate import calibrate_thermal, new_sim_rig, simulate_babbling
+    from .simulate import calibrate_thermal, new_sim_rig, simulate_babbling  # noqa: F401
     from .storage.export import write_samples
 
     from .rig.sim import load_params
@@ -71,6 +71,12 @@ def _simulate(args: argparse.Namespace) -> int:
                 return 2
             samples, info = simulate_babbling(params, seed=args.seed, rate_hz=args.rate_hz, progress=progress,
                                               sim_params=sim_params)
+        elif args.kind == "contact_test":
+            from .simulate import simulate_press_test
+
+            samples = simulate_press_test(seed=args.seed, rate_hz=args.rate_hz, sim_params=sim_params,
+                                          hold_s=args.duration / 5)
+            info = {"end_reason": "completed"}
         else:
             hold = args.duration / 9
             rig = new_sim_rig(args.seed, plate_mm=args.plate_mm, params=sim_params)
@@ -100,7 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.set_defaults(func=_serve)
 
     sim = sub.add_parser("simulate", help="write a simulated dataset without a server, as fast as possible")
-    sim.add_argument("--kind", choices=["babbling", "thermal_calibration"], default="babbling")
+    sim.add_argument("--kind", choices=["babbling", "thermal_calibration", "contact_test"], default="babbling",
+                     help="contact_test: voltage holds with random finger pushes (force pulses)")
     sim.add_argument("--duration", type=float, default=600.0, help="simulated seconds")
     sim.add_argument("--t-max", type=float, default=100.0, help="supervisor T_max, degC")
     sim.add_argument("--gamma", type=float, default=0.8)

@@ -84,3 +84,42 @@ def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.
     samples, reason = run_plan(rig, plan, rate_hz=rate_hz, supervisor=supervisor, progress=progress)
     info.update(end_reason=reason, setpoints=plan.setpoints)
     return samples, info
+
+
+class PressTestPlan:
+    """Simulated rig only: voltage holds with finger pushes (force pulses) of seeded random peak force.
+
+    The finger-contact counterpart of the plate campaign (ground truth from the force sensor), for
+    calibrating and checking a contact detector against the kind of contact it must detect.
+    """
+
+    def __init__(self, rig: SimulatedRig, *, voltages=(2.1, 2.2, 2.3, 2.4, 2.5), hold_s: float = 60.0,
+                 press_every_s: float = 12.0, press_s: float = 3.0, force_N=(0.03, 0.4), seed: int = 0) -> None:
+        self.rig, self.voltages, self.hold_s = rig, list(voltages), hold_s
+        self.press_every_s, self.press_s, self.force_N = press_every_s, press_s, force_N
+        self.rng = np.random.default_rng(seed)
+        self._next_press = press_every_s
+
+    @property
+    def total_s(self) -> float:
+        return len(self.voltages) * self.hold_s
+
+    def command(self, t_s: float, sample: dict):
+        from .control.plans import Command
+
+        if t_s >= self._next_press and t_s < self.total_s - self.press_s:
+            self.rig.push(float(self.rng.uniform(*self.force_N)), self.press_s)
+            self._next_press += self.press_every_s
+        return Command(self.voltages[min(int(t_s // self.hold_s), len(self.voltages) - 1)])
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.total_s
+
+    def progress(self, t_s: float) -> dict:
+        return {"elapsed_s": t_s, "total_s": self.total_s}
+
+
+def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimParams | None = None, **plan_kw) -> list[Sample]:
+    rig = new_sim_rig(seed, params=sim_params)
+    samples, _ = run_plan(rig, PressTestPlan(rig, seed=seed, **plan_kw), rate_hz=rate_hz)
+    return samples

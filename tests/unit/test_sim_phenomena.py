@@ -248,9 +248,9 @@ def test_12_a_finger_push_lowers_theta_and_reads_a_force(how):
     if how == "pulse":
         rig.push(0.3, 2.0)
     else:
-        rig.press(depth_mm=2.0, duration_s=2.0, stiffness_N_per_mm=0.8)
+        rig.press(depth_mm=25.0, duration_s=2.0, stiffness_N_per_mm=0.8)
     push = run(rig, lambda t: 2.4, 3)
     after = run(rig, lambda t: 2.4, 3)
-    assert theta0 - push["theta_true"].min() > (3.0 if how == "pulse" else 1.5)
+    assert theta0 - push["theta_true"].min() > 3.0
     assert 0.04 < np.nanmax(push["F_ext"]) < 0.6
     assert abs(after["theta_true"][-1] - theta0) < 1.0, "the limb returns once released"

@@ -104,7 +104,7 @@ def to_c(doc: dict) -> str:
         f"static const double smasense_center[{n}] = {{{', '.join(_c_num(doc['scaling'].get(k, {'center': 0.0})['center']) for k in inputs)}}};",
         f"static const double smasense_scale[{n}] = {{{', '.join(_c_num(doc['scaling'].get(k, {'scale': 1.0})['scale']) for k in inputs)}}};",
         "",
-        "static double smasense_ipow(double z, int k) { double r = 1.0; while (k-- > 0) r *= z; return r; }",
+        "static inline double smasense_ipow(double z, int k) { double r = 1.0; while (k-- > 0) r *= z; return r; }",
         "",
     ]
     for j, r in enumerate(doc["regimes"]):
@@ -112,7 +112,7 @@ def to_c(doc: dict) -> str:
         exps = ", ".join("{" + ", ".join(str(e) for e in row) + "}" for row in r["exponents"])
         out.append(f"static const int smasense_exp_{j}[{m}][{n}] = {{{exps}}};")
         out.append(f"static const double smasense_w_{j}[{m}] = {{{', '.join(_c_num(w) for w in r['weights'])}}};")
-    out += ["", "static double smasense_eval(const double z[], const int (*e)[SMASENSE_N_INPUTS], const double *w, int m) {",
+    out += ["", "static inline double smasense_eval(const double z[], const int (*e)[SMASENSE_N_INPUTS], const double *w, int m) {",
             "    double total = 0.0;",
             "    for (int j = 0; j < m; j++) {",
             "        double term = w[j];",
@@ -123,7 +123,7 @@ def to_c(doc: dict) -> str:
             "}",
             "",
             f"/* {doc['target']} (N) for x[] = {{{', '.join(inputs)}}}. */",
-            "static double smasense_predict(const double x[]) {",
+            "static inline double smasense_predict(const double x[]) {",
             f"    double z[{n}];",
             f"    for (int i = 0; i < {n}; i++) z[i] = (x[i] - smasense_center[i]) / smasense_scale[i];"]
     for j, r in enumerate(doc["regimes"]):
@@ -143,7 +143,7 @@ def to_c(doc: dict) -> str:
     if thr:
         out.append(f"static const double smasense_thresholds_N[{len(thr)}] = {{{', '.join(_c_num(t) for t in thr)}}};")
     out += ["/* Contact level of an estimate: 0 none, 1 contact, 2 high (-1: no calibrated thresholds). */",
-            "static int smasense_classify(double f_hat) {",
+            "static inline int smasense_classify(double f_hat) {",
             "    int level = 0;"]
     if thr:
         out.append("    for (int k = 0; k < SMASENSE_N_THRESHOLDS; k++) if (f_hat > smasense_thresholds_N[k]) level = k + 1;")

@@ -22,8 +22,7 @@ class LiveEstimator:
             release = cls.get("release") or {}
             high = thresholds[1] if len(thresholds) > 1 else float("inf")
             self._classifier = ContactClassifier((thresholds[0], high), hysteresis=release.get("hysteresis", 1.0),
-                                                 release_drop_N=release.get("release_drop_N"),
-                                                 release_window=release.get("release_window", 4))
+                                                 release_fraction=release.get("release_fraction"))
 
     @classmethod
     def from_active(cls, active: dict[str, dict]) -> "LiveEstimator":

@@ -55,42 +55,58 @@ def best(curve: dict, objective: str, min_recall: float = 0.05) -> dict:
 
 @dataclass
 class ContactClassifier:
-    """Three levels (none, contact, high) from F_hat, with the release aids of ``release``.
+    """Three levels (none, contact, high) from F_hat, with optional release aids.
 
     ``hysteresis``: leave a level only below ``hysteresis`` x its threshold (against chatter).
-    ``release_drop_N``: leave contact at once when F_hat fell by this much within ``release_window``
-    ticks (a release shows as a fast drop of the estimate, well before it crosses the threshold).
+    ``release_fraction``: leave contact as soon as a falling F_hat is below ``1 - release_fraction``
+    of the episode's peak: a release shows as a sustained fall of the estimate long before a lagging
+    estimate crosses the threshold. After such a release the detector re-arms when F_hat goes back
+    below the threshold, or rises again by a fifth of that peak.
     """
 
     thresholds_N: tuple[float, float]
     hysteresis: float = 1.0
-    release_drop_N: float | None = None
-    release_window: int = 4
+    release_fraction: float | None = None
     level: int = 0
 
     def __post_init__(self) -> None:
-        self._recent: list[float] = []
+        self._peak = 0.0
+        self._last: float | None = None
+        self._released_at: float | None = None
+
+    def reset(self) -> None:
+        self.level, self._peak, self._last, self._released_at = 0, 0.0, None, None
 
     def update(self, F_hat: float | None) -> int | None:
         if F_hat is None:
             return None
         c, h = self.thresholds_N
-        self._recent.append(F_hat)
-        if len(self._recent) > self.release_window + 1:
-            self._recent.pop(0)
+        last, self._last = self._last, F_hat
+        if self._released_at is not None:
+            if F_hat <= c or F_hat > self._released_at + 0.2 * self._peak:
+                self._released_at, self._peak = None, 0.0
+            else:
+                self.level = 0
+                return 0
         target = 2 if F_hat > h else 1 if F_hat > c else 0
         if target < self.level:
             keep = self.thresholds_N[self.level - 1] * self.hysteresis
             if F_hat > keep:
                 target = self.level
-        if self.release_drop_N is not None and self.level > 0 and target > 0:
-            if max(self._recent) - F_hat >= self.release_drop_N:
-                target = 2 if F_hat > h else 0 if F_hat <= c * 1.5 else 1
+        if target > 0:
+            self._peak = max(self._peak, F_hat)
+            falling = last is not None and F_hat < last
+            if (self.release_fraction is not None and falling and self.level > 0
+                    and F_hat < (1.0 - self.release_fraction) * self._peak):
+                self._released_at = F_hat
+                target = 0
+        else:
+            self._peak = 0.0
         self.level = target
         return target
 
     def classify_series(self, F_hat: np.ndarray) -> np.ndarray:
-        self.level, self._recent = 0, []
+        self.reset()
         return np.array([self.update(float(f)) for f in F_hat])
 
 

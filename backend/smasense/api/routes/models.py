@@ -33,7 +33,8 @@ class ThresholdRequest(BaseModel):
         "auto", description="ground truth of 'high' contact, N; 'auto': the 80th percentile of F_ext in contact; null: two levels")
     run_ids: list[int] | None = Field(None, description="default: the training runs, with out-of-fold predictions")
     hysteresis: float = Field(1.0, gt=0.0, le=1.0, description="leave a level below this x its threshold")
-    release_drop_N: float | None = Field(None, gt=0.0, description="leave contact when F_hat drops this fast")
+    release_fraction: float | None = Field(None, gt=0.0, lt=1.0,
+                                           description="leave contact once a falling F_hat is this fraction below its peak")
 
 
 def _registry(request: Request) -> Registry:
@@ -69,7 +70,7 @@ def threshold(model_id: int, body: ThresholdRequest, request: Request, storage: 
     out = _registry(request).calibrate_threshold(model_id, objective=body.objective, contact_floor_N=body.contact_floor_N,
                                                  high_force_N=body.high_force_N, run_ids=body.run_ids)
     doc = storage.get_model(model_id)["document"]
-    doc["classifier"]["release"] = {"hysteresis": body.hysteresis, "release_drop_N": body.release_drop_N}
+    doc["classifier"]["release"] = {"hysteresis": body.hysteresis, "release_fraction": body.release_fraction}
     storage.update_model_document(model_id, doc)
     out["classifier"] = doc["classifier"]
     if out["active"]:

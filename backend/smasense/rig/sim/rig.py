@@ -199,7 +199,9 @@ class SimulatedRig:
             self._state = physics.limb_step(self._state, self._voltage, dt, self.p, T_amb_C=self.T_amb_C,
                                             plate_mm=self.plate_mm, load=load, theta_c=self._theta_c())
             self._t += dt
-            self._sample_sensors(self._t, load(self._state.theta))
+            # the finger's force at the loaded equilibrium: the limb's settling lag (theta_tau_s) is
+            # kinematic smoothing, and a force taken at the lagging angle would be an artefact
+            self._sample_sensors(self._t, load(self._state.theta_eq))
 
     def _sample_sensors(self, t: float, tip_N: float) -> None:
         """Sensors due at ``t`` take a value; ``tip_N`` is the finger's force on the tip."""

@@ -1,0 +1,76 @@
+"""POST /api/datasets: recordings in, runs of kind 'imported' out; bad files leave nothing behind."""
+
+import io
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from smasense.columns import COLUMNS
+
+GOOD = "t,T,theta,V,i,F_ext\n0.0,25.0,0.1,0.4,0.2,0.0\n0.05,25.25,0.2,0.4,0.21,0.001\n0.1,25.5,,0.4,0.2,\n"
+
+
+def post(c, name, data, **form):
+    return c.post("/api/datasets", files={"file": (name, data)}, data=form)
+
+
+def test_csv_with_V_and_i_imports_and_R_is_derived(server):
+    with server.client() as c:
+        r = post(c, "bench.csv", GOOD.encode())
+        assert r.status_code == 201, r.text
+        run = r.json()
+        assert run["kind"] == "imported" and run["status"] == "completed" and run["n_samples"] == 3
+        got = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
+    assert got[0]["R"] == pytest.approx(2.0) and got[1]["R"] == pytest.approx(0.4 / 0.21)
+    assert got[2]["theta"] is None and got[2]["F_ext"] is None
+    assert list(got[0]) == list(COLUMNS)
+
+
+def test_parquet_imports(server):
+    table = pa.table({"t": [0.0, 0.1, 0.2], "T": [30.0, 31.0, 32.0], "theta": [1.0, 2.0, 3.0], "R": [1.8, 1.79, 1.78]})
+    buf = io.BytesIO()
+    pq.write_table(table, buf)
+    with server.client() as c:
+        r = post(c, "x.parquet", buf.getvalue())
+        assert r.status_code == 201, r.text
+        rows = c.get(f"/api/runs/{r.json()['id']}/samples?format=json").json()["rows"]
+    assert [x["R"] for x in rows] == [1.8, 1.79, 1.78]
+
+
+@pytest.mark.parametrize("name,data,needle", [
+    ("a.csv", b"t,T,R\n0,25,1.8\n0.1,25,1.8\n", "theta"),
+    ("a.csv", b"t,T,theta\n0,25,1\n0.1,25,1\n", "R"),
+    ("a.csv", b"t,T,theta,R\n0,25,1,1.8\n0.1,hot,1,1.8\n", "line 3, column 'T'"),
+    ("a.csv", b"t,T,theta,R\n0,25,1,1.8\n0.1,25,1\n", "line 3"),
+    ("a.csv", b"t,T,theta,R\n0,25,1,1.8\n0,25,1,1.8\n", "must increase"),
+    ("a.csv", b"t,T,theta,R\n0,25,1,1.8\n", "at least 2"),
+    ("a.csv", b"", "empty"),
+    ("a.csv", b"t,T,theta,R\n0,25,1,1.8\n0.1,inf,1,1.8\n", "not finite"),
+    ("a.csv", b"\xff\xfe\x00garbage", "UTF-8"),
+    ("a.parquet", b"PAR1 not really", "Parquet"),
+])
+def test_bad_files_get_a_4xx_naming_the_problem_and_leave_nothing(server, name, data, needle):
+    with server.client() as c:
+        before = len(c.get("/api/runs").json())
+        r = post(c, name, data)
+        assert r.status_code == 422, r.text
+        assert needle in r.json()["detail"], r.json()
+        assert len(c.get("/api/runs").json()) == before
+
+
+def test_an_exported_run_reimports_identically(server):
+    import time
+
+    with server.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        c.post("/api/rig/output", json={"voltage": 1.5})
+        time.sleep(1.0)
+        c.post(f"/api/runs/{run['id']}/stop")
+        csv_text = c.get(f"/api/runs/{run['id']}/samples?format=csv").content
+        back = post(c, "again.csv", csv_text).json()
+        a = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
+        b = c.get(f"/api/runs/{back['id']}/samples?format=json").json()["rows"]
+    for ra, rb in zip(a, b):
+        for k in ("t", "T", "theta", "R", "u"):
+            assert ra[k] == rb[k]

@@ -1,0 +1,157 @@
+"""Estimators through a real server: import simulated recordings, fit, calibrate, export, activate, detect."""
+
+import csv
+import io
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+
+from .wsclient import read_stream, rows
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory):
+    """Simulated datasets written by `smasense simulate` (plate babbling, free babbling, finger pushes)."""
+    d = tmp_path_factory.mktemp("rec")
+    jobs = {
+        "plate20": ["--plate-mm", "20", "--t-max", "130", "--duration", "600", "--hold-s", "30", "--seed", "1"],
+        "plate30": ["--plate-mm", "30", "--t-max", "130", "--duration", "600", "--hold-s", "30", "--seed", "2"],
+        "free": ["--t-max", "130", "--duration", "600", "--hold-s", "30", "--seed", "3"],
+        "push1": ["--kind", "contact_test", "--duration", "300", "--seed", "11"],
+        "push2": ["--kind", "contact_test", "--duration", "300", "--seed", "12"],
+    }
+    procs = {name: subprocess.Popen([sys.executable, "-m", "smasense.cli", "simulate", *args, "--out",
+                                     str(d / f"{name}.csv"), "--quiet"]) for name, args in jobs.items()}
+    for p in procs.values():
+        assert p.wait(timeout=300) == 0
+    return {name: d / f"{name}.csv" for name in jobs}
+
+
+def upload(c, path, name=None):
+    return c.post("/api/datasets", files={"file": (name or path.name, path.read_bytes())})
+
+
+def test_fit_calibrate_export_activate_and_detect_a_push(start_server, recordings, tmp_path):
+    srv = start_server(args=["--sim-speed", "10", "--seed", "5"])
+    with srv.client() as c:
+        ids = {}
+        for name, path in recordings.items():
+            r = upload(c, path)
+            assert r.status_code == 201, r.text
+            ids[name] = r.json()["id"]
+            assert r.json()["kind"] == "imported" and r.json()["n_samples"] > 1000
+        # the paper's no-contact model g(T, R) -> F_sma
+        nc = c.post("/api/models", json={"kind": "no_contact", "run_ids": [ids["free"]], "inputs": ["T", "R"],
+                                         "degree": 2, "shuffle": True})
+        assert nc.status_code == 201, nc.text
+        assert nc.json()["validation"]["mae_N"] < 0.3 and nc.json()["validation"]["shuffle"] is True
+        # contact-force models for the three input sets of Table I
+        train = [ids[k] for k in ("plate20", "plate30", "free", "push1", "push2")]
+        maes = {}
+        for inputs in (["T", "R", "theta"], ["R", "theta"], ["T", "theta"]):
+            r = c.post("/api/models", json={"kind": "contact_force", "run_ids": train, "inputs": inputs, "degree": 3,
+                                            "shuffle": True})
+            assert r.status_code == 201, r.text
+            m = r.json()
+            assert m["training"]["n_samples"] > 30000 and len(m["training"]["data_sha256"]) == 16
+            assert len(m["validation"]["per_fold"]) == 3
+            maes[tuple(inputs)] = m["validation"]["mae_N"]
+            if inputs == ["T", "R", "theta"]:
+                model_id = m["id"]
+        assert maes[("T", "R", "theta")] < 0.03
+        listed = c.get("/api/models").json()
+        assert [m["id"] for m in listed][:4] == [model_id + 2, model_id + 1, model_id, nc.json()["id"]]
+
+        th = c.post(f"/api/models/{model_id}/threshold", json={"objective": "f1", "contact_floor_N": 0.02})
+        assert th.status_code == 200, th.text
+        cls = th.json()["classifier"]
+        assert cls["f1_optimal"]["f1"] > 0.7 and len(cls["thresholds_N"]) == 2
+        assert cls["thresholds_N"][1] >= cls["thresholds_N"][0]
+        assert cls["precision_optimal"]["precision"] >= cls["f1_optimal"]["precision"]
+        curve = th.json()["curve"]
+        assert len(curve["threshold_N"]) == len(curve["f1"]) > 50
+
+        doc = c.get(f"/api/models/{model_id}/download?format=json").json()
+        assert doc["format"] == "smasense-model/1" and doc["id"] == model_id
+        assert doc["classifier"]["thresholds_N"] == cls["thresholds_N"]
+        assert set(doc["scaling"]) == {"T", "R", "theta"} and doc["units"]["theta"] == "deg"
+        py = c.get(f"/api/models/{model_id}/download?format=py")
+        assert py.status_code == 200 and "def predict(" in py.text
+        assert "smasense_predict" in c.get(f"/api/models/{model_id}/download?format=c").text
+
+        assert c.post(f"/api/models/{model_id}/activate").json()["active"] is True
+        assert c.post(f"/api/models/{nc.json()['id']}/activate").json()["active"] is True
+        state = c.get("/api/rig").json()
+        assert state["estimator"]["contact_force_model_id"] == model_id
+        c.post("/api/rig/output", json={"voltage": 2.3})
+        # warm up to a steady bend, then push the limb with a finger
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            last = c.get("/api/rig").json()["last_sample"]
+            if last["theta"] is not None and last["theta"] > 25 and last["t"] > 150:
+                break
+            time.sleep(0.5)
+        assert last["F_hat"] is not None and last["F_sma_hat"] is not None
+        assert last["contact"] == 0, last
+        c.post("/api/rig/sim/push", json={"force_N": 0.2, "duration_s": 3.0})
+        _, messages = read_stream(srv.ws_url, 6.0)
+    seen = [r["contact"] for r in rows(messages)]
+    assert max(seen) >= 1, "contact during the push"
+    first = seen.index(max(seen))
+    assert seen[-1] == 0 and 0 in seen[first:], "back to none after it"
+
+
+def test_model_exports_from_the_server_agree_with_its_document(start_server, recordings, tmp_path):
+    import importlib.util
+
+    from smasense.estimation.document import model_from_document
+
+    srv = start_server(args=["--seed", "6"])
+    with srv.client() as c:
+        rid = upload(c, recordings["plate20"]).json()["id"]
+        m = c.post("/api/models", json={"kind": "contact_force", "run_ids": [rid], "inputs": ["R", "theta"], "degree": 2}).json()
+        doc = c.get(f"/api/models/{m['id']}/download").json()
+        (tmp_path / "exported.py").write_text(c.get(f"/api/models/{m['id']}/download?format=py").text)
+    spec = importlib.util.spec_from_file_location("exported", tmp_path / "exported.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    import numpy as np
+
+    pts = np.array([[1.68, 10.0], [1.7, 25.0], [1.85, 0.5]])
+    np.testing.assert_allclose([mod.predict(R=a, theta=b) for a, b in pts], model_from_document(doc).predict(pts), rtol=1e-10)
+
+
+@pytest.mark.parametrize("body,field", [
+    ({"inputs": ["T", "pressure"]}, "inputs"),
+    ({"inputs": []}, "inputs"),
+    ({"inputs": ["T", "T"]}, "inputs"),
+    ({"degree": 0}, "degree"),
+    ({"degree": 30}, "degree"),
+    ({"folds": 1}, "folds"),
+    ({"folds": 10 ** 6}, "folds"),
+    ({"T_max": 20}, "run_ids"),
+    ({"regimes": "split", "inputs": ["theta"]}, "regimes"),
+])
+def test_bad_fit_requests_get_the_reason(start_server, recordings, body, field):
+    srv = start_server(args=["--seed", "7"])
+    with srv.client() as c:
+        rid = upload(c, recordings["push1"]).json()["id"]
+        r = c.post("/api/models", json={"kind": "contact_force", "run_ids": [rid], **body})
+        assert r.status_code == 422, r.text
+        assert r.json().get("field") == field, r.json()
+        assert c.get("/api/models").json() == []
+
+
+def test_fit_on_runs_without_the_needed_columns(server):
+    with server.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        time.sleep(0.5)
+        c.post(f"/api/runs/{run['id']}/stop")
+        r = c.post("/api/models", json={"kind": "no_contact", "run_ids": [run["id"]], "inputs": ["T", "R"]})
+        assert r.status_code == 422
+        assert c.post("/api/models", json={"kind": "no_contact", "run_ids": [999]}).status_code == 404
+        assert c.post("/api/models/999/activate").status_code == 404
+        assert c.get("/api/models/999/download").status_code == 404
