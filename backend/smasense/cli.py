@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
 
 log = logging.getLogger("smasense")
 
@@ -89,6 +90,24 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from .reproduce import reproduce
+
+    t0 = time.monotonic()
+
+    def progress(msg: str) -> None:
+        if not args.quiet:
+            tqdm.write(f"[{time.monotonic() - t0:6.1f} s] {msg}", file=sys.stderr)
+
+    path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, progress=progress)
+    print(f"wrote {path} (tables .md/.csv, figures .html) - numbers from the simulated rig")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smasense", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -123,6 +142,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true")
     sim.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     sim.set_defaults(func=_simulate)
+
+    rep = sub.add_parser("reproduce", help="run the paper's pipeline on the simulated rig; write tables and figures")
+    rep.add_argument("--out", required=True, help="output directory")
+    rep.add_argument("--quick", action="store_true", help="5-minute campaign runs and a 50 ms physics step")
+    rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--quiet", action="store_true")
+    rep.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
+    rep.set_defaults(func=_reproduce)
     return parser
 
 

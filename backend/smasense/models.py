@@ -198,3 +198,47 @@ class Registry:
         self.storage.update_model_document(model_id, doc)
         self.storage.set_model_extra(model_id, {"threshold_curve": curve})
         return self.get(model_id) | {"curve": curve}
+
+
+def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, T_max_to: float, step: float,
+                    degree: int = 3, folds: int = 3, shuffle: bool = False, tolerance: float = 0.25) -> dict:
+    """The paper's sweep (Fig. 7a): CV error of {T, theta} and {R, theta} contact-force models per T_max.
+
+    The limit is the highest T_max up to which, at every swept T_max, the {R, theta} error stays
+    within ``(1 + tolerance)`` of the {T, theta} error: where R can stand in for T.
+    """
+    if step <= 0 or T_max_to < T_max_from:
+        raise ParamError("step", "need step > 0 and T_max_to >= T_max_from")
+    levels = np.arange(T_max_from, T_max_to + step / 2, step)
+    if len(levels) > 200:
+        raise ParamError("step", f"{len(levels)} levels: at most 200")
+    ds, cols = load_dataset(storage, run_ids, ["T", "R", "theta"], "F_ext")
+    T, R, theta, F = ds.X[:, 0], ds.X[:, 1], ds.X[:, 2], ds.y
+    need = n_terms(2, degree) * 3
+    rows, limit, holding = [], None, True
+    for T_max in levels:
+        m = T <= T_max
+        row = {"T_max": float(T_max), "n_samples": int(m.sum()), "mae_T_theta_N": None, "mae_R_theta_N": None,
+               "contact_fraction": float(np.mean(F[m] > NORMALISED_FLOOR_N)) if m.any() else None}
+        if m.sum() < max(need, folds):
+            row["note"] = f"too few samples (need {max(need, folds)})"
+            rows.append(row)
+            continue
+        for name, X in (("T_theta", np.column_stack([T[m], theta[m]])), ("R_theta", np.column_stack([R[m], theta[m]]))):
+            inputs = ["T", "theta"] if name == "T_theta" else ["R", "theta"]
+            try:
+                cv = cross_validate(X, F[m], lambda a, b, inputs=inputs: fit_poly(a, b, inputs, degree),
+                                    folds=folds, shuffle=shuffle)
+                row[f"mae_{name}_N"] = cv.mae_N
+            except FitError as exc:
+                row["note"] = str(exc)
+        if row["mae_T_theta_N"] is not None and row["mae_R_theta_N"] is not None:
+            row["ratio_R_over_T"] = row["mae_R_theta_N"] / row["mae_T_theta_N"] if row["mae_T_theta_N"] > 0 else None
+            ok = row["ratio_R_over_T"] is not None and row["ratio_R_over_T"] <= 1.0 + tolerance
+            holding = holding and ok
+            if holding:
+                limit = float(T_max)
+        rows.append(row)
+    return {"run_ids": run_ids, "degree": degree, "folds": folds, "shuffle": shuffle, "tolerance": tolerance,
+            "rule": f"highest T_max up to which MAE{{R,theta}} <= (1 + {tolerance}) x MAE{{T,theta}} at every swept T_max",
+            "limit_T_max": limit, "sweep": rows, "n_samples": int(len(F)), "data_sha256": ds.hash}

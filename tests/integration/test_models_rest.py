@@ -155,3 +155,24 @@ def test_fit_on_runs_without_the_needed_columns(server):
         assert c.post("/api/models", json={"kind": "no_contact", "run_ids": [999]}).status_code == 404
         assert c.post("/api/models/999/activate").status_code == 404
         assert c.get("/api/models/999/download").status_code == 404
+
+
+def test_operating_limit_sweep(start_server, recordings):
+    srv = start_server(args=["--seed", "8"])
+    with srv.client() as c:
+        ids = [upload(c, recordings[k]).json()["id"] for k in ("plate20", "plate30", "push1")]
+        r = c.post("/api/analysis/operating-limit", json={"run_ids": ids, "T_max_from": 60, "T_max_to": 130, "step": 5,
+                                                          "shuffle": True})
+        assert r.status_code == 200, r.text
+        out = r.json()
+        assert [row["T_max"] for row in out["sweep"]] == list(range(60, 131, 5))
+        full = [row for row in out["sweep"] if row["mae_T_theta_N"] is not None]
+        assert full and all(row["n_samples"] > 0 for row in full)
+        counts = [row["n_samples"] for row in out["sweep"]]
+        assert counts == sorted(counts), "a higher T_max keeps more samples"
+        if out["limit_T_max"] is not None:
+            ok = [row for row in full if row["T_max"] <= out["limit_T_max"]]
+            assert all(row["ratio_R_over_T"] <= 1.25 for row in ok)
+        assert "rule" in out
+        bad = c.post("/api/analysis/operating-limit", json={"run_ids": ids, "step": 0})
+        assert bad.status_code == 422

@@ -39,3 +39,25 @@ def test_simulate_refuses_bad_arguments(tmp_path):
     r = simulate("--sim-params", str(bad), "--out", str(tmp_path / "x.csv"))
     assert r.returncode == 2 and "nope" in r.stderr
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
+    out = tmp_path / "rep"
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    readme = (out / "README.md").read_text()
+    assert "SIMULATED rig" in readme and "paper" in readme
+    for name in ("thermal_model", "no_contact", "campaign", "table1", "tmax_sweep", "table2", "push_demo"):
+        rows = list(csv.reader(open(out / f"{name}.csv")))
+        assert len(rows) >= 2, name
+        assert f"(`{name}.csv`)" in readme
+    table1 = {row[0]: row for row in csv.reader(open(out / "table1.csv"))}
+    assert set(table1) == {"signals", "R,T,theta", "R,theta", "T,theta"}
+    assert float(table1["R,T,theta"][3]) == 0.0247, "the paper's value beside ours"
+    for fig in ("fig7a_tmax_sweep", "fig7b_threshold_sweep", "push_demo"):
+        html = (out / f"{fig}.html").read_text()
+        assert 'src="plotly.min.js"' in html and "cdn" not in html.lower()
+    assert (out / "plotly.min.js").stat().st_size > 1_000_000
+    demo = list(csv.DictReader(open(out / "push_demo.csv")))
+    assert all(row["pushes detected"].split("/")[0] == row["pushes detected"].split("/")[1] for row in demo)

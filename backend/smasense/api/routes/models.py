@@ -82,3 +82,23 @@ def threshold(model_id: int, body: ThresholdRequest, request: Request, storage: 
 def download(model_id: int, request: Request, format: Literal["json", "c", "py"] = "json") -> Response:
     text, media, name = _registry(request).export(model_id, format)
     return Response(text, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+
+class OperatingLimitRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    run_ids: list[int] = Field(..., min_length=1)
+    T_max_from: float = 60.0
+    T_max_to: float = 130.0
+    step: float = 5.0
+    degree: int = Field(3, ge=1, le=6)
+    folds: int = Field(3, ge=2, le=20)
+    shuffle: bool = False
+    tolerance: float = Field(0.25, ge=0.0, le=10.0, description="how much worse {R, theta} may be than {T, theta}")
+
+
+@router.post("/api/analysis/operating-limit")
+def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep) -> dict:
+    from ...models import operating_limit
+
+    return operating_limit(storage, body.run_ids, T_max_from=body.T_max_from, T_max_to=body.T_max_to, step=body.step,
+                           degree=body.degree, folds=body.folds, shuffle=body.shuffle, tolerance=body.tolerance)

@@ -1,0 +1,279 @@
+"""``smasense reproduce --out DIR``: the paper's pipeline end to end on the simulated rig.
+
+Every number comes from the simulated rig (SIMULATOR.md), never from the paper; the paper's values
+stand beside ours for comparison. The datasets are stored in ``DIR/reproduce.db`` and can be opened
+in the dashboard with ``smasense serve --db sqlite:///DIR/reproduce.db``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .control.plans import BabblingParams, Command
+from .estimation.document import FastPredictor
+from .estimation.threshold import ContactClassifier, release_delays_s
+from .models import Registry, load_dataset, operating_limit
+from .rig.sim import SimParams
+from .simulate import PressTestPlan, calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
+from .storage import Storage
+
+log = logging.getLogger(__name__)
+
+PAPER = {
+    "no_contact": {"mae_N": 0.118, "normalised": 0.1528},
+    "table1": {"R,T,theta": 0.0247, "R,theta": 0.0250, "T,theta": 0.0620},
+    "table2": [("T,theta", 0.04, 76.24, 60.73, 67.61), ("R,theta", 0.04, 73.79, 42.94, 54.29),
+               ("T,theta", 0.08, 90.28, 54.92, 68.06), ("R,theta", 0.08, 93.15, 31.40, 46.97)],
+    "limit_C": 90.0, "thresholds_N": (0.1, 0.5),
+}
+BANNER = ("All smasense numbers below come from the SIMULATED rig (SIMULATOR.md physics), not from "
+          "hardware; the paper's values (Jing et al.) are shown beside them for comparison only.")
+
+
+class Report:
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self.md: list[str] = [f"# smasense reproduce: the paper's pipeline on the simulated rig\n\n> {BANNER}\n"]
+
+    def table(self, name: str, title: str, header: list[str], rows: list[list]) -> None:
+        with open(self.out / f"{name}.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            w.writerows(rows)
+        fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else ("—" if v is None else str(v))
+        self.md += [f"\n## {title}\n", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        self.md += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]
+        self.md.append(f"\n(`{name}.csv`)\n")
+
+    def text(self, s: str) -> None:
+        self.md.append(s + "\n")
+
+    def figure(self, name: str, fig, caption: str) -> None:
+        fig.write_html(self.out / f"{name}.html", include_plotlyjs="directory")
+        self.md.append(f"\nFigure: [{name}.html]({name}.html): {caption}\n")
+
+    def write(self) -> Path:
+        path = self.out / "README.md"
+        path.write_text("\n".join(self.md))
+        return path
+
+
+def _store(storage: Storage, samples: list[dict], params: dict, kind: str = "babbling") -> int:
+    return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb"})["id"]
+
+
+def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None) -> Path:
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    out.mkdir(parents=True, exist_ok=True)
+    db = out / "reproduce.db"
+    if db.exists():
+        db.unlink()
+    storage = Storage(f"sqlite:///{db}")
+    reg = Registry(storage)
+    rep = Report(out)
+    t_start = time.perf_counter()
+    say = progress or (lambda msg: log.info(msg))
+    minutes = 5.0 if quick else 25.0
+    sim_params = SimParams(physics_dt_s=0.05) if quick else SimParams()
+
+    # 1. thermal model ----------------------------------------------------------------------------
+    say("thermal calibration")
+    fit, cal = calibrate_thermal(new_sim_rig(seed + 900, params=sim_params))
+    tm = fit.model
+    _store(storage, cal, {"purpose": "thermal calibration"}, "thermal_calibration")
+    rep.table("thermal_model", "Affine thermal model T[k+1] = a1 T[k] + a2 u[k] + a3 (20 Hz)",
+              ["a1", "a2 (degC/V)", "a3 (degC)", "tau (s)", "RMSE (degC)"],
+              [[tm.a1, tm.a2, tm.a3, tm.tau_s, fit.rmse_C]])
+
+    # 2. no-contact dataset and regime fits ------------------------------------------------------
+    say("no-contact babbling (T_max 135 degC, ten setpoints in 10-40 deg)")
+    nc_ids = []
+    for trial in range(1 if quick else 3):
+        p = BabblingParams(T_max=135.0, n_setpoints=10, hold_s=30.0 if quick else 60.0, seed=seed + trial)
+        s, _ = simulate_babbling(p, seed=seed + 10 + trial, thermal_model=tm, sim_params=sim_params)
+        nc_ids.append(_store(storage, s, p.model_dump(mode="json") | {"trial": trial}))
+    rows = []
+    best_nc = None
+    for inputs, regimes in ((["T", "R"], "split"), (["T", "R"], "none"), (["T"], "none")):
+        for degree in (1, 2):
+            for shuffle in (False, True):
+                try:
+                    m = reg.fit(kind="no_contact", run_ids=nc_ids, inputs=inputs, degree=degree, folds=3,
+                                shuffle=shuffle, T_max=None, regimes=regimes)
+                    v = m["validation"]
+                    rows.append([",".join(inputs), regimes, degree, "shuffled" if shuffle else "contiguous",
+                                 v["mae_N"], v["normalised_error"], m["id"]])
+                    if inputs == ["T", "R"] and degree == 2 and shuffle and (best_nc is None or regimes == "split"):
+                        best_nc = m
+                except Exception as exc:  # a split with too few cold samples: say so in the table
+                    rows.append([",".join(inputs), regimes, degree, "shuffled" if shuffle else "contiguous",
+                                 None, None, f"not fitted: {exc}"])
+    rep.table("no_contact", "No-contact force model g(T, R) -> F_sma (paper: m = 2 with the cold/hot split: "
+              f"MAE {PAPER['no_contact']['mae_N']} N, normalised {PAPER['no_contact']['normalised']:.2%})",
+              ["inputs", "regimes", "degree m", "3-fold CV", "MAE (N)", "normalised error", "model id / note"], rows)
+
+    # 3. the 16-run contact campaign ---------------------------------------------------------------
+    say(f"contact campaign: 16 runs x {minutes:g} min")
+    campaign_ids = []
+    for i, plate in enumerate((20.0, 30.0, 40.0, 50.0)):
+        for j, T_max in enumerate((85.0, 100.0, 115.0, 130.0)):
+            p = BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * minutes, hold_s=30.0, seed=seed + 4 * i + j)
+            s, _ = simulate_babbling(p, seed=seed + 100 + 4 * i + j, thermal_model=tm, sim_params=sim_params)
+            campaign_ids.append(_store(storage, s, p.model_dump(mode="json")))
+            say(f"  plate {plate:g} mm, T_max {T_max:g} degC: {len(s)} samples")
+    runs_rows = []
+    for rid in campaign_ids:
+        run = storage.get_run(rid)
+        rows_ = storage.samples(rid)
+        T = np.array([r["T"] for r in rows_ if r["T"] is not None])
+        th = np.array([r["theta"] for r in rows_ if r["theta"] is not None])
+        F = np.array([r["F_ext"] for r in rows_ if r["F_ext"] is not None])
+        runs_rows.append([run["params"]["plate_mm"], run["params"]["T_max"], float(T.max()), float(np.percentile(th, 99)),
+                          float(np.mean(F > 0.02)), float(F.max())])
+    rep.table("campaign", "The 16-run contact campaign as simulated (what each run reached)",
+              ["plate (mm)", "T_max (degC)", "max T (degC)", "theta p99 (deg)", "contact fraction (F_ext > 0.02 N)",
+               "max F_ext (N)"], runs_rows)
+    rep.text("On the simulated limb the coil only produces force above a thermocouple reading of about 95 degC "
+             "(the last part of the transformation, SIMULATOR.md), and the free tip reaches at most about 39 mm "
+             "(45 deg): runs with T_max 85 or 100 degC and plates at 40 or 50 mm see little or no contact. The "
+             "sweep's limit and Table II below inherit that; they are not the paper's hardware numbers.")
+    press_ids = [_store(storage, simulate_press_run(seed + 300 + k, sim_params), {"purpose": "finger pushes"},
+                        "contact_test") for k in range(2)]
+    train = campaign_ids
+
+    # 4. Table I ----------------------------------------------------------------------------------
+    say("Table I: cubic contact-force models")
+    t1, models = [], {}
+    for inputs in (["R", "T", "theta"], ["R", "theta"], ["T", "theta"]):
+        key = ",".join(inputs)
+        m = reg.fit(kind="contact_force", run_ids=train, inputs=inputs, degree=3, folds=3, shuffle=False,
+                    T_max=None, regimes="none")
+        ms = reg.fit(kind="contact_force", run_ids=train, inputs=inputs, degree=3, folds=3, shuffle=True,
+                     T_max=None, regimes="none")
+        models[key] = m
+        t1.append([key, m["validation"]["mae_N"], ms["validation"]["mae_N"], PAPER["table1"][key], m["id"]])
+    rep.table("table1", "Table I: average external-force prediction error, cubic fits on the 16-run campaign",
+              ["signals", "MAE contiguous 3-fold (N)", "MAE shuffled 3-fold (N)", "paper (N)", "model id"], t1)
+
+    # 5. Fig. 7a: the T_max sweep -------------------------------------------------------------------
+    say("Fig. 7a: T_max sweep 60-130 degC")
+    sweep = operating_limit(storage, train, T_max_from=60, T_max_to=130, step=5, shuffle=True)
+    rep.table("tmax_sweep", f"Fig. 7a: CV error per T_max ({sweep['rule']}); limit found: "
+              f"{sweep['limit_T_max']} degC (paper: about {PAPER['limit_C']:g} degC)",
+              ["T_max (degC)", "samples", "contact fraction", "MAE {T,theta} (N)", "MAE {R,theta} (N)", "ratio R/T"],
+              [[r["T_max"], r["n_samples"], r["contact_fraction"], r["mae_T_theta_N"], r["mae_R_theta_N"],
+                r.get("ratio_R_over_T")] for r in sweep["sweep"]])
+    fig = go.Figure()
+    xs = [r["T_max"] for r in sweep["sweep"]]
+    fig.add_scatter(x=xs, y=[r["mae_T_theta_N"] for r in sweep["sweep"]], name="{T, θ}")
+    fig.add_scatter(x=xs, y=[r["mae_R_theta_N"] for r in sweep["sweep"]], name="{R, θ}")
+    if sweep["limit_T_max"] is not None:
+        fig.add_vline(x=sweep["limit_T_max"], line_dash="dot", annotation_text="limit")
+    fig.update_layout(title="T_max sweep (simulated rig)", xaxis_title="T_max (°C)", yaxis_title="CV MAE of F_ext (N)")
+    rep.figure("fig7a_tmax_sweep", fig, "cross-validated F_ext error of {T,θ} and {R,θ} cubic models per T_max")
+
+    # 6. Fig. 7b, Table II: thresholds at the limit ---------------------------------------------------
+    limit = sweep["limit_T_max"] or 90.0
+    say(f"Fig. 7b / Table II: thresholds at T_max {limit:g} degC")
+    t2, curves = [], {}
+    for key in ("T,theta", "R,theta"):
+        inputs = key.split(",")
+        try:
+            m = reg.fit(kind="contact_force", run_ids=train, inputs=inputs, degree=3, folds=3, shuffle=True,
+                        T_max=limit, regimes="none")
+            cal_f1 = reg.calibrate_threshold(m["id"], objective="f1", contact_floor_N=0.02, high_force_N=None, run_ids=None)
+            curves[key] = cal_f1["curve"]
+            for name in ("f1_optimal", "precision_optimal"):
+                b = cal_f1["classifier"][name]
+                t2.append([key, name.replace("_", "-"), b["threshold_N"], 100 * b["precision"], 100 * b["recall"],
+                           100 * b["f1"]])
+        except Exception as exc:
+            t2.append([key, f"not calibrated: {exc}", None, None, None, None])
+    rep.table("table2", f"Table II: contact classifier statistics at T_max = {limit:g} degC (ground truth F_ext > 0.02 N; "
+              "paper: " + "; ".join(f"{s} at {t} N: P {p}, R {r}, F1 {f}" for s, t, p, r, f in PAPER["table2"]) + ")",
+              ["signals", "threshold choice", "F_thresh (N)", "precision (%)", "recall (%)", "F1 (%)"], t2)
+    fig = make_subplots(rows=1, cols=2, subplot_titles=list(curves))
+    for col, (key, c) in enumerate(curves.items(), start=1):
+        for metric in ("precision", "recall", "f1"):
+            fig.add_scatter(x=c["threshold_N"], y=c[metric], name=f"{metric} {{{key}}}", row=1, col=col)
+    fig.update_layout(title=f"Threshold sweep at T_max {limit:g} °C (simulated rig)")
+    fig.update_xaxes(title_text="F_thresh (N)")
+    rep.figure("fig7b_threshold_sweep", fig, "precision, recall and F1 of the binary contact detector per threshold")
+
+    # 7. live push demo -----------------------------------------------------------------------------
+    say("live push demo")
+    demo_model = reg.fit(kind="contact_force", run_ids=train + press_ids, inputs=["R", "T", "theta"], degree=3,
+                         folds=3, shuffle=True, T_max=None, regimes="none")
+    cal = reg.calibrate_threshold(demo_model["id"], objective="f1", contact_floor_N=0.02, high_force_N="auto", run_ids=None)
+    demo = push_demo(storage, demo_model["id"], cal["classifier"]["thresholds_N"], seed=seed + 500, sim_params=sim_params)
+    rep.table("push_demo", "Live push demo: {R,T,θ} model with the calibrated two-level classifier "
+              f"(paper's levels: {PAPER['thresholds_N'][0]} and {PAPER['thresholds_N'][1]} N)",
+              ["classifier", "thresholds (N)", "pushes detected", "false-contact ticks at rest", "release delay mean (s)",
+               "release delay max (s)"], demo["rows"])
+    rep.figure("push_demo", demo["figure"], "finger pushes on the held limb: measured force, estimate, indicator level")
+    rep.text(f"\nTotal time: {time.perf_counter() - t_start:.0f} s{' (quick mode: 5-min campaign runs, 50 ms physics)' if quick else ''}. "
+             f"Datasets and models: `reproduce.db` (open with `smasense serve --db sqlite:///{db}`).")
+    (out / "summary.json").write_text(json.dumps({"banner": BANNER, "table1": t1, "limit_T_max": sweep["limit_T_max"],
+                                                  "push_demo": demo["rows"]}, indent=1, default=str))
+    storage.close()
+    return rep.write()
+
+
+def simulate_press_run(seed: int, sim_params: SimParams) -> list[dict]:
+    rig = new_sim_rig(seed, params=sim_params)
+    samples, _ = run_plan(rig, PressTestPlan(rig, seed=seed, hold_s=60.0), rate_hz=20.0)
+    return samples
+
+
+def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed: int, sim_params: SimParams) -> dict:
+    """Hold the limb bent, push it with a finger now and then; the live estimator and the classifier
+    run tick by tick as in the server; release delays with and without the release aid."""
+    import plotly.graph_objects as go
+
+    doc = storage.get_model(model_id)["document"]
+    predictor = FastPredictor(doc)
+    rig = new_sim_rig(seed, params=sim_params)
+    pushes = [(60.0 + 15.0 * k, 0.06 + 0.06 * (k % 5)) for k in range(10)]
+
+    class Hold:
+        def command(self, t, sample):
+            for start, force in pushes:
+                if abs(t - start) < 1e-6:
+                    rig.push(force, 3.0)
+            return Command(2.3)
+
+        def done(self, t):
+            return t >= 220.0
+
+    samples, _ = run_plan(rig, Hold(), rate_hz=20.0)
+    t = np.array([s["t"] for s in samples])
+    F = np.array([np.nan if s["F_ext"] is None else s["F_ext"] for s in samples])
+    F_hat = np.array([np.nan if (v := predictor(s)) is None else v for s in samples])
+    truth = np.nan_to_num(F) > 0.02
+    high = thresholds[1] if len(thresholds) > 1 else float("inf")
+    rows, levels = [], {}
+    for name, cls in (("plain thresholds", ContactClassifier((thresholds[0], high))),
+                      ("release aid (fall 30 % from peak)", ContactClassifier((thresholds[0], high), release_fraction=0.3))):
+        level = np.array([cls.update(None if np.isnan(f) else float(f)) or 0 for f in F_hat])
+        levels[name] = level
+        delays = release_delays_s(truth, level, t)
+        detected = sum(bool(np.any(level[(t >= s) & (t <= s + 3)] > 0)) for s, _ in pushes)
+        rest = (t > 40) & (t < 58)
+        rows.append([name, ", ".join(f"{x:.3f}" for x in thresholds), f"{detected}/{len(pushes)}",
+                     int(np.sum(level[rest] > 0)), float(np.mean(delays)) if delays else None,
+                     float(np.max(delays)) if delays else None])
+    fig = go.Figure()
+    fig.add_scatter(x=t, y=F, name="F_ext measured (N)")
+    fig.add_scatter(x=t, y=F_hat, name="F_hat {R,T,θ} (N)")
+    for name, level in levels.items():
+        fig.add_scatter(x=t, y=level * 0.1, name=f"level × 0.1: {name}", line={"dash": "dot"})
+    fig.update_layout(title="Push demo (simulated rig)", xaxis_title="t (s)")
+    return {"rows": rows, "figure": fig}
