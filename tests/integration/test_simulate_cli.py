@@ -57,7 +57,7 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
     assert float(table1["R,T,theta"][3]) == 0.0247, "the paper's value beside ours"
     for fig in ("fig7a_tmax_sweep", "fig7b_threshold_sweep", "push_demo"):
         html = (out / f"{fig}.html").read_text()
-        assert 'src="plotly.min.js"' in html and "cdn" not in html.lower()
+        assert 'src="plotly.min.js"' in html and 'src="http' not in html
     assert (out / "plotly.min.js").stat().st_size > 1_000_000
     demo = list(csv.DictReader(open(out / "push_demo.csv")))
     assert all(row["pushes detected"].split("/")[0] == row["pushes detected"].split("/")[1] for row in demo)
