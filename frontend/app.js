@@ -131,7 +131,7 @@ function connect() {
       if (state.sessionId !== msg.session_id) clearBuffers();
       state.sessionId = msg.session_id; state.rateHz = msg.rate_hz;
       setConnection(true);
-      refreshRig(); refreshRuns(); refreshThermal(); refreshCampaigns();
+      refreshRig(); refreshRuns(); refreshThermal(); refreshCampaigns(); refreshModels();
     } else if (msg.type === "samples") {
       addRows(msg.rows);
     } else if (msg.type === "event") {
@@ -203,6 +203,76 @@ async function showThermal(id) {
      { displaylogo: false, responsive: true });
 }
 
+async function refreshModels() {
+  try {
+    const models = await api("GET", "/api/models");
+    $("models-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-model-id="${m.id}" class="${m.active ? "active-model" : ""}">
+      <td>${m.id}</td><td>${m.kind}</td><td>${m.inputs.join(", ")}</td><td>${m.degree}</td><td>${m.regimes.join("/")}</td>
+      <td>${m.validation.mae_N.toFixed(4)}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
+      <td>${m.training.n_samples}</td><td>${m.classifier ? m.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ") : "—"}</td>
+      <td><button data-act="view">view</button><button data-act="activate">${m.active ? "active" : "activate"}</button>
+      ${m.kind === "contact_force" ? '<button data-act="threshold">calibrate</button>' : ""}
+      <a href="/api/models/${m.id}/download?format=json" download>json</a><a href="/api/models/${m.id}/download?format=c" download>C</a><a href="/api/models/${m.id}/download?format=py" download>py</a></td></tr>`).join("");
+    for (const tr of document.querySelectorAll("#models-table tbody tr")) {
+      const id = tr.dataset.modelId;
+      for (const b of tr.querySelectorAll("button")) b.onclick = () => modelAction(id, b.dataset.act);
+    }
+  } catch (e) { /* ignore */ }
+}
+
+async function modelAction(id, act) {
+  try {
+    if (act === "activate") { await api("POST", `/api/models/${id}/activate`); msg("fit-msg", `model ${id} active: the live loop now fills its columns`); refreshModels(); }
+    if (act === "threshold") { const r = await api("POST", `/api/models/${id}/threshold`, { objective: "f1" });
+      msg("fit-msg", `model ${id}: thresholds ${r.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ")} N (F1 ${r.classifier.f1_optimal.f1.toFixed(3)})`);
+      showCurve(r.curve, id); refreshModels(); }
+    if (act === "view") showModel(id);
+  } catch (e) { msg("fit-msg", e.message); }
+}
+
+const VIEW_LAYOUT = (title, extra) => Object.assign({ title: { text: title, font: { size: 13 } }, height: 340, margin: { l: 50, r: 10, t: 36, b: 40 } }, extra || {});
+
+async function showModel(id) {
+  const m = await api("GET", `/api/models/${id}`);
+  const s = await api("GET", `/api/models/${id}/surface`);
+  const el = $("chart-surface"); el.classList.remove("hidden");
+  if (s.y) {
+    Plotly.newPlot(el, [{ type: "surface", x: s.x, y: s.y, z: s.z, surfacecolor: s.regime, colorscale: [[0, "#2563eb"], [1, "#f97316"]],
+      cmin: 0, cmax: Math.max(1, s.regimes.length - 1), showscale: false, name: "fit" }],
+      VIEW_LAYOUT(`Model ${id}: ${m.target} over (${s.inputs[0]}, ${s.inputs[1]}); colour: regime (${s.regimes.join(", ")})`,
+        { scene: { xaxis: { title: { text: s.inputs[0] } }, yaxis: { title: { text: s.inputs[1] } }, zaxis: { title: { text: m.target + " (N)" } } } }),
+      { displaylogo: false, responsive: true });
+  } else {
+    Plotly.newPlot(el, [{ x: s.x, y: s.z, mode: "lines" }], VIEW_LAYOUT(`Model ${id} over ${s.inputs[0]}`), { displaylogo: false, responsive: true });
+  }
+  const p = (m.extra || {}).preview;
+  if (p) {
+    const el2 = $("chart-pred"); el2.classList.remove("hidden");
+    const k = p.t.map((_, i) => i);
+    Plotly.newPlot(el2, [{ x: k, y: p.measured, name: "measured", mode: "lines", line: { width: 1, color: "#111827" } },
+      { x: k, y: p.predicted, name: "predicted (out of fold)", mode: "lines", line: { width: 1, color: "#f59e0b" } }],
+      VIEW_LAYOUT(`Model ${id}: measured vs cross-validated prediction of ${m.target}`, { xaxis: { title: { text: "sample (time order, strided)" } } }),
+      { displaylogo: false, responsive: true });
+  }
+  if ((m.extra || {}).threshold_curve) showCurve(m.extra.threshold_curve, id);
+}
+
+function showCurve(c, id) {
+  const el = $("chart-prf"); el.classList.remove("hidden");
+  Plotly.newPlot(el, ["precision", "recall", "f1"].map((k) => ({ x: c.threshold_N, y: c[k], name: k, mode: "lines" })),
+    VIEW_LAYOUT(`Model ${id}: precision / recall / F1 over F_thresh`, { xaxis: { title: { text: "F_thresh (N)" } } }), { displaylogo: false, responsive: true });
+}
+
+function showSweep(r) {
+  const el = $("chart-sweep"); el.classList.remove("hidden");
+  const x = r.sweep.map((row) => row.T_max);
+  const shapes = r.limit_T_max === null ? [] : [{ type: "line", x0: r.limit_T_max, x1: r.limit_T_max, yref: "paper", y0: 0, y1: 1, line: { dash: "dot" } }];
+  Plotly.newPlot(el, [{ x, y: r.sweep.map((row) => row.mae_T_theta_N), name: "{T, θ}", mode: "lines+markers" },
+    { x, y: r.sweep.map((row) => row.mae_R_theta_N), name: "{R, θ}", mode: "lines+markers" }],
+    VIEW_LAYOUT(`T_max sweep: limit ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"}`, { xaxis: { title: { text: "T_max (°C)" } }, yaxis: { title: { text: "CV MAE (N)" } }, shapes }),
+    { displaylogo: false, responsive: true });
+}
+
 function parseList(text) { return text.split(/[ ,;]+/).filter((x) => x !== "").map(Number); }
 function parseParams(id) { const t = $(id).value.trim(); return t ? JSON.parse(t) : {}; }
 
@@ -264,6 +334,32 @@ function wire() {
   };
   $("camp-stop").onclick = async () => { if (state.campaignId) { await api("POST", `/api/campaigns/${state.campaignId}/stop`).catch((e) => msg("camp-state", e.message)); refreshCampaigns(); } };
   $("camp-confirm").onclick = async () => { if (state.campaignId) { await api("POST", `/api/campaigns/${state.campaignId}/confirm`); refreshCampaigns(); } };
+  $("fit-model").onclick = async () => {
+    const body = { kind: $("fit-kind").value, run_ids: parseList($("fit-runs").value),
+      inputs: $("fit-inputs").value.split(/[ ,;]+/).filter((x) => x), degree: parseInt($("fit-degree").value),
+      folds: parseInt($("fit-folds").value), shuffle: $("fit-shuffle").checked, regimes: $("fit-regimes").value,
+      T_max: $("fit-tmax").value === "" ? null : parseFloat($("fit-tmax").value) };
+    msg("fit-msg", "fitting…");
+    try { const m = await api("POST", "/api/models", body);
+      msg("fit-msg", `model ${m.id}: CV MAE ${m.validation.mae_N.toFixed(4)} N on ${m.training.n_samples} samples`); await refreshModels(); showModel(m.id);
+    } catch (e) { msg("fit-msg", e.message); }
+  };
+  $("ol-run").onclick = async () => {
+    msg("ol-msg", "sweeping…");
+    try { const r = await api("POST", "/api/analysis/operating-limit", { run_ids: parseList($("ol-runs").value) });
+      msg("ol-msg", `limit: ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"} (${r.rule})`); showSweep(r);
+    } catch (e) { msg("ol-msg", e.message); }
+  };
+  $("import-btn").onclick = async () => {
+    const f = $("import-file").files[0];
+    if (!f) { msg("import-msg", "choose a file first"); return; }
+    const form = new FormData(); form.append("file", f);
+    const headers = token() ? { Authorization: "Bearer " + token() } : {};
+    const res = await fetch("/api/datasets", { method: "POST", body: form, headers });
+    const data = await res.json().catch(() => ({}));
+    msg("import-msg", res.ok ? `imported as run ${data.id} (${data.n_samples} samples)` : (data.detail || res.statusText));
+    refreshRuns();
+  };
   $("tm-fit").onclick = async () => {
     try { const m = await api("POST", "/api/thermal-models", { run_ids: parseList($("tm-runs").value) });
       msg("tm-msg", `model ${m.id}: a1 = ${m.a1.toFixed(5)}, RMSE ${m.rmse_C.toFixed(3)} °C`); await refreshThermal(); showThermal(m.id);

@@ -125,3 +125,23 @@ def chromium_path() -> str:
     path = os.environ.get("SMASENSE_CHROMIUM", "/usr/bin/chromium")
     require(Path(path).exists() or shutil.which(path) is not None, f"Chromium at {path}")
     return path
+
+
+@pytest.fixture(scope="session")
+def recordings(tmp_path_factory):
+    """Simulated datasets written by `smasense simulate` (plate babbling, free babbling, finger pushes)."""
+    d = tmp_path_factory.mktemp("rec")
+    jobs = {
+        "plate20": ["--plate-mm", "20", "--t-max", "130", "--duration", "600", "--hold-s", "30", "--seed", "1"],
+        "plate30": ["--plate-mm", "30", "--t-max", "130", "--duration", "600", "--hold-s", "30", "--seed", "2"],
+        "free": ["--t-max", "130", "--duration", "600", "--hold-s", "30", "--seed", "3"],
+        "push1": ["--kind", "contact_test", "--duration", "300", "--seed", "11"],
+        "push2": ["--kind", "contact_test", "--duration", "300", "--seed", "12"],
+    }
+    procs = {name: subprocess.Popen([sys.executable, "-m", "smasense.cli", "simulate", *args, "--out",
+                                     str(d / f"{name}.csv"), "--quiet"]) for name, args in jobs.items()}
+    for p in procs.values():
+        assert p.wait(timeout=300) == 0
+    return {name: d / f"{name}.csv" for name in jobs}
+
+

@@ -136,3 +136,57 @@ def test_simulator_controls_set_the_plate_and_push_the_limb(browser, start_serve
     page.wait_for_function("document.getElementById('sim-msg').textContent.includes('push 0.3 N')", timeout=5000)
     page.wait_for_function("(() => { const y = document.getElementById('chart-F').data[1].y;"
                            " return y.slice(-40).some((v) => v !== null && v > 0.1); })()", timeout=15000)
+
+
+def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_server, recordings):
+    srv = start_server(args=["--sim-speed", "10", "--seed", "13"])
+    with srv.client() as c:
+        ids = [c.post("/api/datasets", files={"file": (p.name, p.read_bytes())}).json()["id"]
+               for k, p in recordings.items() if k != "free"]
+        nc_run = c.post("/api/datasets", files={"file": ("free.csv", recordings["free"].read_bytes())}).json()["id"]
+    page = browser.new_page(viewport={"width": 1400, "height": 1200})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(srv.url + "/")
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    # a no-contact model g(T, R): its fitted surface over (T, R)
+    page.select_option("#fit-kind", "no_contact")
+    page.fill("#fit-runs", str(nc_run))
+    page.fill("#fit-inputs", "T, R")
+    page.fill("#fit-degree", "2")
+    page.check("#fit-shuffle")
+    page.click("#fit-model")
+    page.wait_for_function("document.getElementById('chart-surface').data && "
+                           "document.getElementById('chart-surface').data[0].type === 'surface'", timeout=20000)
+    page.wait_for_function("document.getElementById('chart-pred').data[1].y.length > 100", timeout=10000)
+    # the contact model, calibrated and activated from the model list
+    page.select_option("#fit-kind", "contact_force")
+    page.fill("#fit-runs", ", ".join(map(str, ids)))
+    page.fill("#fit-inputs", "T, R, theta")
+    page.fill("#fit-degree", "3")
+    page.click("#fit-model")
+    page.wait_for_function("document.querySelectorAll('#models-table tbody tr').length === 2", timeout=30000)
+    row = page.locator("#models-table tbody tr").first
+    row.locator("button[data-act=threshold]").click()
+    page.wait_for_function("document.getElementById('chart-prf').data && "
+                           "document.getElementById('chart-prf').data[2].y.length > 50", timeout=20000)
+    row = page.locator("#models-table tbody tr").first
+    row.locator("button[data-act=activate]").click()
+    page.wait_for_function("document.querySelector('#models-table tbody tr.active-model') !== null", timeout=10000)
+    page.fill("#ol-runs", ", ".join(map(str, ids)))
+    page.click("#ol-run")
+    page.wait_for_function("document.getElementById('chart-sweep').data && "
+                           "document.getElementById('chart-sweep').data[0].x.length === 15", timeout=30000)
+
+    page.fill("#voltage-input", "2.3")
+    page.click("#apply-voltage")
+    page.wait_for_function("window.smasense.last && window.smasense.last.theta > 25 && window.smasense.last.t > 150",
+                           timeout=60000)
+    page.wait_for_selector('[data-contact-state="none"]', timeout=10000)
+    page.fill("#push-force", "0.2")
+    page.fill("#push-duration", "3")
+    page.select_option("#push-mode", "pulse")
+    page.click("#push")
+    page.wait_for_selector('[data-contact-state="contact"], [data-contact-state="high"]', timeout=10000)
+    page.wait_for_selector('[data-contact-state="none"]', timeout=15000)
+    assert not errors, errors
