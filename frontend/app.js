@@ -208,7 +208,7 @@ async function refreshModels() {
     const models = await api("GET", "/api/models");
     $("models-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-model-id="${m.id}" class="${m.active ? "active-model" : ""}">
       <td>${m.id}</td><td>${m.kind}</td><td>${m.inputs.join(", ")}</td><td>${m.degree}</td><td>${m.regimes.join("/")}</td>
-      <td>${m.validation.mae_N.toFixed(4)}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
+      <td>${(m.validation.mae ?? m.validation.mae_N).toFixed(4)}${m.validation.unit && m.validation.unit !== "N" ? " " + m.validation.unit : ""}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
       <td>${m.training.n_samples}</td><td>${m.classifier ? m.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ") : "—"}</td>
       <td><button data-act="view">view</button><button data-act="activate">${m.active ? "active" : "activate"}</button>
       ${m.kind === "contact_force" ? '<button data-act="threshold">calibrate</button>' : ""}
@@ -263,6 +263,26 @@ function showCurve(c, id) {
     VIEW_LAYOUT(`Model ${id}: precision / recall / F1 over F_thresh`, { xaxis: { title: { text: "F_thresh (N)" } } }), { displaylogo: false, responsive: true });
 }
 
+async function showHysteresis() {
+  const run = $("hy-run").value.trim(), model = $("hy-model").value.trim();
+  try {
+    const q = `x=T&y=${$("hy-y").value}` + (model ? `&model_id=${model}` : "");
+    const h = await api("GET", `/api/runs/${run}/hysteresis?${q}`);
+    const el = $("chart-hyst"); el.classList.remove("hidden");
+    const pts = h.points, sel = (b) => pts.branch.map((v, i) => (v === b ? i : -1)).filter((i) => i >= 0);
+    const traces = [[1, "heating", "#dc2626"], [-1, "cooling", "#2563eb"], [0, "neither", "#94a3b8"]].map(([b, name, color]) => {
+      const idx = sel(b);
+      return { x: idx.map((i) => pts.x[i]), y: idx.map((i) => pts.y[i]), name, mode: "markers", marker: { size: 3, color } };
+    });
+    if (h.model) traces.push({ x: pts.x, y: h.model.predicted, name: `model ${h.model.id} (${h.model.inputs.join(", ")})`, mode: "markers", marker: { size: 2, color: "#111827" } });
+    const gap = h.gap.length ? ` — heating/cooling gap ${(h.gap.reduce((a, g) => a + g.gap, 0) / h.gap.length).toFixed(1)} °C` : "";
+    const err = h.model ? `; model error heating ${h.model.mean_error_heating?.toFixed(2)}, cooling ${h.model.mean_error_cooling?.toFixed(2)}` : "";
+    Plotly.newPlot(el, traces, VIEW_LAYOUT(`Run ${run}: ${h.y} against T${gap}${err}`, { xaxis: { title: { text: "T (°C)" } }, yaxis: { title: { text: h.y } } }),
+      { displaylogo: false, responsive: true });
+    msg("hy-msg", "");
+  } catch (e) { msg("hy-msg", e.message); }
+}
+
 function showSweep(r) {
   const el = $("chart-sweep"); el.classList.remove("hidden");
   const x = r.sweep.map((row) => row.T_max);
@@ -271,6 +291,27 @@ function showSweep(r) {
     { x, y: r.sweep.map((row) => row.mae_R_theta_N), name: "{R, θ}", mode: "lines+markers" }],
     VIEW_LAYOUT(`T_max sweep: limit ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"}`, { xaxis: { title: { text: "T_max (°C)" } }, yaxis: { title: { text: "CV MAE (N)" } }, shapes }),
     { displaylogo: false, responsive: true });
+}
+
+async function viewRun(id) {
+  const [run, data] = await Promise.all([api("GET", `/api/runs/${id}`), api("GET", `/api/runs/${id}/samples?format=json`)]);
+  const units = run.units || data.units || {};
+  const el = $("chart-run"); el.classList.remove("hidden");
+  const rows = data.rows, stride = Math.max(1, Math.floor(rows.length / 5000));
+  const pick = rows.filter((_, i) => i % stride === 0), t = pick.map((r) => r.t);
+  const present = ["T", "theta", "R", "u", "u_nom", "F_sma", "F_ext", "F_hat"].filter((c) => pick.some((r) => r[c] !== null));
+  const traces = present.map((c, k) => ({ x: t, y: pick.map((r) => r[c]), name: `${c} (${units[c] || ""})`, mode: "lines",
+    yaxis: k === 0 ? "y" : "y" + (k + 1), line: { width: 1 } }));
+  const layout = VIEW_LAYOUT(`Run ${id} (${run.kind}${run.params.source ? ", " + run.params.source : ""}): ${rows.length} samples`,
+    { height: 360, xaxis: { title: { text: "t (s)" }, domain: [0, 0.8] }, legend: { x: 1.02 } });
+  present.forEach((c, k) => {
+    const key = k === 0 ? "yaxis" : "yaxis" + (k + 1);
+    layout[key] = Object.assign({ title: { text: `${c} (${units[c] || ""})`, font: { size: 10 } } },
+      k === 0 ? {} : { overlaying: "y", side: "right", anchor: "free", position: 0.8 + 0.04 * (k - 1), showgrid: false });
+  });
+  Plotly.newPlot(el, traces, layout, { displaylogo: false, responsive: true });
+  el.dataset.runId = id;
+  el.dataset.units = JSON.stringify(units);
 }
 
 function parseList(text) { return text.split(/[ ,;]+/).filter((x) => x !== "").map(Number); }
@@ -303,7 +344,8 @@ async function refreshRuns() {
     $("runs-table").querySelector("tbody").innerHTML = runs.map((r) => `<tr data-run-id="${r.id}">
       <td>${r.id}</td><td>${r.kind}</td><td>${r.status}</td><td>${(r.started_at || "").replace("T", " ").slice(0, 19)}</td>
       <td>${r.n_samples}</td><td>${r.end_reason || ""}</td>
-      <td><a href="/api/runs/${r.id}/samples?format=csv" download>CSV</a> · <a href="/api/runs/${r.id}/samples?format=parquet" download>Parquet</a></td></tr>`).join("");
+      <td><a href="#" data-view-run="${r.id}">view</a> · <a href="/api/runs/${r.id}/samples?format=csv" download>CSV</a> · <a href="/api/runs/${r.id}/samples?format=parquet" download>Parquet</a></td></tr>`).join("");
+    for (const a of document.querySelectorAll("[data-view-run]")) a.onclick = (ev) => { ev.preventDefault(); viewRun(a.dataset.viewRun); };
   } catch (e) { /* ignore */ }
 }
 
@@ -337,13 +379,15 @@ function wire() {
   $("fit-model").onclick = async () => {
     const body = { kind: $("fit-kind").value, run_ids: parseList($("fit-runs").value),
       inputs: $("fit-inputs").value.split(/[ ,;]+/).filter((x) => x), degree: parseInt($("fit-degree").value),
+      target: $("fit-target").value || null,
       folds: parseInt($("fit-folds").value), shuffle: $("fit-shuffle").checked, regimes: $("fit-regimes").value,
       T_max: $("fit-tmax").value === "" ? null : parseFloat($("fit-tmax").value) };
     msg("fit-msg", "fitting…");
     try { const m = await api("POST", "/api/models", body);
-      msg("fit-msg", `model ${m.id}: CV MAE ${m.validation.mae_N.toFixed(4)} N on ${m.training.n_samples} samples`); await refreshModels(); showModel(m.id);
+      msg("fit-msg", `model ${m.id}: CV MAE ${(m.validation.mae ?? m.validation.mae_N).toFixed(4)} ${m.validation.unit || "N"} on ${m.training.n_samples} samples`); await refreshModels(); showModel(m.id);
     } catch (e) { msg("fit-msg", e.message); }
   };
+  $("hy-show").onclick = showHysteresis;
   $("ol-run").onclick = async () => {
     msg("ol-msg", "sweeping…");
     try { const r = await api("POST", "/api/analysis/operating-limit", { run_ids: parseList($("ol-runs").value) });

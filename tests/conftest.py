@@ -145,3 +145,22 @@ def recordings(tmp_path_factory):
     return {name: d / f"{name}.csv" for name in jobs}
 
 
+
+
+EZLOOPHW = SHARED / "data" / "ezloophw"
+
+
+@pytest.fixture(scope="session")
+def ezloophw_files() -> list[Path]:
+    files = sorted(EZLOOPHW.glob("ezloophw_*.csv"))
+    require(len(files) == 4, f"the four ezloophw recordings in {EZLOOPHW}")
+    return files
+
+
+# which coil each recording drives, and the thermocouple it heats (../shared/data/ezloophw/README.md)
+EZ_COILS = {"limb0_rev": "MCPtemp_0", "limb0_fwd": "MCPtemp_1", "limb1_fwd": "MCPtemp_2", "limb1_rev": "MCPtemp_3"}
+EZ_TAGS = {"limb0": [101, 102, 103, 104, 105], "limb1": [105, 106, 107, 108, 109]}
+
+
+def ez_mapping(actuator: str) -> dict:
+    return {"actuator": actuator, "temperature": EZ_COILS[actuator], "tags": EZ_TAGS[actuator[:5]]}

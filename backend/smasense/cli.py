@@ -108,6 +108,39 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _import(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .config import Settings
+    from .datasets import DatasetError, import_dataset
+    from .storage import Storage
+
+    path = Path(args.file)
+    if not path.is_file():
+        print(f"smasense import: {path} is not a file", file=sys.stderr)
+        return 2
+    mapping = None
+    if args.actuator or args.temperature or args.tags:
+        try:
+            tags = [int(t) for t in (args.tags or "").replace(" ", "").split(",") if t]
+        except ValueError:
+            print("smasense import: --tags must be comma-separated integers", file=sys.stderr)
+            return 2
+        mapping = {"actuator": args.actuator, "temperature": args.temperature, "tags": tags, "theta_sign": args.theta_sign}
+    settings = Settings(**({"db_url": args.db} if args.db else {}))
+    storage = Storage(settings.db_url)
+    try:
+        run = import_dataset(storage, path.read_bytes(), path.name, fmt=args.format, mapping=mapping)
+    except DatasetError as exc:
+        print(f"smasense import: {path.name}: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        storage.close()
+    print(f"imported {path.name} as run {run['id']} ({run['n_samples']} samples, format {run['params']['format']}) "
+          f"into {settings.db_url}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smasense", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -142,6 +175,17 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true")
     sim.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     sim.set_defaults(func=_simulate)
+
+    imp = sub.add_parser("import", help="import a recording (CSV, Parquet, ezloophw log) as a run")
+    imp.add_argument("file")
+    imp.add_argument("--format", choices=["csv", "parquet", "ezloophw"], help="default: detected")
+    imp.add_argument("--db", help="database URL (default SMASENSE_DB_URL or ./data/smasense.db)")
+    imp.add_argument("--actuator", help="ezloophw: e.g. limb0_rev")
+    imp.add_argument("--temperature", help="ezloophw: thermocouple column, e.g. MCPtemp_0")
+    imp.add_argument("--tags", help="ezloophw: ordered tag ids along the limb, e.g. 101,102,103,104,105")
+    imp.add_argument("--theta-sign", type=int, default=1, choices=[1, -1])
+    imp.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
+    imp.set_defaults(func=_import)
 
     rep = sub.add_parser("reproduce", help="run the paper's pipeline on the simulated rig; write tables and figures")
     rep.add_argument("--out", required=True, help="output directory")

@@ -109,12 +109,32 @@ def to_rows(cols: dict[str, list[float | None]]) -> list[dict]:
     return rows
 
 
-def import_dataset(storage: Storage, data: bytes, filename: str, *, fmt: str | None = None) -> dict:
+def detect_format(data: bytes, filename: str) -> str:
+    from . import ezloophw
+
+    if data[:4] == b"PAR1" or filename.lower().endswith(".parquet"):
+        return "parquet"
+    if ezloophw.looks_like(data):
+        return "ezloophw"
+    return "csv"
+
+
+def import_dataset(storage: Storage, data: bytes, filename: str, *, fmt: str | None = None,
+                   mapping: dict | None = None) -> dict:
+    """Import a recording as a run of kind ``imported``; ``fmt`` None detects csv, parquet or ezloophw."""
     if len(data) > MAX_BYTES:
         raise DatasetError(f"file larger than {MAX_BYTES // 2**20} MiB")
     if not data:
         raise DatasetError("the file is empty")
-    fmt = fmt or ("parquet" if data[:4] == b"PAR1" or filename.lower().endswith(".parquet") else "csv")
+    fmt = fmt or detect_format(data, filename)
+    if fmt == "ezloophw":
+        from . import ezloophw
+
+        rows, params, units = ezloophw.parse(data, mapping)
+        return storage.import_run("imported", {"source": filename, "format": fmt, **params}, rows, units=units,
+                                  rig={"kind": "import", "name": "ezloophw logger"})
+    if mapping is not None:
+        raise DatasetError(f"a mapping applies to ezloophw files, not to {fmt}")
     cols = parse_parquet(data) if fmt == "parquet" else parse_csv(data)
     rows = to_rows(cols)
     params = {"source": filename, "format": fmt, "columns": sorted(cols)}

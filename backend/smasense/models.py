@@ -103,9 +103,14 @@ class Registry:
         self.storage = storage
 
     def fit(self, *, kind: str, run_ids: list[int], inputs: list[str], degree: int, folds: int, shuffle: bool,
-            T_max: float | None, regimes: str, cold: dict | None = None) -> dict:
+            T_max: float | None, regimes: str, cold: dict | None = None, target: str | None = None) -> dict:
         check_request(inputs, degree, folds)
-        target = TARGETS[kind]
+        target = target or TARGETS[kind]
+        if target not in (TARGETS[kind], *(("theta",) if kind == "no_contact" else ())):
+            raise ParamError("target", f"a {kind} model predicts {TARGETS[kind]}"
+                             + (" or theta (a pose model)" if kind == "no_contact" else ""))
+        if target in inputs:
+            raise ParamError("inputs", f"{target} is the target; it cannot also be an input")
         bounds = None
         if regimes == "auto" and kind == "no_contact":
             bounds = regime_bounds(inputs, cold or PAPER_COLD)
@@ -126,7 +131,9 @@ class Registry:
             regime_note = "cold/hot split " + str(bounds) if bounds else "single regime"
         training = {"run_ids": list(run_ids), "n_samples": int(len(ds.y)), "n_dropped": ds.n_dropped,
                     "data_sha256": ds.hash, "filters": {"T_max": T_max}, "regimes": regime_note}
-        validation = {"folds": folds, "shuffle": shuffle, "mae_N": cv.mae_N, "normalised_error": cv.normalised,
+        unit = "deg" if target == "theta" else "N"
+        validation = {"folds": folds, "shuffle": shuffle, "mae_N": cv.mae_N if unit == "N" else None,
+                      "mae": cv.mae_N, "unit": unit, "normalised_error": cv.normalised,
                       "normalised_floor_N": cv.floor_N, "per_fold": cv.per_fold,
                       "target_mean_abs_N": float(np.mean(np.abs(ds.y)))}
         doc = model_document(model, id=None, kind=kind, target=target, classifier=None,

@@ -14,6 +14,10 @@ FORMAT = "smasense-model/1"
 UNITS = {"T": "degC", "R": "ohm", "theta": "deg", "F_ext": "N", "F_sma": "N", "V": "V", "i": "A"}
 
 
+def target_unit(target: str) -> str:
+    return UNITS.get(target, "")
+
+
 def model_document(model: PolyModel, *, id: int | None, kind: str, target: str,
                    classifier: dict | None, training: dict, validation: dict) -> dict:
     return {
@@ -38,7 +42,7 @@ def to_python(doc: dict) -> str:
     inputs = doc["inputs"]
     args = ", ".join(f"{_ident(n)}" for n in inputs)
     lines = [
-        f'"""smasense model {doc["id"]} ({doc["kind"]}): predicts {doc["target"]} in N from {", ".join(inputs)}.',
+        f'"""smasense model {doc["id"]} ({doc["kind"]}): predicts {doc["target"]} in {target_unit(doc["target"])} from {", ".join(inputs)}.',
         "",
         f"Generated from {doc['format']}; no dependencies. Units: "
         + ", ".join(f"{k} in {v}" for k, v in doc["units"].items()) + '."""',
@@ -51,7 +55,7 @@ def to_python(doc: dict) -> str:
         "",
         "",
         f"def predict(*, {args}):",
-        f'    """{doc["target"]} (N) for the inputs in their declared units."""',
+        f'    """{doc["target"]} ({target_unit(doc["target"])}) for the inputs in their declared units."""',
         f"    x = [{args}]",
         "    z = [(v - c) / s for v, (c, s) in zip(x, SCALING)]",
         "    for when, exponents, weights in REGIMES:",

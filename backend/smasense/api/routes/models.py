@@ -23,6 +23,8 @@ class ModelCreate(BaseModel):
     T_max: float | None = None
     regimes: Literal["auto", "none", "split"] = "auto"
     cold: dict[str, dict[str, float]] | None = Field(None, description="cold-regime bounds; default T < 100, R > 1.7")
+    target: Literal["F_sma", "F_ext", "theta"] | None = Field(None, description="default: F_sma (no_contact), F_ext "
+                                                               "(contact_force); theta makes a no_contact pose model")
 
 
 class ThresholdRequest(BaseModel):
@@ -45,7 +47,7 @@ def _registry(request: Request) -> Registry:
 def fit(body: ModelCreate, request: Request) -> dict:
     return _registry(request).fit(kind=body.kind, run_ids=body.run_ids, inputs=body.inputs, degree=body.degree,
                                   folds=body.folds, shuffle=body.shuffle, T_max=body.T_max, regimes=body.regimes,
-                                  cold=body.cold)
+                                  cold=body.cold, target=body.target)
 
 
 @router.get("/api/models")

@@ -1,0 +1,83 @@
+"""The lab's ezloophw recordings through a real server and the CLI."""
+
+import csv
+import io
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ..conftest import ez_mapping
+
+DRIVES = {"172244": "limb1_rev", "103045": "limb0_rev", "103831": "limb0_fwd", "105056": "limb1_fwd"}
+
+
+def upload(c, f, mapping, **form):
+    return c.post("/api/datasets", files={"file": (f.name, f.read_bytes())},
+                  data={"mapping": json.dumps(mapping), **form} if mapping is not None else form)
+
+
+def test_import_every_file_fit_the_thermal_model_and_see_the_hysteresis(server, ezloophw_files):
+    with server.client() as c:
+        runs = {}
+        for f in ezloophw_files:
+            actuator = DRIVES[f.stem.rsplit("_", 1)[1]]
+            r = upload(c, f, ez_mapping(actuator))
+            assert r.status_code == 201, r.text
+            run = r.json()
+            assert run["params"]["format"] == "ezloophw" and run["units"]["u"] == "duty"
+            runs[actuator] = run
+        assert upload(c, ezloophw_files[1], None).status_code == 422     # a mapping is needed
+        bad = upload(c, ezloophw_files[1], {"actuator": "limb0_rev", "temperature": "MCPtemp_0", "tags": [101, 999, 103]})
+        assert bad.status_code == 422 and "tagid_x_999" in bad.json()["detail"]
+        n_runs = len(c.get("/api/runs").json())
+
+        rid = runs["limb0_rev"]["id"]
+        tm = c.post("/api/thermal-models", json={"run_ids": [rid]})
+        assert tm.status_code == 201, tm.text
+        tm = tm.json()
+        assert tm["u_unit"] == "duty" and tm["rate_hz"] == pytest.approx(5.0, rel=0.01)
+        # the same least squares straight from the file's columns
+        f = next(p for p in ezloophw_files if p.name.endswith("103045.csv"))
+        table = list(csv.reader(io.StringIO(f.read_text())))[2:]
+        h = table[0]
+        T = np.array([float(r[h.index("MCPtemp_0")]) for r in table[1:]])
+        u = np.array([float(r[h.index("pwm_duty_limb0_rev")]) for r in table[1:]])
+        A = np.column_stack([T[:-1], u[:-1], np.ones(len(T) - 1)])
+        ref = np.linalg.lstsq(A, T[1:], rcond=None)[0]
+        np.testing.assert_allclose([tm["a1"], tm["a2"], tm["a3"]], ref, rtol=1e-9)
+        assert 0.9 < tm["a1"] < 1.0 and tm["a2"] > 0
+
+        # a pose model from temperature alone, and the hysteresis it cannot see
+        pose = c.post("/api/models", json={"kind": "no_contact", "target": "theta", "run_ids": [rid], "inputs": ["T"],
+                                           "degree": 3, "shuffle": True})
+        assert pose.status_code == 201, pose.text
+        assert pose.json()["validation"]["unit"] == "deg"
+        hy = c.get(f"/api/runs/{rid}/hysteresis?x=T&y=theta&model_id={pose.json()['id']}").json()
+        assert {1, -1} <= set(hy["points"]["branch"])
+        assert hy["gap"], "heating and cooling branches overlap in theta"
+        gaps = [g["gap"] for g in hy["gap"]]
+        # a wide loop: at the same theta the two branches are tens of degC apart (here the heating branch
+        # reads colder: the thermocouple at the base lags the wire, see docs/real-data.md)
+        assert abs(np.mean(gaps)) > 10.0 and all(np.sign(gaps) == np.sign(np.mean(gaps))), gaps
+        m = hy["model"]
+        assert m["mean_error_heating"] * m["mean_error_cooling"] < 0, "the T-only model errs oppositely per branch"
+        # exports keep the real units; nothing new was left by the refused uploads
+        csv_text = c.get(f"/api/runs/{rid}/samples?format=csv").text
+        assert csv_text.splitlines()[0].startswith("t,u_nom,u,V,i,R,T,theta")
+        assert len(c.get("/api/runs").json()) == n_runs
+
+
+def test_cli_import(tmp_path, ezloophw_files):
+    db = f"sqlite:///{tmp_path / 'cli.db'}"
+    f = ezloophw_files[2]
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db, "--actuator", "limb0_fwd",
+                        "--temperature", "MCPtemp_1", "--tags", "101,102,103,104,105", "--theta-sign", "-1"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "as run 1" in r.stdout and "ezloophw" in r.stdout
+    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db], capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 2 and "needs a mapping" in bad.stderr and "MCPtemp_1" in bad.stderr

@@ -1,0 +1,99 @@
+"""The ezloophw logger importer on the lab's real recordings (../shared/data/ezloophw)."""
+
+import math
+
+import pytest
+
+from smasense.datasets import DatasetError
+from smasense.ezloophw import link_angle_deg, looks_like, parse
+
+from ..conftest import ez_mapping
+
+ROW_1900 = "19.010000"   # 'Test time' of the hand-computed row of the 2023-4-5_103045 file
+
+
+def test_link_angle_sign_convention():
+    # pixel coordinates, y down: a last link turned down-right is clockwise on screen: negative
+    assert link_angle_deg((0, 0), (1, 0), (0, 0), (1, 1)) == pytest.approx(-45.0)
+    assert link_angle_deg((0, 0), (1, 0), (0, 0), (1, -1)) == pytest.approx(45.0)
+    assert link_angle_deg((0, 0), (0, 1), (5, 5), (5, 6)) == pytest.approx(0.0)
+
+
+def test_theta_of_a_hand_computed_row(ezloophw_files):
+    f = next(p for p in ezloophw_files if p.name.endswith("103045.csv"))
+    rows, params, units = parse(f.read_bytes(), ez_mapping("limb0_rev"))
+    line = next(l for l in f.read_text().splitlines() if l.split(",")[1] == ROW_1900)
+    ms = int(line.split(",")[0])
+    first_ms = int(f.read_text().splitlines()[3].split(",")[0])
+    row = next(r for r in rows if r["t"] == pytest.approx((ms - first_ms) / 1000))
+    # by hand from that row: tags 101 (34.599, 52.905) -> 102 (110.769, 69.268) is the first link,
+    # 104 (225.504, 128.923) -> 105 (285.134, 172.481) the last; their directions are 12.124 and
+    # 36.147 deg below the image x axis, so the last link is turned 24.023 deg clockwise as viewed
+    assert row["theta"] == pytest.approx(-24.023, abs=0.001)
+    assert row["T"] == 69.81 and row["u"] == 0.0
+    assert units["u"] == "duty" and units["u_nom"] == "duty"
+    assert params["gamma"] == 0.2 and params["T_max"] == 115.0 and params["ctrl_period_s"] == 0.2
+
+
+def test_every_recording_imports_with_its_coil(ezloophw_files):
+    drives = {"172244": "limb1_rev", "103045": "limb0_rev", "103831": "limb0_fwd", "105056": "limb1_fwd"}
+    for f in ezloophw_files:
+        assert looks_like(f.read_bytes())
+        actuator = drives[f.stem.rsplit("_", 1)[1]]
+        rows, params, _ = parse(f.read_bytes(), ez_mapping(actuator))
+        n_lines = len(f.read_text().splitlines()) - 3
+        assert len(rows) == n_lines
+        assert max(r["u"] for r in rows) > 0.3, f"{f.name}: {actuator} is driven"
+        assert max(r["T"] for r in rows) > 70
+        dt = [b["t"] - a["t"] for a, b in zip(rows, rows[1:])]
+        assert 0.19 < sorted(dt)[len(dt) // 2] < 0.21, "5 Hz"
+        assert params["theta_lost_rows"] == sum(r["theta"] is None for r in rows) > 0
+
+
+def test_lost_tags_give_an_empty_theta_never_a_wrong_one(ezloophw_files):
+    f = ezloophw_files[1]
+    lines = f.read_text().splitlines()
+    header = lines[2].split(",")
+    ix = header.index("tagid_x_104")
+    cells = lines[200].split(",")
+    cells[ix] = cells[ix + 1] = "0.0"                 # tag 104 undetected in this frame
+    lines[200] = ",".join(cells)
+    rows, _, _ = parse("\n".join(lines).encode(), ez_mapping("limb0_rev"))
+    assert rows[197]["theta"] is None
+    assert rows[196]["theta"] is not None and rows[198]["theta"] is not None
+    # a tag in the middle of the chain does not enter theta
+    cells = lines[300].split(",")
+    ix = header.index("tagid_x_103")
+    cells[ix] = cells[ix + 1] = "0.0"
+    lines[300] = ",".join(cells)
+    rows, _, _ = parse("\n".join(lines).encode(), ez_mapping("limb0_rev"))
+    assert rows[297]["theta"] is not None
+
+
+@pytest.mark.parametrize("damage,needle", [
+    (lambda ls: ls[:-1] + [ls[-1][: len(ls[-1]) // 2]], "truncated or garbled"),
+    (lambda ls: ls[:500] + [ls[500].replace(",", ";", 5)] + ls[501:], "line 501"),
+    (lambda ls: [ls[0], "ctrl_params:,{'gamma': [0.2"] + ls[2:], "line 2"),
+    (lambda ls: ["something else,2023"] + ls[1:], "line 1"),
+    (lambda ls: ls[:3], "lines"),
+    (lambda ls: ls[:700] + [ls[700].replace(ls[700].split(",")[15], "warm", 1)] + ls[701:], "not a number"),
+])
+def test_damaged_files_are_refused_with_the_problem_named(ezloophw_files, damage, needle):
+    lines = ezloophw_files[1].read_text().splitlines()
+    with pytest.raises(DatasetError, match=needle):
+        parse("\n".join(damage(lines)).encode(), ez_mapping("limb0_rev"))
+
+
+@pytest.mark.parametrize("mapping,needle", [
+    (None, "needs a mapping"),
+    ({"actuator": "limb2_rev", "temperature": "MCPtemp_0", "tags": [101, 102, 103]}, "does not have"),
+    ({"actuator": "arm", "temperature": "MCPtemp_0", "tags": [101, 102, 103]}, "limb<k>_fwd"),
+    ({"actuator": "limb0_rev", "temperature": "MCPtemp_9", "tags": [101, 102, 103]}, "MCPtemp_9"),
+    ({"actuator": "limb0_rev", "temperature": "MCPtemp_0", "tags": [101, 102]}, "at least three"),
+    ({"actuator": "limb0_rev", "temperature": "MCPtemp_0", "tags": [101, 102, 199]}, "tagid_x_199"),
+    ({"actuator": "limb0_rev", "temperature": "MCPtemp_0"}, "tags"),
+    ({"actuator": "limb0_rev", "temperature": "MCPtemp_0", "tags": [101, 102, 103], "colour": 1}, "unknown keys"),
+])
+def test_bad_mappings_are_refused(ezloophw_files, mapping, needle):
+    with pytest.raises(DatasetError, match=needle):
+        parse(ezloophw_files[1].read_bytes(), mapping)
