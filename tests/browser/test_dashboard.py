@@ -190,3 +190,28 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
     page.wait_for_selector('[data-contact-state="contact"], [data-contact-state="high"]', timeout=10000)
     page.wait_for_selector('[data-contact-state="none"]', timeout=15000)
     assert not errors, errors
+
+
+def test_an_imported_recording_shows_with_its_real_units(browser, start_server, ezloophw_files):
+    import json
+
+    from ..conftest import ez_mapping
+
+    srv = start_server(args=["--seed", "14"])
+    f = next(p for p in ezloophw_files if p.name.endswith("103045.csv"))
+    with srv.client() as c:
+        rid = c.post("/api/datasets", files={"file": (f.name, f.read_bytes())},
+                     data={"mapping": json.dumps(ez_mapping("limb0_rev"))}).json()["id"]
+    page = browser.new_page(viewport={"width": 1400, "height": 1200})
+    page.goto(srv.url + "/")
+    page.wait_for_selector(f'tr[data-run-id="{rid}"]', timeout=15000)
+    page.click(f'[data-view-run="{rid}"]')
+    page.wait_for_function("document.getElementById('chart-run').data && "
+                           "document.getElementById('chart-run').data.length >= 3", timeout=10000)
+    names = page.evaluate("document.getElementById('chart-run').data.map((d) => d.name)")
+    assert "u (duty)" in names and "T (degC)" in names and "theta (deg)" in names
+    assert not any(n.startswith("R ") for n in names), "no resistance in these files"
+    page.fill("#hy-run", str(rid))
+    page.click("#hy-show")
+    page.wait_for_function("document.getElementById('chart-hyst').data && "
+                           "document.getElementById('chart-hyst').data[0].x.length > 50", timeout=10000)

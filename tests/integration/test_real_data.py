@@ -81,3 +81,12 @@ def test_cli_import(tmp_path, ezloophw_files):
     bad = subprocess.run([sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db], capture_output=True,
                          text=True, timeout=60)
     assert bad.returncode == 2 and "needs a mapping" in bad.stderr and "MCPtemp_1" in bad.stderr
+
+
+def test_an_unexcited_recording_gives_no_unstable_thermal_model(server, ezloophw_files):
+    f = next(p for p in ezloophw_files if p.name.endswith("103831.csv"))
+    with server.client() as c:
+        rid = upload(c, f, ez_mapping("limb0_fwd")).json()["id"]
+        r = c.post("/api/thermal-models", json={"run_ids": [rid]})
+        assert r.status_code == 422 and "a1" in r.json()["detail"]
+        assert c.get("/api/thermal-models").json() == []
