@@ -12,7 +12,7 @@ def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server
         bad = c.post("/api/campaigns", json={"plate_mm": [20], "T_max": [170], "params": {"thermal_model": tm}})
         assert bad.status_code == 422
         camp = c.post("/api/campaigns", json={"plate_mm": [20, 40], "T_max": [85, 115],
-                                              "params": {"thermal_model": tm, "setpoints": [35, 15], "hold_s": 25}})
+                                              "params": {"thermal_model": tm, "setpoints": [35, 15], "hold_s": 80}})
         assert camp.status_code == 201, camp.text
         camp = camp.json()
         assert camp["n_runs"] == 4 and camp["grid"][1] == {"plate_mm": 20, "T_max": 115}
