@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from .experiments import ParamError, start_experiment
+from .experiments import ParamError, prepare_babbling, start_experiment
 from .rig.sim import SimulatedRig
 from .session import RunConflict, Session
 
@@ -64,8 +64,9 @@ class Campaigns:
             if self.session.active_run is not None:
                 raise RunConflict(f"run {self.session.active_run.id} is running")
             grid = [{"plate_mm": p, "T_max": t} for p in body.plate_mm for t in body.T_max]
-            # check the shared parameters once, with the first cell, before anything moves
-            self._check(body.params | {"T_max": grid[0]["T_max"]})
+            # check every cell's parameters before anything moves
+            for cell in grid:
+                self._check(body.params | {"T_max": cell["T_max"]})
             campaign = Campaign(next(self._ids), grid, body.params)
             self._all[campaign.id] = campaign
             self._thread = threading.Thread(target=self._run, args=(campaign,), name=f"smasense-campaign-{campaign.id}",
@@ -74,13 +75,7 @@ class Campaigns:
             return campaign.public()
 
     def _check(self, params: dict) -> None:
-        from .control.plans import BabblingParams
-        from .experiments import _parse
-
-        p = _parse(BabblingParams, params)
-        trip_C = self.session.step.trip.trip_C
-        if p.T_max >= trip_C:
-            raise ParamError("T_max", f"{p.T_max} degC must be below the {trip_C} degC hard trip")
+        prepare_babbling(self.session, params)
 
     def get(self, campaign_id: int) -> Campaign:
         try:
@@ -154,6 +149,9 @@ class Campaigns:
                 c.status, c.reason = "stopped", "stopped by user"
             else:
                 c.index, c.status, c.reason = len(c.grid), "completed", None
+        except (ParamError, RunConflict) as exc:
+            log.warning("campaign %d stopped: %s", c.id, exc)
+            c.status, c.reason = "failed", str(exc)
         except Exception as exc:       # a failed campaign says why; the loop itself is unaffected
             log.exception("campaign %d failed", c.id)
             c.status, c.reason = "failed", str(exc)

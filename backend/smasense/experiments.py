@@ -68,38 +68,48 @@ def start_experiment(session: Session, kind: str, params: dict) -> dict:
         _set_plate(session, p.plate_mm, params)
         return session.start_run(kind, p.model_dump(mode="json"), plan=plan)
     if kind == "babbling":
-        p = _parse(BabblingParams, params)
-        trip_C = session.step.trip.trip_C
-        if p.T_max >= trip_C:
-            raise ParamError("params.T_max", f"{p.T_max} degC must be below the {trip_C} degC hard trip")
-        if p.rate_hz is not None and abs(p.rate_hz - session.rate_hz) > 1e-9:
-            raise ParamError("params.rate_hz", f"the loop runs at {session.rate_hz} Hz; start the server "
-                             f"with --rate-hz {p.rate_hz} for this rate")
-        if p.thermal_model is not None:
-            if p.thermal_model_id is not None:
-                raise ParamError("params.thermal_model", "give thermal_model or thermal_model_id, not both")
-            record = {"id": None, **p.thermal_model.model_dump()}
-            field = "params.thermal_model"
-        else:
-            record = resolve_thermal_model(storage, p.thermal_model_id)
-            field = "params.thermal_model_id"
-        model = thermal_model_from_record(record)
-        try:
-            model.validate()
-            supervisor = Supervisor(model, p.T_max, p.gamma)
-        except (ThermalModelError, SupervisorError) as exc:
-            raise ParamError(field, str(exc)) from None
-        if abs(model.dt_s - session.period) > 1e-6:
-            raise ParamError(field, f"thermal model {record['id'] or '(inline)'} holds for "
-                             f"{1 / model.dt_s:g} Hz, the loop runs at {session.rate_hz:g} Hz")
-        plan = BabblingPlan(p, V_max, session.period)
+        p, plan, supervisor, record, stored = prepare_babbling(session, params)
         _set_plate(session, p.plate_mm, params)
-        stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
-                                               "setpoints_used": plan.setpoints}
         return session.start_run(kind, stored, plan=plan, supervisor=supervisor,
                                  thermal_model={k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")}
                                  | {"gamma": p.gamma, "T_max": p.T_max})
     raise ParamError("kind", f"run kind {kind!r} cannot be started here")
+
+
+def prepare_babbling(session: Session, params: dict):
+    """Check a babbling request completely (parameters, trip, rate, thermal model) without starting it."""
+    storage = session.storage
+    V_max = session.description.V_max_V
+    p = _parse(BabblingParams, params)
+    trip_C = session.step.trip.trip_C
+    if p.T_max >= trip_C:
+        raise ParamError("params.T_max", f"{p.T_max} degC must be below the {trip_C} degC hard trip")
+    if p.rate_hz is not None and abs(p.rate_hz - session.rate_hz) > 1e-9:
+        raise ParamError("params.rate_hz", f"the loop runs at {session.rate_hz} Hz; start the server "
+                         f"with --rate-hz {p.rate_hz} for this rate")
+    if p.thermal_model is not None:
+        if p.thermal_model_id is not None:
+            raise ParamError("params.thermal_model", "give thermal_model or thermal_model_id, not both")
+        record = {"id": None, **p.thermal_model.model_dump()}
+        field = "params.thermal_model"
+    else:
+        record = resolve_thermal_model(storage, p.thermal_model_id)
+        field = "params.thermal_model_id"
+    model = thermal_model_from_record(record)
+    try:
+        model.validate()
+        supervisor = Supervisor(model, p.T_max, p.gamma)
+    except (ThermalModelError, SupervisorError) as exc:
+        raise ParamError(field, str(exc)) from None
+    if abs(model.dt_s - session.period) > 1e-6:
+        raise ParamError(field, f"thermal model {record['id'] or '(inline)'} holds for "
+                         f"{1 / model.dt_s:g} Hz, the loop runs at {session.rate_hz:g} Hz")
+    if "plate_mm" in params and not isinstance(session.rig, SimulatedRig):
+        raise ParamError("params.plate_mm", "only the simulated rig can move its plate")
+    plan = BabblingPlan(p, V_max, session.period)
+    stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
+                                           "setpoints_used": plan.setpoints}
+    return p, plan, supervisor, record, stored
 
 
 def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import secrets
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request, status
+from fastapi import Depends, HTTPException, Path, Request, status
 
 from ..config import Settings
 from ..session import Session
@@ -40,3 +40,6 @@ SessionDep = Annotated[Session, Depends(get_session)]
 StorageDep = Annotated[Storage, Depends(get_storage)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 Writer = [Depends(require_token)]
+
+# database ids: positive 63-bit integers (SQLite and PostgreSQL BIGINT); anything else is a 422, not a 500
+Id = Annotated[int, Path(ge=1, le=2**62)]

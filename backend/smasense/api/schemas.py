@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -82,4 +82,4 @@ class Health(BaseModel):
 
 
 class ThermalFitRequest(Strict):
-    run_ids: list[int] = Field(..., min_length=1, max_length=1000)
+    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1, max_length=1000)

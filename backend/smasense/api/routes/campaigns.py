@@ -3,7 +3,7 @@
 from fastapi import APIRouter, Request, status
 
 from ...campaigns import CampaignCreate, Campaigns
-from ..deps import Writer
+from ..deps import Id, Writer
 
 router = APIRouter(prefix="/api/campaigns", tags=["campaigns"])
 
@@ -23,15 +23,15 @@ def list_campaigns(request: Request) -> list[dict]:
 
 
 @router.get("/{campaign_id}")
-def get(campaign_id: int, request: Request) -> dict:
+def get(campaign_id: Id, request: Request) -> dict:
     return _campaigns(request).get(campaign_id).public()
 
 
 @router.post("/{campaign_id}/confirm", dependencies=Writer)
-def confirm(campaign_id: int, request: Request) -> dict:
+def confirm(campaign_id: Id, request: Request) -> dict:
     return _campaigns(request).confirm(campaign_id)
 
 
 @router.post("/{campaign_id}/stop", dependencies=Writer)
-def stop(campaign_id: int, request: Request) -> dict:
+def stop(campaign_id: Id, request: Request) -> dict:
     return _campaigns(request).stop(campaign_id)

@@ -1,13 +1,13 @@
 """Estimator routes: fit, list, inspect, activate, calibrate thresholds, download; the T_max sweep."""
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
 
 from ...estimation.live import LiveEstimator
 from ...models import Registry
-from ..deps import SessionDep, StorageDep, Writer
+from ..deps import Id, SessionDep, StorageDep, Writer
 
 router = APIRouter(tags=["models"])
 
@@ -15,7 +15,7 @@ router = APIRouter(tags=["models"])
 class ModelCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     kind: Literal["no_contact", "contact_force"]
-    run_ids: list[int] = Field(..., min_length=1)
+    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1)
     inputs: list[str] = Field(default_factory=lambda: ["T", "R", "theta"])
     degree: int = 3
     folds: int = 3
@@ -33,7 +33,8 @@ class ThresholdRequest(BaseModel):
     contact_floor_N: float = Field(0.02, gt=0.0, le=5.0, description="ground truth: contact when F_ext is above this")
     high_force_N: float | Literal["auto"] | None = Field(
         "auto", description="ground truth of 'high' contact, N; 'auto': the 80th percentile of F_ext in contact; null: two levels")
-    run_ids: list[int] | None = Field(None, description="default: the training runs, with out-of-fold predictions")
+    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] | None = Field(
+        None, description="default: the training runs, with out-of-fold predictions")
     hysteresis: float = Field(1.0, gt=0.0, le=1.0, description="leave a level below this x its threshold")
     release_fraction: float | None = Field(None, gt=0.0, lt=1.0,
                                            description="leave contact once a falling F_hat is this fraction below its peak")
@@ -56,19 +57,19 @@ def list_models(storage: StorageDep) -> list[dict]:
 
 
 @router.get("/api/models/{model_id}")
-def get_model(model_id: int, request: Request) -> dict:
+def get_model(model_id: Id, request: Request) -> dict:
     return _registry(request).get(model_id)
 
 
 @router.post("/api/models/{model_id}/activate", dependencies=Writer)
-def activate(model_id: int, storage: StorageDep, session: SessionDep) -> dict:
+def activate(model_id: Id, storage: StorageDep, session: SessionDep) -> dict:
     record = storage.activate_model(model_id)
     session.estimator = LiveEstimator.from_active(storage.active_models())
     return record
 
 
 @router.post("/api/models/{model_id}/threshold", dependencies=Writer)
-def threshold(model_id: int, body: ThresholdRequest, request: Request, storage: StorageDep, session: SessionDep) -> dict:
+def threshold(model_id: Id, body: ThresholdRequest, request: Request, storage: StorageDep, session: SessionDep) -> dict:
     out = _registry(request).calibrate_threshold(model_id, objective=body.objective, contact_floor_N=body.contact_floor_N,
                                                  high_force_N=body.high_force_N, run_ids=body.run_ids)
     doc = storage.get_model(model_id)["document"]
@@ -81,14 +82,14 @@ def threshold(model_id: int, body: ThresholdRequest, request: Request, storage: 
 
 
 @router.get("/api/models/{model_id}/download")
-def download(model_id: int, request: Request, format: Literal["json", "c", "py"] = "json") -> Response:
+def download(model_id: Id, request: Request, format: Literal["json", "c", "py"] = "json") -> Response:
     text, media, name = _registry(request).export(model_id, format)
     return Response(text, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
 
 class OperatingLimitRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    run_ids: list[int] = Field(..., min_length=1)
+    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1)
     T_max_from: float = 60.0
     T_max_to: float = 130.0
     step: float = 5.0
@@ -107,7 +108,7 @@ def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep) -> d
 
 
 @router.get("/api/models/{model_id}/surface")
-def surface(model_id: int, storage: StorageDep, n: int = 40) -> dict:
+def surface(model_id: Id, storage: StorageDep, n: int = 40) -> dict:
     """Predictions over a grid of the first two inputs (others at their training centre), with the
     regime that applies at each point: the page's fitted-surface view."""
     import numpy as np

@@ -8,7 +8,7 @@ from fastapi.responses import StreamingResponse
 from ...columns import COLUMNS
 from ...experiments import start_experiment
 from ...storage.export import csv_lines, parquet_bytes
-from ..deps import SessionDep, StorageDep, Writer
+from ..deps import Id, SessionDep, StorageDep, Writer
 from ..schemas import RunCreate, RunPublic
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
@@ -20,22 +20,22 @@ def start_run(body: RunCreate, session: SessionDep) -> dict:
 
 
 @router.get("", response_model=list[RunPublic])
-def list_runs(storage: StorageDep, limit: int = Query(200, ge=1, le=5000), offset: int = Query(0, ge=0)) -> list[dict]:
+def list_runs(storage: StorageDep, limit: int = Query(200, ge=1, le=5000), offset: int = Query(0, ge=0, le=2**62)) -> list[dict]:
     return storage.list_runs(limit=limit, offset=offset)
 
 
 @router.get("/{run_id}", response_model=RunPublic)
-def get_run(run_id: int, storage: StorageDep) -> dict:
+def get_run(run_id: Id, storage: StorageDep) -> dict:
     return storage.get_run(run_id)
 
 
 @router.post("/{run_id}/stop", response_model=RunPublic, dependencies=Writer)
-def stop_run(run_id: int, session: SessionDep) -> dict:
+def stop_run(run_id: Id, session: SessionDep) -> dict:
     return session.stop_run(run_id)
 
 
 @router.get("/{run_id}/samples")
-def samples(run_id: int, storage: StorageDep, format: Literal["csv", "parquet", "json"] = "csv"):
+def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "json"] = "csv"):
     run = storage.get_run(run_id)
     name = f"smasense-run-{run_id}"
     if format == "csv":
@@ -49,8 +49,8 @@ def samples(run_id: int, storage: StorageDep, format: Literal["csv", "parquet", 
 
 
 @router.get("/{run_id}/hysteresis")
-def hysteresis(run_id: int, storage: StorageDep, x: Literal["T", "R"] = "T", y: Literal["theta", "F_sma", "F_ext"] = "theta",
-               model_id: int | None = None) -> dict:
+def hysteresis(run_id: Id, storage: StorageDep, x: Literal["T", "R"] = "T", y: Literal["theta", "F_sma", "F_ext"] = "theta",
+               model_id: int | None = Query(None, ge=1, le=2**62)) -> dict:
     """The run's y against x split into heating and cooling branches (by dT/dt), and, with a model,
     its prediction error on each branch: what a temperature-only estimator gets wrong."""
     import numpy as np

@@ -3,7 +3,7 @@
 from fastapi import APIRouter, status
 
 from ...experiments import fit_thermal_from_runs
-from ..deps import StorageDep, Writer
+from ..deps import Id, StorageDep, Writer
 from ..schemas import ThermalFitRequest
 
 router = APIRouter(prefix="/api/thermal-models", tags=["thermal models"])
@@ -20,5 +20,5 @@ def list_models(storage: StorageDep) -> list[dict]:
 
 
 @router.get("/{model_id}")
-def get_model(model_id: int, storage: StorageDep) -> dict:
+def get_model(model_id: Id, storage: StorageDep) -> dict:
     return storage.get_thermal_model(model_id)
