@@ -164,3 +164,47 @@ EZ_TAGS = {"limb0": [101, 102, 103, 104, 105], "limb1": [105, 106, 107, 108, 109
 
 def ez_mapping(actuator: str) -> dict:
     return {"actuator": actuator, "temperature": EZ_COILS[actuator], "tags": EZ_TAGS[actuator[:5]]}
+
+
+def _pg_bin(name: str) -> str | None:
+    for d in sorted(Path("/usr/lib/postgresql").glob("*/bin"), reverse=True):
+        if (d / name).exists():
+            return str(d / name)
+    return shutil.which(name)
+
+
+@pytest.fixture(scope="session")
+def postgres_url(tmp_path_factory):
+    """A private PostgreSQL cluster on a loopback port, run as the 'postgres' user; its URL."""
+    import pwd
+
+    initdb, pg_ctl = _pg_bin("initdb"), _pg_bin("pg_ctl")
+    require(initdb is not None and pg_ctl is not None, "PostgreSQL (initdb, pg_ctl)")
+    try:
+        pwd.getpwnam("postgres")
+        as_postgres = ["runuser", "-u", "postgres", "--"] if os.geteuid() == 0 else []
+    except KeyError:
+        as_postgres = []
+    require(os.geteuid() != 0 or as_postgres, "a 'postgres' user to run the cluster")
+    import tempfile
+
+    # outside pytest's 0700 temporary tree, which the postgres user cannot enter
+    base = Path(tempfile.mkdtemp(prefix="smasense-pg-"))
+    os.chmod(base, 0o777)
+    data = base / "data"
+    port = free_port()
+    env = {**os.environ, "LC_ALL": "C"}
+    subprocess.run([*as_postgres, initdb, "-D", str(data), "-A", "trust", "-U", "postgres", "--no-sync", "-E", "UTF8",
+                    "--locale=C"],
+                   check=True, capture_output=True, env=env)
+    log = base / "pg.log"
+    subprocess.run([*as_postgres, pg_ctl, "-D", str(data), "-l", str(log), "-w", "-t", "60", "-o",
+                    f"-p {port} -k {base} -c listen_addresses=127.0.0.1 -c fsync=off", "start"],
+                   check=True, capture_output=True, env=env)
+    try:
+        subprocess.run([*as_postgres, _pg_bin("createdb") or "createdb", "-h", "127.0.0.1", "-p", str(port),
+                        "-U", "postgres", "smasense"], check=True, capture_output=True, env=env)
+        yield f"postgresql://postgres@127.0.0.1:{port}/smasense"
+    finally:
+        subprocess.run([*as_postgres, pg_ctl, "-D", str(data), "-m", "fast", "stop"], capture_output=True, env=env)
+        shutil.rmtree(base, ignore_errors=True)

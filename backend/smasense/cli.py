@@ -18,7 +18,8 @@ def _serve(args: argparse.Namespace) -> int:
 
     overrides = {k: v for k, v in {"host": args.host, "port": args.port, "rig": args.rig, "db_url": args.db,
                                    "sim_speed": args.sim_speed, "rate_hz": args.rate_hz,
-                                   "sim_seed": args.seed, "sim_params": args.sim_params}.items() if v is not None}
+                                   "sim_seed": args.seed, "sim_params": args.sim_params,
+                                   "rig_id": args.rig_id}.items() if v is not None}
     try:
         settings = Settings(**overrides)
     except Exception as exc:
@@ -153,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--sim-speed", type=float, help="simulated seconds per wall second (SMASENSE_SIM_SPEED)")
     serve.add_argument("--rate-hz", type=float, help="control loop rate (default 20, SMASENSE_RATE_HZ)")
     serve.add_argument("--seed", type=int, help="simulator seed (SMASENSE_SIM_SEED)")
+    serve.add_argument("--rig-id", help="name of this rig in a shared database (SMASENSE_RIG_ID)")
     serve.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters (SMASENSE_SIM_PARAMS)")
     serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     serve.set_defaults(func=_serve)

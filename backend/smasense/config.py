@@ -22,6 +22,8 @@ class Settings(BaseSettings):
     port: int = Field(8000, ge=0, le=65535)
     db_url: str = Field(default_factory=lambda: f"sqlite:///{Path.cwd() / 'data' / 'smasense.db'}")
     rig: str = Field("sim", description="'sim' for the simulated rig, or a path to a rig description file")
+    rig_id: str = Field("default", min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$",
+                        description="names this rig's runs in a database shared by several rigs")
     sim_speed: float = Field(1.0, gt=0, le=10000, description="simulated seconds per wall second")
     sim_seed: int | None = Field(None, description="seed of the simulated rig; random when unset")
     sim_params: Path | None = Field(None, description="JSON/TOML file overriding simulator parameters")

@@ -60,8 +60,9 @@ class ActiveRun:
 
 class Session:
     def __init__(self, rig: Rig, storage: Storage, broadcaster: Broadcaster, *, rate_hz: float = 20.0,
-                 trip: HardTrip | None = None, current_floor_A: float = 0.2) -> None:
+                 trip: HardTrip | None = None, current_floor_A: float = 0.2, rig_id: str = "default") -> None:
         self.id = uuid.uuid4().hex[:12]
+        self.rig_id = rig_id
         self.rig = rig
         self.storage = storage
         self.broadcaster = broadcaster
@@ -140,7 +141,7 @@ class Session:
             if self._run is not None:
                 raise RunConflict(f"run {self._run.id} is {self._run.kind} and still running")
             record_fields.setdefault("estimator", self.estimator.describe())
-            record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id,
+            record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id, rig_id=self.rig_id,
                                              units=units or dict(UNITS), **record_fields)
             self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor)
             return record
@@ -173,7 +174,7 @@ class Session:
     def state(self) -> dict:
         run = self._run
         return {
-            "session_id": self.id, "rig": self.rig_info(), "rate_hz": self.rate_hz,
+            "session_id": self.id, "rig_id": self.rig_id, "rig": self.rig_info(), "rate_hz": self.rate_hz,
             "achieved_rate_hz": self.achieved_rate_hz(), "cpu_fraction": self.cpu_fraction,
             "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
             "manual_V": self.manual_V, "fault": self.fault, "estimator": self.estimator.describe(),

@@ -41,13 +41,13 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         storage = Storage(settings.db_url)
-        interrupted = storage.mark_interrupted()
+        interrupted = storage.mark_interrupted(settings.rig_id)
         if interrupted:
             log.warning("runs %s were left running by a previous server: marked interrupted", interrupted)
         broadcaster = Broadcaster(max_hz=settings.stream_max_hz, viewer_queue=settings.viewer_queue_messages)
         session = Session(rig or build_rig(settings), storage, broadcaster, rate_hz=settings.rate_hz,
                           trip=HardTrip(trip_C=settings.trip_temperature_C),
-                          current_floor_A=settings.current_floor_A)
+                          current_floor_A=settings.current_floor_A, rig_id=settings.rig_id)
         app.state.settings, app.state.storage = settings, storage
         app.state.broadcaster, app.state.session = broadcaster, session
         app.state.campaigns = Campaigns(session)

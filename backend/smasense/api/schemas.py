@@ -37,6 +37,7 @@ class RunPublic(BaseModel):
     units: dict[str, str] | None = None
     n_samples: int
     end_reason: str | None = None
+    rig_id: str | None = None
 
 
 class SimScenario(Strict):

@@ -79,7 +79,7 @@ def run_to_dict(row: RunRow) -> dict:
         "ended_at": row.ended_at.isoformat() + "Z" if row.ended_at else None,
         "params": row.params or {}, "rig": row.rig or {}, "thermal_model": row.thermal_model,
         "estimator": row.estimator, "units": row.units, "n_samples": row.n_samples,
-        "end_reason": row.end_reason,
+        "end_reason": row.end_reason, "rig_id": row.rig_id,
     }
 
 
@@ -97,12 +97,13 @@ class Storage:
 
     # --- runs ---------------------------------------------------------------------------------
     def create_run(self, kind: str, params: dict, rig: dict, *, status: str = "running",
-                   session_id: str | None = None, units: dict | None = None, **extra) -> dict:
+                   session_id: str | None = None, units: dict | None = None, rig_id: str = "default", **extra) -> dict:
         now = utcnow()
         with self._sessions.begin() as db:
             row = RunRow(kind=kind, status=status, created_at=now,
                          started_at=now if status == "running" else None,
-                         params=params, rig=rig, session_id=session_id, units=units, n_samples=0, **extra)
+                         params=params, rig=rig, session_id=session_id, units=units, n_samples=0, rig_id=rig_id,
+                         **extra)
             db.add(row)
             db.flush()
             return run_to_dict(row)
@@ -114,9 +115,12 @@ class Storage:
                 raise RunNotFound(f"run {run_id} not found")
             return run_to_dict(row)
 
-    def list_runs(self, limit: int = 200, offset: int = 0) -> list[dict]:
+    def list_runs(self, limit: int = 200, offset: int = 0, rig_id: str | None = None) -> list[dict]:
         with self._sessions() as db:
-            rows = db.scalars(select(RunRow).order_by(RunRow.id.desc()).limit(limit).offset(offset))
+            q = select(RunRow)
+            if rig_id is not None:
+                q = q.where(RunRow.rig_id == rig_id)
+            rows = db.scalars(q.order_by(RunRow.id.desc()).limit(limit).offset(offset))
             return [run_to_dict(r) for r in rows]
 
     def update_run(self, run_id: int, **fields) -> dict:
@@ -132,10 +136,11 @@ class Storage:
         n = self.count_samples(run_id)
         return self.update_run(run_id, status=status, end_reason=reason, ended_at=utcnow(), n_samples=n)
 
-    def mark_interrupted(self) -> list[int]:
-        """Runs left active by a server that died: ``interrupted``, keeping every sample written."""
+    def mark_interrupted(self, rig_id: str = "default") -> list[int]:
+        """This rig's runs left active by a server that died: ``interrupted``, keeping every sample
+        written. Other rigs sharing the database are not touched."""
         with self._sessions.begin() as db:
-            rows = list(db.scalars(select(RunRow).where(RunRow.status.in_(ACTIVE_STATUSES))))
+            rows = list(db.scalars(select(RunRow).where(RunRow.status.in_(ACTIVE_STATUSES), RunRow.rig_id == rig_id)))
             for row in rows:
                 row.status = "interrupted"
                 row.end_reason = "server stopped before the run finished"
@@ -149,7 +154,7 @@ class Storage:
         """A finished run with all its samples, in one transaction: all or nothing."""
         now = utcnow()
         with self._sessions.begin() as db:
-            row = RunRow(kind=kind, status="completed", created_at=now, started_at=now, ended_at=now,
+            row = RunRow(kind=kind, status="completed", created_at=now, started_at=now, ended_at=now, rig_id="import",
                          params=params, rig=rig or {"kind": "import"}, units=units, n_samples=len(rows),
                          end_reason="imported")
             db.add(row)

@@ -31,6 +31,7 @@ class RunRow(Base):
     n_samples: Mapped[int] = mapped_column(BigInteger, default=0)
     end_reason: Mapped[str | None] = mapped_column(Text, nullable=True)
     session_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    rig_id: Mapped[str] = mapped_column(String(64), default="default", index=True)   # which rig, in a shared database
 
 
 class ThermalModelRow(Base):

@@ -20,8 +20,9 @@ def start_run(body: RunCreate, session: SessionDep) -> dict:
 
 
 @router.get("", response_model=list[RunPublic])
-def list_runs(storage: StorageDep, limit: int = Query(200, ge=1, le=5000), offset: int = Query(0, ge=0, le=2**62)) -> list[dict]:
-    return storage.list_runs(limit=limit, offset=offset)
+def list_runs(storage: StorageDep, limit: int = Query(200, ge=1, le=5000), offset: int = Query(0, ge=0, le=2**62),
+              rig_id: str | None = Query(None, max_length=64, description="only this rig's runs")) -> list[dict]:
+    return storage.list_runs(limit=limit, offset=offset, rig_id=rig_id)
 
 
 @router.get("/{run_id}", response_model=RunPublic)
