@@ -28,7 +28,7 @@ def _serve(args: argparse.Namespace) -> int:
     from .rig.factory import RigConfigError, build_rig
     try:
         rig = build_rig(settings)
-    except (RigConfigError, ValueError, OSError) as exc:
+    except Exception as exc:  # a rig that cannot be built: say why, exit 2 (DeviceNotConnectedError and the like)
         print(f"smasense serve: {exc}", file=sys.stderr)
         return 2
     app = create_app(settings, rig=rig)

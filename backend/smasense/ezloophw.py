@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 from .columns import COLUMNS, UNITS
 from .datasets import DatasetError
+from .geometry import link_angle_deg
 
 MAGIC = "ezloophw-py logger started on:"
 TIMESTAMP = "Timestamp (millisec since midnight today)"
@@ -59,17 +60,6 @@ class Mapping:
         if m.theta_sign not in (1, -1):
             raise DatasetError("mapping.theta_sign must be 1 or -1")
         return m
-
-
-def link_angle_deg(p0, p1, q0, q1) -> float:
-    """Signed angle from link p0->p1 to link q0->q1 in degrees, counter-clockwise as viewed.
-
-    Pixel coordinates have y pointing down, so the viewed counter-clockwise sense is the negative
-    of the mathematical one computed on (x, y).
-    """
-    ax, ay = p1[0] - p0[0], p1[1] - p0[1]
-    bx, by = q1[0] - q0[0], q1[1] - q0[1]
-    return -math.degrees(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
 
 
 def _actuator_columns(actuator: str) -> tuple[str, str]:

@@ -5,7 +5,8 @@ import math
 import pytest
 
 from smasense.datasets import DatasetError
-from smasense.ezloophw import link_angle_deg, looks_like, parse
+from smasense.ezloophw import looks_like, parse
+from smasense.geometry import link_angle_deg
 
 from ..conftest import ez_mapping
 

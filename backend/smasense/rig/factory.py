@@ -1,4 +1,4 @@
-"""Build the rig named by the settings: the simulator, or (later) hardware from a description file."""
+"""Build the rig named by the settings: the simulator, or hardware from a TOML description file."""
 
 from __future__ import annotations
 
@@ -20,5 +20,9 @@ def build_rig(settings: Settings) -> Rig:
     path = Path(settings.rig)
     if not path.exists():
         raise RigConfigError(f"--rig must be 'sim' or an existing rig description file; {path} does not exist")
-    raise RigConfigError(
-        f"{path}: hardware rig descriptions are not supported by this build yet; use --rig sim")
+    from .hardware.description import RigDescriptionError, build_hardware_rig, load_spec
+
+    try:
+        return build_hardware_rig(load_spec(path), base_dir=path.parent)
+    except RigDescriptionError as exc:
+        raise RigConfigError(str(exc)) from None

@@ -1,0 +1,1 @@
+"""Hardware: transports (VISA, serial, scripted), drivers that receive a transport, and the rig."""

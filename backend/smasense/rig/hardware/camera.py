@@ -1,0 +1,134 @@
+"""AprilTag (36h11) bending-angle camera: a fresh frame thread, and ``read_latest(max_age)`` for the loop.
+
+θ is the angle from the first link of the tag chain (first two tags) to the last link (last two),
+counter-clockwise as the image is viewed, times ``theta_sign``, minus ``zero_deg`` (the straight limb).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Protocol
+
+import numpy as np
+
+from ...geometry import chain_angle_deg
+from ..base import DeviceNotConnectedError
+
+log = logging.getLogger(__name__)
+
+
+class FrameSource(Protocol):
+    def read(self) -> np.ndarray | None: ...
+    def close(self) -> None: ...
+
+
+class OpenCVSource:
+    """A camera index, a video file or a stream URL, through cv2.VideoCapture."""
+
+    def __init__(self, source: int | str) -> None:
+        import cv2
+
+        self._cap = cv2.VideoCapture(source)
+        if not self._cap.isOpened():
+            raise DeviceNotConnectedError(f"cannot open camera {source!r}")
+
+    def read(self) -> np.ndarray | None:
+        ok, frame = self._cap.read()
+        return frame if ok else None
+
+    def close(self) -> None:
+        self._cap.release()
+
+
+class ImageSource:
+    """Frames from image files (tests, offline checks); cycles through them."""
+
+    def __init__(self, paths: list[str], period_s: float = 1 / 30) -> None:
+        import cv2
+
+        self._frames = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in paths]
+        if any(f is None for f in self._frames):
+            raise DeviceNotConnectedError(f"cannot read images {paths}")
+        self._k, self._period = 0, period_s
+
+    def read(self) -> np.ndarray | None:
+        time.sleep(self._period)
+        frame = self._frames[self._k % len(self._frames)]
+        self._k += 1
+        return frame
+
+    def close(self) -> None:
+        pass
+
+
+def tag_centres(image: np.ndarray) -> dict[int, tuple[float, float]]:
+    """Centres (px) of the AprilTag 36h11 markers detected in a frame."""
+    import cv2
+
+    gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    detector = _detector()
+    corners, ids, _ = detector.detectMarkers(gray)
+    if ids is None:
+        return {}
+    return {int(i): tuple(map(float, c.reshape(4, 2).mean(axis=0))) for i, c in zip(ids.ravel(), corners)}
+
+
+_DETECTOR = None
+
+
+def _detector():
+    global _DETECTOR
+    if _DETECTOR is None:
+        import cv2
+
+        d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+        _DETECTOR = cv2.aruco.ArucoDetector(d, cv2.aruco.DetectorParameters())
+    return _DETECTOR
+
+
+class AprilTagCamera:
+    def __init__(self, source: FrameSource, tags: list[int], *, theta_sign: int = 1, zero_deg: float = 0.0) -> None:
+        if len(tags) < 3:
+            raise ValueError("give at least three tag ids along the limb")
+        self.source, self.tags, self.theta_sign, self.zero_deg = source, list(tags), theta_sign, zero_deg
+        self._latest: tuple[float, float] | None = None   # (monotonic time, theta)
+        self.frames = self.lost = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="smasense-camera", daemon=True)
+        self._thread.start()
+
+    def angle(self, image: np.ndarray) -> float | None:
+        theta = chain_angle_deg(tag_centres(image), self.tags)
+        return None if theta is None else self.theta_sign * theta - self.zero_deg
+
+    def read_latest(self, max_age_s: float = 0.2) -> float | None:
+        """The newest angle if it is younger than ``max_age_s``, else None (a stale pose is no pose)."""
+        latest = self._latest
+        if latest is None or time.monotonic() - latest[0] > max_age_s:
+            return None
+        return latest[1]
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                frame = self.source.read()
+            except Exception:
+                log.exception("camera read failed")
+                frame = None
+            if frame is None:
+                self.lost += 1
+                time.sleep(0.01)
+                continue
+            self.frames += 1
+            theta = self.angle(frame)
+            if theta is None:
+                self.lost += 1
+            else:
+                self._latest = (time.monotonic(), theta)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.source.close()

@@ -1,0 +1,53 @@
+"""The hardware rig: a power supply, a thermocouple, an AprilTag camera and (optionally) a force plate
+behind the same Rig protocol as the simulator."""
+
+from __future__ import annotations
+
+import logging
+
+from ..base import Reading, RigDescription, WallClock
+from .camera import AprilTagCamera
+from .psu import ScpiPowerSupply
+from .sensors import LineSensor
+
+log = logging.getLogger(__name__)
+
+
+class HardwareRig:
+    def __init__(self, psu: ScpiPowerSupply, thermocouple: LineSensor, camera: AprilTagCamera | None = None,
+                 force_plate: LineSensor | None = None, *, name: str = "hardware rig",
+                 R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0, camera_max_age_s: float = 0.2) -> None:
+        self.clock = WallClock()
+        self.psu, self.tc, self.camera, self.plate = psu, thermocouple, camera, force_plate
+        self.name, self.R_nominal_ohm, self.camera_max_age_s = name, R_nominal_ohm, camera_max_age_s
+        psu.current_limit = current_limit_A
+        psu.voltage_setpoint = psu.V_range[0]
+        psu.output_enabled = True
+
+    def describe(self) -> RigDescription:
+        lo, hi = self.psu.V_range
+        return RigDescription(kind="hardware", name=self.name, V_min_V=lo, V_max_V=hi, R_nominal_ohm=self.R_nominal_ohm,
+                              has_force_plate=self.plate is not None,
+                              details={"psu_channel": self.psu.channel, "camera_tags": self.camera.tags if self.camera else None})
+
+    def apply(self, voltage_V: float) -> None:
+        self.psu.voltage_setpoint = voltage_V
+
+    def read(self) -> Reading:
+        t = self.clock.now()
+        V, i = self.psu.voltage, self.psu.current        # DeviceNotConnectedError propagates: the loop faults
+        return Reading(t_s=t, V_V=V, i_A=i, T_C=self.tc.read(),
+                       theta_deg=self.camera.read_latest(self.camera_max_age_s) if self.camera else None,
+                       F_ext_N=self.plate.read() if self.plate else None)
+
+    def close(self) -> None:
+        try:
+            self.psu.voltage_setpoint = self.psu.V_range[0]
+            self.psu.output_enabled = False
+        except Exception:
+            log.exception("could not switch the supply off")
+        if self.camera:
+            self.camera.close()
+        for dev in (self.psu.transport, self.tc.transport, self.plate.transport if self.plate else None):
+            if dev is not None:
+                dev.close()

@@ -1,0 +1,51 @@
+"""Line-protocol sensors on a transport: a thermocouple amplifier and a force plate.
+
+A microcontroller answers one query line with one value line: ``T?`` -> ``23.25`` (degC; ``OPEN``
+when the junction is open), ``F?`` -> ``0.0123`` (N). Anything else is an error for that reading.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+from ..base import DeviceNotConnectedError
+from .transports import Transport
+
+log = logging.getLogger(__name__)
+
+
+class LineSensor:
+    def __init__(self, transport: Transport, query: str, *, name: str, unit: str,
+                 plausible: tuple[float, float]) -> None:
+        self.transport, self.query_cmd, self.name, self.unit, self.plausible = transport, query, name, unit, plausible
+        self.errors = 0
+
+    def read(self) -> float | None:
+        """The value, or None when the device reports a fault or says something unreadable."""
+        try:
+            reply = self.transport.query(self.query_cmd)
+        except DeviceNotConnectedError as exc:
+            self.errors += 1
+            log.warning("%s: %s", self.name, exc)
+            return None
+        try:
+            value = float(reply)
+        except ValueError:
+            self.errors += 1
+            if self.errors == 1 or self.errors % 100 == 0:
+                log.warning("%s replied %r to %r", self.name, reply[:40], self.query_cmd)
+            return None
+        lo, hi = self.plausible
+        if not (math.isfinite(value) and lo <= value <= hi):
+            self.errors += 1
+            return None
+        return value
+
+
+def thermocouple(transport: Transport, query: str = "T?") -> LineSensor:
+    return LineSensor(transport, query, name="thermocouple", unit="degC", plausible=(-50.0, 500.0))
+
+
+def force_plate(transport: Transport, query: str = "F?") -> LineSensor:
+    return LineSensor(transport, query, name="force plate", unit="N", plausible=(-50.0, 50.0))

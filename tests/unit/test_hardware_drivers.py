@@ -1,0 +1,131 @@
+"""Hardware drivers against real stacks with simulated instruments: PyVISA + pyvisa-sim, pyserial on a
+pseudo-terminal, OpenCV on checked-in AprilTag images; and exact command scripts."""
+
+import os
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from smasense.rig.base import DeviceNotConnectedError
+from smasense.rig.hardware.camera import AprilTagCamera, ImageSource, tag_centres
+from smasense.rig.hardware.psu import ScpiPowerSupply, ValidationError
+from smasense.rig.hardware.sensors import thermocouple
+from smasense.rig.hardware.transports import ScriptedTransport, SerialTransport, VisaTransport
+from smasense.geometry import chain_angle_deg
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def test_psu_over_pyvisa_sim():
+    t = VisaTransport("ASRL1::INSTR", backend=f"{DATA / 'psu.yaml'}@sim")
+    assert t.query("*IDN?").startswith("SMASENSE,SIM-PSU")
+    psu = ScpiPowerSupply(t, V_range=(0.0, 3.0), I_range=(0.0, 2.0))
+    psu.voltage_setpoint = 1.25
+    assert psu.voltage_setpoint == 1.25
+    psu.current_limit = 1.5
+    assert psu.current_limit == 1.5
+    psu.output_enabled = True
+    assert psu.output_enabled is True
+    assert psu.voltage == pytest.approx(0.921) and psu.current == pytest.approx(0.512)
+    with pytest.raises(ValidationError, match=r"voltage_setpoint = 3.5 outside \[0.0, 3.0\]"):
+        psu.voltage_setpoint = 3.5
+    assert psu.voltage_setpoint == 1.25, "a refused value is never sent"
+    t.close()
+
+
+def test_rigol_profile_sends_exactly_its_commands():
+    script = ScriptedTransport([
+        (":SOUR2:VOLT 1.500", None), (":SOUR2:CURR 2.000", None), (":OUTP CH2,ON", None),
+        (":MEAS:VOLT? CH2", "1.498"), (":MEAS:CURR? CH2", "0.801"), (":OUTP? CH2", "ON"),
+    ])
+    psu = ScpiPowerSupply(script, profile="rigol_dp800", channel=2, V_range=(0, 3), I_range=(0, 2))
+    psu.voltage_setpoint = 1.5
+    psu.current_limit = 2.0
+    psu.output_enabled = True
+    assert (psu.voltage, psu.current, psu.output_enabled) == (1.498, 0.801, True)
+    script.verify()
+    with pytest.raises(AssertionError, match="unused"):
+        ScriptedTransport([("VOLT?", "1")]).verify()
+
+
+class PtyDevice:
+    """A line-protocol microcontroller on a pseudo-terminal: replies to 'T?' from a list of lines."""
+
+    def __init__(self, replies, query=b"T?"):
+        self.query = query
+        self.master, slave = os.openpty()
+        self.path = os.ttyname(slave)
+        self._slave = slave
+        self.replies = replies if callable(replies) else list(replies)
+        self._stop = False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        buf = b""
+        while not self._stop:
+            try:
+                chunk = os.read(self.master, 64)
+            except OSError:
+                return
+            buf += chunk
+            while b"\n" in buf:
+                line, buf = buf.split(b"\n", 1)
+                if line.strip() == self.query and self.replies:
+                    reply = self.replies(line) if callable(self.replies) else self.replies.pop(0)
+                    if reply is not None:
+                        try:
+                            os.write(self.master, reply.encode() + b"\n")
+                        except OSError:
+                            return
+
+    def close(self):
+        self._stop = True
+        os.close(self._slave)       # the reader sees EOF/EIO and returns
+        self.thread.join(timeout=2)
+        os.close(self.master)
+
+
+def test_thermocouple_over_pyserial_on_a_pty():
+    dev = PtyDevice(["23.25", "OPEN", "1e9", "24.00", None])
+    try:
+        tc = thermocouple(SerialTransport(dev.path, timeout_s=0.3))
+        assert tc.read() == 23.25
+        assert tc.read() is None          # open junction
+        assert tc.read() is None          # implausible
+        assert tc.read() == 24.0
+        assert tc.read() is None          # no reply within the timeout
+        assert tc.errors == 3
+    finally:
+        dev.close()
+    with pytest.raises(DeviceNotConnectedError, match="cannot open serial port"):
+        SerialTransport("/dev/does-not-exist")
+
+
+def test_apriltag_chain_angle_from_checked_in_images():
+    import cv2
+
+    flat = tag_centres(cv2.imread(str(DATA / "apriltag_chain_0deg.png"), cv2.IMREAD_GRAYSCALE))
+    bent = tag_centres(cv2.imread(str(DATA / "apriltag_chain_30deg.png"), cv2.IMREAD_GRAYSCALE))
+    assert sorted(flat) == sorted(bent) == [0, 1, 2, 3, 4]
+    assert chain_angle_deg(flat, [0, 1, 2, 3, 4]) == pytest.approx(0.0, abs=0.5)
+    assert chain_angle_deg(bent, [0, 1, 2, 3, 4]) == pytest.approx(30.0, abs=0.5)
+    assert chain_angle_deg(bent, [0, 1, 2, 3, 9]) is None
+
+
+def test_camera_thread_serves_fresh_angles_and_refuses_stale_ones():
+    cam = AprilTagCamera(ImageSource([str(DATA / "apriltag_chain_30deg.png")], period_s=0.02), [0, 1, 2, 3, 4],
+                         theta_sign=-1, zero_deg=1.0)
+    try:
+        deadline = time.monotonic() + 5
+        while cam.read_latest() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert cam.read_latest() == pytest.approx(-31.0, abs=0.5)
+        cam.source._period = 0.6          # the camera stalls: after max_age the angle is gone
+        time.sleep(0.1)
+        time.sleep(0.35)
+        assert cam.read_latest(max_age_s=0.2) is None
+    finally:
+        cam.close()
