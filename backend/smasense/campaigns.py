@@ -118,7 +118,8 @@ class Campaigns:
         sim = isinstance(session.rig, SimulatedRig)
         last_plate = None
         try:
-            for c.index, cell in enumerate(c.grid):
+            for index, cell in enumerate(c.grid):
+                c.index = index
                 if c.stop.is_set():
                     break
                 params = c.params | {"T_max": cell["T_max"]}

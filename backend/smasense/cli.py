@@ -25,7 +25,7 @@ def _serve(args: argparse.Namespace) -> int:
     except Exception as exc:
         print(f"smasense serve: bad settings: {exc}", file=sys.stderr)
         return 2
-    from .rig.factory import RigConfigError, build_rig
+    from .rig.factory import build_rig
     try:
         rig = build_rig(settings)
     except Exception as exc:  # a rig that cannot be built: say why, exit 2 (DeviceNotConnectedError and the like)

@@ -51,7 +51,6 @@ def resolve_thermal_model(storage: Storage, model_id: int | None) -> dict:
 
 
 def start_experiment(session: Session, kind: str, params: dict) -> dict:
-    storage = session.storage
     V_max = session.description.V_max_V
     if kind in ("manual", "contact_test"):
         if "plate_mm" in params:

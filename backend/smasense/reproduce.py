@@ -18,7 +18,7 @@ import numpy as np
 from .control.plans import BabblingParams, Command
 from .estimation.document import FastPredictor
 from .estimation.threshold import ContactClassifier, release_delays_s
-from .models import Registry, load_dataset, operating_limit
+from .models import Registry, operating_limit
 from .rig.sim import SimParams
 from .simulate import PressTestPlan, calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
 from .storage import Storage

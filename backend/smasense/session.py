@@ -29,7 +29,6 @@ from .streaming import Broadcaster
 log = logging.getLogger(__name__)
 
 MANUAL_KINDS = ("manual", "contact_test")   # runs during which the operator commands the output
-RUN_KINDS = ("manual", "contact_test", "thermal_calibration", "babbling")   # kinds the session can start
 
 
 class RunConflict(RuntimeError):

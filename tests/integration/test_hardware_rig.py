@@ -2,7 +2,6 @@
 (pyvisa-sim supply, a thermocouple microcontroller on a pseudo-terminal, camera frames from images)."""
 
 import itertools
-from pathlib import Path
 
 import pytest
 

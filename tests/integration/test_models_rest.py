@@ -1,10 +1,5 @@
 """Estimators through a real server: import simulated recordings, fit, calibrate, export, activate, detect."""
 
-import csv
-import io
-import json
-import subprocess
-import sys
 import time
 
 import pytest

@@ -4,7 +4,6 @@ import csv
 import io
 import time
 
-import pytest
 
 from smasense.columns import COLUMNS
 

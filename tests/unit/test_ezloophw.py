@@ -1,6 +1,5 @@
 """The ezloophw logger importer on the lab's real recordings (../shared/data/ezloophw)."""
 
-import math
 
 import pytest
 

@@ -120,7 +120,6 @@ def test_04_without_hysteresis_the_loop_closes():
 # 5 -----------------------------------------------------------------------------------------------
 def test_05_partial_reversals_make_minor_loops_without_jumps():
     p = SimParams()
-    major_h, major_c, minor = physics.initial_phase(25.0, p), None, None
     s = physics.initial_phase(25.0, p)
     path = []
     for T in np.concatenate([np.linspace(25, 93, 3000), np.linspace(93, 75, 2000), np.linspace(75, 95, 2000),

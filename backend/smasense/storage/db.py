@@ -8,9 +8,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
-from sqlalchemy import create_engine, event, func, insert, select, update
+from sqlalchemy import create_engine, event, func, insert, select
 from sqlalchemy.engine import Engine
-from sqlalchemy.orm import Session as OrmSession, sessionmaker
+from sqlalchemy.orm import sessionmaker
 
 from ..columns import COLUMNS, Sample
 from .tables import SAMPLE_TABLE, Base, ModelRow, RunRow, ThermalModelRow
@@ -284,7 +284,3 @@ class Storage:
 
     def samples(self, run_id: int) -> list[Sample]:
         return list(self.iter_samples(run_id))
-
-    def set_sample_count(self, run_id: int) -> None:
-        with self._sessions.begin() as db:
-            db.execute(update(RunRow).where(RunRow.id == run_id).values(n_samples=self.count_samples(run_id)))
