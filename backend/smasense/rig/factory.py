@@ -20,7 +20,11 @@ def build_rig(settings: Settings) -> Rig:
     path = Path(settings.rig)
     if not path.exists():
         raise RigConfigError(f"--rig must be 'sim' or an existing rig description file; {path} does not exist")
-    from .hardware.description import RigDescriptionError, build_hardware_rig, load_spec
+    try:
+        from .hardware.description import RigDescriptionError, build_hardware_rig, load_spec
+    except ImportError as exc:
+        raise RigConfigError(f"hardware rigs need the hardware extras ({exc.name} is missing): "
+                             "pip install -e '.[hardware]'") from None
 
     try:
         return build_hardware_rig(load_spec(path), base_dir=path.parent)
