@@ -109,3 +109,12 @@ def test_api_token_guards_state_changes(start_server):
         assert c.post("/api/rig/output", json={"voltage": 1.0}).status_code == 401
         ok = c.post("/api/rig/output", json={"voltage": 1.0}, headers={"Authorization": "Bearer s3cret"})
         assert ok.status_code == 200
+
+
+def test_page_and_plotly_are_served_locally(server):
+    with server.client() as c:
+        page = c.get("/")
+        assert page.status_code == 200 and 'src="/vendor/plotly.min.js"' in page.text
+        assert "http://" not in page.text and "https://" not in page.text
+        js = c.head("/vendor/plotly.min.js")
+        assert js.status_code == 200 and int(js.headers["content-length"]) > 1_000_000

@@ -99,11 +99,11 @@ def _errors(app: FastAPI) -> None:
 
 
 def _frontend(app: FastAPI, frontend: Path) -> None:
-    @app.get("/", include_in_schema=False)
+    @app.api_route("/", methods=["GET", "HEAD"], include_in_schema=False)
     def index() -> FileResponse:
         return FileResponse(frontend / "index.html", headers={"Cache-Control": "no-cache"})
 
-    @app.get("/vendor/plotly.min.js", include_in_schema=False)
+    @app.api_route("/vendor/plotly.min.js", methods=["GET", "HEAD"], include_in_schema=False)
     def plotly_js() -> FileResponse:
         if not PLOTLY_JS.exists():
             raise HTTPException(500, "plotly.min.js missing from the installed plotly package")
