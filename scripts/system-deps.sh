@@ -14,7 +14,7 @@ if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
   echo "installing system packages: ${missing[*]}"
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq
-  apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  apt-get install -y -qq "${missing[@]}" >/dev/null
 else
   echo "warning: missing system packages: ${missing[*]} (run 'make test' as root, or install them);" \
        "outside CI the tests that need them are skipped, in CI they fail" >&2
