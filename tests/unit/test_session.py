@@ -1,0 +1,74 @@
+"""The session in process: the loop survives what requests and models throw at it."""
+
+import time
+
+import pytest
+
+from smasense.rig.base import SimClock
+from smasense.rig.sim import SimulatedRig
+from smasense.session import CommandRejected, RunConflict, Session
+from smasense.storage import Storage
+from smasense.streaming import Broadcaster
+
+
+@pytest.fixture
+def session(tmp_path):
+    storage = Storage(f"sqlite:///{tmp_path / 's.db'}")
+    s = Session(SimulatedRig(seed=1, clock=SimClock(20.0)), storage, Broadcaster())
+    s.start()
+    yield s
+    s.close()
+    storage.close()
+
+
+def wait_ticks(s, n, timeout=10):
+    start = s.ticks
+    deadline = time.monotonic() + timeout
+    while s.ticks < start + n and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert s.ticks >= start + n
+
+
+def test_a_failing_estimator_counts_errors_and_never_stops_the_loop(session):
+    class Broken:
+        def apply(self, sample):
+            raise RuntimeError("model exploded")
+
+        def describe(self):
+            return None
+
+    session.estimator = Broken()
+    t_before = session.last_sample["t"] if session.last_sample else -1.0
+    wait_ticks(session, 20)
+    assert session.tick_errors >= 20
+    assert session.last_sample["t"] > t_before, "samples keep coming"
+    # the command path still works while the estimator fails
+    session.command_voltage(1.0)
+    wait_ticks(session, 20)
+    assert session.last_sample["u_nom"] == 1.0
+
+
+def test_commands_are_checked_and_runs_exclusive(session):
+    with pytest.raises(CommandRejected, match="3.2 V"):
+        session.command_voltage(3.3)
+    with pytest.raises(CommandRejected):
+        session.command_voltage(float("nan"))
+    run = session.start_run("manual", {})
+    with pytest.raises(RunConflict):
+        session.start_run("manual", {})
+    wait_ticks(session, 10)
+    done = session.stop_run(run["id"])
+    assert done["status"] == "stopped" and done["n_samples"] >= 10
+
+
+def test_a_rig_that_disconnects_faults_and_recovers(session):
+    run = session.start_run("manual", {})
+    wait_ticks(session, 5)
+    session.rig.set_faults(psu_disconnected=True)
+    wait_ticks(session, 5)
+    assert session.fault and session.fault.startswith("rig:")
+    assert session.wait_run_closed(run["id"], 5)
+    assert session.storage.get_run(run["id"])["status"] == "aborted"
+    session.rig.set_faults(psu_disconnected=False)
+    wait_ticks(session, 5)
+    assert session.fault is None
