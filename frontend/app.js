@@ -325,7 +325,10 @@ async function refreshRig() {
     $("rig-name").textContent = rig.rig.name;
     const speed = rig.sim && rig.sim.speed && rig.sim.speed !== 1 ? ` (sim ×${rig.sim.speed})` : "";
     $("loop-rate").textContent = rig.achieved_rate_hz ? `loop ${rig.achieved_rate_hz.toFixed(1)} ticks/s${speed}` : "";
-    for (const id of ["voltage-input", "voltage-slider"]) $(id).max = rig.rig.V_max_V;
+    for (const id of ["voltage-input", "voltage-slider"]) {
+      $(id).max = rig.rig.V_max_V;
+      if (document.activeElement !== $(id) && !state.voltageEdited) $(id).value = rig.manual_V;
+    }
     state.runId = rig.run ? rig.run.id : null;
     $("run-state").textContent = rig.run ? `run ${rig.run.id} (${rig.run.kind}) recording` : "no run";
     if (rig.run && rig.run.progress) showProgress(rig.run.progress);
@@ -352,11 +355,11 @@ async function refreshRuns() {
 function msg(id, text) { $(id).textContent = text; }
 
 function wire() {
-  $("voltage-slider").oninput = () => { $("voltage-input").value = $("voltage-slider").value; };
-  $("voltage-input").oninput = () => { $("voltage-slider").value = $("voltage-input").value; };
+  $("voltage-slider").oninput = () => { state.voltageEdited = true; $("voltage-input").value = $("voltage-slider").value; };
+  $("voltage-input").oninput = () => { state.voltageEdited = true; $("voltage-slider").value = $("voltage-input").value; };
   $("apply-voltage").onclick = async () => {
     try { const r = await api("POST", "/api/rig/output", { voltage: parseFloat($("voltage-input").value) });
-      msg("output-msg", `commanded ${r.voltage} V`); } catch (e) { msg("output-msg", e.message); }
+      state.voltageEdited = false; msg("output-msg", `commanded ${r.voltage} V`); } catch (e) { msg("output-msg", e.message); }
   };
   $("estop").onclick = async () => {
     try { await api("POST", "/api/rig/stop"); $("voltage-input").value = 0; $("voltage-slider").value = 0;
