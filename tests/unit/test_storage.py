@@ -32,3 +32,28 @@ def test_active_runs_become_interrupted_keeping_their_samples(tmp_path):
     again = st.get_run(run["id"])
     assert again["status"] == "interrupted" and again["n_samples"] == 5
     st.close()
+
+
+def test_recorder_retries_a_failing_write_and_loses_nothing(tmp_path):
+    from smasense.storage.recorder import Recorder
+
+    st = Storage(f"sqlite:///{tmp_path / 'x.db'}")
+    run = st.create_run("manual", {}, {})
+    real = st.insert_samples
+    failures = {"left": 2}
+
+    def flaky(rows):
+        if failures["left"]:
+            failures["left"] -= 1
+            raise RuntimeError("database is locked")
+        return real(rows)
+
+    st.insert_samples = flaky
+    rec = Recorder(st, batch_rows=10)
+    rec.RETRIES_S = (0.01, 0.01, 0.01)
+    for k in range(25):
+        assert rec.submit(run["id"], k, {"t": k * 0.05})
+    assert rec.flush(timeout_s=10)
+    rec.close()
+    assert st.count_samples(run["id"]) == 25 and rec.errors == 2 and rec.dropped == 0
+    st.close()

@@ -60,14 +60,23 @@ class Recorder:
         self._stop.set()
         self._thread.join(timeout=5)
 
+    RETRIES_S = (0.1, 0.5, 2.0, 5.0)   # a locked or briefly unavailable database gets a few chances
+
     def _write(self, batch: list) -> None:
         if not batch:
             return
-        try:
-            self.written += self.storage.insert_samples(batch)
-        except Exception:  # keep recording the next batches; say so loudly
-            self.errors += 1
-            log.exception("writing %d samples failed", len(batch))
+        for attempt, pause in enumerate((*self.RETRIES_S, None)):
+            try:
+                self.written += self.storage.insert_samples(batch)
+                break
+            except Exception:  # keep the batch and try again; say so loudly
+                self.errors += 1
+                if pause is None:
+                    self.dropped += len(batch)
+                    log.exception("writing %d samples failed %d times: they are lost", len(batch), attempt + 1)
+                    break
+                log.warning("writing %d samples failed (attempt %d), retrying in %.1f s", len(batch), attempt + 1, pause)
+                time.sleep(pause)
         batch.clear()
 
     def _run(self) -> None:
