@@ -98,6 +98,7 @@ class SimulatedRig:
         self._i_read: float | None = None
         self._closed = False
         self._theta_c_for: float | None = None
+        self._next_sensor_t = 0.0
         self._theta_c_val = physics.THETA_MAX_RAD
 
     # --- Rig protocol -------------------------------------------------------------------------
@@ -183,6 +184,8 @@ class SimulatedRig:
         return self._theta_c_val
 
     def _tip_load(self, t: float) -> physics.TipLoad:
+        if not self._pushes and not self._pads:
+            return physics.no_load
         self._pushes = [p for p in self._pushes if t <= p.start_s + p.duration_s]
         self._pads = [p for p in self._pads if p.active(t)]
         if not self._pushes and not self._pads:
@@ -199,9 +202,12 @@ class SimulatedRig:
             self._state = physics.limb_step(self._state, self._voltage, dt, self.p, T_amb_C=self.T_amb_C,
                                             plate_mm=self.plate_mm, load=load, theta_c=self._theta_c())
             self._t += dt
+            if self._t + 1e-12 < self._next_sensor_t:
+                continue                      # no sensor is due at this step
             # the finger's force at the loaded equilibrium: the limb's settling lag (theta_tau_s) is
             # kinematic smoothing, and a force taken at the lagging angle would be an artefact
             self._sample_sensors(self._t, load(self._state.theta_eq))
+            self._next_sensor_t = min(self._psu.next_t, self._tc.next_t, self._cam.next_t, self._plate.next_t)
 
     def _sample_sensors(self, t: float, tip_N: float) -> None:
         """Sensors due at ``t`` take a value; ``tip_N`` is the finger's force on the tip."""
