@@ -111,12 +111,15 @@ def prepare_babbling(session: Session, params: dict):
     return p, plan, supervisor, record, stored
 
 
-def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
-    if "plate_mm" not in params:
-        return
-    if not isinstance(session.rig, SimulatedRig):
+def _check_plate(session: Session, params: dict) -> None:
+    if "plate_mm" in params and not isinstance(session.rig, SimulatedRig):
         raise ParamError("params.plate_mm", "only the simulated rig can move its plate")
-    session.rig.set_scenario(plate_mm=plate_mm)
+
+
+def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
+    _check_plate(session, params)
+    if "plate_mm" in params:
+        session.rig.set_scenario(plate_mm=plate_mm)
 
 
 def fit_thermal_from_runs(storage: Storage, run_ids: list[int]) -> dict:

@@ -249,3 +249,70 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     return {"run_ids": run_ids, "degree": degree, "folds": folds, "shuffle": shuffle, "tolerance": tolerance,
             "rule": f"highest T_max up to which MAE{{R,theta}} <= (1 + {tolerance}) x MAE{{T,theta}} at every swept T_max",
             "limit_T_max": limit, "sweep": rows, "n_samples": int(len(F)), "data_sha256": ds.hash}
+
+
+def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: int | None = None) -> dict:
+    """A run's ``y`` against ``x`` on heating and cooling branches (by dT/dt), the gap between the
+    branches at equal ``y``, and with a model its mean error on each branch."""
+    from .estimation.document import model_from_document
+    from .estimation.hysteresis import branch_gap, branches
+
+    storage.get_run(run_id)                                   # RunNotFound -> 404
+    rows = storage.samples(run_id)
+    col = lambda c: np.array([np.nan if r[c] is None else r[c] for r in rows], dtype=float)
+    t, X, Y, T = col("t"), col(x), col(y), col("T")
+    if not np.isfinite(X).any() or not np.isfinite(Y).any():
+        raise ParamError(x if not np.isfinite(X).any() else y, f"run {run_id} has no {x}/{y} data")
+    br = branches(t, T)
+    ok = np.isfinite(X) & np.isfinite(Y)
+    stride = max(1, int(ok.sum()) // 4000)
+    pick = np.flatnonzero(ok)[::stride]
+    lo, hi = np.nanpercentile(Y, 5), np.nanpercentile(Y, 95)
+    out = {"run_id": run_id, "x": x, "y": y, "points": {"x": X[pick].tolist(), "y": Y[pick].tolist(),
+                                                        "branch": br[pick].tolist(), "t": t[pick].tolist()},
+           "gap": branch_gap(X, Y, br, np.linspace(lo, hi, 8), tol=max((hi - lo) / 16, 1e-9))}
+    if model_id is not None:
+        doc = storage.get_model(model_id)["document"]
+        if doc["target"] != y:
+            raise ParamError("model_id", f"model {model_id} predicts {doc['target']}, not {y}")
+        cols = {c: col(c) for c in doc["inputs"]}
+        A = np.column_stack([cols[c] for c in doc["inputs"]])
+        good = np.all(np.isfinite(A), axis=1) & np.isfinite(Y)
+        pred = np.full(len(Y), np.nan)
+        pred[good] = model_from_document(doc).predict(A[good])
+        err = pred - Y
+        out["model"] = {"id": model_id, "inputs": doc["inputs"], "predicted": pred[pick].tolist(),
+                        "mean_error_heating": float(np.nanmean(err[good & (br > 0)])) if (good & (br > 0)).any() else None,
+                        "mean_error_cooling": float(np.nanmean(err[good & (br < 0)])) if (good & (br < 0)).any() else None,
+                        "mae": float(np.nanmean(np.abs(err[good])))}
+    return out
+
+
+def surface_view(storage: Storage, model_id: int, *, n: int = 40) -> dict:
+    """A model's predictions on an n x n grid of its first two inputs (the others at their training
+    centre, ±2 scales around it), and which regime applies at each point."""
+    from .estimation.document import model_from_document
+
+    n = max(5, min(n, 120))
+    doc = storage.get_model(model_id)["document"]
+    model = model_from_document(doc)
+    names = doc["inputs"]
+    c, s = model.scaling.center, model.scaling.scale
+    axes = [np.linspace(c[i] - 2 * s[i], c[i] + 2 * s[i], n) for i in range(min(2, len(names)))]
+    if len(names) == 1:
+        X = axes[0][:, None]
+        regime = np.zeros(n, dtype=int)
+        for k, r in reversed(list(enumerate(model.regimes))):
+            regime[r.holds(X, names)] = k
+        return {"inputs": names, "x": axes[0].tolist(), "z": model.predict(X).tolist(), "regime": regime.tolist(),
+                "regimes": [r.name for r in model.regimes]}
+    gx, gy = np.meshgrid(axes[0], axes[1])
+    X = np.tile(c, (gx.size, 1))
+    X[:, 0], X[:, 1] = gx.ravel(), gy.ravel()
+    z = model.predict(X).reshape(gx.shape)
+    regime = np.zeros(gx.size, dtype=int)
+    for k, r in reversed(list(enumerate(model.regimes))):
+        regime[r.holds(X, names)] = k
+    return {"inputs": names, "x": axes[0].tolist(), "y": axes[1].tolist(), "z": z.tolist(),
+            "regime": regime.reshape(gx.shape).tolist(), "regimes": [r.name for r in model.regimes],
+            "fixed": {names[i]: float(c[i]) for i in range(2, len(names))}}

@@ -111,30 +111,6 @@ def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep) -> d
 def surface(model_id: Id, storage: StorageDep, n: int = 40) -> dict:
     """Predictions over a grid of the first two inputs (others at their training centre), with the
     regime that applies at each point: the page's fitted-surface view."""
-    import numpy as np
+    from ...models import surface_view
 
-    from ...estimation.document import model_from_document
-
-    n = max(5, min(n, 120))
-    doc = storage.get_model(model_id)["document"]
-    model = model_from_document(doc)
-    names = doc["inputs"]
-    c, s = model.scaling.center, model.scaling.scale
-    axes = [np.linspace(c[i] - 2 * s[i], c[i] + 2 * s[i], n) for i in range(min(2, len(names)))]
-    if len(names) == 1:
-        X = axes[0][:, None]
-        regime = np.zeros(n, dtype=int)
-        for k, r in reversed(list(enumerate(model.regimes))):
-            regime[r.holds(X, names)] = k
-        return {"inputs": names, "x": axes[0].tolist(), "z": model.predict(X).tolist(), "regime": regime.tolist(),
-                "regimes": [r.name for r in model.regimes]}
-    gx, gy = np.meshgrid(axes[0], axes[1])
-    X = np.tile(c, (gx.size, 1))
-    X[:, 0], X[:, 1] = gx.ravel(), gy.ravel()
-    z = model.predict(X).reshape(gx.shape)
-    regime = np.zeros(gx.size, dtype=int)
-    for k, r in reversed(list(enumerate(model.regimes))):
-        regime[r.holds(X, names)] = k
-    return {"inputs": names, "x": axes[0].tolist(), "y": axes[1].tolist(), "z": z.tolist(),
-            "regime": regime.reshape(gx.shape).tolist(), "regimes": [r.name for r in model.regimes],
-            "fixed": {names[i]: float(c[i]) for i in range(2, len(names))}}
+    return surface_view(storage, model_id, n=n)

@@ -54,37 +54,6 @@ def hysteresis(run_id: Id, storage: StorageDep, x: Literal["T", "R"] = "T", y: L
                model_id: int | None = Query(None, ge=1, le=2**62)) -> dict:
     """The run's y against x split into heating and cooling branches (by dT/dt), and, with a model,
     its prediction error on each branch: what a temperature-only estimator gets wrong."""
-    import numpy as np
+    from ...models import hysteresis_view
 
-    from ...estimation.document import model_from_document
-    from ...estimation.hysteresis import branch_gap, branches
-    from ...experiments import ParamError
-
-    rows = storage.samples(run_id) if storage.get_run(run_id) else []
-    col = lambda c: np.array([np.nan if r[c] is None else r[c] for r in rows], dtype=float)
-    t, X, Y, T = col("t"), col(x), col(y), col("T")
-    if not np.isfinite(X).any() or not np.isfinite(Y).any():
-        raise ParamError(x if not np.isfinite(X).any() else y, f"run {run_id} has no {x}/{y} data")
-    br = branches(t, T)
-    ok = np.isfinite(X) & np.isfinite(Y)
-    stride = max(1, int(ok.sum()) // 4000)
-    pick = np.flatnonzero(ok)[::stride]
-    lo, hi = np.nanpercentile(Y, 5), np.nanpercentile(Y, 95)
-    out = {"run_id": run_id, "x": x, "y": y, "points": {"x": X[pick].tolist(), "y": Y[pick].tolist(),
-                                                        "branch": br[pick].tolist(), "t": t[pick].tolist()},
-           "gap": branch_gap(X, Y, br, np.linspace(lo, hi, 8), tol=max((hi - lo) / 16, 1e-9))}
-    if model_id is not None:
-        doc = storage.get_model(model_id)["document"]
-        if doc["target"] != y:
-            raise ParamError("model_id", f"model {model_id} predicts {doc['target']}, not {y}")
-        cols = {c: col(c) for c in doc["inputs"]}
-        A = np.column_stack([cols[c] for c in doc["inputs"]])
-        good = np.all(np.isfinite(A), axis=1) & np.isfinite(Y)
-        pred = np.full(len(Y), np.nan)
-        pred[good] = model_from_document(doc).predict(A[good])
-        err = pred - Y
-        out["model"] = {"id": model_id, "inputs": doc["inputs"], "predicted": pred[pick].tolist(),
-                        "mean_error_heating": float(np.nanmean(err[good & (br > 0)])) if (good & (br > 0)).any() else None,
-                        "mean_error_cooling": float(np.nanmean(err[good & (br < 0)])) if (good & (br < 0)).any() else None,
-                        "mae": float(np.nanmean(np.abs(err[good])))}
-    return out
+    return hysteresis_view(storage, run_id, x=x, y=y, model_id=model_id)
