@@ -103,8 +103,7 @@ def prepare_babbling(session: Session, params: dict):
     if abs(model.dt_s - session.period) > 1e-6:
         raise ParamError(field, f"thermal model {record['id'] or '(inline)'} holds for "
                          f"{1 / model.dt_s:g} Hz, the loop runs at {session.rate_hz:g} Hz")
-    if "plate_mm" in params and not isinstance(session.rig, SimulatedRig):
-        raise ParamError("params.plate_mm", "only the simulated rig can move its plate")
+    _check_plate(session, params)
     plan = BabblingPlan(p, V_max, session.period)
     stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
                                            "setpoints_used": plan.setpoints}
