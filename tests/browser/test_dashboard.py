@@ -215,3 +215,19 @@ def test_an_imported_recording_shows_with_its_real_units(browser, start_server, 
     page.click("#hy-show")
     page.wait_for_function("document.getElementById('chart-hyst').data && "
                            "document.getElementById('chart-hyst').data[0].x.length > 50", timeout=10000)
+
+
+def test_the_live_window_stays_bounded_however_long_it_runs(browser, start_server):
+    # at 50x, ten wall seconds are over eight simulated minutes of 50 Hz rows: more than the buffers hold
+    srv = start_server(args=["--sim-speed", "50", "--seed", "15"])
+    page = browser.new_page()
+    page.goto(srv.url + "/")
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    page.wait_for_function("window.smasense.t.length >= 16000", timeout=60000)
+    t1 = page.evaluate("window.smasense.t[window.smasense.t.length - 1]")
+    page.wait_for_timeout(3000)
+    n, t2, drawn = page.evaluate("[window.smasense.t.length, window.smasense.t[window.smasense.t.length - 1],"
+                                 " document.getElementById('chart-T').data[0].x.length]")
+    assert n <= 16000, "the buffers are capped"
+    assert t2 > t1 + 60, "and still follow the stream"
+    assert 0 < drawn <= 2100, "each redraw plots at most about 2000 points per trace"
