@@ -35,11 +35,11 @@ class Dataset:
 
 
 def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target: str,
-                 T_max: float | None = None, extra: tuple[str, ...] = ()) -> tuple[Dataset, dict]:
+                 T_max: float | None = None) -> Dataset:
     """Rows of the runs with every needed column present (and T <= T_max when given), in time order."""
     if not run_ids:
         raise ParamError("run_ids", "give at least one run id")
-    cols = list(dict.fromkeys([*inputs, target, *extra, "T"] if T_max is not None else [*inputs, target, *extra]))
+    cols = list(dict.fromkeys([*inputs, target, "T"] if T_max is not None else [*inputs, target]))
     blocks, runs, ts, dropped = [], [], [], 0
     for rid in run_ids:
         run = storage.get_run(rid)                      # RunNotFound -> 404
@@ -62,8 +62,7 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
     X = A[:, [cols.index(c) for c in inputs]]
     y = A[:, cols.index(target)]
     digest = hashlib.sha256(np.ascontiguousarray(A[:, [cols.index(c) for c in [*inputs, target]]]).tobytes()).hexdigest()
-    named = {c: A[:, cols.index(c)] for c in extra}
-    return Dataset(X, y, np.concatenate(ts), np.concatenate(runs), digest[:16], dropped), named
+    return Dataset(X, y, np.concatenate(ts), np.concatenate(runs), digest[:16], dropped)
 
 
 def check_request(inputs: list[str], degree: int, folds: int) -> None:
@@ -118,7 +117,7 @@ class Registry:
             bounds = regime_bounds(inputs, cold or PAPER_COLD)
             if bounds is None:
                 raise ParamError("regimes", "a regime split needs T or R among the inputs")
-        ds, _ = load_dataset(self.storage, run_ids, inputs, target, T_max)
+        ds = load_dataset(self.storage, run_ids, inputs, target, T_max)
         regime_note = None
         try:
             model, cv = fit_and_validate(ds, inputs, degree, cold=bounds, folds=folds, shuffle=shuffle)
@@ -170,7 +169,7 @@ class Registry:
             raise ParamError("model", "thresholds calibrate contact_force models")
         runs = run_ids or doc["training"]["run_ids"]
         T_max = (doc["training"].get("filters") or {}).get("T_max")
-        ds, _ = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max)
+        ds = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max)
         # out-of-fold predictions when calibrating on the training runs, so thresholds are honest
         from .estimation.document import model_from_document
 
@@ -219,7 +218,7 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     levels = np.arange(T_max_from, T_max_to + step / 2, step)
     if len(levels) > 200:
         raise ParamError("step", f"{len(levels)} levels: at most 200")
-    ds, cols = load_dataset(storage, run_ids, ["T", "R", "theta"], "F_ext")
+    ds = load_dataset(storage, run_ids, ["T", "R", "theta"], "F_ext")
     T, R, theta, F = ds.X[:, 0], ds.X[:, 1], ds.X[:, 2], ds.y
     need = n_terms(2, degree) * 3
     rows, limit, holding = [], None, True

@@ -39,7 +39,12 @@ PAPER_LIMB = LimbGeometry()
 
 
 def elastic_force_N(theta_rad, zeta_N: float = PAPER_LIMB.zeta_N):
-    """Actuator force that holds the limb at ``theta``: ``zeta sin^2(theta)/theta`` (0 at theta = 0)."""
+    """Actuator force that holds the limb at ``theta``: ``zeta sin^2(theta)/theta`` (0 at theta = 0).
+
+    Floats take a ``math`` path (the simulator's physics step and the live loop call this every tick).
+    """
+    if isinstance(theta_rad, float):
+        return zeta_N * math.sin(theta_rad) ** 2 / theta_rad if abs(theta_rad) >= 1e-12 else 0.0
     theta = np.asarray(theta_rad, dtype=float)
     safe = np.where(np.abs(theta) < 1e-12, 1.0, theta)
     force = np.where(np.abs(theta) < 1e-12, 0.0, zeta_N * np.sin(safe) ** 2 / safe)
@@ -49,13 +54,15 @@ def elastic_force_N(theta_rad, zeta_N: float = PAPER_LIMB.zeta_N):
 def f_sma_from_theta_deg(theta_deg, zeta_N: float = PAPER_LIMB.zeta_N):
     """``F_sma`` of the sample contract: the beam-model force for a bending angle in degrees."""
     if isinstance(theta_deg, float):       # the live loop's scalar path, without numpy overhead
-        th = math.radians(theta_deg)
-        return zeta_N * math.sin(th) ** 2 / th if th != 0.0 else 0.0
+        return elastic_force_N(math.radians(theta_deg), zeta_N)
     return elastic_force_N(np.deg2rad(theta_deg), zeta_N)
 
 
 def tip_offset_mm(theta_rad, L_mm: float = PAPER_LIMB.L_mm):
     """Lateral tip position ``y = (L/theta)(1 - cos theta)`` of a constant-curvature limb."""
+    if isinstance(theta_rad, float):
+        t = theta_rad
+        return L_mm * (1.0 - math.cos(t)) / t if abs(t) >= 1e-9 else L_mm * t / 2.0
     theta = np.asarray(theta_rad, dtype=float)
     safe = np.where(np.abs(theta) < 1e-9, 1.0, theta)
     y = np.where(np.abs(theta) < 1e-9, L_mm * theta / 2.0, L_mm * (1.0 - np.cos(safe)) / safe)
@@ -64,6 +71,11 @@ def tip_offset_mm(theta_rad, L_mm: float = PAPER_LIMB.L_mm):
 
 def tip_jacobian_mm(theta_rad, L_mm: float = PAPER_LIMB.L_mm):
     """``dy/dtheta = L (theta sin theta - 1 + cos theta) / theta^2`` in mm/rad (L/2 at theta = 0)."""
+    if isinstance(theta_rad, float):
+        t = theta_rad
+        if abs(t) < 1e-6:
+            return L_mm / 2.0 - L_mm * t * t / 8.0
+        return L_mm * (t * math.sin(t) - 1.0 + math.cos(t)) / (t * t)
     theta = np.asarray(theta_rad, dtype=float)
     safe = np.where(np.abs(theta) < 1e-6, 1.0, theta)
     j = np.where(

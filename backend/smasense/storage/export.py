@@ -11,8 +11,6 @@ from ..columns import COLUMNS, Sample
 def _fmt(value) -> str:
     if value is None:
         return ""
-    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
-        return repr(value)
     return repr(value) if isinstance(value, float) else str(value)
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Callable
 
+from ...estimation.beam import tip_jacobian_mm, tip_offset_mm
 from .params import SimParams
 
 SQRT3 = math.sqrt(3.0)
@@ -149,20 +150,6 @@ def wire_stress_MPa(force_N: float, p: SimParams) -> float:
 
 
 # --- 3. limb equilibrium and contact -------------------------------------------------------------
-
-def elastic_force_N(theta: float, zeta_N: float) -> float:
-    return zeta_N * math.sin(theta) ** 2 / theta if theta > 1e-12 else 0.0
-
-
-def tip_offset_mm(theta: float, L_mm: float) -> float:
-    return L_mm * (1.0 - math.cos(theta)) / theta if theta > 1e-9 else 0.5 * L_mm * theta
-
-
-def tip_jacobian_mm(theta: float, L_mm: float) -> float:
-    if theta < 1e-6:
-        return L_mm / 2.0
-    return L_mm * (theta * math.sin(theta) - 1.0 + math.cos(theta)) / theta**2
-
 
 THETA_MAX_RAD = 1.1  # F_el rises monotonically up to about 1.166 rad
 

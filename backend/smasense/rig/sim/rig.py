@@ -124,9 +124,8 @@ class SimulatedRig:
             self._check_connected()
             t = self.clock.now()
             self._advance(t)
-            F = self._plate.value if self._plate.value is not None else None
             return Reading(t_s=t, V_V=self._V_read, i_A=self._i_read, T_C=self._tc.value,
-                           theta_deg=self._cam.visible(t), F_ext_N=F)
+                           theta_deg=self._cam.visible(t), F_ext_N=self._plate.value)
 
     def close(self) -> None:
         with self._lock:
