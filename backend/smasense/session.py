@@ -76,7 +76,7 @@ class Session:
         self.last_sample: Sample | None = None
         self.ticks = 0
         self.overruns = 0
-        self.tick_errors = 0
+        self.loop_errors = 0                        # ticks that raised (the loop went on)
         self._run: ActiveRun | None = None
         self._closing: dict[int, ActiveRun] = {}    # ended runs whose record is still being finalised
         self._lock = threading.Lock()
@@ -162,6 +162,11 @@ class Session:
         return True if run is None else run.ended.wait(timeout_s)
 
     @property
+    def tick_errors(self) -> int:
+        """Ticks that raised, plus ticks whose live estimate failed."""
+        return self.loop_errors + self.step.estimator_errors
+
+    @property
     def active_run(self) -> ActiveRun | None:
         return self._run
 
@@ -215,7 +220,7 @@ class Session:
             try:
                 self._tick()
             except Exception:
-                self.tick_errors += 1
+                self.loop_errors += 1
                 log.exception("control tick failed")
             self.ticks += 1
             self._wall_ticks.append(time.monotonic())
@@ -255,38 +260,22 @@ class Session:
             self._estop_ack()
             return
         t_rig = reading.t_s
-        sample, trip = self.step.measure(reading)
-        try:
-            self.estimator.apply(sample)
-        except Exception:                      # a bad model never stops the loop
-            self.tick_errors += 1
-            log.exception("live estimator failed")
-        if trip is not None:
-            self.manual_V = 0.0
-        self._set_fault(trip)
         estop = self._estop.is_set()
-        if estop:
-            self.manual_V = 0.0
-
         if run is not None and run.t0 is None and run.end is None:
             run.t0 = t_rig
             self.broadcaster.event("run_started", run_id=run.id, kind=run.kind, params=run.params)
         recording = run is not None and run.t0 is not None and run.end is None
         t_run = t_rig - run.t0 if recording else None
-
-        setpoint = None
-        if recording and run.plan is not None:
-            cmd = run.plan.command(t_run, sample)
-            u_nom, setpoint = cmd.u_nom, cmd.setpoint
-        else:
-            u_nom = self.manual_V
-        supervisor = run.supervisor if recording else None
-        u = self.step.command(u_nom, supervisor=supervisor, tripped=trip is not None or estop)
+        sample, u, trip = self.step.tick(reading, t_run_s=t_run, plan=run.plan if recording else None,
+                                         manual_V=self.manual_V, supervisor=run.supervisor if recording else None,
+                                         estimator=self.estimator, hold=estop)
+        if trip is not None or estop:
+            self.manual_V = 0.0
+        self._set_fault(trip)
         try:
             self.rig.apply(u)
         except (RigError, ValueError) as exc:
             self._set_fault(f"rig: {exc}")
-        sample.update(u_nom=u_nom, u=u, setpoint=setpoint)
 
         if recording:
             sample["t"] = round(t_run, 9)

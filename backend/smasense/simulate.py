@@ -25,9 +25,13 @@ log = logging.getLogger(__name__)
 
 
 def run_plan(rig: SimulatedRig, plan, *, rate_hz: float, supervisor: Supervisor | None = None,
-             trip: HardTrip | None = None, current_floor_A: float = 0.2,
+             trip: HardTrip | None = None, current_floor_A: float = 0.2, estimator=None,
              progress: Callable[[float], None] | None = None) -> tuple[list[Sample], str]:
-    """Tick ``plan`` on ``rig`` until it is done or the hard trip fires; returns samples and the end reason."""
+    """Tick ``plan`` on ``rig`` until it is done or the hard trip fires; returns samples and the end reason.
+
+    Each tick is :meth:`ControlStep.tick`, the server loop's own, with the same ``estimator``
+    (a :class:`~smasense.estimation.live.LiveEstimator`) when one is given.
+    """
     step = ControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
     period = 1.0 / rate_hz
     t0 = rig.clock.now()
@@ -37,11 +41,10 @@ def run_plan(rig: SimulatedRig, plan, *, rate_hz: float, supervisor: Supervisor 
     while True:
         t = k * period
         rig.clock.sleep_until(t0 + t)
-        sample, trip_reason = step.measure(rig.read())
-        cmd = plan.command(t, sample)
-        u = step.command(cmd.u_nom, supervisor=supervisor, tripped=trip_reason is not None)
+        sample, u, trip_reason = step.tick(rig.read(), t_run_s=t, plan=plan, supervisor=supervisor,
+                                           estimator=estimator)
         rig.apply(u)
-        sample.update(t=round(t, 9), u_nom=cmd.u_nom, u=u, setpoint=cmd.setpoint)
+        sample["t"] = round(t, 9)
         samples.append(sample)
         if trip_reason is not None:
             reason = f"hard trip: {trip_reason}"
@@ -69,7 +72,7 @@ def calibrate_thermal(rig: SimulatedRig, *, rate_hz: float = 20.0, params: Therm
 
 def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.0,
                       thermal_model: ThermalModel | None = None, sim_params: SimParams | None = None,
-                      progress=None) -> tuple[list[Sample], dict]:
+                      estimator=None, progress=None) -> tuple[list[Sample], dict]:
     """A babbling dataset; without a thermal model one is calibrated first on the same rig."""
     rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params)
     info: dict = {}
@@ -81,7 +84,8 @@ def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.
                                "dt_s": fit.model.dt_s, "rmse_C": fit.rmse_C}
     supervisor = Supervisor(thermal_model, params.T_max, params.gamma)
     plan = BabblingPlan(params, rig.describe().V_max_V, 1.0 / rate_hz)
-    samples, reason = run_plan(rig, plan, rate_hz=rate_hz, supervisor=supervisor, progress=progress)
+    samples, reason = run_plan(rig, plan, rate_hz=rate_hz, supervisor=supervisor, estimator=estimator,
+                               progress=progress)
     info.update(end_reason=reason, setpoints=plan.setpoints)
     return samples, info
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from smasense.estimation.beam import PAPER_LIMB, LimbGeometry, elastic_force_N, f_sma_from_theta_deg, tip_jacobian_mm, tip_offset_mm
+from smasense.estimation.beam import PAPER_LIMB, LimbGeometry, elastic_force_N, f_sma_from_theta_deg, tip_jacobian_mm, tip_displacement_mm
 
 
 def test_zeta_of_the_papers_limb():
@@ -24,12 +24,21 @@ def test_free_range_0_to_40_deg_spans_0_to_2_5_N():
     assert forces[-1] == pytest.approx(2.47, abs=0.03)
 
 
-def test_jacobian_is_the_derivative_of_the_tip_offset():
+def test_jacobian_is_the_derivative_of_the_tip_displacement():
     theta = np.linspace(0.05, 1.0, 20)
     h = 1e-6
-    numeric = (tip_offset_mm(theta + h) - tip_offset_mm(theta - h)) / (2 * h)
+    numeric = (tip_displacement_mm(theta + h) - tip_displacement_mm(theta - h)) / (2 * h)
     np.testing.assert_allclose(tip_jacobian_mm(theta), numeric, rtol=1e-6)
 
 
 def test_elastic_force_is_zero_at_zero():
     assert elastic_force_N(0.0) == 0.0
+
+
+def test_tip_displacement_is_the_papers_delta_L():
+    # SIMULATOR.md 9.1: plates at delta_L = 20/30/40/50 mm meet the tip near 11, 17, 23 and 30 deg,
+    # and the beam force there is zeta d / L
+    theta = np.deg2rad(np.array([11.0, 17.0, 23.0, 30.0]))
+    np.testing.assert_allclose(tip_displacement_mm(theta), [20.0, 30.0, 40.0, 50.0], atol=1.5)
+    np.testing.assert_allclose(elastic_force_N(theta), PAPER_LIMB.zeta_N * tip_displacement_mm(theta) / PAPER_LIMB.L_mm)
+    assert tip_displacement_mm(0.3) == pytest.approx(float(tip_displacement_mm(np.array(0.3))))

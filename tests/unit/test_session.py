@@ -56,7 +56,9 @@ def test_commands_are_checked_and_runs_exclusive(session):
     run = session.start_run("manual", {})
     with pytest.raises(RunConflict):
         session.start_run("manual", {})
-    wait_ticks(session, 10)
+    deadline = time.monotonic() + 10          # the run's own samples, not the loop's ticks
+    while session.active_run.idx < 10 and time.monotonic() < deadline:
+        time.sleep(0.01)
     done = session.stop_run(run["id"])
     assert done["status"] == "stopped" and done["n_samples"] >= 10
 

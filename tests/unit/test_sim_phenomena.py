@@ -33,7 +33,7 @@ def run(rig: SimulatedRig, volts, seconds: float) -> dict[str, np.ndarray]:
         rows.append((t, r.T_C if r.T_C is not None else math.nan, R,
                      r.theta_deg if r.theta_deg is not None else math.nan, r.V_V, r.i_A,
                      r.F_ext_N if r.F_ext_N is not None else math.nan,
-                     s.T_w, s.T_tc, s.F_coil, s.R_wire, s.phase.xi, math.degrees(s.theta)))
+                     s.T_w, s.T_tc, s.F_coil, s.R_wire, s.xi, math.degrees(s.theta)))
         rig.apply(volts(t))
     a = np.array(rows, dtype=float)
     return {c: a[:, j] for j, c in enumerate(COLS)}
@@ -86,20 +86,36 @@ def test_02_cold_and_hot_resistance(triangle):
 
 
 # 3 -----------------------------------------------------------------------------------------------
+def resistance_knee_C(d) -> float:
+    """Thermocouple reading at which 95 % of the heating drop of R is complete (slow ramp)."""
+    heating = d["t"] < 600
+    R = d["R_wire"][heating]
+    k_peak = int(np.argmax(R))
+    drop = R[k_peak] - R[k_peak:].min()
+    return float(d["T_tc"][heating][k_peak + np.flatnonzero(R[k_peak:] < R[k_peak] - 0.95 * drop)[0]])
+
+
 def test_03_resistance_saturates_while_force_keeps_rising(triangle):
+    # SIMULATOR.md 9.5 (replacing 8.3): above the knee R is flat while F and theta rise for
+    # another 20-30 degC of thermocouple reading
     heating = triangle["t"] < 600
     T = triangle["T_tc"]
+    knee = resistance_knee_C(triangle)
+    assert 85.0 < knee < 95.0, knee
 
-    def at(col, lo, hi):
-        m = heating & (T > lo) & (T < hi)
+    def at(col, T0):
+        m = heating & (np.abs(T - T0) < 1.0)
         return triangle[col][m].mean()
 
-    assert T[heating].max() > 130
-    dR_hot = abs(at("R_wire", 125, 130) - at("R_wire", 105, 110))
-    dR_band = abs(at("R_wire", 85, 90) - at("R_wire", 105, 110))
-    assert dR_hot < 0.02 and dR_band > 0.1, (dR_hot, dR_band)
-    assert at("F_coil", 125, 130) - at("F_coil", 105, 110) > 0.8
-    assert at("theta_true", 125, 130) - at("theta_true", 105, 110) > 10.0
+    band_drop = at("R_wire", knee - 10) - at("R_wire", knee)
+    assert band_drop > 0.1
+    # "flat": what is left is austenite's small temperature and stress coefficients
+    assert abs(at("R_wire", knee + 25) - at("R_wire", knee)) < 0.1 * band_drop
+    assert at("F_coil", knee + 20) - at("F_coil", knee) > 1.0
+    assert at("theta_true", knee + 20) - at("theta_true", knee) > 15.0
+    # and the rise ends within 20-30 degC: the detwinned share has then transformed too
+    top = np.flatnonzero(heating & (triangle["F_coil"] > 0.99 * triangle["F_coil"][heating].max()))[0]
+    assert 20.0 <= T[top] - knee <= 35.0, T[top] - knee
 
 
 # 4 -----------------------------------------------------------------------------------------------
@@ -153,7 +169,10 @@ def test_06_blocked_limb_transforms_later_with_higher_R_and_F():
     kf, kb = np.argmin(np.abs(free["T_w"] - 158.0)), np.argmin(np.abs(blocked["T_w"] - 158.0))
     assert blocked["F_coil"][kb] > free["F_coil"][kf] + 0.1
     assert blocked["R_wire"][kb] > free["R_wire"][kf]
-    assert blocked["xi"][kb] > free["xi"][kf]
+    # where the free coil has just finished, the blocked one still holds martensite
+    T_done = first_T(free, 0.001)
+    kf, kb = np.argmin(np.abs(free["T_w"] - T_done)), np.argmin(np.abs(blocked["T_w"] - T_done))
+    assert blocked["xi"][kb] > free["xi"][kf] + 0.005
 
 
 def test_06_without_stress_shift_blocking_changes_nothing_in_the_kinetics():
@@ -176,8 +195,11 @@ def test_07_contact_holds_the_angle_and_plate_force_rises_with_T():
     assert np.abs(np.nanmean(d["F_ext"][before])) < 0.005
     err = np.abs(d["theta"][after] - theta_c)                        # camera noise and rare outliers
     assert np.nanmedian(err) < 0.3 and np.nanpercentile(err, 99) < 1.0
-    Tc, Fc = d["T_w"][after], d["F_ext"][after]
-    assert np.corrcoef(Tc, Fc)[0, 1] > 0.9 and Fc[-50:].mean() > 0.05
+    # the force rises with T while the coil still transforms, then holds at the austenite's stretch
+    transforming = after & (d["xi"] > 0.002)
+    Tc, Fc = d["T_w"][transforming], d["F_ext"][transforming]
+    assert transforming.sum() > 100 and np.corrcoef(Tc, Fc)[0, 1] > 0.9
+    assert d["F_ext"][-50:].mean() > Fc[:50].mean() + 0.04
 
 
 # 8 -----------------------------------------------------------------------------------------------

@@ -1,15 +1,26 @@
-"""Per-tick logic shared by the live session and batch simulation: measure, check, command."""
+"""The control tick, one function for the live session and batch simulation: measure, estimate,
+check, command.
+
+:meth:`ControlStep.tick` turns a rig reading into the tick's sample and the command to apply. The
+server's loop (:class:`~smasense.session.Session`) and ``smasense simulate``
+(:func:`~smasense.simulate.run_plan`) both call it, so the same seed and plan give the same samples
+through either path.
+"""
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from ..columns import COLUMNS, Sample
 from ..estimation.beam import f_sma_from_theta_deg
 from ..rig.base import Reading, RigDescription
 from .supervisor import Supervisor
 from .trip import HardTrip
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -19,6 +30,32 @@ class ControlStep:
     current_floor_A: float = 0.2
     last_T: tuple[float, float] | None = None    # (T, t) of the last valid thermocouple reading
     last_R: float | None = None
+    estimator_errors: int = 0                     # ticks whose live estimate failed (the tick went on)
+
+    def tick(self, reading: Reading, *, t_run_s: float | None, plan: Any = None, manual_V: float = 0.0,
+             supervisor: Supervisor | None = None, estimator: Any = None,
+             hold: bool = False) -> tuple[Sample, float, str | None]:
+        """One control tick: the sample (without ``t``), the command to apply, and a hard-trip reason.
+
+        With a ``plan`` and a run time ``t_run_s`` the plan gives the nominal command; otherwise
+        the operator's ``manual_V``. ``hold`` (an emergency stop) puts the output at the floor.
+        """
+        sample, trip = self.measure(reading)
+        if estimator is not None:
+            try:
+                estimator.apply(sample)
+            except Exception:                      # a bad model never stops the loop; it is counted
+                self.estimator_errors += 1
+                if self.estimator_errors == 1:
+                    log.exception("live estimator failed (further failures are counted, not logged)")
+        setpoint = None
+        if plan is not None and t_run_s is not None:
+            u_nom, setpoint = plan.command(t_run_s, sample)
+        else:
+            u_nom = manual_V
+        u = self.command(u_nom, supervisor=supervisor, tripped=trip is not None or hold)
+        sample["u_nom"], sample["u"], sample["setpoint"] = u_nom, u, setpoint
+        return sample, u, trip
 
     def measure(self, reading: Reading) -> tuple[Sample, str | None]:
         """The sample's measured columns, and the hard trip's reason to trip (or None)."""

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..jit import njit
+
 
 @dataclass(frozen=True)
 class LimbGeometry:
@@ -38,11 +40,30 @@ class LimbGeometry:
 PAPER_LIMB = LimbGeometry()
 
 
-def elastic_force_N(theta_rad, zeta_N: float = PAPER_LIMB.zeta_N):
-    """Actuator force that holds the limb at ``theta``: ``zeta sin^2(theta)/theta`` (0 at theta = 0).
+@njit
+def elastic_force_scalar(theta_rad: float, zeta_N: float) -> float:
+    """``zeta sin^2(theta)/theta`` for one angle (compiled; the physics step calls it)."""
+    return zeta_N * math.sin(theta_rad) ** 2 / theta_rad if abs(theta_rad) >= 1e-12 else 0.0
 
-    Floats take a ``math`` path (the simulator's physics step and the live loop call this every tick).
-    """
+
+@njit
+def tip_displacement_scalar(theta_rad: float, L_mm: float) -> float:
+    """The paper's tip displacement ``delta_L = L sin^2(theta)/theta`` for one angle (mm)."""
+    return L_mm * math.sin(theta_rad) ** 2 / theta_rad if abs(theta_rad) >= 1e-12 else L_mm * theta_rad
+
+
+@njit
+def tip_jacobian_scalar(theta_rad: float, L_mm: float) -> float:
+    """``d delta_L / d theta = L (sin 2theta / theta - sin^2 theta / theta^2)`` (mm/rad; L at 0)."""
+    t = theta_rad
+    if abs(t) < 1e-6:
+        return L_mm * (1.0 - t * t)
+    s = math.sin(t)
+    return L_mm * (2.0 * s * math.cos(t) / t - s * s / (t * t))
+
+
+def elastic_force_N(theta_rad, zeta_N: float = PAPER_LIMB.zeta_N):
+    """Actuator force that holds the limb at ``theta``: ``zeta sin^2(theta)/theta`` (0 at theta = 0)."""
     if isinstance(theta_rad, float):
         return zeta_N * math.sin(theta_rad) ** 2 / theta_rad if abs(theta_rad) >= 1e-12 else 0.0
     theta = np.asarray(theta_rad, dtype=float)
@@ -58,29 +79,26 @@ def f_sma_from_theta_deg(theta_deg, zeta_N: float = PAPER_LIMB.zeta_N):
     return elastic_force_N(np.deg2rad(theta_deg), zeta_N)
 
 
-def tip_offset_mm(theta_rad, L_mm: float = PAPER_LIMB.L_mm):
-    """Lateral tip position ``y = (L/theta)(1 - cos theta)`` of a constant-curvature limb."""
+def tip_displacement_mm(theta_rad, L_mm: float = PAPER_LIMB.L_mm):
+    """The paper's lateral tip displacement ``delta_L(theta) = L sin^2(theta)/theta`` (mm).
+
+    The plates of the paper's campaign sit at ``delta_L^MAX`` = 20-50 mm in this measure
+    (SIMULATOR.md section 9.1), so contact, plate force and finger pads all use it.
+    """
     if isinstance(theta_rad, float):
-        t = theta_rad
-        return L_mm * (1.0 - math.cos(t)) / t if abs(t) >= 1e-9 else L_mm * t / 2.0
+        return tip_displacement_scalar(theta_rad, L_mm)
     theta = np.asarray(theta_rad, dtype=float)
-    safe = np.where(np.abs(theta) < 1e-9, 1.0, theta)
-    y = np.where(np.abs(theta) < 1e-9, L_mm * theta / 2.0, L_mm * (1.0 - np.cos(safe)) / safe)
+    safe = np.where(np.abs(theta) < 1e-12, 1.0, theta)
+    y = np.where(np.abs(theta) < 1e-12, L_mm * theta, L_mm * np.sin(safe) ** 2 / safe)
     return y if y.ndim else float(y)
 
 
 def tip_jacobian_mm(theta_rad, L_mm: float = PAPER_LIMB.L_mm):
-    """``dy/dtheta = L (theta sin theta - 1 + cos theta) / theta^2`` in mm/rad (L/2 at theta = 0)."""
+    """``d delta_L / d theta`` in mm/rad (L at theta = 0, zero at the peak near 1.166 rad)."""
     if isinstance(theta_rad, float):
-        t = theta_rad
-        if abs(t) < 1e-6:
-            return L_mm / 2.0 - L_mm * t * t / 8.0
-        return L_mm * (t * math.sin(t) - 1.0 + math.cos(t)) / (t * t)
+        return tip_jacobian_scalar(theta_rad, L_mm)
     theta = np.asarray(theta_rad, dtype=float)
     safe = np.where(np.abs(theta) < 1e-6, 1.0, theta)
-    j = np.where(
-        np.abs(theta) < 1e-6,
-        L_mm / 2.0 - L_mm * theta**2 / 8.0,
-        L_mm * (safe * np.sin(safe) - 1.0 + np.cos(safe)) / safe**2,
-    )
+    j = np.where(np.abs(theta) < 1e-6, L_mm * (1.0 - theta**2),
+                 L_mm * (2.0 * np.sin(safe) * np.cos(safe) / safe - np.sin(safe) ** 2 / safe**2))
     return j if j.ndim else float(j)

@@ -44,9 +44,12 @@ class SimParams(BaseModel):
     A_f_C: float = _p(98.0, "austenite finish; typical Dynalloy HT")
     M_s_C: float = _p(72.0, "martensite start; typical Dynalloy HT")
     M_f_C: float = _p(62.0, "martensite finish; typical Dynalloy HT")
-    C_A_MPa_per_C: float = _p(5.0, "stress influence coefficient; Gilardi 2010 uses 10.3 (typical 6-13); "
-                              "5 calibrated so the coil keeps gaining force up to about 150 C", gt=0)
-    C_M_MPa_per_C: float = _p(5.0, "stress influence coefficient; as C_A", gt=0)
+    C_A_MPa_per_C: float = _p(10.3, "stress influence coefficient; Gilardi 2010, Brinson 1993 (typical 6-13); "
+                              "SIMULATOR.md 9.3", gt=0)
+    C_M_MPa_per_C: float = _p(10.3, "stress influence coefficient; as C_A", gt=0)
+    detwinned_fraction: float | None = _p(None, "share of the martensite that is detwinned and carries the coil's "
+                                          "strain; None: delta0/delta_L_coil (Brinson 1993's xi_S, SIMULATOR.md 9.2); "
+                                          "1.0: the single-population coil of sections 1-8", gt=0, le=1)
     E_A_MPa: float = _p(75e3, "austenite modulus; Gilardi 2010", gt=0)
     E_M_MPa: float = _p(28e3, "martensite modulus; Gilardi 2010", gt=0)
     nu: float = _p(0.33, "Poisson ratio; Dynalloy", gt=0, lt=0.5)
@@ -59,7 +62,10 @@ class SimParams(BaseModel):
     h_W_m2K: float = _p(45.0, "effective convection (Churchill-Chu + radiation + clamps), 30-70; "
                          "45 gives tau about 15 s and cooling from 150 C below M_f in just over 30 s", gt=0)
     T_amb_C: float = _p(25.0, "ambient temperature")
-    tc_beta: float = _p(0.92, "thermocouple coupling to the wire at the base; 0.85-1", gt=0, le=1)
+    tc_beta: float = _p(0.90, "thermocouple coupling to the wire at the base: conduction decays over sqrt(k d/4h), "
+                        "5-7 mm, so a junction a turn from the clamp reads 0.75-0.9 of the rise (SIMULATOR.md 9.4); "
+                        "calibrated to the stated target: the R knee (95 % of the heating drop) at 88.6 C on the "
+                        "thermocouple, near the paper's 90 C", gt=0, le=1)
     tc_tau_s: float = _p(2.6, "thermocouple lag, 0.5 mm junction in air", gt=0)
 
     # Resistance (Song, Kubica & Gorbet, CANSMART 2011)
@@ -104,10 +110,10 @@ class SimParams(BaseModel):
     physics_dt_s: float = _p(0.01, "physics step; SIMULATOR.md", gt=0, le=0.05)
 
     @cached_property
-    def derived(self):
-        """Constants the physics needs every step (see physics.Derived), computed once."""
-        from .physics import _derive
-        return _derive(self)
+    def kernel(self):
+        """The constants the compiled physics step reads (physics.kernel_constants), computed once."""
+        from .physics import kernel_constants
+        return kernel_constants(self)
 
     @property
     def wire_area_m2(self) -> float:

@@ -1,128 +1,63 @@
-"""Physics of the simulated SMA limb as pure functions (SIMULATOR.md sections 1-5).
+"""Physics of the simulated SMA limb as pure functions (SIMULATOR.md sections 1-5 and 9).
 
 Units: temperatures in degC, stresses in MPa, lengths in mm, forces in N, angles in rad,
-resistances in ohm, time in s. Scalar ``math`` on purpose: this runs every 10 ms of sim time.
+resistances in ohm, time in s.
+
+The coil's martensite is two populations (SIMULATOR.md 9.2, Brinson 1993's ``xi = xi_S + xi_T``):
+a *detwinned* share ``xi_S0 = delta_0/delta_L_coil`` that carries the recoverable strain and is
+shifted by stress, and a *twinned* rest that carries none and is not. The coil force comes from
+the detwinned part; the total martensite fraction sets resistance, stiffness and latent heat.
+``detwinned_fraction = 1`` in :class:`SimParams` gives the single-population coil of sections 1-8.
+
+The step runs every 10 ms of simulated time, so it is compiled (``smasense.jit``): the state is a
+flat float array (indices below) and the constants another (:func:`kernel_constants`). The
+Python-facing helpers (:class:`LimbState`, :func:`limb_step`, :func:`phase_update`) wrap the same
+compiled functions, so there is one physics.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
-from functools import lru_cache
-from typing import Callable
+from dataclasses import dataclass
 
-from ...estimation.beam import tip_jacobian_mm, tip_offset_mm
+import numpy as np
+
+from ...estimation.beam import elastic_force_scalar, tip_displacement_scalar, tip_jacobian_scalar
+from ...jit import njit
 from .params import SimParams
 
 SQRT3 = math.sqrt(3.0)
 HEATING, COOLING, IDLE = 1, -1, 0
+THETA_MAX_RAD = 1.1  # F_el and delta_L rise monotonically up to about 1.166 rad
+
+# --- constants of a parameter set (K[...]) --------------------------------------------------------
+(K_L, K_W, K_ZETA, K_DELTA0, K_DLC, K_XIS0, K_KA, K_KM, K_SIGMA_PER_N, K_CA, K_CM, K_AS, K_AF, K_MS,
+ K_MF, K_HA, K_TAU_TH, K_LATENT, K_TC_BETA, K_TC_TAU, K_THETA_TAU, K_RLEAD, K_RM, K_RA, K_ALPHA_M,
+ K_ALPHA_A, K_KAPPA_M, K_KAPPA_A, N_K) = range(29)
+
+# --- the state vector (S[...]) ----------------------------------------------------------------------
+# a phase population occupies 7 slots: xi, xi_M_hat, xi_A_hat, ta_prev, tm_prev, direction, moved
+P_XI, P_XIM, P_XIA, P_TA, P_TM, P_DIR, P_MOVED = range(7)
+(S_TW, S_TTC, S_THETA, S_THETA_EQ, S_FCOIL, S_FPLATE, S_RWIRE, S_XI, S_TIP,
+ S_EQ_XI, S_EQ_XIS, S_EQ_THC) = range(12)  # S_EQ_*: what theta_eq was solved for (skips unchanged solves)
+S_POP_S = 12          # detwinned population
+S_POP_T = 19          # twinned population
+N_S = 26
+
+# trace columns written per physics step (what the sensors sample)
+TR_R_TOTAL, TR_TTC, TR_THETA, TR_FORCE, N_TR = range(5)
 
 
-# --- 1. phase kinetics (Liang-Rogers cosine, stress-shifted, Gilardi 2010 minor loops) --------
-
-@dataclass(slots=True)
-class PhaseState:
-    xi: float = 1.0          # martensite fraction
-    xi_M_hat: float = 1.0    # amplitude of the heating branch
-    xi_A_hat: float = 0.0    # amplitude of the cooling branch
-    ta_prev: float = -1e9    # T - sigma/C_A at the previous update
-    tm_prev: float = -1e9    # T - sigma/C_M at the previous update
-    direction: int = IDLE
-    moved: bool = False      # xi changed since the last reversal
+def detwinned_fraction(p: SimParams) -> float:
+    """``xi_S0 = delta_0 / delta_L_coil`` (SIMULATOR.md 9.2) unless the parameters set it."""
+    if p.detwinned_fraction is not None:
+        return p.detwinned_fraction
+    return min(1.0, p.delta0_mm / coil_transformation_length_mm(p))
 
 
-def heating_branch(ta_C: float, xi_M_hat: float, p: SimParams) -> float:
-    """Martensite fraction on the M->A branch at stress-shifted temperature ``ta = T - sigma/C_A``."""
-    if ta_C <= p.A_s_C:
-        return xi_M_hat
-    if ta_C >= p.A_f_C:
-        return 0.0
-    a_A = math.pi / (p.A_f_C - p.A_s_C)
-    return 0.5 * xi_M_hat * (math.cos(a_A * (ta_C - p.A_s_C)) + 1.0)
-
-
-def cooling_branch(tm_C: float, xi_A_hat: float, p: SimParams) -> float:
-    """Martensite fraction on the A->M branch at ``tm = T - sigma/C_M``."""
-    if tm_C >= p.M_s_C:
-        return xi_A_hat
-    if tm_C <= p.M_f_C:
-        return 1.0
-    a_M = math.pi / (p.M_s_C - p.M_f_C)
-    return 0.5 * (1.0 - xi_A_hat) * math.cos(a_M * (tm_C - p.M_f_C)) + 0.5 * (1.0 + xi_A_hat)
-
-
-def _clip01(x: float) -> float:
-    return 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
-
-
-def phase_update(s: PhaseState, T_C: float, sigma_MPa: float, p: SimParams) -> PhaseState:
-    """Advance the martensite fraction for a new wire temperature and stress.
-
-    On a reversal the new branch is re-anchored through the current point, so partial cycles
-    trace minor loops inside the major loop and ``xi`` never jumps. A reversal that follows no
-    transformation (a dip of the stress-shifted temperature while the coil's force rises, say)
-    keeps the old branch: re-anchoring there would drift the branch with every small wobble.
-    """
-    ta = T_C - sigma_MPa / p.C_A_MPa_per_C
-    tm = T_C - sigma_MPa / p.C_M_MPa_per_C
-    xi, xi_M_hat, xi_A_hat, direction, moved = s.xi, s.xi_M_hat, s.xi_A_hat, s.direction, s.moved
-    if ta > s.ta_prev and s.ta_prev > -1e8:
-        if direction != HEATING and not moved and direction != IDLE:
-            direction, moved = HEATING, False
-        elif direction != HEATING:
-            if p.A_s_C < ta < p.A_f_C:
-                k_A = math.cos(math.pi / (p.A_f_C - p.A_s_C) * (ta - p.A_s_C))
-                xi_M_hat = _clip01(2.0 * xi / (1.0 + k_A)) if 1.0 + k_A > 1e-9 else xi
-            else:
-                xi_M_hat = xi
-            direction, moved = HEATING, False
-        new = min(xi, heating_branch(ta, xi_M_hat, p))
-        moved = moved or new != xi
-        xi = new
-    elif tm < s.tm_prev:
-        if direction != COOLING and not moved and direction != IDLE:
-            direction, moved = COOLING, False
-        elif direction != COOLING:
-            if p.M_f_C < tm < p.M_s_C:
-                k_M = math.cos(math.pi / (p.M_s_C - p.M_f_C) * (tm - p.M_f_C))
-                xi_A_hat = _clip01((2.0 * xi - 1.0 - k_M) / (1.0 - k_M)) if 1.0 - k_M > 1e-9 else xi
-            else:
-                xi_A_hat = xi
-            direction, moved = COOLING, False
-        new = max(xi, cooling_branch(tm, xi_A_hat, p))
-        moved = moved or new != xi
-        xi = new
-    return PhaseState(_clip01(xi), xi_M_hat, xi_A_hat, ta, tm, direction, moved)
-
-
-def initial_phase(T_C: float, p: SimParams) -> PhaseState:
-    """Fully martensitic below A_s; fully austenitic above A_f (wire equilibrated at T)."""
-    xi = 1.0 if T_C < p.A_s_C else 0.0
-    return PhaseState(xi=xi, xi_M_hat=xi, xi_A_hat=xi, ta_prev=T_C, tm_prev=T_C)
-
-
-# --- 2. coil spring -----------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Derived:
-    """Constants of a parameter set, computed once (the hot path runs every 10 ms of sim time)."""
-
-    k_A: float          # coil stiffness, austenite, N/mm
-    k_M: float          # coil stiffness, martensite, N/mm
-    delta_L: float      # transformation extension, mm
-    zeta: float         # beam constant, N
-    sigma_per_N: float  # equivalent wire stress per newton of coil force, MPa/N
-    tau_thermal: float  # wire thermal time constant, s
-    hA: float           # convective conductance, W/K
-
-
-def derived(p: SimParams) -> Derived:
-    return p.derived
-
-
-def _derive(p: SimParams) -> Derived:
-    return Derived(coil_stiffness_N_mm(0.0, p), coil_stiffness_N_mm(1.0, p), coil_transformation_length_mm(p),
-                   p.zeta_N, wire_stress_MPa(1.0, p), p.thermal_tau_s, p.h_W_m2K * p.wire_surface_m2)
+def coil_transformation_length_mm(p: SimParams) -> float:
+    """``delta_L_coil = pi n D^2 gamma_L / d`` with ``gamma_L = sqrt(3) eps_L``."""
+    return math.pi * p.n_turns * p.D_mm**2 * SQRT3 * p.eps_L / p.d_mm
 
 
 def coil_stiffness_N_mm(xi: float, p: SimParams) -> float:
@@ -132,78 +67,180 @@ def coil_stiffness_N_mm(xi: float, p: SimParams) -> float:
     return G * p.d_mm**4 / (8.0 * p.n_turns * p.D_mm**3)
 
 
-def coil_transformation_length_mm(p: SimParams) -> float:
-    """``delta_L = pi n D^2 gamma_L / d`` with ``gamma_L = sqrt(3) eps_L``."""
-    return math.pi * p.n_turns * p.D_mm**2 * SQRT3 * p.eps_L / p.d_mm
-
-
-def coil_force_N(delta_mm: float, xi: float, p: SimParams) -> float:
-    """``F = k(xi) (delta - delta_L xi)+``: no compression force from a coil (k is linear in xi)."""
-    d = derived(p)
-    stretch = delta_mm - d.delta_L * xi
-    return (xi * d.k_M + (1.0 - xi) * d.k_A) * stretch if stretch > 0.0 else 0.0
-
-
 def wire_stress_MPa(force_N: float, p: SimParams) -> float:
     """Equivalent (von Mises) stress ``sigma = sqrt(3) tau``, ``tau = 8 F D / (pi d^3)``."""
     return SQRT3 * 8.0 * force_N * p.D_mm / (math.pi * p.d_mm**3)
 
 
-# --- 3. limb equilibrium and contact -------------------------------------------------------------
-
-THETA_MAX_RAD = 1.1  # F_el rises monotonically up to about 1.166 rad
-
-
-@lru_cache(maxsize=256)
-def contact_angle_rad(plate_mm: float, p: SimParams) -> float:
-    """Angle at which the tip meets a plate ``plate_mm`` from its neutral position (bisection)."""
-    if plate_mm >= tip_offset_mm(THETA_MAX_RAD, p.L_mm):
-        return THETA_MAX_RAD
-    lo, hi = 0.0, THETA_MAX_RAD
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        if tip_offset_mm(mid, p.L_mm) < plate_mm:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
-TipLoad = Callable[[float], float]   # tip force (N) pushing the limb back, as a function of theta (rad)
-
-
-def no_load(_theta: float) -> float:
-    return 0.0
+def kernel_constants(p: SimParams) -> np.ndarray:
+    """The constants the compiled step reads, computed once per parameter set."""
+    K = np.zeros(N_K)
+    area_cm2 = p.wire_area_m2 * 1e4
+    length_cm = p.L_wire_m * 1e2
+    K[K_L], K[K_W], K[K_ZETA], K[K_DELTA0] = p.L_mm, p.w_mm, p.zeta_N, p.delta0_mm
+    K[K_DLC], K[K_XIS0] = coil_transformation_length_mm(p), detwinned_fraction(p)
+    K[K_KA], K[K_KM] = coil_stiffness_N_mm(0.0, p), coil_stiffness_N_mm(1.0, p)
+    K[K_SIGMA_PER_N] = wire_stress_MPa(1.0, p)
+    K[K_CA], K[K_CM] = p.C_A_MPa_per_C, p.C_M_MPa_per_C
+    K[K_AS], K[K_AF], K[K_MS], K[K_MF] = p.A_s_C, p.A_f_C, p.M_s_C, p.M_f_C
+    K[K_HA], K[K_TAU_TH] = p.h_W_m2K * p.wire_surface_m2, p.thermal_tau_s
+    K[K_LATENT] = p.H_J_kg / p.c_J_kgK
+    K[K_TC_BETA], K[K_TC_TAU], K[K_THETA_TAU] = p.tc_beta, p.tc_tau_s, p.theta_tau_s
+    K[K_RLEAD] = p.R_lead_ohm
+    K[K_RM] = p.rho_M_uohm_cm * 1e-6 * length_cm / area_cm2
+    K[K_RA] = p.rho_A_uohm_cm * 1e-6 * length_cm / area_cm2
+    K[K_ALPHA_M], K[K_ALPHA_A] = p.alpha_M_per_K, p.alpha_A_per_K
+    K[K_KAPPA_M], K[K_KAPPA_A] = p.kappa_M_per_MPa, p.kappa_A_per_MPa
+    K.setflags(write=False)
+    return K
 
 
-def _net_force(theta: float, xi: float, load: TipLoad, p: SimParams) -> float:
-    """Coil force minus what holds the limb at theta (elastic + tip load mapped to the coil line)."""
-    d = p.derived
-    stretch = p.delta0_mm - p.w_mm * theta - d.delta_L * xi
-    f_coil = (xi * d.k_M + (1.0 - xi) * d.k_A) * stretch if stretch > 0.0 else 0.0
-    f_el = d.zeta * math.sin(theta) ** 2 / theta if theta > 1e-12 else 0.0
-    if load is no_load:
-        return f_coil - f_el
-    return f_coil - f_el - load(theta) * tip_jacobian_mm(theta, p.L_mm) / p.w_mm
+# --- 1. phase kinetics (Liang-Rogers cosine, stress-shifted, Gilardi 2010 minor loops) --------------
+
+@njit
+def heating_branch_C(ta_C: float, xi_M_hat: float, A_s: float, A_f: float) -> float:
+    """Martensite fraction on the M->A branch at shifted temperature ``ta = T - sigma/C_A``."""
+    if ta_C <= A_s:
+        return xi_M_hat
+    if ta_C >= A_f:
+        return 0.0
+    return 0.5 * xi_M_hat * (math.cos(math.pi / (A_f - A_s) * (ta_C - A_s)) + 1.0)
 
 
-def free_equilibrium_rad(xi: float, load: TipLoad, p: SimParams, hi: float = THETA_MAX_RAD) -> float:
-    """Bending angle in [0, hi] where the coil balances the elastic limb and the tip load.
+@njit
+def cooling_branch_C(tm_C: float, xi_A_hat: float, M_s: float, M_f: float) -> float:
+    """Martensite fraction on the A->M branch at ``tm = T - sigma/C_M``."""
+    if tm_C >= M_s:
+        return xi_A_hat
+    if tm_C <= M_f:
+        return 1.0
+    return 0.5 * (1.0 - xi_A_hat) * math.cos(math.pi / (M_s - M_f) * (tm_C - M_f)) + 0.5 * (1.0 + xi_A_hat)
 
-    The net force falls monotonically with theta on [0, THETA_MAX_RAD], so bisection finds the
-    unique root; the angle is clamped to ``hi`` (a plate) when the root lies beyond it.
+
+@njit
+def _clip01(x: float) -> float:
+    return 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
+
+
+@njit
+def population_step(xi, xi_M_hat, xi_A_hat, ta_prev, tm_prev, direction, moved, T_C, shift_A_C, shift_M_C,
+                    A_s, A_f, M_s, M_f):
+    """Advance one martensite population to wire temperature ``T_C``; shifts are ``sigma/C``.
+
+    On a reversal the new branch is re-anchored through the current point, so partial cycles
+    trace minor loops inside the major loop and ``xi`` never jumps. A reversal that follows no
+    transformation (a dip of the shifted temperature while the coil's force rises, say) keeps the
+    old branch: re-anchoring there would drift the branch with every small wobble.
+    Returns the seven fields of the population in the order of the ``P_*`` indices.
     """
-    f_lo = _net_force(0.0, xi, load, p)
+    ta = T_C - shift_A_C
+    tm = T_C - shift_M_C
+    if ta > ta_prev and ta_prev > -1e8:
+        if direction != HEATING and moved == 0.0 and direction != IDLE:
+            direction, moved = HEATING, 0.0
+        elif direction != HEATING:
+            if A_s < ta < A_f:
+                k_A = math.cos(math.pi / (A_f - A_s) * (ta - A_s))
+                xi_M_hat = _clip01(2.0 * xi / (1.0 + k_A)) if 1.0 + k_A > 1e-9 else xi
+            else:
+                xi_M_hat = xi
+            direction, moved = HEATING, 0.0
+        new = min(xi, heating_branch_C(ta, xi_M_hat, A_s, A_f))
+        if new != xi:
+            moved = 1.0
+        xi = new
+    elif tm < tm_prev:
+        if direction != COOLING and moved == 0.0 and direction != IDLE:
+            direction, moved = COOLING, 0.0
+        elif direction != COOLING:
+            if M_f < tm < M_s:
+                k_M = math.cos(math.pi / (M_s - M_f) * (tm - M_f))
+                xi_A_hat = _clip01((2.0 * xi - 1.0 - k_M) / (1.0 - k_M)) if 1.0 - k_M > 1e-9 else xi
+            else:
+                xi_A_hat = xi
+            direction, moved = COOLING, 0.0
+        new = max(xi, cooling_branch_C(tm, xi_A_hat, M_s, M_f))
+        if new != xi:
+            moved = 1.0
+        xi = new
+    return _clip01(xi), xi_M_hat, xi_A_hat, ta, tm, direction, moved
+
+
+@njit
+def _advance_population(S, o, T_C, shift_A_C, shift_M_C, K):
+    (S[o + P_XI], S[o + P_XIM], S[o + P_XIA], S[o + P_TA], S[o + P_TM], S[o + P_DIR],
+     S[o + P_MOVED]) = population_step(S[o + P_XI], S[o + P_XIM], S[o + P_XIA], S[o + P_TA], S[o + P_TM],
+                                       S[o + P_DIR], S[o + P_MOVED], T_C, shift_A_C, shift_M_C,
+                                       K[K_AS], K[K_AF], K[K_MS], K[K_MF])
+    return S[o + P_XI]
+
+
+# --- 2. coil spring ---------------------------------------------------------------------------------
+
+@njit
+def coil_force_C(theta_rad: float, xi: float, xi_S: float, K) -> float:
+    """``F = k(xi) (delta_0 - w theta - delta_L_coil xi_S0 xi_S)+``: only the detwinned share stretches."""
+    stretch = K[K_DELTA0] - K[K_W] * theta_rad - K[K_DLC] * K[K_XIS0] * xi_S
+    return (xi * K[K_KM] + (1.0 - xi) * K[K_KA]) * stretch if stretch > 0.0 else 0.0
+
+
+# --- 3. limb equilibrium and contact ----------------------------------------------------------------
+# Tip loads: ``pulses`` rows (start_s, peak_N, duration_s) are raised-cosine force pulses; ``pads``
+# rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm) are compliant pads moving in and out.
+
+@njit
+def pulse_force_N(pulses, t_s: float) -> float:
+    total = 0.0
+    for j in range(pulses.shape[0]):
+        x = (t_s - pulses[j, 0]) / pulses[j, 2]
+        if 0.0 <= x <= 1.0:
+            total += 0.5 * pulses[j, 1] * (1.0 - math.cos(2.0 * math.pi * x))
+    return total
+
+
+@njit
+def pad_force_N(pads, t_s: float, theta_rad: float, L_mm: float) -> float:
+    if pads.shape[0] == 0:
+        return 0.0
+    y = tip_displacement_scalar(theta_rad, L_mm)
+    total = 0.0
+    for j in range(pads.shape[0]):
+        x = (t_s - pads[j, 0]) / pads[j, 3]
+        depth = 0.5 * pads[j, 2] * (1.0 - math.cos(2.0 * math.pi * x)) if 0.0 <= x <= 1.0 else 0.0
+        overlap = y - (pads[j, 1] - depth)
+        if overlap > 0.0 and x <= 1.0:
+            total += pads[j, 4] * overlap
+    return total
+
+
+@njit
+def net_force_N(theta_rad, xi, xi_S, pulse_N, pads, t_s, K) -> float:
+    """Coil force minus what holds the limb at theta: elastic force, and the tip load mapped to the coil line."""
+    f = coil_force_C(theta_rad, xi, xi_S, K) - elastic_force_scalar(theta_rad, K[K_ZETA])
+    load = pulse_N + pad_force_N(pads, t_s, theta_rad, K[K_L])
+    if load != 0.0:
+        f -= load * tip_jacobian_scalar(theta_rad, K[K_L]) / K[K_W]
+    return f
+
+
+@njit
+def equilibrium_rad(xi, xi_S, pulse_N, pads, t_s, hi, K) -> float:
+    """Bending angle in [0, hi] where the coil balances the limb and the tip load.
+
+    The net force falls monotonically with theta on [0, THETA_MAX_RAD], so the root is unique;
+    the angle is clamped to ``hi`` (a plate) when the root lies beyond it. Illinois (regula falsi
+    with halving): a handful of evaluations instead of bisection's thirty.
+    """
+    f_lo = net_force_N(0.0, xi, xi_S, pulse_N, pads, t_s, K)
     if f_lo <= 0.0:
         return 0.0
-    f_hi = _net_force(hi, xi, load, p)
+    f_hi = net_force_N(hi, xi, xi_S, pulse_N, pads, t_s, K)
     if f_hi >= 0.0:
         return hi
-    # Illinois (regula falsi with halving): a handful of evaluations instead of bisection's 30
-    lo, side = 0.0, 0
+    lo, side, x = 0.0, 0, 0.0
     for _ in range(60):
         x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        fx = _net_force(x, xi, load, p)
+        fx = net_force_N(x, xi, xi_S, pulse_N, pads, t_s, K)
         if fx > 0.0:
             lo, f_lo = x, fx
             if side == 1:
@@ -219,91 +256,196 @@ def free_equilibrium_rad(xi: float, load: TipLoad, p: SimParams, hi: float = THE
     return x
 
 
-def plate_force_N(theta_c: float, xi: float, load: TipLoad, p: SimParams) -> float:
-    """Normal force on a plate blocking the tip at theta_c: ``w (F_coil - F_el)/J`` less the tip load."""
-    net = _net_force(theta_c, xi, load, p)
-    return max(0.0, net * p.w_mm / tip_jacobian_mm(theta_c, p.L_mm))
+@njit
+def _contact_angle(plate_mm: float, L_mm: float) -> float:
+    if plate_mm >= tip_displacement_scalar(THETA_MAX_RAD, L_mm):
+        return THETA_MAX_RAD
+    lo, hi = 0.0, THETA_MAX_RAD
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if tip_displacement_scalar(mid, L_mm) < plate_mm:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
-# --- 4. thermal ----------------------------------------------------------------------------------
-
-def wire_temperature_step(T_C: float, power_W: float, T_amb_C: float, dt_s: float, p: SimParams) -> float:
-    """Exact step of ``m c dT/dt = P - h A (T - T_amb)`` for power held over dt (latent heat apart)."""
-    d = p.derived
-    T_inf = T_amb_C + power_W / d.hA
-    return T_inf + (T_C - T_inf) * math.exp(-dt_s / d.tau_thermal)
+def contact_angle_rad(plate_mm: float, p: SimParams) -> float:
+    """Angle at which the tip's ``delta_L`` reaches a plate ``plate_mm`` away (SIMULATOR.md 9.1)."""
+    return float(_contact_angle(float(plate_mm), p.L_mm))
 
 
-def latent_heat_K(dxi: float, p: SimParams) -> float:
-    """Temperature change from a change of martensite fraction: heating (dxi < 0) absorbs heat."""
-    return p.H_J_kg / p.c_J_kgK * dxi
+# --- 5. resistance ----------------------------------------------------------------------------------
 
+@njit
+def wire_resistance_C(T_C: float, xi: float, sigma_MPa: float, K) -> float:
+    """``R_wire = (L/A)[xi rho_M + (1 - xi) rho_A]`` with temperature and stress coefficients (no leads)."""
+    dT = T_C - 25.0
+    r_M = K[K_RM] * (1.0 + K[K_ALPHA_M] * dT + K[K_KAPPA_M] * sigma_MPa)
+    r_A = K[K_RA] * (1.0 + K[K_ALPHA_A] * dT + K[K_KAPPA_A] * sigma_MPa)
+    return xi * r_M + (1.0 - xi) * r_A
 
-def thermocouple_step(T_tc_C: float, T_w_C: float, T_amb_C: float, dt_s: float, p: SimParams) -> float:
-    target = T_amb_C + p.tc_beta * (T_w_C - T_amb_C)
-    return target + (T_tc_C - target) * math.exp(-dt_s / p.tc_tau_s)
-
-
-# --- 5. resistance -------------------------------------------------------------------------------
 
 def wire_resistance_ohm(T_C: float, xi: float, sigma_MPa: float, p: SimParams) -> float:
-    """``R = R_lead + (L/A)[xi rho_M + (1 - xi) rho_A]`` with temperature and stress coefficients."""
-    rho_M = p.rho_M_uohm_cm * 1e-8 * (1.0 + p.alpha_M_per_K * (T_C - 25.0) + p.kappa_M_per_MPa * sigma_MPa)
-    rho_A = p.rho_A_uohm_cm * 1e-8 * (1.0 + p.alpha_A_per_K * (T_C - 25.0) + p.kappa_A_per_MPa * sigma_MPa)
-    return p.R_lead_ohm + p.L_wire_m / p.wire_area_m2 * (xi * rho_M + (1.0 - xi) * rho_A)
+    """The wire's own resistance; the supply sees it in series with ``R_lead_ohm``."""
+    return float(wire_resistance_C(T_C, xi, sigma_MPa, p.kernel))
 
 
-# --- the whole limb ------------------------------------------------------------------------------
+# --- the whole limb: one step -----------------------------------------------------------------------
+
+@njit
+def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads) -> None:
+    """Advance the state vector ``S`` by ``dt`` at supply voltage ``V`` (in place).
+
+    Joule heat in the wire is ``i^2 R_wire`` with ``i = V/(R_wire + R_lead)``: the leads take their
+    share of the voltage and of the heat. ``plate`` says a rigid plate blocks the tip at ``theta_c``.
+    """
+    R_w = S[S_RWIRE]
+    i = V / (R_w + K[K_RLEAD]) if V > 0.0 else 0.0
+    T_inf = T_amb + i * i * R_w / K[K_HA]
+    T_w = T_inf + (S[S_TW] - T_inf) * math.exp(-dt / K[K_TAU_TH])
+    sigma = S[S_FCOIL] * K[K_SIGMA_PER_N]          # previous step's stress (SIMULATOR.md 1)
+    xi_S = _advance_population(S, S_POP_S, T_w, sigma / K[K_CA], sigma / K[K_CM], K)
+    xi_T = _advance_population(S, S_POP_T, T_w, 0.0, 0.0, K)
+    xis0 = K[K_XIS0]
+    xi = xis0 * xi_S + (1.0 - xis0) * xi_T
+    T_w += K[K_LATENT] * (xi - S[S_XI])            # heating (dxi < 0) absorbs heat
+
+    pulse = pulse_force_N(pulses, t_s)
+    loaded = pulse != 0.0 or pads.shape[0] > 0
+    if not loaded and S[S_EQ_XI] == xi and S[S_EQ_XIS] == xi_S and S[S_EQ_THC] == theta_c:
+        theta_eq = S[S_THETA_EQ]                   # nothing the equilibrium depends on has changed
+    else:
+        theta_eq = equilibrium_rad(xi, xi_S, pulse, pads, t_s, theta_c, K)
+    theta = theta_eq + (S[S_THETA] - theta_eq) * math.exp(-dt / K[K_THETA_TAU])
+    if abs(theta - theta_eq) < 2e-4:
+        theta = theta_eq
+    if theta > theta_c:
+        theta = theta_c
+    F_plate = 0.0
+    if plate and theta >= theta_c:
+        net = net_force_N(theta_c, xi, xi_S, pulse, pads, t_s, K)
+        F_plate = max(0.0, net * K[K_W] / tip_jacobian_scalar(theta_c, K[K_L]))
+    F_coil = coil_force_C(theta, xi, xi_S, K)
+    R_w = wire_resistance_C(T_w, xi, F_coil * K[K_SIGMA_PER_N], K)
+    target = T_amb + K[K_TC_BETA] * (T_w - T_amb)
+    S[S_TTC] = target + (S[S_TTC] - target) * math.exp(-dt / K[K_TC_TAU])
+    S[S_TW], S[S_THETA], S[S_THETA_EQ], S[S_FCOIL], S[S_FPLATE], S[S_RWIRE], S[S_XI] = (
+        T_w, theta, theta_eq, F_coil, F_plate, R_w, xi)
+    # the finger's force at the loaded equilibrium: the settling lag (theta_tau_s) is kinematic
+    # smoothing, and a force taken at the lagging angle would be an artefact
+    S[S_TIP] = pulse + pad_force_N(pads, t_s, theta_eq, K[K_L]) if loaded else 0.0
+    if not loaded:
+        S[S_EQ_XI], S[S_EQ_XIS], S[S_EQ_THC] = xi, xi_S, theta_c
+    else:
+        S[S_EQ_XI] = -1.0
+
+
+@njit
+def advance(S, K, V, dt, n_full, dt_last, T_amb, theta_c, plate, t0_s, pulses, pads, trace) -> None:
+    """``n_full`` steps of ``dt`` then one of ``dt_last`` (if > 0); row j of ``trace`` gets what the
+    sensors see after step j: total resistance, thermocouple junction, angle, force on plate + finger."""
+    n = n_full + (1 if dt_last > 0.0 else 0)
+    for j in range(n):
+        h = dt if j < n_full else dt_last
+        t = t0_s + j * dt + h
+        step(S, K, V, h, T_amb, theta_c, plate, t, pulses, pads)
+        trace[j, TR_R_TOTAL] = S[S_RWIRE] + K[K_RLEAD]
+        trace[j, TR_TTC] = S[S_TTC]
+        trace[j, TR_THETA] = S[S_THETA]
+        trace[j, TR_FORCE] = S[S_FPLATE] + S[S_TIP]
+
+
+# --- Python-facing views (tests, docs, the rig's truth) ----------------------------------------------
+
+NO_LOADS = (np.zeros((0, 3)), np.zeros((0, 5)))
+
 
 @dataclass(slots=True)
+class PhaseState:
+    """One martensite population, for tests and plots (the step keeps it inside the state vector)."""
+
+    xi: float = 1.0          # martensite fraction
+    xi_M_hat: float = 1.0    # amplitude of the heating branch
+    xi_A_hat: float = 0.0    # amplitude of the cooling branch
+    ta_prev: float = -1e9    # T - sigma/C_A at the previous update
+    tm_prev: float = -1e9    # T - sigma/C_M at the previous update
+    direction: int = IDLE
+    moved: bool = False      # xi changed since the last reversal
+
+
+def heating_branch(ta_C: float, xi_M_hat: float, p: SimParams) -> float:
+    return heating_branch_C(ta_C, xi_M_hat, p.A_s_C, p.A_f_C)
+
+
+def cooling_branch(tm_C: float, xi_A_hat: float, p: SimParams) -> float:
+    return cooling_branch_C(tm_C, xi_A_hat, p.M_s_C, p.M_f_C)
+
+
+def phase_update(s: PhaseState, T_C: float, sigma_MPa: float, p: SimParams) -> PhaseState:
+    """Advance one population for a new wire temperature and stress (see :func:`population_step`)."""
+    out = population_step(s.xi, s.xi_M_hat, s.xi_A_hat, s.ta_prev, s.tm_prev, float(s.direction),
+                          1.0 if s.moved else 0.0, T_C, sigma_MPa / p.C_A_MPa_per_C, sigma_MPa / p.C_M_MPa_per_C,
+                          p.A_s_C, p.A_f_C, p.M_s_C, p.M_f_C)
+    return PhaseState(out[0], out[1], out[2], out[3], out[4], int(out[5]), bool(out[6]))
+
+
+def initial_phase(T_C: float, p: SimParams) -> PhaseState:
+    """Fully martensitic below A_s; fully austenitic above A_f (wire equilibrated at T)."""
+    xi = 1.0 if T_C < p.A_s_C else 0.0
+    return PhaseState(xi=xi, xi_M_hat=xi, xi_A_hat=xi, ta_prev=T_C, tm_prev=T_C)
+
+
 class LimbState:
-    T_w: float            # wire temperature, degC
-    T_tc: float           # thermocouple junction temperature, degC
-    phase: PhaseState
-    theta: float          # bending angle, rad
-    F_coil: float         # coil force, N
-    F_plate: float        # plate normal force, N
-    R_wire: float         # wire resistance, ohm
-    theta_eq: float = 0.0  # equilibrium angle the limb relaxes to, rad (kept to skip unchanged solves)
-    eq_key: tuple | None = None
+    """A named view of the state vector (the hidden physical truth: the controller never sees it)."""
+
+    __slots__ = ("S",)
+
+    def __init__(self, S: np.ndarray) -> None:
+        self.S = S
+
+    T_w = property(lambda self: float(self.S[S_TW]), doc="wire temperature, degC")
+    T_tc = property(lambda self: float(self.S[S_TTC]), doc="thermocouple junction temperature, degC")
+    theta = property(lambda self: float(self.S[S_THETA]), doc="bending angle, rad")
+    theta_eq = property(lambda self: float(self.S[S_THETA_EQ]), doc="angle the limb relaxes to, rad")
+    F_coil = property(lambda self: float(self.S[S_FCOIL]), doc="coil force, N")
+    F_plate = property(lambda self: float(self.S[S_FPLATE]), doc="plate normal force, N")
+    R_wire = property(lambda self: float(self.S[S_RWIRE]), doc="wire resistance without leads, ohm")
+    xi = property(lambda self: float(self.S[S_XI]), doc="total martensite fraction")
+    xi_detwinned = property(lambda self: float(self.S[S_POP_S + P_XI]), doc="martensite fraction of the detwinned share")
+    xi_twinned = property(lambda self: float(self.S[S_POP_T + P_XI]), doc="martensite fraction of the twinned share")
+
+    def copy(self) -> "LimbState":
+        return LimbState(self.S.copy())
+
+
+def _set_population(S: np.ndarray, o: int, ph: PhaseState) -> None:
+    S[o:o + 7] = (ph.xi, ph.xi_M_hat, ph.xi_A_hat, ph.ta_prev, ph.tm_prev, ph.direction, float(ph.moved))
 
 
 def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
-    phase = initial_phase(T_amb_C, p)
-    theta = free_equilibrium_rad(phase.xi, no_load, p)
-    f = coil_force_N(p.delta0_mm - p.w_mm * theta, phase.xi, p)
-    return LimbState(T_amb_C, T_amb_C, phase, theta, f, 0.0,
-                     wire_resistance_ohm(T_amb_C, phase.xi, wire_stress_MPa(f, p), p))
+    K = p.kernel
+    S = np.zeros(N_S)
+    ph = initial_phase(T_amb_C, p)
+    _set_population(S, S_POP_S, ph)
+    _set_population(S, S_POP_T, ph)
+    S[S_TW] = S[S_TTC] = T_amb_C
+    S[S_XI] = ph.xi
+    theta = equilibrium_rad(ph.xi, ph.xi, 0.0, NO_LOADS[1], 0.0, THETA_MAX_RAD, K)
+    f = coil_force_C(theta, ph.xi, ph.xi, K)
+    S[S_THETA] = S[S_THETA_EQ] = theta
+    S[S_FCOIL] = f
+    S[S_RWIRE] = wire_resistance_C(T_amb_C, ph.xi, f * K[K_SIGMA_PER_N], K)
+    S[S_EQ_XI] = -1.0
+    return LimbState(S)
 
 
 def limb_step(s: LimbState, voltage_V: float, dt_s: float, p: SimParams, *, T_amb_C: float,
-              plate_mm: float | None = None, load: TipLoad = no_load, theta_c: float | None = None) -> LimbState:
-    """One physics step: Joule heating at the applied voltage, phase, mechanics, resistance.
-
-    ``load(theta)`` is a tip force pushing the limb back (a finger); ``plate_mm`` a rigid plate.
-    """
-    i = voltage_V / (s.R_wire + p.R_lead_ohm) if voltage_V > 0 else 0.0
-    T_w = wire_temperature_step(s.T_w, i * i * s.R_wire, T_amb_C, dt_s, p)
-    sigma = s.F_coil * p.derived.sigma_per_N  # previous step's stress (SIMULATOR.md 1)
-    phase = phase_update(s.phase, T_w, sigma, p)
-    T_w += latent_heat_K(phase.xi - s.phase.xi, p)
-
-    if theta_c is None:
-        theta_c = contact_angle_rad(plate_mm, p) if plate_mm is not None else THETA_MAX_RAD
-    key = (phase.xi, theta_c)
-    if load is no_load and key == s.eq_key:
-        theta_eq = s.theta_eq                      # nothing the equilibrium depends on has changed
-    else:
-        theta_eq = free_equilibrium_rad(phase.xi, load, p, theta_c)
-    theta = theta_eq + (s.theta - theta_eq) * math.exp(-dt_s / p.theta_tau_s)
-    if abs(theta - theta_eq) < 2e-4:
-        theta = theta_eq
-    theta = min(theta, theta_c)
-    F_plate = plate_force_N(theta_c, phase.xi, load, p) if plate_mm is not None and theta >= theta_c else 0.0
-    F_coil = coil_force_N(p.delta0_mm - p.w_mm * theta, phase.xi, p)
-    R = wire_resistance_ohm(T_w, phase.xi, wire_stress_MPa(F_coil, p), p)
-    T_tc = thermocouple_step(s.T_tc, T_w, T_amb_C, dt_s, p)
-    return LimbState(T_w, T_tc, phase, theta, F_coil, F_plate, R, theta_eq, key if load is no_load else None)
-
-
-__all__ = [name for name in dir() if not name.startswith("_")] + ["replace"]
+              plate_mm: float | None = None, t_s: float = 0.0, pulses: np.ndarray | None = None,
+              pads: np.ndarray | None = None) -> LimbState:
+    """One physics step on a copy of ``s`` (the rig steps its own state in place, many at a time)."""
+    out = s.copy()
+    theta_c = contact_angle_rad(plate_mm, p) if plate_mm is not None else THETA_MAX_RAD
+    step(out.S, p.kernel, float(voltage_V), float(dt_s), float(T_amb_C), theta_c, plate_mm is not None, float(t_s),
+         NO_LOADS[0] if pulses is None else pulses, NO_LOADS[1] if pads is None else pads)
+    return out

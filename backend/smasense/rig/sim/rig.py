@@ -7,48 +7,15 @@ import math
 import threading
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..base import Clock, DeviceNotConnectedError, Reading, RigDescription, SimClock
 from . import physics
 from .params import SimParams
+from ...estimation.beam import tip_displacement_mm
 from .sensors import Noise, SampledSensor, quantise
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class Push:
-    """A finger push on the tip: raised-cosine force pulse of peak ``force_N`` over ``duration_s``."""
-
-    start_s: float
-    force_N: float
-    duration_s: float
-
-    def force_at(self, t: float) -> float:
-        x = (t - self.start_s) / self.duration_s
-        return 0.5 * self.force_N * (1.0 - math.cos(2.0 * math.pi * x)) if 0.0 <= x <= 1.0 else 0.0
-
-
-@dataclass
-class Pad:
-    """A compliant pad (a fingertip) pressed against the tip: it starts touching the tip where the
-    tip is, moves in by ``depth_mm`` on a raised-cosine path over ``duration_s``, and pushes with
-    ``stiffness_N_per_mm`` times its overlap with the tip."""
-
-    start_s: float
-    y0_mm: float
-    depth_mm: float
-    duration_s: float
-    stiffness_N_per_mm: float
-
-    def active(self, t: float) -> bool:
-        return t <= self.start_s + self.duration_s
-
-    def load(self, t: float, L_mm: float):
-        x = (t - self.start_s) / self.duration_s
-        depth = 0.5 * self.depth_mm * (1.0 - math.cos(2.0 * math.pi * x)) if 0.0 <= x <= 1.0 else 0.0
-        y_pad = self.y0_mm - depth
-        k = self.stiffness_N_per_mm
-        return lambda theta: max(0.0, k * (physics.tip_offset_mm(theta, L_mm) - y_pad))
 
 
 @dataclass
@@ -79,15 +46,19 @@ class SimulatedRig:
         self.plate_mm = plate_mm
         self.faults = Faults()
         self._lock = threading.Lock()
-        self._pushes: list[Push] = []
-        self._pads: list[Pad] = []
+        self._pulses = physics.NO_LOADS[0]     # rows (start_s, peak_N, duration_s)
+        self._pads = physics.NO_LOADS[1]       # rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm)
         self._state = physics.initial_state(self.T_amb_C, self.p)
+        self._K = self.p.kernel
+        self._trace = np.zeros((64, physics.N_TR))
         self._t = self.clock.now()
         self._voltage = 0.0
         self._psu = SampledSensor(self.p.psu_rate_hz)
         self._tc = SampledSensor(self.p.tc_rate_hz)
         self._cam = SampledSensor(self.p.cam_rate_hz, self.p.cam_latency_s)
         self._plate = SampledSensor(self.p.plate_rate_hz)
+        self._samplers = ((self._psu, self._sample_psu), (self._tc, self._sample_tc), (self._cam, self._sample_cam),
+                          (self._plate, self._sample_plate))
         # per-session calibration errors, drawn once like a real instrument's
         self._tc_bias = self.noise.uniform(-self.p.tc_bias_C, self.p.tc_bias_C)
         self._i_gain = 1.0 + self.noise.uniform(-self.p.i_gain_err, self.p.i_gain_err)
@@ -98,14 +69,13 @@ class SimulatedRig:
         self._i_read: float | None = None
         self._closed = False
         self._theta_c_for: float | None = None
-        self._next_sensor_t = 0.0
         self._theta_c_val = physics.THETA_MAX_RAD
 
     # --- Rig protocol -------------------------------------------------------------------------
     def describe(self) -> RigDescription:
         return RigDescription(
             kind="sim", name="simulated SMA limb (SIMULATOR.md)", V_min_V=0.0, V_max_V=self.p.V_max_V,
-            R_nominal_ohm=physics.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p),
+            R_nominal_ohm=physics.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
             has_force_plate=True,
             details={"seed": self.seed, "plate_mm": self.plate_mm, "T_amb_C": self.T_amb_C,
                      "zeta_N": self.p.zeta_N, "physics_dt_s": self.p.physics_dt_s},
@@ -146,13 +116,13 @@ class SimulatedRig:
     def push(self, force_N: float, duration_s: float) -> None:
         """A raised-cosine force pulse of peak ``force_N`` on the tip, starting now."""
         with self._lock:
-            self._pushes.append(Push(self.clock.now(), force_N, duration_s))
+            self._pulses = np.vstack([self._pulses, [self.clock.now(), force_N, duration_s]])
 
     def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8) -> None:
         """A compliant pad pressed ``depth_mm`` into the tip, starting now."""
         with self._lock:
-            y0 = physics.tip_offset_mm(self._state.theta, self.p.L_mm)
-            self._pads.append(Pad(self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm))
+            y0 = tip_displacement_mm(self._state.theta, self.p.L_mm)
+            self._pads = np.vstack([self._pads, [self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm]])
 
     def set_faults(self, **changes) -> Faults:
         with self._lock:
@@ -182,58 +152,68 @@ class SimulatedRig:
             self._theta_c_for = self.plate_mm
         return self._theta_c_val
 
-    def _tip_load(self, t: float) -> physics.TipLoad:
-        if not self._pushes and not self._pads:
-            return physics.no_load
-        self._pushes = [p for p in self._pushes if t <= p.start_s + p.duration_s]
-        self._pads = [p for p in self._pads if p.active(t)]
-        if not self._pushes and not self._pads:
-            return physics.no_load
-        pulse = sum(p.force_at(t) for p in self._pushes)
-        pads = [p.load(t, self.p.L_mm) for p in self._pads]
-        return lambda theta: pulse + sum(pad(theta) for pad in pads)
+    def _drop_finished_loads(self, t: float) -> None:
+        if len(self._pulses) and np.any(self._pulses[:, 0] + self._pulses[:, 2] < t):
+            self._pulses = self._pulses[self._pulses[:, 0] + self._pulses[:, 2] >= t]
+        if len(self._pads) and np.any(self._pads[:, 0] + self._pads[:, 3] < t):
+            self._pads = self._pads[self._pads[:, 0] + self._pads[:, 3] >= t]
 
     def _advance(self, t_end: float) -> None:
-        dt_max = self.p.physics_dt_s
-        while self._t < t_end - 1e-12:
-            dt = min(dt_max, t_end - self._t)
-            load = self._tip_load(self._t + dt)
-            self._state = physics.limb_step(self._state, self._voltage, dt, self.p, T_amb_C=self.T_amb_C,
-                                            plate_mm=self.plate_mm, load=load, theta_c=self._theta_c())
-            self._t += dt
-            if self._t + 1e-12 < self._next_sensor_t:
-                continue                      # no sensor is due at this step
-            # the finger's force at the loaded equilibrium: the limb's settling lag (theta_tau_s) is
-            # kinematic smoothing, and a force taken at the lagging angle would be an artefact
-            self._sample_sensors(self._t, load(self._state.theta_eq))
-            self._next_sensor_t = min(self._psu.next_t, self._tc.next_t, self._cam.next_t, self._plate.next_t)
+        """Step the physics up to ``t_end`` in ``physics_dt_s`` steps; sensors sample at the first
+        step end at or after each of their due times."""
+        dt = self.p.physics_dt_s
+        span = t_end - self._t
+        if span <= 1e-12:
+            return
+        n_full = int(span / dt + 1e-9)
+        dt_last = span - n_full * dt
+        if dt_last < 1e-12:
+            dt_last = 0.0
+        n = n_full + (dt_last > 0.0)
+        if n > len(self._trace):
+            self._trace = np.zeros((2 * n, physics.N_TR))
+        self._drop_finished_loads(self._t)
+        t0 = self._t
+        physics.advance(self._state.S, self._K, self._voltage, dt, n_full, dt_last, self.T_amb_C, self._theta_c(),
+                        self.plate_mm is not None, t0, self._pulses, self._pads, self._trace)
+        self._t = t_end
+        rows = None
+        for sensor, sample in self._samplers:
+            if sensor.next_t > t_end + 1e-12:
+                continue                      # not due in this span
+            if rows is None:
+                rows = self._trace[:n].tolist()
+            # the camera keeps every frame (latency pipeline); the others hold only their last value
+            for j in sensor.due_rows(t0, dt, n, t_end) if sensor is self._cam else (sensor.last_due_row(t0, dt, n, t_end),):
+                sample(t0 + min((j + 1) * dt, span), rows[j])
 
-    def _sample_sensors(self, t: float, tip_N: float) -> None:
-        """Sensors due at ``t`` take a value; ``tip_N`` is the finger's force on the tip."""
-        p, s, n = self.p, self._state, self.noise
-        if self._psu.due(t):
-            R_total = s.R_wire + p.R_lead_ohm
-            i_true = self._voltage / R_total
-            V = self._voltage * self._V_gain + self._V_offset + n.normal(p.V_noise_V)
-            i = i_true * self._i_gain + self._i_offset + n.normal(p.i_noise_A)
-            if self.faults.current_stuck_A is not None:
-                i = self.faults.current_stuck_A
-            self._V_read = quantise(max(V, 0.0), p.V_resolution_V)
-            self._i_read = quantise(max(i, 0.0), p.i_resolution_A)
-            self._psu.take(t, None)
-        if self._tc.due(t):
-            lost = self.faults.tc_open or n.chance(self.faults.tc_dropout_prob)
-            value = None if lost else quantise(s.T_tc + self._tc_bias + n.normal(p.tc_noise_C), p.tc_resolution_C)
-            self._tc.take(t, value)
-        if self._cam.due(t):
-            if self.faults.camera_lost:
-                self._cam.take(t, None)
-            elif not n.chance(p.cam_drop_prob):
-                theta = math.degrees(s.theta) + n.normal(p.cam_noise_deg)
-                if n.chance(p.cam_outlier_prob):
-                    theta += p.cam_outlier_deg * (1 if n.chance(0.5) else -1)
-                self._cam.take(t, theta)
-            else:
-                self._cam.next_t += self._cam.period  # frame lost: value held
-        if self._plate.due(t):
-            self._plate.take(t, s.F_plate + tip_N + n.normal(p.plate_noise_N))
+    def _sample_psu(self, t: float, row: list[float]) -> None:
+        p, n = self.p, self.noise
+        V = self._voltage * self._V_gain + self._V_offset + n.normal(p.V_noise_V)
+        i = self._voltage / row[physics.TR_R_TOTAL] * self._i_gain + self._i_offset + n.normal(p.i_noise_A)
+        if self.faults.current_stuck_A is not None:
+            i = self.faults.current_stuck_A
+        self._V_read = quantise(V if V > 0.0 else 0.0, p.V_resolution_V)
+        self._i_read = quantise(i if i > 0.0 else 0.0, p.i_resolution_A)
+        self._psu.take(t, None)
+
+    def _sample_tc(self, t: float, row: list[float]) -> None:
+        p, n = self.p, self.noise
+        lost = self.faults.tc_open or n.chance(self.faults.tc_dropout_prob)
+        self._tc.take(t, None if lost else quantise(row[physics.TR_TTC] + self._tc_bias + n.normal(p.tc_noise_C),
+                                                    p.tc_resolution_C))
+
+    def _sample_cam(self, t: float, row: list[float]) -> None:
+        p, n = self.p, self.noise
+        if self.faults.camera_lost:
+            self._cam.take(t, None)
+        elif n.chance(p.cam_drop_prob):
+            self._cam.skip(t)                 # frame lost: the last value holds
+        else:
+            theta = math.degrees(row[physics.TR_THETA]) + n.normal(p.cam_noise_deg)
+            if n.chance(p.cam_outlier_prob):
+                theta += p.cam_outlier_deg * (1 if n.chance(0.5) else -1)
+            self._cam.take(t, theta)
+
+    def _sample_plate(self, t: float, row: list[float]) -> None:
+        self._plate.take(t, row[physics.TR_FORCE] + self.noise.normal(self.p.plate_noise_N))

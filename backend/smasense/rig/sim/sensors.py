@@ -12,6 +12,7 @@ def quantise(x: float, step: float) -> float:
     return round(round(x / step) * step, 9)
 
 
+
 class SampledSensor:
     """A sensor that takes a new value every ``1/rate_hz`` and holds it in between.
 
@@ -27,6 +28,27 @@ class SampledSensor:
 
     def due(self, t: float) -> bool:
         return t + 1e-12 >= self.next_t
+
+    def due_rows(self, t0: float, dt: float, n: int, t_end: float) -> list[int]:
+        """Indices of the physics steps (ending at ``t0 + (j+1) dt``) at which this sensor is due
+        up to ``t_end``: the first step end at or after each due time, each index once."""
+        rows: list[int] = []
+        d = self.next_t
+        while d <= t_end + 1e-12:
+            j = min(n - 1, max(0, math.ceil((d - t0) / dt - 1e-9) - 1))
+            if not rows or rows[-1] != j:
+                rows.append(j)
+            d += self.period
+        return rows
+
+    def last_due_row(self, t0: float, dt: float, n: int, t_end: float) -> int:
+        """The step index of the last due time up to ``t_end`` (the sensor is due at least once)."""
+        d = self.next_t + self.period * math.floor((t_end + 1e-12 - self.next_t) / self.period)
+        return min(n - 1, max(0, math.ceil((d - t0) / dt - 1e-9) - 1))
+
+    def skip(self, t: float) -> None:
+        """A measurement due at ``t`` was lost: the last value holds."""
+        self.next_t += self.period * max(1, math.floor((t - self.next_t) / self.period) + 1)
 
     def take(self, t: float, value: float | None) -> None:
         """Record a measurement made at ``t`` (it becomes visible after the latency)."""
