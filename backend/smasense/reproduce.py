@@ -10,17 +10,23 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+from . import findings
 from .control.plans import BabblingParams, Command
+from .estimation.poly import fit_poly
+from .estimation.threshold import sweep as threshold_sweep
+from .estimation.validation import cross_validate
 from .estimation.document import FastPredictor
 from .estimation.threshold import ContactClassifier, release_delays_s
-from .models import Registry, operating_limit
+from .models import Registry, load_dataset, operating_limit
 from .rig.sim import SimParams
-from .simulate import PressTestPlan, calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
+from .simulate import PressTestPlan, TrianglePlan, calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
 from .storage import Storage
 
 log = logging.getLogger(__name__)
@@ -58,17 +64,43 @@ class Report:
         fig.write_html(self.out / f"{name}.html", include_plotlyjs="directory")
         self.md.append(f"\nFigure: [{name}.html]({name}.html): {caption}\n")
 
+    def findings(self, found: list) -> None:
+        """The findings go near the top, right after the banner."""
+        lines = ["\n## Findings: the paper's claims on the simulated rig\n",
+                 "| claim | simulated | rule | verdict |", "|---|---|---|---|"]
+        for f in found:
+            sim = "; ".join(f"{k}: {v}" for k, v in f.simulated.items() if k != "rows")
+            lines.append(f"| {f.claim} | {sim} | {f.rule} | **{'reproduced' if f.reproduced else 'not reproduced'}** |")
+        lines += [f"\n- *{f.claim}*: {f.note}" for f in found if f.note]
+        lines.append("\n(`summary.json` holds the same, with the paper's statement of each claim.)\n")
+        self.md[1:1] = lines
+
     def write(self) -> Path:
         path = self.out / "README.md"
         path.write_text("\n".join(self.md))
         return path
 
 
+def _babble(job: tuple) -> list[dict]:
+    """One babbling run (a worker process's job): (params dict, seed, thermal model, sim params)."""
+    params, seed, tm, sim_params = job
+    samples, _ = simulate_babbling(BabblingParams(**params), seed=seed, thermal_model=tm, sim_params=sim_params)
+    return samples
+
+
+def _in_parallel(fn, jobs: list, workers: int) -> list:
+    """``fn`` over ``jobs`` on up to ``workers`` processes (results in order); serial with one worker."""
+    if workers <= 1 or len(jobs) == 1:
+        return [fn(j) for j in jobs]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(fn, jobs))
+
+
 def _store(storage: Storage, samples: list[dict], params: dict, kind: str = "babbling") -> int:
     return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb"})["id"]
 
 
-def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None) -> Path:
+def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, workers: int | None = None) -> Path:
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
@@ -82,7 +114,17 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None) -
     t_start = time.perf_counter()
     say = progress or (lambda msg: log.info(msg))
     minutes = 5.0 if quick else 25.0
-    sim_params = SimParams(physics_dt_s=0.05) if quick else SimParams()
+    sim_params = SimParams()
+    workers = workers or min(2, os.cpu_count() or 1)
+    found: list[findings.Finding] = []
+
+    # 0. a slow free heating/cooling cycle: the knee, the loops ------------------------------------
+    say("slow free heating/cooling cycle (20 min)")
+    cycle_samples, _ = run_plan(new_sim_rig(seed + 700, params=sim_params), TrianglePlan(duration_s=1200.0), rate_hz=20.0)
+    _store(storage, cycle_samples, {"purpose": "slow free cycle 0.5-2.55-0.5 V"}, "manual")
+    cycle = findings.Cycle.from_samples(cycle_samples)
+    knee = findings.resistance_knee_C(cycle)
+    found += [findings.deconfliction(cycle, knee), findings.saturation(cycle, knee)]
 
     # 1. thermal model ----------------------------------------------------------------------------
     say("thermal calibration")
@@ -95,11 +137,10 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None) -
 
     # 2. no-contact dataset and regime fits ------------------------------------------------------
     say("no-contact babbling (T_max 135 degC, ten setpoints in 10-40 deg)")
-    nc_ids = []
-    for trial in range(1 if quick else 3):
-        p = BabblingParams(T_max=135.0, n_setpoints=10, hold_s=30.0 if quick else 60.0, seed=seed + trial)
-        s, _ = simulate_babbling(p, seed=seed + 10 + trial, thermal_model=tm, sim_params=sim_params)
-        nc_ids.append(_store(storage, s, p.model_dump(mode="json") | {"trial": trial}))
+    trials = [BabblingParams(T_max=135.0, n_setpoints=10, hold_s=30.0 if quick else 60.0, seed=seed + trial)
+              for trial in range(1 if quick else 3)]
+    runs = _in_parallel(_babble, [(p.model_dump(), seed + 10 + k, tm, sim_params) for k, p in enumerate(trials)], workers)
+    nc_ids = [_store(storage, s, p.model_dump(mode="json") | {"trial": k}) for k, (p, s) in enumerate(zip(trials, runs))]
     rows = []
     best_nc = None
     for inputs, regimes in ((["T", "R"], "split"), (["T", "R"], "none"), (["T"], "none")):
@@ -122,13 +163,11 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None) -
 
     # 3. the 16-run contact campaign ---------------------------------------------------------------
     say(f"contact campaign: 16 runs x {minutes:g} min")
-    campaign_ids = []
-    for i, plate in enumerate((20.0, 30.0, 40.0, 50.0)):
-        for j, T_max in enumerate((85.0, 100.0, 115.0, 130.0)):
-            p = BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * minutes, hold_s=30.0, seed=seed + 4 * i + j)
-            s, _ = simulate_babbling(p, seed=seed + 100 + 4 * i + j, thermal_model=tm, sim_params=sim_params)
-            campaign_ids.append(_store(storage, s, p.model_dump(mode="json")))
-            say(f"  plate {plate:g} mm, T_max {T_max:g} degC: {len(s)} samples")
+    cells = [BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * minutes, hold_s=30.0, seed=seed + 4 * i + j)
+             for i, plate in enumerate((20.0, 30.0, 40.0, 50.0)) for j, T_max in enumerate((85.0, 100.0, 115.0, 130.0))]
+    runs = _in_parallel(_babble, [(p.model_dump(), seed + 100 + k, tm, sim_params) for k, p in enumerate(cells)], workers)
+    campaign_ids = [_store(storage, s, p.model_dump(mode="json")) for p, s in zip(cells, runs)]
+    del runs
     runs_rows = []
     for rid in campaign_ids:
         run = storage.get_run(rid)
@@ -137,16 +176,13 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None) -
         th = np.array([r["theta"] for r in rows_ if r["theta"] is not None])
         F = np.array([r["F_ext"] for r in rows_ if r["F_ext"] is not None])
         runs_rows.append([run["params"]["plate_mm"], run["params"]["T_max"], float(T.max()), float(np.percentile(th, 99)),
-                          float(np.mean(F > 0.02)), float(F.max())])
+                          float(np.mean(F > 0.01)) * minutes, float(F.max())])
     rep.table("campaign", "The 16-run contact campaign as simulated (what each run reached)",
-              ["plate (mm)", "T_max (degC)", "max T (degC)", "theta p99 (deg)", "contact fraction (F_ext > 0.02 N)",
+              ["plate (mm)", "T_max (degC)", "max T (degC)", "theta p99 (deg)", "contact (min, F_ext > 10 mN)",
                "max F_ext (N)"], runs_rows)
-    rep.text("On the simulated limb the coil only produces force above a thermocouple reading of about 95 degC "
-             "(the last part of the transformation, SIMULATOR.md), and the free tip reaches at most about 39 mm "
-             "(45 deg): runs with T_max 85 or 100 degC and plates at 40 or 50 mm see little or no contact. The "
-             "sweep's limit and Table II below inherit that; they are not the paper's hardware numbers.")
-    press_ids = [_store(storage, simulate_press_run(seed + 300 + k, sim_params), {"purpose": "finger pushes"},
-                        "contact_test") for k in range(2)]
+    found += findings.campaign_contact([{"plate_mm": r[0], "T_max": r[1], "contact_min": r[4]} for r in runs_rows])
+    press_ids = [_store(storage, s, {"purpose": "finger pushes"}, "contact_test")
+                 for s in _in_parallel(_press, [(seed + 300 + k, sim_params) for k in range(2)], workers)]
     train = campaign_ids
 
     # 4. Table I ----------------------------------------------------------------------------------
@@ -162,6 +198,8 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None) -
         t1.append([key, m["validation"]["mae_N"], ms["validation"]["mae_N"], PAPER["table1"][key], m["id"]])
     rep.table("table1", "Table I: average external-force prediction error, cubic fits on the 16-run campaign",
               ["signals", "MAE contiguous 3-fold (N)", "MAE shuffled 3-fold (N)", "paper (N)", "model id"], t1)
+    rep.text(f"**Discrepancy with the paper's Table I.** {findings.TABLE1_NOTE}")
+    found.append(findings.signal_ordering({r[0]: r[1] for r in t1}))
 
     # 5. Fig. 7a: the T_max sweep -------------------------------------------------------------------
     say("Fig. 7a: T_max sweep 60-130 degC")
@@ -179,6 +217,18 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None) -
         fig.add_vline(x=sweep["limit_T_max"], line_dash="dot", annotation_text="limit")
     fig.update_layout(title="T_max sweep (simulated rig)", xaxis_title="T_max (°C)", yaxis_title="CV MAE of F_ext (N)")
     rep.figure("fig7a_tmax_sweep", fig, "cross-validated F_ext error of {T,θ} and {R,θ} cubic models per T_max")
+    found.append(findings.operating_limit(sweep, knee))
+
+    # 5b. Table II at the paper's limit and thresholds ---------------------------------------------
+    say("Table II at T_max 90 degC and the paper's thresholds 0.04 / 0.08 N")
+    t2_paper = table2_at(storage, train, T_max=PAPER["limit_C"], thresholds=(0.04, 0.08))
+    rep.table("table2_paper_thresholds", f"Table II at the paper's T_max {PAPER['limit_C']:g} degC and thresholds "
+              "(ground truth F_ext > F_thresh, out-of-fold predictions of shuffled 3-fold cubic fits)",
+              ["signals", "F_thresh (N)", "contact samples", "precision (%)", "recall (%)", "F1 (%)", "paper P/R/F1 (%)"],
+              [[r["signals"], r["F_thresh_N"], r["n_contact"], r["precision"], r["recall"], r["f1"],
+                next((f"{p}/{rc}/{f}" for s_, t_, p, rc, f in PAPER["table2"] if s_ == r["signals"] and t_ == r["F_thresh_N"]), None)]
+               for r in t2_paper])
+    found.append(findings.recall_gap(t2_paper, PAPER["limit_C"]))
 
     # 6. Fig. 7b, Table II: thresholds at the limit ---------------------------------------------------
     limit = sweep["limit_T_max"] or 90.0
@@ -219,12 +269,34 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None) -
               ["classifier", "thresholds (N)", "pushes detected", "false-contact ticks at rest", "release delay mean (s)",
                "release delay max (s)"], demo["rows"])
     rep.figure("push_demo", demo["figure"], "finger pushes on the held limb: measured force, estimate, indicator level")
-    rep.text(f"\nTotal time: {time.perf_counter() - t_start:.0f} s{' (quick mode: 5-min campaign runs, 50 ms physics)' if quick else ''}. "
+    rep.text(f"\nTotal time: {time.perf_counter() - t_start:.0f} s{' (quick mode: 5-min campaign runs)' if quick else ''}. "
              f"Datasets and models: `reproduce.db` (open with `smasense serve --db sqlite:///{db}`).")
-    (out / "summary.json").write_text(json.dumps({"banner": BANNER, "table1": t1, "limit_T_max": sweep["limit_T_max"],
-                                                  "push_demo": demo["rows"]}, indent=1, default=str))
+    rep.findings(found)
+    (out / "summary.json").write_text(json.dumps({"banner": BANNER, "findings": [f.public() for f in found],
+                                                  "knee_C": knee, "table1": t1, "limit_T_max": sweep["limit_T_max"],
+                                                  "table2_paper_thresholds": t2_paper, "push_demo": demo["rows"]},
+                                                 indent=1, default=str))
     storage.close()
     return rep.write()
+
+
+def table2_at(storage: Storage, run_ids: list[int], *, T_max: float, thresholds: tuple[float, ...]) -> list[dict]:
+    """Precision and recall of ``F_hat > F_thresh`` against ``F_ext > F_thresh`` at fixed thresholds,
+    for {T,theta} and {R,theta} cubic fits on samples with T <= T_max (out-of-fold predictions)."""
+    rows = []
+    for key in ("T,theta", "R,theta"):
+        inputs = key.split(",")
+        ds = load_dataset(storage, run_ids, inputs, "F_ext", T_max)
+        F_hat = cross_validate(ds.X, ds.y, lambda a, b, i=inputs: fit_poly(a, b, i, 3), folds=3, shuffle=True).predictions
+        for thr in thresholds:
+            c = threshold_sweep(F_hat, ds.y, thr, np.array([thr]))
+            rows.append({"signals": key, "F_thresh_N": thr, "n_contact": int(np.sum(ds.y > thr)),
+                         "precision": 100 * c["precision"][0], "recall": 100 * c["recall"][0], "f1": 100 * c["f1"][0]})
+    return rows
+
+
+def _press(job: tuple) -> list[dict]:
+    return simulate_press_run(*job)
 
 
 def simulate_press_run(seed: int, sim_params: SimParams) -> list[dict]:

@@ -123,6 +123,26 @@ class PressTestPlan:
         return {"elapsed_s": t_s, "total_s": self.total_s}
 
 
+class TrianglePlan:
+    """A slow open-loop voltage triangle, ``V_lo`` -> ``V_hi`` -> ``V_lo`` over ``duration_s``: one
+    quasi-static heating/cooling cycle of the free limb (the loops of the R-T-F planes)."""
+
+    def __init__(self, V_lo: float = 0.5, V_hi: float = 2.55, duration_s: float = 1200.0) -> None:
+        self.V_lo, self.V_hi, self.duration_s = V_lo, V_hi, duration_s
+
+    def command(self, t_s: float, sample: dict):
+        from .control.plans import Command
+
+        x = 1.0 - abs(2.0 * t_s / self.duration_s - 1.0)
+        return Command(self.V_lo + (self.V_hi - self.V_lo) * max(0.0, x))
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.duration_s
+
+    def progress(self, t_s: float) -> dict:
+        return {"elapsed_s": t_s, "total_s": self.duration_s}
+
+
 def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimParams | None = None, **plan_kw) -> list[Sample]:
     rig = new_sim_rig(seed, params=sim_params)
     samples, _ = run_plan(rig, PressTestPlan(rig, seed=seed, **plan_kw), rate_hz=rate_hz)

@@ -131,3 +131,20 @@ def test_injected_faults():
     assert run_rig(rig, 2.0, 1)[-1].i_A != 0.5
     with pytest.raises(ValueError, match="unknown fault"):
         rig.set_faults(smoke=True)
+
+
+def test_lead_resistance_is_counted_once():
+    # the supply sees R_wire + R_lead; only the wire's share of the Joule heat warms the wire
+    R_lead = 0.4
+    rig = SimulatedRig(SimParams(R_lead_ohm=R_lead, H_J_kg=0.0), seed=2, clock=SimClock(None))
+    rig.noise.enabled = False
+    last = run_rig(rig, 1.5, 200)[-1]              # 20 thermal time constants: steady state, cold phase
+    s, p = rig.truth, rig.p
+    i = 1.5 / (s.R_wire + R_lead)
+    assert last.i_A == pytest.approx(i, abs=7e-3)          # readback accuracy 0.15 % + 5 mA, 1 mA steps
+    assert last.V_V / last.i_A == pytest.approx(s.R_wire + R_lead, rel=0.015)
+    assert s.T_w - 25.0 == pytest.approx(i**2 * s.R_wire / (p.h_W_m2K * p.wire_surface_m2), rel=1e-3)
+    # the same wire without leads runs hotter at the same voltage (more current, all its heat)
+    bare = SimulatedRig(SimParams(H_J_kg=0.0), seed=2, clock=SimClock(None))
+    run_rig(bare, 1.5, 200)
+    assert bare.truth.T_w > s.T_w + 10.0

@@ -275,3 +275,25 @@ def test_12_a_finger_push_lowers_theta_and_reads_a_force(how):
     assert theta0 - push["theta_true"].min() > 3.0
     assert 0.04 < np.nanmax(push["F_ext"]) < 0.6
     assert abs(after["theta_true"][-1] - theta0) < 1.0, "the limb returns once released"
+
+
+# 13 (SIMULATOR.md section 9) -----------------------------------------------------------------------
+def first_force_while_R(d, F0=0.3):
+    """Measured R (V/i, mean over 1 s) when the camera's F_sma (median over 1 s: outlier frames
+    apart) first exceeds ``F0`` on heating."""
+    heating = d["t"] < 600
+    theta = np.nan_to_num(d["theta"])
+    windows = np.lib.stride_tricks.sliding_window_view(np.pad(theta, (19, 0), mode="edge"), 20)
+    F_sma = f_sma_from_theta_deg(np.median(windows, axis=1))
+    R = np.convolve(np.nan_to_num(d["R"], nan=np.nanmean(d["R"])), np.ones(20) / 20, mode="same")
+    k = np.flatnonzero(heating & (F_sma > F0))[0]
+    return R[k]
+
+
+def test_13_force_builds_while_resistance_is_still_dropping(triangle):
+    assert first_force_while_R(triangle) > 1.75
+
+
+def test_13_the_single_population_coil_makes_force_only_after_R_has_dropped():
+    single = run(sim(detwinned_fraction=1.0), lambda t: 0.5 + 2.05 * (1 - abs(t - 600) / 600), 600)
+    assert first_force_while_R(single) < 1.75

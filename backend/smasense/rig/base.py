@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 
 class RigError(RuntimeError):
@@ -15,11 +15,10 @@ class DeviceNotConnectedError(RigError):
     pass
 
 
-@dataclass(frozen=True)
-class Reading:
+class Reading(NamedTuple):
     """One acquisition. ``None`` means the sensor gave nothing usable this tick.
 
-    ``t_s`` is the rig clock's time at acquisition.
+    ``t_s`` is the rig clock's time at acquisition. (A tuple: built on every tick, it must be cheap.)
     """
 
     t_s: float

@@ -44,9 +44,6 @@ S_POP_S = 12          # detwinned population
 S_POP_T = 19          # twinned population
 N_S = 26
 
-# trace columns written per physics step (what the sensors sample)
-TR_R_TOTAL, TR_TTC, TR_THETA, TR_FORCE, N_TR = range(5)
-
 
 def detwinned_fraction(p: SimParams) -> float:
     """``xi_S0 = delta_0 / delta_L_coil`` (SIMULATOR.md 9.2) unless the parameters set it."""
@@ -339,21 +336,6 @@ def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads) -> None:
         S[S_EQ_XI], S[S_EQ_XIS], S[S_EQ_THC] = xi, xi_S, theta_c
     else:
         S[S_EQ_XI] = -1.0
-
-
-@njit
-def advance(S, K, V, dt, n_full, dt_last, T_amb, theta_c, plate, t0_s, pulses, pads, trace) -> None:
-    """``n_full`` steps of ``dt`` then one of ``dt_last`` (if > 0); row j of ``trace`` gets what the
-    sensors see after step j: total resistance, thermocouple junction, angle, force on plate + finger."""
-    n = n_full + (1 if dt_last > 0.0 else 0)
-    for j in range(n):
-        h = dt if j < n_full else dt_last
-        t = t0_s + j * dt + h
-        step(S, K, V, h, T_amb, theta_c, plate, t, pulses, pads)
-        trace[j, TR_R_TOTAL] = S[S_RWIRE] + K[K_RLEAD]
-        trace[j, TR_TTC] = S[S_TTC]
-        trace[j, TR_THETA] = S[S_THETA]
-        trace[j, TR_FORCE] = S[S_FPLATE] + S[S_TIP]
 
 
 # --- Python-facing views (tests, docs, the rig's truth) ----------------------------------------------

@@ -13,7 +13,8 @@ from ..base import Clock, DeviceNotConnectedError, Reading, RigDescription, SimC
 from . import physics
 from .params import SimParams
 from ...estimation.beam import tip_displacement_mm
-from .sensors import Noise, SampledSensor, quantise
+from . import sensors
+from .sensors import Noise, SensorBank
 
 log = logging.getLogger(__name__)
 
@@ -50,23 +51,10 @@ class SimulatedRig:
         self._pads = physics.NO_LOADS[1]       # rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm)
         self._state = physics.initial_state(self.T_amb_C, self.p)
         self._K = self.p.kernel
-        self._trace = np.zeros((64, physics.N_TR))
         self._t = self.clock.now()
         self._voltage = 0.0
-        self._psu = SampledSensor(self.p.psu_rate_hz)
-        self._tc = SampledSensor(self.p.tc_rate_hz)
-        self._cam = SampledSensor(self.p.cam_rate_hz, self.p.cam_latency_s)
-        self._plate = SampledSensor(self.p.plate_rate_hz)
-        self._samplers = ((self._psu, self._sample_psu), (self._tc, self._sample_tc), (self._cam, self._sample_cam),
-                          (self._plate, self._sample_plate))
-        # per-session calibration errors, drawn once like a real instrument's
-        self._tc_bias = self.noise.uniform(-self.p.tc_bias_C, self.p.tc_bias_C)
-        self._i_gain = 1.0 + self.noise.uniform(-self.p.i_gain_err, self.p.i_gain_err)
-        self._i_offset = self.noise.uniform(-self.p.i_offset_err_A, self.p.i_offset_err_A)
-        self._V_gain = 1.0 + self.noise.uniform(-self.p.V_gain_err, self.p.V_gain_err)
-        self._V_offset = self.noise.uniform(-self.p.V_offset_err_V, self.p.V_offset_err_V)
-        self._V_read: float | None = None
-        self._i_read: float | None = None
+        self._sensors = SensorBank(self.p, self.noise)
+        self._X = np.zeros(7)                  # the compiled advance's scalars (see sensors.advance_sampled)
         self._closed = False
         self._theta_c_for: float | None = None
         self._theta_c_val = physics.THETA_MAX_RAD
@@ -94,8 +82,7 @@ class SimulatedRig:
             self._check_connected()
             t = self.clock.now()
             self._advance(t)
-            return Reading(t_s=t, V_V=self._V_read, i_A=self._i_read, T_C=self._tc.value,
-                           theta_deg=self._cam.visible(t), F_ext_N=self._plate.value)
+            return Reading(t, *self._sensors.reading_values())
 
     def close(self) -> None:
         with self._lock:
@@ -112,6 +99,7 @@ class SimulatedRig:
                 self.T_amb_C = T_amb_C
             if noise is not None:
                 self.noise.enabled = noise
+                self._sensors.F[sensors.F_NOISE_ON] = 1.0 if noise else 0.0
 
     def push(self, force_N: float, duration_s: float) -> None:
         """A raised-cosine force pulse of peak ``force_N`` on the tip, starting now."""
@@ -130,6 +118,10 @@ class SimulatedRig:
                 if not hasattr(self.faults, key):
                     raise ValueError(f"unknown fault {key!r}")
                 setattr(self.faults, key, value)
+            f, F = self.faults, self._sensors.F
+            F[sensors.F_TC_OPEN], F[sensors.F_TC_DROPOUT] = float(f.tc_open), f.tc_dropout_prob
+            F[sensors.F_CAM_LOST] = float(f.camera_lost)
+            F[sensors.F_I_STUCK] = math.nan if f.current_stuck_A is None else f.current_stuck_A
             return self.faults
 
     @property
@@ -159,61 +151,22 @@ class SimulatedRig:
             self._pads = self._pads[self._pads[:, 0] + self._pads[:, 3] >= t]
 
     def _advance(self, t_end: float) -> None:
-        """Step the physics up to ``t_end`` in ``physics_dt_s`` steps; sensors sample at the first
-        step end at or after each of their due times."""
+        """Step the physics up to ``t_end`` in ``physics_dt_s`` steps (the last one shorter if need be);
+        each sensor samples at the first step end at or after each of its due times."""
         dt = self.p.physics_dt_s
         span = t_end - self._t
         if span <= 1e-12:
             return
         n_full = int(span / dt + 1e-9)
         dt_last = span - n_full * dt
-        if dt_last < 1e-12:
-            dt_last = 0.0
-        n = n_full + (dt_last > 0.0)
-        if n > len(self._trace):
-            self._trace = np.zeros((2 * n, physics.N_TR))
-        self._drop_finished_loads(self._t)
-        t0 = self._t
-        physics.advance(self._state.S, self._K, self._voltage, dt, n_full, dt_last, self.T_amb_C, self._theta_c(),
-                        self.plate_mm is not None, t0, self._pulses, self._pads, self._trace)
+        if len(self._pulses) or len(self._pads):
+            self._drop_finished_loads(self._t)
+        X = self._X
+        X[0], X[1], X[2], X[3] = self._voltage, dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C
+        X[4], X[5], X[6] = self._theta_c(), self.plate_mm is not None, self._t
+        b, noise = self._sensors, self.noise
+        if noise.cursor[0] > noise.LOW or noise.cursor[1] > noise.LOW:
+            noise.ensure()
+        sensors.advance_sampled(self._state.S, self._K, X, n_full, self._pulses, self._pads, b.next_t, b.period,
+                                b.C, b.F, b.O, b.pipe, b.meta, noise.normals, noise.uniforms, noise.cursor)
         self._t = t_end
-        rows = None
-        for sensor, sample in self._samplers:
-            if sensor.next_t > t_end + 1e-12:
-                continue                      # not due in this span
-            if rows is None:
-                rows = self._trace[:n].tolist()
-            # the camera keeps every frame (latency pipeline); the others hold only their last value
-            for j in sensor.due_rows(t0, dt, n, t_end) if sensor is self._cam else (sensor.last_due_row(t0, dt, n, t_end),):
-                sample(t0 + min((j + 1) * dt, span), rows[j])
-
-    def _sample_psu(self, t: float, row: list[float]) -> None:
-        p, n = self.p, self.noise
-        V = self._voltage * self._V_gain + self._V_offset + n.normal(p.V_noise_V)
-        i = self._voltage / row[physics.TR_R_TOTAL] * self._i_gain + self._i_offset + n.normal(p.i_noise_A)
-        if self.faults.current_stuck_A is not None:
-            i = self.faults.current_stuck_A
-        self._V_read = quantise(V if V > 0.0 else 0.0, p.V_resolution_V)
-        self._i_read = quantise(i if i > 0.0 else 0.0, p.i_resolution_A)
-        self._psu.take(t, None)
-
-    def _sample_tc(self, t: float, row: list[float]) -> None:
-        p, n = self.p, self.noise
-        lost = self.faults.tc_open or n.chance(self.faults.tc_dropout_prob)
-        self._tc.take(t, None if lost else quantise(row[physics.TR_TTC] + self._tc_bias + n.normal(p.tc_noise_C),
-                                                    p.tc_resolution_C))
-
-    def _sample_cam(self, t: float, row: list[float]) -> None:
-        p, n = self.p, self.noise
-        if self.faults.camera_lost:
-            self._cam.take(t, None)
-        elif n.chance(p.cam_drop_prob):
-            self._cam.skip(t)                 # frame lost: the last value holds
-        else:
-            theta = math.degrees(row[physics.TR_THETA]) + n.normal(p.cam_noise_deg)
-            if n.chance(p.cam_outlier_prob):
-                theta += p.cam_outlier_deg * (1 if n.chance(0.5) else -1)
-            self._cam.take(t, theta)
-
-    def _sample_plate(self, t: float, row: list[float]) -> None:
-        self._plate.take(t, row[physics.TR_FORCE] + self.noise.normal(self.p.plate_noise_N))

@@ -1,99 +1,185 @@
-"""Sensor models of the simulated rig: each samples at its own rate, adds noise, holds its value."""
+"""Sensor models of the simulated rig (SIMULATOR.md section 6): each samples at its own rate, adds
+noise and quantisation, and holds its value; the camera's frames reach the reader after a latency.
+
+Sampling happens inside the compiled advance (:func:`advance_sampled`): after every physics step,
+each sensor that is due takes its value from the state at that step end. The sensors' state lives
+in a few small arrays owned by :class:`SensorBank`; noise comes from seeded blocks drawn ahead by
+:class:`Noise`, so a run is a pure function of the seed.
+"""
 
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
+
+from ...jit import njit
+from . import physics
+from .params import SimParams
+
+PSU, TC, CAM, PLATE = range(4)
+
+# constants C[...] (from SimParams)
+(C_V_NOISE, C_V_RES, C_I_NOISE, C_I_RES, C_TC_NOISE, C_TC_RES, C_CAM_NOISE, C_CAM_LATENCY, C_CAM_DROP,
+ C_CAM_OUTLIER_P, C_CAM_OUTLIER_DEG, C_PLATE_NOISE, N_C) = range(13)
+# session calibration and faults F[...] (mutable; NaN current_stuck = not stuck)
+(F_V_GAIN, F_V_OFFSET, F_I_GAIN, F_I_OFFSET, F_TC_BIAS, F_TC_OPEN, F_TC_DROPOUT, F_CAM_LOST, F_I_STUCK,
+ F_NOISE_ON, N_F) = range(11)
+# what a read sees O[...]; NaN = nothing usable
+O_V, O_I, O_T, O_THETA, O_F, N_O = range(6)
+PIPE = 32          # camera frames in flight (latency / frame period, with room to spare)
 
 
 def quantise(x: float, step: float) -> float:
     return round(round(x / step) * step, 9)
 
 
-
-class SampledSensor:
-    """A sensor that takes a new value every ``1/rate_hz`` and holds it in between.
-
-    ``latency_s`` delays the value it reports (a camera's processing pipeline).
-    """
-
-    def __init__(self, rate_hz: float, latency_s: float = 0.0) -> None:
-        self.period = 1.0 / rate_hz
-        self.latency = latency_s
-        self.next_t = 0.0
-        self.value: float | None = None
-        self._pipeline: deque[tuple[float, float | None]] = deque()
-
-    def due(self, t: float) -> bool:
-        return t + 1e-12 >= self.next_t
-
-    def due_rows(self, t0: float, dt: float, n: int, t_end: float) -> list[int]:
-        """Indices of the physics steps (ending at ``t0 + (j+1) dt``) at which this sensor is due
-        up to ``t_end``: the first step end at or after each due time, each index once."""
-        rows: list[int] = []
-        d = self.next_t
-        while d <= t_end + 1e-12:
-            j = min(n - 1, max(0, math.ceil((d - t0) / dt - 1e-9) - 1))
-            if not rows or rows[-1] != j:
-                rows.append(j)
-            d += self.period
-        return rows
-
-    def last_due_row(self, t0: float, dt: float, n: int, t_end: float) -> int:
-        """The step index of the last due time up to ``t_end`` (the sensor is due at least once)."""
-        d = self.next_t + self.period * math.floor((t_end + 1e-12 - self.next_t) / self.period)
-        return min(n - 1, max(0, math.ceil((d - t0) / dt - 1e-9) - 1))
-
-    def skip(self, t: float) -> None:
-        """A measurement due at ``t`` was lost: the last value holds."""
-        self.next_t += self.period * max(1, math.floor((t - self.next_t) / self.period) + 1)
-
-    def take(self, t: float, value: float | None) -> None:
-        """Record a measurement made at ``t`` (it becomes visible after the latency)."""
-        self.next_t += self.period * max(1, math.floor((t - self.next_t) / self.period) + 1)
-        if self.latency <= 0:
-            self.value = value
-        else:
-            self._pipeline.append((t + self.latency, value))
-
-    def visible(self, t: float) -> float | None:
-        while self._pipeline and self._pipeline[0][0] <= t + 1e-12:
-            self.value = self._pipeline.popleft()[1]
-        return self.value
+@njit
+def _quantise(x: float, step: float) -> float:
+    return np.round(np.round(x / step) * step, 9)
 
 
 class Noise:
     """Seeded noise source; ``enabled=False`` makes every sensor ideal (still quantised).
 
-    Draws come from blocks generated ahead (one numpy call per 8192 draws), which keeps the
-    per-sample cost low in batch simulation; the sequence is still a pure function of the seed.
+    Draws come from blocks generated ahead (one numpy call per 8192 draws); the compiled sensors
+    and the Python side share the blocks through a cursor, so the sequence is a function of the seed.
     """
 
     BLOCK = 8192
+    RESERVE = 1024     # draws left before a compiled advance; more than one advance can use
+    LOW = BLOCK - RESERVE
 
     def __init__(self, seed: int | None) -> None:
         self.rng = np.random.default_rng(seed)
         self.enabled = True
-        self._normals: list[float] = []
-        self._uniforms: list[float] = []
+        self.normals = self.rng.standard_normal(self.BLOCK)
+        self.uniforms = self.rng.random(self.BLOCK)
+        self.cursor = np.zeros(2, dtype=np.int64)      # next normal, next uniform
 
-    def _normal(self) -> float:
-        if not self._normals:
-            self._normals = self.rng.standard_normal(self.BLOCK).tolist()
-        return self._normals.pop()
-
-    def _uniform(self) -> float:
-        if not self._uniforms:
-            self._uniforms = self.rng.random(self.BLOCK).tolist()
-        return self._uniforms.pop()
-
-    def normal(self, sigma: float) -> float:
-        return sigma * self._normal() if self.enabled and sigma > 0 else 0.0
+    def ensure(self) -> None:
+        if self.cursor[0] > self.BLOCK - self.RESERVE:
+            self.normals = self.rng.standard_normal(self.BLOCK)
+            self.cursor[0] = 0
+        if self.cursor[1] > self.BLOCK - self.RESERVE:
+            self.uniforms = self.rng.random(self.BLOCK)
+            self.cursor[1] = 0
 
     def uniform(self, lo: float, hi: float) -> float:
-        return lo + (hi - lo) * self._uniform()
+        self.ensure()
+        u = float(self.uniforms[self.cursor[1]])
+        self.cursor[1] += 1
+        return lo + (hi - lo) * u
 
-    def chance(self, p: float) -> bool:
-        return self.enabled and p > 0 and self._uniform() < p
+
+@njit
+def _normal(sigma, F, normals, cursor) -> float:
+    if F[F_NOISE_ON] == 0.0 or sigma <= 0.0:
+        return 0.0
+    x = normals[cursor[0]]
+    cursor[0] += 1
+    return sigma * x
+
+
+@njit
+def _chance(p, F, uniforms, cursor) -> bool:
+    if F[F_NOISE_ON] == 0.0 or p <= 0.0:
+        return False
+    u = uniforms[cursor[1]]
+    cursor[1] += 1
+    return u < p
+
+
+@njit
+def _take(next_t, period, k, t) -> None:
+    """Schedule sensor ``k``'s next sample after one taken at ``t`` (skipping missed periods)."""
+    next_t[k] += period[k] * max(1.0, math.floor((t - next_t[k]) / period[k]) + 1.0)
+
+
+@njit
+def _sample_due(t, V, S, K, next_t, period, C, F, O, pipe, meta, normals, uniforms, cursor) -> None:
+    if t + 1e-12 >= next_t[PSU]:
+        Vr = V * F[F_V_GAIN] + F[F_V_OFFSET] + _normal(C[C_V_NOISE], F, normals, cursor)
+        i = V / (S[physics.S_RWIRE] + K[physics.K_RLEAD]) * F[F_I_GAIN] + F[F_I_OFFSET] \
+            + _normal(C[C_I_NOISE], F, normals, cursor)
+        if not math.isnan(F[F_I_STUCK]):
+            i = F[F_I_STUCK]
+        O[O_V] = _quantise(max(Vr, 0.0), C[C_V_RES])
+        O[O_I] = _quantise(max(i, 0.0), C[C_I_RES])
+        _take(next_t, period, PSU, t)
+    if t + 1e-12 >= next_t[TC]:
+        lost = F[F_TC_OPEN] != 0.0 or _chance(F[F_TC_DROPOUT], F, uniforms, cursor)
+        O[O_T] = np.nan if lost else _quantise(S[physics.S_TTC] + F[F_TC_BIAS] + _normal(C[C_TC_NOISE], F, normals, cursor),
+                                               C[C_TC_RES])
+        _take(next_t, period, TC, t)
+    if t + 1e-12 >= next_t[CAM]:
+        if F[F_CAM_LOST] != 0.0:
+            _push_frame(pipe, meta, t + C[C_CAM_LATENCY], np.nan)
+        elif not _chance(C[C_CAM_DROP], F, uniforms, cursor):
+            theta = math.degrees(S[physics.S_THETA]) + _normal(C[C_CAM_NOISE], F, normals, cursor)
+            if _chance(C[C_CAM_OUTLIER_P], F, uniforms, cursor):
+                theta += C[C_CAM_OUTLIER_DEG] * (1.0 if _chance(0.5, F, uniforms, cursor) else -1.0)
+            _push_frame(pipe, meta, t + C[C_CAM_LATENCY], theta)
+        # a dropped frame pushes nothing: the last value holds
+        _take(next_t, period, CAM, t)
+    if t + 1e-12 >= next_t[PLATE]:
+        O[O_F] = S[physics.S_FPLATE] + S[physics.S_TIP] + _normal(C[C_PLATE_NOISE], F, normals, cursor)
+        _take(next_t, period, PLATE, t)
+
+
+@njit
+def _push_frame(pipe, meta, visible_t, value) -> None:
+    j = (meta[0] + meta[1]) % PIPE
+    pipe[j, 0], pipe[j, 1] = visible_t, value
+    if meta[1] < PIPE:
+        meta[1] += 1
+    else:
+        meta[0] = (meta[0] + 1) % PIPE          # full: the oldest frame is overwritten
+
+
+@njit
+def advance_sampled(S, K, X, n_full, pulses, pads, next_t, period, C, F, O, pipe, meta, normals, uniforms,
+                    cursor) -> None:
+    """Physics steps (``X`` = V, dt, dt_last, T_amb, theta_c, plate, t0), each followed by the sensors
+    that are due at its end; then the camera frames whose latency has passed become visible."""
+    V, dt, dt_last, T_amb, theta_c, plate, t0 = X[0], X[1], X[2], X[3], X[4], X[5] != 0.0, X[6]
+    n = n_full + (1 if dt_last > 0.0 else 0)
+    t = t0
+    for j in range(n):
+        h = dt if j < n_full else dt_last
+        t = t0 + j * dt + h
+        physics.step(S, K, V, h, T_amb, theta_c, plate, t, pulses, pads)
+        _sample_due(t, V, S, K, next_t, period, C, F, O, pipe, meta, normals, uniforms, cursor)
+    while meta[1] > 0 and pipe[meta[0], 0] <= t + 1e-12:
+        O[O_THETA] = pipe[meta[0], 1]
+        meta[0] = (meta[0] + 1) % PIPE
+        meta[1] -= 1
+
+
+class SensorBank:
+    """The four sensors' schedules, calibration, faults and last values, as the compiled code reads them."""
+
+    def __init__(self, p: SimParams, noise: Noise) -> None:
+        self.period = np.array([1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz, 1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz])
+        self.next_t = np.zeros(4)
+        self.C = np.zeros(N_C)
+        self.C[[C_V_NOISE, C_V_RES, C_I_NOISE, C_I_RES, C_TC_NOISE, C_TC_RES, C_CAM_NOISE, C_CAM_LATENCY, C_CAM_DROP,
+                C_CAM_OUTLIER_P, C_CAM_OUTLIER_DEG, C_PLATE_NOISE]] = (
+            p.V_noise_V, p.V_resolution_V, p.i_noise_A, p.i_resolution_A, p.tc_noise_C, p.tc_resolution_C,
+            p.cam_noise_deg, p.cam_latency_s, p.cam_drop_prob, p.cam_outlier_prob, p.cam_outlier_deg, p.plate_noise_N)
+        self.F = np.zeros(N_F)
+        # per-session calibration errors, drawn once like a real instrument's
+        self.F[F_TC_BIAS] = noise.uniform(-p.tc_bias_C, p.tc_bias_C)
+        self.F[F_I_GAIN] = 1.0 + noise.uniform(-p.i_gain_err, p.i_gain_err)
+        self.F[F_I_OFFSET] = noise.uniform(-p.i_offset_err_A, p.i_offset_err_A)
+        self.F[F_V_GAIN] = 1.0 + noise.uniform(-p.V_gain_err, p.V_gain_err)
+        self.F[F_V_OFFSET] = noise.uniform(-p.V_offset_err_V, p.V_offset_err_V)
+        self.F[F_I_STUCK] = np.nan
+        self.F[F_NOISE_ON] = 1.0
+        self.O = np.full(N_O, np.nan)
+        self.pipe = np.zeros((PIPE, 2))
+        self.meta = np.zeros(2, dtype=np.int64)      # head, count
+
+    def reading_values(self) -> list[float | None]:
+        """V, i, T, theta, F as a read sees them (None for nothing usable)."""
+        return [None if v != v else v for v in self.O.tolist()]

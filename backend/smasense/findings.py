@@ -1,0 +1,184 @@
+"""The paper's claims, each checked against the simulator's numbers with a stated rule.
+
+``smasense reproduce`` gathers the numbers (a slow free heating/cooling cycle, the 16-run plate
+campaign, the T_max sweep, Tables I and II) and calls the functions here; each returns a
+:class:`Finding` with the claim, the paper's value, the simulator's value, the rule and the verdict.
+Nothing here knows the paper's numbers except to print them beside ours: the rules are about the
+shape of the physics (an ordering, a ratio, a knee), not about matching a value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .estimation.beam import f_sma_from_theta_deg
+
+
+@dataclass
+class Finding:
+    claim: str
+    paper: str
+    simulated: dict
+    rule: str
+    reproduced: bool
+    note: str = ""
+
+    def public(self) -> dict:
+        return asdict(self) | {"verdict": "reproduced" if self.reproduced else "not reproduced"}
+
+
+@dataclass
+class Cycle:
+    """A slow free heating/cooling cycle as the controller sees it (sensor columns, aligned)."""
+
+    t: np.ndarray
+    T: np.ndarray
+    R: np.ndarray
+    F_sma: np.ndarray
+    heating: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.heating = self.t <= self.t[np.nanargmax(self.T)]
+
+    @classmethod
+    def from_samples(cls, samples: list[dict], smooth_s: float = 1.0) -> "Cycle":
+        col = lambda c: np.array([np.nan if s[c] is None else s[c] for s in samples], dtype=float)
+        t = col("t")
+        n = max(1, int(round(smooth_s / np.median(np.diff(t)))))
+        smooth = lambda x: _moving(x, n, np.nanmean)
+        theta = _moving(col("theta"), n, np.nanmedian)          # the median drops outlier frames
+        return cls(t, smooth(col("T")), smooth(col("R")), f_sma_from_theta_deg(np.nan_to_num(theta)))
+
+
+def _moving(x: np.ndarray, n: int, stat) -> np.ndarray:
+    """Causal moving statistic over ``n`` samples (NaN-aware)."""
+    padded = np.concatenate([np.full(n - 1, x[0]), x])
+    return stat(np.lib.stride_tricks.sliding_window_view(padded, n), axis=1)
+
+
+def loop_area(x: np.ndarray, y: np.ndarray) -> float:
+    """Area of the closed path (x, y) after scaling both to [0, 1] (shoelace formula)."""
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    x = (x - x.min()) / np.ptp(x)
+    y = (y - y.min()) / np.ptp(y)
+    return float(0.5 * abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+
+
+def resistance_knee_C(c: Cycle, fraction: float = 0.95) -> float:
+    """Thermocouple reading on heating at which ``fraction`` of the drop of R is complete."""
+    R, T = c.R[c.heating], c.T[c.heating]
+    k_peak = int(np.nanargmax(R))
+    drop = R[k_peak] - np.nanmin(R[k_peak:])
+    return float(T[k_peak + np.flatnonzero(R[k_peak:] < R[k_peak] - fraction * drop)[0]])
+
+
+def _at(c: Cycle, col: np.ndarray, T0: float, width: float = 1.0) -> float:
+    m = c.heating & (np.abs(c.T - T0) < width)
+    return float(np.nanmean(col[m])) if m.any() else float("nan")
+
+
+def deconfliction(c: Cycle, knee_C: float) -> Finding:
+    cold = c.T < knee_C
+    ratio = loop_area(c.T[cold], c.F_sma[cold]) / loop_area(c.R[cold], c.F_sma[cold])
+    return Finding(
+        claim="resistance de-conflicts the temperature hysteresis below the knee",
+        paper="R-F is nearly single-valued while T-F shows a wide heating/cooling loop below about 90 degC",
+        simulated={"loop_area_ratio_T_over_R": round(ratio, 2), "below_C": round(knee_C, 1)},
+        rule="normalised loop area of T-F_sma at least 3x that of R-F_sma, thermocouple below the knee",
+        reproduced=bool(ratio >= 3.0))
+
+
+def saturation(c: Cycle, knee_C: float) -> Finding:
+    band = _at(c, c.R, knee_C - 10) - _at(c, c.R, knee_C)
+    above = abs(_at(c, c.R, knee_C + 20) - _at(c, c.R, knee_C))
+    dF = _at(c, c.F_sma, knee_C + 20) - _at(c, c.F_sma, knee_C)
+    return Finding(
+        claim="R saturates above the knee while the force still rises",
+        paper="resistance saturates around the 90 degC transition; temperature keeps informing the force",
+        simulated={"knee_C": round(knee_C, 1), "R_drop_in_band_ohm": round(band, 4),
+                   "R_change_knee_to_knee_plus_20_ohm": round(above, 4), "F_sma_rise_N": round(dF, 3)},
+        rule="over the 20 degC above the knee R changes by < 10 % of its drop through the band, "
+             "while F_sma rises by > 0.5 N",
+        reproduced=bool(above < 0.1 * band and dF > 0.5))
+
+
+def campaign_contact(rows: list[dict], min_minutes: float = 2.0) -> list[Finding]:
+    """``rows``: per run ``plate_mm``, ``T_max``, ``contact_min`` (F_ext > 10 mN), ``duration_min``."""
+    def cell(p, t):
+        return next((r for r in rows if r["plate_mm"] == p and r["T_max"] == t), None)
+
+    hot = {f"{r['plate_mm']:g} mm @ {r['T_max']:g} C": round(r["contact_min"], 1) for r in rows if r["T_max"] >= 100}
+    cool = {f"{p:g} mm @ 85 C": round(cell(p, 85.0)["contact_min"], 1) for p in (20.0, 30.0) if cell(p, 85.0)}
+    return [
+        Finding(claim="the campaign reaches every plate at T_max 100-130 degC",
+                paper="contact at every plate distance 20-50 mm (the contact dataset)",
+                simulated={"contact_minutes": hot}, rule=f"each run has >= {min_minutes:g} min of F_ext > 10 mN",
+                reproduced=bool(hot) and all(v >= min_minutes for v in hot.values())),
+        Finding(claim="the 20 and 30 mm plates are reached at T_max 85 degC",
+                paper="contact at the near plates even at the lowest T_max",
+                simulated={"contact_minutes": cool}, rule=f"each run has >= {min_minutes:g} min of F_ext > 10 mN",
+                reproduced=bool(cool) and all(v >= min_minutes for v in cool.values()),
+                note="at T_max 85 degC the wire sits near 92 degC, 30 % into its transformation; the coil then "
+                     "makes about 0.5 N, less than the 0.79-1.19 N the near plates need (SIMULATOR.md 9.1). "
+                     "The defaults (A_s/A_f 88/98 degC, C = 10.3 MPa/degC) are left as sourced."),
+    ]
+
+
+def operating_limit(sweep: dict, knee_C: float) -> Finding:
+    rows = [r for r in sweep["sweep"] if r.get("ratio_R_over_T") is not None]
+    below = [r["ratio_R_over_T"] for r in rows if r["T_max"] <= knee_C - 3]
+    above = [r["ratio_R_over_T"] for r in rows if r["T_max"] >= knee_C + 10]
+    limit = sweep["limit_T_max"]
+    ok = (bool(below) and all(0.8 <= x <= 1.25 for x in below) and bool(above) and all(x >= 1.5 for x in above)
+          and limit is not None and abs(limit - knee_C) <= 10.0)
+    return Finding(
+        claim="an operating limit emerges near the resistance knee",
+        paper="{R,theta} and {T,theta} err alike up to T_max = 90 degC, then {R,theta} errs more",
+        simulated={"limit_T_max_C": limit, "knee_C": round(knee_C, 1),
+                   "ratio_range_below": [round(min(below), 3), round(max(below), 3)] if below else None,
+                   "ratio_min_above": round(min(above), 3) if above else None},
+        rule="ratio MAE{R,theta}/MAE{T,theta} in [0.8, 1.25] for T_max <= knee - 3 degC, >= 1.5 for T_max >= "
+             f"knee + 10 degC, and the sweep's limit ({sweep['rule']}) within 10 degC of the knee",
+        reproduced=bool(ok))
+
+
+TABLE1_NOTE = ("The paper's Table I prints {T,theta} 0.0620 N against {R,theta} 0.0250 N, the opposite order. Its "
+               "text, the Fig. 5 caption, Fig. 6 and Table II all say resistance adds little and does worse than "
+               "temperature above the limit, so the Table I headers look swapped (SIMULATOR.md 9, phenomenon 16). "
+               "The simulator's ordering follows the text.")
+
+
+def signal_ordering(mae: dict[str, float]) -> Finding:
+    rtt, rt, tt = mae["R,T,theta"], mae["R,theta"], mae["T,theta"]
+    return Finding(
+        claim="Table I ordering: {R,T,theta} about as good as {T,theta}; {R,theta} clearly worse",
+        paper="text: R adds little over T; Table I as printed: {R,T,theta} 0.0247, {R,theta} 0.0250, {T,theta} 0.0620 N",
+        simulated={"mae_N": {k: round(v, 5) for k, v in mae.items()}, "R_theta_over_T_theta": round(rt / tt, 2)},
+        rule="MAE{R,T,theta} <= 1.25 MAE{T,theta} and MAE{R,theta} >= 1.25 MAE{T,theta} (contiguous 3-fold CV)",
+        reproduced=bool(rtt <= 1.25 * tt and rt >= 1.25 * tt), note=TABLE1_NOTE)
+
+
+def recall_gap(rows: list[dict], T_max: float) -> Finding:
+    """``rows``: signals, F_thresh_N, precision, recall, n_contact at the paper's thresholds."""
+    by = {(r["signals"], r["F_thresh_N"]): r for r in rows}
+    thresholds = sorted({r["F_thresh_N"] for r in rows})
+    checks = []
+    for thr in thresholds:
+        t, r = by.get(("T,theta", thr)), by.get(("R,theta", thr))
+        if t and r and t["n_contact"] > 0:
+            checks.append(t["recall"] > r["recall"] and abs(t["precision"] - r["precision"]) <= 15.0
+                          and t["precision"] > 0)
+        else:
+            checks.append(False)
+    return Finding(
+        claim="Table II: below the limit {T,theta} recalls more contacts than {R,theta} at similar precision",
+        paper="at T_max 90 degC, 0.04 N: recall 60.7 vs 42.9 %; 0.08 N: 54.9 vs 31.4 %; precision within 3 points",
+        simulated={"T_max_C": T_max, "rows": rows},
+        rule="at each of the paper's thresholds (ground truth F_ext > F_thresh, out-of-fold predictions): "
+             "recall{T,theta} > recall{R,theta}, |precision difference| <= 15 points, precision > 0",
+        reproduced=bool(checks) and all(checks),
+        note="the simulated plate forces are small (about 0.035 x the coil's excess force, SIMULATOR.md 3), "
+             "so below 90 degC few samples exceed 0.04 N and none 0.08 N")
