@@ -9,6 +9,7 @@ shape of the physics (an ordering, a ratio, a knee), not about matching a value.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -55,7 +56,9 @@ class Cycle:
 def _moving(x: np.ndarray, n: int, stat) -> np.ndarray:
     """Causal moving statistic over ``n`` samples (NaN-aware)."""
     padded = np.concatenate([np.full(n - 1, x[0]), x])
-    return stat(np.lib.stride_tricks.sliding_window_view(padded, n), axis=1)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)        # all-NaN windows (sensor gaps) give NaN
+        return stat(np.lib.stride_tricks.sliding_window_view(padded, n), axis=1)
 
 
 def loop_area(x: np.ndarray, y: np.ndarray) -> float:

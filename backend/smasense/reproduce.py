@@ -96,6 +96,26 @@ def _in_parallel(fn, jobs: list, workers: int) -> list:
         return list(pool.map(fn, jobs))
 
 
+PLATES_MM, T_MAXES_C = (20.0, 30.0, 40.0, 50.0), (85.0, 100.0, 115.0, 130.0)
+
+
+def run_campaign(storage: Storage, thermal_model, sim_params: SimParams, *, minutes: float, seed: int = 0,
+                 workers: int = 1) -> tuple[list[int], list[list]]:
+    """The paper's 16-run plate campaign (plates x T_max), stored; per run: plate, T_max, max T,
+    theta p99, minutes of contact (F_ext > 10 mN) and max F_ext."""
+    cells = [BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * minutes, hold_s=30.0, seed=seed + 4 * i + j)
+             for i, plate in enumerate(PLATES_MM) for j, T_max in enumerate(T_MAXES_C)]
+    jobs = [(p.model_dump(), seed + 100 + k, thermal_model, sim_params) for k, p in enumerate(cells)]
+    ids, rows = [], []
+    for p, samples in zip(cells, _in_parallel(_babble, jobs, workers)):
+        ids.append(_store(storage, samples, p.model_dump(mode="json")))
+        col = lambda c: np.array([s[c] for s in samples if s[c] is not None], dtype=float)
+        T, th, F = col("T"), col("theta"), col("F_ext")
+        rows.append([p.plate_mm, p.T_max, float(T.max()), float(np.percentile(th, 99)),
+                     float(np.mean(F > 0.01)) * minutes, float(F.max())])
+    return ids, rows
+
+
 def _store(storage: Storage, samples: list[dict], params: dict, kind: str = "babbling") -> int:
     return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb"})["id"]
 
@@ -163,20 +183,7 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
 
     # 3. the 16-run contact campaign ---------------------------------------------------------------
     say(f"contact campaign: 16 runs x {minutes:g} min")
-    cells = [BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * minutes, hold_s=30.0, seed=seed + 4 * i + j)
-             for i, plate in enumerate((20.0, 30.0, 40.0, 50.0)) for j, T_max in enumerate((85.0, 100.0, 115.0, 130.0))]
-    runs = _in_parallel(_babble, [(p.model_dump(), seed + 100 + k, tm, sim_params) for k, p in enumerate(cells)], workers)
-    campaign_ids = [_store(storage, s, p.model_dump(mode="json")) for p, s in zip(cells, runs)]
-    del runs
-    runs_rows = []
-    for rid in campaign_ids:
-        run = storage.get_run(rid)
-        rows_ = storage.samples(rid)
-        T = np.array([r["T"] for r in rows_ if r["T"] is not None])
-        th = np.array([r["theta"] for r in rows_ if r["theta"] is not None])
-        F = np.array([r["F_ext"] for r in rows_ if r["F_ext"] is not None])
-        runs_rows.append([run["params"]["plate_mm"], run["params"]["T_max"], float(T.max()), float(np.percentile(th, 99)),
-                          float(np.mean(F > 0.01)) * minutes, float(F.max())])
+    campaign_ids, runs_rows = run_campaign(storage, tm, sim_params, minutes=minutes, seed=seed, workers=workers)
     rep.table("campaign", "The 16-run contact campaign as simulated (what each run reached)",
               ["plate (mm)", "T_max (degC)", "max T (degC)", "theta p99 (deg)", "contact (min, F_ext > 10 mN)",
                "max F_ext (N)"], runs_rows)

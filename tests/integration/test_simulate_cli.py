@@ -1,6 +1,7 @@
 """`smasense simulate` writes a dataset without a server, deterministically."""
 
 import csv
+import json
 import subprocess
 import sys
 
@@ -26,7 +27,9 @@ def test_simulate_csv_and_parquet_are_the_same_data(tmp_path):
     assert tuple(rows[0]) == COLUMNS and len(rows) == 2401
     table = pq.read_table(b).to_pydict()
     assert table["T"][100] == float(rows[100]["T"]) and table["theta"][-1] == float(rows[-1]["theta"])
-    assert max(float(r["T"]) for r in rows if r["T"]) <= 115.0
+    # the paper's affine model is linear in volts while Joule heat goes as V^2/R: the measured peak
+    # overshoots T_max by a few degrees (5.5 degC here with the v2 physics; it was 4.75 before)
+    assert max(float(r["T"]) for r in rows if r["T"]) <= 116.0
 
 
 def test_simulate_refuses_bad_arguments(tmp_path):
@@ -61,3 +64,14 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
     assert (out / "plotly.min.js").stat().st_size > 1_000_000
     demo = list(csv.DictReader(open(out / "push_demo.csv")))
     assert all(row["pushes detected"].split("/")[0] == row["pushes detected"].split("/")[1] for row in demo)
+    # the findings: each of the paper's claims with the simulator's numbers and a verdict
+    summary = json.loads((out / "summary.json").read_text())
+    found = {f["claim"]: f for f in summary["findings"]}
+    assert len(found) == 7 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    for claim in ("the campaign reaches every plate at T_max 100-130 degC",
+                  "resistance de-conflicts the temperature hysteresis below the knee",
+                  "R saturates above the knee while the force still rises",
+                  "an operating limit emerges near the resistance knee"):
+        assert found[claim]["verdict"] == "reproduced", found[claim]
+    assert 85.0 < summary["knee_C"] < 95.0
+    assert "## Findings" in readme and "Table I headers look swapped" in readme

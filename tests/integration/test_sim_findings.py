@@ -1,0 +1,77 @@
+"""SIMULATOR.md section 9, phenomena 14-17: what the corrected simulator shows over the paper's campaign.
+
+Each runs the 16-run plate campaign (5 simulated minutes a run) and checks the claim with the rule
+``smasense reproduce`` states for it (smasense.findings). Where a tolerance alone would not prove
+the two-population coil is needed, the same check runs on the single-population coil and must fail.
+"""
+
+import pytest
+
+from smasense import findings
+from smasense.models import Registry, operating_limit
+from smasense.reproduce import run_campaign, table2_at
+from smasense.rig.sim import SimParams
+from smasense.simulate import calibrate_thermal, new_sim_rig
+from smasense.storage import Storage
+
+
+def campaign(tmp_path_factory, **params):
+    sim_params = SimParams(**params)
+    storage = Storage(f"sqlite:///{tmp_path_factory.mktemp('campaign') / 'c.db'}")
+    fit, _ = calibrate_thermal(new_sim_rig(900, params=sim_params))
+    ids, rows = run_campaign(storage, fit.model, sim_params, minutes=5.0, workers=2)
+    return storage, ids, [{"plate_mm": r[0], "T_max": r[1], "contact_min": r[4]} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def two_population(tmp_path_factory):
+    return campaign(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def single_population(tmp_path_factory):
+    return campaign(tmp_path_factory, detwinned_fraction=1.0)
+
+
+def knee_C():
+    from smasense.simulate import TrianglePlan, run_plan
+
+    samples, _ = run_plan(new_sim_rig(700), TrianglePlan(duration_s=1200.0), rate_hz=20.0)
+    return findings.resistance_knee_C(findings.Cycle.from_samples(samples))
+
+
+def table1(storage, ids):
+    reg = Registry(storage)
+    return {",".join(i): reg.fit(kind="contact_force", run_ids=ids, inputs=i, degree=3, folds=3, shuffle=False,
+                                 T_max=None, regimes="none")["validation"]["mae_N"]
+            for i in (["R", "T", "theta"], ["R", "theta"], ["T", "theta"])}
+
+
+def test_14_the_campaign_reaches_every_plate_from_100C(two_population, single_population):
+    assert findings.campaign_contact(two_population[2])[0].reproduced
+    assert not findings.campaign_contact(single_population[2])[0].reproduced
+
+
+def test_15_the_operating_limit_emerges_near_the_knee(two_population):
+    # no single-population control here: that coil shows the limit too (measured: ratio 1.0 up to
+    # 90 degC, 2.2 from 100 degC), so the limit follows from the knee and the plates' delta_L, not
+    # from the two populations (docs/simulator.md)
+    knee = knee_C()
+    assert 85.0 < knee < 95.0
+    storage, ids, _ = two_population
+    sweep = operating_limit(storage, ids, T_max_from=60, T_max_to=130, step=5, shuffle=True)
+    assert findings.operating_limit(sweep, knee).reproduced, sweep["sweep"]
+
+
+def test_16_signal_ordering_follows_the_papers_text(two_population):
+    # the single-population coil orders them the same way (measured {R,T,theta} 0.014, {R,theta}
+    # 0.032, {T,theta} 0.021 N), so no control run: the ordering is the knee's, not the populations'
+    storage, ids, _ = two_population
+    assert findings.signal_ordering(table1(storage, ids)).reproduced
+
+
+@pytest.mark.xfail(strict=True, reason="SIMULATOR.md 9.17 is not reproduced: below 90 degC the simulated plate "
+                   "forces rarely exceed 0.04 N (docs/simulator.md, 'What the corrected simulator does not show')")
+def test_17_recall_gap_below_the_limit(two_population):
+    storage, ids, _ = two_population
+    assert findings.recall_gap(table2_at(storage, ids, T_max=90.0, thresholds=(0.04, 0.08)), 90.0).reproduced
