@@ -64,6 +64,17 @@ def _simulate(args: argparse.Namespace) -> int:
         def progress(t: float) -> None:
             bar.update(max(0.0, min(t, args.duration) - bar.n))
 
+        estimator = thermal_model = None
+        if args.db:
+            from .estimation.live import LiveEstimator
+            from .experiments import thermal_model_from_record
+            from .storage import Storage
+
+            storage = Storage(args.db)
+            estimator = LiveEstimator.from_active(storage.active_models())
+            record = storage.latest_thermal_model()
+            thermal_model = thermal_model_from_record(record) if record else None
+            storage.close()
         if args.kind == "babbling":
             try:
                 params = BabblingParams(T_max=args.t_max, plate_mm=args.plate_mm, duration_s=args.duration,
@@ -72,7 +83,7 @@ def _simulate(args: argparse.Namespace) -> int:
                 print(f"smasense simulate: {exc}", file=sys.stderr)
                 return 2
             samples, info = simulate_babbling(params, seed=args.seed, rate_hz=args.rate_hz, progress=progress,
-                                              sim_params=sim_params)
+                                              sim_params=sim_params, thermal_model=thermal_model, estimator=estimator)
         elif args.kind == "contact_test":
             from .simulate import simulate_press_test
 
@@ -172,6 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters")
     sim.add_argument("--physics-dt", type=float, default=None,
                      help="physics step, s (default 0.01; 0.05 is twice as fast and keeps the phenomena)")
+    sim.add_argument("--db", help="database URL: run its active estimator models in the loop and use its latest "
+                     "thermal model, as the server would (default: none, and a thermal model calibrated first)")
     sim.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
     sim.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
     sim.add_argument("--quiet", action="store_true")
