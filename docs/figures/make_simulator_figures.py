@@ -33,7 +33,7 @@ def run(rig, volts, seconds, events=None):
                      r.V_V / r.i_A if r.V_V and r.i_A else np.nan,
                      np.nan if r.theta_deg is None else r.theta_deg,
                      np.nan if r.F_ext_N is None else r.F_ext_N,
-                     s.T_w, s.T_tc, s.F_coil, s.R_wire, s.phase.xi, math.degrees(s.theta), volts(t)))
+                     s.T_w, s.T_tc, s.F_coil, s.R_wire, s.xi, math.degrees(s.theta), volts(t)))
         rig.apply(volts(t))
     names = ("t", "T", "R", "theta", "F_ext", "T_w", "T_tc", "F_coil", "R_wire", "xi", "theta_true", "u")
     a = np.array(rows)
