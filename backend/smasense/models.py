@@ -43,14 +43,14 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
     blocks, runs, ts, dropped = [], [], [], 0
     for rid in run_ids:
         run = storage.get_run(rid)                      # RunNotFound -> 404
-        rows = storage.samples(rid)
-        if not rows:
+        arrays = storage.sample_arrays(rid)
+        if not len(arrays["t"]):
             raise ParamError("run_ids", f"run {rid} has no samples")
-        missing = [c for c in cols if all(r.get(c) is None for r in rows)]
+        missing = [c for c in cols if not np.isfinite(arrays[c]).any()]
         if missing:
             raise ParamError("run_ids", f"run {rid} ({run['kind']}) has no {', '.join(missing)} column data")
-        a = np.array([[np.nan if r.get(c) is None else r[c] for c in cols] for r in rows], dtype=float)
-        t = np.array([r["t"] for r in rows], dtype=float)
+        a = np.column_stack([arrays[c] for c in cols])
+        t = arrays["t"]
         ok = np.all(np.isfinite(a), axis=1)
         if T_max is not None:
             ok &= a[:, cols.index("T")] <= T_max

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterable, Iterator
@@ -86,11 +87,15 @@ def run_to_dict(row: RunRow) -> dict:
 class Storage:
     """Runs and their samples. Thread-safe: each call opens its own short ORM session."""
 
+    ARRAY_CACHE_SAMPLES = 2_000_000     # ended runs' column arrays kept for analysis (16 B x 14 columns each)
+
     def __init__(self, url: str) -> None:
         self.url = url
         self.engine = make_engine(url)
         Base.metadata.create_all(self.engine)
         self._sessions = sessionmaker(self.engine, expire_on_commit=False)
+        self._arrays: dict[int, dict] = {}
+        self._arrays_lock = threading.Lock()
 
     def close(self) -> None:
         self.engine.dispose()
@@ -284,3 +289,27 @@ class Storage:
 
     def samples(self, run_id: int) -> list[Sample]:
         return list(self.iter_samples(run_id))
+
+    def sample_arrays(self, run_id: int) -> dict[str, "np.ndarray"]:
+        """A run's samples as one float array per column (NaN for missing), in time order.
+
+        The one rows-to-arrays path for analysis. Runs that have ended never change, so their
+        arrays are kept (up to ``ARRAY_CACHE_SAMPLES`` samples in all); a running run is read afresh.
+        """
+        import numpy as np
+
+        cached = self._arrays.get(run_id)
+        if cached is not None:
+            return cached
+        final = self.get_run(run_id)["status"] != "running"
+        cols = [SAMPLE_TABLE.c[c] for c in COLUMNS]
+        with self.engine.connect() as conn:
+            rows = conn.execute(select(*cols).where(SAMPLE_TABLE.c.run_id == run_id).order_by(SAMPLE_TABLE.c.idx)).all()
+        a = np.array(rows, dtype=float).reshape(len(rows), len(COLUMNS))   # None -> nan
+        arrays = {c: a[:, j] for j, c in enumerate(COLUMNS)}
+        if final:
+            with self._arrays_lock:
+                while self._arrays and sum(len(v["t"]) for v in self._arrays.values()) + len(a) > self.ARRAY_CACHE_SAMPLES:
+                    self._arrays.pop(next(iter(self._arrays)))
+                self._arrays[run_id] = arrays
+        return arrays
