@@ -148,3 +148,13 @@ def test_lead_resistance_is_counted_once():
     bare = SimulatedRig(SimParams(H_J_kg=0.0), seed=2, clock=SimClock(None))
     run_rig(bare, 1.5, 200)
     assert bare.truth.T_w > s.T_w + 10.0
+
+
+def test_null_faults_switch_off_and_the_rig_keeps_reading():
+    rig = SimulatedRig(seed=1, clock=SimClock(None))
+    rig.set_faults(tc_open=True, camera_lost=True)
+    assert run_rig(rig, 1.0, 1)[-1].T_C is None
+    f = rig.set_faults(tc_open=None, camera_lost=None, psu_disconnected=None, tc_dropout_prob=None)
+    assert (f.tc_open, f.camera_lost, f.psu_disconnected, f.tc_dropout_prob) == (False, False, False, 0.0)
+    last = run_rig(rig, 1.0, 1)[-1]
+    assert last.T_C is not None and last.theta_deg is not None

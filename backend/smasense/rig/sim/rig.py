@@ -117,6 +117,8 @@ class SimulatedRig:
             for key, value in changes.items():
                 if not hasattr(self.faults, key):
                     raise ValueError(f"unknown fault {key!r}")
+                if value is None and key != "current_stuck_A":     # null switches a fault off
+                    value = 0.0 if key == "tc_dropout_prob" else False
                 setattr(self.faults, key, value)
             f, F = self.faults, self._sensors.F
             F[sensors.F_TC_OPEN], F[sensors.F_TC_DROPOUT] = float(f.tc_open), f.tc_dropout_prob
