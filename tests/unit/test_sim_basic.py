@@ -158,3 +158,13 @@ def test_null_faults_switch_off_and_the_rig_keeps_reading():
     assert (f.tc_open, f.camera_lost, f.psu_disconnected, f.tc_dropout_prob) == (False, False, False, 0.0)
     last = run_rig(rig, 1.0, 1)[-1]
     assert last.T_C is not None and last.theta_deg is not None
+
+
+def test_noise_switched_off_on_the_noise_source_reaches_the_sensors():
+    rig = SimulatedRig(seed=4, clock=SimClock(None))
+    rig.noise.enabled = False
+    readings = run_rig(rig, 0.37, 30)[-200:]            # cold and settled: nothing physical changes
+    assert len({r.V_V for r in readings}) == 1 and len({r.theta_deg for r in readings}) == 1
+    assert len({r.F_ext_N for r in readings}) == 1
+    rig.set_scenario(noise=True)
+    assert len({r.F_ext_N for r in run_rig(rig, 0.37, 5)}) > 10

@@ -99,7 +99,6 @@ class SimulatedRig:
                 self.T_amb_C = T_amb_C
             if noise is not None:
                 self.noise.enabled = noise
-                self._sensors.F[sensors.F_NOISE_ON] = 1.0 if noise else 0.0
 
     def push(self, force_N: float, duration_s: float) -> None:
         """A raised-cosine force pulse of peak ``force_N`` on the tip, starting now."""
@@ -167,8 +166,7 @@ class SimulatedRig:
         X[0], X[1], X[2], X[3] = self._voltage, dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C
         X[4], X[5], X[6] = self._theta_c(), self.plate_mm is not None, self._t
         b, noise = self._sensors, self.noise
-        if noise.cursor[0] > noise.LOW or noise.cursor[1] > noise.LOW:
-            noise.ensure()
+        noise.ensure()
         sensors.advance_sampled(self._state.S, self._K, X, n_full, self._pulses, self._pads, b.next_t, b.period,
-                                b.C, b.F, b.O, b.pipe, b.meta, noise.normals, noise.uniforms, noise.cursor)
+                                b.C, b.F, b.O, b.pipe, b.meta, noise.normals, noise.uniforms, noise.state)
         self._t = t_end

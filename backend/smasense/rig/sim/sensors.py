@@ -24,14 +24,12 @@ PSU, TC, CAM, PLATE = range(4)
  C_CAM_OUTLIER_P, C_CAM_OUTLIER_DEG, C_PLATE_NOISE, N_C) = range(13)
 # session calibration and faults F[...] (mutable; NaN current_stuck = not stuck)
 (F_V_GAIN, F_V_OFFSET, F_I_GAIN, F_I_OFFSET, F_TC_BIAS, F_TC_OPEN, F_TC_DROPOUT, F_CAM_LOST, F_I_STUCK,
- F_NOISE_ON, N_F) = range(11)
+ N_F) = range(10)
+# the noise source's state (Noise.state[...]): next normal, next uniform, noise on (1) or off (0)
+N_NEXT_NORMAL, N_NEXT_UNIFORM, N_ON = range(3)
 # what a read sees O[...]; NaN = nothing usable
 O_V, O_I, O_T, O_THETA, O_F, N_O = range(6)
 PIPE = 32          # camera frames in flight (latency / frame period, with room to spare)
-
-
-def quantise(x: float, step: float) -> float:
-    return round(round(x / step) * step, 9)
 
 
 @njit
@@ -43,7 +41,8 @@ class Noise:
     """Seeded noise source; ``enabled=False`` makes every sensor ideal (still quantised).
 
     Draws come from blocks generated ahead (one numpy call per 8192 draws); the compiled sensors
-    and the Python side share the blocks through a cursor, so the sequence is a function of the seed.
+    and the Python side share the blocks through ``state`` (cursors and the on/off switch), so the
+    sequence is a function of the seed.
     """
 
     BLOCK = 8192
@@ -52,41 +51,50 @@ class Noise:
 
     def __init__(self, seed: int | None) -> None:
         self.rng = np.random.default_rng(seed)
-        self.enabled = True
         self.normals = self.rng.standard_normal(self.BLOCK)
         self.uniforms = self.rng.random(self.BLOCK)
-        self.cursor = np.zeros(2, dtype=np.int64)      # next normal, next uniform
+        self.state = np.array([0, 0, 1], dtype=np.int64)
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.state[N_ON])
+
+    @enabled.setter
+    def enabled(self, on: bool) -> None:
+        self.state[N_ON] = 1 if on else 0
 
     def ensure(self) -> None:
-        if self.cursor[0] > self.BLOCK - self.RESERVE:
+        """Fresh blocks when fewer than ``RESERVE`` draws are left (called before each compiled advance)."""
+        if self.state[N_NEXT_NORMAL] > self.LOW:
             self.normals = self.rng.standard_normal(self.BLOCK)
-            self.cursor[0] = 0
-        if self.cursor[1] > self.BLOCK - self.RESERVE:
+            self.state[N_NEXT_NORMAL] = 0
+        if self.state[N_NEXT_UNIFORM] > self.LOW:
             self.uniforms = self.rng.random(self.BLOCK)
-            self.cursor[1] = 0
+            self.state[N_NEXT_UNIFORM] = 0
 
     def uniform(self, lo: float, hi: float) -> float:
+        """A draw for a per-session calibration error: drawn whether or not noise is on."""
         self.ensure()
-        u = float(self.uniforms[self.cursor[1]])
-        self.cursor[1] += 1
+        u = float(self.uniforms[self.state[N_NEXT_UNIFORM]])
+        self.state[N_NEXT_UNIFORM] += 1
         return lo + (hi - lo) * u
 
 
 @njit
-def _normal(sigma, F, normals, cursor) -> float:
-    if F[F_NOISE_ON] == 0.0 or sigma <= 0.0:
+def _normal(sigma, normals, noise) -> float:
+    if noise[N_ON] == 0 or sigma <= 0.0:
         return 0.0
-    x = normals[cursor[0]]
-    cursor[0] += 1
+    x = normals[noise[N_NEXT_NORMAL]]
+    noise[N_NEXT_NORMAL] += 1
     return sigma * x
 
 
 @njit
-def _chance(p, F, uniforms, cursor) -> bool:
-    if F[F_NOISE_ON] == 0.0 or p <= 0.0:
+def _chance(p, uniforms, noise) -> bool:
+    if noise[N_ON] == 0 or p <= 0.0:
         return False
-    u = uniforms[cursor[1]]
-    cursor[1] += 1
+    u = uniforms[noise[N_NEXT_UNIFORM]]
+    noise[N_NEXT_UNIFORM] += 1
     return u < p
 
 
@@ -97,33 +105,33 @@ def _take(next_t, period, k, t) -> None:
 
 
 @njit
-def _sample_due(t, V, S, K, next_t, period, C, F, O, pipe, meta, normals, uniforms, cursor) -> None:
+def _sample_due(t, V, S, K, next_t, period, C, F, O, pipe, meta, normals, uniforms, noise) -> None:
     if t + 1e-12 >= next_t[PSU]:
-        Vr = V * F[F_V_GAIN] + F[F_V_OFFSET] + _normal(C[C_V_NOISE], F, normals, cursor)
+        Vr = V * F[F_V_GAIN] + F[F_V_OFFSET] + _normal(C[C_V_NOISE], normals, noise)
         i = V / (S[physics.S_RWIRE] + K[physics.K_RLEAD]) * F[F_I_GAIN] + F[F_I_OFFSET] \
-            + _normal(C[C_I_NOISE], F, normals, cursor)
+            + _normal(C[C_I_NOISE], normals, noise)
         if not math.isnan(F[F_I_STUCK]):
             i = F[F_I_STUCK]
         O[O_V] = _quantise(max(Vr, 0.0), C[C_V_RES])
         O[O_I] = _quantise(max(i, 0.0), C[C_I_RES])
         _take(next_t, period, PSU, t)
     if t + 1e-12 >= next_t[TC]:
-        lost = F[F_TC_OPEN] != 0.0 or _chance(F[F_TC_DROPOUT], F, uniforms, cursor)
-        O[O_T] = np.nan if lost else _quantise(S[physics.S_TTC] + F[F_TC_BIAS] + _normal(C[C_TC_NOISE], F, normals, cursor),
+        lost = F[F_TC_OPEN] != 0.0 or _chance(F[F_TC_DROPOUT], uniforms, noise)
+        O[O_T] = np.nan if lost else _quantise(S[physics.S_TTC] + F[F_TC_BIAS] + _normal(C[C_TC_NOISE], normals, noise),
                                                C[C_TC_RES])
         _take(next_t, period, TC, t)
     if t + 1e-12 >= next_t[CAM]:
         if F[F_CAM_LOST] != 0.0:
             _push_frame(pipe, meta, t + C[C_CAM_LATENCY], np.nan)
-        elif not _chance(C[C_CAM_DROP], F, uniforms, cursor):
-            theta = math.degrees(S[physics.S_THETA]) + _normal(C[C_CAM_NOISE], F, normals, cursor)
-            if _chance(C[C_CAM_OUTLIER_P], F, uniforms, cursor):
-                theta += C[C_CAM_OUTLIER_DEG] * (1.0 if _chance(0.5, F, uniforms, cursor) else -1.0)
+        elif not _chance(C[C_CAM_DROP], uniforms, noise):
+            theta = math.degrees(S[physics.S_THETA]) + _normal(C[C_CAM_NOISE], normals, noise)
+            if _chance(C[C_CAM_OUTLIER_P], uniforms, noise):
+                theta += C[C_CAM_OUTLIER_DEG] * (1.0 if _chance(0.5, uniforms, noise) else -1.0)
             _push_frame(pipe, meta, t + C[C_CAM_LATENCY], theta)
         # a dropped frame pushes nothing: the last value holds
         _take(next_t, period, CAM, t)
     if t + 1e-12 >= next_t[PLATE]:
-        O[O_F] = S[physics.S_FPLATE] + S[physics.S_TIP] + _normal(C[C_PLATE_NOISE], F, normals, cursor)
+        O[O_F] = S[physics.S_FPLATE] + S[physics.S_TIP] + _normal(C[C_PLATE_NOISE], normals, noise)
         _take(next_t, period, PLATE, t)
 
 
@@ -139,7 +147,7 @@ def _push_frame(pipe, meta, visible_t, value) -> None:
 
 @njit
 def advance_sampled(S, K, X, n_full, pulses, pads, next_t, period, C, F, O, pipe, meta, normals, uniforms,
-                    cursor) -> None:
+                    noise) -> None:
     """Physics steps (``X`` = V, dt, dt_last, T_amb, theta_c, plate, t0), each followed by the sensors
     that are due at its end; then the camera frames whose latency has passed become visible."""
     V, dt, dt_last, T_amb, theta_c, plate, t0 = X[0], X[1], X[2], X[3], X[4], X[5] != 0.0, X[6]
@@ -149,7 +157,7 @@ def advance_sampled(S, K, X, n_full, pulses, pads, next_t, period, C, F, O, pipe
         h = dt if j < n_full else dt_last
         t = t0 + j * dt + h
         physics.step(S, K, V, h, T_amb, theta_c, plate, t, pulses, pads)
-        _sample_due(t, V, S, K, next_t, period, C, F, O, pipe, meta, normals, uniforms, cursor)
+        _sample_due(t, V, S, K, next_t, period, C, F, O, pipe, meta, normals, uniforms, noise)
     while meta[1] > 0 and pipe[meta[0], 0] <= t + 1e-12:
         O[O_THETA] = pipe[meta[0], 1]
         meta[0] = (meta[0] + 1) % PIPE
@@ -175,7 +183,6 @@ class SensorBank:
         self.F[F_V_GAIN] = 1.0 + noise.uniform(-p.V_gain_err, p.V_gain_err)
         self.F[F_V_OFFSET] = noise.uniform(-p.V_offset_err_V, p.V_offset_err_V)
         self.F[F_I_STUCK] = np.nan
-        self.F[F_NOISE_ON] = 1.0
         self.O = np.full(N_O, np.nan)
         self.pipe = np.zeros((PIPE, 2))
         self.meta = np.zeros(2, dtype=np.int64)      # head, count
