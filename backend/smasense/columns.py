@@ -16,3 +16,14 @@ UNITS: dict[str, str] = {
 CONTACT_LEVELS: tuple[str, ...] = ("none", "contact", "high")
 
 Sample = dict[str, float | int | None]
+
+
+def sample_columns(samples: list[Sample], columns: tuple[str, ...] = COLUMNS) -> dict:
+    """Samples (dicts) as one float array per column, NaN where a value is missing.
+
+    The in-memory twin of ``Storage.sample_arrays``, for samples that never went to a database.
+    """
+    import numpy as np
+
+    a = np.array([[s.get(c) for c in columns] for s in samples], dtype=float).reshape(len(samples), len(columns))
+    return {c: a[:, j] for j, c in enumerate(columns)}

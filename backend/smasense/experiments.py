@@ -128,14 +128,14 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int]) -> dict:
     Ts, us, segs, dts, units = [], [], [], [], set()
     for rid in run_ids:
         run = storage.get_run(rid)            # RunNotFound -> 404
-        rows = storage.samples(rid)
-        if len(rows) < 3:
-            raise ParamError("run_ids", f"run {rid} has only {len(rows)} samples")
-        t = np.array([r["t"] for r in rows], dtype=float)
-        dts.append(float(np.median(np.diff(t))))
-        Ts.append(np.array([np.nan if r["T"] is None else r["T"] for r in rows], dtype=float))
-        us.append(np.array([np.nan if r["u"] is None else r["u"] for r in rows], dtype=float))
-        segs.append(np.full(len(rows), rid))
+        arrays = storage.sample_arrays(rid)
+        n = len(arrays["t"])
+        if n < 3:
+            raise ParamError("run_ids", f"run {rid} has only {n} samples")
+        dts.append(float(np.median(np.diff(arrays["t"]))))
+        Ts.append(arrays["T"])
+        us.append(arrays["u"])
+        segs.append(np.full(n, rid))
         units.add((run.get("units") or {}).get("u", "V"))
     if max(dts) - min(dts) > 1e-3 * max(dts):
         raise ParamError("run_ids", f"runs have different sample periods {sorted(set(round(d, 6) for d in dts))} s")

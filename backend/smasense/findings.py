@@ -44,13 +44,14 @@ class Cycle:
         self.heating = self.t <= self.t[np.nanargmax(self.T)]
 
     @classmethod
-    def from_samples(cls, samples: list[dict], smooth_s: float = 1.0) -> "Cycle":
-        col = lambda c: np.array([np.nan if s[c] is None else s[c] for s in samples], dtype=float)
-        t = col("t")
+    def from_columns(cls, columns: dict[str, np.ndarray], smooth_s: float = 1.0) -> "Cycle":
+        """From sample columns (``t``, ``T``, ``R``, ``theta``, NaN where missing): T and R are
+        averaged over ``smooth_s``, theta takes the median (it drops outlier frames)."""
+        t = columns["t"]
         n = max(1, int(round(smooth_s / np.median(np.diff(t)))))
-        smooth = lambda x: _moving(x, n, np.nanmean)
-        theta = _moving(col("theta"), n, np.nanmedian)          # the median drops outlier frames
-        return cls(t, smooth(col("T")), smooth(col("R")), f_sma_from_theta_deg(np.nan_to_num(theta)))
+        theta = _moving(columns["theta"], n, np.nanmedian)
+        return cls(t, _moving(columns["T"], n, np.nanmean), _moving(columns["R"], n, np.nanmean),
+                   f_sma_from_theta_deg(np.nan_to_num(theta)))
 
 
 def _moving(x: np.ndarray, n: int, stat) -> np.ndarray:

@@ -257,9 +257,8 @@ def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: 
     from .estimation.hysteresis import branch_gap, branches
 
     storage.get_run(run_id)                                   # RunNotFound -> 404
-    rows = storage.samples(run_id)
-    col = lambda c: np.array([np.nan if r[c] is None else r[c] for r in rows], dtype=float)
-    t, X, Y, T = col("t"), col(x), col(y), col("T")
+    arrays = storage.sample_arrays(run_id)
+    t, X, Y, T = arrays["t"], arrays[x], arrays[y], arrays["T"]
     if not np.isfinite(X).any() or not np.isfinite(Y).any():
         raise ParamError(x if not np.isfinite(X).any() else y, f"run {run_id} has no {x}/{y} data")
     br = branches(t, T)
@@ -274,7 +273,7 @@ def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: 
         doc = storage.get_model(model_id)["document"]
         if doc["target"] != y:
             raise ParamError("model_id", f"model {model_id} predicts {doc['target']}, not {y}")
-        cols = {c: col(c) for c in doc["inputs"]}
+        cols = {c: arrays[c] for c in doc["inputs"]}
         A = np.column_stack([cols[c] for c in doc["inputs"]])
         good = np.all(np.isfinite(A), axis=1) & np.isfinite(Y)
         pred = np.full(len(Y), np.nan)

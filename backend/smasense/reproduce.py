@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import findings
+from .columns import sample_columns
 from .control.plans import BabblingParams, Command
 from .estimation.poly import fit_poly
 from .estimation.threshold import sweep as threshold_sweep
@@ -109,9 +110,9 @@ def run_campaign(storage: Storage, thermal_model, sim_params: SimParams, *, minu
     ids, rows = [], []
     for p, samples in zip(cells, _in_parallel(_babble, jobs, workers)):
         ids.append(_store(storage, samples, p.model_dump(mode="json")))
-        col = lambda c: np.array([s[c] for s in samples if s[c] is not None], dtype=float)
-        T, th, F = col("T"), col("theta"), col("F_ext")
-        rows.append([p.plate_mm, p.T_max, float(T.max()), float(np.percentile(th, 99)),
+        a = storage.sample_arrays(ids[-1])
+        F = a["F_ext"][np.isfinite(a["F_ext"])]
+        rows.append([p.plate_mm, p.T_max, float(np.nanmax(a["T"])), float(np.nanpercentile(a["theta"], 99)),
                      float(np.mean(F > 0.01)) * minutes, float(F.max())])
     return ids, rows
 
@@ -141,8 +142,8 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     # 0. a slow free heating/cooling cycle: the knee, the loops ------------------------------------
     say("slow free heating/cooling cycle (20 min)")
     cycle_samples, _ = run_plan(new_sim_rig(seed + 700, params=sim_params), TrianglePlan(duration_s=1200.0), rate_hz=20.0)
-    _store(storage, cycle_samples, {"purpose": "slow free cycle 0.5-2.55-0.5 V"}, "manual")
-    cycle = findings.Cycle.from_samples(cycle_samples)
+    cycle = findings.Cycle.from_columns(storage.sample_arrays(
+        _store(storage, cycle_samples, {"purpose": "slow free cycle 0.5-2.55-0.5 V"}, "manual")))
     knee = findings.resistance_knee_C(cycle)
     found += [findings.deconfliction(cycle, knee), findings.saturation(cycle, knee)]
 
@@ -333,8 +334,8 @@ def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed:
             return t >= 220.0
 
     samples, _ = run_plan(rig, Hold(), rate_hz=20.0)
-    t = np.array([s["t"] for s in samples])
-    F = np.array([np.nan if s["F_ext"] is None else s["F_ext"] for s in samples])
+    cols = sample_columns(samples, ("t", "F_ext"))
+    t, F = cols["t"], cols["F_ext"]
     F_hat = np.array([np.nan if (v := predictor(s)) is None else v for s in samples])
     truth = np.nan_to_num(F) > 0.02
     high = thresholds[1] if len(thresholds) > 1 else float("inf")

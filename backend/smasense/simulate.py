@@ -11,7 +11,7 @@ from typing import Callable
 
 import numpy as np
 
-from .columns import Sample
+from .columns import Sample, sample_columns
 from .control.plans import (BabblingParams, BabblingPlan, ThermalCalibrationParams,
                             ThermalCalibrationPlan)
 from .control.step import ControlStep
@@ -65,9 +65,8 @@ def calibrate_thermal(rig: SimulatedRig, *, rate_hz: float = 20.0, params: Therm
                       progress=None) -> tuple[ThermalFit, list[Sample]]:
     plan = ThermalCalibrationPlan(params or ThermalCalibrationParams(), rig.describe().V_max_V)
     samples, _ = run_plan(rig, plan, rate_hz=rate_hz, progress=progress)
-    T = np.array([np.nan if s["T"] is None else s["T"] for s in samples])
-    u = np.array([s["u"] for s in samples])
-    return fit_thermal_model(T, u, 1.0 / rate_hz), samples
+    cols = sample_columns(samples, ("T", "u"))
+    return fit_thermal_model(cols["T"], cols["u"], 1.0 / rate_hz), samples
 
 
 def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.0,

@@ -8,6 +8,7 @@ the two-population coil is needed, the same check runs on the single-population 
 import pytest
 
 from smasense import findings
+from smasense.columns import sample_columns
 from smasense.models import Registry, operating_limit
 from smasense.reproduce import run_campaign, table2_at
 from smasense.rig.sim import SimParams
@@ -37,7 +38,7 @@ def knee_C():
     from smasense.simulate import TrianglePlan, run_plan
 
     samples, _ = run_plan(new_sim_rig(700), TrianglePlan(duration_s=1200.0), rate_hz=20.0)
-    return findings.resistance_knee_C(findings.Cycle.from_samples(samples))
+    return findings.resistance_knee_C(findings.Cycle.from_columns(sample_columns(samples)))
 
 
 def table1(storage, ids):

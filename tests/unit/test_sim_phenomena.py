@@ -11,7 +11,9 @@ import math
 import numpy as np
 import pytest
 
+from smasense import findings
 from smasense.control.thermal import fit_thermal_model
+from smasense.findings import loop_area
 from smasense.estimation.beam import f_sma_from_theta_deg
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimParams, SimulatedRig
@@ -55,12 +57,6 @@ def branch_T(d, F0, heating: bool) -> float:
     return d["T_tc"][idx[0] if heating else idx[-1]]
 
 
-def loop_area(x, y) -> float:
-    x = (x - x.min()) / np.ptp(x)
-    y = (y - y.min()) / np.ptp(y)
-    return 0.5 * abs(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
 # 1 -----------------------------------------------------------------------------------------------
 def test_01_beam_model_and_free_range(triangle):
     assert f_sma_from_theta_deg(15.0) == pytest.approx(1.07, abs=0.005)
@@ -87,12 +83,8 @@ def test_02_cold_and_hot_resistance(triangle):
 
 # 3 -----------------------------------------------------------------------------------------------
 def resistance_knee_C(d) -> float:
-    """Thermocouple reading at which 95 % of the heating drop of R is complete (slow ramp)."""
-    heating = d["t"] < 600
-    R = d["R_wire"][heating]
-    k_peak = int(np.argmax(R))
-    drop = R[k_peak] - R[k_peak:].min()
-    return float(d["T_tc"][heating][k_peak + np.flatnonzero(R[k_peak:] < R[k_peak] - 0.95 * drop)[0]])
+    """The knee of the hidden wire resistance against the thermocouple (smasense.findings' rule)."""
+    return findings.resistance_knee_C(findings.Cycle(d["t"], d["T_tc"], d["R_wire"], d["F_coil"]))
 
 
 def test_03_resistance_saturates_while_force_keeps_rising(triangle):
@@ -279,15 +271,10 @@ def test_12_a_finger_push_lowers_theta_and_reads_a_force(how):
 
 # 13 (SIMULATOR.md section 9) -----------------------------------------------------------------------
 def first_force_while_R(d, F0=0.3):
-    """Measured R (V/i, mean over 1 s) when the camera's F_sma (median over 1 s: outlier frames
-    apart) first exceeds ``F0`` on heating."""
-    heating = d["t"] < 600
-    theta = np.nan_to_num(d["theta"])
-    windows = np.lib.stride_tricks.sliding_window_view(np.pad(theta, (19, 0), mode="edge"), 20)
-    F_sma = f_sma_from_theta_deg(np.median(windows, axis=1))
-    R = np.convolve(np.nan_to_num(d["R"], nan=np.nanmean(d["R"])), np.ones(20) / 20, mode="same")
-    k = np.flatnonzero(heating & (F_sma > F0))[0]
-    return R[k]
+    """Measured R when the camera's F_sma first exceeds ``F0`` on heating (both filtered over 1 s
+    as smasense.findings does: R averaged, theta by its median, which drops outlier frames)."""
+    c = findings.Cycle.from_columns(d)
+    return c.R[np.flatnonzero(c.heating & (c.F_sma > F0))[0]]
 
 
 def test_13_force_builds_while_resistance_is_still_dropping(triangle):

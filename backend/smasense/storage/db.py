@@ -9,6 +9,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
+import numpy as np
 from sqlalchemy import create_engine, event, func, insert, select
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import sessionmaker
@@ -290,14 +291,12 @@ class Storage:
     def samples(self, run_id: int) -> list[Sample]:
         return list(self.iter_samples(run_id))
 
-    def sample_arrays(self, run_id: int) -> dict[str, "np.ndarray"]:
+    def sample_arrays(self, run_id: int) -> dict[str, np.ndarray]:
         """A run's samples as one float array per column (NaN for missing), in time order.
 
         The one rows-to-arrays path for analysis. Runs that have ended never change, so their
         arrays are kept (up to ``ARRAY_CACHE_SAMPLES`` samples in all); a running run is read afresh.
         """
-        import numpy as np
-
         cached = self._arrays.get(run_id)
         if cached is not None:
             return cached
@@ -306,6 +305,7 @@ class Storage:
         with self.engine.connect() as conn:
             rows = conn.execute(select(*cols).where(SAMPLE_TABLE.c.run_id == run_id).order_by(SAMPLE_TABLE.c.idx)).all()
         a = np.array(rows, dtype=float).reshape(len(rows), len(COLUMNS))   # None -> nan
+        a.setflags(write=False)               # shared by every caller of a cached run
         arrays = {c: a[:, j] for j, c in enumerate(COLUMNS)}
         if final:
             with self._arrays_lock:
