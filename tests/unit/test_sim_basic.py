@@ -168,3 +168,13 @@ def test_noise_switched_off_on_the_noise_source_reaches_the_sensors():
     assert len({r.F_ext_N for r in readings}) == 1
     rig.set_scenario(noise=True)
     assert len({r.F_ext_N for r in run_rig(rig, 0.37, 5)}) > 10
+
+
+def test_a_long_gap_between_reads_never_runs_past_the_noise_block():
+    # one read after 10 simulated minutes: 60,000 physics steps, hundreds of thousands of draws
+    rig = SimulatedRig(seed=5, clock=SimClock(None))
+    rig.apply(1.2)
+    rig.clock.sleep_until(600.0)
+    r = rig.read()
+    assert r.T_C is not None and 40.0 < r.T_C < 70.0 and r.V_V == pytest.approx(1.2, abs=0.05)
+    assert max(rig.noise.state[:2]) <= rig.noise.BLOCK

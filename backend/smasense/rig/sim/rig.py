@@ -153,20 +153,25 @@ class SimulatedRig:
 
     def _advance(self, t_end: float) -> None:
         """Step the physics up to ``t_end`` in ``physics_dt_s`` steps (the last one shorter if need be);
-        each sensor samples at the first step end at or after each of its due times."""
+        each sensor samples at the first step end at or after each of its due times.
+
+        A long span goes in chunks of at most ``sensors.MAX_STEPS_PER_CALL`` steps, so that one
+        compiled call never draws more noise than the block has left.
+        """
         dt = self.p.physics_dt_s
-        span = t_end - self._t
-        if span <= 1e-12:
-            return
-        n_full = int(span / dt + 1e-9)
-        dt_last = span - n_full * dt
-        if len(self._pulses) or len(self._pads):
-            self._drop_finished_loads(self._t)
-        X = self._X
-        X[0], X[1], X[2], X[3] = self._voltage, dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C
-        X[4], X[5], X[6] = self._theta_c(), self.plate_mm is not None, self._t
-        b, noise = self._sensors, self.noise
-        noise.ensure()
-        sensors.advance_sampled(self._state.S, self._K, X, n_full, self._pulses, self._pads, b.next_t, b.period,
-                                b.C, b.F, b.O, b.pipe, b.meta, noise.normals, noise.uniforms, noise.state)
-        self._t = t_end
+        b, noise, X = self._sensors, self.noise, self._X
+        while t_end - self._t > 1e-12:
+            span = t_end - self._t
+            n_full = int(span / dt + 1e-9)
+            if n_full > sensors.MAX_STEPS_PER_CALL:
+                n_full, dt_last, chunk_end = sensors.MAX_STEPS_PER_CALL, 0.0, self._t + sensors.MAX_STEPS_PER_CALL * dt
+            else:
+                dt_last, chunk_end = span - n_full * dt, t_end
+            if len(self._pulses) or len(self._pads):
+                self._drop_finished_loads(self._t)
+            X[0], X[1], X[2], X[3] = self._voltage, dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C
+            X[4], X[5], X[6] = self._theta_c(), self.plate_mm is not None, self._t
+            noise.ensure()
+            sensors.advance_sampled(self._state.S, self._K, X, n_full, self._pulses, self._pads, b.next_t, b.period,
+                                    b.C, b.F, b.O, b.pipe, b.meta, noise.normals, noise.uniforms, noise.state)
+            self._t = chunk_end

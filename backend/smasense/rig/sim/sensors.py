@@ -30,6 +30,9 @@ N_NEXT_NORMAL, N_NEXT_UNIFORM, N_ON = range(3)
 # what a read sees O[...]; NaN = nothing usable
 O_V, O_I, O_T, O_THETA, O_F, N_O = range(6)
 PIPE = 32          # camera frames in flight (latency / frame period, with room to spare)
+# a physics step samples each sensor at most once: at most 5 normals (V, i, T, theta, F) and
+# 5 uniforms (dropout, frame drop, outlier, its sign, ...) per step
+MAX_DRAWS_PER_STEP = 5
 
 
 @njit
@@ -46,7 +49,7 @@ class Noise:
     """
 
     BLOCK = 8192
-    RESERVE = 1024     # draws left before a compiled advance; more than one advance can use
+    RESERVE = 1024     # draws left before a compiled advance, which takes at most MAX_STEPS_PER_CALL steps
     LOW = BLOCK - RESERVE
 
     def __init__(self, seed: int | None) -> None:
@@ -78,6 +81,9 @@ class Noise:
         u = float(self.uniforms[self.state[N_NEXT_UNIFORM]])
         self.state[N_NEXT_UNIFORM] += 1
         return lo + (hi - lo) * u
+
+
+MAX_STEPS_PER_CALL = Noise.RESERVE // MAX_DRAWS_PER_STEP
 
 
 @njit
