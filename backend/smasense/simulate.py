@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 
 from .columns import Sample, sample_columns
-from .control.plans import (BabblingParams, BabblingPlan, ThermalCalibrationParams,
+from .control.plans import (BabblingParams, BabblingPlan, Command, ThermalCalibrationParams,
                             ThermalCalibrationPlan)
 from .control.step import ControlStep
 from .control.supervisor import Supervisor
@@ -108,8 +108,6 @@ class PressTestPlan:
         return len(self.voltages) * self.hold_s
 
     def command(self, t_s: float, sample: dict):
-        from .control.plans import Command
-
         if t_s >= self._next_press and t_s < self.total_s - self.press_s:
             self.rig.push(float(self.rng.uniform(*self.force_N)), self.press_s)
             self._next_press += self.press_every_s
@@ -130,8 +128,6 @@ class TrianglePlan:
         self.V_lo, self.V_hi, self.duration_s = V_lo, V_hi, duration_s
 
     def command(self, t_s: float, sample: dict):
-        from .control.plans import Command
-
         x = 1.0 - abs(2.0 * t_s / self.duration_s - 1.0)
         return Command(self.V_lo + (self.V_hi - self.V_lo) * max(0.0, x))
 

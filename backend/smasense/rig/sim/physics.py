@@ -186,26 +186,34 @@ def coil_force_C(theta_rad: float, xi: float, xi_S: float, K) -> float:
 # rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm) are compliant pads moving in and out.
 
 @njit
+def _raised_cosine(x: float) -> float:
+    """0 -> 1 -> 0 over x in [0, 1]."""
+    return 0.5 * (1.0 - math.cos(2.0 * math.pi * x))
+
+
+@njit
 def pulse_force_N(pulses, t_s: float) -> float:
     total = 0.0
     for j in range(pulses.shape[0]):
         x = (t_s - pulses[j, 0]) / pulses[j, 2]
         if 0.0 <= x <= 1.0:
-            total += 0.5 * pulses[j, 1] * (1.0 - math.cos(2.0 * math.pi * x))
+            total += pulses[j, 1] * _raised_cosine(x)
     return total
 
 
 @njit
 def pad_force_N(pads, t_s: float, theta_rad: float, L_mm: float) -> float:
+    """A pad starts where the tip was, moves in by its depth and back; it pushes only while overlapping."""
     if pads.shape[0] == 0:
         return 0.0
     y = tip_displacement_scalar(theta_rad, L_mm)
     total = 0.0
     for j in range(pads.shape[0]):
         x = (t_s - pads[j, 0]) / pads[j, 3]
-        depth = 0.5 * pads[j, 2] * (1.0 - math.cos(2.0 * math.pi * x)) if 0.0 <= x <= 1.0 else 0.0
-        overlap = y - (pads[j, 1] - depth)
-        if overlap > 0.0 and x <= 1.0:
+        if not 0.0 <= x <= 1.0:
+            continue
+        overlap = y - (pads[j, 1] - pads[j, 2] * _raised_cosine(x))
+        if overlap > 0.0:
             total += pads[j, 4] * overlap
     return total
 
