@@ -25,6 +25,9 @@ for (const c of Object.values(CHARTS)) for (const s of c.series) state.series[s]
 window.smasense = state;   // for users' scripts and the browser tests
 
 const $ = (id) => document.getElementById(id);
+// every server string placed into innerHTML goes through esc(): a run's reason or a file name is text, not markup
+const ESCAPES = { "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" };
+const esc = (v) => String(v ?? "").replace(/[&<>"']/g, (c) => ESCAPES[c]);
 
 function token() { return localStorage.getItem("smasense-token"); }
 async function api(method, path, body) {
@@ -105,7 +108,7 @@ function showReadout(s) {
   const rows = [["t", fmt(s.t, 2), "s"], ["u", fmt(s.u, 3), "V"], ["i", fmt(s.i, 3), "A"], ["R", fmt(s.R, 4), "Ω"],
     ["T", fmt(s.T, 2), "°C"], ["θ", fmt(s.theta, 2), "deg"], ["F_sma", fmt(s.F_sma, 3), "N"], ["F_ext", fmt(s.F_ext, 3), "N"],
     ["F_hat", fmt(s.F_hat, 3), "N"]];
-  $("readout").innerHTML = rows.map((r) => `<tr><td>${r[0]}</td><td>${r[1]}</td><td>${r[2]}</td></tr>`).join("");
+  $("readout").innerHTML = rows.map((r) => `<tr><td>${esc(r[0])}</td><td>${esc(r[1])}</td><td>${esc(r[2])}</td></tr>`).join("");
   const levels = ["none", "contact", "high"];
   const st = s.contact === null || s.contact === undefined ? "unknown" : levels[s.contact] || "unknown";
   const el = $("contact");
@@ -121,7 +124,8 @@ function setConnection(connected) {
 }
 
 function connect() {
-  const url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws/stream";
+  const url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws/stream" +
+    (token() ? "?token=" + encodeURIComponent(token()) : "");
   const ws = new WebSocket(url);
   state.ws = ws;
   ws.onopen = () => { state.retryMs = 500; ws.send(JSON.stringify({ type: "subscribe", max_hz: SUBSCRIBE_HZ })); };
@@ -182,11 +186,20 @@ async function refreshCampaigns(msg) {
 async function refreshThermal() {
   try {
     const models = await api("GET", "/api/thermal-models");
-    $("tm-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-tm-id="${m.id}"><td>${m.id}</td>
+    $("tm-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-tm-id="${esc(m.id)}" class="${state.rig && state.rig.supervisor.active && state.rig.supervisor.active.thermal_model_id === m.id ? "active-model" : ""}"><td>${esc(m.id)}</td><td>${esc(m.input)}</td>
       <td>${m.a1.toFixed(6)}</td><td>${m.a2.toExponential(4)}</td><td>${m.a3.toExponential(4)}</td><td>${m.rate_hz.toFixed(1)} Hz</td>
-      <td>${(m.tau_s || NaN).toFixed(1)}</td><td>${m.rmse_C.toFixed(3)}</td><td>${m.run_ids.join(", ")}</td>
-      <td><a href="#" data-show-tm="${m.id}">fit plot</a></td></tr>`).join("");
+      <td>${(m.tau_s || NaN).toFixed(1)}</td><td>${m.rmse_C.toFixed(3)}</td><td>${esc(m.run_ids.join(", "))}</td>
+      <td><a href="#" data-show-tm="${esc(m.id)}">fit plot</a> · <a href="#" data-supervise-tm="${esc(m.id)}">supervise</a></td></tr>`).join("");
     for (const a of document.querySelectorAll("[data-show-tm]")) a.onclick = (ev) => { ev.preventDefault(); showThermal(a.dataset.showTm); };
+    for (const a of document.querySelectorAll("[data-supervise-tm]")) a.onclick = async (ev) => {
+      ev.preventDefault();
+      try {
+        const s = await api("POST", `/api/thermal-models/${a.dataset.superviseTm}/activate`,
+          { T_max: Number($("tm-tmax").value), gamma: Number($("tm-gamma").value) });
+        msg("tm-msg", `thermal model ${s.thermal_model_id} supervises the loop: T_max ${s.T_max} °C, γ ${s.gamma}`);
+        refreshRig(); refreshThermal();
+      } catch (e) { msg("tm-msg", e.message); }
+    };
   } catch (e) { /* ignore */ }
 }
 
@@ -206,8 +219,8 @@ async function showThermal(id) {
 async function refreshModels() {
   try {
     const models = await api("GET", "/api/models");
-    $("models-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-model-id="${m.id}" class="${m.active ? "active-model" : ""}">
-      <td>${m.id}</td><td>${m.kind}</td><td>${m.inputs.join(", ")}</td><td>${m.degree}</td><td>${m.regimes.join("/")}</td>
+    $("models-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-model-id="${esc(m.id)}" class="${m.active ? "active-model" : ""}">
+      <td>${esc(m.id)}</td><td>${esc(m.kind)}</td><td>${esc(m.inputs.join(", "))}</td><td>${esc(m.degree)}</td><td>${esc(m.regimes.join("/"))}</td>
       <td>${(m.validation.mae ?? m.validation.mae_N).toFixed(4)}${m.validation.unit && m.validation.unit !== "N" ? " " + m.validation.unit : ""}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
       <td>${m.training.n_samples}</td><td>${m.classifier ? m.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ") : "—"}</td>
       <td><button data-act="view">view</button><button data-act="activate">${m.active ? "active" : "activate"}</button>
@@ -338,15 +351,27 @@ async function refreshRig() {
     if (rig.sim && document.activeElement !== $("plate-input")) $("plate-input").value = rig.sim.plate_mm ?? "";
     if (rig.sim && document.activeElement !== $("ambient-input")) $("ambient-input").value = rig.sim.T_amb_C;
     if (rig.fault) { $("fault").textContent = "Fault: " + rig.fault; $("fault").classList.remove("hidden"); }
+    showSupervisor(rig.supervisor);
   } catch (e) { /* server away: the stream's reconnect handles it */ }
+}
+
+function showSupervisor(sup) {
+  const el = $("supervisor");
+  const s = sup && (sup.run || sup.active);
+  const st = !s ? "off" : sup.limiting ? "limiting" : "armed";
+  el.dataset.supervisorState = st;
+  el.textContent = !s ? "supervisor: none (hard trip only)"
+    : `supervisor: thermal model ${s.thermal_model_id ?? "(run's)"} (${s.input}), T_max ${s.T_max} °C, γ ${s.gamma}` +
+      (sup.run ? " — the run's own" : "") + (sup.limiting ? " — LIMITING" : "");
+  el.classList.toggle("limiting", !!sup && sup.limiting);
 }
 
 async function refreshRuns() {
   try {
     const runs = await api("GET", "/api/runs?limit=50");
-    $("runs-table").querySelector("tbody").innerHTML = runs.map((r) => `<tr data-run-id="${r.id}">
-      <td>${r.id}</td><td>${r.kind}</td><td>${r.status}</td><td>${(r.started_at || "").replace("T", " ").slice(0, 19)}</td>
-      <td>${r.n_samples}</td><td>${r.end_reason || ""}</td>
+    $("runs-table").querySelector("tbody").innerHTML = runs.map((r) => `<tr data-run-id="${esc(r.id)}">
+      <td>${esc(r.id)}</td><td>${esc(r.kind)}</td><td>${esc(r.status)}</td><td>${esc((r.started_at || "").replace("T", " ").slice(0, 19))}</td>
+      <td>${esc(r.n_samples)}</td><td>${esc(r.end_reason)}</td>
       <td><a href="#" data-view-run="${r.id}">view</a> · <a href="/api/runs/${r.id}/samples?format=csv" download>CSV</a> · <a href="/api/runs/${r.id}/samples?format=parquet" download>Parquet</a></td></tr>`).join("");
     for (const a of document.querySelectorAll("[data-view-run]")) a.onclick = (ev) => { ev.preventDefault(); viewRun(a.dataset.viewRun); };
   } catch (e) { /* ignore */ }
@@ -408,9 +433,13 @@ function wire() {
     refreshRuns();
   };
   $("tm-fit").onclick = async () => {
-    try { const m = await api("POST", "/api/thermal-models", { run_ids: parseList($("tm-runs").value) });
-      msg("tm-msg", `model ${m.id}: a1 = ${m.a1.toFixed(5)}, RMSE ${m.rmse_C.toFixed(3)} °C`); await refreshThermal(); showThermal(m.id);
+    try { const m = await api("POST", "/api/thermal-models", { run_ids: parseList($("tm-runs").value), input: $("tm-input").value });
+      msg("tm-msg", `model ${m.id} (${m.input}): a1 = ${m.a1.toFixed(5)}, RMSE ${m.rmse_C.toFixed(3)} °C`); await refreshThermal(); showThermal(m.id);
     } catch (e) { msg("tm-msg", e.message); }
+  };
+  $("tm-deactivate").onclick = async () => {
+    try { await api("POST", "/api/thermal-models/deactivate"); msg("tm-msg", "supervisor released: the hard trip alone bounds manual output");
+      refreshRig(); refreshThermal(); } catch (e) { msg("tm-msg", e.message); }
   };
   $("stop-run").onclick = async () => {
     if (!state.runId) return;

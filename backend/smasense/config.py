@@ -28,7 +28,14 @@ class Settings(BaseSettings):
     sim_seed: int | None = Field(None, description="seed of the simulated rig; random when unset")
     sim_params: Path | None = Field(None, description="JSON/TOML file overriding simulator parameters")
     rate_hz: float = Field(20.0, gt=0, le=5000, description="control loop rate")
-    api_token: str | None = None
+    api_token: str | None = Field(None, description="when set, every state-changing request needs it (Bearer)")
+    token_for_viewing: bool = Field(False, description="with a token set, reading (GET, the stream) needs it too")
+    allowed_origins: list[str] = Field(default_factory=list,
+                                       description="WebSocket origins accepted besides the server's own")
+    max_upload_mb: float = Field(512.0, gt=0, le=4096, description="largest dataset upload")
+    watchdog_s: float = Field(1.0, gt=0.05, le=60, description="loop silent this long (wall s): output to the floor")
+    overrun_limit_s: float = Field(0.25, gt=0, le=60,
+                                   description="output held this long without a new command (rig s) is a fault")
     trip_temperature_C: float = Field(160.0, gt=0, le=400, description="hard trip: output to the floor above this")
     current_floor_A: float = Field(0.2, ge=0, le=5, description="minimum current kept flowing so R = V/i stays defined")
     frontend_dir: Path = REPO_ROOT / "frontend"

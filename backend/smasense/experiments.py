@@ -5,15 +5,20 @@ Everything is validated before anything moves; a bad parameter raises ParamError
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 from pydantic import ValidationError
 
 from .control.plans import BabblingParams, BabblingPlan, ThermalCalibrationParams, ThermalCalibrationPlan
 from .control.supervisor import Supervisor, SupervisorError
-from .control.thermal import ThermalModel, ThermalModelError, fit_thermal_model
+from .control.thermal import INPUTS, ThermalModel, ThermalModelError, fit_thermal_model, model_input
 from .rig.sim import SimulatedRig
-from .session import Session
+from .session import ActiveSupervisor, Session
 from .storage import ModelNotFound, Storage
+
+
+log = logging.getLogger(__name__)
 
 
 class ParamError(ValueError):
@@ -34,10 +39,57 @@ def _parse(model, params: dict):
 
 
 def thermal_model_from_record(record: dict) -> ThermalModel:
-    return ThermalModel(record["a1"], record["a2"], record["a3"], record["dt_s"])
+    return ThermalModel(record["a1"], record["a2"], record["a3"], record["dt_s"], record.get("input") or "V")
 
 
-def resolve_thermal_model(storage: Storage, model_id: int | None) -> dict:
+def build_supervisor(session: Session, record: dict, T_max: float, gamma: float, field: str,
+                     T_max_field: str = "params.T_max", lead_s: float = 0.0) -> Supervisor:
+    """A supervisor of ``record``'s model at T_max and gamma, checked against this loop (ParamError naming ``field``)."""
+    trip_C = session.step.trip.trip_C
+    if not T_max < trip_C:
+        raise ParamError(T_max_field, f"{T_max} degC must be below the {trip_C} degC hard trip")
+    model = thermal_model_from_record(record)
+    try:
+        model.validate()
+        supervisor = Supervisor(model, T_max, gamma, lead_s)
+    except (ThermalModelError, SupervisorError) as exc:
+        raise ParamError(field, str(exc)) from None
+    if abs(model.dt_s - session.period) > 1e-6:
+        raise ParamError(field, f"thermal model {record['id'] or '(inline)'} holds for "
+                         f"{1 / model.dt_s:g} Hz, the loop runs at {session.rate_hz:g} Hz")
+    return supervisor
+
+
+def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: float, lead_s: float = 0.0) -> dict:
+    """Make thermal model ``model_id`` the loop's supervisor (manual output, runs naming no model); stored per rig."""
+    record = session.storage.get_thermal_model(model_id, preview=False)     # ModelNotFound -> 404
+    supervisor = build_supervisor(session, record, T_max, gamma, "thermal_model_id", T_max_field="T_max", lead_s=lead_s)
+    session.storage.set_supervisor(session.rig_id, model_id, T_max, gamma, lead_s)
+    session.set_supervisor(ActiveSupervisor(supervisor, model_id))
+    return session.supervisor.describe()
+
+
+def deactivate_supervisor(session: Session) -> dict:
+    session.storage.set_supervisor(session.rig_id, None)
+    session.set_supervisor(None)
+    return {"active": None}
+
+
+def restore_supervisor(session: Session) -> None:
+    """At start-up: the rig's stored supervisor, if its model still suits this loop (else it is released, loudly)."""
+    stored = session.storage.get_supervisor(session.rig_id)
+    if stored is None:
+        return
+    try:
+        activate_supervisor(session, stored["thermal_model_id"], stored["T_max"], stored["gamma"], stored["lead_s"])
+    except (ParamError, ModelNotFound) as exc:
+        log.warning("stored supervisor (thermal model %s) not restored: %s", stored["thermal_model_id"], exc)
+        session.storage.set_supervisor(session.rig_id, None)
+
+
+def resolve_thermal_model(storage: Storage, model_id: int | None, session: Session | None = None) -> dict:
+    if model_id is None and session is not None and session.supervisor is not None:
+        return storage.get_thermal_model(session.supervisor.thermal_model_id, preview=False)
     if model_id is None:
         record = storage.latest_thermal_model()
         if record is None:
@@ -70,8 +122,8 @@ def start_experiment(session: Session, kind: str, params: dict) -> dict:
         p, plan, supervisor, record, stored = prepare_babbling(session, params)
         _set_plate(session, p.plate_mm, params)
         return session.start_run(kind, stored, plan=plan, supervisor=supervisor,
-                                 thermal_model={k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")}
-                                 | {"gamma": p.gamma, "T_max": p.T_max})
+                                 thermal_model={k: record.get(k, "V") for k in ("id", "a1", "a2", "a3", "dt_s", "input")}
+                                 | {"gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s})
     raise ParamError("kind", f"run kind {kind!r} cannot be started here")
 
 
@@ -92,17 +144,9 @@ def prepare_babbling(session: Session, params: dict):
         record = {"id": None, **p.thermal_model.model_dump()}
         field = "params.thermal_model"
     else:
-        record = resolve_thermal_model(storage, p.thermal_model_id)
+        record = resolve_thermal_model(storage, p.thermal_model_id, session)
         field = "params.thermal_model_id"
-    model = thermal_model_from_record(record)
-    try:
-        model.validate()
-        supervisor = Supervisor(model, p.T_max, p.gamma)
-    except (ThermalModelError, SupervisorError) as exc:
-        raise ParamError(field, str(exc)) from None
-    if abs(model.dt_s - session.period) > 1e-6:
-        raise ParamError(field, f"thermal model {record['id'] or '(inline)'} holds for "
-                         f"{1 / model.dt_s:g} Hz, the loop runs at {session.rate_hz:g} Hz")
+    supervisor = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s)
     _check_plate(session, params)
     plan = BabblingPlan(p, V_max, session.period)
     stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
@@ -121,8 +165,12 @@ def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
         session.rig.set_scenario(plate_mm=plate_mm)
 
 
-def fit_thermal_from_runs(storage: Storage, run_ids: list[int]) -> dict:
-    """Fit the affine model on the runs' (T, u) and store it, with a preview for the page."""
+def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V") -> dict:
+    """Fit the affine model on the runs' (T, u) and store it, with a preview for the page.
+
+    ``input="P"`` fits on the electrical power ``u^2/R`` (R = V/i measured on the same tick)."""
+    if input not in INPUTS:
+        raise ParamError("input", f"{input!r}: must be one of {sorted(INPUTS)}")
     if not run_ids:
         raise ParamError("run_ids", "give at least one run id")
     Ts, us, segs, dts, units = [], [], [], [], set()
@@ -134,14 +182,14 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int]) -> dict:
             raise ParamError("run_ids", f"run {rid} has only {n} samples")
         dts.append(float(np.median(np.diff(arrays["t"]))))
         Ts.append(arrays["T"])
-        us.append(arrays["u"])
+        us.append(model_input(arrays["u"], arrays["R"], input))
         segs.append(np.full(n, rid))
         units.add((run.get("units") or {}).get("u", "V"))
     if max(dts) - min(dts) > 1e-3 * max(dts):
         raise ParamError("run_ids", f"runs have different sample periods {sorted(set(round(d, 6) for d in dts))} s")
     T, u, seg = np.concatenate(Ts), np.concatenate(us), np.concatenate(segs)
     try:
-        fit = fit_thermal_model(T, u, dts[0], seg)
+        fit = fit_thermal_model(T, u, dts[0], seg, input=input)
         fit.model.validate()
     except ThermalModelError as exc:
         raise ParamError("run_ids", str(exc)) from None
@@ -155,5 +203,5 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int]) -> dict:
     extra = {"tau_s": m.tau_s, "residual_max_C": float(np.max(np.abs(fit.residuals_C))),
              "residual_p95_C": float(np.percentile(np.abs(fit.residuals_C), 95)), "preview": preview}
     return storage.add_thermal_model(a1=m.a1, a2=m.a2, a3=m.a3, dt_s=m.dt_s, rmse_C=fit.rmse_C,
-                                     n_pairs=fit.n_pairs, run_ids=run_ids, u_unit=units.pop() if len(units) == 1 else "mixed",
-                                     extra=extra)
+                                     n_pairs=fit.n_pairs, run_ids=run_ids, input=input, extra=extra,
+                                     u_unit=INPUTS["P"] if input == "P" else units.pop() if len(units) == 1 else "mixed")

@@ -3,6 +3,10 @@
 The loop runs on its own thread. It never waits on the web server or the database: samples leave
 through the recorder's queue (batched writes) and the broadcaster (per-viewer, drop-oldest).
 Requests from the API only set fields the loop reads at its next tick.
+
+Safety (docs/reliability.md): whatever fails in a tick, the tick ends with the output at the floor
+(or the rig declared lost) and the run aborted with the reason; a watchdog thread puts the output at
+the floor if the loop itself stalls; the active thermal supervisor bounds every volt.
 """
 
 from __future__ import annotations
@@ -19,7 +23,9 @@ from typing import Any
 from .columns import COLUMNS, UNITS, Sample
 from .control.step import ControlStep
 from .control.supervisor import Supervisor
+from .control.watchdog import Watchdog
 from .control.trip import HardTrip
+from .lifecycle import EndRequest, RunStatus
 from .estimation.live import LiveEstimator
 from .rig.base import Rig, RigError
 from .storage import Storage
@@ -50,16 +56,28 @@ class ActiveRun:
     params: dict
     t0: float | None = None            # rig time of the run's first tick
     idx: int = 0
-    end: tuple[str, str] | None = None  # (status, reason) requested
+    end: EndRequest = field(default_factory=EndRequest)   # how it is to end: the first request wins
     ended: threading.Event = field(default_factory=threading.Event)
     plan: Any = None                    # a control.plans plan; None: the operator's manual voltage
-    supervisor: Supervisor | None = None
+    supervisor: Supervisor | None = None   # the run's own; None: the session's active one
     last_progress_t: float = -1e9
+
+
+@dataclass
+class ActiveSupervisor:
+    """The loop's supervisor outside runs that bring their own: a thermal model, T_max and gamma."""
+
+    supervisor: Supervisor
+    thermal_model_id: int
+
+    def describe(self) -> dict:
+        return {"thermal_model_id": self.thermal_model_id, **self.supervisor.describe()}
 
 
 class Session:
     def __init__(self, rig: Rig, storage: Storage, broadcaster: Broadcaster, *, rate_hz: float = 20.0,
-                 trip: HardTrip | None = None, current_floor_A: float = 0.2, rig_id: str = "default") -> None:
+                 trip: HardTrip | None = None, current_floor_A: float = 0.2, rig_id: str = "default",
+                 watchdog_s: float = 1.0, overrun_limit_s: float = 0.25) -> None:
         self.id = uuid.uuid4().hex[:12]
         self.rig_id = rig_id
         self.rig = rig
@@ -72,11 +90,19 @@ class Session:
         self.step = ControlStep(self.description, trip or HardTrip(), current_floor_A)
         self.manual_V = 0.0
         self.estimator = LiveEstimator.from_active(storage.active_models())
+        self.supervisor: ActiveSupervisor | None = None
+        self.limiting = False                       # the last tick's command was lowered by a supervisor
         self.fault: str | None = None
+        self.rig_lost = False                       # reads fail: nothing can be commanded
+        self.output_off = False                     # after a lost rig: 0 V until the operator acts
         self.last_sample: Sample | None = None
         self.ticks = 0
         self.overruns = 0
-        self.loop_errors = 0                        # ticks that raised (the loop went on)
+        self.loop_errors = 0                        # ticks that raised (made safe, run aborted)
+        self.faults_seen = 0
+        # the gap between two commands beyond which the held output is a fault (a tick overran)
+        self.overrun_limit_s = max(overrun_limit_s, 3 * self.period)
+        self._last_command_t: float | None = None
         self._run: ActiveRun | None = None
         self._closing: dict[int, ActiveRun] = {}    # ended runs whose record is still being finalised
         self._lock = threading.Lock()
@@ -86,28 +112,31 @@ class Session:
         self._thread: threading.Thread | None = None
         self._t_session0: float | None = None
         self._wall_ticks: deque[float] = deque(maxlen=200)
-        self._cpu0 = (0.0, 0.0)
         self.cpu_fraction = 0.0
+        self.watchdog = Watchdog(watchdog_s, self._watchdog_fired)
 
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
         self._thread = threading.Thread(target=self._loop, name="smasense-loop", daemon=True)
         self._thread.start()
+        self.watchdog.start()
 
-    def close(self) -> None:
+    def close(self, reason: str = "server shut down") -> None:
+        """Stop cleanly: the run ends ``stopped``, every sample is written, the output is off."""
         run = self._run
         if run is not None:
-            run.end = ("interrupted", "server shut down during the run")
+            run.end.request(RunStatus.STOPPED, reason)
         self._stop.set()
+        self.watchdog.stop()
         if self._thread:
-            self._thread.join(timeout=5)
-        if run is not None and not run.ended.is_set():
-            self._finish(run, *run.end)
+            self._thread.join(timeout=2)
+        if run is not None and not run.ended.is_set() and run.id not in self._closing:
+            self._end_run_if_requested(run)      # the loop stopped first: finish it behind its samples
         self.recorder.close()
         try:
             self.rig.apply(0.0)
         except Exception:
-            pass
+            log.exception("could not switch the output off at shutdown")
         self.rig.close()
 
     # --- requests (any thread) ----------------------------------------------------------------
@@ -119,39 +148,57 @@ class Session:
         if run is not None and run.kind not in MANUAL_KINDS:
             raise ControlConflict(f"run {run.id} ({run.kind}) commands the rig; stop it first")
         self.manual_V = float(voltage_V)
+        self.output_off = False
         return self.manual_V
 
-    def emergency_stop(self, reason: str = "emergency stop") -> dict:
+    def set_supervisor(self, active: ActiveSupervisor | None) -> None:
+        """Make ``active`` the loop's supervisor (None releases it); takes effect at the next tick."""
+        self.supervisor = active
+
+    def emergency_stop(self, reason: str = "emergency stop", timeout_s: float = 0.9) -> dict:
+        """Output to the floor and the run aborted. Returns once the loop has commanded the floor
+        (``safe``) or declared the rig lost, or after ``timeout_s`` (``safe`` false)."""
+        deadline = time.monotonic() + timeout_s
         self.manual_V = 0.0
         run = self._run
         if run is not None:
-            run.end = ("aborted", reason)
+            run.end.request(RunStatus.ABORTED, reason)
         self._estop_done.clear()
         self._estop.set()
-        self._estop_done.wait(timeout=max(1.0, 5 * self.period))
+        safe = self._estop_done.wait(timeout=max(0.0, deadline - time.monotonic()))
         if run is not None:
-            run.ended.wait(timeout=10)
-        return {"aborted_run_id": run.id if run else None, "reason": reason}
+            run.ended.wait(timeout=max(0.0, deadline - time.monotonic()))
+        return {"aborted_run_id": run.id if run else None, "reason": reason, "safe": safe,
+                "rig_lost": self.rig_lost}
 
     def start_run(self, kind: str, params: dict, *, plan: Any = None, supervisor: Supervisor | None = None,
                   units: dict | None = None, **record_fields) -> dict:
-        """Record a run; with a ``plan`` the run commands the rig, else the operator does."""
+        """Record a run; with a ``plan`` the run commands the rig, else the operator does.
+        The manual voltage goes to the floor: nothing typed before the run carries into it."""
         with self._lock:
             if self._run is not None:
                 raise RunConflict(f"run {self._run.id} is {self._run.kind} and still running")
             record_fields.setdefault("estimator", self.estimator.describe())
+            if supervisor is None and self.supervisor is not None:
+                record_fields.setdefault("thermal_model", self.supervisor.describe())
             record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id, rig_id=self.rig_id,
                                              units=units or dict(UNITS), **record_fields)
+            self.manual_V = 0.0
+            self.output_off = False
             self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor)
             return record
 
-    def stop_run(self, run_id: int, *, status: str = "stopped", reason: str = "stopped by user") -> dict:
+    def stop_run(self, run_id: int, *, status: RunStatus = RunStatus.STOPPED, reason: str = "stopped by user",
+                 timeout_s: float = 0.9) -> dict:
+        """Ask the loop to end the run; returns its record once it has ended, or after ``timeout_s``."""
         run = self._run
         if run is None or run.id != run_id:
-            return self.storage.get_run(run_id)   # raises RunNotFound; a finished run is returned as is
-        run.end = (status, reason)
-        if not run.ended.wait(timeout=max(10.0, 20 * self.period)):
-            log.warning("run %d did not end within the timeout", run_id)
+            run = self._closing.get(run_id)
+            if run is None:
+                return self.storage.get_run(run_id)   # raises RunNotFound; a finished run is returned as is
+        run.end.request(status, reason)
+        if not run.ended.wait(timeout=timeout_s):
+            log.warning("run %d not yet closed after %.1f s; it closes in the background", run_id, timeout_s)
         return self.storage.get_run(run_id)
 
     def wait_run_closed(self, run_id: int, timeout_s: float | None = None) -> bool:
@@ -177,11 +224,17 @@ class Session:
 
     def state(self) -> dict:
         run = self._run
+        sup = self.supervisor
         return {
             "session_id": self.id, "rig_id": self.rig_id, "rig": self.rig_info(), "rate_hz": self.rate_hz,
             "achieved_rate_hz": self.achieved_rate_hz(), "cpu_fraction": self.cpu_fraction,
             "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
             "manual_V": self.manual_V, "fault": self.fault, "estimator": self.estimator.describe(),
+            "supervisor": {"active": sup.describe() if sup else None, "limiting": self.limiting,
+                           "run": run.supervisor.describe() if run is not None and run.supervisor else None},
+            "safety": {"rig_lost": self.rig_lost, "output_off": self.output_off, "faults": self.faults_seen,
+                       "blind_ticks": self.step.blind_ticks, "watchdog_trips": self.watchdog.trips,
+                       "watchdog_s": self.watchdog.limit_s, "overrun_limit_s": self.overrun_limit_s},
             "run": self._run_state(run),
             "last_sample": self.last_sample, "columns": list(COLUMNS), "units": UNITS,
             "recorder": {"written": self.recorder.written, "dropped": self.recorder.dropped,
@@ -213,15 +266,18 @@ class Session:
             t_k = t_start + k * self.period
             clock.sleep_until(t_k)
             now = clock.now()
-            if now - t_k > 2 * self.period:   # hardware fell behind: skip, do not burst
+            if now - t_k > 2 * self.period:   # fell behind: skip, do not burst (_tick judges the gap)
                 missed = int((now - t_k) / self.period)
                 self.overruns += missed
                 k += missed
+            run = self._run
             try:
-                self._tick()
-            except Exception:
+                self._tick(run)
+            except Exception as exc:          # whatever broke, the tick ends safe and the run aborted
                 self.loop_errors += 1
                 log.exception("control tick failed")
+                self._make_safe(run, f"control tick failed: {type(exc).__name__}: {exc}")
+            self.watchdog.beat()
             self.ticks += 1
             self._wall_ticks.append(time.monotonic())
             if self.ticks % 50 == 0:
@@ -230,52 +286,94 @@ class Session:
                     self.cpu_fraction = (cpu - cpu_wall[0]) / (wall - cpu_wall[1])
                 cpu_wall = (cpu, wall)
             k += 1
-        self._floor_output()
-
-    def _floor_output(self) -> None:
         try:
-            self.rig.apply(self.step.floor_V)
+            self.rig.apply(0.0)                # the loop's last act: output off
         except Exception:
-            log.exception("could not set the output to the floor")
+            log.exception("could not switch the output off")
 
     def _set_fault(self, reason: str | None) -> None:
         if reason != self.fault:
             self.fault = reason
             if reason:
+                self.faults_seen += 1
                 log.warning("fault: %s", reason)
                 self.broadcaster.event("fault", reason=reason)
             else:
                 self.broadcaster.event("fault_cleared")
 
-    def _tick(self) -> None:
-        run = self._run
+    def _abort(self, run: ActiveRun | None, reason: str) -> None:
+        """A fault: the run aborts (if it has not already been told to end) and manual output drops."""
+        self.manual_V = 0.0
+        self._set_fault(reason)
+        if run is not None:
+            run.end.request(RunStatus.ABORTED, reason)
+
+    def _make_safe(self, run: ActiveRun | None, reason: str) -> None:
+        """The output to the floor, or the rig declared lost; then the run ends and the stop is acknowledged."""
+        self._abort(run, reason)
+        try:
+            self.rig.apply(self.step.floor_V)
+        except Exception as exc:
+            self._lose_rig(exc)
+        self._end_run_if_requested(run)
+        self._estop_ack()
+
+    def _lose_rig(self, exc: Exception) -> None:
+        if not self.rig_lost:
+            log.error("could not make the output safe (%s): rig declared lost", exc)
+        self.rig_lost = True
+        self._last_command_t = None           # no command reached it: the gap is the loss, not an overrun
+
+    def _watchdog_fired(self, stalled_s: float) -> None:
+        """Called on the watchdog's thread while the loop is stuck."""
+        reason = f"watchdog: control loop stalled for {stalled_s:.2f} s (limit {self.watchdog.limit_s} s)"
+        self._abort(self._run, reason)
+        try:
+            self.rig.apply(self.step.floor_V)
+        except Exception as exc:
+            self._lose_rig(exc)
+
+    def _tick(self, run: ActiveRun | None) -> None:
         try:
             reading = self.rig.read()
-            acquired = time.time()
         except RigError as exc:
-            self._set_fault(f"rig: {exc}")
-            if run is not None and run.end is None:
-                run.end = ("aborted", f"rig fault: {exc}")
-            self._end_run_if_requested(run)
-            self._estop_ack()
+            self._make_safe(run, f"rig: {exc}")
+            self._lose_rig(exc)
             return
+        if self.rig_lost:                      # back after a loss: off until the operator acts
+            self.rig_lost, self.output_off, self.manual_V = False, True, 0.0
+            self.broadcaster.event("rig_reconnected", output="off")
+        acquired = time.time()
         t_rig = reading.t_s
+        gap = None if self._last_command_t is None else t_rig - self._last_command_t
+        overrun = (f"tick overran: {gap:.3f} s since the last command (limit {self.overrun_limit_s:.3f} s)"
+                   if gap is not None and gap > self.overrun_limit_s else None)
         estop = self._estop.is_set()
-        if run is not None and run.t0 is None and run.end is None:
+        if run is not None and run.t0 is None and not run.end:
             run.t0 = t_rig
             self.broadcaster.event("run_started", run_id=run.id, kind=run.kind, params=run.params)
-        recording = run is not None and run.t0 is not None and run.end is None
+        recording = run is not None and run.t0 is not None and not run.end
         t_run = t_rig - run.t0 if recording else None
-        sample, u, trip = self.step.tick(reading, t_run_s=t_run, plan=run.plan if recording else None,
-                                         manual_V=self.manual_V, supervisor=run.supervisor if recording else None,
-                                         estimator=self.estimator, hold=estop)
-        if trip is not None or estop:
+        supervisor = (run.supervisor if recording and run.supervisor is not None
+                      else self.supervisor.supervisor if self.supervisor is not None else None)
+        tick = self.step.tick(reading, t_run_s=t_run, plan=run.plan if recording else None,
+                              manual_V=self.manual_V, supervisor=supervisor, estimator=self.estimator,
+                              hold=estop or overrun is not None)
+        sample, u = tick.sample, tick.u
+        if self.output_off:
+            u = sample["u"] = 0.0
+        self.limiting = tick.limiting
+        fault = tick.fault or overrun
+        if fault is not None or estop:
             self.manual_V = 0.0
-        self._set_fault(trip)
         try:
             self.rig.apply(u)
-        except (RigError, ValueError) as exc:
-            self._set_fault(f"rig: {exc}")
+            self._last_command_t = t_rig
+        except RigError as exc:
+            self._make_safe(run, f"rig: {exc}")
+            self._lose_rig(exc)
+            return
+        self._set_fault(fault)
 
         if recording:
             sample["t"] = round(t_run, 9)
@@ -286,13 +384,13 @@ class Session:
                 if t_run - run.last_progress_t >= 1.0:
                     run.last_progress_t = t_run
                     self.broadcaster.event("progress", run_id=run.id, **run.plan.progress(t_run))
-                if run.plan.done(t_run) and run.end is None:
-                    run.end = ("completed", "plan finished")
+                if run.plan.done(t_run):
+                    run.end.request(RunStatus.COMPLETED, "plan finished")
         else:
             sample["t"] = round(t_rig - (self._t_session0 or 0.0), 9)
             self.broadcaster.publish(None, sample, acquired)
-        if trip is not None and run is not None and run.end is None:
-            run.end = ("aborted", f"hard trip: {trip}")    # after recording the tick that tripped
+        if fault is not None and run is not None:
+            run.end.request(RunStatus.ABORTED, fault)      # after recording the tick that faulted
         self.last_sample = sample
         self._end_run_if_requested(run)
         self._estop_ack()
@@ -303,16 +401,18 @@ class Session:
             self._estop_done.set()
 
     def _end_run_if_requested(self, run: ActiveRun | None) -> None:
-        if run is None or run.end is None:
+        if run is None or not run.end or run.id in self._closing:
             return
         with self._lock:
             self._closing[run.id] = run
-            self._run = None
-        status, reason = run.end
-        self.broadcaster.event("run_ended", run_id=run.id, status=status, reason=reason, n_samples=run.idx)
+            if self._run is run:
+                self._run = None
+            self.manual_V = 0.0
+        status, reason = run.end.value
+        self.broadcaster.event("run_ended", run_id=run.id, status=status.value, reason=reason, n_samples=run.idx)
         self.recorder.call(lambda: self._finish(run, status, reason))
 
-    def _finish(self, run: ActiveRun, status: str, reason: str) -> None:
+    def _finish(self, run: ActiveRun, status: RunStatus, reason: str) -> None:
         try:
             self.storage.finish_run(run.id, status, reason)
         except Exception:

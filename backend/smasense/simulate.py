@@ -16,7 +16,7 @@ from .control.plans import (BabblingParams, BabblingPlan, Command, ThermalCalibr
                             ThermalCalibrationPlan)
 from .control.step import ControlStep
 from .control.supervisor import Supervisor
-from .control.thermal import ThermalFit, ThermalModel, fit_thermal_model
+from .control.thermal import model_input, ThermalFit, ThermalModel, fit_thermal_model
 from .control.trip import HardTrip
 from .rig.base import SimClock
 from .rig.sim import SimParams, SimulatedRig
@@ -41,13 +41,13 @@ def run_plan(rig: SimulatedRig, plan, *, rate_hz: float, supervisor: Supervisor 
     while True:
         t = k * period
         rig.clock.sleep_until(t0 + t)
-        sample, u, trip_reason = step.tick(rig.read(), t_run_s=t, plan=plan, supervisor=supervisor,
-                                           estimator=estimator)
-        rig.apply(u)
+        tick = step.tick(rig.read(), t_run_s=t, plan=plan, supervisor=supervisor, estimator=estimator)
+        rig.apply(tick.u)
+        sample = tick.sample
         sample["t"] = round(t, 9)
         samples.append(sample)
-        if trip_reason is not None:
-            reason = f"hard trip: {trip_reason}"
+        if tick.fault is not None:
+            reason = f"fault: {tick.fault}"
             break
         if plan.done(t):
             break
@@ -62,11 +62,44 @@ def new_sim_rig(seed: int | None, *, plate_mm: float | None = None, params: SimP
 
 
 def calibrate_thermal(rig: SimulatedRig, *, rate_hz: float = 20.0, params: ThermalCalibrationParams | None = None,
-                      progress=None) -> tuple[ThermalFit, list[Sample]]:
+                      progress=None, input: str = "V") -> tuple[ThermalFit, list[Sample]]:
     plan = ThermalCalibrationPlan(params or ThermalCalibrationParams(), rig.describe().V_max_V)
     samples, _ = run_plan(rig, plan, rate_hz=rate_hz, progress=progress)
-    cols = sample_columns(samples, ("T", "u"))
-    return fit_thermal_model(cols["T"], cols["u"], 1.0 / rate_hz), samples
+    return fit_thermal_samples(samples, rate_hz, input), samples
+
+
+def fit_thermal_samples(samples: list[Sample], rate_hz: float, input: str = "V") -> ThermalFit:
+    cols = sample_columns(samples, ("T", "u", "R"))
+    return fit_thermal_model(cols["T"], model_input(cols["u"], cols["R"], input), 1.0 / rate_hz, input=input)
+
+
+def compare_supervisor_laws(*, seed: int = 1, T_max: float = 100.0, gamma: float = 0.8, rate_hz: float = 20.0,
+                            lead_s: float = 0.0, params: BabblingParams | None = None,
+                            sim_params: SimParams | None = None) -> dict:
+    """The paper's law (a model in volts) and the power law side by side: both fitted on one
+    calibration run, then the same babbling plan on identically seeded rigs.
+
+    Per law: the peak measured temperature minus T_max, the time the supervisor spent limiting, and
+    the setpoint tracking it allowed (mean |theta - setpoint|).
+    """
+    params = params or BabblingParams(T_max=T_max, gamma=gamma, setpoint_range=(10.0, 45.0), n_setpoints=12,
+                                      hold_s=40.0, seed=seed)
+    params = params.model_copy(update={"T_max": T_max, "gamma": gamma})
+    _, cal = calibrate_thermal(new_sim_rig(seed + 1_000_003, params=sim_params), rate_hz=rate_hz)
+    out = {"T_max": T_max, "gamma": gamma, "lead_s": lead_s, "seed": seed, "duration_s": params.duration_s or params.n_setpoints * params.hold_s}
+    for law in ("V", "P"):
+        fit = fit_thermal_samples(cal, rate_hz, law)
+        rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params)
+        plan = BabblingPlan(params, rig.describe().V_max_V, 1.0 / rate_hz)
+        samples, reason = run_plan(rig, plan, rate_hz=rate_hz, supervisor=Supervisor(fit.model, T_max, gamma, lead_s))
+        c = sample_columns(samples, ("T", "u", "u_nom", "theta", "setpoint"))
+        limiting = c["u"] < c["u_nom"] - 1e-9
+        track = np.abs(c["theta"] - c["setpoint"])
+        out[law] = {"peak_minus_T_max_C": float(np.nanmax(c["T"]) - T_max), "limiting_s": float(limiting.sum() / rate_hz),
+                    "limiting_fraction": float(limiting.mean()), "mean_tracking_error_deg": float(np.nanmean(track)),
+                    "thermal_rmse_C": fit.rmse_C, "end_reason": reason,
+                    "model": {"a1": fit.model.a1, "a2": fit.model.a2, "a3": fit.model.a3, "input": law}}
+    return out
 
 
 def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.0,
@@ -81,7 +114,7 @@ def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.
         thermal_model = fit.model
         info["thermal_fit"] = {"a1": fit.model.a1, "a2": fit.model.a2, "a3": fit.model.a3,
                                "dt_s": fit.model.dt_s, "rmse_C": fit.rmse_C}
-    supervisor = Supervisor(thermal_model, params.T_max, params.gamma)
+    supervisor = Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s)
     plan = BabblingPlan(params, rig.describe().V_max_V, 1.0 / rate_hz)
     samples, reason = run_plan(rig, plan, rate_hz=rate_hz, supervisor=supervisor, estimator=estimator,
                                progress=progress)

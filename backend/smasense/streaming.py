@@ -5,14 +5,19 @@ thread; both are O(1) appends that never block. A flusher task on the server's e
 what accumulated into at most ``max_hz`` messages a second per viewer. Each viewer owns a bounded
 queue: when it is full the viewer's oldest message is dropped and counted, so a stalled viewer
 costs the server a fixed amount of memory and the loop nothing.
+
+Each message is encoded to JSON once, whatever the number of viewers: viewers that keep the same
+rows share the encoded body, and only the per-viewer ``seq`` is put in front of it. Non-finite
+values (NaN, inf) go out as ``null`` and are counted; they never cost a viewer its connection.
 """
 
 from __future__ import annotations
 
 import asyncio
 import itertools
+import json
+import math
 import logging
-import threading
 from collections import deque
 from typing import Any
 
@@ -21,14 +26,63 @@ from .columns import Sample
 log = logging.getLogger(__name__)
 
 
+def finite_rows(rows: list[Sample]) -> tuple[list[Sample], int]:
+    """``rows`` with every non-finite float replaced by None, and how many were replaced."""
+    bad = 0
+    out = rows
+    for k, row in enumerate(rows):
+        fixed = None
+        for key, value in row.items():
+            if type(value) is float and not math.isfinite(value):
+                if fixed is None:
+                    fixed = dict(row)
+                fixed[key] = None
+                bad += 1
+        if fixed is not None:
+            if out is rows:
+                out = list(rows)
+            out[k] = fixed
+    return out, bad
+
+
+def encode(message: dict) -> str:
+    return json.dumps(message, allow_nan=False, separators=(",", ":"), default=_jsonable)
+
+
+def finite(value: Any) -> tuple[Any, int]:
+    """``value`` (an event's data: dicts, lists, numbers) with non-finite floats as None; and their count."""
+    if isinstance(value, float):
+        return (value, 0) if math.isfinite(value) else (None, 1)
+    if isinstance(value, dict):
+        out, bad = {}, 0
+        for k, v in value.items():
+            out[k], n = finite(v)
+            bad += n
+        return out, bad
+    if isinstance(value, (list, tuple)):
+        items = [finite(v) for v in value]
+        return [v for v, _ in items], sum(n for _, n in items)
+    return value, 0
+
+
+def _jsonable(value: Any):
+    if hasattr(value, "item"):                # numpy scalars
+        value = value.item()
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, (set, tuple)):
+        return list(value)
+    return str(value)
+
+
 class Viewer:
-    """One connected client: its queue, its sequence counter and its subscription."""
+    """One connected client: its queue of encoded frames, its sequence counter and its subscription."""
 
     _ids = itertools.count(1)
 
     def __init__(self, max_messages: int) -> None:
         self.id = next(self._ids)
-        self.queue: deque[dict] = deque()
+        self.queue: deque[tuple[int, str]] = deque()     # (rows in it, encoded frame)
         self.max_messages = max_messages
         self.seq = 0
         self.dropped_messages = 0
@@ -53,25 +107,38 @@ class Viewer:
         return kept
 
     def offer(self, message: dict) -> None:
+        """Queue a message given as a dict (encoded here; the broadcaster shares encodings instead)."""
         if message.get("type") == "samples":
-            self.seq += 1
-            message = {**message, "seq": self.seq}
+            rows, _ = finite_rows(message.get("rows", []))
+            self.offer_samples(len(rows), encode({k: v for k, v in message.items() if k != "type"} | {"rows": rows})[1:])
+        else:
+            self.offer_text(encode(finite(message)[0]))
+
+    def offer_samples(self, n_rows: int, body_tail: str) -> None:
+        """Queue a samples frame: ``body_tail`` is its JSON body without the opening brace."""
+        self.seq += 1
+        self._push(n_rows, f'{{"type":"samples","seq":{self.seq},{body_tail}')
+
+    def offer_text(self, frame: str) -> None:
+        self._push(0, frame)
+
+    def _push(self, n_rows: int, frame: str) -> None:
         if len(self.queue) >= self.max_messages:
-            old = self.queue.popleft()
+            old_rows, _ = self.queue.popleft()
             self.dropped_messages += 1
             self._unreported += 1
-            self.dropped_rows += len(old.get("rows", ()))
-        self.queue.append(message)
+            self.dropped_rows += old_rows
+        self.queue.append((n_rows, frame))
         self.wakeup.set()
 
-    def take(self) -> list[dict]:
-        """Messages to send now; a drop notice first if any were lost since the last take."""
+    def take(self) -> list[str]:
+        """Frames to send now; a drop notice first if any were lost since the last take."""
         out = []
         if self._unreported:
-            out.append({"type": "event", "event": "dropped", "messages": self._unreported,
-                        "total_messages": self.dropped_messages, "total_rows": self.dropped_rows})
+            out.append(encode({"type": "event", "event": "dropped", "messages": self._unreported,
+                               "total_messages": self.dropped_messages, "total_rows": self.dropped_rows}))
             self._unreported = 0
-        out.extend(self.queue)
+        out.extend(frame for _, frame in self.queue)
         self.queue.clear()
         self.wakeup.clear()
         return out
@@ -82,9 +149,12 @@ class Broadcaster:
         self.max_hz = max_hz
         self.viewer_queue = viewer_queue
         self._pending: deque[tuple[str, Any, Any]] = deque(maxlen=buffer_rows)
-        self._lock = threading.Lock()
         self.viewers: dict[int, Viewer] = {}
         self._task: asyncio.Task | None = None
+        self.messages = 0            # messages made from what the loop published
+        self.encodings = 0           # JSON encodings done for them (one per message and distinct row subset)
+        self.nonfinite_values = 0    # NaN/inf values sent as null
+        self.flush_errors = 0
 
     # --- called from any thread ---------------------------------------------------------------
     def publish(self, run_id: int | None, sample: Sample, acquired_unix: float | None = None) -> None:
@@ -106,6 +176,10 @@ class Broadcaster:
         return [{"id": v.id, "queued": len(v.queue), "max_messages": v.max_messages, "seq": v.seq,
                  "dropped_messages": v.dropped_messages, "dropped_rows": v.dropped_rows, "max_hz": v.max_hz}
                 for v in list(self.viewers.values())]
+
+    def counters(self) -> dict:
+        return {"messages": self.messages, "encodings": self.encodings, "nonfinite_values": self.nonfinite_values,
+                "flush_errors": self.flush_errors, "pending": len(self._pending), "viewers": len(self.viewers)}
 
     def start(self) -> None:
         self._task = asyncio.get_running_loop().create_task(self._flush_forever(), name="smasense-broadcast")
@@ -151,19 +225,35 @@ class Broadcaster:
 
     def flush_once(self) -> int:
         messages = self._drain()
-        for viewer in list(self.viewers.values()):
-            for message in messages:
-                if message["type"] == "samples":
-                    keep = viewer.thin(message["rows"])
-                    if keep is not None and not keep:
-                        continue
-                    rows, walls = message["rows"], message["acquired_unix"]
-                    if keep is not None:
-                        rows, walls = [rows[k] for k in keep], [walls[k] for k in keep]
-                    message = {"type": "samples", "run_id": message["run_id"], "rows": rows}
+        viewers = list(self.viewers.values())
+        for message in messages:
+            self.messages += 1
+            if message["type"] != "samples":
+                message, bad = finite(message)
+                self.nonfinite_values += bad
+                frame = encode(message)
+                self.encodings += 1
+                for viewer in viewers:
+                    viewer.offer_text(frame)
+                continue
+            rows, bad = finite_rows(message["rows"])
+            self.nonfinite_values += bad
+            walls = message["acquired_unix"]
+            bodies: dict[tuple, tuple[int, str]] = {}     # (kept rows, timing) -> encoded body
+            for viewer in viewers:
+                keep = viewer.thin(rows)
+                if keep is not None and not keep:
+                    continue
+                key = (None if keep is None or len(keep) == len(rows) else tuple(keep), viewer.timing)
+                body = bodies.get(key)
+                if body is None:
+                    kept = rows if key[0] is None else [rows[k] for k in keep]
+                    out = {"run_id": message["run_id"], "rows": kept}
                     if viewer.timing:
-                        message["acquired_unix"] = walls
-                viewer.offer(message)
+                        out["acquired_unix"] = walls if key[0] is None else [walls[k] for k in keep]
+                    body = bodies[key] = (len(kept), encode(out)[1:])
+                    self.encodings += 1
+                viewer.offer_samples(*body)
         return len(messages)
 
     async def _flush_forever(self) -> None:
@@ -172,5 +262,6 @@ class Broadcaster:
             try:
                 self.flush_once()
             except Exception:
+                self.flush_errors += 1
                 log.exception("broadcast flush failed")
             await asyncio.sleep(period)

@@ -25,6 +25,13 @@ def wait_run(c, run_id, timeout=60):
     raise AssertionError(f"run {run_id} still running")
 
 
+def wait_for(predicate, what: str, timeout_s: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.02)
+
+
 def test_calibrate_fit_babble_watch_stop_export(fast_server):
     srv = fast_server
     with srv.client() as c:
@@ -130,12 +137,15 @@ def test_hard_trip_on_over_temperature(start_server):
 def test_power_supply_disconnect_aborts_the_run_and_clears_when_back(server):
     with server.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
-        time.sleep(0.3)
+        wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 3, "samples")
         c.put("/api/rig/sim/faults", json={"psu_disconnected": True})
         got = wait_run(c, run["id"], timeout=10)
-        assert got["status"] == "aborted" and "rig fault" in got["end_reason"]
+        assert got["status"] == "aborted" and "power supply not responding" in got["end_reason"]
         assert c.get("/api/rig").json()["fault"].startswith("rig:")
         c.put("/api/rig/sim/faults", json={"psu_disconnected": False})
-        time.sleep(0.5)
+        wait_for(lambda: not c.get("/api/rig").json()["safety"]["rig_lost"], "reconnection")
+        ticks = c.get("/api/rig").json()["ticks"]
+        wait_for(lambda: c.get("/api/rig").json()["ticks"] > ticks + 2, "ticks after reconnection")
         state = c.get("/api/rig").json()
     assert state["fault"] is None and state["tick_errors"] == 0
+    assert state["safety"]["output_off"] and state["last_sample"]["u"] == 0.0, "back with the output off"

@@ -75,7 +75,7 @@ def test_hard_trip_fires_whatever_the_model_says():
     plan = BabblingPlan(BabblingParams(T_max=140.0, setpoints=[60.0], hold_s=600.0), 3.2, 1.0 / RATE)
     samples, reason = run_plan(rig, plan, rate_hz=RATE, supervisor=Supervisor(wrong, 140.0, 1.0),
                                trip=HardTrip(trip_C=120.0))
-    assert reason.startswith("hard trip: over-temperature")
+    assert reason.startswith("fault: over-temperature")
     assert 120.0 < samples[-1]["T"] < 124.0
     assert samples[-1]["u"] < 0.5, "output to the floor on the tripping tick"
 
@@ -95,5 +95,5 @@ def test_hard_trip_fires_on_an_open_thermocouple():
 
     plan.command = command
     samples, reason = run_plan(rig, plan, rate_hz=RATE, supervisor=sup)
-    assert reason.startswith("hard trip: thermocouple silent")
+    assert reason.startswith("fault: thermocouple silent")
     assert 10.0 < samples[-1]["t"] < 11.5, "within about a second of the fault"

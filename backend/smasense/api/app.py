@@ -22,15 +22,19 @@ from ..rig.factory import build_rig
 from ..session import CommandRejected, ControlConflict, RunConflict, Session
 from ..campaigns import CampaignNotFound, Campaigns
 from ..datasets import DatasetError
-from ..experiments import ParamError
+from ..experiments import ParamError, restore_supervisor
+from ..lifecycle import IllegalTransition
 from ..storage import ModelNotFound, RunNotFound, Storage
 from ..streaming import Broadcaster
 from . import ws
+from .access import BodyLimit, ViewingToken
 from .routes import campaigns as campaign_routes
 from .routes import datasets, health, models, runs, thermal
 from .routes import rig as rig_routes
 
 log = logging.getLogger(__name__)
+
+JSON_BODY_LIMIT = 16 * 2**20        # any request but an upload
 
 PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
 
@@ -47,7 +51,9 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
         broadcaster = Broadcaster(max_hz=settings.stream_max_hz, viewer_queue=settings.viewer_queue_messages)
         session = Session(rig or build_rig(settings), storage, broadcaster, rate_hz=settings.rate_hz,
                           trip=HardTrip(trip_C=settings.trip_temperature_C),
-                          current_floor_A=settings.current_floor_A, rig_id=settings.rig_id)
+                          current_floor_A=settings.current_floor_A, rig_id=settings.rig_id,
+                          watchdog_s=settings.watchdog_s, overrun_limit_s=settings.overrun_limit_s)
+        restore_supervisor(session)
         app.state.settings, app.state.storage = settings, storage
         app.state.broadcaster, app.state.session = broadcaster, session
         app.state.campaigns = Campaigns(session)
@@ -75,6 +81,9 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(ws.router)
     _errors(app)
     _frontend(app, settings.frontend_dir)
+    app.add_middleware(ViewingToken, settings=settings)
+    app.add_middleware(BodyLimit, limit=JSON_BODY_LIMIT, upload_limit=int(settings.max_upload_mb * 2**20),
+                       upload_paths=("/api/datasets",))
     return app
 
 
@@ -96,6 +105,7 @@ def _errors(app: FastAPI) -> None:
     app.add_exception_handler(RunConflict, handler(status.HTTP_409_CONFLICT))
     app.add_exception_handler(ControlConflict, handler(status.HTTP_409_CONFLICT))
     app.add_exception_handler(CommandRejected, handler(status.HTTP_422_UNPROCESSABLE_CONTENT))
+    app.add_exception_handler(IllegalTransition, handler(status.HTTP_409_CONFLICT))
 
 
 def _frontend(app: FastAPI, frontend: Path) -> None:

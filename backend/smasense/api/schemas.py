@@ -72,6 +72,9 @@ class SimFaults(Strict):
     camera_lost: bool | None = None
     psu_disconnected: bool | None = None
     current_stuck_A: float | None = Field(None, ge=0.0, le=5.0, description="null un-sticks it")
+    tc_nan: bool | None = Field(None, description="the thermocouple reports NaN")
+    read_delay_s: float | None = Field(None, ge=0.0, le=5.0, description="each read takes this long in rig time")
+    read_hang_s: float | None = Field(None, ge=0.0, le=5.0, description="each read blocks this long in wall time")
 
 
 class Health(BaseModel):
@@ -84,3 +87,4 @@ class Health(BaseModel):
 
 class ThermalFitRequest(Strict):
     run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1, max_length=1000)
+    input: Literal["V", "P"] = Field("V", description="u: the voltage (the paper's) or the electrical power V i")

@@ -1,28 +1,57 @@
-"""``/ws/stream``: hello, then batched samples and events (DESIGN.md)."""
+"""``/ws/stream``: hello, then batched samples and events (DESIGN.md).
+
+A connection whose ``Origin`` is neither this server's own nor on ``allowed_origins`` is refused
+(a page on another site cannot watch the rig through a lab member's browser). Clients that send
+no Origin (scripts, not browsers) are accepted. With ``token_for_viewing`` the token is needed
+here too, as ``?token=`` or a Bearer header. Client messages only shape this viewer's own stream,
+so they need no token.
+"""
 
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
+import secrets
 
-from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
 
 from ..columns import COLUMNS, UNITS
+from ..streaming import encode
 
 log = logging.getLogger(__name__)
 router = APIRouter()
 
 
+def origin_allowed(ws: WebSocket) -> bool:
+    origin = ws.headers.get("origin")
+    if origin is None:
+        return True
+    host = ws.headers.get("host", "")
+    own = {f"http://{host}", f"https://{host}"}
+    return origin in own or origin in ws.app.state.settings.allowed_origins
+
+
+def viewing_allowed(ws: WebSocket) -> bool:
+    settings = ws.app.state.settings
+    if settings.api_token is None or not settings.token_for_viewing:
+        return True
+    given = ws.query_params.get("token") or ws.headers.get("authorization", "").partition(" ")[2].strip()
+    return secrets.compare_digest(given, settings.api_token)
+
+
 @router.websocket("/ws/stream")
 async def stream(ws: WebSocket) -> None:
+    if not origin_allowed(ws) or not viewing_allowed(ws):
+        log.warning("websocket refused: origin %r", ws.headers.get("origin"))
+        await ws.close(code=status.WS_1008_POLICY_VIOLATION)
+        return
     session = ws.app.state.session
     broadcaster = ws.app.state.broadcaster
     await ws.accept()
     viewer = broadcaster.add_viewer()
-    await ws.send_text(json.dumps({"type": "hello", "session_id": session.id, "columns": list(COLUMNS),
-                                   "units": UNITS, "rate_hz": session.rate_hz,
-                                   "run_id": session.active_run.id if session.active_run else None}))
+    await ws.send_text(encode({"type": "hello", "session_id": session.id, "columns": list(COLUMNS),
+                               "units": UNITS, "rate_hz": session.rate_hz,
+                               "run_id": session.active_run.id if session.active_run else None}))
     receiver = asyncio.create_task(_receive(ws, viewer))
     try:
         while not receiver.done():
@@ -31,9 +60,9 @@ async def stream(ws: WebSocket) -> None:
             if waiter not in done:
                 waiter.cancel()
                 break
-            for message in viewer.take():
-                await ws.send_text(json.dumps(message, allow_nan=False, default=float))
-    except (WebSocketDisconnect, RuntimeError, ValueError) as exc:
+            for frame in viewer.take():
+                await ws.send_text(frame)
+    except (WebSocketDisconnect, RuntimeError, OSError) as exc:
         log.debug("viewer %d left: %s", viewer.id, exc)
     finally:
         broadcaster.remove_viewer(viewer)
@@ -42,12 +71,14 @@ async def stream(ws: WebSocket) -> None:
 
 async def _receive(ws: WebSocket, viewer) -> None:
     """Client messages: ``{"type": "subscribe", "max_hz": n, "timing": bool}``; anything else is answered with an error."""
+    import json
+
     try:
         while True:
             text = await ws.receive_text()
             try:
                 msg = json.loads(text)
-                if msg.get("type") != "subscribe":
+                if not isinstance(msg, dict) or msg.get("type") != "subscribe":
                     raise ValueError("unknown message type")
                 max_hz = msg.get("max_hz")
                 if max_hz is not None and not (isinstance(max_hz, (int, float)) and max_hz > 0):

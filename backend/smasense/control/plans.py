@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -48,6 +48,7 @@ class InlineThermalModel(BaseModel):
     a2: float
     a3: float
     dt_s: float = Field(..., gt=0.0)
+    input: Literal["V", "P"] = "V"
 
 
 class BabblingParams(BaseModel):
@@ -56,6 +57,8 @@ class BabblingParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
     T_max: float = Field(100.0, gt=30.0, description="supervisor limit, degC")
     gamma: float = Field(0.8, description="supervisor discount, (0, 1]")
+    lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation: the supervisor sees "
+                          "T + lead_s dT/dt (0: the paper's law)")
     thermal_model_id: int | None = Field(None, description="default: the most recently fitted thermal model")
     thermal_model: "InlineThermalModel | None" = Field(None, description="coefficients given directly instead of an id")
     setpoints: list[float] | None = Field(None, description="deg; overrides setpoint_range")

@@ -11,16 +11,25 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
-from typing import Any
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 from ..columns import COLUMNS, Sample
 from ..estimation.beam import f_sma_from_theta_deg
 from ..rig.base import Reading, RigDescription
 from .supervisor import Supervisor
-from .trip import HardTrip
+from .trip import HardTrip, ReadbackChecks
 
 log = logging.getLogger(__name__)
+
+
+class TickResult(NamedTuple):
+    sample: Sample         # the tick's sample, without ``t``
+    u: float               # the voltage to apply
+    fault: str | None      # why the run must abort (hard trip, bad readback), or None
+    blind: bool            # a reading the loop needs was missing: the output is at the floor
+    limiting: bool         # the supervisor lowered the command
 
 
 @dataclass
@@ -28,19 +37,26 @@ class ControlStep:
     description: RigDescription
     trip: HardTrip
     current_floor_A: float = 0.2
+    checks: ReadbackChecks = field(default_factory=ReadbackChecks)
     last_T: tuple[float, float] | None = None    # (T, t) of the last valid thermocouple reading
     last_R: float | None = None
+    last_Vi: tuple[float, float, float] | None = None   # (V, i, t) of the last supply readback
+    last_theta_t: float | None = None
+    first_t: float | None = None                  # the first reading's time: "silent since start"
+    T_history: deque = field(default_factory=lambda: deque(maxlen=512))   # recent (t, T): the supervisor's lead
+    slope_window_s: float = 0.5
     estimator_errors: int = 0                     # ticks whose live estimate failed (the tick went on)
+    blind_ticks: int = 0                          # ticks commanded to the floor for a missing reading
 
     def tick(self, reading: Reading, *, t_run_s: float | None, plan: Any = None, manual_V: float = 0.0,
-             supervisor: Supervisor | None = None, estimator: Any = None,
-             hold: bool = False) -> tuple[Sample, float, str | None]:
-        """One control tick: the sample (without ``t``), the command to apply, and a hard-trip reason.
+             supervisor: Supervisor | None = None, estimator: Any = None, hold: bool = False) -> TickResult:
+        """One control tick: the sample, the command to apply, and why to abort (or None).
 
         With a ``plan`` and a run time ``t_run_s`` the plan gives the nominal command; otherwise
-        the operator's ``manual_V``. ``hold`` (an emergency stop) puts the output at the floor.
+        the operator's ``manual_V``. ``hold`` (an emergency stop, a latched fault) puts the output
+        at the floor, as does a fault or a blind tick.
         """
-        sample, trip = self.measure(reading)
+        sample, fault, blind = self.measure(reading)
         if estimator is not None:
             try:
                 estimator.apply(sample)
@@ -53,24 +69,60 @@ class ControlStep:
             u_nom, setpoint = plan.command(t_run_s, sample)
         else:
             u_nom = manual_V
-        u = self.command(u_nom, supervisor=supervisor, tripped=trip is not None or hold)
+        self.blind_ticks += blind
+        u, limiting = self.command(u_nom, supervisor=supervisor, safe=fault is not None or blind or hold)
         sample["u_nom"], sample["u"], sample["setpoint"] = u_nom, u, setpoint
-        return sample, u, trip
+        return TickResult(sample, u, fault, blind, limiting)
 
-    def measure(self, reading: Reading) -> tuple[Sample, str | None]:
-        """The sample's measured columns, and the hard trip's reason to trip (or None)."""
-        V, i = reading.V_V, reading.i_A
+    def measure(self, reading: Reading) -> tuple[Sample, str | None, bool]:
+        """The sample's measured columns, the reason to abort (or None), and whether the tick is blind."""
+        V, i, t = reading.V_V, reading.i_A, reading.t_s
+        d, checks = self.description, self.checks
+        if self.first_t is None:
+            self.first_t = t
         R = V / i if V is not None and i is not None and i > 1e-3 else None
-        if R is not None and math.isfinite(R):
-            self.last_R = R
-        reason = self.trip.check(reading.T_C, reading.t_s, *(self.last_T or (None, None)))
-        if reading.T_C is not None and reason is None:
-            self.last_T = (reading.T_C, reading.t_s)
+        if R is not None and not math.isfinite(R):
+            R = None
+        fault = self.trip.check(reading.T_C, t, *(self.last_T or (None, None)))
+        if reading.T_C is not None and fault is None:
+            self.last_T = (reading.T_C, t)
+            self.T_history.append((t, reading.T_C))
+        if V is None or i is None:
+            fault = fault or checks.silent("supply readback", t, self.last_Vi[2] if self.last_Vi else self.first_t)
+        else:
+            last_V, last_i = self.last_Vi[:2] if self.last_Vi else (None, None)
+            bad = checks.stuck_current(V, i, last_V, last_i) or checks.resistance(V, i, R, d.R_nominal_ohm)
+            self.last_Vi = (V, i, t)
+            if bad is None and R is not None:
+                self.last_R = R               # the floor is computed from trusted readings only
+            fault = fault or bad
+        if d.has_camera:
+            if reading.theta_deg is None:
+                fault = fault or checks.silent("camera", t, self.first_t if self.last_theta_t is None else self.last_theta_t)
+            else:
+                self.last_theta_t = t
+        blind = (reading.T_C is None or V is None or i is None or R is None
+                 or (d.has_camera and reading.theta_deg is None))
         sample: Sample = dict.fromkeys(COLUMNS)
         sample.update(V=V, i=i, R=R, T=reading.T_C, theta=reading.theta_deg, F_ext=reading.F_ext_N)
         if reading.theta_deg is not None:
             sample["F_sma"] = f_sma_from_theta_deg(reading.theta_deg)
-        return sample, reason
+        return sample, fault, blind
+
+    def T_slope(self) -> float:
+        """dT/dt (degC/s), least squares over the last ``slope_window_s`` of valid readings (0 if too few)."""
+        h = self.T_history
+        if len(h) < 3:
+            return 0.0
+        t_end = h[-1][0]
+        pts = [(t, T) for t, T in h if t_end - t <= self.slope_window_s]
+        n = len(pts)
+        if n < 3:
+            return 0.0
+        mt = sum(t for t, _ in pts) / n
+        mT = sum(T for _, T in pts) / n
+        sxx = sum((t - mt) ** 2 for t, _ in pts)
+        return sum((t - mt) * (T - mT) for t, T in pts) / sxx if sxx > 0 else 0.0
 
     @property
     def floor_V(self) -> float:
@@ -78,13 +130,17 @@ class ControlStep:
         R = self.last_R or self.description.R_nominal_ohm
         return min(self.description.V_max_V, self.current_floor_A * R * 1.03)
 
-    def command(self, u_nom: float, *, supervisor: Supervisor | None = None, tripped: bool = False) -> float:
-        """The applied command: supervisor limit, current floor, rig maximum; the floor when tripped."""
+    def command(self, u_nom: float, *, supervisor: Supervisor | None = None, safe: bool = False) -> tuple[float, bool]:
+        """The applied command and whether the supervisor limited it: supervisor, current floor,
+        rig maximum; the floor when ``safe`` is asked for or the command is not a number."""
         floor = self.floor_V
-        if tripped or not math.isfinite(u_nom):
-            return floor
+        if safe or not math.isfinite(u_nom):
+            return floor, False
         u = u_nom
         if supervisor is not None:
             T = self.last_T[0] if self.last_T else None
-            u = floor if T is None else supervisor.limit(u_nom, T, floor)
-        return min(max(u, floor), self.description.V_max_V)
+            if T is not None and supervisor.lead_s > 0.0:
+                T += supervisor.lead_s * max(0.0, self.T_slope())
+            u = floor if T is None else supervisor.limit(u_nom, T, floor, self.last_R)
+        u = min(max(u, floor), self.description.V_max_V)
+        return u, u < min(max(u_nom, floor), self.description.V_max_V) - 1e-12

@@ -3,10 +3,20 @@
 ``u* = (T_adj - a1 T - a3)/a2`` with
 ``T_adj = (1/gamma - a1 (1-gamma)/gamma) T_max - a3 (1-gamma)/gamma``, so that under the affine
 model ``T[k+1] <= T_max - a1 (1-gamma)(T_max - T[k])``: the modelled temperature never exceeds T_max.
+
+For a model in volts (the paper's) the law applies to the command itself. For a model in electrical
+power the same law bounds the power, ``P <= gamma P*``, and the command is the voltage that delivers
+it across the wire's present resistance, ``V = sqrt(gamma P* R)``.
+
+``lead_s`` (0 by default: the paper's law as written) compensates the thermocouple's lag: the law
+is applied to ``T + lead_s dT/dt`` (rising T only), the temperature the junction will show once it
+has caught up with the wire. Without it the wire runs ahead of a lagging junction during fast
+heating and the measured peak overshoots T_max by a few degrees whatever the law (docs/reliability.md).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from .thermal import ThermalModel
@@ -21,10 +31,15 @@ class Supervisor:
     model: ThermalModel
     T_max_C: float
     gamma: float
+    lead_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma <= 1.0:
             raise SupervisorError(f"gamma = {self.gamma}: must be in (0, 1]")
+        if not 0.0 <= self.lead_s <= 60.0:
+            raise SupervisorError(f"lead_s = {self.lead_s}: must be in [0, 60] s")
+        if not math.isfinite(self.T_max_C):
+            raise SupervisorError("T_max must be finite")
         self.model.validate()
 
     @property
@@ -33,9 +48,19 @@ class Supervisor:
         return (1.0 / g - a1 * (1.0 - g) / g) * self.T_max_C - a3 * (1.0 - g) / g
 
     def u_star(self, T_C: float) -> float:
+        """The model input (V or W) that would take T to T_adj in one step."""
         m = self.model
         return (self.T_adj_C - m.a1 * T_C - m.a3) / m.a2
 
-    def limit(self, u_nom: float, T_C: float, u_floor: float = 0.0) -> float:
-        """The applied command for a nominal one at measured temperature ``T_C``."""
-        return max(u_floor, min(u_nom, self.gamma * self.u_star(T_C)))
+    def limit(self, u_nom: float, T_C: float, u_floor: float = 0.0, R_ohm: float | None = None) -> float:
+        """The applied voltage for a nominal one at measured temperature ``T_C`` (and, for a power
+        model, measured resistance ``R_ohm``; unknown R gives the floor)."""
+        bound = self.gamma * self.u_star(T_C)
+        if self.model.input == "P":
+            if R_ohm is None or not R_ohm > 0.0:
+                return u_floor
+            bound = math.sqrt(bound * R_ohm) if bound > 0.0 else 0.0
+        return max(u_floor, min(u_nom, bound))
+
+    def describe(self) -> dict:
+        return {"T_max": self.T_max_C, "gamma": self.gamma, "input": self.model.input, "lead_s": self.lead_s}

@@ -1,6 +1,8 @@
 """The affine thermal model ``T[k+1] = a1 T[k] + a2 u[k] + a3`` and its least-squares fit (pure functions).
 
-T in degC, u in the rig's command unit (V on the simulated rig), dt in s.
+T in degC, dt in s. The input u is either the applied voltage (``input="V"``, the paper's model, u in V)
+or the electrical power heating the wire (``input="P"``, u = V i = V^2/R in W): Joule heat goes as
+V^2/R, so a model linear in power fits the physics where one linear in volts cannot.
 """
 
 from __future__ import annotations
@@ -14,12 +16,29 @@ class ThermalModelError(ValueError):
     pass
 
 
+INPUTS = {"V": "V", "P": "W"}      # model input -> unit of u
+
+
+def model_input(u_V, R_ohm, input: str):
+    """The model's input for applied volts ``u_V`` across a wire of resistance ``R_ohm``:
+    the voltage itself (``"V"``) or the power ``u^2/R`` (``"P"``; NaN where R is unknown)."""
+    u = np.asarray(u_V, dtype=float)
+    if input == "V":
+        return u
+    if input == "P":
+        R = np.asarray(R_ohm, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(R > 0, u * u / R, np.nan)
+    raise ThermalModelError(f"input {input!r}: must be one of {sorted(INPUTS)}")
+
+
 @dataclass(frozen=True)
 class ThermalModel:
     a1: float
     a2: float
     a3: float
     dt_s: float
+    input: str = "V"             # "V": u in volts (the paper's); "P": u in watts
 
     def validate(self) -> "ThermalModel":
         if not (np.isfinite(self.a1) and np.isfinite(self.a2) and np.isfinite(self.a3)):
@@ -30,6 +49,8 @@ class ThermalModel:
             raise ThermalModelError(f"a2 = {self.a2:.6g}: a2 must be > 0 (heating raises T)")
         if not self.dt_s > 0.0:
             raise ThermalModelError("dt_s must be > 0")
+        if self.input not in INPUTS:
+            raise ThermalModelError(f"input {self.input!r}: must be one of {sorted(INPUTS)}")
         return self
 
     def step(self, T_C, u):
@@ -52,8 +73,10 @@ class ThermalFit:
     n_pairs: int
 
 
-def fit_thermal_model(T_C: np.ndarray, u: np.ndarray, dt_s: float, segments: np.ndarray | None = None) -> ThermalFit:
-    """Least squares over consecutive valid pairs ``(T[k], u[k]) -> T[k+1]``.
+def fit_thermal_model(T_C: np.ndarray, u: np.ndarray, dt_s: float, segments: np.ndarray | None = None,
+                      input: str = "V") -> ThermalFit:
+    """Least squares over consecutive valid pairs ``(T[k], u[k]) -> T[k+1]``; ``u`` already in the
+    model's ``input`` (see :func:`model_input`).
 
     ``segments`` labels samples of different runs: no pair crosses a segment boundary.
     NaN in T or u drops the pairs that touch it. Raises ThermalModelError on too little data.
@@ -74,6 +97,6 @@ def fit_thermal_model(T_C: np.ndarray, u: np.ndarray, dt_s: float, segments: np.
     if np.ptp(u[:-1][ok]) <= 0:
         raise ThermalModelError("u never changes: the data cannot separate a2 from a3 (use voltage steps)")
     coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    model = ThermalModel(float(coef[0]), float(coef[1]), float(coef[2]), float(dt_s))
+    model = ThermalModel(float(coef[0]), float(coef[1]), float(coef[2]), float(dt_s), input)
     resid = y - A @ coef
     return ThermalFit(model, resid, float(np.sqrt(np.mean(resid**2))), n)

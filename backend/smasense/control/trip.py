@@ -29,3 +29,43 @@ class HardTrip:
         if T_C > self.trip_C:
             return f"over-temperature: {T_C:.1f} degC above the {self.trip_C:.1f} degC trip"
         return None
+
+
+@dataclass(frozen=True)
+class ReadbackChecks:
+    """What the supply's readback and the camera must look like for a tick to be trusted.
+
+    A tick missing a reading the loop needs (T, V and i, the angle when the rig has a camera) is
+    *blind*: its output goes to the floor, whatever was asked. Blind for longer than ``stale_s``,
+    or a readback that cannot be right (resistance out of band, current frozen while the voltage
+    moves), is a fault: the run aborts.
+    """
+
+    stale_s: float = 1.0
+    R_band: tuple[float, float] = (0.5, 2.0)     # times the rig's nominal resistance
+    stuck_min_dV_V: float = 0.1                  # a voltage step this large (and 10 %) must move the current
+
+    open_circuit_V: float = 0.1                  # this much across the wire must drive a measurable current
+
+    def resistance(self, V: float, i: float, R_ohm: float | None, R_nominal_ohm: float) -> str | None:
+        if V < self.open_circuit_V:        # output (nearly) off: V/i is readback noise
+            return None
+        if R_ohm is None:
+            return f"no current at {V:.3f} V: wire open or current readback stuck at {i:.4f} A"
+        lo, hi = self.R_band
+        if not lo * R_nominal_ohm <= R_ohm <= hi * R_nominal_ohm:
+            return (f"resistance readback {R_ohm:.3f} ohm outside {lo * R_nominal_ohm:.2f}..{hi * R_nominal_ohm:.2f} ohm "
+                    f"(supply readback wrong)")
+        return None
+
+    def stuck_current(self, V: float | None, i: float | None, last_V: float | None, last_i: float | None) -> str | None:
+        if None in (V, i, last_V, last_i):
+            return None
+        if abs(V - last_V) >= max(self.stuck_min_dV_V, 0.1 * abs(last_V)) and i == last_i:
+            return f"current readback stuck at {i:.4f} A while the voltage moved {last_V:.3f} -> {V:.3f} V"
+        return None
+
+    def silent(self, what: str, t_s: float, last_t_s: float | None) -> str | None:
+        if last_t_s is not None and t_s - last_t_s > self.stale_s:
+            return f"{what} silent for {t_s - last_t_s:.2f} s (limit {self.stale_s} s)"
+        return None

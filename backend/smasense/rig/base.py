@@ -38,6 +38,7 @@ class RigDescription:
     R_nominal_ohm: float           # used for the current floor before the first reading
     has_force_plate: bool
     details: dict = field(default_factory=dict)
+    has_camera: bool = True        # a tick without an angle is then a blind tick (see control.trip)
 
 
 class Clock(Protocol):

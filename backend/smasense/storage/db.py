@@ -15,11 +15,13 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.orm import sessionmaker
 
 from ..columns import COLUMNS, Sample
-from .tables import SAMPLE_TABLE, Base, ModelRow, RunRow, ThermalModelRow
+from ..lifecycle import RUN_ACTIVE, RUN_INITIAL, RunStatus
+from . import migrate
+from .tables import SAMPLE_TABLE, ModelRow, RunRow, SupervisorRow, ThermalModelRow
 
 log = logging.getLogger(__name__)
 
-ACTIVE_STATUSES = ("pending", "running")
+ACTIVE_STATUSES = tuple(s.value for s in RUN_ACTIVE)
 
 
 class RunNotFound(LookupError):
@@ -33,7 +35,7 @@ class ModelNotFound(LookupError):
 def thermal_to_dict(row: ThermalModelRow, *, preview: bool = False) -> dict:
     out = {"id": row.id, "created_at": row.created_at.isoformat() + "Z", "a1": row.a1, "a2": row.a2,
            "a3": row.a3, "dt_s": row.dt_s, "rate_hz": 1.0 / row.dt_s, "rmse_C": row.rmse_C,
-           "n_pairs": row.n_pairs, "run_ids": row.run_ids, "u_unit": row.u_unit}
+           "n_pairs": row.n_pairs, "run_ids": row.run_ids, "u_unit": row.u_unit, "input": row.input or "V"}
     extra = dict(row.extra or {})
     fit_preview = extra.pop("preview", None)
     out.update(extra)
@@ -93,7 +95,7 @@ class Storage:
     def __init__(self, url: str) -> None:
         self.url = url
         self.engine = make_engine(url)
-        Base.metadata.create_all(self.engine)
+        migrate.upgrade(self.engine)
         self._sessions = sessionmaker(self.engine, expire_on_commit=False)
         self._arrays: dict[int, dict] = {}
         self._arrays_lock = threading.Lock()
@@ -104,6 +106,10 @@ class Storage:
     # --- runs ---------------------------------------------------------------------------------
     def create_run(self, kind: str, params: dict, rig: dict, *, status: str = "running",
                    session_id: str | None = None, units: dict | None = None, rig_id: str = "default", **extra) -> dict:
+        status = RunStatus(status)
+        if status not in RUN_INITIAL:
+            raise ValueError(f"a run cannot start as {status.value}")
+        status = status.value
         now = utcnow()
         with self._sessions.begin() as db:
             row = RunRow(kind=kind, status=status, created_at=now,
@@ -138,9 +144,20 @@ class Storage:
                 setattr(row, key, value)
             return run_to_dict(row)
 
-    def finish_run(self, run_id: int, status: str, reason: str | None) -> dict:
-        n = self.count_samples(run_id)
-        return self.update_run(run_id, status=status, end_reason=reason, ended_at=utcnow(), n_samples=n)
+    def finish_run(self, run_id: int, status: RunStatus | str, reason: str | None) -> dict:
+        """End a run: its status by the transition table (IllegalTransition if it has already ended)."""
+        with self._sessions.begin() as db:
+            row = db.get(RunRow, run_id)
+            if row is None:
+                raise RunNotFound(f"run {run_id} not found")
+            row.status = RunStatus(row.status).check(status).value
+            row.end_reason, row.ended_at = reason, utcnow()
+            row.n_samples = db.scalar(select(func.count()).select_from(SAMPLE_TABLE)
+                                      .where(SAMPLE_TABLE.c.run_id == run_id)) or 0
+            out = run_to_dict(row)
+        with self._arrays_lock:
+            self._arrays.pop(run_id, None)
+        return out
 
     def mark_interrupted(self, rig_id: str = "default") -> list[int]:
         """This rig's runs left active by a server that died: ``interrupted``, keeping every sample
@@ -148,7 +165,7 @@ class Storage:
         with self._sessions.begin() as db:
             rows = list(db.scalars(select(RunRow).where(RunRow.status.in_(ACTIVE_STATUSES), RunRow.rig_id == rig_id)))
             for row in rows:
-                row.status = "interrupted"
+                row.status = RunStatus(row.status).check(RunStatus.INTERRUPTED).value
                 row.end_reason = "server stopped before the run finished"
                 row.ended_at = row.ended_at or utcnow()
                 row.n_samples = db.scalar(select(func.count()).select_from(SAMPLE_TABLE)
@@ -173,10 +190,11 @@ class Storage:
             return run_to_dict(row)
 
     # --- thermal models -------------------------------------------------------------------------
-    def add_thermal_model(self, *, a1, a2, a3, dt_s, rmse_C, n_pairs, run_ids, u_unit="V", extra=None) -> dict:
+    def add_thermal_model(self, *, a1, a2, a3, dt_s, rmse_C, n_pairs, run_ids, u_unit="V", input="V",
+                          extra=None) -> dict:
         with self._sessions.begin() as db:
             row = ThermalModelRow(created_at=utcnow(), a1=a1, a2=a2, a3=a3, dt_s=dt_s, rmse_C=rmse_C,
-                                  n_pairs=n_pairs, run_ids=list(run_ids), u_unit=u_unit, extra=extra or {})
+                                  n_pairs=n_pairs, run_ids=list(run_ids), u_unit=u_unit, input=input, extra=extra or {})
             db.add(row)
             db.flush()
             return thermal_to_dict(row, preview=True)
@@ -195,6 +213,32 @@ class Storage:
     def latest_thermal_model(self) -> dict | None:
         models = self.list_thermal_models()
         return models[0] if models else None
+
+    def set_supervisor(self, rig_id: str, thermal_model_id: int | None, T_max: float | None = None,
+                       gamma: float | None = None, lead_s: float = 0.0) -> dict | None:
+        """Store (or, with ``thermal_model_id=None``, remove) ``rig_id``'s active supervisor."""
+        with self._sessions.begin() as db:
+            row = db.get(SupervisorRow, rig_id)
+            if thermal_model_id is None:
+                if row is not None:
+                    db.delete(row)
+                return None
+            if db.get(ThermalModelRow, thermal_model_id) is None:
+                raise ModelNotFound(f"thermal model {thermal_model_id} not found")
+            if row is None:
+                row = SupervisorRow(rig_id=rig_id)
+                db.add(row)
+            row.thermal_model_id, row.T_max, row.gamma, row.lead_s = thermal_model_id, T_max, gamma, lead_s
+            row.activated_at = utcnow()
+            return {"rig_id": rig_id, "thermal_model_id": thermal_model_id, "T_max": T_max, "gamma": gamma, "lead_s": lead_s}
+
+    def get_supervisor(self, rig_id: str) -> dict | None:
+        with self._sessions() as db:
+            row = db.get(SupervisorRow, rig_id)
+            if row is None:
+                return None
+            return {"rig_id": rig_id, "thermal_model_id": row.thermal_model_id, "T_max": row.T_max, "gamma": row.gamma,
+                    "lead_s": row.lead_s or 0.0}
 
     # --- estimator models -----------------------------------------------------------------------
     @staticmethod
@@ -300,7 +344,7 @@ class Storage:
         cached = self._arrays.get(run_id)
         if cached is not None:
             return cached
-        final = self.get_run(run_id)["status"] != "running"
+        final = self.get_run(run_id)["status"] not in ACTIVE_STATUSES
         cols = [SAMPLE_TABLE.c[c] for c in COLUMNS]
         with self.engine.connect() as conn:
             rows = conn.execute(select(*cols).where(SAMPLE_TABLE.c.run_id == run_id).order_by(SAMPLE_TABLE.c.idx)).all()

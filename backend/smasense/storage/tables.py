@@ -47,7 +47,21 @@ class ThermalModelRow(Base):
     n_pairs: Mapped[int] = mapped_column(Integer)
     run_ids: Mapped[list] = mapped_column(JSON)
     u_unit: Mapped[str] = mapped_column(String(16), default="V")
+    input: Mapped[str] = mapped_column(String(8), default="V", server_default="V")   # "V" or "P"
     extra: Mapped[dict] = mapped_column(JSON, default=dict)   # residual stats, fit preview for the page
+
+
+class SupervisorRow(Base):
+    """A rig's active supervisor: which thermal model, at which T_max and gamma (one row per rig)."""
+
+    __tablename__ = "supervisors"
+
+    rig_id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    thermal_model_id: Mapped[int] = mapped_column(Integer, ForeignKey("thermal_models.id", ondelete="CASCADE"))
+    T_max: Mapped[float] = mapped_column(Float)
+    gamma: Mapped[float] = mapped_column(Float)
+    lead_s: Mapped[float] = mapped_column(Float, default=0.0, server_default="0")
+    activated_at: Mapped[datetime]
 
 
 class ModelRow(Base):

@@ -22,6 +22,7 @@ def _sim(session: Session) -> SimulatedRig:
 def rig_state(session: SessionDep, request: Request) -> dict:
     state = session.state()
     state["viewers"] = request.app.state.broadcaster.stats()
+    state["stream"] = request.app.state.broadcaster.counters()
     if isinstance(session.rig, SimulatedRig):
         rig = session.rig
         state["sim"] = {"plate_mm": rig.plate_mm, "T_amb_C": rig.T_amb_C, "noise": rig.noise.enabled,

@@ -1,17 +1,26 @@
-"""Thermal models: fit ``T[k+1] = a1 T[k] + a2 u[k] + a3`` on chosen runs; list; inspect."""
+"""Thermal models: fit ``T[k+1] = a1 T[k] + a2 u[k] + a3`` on chosen runs; list; inspect; make one
+the loop's supervisor."""
 
 from fastapi import APIRouter, status
+from pydantic import BaseModel, ConfigDict, Field
 
-from ...experiments import fit_thermal_from_runs
-from ..deps import Id, StorageDep, Writer
+from ...experiments import activate_supervisor, deactivate_supervisor, fit_thermal_from_runs
+from ..deps import Id, SessionDep, StorageDep, Writer
 from ..schemas import ThermalFitRequest
 
 router = APIRouter(prefix="/api/thermal-models", tags=["thermal models"])
 
 
+class SupervisorActivate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    T_max: float = Field(..., gt=0.0, le=400.0, description="degC; below the hard trip")
+    gamma: float = Field(0.8, gt=0.0, le=1.0)
+    lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation, s (0: the paper's law)")
+
+
 @router.post("", status_code=status.HTTP_201_CREATED, dependencies=Writer)
 def fit(body: ThermalFitRequest, storage: StorageDep) -> dict:
-    return fit_thermal_from_runs(storage, body.run_ids)
+    return fit_thermal_from_runs(storage, body.run_ids, body.input)
 
 
 @router.get("")
@@ -19,6 +28,19 @@ def list_models(storage: StorageDep) -> list[dict]:
     return storage.list_thermal_models()
 
 
+@router.post("/deactivate", dependencies=Writer)
+def deactivate(session: SessionDep) -> dict:
+    """Release the loop's supervisor: manual output is bounded by the hard trip alone again."""
+    return deactivate_supervisor(session)
+
+
 @router.get("/{model_id}")
 def get_model(model_id: Id, storage: StorageDep) -> dict:
     return storage.get_thermal_model(model_id)
+
+
+@router.post("/{model_id}/activate", dependencies=Writer)
+def activate(model_id: Id, body: SupervisorActivate, session: SessionDep) -> dict:
+    """Make this model the loop's supervisor, ``u = min(u_nom, gamma u*)``, for manual output and any
+    run that names no model of its own."""
+    return activate_supervisor(session, model_id, body.T_max, body.gamma, body.lead_s)

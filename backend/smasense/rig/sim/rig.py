@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +29,9 @@ class Faults:
     camera_lost: bool = False          # no frames at all
     psu_disconnected: bool = False     # reads and writes raise
     current_stuck_A: float | None = None  # current readback frozen at this value
+    tc_nan: bool = False               # the thermocouple reports NaN (a driver that parsed garbage)
+    read_delay_s: float = 0.0          # each read takes this long in rig time (an overrunning tick)
+    read_hang_s: float = 0.0           # each read blocks this long in wall time (a hung driver)
 
 
 class SimulatedRig:
@@ -78,11 +82,17 @@ class SimulatedRig:
             self._voltage = float(voltage_V)
 
     def read(self) -> Reading:
+        f = self.faults
+        if f.read_hang_s > 0:                      # outside the lock: a hung transport, not a locked rig
+            time.sleep(f.read_hang_s)
+        if f.read_delay_s > 0:
+            self.clock.sleep_until(self.clock.now() + f.read_delay_s)
         with self._lock:
             self._check_connected()
             t = self.clock.now()
             self._advance(t)
-            return Reading(t, *self._sensors.reading_values())
+            V, i, T, theta, F = self._sensors.reading_values()
+            return Reading(t, V, i, math.nan if f.tc_nan else T, theta, F)
 
     def close(self) -> None:
         with self._lock:
@@ -117,13 +127,18 @@ class SimulatedRig:
                 if not hasattr(self.faults, key):
                     raise ValueError(f"unknown fault {key!r}")
                 if value is None and key != "current_stuck_A":     # null switches a fault off
-                    value = 0.0 if key == "tc_dropout_prob" else False
+                    value = type(getattr(Faults(), key))()
                 setattr(self.faults, key, value)
             f, F = self.faults, self._sensors.F
             F[sensors.F_TC_OPEN], F[sensors.F_TC_DROPOUT] = float(f.tc_open), f.tc_dropout_prob
             F[sensors.F_CAM_LOST] = float(f.camera_lost)
             F[sensors.F_I_STUCK] = math.nan if f.current_stuck_A is None else f.current_stuck_A
             return self.faults
+
+    @property
+    def applied_V(self) -> float:
+        """The voltage the supply is set to now (what the last successful apply commanded)."""
+        return self._voltage
 
     @property
     def truth(self) -> physics.LimbState:

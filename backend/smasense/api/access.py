@@ -1,0 +1,87 @@
+"""Access rules as ASGI middleware: upload size bounds and, when asked for, a token for viewing.
+
+State-changing routes carry :func:`~smasense.api.deps.require_token` themselves; this module adds
+what applies across routes before a body is read: a request whose body would exceed its bound
+gets a 413 as soon as that is known (from Content-Length, or while the body streams in), so a
+huge upload never reaches the disk or the event loop's time.
+"""
+
+from __future__ import annotations
+
+import json
+import secrets
+
+from ..config import Settings
+
+
+async def _reply(send, status: int, detail: str, headers: list | None = None) -> None:
+    body = json.dumps({"detail": detail}).encode()
+    await send({"type": "http.response.start", "status": status,
+                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                            *(headers or [])]})
+    await send({"type": "http.response.body", "body": body})
+
+
+class BodyLimit:
+    """413 for request bodies over ``limit`` bytes (``upload_limit`` for ``upload_paths``)."""
+
+    def __init__(self, app, *, limit: int, upload_limit: int, upload_paths: tuple[str, ...]) -> None:
+        self.app, self.limit, self.upload_limit, self.upload_paths = app, limit, upload_limit, upload_paths
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        limit = self.upload_limit if scope["path"] in self.upload_paths else self.limit
+        for name, value in scope.get("headers", ()):
+            if name == b"content-length":
+                try:
+                    if int(value) > limit:
+                        return await _reply(send, 413, f"request body over {limit} bytes")
+                except ValueError:
+                    return await _reply(send, 400, "bad Content-Length")
+        seen = 0
+        started = False
+
+        async def counted_receive():
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > limit:
+                    raise _TooLarge()
+            return message
+
+        async def tracked_send(message):
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, counted_receive, tracked_send)
+        except _TooLarge:
+            if not started:
+                await _reply(send, 413, f"request body over {limit} bytes")
+
+
+class _TooLarge(Exception):
+    pass
+
+
+class ViewingToken:
+    """With ``token_for_viewing``, reads under /api (and the page's data) need the token too."""
+
+    OPEN = ("/api/health",)
+
+    def __init__(self, app, settings: Settings) -> None:
+        self.app, self.settings = app, settings
+
+    async def __call__(self, scope, receive, send):
+        s = self.settings
+        if (scope["type"] == "http" and s.api_token and s.token_for_viewing and scope["path"].startswith("/api/")
+                and scope["path"] not in self.OPEN):
+            auth = dict(scope.get("headers", ())).get(b"authorization", b"").decode("latin-1")
+            scheme, _, value = auth.partition(" ")
+            if scheme.lower() != "bearer" or not secrets.compare_digest(value.strip(), s.api_token):
+                return await _reply(send, 401, "missing or wrong bearer token", [(b"www-authenticate", b"Bearer")])
+        return await self.app(scope, receive, send)
