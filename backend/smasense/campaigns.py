@@ -15,6 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .experiments import ParamError, prepare_babbling, start_experiment
 from .rig.sim import SimulatedRig
+from .lifecycle import CampaignStatus, RunStatus
 from .session import RunConflict, Session
 
 log = logging.getLogger(__name__)
@@ -36,15 +37,20 @@ class Campaign:
     id: int
     grid: list[dict]
     params: dict
-    status: str = "running"          # running, waiting_operator, completed, stopped, failed
+    status: CampaignStatus = CampaignStatus.RUNNING
     index: int = 0
     run_ids: list[int] = field(default_factory=list)
     reason: str | None = None
     confirmed: threading.Event = field(default_factory=threading.Event)
     stop: threading.Event = field(default_factory=threading.Event)
 
+    def move(self, to: CampaignStatus, reason: str | None = None) -> None:
+        """Change state by the transition table (IllegalTransition otherwise)."""
+        self.status = self.status.check(to)
+        self.reason = reason
+
     def public(self) -> dict:
-        return {"id": self.id, "status": self.status, "index": self.index, "n_runs": len(self.grid),
+        return {"id": self.id, "status": self.status.value, "index": self.index, "n_runs": len(self.grid),
                 "grid": self.grid, "params": self.params, "run_ids": self.run_ids, "reason": self.reason,
                 "current": self.grid[self.index] if self.index < len(self.grid) else None}
 
@@ -59,7 +65,7 @@ class Campaigns:
 
     def create(self, body: CampaignCreate) -> dict:
         with self._lock:
-            if any(c.status in ("running", "waiting_operator") for c in self._all.values()):
+            if any(not c.status.final for c in self._all.values()):
                 raise RunConflict("a campaign is already running")
             if self.session.active_run is not None:
                 raise RunConflict(f"run {self.session.active_run.id} is running")
@@ -103,13 +109,13 @@ class Campaigns:
         return c.public()
 
     def close(self) -> None:
-        """Server shutdown: the current run ends ``interrupted``, nothing further starts."""
+        """Server shutdown: the current run ends ``stopped``, nothing further starts."""
         for c in self._all.values():
             c.stop.set()
             c.confirmed.set()
             run = self.session.active_run
             if run is not None and run.id in c.run_ids:
-                self.session.stop_run(run.id, status="interrupted", reason="server shut down during the campaign")
+                self.session.stop_run(run.id, status=RunStatus.STOPPED, reason="server shut down during the campaign")
         if self._thread:
             self._thread.join(timeout=10)
 
@@ -126,14 +132,14 @@ class Campaigns:
                 if sim:
                     params["plate_mm"] = cell["plate_mm"]
                 elif cell["plate_mm"] != last_plate:
-                    c.status = "waiting_operator"
+                    c.move(CampaignStatus.WAITING_OPERATOR)
                     c.confirmed.clear()
                     session.broadcaster.event("campaign_waiting", campaign_id=c.id, plate_mm=cell["plate_mm"],
                                               message=f"move the plate to {cell['plate_mm']} mm and confirm")
                     c.confirmed.wait()
                     if c.stop.is_set():
                         break
-                    c.status = "running"
+                    c.move(CampaignStatus.RUNNING)
                 last_plate = cell["plate_mm"]
                 run = start_experiment(session, "babbling", params)
                 session.storage.update_run(run["id"], params=run["params"] | {"campaign_id": c.id, "plate_mm": cell["plate_mm"]})
@@ -142,19 +148,21 @@ class Campaigns:
                                           run_id=run["id"], **cell)
                 session.wait_run_closed(run["id"])
                 ended = session.storage.get_run(run["id"])
-                if ended["status"] != "completed":
-                    c.status, c.reason = ("stopped" if c.stop.is_set() else "failed"), \
-                        f"run {run['id']} {ended['status']}: {ended['end_reason']}"
+                if ended["status"] != RunStatus.COMPLETED:
+                    c.move(CampaignStatus.STOPPED if c.stop.is_set() else CampaignStatus.FAILED,
+                           f"run {run['id']} {ended['status']}: {ended['end_reason']}")
                     return
             if c.stop.is_set():
-                c.status, c.reason = "stopped", "stopped by user"
+                c.move(CampaignStatus.STOPPED, "stopped by user")
             else:
-                c.index, c.status, c.reason = len(c.grid), "completed", None
+                c.index = len(c.grid)
+                c.move(CampaignStatus.COMPLETED)
         except (ParamError, RunConflict) as exc:
             log.warning("campaign %d stopped: %s", c.id, exc)
-            c.status, c.reason = "failed", str(exc)
+            c.move(CampaignStatus.FAILED, str(exc))
         except Exception as exc:       # a failed campaign says why; the loop itself is unaffected
             log.exception("campaign %d failed", c.id)
-            c.status, c.reason = "failed", str(exc)
+            if not c.status.final:
+                c.move(CampaignStatus.FAILED, str(exc))
         finally:
-            session.broadcaster.event("campaign_ended", campaign_id=c.id, status=c.status, reason=c.reason)
+            session.broadcaster.event("campaign_ended", campaign_id=c.id, status=c.status.value, reason=c.reason)

@@ -1,22 +1,9 @@
-"""The multi-rig path: PostgreSQL shared by several servers, each with its own rig id."""
+"""The multi-rig path: PostgreSQL shared by several servers, each with its own rig id.
+
+(Storage itself runs on PostgreSQL too: tests/unit/test_storage.py is parametrised over both databases.)"""
 
 import time
 
-import pytest
-
-from smasense.storage import Storage
-
-
-def test_storage_round_trip_on_postgres(postgres_url):
-    st = Storage(postgres_url)
-    run = st.create_run("manual", {"a": 1}, {"kind": "sim"}, rig_id="pg-unit")
-    st.insert_samples([(run["id"], k, {"t": k * 0.05, "T": 25.0 + k, "R": 1.8}) for k in range(2000)])
-    got = st.samples(run["id"])
-    assert len(got) == 2000 and got[1999]["T"] == 25.0 + 1999 and got[10]["t"] == pytest.approx(0.5)
-    assert st.mark_interrupted("someone-else") == []
-    assert st.mark_interrupted("pg-unit") == [run["id"]]
-    assert st.get_run(run["id"])["n_samples"] == 2000
-    st.close()
 
 
 def test_two_rigs_share_one_database(start_server, postgres_url):
@@ -26,7 +13,10 @@ def test_two_rigs_share_one_database(start_server, postgres_url):
         ra = ca.post("/api/runs", json={"kind": "manual"}).json()
         rb = cb.post("/api/runs", json={"kind": "manual"}).json()
         assert ra["id"] != rb["id"] and ra["rig_id"] == "bench-a" and rb["rig_id"] == "bench-b"
-        time.sleep(1.0)
+        deadline = time.monotonic() + 20
+        while (ca.get("/api/rig").json()["run"] or {}).get("n_samples", 0) <= 10:   # rig a has recorded
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
         cb.post(f"/api/runs/{rb['id']}/stop")
         # restarting rig b must not touch rig a's running run
         b.stop()

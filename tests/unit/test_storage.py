@@ -1,43 +1,67 @@
+"""Storage on both databases it supports (SQLite, and PostgreSQL for the multi-rig path): samples,
+run states and their transitions, interrupted runs, the recorder, and schema migrations."""
+
 import csv
 import io
 
+import pytest
+from sqlalchemy import create_engine, inspect, text
+
 from smasense.columns import COLUMNS
+from smasense.lifecycle import IllegalTransition, RunStatus
 from smasense.storage import Storage
+from smasense.storage import migrate
 from smasense.storage.export import csv_lines
 
 
-def test_samples_round_trip_and_csv_headers(tmp_path):
-    st = Storage(f"sqlite:///{tmp_path / 'x.db'}")
+def test_samples_round_trip_and_csv_headers(storage_url):
+    st = Storage(storage_url)
     run = st.create_run("manual", {}, {"kind": "sim"})
-    rows = [(run["id"], k, {"t": k * 0.05, "T": 25.0 + k, "R": 1.8, "contact": None}) for k in range(10)]
+    rows = [(run["id"], k, {"t": k * 0.05, "T": 25.0 + k, "R": 1.8, "contact": None}) for k in range(2000)]
     st.insert_samples(rows)
     got = st.samples(run["id"])
-    assert [g["T"] for g in got] == [25.0 + k for k in range(10)]
+    assert len(got) == 2000 and [g["T"] for g in got[:10]] == [25.0 + k for k in range(10)]
     assert got[3]["t"] == 0.15000000000000002 and got[0]["contact"] is None
-    text = "".join(csv_lines(got))
-    reader = csv.reader(io.StringIO(text))
+    text_ = "".join(csv_lines(got))
+    reader = csv.reader(io.StringIO(text_))
     assert tuple(next(reader)) == COLUMNS
     assert float(next(reader)[COLUMNS.index("T")]) == 25.0
     st.close()
 
 
-def test_active_runs_become_interrupted_keeping_their_samples(tmp_path):
-    url = f"sqlite:///{tmp_path / 'x.db'}"
-    st = Storage(url)
-    run = st.create_run("manual", {}, {})
+def test_active_runs_become_interrupted_keeping_their_samples(storage_url):
+    st = Storage(storage_url)
+    run = st.create_run("manual", {}, {}, rig_id="a")
+    other = st.create_run("manual", {}, {}, rig_id="b")
     st.insert_samples([(run["id"], k, {"t": float(k)}) for k in range(5)])
     st.close()
-    st = Storage(url)   # the next start
-    assert st.mark_interrupted() == [run["id"]]
+    st = Storage(storage_url)   # the next start of rig a
+    assert st.mark_interrupted("a") == [run["id"]]
     again = st.get_run(run["id"])
     assert again["status"] == "interrupted" and again["n_samples"] == 5
+    assert st.get_run(other["id"])["status"] == "running", "another rig's run is not touched"
     st.close()
 
 
-def test_recorder_retries_a_failing_write_and_loses_nothing(tmp_path):
+def test_run_states_follow_their_transitions(storage_url):
+    st = Storage(storage_url)
+    run = st.create_run("manual", {}, {})
+    st.insert_samples([(run["id"], k, {"t": float(k)}) for k in range(3)])
+    done = st.finish_run(run["id"], RunStatus.STOPPED, "stopped by user")
+    assert done["status"] == "stopped" and done["n_samples"] == 3
+    with pytest.raises(IllegalTransition, match="stopped -> completed"):
+        st.finish_run(run["id"], RunStatus.COMPLETED, "late plan")
+    assert st.get_run(run["id"])["end_reason"] == "stopped by user", "a final state is never overwritten"
+    with pytest.raises(ValueError):
+        st.create_run("manual", {}, {}, status="aborted")
+    assert st.mark_interrupted() == [], "ended runs are not interrupted"
+    st.close()
+
+
+def test_recorder_retries_a_failing_write_and_loses_nothing(storage_url):
     from smasense.storage.recorder import Recorder
 
-    st = Storage(f"sqlite:///{tmp_path / 'x.db'}")
+    st = Storage(storage_url)
     run = st.create_run("manual", {}, {})
     real = st.insert_samples
     failures = {"left": 2}
@@ -57,3 +81,37 @@ def test_recorder_retries_a_failing_write_and_loses_nothing(tmp_path):
     rec.close()
     assert st.count_samples(run["id"]) == 25 and rec.errors == 2 and rec.dropped == 0
     st.close()
+
+
+def _pre_migration_database(url: str) -> None:
+    """A database as smasense made it before migrations: revision 0001's tables, no alembic_version."""
+    engine = create_engine(url)
+    with engine.begin() as conn:
+        from alembic import command
+
+        cfg = migrate._config(conn)
+        command.upgrade(cfg, "0001")
+        conn.execute(text("DROP TABLE alembic_version"))
+        conn.execute(text("INSERT INTO runs (kind, status, created_at, params, rig, n_samples, rig_id) "
+                          "VALUES ('manual', 'completed', '2026-01-01 00:00:00', '{}', '{}', 2, 'default')"))
+        conn.execute(text("INSERT INTO samples (run_id, idx, t_s, temp_c) VALUES (1, 0, 0.0, 25.0), (1, 1, 0.05, 25.5)"))
+        conn.execute(text("INSERT INTO thermal_models (created_at, a1, a2, a3, dt_s, \"rmse_C\", n_pairs, run_ids, u_unit, extra) "
+                          "VALUES ('2026-01-01 00:00:00', 0.998, 0.1, 0.0, 0.05, 0.2, 100, '[1]', 'V', '{}')"))
+    engine.dispose()
+
+
+def test_an_old_database_is_upgraded_in_place_keeping_its_data(storage_url):
+    _pre_migration_database(storage_url)
+    st = Storage(storage_url)
+    assert migrate.current_revision(st.engine) == migrate.head_revision()
+    assert st.get_run(1)["status"] == "completed" and [s["T"] for s in st.samples(1)] == [25.0, 25.5]
+    model = st.get_thermal_model(1)
+    assert model["input"] == "V" and model["a1"] == 0.998, "old thermal models were fitted in volts"
+    assert st.set_supervisor("default", 1, 110.0, 0.8)["T_max"] == 110.0
+    assert st.get_supervisor("default")["thermal_model_id"] == 1
+    tables = set(inspect(st.engine).get_table_names())
+    assert {"runs", "samples", "thermal_models", "models", "supervisors", "alembic_version"} <= tables
+    st.close()
+    again = Storage(storage_url)                 # a second start changes nothing
+    assert again.get_supervisor("default")["gamma"] == 0.8
+    again.close()
