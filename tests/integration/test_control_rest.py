@@ -49,17 +49,19 @@ def test_calibrate_fit_babble_watch_stop_export(fast_server):
         assert c.get("/api/thermal-models").json()[0]["id"] == tm["id"]
 
         result = {}
+        connected = threading.Event()
         reader = threading.Thread(target=lambda: result.update(messages=read_stream(
-            srv.ws_url, 20.0, until=lambda ms: any(m.get("event") == "run_ended" for m in ms))[1]))
+            srv.ws_url, 20.0, connected=connected, until=lambda ms: any(m.get("event") == "run_ended" for m in ms))[1]))
         reader.start()
-        time.sleep(0.3)
+        assert connected.wait(10)
         run = c.post("/api/runs", json={"kind": "babbling", "params": {
             "T_max": 100, "gamma": 0.8, "n_setpoints": 4, "hold_s": 60, "seed": 3}}).json()
         assert run["params"]["thermal_model_id"] == tm["id"]
         assert run["thermal_model"]["a1"] == tm["a1"] and run["thermal_model"]["T_max"] == 100
         # manual output is refused while babbling commands the rig
         assert c.post("/api/rig/output", json={"voltage": 1.0}).status_code == 409
-        time.sleep(3.0)                               # about 150 simulated seconds
+        wait_for(lambda: ((c.get("/api/rig").json()["run"] or {}).get("progress") or {}).get("elapsed_s", 0) >= 150,
+                 "150 simulated seconds of babbling", timeout_s=30)
         stopped = c.post(f"/api/runs/{run['id']}/stop").json()
         reader.join(timeout=20)
         assert stopped["status"] == "stopped"
@@ -111,7 +113,7 @@ def test_hard_trip_on_an_injected_thermocouple_fault(server):
     with server.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         c.post("/api/rig/output", json={"voltage": 2.0})
-        time.sleep(0.5)
+        wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 10, "samples")
         assert c.put("/api/rig/sim/faults", json={"tc_open": True}).json()["tc_open"] is True
         got = wait_run(c, run["id"], timeout=10)
         state = c.get("/api/rig").json()
@@ -149,3 +151,46 @@ def test_power_supply_disconnect_aborts_the_run_and_clears_when_back(server):
         state = c.get("/api/rig").json()
     assert state["fault"] is None and state["tick_errors"] == 0
     assert state["safety"]["output_off"] and state["last_sample"]["u"] == 0.0, "back with the output off"
+
+
+def test_the_active_supervisor_guards_manual_output_and_runs(fast_server):
+    with fast_server.client() as c:
+        cal = c.post("/api/runs", json={"kind": "thermal_calibration", "params": {"hold_s": 12}}).json()
+        cal = wait_run(c, cal["id"])
+        assert cal["status"] == "completed"
+        tm_V = c.post("/api/thermal-models", json={"run_ids": [cal["id"]]}).json()
+        tm_P = c.post("/api/thermal-models", json={"run_ids": [cal["id"]], "input": "P"}).json()
+        assert tm_V["input"] == "V" and tm_P["input"] == "P" and tm_P["u_unit"] == "W"
+        assert c.post(f"/api/thermal-models/{tm_V['id']}/activate", json={"T_max": 170}).status_code == 422
+        assert c.post("/api/thermal-models/424242/activate", json={"T_max": 60}).status_code == 404
+        # the power law with the thermocouple's lag compensated (2.6 s: the simulated junction's, SIMULATOR.md)
+        r = c.post(f"/api/thermal-models/{tm_P['id']}/activate", json={"T_max": 60, "gamma": 0.8, "lead_s": 2.6})
+        assert r.status_code == 200, r.text
+        assert c.get("/api/rig").json()["supervisor"]["active"] == {
+            "thermal_model_id": tm_P["id"], "T_max": 60, "gamma": 0.8, "input": "P", "lead_s": 2.6}
+        # manual output, no run: 2.6 V would take the wire to ~150 degC; the supervisor holds it near 60
+        assert c.post("/api/rig/output", json={"voltage": 2.6}).json()["voltage"] == 2.6
+        wait_for(lambda: c.get("/api/rig").json()["supervisor"]["limiting"], "the supervisor to limit", timeout_s=30)
+        state = c.get("/api/rig").json()
+        assert state["last_sample"]["u"] < state["last_sample"]["u_nom"] == 2.6
+        # a run that names no model of its own runs under the active one, and starts from the floor
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        assert run["thermal_model"]["thermal_model_id"] == tm_P["id"]
+        assert c.get("/api/rig").json()["manual_V"] == 0.0, "manual_V to the floor at run start"
+        c.post("/api/rig/output", json={"voltage": 2.6})
+        wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 400, "20 s of the run", 60)
+        done = c.post(f"/api/runs/{run['id']}/stop").json()
+        assert done["status"] == "stopped" and c.get("/api/rig").json()["manual_V"] == 0.0, "and at run end"
+        table = list(csv.DictReader(io.StringIO(c.get(f"/api/runs/{run['id']}/samples?format=csv").text)))
+        assert max(float(r["T"]) for r in table if r["T"]) <= 61.0, "within 1 degC of T_max"
+        assert any(float(r["u"]) < float(r["u_nom"]) for r in table)
+        # released: manual output is bounded by the hard trip alone again
+        assert c.post("/api/thermal-models/deactivate").json() == {"active": None}
+        assert c.get("/api/rig").json()["supervisor"]["active"] is None
+    # the activation is stored per rig: a restart restores it
+    with fast_server.client() as c:
+        c.post(f"/api/thermal-models/{tm_V['id']}/activate", json={"T_max": 80, "gamma": 0.9})
+    fast_server.stop()
+    fast_server.start()
+    with fast_server.client() as c:
+        assert c.get("/api/rig").json()["supervisor"]["active"]["thermal_model_id"] == tm_V["id"]

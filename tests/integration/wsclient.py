@@ -8,11 +8,15 @@ import time
 from websockets.sync.client import connect
 
 
-def read_stream(url: str, seconds: float, *, subscribe: dict | None = None, until=None) -> tuple[dict, list[dict]]:
-    """Hello and every message received for ``seconds`` (or until ``until(messages)`` is true)."""
+def read_stream(url: str, seconds: float, *, subscribe: dict | None = None, until=None, connected=None,
+                headers: dict | None = None) -> tuple[dict, list[dict]]:
+    """Hello and every message received for ``seconds`` (or until ``until(messages)`` is true).
+    ``connected`` (a threading.Event) is set once the hello has arrived."""
     messages: list[dict] = []
-    with connect(url, open_timeout=10) as ws:
+    with connect(url, open_timeout=10, additional_headers=headers) as ws:
         hello = json.loads(ws.recv(timeout=10))
+        if connected is not None:
+            connected.set()
         if subscribe:
             ws.send(json.dumps(subscribe))
         deadline = time.monotonic() + seconds
