@@ -1,4 +1,9 @@
-"""Schemathesis against the real server's OpenAPI: no request the schema admits gives a 5xx."""
+"""Schemathesis against the real server's OpenAPI, every phase including the stateful one: the links
+(api/openapi.py) let it create runs, thermal models, estimators and campaigns and then use them.
+
+No 5xx, no request timing out, every response matching its schema; and the loop survives all of it.
+The cache goes to the test's temporary folder, never the repository.
+"""
 
 import subprocess
 import sys
@@ -8,16 +13,25 @@ from pathlib import Path
 import httpx
 
 
-def test_no_generated_request_gives_a_server_error(server, tmp_path):
+def test_generated_request_sequences_never_break_the_server(start_server, tmp_path):
+    server = start_server(args=["--seed", "1", "--sim-speed", "20"])
     exe = Path(sys.executable).parent / "schemathesis"
-    r = subprocess.run([str(exe), "run", f"{server.url}/openapi.json", "--checks", "not_a_server_error",
-                        "--max-examples", "10", "--request-timeout", "20", "--generation-deterministic", "--no-color"],
-                       capture_output=True, text=True, timeout=600, cwd=tmp_path)   # its .schemathesis/ cache
-    assert r.returncode == 0, r.stdout[-4000:]
-    assert "generated" in r.stdout and "Server error" not in r.stdout
-    # and the loop survived whatever was sent
+    r = subprocess.run([str(exe), "run", f"{server.url}/openapi.json",
+                        "--phases", "examples,coverage,fuzzing,stateful",
+                        "--checks", "not_a_server_error,response_schema_conformance,content_type_conformance",
+                        "--max-examples", "8", "--request-timeout", "10", "--generation-deterministic",
+                        "--no-color", "--workers", "1"],
+                       capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-6000:]
+    assert "Stateful" in out, "the stateful phase ran: " + out[-3000:]
+    assert "Server error" not in out and "timed out" not in out.lower()
+    # the fuzzer injects simulator faults too (hung reads trip the watchdog, by design): clear them
+    cleared = {"tc_open": False, "tc_dropout_prob": 0.0, "camera_lost": False, "psu_disconnected": False,
+               "current_stuck_A": None, "tc_nan": False, "read_delay_s": 0.0, "read_hang_s": 0.0}
+    assert httpx.put(f"{server.url}/api/rig/sim/faults", json=cleared, timeout=10).status_code == 200
     state = httpx.get(f"{server.url}/api/rig", timeout=10).json()
-    assert state["tick_errors"] == 0
+    assert state["tick_errors"] == 0, "no tick raised"
     t0 = state["ticks"]
     deadline = time.monotonic() + 10
     while httpx.get(f"{server.url}/api/rig", timeout=10).json()["ticks"] <= t0:

@@ -26,7 +26,7 @@ from ..experiments import ParamError, restore_supervisor
 from ..lifecycle import IllegalTransition
 from ..storage import ModelNotFound, RunNotFound, Storage
 from ..streaming import Broadcaster
-from . import ws
+from . import openapi, ws
 from .access import BodyLimit, ViewingToken
 from .routes import campaigns as campaign_routes
 from .routes import datasets, health, models, runs, thermal
@@ -81,6 +81,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(ws.router)
     _errors(app)
     _frontend(app, settings.frontend_dir)
+    openapi.install(app)
     app.add_middleware(ViewingToken, settings=settings)
     app.add_middleware(BodyLimit, limit=JSON_BODY_LIMIT, upload_limit=int(settings.max_upload_mb * 2**20),
                        upload_paths=("/api/datasets",))
