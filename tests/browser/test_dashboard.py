@@ -231,3 +231,32 @@ def test_the_live_window_stays_bounded_however_long_it_runs(browser, start_serve
     assert n <= 16000, "the buffers are capped"
     assert t2 > t1 + 60, "and still follow the stream"
     assert 0 < drawn <= 2100, "each redraw plots at most about 2000 points per trace"
+
+
+def test_server_text_is_escaped_and_the_supervisor_is_shown(browser, start_server, tmp_path):
+    from smasense.storage import Storage
+
+    markup = '<img src=x onerror="window.__pwned = 1">'
+    st = Storage(f"sqlite:///{tmp_path / 'smasense.db'}")
+    run = st.create_run("manual", {}, {"kind": "sim"})
+    st.finish_run(run["id"], "aborted", markup)                  # e.g. an instrument's error text
+    tm = st.add_thermal_model(a1=0.9984, a2=0.0956, a3=-0.024, dt_s=0.05, rmse_C=0.18, n_pairs=8000, run_ids=[run["id"]])
+    st.close()
+    srv = start_server(args=["--sim-speed", "10", "--seed", "9"])
+    page = browser.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(srv.url + "/")
+    page.wait_for_selector(f'#runs-table tr[data-run-id="{run["id"]}"]', timeout=15000)
+    cells = page.locator(f'#runs-table tr[data-run-id="{run["id"]}"] td').all_text_contents()
+    assert markup in cells, "the reason is shown as text"
+    assert page.evaluate("window.__pwned") is None and page.locator("#runs-table img").count() == 0
+
+    assert page.get_attribute("#supervisor", "data-supervisor-state") == "off"
+    with srv.client() as c:
+        assert c.post(f"/api/thermal-models/{tm['id']}/activate", json={"T_max": 40, "gamma": 0.8}).status_code == 200
+        c.post("/api/rig/output", json={"voltage": 2.6})
+    page.wait_for_selector('#supervisor[data-supervisor-state="limiting"]', timeout=30000)
+    text = page.text_content("#supervisor")
+    assert f"thermal model {tm['id']}" in text and "T_max 40" in text and "LIMITING" in text
+    assert not errors, errors

@@ -40,32 +40,31 @@ class BodyLimit:
                 except ValueError:
                     return await _reply(send, 400, "bad Content-Length")
         seen = 0
-        started = False
+        started = refused = False
 
         async def counted_receive():
-            nonlocal seen
+            nonlocal seen, refused
+            if refused:
+                return {"type": "http.disconnect"}
             message = await receive()
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
-                if seen > limit:
-                    raise _TooLarge()
+                if seen > limit:            # answer now; the app sees the client gone and stops reading
+                    refused = True
+                    if not started:
+                        await _reply(send, 413, f"request body over {limit} bytes")
+                    return {"type": "http.disconnect"}
             return message
 
         async def tracked_send(message):
             nonlocal started
+            if refused:
+                return                      # the 413 has been sent; whatever the app says now is dropped
             if message["type"] == "http.response.start":
                 started = True
             await send(message)
 
-        try:
-            await self.app(scope, counted_receive, tracked_send)
-        except _TooLarge:
-            if not started:
-                await _reply(send, 413, f"request body over {limit} bytes")
-
-
-class _TooLarge(Exception):
-    pass
+        await self.app(scope, counted_receive, tracked_send)
 
 
 class ViewingToken:

@@ -99,7 +99,7 @@ class OperatingLimitRequest(BaseModel):
     tolerance: float = Field(0.25, ge=0.0, le=10.0, description="how much worse {R, theta} may be than {T, theta}")
 
 
-@router.post("/api/analysis/operating-limit")
+@router.post("/api/analysis/operating-limit", dependencies=Writer)
 def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep) -> dict:
     from ...models import operating_limit
 

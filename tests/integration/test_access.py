@@ -1,0 +1,79 @@
+"""Access: the token on every state-changing request, optional token for viewing, the WebSocket
+origin check, bounded uploads."""
+
+import io
+
+import httpx
+import pytest
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import connect
+
+TOKEN = "s3cret-token"
+
+
+def test_every_state_changing_route_needs_the_token(start_server):
+    srv = start_server(env={"SMASENSE_API_TOKEN": TOKEN})
+    with srv.client() as c:
+        schema = c.get("/openapi.json").json()
+        writes = [(m, p) for p, item in schema["paths"].items() for m in item if m in ("post", "put", "patch", "delete")]
+        assert len(writes) >= 15
+        for method, path in writes:
+            url = path.replace("{run_id}", "1").replace("{model_id}", "1").replace("{campaign_id}", "1")
+            r = c.request(method.upper(), url, json={})
+            assert r.status_code == 401, (method, path, r.status_code)
+        assert c.post("/api/rig/output", json={"voltage": 1.0}, headers={"Authorization": "Bearer wrong"}).status_code == 401
+        ok = c.post("/api/rig/output", json={"voltage": 1.0}, headers={"Authorization": f"Bearer {TOKEN}"})
+        assert ok.status_code == 200
+        assert c.get("/api/rig").status_code == 200, "viewing stays open by default"
+    with connect(srv.ws_url, open_timeout=10) as ws:
+        assert '"hello"' in ws.recv(timeout=10)
+
+
+def test_a_setting_closes_viewing_too(start_server):
+    srv = start_server(env={"SMASENSE_API_TOKEN": TOKEN, "SMASENSE_TOKEN_FOR_VIEWING": "true"})
+    with srv.client() as c:
+        assert c.get("/api/health").status_code == 200, "health stays open for monitoring"
+        assert c.get("/api/rig").status_code == 401 and c.get("/api/runs").status_code == 401
+        assert c.get("/api/rig", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
+    with pytest.raises(InvalidStatus):
+        connect(srv.ws_url, open_timeout=10).close()
+    with connect(srv.ws_url + f"?token={TOKEN}", open_timeout=10) as ws:
+        assert '"hello"' in ws.recv(timeout=10)
+
+
+def test_websocket_connections_from_a_foreign_origin_are_refused(start_server):
+    srv = start_server(env={"SMASENSE_ALLOWED_ORIGINS": '["http://lab-display.local:8080"]'})
+    with pytest.raises(InvalidStatus) as refused:
+        connect(srv.ws_url, origin="http://evil.example", open_timeout=10).close()
+    assert refused.value.response.status_code == 403
+    for origin in (f"http://127.0.0.1:{srv.port}", "http://lab-display.local:8080", None):
+        with connect(srv.ws_url, origin=origin, open_timeout=10) as ws:
+            assert '"hello"' in ws.recv(timeout=10), origin
+
+
+def test_uploads_are_bounded_and_a_refused_one_leaves_nothing(start_server):
+    srv = start_server(env={"SMASENSE_MAX_UPLOAD_MB": "1"})
+    big = b"t,T,theta,R\n" + b"0.0,25.0,10.0,1.8\n" * 120_000          # about 2.1 MB
+    with srv.client() as c:
+        before = c.get("/api/runs").json()
+        r = c.post("/api/datasets", files={"file": ("big.csv", big, "text/csv")})
+        assert r.status_code == 413 and "bytes" in r.json()["detail"]
+
+        def chunks():                                                   # no Content-Length: counted as it streams
+            stream = io.BytesIO(b"--b\r\nContent-Disposition: form-data; name=\"file\"; filename=\"x.csv\"\r\n\r\n"
+                                + big + b"\r\n--b--\r\n")
+            while block := stream.read(65536):
+                yield block
+
+        r = c.post("/api/datasets", content=chunks(), headers={"Content-Type": "multipart/form-data; boundary=b"})
+        assert r.status_code == 413
+        assert c.get("/api/runs").json() == before, "nothing imported"
+        small = c.post("/api/datasets", files={"file": ("../../etc/passwd", b"t,T,theta,R\n0,25,10,1.8\n0.05,25,10,1.8\n")})
+        assert small.status_code == 201, small.text
+        assert small.json()["params"]["source"] == "passwd", "a file name is a label, never a path"
+
+
+def test_json_bodies_are_bounded_too(server):
+    r = httpx.post(f"{server.url}/api/runs", content=b"[" + b"1," * (9 * 2**20) + b"1]",
+                   headers={"Content-Type": "application/json"}, timeout=30)
+    assert r.status_code == 413
