@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import logging
 import sys
 import time
@@ -34,8 +35,19 @@ def _serve(args: argparse.Namespace) -> int:
     app = create_app(settings, rig=rig)
     print(f"smasense: dashboard on http://{settings.host}:{settings.port}/  (rig: {settings.rig}, db: {settings.db_url})",
           flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level, ws="websockets-sansio")
-    return 0
+    code = 0
+    try:
+        # SIGTERM/SIGINT: uvicorn shuts the app down (run stopped, samples flushed, output off), then re-raises
+        uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level, ws="websockets-sansio",
+                    timeout_graceful_shutdown=1)
+    except KeyboardInterrupt:
+        code = 130
+    # everything is written and closed by now; skip the interpreter's slow teardown of numba and pyarrow
+    # so that a stop signal exits within a second (docs/reliability.md)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    logging.shutdown()
+    os._exit(code)
 
 
 def _simulate(args: argparse.Namespace) -> int:

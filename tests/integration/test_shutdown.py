@@ -35,7 +35,7 @@ def test_a_signal_stops_the_run_cleanly_with_every_sample(start_server, sig):
         seen = n_samples(c)
         srv.proc.send_signal(sig)
         # uvicorn shuts down gracefully, then re-raises the signal it caught: the exit status says which
-        assert srv.proc.wait(timeout=10) in (0, -sig), "the server exits"
+        assert srv.proc.wait(timeout=10) in (0, 130, -sig), "the server exits"
     srv.proc = None
     srv.start()
     with srv.client() as c:

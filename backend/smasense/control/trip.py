@@ -17,7 +17,7 @@ class HardTrip:
         """The reason to trip, or ``None``. ``last_*``: the previous valid reading and its time."""
         if T_C is None:
             if last_T_t_s is not None and t_s - last_T_t_s > self.stale_s:
-                return f"thermocouple silent for {t_s - last_T_t_s:.2f} s (limit {self.stale_s} s)"
+                return f"thermocouple silent for over {self.stale_s} s"      # stable text: one fault, not one a tick
             if last_T_t_s is None and t_s > self.stale_s:
                 return "no thermocouple reading since start"
             return None
@@ -67,5 +67,5 @@ class ReadbackChecks:
 
     def silent(self, what: str, t_s: float, last_t_s: float | None) -> str | None:
         if last_t_s is not None and t_s - last_t_s > self.stale_s:
-            return f"{what} silent for {t_s - last_t_s:.2f} s (limit {self.stale_s} s)"
+            return f"{what} silent for over {self.stale_s} s"
         return None
