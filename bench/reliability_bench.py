@@ -92,7 +92,7 @@ def faults_section() -> None:
             session.start()
             run = session.start_run("manual", {})
             session.command_voltage(1.5)
-            wait_for(lambda: session.active_run is not None and session.active_run.idx >= 40)
+            wait_for(lambda s=session: s.active_run is not None and s.active_run.idx >= 40)
             n_before, t_inject = session.active_run.idx, session.last_sample["t"]
             session.rig.set_faults(**changes)
             session.wait_run_closed(run["id"], 20)

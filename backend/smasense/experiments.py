@@ -13,7 +13,7 @@ from pydantic import ValidationError
 from .control.plans import BabblingParams, BabblingPlan, ThermalCalibrationParams, ThermalCalibrationPlan
 from .control.supervisor import Supervisor, SupervisorError
 from .control.thermal import INPUTS, ThermalModel, ThermalModelError, fit_thermal_model, model_input
-from .rig.sim import SimulatedRig
+from .rig.sim import sim_controls
 from .session import ActiveSupervisor, Session
 from .storage import ModelNotFound, Storage
 
@@ -155,7 +155,7 @@ def prepare_babbling(session: Session, params: dict):
 
 
 def _check_plate(session: Session, params: dict) -> None:
-    if "plate_mm" in params and not isinstance(session.rig, SimulatedRig):
+    if "plate_mm" in params and sim_controls(session.rig) is None:
         raise ParamError("params.plate_mm", "only the simulated rig can move its plate")
 
 

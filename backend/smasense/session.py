@@ -362,7 +362,9 @@ class Session:
         sample, u = tick.sample, tick.u
         if self.output_off:
             u = sample["u"] = 0.0
-        self.limiting = tick.limiting
+        if tick.limiting != self.limiting:           # a marker for the page (and issue 12's annotations)
+            self.limiting = tick.limiting
+            self.broadcaster.event("supervisor", limiting=tick.limiting, run_id=run.id if recording else None)
         fault = tick.fault or overrun
         if fault is not None or estop:
             self.manual_V = 0.0

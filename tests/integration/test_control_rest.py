@@ -170,9 +170,12 @@ def test_the_active_supervisor_guards_manual_output_and_runs(fast_server):
             "thermal_model_id": tm_P["id"], "T_max": 60, "gamma": 0.8, "input": "P", "lead_s": 2.6}
         # manual output, no run: 2.6 V would take the wire to ~150 degC; the supervisor holds it near 60
         assert c.post("/api/rig/output", json={"voltage": 2.6}).json()["voltage"] == 2.6
-        wait_for(lambda: c.get("/api/rig").json()["supervisor"]["limiting"], "the supervisor to limit", timeout_s=30)
-        state = c.get("/api/rig").json()
-        assert state["last_sample"]["u"] < state["last_sample"]["u_nom"] == 2.6
+        def limited() -> bool:        # one snapshot: the flag and the sample it describes
+            state = c.get("/api/rig").json()
+            sample = state["last_sample"]
+            return state["supervisor"]["limiting"] and sample["u_nom"] == 2.6 and sample["u"] < 2.6
+
+        wait_for(limited, "the supervisor to limit", timeout_s=30)
         # a run that names no model of its own runs under the active one, and starts from the floor
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         assert run["thermal_model"]["thermal_model_id"] == tm_P["id"]

@@ -12,7 +12,7 @@ def laws():
 
 
 def test_both_laws_run_the_same_plan_and_report_their_figures(laws):
-    for lead, r in laws.items():
+    for r in laws.values():
         for law in ("V", "P"):
             f = r[law]
             assert f["end_reason"] == "completed" and f["model"]["input"] == law

@@ -227,3 +227,15 @@ def test_a_stop_and_a_completing_plan_do_not_race(make_session):
     record = session.stop_run(run_id)
     assert record["status"] == "completed"
     assert not math.isnan(record["n_samples"])
+
+
+def test_closing_the_session_stops_the_run_writes_every_sample_and_switches_off(storage):
+    session = Session(SimulatedRig(seed=5, clock=SimClock(20.0)), storage, Broadcaster())
+    session.start()
+    run_id = manual_run(session)
+    rig = session.rig
+    session.close("server shut down (SIGTERM)")
+    record = storage.get_run(run_id)
+    assert record["status"] == "stopped" and record["end_reason"] == "server shut down (SIGTERM)"
+    assert record["n_samples"] == len(storage.samples(run_id)) >= 40
+    assert rig.applied_V == 0.0, "output off"

@@ -4,7 +4,7 @@ from dataclasses import asdict
 
 from fastapi import APIRouter, HTTPException, Request, status
 
-from ...rig.sim import SimulatedRig
+from ...rig.sim import SimulatedRig, sim_controls
 from ...session import Session
 from ..deps import SessionDep, Writer
 from ..schemas import OutputCommand, SimFaults, SimPush, SimScenario
@@ -13,9 +13,10 @@ router = APIRouter(prefix="/api/rig", tags=["rig"])
 
 
 def _sim(session: Session) -> SimulatedRig:
-    if not isinstance(session.rig, SimulatedRig):
+    rig = sim_controls(session.rig)
+    if rig is None:
         raise HTTPException(status.HTTP_409_CONFLICT, "the rig is not the simulator")
-    return session.rig
+    return rig
 
 
 @router.get("")
@@ -23,8 +24,8 @@ def rig_state(session: SessionDep, request: Request) -> dict:
     state = session.state()
     state["viewers"] = request.app.state.broadcaster.stats()
     state["stream"] = request.app.state.broadcaster.counters()
-    if isinstance(session.rig, SimulatedRig):
-        rig = session.rig
+    rig = sim_controls(session.rig)
+    if rig is not None:
         state["sim"] = {"plate_mm": rig.plate_mm, "T_amb_C": rig.T_amb_C, "noise": rig.noise.enabled,
                         "speed": getattr(rig.clock, "speed", None), "faults": asdict(rig.faults)}
     return state
