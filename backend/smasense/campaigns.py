@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 from pydantic import BaseModel, ConfigDict, Field
 
 from .experiments import ParamError, prepare_babbling, start_experiment
-from .rig.sim import sim_controls
 from .lifecycle import CampaignStatus, RunStatus
 from .session import RunConflict, Session
 
@@ -121,7 +120,7 @@ class Campaigns:
 
     def _run(self, c: Campaign) -> None:
         session = self.session
-        sim = sim_controls(session.rig) is not None
+        sim = session.rig.sim is not None
         last_plate = None
         try:
             for index, cell in enumerate(c.grid):

@@ -13,7 +13,6 @@ from pydantic import ValidationError
 from .control.plans import BabblingParams, BabblingPlan, ThermalCalibrationParams, ThermalCalibrationPlan
 from .control.supervisor import Supervisor, SupervisorError
 from .control.thermal import INPUTS, ThermalModel, ThermalModelError, fit_thermal_model, model_input
-from .rig.sim import sim_controls
 from .session import ActiveSupervisor, Session
 from .storage import ModelNotFound, Storage
 
@@ -155,14 +154,14 @@ def prepare_babbling(session: Session, params: dict):
 
 
 def _check_plate(session: Session, params: dict) -> None:
-    if "plate_mm" in params and sim_controls(session.rig) is None:
-        raise ParamError("params.plate_mm", "only the simulated rig can move its plate")
+    if "plate_mm" in params and session.rig.sim is None:
+        raise ParamError("params.plate_mm", "only a simulated or emulated rig can move its plate")
 
 
 def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
     _check_plate(session, params)
     if "plate_mm" in params:
-        session.rig.set_scenario(plate_mm=plate_mm)
+        session.rig.sim.set_scenario(plate_mm=plate_mm)
 
 
 def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V") -> dict:

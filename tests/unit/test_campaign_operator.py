@@ -13,6 +13,8 @@ from smasense.streaming import Broadcaster
 class BenchRig:
     """Stands in for a hardware rig: the same protocol, not the simulator class (no plate control)."""
 
+    sim = None                      # a real bench offers no simulator controls
+
     def __init__(self) -> None:
         self._sim = SimulatedRig(seed=1, clock=SimClock(400.0))
         self.clock = self._sim.clock

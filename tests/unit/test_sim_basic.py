@@ -155,7 +155,7 @@ def test_null_faults_switch_off_and_the_rig_keeps_reading():
     rig.set_faults(tc_open=True, camera_lost=True)
     assert run_rig(rig, 1.0, 1)[-1].T_C is None
     f = rig.set_faults(tc_open=None, camera_lost=None, psu_disconnected=None, tc_dropout_prob=None)
-    assert (f.tc_open, f.camera_lost, f.psu_disconnected, f.tc_dropout_prob) == (False, False, False, 0.0)
+    assert (f["tc_open"], f["camera_lost"], f["psu_disconnected"], f["tc_dropout_prob"]) == (False, False, False, 0.0)
     last = run_rig(rig, 1.0, 1)[-1]
     assert last.T_C is not None and last.theta_deg is not None
 

@@ -1,10 +1,8 @@
 """Rig routes: state, emergency stop, manual output, and the simulator's scenario and pushes."""
 
-from dataclasses import asdict
-
 from fastapi import APIRouter, HTTPException, Request, status
 
-from ...rig.sim import SimulatedRig, sim_controls
+from ...rig.base import SimControls
 from ...session import Session
 from ..deps import SessionDep, Writer
 from ..schemas import OutputCommand, SimFaults, SimPush, SimScenario
@@ -12,11 +10,12 @@ from ..schemas import OutputCommand, SimFaults, SimPush, SimScenario
 router = APIRouter(prefix="/api/rig", tags=["rig"])
 
 
-def _sim(session: Session) -> SimulatedRig:
-    rig = sim_controls(session.rig)
-    if rig is None:
-        raise HTTPException(status.HTTP_409_CONFLICT, "the rig is not the simulator")
-    return rig
+def _sim(session: Session) -> SimControls:
+    controls = session.rig.sim
+    if controls is None:
+        raise HTTPException(status.HTTP_409_CONFLICT, "this rig is real hardware: it has no plate to move, "
+                            "pushes or faults to inject (those are the simulator's and the emulator's)")
+    return controls
 
 
 @router.get("")
@@ -24,10 +23,8 @@ def rig_state(session: SessionDep, request: Request) -> dict:
     state = session.state()
     state["viewers"] = request.app.state.broadcaster.stats()
     state["stream"] = request.app.state.broadcaster.counters()
-    rig = sim_controls(session.rig)
-    if rig is not None:
-        state["sim"] = {"plate_mm": rig.plate_mm, "T_amb_C": rig.T_amb_C, "noise": rig.noise.enabled,
-                        "speed": getattr(rig.clock, "speed", None), "faults": asdict(rig.faults)}
+    if session.rig.sim is not None:
+        state["sim"] = session.rig.sim.scenario()
     return state
 
 
@@ -43,11 +40,9 @@ def set_output(cmd: OutputCommand, session: SessionDep) -> dict:
 
 @router.put("/sim", dependencies=Writer)
 def set_scenario(scenario: SimScenario, session: SessionDep) -> dict:
-    rig = _sim(session)
     given = scenario.model_fields_set
-    rig.set_scenario(plate_mm=scenario.plate_mm if "plate_mm" in given else ...,
-                     T_amb_C=scenario.T_amb_C, noise=scenario.noise)
-    return {"plate_mm": rig.plate_mm, "T_amb_C": rig.T_amb_C, "noise": rig.noise.enabled}
+    return _sim(session).set_scenario(plate_mm=scenario.plate_mm if "plate_mm" in given else ...,
+                                      T_amb_C=scenario.T_amb_C, noise=scenario.noise)
 
 
 @router.post("/sim/push", dependencies=Writer)
@@ -63,4 +58,4 @@ def push(cmd: SimPush, session: SessionDep) -> dict:
 @router.put("/sim/faults", dependencies=Writer)
 def set_faults(faults: SimFaults, session: SessionDep) -> dict:
     changes = {k: getattr(faults, k) for k in faults.model_fields_set}
-    return asdict(_sim(session).set_faults(**changes))
+    return _sim(session).set_faults(**changes)

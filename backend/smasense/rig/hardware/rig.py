@@ -18,6 +18,7 @@ class HardwareRig:
                  force_plate: LineSensor | None = None, *, name: str = "hardware rig",
                  R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0, camera_max_age_s: float = 0.2) -> None:
         self.clock = WallClock()
+        self.sim = None                  # a real bench: no simulator controls (the emulator's rig sets them)
         self.psu, self.tc, self.camera, self.plate = psu, thermocouple, camera, force_plate
         self.name, self.R_nominal_ohm, self.camera_max_age_s = name, R_nominal_ohm, camera_max_age_s
         psu.current_limit = current_limit_A

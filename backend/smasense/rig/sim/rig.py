@@ -6,7 +6,7 @@ import logging
 import math
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -99,9 +99,17 @@ class SimulatedRig:
             self._voltage = 0.0
             self._closed = True
 
-    # --- scenario (PUT /api/rig/sim, POST /api/rig/sim/push) ----------------------------------
+    # --- SimControls (PUT /api/rig/sim, POST /api/rig/sim/push, PUT /api/rig/sim/faults) -------
+    @property
+    def sim(self) -> "SimulatedRig":
+        return self
+
+    def scenario(self) -> dict:
+        return {"plate_mm": self.plate_mm, "T_amb_C": self.T_amb_C, "noise": self.noise.enabled,
+                "speed": getattr(self.clock, "speed", None), "faults": asdict(self.faults)}
+
     def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None,
-                     noise: bool | None = None) -> None:
+                     noise: bool | None = None) -> dict:
         with self._lock:
             if plate_mm is not ...:
                 self.plate_mm = plate_mm
@@ -109,6 +117,7 @@ class SimulatedRig:
                 self.T_amb_C = T_amb_C
             if noise is not None:
                 self.noise.enabled = noise
+        return {"plate_mm": self.plate_mm, "T_amb_C": self.T_amb_C, "noise": self.noise.enabled}
 
     def push(self, force_N: float, duration_s: float) -> None:
         """A raised-cosine force pulse of peak ``force_N`` on the tip, starting now."""
@@ -121,7 +130,7 @@ class SimulatedRig:
             y0 = tip_displacement_mm(self._state.theta, self.p.L_mm)
             self._pads = np.vstack([self._pads, [self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm]])
 
-    def set_faults(self, **changes) -> Faults:
+    def set_faults(self, **changes) -> dict:
         with self._lock:
             for key, value in changes.items():
                 if not hasattr(self.faults, key):
@@ -133,7 +142,7 @@ class SimulatedRig:
             F[sensors.F_TC_OPEN], F[sensors.F_TC_DROPOUT] = float(f.tc_open), f.tc_dropout_prob
             F[sensors.F_CAM_LOST] = float(f.camera_lost)
             F[sensors.F_I_STUCK] = math.nan if f.current_stuck_A is None else f.current_stuck_A
-            return self.faults
+            return asdict(self.faults)
 
     @property
     def applied_V(self) -> float:
