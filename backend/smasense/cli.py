@@ -165,6 +165,41 @@ def _import(args: argparse.Namespace) -> int:
     return 0
 
 
+def _emulate(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from .emulate.emulator import Emulator
+    from .rig.sim import load_params
+
+    try:
+        params = load_params(args.sim_params)
+    except Exception as exc:
+        print(f"smasense emulate: --sim-params: {exc}", file=sys.stderr)
+        return 2
+    emulator = Emulator(seed=args.seed, speed=args.speed, params=params, profile=args.profile).start()
+    try:
+        for spec in args.fault or []:               # e.g. psu.mute, thermocouple.garbled, camera.lose_tag
+            group, _, name = spec.partition(".")
+            emulator.set_faults({group: {name: True}})
+    except (ValueError, TypeError) as exc:
+        emulator.close()
+        print(f"smasense emulate: --fault: {exc}", file=sys.stderr)
+        return 2
+    path = emulator.write_rig_file(args.rig_file)
+    print(f"smasense emulate: instruments up; rig description in {path}\n"
+          f"  supply  {emulator.psu.resource} ({args.profile})\n  thermocouple {emulator.thermocouple.path}\n"
+          f"  force plate  {emulator.force_plate.path}\n  camera  {emulator.camera.url}\n"
+          f"  control {emulator.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
+          f"then: smasense serve --rig {path}", flush=True)
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    stop.wait()
+    emulator.close()
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smasense", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -202,6 +237,17 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true")
     sim.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     sim.set_defaults(func=_simulate)
+
+    emu = sub.add_parser("emulate", help="physics-backed instruments on loopback for `serve --rig FILE`")
+    emu.add_argument("--rig-file", default="emulated-rig.toml", help="where to write the rig description")
+    emu.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
+    emu.add_argument("--seed", type=int, default=None)
+    emu.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters")
+    emu.add_argument("--profile", default="generic", choices=["generic", "rigol_dp800", "keysight_e36xx"],
+                     help="the SCPI dialect the rig description asks the driver to speak (the supply answers all)")
+    emu.add_argument("--fault", action="append", help="start with a fault on, e.g. psu.mute, thermocouple.silent")
+    emu.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
+    emu.set_defaults(func=_emulate)
 
     imp = sub.add_parser("import", help="import a recording (CSV, Parquet, ezloophw log) as a run")
     imp.add_argument("file")

@@ -20,6 +20,9 @@ DATA = Path(__file__).resolve().parents[1] / "data"
 
 def test_psu_over_pyvisa_sim():
     t = VisaTransport("ASRL1::INSTR", backend=f"{DATA / 'psu.yaml'}@sim")
+    with pytest.raises(DeviceNotConnectedError, match="Try calling connect"):
+        t.query("*IDN?")
+    t.open()
     assert t.query("*IDN?").startswith("SMASENSE,SIM-PSU")
     psu = ScpiPowerSupply(t, V_range=(0.0, 3.0), I_range=(0.0, 2.0))
     psu.voltage_setpoint = 1.25
@@ -48,6 +51,24 @@ def test_rigol_profile_sends_exactly_its_commands():
     script.verify()
     with pytest.raises(AssertionError, match="unused"):
         ScriptedTransport([("VOLT?", "1")]).verify()
+
+
+def test_keysight_profile_sends_exactly_its_commands():
+    script = ScriptedTransport([
+        ("VOLT 1.2500,(@3)", None), ("CURR 1.0000,(@3)", None), ("OUTP 1,(@3)", None),
+        ("MEAS:VOLT? (@3)", "+1.24900000E+00"), ("MEAS:CURR? (@3)", "+6.9100000E-01"), ("OUTP? (@3)", "1"),
+        ("VOLT? (@3)", "+1.25000000E+00"),
+    ])
+    psu = ScpiPowerSupply(script, profile="keysight_e36xx", channel=3, V_range=(0, 3), I_range=(0, 2))
+    psu.voltage_setpoint = 1.25
+    psu.current_limit = 1.0
+    psu.output_enabled = True
+    assert (psu.voltage, psu.current, psu.output_enabled, psu.voltage_setpoint) == (1.249, 0.691, True, 1.25)
+    with pytest.raises(ValidationError):
+        psu.current_limit = 2.5
+    with pytest.raises(AttributeError, match="cannot be set"):
+        psu.voltage = 1.0
+    script.verify()
 
 
 class PtyDevice:
@@ -91,7 +112,9 @@ class PtyDevice:
 def test_thermocouple_over_pyserial_on_a_pty():
     dev = PtyDevice(["23.25", "OPEN", "1e9", "24.00", None])
     try:
-        tc = thermocouple(SerialTransport(dev.path, timeout_s=0.3))
+        transport = SerialTransport(dev.path, timeout_s=0.3)
+        transport.open()
+        tc = thermocouple(transport)
         assert tc.read() == 23.25
         assert tc.read() is None          # open junction
         assert tc.read() is None          # implausible
@@ -101,7 +124,7 @@ def test_thermocouple_over_pyserial_on_a_pty():
     finally:
         dev.close()
     with pytest.raises(DeviceNotConnectedError, match="cannot open serial port"):
-        SerialTransport("/dev/does-not-exist")
+        SerialTransport("/dev/does-not-exist").open()
 
 
 def test_apriltag_chain_angle_from_checked_in_images():
@@ -117,7 +140,7 @@ def test_apriltag_chain_angle_from_checked_in_images():
 
 def test_camera_thread_serves_fresh_angles_and_refuses_stale_ones():
     cam = AprilTagCamera(ImageSource([str(DATA / "apriltag_chain_30deg.png")], period_s=0.02), [0, 1, 2, 3, 4],
-                         theta_sign=-1, zero_deg=1.0)
+                         theta_sign=-1, zero_deg=1.0).start()
     try:
         deadline = time.monotonic() + 5
         while cam.read_latest() is None and time.monotonic() < deadline:

@@ -27,6 +27,11 @@ def build_rig(settings: Settings) -> Rig:
                              "pip install -e '.[hardware]'") from None
 
     try:
-        return build_hardware_rig(load_spec(path), base_dir=path.parent)
+        rig = build_hardware_rig(load_spec(path), base_dir=path.parent)
     except RigDescriptionError as exc:
         raise RigConfigError(str(exc)) from None
+    try:
+        return rig.connect()
+    except Exception:
+        rig.close()
+        raise

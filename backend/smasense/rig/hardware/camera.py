@@ -20,26 +20,52 @@ log = logging.getLogger(__name__)
 
 
 class FrameSource(Protocol):
+    def open(self) -> None: ...
     def read(self) -> np.ndarray | None: ...
     def close(self) -> None: ...
 
 
 class OpenCVSource:
-    """A camera index, a video file or a stream URL, through cv2.VideoCapture."""
+    """A camera index, a video file or a stream URL, through cv2.VideoCapture; reopened (at most
+    once a second) after it stops giving frames, as a network stream does when it drops."""
+
+    REOPEN_AFTER = 10           # failed reads in a row
 
     def __init__(self, source: int | str) -> None:
+        self.source = source
+        self._cap = None
+        self._failed = 0
+        self._next_open = 0.0
+        self.reopens = 0
+
+    def open(self) -> None:
         import cv2
 
-        self._cap = cv2.VideoCapture(source)
+        self._cap = cv2.VideoCapture(self.source)
         if not self._cap.isOpened():
-            raise DeviceNotConnectedError(f"cannot open camera {source!r}")
+            raise DeviceNotConnectedError(f"cannot open camera {self.source!r}")
 
     def read(self) -> np.ndarray | None:
+        if self._cap is None:
+            raise DeviceNotConnectedError(f"camera {self.source!r} is not connected. Try calling connect() first")
         ok, frame = self._cap.read()
-        return frame if ok else None
+        if ok:
+            self._failed = 0
+            return frame
+        self._failed += 1
+        if self._failed >= self.REOPEN_AFTER and time.monotonic() >= self._next_open:
+            self._next_open = time.monotonic() + 1.0
+            self._cap.release()
+            try:
+                self.open()
+                self.reopens += 1
+            except DeviceNotConnectedError:
+                pass
+        return None
 
     def close(self) -> None:
-        self._cap.release()
+        if self._cap is not None:
+            self._cap.release()
 
 
 class ImageSource:
@@ -52,6 +78,9 @@ class ImageSource:
         if any(f is None for f in self._frames):
             raise DeviceNotConnectedError(f"cannot read images {paths}")
         self._k, self._period = 0, period_s
+
+    def open(self) -> None:
+        pass
 
     def read(self) -> np.ndarray | None:
         time.sleep(self._period)
@@ -96,8 +125,14 @@ class AprilTagCamera:
         self._latest: tuple[float, float] | None = None   # (monotonic time, theta)
         self.frames = self.lost = 0
         self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> "AprilTagCamera":
+        """Open the source and start the frame thread (the rig's ``connect()`` step)."""
+        self.source.open()
         self._thread = threading.Thread(target=self._run, name="smasense-camera", daemon=True)
         self._thread.start()
+        return self
 
     def angle(self, image: np.ndarray) -> float | None:
         theta = chain_angle_deg(tag_centres(image), self.tags)
@@ -130,5 +165,6 @@ class AprilTagCamera:
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=2)
+        if self._thread is not None:
+            self._thread.join(timeout=2)
         self.source.close()

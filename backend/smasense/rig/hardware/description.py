@@ -7,7 +7,7 @@ R_nominal_ohm = 1.8
 [psu]                       # any SCPI supply reachable by PyVISA
 resource = "TCPIP0::192.168.1.20::INSTR"
 backend = "@py"             # or "psu.yaml@sim" (pyvisa-sim)
-profile = "rigol_dp800"     # or "generic"
+profile = "rigol_dp800"     # or "generic", "keysight_e36xx"
 channel = 1
 V_max = 3.0
 current_limit_A = 2.0
@@ -48,7 +48,7 @@ class _Strict(BaseModel):
 class PsuSpec(_Strict):
     resource: str
     backend: str = "@py"
-    profile: str = Field("generic", pattern="|".join(PROFILES))
+    profile: str = Field("generic", pattern="^(" + "|".join(PROFILES) + ")$")
     channel: int = Field(1, ge=1, le=8)
     V_max: float = Field(..., gt=0, le=60)
     current_limit_A: float = Field(2.0, gt=0, le=20)
@@ -71,6 +71,10 @@ class CameraSpec(_Strict):
     max_age_s: float = Field(0.2, gt=0, le=5)
 
 
+class EmulatorSpec(_Strict):
+    url: str = Field(..., pattern=r"^http://127\.0\.0\.1:\d+$", description="smasense emulate's control API")
+
+
 class RigSpec(_Strict):
     name: str = "hardware rig"
     R_nominal_ohm: float = Field(1.8, gt=0)
@@ -78,6 +82,7 @@ class RigSpec(_Strict):
     thermocouple: SerialSpec
     camera: CameraSpec | None = None
     force_plate: SerialSpec | None = None
+    emulator: EmulatorSpec | None = None
 
 
 class RigDescriptionError(ValueError):
@@ -114,6 +119,11 @@ def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> Hardwa
     if spec.force_plate:
         plate = force_plate(SerialTransport(spec.force_plate.port, baudrate=spec.force_plate.baudrate,
                                             timeout_s=spec.force_plate.timeout_s), spec.force_plate.query or "F?")
-    return HardwareRig(psu, tc, camera, plate, name=spec.name, R_nominal_ohm=spec.R_nominal_ohm,
-                       current_limit_A=spec.psu.current_limit_A,
-                       camera_max_age_s=spec.camera.max_age_s if spec.camera else 0.2)
+    rig = HardwareRig(psu, tc, camera, plate, name=spec.name, R_nominal_ohm=spec.R_nominal_ohm,
+                      current_limit_A=spec.psu.current_limit_A,
+                      camera_max_age_s=spec.camera.max_age_s if spec.camera else 0.2)
+    if spec.emulator is not None:             # instruments that are smasense emulate's: it offers SimControls
+        from .emulated import EmulatorControls
+
+        rig.sim = EmulatorControls(spec.emulator.url)
+    return rig

@@ -21,9 +21,23 @@ class HardwareRig:
         self.sim = None                  # a real bench: no simulator controls (the emulator's rig sets them)
         self.psu, self.tc, self.camera, self.plate = psu, thermocouple, camera, force_plate
         self.name, self.R_nominal_ohm, self.camera_max_age_s = name, R_nominal_ohm, camera_max_age_s
-        psu.current_limit = current_limit_A
-        psu.voltage_setpoint = psu.V_range[0]
-        psu.output_enabled = True
+        self.current_limit_A = current_limit_A
+        self.connected = False
+
+    def connect(self) -> "HardwareRig":
+        """Open every transport and bring the supply to a known state: current limit, minimum voltage, on."""
+        for transport in self._transports():
+            transport.open()
+        if self.camera:
+            self.camera.start()
+        self.psu.current_limit = self.current_limit_A
+        self.psu.voltage_setpoint = self.psu.V_range[0]
+        self.psu.output_enabled = True
+        self.connected = True
+        return self
+
+    def _transports(self):
+        return [t for t in (self.psu.transport, self.tc.transport, self.plate.transport if self.plate else None) if t]
 
     def describe(self) -> RigDescription:
         lo, hi = self.psu.V_range
@@ -49,6 +63,5 @@ class HardwareRig:
             log.exception("could not switch the supply off")
         if self.camera:
             self.camera.close()
-        for dev in (self.psu.transport, self.tc.transport, self.plate.transport if self.plate else None):
-            if dev is not None:
-                dev.close()
+        for dev in self._transports():
+            dev.close()

@@ -1,0 +1,166 @@
+"""A camera OpenCV can open: an MJPEG stream over HTTP on loopback, rendering the limb's AprilTag
+chain (36h11) at the simulated bending angle.
+
+The tags sit on a constant-curvature arc, as on the paper's limb; with five equally spaced tags the
+chain angle (first link to last link, what the camera driver measures) is 3/4 of the arc's total
+bend, so the arc is drawn bent by 4/3 of theta. Frames show the limb's true angle: the camera path
+(JPEG, HTTP, ``cv2.VideoCapture``, tag detection) adds its own latency and error, as a real one does.
+Faults: ``freeze`` (the same frame again and again), ``drop`` (no frames), ``lose_tag`` (the last
+tag hidden).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from dataclasses import asdict, dataclass
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Callable
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+WIDTH, HEIGHT = 640, 400
+SPACING_PX, TAG_PX = 110.0, 60
+ORIGIN = (70.0, 340.0)
+
+
+def render_chain(theta_deg: float, tags: list[int], *, hide: set[int] = frozenset()) -> np.ndarray:
+    """A grayscale frame of the tag chain bent so that its chain angle is ``theta_deg`` (ccw as viewed)."""
+    import cv2
+
+    d = _dictionary()
+    img = np.full((HEIGHT, WIDTH), 255, np.uint8)
+    n = len(tags)
+    bend = math.radians(theta_deg) * (n - 1) / (n - 2)          # total bend of the arc
+    kappa = bend / ((n - 1) * SPACING_PX) if abs(bend) > 1e-9 else 0.0
+    half = TAG_PX // 2
+    for k, tag in enumerate(tags):
+        s = k * SPACING_PX
+        x, y = (math.sin(kappa * s) / kappa, (1 - math.cos(kappa * s)) / kappa) if kappa else (s, 0.0)
+        cx, cy = ORIGIN[0] + x, ORIGIN[1] - y                    # image y down: bend upwards
+        x0, y0 = int(math.floor(cx)) - half - 1, int(math.floor(cy)) - half - 1
+        if tag in hide or not (0 <= x0 and x0 + TAG_PX + 3 <= WIDTH and 0 <= y0 and y0 + TAG_PX + 3 <= HEIGHT):
+            continue
+        # placed at sub-pixel precision (a rounded position would cost up to 0.5 deg of chain angle)
+        fx, fy = cx - math.floor(cx), cy - math.floor(cy)
+        shift = np.float32([[1, 0, 1 + fx], [0, 1, 1 + fy]])
+        patch = cv2.warpAffine(_marker(tag), shift, (TAG_PX + 3, TAG_PX + 3), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_CONSTANT, borderValue=255)
+        img[y0: y0 + TAG_PX + 3, x0: x0 + TAG_PX + 3] = patch
+    return img
+
+
+_MARKERS: dict[int, np.ndarray] = {}
+_DICT = None
+
+
+def _dictionary():
+    global _DICT
+    if _DICT is None:
+        import cv2
+
+        _DICT = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+    return _DICT
+
+
+def _marker(tag: int) -> np.ndarray:
+    if tag not in _MARKERS:
+        import cv2
+
+        _MARKERS[tag] = cv2.aruco.generateImageMarker(_dictionary(), tag, TAG_PX)
+    return _MARKERS[tag]
+
+
+@dataclass
+class CameraFaults:
+    freeze: bool = False
+    drop: bool = False
+    lose_tag: bool = False
+
+
+class MjpegCamera:
+    """``http://127.0.0.1:PORT/stream.mjpg`` at ``fps`` frames a second of wall time."""
+
+    def __init__(self, theta_deg: Callable[[], float], tags: list[int], *, fps: float = 30.0, port: int = 0) -> None:
+        self.theta_deg, self.tags, self.fps = theta_deg, list(tags), fps
+        self.faults = CameraFaults()
+        self.frames_sent = 0
+        self._frozen: bytes | None = None
+        outer = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args) -> None:
+                pass
+
+            def do_GET(self) -> None:
+                if self.path.startswith("/frame.jpg"):
+                    body = outer.jpeg()
+                    self.send_response(200)
+                    self.send_header("Content-Type", "image/jpeg")
+                    self.send_header("Content-Length", str(len(body)))
+                    self.end_headers()
+                    self.wfile.write(body)
+                    return
+                if not self.path.startswith("/stream.mjpg"):
+                    self.send_error(404)
+                    return
+                self.send_response(200)
+                self.send_header("Content-Type", "multipart/x-mixed-replace; boundary=frame")
+                self.send_header("Cache-Control", "no-cache")
+                self.end_headers()
+                period = 1.0 / outer.fps
+                next_t = time.monotonic()
+                try:
+                    while not outer._stop.is_set():
+                        next_t += period
+                        if not outer.faults.drop:
+                            body = outer.jpeg()
+                            self.wfile.write(b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                                             + str(len(body)).encode() + b"\r\n\r\n" + body + b"\r\n")
+                            outer.frames_sent += 1
+                        time.sleep(max(0.0, next_t - time.monotonic()))
+                except OSError:
+                    return
+
+        class Server(ThreadingHTTPServer):
+            daemon_threads = True
+
+        self._stop = threading.Event()
+        self._server = Server(("127.0.0.1", port), Handler)
+        self.port = self._server.server_address[1]
+        self._thread = threading.Thread(target=self._server.serve_forever, name="emulate-camera", daemon=True)
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}/stream.mjpg"
+
+    def start(self) -> "MjpegCamera":
+        self._thread.start()
+        return self
+
+    def jpeg(self) -> bytes:
+        import cv2
+
+        if self.faults.freeze and self._frozen is not None:
+            return self._frozen
+        hide = {self.tags[-1]} if self.faults.lose_tag else set()
+        ok, buf = cv2.imencode(".jpg", render_chain(self.theta_deg(), self.tags, hide=hide),
+                               [cv2.IMWRITE_JPEG_QUALITY, 90])
+        self._frozen = buf.tobytes()
+        return self._frozen
+
+    def set_faults(self, **changes) -> dict:
+        for key, value in changes.items():
+            if not hasattr(self.faults, key):
+                raise ValueError(f"unknown camera fault {key!r}")
+            setattr(self.faults, key, bool(value))
+        return asdict(self.faults)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._server.shutdown()
+        self._server.server_close()

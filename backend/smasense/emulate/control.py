@@ -1,0 +1,92 @@
+"""The emulator's own JSON API on loopback: the scenario (plate, ambient, pushes) and faults, switchable
+while it runs. What the server's ``rig.sim`` (:class:`~smasense.rig.hardware.emulated.EmulatorControls`)
+and the tests talk to.
+
+- ``GET /state``: scenario, faults, instrument counters
+- ``PUT /scenario`` ``{"plate_mm": 30, "T_amb_C": 24, "noise": true}``
+- ``POST /push`` ``{"force_N": 0.2, "duration_s": 1.5}`` or ``{"depth_mm": 2, "duration_s": 3}``
+- ``PUT /faults`` ``{"psu": {"drop"|"refuse"|"mute": bool}, "thermocouple": {"garbled"|"partial"|"silent"|"open": bool},
+  "force_plate": {...}, "camera": {"freeze"|"drop"|"lose_tag": bool}, "sim": {simulator sensor faults}}``
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .emulator import Emulator
+
+log = logging.getLogger(__name__)
+
+
+class ControlServer:
+    def __init__(self, emulator: "Emulator", port: int = 0) -> None:
+        em = emulator
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args) -> None:
+                pass
+
+            def _reply(self, code: int, body: dict) -> None:
+                data = json.dumps(body).encode()
+                self.send_response(code)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                self.end_headers()
+                self.wfile.write(data)
+
+            def _body(self) -> dict:
+                n = int(self.headers.get("Content-Length") or 0)
+                if n > 65536:
+                    raise ValueError("body too large")
+                data = json.loads(self.rfile.read(n) or b"{}")
+                if not isinstance(data, dict):
+                    raise ValueError("a JSON object is expected")
+                return data
+
+            def do_GET(self) -> None:
+                if self.path == "/state":
+                    return self._reply(200, em.state())
+                self._reply(404, {"detail": f"no {self.path}"})
+
+            def do_PUT(self) -> None:
+                self._change()
+
+            def do_POST(self) -> None:
+                self._change()
+
+            def _change(self) -> None:
+                try:
+                    body = self._body()
+                    if self.command == "PUT" and self.path == "/scenario":
+                        return self._reply(200, em.set_scenario(**body))
+                    if self.command == "POST" and self.path == "/push":
+                        return self._reply(200, em.push(**body))
+                    if self.command == "PUT" and self.path == "/faults":
+                        return self._reply(200, em.set_faults(body))
+                    self._reply(404, {"detail": f"no {self.command} {self.path}"})
+                except (ValueError, TypeError) as exc:
+                    self._reply(422, {"detail": str(exc)})
+
+        class Server(ThreadingHTTPServer):
+            daemon_threads = True
+
+        self._server = Server(("127.0.0.1", port), Handler)
+        self.port = self._server.server_address[1]
+        self._thread = threading.Thread(target=self._server.serve_forever, name="emulate-control", daemon=True)
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self) -> "ControlServer":
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._server.shutdown()
+        self._server.server_close()

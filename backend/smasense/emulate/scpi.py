@@ -1,0 +1,176 @@
+"""An SCPI power supply on a TCP socket (``TCPIP::127.0.0.1::PORT::SOCKET``), in three dialects.
+
+The generic SCPI set, the Rigol DP800's (``:SOUR1:VOLT``, ``:MEAS:CURR? CH1``, ``:OUTP CH1,ON``) and
+the Keysight E36xx's (``VOLT 1.5,(@1)``, ``MEAS:CURR? (@1)``) are all understood, whichever the
+driver speaks. ``*IDN?``, ``*CLS``, ``*RST`` and ``SYST:ERR?``: an unknown command queues
+``-113,"Undefined header"``, a value out of range ``-222,"Data out of range"``.
+
+Transport faults (``faults``): ``drop`` closes every open connection now; ``refuse`` closes and
+refuses new ones; ``mute`` keeps connections open and answers nothing.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import socket
+import socketserver
+import threading
+from collections import deque
+from dataclasses import dataclass
+
+from .limb import EmulatedLimb
+
+log = logging.getLogger(__name__)
+
+NUM = r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
+CH = r"(?:\s*,?\s*\(@(\d)\)|\s*,?\s*CH(\d))?"
+# (pattern, action); actions: set_v, set_i, set_out, get_v, get_i, get_out, meas_v, meas_i
+COMMANDS = [
+    (rf"^:?(?:SOUR(?:CE)?\d?:)?VOLT(?:AGE)?(?::LEV(?:EL)?)?\s+{NUM}{CH}$", "set_v"),
+    (rf"^:?(?:SOUR(?:CE)?\d?:)?CURR(?:ENT)?(?::LEV(?:EL)?)?\s+{NUM}{CH}$", "set_i"),
+    (rf"^:?(?:SOUR(?:CE)?\d?:)?VOLT(?:AGE)?\?{CH}$", "get_v"),
+    (rf"^:?(?:SOUR(?:CE)?\d?:)?CURR(?:ENT)?\?{CH}$", "get_i"),
+    (r"^:?OUTP(?:UT)?(?::STAT(?:E)?)?\s+(?:CH\d\s*,\s*)?(ON|OFF|1|0)(?:\s*,\s*\(@\d\))?$", "set_out"),
+    (r"^:?OUTP(?:UT)?(?::STAT(?:E)?)?\?(?:\s*CH\d|\s*\(@\d\))?$", "get_out"),
+    (rf"^:?MEAS(?:URE)?(?::SCAL(?:AR)?)?:VOLT(?:AGE)?(?::DC)?\?{CH}$", "meas_v"),
+    (rf"^:?MEAS(?:URE)?(?::SCAL(?:AR)?)?:CURR(?:ENT)?(?::DC)?\?{CH}$", "meas_i"),
+]
+COMPILED = [(re.compile(p, re.IGNORECASE), a) for p, a in COMMANDS]
+
+
+@dataclass
+class ScpiFaults:
+    drop: bool = False          # one-shot: close every connection now
+    refuse: bool = False        # close connections and refuse new ones until cleared
+    mute: bool = False          # accept and read, answer nothing
+
+
+class ScpiInstrument:
+    """The supply's state machine: one command line in, a reply line (or nothing) out."""
+
+    IDN = "SMASENSE,EMU-PSU,0,1.0"
+
+    def __init__(self, limb: EmulatedLimb, I_max_A: float = 5.0) -> None:
+        self.limb, self.I_max_A = limb, I_max_A
+        self.errors: deque[str] = deque(maxlen=20)
+        self.commands = 0
+
+    def handle(self, line: str) -> str | None:
+        self.commands += 1
+        text = line.strip()
+        if not text:
+            return None
+        upper = text.upper()
+        if upper == "*IDN?":
+            return self.IDN
+        if upper in ("*CLS",):
+            self.errors.clear()
+            return None
+        if upper == "*RST":
+            self.limb.set_output(voltage_V=0.0, on=False)
+            return None
+        if upper in ("SYST:ERR?", "SYSTEM:ERROR?", ":SYST:ERR?", "SYST:ERR:NEXT?"):
+            return self.errors.popleft() if self.errors else '0,"No error"'
+        for pattern, action in COMPILED:
+            m = pattern.match(text)
+            if m:
+                return self._do(action, m)
+        self.errors.append('-113,"Undefined header"')
+        return None
+
+    def _do(self, action: str, m: re.Match) -> str | None:
+        limb = self.limb
+        if action in ("set_v", "set_i"):
+            value = float(m.group(1))
+            hi = limb.V_max_V if action == "set_v" else self.I_max_A
+            if not 0.0 <= value <= hi:
+                self.errors.append('-222,"Data out of range"')
+                return None
+            if action == "set_v":
+                limb.set_output(voltage_V=value)
+            else:
+                limb.current_limit_A = value
+            return None
+        if action == "set_out":
+            limb.set_output(on=m.group(1).upper() in ("ON", "1"))
+            return None
+        if action == "get_v":
+            return f"{limb.voltage_set_V:.4f}"
+        if action == "get_i":
+            return f"{limb.current_limit_A:.4f}"
+        if action == "get_out":
+            return "1" if limb.output_on else "0"
+        V, i = limb.measured()
+        return f"{V:.4f}" if action == "meas_v" else f"{i:.5f}"
+
+
+class ScpiServer:
+    """The instrument on a loopback TCP port, one thread per connection."""
+
+    def __init__(self, instrument: ScpiInstrument, port: int = 0) -> None:
+        self.instrument = instrument
+        self.faults = ScpiFaults()
+        self._conns: set[socket.socket] = set()
+        self._lock = threading.Lock()
+        self.connections = 0
+        outer = self
+
+        class Handler(socketserver.StreamRequestHandler):
+            def handle(self) -> None:
+                if outer.faults.refuse:
+                    return
+                with outer._lock:
+                    outer._conns.add(self.connection)
+                    outer.connections += 1
+                try:
+                    for raw in self.rfile:
+                        if outer.faults.refuse:
+                            return
+                        reply = None if outer.faults.mute else outer.instrument.handle(raw.decode(errors="replace"))
+                        if reply is not None:
+                            self.wfile.write(reply.encode() + b"\n")
+                except OSError:
+                    pass
+                finally:
+                    with outer._lock:
+                        outer._conns.discard(self.connection)
+
+        class Server(socketserver.ThreadingTCPServer):
+            daemon_threads = True
+            allow_reuse_address = True
+
+        self._server = Server(("127.0.0.1", port), Handler)
+        self.port = self._server.server_address[1]
+        self._thread = threading.Thread(target=self._server.serve_forever, name="emulate-scpi", daemon=True)
+
+    @property
+    def resource(self) -> str:
+        return f"TCPIP::127.0.0.1::{self.port}::SOCKET"
+
+    def start(self) -> "ScpiServer":
+        self._thread.start()
+        return self
+
+    def set_faults(self, *, drop: bool | None = None, refuse: bool | None = None, mute: bool | None = None) -> dict:
+        if mute is not None:
+            self.faults.mute = mute
+        if refuse is not None:
+            self.faults.refuse = refuse
+        if drop or refuse:
+            self.drop_connections()
+        return {"refuse": self.faults.refuse, "mute": self.faults.mute}
+
+    def drop_connections(self) -> None:
+        with self._lock:
+            conns = list(self._conns)
+        for c in conns:
+            try:
+                c.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+
+    def close(self) -> None:
+        self.drop_connections()
+        self._server.shutdown()
+        self._server.server_close()

@@ -1,0 +1,115 @@
+"""Line-protocol sensors on pseudo-terminals: a thermocouple amplifier (``T?`` -> degC or ``OPEN``)
+and a force plate (``F?`` -> N), answering from the emulated limb's sensor models.
+
+The reply is the sensor's latest conversion (the thermocouple converts at 10 Hz, the plate at
+50 Hz, simulated time), with the simulator's noise, lag and quantisation. Faults: ``garbled``
+(bytes flipped), ``partial`` (the line cut, no newline), ``silent`` (no reply), ``open`` (the
+thermocouple reports an open junction).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import random
+import threading
+import tty
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+from .limb import EmulatedLimb
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class LineFaults:
+    garbled: bool = False
+    partial: bool = False
+    silent: bool = False
+    open: bool = False           # thermocouple only: an open junction
+
+
+class PtyDevice:
+    """A device on a pseudo-terminal: ``path`` is what pyserial opens."""
+
+    def __init__(self, name: str, query: bytes, value: Callable[[], float | None], fmt: str,
+                 none_reply: str, seed: int | None = None) -> None:
+        self.name, self.query, self.value, self.fmt, self.none_reply = name, query, value, fmt, none_reply
+        self.faults = LineFaults()
+        self.queries = 0
+        self._rng = random.Random(seed)
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        self.path = os.ttyname(self._slave)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"emulate-{name}", daemon=True)
+
+    def start(self) -> "PtyDevice":
+        self._thread.start()
+        return self
+
+    def set_faults(self, **changes) -> dict:
+        for key, value in changes.items():
+            if not hasattr(self.faults, key):
+                raise ValueError(f"unknown fault {key!r} for the {self.name}")
+            setattr(self.faults, key, bool(value))
+        return asdict(self.faults)
+
+    def reply(self) -> bytes | None:
+        f = self.faults
+        if f.silent:
+            return None
+        v = None if f.open else self.value()
+        text = (self.fmt.format(v) if v is not None else self.none_reply).encode()
+        if f.garbled:
+            b = bytearray(text)
+            for k in range(len(b)):
+                if self._rng.random() < 0.5:
+                    b[k] = self._rng.choice(b"#$%&*?@!~^")
+            return bytes(b) + b"\n"
+        if f.partial:
+            return text[: max(1, len(text) // 2)]           # no newline: the reader times out
+        return text + b"\n"
+
+    def _run(self) -> None:
+        buf = b""
+        while not self._stop.is_set():
+            try:
+                chunk = os.read(self.master, 256)
+            except OSError:
+                return
+            if not chunk:
+                return
+            buf += chunk
+            while b"\n" in buf:
+                line, buf = buf.split(b"\n", 1)
+                if line.strip() != self.query:
+                    continue
+                self.queries += 1
+                out = self.reply()
+                if out is not None:
+                    try:
+                        os.write(self.master, out)
+                    except OSError:
+                        return
+
+    def close(self) -> None:
+        self._stop.set()
+        try:
+            os.close(self._slave)
+        except OSError:
+            pass
+        self._thread.join(timeout=2)
+        try:
+            os.close(self.master)
+        except OSError:
+            pass
+
+
+def thermocouple_device(limb: EmulatedLimb, seed: int | None = None) -> PtyDevice:
+    return PtyDevice("thermocouple", b"T?", lambda: limb.reading().T_C, "{:.2f}", "OPEN", seed)
+
+
+def force_plate_device(limb: EmulatedLimb, seed: int | None = None) -> PtyDevice:
+    return PtyDevice("force plate", b"F?", lambda: limb.reading().F_ext_N, "{:.4f}", "ERR", seed)

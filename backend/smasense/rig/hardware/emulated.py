@@ -1,0 +1,49 @@
+"""SimControls for a hardware rig whose instruments are ``smasense emulate``'s: the scenario, pushes
+and simulator faults go to the emulator's control API (a rig description with ``[emulator] url``)."""
+
+from __future__ import annotations
+
+import json
+import urllib.error
+import urllib.request
+
+from ..base import DeviceNotConnectedError
+
+
+class EmulatorControls:
+    def __init__(self, url: str, timeout_s: float = 2.0) -> None:
+        self.url, self.timeout_s = url.rstrip("/"), timeout_s
+
+    def _call(self, method: str, path: str, body: dict | None = None) -> dict:
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(self.url + path, data=data, method=method,
+                                     headers={"Content-Type": "application/json"})
+        try:
+            with urllib.request.urlopen(req, timeout=self.timeout_s) as resp:
+                return json.loads(resp.read())
+        except urllib.error.HTTPError as exc:
+            raise ValueError(json.loads(exc.read() or b"{}").get("detail", str(exc))) from None
+        except (urllib.error.URLError, OSError) as exc:
+            raise DeviceNotConnectedError(f"emulator at {self.url} not reachable: {exc}") from None
+
+    def scenario(self) -> dict:
+        state = self._call("GET", "/state")
+        return {**state["scenario"], "speed": state["speed"], "emulator": self.url,
+                "instrument_faults": state["faults"]}
+
+    def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None,
+                     noise: bool | None = None) -> dict:
+        body = {"T_amb_C": T_amb_C, "noise": noise}
+        if plate_mm is not ...:
+            body["plate_mm"] = plate_mm
+        return self._call("PUT", "/scenario", body)
+
+    def push(self, force_N: float, duration_s: float) -> None:
+        self._call("POST", "/push", {"force_N": force_N, "duration_s": duration_s})
+
+    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8) -> None:
+        self._call("POST", "/push", {"depth_mm": depth_mm, "duration_s": duration_s,
+                                     "stiffness_N_per_mm": stiffness_N_per_mm})
+
+    def set_faults(self, **changes) -> dict:
+        return self._call("PUT", "/faults", {"sim": changes})["sim"]
