@@ -5,8 +5,9 @@ The tags sit on a constant-curvature arc, as on the paper's limb; with five equa
 chain angle (first link to last link, what the camera driver measures) is 3/4 of the arc's total
 bend, so the arc is drawn bent by 4/3 of theta. Frames show the limb's true angle: the camera path
 (JPEG, HTTP, ``cv2.VideoCapture``, tag detection) adds its own latency and error, as a real one does.
-Faults: ``freeze`` (the same frame again and again), ``drop`` (no frames), ``lose_tag`` (the last
-tag hidden).
+Each frame carries a little sensor noise (a real sensor's frames are never bit-identical, which
+is how the driver tells a frozen camera from a still limb). Faults: ``freeze`` (the same frame
+again and again), ``drop`` (no frames), ``lose_tag`` (the last tag hidden).
 """
 
 from __future__ import annotations
@@ -85,8 +86,10 @@ class CameraFaults:
 class MjpegCamera:
     """``http://127.0.0.1:PORT/stream.mjpg`` at ``fps`` frames a second of wall time."""
 
-    def __init__(self, theta_deg: Callable[[], float], tags: list[int], *, fps: float = 30.0, port: int = 0) -> None:
-        self.theta_deg, self.tags, self.fps = theta_deg, list(tags), fps
+    def __init__(self, theta_deg: Callable[[], float], tags: list[int], *, fps: float = 30.0, port: int = 0,
+                 noise: float = 2.0, seed: int | None = None) -> None:
+        self.theta_deg, self.tags, self.fps, self.noise = theta_deg, list(tags), fps, noise
+        self._rng = np.random.default_rng(seed)
         self.faults = CameraFaults()
         self.frames_sent = 0
         self._frozen: bytes | None = None
@@ -148,8 +151,10 @@ class MjpegCamera:
         if self.faults.freeze and self._frozen is not None:
             return self._frozen
         hide = {self.tags[-1]} if self.faults.lose_tag else set()
-        ok, buf = cv2.imencode(".jpg", render_chain(self.theta_deg(), self.tags, hide=hide),
-                               [cv2.IMWRITE_JPEG_QUALITY, 90])
+        frame = render_chain(self.theta_deg(), self.tags, hide=hide)
+        if self.noise:
+            frame = np.clip(frame + self._rng.normal(0.0, self.noise, frame.shape), 0, 255).astype(np.uint8)
+        ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, 90])
         self._frozen = buf.tobytes()
         return self._frozen
 

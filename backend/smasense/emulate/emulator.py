@@ -26,7 +26,7 @@ class Emulator:
         self.psu = ScpiServer(ScpiInstrument(self.limb))
         self.thermocouple = thermocouple_device(self.limb, seed)
         self.force_plate = force_plate_device(self.limb, None if seed is None else seed + 1)
-        self.camera = MjpegCamera(self._theta_deg, TAGS, fps=camera_fps)
+        self.camera = MjpegCamera(self._theta_deg, TAGS, fps=camera_fps, seed=seed)
         self.control = ControlServer(self)
 
     def _theta_deg(self) -> float:

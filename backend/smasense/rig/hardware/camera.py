@@ -2,10 +2,14 @@
 
 θ is the angle from the first link of the tag chain (first two tags) to the last link (last two),
 counter-clockwise as the image is viewed, times ``theta_sign``, minus ``zero_deg`` (the straight limb).
+
+A frame bit-identical to the one before is not news: a real sensor's frames always differ by their
+noise, so repeats mean a frozen camera or pipeline, and they do not refresh the angle's age.
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import threading
 import time
@@ -20,6 +24,8 @@ log = logging.getLogger(__name__)
 
 
 class FrameSource(Protocol):
+    repeats_are_stale: bool          # a live sensor: a bit-identical frame means frozen
+
     def open(self) -> None: ...
     def read(self) -> np.ndarray | None: ...
     def close(self) -> None: ...
@@ -30,6 +36,7 @@ class OpenCVSource:
     once a second) after it stops giving frames, as a network stream does when it drops."""
 
     REOPEN_AFTER = 10           # failed reads in a row
+    repeats_are_stale = True
 
     def __init__(self, source: int | str) -> None:
         self.source = source
@@ -70,6 +77,8 @@ class OpenCVSource:
 
 class ImageSource:
     """Frames from image files (tests, offline checks); cycles through them."""
+
+    repeats_are_stale = False
 
     def __init__(self, paths: list[str], period_s: float = 1 / 30) -> None:
         import cv2
@@ -123,7 +132,8 @@ class AprilTagCamera:
             raise ValueError("give at least three tag ids along the limb")
         self.source, self.tags, self.theta_sign, self.zero_deg = source, list(tags), theta_sign, zero_deg
         self._latest: tuple[float, float] | None = None   # (monotonic time, theta)
-        self.frames = self.lost = 0
+        self.frames = self.lost = self.repeats = 0
+        self._last_digest: bytes | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -157,6 +167,11 @@ class AprilTagCamera:
                 time.sleep(0.01)
                 continue
             self.frames += 1
+            digest = hashlib.blake2b(np.ascontiguousarray(frame).data, digest_size=16).digest()
+            if digest == self._last_digest and self.source.repeats_are_stale:
+                self.repeats += 1
+                continue
+            self._last_digest = digest
             theta = self.angle(frame)
             if theta is None:
                 self.lost += 1

@@ -1,0 +1,118 @@
+"""Transport-level faults on emulated hardware, through a real server and the unchanged drivers: for each,
+the server's fault, the safe output (as the emulated supply sees it) and the aborted run; then recovery."""
+
+from __future__ import annotations
+
+import time
+
+import httpx
+import pytest
+
+from smasense.emulate.emulator import Emulator
+from tests.conftest import ServerProcess
+
+FLOOR_MAX_V = 0.45
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("emulated")
+    emulator = Emulator(seed=11, speed=1.0).start()
+    rig_file = emulator.write_rig_file(tmp / "rig.toml")
+    server = ServerProcess(tmp, args=["--rig", str(rig_file)]).start()
+    yield emulator, server
+    server.stop()
+    emulator.close()
+
+
+def wait_for(predicate, what: str, timeout_s: float = 20.0):
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = predicate()
+        if value:
+            return value
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+CLEAR = {"psu": {"refuse": False, "mute": False},
+         "thermocouple": {"garbled": False, "partial": False, "silent": False, "open": False},
+         "force_plate": {"garbled": False, "partial": False, "silent": False},
+         "camera": {"freeze": False, "drop": False, "lose_tag": False}}
+
+CASES = [
+    # (fault, reason expected in the run's end, what safe looks like: "floor" the supply set to the floor;
+    #  "lost" the supply unreachable, the rig declared lost; "back" reconnected at once, output off)
+    ({"psu": {"drop": True}}, "rig:", "back"),
+    ({"psu": {"refuse": True}}, "rig:", "lost"),
+    ({"psu": {"mute": True}}, "rig:", "lost"),
+    ({"thermocouple": {"garbled": True}}, "thermocouple silent", "floor"),
+    ({"thermocouple": {"partial": True}}, "", "floor"),       # the slow timeouts may trip the overrun first
+    ({"thermocouple": {"silent": True}}, "", "floor"),
+    ({"thermocouple": {"open": True}}, "thermocouple silent", "floor"),
+    ({"camera": {"freeze": True}}, "camera silent", "floor"),
+    ({"camera": {"drop": True}}, "camera silent", "floor"),
+    ({"camera": {"lose_tag": True}}, "camera silent", "floor"),
+]
+
+
+@pytest.mark.parametrize("fault,reason,safe", CASES, ids=lambda v: str(v) if isinstance(v, dict) else None)
+def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, reason, safe):
+    emulator, server = bench
+    with server.client() as c:
+        wait_for(lambda: not c.get("/api/rig").json()["safety"]["rig_lost"], "the rig reachable")
+        wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "no fault before the case")
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        assert c.post("/api/rig/output", json={"voltage": 1.5}).status_code == 200
+        wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 20, "20 samples")
+        assert emulator.limb.voltage_set_V == pytest.approx(1.5)
+        emulator.set_faults(fault)
+        got = wait_for(lambda: (r := c.get(f"/api/runs/{run['id']}").json())["status"] != "running" and r,
+                       "the run to end")
+        assert got["status"] == "aborted" and reason in got["end_reason"], got["end_reason"]
+        state = c.get("/api/rig").json()
+        assert state["fault"] is not None or state["safety"]["rig_lost"] or state["safety"]["faults"] > 0
+        if safe == "floor":
+            assert emulator.limb.voltage_set_V <= FLOOR_MAX_V, "the supply was set to the floor"
+        elif safe == "lost":
+            assert state["safety"]["rig_lost"], "the supply cannot be reached: the rig is declared lost"
+        emulator.set_faults(CLEAR)
+        if safe in ("lost", "back"):      # back after the loss: the server switches the output off
+            wait_for(lambda: c.get("/api/rig").json()["safety"]["output_off"], "reconnection", 30)
+            wait_for(lambda: emulator.limb.voltage_set_V == 0.0, "the output off at reconnect")
+        wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "the fault cleared", 30)
+
+
+def test_an_optional_sensor_fault_does_not_stop_the_run(bench):
+    """The force plate is ground truth, not safety: garbled lines leave F_ext empty and the run goes on."""
+    emulator, server = bench
+    with server.client() as c:
+        wait_for(lambda: not c.get("/api/rig").json()["safety"]["rig_lost"], "the rig reachable")
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        emulator.set_faults({"force_plate": {"garbled": True}})
+        wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 40, "40 samples")
+        assert c.get("/api/rig").json()["last_sample"]["F_ext"] is None
+        emulator.set_faults(CLEAR)
+        done = c.post(f"/api/runs/{run['id']}/stop").json()
+        assert done["status"] == "stopped"
+
+
+def test_the_emulated_rig_offers_its_sim_controls_and_a_real_one_does_not(bench, start_server, tmp_path):
+    emulator, server = bench
+    with server.client() as c:
+        assert c.put("/api/rig/sim", json={"plate_mm": 35.0}).json()["plate_mm"] == 35.0
+        assert emulator.limb.rig.plate_mm == 35.0
+        assert c.get("/api/rig").json()["sim"]["emulator"] == emulator.control.url
+        assert c.post("/api/rig/sim/push", json={"force_N": 0.1, "duration_s": 0.5}).status_code == 200
+        assert c.put("/api/rig/sim", json={"plate_mm": None}).json()["plate_mm"] is None
+    # the same description without [emulator]: a real bench, no simulator controls
+    text = (emulator.rig_toml().split("[emulator]")[0])
+    (tmp_path / "real.toml").write_text(text)
+    real = start_server(args=["--rig", str(tmp_path / "real.toml")])
+    with real.client() as c:
+        r = c.put("/api/rig/sim", json={"plate_mm": 30.0})
+        assert r.status_code == 409 and "real hardware" in r.json()["detail"]
+        assert "sim" not in c.get("/api/rig").json()
+        r = c.post("/api/runs", json={"kind": "manual", "params": {"plate_mm": 30}})
+        assert r.status_code == 422 and r.json()["field"] == "params.plate_mm"
+    assert httpx.get(server.url + "/api/health").status_code == 200

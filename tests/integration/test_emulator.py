@@ -1,0 +1,149 @@
+"""The real hardware drivers against the emulator's physics-backed instruments: PyVISA + pyvisa-py on
+a TCP socket, pyserial on pseudo-terminals, cv2.VideoCapture on an MJPEG stream."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from smasense.emulate.camera import MjpegCamera
+from smasense.emulate.emulator import TAGS, Emulator
+from smasense.rig.base import DeviceNotConnectedError
+from smasense.rig.hardware.camera import AprilTagCamera, OpenCVSource
+from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply, ValidationError
+from smasense.rig.hardware.sensors import force_plate, thermocouple
+from smasense.rig.hardware.transports import SerialTransport, VisaTransport
+
+
+@pytest.fixture
+def emulator():
+    em = Emulator(seed=7, speed=5.0).start()
+    yield em
+    em.close()
+
+
+def wait_for(predicate, what: str, timeout_s: float = 15.0):
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = predicate()
+        if value:
+            return value
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("profile", sorted(PROFILES))
+def test_the_supply_follows_the_wire_in_every_dialect(emulator, profile):
+    t = VisaTransport(emulator.psu.resource, backend="@py", timeout_ms=1000)
+    t.open()
+    try:
+        assert t.query("*IDN?").startswith("SMASENSE,EMU-PSU")
+        psu = ScpiPowerSupply(t, profile=profile, V_range=(0.0, 3.0), I_range=(0.0, 2.0))
+        psu.current_limit = 1.5
+        psu.voltage_setpoint = 1.2
+        psu.output_enabled = True
+        assert psu.voltage_setpoint == pytest.approx(1.2) and psu.current_limit == pytest.approx(1.5)
+        assert psu.output_enabled is True
+        # the readback comes at 10 Hz of simulated time; then i = V / R(T, phase)
+        V, i = wait_for(lambda: (psu.voltage, psu.current) if psu.current > 0.3 else None, "the current readback")
+        R = V / i
+        assert 1.4 < R < 2.0, R                        # the simulated wire, leads included
+        psu.voltage_setpoint = 2.4
+        wait_for(lambda: psu.voltage > 2.3, "the new voltage")
+        assert psu.current > i * 1.5, "the current follows the voltage"
+        psu.output_enabled = False
+        wait_for(lambda: psu.current == 0.0, "the output off")
+    finally:
+        t.close()
+
+
+def test_bad_scpi_gets_scpi_errors(emulator):
+    t = VisaTransport(emulator.psu.resource, timeout_ms=1000)
+    t.open()
+    try:
+        t.write("VOLT:BOGUS 3")
+        assert t.query("SYST:ERR?") == '-113,"Undefined header"'
+        t.write("VOLT 99")
+        assert t.query("SYST:ERR?") == '-222,"Data out of range"'
+        assert t.query("SYST:ERR?") == '0,"No error"'
+        assert float(t.query("VOLT?")) == 0.0, "the refused value was not applied"
+    finally:
+        t.close()
+
+
+def test_thermocouple_and_force_plate_on_ptys(emulator):
+    tc_t = SerialTransport(emulator.thermocouple.path, timeout_s=0.3)
+    plate_t = SerialTransport(emulator.force_plate.path, timeout_s=0.3)
+    tc_t.open()
+    plate_t.open()
+    try:
+        tc, plate = thermocouple(tc_t), force_plate(plate_t)
+        T = wait_for(tc.read, "a thermocouple reading")
+        assert 18.0 < T < 32.0 and (T * 4) == round(T * 4), "ambient, 0.25 degC quantisation"
+        assert abs(plate.read()) < 0.05, "no plate, no force (noise only)"
+        emulator.set_faults({"thermocouple": {"open": True}})
+        assert tc.read() is None
+        emulator.set_faults({"thermocouple": {"open": False, "garbled": True}})
+        assert tc.read() is None and tc.errors >= 1
+        emulator.set_faults({"thermocouple": {"garbled": False, "partial": True}})
+        with pytest.raises(DeviceNotConnectedError, match="no reply"):
+            tc_t.query("T?")
+        emulator.set_faults({"thermocouple": {"partial": False, "silent": True}})
+        assert tc.read() is None
+        emulator.set_faults({"thermocouple": {"silent": False}})
+        assert wait_for(tc.read, "the thermocouple back") == pytest.approx(T, abs=2.0)
+    finally:
+        tc_t.close()
+        plate_t.close()
+
+
+def test_the_camera_angle_from_rendered_frames_is_within_half_a_degree(tmp_path):
+    """cv2.VideoCapture on the MJPEG stream, tag detection, the chain angle: against the angle rendered."""
+    theta = {"deg": 0.0}
+    cam = MjpegCamera(lambda: theta["deg"], TAGS, fps=30.0, seed=1).start()
+    driver = AprilTagCamera(OpenCVSource(cam.url), TAGS).start()
+    try:
+        errors = []
+        for target in range(0, 46, 5):
+            theta["deg"] = float(target)
+
+            def settled():                 # two fresh readings near the target: the pipeline has caught up
+                a = driver.read_latest(0.5)
+                return a is not None and abs(a - target) < 2.0
+
+            wait_for(settled, f"the camera at {target} deg", timeout_s=10)
+            time.sleep(0.2)                # let frames rendered before the change drain out
+            errors.append(driver.read_latest(0.5) - target)
+        assert max(abs(e) for e in errors) <= 0.5, errors
+        # a frozen camera: frames keep coming, identical, so the angle ages out
+        cam.set_faults(freeze=True)
+        wait_for(lambda: driver.read_latest(0.3) is None, "a frozen camera to go stale", timeout_s=5)
+        assert driver.repeats > 0
+        cam.set_faults(freeze=False, lose_tag=True)
+        wait_for(lambda: driver.read_latest(0.3) is None, "a lost tag to leave no angle", timeout_s=5)
+    finally:
+        driver.close()
+        cam.close()
+
+
+def test_the_emulated_limb_bends_when_heated(emulator):
+    """The camera renders the simulated limb: heat it through the supply and the angle follows."""
+    t = VisaTransport(emulator.psu.resource, timeout_ms=1000)
+    t.open()
+    driver = AprilTagCamera(OpenCVSource(emulator.camera.url), TAGS).start()
+    try:
+        psu = ScpiPowerSupply(t, V_range=(0.0, 3.2))
+        wait_for(lambda: driver.read_latest(0.5) is not None, "a first angle")
+        assert abs(driver.read_latest(0.5)) < 1.0
+        psu.voltage_setpoint = 2.5
+        psu.output_enabled = True
+        bent = wait_for(lambda: (a := driver.read_latest(0.5)) is not None and a > 20 and a, "the limb to bend", 30)
+        truth = math.degrees(emulator.limb.rig.truth.theta)
+        assert bent == pytest.approx(truth, abs=3.0), "the camera sees the simulated angle (within its latency)"
+        with pytest.raises(ValidationError):
+            psu.voltage_setpoint = 3.5
+    finally:
+        driver.close()
+        t.close()
