@@ -53,7 +53,7 @@ def build_supervisor(session: Session, record: dict, T_max: float, gamma: float,
         supervisor = Supervisor(model, T_max, gamma, lead_s)
     except (ThermalModelError, SupervisorError) as exc:
         raise ParamError(field, str(exc)) from None
-    if abs(model.dt_s - session.period) > 1e-6:
+    if abs(model.dt_s - session.period) > 1e-3 * session.period:     # a real clock's jitter is not a mismatch
         raise ParamError(field, f"thermal model {record['id'] or '(inline)'} holds for "
                          f"{1 / model.dt_s:g} Hz, the loop runs at {session.rate_hz:g} Hz")
     return supervisor

@@ -109,12 +109,13 @@ def test_the_camera_angle_from_rendered_frames_is_within_half_a_degree(tmp_path)
         for target in range(0, 46, 5):
             theta["deg"] = float(target)
 
-            def settled():                 # two fresh readings near the target: the pipeline has caught up
+            def settled(target=target):    # a fresh reading near the target: the pipeline has caught up
                 a = driver.read_latest(0.5)
                 return a is not None and abs(a - target) < 2.0
 
             wait_for(settled, f"the camera at {target} deg", timeout_s=10)
-            time.sleep(0.2)                # let frames rendered before the change drain out
+            seen = driver.frames               # then let the frames rendered before the change drain out
+            wait_for(lambda seen=seen: driver.frames >= seen + 6, "six more frames", timeout_s=10)
             errors.append(driver.read_latest(0.5) - target)
         assert max(abs(e) for e in errors) <= 0.5, errors
         # a frozen camera: frames keep coming, identical, so the angle ages out

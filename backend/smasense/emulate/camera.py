@@ -33,7 +33,6 @@ def render_chain(theta_deg: float, tags: list[int], *, hide: set[int] = frozense
     """A grayscale frame of the tag chain bent so that its chain angle is ``theta_deg`` (ccw as viewed)."""
     import cv2
 
-    d = _dictionary()
     img = np.full((HEIGHT, WIDTH), 255, np.uint8)
     n = len(tags)
     bend = math.radians(theta_deg) * (n - 1) / (n - 2)          # total bend of the arc

@@ -25,6 +25,9 @@ def rig_state(session: SessionDep, request: Request) -> dict:
     state["stream"] = request.app.state.broadcaster.counters()
     if session.rig.sim is not None:
         state["sim"] = session.rig.sim.scenario()
+    io_stats = getattr(session.rig, "io_stats", None)     # hardware rigs time their instruments
+    if io_stats is not None:
+        state["io"] = io_stats()
     return state
 
 

@@ -4,6 +4,7 @@ behind the same Rig protocol as the simulator."""
 from __future__ import annotations
 
 import logging
+import time
 
 from ..base import Reading, RigDescription, WallClock
 from .camera import AprilTagCamera
@@ -23,6 +24,7 @@ class HardwareRig:
         self.name, self.R_nominal_ohm, self.camera_max_age_s = name, R_nominal_ohm, camera_max_age_s
         self.current_limit_A = current_limit_A
         self.connected = False
+        self._io: dict[str, list] = {}
 
     def connect(self) -> "HardwareRig":
         """Open every transport and bring the supply to a known state: current limit, minimum voltage, on."""
@@ -50,10 +52,29 @@ class HardwareRig:
 
     def read(self) -> Reading:
         t = self.clock.now()
-        V, i = self.psu.voltage, self.psu.current        # DeviceNotConnectedError propagates: the loop faults
-        return Reading(t_s=t, V_V=V, i_A=i, T_C=self.tc.read(),
-                       theta_deg=self.camera.read_latest(self.camera_max_age_s) if self.camera else None,
-                       F_ext_N=self.plate.read() if self.plate else None)
+        timed = self._timed
+        V = timed("psu", lambda: self.psu.voltage)      # DeviceNotConnectedError propagates: the loop faults
+        i = timed("psu", lambda: self.psu.current)
+        T = timed("thermocouple", self.tc.read)
+        theta = timed("camera", lambda: self.camera.read_latest(self.camera_max_age_s)) if self.camera else None
+        F = timed("force_plate", self.plate.read) if self.plate else None
+        return Reading(t_s=t, V_V=V, i_A=i, T_C=T, theta_deg=theta, F_ext_N=F)
+
+    def _timed(self, name: str, call):
+        t0 = time.perf_counter()
+        try:
+            return call()
+        finally:
+            dt = time.perf_counter() - t0
+            s = self._io.setdefault(name, [0, 0.0, 0.0])
+            s[0] += 1
+            s[1] += dt
+            s[2] = max(s[2], dt)
+
+    def io_stats(self) -> dict:
+        """Per instrument: calls, mean and max time per call (ms) since connect: where a tick's time goes."""
+        return {name: {"calls": n, "mean_ms": 1e3 * total / n if n else None, "max_ms": 1e3 * worst}
+                for name, (n, total, worst) in self._io.items()}
 
     def close(self) -> None:
         try:

@@ -1,0 +1,97 @@
+"""The paper's workflow on emulated hardware, through a real server and the unchanged drivers: thermal
+calibration and fit, a supervised babbling run, a contact-force model fitted on a short plate campaign
+(the emulator moves the plate, as an operator would), activation, and a finger push seen by the live
+contact indicator.
+
+The emulator runs at 5x real time, so plan durations (in the server's wall-clock seconds) are a fifth
+of the simulated ones they stand for (at 10x the plate runs recorded no contact; why was not looked into); the models fitted hold for this speed and this loop rate.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from smasense.emulate.emulator import Emulator
+
+from .wsclient import read_stream, rows
+
+SPEED = 5.0
+
+
+def wait_run(c, run_id, timeout_s=120.0):
+    deadline = time.monotonic() + timeout_s
+    while True:
+        run = c.get(f"/api/runs/{run_id}").json()
+        if run["status"] not in ("pending", "running"):
+            return run
+        assert time.monotonic() < deadline, f"run {run_id} still running"
+        time.sleep(0.2)
+
+
+@pytest.fixture
+def emulated(start_server, tmp_path):
+    emulator = Emulator(seed=21, speed=SPEED).start()
+    rig_file = emulator.write_rig_file(tmp_path / "rig.toml")
+    server = start_server(args=["--rig", str(rig_file)])
+    yield emulator, server
+    server.stop()
+    emulator.close()
+
+
+def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emulated):
+    emulator, srv = emulated
+    with srv.client() as c:
+        assert c.get("/api/rig").json()["rig"]["kind"] == "hardware"
+        cal = c.post("/api/runs", json={"kind": "thermal_calibration", "params": {
+            "steps_V": [1.2, 2.0, 0.7, 2.3, 1.5], "hold_s": 30 / SPEED}}).json()
+        cal = wait_run(c, cal["id"])
+        assert cal["status"] == "completed", cal
+        tm = c.post("/api/thermal-models", json={"run_ids": [cal["id"]]})
+        assert tm.status_code == 201, tm.text
+        tm = tm.json()
+        assert 0.9 < tm["a1"] < 1.0 and tm["a2"] > 0 and tm["rmse_C"] < 1.0
+
+        free = c.post("/api/runs", json={"kind": "babbling", "params": {
+            "T_max": 115, "gamma": 0.8, "thermal_model_id": tm["id"], "setpoint_range": [10, 40], "n_setpoints": 3,
+            "hold_s": 25 / SPEED, "seed": 1}})
+        assert free.status_code == 201, free.text
+        free = wait_run(c, free.json()["id"])
+        assert free["status"] == "completed", free
+        table = c.get(f"/api/runs/{free['id']}/samples?format=json").json()["rows"]
+        assert max(r["T"] for r in table if r["T"] is not None) <= 115 + 6, "the supervisor held (thermocouple lag aside)"
+        assert max(r["theta"] for r in table if r["theta"] is not None) > 15, "the camera saw the limb bend"
+
+        camp = c.post("/api/campaigns", json={"plate_mm": [20.0, 30.0], "T_max": [120.0], "params": {
+            "thermal_model_id": tm["id"], "setpoint_range": [15, 45], "n_setpoints": 3, "hold_s": 25 / SPEED,
+            "seed": 2}}).json()
+        deadline = time.monotonic() + 150
+        while (camp := c.get(f"/api/campaigns/{camp['id']}").json())["status"] in ("running", "waiting_operator"):
+            assert time.monotonic() < deadline, camp
+            time.sleep(0.3)
+        assert camp["status"] == "completed", camp
+        plate_runs = camp["run_ids"]
+        contact = [r for rid in plate_runs for r in c.get(f"/api/runs/{rid}/samples?format=json").json()["rows"]
+                   if r["F_ext"] is not None and r["F_ext"] > 0.05]
+        assert contact, "the limb met the emulated plate: the force plate read it"
+
+        m = c.post("/api/models", json={"kind": "contact_force", "run_ids": [*plate_runs, free["id"]],
+                                        "inputs": ["T", "R", "theta"], "degree": 2})
+        assert m.status_code == 201, m.text
+        model_id = m.json()["id"]
+        th = c.post(f"/api/models/{model_id}/threshold", json={"objective": "f1", "contact_floor_N": 0.05,
+                                                              "high_force_N": None})
+        assert th.status_code == 200, th.text
+        assert c.post(f"/api/models/{model_id}/activate").json()["active"] is True
+
+        assert c.put("/api/rig/sim", json={"plate_mm": None}).status_code == 200     # the plate out of the way
+        c.post("/api/rig/output", json={"voltage": 2.2})
+        deadline = time.monotonic() + 60
+        while (last := c.get("/api/rig").json()["last_sample"])["theta"] is None or last["theta"] < 20:
+            assert time.monotonic() < deadline, last
+            time.sleep(0.2)
+        assert last["contact"] == 0, f"no contact before the push: {last}"
+        c.post("/api/rig/sim/push", json={"force_N": 0.4, "duration_s": 10.0})
+        _, messages = read_stream(srv.ws_url, 5.0, until=lambda ms: any(r["contact"] for r in rows(ms)))
+    assert max(r["contact"] or 0 for r in rows(messages)) >= 1, "the live indicator saw the push"
