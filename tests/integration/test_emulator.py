@@ -59,6 +59,20 @@ def test_the_supply_follows_the_wire_in_every_dialect(emulator, profile):
         t.close()
 
 
+def test_the_socket_transport_sends_without_nagle_delay(emulator):
+    """Short SCPI commands must not wait for the instrument's delayed ACK (it cost ~20 ms a query at 100 Hz)."""
+    import socket
+
+    t = VisaTransport(emulator.psu.resource)
+    t.open()
+    try:
+        rm, res = t._handle
+        sock = res.visalib.sessions[res.session].interface
+        assert sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY) != 0
+    finally:
+        t.close()
+
+
 def test_bad_scpi_gets_scpi_errors(emulator):
     t = VisaTransport(emulator.psu.resource, timeout_ms=1000)
     t.open()

@@ -120,6 +120,7 @@ class ScpiServer:
             def handle(self) -> None:
                 if outer.faults.refuse:
                     return
+                self.connection.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                 with outer._lock:
                     outer._conns.add(self.connection)
                     outer.connections += 1

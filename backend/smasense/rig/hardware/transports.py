@@ -7,12 +7,15 @@ dropped connection comes back by itself when the instrument does, and fails fast
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections import deque
 from typing import Protocol
 
 from ..base import DeviceNotConnectedError
+
+log = logging.getLogger(__name__)
 
 
 class Transport(Protocol):
@@ -99,6 +102,10 @@ class VisaTransport(_Reconnecting):
                                    write_termination=self.terminations[1])
         except Exception as exc:  # pyvisa raises many kinds; the operator needs one clear message
             raise DeviceNotConnectedError(f"cannot open VISA resource {self.resource!r} ({self.backend}): {exc}") from exc
+        if self.resource.upper().endswith("::SOCKET"):
+            # a raw socket: no Nagle delay on our short commands (NI-VISA's default; pyvisa-py leaves it off,
+            # and a query then waits on the instrument's delayed ACK: ~20 ms a query at 100 Hz, see bench/)
+            _no_nagle(res)
         return rm, res
 
     def _disconnect(self, handle) -> None:
@@ -121,6 +128,17 @@ class VisaTransport(_Reconnecting):
                 return res.query(command).strip()
             except Exception as exc:
                 raise self._fail(f"VISA query {command!r} failed", exc) from exc
+
+
+def _no_nagle(res) -> None:
+    """TCP_NODELAY on a pyvisa-py socket session (its attribute API refuses VI_ATTR_TCPIP_NODELAY)."""
+    import socket
+
+    try:
+        sock = res.visalib.sessions[res.session].interface
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    except (AttributeError, KeyError, OSError) as exc:     # another VISA library: it sets its own default
+        log.info("could not set TCP_NODELAY on %s: %s", res.resource_name, exc)
 
 
 class SerialTransport(_Reconnecting):
