@@ -162,3 +162,29 @@ def test_the_emulated_limb_bends_when_heated(emulator):
     finally:
         driver.close()
         t.close()
+
+
+def test_the_emulate_command_and_serve_on_its_rig_file(start_server, tmp_path):
+    """As a user runs it: `smasense emulate` in one process, `smasense serve --rig FILE` in another."""
+    import signal
+    import subprocess
+    import sys
+
+    rig_file = tmp_path / "emulated.toml"
+    emu = subprocess.Popen([sys.executable, "-m", "smasense.cli", "emulate", "--rig-file", str(rig_file), "--seed", "4",
+                            "--speed", "2", "--fault", "force_plate.silent"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        line = emu.stdout.readline()                   # printed once every instrument is up
+        assert "instruments up" in line and rig_file.exists(), line
+        srv = start_server(args=["--rig", str(rig_file)])
+        with srv.client() as c:
+            state = wait_for(lambda: (s := c.get("/api/rig").json())["last_sample"] and
+                             s["last_sample"]["T"] is not None and s, "a first hardware sample")
+            assert state["rig"]["kind"] == "hardware" and "emulated SMA limb" in state["rig"]["name"]
+            assert state["sim"]["instrument_faults"]["force_plate"]["silent"] is True, "--fault took effect"
+            assert state["last_sample"]["F_ext"] is None and 18 < state["last_sample"]["T"] < 32
+            assert set(state["io"]) >= {"psu", "thermocouple", "camera", "force_plate"}
+    finally:
+        emu.send_signal(signal.SIGTERM)
+        assert emu.wait(timeout=10) == 0
