@@ -56,7 +56,7 @@ def loop_section(seconds: float) -> None:
                 time.sleep(seconds)
                 s1, w1 = c.get("/api/rig").json(), time.monotonic()
                 io = s1["io"]
-                cell = lambda k: f"{io[k]['mean_ms']:.2f} / {io[k]['max_ms']:.1f}" if k in io else "-"  # noqa: E731
+                cell = lambda k, io=io: f"{io[k]['mean_ms']:.2f} / {io[k]['max_ms']:.1f}" if k in io else "-"  # noqa: E731
                 rate_got = (s1["ticks"] - s0["ticks"]) / (w1 - w0)
                 print(f"| {rate} Hz | {rate_got:.2f} ({100 * (rate_got / rate - 1):+.2f} %) | {s1['overruns'] - s0['overruns']} "
                       f"| {cell('psu')} | {cell('thermocouple')} | {cell('camera')} | {cell('force_plate')} "
