@@ -27,6 +27,7 @@ from .control.watchdog import Watchdog
 from .control.trip import HardTrip
 from .lifecycle import EndRequest, RunStatus
 from .estimation.live import LiveEstimator
+from .history import SampleRing
 from .rig.base import Rig, RigError
 from .storage import Storage
 from .storage.recorder import Recorder
@@ -77,7 +78,7 @@ class ActiveSupervisor:
 class Session:
     def __init__(self, rig: Rig, storage: Storage, broadcaster: Broadcaster, *, rate_hz: float = 20.0,
                  trip: HardTrip | None = None, current_floor_A: float = 0.2, rig_id: str = "default",
-                 watchdog_s: float = 1.0, overrun_limit_s: float = 0.25) -> None:
+                 watchdog_s: float = 1.0, overrun_limit_s: float = 0.25, history_s: float = 3600.0) -> None:
         self.id = uuid.uuid4().hex[:12]
         self.rig_id = rig_id
         self.rig = rig
@@ -114,6 +115,7 @@ class Session:
         self._wall_ticks: deque[float] = deque(maxlen=200)
         self.cpu_fraction = 0.0
         self.watchdog = Watchdog(watchdog_s, self._watchdog_fired)
+        self.history = SampleRing(max(2, min(int(history_s * rate_hz), 5_000_000)))
 
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -391,6 +393,7 @@ class Session:
         else:
             sample["t"] = round(t_rig - (self._t_session0 or 0.0), 9)
             self.broadcaster.publish(None, sample, acquired)
+        self.history.append(round(t_rig - (self._t_session0 or 0.0), 9), run.id if recording else None, sample)
         if fault is not None and run is not None:
             run.end.request(RunStatus.ABORTED, fault)      # after recording the tick that faulted
         self.last_sample = sample

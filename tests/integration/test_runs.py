@@ -118,3 +118,31 @@ def test_page_and_plotly_are_served_locally(server):
         assert "http://" not in page.text and "https://" not in page.text
         js = c.head("/vendor/plotly.min.js")
         assert js.status_code == 200 and int(js.headers["content-length"]) > 1_000_000
+
+
+def test_long_windows_come_decimated_with_their_peaks(start_server):
+    """GET /api/runs/{id}/samples and /api/stream/history with t0/t1/max_points: bounded rows, extremes kept."""
+    srv = start_server(args=["--sim-speed", "20", "--seed", "12"])
+    with srv.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        c.post("/api/rig/output", json={"voltage": 2.4})
+        deadline = time.monotonic() + 30
+        while (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) < 2000:
+            assert time.monotonic() < deadline
+            time.sleep(0.1)
+        done = c.post(f"/api/runs/{run['id']}/stop").json()
+        full = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
+        small = c.get(f"/api/runs/{run['id']}/samples?format=json&max_points=200").json()["rows"]
+        assert len(full) == done["n_samples"] and len(small) <= 200
+        T_full = [r["T"] for r in full if r["T"] is not None]
+        T_small = [r["T"] for r in small if r["T"] is not None]
+        assert max(T_small) == max(T_full) and min(T_small) == min(T_full), "peaks survive"
+        part = c.get(f"/api/runs/{run['id']}/samples?format=json&t0=10&t1=20").json()["rows"]
+        assert part and all(10 <= r["t"] <= 20 for r in part)
+        csv_small = c.get(f"/api/runs/{run['id']}/samples?format=csv&max_points=100").text
+        assert len(csv_small.strip().splitlines()) - 1 <= 100
+        hist = c.get("/api/stream/history?max_points=300").json()
+        assert hist["held_rows"] >= len(full) and len(hist["rows"]) <= 300
+        assert any(r["run_id"] == run["id"] for r in hist["rows"]) and any(r["run_id"] is None for r in hist["rows"])
+        assert max(r["T"] for r in hist["rows"] if r["T"] is not None) >= max(T_full)
+        assert c.get(f"/api/runs/{run['id']}/samples?max_points=1").status_code == 422

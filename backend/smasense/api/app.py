@@ -29,7 +29,7 @@ from ..streaming import Broadcaster
 from . import openapi, ws
 from .access import BodyLimit, ViewingToken
 from .routes import campaigns as campaign_routes
-from .routes import datasets, health, models, runs, thermal
+from .routes import datasets, health, models, runs, stream, thermal
 from .routes import rig as rig_routes
 
 log = logging.getLogger(__name__)
@@ -52,7 +52,8 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
         session = Session(rig or build_rig(settings), storage, broadcaster, rate_hz=settings.rate_hz,
                           trip=HardTrip(trip_C=settings.trip_temperature_C),
                           current_floor_A=settings.current_floor_A, rig_id=settings.rig_id,
-                          watchdog_s=settings.watchdog_s, overrun_limit_s=settings.overrun_limit_s)
+                          watchdog_s=settings.watchdog_s, overrun_limit_s=settings.overrun_limit_s,
+                          history_s=settings.history_s)
         restore_supervisor(session)
         app.state.settings, app.state.storage = settings, storage
         app.state.broadcaster, app.state.session = broadcaster, session
@@ -78,6 +79,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(campaign_routes.router)
     app.include_router(models.router)
     app.include_router(datasets.router)
+    app.include_router(stream.router)
     app.include_router(ws.router)
     _errors(app)
     _frontend(app, settings.frontend_dir)

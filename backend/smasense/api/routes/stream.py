@@ -1,0 +1,22 @@
+"""``GET /api/stream/history``: the live session's recent samples, decimated for a long window."""
+
+from fastapi import APIRouter, Query
+
+from ...decimate import minmax, to_rows, window
+from ...history import FIELDS
+from ..deps import SessionDep
+
+router = APIRouter(prefix="/api/stream", tags=["stream"])
+
+
+@router.get("/history")
+def history(session: SessionDep,
+            t0: float | None = Query(None, ge=-1e9, le=1e12, description="session time, s"),
+            t1: float | None = Query(None, ge=-1e9, le=1e12, description="session time, s"),
+            max_points: int = Query(2000, ge=2, le=1_000_000, description="min/max per time bucket: peaks survive")) -> dict:
+    """Samples of the live session (``t`` in seconds since it started, ``run_id`` the recording run or
+    null), from its in-memory history (``history_s`` of the loop, set at start-up)."""
+    ring = session.history
+    arrays = minmax(window(ring.arrays(), t0, t1), max_points)
+    return {"session_id": session.id, "columns": list(FIELDS), "held_rows": len(ring), "capacity_rows": ring.capacity,
+            "rows": to_rows(arrays, FIELDS)}
