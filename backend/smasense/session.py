@@ -27,6 +27,7 @@ from .control.watchdog import Watchdog
 from .control.trip import HardTrip
 from .lifecycle import EndRequest, RunStatus
 from .estimation.live import LiveEstimator
+from .annotations import Markers
 from .history import SampleRing
 from .rig.base import Rig, RigError
 from .storage import Storage
@@ -62,6 +63,8 @@ class ActiveRun:
     plan: Any = None                    # a control.plans plan; None: the operator's manual voltage
     supervisor: Supervisor | None = None   # the run's own; None: the session's active one
     last_progress_t: float = -1e9
+    last_t: float = 0.0                 # run time of its last recorded sample
+    markers: Markers = field(default_factory=Markers)
 
 
 @dataclass
@@ -354,6 +357,7 @@ class Session:
         if run is not None and run.t0 is None and not run.end:
             run.t0 = t_rig
             self.broadcaster.event("run_started", run_id=run.id, kind=run.kind, params=run.params)
+            self._annotate(run, {"t": 0.0, "kind": "run_start", "text": f"{run.kind} run started"})
         recording = run is not None and run.t0 is not None and not run.end
         t_run = t_rig - run.t0 if recording else None
         supervisor = (run.supervisor if recording and run.supervisor is not None
@@ -383,6 +387,9 @@ class Session:
             sample["t"] = round(t_run, 9)
             self.recorder.submit(run.id, run.idx, sample)
             run.idx += 1
+            run.last_t = sample["t"]
+            for marker in run.markers.observe(sample["t"], sample, limiting=tick.limiting, fault=fault):
+                self._annotate(run, marker)
             self.broadcaster.publish(run.id, sample, acquired)
             if run.plan is not None:
                 if t_run - run.last_progress_t >= 1.0:
@@ -415,7 +422,14 @@ class Session:
             self.manual_V = 0.0
         status, reason = run.end.value
         self.broadcaster.event("run_ended", run_id=run.id, status=status.value, reason=reason, n_samples=run.idx)
+        if run.t0 is not None:
+            self._annotate(run, {"t": run.last_t, "kind": "run_end", "text": f"{status.value}: {reason}"})
         self.recorder.call(lambda: self._finish(run, status, reason))
+
+    def _annotate(self, run: ActiveRun, marker: dict) -> None:
+        """An automatic marker: to viewers now, to the database behind the run's samples."""
+        self.broadcaster.event("annotation", run_id=run.id, **marker)
+        self.recorder.call(lambda: self.storage.add_annotations(run.id, [marker]))
 
     def _finish(self, run: ActiveRun, status: RunStatus, reason: str) -> None:
         try:

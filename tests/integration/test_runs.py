@@ -146,3 +146,36 @@ def test_long_windows_come_decimated_with_their_peaks(start_server):
         assert any(r["run_id"] == run["id"] for r in hist["rows"]) and any(r["run_id"] is None for r in hist["rows"])
         assert max(r["T"] for r in hist["rows"] if r["T"] is not None) >= max(T_full)
         assert c.get(f"/api/runs/{run['id']}/samples?max_points=1").status_code == 422
+
+
+def test_annotations_automatic_and_by_the_operator_are_stored_and_exported(start_server):
+    srv = start_server(args=["--sim-speed", "20", "--seed", "13"])
+    with srv.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual", "params": {"plate_mm": 20}}).json()
+        c.post("/api/rig/output", json={"voltage": 2.6})          # bends into the plate: contact onset
+        deadline = time.monotonic() + 60
+        while not any(a["kind"] == "contact" for a in c.get(f"/api/runs/{run['id']}/annotations").json()):
+            assert time.monotonic() < deadline, "a contact marker"
+            time.sleep(0.2)
+        note = c.post(f"/api/runs/{run['id']}/annotations", json={"t": 1.5, "t_end": 3.0, "text": "tapped the bench"})
+        assert note.status_code == 201 and note.json()["kind"] == "note"
+        assert c.post(f"/api/runs/{run['id']}/annotations", json={"t": 5, "t_end": 2, "text": "x"}).status_code == 422
+        assert c.post("/api/runs/424242/annotations", json={"t": 1, "text": "x"}).status_code == 404
+        c.post(f"/api/runs/{run['id']}/stop")
+        items = c.get(f"/api/runs/{run['id']}/annotations").json()
+        kinds = [a["kind"] for a in items]
+        assert kinds[0] == "run_start" and kinds[-1] == "run_end" and "note" in kinds and "contact" in kinds
+        assert items[-1]["text"].startswith("stopped")
+        exported = c.get(f"/api/runs/{run['id']}/samples?format=json").json()
+        assert exported["annotations"] == items
+        csv_text = c.get(f"/api/runs/{run['id']}/annotations?format=csv").text
+        assert csv_text.splitlines()[0] == "t,t_end,kind,text" and '"tapped the bench"' in csv_text
+        import io
+
+        import pyarrow.parquet as pq
+        meta = pq.read_table(io.BytesIO(c.get(f"/api/runs/{run['id']}/samples?format=parquet").content)).schema.metadata
+        assert b"tapped the bench" in meta[b"annotations"]
+    srv.stop()
+    srv.start()                                                   # found again after a restart
+    with srv.client() as c:
+        assert c.get(f"/api/runs/{run['id']}/annotations").json() == items

@@ -14,7 +14,9 @@ from fastapi import FastAPI
 # producer (method, path) -> the operations that take its "id" as their path parameter
 LINKS: dict[tuple[str, str], tuple[str, list[tuple[str, str]]]] = {
     ("post", "/api/runs"): ("run_id", [("get", "/api/runs/{run_id}"), ("post", "/api/runs/{run_id}/stop"),
-                                       ("get", "/api/runs/{run_id}/samples"), ("get", "/api/runs/{run_id}/hysteresis")]),
+                                       ("get", "/api/runs/{run_id}/samples"), ("get", "/api/runs/{run_id}/hysteresis"),
+                                       ("get", "/api/runs/{run_id}/annotations"),
+                                       ("post", "/api/runs/{run_id}/annotations")]),
     ("post", "/api/datasets"): ("run_id", [("get", "/api/runs/{run_id}"), ("get", "/api/runs/{run_id}/samples"),
                                            ("get", "/api/runs/{run_id}/hysteresis")]),
     ("post", "/api/thermal-models"): ("model_id", [("get", "/api/thermal-models/{model_id}"),
@@ -41,6 +43,7 @@ BODY_LINKS: dict[tuple[str, str], list[tuple[str, str, dict]]] = {
 CONTENT_TYPES: dict[tuple[str, str], list[str]] = {
     ("get", "/api/runs/{run_id}/samples"): ["text/csv", "application/vnd.apache.parquet", "application/json"],
     ("get", "/api/models/{model_id}/download"): ["application/json", "text/x-c", "text/x-python"],
+    ("get", "/api/runs/{run_id}/annotations"): ["application/json", "text/csv"],
 }
 
 ERROR = {

@@ -17,7 +17,7 @@ from sqlalchemy.orm import sessionmaker
 from ..columns import COLUMNS, Sample
 from ..lifecycle import RUN_ACTIVE, RUN_INITIAL, RunStatus
 from . import migrate
-from .tables import SAMPLE_TABLE, ModelRow, RunRow, SupervisorRow, ThermalModelRow
+from .tables import SAMPLE_TABLE, AnnotationRow, ModelRow, RunRow, SupervisorRow, ThermalModelRow
 
 log = logging.getLogger(__name__)
 
@@ -42,6 +42,11 @@ def thermal_to_dict(row: ThermalModelRow, *, preview: bool = False) -> dict:
     if preview:
         out["preview"] = fit_preview
     return out
+
+
+def _annotation_dict(row: AnnotationRow) -> dict:
+    return {"id": row.id, "run_id": row.run_id, "t": row.t, "t_end": row.t_end, "kind": row.kind, "text": row.text,
+            "created_at": row.created_at.isoformat() + "Z"}
 
 
 def utcnow() -> datetime:
@@ -239,6 +244,24 @@ class Storage:
                 return None
             return {"rig_id": rig_id, "thermal_model_id": row.thermal_model_id, "T_max": row.T_max, "gamma": row.gamma,
                     "lead_s": row.lead_s or 0.0}
+
+    # --- annotations ------------------------------------------------------------------------------
+    def add_annotations(self, run_id: int, items: list[dict]) -> list[dict]:
+        """Store notes or markers ``{"t", "t_end"?, "kind", "text"}`` on run ``run_id`` (RunNotFound if none)."""
+        with self._sessions.begin() as db:
+            if db.get(RunRow, run_id) is None:
+                raise RunNotFound(f"run {run_id} not found")
+            rows = [AnnotationRow(run_id=run_id, t=float(a["t"]), t_end=a.get("t_end"), kind=a["kind"], text=a["text"],
+                                  created_at=utcnow()) for a in items]
+            db.add_all(rows)
+            db.flush()
+            return [_annotation_dict(r) for r in rows]
+
+    def list_annotations(self, run_id: int) -> list[dict]:
+        self.get_run(run_id)                          # RunNotFound
+        with self._sessions() as db:
+            q = select(AnnotationRow).where(AnnotationRow.run_id == run_id).order_by(AnnotationRow.t, AnnotationRow.id)
+            return [_annotation_dict(r) for r in db.scalars(q)]
 
     # --- estimator models -----------------------------------------------------------------------
     @staticmethod

@@ -64,6 +64,20 @@ class SupervisorRow(Base):
     activated_at: Mapped[datetime]
 
 
+class AnnotationRow(Base):
+    """A note or an automatic marker on a run, at run time ``t`` (s), optionally over ``[t, t_end]``."""
+
+    __tablename__ = "annotations"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    run_id: Mapped[int] = mapped_column(Integer, ForeignKey("runs.id", ondelete="CASCADE"), index=True)
+    t: Mapped[float] = mapped_column(Float)
+    t_end: Mapped[float | None] = mapped_column(Float, nullable=True)
+    kind: Mapped[str] = mapped_column(String(16))
+    text: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime]
+
+
 class ModelRow(Base):
     __tablename__ = "models"
 

@@ -1,8 +1,10 @@
 """Run routes: start, list, inspect, stop, export samples."""
 
+import json
 from typing import Literal
 
 from fastapi import APIRouter, Query, Response, status
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 from fastapi.responses import StreamingResponse
 
 from ...columns import COLUMNS
@@ -46,15 +48,53 @@ def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "
     name = f"smasense-run-{run_id}"
     if t0 is not None or t1 is not None or max_points is not None:
         rows = _decimated(storage, run_id, t0, t1, max_points)
-        return _export(rows, run, format, name + (f"-{max_points}pts" if max_points else ""))
+        return _export(rows, run, format, name + (f"-{max_points}pts" if max_points else ""), storage)
     if format == "csv":
         return StreamingResponse(csv_lines(storage.iter_samples(run_id)), media_type="text/csv",
                                  headers={"Content-Disposition": f'attachment; filename="{name}.csv"'})
     if format == "parquet":
-        body = parquet_bytes(storage.iter_samples(run_id), metadata={"run_id": run_id, "kind": run["kind"]})
+        body = parquet_bytes(storage.iter_samples(run_id), metadata=_parquet_metadata(storage, run))
         return Response(body, media_type="application/vnd.apache.parquet",
                         headers={"Content-Disposition": f'attachment; filename="{name}.parquet"'})
-    return {"run_id": run_id, "columns": list(COLUMNS), "units": run["units"], "rows": storage.samples(run_id)}
+    return {"run_id": run_id, "columns": list(COLUMNS), "units": run["units"], "rows": storage.samples(run_id),
+            "annotations": storage.list_annotations(run_id)}
+
+
+class AnnotationCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    t: float = Field(..., ge=0.0, le=1e9, description="run time, s")
+    t_end: float | None = Field(None, ge=0.0, le=1e9, description="end of a range, s; null for a moment")
+    text: str = Field(..., min_length=1, max_length=2000)
+
+    @model_validator(mode="after")
+    def _range(self):
+        if self.t_end is not None and self.t_end < self.t:
+            raise ValueError("t_end must not be before t")
+        return self
+
+
+@router.get("/{run_id}/annotations")
+def annotations(run_id: Id, storage: StorageDep, format: Literal["json", "csv"] = "json"):
+    """The run's operator notes and automatic markers (run start/end, setpoints, supervisor limiting,
+    contact onset and release, faults), in time order."""
+    items = storage.list_annotations(run_id)
+    if format == "csv":
+        lines = ["t,t_end,kind,text"] + [",".join([repr(a["t"]), "" if a["t_end"] is None else repr(a["t_end"]), a["kind"],
+                                                   '"' + a["text"].replace('"', '""') + '"']) for a in items]
+        return Response("\n".join(lines) + "\n", media_type="text/csv",
+                        headers={"Content-Disposition": f'attachment; filename="smasense-run-{run_id}-annotations.csv"'})
+    return items
+
+
+@router.post("/{run_id}/annotations", status_code=status.HTTP_201_CREATED, dependencies=Writer)
+def annotate(run_id: Id, body: AnnotationCreate, storage: StorageDep) -> dict:
+    """An operator's note at a time or over a range of the run."""
+    return storage.add_annotations(run_id, [{"t": body.t, "t_end": body.t_end, "kind": "note", "text": body.text}])[0]
+
+
+def _parquet_metadata(storage, run: dict) -> dict:
+    """Parquet key-value metadata: the run id, its kind, and its annotations as JSON."""
+    return {"run_id": run["id"], "kind": run["kind"], "annotations": json.dumps(storage.list_annotations(run["id"]))}
 
 
 def _decimated(storage, run_id: int, t0: float | None, t1: float | None, max_points: int | None) -> list[dict]:
@@ -64,15 +104,16 @@ def _decimated(storage, run_id: int, t0: float | None, t1: float | None, max_poi
     return to_rows(arrays, COLUMNS)
 
 
-def _export(rows: list[dict], run: dict, format: str, name: str):
+def _export(rows: list[dict], run: dict, format: str, name: str, storage=None):
     if format == "csv":
         return Response("".join(csv_lines(rows)), media_type="text/csv",
                         headers={"Content-Disposition": f'attachment; filename="{name}.csv"'})
     if format == "parquet":
-        return Response(parquet_bytes(rows, metadata={"run_id": run["id"], "kind": run["kind"]}),
+        return Response(parquet_bytes(rows, metadata=_parquet_metadata(storage, run)),
                         media_type="application/vnd.apache.parquet",
                         headers={"Content-Disposition": f'attachment; filename="{name}.parquet"'})
-    return {"run_id": run["id"], "columns": list(COLUMNS), "units": run["units"], "rows": rows}
+    return {"run_id": run["id"], "columns": list(COLUMNS), "units": run["units"], "rows": rows,
+            "annotations": storage.list_annotations(run["id"])}
 
 
 @router.get("/{run_id}/hysteresis")
