@@ -1,5 +1,7 @@
 """The dashboard in real Chromium (Debian's, driven by Python playwright)."""
 
+import time
+
 import pytest
 
 pytestmark = pytest.mark.browser
@@ -99,7 +101,7 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     assert page.locator("#tm-table tbody tr").count() == 1
 
     page.select_option("#run-kind", "babbling")
-    page.fill("#run-params", '{"T_max": 100, "hold_s": 60, "n_setpoints": 3}')
+    page.fill("#run-params", '{"T_max": 100, "hold_s": 600, "n_setpoints": 3}')   # long enough to stop it
     page.click("#start-run")
     page.wait_for_function("document.getElementById('run-progress').value > 20", timeout=20000)
     assert "setpoint" in page.text_content("#run-progress-text")
@@ -260,3 +262,61 @@ def test_server_text_is_escaped_and_the_supervisor_is_shown(browser, start_serve
     text = page.text_content("#supervisor")
     assert f"thermal model {tm['id']}" in text and "T_max 40" in text and "LIMITING" in text
     assert not errors, errors
+
+
+def test_a_long_window_stays_within_its_point_budget_and_keeps_the_peak(browser, start_server):
+    srv = start_server(args=["--sim-speed", "50", "--seed", "21"])
+    with srv.client() as c:
+        c.post("/api/rig/output", json={"voltage": 2.6})              # a heating peak, then cooling
+        deadline = time.monotonic() + 30
+        while ((c.get("/api/rig").json()["last_sample"] or {}).get("T") or 0) < 120:
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        c.post("/api/rig/output", json={"voltage": 0.0})
+        peak = max(r["T"] for r in c.get("/api/stream/history?max_points=100000").json()["rows"] if r["T"] is not None)
+    page = browser.new_page()
+    page.goto(srv.url + "/")
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    page.select_option("#window-s", "3600")
+    page.wait_for_function("document.getElementById('window-note').textContent.includes('history')", timeout=15000)
+    page.wait_for_function("document.getElementById('chart-T').data[0].x.length > 10", timeout=10000)
+    n, width, top = page.evaluate("[document.getElementById('chart-T').data[0].x.length,"
+                                  " document.getElementById('chart-T').clientWidth,"
+                                  " Math.max(...document.getElementById('chart-T').data[0].y.filter((v) => v !== null))]")
+    assert n <= 2 * width, (n, width)
+    assert top >= peak - 1e-9, "the peak survives decimation"
+
+
+def test_a_note_is_added_found_after_a_reload_and_in_the_csv(browser, start_server):
+    srv = start_server(args=["--sim-speed", "10", "--seed", "22"])
+    with srv.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+    page = browser.new_page()
+    page.goto(srv.url + "/")
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    page.wait_for_selector('#ann-table tr[data-kind="run_start"]', timeout=15000)
+    page.fill("#ann-text", "wire touched the clamp")
+    page.click("#ann-add")
+    page.wait_for_selector('#ann-table tr[data-kind="note"]', timeout=10000)
+    page.reload()
+    page.wait_for_selector('#ann-table tr[data-kind="note"]', timeout=15000)
+    assert "wire touched the clamp" in page.text_content("#ann-table")
+    with srv.client() as c:
+        assert "wire touched the clamp" in c.get(f"/api/runs/{run['id']}/annotations?format=csv").text
+
+
+def test_two_pages_stream_at_once_and_a_page_without_the_token_is_read_only(browser, start_server):
+    srv = start_server(args=["--sim-speed", "10", "--seed", "23"], env={"SMASENSE_API_TOKEN": "s3cret"})
+    pages = [browser.new_page(), browser.new_page()]
+    for page in pages:
+        page.goto(srv.url + "/")
+    for page in pages:
+        page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+        page.wait_for_function("document.getElementById('chart-T').data[0].x.length > 20", timeout=15000)
+        page.wait_for_function("document.body.classList.contains('read-only')", timeout=10000)
+        assert not page.is_visible("#estop") and not page.is_visible("#apply-voltage") and page.is_visible("#unlock")
+    pages[1].evaluate("localStorage.setItem('smasense-token', 's3cret')")
+    pages[1].reload()
+    pages[1].wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    pages[1].wait_for_function("!document.body.classList.contains('read-only') && window.smasense.rig !== null", timeout=10000)
+    assert pages[1].is_visible("#estop")

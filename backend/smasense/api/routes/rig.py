@@ -23,6 +23,9 @@ def rig_state(session: SessionDep, request: Request) -> dict:
     state = session.state()
     state["viewers"] = request.app.state.broadcaster.stats()
     state["stream"] = request.app.state.broadcaster.counters()
+    settings = request.app.state.settings
+    state["access"] = {"writes_need_token": settings.api_token is not None,
+                       "viewing_needs_token": settings.api_token is not None and settings.token_for_viewing}
     if session.rig.sim is not None:
         state["sim"] = session.rig.sim.scenario()
     io_stats = getattr(session.rig, "io_stats", None)     # hardware rigs time their instruments

@@ -1,0 +1,135 @@
+// The live strip charts: ring buffers per series, min/max decimation to the pixels there are, seq
+// gaps drawn as gaps, pause, long windows from the server's history, the T_max line and run markers.
+
+import { api } from "./api.js";
+import { $ } from "./dom.js";
+import { CHARTS, COLORS, MAX_POINTS, state } from "./state.js";
+
+export const LIVE_WINDOW_MAX_S = 300;   // longer windows are served by /api/stream/history, decimated there
+
+export function initCharts() {
+  for (const [id, c] of Object.entries(CHARTS)) {
+    // SVG traces: decimated to at most two points a pixel, they draw fast; WebGL (scattergl) helped nothing at
+    // that size and crawled on software GL (headless Chromium, remote desktops), so it is not used here.
+    const traces = c.series.map((s) => ({ x: [], y: [], name: s, mode: "lines", type: "scatter",
+      line: { width: 1.5, color: COLORS[s], dash: s === "setpoint" || s === "u_nom" ? "dot" : "solid" },
+      connectgaps: false }));
+    Plotly.newPlot(id, traces, {
+      title: { text: c.title, font: { size: 13 }, x: 0.02 }, height: 240, margin: { l: 48, r: 10, t: 30, b: 28 },
+      xaxis: { title: { text: "t (s)", standoff: 2 } }, showlegend: c.series.length > 1,
+      legend: { orientation: "h", y: 1.15, x: 1, xanchor: "right", font: { size: 11 } },
+      uirevision: "keep",
+    }, { displaylogo: false, responsive: true });
+  }
+}
+
+export function clearBuffers() {
+  state.t = [];
+  for (const k of Object.keys(state.series)) state.series[k] = [];
+  state.dirty = true;
+}
+
+function pushRow(row) {
+  state.t.push(row.t);
+  for (const k of Object.keys(state.series)) state.series[k].push(row[k] ?? null);
+}
+
+/** Append streamed rows; ``gap`` (a seq jump before them) breaks every line at the join. */
+export function addRows(rows, gap = false) {
+  for (const [i, row] of rows.entries()) {
+    if (state.t.length && row.t < state.t[state.t.length - 1]) clearBuffers();   // a new time base (run start/end)
+    if (i === 0 && gap && state.t.length) pushRow({ t: (state.t[state.t.length - 1] + row.t) / 2 });   // all null
+    pushRow(row);
+    state.last = row;
+  }
+  const excess = state.t.length - MAX_POINTS;
+  if (excess > 0) {
+    state.t.splice(0, excess);
+    for (const k of Object.keys(state.series)) state.series[k].splice(0, excess);
+  }
+  state.dirty = true;
+}
+
+/** Min and max of each series per pixel-wide bucket, in time order: at most 2 points a pixel, peaks kept. */
+export function minmaxBuckets(t, ys, i0, n_buckets) {
+  const n = t.length - i0;
+  if (n <= 2 * n_buckets) return { x: t.slice(i0), ys: ys.map((y) => y.slice(i0)) };
+  const t0 = t[i0], span = (t[t.length - 1] - t0) || 1;
+  const x = [], out = ys.map(() => []);
+  let start = i0;
+  while (start < t.length) {
+    const b = Math.min(n_buckets - 1, Math.floor(((t[start] - t0) / span) * n_buckets));
+    let end = start + 1;
+    while (end < t.length && Math.min(n_buckets - 1, Math.floor(((t[end] - t0) / span) * n_buckets)) === b) end++;
+    x.push(t[start], t[end - 1]);
+    ys.forEach((y, j) => {
+      let lo = null, hi = null, ilo = -1, ihi = -1;
+      for (let i = start; i < end; i++) {
+        const v = y[i];
+        if (v === null || v === undefined) continue;
+        if (lo === null || v < lo) { lo = v; ilo = i; }
+        if (hi === null || v > hi) { hi = v; ihi = i; }
+      }
+      if (ilo <= ihi) out[j].push(lo, hi); else out[j].push(hi, lo);
+    });
+    start = end;
+  }
+  return { x, ys: out };
+}
+
+function plotWidth(id) { return Math.max(200, Math.round(($(id).clientWidth || 800) - 60)); }
+
+function shapes(id, tEnd) {
+  const out = [];
+  const sup = state.rig && state.rig.supervisor;
+  const active = sup && (sup.run || sup.active);
+  if (id === "chart-T" && active) {
+    out.push({ type: "line", xref: "paper", x0: 0, x1: 1, y0: active.T_max, y1: active.T_max,
+      line: { color: sup.limiting ? "#b45309" : "#dc2626", width: 1, dash: "dash" }, name: "T_max" });
+  }
+  if (!state.history) {
+    for (const a of state.annotations) {
+      if (a.t > tEnd - state.windowS && a.t <= tEnd) {
+        out.push({ type: "line", x0: a.t, x1: a.t, yref: "paper", y0: 0, y1: 1,
+          line: { color: a.kind === "fault" ? "#dc2626" : a.kind === "note" ? "#7c3aed" : "#94a3b8", width: 1, dash: "dot" } });
+      }
+    }
+  }
+  return out;
+}
+
+export function redraw() {
+  if (state.paused || !state.dirty) return;
+  const src = state.history ? state.history : null;
+  const t = src ? src.t : state.t;
+  if (!t.length) return;
+  state.dirty = false;
+  const tEnd = t[t.length - 1];
+  let i0 = 0;
+  while (i0 < t.length && t[i0] < tEnd - state.windowS) i0++;
+  state.drawn = 0;
+  for (const [id, c] of Object.entries(CHARTS)) {
+    const ys = c.series.map((s) => (src ? src.series[s] : state.series[s]));
+    const d = minmaxBuckets(t, ys, i0, plotWidth(id));
+    state.drawn = Math.max(state.drawn, d.x.length);
+    Plotly.update(id, { x: c.series.map(() => d.x), y: d.ys },
+      { "xaxis.range": [Math.max(src ? t[0] : 0, tEnd - state.windowS), tEnd], shapes: shapes(id, tEnd) });
+  }
+}
+
+/** A window longer than the live buffer: the server's decimated history, refetched as time goes on. */
+export async function refreshHistory() {
+  if (state.windowS <= LIVE_WINDOW_MAX_S || state.paused) { state.history = null; return; }
+  const px = Math.max(...Object.keys(CHARTS).map(plotWidth));
+  const h = await api("GET", `/api/stream/history?max_points=${2 * px}` +
+    (state.historyEnd ? `&t0=${state.historyEnd - state.windowS}` : ""));
+  const series = {};
+  for (const c of Object.values(CHARTS)) for (const s of c.series) series[s] = h.rows.map((r) => r[s]);
+  const t = h.rows.map((r) => r.t);
+  state.history = { t, series, held_rows: h.held_rows, capacity_rows: h.capacity_rows };
+  state.historyEnd = t.length ? t[t.length - 1] : null;
+  const held = h.held_rows / (state.rateHz || 20);
+  $("window-note").textContent = `from the server's history: ${h.rows.length} points for ${h.held_rows} samples` +
+    (held < state.windowS - 1 ? ` (it holds ${(held / 60).toFixed(1)} min)` : "");
+  state.dirty = true;
+}

@@ -1,0 +1,22 @@
+// What the page does with the stream's events.
+
+import { api, authHeaders, token } from "./api.js";
+import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "./dom.js";
+import { state } from "./state.js";
+import { refreshCampaigns } from "./panels/campaigns.js";
+import { refreshRig } from "./panels/rig.js";
+import { addAnnotation, loadAnnotations, refreshRuns, showProgress } from "./panels/runs.js";
+
+let lastRigRefresh = 0;   // limiting can toggle every tick: refresh the rig's state at most once a second
+
+export function onEvent(msg) {
+  if (msg.event === "run_started") loadAnnotations(msg.run_id);
+  if (msg.event === "annotation") addAnnotation(msg);
+  if (msg.event === "supervisor" && Date.now() - lastRigRefresh > 1000) { lastRigRefresh = Date.now(); refreshRig(); }
+  if (msg.event === "run_started" || msg.event === "run_ended") { refreshRig(); refreshRuns(); }
+  if (msg.event === "run_ended") { $("run-progress").classList.add("hidden"); $("run-progress").value = 0; $("run-progress-text").textContent = `run ${msg.run_id} ${msg.status}: ${msg.reason}`; }
+  if (msg.event === "progress") showProgress(msg);
+  if (msg.event && msg.event.startsWith("campaign")) refreshCampaigns(msg);
+  if (msg.event === "fault") { $("fault").textContent = "Fault: " + msg.reason; $("fault").classList.remove("hidden"); }
+  if (msg.event === "fault_cleared") $("fault").classList.add("hidden");
+}

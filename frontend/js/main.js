@@ -1,0 +1,27 @@
+// smasense dashboard: live strip charts over /ws/stream, rig controls, runs. ES modules, no build step:
+// state.js (the one state, window.smasense), api.js, stream.js, charts.js, one module per panel.
+
+import { initCharts, redraw, refreshHistory } from "./charts.js";
+import { wire } from "./controls.js";
+import { onEvent } from "./events.js";
+import { refreshCampaigns } from "./panels/campaigns.js";
+import { refreshModels } from "./panels/models.js";
+import { refreshRig, showReadout } from "./panels/rig.js";
+import { loadAnnotations, refreshRuns } from "./panels/runs.js";
+import { refreshThermal } from "./panels/thermal.js";
+import { REDRAW_MS, state } from "./state.js";
+import { connect } from "./stream.js";
+
+initCharts();
+wire();
+connect({
+  onHello: (hello) => {
+    refreshRig().then(() => loadAnnotations(hello.run_id)); refreshRuns(); refreshThermal(); refreshCampaigns(); refreshModels();
+  },
+  onSamples: () => {},
+  onEvent,
+});
+setInterval(() => { redraw(); showReadout(state.last); }, REDRAW_MS);
+setInterval(refreshRig, 3000);
+setInterval(refreshRuns, 10000);
+setInterval(() => refreshHistory().catch(() => {}), 2000);

@@ -1,0 +1,93 @@
+// Estimators: the table and its actions, the model views, the hysteresis view, the T_max sweep.
+
+import { api, authHeaders, token } from "../api.js";
+import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
+import { state } from "../state.js";
+
+export async function refreshModels() {
+  try {
+    const models = await api("GET", "/api/models");
+    $("models-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-model-id="${esc(m.id)}" class="${m.active ? "active-model" : ""}">
+      <td>${esc(m.id)}</td><td>${esc(m.kind)}</td><td>${esc(m.inputs.join(", "))}</td><td>${esc(m.degree)}</td><td>${esc(m.regimes.join("/"))}</td>
+      <td>${(m.validation.mae ?? m.validation.mae_N).toFixed(4)}${m.validation.unit && m.validation.unit !== "N" ? " " + m.validation.unit : ""}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
+      <td>${m.training.n_samples}</td><td>${m.classifier ? m.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ") : "—"}</td>
+      <td><button data-act="view">view</button><button data-act="activate">${m.active ? "active" : "activate"}</button>
+      ${m.kind === "contact_force" ? '<button data-act="threshold">calibrate</button>' : ""}
+      <a href="/api/models/${m.id}/download?format=json" download>json</a><a href="/api/models/${m.id}/download?format=c" download>C</a><a href="/api/models/${m.id}/download?format=py" download>py</a></td></tr>`).join("");
+    for (const tr of document.querySelectorAll("#models-table tbody tr")) {
+      const id = tr.dataset.modelId;
+      for (const b of tr.querySelectorAll("button")) b.onclick = () => modelAction(id, b.dataset.act);
+    }
+  } catch (e) { console.warn("refresh (models):", e); }
+}
+
+export async function modelAction(id, act) {
+  try {
+    if (act === "activate") { await api("POST", `/api/models/${id}/activate`); msg("fit-msg", `model ${id} active: the live loop now fills its columns`); refreshModels(); }
+    if (act === "threshold") { const r = await api("POST", `/api/models/${id}/threshold`, { objective: "f1" });
+      msg("fit-msg", `model ${id}: thresholds ${r.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ")} N (F1 ${r.classifier.f1_optimal.f1.toFixed(3)})`);
+      showCurve(r.curve, id); refreshModels(); }
+    if (act === "view") showModel(id);
+  } catch (e) { msg("fit-msg", e.message); }
+}
+
+export async function showModel(id) {
+  const m = await api("GET", `/api/models/${id}`);
+  const s = await api("GET", `/api/models/${id}/surface`);
+  const el = $("chart-surface"); el.classList.remove("hidden");
+  if (s.y) {
+    Plotly.newPlot(el, [{ type: "surface", x: s.x, y: s.y, z: s.z, surfacecolor: s.regime, colorscale: [[0, "#2563eb"], [1, "#f97316"]],
+      cmin: 0, cmax: Math.max(1, s.regimes.length - 1), showscale: false, name: "fit" }],
+      VIEW_LAYOUT(`Model ${id}: ${m.target} over (${s.inputs[0]}, ${s.inputs[1]}); colour: regime (${s.regimes.join(", ")})`,
+        { scene: { xaxis: { title: { text: s.inputs[0] } }, yaxis: { title: { text: s.inputs[1] } }, zaxis: { title: { text: m.target + " (N)" } } } }),
+      { displaylogo: false, responsive: true });
+  } else {
+    Plotly.newPlot(el, [{ x: s.x, y: s.z, mode: "lines" }], VIEW_LAYOUT(`Model ${id} over ${s.inputs[0]}`), { displaylogo: false, responsive: true });
+  }
+  const p = (m.extra || {}).preview;
+  if (p) {
+    const el2 = $("chart-pred"); el2.classList.remove("hidden");
+    const k = p.t.map((_, i) => i);
+    Plotly.newPlot(el2, [{ x: k, y: p.measured, name: "measured", mode: "lines", line: { width: 1, color: "#111827" } },
+      { x: k, y: p.predicted, name: "predicted (out of fold)", mode: "lines", line: { width: 1, color: "#f59e0b" } }],
+      VIEW_LAYOUT(`Model ${id}: measured vs cross-validated prediction of ${m.target}`, { xaxis: { title: { text: "sample (time order, strided)" } } }),
+      { displaylogo: false, responsive: true });
+  }
+  if ((m.extra || {}).threshold_curve) showCurve(m.extra.threshold_curve, id);
+}
+
+export function showCurve(c, id) {
+  const el = $("chart-prf"); el.classList.remove("hidden");
+  Plotly.newPlot(el, ["precision", "recall", "f1"].map((k) => ({ x: c.threshold_N, y: c[k], name: k, mode: "lines" })),
+    VIEW_LAYOUT(`Model ${id}: precision / recall / F1 over F_thresh`, { xaxis: { title: { text: "F_thresh (N)" } } }), { displaylogo: false, responsive: true });
+}
+
+export async function showHysteresis() {
+  const run = $("hy-run").value.trim(), model = $("hy-model").value.trim();
+  try {
+    const q = `x=T&y=${$("hy-y").value}` + (model ? `&model_id=${model}` : "");
+    const h = await api("GET", `/api/runs/${run}/hysteresis?${q}`);
+    const el = $("chart-hyst"); el.classList.remove("hidden");
+    const pts = h.points, sel = (b) => pts.branch.map((v, i) => (v === b ? i : -1)).filter((i) => i >= 0);
+    const traces = [[1, "heating", "#dc2626"], [-1, "cooling", "#2563eb"], [0, "neither", "#94a3b8"]].map(([b, name, color]) => {
+      const idx = sel(b);
+      return { x: idx.map((i) => pts.x[i]), y: idx.map((i) => pts.y[i]), name, mode: "markers", marker: { size: 3, color } };
+    });
+    if (h.model) traces.push({ x: pts.x, y: h.model.predicted, name: `model ${h.model.id} (${h.model.inputs.join(", ")})`, mode: "markers", marker: { size: 2, color: "#111827" } });
+    const gap = h.gap.length ? ` — heating/cooling gap ${(h.gap.reduce((a, g) => a + g.gap, 0) / h.gap.length).toFixed(1)} °C` : "";
+    const err = h.model ? `; model error heating ${h.model.mean_error_heating?.toFixed(2)}, cooling ${h.model.mean_error_cooling?.toFixed(2)}` : "";
+    Plotly.newPlot(el, traces, VIEW_LAYOUT(`Run ${run}: ${h.y} against T${gap}${err}`, { xaxis: { title: { text: "T (°C)" } }, yaxis: { title: { text: h.y } } }),
+      { displaylogo: false, responsive: true });
+    msg("hy-msg", "");
+  } catch (e) { msg("hy-msg", e.message); }
+}
+
+export function showSweep(r) {
+  const el = $("chart-sweep"); el.classList.remove("hidden");
+  const x = r.sweep.map((row) => row.T_max);
+  const shapes = r.limit_T_max === null ? [] : [{ type: "line", x0: r.limit_T_max, x1: r.limit_T_max, yref: "paper", y0: 0, y1: 1, line: { dash: "dot" } }];
+  Plotly.newPlot(el, [{ x, y: r.sweep.map((row) => row.mae_T_theta_N), name: "{T, θ}", mode: "lines+markers" },
+    { x, y: r.sweep.map((row) => row.mae_R_theta_N), name: "{R, θ}", mode: "lines+markers" }],
+    VIEW_LAYOUT(`T_max sweep: limit ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"}`, { xaxis: { title: { text: "T_max (°C)" } }, yaxis: { title: { text: "CV MAE (N)" } }, shapes }),
+    { displaylogo: false, responsive: true });
+}

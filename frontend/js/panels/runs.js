@@ -1,0 +1,68 @@
+// Runs: progress, the runs table, a recorded run's view.
+
+import { api, authHeaders, token } from "../api.js";
+import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
+import { state } from "../state.js";
+
+export function showProgress(p) {
+  const bar = $("run-progress");
+  bar.classList.remove("hidden");
+  bar.max = p.total_s; bar.value = Math.min(p.elapsed_s, p.total_s);
+  const extra = p.setpoint !== undefined ? `, setpoint ${p.setpoint.toFixed(1)}°` : p.voltage !== undefined ? `, step ${p.step + 1}/${p.n_steps} at ${p.voltage} V` : "";
+  $("run-progress-text").textContent = `${p.elapsed_s.toFixed(0)} / ${p.total_s.toFixed(0)} s${extra}`;
+}
+
+export async function refreshRuns() {
+  try {
+    const runs = await api("GET", "/api/runs?limit=50");
+    $("runs-table").querySelector("tbody").innerHTML = runs.map((r) => `<tr data-run-id="${esc(r.id)}">
+      <td>${esc(r.id)}</td><td>${esc(r.kind)}</td><td>${esc(r.status)}</td><td>${esc((r.started_at || "").replace("T", " ").slice(0, 19))}</td>
+      <td>${esc(r.n_samples)}</td><td>${esc(r.end_reason)}</td>
+      <td><a href="#" data-view-run="${r.id}">view</a> · <a href="/api/runs/${r.id}/samples?format=csv" download>CSV</a> · <a href="/api/runs/${r.id}/samples?format=parquet" download>Parquet</a></td></tr>`).join("");
+    for (const a of document.querySelectorAll("[data-view-run]")) a.onclick = (ev) => { ev.preventDefault(); viewRun(a.dataset.viewRun); };
+  } catch (e) { console.warn("refresh (runs):", e); }
+}
+
+export async function viewRun(id) {
+  const [run, data] = await Promise.all([api("GET", `/api/runs/${id}`), api("GET", `/api/runs/${id}/samples?format=json`)]);
+  const units = run.units || data.units || {};
+  const el = $("chart-run"); el.classList.remove("hidden");
+  const rows = data.rows, stride = Math.max(1, Math.floor(rows.length / 5000));
+  const pick = rows.filter((_, i) => i % stride === 0), t = pick.map((r) => r.t);
+  const present = ["T", "theta", "R", "u", "u_nom", "F_sma", "F_ext", "F_hat"].filter((c) => pick.some((r) => r[c] !== null));
+  const traces = present.map((c, k) => ({ x: t, y: pick.map((r) => r[c]), name: `${c} (${units[c] || ""})`, mode: "lines",
+    yaxis: k === 0 ? "y" : "y" + (k + 1), line: { width: 1 } }));
+  const layout = VIEW_LAYOUT(`Run ${id} (${run.kind}${run.params.source ? ", " + run.params.source : ""}): ${rows.length} samples`,
+    { height: 360, xaxis: { title: { text: "t (s)" }, domain: [0, 0.8] }, legend: { x: 1.02 } });
+  present.forEach((c, k) => {
+    const key = k === 0 ? "yaxis" : "yaxis" + (k + 1);
+    layout[key] = Object.assign({ title: { text: `${c} (${units[c] || ""})`, font: { size: 10 } } },
+      k === 0 ? {} : { overlaying: "y", side: "right", anchor: "free", position: 0.8 + 0.04 * (k - 1), showgrid: false });
+  });
+  Plotly.newPlot(el, traces, layout, { displaylogo: false, responsive: true });
+  el.dataset.runId = id;
+  el.dataset.units = JSON.stringify(units);
+}
+
+/** The markers and notes of the run on screen (the live run's, while one records). */
+export async function loadAnnotations(runId) {
+  state.annotations = [];
+  state.annotationsRun = runId ?? null;
+  if (runId !== null && runId !== undefined) {
+    try { state.annotations = await api("GET", `/api/runs/${runId}/annotations`); } catch (e) { /* a run gone: none */ }
+  }
+  showAnnotations();
+}
+
+export function addAnnotation(a) {
+  if (a.run_id !== state.annotationsRun) return;
+  state.annotations.push(a);
+  showAnnotations();
+}
+
+export function showAnnotations() {
+  const rows = state.annotations.slice(-200);
+  $("ann-table").querySelector("tbody").innerHTML = rows.map((a) => `<tr data-kind="${esc(a.kind)}"><td>${esc(fmt(a.t, 2))}` +
+    `${a.t_end !== null && a.t_end !== undefined ? "–" + esc(fmt(a.t_end, 2)) : ""}</td><td>${esc(a.kind)}</td><td>${esc(a.text)}</td></tr>`).join("");
+  state.dirty = true;
+}

@@ -1,0 +1,39 @@
+// Thermal models: the table, the fit plot, the supervisor's activation.
+
+import { api, authHeaders, token } from "../api.js";
+import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
+import { state } from "../state.js";
+import { refreshRig } from "./rig.js";
+
+export async function refreshThermal() {
+  try {
+    const models = await api("GET", "/api/thermal-models");
+    $("tm-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-tm-id="${esc(m.id)}" class="${state.rig && state.rig.supervisor.active && state.rig.supervisor.active.thermal_model_id === m.id ? "active-model" : ""}"><td>${esc(m.id)}</td><td>${esc(m.input)}</td>
+      <td>${m.a1.toFixed(6)}</td><td>${m.a2.toExponential(4)}</td><td>${m.a3.toExponential(4)}</td><td>${m.rate_hz.toFixed(1)} Hz</td>
+      <td>${(m.tau_s || NaN).toFixed(1)}</td><td>${m.rmse_C.toFixed(3)}</td><td>${esc(m.run_ids.join(", "))}</td>
+      <td><a href="#" data-show-tm="${esc(m.id)}">fit plot</a> · <a href="#" data-supervise-tm="${esc(m.id)}">supervise</a></td></tr>`).join("");
+    for (const a of document.querySelectorAll("[data-show-tm]")) a.onclick = (ev) => { ev.preventDefault(); showThermal(a.dataset.showTm); };
+    for (const a of document.querySelectorAll("[data-supervise-tm]")) a.onclick = async (ev) => {
+      ev.preventDefault();
+      try {
+        const s = await api("POST", `/api/thermal-models/${a.dataset.superviseTm}/activate`,
+          { T_max: Number($("tm-tmax").value), gamma: Number($("tm-gamma").value) });
+        msg("tm-msg", `thermal model ${s.thermal_model_id} supervises the loop: T_max ${s.T_max} °C, γ ${s.gamma}`);
+        refreshRig(); refreshThermal();
+      } catch (e) { msg("tm-msg", e.message); }
+    };
+  } catch (e) { console.warn("refresh (thermal):", e); }
+}
+
+export async function showThermal(id) {
+  const m = await api("GET", `/api/thermal-models/${id}`);
+  const el = $("chart-thermal");
+  el.classList.remove("hidden");
+  const p = m.preview;
+  Plotly.newPlot(el, [
+    { x: p.k, y: p.T_next, name: "measured T[k+1]", mode: "lines", line: { color: "#dc2626", width: 1 } },
+    { x: p.k, y: p.T_pred, name: "a1 T[k] + a2 u[k] + a3", mode: "lines", line: { color: "#2563eb", width: 1, dash: "dot" } },
+  ], { title: { text: `Thermal model ${m.id}: one-step prediction (RMSE ${m.rmse_C.toFixed(3)} °C)`, font: { size: 13 } },
+       height: 300, margin: { l: 48, r: 10, t: 30, b: 30 }, xaxis: { title: { text: "sample k" } }, yaxis: { title: { text: "T (°C)" } } },
+     { displaylogo: false, responsive: true });
+}

@@ -1,0 +1,29 @@
+// The page's one mutable state, shared by every module. It is also window.smasense: the documented
+// hook that users' scripts and the browser tests read (t, series, last, windowS, paused, drops, ...).
+
+export const SUBSCRIBE_HZ = 50;
+export const MAX_POINTS = 16000;   // live ring per series: 5 min at SUBSCRIBE_HZ; longer windows come from the server
+export const REDRAW_MS = 150;
+
+export const CHARTS = {
+  "chart-R": { title: "Resistance R (Ω)", series: ["R"] },
+  "chart-T": { title: "Temperature T (°C)", series: ["T"] },
+  "chart-theta": { title: "Bending angle θ (deg)", series: ["theta", "setpoint"] },
+  "chart-F": { title: "Forces (N)", series: ["F_sma", "F_ext", "F_hat", "F_sma_hat"] },
+  "chart-u": { title: "Command (V)", series: ["u_nom", "u", "V"] },
+};
+export const COLORS = { R: "#7c3aed", T: "#dc2626", theta: "#2563eb", setpoint: "#94a3b8", F_sma: "#059669",
+  F_ext: "#111827", F_hat: "#f59e0b", F_sma_hat: "#0ea5e9", u_nom: "#94a3b8", u: "#2563eb", V: "#16a34a" };
+
+export const state = {
+  sessionId: null, runId: null, rateHz: null, windowS: 60, rig: null, dirty: false,
+  t: [], series: {}, last: null, ws: null, retryMs: 500,
+  paused: false,          // the view is frozen; rows keep arriving into the buffers
+  lastSeq: null, gaps: 0, dropped: 0,  // stream continuity: seq gaps seen, messages the server dropped for us
+  history: null,          // {t0, t1, rows}: a long window's decimated past from /api/stream/history
+  annotations: [],        // markers of the run on screen: [{t, kind, text}]
+  readOnly: false,        // writes need a token this page does not have: no controls
+  campaignId: null, voltageEdited: false,
+};
+for (const c of Object.values(CHARTS)) for (const s of c.series) state.series[s] = [];
+window.smasense = state;

@@ -1,0 +1,45 @@
+// /ws/stream: hello, samples (seq checked: a gap is drawn as a gap and counted), events.
+
+import { token } from "./api.js";
+import { $ } from "./dom.js";
+import { addRows, clearBuffers } from "./charts.js";
+import { state, SUBSCRIBE_HZ } from "./state.js";
+
+function setConnection(connected) {
+  const el = $("connection");
+  el.dataset.connectionState = connected ? "connected" : "disconnected";
+  el.textContent = connected ? "connected" : "disconnected";
+}
+
+export function connect({ onHello, onEvent, onSamples }) {
+  const url = (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws/stream" +
+    (token() ? "?token=" + encodeURIComponent(token()) : "");
+  const ws = new WebSocket(url);
+  state.ws = ws;
+  ws.onopen = () => { state.retryMs = 500; ws.send(JSON.stringify({ type: "subscribe", max_hz: SUBSCRIBE_HZ })); };
+  ws.onmessage = (ev) => {
+    const msg = JSON.parse(ev.data);
+    if (msg.type === "hello") {
+      if (state.sessionId !== msg.session_id) clearBuffers();
+      state.sessionId = msg.session_id; state.rateHz = msg.rate_hz; state.lastSeq = null;
+      setConnection(true);
+      onHello(msg);
+    } else if (msg.type === "samples") {
+      const gap = state.lastSeq !== null && msg.seq !== state.lastSeq + 1;
+      if (gap) state.gaps += 1;
+      state.lastSeq = msg.seq;
+      addRows(msg.rows, gap);
+      onSamples(msg);
+    } else if (msg.type === "event") {
+      if (msg.event === "dropped") state.dropped += msg.messages;
+      onEvent(msg);
+    }
+  };
+  ws.onclose = () => {
+    setConnection(false);
+    state.ws = null;
+    setTimeout(() => connect({ onHello, onEvent, onSamples }), state.retryMs);
+    state.retryMs = Math.min(3000, state.retryMs * 2);
+  };
+  ws.onerror = () => ws.close();
+}
