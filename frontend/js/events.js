@@ -14,8 +14,8 @@ export function onEvent(msg) {
   if (msg.event === "annotation") addAnnotation(msg);
   if (msg.event === "supervisor" && Date.now() - lastRigRefresh > 1000) { lastRigRefresh = Date.now(); refreshRig(); }
   if (msg.event === "run_started" || msg.event === "run_ended") { refreshRig(); refreshRuns(); }
-  if (msg.event === "run_ended") { $("run-progress").classList.add("hidden"); $("run-progress").value = 0; $("run-progress-text").textContent = `run ${msg.run_id} ${msg.status}: ${msg.reason}`; }
-  if (msg.event === "progress") showProgress(msg);
+  if (msg.event === "run_ended") { state.endedRuns.add(msg.run_id); $("run-progress").classList.add("hidden"); $("run-progress").value = 0; $("run-progress-text").textContent = `run ${msg.run_id} ${msg.status}: ${msg.reason}`; }
+  if (msg.event === "progress") showProgress(msg, msg.run_id);
   if (msg.event && msg.event.startsWith("campaign")) refreshCampaigns(msg);
   if (msg.event === "fault") { $("fault").textContent = "Fault: " + msg.reason; $("fault").classList.remove("hidden"); }
   if (msg.event === "fault_cleared") $("fault").classList.add("hidden");

@@ -24,6 +24,7 @@ export const state = {
   annotations: [],        // markers of the run on screen: [{t, kind, text}]
   readOnly: false,        // writes need a token this page does not have: no controls
   campaignId: null, voltageEdited: false,
+  endedRuns: new Set(),   // runs whose run_ended event came: late progress about them is ignored
 };
 for (const c of Object.values(CHARTS)) for (const s of c.series) state.series[s] = [];
 window.smasense = state;

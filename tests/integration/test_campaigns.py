@@ -2,7 +2,6 @@
 
 import time
 
-from .wsclient import read_stream
 
 
 def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server):
@@ -32,7 +31,10 @@ def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server
         # a second campaign, stopped half way: the current run ends 'stopped', nothing else starts
         long = c.post("/api/campaigns", json={"plate_mm": [30, 50], "T_max": [100],
                                               "params": {"thermal_model": tm, "n_setpoints": 3, "hold_s": 600}}).json()
-        _, messages = read_stream(srv.ws_url, 10, until=lambda ms: any(m.get("event") == "campaign_progress" for m in ms))
+        deadline = time.monotonic() + 20              # its first run recording (an event could come before we listen)
+        while not (c.get(f"/api/campaigns/{long['id']}").json()["run_ids"] and c.get("/api/rig").json()["run"]):
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
         stopped = c.post(f"/api/campaigns/{long['id']}/stop").json()
         assert stopped["status"] == "stopped" and len(stopped["run_ids"]) == 1
         assert c.get(f"/api/runs/{stopped['run_ids'][0]}").json()["status"] == "stopped"

@@ -3,13 +3,13 @@ the server's fault, the safe output (as the emulated supply sees it) and the abo
 
 from __future__ import annotations
 
-import time
 
 import httpx
 import pytest
 
 from smasense.emulate.emulator import Emulator
 from tests.conftest import ServerProcess
+from tests.waiting import wait_for
 
 FLOOR_MAX_V = 0.45
 
@@ -23,16 +23,6 @@ def bench(tmp_path_factory):
     yield emulator, server
     server.stop()
     emulator.close()
-
-
-def wait_for(predicate, what: str, timeout_s: float = 20.0):
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.05)
 
 
 CLEAR = {"psu": {"refuse": False, "mute": False},

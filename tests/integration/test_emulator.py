@@ -4,7 +4,6 @@ a TCP socket, pyserial on pseudo-terminals, cv2.VideoCapture on an MJPEG stream.
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 
@@ -15,6 +14,7 @@ from smasense.rig.hardware.camera import AprilTagCamera, OpenCVSource
 from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply, ValidationError
 from smasense.rig.hardware.sensors import force_plate, thermocouple
 from smasense.rig.hardware.transports import SerialTransport, VisaTransport
+from tests.waiting import wait_for
 
 
 @pytest.fixture
@@ -22,16 +22,6 @@ def emulator():
     em = Emulator(seed=7, speed=5.0).start()
     yield em
     em.close()
-
-
-def wait_for(predicate, what: str, timeout_s: float = 15.0):
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.02)
 
 
 @pytest.mark.parametrize("profile", sorted(PROFILES))

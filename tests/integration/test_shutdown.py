@@ -9,15 +9,9 @@ import time
 
 import pytest
 from websockets.sync.client import connect
+from tests.waiting import wait_for
 
 BATCH_INTERVAL_S = 0.25          # Recorder.max_delay_s: samples older than this have been written
-
-
-def wait_for(predicate, what: str, timeout_s: float = 20.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.02)
 
 
 def n_samples(c) -> int:

@@ -35,7 +35,7 @@ export async function refreshRig() {
     }
     state.runId = rig.run ? rig.run.id : null;
     $("run-state").textContent = rig.run ? `run ${rig.run.id} (${rig.run.kind}) recording` : "no run";
-    if (rig.run && rig.run.progress) showProgress(rig.run.progress);
+    if (rig.run && rig.run.progress) showProgress(rig.run.progress, rig.run.id);
     $("start-run").disabled = !!rig.run;
     $("stop-run").disabled = !rig.run;
     $("sim-card").classList.toggle("hidden", !rig.sim);

@@ -4,7 +4,8 @@ import { api, authHeaders, token } from "../api.js";
 import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
 import { state } from "../state.js";
 
-export function showProgress(p) {
+export function showProgress(p, runId) {
+  if (state.endedRuns.has(runId)) return;     // a late reply about a run that has ended must not bring it back
   const bar = $("run-progress");
   bar.classList.remove("hidden");
   bar.max = p.total_s; bar.value = Math.min(p.elapsed_s, p.total_s);
