@@ -279,7 +279,9 @@ def test_a_long_window_stays_within_its_point_budget_and_keeps_the_peak(browser,
     page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
     page.select_option("#window-s", "3600")
     page.wait_for_function("document.getElementById('window-note').textContent.includes('history')", timeout=15000)
-    page.wait_for_function("document.getElementById('chart-T').data[0].x.length > 10", timeout=10000)
+    # the charts redrawn from the server's history (not the page's own few seconds of live rows)
+    page.wait_for_function("window.smasense.history && window.smasense.history.t.length > 10 &&"
+                           " document.getElementById('chart-T').data[0].x[0] === window.smasense.history.t[0]", timeout=15000)
     n, width, top = page.evaluate("[document.getElementById('chart-T').data[0].x.length,"
                                   " document.getElementById('chart-T').clientWidth,"
                                   " Math.max(...document.getElementById('chart-T').data[0].y.filter((v) => v !== null))]")
