@@ -313,13 +313,16 @@ class Session:
         if run is not None:
             run.end.request(RunStatus.ABORTED, reason)
 
-    def _make_safe(self, run: ActiveRun | None, reason: str) -> None:
-        """The output to the floor, or the rig declared lost; then the run ends and the stop is acknowledged."""
+    def _make_safe(self, run: ActiveRun | None, reason: str, lost: Exception | None = None) -> None:
+        """The output to the floor, or the rig declared lost (``lost``: the rig already failed this tick);
+        then the run ends and the stop is acknowledged."""
         self._abort(run, reason)
         try:
             self.rig.apply(self.step.floor_V)
         except Exception as exc:
             self._lose_rig(exc)
+        if lost is not None:
+            self._lose_rig(lost)
         self._end_run_if_requested(run)
         self._estop_ack()
 
@@ -342,8 +345,7 @@ class Session:
         try:
             reading = self.rig.read()
         except RigError as exc:
-            self._make_safe(run, f"rig: {exc}")
-            self._lose_rig(exc)
+            self._make_safe(run, f"rig: {exc}", lost=exc)
             return
         if self.rig_lost:                      # back after a loss: off until the operator acts
             self.rig_lost, self.output_off, self.manual_V = False, True, 0.0
@@ -378,8 +380,7 @@ class Session:
             self.rig.apply(u)
             self._last_command_t = t_rig
         except RigError as exc:
-            self._make_safe(run, f"rig: {exc}")
-            self._lose_rig(exc)
+            self._make_safe(run, f"rig: {exc}", lost=exc)
             return
         self._set_fault(fault)
 

@@ -104,7 +104,7 @@ def _decimated(storage, run_id: int, t0: float | None, t1: float | None, max_poi
     return to_rows(arrays, COLUMNS)
 
 
-def _export(rows: list[dict], run: dict, format: str, name: str, storage=None):
+def _export(rows: list[dict], run: dict, format: str, name: str, storage):
     if format == "csv":
         return Response("".join(csv_lines(rows)), media_type="text/csv",
                         headers={"Content-Disposition": f'attachment; filename="{name}.csv"'})
