@@ -10,7 +10,7 @@ import logging
 import numpy as np
 from pydantic import ValidationError
 
-from .control.plans import BabblingParams, BabblingPlan, ThermalCalibrationParams, ThermalCalibrationPlan
+from .control.plans import BabblingParams, BabblingPlan, ManualParams, ThermalCalibrationParams, ThermalCalibrationPlan
 from .control.supervisor import Supervisor, SupervisorError
 from .control.thermal import INPUTS, ThermalModel, ThermalModelError, fit_thermal_model, model_input
 from .session import ActiveSupervisor, Session
@@ -26,6 +26,11 @@ class ParamError(ValueError):
     def __init__(self, field: str, message: str) -> None:
         super().__init__(f"{field}: {message}")
         self.field = field
+
+
+# each startable run kind's parameters: checked here, and published in the OpenAPI document for the page's forms
+RUN_PARAMS = {"babbling": BabblingParams, "thermal_calibration": ThermalCalibrationParams,
+              "manual": ManualParams, "contact_test": ManualParams}
 
 
 def _parse(model, params: dict):
@@ -105,7 +110,7 @@ def start_experiment(session: Session, kind: str, params: dict) -> dict:
     V_max = session.description.V_max_V
     if kind in ("manual", "contact_test"):
         if "plate_mm" in params:
-            _set_plate(session, _parse(ThermalCalibrationParams, {"plate_mm": params["plate_mm"]}).plate_mm, params)
+            _set_plate(session, _parse(ManualParams, {"plate_mm": params["plate_mm"]}).plate_mm, params)
         return session.start_run(kind, params)
     if kind == "imported":
         raise ParamError("kind", "imported runs are created by POST /api/datasets")

@@ -17,7 +17,7 @@ export async function api(method, path, body) {
   if (!res.ok) {
     const detail = data && data.detail;
     const err = new Error((detail && (typeof detail === "string" ? detail : JSON.stringify(detail))) || res.statusText);
-    err.status = res.status; err.field = data && data.field;
+    err.status = res.status; err.field = data && data.field; err.detail = detail;
     throw err;
   }
   return data;

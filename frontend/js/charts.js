@@ -14,7 +14,10 @@ export function initCharts() {
     const traces = c.series.map((s) => ({ x: [], y: [], name: s, mode: "lines", type: "scatter",
       line: { width: 1.5, color: COLORS[s], dash: s === "setpoint" || s === "u_nom" ? "dot" : "solid" },
       connectgaps: false }));
-    Plotly.newPlot(id, traces, {
+    // the same series of an overlaid recorded run (empty unless a review overlays one)
+    const overlay = c.series.map((s) => ({ x: [], y: [], name: `${s} (overlay)`, mode: "lines", type: "scatter",
+      line: { width: 1.2, color: COLORS[s], dash: "dash" }, opacity: 0.55, showlegend: false, connectgaps: false }));
+    Plotly.newPlot(id, [...traces, ...overlay], {
       title: { text: c.title, font: { size: 13 }, x: 0.02 }, height: 240, margin: { l: 48, r: 10, t: 30, b: 28 },
       xaxis: { title: { text: "t (s)", standoff: 2 } }, showlegend: c.series.length > 1,
       legend: { orientation: "h", y: 1.15, x: 1, xanchor: "right", font: { size: 11 } },
@@ -79,47 +82,68 @@ export function minmaxBuckets(t, ys, i0, n_buckets) {
 
 function plotWidth(id) { return Math.max(200, Math.round(($(id).clientWidth || 800) - 60)); }
 
-function shapes(id, tEnd) {
+const MARKER_COLORS = { fault: "#dc2626", note: "#7c3aed", contact: "#0ea5e9", supervisor: "#b45309" };
+
+function shapes(id, x0, x1, markers) {
   const out = [];
   const sup = state.rig && state.rig.supervisor;
-  const active = sup && (sup.run || sup.active);
-  if (id === "chart-T" && active) {
+  const active = state.review ? state.review.run.thermal_model : sup && (sup.run || sup.active);
+  if (id === "chart-T" && active && active.T_max !== undefined && active.T_max !== null) {
     out.push({ type: "line", xref: "paper", x0: 0, x1: 1, y0: active.T_max, y1: active.T_max,
-      line: { color: sup.limiting ? "#b45309" : "#dc2626", width: 1, dash: "dash" }, name: "T_max" });
+      line: { color: !state.review && sup.limiting ? "#b45309" : "#dc2626", width: 1, dash: "dash" }, name: "T_max" });
   }
-  if (!state.history) {
-    for (const a of state.annotations) {
-      if (a.t > tEnd - state.windowS && a.t <= tEnd) {
-        out.push({ type: "line", x0: a.t, x1: a.t, yref: "paper", y0: 0, y1: 1,
-          line: { color: a.kind === "fault" ? "#dc2626" : a.kind === "note" ? "#7c3aed" : "#94a3b8", width: 1, dash: "dot" } });
-      }
+  for (const a of markers) {
+    const end = a.t_end ?? a.t;
+    if (end >= x0 && a.t <= x1) {
+      const line = { color: MARKER_COLORS[a.kind] || "#94a3b8", width: 1, dash: "dot" };
+      out.push(a.t_end !== null && a.t_end !== undefined
+        ? { type: "rect", x0: a.t, x1: a.t_end, yref: "paper", y0: 0, y1: 1, line, fillcolor: line.color, opacity: 0.08 }
+        : { type: "line", x0: a.t, x1: a.t, yref: "paper", y0: 0, y1: 1, line });
     }
   }
   return out;
 }
 
-export function redraw() {
-  if (state.paused || !state.dirty) return;
-  const src = state.history ? state.history : null;
-  const t = src ? src.t : state.t;
-  if (!t.length) return;
-  state.dirty = false;
+/** What the charts show: a recorded run under review, the server's history, or the live buffers. */
+function source() {
+  if (state.review) {
+    const v = state.review.view;
+    return v && { t: v.t, series: v.series, overlay: v.overlay, x0: v.x0, x1: v.x1, markers: state.review.annotations };
+  }
+  if (state.paused) return null;
+  const h = state.history;
+  const t = h ? h.t : state.t;
+  if (!t.length) return null;
   const tEnd = t[t.length - 1];
+  // the live run's markers; the history spans runs (each with its own time base), so it shows none
+  return { t, series: h ? h.series : state.series, overlay: null, x0: Math.max(h ? t[0] : 0, tEnd - state.windowS), x1: tEnd,
+    markers: h ? [] : state.annotations };
+}
+
+export function redraw() {
+  if (!state.dirty) return;
+  const src = source();
+  if (!src) return;
+  state.dirty = false;
+  const { t, x0, x1 } = src;
   let i0 = 0;
-  while (i0 < t.length && t[i0] < tEnd - state.windowS) i0++;
+  while (i0 < t.length && t[i0] < x0) i0++;
   state.drawn = 0;
   for (const [id, c] of Object.entries(CHARTS)) {
-    const ys = c.series.map((s) => (src ? src.series[s] : state.series[s]));
-    const d = minmaxBuckets(t, ys, i0, plotWidth(id));
-    state.drawn = Math.max(state.drawn, d.x.length);
-    Plotly.update(id, { x: c.series.map(() => d.x), y: d.ys },
-      { "xaxis.range": [Math.max(src ? t[0] : 0, tEnd - state.windowS), tEnd], shapes: shapes(id, tEnd) });
+    const px = plotWidth(id);
+    const d = minmaxBuckets(t, c.series.map((s) => src.series[s]), i0, px);
+    const o = src.overlay ? minmaxBuckets(src.overlay.t, c.series.map((s) => src.overlay.series[s]), 0, px) : null;
+    state.drawn = Math.max(state.drawn, d.x.length + (o ? o.x.length : 0));
+    Plotly.update(id, { x: [...c.series.map(() => d.x), ...c.series.map(() => (o ? o.x : []))],
+      y: [...d.ys, ...(o ? o.ys : c.series.map(() => []))] },
+      { "xaxis.range": [x0, x1], shapes: shapes(id, x0, x1, src.markers) });
   }
 }
 
 /** A window longer than the live buffer: the server's decimated history, refetched as time goes on. */
 export async function refreshHistory() {
   if (state.windowS <= LIVE_WINDOW_MAX_S || state.paused) { state.history = null; return; }
+  if (state.review) return;
   const px = Math.max(...Object.keys(CHARTS).map(plotWidth));
   const h = await api("GET", `/api/stream/history?max_points=${2 * px}` +
     (state.historyEnd ? `&t0=${state.historyEnd - state.windowS}` : ""));

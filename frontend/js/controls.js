@@ -1,16 +1,38 @@
 // Every control's handler, wired once at start-up.
 
-import { api, authHeaders, token } from "./api.js";
-import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "./dom.js";
+import { api, token } from "./api.js";
+import { $, msg } from "./dom.js";
+import { bodySchema, buildForm, campaignParamsSchema, runParamsSchema, submit } from "./forms.js";
+import { fetchView, wireReview } from "./review.js";
 import { state } from "./state.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
 import { refreshModels, showHysteresis, showModel, showSweep } from "./panels/models.js";
 import { refreshRig } from "./panels/rig.js";
-import { addAnnotation, refreshRuns } from "./panels/runs.js";
+import { addAnnotation, pickedRuns, refreshRuns, wireRunFilters } from "./panels/runs.js";
 import { refreshHistory } from "./charts.js";
 import { refreshThermal, showThermal } from "./panels/thermal.js";
 
+/** The run form for the chosen kind, from its params schema. */
+async function runForm() {
+  buildForm($("run-form"), await runParamsSchema($("run-kind").value), { prefix: "params" });
+}
+
+/** Every request form, from the OpenAPI document (run_ids come from the ticked runs, not a field). */
+export async function buildForms() {
+  await runForm();
+  buildForm($("camp-grid"), await bodySchema("post", "/api/campaigns"), { omit: ["params"] });
+  buildForm($("camp-params"), await campaignParamsSchema(), { prefix: "params", omit: ["T_max", "plate_mm"] });
+  buildForm($("tm-fit-form"), await bodySchema("post", "/api/thermal-models"), { omit: ["run_ids"] });
+  buildForm($("tm-sup-form"), await bodySchema("post", "/api/thermal-models/{model_id}/activate"));
+  buildForm($("fit-form"), await bodySchema("post", "/api/models"), { omit: ["run_ids"] });
+  buildForm($("th-form"), await bodySchema("post", "/api/models/{model_id}/threshold"), { omit: ["run_ids"] });
+  buildForm($("ol-form"), await bodySchema("post", "/api/analysis/operating-limit"), { omit: ["run_ids"] });
+  document.body.dataset.forms = "ready";
+}
+
 export function wire() {
+  wireRunFilters();
+  wireReview();
   $("voltage-slider").oninput = () => { state.voltageEdited = true; $("voltage-input").value = $("voltage-slider").value; };
   $("voltage-input").oninput = () => { state.voltageEdited = true; $("voltage-slider").value = $("voltage-input").value; };
   $("apply-voltage").onclick = async () => {
@@ -21,37 +43,30 @@ export function wire() {
     try { await api("POST", "/api/rig/stop"); $("voltage-input").value = 0; $("voltage-slider").value = 0;
       msg("output-msg", "emergency stop: output at the floor"); refreshRig(); } catch (e) { msg("output-msg", e.message); }
   };
+  $("run-kind").onchange = () => runForm().catch((e) => msg("run-msg", e.message));
   $("start-run").onclick = async () => {
-    try {
-      const r = await api("POST", "/api/runs", { kind: $("run-kind").value, params: parseParams("run-params") });
-      msg("run-msg", `run ${r.id} (${r.kind}) started`); refreshRig();
-    } catch (e) { msg("run-msg", e.message); }
+    const r = await submit($("run-form"), (params) => api("POST", "/api/runs", { kind: $("run-kind").value, params }));
+    if (r) { msg("run-msg", `run ${r.id} (${r.kind}) started`); refreshRig(); } else msg("run-msg", "");
   };
   $("camp-start").onclick = async () => {
-    try {
-      const c = await api("POST", "/api/campaigns", { plate_mm: parseList($("camp-plates").value), T_max: parseList($("camp-tmax").value), params: parseParams("camp-params") });
-      $("camp-state").textContent = `campaign ${c.id} started: ${c.n_runs} runs`; refreshCampaigns();
-    } catch (e) { $("camp-state").textContent = e.message; }
+    const c = await submit($("camp-form"), (body) => api("POST", "/api/campaigns", body));
+    if (c) { $("camp-state").textContent = `campaign ${c.id} started: ${c.n_runs} runs`; refreshCampaigns(); }
   };
   $("camp-stop").onclick = async () => { if (state.campaignId) { await api("POST", `/api/campaigns/${state.campaignId}/stop`).catch((e) => msg("camp-state", e.message)); refreshCampaigns(); } };
   $("camp-confirm").onclick = async () => { if (state.campaignId) { await api("POST", `/api/campaigns/${state.campaignId}/confirm`); refreshCampaigns(); } };
   $("fit-model").onclick = async () => {
-    const body = { kind: $("fit-kind").value, run_ids: parseList($("fit-runs").value),
-      inputs: $("fit-inputs").value.split(/[ ,;]+/).filter((x) => x), degree: parseInt($("fit-degree").value),
-      target: $("fit-target").value || null,
-      folds: parseInt($("fit-folds").value), shuffle: $("fit-shuffle").checked, regimes: $("fit-regimes").value,
-      T_max: $("fit-tmax").value === "" ? null : parseFloat($("fit-tmax").value) };
     msg("fit-msg", "fitting…");
-    try { const m = await api("POST", "/api/models", body);
-      msg("fit-msg", `model ${m.id}: CV MAE ${(m.validation.mae ?? m.validation.mae_N).toFixed(4)} ${m.validation.unit || "N"} on ${m.training.n_samples} samples`); await refreshModels(); showModel(m.id);
-    } catch (e) { msg("fit-msg", e.message); }
+    const m = await submit($("fit-form"), (body) => api("POST", "/api/models", { ...body, run_ids: pickedRuns() }));
+    if (!m) { msg("fit-msg", ""); return; }
+    msg("fit-msg", `model ${m.id}: CV MAE ${(m.validation.mae ?? m.validation.mae_N).toFixed(4)} ${m.validation.unit || "N"} on ${m.training.n_samples} samples`);
+    await refreshModels(); showModel(m.id);
   };
   $("hy-show").onclick = showHysteresis;
   $("ol-run").onclick = async () => {
     msg("ol-msg", "sweeping…");
-    try { const r = await api("POST", "/api/analysis/operating-limit", { run_ids: parseList($("ol-runs").value) });
-      msg("ol-msg", `limit: ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"} (${r.rule})`); showSweep(r);
-    } catch (e) { msg("ol-msg", e.message); }
+    const r = await submit($("ol-form"), (body) => api("POST", "/api/analysis/operating-limit", { ...body, run_ids: pickedRuns() }));
+    if (!r) { msg("ol-msg", ""); return; }
+    msg("ol-msg", `limit: ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"} (${r.rule})`); showSweep(r);
   };
   $("import-btn").onclick = async () => {
     const f = $("import-file").files[0];
@@ -64,9 +79,9 @@ export function wire() {
     refreshRuns();
   };
   $("tm-fit").onclick = async () => {
-    try { const m = await api("POST", "/api/thermal-models", { run_ids: parseList($("tm-runs").value), input: $("tm-input").value });
-      msg("tm-msg", `model ${m.id} (${m.input}): a1 = ${m.a1.toFixed(5)}, RMSE ${m.rmse_C.toFixed(3)} °C`); await refreshThermal(); showThermal(m.id);
-    } catch (e) { msg("tm-msg", e.message); }
+    const m = await submit($("tm-fit-form"), (body) => api("POST", "/api/thermal-models", { ...body, run_ids: pickedRuns() }));
+    if (!m) return;
+    msg("tm-msg", `model ${m.id} (${m.input}): a1 = ${m.a1.toFixed(5)}, RMSE ${m.rmse_C.toFixed(3)} °C`); await refreshThermal(); showThermal(m.id);
   };
   $("tm-deactivate").onclick = async () => {
     try { await api("POST", "/api/thermal-models/deactivate"); msg("tm-msg", "supervisor released: the hard trip alone bounds manual output");
@@ -95,6 +110,7 @@ export function wire() {
   $("window-s").onchange = () => {
     state.windowS = parseFloat($("window-s").value); state.history = null; state.historyEnd = null; state.dirty = true;
     $("window-note").textContent = "";
+    if (state.review) { state.review.stale = true; fetchView(); }
     refreshHistory().catch((e) => msg("window-note", e.message));
   };
   $("pause").onclick = () => {
@@ -104,13 +120,20 @@ export function wire() {
     state.dirty = true;                     // rows kept arriving while paused: the resumed view has them all
   };
   $("ann-add").onclick = async () => {
+    // on the run under review at its cursor, else on the recording run now; or at the times typed
     const text = $("ann-text").value.trim();
-    const runId = state.annotationsRun;
+    const review = state.review;
+    const runId = review ? review.run.id : state.annotationsRun;
     if (!text || runId === null || runId === undefined) { msg("run-msg", "notes go on a run: start one or open one first"); return; }
+    const now = review ? review.cursor : Math.max(0, (state.last && state.last.t) || 0);
+    const t = $("ann-t").value === "" ? now : Number($("ann-t").value);
+    const body = { t, text, t_end: $("ann-t-end").value === "" ? null : Number($("ann-t-end").value) };
     try {
-      const a = await api("POST", `/api/runs/${runId}/annotations`, { t: Math.max(0, (state.last && state.last.t) || 0), text });
-      $("ann-text").value = "";
+      const a = await api("POST", `/api/runs/${runId}/annotations`, body);
+      $("ann-text").value = ""; $("ann-t").value = ""; $("ann-t-end").value = "";
+      if (review) { review.annotations.push(a); state.dirty = true; }
       addAnnotation(a);
+      msg("run-msg", "");
     } catch (e) { msg("run-msg", e.message); }
   };
   $("unlock").onclick = () => {

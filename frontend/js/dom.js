@@ -5,8 +5,6 @@ const ESCAPES = { "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&
 export const esc = (v) => String(v ?? "").replace(/[&<>"']/g, (c) => ESCAPES[c]);
 export function fmt(v, d = 3) { return v === null || v === undefined ? "—" : Number(v).toFixed(d); }
 export function msg(id, text) { $(id).textContent = text; }
-export function parseList(text) { return text.split(/[ ,;]+/).filter((x) => x !== "").map(Number); }
-export function parseParams(id) { const t = $(id).value.trim(); return t ? JSON.parse(t) : {}; }
 export const VIEW_LAYOUT = (title, extra) => Object.assign({ title: { text: title, font: { size: 13 } }, height: 340,
   margin: { l: 50, r: 10, t: 36, b: 40 } }, extra || {});
 export const PLOT_CONFIG = { displaylogo: false, responsive: true };

@@ -1,7 +1,6 @@
 // What the page does with the stream's events.
 
-import { api, authHeaders, token } from "./api.js";
-import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "./dom.js";
+import { $ } from "./dom.js";
 import { state } from "./state.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
 import { refreshRig } from "./panels/rig.js";

@@ -2,7 +2,7 @@
 // state.js (the one state, window.smasense), api.js, stream.js, charts.js, one module per panel.
 
 import { initCharts, redraw, refreshHistory } from "./charts.js";
-import { wire } from "./controls.js";
+import { buildForms, wire } from "./controls.js";
 import { onEvent } from "./events.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
 import { refreshModels } from "./panels/models.js";
@@ -14,6 +14,7 @@ import { connect } from "./stream.js";
 
 initCharts();
 wire();
+buildForms().catch((e) => console.error("forms:", e));
 connect({
   onHello: (hello) => {
     refreshRig().then(() => loadAnnotations(hello.run_id)); refreshRuns(); refreshThermal(); refreshCampaigns(); refreshModels();

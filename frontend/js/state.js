@@ -25,6 +25,10 @@ export const state = {
   readOnly: false,        // writes need a token this page does not have: no controls
   campaignId: null, voltageEdited: false,
   endedRuns: new Set(),   // runs whose run_ended event came: late progress about them is ignored
+  runs: [],               // the runs table as filtered
+  pickedRuns: new Set(),  // run ids ticked in the runs table (fits, sweeps, hysteresis, overlay use them)
+  pickedModel: null,      // the estimator picked in the models table
+  review: null,           // a recorded run open in the charts: {run, duration, cursor, speed, playing, overlay, view}
 };
 for (const c of Object.values(CHARTS)) for (const s of c.series) state.series[s] = [];
 window.smasense = state;

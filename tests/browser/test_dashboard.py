@@ -20,6 +20,20 @@ def browser(chromium_path):
         b.close()
 
 
+def ready(page) -> None:
+    """The page is streaming and its forms are built from the OpenAPI document."""
+    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    page.wait_for_selector('body[data-forms="ready"]', timeout=15000)
+
+
+def tick(page, *run_ids) -> None:
+    """Tick runs in the runs table (the way fits, sweeps and the hysteresis view take them)."""
+    for rid in run_ids:
+        page.check(f'[data-pick-run="{rid}"]', timeout=15000)
+    page.wait_for_function(f"document.getElementById('runs-picked').dataset.picked === '{','.join(map(str, run_ids))}'",
+                           timeout=5000)
+
+
 def last_T(page) -> float:
     return page.evaluate("() => { const y = document.getElementById('chart-T').data[0].y;"
                          " for (let i = y.length - 1; i >= 0; i--) if (y[i] !== null) return y[i]; return null; }")
@@ -84,24 +98,27 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(srv.url + "/")
-    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    ready(page)
 
     page.select_option("#run-kind", "thermal_calibration")
-    page.fill("#run-params", '{"hold_s": 15}')
+    page.fill('[name="params.hold_s"]', "15")
     page.click("#start-run")
     page.wait_for_function("!document.getElementById('run-progress').classList.contains('hidden')", timeout=10000)
     row = page.wait_for_selector("#runs-table tbody tr[data-run-id]", timeout=10000)
     run_id = row.get_attribute("data-run-id")
     page.wait_for_function(f"document.querySelector('tr[data-run-id=\"{run_id}\"]').textContent.includes('completed')",
                            timeout=30000)
-    page.fill("#tm-runs", run_id)
+    tick(page, run_id)
     page.click("#tm-fit")
     page.wait_for_function("document.getElementById('chart-thermal').data && "
                            "document.getElementById('chart-thermal').data[1].y.length > 100", timeout=15000)
     assert page.locator("#tm-table tbody tr").count() == 1
 
     page.select_option("#run-kind", "babbling")
-    page.fill("#run-params", '{"T_max": 100, "hold_s": 600, "n_setpoints": 3}')   # long enough to stop it
+    page.wait_for_selector('[name="params.n_setpoints"]')
+    page.fill('[name="params.T_max"]', "100")
+    page.fill('[name="params.hold_s"]', "600")                  # long enough to stop it
+    page.fill('[name="params.n_setpoints"]', "3")
     page.click("#start-run")
     page.wait_for_function("document.getElementById('run-progress').value > 20", timeout=20000)
     assert "setpoint" in page.text_content("#run-progress-text")
@@ -150,22 +167,24 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(srv.url + "/")
-    page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
+    ready(page)
     # a no-contact model g(T, R): its fitted surface over (T, R)
-    page.select_option("#fit-kind", "no_contact")
-    page.fill("#fit-runs", str(nc_run))
-    page.fill("#fit-inputs", "T, R")
-    page.fill("#fit-degree", "2")
-    page.check("#fit-shuffle")
+    page.select_option('#fit-form [name="kind"]', label="no_contact")
+    tick(page, nc_run)
+    page.fill('#fit-form [name="inputs"]', "T, R")
+    page.fill('#fit-form [name="degree"]', "2")
+    page.select_option('#fit-form [name="shuffle"]', "true")
     page.click("#fit-model")
     page.wait_for_function("document.getElementById('chart-surface').data && "
                            "document.getElementById('chart-surface').data[0].type === 'surface'", timeout=20000)
     page.wait_for_function("document.getElementById('chart-pred').data[1].y.length > 100", timeout=10000)
     # the contact model, calibrated and activated from the model list
-    page.select_option("#fit-kind", "contact_force")
-    page.fill("#fit-runs", ", ".join(map(str, ids)))
-    page.fill("#fit-inputs", "T, R, theta")
-    page.fill("#fit-degree", "3")
+    page.select_option('#fit-form [name="kind"]', label="contact_force")
+    page.click("#runs-clear")
+    tick(page, *ids)
+    page.fill('#fit-form [name="inputs"]', "T, R, theta")
+    page.fill('#fit-form [name="degree"]', "3")
+    page.select_option('#fit-form [name="shuffle"]', "")
     page.click("#fit-model")
     page.wait_for_function("document.querySelectorAll('#models-table tbody tr').length === 2", timeout=30000)
     row = page.locator("#models-table tbody tr").first
@@ -175,8 +194,7 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
     row = page.locator("#models-table tbody tr").first
     row.locator("button[data-act=activate]").click()
     page.wait_for_function("document.querySelector('#models-table tbody tr.active-model') !== null", timeout=10000)
-    page.fill("#ol-runs", ", ".join(map(str, ids)))
-    page.click("#ol-run")
+    page.click("#ol-run")                                         # on the same ticked runs
     page.wait_for_function("document.getElementById('chart-sweep').data && "
                            "document.getElementById('chart-sweep').data[0].x.length === 15", timeout=30000)
 
@@ -213,7 +231,7 @@ def test_an_imported_recording_shows_with_its_real_units(browser, start_server, 
     names = page.evaluate("document.getElementById('chart-run').data.map((d) => d.name)")
     assert "u (duty)" in names and "T (degC)" in names and "theta (deg)" in names
     assert not any(n.startswith("R ") for n in names), "no resistance in these files"
-    page.fill("#hy-run", str(rid))
+    tick(page, rid)
     page.click("#hy-show")
     page.wait_for_function("document.getElementById('chart-hyst').data && "
                            "document.getElementById('chart-hyst').data[0].x.length > 50", timeout=10000)
@@ -322,3 +340,118 @@ def test_two_pages_stream_at_once_and_a_page_without_the_token_is_read_only(brow
     pages[1].wait_for_selector('[data-connection-state="connected"]', timeout=15000)
     pages[1].wait_for_function("!document.body.classList.contains('read-only') && window.smasense.rig !== null", timeout=10000)
     assert pages[1].is_visible("#estop")
+
+
+def screenshot(page, name: str) -> None:
+    """The README's screenshots come from these tests: ``make screenshots`` points this at docs/screenshots."""
+    import os
+    from pathlib import Path
+
+    out = Path(os.environ.get("SMASENSE_SCREENSHOTS_DIR", "tests/.artifacts/screenshots"))
+    out.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(out / f"{name}.png"), full_page=False)
+
+
+def test_forms_come_from_the_schemas_and_errors_land_on_their_fields(browser, start_server):
+    srv = start_server(args=["--sim-speed", "10", "--seed", "24"])
+    with srv.client() as c:
+        rid = c.post("/api/runs", json={"kind": "manual"}).json()["id"]
+        c.post(f"/api/runs/{rid}/stop")
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(srv.url + "/")
+    ready(page)
+    page.select_option("#run-kind", "babbling")
+    field = page.locator('#run-form label[data-path="params.hold_s"]')
+    field.wait_for()
+    # label with unit, the default as placeholder, the limits: all from BabblingParams' JSON schema
+    assert "hold_s (s)" in field.text_content() and "> 0.5" in field.text_content()
+    assert page.get_attribute('[name="params.hold_s"]', "placeholder") == "60"
+    assert page.get_attribute('[name="params.hold_s"]', "max") == "3600"
+    # a ParamError from the experiment's own checks ...
+    page.fill('[name="params.T_max"]', "300")
+    page.click("#start-run")
+    page.wait_for_selector('#run-form label.has-error[data-path="params.T_max"]', timeout=10000)
+    assert "hard trip" in page.text_content('#run-form [data-field-error="params.T_max"]')
+    # ... and one from FastAPI's validation of the body (loc ["body", "degree"]) land on their fields
+    tick(page, rid)
+    page.fill('#ol-form [name="degree"]', "9")
+    page.click("#ol-run")
+    page.wait_for_selector('#ol-form label.has-error[data-path="degree"]', timeout=10000)
+    assert "less than or equal to 6" in page.text_content('#ol-form [data-field-error="degree"]')
+    page.select_option("#run-kind", "manual")
+    page.fill('[name="params.plate_mm"]', "500")
+    page.click("#start-run")
+    page.wait_for_selector('#run-form label.has-error[data-path="params.plate_mm"]', timeout=10000)
+    # a list that cannot be read is caught before anything is sent
+    page.fill('#camp-grid [name="plate_mm"]', "20, x")
+    page.click("#camp-start")
+    page.wait_for_selector('#camp-grid label.has-error[data-path="plate_mm"]', timeout=5000)
+    with srv.client() as c:
+        assert c.get("/api/campaigns").json() == [] and [r["id"] for r in c.get("/api/runs").json()] == [rid]
+    # a fit without ticked runs says what to do
+    page.click("#runs-clear")
+    page.click("#fit-model")
+    page.wait_for_function("document.querySelector('#fit-form .form-error').textContent.includes('tick')", timeout=5000)
+    screenshot(page, "forms")
+    assert not errors, errors
+
+
+def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, start_server):
+    srv = start_server(args=["--sim-speed", "20", "--seed", "25"])
+    runs = []
+    with srv.client() as c:
+        for V, note_at in ((2.4, 4.0), (1.6, 6.0)):
+            run = c.post("/api/runs", json={"kind": "manual"}).json()
+            c.post("/api/rig/output", json={"voltage": V})
+            deadline = time.monotonic() + 30
+            span = f"/api/runs/{run['id']}/samples?format=json&max_points=2"
+            while not (rows := c.get(span).json()["rows"]) or rows[-1]["t"] < 20:     # 20 s on the run's clock
+                assert time.monotonic() < deadline
+                time.sleep(0.05)
+            c.post(f"/api/runs/{run['id']}/stop")
+            start = c.get(span).json()["rows"][0]["t"]
+            c.post(f"/api/runs/{run['id']}/annotations", json={"t": start + note_at, "text": "heater on"})
+            runs.append((run["id"], start))
+    (a, a0), (b, b0) = runs
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(srv.url + "/")
+    ready(page)
+    page.select_option("#window-s", "10")
+    page.click(f'[data-replay-run="{a}"]')
+    page.wait_for_selector(f'#review-bar[data-review-run="{a}"]', timeout=10000)
+    # the first 10 s of run a, from the server, in the same charts
+    page.wait_for_function("window.smasense.review && window.smasense.review.view && "
+                           "document.getElementById('chart-T').data[0].x.length > 10 && "
+                           "document.getElementById('chart-T').data[0].x[0] === window.smasense.review.view.t[0]", timeout=10000)
+    x = page.evaluate("document.getElementById('chart-T').data[0].x")
+    assert a0 <= x[0] and x[-1] <= a0 + 10.0 + 1e-9
+    assert f'"kind": "manual"' not in page.text_content("#review-dl")   # JSON shown as text ...
+    assert page.text_content('#review-dl [data-info="rig (provenance)"]').count("sim") >= 1
+    # scrub to the end
+    page.evaluate("(() => { const s = document.getElementById('review-scrub'); s.value = s.max;"
+                  " s.dispatchEvent(new Event('input')); })()")
+    page.wait_for_function("(() => { const x = document.getElementById('chart-T').data[0].x;"
+                           f" return x.length && x[x.length - 1] > {a0 + 19}; }})()", timeout=10000)
+    # replay from the start at 30x: the cursor moves on its own and stops at the end
+    page.evaluate("(() => { const s = document.getElementById('review-scrub'); s.value = s.min;"
+                  " s.dispatchEvent(new Event('input')); })()")
+    page.select_option("#review-speed", "30")
+    page.click("#review-play")
+    page.wait_for_function(f"window.smasense.review.cursor > {a0 + 15}", timeout=10000)
+    page.wait_for_selector('#review-play[data-playing="false"]', timeout=15000)
+    # overlay run b aligned at the operator's note: shifted by the notes' times on the two clocks
+    page.select_option("#review-align", "note")
+    page.select_option("#review-overlay", str(b))
+    page.wait_for_function("document.getElementById('chart-T').data[1] && "
+                           "document.getElementById('chart-T').data[1].x.length > 10", timeout=10000)
+    assert abs(float(page.get_attribute("#review-bar", "data-overlay-offset")) - ((b0 + 6.0) - (a0 + 4.0))) < 1e-6
+    assert page.evaluate("document.getElementById('chart-T').data[1].name") == "T (overlay)"
+    screenshot(page, "replay")
+    page.click("#review-live")
+    page.wait_for_function("window.smasense.review === null", timeout=5000)
+    page.wait_for_function("document.getElementById('chart-T').data[1].x.length === 0", timeout=10000)
+    assert not errors, errors

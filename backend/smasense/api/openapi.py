@@ -4,7 +4,10 @@
   a thermal fit, ...), so clients and the stateful fuzzer (tests/integration/test_api_fuzz.py)
   can follow a created resource into its uses;
 - the error body every 4xx has (``{"detail": ..., "field"?: ...}``);
-- the content types of the export routes (CSV, Parquet, C header, Python module).
+- the content types of the export routes (CSV, Parquet, C header, Python module);
+- the schema of each run kind's ``params`` (``RunCreate.params`` is an object whose shape depends on
+  ``kind``): ``x-params-by-kind`` on RunCreate and ``x-params`` on CampaignCreate name components
+  that the page builds its forms from.
 """
 
 from __future__ import annotations
@@ -91,7 +94,9 @@ def install(app: FastAPI) -> None:
         for (method, path), types in CONTENT_TYPES.items():
             ok = paths[path][method]["responses"]["200"]
             ok["content"] = {t: {"schema": {}} for t in types}
-        schema.setdefault("components", {}).setdefault("schemas", {})["Error"] = ERROR
+        components = schema.setdefault("components", {}).setdefault("schemas", {})
+        components["Error"] = ERROR
+        _run_params(components)
         for item in paths.values():
             for op in item.values():
                 if not isinstance(op, dict) or "responses" not in op:
@@ -103,3 +108,20 @@ def install(app: FastAPI) -> None:
         return schema
 
     app.openapi = openapi
+
+
+def _add_model(components: dict, model) -> dict:
+    """``model``'s JSON schema as a component (its nested models too); a $ref to it."""
+    doc = model.model_json_schema(ref_template="#/components/schemas/{model}")
+    for name, sub in doc.pop("$defs", {}).items():
+        components.setdefault(name, sub)
+    components.setdefault(model.__name__, doc)
+    return {"$ref": f"#/components/schemas/{model.__name__}"}
+
+
+def _run_params(components: dict) -> None:
+    from ..experiments import RUN_PARAMS
+
+    by_kind = {kind: _add_model(components, model) for kind, model in RUN_PARAMS.items()}
+    components["RunCreate"]["properties"]["params"]["x-params-by-kind"] = by_kind
+    components["CampaignCreate"]["properties"]["params"]["x-params"] = by_kind["babbling"]

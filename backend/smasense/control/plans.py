@@ -19,6 +19,13 @@ class Command(NamedTuple):
     setpoint: float | None = None
 
 
+class ManualParams(BaseModel):
+    """A manual or contact-test run: the operator commands the output; only the plate can be set up."""
+
+    model_config = ConfigDict(extra="allow")
+    plate_mm: float | None = Field(None, ge=1.0, le=100.0, description="plate distance, mm (simulated rig only)")
+
+
 class ThermalCalibrationParams(BaseModel):
     """Open-loop voltage steps under a conservative cap, each long enough to show the time constant."""
 

@@ -132,11 +132,21 @@ class Storage:
                 raise RunNotFound(f"run {run_id} not found")
             return run_to_dict(row)
 
-    def list_runs(self, limit: int = 200, offset: int = 0, rig_id: str | None = None) -> list[dict]:
+    def list_runs(self, limit: int = 200, offset: int = 0, rig_id: str | None = None, kind: str | None = None,
+                  status: str | None = None, since: datetime | None = None, until: datetime | None = None) -> list[dict]:
+        """Newest first; each filter given narrows the list (``since``/``until``: creation time, UTC)."""
         with self._sessions() as db:
             q = select(RunRow)
             if rig_id is not None:
                 q = q.where(RunRow.rig_id == rig_id)
+            if kind is not None:
+                q = q.where(RunRow.kind == kind)
+            if status is not None:
+                q = q.where(RunRow.status == status)
+            if since is not None:
+                q = q.where(RunRow.created_at >= since)
+            if until is not None:
+                q = q.where(RunRow.created_at < until)
             rows = db.scalars(q.order_by(RunRow.id.desc()).limit(limit).offset(offset))
             return [run_to_dict(r) for r in rows]
 

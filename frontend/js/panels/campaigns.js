@@ -1,7 +1,7 @@
 // Campaigns: the current one's state and its buttons.
 
-import { api, authHeaders, token } from "../api.js";
-import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
+import { api } from "../api.js";
+import { $ } from "../dom.js";
 import { state } from "../state.js";
 
 export async function refreshCampaigns(msg) {

@@ -1,7 +1,9 @@
 // Estimators: the table and its actions, the model views, the hysteresis view, the T_max sweep.
 
-import { api, authHeaders, token } from "../api.js";
-import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
+import { api } from "../api.js";
+import { $, esc, msg, VIEW_LAYOUT } from "../dom.js";
+import { submit } from "../forms.js";
+import { pickedRuns } from "./runs.js";
 import { state } from "../state.js";
 
 export async function refreshModels() {
@@ -11,20 +13,25 @@ export async function refreshModels() {
       <td>${esc(m.id)}</td><td>${esc(m.kind)}</td><td>${esc(m.inputs.join(", "))}</td><td>${esc(m.degree)}</td><td>${esc(m.regimes.join("/"))}</td>
       <td>${(m.validation.mae ?? m.validation.mae_N).toFixed(4)}${m.validation.unit && m.validation.unit !== "N" ? " " + m.validation.unit : ""}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
       <td>${m.training.n_samples}</td><td>${m.classifier ? m.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ") : "—"}</td>
+      <td><input type="radio" name="pick-model" data-pick-model="${esc(m.id)}" ${state.pickedModel === m.id ? "checked" : ""} aria-label="pick model ${esc(m.id)}"></td>
       <td><button data-act="view">view</button><button data-act="activate">${m.active ? "active" : "activate"}</button>
       ${m.kind === "contact_force" ? '<button data-act="threshold">calibrate</button>' : ""}
       <a href="/api/models/${m.id}/download?format=json" download>json</a><a href="/api/models/${m.id}/download?format=c" download>C</a><a href="/api/models/${m.id}/download?format=py" download>py</a></td></tr>`).join("");
     for (const tr of document.querySelectorAll("#models-table tbody tr")) {
       const id = tr.dataset.modelId;
       for (const b of tr.querySelectorAll("button")) b.onclick = () => modelAction(id, b.dataset.act);
+      tr.classList.toggle("picked-model", state.pickedModel === Number(id));
     }
+    for (const r of document.querySelectorAll("[data-pick-model]")) r.onchange = () => { state.pickedModel = Number(r.dataset.pickModel); refreshModels(); };
   } catch (e) { console.warn("refresh (models):", e); }
 }
 
 export async function modelAction(id, act) {
   try {
     if (act === "activate") { await api("POST", `/api/models/${id}/activate`); msg("fit-msg", `model ${id} active: the live loop now fills its columns`); refreshModels(); }
-    if (act === "threshold") { const r = await api("POST", `/api/models/${id}/threshold`, { objective: "f1" });
+    if (act === "threshold") {
+      const r = await submit($("th-form"), (body) => api("POST", `/api/models/${id}/threshold`, body));
+      if (!r) return;
       msg("fit-msg", `model ${id}: thresholds ${r.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ")} N (F1 ${r.classifier.f1_optimal.f1.toFixed(3)})`);
       showCurve(r.curve, id); refreshModels(); }
     if (act === "view") showModel(id);
@@ -63,8 +70,8 @@ export function showCurve(c, id) {
 }
 
 export async function showHysteresis() {
-  const run = $("hy-run").value.trim(), model = $("hy-model").value.trim();
   try {
+    const run = pickedRuns()[0], model = state.pickedModel;
     const q = `x=T&y=${$("hy-y").value}` + (model ? `&model_id=${model}` : "");
     const h = await api("GET", `/api/runs/${run}/hysteresis?${q}`);
     const el = $("chart-hyst"); el.classList.remove("hidden");

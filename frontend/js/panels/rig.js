@@ -1,7 +1,7 @@
 // The rig: live readout, output, supervisor line, status at a glance, read-only mode.
 
-import { api, authHeaders, token } from "../api.js";
-import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
+import { api, token } from "../api.js";
+import { $, esc, fmt } from "../dom.js";
 import { state } from "../state.js";
 import { showProgress } from "./runs.js";
 

@@ -1,7 +1,8 @@
 // Runs: progress, the runs table, a recorded run's view.
 
-import { api, authHeaders, token } from "../api.js";
-import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
+import { api } from "../api.js";
+import { $, esc, fmt, VIEW_LAYOUT } from "../dom.js";
+import { openReview, overlayChoices } from "../review.js";
 import { state } from "../state.js";
 
 export function showProgress(p, runId) {
@@ -13,15 +14,69 @@ export function showProgress(p, runId) {
   $("run-progress-text").textContent = `${p.elapsed_s.toFixed(0)} / ${p.total_s.toFixed(0)} s${extra}`;
 }
 
+/** The filters' query: kind, status and dates on the server; plate and T_max (in the params) here. */
+function runQuery() {
+  const q = new URLSearchParams({ limit: "500" });
+  if ($("rf-kind").value) q.set("kind", $("rf-kind").value);
+  if ($("rf-status").value) q.set("status", $("rf-status").value);
+  if ($("rf-since").value) q.set("since", $("rf-since").value);
+  if ($("rf-until").value) {             // "to" a day includes that day
+    const d = new Date($("rf-until").value + "T00:00:00Z"); d.setUTCDate(d.getUTCDate() + 1);
+    q.set("until", d.toISOString().slice(0, 19));
+  }
+  return q.toString();
+}
+
+function plateOf(r) { return r.params && r.params.plate_mm !== undefined ? r.params.plate_mm : null; }
+function tmaxOf(r) { return r.params && r.params.T_max !== undefined ? r.params.T_max : r.thermal_model ? r.thermal_model.T_max ?? null : null; }
+
+function near(value, wanted) { return wanted === "" || (value !== null && Math.abs(Number(value) - Number(wanted)) < 1e-6); }
+
 export async function refreshRuns() {
   try {
-    const runs = await api("GET", "/api/runs?limit=50");
-    $("runs-table").querySelector("tbody").innerHTML = runs.map((r) => `<tr data-run-id="${esc(r.id)}">
+    const runs = (await api("GET", `/api/runs?${runQuery()}`))
+      .filter((r) => near(plateOf(r), $("rf-plate").value) && near(tmaxOf(r), $("rf-tmax").value));
+    state.runs = runs;
+    $("runs-table").querySelector("tbody").innerHTML = runs.map((r) => `<tr data-run-id="${esc(r.id)}" class="${state.pickedRuns.has(r.id) ? "picked" : ""}">
+      <td><input type="checkbox" data-pick-run="${esc(r.id)}" ${state.pickedRuns.has(r.id) ? "checked" : ""} aria-label="tick run ${esc(r.id)}"></td>
       <td>${esc(r.id)}</td><td>${esc(r.kind)}</td><td>${esc(r.status)}</td><td>${esc((r.started_at || "").replace("T", " ").slice(0, 19))}</td>
+      <td>${esc(plateOf(r) ?? "")}</td><td>${esc(tmaxOf(r) ?? "")}</td>
       <td>${esc(r.n_samples)}</td><td>${esc(r.end_reason)}</td>
-      <td><a href="#" data-view-run="${r.id}">view</a> · <a href="/api/runs/${r.id}/samples?format=csv" download>CSV</a> · <a href="/api/runs/${r.id}/samples?format=parquet" download>Parquet</a></td></tr>`).join("");
+      <td><a href="#" data-replay-run="${esc(r.id)}">replay</a> · <a href="#" data-view-run="${esc(r.id)}">overview</a></td>
+      <td><a href="/api/runs/${esc(r.id)}/samples?format=csv" download>CSV</a> · <a href="/api/runs/${esc(r.id)}/samples?format=parquet" download>Parquet</a></td></tr>`).join("");
     for (const a of document.querySelectorAll("[data-view-run]")) a.onclick = (ev) => { ev.preventDefault(); viewRun(a.dataset.viewRun); };
+    for (const a of document.querySelectorAll("[data-replay-run]")) a.onclick = (ev) => { ev.preventDefault(); openReview(Number(a.dataset.replayRun)); };
+    for (const box of document.querySelectorAll("[data-pick-run]")) box.onchange = () => pickRun(Number(box.dataset.pickRun), box.checked);
+    showPicked();
+    overlayChoices(runs);
   } catch (e) { console.warn("refresh (runs):", e); }
+}
+
+export function pickRun(id, on) {
+  if (on) state.pickedRuns.add(id); else state.pickedRuns.delete(id);
+  const tr = document.querySelector(`#runs-table tr[data-run-id="${id}"]`);
+  if (tr) tr.classList.toggle("picked", on);
+  showPicked();
+}
+
+function showPicked() {
+  const ids = [...state.pickedRuns];
+  const el = $("runs-picked");
+  el.dataset.picked = ids.join(",");
+  el.textContent = ids.length ? `ticked: ${ids.join(", ")}` : "tick runs to fit, sweep or compare them";
+}
+
+/** The ticked runs, or an error saying to tick some. */
+export function pickedRuns() {
+  const ids = [...state.pickedRuns];
+  if (!ids.length) throw new Error("tick one or more runs in the runs table first");
+  return ids;
+}
+
+export function wireRunFilters() {
+  for (const id of ["rf-kind", "rf-status", "rf-since", "rf-until", "rf-plate", "rf-tmax"]) $(id).onchange = refreshRuns;
+  $("runs-clear").onclick = () => { state.pickedRuns.clear(); refreshRuns(); };
+  $("runs-all").onchange = () => { for (const r of state.runs) pickRun(r.id, $("runs-all").checked); refreshRuns(); };
 }
 
 export async function viewRun(id) {

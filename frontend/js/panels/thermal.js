@@ -1,7 +1,8 @@
 // Thermal models: the table, the fit plot, the supervisor's activation.
 
-import { api, authHeaders, token } from "../api.js";
-import { $, esc, fmt, msg, parseList, parseParams, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
+import { api } from "../api.js";
+import { $, esc, msg } from "../dom.js";
+import { submit } from "../forms.js";
 import { state } from "../state.js";
 import { refreshRig } from "./rig.js";
 
@@ -15,12 +16,10 @@ export async function refreshThermal() {
     for (const a of document.querySelectorAll("[data-show-tm]")) a.onclick = (ev) => { ev.preventDefault(); showThermal(a.dataset.showTm); };
     for (const a of document.querySelectorAll("[data-supervise-tm]")) a.onclick = async (ev) => {
       ev.preventDefault();
-      try {
-        const s = await api("POST", `/api/thermal-models/${a.dataset.superviseTm}/activate`,
-          { T_max: Number($("tm-tmax").value), gamma: Number($("tm-gamma").value) });
-        msg("tm-msg", `thermal model ${s.thermal_model_id} supervises the loop: T_max ${s.T_max} °C, γ ${s.gamma}`);
-        refreshRig(); refreshThermal();
-      } catch (e) { msg("tm-msg", e.message); }
+      const s = await submit($("tm-sup-form"), (body) => api("POST", `/api/thermal-models/${a.dataset.superviseTm}/activate`, body));
+      if (!s) return;
+      msg("tm-msg", `thermal model ${s.thermal_model_id} supervises the loop: T_max ${s.T_max} °C, γ ${s.gamma}`);
+      refreshRig(); refreshThermal();
     };
   } catch (e) { console.warn("refresh (thermal):", e); }
 }

@@ -16,9 +16,9 @@ class ModelCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     kind: Literal["no_contact", "contact_force"]
     run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1)
-    inputs: list[str] = Field(default_factory=lambda: ["T", "R", "theta"])
-    degree: int = 3
-    folds: int = 3
+    inputs: list[str] = Field(["T", "R", "theta"], description="columns the polynomial reads")
+    degree: int = Field(3, description="polynomial degree m")
+    folds: int = Field(3, description="contiguous cross-validation folds")
     shuffle: bool = False
     T_max: float | None = None
     regimes: Literal["auto", "none", "split"] = "auto"

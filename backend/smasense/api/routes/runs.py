@@ -1,6 +1,7 @@
 """Run routes: start, list, inspect, stop, export samples."""
 
 import json
+from datetime import datetime, timezone
 from typing import Literal
 
 from fastapi import APIRouter, Query, Response, status
@@ -9,10 +10,10 @@ from fastapi.responses import StreamingResponse
 
 from ...columns import COLUMNS
 from ...decimate import minmax, to_rows, window
-from ...experiments import start_experiment
+from ...experiments import ParamError, start_experiment
 from ...storage.export import csv_lines, parquet_bytes
 from ..deps import Id, SessionDep, StorageDep, Writer
-from ..schemas import RunCreate, RunPublic
+from ..schemas import RunCreate, RunKind, RunPublic, RunStatus
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
@@ -24,8 +25,23 @@ def start_run(body: RunCreate, session: SessionDep) -> dict:
 
 @router.get("", response_model=list[RunPublic])
 def list_runs(storage: StorageDep, limit: int = Query(200, ge=1, le=5000), offset: int = Query(0, ge=0, le=2**62),
-              rig_id: str | None = Query(None, max_length=64, description="only this rig's runs")) -> list[dict]:
-    return storage.list_runs(limit=limit, offset=offset, rig_id=rig_id)
+              rig_id: str | None = Query(None, max_length=64, description="only this rig's runs"),
+              kind: RunKind | None = Query(None, description="only runs of this kind"),
+              status: RunStatus | None = Query(None, description="only runs in this state"),
+              since: datetime | None = Query(None, description="created at or after (ISO 8601; no zone: UTC)"),
+              until: datetime | None = Query(None, description="created before (ISO 8601; no zone: UTC)")) -> list[dict]:
+    return storage.list_runs(limit=limit, offset=offset, rig_id=rig_id, kind=kind, status=status,
+                             since=_naive_utc(since), until=_naive_utc(until))
+
+
+def _naive_utc(t: datetime | None) -> datetime | None:
+    """The database keeps naive UTC times."""
+    if t is None or t.tzinfo is None:
+        return t
+    try:
+        return t.astimezone(timezone.utc).replace(tzinfo=None)
+    except OverflowError:
+        raise ParamError("since/until", f"{t.isoformat()} is outside the representable range") from None
 
 
 @router.get("/{run_id}", response_model=RunPublic)
@@ -62,8 +78,8 @@ def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "
 
 class AnnotationCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    t: float = Field(..., ge=0.0, le=1e9, description="run time, s")
-    t_end: float | None = Field(None, ge=0.0, le=1e9, description="end of a range, s; null for a moment")
+    t: float = Field(..., ge=0.0, le=1e9, description="on the run's sample clock (its t column), s")
+    t_end: float | None = Field(None, ge=0.0, le=1e9, description="end of a range on the same clock, s; null for a moment")
     text: str = Field(..., min_length=1, max_length=2000)
 
     @model_validator(mode="after")
