@@ -8,7 +8,7 @@ HOST   ?= 127.0.0.1
 PORT   ?= 8000
 PYTEST_ARGS ?=
 
-.PHONY: run test install install-test system-deps bench reproduce clean
+.PHONY: run test install install-test system-deps bench reproduce screenshots clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,10 @@ system-deps:
 
 test: $(VENV)/.installed-test system-deps
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+# the README's screenshots, remade by the browser tests that reach each view
+screenshots: $(VENV)/.installed-test system-deps
+	SMASENSE_SCREENSHOTS_DIR=docs/screenshots $(BIN)/python -m pytest -q tests/browser -k "forms_come or replays or estimator_views or long_window"
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python bench/run_all.py

@@ -125,6 +125,14 @@ export function redraw() {
   const src = source();
   if (!src) return;
   state.dirty = false;
+  const started = performance.now();
+  try { draw(src); } finally {
+    state.frameMs.push(performance.now() - started);        // bench/dashboard_bench.py reads these
+    if (state.frameMs.length > 2000) state.frameMs.shift();
+  }
+}
+
+function draw(src) {
   const { t, x0, x1 } = src;
   let i0 = 0;
   while (i0 < t.length && t[i0] < x0) i0++;

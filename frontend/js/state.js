@@ -28,6 +28,7 @@ export const state = {
   runs: [],               // the runs table as filtered
   pickedRuns: new Set(),  // run ids ticked in the runs table (fits, sweeps, hysteresis, overlay use them)
   pickedModel: null,      // the estimator picked in the models table
+  frameMs: [],            // how long each of the last 2000 redraws took, ms
   review: null,           // a recorded run open in the charts: {run, duration, cursor, speed, playing, overlay, view}
 };
 for (const c of Object.values(CHARTS)) for (const s of c.series) state.series[s] = [];

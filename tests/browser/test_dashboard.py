@@ -34,6 +34,19 @@ def tick(page, *run_ids) -> None:
                            timeout=5000)
 
 
+def screenshot(page, name: str, selector: str | None = None) -> None:
+    """The README's screenshots come from these tests: ``make screenshots`` points this at docs/screenshots."""
+    import os
+    from pathlib import Path
+
+    out = Path(os.environ.get("SMASENSE_SCREENSHOTS_DIR", "tests/.artifacts/screenshots"))
+    out.mkdir(parents=True, exist_ok=True)
+    if selector:
+        page.locator(selector).screenshot(path=str(out / f"{name}.png"))
+    else:
+        page.screenshot(path=str(out / f"{name}.png"), full_page=False)
+
+
 def last_T(page) -> float:
     return page.evaluate("() => { const y = document.getElementById('chart-T').data[0].y;"
                          " for (let i = y.length - 1; i >= 0; i--) if (y[i] !== null) return y[i]; return null; }")
@@ -197,6 +210,7 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
     page.click("#ol-run")                                         # on the same ticked runs
     page.wait_for_function("document.getElementById('chart-sweep').data && "
                            "document.getElementById('chart-sweep').data[0].x.length === 15", timeout=30000)
+    screenshot(page, "estimators", "#models-section")
 
     page.fill("#voltage-input", "2.3")
     page.click("#apply-voltage")
@@ -305,6 +319,7 @@ def test_a_long_window_stays_within_its_point_budget_and_keeps_the_peak(browser,
                                   " Math.max(...document.getElementById('chart-T').data[0].y.filter((v) => v !== null))]")
     assert n <= 2 * width, (n, width)
     assert top >= peak - 1e-9, "the peak survives decimation"
+    screenshot(page, "live-hour-window")
 
 
 def test_a_note_is_added_found_after_a_reload_and_in_the_csv(browser, start_server):
@@ -342,14 +357,6 @@ def test_two_pages_stream_at_once_and_a_page_without_the_token_is_read_only(brow
     assert pages[1].is_visible("#estop")
 
 
-def screenshot(page, name: str) -> None:
-    """The README's screenshots come from these tests: ``make screenshots`` points this at docs/screenshots."""
-    import os
-    from pathlib import Path
-
-    out = Path(os.environ.get("SMASENSE_SCREENSHOTS_DIR", "tests/.artifacts/screenshots"))
-    out.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(out / f"{name}.png"), full_page=False)
 
 
 def test_forms_come_from_the_schemas_and_errors_land_on_their_fields(browser, start_server):

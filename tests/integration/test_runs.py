@@ -179,3 +179,37 @@ def test_annotations_automatic_and_by_the_operator_are_stored_and_exported(start
     srv.start()                                                   # found again after a restart
     with srv.client() as c:
         assert c.get(f"/api/runs/{run['id']}/annotations").json() == items
+
+
+def test_runs_are_listed_by_kind_status_and_date(server):
+    from datetime import datetime, timedelta, timezone
+
+    with server.client() as c:
+        a = c.post("/api/runs", json={"kind": "manual"}).json()
+        c.post(f"/api/runs/{a['id']}/stop")
+        b = c.post("/api/runs", json={"kind": "contact_test", "params": {"plate_mm": 30}}).json()
+        c.post("/api/rig/stop")                                        # aborts it
+        ids = lambda **q: [r["id"] for r in c.get("/api/runs", params=q).json()]    # noqa: E731
+        assert ids() == [b["id"], a["id"]]
+        assert ids(kind="manual") == [a["id"]]
+        assert ids(status="aborted") == [b["id"]] and ids(status="stopped") == [a["id"]]
+        today = datetime.now(timezone.utc).date()
+        assert ids(since=str(today)) == [b["id"], a["id"]]
+        assert ids(until=str(today)) == [] and ids(since=str(today + timedelta(days=1))) == []
+        assert ids(since=(datetime.now(timezone.utc) + timedelta(hours=1)).isoformat()) == []
+        assert c.get("/api/runs", params={"kind": "nonsense"}).status_code == 422
+        assert c.get("/api/runs", params={"since": "yesterday"}).status_code == 422
+
+
+def test_each_run_kinds_params_schema_is_in_the_openapi_document(server):
+    from smasense.experiments import RUN_PARAMS
+
+    with server.client() as c:
+        doc = c.get("/openapi.json").json()
+    schemas = doc["components"]["schemas"]
+    by_kind = schemas["RunCreate"]["properties"]["params"]["x-params-by-kind"]
+    assert set(by_kind) == set(RUN_PARAMS)
+    babbling = schemas[by_kind["babbling"]["$ref"].split("/")[-1]]
+    assert babbling["properties"]["hold_s"]["default"] == 60.0 and babbling["properties"]["hold_s"]["maximum"] == 3600.0
+    assert "InlineThermalModel" in schemas, "nested models come along"
+    assert schemas["CampaignCreate"]["properties"]["params"]["x-params"] == by_kind["babbling"]
