@@ -12,8 +12,8 @@ import time
 
 import numpy as np
 
-from smasense.estimation.document import FastPredictor
-from smasense.estimation.export import model_document
+from smasense.estimation.evaluator import Evaluator
+from smasense.estimation.document import model_document
 from smasense.estimation.live import LiveEstimator
 from smasense.estimation.poly import fit_poly
 from smasense.estimation.validation import cross_validate
@@ -72,7 +72,7 @@ def main() -> int:
                          classifier={"thresholds_N": [0.04, 0.1], "levels": ["none", "contact", "high"]},
                          training={}, validation={})
     live = LiveEstimator(None, doc)
-    fast = FastPredictor(doc)
+    fast = Evaluator(doc)
     sample = {"T": 110.0, "R": 1.7, "theta": 20.0, "F_hat": None, "contact": None}
     n = 20_000
     t = time.perf_counter()

@@ -11,7 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .estimation.export import model_document, to_c, to_python
+from .estimation.document import FAMILIES, model_document, model_from_document
+from .estimation.evaluator import Evaluator
+from .estimation.export import to_c, to_python
+from .estimation.history import HistorySpec, HistorySpecError, features_by_run
+from .estimation.learned import fit_gbm, fit_mlp
 from .estimation.poly import FitError, PAPER_COLD, fit_poly, n_terms, regime_bounds
 from .estimation.threshold import best, default_thresholds, sweep
 from .estimation.validation import NORMALISED_FLOOR_N, cross_validate
@@ -22,21 +26,46 @@ log = logging.getLogger(__name__)
 
 ALLOWED_INPUTS = ("T", "R", "theta")
 TARGETS = {"no_contact": "F_sma", "contact_force": "F_ext"}
+# default play radii by driver, in its unit: a few degC of reversal, and the resistance change over
+# about the same temperature span (dR/dT ~ -4 mOhm/degC on the limb's coils); stated, not fitted
+DEFAULT_RADII = {"T": (2.5, 7.5), "R": (0.01, 0.03)}
+
+
+def history_spec(family: str, inputs: list[str], history: dict | None) -> HistorySpec | None:
+    """The play operators of a history/gbm/mlp fit (None for poly); ParamError names the field."""
+    if family == "poly":
+        if history:
+            raise ParamError("history", "a poly model has no history features (family: history, gbm or mlp)")
+        return None
+    history = dict(history or {})
+    driver = history.get("driver") or ("T" if "T" in inputs else "R" if "R" in inputs else None)
+    if driver is None or driver not in inputs:
+        raise ParamError("history.driver", f"the play operators are driven by one of the inputs {inputs} (T or R)")
+    if driver not in DEFAULT_RADII:
+        raise ParamError("history.driver", "the driver is T or R")
+    try:
+        return HistorySpec(driver, tuple(history.get("radii") or DEFAULT_RADII[driver]))
+    except HistorySpecError as exc:
+        raise ParamError("history.radii", str(exc)) from None
 
 
 @dataclass
 class Dataset:
-    X: np.ndarray
+    X: np.ndarray          # the inputs, then the history features (if any)
     y: np.ndarray
     t: np.ndarray
     run: np.ndarray
     hash: str
     n_dropped: int
+    names: list[str] | None = None
 
 
 def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target: str,
-                 T_max: float | None = None) -> Dataset:
-    """Rows of the runs with every needed column present (and T <= T_max when given), in time order."""
+                 T_max: float | None = None, history: HistorySpec | None = None) -> Dataset:
+    """Rows of the runs with every needed column present (and T <= T_max when given), in time order.
+
+    History features are computed on each run's whole series first (causally, as the live loop
+    does), then rows are dropped: a dropped row still moved the play operators."""
     if not run_ids:
         raise ParamError("run_ids", "give at least one run id")
     cols = list(dict.fromkeys([*inputs, target, "T"] if T_max is not None else [*inputs, target]))
@@ -50,6 +79,8 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
         if missing:
             raise ParamError("run_ids", f"run {rid} ({run['kind']}) has no {', '.join(missing)} column data")
         a = np.column_stack([arrays[c] for c in cols])
+        if history is not None:
+            a = np.column_stack([a, features_by_run(arrays[history.driver], np.zeros(len(a), dtype=int), history)])
         t = arrays["t"]
         ok = np.all(np.isfinite(a), axis=1)
         if T_max is not None:
@@ -59,13 +90,17 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
         ts.append(t[ok])
         runs.append(np.full(int(ok.sum()), rid))
     A = np.concatenate(blocks)
-    X = A[:, [cols.index(c) for c in inputs]]
+    extra = list(range(len(cols), A.shape[1]))
+    X = A[:, [cols.index(c) for c in inputs] + extra]
     y = A[:, cols.index(target)]
     digest = hashlib.sha256(np.ascontiguousarray(A[:, [cols.index(c) for c in [*inputs, target]]]).tobytes()).hexdigest()
-    return Dataset(X, y, np.concatenate(ts), np.concatenate(runs), digest[:16], dropped)
+    return Dataset(X, y, np.concatenate(ts), np.concatenate(runs), digest[:16], dropped,
+                   list(inputs) + (history.names if history else []))
 
 
-def check_request(inputs: list[str], degree: int, folds: int) -> None:
+def check_request(inputs: list[str], degree: int, folds: int, family: str = "poly") -> None:
+    if family not in FAMILIES:
+        raise ParamError("family", f"unknown family {family!r}; choose from {list(FAMILIES)}")
     bad = [i for i in inputs if i not in ALLOWED_INPUTS]
     if bad:
         raise ParamError("inputs", f"unknown inputs {bad}; choose from {list(ALLOWED_INPUTS)}")
@@ -79,16 +114,42 @@ def check_request(inputs: list[str], degree: int, folds: int) -> None:
         raise ParamError("folds", "folds must be >= 2")
 
 
+def family_fit(family: str, names: list[str], degree: int, cold: dict | None):
+    """``fit(X, y) -> model`` of a family over the feature columns ``names``."""
+    if family in ("poly", "history"):
+        linear = [n for n in names if n.startswith("play_")]
+        return lambda X, y: fit_poly(X, y, names, degree, cold=cold, linear_in=linear)
+    return fit_gbm if family == "gbm" else fit_mlp
+
+
+def family_fit_terms(names: list[str], degree: int):
+    from .estimation.poly import monomial_exponents
+
+    exps = monomial_exponents(len(names), degree)
+    capped = [i for i, n in enumerate(names) if n.startswith("play_")]
+    return exps[np.all(exps[:, capped] <= 1, axis=1)] if capped else exps
+
+
 def fit_and_validate(ds: Dataset, inputs: list[str], degree: int, *, cold: dict | None, folds: int,
-                     shuffle: bool, seed: int = 0):
-    p = n_terms(len(inputs), degree)
+                     shuffle: bool, seed: int = 0, family: str = "poly"):
+    names = ds.names or inputs
+    if family in ("gbm", "mlp"):
+        if folds > len(ds.y):
+            raise ParamError("folds", f"folds ({folds}) exceed the {len(ds.y)} usable samples")
+        fit = family_fit(family, names, degree, None)
+        try:
+            return fit(ds.X, ds.y), cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed)
+        except FitError as exc:
+            raise ParamError("run_ids", str(exc)) from None
+    inputs = names
+    p = len(family_fit_terms(names, degree))
     need = p * (2 if cold else 1) + 1
     if len(ds.y) < need:
         raise ParamError("run_ids", f"{len(ds.y)} usable samples for {p} terms per regime: too few "
                          f"(degree {degree} needs more than {need - 1}); lower the degree or add runs")
     if folds > len(ds.y):
         raise ParamError("folds", f"folds ({folds}) exceed the {len(ds.y)} usable samples")
-    fit = lambda X, y: fit_poly(X, y, inputs, degree, cold=cold)
+    fit = family_fit(family, names, degree, cold)
     try:
         model = fit(ds.X, ds.y)
         cv = cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed)
@@ -102,8 +163,10 @@ class Registry:
         self.storage = storage
 
     def fit(self, *, kind: str, run_ids: list[int], inputs: list[str], degree: int, folds: int, shuffle: bool,
-            T_max: float | None, regimes: str, cold: dict | None = None, target: str | None = None) -> dict:
-        check_request(inputs, degree, folds)
+            T_max: float | None, regimes: str, cold: dict | None = None, target: str | None = None,
+            family: str = "poly", history: dict | None = None) -> dict:
+        check_request(inputs, degree, folds, family)
+        spec = history_spec(family, inputs, history)
         target = target or TARGETS[kind]
         if target not in (TARGETS[kind], *(("theta",) if kind == "no_contact" else ())):
             raise ParamError("target", f"a {kind} model predicts {TARGETS[kind]}"
@@ -111,32 +174,38 @@ class Registry:
         if target in inputs:
             raise ParamError("inputs", f"{target} is the target; it cannot also be an input")
         bounds = None
+        if family in ("gbm", "mlp"):
+            if regimes == "split":
+                raise ParamError("regimes", f"a {family} model has no regimes (it learns them)")
+            regimes = "none"
         if regimes == "auto" and kind == "no_contact":
             bounds = regime_bounds(inputs, cold or PAPER_COLD)
         elif regimes == "split":
             bounds = regime_bounds(inputs, cold or PAPER_COLD)
             if bounds is None:
                 raise ParamError("regimes", "a regime split needs T or R among the inputs")
-        ds = load_dataset(self.storage, run_ids, inputs, target, T_max)
+        ds = load_dataset(self.storage, run_ids, inputs, target, T_max, spec)
         regime_note = None
         try:
-            model, cv = fit_and_validate(ds, inputs, degree, cold=bounds, folds=folds, shuffle=shuffle)
+            model, cv = fit_and_validate(ds, inputs, degree, cold=bounds, folds=folds, shuffle=shuffle, family=family)
         except ParamError as exc:
             if not (regimes == "auto" and bounds is not None and exc.field == "regimes"):
                 raise
             regime_note = f"single regime: the cold/hot split {bounds} failed ({exc}); use regimes 'split' to insist"
-            model, cv = fit_and_validate(ds, inputs, degree, cold=None, folds=folds, shuffle=shuffle)
+            model, cv = fit_and_validate(ds, inputs, degree, cold=None, folds=folds, shuffle=shuffle, family=family)
         if regime_note is None:
             regime_note = "cold/hot split " + str(bounds) if bounds else "single regime"
         training = {"run_ids": list(run_ids), "n_samples": int(len(ds.y)), "n_dropped": ds.n_dropped,
-                    "data_sha256": ds.hash, "filters": {"T_max": T_max}, "regimes": regime_note}
+                    "data_sha256": ds.hash, "filters": {"T_max": T_max}, "regimes": regime_note,
+                    "features": {"names": ds.names, "center": ds.X.mean(axis=0).tolist(),
+                                 "scale": [float(v) if v > 0 else 1.0 for v in ds.X.std(axis=0)]}}
         unit = "deg" if target == "theta" else "N"
         validation = {"folds": folds, "shuffle": shuffle, "mae_N": cv.mae_N if unit == "N" else None,
                       "mae": cv.mae_N, "unit": unit, "normalised_error": cv.normalised,
                       "normalised_floor_N": cv.floor_N, "per_fold": cv.per_fold,
                       "target_mean_abs_N": float(np.mean(np.abs(ds.y)))}
         doc = model_document(model, id=None, kind=kind, target=target, classifier=None,
-                             training=training, validation=validation)
+                             training=training, validation=validation, family=family, inputs=inputs, history=spec)
         stored = self.storage.add_model(kind, doc)
         # a preview of out-of-fold predictions for the page (time series of measured vs predicted)
         stride = max(1, len(ds.y) // 3000)
@@ -169,14 +238,13 @@ class Registry:
             raise ParamError("model", "thresholds calibrate contact_force models")
         runs = run_ids or doc["training"]["run_ids"]
         T_max = (doc["training"].get("filters") or {}).get("T_max")
-        ds = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max)
+        family = doc.get("family") or "poly"
+        ds = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max, history_spec_of(doc))
         # out-of-fold predictions when calibrating on the training runs, so thresholds are honest
-        from .estimation.document import model_from_document
-
         if run_ids is None:
             v = doc["validation"]
-            fit = lambda X, y: fit_poly(X, y, doc["inputs"], doc["degree"], cold=doc["regimes"][0]["when"]
-                                        if len(doc["regimes"]) > 1 else None)
+            cold = doc["regimes"][0]["when"] if len(doc.get("regimes") or []) > 1 else None
+            fit = family_fit(family, ds.names, doc.get("degree") or 0, cold)
             F_hat = cross_validate(ds.X, ds.y, fit, folds=v["folds"], shuffle=v["shuffle"]).predictions
         else:
             F_hat = model_from_document(doc).predict(ds.X)
@@ -204,6 +272,10 @@ class Registry:
         self.storage.update_model_document(model_id, doc)
         self.storage.set_model_extra(model_id, {"threshold_curve": curve})
         return self.get(model_id) | {"curve": curve}
+
+
+def history_spec_of(doc: dict) -> HistorySpec | None:
+    return HistorySpec.from_document(doc["history"]) if doc.get("history") else None
 
 
 def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, T_max_to: float, step: float,
@@ -253,7 +325,6 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
 def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: int | None = None) -> dict:
     """A run's ``y`` against ``x`` on heating and cooling branches (by dT/dt), the gap between the
     branches at equal ``y``, and with a model its mean error on each branch."""
-    from .estimation.document import model_from_document
     from .estimation.hysteresis import branch_gap, branches
 
     storage.get_run(run_id)                                   # RunNotFound -> 404
@@ -273,13 +344,11 @@ def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: 
         doc = storage.get_model(model_id)["document"]
         if doc["target"] != y:
             raise ParamError("model_id", f"model {model_id} predicts {doc['target']}, not {y}")
-        cols = {c: arrays[c] for c in doc["inputs"]}
-        A = np.column_stack([cols[c] for c in doc["inputs"]])
-        good = np.all(np.isfinite(A), axis=1) & np.isfinite(Y)
-        pred = np.full(len(Y), np.nan)
-        pred[good] = model_from_document(doc).predict(A[good])
+        pred = Evaluator(doc).series(arrays)
+        good = np.isfinite(pred) & np.isfinite(Y)
         err = pred - Y
-        out["model"] = {"id": model_id, "inputs": doc["inputs"], "predicted": pred[pick].tolist(),
+        out["model"] = {"id": model_id, "inputs": doc["inputs"], "family": doc.get("family") or "poly",
+                        "predicted": [None if v != v else v for v in pred[pick].tolist()],
                         "mean_error_heating": float(np.nanmean(err[good & (br > 0)])) if (good & (br > 0)).any() else None,
                         "mean_error_cooling": float(np.nanmean(err[good & (br < 0)])) if (good & (br < 0)).any() else None,
                         "mae": float(np.nanmean(np.abs(err[good])))}
@@ -287,30 +356,42 @@ def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: 
 
 
 def surface_view(storage: Storage, model_id: int, *, n: int = 40) -> dict:
-    """A model's predictions on an n x n grid of its first two inputs (the others at their training
+    """A model's predictions on an n x n grid of its first two features (the others at their training
     centre, ±2 scales around it), and which regime applies at each point."""
-    from .estimation.document import model_from_document
+    from .estimation.document import feature_names
 
     n = max(5, min(n, 120))
     doc = storage.get_model(model_id)["document"]
     model = model_from_document(doc)
-    names = doc["inputs"]
-    c, s = model.scaling.center, model.scaling.scale
+    names = feature_names(doc)
+    stats = doc["training"].get("features") or {}
+    if hasattr(model, "regimes"):
+        c, s = model.scaling.center, model.scaling.scale
+        regimes = model.regimes
+    else:
+        c, s = np.asarray(stats.get("center", np.zeros(len(names)))), np.asarray(stats.get("scale", np.ones(len(names))))
+        regimes = []
     axes = [np.linspace(c[i] - 2 * s[i], c[i] + 2 * s[i], n) for i in range(min(2, len(names)))]
+
+    def regime_of(X):
+        out = np.zeros(X.shape[0], dtype=int)
+        for k, r in reversed(list(enumerate(regimes))):
+            out[r.holds(X, names)] = k
+        return out
+
+    regime_names = [r.name for r in regimes] or ["all"]
     if len(names) == 1:
         X = axes[0][:, None]
-        regime = np.zeros(n, dtype=int)
-        for k, r in reversed(list(enumerate(model.regimes))):
-            regime[r.holds(X, names)] = k
-        return {"inputs": names, "x": axes[0].tolist(), "z": model.predict(X).tolist(), "regime": regime.tolist(),
-                "regimes": [r.name for r in model.regimes]}
+        return {"inputs": names, "x": axes[0].tolist(), "z": _json_floats(model.predict(X)), "regime": regime_of(X).tolist(),
+                "regimes": regime_names}
     gx, gy = np.meshgrid(axes[0], axes[1])
     X = np.tile(c, (gx.size, 1))
     X[:, 0], X[:, 1] = gx.ravel(), gy.ravel()
     z = model.predict(X).reshape(gx.shape)
-    regime = np.zeros(gx.size, dtype=int)
-    for k, r in reversed(list(enumerate(model.regimes))):
-        regime[r.holds(X, names)] = k
-    return {"inputs": names, "x": axes[0].tolist(), "y": axes[1].tolist(), "z": z.tolist(),
-            "regime": regime.reshape(gx.shape).tolist(), "regimes": [r.name for r in model.regimes],
+    return {"inputs": names, "x": axes[0].tolist(), "y": axes[1].tolist(), "z": [_json_floats(row) for row in z],
+            "regime": regime_of(X).reshape(gx.shape).tolist(), "regimes": regime_names,
             "fixed": {names[i]: float(c[i]) for i in range(2, len(names))}}
+
+
+def _json_floats(a) -> list:
+    return [None if v != v else v for v in np.asarray(a, dtype=float).tolist()]

@@ -23,7 +23,7 @@ from .control.plans import BabblingParams, Command
 from .estimation.poly import fit_poly
 from .estimation.threshold import sweep as threshold_sweep
 from .estimation.validation import cross_validate
-from .estimation.document import FastPredictor
+from .estimation.evaluator import Evaluator
 from .estimation.threshold import ContactClassifier, release_delays_s
 from .models import Registry, load_dataset, operating_limit
 from .rig.sim import SimParams
@@ -319,7 +319,7 @@ def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed:
     import plotly.graph_objects as go
 
     doc = storage.get_model(model_id)["document"]
-    predictor = FastPredictor(doc)
+    predictor = Evaluator(doc)
     rig = new_sim_rig(seed, params=sim_params)
     pushes = [(60.0 + 15.0 * k, 0.06 + 0.06 * (k % 5)) for k in range(10)]
 

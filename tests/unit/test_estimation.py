@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from smasense.estimation.document import FastPredictor, model_from_document
-from smasense.estimation.export import model_document, to_c, to_python
+from smasense.estimation.document import model_document, model_from_document
+from smasense.estimation.evaluator import Evaluator
+from smasense.estimation.export import to_c, to_python
 from smasense.estimation.poly import FitError, PAPER_COLD, features, fit_poly, monomial_exponents, n_terms
 from smasense.estimation.threshold import ContactClassifier, best, confusion, release_delays_s, scores, sweep
 from smasense.estimation.validation import cross_validate, kfold_indices, normalised_error
@@ -172,7 +173,7 @@ def test_exports_predict_the_same_numbers(tmp_path):
     pts = np.vstack([pts, X[:50], [[99.999, 1.75, 10.0], [100.0, 1.75, 10.0], [50.0, 1.7, 3.0]]])
     server = m.predict(pts)
     np.testing.assert_allclose(model_from_document(doc).predict(pts), server, rtol=1e-12, atol=1e-12)
-    fast = FastPredictor(doc)
+    fast = Evaluator(doc)
     np.testing.assert_allclose([fast(dict(T=a, R=b, theta=c)) for a, b, c in pts], server, rtol=1e-10, atol=1e-12)
     py = _load_py(to_python(doc), tmp_path)
     np.testing.assert_allclose([py.predict(T=a, R=b, theta=c) for a, b, c in pts], server, rtol=1e-10, atol=1e-12)
@@ -183,7 +184,7 @@ def test_exports_predict_the_same_numbers(tmp_path):
         ' while (scanf("%lf %lf %lf", &x[0], &x[1], &x[2]) == 3) printf("%.17g %d\\n", smasense_predict(x), smasense_classify(smasense_predict(x)));\n'
         ' return 0; }\n')
     exe = tmp_path / "main"
-    subprocess.run([gcc, "-std=c99", "-O2", "-Wall", "-Werror", "-o", str(exe), str(tmp_path / "main.c")], check=True)
+    subprocess.run([gcc, "-std=c99", "-O2", "-Wall", "-Werror", "-o", str(exe), str(tmp_path / "main.c"), "-lm"], check=True)
     out = subprocess.run([str(exe)], input="\n".join(" ".join(repr(float(v)) for v in p) for p in pts), capture_output=True,
                          text=True, check=True).stdout.split("\n")
     c_pred = np.array([float(line.split()[0]) for line in out if line])

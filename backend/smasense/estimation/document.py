@@ -1,51 +1,89 @@
-"""Read a ``smasense-model/1`` document back into a PolyModel (for the live loop and for tests)."""
+"""The model file ``smasense-model/1`` (DESIGN.md): building a document from a fitted model of any
+family, and reading it back into that model. Evaluation is ``evaluator.py``; exports ``export.py``.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .export import FORMAT
+from .history import HistorySpec
+from .learned import GBMModel, MLPModel
 from .poly import PolyModel, Regime, Scaling
 
+FORMAT = "smasense-model/1"
+UNITS = {"T": "degC", "R": "ohm", "theta": "deg", "F_ext": "N", "F_sma": "N", "V": "V", "i": "A"}
 
-def model_from_document(doc: dict) -> PolyModel:
+
+def target_unit(target: str) -> str:
+    return UNITS.get(target, "")
+
+
+FAMILIES = ("poly", "history", "gbm", "mlp")
+
+
+def family_of(doc: dict) -> str:
+    return doc.get("family") or "poly"
+
+
+def feature_names(doc: dict) -> list[str]:
+    """What the family's core reads: the inputs, then the history features (if any)."""
+    return list(doc.get("features") or doc["inputs"])
+
+
+def history_spec(doc: dict) -> HistorySpec | None:
+    return HistorySpec.from_document(doc["history"]) if doc.get("history") else None
+
+
+# --- documents <-> models ----------------------------------------------------------------------------
+def model_part(model) -> dict:
+    """The family-specific part of a document for a fitted model."""
+    if isinstance(model, PolyModel):
+        return {"degree": model.degree,
+                "scaling": {n: {"center": float(c), "scale": float(s)}
+                            for n, c, s in zip(model.inputs, model.scaling.center, model.scaling.scale)},
+                "regimes": [{"name": r.name, "when": r.when, "exponents": r.exponents.tolist(),
+                             "weights": [float(w) for w in r.weights]} for r in model.regimes]}
+    if isinstance(model, GBMModel):
+        return {"gbm": {"baseline": model.baseline, "trees": model.trees}, "regimes": []}
+    if isinstance(model, MLPModel):
+        return {"mlp": {"activation": "tanh", "y_center": model.y_center, "y_scale": model.y_scale,
+                        "center": model.scaling.center.tolist(), "scale": model.scaling.scale.tolist(),
+                        "layers": [{"W": W.tolist(), "b": b.tolist()} for W, b in model.layers]}, "regimes": []}
+    raise TypeError(f"not a model: {type(model).__name__}")
+
+
+def model_from_document(doc: dict):
+    """The array model of a document's core (over :func:`feature_names`)."""
     if doc.get("format") != FORMAT:
         raise ValueError(f"not a {FORMAT} document")
-    inputs = list(doc["inputs"])
-    scaling = Scaling(np.array([doc["scaling"].get(n, {"center": 0.0})["center"] for n in inputs], dtype=float),
-                      np.array([doc["scaling"].get(n, {"scale": 1.0})["scale"] for n in inputs], dtype=float))
-    regimes = [Regime(r["name"], r["when"], np.array(r["exponents"], dtype=int), np.array(r["weights"], dtype=float))
-               for r in doc["regimes"]]
-    return PolyModel(inputs, int(doc.get("degree") or 0), scaling, regimes)
+    names = feature_names(doc)
+    fam = family_of(doc)
+    if fam in ("poly", "history"):
+        scaling = Scaling(np.array([doc["scaling"].get(n, {"center": 0.0})["center"] for n in names], dtype=float),
+                          np.array([doc["scaling"].get(n, {"scale": 1.0})["scale"] for n in names], dtype=float))
+        regimes = [Regime(r["name"], r["when"], np.array(r["exponents"], dtype=int), np.array(r["weights"], dtype=float))
+                   for r in doc["regimes"]]
+        return PolyModel(names, int(doc.get("degree") or 0), scaling, regimes)
+    if fam == "gbm":
+        return GBMModel(float(doc["gbm"]["baseline"]), doc["gbm"]["trees"])
+    if fam == "mlp":
+        m = doc["mlp"]
+        return MLPModel(Scaling(np.array(m["center"]), np.array(m["scale"])),
+                        [(np.array(layer["W"], dtype=float), np.array(layer["b"], dtype=float)) for layer in m["layers"]],
+                        float(m["y_center"]), float(m["y_scale"]))
+    raise ValueError(f"unknown model family {fam!r}")
 
 
-class FastPredictor:
-    """Scalar evaluation of a model document for the control loop: plain floats, no numpy per tick."""
 
-    def __init__(self, doc: dict) -> None:
-        self.inputs = list(doc["inputs"])
-        self.center = [doc["scaling"].get(n, {"center": 0.0})["center"] for n in self.inputs]
-        self.scale = [doc["scaling"].get(n, {"scale": 1.0})["scale"] for n in self.inputs]
-        self.regimes = []
-        for r in doc["regimes"]:
-            bounds = [(self.inputs.index(k), b.get("lt"), b.get("gt")) for k, b in (r["when"] or {}).items()]
-            terms = [(w, [(i, k) for i, k in enumerate(e) if k]) for e, w in zip(r["exponents"], r["weights"])]
-            self.regimes.append((bounds, terms))
-
-    def __call__(self, values: dict) -> float | None:
-        x = []
-        for name in self.inputs:
-            v = values.get(name)
-            if v is None:
-                return None
-            x.append(v)
-        z = [(v - c) / s for v, c, s in zip(x, self.center, self.scale)]
-        for bounds, terms in self.regimes:
-            if all((lt is None or x[i] < lt) and (gt is None or x[i] > gt) for i, lt, gt in bounds):
-                total = 0.0
-                for w, factors in terms:
-                    for i, k in factors:
-                        w *= z[i] ** k
-                    total += w
-                return total
-        return None
+def model_document(model, *, id: int | None, kind: str, target: str, classifier: dict | None, training: dict,
+                   validation: dict, family: str = "poly", inputs: list[str] | None = None,
+                   history: HistorySpec | None = None) -> dict:
+    """A document for ``model`` (fitted over ``inputs`` and then ``history``'s features)."""
+    if family not in FAMILIES:
+        raise ValueError(f"unknown model family {family!r}")
+    inputs = list(inputs if inputs is not None else model.inputs)
+    features = inputs + (history.names if history else [])
+    return {"format": FORMAT, "id": id, "kind": kind, "family": family, "target": target, "inputs": inputs,
+            **({"features": features, "history": history.document()} if history else {}),
+            "units": {k: UNITS.get(k, "") for k in [*inputs, target]},
+            **model_part(model), "classifier": classifier, "training": training, "validation": validation}

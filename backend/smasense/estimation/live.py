@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..columns import Sample
-from .document import FastPredictor
+from .evaluator import Evaluator
 from .threshold import ContactClassifier
 
 
@@ -13,8 +13,8 @@ class LiveEstimator:
     def __init__(self, no_contact: dict | None = None, contact_force: dict | None = None) -> None:
         self.no_contact = no_contact
         self.contact_force = contact_force
-        self._g = FastPredictor(no_contact) if no_contact else None
-        self._f = FastPredictor(contact_force) if contact_force else None
+        self._g = Evaluator(no_contact) if no_contact else None
+        self._f = Evaluator(contact_force) if contact_force else None
         cls = (contact_force or {}).get("classifier") or {}
         thresholds = cls.get("thresholds_N") or []
         self._classifier = None
@@ -33,6 +33,8 @@ class LiveEstimator:
             return None
         return {"no_contact_model_id": (self.no_contact or {}).get("id"),
                 "contact_force_model_id": (self.contact_force or {}).get("id"),
+                "families": {k: (d.get("family") or "poly") for k, d in (("no_contact", self.no_contact),
+                                                                         ("contact_force", self.contact_force)) if d},
                 "thresholds_N": ((self.contact_force or {}).get("classifier") or {}).get("thresholds_N")}
 
     def apply(self, sample: Sample) -> None:

@@ -140,8 +140,12 @@ def regime_bounds(inputs: list[str], cold: dict | None = None) -> dict | None:
 
 
 def fit_poly(X: np.ndarray, y: np.ndarray, inputs: list[str], degree: int, *,
-             cold: dict | None = None, min_regime_samples: int | None = None) -> PolyModel:
+             cold: dict | None = None, min_regime_samples: int | None = None,
+             linear_in: list[str] | tuple = ()) -> PolyModel:
     """Least-squares polynomial of total degree <= ``degree``; with ``cold`` bounds, two regimes.
+
+    Inputs named in ``linear_in`` appear with exponent at most 1 (the history family's play features,
+    which saturate at +-1, where their squares would be the constant term).
 
     The cold regime is fitted on the samples where every bound holds, the fallback (``when: null``)
     on the others. Raises FitError on too little data, rank deficiency or non-finite input.
@@ -153,6 +157,9 @@ def fit_poly(X: np.ndarray, y: np.ndarray, inputs: list[str], degree: int, *,
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(y))):
         raise FitError("inputs and target must be finite (drop missing samples first)")
     exps = monomial_exponents(X.shape[1], degree)
+    capped = [i for i, name in enumerate(inputs) if name in linear_in]
+    if capped:
+        exps = exps[np.all(exps[:, capped] <= 1, axis=1)]
     scaling = Scaling.fit(X)
     Z = scaling.apply(X)
     if cold is None:

@@ -280,7 +280,8 @@ class Storage:
         doc["id"] = row.id
         out = {"id": row.id, "kind": row.kind, "created_at": row.created_at.isoformat() + "Z", "active": row.active,
                "inputs": doc["inputs"], "target": doc["target"], "degree": doc.get("degree"),
-               "regimes": [r["name"] for r in doc["regimes"]], "training": doc["training"],
+               "family": doc.get("family") or "poly",
+               "regimes": [r["name"] for r in doc.get("regimes") or []], "training": doc["training"],
                "validation": {k: v for k, v in doc["validation"].items() if full or k != "per_fold"},
                "classifier": doc.get("classifier")}
         if full:

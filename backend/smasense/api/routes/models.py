@@ -12,6 +12,13 @@ from ..deps import Id, SessionDep, StorageDep, Writer
 router = APIRouter(tags=["models"])
 
 
+class HistoryOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    driver: Literal["T", "R"] | None = Field(None, description="the input driving the play operators; default T, else R")
+    radii: list[Annotated[float, Field(gt=0.0, le=1000.0)]] | None = Field(
+        None, min_length=1, max_length=8, description="play radii in the driver's unit (degC or ohm)")
+
+
 class ModelCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     kind: Literal["no_contact", "contact_force"]
@@ -25,6 +32,11 @@ class ModelCreate(BaseModel):
     cold: dict[str, dict[str, float]] | None = Field(None, description="cold-regime bounds; default T < 100, R > 1.7")
     target: Literal["F_sma", "F_ext", "theta"] | None = Field(None, description="default: F_sma (no_contact), F_ext "
                                                                "(contact_force); theta makes a no_contact pose model")
+    family: Literal["poly", "history", "gbm", "mlp"] = Field(
+        "poly", description="poly: the paper's polynomial; history: polynomial over the inputs and play-operator "
+        "features; gbm: gradient-boosted trees and mlp: a small neural network, both on those same features")
+    history: HistoryOptions | None = Field(None, description="the play operators (history, gbm, mlp); default: "
+                                           "driven by T (else R) with radii 2.5 and 7.5 degC (0.01 and 0.03 ohm)")
 
 
 class ThresholdRequest(BaseModel):
@@ -48,7 +60,8 @@ def _registry(request: Request) -> Registry:
 def fit(body: ModelCreate, request: Request) -> dict:
     return _registry(request).fit(kind=body.kind, run_ids=body.run_ids, inputs=body.inputs, degree=body.degree,
                                   folds=body.folds, shuffle=body.shuffle, T_max=body.T_max, regimes=body.regimes,
-                                  cold=body.cold, target=body.target)
+                                  cold=body.cold, target=body.target, family=body.family,
+                                  history=body.history.model_dump(exclude_none=True) if body.history else None)
 
 
 @router.get("/api/models")
