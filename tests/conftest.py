@@ -83,7 +83,7 @@ class ServerProcess:
         self.proc = None
 
     def client(self, **kw) -> httpx.Client:
-        return httpx.Client(base_url=self.url, timeout=20, **kw)
+        return httpx.Client(base_url=self.url, **{"timeout": 20, **kw})
 
 
 @pytest.fixture

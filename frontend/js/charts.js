@@ -50,7 +50,7 @@ export function addRows(rows, gap = false) {
     state.t.splice(0, excess);
     for (const k of Object.keys(state.series)) state.series[k].splice(0, excess);
   }
-  state.dirty = true;
+  if (!state.history && !state.review) state.dirty = true;   // those views change when their data is fetched
 }
 
 /** Min and max of each series per pixel-wide bucket, in time order: at most 2 points a pixel, peaks kept. */
@@ -120,32 +120,49 @@ function source() {
     markers: h ? [] : state.annotations };
 }
 
+let drawing = false;
+
+/**
+ * Redraw every chart from the current source, one chart per task (each yields to the browser
+ * before the next), so no single task holds the page for all five charts; each task's duration
+ * is kept in state.frameMs (bench/dashboard_bench.py reads them).
+ */
 export function redraw() {
-  if (!state.dirty) return;
+  if (!state.dirty || drawing) return;
   const src = source();
   if (!src) return;
   state.dirty = false;
-  const started = performance.now();
-  try { draw(src); } finally {
-    state.frameMs.push(performance.now() - started);        // bench/dashboard_bench.py reads these
-    if (state.frameMs.length > 2000) state.frameMs.shift();
-  }
+  drawing = true;
+  let i0 = 0;
+  while (i0 < src.t.length && src.t[i0] < src.x0) i0++;
+  const ids = Object.keys(CHARTS);
+  let k = 0;
+  state.drawn = 0;
+  const step = () => {
+    const started = performance.now();
+    try {
+      drawChart(ids[k], src, i0);
+    } catch (e) {
+      drawing = false;
+      throw e;
+    } finally {
+      state.frameMs.push(performance.now() - started);
+      if (state.frameMs.length > 2000) state.frameMs.shift();
+    }
+    k += 1;
+    if (k < ids.length) setTimeout(step, 0); else drawing = false;
+  };
+  step();
 }
 
-function draw(src) {
-  const { t, x0, x1 } = src;
-  let i0 = 0;
-  while (i0 < t.length && t[i0] < x0) i0++;
-  state.drawn = 0;
-  for (const [id, c] of Object.entries(CHARTS)) {
-    const px = plotWidth(id);
-    const d = minmaxBuckets(t, c.series.map((s) => src.series[s]), i0, px);
-    const o = src.overlay ? minmaxBuckets(src.overlay.t, c.series.map((s) => src.overlay.series[s]), 0, px) : null;
-    state.drawn = Math.max(state.drawn, d.x.length + (o ? o.x.length : 0));
-    Plotly.update(id, { x: [...c.series.map(() => d.x), ...c.series.map(() => (o ? o.x : []))],
-      y: [...d.ys, ...(o ? o.ys : c.series.map(() => []))] },
-      { "xaxis.range": [x0, x1], shapes: shapes(id, x0, x1, src.markers) });
-  }
+function drawChart(id, src, i0) {
+  const c = CHARTS[id], px = plotWidth(id);
+  const d = minmaxBuckets(src.t, c.series.map((s) => src.series[s]), i0, px);
+  const o = src.overlay ? minmaxBuckets(src.overlay.t, c.series.map((s) => src.overlay.series[s]), 0, px) : null;
+  state.drawn = Math.max(state.drawn, d.x.length + (o ? o.x.length : 0));
+  Plotly.update(id, { x: [...c.series.map(() => d.x), ...c.series.map(() => (o ? o.x : []))],
+    y: [...d.ys, ...(o ? o.ys : c.series.map(() => []))] },
+    { "xaxis.range": [src.x0, src.x1], shapes: shapes(id, src.x0, src.x1, src.markers) });
 }
 
 /** A window longer than the live buffer: the server's decimated history, refetched as time goes on. */

@@ -153,3 +153,49 @@ def test_operating_limit_sweep(start_server, recordings):
         assert "rule" in out
         bad = c.post("/api/analysis/operating-limit", json={"run_ids": ids, "step": 0})
         assert bad.status_code == 422
+
+
+def test_every_family_fits_calibrates_exports_and_runs_live(start_server, recordings):
+    srv = start_server(args=["--sim-speed", "10", "--seed", "8"])
+    with srv.client(timeout=120) as c:
+        train = [upload(c, recordings[k]).json()["id"] for k in ("plate20", "push1")]
+        for family in ("poly", "history", "gbm", "mlp"):
+            r = c.post("/api/models", json={"kind": "contact_force", "run_ids": train, "inputs": ["R", "theta"],
+                                            "family": family, "degree": 3})
+            assert r.status_code == 201, (family, r.text)
+            m = r.json()
+            assert m["family"] == family and len(m["validation"]["per_fold"]) == 3
+            doc = c.get(f"/api/models/{m['id']}/download?format=json").json()
+            assert doc["family"] == family and doc["inputs"] == ["R", "theta"]
+            if family != "poly":
+                assert doc["history"]["driver"] == "R" and doc["features"][2:] == doc["history"]["names"]
+            th = c.post(f"/api/models/{m['id']}/threshold", json={"objective": "f1"})
+            assert th.status_code == 200, (family, th.text)
+            assert th.json()["classifier"]["calibrated_on"]["out_of_fold"] is True
+            py = c.get(f"/api/models/{m['id']}/download?format=py").text
+            assert "class Estimator" in py and ("def predict(" in py) == (family == "poly")
+            assert "smasense_step" in c.get(f"/api/models/{m['id']}/download?format=c").text
+            assert c.get(f"/api/models/{m['id']}/surface").status_code == 200
+            hy = c.get(f"/api/runs/{train[0]}/hysteresis", params={"x": "T", "y": "F_ext", "model_id": m["id"]}).json()
+            assert hy["model"]["family"] == family and hy["model"]["mae"] < 0.2
+            assert c.post(f"/api/models/{m['id']}/activate").json()["active"] is True
+            assert c.get("/api/rig").json()["estimator"]["families"]["contact_force"] == family
+            deadline = time.monotonic() + 30
+            while (c.get("/api/rig").json()["last_sample"] or {}).get("F_hat") is None:   # the live loop fills it
+                assert time.monotonic() < deadline, family
+                time.sleep(0.1)
+
+
+@pytest.mark.parametrize("body,field", [
+    ({"family": "poly", "history": {"radii": [3]}}, "history"),
+    ({"family": "history", "inputs": ["theta"]}, "history.driver"),
+    ({"family": "history", "inputs": ["R", "theta"], "history": {"driver": "T"}}, "history.driver"),
+    ({"family": "gbm", "regimes": "split"}, "regimes"),
+    ({"family": "history", "history": {"radii": [2, 2]}}, "history.radii"),
+])
+def test_bad_family_requests_get_the_reason(server, recordings, body, field):
+    with server.client() as c:
+        rid = upload(c, recordings["push1"]).json()["id"]
+        r = c.post("/api/models", json={"kind": "contact_force", "run_ids": [rid], **body})
+        assert r.status_code == 422, r.text
+        assert r.json().get("field") == field, r.json()
