@@ -157,13 +157,9 @@ def ezloophw_files() -> list[Path]:
     return files
 
 
-# which coil each recording drives, and the thermocouple it heats (../shared/data/ezloophw/README.md)
-EZ_COILS = {"limb0_rev": "MCPtemp_0", "limb0_fwd": "MCPtemp_1", "limb1_fwd": "MCPtemp_2", "limb1_rev": "MCPtemp_3"}
-EZ_TAGS = {"limb0": [101, 102, 103, 104, 105], "limb1": [105, 106, 107, 108, 109]}
-
-
-def ez_mapping(actuator: str) -> dict:
-    return {"actuator": actuator, "temperature": EZ_COILS[actuator], "tags": EZ_TAGS[actuator[:5]]}
+from smasense.ezloophw import COIL_THERMOCOUPLES as EZ_COILS  # noqa: E402,F401  (the group's rig wiring)
+from smasense.ezloophw import LIMB_TAGS as EZ_TAGS  # noqa: E402,F401
+from smasense.ezloophw import group_rig_mapping as ez_mapping  # noqa: E402,F401
 
 
 def _pg_bin(name: str) -> str | None:

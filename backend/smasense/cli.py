@@ -127,7 +127,8 @@ def _reproduce(args: argparse.Namespace) -> int:
         if not args.quiet:
             tqdm.write(f"[{time.monotonic() - t0:6.1f} s] {msg}", file=sys.stderr)
 
-    path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, progress=progress)
+    path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, progress=progress,
+                     real_data=Path(args.real_data) if args.real_data else None)
     print(f"wrote {path} (tables .md/.csv, figures .html) - numbers from the simulated rig")
     return 0
 
@@ -264,6 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", required=True, help="output directory")
     rep.add_argument("--quick", action="store_true", help="5-minute campaign runs and a 50 ms physics step")
     rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--real-data", default=None,
+                     help="the group's ezloophw recordings for the families comparison (default ../shared/data/ezloophw "
+                          "beside the checkout, when it is there)")
     rep.add_argument("--quiet", action="store_true")
     rep.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     rep.set_defaults(func=_reproduce)

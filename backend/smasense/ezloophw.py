@@ -27,6 +27,19 @@ from .columns import COLUMNS, UNITS
 from .datasets import DatasetError
 from .geometry import link_angle_deg
 
+# the group's two-limb rig (../shared/data/ezloophw/README.md): the thermocouple each coil heats, the
+# tags along each limb, and which coil each recording moves (the files that have motion)
+COIL_THERMOCOUPLES = {"limb0_rev": "MCPtemp_0", "limb0_fwd": "MCPtemp_1", "limb1_fwd": "MCPtemp_2",
+                      "limb1_rev": "MCPtemp_3"}
+LIMB_TAGS = {"limb0": [101, 102, 103, 104, 105], "limb1": [105, 106, 107, 108, 109]}
+RECORDINGS = {"2023-4-5_103045": "limb0_rev", "2023-4-5_103831": "limb0_fwd", "2023-4-5_105056": "limb1_fwd"}
+
+
+def group_rig_mapping(actuator: str) -> dict:
+    """The import mapping of one coil of the group's rig."""
+    return {"actuator": actuator, "temperature": COIL_THERMOCOUPLES[actuator], "tags": LIMB_TAGS[actuator[:5]]}
+
+
 MAGIC = "ezloophw-py logger started on:"
 TIMESTAMP = "Timestamp (millisec since midnight today)"
 

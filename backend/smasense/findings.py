@@ -186,3 +186,36 @@ def recall_gap(rows: list[dict], T_max: float) -> Finding:
         reproduced=bool(checks) and all(checks),
         note="the simulated plate forces are small (about 0.035 x the coil's excess force, SIMULATOR.md 3), "
              "so below 90 degC few samples exceed 0.04 N and none 0.08 N")
+
+
+def memory_helps(results: list[dict]) -> Finding:
+    """The paper's open question: is the inconclusive result the estimator's or the physics'?
+
+    ``results``: :func:`smasense.models.compare_families` outputs, each with its ``data`` label."""
+    def mae(r, family):
+        return next((f["mae"] for f in r["families"] if f["family"] == family and "mae" in f), None)
+
+    real = [r for r in results if r["data"].startswith("real")]
+    memory = ("history", "gbm", "mlp")
+    gains = {r["data"]: round(mae(r, "poly") / min(m for f in memory if (m := mae(r, f)) is not None), 2) for r in real}
+    campaign = {",".join(r["inputs"]): {f: mae(r, f) for f in ("poly", *memory)} for r in results
+                if r["data"] == "simulated campaign" and r["target"] == "F_ext"}
+    resistance = None
+    if "T,theta" in campaign and "R,T,theta" in campaign:
+        best_T = min(v for v in campaign["T,theta"].values() if v is not None)
+        best_RT = min(v for v in campaign["R,T,theta"].values() if v is not None)
+        resistance = {"best_T_theta_N": round(best_T, 5), "best_R_T_theta_N": round(best_RT, 5),
+                      "R_helps": bool(best_RT < 0.9 * best_T)}
+    return Finding(
+        claim="Estimators that see the past (play-operator features) answer the paper's open question: the "
+              "memoryless estimator, not the physics, is what fails on the hysteresis",
+        paper="open: 'It is uncertain if this inconclusive result arises from our simplistic choice of estimator, "
+              "or from the underlying physics.'",
+        simulated={"real_theta_from_T_gain_over_poly": gains, "campaign_F_ext_mae_N": campaign,
+                   "resistance_once_memory_is_there": resistance},
+        rule="on every real recording, the best memory family's contiguous-CV MAE of theta from T is at most half "
+             "the polynomial's",
+        reproduced=bool(gains) and all(g >= 2.0 for g in gains.values()),
+        note="an answer rather than a reproduction: the paper did not try estimators with memory; "
+             "the real recordings have no resistance, so whether R helps once memory is there is judged on the "
+             "simulated campaign only" if gains else "the real recordings were not available")

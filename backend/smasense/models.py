@@ -58,6 +58,16 @@ class Dataset:
     hash: str
     n_dropped: int
     names: list[str] | None = None
+    branch: np.ndarray | None = None   # +1 heating, -1 cooling, 0 neither (dT/dt over 2 s; for evaluation only)
+
+    def strided(self, max_samples: int) -> "Dataset":
+        """Every k-th row so at most ``max_samples`` remain (features were computed at the full rate)."""
+        k = max(1, -(-len(self.y) // max_samples))
+        if k == 1:
+            return self
+        pick = slice(None, None, k)
+        return Dataset(self.X[pick], self.y[pick], self.t[pick], self.run[pick], self.hash, self.n_dropped, self.names,
+                       None if self.branch is None else self.branch[pick])
 
 
 def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target: str,
@@ -69,7 +79,9 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
     if not run_ids:
         raise ParamError("run_ids", "give at least one run id")
     cols = list(dict.fromkeys([*inputs, target, "T"] if T_max is not None else [*inputs, target]))
-    blocks, runs, ts, dropped = [], [], [], 0
+    from .estimation.hysteresis import branches
+
+    blocks, runs, ts, brs, dropped = [], [], [], [], 0
     for rid in run_ids:
         run = storage.get_run(rid)                      # RunNotFound -> 404
         arrays = storage.sample_arrays(rid)
@@ -86,6 +98,7 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
         if T_max is not None:
             ok &= a[:, cols.index("T")] <= T_max
         dropped += int((~ok).sum())
+        brs.append(branches(t, arrays["T"])[ok])
         blocks.append(a[ok])
         ts.append(t[ok])
         runs.append(np.full(int(ok.sum()), rid))
@@ -95,7 +108,7 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
     y = A[:, cols.index(target)]
     digest = hashlib.sha256(np.ascontiguousarray(A[:, [cols.index(c) for c in [*inputs, target]]]).tobytes()).hexdigest()
     return Dataset(X, y, np.concatenate(ts), np.concatenate(runs), digest[:16], dropped,
-                   list(inputs) + (history.names if history else []))
+                   list(inputs) + (history.names if history else []), np.concatenate(brs))
 
 
 def check_request(inputs: list[str], degree: int, folds: int, family: str = "poly") -> None:
@@ -272,6 +285,50 @@ class Registry:
         self.storage.update_model_document(model_id, doc)
         self.storage.set_model_extra(model_id, {"threshold_curve": curve})
         return self.get(model_id) | {"curve": curve}
+
+
+def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs: list[str], target: str | None = None,
+                     degree: int = 3, folds: int = 3, shuffle: bool = False, families=FAMILIES,
+                     history: dict | None = None, max_samples: int = 24000, preview_points: int = 3000) -> dict:
+    """Every family on one dataset with the same folds: errors per fold and per hysteresis branch,
+    fit time, and out-of-fold predictions over time (strided) for the page. Nothing is stored."""
+    import time as _time
+
+    check_request(inputs, degree, folds)
+    target = target or TARGETS[kind]
+    if target in inputs:
+        raise ParamError("inputs", f"{target} is the target; it cannot also be an input")
+    out, preview = [], None
+    for family in families:
+        check_request(inputs, degree, folds, family)
+        spec = history_spec(family, inputs, history)
+        ds = load_dataset(storage, run_ids, inputs, target, None, spec).strided(max_samples)
+        t0 = _time.perf_counter()
+        try:
+            _, cv = fit_and_validate(ds, inputs, degree, cold=None, folds=folds, shuffle=shuffle, family=family)
+        except ParamError as exc:
+            out.append({"family": family, "error": str(exc), "field": exc.field})
+            continue
+        e = cv.predictions - ds.y
+        row = {"family": family, "features": ds.names, "n_samples": int(len(ds.y)), "mae": cv.mae_N,
+               "per_fold": [f["mae_N"] for f in cv.per_fold], "fit_and_cv_s": _time.perf_counter() - t0}
+        for name, b in (("heating", 1), ("cooling", -1)):
+            m = ds.branch == b
+            row[f"mae_{name}"] = float(np.mean(np.abs(e[m]))) if m.any() else None
+            row[f"bias_{name}"] = float(np.mean(e[m])) if m.any() else None
+        out.append(row)
+        stride = max(1, len(ds.y) // preview_points)
+        if preview is None:
+            preview = {"t": ds.t[::stride].round(4).tolist(), "run_id": ds.run[::stride].tolist(),
+                       "branch": ds.branch[::stride].tolist(), "measured": ds.y[::stride].round(6).tolist(), "predicted": {}}
+        preview["predicted"][family] = cv.predictions[::stride].round(6).tolist()
+    ok = [r for r in out if "mae" in r]
+    best_row = min(ok, key=lambda r: r["mae"]) if ok else None
+    poly = next((r for r in ok if r["family"] == "poly"), None)
+    return {"kind": kind, "target": target, "inputs": inputs, "degree": degree, "folds": folds, "shuffle": shuffle,
+            "unit": "deg" if target == "theta" else "N", "run_ids": run_ids, "families": out, "preview": preview,
+            "best": best_row["family"] if best_row else None,
+            "gain_over_poly": (poly["mae"] / best_row["mae"]) if poly and best_row and best_row["mae"] > 0 else None}
 
 
 def history_spec_of(doc: dict) -> HistorySpec | None:

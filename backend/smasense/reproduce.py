@@ -25,7 +25,7 @@ from .estimation.threshold import sweep as threshold_sweep
 from .estimation.validation import cross_validate
 from .estimation.evaluator import Evaluator
 from .estimation.threshold import ContactClassifier, release_delays_s
-from .models import Registry, load_dataset, operating_limit
+from .models import Registry, compare_families, load_dataset, operating_limit
 from .rig.sim import SimParams
 from .simulate import PressTestPlan, TrianglePlan, calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
 from .storage import Storage
@@ -121,7 +121,11 @@ def _store(storage: Storage, samples: list[dict], params: dict, kind: str = "bab
     return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb"})["id"]
 
 
-def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, workers: int | None = None) -> Path:
+DEFAULT_REAL_DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "ezloophw"
+
+
+def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, workers: int | None = None,
+              real_data: Path | None = None) -> Path:
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
@@ -266,7 +270,13 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     fig.update_xaxes(title_text="F_thresh (N)")
     rep.figure("fig7b_threshold_sweep", fig, "precision, recall and F1 of the binary contact detector per threshold")
 
-    # 7. live push demo -----------------------------------------------------------------------------
+    # 7. the paper's open question: estimators that see the past --------------------------------------
+    say("estimator families: poly, history, gbm, mlp on the same folds")
+    fam = families_section(storage, rep, train=train, nc_ids=nc_ids, quick=quick,
+                           real_data=real_data or DEFAULT_REAL_DATA)
+    found.append(findings.memory_helps(fam))
+
+    # 8. live push demo -----------------------------------------------------------------------------
     say("live push demo")
     demo_model = reg.fit(kind="contact_force", run_ids=train + press_ids, inputs=["R", "T", "theta"], degree=3,
                          folds=3, shuffle=True, T_max=None, regimes="none")
@@ -282,10 +292,57 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     rep.findings(found)
     (out / "summary.json").write_text(json.dumps({"banner": BANNER, "findings": [f.public() for f in found],
                                                   "knee_C": knee, "table1": t1, "limit_T_max": sweep["limit_T_max"],
-                                                  "table2_paper_thresholds": t2_paper, "push_demo": demo["rows"]},
+                                                  "table2_paper_thresholds": t2_paper, "push_demo": demo["rows"],
+                                                  "families": fam},
                                                  indent=1, default=str))
     storage.close()
     return rep.write()
+
+
+FAMILY_HEADER = ["data", "target", "inputs", "degree m", "samples", "poly", "history", "gbm", "mlp", "best", "best / poly",
+                 "poly bias heating / cooling", "best bias heating / cooling"]
+
+
+def families_section(storage: Storage, rep: "Report", *, train: list[int], nc_ids: list[int], quick: bool,
+                     real_data: Path) -> list[dict]:
+    """Every family on the same rows and contiguous folds, on the three kinds of data of issue 13."""
+    from .datasets import import_dataset
+    from .ezloophw import RECORDINGS, group_rig_mapping
+
+    # the paper's degrees: cubic contact-force models (Table I), m = 2 for the no-contact model g(T, R)
+    cases = [("simulated campaign", "contact_force", "F_ext", inputs, train, 3)
+             for inputs in ((["R", "T", "theta"],) if quick else (["T", "theta"], ["R", "theta"], ["R", "T", "theta"]))]
+    if not quick:
+        cases += [("simulated campaign", "no_contact", "F_sma", inputs, train, 3) for inputs in (["T", "theta"], ["R", "theta"])]
+    cases += [("no-contact set", "no_contact", "F_sma", inputs, nc_ids, 2)
+              for inputs in ((["T", "R"],) if quick else (["T", "R"], ["T"], ["R"]))]
+    files = sorted(real_data.glob("ezloophw_*.csv")) if real_data.is_dir() else []
+    for key, actuator in RECORDINGS.items():
+        f = next((p for p in files if p.name.endswith(key + ".csv")), None)
+        if f is not None:
+            rid = import_dataset(storage, f.read_bytes(), f.name, mapping=group_rig_mapping(actuator))["id"]
+            cases.append((f"real {key} ({actuator})", "no_contact", "theta", ["T"], [rid], 3))
+    results = []
+    for data, kind, target, inputs, runs, degree in cases:
+        r = compare_families(storage, runs, kind=kind, inputs=inputs, target=target, degree=degree, folds=3, shuffle=False,
+                             max_samples=6000 if quick else 24000, preview_points=10)
+        r.pop("preview")
+        r["data"] = data
+        results.append(r)
+    rows = []
+    for r in results:
+        by = {f["family"]: f for f in r["families"]}
+        best = by.get(r["best"]) or {}
+        poly = by.get("poly") or {}
+        bias = lambda f: None if not f or f.get("bias_heating") is None else f"{f['bias_heating']:+.3g} / {f['bias_cooling']:+.3g}"   # noqa: E731
+        rows.append([r["data"], r["target"], ",".join(r["inputs"]), r["degree"], poly.get("n_samples"),
+                     *[by.get(k, {}).get("mae", by.get(k, {}).get("error")) for k in ("poly", "history", "gbm", "mlp")],
+                     r["best"], r["gain_over_poly"], bias(poly), bias(best)])
+    rep.table("families", "Estimator families on the same rows and contiguous 3-fold CV: MAE (N; deg for theta). "
+              "history: the cubic over the inputs and play-operator features; gbm and mlp on those same features"
+              + ("" if files else f" (the real recordings were not found in {real_data}: not compared)"),
+              FAMILY_HEADER, rows)
+    return results
 
 
 def table2_at(storage: Storage, run_ids: list[int], *, T_max: float, thresholds: tuple[float, ...]) -> list[dict]:

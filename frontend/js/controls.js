@@ -6,7 +6,7 @@ import { bodySchema, buildForm, campaignParamsSchema, runParamsSchema, submit } 
 import { fetchView, wireReview } from "./review.js";
 import { state } from "./state.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
-import { refreshModels, showHysteresis, showModel, showSweep } from "./panels/models.js";
+import { refreshModels, showFamilies, showHysteresis, showModel, showSweep } from "./panels/models.js";
 import { refreshRig } from "./panels/rig.js";
 import { addAnnotation, pickedRuns, refreshRuns, wireRunFilters } from "./panels/runs.js";
 import { refreshHistory } from "./charts.js";
@@ -60,6 +60,17 @@ export function wire() {
     if (!m) { msg("fit-msg", ""); return; }
     msg("fit-msg", `model ${m.id}: CV MAE ${(m.validation.mae ?? m.validation.mae_N).toFixed(4)} ${m.validation.unit || "N"} on ${m.training.n_samples} samples`);
     await refreshModels(); showModel(m.id);
+  };
+  $("fam-compare").onclick = async () => {
+    msg("fit-msg", "comparing families (every family fitted on every fold)…");
+    const r = await submit($("fit-form"), (body) => {
+      const keep = ["kind", "inputs", "target", "degree", "folds", "shuffle", "history"];
+      const req = Object.fromEntries(Object.entries(body).filter(([k]) => keep.includes(k)));
+      return api("POST", "/api/analysis/families", { ...req, run_ids: pickedRuns() });
+    });
+    if (!r) { msg("fit-msg", ""); return; }
+    msg("fit-msg", `best: ${r.best}` + (r.gain_over_poly ? `, ${r.gain_over_poly.toFixed(2)}× lower error than poly` : ""));
+    showFamilies(r);
   };
   $("hy-show").onclick = showHysteresis;
   $("ol-run").onclick = async () => {

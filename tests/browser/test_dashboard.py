@@ -249,6 +249,29 @@ def test_an_imported_recording_shows_with_its_real_units(browser, start_server, 
     page.click("#hy-show")
     page.wait_for_function("document.getElementById('chart-hyst').data && "
                            "document.getElementById('chart-hyst').data[0].x.length > 50", timeout=10000)
+    # the families side by side on this recording: theta from T, where the hysteresis is the whole error
+    ready(page)
+    page.select_option('#fit-form [name="kind"]', label="no_contact")
+    page.select_option('#fit-form [name="target"]', label="theta")
+    page.fill('#fit-form [name="inputs"]', "T")
+    page.click("#fam-compare")
+    page.wait_for_function("document.getElementById('chart-fam-folds').data && "
+                           "document.getElementById('chart-fam-folds').data.length === 4", timeout=60000)
+    names = page.evaluate("document.getElementById('chart-fam-pred').data.map((d) => d.name)")
+    assert "measured, heating" in names and "measured, cooling" in names
+    assert {n.split(" ")[0] for n in names if "out of fold" in n} == {"poly", "history", "gbm", "mlp"}
+    assert "best history" in page.text_content("#chart-fam-folds") or "best gbm" in page.text_content("#chart-fam-folds") \
+        or "best mlp" in page.text_content("#chart-fam-folds")
+    screenshot(page, "families", "#models-section")
+    # a learned family fitted from the form and activated live
+    page.select_option('#fit-form [name="family"]', label="gbm")
+    page.click("#fit-model")
+    page.wait_for_function("[...document.querySelectorAll('#models-table tbody tr')].some((tr) => tr.textContent.includes('gbm'))",
+                           timeout=60000)
+    page.locator("#models-table tbody tr", has_text="gbm").locator("button[data-act=activate]").click()
+    page.wait_for_function("document.querySelector('#models-table tbody tr.active-model') !== null && "
+                           "document.querySelector('#models-table tbody tr.active-model').textContent.includes('gbm')",
+                           timeout=10000)
 
 
 def test_the_live_window_stays_bounded_however_long_it_runs(browser, start_server):

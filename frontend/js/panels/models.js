@@ -1,7 +1,7 @@
 // Estimators: the table and its actions, the model views, the hysteresis view, the T_max sweep.
 
 import { api } from "../api.js";
-import { $, esc, msg, VIEW_LAYOUT } from "../dom.js";
+import { $, esc, msg, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
 import { submit } from "../forms.js";
 import { pickedRuns } from "./runs.js";
 import { state } from "../state.js";
@@ -10,7 +10,7 @@ export async function refreshModels() {
   try {
     const models = await api("GET", "/api/models");
     $("models-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-model-id="${esc(m.id)}" class="${m.active ? "active-model" : ""}">
-      <td>${esc(m.id)}</td><td>${esc(m.kind)}</td><td>${esc(m.inputs.join(", "))}</td><td>${esc(m.degree)}</td><td>${esc(m.regimes.join("/"))}</td>
+      <td>${esc(m.id)}</td><td>${esc(m.kind)}</td><td>${esc(m.family)}</td><td>${esc(m.inputs.join(", "))}</td><td>${esc(m.degree ?? "—")}</td><td>${esc(m.regimes.join("/") || "—")}</td>
       <td>${(m.validation.mae ?? m.validation.mae_N).toFixed(4)}${m.validation.unit && m.validation.unit !== "N" ? " " + m.validation.unit : ""}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
       <td>${m.training.n_samples}</td><td>${m.classifier ? m.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ") : "—"}</td>
       <td><input type="radio" name="pick-model" data-pick-model="${esc(m.id)}" ${state.pickedModel === m.id ? "checked" : ""} aria-label="pick model ${esc(m.id)}"></td>
@@ -97,4 +97,34 @@ export function showSweep(r) {
     { x, y: r.sweep.map((row) => row.mae_R_theta_N), name: "{R, θ}", mode: "lines+markers" }],
     VIEW_LAYOUT(`T_max sweep: limit ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"}`, { xaxis: { title: { text: "T_max (°C)" } }, yaxis: { title: { text: "CV MAE (N)" } }, shapes }),
     { displaylogo: false, responsive: true });
+}
+
+const FAMILY_COLORS = { poly: "#64748b", history: "#f59e0b", gbm: "#059669", mlp: "#7c3aed" };
+
+/** Every family on the same rows and folds: errors per fold, and predictions over time on both branches. */
+export function showFamilies(r) {
+  const ok = r.families.filter((f) => f.mae !== undefined);
+  const folds = $("chart-fam-folds"); folds.classList.remove("hidden");
+  const nFolds = Math.max(0, ...ok.map((f) => f.per_fold.length));
+  const traces = ok.map((f) => ({ type: "bar", name: `${f.family} (${f.mae.toPrecision(3)})`, marker: { color: FAMILY_COLORS[f.family] },
+    x: [...f.per_fold.map((_, k) => `fold ${k + 1}`), "heating", "cooling"], y: [...f.per_fold, f.mae_heating, f.mae_cooling] }));
+  const failed = r.families.filter((f) => f.error).map((f) => `${f.family}: ${f.error}`).join("; ");
+  Plotly.newPlot(folds, traces, VIEW_LAYOUT(`${r.target} from ${r.inputs.join(", ")}: CV MAE (${r.unit}) per fold and branch — best ${r.best}` +
+    (r.gain_over_poly ? `, ${r.gain_over_poly.toFixed(1)}× better than poly` : "") + (failed ? ` (${failed})` : ""),
+    { barmode: "group", yaxis: { title: { text: `MAE (${r.unit})` } }, xaxis: { categoryorder: "array",
+      categoryarray: [...Array(nFolds).keys()].map((k) => `fold ${k + 1}`).concat(["heating", "cooling"]) } }), PLOT_CONFIG);
+  const p = r.preview;
+  if (!p) return;
+  const pred = $("chart-fam-pred"); pred.classList.remove("hidden");
+  const k = p.t.map((_, i) => i);
+  const branch = (b) => k.filter((i) => p.branch[i] === b);
+  const lines = [[1, "measured, heating", "#dc2626"], [-1, "measured, cooling", "#2563eb"], [0, "measured, neither", "#94a3b8"]].map(([b, name, color]) => {
+    const idx = branch(b);
+    return { x: idx, y: idx.map((i) => p.measured[i]), name, mode: "markers", marker: { size: 3, color } };
+  });
+  for (const [family, y] of Object.entries(p.predicted)) {
+    lines.push({ x: k, y, name: `${family} (out of fold)`, mode: "lines", line: { width: 1, color: FAMILY_COLORS[family] } });
+  }
+  Plotly.newPlot(pred, lines, VIEW_LAYOUT(`${r.target}: measured (by branch) and each family's out-of-fold prediction`,
+    { xaxis: { title: { text: "sample (time order, strided)" } }, yaxis: { title: { text: `${r.target} (${r.unit})` } } }), PLOT_CONFIG);
 }

@@ -120,6 +120,32 @@ def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep) -> d
                            degree=body.degree, folds=body.folds, shuffle=body.shuffle, tolerance=body.tolerance)
 
 
+class FamilyComparison(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["no_contact", "contact_force"]
+    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1, max_length=1000)
+    inputs: list[str] = Field(["T", "R", "theta"], description="columns every family reads")
+    target: Literal["F_sma", "F_ext", "theta"] | None = Field(None, description="default: the kind's force")
+    degree: int = Field(3, ge=1, le=8, description="polynomial degree m (poly, history)")
+    folds: int = Field(3, ge=2, le=20, description="the same contiguous (or shuffled) folds for every family")
+    shuffle: bool = False
+    families: list[Literal["poly", "history", "gbm", "mlp"]] = Field(["poly", "history", "gbm", "mlp"], min_length=1)
+    history: HistoryOptions | None = None
+    max_samples: int = Field(24000, ge=100, le=500000, description="every k-th row beyond this (the same rows for all)")
+
+
+@router.post("/api/analysis/families", dependencies=Writer)
+def families(body: FamilyComparison, storage: StorageDep) -> dict:
+    """Every family on the same rows and folds: CV error per fold and per hysteresis branch, fit time,
+    out-of-fold predictions over time. Nothing is stored."""
+    from ...models import compare_families
+
+    return compare_families(storage, body.run_ids, kind=body.kind, inputs=body.inputs, target=body.target,
+                            degree=body.degree, folds=body.folds, shuffle=body.shuffle, families=body.families,
+                            history=body.history.model_dump(exclude_none=True) if body.history else None,
+                            max_samples=body.max_samples)
+
+
 @router.get("/api/models/{model_id}/surface")
 def surface(model_id: Id, storage: StorageDep, n: int = 40) -> dict:
     """Predictions over a grid of the first two inputs (others at their training centre), with the
