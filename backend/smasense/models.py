@@ -16,7 +16,7 @@ from .estimation.evaluator import Evaluator
 from .estimation.export import to_c, to_python
 from .estimation.history import HistorySpec, HistorySpecError, features_by_run
 from .estimation.learned import fit_gbm, fit_mlp
-from .estimation.poly import FitError, PAPER_COLD, fit_poly, n_terms, regime_bounds
+from .estimation.poly import FitError, PAPER_COLD, fit_poly, regime_bounds
 from .estimation.threshold import best, default_thresholds, sweep
 from .estimation.validation import NORMALISED_FLOOR_N, cross_validate
 from .experiments import ParamError
@@ -336,7 +336,8 @@ def history_spec_of(doc: dict) -> HistorySpec | None:
 
 
 def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, T_max_to: float, step: float,
-                    degree: int = 3, folds: int = 3, shuffle: bool = False, tolerance: float = 0.25) -> dict:
+                    degree: int = 3, folds: int = 3, shuffle: bool = False, tolerance: float = 0.25,
+                    family: str = "poly") -> dict:
     """The paper's sweep (Fig. 7a): CV error of {T, theta} and {R, theta} contact-force models per T_max.
 
     The limit is the highest T_max up to which, at every swept T_max, the {R, theta} error stays
@@ -347,9 +348,17 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     levels = np.arange(T_max_from, T_max_to + step / 2, step)
     if len(levels) > 200:
         raise ParamError("step", f"{len(levels)} levels: at most 200")
-    ds = load_dataset(storage, run_ids, ["T", "R", "theta"], "F_ext")
-    T, R, theta, F = ds.X[:, 0], ds.X[:, 1], ds.X[:, 2], ds.y
-    need = n_terms(2, degree) * 3
+    check_request(["T", "R", "theta"], degree, folds, family)
+    # each signal set with its own history features (the play operators driven by T, or by R)
+    sets = {}
+    for name, inputs in (("T_theta", ["T", "theta"]), ("R_theta", ["R", "theta"])):
+        spec = history_spec(family, inputs, None)
+        ds = load_dataset(storage, run_ids, ["T", "R", "theta"], "F_ext", None, spec)
+        cols = [0 if name == "T_theta" else 1, 2, *range(3, ds.X.shape[1])]
+        names = inputs + (spec.names if spec else [])
+        sets[name] = (ds.X[:, cols], family_fit(family, names, degree, None))
+    T, F = ds.X[:, 0], ds.y
+    need = len(family_fit_terms(["T", "theta"], degree)) * 3
     rows, limit, holding = [], None, True
     for T_max in levels:
         m = T <= T_max
@@ -359,11 +368,9 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
             row["note"] = f"too few samples (need {max(need, folds)})"
             rows.append(row)
             continue
-        for name, X in (("T_theta", np.column_stack([T[m], theta[m]])), ("R_theta", np.column_stack([R[m], theta[m]]))):
-            inputs = ["T", "theta"] if name == "T_theta" else ["R", "theta"]
+        for name, (X, fit) in sets.items():
             try:
-                cv = cross_validate(X, F[m], lambda a, b, inputs=inputs: fit_poly(a, b, inputs, degree),
-                                    folds=folds, shuffle=shuffle)
+                cv = cross_validate(X[m], F[m], fit, folds=folds, shuffle=shuffle)
                 row[f"mae_{name}_N"] = cv.mae_N
             except FitError as exc:
                 row["note"] = str(exc)
@@ -374,7 +381,7 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
             if holding:
                 limit = float(T_max)
         rows.append(row)
-    return {"run_ids": run_ids, "degree": degree, "folds": folds, "shuffle": shuffle, "tolerance": tolerance,
+    return {"run_ids": run_ids, "family": family, "degree": degree, "folds": folds, "shuffle": shuffle, "tolerance": tolerance,
             "rule": f"highest T_max up to which MAE{{R,theta}} <= (1 + {tolerance}) x MAE{{T,theta}} at every swept T_max",
             "limit_T_max": limit, "sweep": rows, "n_samples": int(len(F)), "data_sha256": ds.hash}
 

@@ -155,14 +155,26 @@ export function redraw() {
   step();
 }
 
+/** The y range of what is drawn (and of any horizontal line), padded: cheaper than Plotly's autorange. */
+function yRange(ys, shapeList) {
+  let lo = Infinity, hi = -Infinity;
+  for (const y of ys) for (const v of y) if (v !== null && v !== undefined) { if (v < lo) lo = v; if (v > hi) hi = v; }
+  for (const sh of shapeList) if (sh.xref === "paper" && sh.y0 === sh.y1) { lo = Math.min(lo, sh.y0); hi = Math.max(hi, sh.y0); }
+  if (!Number.isFinite(lo)) return null;
+  const pad = hi > lo ? 0.06 * (hi - lo) : Math.max(Math.abs(hi) * 0.05, 1e-3);
+  return [lo - pad, hi + pad];
+}
+
 function drawChart(id, src, i0) {
   const c = CHARTS[id], px = plotWidth(id);
   const d = minmaxBuckets(src.t, c.series.map((s) => src.series[s]), i0, px);
   const o = src.overlay ? minmaxBuckets(src.overlay.t, c.series.map((s) => src.overlay.series[s]), 0, px) : null;
   state.drawn = Math.max(state.drawn, d.x.length + (o ? o.x.length : 0));
+  const marks = shapes(id, src.x0, src.x1, src.markers);
+  const yr = yRange(o ? [...d.ys, ...o.ys] : d.ys, marks);
   Plotly.update(id, { x: [...c.series.map(() => d.x), ...c.series.map(() => (o ? o.x : []))],
     y: [...d.ys, ...(o ? o.ys : c.series.map(() => []))] },
-    { "xaxis.range": [src.x0, src.x1], shapes: shapes(id, src.x0, src.x1, src.markers) });
+    Object.assign({ "xaxis.range": [src.x0, src.x1], shapes: marks }, yr ? { "yaxis.range": yr } : { "yaxis.autorange": true }));
 }
 
 /** A window longer than the live buffer: the server's decimated history, refetched as time goes on. */

@@ -451,6 +451,7 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
     page.goto(srv.url + "/")
     ready(page)
     page.select_option("#window-s", "10")
+    assert not page.is_visible("#review-bar"), "live: no replay controls"
     page.click(f'[data-replay-run="{a}"]')
     page.wait_for_selector(f'#review-bar[data-review-run="{a}"]', timeout=10000)
     # the first 10 s of run a, from the server, in the same charts
@@ -459,7 +460,7 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
                            "document.getElementById('chart-T').data[0].x[0] === window.smasense.review.view.t[0]", timeout=10000)
     x = page.evaluate("document.getElementById('chart-T').data[0].x")
     assert a0 <= x[0] and x[-1] <= a0 + 10.0 + 1e-9
-    assert f'"kind": "manual"' not in page.text_content("#review-dl")   # JSON shown as text ...
+    assert page.text_content('#review-dl [data-info="kind"]') == "manual"
     assert page.text_content('#review-dl [data-info="rig (provenance)"]').count("sim") >= 1
     # scrub to the end
     page.evaluate("(() => { const s = document.getElementById('review-scrub'); s.value = s.max;"
@@ -483,5 +484,6 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
     screenshot(page, "replay")
     page.click("#review-live")
     page.wait_for_function("window.smasense.review === null", timeout=5000)
+    assert not page.is_visible("#review-bar")
     page.wait_for_function("document.getElementById('chart-T').data[1].x.length === 0", timeout=10000)
     assert not errors, errors

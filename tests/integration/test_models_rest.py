@@ -180,6 +180,11 @@ def test_every_family_fits_calibrates_exports_and_runs_live(start_server, record
             assert hy["model"]["family"] == family and hy["model"]["mae"] < 0.2
             assert c.post(f"/api/models/{m['id']}/activate").json()["active"] is True
             assert c.get("/api/rig").json()["estimator"]["families"]["contact_force"] == family
+            if family in ("history", "gbm"):                      # the T_max sweep takes any family
+                sw = c.post("/api/analysis/operating-limit", json={"run_ids": train, "family": family,
+                                                                   "T_max_from": 100, "T_max_to": 130, "step": 15})
+                assert sw.status_code == 200, sw.text
+                assert sw.json()["family"] == family and all(r["mae_R_theta_N"] is not None for r in sw.json()["sweep"])
             deadline = time.monotonic() + 30
             while (c.get("/api/rig").json()["last_sample"] or {}).get("F_hat") is None:   # the live loop fills it
                 assert time.monotonic() < deadline, family

@@ -206,3 +206,32 @@ def test_a_poly_outside_its_regimes_is_missing_on_every_path(tmp_path):
     assert py.predict(T=120.0, R=1.7) is None
     c = _c_outputs(doc, rows, tmp_path)
     assert math.isnan(c[1]) and c[0] == pytest.approx(live({"T": 50.0, "R": 1.8}), rel=1e-9)
+
+
+def test_gcc_compiled_c_equals_python_on_a_recorded_run(ezloophw_files, tmp_path):
+    """The group's real recording (5 Hz, thermocouple T, camera theta): a history model of theta from T."""
+    from smasense.datasets import import_dataset
+    from smasense.ezloophw import group_rig_mapping
+    from smasense.models import Registry
+    from smasense.storage import Storage
+
+    f = next(p for p in ezloophw_files if p.name.endswith("103045.csv"))
+    st = Storage(f"sqlite:///{tmp_path / 'r.db'}")
+    rid = import_dataset(st, f.read_bytes(), f.name, mapping=group_rig_mapping("limb0_rev"))["id"]
+    for family in ("history", "mlp"):
+        m = Registry(st).fit(kind="no_contact", run_ids=[rid], inputs=["T"], degree=3, folds=3, shuffle=False,
+                             T_max=None, regimes="none", target="theta", family=family)
+        doc = st.get_model(m["id"])["document"]
+        arrays = st.sample_arrays(rid)
+        rows = [(v, 0.0) for v in arrays["T"].tolist()]            # the harness reads two columns; T is the one input
+        c = _c_outputs(doc, rows, tmp_path)
+        live = Evaluator(doc)
+        py = _load_py(to_python(doc), tmp_path, f"rec_{family}")
+        est = py.Estimator()
+        ours = np.array([np.nan if (v := live({"T": a})) is None else v for a, _ in rows])
+        exported = np.array([np.nan if (v := est.step(T=None if a != a else a)) is None else v for a, _ in rows])
+        assert np.isfinite(ours).sum() > 1000
+        np.testing.assert_array_equal(np.isnan(c), np.isnan(ours))
+        np.testing.assert_allclose(c[np.isfinite(ours)], ours[np.isfinite(ours)], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(exported[np.isfinite(ours)], ours[np.isfinite(ours)], rtol=1e-9, atol=1e-9)
+    st.close()

@@ -110,6 +110,8 @@ class OperatingLimitRequest(BaseModel):
     folds: int = Field(3, ge=2, le=20)
     shuffle: bool = False
     tolerance: float = Field(0.25, ge=0.0, le=10.0, description="how much worse {R, theta} may be than {T, theta}")
+    family: Literal["poly", "history", "gbm", "mlp"] = Field("poly", description="the estimator family swept "
+                                                             "(history features driven by T for {T, theta}, by R for {R, theta})")
 
 
 @router.post("/api/analysis/operating-limit", dependencies=Writer)
@@ -117,7 +119,8 @@ def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep) -> d
     from ...models import operating_limit
 
     return operating_limit(storage, body.run_ids, T_max_from=body.T_max_from, T_max_to=body.T_max_to, step=body.step,
-                           degree=body.degree, folds=body.folds, shuffle=body.shuffle, tolerance=body.tolerance)
+                           degree=body.degree, folds=body.folds, shuffle=body.shuffle, tolerance=body.tolerance,
+                           family=body.family)
 
 
 class FamilyComparison(BaseModel):

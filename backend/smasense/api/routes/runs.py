@@ -2,7 +2,7 @@
 
 import json
 from datetime import datetime, timezone
-from typing import Literal
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Response, status
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -26,10 +26,11 @@ def start_run(body: RunCreate, session: SessionDep) -> dict:
 @router.get("", response_model=list[RunPublic])
 def list_runs(storage: StorageDep, limit: int = Query(200, ge=1, le=5000), offset: int = Query(0, ge=0, le=2**62),
               rig_id: str | None = Query(None, max_length=64, description="only this rig's runs"),
-              kind: RunKind | None = Query(None, description="only runs of this kind"),
-              status: RunStatus | None = Query(None, description="only runs in this state"),
-              since: datetime | None = Query(None, description="created at or after (ISO 8601; no zone: UTC)"),
-              until: datetime | None = Query(None, description="created before (ISO 8601; no zone: UTC)")) -> list[dict]:
+              kind: Annotated[RunKind | None, Query(description="only runs of this kind")] = None,
+              status: Annotated[RunStatus | None, Query(description="only runs in this state")] = None,
+              since: Annotated[datetime | None, Query(description="created at or after (ISO 8601; no zone: UTC)")] = None,
+              until: Annotated[datetime | None, Query(description="created before (ISO 8601; no zone: UTC)")] = None,
+              ) -> list[dict]:
     return storage.list_runs(limit=limit, offset=offset, rig_id=rig_id, kind=kind, status=status,
                              since=_naive_utc(since), until=_naive_utc(until))
 
