@@ -40,12 +40,15 @@ def cpu_rate(pid: int, seconds: float) -> float:
     return (cpu_s(pid) - c0) / (time.monotonic() - t0)
 
 
-def open_page(browser, url: str):
+def open_page(browser, url: str, window_s: int = 3600):
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
     page.goto(url + "/")
     page.wait_for_selector('[data-connection-state="connected"]', timeout=30000)
-    page.select_option("#window-s", "3600")
-    page.wait_for_function("window.smasense.history && window.smasense.history.t.length > 0", timeout=30000)
+    page.select_option("#window-s", str(window_s))
+    if window_s > 300:
+        page.wait_for_function("window.smasense.history && window.smasense.history.t.length > 0", timeout=30000)
+    else:
+        page.wait_for_function(f"window.smasense.t.length > 0 && window.smasense.last.t > {window_s}", timeout=120000)
     return page
 
 
@@ -57,7 +60,7 @@ def held(page) -> dict:
                drawn_per_trace: s.drawn }; }""")
 
 
-def run(rate_hz: int, speed: float, fill_s: float, measure_s: float, viewers: int) -> dict:
+def run(rate_hz: int, speed: float, fill_s: float, measure_s: float, viewers: int, window_s: int = 3600) -> dict:
     from playwright.sync_api import sync_playwright
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -71,12 +74,12 @@ def run(rate_hz: int, speed: float, fill_s: float, measure_s: float, viewers: in
             idle = cpu_rate(srv.proc.pid, 10)
             with sync_playwright() as pw:
                 browser = pw.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_ARGS)
-                page = open_page(browser, srv.url)
+                page = open_page(browser, srv.url, window_s)
                 page.evaluate("window.smasense.frameMs.length = 0")
                 one = cpu_rate(srv.proc.pid, measure_s)
                 frames = page.evaluate("window.smasense.frameMs.slice()")
                 points = held(page)
-                others = [open_page(browser, srv.url) for _ in range(viewers - 1)]
+                others = [open_page(browser, srv.url, window_s) for _ in range(viewers - 1)]
                 many = cpu_rate(srv.proc.pid, measure_s)
                 for p in others:
                     p.close()
@@ -84,7 +87,7 @@ def run(rate_hz: int, speed: float, fill_s: float, measure_s: float, viewers: in
         finally:
             srv.close()
     frames.sort()
-    return {"rate_hz": rate_hz, "speed": speed, **points,
+    return {"rate_hz": rate_hz, "speed": speed, "window_s": window_s, **points,
             "frame_ms_p50": statistics.median(frames), "frame_ms_p95": frames[int(0.95 * (len(frames) - 1))],
             "n_frames": len(frames), "server_cpu_idle": idle, "server_cpu_1": one, f"server_cpu_{viewers}": many,
             "cpu_per_viewer": (many - idle) / viewers}
@@ -94,11 +97,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--measure-s", type=float, default=60.0)
     ap.add_argument("--viewers", type=int, default=4)
+    ap.add_argument("--only", choices=["hour", "live"], default=None, help="only the one-hour or the 60-s window runs")
     a = ap.parse_args()
-    configs = [(20, 60.0, 62.0), (20, 1.0, 90.0), (100, 1.0, 90.0)]
-    for rate, speed, fill in configs:
-        r = run(rate, speed, fill, a.measure_s, a.viewers)
-        print(f"{rate:>3} Hz x{speed:g}: history {r['history_held_rows']} rows held by the server; page holds "
+    configs = [(20, 60.0, 62.0, 3600), (20, 1.0, 90.0, 3600), (100, 1.0, 90.0, 3600), (20, 1.0, 5.0, 60)]
+    if a.only:
+        configs = [c for c in configs if (c[3] == 60) == (a.only == "live")]
+    for rate, speed, fill, window in configs:
+        r = run(rate, speed, fill, a.measure_s, a.viewers, window)
+        print(f"{rate:>3} Hz x{speed:g}, {window} s window: history {r['history_held_rows']} rows held by the server; page holds "
               f"{r['live_rows']} live + {r['history_rows']} history rows x {r['series']} series = {r['points']} points, "
               f"draws {r['drawn_per_trace']} a trace; redraw p50 {r['frame_ms_p50']:.1f} ms, p95 {r['frame_ms_p95']:.1f} ms "
               f"({r['n_frames']} redraws); server CPU idle {100 * r['server_cpu_idle']:.1f} %, 1 viewer "

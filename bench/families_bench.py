@@ -51,7 +51,7 @@ def main() -> int:
 
     warnings.simplefilter("ignore", ConvergenceWarning)
     T, R, y, _ = hysteretic_set(24_000, seed=1)
-    theta = 20 + 0.2 * (T - 30)
+    theta = 20 + 10 * np.sin(np.arange(len(T)) * 0.05 / 7.0) + np.random.default_rng(2).normal(0, 0.3, len(T))
     base = np.column_stack([T, R, theta])
     H = play_features(T, SPEC.radii)
     X = np.column_stack([base, H])
