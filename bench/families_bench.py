@@ -18,6 +18,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bench.estimation_bench import best_of  # noqa: E402
 from smasense.estimation.document import model_document  # noqa: E402
 from smasense.estimation.evaluator import Evaluator  # noqa: E402
 from smasense.estimation.history import HistorySpec, play_features  # noqa: E402
@@ -27,15 +28,6 @@ from smasense.estimation.validation import cross_validate  # noqa: E402
 from tests.unit.test_families import hysteretic_set  # noqa: E402
 
 SPEC = HistorySpec("T", (2.5, 7.5))
-
-
-def best_of(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def main() -> int:

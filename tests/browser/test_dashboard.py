@@ -26,6 +26,16 @@ def ready(page) -> None:
     page.wait_for_selector('body[data-forms="ready"]', timeout=15000)
 
 
+def open_dashboard(browser, srv, **page_kw):
+    """A page on the server's dashboard, ready, with its page errors collected."""
+    page = browser.new_page(**({"viewport": {"width": 1400, "height": 1000}} | page_kw))
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(srv.url + "/")
+    ready(page)
+    return page, errors
+
+
 def tick(page, *run_ids) -> None:
     """Tick runs in the runs table (the way fits, sweeps and the hysteresis view take them)."""
     for rid in run_ids:
@@ -387,11 +397,7 @@ def test_forms_come_from_the_schemas_and_errors_land_on_their_fields(browser, st
     with srv.client() as c:
         rid = c.post("/api/runs", json={"kind": "manual"}).json()["id"]
         c.post(f"/api/runs/{rid}/stop")
-    page = browser.new_page(viewport={"width": 1400, "height": 1000})
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(srv.url + "/")
-    ready(page)
+    page, errors = open_dashboard(browser, srv)
     page.select_option("#run-kind", "babbling")
     field = page.locator('#run-form label[data-path="params.hold_s"]')
     field.wait_for()
@@ -445,11 +451,7 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
             c.post(f"/api/runs/{run['id']}/annotations", json={"t": start + note_at, "text": "heater on"})
             runs.append((run["id"], start))
     (a, a0), (b, b0) = runs
-    page = browser.new_page(viewport={"width": 1400, "height": 1000})
-    errors: list[str] = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(srv.url + "/")
-    ready(page)
+    page, errors = open_dashboard(browser, srv)
     page.select_option("#window-s", "10")
     assert not page.is_visible("#review-bar"), "live: no replay controls"
     page.click(f'[data-replay-run="{a}"]')

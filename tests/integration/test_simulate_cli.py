@@ -67,7 +67,13 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
     # the findings: each of the paper's claims with the simulator's numbers and a verdict
     summary = json.loads((out / "summary.json").read_text())
     found = {f["claim"]: f for f in summary["findings"]}
-    assert len(found) == 7 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    assert len(found) == 8 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    # the paper's open question, answered on the real recordings beside the checkout (CI has them)
+    memory = next(f for c, f in found.items() if c.startswith("Estimators that see the past"))
+    assert memory["verdict"] == "reproduced", memory
+    assert len(memory["simulated"]["real_theta_from_T_gain_over_poly"]) == 3
+    families = list(csv.DictReader(open(out / "families.csv")))
+    assert {r["data"].split(" ")[0] for r in families} == {"simulated", "no-contact", "real"}
     for claim in ("the campaign reaches every plate at T_max 100-130 degC",
                   "resistance de-conflicts the temperature hysteresis below the knee",
                   "R saturates above the knee while the force still rises",

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .poly import FitError, Scaling
+from .poly import FitError, Scaling, training_arrays
 
 GBM_PARAMS = {"max_iter": 150, "learning_rate": 0.1, "max_leaf_nodes": 15, "min_samples_leaf": 20,
               "early_stopping": False, "random_state": 0}
@@ -28,12 +28,7 @@ MLP_PARAMS = {"hidden_layer_sizes": (16,), "activation": "tanh", "solver": "lbfg
 
 
 def _check(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    X = np.atleast_2d(np.asarray(X, dtype=float))
-    y = np.asarray(y, dtype=float)
-    if X.shape[0] != y.shape[0]:
-        raise FitError("X and y have different numbers of samples")
-    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(y))):
-        raise FitError("inputs and target must be finite (drop missing samples first)")
+    X, y = training_arrays(X, y)
     if X.shape[0] < 50:
         raise FitError(f"{X.shape[0]} samples: too few for a learned model (at least 50)")
     return X, y

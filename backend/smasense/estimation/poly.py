@@ -129,6 +129,17 @@ def lstsq_weights(Phi: np.ndarray, y: np.ndarray) -> np.ndarray:
     return w
 
 
+def training_arrays(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``X`` (2-D) and ``y`` as floats, checked: the same number of samples, all finite (FitError)."""
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    y = np.asarray(y, dtype=float)
+    if X.shape[0] != y.shape[0]:
+        raise FitError("X and y have different numbers of samples")
+    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(y))):
+        raise FitError("inputs and target must be finite (drop missing samples first)")
+    return X, y
+
+
 PAPER_COLD = {"T": {"lt": 100.0}, "R": {"gt": 1.7}}
 
 
@@ -150,12 +161,7 @@ def fit_poly(X: np.ndarray, y: np.ndarray, inputs: list[str], degree: int, *,
     The cold regime is fitted on the samples where every bound holds, the fallback (``when: null``)
     on the others. Raises FitError on too little data, rank deficiency or non-finite input.
     """
-    X = np.atleast_2d(np.asarray(X, dtype=float))
-    y = np.asarray(y, dtype=float)
-    if X.shape[0] != y.shape[0]:
-        raise FitError("X and y have different numbers of samples")
-    if not (np.all(np.isfinite(X)) and np.all(np.isfinite(y))):
-        raise FitError("inputs and target must be finite (drop missing samples first)")
+    X, y = training_arrays(X, y)
     exps = monomial_exponents(X.shape[1], degree)
     capped = [i for i, name in enumerate(inputs) if name in linear_in]
     if capped:
