@@ -1,11 +1,9 @@
-// The live strip charts: ring buffers per series, min/max decimation to the pixels there are, seq
-// gaps drawn as gaps, pause, long windows from the server's history, the T_max line and run markers.
+// The live strip charts: buffers of two points a pixel per series (min/max per time bucket), seeded
+// from the server for the window's past, seq gaps drawn as gaps, pause, the T_max line and run markers.
 
 import { api } from "./api.js";
 import { $ } from "./dom.js";
-import { CHARTS, COLORS, MAX_POINTS, state } from "./state.js";
-
-export const LIVE_WINDOW_MAX_S = 300;   // longer windows are served by /api/stream/history, decimated there
+import { CHARTS, COLORS, state } from "./state.js";
 
 export function initCharts() {
   for (const [id, c] of Object.entries(CHARTS)) {
@@ -26,31 +24,120 @@ export function initCharts() {
   }
 }
 
+/**
+ * The page's buffers hold two points a pixel for the window on screen, never more: each streamed
+ * row is merged into its time bucket (window / plot width wide, aligned to multiples of that width),
+ * keeping each series' minimum and maximum in the order they came, and buckets that leave the
+ * window are dropped. A new window is seeded from the server (the recording run's samples, or the
+ * live session's history), decimated there to the same two points a pixel.
+ */
+let open = null;        // the newest bucket, still filling: its extremes; its points are the buffers' last open.n
+let seedToken = 0;
+
+function plotPixels() { return Math.max(...Object.keys(CHARTS).map(plotWidth)); }
+
+function bucketWidth() { return state.windowS / plotPixels(); }
+
 export function clearBuffers() {
   state.t = [];
   for (const k of Object.keys(state.series)) state.series[k] = [];
+  open = null;
   state.dirty = true;
 }
 
-function pushRow(row) {
-  state.t.push(row.t);
-  for (const k of Object.keys(state.series)) state.series[k].push(row[k] ?? null);
+function pushPoint(t, get) {
+  state.t.push(t);
+  for (const k of Object.keys(state.series)) state.series[k].push(get(k));
+}
+
+function writeOpen() {
+  const o = open;
+  if (o.tFirst === o.tLast) { pushPoint(o.tFirst, (k) => o.lo[k]); o.n = 1; return; }
+  pushPoint(o.tFirst, (k) => (o.tlo[k] <= o.thi[k] ? o.lo[k] : o.hi[k]));
+  pushPoint(o.tLast, (k) => (o.tlo[k] <= o.thi[k] ? o.hi[k] : o.lo[k]));
+  o.n = 2;
+}
+
+/** Merge one row into its bucket (a new bucket when its time has moved on). */
+function mergeRow(row) {
+  const b = Math.floor(row.t / bucketWidth());
+  const names = Object.keys(state.series);
+  if (open && open.b === b) {
+    state.t.length -= open.n;
+    for (const k of names) state.series[k].length -= open.n;
+    for (const k of names) {
+      const v = row[k] ?? null;
+      if (v === null) continue;
+      if (open.lo[k] === null || v < open.lo[k]) { open.lo[k] = v; open.tlo[k] = row.t; }
+      if (open.hi[k] === null || v > open.hi[k]) { open.hi[k] = v; open.thi[k] = row.t; }
+    }
+    open.tLast = row.t;
+  } else {
+    open = { b, tFirst: row.t, tLast: row.t, n: 0, lo: {}, hi: {}, tlo: {}, thi: {} };
+    for (const k of names) {
+      const v = row[k] ?? null;
+      open.lo[k] = open.hi[k] = v;
+      open.tlo[k] = open.thi[k] = row.t;
+    }
+  }
+  writeOpen();
+}
+
+function dropOld() {
+  const tEnd = state.t[state.t.length - 1];
+  let i = 0;
+  while (i < state.t.length && state.t[i] < tEnd - state.windowS) i++;
+  if (i > 0 && (open === null || i <= state.t.length - open.n)) {
+    state.t.splice(0, i);
+    for (const k of Object.keys(state.series)) state.series[k].splice(0, i);
+  }
 }
 
 /** Append streamed rows; ``gap`` (a seq jump before them) breaks every line at the join. */
-export function addRows(rows, gap = false) {
+export function addRows(rows, gap = false, runId = null) {
+  if (runId !== state.streamRun) {           // a run started or ended: another time base, another past
+    state.streamRun = runId;
+    clearBuffers();
+    if (runId === null) state.needSeed = true;
+  }
   for (const [i, row] of rows.entries()) {
-    if (state.t.length && row.t < state.t[state.t.length - 1]) clearBuffers();   // a new time base (run start/end)
-    if (i === 0 && gap && state.t.length) pushRow({ t: (state.t[state.t.length - 1] + row.t) / 2 });   // all null
-    pushRow(row);
+    if (state.t.length && row.t < state.t[state.t.length - 1]) clearBuffers();   // a new time base
+    if (i === 0 && gap && state.t.length) { open = null; pushPoint((state.t[state.t.length - 1] + row.t) / 2, () => null); }
+    mergeRow(row);
     state.last = row;
   }
-  const excess = state.t.length - MAX_POINTS;
-  if (excess > 0) {
-    state.t.splice(0, excess);
-    for (const k of Object.keys(state.series)) state.series[k].splice(0, excess);
-  }
-  if (!state.history && !state.review) state.dirty = true;   // those views change when their data is fetched
+  if (state.t.length) dropOld();
+  if (state.needSeed && state.t.length) { state.needSeed = false; seed().catch((e) => console.warn("seed:", e)); }
+  if (!state.review) state.dirty = true;
+}
+
+/** Seed the window's past once the buffers know what "now" is on the stream's clock. */
+export function seedSoon() {
+  if (state.t.length) seed().catch((e) => console.warn("seed:", e)); else state.needSeed = true;
+}
+
+/** Fill the window's past from the server: what the buffers do not hold yet, two points a pixel. */
+export async function seed() {
+  const token = ++seedToken, px = plotPixels();
+  if (!state.t.length) { state.needSeed = true; return; }
+  const tEnd = state.t[state.t.length - 1];
+  const path = state.streamRun !== null && state.streamRun !== undefined
+    ? `/api/runs/${state.streamRun}/samples?format=json&` : "/api/stream/history?";
+  const res = await api("GET", `${path}t0=${Math.max(0, tEnd - state.windowS)}&t1=${tEnd}&max_points=${2 * px}`);
+  if (token !== seedToken) return;                                   // a newer seed (or window) took over
+  const first = state.t.length ? state.t[0] : Infinity;
+  const past = res.rows.filter((r) => r.t < first);
+  const live = { t: state.t, series: { ...state.series } };
+  clearBuffers();
+  for (const row of past) mergeRow(row);
+  open = null;                                                      // the live points follow as they are
+  live.t.forEach((t, i) => pushPoint(t, (k) => live.series[k][i]));
+  if (state.t.length) dropOld();
+  state.seeded = { rows: past.length, held_rows: res.held_rows ?? null };
+  const heldS = res.held_rows ? res.held_rows / (state.rateHz || 20) : null;
+  $("window-note").textContent = `${past.length} points of the past from the server` +
+    (heldS !== null && heldS < state.windowS - 1 ? ` (its history holds ${(heldS / 60).toFixed(1)} min)` : "");
+  state.dirty = true;
 }
 
 /** Min and max of each series per pixel-wide bucket, in time order: at most 2 points a pixel, peaks kept. */
@@ -111,13 +198,12 @@ function source() {
     return v && { t: v.t, series: v.series, overlay: v.overlay, x0: v.x0, x1: v.x1, markers: state.review.annotations };
   }
   if (state.paused) return null;
-  const h = state.history;
-  const t = h ? h.t : state.t;
+  const t = state.t;
   if (!t.length) return null;
   const tEnd = t[t.length - 1];
-  // the live run's markers; the history spans runs (each with its own time base), so it shows none
-  return { t, series: h ? h.series : state.series, overlay: null, x0: Math.max(h ? t[0] : 0, tEnd - state.windowS), x1: tEnd,
-    markers: h ? [] : state.annotations };
+  // the recording run's markers (outside a run the buffers are on the session's clock: none)
+  return { t, series: state.series, overlay: null, x0: Math.max(0, tEnd - state.windowS), x1: tEnd,
+    markers: state.streamRun !== null && state.streamRun !== undefined ? state.annotations : [] };
 }
 
 let drawing = false;
@@ -177,20 +263,3 @@ function drawChart(id, src, i0) {
     Object.assign({ "xaxis.range": [src.x0, src.x1], shapes: marks }, yr ? { "yaxis.range": yr } : { "yaxis.autorange": true }));
 }
 
-/** A window longer than the live buffer: the server's decimated history, refetched as time goes on. */
-export async function refreshHistory() {
-  if (state.windowS <= LIVE_WINDOW_MAX_S || state.paused) { state.history = null; return; }
-  if (state.review) return;
-  const px = Math.max(...Object.keys(CHARTS).map(plotWidth));
-  const h = await api("GET", `/api/stream/history?max_points=${2 * px}` +
-    (state.historyEnd ? `&t0=${state.historyEnd - state.windowS}` : ""));
-  const series = {};
-  for (const c of Object.values(CHARTS)) for (const s of c.series) series[s] = h.rows.map((r) => r[s]);
-  const t = h.rows.map((r) => r.t);
-  state.history = { t, series, held_rows: h.held_rows, capacity_rows: h.capacity_rows };
-  state.historyEnd = t.length ? t[t.length - 1] : null;
-  const held = h.held_rows / (state.rateHz || 20);
-  $("window-note").textContent = `from the server's history: ${h.rows.length} points for ${h.held_rows} samples` +
-    (held < state.windowS - 1 ? ` (it holds ${(held / 60).toFixed(1)} min)` : "");
-  state.dirty = true;
-}

@@ -9,7 +9,7 @@ import { refreshCampaigns } from "./panels/campaigns.js";
 import { refreshModels, showFamilies, showHysteresis, showModel, showSweep } from "./panels/models.js";
 import { refreshRig } from "./panels/rig.js";
 import { addAnnotation, pickedRuns, refreshRuns, wireRunFilters } from "./panels/runs.js";
-import { refreshHistory } from "./charts.js";
+import { clearBuffers, seedSoon } from "./charts.js";
 import { refreshThermal, showThermal } from "./panels/thermal.js";
 
 /** The run form for the chosen kind, from its params schema. */
@@ -119,10 +119,11 @@ export function wire() {
     } catch (e) { msg("sim-msg", e.message); }
   };
   $("window-s").onchange = () => {
-    state.windowS = parseFloat($("window-s").value); state.history = null; state.historyEnd = null; state.dirty = true;
+    state.windowS = parseFloat($("window-s").value); state.dirty = true;
     $("window-note").textContent = "";
+    clearBuffers();                           // another bucket width: the past is fetched again at it
     if (state.review) { state.review.stale = true; fetchView(); }
-    refreshHistory().catch((e) => msg("window-note", e.message));
+    seedSoon();
   };
   $("pause").onclick = () => {
     state.paused = !state.paused;

@@ -1,7 +1,7 @@
 // smasense dashboard: live strip charts over /ws/stream, rig controls, runs. ES modules, no build step:
 // state.js (the one state, window.smasense), api.js, stream.js, charts.js, one module per panel.
 
-import { initCharts, redraw, refreshHistory } from "./charts.js";
+import { initCharts, redraw } from "./charts.js";
 import { buildForms, wire } from "./controls.js";
 import { onEvent } from "./events.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
@@ -25,4 +25,3 @@ connect({
 setInterval(() => { redraw(); showReadout(state.last); }, REDRAW_MS);
 setInterval(refreshRig, 3000);
 setInterval(refreshRuns, 10000);
-setInterval(() => refreshHistory().catch(() => {}), 2000);

@@ -2,7 +2,6 @@
 // hook that users' scripts and the browser tests read (t, series, last, windowS, paused, drops, ...).
 
 export const SUBSCRIBE_HZ = 50;
-export const MAX_POINTS = 16000;   // live ring per series: 5 min at SUBSCRIBE_HZ; longer windows come from the server
 export const REDRAW_MS = 150;
 
 export const CHARTS = {
@@ -17,10 +16,12 @@ export const COLORS = { R: "#7c3aed", T: "#dc2626", theta: "#2563eb", setpoint: 
 
 export const state = {
   sessionId: null, runId: null, rateHz: null, windowS: 60, rig: null, dirty: false,
-  t: [], series: {}, last: null, ws: null, retryMs: 500,
+  t: [], series: {}, last: null,         // t/series: two points a pixel for the window (charts.js) ws: null, retryMs: 500,
   paused: false,          // the view is frozen; rows keep arriving into the buffers
   lastSeq: null, gaps: 0, dropped: 0,  // stream continuity: seq gaps seen, messages the server dropped for us
-  history: null,          // {t0, t1, rows}: a long window's decimated past from /api/stream/history
+  streamRun: null,        // the run the stream's rows belong to (null: the session's own clock)
+  seeded: null,           // {rows, held_rows}: the window's past as the server gave it
+  needSeed: false,        // fetch the window's past once the next rows say what "now" is
   annotations: [],        // markers of the run on screen: [{t, kind, text}]
   readOnly: false,        // writes need a token this page does not have: no controls
   campaignId: null, voltageEdited: false,

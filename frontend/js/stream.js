@@ -2,7 +2,7 @@
 
 import { token } from "./api.js";
 import { $ } from "./dom.js";
-import { addRows, clearBuffers } from "./charts.js";
+import { addRows, clearBuffers, seedSoon } from "./charts.js";
 import { state, SUBSCRIBE_HZ } from "./state.js";
 
 function setConnection(connected) {
@@ -22,13 +22,16 @@ export function connect({ onHello, onEvent, onSamples }) {
     if (msg.type === "hello") {
       if (state.sessionId !== msg.session_id) clearBuffers();
       state.sessionId = msg.session_id; state.rateHz = msg.rate_hz; state.lastSeq = null;
+      state.streamRun = msg.run_id ?? null;
+      clearBuffers();
+      seedSoon();
       setConnection(true);
       onHello(msg);
     } else if (msg.type === "samples") {
       const gap = state.lastSeq !== null && msg.seq !== state.lastSeq + 1;
       if (gap) state.gaps += 1;
       state.lastSeq = msg.seq;
-      addRows(msg.rows, gap);
+      addRows(msg.rows, gap, msg.run_id ?? null);
       onSamples(msg);
     } else if (msg.type === "event") {
       if (msg.event === "dropped") state.dropped += msg.messages;

@@ -285,19 +285,21 @@ def test_an_imported_recording_shows_with_its_real_units(browser, start_server, 
 
 
 def test_the_live_window_stays_bounded_however_long_it_runs(browser, start_server):
-    # at 50x, ten wall seconds are over eight simulated minutes of 50 Hz rows: more than the buffers hold
+    # at 50x, ten wall seconds are over eight simulated minutes of 50 Hz rows, far more than a window's pixels
     srv = start_server(args=["--sim-speed", "50", "--seed", "15"])
     page = browser.new_page()
     page.goto(srv.url + "/")
     page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
-    page.wait_for_function("window.smasense.t.length >= 16000", timeout=60000)
+    page.wait_for_function("window.smasense.last && window.smasense.last.t > 120", timeout=60000)
     t1 = page.evaluate("window.smasense.t[window.smasense.t.length - 1]")
-    page.wait_for_timeout(3000)
-    n, t2, drawn = page.evaluate("[window.smasense.t.length, window.smasense.t[window.smasense.t.length - 1],"
-                                 " document.getElementById('chart-T').data[0].x.length]")
-    assert n <= 16000, "the buffers are capped"
-    assert t2 > t1 + 60, "and still follow the stream"
-    assert 0 < drawn <= 2100, "each redraw plots at most about 2000 points per trace"
+    page.wait_for_function(f"window.smasense.last.t > {t1 + 60}", timeout=30000)
+    n, t2, drawn, width = page.evaluate("[window.smasense.t.length, window.smasense.t[window.smasense.t.length - 1],"
+                                        " document.getElementById('chart-T').data[0].x.length,"
+                                        " Math.max(...['chart-R', 'chart-T', 'chart-theta', 'chart-F', 'chart-u']"
+                                        ".map((id) => document.getElementById(id).clientWidth - 60))]")
+    assert n <= 2 * width + 4, f"the page holds two points a pixel at most: {n} for {width} px"
+    assert t2 > t1 + 60, "and still follows the stream"
+    assert 0 < drawn <= 2 * width + 4, "each redraw plots at most two points a pixel per trace"
 
 
 def test_server_text_is_escaped_and_the_supervisor_is_shown(browser, start_server, tmp_path):
@@ -343,14 +345,15 @@ def test_a_long_window_stays_within_its_point_budget_and_keeps_the_peak(browser,
     page.goto(srv.url + "/")
     page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
     page.select_option("#window-s", "3600")
-    page.wait_for_function("document.getElementById('window-note').textContent.includes('history')", timeout=15000)
-    # the charts redrawn from the server's history (not the page's own few seconds of live rows)
-    page.wait_for_function("window.smasense.history && window.smasense.history.t.length > 10 &&"
-                           " document.getElementById('chart-T').data[0].x[0] === window.smasense.history.t[0]", timeout=15000)
-    n, width, top = page.evaluate("[document.getElementById('chart-T').data[0].x.length,"
-                                  " document.getElementById('chart-T').clientWidth,"
-                                  " Math.max(...document.getElementById('chart-T').data[0].y.filter((v) => v !== null))]")
-    assert n <= 2 * width, (n, width)
+    page.wait_for_function("document.getElementById('window-note').textContent.includes('from the server')", timeout=15000)
+    # the charts redrawn with the window's past from the server (not only the page's own few seconds of rows)
+    page.wait_for_function("window.smasense.seeded && window.smasense.seeded.rows > 10 &&"
+                           " document.getElementById('chart-T').data[0].x[0] === window.smasense.t[0]", timeout=15000)
+    n, held, width, top = page.evaluate("[document.getElementById('chart-T').data[0].x.length, window.smasense.t.length,"
+                                        " Math.max(...['chart-R', 'chart-T', 'chart-theta', 'chart-F', 'chart-u']"
+                                        ".map((id) => document.getElementById(id).clientWidth - 60)),"
+                                        " Math.max(...document.getElementById('chart-T').data[0].y.filter((v) => v !== null))]")
+    assert n <= 2 * width + 4 and held <= 2 * width + 4, (n, held, width)
     assert top >= peak - 1e-9, "the peak survives decimation"
     screenshot(page, "live-hour-window")
 
