@@ -1,6 +1,9 @@
 """Dashboard figures (issue 12): with a one-hour window at 20 Hz and at 100 Hz, the points the page
 holds, the redraw (frame) time while streaming in Chromium, and the server's CPU per viewer.
 
+The page's buffers hold two points a pixel for its window (charts.js); each chart's redraw is one
+task, timed in ``window.smasense.frameMs``.
+
     .venv/bin/python bench/dashboard_bench.py [--measure-s 60] [--viewers 4]
 
 Each configuration starts its own server. ``fill`` runs the simulator 60x faster than real time so
@@ -45,19 +48,18 @@ def open_page(browser, url: str, window_s: int = 3600):
     page.goto(url + "/")
     page.wait_for_selector('[data-connection-state="connected"]', timeout=30000)
     page.select_option("#window-s", str(window_s))
-    if window_s > 300:
-        page.wait_for_function("window.smasense.history && window.smasense.history.t.length > 0", timeout=30000)
+    if window_s > 300:          # the window's past, seeded from the server's history
+        page.wait_for_function("window.smasense.seeded && window.smasense.t.length > 0", timeout=30000)
     else:
         page.wait_for_function(f"window.smasense.t.length > 0 && window.smasense.last.t > {window_s}", timeout=120000)
     return page
 
 
 def held(page) -> dict:
-    return page.evaluate("""() => { const s = window.smasense, h = s.history;
+    return page.evaluate("""() => { const s = window.smasense;
       const series = Object.keys(s.series).length;
-      return { live_rows: s.t.length, history_rows: h ? h.t.length : 0, series,
-               points: (s.t.length + (h ? h.t.length : 0)) * series, history_held_rows: h ? h.held_rows : 0,
-               drawn_per_trace: s.drawn }; }""")
+      return { rows: s.t.length, series, points: s.t.length * series,
+               history_held_rows: s.seeded ? s.seeded.held_rows : 0, drawn_per_trace: s.drawn }; }""")
 
 
 def run(rate_hz: int, speed: float, fill_s: float, measure_s: float, viewers: int, window_s: int = 3600) -> dict:
@@ -105,7 +107,7 @@ def main() -> None:
     for rate, speed, fill, window in configs:
         r = run(rate, speed, fill, a.measure_s, a.viewers, window)
         print(f"{rate:>3} Hz x{speed:g}, {window} s window: history {r['history_held_rows']} rows held by the server; page holds "
-              f"{r['live_rows']} live + {r['history_rows']} history rows x {r['series']} series = {r['points']} points, "
+              f"{r['rows']} points x {r['series']} series = {r['points']}, "
               f"draws {r['drawn_per_trace']} a trace; redraw p50 {r['frame_ms_p50']:.1f} ms, p95 {r['frame_ms_p95']:.1f} ms "
               f"({r['n_frames']} redraws); server CPU idle {100 * r['server_cpu_idle']:.1f} %, 1 viewer "
               f"{100 * r['server_cpu_1']:.1f} %, {a.viewers} viewers {100 * r[f'server_cpu_{a.viewers}']:.1f} % "

@@ -2,7 +2,6 @@
 
 import time
 
-import pytest
 
 from .wsclient import read_stream, rows
 
@@ -101,7 +100,7 @@ def test_model_exports_from_the_server_agree_with_its_document(start_server, rec
     np.testing.assert_allclose([mod.predict(R=a, theta=b) for a, b in pts], model_from_document(doc).predict(pts), rtol=1e-10)
 
 
-@pytest.mark.parametrize("body,field", [
+BAD_FITS = [
     ({"inputs": ["T", "pressure"]}, "inputs"),
     ({"inputs": []}, "inputs"),
     ({"inputs": ["T", "T"]}, "inputs"),
@@ -111,15 +110,22 @@ def test_model_exports_from_the_server_agree_with_its_document(start_server, rec
     ({"folds": 10 ** 6}, "folds"),
     ({"T_max": 20}, "run_ids"),
     ({"regimes": "split", "inputs": ["theta"]}, "regimes"),
-])
-def test_bad_fit_requests_get_the_reason(start_server, recordings, body, field):
-    srv = start_server(args=["--seed", "7"])
-    with srv.client() as c:
+    ({"family": "poly", "history": {"radii": [3]}}, "history"),
+    ({"family": "history", "inputs": ["theta"]}, "history.driver"),
+    ({"family": "history", "inputs": ["R", "theta"], "history": {"driver": "T"}}, "history.driver"),
+    ({"family": "gbm", "regimes": "split"}, "regimes"),
+    ({"family": "history", "history": {"radii": [2, 2]}}, "history.radii"),
+]
+
+
+def test_bad_fit_requests_get_the_reason(server, recordings):
+    with server.client() as c:
         rid = upload(c, recordings["push1"]).json()["id"]
-        r = c.post("/api/models", json={"kind": "contact_force", "run_ids": [rid], **body})
-        assert r.status_code == 422, r.text
-        assert r.json().get("field") == field, r.json()
-        assert c.get("/api/models").json() == []
+        for body, field in BAD_FITS:
+            r = c.post("/api/models", json={"kind": "contact_force", "run_ids": [rid], **body})
+            assert r.status_code == 422, (body, r.text)
+            assert r.json().get("field") == field, (body, r.json())
+        assert c.get("/api/models").json() == [], "nothing stored"
 
 
 def test_fit_on_runs_without_the_needed_columns(server):
@@ -191,16 +197,3 @@ def test_every_family_fits_calibrates_exports_and_runs_live(start_server, record
                 time.sleep(0.1)
 
 
-@pytest.mark.parametrize("body,field", [
-    ({"family": "poly", "history": {"radii": [3]}}, "history"),
-    ({"family": "history", "inputs": ["theta"]}, "history.driver"),
-    ({"family": "history", "inputs": ["R", "theta"], "history": {"driver": "T"}}, "history.driver"),
-    ({"family": "gbm", "regimes": "split"}, "regimes"),
-    ({"family": "history", "history": {"radii": [2, 2]}}, "history.radii"),
-])
-def test_bad_family_requests_get_the_reason(server, recordings, body, field):
-    with server.client() as c:
-        rid = upload(c, recordings["push1"]).json()["id"]
-        r = c.post("/api/models", json={"kind": "contact_force", "run_ids": [rid], **body})
-        assert r.status_code == 422, r.text
-        assert r.json().get("field") == field, r.json()
