@@ -11,12 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .estimation.document import FAMILIES, model_document, model_from_document
+from .estimation.document import FAMILIES, feature_names, history_spec, model_document, model_from_document
 from .estimation.evaluator import Evaluator
 from .estimation.export import to_c, to_python
-from .estimation.history import HistorySpec, HistorySpecError, features_by_run
+from .estimation.history import HistorySpec, HistorySpecError, is_play_feature, play_features
+from .estimation.hysteresis import branch_gap, branches
 from .estimation.learned import fit_gbm, fit_mlp
-from .estimation.poly import FitError, PAPER_COLD, fit_poly, regime_bounds
+from .estimation.poly import FitError, PAPER_COLD, fit_poly, regime_bounds, term_exponents
 from .estimation.threshold import best, default_thresholds, sweep
 from .estimation.validation import NORMALISED_FLOOR_N, cross_validate
 from .experiments import ParamError
@@ -31,7 +32,7 @@ TARGETS = {"no_contact": "F_sma", "contact_force": "F_ext"}
 DEFAULT_RADII = {"T": (2.5, 7.5), "R": (0.01, 0.03)}
 
 
-def history_spec(family: str, inputs: list[str], history: dict | None) -> HistorySpec | None:
+def requested_history(family: str, inputs: list[str], history: dict | None) -> HistorySpec | None:
     """The play operators of a history/gbm/mlp fit (None for poly); ParamError names the field."""
     if family == "poly":
         if history:
@@ -57,7 +58,7 @@ class Dataset:
     run: np.ndarray
     hash: str
     n_dropped: int
-    names: list[str] | None = None
+    names: list[str]       # the columns of X
     branch: np.ndarray | None = None   # +1 heating, -1 cooling, 0 neither (dT/dt over 2 s; for evaluation only)
 
     def strided(self, max_samples: int) -> "Dataset":
@@ -69,18 +70,24 @@ class Dataset:
         return Dataset(self.X[pick], self.y[pick], self.t[pick], self.run[pick], self.hash, self.n_dropped, self.names,
                        None if self.branch is None else self.branch[pick])
 
+    def without_history(self) -> "Dataset":
+        """The same rows with the inputs alone (the poly family's view of a history dataset)."""
+        keep = [i for i, n in enumerate(self.names) if not is_play_feature(n)]
+        return Dataset(self.X[:, keep], self.y, self.t, self.run, self.hash, self.n_dropped,
+                       [self.names[i] for i in keep], self.branch)
+
 
 def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target: str,
-                 T_max: float | None = None, history: HistorySpec | None = None) -> Dataset:
+                 T_max: float | None = None, history: HistorySpec | None = None, *,
+                 with_branches: bool = False) -> Dataset:
     """Rows of the runs with every needed column present (and T <= T_max when given), in time order.
 
     History features are computed on each run's whole series first (causally, as the live loop
-    does), then rows are dropped: a dropped row still moved the play operators."""
+    does), then rows are dropped: a dropped row still moved the play operators. ``with_branches``
+    labels each row heating or cooling (for comparisons; fits do not need it)."""
     if not run_ids:
         raise ParamError("run_ids", "give at least one run id")
     cols = list(dict.fromkeys([*inputs, target, "T"] if T_max is not None else [*inputs, target]))
-    from .estimation.hysteresis import branches
-
     blocks, runs, ts, brs, dropped = [], [], [], [], 0
     for rid in run_ids:
         run = storage.get_run(rid)                      # RunNotFound -> 404
@@ -92,13 +99,14 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
             raise ParamError("run_ids", f"run {rid} ({run['kind']}) has no {', '.join(missing)} column data")
         a = np.column_stack([arrays[c] for c in cols])
         if history is not None:
-            a = np.column_stack([a, features_by_run(arrays[history.driver], np.zeros(len(a), dtype=int), history)])
+            a = np.column_stack([a, play_features(arrays[history.driver], history.radii)])
         t = arrays["t"]
         ok = np.all(np.isfinite(a), axis=1)
         if T_max is not None:
             ok &= a[:, cols.index("T")] <= T_max
         dropped += int((~ok).sum())
-        brs.append(branches(t, arrays["T"])[ok])
+        if with_branches:
+            brs.append(branches(t, arrays["T"])[ok])
         blocks.append(a[ok])
         ts.append(t[ok])
         runs.append(np.full(int(ok.sum()), rid))
@@ -108,7 +116,7 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
     y = A[:, cols.index(target)]
     digest = hashlib.sha256(np.ascontiguousarray(A[:, [cols.index(c) for c in [*inputs, target]]]).tobytes()).hexdigest()
     return Dataset(X, y, np.concatenate(ts), np.concatenate(runs), digest[:16], dropped,
-                   list(inputs) + (history.names if history else []), np.concatenate(brs))
+                   list(inputs) + (history.names if history else []), np.concatenate(brs) if with_branches else None)
 
 
 def check_request(inputs: list[str], degree: int, folds: int, family: str = "poly") -> None:
@@ -127,25 +135,20 @@ def check_request(inputs: list[str], degree: int, folds: int, family: str = "pol
         raise ParamError("folds", "folds must be >= 2")
 
 
+def play_names(names: list[str]) -> list[str]:
+    return [n for n in names if is_play_feature(n)]
+
+
 def family_fit(family: str, names: list[str], degree: int, cold: dict | None):
     """``fit(X, y) -> model`` of a family over the feature columns ``names``."""
     if family in ("poly", "history"):
-        linear = [n for n in names if n.startswith("play_")]
-        return lambda X, y: fit_poly(X, y, names, degree, cold=cold, linear_in=linear)
+        return lambda X, y: fit_poly(X, y, names, degree, cold=cold, linear_in=play_names(names))
     return fit_gbm if family == "gbm" else fit_mlp
 
 
-def family_fit_terms(names: list[str], degree: int):
-    from .estimation.poly import monomial_exponents
-
-    exps = monomial_exponents(len(names), degree)
-    capped = [i for i, n in enumerate(names) if n.startswith("play_")]
-    return exps[np.all(exps[:, capped] <= 1, axis=1)] if capped else exps
-
-
-def fit_and_validate(ds: Dataset, inputs: list[str], degree: int, *, cold: dict | None, folds: int,
+def fit_and_validate(ds: Dataset, degree: int, *, cold: dict | None, folds: int,
                      shuffle: bool, seed: int = 0, family: str = "poly"):
-    names = ds.names or inputs
+    names = ds.names
     if family in ("gbm", "mlp"):
         if folds > len(ds.y):
             raise ParamError("folds", f"folds ({folds}) exceed the {len(ds.y)} usable samples")
@@ -154,8 +157,7 @@ def fit_and_validate(ds: Dataset, inputs: list[str], degree: int, *, cold: dict 
             return fit(ds.X, ds.y), cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed)
         except FitError as exc:
             raise ParamError("run_ids", str(exc)) from None
-    inputs = names
-    p = len(family_fit_terms(names, degree))
+    p = len(term_exponents(names, degree, play_names(names)))
     need = p * (2 if cold else 1) + 1
     if len(ds.y) < need:
         raise ParamError("run_ids", f"{len(ds.y)} usable samples for {p} terms per regime: too few "
@@ -179,7 +181,7 @@ class Registry:
             T_max: float | None, regimes: str, cold: dict | None = None, target: str | None = None,
             family: str = "poly", history: dict | None = None) -> dict:
         check_request(inputs, degree, folds, family)
-        spec = history_spec(family, inputs, history)
+        spec = requested_history(family, inputs, history)
         target = target or TARGETS[kind]
         if target not in (TARGETS[kind], *(("theta",) if kind == "no_contact" else ())):
             raise ParamError("target", f"a {kind} model predicts {TARGETS[kind]}"
@@ -200,12 +202,12 @@ class Registry:
         ds = load_dataset(self.storage, run_ids, inputs, target, T_max, spec)
         regime_note = None
         try:
-            model, cv = fit_and_validate(ds, inputs, degree, cold=bounds, folds=folds, shuffle=shuffle, family=family)
+            model, cv = fit_and_validate(ds, degree, cold=bounds, folds=folds, shuffle=shuffle, family=family)
         except ParamError as exc:
             if not (regimes == "auto" and bounds is not None and exc.field == "regimes"):
                 raise
             regime_note = f"single regime: the cold/hot split {bounds} failed ({exc}); use regimes 'split' to insist"
-            model, cv = fit_and_validate(ds, inputs, degree, cold=None, folds=folds, shuffle=shuffle, family=family)
+            model, cv = fit_and_validate(ds, degree, cold=None, folds=folds, shuffle=shuffle, family=family)
         if regime_note is None:
             regime_note = "cold/hot split " + str(bounds) if bounds else "single regime"
         training = {"run_ids": list(run_ids), "n_samples": int(len(ds.y)), "n_dropped": ds.n_dropped,
@@ -252,7 +254,7 @@ class Registry:
         runs = run_ids or doc["training"]["run_ids"]
         T_max = (doc["training"].get("filters") or {}).get("T_max")
         family = doc.get("family") or "poly"
-        ds = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max, history_spec_of(doc))
+        ds = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max, history_spec(doc))
         # out-of-fold predictions when calibrating on the training runs, so thresholds are honest
         if run_ids is None:
             v = doc["validation"]
@@ -294,18 +296,21 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
     fit time, and out-of-fold predictions over time (strided) for the page. Nothing is stored."""
     import time as _time
 
-    check_request(inputs, degree, folds)
+    for family in families:
+        check_request(inputs, degree, folds, family)
     target = target or TARGETS[kind]
     if target in inputs:
         raise ParamError("inputs", f"{target} is the target; it cannot also be an input")
+    # one load for every family: the same rows; poly sees the inputs alone
+    spec = requested_history("history", inputs, history) if any(f != "poly" for f in families) \
+        else requested_history("poly", inputs, history)
+    full = load_dataset(storage, run_ids, inputs, target, None, spec, with_branches=True).strided(max_samples)
     out, preview = [], None
     for family in families:
-        check_request(inputs, degree, folds, family)
-        spec = history_spec(family, inputs, history)
-        ds = load_dataset(storage, run_ids, inputs, target, None, spec).strided(max_samples)
+        ds = full.without_history() if family == "poly" else full
         t0 = _time.perf_counter()
         try:
-            _, cv = fit_and_validate(ds, inputs, degree, cold=None, folds=folds, shuffle=shuffle, family=family)
+            _, cv = fit_and_validate(ds, degree, cold=None, folds=folds, shuffle=shuffle, family=family)
         except ParamError as exc:
             out.append({"family": family, "error": str(exc), "field": exc.field})
             continue
@@ -331,10 +336,6 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
             "gain_over_poly": (poly["mae"] / best_row["mae"]) if poly and best_row and best_row["mae"] > 0 else None}
 
 
-def history_spec_of(doc: dict) -> HistorySpec | None:
-    return HistorySpec.from_document(doc["history"]) if doc.get("history") else None
-
-
 def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, T_max_to: float, step: float,
                     degree: int = 3, folds: int = 3, shuffle: bool = False, tolerance: float = 0.25,
                     family: str = "poly") -> dict:
@@ -350,15 +351,17 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
         raise ParamError("step", f"{len(levels)} levels: at most 200")
     check_request(["T", "R", "theta"], degree, folds, family)
     # each signal set with its own history features (the play operators driven by T, or by R)
-    sets = {}
+    sets, loaded = {}, {}
     for name, inputs in (("T_theta", ["T", "theta"]), ("R_theta", ["R", "theta"])):
-        spec = history_spec(family, inputs, None)
-        ds = load_dataset(storage, run_ids, ["T", "R", "theta"], "F_ext", None, spec)
+        spec = requested_history(family, inputs, None)
+        if spec not in loaded:                    # poly: both sets read the same rows
+            loaded[spec] = load_dataset(storage, run_ids, ["T", "R", "theta"], "F_ext", None, spec)
+        ds = loaded[spec]
         cols = [0 if name == "T_theta" else 1, 2, *range(3, ds.X.shape[1])]
         names = inputs + (spec.names if spec else [])
         sets[name] = (ds.X[:, cols], family_fit(family, names, degree, None))
     T, F = ds.X[:, 0], ds.y
-    need = len(family_fit_terms(["T", "theta"], degree)) * 3
+    need = len(term_exponents(["T", "theta"], degree)) * 3
     rows, limit, holding = [], None, True
     for T_max in levels:
         m = T <= T_max
@@ -389,8 +392,6 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
 def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: int | None = None) -> dict:
     """A run's ``y`` against ``x`` on heating and cooling branches (by dT/dt), the gap between the
     branches at equal ``y``, and with a model its mean error on each branch."""
-    from .estimation.hysteresis import branch_gap, branches
-
     storage.get_run(run_id)                                   # RunNotFound -> 404
     arrays = storage.sample_arrays(run_id)
     t, X, Y, T = arrays["t"], arrays[x], arrays[y], arrays["T"]
@@ -412,7 +413,7 @@ def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: 
         good = np.isfinite(pred) & np.isfinite(Y)
         err = pred - Y
         out["model"] = {"id": model_id, "inputs": doc["inputs"], "family": doc.get("family") or "poly",
-                        "predicted": [None if v != v else v for v in pred[pick].tolist()],
+                        "predicted": _json_floats(pred[pick]),
                         "mean_error_heating": float(np.nanmean(err[good & (br > 0)])) if (good & (br > 0)).any() else None,
                         "mean_error_cooling": float(np.nanmean(err[good & (br < 0)])) if (good & (br < 0)).any() else None,
                         "mae": float(np.nanmean(np.abs(err[good])))}
@@ -422,8 +423,6 @@ def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: 
 def surface_view(storage: Storage, model_id: int, *, n: int = 40) -> dict:
     """A model's predictions on an n x n grid of its first two features (the others at their training
     centre, ±2 scales around it), and which regime applies at each point."""
-    from .estimation.document import feature_names
-
     n = max(5, min(n, 120))
     doc = storage.get_model(model_id)["document"]
     model = model_from_document(doc)

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from .document import FORMAT, family_of, feature_names, history_spec, model_from_document
-from .history import PlayState, features_by_run
+from .history import PlayState, play_features
 
 # --- scalar cores: plain floats, for the loop -----------------------------------------------------------
 def _poly_core(doc: dict, names: list[str]):
@@ -139,8 +139,7 @@ class Evaluator:
         n = len(next(iter(columns.values())))
         X = np.column_stack([np.asarray(columns[c], dtype=float) for c in self.inputs]) if self.inputs else np.empty((n, 0))
         if self.spec is not None:
-            X = np.column_stack([X, features_by_run(np.asarray(columns[self.spec.driver], dtype=float),
-                                                    np.zeros(n, dtype=int), self.spec)])
+            X = np.column_stack([X, play_features(columns[self.spec.driver], self.spec.radii)])
         out = np.full(n, np.nan)
         ok = np.all(np.isfinite(X), axis=1)
         if ok.any():

@@ -30,6 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 
 
+PREFIX = "play_"          # a feature named so is a play operator's output (in [-1, 1])
+
+
+def is_play_feature(name: str) -> bool:
+    return name.startswith(PREFIX)
+
+
 class HistorySpecError(ValueError):
     pass
 
@@ -49,7 +56,7 @@ class HistorySpec:
 
     @property
     def names(self) -> list[str]:
-        return [f"play_{self.driver}_{r:g}" for r in self.radii]
+        return [f"{PREFIX}{self.driver}_{r:g}" for r in self.radii]
 
     def document(self) -> dict:
         return {"feature": "play operator", "driver": self.driver, "radii": list(self.radii),
@@ -93,12 +100,3 @@ class PlayState:
             self.p[j] = p
             out.append((x - p) / r)
         return out
-
-
-def features_by_run(x: np.ndarray, run: np.ndarray, spec: HistorySpec) -> np.ndarray:
-    """Play features computed separately within each run (a run's state starts afresh)."""
-    out = np.full((len(x), len(spec.radii)), np.nan)
-    for rid in np.unique(run):
-        m = run == rid
-        out[m] = play_features(x[m], spec.radii)
-    return out

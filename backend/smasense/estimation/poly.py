@@ -39,6 +39,13 @@ def monomial_exponents(n_inputs: int, degree: int) -> np.ndarray:
     return np.array(rows)
 
 
+def term_exponents(inputs: list[str], degree: int, linear_in=()) -> np.ndarray:
+    """The monomials of total degree <= ``degree``, those named in ``linear_in`` at most to the first power."""
+    exps = monomial_exponents(len(inputs), degree)
+    capped = [i for i, name in enumerate(inputs) if name in linear_in]
+    return exps[np.all(exps[:, capped] <= 1, axis=1)] if capped else exps
+
+
 def n_terms(n_inputs: int, degree: int) -> int:
     return math.comb(n_inputs + degree, degree)
 
@@ -162,10 +169,7 @@ def fit_poly(X: np.ndarray, y: np.ndarray, inputs: list[str], degree: int, *,
     on the others. Raises FitError on too little data, rank deficiency or non-finite input.
     """
     X, y = training_arrays(X, y)
-    exps = monomial_exponents(X.shape[1], degree)
-    capped = [i for i, name in enumerate(inputs) if name in linear_in]
-    if capped:
-        exps = exps[np.all(exps[:, capped] <= 1, axis=1)]
+    exps = term_exponents(list(inputs), degree, linear_in)
     scaling = Scaling.fit(X)
     Z = scaling.apply(X)
     if cold is None:
