@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from smasense.estimation.document import model_document, model_from_document
 from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.export import to_c, to_python
-from smasense.estimation.history import HistorySpec, PlayState, play_features
+from smasense.estimation.history import HistorySpec, play_features
 from smasense.estimation.learned import fit_gbm, fit_mlp
 from smasense.estimation.poly import fit_poly
 from smasense.estimation.validation import cross_validate
@@ -76,12 +76,15 @@ def test_the_play_feature_is_rate_independent_and_bounded():
 
 
 def test_a_missing_driver_keeps_the_state():
-    s = PlayState([5.0])
-    assert s.update(None) is None and s.p is None                   # nothing yet: no state, no output
-    assert s.update(50.0) == [0.0]                                  # the first value starts at h = 0
-    s.update(60.0)
-    before = list(s.p)
-    assert s.update(float("nan")) is None and s.p == before
+    from smasense.estimation.cores import estimate
+
+    state: list[float] = []
+    h = lambda T: estimate({"T": T}, ["T"], ("T", [5.0]), state, lambda f: f[1])     # noqa: E731  (the feature)
+    assert h(None) is None and state == []                          # nothing yet: no state, no output
+    assert h(50.0) == 0.0                                           # the first value starts at h = 0
+    h(60.0)
+    before = list(state)
+    assert h(float("nan")) is None and state == before
 
 
 # --- memory learnt right ------------------------------------------------------------------------

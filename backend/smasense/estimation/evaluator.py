@@ -20,87 +20,39 @@ the same features as ``history``).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from .cores import estimate, gbm_core, mlp_core, poly_core
 from .document import FORMAT, family_of, feature_names, history_spec, model_from_document
-from .history import PlayState, play_features
+from .history import play_features
 
-# --- scalar cores: plain floats, for the loop -----------------------------------------------------------
-def _poly_core(doc: dict, names: list[str]):
-    center = [doc["scaling"].get(n, {"center": 0.0})["center"] for n in names]
-    scale = [doc["scaling"].get(n, {"scale": 1.0})["scale"] for n in names]
-    regimes = []
-    for r in doc["regimes"]:
-        bounds = [(names.index(k), b.get("lt"), b.get("gt")) for k, b in (r["when"] or {}).items()]
-        terms = [(w, [(i, k) for i, k in enumerate(e) if k]) for e, w in zip(r["exponents"], r["weights"])]
-        regimes.append((bounds, terms))
-
-    def core(x: list[float]) -> float | None:
-        z = [(v - c) / s for v, c, s in zip(x, center, scale)]
-        for bounds, terms in regimes:
-            if all((lt is None or x[i] < lt) and (gt is None or x[i] > gt) for i, lt, gt in bounds):
-                total = 0.0
-                for w, factors in terms:
-                    for i, k in factors:
-                        w *= z[i] ** k
-                    total += w
-                return total
-        return None
-    return core
+CORES = {"poly": poly_core, "history": poly_core, "gbm": gbm_core, "mlp": mlp_core}
 
 
-def _gbm_core(doc: dict):
-    g = doc["gbm"]
-    baseline = float(g["baseline"])
-    trees = [(t["feature"], t["threshold"], t["left"], t["right"], t["leaf"], t["value"]) for t in g["trees"]]
-
-    def core(x: list[float]) -> float:
-        total = baseline
-        for feature, threshold, left, right, leaf, value in trees:
-            n = 0
-            while not leaf[n]:
-                n = left[n] if x[feature[n]] <= threshold[n] else right[n]
-            total += value[n]
-        return total
-    return core
-
-
-def _mlp_core(doc: dict):
-    m = doc["mlp"]
-    center, scale = m["center"], m["scale"]
-    layers = [(layer["W"], layer["b"]) for layer in m["layers"]]
-    yc, ys = float(m["y_center"]), float(m["y_scale"])
-    tanh = math.tanh
-
-    def core(x: list[float]) -> float:
-        a = [(v - c) / s for v, c, s in zip(x, center, scale)]
-        last = len(layers) - 1
-        for k, (W, b) in enumerate(layers):
-            out = list(b)
-            for i, ai in enumerate(a):
-                row = W[i]
-                for j in range(len(out)):
-                    out[j] += ai * row[j]
-            a = out if k == last else [tanh(v) for v in out]
-        return yc + ys * a[0]
-    return core
-
-
-def _core(doc: dict):
-    fam = family_of(doc)
+def tables(doc: dict) -> tuple:
+    """The document's numbers in the form its family's core takes (``cores.py``), prepared once."""
+    fam, names = family_of(doc), feature_names(doc)
     if fam in ("poly", "history"):
-        return _poly_core(doc, feature_names(doc))
+        center = [doc["scaling"].get(n, {"center": 0.0})["center"] for n in names]
+        scale = [doc["scaling"].get(n, {"scale": 1.0})["scale"] for n in names]
+        regimes = [([(names.index(k), b.get("lt"), b.get("gt")) for k, b in (r["when"] or {}).items()],
+                    [(w, [(i, k) for i, k in enumerate(e) if k]) for e, w in zip(r["exponents"], r["weights"])])
+                   for r in doc["regimes"]]
+        return center, scale, regimes
     if fam == "gbm":
-        return _gbm_core(doc)
+        g = doc["gbm"]
+        return float(g["baseline"]), [(t["feature"], t["threshold"], t["left"], t["right"], t["leaf"], t["value"])
+                                      for t in g["trees"]]
     if fam == "mlp":
-        return _mlp_core(doc)
+        m = doc["mlp"]
+        return (m["center"], m["scale"], [(layer["W"], layer["b"]) for layer in m["layers"]],
+                float(m["y_center"]), float(m["y_scale"]))
     raise ValueError(f"unknown model family {fam!r}")
 
 
-def _finite(v) -> bool:
-    return v is not None and v == v and v not in (math.inf, -math.inf)
+def history_tables(doc: dict) -> tuple | None:
+    spec = history_spec(doc)
+    return (spec.driver, [float(r) for r in spec.radii]) if spec else None
 
 
 class Evaluator:
@@ -113,26 +65,17 @@ class Evaluator:
         self.inputs = list(doc["inputs"])
         self.family = family_of(doc)
         self.spec = history_spec(doc)
-        self._core = _core(doc)
+        self._history = history_tables(doc)
+        core, args = CORES[self.family], tables(doc)
+        self._core = lambda x: core(x, *args)
         self.reset()
 
     def reset(self) -> None:
         """Forget the history: the next tick starts a run."""
-        self._play = PlayState(self.spec.radii) if self.spec else None
+        self._state: list[float] = []
 
     def __call__(self, values: dict) -> float | None:
-        h: list[float] = []
-        if self._play is not None:
-            h = self._play.update(values.get(self.spec.driver))
-            if h is None:
-                return None
-        x = []
-        for name in self.inputs:
-            v = values.get(name)
-            if not _finite(v):
-                return None
-            x.append(float(v))
-        return self._core(x + h)
+        return estimate(values, self.inputs, self._history, self._state, self._core)
 
     def series(self, columns: dict[str, np.ndarray]) -> np.ndarray:
         """One run's column arrays (time order) in, predictions out (NaN where missing)."""

@@ -15,9 +15,12 @@ Numbers are written with ``repr`` so nothing is lost.
 
 from __future__ import annotations
 
+import inspect
 import re
 
+from . import cores
 from .document import family_of, feature_names, target_unit
+from .evaluator import CORES, history_tables, tables
 
 
 def _ident(name: str) -> str:
@@ -33,54 +36,8 @@ def _memoryless(doc: dict) -> bool:
 
 
 # --- Python ------------------------------------------------------------------------------------------
-_PY_POLY = '''
-def _core(x):
-    z = [(v - c) / s for v, (c, s) in zip(x, SCALING)]
-    for when, exponents, weights in REGIMES:
-        if when is not None and not all(
-                ("lt" not in b or x[FEATURES.index(k)] < b["lt"]) and ("gt" not in b or x[FEATURES.index(k)] > b["gt"])
-                for k, b in when.items()):
-            continue
-        total = 0.0
-        for e, w in zip(exponents, weights):
-            term = w
-            for zi, k in zip(z, e):
-                term *= zi ** k
-            total += term
-        return total
-    return None                                      # no regime holds: missing
-'''
-
-_PY_GBM = '''
-def _core(x):
-    total = BASELINE
-    for feature, threshold, left, right, leaf, value in TREES:
-        n = 0
-        while not leaf[n]:
-            n = left[n] if x[feature[n]] <= threshold[n] else right[n]
-        total += value[n]
-    return total
-'''
-
-_PY_MLP = '''
-def _core(x):
-    a = [(v - c) / s for v, c, s in zip(x, CENTER, SCALE)]
-    last = len(LAYERS) - 1
-    for k, (W, b) in enumerate(LAYERS):
-        out = list(b)
-        for i, ai in enumerate(a):
-            row = W[i]
-            for j in range(len(out)):
-                out[j] += ai * row[j]
-        a = out if k == last else [math.tanh(v) for v in out]
-    return Y_CENTER + Y_SCALE * a[0]
-'''
-
-_PY_STEP = '''
-
-def _finite(v):
-    return v is not None and v == v and v not in (math.inf, -math.inf)
-
+# the exported module runs the evaluator's own functions (cores.py), copied in as source text
+_PY_ESTIMATOR = '''
 
 class Estimator:
     """Tick by tick, in time order: ``step(**inputs)`` -> the estimate, or None when an input is missing.
@@ -91,28 +48,15 @@ class Estimator:
         self.reset()
 
     def reset(self):
-        self._p = None
+        self._state = []
 
     def step(self, **values):
-        h = []
-        if HISTORY is not None:
-            d = values.get(HISTORY["driver"])
-            if not _finite(d):
-                return None
-            if self._p is None:
-                self._p = [d] * len(HISTORY["radii"])
-            for j, r in enumerate(HISTORY["radii"]):
-                p = min(d + r, max(d - r, self._p[j]))
-                self._p[j] = p
-                h.append((d - p) / r)
-        x = []
-        for name in INPUTS:
-            v = values.get(name)
-            if not _finite(v):
-                return None
-            x.append(float(v))
-        return _core(x + h)
+        return estimate(values, INPUTS, HISTORY, self._state, _core)
 '''
+
+
+def _source(*functions) -> list[str]:
+    return [text for f in functions for text in ("", inspect.getsource(f))]
 
 
 def to_python(doc: dict) -> str:
@@ -132,22 +76,13 @@ def to_python(doc: dict) -> str:
         f"FAMILY = {fam!r}",
         f"INPUTS = {inputs!r}",
         f"FEATURES = {features!r}",
-        f"HISTORY = {({'driver': doc['history']['driver'], 'radii': doc['history']['radii']} if doc.get('history') else None)!r}",
+        f"HISTORY = {history_tables(doc)!r}",
+        f"TABLES = {tables(doc)!r}",
+        *_source(cores.finite, cores.play_step, cores.estimate, CORES[fam]),
+        "",
+        f"def _core(x):\n    return {CORES[fam].__name__}(x, *TABLES)",
+        _PY_ESTIMATOR,
     ]
-    if fam in ("poly", "history"):
-        sc = [(doc["scaling"].get(n, {"center": 0.0, "scale": 1.0})["center"],
-               doc["scaling"].get(n, {"center": 0.0, "scale": 1.0})["scale"]) for n in features]
-        lines += [f"SCALING = {sc!r}", f"REGIMES = {[(r['when'], r['exponents'], r['weights']) for r in doc['regimes']]!r}",
-                  _PY_POLY]
-    elif fam == "gbm":
-        trees = [(t["feature"], t["threshold"], t["left"], t["right"], t["leaf"], t["value"]) for t in doc["gbm"]["trees"]]
-        lines += [f"BASELINE = {float(doc['gbm']['baseline'])!r}", f"TREES = {trees!r}", _PY_GBM]
-    elif fam == "mlp":
-        m = doc["mlp"]
-        lines += [f"CENTER = {m['center']!r}", f"SCALE = {m['scale']!r}",
-                  f"LAYERS = {[(layer['W'], layer['b']) for layer in m['layers']]!r}",
-                  f"Y_CENTER = {float(m['y_center'])!r}", f"Y_SCALE = {float(m['y_scale'])!r}", _PY_MLP]
-    lines.append(_PY_STEP)
     if _memoryless(doc):
         lines += ["",
                   f"def predict(*, {args}):",

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cores import finite, play_step
 
 PREFIX = "play_"          # a feature named so is a play operator's output (in [-1, 1])
 
@@ -70,33 +71,12 @@ class HistorySpec:
 
 
 def play_features(x: np.ndarray, radii) -> np.ndarray:
-    """``h`` of each radius for the series ``x`` (time order, one run), shape (n, len(radii))."""
-    x = np.asarray(x, dtype=float)
+    """``h`` of each radius for the series ``x`` (time order, one run), shape (n, len(radii));
+    the loop's own step (``cores.play_step``), so training computes what the live loop will."""
     radii = [float(r) for r in radii]
     out = np.full((len(x), len(radii)), np.nan)
-    state = PlayState(radii)
-    for k, v in enumerate(x.tolist()):
-        h = state.update(v)
-        if h is not None:
-            out[k] = h
+    state: list[float] = []
+    for k, v in enumerate(np.asarray(x, dtype=float).tolist()):
+        if finite(v):
+            out[k] = play_step(state, v, radii)
     return out
-
-
-class PlayState:
-    """The live form: one ``update`` per tick, plain floats (no numpy in the loop)."""
-
-    def __init__(self, radii) -> None:
-        self.radii = [float(r) for r in radii]
-        self.p: list[float] | None = None
-
-    def update(self, x: float | None) -> list[float] | None:
-        if x is None or x != x or x in (math.inf, -math.inf):
-            return None
-        if self.p is None:
-            self.p = [x] * len(self.radii)
-        out = []
-        for j, r in enumerate(self.radii):
-            p = min(x + r, max(x - r, self.p[j]))
-            self.p[j] = p
-            out.append((x - p) / r)
-        return out
