@@ -111,9 +111,9 @@ export function addRows(rows, gap = false, runId = null) {
   if (!state.review) state.dirty = true;
 }
 
-/** Seed the window's past once the buffers know what "now" is on the stream's clock. */
+/** Seed the window's past (seed() itself waits for the rows that say what "now" is). */
 export function seedSoon() {
-  if (state.t.length) seed().catch((e) => console.warn("seed:", e)); else state.needSeed = true;
+  seed().catch((e) => console.warn("seed:", e));
 }
 
 /** Fill the window's past from the server: what the buffers do not hold yet, two points a pixel. */
@@ -191,7 +191,7 @@ function shapes(id, x0, x1, markers) {
   return out;
 }
 
-/** What the charts show: a recorded run under review, the server's history, or the live buffers. */
+/** What the charts show: a recorded run under review, or the live buffers. */
 function source() {
   if (state.review) {
     const v = state.review.view;
