@@ -54,14 +54,18 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
         assert 0.9 < tm["a1"] < 1.0 and tm["a2"] > 0 and tm["rmse_C"] < 1.0
 
         free = c.post("/api/runs", json={"kind": "babbling", "params": {
-            "T_max": 115, "gamma": 0.8, "thermal_model_id": tm["id"], "setpoint_range": [10, 40], "n_setpoints": 3,
-            "hold_s": 25 / SPEED, "seed": 1}})
+            "T_max": 100, "gamma": 0.8, "thermal_model_id": tm["id"], "setpoint_range": [10, 40], "n_setpoints": 3,
+            "hold_s": 25 / SPEED, "seed": 1, "kp": 0.12, "ki": 0.004 * SPEED}})     # gains per wall second, so a
+        # plant running 5x faster needs a faster integrator (with the defaults the limb rose only 13 deg in 5 s)
         assert free.status_code == 201, free.text
         free = wait_run(c, free.json()["id"])
         assert free["status"] == "completed", free
         table = c.get(f"/api/runs/{free['id']}/samples?format=json").json()["rows"]
-        assert max(r["T"] for r in table if r["T"] is not None) <= 115 + 6, "the supervisor held (thermocouple lag aside)"
-        assert max(r["theta"] for r in table if r["theta"] is not None) > 15, "the camera saw the limb bend"
+        thetas = [r["theta"] for r in table if r["theta"] is not None]
+        assert max(thetas) - thetas[0] > 15, "the camera saw the limb bend"
+        marks = [a["text"] for a in c.get(f"/api/runs/{free['id']}/annotations").json()]
+        assert "supervisor limiting" in marks, marks
+        assert max(r["T"] for r in table if r["T"] is not None) <= 100 + 6, "the supervisor held (thermocouple lag aside)"
 
         camp = c.post("/api/campaigns", json={"plate_mm": [20.0, 30.0], "T_max": [120.0], "params": {
             "thermal_model_id": tm["id"], "setpoint_range": [15, 45], "n_setpoints": 3, "hold_s": 25 / SPEED,

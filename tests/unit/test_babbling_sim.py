@@ -97,3 +97,12 @@ def test_hard_trip_fires_on_an_open_thermocouple():
     samples, reason = run_plan(rig, plan, rate_hz=RATE, supervisor=sup)
     assert reason.startswith("fault: thermocouple silent")
     assert 10.0 < samples[-1]["t"] < 11.5, "within about a second of the fault"
+
+
+def test_each_hold_keeps_its_setpoint_to_its_end_and_the_list_repeats_over_a_longer_run():
+    plan = BabblingPlan(BabblingParams(setpoints=[25.0, 15.0, 30.0], hold_s=5.0), 3.2, 1.0 / RATE)
+    assert [plan.setpoint_at(t) for t in (0.0, 4.99, 5.0, 10.0, 15.0)] == [25.0, 25.0, 15.0, 30.0, 30.0], \
+        "the tick that ends the run (t = duration) stays in the last hold rather than starting the next"
+    longer = BabblingPlan(BabblingParams(setpoints=[25.0, 15.0, 30.0], hold_s=5.0, duration_s=22.0), 3.2, 1.0 / RATE)
+    assert [longer.setpoint_at(t) for t in (15.0, 20.0, 22.0)] == [25.0, 15.0, 15.0]
+    assert longer.progress(22.0)["setpoint_index"] == 4

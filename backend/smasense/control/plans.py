@@ -168,9 +168,13 @@ class BabblingPlan:
     def total_s(self) -> float:
         return float(self.params.duration_s)
 
+    def hold_index(self, t_s: float) -> int:
+        """The hold under way at run time ``t_s``; the tick that ends the run stays in the last one."""
+        last = max(math.ceil(self.total_s / self.params.hold_s) - 1, 0)
+        return min(int(t_s // self.params.hold_s), last)
+
     def setpoint_at(self, t_s: float) -> float:
-        k = int(t_s // self.params.hold_s) % len(self.setpoints)
-        return self.setpoints[k]
+        return self.setpoints[self.hold_index(t_s) % len(self.setpoints)]
 
     def command(self, t_s: float, sample: dict) -> Command:
         sp = self.setpoint_at(t_s)
@@ -192,4 +196,4 @@ class BabblingPlan:
 
     def progress(self, t_s: float) -> dict:
         return {"elapsed_s": t_s, "total_s": self.total_s, "setpoint": self.setpoint_at(t_s),
-                "setpoint_index": int(t_s // self.params.hold_s)}
+                "setpoint_index": self.hold_index(t_s)}
