@@ -1,8 +1,8 @@
 """The dashboard in real Chromium (Debian's, driven by Python playwright)."""
 
-import time
-
 import pytest
+
+from tests.waiting import wait_for
 
 pytestmark = pytest.mark.browser
 
@@ -335,10 +335,8 @@ def test_a_long_window_stays_within_its_point_budget_and_keeps_the_peak(browser,
     srv = start_server(args=["--sim-speed", "50", "--seed", "21"])
     with srv.client() as c:
         c.post("/api/rig/output", json={"voltage": 2.6})              # a heating peak, then cooling
-        deadline = time.monotonic() + 30
-        while ((c.get("/api/rig").json()["last_sample"] or {}).get("T") or 0) < 120:
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        wait_for(lambda: ((c.get("/api/rig").json()["last_sample"] or {}).get("T") or 0) >= 120, "a heating peak",
+                 timeout_s=30, poll_s=0.05)
         c.post("/api/rig/output", json={"voltage": 0.0})
         peak = max(r["T"] for r in c.get("/api/stream/history?max_points=100000").json()["rows"] if r["T"] is not None)
     page = browser.new_page()
@@ -444,11 +442,9 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
         for V, note_at in ((2.4, 4.0), (1.6, 6.0)):
             run = c.post("/api/runs", json={"kind": "manual"}).json()
             c.post("/api/rig/output", json={"voltage": V})
-            deadline = time.monotonic() + 30
             span = f"/api/runs/{run['id']}/samples?format=json&max_points=2"
-            while not (rows := c.get(span).json()["rows"]) or rows[-1]["t"] < 20:     # 20 s on the run's clock
-                assert time.monotonic() < deadline
-                time.sleep(0.05)
+            wait_for(lambda span=span: (rows := c.get(span).json()["rows"]) and rows[-1]["t"] >= 20,   # on the run's clock
+                     "20 s of the run", timeout_s=30, poll_s=0.05)
             c.post(f"/api/runs/{run['id']}/stop")
             start = c.get(span).json()["rows"][0]["t"]
             c.post(f"/api/runs/{run['id']}/annotations", json={"t": start + note_at, "text": "heater on"})

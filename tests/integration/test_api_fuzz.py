@@ -7,10 +7,11 @@ The cache goes to the test's temporary folder, never the repository.
 
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import httpx
+
+from tests.waiting import wait_for
 
 
 def test_generated_request_sequences_never_break_the_server(start_server, tmp_path):
@@ -32,8 +33,5 @@ def test_generated_request_sequences_never_break_the_server(start_server, tmp_pa
     assert httpx.put(f"{server.url}/api/rig/sim/faults", json=cleared, timeout=10).status_code == 200
     state = httpx.get(f"{server.url}/api/rig", timeout=10).json()
     assert state["tick_errors"] == 0, "no tick raised"
-    t0 = state["ticks"]
-    deadline = time.monotonic() + 10
-    while httpx.get(f"{server.url}/api/rig", timeout=10).json()["ticks"] <= t0:
-        assert time.monotonic() < deadline, "the loop stopped ticking"
-        time.sleep(0.05)
+    wait_for(lambda: httpx.get(f"{server.url}/api/rig", timeout=10).json()["ticks"] > state["ticks"],
+             "the loop to tick on", timeout_s=10)

@@ -1,7 +1,6 @@
 """Campaigns: the paper's plate x T_max grid, queued through REST on the simulated rig."""
 
-import time
-
+from tests.waiting import wait_for
 
 
 def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server):
@@ -16,10 +15,8 @@ def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server
         camp = camp.json()
         assert camp["n_runs"] == 4 and camp["grid"][1] == {"plate_mm": 20, "T_max": 115}
         assert c.post("/api/campaigns", json={"params": {"thermal_model": tm}}).status_code == 409
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and c.get(f"/api/campaigns/{camp['id']}").json()["status"] == "running":
-            time.sleep(0.2)
-        done = c.get(f"/api/campaigns/{camp['id']}").json()
+        done = wait_for(lambda: (g := c.get(f"/api/campaigns/{camp['id']}").json())["status"] != "running" and g,
+                        "the campaign to end", timeout_s=60, poll_s=0.2)
         assert done["status"] == "completed", done["reason"]
         runs = [c.get(f"/api/runs/{rid}").json() for rid in done["run_ids"]]
         assert [(r["params"]["plate_mm"], r["params"]["T_max"]) for r in runs] == [(20, 85), (20, 115), (40, 85), (40, 115)]
@@ -31,10 +28,8 @@ def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server
         # a second campaign, stopped half way: the current run ends 'stopped', nothing else starts
         long = c.post("/api/campaigns", json={"plate_mm": [30, 50], "T_max": [100],
                                               "params": {"thermal_model": tm, "n_setpoints": 3, "hold_s": 600}}).json()
-        deadline = time.monotonic() + 20              # its first run recording (an event could come before we listen)
-        while not (c.get(f"/api/campaigns/{long['id']}").json()["run_ids"] and c.get("/api/rig").json()["run"]):
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        wait_for(lambda: c.get(f"/api/campaigns/{long['id']}").json()["run_ids"] and c.get("/api/rig").json()["run"],
+                 "its first run recording")        # (an event could come before we listen)
         stopped = c.post(f"/api/campaigns/{long['id']}/stop").json()
         assert stopped["status"] == "stopped" and len(stopped["run_ids"]) == 1
         assert c.get(f"/api/runs/{stopped['run_ids'][0]}").json()["status"] == "stopped"

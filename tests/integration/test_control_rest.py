@@ -3,9 +3,10 @@
 import csv
 import io
 import threading
-import time
 
 import pytest
+
+from tests.waiting import wait_for, wait_run
 
 from .wsclient import read_stream, rows
 
@@ -13,23 +14,6 @@ from .wsclient import read_stream, rows
 @pytest.fixture
 def fast_server(start_server):
     return start_server(args=["--sim-speed", "50", "--seed", "21"])
-
-
-def wait_run(c, run_id, timeout=60):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        run = c.get(f"/api/runs/{run_id}").json()
-        if run["status"] not in ("pending", "running"):
-            return run
-        time.sleep(0.2)
-    raise AssertionError(f"run {run_id} still running")
-
-
-def wait_for(predicate, what: str, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.02)
 
 
 def test_calibrate_fit_babble_watch_stop_export(fast_server):
@@ -105,7 +89,7 @@ def test_inline_thermal_model_runs(server):
         r = c.post("/api/runs", json={"kind": "babbling", "params": {
             "thermal_model": {"a1": 0.998, "a2": 0.1, "a3": -0.02, "dt_s": 0.05}, "hold_s": 5, "n_setpoints": 1}})
         assert r.status_code == 201, r.text
-        run = wait_run(c, r.json()["id"], timeout=20)
+        run = wait_run(c, r.json()["id"], timeout_s=20)
         assert run["status"] == "completed" and run["end_reason"] == "plan finished"
 
 
@@ -115,7 +99,7 @@ def test_hard_trip_on_an_injected_thermocouple_fault(server):
         c.post("/api/rig/output", json={"voltage": 2.0})
         wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 10, "samples")
         assert c.put("/api/rig/sim/faults", json={"tc_open": True}).json()["tc_open"] is True
-        got = wait_run(c, run["id"], timeout=10)
+        got = wait_run(c, run["id"], timeout_s=10)
         state = c.get("/api/rig").json()
     assert got["status"] == "aborted" and "thermocouple silent" in got["end_reason"]
     assert "thermocouple" in state["fault"]
@@ -127,7 +111,7 @@ def test_hard_trip_on_over_temperature(start_server):
     with srv.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         c.post("/api/rig/output", json={"voltage": 3.0})
-        got = wait_run(c, run["id"], timeout=30)
+        got = wait_run(c, run["id"], timeout_s=30)
         state = c.get("/api/rig").json()
         csv_text = c.get(f"/api/runs/{run['id']}/samples").text
     assert got["status"] == "aborted" and "over-temperature" in got["end_reason"]
@@ -141,7 +125,7 @@ def test_power_supply_disconnect_aborts_the_run_and_clears_when_back(server):
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 3, "samples")
         c.put("/api/rig/sim/faults", json={"psu_disconnected": True})
-        got = wait_run(c, run["id"], timeout=10)
+        got = wait_run(c, run["id"], timeout_s=10)
         assert got["status"] == "aborted" and "power supply not responding" in got["end_reason"]
         assert c.get("/api/rig").json()["fault"].startswith("rig:")
         c.put("/api/rig/sim/faults", json={"psu_disconnected": False})

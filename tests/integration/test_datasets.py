@@ -7,6 +7,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from smasense.columns import COLUMNS
+from tests.waiting import wait_samples
 
 GOOD = "t,T,theta,V,i,F_ext\n0.0,25.0,0.1,0.4,0.2,0.0\n0.05,25.25,0.2,0.4,0.21,0.001\n0.1,25.5,,0.4,0.2,\n"
 
@@ -60,12 +61,10 @@ def test_bad_files_get_a_4xx_naming_the_problem_and_leave_nothing(server, name, 
 
 
 def test_an_exported_run_reimports_identically(server):
-    import time
-
     with server.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         c.post("/api/rig/output", json={"voltage": 1.5})
-        time.sleep(1.0)
+        wait_samples(c, 20)
         c.post(f"/api/runs/{run['id']}/stop")
         csv_text = c.get(f"/api/runs/{run['id']}/samples?format=csv").content
         back = post(c, "again.csv", csv_text).json()

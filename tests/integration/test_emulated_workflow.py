@@ -3,31 +3,22 @@ calibration and fit, a supervised babbling run, a contact-force model fitted on 
 (the emulator moves the plate, as an operator would), activation, and a finger push seen by the live
 contact indicator.
 
-The emulator runs at 5x real time, so plan durations (in the server's wall-clock seconds) are a fifth
-of the simulated ones they stand for (at 10x the plate runs recorded no contact; why was not looked into); the models fitted hold for this speed and this loop rate.
+The emulator runs at 10x real time, so plan durations (in the server's wall-clock seconds) are a tenth
+of the simulated ones they stand for, and the babbling PI's gains, which are per wall second, are scaled
+up to match (with the defaults the limb rose only 13 deg in a 5 s hold at 5x, and at 10x never reached
+the plates). The models fitted hold for this speed and this loop rate.
 """
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 from smasense.emulate.emulator import Emulator
+from tests.waiting import wait_for, wait_run
 
 from .wsclient import read_stream, rows
 
-SPEED = 5.0
-
-
-def wait_run(c, run_id, timeout_s=120.0):
-    deadline = time.monotonic() + timeout_s
-    while True:
-        run = c.get(f"/api/runs/{run_id}").json()
-        if run["status"] not in ("pending", "running"):
-            return run
-        assert time.monotonic() < deadline, f"run {run_id} still running"
-        time.sleep(0.2)
+SPEED = 10.0
 
 
 @pytest.fixture
@@ -46,7 +37,7 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
         assert c.get("/api/rig").json()["rig"]["kind"] == "hardware"
         cal = c.post("/api/runs", json={"kind": "thermal_calibration", "params": {
             "steps_V": [1.2, 2.0, 0.7, 2.3, 1.5], "hold_s": 30 / SPEED}}).json()
-        cal = wait_run(c, cal["id"])
+        cal = wait_run(c, cal["id"], timeout_s=120)
         assert cal["status"] == "completed", cal
         tm = c.post("/api/thermal-models", json={"run_ids": [cal["id"]]})
         assert tm.status_code == 201, tm.text
@@ -55,10 +46,9 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
 
         free = c.post("/api/runs", json={"kind": "babbling", "params": {
             "T_max": 100, "gamma": 0.8, "thermal_model_id": tm["id"], "setpoint_range": [10, 40], "n_setpoints": 3,
-            "hold_s": 25 / SPEED, "seed": 1, "kp": 0.12, "ki": 0.004 * SPEED}})     # gains per wall second, so a
-        # plant running 5x faster needs a faster integrator (with the defaults the limb rose only 13 deg in 5 s)
+            "hold_s": 25 / SPEED, "seed": 1, "kp": 0.12, "ki": 0.004 * SPEED}})
         assert free.status_code == 201, free.text
-        free = wait_run(c, free.json()["id"])
+        free = wait_run(c, free.json()["id"], timeout_s=120)
         assert free["status"] == "completed", free
         table = c.get(f"/api/runs/{free['id']}/samples?format=json").json()["rows"]
         thetas = [r["theta"] for r in table if r["theta"] is not None]
@@ -69,11 +59,9 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
 
         camp = c.post("/api/campaigns", json={"plate_mm": [20.0, 30.0], "T_max": [120.0], "params": {
             "thermal_model_id": tm["id"], "setpoint_range": [15, 45], "n_setpoints": 3, "hold_s": 25 / SPEED,
-            "seed": 2}}).json()
-        deadline = time.monotonic() + 150
-        while (camp := c.get(f"/api/campaigns/{camp['id']}").json())["status"] in ("running", "waiting_operator"):
-            assert time.monotonic() < deadline, camp
-            time.sleep(0.3)
+            "seed": 2, "kp": 0.12, "ki": 0.004 * SPEED}}).json()
+        camp = wait_for(lambda: (g := c.get(f"/api/campaigns/{camp['id']}").json())["status"]
+                        not in ("running", "waiting_operator") and g, "the campaign to end", timeout_s=150, poll_s=0.3)
         assert camp["status"] == "completed", camp
         plate_runs = camp["run_ids"]
         contact = [r for rid in plate_runs for r in c.get(f"/api/runs/{rid}/samples?format=json").json()["rows"]
@@ -91,10 +79,8 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
 
         assert c.put("/api/rig/sim", json={"plate_mm": None}).status_code == 200     # the plate out of the way
         c.post("/api/rig/output", json={"voltage": 2.2})
-        deadline = time.monotonic() + 60
-        while (last := c.get("/api/rig").json()["last_sample"])["theta"] is None or last["theta"] < 20:
-            assert time.monotonic() < deadline, last
-            time.sleep(0.2)
+        wait_for(lambda: ((s := c.get("/api/rig").json()["last_sample"])["theta"] or 0) >= 20 and s,
+                 "the limb bent past 20 deg", timeout_s=60, poll_s=0.2)
         _, before = read_stream(srv.ws_url, 1.5)
         F_before = max(r["F_hat"] for r in rows(before) if r["F_hat"] is not None)
         c.post("/api/rig/sim/push", json={"force_N": 0.4, "duration_s": 10.0})

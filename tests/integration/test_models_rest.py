@@ -1,7 +1,6 @@
 """Estimators through a real server: import simulated recordings, fit, calibrate, export, activate, detect."""
 
-import time
-
+from tests.waiting import wait_for, wait_samples
 
 from .wsclient import read_stream, rows
 
@@ -64,16 +63,17 @@ def test_fit_calibrate_export_activate_and_detect_a_push(start_server, recording
         assert state["estimator"]["contact_force_model_id"] == model_id
         c.post("/api/rig/output", json={"voltage": 2.3})
         # warm up to a steady bend, then push the limb with a finger
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            last = c.get("/api/rig").json()["last_sample"]
-            if last["theta"] is not None and last["theta"] > 25 and last["t"] > 150:
-                break
-            time.sleep(0.5)
+        last = wait_for(lambda: (s := c.get("/api/rig").json()["last_sample"])["theta"] is not None
+                        and s["theta"] > 25 and s["t"] > 150 and s, "a steady bend", timeout_s=60, poll_s=0.5)
         assert last["F_hat"] is not None and last["F_sma_hat"] is not None
         assert last["contact"] == 0, last
         c.post("/api/rig/sim/push", json={"force_N": 0.2, "duration_s": 3.0})
-        _, messages = read_stream(srv.ws_url, 6.0)
+
+        def rose_and_fell(ms):                       # contact seen, then ten ticks of none
+            seen = [r["contact"] or 0 for r in rows(ms)]
+            onset = next((k for k, x in enumerate(seen) if x >= 1), None)
+            return onset is not None and len(seen) - onset > 10 and seen[-10:] == [0] * 10
+        _, messages = read_stream(srv.ws_url, 30.0, until=rose_and_fell)
     seen = [r["contact"] for r in rows(messages)]
     assert max(seen) >= 1, "contact during the push"
     first = seen.index(max(seen))
@@ -131,7 +131,7 @@ def test_bad_fit_requests_get_the_reason(server, recordings):
 def test_fit_on_runs_without_the_needed_columns(server):
     with server.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
-        time.sleep(0.5)
+        wait_samples(c, 10)
         c.post(f"/api/runs/{run['id']}/stop")
         r = c.post("/api/models", json={"kind": "no_contact", "run_ids": [run["id"]], "inputs": ["T", "R"]})
         assert r.status_code == 422
@@ -191,9 +191,7 @@ def test_every_family_fits_calibrates_exports_and_runs_live(start_server, record
                                                                    "T_max_from": 100, "T_max_to": 130, "step": 15})
                 assert sw.status_code == 200, sw.text
                 assert sw.json()["family"] == family and all(r["mae_R_theta_N"] is not None for r in sw.json()["sweep"])
-            deadline = time.monotonic() + 30
-            while (c.get("/api/rig").json()["last_sample"] or {}).get("F_hat") is None:   # the live loop fills it
-                assert time.monotonic() < deadline, family
-                time.sleep(0.1)
+            wait_for(lambda: (c.get("/api/rig").json()["last_sample"] or {}).get("F_hat") is not None,
+                     f"the live loop to fill F_hat with the {family} model", timeout_s=30, poll_s=0.1)
 
 

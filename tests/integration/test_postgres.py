@@ -2,8 +2,7 @@
 
 (Storage itself runs on PostgreSQL too: tests/unit/test_storage.py is parametrised over both databases.)"""
 
-import time
-
+from tests.waiting import wait_samples
 
 
 def test_two_rigs_share_one_database(start_server, postgres_url):
@@ -13,10 +12,7 @@ def test_two_rigs_share_one_database(start_server, postgres_url):
         ra = ca.post("/api/runs", json={"kind": "manual"}).json()
         rb = cb.post("/api/runs", json={"kind": "manual"}).json()
         assert ra["id"] != rb["id"] and ra["rig_id"] == "bench-a" and rb["rig_id"] == "bench-b"
-        deadline = time.monotonic() + 20
-        while (ca.get("/api/rig").json()["run"] or {}).get("n_samples", 0) <= 10:   # rig a has recorded
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        wait_samples(ca, 11)                                                      # rig a has recorded
         cb.post(f"/api/runs/{rb['id']}/stop")
         # restarting rig b must not touch rig a's running run
         b.stop()

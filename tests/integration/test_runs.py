@@ -2,10 +2,9 @@
 
 import csv
 import io
-import time
-
 
 from smasense.columns import COLUMNS
+from tests.waiting import wait_for, wait_samples, wait_ticks
 
 from .wsclient import read_stream, rows
 
@@ -13,16 +12,16 @@ from .wsclient import read_stream, rows
 def test_recorded_csv_matches_the_streamed_samples(server):
     import threading
 
-    result = {}
-    reader = threading.Thread(target=lambda: result.update(zip(("hello", "messages"), read_stream(server.ws_url, 6.0,
-                              until=lambda ms: any(m.get("event") == "run_ended" for m in ms)))))
+    result, connected = {}, threading.Event()
+    reader = threading.Thread(target=lambda: result.update(zip(("hello", "messages"), read_stream(server.ws_url, 30.0,
+                              until=lambda ms: any(m.get("event") == "run_ended" for m in ms), connected=connected))))
     reader.start()
-    time.sleep(0.5)
+    assert connected.wait(10), "the reader connected"
     with server.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         assert run["status"] == "running"
         c.post("/api/rig/output", json={"voltage": 2.0}).raise_for_status()
-        time.sleep(2.0)
+        wait_samples(c, 40)
         stopped = c.post(f"/api/runs/{run['id']}/stop").json()
         assert stopped["status"] == "stopped"
         reader.join(timeout=10)
@@ -44,7 +43,7 @@ def test_parquet_and_json_exports(server):
 
     with server.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
-        time.sleep(0.6)
+        wait_samples(c, 10)
         c.post(f"/api/runs/{run['id']}/stop")
         table = pq.read_table(io.BytesIO(c.get(f"/api/runs/{run['id']}/samples?format=parquet").content))
         js = c.get(f"/api/runs/{run['id']}/samples?format=json").json()
@@ -66,22 +65,19 @@ def test_bad_input_gets_clear_errors_and_the_loop_survives(server):
         second = c.post("/api/runs", json={"kind": "manual"})
         assert second.status_code == 409
         c.post(f"/api/runs/{run['id']}/stop")
-        before = c.get("/api/rig").json()["ticks"]
-        time.sleep(0.5)
-        after = c.get("/api/rig").json()
-        assert after["ticks"] > before and after["tick_errors"] == 0
+        after = wait_ticks(c, 5)
+        assert after["tick_errors"] == 0
 
 
 def test_emergency_stop_floors_the_output_and_aborts_the_run(server):
     with server.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         c.post("/api/rig/output", json={"voltage": 2.5})
-        time.sleep(0.5)
+        wait_for(lambda: c.get("/api/rig").json()["last_sample"]["u_nom"] == 2.5, "the command in the loop")
         c.post("/api/rig/stop").raise_for_status()
         got = c.get(f"/api/runs/{run['id']}").json()
         assert got["status"] == "aborted" and got["end_reason"] == "emergency stop"
-        time.sleep(0.3)
-        last = c.get("/api/rig").json()["last_sample"]
+        last = wait_ticks(c, 2)["last_sample"]
     assert last["u_nom"] == 0.0 and last["u"] < 0.5 and last["i"] >= 0.19
 
 
@@ -91,7 +87,8 @@ def test_killed_server_leaves_an_interrupted_run_with_its_samples(start_server, 
     srv = start_server(args=["--seed", "5"])
     with srv.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
-    time.sleep(1.5)
+        wait_for(lambda: len(c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]) >= 10,
+                 "10 samples written to the database", poll_s=0.1)
     srv.stop(signal.SIGKILL)
     again = start_server(db_url=srv.db_url, args=["--seed", "5"])
     with again.client() as c:
@@ -126,10 +123,7 @@ def test_long_windows_come_decimated_with_their_peaks(start_server):
     with srv.client() as c:
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         c.post("/api/rig/output", json={"voltage": 2.4})
-        deadline = time.monotonic() + 30
-        while (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) < 2000:
-            assert time.monotonic() < deadline
-            time.sleep(0.1)
+        wait_samples(c, 2000)
         done = c.post(f"/api/runs/{run['id']}/stop").json()
         full = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
         small = c.get(f"/api/runs/{run['id']}/samples?format=json&max_points=200").json()["rows"]
@@ -153,10 +147,8 @@ def test_annotations_automatic_and_by_the_operator_are_stored_and_exported(start
     with srv.client() as c:
         run = c.post("/api/runs", json={"kind": "manual", "params": {"plate_mm": 20}}).json()
         c.post("/api/rig/output", json={"voltage": 2.6})          # bends into the plate: contact onset
-        deadline = time.monotonic() + 60
-        while not any(a["kind"] == "contact" for a in c.get(f"/api/runs/{run['id']}/annotations").json()):
-            assert time.monotonic() < deadline, "a contact marker"
-            time.sleep(0.2)
+        wait_for(lambda: any(a["kind"] == "contact" for a in c.get(f"/api/runs/{run['id']}/annotations").json()),
+                 "a contact marker", timeout_s=60, poll_s=0.2)
         note = c.post(f"/api/runs/{run['id']}/annotations", json={"t": 1.5, "t_end": 3.0, "text": "tapped the bench"})
         assert note.status_code == 201 and note.json()["kind"] == "note"
         assert c.post(f"/api/runs/{run['id']}/annotations", json={"t": 5, "t_end": 2, "text": "x"}).status_code == 422

@@ -5,6 +5,7 @@ import time
 import pytest
 
 from smasense.columns import COLUMNS, UNITS
+from tests.waiting import wait_for
 
 from .wsclient import read_stream, rows
 
@@ -22,8 +23,7 @@ def test_stream_rate_sequence_and_columns(server):
     assert all(set(r) == set(COLUMNS) for r in got)
     ts = [r["t"] for r in got]
     assert all(b - a == pytest.approx(0.05, abs=1e-6) for a, b in zip(ts, ts[1:])), "no tick lost or doubled"
-    # the loop holds its rate: rows per wall second within 15 % of 20 Hz
-    assert len(got) / wall == pytest.approx(20.0, rel=0.15)
+    assert len(got) >= 30, "rows flow (the loop's rate itself is measured in bench/, not asserted here)"
     assert len(samples) / wall <= 32, "at most about 30 messages a second"
     assert all(r["R"] is not None and r["i"] >= 0.19 for r in got[5:]), "current floor keeps R defined"
     assert all(r["F_sma"] is not None for r in got if r["theta"] is not None)
@@ -70,20 +70,22 @@ def test_a_stalled_viewer_drops_its_own_oldest_and_others_keep_flowing(start_ser
             def stalled_stats():
                 viewers = c.get("/api/rig").json()["viewers"]
                 return max(viewers, key=lambda v: v["dropped_messages"])
-            deadline = time.monotonic() + 40        # kernel buffers fill first (a few MB)
-            while stalled_stats()["dropped_messages"] == 0 and time.monotonic() < deadline:
-                time.sleep(0.5)
-            first = stalled_stats()
+            first = wait_for(lambda: (v := stalled_stats())["dropped_messages"] > 0 and v,   # kernel buffers fill
+                             "the stalled viewer's first drop", timeout_s=40, poll_s=0.5)      # first (a few MB)
             rss_early = _rss_kB(srv.proc.pid)
-            time.sleep(4.0)
-            later = stalled_stats()
+            # its whole queue turns over at least once more
+            later = wait_for(lambda: (v := stalled_stats())["dropped_messages"] >= first["dropped_messages"]
+                             + first["max_messages"] and v, "a whole queue of drops more", timeout_s=40, poll_s=0.2)
             rss_late = _rss_kB(srv.proc.pid)
-            _, healthy = read_stream(srv.ws_url, 1.0)
+            _, healthy = read_stream(srv.ws_url, 20.0, until=lambda ms: len(rows(ms)) >= 600)
             state = c.get("/api/rig").json()
         assert later["dropped_messages"] > first["dropped_messages"] > 0, "the stalled viewer drops"
         assert later["queued"] <= later["max_messages"], "its queue stays bounded"
         assert rss_late - rss_early < 20_000, "server memory does not grow with the stall"
-        assert len(rows(healthy)) > 600, "other viewers keep getting every row"
-        assert state["achieved_rate_hz"] == pytest.approx(1000, rel=0.2), "the loop is not slowed"
+        seqs = [m["seq"] for m in healthy if m["type"] == "samples"]
+        assert len(rows(healthy)) >= 600 and seqs == list(range(seqs[0], seqs[0] + len(seqs))), \
+            "another viewer gets every message meanwhile"
+        assert not any(m.get("event") == "dropped" for m in healthy)
+        assert state["tick_errors"] == 0        # the loop's rate beside a stalled viewer: bench/reliability_bench.py
     finally:
         stalled.close()

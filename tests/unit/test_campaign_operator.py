@@ -1,13 +1,12 @@
 """On hardware a campaign waits for the operator to move the plate and confirm."""
 
-import time
-
 from smasense.campaigns import CampaignCreate, Campaigns
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
 from smasense.session import Session
 from smasense.storage import Storage
 from smasense.streaming import Broadcaster
+from tests.waiting import wait_for
 
 
 class BenchRig:
@@ -32,15 +31,6 @@ class BenchRig:
         self._sim.close()
 
 
-def wait_for(pred, timeout=20.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 def test_campaign_waits_for_the_operator_before_each_plate_move(tmp_path):
     storage = Storage(f"sqlite:///{tmp_path / 'c.db'}")
     session = Session(BenchRig(), storage, Broadcaster())
@@ -51,14 +41,15 @@ def test_campaign_waits_for_the_operator_before_each_plate_move(tmp_path):
         c = campaigns.create(CampaignCreate(plate_mm=[20, 30], T_max=[90, 100],
                                             params={"thermal_model": tm, "hold_s": 5, "n_setpoints": 1}))
         camp = campaigns.get(c["id"])
-        assert wait_for(lambda: camp.status == "waiting_operator")
-        time.sleep(0.3)
+        wait_for(lambda: camp.status == "waiting_operator", "the operator prompt")
+        ticks = session.ticks
+        wait_for(lambda: session.ticks >= ticks + 10, "ten ticks of waiting")
         assert camp.run_ids == [], "nothing runs until the operator confirms"
         campaigns.confirm(camp.id)
-        assert wait_for(lambda: len(camp.run_ids) == 2 and camp.status == "waiting_operator")
+        wait_for(lambda: len(camp.run_ids) == 2 and camp.status == "waiting_operator", "the second prompt")
         assert camp.grid[camp.index] == {"plate_mm": 30, "T_max": 90}
         campaigns.confirm(camp.id)
-        assert wait_for(lambda: camp.status == "completed")
+        wait_for(lambda: camp.status == "completed", "the campaign to complete")
         assert len(camp.run_ids) == 4
         assert [storage.get_run(r)["status"] for r in camp.run_ids] == ["completed"] * 4
     finally:

@@ -3,7 +3,6 @@ pseudo-terminal, OpenCV on checked-in AprilTag images; and exact command scripts
 
 import os
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -14,6 +13,7 @@ from smasense.rig.hardware.psu import ScpiPowerSupply, ValidationError
 from smasense.rig.hardware.sensors import thermocouple
 from smasense.rig.hardware.transports import ScriptedTransport, SerialTransport, VisaTransport
 from smasense.geometry import chain_angle_deg
+from tests.waiting import wait_for
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 
@@ -142,13 +142,9 @@ def test_camera_thread_serves_fresh_angles_and_refuses_stale_ones():
     cam = AprilTagCamera(ImageSource([str(DATA / "apriltag_chain_30deg.png")], period_s=0.02), [0, 1, 2, 3, 4],
                          theta_sign=-1, zero_deg=1.0).start()
     try:
-        deadline = time.monotonic() + 5
-        while cam.read_latest() is None and time.monotonic() < deadline:
-            time.sleep(0.01)
+        wait_for(lambda: cam.read_latest() is not None, "the first frame", timeout_s=5)
         assert cam.read_latest() == pytest.approx(-31.0, abs=0.5)
         cam.source._period = 0.6          # the camera stalls: after max_age the angle is gone
-        time.sleep(0.1)
-        time.sleep(0.35)
-        assert cam.read_latest(max_age_s=0.2) is None
+        wait_for(lambda: cam.read_latest(max_age_s=0.2) is None, "the angle to go stale", timeout_s=5)
     finally:
         cam.close()

@@ -1,7 +1,5 @@
 """The session in process: the loop survives what requests and models throw at it."""
 
-import time
-
 import pytest
 
 from smasense.rig.base import SimClock
@@ -9,6 +7,7 @@ from smasense.rig.sim import SimulatedRig
 from smasense.session import CommandRejected, RunConflict, Session
 from smasense.storage import Storage
 from smasense.streaming import Broadcaster
+from tests.waiting import wait_for
 
 
 @pytest.fixture
@@ -21,12 +20,9 @@ def session(tmp_path):
     storage.close()
 
 
-def wait_ticks(s, n, timeout=10):
+def wait_ticks(s, n):
     start = s.ticks
-    deadline = time.monotonic() + timeout
-    while s.ticks < start + n and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert s.ticks >= start + n
+    wait_for(lambda: s.ticks >= start + n, f"{n} ticks")
 
 
 def test_a_failing_estimator_counts_errors_and_never_stops_the_loop(session):
@@ -56,9 +52,7 @@ def test_commands_are_checked_and_runs_exclusive(session):
     run = session.start_run("manual", {})
     with pytest.raises(RunConflict):
         session.start_run("manual", {})
-    deadline = time.monotonic() + 10          # the run's own samples, not the loop's ticks
-    while session.active_run.idx < 10 and time.monotonic() < deadline:
-        time.sleep(0.01)
+    wait_for(lambda: session.active_run.idx >= 10, "the run's own samples, not the loop's ticks")
     done = session.stop_run(run["id"])
     assert done["status"] == "stopped" and done["n_samples"] >= 10
 
