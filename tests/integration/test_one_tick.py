@@ -41,10 +41,8 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
                         "--db", url, "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
 
-    # live: the server's session, the run registered before the loop's first tick. Its clock is paced (100x)
-    # as a server's is: an unpaced loop thread keeps the GIL from the recorder, whose run then took 14 s to close
-    # (the simulated time still moves only tick by tick, so pacing changes no value)
-    session = Session(SimulatedRig(seed=SEED, clock=SimClock(100.0)), storage, Broadcaster())
+    # live: the server's session, the run registered before the loop's first tick
+    session = Session(SimulatedRig(seed=SEED, clock=SimClock(None)), storage, Broadcaster())
     assert session.estimator.describe()["contact_force_model_id"] == model["id"]
     run = start_experiment(session, "babbling", {"T_max": T_MAX, "plate_mm": PLATE, "duration_s": DURATION,
                                                  "hold_s": HOLD, "seed": SEED})

@@ -68,3 +68,29 @@ def test_a_rig_that_disconnects_faults_and_recovers(session):
     session.rig.set_faults(psu_disconnected=False)
     wait_ticks(session, 5)
     assert session.fault is None
+
+
+def test_a_loop_faster_than_the_database_waits_for_it_on_simulated_time(tmp_path):
+    """Unpaced, the loop makes samples far faster than a slow disk stores them: simulated time waits for
+    the recorder, so none is dropped, the backlog stays bounded and the run closes promptly."""
+    import time
+
+    storage = Storage(f"sqlite:///{tmp_path / 'fast.db'}")
+    insert = storage.insert_samples
+    storage.insert_samples = lambda rows: (time.sleep(0.05), insert(rows))[1]     # a slow disk: 50 ms a batch
+    s = Session(SimulatedRig(seed=2, clock=SimClock(None)), storage, Broadcaster())
+    s.start()
+    try:
+        run = s.start_run("manual", {})
+        s.command_voltage(1.5)
+        wait_for(lambda: s.active_run.idx >= 20_000, "20,000 samples", timeout_s=120)
+        s.stop_run(run["id"])
+        assert s.wait_run_closed(run["id"], 30)
+        recorded = storage.get_run(run["id"])
+        recorder = s.state()["recorder"]
+    finally:
+        s.close()
+        storage.close()
+    assert recorder["dropped"] == 0 and recorder["storage_waits"] > 0
+    assert recorder["max_backlog"] <= 4 * 500 + 10, recorder
+    assert recorded["n_samples"] >= 20_000

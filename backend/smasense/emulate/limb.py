@@ -17,6 +17,8 @@ from ..rig.sim import SimParams, SimulatedRig
 class ScaledWallClock:
     """Simulated seconds = wall seconds x ``speed`` since construction."""
 
+    virtual = False                   # the emulated limb moves on whether or not the loop waits
+
     def __init__(self, speed: float = 1.0) -> None:
         if not speed > 0:
             raise ValueError("speed must be > 0")

@@ -42,6 +42,10 @@ class RigDescription:
 
 
 class Clock(Protocol):
+    # True when time stands still while the loop waits (the simulator's): the loop may then wait for
+    # storage to catch up. A clock without it is taken as real time, where the loop never waits.
+    virtual: bool
+
     def now(self) -> float: ...
     def sleep_until(self, t_s: float) -> None: ...
 
@@ -74,6 +78,8 @@ class Rig(Protocol):
 class WallClock:
     """Real time, for hardware: seconds since construction."""
 
+    virtual = False
+
     def __init__(self) -> None:
         self._t0 = time.monotonic()
 
@@ -92,6 +98,8 @@ class SimClock:
     ``speed=None`` never waits (batch simulation). Time only moves in ``sleep_until``, so a run
     is a deterministic function of the commands given at each tick.
     """
+
+    virtual = True
 
     def __init__(self, speed: float | None = 1.0) -> None:
         self.speed = speed

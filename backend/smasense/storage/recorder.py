@@ -29,6 +29,7 @@ class Recorder:
         self.dropped = 0
         self.written = 0
         self.errors = 0
+        self.max_backlog = 0          # the most samples ever waiting to be written
         self._thread = threading.Thread(target=self._run, name="smasense-recorder", daemon=True)
         self._stop = threading.Event()
         self._thread.start()
@@ -36,12 +37,27 @@ class Recorder:
     def submit(self, run_id: int, idx: int, sample: Sample) -> bool:
         try:
             self._q.put_nowait((run_id, idx, sample))
+            self.max_backlog = max(self.max_backlog, self._q.qsize())
             return True
         except queue.Full:
             self.dropped += 1
             if self.dropped == 1 or self.dropped % 1000 == 0:
                 log.error("recorder queue full: %d samples not recorded", self.dropped)
             return False
+
+    @property
+    def backlog(self) -> int:
+        """Items (mostly samples) submitted and not yet written."""
+        return self._q.qsize()
+
+    def wait_backlog_below(self, n: int, timeout_s: float) -> bool:
+        """Wait until fewer than ``n`` items wait to be written, or ``timeout_s``; False on the timeout."""
+        deadline = time.monotonic() + timeout_s
+        while self._q.qsize() >= n:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.001)
+        return True
 
     def flush(self, timeout_s: float = 10.0) -> bool:
         done = threading.Event()
