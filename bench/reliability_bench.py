@@ -1,7 +1,7 @@
 """Reliability figures (docs/reliability.md): faults and time to safe output, stop and signal
-latencies, 50 viewers on a 100 Hz loop for 60 s, and (``--soak``) 24 h of simulated time through the server.
+latencies, 50 viewers on a 100 Hz loop for 60 s, the loop faster than storage (``--fast``), and (``--soak``) 24 h of simulated time through the server.
 
-    .venv/bin/python bench/reliability_bench.py [--faults] [--stops] [--load] [--soak] [--soak-speed 400]
+    .venv/bin/python bench/reliability_bench.py [--faults] [--stops] [--load] [--fast] [--soak] [--soak-speed 400]
 
 With no section named, all but the soak run.
 """
@@ -216,22 +216,60 @@ def soak_section(speed: float, hours: float) -> None:
     print()
 
 
+def fast_section(speeds=(200.0, 2000.0, 10000.0), seconds: float = 10.0) -> None:
+    """The loop faster than storage: --sim-speed far above what one core ticks, a manual run recording."""
+    import statistics
+
+    print(f"## Fast simulation: a manual run recorded for {seconds:g} wall seconds at each --sim-speed (20 Hz loop)\n")
+    print("| --sim-speed | achieved | samples recorded / dropped | max backlog | storage waits | "
+          "GET /api/rig p50 / max | stop to final record |")
+    print("|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for speed in speeds:
+            srv = Server(tmp, "--sim-speed", str(speed), "--seed", "1")
+            c = httpx.Client(base_url=srv.url, timeout=30)
+            run = c.post("/api/runs", json={"kind": "manual"}).json()
+            c.post("/api/rig/output", json={"voltage": 1.5})
+            lat, t_end = [], time.monotonic() + seconds
+            while time.monotonic() < t_end:
+                t = time.monotonic()
+                c.get("/api/rig")
+                lat.append(time.monotonic() - t)
+                time.sleep(0.2)
+            t = time.monotonic()
+            stopped = c.post(f"/api/runs/{run['id']}/stop").json()
+            wait_for(lambda c=c, run=run: c.get(f"/api/runs/{run['id']}").json()["status"] != "running")
+            stop_s = time.monotonic() - t
+            state = c.get("/api/rig").json()
+            rec = state["recorder"]
+            final = c.get(f"/api/runs/{run['id']}").json()
+            print(f"| {speed:g} | {state['achieved_rate_hz'] / 20:.0f}x | {final['n_samples']} / {rec['dropped']} | "
+                  f"{rec.get('max_backlog', '-')} | {rec.get('storage_waits', '-')} | {statistics.median(lat) * 1e3:.1f} / "
+                  f"{max(lat) * 1e3:.0f} ms | {stop_s:.2f} s{'' if stopped['status'] != 'running' else ' (stop returned early)'} |",
+                  flush=True)
+            c.close()
+            srv.close()
+    print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    for name in ("faults", "stops", "load", "soak"):
+    for name in ("faults", "stops", "load", "fast", "soak"):
         ap.add_argument(f"--{name}", action="store_true")
     ap.add_argument("--soak-speed", type=float, default=400.0)
     ap.add_argument("--soak-hours", type=float, default=24.0)
     ap.add_argument("--load-seconds", type=float, default=60.0)
     a = ap.parse_args()
     logging.basicConfig(level=logging.CRITICAL)     # the faults below are meant; their log lines are not figures
-    every = not (a.faults or a.stops or a.load or a.soak)
+    every = not (a.faults or a.stops or a.load or a.fast or a.soak)
     if a.faults or every:
         faults_section()
     if a.stops or every:
         stops_section()
     if a.load or every:
         load_section(a.load_seconds)
+    if a.fast or every:
+        fast_section()
     if a.soak:
         soak_section(a.soak_speed, a.soak_hours)
 
