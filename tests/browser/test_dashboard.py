@@ -72,9 +72,9 @@ def test_live_charts_voltage_control_and_reconnect(browser, start_server):
     page.goto(srv.url + "/")
 
     page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
-    page.wait_for_function("document.getElementById('chart-T').data[0].x.length > 20", timeout=15000)
-    for chart in ("chart-R", "chart-theta", "chart-F", "chart-u"):
-        assert page.evaluate(f"document.getElementById('{chart}').data[0].x.length") > 20
+    # each chart is redrawn in its own task, so each is waited for (not one, then the others read at once)
+    page.wait_for_function("['chart-R', 'chart-T', 'chart-theta', 'chart-F', 'chart-u']"
+                           ".every((id) => document.getElementById(id).data[0].x.length > 20)", timeout=15000)
     assert page.get_attribute("[data-contact-state]", "data-contact-state") == "unknown"
 
     T0 = last_T(page)
@@ -297,9 +297,9 @@ def test_the_live_window_stays_bounded_however_long_it_runs(browser, start_serve
                                         " document.getElementById('chart-T').data[0].x.length,"
                                         " Math.max(...['chart-R', 'chart-T', 'chart-theta', 'chart-F', 'chart-u']"
                                         ".map((id) => document.getElementById(id).clientWidth - 60))]")
-    assert n <= 2 * width + 4, f"the page holds two points a pixel at most: {n} for {width} px"
+    assert n <= width + 4, f"the page holds no more points than it has pixels: {n} for {width} px"
     assert t2 > t1 + 60, "and still follows the stream"
-    assert 0 < drawn <= 2 * width + 4, "each redraw plots at most two points a pixel per trace"
+    assert 0 < drawn <= width + 4, "each redraw plots at most one point a pixel per trace"
 
 
 def test_server_text_is_escaped_and_the_supervisor_is_shown(browser, start_server, tmp_path):
@@ -351,7 +351,7 @@ def test_a_long_window_stays_within_its_point_budget_and_keeps_the_peak(browser,
                                         " Math.max(...['chart-R', 'chart-T', 'chart-theta', 'chart-F', 'chart-u']"
                                         ".map((id) => document.getElementById(id).clientWidth - 60)),"
                                         " Math.max(...document.getElementById('chart-T').data[0].y.filter((v) => v !== null))]")
-    assert n <= 2 * width + 4 and held <= 2 * width + 4, (n, held, width)
+    assert n <= width + 4 and held <= width + 4, (n, held, width)
     assert top >= peak - 1e-9, "the peak survives decimation"
     screenshot(page, "live-hour-window")
 
