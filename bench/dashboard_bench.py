@@ -1,7 +1,7 @@
 """Dashboard figures (issue 12): with a one-hour window at 20 Hz and at 100 Hz, the points the page
 holds, the redraw (frame) time while streaming in Chromium, and the server's CPU per viewer.
 
-The page's buffers hold two points a pixel for its window (charts.js); each chart's redraw is one
+The page's buffers hold one point a pixel for its window (charts.js: min and max per two-pixel bucket); each chart's redraw is one
 task, timed in ``window.smasense.frameMs``.
 
     .venv/bin/python bench/dashboard_bench.py [--measure-s 60] [--viewers 4]
@@ -9,7 +9,7 @@ task, timed in ``window.smasense.frameMs``.
 Each configuration starts its own server. ``fill`` runs the simulator 60x faster than real time so
 that a whole hour of history exists before the window is opened (the stream is then 60x denser
 than at the bench, a harsher case); ``live`` runs in real time, where the hour is mostly empty but
-the page's points are bounded by its pixels once it holds more than two rows a pixel.
+the page's points are bounded by its pixels once it holds more than a row a pixel.
 """
 
 from __future__ import annotations

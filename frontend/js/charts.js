@@ -1,4 +1,4 @@
-// The live strip charts: buffers of two points a pixel per series (min/max per time bucket), seeded
+// The live strip charts: buffers of one point a pixel per series (min/max per two-pixel bucket), seeded
 // from the server for the window's past, seq gaps drawn as gaps, pause, the T_max line and run markers.
 
 import { api } from "./api.js";
@@ -7,7 +7,7 @@ import { CHARTS, COLORS, state } from "./state.js";
 
 export function initCharts() {
   for (const [id, c] of Object.entries(CHARTS)) {
-    // SVG traces: decimated to at most two points a pixel, they draw fast; WebGL (scattergl) helped nothing at
+    // SVG traces: decimated to at most one point a pixel, they draw fast; WebGL (scattergl) helped nothing at
     // that size and crawled on software GL (headless Chromium, remote desktops), so it is not used here.
     const traces = c.series.map((s) => ({ x: [], y: [], name: s, mode: "lines", type: "scatter",
       line: { width: 1.5, color: COLORS[s], dash: s === "setpoint" || s === "u_nom" ? "dot" : "solid" },
@@ -25,18 +25,24 @@ export function initCharts() {
 }
 
 /**
- * The page's buffers hold two points a pixel for the window on screen, never more: each streamed
- * row is merged into its time bucket (window / plot width wide, aligned to multiples of that width),
- * keeping each series' minimum and maximum in the order they came, and buckets that leave the
- * window are dropped. A new window is seeded from the server (the recording run's samples, or the
- * live session's history), decimated there to the same two points a pixel.
+ * The page's buffers hold one point a pixel for the window on screen, never more: each streamed
+ * row is merged into its time bucket (two pixels of the window wide, aligned to multiples of that
+ * width), keeping each series' minimum and maximum in the order they came, so peaks survive, and
+ * buckets that leave the window are dropped. A new window is seeded from the server (the recording
+ * run's samples, or the live session's history), decimated there to the same budget.
  */
 let open = null;        // the newest bucket, still filling: its extremes; its points are the buffers' last open.n
 let seedToken = 0;
 
 function plotPixels() { return Math.max(...Object.keys(CHARTS).map(plotWidth)); }
 
-function bucketWidth() { return state.windowS / plotPixels(); }
+/** Min/max buckets for a plot ``px`` wide: two points each, so no more points than pixels. */
+function bucketsFor(px) { return Math.max(1, Math.floor(px / 2)); }
+
+/** The most points a window may hold or fetch: two per bucket of the widest plot (≤ its pixels). */
+export function pointBudget() { return 2 * bucketsFor(plotPixels()); }
+
+function bucketWidth() { return state.windowS / bucketsFor(plotPixels()); }
 
 export function clearBuffers() {
   state.t = [];
@@ -116,14 +122,14 @@ export function seedSoon() {
   seed().catch((e) => console.warn("seed:", e));
 }
 
-/** Fill the window's past from the server: what the buffers do not hold yet, two points a pixel. */
+/** Fill the window's past from the server: what the buffers do not hold yet, at the same budget. */
 export async function seed() {
-  const token = ++seedToken, px = plotPixels();
+  const token = ++seedToken;
   if (!state.t.length) { state.needSeed = true; return; }
   const tEnd = state.t[state.t.length - 1];
   const path = state.streamRun !== null && state.streamRun !== undefined
     ? `/api/runs/${state.streamRun}/samples?format=json&` : "/api/stream/history?";
-  const res = await api("GET", `${path}t0=${Math.max(0, tEnd - state.windowS)}&t1=${tEnd}&max_points=${2 * px}`);
+  const res = await api("GET", `${path}t0=${Math.max(0, tEnd - state.windowS)}&t1=${tEnd}&max_points=${pointBudget()}`);
   if (token !== seedToken) return;                                   // a newer seed (or window) took over
   const first = state.t.length ? state.t[0] : Infinity;
   const past = res.rows.filter((r) => r.t < first);
@@ -140,7 +146,7 @@ export async function seed() {
   state.dirty = true;
 }
 
-/** Min and max of each series per pixel-wide bucket, in time order: at most 2 points a pixel, peaks kept. */
+/** Min and max of each series per bucket, in time order: at most 2 points a bucket, peaks kept. */
 export function minmaxBuckets(t, ys, i0, n_buckets) {
   const n = t.length - i0;
   if (n <= 2 * n_buckets) return { x: t.slice(i0), ys: ys.map((y) => y.slice(i0)) };
@@ -252,9 +258,9 @@ function yRange(ys, shapeList) {
 }
 
 function drawChart(id, src, i0) {
-  const c = CHARTS[id], px = plotWidth(id);
-  const d = minmaxBuckets(src.t, c.series.map((s) => src.series[s]), i0, px);
-  const o = src.overlay ? minmaxBuckets(src.overlay.t, c.series.map((s) => src.overlay.series[s]), 0, px) : null;
+  const c = CHARTS[id], nb = bucketsFor(plotWidth(id));
+  const d = minmaxBuckets(src.t, c.series.map((s) => src.series[s]), i0, nb);
+  const o = src.overlay ? minmaxBuckets(src.overlay.t, c.series.map((s) => src.overlay.series[s]), 0, nb) : null;
   state.drawn = Math.max(state.drawn, d.x.length + (o ? o.x.length : 0));
   const marks = shapes(id, src.x0, src.x1, src.markers);
   const yr = yRange(o ? [...d.ys, ...o.ys] : d.ys, marks);

@@ -4,14 +4,11 @@
 // the pixels there are, so a day-long run costs what a minute does.
 
 import { api } from "./api.js";
+import { pointBudget } from "./charts.js";
 import { $ } from "./dom.js";
 import { CHARTS, REDRAW_MS, state } from "./state.js";
 
 const SERIES = [...new Set(Object.values(CHARTS).flatMap((c) => c.series))];
-
-function plotPixels() {
-  return Math.max(200, ...Object.keys(CHARTS).map((id) => Math.round(($(id).clientWidth || 800) - 60)));
-}
 
 async function runSpan(runId) {
   const d = await api("GET", `/api/runs/${runId}/samples?format=json&max_points=2`);
@@ -98,7 +95,7 @@ export async function fetchView() {
   const r = state.review;
   if (!r || r.inflight || !r.stale) return;
   r.inflight = true; r.stale = false;
-  const run = r.run.id, cursor = r.cursor, t0 = Math.max(r.t0, cursor - state.windowS), px = 2 * plotPixels();
+  const run = r.run.id, cursor = r.cursor, t0 = Math.max(r.t0, cursor - state.windowS), px = pointBudget();
   try {
     const q = (a, b) => `format=json&t0=${a}&t1=${b}&max_points=${px}`;
     const main = api("GET", `/api/runs/${run}/samples?${q(t0, cursor)}`);

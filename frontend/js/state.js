@@ -16,7 +16,7 @@ export const COLORS = { R: "#7c3aed", T: "#dc2626", theta: "#2563eb", setpoint: 
 
 export const state = {
   sessionId: null, runId: null, rateHz: null, windowS: 60, rig: null, dirty: false,
-  t: [], series: {}, last: null,         // t/series: two points a pixel for the window (charts.js) ws: null, retryMs: 500,
+  t: [], series: {}, last: null,         // t/series: one point a pixel for the window (charts.js) ws: null, retryMs: 500,
   paused: false,          // the view is frozen; rows keep arriving into the buffers
   lastSeq: null, gaps: 0, dropped: 0,  // stream continuity: seq gaps seen, messages the server dropped for us
   streamRun: null,        // the run the stream's rows belong to (null: the session's own clock)
