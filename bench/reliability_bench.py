@@ -228,27 +228,29 @@ def fast_section(speeds=(200.0, 2000.0, 10000.0), seconds: float = 10.0) -> None
         for speed in speeds:
             srv = Server(tmp, "--sim-speed", str(speed), "--seed", "1")
             c = httpx.Client(base_url=srv.url, timeout=30)
-            run = c.post("/api/runs", json={"kind": "manual"}).json()
-            c.post("/api/rig/output", json={"voltage": 1.5})
-            lat, t_end = [], time.monotonic() + seconds
-            while time.monotonic() < t_end:
+            try:
+                run = c.post("/api/runs", json={"kind": "manual"}).json()
+                c.post("/api/rig/output", json={"voltage": 1.5})
+                lat, t_end = [], time.monotonic() + seconds
+                while time.monotonic() < t_end:
+                    t = time.monotonic()
+                    c.get("/api/rig")
+                    lat.append(time.monotonic() - t)
+                    time.sleep(0.2)
                 t = time.monotonic()
-                c.get("/api/rig")
-                lat.append(time.monotonic() - t)
-                time.sleep(0.2)
-            t = time.monotonic()
-            stopped = c.post(f"/api/runs/{run['id']}/stop").json()
-            wait_for(lambda c=c, run=run: c.get(f"/api/runs/{run['id']}").json()["status"] != "running")
-            stop_s = time.monotonic() - t
-            state = c.get("/api/rig").json()
-            rec = state["recorder"]
-            final = c.get(f"/api/runs/{run['id']}").json()
-            print(f"| {speed:g} | {state['achieved_rate_hz'] / 20:.0f}x | {final['n_samples']} / {rec['dropped']} | "
-                  f"{rec.get('max_backlog', '-')} | {rec.get('storage_waits', '-')} | {statistics.median(lat) * 1e3:.1f} / "
-                  f"{max(lat) * 1e3:.0f} ms | {stop_s:.2f} s{'' if stopped['status'] != 'running' else ' (stop returned early)'} |",
-                  flush=True)
-            c.close()
-            srv.close()
+                stopped = c.post(f"/api/runs/{run['id']}/stop").json()
+                wait_for(lambda c=c, run=run: c.get(f"/api/runs/{run['id']}").json()["status"] != "running")
+                stop_s = time.monotonic() - t
+                state = c.get("/api/rig").json()
+                rec = state["recorder"]
+                final = c.get(f"/api/runs/{run['id']}").json()
+                print(f"| {speed:g} | {state['achieved_rate_hz'] / 20:.0f}x | {final['n_samples']} / {rec['dropped']} | "
+                      f"{rec.get('max_backlog', '-')} | {rec.get('storage_waits', '-')} | {statistics.median(lat) * 1e3:.1f} / "
+                      f"{max(lat) * 1e3:.0f} ms | {stop_s:.2f} s{'' if stopped['status'] != 'running' else ' (stop returned early)'} |",
+                      flush=True)
+            finally:                         # a failed measurement must not leave a spinning server
+                c.close()
+                srv.close()
     print()
 
 
