@@ -88,7 +88,6 @@ class Session:
         self.storage = storage
         self.broadcaster = broadcaster
         self.recorder = Recorder(storage)
-        self.storage_waits = 0                      # ticks after which simulated time waited for the database
         self.rate_hz = rate_hz
         self.period = 1.0 / rate_hz
         self.description = rig.describe()
@@ -245,7 +244,7 @@ class Session:
             "last_sample": self.last_sample, "columns": list(COLUMNS), "units": UNITS,
             "recorder": {"written": self.recorder.written, "dropped": self.recorder.dropped,
                          "errors": self.recorder.errors, "backlog": self.recorder.backlog,
-                         "max_backlog": self.recorder.max_backlog, "storage_waits": self.storage_waits},
+                         "max_backlog": self.recorder.max_backlog, "storage_waits": self.recorder.waits},
         }
 
     def _run_state(self, run: ActiveRun | None) -> dict | None:
@@ -268,7 +267,6 @@ class Session:
         # on a virtual clock time can wait for the database, so a loop faster than storage never drops a
         # sample (nor keeps the GIL from the recorder and the server); on real time the loop never waits
         virtual = getattr(clock, "virtual", False)
-        backlog_limit = 4 * self.recorder.batch_rows
         t_start = clock.now()
         self._t_session0 = t_start
         k = 0
@@ -292,9 +290,7 @@ class Session:
             if virtual:
                 if self.ticks % 8 == 0:       # a loop running flat out still lets the recorder and the server
                     time.sleep(0)             # in (a real sleep of ~0.1 ms; a bare yield keeps the GIL)
-                if self.recorder.backlog > backlog_limit:
-                    self.storage_waits += 1
-                    self.recorder.wait_backlog_below(self.recorder.batch_rows, timeout_s=0.2)   # < the watchdog
+                self.recorder.hold_back(timeout_s=0.2)     # < the watchdog
             self.ticks += 1
             self._wall_ticks.append(time.monotonic())
             if self.ticks % 50 == 0:

@@ -30,6 +30,7 @@ class Recorder:
         self.written = 0
         self.errors = 0
         self.max_backlog = 0          # the most samples ever waiting to be written
+        self.waits = 0                # times a caller on virtual time was held back (hold_back)
         self._thread = threading.Thread(target=self._run, name="smasense-recorder", daemon=True)
         self._stop = threading.Event()
         self._thread.start()
@@ -50,12 +51,14 @@ class Recorder:
         """Items (mostly samples) submitted and not yet written."""
         return self._q.qsize()
 
-    def wait_backlog_below(self, n: int, timeout_s: float) -> bool:
-        """Wait until fewer than ``n`` items wait to be written, or ``timeout_s``; False on the timeout."""
+    def hold_back(self, timeout_s: float) -> bool:
+        """For a producer on virtual time: when more than four batches wait, wait (counted) until
+        fewer than one batch does, or ``timeout_s``. True if it waited."""
+        if self._q.qsize() <= 4 * self.batch_rows:
+            return False
+        self.waits += 1
         deadline = time.monotonic() + timeout_s
-        while self._q.qsize() >= n:
-            if time.monotonic() >= deadline:
-                return False
+        while self._q.qsize() >= self.batch_rows and time.monotonic() < deadline:
             time.sleep(0.001)
         return True
 
