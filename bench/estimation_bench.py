@@ -12,8 +12,8 @@ import time
 
 import numpy as np
 
-from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.document import model_document
+from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.live import LiveEstimator
 from smasense.estimation.poly import fit_poly
 from smasense.estimation.validation import cross_validate

@@ -21,13 +21,13 @@ sys.path.insert(0, str(REPO))
 from bench.estimation_bench import best_of  # noqa: E402
 from smasense.estimation.document import model_document  # noqa: E402
 from smasense.estimation.evaluator import Evaluator  # noqa: E402
-from smasense.estimation.history import HistorySpec, play_features  # noqa: E402
 from smasense.estimation.learned import GBM_PARAMS, MLP_PARAMS, fit_gbm, fit_mlp  # noqa: E402
+from smasense.estimation.play import PlaySpec, play_features  # noqa: E402
 from smasense.estimation.poly import fit_poly  # noqa: E402
 from smasense.estimation.validation import cross_validate  # noqa: E402
 from tests.unit.test_families import hysteretic_set  # noqa: E402
 
-SPEC = HistorySpec("T", (2.5, 7.5))
+SPEC = PlaySpec("T", (2.5, 7.5))
 
 
 def main() -> int:
@@ -67,7 +67,7 @@ def main() -> int:
         model = fit(data, y)
         doc = model_document(model, id=1, kind="contact_force", target="F_ext", classifier=None, training={},
                              validation={}, family=family, inputs=["T", "R", "theta"],
-                             history=None if family == "poly" else SPEC)
+                             play=None if family == "poly" else SPEC)
         ev = Evaluator(doc)
         rows = [{"T": a, "R": b, "theta": c} for a, b, c in base[:5000].tolist()]
         for row in rows[:200]:

@@ -76,11 +76,11 @@ FAULTS = [
 
 
 def faults_section() -> None:
+    from smasense.live.broadcast import Broadcaster
+    from smasense.live.session import Session
     from smasense.rig.base import SimClock
     from smasense.rig.sim import SimulatedRig
-    from smasense.session import Session
     from smasense.storage import Storage
-    from smasense.streaming import Broadcaster
 
     print("## Faults: time to safe output (20 Hz loop, simulated rig)\n")
     print("| fault | injected -> seen (rig s) | seen -> floor (ticks) | run | reason | samples before | kept |")

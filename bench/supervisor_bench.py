@@ -6,7 +6,7 @@ thermocouple lag compensation, on the same babbling plans: peak T minus T_max, t
 
 import argparse
 
-from smasense.simulate import compare_supervisor_laws
+from smasense.paper.laws import compare_supervisor_laws
 
 
 def main() -> None:

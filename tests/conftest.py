@@ -157,9 +157,9 @@ def ezloophw_files() -> list[Path]:
     return files
 
 
-from smasense.ezloophw import COIL_THERMOCOUPLES as EZ_COILS  # noqa: E402,F401  (the group's rig wiring)
-from smasense.ezloophw import LIMB_TAGS as EZ_TAGS  # noqa: E402,F401
-from smasense.ezloophw import group_rig_mapping as ez_mapping  # noqa: E402,F401
+from smasense.datasets.ezloophw import COIL_THERMOCOUPLES as EZ_COILS  # noqa: E402,F401  (the group's rig wiring)
+from smasense.datasets.ezloophw import LIMB_TAGS as EZ_TAGS  # noqa: E402,F401
+from smasense.datasets.ezloophw import group_rig_mapping as ez_mapping  # noqa: E402,F401
 
 
 def _pg_bin(name: str) -> str | None:

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import os
 import logging
+import os
 import sys
 import time
 
@@ -14,8 +14,8 @@ log = logging.getLogger("smasense")
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from .api import create_app
-    from .config import Settings
+    from smasense.api import create_app
+    from smasense.config import Settings
 
     overrides = {k: v for k, v in {"host": args.host, "port": args.port, "rig": args.rig, "db_url": args.db,
                                    "sim_speed": args.sim_speed, "rate_hz": args.rate_hz,
@@ -26,7 +26,7 @@ def _serve(args: argparse.Namespace) -> int:
     except Exception as exc:
         print(f"smasense serve: bad settings: {exc}", file=sys.stderr)
         return 2
-    from .rig.factory import build_rig
+    from smasense.rig.factory import build_rig
     try:
         rig = build_rig(settings)
     except Exception as exc:  # a rig that cannot be built: say why, exit 2 (DeviceNotConnectedError and the like)
@@ -55,11 +55,14 @@ def _simulate(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from .control.plans import BabblingParams, ThermalCalibrationParams
-    from .simulate import calibrate_thermal, new_sim_rig, simulate_babbling  # noqa: F401
-    from .storage.export import write_samples
-
-    from .rig.sim import load_params
+    from smasense.control.plans import BabblingParams, ThermalCalibrationParams
+    from smasense.datasets.exports import write_samples
+    from smasense.experiments.batch import (  # noqa: F401
+        calibrate_thermal,
+        new_sim_rig,
+        simulate_babbling,
+    )
+    from smasense.rig.sim import load_params
 
     out = Path(args.out)
     if out.suffix not in (".csv", ".parquet"):
@@ -78,9 +81,9 @@ def _simulate(args: argparse.Namespace) -> int:
 
         estimator = thermal_model = None
         if args.db:
-            from .estimation.live import LiveEstimator
-            from .experiments import thermal_model_from_record
-            from .storage import Storage
+            from smasense.estimation.live import LiveEstimator
+            from smasense.experiments.thermal import thermal_model_from_record
+            from smasense.storage import Storage
 
             storage = Storage(args.db)
             estimator = LiveEstimator.from_active(storage.active_models())
@@ -97,7 +100,7 @@ def _simulate(args: argparse.Namespace) -> int:
             samples, info = simulate_babbling(params, seed=args.seed, rate_hz=args.rate_hz, progress=progress,
                                               sim_params=sim_params, thermal_model=thermal_model, estimator=estimator)
         elif args.kind == "contact_test":
-            from .simulate import simulate_press_test
+            from smasense.experiments.batch import simulate_press_test
 
             samples = simulate_press_test(seed=args.seed, rate_hz=args.rate_hz, sim_params=sim_params,
                                           hold_s=args.duration / 5)
@@ -119,7 +122,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from .reproduce import reproduce
+    from smasense.paper.reproduce import reproduce
 
     t0 = time.monotonic()
 
@@ -136,9 +139,10 @@ def _reproduce(args: argparse.Namespace) -> int:
 def _import(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .config import Settings
-    from .datasets import DatasetError, import_dataset
-    from .storage import Storage
+    from smasense.config import Settings
+    from smasense.datasets.imports import import_dataset
+    from smasense.errors import DatasetError
+    from smasense.storage import Storage
 
     path = Path(args.file)
     if not path.is_file():
@@ -170,8 +174,8 @@ def _emulate(args: argparse.Namespace) -> int:
     import signal
     import threading
 
-    from .emulate.emulator import Emulator
-    from .rig.sim import load_params
+    from smasense.emulate.emulator import Emulator
+    from smasense.rig.sim import load_params
 
     try:
         params = load_params(args.sim_params)

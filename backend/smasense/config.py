@@ -34,8 +34,9 @@ class Settings(BaseSettings):
                                        description="WebSocket origins accepted besides the server's own")
     max_upload_mb: float = Field(512.0, gt=0, le=4096, description="largest dataset upload")
     watchdog_s: float = Field(1.0, gt=0.05, le=60, description="loop silent this long (wall s): output to the floor")
-    history_s: float = Field(3600.0, ge=1, le=7 * 24 * 3600,
-                             description="how much of the live session GET /api/stream/history holds (capped at 5 M rows)")
+    recent_s: float = Field(3600.0, ge=1, le=7 * 24 * 3600,
+                            description="how much of the live session's recent samples GET /api/stream/history "
+                                        "holds (capped at 5 M rows)")
     overrun_limit_s: float = Field(0.25, gt=0, le=60,
                                    description="output held this long without a new command (rig s) is a fault")
     trip_temperature_C: float = Field(160.0, gt=0, le=400, description="hard trip: output to the floor above this")

@@ -1,4 +1,4 @@
-"""Run and campaign states, and the transitions between them, written down once.
+"""Run kinds; run and campaign states, and the transitions between them, written down once.
 
 Every status change goes through :func:`RunStatus.check` / :func:`CampaignStatus.check`; an illegal
 one raises :class:`IllegalTransition` instead of silently overwriting a final state. A run's end is
@@ -9,7 +9,15 @@ the same tick cannot both write ``run.end``).
 from __future__ import annotations
 
 import threading
-from enum import Enum
+from enum import Enum, StrEnum
+
+
+class RunKind(StrEnum):
+    BABBLING = "babbling"                          # PI on seeded random setpoints under the supervisor
+    THERMAL_CALIBRATION = "thermal_calibration"    # open-loop voltage steps: data for the thermal model
+    MANUAL = "manual"                              # the operator commands the output
+    CONTACT_TEST = "contact_test"                  # manual, for pushes and presses against the limb
+    IMPORTED = "imported"                          # a recorded dataset, never run here
 
 
 class IllegalTransition(RuntimeError):

@@ -18,7 +18,7 @@ from smasense.control.thermal import fit_thermal_model  # noqa: E402
 from smasense.estimation.hysteresis import branch_gap, branches  # noqa: E402
 from smasense.estimation.poly import fit_poly  # noqa: E402
 from smasense.estimation.validation import cross_validate  # noqa: E402
-from smasense.ezloophw import parse  # noqa: E402
+from smasense.datasets.ezloophw import parse  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "ezloophw"
 OUT = Path(__file__).parent

@@ -29,7 +29,7 @@ export function initCharts() {
  * row is merged into its time bucket (two pixels of the window wide, aligned to multiples of that
  * width), keeping each series' minimum and maximum in the order they came, so peaks survive, and
  * buckets that leave the window are dropped. A new window is seeded from the server (the recording
- * run's samples, or the live session's history), decimated there to the same budget.
+ * run's samples, or the live session's recent samples), decimated there to the same budget.
  */
 let open = null;        // the newest bucket, still filling: its extremes; its points are the buffers' last open.n
 let seedToken = 0;
@@ -142,7 +142,7 @@ export async function seed() {
   state.seeded = { rows: past.length, held_rows: res.held_rows ?? null };
   const heldS = res.held_rows ? res.held_rows / (state.rateHz || 20) : null;
   $("window-note").textContent = `${past.length} points of the past from the server` +
-    (heldS !== null && heldS < state.windowS - 1 ? ` (its history holds ${(heldS / 60).toFixed(1)} min)` : "");
+    (heldS !== null && heldS < state.windowS - 1 ? ` (the server holds ${(heldS / 60).toFixed(1)} min)` : "");
   state.dirty = true;
 }
 

@@ -3,7 +3,6 @@ the server's fault, the safe output (as the emulated supply sees it) and the abo
 
 from __future__ import annotations
 
-
 import httpx
 import pytest
 
@@ -31,23 +30,24 @@ CLEAR = {"psu": {"refuse": False, "mute": False},
          "camera": {"freeze": False, "drop": False, "lose_tag": False}}
 
 CASES = [
-    # (fault, reason expected in the run's end, what safe looks like: "floor" the supply set to the floor;
-    #  "lost" the supply unreachable, the rig declared lost; "back" reconnected at once, output off)
-    ({"psu": {"drop": True}}, "rig:", "back"),
-    ({"psu": {"refuse": True}}, "rig:", "lost"),
-    ({"psu": {"mute": True}}, "rig:", "lost"),
-    ({"thermocouple": {"garbled": True}}, "thermocouple silent", "floor"),
-    ({"thermocouple": {"partial": True}}, "", "floor"),       # the slow timeouts may trip the overrun first
-    ({"thermocouple": {"silent": True}}, "", "floor"),
-    ({"thermocouple": {"open": True}}, "thermocouple silent", "floor"),
-    ({"camera": {"freeze": True}}, "camera silent", "floor"),
-    ({"camera": {"drop": True}}, "camera silent", "floor"),
-    ({"camera": {"lose_tag": True}}, "camera silent", "floor"),
+    # (fault, the reasons the run's end may give (one of them), what safe looks like: "floor" the supply
+    #  set to the floor; "lost" the supply unreachable, the rig declared lost; "back" reconnected at once, output off)
+    ({"psu": {"drop": True}}, ("rig:",), "back"),
+    ({"psu": {"refuse": True}}, ("rig:",), "lost"),
+    ({"psu": {"mute": True}}, ("rig:",), "lost"),
+    ({"thermocouple": {"garbled": True}}, ("thermocouple silent",), "floor"),
+    # a partial or silent line makes the driver wait for its read timeout: the tick may overrun first
+    ({"thermocouple": {"partial": True}}, ("thermocouple silent", "tick overran"), "floor"),
+    ({"thermocouple": {"silent": True}}, ("thermocouple silent", "tick overran"), "floor"),
+    ({"thermocouple": {"open": True}}, ("thermocouple silent",), "floor"),
+    ({"camera": {"freeze": True}}, ("camera silent",), "floor"),
+    ({"camera": {"drop": True}}, ("camera silent",), "floor"),
+    ({"camera": {"lose_tag": True}}, ("camera silent",), "floor"),
 ]
 
 
-@pytest.mark.parametrize("fault,reason,safe", CASES, ids=lambda v: str(v) if isinstance(v, dict) else None)
-def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, reason, safe):
+@pytest.mark.parametrize("fault,reasons,safe", CASES, ids=lambda v: str(v) if isinstance(v, dict) else None)
+def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, reasons, safe):
     emulator, server = bench
     with server.client() as c:
         wait_for(lambda: not c.get("/api/rig").json()["safety"]["rig_lost"], "the rig reachable")
@@ -56,12 +56,14 @@ def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, rea
         assert c.post("/api/rig/output", json={"voltage": 1.5}).status_code == 200
         wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 20, "20 samples")
         assert emulator.limb.voltage_set_V == pytest.approx(1.5)
+        faults_before = c.get("/api/rig").json()["safety"]["faults"]
         emulator.set_faults(fault)
         got = wait_for(lambda: (r := c.get(f"/api/runs/{run['id']}").json())["status"] != "running" and r,
                        "the run to end")
-        assert got["status"] == "aborted" and reason in got["end_reason"], got["end_reason"]
+        assert got["status"] == "aborted", got
+        assert any(got["end_reason"].startswith(r) for r in reasons), got["end_reason"]
         state = c.get("/api/rig").json()
-        assert state["fault"] is not None or state["safety"]["rig_lost"] or state["safety"]["faults"] > 0
+        assert state["safety"]["faults"] > faults_before, "the fault was raised and counted"
         if safe == "floor":
             assert emulator.limb.voltage_set_V <= FLOOR_MAX_V, "the supply was set to the floor"
         elif safe == "lost":

@@ -5,17 +5,18 @@ with an active estimator in the loop."""
 import subprocess
 import sys
 
-from smasense.experiments import fit_thermal_from_runs, start_experiment
-from smasense.models import Registry
-from smasense.rig.base import SimClock
-from smasense.rig.sim import SimulatedRig
-from smasense.simulate import simulate_babbling
 from smasense.control.plans import BabblingParams
 from smasense.control.thermal import ThermalModel
-from smasense.session import Session
+from smasense.datasets.exports import csv_lines
+from smasense.estimation.registry import Registry
+from smasense.experiments.batch import simulate_babbling
+from smasense.experiments.requests import start_experiment
+from smasense.experiments.thermal import fit_thermal_from_runs
+from smasense.live.broadcast import Broadcaster
+from smasense.live.session import Session
+from smasense.rig.base import SimClock
+from smasense.rig.sim import SimulatedRig
 from smasense.storage import Storage
-from smasense.storage.export import csv_lines
-from smasense.streaming import Broadcaster
 
 SEED, PLATE, T_MAX, DURATION, HOLD = 7, 25.0, 110.0, 240.0, 40.0
 

@@ -194,7 +194,7 @@ def test_runs_are_listed_by_kind_status_and_date(server):
 
 
 def test_each_run_kinds_params_schema_is_in_the_openapi_document(server):
-    from smasense.experiments import RUN_PARAMS
+    from smasense.experiments.requests import RUN_PARAMS
 
     with server.client() as c:
         doc = c.get("/openapi.json").json()

@@ -9,6 +9,7 @@ import time
 
 import pytest
 from websockets.sync.client import connect
+
 from tests.waiting import wait_for
 
 BATCH_INTERVAL_S = 0.25          # Recorder.max_delay_s: samples older than this have been written

@@ -1,18 +1,19 @@
 """SIMULATOR.md section 9, phenomena 14-17: what the corrected simulator shows over the paper's campaign.
 
 Each runs the 16-run plate campaign (5 simulated minutes a run) and checks the claim with the rule
-``smasense reproduce`` states for it (smasense.findings). Where a tolerance alone would not prove
+``smasense reproduce`` states for it (smasense.paper.findings). Where a tolerance alone would not prove
 the two-population coil is needed, the same check runs on the single-population coil and must fail.
 """
 
 import pytest
 
-from smasense import findings
 from smasense.columns import sample_columns
-from smasense.models import Registry, operating_limit
-from smasense.reproduce import run_campaign, table2_at
+from smasense.estimation.analyses import operating_limit
+from smasense.estimation.registry import Registry
+from smasense.experiments.batch import calibrate_thermal, new_sim_rig
+from smasense.paper import findings
+from smasense.paper.reproduce import run_campaign, table2_at
 from smasense.rig.sim import SimParams
-from smasense.simulate import calibrate_thermal, new_sim_rig
 from smasense.storage import Storage
 
 
@@ -35,7 +36,8 @@ def single_population(tmp_path_factory):
 
 
 def knee_C():
-    from smasense.simulate import TrianglePlan, run_plan
+    from smasense.control.plans import TrianglePlan
+    from smasense.experiments.batch import run_plan
 
     samples, _ = run_plan(new_sim_rig(700), TrianglePlan(duration_s=1200.0), rate_hz=20.0)
     return findings.resistance_knee_C(findings.Cycle.from_columns(sample_columns(samples)))

@@ -6,8 +6,10 @@ import subprocess
 import sys
 
 import pyarrow.parquet as pq
+import pytest
 
 from smasense.columns import COLUMNS
+from smasense.storage import Storage
 
 
 def simulate(*args):
@@ -57,7 +59,15 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
         assert f"(`{name}.csv`)" in readme
     table1 = {row[0]: row for row in csv.reader(open(out / "table1.csv"))}
     assert set(table1) == {"signals", "R,T,theta", "R,theta", "T,theta"}
-    assert float(table1["R,T,theta"][3]) == 0.0247, "the paper's value beside ours"
+    # each row reports the model it fitted: the stored model's own cross-validated error, not a constant
+    storage = Storage(f"sqlite:///{out / 'reproduce.db'}")
+    try:
+        for key in ("R,T,theta", "R,theta", "T,theta"):
+            model = storage.get_model(int(table1[key][4]))["document"]
+            assert model["inputs"] == key.split(",") and not model["validation"]["shuffle"]
+            assert float(table1[key][1]) == pytest.approx(model["validation"]["mae_N"], rel=1e-12)
+    finally:
+        storage.close()
     for fig in ("fig7a_tmax_sweep", "fig7b_threshold_sweep", "push_demo"):
         html = (out / f"{fig}.html").read_text()
         assert 'src="plotly.min.js"' in html and 'src="http' not in html

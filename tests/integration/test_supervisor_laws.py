@@ -3,7 +3,7 @@ docs/reliability.md): peak measured T minus T_max, and time spent limiting."""
 
 import pytest
 
-from smasense.simulate import compare_supervisor_laws
+from smasense.paper.laws import compare_supervisor_laws
 
 
 @pytest.fixture(scope="module")

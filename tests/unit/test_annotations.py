@@ -1,6 +1,6 @@
 """Automatic markers from a run's ticks."""
 
-from smasense.annotations import Markers
+from smasense.live.markers import Markers
 
 
 def test_markers_mark_changes_once_with_hysteresis_on_the_plate_force():

@@ -7,7 +7,12 @@ from smasense.control.plans import BabblingParams, BabblingPlan
 from smasense.control.supervisor import Supervisor
 from smasense.control.thermal import ThermalModel
 from smasense.control.trip import HardTrip
-from smasense.simulate import calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
+from smasense.experiments.batch import (
+    calibrate_thermal,
+    new_sim_rig,
+    run_plan,
+    simulate_babbling,
+)
 
 RATE = 20.0
 

@@ -1,11 +1,11 @@
 """On hardware a campaign waits for the operator to move the plate and confirm."""
 
-from smasense.campaigns import CampaignCreate, Campaigns
+from smasense.experiments.campaigns import Campaigns
+from smasense.live.broadcast import Broadcaster
+from smasense.live.session import Session
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
-from smasense.session import Session
 from smasense.storage import Storage
-from smasense.streaming import Broadcaster
 from tests.waiting import wait_for
 
 
@@ -38,8 +38,7 @@ def test_campaign_waits_for_the_operator_before_each_plate_move(tmp_path):
     campaigns = Campaigns(session)
     try:
         tm = {"a1": 0.998, "a2": 0.1, "a3": -0.02, "dt_s": 0.05}
-        c = campaigns.create(CampaignCreate(plate_mm=[20, 30], T_max=[90, 100],
-                                            params={"thermal_model": tm, "hold_s": 5, "n_setpoints": 1}))
+        c = campaigns.create([20, 30], [90, 100], {"thermal_model": tm, "hold_s": 5, "n_setpoints": 1})
         camp = campaigns.get(c["id"])
         wait_for(lambda: camp.status == "waiting_operator", "the operator prompt")
         ticks = session.ticks

@@ -1,7 +1,8 @@
 """Min/max decimation: bounded rows, every extreme kept."""
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from smasense.decimate import minmax, to_rows, window
 

@@ -6,14 +6,33 @@ import subprocess
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from smasense.estimation.codegen import to_c, to_python
 from smasense.estimation.document import model_document, model_from_document
 from smasense.estimation.evaluator import Evaluator
-from smasense.estimation.export import to_c, to_python
-from smasense.estimation.poly import FitError, PAPER_COLD, features, fit_poly, monomial_exponents, n_terms
-from smasense.estimation.threshold import ContactClassifier, best, confusion, release_delays_s, scores, sweep
-from smasense.estimation.validation import cross_validate, kfold_indices, normalised_error
+from smasense.estimation.poly import (
+    PAPER_COLD,
+    FitError,
+    features,
+    fit_poly,
+    monomial_exponents,
+    n_terms,
+)
+from smasense.estimation.threshold import (
+    ContactClassifier,
+    best,
+    confusion,
+    release_delays_s,
+    scores,
+    sweep,
+)
+from smasense.estimation.validation import (
+    cross_validate,
+    kfold_indices,
+    normalised_error,
+)
 
 
 def synthetic(n=3000, seed=0):

@@ -3,8 +3,8 @@
 
 import pytest
 
-from smasense.datasets import DatasetError
-from smasense.ezloophw import looks_like, parse
+from smasense.datasets.ezloophw import looks_like, parse
+from smasense.errors import DatasetError
 from smasense.geometry import link_angle_deg
 
 from ..conftest import ez_mapping

@@ -13,11 +13,11 @@ import math
 
 import pytest
 
+from smasense.live.broadcast import Broadcaster
+from smasense.live.session import Session
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
-from smasense.session import Session
 from smasense.storage import Storage
-from smasense.streaming import Broadcaster
 from tests.waiting import wait_for
 
 NOMINAL_V = 1.5

@@ -11,15 +11,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from smasense.estimation.codegen import to_c, to_python
 from smasense.estimation.document import model_document, model_from_document
 from smasense.estimation.evaluator import Evaluator
-from smasense.estimation.export import to_c, to_python
-from smasense.estimation.history import HistorySpec, play_features
 from smasense.estimation.learned import fit_gbm, fit_mlp
+from smasense.estimation.play import PlaySpec, play_features
 from smasense.estimation.poly import fit_poly
 from smasense.estimation.validation import cross_validate
 
-SPEC = HistorySpec("T", (2.5, 7.5))
+SPEC = PlaySpec("T", (2.5, 7.5))
 
 
 def hysteretic_set(n=6000, seed=0, dt=0.05, radius=6.0):
@@ -107,7 +107,7 @@ def test_each_family_beats_poly_on_a_set_that_needs_memory_and_gets_the_branches
 def _document(family, model, names, spec, inputs=("T",)):
     return model_document(model, id=3, kind="no_contact", target="theta", classifier=None,
                           training={"run_ids": [1]}, validation={"folds": 3}, family=family, inputs=list(inputs),
-                          history=spec)
+                          play=spec)
 
 
 def _load_py(text, tmp_path, name):
@@ -213,9 +213,9 @@ def test_a_poly_outside_its_regimes_is_missing_on_every_path(tmp_path):
 
 def test_gcc_compiled_c_equals_python_on_a_recorded_run(ezloophw_files, tmp_path):
     """The group's real recording (5 Hz, thermocouple T, camera theta): a history model of theta from T."""
-    from smasense.datasets import import_dataset
-    from smasense.ezloophw import group_rig_mapping
-    from smasense.models import Registry
+    from smasense.datasets.ezloophw import group_rig_mapping
+    from smasense.datasets.imports import import_dataset
+    from smasense.estimation.registry import Registry
     from smasense.storage import Storage
 
     f = next(p for p in ezloophw_files if p.name.endswith("103045.csv"))

@@ -7,12 +7,16 @@ from pathlib import Path
 
 import pytest
 
+from smasense.geometry import chain_angle_deg
 from smasense.rig.base import DeviceNotConnectedError
 from smasense.rig.hardware.camera import AprilTagCamera, ImageSource, tag_centres
 from smasense.rig.hardware.psu import ScpiPowerSupply, ValidationError
 from smasense.rig.hardware.sensors import thermocouple
-from smasense.rig.hardware.transports import ScriptedTransport, SerialTransport, VisaTransport
-from smasense.geometry import chain_angle_deg
+from smasense.rig.hardware.transports import (
+    ScriptedTransport,
+    SerialTransport,
+    VisaTransport,
+)
 from tests.waiting import wait_for
 
 DATA = Path(__file__).resolve().parents[1] / "data"

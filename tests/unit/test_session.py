@@ -2,11 +2,12 @@
 
 import pytest
 
+from smasense.errors import CommandRejected, RunConflict
+from smasense.live.broadcast import Broadcaster
+from smasense.live.session import Session
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
-from smasense.session import CommandRejected, RunConflict, Session
 from smasense.storage import Storage
-from smasense.streaming import Broadcaster
 from tests.waiting import wait_for
 
 

@@ -5,8 +5,7 @@ import math
 import pytest
 
 from smasense.rig.base import SimClock
-from smasense.rig.sim import SimParams, SimulatedRig
-from smasense.rig.sim import physics
+from smasense.rig.sim import SimParams, SimulatedRig, physics
 
 
 def run_rig(rig: SimulatedRig, voltage: float, seconds: float, rate_hz: float = 20.0):

@@ -11,13 +11,12 @@ import math
 import numpy as np
 import pytest
 
-from smasense import findings
 from smasense.control.thermal import fit_thermal_model
-from smasense.findings import loop_area
 from smasense.estimation.beam import f_sma_from_theta_deg
+from smasense.paper import findings
+from smasense.paper.findings import loop_area
 from smasense.rig.base import SimClock
-from smasense.rig.sim import SimParams, SimulatedRig
-from smasense.rig.sim import physics
+from smasense.rig.sim import SimParams, SimulatedRig, physics
 
 RATE = 20.0
 COLS = ("t", "T", "R", "theta", "V", "i", "F_ext", "T_w", "T_tc", "F_coil", "R_wire", "xi", "theta_true")
@@ -83,7 +82,7 @@ def test_02_cold_and_hot_resistance(triangle):
 
 # 3 -----------------------------------------------------------------------------------------------
 def resistance_knee_C(d) -> float:
-    """The knee of the hidden wire resistance against the thermocouple (smasense.findings' rule)."""
+    """The knee of the hidden wire resistance against the thermocouple (smasense.paper.findings' rule)."""
     return findings.resistance_knee_C(findings.Cycle(d["t"], d["T_tc"], d["R_wire"], d["F_coil"]))
 
 
@@ -272,7 +271,7 @@ def test_12_a_finger_push_lowers_theta_and_reads_a_force(how):
 # 13 (SIMULATOR.md section 9) -----------------------------------------------------------------------
 def first_force_while_R(d, F0=0.3):
     """Measured R when the camera's F_sma first exceeds ``F0`` on heating (both filtered over 1 s
-    as smasense.findings does: R averaged, theta by its median, which drops outlier frames)."""
+    as smasense.paper.findings does: R averaged, theta by its median, which drops outlier frames)."""
     c = findings.Cycle.from_columns(d)
     return c.R[np.flatnonzero(c.heating & (c.F_sma > F0))[0]]
 

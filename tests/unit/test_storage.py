@@ -8,10 +8,9 @@ import pytest
 from sqlalchemy import create_engine, inspect, text
 
 from smasense.columns import COLUMNS
+from smasense.datasets.exports import csv_lines
 from smasense.lifecycle import IllegalTransition, RunStatus
-from smasense.storage import Storage
-from smasense.storage import migrate
-from smasense.storage.export import csv_lines
+from smasense.storage import Storage, migrate
 
 
 def test_samples_round_trip_and_csv_headers(storage_url):

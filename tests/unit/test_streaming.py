@@ -1,7 +1,7 @@
 import asyncio
 import json
 
-from smasense.streaming import Broadcaster, Viewer
+from smasense.live.broadcast import Broadcaster, Viewer
 
 
 async def test_viewer_queue_is_bounded_and_drops_oldest():

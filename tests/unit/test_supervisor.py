@@ -2,7 +2,8 @@
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from smasense.control.supervisor import Supervisor, SupervisorError
 from smasense.control.thermal import ThermalModel, ThermalModelError, fit_thermal_model

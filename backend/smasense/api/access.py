@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import secrets
 
-from ..config import Settings
+from smasense.config import Settings
 
 
 async def _reply(send, status: int, detail: str, headers: list | None = None) -> None:

@@ -14,23 +14,23 @@ from fastapi import FastAPI, HTTPException, Request, status
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from .. import __version__
-from ..config import Settings
-from ..control.trip import HardTrip
-from ..rig.base import Rig
-from ..rig.factory import build_rig
-from ..session import CommandRejected, ControlConflict, RunConflict, Session
-from ..campaigns import CampaignNotFound, Campaigns
-from ..datasets import DatasetError
-from ..experiments import ParamError, restore_supervisor
-from ..lifecycle import IllegalTransition
-from ..storage import ModelNotFound, RunNotFound, Storage
-from ..streaming import Broadcaster
-from . import openapi, ws
-from .access import BodyLimit, ViewingToken
-from .routes import campaigns as campaign_routes
-from .routes import datasets, health, models, runs, stream, thermal
-from .routes import rig as rig_routes
+from smasense import __version__
+from smasense.api import openapi, ws
+from smasense.api.access import BodyLimit, ViewingToken
+from smasense.api.routes import campaigns as campaign_routes
+from smasense.api.routes import datasets, estimators, health, runs, stream, thermal
+from smasense.api.routes import rig as rig_routes
+from smasense.config import Settings
+from smasense.control.trip import HardTrip
+from smasense.errors import HTTP_STATUS, ParamError
+from smasense.experiments.campaigns import Campaigns
+from smasense.experiments.thermal import restore_supervisor
+from smasense.lifecycle import IllegalTransition
+from smasense.live.broadcast import Broadcaster
+from smasense.live.session import Session
+from smasense.rig.base import Rig
+from smasense.rig.factory import build_rig
+from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
 
@@ -53,7 +53,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
                           trip=HardTrip(trip_C=settings.trip_temperature_C),
                           current_floor_A=settings.current_floor_A, rig_id=settings.rig_id,
                           watchdog_s=settings.watchdog_s, overrun_limit_s=settings.overrun_limit_s,
-                          history_s=settings.history_s)
+                          recent_s=settings.recent_s)
         restore_supervisor(session)
         app.state.settings, app.state.storage = settings, storage
         app.state.broadcaster, app.state.session = broadcaster, session
@@ -77,7 +77,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(runs.router)
     app.include_router(thermal.router)
     app.include_router(campaign_routes.router)
-    app.include_router(models.router)
+    app.include_router(estimators.router)
     app.include_router(datasets.router)
     app.include_router(stream.router)
     app.include_router(ws.router)
@@ -96,18 +96,13 @@ def _errors(app: FastAPI) -> None:
             return JSONResponse({"detail": str(exc)}, status_code=code)
         return handle
 
-    app.add_exception_handler(RunNotFound, handler(status.HTTP_404_NOT_FOUND))
-    app.add_exception_handler(ModelNotFound, handler(status.HTTP_404_NOT_FOUND))
-    app.add_exception_handler(CampaignNotFound, handler(status.HTTP_404_NOT_FOUND))
-    app.add_exception_handler(DatasetError, handler(status.HTTP_422_UNPROCESSABLE_CONTENT))
+    for error, code in HTTP_STATUS.items():
+        app.add_exception_handler(error, handler(code))
 
     async def param_error(_request: Request, exc: ParamError) -> JSONResponse:
         return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)
 
-    app.add_exception_handler(ParamError, param_error)
-    app.add_exception_handler(RunConflict, handler(status.HTTP_409_CONFLICT))
-    app.add_exception_handler(ControlConflict, handler(status.HTTP_409_CONFLICT))
-    app.add_exception_handler(CommandRejected, handler(status.HTTP_422_UNPROCESSABLE_CONTENT))
+    app.add_exception_handler(ParamError, param_error)      # the body also names the field
     app.add_exception_handler(IllegalTransition, handler(status.HTTP_409_CONFLICT))
 
 

@@ -7,9 +7,9 @@ from typing import Annotated
 
 from fastapi import Depends, HTTPException, Path, Request, status
 
-from ..config import Settings
-from ..session import Session
-from ..storage import Storage
+from smasense.config import Settings
+from smasense.live.session import Session
+from smasense.storage import Storage
 
 
 def get_session(request: Request) -> Session:

@@ -120,7 +120,7 @@ def _add_model(components: dict, model) -> dict:
 
 
 def _run_params(components: dict) -> None:
-    from ..experiments import RUN_PARAMS
+    from smasense.experiments.requests import RUN_PARAMS
 
     by_kind = {kind: _add_model(components, model) for kind, model in RUN_PARAMS.items()}
     components["RunCreate"]["properties"]["params"]["x-params-by-kind"] = by_kind

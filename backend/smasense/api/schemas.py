@@ -1,4 +1,8 @@
-"""Request and response models (the REST contract of DESIGN.md)."""
+"""Request and response models, all of them in one place (the REST contract of DESIGN.md).
+
+Enumerations are the services' own (run kinds and states from ``lifecycle``, estimator families from
+``estimation.document``), never a second list of the same words.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +10,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-RunKind = Literal["babbling", "thermal_calibration", "manual", "contact_test", "imported"]
-RunStatus = Literal["pending", "running", "completed", "stopped", "aborted", "interrupted", "failed"]
+from smasense.estimation.document import Family
+from smasense.lifecycle import RunKind, RunStatus
 
 
 class Strict(BaseModel):
@@ -88,3 +92,98 @@ class Health(BaseModel):
 class ThermalFitRequest(Strict):
     run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1, max_length=1000)
     input: Literal["V", "P"] = Field("V", description="u: the voltage (the paper's) or the electrical power V i")
+
+
+class SupervisorActivate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    T_max: float = Field(..., gt=0.0, le=400.0, description="degC; below the hard trip")
+    gamma: float = Field(0.8, gt=0.0, le=1.0)
+    lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation, s (0: the paper's law)")
+
+
+class HistoryOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    driver: Literal["T", "R"] | None = Field(None, description="the input driving the play operators; default T, else R")
+    radii: list[Annotated[float, Field(gt=0.0, le=1000.0)]] | None = Field(
+        None, min_length=1, max_length=8, description="play radii in the driver's unit (degC or ohm)")
+
+
+class ModelCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["no_contact", "contact_force"]
+    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1)
+    inputs: list[str] = Field(["T", "R", "theta"], description="columns the polynomial reads")
+    degree: int = Field(3, description="polynomial degree m")
+    folds: int = Field(3, description="contiguous cross-validation folds")
+    shuffle: bool = False
+    T_max: float | None = None
+    regimes: Literal["auto", "none", "split"] = "auto"
+    cold: dict[str, dict[str, float]] | None = Field(None, description="cold-regime bounds; default T < 100, R > 1.7")
+    target: Literal["F_sma", "F_ext", "theta"] | None = Field(None, description="default: F_sma (no_contact), F_ext "
+                                                               "(contact_force); theta makes a no_contact pose model")
+    family: Family = Field(
+        "poly", description="poly: the paper's polynomial; history: polynomial over the inputs and play-operator "
+        "features; gbm: gradient-boosted trees and mlp: a small neural network, both on those same features")
+    history: HistoryOptions | None = Field(None, description="the play operators (history, gbm, mlp); default: "
+                                           "driven by T (else R) with radii 2.5 and 7.5 degC (0.01 and 0.03 ohm)")
+
+
+class ThresholdRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    objective: Literal["f1", "precision"] = "f1"
+    contact_floor_N: float = Field(0.02, gt=0.0, le=5.0, description="ground truth: contact when F_ext is above this")
+    high_force_N: float | Literal["auto"] | None = Field(
+        "auto", description="ground truth of 'high' contact, N; 'auto': the 80th percentile of F_ext in contact; null: two levels")
+    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] | None = Field(
+        None, description="default: the training runs, with out-of-fold predictions")
+    hysteresis: float = Field(1.0, gt=0.0, le=1.0, description="leave a level below this x its threshold")
+    release_fraction: float | None = Field(None, gt=0.0, lt=1.0,
+                                           description="leave contact once a falling F_hat is this fraction below its peak")
+
+
+class OperatingLimitRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1)
+    T_max_from: float = 60.0
+    T_max_to: float = 130.0
+    step: float = 5.0
+    degree: int = Field(3, ge=1, le=6)
+    folds: int = Field(3, ge=2, le=20)
+    shuffle: bool = False
+    tolerance: float = Field(0.25, ge=0.0, le=10.0, description="how much worse {R, theta} may be than {T, theta}")
+    family: Family = Field("poly", description="the estimator family swept "
+                                                             "(history features driven by T for {T, theta}, by R for {R, theta})")
+
+
+class FamilyComparison(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["no_contact", "contact_force"]
+    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1, max_length=1000)
+    inputs: list[str] = Field(["T", "R", "theta"], description="columns every family reads")
+    target: Literal["F_sma", "F_ext", "theta"] | None = Field(None, description="default: the kind's force")
+    degree: int = Field(3, ge=1, le=8, description="polynomial degree m (poly, history)")
+    folds: int = Field(3, ge=2, le=20, description="the same contiguous (or shuffled) folds for every family")
+    shuffle: bool = False
+    families: list[Family] = Field(list(Family), min_length=1)
+    history: HistoryOptions | None = None
+    max_samples: int = Field(24000, ge=100, le=500000, description="every k-th row beyond this (the same rows for all)")
+
+
+class AnnotationCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    t: float = Field(..., ge=0.0, le=1e9, description="on the run's sample clock (its t column), s")
+    t_end: float | None = Field(None, ge=0.0, le=1e9, description="end of a range on the same clock, s; null for a moment")
+    text: str = Field(..., min_length=1, max_length=2000)
+
+    @model_validator(mode="after")
+    def _range(self):
+        if self.t_end is not None and self.t_end < self.t:
+            raise ValueError("t_end must not be before t")
+        return self
+
+
+class CampaignCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    plate_mm: list[float] = Field([20.0, 30.0, 40.0, 50.0], min_length=1, max_length=100)
+    T_max: list[float] = Field([85.0, 100.0, 115.0, 130.0], min_length=1, max_length=100)
+    params: dict = Field(default_factory=dict, description="babbling parameters shared by every run")

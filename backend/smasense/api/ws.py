@@ -15,8 +15,8 @@ import secrets
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
 
-from ..columns import COLUMNS, UNITS
-from ..streaming import encode
+from smasense.columns import COLUMNS, UNITS
+from smasense.live.broadcast import encode
 
 log = logging.getLogger(__name__)
 router = APIRouter()

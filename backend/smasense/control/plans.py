@@ -1,22 +1,37 @@
 """Run plans: what a run commands at each tick. Plans are data, checked before anything moves.
 
-A plan's ``command(t_s, sample)`` returns the nominal command and the setpoint for run time ``t_s``;
-``done(t_s)`` says when it is over. PI feedback keeps its state in the plan object.
+Every plan meets :class:`Plan`: ``command(t_s, sample)`` returns the nominal command and the setpoint
+for run time ``t_s``, ``done(t_s)`` says when it is over, ``progress(t_s)`` what the page shows. PI
+feedback keeps its state in the plan object. The live session and batch simulation tick any plan
+alike; :class:`TrianglePlan` and :class:`PressTestPlan` are the paper reproduction's open-loop cycles
+(the second pushes the simulated limb, so it needs the rig's :class:`~smasense.rig.base.SimControls`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal, NamedTuple
+from typing import Literal, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from smasense.columns import Sample
+from smasense.rig.base import SimControls
+
 
 class Command(NamedTuple):
-    u_nom: float
-    setpoint: float | None = None
+    u_nom: float                   # V, before the supervisor
+    setpoint: float | None = None  # deg, or None when the plan tracks no angle
+
+
+@runtime_checkable
+class Plan(Protocol):
+    """What a run commands, tick by tick, from its first tick (``t_s = 0``) until ``done``."""
+
+    def command(self, t_s: float, sample: Sample) -> Command: ...
+    def done(self, t_s: float) -> bool: ...
+    def progress(self, t_s: float) -> dict: ...
 
 
 class ManualParams(BaseModel):
@@ -197,3 +212,52 @@ class BabblingPlan:
     def progress(self, t_s: float) -> dict:
         return {"elapsed_s": t_s, "total_s": self.total_s, "setpoint": self.setpoint_at(t_s),
                 "setpoint_index": self.hold_index(t_s)}
+
+
+class PressTestPlan:
+    """Simulated rig only: voltage holds with finger pushes (force pulses) of seeded random peak force.
+
+    The finger-contact counterpart of the plate campaign (ground truth from the force sensor), for
+    calibrating and checking a contact detector against the kind of contact it must detect.
+    """
+
+    def __init__(self, rig: SimControls, *, voltages=(2.1, 2.2, 2.3, 2.4, 2.5), hold_s: float = 60.0,
+                 press_every_s: float = 12.0, press_s: float = 3.0, force_N=(0.03, 0.4), seed: int = 0) -> None:
+        self.rig, self.voltages, self.hold_s = rig, list(voltages), hold_s
+        self.press_every_s, self.press_s, self.force_N = press_every_s, press_s, force_N
+        self.rng = np.random.default_rng(seed)
+        self._next_press = press_every_s
+
+    @property
+    def total_s(self) -> float:
+        return len(self.voltages) * self.hold_s
+
+    def command(self, t_s: float, sample: Sample) -> Command:
+        if t_s >= self._next_press and t_s < self.total_s - self.press_s:
+            self.rig.push(float(self.rng.uniform(*self.force_N)), self.press_s)
+            self._next_press += self.press_every_s
+        return Command(self.voltages[min(int(t_s // self.hold_s), len(self.voltages) - 1)])
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.total_s
+
+    def progress(self, t_s: float) -> dict:
+        return {"elapsed_s": t_s, "total_s": self.total_s}
+
+
+class TrianglePlan:
+    """A slow open-loop voltage triangle, ``V_lo`` -> ``V_hi`` -> ``V_lo`` over ``duration_s``: one
+    quasi-static heating/cooling cycle of the free limb (the loops of the R-T-F planes)."""
+
+    def __init__(self, V_lo: float = 0.5, V_hi: float = 2.55, duration_s: float = 1200.0) -> None:
+        self.V_lo, self.V_hi, self.duration_s = V_lo, V_hi, duration_s
+
+    def command(self, t_s: float, sample: Sample) -> Command:
+        x = 1.0 - abs(2.0 * t_s / self.duration_s - 1.0)
+        return Command(self.V_lo + (self.V_hi - self.V_lo) * max(0.0, x))
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.duration_s
+
+    def progress(self, t_s: float) -> dict:
+        return {"elapsed_s": t_s, "total_s": self.duration_s}

@@ -2,8 +2,8 @@
 check, command.
 
 :meth:`ControlStep.tick` turns a rig reading into the tick's sample and the command to apply. The
-server's loop (:class:`~smasense.session.Session`) and ``smasense simulate``
-(:func:`~smasense.simulate.run_plan`) both call it, so the same seed and plan give the same samples
+server's loop (:class:`~smasense.live.session.Session`) and ``smasense simulate``
+(:func:`~smasense.experiments.batch.run_plan`) both call it, so the same seed and plan give the same samples
 through either path.
 """
 
@@ -13,15 +13,23 @@ import logging
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import NamedTuple, Protocol
 
-from ..columns import COLUMNS, Sample
-from ..estimation.beam import f_sma_from_theta_deg
-from ..rig.base import Reading, RigDescription
-from .supervisor import Supervisor
-from .trip import HardTrip, ReadbackChecks
+from smasense.columns import COLUMNS, Sample
+from smasense.control.plans import Plan
+from smasense.control.supervisor import Supervisor
+from smasense.control.trip import HardTrip, ReadbackChecks
+from smasense.estimation.beam import f_sma_from_theta_deg
+from smasense.rig.base import Reading, RigDescription
 
 log = logging.getLogger(__name__)
+
+
+class TickEstimator(Protocol):
+    """What the tick asks of the live estimator: fill the estimated columns of a measured sample
+    (``F_sma_hat``, ``F_hat``, ``contact``) in place. May raise: the tick counts it and goes on."""
+
+    def apply(self, sample: Sample) -> None: ...
 
 
 class TickResult(NamedTuple):
@@ -48,8 +56,9 @@ class ControlStep:
     estimator_errors: int = 0                     # ticks whose live estimate failed (the tick went on)
     blind_ticks: int = 0                          # ticks commanded to the floor for a missing reading
 
-    def tick(self, reading: Reading, *, t_run_s: float | None, plan: Any = None, manual_V: float = 0.0,
-             supervisor: Supervisor | None = None, estimator: Any = None, hold: bool = False) -> TickResult:
+    def tick(self, reading: Reading, *, t_run_s: float | None, plan: Plan | None = None, manual_V: float = 0.0,
+             supervisor: Supervisor | None = None, estimator: TickEstimator | None = None,
+             hold: bool = False) -> TickResult:
         """One control tick: the sample, the command to apply, and why to abort (or None).
 
         With a ``plan`` and a run time ``t_run_s`` the plan gives the nominal command; otherwise

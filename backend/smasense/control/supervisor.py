@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .thermal import ThermalModel
+from smasense.control.thermal import ThermalModel
 
 
 class SupervisorError(ValueError):

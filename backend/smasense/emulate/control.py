@@ -15,16 +15,23 @@ import json
 import logging
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from .emulator import Emulator
+from typing import Protocol
 
 log = logging.getLogger(__name__)
 
 
+class Controllable(Protocol):
+    """What the control API drives (the :class:`~smasense.emulate.emulator.Emulator`); each call may raise
+    ValueError or TypeError for a bad body, which becomes a 422."""
+
+    def state(self) -> dict: ...
+    def set_scenario(self, **changes) -> dict: ...
+    def push(self, **kw) -> dict: ...
+    def set_faults(self, body: dict) -> dict: ...
+
+
 class ControlServer:
-    def __init__(self, emulator: "Emulator", port: int = 0) -> None:
+    def __init__(self, emulator: Controllable, port: int = 0) -> None:
         em = emulator
 
         class Handler(BaseHTTPRequestHandler):

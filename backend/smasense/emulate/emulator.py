@@ -6,12 +6,12 @@ import logging
 import math
 from pathlib import Path
 
-from ..rig.sim import SimParams
-from .camera import MjpegCamera
-from .control import ControlServer
-from .limb import EmulatedLimb
-from .scpi import ScpiInstrument, ScpiServer
-from .serial_dev import force_plate_device, thermocouple_device
+from smasense.emulate.camera import MjpegCamera
+from smasense.emulate.control import ControlServer
+from smasense.emulate.limb import EmulatedLimb
+from smasense.emulate.scpi import ScpiInstrument, ScpiServer
+from smasense.emulate.serial_dev import force_plate_device, thermocouple_device
+from smasense.rig.sim import SimParams
 
 log = logging.getLogger(__name__)
 

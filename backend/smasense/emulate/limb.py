@@ -10,8 +10,8 @@ from __future__ import annotations
 import threading
 import time
 
-from ..rig.base import Reading
-from ..rig.sim import SimParams, SimulatedRig
+from smasense.rig.base import Reading
+from smasense.rig.sim import SimParams, SimulatedRig
 
 
 class ScaledWallClock:

@@ -19,7 +19,7 @@ import threading
 from collections import deque
 from dataclasses import dataclass
 
-from .limb import EmulatedLimb
+from smasense.emulate.limb import EmulatedLimb
 
 log = logging.getLogger(__name__)
 

@@ -17,7 +17,7 @@ import tty
 from dataclasses import asdict, dataclass
 from typing import Callable
 
-from .limb import EmulatedLimb
+from smasense.emulate.limb import EmulatedLimb
 
 log = logging.getLogger(__name__)
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..jit import njit
+from smasense.jit import njit
 
 
 @dataclass(frozen=True)

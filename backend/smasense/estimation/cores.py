@@ -30,16 +30,16 @@ def play_step(p, d, radii):
     return out
 
 
-def estimate(values, inputs, history, state, core):
-    """One tick: the history features (``history`` is (driver, radii) or None; ``state`` moves
+def estimate(values, inputs, play, state, core):
+    """One tick: the play-operator features (``play`` is (driver, radii) or None; ``state`` moves
     whenever the driver is finite), then ``core`` on the inputs and those features; None when
     the driver or an input is missing."""
     h = []
-    if history is not None:
-        d = values.get(history[0])
+    if play is not None:
+        d = values.get(play[0])
         if not finite(d):
             return None
-        h = play_step(state, d, history[1])
+        h = play_step(state, d, play[1])
     x = []
     for name in inputs:
         v = values.get(name)

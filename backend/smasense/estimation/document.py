@@ -4,11 +4,13 @@ family, and reading it back into that model. Evaluation is ``evaluator.py``; exp
 
 from __future__ import annotations
 
+from enum import StrEnum
+
 import numpy as np
 
-from .history import HistorySpec
-from .learned import GBMModel, MLPModel
-from .poly import PolyModel, Regime, Scaling
+from smasense.estimation.learned import GBMModel, MLPModel
+from smasense.estimation.play import PlaySpec
+from smasense.estimation.poly import PolyModel, Regime, Scaling
 
 FORMAT = "smasense-model/1"
 UNITS = {"T": "degC", "R": "ohm", "theta": "deg", "F_ext": "N", "F_sma": "N", "V": "V", "i": "A"}
@@ -18,7 +20,16 @@ def target_unit(target: str) -> str:
     return UNITS.get(target, "")
 
 
-FAMILIES = ("poly", "history", "gbm", "mlp")
+class Family(StrEnum):
+    """The estimator families: the paper's memoryless polynomial, and three that see the past."""
+
+    POLY = "poly"          # the paper's polynomial over the inputs, with its cold/hot regimes
+    HISTORY = "history"    # the polynomial over the inputs and play-operator features
+    GBM = "gbm"            # gradient-boosted trees on those same features
+    MLP = "mlp"            # a small neural network on those same features
+
+
+FAMILIES: tuple[str, ...] = tuple(f.value for f in Family)
 
 
 def family_of(doc: dict) -> str:
@@ -26,12 +37,12 @@ def family_of(doc: dict) -> str:
 
 
 def feature_names(doc: dict) -> list[str]:
-    """What the family's core reads: the inputs, then the history features (if any)."""
+    """What the family's core reads: the inputs, then the play-operator features (if any)."""
     return list(doc.get("features") or doc["inputs"])
 
 
-def history_spec(doc: dict) -> HistorySpec | None:
-    return HistorySpec.from_document(doc["history"]) if doc.get("history") else None
+def play_spec(doc: dict) -> PlaySpec | None:
+    return PlaySpec.from_document(doc["history"]) if doc.get("history") else None
 
 
 # --- documents <-> models ----------------------------------------------------------------------------
@@ -77,13 +88,13 @@ def model_from_document(doc: dict):
 
 def model_document(model, *, id: int | None, kind: str, target: str, classifier: dict | None, training: dict,
                    validation: dict, family: str = "poly", inputs: list[str] | None = None,
-                   history: HistorySpec | None = None) -> dict:
-    """A document for ``model`` (fitted over ``inputs`` and then ``history``'s features)."""
+                   play: PlaySpec | None = None) -> dict:
+    """A document for ``model`` (fitted over ``inputs`` and then ``play``'s features)."""
     if family not in FAMILIES:
         raise ValueError(f"unknown model family {family!r}")
     inputs = list(inputs if inputs is not None else model.inputs)
-    features = inputs + (history.names if history else [])
+    features = inputs + (play.names if play else [])
     return {"format": FORMAT, "id": id, "kind": kind, "family": family, "target": target, "inputs": inputs,
-            **({"features": features, "history": history.document()} if history else {}),
+            **({"features": features, "history": play.document()} if play else {}),
             "units": {k: UNITS.get(k, "") for k in [*inputs, target]},
             **model_part(model), "classifier": classifier, "training": training, "validation": validation}

@@ -22,9 +22,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cores import estimate, gbm_core, mlp_core, poly_core
-from .document import FORMAT, family_of, feature_names, history_spec, model_from_document
-from .history import play_features
+from smasense.estimation.cores import estimate, gbm_core, mlp_core, poly_core
+from smasense.estimation.document import (
+    FORMAT,
+    family_of,
+    feature_names,
+    model_from_document,
+    play_spec,
+)
+from smasense.estimation.play import play_features
 
 CORES = {"poly": poly_core, "history": poly_core, "gbm": gbm_core, "mlp": mlp_core}
 
@@ -50,8 +56,8 @@ def tables(doc: dict) -> tuple:
     raise ValueError(f"unknown model family {fam!r}")
 
 
-def history_tables(doc: dict) -> tuple | None:
-    spec = history_spec(doc)
+def play_tables(doc: dict) -> tuple | None:
+    spec = play_spec(doc)
     return (spec.driver, [float(r) for r in spec.radii]) if spec else None
 
 
@@ -64,18 +70,18 @@ class Evaluator:
         self.doc = doc
         self.inputs = list(doc["inputs"])
         self.family = family_of(doc)
-        self.spec = history_spec(doc)
-        self._history = history_tables(doc)
+        self.spec = play_spec(doc)
+        self._play = play_tables(doc)
         core, args = CORES[self.family], tables(doc)
         self._core = lambda x: core(x, *args)
         self.reset()
 
     def reset(self) -> None:
-        """Forget the history: the next tick starts a run."""
+        """Forget the play operators' state: the next tick starts a run."""
         self._state: list[float] = []
 
     def __call__(self, values: dict) -> float | None:
-        return estimate(values, self.inputs, self._history, self._state, self._core)
+        return estimate(values, self.inputs, self._play, self._state, self._core)
 
     def series(self, columns: dict[str, np.ndarray]) -> np.ndarray:
         """One run's column arrays (time order) in, predictions out (NaN where missing)."""

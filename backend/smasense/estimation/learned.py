@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .poly import FitError, Scaling, training_arrays
+from smasense.estimation.poly import FitError, Scaling, training_arrays
 
 GBM_PARAMS = {"max_iter": 150, "learning_rate": 0.1, "max_leaf_nodes": 15, "min_samples_leaf": 20,
               "early_stopping": False, "random_state": 0}

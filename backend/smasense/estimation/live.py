@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from ..columns import Sample
-from .evaluator import Evaluator
-from .threshold import ContactClassifier
+from smasense.columns import Sample
+from smasense.estimation.evaluator import Evaluator
+from smasense.estimation.threshold import ContactClassifier
 
 
 class LiveEstimator:

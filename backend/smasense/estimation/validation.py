@@ -7,7 +7,7 @@ from typing import Callable
 
 import numpy as np
 
-from .poly import FitError
+from smasense.estimation.poly import FitError
 
 NORMALISED_FLOOR_N = 0.02   # |F| above this counts in the normalised error
 

@@ -1,5 +1,14 @@
 """Rigs: the protocol, the simulated rig (sim/) and hardware drivers (hardware/)."""
 
-from .base import Clock, DeviceNotConnectedError, Reading, Rig, RigDescription, RigError, SimClock, WallClock
+from smasense.rig.base import (
+    Clock,
+    DeviceNotConnectedError,
+    Reading,
+    Rig,
+    RigDescription,
+    RigError,
+    SimClock,
+    WallClock,
+)
 
 __all__ = ["Clock", "DeviceNotConnectedError", "Reading", "Rig", "RigDescription", "RigError", "SimClock", "WallClock"]

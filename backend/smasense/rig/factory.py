@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..config import Settings
-from .base import Rig, SimClock
-from .sim import SimulatedRig, load_params
+from smasense.config import Settings
+from smasense.rig.base import Rig, SimClock
+from smasense.rig.sim import SimulatedRig, load_params
 
 
 class RigConfigError(ValueError):
@@ -21,7 +21,11 @@ def build_rig(settings: Settings) -> Rig:
     if not path.exists():
         raise RigConfigError(f"--rig must be 'sim' or an existing rig description file; {path} does not exist")
     try:
-        from .hardware.description import RigDescriptionError, build_hardware_rig, load_spec
+        from smasense.rig.hardware.description import (
+            RigDescriptionError,
+            build_hardware_rig,
+            load_spec,
+        )
     except ImportError as exc:
         raise RigConfigError(f"hardware rigs need the hardware extras ({exc.name} is missing): "
                              "pip install -e '.[hardware]'") from None

@@ -1,5 +1,6 @@
 """Storage: SQLAlchemy tables and queries for runs and samples (SQLite by default, PostgreSQL by URL)."""
 
-from .db import ModelNotFound, RunNotFound, Storage
+from smasense.errors import ModelNotFound, RunNotFound
+from smasense.storage.db import Storage
 
 __all__ = ["ModelNotFound", "RunNotFound", "Storage"]

@@ -14,22 +14,22 @@ from sqlalchemy import create_engine, event, func, insert, select
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import sessionmaker
 
-from ..columns import COLUMNS, Sample
-from ..lifecycle import RUN_ACTIVE, RUN_INITIAL, RunStatus
-from . import migrate
-from .tables import SAMPLE_TABLE, AnnotationRow, ModelRow, RunRow, SupervisorRow, ThermalModelRow
+from smasense.columns import COLUMNS, Sample
+from smasense.errors import ModelNotFound, RunNotFound
+from smasense.lifecycle import RUN_ACTIVE, RUN_INITIAL, RunStatus
+from smasense.storage import migrate
+from smasense.storage.tables import (
+    SAMPLE_TABLE,
+    AnnotationRow,
+    ModelRow,
+    RunRow,
+    SupervisorRow,
+    ThermalModelRow,
+)
 
 log = logging.getLogger(__name__)
 
 ACTIVE_STATUSES = tuple(s.value for s in RUN_ACTIVE)
-
-
-class RunNotFound(LookupError):
-    pass
-
-
-class ModelNotFound(LookupError):
-    pass
 
 
 def thermal_to_dict(row: ThermalModelRow, *, preview: bool = False) -> dict:

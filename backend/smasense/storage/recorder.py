@@ -7,8 +7,8 @@ import queue
 import threading
 import time
 
-from ..columns import Sample
-from .db import Storage
+from smasense.columns import Sample
+from smasense.storage.db import Storage
 
 log = logging.getLogger(__name__)
 

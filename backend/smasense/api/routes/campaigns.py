@@ -2,8 +2,9 @@
 
 from fastapi import APIRouter, Request, status
 
-from ...campaigns import CampaignCreate, Campaigns
-from ..deps import Id, Writer
+from smasense.api.deps import Id, Writer
+from smasense.api.schemas import CampaignCreate
+from smasense.experiments.campaigns import Campaigns
 
 router = APIRouter(prefix="/api/campaigns", tags=["campaigns"])
 
@@ -14,7 +15,7 @@ def _campaigns(request: Request) -> Campaigns:
 
 @router.post("", status_code=status.HTTP_201_CREATED, dependencies=Writer)
 def create(body: CampaignCreate, request: Request) -> dict:
-    return _campaigns(request).create(body)
+    return _campaigns(request).create(body.plate_mm, body.T_max, body.params)
 
 
 @router.get("")

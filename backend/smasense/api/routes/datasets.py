@@ -10,8 +10,9 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, File, Form, Request, UploadFile, status
 
-from ...datasets import DatasetError, import_dataset
-from ..deps import StorageDep, Writer
+from smasense.api.deps import StorageDep, Writer
+from smasense.datasets.imports import import_dataset
+from smasense.errors import DatasetError
 
 router = APIRouter(tags=["datasets"])
 

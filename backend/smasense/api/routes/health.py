@@ -1,8 +1,8 @@
 from fastapi import APIRouter
 
-from ... import __version__
-from ..deps import SessionDep, SettingsDep
-from ..schemas import Health
+from smasense import __version__
+from smasense.api.deps import SessionDep, SettingsDep
+from smasense.api.schemas import Health
 
 router = APIRouter(tags=["health"])
 

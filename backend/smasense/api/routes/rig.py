@@ -2,10 +2,10 @@
 
 from fastapi import APIRouter, HTTPException, Request, status
 
-from ...rig.base import SimControls
-from ...session import Session
-from ..deps import SessionDep, Writer
-from ..schemas import OutputCommand, SimFaults, SimPush, SimScenario
+from smasense.api.deps import SessionDep, Writer
+from smasense.api.schemas import OutputCommand, SimFaults, SimPush, SimScenario
+from smasense.live.session import Session
+from smasense.rig.base import SimControls
 
 router = APIRouter(prefix="/api/rig", tags=["rig"])
 

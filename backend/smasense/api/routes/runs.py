@@ -5,15 +5,21 @@ from datetime import datetime, timezone
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Response, status
-from pydantic import BaseModel, ConfigDict, Field, model_validator
 from fastapi.responses import StreamingResponse
 
-from ...columns import COLUMNS
-from ...decimate import minmax, to_rows, window
-from ...experiments import ParamError, start_experiment
-from ...storage.export import csv_lines, parquet_bytes
-from ..deps import Id, SessionDep, StorageDep, Writer
-from ..schemas import RunCreate, RunKind, RunPublic, RunStatus
+from smasense.api.deps import Id, SessionDep, StorageDep, Writer
+from smasense.api.schemas import (
+    AnnotationCreate,
+    RunCreate,
+    RunKind,
+    RunPublic,
+    RunStatus,
+)
+from smasense.columns import COLUMNS
+from smasense.datasets.exports import csv_lines, parquet_bytes
+from smasense.decimate import minmax, to_rows, window
+from smasense.errors import ParamError
+from smasense.experiments.requests import start_experiment
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
@@ -31,7 +37,7 @@ def list_runs(storage: StorageDep, limit: int = Query(200, ge=1, le=5000), offse
               since: Annotated[datetime | None, Query(description="created at or after (ISO 8601; no zone: UTC)")] = None,
               until: Annotated[datetime | None, Query(description="created before (ISO 8601; no zone: UTC)")] = None,
               ) -> list[dict]:
-    return storage.list_runs(limit=limit, offset=offset, rig_id=rig_id, kind=kind, status=status,
+    return storage.list_runs(limit=limit, offset=offset, rig_id=rig_id, kind=kind.value if kind else None, status=status.value if status else None,
                              since=_naive_utc(since), until=_naive_utc(until))
 
 
@@ -75,19 +81,6 @@ def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "
                         headers={"Content-Disposition": f'attachment; filename="{name}.parquet"'})
     return {"run_id": run_id, "columns": list(COLUMNS), "units": run["units"], "rows": storage.samples(run_id),
             "annotations": storage.list_annotations(run_id)}
-
-
-class AnnotationCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    t: float = Field(..., ge=0.0, le=1e9, description="on the run's sample clock (its t column), s")
-    t_end: float | None = Field(None, ge=0.0, le=1e9, description="end of a range on the same clock, s; null for a moment")
-    text: str = Field(..., min_length=1, max_length=2000)
-
-    @model_validator(mode="after")
-    def _range(self):
-        if self.t_end is not None and self.t_end < self.t:
-            raise ValueError("t_end must not be before t")
-        return self
 
 
 @router.get("/{run_id}/annotations")
@@ -138,6 +131,6 @@ def hysteresis(run_id: Id, storage: StorageDep, x: Literal["T", "R"] = "T", y: L
                model_id: int | None = Query(None, ge=1, le=2**62)) -> dict:
     """The run's y against x split into heating and cooling branches (by dT/dt), and, with a model,
     its prediction error on each branch: what a temperature-only estimator gets wrong."""
-    from ...models import hysteresis_view
+    from smasense.estimation.analyses import hysteresis_view
 
     return hysteresis_view(storage, run_id, x=x, y=y, model_id=model_id)

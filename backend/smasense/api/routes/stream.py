@@ -1,10 +1,12 @@
-"""``GET /api/stream/history``: the live session's recent samples, decimated for a long window."""
+"""``GET /api/stream/history``: the live session's recent samples, decimated for a long window.
+
+(The URL keeps its first name; in the code these are the session's ``recent`` samples, a ring.)"""
 
 from fastapi import APIRouter, Query
 
-from ...decimate import minmax, to_rows, window
-from ...history import FIELDS
-from ..deps import SessionDep
+from smasense.api.deps import SessionDep
+from smasense.decimate import minmax, to_rows, window
+from smasense.live.ring import FIELDS
 
 router = APIRouter(prefix="/api/stream", tags=["stream"])
 
@@ -15,8 +17,8 @@ def history(session: SessionDep,
             t1: float | None = Query(None, ge=-1e9, le=1e12, description="session time, s"),
             max_points: int = Query(2000, ge=2, le=1_000_000, description="min/max per time bucket: peaks survive")) -> dict:
     """Samples of the live session (``t`` in seconds since it started, ``run_id`` the recording run or
-    null), from its in-memory history (``history_s`` of the loop, set at start-up)."""
-    ring = session.history
+    null), from its in-memory ring of recent samples (``recent_s`` of the loop, set at start-up)."""
+    ring = session.recent
     arrays = minmax(window(ring.arrays(), t0, t1), max_points)
     return {"session_id": session.id, "columns": list(FIELDS), "held_rows": len(ring), "capacity_rows": ring.capacity,
             "rows": to_rows(arrays, FIELDS)}

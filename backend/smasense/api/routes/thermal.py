@@ -2,20 +2,16 @@
 the loop's supervisor."""
 
 from fastapi import APIRouter, status
-from pydantic import BaseModel, ConfigDict, Field
 
-from ...experiments import activate_supervisor, deactivate_supervisor, fit_thermal_from_runs
-from ..deps import Id, SessionDep, StorageDep, Writer
-from ..schemas import ThermalFitRequest
+from smasense.api.deps import Id, SessionDep, StorageDep, Writer
+from smasense.api.schemas import SupervisorActivate, ThermalFitRequest
+from smasense.experiments.thermal import (
+    activate_supervisor,
+    deactivate_supervisor,
+    fit_thermal_from_runs,
+)
 
 router = APIRouter(prefix="/api/thermal-models", tags=["thermal models"])
-
-
-class SupervisorActivate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    T_max: float = Field(..., gt=0.0, le=400.0, description="degC; below the hard trip")
-    gamma: float = Field(0.8, gt=0.0, le=1.0)
-    lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation, s (0: the paper's law)")
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, dependencies=Writer)

@@ -17,8 +17,8 @@ from typing import Protocol
 
 import numpy as np
 
-from ...geometry import chain_angle_deg
-from ..base import DeviceNotConnectedError
+from smasense.geometry import chain_angle_deg
+from smasense.rig.base import DeviceNotConnectedError
 
 log = logging.getLogger(__name__)
 

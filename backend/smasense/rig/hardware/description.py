@@ -34,11 +34,11 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .camera import AprilTagCamera, ImageSource, OpenCVSource
-from .psu import PROFILES, ScpiPowerSupply
-from .rig import HardwareRig
-from .sensors import force_plate, thermocouple
-from .transports import SerialTransport, VisaTransport
+from smasense.rig.hardware.camera import AprilTagCamera, ImageSource, OpenCVSource
+from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply
+from smasense.rig.hardware.rig import HardwareRig
+from smasense.rig.hardware.sensors import force_plate, thermocouple
+from smasense.rig.hardware.transports import SerialTransport, VisaTransport
 
 
 class _Strict(BaseModel):
@@ -123,7 +123,7 @@ def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> Hardwa
                       current_limit_A=spec.psu.current_limit_A,
                       camera_max_age_s=spec.camera.max_age_s if spec.camera else 0.2)
     if spec.emulator is not None:             # instruments that are smasense emulate's: it offers SimControls
-        from .emulated import EmulatorControls
+        from smasense.rig.hardware.emulated import EmulatorControls
 
         rig.sim = EmulatorControls(spec.emulator.url)
     return rig

@@ -7,7 +7,7 @@ import json
 import urllib.error
 import urllib.request
 
-from ..base import DeviceNotConnectedError
+from smasense.rig.base import DeviceNotConnectedError
 
 
 class EmulatorControls:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-from .transports import Transport
+from smasense.rig.hardware.transports import Transport
 
 
 class ValidationError(ValueError):

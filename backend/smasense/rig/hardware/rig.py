@@ -6,10 +6,10 @@ from __future__ import annotations
 import logging
 import time
 
-from ..base import Reading, RigDescription, WallClock
-from .camera import AprilTagCamera
-from .psu import ScpiPowerSupply
-from .sensors import LineSensor
+from smasense.rig.base import Reading, RigDescription, WallClock
+from smasense.rig.hardware.camera import AprilTagCamera
+from smasense.rig.hardware.psu import ScpiPowerSupply
+from smasense.rig.hardware.sensors import LineSensor
 
 log = logging.getLogger(__name__)
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 import logging
 import math
 
-from ..base import DeviceNotConnectedError
-from .transports import Transport
+from smasense.rig.base import DeviceNotConnectedError
+from smasense.rig.hardware.transports import Transport
 
 log = logging.getLogger(__name__)
 

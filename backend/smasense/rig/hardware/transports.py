@@ -13,7 +13,7 @@ import time
 from collections import deque
 from typing import Protocol
 
-from ..base import DeviceNotConnectedError
+from smasense.rig.base import DeviceNotConnectedError
 
 log = logging.getLogger(__name__)
 

@@ -1,7 +1,6 @@
 """The simulated rig (SIMULATOR.md): physics, sensor models and parameters."""
 
-from .params import SimParams, load_params
-from .rig import SimulatedRig
-
+from smasense.rig.sim.params import SimParams, load_params
+from smasense.rig.sim.rig import SimulatedRig
 
 __all__ = ["SimParams", "SimulatedRig", "load_params"]

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import math
 import tomllib
-from functools import cached_property
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -108,12 +107,6 @@ class SimParams(BaseModel):
 
     # Stepping
     physics_dt_s: float = _p(0.01, "physics step; SIMULATOR.md", gt=0, le=0.05)
-
-    @cached_property
-    def kernel(self):
-        """The constants the compiled physics step reads (physics.kernel_constants), computed once."""
-        from .physics import kernel_constants
-        return kernel_constants(self)
 
     @property
     def wire_area_m2(self) -> float:

@@ -19,12 +19,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
-from ...estimation.beam import elastic_force_scalar, tip_displacement_scalar, tip_jacobian_scalar
-from ...jit import njit
-from .params import SimParams
+from smasense.estimation.beam import (
+    elastic_force_scalar,
+    tip_displacement_scalar,
+    tip_jacobian_scalar,
+)
+from smasense.jit import njit
+from smasense.rig.sim.params import SimParams
 
 SQRT3 = math.sqrt(3.0)
 HEATING, COOLING, IDLE = 1, -1, 0
@@ -69,8 +74,16 @@ def wire_stress_MPa(force_N: float, p: SimParams) -> float:
     return SQRT3 * 8.0 * force_N * p.D_mm / (math.pi * p.d_mm**3)
 
 
+@lru_cache(maxsize=64)
+def kernel_of(p: SimParams) -> np.ndarray:
+    """The constants of ``p`` for the compiled step, computed once per parameter set (read-only)."""
+    K = kernel_constants(p)
+    K.flags.writeable = False
+    return K
+
+
 def kernel_constants(p: SimParams) -> np.ndarray:
-    """The constants the compiled step reads, computed once per parameter set."""
+    """The constants the compiled step reads (a new array; :func:`kernel_of` caches them)."""
     K = np.zeros(N_K)
     area_cm2 = p.wire_area_m2 * 1e4
     length_cm = p.L_wire_m * 1e2
@@ -95,7 +108,7 @@ def kernel_constants(p: SimParams) -> np.ndarray:
 # --- 1. phase kinetics (Liang-Rogers cosine, stress-shifted, Gilardi 2010 minor loops) --------------
 
 @njit
-def heating_branch_C(ta_C: float, xi_M_hat: float, A_s: float, A_f: float) -> float:
+def heating_branch_jit(ta_C: float, xi_M_hat: float, A_s: float, A_f: float) -> float:
     """Martensite fraction on the M->A branch at shifted temperature ``ta = T - sigma/C_A``."""
     if ta_C <= A_s:
         return xi_M_hat
@@ -105,7 +118,7 @@ def heating_branch_C(ta_C: float, xi_M_hat: float, A_s: float, A_f: float) -> fl
 
 
 @njit
-def cooling_branch_C(tm_C: float, xi_A_hat: float, M_s: float, M_f: float) -> float:
+def cooling_branch_jit(tm_C: float, xi_A_hat: float, M_s: float, M_f: float) -> float:
     """Martensite fraction on the A->M branch at ``tm = T - sigma/C_M``."""
     if tm_C >= M_s:
         return xi_A_hat
@@ -142,7 +155,7 @@ def population_step(xi, xi_M_hat, xi_A_hat, ta_prev, tm_prev, direction, moved, 
             else:
                 xi_M_hat = xi
             direction, moved = HEATING, 0.0
-        new = min(xi, heating_branch_C(ta, xi_M_hat, A_s, A_f))
+        new = min(xi, heating_branch_jit(ta, xi_M_hat, A_s, A_f))
         if new != xi:
             moved = 1.0
         xi = new
@@ -156,7 +169,7 @@ def population_step(xi, xi_M_hat, xi_A_hat, ta_prev, tm_prev, direction, moved, 
             else:
                 xi_A_hat = xi
             direction, moved = COOLING, 0.0
-        new = max(xi, cooling_branch_C(tm, xi_A_hat, M_s, M_f))
+        new = max(xi, cooling_branch_jit(tm, xi_A_hat, M_s, M_f))
         if new != xi:
             moved = 1.0
         xi = new
@@ -175,7 +188,7 @@ def _advance_population(S, o, T_C, shift_A_C, shift_M_C, K):
 # --- 2. coil spring ---------------------------------------------------------------------------------
 
 @njit
-def coil_force_C(theta_rad: float, xi: float, xi_S: float, K) -> float:
+def coil_force_jit(theta_rad: float, xi: float, xi_S: float, K) -> float:
     """``F = k(xi) (delta_0 - w theta - delta_L_coil xi_S0 xi_S)+``: only the detwinned share stretches."""
     stretch = K[K_DELTA0] - K[K_W] * theta_rad - K[K_DLC] * K[K_XIS0] * xi_S
     return (xi * K[K_KM] + (1.0 - xi) * K[K_KA]) * stretch if stretch > 0.0 else 0.0
@@ -221,7 +234,7 @@ def pad_force_N(pads, t_s: float, theta_rad: float, L_mm: float) -> float:
 @njit
 def net_force_N(theta_rad, xi, xi_S, pulse_N, pads, t_s, K) -> float:
     """Coil force minus what holds the limb at theta: elastic force, and the tip load mapped to the coil line."""
-    f = coil_force_C(theta_rad, xi, xi_S, K) - elastic_force_scalar(theta_rad, K[K_ZETA])
+    f = coil_force_jit(theta_rad, xi, xi_S, K) - elastic_force_scalar(theta_rad, K[K_ZETA])
     load = pulse_N + pad_force_N(pads, t_s, theta_rad, K[K_L])
     if load != 0.0:
         f -= load * tip_jacobian_scalar(theta_rad, K[K_L]) / K[K_W]
@@ -283,7 +296,7 @@ def contact_angle_rad(plate_mm: float, p: SimParams) -> float:
 # --- 5. resistance ----------------------------------------------------------------------------------
 
 @njit
-def wire_resistance_C(T_C: float, xi: float, sigma_MPa: float, K) -> float:
+def wire_resistance_jit(T_C: float, xi: float, sigma_MPa: float, K) -> float:
     """``R_wire = (L/A)[xi rho_M + (1 - xi) rho_A]`` with temperature and stress coefficients (no leads)."""
     dT = T_C - 25.0
     r_M = K[K_RM] * (1.0 + K[K_ALPHA_M] * dT + K[K_KAPPA_M] * sigma_MPa)
@@ -293,7 +306,7 @@ def wire_resistance_C(T_C: float, xi: float, sigma_MPa: float, K) -> float:
 
 def wire_resistance_ohm(T_C: float, xi: float, sigma_MPa: float, p: SimParams) -> float:
     """The wire's own resistance; the supply sees it in series with ``R_lead_ohm``."""
-    return float(wire_resistance_C(T_C, xi, sigma_MPa, p.kernel))
+    return float(wire_resistance_jit(T_C, xi, sigma_MPa, kernel_of(p)))
 
 
 # --- the whole limb: one step -----------------------------------------------------------------------
@@ -331,8 +344,8 @@ def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads) -> None:
     if plate and theta >= theta_c:
         net = net_force_N(theta_c, xi, xi_S, pulse, pads, t_s, K)
         F_plate = max(0.0, net * K[K_W] / tip_jacobian_scalar(theta_c, K[K_L]))
-    F_coil = coil_force_C(theta, xi, xi_S, K)
-    R_w = wire_resistance_C(T_w, xi, F_coil * K[K_SIGMA_PER_N], K)
+    F_coil = coil_force_jit(theta, xi, xi_S, K)
+    R_w = wire_resistance_jit(T_w, xi, F_coil * K[K_SIGMA_PER_N], K)
     target = T_amb + K[K_TC_BETA] * (T_w - T_amb)
     S[S_TTC] = target + (S[S_TTC] - target) * math.exp(-dt / K[K_TC_TAU])
     S[S_TW], S[S_THETA], S[S_THETA_EQ], S[S_FCOIL], S[S_FPLATE], S[S_RWIRE], S[S_XI] = (
@@ -365,11 +378,11 @@ class PhaseState:
 
 
 def heating_branch(ta_C: float, xi_M_hat: float, p: SimParams) -> float:
-    return heating_branch_C(ta_C, xi_M_hat, p.A_s_C, p.A_f_C)
+    return heating_branch_jit(ta_C, xi_M_hat, p.A_s_C, p.A_f_C)
 
 
 def cooling_branch(tm_C: float, xi_A_hat: float, p: SimParams) -> float:
-    return cooling_branch_C(tm_C, xi_A_hat, p.M_s_C, p.M_f_C)
+    return cooling_branch_jit(tm_C, xi_A_hat, p.M_s_C, p.M_f_C)
 
 
 def phase_update(s: PhaseState, T_C: float, sigma_MPa: float, p: SimParams) -> PhaseState:
@@ -414,7 +427,7 @@ def _set_population(S: np.ndarray, o: int, ph: PhaseState) -> None:
 
 
 def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
-    K = p.kernel
+    K = kernel_of(p)
     S = np.zeros(N_S)
     ph = initial_phase(T_amb_C, p)
     _set_population(S, S_POP_S, ph)
@@ -422,10 +435,10 @@ def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
     S[S_TW] = S[S_TTC] = T_amb_C
     S[S_XI] = ph.xi
     theta = equilibrium_rad(ph.xi, ph.xi, 0.0, NO_LOADS[1], 0.0, THETA_MAX_RAD, K)
-    f = coil_force_C(theta, ph.xi, ph.xi, K)
+    f = coil_force_jit(theta, ph.xi, ph.xi, K)
     S[S_THETA] = S[S_THETA_EQ] = theta
     S[S_FCOIL] = f
-    S[S_RWIRE] = wire_resistance_C(T_amb_C, ph.xi, f * K[K_SIGMA_PER_N], K)
+    S[S_RWIRE] = wire_resistance_jit(T_amb_C, ph.xi, f * K[K_SIGMA_PER_N], K)
     S[S_EQ_XI] = -1.0
     return LimbState(S)
 
@@ -436,6 +449,6 @@ def limb_step(s: LimbState, voltage_V: float, dt_s: float, p: SimParams, *, T_am
     """One physics step on a copy of ``s`` (the rig steps its own state in place, many at a time)."""
     out = s.copy()
     theta_c = contact_angle_rad(plate_mm, p) if plate_mm is not None else THETA_MAX_RAD
-    step(out.S, p.kernel, float(voltage_V), float(dt_s), float(T_amb_C), theta_c, plate_mm is not None, float(t_s),
+    step(out.S, kernel_of(p), float(voltage_V), float(dt_s), float(T_amb_C), theta_c, plate_mm is not None, float(t_s),
          NO_LOADS[0] if pulses is None else pulses, NO_LOADS[1] if pads is None else pads)
     return out

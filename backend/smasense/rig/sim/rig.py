@@ -10,12 +10,17 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..base import Clock, DeviceNotConnectedError, Reading, RigDescription, SimClock
-from . import physics
-from .params import SimParams
-from ...estimation.beam import tip_displacement_mm
-from . import sensors
-from .sensors import Noise, SensorBank
+from smasense.estimation.beam import tip_displacement_mm
+from smasense.rig.base import (
+    Clock,
+    DeviceNotConnectedError,
+    Reading,
+    RigDescription,
+    SimClock,
+)
+from smasense.rig.sim import physics, sensors
+from smasense.rig.sim.params import SimParams
+from smasense.rig.sim.sensors import Noise, SensorBank
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +59,7 @@ class SimulatedRig:
         self._pulses = physics.NO_LOADS[0]     # rows (start_s, peak_N, duration_s)
         self._pads = physics.NO_LOADS[1]       # rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm)
         self._state = physics.initial_state(self.T_amb_C, self.p)
-        self._K = self.p.kernel
+        self._K = physics.kernel_of(self.p)
         self._t = self.clock.now()
         self._voltage = 0.0
         self._sensors = SensorBank(self.p, self.noise)

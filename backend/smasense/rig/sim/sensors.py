@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from ...jit import njit
-from . import physics
-from .params import SimParams
+from smasense.jit import njit
+from smasense.rig.sim import physics
+from smasense.rig.sim.params import SimParams
 
 PSU, TC, CAM, PLATE = range(4)
 

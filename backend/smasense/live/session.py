@@ -18,37 +18,26 @@ import time
 import uuid
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
 
-from .columns import COLUMNS, UNITS, Sample
-from .control.step import ControlStep
-from .control.supervisor import Supervisor
-from .control.watchdog import Watchdog
-from .control.trip import HardTrip
-from .lifecycle import EndRequest, RunStatus
-from .estimation.live import LiveEstimator
-from .annotations import Markers
-from .history import SampleRing
-from .rig.base import Rig, RigError
-from .storage import Storage
-from .storage.recorder import Recorder
-from .streaming import Broadcaster
+from smasense.columns import COLUMNS, UNITS, Sample
+from smasense.control.plans import Plan
+from smasense.control.step import ControlStep
+from smasense.control.supervisor import Supervisor
+from smasense.control.trip import HardTrip
+from smasense.control.watchdog import Watchdog
+from smasense.errors import CommandRejected, ControlConflict, RunConflict
+from smasense.estimation.live import LiveEstimator
+from smasense.lifecycle import EndRequest, RunStatus
+from smasense.live.broadcast import Broadcaster
+from smasense.live.markers import Markers
+from smasense.live.ring import SampleRing
+from smasense.rig.base import Rig, RigError
+from smasense.storage import Storage
+from smasense.storage.recorder import Recorder
 
 log = logging.getLogger(__name__)
 
 MANUAL_KINDS = ("manual", "contact_test")   # runs during which the operator commands the output
-
-
-class RunConflict(RuntimeError):
-    """Another run is active (HTTP 409)."""
-
-
-class ControlConflict(RuntimeError):
-    """A run commands the rig; manual output is refused (HTTP 409)."""
-
-
-class CommandRejected(ValueError):
-    """A command outside the rig's limits (HTTP 422)."""
 
 
 @dataclass
@@ -60,7 +49,7 @@ class ActiveRun:
     idx: int = 0
     end: EndRequest = field(default_factory=EndRequest)   # how it is to end: the first request wins
     ended: threading.Event = field(default_factory=threading.Event)
-    plan: Any = None                    # a control.plans plan; None: the operator's manual voltage
+    plan: Plan | None = None            # None: the operator's manual voltage
     supervisor: Supervisor | None = None   # the run's own; None: the session's active one
     last_progress_t: float = -1e9
     last_t: float = 0.0                 # run time of its last recorded sample
@@ -81,7 +70,7 @@ class ActiveSupervisor:
 class Session:
     def __init__(self, rig: Rig, storage: Storage, broadcaster: Broadcaster, *, rate_hz: float = 20.0,
                  trip: HardTrip | None = None, current_floor_A: float = 0.2, rig_id: str = "default",
-                 watchdog_s: float = 1.0, overrun_limit_s: float = 0.25, history_s: float = 3600.0) -> None:
+                 watchdog_s: float = 1.0, overrun_limit_s: float = 0.25, recent_s: float = 3600.0) -> None:
         self.id = uuid.uuid4().hex[:12]
         self.rig_id = rig_id
         self.rig = rig
@@ -118,7 +107,7 @@ class Session:
         self._wall_ticks: deque[float] = deque(maxlen=200)
         self.cpu_fraction = 0.0
         self.watchdog = Watchdog(watchdog_s, self._watchdog_fired)
-        self.history = SampleRing(max(2, min(int(history_s * rate_hz), 5_000_000)))
+        self.recent = SampleRing(max(2, min(int(recent_s * rate_hz), 5_000_000)))   # GET /api/stream/history
 
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -176,7 +165,7 @@ class Session:
         return {"aborted_run_id": run.id if run else None, "reason": reason, "safe": safe,
                 "rig_lost": self.rig_lost}
 
-    def start_run(self, kind: str, params: dict, *, plan: Any = None, supervisor: Supervisor | None = None,
+    def start_run(self, kind: str, params: dict, *, plan: Plan | None = None, supervisor: Supervisor | None = None,
                   units: dict | None = None, **record_fields) -> dict:
         """Record a run; with a ``plan`` the run commands the rig, else the operator does.
         The manual voltage goes to the floor: nothing typed before the run carries into it."""
@@ -409,7 +398,7 @@ class Session:
         else:
             sample["t"] = round(t_rig - (self._t_session0 or 0.0), 9)
             self.broadcaster.publish(None, sample, acquired)
-        self.history.append(round(t_rig - (self._t_session0 or 0.0), 9), run.id if recording else None, sample)
+        self.recent.append(round(t_rig - (self._t_session0 or 0.0), 9), run.id if recording else None, sample)
         if fault is not None and run is not None:
             run.end.request(RunStatus.ABORTED, fault)      # after recording the tick that faulted
         self.last_sample = sample

@@ -16,12 +16,12 @@ from __future__ import annotations
 import asyncio
 import itertools
 import json
-import math
 import logging
+import math
 from collections import deque
 from typing import Any
 
-from .columns import Sample
+from smasense.columns import Sample
 
 log = logging.getLogger(__name__)
 

@@ -12,7 +12,7 @@ import threading
 
 import numpy as np
 
-from .columns import COLUMNS, Sample
+from smasense.columns import COLUMNS, Sample
 
 FIELDS = ("t", "run_id", *(c for c in COLUMNS if c != "t"))
 

@@ -11,24 +11,12 @@ import logging
 import threading
 from dataclasses import dataclass, field
 
-from pydantic import BaseModel, ConfigDict, Field
-
-from .experiments import ParamError, prepare_babbling, start_experiment
-from .lifecycle import CampaignStatus, RunStatus
-from .session import RunConflict, Session
+from smasense.errors import CampaignNotFound, ParamError, RunConflict
+from smasense.experiments.requests import prepare_babbling, start_experiment
+from smasense.lifecycle import CampaignStatus, RunStatus
+from smasense.live.session import Session
 
 log = logging.getLogger(__name__)
-
-
-class CampaignCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    plate_mm: list[float] = Field([20.0, 30.0, 40.0, 50.0], min_length=1, max_length=100)
-    T_max: list[float] = Field([85.0, 100.0, 115.0, 130.0], min_length=1, max_length=100)
-    params: dict = Field(default_factory=dict, description="babbling parameters shared by every run")
-
-
-class CampaignNotFound(LookupError):
-    pass
 
 
 @dataclass
@@ -62,17 +50,18 @@ class Campaigns:
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
 
-    def create(self, body: CampaignCreate) -> dict:
+    def create(self, plates_mm: list[float], T_maxes: list[float], params: dict) -> dict:
+        """Queue the grid plates x T_maxes of babbling runs sharing ``params``, each checked before any starts."""
         with self._lock:
             if any(not c.status.final for c in self._all.values()):
                 raise RunConflict("a campaign is already running")
             if self.session.active_run is not None:
                 raise RunConflict(f"run {self.session.active_run.id} is running")
-            grid = [{"plate_mm": p, "T_max": t} for p in body.plate_mm for t in body.T_max]
+            grid = [{"plate_mm": p, "T_max": t} for p in plates_mm for t in T_maxes]
             # check every cell's parameters before anything moves
             for cell in grid:
-                self._check(body.params | {"T_max": cell["T_max"]})
-            campaign = Campaign(next(self._ids), grid, body.params)
+                self._check(params | {"T_max": cell["T_max"]})
+            campaign = Campaign(next(self._ids), grid, params)
             self._all[campaign.id] = campaign
             self._thread = threading.Thread(target=self._run, args=(campaign,), name=f"smasense-campaign-{campaign.id}",
                                             daemon=True)

@@ -23,9 +23,9 @@ import math
 import re
 from dataclasses import dataclass
 
-from .columns import COLUMNS, UNITS
-from .datasets import DatasetError
-from .geometry import link_angle_deg
+from smasense.columns import COLUMNS, UNITS
+from smasense.errors import DatasetError
+from smasense.geometry import link_angle_deg
 
 # the group's two-limb rig (../shared/data/ezloophw/README.md): the thermocouple each coil heats, the
 # tags along each limb, and which coil each recording moves (the files that have motion)

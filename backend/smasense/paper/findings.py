@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .estimation.beam import f_sma_from_theta_deg
+from smasense.estimation.beam import f_sma_from_theta_deg
 
 
 @dataclass
@@ -191,7 +191,7 @@ def recall_gap(rows: list[dict], T_max: float) -> Finding:
 def memory_helps(results: list[dict]) -> Finding:
     """The paper's open question: is the inconclusive result the estimator's or the physics'?
 
-    ``results``: :func:`smasense.models.compare_families` outputs, each with its ``data`` label."""
+    ``results``: :func:`smasense.estimation.analyses.compare_families` outputs, each with its ``data`` label."""
     def mae(r, family):
         return next((f["mae"] for f in r["families"] if f["family"] == family and "mae" in f), None)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import io
 from typing import Iterable, Iterator
 
-from ..columns import COLUMNS, Sample
+from smasense.columns import COLUMNS, Sample
 
 
 def _fmt(value) -> str:

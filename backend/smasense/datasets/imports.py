@@ -12,15 +12,12 @@ import math
 
 import numpy as np
 
-from .columns import COLUMNS, UNITS
-from .storage import Storage
+from smasense.columns import COLUMNS, UNITS
+from smasense.errors import DatasetError
+from smasense.storage import Storage
 
 MAX_BYTES = 512 * 1024 * 1024
 MAX_ROWS = 20_000_000
-
-
-class DatasetError(ValueError):
-    """A file that cannot be imported (HTTP 422); the message names the problem."""
 
 
 def _number(text: str, column: str, line: int) -> float | None:
@@ -110,7 +107,7 @@ def to_rows(cols: dict[str, list[float | None]]) -> list[dict]:
 
 
 def detect_format(data: bytes, filename: str) -> str:
-    from . import ezloophw
+    from smasense.datasets import ezloophw
 
     if data[:4] == b"PAR1" or filename.lower().endswith(".parquet"):
         return "parquet"
@@ -128,7 +125,7 @@ def import_dataset(storage: Storage, data: bytes, filename: str, *, fmt: str | N
         raise DatasetError("the file is empty")
     fmt = fmt or detect_format(data, filename)
     if fmt == "ezloophw":
-        from . import ezloophw
+        from smasense.datasets import ezloophw
 
         rows, params, units = ezloophw.parse(data, mapping)
         return storage.import_run("imported", {"source": filename, "format": fmt, **params}, rows, units=units,

@@ -4,7 +4,7 @@ Both follow the evaluator's contract (``evaluator.py``) and its arithmetic step 
 give the same numbers (tests compare them with gcc on recorded data):
 
 - Python: ``Estimator().step(T=..., R=..., theta=...) -> float | None`` for every family, keeping
-  the history state between calls; memoryless families (poly, gbm, mlp) also have
+  the play operators' state between calls; memoryless families (poly, gbm, mlp) also have
   ``predict(**inputs)``; plus ``classify``.
 - C: ``smasense_state_t``, ``smasense_reset(&s)``, ``double smasense_step(&s, x)`` (x[] in the order
   of ``inputs``, NAN when an input is missing or no regime holds), and for memoryless families
@@ -18,9 +18,9 @@ from __future__ import annotations
 import inspect
 import re
 
-from . import cores
-from .document import family_of, feature_names, target_unit
-from .evaluator import CORES, history_tables, tables
+from smasense.estimation import cores
+from smasense.estimation.document import family_of, feature_names, target_unit
+from smasense.estimation.evaluator import CORES, play_tables, tables
 
 
 def _ident(name: str) -> str:
@@ -51,7 +51,7 @@ class Estimator:
         self._state = []
 
     def step(self, **values):
-        return estimate(values, INPUTS, HISTORY, self._state, _core)
+        return estimate(values, INPUTS, PLAY, self._state, _core)
 '''
 
 
@@ -76,7 +76,7 @@ def to_python(doc: dict) -> str:
         f"FAMILY = {fam!r}",
         f"INPUTS = {inputs!r}",
         f"FEATURES = {features!r}",
-        f"HISTORY = {history_tables(doc)!r}",
+        f"PLAY = {play_tables(doc)!r}",
         f"TABLES = {tables(doc)!r}",
         *_source(cores.finite, cores.play_step, cores.estimate, CORES[fam]),
         "",
@@ -225,7 +225,7 @@ def to_c(doc: dict) -> str:
         f"#define SMASENSE_N_INPUTS {len(inputs)}",
         f"#define SMASENSE_N_FEATURES {len(features)}",
         "",
-        "/* The history state (play operators); memoryless families carry an unused one. */",
+        "/* The play operators' state; memoryless families carry an unused one. */",
         f"typedef struct {{ int started; double p[{n_radii}]; }} smasense_state_t;",
         "static inline void smasense_reset(smasense_state_t *s) { s->started = 0; }",
         "static inline int smasense_finite(double v) { return v == v && v - v == 0.0; }",

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .columns import Sample
+from smasense.columns import Sample
 
 KINDS = ("note", "run_start", "run_end", "setpoint", "supervisor", "contact", "fault")
 LEVELS = ("none", "contact", "high")

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cores import finite, play_step
+from smasense.estimation.cores import finite, play_step
 
 PREFIX = "play_"          # a feature named so is a play operator's output (in [-1, 1])
 
@@ -38,22 +38,22 @@ def is_play_feature(name: str) -> bool:
     return name.startswith(PREFIX)
 
 
-class HistorySpecError(ValueError):
+class PlaySpecError(ValueError):
     pass
 
 
 @dataclass(frozen=True)
-class HistorySpec:
+class PlaySpec:
     driver: str = "T"
     radii: tuple[float, ...] = (2.0, 6.0)
 
     def __post_init__(self) -> None:
         if not self.radii or len(self.radii) > 8:
-            raise HistorySpecError("give 1 to 8 play radii")
+            raise PlaySpecError("give 1 to 8 play radii")
         if any(not (math.isfinite(r) and r > 0) for r in self.radii):
-            raise HistorySpecError("play radii must be positive and finite")
+            raise PlaySpecError("play radii must be positive and finite")
         if len(set(self.radii)) != len(self.radii):
-            raise HistorySpecError("play radii must be distinct")
+            raise PlaySpecError("play radii must be distinct")
 
     @property
     def names(self) -> list[str]:
@@ -66,7 +66,7 @@ class HistorySpec:
                 "missing": "a missing driver value keeps the state and makes the features missing"}
 
     @classmethod
-    def from_document(cls, d: dict) -> "HistorySpec":
+    def from_document(cls, d: dict) -> "PlaySpec":
         return cls(d["driver"], tuple(float(r) for r in d["radii"]))
 
 

@@ -1,6 +1,7 @@
-"""Experiments: turn a run request into a checked plan, supervisor and scenario, then start it.
+"""Thermal models for the supervisor: fit one on recorded runs, resolve the one a run names, build
+and check its supervisor against this loop, and make it the loop's own (stored per rig, restored at start-up).
 
-Everything is validated before anything moves; a bad parameter raises ParamError naming the field.
+A bad request raises ParamError naming the field, before anything changes.
 """
 
 from __future__ import annotations
@@ -8,38 +9,27 @@ from __future__ import annotations
 import logging
 
 import numpy as np
-from pydantic import ValidationError
 
-from .control.plans import BabblingParams, BabblingPlan, ManualParams, ThermalCalibrationParams, ThermalCalibrationPlan
-from .control.supervisor import Supervisor, SupervisorError
-from .control.thermal import INPUTS, ThermalModel, ThermalModelError, fit_thermal_model, model_input
-from .session import ActiveSupervisor, Session
-from .storage import ModelNotFound, Storage
-
+from smasense.control.supervisor import Supervisor, SupervisorError
+from smasense.control.thermal import (
+    INPUTS,
+    ThermalModel,
+    ThermalModelError,
+    fit_thermal_model,
+    model_input,
+)
+from smasense.errors import ModelNotFound, ParamError
+from smasense.live.session import ActiveSupervisor, Session
+from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
 
 
-class ParamError(ValueError):
-    """A request parameter is wrong (HTTP 422); ``field`` names it."""
-
-    def __init__(self, field: str, message: str) -> None:
-        super().__init__(f"{field}: {message}")
-        self.field = field
-
-
-# each startable run kind's parameters: checked here, and published in the OpenAPI document for the page's forms
-RUN_PARAMS = {"babbling": BabblingParams, "thermal_calibration": ThermalCalibrationParams,
-              "manual": ManualParams, "contact_test": ManualParams}
-
-
-def _parse(model, params: dict):
-    try:
-        return model(**params)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        field = ".".join(str(x) for x in err["loc"]) or "params"
-        raise ParamError(f"params.{field}", err["msg"]) from None
+def check_below_trip(session: Session, T_max: float, field: str) -> None:
+    """T_max must lie below the hard trip, which trusts no model."""
+    trip_C = session.step.trip.trip_C
+    if not T_max < trip_C:
+        raise ParamError(field, f"{T_max} degC must be below the {trip_C} degC hard trip")
 
 
 def thermal_model_from_record(record: dict) -> ThermalModel:
@@ -49,9 +39,7 @@ def thermal_model_from_record(record: dict) -> ThermalModel:
 def build_supervisor(session: Session, record: dict, T_max: float, gamma: float, field: str,
                      T_max_field: str = "params.T_max", lead_s: float = 0.0) -> Supervisor:
     """A supervisor of ``record``'s model at T_max and gamma, checked against this loop (ParamError naming ``field``)."""
-    trip_C = session.step.trip.trip_C
-    if not T_max < trip_C:
-        raise ParamError(T_max_field, f"{T_max} degC must be below the {trip_C} degC hard trip")
+    check_below_trip(session, T_max, T_max_field)
     model = thermal_model_from_record(record)
     try:
         model.validate()
@@ -104,69 +92,6 @@ def resolve_thermal_model(storage: Storage, model_id: int | None, session: Sessi
         return storage.get_thermal_model(model_id, preview=False)
     except ModelNotFound:
         raise ParamError("params.thermal_model_id", f"thermal model {model_id} not found") from None
-
-
-def start_experiment(session: Session, kind: str, params: dict) -> dict:
-    V_max = session.description.V_max_V
-    if kind in ("manual", "contact_test"):
-        if "plate_mm" in params:
-            _set_plate(session, _parse(ManualParams, {"plate_mm": params["plate_mm"]}).plate_mm, params)
-        return session.start_run(kind, params)
-    if kind == "imported":
-        raise ParamError("kind", "imported runs are created by POST /api/datasets")
-    if kind == "thermal_calibration":
-        p = _parse(ThermalCalibrationParams, params)
-        try:
-            plan = ThermalCalibrationPlan(p, V_max)
-        except ValueError as exc:
-            raise ParamError("params.steps_V", str(exc)) from None
-        _set_plate(session, p.plate_mm, params)
-        return session.start_run(kind, p.model_dump(mode="json"), plan=plan)
-    if kind == "babbling":
-        p, plan, supervisor, record, stored = prepare_babbling(session, params)
-        _set_plate(session, p.plate_mm, params)
-        return session.start_run(kind, stored, plan=plan, supervisor=supervisor,
-                                 thermal_model={k: record.get(k, "V") for k in ("id", "a1", "a2", "a3", "dt_s", "input")}
-                                 | {"gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s})
-    raise ParamError("kind", f"run kind {kind!r} cannot be started here")
-
-
-def prepare_babbling(session: Session, params: dict):
-    """Check a babbling request completely (parameters, trip, rate, thermal model) without starting it."""
-    storage = session.storage
-    V_max = session.description.V_max_V
-    p = _parse(BabblingParams, params)
-    trip_C = session.step.trip.trip_C
-    if p.T_max >= trip_C:
-        raise ParamError("params.T_max", f"{p.T_max} degC must be below the {trip_C} degC hard trip")
-    if p.rate_hz is not None and abs(p.rate_hz - session.rate_hz) > 1e-9:
-        raise ParamError("params.rate_hz", f"the loop runs at {session.rate_hz} Hz; start the server "
-                         f"with --rate-hz {p.rate_hz} for this rate")
-    if p.thermal_model is not None:
-        if p.thermal_model_id is not None:
-            raise ParamError("params.thermal_model", "give thermal_model or thermal_model_id, not both")
-        record = {"id": None, **p.thermal_model.model_dump()}
-        field = "params.thermal_model"
-    else:
-        record = resolve_thermal_model(storage, p.thermal_model_id, session)
-        field = "params.thermal_model_id"
-    supervisor = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s)
-    _check_plate(session, params)
-    plan = BabblingPlan(p, V_max, session.period)
-    stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
-                                           "setpoints_used": plan.setpoints}
-    return p, plan, supervisor, record, stored
-
-
-def _check_plate(session: Session, params: dict) -> None:
-    if "plate_mm" in params and session.rig.sim is None:
-        raise ParamError("params.plate_mm", "only a simulated or emulated rig can move its plate")
-
-
-def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
-    _check_plate(session, params)
-    if "plate_mm" in params:
-        session.rig.sim.set_scenario(plate_mm=plate_mm)
 
 
 def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V") -> dict:

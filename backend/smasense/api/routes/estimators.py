@@ -1,0 +1,95 @@
+"""Estimator routes: fit, list, inspect, activate, calibrate thresholds, download; the T_max sweep."""
+
+from typing import Literal
+
+from fastapi import APIRouter, Request, Response, status
+
+from smasense.api.deps import Id, SessionDep, StorageDep, Writer
+from smasense.api.schemas import (
+    FamilyComparison,
+    ModelCreate,
+    OperatingLimitRequest,
+    ThresholdRequest,
+)
+from smasense.estimation.live import LiveEstimator
+from smasense.estimation.registry import Registry
+
+router = APIRouter(tags=["models"])
+
+
+def _registry(request: Request) -> Registry:
+    return Registry(request.app.state.storage)
+
+
+@router.post("/api/models", status_code=status.HTTP_201_CREATED, dependencies=Writer)
+def fit(body: ModelCreate, request: Request) -> dict:
+    return _registry(request).fit(kind=body.kind, run_ids=body.run_ids, inputs=body.inputs, degree=body.degree,
+                                  folds=body.folds, shuffle=body.shuffle, T_max=body.T_max, regimes=body.regimes,
+                                  cold=body.cold, target=body.target, family=body.family,
+                                  play_options=body.history.model_dump(exclude_none=True) if body.history else None)
+
+
+@router.get("/api/models")
+def list_models(storage: StorageDep) -> list[dict]:
+    return storage.list_models()
+
+
+@router.get("/api/models/{model_id}")
+def get_model(model_id: Id, request: Request) -> dict:
+    return _registry(request).get(model_id)
+
+
+@router.post("/api/models/{model_id}/activate", dependencies=Writer)
+def activate(model_id: Id, storage: StorageDep, session: SessionDep) -> dict:
+    record = storage.activate_model(model_id)
+    session.estimator = LiveEstimator.from_active(storage.active_models())
+    return record
+
+
+@router.post("/api/models/{model_id}/threshold", dependencies=Writer)
+def threshold(model_id: Id, body: ThresholdRequest, request: Request, storage: StorageDep, session: SessionDep) -> dict:
+    out = _registry(request).calibrate_threshold(model_id, objective=body.objective, contact_floor_N=body.contact_floor_N,
+                                                 high_force_N=body.high_force_N, run_ids=body.run_ids)
+    doc = storage.get_model(model_id)["document"]
+    doc["classifier"]["release"] = {"hysteresis": body.hysteresis, "release_fraction": body.release_fraction}
+    storage.update_model_document(model_id, doc)
+    out["classifier"] = doc["classifier"]
+    if out["active"]:
+        session.estimator = LiveEstimator.from_active(storage.active_models())
+    return out
+
+
+@router.get("/api/models/{model_id}/download")
+def download(model_id: Id, request: Request, format: Literal["json", "c", "py"] = "json") -> Response:
+    text, media, name = _registry(request).export(model_id, format)
+    return Response(text, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+
+@router.post("/api/analysis/operating-limit", dependencies=Writer)
+def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep) -> dict:
+    from smasense.estimation.analyses import operating_limit
+
+    return operating_limit(storage, body.run_ids, T_max_from=body.T_max_from, T_max_to=body.T_max_to, step=body.step,
+                           degree=body.degree, folds=body.folds, shuffle=body.shuffle, tolerance=body.tolerance,
+                           family=body.family)
+
+
+@router.post("/api/analysis/families", dependencies=Writer)
+def families(body: FamilyComparison, storage: StorageDep) -> dict:
+    """Every family on the same rows and folds: CV error per fold and per hysteresis branch, fit time,
+    out-of-fold predictions over time. Nothing is stored."""
+    from smasense.estimation.analyses import compare_families
+
+    return compare_families(storage, body.run_ids, kind=body.kind, inputs=body.inputs, target=body.target,
+                            degree=body.degree, folds=body.folds, shuffle=body.shuffle, families=body.families,
+                            play_options=body.history.model_dump(exclude_none=True) if body.history else None,
+                            max_samples=body.max_samples)
+
+
+@router.get("/api/models/{model_id}/surface")
+def surface(model_id: Id, storage: StorageDep, n: int = 40) -> dict:
+    """Predictions over a grid of the first two inputs (others at their training centre), with the
+    regime that applies at each point: the page's fitted-surface view."""
+    from smasense.estimation.analyses import surface_view
+
+    return surface_view(storage, model_id, n=n)

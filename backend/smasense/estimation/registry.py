@@ -1,0 +1,147 @@
+"""The estimator registry: fit self-sensing models on recorded runs and store them with their
+cross-validation, calibrate their contact thresholds, export them.
+
+The training rows and the fit itself are :mod:`smasense.estimation.training`; comparisons that store
+nothing (the T_max sweep, the families, the hysteresis view) are :mod:`smasense.estimation.analyses`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+
+import numpy as np
+
+from smasense.errors import ParamError
+from smasense.estimation.codegen import to_c, to_python
+from smasense.estimation.document import model_document, model_from_document, play_spec
+from smasense.estimation.poly import PAPER_COLD, regime_bounds
+from smasense.estimation.threshold import best, default_thresholds, sweep
+from smasense.estimation.training import (
+    TARGETS,
+    check_request,
+    family_fit,
+    fit_and_validate,
+    load_dataset,
+    requested_play,
+)
+from smasense.estimation.validation import cross_validate
+from smasense.storage import Storage
+
+log = logging.getLogger(__name__)
+
+
+class Registry:
+    def __init__(self, storage: Storage) -> None:
+        self.storage = storage
+
+    def fit(self, *, kind: str, run_ids: list[int], inputs: list[str], degree: int, folds: int, shuffle: bool,
+            T_max: float | None, regimes: str, cold: dict | None = None, target: str | None = None,
+            family: str = "poly", play_options: dict | None = None) -> dict:
+        check_request(inputs, degree, folds, family)
+        spec = requested_play(family, inputs, play_options)
+        target = target or TARGETS[kind]
+        if target not in (TARGETS[kind], *(("theta",) if kind == "no_contact" else ())):
+            raise ParamError("target", f"a {kind} model predicts {TARGETS[kind]}"
+                             + (" or theta (a pose model)" if kind == "no_contact" else ""))
+        if target in inputs:
+            raise ParamError("inputs", f"{target} is the target; it cannot also be an input")
+        bounds = None
+        if family in ("gbm", "mlp"):
+            if regimes == "split":
+                raise ParamError("regimes", f"a {family} model has no regimes (it learns them)")
+            regimes = "none"
+        if regimes == "auto" and kind == "no_contact":
+            bounds = regime_bounds(inputs, cold or PAPER_COLD)
+        elif regimes == "split":
+            bounds = regime_bounds(inputs, cold or PAPER_COLD)
+            if bounds is None:
+                raise ParamError("regimes", "a regime split needs T or R among the inputs")
+        ds = load_dataset(self.storage, run_ids, inputs, target, T_max, spec)
+        regime_note = None
+        try:
+            model, cv = fit_and_validate(ds, degree, cold=bounds, folds=folds, shuffle=shuffle, family=family)
+        except ParamError as exc:
+            if not (regimes == "auto" and bounds is not None and exc.field == "regimes"):
+                raise
+            regime_note = f"single regime: the cold/hot split {bounds} failed ({exc}); use regimes 'split' to insist"
+            model, cv = fit_and_validate(ds, degree, cold=None, folds=folds, shuffle=shuffle, family=family)
+        if regime_note is None:
+            regime_note = "cold/hot split " + str(bounds) if bounds else "single regime"
+        training = {"run_ids": list(run_ids), "n_samples": int(len(ds.y)), "n_dropped": ds.n_dropped,
+                    "data_sha256": ds.hash, "filters": {"T_max": T_max}, "regimes": regime_note,
+                    "features": {"names": ds.names, "center": ds.X.mean(axis=0).tolist(),
+                                 "scale": [float(v) if v > 0 else 1.0 for v in ds.X.std(axis=0)]}}
+        unit = "deg" if target == "theta" else "N"
+        validation = {"folds": folds, "shuffle": shuffle, "mae_N": cv.mae_N if unit == "N" else None,
+                      "mae": cv.mae_N, "unit": unit, "normalised_error": cv.normalised,
+                      "normalised_floor_N": cv.floor_N, "per_fold": cv.per_fold,
+                      "target_mean_abs_N": float(np.mean(np.abs(ds.y)))}
+        doc = model_document(model, id=None, kind=kind, target=target, classifier=None,
+                             training=training, validation=validation, family=family, inputs=inputs, play=spec)
+        stored = self.storage.add_model(kind, doc)
+        # a preview of out-of-fold predictions for the page (time series of measured vs predicted)
+        stride = max(1, len(ds.y) // 3000)
+        preview = {"t": ds.t[::stride].round(4).tolist(), "run_id": ds.run[::stride].tolist(),
+                   "measured": ds.y[::stride].round(6).tolist(), "predicted": cv.predictions[::stride].round(6).tolist()}
+        self.storage.set_model_extra(stored["id"], {"preview": preview})
+        return self.get(stored["id"])
+
+    def get(self, model_id: int) -> dict:
+        return self.storage.get_model(model_id)
+
+    def document(self, model_id: int) -> dict:
+        return self.storage.get_model(model_id)["document"]
+
+    def export(self, model_id: int, fmt: str) -> tuple[str, str, str]:
+        doc = self.document(model_id)
+        if fmt == "c":
+            return to_c(doc), "text/x-c", f"smasense_model_{model_id}.h"
+        if fmt == "py":
+            return to_python(doc), "text/x-python", f"smasense_model_{model_id}.py"
+        return json.dumps(doc, indent=1), "application/json", f"smasense_model_{model_id}.json"
+
+    def calibrate_threshold(self, model_id: int, *, objective: str, contact_floor_N: float,
+                            high_force_N: float | None, run_ids: list[int] | None) -> dict:
+        record = self.storage.get_model(model_id)
+        doc = record["document"]
+        if doc["kind"] != "contact_force":
+            raise ParamError("model", "thresholds calibrate contact_force models")
+        runs = run_ids or doc["training"]["run_ids"]
+        T_max = (doc["training"].get("filters") or {}).get("T_max")
+        family = doc.get("family") or "poly"
+        ds = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max, play_spec(doc))
+        # out-of-fold predictions when calibrating on the training runs, so thresholds are honest
+        if run_ids is None:
+            v = doc["validation"]
+            cold = doc["regimes"][0]["when"] if len(doc.get("regimes") or []) > 1 else None
+            fit = family_fit(family, ds.names, doc.get("degree") or 0, cold)
+            F_hat = cross_validate(ds.X, ds.y, fit, folds=v["folds"], shuffle=v["shuffle"]).predictions
+        else:
+            F_hat = model_from_document(doc).predict(ds.X)
+        truth = ds.y > contact_floor_N
+        if truth.all() or not truth.any():
+            raise ParamError("contact_floor_N", f"with a floor of {contact_floor_N} N the data have "
+                             f"{'only' if truth.all() else 'no'} contact samples; both are needed")
+        curve = sweep(F_hat, ds.y, contact_floor_N, default_thresholds(F_hat))
+        f1_best, pre_best = best(curve, "f1"), best(curve, "precision")
+        chosen = f1_best if objective == "f1" else pre_best
+        high = None
+        if high_force_N == "auto":
+            high_force_N = float(np.percentile(ds.y[truth], 80))
+        if high_force_N is not None:
+            if not (ds.y > high_force_N).any():
+                raise ParamError("high_force_N", f"no sample has F_ext above {high_force_N} N")
+            high_curve = sweep(F_hat, ds.y, high_force_N, default_thresholds(F_hat))
+            high = best(high_curve, "f1")
+        thresholds = [chosen["threshold_N"]] + ([max(high["threshold_N"], chosen["threshold_N"])] if high else [])
+        classifier = {"thresholds_N": thresholds, "levels": ["none", "contact", "high"][:len(thresholds) + 1],
+                      "objective": objective, "contact_floor_N": contact_floor_N, "high_force_N": high_force_N,
+                      "f1_optimal": f1_best, "precision_optimal": pre_best, "high": high,
+                      "calibrated_on": {"run_ids": runs, "out_of_fold": run_ids is None}}
+        doc["classifier"] = classifier
+        self.storage.update_model_document(model_id, doc)
+        self.storage.set_model_extra(model_id, {"threshold_curve": curve})
+        return self.get(model_id) | {"curve": curve}
+
+

@@ -1,0 +1,179 @@
+"""Training sets for the estimators: which runs, inputs and target a request names, checked
+(ParamError names the field) before any numerical work; the rows loaded in time order, with the
+play-operator features computed on each run's whole series; the family's fit and its cross-validation.
+
+Used by the registry (fits that are stored) and by the analyses (fits that are compared, never stored).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from smasense.errors import ParamError
+from smasense.estimation.document import FAMILIES
+from smasense.estimation.hysteresis import branches
+from smasense.estimation.learned import fit_gbm, fit_mlp
+from smasense.estimation.play import (
+    PlaySpec,
+    PlaySpecError,
+    is_play_feature,
+    play_features,
+)
+from smasense.estimation.poly import FitError, fit_poly, term_exponents
+from smasense.estimation.validation import cross_validate
+from smasense.storage import Storage
+
+log = logging.getLogger(__name__)
+
+ALLOWED_INPUTS = ("T", "R", "theta")
+TARGETS = {"no_contact": "F_sma", "contact_force": "F_ext"}
+# default play radii by driver, in its unit: a few degC of reversal, and the resistance change over
+# about the same temperature span (dR/dT ~ -4 mOhm/degC on the limb's coils); stated, not fitted
+DEFAULT_RADII = {"T": (2.5, 7.5), "R": (0.01, 0.03)}
+
+
+def requested_play(family: str, inputs: list[str], options: dict | None) -> PlaySpec | None:
+    """The play operators of a history/gbm/mlp fit (None for poly); ParamError names the field."""
+    if family == "poly":
+        if options:
+            raise ParamError("history", "a poly model has no history features (family: history, gbm or mlp)")
+        return None
+    options = dict(options or {})
+    driver = options.get("driver") or ("T" if "T" in inputs else "R" if "R" in inputs else None)
+    if driver is None or driver not in inputs:
+        raise ParamError("history.driver", f"the play operators are driven by one of the inputs {inputs} (T or R)")
+    if driver not in DEFAULT_RADII:
+        raise ParamError("history.driver", "the driver is T or R")
+    try:
+        return PlaySpec(driver, tuple(options.get("radii") or DEFAULT_RADII[driver]))
+    except PlaySpecError as exc:
+        raise ParamError("history.radii", str(exc)) from None
+
+
+@dataclass
+class Dataset:
+    X: np.ndarray          # the inputs, then the play-operator features (if any)
+    y: np.ndarray
+    t: np.ndarray
+    run: np.ndarray
+    hash: str
+    n_dropped: int
+    names: list[str]       # the columns of X
+    branch: np.ndarray | None = None   # +1 heating, -1 cooling, 0 neither (dT/dt over 2 s; for evaluation only)
+
+    def strided(self, max_samples: int) -> "Dataset":
+        """Every k-th row so at most ``max_samples`` remain (features were computed at the full rate)."""
+        k = max(1, -(-len(self.y) // max_samples))
+        if k == 1:
+            return self
+        pick = slice(None, None, k)
+        return Dataset(self.X[pick], self.y[pick], self.t[pick], self.run[pick], self.hash, self.n_dropped, self.names,
+                       None if self.branch is None else self.branch[pick])
+
+    def inputs_only(self) -> "Dataset":
+        """The same rows with the inputs alone (the poly family's view of a dataset with play features)."""
+        keep = [i for i, n in enumerate(self.names) if not is_play_feature(n)]
+        return Dataset(self.X[:, keep], self.y, self.t, self.run, self.hash, self.n_dropped,
+                       [self.names[i] for i in keep], self.branch)
+
+
+def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target: str,
+                 T_max: float | None = None, play: PlaySpec | None = None, *,
+                 with_branches: bool = False) -> Dataset:
+    """Rows of the runs with every needed column present (and T <= T_max when given), in time order.
+
+    Play-operator features are computed on each run's whole series first (causally, as the live loop
+    does), then rows are dropped: a dropped row still moved the play operators. ``with_branches``
+    labels each row heating or cooling (for comparisons; fits do not need it)."""
+    if not run_ids:
+        raise ParamError("run_ids", "give at least one run id")
+    cols = list(dict.fromkeys([*inputs, target, "T"] if T_max is not None else [*inputs, target]))
+    blocks, runs, ts, brs, dropped = [], [], [], [], 0
+    for rid in run_ids:
+        run = storage.get_run(rid)                      # RunNotFound -> 404
+        arrays = storage.sample_arrays(rid)
+        if not len(arrays["t"]):
+            raise ParamError("run_ids", f"run {rid} has no samples")
+        missing = [c for c in cols if not np.isfinite(arrays[c]).any()]
+        if missing:
+            raise ParamError("run_ids", f"run {rid} ({run['kind']}) has no {', '.join(missing)} column data")
+        a = np.column_stack([arrays[c] for c in cols])
+        if play is not None:
+            a = np.column_stack([a, play_features(arrays[play.driver], play.radii)])
+        t = arrays["t"]
+        ok = np.all(np.isfinite(a), axis=1)
+        if T_max is not None:
+            ok &= a[:, cols.index("T")] <= T_max
+        dropped += int((~ok).sum())
+        if with_branches:
+            brs.append(branches(t, arrays["T"])[ok])
+        blocks.append(a[ok])
+        ts.append(t[ok])
+        runs.append(np.full(int(ok.sum()), rid))
+    A = np.concatenate(blocks)
+    extra = list(range(len(cols), A.shape[1]))
+    X = A[:, [cols.index(c) for c in inputs] + extra]
+    y = A[:, cols.index(target)]
+    digest = hashlib.sha256(np.ascontiguousarray(A[:, [cols.index(c) for c in [*inputs, target]]]).tobytes()).hexdigest()
+    return Dataset(X, y, np.concatenate(ts), np.concatenate(runs), digest[:16], dropped,
+                   list(inputs) + (play.names if play else []), np.concatenate(brs) if with_branches else None)
+
+
+def check_request(inputs: list[str], degree: int, folds: int, family: str = "poly") -> None:
+    if family not in FAMILIES:
+        raise ParamError("family", f"unknown family {family!r}; choose from {list(FAMILIES)}")
+    bad = [i for i in inputs if i not in ALLOWED_INPUTS]
+    if bad:
+        raise ParamError("inputs", f"unknown inputs {bad}; choose from {list(ALLOWED_INPUTS)}")
+    if not inputs or len(set(inputs)) != len(inputs):
+        raise ParamError("inputs", "give one or more distinct inputs")
+    if degree < 1:
+        raise ParamError("degree", "degree must be >= 1")
+    if degree > 8:
+        raise ParamError("degree", "degree above 8 is not supported (ill-conditioned and overfitted)")
+    if folds < 2:
+        raise ParamError("folds", "folds must be >= 2")
+
+
+def play_names(names: list[str]) -> list[str]:
+    return [n for n in names if is_play_feature(n)]
+
+
+def family_fit(family: str, names: list[str], degree: int, cold: dict | None):
+    """``fit(X, y) -> model`` of a family over the feature columns ``names``."""
+    if family in ("poly", "history"):
+        return lambda X, y: fit_poly(X, y, names, degree, cold=cold, linear_in=play_names(names))
+    return fit_gbm if family == "gbm" else fit_mlp
+
+
+def fit_and_validate(ds: Dataset, degree: int, *, cold: dict | None, folds: int,
+                     shuffle: bool, seed: int = 0, family: str = "poly"):
+    names = ds.names
+    if family in ("gbm", "mlp"):
+        if folds > len(ds.y):
+            raise ParamError("folds", f"folds ({folds}) exceed the {len(ds.y)} usable samples")
+        fit = family_fit(family, names, degree, None)
+        try:
+            return fit(ds.X, ds.y), cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed)
+        except FitError as exc:
+            raise ParamError("run_ids", str(exc)) from None
+    p = len(term_exponents(names, degree, play_names(names)))
+    need = p * (2 if cold else 1) + 1
+    if len(ds.y) < need:
+        raise ParamError("run_ids", f"{len(ds.y)} usable samples for {p} terms per regime: too few "
+                         f"(degree {degree} needs more than {need - 1}); lower the degree or add runs")
+    if folds > len(ds.y):
+        raise ParamError("folds", f"folds ({folds}) exceed the {len(ds.y)} usable samples")
+    fit = family_fit(family, names, degree, cold)
+    try:
+        model = fit(ds.X, ds.y)
+        cv = cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed)
+    except FitError as exc:
+        raise ParamError("degree" if "underdetermined" in str(exc) or "rank" in str(exc) else "regimes", str(exc)) from None
+    return model, cv
+
+

@@ -1,0 +1,102 @@
+"""Batch simulation: run a plan on the simulated rig as fast as the machine allows (no server).
+
+The per-tick logic is the live session's (:class:`~smasense.control.step.ControlStep`), so a
+batch dataset is what the same plan would have recorded through the server.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Callable
+
+from smasense.columns import Sample, sample_columns
+from smasense.control.plans import (
+    BabblingParams,
+    BabblingPlan,
+    Plan,
+    PressTestPlan,
+    ThermalCalibrationParams,
+    ThermalCalibrationPlan,
+)
+from smasense.control.step import ControlStep, TickEstimator
+from smasense.control.supervisor import Supervisor
+from smasense.control.thermal import (
+    ThermalFit,
+    ThermalModel,
+    fit_thermal_model,
+    model_input,
+)
+from smasense.control.trip import HardTrip
+from smasense.rig.base import SimClock
+from smasense.rig.sim import SimParams, SimulatedRig
+
+log = logging.getLogger(__name__)
+
+def run_plan(rig: SimulatedRig, plan: Plan, *, rate_hz: float, supervisor: Supervisor | None = None,
+             trip: HardTrip | None = None, current_floor_A: float = 0.2, estimator: TickEstimator | None = None,
+             progress: Callable[[float], None] | None = None) -> tuple[list[Sample], str]:
+    """Tick ``plan`` on ``rig`` until it is done or the hard trip fires; returns samples and the end reason.
+
+    Each tick is :meth:`ControlStep.tick`, the server loop's own, with the same ``estimator``
+    (a :class:`~smasense.estimation.live.LiveEstimator`) when one is given.
+    """
+    step = ControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
+    period = 1.0 / rate_hz
+    t0 = rig.clock.now()
+    samples: list[Sample] = []
+    k = 0
+    reason = "completed"
+    while True:
+        t = k * period
+        rig.clock.sleep_until(t0 + t)
+        tick = step.tick(rig.read(), t_run_s=t, plan=plan, supervisor=supervisor, estimator=estimator)
+        rig.apply(tick.u)
+        sample = tick.sample
+        sample["t"] = round(t, 9)
+        samples.append(sample)
+        if tick.fault is not None:
+            reason = f"fault: {tick.fault}"
+            break
+        if plan.done(t):
+            break
+        k += 1
+        if progress is not None and k % 200 == 0:
+            progress(t)
+    return samples, reason
+
+def new_sim_rig(seed: int | None, *, plate_mm: float | None = None, params: SimParams | None = None) -> SimulatedRig:
+    return SimulatedRig(params, seed=seed, clock=SimClock(None), plate_mm=plate_mm)
+
+def calibrate_thermal(rig: SimulatedRig, *, rate_hz: float = 20.0, params: ThermalCalibrationParams | None = None,
+                      progress=None, input: str = "V") -> tuple[ThermalFit, list[Sample]]:
+    plan = ThermalCalibrationPlan(params or ThermalCalibrationParams(), rig.describe().V_max_V)
+    samples, _ = run_plan(rig, plan, rate_hz=rate_hz, progress=progress)
+    return fit_thermal_samples(samples, rate_hz, input), samples
+
+def fit_thermal_samples(samples: list[Sample], rate_hz: float, input: str = "V") -> ThermalFit:
+    cols = sample_columns(samples, ("T", "u", "R"))
+    return fit_thermal_model(cols["T"], model_input(cols["u"], cols["R"], input), 1.0 / rate_hz, input=input)
+
+def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.0,
+                      thermal_model: ThermalModel | None = None, sim_params: SimParams | None = None,
+                      estimator: TickEstimator | None = None, progress=None) -> tuple[list[Sample], dict]:
+    """A babbling dataset; without a thermal model one is calibrated first on the same rig."""
+    rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params)
+    info: dict = {}
+    if thermal_model is None:
+        cal_rig = new_sim_rig(seed + 1_000_003, params=sim_params)
+        fit, _ = calibrate_thermal(cal_rig, rate_hz=rate_hz)
+        thermal_model = fit.model
+        info["thermal_fit"] = {"a1": fit.model.a1, "a2": fit.model.a2, "a3": fit.model.a3,
+                               "dt_s": fit.model.dt_s, "rmse_C": fit.rmse_C}
+    supervisor = Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s)
+    plan = BabblingPlan(params, rig.describe().V_max_V, 1.0 / rate_hz)
+    samples, reason = run_plan(rig, plan, rate_hz=rate_hz, supervisor=supervisor, estimator=estimator,
+                               progress=progress)
+    info.update(end_reason=reason, setpoints=plan.setpoints)
+    return samples, info
+
+def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimParams | None = None, **plan_kw) -> list[Sample]:
+    rig = new_sim_rig(seed, params=sim_params)
+    samples, _ = run_plan(rig, PressTestPlan(rig, seed=seed, **plan_kw), rate_hz=rate_hz)
+    return samples

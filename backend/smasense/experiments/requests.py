@@ -1,0 +1,102 @@
+"""Experiments: turn a run request into a checked plan, supervisor and scenario, then start it.
+
+Everything is validated before anything moves; a bad parameter raises ParamError naming the field.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from pydantic import ValidationError
+
+from smasense.control.plans import (
+    BabblingParams,
+    BabblingPlan,
+    ManualParams,
+    ThermalCalibrationParams,
+    ThermalCalibrationPlan,
+)
+from smasense.errors import ParamError
+from smasense.experiments.thermal import (
+    build_supervisor,
+    check_below_trip,
+    resolve_thermal_model,
+)
+from smasense.live.session import Session
+
+log = logging.getLogger(__name__)
+
+
+# each startable run kind's parameters: checked here, and published in the OpenAPI document for the page's forms
+RUN_PARAMS = {"babbling": BabblingParams, "thermal_calibration": ThermalCalibrationParams,
+              "manual": ManualParams, "contact_test": ManualParams}
+
+
+def _parse(model, params: dict):
+    try:
+        return model(**params)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join(str(x) for x in err["loc"]) or "params"
+        raise ParamError(f"params.{field}", err["msg"]) from None
+
+
+def start_experiment(session: Session, kind: str, params: dict) -> dict:
+    V_max = session.description.V_max_V
+    if kind in ("manual", "contact_test"):
+        if "plate_mm" in params:
+            _set_plate(session, _parse(ManualParams, {"plate_mm": params["plate_mm"]}).plate_mm, params)
+        return session.start_run(kind, params)
+    if kind == "imported":
+        raise ParamError("kind", "imported runs are created by POST /api/datasets")
+    if kind == "thermal_calibration":
+        p = _parse(ThermalCalibrationParams, params)
+        try:
+            plan = ThermalCalibrationPlan(p, V_max)
+        except ValueError as exc:
+            raise ParamError("params.steps_V", str(exc)) from None
+        _set_plate(session, p.plate_mm, params)
+        return session.start_run(kind, p.model_dump(mode="json"), plan=plan)
+    if kind == "babbling":
+        p, plan, supervisor, record, stored = prepare_babbling(session, params)
+        _set_plate(session, p.plate_mm, params)
+        return session.start_run(kind, stored, plan=plan, supervisor=supervisor,
+                                 thermal_model={k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")}
+                                 | {"input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s})
+    raise ParamError("kind", f"run kind {kind!r} cannot be started here")
+
+
+def prepare_babbling(session: Session, params: dict):
+    """Check a babbling request completely (parameters, trip, rate, thermal model) without starting it."""
+    storage = session.storage
+    V_max = session.description.V_max_V
+    p = _parse(BabblingParams, params)
+    check_below_trip(session, p.T_max, "params.T_max")
+    if p.rate_hz is not None and abs(p.rate_hz - session.rate_hz) > 1e-9:
+        raise ParamError("params.rate_hz", f"the loop runs at {session.rate_hz} Hz; start the server "
+                         f"with --rate-hz {p.rate_hz} for this rate")
+    if p.thermal_model is not None:
+        if p.thermal_model_id is not None:
+            raise ParamError("params.thermal_model", "give thermal_model or thermal_model_id, not both")
+        record = {"id": None, **p.thermal_model.model_dump()}
+        field = "params.thermal_model"
+    else:
+        record = resolve_thermal_model(storage, p.thermal_model_id, session)
+        field = "params.thermal_model_id"
+    supervisor = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s)
+    _check_plate(session, params)
+    plan = BabblingPlan(p, V_max, session.period)
+    stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
+                                           "setpoints_used": plan.setpoints}
+    return p, plan, supervisor, record, stored
+
+
+def _check_plate(session: Session, params: dict) -> None:
+    if "plate_mm" in params and session.rig.sim is None:
+        raise ParamError("params.plate_mm", "only a simulated or emulated rig can move its plate")
+
+
+def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
+    _check_plate(session, params)
+    if "plate_mm" in params:
+        session.rig.sim.set_scenario(plate_mm=plate_mm)

@@ -1,0 +1,479 @@
+"""``smasense reproduce --out DIR``: the paper's pipeline end to end on the simulated rig.
+
+Every number comes from the simulated rig (SIMULATOR.md), never from the paper; the paper's values
+stand beside ours for comparison. The datasets are stored in ``DIR/reproduce.db`` and can be opened
+in the dashboard with ``smasense serve --db sqlite:///DIR/reproduce.db``.
+
+The pipeline is :data:`STAGES`, in order: each stage reads what earlier ones left in the
+:class:`Context` (the thermal model, the run ids, the sweep), adds its own, and returns a
+:class:`StageResult` with its tables, figures, findings and summary entries. An error in a stage is
+raised, not written into a table; a result a stage could not reach (no operating limit, a regime
+split with too few cold samples) is reported as missing, with the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from smasense.columns import sample_columns
+from smasense.control.plans import BabblingParams, Command, TrianglePlan
+from smasense.control.thermal import ThermalModel
+from smasense.errors import ParamError
+from smasense.estimation.analyses import compare_families, operating_limit
+from smasense.estimation.evaluator import Evaluator
+from smasense.estimation.poly import fit_poly
+from smasense.estimation.registry import Registry
+from smasense.estimation.threshold import ContactClassifier, release_delays_s
+from smasense.estimation.threshold import sweep as threshold_sweep
+from smasense.estimation.training import load_dataset
+from smasense.estimation.validation import cross_validate
+from smasense.experiments.batch import (
+    calibrate_thermal,
+    new_sim_rig,
+    run_plan,
+    simulate_babbling,
+    simulate_press_test,
+)
+from smasense.paper import findings
+from smasense.paper.report import BANNER, Figure, Part, Report, Table, Text
+from smasense.rig.sim import SimParams
+from smasense.storage import Storage
+
+log = logging.getLogger(__name__)
+
+PAPER = {
+    "no_contact": {"mae_N": 0.118, "normalised": 0.1528},
+    "table1": {"R,T,theta": 0.0247, "R,theta": 0.0250, "T,theta": 0.0620},
+    "table2": [("T,theta", 0.04, 76.24, 60.73, 67.61), ("R,theta", 0.04, 73.79, 42.94, 54.29),
+               ("T,theta", 0.08, 90.28, 54.92, 68.06), ("R,theta", 0.08, 93.15, 31.40, 46.97)],
+    "limit_C": 90.0, "thresholds_N": (0.1, 0.5),
+}
+DEFAULT_REAL_DATA = Path(__file__).resolve().parents[4] / "shared" / "data" / "ezloophw"
+
+
+def _babble(job: tuple) -> list[dict]:
+    """One babbling run (a worker process's job): (params dict, seed, thermal model, sim params)."""
+    params, seed, tm, sim_params = job
+    samples, _ = simulate_babbling(BabblingParams(**params), seed=seed, thermal_model=tm, sim_params=sim_params)
+    return samples
+
+
+def _in_parallel(fn, jobs: list, workers: int) -> list:
+    """``fn`` over ``jobs`` on up to ``workers`` processes (results in order); serial with one worker."""
+    if workers <= 1 or len(jobs) == 1:
+        return [fn(j) for j in jobs]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(fn, jobs))
+
+
+PLATES_MM, T_MAXES_C = (20.0, 30.0, 40.0, 50.0), (85.0, 100.0, 115.0, 130.0)
+
+
+def run_campaign(storage: Storage, thermal_model, sim_params: SimParams, *, minutes: float, seed: int = 0,
+                 workers: int = 1) -> tuple[list[int], list[list]]:
+    """The paper's 16-run plate campaign (plates x T_max), stored; per run: plate, T_max, max T,
+    theta p99, minutes of contact (F_ext > 10 mN) and max F_ext."""
+    cells = [BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * minutes, hold_s=30.0, seed=seed + 4 * i + j)
+             for i, plate in enumerate(PLATES_MM) for j, T_max in enumerate(T_MAXES_C)]
+    jobs = [(p.model_dump(), seed + 100 + k, thermal_model, sim_params) for k, p in enumerate(cells)]
+    ids, rows = [], []
+    for p, samples in zip(cells, _in_parallel(_babble, jobs, workers)):
+        ids.append(_store(storage, samples, p.model_dump(mode="json")))
+        a = storage.sample_arrays(ids[-1])
+        F = a["F_ext"][np.isfinite(a["F_ext"])]
+        rows.append([p.plate_mm, p.T_max, float(np.nanmax(a["T"])), float(np.nanpercentile(a["theta"], 99)),
+                     float(np.mean(F > 0.01)) * minutes, float(F.max())])
+    return ids, rows
+
+
+def _store(storage: Storage, samples: list[dict], params: dict, kind: str = "babbling") -> int:
+    return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb"})["id"]
+
+
+@dataclass
+class Context:
+    """What the stages share: the inputs of the reproduction, then what each stage has produced."""
+
+    storage: Storage
+    registry: Registry
+    quick: bool
+    seed: int
+    workers: int
+    sim_params: SimParams
+    real_data: Path
+    minutes: float                                # length of each campaign run
+    knee_C: float | None = None                   # the resistance knee of the free cycle
+    cycle: findings.Cycle | None = None
+    thermal_model: ThermalModel | None = None
+    nc_ids: list[int] = field(default_factory=list)        # the no-contact babbling runs
+    train: list[int] = field(default_factory=list)         # the 16-run plate campaign
+    press_ids: list[int] = field(default_factory=list)     # finger-push runs
+    sweep: dict | None = None                     # the T_max sweep
+
+
+@dataclass
+class StageResult:
+    parts: list[Part] = field(default_factory=list)        # tables, figures and text, in report order
+    findings: list[findings.Finding] = field(default_factory=list)
+    summary: dict = field(default_factory=dict)            # entries of summary.json
+
+    @property
+    def tables(self) -> list[Table]:
+        return [p for p in self.parts if isinstance(p, Table)]
+
+    @property
+    def figures(self) -> list[Figure]:
+        return [p for p in self.parts if isinstance(p, Figure)]
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    title: Callable[[Context], str]               # the progress line, once earlier stages have run
+    run: Callable[[Context], StageResult]
+
+
+def free_cycle(ctx: Context) -> StageResult:
+    """A slow free heating/cooling cycle: the knee, the loops; de-confliction and saturation."""
+    samples, _ = run_plan(new_sim_rig(ctx.seed + 700, params=ctx.sim_params), TrianglePlan(duration_s=1200.0), rate_hz=20.0)
+    rid = _store(ctx.storage, samples, {"purpose": "slow free cycle 0.5-2.55-0.5 V"}, "manual")
+    ctx.cycle = findings.Cycle.from_columns(ctx.storage.sample_arrays(rid))
+    ctx.knee_C = findings.resistance_knee_C(ctx.cycle)
+    return StageResult(findings=[findings.deconfliction(ctx.cycle, ctx.knee_C), findings.saturation(ctx.cycle, ctx.knee_C)],
+                       summary={"knee_C": ctx.knee_C})
+
+
+def thermal_calibration(ctx: Context) -> StageResult:
+    fit, cal = calibrate_thermal(new_sim_rig(ctx.seed + 900, params=ctx.sim_params))
+    tm = ctx.thermal_model = fit.model
+    _store(ctx.storage, cal, {"purpose": "thermal calibration"}, "thermal_calibration")
+    return StageResult([Table("thermal_model", "Affine thermal model T[k+1] = a1 T[k] + a2 u[k] + a3 (20 Hz)",
+                              ["a1", "a2 (degC/V)", "a3 (degC)", "tau (s)", "RMSE (degC)"],
+                              [[tm.a1, tm.a2, tm.a3, tm.tau_s, fit.rmse_C]])])
+
+
+def no_contact(ctx: Context) -> StageResult:
+    """The no-contact babbling set and the g(T, R) fits, with and without the paper's regime split."""
+    trials = [BabblingParams(T_max=135.0, n_setpoints=10, hold_s=30.0 if ctx.quick else 60.0, seed=ctx.seed + trial)
+              for trial in range(1 if ctx.quick else 3)]
+    jobs = [(p.model_dump(), ctx.seed + 10 + k, ctx.thermal_model, ctx.sim_params) for k, p in enumerate(trials)]
+    runs = _in_parallel(_babble, jobs, ctx.workers)
+    ctx.nc_ids = [_store(ctx.storage, s, p.model_dump(mode="json") | {"trial": k})
+                  for k, (p, s) in enumerate(zip(trials, runs))]
+    rows = []
+    for inputs, regimes in ((["T", "R"], "split"), (["T", "R"], "none"), (["T"], "none")):
+        for degree in (1, 2):
+            for shuffle in (False, True):
+                cv = "shuffled" if shuffle else "contiguous"
+                try:
+                    m = ctx.registry.fit(kind="no_contact", run_ids=ctx.nc_ids, inputs=inputs, degree=degree, folds=3,
+                                         shuffle=shuffle, T_max=None, regimes=regimes)
+                except ParamError as exc:     # e.g. a split with too few cold samples: missing, and why
+                    rows.append([",".join(inputs), regimes, degree, cv, None, None, f"not fitted: {exc}"])
+                    continue
+                v = m["validation"]
+                rows.append([",".join(inputs), regimes, degree, cv, v["mae_N"], v["normalised_error"], m["id"]])
+    return StageResult([Table("no_contact", "No-contact force model g(T, R) -> F_sma (paper: m = 2 with the cold/hot "
+                              f"split: MAE {PAPER['no_contact']['mae_N']} N, normalised {PAPER['no_contact']['normalised']:.2%})",
+                              ["inputs", "regimes", "degree m", "3-fold CV", "MAE (N)", "normalised error",
+                               "model id / note"], rows)])
+
+
+def campaign(ctx: Context) -> StageResult:
+    """The 16-run plate campaign, and two finger-push runs for the live demo."""
+    ctx.train, rows = run_campaign(ctx.storage, ctx.thermal_model, ctx.sim_params, minutes=ctx.minutes, seed=ctx.seed,
+                                   workers=ctx.workers)
+    ctx.press_ids = [_store(ctx.storage, s, {"purpose": "finger pushes"}, "contact_test")
+                     for s in _in_parallel(_press, [(ctx.seed + 300 + k, ctx.sim_params) for k in range(2)], ctx.workers)]
+    table = Table("campaign", "The 16-run contact campaign as simulated (what each run reached)",
+                  ["plate (mm)", "T_max (degC)", "max T (degC)", "theta p99 (deg)", "contact (min, F_ext > 10 mN)",
+                   "max F_ext (N)"], rows)
+    return StageResult([table], findings.campaign_contact([{"plate_mm": r[0], "T_max": r[1], "contact_min": r[4]}
+                                                            for r in rows]))
+
+
+def table1(ctx: Context) -> StageResult:
+    rows = []
+    for inputs in (["R", "T", "theta"], ["R", "theta"], ["T", "theta"]):
+        key = ",".join(inputs)
+        m, ms = (ctx.registry.fit(kind="contact_force", run_ids=ctx.train, inputs=inputs, degree=3, folds=3,
+                                  shuffle=shuffle, T_max=None, regimes="none") for shuffle in (False, True))
+        rows.append([key, m["validation"]["mae_N"], ms["validation"]["mae_N"], PAPER["table1"][key], m["id"]])
+    table = Table("table1", "Table I: average external-force prediction error, cubic fits on the 16-run campaign",
+                  ["signals", "MAE contiguous 3-fold (N)", "MAE shuffled 3-fold (N)", "paper (N)", "model id"], rows)
+    return StageResult([table, Text(f"**Discrepancy with the paper's Table I.** {findings.TABLE1_NOTE}")],
+                       [findings.signal_ordering({r[0]: r[1] for r in rows})], {"table1": rows})
+
+
+def tmax_sweep(ctx: Context) -> StageResult:
+    """Fig. 7a: the cross-validated error of {T,theta} and {R,theta} per T_max, and the operating limit."""
+    import plotly.graph_objects as go
+
+    sweep = ctx.sweep = operating_limit(ctx.storage, ctx.train, T_max_from=60, T_max_to=130, step=5, shuffle=True)
+    table = Table("tmax_sweep", f"Fig. 7a: CV error per T_max ({sweep['rule']}); limit found: "
+                  f"{_or_none(sweep['limit_T_max'])} degC (paper: about {PAPER['limit_C']:g} degC)",
+                  ["T_max (degC)", "samples", "contact fraction", "MAE {T,theta} (N)", "MAE {R,theta} (N)", "ratio R/T"],
+                  [[r["T_max"], r["n_samples"], r["contact_fraction"], r["mae_T_theta_N"], r["mae_R_theta_N"],
+                    r.get("ratio_R_over_T")] for r in sweep["sweep"]])
+    fig = go.Figure()
+    xs = [r["T_max"] for r in sweep["sweep"]]
+    fig.add_scatter(x=xs, y=[r["mae_T_theta_N"] for r in sweep["sweep"]], name="{T, θ}")
+    fig.add_scatter(x=xs, y=[r["mae_R_theta_N"] for r in sweep["sweep"]], name="{R, θ}")
+    if sweep["limit_T_max"] is not None:
+        fig.add_vline(x=sweep["limit_T_max"], line_dash="dot", annotation_text="limit")
+    fig.update_layout(title="T_max sweep (simulated rig)", xaxis_title="T_max (°C)", yaxis_title="CV MAE of F_ext (N)")
+    return StageResult([table, Figure("fig7a_tmax_sweep", fig, "cross-validated F_ext error of {T,θ} and {R,θ} cubic "
+                                      "models per T_max")],
+                       [findings.operating_limit(sweep, ctx.knee_C)], {"limit_T_max": sweep["limit_T_max"]})
+
+
+def table2_paper(ctx: Context) -> StageResult:
+    """Table II at the paper's own limit and thresholds, whatever our sweep found."""
+    rows = table2_at(ctx.storage, ctx.train, T_max=PAPER["limit_C"], thresholds=(0.04, 0.08))
+    paper = lambda r: next((f"{p}/{rc}/{f}" for s, t, p, rc, f in PAPER["table2"]    # noqa: E731
+                            if s == r["signals"] and t == r["F_thresh_N"]), None)
+    table = Table("table2_paper_thresholds", f"Table II at the paper's T_max {PAPER['limit_C']:g} degC and thresholds "
+                  "(ground truth F_ext > F_thresh, out-of-fold predictions of shuffled 3-fold cubic fits)",
+                  ["signals", "F_thresh (N)", "contact samples", "precision (%)", "recall (%)", "F1 (%)", "paper P/R/F1 (%)"],
+                  [[r["signals"], r["F_thresh_N"], r["n_contact"], r["precision"], r["recall"], r["f1"], paper(r)]
+                   for r in rows])
+    return StageResult([table], [findings.recall_gap(rows, PAPER["limit_C"])], {"table2_paper_thresholds": rows})
+
+
+def thresholds_at_limit(ctx: Context) -> StageResult:
+    """Fig. 7b / Table II at the limit our sweep found; where it found none, nothing is calibrated and
+    the report says so (the paper's 90 degC is not put in its place: table2_paper does that openly)."""
+    from plotly.subplots import make_subplots
+
+    limit = ctx.sweep["limit_T_max"]
+    if limit is None:
+        return StageResult([Text("**Table II at the operating limit: not computed.** The T_max sweep found no "
+                                 f"limit ({ctx.sweep['rule']}), so there is no T_max to calibrate thresholds at.")],
+                           summary={"table2": None})
+    rows, curves = [], {}
+    for key in ("T,theta", "R,theta"):
+        try:
+            m = ctx.registry.fit(kind="contact_force", run_ids=ctx.train, inputs=key.split(","), degree=3, folds=3,
+                                 shuffle=True, T_max=limit, regimes="none")
+            cal = ctx.registry.calibrate_threshold(m["id"], objective="f1", contact_floor_N=0.02, high_force_N=None,
+                                                   run_ids=None)
+        except ParamError as exc:            # too few samples or no contact below the limit: missing, and why
+            rows.append([key, f"not calibrated: {exc}", None, None, None, None])
+            continue
+        curves[key] = cal["curve"]
+        for name in ("f1_optimal", "precision_optimal"):
+            b = cal["classifier"][name]
+            rows.append([key, name.replace("_", "-"), b["threshold_N"], 100 * b["precision"], 100 * b["recall"],
+                         100 * b["f1"]])
+    table = Table("table2", f"Table II: contact classifier statistics at T_max = {limit:g} degC (ground truth F_ext > "
+                  "0.02 N; paper: " + "; ".join(f"{s} at {t} N: P {p}, R {r}, F1 {f}" for s, t, p, r, f in PAPER["table2"])
+                  + ")", ["signals", "threshold choice", "F_thresh (N)", "precision (%)", "recall (%)", "F1 (%)"], rows)
+    fig = make_subplots(rows=1, cols=2, subplot_titles=list(curves))
+    for col, (key, c) in enumerate(curves.items(), start=1):
+        for metric in ("precision", "recall", "f1"):
+            fig.add_scatter(x=c["threshold_N"], y=c[metric], name=f"{metric} {{{key}}}", row=1, col=col)
+    fig.update_layout(title=f"Threshold sweep at T_max {limit:g} °C (simulated rig)")
+    fig.update_xaxes(title_text="F_thresh (N)")
+    return StageResult([table, Figure("fig7b_threshold_sweep", fig, "precision, recall and F1 of the binary contact "
+                                      "detector per threshold")], summary={"table2": rows})
+
+
+def families(ctx: Context) -> StageResult:
+    """The paper's open question: estimators that see the past (poly, history, gbm, mlp on the same folds)."""
+    table, results = families_section(ctx.storage, train=ctx.train, nc_ids=ctx.nc_ids, quick=ctx.quick,
+                                      real_data=ctx.real_data)
+    return StageResult([table], [findings.memory_helps(results)], {"families": results})
+
+
+def live_push(ctx: Context) -> StageResult:
+    """Finger pushes on the held limb with the calibrated two-level classifier, tick by tick as live."""
+    model = ctx.registry.fit(kind="contact_force", run_ids=ctx.train + ctx.press_ids, inputs=["R", "T", "theta"],
+                             degree=3, folds=3, shuffle=True, T_max=None, regimes="none")
+    cal = ctx.registry.calibrate_threshold(model["id"], objective="f1", contact_floor_N=0.02, high_force_N="auto",
+                                           run_ids=None)
+    demo = push_demo(ctx.storage, model["id"], cal["classifier"]["thresholds_N"], seed=ctx.seed + 500,
+                     sim_params=ctx.sim_params)
+    table = Table("push_demo", "Live push demo: {R,T,θ} model with the calibrated two-level classifier "
+                  f"(paper's levels: {PAPER['thresholds_N'][0]} and {PAPER['thresholds_N'][1]} N)",
+                  ["classifier", "thresholds (N)", "pushes detected", "false-contact ticks at rest",
+                   "release delay mean (s)", "release delay max (s)"], demo["rows"])
+    return StageResult([table, Figure("push_demo", demo["figure"], "finger pushes on the held limb: measured force, "
+                                      "estimate, indicator level")], summary={"push_demo": demo["rows"]})
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage("free_cycle", lambda c: "slow free heating/cooling cycle (20 min)", free_cycle),
+    Stage("thermal_calibration", lambda c: "thermal calibration", thermal_calibration),
+    Stage("no_contact", lambda c: "no-contact babbling (T_max 135 degC, ten setpoints in 10-40 deg)", no_contact),
+    Stage("campaign", lambda c: f"contact campaign: 16 runs x {c.minutes:g} min", campaign),
+    Stage("table1", lambda c: "Table I: cubic contact-force models", table1),
+    Stage("tmax_sweep", lambda c: "Fig. 7a: T_max sweep 60-130 degC", tmax_sweep),
+    Stage("table2_paper", lambda c: "Table II at T_max 90 degC and the paper's thresholds 0.04 / 0.08 N", table2_paper),
+    Stage("thresholds_at_limit", lambda c: f"Fig. 7b / Table II: thresholds at T_max {_or_none(c.sweep['limit_T_max'])} degC",
+          thresholds_at_limit),
+    Stage("families", lambda c: "estimator families: poly, history, gbm, mlp on the same folds", families),
+    Stage("live_push", lambda c: "live push demo", live_push),
+)
+
+
+def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, workers: int | None = None,
+              real_data: Path | None = None) -> Path:
+    """Run every stage in order into ``out``; returns the report's path."""
+    out.mkdir(parents=True, exist_ok=True)
+    db = out / "reproduce.db"
+    if db.exists():
+        db.unlink()
+    storage = Storage(f"sqlite:///{db}")
+    say = progress or log.info
+    ctx = Context(storage, Registry(storage), quick=quick, seed=seed, workers=workers or min(2, os.cpu_count() or 1),
+                  sim_params=SimParams(), real_data=real_data or DEFAULT_REAL_DATA, minutes=5.0 if quick else 25.0)
+    rep = Report(out)
+    found: list[findings.Finding] = []
+    summary: dict = {"banner": BANNER, "stages": []}
+    t_start = time.perf_counter()
+    try:
+        for stage in STAGES:
+            say(stage.title(ctx))
+            t0 = time.perf_counter()
+            result = stage.run(ctx)
+            for part in result.parts:
+                rep.add(part)
+            found += result.findings
+            summary |= result.summary
+            summary["stages"].append({"name": stage.name, "seconds": round(time.perf_counter() - t0, 2)})
+    finally:
+        storage.close()
+    rep.text(f"\nTotal time: {time.perf_counter() - t_start:.0f} s{' (quick mode: 5-min campaign runs)' if quick else ''}. "
+             f"Datasets and models: `reproduce.db` (open with `smasense serve --db sqlite:///{db}`).")
+    rep.findings(found)
+    summary["findings"] = [f.public() for f in found]
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+    return rep.write()
+
+
+def _or_none(v) -> str:
+    return "none" if v is None else f"{v:g}"
+
+
+FAMILY_HEADER = ["data", "target", "inputs", "degree m", "samples", "poly", "history", "gbm", "mlp", "best", "best / poly",
+                 "poly bias heating / cooling", "best bias heating / cooling"]
+
+
+def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], quick: bool,
+                     real_data: Path) -> tuple[Table, list[dict]]:
+    """Every family on the same rows and contiguous folds, on the three kinds of data of issue 13."""
+    from smasense.datasets.ezloophw import RECORDINGS, group_rig_mapping
+    from smasense.datasets.imports import import_dataset
+
+    # the paper's degrees: cubic contact-force models (Table I), m = 2 for the no-contact model g(T, R)
+    cases = [("simulated campaign", "contact_force", "F_ext", inputs, train, 3)
+             for inputs in ((["R", "T", "theta"],) if quick else (["T", "theta"], ["R", "theta"], ["R", "T", "theta"]))]
+    if not quick:
+        cases += [("simulated campaign", "no_contact", "F_sma", inputs, train, 3) for inputs in (["T", "theta"], ["R", "theta"])]
+    cases += [("no-contact set", "no_contact", "F_sma", inputs, nc_ids, 2)
+              for inputs in ((["T", "R"],) if quick else (["T", "R"], ["T"], ["R"]))]
+    files = sorted(real_data.glob("ezloophw_*.csv")) if real_data.is_dir() else []
+    for key, actuator in RECORDINGS.items():
+        f = next((p for p in files if p.name.endswith(key + ".csv")), None)
+        if f is not None:
+            rid = import_dataset(storage, f.read_bytes(), f.name, mapping=group_rig_mapping(actuator))["id"]
+            cases.append((f"real {key} ({actuator})", "no_contact", "theta", ["T"], [rid], 3))
+    results = []
+    for data, kind, target, inputs, runs, degree in cases:
+        r = compare_families(storage, runs, kind=kind, inputs=inputs, target=target, degree=degree, folds=3, shuffle=False,
+                             max_samples=6000 if quick else 24000, preview_points=10)
+        r.pop("preview")
+        r["data"] = data
+        results.append(r)
+    rows = []
+    for r in results:
+        by = {f["family"]: f for f in r["families"]}
+        best = by.get(r["best"]) or {}
+        poly = by.get("poly") or {}
+        bias = lambda f: None if not f or f.get("bias_heating") is None else f"{f['bias_heating']:+.3g} / {f['bias_cooling']:+.3g}"   # noqa: E731
+        rows.append([r["data"], r["target"], ",".join(r["inputs"]), r["degree"], poly.get("n_samples"),
+                     *[by.get(k, {}).get("mae", by.get(k, {}).get("error")) for k in ("poly", "history", "gbm", "mlp")],
+                     r["best"], r["gain_over_poly"], bias(poly), bias(best)])
+    return Table("families", "Estimator families on the same rows and contiguous 3-fold CV: MAE (N; deg for theta). "
+              "history: the cubic over the inputs and play-operator features; gbm and mlp on those same features"
+              + ("" if files else f" (the real recordings were not found in {real_data}: not compared)"),
+                 FAMILY_HEADER, rows), results
+
+
+def table2_at(storage: Storage, run_ids: list[int], *, T_max: float, thresholds: tuple[float, ...]) -> list[dict]:
+    """Precision and recall of ``F_hat > F_thresh`` against ``F_ext > F_thresh`` at fixed thresholds,
+    for {T,theta} and {R,theta} cubic fits on samples with T <= T_max (out-of-fold predictions)."""
+    rows = []
+    for key in ("T,theta", "R,theta"):
+        inputs = key.split(",")
+        ds = load_dataset(storage, run_ids, inputs, "F_ext", T_max)
+        F_hat = cross_validate(ds.X, ds.y, lambda a, b, i=inputs: fit_poly(a, b, i, 3), folds=3, shuffle=True).predictions
+        for thr in thresholds:
+            c = threshold_sweep(F_hat, ds.y, thr, np.array([thr]))
+            rows.append({"signals": key, "F_thresh_N": thr, "n_contact": int(np.sum(ds.y > thr)),
+                         "precision": 100 * c["precision"][0], "recall": 100 * c["recall"][0], "f1": 100 * c["f1"][0]})
+    return rows
+
+
+def _press(job: tuple) -> list[dict]:
+    """One finger-push run (a worker process's job): (seed, sim params)."""
+    seed, sim_params = job
+    return simulate_press_test(seed=seed, sim_params=sim_params, hold_s=60.0)
+
+
+def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed: int, sim_params: SimParams) -> dict:
+    """Hold the limb bent, push it with a finger now and then; the live estimator and the classifier
+    run tick by tick as in the server; release delays with and without the release aid."""
+    import plotly.graph_objects as go
+
+    doc = storage.get_model(model_id)["document"]
+    predictor = Evaluator(doc)
+    rig = new_sim_rig(seed, params=sim_params)
+    pushes = [(60.0 + 15.0 * k, 0.06 + 0.06 * (k % 5)) for k in range(10)]
+
+    class Hold:
+        def command(self, t, sample):
+            for start, force in pushes:
+                if abs(t - start) < 1e-6:
+                    rig.push(force, 3.0)
+            return Command(2.3)
+
+        def done(self, t):
+            return t >= 220.0
+
+        def progress(self, t):
+            return {"elapsed_s": t, "total_s": 220.0}
+
+    samples, _ = run_plan(rig, Hold(), rate_hz=20.0)
+    cols = sample_columns(samples, ("t", "F_ext"))
+    t, F = cols["t"], cols["F_ext"]
+    F_hat = np.array([np.nan if (v := predictor(s)) is None else v for s in samples])
+    truth = np.nan_to_num(F) > 0.02
+    high = thresholds[1] if len(thresholds) > 1 else float("inf")
+    rows, levels = [], {}
+    for name, cls in (("plain thresholds", ContactClassifier((thresholds[0], high))),
+                      ("release aid (fall 30 % from peak)", ContactClassifier((thresholds[0], high), release_fraction=0.3))):
+        level = np.array([cls.update(None if np.isnan(f) else float(f)) or 0 for f in F_hat])
+        levels[name] = level
+        delays = release_delays_s(truth, level, t)
+        detected = sum(bool(np.any(level[(t >= s) & (t <= s + 3)] > 0)) for s, _ in pushes)
+        rest = (t > 40) & (t < 58)
+        rows.append([name, ", ".join(f"{x:.3f}" for x in thresholds), f"{detected}/{len(pushes)}",
+                     int(np.sum(level[rest] > 0)), float(np.mean(delays)) if delays else None,
+                     float(np.max(delays)) if delays else None])
+    fig = go.Figure()
+    fig.add_scatter(x=t, y=F, name="F_ext measured (N)")
+    fig.add_scatter(x=t, y=F_hat, name="F_hat {R,T,θ} (N)")
+    for name, level in levels.items():
+        fig.add_scatter(x=t, y=level * 0.1, name=f"level × 0.1: {name}", line={"dash": "dot"})
+    fig.update_layout(title="Push demo (simulated rig)", xaxis_title="t (s)")
+    return {"rows": rows, "figure": fig}
