@@ -24,7 +24,9 @@ class IllegalTransition(RuntimeError):
     """A state change the transition table does not allow."""
 
 
-class _States(str, Enum):
+class States(str, Enum):
+    """A state enum whose ``transitions()`` table says where each state may go (final: nowhere)."""
+
     @classmethod
     def transitions(cls) -> dict:          # overridden by a class attribute built after the class
         raise NotImplementedError
@@ -33,7 +35,7 @@ class _States(str, Enum):
     def final(self) -> bool:
         return not self.transitions().get(self)
 
-    def check(self, to: "_States | str") -> "_States":
+    def check(self, to: "States | str") -> "States":
         """``to`` as a member, if the table allows ``self -> to``; else IllegalTransition."""
         target = type(self)(to)
         if target not in self.transitions().get(self, ()):
@@ -44,7 +46,7 @@ class _States(str, Enum):
         return self.value
 
 
-class RunStatus(_States):
+class RunStatus(States):
     PENDING = "pending"
     RUNNING = "running"
     COMPLETED = "completed"        # the plan finished
@@ -68,7 +70,7 @@ RUN_ACTIVE = (RunStatus.PENDING, RunStatus.RUNNING)
 RUN_INITIAL = (RunStatus.PENDING, RunStatus.RUNNING, RunStatus.COMPLETED)   # COMPLETED: imported datasets
 
 
-class CampaignStatus(_States):
+class CampaignStatus(States):
     RUNNING = "running"
     WAITING_OPERATOR = "waiting_operator"   # hardware: move the plate, then confirm
     COMPLETED = "completed"

@@ -3,6 +3,8 @@
 
 export const SUBSCRIBE_HZ = 50;
 export const REDRAW_MS = 150;
+export const RETRY_MIN_MS = 500;       // the stream's first reconnection delay, doubled per failure
+export const RETRY_MAX_MS = 3000;      // up to this
 
 export const CHARTS = {
   "chart-R": { title: "Resistance R (Ω)", series: ["R"] },
@@ -16,7 +18,10 @@ export const COLORS = { R: "#7c3aed", T: "#dc2626", theta: "#2563eb", setpoint: 
 
 export const state = {
   sessionId: null, runId: null, rateHz: null, windowS: 60, rig: null, dirty: false,
-  t: [], series: {}, last: null,         // t/series: one point a pixel for the window (charts.js) ws: null, retryMs: 500,
+  t: [], series: {}, last: null,         // t/series: one point a pixel for the window (charts.js)
+  ws: null,
+  retryMs: RETRY_MIN_MS,  // the delay before the next reconnection attempt
+  reconnects: [],         // the delays (ms) of the attempts since the last connection, in order
   paused: false,          // the view is frozen; rows keep arriving into the buffers
   lastSeq: null, gaps: 0, dropped: 0,  // stream continuity: seq gaps seen, messages the server dropped for us
   streamRun: null,        // the run the stream's rows belong to (null: the session's own clock)

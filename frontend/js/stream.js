@@ -3,7 +3,7 @@
 import { token } from "./api.js";
 import { $ } from "./dom.js";
 import { addRows, clearBuffers, seedSoon } from "./charts.js";
-import { state, SUBSCRIBE_HZ } from "./state.js";
+import { RETRY_MAX_MS, RETRY_MIN_MS, state, SUBSCRIBE_HZ } from "./state.js";
 
 function setConnection(connected) {
   const el = $("connection");
@@ -16,7 +16,11 @@ export function connect({ onHello, onEvent, onSamples }) {
     (token() ? "?token=" + encodeURIComponent(token()) : "");
   const ws = new WebSocket(url);
   state.ws = ws;
-  ws.onopen = () => { state.retryMs = 500; ws.send(JSON.stringify({ type: "subscribe", max_hz: SUBSCRIBE_HZ })); };
+  ws.onopen = () => {
+    state.retryMs = RETRY_MIN_MS;
+    state.reconnects = [];
+    ws.send(JSON.stringify({ type: "subscribe", max_hz: SUBSCRIBE_HZ }));
+  };
   ws.onmessage = (ev) => {
     const msg = JSON.parse(ev.data);
     if (msg.type === "hello") {
@@ -41,8 +45,10 @@ export function connect({ onHello, onEvent, onSamples }) {
   ws.onclose = () => {
     setConnection(false);
     state.ws = null;
-    setTimeout(() => connect({ onHello, onEvent, onSamples }), state.retryMs);
-    state.retryMs = Math.min(3000, state.retryMs * 2);
+    const delay = state.retryMs;          // backoff: 0.5, 1, 2, 3, 3, ... s until the server is back
+    state.reconnects.push(delay);
+    state.retryMs = Math.min(RETRY_MAX_MS, delay * 2);
+    setTimeout(() => connect({ onHello, onEvent, onSamples }), delay);
   };
   ws.onerror = () => ws.close();
 }

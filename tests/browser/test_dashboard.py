@@ -86,8 +86,12 @@ def test_live_charts_voltage_control_and_reconnect(browser, start_server):
 
     srv.stop()
     page.wait_for_selector('[data-connection-state="disconnected"]', timeout=15000)
+    # while the server is away the page backs off: 0.5, 1, 2 s (not a retry storm, not NaN)
+    page.wait_for_function("window.smasense.reconnects.length >= 4", timeout=20000)
+    assert page.evaluate("window.smasense.reconnects.slice(0, 4)") == [500, 1000, 2000, 3000]
     srv.start()
     page.wait_for_selector('[data-connection-state="connected"]', timeout=20000)
+    assert page.evaluate("window.smasense.reconnects") == [], "a connection resets the backoff"
     page.wait_for_function("document.getElementById('chart-T').data[0].x.length > 5", timeout=15000)
 
     assert all(u.startswith(srv.url) or u.startswith("ws://127.0.0.1") for u in requests), \

@@ -18,7 +18,6 @@ from smasense.estimation.poly import (
     features,
     fit_poly,
     monomial_exponents,
-    n_terms,
 )
 from smasense.estimation.threshold import (
     ContactClassifier,
@@ -51,7 +50,6 @@ def test_monomials_match_scikit_learn():
     for n, m in ((1, 3), (2, 2), (3, 3), (3, 1)):
         pf = PolynomialFeatures(m).fit(np.zeros((1, n)))
         np.testing.assert_array_equal(monomial_exponents(n, m), pf.powers_)
-        assert n_terms(n, m) == len(pf.powers_)
 
 
 def test_fit_and_cv_equal_scikit_learn_on_ill_conditioned_data():

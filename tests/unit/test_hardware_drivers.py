@@ -3,6 +3,7 @@ pseudo-terminal, OpenCV on checked-in AprilTag images; and exact command scripts
 
 import os
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -152,3 +153,107 @@ def test_camera_thread_serves_fresh_angles_and_refuses_stale_ones():
         wait_for(lambda: cam.read_latest(max_age_s=0.2) is None, "the angle to go stale", timeout_s=5)
     finally:
         cam.close()
+
+
+
+class FlakySource:
+    """A camera that is down until told otherwise, then serves the checked-in chain."""
+
+    repeats_are_stale = False
+
+    def __init__(self) -> None:
+        self.up = threading.Event()
+        self.image = ImageSource([str(DATA / "apriltag_chain_30deg.png")], period_s=0.02)
+
+    def open(self) -> None:
+        pass
+
+    def read(self):
+        if not self.up.is_set():
+            raise DeviceNotConnectedError("camera 0 unplugged")
+        return self.image.read()
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_camera_that_is_down_logs_once_and_counts(caplog):
+    source = FlakySource()
+    cam = AprilTagCamera(source, [0, 1, 2, 3, 4]).start()
+    try:
+        with caplog.at_level("WARNING", logger="smasense.rig.hardware.camera"):
+            wait_for(lambda: cam.read_errors >= 5, "five failed reads", timeout_s=10)
+            source.up.set()
+            wait_for(lambda: cam.read_latest() is not None, "the angle once the camera is back", timeout_s=10)
+        records = [r for r in caplog.records if r.name == "smasense.rig.hardware.camera"]
+        assert [r.exc_info is not None for r in records] == [True, False], "one traceback, then one 'back'"
+        assert "unplugged" in records[0].getMessage() and "back after" in records[1].getMessage()
+    finally:
+        cam.close()
+
+class Line:
+    """A half-duplex instrument link: a query is a write, a wait, then the reply to the last command on
+    the line. Two callers that interleave get each other's replies, as on a real serial or socket link."""
+
+    def __init__(self) -> None:
+        self.last = ""
+        self.setpoint = 0.0
+
+    def write(self, command: str) -> None:
+        self.last = command
+        time.sleep(0.0002)                       # the bytes on the wire (and a thread switch)
+        if command.startswith("VOLT "):
+            self.setpoint = float(command.split()[1])
+
+    def query(self, command: str) -> str:
+        self.write(command)
+        time.sleep(0.0002)
+        return {"VOLT?": f"{self.setpoint:.4f}", "OUTP?": "1"}.get(self.last.split()[0], "junk")
+
+    def close(self) -> None:
+        pass
+
+
+class LineTransport(VisaTransport):
+    def __init__(self, line: Line) -> None:
+        super().__init__("FAKE::INSTR")
+        self.line = line
+
+    def _connect(self):
+        return self, self.line
+
+
+def hammer(read, command, n: int = 300) -> list[str]:
+    """The loop reading while the watchdog commands: returns the replies that were not their own."""
+    import threading
+
+    wrong: list[str] = []
+    done = threading.Event()
+
+    def loop() -> None:
+        while not done.is_set():
+            reply = read()
+            if reply not in ("1",):
+                wrong.append(reply)
+
+    reader = threading.Thread(target=loop)
+    reader.start()
+    for k in range(n):
+        command(0.3 + 0.001 * k)
+    done.set()
+    reader.join(10)
+    return wrong
+
+
+def test_the_loop_and_the_watchdog_share_the_supply_without_interleaving():
+    """docs/architecture.md: the watchdog's ``apply`` may run while the loop is inside a driver call;
+    each exchange holds its transport's lock, so every reply answers its own query."""
+    line = Line()
+    bare = hammer(lambda: line.query("OUTP?"), lambda v: line.write(f"VOLT {v:g}"))
+    assert bare, "without the lock the line mixes the two callers' exchanges (the check can fail)"
+    t = LineTransport(Line())
+    t.open()
+    psu = ScpiPowerSupply(t, V_range=(0.0, 3.0), I_range=(0.0, 2.0))
+    wrong = hammer(lambda: t.query("OUTP?"), lambda v: setattr(psu, "voltage_setpoint", v))
+    assert wrong == []
+    assert psu.voltage_setpoint == pytest.approx(0.3 + 0.001 * 299)

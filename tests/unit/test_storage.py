@@ -114,3 +114,27 @@ def test_an_old_database_is_upgraded_in_place_keeping_its_data(storage_url):
     again = Storage(storage_url)                 # a second start changes nothing
     assert again.get_supervisor("default")["gamma"] == 0.8
     again.close()
+
+
+def test_each_migration_states_its_own_columns(tmp_path, monkeypatch):
+    """A revision is history: it must not read today's column list, or a new column would change what
+    revision 0001 creates on a fresh database and collide with the revision that adds it."""
+    import ast
+
+    from alembic import command
+
+    versions = migrate.SCRIPTS / "versions"
+    for path in versions.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [node.module or ""] if isinstance(node, ast.ImportFrom) else [a.name for a in node.names]
+                assert not any(n.startswith("smasense") for n in names), f"{path.name} imports {names}"
+    # and it holds when the live list grows: 0001 makes the same samples table whatever COLUMNS says
+    monkeypatch.setattr("smasense.columns.COLUMNS", (*COLUMNS, "a_column_of_the_future"))
+    engine = create_engine(f"sqlite:///{tmp_path / 'r.db'}")
+    with engine.begin() as conn:
+        command.upgrade(migrate._config(conn), "0001")
+    cols = {c["name"] for c in inspect(engine).get_columns("samples")}
+    engine.dispose()
+    assert cols == {"run_id", "idx", "t_s", "u_nom", "u", "V", "i", "R", "temp_c", "theta", "setpoint",
+                    "F_ext", "F_sma", "F_sma_hat", "F_hat", "contact"}

@@ -5,6 +5,7 @@ Tests inject their own ``settings`` or a ready ``rig``; nothing is built at impo
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -42,20 +43,31 @@ PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
 def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> FastAPI:
     settings = settings or Settings()
 
-    @asynccontextmanager
-    async def lifespan(app: FastAPI):
+    def open_services(broadcaster: Broadcaster) -> Session:
+        """Migrations, the rig's connection, the stored supervisor: blocking I/O, run off the event loop."""
         storage = Storage(settings.db_url)
         interrupted = storage.mark_interrupted(settings.rig_id)
         if interrupted:
             log.warning("runs %s were left running by a previous server: marked interrupted", interrupted)
-        broadcaster = Broadcaster(max_hz=settings.stream_max_hz, viewer_queue=settings.viewer_queue_messages)
         session = Session(rig or build_rig(settings), storage, broadcaster, rate_hz=settings.rate_hz,
                           trip=HardTrip(trip_C=settings.trip_temperature_C),
                           current_floor_A=settings.current_floor_A, rig_id=settings.rig_id,
                           watchdog_s=settings.watchdog_s, overrun_limit_s=settings.overrun_limit_s,
                           recent_s=settings.recent_s)
         restore_supervisor(session)
-        app.state.settings, app.state.storage = settings, storage
+        return session
+
+    def close_services(campaigns: Campaigns, session: Session) -> None:
+        """Joins and flushes (the campaign thread, the loop, the recorder, the rig): off the event loop."""
+        campaigns.close()
+        session.close()
+        session.storage.close()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        broadcaster = Broadcaster(max_hz=settings.stream_max_hz, viewer_queue=settings.viewer_queue_messages)
+        session = await asyncio.to_thread(open_services, broadcaster)
+        app.state.settings, app.state.storage = settings, session.storage
         app.state.broadcaster, app.state.session = broadcaster, session
         app.state.campaigns = Campaigns(session)
         broadcaster.start()
@@ -65,10 +77,10 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
         try:
             yield
         finally:
-            app.state.campaigns.close()
-            session.close()
-            await broadcaster.stop()
-            storage.close()
+            try:
+                await asyncio.to_thread(close_services, app.state.campaigns, session)
+            finally:
+                await broadcaster.stop()      # after the session: its last events reach the viewers
 
     app = FastAPI(title="smasense", version=__version__, lifespan=lifespan,
                   description="Self-sensing control and contact detection for SMA soft robots")

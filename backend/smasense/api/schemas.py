@@ -187,3 +187,120 @@ class CampaignCreate(BaseModel):
     plate_mm: list[float] = Field([20.0, 30.0, 40.0, 50.0], min_length=1, max_length=100)
     T_max: list[float] = Field([85.0, 100.0, 115.0, 130.0], min_length=1, max_length=100)
     params: dict = Field(default_factory=dict, description="babbling parameters shared by every run")
+
+
+# --- GET /api/rig ---------------------------------------------------------------------------------
+class Closed(BaseModel):
+    """A response part whose fields are all listed: a field the server adds without listing it here
+    fails the response (and the tests), instead of vanishing from it."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+class RigInfo(BaseModel):
+    """The rig's description; rig kinds add their own details (seed, plate, channel, camera tags)."""
+
+    model_config = ConfigDict(extra="allow")
+    kind: str
+    name: str
+    V_min_V: float
+    V_max_V: float
+    has_force_plate: bool
+
+
+class SupervisorInfo(Closed):
+    T_max: float = Field(..., description="degC")
+    gamma: float
+    input: Literal["V", "P"]
+    lead_s: float
+    thermal_model_id: int | None = None
+
+
+class Supervisors(Closed):
+    active: SupervisorInfo | None = Field(..., description="the loop's own (manual output, runs naming no model)")
+    limiting: bool = Field(..., description="the last tick's command was lowered by a supervisor")
+    run: SupervisorInfo | None = Field(..., description="the running run's own")
+
+
+class Safety(Closed):
+    output: Literal["live", "faulted", "lost", "off"] = Field(..., description="the interlock's state")
+    rig_lost: bool
+    output_off: bool
+    faults: int = Field(..., description="faults raised since start-up")
+    blind_ticks: int
+    watchdog_trips: int
+    watchdog_s: float
+    overrun_limit_s: float
+
+
+class RunProgress(BaseModel):
+    """The running run: its sample count so far, and its plan's progress (plan-specific fields)."""
+
+    model_config = ConfigDict(extra="forbid")
+    id: int
+    kind: RunKind
+    n_samples: int
+    progress: dict[str, float | int | None] | None = None
+
+
+class RecorderInfo(Closed):
+    written: int
+    dropped: int
+    errors: int
+    backlog: int
+    max_backlog: int
+    storage_waits: int
+
+
+class ViewerInfo(Closed):
+    id: int
+    queued: int
+    max_messages: int
+    seq: int
+    dropped_messages: int
+    dropped_rows: int
+    max_hz: float | None
+
+
+class StreamCounters(Closed):
+    messages: int
+    encodings: int
+    nonfinite_values: int
+    flush_errors: int
+    pending: int
+    viewers: int
+
+
+class Access(Closed):
+    writes_need_token: bool
+    viewing_needs_token: bool
+
+
+class RigState(Closed):
+    """``GET /api/rig``: the live session's state and the rig's description."""
+
+    session_id: str
+    rig_id: str
+    rig: RigInfo
+    rate_hz: float
+    achieved_rate_hz: float | None
+    cpu_fraction: float = Field(..., description="the loop thread's CPU time over wall time")
+    ticks: int
+    overruns: int
+    tick_errors: int
+    manual_V: float
+    fault: str | None
+    estimator: dict[str, Any] | None
+    supervisor: Supervisors
+    safety: Safety
+    run: RunProgress | None
+    last_sample: dict[str, float | int | None] | None
+    columns: list[str]
+    units: dict[str, str]
+    contact_levels: list[str]
+    recorder: RecorderInfo
+    viewers: list[ViewerInfo]
+    stream: StreamCounters
+    access: Access
+    sim: dict[str, Any] | None = Field(None, description="the simulator's or the emulator's scenario; absent on hardware")
+    io: dict[str, dict[str, float | int | None]] | None = Field(None, description="hardware: time per instrument call")

@@ -15,7 +15,7 @@ import secrets
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
 
-from smasense.columns import COLUMNS, UNITS
+from smasense.columns import COLUMNS, CONTACT_LEVELS, UNITS
 from smasense.live.broadcast import encode
 
 log = logging.getLogger(__name__)
@@ -50,7 +50,7 @@ async def stream(ws: WebSocket) -> None:
     await ws.accept()
     viewer = broadcaster.add_viewer()
     await ws.send_text(encode({"type": "hello", "session_id": session.id, "columns": list(COLUMNS),
-                               "units": UNITS, "rate_hz": session.rate_hz,
+                               "units": UNITS, "rate_hz": session.rate_hz, "contact_levels": list(CONTACT_LEVELS),
                                "run_id": session.active_run.id if session.active_run else None}))
     receiver = asyncio.create_task(_receive(ws, viewer))
     try:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import inspect
 import re
 
+from smasense.columns import CONTACT_LEVELS
 from smasense.estimation import cores
 from smasense.estimation.document import family_of, feature_names, target_unit
 from smasense.estimation.evaluator import CORES, play_tables, tables
@@ -90,7 +91,7 @@ def to_python(doc: dict) -> str:
                   f"    return Estimator().step({', '.join(f'{_ident(n)}={_ident(n)}' for n in inputs)})", ""]
     lines += [
         f"THRESHOLDS_N = {tuple((doc.get('classifier') or {}).get('thresholds_N') or ())!r}",
-        f"LEVELS = {tuple((doc.get('classifier') or {}).get('levels') or ('none', 'contact', 'high'))!r}",
+        f"LEVELS = {tuple((doc.get('classifier') or {}).get('levels') or CONTACT_LEVELS)!r}",
         "",
         "",
         "def classify(f_hat):",

@@ -9,7 +9,6 @@ an SVD-based solver (``numpy.linalg.lstsq``) on the well-conditioned matrix.
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,10 +43,6 @@ def term_exponents(inputs: list[str], degree: int, linear_in=()) -> np.ndarray:
     exps = monomial_exponents(len(inputs), degree)
     capped = [i for i, name in enumerate(inputs) if name in linear_in]
     return exps[np.all(exps[:, capped] <= 1, axis=1)] if capped else exps
-
-
-def n_terms(n_inputs: int, degree: int) -> int:
-    return math.comb(n_inputs + degree, degree)
 
 
 def features(Z: np.ndarray, exponents: np.ndarray) -> np.ndarray:

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import json
 import logging
+from typing import Literal
 
 import numpy as np
 
+from smasense.columns import CONTACT_LEVELS
 from smasense.errors import ParamError
 from smasense.estimation.codegen import to_c, to_python
 from smasense.estimation.document import model_document, model_from_document, play_spec
@@ -79,12 +81,11 @@ class Registry:
                       "target_mean_abs_N": float(np.mean(np.abs(ds.y)))}
         doc = model_document(model, id=None, kind=kind, target=target, classifier=None,
                              training=training, validation=validation, family=family, inputs=inputs, play=spec)
-        stored = self.storage.add_model(kind, doc)
         # a preview of out-of-fold predictions for the page (time series of measured vs predicted)
         stride = max(1, len(ds.y) // 3000)
         preview = {"t": ds.t[::stride].round(4).tolist(), "run_id": ds.run[::stride].tolist(),
                    "measured": ds.y[::stride].round(6).tolist(), "predicted": cv.predictions[::stride].round(6).tolist()}
-        self.storage.set_model_extra(stored["id"], {"preview": preview})
+        stored = self.storage.add_model(kind, doc, extra={"preview": preview})
         return self.get(stored["id"])
 
     def get(self, model_id: int) -> dict:
@@ -102,7 +103,11 @@ class Registry:
         return json.dumps(doc, indent=1), "application/json", f"smasense_model_{model_id}.json"
 
     def calibrate_threshold(self, model_id: int, *, objective: str, contact_floor_N: float,
-                            high_force_N: float | None, run_ids: list[int] | None) -> dict:
+                            high_force_N: float | Literal["auto"] | None, run_ids: list[int] | None,
+                            release: dict | None = None) -> dict:
+        """Thresholds from a sweep of precision/recall/F1 on out-of-fold predictions (or on ``run_ids``);
+        ``high_force_N`` "auto" is the 80th percentile of F_ext in contact. The classifier, its
+        ``release`` options (hysteresis, release_fraction) and the curve are stored in one write."""
         record = self.storage.get_model(model_id)
         doc = record["document"]
         if doc["kind"] != "contact_force":
@@ -135,13 +140,14 @@ class Registry:
             high_curve = sweep(F_hat, ds.y, high_force_N, default_thresholds(F_hat))
             high = best(high_curve, "f1")
         thresholds = [chosen["threshold_N"]] + ([max(high["threshold_N"], chosen["threshold_N"])] if high else [])
-        classifier = {"thresholds_N": thresholds, "levels": ["none", "contact", "high"][:len(thresholds) + 1],
+        classifier = {"thresholds_N": thresholds, "levels": list(CONTACT_LEVELS[:len(thresholds) + 1]),
                       "objective": objective, "contact_floor_N": contact_floor_N, "high_force_N": high_force_N,
                       "f1_optimal": f1_best, "precision_optimal": pre_best, "high": high,
                       "calibrated_on": {"run_ids": runs, "out_of_fold": run_ids is None}}
+        if release is not None:
+            classifier["release"] = release
         doc["classifier"] = classifier
-        self.storage.update_model_document(model_id, doc)
-        self.storage.set_model_extra(model_id, {"threshold_curve": curve})
+        self.storage.update_model(model_id, document=doc, extra={"threshold_curve": curve})
         return self.get(model_id) | {"curve": curve}
 
 

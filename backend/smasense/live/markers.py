@@ -10,10 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from smasense.columns import Sample
+from smasense.columns import CONTACT_LEVELS, Sample
 
 KINDS = ("note", "run_start", "run_end", "setpoint", "supervisor", "contact", "fault")
-LEVELS = ("none", "contact", "high")
 
 
 @dataclass
@@ -42,7 +41,7 @@ class Markers:
         level = sample.get("contact")
         if level is not None and level != self.contact:
             if self.contact is not None or level > 0:
-                mark("contact", f"estimated contact: {LEVELS[int(level)] if 0 <= level < 3 else level}")
+                mark("contact", f"estimated contact: {CONTACT_LEVELS[int(level)] if 0 <= level < len(CONTACT_LEVELS) else level}")
             self.contact = int(level)
         F = sample.get("F_ext")
         if F is not None:

@@ -19,7 +19,7 @@ import uuid
 from collections import deque
 from dataclasses import dataclass, field
 
-from smasense.columns import COLUMNS, UNITS, Sample
+from smasense.columns import COLUMNS, CONTACT_LEVELS, UNITS, Sample
 from smasense.control.plans import Plan
 from smasense.control.step import ControlStep
 from smasense.control.supervisor import Supervisor
@@ -29,6 +29,7 @@ from smasense.errors import CommandRejected, ControlConflict, RunConflict
 from smasense.estimation.live import LiveEstimator
 from smasense.lifecycle import EndRequest, RunStatus
 from smasense.live.broadcast import Broadcaster
+from smasense.live.interlock import Interlock
 from smasense.live.markers import Markers
 from smasense.live.ring import SampleRing
 from smasense.rig.base import Rig, RigError
@@ -85,22 +86,18 @@ class Session:
         self.estimator = LiveEstimator.from_active(storage.active_models())
         self.supervisor: ActiveSupervisor | None = None
         self.limiting = False                       # the last tick's command was lowered by a supervisor
-        self.fault: str | None = None
-        self.rig_lost = False                       # reads fail: nothing can be commanded
-        self.output_off = False                     # after a lost rig: 0 V until the operator acts
+        self.interlock = Interlock(broadcaster)     # fault, rig lost, output off, the emergency stop
         self.last_sample: Sample | None = None
         self.ticks = 0
         self.overruns = 0
         self.loop_errors = 0                        # ticks that raised (made safe, run aborted)
-        self.faults_seen = 0
         # the gap between two commands beyond which the held output is a fault (a tick overran)
         self.overrun_limit_s = max(overrun_limit_s, 3 * self.period)
         self._last_command_t: float | None = None
         self._run: ActiveRun | None = None
         self._closing: dict[int, ActiveRun] = {}    # ended runs whose record is still being finalised
-        self._lock = threading.Lock()
-        self._estop = threading.Event()
-        self._estop_done = threading.Event()
+        self._lock = threading.Lock()               # guards _run/_starting/_closing; never held over I/O
+        self._starting = False                      # a run's record is being written
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._t_session0: float | None = None
@@ -133,6 +130,19 @@ class Session:
             log.exception("could not switch the output off at shutdown")
         self.rig.close()
 
+    # --- the interlock's state, read where the session was read before ----------------------------
+    @property
+    def fault(self) -> str | None:
+        return self.interlock.fault
+
+    @property
+    def rig_lost(self) -> bool:
+        return self.interlock.rig_lost
+
+    @property
+    def output_off(self) -> bool:
+        return self.interlock.output_off
+
     # --- requests (any thread) ----------------------------------------------------------------
     def command_voltage(self, voltage_V: float) -> float:
         d = self.description
@@ -142,7 +152,7 @@ class Session:
         if run is not None and run.kind not in MANUAL_KINDS:
             raise ControlConflict(f"run {run.id} ({run.kind}) commands the rig; stop it first")
         self.manual_V = float(voltage_V)
-        self.output_off = False
+        self.interlock.operator_acts()
         return self.manual_V
 
     def set_supervisor(self, active: ActiveSupervisor | None) -> None:
@@ -157,9 +167,8 @@ class Session:
         run = self._run
         if run is not None:
             run.end.request(RunStatus.ABORTED, reason)
-        self._estop_done.clear()
-        self._estop.set()
-        safe = self._estop_done.wait(timeout=max(0.0, deadline - time.monotonic()))
+        self.interlock.request_stop()
+        safe = self.interlock.wait_stop(deadline - time.monotonic())
         if run is not None:
             run.ended.wait(timeout=max(0.0, deadline - time.monotonic()))
         return {"aborted_run_id": run.id if run else None, "reason": reason, "safe": safe,
@@ -168,19 +177,30 @@ class Session:
     def start_run(self, kind: str, params: dict, *, plan: Plan | None = None, supervisor: Supervisor | None = None,
                   units: dict | None = None, **record_fields) -> dict:
         """Record a run; with a ``plan`` the run commands the rig, else the operator does.
-        The manual voltage goes to the floor: nothing typed before the run carries into it."""
+        The manual voltage goes to the floor: nothing typed before the run carries into it.
+
+        The record is written with no lock held (the loop takes the same lock to end a run); a second
+        start meanwhile is refused as a conflict."""
         with self._lock:
             if self._run is not None:
                 raise RunConflict(f"run {self._run.id} is {self._run.kind} and still running")
+            if self._starting:
+                raise RunConflict("another run is being started")
+            self._starting = True
+        try:
             record_fields.setdefault("estimator", self.estimator.describe())
             if supervisor is None and self.supervisor is not None:
                 record_fields.setdefault("thermal_model", self.supervisor.describe())
             record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id, rig_id=self.rig_id,
                                              units=units or dict(UNITS), **record_fields)
-            self.manual_V = 0.0
-            self.output_off = False
-            self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor)
+            with self._lock:
+                self.manual_V = 0.0
+                self.interlock.operator_acts()
+                self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor)
             return record
+        finally:
+            with self._lock:
+                self._starting = False
 
     def stop_run(self, run_id: int, *, status: RunStatus = RunStatus.STOPPED, reason: str = "stopped by user",
                  timeout_s: float = 0.9) -> dict:
@@ -223,14 +243,16 @@ class Session:
             "session_id": self.id, "rig_id": self.rig_id, "rig": self.rig_info(), "rate_hz": self.rate_hz,
             "achieved_rate_hz": self.achieved_rate_hz(), "cpu_fraction": self.cpu_fraction,
             "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
-            "manual_V": self.manual_V, "fault": self.fault, "estimator": self.estimator.describe(),
+            "manual_V": self.manual_V, "fault": self.interlock.fault, "estimator": self.estimator.describe(),
             "supervisor": {"active": sup.describe() if sup else None, "limiting": self.limiting,
                            "run": run.supervisor.describe() if run is not None and run.supervisor else None},
-            "safety": {"rig_lost": self.rig_lost, "output_off": self.output_off, "faults": self.faults_seen,
+            "safety": {"output": self.interlock.state.value, "rig_lost": self.interlock.rig_lost,
+                       "output_off": self.interlock.output_off, "faults": self.interlock.faults_seen,
                        "blind_ticks": self.step.blind_ticks, "watchdog_trips": self.watchdog.trips,
                        "watchdog_s": self.watchdog.limit_s, "overrun_limit_s": self.overrun_limit_s},
             "run": self._run_state(run),
             "last_sample": self.last_sample, "columns": list(COLUMNS), "units": UNITS,
+            "contact_levels": list(CONTACT_LEVELS),
             "recorder": {"written": self.recorder.written, "dropped": self.recorder.dropped,
                          "errors": self.recorder.errors, "backlog": self.recorder.backlog,
                          "max_backlog": self.recorder.max_backlog, "storage_waits": self.recorder.waits},
@@ -293,20 +315,10 @@ class Session:
         except Exception:
             log.exception("could not switch the output off")
 
-    def _set_fault(self, reason: str | None) -> None:
-        if reason != self.fault:
-            self.fault = reason
-            if reason:
-                self.faults_seen += 1
-                log.warning("fault: %s", reason)
-                self.broadcaster.event("fault", reason=reason)
-            else:
-                self.broadcaster.event("fault_cleared")
-
     def _abort(self, run: ActiveRun | None, reason: str) -> None:
         """A fault: the run aborts (if it has not already been told to end) and manual output drops."""
         self.manual_V = 0.0
-        self._set_fault(reason)
+        self.interlock.report(reason)
         if run is not None:
             run.end.request(RunStatus.ABORTED, reason)
 
@@ -321,16 +333,15 @@ class Session:
         if lost is not None:
             self._lose_rig(lost)
         self._end_run_if_requested(run)
-        self._estop_ack()
+        self.interlock.acknowledge_stop()
 
     def _lose_rig(self, exc: Exception) -> None:
-        if not self.rig_lost:
-            log.error("could not make the output safe (%s): rig declared lost", exc)
-        self.rig_lost = True
+        self.interlock.lose(exc)
         self._last_command_t = None           # no command reached it: the gap is the loss, not an overrun
 
     def _watchdog_fired(self, stalled_s: float) -> None:
-        """Called on the watchdog's thread while the loop is stuck."""
+        """Called on the watchdog's thread while the loop is stuck: report, abort the run, floor the
+        output (the supply's transport serialises this call with any the loop is inside)."""
         reason = f"watchdog: control loop stalled for {stalled_s:.2f} s (limit {self.watchdog.limit_s} s)"
         self._abort(self._run, reason)
         try:
@@ -344,15 +355,14 @@ class Session:
         except RigError as exc:
             self._make_safe(run, f"rig: {exc}", lost=exc)
             return
-        if self.rig_lost:                      # back after a loss: off until the operator acts
-            self.rig_lost, self.output_off, self.manual_V = False, True, 0.0
-            self.broadcaster.event("rig_reconnected", output="off")
+        if self.interlock.reconnected():       # back after a loss: off until the operator acts
+            self.manual_V = 0.0
         acquired = time.time()
         t_rig = reading.t_s
         gap = None if self._last_command_t is None else t_rig - self._last_command_t
         overrun = (f"tick overran: {gap:.3f} s since the last command (limit {self.overrun_limit_s:.3f} s)"
                    if gap is not None and gap > self.overrun_limit_s else None)
-        estop = self._estop.is_set()
+        estop = self.interlock.stop_requested
         if run is not None and run.t0 is None and not run.end:
             run.t0 = t_rig
             self.broadcaster.event("run_started", run_id=run.id, kind=run.kind, params=run.params)
@@ -365,7 +375,7 @@ class Session:
                               manual_V=self.manual_V, supervisor=supervisor, estimator=self.estimator,
                               hold=estop or overrun is not None)
         sample, u = tick.sample, tick.u
-        if self.output_off:
+        if self.interlock.output_off:
             u = sample["u"] = 0.0
         if tick.limiting != self.limiting:           # a marker for the page (and issue 12's annotations)
             self.limiting = tick.limiting
@@ -379,7 +389,7 @@ class Session:
         except RigError as exc:
             self._make_safe(run, f"rig: {exc}", lost=exc)
             return
-        self._set_fault(fault)
+        self.interlock.report(fault)
 
         if recording:
             sample["t"] = round(t_run, 9)
@@ -403,12 +413,7 @@ class Session:
             run.end.request(RunStatus.ABORTED, fault)      # after recording the tick that faulted
         self.last_sample = sample
         self._end_run_if_requested(run)
-        self._estop_ack()
-
-    def _estop_ack(self) -> None:
-        if self._estop.is_set():
-            self._estop.clear()
-            self._estop_done.set()
+        self.interlock.acknowledge_stop()
 
     def _end_run_if_requested(self, run: ActiveRun | None) -> None:
         if run is None or not run.end or run.id in self._closing:

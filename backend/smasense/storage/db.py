@@ -289,9 +289,10 @@ class Storage:
             out["extra"] = row.extra or {}
         return out
 
-    def add_model(self, kind: str, document: dict) -> dict:
+    def add_model(self, kind: str, document: dict, extra: dict | None = None) -> dict:
+        """Store a model document and its extras (previews for the page) in one transaction."""
         with self._sessions.begin() as db:
-            row = ModelRow(created_at=utcnow(), kind=kind, document=document, active=False, extra={})
+            row = ModelRow(created_at=utcnow(), kind=kind, document=document, active=False, extra=extra or {})
             db.add(row)
             db.flush()
             return self._model_dict(row, True)
@@ -307,17 +308,16 @@ class Storage:
         with self._sessions() as db:
             return [self._model_dict(r, False) for r in db.scalars(select(ModelRow).order_by(ModelRow.id.desc()))]
 
-    def update_model_document(self, model_id: int, document: dict) -> None:
+    def update_model(self, model_id: int, *, document: dict | None = None, extra: dict | None = None) -> None:
+        """Replace a model's document and/or merge into its extras, in one transaction."""
         with self._sessions.begin() as db:
             row = db.get(ModelRow, model_id)
             if row is None:
                 raise ModelNotFound(f"model {model_id} not found")
-            row.document = {k: v for k, v in document.items() if k != "id"}
-
-    def set_model_extra(self, model_id: int, extra: dict) -> None:
-        with self._sessions.begin() as db:
-            row = db.get(ModelRow, model_id)
-            row.extra = {**(row.extra or {}), **extra}
+            if document is not None:
+                row.document = {k: v for k, v in document.items() if k != "id"}
+            if extra is not None:
+                row.extra = {**(row.extra or {}), **extra}
 
     def activate_model(self, model_id: int) -> dict:
         """Make this model the active one of its kind (one no_contact, one contact_force)."""

@@ -11,7 +11,7 @@ export function showReadout(s) {
     ["T", fmt(s.T, 2), "°C"], ["θ", fmt(s.theta, 2), "deg"], ["F_sma", fmt(s.F_sma, 3), "N"], ["F_ext", fmt(s.F_ext, 3), "N"],
     ["F_hat", fmt(s.F_hat, 3), "N"]];
   $("readout").innerHTML = rows.map((r) => `<tr><td>${esc(r[0])}</td><td>${esc(r[1])}</td><td>${esc(r[2])}</td></tr>`).join("");
-  const levels = ["none", "contact", "high"];
+  const levels = (state.rig && state.rig.contact_levels) || [];    // the server's names (columns.CONTACT_LEVELS)
   const st = s.contact === null || s.contact === undefined ? "unknown" : levels[s.contact] || "unknown";
   const el = $("contact");
   if (el.dataset.contactState !== st) { el.dataset.contactState = st; el.textContent = st; }

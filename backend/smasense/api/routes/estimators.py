@@ -48,12 +48,9 @@ def activate(model_id: Id, storage: StorageDep, session: SessionDep) -> dict:
 
 @router.post("/api/models/{model_id}/threshold", dependencies=Writer)
 def threshold(model_id: Id, body: ThresholdRequest, request: Request, storage: StorageDep, session: SessionDep) -> dict:
-    out = _registry(request).calibrate_threshold(model_id, objective=body.objective, contact_floor_N=body.contact_floor_N,
-                                                 high_force_N=body.high_force_N, run_ids=body.run_ids)
-    doc = storage.get_model(model_id)["document"]
-    doc["classifier"]["release"] = {"hysteresis": body.hysteresis, "release_fraction": body.release_fraction}
-    storage.update_model_document(model_id, doc)
-    out["classifier"] = doc["classifier"]
+    out = _registry(request).calibrate_threshold(
+        model_id, objective=body.objective, contact_floor_N=body.contact_floor_N, high_force_N=body.high_force_N,
+        run_ids=body.run_ids, release={"hysteresis": body.hysteresis, "release_fraction": body.release_fraction})
     if out["active"]:
         session.estimator = LiveEstimator.from_active(storage.active_models())
     return out

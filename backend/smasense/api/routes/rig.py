@@ -3,7 +3,7 @@
 from fastapi import APIRouter, HTTPException, Request, status
 
 from smasense.api.deps import SessionDep, Writer
-from smasense.api.schemas import OutputCommand, SimFaults, SimPush, SimScenario
+from smasense.api.schemas import OutputCommand, RigState, SimFaults, SimPush, SimScenario
 from smasense.live.session import Session
 from smasense.rig.base import SimControls
 
@@ -18,7 +18,7 @@ def _sim(session: Session) -> SimControls:
     return controls
 
 
-@router.get("")
+@router.get("", response_model=RigState, response_model_exclude_unset=True)
 def rig_state(session: SessionDep, request: Request) -> dict:
     state = session.state()
     state["viewers"] = request.app.state.broadcaster.stats()

@@ -133,6 +133,7 @@ class AprilTagCamera:
         self.source, self.tags, self.theta_sign, self.zero_deg = source, list(tags), theta_sign, zero_deg
         self._latest: tuple[float, float] | None = None   # (monotonic time, theta)
         self.frames = self.lost = self.repeats = 0
+        self.read_errors = 0                  # reads that raised (the source is down)
         self._last_digest: bytes | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -156,12 +157,24 @@ class AprilTagCamera:
         return latest[1]
 
     def _run(self) -> None:
+        down_since: float | None = None       # a source that raises is logged once when it goes, once when back
         while not self._stop.is_set():
             try:
                 frame = self.source.read()
-            except Exception:
-                log.exception("camera read failed")
-                frame = None
+            except Exception as exc:           # noqa: BLE001 - any source failure is a lost frame, counted
+                self.read_errors += 1
+                if down_since is None:
+                    down_since = time.monotonic()
+                    log.warning("camera source %r failed (%s: %s); retrying, further failures are counted",
+                                getattr(self.source, "source", self.source), type(exc).__name__, exc,
+                                exc_info=True)
+                self.lost += 1
+                self._stop.wait(0.1)           # a source that is down is not polled at full speed
+                continue
+            if down_since is not None:
+                log.warning("camera source back after %.1f s (%d failed reads so far)",
+                            time.monotonic() - down_since, self.read_errors)
+                down_since = None
             if frame is None:
                 self.lost += 1
                 time.sleep(0.01)

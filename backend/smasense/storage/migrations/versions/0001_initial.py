@@ -7,14 +7,15 @@ Revises:
 import sqlalchemy as sa
 from alembic import op
 
-from smasense.columns import COLUMNS
-
 revision = "0001"
 down_revision = None
 branch_labels = None
 depends_on = None
 
-DB_COLUMN = {c: {"t": "t_s", "T": "temp_c"}.get(c, c) for c in COLUMNS}
+# the sample columns as this revision made them, frozen here: a later column is a later revision's
+# (t and T are t_s and temp_c in the database: SQL identifiers are case-insensitive)
+SAMPLE_COLUMNS = ("t_s", "u_nom", "u", "V", "i", "R", "temp_c", "theta", "setpoint",
+                  "F_ext", "F_sma", "F_sma_hat", "F_hat", "contact")
 
 
 def upgrade() -> None:
@@ -64,7 +65,7 @@ def upgrade() -> None:
         "samples",
         sa.Column("run_id", sa.Integer, sa.ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True),
         sa.Column("idx", sa.BigInteger, primary_key=True),
-        *(sa.Column(DB_COLUMN[name], sa.Float, nullable=True) for name in COLUMNS),
+        *(sa.Column(name, sa.Float, nullable=True) for name in SAMPLE_COLUMNS),
     )
 
 

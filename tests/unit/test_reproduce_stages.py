@@ -1,0 +1,63 @@
+"""``smasense reproduce`` as a list of stages: a missing result is reported as missing, an error is raised.
+
+The whole pipeline runs in tests/integration/test_simulate_cli.py; here single stages run on a
+context built by hand, with the simulation replaced where only the bookkeeping is under test.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from smasense.errors import ParamError
+from smasense.paper import reproduce
+from smasense.paper.report import Table, Text
+from smasense.rig.sim import SimParams
+
+
+def context(registry=None, **kw) -> reproduce.Context:
+    return reproduce.Context(storage=None, registry=registry, quick=True, seed=0, workers=1, sim_params=SimParams(),
+                             real_data=Path("/nonexistent"), minutes=5.0, **kw)
+
+
+def test_the_pipeline_is_the_papers_order_of_stages():
+    assert [s.name for s in reproduce.STAGES] == [
+        "free_cycle", "thermal_calibration", "no_contact", "campaign", "table1", "tmax_sweep", "table2_paper",
+        "thresholds_at_limit", "families", "live_push"]
+
+
+def test_no_operating_limit_means_no_thresholds_at_it_not_the_papers_90C():
+    ctx = context(sweep={"limit_T_max": None, "rule": "highest T_max up to which ..."})
+    # registry=None: the stage must not fit anything (an attribute error here would be a fit)
+    result = reproduce.thresholds_at_limit(ctx)
+    assert result.tables == [] and result.summary == {"table2": None}
+    (text,) = result.parts
+    assert isinstance(text, Text) and "not computed" in text.text and "found no limit" in text.text
+    assert "90" not in text.text
+
+
+class Registry:
+    def __init__(self, error: Exception) -> None:
+        self.error = error
+
+    def fit(self, **kw):
+        raise self.error
+
+
+@pytest.fixture
+def no_simulation(monkeypatch):
+    monkeypatch.setattr(reproduce, "_in_parallel", lambda fn, jobs, workers: [[] for _ in jobs])
+    monkeypatch.setattr(reproduce, "_store", lambda storage, samples, params, kind="babbling": 1)
+
+
+def test_a_fit_the_data_cannot_support_is_a_row_that_says_why(no_simulation):
+    result = reproduce.no_contact(context(Registry(ParamError("regimes", "too few cold samples"))))
+    (table,) = result.parts
+    assert isinstance(table, Table) and table.name == "no_contact" and len(table.rows) == 12
+    assert all(r[4] is None and r[6] == "not fitted: regimes: too few cold samples" for r in table.rows)
+
+
+def test_a_bug_in_a_stage_is_raised_not_written_into_its_table(no_simulation):
+    with pytest.raises(ZeroDivisionError):
+        reproduce.no_contact(context(Registry(ZeroDivisionError("a bug"))))
