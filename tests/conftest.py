@@ -105,6 +105,15 @@ def server(start_server) -> ServerProcess:
     return start_server(args=["--seed", "1"])
 
 
+@pytest.fixture(scope="module")
+def shared_server(tmp_path_factory):
+    """One server for a module's tests that refuse bad input or read what every server serves: they
+    leave nothing behind and need no empty database, so they need not pay for a server each."""
+    server = ServerProcess(tmp_path_factory.mktemp("shared"), args=["--seed", "1"]).start()
+    yield server
+    server.stop()
+
+
 @pytest.fixture(autouse=True)
 def no_leaked_threads():
     """Fail a test that leaves smasense threads (loop, recorder) running."""

@@ -23,13 +23,14 @@ def _serve(args: argparse.Namespace) -> int:
                                    "rig_id": args.rig_id}.items() if v is not None}
     try:
         settings = Settings(**overrides)
-    except Exception as exc:
+    except ValueError as exc:                 # pydantic's ValidationError: the field and the reason
         print(f"smasense serve: bad settings: {exc}", file=sys.stderr)
         return 2
+    from smasense.rig.base import RigError
     from smasense.rig.factory import build_rig
     try:
         rig = build_rig(settings)
-    except Exception as exc:  # a rig that cannot be built: say why, exit 2 (DeviceNotConnectedError and the like)
+    except (RigError, ValueError, OSError) as exc:  # a rig that cannot be built or reached: say why, exit 2
         print(f"smasense serve: {exc}", file=sys.stderr)
         return 2
     app = create_app(settings, rig=rig)
@@ -71,7 +72,7 @@ def _simulate(args: argparse.Namespace) -> int:
     try:
         overrides = {"physics_dt_s": args.physics_dt} if args.physics_dt is not None else {}
         sim_params = load_params(args.sim_params, **overrides)
-    except Exception as exc:
+    except (ValueError, OSError) as exc:      # unreadable file, bad TOML/JSON, a parameter out of range
         print(f"smasense simulate: bad --sim-params: {exc}", file=sys.stderr)
         return 2
     with tqdm(total=args.duration, unit="sim s", disable=args.quiet or not sys.stderr.isatty() and not args.progress,
@@ -94,7 +95,7 @@ def _simulate(args: argparse.Namespace) -> int:
             try:
                 params = BabblingParams(T_max=args.t_max, plate_mm=args.plate_mm, duration_s=args.duration,
                                         seed=args.seed, hold_s=args.hold_s, gamma=args.gamma)
-            except Exception as exc:
+            except ValueError as exc:
                 print(f"smasense simulate: {exc}", file=sys.stderr)
                 return 2
             samples, info = simulate_babbling(params, seed=args.seed, rate_hz=args.rate_hz, progress=progress,
@@ -179,7 +180,7 @@ def _emulate(args: argparse.Namespace) -> int:
 
     try:
         params = load_params(args.sim_params)
-    except Exception as exc:
+    except (ValueError, OSError) as exc:
         print(f"smasense emulate: --sim-params: {exc}", file=sys.stderr)
         return 2
     emulator = Emulator(seed=args.seed, speed=args.speed, params=params, profile=args.profile).start()

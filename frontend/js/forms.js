@@ -45,6 +45,8 @@ function unitOf(name, p) {
 /** What kind of field a property is: {type, nullable, options?, items?, tuple?, schema}. */
 function fieldKind(p) {
   let nullable = false, s = p;
+  // a named schema (an enum such as Family or RunKind): its own description and default stay the field's
+  if (p.$ref) s = Object.assign({}, deref(p), { description: p.description, default: p.default, title: p.title });
   if (p.anyOf) {
     const rest = p.anyOf.filter((x) => x.type !== "null");
     nullable = rest.length < p.anyOf.length;

@@ -73,7 +73,7 @@ def test_uploads_are_bounded_and_a_refused_one_leaves_nothing(start_server):
         assert small.json()["params"]["source"] == "passwd", "a file name is a label, never a path"
 
 
-def test_json_bodies_are_bounded_too(server):
-    r = httpx.post(f"{server.url}/api/runs", content=b"[" + b"1," * (9 * 2**20) + b"1]",
+def test_json_bodies_are_bounded_too(shared_server):
+    r = httpx.post(f"{shared_server.url}/api/runs", content=b"[" + b"1," * (9 * 2**20) + b"1]",
                    headers={"Content-Type": "application/json"}, timeout=30)
     assert r.status_code == 413

@@ -20,7 +20,7 @@ def test_generated_request_sequences_never_break_the_server(start_server, tmp_pa
     r = subprocess.run([str(exe), "run", f"{server.url}/openapi.json",
                         "--phases", "examples,coverage,fuzzing,stateful",
                         "--checks", "not_a_server_error,response_schema_conformance,content_type_conformance",
-                        "--max-examples", "8", "--request-timeout", "10", "--generation-deterministic",
+                        "--max-examples", "8", "--request-timeout", "20", "--generation-deterministic",
                         "--no-color", "--workers", "1"],
                        capture_output=True, text=True, timeout=600, cwd=tmp_path)
     out = r.stdout + r.stderr

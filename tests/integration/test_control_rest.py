@@ -76,8 +76,8 @@ def test_calibrate_fit_babble_watch_stop_export(fast_server):
     ({"rate_hz": 100}, "params.rate_hz"),
     ({"bogus": 1}, "params.bogus"),
 ])
-def test_bad_babbling_parameters_name_the_field(server, params, field):
-    with server.client() as c:
+def test_bad_babbling_parameters_name_the_field(shared_server, params, field):
+    with shared_server.client() as c:
         r = c.post("/api/runs", json={"kind": "babbling", "params": params})
         assert r.status_code == 422, r.text
         assert r.json()["field"] == field, r.json()

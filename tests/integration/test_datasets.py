@@ -51,8 +51,8 @@ def test_parquet_imports(server):
     ("a.csv", b"\xff\xfe\x00garbage", "UTF-8"),
     ("a.parquet", b"PAR1 not really", "Parquet"),
 ])
-def test_bad_files_get_a_4xx_naming_the_problem_and_leave_nothing(server, name, data, needle):
-    with server.client() as c:
+def test_bad_files_get_a_4xx_naming_the_problem_and_leave_nothing(shared_server, name, data, needle):
+    with shared_server.client() as c:
         before = len(c.get("/api/runs").json())
         r = post(c, name, data)
         assert r.status_code == 422, r.text

@@ -54,7 +54,10 @@ def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, rea
         wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "no fault before the case")
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         assert c.post("/api/rig/output", json={"voltage": 1.5}).status_code == 200
-        wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 20, "20 samples")
+        wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 20
+                 or c.get(f"/api/runs/{run['id']}").json()["status"] != "running", "20 samples")
+        before = c.get(f"/api/runs/{run['id']}").json()
+        assert before["status"] == "running", f"the run ended before the fault was injected: {before['end_reason']}"
         assert emulator.limb.voltage_set_V == pytest.approx(1.5)
         faults_before = c.get("/api/rig").json()["safety"]["faults"]
         emulator.set_faults(fault)

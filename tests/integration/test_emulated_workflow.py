@@ -25,7 +25,9 @@ SPEED = 10.0
 def emulated(start_server, tmp_path):
     emulator = Emulator(seed=21, speed=SPEED).start()
     rig_file = emulator.write_rig_file(tmp_path / "rig.toml")
-    server = start_server(args=["--rig", str(rig_file)])
+    # the emulator's clock runs SPEED x wall time: the overrun limit (rig seconds) scales with it, so it
+    # stays the default 0.25 s of wall time and a loaded machine's scheduling does not abort the runs
+    server = start_server(args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": str(0.25 * SPEED)})
     yield emulator, server
     server.stop()
     emulator.close()
@@ -62,7 +64,7 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
             "seed": 2, "kp": 0.12, "ki": 0.004 * SPEED}}).json()
         camp = wait_for(lambda: (g := c.get(f"/api/campaigns/{camp['id']}").json())["status"]
                         not in ("running", "waiting_operator") and g, "the campaign to end", timeout_s=150, poll_s=0.3)
-        assert camp["status"] == "completed", camp
+        assert camp["status"] == "completed", (camp["reason"], camp)
         plate_runs = camp["run_ids"]
         contact = [r for rid in plate_runs for r in c.get(f"/api/runs/{rid}/samples?format=json").json()["rows"]
                    if r["F_ext"] is not None and r["F_ext"] > 0.05]

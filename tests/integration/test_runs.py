@@ -108,8 +108,8 @@ def test_api_token_guards_state_changes(start_server):
         assert ok.status_code == 200
 
 
-def test_page_and_plotly_are_served_locally(server):
-    with server.client() as c:
+def test_page_and_plotly_are_served_locally(shared_server):
+    with shared_server.client() as c:
         page = c.get("/")
         assert page.status_code == 200 and 'src="/vendor/plotly.min.js"' in page.text
         assert "http://" not in page.text and "https://" not in page.text
@@ -193,10 +193,10 @@ def test_runs_are_listed_by_kind_status_and_date(server):
         assert c.get("/api/runs", params={"since": "yesterday"}).status_code == 422
 
 
-def test_each_run_kinds_params_schema_is_in_the_openapi_document(server):
+def test_each_run_kinds_params_schema_is_in_the_openapi_document(shared_server):
     from smasense.experiments.requests import RUN_PARAMS
 
-    with server.client() as c:
+    with shared_server.client() as c:
         doc = c.get("/openapi.json").json()
     schemas = doc["components"]["schemas"]
     by_kind = schemas["RunCreate"]["properties"]["params"]["x-params-by-kind"]

@@ -144,9 +144,9 @@ class ThresholdRequest(BaseModel):
 class OperatingLimitRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1)
-    T_max_from: float = 60.0
-    T_max_to: float = 130.0
-    step: float = 5.0
+    T_max_from: float = Field(60.0, ge=0.0, le=400.0, description="degC; the sweep's first T_max")
+    T_max_to: float = Field(130.0, ge=0.0, le=400.0, description="degC; the sweep's last T_max")
+    step: float = Field(5.0, gt=0.0, le=400.0, description="degC between swept T_max values (at most 200 of them)")
     degree: int = Field(3, ge=1, le=6)
     folds: int = Field(3, ge=2, le=20)
     shuffle: bool = False

@@ -1,0 +1,108 @@
+"""The control loop with both cores busy: tick timing, stream silence and watchdog trips, with and
+without two CPU-bound processes beside the server (docs/reliability.md, "Under CPU load").
+
+    .venv/bin/python bench/loaded_loop_bench.py [--seconds 60] [--rate-hz 20] [--hogs 2]
+
+A real ``smasense serve`` on loopback with the simulated rig at real time, a manual run at 1.5 V,
+one WebSocket viewer asking for every row with its acquisition time. Per scenario it reports the
+gaps between consecutive acquisitions (the loop's tick-to-tick time), the longest silence between
+two stream messages at the viewer, the watchdog's trips and the loop's overruns.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import multiprocessing as mp
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "bench"))
+
+from reliability_bench import Server  # noqa: E402
+
+
+def hog(stop_at: float) -> None:
+    """One core's worth of pure-Python work (a lab PC compiling, a notebook fitting)."""
+    x = 0
+    while time.time() < stop_at:
+        for k in range(10_000):
+            x += k * k
+
+
+async def watch(ws_url: str, seconds: float) -> dict:
+    import websockets
+
+    acquired: list[float] = []
+    arrivals: list[float] = []
+    async with websockets.connect(ws_url, max_size=None) as ws:
+        await ws.recv()                                            # hello
+        await ws.send(json.dumps({"type": "subscribe", "timing": True}))
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=max(0.01, end - time.monotonic())))
+            except asyncio.TimeoutError:
+                break
+            arrivals.append(time.monotonic())
+            if msg.get("type") == "samples":
+                acquired += [r["acquired_unix"] for r in msg["rows"] if r.get("acquired_unix") is not None]
+    ticks = [b - a for a, b in zip(acquired, acquired[1:])]
+    silences = [b - a for a, b in zip(arrivals, arrivals[1:])]
+    q = statistics.quantiles(ticks, n=1000) if len(ticks) > 10 else [float("nan")] * 999
+    return {"rows": len(acquired), "tick_p50_ms": 1e3 * statistics.median(ticks), "tick_p99_ms": 1e3 * q[989],
+            "tick_p999_ms": 1e3 * q[998], "tick_max_ms": 1e3 * max(ticks), "stream_silence_max_ms": 1e3 * max(silences)}
+
+
+def scenario(name: str, seconds: float, rate_hz: float, hogs: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        server = Server(tmp, "--rate-hz", str(rate_hz), "--seed", "3")
+        procs = []
+        try:
+            with httpx.Client(base_url=server.url, timeout=30) as c:
+                run = c.post("/api/runs", json={"kind": "manual"}).json()
+                c.post("/api/rig/output", json={"voltage": 1.5})
+                before = c.get("/api/rig").json()
+                stop_at = time.time() + seconds + 2
+                procs = [mp.Process(target=hog, args=(stop_at,)) for _ in range(hogs)]
+                for p in procs:
+                    p.start()
+                out = asyncio.run(watch(server.url.replace("http", "ws") + "/ws/stream", seconds))
+                after = c.get("/api/rig").json()
+                c.post(f"/api/runs/{run['id']}/stop")
+            out |= {"scenario": name, "watchdog_trips": after["safety"]["watchdog_trips"] - before["safety"]["watchdog_trips"],
+                    "overruns": after["overruns"] - before["overruns"], "faults": after["safety"]["faults"] - before["safety"]["faults"],
+                    "achieved_rate_hz": after["achieved_rate_hz"], "loop_cpu": after["cpu_fraction"]}
+            return out
+        finally:
+            for p in procs:
+                p.join(timeout=seconds + 10)
+            server.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--rate-hz", type=float, default=20.0)
+    ap.add_argument("--hogs", type=int, default=os.cpu_count() or 2)
+    args = ap.parse_args()
+    rows = [scenario("idle machine", args.seconds, args.rate_hz, 0),
+            scenario(f"{args.hogs} CPU-bound processes", args.seconds, args.rate_hz, args.hogs)]
+    keys = ["scenario", "rows", "tick_p50_ms", "tick_p99_ms", "tick_p999_ms", "tick_max_ms", "stream_silence_max_ms",
+            "overruns", "watchdog_trips", "faults", "achieved_rate_hz"]
+    print("| " + " | ".join(keys) + " |")
+    print("|" + "---|" * len(keys))
+    for r in rows:
+        print("| " + " | ".join(f"{r[k]:.1f}" if isinstance(r[k], float) else str(r[k]) for k in keys) + " |")
+
+
+if __name__ == "__main__":
+    main()
