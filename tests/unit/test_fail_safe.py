@@ -24,6 +24,18 @@ NOMINAL_V = 1.5
 FLOOR_MAX_V = 0.2 * 2.0 * 1.03        # the current floor at the hottest resistance the wire reaches
 
 
+class RecordingBroadcaster(Broadcaster):
+    """Keeps every event as well as publishing it (events come from the loop and the watchdog threads)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: list[tuple[str, dict]] = []
+
+    def event(self, name: str, **fields) -> None:
+        self.seen.append((name, fields))
+        super().event(name, **fields)
+
+
 @pytest.fixture
 def storage(tmp_path):
     s = Storage(f"sqlite:///{tmp_path / 's.db'}")
@@ -36,7 +48,7 @@ def make_session(storage):
     sessions = []
 
     def make(**kw) -> Session:
-        s = Session(SimulatedRig(seed=5, clock=SimClock(20.0)), storage, Broadcaster(), **kw)
+        s = Session(SimulatedRig(seed=5, clock=SimClock(20.0)), storage, RecordingBroadcaster(), **kw)
         s.start()
         sessions.append(s)
         return s
@@ -188,6 +200,9 @@ def test_the_watchdog_floors_the_output_while_the_loop_is_stuck(make_session):
     # the loop is still inside the hung read: the watchdog, not the loop, set the floor
     assert session.rig.applied_V <= FLOOR_MAX_V
     assert session.fault.startswith("watchdog")
+    assert session.interlock.state.value == "faulted"
+    # the stream is not silent while the loop is stuck: the watchdog's fault went to the viewers
+    assert any(name == "fault" and fields["reason"].startswith("watchdog") for name, fields in session.broadcaster.seen)
     session.rig.set_faults(read_hang_s=0.0)
     record, _ = closed_run(session, run_id)
     assert record["status"] == "aborted" and "watchdog" in record["end_reason"]

@@ -146,7 +146,7 @@ class OperatingLimitRequest(BaseModel):
     run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1)
     T_max_from: float = Field(60.0, ge=0.0, le=400.0, description="degC; the sweep's first T_max")
     T_max_to: float = Field(130.0, ge=0.0, le=400.0, description="degC; the sweep's last T_max")
-    step: float = Field(5.0, gt=0.0, le=400.0, description="degC between swept T_max values (at most 200 of them)")
+    step: float = Field(5.0, ge=0.1, le=400.0, description="degC between swept T_max values (at most 200 of them)")
     degree: int = Field(3, ge=1, le=6)
     folds: int = Field(3, ge=2, le=20)
     shuffle: bool = False

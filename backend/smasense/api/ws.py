@@ -51,7 +51,9 @@ async def stream(ws: WebSocket) -> None:
     viewer = broadcaster.add_viewer()
     await ws.send_text(encode({"type": "hello", "session_id": session.id, "columns": list(COLUMNS),
                                "units": UNITS, "rate_hz": session.rate_hz, "contact_levels": list(CONTACT_LEVELS),
-                               "run_id": session.active_run.id if session.active_run else None}))
+                               "run_id": session.active_run.id if session.active_run else None,
+                               # a viewer arriving during a fault (a stalled loop sends no samples) is told at once
+                               "fault": session.interlock.fault, "output": session.interlock.state.value}))
     receiver = asyncio.create_task(_receive(ws, viewer))
     try:
         while not receiver.done():

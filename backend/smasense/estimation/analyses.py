@@ -6,6 +6,7 @@ a model's prediction surface for the page.
 from __future__ import annotations
 
 import logging
+import math
 import time
 
 import numpy as np
@@ -27,6 +28,8 @@ from smasense.estimation.validation import NORMALISED_FLOOR_N, cross_validate
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
+
+MAX_SWEEP_LEVELS = 200         # T_max values one sweep may visit
 
 
 def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs: list[str], target: str | None = None,
@@ -82,11 +85,12 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     The limit is the highest T_max up to which, at every swept T_max, the {R, theta} error stays
     within ``(1 + tolerance)`` of the {T, theta} error: where R can stand in for T.
     """
-    if step <= 0 or T_max_to < T_max_from:
+    if not (step > 0 and T_max_to >= T_max_from):
         raise ParamError("step", "need step > 0 and T_max_to >= T_max_from")
-    levels = np.arange(T_max_from, T_max_to + step / 2, step)
-    if len(levels) > 200:
-        raise ParamError("step", f"{len(levels)} levels: at most 200")
+    n_levels = math.floor((T_max_to - T_max_from) / step + 0.5) + 1     # counted before anything is allocated
+    if n_levels > MAX_SWEEP_LEVELS:
+        raise ParamError("step", f"{n_levels} levels: at most {MAX_SWEEP_LEVELS}")
+    levels = T_max_from + step * np.arange(n_levels)
     check_request(["T", "R", "theta"], degree, folds, family)
     # each signal set with its own play-operator features (the play operators driven by T, or by R)
     sets, loaded = {}, {}
