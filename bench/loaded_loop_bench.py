@@ -1,12 +1,15 @@
 """The control loop with both cores busy: tick timing, stream silence and watchdog trips, with and
 without two CPU-bound processes beside the server (docs/reliability.md, "Under CPU load").
 
-    .venv/bin/python bench/loaded_loop_bench.py [--seconds 60] [--rate-hz 20] [--hogs 2]
+    .venv/bin/python bench/loaded_loop_bench.py [--seconds 60] [--rate-hz 20] [--hogs 2] [--cold-only]
 
 A real ``smasense serve`` on loopback with the simulated rig at real time, a manual run at 1.5 V,
 one WebSocket viewer asking for every row with its acquisition time. Per scenario it reports the
 gaps between consecutive acquisitions (the loop's tick-to-tick time), the longest silence between
 two stream messages at the viewer, the watchdog's trips and the loop's overruns.
+
+``cold start``: a server whose numba cache is empty (as in a fresh clone), with both cores busy;
+the watchdog's trips and the faults in its first seconds, and how long it took to answer.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ async def watch(ws_url: str, seconds: float) -> dict:
                 break
             arrivals.append(time.monotonic())
             if msg.get("type") == "samples":
-                acquired += [r["acquired_unix"] for r in msg["rows"] if r.get("acquired_unix") is not None]
+                acquired += [w for w in msg.get("acquired_unix") or [] if w is not None]
     ticks = [b - a for a, b in zip(acquired, acquired[1:])]
     silences = [b - a for a, b in zip(arrivals, arrivals[1:])]
     q = statistics.quantiles(ticks, n=1000) if len(ticks) > 10 else [float("nan")] * 999
@@ -88,12 +91,41 @@ def scenario(name: str, seconds: float, rate_hz: float, hogs: int) -> dict:
             server.close()
 
 
+def cold_start(hogs: int, settle_s: float = 5.0) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        stop_at = time.time() + 120
+        procs = [mp.Process(target=hog, args=(stop_at,)) for _ in range(hogs)]
+        for p in procs:
+            p.start()
+        try:
+            t0 = time.monotonic()
+            server = Server(tmp, "--seed", "3", env={"NUMBA_CACHE_DIR": f"{tmp}/numba-cache"})
+            up_s = time.monotonic() - t0
+            try:
+                with httpx.Client(base_url=server.url, timeout=30) as c:
+                    first = c.get("/api/rig").json()["ticks"]
+                    time.sleep(settle_s)
+                    state = c.get("/api/rig").json()
+                return {"up_s": up_s, "ticks_at_health": first, "watchdog_trips": state["safety"]["watchdog_trips"],
+                        "faults": state["safety"]["faults"], "overruns": state["overruns"]}
+            finally:
+                server.close()
+        finally:
+            for p in procs:
+                p.terminate()
+                p.join()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--rate-hz", type=float, default=20.0)
     ap.add_argument("--hogs", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--cold-only", action="store_true")
     args = ap.parse_args()
+    print("cold start (empty numba cache, both cores busy):", cold_start(args.hogs))
+    if args.cold_only:
+        return
     rows = [scenario("idle machine", args.seconds, args.rate_hz, 0),
             scenario(f"{args.hogs} CPU-bound processes", args.seconds, args.rate_hz, args.hogs)]
     keys = ["scenario", "rows", "tick_p50_ms", "tick_p99_ms", "tick_p999_ms", "tick_max_ms", "stream_silence_max_ms",

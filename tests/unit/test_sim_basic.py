@@ -177,3 +177,19 @@ def test_a_long_gap_between_reads_never_runs_past_the_noise_block():
     r = rig.read()
     assert r.T_C is not None and 40.0 < r.T_C < 70.0 and r.V_V == pytest.approx(1.2, abs=0.05)
     assert max(rig.noise.state[:2]) <= rig.noise.BLOCK
+
+
+def test_building_the_rig_compiles_what_the_loop_will_call():
+    """The first tick must not compile (about 3 s without numba's cache: the watchdog fired at start-up):
+    a new process's rig has every kernel of a read compiled when its constructor returns."""
+    import subprocess
+    import sys
+
+    code = ("from smasense.rig.sim import SimulatedRig, physics, sensors\n"
+            "kernels = [sensors.advance_sampled, physics._contact_angle, physics.wire_resistance_jit]\n"
+            "assert not any(k.signatures for k in kernels), 'compiled before the rig was built'\n"
+            "SimulatedRig(seed=1)\n"
+            "missing = [k.py_func.__name__ for k in kernels if not k.signatures]\n"
+            "assert not missing, missing\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]

@@ -67,6 +67,7 @@ class SimulatedRig:
         self._closed = False
         self._theta_c_for: float | None = None
         self._theta_c_val = physics.THETA_MAX_RAD
+        _compile_kernels(self.p)
 
     # --- Rig protocol -------------------------------------------------------------------------
     def describe(self) -> RigDescription:
@@ -204,3 +205,31 @@ class SimulatedRig:
             sensors.advance_sampled(self._state.S, self._K, X, n_full, self._pulses, self._pads, b.next_t, b.period,
                                     b.C, b.F, b.O, b.pipe, b.meta, noise.normals, noise.uniforms, noise.state)
             self._t = chunk_end
+
+
+_kernels_ready = False
+_kernels_lock = threading.RLock()         # the scratch rig re-enters
+
+
+def _compile_kernels(p: SimParams) -> None:
+    """Compile every kernel a read calls, once per process, before any loop runs.
+
+    Numba compiles on the first call; without its on-disk cache (a fresh clone, a new Python) that
+    took 1.4 s at construction and 2.9 s in the first read on this machine, and the first read is
+    the control loop's first tick: the watchdog fired at start-up. A scratch rig (its own noise,
+    never the caller's) reads once with the output on, a plate, a push and a pad, so the types the
+    loop will meet are all compiled here, on the thread that builds the rig.
+    """
+    global _kernels_ready
+    with _kernels_lock:
+        if _kernels_ready:
+            return
+        _kernels_ready = True              # before the scratch rig, which must not warm itself
+        scratch = SimulatedRig(p, seed=0, clock=SimClock(None), plate_mm=30.0)
+        scratch.apply(min(1.0, p.V_max_V))
+        scratch.push(0.1, 0.05)
+        scratch.press(1.0, 0.05)
+        scratch.clock.sleep_until(0.1)
+        scratch.read()
+        scratch.close()
+
