@@ -1,0 +1,37 @@
+"""How much work one request may ask for: every number a request sets that sizes the server's work,
+bounded here, once.
+
+The request schemas (``api/schemas.py``, the run parameters in ``control/plans.py``) publish these as
+their ``maximum``/``maxItems``, so a bad value is a 422 naming the field before anything runs; the
+services check the bounds a schema cannot see (rows a fit would load, cells of a campaign grid,
+pushes in progress). ``docs/reliability.md`` lists them with the cost of the largest allowed request.
+"""
+
+from __future__ import annotations
+
+RUN_ID_MAX = 2**62                 # ids are positive integers below this
+
+# estimators and analyses
+MAX_RUN_IDS = 64                   # runs one fit, sweep, comparison or threshold calibration reads
+MAX_TRAINING_ROWS = 2_000_000      # samples those runs may hold together (checked before loading)
+MAX_DEGREE = 8                     # polynomial degree m (ill-conditioned and overfitted above)
+MAX_SWEEP_DEGREE = 6               # the T_max sweep fits two models per level
+MAX_FOLDS = 20                     # cross-validation folds (each is one more fit)
+MAX_SWEEP_LEVELS = 200             # T_max values one sweep visits
+MAX_FAMILIES = 4                   # families one comparison fits (each at most once)
+MAX_SURFACE_POINTS = 120           # grid points per axis of a model's prediction surface
+T_MAX_RANGE_C = (0.0, 400.0)       # any T_max a request names, degC
+
+# runs and campaigns
+MAX_SETPOINTS = 10_000             # babbling setpoints (given or drawn)
+MAX_STEPS = 1_000                  # thermal-calibration voltage steps
+MAX_RUN_S = 7 * 24 * 3600.0        # a run's planned duration, s
+MAX_SEED = 2**63 - 1               # seeds are non-negative integers up to this
+MAX_CAMPAIGN_RUNS = 64             # cells of a campaign grid (plates x T_max)
+
+# reading recorded data
+MAX_POINTS = 1_000_000             # rows of a decimated window
+MAX_ABS_T_S = 1e9                  # any t0/t1 of a window, s
+
+# the simulator's scenario
+MAX_ACTIVE_LOADS = 32              # finger pushes and pads in progress at once
