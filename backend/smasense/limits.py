@@ -30,6 +30,7 @@ MAX_SEED = 2**63 - 1               # seeds are non-negative integers up to this
 MAX_CAMPAIGN_RUNS = 64             # cells of a campaign grid (plates x T_max)
 
 # reading recorded data
+MAX_UPLOAD_ROWS = 2_000_000        # rows of one uploaded dataset (about 28 h at 20 Hz)
 MAX_POINTS = 1_000_000             # rows of a decimated window
 MAX_ABS_T_S = 1e9                  # any t0/t1 of a window, s
 

@@ -16,7 +16,9 @@ export async function api(method, path, body) {
   try { data = text ? JSON.parse(text) : null; } catch (e) { data = { detail: text }; }
   if (!res.ok) {
     const detail = data && data.detail;
-    const err = new Error((detail && (typeof detail === "string" ? detail : JSON.stringify(detail))) || res.statusText);
+    // a 422 names its field and says why in ``message``; other errors say it in ``detail``
+    const err = new Error((data && data.message) || (detail && (typeof detail === "string" ? detail : JSON.stringify(detail)))
+      || res.statusText);
     err.status = res.status; err.field = data && data.field; err.detail = detail;
     throw err;
   }

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import plotly
 from fastapi import FastAPI, HTTPException, Request, status
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
@@ -36,6 +38,7 @@ from smasense.storage import Storage
 log = logging.getLogger(__name__)
 
 JSON_BODY_LIMIT = 16 * 2**20        # any request but an upload
+_TYPE_TAGS = {"int", "float", "str", "bool", "none", "list", "dict"}
 
 PLOTLY_JS = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
 
@@ -110,6 +113,24 @@ def _errors(app: FastAPI) -> None:
 
     for error, code in HTTP_STATUS.items():
         app.add_exception_handler(error, handler(code))
+
+    async def invalid_request(_request: Request, exc: RequestValidationError) -> JSONResponse:
+        """FastAPI's 422 (``detail``: every error with its ``loc``), plus the first error's ``field``,
+        dotted as the request spells it (``history.radii``), as a ParamError names its field."""
+        errors = jsonable_encoder(exc.errors())
+        first = errors[0] if errors else {}
+        loc: list[str] = []
+        for part in first.get("loc", ())[1:] if first.get("loc", ("",))[0] in ("body", "query", "path") else ():
+            if isinstance(part, int):
+                continue                       # a list index: the list is the field
+            if not part.isidentifier() or part in _TYPE_TAGS:
+                break                          # pydantic's tag of a union member ("constrained-float", ...)
+            loc.append(part)
+        field = ".".join(loc) or "body"
+        return JSONResponse({"detail": errors, "field": field, "message": f"{field}: {first.get('msg', 'invalid')}"},
+                            status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)
+
+    app.add_exception_handler(RequestValidationError, invalid_request)
 
     async def param_error(_request: Request, exc: ParamError) -> JSONResponse:
         return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)

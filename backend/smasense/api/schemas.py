@@ -8,14 +8,37 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
+from smasense import limits
 from smasense.estimation.document import Family
 from smasense.lifecycle import RunKind, RunStatus
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """A request body: unknown fields, NaN and infinities are refused (422 naming the field)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def _distinct(values: list) -> list:
+    seen = set()
+    for v in values:
+        if v in seen:
+            raise ValueError(f"{v} is given more than once (each may appear once)")
+        seen.add(v)
+    return values
+
+
+RunId = Annotated[int, Field(ge=1, le=limits.RUN_ID_MAX)]
+RunIds = Annotated[list[RunId], Field(min_length=1, max_length=limits.MAX_RUN_IDS,
+                                      description=f"runs to read, each once (at most {limits.MAX_RUN_IDS})"),
+                   AfterValidator(_distinct)]
+Input = Literal["T", "R", "theta"]
+Inputs = Annotated[list[Input], Field(min_length=1, max_length=3), AfterValidator(_distinct)]
+Degree = Annotated[int, Field(ge=1, le=limits.MAX_DEGREE, description="polynomial degree m")]
+Folds = Annotated[int, Field(ge=2, le=limits.MAX_FOLDS, description="cross-validation folds")]
+TMax = Annotated[float, Field(ge=limits.T_MAX_RANGE_C[0], le=limits.T_MAX_RANGE_C[1], description="degC")]
 
 
 class OutputCommand(Strict):
@@ -90,35 +113,33 @@ class Health(BaseModel):
 
 
 class ThermalFitRequest(Strict):
-    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1, max_length=1000)
+    run_ids: RunIds
     input: Literal["V", "P"] = Field("V", description="u: the voltage (the paper's) or the electrical power V i")
 
 
-class SupervisorActivate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    T_max: float = Field(..., gt=0.0, le=400.0, description="degC; below the hard trip")
+class SupervisorActivate(Strict):
+    T_max: TMax = Field(..., description="degC; below the hard trip")
     gamma: float = Field(0.8, gt=0.0, le=1.0)
     lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation, s (0: the paper's law)")
 
 
-class HistoryOptions(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class HistoryOptions(Strict):
     driver: Literal["T", "R"] | None = Field(None, description="the input driving the play operators; default T, else R")
     radii: list[Annotated[float, Field(gt=0.0, le=1000.0)]] | None = Field(
         None, min_length=1, max_length=8, description="play radii in the driver's unit (degC or ohm)")
 
 
-class ModelCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class ModelCreate(Strict):
     kind: Literal["no_contact", "contact_force"]
-    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1)
-    inputs: list[str] = Field(["T", "R", "theta"], description="columns the polynomial reads")
-    degree: int = Field(3, description="polynomial degree m")
-    folds: int = Field(3, description="contiguous cross-validation folds")
+    run_ids: RunIds
+    inputs: Inputs = Field(["T", "R", "theta"], description="columns the model reads")
+    degree: Degree = 3
+    folds: Folds = Field(3, description="contiguous cross-validation folds (shuffled with shuffle)")
     shuffle: bool = False
-    T_max: float | None = None
+    T_max: TMax | None = Field(None, description="degC; train on samples at or below it")
     regimes: Literal["auto", "none", "split"] = "auto"
-    cold: dict[str, dict[str, float]] | None = Field(None, description="cold-regime bounds; default T < 100, R > 1.7")
+    cold: dict[Literal["T", "R"], dict[Literal["lt", "gt"], float]] | None = Field(
+        None, description="cold-regime bounds; default T < 100, R > 1.7")
     target: Literal["F_sma", "F_ext", "theta"] | None = Field(None, description="default: F_sma (no_contact), F_ext "
                                                                "(contact_force); theta makes a no_contact pose model")
     family: Family = Field(
@@ -128,49 +149,46 @@ class ModelCreate(BaseModel):
                                            "driven by T (else R) with radii 2.5 and 7.5 degC (0.01 and 0.03 ohm)")
 
 
-class ThresholdRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class ThresholdRequest(Strict):
     objective: Literal["f1", "precision"] = "f1"
     contact_floor_N: float = Field(0.02, gt=0.0, le=5.0, description="ground truth: contact when F_ext is above this")
-    high_force_N: float | Literal["auto"] | None = Field(
+    high_force_N: Annotated[float, Field(gt=0.0, le=100.0)] | Literal["auto"] | None = Field(
         "auto", description="ground truth of 'high' contact, N; 'auto': the 80th percentile of F_ext in contact; null: two levels")
-    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] | None = Field(
-        None, description="default: the training runs, with out-of-fold predictions")
+    run_ids: RunIds | None = Field(None, description="default: the training runs, with out-of-fold predictions")
     hysteresis: float = Field(1.0, gt=0.0, le=1.0, description="leave a level below this x its threshold")
     release_fraction: float | None = Field(None, gt=0.0, lt=1.0,
                                            description="leave contact once a falling F_hat is this fraction below its peak")
 
 
-class OperatingLimitRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1)
-    T_max_from: float = Field(60.0, ge=0.0, le=400.0, description="degC; the sweep's first T_max")
-    T_max_to: float = Field(130.0, ge=0.0, le=400.0, description="degC; the sweep's last T_max")
-    step: float = Field(5.0, ge=0.1, le=400.0, description="degC between swept T_max values (at most 200 of them)")
-    degree: int = Field(3, ge=1, le=6)
-    folds: int = Field(3, ge=2, le=20)
+class OperatingLimitRequest(Strict):
+    run_ids: RunIds
+    T_max_from: TMax = Field(60.0, description="degC; the sweep's first T_max")
+    T_max_to: TMax = Field(130.0, description="degC; the sweep's last T_max")
+    step: float = Field(5.0, ge=0.1, le=limits.T_MAX_RANGE_C[1],
+                        description=f"degC between swept T_max values (at most {limits.MAX_SWEEP_LEVELS} of them)")
+    degree: int = Field(3, ge=1, le=limits.MAX_SWEEP_DEGREE, description="polynomial degree m")
+    folds: Folds = 3
     shuffle: bool = False
     tolerance: float = Field(0.25, ge=0.0, le=10.0, description="how much worse {R, theta} may be than {T, theta}")
     family: Family = Field("poly", description="the estimator family swept "
                                                              "(history features driven by T for {T, theta}, by R for {R, theta})")
 
 
-class FamilyComparison(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class FamilyComparison(Strict):
     kind: Literal["no_contact", "contact_force"]
-    run_ids: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(..., min_length=1, max_length=1000)
-    inputs: list[str] = Field(["T", "R", "theta"], description="columns every family reads")
+    run_ids: RunIds
+    inputs: Inputs = Field(["T", "R", "theta"], description="columns every family reads")
     target: Literal["F_sma", "F_ext", "theta"] | None = Field(None, description="default: the kind's force")
-    degree: int = Field(3, ge=1, le=8, description="polynomial degree m (poly, history)")
-    folds: int = Field(3, ge=2, le=20, description="the same contiguous (or shuffled) folds for every family")
+    degree: Degree = Field(3, description="polynomial degree m (poly, history)")
+    folds: Folds = Field(3, description="the same contiguous (or shuffled) folds for every family")
     shuffle: bool = False
-    families: list[Family] = Field(list(Family), min_length=1)
+    families: Annotated[list[Family], Field(min_length=1, max_length=limits.MAX_FAMILIES),
+                        AfterValidator(_distinct)] = Field(list(Family), description="each at most once")
     history: HistoryOptions | None = None
-    max_samples: int = Field(24000, ge=100, le=500000, description="every k-th row beyond this (the same rows for all)")
+    max_samples: int = Field(24000, ge=100, le=500_000, description="every k-th row beyond this (the same rows for all)")
 
 
-class AnnotationCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class AnnotationCreate(Strict):
     t: float = Field(..., ge=0.0, le=1e9, description="on the run's sample clock (its t column), s")
     t_end: float | None = Field(None, ge=0.0, le=1e9, description="end of a range on the same clock, s; null for a moment")
     text: str = Field(..., min_length=1, max_length=2000)
@@ -182,11 +200,20 @@ class AnnotationCreate(BaseModel):
         return self
 
 
-class CampaignCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    plate_mm: list[float] = Field([20.0, 30.0, 40.0, 50.0], min_length=1, max_length=100)
-    T_max: list[float] = Field([85.0, 100.0, 115.0, 130.0], min_length=1, max_length=100)
+class CampaignCreate(Strict):
+    plate_mm: Annotated[list[Annotated[float, Field(ge=1.0, le=100.0)]], AfterValidator(_distinct)] = Field(
+        [20.0, 30.0, 40.0, 50.0], min_length=1, max_length=limits.MAX_CAMPAIGN_RUNS, description="mm, each once")
+    T_max: Annotated[list[TMax], AfterValidator(_distinct)] = Field(
+        [85.0, 100.0, 115.0, 130.0], min_length=1, max_length=limits.MAX_CAMPAIGN_RUNS, description="degC, each once")
     params: dict = Field(default_factory=dict, description="babbling parameters shared by every run")
+
+    @field_validator("T_max")
+    @classmethod
+    def _grid_size(cls, T_max: list[float], info: ValidationInfo) -> list[float]:
+        cells = len(info.data.get("plate_mm") or ()) * len(T_max)
+        if cells > limits.MAX_CAMPAIGN_RUNS:
+            raise ValueError(f"{cells} runs (plates x T_max): at most {limits.MAX_CAMPAIGN_RUNS}")
+        return T_max
 
 
 # --- GET /api/rig ---------------------------------------------------------------------------------

@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 from typing import Literal, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
+from smasense import limits
 from smasense.columns import Sample
 from smasense.rig.base import SimControls
 
@@ -37,18 +38,19 @@ class Plan(Protocol):
 class ManualParams(BaseModel):
     """A manual or contact-test run: the operator commands the output; only the plate can be set up."""
 
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
     plate_mm: float | None = Field(None, ge=1.0, le=100.0, description="plate distance, mm (simulated rig only)")
 
 
 class ThermalCalibrationParams(BaseModel):
     """Open-loop voltage steps under a conservative cap, each long enough to show the time constant."""
 
-    model_config = ConfigDict(extra="forbid")
-    steps_V: list[float] | None = Field(None, description="voltages, held in order; default spans the rig's range")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    steps_V: list[float] | None = Field(None, max_length=limits.MAX_STEPS,
+                                        description="voltages, held in order; default spans the rig's range")
     hold_s: float = Field(45.0, gt=1.0, le=3600.0, description="hold per step, s (3 time constants)")
     T_cap_C: float = Field(110.0, gt=30.0, le=150.0, description="output to the floor above this, degC")
-    seed: int = 0
+    seed: int = Field(0, ge=0, le=limits.MAX_SEED)
     plate_mm: float | None = Field(None, ge=1.0, le=100.0)
 
     def steps(self, V_max: float) -> list[float]:
@@ -65,7 +67,7 @@ class ThermalCalibrationParams(BaseModel):
 
 
 class InlineThermalModel(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     a1: float
     a2: float
     a3: float
@@ -76,20 +78,22 @@ class InlineThermalModel(BaseModel):
 class BabblingParams(BaseModel):
     """Motor babbling: seeded random bending-angle setpoints held under the temperature supervisor."""
 
-    model_config = ConfigDict(extra="forbid")
-    T_max: float = Field(100.0, gt=30.0, description="supervisor limit, degC")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    T_max: float = Field(100.0, gt=30.0, le=limits.T_MAX_RANGE_C[1], description="supervisor limit, degC")
     gamma: float = Field(0.8, description="supervisor discount, (0, 1]")
     lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation: the supervisor sees "
                           "T + lead_s dT/dt (0: the paper's law)")
-    thermal_model_id: int | None = Field(None, description="default: the most recently fitted thermal model")
+    thermal_model_id: int | None = Field(None, ge=1, le=limits.RUN_ID_MAX,
+                                         description="default: the most recently fitted thermal model")
     thermal_model: "InlineThermalModel | None" = Field(None, description="coefficients given directly instead of an id")
-    setpoints: list[float] | None = Field(None, description="deg; overrides setpoint_range")
+    setpoints: list[float] | None = Field(None, max_length=limits.MAX_SETPOINTS, description="deg; overrides setpoint_range")
     setpoint_range: tuple[float, float] = Field((10.0, 40.0), description="deg, [lo, hi]")
-    n_setpoints: int = Field(10, ge=1, le=10000)
+    n_setpoints: int = Field(10, ge=1, le=limits.MAX_SETPOINTS)
     hold_s: float = Field(60.0, gt=0.5, le=3600.0, description="hold per setpoint, s")
-    duration_s: float | None = Field(None, gt=0.0, le=7 * 24 * 3600.0, description="default n_setpoints * hold_s")
+    duration_s: float | None = Field(None, gt=0.0, le=limits.MAX_RUN_S, validate_default=True,
+                                     description="default n_setpoints * hold_s")
     rate_hz: float | None = Field(None, gt=0.0, le=5000.0, description="control rate; default the loop's")
-    seed: int = 0
+    seed: int = Field(0, ge=0, le=limits.MAX_SEED)
     kp: float = Field(0.04, ge=0.0, le=10.0, description="V/deg")
     ki: float = Field(0.004, ge=0.0, le=10.0, description="V/(deg s)")
     plate_mm: float | None = Field(None, ge=1.0, le=100.0, description="simulated rig only")
@@ -118,11 +122,18 @@ class BabblingParams(BaseModel):
             raise ValueError("setpoint_range must lie within [0, 80] deg")
         return r
 
-    @model_validator(mode="after")
-    def _duration(self) -> "BabblingParams":
-        if self.duration_s is None:
-            self.duration_s = len(self.setpoints or ()) * self.hold_s if self.setpoints else self.n_setpoints * self.hold_s
-        return self
+    @field_validator("duration_s")
+    @classmethod
+    def _duration(cls, d: float | None, info: ValidationInfo) -> float | None:
+        """Default: every setpoint held once; given or not, at most ``limits.MAX_RUN_S``."""
+        if d is None:
+            hold, given = info.data.get("hold_s"), info.data.get("setpoints")
+            if hold is None:
+                return None                    # hold_s itself was refused; its error says why
+            d = len(given) * hold if given else info.data.get("n_setpoints", 0) * hold
+            if d > limits.MAX_RUN_S:
+                raise ValueError(f"setpoints x hold_s = {d:g} s: a run lasts at most {limits.MAX_RUN_S:g} s")
+        return d
 
     def setpoint_list(self) -> list[float]:
         if self.setpoints:

@@ -12,12 +12,13 @@ import math
 
 import numpy as np
 
+from smasense import limits
 from smasense.columns import COLUMNS, UNITS
 from smasense.errors import DatasetError
 from smasense.storage import Storage
 
 MAX_BYTES = 512 * 1024 * 1024
-MAX_ROWS = 20_000_000
+MAX_ROWS = limits.MAX_UPLOAD_ROWS
 
 
 def _number(text: str, column: str, line: int) -> float | None:
@@ -55,7 +56,7 @@ def parse_csv(data: bytes) -> dict[str, list[float | None]]:
             raise DatasetError(f"line {line}: {len(row)} fields, the header has {len(header)} (truncated or garbled?)")
         for c in wanted:
             cols[c].append(_number(row[index[c]], c, line))
-        if line > MAX_ROWS:
+        if line - 1 > MAX_ROWS:                # line 1 is the header
             raise DatasetError(f"more than {MAX_ROWS} rows")
     return cols
 
@@ -65,6 +66,9 @@ def parse_parquet(data: bytes) -> dict[str, list[float | None]]:
     import pyarrow.parquet as pq
 
     try:
+        rows = pq.ParquetFile(io.BytesIO(data)).metadata.num_rows     # counted before the table is read
+        if rows > MAX_ROWS:
+            raise DatasetError(f"{rows} rows: at most {MAX_ROWS}")
         table = pq.read_table(io.BytesIO(data))
     except (pa.ArrowInvalid, OSError) as exc:
         raise DatasetError(f"not a readable Parquet file: {exc}") from None

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from smasense import limits
 from smasense.errors import ParamError
 from smasense.estimation.document import FAMILIES, feature_names, model_from_document
 from smasense.estimation.evaluator import Evaluator
@@ -28,8 +29,6 @@ from smasense.estimation.validation import NORMALISED_FLOOR_N, cross_validate
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
-
-MAX_SWEEP_LEVELS = 200         # T_max values one sweep may visit
 
 
 def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs: list[str], target: str | None = None,
@@ -88,8 +87,8 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     if not (step > 0 and T_max_to >= T_max_from):
         raise ParamError("step", "need step > 0 and T_max_to >= T_max_from")
     n_levels = math.floor((T_max_to - T_max_from) / step + 0.5) + 1     # counted before anything is allocated
-    if n_levels > MAX_SWEEP_LEVELS:
-        raise ParamError("step", f"{n_levels} levels: at most {MAX_SWEEP_LEVELS}")
+    if n_levels > limits.MAX_SWEEP_LEVELS:
+        raise ParamError("step", f"{n_levels} levels: at most {limits.MAX_SWEEP_LEVELS}")
     levels = T_max_from + step * np.arange(n_levels)
     check_request(["T", "R", "theta"], degree, folds, family)
     # each signal set with its own play-operator features (the play operators driven by T, or by R)
@@ -165,7 +164,8 @@ def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: 
 def surface_view(storage: Storage, model_id: int, *, n: int = 40) -> dict:
     """A model's predictions on an n x n grid of its first two features (the others at their training
     centre, ±2 scales around it), and which regime applies at each point."""
-    n = max(5, min(n, 120))
+    if not 5 <= n <= limits.MAX_SURFACE_POINTS:
+        raise ParamError("n", f"grid points per axis: 5 to {limits.MAX_SURFACE_POINTS}")
     doc = storage.get_model(model_id)["document"]
     model = model_from_document(doc)
     names = feature_names(doc)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smasense import limits
 from smasense.errors import ParamError
 from smasense.estimation.document import FAMILIES
 from smasense.estimation.hysteresis import branches
@@ -89,8 +90,7 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
     Play-operator features are computed on each run's whole series first (causally, as the live loop
     does), then rows are dropped: a dropped row still moved the play operators. ``with_branches``
     labels each row heating or cooling (for comparisons; fits do not need it)."""
-    if not run_ids:
-        raise ParamError("run_ids", "give at least one run id")
+    check_runs(storage, run_ids)
     cols = list(dict.fromkeys([*inputs, target, "T"] if T_max is not None else [*inputs, target]))
     blocks, runs, ts, brs, dropped = [], [], [], [], 0
     for rid in run_ids:
@@ -123,6 +123,20 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
                    list(inputs) + (play.names if play else []), np.concatenate(brs) if with_branches else None)
 
 
+def check_runs(storage: Storage, run_ids: list[int]) -> None:
+    """The runs a request names exist (RunNotFound: 404), are distinct and few enough, and hold together
+    at most ``limits.MAX_TRAINING_ROWS`` samples: checked from their records, before anything is loaded."""
+    if not run_ids:
+        raise ParamError("run_ids", "give at least one run id")
+    if len(set(run_ids)) != len(run_ids):
+        raise ParamError("run_ids", "each run may be given once")
+    if len(run_ids) > limits.MAX_RUN_IDS:
+        raise ParamError("run_ids", f"{len(run_ids)} runs: at most {limits.MAX_RUN_IDS}")
+    rows = sum(int(storage.get_run(rid)["n_samples"] or 0) for rid in run_ids)
+    if rows > limits.MAX_TRAINING_ROWS:
+        raise ParamError("run_ids", f"the runs hold {rows} samples together: at most {limits.MAX_TRAINING_ROWS}")
+
+
 def check_request(inputs: list[str], degree: int, folds: int, family: str = "poly") -> None:
     if family not in FAMILIES:
         raise ParamError("family", f"unknown family {family!r}; choose from {list(FAMILIES)}")
@@ -133,10 +147,10 @@ def check_request(inputs: list[str], degree: int, folds: int, family: str = "pol
         raise ParamError("inputs", "give one or more distinct inputs")
     if degree < 1:
         raise ParamError("degree", "degree must be >= 1")
-    if degree > 8:
-        raise ParamError("degree", "degree above 8 is not supported (ill-conditioned and overfitted)")
-    if folds < 2:
-        raise ParamError("folds", "folds must be >= 2")
+    if degree > limits.MAX_DEGREE:
+        raise ParamError("degree", f"degree above {limits.MAX_DEGREE} is not supported (ill-conditioned and overfitted)")
+    if not 2 <= folds <= limits.MAX_FOLDS:
+        raise ParamError("folds", f"folds must be 2 to {limits.MAX_FOLDS}")
 
 
 def play_names(names: list[str]) -> list[str]:

@@ -11,6 +11,7 @@ import logging
 import threading
 from dataclasses import dataclass, field
 
+from smasense import limits
 from smasense.errors import CampaignNotFound, ParamError, RunConflict
 from smasense.experiments.requests import prepare_babbling, start_experiment
 from smasense.lifecycle import CampaignStatus, RunStatus
@@ -58,6 +59,8 @@ class Campaigns:
             if self.session.active_run is not None:
                 raise RunConflict(f"run {self.session.active_run.id} is running")
             grid = [{"plate_mm": p, "T_max": t} for p in plates_mm for t in T_maxes]
+            if len(grid) > limits.MAX_CAMPAIGN_RUNS:
+                raise ParamError("T_max", f"{len(grid)} runs (plates x T_max): at most {limits.MAX_CAMPAIGN_RUNS}")
             # check every cell's parameters before anything moves
             for cell in grid:
                 self._check(params | {"T_max": cell["T_max"]})

@@ -19,6 +19,7 @@ from smasense.control.thermal import (
     model_input,
 )
 from smasense.errors import ModelNotFound, ParamError
+from smasense.estimation.training import check_runs
 from smasense.live.session import ActiveSupervisor, Session
 from smasense.storage import Storage
 
@@ -100,8 +101,7 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
     ``input="P"`` fits on the electrical power ``u^2/R`` (R = V/i measured on the same tick)."""
     if input not in INPUTS:
         raise ParamError("input", f"{input!r}: must be one of {sorted(INPUTS)}")
-    if not run_ids:
-        raise ParamError("run_ids", "give at least one run id")
+    check_runs(storage, run_ids)
     Ts, us, segs, dts, units = [], [], [], [], set()
     for rid in run_ids:
         run = storage.get_run(rid)            # RunNotFound -> 404

@@ -2,8 +2,9 @@
 
 from typing import Literal
 
-from fastapi import APIRouter, Request, Response, status
+from fastapi import APIRouter, Query, Request, Response, status
 
+from smasense import limits
 from smasense.api.deps import Id, SessionDep, StorageDep, Writer
 from smasense.api.schemas import (
     FamilyComparison,
@@ -84,7 +85,8 @@ def families(body: FamilyComparison, storage: StorageDep) -> dict:
 
 
 @router.get("/api/models/{model_id}/surface")
-def surface(model_id: Id, storage: StorageDep, n: int = 40) -> dict:
+def surface(model_id: Id, storage: StorageDep,
+            n: int = Query(40, ge=5, le=limits.MAX_SURFACE_POINTS, description="grid points per axis")) -> dict:
     """Predictions over a grid of the first two inputs (others at their training centre), with the
     regime that applies at each point: the page's fitted-surface view."""
     from smasense.estimation.analyses import surface_view

@@ -4,6 +4,7 @@ from fastapi import APIRouter, HTTPException, Request, status
 
 from smasense.api.deps import SessionDep, Writer
 from smasense.api.schemas import OutputCommand, RigState, SimFaults, SimPush, SimScenario
+from smasense.errors import ParamError
 from smasense.live.session import Session
 from smasense.rig.base import SimControls
 
@@ -54,10 +55,13 @@ def set_scenario(scenario: SimScenario, session: SessionDep) -> dict:
 @router.post("/sim/push", dependencies=Writer)
 def push(cmd: SimPush, session: SessionDep) -> dict:
     rig = _sim(session)
-    if cmd.mode == "pulse":
-        rig.push(cmd.force_N, cmd.duration_s)
-    else:
-        rig.press(cmd.depth_mm, cmd.duration_s, cmd.stiffness_N_per_mm)
+    try:
+        if cmd.mode == "pulse":
+            rig.push(cmd.force_N, cmd.duration_s)
+        else:
+            rig.press(cmd.depth_mm, cmd.duration_s, cmd.stiffness_N_per_mm)
+    except ValueError as exc:          # too many in progress (the simulator's, or the emulator's answer)
+        raise ParamError("mode", str(exc)) from None
     return cmd.model_dump()
 
 

@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Query, Response, status
 from fastapi.responses import StreamingResponse
 
+from smasense import limits
 from smasense.api.deps import Id, SessionDep, StorageDep, Writer
 from smasense.api.schemas import (
     AnnotationCreate,
@@ -63,9 +64,9 @@ def stop_run(run_id: Id, session: SessionDep) -> dict:
 
 @router.get("/{run_id}/samples")
 def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "json"] = "csv",
-            t0: float | None = Query(None, ge=-1e9, le=1e9, description="from this run time, s"),
-            t1: float | None = Query(None, ge=-1e9, le=1e9, description="to this run time, s"),
-            max_points: int | None = Query(None, ge=2, le=1_000_000,
+            t0: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="from this run time, s"),
+            t1: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="to this run time, s"),
+            max_points: int | None = Query(None, ge=2, le=limits.MAX_POINTS,
                                            description="min/max per time bucket down to this many rows: peaks survive")):
     run = storage.get_run(run_id)
     name = f"smasense-run-{run_id}"

@@ -4,6 +4,7 @@
 
 from fastapi import APIRouter, Query
 
+from smasense import limits
 from smasense.api.deps import SessionDep
 from smasense.decimate import minmax, to_rows, window
 from smasense.live.ring import FIELDS
@@ -13,9 +14,9 @@ router = APIRouter(prefix="/api/stream", tags=["stream"])
 
 @router.get("/history")
 def history(session: SessionDep,
-            t0: float | None = Query(None, ge=-1e9, le=1e12, description="session time, s"),
-            t1: float | None = Query(None, ge=-1e9, le=1e12, description="session time, s"),
-            max_points: int = Query(2000, ge=2, le=1_000_000, description="min/max per time bucket: peaks survive")) -> dict:
+            t0: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="session time, s"),
+            t1: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="session time, s"),
+            max_points: int = Query(2000, ge=2, le=limits.MAX_POINTS, description="min/max per time bucket: peaks survive")) -> dict:
     """Samples of the live session (``t`` in seconds since it started, ``run_id`` the recording run or
     null), from its in-memory ring of recent samples (``recent_s`` of the loop, set at start-up)."""
     ring = session.recent

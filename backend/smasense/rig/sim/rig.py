@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from smasense import limits
 from smasense.estimation.beam import tip_displacement_mm
 from smasense.rig.base import (
     Clock,
@@ -37,6 +38,10 @@ class Faults:
     tc_nan: bool = False               # the thermocouple reports NaN (a driver that parsed garbage)
     read_delay_s: float = 0.0          # each read takes this long in rig time (an overrunning tick)
     read_hang_s: float = 0.0           # each read blocks this long in wall time (a hung driver)
+
+
+class TooManyLoads(ValueError):
+    """A push or pad beyond ``limits.MAX_ACTIVE_LOADS`` in progress (HTTP 422 at the API)."""
 
 
 class SimulatedRig:
@@ -128,13 +133,21 @@ class SimulatedRig:
     def push(self, force_N: float, duration_s: float) -> None:
         """A raised-cosine force pulse of peak ``force_N`` on the tip, starting now."""
         with self._lock:
+            self._check_loads()
             self._pulses = np.vstack([self._pulses, [self.clock.now(), force_N, duration_s]])
 
     def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8) -> None:
         """A compliant pad pressed ``depth_mm`` into the tip, starting now."""
         with self._lock:
+            self._check_loads()
             y0 = tip_displacement_mm(self._state.theta, self.p.L_mm)
             self._pads = np.vstack([self._pads, [self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm]])
+
+    def _check_loads(self) -> None:
+        """Pushes and pads cost every physics step: at most ``limits.MAX_ACTIVE_LOADS`` at once."""
+        self._drop_finished_loads(self.clock.now())
+        if len(self._pulses) + len(self._pads) >= limits.MAX_ACTIVE_LOADS:
+            raise TooManyLoads(f"{limits.MAX_ACTIVE_LOADS} pushes and pads are in progress: wait for one to end")
 
     def set_faults(self, **changes) -> dict:
         with self._lock:

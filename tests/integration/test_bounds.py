@@ -1,0 +1,146 @@
+"""Every request field that sizes work has an upper bound (smasense/limits.py), checked before any work
+starts: each gets its limit (accepted: any answer but a 422 naming it) and its limit + 1 (a 422
+naming it). The app runs in this process on the simulated rig, with its own database."""
+
+from __future__ import annotations
+
+import pytest
+from fastapi.testclient import TestClient
+
+from smasense import limits
+from smasense.api.app import create_app
+from smasense.config import Settings
+from tests.waiting import wait_for
+
+MISSING = list(range(900_001, 900_001 + limits.MAX_RUN_IDS + 1))      # run ids no database here holds
+
+
+def ids(n: int) -> list[int]:
+    return MISSING[:n]
+
+
+# (name, method, path, request at the limit, request over it, the field the 422 must name)
+CASES = [
+    ("fit degree", "post", "/api/models", {"kind": "no_contact", "run_ids": [1], "degree": limits.MAX_DEGREE},
+     {"kind": "no_contact", "run_ids": [1], "degree": limits.MAX_DEGREE + 1}, "degree"),
+    ("fit folds", "post", "/api/models", {"kind": "no_contact", "run_ids": [1], "folds": limits.MAX_FOLDS},
+     {"kind": "no_contact", "run_ids": [1], "folds": limits.MAX_FOLDS + 1}, "folds"),
+    ("fit run_ids", "post", "/api/models", {"kind": "no_contact", "run_ids": ids(limits.MAX_RUN_IDS)},
+     {"kind": "no_contact", "run_ids": ids(limits.MAX_RUN_IDS + 1)}, "run_ids"),
+    ("fit run_ids twice", "post", "/api/models", {"kind": "no_contact", "run_ids": [1, 2]},
+     {"kind": "no_contact", "run_ids": [1, 1]}, "run_ids"),
+    ("fit T_max", "post", "/api/models", {"kind": "no_contact", "run_ids": [1], "T_max": limits.T_MAX_RANGE_C[1]},
+     {"kind": "no_contact", "run_ids": [1], "T_max": limits.T_MAX_RANGE_C[1] + 0.1}, "T_max"),
+    ("fit inputs", "post", "/api/models", {"kind": "no_contact", "run_ids": [1], "inputs": ["T", "R", "theta"]},
+     {"kind": "no_contact", "run_ids": [1], "inputs": ["T", "R", "theta", "T"]}, "inputs"),
+    ("sweep levels", "post", "/api/analysis/operating-limit",
+     {"run_ids": [1], "T_max_from": 0, "T_max_to": limits.MAX_SWEEP_LEVELS - 1, "step": 1},
+     {"run_ids": [1], "T_max_from": 0, "T_max_to": limits.MAX_SWEEP_LEVELS, "step": 1}, "step"),
+    ("sweep T_max_to", "post", "/api/analysis/operating-limit", {"run_ids": [1], "T_max_to": limits.T_MAX_RANGE_C[1]},
+     {"run_ids": [1], "T_max_to": limits.T_MAX_RANGE_C[1] + 0.1}, "T_max_to"),
+    ("sweep degree", "post", "/api/analysis/operating-limit", {"run_ids": [1], "degree": limits.MAX_SWEEP_DEGREE},
+     {"run_ids": [1], "degree": limits.MAX_SWEEP_DEGREE + 1}, "degree"),
+    ("sweep folds", "post", "/api/analysis/operating-limit", {"run_ids": [1], "folds": limits.MAX_FOLDS},
+     {"run_ids": [1], "folds": limits.MAX_FOLDS + 1}, "folds"),
+    ("sweep run_ids", "post", "/api/analysis/operating-limit", {"run_ids": ids(limits.MAX_RUN_IDS)},
+     {"run_ids": ids(limits.MAX_RUN_IDS + 1)}, "run_ids"),
+    ("families", "post", "/api/analysis/families",
+     {"kind": "no_contact", "run_ids": [1], "families": ["poly", "history", "gbm", "mlp"]},
+     {"kind": "no_contact", "run_ids": [1], "families": ["poly", "history", "gbm", "mlp", "poly"]}, "families"),
+    ("families degree", "post", "/api/analysis/families", {"kind": "no_contact", "run_ids": [1], "degree": limits.MAX_DEGREE},
+     {"kind": "no_contact", "run_ids": [1], "degree": limits.MAX_DEGREE + 1}, "degree"),
+    ("families max_samples", "post", "/api/analysis/families", {"kind": "no_contact", "run_ids": [1], "max_samples": 500_000},
+     {"kind": "no_contact", "run_ids": [1], "max_samples": 500_001}, "max_samples"),
+    ("thermal run_ids", "post", "/api/thermal-models", {"run_ids": ids(limits.MAX_RUN_IDS)},
+     {"run_ids": ids(limits.MAX_RUN_IDS + 1)}, "run_ids"),
+    ("threshold run_ids", "post", "/api/models/999/threshold", {"run_ids": ids(limits.MAX_RUN_IDS)},
+     {"run_ids": ids(limits.MAX_RUN_IDS + 1)}, "run_ids"),
+    ("threshold high force", "post", "/api/models/999/threshold", {"high_force_N": 100.0}, {"high_force_N": 100.1},
+     "high_force_N"),
+    ("campaign grid", "post", "/api/campaigns", {"plate_mm": list(range(1, 9)), "T_max": list(range(90, 98))},
+     {"plate_mm": list(range(1, 14)), "T_max": list(range(90, 95))}, "T_max"),
+    ("campaign plates twice", "post", "/api/campaigns", {"plate_mm": [20, 30]}, {"plate_mm": [20, 20]}, "plate_mm"),
+    ("babbling setpoints drawn", "post", "/api/runs", {"kind": "babbling", "params": {"n_setpoints": limits.MAX_SETPOINTS}},
+     {"kind": "babbling", "params": {"n_setpoints": limits.MAX_SETPOINTS + 1}}, "params.n_setpoints"),
+    ("babbling setpoints given", "post", "/api/runs",
+     {"kind": "babbling", "params": {"setpoints": [20.0] * limits.MAX_SETPOINTS, "hold_s": 1.0}},
+     {"kind": "babbling", "params": {"setpoints": [20.0] * (limits.MAX_SETPOINTS + 1), "hold_s": 1.0}}, "params.setpoints"),
+    ("babbling duration", "post", "/api/runs", {"kind": "babbling", "params": {"duration_s": limits.MAX_RUN_S}},
+     {"kind": "babbling", "params": {"duration_s": limits.MAX_RUN_S + 1}}, "params.duration_s"),
+    ("babbling default duration", "post", "/api/runs",
+     {"kind": "babbling", "params": {"n_setpoints": 168, "hold_s": 3600}},
+     {"kind": "babbling", "params": {"n_setpoints": 169, "hold_s": 3600}}, "params.duration_s"),
+    ("babbling seed", "post", "/api/runs", {"kind": "babbling", "params": {"seed": limits.MAX_SEED}},
+     {"kind": "babbling", "params": {"seed": limits.MAX_SEED + 1}}, "params.seed"),
+    ("samples max_points", "get", f"/api/runs/999/samples?format=json&max_points={limits.MAX_POINTS}", None,
+     f"/api/runs/999/samples?format=json&max_points={limits.MAX_POINTS + 1}", "max_points"),
+    ("samples window", "get", f"/api/runs/999/samples?format=json&t1={limits.MAX_ABS_T_S:.0f}", None,
+     f"/api/runs/999/samples?format=json&t1={limits.MAX_ABS_T_S + 1:.0f}", "t1"),
+    ("recent max_points", "get", f"/api/stream/history?max_points={limits.MAX_POINTS}", None,
+     f"/api/stream/history?max_points={limits.MAX_POINTS + 1}", "max_points"),
+    ("surface points", "get", f"/api/models/999/surface?n={limits.MAX_SURFACE_POINTS}", None,
+     f"/api/models/999/surface?n={limits.MAX_SURFACE_POINTS + 1}", "n"),
+]
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    db = tmp_path_factory.mktemp("bounds") / "b.db"
+    with TestClient(create_app(Settings(db_url=f"sqlite:///{db}", rate_hz=20.0))) as c:
+        yield c
+
+
+def send(client, method: str, path: str, body):
+    return client.get(path) if method == "get" else client.request(method.upper(), path, json=body)
+
+
+def named(r, field: str) -> bool:
+    return r.status_code == 422 and r.json().get("field") == field
+
+
+@pytest.mark.parametrize("name,method,path,at_limit,over,field", CASES, ids=[c[0] for c in CASES])
+def test_a_bounded_field_takes_its_limit_and_refuses_one_more(client, name, method, path, at_limit, over, field):
+    r = send(client, method, path, at_limit)
+    assert r.status_code < 500 and not named(r, field), (name, "at the limit", r.status_code, r.text[:400])
+    if r.status_code == 201 and path == "/api/runs":           # a run that started: stop it
+        client.post(f"/api/runs/{r.json()['id']}/stop")
+    over_path = over if method == "get" else path
+    r = send(client, method, over_path, None if method == "get" else over)
+    assert named(r, field), (name, "over the limit", r.status_code, r.text[:400])
+
+
+def test_thermal_steps_take_their_limit_and_refuse_one_more(client):
+    r = client.post("/api/runs", json={"kind": "thermal_calibration", "params": {"steps_V": [1.0] * limits.MAX_STEPS}})
+    assert r.status_code == 201, r.text
+    assert client.post(f"/api/runs/{r.json()['id']}/stop").json()["status"] == "stopped"
+    r = client.post("/api/runs", json={"kind": "thermal_calibration", "params": {"steps_V": [1.0] * (limits.MAX_STEPS + 1)}})
+    assert named(r, "params.steps_V"), r.text
+
+
+def test_pushes_in_progress_are_bounded(client):
+    for _ in range(limits.MAX_ACTIVE_LOADS):
+        assert client.post("/api/rig/sim/push", json={"force_N": 0.01, "duration_s": 30.0}).status_code == 200
+    r = client.post("/api/rig/sim/push", json={"mode": "pad", "depth_mm": 1.0, "duration_s": 30.0})
+    assert named(r, "mode") and "in progress" in r.json()["detail"], r.text
+
+
+def test_the_rows_a_fit_would_load_are_counted_before_loading(client, monkeypatch):
+    run = client.post("/api/runs", json={"kind": "manual"}).json()
+    wait_for(lambda: (client.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 10, "ten samples")
+    n = client.post(f"/api/runs/{run['id']}/stop").json()["n_samples"]
+    monkeypatch.setattr(limits, "MAX_TRAINING_ROWS", n)
+    r = client.post("/api/models", json={"kind": "no_contact", "run_ids": [run["id"]], "inputs": ["T", "R"]})
+    assert not named(r, "run_ids") or "samples together" not in r.json()["detail"], r.text
+    monkeypatch.setattr(limits, "MAX_TRAINING_ROWS", n - 1)
+    r = client.post("/api/models", json={"kind": "no_contact", "run_ids": [run["id"]], "inputs": ["T", "R"]})
+    assert named(r, "run_ids") and f"{n} samples together" in r.json()["detail"], r.text
+
+
+def test_an_upload_takes_its_row_limit_and_refuses_one_more(client, monkeypatch):
+    from smasense.datasets import imports
+
+    monkeypatch.setattr(imports, "MAX_ROWS", 10)
+    csv = lambda n: ("t,T,theta,R\n" + "".join(f"{k * 0.05},25,1,1.8\n" for k in range(n))).encode()   # noqa: E731
+    assert client.post("/api/datasets", files={"file": ("a.csv", csv(10), "text/csv")}).status_code == 201
+    r = client.post("/api/datasets", files={"file": ("a.csv", csv(11), "text/csv")})
+    assert r.status_code == 422 and "more than 10 rows" in r.json()["detail"], r.text
