@@ -20,6 +20,7 @@ MAX_FOLDS = 20                     # cross-validation folds (each is one more fi
 MAX_SWEEP_LEVELS = 200             # T_max values one sweep visits
 MAX_FAMILIES = 4                   # families one comparison fits (each at most once)
 MAX_SURFACE_POINTS = 120           # grid points per axis of a model's prediction surface
+MAX_FIT_WORK_S = 120.0             # a request's fits, estimated before any data is loaded (training.fit_cost_s)
 T_MAX_RANGE_C = (0.0, 400.0)       # any T_max a request names, degC
 
 # runs and campaigns
@@ -32,6 +33,7 @@ MAX_CAMPAIGN_RUNS = 64             # cells of a campaign grid (plates x T_max)
 # reading recorded data
 MAX_UPLOAD_ROWS = 2_000_000        # rows of one uploaded dataset (about 28 h at 20 Hz)
 MAX_POINTS = 1_000_000             # rows of a decimated window
+MAX_JSON_ROWS = 200_000            # rows of a whole run as JSON (CSV and Parquet stream any length)
 MAX_ABS_T_S = 1e9                  # any t0/t1 of a window, s
 
 # the simulator's scenario

@@ -144,3 +144,40 @@ def test_an_upload_takes_its_row_limit_and_refuses_one_more(client, monkeypatch)
     assert client.post("/api/datasets", files={"file": ("a.csv", csv(10), "text/csv")}).status_code == 201
     r = client.post("/api/datasets", files={"file": ("a.csv", csv(11), "text/csv")})
     assert r.status_code == 422 and "more than 10 rows" in r.json()["detail"], r.text
+
+
+def test_a_request_whose_fitting_would_take_too_long_is_refused_before_loading(client, monkeypatch):
+    from smasense.estimation import training
+
+    run = client.post("/api/runs", json={"kind": "manual"}).json()
+    wait_for(lambda: (client.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 10, "ten samples")
+    n = client.post(f"/api/runs/{run['id']}/stop").json()["n_samples"]
+    body = {"run_ids": [run["id"]], "family": "gbm", "folds": 4, "T_max_from": 60, "T_max_to": 70, "step": 5}
+    cost = training.fit_cost_s(n, 3 * 2 * 4, "gbm", 2, 3, 2)      # 3 levels x {T,theta},{R,theta} x 4 folds
+    monkeypatch.setattr(limits, "MAX_FIT_WORK_S", cost * 1.001)
+    r = client.post("/api/analysis/operating-limit", json=body)
+    assert "would take" not in r.text, r.text
+    monkeypatch.setattr(limits, "MAX_FIT_WORK_S", cost * 0.999)
+    r = client.post("/api/analysis/operating-limit", json=body)
+    assert named(r, "run_ids") and "would take about" in r.json()["detail"], r.text
+
+
+def test_a_whole_run_as_json_is_bounded_and_parquet_streams_in_row_groups(client, monkeypatch):
+    import io
+
+    import pyarrow.parquet as pq
+
+    from smasense.datasets import exports
+
+    run = client.post("/api/runs", json={"kind": "manual"}).json()
+    wait_for(lambda: (client.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 12, "twelve samples")
+    n = client.post(f"/api/runs/{run['id']}/stop").json()["n_samples"]
+    monkeypatch.setattr(limits, "MAX_JSON_ROWS", n)
+    assert len(client.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]) == n
+    monkeypatch.setattr(limits, "MAX_JSON_ROWS", n - 1)
+    r = client.get(f"/api/runs/{run['id']}/samples?format=json")
+    assert named(r, "max_points") and "csv or parquet" in r.json()["detail"], r.text
+    assert len(client.get(f"/api/runs/{run['id']}/samples?format=json&max_points=4").json()["rows"]) <= 4
+    monkeypatch.setattr(exports, "ROW_GROUP", 5)
+    f = pq.ParquetFile(io.BytesIO(client.get(f"/api/runs/{run['id']}/samples?format=parquet").content))
+    assert f.metadata.num_rows == n and f.num_row_groups == -(-n // 5)

@@ -27,16 +27,38 @@ def csv_lines(samples: Iterable[Sample], columns: tuple[str, ...] = COLUMNS) -> 
         yield "\n".join(chunk) + "\n"
 
 
-def parquet_bytes(samples: Iterable[Sample], columns: tuple[str, ...] = COLUMNS, metadata: dict | None = None) -> bytes:
+ROW_GROUP = 50_000          # rows held in memory at once while a Parquet file is written
+
+
+def write_parquet(samples: Iterable[Sample], out, columns: tuple[str, ...] = COLUMNS,
+                  metadata: dict | None = None) -> None:
+    """Parquet to the file object ``out``, one row group of ``ROW_GROUP`` rows at a time, so a run of
+    any length is written in bounded memory."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    rows = list(samples)
-    table = pa.table({c: pa.array([r.get(c) for r in rows], type=pa.float64()) for c in columns})
-    if metadata:
-        table = table.replace_schema_metadata({k: str(v) for k, v in metadata.items()})
+    schema = pa.schema([(c, pa.float64()) for c in columns],
+                       metadata={k: str(v) for k, v in (metadata or {}).items()} or None)
+    with pq.ParquetWriter(out, schema) as writer:
+        group: list[Sample] = []
+        for s in samples:
+            group.append(s)
+            if len(group) >= ROW_GROUP:
+                writer.write_table(_table(group, schema))
+                group = []
+        if group:
+            writer.write_table(_table(group, schema))
+
+
+def _table(rows: list[Sample], schema):
+    import pyarrow as pa
+
+    return pa.table({f.name: pa.array([r.get(f.name) for r in rows], type=pa.float64()) for f in schema}, schema=schema)
+
+
+def parquet_bytes(samples: Iterable[Sample], columns: tuple[str, ...] = COLUMNS, metadata: dict | None = None) -> bytes:
     buf = io.BytesIO()
-    pq.write_table(table, buf)
+    write_parquet(samples, buf, columns, metadata)
     return buf.getvalue()
 
 
@@ -47,7 +69,8 @@ def write_samples(samples: list[Sample], path, columns: tuple[str, ...] = COLUMN
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".parquet":
-        path.write_bytes(parquet_bytes(samples, columns))
+        with open(path, "wb") as f:
+            write_parquet(samples, f, columns)
     else:
         with open(path, "w", newline="") as f:
             for chunk in csv_lines(samples, columns):

@@ -18,6 +18,7 @@ from smasense.errors import ParamError
 from smasense.estimation.document import FAMILIES
 from smasense.estimation.hysteresis import branches
 from smasense.estimation.learned import fit_gbm, fit_mlp
+from smasense.estimation.play import PREFIX as PLAY_PREFIX
 from smasense.estimation.play import (
     PlaySpec,
     PlaySpecError,
@@ -123,9 +124,35 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
                    list(inputs) + (play.names if play else []), np.concatenate(brs) if with_branches else None)
 
 
-def check_runs(storage: Storage, run_ids: list[int]) -> None:
+# fitting time per row and fit on the development machine (2 cores; bench/README.md, "Requests that
+# size work"): the polynomial's least squares grows with its number of terms, the learned families are
+# per row; conservative, so the estimate errs towards refusing
+POLY_US_PER_ROW_TERM = 0.08
+LEARNED_US_PER_ROW = {"gbm": 40.0, "mlp": 100.0}
+
+
+def fit_cost_s(rows: int, fits: int, family: str, n_inputs: int, degree: int, n_play: int = 0) -> float:
+    """Estimated seconds of ``fits`` fits of ``family`` on ``rows`` rows, before anything is loaded."""
+    if family in LEARNED_US_PER_ROW:
+        per_row = LEARNED_US_PER_ROW[family]
+    else:
+        names = [f"x{i}" for i in range(n_inputs)] + [f"{PLAY_PREFIX}{i}" for i in range(n_play)]
+        per_row = POLY_US_PER_ROW_TERM * len(term_exponents(names, degree, names[n_inputs:]))
+    return rows * fits * per_row * 1e-6
+
+
+def check_work(cost_s: float, what: str) -> None:
+    """Refuse a request whose fitting would take more than ``limits.MAX_FIT_WORK_S`` (a 422 on run_ids)."""
+    if cost_s > limits.MAX_FIT_WORK_S:
+        raise ParamError("run_ids", f"{what} would take about {cost_s:.0f} s of fitting: at most "
+                         f"{limits.MAX_FIT_WORK_S:g} s; use fewer or shorter runs, fewer folds or levels, a lower degree "
+                         "or a memoryless family")
+
+
+def check_runs(storage: Storage, run_ids: list[int]) -> int:
     """The runs a request names exist (RunNotFound: 404), are distinct and few enough, and hold together
-    at most ``limits.MAX_TRAINING_ROWS`` samples: checked from their records, before anything is loaded."""
+    at most ``limits.MAX_TRAINING_ROWS`` samples: checked from their records, before anything is loaded.
+    Returns that number of samples."""
     if not run_ids:
         raise ParamError("run_ids", "give at least one run id")
     if len(set(run_ids)) != len(run_ids):
@@ -135,6 +162,7 @@ def check_runs(storage: Storage, run_ids: list[int]) -> None:
     rows = sum(int(storage.get_run(rid)["n_samples"] or 0) for rid in run_ids)
     if rows > limits.MAX_TRAINING_ROWS:
         raise ParamError("run_ids", f"the runs hold {rows} samples together: at most {limits.MAX_TRAINING_ROWS}")
+    return rows
 
 
 def check_request(inputs: list[str], degree: int, folds: int, family: str = "poly") -> None:

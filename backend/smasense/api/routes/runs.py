@@ -1,6 +1,7 @@
 """Run routes: start, list, inspect, stop, export samples."""
 
 import json
+import tempfile
 from datetime import datetime, timezone
 from typing import Annotated, Literal
 
@@ -17,7 +18,7 @@ from smasense.api.schemas import (
     RunStatus,
 )
 from smasense.columns import COLUMNS
-from smasense.datasets.exports import csv_lines, parquet_bytes
+from smasense.datasets.exports import csv_lines, parquet_bytes, write_parquet
 from smasense.decimate import minmax, to_rows, window
 from smasense.errors import ParamError
 from smasense.experiments.requests import start_experiment
@@ -76,10 +77,15 @@ def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "
     if format == "csv":
         return StreamingResponse(csv_lines(storage.iter_samples(run_id)), media_type="text/csv",
                                  headers={"Content-Disposition": f'attachment; filename="{name}.csv"'})
-    if format == "parquet":
-        body = parquet_bytes(storage.iter_samples(run_id), metadata=_parquet_metadata(storage, run))
-        return Response(body, media_type="application/vnd.apache.parquet",
-                        headers={"Content-Disposition": f'attachment; filename="{name}.parquet"'})
+    if format == "parquet":          # written in row groups to a spooled file, then streamed: bounded memory
+        out = tempfile.SpooledTemporaryFile(max_size=64 * 2**20)
+        write_parquet(storage.iter_samples(run_id), out, metadata=_parquet_metadata(storage, run))
+        out.seek(0)
+        return StreamingResponse(_chunks(out), media_type="application/vnd.apache.parquet",
+                                 headers={"Content-Disposition": f'attachment; filename="{name}.parquet"'})
+    if run["n_samples"] > limits.MAX_JSON_ROWS:
+        raise ParamError("max_points", f"the run has {run['n_samples']} samples: a JSON export holds at most "
+                         f"{limits.MAX_JSON_ROWS}; give max_points (or t0/t1), or ask for csv or parquet")
     return {"run_id": run_id, "columns": list(COLUMNS), "units": run["units"], "rows": storage.samples(run_id),
             "annotations": storage.list_annotations(run_id)}
 
@@ -101,6 +107,14 @@ def annotations(run_id: Id, storage: StorageDep, format: Literal["json", "csv"] 
 def annotate(run_id: Id, body: AnnotationCreate, storage: StorageDep) -> dict:
     """An operator's note at a time or over a range of the run."""
     return storage.add_annotations(run_id, [{"t": body.t, "t_end": body.t_end, "kind": "note", "text": body.text}])[0]
+
+
+def _chunks(f, size: int = 2**20):
+    try:
+        while chunk := f.read(size):
+            yield chunk
+    finally:
+        f.close()
 
 
 def _parquet_metadata(storage, run: dict) -> dict:
