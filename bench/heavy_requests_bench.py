@@ -64,6 +64,11 @@ def during(server: Server, name: str, request) -> dict:
 
 
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--only", help="run only the requests whose name contains this")
+    only = ap.parse_args().only
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         files = [simulate(tmp / f"plate{p}.csv", "--plate-mm", str(p), "--t-max", "130", "--duration", "1500",
@@ -87,17 +92,18 @@ def main() -> None:
                                        for fam in ("poly", "history", "gbm", "mlp")) <= limits.MAX_FIT_WORK_S)
                 fam = {"kind": "contact_force", "run_ids": ids, "inputs": ["T", "R", "theta"], "folds": fam_folds,
                        "max_samples": 500_000}
-            out = [
-                during(server, "idle (nothing requested)", lambda: (time.sleep(10), httpx.Response(200))[1]),
-                during(server, f"T_max sweep, {rows} rows, degree 6, 15 levels, {folds} folds",
+            requests = [
+                ("idle (nothing requested)", lambda: (time.sleep(10), httpx.Response(200))[1]),
+                (f"T_max sweep, {rows} rows, degree 6, 15 levels, {folds} folds",
                        lambda: httpx.post(server.url + "/api/analysis/operating-limit", json=sweep, timeout=900)),
-                during(server, f"families x4, {rows} rows, {fam_folds} folds",
+                (f"families x4, {rows} rows, {fam_folds} folds",
                        lambda: httpx.post(server.url + "/api/analysis/families", json=fam, timeout=900)),
-                during(server, "CSV export, 4 h run (288,001 rows)",
+                ("CSV export, 4 h run (288,001 rows)",
                        lambda: httpx.get(server.url + f"/api/runs/{long_id}/samples?format=csv", timeout=900)),
-                during(server, "Parquet export, 4 h run",
+                ("Parquet export, 4 h run",
                        lambda: httpx.get(server.url + f"/api/runs/{long_id}/samples?format=parquet", timeout=900)),
             ]
+            out = [during(server, name, call) for name, call in requests if not only or only in name]
         finally:
             server.close()
     keys = ["request", "status", "seconds", "bytes", "rows_seen", "tick_p99_ms", "tick_max_ms", "silence_max_ms",

@@ -77,7 +77,13 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
     # the findings: each of the paper's claims with the simulator's numbers and a verdict
     summary = json.loads((out / "summary.json").read_text())
     found = {f["claim"]: f for f in summary["findings"]}
-    assert len(found) == 8 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    assert len(found) == 10 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    # judged on the paper's own experiment first (its babbling, T_max 135, setpoints 10-40 deg), the slow cycle beside
+    first = summary["findings"][0]
+    assert first["scenario"] == "the paper's experiment" and first["claim"].startswith("on the paper's no-contact babbling")
+    assert all(g is not None and g > 0 for g in first["simulated"]["gap_at_equal_T_N"]), first
+    model = found["the no-contact model {T,R} with the cold/hot split is clearly better than {T} alone"]
+    assert set(model["simulated"]["mae_N"]) == {"T,R split", "T"} and all(model["simulated"]["mae_N"].values())
     # the paper's open question, answered on the real recordings beside the checkout (CI has them)
     memory = next(f for c, f in found.items() if c.startswith("Estimators that see the past"))
     assert memory["verdict"] == "reproduced", memory

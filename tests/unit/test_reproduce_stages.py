@@ -16,8 +16,19 @@ from smasense.paper.report import Table, Text
 from smasense.rig.sim import SimParams
 
 
+class Storage:
+    """Sample arrays of a short run for the stages' findings (no database)."""
+
+    def sample_arrays(self, run_id: int) -> dict:
+        import numpy as np
+
+        t = np.arange(0.0, 60.0, 0.05)
+        T = 40.0 + 20.0 * np.sin(t / 5.0)
+        return {"t": t, "T": T, "R": 1.8 - 0.001 * T, "F_sma": 0.01 * T}
+
+
 def context(registry=None, **kw) -> reproduce.Context:
-    return reproduce.Context(storage=None, registry=registry, quick=True, seed=0, workers=1, sim_params=SimParams(),
+    return reproduce.Context(storage=Storage(), registry=registry, quick=True, seed=0, workers=1, sim_params=SimParams(),
                              real_data=Path("/nonexistent"), minutes=5.0, **kw)
 
 
@@ -28,7 +39,7 @@ def test_the_pipeline_is_the_papers_order_of_stages():
 
 
 def test_no_operating_limit_means_no_thresholds_at_it_not_the_papers_90C():
-    ctx = context(sweep={"limit_T_max": None, "rule": "highest T_max up to which ..."})
+    ctx = context(sweep={"limit_T_max": None, "rule": "highest T_max up to which ..."}, knee_C=90.0)
     # registry=None: the stage must not fit anything (an attribute error here would be a fit)
     result = reproduce.thresholds_at_limit(ctx)
     assert result.tables == [] and result.summary == {"table2": None}
@@ -52,12 +63,31 @@ def no_simulation(monkeypatch):
 
 
 def test_a_fit_the_data_cannot_support_is_a_row_that_says_why(no_simulation):
-    result = reproduce.no_contact(context(Registry(ParamError("regimes", "too few cold samples"))))
+    result = reproduce.no_contact(context(Registry(ParamError("regimes", "too few cold samples")), knee_C=90.0))
     (table,) = result.parts
     assert isinstance(table, Table) and table.name == "no_contact" and len(table.rows) == 12
+    no_model = next(f for f in result.findings if f.claim.startswith("the no-contact model"))
+    assert not no_model.reproduced and no_model.simulated["mae_N"] == {"T,R split": None, "T": None}
     assert all(r[4] is None and r[6] == "not fitted: regimes: too few cold samples" for r in table.rows)
 
 
 def test_a_bug_in_a_stage_is_raised_not_written_into_its_table(no_simulation):
     with pytest.raises(ZeroDivisionError):
-        reproduce.no_contact(context(Registry(ZeroDivisionError("a bug"))))
+        reproduce.no_contact(context(Registry(ZeroDivisionError("a bug")), knee_C=90.0))
+
+
+def test_the_babbling_branch_gap_tells_a_single_valued_signal_from_a_looped_one():
+    import numpy as np
+
+    from smasense.paper import findings
+
+    t = np.arange(0.0, 600.0, 0.05)
+    T = 60.0 + 20.0 * np.sin(2 * np.pi * t / 60.0)                  # heating and cooling, below a 90 C knee
+    heating = np.gradient(T) > 0
+    F = 0.02 * (T - 40.0) + np.where(heating, -0.2, 0.2)            # at equal T, the branches are 0.4 N apart
+    R = 1.9 - 0.01 * F                                                # R follows F alone: single-valued
+    good = findings.babbling_deconfliction([{"t": t, "T": T, "R": R, "F_sma": F}], 90.0)
+    assert good.reproduced and good.simulated["gap_at_equal_T_N"][0] == pytest.approx(0.4, abs=0.05)
+    assert good.simulated["gap_at_equal_R_N"][0] < 0.05
+    bad = findings.babbling_deconfliction([{"t": t, "T": T, "R": 1.9 - 0.001 * T, "F_sma": F}], 90.0)
+    assert not bad.reproduced, "R that follows T carries T's loop"

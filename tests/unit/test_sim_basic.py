@@ -193,3 +193,37 @@ def test_building_the_rig_compiles_what_the_loop_will_call():
             "assert not missing, missing\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_an_edit_to_the_physics_is_never_run_from_a_stale_compiled_cache(tmp_path):
+    """Numba's cache checks only the compiled function's own file: after an edit to physics.py the
+    cached sensors.advance_sampled (which calls into physics) ran the old physics. The cache now
+    follows every kernel source (smasense/jit.py): the edited wire resistance shows in the reading."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import smasense
+
+    pkg = tmp_path / "src" / "smasense"
+    shutil.copytree(Path(smasense.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    env = {**os.environ, "PYTHONPATH": str(pkg.parent), "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    read_R = ("from smasense.rig.sim import SimulatedRig\nfrom smasense.rig.base import SimClock\n"
+              "r = SimulatedRig(seed=1, clock=SimClock(None)); r.apply(1.0); r.clock.sleep_until(2.0)\n"
+              "s = r.read(); print(s.V_V / s.i_A)\n")
+
+    def R() -> float:
+        out = subprocess.run([sys.executable, "-c", read_R], capture_output=True, text=True, timeout=300, env=env)
+        assert out.returncode == 0, out.stderr[-2000:]
+        return float(out.stdout.split()[-1])
+
+    before = R()
+    physics = pkg / "rig" / "sim" / "physics.py"
+    src = physics.read_text()
+    edited = src.replace("    return xi * r_M + (1.0 - xi) * r_A\n", "    return 2.0 * (xi * r_M + (1.0 - xi) * r_A)\n")
+    assert edited != src, "the line this test edits is in physics.py"
+    physics.write_text(edited)
+    after = R()
+    assert after > 1.5 * before, (before, after)

@@ -6,6 +6,7 @@ Tests inject their own ``settings`` or a ready ``rig``; nothing is built at impo
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -74,6 +75,9 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
         app.state.broadcaster, app.state.session = broadcaster, session
         app.state.campaigns = Campaigns(session)
         broadcaster.start()
+        # what start-up built lives as long as the server: out of the collector's reach, so a full
+        # collection while a request fits a model walks only the request's objects (bench/README.md)
+        gc.freeze()
         session.start()
         log.info("smasense %s: session %s, rig %s, db %s", __version__, session.id,
                  session.description.kind, settings.db_url)

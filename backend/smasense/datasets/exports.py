@@ -27,7 +27,7 @@ def csv_lines(samples: Iterable[Sample], columns: tuple[str, ...] = COLUMNS) -> 
         yield "\n".join(chunk) + "\n"
 
 
-ROW_GROUP = 50_000          # rows held in memory at once while a Parquet file is written
+ROW_GROUP = 10_000          # rows held in memory at once while a Parquet file is written
 
 
 def write_parquet(samples: Iterable[Sample], out, columns: tuple[str, ...] = COLUMNS,

@@ -128,7 +128,7 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
 # size work"): the polynomial's least squares grows with its number of terms, the learned families are
 # per row; conservative, so the estimate errs towards refusing
 POLY_US_PER_ROW_TERM = 0.08
-LEARNED_US_PER_ROW = {"gbm": 40.0, "mlp": 100.0}
+LEARNED_US_PER_ROW = {"gbm": 60.0, "mlp": 150.0}
 
 
 def fit_cost_s(rows: int, fits: int, family: str, n_inputs: int, degree: int, n_play: int = 0) -> float:

@@ -17,6 +17,9 @@ import numpy as np
 from smasense.estimation.beam import f_sma_from_theta_deg
 
 
+PAPER_EXPERIMENT = "the paper's experiment"
+
+
 @dataclass
 class Finding:
     claim: str
@@ -25,6 +28,7 @@ class Finding:
     rule: str
     reproduced: bool
     note: str = ""
+    scenario: str = PAPER_EXPERIMENT      # what it was judged on; the paper's own experiment is listed first
 
     def public(self) -> dict:
         return asdict(self) | {"verdict": "reproduced" if self.reproduced else "not reproduced"}
@@ -92,7 +96,64 @@ def deconfliction(c: Cycle, knee_C: float) -> Finding:
         paper="R-F is nearly single-valued while T-F shows a wide heating/cooling loop below about 90 degC",
         simulated={"loop_area_ratio_T_over_R": round(ratio, 2), "below_C": round(knee_C, 1)},
         rule="normalised loop area of T-F_sma at least 3x that of R-F_sma, thermocouple below the knee",
-        reproduced=bool(ratio >= 3.0))
+        reproduced=bool(ratio >= 3.0), scenario="a slow free heating/cooling cycle (20 min triangle)")
+
+
+def branch_gap_N(x: np.ndarray, F: np.ndarray, branch: np.ndarray, bins: int = 10, min_n: int = 20) -> float | None:
+    """The median over quantile bins of ``x`` of |median F heating - median F cooling|: how far apart
+    the two branches lie at equal ``x`` (None when no bin holds both branches)."""
+    ok = np.isfinite(x) & np.isfinite(F) & (branch != 0)
+    if ok.sum() < 2 * min_n:
+        return None
+    edges = np.unique(np.quantile(x[ok], np.linspace(0.0, 1.0, bins + 1)))
+    gaps = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        m = ok & (x >= lo) & (x <= hi)
+        h, c = F[m & (branch > 0)], F[m & (branch < 0)]
+        if len(h) >= min_n and len(c) >= min_n:
+            gaps.append(abs(float(np.median(h)) - float(np.median(c))))
+    return float(np.median(gaps)) if gaps else None
+
+
+def babbling_deconfliction(runs: list[dict[str, np.ndarray]], knee_C: float) -> Finding:
+    """The paper's own experiment: free motor babbling (no contact). Below the knee, the heating and
+    cooling branches of F_sma at equal R against at equal T (branches by a 1-s smoothed dT/dt)."""
+    from smasense.estimation.hysteresis import branches
+
+    per_run = []
+    for a in runs:
+        branch = branches(a["t"], a["T"], window_s=1.0)
+        below = a["T"] < knee_C
+        gap_T = branch_gap_N(a["T"][below], a["F_sma"][below], branch[below])
+        gap_R = branch_gap_N(a["R"][below], a["F_sma"][below], branch[below])
+        per_run.append((gap_T, gap_R))
+    usable = [(t, r) for t, r in per_run if t is not None and r is not None]
+    ok = bool(usable) and all(r <= 0.5 * t for t, r in usable)
+    return Finding(
+        claim="on the paper's no-contact babbling, resistance de-conflicts the hysteresis below the knee",
+        paper="R-F is nearly single-valued while T-F shows a wide heating/cooling loop below about 90 degC",
+        simulated={"gap_at_equal_T_N": [None if t is None else round(t, 4) for t, _ in per_run],
+                   "gap_at_equal_R_N": [None if r is None else round(r, 4) for _, r in per_run],
+                   "below_C": round(knee_C, 1), "runs": len(runs)},
+        rule="in every babbling run, the median heating/cooling gap of F_sma over ten quantile bins at equal R "
+             "is at most half the gap at equal T (thermocouple below the knee; branches by the sign of a 1-s "
+             "smoothed dT/dt)",
+        reproduced=ok,
+        note="" if ok else "judged on the paper's experiment (babbling, T_max 135 degC, setpoints 10-40 deg); the "
+             "slow free cycle below shows the de-confliction, this experiment does not: the open simulator issue "
+             "(a cooling line with no critical stress) is the lead")
+
+
+def no_contact_model(mae_N: dict[str, float]) -> Finding:
+    """``mae_N``: contiguous 3-fold CV error of m = 2 fits, '{T,R} split' and '{T}'."""
+    tr, t = mae_N.get("T,R split"), mae_N.get("T")
+    ok = tr is not None and t is not None and tr <= 0.8 * t
+    return Finding(
+        claim="the no-contact model {T,R} with the cold/hot split is clearly better than {T} alone",
+        paper="MAE 0.118 N (normalised 15.28 %) with {T,R} and the split, 'significantly improved' over T alone",
+        simulated={"mae_N": {k: None if v is None else round(v, 4) for k, v in mae_N.items()}},
+        rule="contiguous 3-fold CV, degree m = 2, the same rows: MAE{T,R, split} <= 0.8 MAE{T}",
+        reproduced=bool(ok))
 
 
 def saturation(c: Cycle, knee_C: float) -> Finding:
@@ -106,7 +167,7 @@ def saturation(c: Cycle, knee_C: float) -> Finding:
                    "R_change_knee_to_knee_plus_20_ohm": round(above, 4), "F_sma_rise_N": round(dF, 3)},
         rule="over the 20 degC above the knee R changes by < 10 % of its drop through the band, "
              "while F_sma rises by > 0.5 N",
-        reproduced=bool(above < 0.1 * band and dF > 0.5))
+        reproduced=bool(above < 0.1 * band and dF > 0.5), scenario="a slow free heating/cooling cycle (20 min triangle)")
 
 
 def campaign_contact(rows: list[dict], min_minutes: float = 2.0) -> list[Finding]:

@@ -72,10 +72,11 @@ class Report:
     def findings(self, found: list) -> None:
         """The findings go near the top, right after the banner."""
         lines = ["\n## Findings: the paper's claims on the simulated rig\n",
-                 "| claim | simulated | rule | verdict |", "|---|---|---|---|"]
+                 "| claim | judged on | simulated | rule | verdict |", "|---|---|---|---|---|"]
         for f in found:
             sim = "; ".join(f"{k}: {v}" for k, v in f.simulated.items() if k != "rows")
-            lines.append(f"| {f.claim} | {sim} | {f.rule} | **{'reproduced' if f.reproduced else 'not reproduced'}** |")
+            lines.append(f"| {f.claim} | {f.scenario} | {sim} | {f.rule} | "
+                         f"**{'reproduced' if f.reproduced else 'not reproduced'}** |")
         lines += [f"\n- *{f.claim}*: {f.note}" for f in found if f.note]
         lines.append("\n(`summary.json` holds the same, with the paper's statement of each claim.)\n")
         self.md[1:1] = lines

@@ -182,7 +182,11 @@ def no_contact(ctx: Context) -> StageResult:
                     continue
                 v = m["validation"]
                 rows.append([",".join(inputs), regimes, degree, cv, v["mae_N"], v["normalised_error"], m["id"]])
-    return StageResult([Table("no_contact", "No-contact force model g(T, R) -> F_sma (paper: m = 2 with the cold/hot "
+    # the paper's claims judged on its own experiment first: this babbling, before the slow cycle
+    found = [findings.babbling_deconfliction([ctx.storage.sample_arrays(rid) for rid in ctx.nc_ids], ctx.knee_C)]
+    at = {f"{r[0]}{' split' if r[1] == 'split' else ''}": r[4] for r in rows if r[2] == 2 and r[3] == "contiguous"}
+    found.append(findings.no_contact_model({"T,R split": at.get("T,R split"), "T": at.get("T")}))
+    return StageResult(findings=found, parts=[Table("no_contact", "No-contact force model g(T, R) -> F_sma (paper: m = 2 with the cold/hot "
                               f"split: MAE {PAPER['no_contact']['mae_N']} N, normalised {PAPER['no_contact']['normalised']:.2%})",
                               ["inputs", "regimes", "degree m", "3-fold CV", "MAE (N)", "normalised error",
                                "model id / note"], rows)])
@@ -354,6 +358,7 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
         storage.close()
     rep.text(f"\nTotal time: {time.perf_counter() - t_start:.0f} s{' (quick mode: 5-min campaign runs)' if quick else ''}. "
              f"Datasets and models: `reproduce.db` (open with `smasense serve --db sqlite:///{db}`).")
+    found.sort(key=lambda f: f.scenario != findings.PAPER_EXPERIMENT)     # the paper's own experiment first
     rep.findings(found)
     summary["findings"] = [f.public() for f in found]
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))

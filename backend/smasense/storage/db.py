@@ -30,6 +30,7 @@ from smasense.storage.tables import (
 log = logging.getLogger(__name__)
 
 ACTIVE_STATUSES = tuple(s.value for s in RUN_ACTIVE)
+FETCH_ROWS = 1000          # samples read per block: the interpreter is free for the control loop between blocks
 
 
 def thermal_to_dict(row: ThermalModelRow, *, preview: bool = False) -> dict:
@@ -351,7 +352,7 @@ class Storage:
             return conn.scalar(select(func.count()).select_from(SAMPLE_TABLE)
                                .where(SAMPLE_TABLE.c.run_id == run_id)) or 0
 
-    def iter_samples(self, run_id: int, chunk: int = 5000) -> Iterator[Sample]:
+    def iter_samples(self, run_id: int, chunk: int = FETCH_ROWS) -> Iterator[Sample]:
         cols = [SAMPLE_TABLE.c[c] for c in COLUMNS]
         last = -1
         while True:
@@ -380,9 +381,15 @@ class Storage:
             return cached
         final = self.get_run(run_id)["status"] not in ACTIVE_STATUSES
         cols = [SAMPLE_TABLE.c[c] for c in COLUMNS]
+        blocks = []
         with self.engine.connect() as conn:
-            rows = conn.execute(select(*cols).where(SAMPLE_TABLE.c.run_id == run_id).order_by(SAMPLE_TABLE.c.idx)).all()
-        a = np.array(rows, dtype=float).reshape(len(rows), len(COLUMNS))   # None -> nan
+            result = conn.execution_options(stream_results=True).execute(
+                select(*cols).where(SAMPLE_TABLE.c.run_id == run_id).order_by(SAMPLE_TABLE.c.idx))
+            # in blocks: converting all rows at once held the interpreter for 330 ms on a 4-hour run,
+            # and the control loop waited that long for its tick (bench/README.md)
+            for part in result.partitions(FETCH_ROWS):
+                blocks.append(np.array(part, dtype=float).reshape(len(part), len(COLUMNS)))   # None -> nan
+        a = np.concatenate(blocks) if blocks else np.zeros((0, len(COLUMNS)))
         a.setflags(write=False)               # shared by every caller of a cached run
         arrays = {c: a[:, j] for j, c in enumerate(COLUMNS)}
         if final:
