@@ -24,7 +24,10 @@ ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = """
 import json, sys, time
 from smasense.control.plans import BabblingParams
-from smasense.experiments.batch import calibrate_thermal, new_sim_rig, simulate_babbling
+try:
+    from smasense.experiments.batch import calibrate_thermal, new_sim_rig, simulate_babbling
+except ImportError:                     # revisions before the package was regrouped
+    from smasense.simulate import calibrate_thermal, new_sim_rig, simulate_babbling
 from smasense.rig.sim import SimParams
 minutes = float(sys.argv[1])
 sim_params = SimParams()

@@ -46,6 +46,10 @@ class SimParams(BaseModel):
     C_A_MPa_per_C: float = _p(10.3, "stress influence coefficient; Gilardi 2010, Brinson 1993 (typical 6-13); "
                               "SIMULATOR.md 9.3", gt=0)
     C_M_MPa_per_C: float = _p(10.3, "stress influence coefficient; as C_A", gt=0)
+    sigma_cr_MPa: float = _p(70.0, "critical stress of detwinning on cooling, against the wire stress the step computes "
+                             "(no Wahl factor): the detwinned share re-forms at M + max(sigma - sigma_cr, 0)/C_M "
+                             "(Brinson 1993, sigma_s^cr); Dynalloy's Flexinol springs: 'the cooling deformation force "
+                             "is based on ~10,000 psi (70 MPa)'; 56-70 MPa with the Wahl factor (SIMULATOR issue 19)", ge=0)
     detwinned_fraction: float | None = _p(None, "share of the martensite that is detwinned and carries the coil's "
                                           "strain; None: delta0/delta_L_coil (Brinson 1993's xi_S, SIMULATOR.md 9.2); "
                                           "1.0: the single-population coil of sections 1-8", gt=0, le=1)

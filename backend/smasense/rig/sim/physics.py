@@ -38,7 +38,7 @@ THETA_MAX_RAD = 1.1  # F_el and delta_L rise monotonically up to about 1.166 rad
 # --- constants of a parameter set (K[...]) --------------------------------------------------------
 (K_L, K_W, K_ZETA, K_DELTA0, K_DLC, K_XIS0, K_KA, K_KM, K_SIGMA_PER_N, K_CA, K_CM, K_AS, K_AF, K_MS,
  K_MF, K_HA, K_TAU_TH, K_LATENT, K_TC_BETA, K_TC_TAU, K_THETA_TAU, K_RLEAD, K_RM, K_RA, K_ALPHA_M,
- K_ALPHA_A, K_KAPPA_M, K_KAPPA_A, N_K) = range(29)
+ K_ALPHA_A, K_KAPPA_M, K_KAPPA_A, K_SIGMA_CR, N_K) = range(30)
 
 # --- the state vector (S[...]) ----------------------------------------------------------------------
 # a phase population occupies 7 slots: xi, xi_M_hat, xi_A_hat, ta_prev, tm_prev, direction, moved
@@ -92,6 +92,7 @@ def kernel_constants(p: SimParams) -> np.ndarray:
     K[K_KA], K[K_KM] = coil_stiffness_N_mm(0.0, p), coil_stiffness_N_mm(1.0, p)
     K[K_SIGMA_PER_N] = wire_stress_MPa(1.0, p)
     K[K_CA], K[K_CM] = p.C_A_MPa_per_C, p.C_M_MPa_per_C
+    K[K_SIGMA_CR] = p.sigma_cr_MPa
     K[K_AS], K[K_AF], K[K_MS], K[K_MF] = p.A_s_C, p.A_f_C, p.M_s_C, p.M_f_C
     K[K_HA], K[K_TAU_TH] = p.h_W_m2K * p.wire_surface_m2, p.thermal_tau_s
     K[K_LATENT] = p.H_J_kg / p.c_J_kgK
@@ -323,7 +324,9 @@ def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads) -> None:
     T_inf = T_amb + i * i * R_w / K[K_HA]
     T_w = T_inf + (S[S_TW] - T_inf) * math.exp(-dt / K[K_TAU_TH])
     sigma = S[S_FCOIL] * K[K_SIGMA_PER_N]          # previous step's stress (SIMULATOR.md 1)
-    xi_S = _advance_population(S, S_POP_S, T_w, sigma / K[K_CA], sigma / K[K_CM], K)
+    # the detwinned share re-forms on cooling only where the stress exceeds the critical stress of
+    # detwinning (Brinson 1993: sigma = sigma_s^cr + C_M (T - M_s)); it reverts on heating at A + sigma/C_A
+    xi_S = _advance_population(S, S_POP_S, T_w, sigma / K[K_CA], max(sigma - K[K_SIGMA_CR], 0.0) / K[K_CM], K)
     xi_T = _advance_population(S, S_POP_T, T_w, 0.0, 0.0, K)
     xis0 = K[K_XIS0]
     xi = xis0 * xi_S + (1.0 - xis0) * xi_T
