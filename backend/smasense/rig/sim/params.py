@@ -79,7 +79,8 @@ class SimParams(BaseModel):
     kappa_M_per_MPa: float = _p(1.6e-4, "martensite stress coefficient")
     kappa_A_per_MPa: float = _p(8.4e-5, "austenite stress coefficient")
 
-    # Power supply (Rigol DP832-like)
+    # Power supply: a Rigol DP832 without its high-resolution option (SIMULATOR.md 6: 10 mV voltage and 1 mA
+    # current readback). The DP832A, or the DP832 with the option, reads back to 1 mV / 1 mA: V_resolution_V = 0.001.
     V_max_V: float = _p(3.2, "output limit of the simulated supply channel", gt=0)
     psu_rate_hz: float = _p(10.0, "readback rate; 5-10 Hz", gt=0)
     i_noise_A: float = _p(0.7e-3, "current readback noise; 0.5-1 mA", ge=0)
@@ -87,7 +88,8 @@ class SimParams(BaseModel):
     i_gain_err: float = _p(0.0015, "current accuracy, proportional part (per-session)", ge=0)
     i_offset_err_A: float = _p(5e-3, "current accuracy, offset part (per-session)", ge=0)
     V_noise_V: float = _p(3e-3, "voltage readback noise", ge=0)
-    V_resolution_V: float = _p(10e-3, "voltage readback resolution", gt=0)
+    V_resolution_V: float = _p(10e-3, "voltage readback resolution; Rigol DP832 without its high-resolution option "
+                               "(SIMULATOR.md 6); 1 mV with it, or on a DP832A", gt=0)
     V_gain_err: float = _p(0.0005, "voltage accuracy, proportional part (per-session)", ge=0)
     V_offset_err_V: float = _p(10e-3, "voltage accuracy, offset part (per-session)", ge=0)
 
