@@ -25,7 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "bench"))
 sys.path.insert(0, str(REPO / "backend"))
 
-from loaded_loop_bench import watch  # noqa: E402
+from loaded_loop_bench import print_table, watch  # noqa: E402
 from reliability_bench import Server  # noqa: E402
 
 from smasense import limits  # noqa: E402
@@ -108,10 +108,7 @@ def main() -> None:
             server.close()
     keys = ["request", "status", "seconds", "bytes", "rows_seen", "tick_p99_ms", "tick_max_ms", "silence_max_ms",
             "overruns", "watchdog_trips"]
-    print("| " + " | ".join(keys) + " |")
-    print("|" + "---|" * len(keys))
-    for r in out:
-        print("| " + " | ".join(f"{r[k]:.1f}" if isinstance(r[k], float) else str(r[k]) for k in keys) + " |")
+    print_table(out, keys)
 
 
 if __name__ == "__main__":

@@ -116,6 +116,14 @@ def cold_start(hogs: int, settle_s: float = 5.0) -> dict:
                 p.join()
 
 
+def print_table(rows: list[dict], keys: list[str]) -> None:
+    """The rows as a Markdown table (floats to one decimal), as bench/README.md shows them."""
+    print("| " + " | ".join(keys) + " |")
+    print("|" + "---|" * len(keys))
+    for r in rows:
+        print("| " + " | ".join(f"{r[k]:.1f}" if isinstance(r[k], float) else str(r[k]) for k in keys) + " |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=60.0)
@@ -130,10 +138,7 @@ def main() -> None:
             scenario(f"{args.hogs} CPU-bound processes", args.seconds, args.rate_hz, args.hogs)]
     keys = ["scenario", "rows", "tick_p50_ms", "tick_p99_ms", "tick_p999_ms", "tick_max_ms", "stream_silence_max_ms",
             "overruns", "watchdog_trips", "faults", "achieved_rate_hz"]
-    print("| " + " | ".join(keys) + " |")
-    print("|" + "---|" * len(keys))
-    for r in rows:
-        print("| " + " | ".join(f"{r[k]:.1f}" if isinstance(r[k], float) else str(r[k]) for k in keys) + " |")
+    print_table(rows, keys)
 
 
 if __name__ == "__main__":

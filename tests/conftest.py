@@ -34,6 +34,26 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+class RecordingBroadcaster:
+    """Builds a Broadcaster that also keeps every event it is given (from the loop's and the watchdog's
+    threads), for tests that check what viewers were told. Made lazily: conftest imports nothing of
+    smasense at collection."""
+
+    def __new__(cls):
+        from smasense.live.broadcast import Broadcaster
+
+        class Recording(Broadcaster):
+            def __init__(self) -> None:
+                super().__init__()
+                self.seen: list[tuple[str, dict]] = []
+
+            def event(self, name: str, **fields) -> None:
+                self.seen.append((name, fields))
+                super().event(name, **fields)
+
+        return Recording()
+
+
 class ServerProcess:
     """``smasense serve`` in a subprocess, as a user would run it."""
 

@@ -18,22 +18,11 @@ from smasense.live.session import Session
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
 from smasense.storage import Storage
+from tests.conftest import RecordingBroadcaster
 from tests.waiting import wait_for
 
 NOMINAL_V = 1.5
 FLOOR_MAX_V = 0.2 * 2.0 * 1.03        # the current floor at the hottest resistance the wire reaches
-
-
-class RecordingBroadcaster(Broadcaster):
-    """Keeps every event as well as publishing it (events come from the loop and the watchdog threads)."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.seen: list[tuple[str, dict]] = []
-
-    def event(self, name: str, **fields) -> None:
-        self.seen.append((name, fields))
-        super().event(name, **fields)
 
 
 @pytest.fixture

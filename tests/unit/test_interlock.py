@@ -14,16 +14,8 @@ from smasense.live.session import Session
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
 from smasense.storage import Storage
+from tests.conftest import RecordingBroadcaster
 from tests.waiting import wait_for
-
-
-class Events(Broadcaster):
-    def __init__(self) -> None:
-        super().__init__()
-        self.seen: list[tuple[str, dict]] = []
-
-    def event(self, name: str, **fields) -> None:
-        self.seen.append((name, fields))
 
 
 def test_the_output_moves_only_by_the_table():
@@ -35,7 +27,7 @@ def test_the_output_moves_only_by_the_table():
 
 
 def test_a_fault_a_loss_and_a_return_walk_the_states_with_events():
-    events = Events()
+    events = RecordingBroadcaster()
     lock = Interlock(events)
     lock.report("thermocouple silent for over 1.0 s")
     assert (lock.state, lock.fault, lock.faults_seen) == (OutputState.FAULTED, "thermocouple silent for over 1.0 s", 1)
@@ -59,7 +51,7 @@ def test_a_fault_a_loss_and_a_return_walk_the_states_with_events():
 
 
 def test_the_emergency_stop_is_a_handshake():
-    lock = Interlock(Events())
+    lock = Interlock(RecordingBroadcaster())
     assert not lock.wait_stop(0.0)
     lock.request_stop()
     assert lock.stop_requested and not lock.wait_stop(0.0)

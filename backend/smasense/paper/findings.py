@@ -16,7 +16,6 @@ import numpy as np
 
 from smasense.estimation.beam import f_sma_from_theta_deg
 
-
 PAPER_EXPERIMENT = "the paper's experiment"
 
 
