@@ -18,7 +18,9 @@ def bench(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("emulated")
     emulator = Emulator(seed=11, speed=1.0).start()
     rig_file = emulator.write_rig_file(tmp / "rig.toml")
-    server = ServerProcess(tmp, args=["--rig", str(rig_file)]).start()
+    # the overrun limit is not under test here (tests/unit/test_fail_safe.py has it): on a machine busy
+    # with the rest of the suite the loop was once held 0.27 s and the run aborted before its fault
+    server = ServerProcess(tmp, args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": "1.0"}).start()
     yield emulator, server
     server.stop()
     emulator.close()

@@ -25,9 +25,10 @@ SPEED = 10.0
 def emulated(start_server, tmp_path):
     emulator = Emulator(seed=21, speed=SPEED).start()
     rig_file = emulator.write_rig_file(tmp_path / "rig.toml")
-    # the emulator's clock runs SPEED x wall time: the overrun limit (rig seconds) scales with it, so it
-    # stays the default 0.25 s of wall time and a loaded machine's scheduling does not abort the runs
-    server = start_server(args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": str(0.25 * SPEED)})
+    # the emulator's clock runs SPEED x wall time, so the overrun limit (rig seconds) scales with it; 1 s of
+    # wall time, as the overrun itself is not under test here and a machine busy with the rest of the
+    # suite held the loop 0.27 s once (tests/unit/test_fail_safe.py tests the overrun)
+    server = start_server(args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": str(1.0 * SPEED)})
     yield emulator, server
     server.stop()
     emulator.close()
