@@ -10,7 +10,7 @@ from fastapi.testclient import TestClient
 from smasense import limits
 from smasense.api.app import create_app
 from smasense.config import Settings
-from tests.waiting import wait_for
+from tests.waiting import wait_samples
 
 MISSING = list(range(900_001, 900_001 + limits.MAX_RUN_IDS + 1))      # run ids no database here holds
 
@@ -94,6 +94,13 @@ def send(client, method: str, path: str, body):
     return client.get(path) if method == "get" else client.request(method.upper(), path, json=body)
 
 
+def recorded_run(client, n: int) -> tuple[dict, int]:
+    """A manual run of at least ``n`` samples, stopped: the run, and how many samples it holds."""
+    run = client.post("/api/runs", json={"kind": "manual"}).json()
+    wait_samples(client, n)
+    return run, client.post(f"/api/runs/{run['id']}/stop").json()["n_samples"]
+
+
 def named(r, field: str) -> bool:
     return r.status_code == 422 and r.json().get("field") == field
 
@@ -125,9 +132,7 @@ def test_pushes_in_progress_are_bounded(client):
 
 
 def test_the_rows_a_fit_would_load_are_counted_before_loading(client, monkeypatch):
-    run = client.post("/api/runs", json={"kind": "manual"}).json()
-    wait_for(lambda: (client.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 10, "ten samples")
-    n = client.post(f"/api/runs/{run['id']}/stop").json()["n_samples"]
+    run, n = recorded_run(client, 10)
     monkeypatch.setattr(limits, "MAX_TRAINING_ROWS", n)
     r = client.post("/api/models", json={"kind": "no_contact", "run_ids": [run["id"]], "inputs": ["T", "R"]})
     assert not named(r, "run_ids") or "samples together" not in r.json()["detail"], r.text
@@ -149,9 +154,7 @@ def test_an_upload_takes_its_row_limit_and_refuses_one_more(client, monkeypatch)
 def test_a_request_whose_fitting_would_take_too_long_is_refused_before_loading(client, monkeypatch):
     from smasense.estimation import training
 
-    run = client.post("/api/runs", json={"kind": "manual"}).json()
-    wait_for(lambda: (client.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 10, "ten samples")
-    n = client.post(f"/api/runs/{run['id']}/stop").json()["n_samples"]
+    run, n = recorded_run(client, 10)
     body = {"run_ids": [run["id"]], "family": "gbm", "folds": 4, "T_max_from": 60, "T_max_to": 70, "step": 5}
     cost = training.fit_cost_s(n, 3 * 2 * 4, "gbm", 2, 3, 2)      # 3 levels x {T,theta},{R,theta} x 4 folds
     monkeypatch.setattr(limits, "MAX_FIT_WORK_S", cost * 1.001)
@@ -169,9 +172,7 @@ def test_a_whole_run_as_json_is_bounded_and_parquet_streams_in_row_groups(client
 
     from smasense.datasets import exports
 
-    run = client.post("/api/runs", json={"kind": "manual"}).json()
-    wait_for(lambda: (client.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 12, "twelve samples")
-    n = client.post(f"/api/runs/{run['id']}/stop").json()["n_samples"]
+    run, n = recorded_run(client, 12)
     monkeypatch.setattr(limits, "MAX_JSON_ROWS", n)
     assert len(client.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]) == n
     monkeypatch.setattr(limits, "MAX_JSON_ROWS", n - 1)

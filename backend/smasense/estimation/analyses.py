@@ -47,10 +47,10 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
     # one load for every family: the same rows; poly sees the inputs alone
     spec = requested_play("history", inputs, play_options) if any(f != "poly" for f in families) \
         else requested_play("poly", inputs, play_options)
-    rows = min(check_runs(storage, run_ids), max_samples)
+    n_rows = min(check_runs(storage, run_ids), max_samples)
     n_play = len(spec.radii) if spec else 0
-    check_work(sum(fit_cost_s(rows, folds, f, len(inputs), degree, 0 if f == "poly" else n_play) for f in families),
-               f"this comparison ({rows} samples, {folds} folds, {len(families)} families)")
+    check_work(sum(fit_cost_s(n_rows, folds, f, len(inputs), degree, 0 if f == "poly" else n_play) for f in families),
+               f"this comparison ({n_rows} samples, {folds} folds, {len(families)} families)")
     full = load_dataset(storage, run_ids, inputs, target, None, spec, with_branches=True).strided(max_samples)
     out, preview = [], None
     for family in families:
@@ -98,10 +98,10 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
         raise ParamError("step", f"{n_levels} levels: at most {limits.MAX_SWEEP_LEVELS}")
     levels = T_max_from + step * np.arange(n_levels)
     check_request(["T", "R", "theta"], degree, folds, family)
-    rows = check_runs(storage, run_ids)
+    n_rows = check_runs(storage, run_ids)
     n_play = 0 if family == "poly" else len(requested_play(family, ["T", "theta"], None).radii)
-    check_work(fit_cost_s(rows, n_levels * 2 * folds, family, 2, degree, n_play),
-               f"this sweep ({rows} samples, {n_levels} levels x 2 signal sets x {folds} folds)")
+    check_work(fit_cost_s(n_rows, n_levels * 2 * folds, family, 2, degree, n_play),
+               f"this sweep ({n_rows} samples, {n_levels} levels x 2 signal sets x {folds} folds)")
     # each signal set with its own play-operator features (the play operators driven by T, or by R)
     sets, loaded = {}, {}
     for name, inputs in (("T_theta", ["T", "theta"]), ("R_theta", ["R", "theta"])):

@@ -121,6 +121,7 @@ class Registry:
         runs = run_ids or doc["training"]["run_ids"]
         T_max = (doc["training"].get("filters") or {}).get("T_max")
         family = doc.get("family") or "poly"
+        check_runs(self.storage, runs)
         ds = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max, play_spec(doc))
         # out-of-fold predictions when calibrating on the training runs, so thresholds are honest
         if run_ids is None:

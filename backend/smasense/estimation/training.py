@@ -91,7 +91,8 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
     Play-operator features are computed on each run's whole series first (causally, as the live loop
     does), then rows are dropped: a dropped row still moved the play operators. ``with_branches``
     labels each row heating or cooling (for comparisons; fits do not need it)."""
-    check_runs(storage, run_ids)
+    if not run_ids:
+        raise ParamError("run_ids", "give at least one run id")
     cols = list(dict.fromkeys([*inputs, target, "T"] if T_max is not None else [*inputs, target]))
     blocks, runs, ts, brs, dropped = [], [], [], [], 0
     for rid in run_ids:

@@ -133,7 +133,3 @@ class Interlock:
 
     def wait_stop(self, timeout_s: float) -> bool:
         return self._estop_done.wait(timeout=max(0.0, timeout_s))
-
-    def describe(self) -> dict:
-        return {"output": self.state.value, "fault": self.fault, "faults": self.faults_seen,
-                "rig_lost": self.rig_lost, "output_off": self.output_off}

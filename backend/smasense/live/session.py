@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import logging
 import math
-import sys
 import threading
 import time
 import uuid
@@ -40,7 +39,6 @@ from smasense.storage.recorder import Recorder
 log = logging.getLogger(__name__)
 
 MANUAL_KINDS = ("manual", "contact_test")   # runs during which the operator commands the output
-SWITCH_INTERVAL_S = 0.0005    # how long another thread may hold the interpreter before the loop's turn
 
 
 @dataclass
@@ -110,10 +108,6 @@ class Session:
 
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
-        # the loop gives up the interpreter at every sleep and lock and must get it back within a tick:
-        # with Python's default 5 ms switch interval a request thread formatting a CSV export or fitting
-        # a model kept it waiting up to 260 ms a tick (bench/README.md, "Requests that size work")
-        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL_S))
         self._thread = threading.Thread(target=self._loop, name="smasense-loop", daemon=True)
         self._thread.start()
         self.watchdog.start()

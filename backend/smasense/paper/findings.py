@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from smasense.estimation.beam import f_sma_from_theta_deg
+from smasense.estimation.hysteresis import branches
 
 PAPER_EXPERIMENT = "the paper's experiment"
 
@@ -117,8 +118,6 @@ def branch_gap_N(x: np.ndarray, F: np.ndarray, branch: np.ndarray, bins: int = 1
 def babbling_deconfliction(runs: list[dict[str, np.ndarray]], knee_C: float) -> Finding:
     """The paper's own experiment: free motor babbling (no contact). Below the knee, the heating and
     cooling branches of F_sma at equal R against at equal T (branches by a 1-s smoothed dT/dt)."""
-    from smasense.estimation.hysteresis import branches
-
     per_run = []
     for a in runs:
         branch = branches(a["t"], a["T"], window_s=1.0)

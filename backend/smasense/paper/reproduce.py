@@ -112,7 +112,6 @@ class Context:
     real_data: Path
     minutes: float                                # length of each campaign run
     knee_C: float | None = None                   # the resistance knee of the free cycle
-    cycle: findings.Cycle | None = None
     thermal_model: ThermalModel | None = None
     nc_ids: list[int] = field(default_factory=list)        # the no-contact babbling runs
     train: list[int] = field(default_factory=list)         # the 16-run plate campaign
@@ -146,9 +145,9 @@ def free_cycle(ctx: Context) -> StageResult:
     """A slow free heating/cooling cycle: the knee, the loops; de-confliction and saturation."""
     samples, _ = run_plan(new_sim_rig(ctx.seed + 700, params=ctx.sim_params), TrianglePlan(duration_s=1200.0), rate_hz=20.0)
     rid = _store(ctx.storage, samples, {"purpose": "slow free cycle 0.5-2.55-0.5 V"}, "manual")
-    ctx.cycle = findings.Cycle.from_columns(ctx.storage.sample_arrays(rid))
-    ctx.knee_C = findings.resistance_knee_C(ctx.cycle)
-    return StageResult(findings=[findings.deconfliction(ctx.cycle, ctx.knee_C), findings.saturation(ctx.cycle, ctx.knee_C)],
+    cycle = findings.Cycle.from_columns(ctx.storage.sample_arrays(rid))
+    ctx.knee_C = findings.resistance_knee_C(cycle)
+    return StageResult(findings=[findings.deconfliction(cycle, ctx.knee_C), findings.saturation(cycle, ctx.knee_C)],
                        summary={"knee_C": ctx.knee_C})
 
 

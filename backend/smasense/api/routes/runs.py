@@ -39,7 +39,8 @@ def list_runs(storage: StorageDep, limit: int = Query(200, ge=1, le=5000), offse
               since: Annotated[datetime | None, Query(description="created at or after (ISO 8601; no zone: UTC)")] = None,
               until: Annotated[datetime | None, Query(description="created before (ISO 8601; no zone: UTC)")] = None,
               ) -> list[dict]:
-    return storage.list_runs(limit=limit, offset=offset, rig_id=rig_id, kind=kind.value if kind else None, status=status.value if status else None,
+    return storage.list_runs(limit=limit, offset=offset, rig_id=rig_id, kind=kind.value if kind else None,
+                             status=status.value if status else None,
                              since=_naive_utc(since), until=_naive_utc(until))
 
 

@@ -77,9 +77,7 @@ def wire_stress_MPa(force_N: float, p: SimParams) -> float:
 @lru_cache(maxsize=64)
 def kernel_of(p: SimParams) -> np.ndarray:
     """The constants of ``p`` for the compiled step, computed once per parameter set (read-only)."""
-    K = kernel_constants(p)
-    K.flags.writeable = False
-    return K
+    return kernel_constants(p)
 
 
 def kernel_constants(p: SimParams) -> np.ndarray:
