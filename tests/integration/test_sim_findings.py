@@ -78,3 +78,39 @@ def test_16_signal_ordering_follows_the_papers_text(two_population):
 def test_17_recall_gap_below_the_limit(two_population):
     storage, ids, _ = two_population
     assert findings.recall_gap(table2_at(storage, ids, T_max=90.0, thresholds=(0.04, 0.08)), 90.0).reproduced
+
+
+# 18 (issue 19): the paper's own experiment, free babbling ------------------------------------------
+def babbling_set(seeds, **params):
+    """The paper's no-contact babbling (T_max 135 degC, ten setpoints in 10-40 deg, 60-s holds), one
+    run per seed, as sample columns with the beam model's F_sma."""
+    import numpy as np
+
+    from smasense.control.plans import BabblingParams
+    from smasense.estimation.beam import f_sma_from_theta_deg
+    from smasense.experiments.batch import simulate_babbling
+
+    sim_params = SimParams(**params)
+    fit, _ = calibrate_thermal(new_sim_rig(901, params=sim_params))
+    out = []
+    for seed in seeds:
+        samples, _ = simulate_babbling(BabblingParams(T_max=135.0, n_setpoints=10, hold_s=60.0, seed=seed), seed=seed,
+                                       thermal_model=fit.model, sim_params=sim_params)
+        a = sample_columns(samples)
+        out.append(a | {"F_sma": f_sma_from_theta_deg(np.nan_to_num(a["theta"]))})
+    return out
+
+
+def test_18_resistance_deconflicts_the_hysteresis_on_the_papers_babbling():
+    import numpy as np
+
+    runs = babbling_set(range(6))
+    gaps = findings.babbling_deconfliction(runs, 90.0).simulated
+    # over seeds, not seed by seed: docs/simulator.md reports the seeds where R's gap is 0.57-0.64 of T's
+    assert np.median(gaps["gap_at_equal_R_N"]) <= 0.5 * np.median(gaps["gap_at_equal_T_N"]), gaps
+    # the paper's cold set (T < 100 degC, R > 1.7 ohm) holds samples only because of the critical
+    # stress of detwinning: without it the detwinned share (the force) re-forms on cooling well above
+    # the twinned share's M_s, the babbling wire never cools into it, and R stays parked low
+    cold = [np.mean((a["T"] < 100.0) & (a["R"] > 1.7)) for a in runs]
+    no_cr = [np.mean((a["T"] < 100.0) & (a["R"] > 1.7)) for a in babbling_set(range(6), sigma_cr_MPa=0.0)]
+    assert np.median(cold) > 0.08 and np.median(no_cr) < 0.06, (cold, no_cr)

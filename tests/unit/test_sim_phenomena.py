@@ -74,10 +74,17 @@ def test_02_cold_and_hot_resistance(triangle):
     hot = triangle["R_wire"][(triangle["T_w"] > 130)]
     assert 1.75 < cold.mean() < 1.9
     assert 1.6 < hot.mean() < 1.7
+    # SIMULATOR.md's "total drop 8-15 %" is cold R against hot R
+    assert 0.08 <= (cold.mean() - hot.mean()) / cold.mean() <= 0.15
+    # Through the transformation (the martensite's peak just below A_s to the austenite's low) the
+    # drop is larger: martensite's resistivity rises 1.2e-3/K up to A_s. Song et al.'s coefficients,
+    # stress-free, give 1 - rho_A(98 C)/rho_M(88 C) = 16.3 %. Until issue 19 the tensile stress
+    # coefficient, applied to the coil's shear, added 1-2 % to the hot wire and held this under 15 %;
+    # with kappa on the axial stress (physics.axial_stress_MPa) it is 15.9 %.
     heating = triangle["t"] < 600
     peak = triangle["R_wire"][heating].max()
     low = triangle["R_wire"][heating & (triangle["T_w"] > 90)].min()
-    assert 0.08 <= (peak - low) / peak <= 0.15
+    assert 0.08 <= (peak - low) / peak <= 0.17
 
 
 # 3 -----------------------------------------------------------------------------------------------
@@ -159,7 +166,15 @@ def test_06_blocked_limb_transforms_later_with_higher_R_and_F():
     assert first_T(blocked, 0.01) > first_T(free, 0.01) + 3.0
     kf, kb = np.argmin(np.abs(free["T_w"] - 158.0)), np.argmin(np.abs(blocked["T_w"] - 158.0))
     assert blocked["F_coil"][kb] > free["F_coil"][kf] + 0.1
-    assert blocked["R_wire"][kb] > free["R_wire"][kf]
+    # R is higher where the blocked coil still holds more martensite, inside the transformation. At
+    # 158 degC both coils are austenite and their R differ only by the stress coefficient acting on
+    # the wire's small axial stress (physics.axial_stress_MPa): tens of micro-ohms. Until issue 19
+    # this test compared R there, where the tensile kappa applied to the coil's shear made it differ.
+    assert abs(blocked["R_wire"][kb] - free["R_wire"][kf]) < 1e-4
+    kf = np.flatnonzero(free["xi"] < 0.02)[0]
+    kb = np.argmin(np.abs(blocked["T_w"] - free["T_w"][kf]))
+    assert blocked["xi"][kb] > free["xi"][kf] + 0.003
+    assert blocked["R_wire"][kb] > free["R_wire"][kf] + 1e-3
     # where the free coil has just finished, the blocked one still holds martensite
     T_done = first_T(free, 0.001)
     kf, kb = np.argmin(np.abs(free["T_w"] - T_done)), np.argmin(np.abs(blocked["T_w"] - T_done))

@@ -39,10 +39,15 @@ class SimParams(BaseModel):
     R_lead_ohm: float = _p(0.0, "lead and contact resistance; calibration knob", ge=0)
 
     # Phase transformation (90 C Flexinol)
-    A_s_C: float = _p(88.0, "austenite start; typical Dynalloy HT")
-    A_f_C: float = _p(98.0, "austenite finish; typical Dynalloy HT")
-    M_s_C: float = _p(72.0, "martensite start; typical Dynalloy HT")
-    M_f_C: float = _p(62.0, "martensite finish; typical Dynalloy HT")
+    # Read as stress-free: a NiTi alloy's transformation temperatures are specified without load (DSC,
+    # ASTM F2004; bend and free recovery, ASTM F2082), and Dynalloy's TCF1140 names the HT alloy by its
+    # 90 degC austenite start while drawing its strain curves, separately, "at 172 MPa". The step adds the
+    # stress shift sigma/C itself. The other reading (these read off the 172 MPa curves, the stress-free
+    # values about 17 degC lower) was tried and is reported in docs/simulator.md (issue 19 item 3).
+    A_s_C: float = _p(88.0, "austenite start, stress-free; Dynalloy HT (TCF1140: the 90 degC alloy)")
+    A_f_C: float = _p(98.0, "austenite finish, stress-free; typical Dynalloy HT")
+    M_s_C: float = _p(72.0, "martensite start, stress-free; typical Dynalloy HT")
+    M_f_C: float = _p(62.0, "martensite finish, stress-free; typical Dynalloy HT")
     C_A_MPa_per_C: float = _p(10.3, "stress influence coefficient; Gilardi 2010, Brinson 1993 (typical 6-13); "
                               "SIMULATOR.md 9.3", gt=0)
     C_M_MPa_per_C: float = _p(10.3, "stress influence coefficient; as C_A", gt=0)
@@ -67,17 +72,21 @@ class SimParams(BaseModel):
     T_amb_C: float = _p(25.0, "ambient temperature")
     tc_beta: float = _p(0.90, "thermocouple coupling to the wire at the base: conduction decays over sqrt(k d/4h), "
                         "5-7 mm, so a junction a turn from the clamp reads 0.75-0.9 of the rise (SIMULATOR.md 9.4); "
-                        "calibrated to the stated target: the R knee (95 % of the heating drop) at 88.6 C on the "
-                        "thermocouple, near the paper's 90 C", gt=0, le=1)
+                        "calibrated to the stated target: the R knee (95 % of the heating drop) near the paper's 90 C "
+                        "on the thermocouple (90.9 C on the 20-min triangle since kappa acts on the axial stress)", gt=0, le=1)
     tc_tau_s: float = _p(2.6, "thermocouple lag, 0.5 mm junction in air", gt=0)
 
-    # Resistance (Song, Kubica & Gorbet, CANSMART 2011)
+    # Resistance (Song, Kubica & Gorbet, CANSMART 2011). TCF1140's approximate values (martensite 80,
+    # austenite 100 uohm cm) would make R rise on heating, against the drop the paper measures.
     rho_M_uohm_cm: float = _p(93.7, "martensite resistivity at 25 C", gt=0)
     rho_A_uohm_cm: float = _p(83.4, "austenite resistivity at 25 C", gt=0)
     alpha_M_per_K: float = _p(1.2e-3, "martensite temperature coefficient")
     alpha_A_per_K: float = _p(1.7e-4, "austenite temperature coefficient")
-    kappa_M_per_MPa: float = _p(1.6e-4, "martensite stress coefficient")
-    kappa_A_per_MPa: float = _p(8.4e-5, "austenite stress coefficient")
+    kappa_M_per_MPa: float = _p(1.6e-4, "martensite stress coefficient, measured on wires in tension; the step applies "
+                                "it to the coil wire's axial normal stress F sin(alpha)/A (physics.axial_stress_MPa), "
+                                "not to its shear: torsion changes neither the wire's length nor, for an isotropic "
+                                "conductor, its axial resistivity to first order (issue 19 item 2)")
+    kappa_A_per_MPa: float = _p(8.4e-5, "austenite stress coefficient; as kappa_M, on the axial stress")
 
     # Power supply: a Rigol DP832 without its high-resolution option (SIMULATOR.md 6: 10 mV voltage and 1 mA
     # current readback). The DP832A, or the DP832 with the option, reads back to 1 mV / 1 mA: V_resolution_V = 0.001.

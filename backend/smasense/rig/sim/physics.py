@@ -38,7 +38,7 @@ THETA_MAX_RAD = 1.1  # F_el and delta_L rise monotonically up to about 1.166 rad
 # --- constants of a parameter set (K[...]) --------------------------------------------------------
 (K_L, K_W, K_ZETA, K_DELTA0, K_DLC, K_XIS0, K_KA, K_KM, K_SIGMA_PER_N, K_CA, K_CM, K_AS, K_AF, K_MS,
  K_MF, K_HA, K_TAU_TH, K_LATENT, K_TC_BETA, K_TC_TAU, K_THETA_TAU, K_RLEAD, K_RM, K_RA, K_ALPHA_M,
- K_ALPHA_A, K_KAPPA_M, K_KAPPA_A, K_SIGMA_CR, N_K) = range(30)
+ K_ALPHA_A, K_KAPPA_M, K_KAPPA_A, K_SIGMA_CR, K_AXIAL_PER_N, N_K) = range(31)
 
 # --- the state vector (S[...]) ----------------------------------------------------------------------
 # a phase population occupies 7 slots: xi, xi_M_hat, xi_A_hat, ta_prev, tm_prev, direction, moved
@@ -74,6 +74,21 @@ def wire_stress_MPa(force_N: float, p: SimParams) -> float:
     return SQRT3 * 8.0 * force_N * p.D_mm / (math.pi * p.d_mm**3)
 
 
+def axial_stress_MPa(force_N: float, p: SimParams) -> float:
+    """The normal stress along the wire of a helical coil pulled by ``force_N``: ``F sin(alpha) / A``.
+
+    A coil's wire carries the load as torsion (``tau``, :func:`wire_stress_MPa`), plus a direct axial
+    force ``F sin(alpha)`` and a bending moment that is antisymmetric over the section. The helix angle
+    is taken at the installed extension of a close-wound coil: pitch ``d + delta0/n`` over ``pi D``
+    (about 5 degrees here, so 0.46 MPa per newton against 101 MPa/N of equivalent stress). This is the
+    stress the tensile coefficients of resistivity (``kappa``) apply to: for an isotropic conductor a
+    shear stress does not change the axial resistivity to first order, and torsion changes neither
+    the wire's length nor its section (SIMULATOR.md 5; issue 19 item 2).
+    """
+    alpha = math.atan((p.d_mm + p.delta0_mm / p.n_turns) / (math.pi * p.D_mm))
+    return force_N * math.sin(alpha) / (math.pi * p.d_mm**2 / 4.0)
+
+
 @lru_cache(maxsize=64)
 def kernel_of(p: SimParams) -> np.ndarray:
     """The constants of ``p`` for the compiled step, computed once per parameter set (read-only)."""
@@ -91,6 +106,7 @@ def kernel_constants(p: SimParams) -> np.ndarray:
     K[K_SIGMA_PER_N] = wire_stress_MPa(1.0, p)
     K[K_CA], K[K_CM] = p.C_A_MPa_per_C, p.C_M_MPa_per_C
     K[K_SIGMA_CR] = p.sigma_cr_MPa
+    K[K_AXIAL_PER_N] = axial_stress_MPa(1.0, p)
     K[K_AS], K[K_AF], K[K_MS], K[K_MF] = p.A_s_C, p.A_f_C, p.M_s_C, p.M_f_C
     K[K_HA], K[K_TAU_TH] = p.h_W_m2K * p.wire_surface_m2, p.thermal_tau_s
     K[K_LATENT] = p.H_J_kg / p.c_J_kgK
@@ -296,7 +312,8 @@ def contact_angle_rad(plate_mm: float, p: SimParams) -> float:
 
 @njit
 def wire_resistance_jit(T_C: float, xi: float, sigma_MPa: float, K) -> float:
-    """``R_wire = (L/A)[xi rho_M + (1 - xi) rho_A]`` with temperature and stress coefficients (no leads)."""
+    """``R_wire = (L/A)[xi rho_M + (1 - xi) rho_A]`` with temperature and stress coefficients (no leads);
+    ``sigma_MPa`` is the axial normal stress (:func:`axial_stress_MPa`), not the coil's shear."""
     dT = T_C - 25.0
     r_M = K[K_RM] * (1.0 + K[K_ALPHA_M] * dT + K[K_KAPPA_M] * sigma_MPa)
     r_A = K[K_RA] * (1.0 + K[K_ALPHA_A] * dT + K[K_KAPPA_A] * sigma_MPa)
@@ -346,7 +363,7 @@ def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads) -> None:
         net = net_force_N(theta_c, xi, xi_S, pulse, pads, t_s, K)
         F_plate = max(0.0, net * K[K_W] / tip_jacobian_scalar(theta_c, K[K_L]))
     F_coil = coil_force_jit(theta, xi, xi_S, K)
-    R_w = wire_resistance_jit(T_w, xi, F_coil * K[K_SIGMA_PER_N], K)
+    R_w = wire_resistance_jit(T_w, xi, F_coil * K[K_AXIAL_PER_N], K)   # kappa acts on the axial stress
     target = T_amb + K[K_TC_BETA] * (T_w - T_amb)
     S[S_TTC] = target + (S[S_TTC] - target) * math.exp(-dt / K[K_TC_TAU])
     S[S_TW], S[S_THETA], S[S_THETA_EQ], S[S_FCOIL], S[S_FPLATE], S[S_RWIRE], S[S_XI] = (
@@ -439,7 +456,7 @@ def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
     f = coil_force_jit(theta, ph.xi, ph.xi, K)
     S[S_THETA] = S[S_THETA_EQ] = theta
     S[S_FCOIL] = f
-    S[S_RWIRE] = wire_resistance_jit(T_amb_C, ph.xi, f * K[K_SIGMA_PER_N], K)
+    S[S_RWIRE] = wire_resistance_jit(T_amb_C, ph.xi, f * K[K_AXIAL_PER_N], K)
     S[S_EQ_XI] = -1.0
     return LimbState(S)
 
