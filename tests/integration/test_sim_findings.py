@@ -20,7 +20,7 @@ from smasense.storage import Storage
 def campaign(tmp_path_factory, **params):
     sim_params = SimParams(**params)
     storage = Storage(f"sqlite:///{tmp_path_factory.mktemp('campaign') / 'c.db'}")
-    fit, _ = calibrate_thermal(new_sim_rig(900, params=sim_params))
+    fit, _ = calibrate_thermal(new_sim_rig(900, params=sim_params, instrument_seed=0))
     ids, rows = run_campaign(storage, fit.model, sim_params, minutes=5.0, workers=2)
     return storage, ids, [{"plate_mm": r[0], "T_max": r[1], "contact_min": r[4]} for r in rows]
 

@@ -83,6 +83,24 @@ def test_same_seed_same_commands_same_samples():
     assert a != c
 
 
+def test_rigs_on_one_instrument_share_its_calibration_errors_and_not_its_noise():
+    # one bench's runs read through the same supply and thermocouple: the same offsets and gains
+    def rig(seed, instrument):
+        r = SimulatedRig(seed=seed, clock=SimClock(None), instrument_seed=instrument)
+        r.noise.enabled = False
+        return r
+
+    def settled(r):
+        last = run_rig(r, 1.0, 20)[-1]
+        return last.V_V, last.i_A, last.T_C
+
+    assert settled(rig(1, 7)) == settled(rig(2, 7))            # noise off: only calibration differs
+    assert settled(rig(1, 7)) != settled(rig(1, 8))
+    assert settled(rig(1, None)) != settled(rig(2, None))     # without one, each run has its own
+    noisy = [run_rig(SimulatedRig(seed=s, clock=SimClock(None), instrument_seed=7), 1.0, 5) for s in (1, 2)]
+    assert noisy[0] != noisy[1]
+
+
 def test_out_of_range_voltage_is_refused():
     rig = SimulatedRig(seed=1, clock=SimClock(None))
     with pytest.raises(ValueError, match="3.2 V"):

@@ -64,8 +64,11 @@ def run_plan(rig: SimulatedRig, plan: Plan, *, rate_hz: float, supervisor: Super
             progress(t)
     return samples, reason
 
-def new_sim_rig(seed: int | None, *, plate_mm: float | None = None, params: SimParams | None = None) -> SimulatedRig:
-    return SimulatedRig(params, seed=seed, clock=SimClock(None), plate_mm=plate_mm)
+def new_sim_rig(seed: int | None, *, plate_mm: float | None = None, params: SimParams | None = None,
+                instrument_seed: int | None = None) -> SimulatedRig:
+    """A simulated rig on a virtual clock. Rigs with the same ``instrument_seed`` share the supply's and
+    thermocouple's calibration errors, as one bench's runs do; the noise follows ``seed``."""
+    return SimulatedRig(params, seed=seed, clock=SimClock(None), plate_mm=plate_mm, instrument_seed=instrument_seed)
 
 def calibrate_thermal(rig: SimulatedRig, *, rate_hz: float = 20.0, params: ThermalCalibrationParams | None = None,
                       progress=None, input: str = "V") -> tuple[ThermalFit, list[Sample]]:
@@ -79,12 +82,13 @@ def fit_thermal_samples(samples: list[Sample], rate_hz: float, input: str = "V")
 
 def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.0,
                       thermal_model: ThermalModel | None = None, sim_params: SimParams | None = None,
-                      estimator: TickEstimator | None = None, progress=None) -> tuple[list[Sample], dict]:
-    """A babbling dataset; without a thermal model one is calibrated first on the same rig."""
-    rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params)
+                      estimator: TickEstimator | None = None, progress=None,
+                      instrument_seed: int | None = None) -> tuple[list[Sample], dict]:
+    """A babbling dataset; without a thermal model one is calibrated first on the same instrument."""
+    rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params, instrument_seed=instrument_seed)
     info: dict = {}
     if thermal_model is None:
-        cal_rig = new_sim_rig(seed + 1_000_003, params=sim_params)
+        cal_rig = new_sim_rig(seed + 1_000_003, params=sim_params, instrument_seed=instrument_seed)
         fit, _ = calibrate_thermal(cal_rig, rate_hz=rate_hz)
         thermal_model = fit.model
         info["thermal_fit"] = {"a1": fit.model.a1, "a2": fit.model.a2, "a3": fit.model.a3,
@@ -96,7 +100,8 @@ def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.
     info.update(end_reason=reason, setpoints=plan.setpoints)
     return samples, info
 
-def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimParams | None = None, **plan_kw) -> list[Sample]:
-    rig = new_sim_rig(seed, params=sim_params)
+def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimParams | None = None,
+                        instrument_seed: int | None = None, **plan_kw) -> list[Sample]:
+    rig = new_sim_rig(seed, params=sim_params, instrument_seed=instrument_seed)
     samples, _ = run_plan(rig, PressTestPlan(rig, seed=seed, **plan_kw), rate_hz=rate_hz)
     return samples

@@ -61,9 +61,11 @@ DEFAULT_REAL_DATA = Path(__file__).resolve().parents[4] / "shared" / "data" / "e
 
 
 def _babble(job: tuple) -> list[dict]:
-    """One babbling run (a worker process's job): (params dict, seed, thermal model, sim params)."""
-    params, seed, tm, sim_params = job
-    samples, _ = simulate_babbling(BabblingParams(**params), seed=seed, thermal_model=tm, sim_params=sim_params)
+    """One babbling run (a worker process's job): (params dict, seed, thermal model, sim params,
+    instrument seed)."""
+    params, seed, tm, sim_params, instrument_seed = job
+    samples, _ = simulate_babbling(BabblingParams(**params), seed=seed, thermal_model=tm, sim_params=sim_params,
+                                   instrument_seed=instrument_seed)
     return samples
 
 
@@ -79,12 +81,14 @@ PLATES_MM, T_MAXES_C = (20.0, 30.0, 40.0, 50.0), (85.0, 100.0, 115.0, 130.0)
 
 
 def run_campaign(storage: Storage, thermal_model, sim_params: SimParams, *, minutes: float, seed: int = 0,
-                 workers: int = 1) -> tuple[list[int], list[list]]:
+                 workers: int = 1, instrument_seed: int | None = None) -> tuple[list[int], list[list]]:
     """The paper's 16-run plate campaign (plates x T_max), stored; per run: plate, T_max, max T,
-    theta p99, minutes of contact (F_ext > 10 mN) and max F_ext."""
+    theta p99, minutes of contact (F_ext > 10 mN) and max F_ext. Every run on one instrument
+    (``instrument_seed``, default ``seed``): one bench's supply and thermocouple."""
+    instrument_seed = seed if instrument_seed is None else instrument_seed
     cells = [BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * minutes, hold_s=30.0, seed=seed + 4 * i + j)
              for i, plate in enumerate(PLATES_MM) for j, T_max in enumerate(T_MAXES_C)]
-    jobs = [(p.model_dump(), seed + 100 + k, thermal_model, sim_params) for k, p in enumerate(cells)]
+    jobs = [(p.model_dump(), seed + 100 + k, thermal_model, sim_params, instrument_seed) for k, p in enumerate(cells)]
     ids, rows = [], []
     for p, samples in zip(cells, _in_parallel(_babble, jobs, workers)):
         ids.append(_store(storage, samples, p.model_dump(mode="json")))
@@ -143,7 +147,8 @@ class Stage:
 
 def free_cycle(ctx: Context) -> StageResult:
     """A slow free heating/cooling cycle: the knee, the loops; de-confliction and saturation."""
-    samples, _ = run_plan(new_sim_rig(ctx.seed + 700, params=ctx.sim_params), TrianglePlan(duration_s=1200.0), rate_hz=20.0)
+    samples, _ = run_plan(new_sim_rig(ctx.seed + 700, params=ctx.sim_params, instrument_seed=ctx.seed),
+                          TrianglePlan(duration_s=1200.0), rate_hz=20.0)
     rid = _store(ctx.storage, samples, {"purpose": "slow free cycle 0.5-2.55-0.5 V"}, "manual")
     cycle = findings.Cycle.from_columns(ctx.storage.sample_arrays(rid))
     ctx.knee_C = findings.resistance_knee_C(cycle)
@@ -152,7 +157,7 @@ def free_cycle(ctx: Context) -> StageResult:
 
 
 def thermal_calibration(ctx: Context) -> StageResult:
-    fit, cal = calibrate_thermal(new_sim_rig(ctx.seed + 900, params=ctx.sim_params))
+    fit, cal = calibrate_thermal(new_sim_rig(ctx.seed + 900, params=ctx.sim_params, instrument_seed=ctx.seed))
     tm = ctx.thermal_model = fit.model
     _store(ctx.storage, cal, {"purpose": "thermal calibration"}, "thermal_calibration")
     return StageResult([Table("thermal_model", "Affine thermal model T[k+1] = a1 T[k] + a2 u[k] + a3 (20 Hz)",
@@ -164,7 +169,7 @@ def no_contact(ctx: Context) -> StageResult:
     """The no-contact babbling set and the g(T, R) fits, with and without the paper's regime split."""
     trials = [BabblingParams(T_max=135.0, n_setpoints=10, hold_s=30.0 if ctx.quick else 60.0, seed=ctx.seed + trial)
               for trial in range(1 if ctx.quick else 3)]
-    jobs = [(p.model_dump(), ctx.seed + 10 + k, ctx.thermal_model, ctx.sim_params) for k, p in enumerate(trials)]
+    jobs = [(p.model_dump(), ctx.seed + 10 + k, ctx.thermal_model, ctx.sim_params, ctx.seed) for k, p in enumerate(trials)]
     runs = _in_parallel(_babble, jobs, ctx.workers)
     ctx.nc_ids = [_store(ctx.storage, s, p.model_dump(mode="json") | {"trial": k})
                   for k, (p, s) in enumerate(zip(trials, runs))]
@@ -196,7 +201,7 @@ def campaign(ctx: Context) -> StageResult:
     ctx.train, rows = run_campaign(ctx.storage, ctx.thermal_model, ctx.sim_params, minutes=ctx.minutes, seed=ctx.seed,
                                    workers=ctx.workers)
     ctx.press_ids = [_store(ctx.storage, s, {"purpose": "finger pushes"}, "contact_test")
-                     for s in _in_parallel(_press, [(ctx.seed + 300 + k, ctx.sim_params) for k in range(2)], ctx.workers)]
+                     for s in _in_parallel(_press, [(ctx.seed + 300 + k, ctx.sim_params, ctx.seed) for k in range(2)], ctx.workers)]
     table = Table("campaign", "The 16-run contact campaign as simulated (what each run reached)",
                   ["plate (mm)", "T_max (degC)", "max T (degC)", "theta p99 (deg)", "contact (min, F_ext > 10 mN)",
                    "max F_ext (N)"], rows)
@@ -304,7 +309,7 @@ def live_push(ctx: Context) -> StageResult:
     cal = ctx.registry.calibrate_threshold(model["id"], objective="f1", contact_floor_N=0.02, high_force_N="auto",
                                            run_ids=None)
     demo = push_demo(ctx.storage, model["id"], cal["classifier"]["thresholds_N"], seed=ctx.seed + 500,
-                     sim_params=ctx.sim_params)
+                     sim_params=ctx.sim_params, instrument_seed=ctx.seed)
     table = Table("push_demo", "Live push demo: {R,T,θ} model with the calibrated two-level classifier "
                   f"(paper's levels: {PAPER['thresholds_N'][0]} and {PAPER['thresholds_N'][1]} N)",
                   ["classifier", "thresholds (N)", "pushes detected", "false-contact ticks at rest",
@@ -429,19 +434,20 @@ def table2_at(storage: Storage, run_ids: list[int], *, T_max: float, thresholds:
 
 
 def _press(job: tuple) -> list[dict]:
-    """One finger-push run (a worker process's job): (seed, sim params)."""
-    seed, sim_params = job
-    return simulate_press_test(seed=seed, sim_params=sim_params, hold_s=60.0)
+    """One finger-push run (a worker process's job): (seed, sim params, instrument seed)."""
+    seed, sim_params, instrument_seed = job
+    return simulate_press_test(seed=seed, sim_params=sim_params, hold_s=60.0, instrument_seed=instrument_seed)
 
 
-def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed: int, sim_params: SimParams) -> dict:
+def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed: int, sim_params: SimParams,
+              instrument_seed: int | None = None) -> dict:
     """Hold the limb bent, push it with a finger now and then; the live estimator and the classifier
     run tick by tick as in the server; release delays with and without the release aid."""
     import plotly.graph_objects as go
 
     doc = storage.get_model(model_id)["document"]
     predictor = Evaluator(doc)
-    rig = new_sim_rig(seed, params=sim_params)
+    rig = new_sim_rig(seed, params=sim_params, instrument_seed=instrument_seed)
     pushes = [(60.0 + 15.0 * k, 0.06 + 0.06 * (k % 5)) for k in range(10)]
 
     class Hold:

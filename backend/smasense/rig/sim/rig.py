@@ -52,7 +52,7 @@ class SimulatedRig:
     """
 
     def __init__(self, params: SimParams | None = None, *, seed: int | None = None,
-                 clock: Clock | None = None, plate_mm: float | None = None) -> None:
+                 clock: Clock | None = None, plate_mm: float | None = None, instrument_seed: int | None = None) -> None:
         self.p = params or SimParams()
         self.clock = clock or SimClock(1.0)
         self.seed = seed
@@ -67,7 +67,9 @@ class SimulatedRig:
         self._K = physics.kernel_of(self.p)
         self._t = self.clock.now()
         self._voltage = 0.0
-        self._sensors = SensorBank(self.p, self.noise)
+        # instrument_seed: the supply's and thermocouple's calibration errors, shared by the rigs given
+        # the same one (one bench's runs); None: drawn from the run's own noise
+        self._sensors = SensorBank(self.p, self.noise, None if instrument_seed is None else Noise(instrument_seed))
         self._X = np.zeros(7)                  # the compiled advance's scalars (see sensors.advance_sampled)
         self._closed = False
         self._theta_c_for: float | None = None

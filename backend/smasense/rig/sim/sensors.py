@@ -173,7 +173,9 @@ def advance_sampled(S, K, X, n_full, pulses, pads, next_t, period, C, F, O, pipe
 class SensorBank:
     """The four sensors' schedules, calibration, faults and last values, as the compiled code reads them."""
 
-    def __init__(self, p: SimParams, noise: Noise) -> None:
+    def __init__(self, p: SimParams, noise: Noise, instrument: Noise | None = None) -> None:
+        """``instrument``: where the per-session calibration errors come from; runs that share an
+        instrument's draws ran on the same supply and thermocouple. None: from ``noise``."""
         self.period = np.array([1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz, 1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz])
         self.next_t = np.zeros(4)
         self.C = np.zeros(N_C)
@@ -183,11 +185,12 @@ class SensorBank:
             p.cam_noise_deg, p.cam_latency_s, p.cam_drop_prob, p.cam_outlier_prob, p.cam_outlier_deg, p.plate_noise_N)
         self.F = np.zeros(N_F)
         # per-session calibration errors, drawn once like a real instrument's
-        self.F[F_TC_BIAS] = noise.uniform(-p.tc_bias_C, p.tc_bias_C)
-        self.F[F_I_GAIN] = 1.0 + noise.uniform(-p.i_gain_err, p.i_gain_err)
-        self.F[F_I_OFFSET] = noise.uniform(-p.i_offset_err_A, p.i_offset_err_A)
-        self.F[F_V_GAIN] = 1.0 + noise.uniform(-p.V_gain_err, p.V_gain_err)
-        self.F[F_V_OFFSET] = noise.uniform(-p.V_offset_err_V, p.V_offset_err_V)
+        cal = instrument or noise
+        self.F[F_TC_BIAS] = cal.uniform(-p.tc_bias_C, p.tc_bias_C)
+        self.F[F_I_GAIN] = 1.0 + cal.uniform(-p.i_gain_err, p.i_gain_err)
+        self.F[F_I_OFFSET] = cal.uniform(-p.i_offset_err_A, p.i_offset_err_A)
+        self.F[F_V_GAIN] = 1.0 + cal.uniform(-p.V_gain_err, p.V_gain_err)
+        self.F[F_V_OFFSET] = cal.uniform(-p.V_offset_err_V, p.V_offset_err_V)
         self.F[F_I_STUCK] = np.nan
         self.O = np.full(N_O, np.nan)
         self.pipe = np.zeros((PIPE, 2))
