@@ -1,4 +1,7 @@
-"""The ``smasense`` command line: serve (and more commands as they land)."""
+"""smasense: lab software for soft robots driven by shape memory alloy muscles. Serve the dashboard and
+API on a rig (the simulated one by default), write a simulated dataset, emulate instruments for a
+hardware rig file, import a recording, or reproduce the paper's pipeline. "smasense COMMAND --help"
+gives each command's options; README.md walks through them."""
 
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ import { bodySchema, buildForm, campaignParamsSchema, runParamsSchema, submit } 
 import { fetchView, wireReview } from "./review.js";
 import { state } from "./state.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
-import { refreshModels, showFamilies, showHysteresis, showModel, showSweep } from "./panels/models.js";
+import { extrapolationNote, refreshModels, showFamilies, showHysteresis, showModel, showSweep } from "./panels/models.js";
 import { refreshRig } from "./panels/rig.js";
 import { addAnnotation, pickedRuns, refreshRuns, wireRunFilters } from "./panels/runs.js";
 import { clearBuffers, seedSoon } from "./charts.js";
@@ -46,7 +46,11 @@ export function wire() {
   $("run-kind").onchange = () => runForm().catch((e) => msg("run-msg", e.message));
   $("start-run").onclick = async () => {
     const r = await submit($("run-form"), (params) => api("POST", "/api/runs", { kind: $("run-kind").value, params }));
-    if (r) { msg("run-msg", `run ${r.id} (${r.kind}) started`); refreshRig(); } else msg("run-msg", "");
+    if (r) {
+      msg("run-msg", `run ${r.id} (${r.kind}) started${r.notice ? `: ${r.notice}` : ""}`);
+      if (r.notice) msg("output-msg", r.notice);
+      refreshRig();
+    } else msg("run-msg", "");
   };
   $("camp-start").onclick = async () => {
     const c = await submit($("camp-form"), (body) => api("POST", "/api/campaigns", body));
@@ -58,7 +62,7 @@ export function wire() {
     msg("fit-msg", "fitting…");
     const m = await submit($("fit-form"), (body) => api("POST", "/api/models", { ...body, run_ids: pickedRuns() }));
     if (!m) { msg("fit-msg", ""); return; }
-    msg("fit-msg", `model ${m.id}: CV MAE ${(m.validation.mae ?? m.validation.mae_N).toFixed(4)} ${m.validation.unit || "N"} on ${m.training.n_samples} samples`);
+    msg("fit-msg", `model ${m.id}: CV MAE ${(m.validation.mae ?? m.validation.mae_N).toFixed(4)} ${m.validation.unit || "N"} on ${m.training.n_samples} samples ${extrapolationNote(m.validation.extrapolation, m.validation.unit || "N")}`);
     await refreshModels(); showModel(m.id);
   };
   $("fam-compare").onclick = async () => {

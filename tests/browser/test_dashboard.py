@@ -106,6 +106,9 @@ def test_run_start_stop_and_csv_download_from_the_page(browser, start_server):
     page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
     page.click("#start-run")
     page.wait_for_function("!document.getElementById('stop-run').disabled", timeout=10000)
+    # the start says what it did to the output, where it happens
+    page.wait_for_function("document.getElementById('run-msg').textContent.includes('current floor')", timeout=10000)
+    assert "set the voltage now" in page.text_content("#output-msg")
     page.wait_for_timeout(1500)
     page.click("#stop-run")
     row = page.wait_for_selector("#runs-table tbody tr[data-run-id]", timeout=10000)
@@ -491,4 +494,39 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
     page.wait_for_function("window.smasense.review === null", timeout=5000)
     assert not page.is_visible("#review-bar")
     page.wait_for_function("document.getElementById('chart-T').data[1].x.length === 0", timeout=10000)
+    assert not errors, errors
+
+
+def test_a_fold_that_extrapolates_is_marked_on_the_page(browser, start_server, tmp_path):
+    # a run that starts cold: the first contiguous fold's temperatures lie below what the others trained on
+    import subprocess
+    import sys
+
+    csv = tmp_path / "cold.csv"
+    subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", "--t-max", "130", "--duration", "600",
+                    "--hold-s", "30", "--seed", "3", "--out", str(csv), "--quiet"], check=True, timeout=120)
+    srv = start_server(args=["--seed", "15"])
+    with srv.client() as c:
+        rid = c.post("/api/datasets", files={"file": (csv.name, csv.read_bytes())}).json()["id"]
+    page, errors = open_dashboard(browser, srv)
+    page.wait_for_selector(f'tr[data-run-id="{rid}"]', timeout=15000)
+    tick(page, rid)
+    page.select_option('#fit-form [name="kind"]', label="no_contact")
+    page.select_option('#fit-form [name="target"]', label="theta")
+    page.fill('#fit-form [name="inputs"]', "T")
+    page.click("#fam-compare")
+    page.wait_for_function("document.getElementById('fam-extrapolation').dataset.extrapolatingFolds !== undefined",
+                           timeout=60000)
+    note = page.locator("#fam-extrapolation")
+    assert note.get_attribute("data-extrapolating-folds") == "1" and note.is_visible()
+    assert "fold 1:" in note.text_content() and "MAE without those rows" in note.text_content()
+    ticks = page.evaluate("document.getElementById('chart-fam-folds').data[0].x")
+    assert ticks[0] == "fold 1 ⚠" and ticks[1] == "fold 2"
+    # a fitted model says it in its table row and in the fit's message
+    page.select_option('#fit-form [name="family"]', label="poly")
+    page.click("#fit-model")
+    cell = page.wait_for_selector("#models-table tbody td[data-extrapolates]", timeout=60000)
+    assert cell.get_attribute("data-extrapolates") == "1" and "⚠" in cell.text_content()
+    assert "fold 1" in cell.get_attribute("title")
+    page.wait_for_function("document.getElementById('fit-msg').textContent.includes('extrapolates')", timeout=10000)
     assert not errors, errors

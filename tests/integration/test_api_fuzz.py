@@ -11,6 +11,7 @@ from pathlib import Path
 
 import httpx
 
+from smasense import limits
 from tests.waiting import wait_for
 
 
@@ -20,7 +21,10 @@ def test_generated_request_sequences_never_break_the_server(start_server, tmp_pa
     r = subprocess.run([str(exe), "run", f"{server.url}/openapi.json",
                         "--phases", "examples,coverage,fuzzing,stateful",
                         "--checks", "not_a_server_error,response_schema_conformance,content_type_conformance",
-                        "--max-examples", "8", "--request-timeout", "20", "--generation-deterministic",
+                        # a request may fit for up to the server's own work bound (the families comparison of
+                        # four families on a growing run took over 20 s beside the browser tests on two cores)
+                        "--max-examples", "8", "--request-timeout", str(int(limits.MAX_FIT_WORK_S + 10)),
+                        "--generation-deterministic",
                         "--no-color", "--workers", "1"],
                        capture_output=True, text=True, timeout=600, cwd=tmp_path)
     out = r.stdout + r.stderr

@@ -68,7 +68,7 @@ def test_a_fit_the_data_cannot_support_is_a_row_that_says_why(no_simulation):
     assert isinstance(table, Table) and table.name == "no_contact" and len(table.rows) == 12
     no_model = next(f for f in result.findings if f.claim.startswith("the no-contact model"))
     assert not no_model.reproduced and no_model.simulated["mae_N"] == {"T,R split": None, "T": None}
-    assert all(r[4] is None and r[6] == "not fitted: regimes: too few cold samples" for r in table.rows)
+    assert all(r[4] is None and r[7] == "not fitted: regimes: too few cold samples" for r in table.rows)
 
 
 def test_a_bug_in_a_stage_is_raised_not_written_into_its_table(no_simulation):

@@ -62,9 +62,13 @@ class RunPublic(BaseModel):
     thermal_model: dict[str, Any] | None = None
     estimator: dict[str, Any] | None = None
     units: dict[str, str] | None = None
-    n_samples: int
+    n_samples: int = Field(..., description="samples recorded; live while the run runs")
+    elapsed_s: float | None = Field(None, description="while it runs: run time of its last sample, s (simulated "
+                                    "or real, as the rig's clock)")
     end_reason: str | None = None
     rig_id: str | None = None
+    notice: str | None = Field(None, description="on a start: what the start did to the output (the manual "
+                               "voltage goes to the floor)")
 
 
 class SimScenario(Strict):

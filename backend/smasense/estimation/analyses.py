@@ -28,7 +28,7 @@ from smasense.estimation.training import (
     load_dataset,
     requested_play,
 )
-from smasense.estimation.validation import NORMALISED_FLOOR_N, cross_validate
+from smasense.estimation.validation import EXTRAPOLATION_RULE, NORMALISED_FLOOR_N, cross_validate
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
@@ -63,7 +63,8 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
             continue
         e = cv.predictions - ds.y
         row = {"family": family, "features": ds.names, "n_samples": int(len(ds.y)), "mae": cv.mae_N,
-               "per_fold": [f["mae_N"] for f in cv.per_fold], "fit_and_cv_s": time.perf_counter() - t0}
+               "per_fold": [f["mae_N"] for f in cv.per_fold], "extrapolation": cv.extrapolation(),
+               "fit_and_cv_s": time.perf_counter() - t0}
         for name, b in (("heating", 1), ("cooling", -1)):
             m = ds.branch == b
             row[f"mae_{name}"] = float(np.mean(np.abs(e[m]))) if m.any() else None
@@ -111,7 +112,7 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
         ds = loaded[spec]
         cols = [0 if name == "T_theta" else 1, 2, *range(3, ds.X.shape[1])]
         names = inputs + (spec.names if spec else [])
-        sets[name] = (ds.X[:, cols], family_fit(family, names, degree, None))
+        sets[name] = (ds.X[:, cols], family_fit(family, names, degree, None), inputs)
     T, F = ds.X[:, 0], ds.y
     need = len(term_exponents(["T", "theta"], degree)) * 3
     rows, limit, holding = [], None, True
@@ -123,10 +124,12 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
             row["note"] = f"too few samples (need {max(need, folds)})"
             rows.append(row)
             continue
-        for name, (X, fit) in sets.items():
+        for name, (X, fit, inputs) in sets.items():
             try:
-                cv = cross_validate(X[m], F[m], fit, folds=folds, shuffle=shuffle)
+                cv = cross_validate(X[m], F[m], fit, folds=folds, shuffle=shuffle, inputs=inputs)
                 row[f"mae_{name}_N"] = cv.mae_N
+                row[f"extrapolation_{name}"] = {k: v for k, v in cv.extrapolation().items()
+                                                if k in ("n_outside", "folds", "mae_inside")}
             except FitError as exc:
                 row["note"] = str(exc)
         if row["mae_T_theta_N"] is not None and row["mae_R_theta_N"] is not None:
@@ -138,7 +141,8 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
         rows.append(row)
     return {"run_ids": run_ids, "family": family, "degree": degree, "folds": folds, "shuffle": shuffle, "tolerance": tolerance,
             "rule": f"highest T_max up to which MAE{{R,theta}} <= (1 + {tolerance}) x MAE{{T,theta}} at every swept T_max",
-            "limit_T_max": limit, "sweep": rows, "n_samples": int(len(F)), "data_sha256": ds.hash}
+            "limit_T_max": limit, "sweep": rows, "n_samples": int(len(F)), "data_sha256": ds.hash,
+            "extrapolation_rule": EXTRAPOLATION_RULE}
 
 
 def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: int | None = None) -> dict:

@@ -83,7 +83,7 @@ class Registry:
         unit = "deg" if target == "theta" else "N"
         validation = {"folds": folds, "shuffle": shuffle, "mae_N": cv.mae_N if unit == "N" else None,
                       "mae": cv.mae_N, "unit": unit, "normalised_error": cv.normalised,
-                      "normalised_floor_N": cv.floor_N, "per_fold": cv.per_fold,
+                      "normalised_floor_N": cv.floor_N, "per_fold": cv.per_fold, "extrapolation": cv.extrapolation(),
                       "target_mean_abs_N": float(np.mean(np.abs(ds.y)))}
         doc = model_document(model, id=None, kind=kind, target=target, classifier=None,
                              training=training, validation=validation, family=family, inputs=inputs, play=spec)
@@ -128,9 +128,10 @@ class Registry:
             v = doc["validation"]
             cold = doc["regimes"][0]["when"] if len(doc.get("regimes") or []) > 1 else None
             fit = family_fit(family, ds.names, doc.get("degree") or 0, cold)
-            F_hat = cross_validate(ds.X, ds.y, fit, folds=v["folds"], shuffle=v["shuffle"]).predictions
+            cv = cross_validate(ds.X, ds.y, fit, folds=v["folds"], shuffle=v["shuffle"], inputs=ds.input_names)
+            F_hat, outside = cv.predictions, {k: v for k, v in cv.extrapolation().items() if k != "per_fold"}
         else:
-            F_hat = model_from_document(doc).predict(ds.X)
+            F_hat, outside = model_from_document(doc).predict(ds.X), None
         truth = ds.y > contact_floor_N
         if truth.all() or not truth.any():
             raise ParamError("contact_floor_N", f"with a floor of {contact_floor_N} N the data have "
@@ -150,7 +151,8 @@ class Registry:
         classifier = {"thresholds_N": thresholds, "levels": list(CONTACT_LEVELS[:len(thresholds) + 1]),
                       "objective": objective, "contact_floor_N": contact_floor_N, "high_force_N": high_force_N,
                       "f1_optimal": f1_best, "precision_optimal": pre_best, "high": high,
-                      "calibrated_on": {"run_ids": runs, "out_of_fold": run_ids is None}}
+                      "calibrated_on": {"run_ids": runs, "out_of_fold": run_ids is None,
+                                        "extrapolation": outside}}
         if release is not None:
             classifier["release"] = release
         doc["classifier"] = classifier

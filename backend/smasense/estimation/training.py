@@ -76,6 +76,11 @@ class Dataset:
         return Dataset(self.X[pick], self.y[pick], self.t[pick], self.run[pick], self.hash, self.n_dropped, self.names,
                        None if self.branch is None else self.branch[pick])
 
+    @property
+    def input_names(self) -> list[str]:
+        """The measured inputs among the columns (they come first; play features follow)."""
+        return [n for n in self.names if not is_play_feature(n)]
+
     def inputs_only(self) -> "Dataset":
         """The same rows with the inputs alone (the poly family's view of a dataset with play features)."""
         keep = [i for i, n in enumerate(self.names) if not is_play_feature(n)]
@@ -201,7 +206,8 @@ def fit_and_validate(ds: Dataset, degree: int, *, cold: dict | None, folds: int,
             raise ParamError("folds", f"folds ({folds}) exceed the {len(ds.y)} usable samples")
         fit = family_fit(family, names, degree, None)
         try:
-            return fit(ds.X, ds.y), cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed)
+            return fit(ds.X, ds.y), cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed,
+                                                   inputs=ds.input_names)
         except FitError as exc:
             raise ParamError("run_ids", str(exc)) from None
     p = len(term_exponents(names, degree, play_names(names)))
@@ -214,7 +220,7 @@ def fit_and_validate(ds: Dataset, degree: int, *, cold: dict | None, folds: int,
     fit = family_fit(family, names, degree, cold)
     try:
         model = fit(ds.X, ds.y)
-        cv = cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed)
+        cv = cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed, inputs=ds.input_names)
     except FitError as exc:
         raise ParamError("degree" if "underdetermined" in str(exc) or "rank" in str(exc) else "regimes", str(exc)) from None
     return model, cv

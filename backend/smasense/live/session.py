@@ -68,6 +68,15 @@ class ActiveSupervisor:
         return {"thermal_model_id": self.thermal_model_id, **self.supervisor.describe()}
 
 
+def start_notice(kind: str, dropped_V: float, planned: bool) -> str | None:
+    """What a run start did to the output, said where it happens (the response of the start)."""
+    was = f"the manual voltage ({dropped_V:.2f} V) was reset to the current floor: " if dropped_V > 0 else ""
+    if planned:
+        return f"{was}the run's plan commands the output" if was else None
+    return (f"{was or 'the output starts at the current floor: '}nothing set before a run carries into it; set the "
+            f"voltage now (POST /api/rig/output) to record it in this {kind} run")
+
+
 class Session:
     def __init__(self, rig: Rig, storage: Storage, broadcaster: Broadcaster, *, rate_hz: float = 20.0,
                  trip: HardTrip | None = None, current_floor_A: float = 0.2, rig_id: str = "default",
@@ -194,13 +203,21 @@ class Session:
             record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id, rig_id=self.rig_id,
                                              units=units or dict(UNITS), **record_fields)
             with self._lock:
-                self.manual_V = 0.0
+                dropped_V, self.manual_V = self.manual_V, 0.0
                 self.interlock.operator_acts()
                 self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor)
-            return record
+            return record | {"notice": start_notice(kind, dropped_V, plan is not None)}
         finally:
             with self._lock:
                 self._starting = False
+
+    def live(self, record: dict) -> dict:
+        """A stored run record with, while the loop records it, its live sample count and elapsed run
+        time (the database's count is written when the run ends)."""
+        run = self._run
+        if run is None or run.id != record["id"]:
+            return record
+        return record | {"n_samples": run.idx, "elapsed_s": run.last_t if run.t0 is not None else 0.0}
 
     def stop_run(self, run_id: int, *, status: RunStatus = RunStatus.STOPPED, reason: str = "stopped by user",
                  timeout_s: float = 0.9) -> dict:

@@ -60,6 +60,22 @@ PAPER = {
 DEFAULT_REAL_DATA = Path(__file__).resolve().parents[4] / "shared" / "data" / "ezloophw"
 
 
+def outside_note(extrapolation: dict | None) -> str:
+    """A table cell: how many held-out rows lay outside their fold's training range, and the error without them."""
+    if not extrapolation:
+        return ""
+    n = extrapolation["n_outside"]
+    if not n:
+        return "0"
+    folds = ", ".join(str(k + 1) for k in extrapolation["folds"])
+    inside = extrapolation["mae_inside"]
+    return (f"{n} ({f'fold {folds} extrapolates' if folds else 'no fold marked'}; "
+            f"MAE without: {'-' if inside is None else f'{inside:.4g}'})")
+
+
+OUTSIDE = "rows outside the training range (CV, " + "folds marked; MAE without them)"
+
+
 def _babble(job: tuple) -> list[dict]:
     """One babbling run (a worker process's job): (params dict, seed, thermal model, sim params,
     instrument seed)."""
@@ -182,10 +198,11 @@ def no_contact(ctx: Context) -> StageResult:
                     m = ctx.registry.fit(kind="no_contact", run_ids=ctx.nc_ids, inputs=inputs, degree=degree, folds=3,
                                          shuffle=shuffle, T_max=None, regimes=regimes)
                 except ParamError as exc:     # e.g. a split with too few cold samples: missing, and why
-                    rows.append([",".join(inputs), regimes, degree, cv, None, None, f"not fitted: {exc}"])
+                    rows.append([",".join(inputs), regimes, degree, cv, None, None, "", f"not fitted: {exc}"])
                     continue
                 v = m["validation"]
-                rows.append([",".join(inputs), regimes, degree, cv, v["mae_N"], v["normalised_error"], m["id"]])
+                rows.append([",".join(inputs), regimes, degree, cv, v["mae_N"], v["normalised_error"],
+                             outside_note(v.get("extrapolation")), m["id"]])
     # the paper's claims judged on its own experiment first: this babbling, before the slow cycle
     found = [findings.babbling_deconfliction([ctx.storage.sample_arrays(rid) for rid in ctx.nc_ids], ctx.knee_C)]
     at = {f"{r[0]}{' split' if r[1] == 'split' else ''}": r[4] for r in rows if r[2] == 2 and r[3] == "contiguous"}
@@ -193,7 +210,7 @@ def no_contact(ctx: Context) -> StageResult:
     return StageResult(findings=found, parts=[Table("no_contact", "No-contact force model g(T, R) -> F_sma (paper: m = 2 with the cold/hot "
                               f"split: MAE {PAPER['no_contact']['mae_N']} N, normalised {PAPER['no_contact']['normalised']:.2%})",
                               ["inputs", "regimes", "degree m", "3-fold CV", "MAE (N)", "normalised error",
-                               "model id / note"], rows)])
+                               OUTSIDE, "model id / note"], rows)])
 
 
 def campaign(ctx: Context) -> StageResult:
@@ -215,9 +232,11 @@ def table1(ctx: Context) -> StageResult:
         key = ",".join(inputs)
         m, ms = (ctx.registry.fit(kind="contact_force", run_ids=ctx.train, inputs=inputs, degree=3, folds=3,
                                   shuffle=shuffle, T_max=None, regimes="none") for shuffle in (False, True))
-        rows.append([key, m["validation"]["mae_N"], ms["validation"]["mae_N"], PAPER["table1"][key], m["id"]])
+        rows.append([key, m["validation"]["mae_N"], ms["validation"]["mae_N"], PAPER["table1"][key], m["id"],
+                     outside_note(m["validation"].get("extrapolation"))])
     table = Table("table1", "Table I: average external-force prediction error, cubic fits on the 16-run campaign",
-                  ["signals", "MAE contiguous 3-fold (N)", "MAE shuffled 3-fold (N)", "paper (N)", "model id"], rows)
+                  ["signals", "MAE contiguous 3-fold (N)", "MAE shuffled 3-fold (N)", "paper (N)", "model id",
+                   "contiguous: " + OUTSIDE], rows)
     return StageResult([table, Text(f"**Discrepancy with the paper's Table I.** {findings.TABLE1_NOTE}")],
                        [findings.signal_ordering({r[0]: r[1] for r in rows})], {"table1": rows})
 
@@ -229,9 +248,11 @@ def tmax_sweep(ctx: Context) -> StageResult:
     sweep = ctx.sweep = operating_limit(ctx.storage, ctx.train, T_max_from=60, T_max_to=130, step=5, shuffle=True)
     table = Table("tmax_sweep", f"Fig. 7a: CV error per T_max ({sweep['rule']}); limit found: "
                   f"{_or_none(sweep['limit_T_max'])} degC (paper: about {PAPER['limit_C']:g} degC)",
-                  ["T_max (degC)", "samples", "contact fraction", "MAE {T,theta} (N)", "MAE {R,theta} (N)", "ratio R/T"],
+                  ["T_max (degC)", "samples", "contact fraction", "MAE {T,theta} (N)", "MAE {R,theta} (N)", "ratio R/T",
+                   "{T,theta}: " + OUTSIDE, "{R,theta}: " + OUTSIDE],
                   [[r["T_max"], r["n_samples"], r["contact_fraction"], r["mae_T_theta_N"], r["mae_R_theta_N"],
-                    r.get("ratio_R_over_T")] for r in sweep["sweep"]])
+                    r.get("ratio_R_over_T"), outside_note(r.get("extrapolation_T_theta")),
+                    outside_note(r.get("extrapolation_R_theta"))] for r in sweep["sweep"]])
     fig = go.Figure()
     xs = [r["T_max"] for r in sweep["sweep"]]
     fig.add_scatter(x=xs, y=[r["mae_T_theta_N"] for r in sweep["sweep"]], name="{T, θ}")
@@ -374,7 +395,7 @@ def _or_none(v) -> str:
 
 
 FAMILY_HEADER = ["data", "target", "inputs", "degree m", "samples", "poly", "history", "gbm", "mlp", "best", "best / poly",
-                 "poly bias heating / cooling", "best bias heating / cooling"]
+                 "poly bias heating / cooling", "best bias heating / cooling", OUTSIDE]
 
 
 def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], quick: bool,
@@ -411,7 +432,8 @@ def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], q
         bias = lambda f: None if not f or f.get("bias_heating") is None else f"{f['bias_heating']:+.3g} / {f['bias_cooling']:+.3g}"   # noqa: E731
         rows.append([r["data"], r["target"], ",".join(r["inputs"]), r["degree"], poly.get("n_samples"),
                      *[by.get(k, {}).get("mae", by.get(k, {}).get("error")) for k in ("poly", "history", "gbm", "mlp")],
-                     r["best"], r["gain_over_poly"], bias(poly), bias(best)])
+                     r["best"], r["gain_over_poly"], bias(poly), bias(best),
+                     "; ".join(f"{k}: {outside_note(f.get('extrapolation'))}" for k, f in by.items() if "mae" in f)])
     return Table("families", "Estimator families on the same rows and contiguous 3-fold CV: MAE (N; deg for theta). "
               "history: the cubic over the inputs and play-operator features; gbm and mlp on those same features"
               + ("" if files else f" (the real recordings were not found in {real_data}: not compared)"),

@@ -6,12 +6,23 @@ import { submit } from "../forms.js";
 import { pickedRuns } from "./runs.js";
 import { state } from "../state.js";
 
+/** What a cross-validated figure rests on: the folds whose test rows left their training range. */
+export function extrapolationNote(ext, unit = "N") {
+  if (!ext || !ext.folds || !ext.folds.length) return "";
+  const folds = ext.per_fold.filter((f) => f.extrapolates).map((f) => {
+    const by = Object.entries(f.outside).filter(([, n]) => n > 0).map(([k, n]) => `${k} ${n}`).join(", ");
+    return `fold ${f.fold + 1}: ${f.n_outside} of ${f.n_test} rows outside the training range (${by})`;
+  });
+  const inside = ext.mae_inside === null ? "—" : `${ext.mae_inside.toPrecision(3)} ${unit}`;
+  return `⚠ extrapolates — ${folds.join("; ")}. MAE without those rows: ${inside} (the headline is over every held-out row).`;
+}
+
 export async function refreshModels() {
   try {
     const models = await api("GET", "/api/models");
     $("models-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-model-id="${esc(m.id)}" class="${m.active ? "active-model" : ""}">
       <td>${esc(m.id)}</td><td>${esc(m.kind)}</td><td>${esc(m.family)}</td><td>${esc(m.inputs.join(", "))}</td><td>${esc(m.degree ?? "—")}</td><td>${esc(m.regimes.join("/") || "—")}</td>
-      <td>${(m.validation.mae ?? m.validation.mae_N).toFixed(4)}${m.validation.unit && m.validation.unit !== "N" ? " " + m.validation.unit : ""}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
+      <td ${m.validation.extrapolation && m.validation.extrapolation.folds.length ? `data-extrapolates="${m.validation.extrapolation.folds.map((k) => k + 1).join(",")}" title="${esc(extrapolationNote(m.validation.extrapolation, m.validation.unit))}"` : ""}>${(m.validation.mae ?? m.validation.mae_N).toFixed(4)}${m.validation.unit && m.validation.unit !== "N" ? " " + m.validation.unit : ""}${m.validation.extrapolation && m.validation.extrapolation.folds.length ? " ⚠" : ""}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
       <td>${m.training.n_samples}</td><td>${m.classifier ? m.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ") : "—"}</td>
       <td><input type="radio" name="pick-model" data-pick-model="${esc(m.id)}" ${state.pickedModel === m.id ? "checked" : ""} aria-label="pick model ${esc(m.id)}"></td>
       <td><button data-act="view">view</button><button data-act="activate">${m.active ? "active" : "activate"}</button>
@@ -93,8 +104,12 @@ export function showSweep(r) {
   const el = $("chart-sweep"); el.classList.remove("hidden");
   const x = r.sweep.map((row) => row.T_max);
   const shapes = r.limit_T_max === null ? [] : [{ type: "line", x0: r.limit_T_max, x1: r.limit_T_max, yref: "paper", y0: 0, y1: 1, line: { dash: "dot" } }];
-  Plotly.newPlot(el, [{ x, y: r.sweep.map((row) => row.mae_T_theta_N), name: "{T, θ}", mode: "lines+markers" },
-    { x, y: r.sweep.map((row) => row.mae_R_theta_N), name: "{R, θ}", mode: "lines+markers" }],
+  // a level whose CV extrapolated (a fold's test rows outside its training range) is drawn as a cross
+  const ext = (set) => r.sweep.map((row) => row[`extrapolation_${set}`]);
+  const trace = (set, name) => ({ x, y: r.sweep.map((row) => row[`mae_${set}_N`]), name, mode: "lines+markers",
+    marker: { symbol: ext(set).map((e) => (e && e.folds.length ? "x" : "circle")), size: ext(set).map((e) => (e && e.folds.length ? 10 : 6)) },
+    text: ext(set).map((e) => (e && e.folds.length ? `extrapolates: ${e.n_outside} rows outside (folds ${e.folds.map((k) => k + 1).join(", ")}); MAE without ${e.mae_inside === null ? "—" : e.mae_inside.toPrecision(3)} N` : "")) });
+  Plotly.newPlot(el, [trace("T_theta", "{T, θ}"), trace("R_theta", "{R, θ}")],
     VIEW_LAYOUT(`T_max sweep: limit ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"}`, { xaxis: { title: { text: "T_max (°C)" } }, yaxis: { title: { text: "CV MAE (N)" } }, shapes }),
     { displaylogo: false, responsive: true });
 }
@@ -106,13 +121,22 @@ export function showFamilies(r) {
   const ok = r.families.filter((f) => f.mae !== undefined);
   const folds = $("chart-fam-folds"); folds.classList.remove("hidden");
   const nFolds = Math.max(0, ...ok.map((f) => f.per_fold.length));
-  const traces = ok.map((f) => ({ type: "bar", name: `${f.family} (${f.mae.toPrecision(3)})`, marker: { color: FAMILY_COLORS[f.family] },
-    x: [...f.per_fold.map((_, k) => `fold ${k + 1}`), "heating", "cooling"], y: [...f.per_fold, f.mae_heating, f.mae_cooling] }));
+  // a fold whose test rows left their training range is hatched, and said in words below the chart
+  const marked = (f) => new Set((f.extrapolation && f.extrapolation.folds) || []);
+  const traces = ok.map((f) => ({ type: "bar", name: `${f.family} (${f.mae.toPrecision(3)})`,
+    marker: { color: FAMILY_COLORS[f.family], pattern: { shape: [...f.per_fold.map((_, k) => (marked(f).has(k) ? "x" : "")), "", ""] } },
+    x: [...f.per_fold.map((_, k) => `fold ${k + 1}${marked(f).has(k) ? " ⚠" : ""}`), "heating", "cooling"], y: [...f.per_fold, f.mae_heating, f.mae_cooling] }));
+  const note = $("fam-extrapolation");
+  const notes = ok.map((f) => [f.family, extrapolationNote(f.extrapolation, r.unit)]).filter(([, t]) => t);
+  const foldsMarked = [...new Set(ok.flatMap((f) => [...marked(f)]))].sort().map((k) => k + 1);
+  note.dataset.extrapolatingFolds = foldsMarked.join(",");
+  note.textContent = notes.map(([fam, t]) => `${fam}: ${t}`).join(" ");
+  note.classList.toggle("hidden", !notes.length);
   const failed = r.families.filter((f) => f.error).map((f) => `${f.family}: ${f.error}`).join("; ");
   Plotly.newPlot(folds, traces, VIEW_LAYOUT(`${r.target} from ${r.inputs.join(", ")}: CV MAE (${r.unit}) per fold and branch — best ${r.best}` +
     (r.gain_over_poly ? `, ${r.gain_over_poly.toFixed(1)}× better than poly` : "") + (failed ? ` (${failed})` : ""),
     { barmode: "group", yaxis: { title: { text: `MAE (${r.unit})` } }, xaxis: { categoryorder: "array",
-      categoryarray: [...Array(nFolds).keys()].map((k) => `fold ${k + 1}`).concat(["heating", "cooling"]) } }), PLOT_CONFIG);
+      categoryarray: [...Array(nFolds).keys()].map((k) => `fold ${k + 1}${foldsMarked.includes(k + 1) ? " ⚠" : ""}`).concat(["heating", "cooling"]) } }), PLOT_CONFIG);
   const p = r.preview;
   if (!p) return;
   const pred = $("chart-fam-pred"); pred.classList.remove("hidden");

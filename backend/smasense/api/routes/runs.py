@@ -32,16 +32,17 @@ def start_run(body: RunCreate, session: SessionDep) -> dict:
 
 
 @router.get("", response_model=list[RunPublic])
-def list_runs(storage: StorageDep, limit: int = Query(200, ge=1, le=5000), offset: int = Query(0, ge=0, le=2**62),
+def list_runs(storage: StorageDep, session: SessionDep, limit: int = Query(200, ge=1, le=5000), offset: int = Query(0, ge=0, le=2**62),
               rig_id: str | None = Query(None, max_length=64, description="only this rig's runs"),
               kind: Annotated[RunKind | None, Query(description="only runs of this kind")] = None,
               status: Annotated[RunStatus | None, Query(description="only runs in this state")] = None,
               since: Annotated[datetime | None, Query(description="created at or after (ISO 8601; no zone: UTC)")] = None,
               until: Annotated[datetime | None, Query(description="created before (ISO 8601; no zone: UTC)")] = None,
               ) -> list[dict]:
-    return storage.list_runs(limit=limit, offset=offset, rig_id=rig_id, kind=kind.value if kind else None,
-                             status=status.value if status else None,
-                             since=_naive_utc(since), until=_naive_utc(until))
+    return [session.live(r) for r in storage.list_runs(limit=limit, offset=offset, rig_id=rig_id,
+                                                       kind=kind.value if kind else None,
+                                                       status=status.value if status else None,
+                                                       since=_naive_utc(since), until=_naive_utc(until))]
 
 
 def _naive_utc(t: datetime | None) -> datetime | None:
@@ -55,8 +56,8 @@ def _naive_utc(t: datetime | None) -> datetime | None:
 
 
 @router.get("/{run_id}", response_model=RunPublic)
-def get_run(run_id: Id, storage: StorageDep) -> dict:
-    return storage.get_run(run_id)
+def get_run(run_id: Id, storage: StorageDep, session: SessionDep) -> dict:
+    return session.live(storage.get_run(run_id))
 
 
 @router.post("/{run_id}/stop", response_model=RunPublic, dependencies=Writer)
