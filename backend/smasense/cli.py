@@ -169,8 +169,10 @@ def _import(args: argparse.Namespace) -> int:
         return 2
     finally:
         storage.close()
-    print(f"imported {path.name} as run {run['id']} ({run['n_samples']} samples, format {run['params']['format']}) "
-          f"into {settings.db_url}")
+    layout = (run["rig"] or {}).get("layout")
+    coils = f", {len(layout['actuators'])} actuators and {len(layout['limbs'])} limbs" if layout else ""
+    print(f"imported {path.name} as run {run['id']} ({run['n_samples']} samples, format {run['params']['format']}"
+          f"{coils}) into {settings.db_url}")
     return 0
 
 
@@ -262,7 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("file")
     imp.add_argument("--format", choices=["csv", "parquet", "ezloophw"], help="default: detected")
     imp.add_argument("--db", help="database URL (default SMASENSE_DB_URL or ./data/smasense.db)")
-    imp.add_argument("--actuator", help="ezloophw: e.g. limb0_rev")
+    imp.add_argument("--actuator", help="ezloophw: one coil, e.g. limb0_rev, as a one-coil run (default: the whole "
+                     "rig, every coil and limb, columns named <column>.<name>)")
     imp.add_argument("--temperature", help="ezloophw: thermocouple column, e.g. MCPtemp_0")
     imp.add_argument("--tags", help="ezloophw: ordered tag ids along the limb, e.g. 101,102,103,104,105")
     imp.add_argument("--theta-sign", type=int, default=1, choices=[1, -1])

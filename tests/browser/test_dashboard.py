@@ -503,8 +503,8 @@ def test_a_fold_that_extrapolates_is_marked_on_the_page(browser, start_server, t
     import sys
 
     csv = tmp_path / "cold.csv"
-    subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", "--t-max", "130", "--duration", "600",
-                    "--hold-s", "30", "--seed", "3", "--out", str(csv), "--quiet"], check=True, timeout=120)
+    subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", "--t-max", "130", "--duration", "240",
+                    "--hold-s", "20", "--seed", "3", "--out", str(csv), "--quiet"], check=True, timeout=120)
     srv = start_server(args=["--seed", "15"])
     with srv.client() as c:
         rid = c.post("/api/datasets", files={"file": (csv.name, csv.read_bytes())}).json()["id"]

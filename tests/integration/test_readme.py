@@ -83,7 +83,9 @@ def until(client, command, cwd, shows: str, timeout_s: float = 240.0) -> httpx.R
 
 
 def test_the_readme_rest_sequence_answers_what_it_says(start_server, tmp_path):
-    srv = start_server(args=["--sim-speed", "60", "--seed", "3"])
+    # 60x real time; the overrun limit (rig seconds) at 1 s of wall time, as the overrun is not under test
+    # here and a stall of 5 ms on a busy machine would otherwise be 0.3 s of rig time
+    srv = start_server(args=["--sim-speed", "60", "--seed", "3"], env={"SMASENSE_OVERRUN_LIMIT_S": "60"})
     lines = readme_lines()
     assert len(lines) >= 25, "the README's REST block was not found whole"
     seen = {}

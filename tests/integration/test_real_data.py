@@ -29,7 +29,27 @@ def test_import_every_file_fit_the_thermal_model_and_see_the_hysteresis(server, 
             run = r.json()
             assert run["params"]["format"] == "ezloophw" and run["units"]["u"] == "duty"
             runs[actuator] = run
-        assert upload(c, ezloophw_files[1], None).status_code == 422     # a mapping is needed
+        whole = upload(c, ezloophw_files[1], None)        # no mapping: the whole rig, as one run
+        assert whole.status_code == 201, whole.text
+        whole = whole.json()
+        assert whole["rig"]["layout"]["limbs"][1] == {"name": "limb1", "actuators": ["limb1_fwd", "limb1_rev"],
+                                                       "angle": "camera"}
+        assert whole["columns"][:5] == ["t", "u_nom.limb0_fwd", "u_nom.limb0_rev", "u_nom.limb1_fwd", "u_nom.limb1_rev"]
+        head = c.get(f"/api/runs/{whole['id']}/samples?format=csv").text.splitlines()
+        assert head[0].split(",") == whole["columns"] and len(head) == whole["n_samples"] + 1
+        dec = c.get(f"/api/runs/{whole['id']}/samples?format=json&max_points=200").json()
+        assert dec["columns"] == whole["columns"] and 2 <= len(dec["rows"]) <= 200
+        assert {"T.limb0_rev", "theta.limb1"} <= set(dec["rows"][0])
+        pq = c.get(f"/api/runs/{whole['id']}/samples?format=parquet")
+        import pyarrow.parquet as papq
+
+        assert papq.read_table(io.BytesIO(pq.content)).column_names == whole["columns"]
+        # a one-coil analysis asked of it names the columns it has
+        fit = c.post("/api/models", json={"kind": "no_contact", "target": "theta", "run_ids": [whole["id"]],
+                                          "inputs": ["T"]})
+        assert fit.status_code == 422 and "T.limb0_fwd" in fit.json()["detail"], fit.text
+        hy = c.get(f"/api/runs/{whole['id']}/hysteresis?x=T&y=theta")
+        assert hy.status_code == 422 and "<column>.<name>" in hy.json()["detail"], hy.text
         bad = upload(c, ezloophw_files[1], {"actuator": "limb0_rev", "temperature": "MCPtemp_0", "tags": [101, 999, 103]})
         assert bad.status_code == 422 and "tagid_x_999" in bad.json()["detail"]
         n_runs = len(c.get("/api/runs").json())
@@ -78,9 +98,13 @@ def test_cli_import(tmp_path, ezloophw_files):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert "as run 1" in r.stdout and "ezloophw" in r.stdout
-    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db], capture_output=True,
-                         text=True, timeout=60)
-    assert bad.returncode == 2 and "needs a mapping" in bad.stderr and "MCPtemp_1" in bad.stderr
+    whole = subprocess.run([sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db], capture_output=True,
+                           text=True, timeout=60)
+    assert whole.returncode == 0, whole.stderr
+    assert "as run 2" in whole.stdout and "4 actuators and 2 limbs" in whole.stdout
+    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db, "--actuator", "limb0_fwd"],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "mapping" in bad.stderr, bad.stderr
 
 
 def test_an_unexcited_recording_gives_no_unstable_thermal_model(server, ezloophw_files):

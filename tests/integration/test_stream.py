@@ -15,6 +15,8 @@ def test_stream_rate_sequence_and_columns(server):
     hello, messages = read_stream(server.ws_url, 2.5)
     wall = time.monotonic() - t0
     assert hello["type"] == "hello" and hello["columns"] == list(COLUMNS) and hello["units"] == UNITS
+    assert hello["layout"] == {"actuators": [{"name": "coil", "limb": "limb", "side": 1}],
+                               "limbs": [{"name": "limb", "actuators": ["coil"], "angle": "camera"}]}
     assert hello["rate_hz"] == 20.0
     assert hello["contact_levels"] == ["none", "contact", "high"] and (hello["fault"], hello["output"]) == (None, "live")
     samples = [m for m in messages if m["type"] == "samples"]

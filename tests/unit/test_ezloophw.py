@@ -97,3 +97,33 @@ def test_damaged_files_are_refused_with_the_problem_named(ezloophw_files, damage
 def test_bad_mappings_are_refused(ezloophw_files, mapping, needle):
     with pytest.raises(DatasetError, match=needle):
         parse(ezloophw_files[1].read_bytes(), mapping)
+
+
+def test_a_whole_recording_imports_as_one_run_of_four_coils_and_two_limbs(ezloophw_files):
+    from smasense.datasets.ezloophw import parse_whole
+    from smasense.layout import two_limbs
+
+    f = next(p for p in ezloophw_files if p.name.endswith("103045.csv"))
+    rows, params, units, layout = parse_whole(f.read_bytes())
+    assert layout == two_limbs() and list(rows[0]) == list(layout.columns())
+    lines = f.read_text().splitlines()
+    header = lines[2].split(",")
+    data = [line.split(",") for line in lines[3:] if line.strip()]
+    assert len(rows) == len(data)
+    row, raw = rows[1000], data[1000]
+    # each coil's thermocouple and duty, from the file's own columns
+    for coil, tc in {"limb0_rev": "MCPtemp_0", "limb0_fwd": "MCPtemp_1", "limb1_fwd": "MCPtemp_2",
+                     "limb1_rev": "MCPtemp_3"}.items():
+        assert row[f"T.{coil}"] == float(raw[header.index(tc)])
+        assert row[f"u.{coil}"] == float(raw[header.index(f"pwm_duty_{coil}")])
+    # limb 0's angle is the one-coil import's (the same chain, 101-105); limb 1 has its own (105-109)
+    single, _, _ = parse(f.read_bytes(), ez_mapping("limb0_rev"))
+    assert [r["theta.limb0"] for r in rows[:500]] == [r["theta"] for r in single[:500]]
+    assert row["theta.limb1"] is not None and row["theta.limb1"] != row["theta.limb0"]
+    assert row["V.limb0_fwd"] is None and row["R.limb1_rev"] is None, "the logger has no supply readback"
+    assert units["T.limb1_fwd"] == "degC" and units["u.limb0_rev"] == "duty" and units["theta.limb1"] == "deg"
+    assert params["T_max"] == [115.0, 115.0] and set(params["theta_lost_rows"]) == {"limb0", "limb1"}
+    # the hand-computed row of limb 0 (test_theta_of_a_hand_computed_row)
+    ms, first_ms = (int(x.split(",")[0]) for x in (next(l for l in lines if l.split(",")[1] == ROW_1900), lines[3]))
+    hand = next(r for r in rows if r["t"] == pytest.approx((ms - first_ms) / 1000))
+    assert hand["theta.limb0"] == pytest.approx(-24.023, abs=0.001)

@@ -48,6 +48,9 @@ def make_session(storage):
 
 
 def manual_run(session: Session, n_before: int = 40) -> int:
+    # the camera's first frame comes 45 ms after start; a run started on the loop's first tick would
+    # begin blind, and the tick "that sees" an injected camera loss would be its first
+    wait_for(lambda: (session.last_sample or {}).get("theta") is not None, what="a first camera frame")
     run = session.start_run("manual", {})
     session.command_voltage(NOMINAL_V)
     wait_for(lambda: session.active_run is not None and session.active_run.idx >= n_before, what="samples before the fault")

@@ -13,6 +13,45 @@ from smasense.lifecycle import IllegalTransition, RunStatus
 from smasense.storage import Storage, migrate
 
 
+def test_a_run_with_its_own_layout_keeps_every_named_column(storage_url):
+    import numpy as np
+
+    from smasense.layout import two_limbs
+
+    st = Storage(storage_url)
+    cols = two_limbs().columns()
+    run = st.create_run("manual", {}, {"kind": "sim", "layout": two_limbs().public()}, columns=cols)
+    assert run["columns"] == list(cols)
+
+    def sample(k):
+        return {"t": k * 0.01, "T.limb0_fwd": 25.0 + k, "T.limb1_rev": 30.0 - k, "theta.limb1": k / 10,
+                "R.limb0_rev": None, "contact.limb0": float("nan")}
+
+    for start, n in ((0, 100), (100, 150), (250, 33)):          # the recorder's batches, of any size
+        assert st.insert_samples([(run["id"], k, sample(k)) for k in range(start, start + n)]) == n
+    assert st.count_samples(run["id"]) == 283
+    assert st.finish_run(run["id"], RunStatus.COMPLETED, None)["n_samples"] == 283
+    a = st.sample_arrays(run["id"])
+    assert set(a) == set(cols)
+    assert np.array_equal(a["T.limb0_fwd"], 25.0 + np.arange(283)) and a["theta.limb1"][282] == 28.2
+    assert np.isnan(a["R.limb0_rev"]).all() and np.isnan(a["contact.limb0"]).all()
+    got = st.samples(run["id"])
+    assert len(got) == 283 and list(got[5]) == list(cols) and got[5]["T.limb1_rev"] == 25.0
+    assert got[5]["R.limb0_rev"] is None and got[5]["contact.limb0"] is None
+    assert tuple(next(csv.reader(io.StringIO("".join(csv_lines(got, cols)))))) == cols
+    # an import is one transaction, in blocks
+    imported = st.import_run("imported", {}, [sample(k) for k in range(25_001)], columns=cols)
+    assert imported["n_samples"] == 25_001 and len(st.sample_arrays(imported["id"])["t"]) == 25_001
+    # a one-coil run still has the contract's columns, in the samples table
+    plain = st.create_run("manual", {}, {"kind": "sim"}, columns=COLUMNS)
+    assert plain["columns"] == list(COLUMNS) and st.columns_of(plain["id"]) is None
+    with pytest.raises(ValueError, match="consecutive"):
+        st.insert_samples([(run["id"], 400, sample(1)), (run["id"], 402, sample(2))])
+    with pytest.raises(ValueError, match="start with t"):
+        st.create_run("manual", {}, {}, columns=["T.a", "t"])
+    st.close()
+
+
 def test_samples_round_trip_and_csv_headers(storage_url):
     st = Storage(storage_url)
     run = st.create_run("manual", {}, {"kind": "sim"})

@@ -69,6 +69,8 @@ class RunPublic(BaseModel):
     rig_id: str | None = None
     notice: str | None = Field(None, description="on a start: what the start did to the output (the manual "
                                "voltage goes to the floor)")
+    columns: list[str] | None = Field(None, description="its sample columns: the one-coil contract's, or its rig "
+                                      "layout's (<column>.<name>)")
 
 
 class SimScenario(Strict):
@@ -237,6 +239,8 @@ class RigInfo(BaseModel):
     V_min_V: float
     V_max_V: float
     has_force_plate: bool
+    layout: dict[str, Any] = Field(..., description="its actuators (name, limb, side) and limbs (name, actuators, "
+                                   "angle source): DESIGN.md, 'Rigs with several actuators'")
 
 
 class SupervisorInfo(Closed):
@@ -313,6 +317,7 @@ class RigState(Closed):
     session_id: str
     rig_id: str
     rig: RigInfo
+    layout: dict[str, Any] = Field(..., description="the rig's actuators and limbs (as rig.layout)")
     rate_hz: float
     achieved_rate_hz: float | None
     cpu_fraction: float = Field(..., description="the loop thread's CPU time over wall time")

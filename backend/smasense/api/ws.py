@@ -15,7 +15,7 @@ import secrets
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
 
-from smasense.columns import COLUMNS, CONTACT_LEVELS, UNITS
+from smasense.columns import CONTACT_LEVELS
 from smasense.live.broadcast import encode
 
 log = logging.getLogger(__name__)
@@ -49,8 +49,10 @@ async def stream(ws: WebSocket) -> None:
     broadcaster = ws.app.state.broadcaster
     await ws.accept()
     viewer = broadcaster.add_viewer()
-    await ws.send_text(encode({"type": "hello", "session_id": session.id, "columns": list(COLUMNS),
-                               "units": UNITS, "rate_hz": session.rate_hz, "contact_levels": list(CONTACT_LEVELS),
+    layout = session.description.layout
+    await ws.send_text(encode({"type": "hello", "session_id": session.id, "columns": list(layout.columns()),
+                               "units": layout.units(), "layout": layout.public(), "rate_hz": session.rate_hz,
+                               "contact_levels": list(CONTACT_LEVELS),
                                "run_id": session.active_run.id if session.active_run else None,
                                # a viewer arriving during a fault (a stalled loop sends no samples) is told at once
                                "fault": session.interlock.fault, "output": session.interlock.state.value}))

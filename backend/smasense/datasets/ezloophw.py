@@ -1,7 +1,9 @@
 """Importer for the ezloophw-py logger files of SMA soft-limb rigs (two header lines, then a table).
 
 Line 1: ``ezloophw-py logger started on:,<date>``; line 2: ``ctrl_params:,{python dict literal}``;
-line 3: column names; then one row per control period. The user's mapping picks one actuator:
+line 3: column names; then one row per control period. Without a mapping the whole rig imports as one
+run (:func:`parse_whole`: four coils, two limbs, columns named by the layout). A mapping picks one
+actuator, as a one-coil run:
 
 - ``actuator`` (e.g. ``"limb0_rev"``): its ``pwm_duty_<actuator>`` column becomes ``u`` and the matching
   ``unconstrained_pwm_duty_lim<k>_<dir>`` column ``u_nom``, both in units of PWM duty (0-1), not volts;
@@ -26,6 +28,7 @@ from dataclasses import dataclass
 from smasense.columns import COLUMNS, UNITS
 from smasense.errors import DatasetError
 from smasense.geometry import link_angle_deg
+from smasense.layout import Actuator, Layout, Limb, two_limbs
 
 # the group's two-limb rig (../shared/data/ezloophw/README.md): the thermocouple each coil heats, the
 # tags along each limb, and which coil each recording moves (the files that have motion)
@@ -83,8 +86,51 @@ def _actuator_columns(actuator: str) -> tuple[str, str]:
     return f"pwm_duty_{actuator}", f"unconstrained_pwm_duty_lim{m.group(1)}_{m.group(2)}"
 
 
-def parse(data: bytes, raw_mapping: dict | None) -> tuple[list[dict], dict, dict]:
-    """Rows in the sample contract, the run parameters, and the units; DatasetError on any problem."""
+@dataclass
+class _File:
+    started: str
+    ctrl: dict
+    header: list[str]
+    lines: list[str]
+
+    @property
+    def available(self) -> dict:
+        h = self.header
+        return {"actuators": sorted(c.removeprefix("pwm_duty_") for c in h if c.startswith("pwm_duty_")),
+                "temperatures": [c for c in h if c.startswith("MCPtemp_")],
+                "tags": sorted({int(c.rsplit("_", 1)[1]) for c in h if c.startswith("tagid_x_")})}
+
+    def rows(self, needed: list[str]):
+        """``(t, values)`` per data row for the ``needed`` columns: numbers, finite, time increasing."""
+        missing = [c for c in needed if c not in self.header]
+        if missing:
+            raise DatasetError(f"this file does not have the columns {missing[:6]}{' ...' if len(missing) > 6 else ''}; "
+                               f"available: {self.available}")
+        idx = {c: self.header.index(c) for c in needed}
+        t0 = t_last = None
+        for lineno, row in enumerate(csv.reader(io.StringIO("\n".join(self.lines))), start=4):
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) != len(self.header):
+                raise DatasetError(f"line {lineno}: {len(row)} fields, the header has {len(self.header)} "
+                                   "(truncated or garbled?)")
+            try:
+                values = {c: float(row[i]) for c, i in idx.items()}
+            except ValueError:
+                bad = next(c for c, i in idx.items() if not _is_number(row[i]))
+                raise DatasetError(f"line {lineno}, column {bad!r}: {row[idx[bad]][:40]!r} is not a number") from None
+            if not all(math.isfinite(v) for v in values.values()):
+                raise DatasetError(f"line {lineno}: a value is not finite")
+            ms = values[TIMESTAMP]
+            t0 = ms if t0 is None else t0
+            t = (ms - t0) / 1000.0
+            if t_last is not None and t <= t_last:
+                raise DatasetError(f"line {lineno}: timestamp {ms:.0f} ms does not increase")
+            t_last = t
+            yield t, values
+
+
+def _read(data: bytes) -> _File:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -105,75 +151,100 @@ def parse(data: bytes, raw_mapping: dict | None) -> tuple[list[dict], dict, dict
     except (ValueError, SyntaxError) as exc:
         raise DatasetError(f"line 2: ctrl_params is not a Python dict literal ({exc})") from None
     header = [h.strip() for h in next(csv.reader([lines[2]]))]
-    available = {
-        "actuators": sorted(h.removeprefix("pwm_duty_") for h in header if h.startswith("pwm_duty_")),
-        "temperatures": [h for h in header if h.startswith("MCPtemp_")],
-        "tags": sorted({int(h.rsplit("_", 1)[1]) for h in header if h.startswith("tagid_x_")}),
-    }
-    mapping = Mapping.parse(raw_mapping) if raw_mapping is not None else None
-    if mapping is None:
-        raise DatasetError(f"an ezloophw file needs a mapping; this file has actuators {available['actuators']}, "
-                           f"thermocouples {available['temperatures']}, tags {available['tags']}")
+    return _File(first[1].strip(), ctrl, header, lines[3:])
+
+
+def _theta(values: dict, tags: tuple[int, ...], sign: int) -> float | None:
+    """The angle from the first link to the last (None when a tag was not detected: reported at 0, 0)."""
+    pts = {tag: (values[f"tagid_x_{tag}"], values[f"tagid_y_{tag}"]) for tag in (*tags[:2], *tags[-2:])}
+    if any(p == (0.0, 0.0) for p in pts.values()):
+        return None
+    return sign * link_angle_deg(pts[tags[0]], pts[tags[1]], pts[tags[-2]], pts[tags[-1]])
+
+
+def _ctrl_params(f: _File) -> dict:
+    ctrl = f.ctrl
+    return {"source_format": "ezloophw", "logger_started": f.started,
+            "ctrl_period_s": (ctrl["ctrl_period"] / 1000.0) if isinstance(ctrl.get("ctrl_period"), (int, float)) else None,
+            "ctrl_params": {k: (v if isinstance(v, (int, float, str, bool, list, type(None))) else repr(v))
+                            for k, v in ctrl.items()},
+            "theta_convention": "deg, first to last link, counter-clockwise as viewed positive, times theta_sign"}
+
+
+def parse(data: bytes, raw_mapping: dict | None) -> tuple[list[dict], dict, dict]:
+    """One actuator of the file (``raw_mapping``) as rows in the one-coil contract, the run parameters
+    and the units; DatasetError on any problem. :func:`parse_whole` takes the whole rig."""
+    f = _read(data)
+    if raw_mapping is None:
+        raise DatasetError(f"one actuator needs a mapping; this file has actuators {f.available['actuators']}, "
+                           f"thermocouples {f.available['temperatures']}, tags {f.available['tags']}")
+    mapping = Mapping.parse(raw_mapping)
     duty, nominal = _actuator_columns(mapping.actuator)
-    needed = [TIMESTAMP, duty, nominal, mapping.temperature]
-    needed += [f"tagid_{a}_{t}" for t in mapping.tags for a in ("x", "y")]
-    missing = [c for c in needed if c not in header]
-    if missing:
-        raise DatasetError(f"mapping names columns this file does not have: {missing[:6]}"
-                           f"{' ...' if len(missing) > 6 else ''}; available: {available}")
-    idx = {c: header.index(c) for c in needed}
-    first_tags, last_tags = mapping.tags[:2], mapping.tags[-2:]
+    needed = [TIMESTAMP, duty, nominal, mapping.temperature, *(f"tagid_{a}_{t}" for t in mapping.tags for a in ("x", "y"))]
     rows: list[dict] = []
-    t0 = None
-    lost = 0
-    for lineno, row in enumerate(csv.reader(io.StringIO("\n".join(lines[3:]))), start=4):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != len(header):
-            raise DatasetError(f"line {lineno}: {len(row)} fields, the header has {len(header)} (truncated or garbled?)")
-        try:
-            values = {c: float(row[i]) for c, i in idx.items()}
-        except ValueError:
-            bad = next(c for c, i in idx.items() if not _is_number(row[i]))
-            raise DatasetError(f"line {lineno}, column {bad!r}: {row[idx[bad]][:40]!r} is not a number") from None
-        if not all(math.isfinite(v) for v in values.values()):
-            raise DatasetError(f"line {lineno}: a value is not finite")
-        ms = values[TIMESTAMP]
-        t0 = ms if t0 is None else t0
-        t = (ms - t0) / 1000.0
-        if rows and t <= rows[-1]["t"]:
-            raise DatasetError(f"line {lineno}: timestamp {ms:.0f} ms does not increase")
-        pts = {tag: (values[f"tagid_x_{tag}"], values[f"tagid_y_{tag}"]) for tag in (*first_tags, *last_tags)}
-        if any(p == (0.0, 0.0) for p in pts.values()):
-            theta = None
-            lost += 1
-        else:
-            theta = mapping.theta_sign * link_angle_deg(pts[first_tags[0]], pts[first_tags[1]],
-                                                        pts[last_tags[0]], pts[last_tags[1]])
+    for t, values in f.rows(needed):
         sample = dict.fromkeys(COLUMNS)
-        sample.update(t=t, u=values[duty], u_nom=values[nominal], T=values[mapping.temperature], theta=theta)
+        sample.update(t=t, u=values[duty], u_nom=values[nominal], T=values[mapping.temperature],
+                      theta=_theta(values, mapping.tags, mapping.theta_sign))
         rows.append(sample)
     if len(rows) < 2:
         raise DatasetError(f"{len(rows)} data rows: at least 2 are needed")
     limb = int(re.fullmatch(r"limb(\d+)_(?:fwd|rev)", mapping.actuator).group(1))
 
     def per_limb(key):
-        v = ctrl.get(key)
+        v = f.ctrl.get(key)
         return v[limb] if isinstance(v, (list, tuple)) and len(v) > limb else v
 
-    params = {
-        "source_format": "ezloophw", "logger_started": first[1].strip(),
+    params = _ctrl_params(f) | {
         "mapping": {"actuator": mapping.actuator, "temperature": mapping.temperature, "tags": list(mapping.tags),
                     "theta_sign": mapping.theta_sign},
         "gamma": per_limb("supervisor_gamma"), "T_max": per_limb("temp_constraint"),
-        "ctrl_period_s": (ctrl["ctrl_period"] / 1000.0) if isinstance(ctrl.get("ctrl_period"), (int, float)) else None,
-        "ctrl_params": {k: (v if isinstance(v, (int, float, str, bool, list, type(None))) else repr(v))
-                        for k, v in ctrl.items()},
-        "theta_convention": "deg, first to last link, counter-clockwise as viewed positive, times theta_sign",
-        "theta_lost_rows": lost,
+        "theta_lost_rows": sum(r["theta"] is None for r in rows),
     }
     units = dict(UNITS) | {"u": "duty", "u_nom": "duty"}
     return rows, params, units
+
+
+def one_coil_layout(actuator: str) -> Layout:
+    """The layout of a one-actuator import: that coil on its limb (every column bare)."""
+    _actuator_columns(actuator)
+    limb = actuator.split("_")[0]
+    return Layout((Actuator(actuator, limb, 1 if actuator.endswith("_fwd") else -1),), (Limb(limb, (actuator,)),))
+
+
+def parse_whole(data: bytes) -> tuple[list[dict], dict, dict, Layout]:
+    """The whole group rig of the file (``layout.two_limbs``: four coils, two limbs): rows with the
+    layout's column names (``u.limb0_fwd``, ``T.limb1_rev``, ``theta.limb1``...), the run parameters,
+    the units and the layout. Each coil's duty is its ``u`` (nominal: ``u_nom``), its thermocouple its
+    ``T``; each limb's ``theta`` is measured from the first link of its own tag chain (the tangent at
+    its base) to its last. The files log no voltage or current: ``V``, ``i`` and ``R`` are empty."""
+    f = _read(data)
+    layout = two_limbs()
+    coils = [a.name for a in layout.actuators]
+    needed = [TIMESTAMP, *(c for a in coils for c in _actuator_columns(a)), *(COIL_THERMOCOUPLES[a] for a in coils),
+              *(f"tagid_{x}_{tag}" for tag in sorted({t for tags in LIMB_TAGS.values() for t in tags}) for x in ("x", "y"))]
+    columns = layout.columns()
+    rows: list[dict] = []
+    for t, values in f.rows(needed):
+        sample = dict.fromkeys(columns)
+        sample["t"] = t
+        for a in coils:
+            duty, nominal = _actuator_columns(a)
+            sample[f"u.{a}"], sample[f"u_nom.{a}"] = values[duty], values[nominal]
+            sample[f"T.{a}"] = values[COIL_THERMOCOUPLES[a]]
+        for limb, tags in LIMB_TAGS.items():
+            sample[f"theta.{limb}"] = _theta(values, tuple(tags), 1)
+        rows.append(sample)
+    if len(rows) < 2:
+        raise DatasetError(f"{len(rows)} data rows: at least 2 are needed")
+    params = _ctrl_params(f) | {
+        "mapping": {"layout": "two-limbs", "thermocouples": dict(COIL_THERMOCOUPLES),
+                    "tags": {k: list(v) for k, v in LIMB_TAGS.items()}, "theta_sign": 1},
+        "gamma": f.ctrl.get("supervisor_gamma"), "T_max": f.ctrl.get("temp_constraint"),
+        "theta_lost_rows": {limb: sum(r[f"theta.{limb}"] is None for r in rows) for limb in LIMB_TAGS},
+    }
+    units = layout.units() | {c: "duty" for c in columns if c.split(".")[0] in ("u", "u_nom")}
+    return rows, params, units, layout
 
 
 def _is_number(s: str) -> bool:

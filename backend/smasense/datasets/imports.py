@@ -131,9 +131,15 @@ def import_dataset(storage: Storage, data: bytes, filename: str, *, fmt: str | N
     if fmt == "ezloophw":
         from smasense.datasets import ezloophw
 
+        if mapping is None:           # the whole rig: every coil and limb, named by the layout
+            rows, params, units, layout = ezloophw.parse_whole(data)
+            return storage.import_run("imported", {"source": filename, "format": fmt, **params}, rows, units=units,
+                                      rig={"kind": "import", "name": "ezloophw logger", "layout": layout.public()},
+                                      columns=layout.columns())
         rows, params, units = ezloophw.parse(data, mapping)
         return storage.import_run("imported", {"source": filename, "format": fmt, **params}, rows, units=units,
-                                  rig={"kind": "import", "name": "ezloophw logger"})
+                                  rig={"kind": "import", "name": "ezloophw logger",
+                                       "layout": ezloophw.one_coil_layout(params["mapping"]["actuator"]).public()})
     if mapping is not None:
         raise DatasetError(f"a mapping applies to ezloophw files, not to {fmt}")
     cols = parse_parquet(data) if fmt == "parquet" else parse_csv(data)

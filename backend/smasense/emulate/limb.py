@@ -41,9 +41,11 @@ class EmulatedLimb:
         self.output_on = False
         self.voltage_set_V = 0.0
         self.current_limit_A = 2.0
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._reading: Reading | None = None
         self._reading_t = -1.0
+        self._pair: tuple[float, float] | None = None
+        self._pair_t = -1.0
 
     @property
     def V_max_V(self) -> float:
@@ -65,10 +67,21 @@ class EmulatedLimb:
                 self.output_on = on
             self.rig.apply(min(self.voltage_set_V, self.V_max_V) if self.output_on else 0.0)
             self._reading = None
+            self._pair = None
+
+    PAIR_S = 0.02   # one measurement answers a tick's voltage query and its current query
 
     def measured(self) -> tuple[float, float]:
-        """The supply's readback (V, A): the simulator's readback model; 0 with the output off."""
-        r = self.reading()
-        if not self.output_on:
-            return 0.0, 0.0
-        return (r.V_V or 0.0), (r.i_A or 0.0)
+        """The supply's readback (V, A): the simulator's readback model; 0 with the output off.
+
+        A supply measures its voltage and current together; a driver asks for them in two queries. The
+        two queries of one tick (a few ms apart) get one measurement, as from a real supply: a second
+        physics read between them could straddle a readback update after a voltage step and pair the
+        new voltage with the old current, an R = V/i no wire has (seen on a loaded machine)."""
+        with self._lock:
+            now = time.monotonic()
+            if self._pair is None or now - self._pair_t > self.PAIR_S:
+                r = self.reading()
+                self._pair = (0.0, 0.0) if not self.output_on else ((r.V_V or 0.0), (r.i_A or 0.0))
+                self._pair_t = now
+            return self._pair

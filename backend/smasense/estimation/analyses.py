@@ -150,6 +150,10 @@ def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: 
     branches at equal ``y``, and with a model its mean error on each branch."""
     storage.get_run(run_id)                                   # RunNotFound -> 404
     arrays = storage.sample_arrays(run_id)
+    absent = [c for c in dict.fromkeys((x, y, "T")) if c not in arrays]
+    if absent:
+        raise ParamError(absent[0], f"run {run_id} has no column {', '.join(absent)} (a rig with several actuators "
+                         f"or limbs names them <column>.<name>: {[c for c in arrays if '.' in c][:8]})")
     t, X, Y, T = arrays["t"], arrays[x], arrays[y], arrays["T"]
     if not np.isfinite(X).any() or not np.isfinite(Y).any():
         raise ParamError(x if not np.isfinite(X).any() else y, f"run {run_id} has no {x}/{y} data")

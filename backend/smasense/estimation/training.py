@@ -105,6 +105,11 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
         arrays = storage.sample_arrays(rid)
         if not len(arrays["t"]):
             raise ParamError("run_ids", f"run {rid} has no samples")
+        absent = [c for c in cols if c not in arrays]
+        if absent:
+            named = sorted(c for c in arrays if c.split(".")[0] in {a.split(".")[0] for a in absent})
+            raise ParamError("inputs", f"run {rid} has no column {', '.join(absent)}: it was recorded on a rig with "
+                             f"several actuators or limbs{f' (its columns: {named})' if named else ''}")
         missing = [c for c in cols if not np.isfinite(arrays[c]).any()]
         if missing:
             raise ParamError("run_ids", f"run {rid} ({run['kind']}) has no {', '.join(missing)} column data")

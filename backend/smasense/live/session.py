@@ -19,7 +19,7 @@ import uuid
 from collections import deque
 from dataclasses import dataclass, field
 
-from smasense.columns import COLUMNS, CONTACT_LEVELS, UNITS, Sample
+from smasense.columns import CONTACT_LEVELS, UNITS, Sample
 from smasense.control.plans import Plan
 from smasense.control.step import ControlStep
 from smasense.control.supervisor import Supervisor
@@ -251,13 +251,14 @@ class Session:
     def rig_info(self) -> dict:
         d = self.description
         return {"kind": d.kind, "name": d.name, "V_min_V": d.V_min_V, "V_max_V": d.V_max_V,
-                "has_force_plate": d.has_force_plate, **d.details}
+                "has_force_plate": d.has_force_plate, "layout": d.layout.public(), **d.details}
 
     def state(self) -> dict:
         run = self._run
         sup = self.supervisor
         return {
-            "session_id": self.id, "rig_id": self.rig_id, "rig": self.rig_info(), "rate_hz": self.rate_hz,
+            "session_id": self.id, "rig_id": self.rig_id, "rig": self.rig_info(),
+            "layout": self.description.layout.public(), "rate_hz": self.rate_hz,
             "achieved_rate_hz": self.achieved_rate_hz(), "cpu_fraction": self.cpu_fraction,
             "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
             "manual_V": self.manual_V, "fault": self.interlock.fault, "estimator": self.estimator.describe(),
@@ -268,7 +269,8 @@ class Session:
                        "blind_ticks": self.step.blind_ticks, "watchdog_trips": self.watchdog.trips,
                        "watchdog_s": self.watchdog.limit_s, "overrun_limit_s": self.overrun_limit_s},
             "run": self._run_state(run),
-            "last_sample": self.last_sample, "columns": list(COLUMNS), "units": UNITS,
+            "last_sample": self.last_sample, "columns": list(self.description.layout.columns()),
+            "units": self.description.layout.units(),
             "contact_levels": list(CONTACT_LEVELS),
             "recorder": {"written": self.recorder.written, "dropped": self.recorder.dropped,
                          "errors": self.recorder.errors, "backlog": self.recorder.backlog,

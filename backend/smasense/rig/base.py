@@ -6,6 +6,8 @@ import time
 from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol
 
+from smasense.layout import ONE_COIL, Layout
+
 
 class RigError(RuntimeError):
     """A rig could not do what it was asked (disconnected, faulted, ...)."""
@@ -39,6 +41,7 @@ class RigDescription:
     has_force_plate: bool
     details: dict = field(default_factory=dict)
     has_camera: bool = True        # a tick without an angle is then a blind tick (see control.trip)
+    layout: Layout = ONE_COIL      # its actuators and limbs (the column names they give)
 
 
 class Clock(Protocol):

@@ -19,6 +19,7 @@ from smasense.errors import ModelNotFound, RunNotFound
 from smasense.lifecycle import RUN_ACTIVE, RUN_INITIAL, RunStatus
 from smasense.storage import migrate
 from smasense.storage.tables import (
+    BLOCK_TABLE,
     SAMPLE_TABLE,
     AnnotationRow,
     ModelRow,
@@ -74,6 +75,34 @@ def make_engine(url: str) -> Engine:
     return create_engine(url, pool_pre_ping=True)
 
 
+BLOCK_ROWS = 10_000      # an imported run's samples per stored block (the recorder writes one per batch)
+
+
+def _own_columns(columns) -> list[str] | None:
+    """What a run record stores: None for the one-coil contract, else the columns (``t`` first)."""
+    if columns is None or tuple(columns) == COLUMNS:
+        return None
+    columns = list(columns)
+    if not columns or columns[0] != "t" or len(set(columns)) != len(columns):
+        raise ValueError(f"a run's columns start with t and are distinct: {columns[:5]}...")
+    return columns
+
+
+def _insert_block(conn, run_id: int, first_idx: int, rows: list[Sample], columns) -> None:
+    a = np.array([[np.nan if (v := r.get(c)) is None else v for c in columns] for r in rows], dtype="<f8")
+    a[~np.isfinite(a)] = np.nan
+    conn.execute(insert(BLOCK_TABLE), {"run_id": run_id, "first_idx": first_idx, "n_rows": len(rows),
+                                       "data": a.tobytes()})
+
+
+def _count(conn, run_id: int) -> int:
+    """Samples stored for a run, in either table."""
+    plain = conn.scalar(select(func.count()).select_from(SAMPLE_TABLE).where(SAMPLE_TABLE.c.run_id == run_id)) or 0
+    blocks = conn.scalar(select(func.coalesce(func.sum(BLOCK_TABLE.c.n_rows), 0))
+                         .where(BLOCK_TABLE.c.run_id == run_id)) or 0
+    return int(plain) + int(blocks)
+
+
 def _clean(value: Any) -> float | None:
     if value is None:
         return None
@@ -89,7 +118,7 @@ def run_to_dict(row: RunRow) -> dict:
         "ended_at": row.ended_at.isoformat() + "Z" if row.ended_at else None,
         "params": row.params or {}, "rig": row.rig or {}, "thermal_model": row.thermal_model,
         "estimator": row.estimator, "units": row.units, "n_samples": row.n_samples,
-        "end_reason": row.end_reason, "rig_id": row.rig_id,
+        "end_reason": row.end_reason, "rig_id": row.rig_id, "columns": list(row.columns or COLUMNS),
     }
 
 
@@ -105,13 +134,17 @@ class Storage:
         self._sessions = sessionmaker(self.engine, expire_on_commit=False)
         self._arrays: dict[int, dict] = {}
         self._arrays_lock = threading.Lock()
+        self._columns: dict[int, tuple[str, ...] | None] = {}
 
     def close(self) -> None:
         self.engine.dispose()
 
     # --- runs ---------------------------------------------------------------------------------
     def create_run(self, kind: str, params: dict, rig: dict, *, status: str = "running",
-                   session_id: str | None = None, units: dict | None = None, rig_id: str = "default", **extra) -> dict:
+                   session_id: str | None = None, units: dict | None = None, rig_id: str = "default",
+                   columns: tuple[str, ...] | list[str] | None = None, **extra) -> dict:
+        """A new run record. ``columns``: a layout's sample columns when they are not the one-coil
+        contract's (:data:`COLUMNS`); such a run's samples are stored as blocks."""
         status = RunStatus(status)
         if status not in RUN_INITIAL:
             raise ValueError(f"a run cannot start as {status.value}")
@@ -121,7 +154,7 @@ class Storage:
             row = RunRow(kind=kind, status=status, created_at=now,
                          started_at=now if status == "running" else None,
                          params=params, rig=rig, session_id=session_id, units=units, n_samples=0, rig_id=rig_id,
-                         **extra)
+                         columns=_own_columns(columns), **extra)
             db.add(row)
             db.flush()
             return run_to_dict(row)
@@ -168,8 +201,7 @@ class Storage:
                 raise RunNotFound(f"run {run_id} not found")
             row.status = RunStatus(row.status).check(status).value
             row.end_reason, row.ended_at = reason, utcnow()
-            row.n_samples = db.scalar(select(func.count()).select_from(SAMPLE_TABLE)
-                                      .where(SAMPLE_TABLE.c.run_id == run_id)) or 0
+            row.n_samples = _count(db, run_id)
             out = run_to_dict(row)
         with self._arrays_lock:
             self._arrays.pop(run_id, None)
@@ -184,21 +216,26 @@ class Storage:
                 row.status = RunStatus(row.status).check(RunStatus.INTERRUPTED).value
                 row.end_reason = "server stopped before the run finished"
                 row.ended_at = row.ended_at or utcnow()
-                row.n_samples = db.scalar(select(func.count()).select_from(SAMPLE_TABLE)
-                                          .where(SAMPLE_TABLE.c.run_id == row.id)) or 0
+                row.n_samples = _count(db, row.id)
             return [r.id for r in rows]
 
     def import_run(self, kind: str, params: dict, rows: list[Sample], *, units: dict | None = None,
-                   rig: dict | None = None) -> dict:
-        """A finished run with all its samples, in one transaction: all or nothing."""
+                   rig: dict | None = None, columns: tuple[str, ...] | list[str] | None = None) -> dict:
+        """A finished run with all its samples, in one transaction: all or nothing. ``columns`` as
+        :meth:`create_run`."""
         now = utcnow()
+        own = _own_columns(columns)
         with self._sessions.begin() as db:
             row = RunRow(kind=kind, status="completed", created_at=now, started_at=now, ended_at=now, rig_id="import",
                          params=params, rig=rig or {"kind": "import"}, units=units, n_samples=len(rows),
-                         end_reason="imported")
+                         end_reason="imported", columns=own)
             db.add(row)
             db.flush()
             conn = db.connection()
+            if own is not None:
+                for start in range(0, len(rows), BLOCK_ROWS):
+                    _insert_block(conn, row.id, start, rows[start:start + BLOCK_ROWS], own)
+                return run_to_dict(row)
             for start in range(0, len(rows), 5000):
                 conn.execute(insert(SAMPLE_TABLE), [{"run_id": row.id, "idx": start + k,
                                                      **{c: _clean(r.get(c)) for c in COLUMNS}}
@@ -338,21 +375,47 @@ class Storage:
 
     # --- samples ------------------------------------------------------------------------------
     def insert_samples(self, rows: Iterable[tuple[int, int, Sample]]) -> int:
-        """Insert ``(run_id, idx, sample)`` rows in one transaction."""
-        payload = [{"run_id": run_id, "idx": idx, **{c: _clean(s.get(c)) for c in COLUMNS}}
-                   for run_id, idx, s in rows]
-        if not payload:
+        """Insert ``(run_id, idx, sample)`` rows in one transaction (a run with its own columns gets
+        its rows as one block per call: consecutive ``idx``, as the recorder writes them)."""
+        plain, own = [], {}
+        for run_id, idx, s in rows:
+            cols = self.columns_of(run_id)
+            if cols is None:
+                plain.append({"run_id": run_id, "idx": idx, **{c: _clean(s.get(c)) for c in COLUMNS}})
+            else:
+                own.setdefault(run_id, []).append((idx, s))
+        if not plain and not own:
             return 0
         with self.engine.begin() as conn:
-            conn.execute(insert(SAMPLE_TABLE), payload)
-        return len(payload)
+            if plain:
+                conn.execute(insert(SAMPLE_TABLE), plain)
+            for run_id, items in own.items():
+                items.sort(key=lambda item: item[0])
+                first = items[0][0]
+                if items[-1][0] - first != len(items) - 1:
+                    raise ValueError(f"run {run_id}: a block needs consecutive sample indices")
+                _insert_block(conn, run_id, first, [s for _, s in items], self.columns_of(run_id))
+        return len(plain) + sum(len(v) for v in own.values())
+
+    def columns_of(self, run_id: int) -> tuple[str, ...] | None:
+        """A run's own sample columns, or None for the one-coil contract (kept: they never change)."""
+        if run_id not in self._columns:
+            with self._sessions() as db:
+                row = db.get(RunRow, run_id)
+                if row is None:
+                    raise RunNotFound(f"run {run_id} not found")
+                self._columns[run_id] = tuple(row.columns) if row.columns else None
+        return self._columns[run_id]
 
     def count_samples(self, run_id: int) -> int:
         with self.engine.connect() as conn:
-            return conn.scalar(select(func.count()).select_from(SAMPLE_TABLE)
-                               .where(SAMPLE_TABLE.c.run_id == run_id)) or 0
+            return _count(conn, run_id)
 
     def iter_samples(self, run_id: int, chunk: int = FETCH_ROWS) -> Iterator[Sample]:
+        own = self.columns_of(run_id)
+        if own is not None:
+            yield from self._iter_blocks(run_id, own)
+            return
         cols = [SAMPLE_TABLE.c[c] for c in COLUMNS]
         last = -1
         while True:
@@ -380,6 +443,14 @@ class Storage:
         if cached is not None:
             return cached
         final = self.get_run(run_id)["status"] not in ACTIVE_STATUSES
+        own = self.columns_of(run_id)
+        if own is not None:
+            a = self._block_array(run_id, own)
+            a.setflags(write=False)
+            arrays = {c: a[:, j] for j, c in enumerate(own)}
+            if final:
+                self._keep(run_id, arrays, len(a))
+            return arrays
         cols = [SAMPLE_TABLE.c[c] for c in COLUMNS]
         blocks = []
         with self.engine.connect() as conn:
@@ -393,8 +464,37 @@ class Storage:
         a.setflags(write=False)               # shared by every caller of a cached run
         arrays = {c: a[:, j] for j, c in enumerate(COLUMNS)}
         if final:
-            with self._arrays_lock:
-                while self._arrays and sum(len(v["t"]) for v in self._arrays.values()) + len(a) > self.ARRAY_CACHE_SAMPLES:
-                    self._arrays.pop(next(iter(self._arrays)))
-                self._arrays[run_id] = arrays
+            self._keep(run_id, arrays, len(a))
         return arrays
+
+    def _keep(self, run_id: int, arrays: dict, n: int) -> None:
+        with self._arrays_lock:
+            while self._arrays and sum(len(v["t"]) for v in self._arrays.values()) + n > self.ARRAY_CACHE_SAMPLES:
+                self._arrays.pop(next(iter(self._arrays)))
+            self._arrays[run_id] = arrays
+
+    def _block_array(self, run_id: int, columns: tuple[str, ...]) -> np.ndarray:
+        """The run's blocks decoded and stacked, (n, len(columns)), in index order."""
+        parts = []
+        with self.engine.connect() as conn:
+            result = conn.execution_options(stream_results=True).execute(
+                select(BLOCK_TABLE.c.n_rows, BLOCK_TABLE.c.data).where(BLOCK_TABLE.c.run_id == run_id)
+                .order_by(BLOCK_TABLE.c.first_idx))
+            for n, data in result:
+                parts.append(np.frombuffer(data, dtype="<f8").reshape(n, len(columns)))
+        return np.concatenate(parts) if parts else np.zeros((0, len(columns)))
+
+    def _iter_blocks(self, run_id: int, columns: tuple[str, ...]) -> Iterator[Sample]:
+        last = -1
+        while True:
+            with self.engine.connect() as conn:
+                block = conn.execute(select(BLOCK_TABLE.c.first_idx, BLOCK_TABLE.c.n_rows, BLOCK_TABLE.c.data)
+                                     .where(BLOCK_TABLE.c.run_id == run_id, BLOCK_TABLE.c.first_idx > last)
+                                     .order_by(BLOCK_TABLE.c.first_idx).limit(1)).first()
+            if block is None:
+                return
+            first, n, data = block
+            a = np.frombuffer(data, dtype="<f8").reshape(n, len(columns))
+            for row in a.tolist():
+                yield {c: (v if v == v else None) for c, v in zip(columns, row)}
+            last = first

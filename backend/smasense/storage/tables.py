@@ -12,6 +12,7 @@ from sqlalchemy import (
     ForeignKey,
     Index,
     Integer,
+    LargeBinary,
     String,
     Table,
     Text,
@@ -43,6 +44,9 @@ class RunRow(Base):
     end_reason: Mapped[str | None] = mapped_column(Text, nullable=True)
     session_id: Mapped[str | None] = mapped_column(String(64), nullable=True)
     rig_id: Mapped[str] = mapped_column(String(64), default="default", index=True)   # which rig, in a shared database
+    # the sample columns of a run on a rig with several actuators or limbs (its samples are in
+    # sample_blocks); None: the one-coil contract, one row per tick in the samples table
+    columns: Mapped[list | None] = mapped_column(JSON, nullable=True)
 
 
 class ThermalModelRow(Base):
@@ -109,6 +113,18 @@ SAMPLE_TABLE = Table(
     Column("run_id", Integer, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True),
     Column("idx", BigInteger, primary_key=True),
     *(Column(DB_COLUMN[name], Float, nullable=True, key=name) for name in COLUMNS),
+)
+
+# Samples of a run with a layout of its own (several actuators or limbs): consecutive ticks as one
+# block, float64, row-major (n_rows x the run's columns), NaN where a value is missing. Any layout
+# fits without a migration; a column is read by decoding the run's blocks (docs/architecture.md).
+BLOCK_TABLE = Table(
+    "sample_blocks",
+    Base.metadata,
+    Column("run_id", Integer, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True),
+    Column("first_idx", BigInteger, primary_key=True),
+    Column("n_rows", Integer, nullable=False),
+    Column("data", LargeBinary, nullable=False),
 )
 
 Index("ix_runs_created", RunRow.created_at)

@@ -17,7 +17,6 @@ from smasense.api.schemas import (
     RunPublic,
     RunStatus,
 )
-from smasense.columns import COLUMNS
 from smasense.datasets.exports import csv_lines, parquet_bytes, write_parquet
 from smasense.decimate import minmax, to_rows, window
 from smasense.errors import ParamError
@@ -73,22 +72,23 @@ def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "
                                            description="min/max per time bucket down to this many rows: peaks survive")):
     run = storage.get_run(run_id)
     name = f"smasense-run-{run_id}"
+    cols = tuple(run["columns"])        # the one-coil contract's, or the run's layout's
     if t0 is not None or t1 is not None or max_points is not None:
-        rows = _decimated(storage, run_id, t0, t1, max_points)
+        rows = _decimated(storage, run_id, t0, t1, max_points, cols)
         return _export(rows, run, format, name + (f"-{max_points}pts" if max_points else ""), storage)
     if format == "csv":
-        return StreamingResponse(csv_lines(storage.iter_samples(run_id)), media_type="text/csv",
+        return StreamingResponse(csv_lines(storage.iter_samples(run_id), cols), media_type="text/csv",
                                  headers={"Content-Disposition": f'attachment; filename="{name}.csv"'})
     if format == "parquet":          # written in row groups to a spooled file, then streamed: bounded memory
         out = tempfile.SpooledTemporaryFile(max_size=64 * 2**20)
-        write_parquet(storage.iter_samples(run_id), out, metadata=_parquet_metadata(storage, run))
+        write_parquet(storage.iter_samples(run_id), out, cols, metadata=_parquet_metadata(storage, run))
         out.seek(0)
         return StreamingResponse(_chunks(out), media_type="application/vnd.apache.parquet",
                                  headers={"Content-Disposition": f'attachment; filename="{name}.parquet"'})
     if run["n_samples"] > limits.MAX_JSON_ROWS:
         raise ParamError("max_points", f"the run has {run['n_samples']} samples: a JSON export holds at most "
                          f"{limits.MAX_JSON_ROWS}; give max_points (or t0/t1), or ask for csv or parquet")
-    return {"run_id": run_id, "columns": list(COLUMNS), "units": run["units"], "rows": storage.samples(run_id),
+    return {"run_id": run_id, "columns": list(cols), "units": run["units"], "rows": storage.samples(run_id),
             "annotations": storage.list_annotations(run_id)}
 
 
@@ -124,22 +124,24 @@ def _parquet_metadata(storage, run: dict) -> dict:
     return {"run_id": run["id"], "kind": run["kind"], "annotations": json.dumps(storage.list_annotations(run["id"]))}
 
 
-def _decimated(storage, run_id: int, t0: float | None, t1: float | None, max_points: int | None) -> list[dict]:
+def _decimated(storage, run_id: int, t0: float | None, t1: float | None, max_points: int | None,
+               columns: tuple[str, ...]) -> list[dict]:
     arrays = window(storage.sample_arrays(run_id), t0, t1)
     if max_points is not None:
         arrays = minmax(arrays, max_points)
-    return to_rows(arrays, COLUMNS)
+    return to_rows(arrays, columns)
 
 
 def _export(rows: list[dict], run: dict, format: str, name: str, storage):
+    cols = tuple(run["columns"])
     if format == "csv":
-        return Response("".join(csv_lines(rows)), media_type="text/csv",
+        return Response("".join(csv_lines(rows, cols)), media_type="text/csv",
                         headers={"Content-Disposition": f'attachment; filename="{name}.csv"'})
     if format == "parquet":
-        return Response(parquet_bytes(rows, metadata=_parquet_metadata(storage, run)),
+        return Response(parquet_bytes(rows, cols, metadata=_parquet_metadata(storage, run)),
                         media_type="application/vnd.apache.parquet",
                         headers={"Content-Disposition": f'attachment; filename="{name}.parquet"'})
-    return {"run_id": run["id"], "columns": list(COLUMNS), "units": run["units"], "rows": rows,
+    return {"run_id": run["id"], "columns": list(cols), "units": run["units"], "rows": rows,
             "annotations": storage.list_annotations(run["id"])}
 
 
