@@ -272,9 +272,10 @@ def table2_paper(ctx: Context) -> StageResult:
                             if s == r["signals"] and t == r["F_thresh_N"]), None)
     table = Table("table2_paper_thresholds", f"Table II at the paper's T_max {PAPER['limit_C']:g} degC and thresholds "
                   "(ground truth F_ext > F_thresh, out-of-fold predictions of shuffled 3-fold cubic fits)",
-                  ["signals", "F_thresh (N)", "contact samples", "precision (%)", "recall (%)", "F1 (%)", "paper P/R/F1 (%)"],
-                  [[r["signals"], r["F_thresh_N"], r["n_contact"], r["precision"], r["recall"], r["f1"], paper(r)]
-                   for r in rows])
+                  ["signals", "F_thresh (N)", "contact samples", "precision (%)", "recall (%)", "F1 (%)", "paper P/R/F1 (%)",
+                   OUTSIDE],
+                  [[r["signals"], r["F_thresh_N"], r["n_contact"], r["precision"], r["recall"], r["f1"], paper(r),
+                    outside_note(r["extrapolation"])] for r in rows])
     return StageResult([table], [findings.recall_gap(rows, PAPER["limit_C"])], {"table2_paper_thresholds": rows})
 
 
@@ -296,16 +297,17 @@ def thresholds_at_limit(ctx: Context) -> StageResult:
             cal = ctx.registry.calibrate_threshold(m["id"], objective="f1", contact_floor_N=0.02, high_force_N=None,
                                                    run_ids=None)
         except ParamError as exc:            # too few samples or no contact below the limit: missing, and why
-            rows.append([key, f"not calibrated: {exc}", None, None, None, None])
+            rows.append([key, f"not calibrated: {exc}", None, None, None, None, ""])
             continue
         curves[key] = cal["curve"]
         for name in ("f1_optimal", "precision_optimal"):
             b = cal["classifier"][name]
             rows.append([key, name.replace("_", "-"), b["threshold_N"], 100 * b["precision"], 100 * b["recall"],
-                         100 * b["f1"]])
+                         100 * b["f1"], outside_note(cal["classifier"]["calibrated_on"]["extrapolation"])])
     table = Table("table2", f"Table II: contact classifier statistics at T_max = {limit:g} degC (ground truth F_ext > "
                   "0.02 N; paper: " + "; ".join(f"{s} at {t} N: P {p}, R {r}, F1 {f}" for s, t, p, r, f in PAPER["table2"])
-                  + ")", ["signals", "threshold choice", "F_thresh (N)", "precision (%)", "recall (%)", "F1 (%)"], rows)
+                  + ")", ["signals", "threshold choice", "F_thresh (N)", "precision (%)", "recall (%)", "F1 (%)",
+                          "calibrated on out-of-fold predictions: " + OUTSIDE], rows)
     fig = make_subplots(rows=1, cols=2, subplot_titles=list(curves))
     for col, (key, c) in enumerate(curves.items(), start=1):
         for metric in ("precision", "recall", "f1"):
@@ -447,11 +449,13 @@ def table2_at(storage: Storage, run_ids: list[int], *, T_max: float, thresholds:
     for key in ("T,theta", "R,theta"):
         inputs = key.split(",")
         ds = load_dataset(storage, run_ids, inputs, "F_ext", T_max)
-        F_hat = cross_validate(ds.X, ds.y, lambda a, b, i=inputs: fit_poly(a, b, i, 3), folds=3, shuffle=True).predictions
+        cv = cross_validate(ds.X, ds.y, lambda a, b, i=inputs: fit_poly(a, b, i, 3), folds=3, shuffle=True,
+                            inputs=inputs)
         for thr in thresholds:
-            c = threshold_sweep(F_hat, ds.y, thr, np.array([thr]))
+            c = threshold_sweep(cv.predictions, ds.y, thr, np.array([thr]))
             rows.append({"signals": key, "F_thresh_N": thr, "n_contact": int(np.sum(ds.y > thr)),
-                         "precision": 100 * c["precision"][0], "recall": 100 * c["recall"][0], "f1": 100 * c["f1"][0]})
+                         "precision": 100 * c["precision"][0], "recall": 100 * c["recall"][0], "f1": 100 * c["f1"][0],
+                         "extrapolation": {k: v for k, v in cv.extrapolation().items() if k != "per_fold"}})
     return rows
 
 

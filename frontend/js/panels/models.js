@@ -43,7 +43,9 @@ export async function modelAction(id, act) {
     if (act === "threshold") {
       const r = await submit($("th-form"), (body) => api("POST", `/api/models/${id}/threshold`, body));
       if (!r) return;
-      msg("fit-msg", `model ${id}: thresholds ${r.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ")} N (F1 ${r.classifier.f1_optimal.f1.toFixed(3)})`);
+      const ext = r.classifier.calibrated_on.extrapolation;
+      const warn = ext && ext.folds.length ? ` ⚠ calibrated on out-of-fold predictions with ${ext.n_outside} rows outside their fold's training range (fold ${ext.folds.map((k) => k + 1).join(", ")})` : "";
+      msg("fit-msg", `model ${id}: thresholds ${r.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ")} N (F1 ${r.classifier.f1_optimal.f1.toFixed(3)})${warn}`);
       showCurve(r.curve, id); refreshModels(); }
     if (act === "view") showModel(id);
   } catch (e) { msg("fit-msg", e.message); }
@@ -121,10 +123,11 @@ export function showFamilies(r) {
   const ok = r.families.filter((f) => f.mae !== undefined);
   const folds = $("chart-fam-folds"); folds.classList.remove("hidden");
   const nFolds = Math.max(0, ...ok.map((f) => f.per_fold.length));
-  // a fold whose test rows left their training range is hatched, and said in words below the chart
+  // a fold whose test rows left their training range is marked ⚠ on its axis label, and said in words below the
+  // chart (a hatch pattern on its bars cost seconds of rendering in software rendering)
   const marked = (f) => new Set((f.extrapolation && f.extrapolation.folds) || []);
   const traces = ok.map((f) => ({ type: "bar", name: `${f.family} (${f.mae.toPrecision(3)})`,
-    marker: { color: FAMILY_COLORS[f.family], pattern: { shape: [...f.per_fold.map((_, k) => (marked(f).has(k) ? "x" : "")), "", ""] } },
+    marker: { color: FAMILY_COLORS[f.family] },
     x: [...f.per_fold.map((_, k) => `fold ${k + 1}${marked(f).has(k) ? " ⚠" : ""}`), "heating", "cooling"], y: [...f.per_fold, f.mae_heating, f.mae_cooling] }));
   const note = $("fam-extrapolation");
   const notes = ok.map((f) => [f.family, extrapolationNote(f.extrapolation, r.unit)]).filter(([, t]) => t);
