@@ -20,6 +20,7 @@ MAX_FOLDS = 20                     # cross-validation folds (each is one more fi
 MAX_SWEEP_LEVELS = 200             # T_max values one sweep visits
 MAX_FAMILIES = 4                   # families one comparison fits (each at most once)
 MAX_SURFACE_POINTS = 120           # grid points per axis of a model's prediction surface
+MAX_INPUTS = 8                     # columns a model reads (a pair's T and R per coil, and theta)
 MAX_FIT_WORK_S = 120.0             # a request's fits, estimated before any data is loaded (training.fit_cost_s)
 T_MAX_RANGE_C = (0.0, 400.0)       # any T_max a request names, degC
 

@@ -50,6 +50,35 @@ def test_import_every_file_fit_the_thermal_model_and_see_the_hysteresis(server, 
         assert fit.status_code == 422 and "T.limb0_fwd" in fit.json()["detail"], fit.text
         hy = c.get(f"/api/runs/{whole['id']}/hysteresis?x=T&y=theta")
         assert hy.status_code == 422 and "<column>.<name>" in hy.json()["detail"], hy.text
+        # a pose model per limb from named columns: limb 0's angle from both of its coils' temperatures, on
+        # the recording that drives all four coils
+        allfour = upload(c, next(p for p in ezloophw_files if p.name.endswith("172244.csv")), None).json()["id"]
+        pose0 = c.post("/api/models", json={"kind": "no_contact", "target": "theta.limb0", "run_ids": [allfour],
+                                            "inputs": ["T.limb0_fwd", "T.limb0_rev"], "degree": 1, "family": "history"})
+        assert pose0.status_code == 201, pose0.text
+        doc = c.get(f"/api/models/{pose0.json()['id']}/download?format=json").json()
+        assert doc["inputs"] == ["T.limb0_fwd", "T.limb0_rev"] and doc["target"] == "theta.limb0"
+        assert doc["units"]["T.limb0_rev"] == "degC" and doc["history"]["driver"] == "T.limb0_fwd"
+        assert pose0.json()["validation"]["unit"] == "deg" and "extrapolation" in pose0.json()["validation"]
+        # the exported Python module takes the named columns (step by name; predict by identifier)
+        for pid in (pose0.json()["id"], c.post("/api/models", json={
+                "kind": "no_contact", "target": "theta.limb0", "run_ids": [allfour],
+                "inputs": ["T.limb0_fwd", "T.limb0_rev"], "degree": 1}).json()["id"]):
+            mod: dict = {}
+            exec(c.get(f"/api/models/{pid}/download?format=py").text, mod)
+            est = mod["Estimator"]().step(**{"T.limb0_fwd": 60.0, "T.limb0_rev": 40.0})
+            assert isinstance(est, float) and np.isfinite(est)
+            if "predict" in mod:
+                assert mod["predict"](T_limb0_fwd=60.0, T_limb0_rev=40.0) == est
+        fam = c.post("/api/analysis/families", json={"kind": "no_contact", "target": "theta.limb1", "run_ids": [allfour],
+                                                     "inputs": ["T.limb1_fwd", "T.limb1_rev"], "families": ["poly", "history"]})
+        assert fam.status_code == 200 and fam.json()["unit"] == "deg", fam.text
+        # this server's rig has one coil: a model for the group's rig cannot run live on it
+        live = c.post(f"/api/models/{pose0.json()['id']}/activate")
+        assert live.status_code == 422 and "does not record" in live.json()["detail"], live.text
+        bad = c.post("/api/models", json={"kind": "no_contact", "target": "theta.limb0", "run_ids": [whole["id"]],
+                                          "inputs": ["T.limb0 fwd"]})
+        assert bad.status_code == 422, bad.text
         bad = upload(c, ezloophw_files[1], {"actuator": "limb0_rev", "temperature": "MCPtemp_0", "tags": [101, 999, 103]})
         assert bad.status_code == 422 and "tagid_x_999" in bad.json()["detail"]
         n_runs = len(c.get("/api/runs").json())

@@ -8,7 +8,16 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    StringConstraints,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from smasense import limits
 from smasense.estimation.document import Family
@@ -34,8 +43,10 @@ RunId = Annotated[int, Field(ge=1, le=limits.RUN_ID_MAX)]
 RunIds = Annotated[list[RunId], Field(min_length=1, max_length=limits.MAX_RUN_IDS,
                                       description=f"runs to read, each once (at most {limits.MAX_RUN_IDS})"),
                    AfterValidator(_distinct)]
-Input = Literal["T", "R", "theta"]
-Inputs = Annotated[list[Input], Field(min_length=1, max_length=3), AfterValidator(_distinct)]
+# a model reads T, R or theta, bare on a one-coil rig or named for a coil or limb: "T.limb0_fwd"
+Input = Annotated[str, StringConstraints(pattern=r"^(T|R|theta)(\.[A-Za-z][A-Za-z0-9_]{0,31})?$")]
+Inputs = Annotated[list[Input], Field(min_length=1, max_length=limits.MAX_INPUTS), AfterValidator(_distinct)]
+Target = Annotated[str, StringConstraints(pattern=r"^(F_sma|F_ext|theta)(\.[A-Za-z][A-Za-z0-9_]{0,31})?$")]
 Degree = Annotated[int, Field(ge=1, le=limits.MAX_DEGREE, description="polynomial degree m")]
 Folds = Annotated[int, Field(ge=2, le=limits.MAX_FOLDS, description="cross-validation folds")]
 TMax = Annotated[float, Field(ge=limits.T_MAX_RANGE_C[0], le=limits.T_MAX_RANGE_C[1], description="degC")]
@@ -130,7 +141,8 @@ class SupervisorActivate(Strict):
 
 
 class HistoryOptions(Strict):
-    driver: Literal["T", "R"] | None = Field(None, description="the input driving the play operators; default T, else R")
+    driver: Annotated[str, StringConstraints(pattern=r"^(T|R)(\.[A-Za-z][A-Za-z0-9_]{0,31})?$")] | None = Field(
+        None, description="the input driving the play operators; default the first T input, else the first R")
     radii: list[Annotated[float, Field(gt=0.0, le=1000.0)]] | None = Field(
         None, min_length=1, max_length=8, description="play radii in the driver's unit (degC or ohm)")
 
@@ -146,7 +158,7 @@ class ModelCreate(Strict):
     regimes: Literal["auto", "none", "split"] = "auto"
     cold: dict[Literal["T", "R"], dict[Literal["lt", "gt"], float]] | None = Field(
         None, description="cold-regime bounds; default T < 100, R > 1.7")
-    target: Literal["F_sma", "F_ext", "theta"] | None = Field(None, description="default: F_sma (no_contact), F_ext "
+    target: Target | None = Field(None, description="default: F_sma (no_contact), F_ext "
                                                                "(contact_force); theta makes a no_contact pose model")
     family: Family = Field(
         "poly", description="poly: the paper's polynomial; history: polynomial over the inputs and play-operator "
@@ -184,7 +196,7 @@ class FamilyComparison(Strict):
     kind: Literal["no_contact", "contact_force"]
     run_ids: RunIds
     inputs: Inputs = Field(["T", "R", "theta"], description="columns every family reads")
-    target: Literal["F_sma", "F_ext", "theta"] | None = Field(None, description="default: the kind's force")
+    target: Target | None = Field(None, description="default: the kind's force (a limb's: F_ext.limb0)")
     degree: Degree = Field(3, description="polynomial degree m (poly, history)")
     folds: Folds = Field(3, description="the same contiguous (or shuffled) folds for every family")
     shuffle: bool = False

@@ -79,7 +79,7 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
     best_row = min(ok, key=lambda r: r["mae"]) if ok else None
     poly = next((r for r in ok if r["family"] == "poly"), None)
     return {"kind": kind, "target": target, "inputs": inputs, "degree": degree, "folds": folds, "shuffle": shuffle,
-            "unit": "deg" if target == "theta" else "N", "run_ids": run_ids, "families": out, "preview": preview,
+            "unit": "deg" if target.partition(".")[0] == "theta" else "N", "run_ids": run_ids, "families": out, "preview": preview,
             "best": best_row["family"] if best_row else None,
             "gain_over_poly": (poly["mae"] / best_row["mae"]) if poly and best_row and best_row["mae"] > 0 else None}
 

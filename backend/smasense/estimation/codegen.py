@@ -88,7 +88,8 @@ def to_python(doc: dict) -> str:
         lines += ["",
                   f"def predict(*, {args}):",
                   f'    """{doc["target"]} ({target_unit(doc["target"])}) for the inputs in their declared units (None if one is missing)."""',
-                  f"    return Estimator().step({', '.join(f'{_ident(n)}={_ident(n)}' for n in inputs)})", ""]
+                  # the inputs by their column names (a named column, T.fwd, is not an identifier)
+                  f"    return Estimator().step(**{{{', '.join(f'{n!r}: {_ident(n)}' for n in inputs)}}})", ""]
     lines += [
         f"THRESHOLDS_N = {tuple((doc.get('classifier') or {}).get('thresholds_N') or ())!r}",
         f"LEVELS = {tuple((doc.get('classifier') or {}).get('levels') or CONTACT_LEVELS)!r}",

@@ -17,7 +17,8 @@ UNITS = {"T": "degC", "R": "ohm", "theta": "deg", "F_ext": "N", "F_sma": "N", "V
 
 
 def target_unit(target: str) -> str:
-    return UNITS.get(target, "")
+    """The unit of a column, bare or named for a coil or limb (``T.limb0_fwd``: degC)."""
+    return UNITS.get(target.partition(".")[0], "")
 
 
 class Family(StrEnum):
@@ -96,5 +97,5 @@ def model_document(model, *, id: int | None, kind: str, target: str, classifier:
     features = inputs + (play.names if play else [])
     return {"format": FORMAT, "id": id, "kind": kind, "family": family, "target": target, "inputs": inputs,
             **({"features": features, "history": play.document()} if play else {}),
-            "units": {k: UNITS.get(k, "") for k in [*inputs, target]},
+            "units": {k: target_unit(k) for k in [*inputs, target]},
             **model_part(model), "classifier": classifier, "training": training, "validation": validation}

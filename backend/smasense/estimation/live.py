@@ -3,8 +3,17 @@
 from __future__ import annotations
 
 from smasense.columns import Sample
+from smasense.errors import ParamError
 from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.threshold import ContactClassifier
+
+
+def check_live(doc: dict, columns: tuple[str, ...]) -> None:
+    """Refuse a model the live loop could not feed: one that reads columns this rig's layout does not have."""
+    missing = [c for c in doc["inputs"] if c not in columns]
+    if missing:
+        raise ParamError("model", f"model {doc.get('id')} reads {missing}, which this rig does not record "
+                         f"(its columns: {[c for c in columns if c.split('.')[0] in ('T', 'R', 'theta')]})")
 
 
 class LiveEstimator:

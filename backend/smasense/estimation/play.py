@@ -61,7 +61,7 @@ class PlaySpec:
 
     def document(self) -> dict:
         return {"feature": "play operator", "driver": self.driver, "radii": list(self.radii),
-                "unit_of_radii": {"T": "degC", "R": "ohm", "theta": "deg"}.get(self.driver, ""),
+                "unit_of_radii": {"T": "degC", "R": "ohm", "theta": "deg"}.get(self.driver.partition(".")[0], ""),
                 "names": self.names, "state_start": "h = 0 at the first finite driver value",
                 "missing": "a missing driver value keeps the state and makes the features missing"}
 

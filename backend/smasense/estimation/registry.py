@@ -31,6 +31,7 @@ from smasense.estimation.training import (
     requested_play,
 )
 from smasense.estimation.validation import cross_validate
+from smasense.layout import split_column
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
@@ -46,7 +47,7 @@ class Registry:
         check_request(inputs, degree, folds, family)
         spec = requested_play(family, inputs, play_options)
         target = target or TARGETS[kind]
-        if target not in (TARGETS[kind], *(("theta",) if kind == "no_contact" else ())):
+        if split_column(target)[0] not in (TARGETS[kind], *(("theta",) if kind == "no_contact" else ())):
             raise ParamError("target", f"a {kind} model predicts {TARGETS[kind]}"
                              + (" or theta (a pose model)" if kind == "no_contact" else ""))
         if target in inputs:
@@ -80,7 +81,7 @@ class Registry:
                     "data_sha256": ds.hash, "filters": {"T_max": T_max}, "regimes": regime_note,
                     "features": {"names": ds.names, "center": ds.X.mean(axis=0).tolist(),
                                  "scale": [float(v) if v > 0 else 1.0 for v in ds.X.std(axis=0)]}}
-        unit = "deg" if target == "theta" else "N"
+        unit = "deg" if split_column(target)[0] == "theta" else "N"
         validation = {"folds": folds, "shuffle": shuffle, "mae_N": cv.mae_N if unit == "N" else None,
                       "mae": cv.mae_N, "unit": unit, "normalised_error": cv.normalised,
                       "normalised_floor_N": cv.floor_N, "per_fold": cv.per_fold, "extrapolation": cv.extrapolation(),

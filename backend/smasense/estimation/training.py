@@ -27,6 +27,7 @@ from smasense.estimation.play import (
 )
 from smasense.estimation.poly import FitError, fit_poly, term_exponents
 from smasense.estimation.validation import cross_validate
+from smasense.layout import split_column
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
@@ -45,13 +46,14 @@ def requested_play(family: str, inputs: list[str], options: dict | None) -> Play
             raise ParamError("history", "a poly model has no history features (family: history, gbm or mlp)")
         return None
     options = dict(options or {})
-    driver = options.get("driver") or ("T" if "T" in inputs else "R" if "R" in inputs else None)
+    bases = {i: split_column(i)[0] for i in inputs}
+    driver = options.get("driver") or next((i for b in ("T", "R") for i in inputs if bases[i] == b), None)
     if driver is None or driver not in inputs:
         raise ParamError("history.driver", f"the play operators are driven by one of the inputs {inputs} (T or R)")
-    if driver not in DEFAULT_RADII:
-        raise ParamError("history.driver", "the driver is T or R")
+    if bases[driver] not in DEFAULT_RADII:
+        raise ParamError("history.driver", "the driver is T or R (or a coil's: T.fwd)")
     try:
-        return PlaySpec(driver, tuple(options.get("radii") or DEFAULT_RADII[driver]))
+        return PlaySpec(driver, tuple(options.get("radii") or DEFAULT_RADII[bases[driver]]))
     except PlaySpecError as exc:
         raise ParamError("history.radii", str(exc)) from None
 
@@ -121,8 +123,9 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
         if T_max is not None:
             ok &= a[:, cols.index("T")] <= T_max
         dropped += int((~ok).sum())
-        if with_branches:
-            brs.append(branches(t, arrays["T"])[ok])
+        if with_branches:       # heating or cooling by the temperature the model reads (a pair's first coil's)
+            T_col = next((c for c in [*inputs, *arrays] if split_column(c)[0] == "T"), None)
+            brs.append(branches(t, arrays[T_col])[ok] if T_col else np.zeros(int(ok.sum()), dtype=int))
         blocks.append(a[ok])
         ts.append(t[ok])
         runs.append(np.full(int(ok.sum()), rid))
@@ -179,7 +182,7 @@ def check_runs(storage: Storage, run_ids: list[int]) -> int:
 def check_request(inputs: list[str], degree: int, folds: int, family: str = "poly") -> None:
     if family not in FAMILIES:
         raise ParamError("family", f"unknown family {family!r}; choose from {list(FAMILIES)}")
-    bad = [i for i in inputs if i not in ALLOWED_INPUTS]
+    bad = [i for i in inputs if split_column(i)[0] not in ALLOWED_INPUTS]
     if bad:
         raise ParamError("inputs", f"unknown inputs {bad}; choose from {list(ALLOWED_INPUTS)}")
     if not inputs or len(set(inputs)) != len(inputs):

@@ -12,7 +12,7 @@ from smasense.api.schemas import (
     OperatingLimitRequest,
     ThresholdRequest,
 )
-from smasense.estimation.live import LiveEstimator
+from smasense.estimation.live import LiveEstimator, check_live
 from smasense.estimation.registry import Registry
 
 router = APIRouter(tags=["models"])
@@ -42,6 +42,7 @@ def get_model(model_id: Id, request: Request) -> dict:
 
 @router.post("/api/models/{model_id}/activate", dependencies=Writer)
 def activate(model_id: Id, storage: StorageDep, session: SessionDep) -> dict:
+    check_live(storage.get_model(model_id)["document"], session.description.layout.columns())
     record = storage.activate_model(model_id)
     session.estimator = LiveEstimator.from_active(storage.active_models())
     return record
