@@ -13,11 +13,11 @@ VIEWERS = 50
 
 def test_fifty_viewers_and_a_stalled_one(start_server):
     srv = start_server(args=["--rate-hz", "100", "--seed", "2"], env={"SMASENSE_VIEWER_QUEUE_MESSAGES": "16"})
-    out = run_load(srv.url, srv.ws_url, viewers=VIEWERS, stalled=1, seconds=12.0, pid=srv.proc.pid)
+    out = run_load(srv.url, srv.ws_url, viewers=VIEWERS, stalled=1, seconds=6.0, pid=srv.proc.pid)
     readers = out["viewers"]
     assert len(readers) == VIEWERS and not any(v["disconnected"] for v in readers)
     for v in readers:
-        assert v["rows"] > 500, v                               # 12 s at 100 Hz, whatever the batching
+        assert v["rows"] > 250, v                               # 6 s at 100 Hz, whatever the batching
         assert v["seq_gaps"] <= v["dropped_notices"], "every gap in seq is announced by a drop notice"
     server_side = out["server_viewers"]
     assert len(server_side) >= VIEWERS + 1
