@@ -134,6 +134,12 @@ function addFields(container, schema, prefix, opts) {
       const ph = k.type === "list" ? (showValue(p.default) || (k.tuple ? "lo, hi" : "comma-separated")) : showValue(p.default);
       input = el("input", { name: path, type: "text", placeholder: ph || (required.has(name) ? "required" : "") });
       if (initial !== undefined) input.value = showValue(initial);
+      if (k.type === "text" && Array.isArray(p0.examples) && p0.examples.length) {   // suggestions, any name allowed
+        const list = el("datalist", { id: `suggest-${path.replace(/\W/g, "-")}` });
+        for (const v of p0.examples) list.append(el("option", { value: v }));
+        input.setAttribute("list", list.id);
+        label.append(list);
+      }
     }
     input.dataset.kind = k.type;
     if (k.type === "list") input.dataset.items = k.items.type || "string";

@@ -269,7 +269,7 @@ def test_an_imported_recording_shows_with_its_real_units(browser, start_server, 
     # the families side by side on this recording: theta from T, where the hysteresis is the whole error
     ready(page)
     page.select_option('#fit-form [name="kind"]', label="no_contact")
-    page.select_option('#fit-form [name="target"]', label="theta")
+    page.fill('#fit-form [name="target"]', "theta")
     page.fill('#fit-form [name="inputs"]', "T")
     page.click("#fam-compare")
     page.wait_for_function("document.getElementById('chart-fam-folds').data && "
@@ -512,7 +512,10 @@ def test_a_fold_that_extrapolates_is_marked_on_the_page(browser, start_server, t
     page.wait_for_selector(f'tr[data-run-id="{rid}"]', timeout=15000)
     tick(page, rid)
     page.select_option('#fit-form [name="kind"]', label="no_contact")
-    page.select_option('#fit-form [name="target"]', label="theta")
+    # the target is typed (a limb's column on a rig with several: theta.limb0), with the bare ones suggested
+    assert page.eval_on_selector('#fit-form [name="target"]', "e => [...e.list.options].map((o) => o.value)") == \
+        ["F_sma", "F_ext", "theta"]
+    page.fill('#fit-form [name="target"]', "theta")
     page.fill('#fit-form [name="inputs"]', "T")
     page.click("#fam-compare")
     page.wait_for_function("document.getElementById('fam-extrapolation').dataset.extrapolatingFolds !== undefined",

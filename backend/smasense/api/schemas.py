@@ -158,7 +158,7 @@ class ModelCreate(Strict):
     regimes: Literal["auto", "none", "split"] = "auto"
     cold: dict[Literal["T", "R"], dict[Literal["lt", "gt"], float]] | None = Field(
         None, description="cold-regime bounds; default T < 100, R > 1.7")
-    target: Target | None = Field(None, description="default: F_sma (no_contact), F_ext "
+    target: Target | None = Field(None, examples=["F_sma", "F_ext", "theta"], description="default: F_sma (no_contact), F_ext "
                                                                "(contact_force); theta makes a no_contact pose model")
     family: Family = Field(
         "poly", description="poly: the paper's polynomial; history: polynomial over the inputs and play-operator "
@@ -196,7 +196,8 @@ class FamilyComparison(Strict):
     kind: Literal["no_contact", "contact_force"]
     run_ids: RunIds
     inputs: Inputs = Field(["T", "R", "theta"], description="columns every family reads")
-    target: Target | None = Field(None, description="default: the kind's force (a limb's: F_ext.limb0)")
+    target: Target | None = Field(None, examples=["F_sma", "F_ext", "theta"],
+                                  description="default: the kind's force (a limb's: F_ext.limb0)")
     degree: Degree = Field(3, description="polynomial degree m (poly, history)")
     folds: Folds = Field(3, description="the same contiguous (or shuffled) folds for every family")
     shuffle: bool = False

@@ -69,18 +69,19 @@ class EmulatedLimb:
             self._reading = None
             self._pair = None
 
-    PAIR_S = 0.02   # one measurement answers a tick's voltage query and its current query
+    PAIR_S = 0.5    # a current query this soon after a voltage query answers from that measurement
 
-    def measured(self) -> tuple[float, float]:
+    def measured(self, fresh: bool = True) -> tuple[float, float]:
         """The supply's readback (V, A): the simulator's readback model; 0 with the output off.
 
-        A supply measures its voltage and current together; a driver asks for them in two queries. The
-        two queries of one tick (a few ms apart) get one measurement, as from a real supply: a second
-        physics read between them could straddle a readback update after a voltage step and pair the
-        new voltage with the old current, an R = V/i no wire has (seen on a loaded machine)."""
+        A supply measures its voltage and current together; a driver asks for them in two queries
+        (voltage first, ``fresh``; then current). The current query answers from the voltage query's
+        measurement, as from a real supply: a second physics read between them could straddle a
+        readback update after a voltage step and pair the new voltage with the old current, an R = V/i
+        no wire has (seen on a loaded machine, the queries tens of ms apart)."""
         with self._lock:
             now = time.monotonic()
-            if self._pair is None or now - self._pair_t > self.PAIR_S:
+            if fresh or self._pair is None or now - self._pair_t > self.PAIR_S:
                 r = self.reading()
                 self._pair = (0.0, 0.0) if not self.output_on else ((r.V_V or 0.0), (r.i_A or 0.0))
                 self._pair_t = now

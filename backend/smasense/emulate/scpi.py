@@ -101,7 +101,7 @@ class ScpiInstrument:
             return f"{limb.current_limit_A:.4f}"
         if action == "get_out":
             return "1" if limb.output_on else "0"
-        V, i = limb.measured()
+        V, i = limb.measured(fresh=action == "meas_v")
         return f"{V:.4f}" if action == "meas_v" else f"{i:.5f}"
 
 
