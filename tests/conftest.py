@@ -158,8 +158,22 @@ def chromium_path() -> str:
 
 @pytest.fixture(scope="session")
 def recordings(tmp_path_factory):
-    """Simulated datasets written by `smasense simulate` (plate babbling, free babbling, finger pushes)."""
-    d = tmp_path_factory.mktemp("rec")
+    """Simulated datasets written by `smasense simulate` (plate babbling, free babbling, finger pushes).
+
+    Written once for the whole run: the first xdist worker to take the lock (an atomic mkdir in the
+    workers' common temporary folder) writes them, the others wait for its ``.done`` marker."""
+    shared = tmp_path_factory.getbasetemp().parent if os.environ.get("PYTEST_XDIST_WORKER") else \
+        tmp_path_factory.getbasetemp()
+    d, done = shared / "recordings", shared / "recordings" / ".done"
+    try:
+        (shared / "recordings.lock").mkdir()
+    except FileExistsError:               # another worker writes them
+        deadline = time.monotonic() + 300
+        while not done.exists():
+            assert time.monotonic() < deadline, "the recordings were not written by the worker that took the lock"
+            time.sleep(0.1)
+        return {p.stem: p for p in sorted(d.glob("*.csv"))}
+    d.mkdir(exist_ok=True)
     jobs = {
         "plate20": ["--plate-mm", "20", "--t-max", "130", "--duration", "600", "--hold-s", "30", "--seed", "1"],
         "plate30": ["--plate-mm", "30", "--t-max", "130", "--duration", "600", "--hold-s", "30", "--seed", "2"],
@@ -171,6 +185,7 @@ def recordings(tmp_path_factory):
                                      str(d / f"{name}.csv"), "--quiet"]) for name, args in jobs.items()}
     for p in procs.values():
         assert p.wait(timeout=300) == 0
+    done.touch()
     return {name: d / f"{name}.csv" for name in jobs}
 
 
