@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from smasense.columns import COLUMNS, UNITS
 from smasense.errors import DatasetError
 from smasense.geometry import link_angle_deg
-from smasense.layout import Actuator, Layout, Limb, two_limbs
+from smasense.layout import Actuator, Layout, Limb, split_column, two_limbs
 
 # the group's two-limb rig (../shared/data/ezloophw/README.md): the thermocouple each coil heats, the
 # tags along each limb, and which coil each recording moves (the files that have motion)
@@ -243,7 +243,7 @@ def parse_whole(data: bytes) -> tuple[list[dict], dict, dict, Layout]:
         "gamma": f.ctrl.get("supervisor_gamma"), "T_max": f.ctrl.get("temp_constraint"),
         "theta_lost_rows": {limb: sum(r[f"theta.{limb}"] is None for r in rows) for limb in LIMB_TAGS},
     }
-    units = layout.units() | {c: "duty" for c in columns if c.split(".")[0] in ("u", "u_nom")}
+    units = layout.units() | {c: "duty" for c in columns if split_column(c)[0] in ("u", "u_nom")}
     return rows, params, units, layout
 
 

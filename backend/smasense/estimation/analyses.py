@@ -29,6 +29,7 @@ from smasense.estimation.training import (
     requested_play,
 )
 from smasense.estimation.validation import EXTRAPOLATION_RULE, NORMALISED_FLOOR_N, cross_validate
+from smasense.layout import split_column
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
@@ -79,7 +80,7 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
     best_row = min(ok, key=lambda r: r["mae"]) if ok else None
     poly = next((r for r in ok if r["family"] == "poly"), None)
     return {"kind": kind, "target": target, "inputs": inputs, "degree": degree, "folds": folds, "shuffle": shuffle,
-            "unit": "deg" if target.partition(".")[0] == "theta" else "N", "run_ids": run_ids, "families": out, "preview": preview,
+            "unit": "deg" if split_column(target)[0] == "theta" else "N", "run_ids": run_ids, "families": out, "preview": preview,
             "best": best_row["family"] if best_row else None,
             "gain_over_poly": (poly["mae"] / best_row["mae"]) if poly and best_row and best_row["mae"] > 0 else None}
 

@@ -11,6 +11,7 @@ import numpy as np
 from smasense.estimation.learned import GBMModel, MLPModel
 from smasense.estimation.play import PlaySpec
 from smasense.estimation.poly import PolyModel, Regime, Scaling
+from smasense.layout import split_column
 
 FORMAT = "smasense-model/1"
 UNITS = {"T": "degC", "R": "ohm", "theta": "deg", "F_ext": "N", "F_sma": "N", "V": "V", "i": "A"}
@@ -18,7 +19,7 @@ UNITS = {"T": "degC", "R": "ohm", "theta": "deg", "F_ext": "N", "F_sma": "N", "V
 
 def target_unit(target: str) -> str:
     """The unit of a column, bare or named for a coil or limb (``T.limb0_fwd``: degC)."""
-    return UNITS.get(target.partition(".")[0], "")
+    return UNITS.get(split_column(target)[0], "")
 
 
 class Family(StrEnum):

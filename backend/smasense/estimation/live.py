@@ -6,6 +6,7 @@ from smasense.columns import Sample
 from smasense.errors import ParamError
 from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.threshold import ContactClassifier
+from smasense.layout import split_column
 
 
 def check_live(doc: dict, columns: tuple[str, ...]) -> None:
@@ -13,7 +14,7 @@ def check_live(doc: dict, columns: tuple[str, ...]) -> None:
     missing = [c for c in doc["inputs"] if c not in columns]
     if missing:
         raise ParamError("model", f"model {doc.get('id')} reads {missing}, which this rig does not record "
-                         f"(its columns: {[c for c in columns if c.split('.')[0] in ('T', 'R', 'theta')]})")
+                         f"(its columns: {[c for c in columns if split_column(c)[0] in ('T', 'R', 'theta')]})")
 
 
 class LiveEstimator:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from smasense.estimation.cores import finite, play_step
+from smasense.layout import split_column
 
 PREFIX = "play_"          # a feature named so is a play operator's output (in [-1, 1])
 
@@ -61,7 +62,7 @@ class PlaySpec:
 
     def document(self) -> dict:
         return {"feature": "play operator", "driver": self.driver, "radii": list(self.radii),
-                "unit_of_radii": {"T": "degC", "R": "ohm", "theta": "deg"}.get(self.driver.partition(".")[0], ""),
+                "unit_of_radii": {"T": "degC", "R": "ohm", "theta": "deg"}.get(split_column(self.driver)[0], ""),
                 "names": self.names, "state_start": "h = 0 at the first finite driver value",
                 "missing": "a missing driver value keeps the state and makes the features missing"}
 

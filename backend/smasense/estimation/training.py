@@ -109,7 +109,8 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
             raise ParamError("run_ids", f"run {rid} has no samples")
         absent = [c for c in cols if c not in arrays]
         if absent:
-            named = sorted(c for c in arrays if c.split(".")[0] in {a.split(".")[0] for a in absent})
+            bases = {split_column(a)[0] for a in absent}
+            named = sorted(c for c in arrays if split_column(c)[0] in bases)
             raise ParamError("inputs", f"run {rid} has no column {', '.join(absent)}: it was recorded on a rig with "
                              f"several actuators or limbs{f' (its columns: {named})' if named else ''}")
         missing = [c for c in cols if not np.isfinite(arrays[c]).any()]

@@ -73,7 +73,7 @@ def outside_note(extrapolation: dict | None) -> str:
             f"MAE without: {'-' if inside is None else f'{inside:.4g}'})")
 
 
-OUTSIDE = "rows outside the training range (CV, " + "folds marked; MAE without them)"
+OUTSIDE = "rows outside the training range (CV, folds marked; MAE without them)"
 
 
 def _babble(job: tuple) -> list[dict]:

@@ -383,19 +383,19 @@ class Storage:
             if cols is None:
                 plain.append({"run_id": run_id, "idx": idx, **{c: _clean(s.get(c)) for c in COLUMNS}})
             else:
-                own.setdefault(run_id, []).append((idx, s))
+                own.setdefault(run_id, (cols, []))[1].append((idx, s))
         if not plain and not own:
             return 0
         with self.engine.begin() as conn:
             if plain:
                 conn.execute(insert(SAMPLE_TABLE), plain)
-            for run_id, items in own.items():
+            for run_id, (cols, items) in own.items():
                 items.sort(key=lambda item: item[0])
                 first = items[0][0]
                 if items[-1][0] - first != len(items) - 1:
                     raise ValueError(f"run {run_id}: a block needs consecutive sample indices")
-                _insert_block(conn, run_id, first, [s for _, s in items], self.columns_of(run_id))
-        return len(plain) + sum(len(v) for v in own.values())
+                _insert_block(conn, run_id, first, [s for _, s in items], cols)
+        return len(plain) + sum(len(items) for _, items in own.values())
 
     def columns_of(self, run_id: int) -> tuple[str, ...] | None:
         """A run's own sample columns, or None for the one-coil contract (kept: they never change)."""
