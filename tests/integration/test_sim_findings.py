@@ -101,7 +101,7 @@ def babbling_set(seeds, **params):
     return out
 
 
-def test_18_resistance_deconflicts_the_hysteresis_on_the_papers_babbling():
+def test_resistance_deconflicts_the_hysteresis_on_the_papers_babbling():
     import numpy as np
 
     runs = babbling_set(range(6))

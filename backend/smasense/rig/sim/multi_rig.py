@@ -1,0 +1,297 @@
+"""A simulated rig with several coils (``sim:pair``, ``sim:two-limbs``): the physics of
+:mod:`smasense.rig.sim.multi` stepped in time, with one supply channel and one thermocouple per coil and
+one camera angle and force plate per limb, each with the one-coil sensors' models (SIMULATOR.md 6).
+
+Readings come as sample columns named by the layout (``V.fwd``, ``T.limb0_rev``, ``theta.limb1``, ...),
+so a session, recorder or export takes them as they are. Each instrument has its own calibration
+errors and faults; noise comes from one seeded source, so a run is a function of its seed.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from smasense.jit import njit
+from smasense.layout import Layout, pair, two_limbs
+from smasense.rig.base import Clock, DeviceNotConnectedError, RigDescription, SimClock
+from smasense.rig.sim import multi
+from smasense.rig.sim import physics as ph
+from smasense.rig.sim import sensors as sn
+from smasense.rig.sim.params import SimParams
+
+# instrument slots: coil k's supply 2k and thermocouple 2k+1; limb l's camera 2n+2l and plate 2n+2l+1
+O_V, O_I, O_T = range(3)
+O_THETA, O_F = range(2)
+
+
+@njit
+def _sample(t, V, CS, K, LS, next_t, period, C, Fc, Fl, Oc, Ol, pipe, meta, normals, uniforms, noise) -> None:
+    n_c = CS.shape[0]
+    for k in range(n_c):
+        a = 2 * k
+        if t + 1e-12 >= next_t[a]:
+            Vr = V[k] * Fc[k, sn.F_V_GAIN] + Fc[k, sn.F_V_OFFSET] + sn._normal(C[sn.C_V_NOISE], normals, noise)
+            i = V[k] / (CS[k, ph.S_RWIRE] + K[k, ph.K_RLEAD]) * Fc[k, sn.F_I_GAIN] + Fc[k, sn.F_I_OFFSET] \
+                + sn._normal(C[sn.C_I_NOISE], normals, noise)
+            if not math.isnan(Fc[k, sn.F_I_STUCK]):
+                i = Fc[k, sn.F_I_STUCK]
+            Oc[k, O_V] = sn._quantise(max(Vr, 0.0), C[sn.C_V_RES])
+            Oc[k, O_I] = sn._quantise(max(i, 0.0), C[sn.C_I_RES])
+            sn._take(next_t, period, a, t)
+        if t + 1e-12 >= next_t[a + 1]:
+            lost = Fc[k, sn.F_TC_OPEN] != 0.0 or sn._chance(Fc[k, sn.F_TC_DROPOUT], uniforms, noise)
+            Oc[k, O_T] = np.nan if lost else sn._quantise(
+                CS[k, ph.S_TTC] + Fc[k, sn.F_TC_BIAS] + sn._normal(C[sn.C_TC_NOISE], normals, noise), C[sn.C_TC_RES])
+            sn._take(next_t, period, a + 1, t)
+    for l in range(LS.shape[0]):
+        a = 2 * n_c + 2 * l
+        if t + 1e-12 >= next_t[a]:
+            if Fl[l] != 0.0:
+                sn._push_frame(pipe[l], meta[l], t + C[sn.C_CAM_LATENCY], np.nan)
+            elif not sn._chance(C[sn.C_CAM_DROP], uniforms, noise):
+                theta = math.degrees(LS[l, multi.L_THETA]) + sn._normal(C[sn.C_CAM_NOISE], normals, noise)
+                if sn._chance(C[sn.C_CAM_OUTLIER_P], uniforms, noise):
+                    theta += C[sn.C_CAM_OUTLIER_DEG] * (1.0 if sn._chance(0.5, uniforms, noise) else -1.0)
+                sn._push_frame(pipe[l], meta[l], t + C[sn.C_CAM_LATENCY], theta)
+            sn._take(next_t, period, a, t)
+        if t + 1e-12 >= next_t[a + 1]:
+            Ol[l, O_F] = LS[l, multi.L_FPLATE] + LS[l, multi.L_TIP] + sn._normal(C[sn.C_PLATE_NOISE], normals, noise)
+            sn._take(next_t, period, a + 1, t)
+
+
+@njit
+def advance(CS, K, E, LS, LP, order, V, X, n_full, pulses, pads, next_t, period, C, Fc, Fl, Oc, Ol, pipe, meta,
+            normals, uniforms, noise) -> None:
+    """Physics steps (``X`` = dt, dt_last, T_amb, t0), each followed by the instruments due at its end;
+    then the camera frames whose latency has passed become visible."""
+    dt, dt_last, T_amb, t0 = X[0], X[1], X[2], X[3]
+    n = n_full + (1 if dt_last > 0.0 else 0)
+    t = t0
+    for j in range(n):
+        h = dt if j < n_full else dt_last
+        t = t0 + j * dt + h
+        multi.step(CS, K, E, LS, LP, order, V, h, T_amb, t, pulses, pads)
+        _sample(t, V, CS, K, LS, next_t, period, C, Fc, Fl, Oc, Ol, pipe, meta, normals, uniforms, noise)
+    for l in range(LS.shape[0]):
+        while meta[l, 1] > 0 and pipe[l, meta[l, 0], 0] <= t + 1e-12:
+            Ol[l, O_THETA] = pipe[l, meta[l, 0], 1]
+            meta[l, 0] = (meta[l, 0] + 1) % sn.PIPE
+            meta[l, 1] -= 1
+
+
+@dataclass(frozen=True)
+class CoilTruth:
+    """One coil's hidden state (for tests and docs; the controller never sees it)."""
+
+    T_w: float            # wire temperature, degC
+    T_tc: float           # thermocouple junction, degC
+    F_coil: float         # coil force, N
+    R_wire: float         # wire resistance without leads, ohm
+    xi: float             # total martensite fraction
+    detwinned: float      # detwinned martensite, as a fraction of the wire (m_S)
+    detwinned_weight: float   # the detwinned population's share of the wire
+
+
+@dataclass(frozen=True)
+class LimbTruth:
+    theta: float          # rad, relative to the base (or the parent's tip) tangent
+    theta_eq: float
+    F_plate: float        # N
+    F_tip: float          # N, pushes and pads
+
+
+SERIES = {"sim:two-limbs": {"limb1": "limb0"}}
+LIMB_LENGTHS_MM = {"sim:two-limbs": (94.0, 94.0)}   # the group's tag chain: 0.188 m over two limbs
+
+
+class MultiSimulatedRig:
+    """Several simulated coils on one or more limbs, behind per-column readings.
+
+    ``apply({name: V})`` sets named coils (the others keep their voltage); ``read_columns()`` advances
+    the physics to the clock's time and returns every sample column the layout names.
+    """
+
+    def __init__(self, layout: Layout, params: SimParams | None = None, pair_params: multi.PairParams | None = None,
+                 *, seed: int | None = None, clock: Clock | None = None, parents: dict[str, str] | None = None,
+                 instrument_seed: int | None = None) -> None:
+        self.layout = layout
+        self.p = params or SimParams()
+        self.q = pair_params or multi.PairParams()
+        self.clock = clock or SimClock(1.0)
+        self.seed = seed
+        self.noise = sn.Noise(seed)
+        self.T_amb_C = self.p.T_amb_C
+        self.parents = dict(parents or {})
+        self._lock = threading.Lock()
+        self.K, self.E, self.LP, self.order = multi.build_constants(layout, self.p, self.q, parents=self.parents)
+        self.CS, self.LS = multi.initial_state(self.T_amb_C, self.K, self.E, self.LP, self.order, self.p)
+        self.names = [a.name for a in layout.actuators]
+        self.limb_names = [limb.name for limb in layout.limbs]
+        n_c, n_l = len(self.names), len(self.limb_names)
+        self.V = np.zeros(n_c)
+        self._t = self.clock.now()
+        self._pulses, self._pads = multi.NO_PULSES, multi.NO_PADS
+        self._plates: dict[str, tuple[float, int] | None] = {name: None for name in self.limb_names}
+        p = self.p
+        self.period = np.array([1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz] * n_c + [1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz] * n_l)
+        self.next_t = np.zeros(2 * (n_c + n_l))
+        self.C = sn.SensorBank(p, sn.Noise(0)).C.copy()
+        cal = sn.Noise(instrument_seed) if instrument_seed is not None else self.noise
+        self.Fc = np.zeros((n_c, sn.N_F))
+        for k in range(n_c):       # each instrument its own calibration errors, drawn once
+            self.Fc[k, sn.F_TC_BIAS] = cal.uniform(-p.tc_bias_C, p.tc_bias_C)
+            self.Fc[k, sn.F_I_GAIN] = 1.0 + cal.uniform(-p.i_gain_err, p.i_gain_err)
+            self.Fc[k, sn.F_I_OFFSET] = cal.uniform(-p.i_offset_err_A, p.i_offset_err_A)
+            self.Fc[k, sn.F_V_GAIN] = 1.0 + cal.uniform(-p.V_gain_err, p.V_gain_err)
+            self.Fc[k, sn.F_V_OFFSET] = cal.uniform(-p.V_offset_err_V, p.V_offset_err_V)
+            self.Fc[k, sn.F_I_STUCK] = np.nan
+        self.Fl = np.zeros(n_l)
+        self.Oc = np.full((n_c, 3), np.nan)
+        self.Ol = np.full((n_l, 2), np.nan)
+        self.pipe = np.zeros((n_l, sn.PIPE, 2))
+        self.meta = np.zeros((n_l, 2), dtype=np.int64)
+        self._X = np.zeros(4)
+        # draws per step at most: normals V, i, T per coil and theta, F per limb; uniforms a dropout per coil
+        # and a frame drop, an outlier and its sign per limb
+        self._max_steps = sn.Noise.RESERVE // max(3 * n_c + 2 * n_l, n_c + 3 * n_l)
+        self._closed = False
+        self.psu_disconnected = False
+        col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
+        self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T")] + \
+            [col(base, name) for name in self.limb_names for base in ("theta", "F_ext")]
+
+    # --- commands and readings ------------------------------------------------------------------------
+    def describe(self) -> RigDescription:
+        return RigDescription(
+            kind="sim", name=f"simulated SMA limbs, {len(self.names)} coils (physics: docs/simulator.md)",
+            V_min_V=0.0, V_max_V=self.p.V_max_V,
+            R_nominal_ohm=ph.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
+            has_force_plate=True, layout=self.layout,
+            details={"seed": self.seed, "T_amb_C": self.T_amb_C, "parents": self.parents,
+                     "zeta_N": {n: float(self.LP[j, multi.LP_ZETA]) for j, n in enumerate(self.limb_names)}})
+
+    def apply(self, voltages: dict[str, float]) -> None:
+        """Set the named coils' supply voltages (each in 0..V_max); the others keep theirs."""
+        idx = {}
+        for name, v in voltages.items():
+            if name not in self.names:
+                raise ValueError(f"no actuator {name!r}; this rig has {self.names}")
+            if not (0.0 <= v <= self.p.V_max_V):
+                raise ValueError(f"voltage {v} V for {name} outside the supply's 0..{self.p.V_max_V} V")
+            idx[self.names.index(name)] = float(v)
+        with self._lock:
+            self._check_connected()
+            self._advance(self.clock.now())
+            for k, v in idx.items():
+                self.V[k] = v
+
+    def read_columns(self) -> dict[str, float | None]:
+        """Every coil's V, i, T and every limb's theta and F_ext, named by the layout (None: no value)."""
+        with self._lock:
+            self._check_connected()
+            t = self.clock.now()
+            self._advance(t)
+            values = self.Oc.ravel().tolist() + self.Ol.ravel().tolist()
+            out: dict[str, float | None] = {"t": t}
+            for name, v in zip(self._columns, values):
+                out[name] = None if v != v else v
+            return out
+
+    def close(self) -> None:
+        with self._lock:
+            self.V[:] = 0.0
+            self._closed = True
+
+    # --- scenario -------------------------------------------------------------------------------------
+    def set_plate(self, limb: str, plate_mm: float | None, side: int = 1) -> None:
+        """A rigid plate ``plate_mm`` from limb ``limb``'s tip on side ``side`` (None: no plate)."""
+        j = self._limb(limb)
+        if side not in (1, -1):
+            raise ValueError("a plate's side is +1 or -1")
+        with self._lock:
+            self._advance(self.clock.now())
+            self._plates[limb] = None if plate_mm is None else (float(plate_mm), side)
+            if plate_mm is None:
+                self.LP[j, multi.LP_PLATE_SIDE] = 0.0
+            else:
+                self.LP[j, multi.LP_THC] = ph._contact_angle(float(plate_mm), float(self.LP[j, multi.LP_L]))
+                self.LP[j, multi.LP_PLATE_SIDE] = side
+
+    def push(self, limb: str, force_N: float, duration_s: float) -> None:
+        """A raised-cosine push of peak ``force_N`` on limb ``limb``'s tip (positive opposes positive theta)."""
+        j = self._limb(limb)
+        with self._lock:
+            self._advance(self.clock.now())
+            self._pulses = np.vstack([self._pulses, [j, self.clock.now(), force_N, duration_s]])
+
+    def set_faults(self, actuator: str, **faults) -> None:
+        """Per-coil instrument faults: ``tc_open``, ``tc_dropout_prob``, ``current_stuck_A``."""
+        k = self.names.index(actuator)
+        with self._lock:
+            for key, value in faults.items():
+                if key == "tc_open":
+                    self.Fc[k, sn.F_TC_OPEN] = float(bool(value))
+                elif key == "tc_dropout_prob":
+                    self.Fc[k, sn.F_TC_DROPOUT] = float(value)
+                elif key == "current_stuck_A":
+                    self.Fc[k, sn.F_I_STUCK] = math.nan if value is None else float(value)
+                else:
+                    raise ValueError(f"unknown fault {key!r}")
+
+    # --- truth -----------------------------------------------------------------------------------------
+    def coil(self, name: str) -> CoilTruth:
+        r = self.CS[self.names.index(name)]
+        w_S = float(r[multi.C_WS])
+        return CoilTruth(float(r[ph.S_TW]), float(r[ph.S_TTC]), float(r[ph.S_FCOIL]), float(r[ph.S_RWIRE]),
+                         float(r[ph.S_XI]), w_S * float(r[ph.S_POP_S + ph.P_XI]), w_S)
+
+    def limb(self, name: str) -> LimbTruth:
+        r = self.LS[self._limb(name)]
+        return LimbTruth(float(r[multi.L_THETA]), float(r[multi.L_THETA_EQ]), float(r[multi.L_FPLATE]),
+                         float(r[multi.L_TIP]))
+
+    # --- internals ------------------------------------------------------------------------------------
+    def _limb(self, name: str) -> int:
+        if name not in self.limb_names:
+            raise ValueError(f"no limb {name!r}; this rig has {self.limb_names}")
+        return self.limb_names.index(name)
+
+    def _check_connected(self) -> None:
+        if self._closed:
+            raise DeviceNotConnectedError("simulated rig is closed")
+        if self.psu_disconnected:
+            raise DeviceNotConnectedError("power supply not responding (injected fault)")
+
+    def _advance(self, t_end: float) -> None:
+        dt = self.p.physics_dt_s
+        X = self._X
+        while t_end - self._t > 1e-12:
+            span = t_end - self._t
+            n_full = int(span / dt + 1e-9)
+            if n_full > self._max_steps:
+                n_full, dt_last, chunk_end = self._max_steps, 0.0, self._t + self._max_steps * dt
+            else:
+                dt_last, chunk_end = span - n_full * dt, t_end
+            if len(self._pulses):
+                self._pulses = self._pulses[self._pulses[:, 1] + self._pulses[:, 3] >= self._t]
+            X[0], X[1], X[2], X[3] = dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C, self._t
+            self.noise.ensure()
+            advance(self.CS, self.K, self.E, self.LS, self.LP, self.order, self.V, X, n_full, self._pulses,
+                    self._pads, self.next_t, self.period, self.C, self.Fc, self.Fl, self.Oc, self.Ol, self.pipe,
+                    self.meta, self.noise.normals, self.noise.uniforms, self.noise.state)
+            self._t = chunk_end
+
+
+def built_in(name: str, params: SimParams | None = None, pair_params: multi.PairParams | None = None,
+             **kw) -> MultiSimulatedRig:
+    """``sim:pair`` (the paper's limb with coils on both edges) or ``sim:two-limbs`` (the group's rig)."""
+    if name == "sim:pair":
+        return MultiSimulatedRig(pair(), params, pair_params, **kw)
+    if name == "sim:two-limbs":
+        q = pair_params or multi.PairParams(limb_L_mm=LIMB_LENGTHS_MM[name])
+        return MultiSimulatedRig(two_limbs(), params, q, parents=SERIES[name], **kw)
+    raise ValueError(f"no built-in rig {name!r}: sim:pair or sim:two-limbs")

@@ -1,0 +1,161 @@
+"""The simulator with several coils: SIMULATOR.md section 10's phenomena 18-22, each beside the control
+that removes the physics behind it, and the one-coil limit of the multi-coil step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from smasense.layout import ONE_COIL
+from smasense.rig.base import SimClock
+from smasense.rig.sim import SimulatedRig, multi
+from smasense.rig.sim.multi_rig import MultiSimulatedRig, built_in
+
+
+def pair_rig(q: multi.PairParams | None = None, *, noise: bool = False, seed: int = 1) -> MultiSimulatedRig:
+    rig = built_in("sim:pair", pair_params=q, seed=seed, clock=SimClock(None))
+    rig.noise.enabled = noise
+    return rig
+
+
+def hold(rig: MultiSimulatedRig, volts: dict[str, float], seconds: float, every_s: float = 0.5) -> list[dict]:
+    """Apply ``volts`` for ``seconds``; the hidden state every ``every_s``."""
+    rig.apply(volts)
+    t0, out = rig.clock.now(), []
+    for k in range(1, int(round(seconds / every_s)) + 1):
+        rig.clock.sleep_until(t0 + k * every_s)
+        rig.read_columns()
+        out.append({"theta": math.degrees(rig.limb("limb").theta), "fwd": rig.coil("fwd"), "rev": rig.coil("rev")})
+    return out
+
+
+def test_18_each_coil_bends_its_own_way_and_the_two_are_mirror_images():
+    fwd = hold(pair_rig(), {"fwd": 2.2}, 40)
+    rev = hold(pair_rig(), {"rev": 2.2}, 40)
+    f = np.array([s["theta"] for s in fwd])
+    r = np.array([s["theta"] for s in rev])
+    assert f.max() > 8.0 and r.min() < -8.0
+    assert np.max(np.abs(f + r)) < 1e-9                      # equal parameters: exact mirrors without noise
+    noisy_f = hold(pair_rig(noise=True, seed=4), {"fwd": 2.2}, 40)
+    noisy_r = hold(pair_rig(noise=True, seed=5), {"rev": 2.2}, 40)
+    gap = np.abs(np.array([s["theta"] for s in noisy_f]) + np.array([s["theta"] for s in noisy_r]))
+    assert np.median(gap) < 1.0                              # with noise, within the instruments' scatter
+
+
+@pytest.mark.parametrize("detwinning", [True, False])
+def test_19_the_cold_coil_detwins_and_pulls_harder_at_its_own_temperature(detwinning):
+    rig = pair_rig(multi.PairParams(detwinning=detwinning))
+    before = rig.coil("rev")
+    states = hold(rig, {"fwd": 2.4}, 30)
+    after = states[-1]["rev"]
+    assert states[-1]["theta"] > 15.0
+    assert after.T_w - before.T_w < 1.0                       # the cold coil stays cold (below A_s by 60 C)
+    assert after.F_coil > before.F_coil + 0.02               # it is stretched: its force grows
+    if detwinning:
+        assert after.detwinned > before.detwinned + 0.002    # and part of its twinned martensite detwins
+    else:
+        assert after.detwinned == pytest.approx(before.detwinned, abs=1e-12)
+
+
+def test_19_the_extra_detwinned_strain_is_recovered_by_the_next_heating():
+    """What the next heating of a stretched coil recovers is its extra detwinned strain: the detwinned
+    population's weight is back at the installed share once the coil has been austenite. (At equal
+    geometry a fully recovered coil then pulls as hard as one never stretched: SIMULATOR.md 10.2's
+    "pulls harder" is not what this constitutive law gives; docs/simulator.md says so.)"""
+    rig = pair_rig()
+    installed = rig.coil("rev").detwinned_weight
+    hold(rig, {"fwd": 2.4}, 30)
+    hold(rig, {"fwd": 0.0}, 120)
+    assert rig.coil("rev").detwinned_weight > installed + 0.002
+    hot = hold(rig, {"rev": 2.6}, 40)
+    assert min(s["rev"].xi for s in hot) < 0.02
+    assert min(s["rev"].detwinned_weight for s in hot) == pytest.approx(installed, abs=1e-9)
+
+
+@pytest.mark.parametrize("detwinning", [True, False])
+def test_20_a_residual_bend_remains_until_the_opposite_coil_is_heated(detwinning):
+    rig = pair_rig(multi.PairParams(detwinning=detwinning))
+    hold(rig, {"fwd": 2.2}, 40)
+    late = hold(rig, {"fwd": 0.0}, 120)
+    at_60, at_120 = late[119]["theta"], late[-1]["theta"]
+    if not detwinning:
+        assert abs(at_120) < 0.02
+        return
+    assert 0.5 < abs(at_120) < 4.0                           # the group's recordings: 1-4 deg after 2 min
+    assert abs(at_120 - at_60) < 0.05                        # held, not still relaxing
+    hold(rig, {"rev": 2.2}, 40)
+    after_rev = hold(rig, {"rev": 0.0}, 120)[-1]["theta"]
+    assert abs(after_rev) < 0.3 * abs(at_120)                # gone once the opposite coil has been heated
+
+
+def test_21_heating_both_coils_stiffens_the_limb():
+    def give(volts: float) -> float:
+        rig = pair_rig()
+        rest = hold(rig, {"fwd": volts, "rev": volts}, 120)[-1]
+        rig.push("limb", 0.02, 4.0)
+        pushed = hold(rig, {"fwd": volts, "rev": volts}, 2.0, every_s=0.1)[-1]
+        return rest["theta"] - pushed["theta"]
+    cold, warm = give(0.0), give(2.0)
+    assert cold > 2.0                                        # a 20 mN push moves the soft limb degrees
+    assert warm < 0.95 * cold                                # about 8 % less (7.0 against 6.5 deg)
+
+
+@pytest.mark.parametrize("g", [multi.PairParams().cross_conductance_W_K, 0.0])
+def test_22_the_opposite_thermocouple_rises_by_at_most_one_percent(g):
+    rig = pair_rig(multi.PairParams(cross_conductance_W_K=g))
+    end = hold(rig, {"fwd": 1.6}, 300, every_s=5)[-1]
+    hot_rise, cold_rise = end["fwd"].T_tc - 25.0, end["rev"].T_tc - 25.0
+    assert hot_rise > 40.0
+    if g == 0.0:
+        assert abs(cold_rise) < 1e-9
+    else:
+        assert 0.002 * hot_rise < cold_rise <= 0.01 * hot_rise
+
+
+def test_the_multi_coil_step_with_one_coil_is_the_one_coil_step():
+    """One coil, no opposing coil (so no pretension), detwinning off: the one-coil physics, to the root
+    finder's tolerance amplified by the branch logic over a heating and cooling cycle."""
+    a = MultiSimulatedRig(ONE_COIL, pair_params=multi.PairParams(detwinning=False), seed=3, clock=SimClock(None))
+    b = SimulatedRig(seed=3, clock=SimClock(None))
+    a.noise.enabled = b.noise.enabled = False
+    worst = np.zeros(3)
+    for k in range(1, 240):
+        v = 2.3 if (k // 40) % 2 == 0 else 0.0
+        a.apply({"coil": v})
+        b.apply(v)
+        a.clock.sleep_until(k * 0.5)
+        b.clock.sleep_until(k * 0.5)
+        a.read_columns()
+        b.read()
+        d = (a.limb("limb").theta - b.truth.theta, a.coil("coil").T_w - b.truth.T_w, a.coil("coil").R_wire - b.truth.R_wire)
+        worst = np.maximum(worst, np.abs(d))
+    assert b.truth.theta > 0.0 or worst[0] < 1e-3
+    assert worst[0] < 2e-3 and worst[1] < 0.1 and worst[2] < 1e-3
+
+
+def test_two_limbs_in_series_the_base_limb_carries_the_tip_limbs_load():
+    rig = built_in("sim:two-limbs", seed=1, clock=SimClock(None))
+    rig.noise.enabled = False
+    rig.clock.sleep_until(5)
+    rig.read_columns()
+    base0, tip0 = rig.limb("limb0").theta, rig.limb("limb1").theta
+    rig.push("limb1", 0.01, 4.0)
+    rig.clock.sleep_until(7)
+    cols = rig.read_columns()
+    assert rig.limb("limb1").theta < tip0 - 0.02              # the pushed limb bends back
+    assert rig.limb("limb0").theta < base0 - 0.02             # and the limb that carries it too
+    assert set(cols) >= {"T.limb0_fwd", "T.limb1_rev", "theta.limb0", "theta.limb1", "F_ext.limb1"}
+
+
+def test_each_coil_has_its_own_instruments_and_faults():
+    rig = built_in("sim:two-limbs", seed=2, clock=SimClock(None))
+    rig.set_faults("limb1_rev", tc_open=True)
+    rig.apply({"limb0_fwd": 2.0})
+    rig.clock.sleep_until(3)
+    cols = rig.read_columns()
+    assert cols["T.limb1_rev"] is None and cols["T.limb0_rev"] is not None
+    assert cols["i.limb0_fwd"] > 0.5 and cols["i.limb1_fwd"] < 0.01
+    with pytest.raises(ValueError, match="no actuator"):
+        rig.apply({"fwd": 1.0})
