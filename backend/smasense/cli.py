@@ -218,7 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve = sub.add_parser("serve", help="serve the dashboard and API")
     serve.add_argument("--host", help="bind address (default 127.0.0.1, or SMASENSE_HOST)")
     serve.add_argument("--port", type=int, help="port (default 8000, or SMASENSE_PORT)")
-    serve.add_argument("--rig", help="'sim' (default) or a rig description file (SMASENSE_RIG)")
+    serve.add_argument("--rig", help="'sim' (default, one coil), 'sim:pair' (coils on both edges), 'sim:two-limbs' (the group's rig) or a rig description file (SMASENSE_RIG)")
     serve.add_argument("--db", help="database URL (default sqlite:///./data/smasense.db, SMASENSE_DB_URL)")
     serve.add_argument("--sim-speed", type=float, help="simulated seconds per wall second (SMASENSE_SIM_SPEED)")
     serve.add_argument("--rate-hz", type=float, help="control loop rate (default 20, SMASENSE_RATE_HZ)")

@@ -95,3 +95,31 @@ def test_a_loop_faster_than_the_database_waits_for_it_on_simulated_time(tmp_path
     assert recorder["dropped"] == 0 and recorder["storage_waits"] > 0
     assert recorder["max_backlog"] <= 4 * 500 + 10, recorder
     assert recorded["n_samples"] >= 20_000
+
+
+def test_multi_step_floors_every_coil_when_one_coil_is_blind_or_faulted():
+    from smasense.control.multi_step import MultiControlStep
+    from smasense.control.trip import HardTrip
+    from smasense.layout import two_limbs
+    from smasense.rig.base import MultiReading, RigDescription
+
+    d = RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=two_limbs())
+    step = MultiControlStep(d, HardTrip(trip_C=120.0))
+    names = [a.name for a in d.layout.actuators]
+
+    def reading(t, **T):
+        values = {}
+        for n in names:
+            values |= {f"V.{n}": 1.0, f"i.{n}": 0.55, f"T.{n}": T.get(n, 110.0)}
+        values |= {"theta.limb0": 5.0, "theta.limb1": 0.0, "F_ext.limb0": 0.0, "F_ext.limb1": 0.0}
+        return MultiReading(t, values)
+
+    manual = {"limb0_fwd": 2.0, "limb1_fwd": 1.5}
+    ok = step.tick(reading(0.0), t_run_s=None, manual_V=manual)
+    assert ok.fault is None and not ok.blind and ok.u["limb0_fwd"] == 2.0 and ok.u["limb1_fwd"] == 1.5
+    blind = step.tick(reading(0.05, limb1_rev=None), t_run_s=None, manual_V=manual)
+    assert blind.blind and all(blind.u[n] == pytest.approx(step.floor_V[n]) for n in names)
+    hot = step.tick(reading(0.10, limb0_rev=125.0), t_run_s=None, manual_V=manual)     # 110 -> 125: above the trip
+    assert hot.fault.startswith("limb0_rev: over-temperature")
+    assert all(hot.u[n] == pytest.approx(step.floor_V[n]) for n in names)
+    assert hot.sample["T.limb0_rev"] == 125.0 and hot.sample["u.limb0_fwd"] == pytest.approx(step.floor_V["limb0_fwd"])

@@ -94,7 +94,7 @@ def test_21_heating_both_coils_stiffens_the_limb():
     def give(volts: float) -> float:
         rig = pair_rig()
         rest = hold(rig, {"fwd": volts, "rev": volts}, 120)[-1]
-        rig.push("limb", 0.02, 4.0)
+        rig.push(0.02, 4.0, "limb")
         pushed = hold(rig, {"fwd": volts, "rev": volts}, 2.0, every_s=0.1)[-1]
         return rest["theta"] - pushed["theta"]
     cold, warm = give(0.0), give(2.0)
@@ -141,7 +141,7 @@ def test_two_limbs_in_series_the_base_limb_carries_the_tip_limbs_load():
     rig.clock.sleep_until(5)
     rig.read_columns()
     base0, tip0 = rig.limb("limb0").theta, rig.limb("limb1").theta
-    rig.push("limb1", 0.01, 4.0)
+    rig.push(0.01, 4.0, "limb1")
     rig.clock.sleep_until(7)
     cols = rig.read_columns()
     assert rig.limb("limb1").theta < tip0 - 0.02              # the pushed limb bends back
@@ -151,7 +151,7 @@ def test_two_limbs_in_series_the_base_limb_carries_the_tip_limbs_load():
 
 def test_each_coil_has_its_own_instruments_and_faults():
     rig = built_in("sim:two-limbs", seed=2, clock=SimClock(None))
-    rig.set_faults("limb1_rev", tc_open=True)
+    rig.set_faults(actuator="limb1_rev", tc_open=True)
     rig.apply({"limb0_fwd": 2.0})
     rig.clock.sleep_until(3)
     cols = rig.read_columns()

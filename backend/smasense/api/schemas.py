@@ -52,8 +52,13 @@ Folds = Annotated[int, Field(ge=2, le=limits.MAX_FOLDS, description="cross-valid
 TMax = Annotated[float, Field(ge=limits.T_MAX_RANGE_C[0], le=limits.T_MAX_RANGE_C[1], description="degC")]
 
 
+Name = Annotated[str, StringConstraints(pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")]
+FiniteV = Annotated[float, Field(allow_inf_nan=False)]
+
+
 class OutputCommand(Strict):
-    voltage: float = Field(..., description="commanded voltage, V", allow_inf_nan=False)
+    voltage: FiniteV | dict[Name, FiniteV] = Field(..., description="commanded voltage, V; on a rig with several "
+                                                   "actuators a voltage per named actuator (the others keep theirs)")
 
 
 class RunCreate(Strict):
@@ -88,6 +93,8 @@ class SimScenario(Strict):
     plate_mm: float | None = Field(None, ge=1.0, le=100.0, description="plate distance from the tip's neutral position, mm; null removes it")
     T_amb_C: float | None = Field(None, ge=-10.0, le=60.0)
     noise: bool | None = None
+    limb: Name | None = Field(None, description="the limb the plate faces (a rig with several limbs)")
+    side: Literal[1, -1] = Field(1, description="the side the plate is on: +1 blocks positive theta")
 
 
 class SimPush(Strict):
@@ -98,6 +105,8 @@ class SimPush(Strict):
     duration_s: float = Field(..., gt=0.05, le=30.0)
     depth_mm: float | None = Field(None, gt=0.0, le=60.0, description="pad: how far it presses in, mm")
     stiffness_N_per_mm: float = Field(0.8, gt=0.0, le=5.0, description="pad stiffness, N/mm (0.5-1 is a fingertip)")
+    limb: Name | None = Field(None, description="the limb pushed (a rig with several limbs)")
+    side: Literal[1, -1] = Field(1, description="pad: the side it presses from (+1 pushes toward negative theta)")
 
     @model_validator(mode="after")
     def _what_the_mode_needs(self) -> "SimPush":
@@ -119,6 +128,9 @@ class SimFaults(Strict):
     tc_nan: bool | None = Field(None, description="the thermocouple reports NaN")
     read_delay_s: float | None = Field(None, ge=0.0, le=5.0, description="each read takes this long in rig time")
     read_hang_s: float | None = Field(None, ge=0.0, le=5.0, description="each read blocks this long in wall time")
+    actuator: Name | None = Field(None, description="a rig with several actuators: the coil whose thermocouple "
+                                  "or current the fault is on")
+    limb: Name | None = Field(None, description="a rig with several limbs: the limb whose camera is lost")
 
 
 class Health(BaseModel):
@@ -132,12 +144,14 @@ class Health(BaseModel):
 class ThermalFitRequest(Strict):
     run_ids: RunIds
     input: Literal["V", "P"] = Field("V", description="u: the voltage (the paper's) or the electrical power V i")
+    actuator: Name | None = Field(None, description="a run with several actuators: fit on this actuator's T and u")
 
 
 class SupervisorActivate(Strict):
     T_max: TMax = Field(..., description="degC; below the hard trip")
     gamma: float = Field(0.8, gt=0.0, le=1.0)
     lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation, s (0: the paper's law)")
+    actuator: Name | None = Field(None, description="a rig with several actuators: the one this supervisor guards")
 
 
 class HistoryOptions(Strict):
@@ -324,6 +338,24 @@ class Access(Closed):
     viewing_needs_token: bool
 
 
+class ActuatorSupervisor(Closed):
+    active: dict[str, Any] | None = Field(..., description="its active supervisor (thermal model, T_max, gamma)")
+    run: dict[str, Any] | None = Field(..., description="the running run's supervisor of this actuator")
+    limiting: bool = Field(..., description="the last tick's command to it was lowered")
+
+
+class ActuatorState(Closed):
+    name: str
+    limb: str
+    side: int
+    manual_V: float
+    supervisor: ActuatorSupervisor
+    T: float | None = Field(..., description="its last valid thermocouple reading, degC")
+    R: float | None = Field(..., description="its last trusted resistance, ohm")
+    floor_V: float = Field(..., description="the voltage that keeps the current floor flowing through it")
+    blind_ticks: int
+
+
 class RigState(Closed):
     """``GET /api/rig``: the live session's state and the rig's description."""
 
@@ -337,7 +369,7 @@ class RigState(Closed):
     ticks: int
     overruns: int
     tick_errors: int
-    manual_V: float
+    manual_V: float | dict[str, float] = Field(..., description="the operator's voltage; per actuator on a rig with several")
     fault: str | None
     estimator: dict[str, Any] | None
     supervisor: Supervisors
@@ -353,3 +385,5 @@ class RigState(Closed):
     access: Access
     sim: dict[str, Any] | None = Field(None, description="the simulator's or the emulator's scenario; absent on hardware")
     io: dict[str, dict[str, float | int | None]] | None = Field(None, description="hardware: time per instrument call")
+    actuators: list[ActuatorState] | None = Field(None, description="a rig with several actuators: each one's "
+                                                  "supervisor, temperature, resistance and floor")

@@ -55,3 +55,50 @@ class LiveEstimator:
             sample["F_hat"] = f_hat
             if self._classifier is not None:
                 sample["contact"] = self._classifier.update(f_hat)
+
+
+class LimbEstimators:
+    """A rig with several limbs: each limb's active contact-force model fills that limb's ``F_hat`` and
+    ``contact`` (and its no-contact model the ``F_sma_hat`` of the limb's ``+1`` actuator), as
+    :class:`LiveEstimator` does for the one-coil rig. A model's limb is its target's (``F_ext.limb0``);
+    its inputs are read by name from the tick's sample (``T.limb0_fwd``, ``R.limb0_rev``, ...)."""
+
+    def __init__(self, docs: list[dict], layout) -> None:
+        self.layout = layout
+        self.by_limb: dict[str, LiveEstimator] = {}
+        self._cols: dict[str, dict[str, str]] = {}
+        limbs = {limb.name: limb for limb in layout.limbs}
+        for name in limbs:
+            owner = split_column(layout.column("F_ext", name))[1]      # None: a layout with one limb (bare names)
+            chosen = {d["kind"]: d for d in docs if split_column(d["target"])[1] == owner}
+            if not chosen:
+                continue
+            self.by_limb[name] = LiveEstimator(chosen.get("no_contact"), chosen.get("contact_force"))
+            plus = next((a.name for a in layout.actuators if a.limb == name and a.side == 1), limbs[name].actuators[0])
+            self._cols[name] = {"F_hat": layout.column("F_hat", name), "contact": layout.column("contact", name),
+                                "F_sma_hat": layout.column("F_sma_hat", plus)}
+
+    def describe(self) -> dict | None:
+        if not self.by_limb:
+            return None
+        return {"limbs": {name: est.describe() for name, est in self.by_limb.items()}}
+
+    def apply(self, sample: Sample) -> None:
+        for name, est in self.by_limb.items():
+            out: Sample = {}
+            if est._g is not None:
+                out["F_sma_hat"] = est._g(sample)
+            if est._f is not None:
+                out["F_hat"] = est._f(sample)
+                if est._classifier is not None:
+                    out["contact"] = est._classifier.update(out["F_hat"])
+            cols = self._cols[name]
+            for base, v in out.items():
+                sample[cols[base]] = v
+
+
+def live_estimator(storage, layout):
+    """The live estimator a rig's loop runs: the one-coil rig's, or one per limb."""
+    if layout.single:
+        return LiveEstimator.from_active(storage.active_models())
+    return LimbEstimators(storage.active_model_documents(), layout)

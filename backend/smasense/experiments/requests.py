@@ -9,6 +9,7 @@ import logging
 
 from pydantic import ValidationError
 
+from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan, StepEachPlan
 from smasense.control.plans import (
     BabblingParams,
     BabblingPlan,
@@ -16,7 +17,7 @@ from smasense.control.plans import (
     ThermalCalibrationParams,
     ThermalCalibrationPlan,
 )
-from smasense.errors import ParamError
+from smasense.errors import ModelNotFound, ParamError
 from smasense.experiments.thermal import (
     build_supervisor,
     check_below_trip,
@@ -43,6 +44,8 @@ def _parse(model, params: dict):
 
 def start_experiment(session: Session, kind: str, params: dict) -> dict:
     V_max = session.description.V_max_V
+    if session.multi and kind in ("thermal_calibration", "babbling"):
+        return _start_multi(session, kind, params)
     if kind in ("manual", "contact_test"):
         if "plate_mm" in params:
             _set_plate(session, _parse(ManualParams, {"plate_mm": params["plate_mm"]}).plate_mm, params)
@@ -89,6 +92,60 @@ def prepare_babbling(session: Session, params: dict):
     stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
                                            "setpoints_used": plan.setpoints}
     return p, plan, supervisor, record, stored
+
+
+def _start_multi(session: Session, kind: str, params: dict) -> dict:
+    """A thermal calibration (each actuator in turn) or a babbling run (per limb) on a rig with several actuators."""
+    layout, V_max = session.description.layout, session.description.V_max_V
+    if "plate_mm" in params:
+        raise ParamError("params.plate_mm", "on a rig with several limbs place the plate with PUT /api/rig/sim "
+                         "{\"plate_mm\", \"limb\", \"side\"} before the run")
+    if kind == "thermal_calibration":
+        p = _parse(ThermalCalibrationParams, params)
+        try:
+            plan = StepEachPlan(p, layout, V_max)
+        except ValueError as exc:
+            raise ParamError("params.steps_V", str(exc)) from None
+        return session.start_run(kind, p.model_dump(mode="json") | {"actuators": plan.actuators}, plan=plan)
+    p = _parse(LimbBabblingParams, params)
+    check_below_trip(session, p.T_max, "params.T_max")
+    try:
+        plan = LimbBabblingPlan(p, layout, V_max, session.period)
+    except ValueError as exc:
+        raise ParamError("params.limbs", str(exc)) from None
+    supervisors, records = {}, {}
+    for a in layout.actuators:
+        if p.thermal_model is not None:
+            record, field = {"id": None, **p.thermal_model.model_dump()}, "params.thermal_model"
+        else:
+            record, field = _actuator_thermal_model(session, a.name, (p.thermal_model_ids or {}).get(a.name)), \
+                "params.thermal_model_ids"
+        supervisors[a.name] = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s)
+        records[a.name] = {k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")} | {
+            "input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s}
+    stored = p.model_dump(mode="json") | {"limbs": plan.limbs, "setpoints_used": plan.setpoints,
+                                           "rate_hz": session.rate_hz}
+    return session.start_run(kind, stored, plan=plan, supervisor=supervisors, thermal_model={"actuators": records})
+
+
+def _actuator_thermal_model(session: Session, actuator: str, model_id: int | None) -> dict:
+    """The thermal model that guards ``actuator``: the one named, else its active supervisor's, else the
+    latest fitted on that actuator."""
+    storage = session.storage
+    if model_id is not None:
+        try:
+            return storage.get_thermal_model(model_id, preview=False)
+        except ModelNotFound:
+            raise ParamError("params.thermal_model_ids", f"thermal model {model_id} not found") from None
+    active = session.supervisors.get(actuator)
+    if active is not None:
+        return storage.get_thermal_model(active.thermal_model_id, preview=False)
+    for record in storage.list_thermal_models():
+        if record.get("actuator") == actuator:
+            return storage.get_thermal_model(record["id"], preview=False)
+    raise ParamError("params.thermal_model_ids", f"no thermal model for {actuator}: run a thermal_calibration and "
+                     f"POST /api/thermal-models {{\"run_ids\": [...], \"actuator\": \"{actuator}\"}}, or give "
+                     "thermal_model (one for every actuator)")
 
 
 def _check_plate(session: Session, params: dict) -> None:

@@ -53,31 +53,61 @@ def build_supervisor(session: Session, record: dict, T_max: float, gamma: float,
     return supervisor
 
 
-def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: float, lead_s: float = 0.0) -> dict:
-    """Make thermal model ``model_id`` the loop's supervisor (manual output, runs naming no model); stored per rig."""
+def _supervisor_key(session: Session, actuator: str | None) -> str:
+    """Where a supervisor is stored: the rig's id; on a rig with several actuators ``<rig_id>/<actuator>``
+    (each actuator its own), which must fit the 64 characters of the key."""
+    if not session.multi:
+        if actuator not in (None, session.actuators[0]):
+            raise ParamError("actuator", f"this rig has one actuator ({session.actuators[0]})")
+        return session.rig_id
+    if actuator is None:
+        raise ParamError("actuator", f"this rig has several actuators: name the one to supervise ({session.actuators})")
+    if actuator not in session.actuators:
+        raise ParamError("actuator", f"no actuator {actuator!r}; this rig has {session.actuators}")
+    key = f"{session.rig_id}/{actuator}"
+    if len(key) > 64:
+        raise ParamError("actuator", f"{key!r}: the rig id and the actuator's name take at most 63 characters together")
+    return key
+
+
+def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: float, lead_s: float = 0.0,
+                        actuator: str | None = None) -> dict:
+    """Make thermal model ``model_id`` the loop's supervisor (manual output, runs naming no model) of the
+    rig, or of ``actuator`` on a rig with several; stored per rig (and actuator)."""
+    key = _supervisor_key(session, actuator)
     record = session.storage.get_thermal_model(model_id, preview=False)     # ModelNotFound -> 404
+    fitted_on = record.get("actuator")
+    if session.multi and fitted_on is not None and fitted_on != actuator:
+        raise ParamError("actuator", f"thermal model {model_id} was fitted on {fitted_on}'s T and u, not {actuator}'s")
     supervisor = build_supervisor(session, record, T_max, gamma, "thermal_model_id", T_max_field="T_max", lead_s=lead_s)
-    session.storage.set_supervisor(session.rig_id, model_id, T_max, gamma, lead_s)
-    session.set_supervisor(ActiveSupervisor(supervisor, model_id))
-    return session.supervisor.describe()
+    session.storage.set_supervisor(key, model_id, T_max, gamma, lead_s)
+    active = ActiveSupervisor(supervisor, model_id)
+    session.set_supervisor(active, actuator if session.multi else None)
+    return active.describe() | ({"actuator": actuator} if session.multi else {})
 
 
-def deactivate_supervisor(session: Session) -> dict:
-    session.storage.set_supervisor(session.rig_id, None)
-    session.set_supervisor(None)
+def deactivate_supervisor(session: Session, actuator: str | None = None) -> dict:
+    """Release the rig's supervisor, or one actuator's; on a rig with several and no name, every one."""
+    names = [actuator] if actuator is not None or not session.multi else list(session.actuators)
+    for name in names:
+        session.storage.set_supervisor(_supervisor_key(session, name), None)
+        session.set_supervisor(None, name if session.multi else None)
     return {"active": None}
 
 
 def restore_supervisor(session: Session) -> None:
-    """At start-up: the rig's stored supervisor, if its model still suits this loop (else it is released, loudly)."""
-    stored = session.storage.get_supervisor(session.rig_id)
-    if stored is None:
-        return
-    try:
-        activate_supervisor(session, stored["thermal_model_id"], stored["T_max"], stored["gamma"], stored["lead_s"])
-    except (ParamError, ModelNotFound) as exc:
-        log.warning("stored supervisor (thermal model %s) not restored: %s", stored["thermal_model_id"], exc)
-        session.storage.set_supervisor(session.rig_id, None)
+    """At start-up: the rig's stored supervisors, if their models still suit this loop (else released, loudly)."""
+    for name in (session.actuators if session.multi else [None]):
+        key = _supervisor_key(session, name)
+        stored = session.storage.get_supervisor(key)
+        if stored is None:
+            continue
+        try:
+            activate_supervisor(session, stored["thermal_model_id"], stored["T_max"], stored["gamma"], stored["lead_s"],
+                                actuator=name)
+        except (ParamError, ModelNotFound) as exc:
+            log.warning("stored supervisor (thermal model %s) not restored: %s", stored["thermal_model_id"], exc)
+            session.storage.set_supervisor(key, None)
 
 
 def resolve_thermal_model(storage: Storage, model_id: int | None, session: Session | None = None) -> dict:
@@ -95,10 +125,12 @@ def resolve_thermal_model(storage: Storage, model_id: int | None, session: Sessi
         raise ParamError("params.thermal_model_id", f"thermal model {model_id} not found") from None
 
 
-def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V") -> dict:
+def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V", actuator: str | None = None) -> dict:
     """Fit the affine model on the runs' (T, u) and store it, with a preview for the page.
 
-    ``input="P"`` fits on the electrical power ``u^2/R`` (R = V/i measured on the same tick)."""
+    ``input="P"`` fits on the electrical power ``u^2/R`` (R = V/i measured on the same tick). On runs
+    with several actuators ``actuator`` names whose ``T``, ``u`` and ``R`` (``T.<actuator>``, ...) to fit;
+    the model records it, and only guards that actuator."""
     if input not in INPUTS:
         raise ParamError("input", f"{input!r}: must be one of {sorted(INPUTS)}")
     check_runs(storage, run_ids)
@@ -110,8 +142,9 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
         if n < 3:
             raise ParamError("run_ids", f"run {rid} has only {n} samples")
         dts.append(float(np.median(np.diff(arrays["t"]))))
-        Ts.append(arrays["T"])
-        us.append(model_input(arrays["u"], arrays["R"], input))
+        cols = _actuator_columns(run, rid, actuator)
+        Ts.append(arrays[cols["T"]])
+        us.append(model_input(arrays[cols["u"]], arrays[cols["R"]], input))
         segs.append(np.full(n, rid))
         units.add((run.get("units") or {}).get("u", "V"))
     if max(dts) - min(dts) > 1e-3 * max(dts):
@@ -129,8 +162,23 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
     pick = idx[::stride]
     preview = {"k": pick.tolist(), "T_next": T[1:][pick].round(4).tolist(),
                "T_pred": (m.a1 * T[:-1][pick] + m.a2 * u[:-1][pick] + m.a3).round(4).tolist()}
-    extra = {"tau_s": m.tau_s, "residual_max_C": float(np.max(np.abs(fit.residuals_C))),
+    extra = {"tau_s": m.tau_s, **({"actuator": actuator} if actuator else {}), "residual_max_C": float(np.max(np.abs(fit.residuals_C))),
              "residual_p95_C": float(np.percentile(np.abs(fit.residuals_C), 95)), "preview": preview}
     return storage.add_thermal_model(a1=m.a1, a2=m.a2, a3=m.a3, dt_s=m.dt_s, rmse_C=fit.rmse_C,
                                      n_pairs=fit.n_pairs, run_ids=run_ids, input=input, extra=extra,
                                      u_unit=INPUTS["P"] if input == "P" else units.pop() if len(units) == 1 else "mixed")
+
+
+def _actuator_columns(run: dict, run_id: int, actuator: str | None) -> dict[str, str]:
+    """The columns holding ``actuator``'s T, u and R in ``run`` (bare on a one-coil run)."""
+    columns = run.get("columns") or []
+    named = sorted({c.split(".", 1)[1] for c in columns if c.startswith("T.")})
+    if not named:
+        if actuator is not None and actuator != "coil":
+            raise ParamError("actuator", f"run {run_id} has one actuator: leave out actuator")
+        return {"T": "T", "u": "u", "R": "R"}
+    if actuator is None:
+        raise ParamError("actuator", f"run {run_id} has several actuators {named}: name the one to fit")
+    if actuator not in named:
+        raise ParamError("actuator", f"run {run_id} has no actuator {actuator!r} (it has {named})")
+    return {b: f"{b}.{actuator}" for b in ("T", "u", "R")}

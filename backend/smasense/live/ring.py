@@ -17,19 +17,25 @@ from smasense.columns import COLUMNS, Sample
 FIELDS = ("t", "run_id", *(c for c in COLUMNS if c != "t"))
 
 
+def fields_for(columns: tuple[str, ...]) -> tuple[str, ...]:
+    """The ring's fields for a layout's sample columns: session time, run id, then the columns."""
+    return ("t", "run_id", *(c for c in columns if c != "t"))
+
+
 class SampleRing:
-    def __init__(self, capacity: int) -> None:
+    def __init__(self, capacity: int, columns: tuple[str, ...] = COLUMNS) -> None:
         if capacity < 2:
             raise ValueError("capacity must be at least 2 rows")
         self.capacity = capacity
-        self._data = np.full((capacity, len(FIELDS)), np.nan)
+        self.fields = fields_for(columns)
+        self._data = np.full((capacity, len(self.fields)), np.nan)
         self._n = 0                      # rows ever appended
         self._lock = threading.Lock()
-        self._index = {c: j for j, c in enumerate(FIELDS)}
+        self._index = {c: j for j, c in enumerate(self.fields)}
 
     def append(self, t_session_s: float, run_id: int | None, sample: Sample) -> None:
         row = [t_session_s, np.nan if run_id is None else run_id]
-        for c in FIELDS[2:]:
+        for c in self.fields[2:]:
             v = sample.get(c)
             row.append(np.nan if v is None else v)
         with self._lock:

@@ -20,13 +20,14 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from smasense.columns import CONTACT_LEVELS, UNITS, Sample
+from smasense.control.multi_step import MultiControlStep
 from smasense.control.plans import Plan
 from smasense.control.step import ControlStep
 from smasense.control.supervisor import Supervisor
 from smasense.control.trip import HardTrip
 from smasense.control.watchdog import Watchdog
 from smasense.errors import CommandRejected, ControlConflict, RunConflict
-from smasense.estimation.live import LiveEstimator
+from smasense.estimation.live import live_estimator
 from smasense.lifecycle import EndRequest, RunStatus
 from smasense.live.broadcast import Broadcaster
 from smasense.live.interlock import Interlock
@@ -90,10 +91,16 @@ class Session:
         self.rate_hz = rate_hz
         self.period = 1.0 / rate_hz
         self.description = rig.describe()
-        self.step = ControlStep(self.description, trip or HardTrip(), current_floor_A)
-        self.manual_V = 0.0
-        self.estimator = LiveEstimator.from_active(storage.active_models())
-        self.supervisor: ActiveSupervisor | None = None
+        layout = self.description.layout
+        # several actuators: every check per actuator, a fault on one floors all (control.multi_step)
+        self.multi = not layout.single
+        self.actuators = [a.name for a in layout.actuators]
+        self.step = (MultiControlStep(self.description, trip or HardTrip(), current_floor_A) if self.multi
+                     else ControlStep(self.description, trip or HardTrip(), current_floor_A))
+        self.manual_V: float | dict[str, float] = self._no_output()
+        self.estimator = live_estimator(storage, layout)
+        self.supervisor: ActiveSupervisor | None = None          # one actuator: the loop's supervisor
+        self.supervisors: dict[str, ActiveSupervisor] = {}       # several: each actuator's own
         self.limiting = False                       # the last tick's command was lowered by a supervisor
         self.interlock = Interlock(broadcaster)     # fault, rig lost, output off, the emergency stop
         self.last_sample: Sample | None = None
@@ -113,7 +120,7 @@ class Session:
         self._wall_ticks: deque[float] = deque(maxlen=200)
         self.cpu_fraction = 0.0
         self.watchdog = Watchdog(watchdog_s, self._watchdog_fired)
-        self.recent = SampleRing(max(2, min(int(recent_s * rate_hz), 5_000_000)))   # GET /api/stream/history
+        self.recent = SampleRing(max(2, min(int(recent_s * rate_hz), 5_000_000)), layout.columns())   # GET /api/stream/history
 
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -153,26 +160,56 @@ class Session:
         return self.interlock.output_off
 
     # --- requests (any thread) ----------------------------------------------------------------
-    def command_voltage(self, voltage_V: float) -> float:
+    def _no_output(self) -> float | dict[str, float]:
+        return dict.fromkeys(self.actuators, 0.0) if self.multi else 0.0
+
+    def command_voltage(self, voltage_V: float | dict[str, float]) -> float | dict[str, float]:
+        """The operator's output: one voltage (one actuator), or a voltage per named actuator (the
+        others keep their command). Checked whole before anything changes."""
         d = self.description
-        if not math.isfinite(voltage_V) or not d.V_min_V <= voltage_V <= d.V_max_V:
-            raise CommandRejected(f"voltage must be within the rig's limits {d.V_min_V}..{d.V_max_V} V")
+        if isinstance(voltage_V, dict):
+            if not voltage_V:
+                raise CommandRejected(f"name at least one actuator and its voltage ({self.actuators})")
+            if not self.multi and set(voltage_V) - {self.actuators[0]}:
+                raise CommandRejected(f"this rig has one actuator ({self.actuators[0]}): give one voltage")
+            wanted = voltage_V
+        elif self.multi:
+            raise CommandRejected(f"this rig has {len(self.actuators)} actuators: give a voltage per name, "
+                                  f"{{\"voltage\": {{\"{self.actuators[0]}\": 1.5}}}} ({self.actuators})")
+        else:
+            wanted = {self.actuators[0]: voltage_V}
+        for name, v in wanted.items():
+            if name not in self.actuators:
+                raise CommandRejected(f"no actuator {name!r}; this rig has {self.actuators}")
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or not d.V_min_V <= v <= d.V_max_V:
+                raise CommandRejected(f"{name}: voltage must be within the rig's limits {d.V_min_V}..{d.V_max_V} V")
         run = self._run
         if run is not None and run.kind not in MANUAL_KINDS:
             raise ControlConflict(f"run {run.id} ({run.kind}) commands the rig; stop it first")
-        self.manual_V = float(voltage_V)
+        if self.multi:
+            self.manual_V = {**self.manual_V, **{k: float(v) for k, v in wanted.items()}}
+        else:
+            self.manual_V = float(next(iter(wanted.values())))
         self.interlock.operator_acts()
         return self.manual_V
 
-    def set_supervisor(self, active: ActiveSupervisor | None) -> None:
-        """Make ``active`` the loop's supervisor (None releases it); takes effect at the next tick."""
-        self.supervisor = active
+    def set_supervisor(self, active: ActiveSupervisor | None, actuator: str | None = None) -> None:
+        """Make ``active`` the loop's supervisor (None releases it), of ``actuator`` on a rig with several;
+        takes effect at the next tick."""
+        if not self.multi:
+            self.supervisor = active
+        elif actuator is None:
+            raise CommandRejected(f"this rig has {len(self.actuators)} actuators: name the one to supervise")
+        elif active is None:
+            self.supervisors = {k: v for k, v in self.supervisors.items() if k != actuator}
+        else:
+            self.supervisors = {**self.supervisors, actuator: active}
 
     def emergency_stop(self, reason: str = "emergency stop", timeout_s: float = 0.9) -> dict:
         """Output to the floor and the run aborted. Returns once the loop has commanded the floor
         (``safe``) or declared the rig lost, or after ``timeout_s`` (``safe`` false)."""
         deadline = time.monotonic() + timeout_s
-        self.manual_V = 0.0
+        self.manual_V = self._no_output()
         run = self._run
         if run is not None:
             run.end.request(RunStatus.ABORTED, reason)
@@ -200,10 +237,18 @@ class Session:
             record_fields.setdefault("estimator", self.estimator.describe())
             if supervisor is None and self.supervisor is not None:
                 record_fields.setdefault("thermal_model", self.supervisor.describe())
+            if self.multi:
+                if supervisor is None and self.supervisors:
+                    record_fields.setdefault("thermal_model", {"actuators": {k: v.describe() for k, v in self.supervisors.items()}})
+                layout = self.description.layout
+                record_fields.setdefault("columns", layout.columns())
+                units = units or layout.units()
             record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id, rig_id=self.rig_id,
                                              units=units or dict(UNITS), **record_fields)
             with self._lock:
-                dropped_V, self.manual_V = self.manual_V, 0.0
+                dropped_V, self.manual_V = self.manual_V, self._no_output()
+                if isinstance(dropped_V, dict):
+                    dropped_V = max(dropped_V.values(), default=0.0)
                 self.interlock.operator_acts()
                 self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor)
             return record | {"notice": start_notice(kind, dropped_V, plan is not None)}
@@ -263,7 +308,7 @@ class Session:
             "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
             "manual_V": self.manual_V, "fault": self.interlock.fault, "estimator": self.estimator.describe(),
             "supervisor": {"active": sup.describe() if sup else None, "limiting": self.limiting,
-                           "run": run.supervisor.describe() if run is not None and run.supervisor else None},
+                           "run": self._describe_run_supervisor(run)},
             "safety": {"output": self.interlock.state.value, "rig_lost": self.interlock.rig_lost,
                        "output_off": self.interlock.output_off, "faults": self.interlock.faults_seen,
                        "blind_ticks": self.step.blind_ticks, "watchdog_trips": self.watchdog.trips,
@@ -276,6 +321,31 @@ class Session:
                          "errors": self.recorder.errors, "backlog": self.recorder.backlog,
                          "max_backlog": self.recorder.max_backlog, "storage_waits": self.recorder.waits},
         }
+
+    def _describe_run_supervisor(self, run: ActiveRun | None):
+        if run is None or not run.supervisor:
+            return None
+        if isinstance(run.supervisor, dict):
+            return {k: v.describe() for k, v in run.supervisor.items() if v is not None}
+        return run.supervisor.describe()
+
+    def actuator_states(self) -> list[dict]:
+        """Each actuator's supervisor and safety (GET /api/rig on a rig with several actuators)."""
+        run = self._run
+        run_sup = run.supervisor if run is not None and isinstance(run.supervisor, dict) else {}
+        limited = set(getattr(self, "_limited", ()))
+        out = []
+        for a in self.description.layout.actuators:
+            step = self.step.steps[a.name]
+            active = self.supervisors.get(a.name)
+            out.append({"name": a.name, "limb": a.limb, "side": a.side,
+                        "manual_V": self.manual_V.get(a.name, 0.0) if isinstance(self.manual_V, dict) else self.manual_V,
+                        "supervisor": {"active": active.describe() if active else None,
+                                       "run": run_sup[a.name].describe() if run_sup.get(a.name) else None,
+                                       "limiting": a.name in limited},
+                        "T": step.last_T[0] if step.last_T else None, "R": step.last_R, "floor_V": step.floor_V,
+                        "blind_ticks": step.blind_ticks})
+        return out
 
     def _run_state(self, run: ActiveRun | None) -> dict | None:
         if run is None:
@@ -336,7 +406,7 @@ class Session:
 
     def _abort(self, run: ActiveRun | None, reason: str) -> None:
         """A fault: the run aborts (if it has not already been told to end) and manual output drops."""
-        self.manual_V = 0.0
+        self.manual_V = self._no_output()
         self.interlock.report(reason)
         if run is not None:
             run.end.request(RunStatus.ABORTED, reason)
@@ -375,7 +445,7 @@ class Session:
             self._make_safe(run, f"rig: {exc}", lost=exc)
             return
         if self.interlock.reconnected():       # back after a loss: off until the operator acts
-            self.manual_V = 0.0
+            self.manual_V = self._no_output()
         acquired = time.time()
         t_rig = reading.t_s
         gap = None if self._last_command_t is None else t_rig - self._last_command_t
@@ -388,20 +458,33 @@ class Session:
             self._annotate(run, {"t": 0.0, "kind": "run_start", "text": f"{run.kind} run started"})
         recording = run is not None and run.t0 is not None and not run.end
         t_run = t_rig - run.t0 if recording else None
-        supervisor = (run.supervisor if recording and run.supervisor is not None
-                      else self.supervisor.supervisor if self.supervisor is not None else None)
-        tick = self.step.tick(reading, t_run_s=t_run, plan=run.plan if recording else None,
-                              manual_V=self.manual_V, supervisor=supervisor, estimator=self.estimator,
-                              hold=estop or overrun is not None)
+        hold = estop or overrun is not None
+        plan = run.plan if recording else None
+        if self.multi:
+            supervisors = (run.supervisor if recording and run.supervisor is not None
+                           else {k: v.supervisor for k, v in self.supervisors.items()})
+            tick = self.step.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisors=supervisors,
+                                  estimator=self.estimator, hold=hold)
+            self._limited = tick.limited
+        else:
+            supervisor = (run.supervisor if recording and run.supervisor is not None
+                          else self.supervisor.supervisor if self.supervisor is not None else None)
+            tick = self.step.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisor=supervisor,
+                                  estimator=self.estimator, hold=hold)
         sample, u = tick.sample, tick.u
         if self.interlock.output_off:
-            u = sample["u"] = 0.0
+            if self.multi:
+                u = dict.fromkeys(u, 0.0)
+                for name in u:
+                    sample[self.description.layout.column("u", name)] = 0.0
+            else:
+                u = sample["u"] = 0.0
         if tick.limiting != self.limiting:           # a marker for the page (and issue 12's annotations)
             self.limiting = tick.limiting
             self.broadcaster.event("supervisor", limiting=tick.limiting, run_id=run.id if recording else None)
         fault = tick.fault or overrun
         if fault is not None or estop:
-            self.manual_V = 0.0
+            self.manual_V = self._no_output()
         try:
             self.rig.apply(u)
             self._last_command_t = t_rig
@@ -441,7 +524,7 @@ class Session:
             self._closing[run.id] = run
             if self._run is run:
                 self._run = None
-            self.manual_V = 0.0
+            self.manual_V = self._no_output()
         status, reason = run.end.value
         self.broadcaster.event("run_ended", run_id=run.id, status=status.value, reason=reason, n_samples=run.idx)
         if run.t0 is not None:

@@ -31,6 +31,14 @@ class Reading(NamedTuple):
     F_ext_N: float | None = None
 
 
+class MultiReading(NamedTuple):
+    """One acquisition of a rig with several actuators: every measured column, named by its layout
+    (``V.fwd``, ``i.fwd``, ``T.fwd``, ..., ``theta.limb0``, ``F_ext.limb0``); None: nothing usable."""
+
+    t_s: float
+    values: dict
+
+
 @dataclass(frozen=True)
 class RigDescription:
     kind: str                      # "sim" or "hardware"
@@ -75,6 +83,19 @@ class Rig(Protocol):
     def describe(self) -> RigDescription: ...
     def apply(self, voltage_V: float) -> None: ...
     def read(self) -> Reading: ...
+    def close(self) -> None: ...
+
+
+class MultiRig(Protocol):
+    """A rig with several actuators (its description's layout names them). ``apply`` takes a voltage
+    per named actuator (the others keep theirs), or one number for all of them (0: all off)."""
+
+    clock: Clock
+    sim: SimControls | None
+
+    def describe(self) -> RigDescription: ...
+    def apply(self, voltages: "dict[str, float] | float") -> None: ...
+    def read(self) -> MultiReading: ...
     def close(self) -> None: ...
 
 

@@ -7,6 +7,9 @@ from pathlib import Path
 from smasense.config import Settings
 from smasense.rig.base import Rig, SimClock
 from smasense.rig.sim import SimulatedRig, load_params
+from smasense.rig.sim.multi_rig import SERIES, built_in
+
+MULTI_BUILT_IN = ("sim:pair", *SERIES)
 
 
 class RigConfigError(ValueError):
@@ -17,9 +20,13 @@ def build_rig(settings: Settings) -> Rig:
     if settings.rig == "sim":
         params = load_params(settings.sim_params)
         return SimulatedRig(params, seed=settings.sim_seed, clock=SimClock(settings.sim_speed))
+    if settings.rig in MULTI_BUILT_IN:
+        return built_in(settings.rig, load_params(settings.sim_params), seed=settings.sim_seed,
+                        clock=SimClock(settings.sim_speed))
     path = Path(settings.rig)
     if not path.exists():
-        raise RigConfigError(f"--rig must be 'sim' or an existing rig description file; {path} does not exist")
+        raise RigConfigError(f"--rig must be 'sim', 'sim:pair', 'sim:two-limbs' or an existing rig description "
+                             f"file; {path} does not exist")
     try:
         from smasense.rig.hardware.description import (
             RigDescriptionError,

@@ -16,6 +16,7 @@ from sqlalchemy.orm import sessionmaker
 
 from smasense.columns import COLUMNS, Sample
 from smasense.errors import ModelNotFound, RunNotFound
+from smasense.layout import split_column
 from smasense.lifecycle import RUN_ACTIVE, RUN_INITIAL, RunStatus
 from smasense.storage import migrate
 from smasense.storage.tables import (
@@ -358,20 +359,28 @@ class Storage:
                 row.extra = {**(row.extra or {}), **extra}
 
     def activate_model(self, model_id: int) -> dict:
-        """Make this model the active one of its kind (one no_contact, one contact_force)."""
+        """Make this model the active one of its kind for its target's limb: one no_contact and one
+        contact_force per limb (a bare target, ``F_ext``, is the one-coil rig's single limb)."""
         with self._sessions.begin() as db:
             row = db.get(ModelRow, model_id)
             if row is None:
                 raise ModelNotFound(f"model {model_id} not found")
+            owner = split_column(row.document["target"])[1]
             for other in db.scalars(select(ModelRow).where(ModelRow.kind == row.kind, ModelRow.active.is_(True))):
-                other.active = False
+                if split_column(other.document["target"])[1] == owner:
+                    other.active = False
             row.active = True
         return self.get_model(model_id)
 
     def active_models(self) -> dict[str, dict]:
+        """The one-coil rig's active models by kind (those with a bare target)."""
+        return {d["kind"]: d for d in self.active_model_documents() if split_column(d["target"])[1] is None}
+
+    def active_model_documents(self) -> list[dict]:
+        """Every active model's document (on a rig with several limbs, one per kind and limb)."""
         with self._sessions() as db:
-            rows = db.scalars(select(ModelRow).where(ModelRow.active.is_(True)))
-            return {r.kind: self._model_dict(r, True)["document"] for r in rows}
+            rows = db.scalars(select(ModelRow).where(ModelRow.active.is_(True)).order_by(ModelRow.id))
+            return [self._model_dict(r, True)["document"] | {"kind": r.kind} for r in rows]
 
     # --- samples ------------------------------------------------------------------------------
     def insert_samples(self, rows: Iterable[tuple[int, int, Sample]]) -> int:

@@ -12,7 +12,7 @@ from smasense.api.schemas import (
     OperatingLimitRequest,
     ThresholdRequest,
 )
-from smasense.estimation.live import LiveEstimator, check_live
+from smasense.estimation.live import check_live, live_estimator
 from smasense.estimation.registry import Registry
 
 router = APIRouter(tags=["models"])
@@ -44,7 +44,7 @@ def get_model(model_id: Id, request: Request) -> dict:
 def activate(model_id: Id, storage: StorageDep, session: SessionDep) -> dict:
     check_live(storage.get_model(model_id)["document"], session.description.layout.columns())
     record = storage.activate_model(model_id)
-    session.estimator = LiveEstimator.from_active(storage.active_models())
+    session.estimator = live_estimator(storage, session.description.layout)
     return record
 
 
@@ -54,7 +54,7 @@ def threshold(model_id: Id, body: ThresholdRequest, request: Request, storage: S
         model_id, objective=body.objective, contact_floor_N=body.contact_floor_N, high_force_N=body.high_force_N,
         run_ids=body.run_ids, release={"hysteresis": body.hysteresis, "release_fraction": body.release_fraction})
     if out["active"]:
-        session.estimator = LiveEstimator.from_active(storage.active_models())
+        session.estimator = live_estimator(storage, session.description.layout)
     return out
 
 

@@ -29,6 +29,8 @@ def rig_state(session: SessionDep, request: Request) -> dict:
                        "viewing_needs_token": settings.api_token is not None and settings.token_for_viewing}
     if session.rig.sim is not None:
         state["sim"] = session.rig.sim.scenario()
+    if session.multi:
+        state["actuators"] = session.actuator_states()
     io_stats = getattr(session.rig, "io_stats", None)     # hardware rigs time their instruments
     if io_stats is not None:
         state["io"] = io_stats()
@@ -48,18 +50,37 @@ def set_output(cmd: OutputCommand, session: SessionDep) -> dict:
 @router.put("/sim", dependencies=Writer)
 def set_scenario(scenario: SimScenario, session: SessionDep) -> dict:
     given = scenario.model_fields_set
-    return _sim(session).set_scenario(plate_mm=scenario.plate_mm if "plate_mm" in given else ...,
-                                      T_amb_C=scenario.T_amb_C, noise=scenario.noise)
+    where = _where(session, scenario.limb, side=scenario.side if "side" in given else None)
+    try:
+        return _sim(session).set_scenario(plate_mm=scenario.plate_mm if "plate_mm" in given else ...,
+                                          T_amb_C=scenario.T_amb_C, noise=scenario.noise, **where)
+    except ValueError as exc:
+        raise ParamError("limb", str(exc)) from None
+
+
+def _where(session: Session, limb: str | None, side: int | None = None) -> dict:
+    """The limb (and side) of a scenario change: only a rig with several limbs takes them."""
+    if not session.multi:
+        if limb is not None or side not in (None, 1):
+            raise ParamError("limb", "this rig has one limb: leave out limb and side")
+        return {}
+    out = {"limb": limb}
+    if side is not None:
+        out["side"] = side
+    return out
 
 
 @router.post("/sim/push", dependencies=Writer)
 def push(cmd: SimPush, session: SessionDep) -> dict:
     rig = _sim(session)
+    given = cmd.model_fields_set
+    where = _where(session, cmd.limb, side=cmd.side if "side" in given else None)
     try:
         if cmd.mode == "pulse":
-            rig.push(cmd.force_N, cmd.duration_s)
+            where.pop("side", None)
+            rig.push(cmd.force_N, cmd.duration_s, **where)
         else:
-            rig.press(cmd.depth_mm, cmd.duration_s, cmd.stiffness_N_per_mm)
+            rig.press(cmd.depth_mm, cmd.duration_s, cmd.stiffness_N_per_mm, **where)
     except ValueError as exc:          # too many in progress (the simulator's, or the emulator's answer)
         raise ParamError("mode", str(exc)) from None
     return cmd.model_dump()
@@ -68,4 +89,9 @@ def push(cmd: SimPush, session: SessionDep) -> dict:
 @router.put("/sim/faults", dependencies=Writer)
 def set_faults(faults: SimFaults, session: SessionDep) -> dict:
     changes = {k: getattr(faults, k) for k in faults.model_fields_set}
-    return _sim(session).set_faults(**changes)
+    if not session.multi and ({"actuator", "limb"} & set(changes)):
+        raise ParamError("actuator", "this rig has one actuator and one limb: leave out actuator and limb")
+    try:
+        return _sim(session).set_faults(**changes)
+    except ValueError as exc:
+        raise ParamError("faults", str(exc)) from None

@@ -7,7 +7,6 @@ from fastapi import APIRouter, Query
 from smasense import limits
 from smasense.api.deps import SessionDep
 from smasense.decimate import minmax, to_rows, window
-from smasense.live.ring import FIELDS
 
 router = APIRouter(prefix="/api/stream", tags=["stream"])
 
@@ -21,5 +20,5 @@ def history(session: SessionDep,
     null), from its in-memory ring of recent samples (``recent_s`` of the loop, set at start-up)."""
     ring = session.recent
     arrays = minmax(window(ring.arrays(), t0, t1), max_points)
-    return {"session_id": session.id, "columns": list(FIELDS), "held_rows": len(ring), "capacity_rows": ring.capacity,
-            "rows": to_rows(arrays, FIELDS)}
+    return {"session_id": session.id, "columns": list(ring.fields), "held_rows": len(ring), "capacity_rows": ring.capacity,
+            "rows": to_rows(arrays, ring.fields)}

@@ -1,7 +1,7 @@
 """Thermal models: fit ``T[k+1] = a1 T[k] + a2 u[k] + a3`` on chosen runs; list; inspect; make one
 the loop's supervisor."""
 
-from fastapi import APIRouter, status
+from fastapi import APIRouter, Query, status
 
 from smasense.api.deps import Id, SessionDep, StorageDep, Writer
 from smasense.api.schemas import SupervisorActivate, ThermalFitRequest
@@ -16,7 +16,7 @@ router = APIRouter(prefix="/api/thermal-models", tags=["thermal models"])
 
 @router.post("", status_code=status.HTTP_201_CREATED, dependencies=Writer)
 def fit(body: ThermalFitRequest, storage: StorageDep) -> dict:
-    return fit_thermal_from_runs(storage, body.run_ids, body.input)
+    return fit_thermal_from_runs(storage, body.run_ids, body.input, actuator=body.actuator)
 
 
 @router.get("")
@@ -25,9 +25,10 @@ def list_models(storage: StorageDep) -> list[dict]:
 
 
 @router.post("/deactivate", dependencies=Writer)
-def deactivate(session: SessionDep) -> dict:
+def deactivate(session: SessionDep, actuator: str | None = Query(None, max_length=32, description=(
+        "a rig with several actuators: release this one's supervisor only (default: every one)"))) -> dict:
     """Release the loop's supervisor: manual output is bounded by the hard trip alone again."""
-    return deactivate_supervisor(session)
+    return deactivate_supervisor(session, actuator)
 
 
 @router.get("/{model_id}")
@@ -39,4 +40,4 @@ def get_model(model_id: Id, storage: StorageDep) -> dict:
 def activate(model_id: Id, body: SupervisorActivate, session: SessionDep) -> dict:
     """Make this model the loop's supervisor, ``u = min(u_nom, gamma u*)``, for manual output and any
     run that names no model of its own."""
-    return activate_supervisor(session, model_id, body.T_max, body.gamma, body.lead_s)
+    return activate_supervisor(session, model_id, body.T_max, body.gamma, body.lead_s, actuator=body.actuator)

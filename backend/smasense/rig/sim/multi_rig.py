@@ -15,13 +15,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smasense import limits
+from smasense.estimation.beam import tip_displacement_mm
 from smasense.jit import njit
 from smasense.layout import Layout, pair, two_limbs
-from smasense.rig.base import Clock, DeviceNotConnectedError, RigDescription, SimClock
+from smasense.rig.base import Clock, DeviceNotConnectedError, MultiReading, RigDescription, SimClock
 from smasense.rig.sim import multi
 from smasense.rig.sim import physics as ph
 from smasense.rig.sim import sensors as sn
 from smasense.rig.sim.params import SimParams
+from smasense.rig.sim.rig import TooManyLoads
 
 # instrument slots: coil k's supply 2k and thermocouple 2k+1; limb l's camera 2n+2l and plate 2n+2l+1
 O_V, O_I, O_T = range(3)
@@ -160,6 +163,7 @@ class MultiSimulatedRig:
         self._max_steps = sn.Noise.RESERVE // max(3 * n_c + 2 * n_l, n_c + 3 * n_l)
         self._closed = False
         self.psu_disconnected = False
+        _warm(self.p)
         col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
         self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T")] + \
             [col(base, name) for name in self.limb_names for base in ("theta", "F_ext")]
@@ -174,8 +178,11 @@ class MultiSimulatedRig:
             details={"seed": self.seed, "T_amb_C": self.T_amb_C, "parents": self.parents,
                      "zeta_N": {n: float(self.LP[j, multi.LP_ZETA]) for j, n in enumerate(self.limb_names)}})
 
-    def apply(self, voltages: dict[str, float]) -> None:
-        """Set the named coils' supply voltages (each in 0..V_max); the others keep theirs."""
+    def apply(self, voltages: dict[str, float] | float) -> None:
+        """Set the named coils' supply voltages (each in 0..V_max); the others keep theirs. One number
+        sets every coil (``apply(0.0)``: all off)."""
+        if not isinstance(voltages, dict):
+            voltages = dict.fromkeys(self.names, float(voltages))
         idx = {}
         for name, v in voltages.items():
             if name not in self.names:
@@ -188,6 +195,10 @@ class MultiSimulatedRig:
             self._advance(self.clock.now())
             for k, v in idx.items():
                 self.V[k] = v
+
+    def read(self) -> MultiReading:
+        cols = self.read_columns()
+        return MultiReading(cols.pop("t"), cols)
 
     def read_columns(self) -> dict[str, float | None]:
         """Every coil's V, i, T and every limb's theta and F_ext, named by the layout (None: no value)."""
@@ -221,22 +232,98 @@ class MultiSimulatedRig:
                 self.LP[j, multi.LP_THC] = ph._contact_angle(float(plate_mm), float(self.LP[j, multi.LP_L]))
                 self.LP[j, multi.LP_PLATE_SIDE] = side
 
-    def push(self, limb: str, force_N: float, duration_s: float) -> None:
-        """A raised-cosine push of peak ``force_N`` on limb ``limb``'s tip (positive opposes positive theta)."""
+    def push(self, force_N: float, duration_s: float, limb: str | None = None) -> None:
+        """A raised-cosine push of peak ``force_N`` on a limb's tip (positive opposes positive theta);
+        ``limb`` may be left out on a rig with one limb."""
         j = self._limb(limb)
         with self._lock:
             self._advance(self.clock.now())
+            self._check_loads()
             self._pulses = np.vstack([self._pulses, [j, self.clock.now(), force_N, duration_s]])
 
-    def set_faults(self, actuator: str, **faults) -> None:
-        """Per-coil instrument faults: ``tc_open``, ``tc_dropout_prob``, ``current_stuck_A``."""
+    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, limb: str | None = None,
+              side: int = 1) -> None:
+        """A compliant pad on side ``side`` of a limb, pressed ``depth_mm`` into its tip, starting now."""
+        j = self._limb(limb)
+        if side not in (1, -1):
+            raise ValueError("a pad's side is +1 or -1")
+        with self._lock:
+            self._advance(self.clock.now())
+            self._check_loads()
+            y0 = side * tip_displacement_mm(float(self.LS[j, multi.L_THETA]), float(self.LP[j, multi.LP_L]))
+            self._pads = np.vstack([self._pads, [j, side, self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm]])
+
+    def _check_loads(self) -> None:
+        t = self.clock.now()
+        self._drop_finished(t)
+        if len(self._pulses) + len(self._pads) >= limits.MAX_ACTIVE_LOADS:
+            raise TooManyLoads(f"{limits.MAX_ACTIVE_LOADS} pushes and pads are in progress: wait for one to end")
+
+    def _drop_finished(self, t: float) -> None:
+        if len(self._pulses):
+            self._pulses = self._pulses[self._pulses[:, 1] + self._pulses[:, 3] >= t]
+        if len(self._pads):
+            self._pads = self._pads[self._pads[:, 2] + self._pads[:, 5] >= t]
+
+    # --- SimControls (PUT /api/rig/sim, POST /api/rig/sim/push, PUT /api/rig/sim/faults) -----------------
+    @property
+    def sim(self) -> "MultiSimulatedRig":
+        return self
+
+    def scenario(self) -> dict:
+        return {"plates": {name: (None if v is None else {"plate_mm": v[0], "side": v[1]}) for name, v in self._plates.items()},
+                "T_amb_C": self.T_amb_C, "noise": self.noise.enabled, "speed": getattr(self.clock, "speed", None),
+                "faults": self.faults()}
+
+    def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None, noise: bool | None = None,
+                     limb: str | None = None, side: int = 1) -> dict:
+        """As the one-coil rig's, with the plate placed at ``limb`` (needed when there are several) on ``side``."""
+        if plate_mm is not ...:
+            self.set_plate(limb, plate_mm, side)
+        with self._lock:
+            if T_amb_C is not None:
+                self.T_amb_C = T_amb_C
+            if noise is not None:
+                self.noise.enabled = noise
+        return self.scenario()
+
+    def faults(self) -> dict:
+        per = {}
+        for k, name in enumerate(self.names):
+            stuck = float(self.Fc[k, sn.F_I_STUCK])
+            per[name] = {"tc_open": bool(self.Fc[k, sn.F_TC_OPEN]), "tc_dropout_prob": float(self.Fc[k, sn.F_TC_DROPOUT]),
+                         "current_stuck_A": None if stuck != stuck else stuck}
+        return {"psu_disconnected": self.psu_disconnected,
+                "camera_lost": {name: bool(self.Fl[j]) for j, name in enumerate(self.limb_names)}, "actuators": per}
+
+    def set_faults(self, actuator: str | None = None, limb: str | None = None, **changes) -> dict:
+        """``psu_disconnected`` for the rig; ``tc_open``, ``tc_dropout_prob``, ``current_stuck_A`` for one
+        ``actuator``; ``camera_lost`` for one ``limb``. Checked whole before anything changes."""
+        per_coil = {"tc_open", "tc_dropout_prob", "current_stuck_A"}
+        unknown = set(changes) - per_coil - {"psu_disconnected", "camera_lost"}
+        if unknown:
+            raise ValueError(f"unknown fault {sorted(unknown)[0]!r}")
+        if set(changes) & per_coil:
+            if actuator not in self.names:
+                raise ValueError(f"name the actuator for {sorted(set(changes) & per_coil)}: one of {self.names}")
+            self._coil_faults(actuator, **{k: v for k, v in changes.items() if k in per_coil})
+        with self._lock:
+            if "psu_disconnected" in changes:
+                self.psu_disconnected = bool(changes["psu_disconnected"])
+            if "camera_lost" in changes:
+                self.Fl[self._limb(limb)] = float(bool(changes["camera_lost"]))
+        return self.faults()
+
+    def _coil_faults(self, actuator: str, **faults) -> None:
         k = self.names.index(actuator)
         with self._lock:
             for key, value in faults.items():
                 if key == "tc_open":
                     self.Fc[k, sn.F_TC_OPEN] = float(bool(value))
                 elif key == "tc_dropout_prob":
-                    self.Fc[k, sn.F_TC_DROPOUT] = float(value)
+                    if value is not None and not 0.0 <= float(value) <= 1.0:
+                        raise ValueError("tc_dropout_prob is a probability in [0, 1]")
+                    self.Fc[k, sn.F_TC_DROPOUT] = float(value or 0.0)
                 elif key == "current_stuck_A":
                     self.Fc[k, sn.F_I_STUCK] = math.nan if value is None else float(value)
                 else:
@@ -255,7 +342,9 @@ class MultiSimulatedRig:
                          float(r[multi.L_TIP]))
 
     # --- internals ------------------------------------------------------------------------------------
-    def _limb(self, name: str) -> int:
+    def _limb(self, name: str | None) -> int:
+        if name is None and len(self.limb_names) == 1:
+            return 0
         if name not in self.limb_names:
             raise ValueError(f"no limb {name!r}; this rig has {self.limb_names}")
         return self.limb_names.index(name)
@@ -276,14 +365,36 @@ class MultiSimulatedRig:
                 n_full, dt_last, chunk_end = self._max_steps, 0.0, self._t + self._max_steps * dt
             else:
                 dt_last, chunk_end = span - n_full * dt, t_end
-            if len(self._pulses):
-                self._pulses = self._pulses[self._pulses[:, 1] + self._pulses[:, 3] >= self._t]
+            if len(self._pulses) or len(self._pads):
+                self._drop_finished(self._t)
             X[0], X[1], X[2], X[3] = dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C, self._t
             self.noise.ensure()
             advance(self.CS, self.K, self.E, self.LS, self.LP, self.order, self.V, X, n_full, self._pulses,
                     self._pads, self.next_t, self.period, self.C, self.Fc, self.Fl, self.Oc, self.Ol, self.pipe,
                     self.meta, self.noise.normals, self.noise.uniforms, self.noise.state)
             self._t = chunk_end
+
+
+_warmed = False
+_warm_lock = threading.RLock()
+
+
+def _warm(p: SimParams) -> None:
+    """Compile the multi-coil kernels once per process, before a loop's first tick needs them (as the
+    one-coil rig's ``_compile_kernels``): a scratch pair with a plate, a push and a pad."""
+    global _warmed
+    with _warm_lock:
+        if _warmed:
+            return
+        _warmed = True
+        scratch = MultiSimulatedRig(pair(), p, seed=0, clock=SimClock(None))
+        scratch.set_plate("limb", 30.0, -1)
+        scratch.apply({"fwd": min(1.0, p.V_max_V)})
+        scratch.push(0.01, 0.05)
+        scratch.press(1.0, 0.05)
+        scratch.clock.sleep_until(0.1)
+        scratch.read()
+        scratch.close()
 
 
 def built_in(name: str, params: SimParams | None = None, pair_params: multi.PairParams | None = None,

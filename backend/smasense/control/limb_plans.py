@@ -1,0 +1,234 @@
+"""Plans for rigs with several actuators: babbling per limb with one signed command mapped to the
+limb's pair (the group's scheme, DESIGN.md "Rigs with several actuators"), and a thermal
+calibration that steps each actuator in turn.
+
+A limb's PI output ``c`` (V, signed) heats its ``+1`` actuator when positive and its ``-1`` actuator
+when negative; ``co_contraction`` adds a bias to both, so both coils stay warm and the limb stiffens
+(SIMULATOR.md 10, phenomenon 21). Every actuator's command then passes its own supervisor in the tick.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from smasense import limits
+from smasense.columns import Sample
+from smasense.control.multi_step import MultiCommand
+from smasense.control.plans import InlineThermalModel, ThermalCalibrationParams
+from smasense.layout import Layout
+
+MAX_ANGLE_DEG = 80.0
+
+
+class LimbBabblingParams(BaseModel):
+    """Babbling on a rig with several actuators: signed setpoints per limb, one PI per limb."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    limbs: list[str] | None = Field(None, max_length=16, description="the limbs to babble (default: every limb); "
+                                    "the others are held at their floor")
+    mode: Literal["antagonist", "co_contraction"] = Field("antagonist", description="antagonist: one coil of a "
+                                                          "pair at a time; co_contraction: both, with bias_V")
+    bias_V: float = Field(0.0, ge=0.0, le=10.0, description="co_contraction: the voltage both coils get besides the PI's")
+    T_max: float = Field(100.0, gt=30.0, le=limits.T_MAX_RANGE_C[1], description="every actuator's supervisor limit, degC")
+    gamma: float = Field(0.8, gt=0.0, le=1.0)
+    lead_s: float = Field(0.0, ge=0.0, le=60.0)
+    thermal_model: InlineThermalModel | None = Field(None, description="one model for every actuator, given directly")
+    thermal_model_ids: dict[str, int] | None = Field(None, description="a thermal model per actuator; default: each "
+                                                     "actuator's active supervisor, else its latest thermal model")
+    setpoints: dict[str, list[float]] | None = Field(None, description="deg per limb, signed; overrides setpoint_range")
+    setpoint_range: tuple[float, float] = Field((-30.0, 30.0), description="deg, [lo, hi], signed")
+    n_setpoints: int = Field(10, ge=1, le=limits.MAX_SETPOINTS)
+    hold_s: float = Field(60.0, gt=0.5, le=3600.0)
+    duration_s: float | None = Field(None, gt=0.0, le=limits.MAX_RUN_S)
+    seed: int = Field(0, ge=0, le=limits.MAX_SEED)
+    kp: float = Field(0.04, ge=0.0, le=10.0, description="V/deg")
+    ki: float = Field(0.004, ge=0.0, le=10.0, description="V/(deg s)")
+
+    @field_validator("setpoints")
+    @classmethod
+    def _setpoints(cls, v):
+        if v is None:
+            return v
+        for limb, sps in v.items():
+            if not sps or len(sps) > limits.MAX_SETPOINTS or any(
+                    not math.isfinite(x) or abs(x) > MAX_ANGLE_DEG for x in sps):
+                raise ValueError(f"setpoints[{limb}] must be 1..{limits.MAX_SETPOINTS} angles within "
+                                 f"+-{MAX_ANGLE_DEG:g} deg")
+        return v
+
+    @field_validator("setpoint_range")
+    @classmethod
+    def _range(cls, r):
+        lo, hi = r
+        if not lo < hi or lo < -MAX_ANGLE_DEG or hi > MAX_ANGLE_DEG:
+            raise ValueError(f"setpoint_range must be [lo, hi] with lo < hi within +-{MAX_ANGLE_DEG:g} deg")
+        return r
+
+    @model_validator(mode="after")
+    def _duration(self):
+        if self.duration_s is None:
+            n = max((len(s) for s in self.setpoints.values()), default=0) if self.setpoints else self.n_setpoints
+            if n * self.hold_s > limits.MAX_RUN_S:
+                raise ValueError(f"setpoints x hold_s = {n * self.hold_s:g} s: a run lasts at most {limits.MAX_RUN_S:g} s")
+            self.duration_s = n * self.hold_s
+        if self.thermal_model is not None and self.thermal_model_ids:
+            raise ValueError("give thermal_model or thermal_model_ids, not both")
+        return self
+
+    def check_layout(self, layout: Layout) -> list[str]:
+        """The limbs to babble, checked against the rig (ValueError naming the unknown ones)."""
+        names = [limb.name for limb in layout.limbs]
+        limbs = self.limbs or names
+        unknown = [x for x in limbs + list((self.setpoints or {}).keys()) if x not in names]
+        if unknown:
+            raise ValueError(f"no limb {unknown[0]!r}; this rig has {names}")
+        acts = [a.name for a in layout.actuators]
+        bad = [a for a in (self.thermal_model_ids or {}) if a not in acts]
+        if bad:
+            raise ValueError(f"no actuator {bad[0]!r}; this rig has {acts}")
+        return limbs
+
+    def setpoint_lists(self, limbs: list[str]) -> dict[str, list[float]]:
+        out = {}
+        for j, limb in enumerate(limbs):
+            if self.setpoints and limb in self.setpoints:
+                out[limb] = list(self.setpoints[limb])
+            else:
+                lo, hi = self.setpoint_range
+                rng = np.random.default_rng([self.seed, j])
+                out[limb] = [float(x) for x in np.round(rng.uniform(lo, hi, self.n_setpoints), 2)]
+        return out
+
+
+@dataclass
+class _SignedPI:
+    kp: float
+    ki: float
+    limit: float
+    dt_s: float
+    integral: float = 0.0
+    last: float = 0.0
+
+    def __call__(self, error: float | None) -> float:
+        if error is None:                      # lost frame: hold the command
+            return self.last
+        integral = self.integral + self.ki * error * self.dt_s
+        if -self.limit <= self.kp * error + integral <= self.limit:     # integrate only while unsaturated
+            self.integral = integral
+        self.last = min(max(self.kp * error + self.integral, -self.limit), self.limit)
+        return self.last
+
+
+@dataclass
+class LimbBabblingPlan:
+    """Each babbled limb holds its setpoints in turn; its signed PI output drives its pair."""
+
+    params: LimbBabblingParams
+    layout: Layout
+    V_max: float
+    dt_s: float
+    limbs: list[str] = field(init=False)
+    setpoints: dict[str, list[float]] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.limbs = self.params.check_layout(self.layout)
+        self.setpoints = self.params.setpoint_lists(self.limbs)
+        p = self.params
+        self._pi = {limb: _SignedPI(p.kp, p.ki, self.V_max, self.dt_s) for limb in self.limbs}
+        self._last_sp: dict[str, float] = {}
+        self._theta = {limb: self.layout.column("theta", limb) for limb in self.limbs}
+        self._coils = {limb.name: [(a.name, a.side) for a in self.layout.actuators if a.limb == limb.name]
+                       for limb in self.layout.limbs}
+
+    @property
+    def total_s(self) -> float:
+        return float(self.params.duration_s)
+
+    def setpoint_at(self, limb: str, t_s: float) -> float:
+        sps = self.setpoints[limb]
+        last = max(math.ceil(self.total_s / self.params.hold_s) - 1, 0)
+        return sps[min(int(t_s // self.params.hold_s), last) % len(sps)]
+
+    def command(self, t_s: float, sample: Sample) -> MultiCommand:
+        u = {a.name: 0.0 for a in self.layout.actuators}
+        sps: dict[str, float | None] = {}
+        p = self.params
+        for limb in self.limbs:
+            sp = self.setpoint_at(limb, t_s)
+            if self._last_sp.get(limb) != sp:
+                # a new setpoint restarts the integral: a signed command would otherwise have to unwind
+                # the last hold's integral (tens of seconds at ki) before the opposite coil could heat
+                self._pi[limb].integral = 0.0
+                self._last_sp[limb] = sp
+            theta = sample.get(self._theta[limb])
+            c = self._pi[limb](None if theta is None else sp - theta)
+            for name, side in self._coils[limb]:
+                drive = max(side * c, 0.0)
+                if p.mode == "co_contraction":
+                    drive += p.bias_V
+                u[name] = min(drive, self.V_max)
+            sps[limb] = sp
+        return MultiCommand(u, sps)
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.total_s
+
+    def progress(self, t_s: float) -> dict:
+        return {"elapsed_s": t_s, "total_s": self.total_s,
+                "setpoints": {limb: self.setpoint_at(limb, t_s) for limb in self.limbs},
+                "setpoint_index": min(int(t_s // self.params.hold_s), max(math.ceil(self.total_s / self.params.hold_s) - 1, 0))}
+
+
+@dataclass
+class StepEachPlan:
+    """Thermal calibration on several actuators: the voltage steps on each actuator in turn, the
+    others at their floor (so each actuator's fit sees its own heating alone)."""
+
+    params: ThermalCalibrationParams
+    layout: Layout
+    V_max: float
+
+    def __post_init__(self) -> None:
+        self.steps = self.params.steps(self.V_max)
+        bad = [v for v in self.steps if v > self.V_max]
+        if bad:
+            raise ValueError(f"steps_V {bad} exceed the rig's {self.V_max} V")
+        self.actuators = [a.name for a in self.layout.actuators]
+        self._T = {a: self.layout.column("T", a) for a in self.actuators}
+        self._capped: tuple[int, int] = (-1, -1)
+
+    @property
+    def per_actuator_s(self) -> float:
+        return len(self.steps) * self.params.hold_s
+
+    @property
+    def total_s(self) -> float:
+        return len(self.actuators) * self.per_actuator_s
+
+    def _at(self, t_s: float) -> tuple[int, int]:
+        n = len(self.steps)
+        k = min(int(t_s // self.params.hold_s), len(self.actuators) * n - 1)
+        return k // n, k % n
+
+    def command(self, t_s: float, sample: Sample) -> MultiCommand:
+        a, k = self._at(t_s)
+        name = self.actuators[a]
+        T = sample.get(self._T[name])
+        if T is not None and T > self.params.T_cap_C:
+            self._capped = (a, k)                 # at the floor for the rest of this step
+        u = dict.fromkeys(self.actuators, 0.0)
+        u[name] = 0.0 if self._capped == (a, k) else self.steps[k]
+        return MultiCommand(u, {})
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.total_s
+
+    def progress(self, t_s: float) -> dict:
+        a, k = self._at(t_s)
+        return {"elapsed_s": t_s, "total_s": self.total_s, "actuator": self.actuators[a], "step": k,
+                "n_steps": len(self.steps), "voltage": self.steps[k]}

@@ -1,0 +1,117 @@
+"""A rig with several actuators end to end over REST (``--rig sim:two-limbs``): layout, per-coil
+columns in the stream and the export, manual output per actuator, thermal calibration of each coil in
+turn, a supervisor per coil, and babbling both limbs at once under every coil's T_max."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+import pytest
+
+from tests.waiting import wait_for, wait_run
+
+from .wsclient import read_stream
+
+ACTS = ("limb0_fwd", "limb0_rev", "limb1_fwd", "limb1_rev")
+# the paper's law bounds the modelled temperature; the thermocouple lags the wire, so the measured peak
+# may pass T_max by a few degrees, as on the one-coil rig (docs/reliability.md): allowed here, stated
+OVERSHOOT_C = 5.0
+
+
+@pytest.fixture
+def two_limbs(start_server):
+    return start_server(args=["--rig", "sim:two-limbs", "--sim-speed", "100", "--seed", "3"])
+
+
+def test_two_limbs_calibrate_each_coil_supervise_and_babble_both_limbs(two_limbs):
+    srv = two_limbs
+    with srv.client() as c:
+        state = c.get("/api/rig").json()
+        assert [a["name"] for a in state["layout"]["actuators"]] == list(ACTS)
+        assert {"T.limb0_fwd", "u.limb1_rev", "theta.limb1", "F_ext.limb0", "contact.limb1"} <= set(state["columns"])
+        assert "T" not in state["columns"] and [a["name"] for a in state["actuators"]] == list(ACTS)
+        hello, _ = read_stream(srv.ws_url, 0.1)
+        assert hello["columns"] == state["columns"] and hello["units"]["T.limb1_rev"] == "degC"
+
+        assert c.post("/api/rig/output", json={"voltage": 1.0}).status_code == 422        # which coil?
+        assert c.post("/api/rig/output", json={"voltage": {}}).status_code == 422
+        bad = c.post("/api/rig/output", json={"voltage": {"fwd": 1.0}})
+        assert bad.status_code == 422 and "limb0_fwd" in bad.json()["detail"]
+        ok = c.post("/api/rig/output", json={"voltage": {"limb1_rev": 1.5}}).json()["voltage"]
+        assert ok["limb1_rev"] == 1.5 and ok["limb0_fwd"] == 0.0
+
+        cal = c.post("/api/runs", json={"kind": "thermal_calibration",
+                                        "params": {"steps_V": [1.4, 2.2, 0.8], "hold_s": 30}}).json()
+        assert cal["params"]["actuators"] == list(ACTS)
+        cal = wait_run(c, cal["id"])
+        assert cal["status"] == "completed" and cal["columns"] == state["columns"]
+        models = {}
+        for a in ACTS:
+            tm = c.post("/api/thermal-models", json={"run_ids": [cal["id"]], "actuator": a})
+            assert tm.status_code == 201, tm.text
+            models[a] = tm.json()
+            assert models[a]["actuator"] == a and 0.9 < models[a]["a1"] < 1 and models[a]["a2"] > 0
+        no_name = c.post("/api/thermal-models", json={"run_ids": [cal["id"]]})
+        assert no_name.status_code == 422 and "name the one" in no_name.json()["detail"]
+
+        wrong = c.post(f"/api/thermal-models/{models['limb0_rev']['id']}/activate",
+                       json={"T_max": 95, "actuator": "limb0_fwd"})
+        assert wrong.status_code == 422                       # fitted on another coil
+        act = c.post(f"/api/thermal-models/{models['limb0_fwd']['id']}/activate",
+                     json={"T_max": 95, "actuator": "limb0_fwd"})
+        assert act.status_code == 200, act.text
+        sup = {a["name"]: a["supervisor"] for a in c.get("/api/rig").json()["actuators"]}
+        assert sup["limb0_fwd"]["active"]["T_max"] == 95 and sup["limb0_rev"]["active"] is None
+
+        T_max = 100.0
+        setpoints = {"limb0": [15.0, -15.0, 20.0], "limb1": [-15.0, 15.0, -20.0]}
+        run = c.post("/api/runs", json={"kind": "babbling", "params": {"hold_s": 60, "setpoints": setpoints, "T_max": T_max}})
+        assert run.status_code == 201, run.text
+        run = run.json()
+        used = run["params"]["setpoints_used"]
+        assert used == setpoints and run["thermal_model"]["actuators"]["limb0_fwd"]["id"] == models["limb0_fwd"]["id"]
+        run = wait_run(c, run["id"])
+        assert run["status"] == "completed", run
+        text = c.get(f"/api/runs/{run['id']}/samples?format=csv").text
+    table = list(csv.DictReader(io.StringIO(text)))
+    col = {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in table]) for k in table[0]}
+    for a in ACTS:
+        assert np.nanmax(col[f"T.{a}"]) < T_max + OVERSHOOT_C, a
+    for limb in ("limb0", "limb1"):
+        recorded = set(np.unique(col[f"setpoint.{limb}"][np.isfinite(col[f"setpoint.{limb}"])]))
+        assert recorded == set(used[limb])
+        theta = col[f"theta.{limb}"]
+        assert np.nanmax(theta) - np.nanmin(theta) > 10.0      # each limb moved: both driven at once
+    # one signed command per limb: in the antagonist mode a limb's two coils are never driven together;
+    # the limb follows its signed setpoints (median error over the second half of each hold)
+    t = col["t"]
+    for limb in ("limb0", "limb1"):
+        fwd, rev = col[f"u_nom.{limb}_fwd"], col[f"u_nom.{limb}_rev"]
+        assert not np.any((fwd > 0) & (rev > 0))
+        late = (t % 60.0) > 40.0
+        error = np.abs(col[f"setpoint.{limb}"] - col[f"theta.{limb}"])[late]
+        # measured 3.5-6.6 deg: each hold overshoots and the heated coil's hysteresis holds it (the PI's
+        # signed output stays positive while its integral unwinds); 0.7-1.1 deg with 90-s holds
+        assert np.nanmedian(error) < 8.0
+
+
+def test_a_fault_on_one_coil_floors_every_coil_on_the_tick_that_sees_it(two_limbs):
+    with two_limbs.client() as c:
+        c.post("/api/rig/output", json={"voltage": {"limb0_fwd": 2.0, "limb1_fwd": 1.5}})
+        floors = {a["name"]: a["floor_V"] for a in c.get("/api/rig").json()["actuators"]}
+        assert c.put("/api/rig/sim/faults", json={"tc_open": True}).status_code == 422      # which coil?
+        r = c.put("/api/rig/sim/faults", json={"tc_open": True, "actuator": "limb1_rev"})
+        assert r.status_code == 200 and r.json()["actuators"]["limb1_rev"]["tc_open"] is True
+        state = wait_for(lambda: (s := c.get("/api/rig").json())["fault"] and s, "the fault", 20.0)
+        assert state["fault"].startswith("limb1_rev: ")
+        rows = c.get("/api/stream/history", params={"max_points": 100000}).json()["rows"]
+    driven = [k for k, r in enumerate(rows) if r["u.limb0_fwd"] == pytest.approx(2.0)]
+    assert driven, "the manual voltage never reached the coil"
+    seen = [k for k in range(driven[0], len(rows)) if rows[k]["T.limb1_rev"] is None]
+    assert seen, "no tick saw the open thermocouple"
+    first, before = rows[seen[0]], rows[seen[0] - 1]
+    assert before["u.limb0_fwd"] == pytest.approx(2.0)                  # commanded until then
+    for a in ACTS:                                                       # floored on that very tick
+        assert first[f"u.{a}"] == pytest.approx(floors[a], rel=0.05), a
