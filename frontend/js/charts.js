@@ -3,14 +3,15 @@
 
 import { api } from "./api.js";
 import { $ } from "./dom.js";
-import { CHARTS, COLORS, state } from "./state.js";
+import { CHARTS, COLORS, DASH, splitColumn, state } from "./state.js";
 
 export function initCharts() {
   for (const [id, c] of Object.entries(CHARTS)) {
+    if ($(id).data) Plotly.purge(id);           // rebuilt for another rig's columns (the stream's hello)
     // SVG traces: decimated to at most one point a pixel, they draw fast; WebGL (scattergl) helped nothing at
     // that size and crawled on software GL (headless Chromium, remote desktops), so it is not used here.
     const traces = c.series.map((s) => ({ x: [], y: [], name: s, mode: "lines", type: "scatter",
-      line: { width: 1.5, color: COLORS[s], dash: s === "setpoint" || s === "u_nom" ? "dot" : "solid" },
+      line: { width: 1.5, color: COLORS[s], dash: DASH[splitColumn(s)[0]] || "solid" },
       connectgaps: false }));
     // the same series of an overlaid recorded run (empty unless a review overlays one)
     const overlay = c.series.map((s) => ({ x: [], y: [], name: `${s} (overlay)`, mode: "lines", type: "scatter",

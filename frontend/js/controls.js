@@ -13,8 +13,9 @@ import { clearBuffers, seedSoon } from "./charts.js";
 import { refreshThermal, showThermal } from "./panels/thermal.js";
 
 /** The run form for the chosen kind, from its params schema. */
-async function runForm() {
-  buildForm($("run-form"), await runParamsSchema($("run-kind").value), { prefix: "params" });
+export async function runForm() {
+  buildForm($("run-form"), await runParamsSchema($("run-kind").value, state.multi), { prefix: "params" });
+  $("run-form").dataset.severalActuators = String(state.multi);
 }
 
 /** Every request form, from the OpenAPI document (run_ids come from the ticked runs, not a field). */
@@ -28,6 +29,15 @@ export async function buildForms() {
   buildForm($("th-form"), await bodySchema("post", "/api/models/{model_id}/threshold"), { omit: ["run_ids"] });
   buildForm($("ol-form"), await bodySchema("post", "/api/analysis/operating-limit"), { omit: ["run_ids"] });
   document.body.dataset.forms = "ready";
+}
+
+/** The limb (and side) a scenario change names on a rig with several actuators; nothing on the one-coil rig. */
+function simWhere(withSide) {
+  const r = state.rig;
+  if (!r || !r.sim || !r.sim.plates) return {};
+  const out = { limb: $("sim-limb").value };
+  if (withSide) out.side = parseInt($("sim-side").value, 10);
+  return out;
 }
 
 export function wire() {
@@ -109,15 +119,18 @@ export function wire() {
   };
   $("set-plate").onclick = async () => {
     const v = $("plate-input").value, amb = $("ambient-input").value;
-    const body = { plate_mm: v === "" ? null : parseFloat(v), noise: $("noise-input").checked };
+    const body = { plate_mm: v === "" ? null : parseFloat(v), noise: $("noise-input").checked, ...simWhere(true) };
     if (amb !== "") body.T_amb_C = parseFloat(amb);
     try { const r = await api("PUT", "/api/rig/sim", body);
-      msg("sim-msg", (r.plate_mm === null ? "no plate" : `plate at ${r.plate_mm} mm`) + `, ambient ${r.T_amb_C} °C, noise ${r.noise ? "on" : "off"}`);
+      const plate = r.plates ? r.plates[body.limb] : { plate_mm: r.plate_mm };
+      msg("sim-msg", (r.plates ? `${body.limb}: ` : "") + (!plate || plate.plate_mm === null ? "no plate" : `plate at ${plate.plate_mm} mm` +
+        (plate.side ? ` on side ${plate.side > 0 ? "+1" : "−1"}` : "")) + `, ambient ${r.T_amb_C} °C, noise ${r.noise ? "on" : "off"}`);
     } catch (e) { msg("sim-msg", e.message); }
   };
   $("push").onclick = async () => {
     const mode = $("push-mode").value, duration_s = parseFloat($("push-duration").value);
-    const body = mode === "pad" ? { mode, depth_mm: parseFloat($("push-depth").value), duration_s } : { mode, force_N: parseFloat($("push-force").value), duration_s };
+    const body = { ...(mode === "pad" ? { mode, depth_mm: parseFloat($("push-depth").value), duration_s } : { mode, force_N: parseFloat($("push-force").value), duration_s }),
+      ...simWhere(mode === "pad") };
     try { const r = await api("POST", "/api/rig/sim/push", body);
       msg("sim-msg", mode === "pad" ? `pad pressed ${r.depth_mm} mm for ${r.duration_s} s` : `push ${r.force_N} N for ${r.duration_s} s`);
     } catch (e) { msg("sim-msg", e.message); }

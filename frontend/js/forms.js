@@ -24,9 +24,10 @@ export async function bodySchema(method, path) {
 }
 
 /** The schema of a run kind's params (RunCreate's ``x-params-by-kind``). */
-export async function runParamsSchema(kind) {
+export async function runParamsSchema(kind, severalActuators = false) {
   const run = await bodySchema("post", "/api/runs");
-  return deref(run.properties.params["x-params-by-kind"][kind]);
+  const key = severalActuators ? "x-params-several-actuators" : "x-params-by-kind";
+  return deref(run.properties.params[key][kind]);
 }
 
 export async function campaignParamsSchema() {

@@ -2,13 +2,14 @@
 // state.js (the one state, window.smasense), api.js, stream.js, charts.js, one module per panel.
 
 import { initCharts, redraw } from "./charts.js";
-import { buildForms, wire } from "./controls.js";
+import { buildForms, runForm, wire } from "./controls.js";
 import { onEvent } from "./events.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
 import { refreshModels } from "./panels/models.js";
 import { refreshRig, showReadout } from "./panels/rig.js";
 import { loadAnnotations, refreshRuns } from "./panels/runs.js";
 import { refreshThermal } from "./panels/thermal.js";
+import { $ } from "./dom.js";
 import { REDRAW_MS, state } from "./state.js";
 import { connect } from "./stream.js";
 
@@ -17,6 +18,7 @@ wire();
 buildForms().catch((e) => console.error("forms:", e));
 connect({
   onHello: (hello) => {
+    if ($("run-form").dataset.severalActuators !== String(state.multi)) runForm().catch((e) => console.error("run form:", e));
     refreshRig().then(() => loadAnnotations(hello.run_id)); refreshRuns(); refreshThermal(); refreshCampaigns(); refreshModels();
   },
   onSamples: () => {},

@@ -2,8 +2,8 @@
 
 import { token } from "./api.js";
 import { $ } from "./dom.js";
-import { addRows, clearBuffers, seedSoon } from "./charts.js";
-import { RETRY_MAX_MS, RETRY_MIN_MS, state, SUBSCRIBE_HZ } from "./state.js";
+import { addRows, clearBuffers, initCharts, seedSoon } from "./charts.js";
+import { layoutCharts, RETRY_MAX_MS, RETRY_MIN_MS, state, SUBSCRIBE_HZ } from "./state.js";
 
 function setConnection(connected) {
   const el = $("connection");
@@ -27,6 +27,7 @@ export function connect({ onHello, onEvent, onSamples }) {
       if (state.sessionId !== msg.session_id) clearBuffers();
       state.sessionId = msg.session_id; state.rateHz = msg.rate_hz; state.lastSeq = null;
       state.streamRun = msg.run_id ?? null;
+      if (layoutCharts(msg.columns || [])) initCharts();     // the charts follow the rig's columns
       clearBuffers();
       seedSoon();
       setConnection(true);

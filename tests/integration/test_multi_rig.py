@@ -70,6 +70,10 @@ def test_two_limbs_calibrate_each_coil_supervise_and_babble_both_limbs(two_limbs
         run = c.post("/api/runs", json={"kind": "babbling", "params": {"hold_s": 60, "setpoints": setpoints, "T_max": T_max}})
         assert run.status_code == 201, run.text
         run = run.json()
+        during = c.get("/api/rig")
+        assert during.status_code == 200, during.text
+        assert all(a["supervisor"]["run"]["T_max"] == T_max for a in during.json()["actuators"])
+        assert set(during.json()["run"]["progress"]["setpoints"]) == {"limb0", "limb1"}
         used = run["params"]["setpoints_used"]
         assert used == setpoints and run["thermal_model"]["actuators"]["limb0_fwd"]["id"] == models["limb0_fwd"]["id"]
         run = wait_run(c, run["id"])

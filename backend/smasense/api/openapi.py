@@ -120,8 +120,11 @@ def _add_model(components: dict, model) -> dict:
 
 
 def _run_params(components: dict) -> None:
-    from smasense.experiments.requests import RUN_PARAMS
+    from smasense.experiments.requests import RUN_PARAMS, RUN_PARAMS_SEVERAL
 
     by_kind = {kind: _add_model(components, model) for kind, model in RUN_PARAMS.items()}
     components["RunCreate"]["properties"]["params"]["x-params-by-kind"] = by_kind
+    # a rig with several actuators takes other parameters for the runs it plans per actuator or limb
+    components["RunCreate"]["properties"]["params"]["x-params-several-actuators"] = {
+        kind: _add_model(components, model) for kind, model in RUN_PARAMS_SEVERAL.items()}
     components["CampaignCreate"]["properties"]["params"]["x-params"] = by_kind["babbling"]

@@ -302,7 +302,9 @@ class RunProgress(BaseModel):
     id: int
     kind: RunKind
     n_samples: int
-    progress: dict[str, float | int | None] | None = None
+    progress: dict[str, float | int | str | dict[str, float | None] | None] | None = Field(None, description=(
+        "plan-specific: elapsed_s, total_s, the setpoint (per limb on a rig with several), the step and "
+        "its actuator"))
 
 
 class RecorderInfo(Closed):

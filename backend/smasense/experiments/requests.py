@@ -31,6 +31,9 @@ log = logging.getLogger(__name__)
 # each startable run kind's parameters: checked here, and published in the OpenAPI document for the page's forms
 RUN_PARAMS = {"babbling": BabblingParams, "thermal_calibration": ThermalCalibrationParams,
               "manual": ManualParams, "contact_test": ManualParams}
+# ... and on a rig with several actuators (the thermal calibration then steps each actuator in turn)
+RUN_PARAMS_SEVERAL = {"babbling": LimbBabblingParams, "thermal_calibration": ThermalCalibrationParams,
+                      "manual": ManualParams, "contact_test": ManualParams}
 
 
 def _parse(model, params: dict):

@@ -326,7 +326,7 @@ class Session:
         if run is None or not run.supervisor:
             return None
         if isinstance(run.supervisor, dict):
-            return {k: v.describe() for k, v in run.supervisor.items() if v is not None}
+            return None                  # one per actuator: GET /api/rig gives them under "actuators"
         return run.supervisor.describe()
 
     def actuator_states(self) -> list[dict]:

@@ -1,12 +1,46 @@
 // The rig: live readout, output, supervisor line, status at a glance, read-only mode.
 
 import { api, token } from "../api.js";
-import { $, esc, fmt } from "../dom.js";
-import { state } from "../state.js";
+import { $, esc, fmt, msg } from "../dom.js";
+import { splitColumn, state } from "../state.js";
 import { showProgress } from "./runs.js";
+
+const READOUT_BASES = [["u", 3, "V"], ["i", 3, "A"], ["R", 4, "Ω"], ["T", 2, "°C"], ["theta", 2, "deg"],
+  ["F_ext", 3, "N"], ["F_hat", 3, "N"]];
+
+/** Several actuators or limbs: every named column of the readout's bases, and a contact level per limb. */
+function showMultiReadout(s) {
+  const cols = (state.rig && state.rig.columns) || Object.keys(s);
+  const rows = [["t", fmt(s.t, 2), "s"]];
+  for (const [base, d, unit] of READOUT_BASES) {
+    for (const c of cols) if (splitColumn(c)[0] === base) rows.push([c, fmt(s[c], d), unit]);
+  }
+  $("readout").innerHTML = rows.map((r) => `<tr><td>${esc(r[0])}</td><td>${esc(r[1])}</td><td>${esc(r[2])}</td></tr>`).join("");
+  const levels = (state.rig && state.rig.contact_levels) || [];
+  const limbs = ((state.rig && state.rig.layout && state.rig.layout.limbs) || []).map((l) => l.name);
+  const box = $("contact-limbs");
+  box.classList.toggle("hidden", limbs.length === 0);
+  const worst = { level: -1 };
+  for (const limb of limbs) {
+    const col = cols.find((c) => c === `contact.${limb}`) || (limbs.length === 1 ? "contact" : null);
+    const v = col ? s[col] : null;
+    const st = v === null || v === undefined ? "unknown" : levels[v] || "unknown";
+    let el = box.querySelector(`[data-limb="${CSS.escape(limb)}"]`);
+    if (!el) {
+      el = document.createElement("div");
+      el.className = "contact"; el.dataset.limb = limb; box.appendChild(el);
+    }
+    if (el.dataset.contactState !== st) { el.dataset.contactState = st; el.textContent = `${limb}: ${st}`; }
+    if (v !== null && v !== undefined && v > worst.level) { worst.level = v; worst.st = st; }
+  }
+  const main = $("contact"), st = worst.level < 0 ? "unknown" : worst.st;
+  if (main.dataset.contactState !== st) { main.dataset.contactState = st; main.textContent = st; }
+  $("contact-detail").textContent = st === "unknown" ? "no estimator active on any limb" : "the most severe of the limbs";
+}
 
 export function showReadout(s) {
   if (!s) return;
+  if (state.multi) { showMultiReadout(s); return; }
   const rows = [["t", fmt(s.t, 2), "s"], ["u", fmt(s.u, 3), "V"], ["i", fmt(s.i, 3), "A"], ["R", fmt(s.R, 4), "Ω"],
     ["T", fmt(s.T, 2), "°C"], ["θ", fmt(s.theta, 2), "deg"], ["F_sma", fmt(s.F_sma, 3), "N"], ["F_ext", fmt(s.F_ext, 3), "N"],
     ["F_hat", fmt(s.F_hat, 3), "N"]];
@@ -29,17 +63,22 @@ export async function refreshRig() {
     $("rig-name").textContent = rig.rig.name;
     const speed = rig.sim && rig.sim.speed && rig.sim.speed !== 1 ? ` (sim ×${rig.sim.speed})` : "";
     $("loop-rate").textContent = rig.achieved_rate_hz ? `loop ${rig.achieved_rate_hz.toFixed(1)} ticks/s${speed}` : "";
-    for (const id of ["voltage-input", "voltage-slider"]) {
+    const multi = !!rig.actuators;
+    $("one-output").classList.toggle("hidden", multi);
+    $("actuators").classList.toggle("hidden", !multi);
+    if (multi) showActuators(rig);
+    else for (const id of ["voltage-input", "voltage-slider"]) {
       $(id).max = rig.rig.V_max_V;
       if (document.activeElement !== $(id) && !state.voltageEdited) $(id).value = rig.manual_V;
     }
+    showSimLimbs(rig);
     state.runId = rig.run ? rig.run.id : null;
     $("run-state").textContent = rig.run ? `run ${rig.run.id} (${rig.run.kind}) recording` : "no run";
     if (rig.run && rig.run.progress) showProgress(rig.run.progress, rig.run.id);
     $("start-run").disabled = !!rig.run;
     $("stop-run").disabled = !rig.run;
     $("sim-card").classList.toggle("hidden", !rig.sim);
-    if (rig.sim && document.activeElement !== $("plate-input")) $("plate-input").value = rig.sim.plate_mm ?? "";
+    if (rig.sim && !rig.sim.plates && document.activeElement !== $("plate-input")) $("plate-input").value = rig.sim.plate_mm ?? "";
     if (rig.sim && document.activeElement !== $("ambient-input")) $("ambient-input").value = rig.sim.T_amb_C;
     if (rig.fault) { $("fault").textContent = "Fault: " + rig.fault; $("fault").classList.remove("hidden"); }
     showSupervisor(rig.supervisor);
@@ -86,4 +125,56 @@ export function setReadOnly(readOnly) {
   state.readOnly = readOnly;
   document.body.classList.toggle("read-only", readOnly);
   $("unlock").classList.toggle("hidden", !readOnly);
+}
+
+/** One row per actuator: its temperature, resistance, supervisor, and a voltage of its own. */
+function showActuators(rig) {
+  const body = $("actuators").querySelector("tbody");
+  for (const a of rig.actuators) {
+    let tr = body.querySelector(`tr[data-actuator="${CSS.escape(a.name)}"]`);
+    if (!tr) {
+      tr = document.createElement("tr");
+      tr.dataset.actuator = a.name;
+      tr.innerHTML = `<td>${esc(a.name)} <span class="muted">(${esc(a.limb)}, ${a.side > 0 ? "+" : "−"})</span></td>` +
+        `<td class="act-T"></td><td class="act-R"></td><td class="act-sup" data-supervisor-state="off"></td>` +
+        `<td><input class="act-V control" type="number" min="0" step="0.05" value="0" aria-label="voltage of ${esc(a.name)}"></td>` +
+        `<td><button class="act-apply control">Apply</button></td>`;
+      tr.querySelector(".act-apply").onclick = async () => {
+        const v = parseFloat(tr.querySelector(".act-V").value);
+        try {
+          const r = await api("POST", "/api/rig/output", { voltage: { [a.name]: v } });
+          msg("output-msg", `${a.name}: commanded ${r.voltage[a.name]} V`);
+        } catch (e) { msg("output-msg", e.message); }
+        tr.dataset.edited = "";
+      };
+      tr.querySelector(".act-V").oninput = () => { tr.dataset.edited = "1"; };
+      body.appendChild(tr);
+    }
+    tr.querySelector(".act-T").textContent = fmt(a.T, 1);
+    tr.querySelector(".act-R").textContent = fmt(a.R, 4);
+    const sup = a.supervisor.run || a.supervisor.active;
+    const cell = tr.querySelector(".act-sup");
+    cell.dataset.supervisorState = !sup ? "off" : a.supervisor.limiting ? "limiting" : "armed";
+    cell.textContent = !sup ? "none" : `T_max ${sup.T_max} °C, γ ${sup.gamma}` + (a.supervisor.run ? " (run's)" : "") +
+      (a.supervisor.limiting ? ", LIMITING" : "");
+    const input = tr.querySelector(".act-V");
+    input.max = rig.rig.V_max_V;
+    if (document.activeElement !== input && !tr.dataset.edited) input.value = a.manual_V;
+  }
+}
+
+/** The simulator's scenario names the limb (and side) on a rig with several limbs. */
+function showSimLimbs(rig) {
+  const limbs = (rig.layout && rig.layout.limbs) || [];
+  const several = !!(rig.sim && rig.sim.plates) && limbs.length > 1;
+  $("sim-limb-row").classList.toggle("hidden", !(rig.sim && rig.sim.plates));
+  const sel = $("sim-limb");
+  if (sel.options.length !== limbs.length) {
+    sel.innerHTML = limbs.map((l) => `<option value="${esc(l.name)}">${esc(l.name)}</option>`).join("");
+  }
+  sel.disabled = !several;
+  if (rig.sim && rig.sim.plates && document.activeElement !== $("plate-input")) {
+    const plate = rig.sim.plates[sel.value];
+    $("plate-input").value = plate ? plate.plate_mm : "";
+  }
 }

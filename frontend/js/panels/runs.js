@@ -10,7 +10,9 @@ export function showProgress(p, runId) {
   const bar = $("run-progress");
   bar.classList.remove("hidden");
   bar.max = p.total_s; bar.value = Math.min(p.elapsed_s, p.total_s);
-  const extra = p.setpoint !== undefined ? `, setpoint ${p.setpoint.toFixed(1)}°` : p.voltage !== undefined ? `, step ${p.step + 1}/${p.n_steps} at ${p.voltage} V` : "";
+  const perLimb = p.setpoints ? Object.entries(p.setpoints).map(([l, v]) => `${l} ${v === null ? "—" : v.toFixed(1) + "°"}`).join(", ") : null;
+  const extra = p.setpoint !== undefined ? `, setpoint ${p.setpoint.toFixed(1)}°` : perLimb ? `, setpoints ${perLimb}`
+    : p.voltage !== undefined ? `, ${p.actuator ? p.actuator + " " : ""}step ${p.step + 1}/${p.n_steps} at ${p.voltage} V` : "";
   $("run-progress-text").textContent = `${p.elapsed_s.toFixed(0)} / ${p.total_s.toFixed(0)} s${extra}`;
 }
 

@@ -1,0 +1,82 @@
+"""The dashboard on a rig with several actuators (``--rig sim:two-limbs``): charts from the stream's
+columns, a contact indicator per limb, each coil's supervisor and voltage, forms that name the limb."""
+
+import pytest
+
+from tests.browser.test_dashboard import CHROMIUM_ARGS, open_dashboard
+from tests.waiting import wait_for
+
+pytestmark = pytest.mark.browser
+
+ACTS = ["limb0_fwd", "limb0_rev", "limb1_fwd", "limb1_rev"]
+INLINE_MODEL = {"a1": 0.9985, "a2": 0.0693, "a3": 0.0012, "dt_s": 0.05}
+
+
+@pytest.fixture
+def browser(chromium_path):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=chromium_path, headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def traces(page, chart: str) -> list[str]:
+    return page.evaluate(f"() => document.getElementById('{chart}').data.filter((t) => !t.name.endsWith('(overlay)'))"
+                         ".map((t) => t.name)")
+
+
+def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
+    srv = start_server(args=["--rig", "sim:two-limbs", "--sim-speed", "20", "--seed", "5"])
+    page, errors = open_dashboard(browser, srv)
+    page.wait_for_function("document.getElementById('chart-T').data.length === 8", timeout=15000)
+    assert traces(page, "chart-T") == [f"T.{a}" for a in ACTS]
+    assert traces(page, "chart-theta") == ["theta.limb0", "theta.limb1", "setpoint.limb0", "setpoint.limb1"]
+    assert traces(page, "chart-u") == [f"u.{a}" for a in ACTS]
+    page.wait_for_function("document.getElementById('chart-T').data[3].x.length > 10", timeout=15000)
+
+    # a contact indicator per limb, and the page-level one
+    page.wait_for_selector('#contact-limbs [data-limb="limb1"]', timeout=10000)
+    limbs = page.eval_on_selector_all("#contact-limbs [data-contact-state]",
+                                      "els => els.map((e) => [e.dataset.limb, e.dataset.contactState])")
+    assert limbs == [["limb0", "unknown"], ["limb1", "unknown"]]
+    assert page.get_attribute("#contact", "data-contact-state") == "unknown"
+
+    # each coil's own voltage, applied by name
+    assert page.is_hidden("#voltage-input")
+    row = '#actuators tr[data-actuator="limb1_rev"]'
+    page.wait_for_selector(row, timeout=10000)
+    assert page.eval_on_selector_all("#actuators tbody tr", "rs => rs.map((r) => r.dataset.actuator)") == ACTS
+    page.fill(f"{row} .act-V", "1.5")
+    page.click(f"{row} .act-apply")
+    with srv.client() as c:
+        manual = wait_for(lambda: (m := c.get("/api/rig").json()["manual_V"])["limb1_rev"] == 1.5 and m,
+                          "the per-actuator voltage", 10)
+        assert manual["limb0_fwd"] == 0.0
+        page.wait_for_function("parseFloat(document.querySelector('#actuators tr[data-actuator=\"limb1_rev\"] .act-T')"
+                               ".textContent) > 30", timeout=20000)
+
+        # the simulator's plate is placed on a named limb and side
+        page.select_option("#sim-limb", "limb1")
+        page.select_option("#sim-side", "-1")
+        page.fill("#plate-input", "30")
+        page.click("#set-plate")
+        wait_for(lambda: c.get("/api/rig").json()["sim"]["plates"]["limb1"] == {"plate_mm": 30.0, "side": -1},
+                 "the plate on limb1", 10)
+        assert c.get("/api/rig").json()["sim"]["plates"]["limb0"] is None
+        assert "limb1: plate at 30 mm on side −1" in page.text_content("#sim-msg")
+
+        # the babbling form is the per-limb one; a babbling run shows each coil's supervisor
+        page.select_option("#run-kind", "babbling")
+        page.wait_for_selector('#run-form [data-path="params.limbs"]', timeout=10000)
+        assert page.is_visible('#run-form [data-path="params.mode"]')
+        run = c.post("/api/runs", json={"kind": "babbling", "params": {
+            "hold_s": 60, "n_setpoints": 10, "T_max": 90, "thermal_model": INLINE_MODEL}})
+        assert run.status_code == 201, run.text
+    page.wait_for_function("[...document.querySelectorAll('#actuators .act-sup')]"
+                           ".every((td) => td.textContent.includes(\"T_max 90\") && td.textContent.includes(\"run's\"))",
+                           timeout=15000)
+    page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('setpoints limb0')",
+                           timeout=15000)
+    assert errors == []
