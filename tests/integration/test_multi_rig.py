@@ -119,3 +119,50 @@ def test_a_fault_on_one_coil_floors_every_coil_on_the_tick_that_sees_it(two_limb
     assert before["u.limb0_fwd"] == pytest.approx(2.0)                  # commanded until then
     for a in ACTS:                                                       # floored on that very tick
         assert first[f"u.{a}"] == pytest.approx(floors[a], rel=0.05), a
+
+
+def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_server):
+    """The paper's limb with both coils: a contact-force model on named columns (T.fwd, R.fwd, theta),
+    fitted on pushes, thresholded and activated, fills the limb's F_hat and contact live."""
+    srv = start_server(args=["--rig", "sim:pair", "--sim-speed", "40", "--seed", "3"])
+    rng = np.random.default_rng(0)
+    with srv.client() as c:
+        def sim_t() -> float:
+            return (c.get("/api/rig").json()["last_sample"] or {}).get("t") or 0.0
+
+        def pushes(forces, start_s: float = 20.0, every_s: float = 6.0) -> None:
+            """Pushes of 3 s every ``every_s`` of rig time (each waits for the rig's clock, not the wall's)."""
+            t0 = sim_t()
+            for k, f in enumerate(forces):
+                wait_for(lambda: sim_t() >= t0 + start_s + every_s * k, "the rig's clock", 20)
+                r = c.post("/api/rig/sim/push", json={"force_N": float(f), "duration_s": 3.0})
+                assert r.status_code == 200, r.text
+            wait_for(lambda: sim_t() >= t0 + start_s + every_s * len(forces) + 3.0, "the last push to end", 20)
+
+        train = c.post("/api/runs", json={"kind": "contact_test", "params": {}}).json()
+        c.post("/api/rig/output", json={"voltage": {"fwd": 2.1}})
+        pushes(rng.uniform(0.01, 0.05, 25))
+        train = c.post(f"/api/runs/{train['id']}/stop").json()
+        fit = c.post("/api/models", json={"kind": "contact_force", "run_ids": [train["id"]], "degree": 2,
+                                          "inputs": ["T.fwd", "R.fwd", "theta"], "target": "F_ext", "regimes": "none"})
+        assert fit.status_code == 201, fit.text
+        model = fit.json()
+        assert model["inputs"] == ["T.fwd", "R.fwd", "theta"]
+        th = c.post(f"/api/models/{model['id']}/threshold", json={"objective": "f1", "contact_floor_N": 0.008})
+        assert th.status_code == 200, th.text
+        assert c.post(f"/api/models/{model['id']}/activate").status_code == 200
+        live = c.get("/api/rig").json()["estimator"]
+        assert live["limbs"]["limb"]["contact_force_model_id"] == model["id"]
+
+        test = c.post("/api/runs", json={"kind": "contact_test", "params": {}}).json()
+        c.post("/api/rig/output", json={"voltage": {"fwd": 2.1}})
+        pushes([0.04] * 5)
+        test = c.post(f"/api/runs/{test['id']}/stop").json()
+        rows = c.get(f"/api/runs/{test['id']}/samples", params={"format": "json"}).json()["rows"]
+    F = np.array([r["F_ext"] if r["F_ext"] is not None else 0.0 for r in rows])
+    level = np.array([r["contact"] if r["contact"] is not None else -1 for r in rows])
+    assert np.all(level >= 0)                                  # the live model filled every tick
+    truth, found = F > 0.008, level >= 1
+    recall, precision = (truth & found).sum() / truth.sum(), (truth & found).sum() / max(found.sum(), 1)
+    # measured 0.93 and 0.81 (seed 3): the onset and release of each push are where they part
+    assert recall > 0.8 and precision > 0.6, (recall, precision)
