@@ -85,7 +85,9 @@ def estimator_cost(repeats: int = 20000) -> dict:
                                                 "inputs": [f"T.{limb}_fwd", f"T.{limb}_rev", f"R.{limb}_fwd",
                                                            f"R.{limb}_rev", f"theta.{limb}"],
                                                 "target": f"F_ext.{limb}", "regimes": "none"}).json()
-                c.post(f"/api/models/{m['id']}/threshold", json={"objective": "f1", "contact_floor_N": 0.004})
+                th = c.post(f"/api/models/{m['id']}/threshold", json={"objective": "f1", "contact_floor_N": 0.004})
+                if th.status_code != 200:
+                    raise RuntimeError(f"threshold of model {m['id']}: {th.text}")
                 c.post(f"/api/models/{m['id']}/activate")
                 ids.append(m["id"])
             est = session.estimator

@@ -224,3 +224,32 @@ _PY = None
 def _py_module(tmp_path_factory):
     global _PY
     _PY = _load_py(to_python(_MODEL[1]), tmp_path_factory.mktemp("py"))
+
+
+def test_a_limbs_contact_model_is_fitted_and_thresholded_on_that_limbs_force(tmp_path):
+    """On a rig with several limbs the truth of a contact model is its target's limb (F_ext.limb1),
+    for the fit and for the threshold calibration alike (which once read a bare F_ext)."""
+    import numpy as np
+
+    from smasense.estimation.registry import Registry
+    from smasense.layout import two_limbs
+    from smasense.storage import Storage
+
+    st = Storage(f"sqlite:///{tmp_path / 'limbs.db'}")
+    rng = np.random.default_rng(1)
+    rows = []
+    for k in range(6000):
+        T, theta = 40.0 + 30.0 * np.sin(k / 400), 10.0 * np.cos(k / 250)
+        pushed = (k // 150) % 3 == 0
+        rows.append({"t": k * 0.05, "T.limb1_fwd": T, "theta.limb1": theta + (3.0 if pushed else 0.0),
+                     "F_ext.limb1": (0.03 if pushed else 0.0) + rng.normal(0, 0.002), "F_ext.limb0": 5.0})
+    run = st.import_run("imported", {}, rows, columns=two_limbs().columns())
+    reg = Registry(st)
+    model = reg.fit(kind="contact_force", run_ids=[run["id"]], inputs=["T.limb1_fwd", "theta.limb1"], degree=2,
+                    folds=3, shuffle=True, T_max=None, regimes="none", target="F_ext.limb1")
+    assert model["target"] == "F_ext.limb1"
+    reg.calibrate_threshold(model["id"], objective="f1", contact_floor_N=0.01, high_force_N=None, run_ids=None)
+    thresholds = st.get_model(model["id"])["document"]["classifier"]["thresholds_N"]
+    # the truth was limb1's pushes (0.03 N), not limb0's constant 5 N: a threshold between 0 and 0.03 N
+    assert 0.0 < thresholds[0] < 0.03, thresholds
+    st.close()

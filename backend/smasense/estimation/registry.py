@@ -123,7 +123,9 @@ class Registry:
         T_max = (doc["training"].get("filters") or {}).get("T_max")
         family = doc.get("family") or "poly"
         check_runs(self.storage, runs)
-        ds = load_dataset(self.storage, runs, doc["inputs"], "F_ext", T_max, play_spec(doc))
+        # the force the model estimates is the truth: F_ext, or a limb's (F_ext.limb0) on a rig with several
+        truth = doc["target"] if split_column(doc["target"])[0] == "F_ext" else "F_ext"
+        ds = load_dataset(self.storage, runs, doc["inputs"], truth, T_max, play_spec(doc))
         # out-of-fold predictions when calibrating on the training runs, so thresholds are honest
         if run_ids is None:
             v = doc["validation"]
