@@ -26,8 +26,8 @@ import httpx
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "bench"))
 
-from stream_bench import pct, proc_cpu_s, viewers  # noqa: E402
 from reliability_bench import Server  # noqa: E402
+from stream_bench import pct, proc_cpu_s, viewers  # noqa: E402
 
 
 def loop_rate(seconds: float, n_viewers: int) -> dict:
@@ -59,8 +59,8 @@ def loop_rate(seconds: float, n_viewers: int) -> dict:
 
 
 def estimator_cost(repeats: int = 20000) -> dict:
-    from fastapi.testclient import TestClient
     import numpy as np
+    from fastapi.testclient import TestClient
 
     from smasense.api.app import create_app
     from smasense.config import Settings

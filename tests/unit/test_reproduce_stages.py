@@ -35,7 +35,7 @@ def context(registry=None, **kw) -> reproduce.Context:
 def test_the_pipeline_is_the_papers_order_of_stages():
     assert [s.name for s in reproduce.STAGES] == [
         "free_cycle", "thermal_calibration", "no_contact", "campaign", "table1", "tmax_sweep", "table2_paper",
-        "thresholds_at_limit", "families", "live_push"]
+        "thresholds_at_limit", "families", "live_push", "pair"]
 
 
 def test_no_operating_limit_means_no_thresholds_at_it_not_the_papers_90C():

@@ -10,6 +10,8 @@ import logging
 from typing import Callable
 
 from smasense.columns import Sample, sample_columns
+from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan
+from smasense.control.multi_step import MultiControlStep, MultiPlan
 from smasense.control.plans import (
     BabblingParams,
     BabblingPlan,
@@ -29,6 +31,7 @@ from smasense.control.thermal import (
 from smasense.control.trip import HardTrip
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimParams, SimulatedRig
+from smasense.rig.sim.multi_rig import MultiSimulatedRig, built_in
 
 log = logging.getLogger(__name__)
 
@@ -105,3 +108,52 @@ def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimPara
     rig = new_sim_rig(seed, params=sim_params, instrument_seed=instrument_seed)
     samples, _ = run_plan(rig, PressTestPlan(rig, seed=seed, **plan_kw), rate_hz=rate_hz)
     return samples
+
+
+# --- rigs with several actuators ---------------------------------------------------------------------
+
+def run_multi_plan(rig: MultiSimulatedRig, plan: MultiPlan, *, rate_hz: float,
+                   supervisors: dict[str, Supervisor | None] | None = None, trip: HardTrip | None = None,
+                   current_floor_A: float = 0.2, estimator: TickEstimator | None = None,
+                   progress: Callable[[float], None] | None = None) -> tuple[list[Sample], str]:
+    """As :func:`run_plan`, on a rig with several actuators: each tick is the live session's
+    :meth:`MultiControlStep.tick` (every coil's checks, a fault on one floors all)."""
+    step = MultiControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
+    period = 1.0 / rate_hz
+    t0 = rig.clock.now()
+    samples: list[Sample] = []
+    k = 0
+    reason = "completed"
+    while True:
+        t = k * period
+        rig.clock.sleep_until(t0 + t)
+        tick = step.tick(rig.read(), t_run_s=t, plan=plan, supervisors=supervisors, estimator=estimator)
+        rig.apply(tick.u)
+        sample = tick.sample
+        sample["t"] = round(t, 9)
+        samples.append(sample)
+        if tick.fault is not None:
+            reason = f"fault: {tick.fault}"
+            break
+        if plan.done(t):
+            break
+        k += 1
+        if progress is not None and k % 200 == 0:
+            progress(t)
+    return samples, reason
+
+
+def simulate_limb_babbling(params: LimbBabblingParams, thermal_model: ThermalModel, *, seed: int, rig: str = "sim:pair",
+                           rate_hz: float = 20.0, plate: tuple[str, float, int] | None = None,
+                           sim_params: SimParams | None = None, instrument_seed: int | None = None,
+                           progress=None) -> tuple[list[Sample], dict]:
+    """Babbling on a built-in rig with several actuators (``sim:pair``, ``sim:two-limbs``), one supervisor
+    per actuator on ``thermal_model`` (the coils are alike); ``plate``: (limb, mm, side)."""
+    r = built_in(rig, sim_params, seed=seed, clock=SimClock(None), instrument_seed=instrument_seed)
+    if plate is not None:
+        r.set_plate(*plate)
+    plan = LimbBabblingPlan(params, r.layout, r.describe().V_max_V, 1.0 / rate_hz)
+    supervisors = {a.name: Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s) for a in r.layout.actuators}
+    samples, reason = run_multi_plan(r, plan, rate_hz=rate_hz, supervisors=supervisors, progress=progress)
+    return samples, {"end_reason": reason, "setpoints": plan.setpoints, "columns": r.layout.columns(),
+                     "layout": r.layout.public()}

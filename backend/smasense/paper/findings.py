@@ -278,3 +278,31 @@ def memory_helps(results: list[dict]) -> Finding:
         note="an answer rather than a reproduction: the paper did not try estimators with memory; "
              "the real recordings have no resistance, so whether R helps once memory is there is judged on the "
              "simulated campaign only" if gains else "the real recordings were not available")
+
+
+PAIR_SCENARIO = "the paper's limb with both coils (sim:pair)"
+
+
+def opposite_coil(best: dict[str, dict[str, float]]) -> Finding:
+    """Does the opposite coil's T and R help the pose and contact estimates (issue 20)?
+
+    ``best``: per dataset, the best family's contiguous-CV MAE with the driven coil's signals alone
+    (``"own"``) and with the opposite coil's added (``"both"``)."""
+    ratio = {k: round(v["both"] / v["own"], 3) for k, v in best.items() if v.get("own") and v.get("both") is not None}
+    one_coil = [k for k in ratio if not k.startswith("signed")]
+    signed = [k for k in ratio if k.startswith("signed")]
+    holds = bool(ratio) and all(ratio[k] >= 0.9 for k in one_coil) and all(ratio[k] <= 0.7 for k in signed)
+    return Finding(
+        claim="On the paper's limb with both coils, the opposite coil's T and R add nothing to the pose or contact "
+              "estimate while only one coil drives the limb, and are needed once both do",
+        paper="not studied: the paper's limb 'contains a set of SMA wire coils along each edge' and its experiments "
+              "used one; its future work names 'the use of multiple SMA muscles simultaneously'",
+        simulated={"best_mae_own_and_both": best, "both_over_own": ratio},
+        rule="the best family's contiguous 3-fold MAE with the opposite coil's T and R is at least 0.9 x without them "
+             "on the one-coil experiments (the paper's babbling, the plate campaign) and at most 0.7 x on signed "
+             "babbling that drives both coils",
+        reproduced=holds,
+        note="an answer from the simulator, not a reproduction: the opposite coil's R changes there only with its own "
+             "temperature and a tiny axial stress (the resistivity of detwinned martensite, rho_detwinned_rel, is 0: "
+             "no source gives a number), so it cannot report the stretch the driven coil gives it",
+        scenario=PAIR_SCENARIO)

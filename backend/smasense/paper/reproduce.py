@@ -25,10 +25,12 @@ from typing import Callable
 import numpy as np
 
 from smasense.columns import sample_columns
+from smasense.control.limb_plans import LimbBabblingParams
 from smasense.control.plans import BabblingParams, Command, TrianglePlan
 from smasense.control.thermal import ThermalModel
 from smasense.errors import ParamError
 from smasense.estimation.analyses import compare_families, operating_limit
+from smasense.estimation.document import FAMILIES
 from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.poly import fit_poly
 from smasense.estimation.registry import Registry
@@ -41,6 +43,7 @@ from smasense.experiments.batch import (
     new_sim_rig,
     run_plan,
     simulate_babbling,
+    simulate_limb_babbling,
     simulate_press_test,
 )
 from smasense.paper import findings
@@ -115,8 +118,17 @@ def run_campaign(storage: Storage, thermal_model, sim_params: SimParams, *, minu
     return ids, rows
 
 
-def _store(storage: Storage, samples: list[dict], params: dict, kind: str = "babbling") -> int:
+def _store(storage: Storage, samples: list[dict], params: dict, kind: str = "babbling", info: dict | None = None) -> int:
+    """Store a simulated run; ``info`` from a rig with several actuators gives its layout and columns."""
+    if info is not None and "columns" in info:
+        return storage.import_run(kind, params, samples, columns=info["columns"],
+                                  rig={"kind": "sim", "name": "simulated SMA limb, both coils", "layout": info["layout"]})["id"]
     return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb"})["id"]
+
+
+def _pair_babble(job: tuple) -> tuple[list[dict], dict]:
+    params, thermal_model, kw = job
+    return simulate_limb_babbling(LimbBabblingParams(**params), thermal_model, **kw)
 
 
 @dataclass
@@ -341,6 +353,56 @@ def live_push(ctx: Context) -> StageResult:
                                       "estimate, indicator level")], summary={"push_demo": demo["rows"]})
 
 
+PAIR_OWN, PAIR_BOTH = ["T.fwd", "R.fwd"], ["T.fwd", "R.fwd", "T.rev", "R.rev"]
+
+
+def pair(ctx: Context) -> StageResult:
+    """Issue 20: the paper's limb with both coils (``sim:pair``). Does the opposite coil's R or T help the
+    pose and contact estimates? The paper's babbling (T_max 135 degC, setpoints in 10-40 deg: only ``fwd``
+    drives), babbling on signed setpoints (both coils drive), and a plate campaign on the ``fwd`` side; every
+    case with and without the opposite coil's signals, on the same contiguous folds and families as the
+    single coil (quick: poly and history only, fewer rows)."""
+    hold = 30.0 if ctx.quick else 60.0
+    n_trials = 1 if ctx.quick else 2
+    jobs, labels = [], []
+    for trial in range(n_trials):
+        for label, lo_hi in (("paper's babbling", (10.0, 40.0)), ("signed babbling", (-30.0, 30.0))):
+            p = LimbBabblingParams(T_max=135.0, setpoint_range=lo_hi, n_setpoints=10, hold_s=hold, seed=ctx.seed + trial)
+            jobs.append((p.model_dump(), ctx.thermal_model, {"seed": ctx.seed + 1200 + len(jobs), "instrument_seed": ctx.seed,
+                                                             "sim_params": ctx.sim_params}))
+            labels.append((label, p, None))
+    cells = [(20.0, 100.0), (30.0, 115.0)] if ctx.quick else [(20.0, 100.0), (20.0, 115.0), (30.0, 100.0), (30.0, 115.0)]
+    for plate, T_max in cells:
+        p = LimbBabblingParams(T_max=T_max, setpoint_range=(10.0, 40.0), n_setpoints=int(60 * ctx.minutes / 30.0) or 1,
+                               hold_s=30.0, seed=ctx.seed + int(plate + T_max))
+        jobs.append((p.model_dump(), ctx.thermal_model, {"seed": ctx.seed + 1300 + len(jobs), "instrument_seed": ctx.seed,
+                                                         "sim_params": ctx.sim_params, "plate": ("limb", plate, 1)}))
+        labels.append(("plate campaign", p, plate))
+    runs: dict[str, list[int]] = {}
+    for (label, p, plate), (samples, info) in zip(labels, _in_parallel(_pair_babble, jobs, ctx.workers)):
+        params = p.model_dump(mode="json") | {"rig": "sim:pair", **({"plate_mm": plate, "plate_side": 1} if plate else {})}
+        runs.setdefault(label, []).append(_store(ctx.storage, samples, params, info=info))
+    families = ("poly", "history") if ctx.quick else FAMILIES
+    rows, best = [], {}
+    for label, kind, target, extra in (("paper's babbling", "no_contact", "theta", []),
+                                       ("signed babbling", "no_contact", "theta", []),
+                                       ("plate campaign", "contact_force", "F_ext", ["theta"])):
+        for which, inputs in (("own", PAIR_OWN + extra), ("both", PAIR_BOTH + extra)):
+            r = compare_families(ctx.storage, runs[label], kind=kind, inputs=inputs, target=target, degree=3, folds=3,
+                                 shuffle=False, families=families, max_samples=6000 if ctx.quick else 12000,
+                                 preview_points=10)
+            by = {f["family"]: f for f in r["families"]}
+            maes = [by.get(k, {}).get("mae") for k in FAMILIES]
+            best.setdefault(label, {})[which] = min(m for m in maes if m is not None)
+            rows.append([label, target, ",".join(inputs), len(runs[label]), *maes, r["best"],
+                         "; ".join(f"{k}: {outside_note(f.get('extrapolation'))}" for k, f in by.items() if "mae" in f)])
+    table = Table("pair", "The paper's limb with both coils (sim:pair): pose (theta, deg) and contact force (F_ext, N) "
+                  "with the driven coil's T and R alone, and with the opposite coil's added; contiguous 3-fold CV MAE"
+                  + (" (quick: poly and history only)" if ctx.quick else ""),
+                  ["data", "target", "inputs", "runs", *FAMILIES, "best", OUTSIDE], rows)
+    return StageResult([table], [findings.opposite_coil(best)], {"pair": best})
+
+
 STAGES: tuple[Stage, ...] = (
     Stage("free_cycle", lambda c: "slow free heating/cooling cycle (20 min)", free_cycle),
     Stage("thermal_calibration", lambda c: "thermal calibration", thermal_calibration),
@@ -353,6 +415,7 @@ STAGES: tuple[Stage, ...] = (
           thresholds_at_limit),
     Stage("families", lambda c: "estimator families: poly, history, gbm, mlp on the same folds", families),
     Stage("live_push", lambda c: "live push demo", live_push),
+    Stage("pair", lambda c: "the paper's limb with both coils: does the opposite coil help?", pair),
 )
 
 
