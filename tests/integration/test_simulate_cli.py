@@ -77,7 +77,15 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
     # the findings: each of the paper's claims with the simulator's numbers and a verdict
     summary = json.loads((out / "summary.json").read_text())
     found = {f["claim"]: f for f in summary["findings"]}
-    assert len(found) == 10 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    assert len(found) == 11 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    # the paper's limb with both coils: each case with and without the opposite coil, on its own scenario
+    pair = list(csv.DictReader(open(out / "pair.csv")))
+    assert [(r["data"], r["inputs"].count(".rev")) for r in pair] == [
+        ("paper's babbling", 0), ("paper's babbling", 2), ("signed babbling", 0), ("signed babbling", 2),
+        ("plate campaign", 0), ("plate campaign", 2)]
+    assert all(float(r["poly"]) > 0 and float(r["history"]) > 0 for r in pair)
+    opposite = next(f for c, f in found.items() if c.startswith("On the paper's limb with both coils"))
+    assert opposite["scenario"] == "the paper's limb with both coils (sim:pair)" and opposite["simulated"]["both_over_own"]
     # judged on the paper's own experiment first (its babbling, T_max 135, setpoints 10-40 deg), the slow cycle beside
     first = summary["findings"][0]
     assert first["scenario"] == "the paper's experiment" and first["claim"].startswith("on the paper's no-contact babbling")

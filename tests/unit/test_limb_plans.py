@@ -1,0 +1,60 @@
+"""Plans for rigs with several actuators: one signed command per limb mapped to its pair, co-contraction,
+and the thermal calibration that steps each actuator in turn."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan, StepEachPlan
+from smasense.control.plans import ThermalCalibrationParams
+from smasense.control.thermal import ThermalModel
+from smasense.experiments.batch import simulate_limb_babbling
+from smasense.layout import pair, two_limbs
+
+TM = ThermalModel(0.9984, 0.096, -0.02, 0.05)
+
+
+def test_a_limbs_signed_command_heats_the_coil_on_the_side_of_its_sign():
+    plan = LimbBabblingPlan(LimbBabblingParams(setpoints={"limb": [20.0]}, hold_s=10.0, kp=0.1, ki=0.0), pair(), 3.2, 0.05)
+    up = plan.command(0.0, {"theta": 0.0})          # error +20 deg: c = +2 V
+    assert up.u_nom == {"fwd": pytest.approx(2.0), "rev": 0.0} and up.setpoints == {"limb": 20.0}
+    down = plan.command(0.05, {"theta": 45.0})      # error -25 deg: c = -2.5 V
+    assert down.u_nom == {"fwd": 0.0, "rev": pytest.approx(2.5)}
+    held = plan.command(0.10, {"theta": None})      # a lost frame holds the last command
+    assert held.u_nom == down.u_nom
+
+
+def test_co_contraction_keeps_both_coils_warm_with_the_bias():
+    p = LimbBabblingParams(setpoints={"limb": [10.0]}, hold_s=10.0, kp=0.1, ki=0.0, mode="co_contraction", bias_V=0.9)
+    plan = LimbBabblingPlan(p, pair(), 3.2, 0.05)
+    cmd = plan.command(0.0, {"theta": 5.0})          # c = +0.5 V
+    assert cmd.u_nom == {"fwd": pytest.approx(1.4), "rev": pytest.approx(0.9)}
+    long = LimbBabblingParams(setpoints={"limb": [10.0]}, hold_s=90.0, mode="co_contraction", bias_V=1.6, T_max=110.0)
+    samples, info = simulate_limb_babbling(long, TM, seed=3)
+    assert info["end_reason"] == "completed" and len(samples) == 1801
+    T_rev = np.array([s["T.rev"] for s in samples[-400:] if s["T.rev"] is not None])
+    assert T_rev.min() > 55.0                        # the opposite coil is kept warm, not at ambient
+
+
+def test_babbling_names_only_limbs_the_rig_has():
+    with pytest.raises(ValueError, match="no limb 'arm'"):
+        LimbBabblingPlan(LimbBabblingParams(limbs=["arm"]), two_limbs(), 3.2, 0.05)
+    with pytest.raises(ValidationError, match="within"):
+        LimbBabblingParams(setpoints={"limb0": [95.0]})
+    plan = LimbBabblingPlan(LimbBabblingParams(limbs=["limb1"], n_setpoints=3, seed=4), two_limbs(), 3.2, 0.05)
+    cmd = plan.command(0.0, {"theta.limb0": 0.0, "theta.limb1": 0.0})
+    assert cmd.u_nom["limb0_fwd"] == cmd.u_nom["limb0_rev"] == 0.0      # an unnamed limb stays at its floor
+    assert set(cmd.setpoints) == {"limb1"}
+
+
+def test_the_thermal_calibration_steps_each_actuator_in_turn():
+    plan = StepEachPlan(ThermalCalibrationParams(steps_V=[1.0, 2.0], hold_s=10.0), two_limbs(), 3.2)
+    assert plan.total_s == 80.0
+    seen = [(t, plan.command(t, {}).u_nom) for t in (0.0, 15.0, 25.0, 75.0)]
+    assert seen[0][1] == {"limb0_fwd": 1.0, "limb0_rev": 0.0, "limb1_fwd": 0.0, "limb1_rev": 0.0}
+    assert seen[1][1]["limb0_fwd"] == 2.0 and seen[2][1]["limb0_rev"] == 1.0 and seen[3][1]["limb1_rev"] == 2.0
+    hot = plan.command(30.0, {"T.limb0_rev": 120.0})      # above the cap: that step stays at the floor
+    assert hot.u_nom["limb0_rev"] == 0.0 and plan.command(31.0, {"T.limb0_rev": 60.0}).u_nom["limb0_rev"] == 0.0
+    assert plan.command(40.0, {}).u_nom["limb1_fwd"] == 1.0
