@@ -18,11 +18,18 @@ export async function runForm() {
   $("run-form").dataset.severalActuators = String(state.multi);
 }
 
+/** The campaign's shared babbling parameters: per limb on a rig with several actuators. */
+export async function campaignForm() {
+  buildForm($("camp-params"), await campaignParamsSchema(state.multi), { prefix: "params",
+    omit: ["T_max", "plate_mm", ...(state.multi ? ["limbs"] : [])] });
+  $("camp-params").dataset.severalActuators = String(state.multi);
+}
+
 /** Every request form, from the OpenAPI document (run_ids come from the ticked runs, not a field). */
 export async function buildForms() {
   await runForm();
   buildForm($("camp-grid"), await bodySchema("post", "/api/campaigns"), { omit: ["params"] });
-  buildForm($("camp-params"), await campaignParamsSchema(), { prefix: "params", omit: ["T_max", "plate_mm"] });
+  await campaignForm();
   buildForm($("tm-fit-form"), await bodySchema("post", "/api/thermal-models"), { omit: ["run_ids"] });
   buildForm($("tm-sup-form"), await bodySchema("post", "/api/thermal-models/{model_id}/activate"));
   buildForm($("fit-form"), await bodySchema("post", "/api/models"), { omit: ["run_ids"] });

@@ -30,9 +30,9 @@ export async function runParamsSchema(kind, severalActuators = false) {
   return deref(run.properties.params[key][kind]);
 }
 
-export async function campaignParamsSchema() {
+export async function campaignParamsSchema(severalActuators = false) {
   const c = await bodySchema("post", "/api/campaigns");
-  return deref(c.properties.params["x-params"]);
+  return deref(c.properties.params[severalActuators ? "x-params-several-actuators" : "x-params"]);
 }
 
 // units by the name's suffix (the codebase's convention: T_max_C, hold_s, plate_mm, ...), then the description's

@@ -71,6 +71,10 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
         page.select_option("#run-kind", "babbling")
         page.wait_for_selector('#run-form [data-path="params.limbs"]', timeout=10000)
         assert page.is_visible('#run-form [data-path="params.mode"]')
+        # the campaign names its limb and side, and shares the per-limb babbling parameters
+        assert page.is_visible('#camp-grid [data-path="limb"]') and page.is_visible('#camp-grid [data-path="side"]')
+        page.wait_for_selector('#camp-params[data-several-actuators="true"] [data-path="params.mode"]', state="attached",
+                               timeout=10000)
         run = c.post("/api/runs", json={"kind": "babbling", "params": {
             "hold_s": 60, "n_setpoints": 10, "T_max": 90, "thermal_model": INLINE_MODEL}})
         assert run.status_code == 201, run.text

@@ -125,6 +125,7 @@ def _run_params(components: dict) -> None:
     by_kind = {kind: _add_model(components, model) for kind, model in RUN_PARAMS.items()}
     components["RunCreate"]["properties"]["params"]["x-params-by-kind"] = by_kind
     # a rig with several actuators takes other parameters for the runs it plans per actuator or limb
-    components["RunCreate"]["properties"]["params"]["x-params-several-actuators"] = {
-        kind: _add_model(components, model) for kind, model in RUN_PARAMS_SEVERAL.items()}
+    several = {kind: _add_model(components, model) for kind, model in RUN_PARAMS_SEVERAL.items()}
+    components["RunCreate"]["properties"]["params"]["x-params-several-actuators"] = several
+    components["CampaignCreate"]["properties"]["params"]["x-params-several-actuators"] = several["babbling"]
     components["CampaignCreate"]["properties"]["params"]["x-params"] = by_kind["babbling"]

@@ -239,6 +239,9 @@ class CampaignCreate(Strict):
     T_max: Annotated[list[TMax], AfterValidator(_distinct)] = Field(
         [85.0, 100.0, 115.0, 130.0], min_length=1, max_length=limits.MAX_CAMPAIGN_RUNS, description="degC, each once")
     params: dict = Field(default_factory=dict, description="babbling parameters shared by every run")
+    limb: Name | None = Field(None, description="a rig with several limbs: the limb the plates face and that "
+                              "babbles (the others are held at their floor)")
+    side: Literal[1, -1] = Field(1, description="the side of the limb the plates are on (+1 blocks positive theta)")
 
     @field_validator("T_max")
     @classmethod

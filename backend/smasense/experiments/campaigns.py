@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from smasense import limits
 from smasense.errors import CampaignNotFound, ParamError, RunConflict
-from smasense.experiments.requests import prepare_babbling, start_experiment
+from smasense.experiments.requests import prepare_babbling, prepare_limb_babbling, start_experiment
 from smasense.lifecycle import CampaignStatus, RunStatus
 from smasense.live.session import Session
 
@@ -31,6 +31,8 @@ class Campaign:
     reason: str | None = None
     confirmed: threading.Event = field(default_factory=threading.Event)
     stop: threading.Event = field(default_factory=threading.Event)
+    limb: str | None = None            # a rig with several limbs: the limb that faces the plates and babbles
+    side: int = 1
 
     def move(self, to: CampaignStatus, reason: str | None = None) -> None:
         """Change state by the transition table (IllegalTransition otherwise)."""
@@ -40,7 +42,8 @@ class Campaign:
     def public(self) -> dict:
         return {"id": self.id, "status": self.status.value, "index": self.index, "n_runs": len(self.grid),
                 "grid": self.grid, "params": self.params, "run_ids": self.run_ids, "reason": self.reason,
-                "current": self.grid[self.index] if self.index < len(self.grid) else None}
+                "current": self.grid[self.index] if self.index < len(self.grid) else None,
+                **({"limb": self.limb, "side": self.side} if self.limb is not None else {})}
 
 
 class Campaigns:
@@ -51,8 +54,14 @@ class Campaigns:
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
 
-    def create(self, plates_mm: list[float], T_maxes: list[float], params: dict) -> dict:
-        """Queue the grid plates x T_maxes of babbling runs sharing ``params``, each checked before any starts."""
+    def create(self, plates_mm: list[float], T_maxes: list[float], params: dict, *, limb: str | None = None,
+               side: int = 1) -> dict:
+        """Queue the grid plates x T_maxes of babbling runs sharing ``params``, each checked before any starts.
+        On a rig with several limbs the campaign is of one ``limb`` (the only one may be left out): the
+        plates face its ``side`` and it alone babbles."""
+        limb = self._limb(limb, side)
+        if limb is not None:
+            params = params | {"limbs": [limb]}
         with self._lock:
             if any(not c.status.final for c in self._all.values()):
                 raise RunConflict("a campaign is already running")
@@ -64,7 +73,7 @@ class Campaigns:
             # check every cell's parameters before anything moves
             for cell in grid:
                 self._check(params | {"T_max": cell["T_max"]})
-            campaign = Campaign(next(self._ids), grid, params)
+            campaign = Campaign(next(self._ids), grid, params, limb=limb, side=side)
             self._all[campaign.id] = campaign
             self._thread = threading.Thread(target=self._run, args=(campaign,), name=f"smasense-campaign-{campaign.id}",
                                             daemon=True)
@@ -72,7 +81,27 @@ class Campaigns:
             return campaign.public()
 
     def _check(self, params: dict) -> None:
-        prepare_babbling(self.session, params)
+        if self.session.multi:
+            if "plate_mm" in params:
+                raise ParamError("params.plate_mm", "the campaign places the plate itself (its plate_mm and limb)")
+            prepare_limb_babbling(self.session, params)
+        else:
+            prepare_babbling(self.session, params)
+
+    def _limb(self, limb: str | None, side: int) -> str | None:
+        """The campaign's limb on a rig with several (None on the one-coil rig, which names none)."""
+        names = [x.name for x in self.session.description.layout.limbs]
+        if not self.session.multi:
+            if limb is not None or side != 1:
+                raise ParamError("limb", "this rig has one limb: leave out limb and side")
+            return None
+        if limb is None:
+            if len(names) > 1:
+                raise ParamError("limb", f"this rig has several limbs: name the campaign's ({names})")
+            return names[0]
+        if limb not in names:
+            raise ParamError("limb", f"no limb {limb!r}; this rig has {names}")
+        return limb
 
     def get(self, campaign_id: int) -> Campaign:
         try:
@@ -120,7 +149,9 @@ class Campaigns:
                 if c.stop.is_set():
                     break
                 params = c.params | {"T_max": cell["T_max"]}
-                if sim:
+                if sim and c.limb is not None:
+                    session.rig.sim.set_scenario(plate_mm=cell["plate_mm"], limb=c.limb, side=c.side)
+                elif sim:
                     params["plate_mm"] = cell["plate_mm"]
                 elif cell["plate_mm"] != last_plate:
                     c.move(CampaignStatus.WAITING_OPERATOR)
@@ -133,7 +164,9 @@ class Campaigns:
                     c.move(CampaignStatus.RUNNING)
                 last_plate = cell["plate_mm"]
                 run = start_experiment(session, "babbling", params)
-                session.storage.update_run(run["id"], params=run["params"] | {"campaign_id": c.id, "plate_mm": cell["plate_mm"]})
+                where = {"plate_limb": c.limb, "plate_side": c.side} if c.limb is not None else {}
+                session.storage.update_run(run["id"], params=run["params"] | {"campaign_id": c.id, "plate_mm": cell["plate_mm"],
+                                                                              **where})
                 c.run_ids.append(run["id"])
                 session.broadcaster.event("campaign_progress", campaign_id=c.id, index=c.index, n_runs=len(c.grid),
                                           run_id=run["id"], **cell)

@@ -110,6 +110,13 @@ def _start_multi(session: Session, kind: str, params: dict) -> dict:
         except ValueError as exc:
             raise ParamError("params.steps_V", str(exc)) from None
         return session.start_run(kind, p.model_dump(mode="json") | {"actuators": plan.actuators}, plan=plan)
+    p, plan, supervisors, records, stored = prepare_limb_babbling(session, params)
+    return session.start_run(kind, stored, plan=plan, supervisor=supervisors, thermal_model={"actuators": records})
+
+
+def prepare_limb_babbling(session: Session, params: dict):
+    """Check a babbling request on a rig with several actuators completely, without starting it."""
+    layout, V_max = session.description.layout, session.description.V_max_V
     p = _parse(LimbBabblingParams, params)
     check_below_trip(session, p.T_max, "params.T_max")
     try:
@@ -128,7 +135,7 @@ def _start_multi(session: Session, kind: str, params: dict) -> dict:
             "input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s}
     stored = p.model_dump(mode="json") | {"limbs": plan.limbs, "setpoints_used": plan.setpoints,
                                            "rate_hz": session.rate_hz}
-    return session.start_run(kind, stored, plan=plan, supervisor=supervisors, thermal_model={"actuators": records})
+    return p, plan, supervisors, records, stored
 
 
 def _actuator_thermal_model(session: Session, actuator: str, model_id: int | None) -> dict:
