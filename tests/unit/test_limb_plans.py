@@ -58,3 +58,28 @@ def test_the_thermal_calibration_steps_each_actuator_in_turn():
     hot = plan.command(30.0, {"T.limb0_rev": 120.0})      # above the cap: that step stays at the floor
     assert hot.u_nom["limb0_rev"] == 0.0 and plan.command(31.0, {"T.limb0_rev": 60.0}).u_nom["limb0_rev"] == 0.0
     assert plan.command(40.0, {}).u_nom["limb1_fwd"] == 1.0
+
+
+def test_the_t_max_sweep_on_the_pair_reads_the_named_coils_columns(tmp_path):
+    from smasense.errors import ParamError
+    from smasense.estimation.analyses import operating_limit
+    from smasense.storage import Storage
+
+    st = Storage(f"sqlite:///{tmp_path / 'pair.db'}")
+    ids = []
+    for plate, T_max in ((20.0, 110.0), (30.0, 125.0)):
+        p = LimbBabblingParams(T_max=T_max, setpoint_range=(10.0, 40.0), n_setpoints=8, hold_s=30.0, seed=int(plate))
+        samples, info = simulate_limb_babbling(p, TM, seed=int(plate + T_max), plate=("limb", plate, 1))
+        ids.append(st.import_run("babbling", {}, samples, columns=info["columns"],
+                                 rig={"kind": "sim", "layout": info["layout"]})["id"])
+    with pytest.raises(ParamError, match="name the one"):
+        operating_limit(st, ids, T_max_from=80, T_max_to=120, step=20)
+    sweep = operating_limit(st, ids, T_max_from=80, T_max_to=120, step=20, actuator="fwd")
+    assert sweep["columns"] == {"T": "T.fwd", "R": "R.fwd", "theta": "theta", "F_ext": "F_ext"}
+    assert [row["T_max"] for row in sweep["sweep"]] == [80.0, 100.0, 120.0]
+    assert all(row["mae_T_theta_N"] > 0 and row["mae_R_theta_N"] > 0 for row in sweep["sweep"][1:])
+    assert sweep["sweep"][0]["n_samples"] < sweep["sweep"][-1]["n_samples"]      # fwd's T passes 80 degC
+    rev = operating_limit(st, ids, T_max_from=80, T_max_to=120, step=20, actuator="rev")
+    # the cold coil's thermocouple never reaches 80 degC: every level keeps every sample of it
+    assert rev["columns"]["T"] == "T.rev" and len({row["n_samples"] for row in rev["sweep"]}) == 1
+    st.close()

@@ -204,6 +204,8 @@ class OperatingLimitRequest(Strict):
     tolerance: float = Field(0.25, ge=0.0, le=10.0, description="how much worse {R, theta} may be than {T, theta}")
     family: Family = Field("poly", description="the estimator family swept "
                                                              "(history features driven by T for {T, theta}, by R for {R, theta})")
+    actuator: Name | None = Field(None, description="runs with several actuators: sweep this actuator's T and R "
+                                  "(with its limb's theta and F_ext)")
 
 
 class FamilyComparison(Strict):

@@ -29,7 +29,7 @@ from smasense.estimation.training import (
     requested_play,
 )
 from smasense.estimation.validation import EXTRAPOLATION_RULE, NORMALISED_FLOOR_N, cross_validate
-from smasense.layout import split_column
+from smasense.layout import Layout, split_column
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
@@ -85,13 +85,32 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
             "gain_over_poly": (poly["mae"] / best_row["mae"]) if poly and best_row and best_row["mae"] > 0 else None}
 
 
+def sweep_columns(storage: Storage, run_ids: list[int], actuator: str | None) -> dict[str, str]:
+    """The T, R, theta and F_ext the sweep reads: bare on one-coil runs; on runs with several actuators
+    ``actuator``'s T and R and its limb's theta and F_ext (``T.fwd``, ``theta``, ... on the pair)."""
+    run = storage.get_run(run_ids[0])
+    doc = (run.get("rig") or {}).get("layout")
+    if not run.get("columns") or doc is None:
+        if actuator is not None:
+            raise ParamError("actuator", f"run {run_ids[0]} has one actuator: leave out actuator")
+        return {"T": "T", "R": "R", "theta": "theta", "F_ext": "F_ext"}
+    layout = Layout.from_public(doc)
+    names = [a.name for a in layout.actuators]
+    if actuator not in names:
+        raise ParamError("actuator", f"run {run_ids[0]} has the actuators {names}: name the one whose T and R to sweep")
+    limb = next(a.limb for a in layout.actuators if a.name == actuator)
+    return {"T": layout.column("T", actuator), "R": layout.column("R", actuator),
+            "theta": layout.column("theta", limb), "F_ext": layout.column("F_ext", limb)}
+
+
 def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, T_max_to: float, step: float,
                     degree: int = 3, folds: int = 3, shuffle: bool = False, tolerance: float = 0.25,
-                    family: str = "poly") -> dict:
+                    family: str = "poly", actuator: str | None = None) -> dict:
     """The paper's sweep (Fig. 7a): CV error of {T, theta} and {R, theta} contact-force models per T_max.
 
     The limit is the highest T_max up to which, at every swept T_max, the {R, theta} error stays
-    within ``(1 + tolerance)`` of the {T, theta} error: where R can stand in for T.
+    within ``(1 + tolerance)`` of the {T, theta} error: where R can stand in for T. On runs with several
+    actuators the sweep is of one ``actuator`` (its T and R, its limb's theta and F_ext).
     """
     if not (step > 0 and T_max_to >= T_max_from):
         raise ParamError("step", "need step > 0 and T_max_to >= T_max_from")
@@ -101,15 +120,17 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     levels = T_max_from + step * np.arange(n_levels)
     check_request(["T", "R", "theta"], degree, folds, family)
     n_rows = check_runs(storage, run_ids)
-    n_play = 0 if family == "poly" else len(requested_play(family, ["T", "theta"], None).radii)
+    col = sweep_columns(storage, run_ids, actuator)
+    Tc, Rc, thc = col["T"], col["R"], col["theta"]
+    n_play = 0 if family == "poly" else len(requested_play(family, [Tc, thc], None).radii)
     check_work(fit_cost_s(n_rows, n_levels * 2 * folds, family, 2, degree, n_play),
                f"this sweep ({n_rows} samples, {n_levels} levels x 2 signal sets x {folds} folds)")
     # each signal set with its own play-operator features (the play operators driven by T, or by R)
     sets, loaded = {}, {}
-    for name, inputs in (("T_theta", ["T", "theta"]), ("R_theta", ["R", "theta"])):
+    for name, inputs in (("T_theta", [Tc, thc]), ("R_theta", [Rc, thc])):
         spec = requested_play(family, inputs, None)
         if spec not in loaded:                    # poly: both sets read the same rows
-            loaded[spec] = load_dataset(storage, run_ids, ["T", "R", "theta"], "F_ext", None, spec)
+            loaded[spec] = load_dataset(storage, run_ids, [Tc, Rc, thc], col["F_ext"], None, spec)
         ds = loaded[spec]
         cols = [0 if name == "T_theta" else 1, 2, *range(3, ds.X.shape[1])]
         names = inputs + (spec.names if spec else [])
@@ -141,6 +162,7 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
                 limit = float(T_max)
         rows.append(row)
     return {"run_ids": run_ids, "family": family, "degree": degree, "folds": folds, "shuffle": shuffle, "tolerance": tolerance,
+            **({"actuator": actuator, "columns": col} if actuator is not None else {}),
             "rule": f"highest T_max up to which MAE{{R,theta}} <= (1 + {tolerance}) x MAE{{T,theta}} at every swept T_max",
             "limit_T_max": limit, "sweep": rows, "n_samples": int(len(F)), "data_sha256": ds.hash,
             "extrapolation_rule": EXTRAPOLATION_RULE}

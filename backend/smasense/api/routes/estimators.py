@@ -70,7 +70,7 @@ def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep) -> d
 
     return operating_limit(storage, body.run_ids, T_max_from=body.T_max_from, T_max_to=body.T_max_to, step=body.step,
                            degree=body.degree, folds=body.folds, shuffle=body.shuffle, tolerance=body.tolerance,
-                           family=body.family)
+                           family=body.family, actuator=body.actuator)
 
 
 @router.post("/api/analysis/families", dependencies=Writer)
