@@ -80,6 +80,8 @@ def test_two_limbs_calibrate_each_coil_supervise_and_babble_both_limbs(two_limbs
         run = wait_run(c, run["id"])
         assert run["status"] == "completed", run
         text = c.get(f"/api/runs/{run['id']}/samples?format=csv").text
+        marks = [a["text"] for a in c.get(f"/api/runs/{run['id']}/annotations").json()]
+        assert "limb0: setpoint 15 deg" in marks and "limb1: setpoint -20 deg" in marks, marks
     table = list(csv.DictReader(io.StringIO(text)))
     col = {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in table]) for k in table[0]}
     for a in ACTS:

@@ -31,7 +31,7 @@ from smasense.estimation.live import live_estimator
 from smasense.lifecycle import EndRequest, RunStatus
 from smasense.live.broadcast import Broadcaster
 from smasense.live.interlock import Interlock
-from smasense.live.markers import Markers
+from smasense.live.markers import LimbMarkers, Markers
 from smasense.live.ring import SampleRing
 from smasense.rig.base import Rig, RigError
 from smasense.storage import Storage
@@ -55,7 +55,7 @@ class ActiveRun:
     supervisor: Supervisor | None = None   # the run's own; None: the session's active one
     last_progress_t: float = -1e9
     last_t: float = 0.0                 # run time of its last recorded sample
-    markers: Markers = field(default_factory=Markers)
+    markers: Markers | LimbMarkers = field(default_factory=Markers)
 
 
 @dataclass
@@ -250,7 +250,8 @@ class Session:
                 if isinstance(dropped_V, dict):
                     dropped_V = max(dropped_V.values(), default=0.0)
                 self.interlock.operator_acts()
-                self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor)
+                self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor,
+                                      markers=Markers.for_layout(self.description.layout))
             return record | {"notice": start_notice(kind, dropped_V, plan is not None)}
         finally:
             with self._lock:
