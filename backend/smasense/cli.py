@@ -188,21 +188,44 @@ def _emulate(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         print(f"smasense emulate: --sim-params: {exc}", file=sys.stderr)
         return 2
-    emulator = Emulator(seed=args.seed, speed=args.speed, params=params, profile=args.profile).start()
-    try:
-        for spec in args.fault or []:               # e.g. psu.mute, thermocouple.garbled, camera.lose_tag
-            group, _, name = spec.partition(".")
-            emulator.set_faults({group: {name: True}})
-    except (ValueError, TypeError) as exc:
-        emulator.close()
-        print(f"smasense emulate: --fault: {exc}", file=sys.stderr)
-        return 2
-    path = emulator.write_rig_file(args.rig_file)
-    print(f"smasense emulate: instruments up; rig description in {path}\n"
-          f"  supply  {emulator.psu.resource} ({args.profile})\n  thermocouple {emulator.thermocouple.path}\n"
-          f"  force plate  {emulator.force_plate.path}\n  camera  {emulator.camera.url}\n"
-          f"  control {emulator.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
-          f"then: smasense serve --rig {path}", flush=True)
+    if args.rig != "sim":
+        from smasense.emulate.limbs import MultiEmulator
+
+        profile = "rigol_dp800" if args.profile == "generic" else args.profile     # its commands name the channel
+        try:
+            emulator = MultiEmulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=profile).start()
+        except ValueError as exc:
+            print(f"smasense emulate: {exc}", file=sys.stderr)
+            return 2
+        if args.fault:
+            emulator.close()
+            print("smasense emulate: --fault names one instrument of the one-coil rig; with several coils set faults "
+                  "through the control API (PUT /faults {\"thermocouples\": {\"limb0_fwd\": {\"silent\": true}}})",
+                  file=sys.stderr)
+            return 2
+        path = emulator.write_rig_file(args.rig_file)
+        tcs = "\n".join(f"  thermocouple {name}  {d.path}" for name, d in emulator.thermocouples.items())
+        cams = "\n".join(f"  camera {name}  {c.url}" for name, c in emulator.cameras.items())
+        print(f"smasense emulate: {args.rig} instruments up; rig description in {path}\n"
+              f"  supply  {emulator.psu.resource} ({profile}, {len(emulator.limbs.channels)} channels)\n{tcs}\n{cams}\n"
+              f"  control {emulator.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
+              f"then: smasense serve --rig {path}", flush=True)
+    else:
+        emulator = Emulator(seed=args.seed, speed=args.speed, params=params, profile=args.profile).start()
+        try:
+            for spec in args.fault or []:               # e.g. psu.mute, thermocouple.garbled, camera.lose_tag
+                group, _, name = spec.partition(".")
+                emulator.set_faults({group: {name: True}})
+        except (ValueError, TypeError) as exc:
+            emulator.close()
+            print(f"smasense emulate: --fault: {exc}", file=sys.stderr)
+            return 2
+        path = emulator.write_rig_file(args.rig_file)
+        print(f"smasense emulate: instruments up; rig description in {path}\n"
+              f"  supply  {emulator.psu.resource} ({args.profile})\n  thermocouple {emulator.thermocouple.path}\n"
+              f"  force plate  {emulator.force_plate.path}\n  camera  {emulator.camera.url}\n"
+              f"  control {emulator.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
+              f"then: smasense serve --rig {path}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
@@ -251,6 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     emu = sub.add_parser("emulate", help="physics-backed instruments on loopback for `serve --rig FILE`")
     emu.add_argument("--rig-file", default="emulated-rig.toml", help="where to write the rig description")
+    emu.add_argument("--rig", default="sim", choices=["sim", "sim:pair", "sim:two-limbs"],
+                     help="the physics behind the instruments: one coil (default), the pair, or the group's two limbs "
+                          "(a supply channel and a thermocouple per coil, a camera and a force plate per limb)")
     emu.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
     emu.add_argument("--seed", type=int, default=None)
     emu.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters")

@@ -29,8 +29,10 @@ SPACING_PX, TAG_PX = 110.0, 60
 ORIGIN = (70.0, 340.0)
 
 
-def render_chain(theta_deg: float, tags: list[int], *, hide: set[int] = frozenset()) -> np.ndarray:
-    """A grayscale frame of the tag chain bent so that its chain angle is ``theta_deg`` (ccw as viewed)."""
+def render_chain(theta_deg: float, tags: list[int], *, hide: set[int] = frozenset(),
+                 origin: tuple[float, float] = ORIGIN) -> np.ndarray:
+    """A grayscale frame of the tag chain bent so that its chain angle is ``theta_deg`` (ccw as viewed);
+    ``origin``: the first tag's centre (mid-height for a limb that bends both ways)."""
     import cv2
 
     img = np.full((HEIGHT, WIDTH), 255, np.uint8)
@@ -41,7 +43,7 @@ def render_chain(theta_deg: float, tags: list[int], *, hide: set[int] = frozense
     for k, tag in enumerate(tags):
         s = k * SPACING_PX
         x, y = (math.sin(kappa * s) / kappa, (1 - math.cos(kappa * s)) / kappa) if kappa else (s, 0.0)
-        cx, cy = ORIGIN[0] + x, ORIGIN[1] - y                    # image y down: bend upwards
+        cx, cy = origin[0] + x, origin[1] - y                    # image y down: bend upwards
         x0, y0 = int(math.floor(cx)) - half - 1, int(math.floor(cy)) - half - 1
         if tag in hide or not (0 <= x0 and x0 + TAG_PX + 3 <= WIDTH and 0 <= y0 and y0 + TAG_PX + 3 <= HEIGHT):
             continue
@@ -86,8 +88,8 @@ class MjpegCamera:
     """``http://127.0.0.1:PORT/stream.mjpg`` at ``fps`` frames a second of wall time."""
 
     def __init__(self, theta_deg: Callable[[], float], tags: list[int], *, fps: float = 30.0, port: int = 0,
-                 noise: float = 2.0, seed: int | None = None) -> None:
-        self.theta_deg, self.tags, self.fps, self.noise = theta_deg, list(tags), fps, noise
+                 noise: float = 2.0, seed: int | None = None, origin: tuple[float, float] = ORIGIN) -> None:
+        self.theta_deg, self.tags, self.fps, self.noise, self.origin = theta_deg, list(tags), fps, noise, origin
         self._rng = np.random.default_rng(seed)
         self.faults = CameraFaults()
         self.frames_sent = 0
@@ -150,7 +152,7 @@ class MjpegCamera:
         if self.faults.freeze and self._frozen is not None:
             return self._frozen
         hide = {self.tags[-1]} if self.faults.lose_tag else set()
-        frame = render_chain(self.theta_deg(), self.tags, hide=hide)
+        frame = render_chain(self.theta_deg(), self.tags, hide=hide, origin=self.origin)
         if self.noise:
             frame = np.clip(frame + self._rng.normal(0.0, self.noise, frame.shape), 0, 255).astype(np.uint8)
         ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, 90])
@@ -166,5 +168,6 @@ class MjpegCamera:
 
     def close(self) -> None:
         self._stop.set()
-        self._server.shutdown()
+        if self._thread.is_alive():          # shutdown() waits for serve_forever, which never started
+            self._server.shutdown()
         self._server.server_close()

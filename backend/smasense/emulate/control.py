@@ -95,5 +95,6 @@ class ControlServer:
         return self
 
     def close(self) -> None:
-        self._server.shutdown()
+        if self._thread.is_alive():          # shutdown() waits for serve_forever, which never started
+            self._server.shutdown()
         self._server.server_close()

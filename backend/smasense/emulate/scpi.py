@@ -18,21 +18,24 @@ import socketserver
 import threading
 from collections import deque
 from dataclasses import dataclass
+from typing import Protocol
 
 from smasense.emulate.limb import EmulatedLimb
 
 log = logging.getLogger(__name__)
 
-NUM = r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
-CH = r"(?:\s*,?\s*\(@(\d)\)|\s*,?\s*CH(\d))?"
-# (pattern, action); actions: set_v, set_i, set_out, get_v, get_i, get_out, meas_v, meas_i
+NUM = r"(?P<num>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
+CH = r"(?:\s*,?\s*\(@(?P<at>\d)\)|\s*,?\s*CH(?P<ch>\d))?"
+SRC = r"(?:SOUR(?:CE)?(?P<src>\d)?:)?"
+# (pattern, action); actions: set_v, set_i, set_out, get_v, get_i, get_out, meas_v, meas_i. The channel is
+# the SOURce suffix, CHn or (@n), whichever the dialect puts (channel 1 when none)
 COMMANDS = [
-    (rf"^:?(?:SOUR(?:CE)?\d?:)?VOLT(?:AGE)?(?::LEV(?:EL)?)?\s+{NUM}{CH}$", "set_v"),
-    (rf"^:?(?:SOUR(?:CE)?\d?:)?CURR(?:ENT)?(?::LEV(?:EL)?)?\s+{NUM}{CH}$", "set_i"),
-    (rf"^:?(?:SOUR(?:CE)?\d?:)?VOLT(?:AGE)?\?{CH}$", "get_v"),
-    (rf"^:?(?:SOUR(?:CE)?\d?:)?CURR(?:ENT)?\?{CH}$", "get_i"),
-    (r"^:?OUTP(?:UT)?(?::STAT(?:E)?)?\s+(?:CH\d\s*,\s*)?(ON|OFF|1|0)(?:\s*,\s*\(@\d\))?$", "set_out"),
-    (r"^:?OUTP(?:UT)?(?::STAT(?:E)?)?\?(?:\s*CH\d|\s*\(@\d\))?$", "get_out"),
+    (rf"^:?{SRC}VOLT(?:AGE)?(?::LEV(?:EL)?)?\s+{NUM}{CH}$", "set_v"),
+    (rf"^:?{SRC}CURR(?:ENT)?(?::LEV(?:EL)?)?\s+{NUM}{CH}$", "set_i"),
+    (rf"^:?{SRC}VOLT(?:AGE)?\?{CH}$", "get_v"),
+    (rf"^:?{SRC}CURR(?:ENT)?\?{CH}$", "get_i"),
+    (r"^:?OUTP(?:UT)?(?::STAT(?:E)?)?\s+(?:CH(?P<ch>\d)\s*,\s*)?(?P<on>ON|OFF|1|0)(?:\s*,\s*\(@(?P<at>\d)\))?$", "set_out"),
+    (r"^:?OUTP(?:UT)?(?::STAT(?:E)?)?\?(?:\s*CH(?P<ch>\d)|\s*\(@(?P<at>\d)\))?$", "get_out"),
     (rf"^:?MEAS(?:URE)?(?::SCAL(?:AR)?)?:VOLT(?:AGE)?(?::DC)?\?{CH}$", "meas_v"),
     (rf"^:?MEAS(?:URE)?(?::SCAL(?:AR)?)?:CURR(?:ENT)?(?::DC)?\?{CH}$", "meas_i"),
 ]
@@ -46,13 +49,27 @@ class ScpiFaults:
     mute: bool = False          # accept and read, answer nothing
 
 
+class Channel(Protocol):
+    """One output of the supply: what :class:`~smasense.emulate.limb.EmulatedLimb` offers."""
+
+    V_max_V: float
+    voltage_set_V: float
+    current_limit_A: float
+    output_on: bool
+
+    def set_output(self, *, voltage_V: float | None = None, on: bool | None = None) -> None: ...
+    def measured(self, fresh: bool = True) -> tuple[float, float]: ...
+
+
 class ScpiInstrument:
     """The supply's state machine: one command line in, a reply line (or nothing) out."""
 
     IDN = "SMASENSE,EMU-PSU,0,1.0"
 
-    def __init__(self, limb: EmulatedLimb, I_max_A: float = 5.0) -> None:
-        self.limb, self.I_max_A = limb, I_max_A
+    def __init__(self, limb: EmulatedLimb | dict[int, "Channel"], I_max_A: float = 5.0) -> None:
+        """One limb's supply (channel 1), or one output per channel number (several coils)."""
+        self.channels = limb if isinstance(limb, dict) else {1: limb}
+        self.limb, self.I_max_A = self.channels[min(self.channels)], I_max_A
         self.errors: deque[str] = deque(maxlen=20)
         self.commands = 0
 
@@ -68,7 +85,8 @@ class ScpiInstrument:
             self.errors.clear()
             return None
         if upper == "*RST":
-            self.limb.set_output(voltage_V=0.0, on=False)
+            for channel in self.channels.values():
+                channel.set_output(voltage_V=0.0, on=False)
             return None
         if upper in ("SYST:ERR?", "SYSTEM:ERROR?", ":SYST:ERR?", "SYST:ERR:NEXT?"):
             return self.errors.popleft() if self.errors else '0,"No error"'
@@ -80,9 +98,14 @@ class ScpiInstrument:
         return None
 
     def _do(self, action: str, m: re.Match) -> str | None:
-        limb = self.limb
+        groups = m.groupdict()
+        number = next((int(groups[k]) for k in ("src", "at", "ch") if groups.get(k)), min(self.channels))
+        limb = self.channels.get(number)
+        if limb is None:
+            self.errors.append('-114,"Header suffix out of range"')
+            return None
         if action in ("set_v", "set_i"):
-            value = float(m.group(1))
+            value = float(m.group("num"))
             hi = limb.V_max_V if action == "set_v" else self.I_max_A
             if not 0.0 <= value <= hi:
                 self.errors.append('-222,"Data out of range"')
@@ -93,7 +116,7 @@ class ScpiInstrument:
                 limb.current_limit_A = value
             return None
         if action == "set_out":
-            limb.set_output(on=m.group(1).upper() in ("ON", "1"))
+            limb.set_output(on=m.group("on").upper() in ("ON", "1"))
             return None
         if action == "get_v":
             return f"{limb.voltage_set_V:.4f}"
@@ -173,5 +196,6 @@ class ScpiServer:
 
     def close(self) -> None:
         self.drop_connections()
-        self._server.shutdown()
+        if self._thread.is_alive():          # shutdown() waits for serve_forever, which never started
+            self._server.shutdown()
         self._server.server_close()

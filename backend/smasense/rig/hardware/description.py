@@ -32,9 +32,11 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from smasense.layout import Actuator, Layout, LayoutError, Limb
 from smasense.rig.hardware.camera import AprilTagCamera, ImageSource, OpenCVSource
+from smasense.rig.hardware.multi import MultiHardwareRig
 from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply
 from smasense.rig.hardware.rig import HardwareRig
 from smasense.rig.hardware.sensors import force_plate, thermocouple
@@ -75,14 +77,76 @@ class EmulatorSpec(_Strict):
     url: str = Field(..., pattern=r"^http://127\.0\.0\.1:\d+$", description="smasense emulate's control API")
 
 
-class RigSpec(_Strict):
-    name: str = "hardware rig"
-    R_nominal_ohm: float = Field(1.8, gt=0)
-    psu: PsuSpec
+class SupplySpec(_Strict):
+    """One SCPI instrument that several actuators may share, a channel each."""
+
+    resource: str
+    backend: str = "@py"
+    profile: str = Field("rigol_dp800", pattern="^(" + "|".join(PROFILES) + ")$")
+    V_max: float = Field(..., gt=0, le=60)
+    current_limit_A: float = Field(2.0, gt=0, le=20)
+    timeout_ms: int = Field(500, ge=10, le=10_000)
+
+
+class ActuatorSpec(_Strict):
+    name: str = Field(..., pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
+    limb: str
+    side: int = Field(1, description="+1 bends the limb toward positive theta, -1 the other way")
+    supply: str = Field(..., description="a [supplies.<name>] entry")
+    channel: int = Field(1, ge=1, le=8)
     thermocouple: SerialSpec
+
+
+class LimbSpec(_Strict):
+    name: str = Field(..., pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
     camera: CameraSpec | None = None
     force_plate: SerialSpec | None = None
+
+
+class RigSpec(_Strict):
+    """A one-coil rig ([psu], [thermocouple], [camera], [force_plate]) or one with several actuators
+    ([supplies.<name>], [[actuators]], [[limbs]])."""
+
+    name: str = "hardware rig"
+    R_nominal_ohm: float = Field(1.8, gt=0)
+    psu: PsuSpec | None = None
+    thermocouple: SerialSpec | None = None
+    camera: CameraSpec | None = None
+    force_plate: SerialSpec | None = None
+    supplies: dict[str, SupplySpec] | None = None
+    actuators: list[ActuatorSpec] | None = None
+    limbs: list[LimbSpec] | None = None
     emulator: EmulatorSpec | None = None
+
+    @model_validator(mode="after")
+    def _one_form(self) -> "RigSpec":
+        several = self.actuators is not None or self.limbs is not None or self.supplies is not None
+        if several:
+            if self.psu or self.thermocouple or self.camera or self.force_plate:
+                raise ValueError("a rig with [[actuators]] names its instruments per actuator and limb, "
+                                 "not in [psu], [thermocouple], [camera] or [force_plate]")
+            if not (self.actuators and self.limbs and self.supplies):
+                raise ValueError("a rig with several actuators needs [supplies.<name>], [[actuators]] and [[limbs]]")
+            for a in self.actuators:
+                if a.supply not in self.supplies:
+                    raise ValueError(f"actuator {a.name}: no [supplies.{a.supply}]")
+            used = [(a.supply, a.channel) for a in self.actuators]
+            if len(set(used)) != len(used):
+                raise ValueError("two actuators on one supply channel")
+            shared = {s for s, _ in used if sum(1 for x, _ in used if x == s) > 1}
+            if any(self.supplies[s].profile == "generic" for s in shared):
+                raise ValueError("actuators sharing a supply need a profile whose commands name the channel "
+                                 "(rigol_dp800, keysight_e36xx); the generic one has none")
+        elif self.psu is None or self.thermocouple is None:
+            raise ValueError("a rig needs [psu] and [thermocouple] (or, with several actuators, [supplies], "
+                             "[[actuators]] and [[limbs]])")
+        return self
+
+    def layout(self) -> Layout:
+        """The rig's actuators and limbs (LayoutError on a bad one, e.g. an actuator on no limb)."""
+        acts = tuple(Actuator(a.name, a.limb, a.side) for a in self.actuators)
+        return Layout(acts, tuple(Limb(limb.name, tuple(a.name for a in acts if a.limb == limb.name))
+                                  for limb in self.limbs))
 
 
 class RigDescriptionError(ValueError):
@@ -92,19 +156,62 @@ class RigDescriptionError(ValueError):
 def load_spec(path: str | Path) -> RigSpec:
     path = Path(path)
     try:
-        return RigSpec(**tomllib.loads(path.read_text()))
-    except (tomllib.TOMLDecodeError, OSError) as exc:
+        spec = RigSpec(**tomllib.loads(path.read_text()))
+        if spec.actuators is not None:
+            spec.layout()
+        return spec
+    except (tomllib.TOMLDecodeError, OSError, LayoutError) as exc:
         raise RigDescriptionError(f"{path}: {exc}") from None
     except ValidationError as exc:
         err = exc.errors()[0]
-        raise RigDescriptionError(f"{path}: {'.'.join(map(str, err['loc']))}: {err['msg']}") from None
+        where = ".".join(map(str, err["loc"]))
+        msg = err["msg"].removeprefix("Value error, ")
+        raise RigDescriptionError(f"{path}: {where + ': ' if where else ''}{msg}") from None
 
 
-def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> HardwareRig:
-    base = base_dir or Path.cwd()
-    backend = spec.psu.backend
+def _visa_backend(backend: str, base: Path) -> str:
     if backend.endswith("@sim") and not Path(backend[:-4]).is_absolute():
-        backend = str(base / backend[:-4]) + "@sim"
+        return str(base / backend[:-4]) + "@sim"
+    return backend
+
+
+def _camera(spec: CameraSpec, base: Path) -> AprilTagCamera:
+    source = ImageSource([str(base / p) for p in spec.images]) if spec.images else OpenCVSource(spec.source)
+    return AprilTagCamera(source, spec.tags, theta_sign=spec.theta_sign, zero_deg=spec.zero_deg)
+
+
+def build_multi_rig(spec: RigSpec, base: Path) -> MultiHardwareRig:
+    """A rig with several actuators: one transport per supply (its channels share it), per actuator a
+    thermocouple, per limb a camera and a force plate."""
+    transports = {name: VisaTransport(s.resource, backend=_visa_backend(s.backend, base), timeout_ms=s.timeout_ms)
+                  for name, s in spec.supplies.items()}
+    supplies, tcs = {}, {}
+    for a in spec.actuators:
+        s = spec.supplies[a.supply]
+        supplies[a.name] = ScpiPowerSupply(transports[a.supply], profile=s.profile, channel=a.channel,
+                                           V_range=(0.0, s.V_max), I_range=(0.0, s.current_limit_A))
+        tcs[a.name] = thermocouple(SerialTransport(a.thermocouple.port, baudrate=a.thermocouple.baudrate,
+                                                   timeout_s=a.thermocouple.timeout_s), a.thermocouple.query or "T?")
+    cameras = {limb.name: _camera(limb.camera, base) if limb.camera else None for limb in spec.limbs}
+    plates = {limb.name: force_plate(SerialTransport(limb.force_plate.port, baudrate=limb.force_plate.baudrate,
+                                                     timeout_s=limb.force_plate.timeout_s), limb.force_plate.query or "F?")
+              if limb.force_plate else None for limb in spec.limbs}
+    return MultiHardwareRig(spec.layout(), supplies, tcs, cameras, plates, name=spec.name,
+                            R_nominal_ohm=spec.R_nominal_ohm,
+                            current_limit_A=min(s.current_limit_A for s in spec.supplies.values()),
+                            camera_max_age_s={limb.name: limb.camera.max_age_s for limb in spec.limbs if limb.camera})
+
+
+def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> HardwareRig | MultiHardwareRig:
+    base = base_dir or Path.cwd()
+    if spec.actuators is not None:
+        rig = build_multi_rig(spec, base)
+        if spec.emulator is not None:
+            from smasense.rig.hardware.emulated import EmulatorControls
+
+            rig.sim = EmulatorControls(spec.emulator.url, several=True)
+        return rig
+    backend = _visa_backend(spec.psu.backend, base)
     psu = ScpiPowerSupply(VisaTransport(spec.psu.resource, backend=backend, timeout_ms=spec.psu.timeout_ms),
                           profile=spec.psu.profile, channel=spec.psu.channel, V_range=(0.0, spec.psu.V_max),
                           I_range=(0.0, spec.psu.current_limit_A))

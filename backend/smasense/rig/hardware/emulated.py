@@ -11,8 +11,11 @@ from smasense.rig.base import DeviceNotConnectedError
 
 
 class EmulatorControls:
-    def __init__(self, url: str, timeout_s: float = 2.0) -> None:
-        self.url, self.timeout_s = url.rstrip("/"), timeout_s
+    """``several``: the emulator of a rig with several actuators (``smasense emulate --rig sim:pair``): the
+    scenario and pushes name a limb, simulator faults an actuator or limb."""
+
+    def __init__(self, url: str, timeout_s: float = 2.0, several: bool = False) -> None:
+        self.url, self.timeout_s, self.several = url.rstrip("/"), timeout_s, several
 
     def _call(self, method: str, path: str, body: dict | None = None) -> dict:
         data = None if body is None else json.dumps(body).encode()
@@ -32,18 +35,20 @@ class EmulatorControls:
                 "instrument_faults": state["faults"]}
 
     def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None,
-                     noise: bool | None = None) -> dict:
-        body = {"T_amb_C": T_amb_C, "noise": noise}
+                     noise: bool | None = None, **where) -> dict:
+        body = {"T_amb_C": T_amb_C, "noise": noise, **where}
         if plate_mm is not ...:
             body["plate_mm"] = plate_mm
         return self._call("PUT", "/scenario", body)
 
-    def push(self, force_N: float, duration_s: float) -> None:
-        self._call("POST", "/push", {"force_N": force_N, "duration_s": duration_s})
+    def push(self, force_N: float, duration_s: float, limb: str | None = None) -> None:
+        self._call("POST", "/push", {"force_N": force_N, "duration_s": duration_s, **({"limb": limb} if limb else {})})
 
-    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8) -> None:
+    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, limb: str | None = None,
+              side: int = 1) -> None:
         self._call("POST", "/push", {"depth_mm": depth_mm, "duration_s": duration_s,
-                                     "stiffness_N_per_mm": stiffness_N_per_mm})
+                                     "stiffness_N_per_mm": stiffness_N_per_mm,
+                                     **({"limb": limb, "side": side} if limb else {})})
 
     def set_faults(self, **changes) -> dict:
         return self._call("PUT", "/faults", {"sim": changes})["sim"]

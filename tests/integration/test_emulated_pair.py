@@ -1,0 +1,107 @@
+"""The paper's limb with both coils on emulated hardware (``smasense emulate --rig sim:pair``): a rig file
+with a supply channel and a thermocouple per actuator and a camera per limb, read by the unchanged drivers
+through a real server; each coil commanded on its own channel; a transport fault on one coil's
+thermocouple floors both."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import tomllib
+
+import pytest
+
+from smasense.emulate.limbs import MultiEmulator
+from smasense.rig.hardware.description import RigDescriptionError, load_spec
+from smasense.rig.hardware.emulated import EmulatorControls
+from tests.waiting import wait_for
+
+SPEED = 10.0
+
+
+@pytest.fixture
+def emulated_pair(start_server, tmp_path):
+    emulator = MultiEmulator("sim:pair", seed=5, speed=SPEED).start()
+    rig_file = emulator.write_rig_file(tmp_path / "pair.toml")
+    server = start_server(args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": str(1.0 * SPEED)})
+    yield emulator, server, rig_file
+    server.stop()
+    emulator.close()
+
+
+def test_both_coils_on_their_own_channels_and_a_fault_on_one_floors_both(emulated_pair):
+    emulator, srv, rig_file = emulated_pair
+    spec = load_spec(rig_file)
+    assert [(a.name, a.supply, a.channel) for a in spec.actuators] == [("fwd", "main", 1), ("rev", "main", 2)]
+    with srv.client() as c:
+        state = c.get("/api/rig").json()
+        assert state["rig"]["kind"] == "hardware" and [a["name"] for a in state["layout"]["actuators"]] == ["fwd", "rev"]
+        assert {"T.fwd", "i.rev", "theta", "F_ext"} <= set(state["columns"])
+        c.post("/api/rig/output", json={"voltage": {"fwd": 2.2}})
+        s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"])["theta"] is not None
+                     and x["theta"] > 10 and x, "the camera to see the limb bend toward fwd", 30)
+        assert s["i.fwd"] > 1.0 and s["i.rev"] < 0.3                 # each coil's current on its own channel
+        assert s["T.fwd"] > 60 and s["T.rev"] < 35
+        assert emulator.limbs.channels[1].voltage_set_V == pytest.approx(2.2)
+        assert emulator.limbs.channels[2].voltage_set_V < 0.5
+
+        # the scenario names the limb; the emulator's own plate moves
+        r = c.put("/api/rig/sim", json={"plate_mm": 30.0, "limb": "limb", "side": -1})
+        assert r.status_code == 200 and r.json()["plates"]["limb"] == {"plate_mm": 30.0, "side": -1}
+
+        # a transport fault on rev's thermocouple: the loop sees it go silent and floors every coil
+        EmulatorControls(spec.emulator.url)._call("PUT", "/faults", {"thermocouples": {"rev": {"silent": True}}})
+        state = wait_for(lambda: (x := c.get("/api/rig").json())["fault"] and x, "the fault", 30)
+        assert state["fault"].startswith("rev: ")
+        floors = {a["name"]: a["floor_V"] for a in state["actuators"]}
+        s = state["last_sample"]
+        assert s["u.fwd"] == pytest.approx(floors["fwd"], rel=0.05) and s["u.rev"] == pytest.approx(floors["rev"], rel=0.05)
+
+
+def test_emulate_two_limbs_writes_a_rig_file_with_four_coils_and_two_cameras(tmp_path):
+    out = tmp_path / "two.toml"
+    proc = subprocess.Popen([sys.executable, "-m", "smasense.cli", "emulate", "--rig", "sim:two-limbs", "--rig-file",
+                             str(out), "--seed", "1"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        line = proc.stdout.readline()             # the emulator writes the file, then says so
+        assert "instruments up" in line, line
+        doc = tomllib.loads(out.read_text())
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+    assert [a["name"] for a in doc["actuators"]] == ["limb0_fwd", "limb0_rev", "limb1_fwd", "limb1_rev"]
+    assert [a["channel"] for a in doc["actuators"]] == [1, 2, 3, 4]
+    assert [limb["camera"]["tags"] for limb in doc["limbs"]] == [[101, 102, 103, 104, 105], [105, 106, 107, 108, 109]]
+    assert load_spec(out).layout().columns()[:3] == ("t", "u_nom.limb0_fwd", "u_nom.limb0_rev")
+
+
+@pytest.mark.parametrize("bad, says", [
+    ("[supplies.main]\nresource='x'\nV_max=3\n[[actuators]]\nname='a'\nlimb='l'\nsupply='other'\n"
+     "thermocouple={port='p'}\n[[limbs]]\nname='l'\n", "no [supplies.other]"),
+    ("[supplies.main]\nresource='x'\nV_max=3\nprofile='generic'\n[[actuators]]\nname='a'\nlimb='l'\nsupply='main'\n"
+     "channel=1\nthermocouple={port='p'}\n[[actuators]]\nname='b'\nlimb='l'\nsupply='main'\nchannel=2\n"
+     "thermocouple={port='q'}\n[[limbs]]\nname='l'\n", "name the channel"),
+    ("[supplies.main]\nresource='x'\nV_max=3\n[[actuators]]\nname='a'\nlimb='arm'\nsupply='main'\n"
+     "thermocouple={port='p'}\n[[limbs]]\nname='l'\n", "no limb 'arm'"),
+    ("[psu]\nresource='x'\nV_max=3\n[thermocouple]\nport='p'\n[[limbs]]\nname='l'\n", "names its instruments"),
+])
+def test_a_rig_file_with_several_actuators_that_cannot_be_is_refused_saying_why(tmp_path, bad, says):
+    path = tmp_path / "bad.toml"
+    path.write_text(bad)
+    with pytest.raises(RigDescriptionError, match=re.escape(says)):
+        load_spec(path)
+
+
+def test_the_emulated_supply_answers_each_channel_in_both_dialects():
+    from smasense.emulate.limbs import EmulatedLimbs
+    from smasense.emulate.scpi import ScpiInstrument
+
+    limbs = EmulatedLimbs("sim:pair", seed=1, speed=50.0)
+    inst = ScpiInstrument(limbs.channels)
+    for line in (":SOUR2:VOLT 1.25", ":OUTP CH2,ON", "VOLT 0.75,(@1)", "OUTP 1,(@1)"):
+        assert inst.handle(line) is None, line
+    assert inst.handle(":SOUR2:VOLT?") == "1.2500" and inst.handle("VOLT? (@1)") == "0.7500"
+    assert inst.handle(":OUTP? CH2") == "1" and limbs.channels[2].output_on and limbs.rig.V[1] == 1.25
+    assert limbs.rig.V[0] == 0.75 and inst.handle(":OUTP CH2,OFF") is None and limbs.rig.V[1] == 0.0
+    assert inst.handle(":SOUR3:VOLT 1.0") is None and inst.handle("SYST:ERR?").startswith("-114")
