@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -163,6 +164,9 @@ class MultiSimulatedRig:
         self._max_steps = sn.Noise.RESERVE // max(3 * n_c + 2 * n_l, n_c + 3 * n_l)
         self._closed = False
         self.psu_disconnected = False
+        self.read_delay_s = 0.0       # each read takes this long in rig time (an overrunning tick)
+        self.read_hang_s = 0.0        # each read blocks this long in wall time (a hung driver)
+        self._tc_nan: set[str] = set()   # thermocouples that report NaN (a driver that parsed garbage)
         _warm(self.p)
         col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
         self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T")] + \
@@ -202,6 +206,10 @@ class MultiSimulatedRig:
 
     def read_columns(self) -> dict[str, float | None]:
         """Every coil's V, i, T and every limb's theta and F_ext, named by the layout (None: no value)."""
+        if self.read_hang_s > 0:                   # outside the lock: a hung transport, not a locked rig
+            time.sleep(self.read_hang_s)
+        if self.read_delay_s > 0:
+            self.clock.sleep_until(self.clock.now() + self.read_delay_s)
         with self._lock:
             self._check_connected()
             t = self.clock.now()
@@ -210,6 +218,8 @@ class MultiSimulatedRig:
             out: dict[str, float | None] = {"t": t}
             for name, v in zip(self._columns, values):
                 out[name] = None if v != v else v
+            for name in self._tc_nan:
+                out[self.layout.column("T", name)] = math.nan
             return out
 
     def close(self) -> None:
@@ -292,15 +302,17 @@ class MultiSimulatedRig:
         for k, name in enumerate(self.names):
             stuck = float(self.Fc[k, sn.F_I_STUCK])
             per[name] = {"tc_open": bool(self.Fc[k, sn.F_TC_OPEN]), "tc_dropout_prob": float(self.Fc[k, sn.F_TC_DROPOUT]),
-                         "current_stuck_A": None if stuck != stuck else stuck}
-        return {"psu_disconnected": self.psu_disconnected,
+                         "current_stuck_A": None if stuck != stuck else stuck, "tc_nan": name in self._tc_nan}
+        return {"psu_disconnected": self.psu_disconnected, "read_delay_s": self.read_delay_s,
+                "read_hang_s": self.read_hang_s,
                 "camera_lost": {name: bool(self.Fl[j]) for j, name in enumerate(self.limb_names)}, "actuators": per}
 
     def set_faults(self, actuator: str | None = None, limb: str | None = None, **changes) -> dict:
         """``psu_disconnected`` for the rig; ``tc_open``, ``tc_dropout_prob``, ``current_stuck_A`` for one
         ``actuator``; ``camera_lost`` for one ``limb``. Checked whole before anything changes."""
-        per_coil = {"tc_open", "tc_dropout_prob", "current_stuck_A"}
-        unknown = set(changes) - per_coil - {"psu_disconnected", "camera_lost"}
+        per_coil = {"tc_open", "tc_dropout_prob", "current_stuck_A", "tc_nan"}
+        rig_wide = {"psu_disconnected", "read_delay_s", "read_hang_s"}
+        unknown = set(changes) - per_coil - rig_wide - {"camera_lost"}
         if unknown:
             raise ValueError(f"unknown fault {sorted(unknown)[0]!r}")
         if set(changes) & per_coil:
@@ -310,6 +322,12 @@ class MultiSimulatedRig:
         with self._lock:
             if "psu_disconnected" in changes:
                 self.psu_disconnected = bool(changes["psu_disconnected"])
+            for key in ("read_delay_s", "read_hang_s"):
+                if key in changes:
+                    value = float(changes[key] or 0.0)
+                    if not 0.0 <= value <= 5.0:
+                        raise ValueError(f"{key} must be within 0..5 s")
+                    setattr(self, key, value)
             if "camera_lost" in changes:
                 self.Fl[self._limb(limb)] = float(bool(changes["camera_lost"]))
         return self.faults()
@@ -326,6 +344,8 @@ class MultiSimulatedRig:
                     self.Fc[k, sn.F_TC_DROPOUT] = float(value or 0.0)
                 elif key == "current_stuck_A":
                     self.Fc[k, sn.F_I_STUCK] = math.nan if value is None else float(value)
+                elif key == "tc_nan":
+                    (self._tc_nan.add if value else self._tc_nan.discard)(actuator)
                 else:
                     raise ValueError(f"unknown fault {key!r}")
 
