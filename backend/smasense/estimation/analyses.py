@@ -90,11 +90,11 @@ def sweep_columns(storage: Storage, run_ids: list[int], actuator: str | None) ->
     ``actuator``'s T and R and its limb's theta and F_ext (``T.fwd``, ``theta``, ... on the pair)."""
     run = storage.get_run(run_ids[0])
     doc = (run.get("rig") or {}).get("layout")
-    if not run.get("columns") or doc is None:
+    layout = Layout.from_public(doc) if doc else None
+    if layout is None or layout.single:
         if actuator is not None:
             raise ParamError("actuator", f"run {run_ids[0]} has one actuator: leave out actuator")
         return {"T": "T", "R": "R", "theta": "theta", "F_ext": "F_ext"}
-    layout = Layout.from_public(doc)
     names = [a.name for a in layout.actuators]
     if actuator not in names:
         raise ParamError("actuator", f"run {run_ids[0]} has the actuators {names}: name the one whose T and R to sweep")
