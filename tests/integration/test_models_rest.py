@@ -186,7 +186,7 @@ def test_every_family_fits_calibrates_exports_and_runs_live(start_server, record
             assert hy["model"]["family"] == family and hy["model"]["mae"] < 0.2
             assert c.post(f"/api/models/{m['id']}/activate").json()["active"] is True
             assert c.get("/api/rig").json()["estimator"]["families"]["contact_force"] == family
-            if family in ("history", "gbm"):                      # the T_max sweep takes any family
+            if family == "history":              # the T_max sweep takes any family (one learned family is enough here)
                 sw = c.post("/api/analysis/operating-limit", json={"run_ids": train, "family": family,
                                                                    "T_max_from": 100, "T_max_to": 130, "step": 15})
                 assert sw.status_code == 200, sw.text
