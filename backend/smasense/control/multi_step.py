@@ -19,7 +19,7 @@ from smasense.columns import Sample
 from smasense.control.step import ControlStep, TickEstimator
 from smasense.control.supervisor import Supervisor
 from smasense.control.trip import HardTrip
-from smasense.estimation.beam import f_sma_from_theta_deg
+from smasense.estimation.beam import PAPER_LIMB, f_sma_from_theta_deg
 from smasense.rig.base import MultiReading, Reading, RigDescription
 
 log = logging.getLogger(__name__)
@@ -63,6 +63,11 @@ class MultiControlStep:
         self._cols = {a.name: {b: col(b, a.name) for b in ("V", "i", "R", "T", "u_nom", "u")} for a in layout.actuators}
         self._limb_cols = {limb.name: {b: col(b, limb.name) for b in ("theta", "F_ext", "F_sma", "setpoint")}
                            for limb in layout.limbs}
+        # F_sma = zeta sin^2(theta)/theta with each limb's own zeta when the rig states it (the simulator
+        # does: the two-limb rig's 94 mm limbs are stiffer than the paper's), else the paper's limb
+        zeta = self.description.details.get("zeta_N")
+        self._zeta = {limb.name: float(zeta[limb.name]) if isinstance(zeta, dict) and limb.name in zeta
+                      else PAPER_LIMB.zeta_N for limb in layout.limbs}
         self._columns = layout.columns()
 
     @property
@@ -122,7 +127,7 @@ class MultiControlStep:
         for limb, cols in self._limb_cols.items():
             theta = values.get(cols["theta"])
             sample[cols["theta"]], sample[cols["F_ext"]] = theta, values.get(cols["F_ext"])
-            sample[cols["F_sma"]] = f_sma_from_theta_deg(theta) if theta is not None else None
+            sample[cols["F_sma"]] = f_sma_from_theta_deg(theta, self._zeta[limb]) if theta is not None else None
         for name, step in self.steps.items():
             c = self._cols[name]
             limb = self._limb_cols[self._limb_of[name]]
