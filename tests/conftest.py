@@ -271,3 +271,32 @@ def storage_url(request, tmp_path):
         with admin.connect() as conn:
             conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
         admin.dispose()
+
+
+# The suite runs on two workers, one test file at a time each (``--dist loadfile``), handed out in
+# collection order. The longest files go first and the short ones fill in at the end: collected in
+# path order, a 40-s file came last and kept one worker busy for most of a minute after the other had
+# finished (measured: 465 s against 413 s of work on the two workers). The figures are file totals in
+# seconds on two busy cores; keep the list roughly in order when a file grows.
+LONG_FIRST = (
+    "tests/browser/test_dashboard.py",               # ~215
+    "tests/integration/test_runs.py",                # ~72
+    "tests/integration/test_models_rest.py",         # ~67
+    "tests/integration/test_emulated_workflow.py",   # ~44
+    "tests/integration/test_control_rest.py",        # ~43
+    "tests/integration/test_api_fuzz.py",            # ~37
+    "tests/integration/test_emulated_faults.py",     # ~37
+    "tests/integration/test_simulate_cli.py",        # ~34
+    "tests/integration/test_stream.py",              # ~30
+    "tests/integration/test_sim_findings.py",        # ~26
+    "tests/integration/test_shutdown.py",            # ~22
+    "tests/integration/test_emulator.py",            # ~22
+    "tests/integration/test_multi_rig.py",           # ~21
+    "tests/integration/test_readme.py",              # ~21
+    "tests/integration/test_load.py",                # ~21
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {path: k for k, path in enumerate(LONG_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))     # stable within a file

@@ -124,11 +124,46 @@ def test_a_fault_on_one_coil_floors_every_coil_on_the_tick_that_sees_it(two_limb
         assert first[f"u.{a}"] == pytest.approx(floors[a], rel=0.05), a
 
 
-def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_server):
+class _PushesOnFwd:
+    """A batch plan: ``fwd`` held at 2.1 V, a 3-s push every 6 s from 20 s (forces seeded): the training
+    pushes at exact rig times, so the fitted model does not depend on how fast a REST client was."""
+
+    def __init__(self, rig, forces) -> None:
+        self.rig, self.forces, self.k = rig, list(forces), 0
+
+    def command(self, t_s, sample):
+        from smasense.control.multi_step import MultiCommand
+
+        if self.k < len(self.forces) and t_s >= 20.0 + 6.0 * self.k:
+            self.rig.push(float(self.forces[self.k]), 3.0)
+            self.k += 1
+        return MultiCommand({"fwd": 2.1, "rev": 0.0}, {})
+
+    def done(self, t_s):
+        return t_s >= 20.0 + 6.0 * len(self.forces) + 3.0
+
+    def progress(self, t_s):
+        return {"elapsed_s": t_s}
+
+
+def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_server, tmp_path):
     """The paper's limb with both coils: a contact-force model on named columns (T.fwd, R.fwd, theta),
-    fitted on pushes, thresholded and activated, fills the limb's F_hat and contact live."""
-    srv = start_server(args=["--rig", "sim:pair", "--sim-speed", "40", "--seed", "3"])
-    rng = np.random.default_rng(0)
+    fitted on pushes (recorded in batch at exact rig times, through the live tick), thresholded and
+    activated over REST, fills the limb's F_hat and contact live."""
+    from smasense.experiments.batch import run_multi_plan
+    from smasense.rig.base import SimClock
+    from smasense.rig.sim.multi_rig import built_in
+    from smasense.storage import Storage
+
+    db = f"sqlite:///{tmp_path / 'pair.db'}"
+    rig = built_in("sim:pair", seed=3, clock=SimClock(None))
+    samples, reason = run_multi_plan(rig, _PushesOnFwd(rig, np.random.default_rng(0).uniform(0.01, 0.05, 25)), rate_hz=20.0)
+    assert reason == "completed"
+    st = Storage(db)
+    train = st.import_run("contact_test", {"purpose": "pushes on the held pair"}, samples, columns=rig.layout.columns(),
+                          rig={"kind": "sim", "layout": rig.layout.public()})
+    st.close()
+    srv = start_server(args=["--rig", "sim:pair", "--sim-speed", "40", "--seed", "3"], db_url=db)
     with srv.client() as c:
         def sim_t() -> float:
             return (c.get("/api/rig").json()["last_sample"] or {}).get("t") or 0.0
@@ -142,10 +177,6 @@ def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_serv
                 assert r.status_code == 200, r.text
             wait_for(lambda: sim_t() >= t0 + start_s + every_s * len(forces) + 3.0, "the last push to end", 20)
 
-        train = c.post("/api/runs", json={"kind": "contact_test", "params": {}}).json()
-        c.post("/api/rig/output", json={"voltage": {"fwd": 2.1}})
-        pushes(rng.uniform(0.01, 0.05, 25))
-        train = c.post(f"/api/runs/{train['id']}/stop").json()
         fit = c.post("/api/models", json={"kind": "contact_force", "run_ids": [train["id"]], "degree": 2,
                                           "inputs": ["T.fwd", "R.fwd", "theta"], "target": "F_ext", "regimes": "none"})
         assert fit.status_code == 201, fit.text
@@ -166,14 +197,13 @@ def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_serv
     level = np.array([r["contact"] if r["contact"] is not None else -1 for r in rows])
     assert np.all(level >= 0)                                  # the live model filled every tick
     # per push (a stretch of F_ext above 20 mN): the indicator says contact during it; at rest (1 s from any
-    # push) it says none. Tick-level recall varies with where the REST-timed pushes
-    # fell (0.73-0.93 seen): the onset and release of each push are where the estimate and the plate part
+    # push) it says none. The live pushes are REST-timed: their onsets and releases, where the estimate and
+    # the plate part, fall where they fall
     pushed = np.convolve(F > 0.02, np.ones(21), mode="same") > 0           # the plate's noise merged over 1 s
     starts = np.flatnonzero(pushed[1:] & ~pushed[:-1]) + 1
     ends = np.flatnonzero(~pushed[1:] & pushed[:-1]) + 1
     assert len(starts) == 5 and len(ends) == 5, (starts, ends)
     assert all(level[a:b].max() >= 1 for a, b in zip(starts, ends)), "a push the indicator missed"
     near = np.convolve(pushed, np.ones(41), mode="same") > 0             # within 1 s (20 ticks) of a push
-    # at rest: 0.71-1.0 of the ticks say none over five runs (the model and its F1 threshold follow where the
-    # REST-timed training pushes fell; a detector stuck on "contact" scores 0 here)
-    assert (~near).sum() > 200 and np.mean(level[~near] == 0) > 0.6
+    # at rest the indicator says none (a detector stuck on "contact" scores 0 here)
+    assert (~near).sum() > 200 and np.mean(level[~near] == 0) > 0.9
