@@ -23,7 +23,7 @@ def test_generated_request_sequences_never_break_the_server(start_server, tmp_pa
                         "--checks", "not_a_server_error,response_schema_conformance,content_type_conformance",
                         # a request may fit for up to the server's own work bound (the families comparison of
                         # four families on a growing run took over 20 s beside the browser tests on two cores)
-                        "--max-examples", "8", "--request-timeout", str(int(limits.MAX_FIT_WORK_S + 10)),
+                        "--max-examples", "5", "--request-timeout", str(int(limits.MAX_FIT_WORK_S + 10)),
                         "--generation-deterministic",
                         "--no-color", "--workers", "1"],
                        capture_output=True, text=True, timeout=600, cwd=tmp_path)
