@@ -274,10 +274,11 @@ def storage_url(request, tmp_path):
 
 
 # The suite runs on two workers, one test file at a time each (``--dist loadfile``), handed out in
-# collection order. The longest files go first and the short ones fill in at the end: collected in
-# path order, a 40-s file came last and kept one worker busy for most of a minute after the other had
-# finished (measured: 465 s against 413 s of work on the two workers). The figures are file totals in
-# seconds on two busy cores; keep the list roughly in order when a file grows.
+# collection order. The longest files go first and the short ones fill in at the end (longest-first
+# scheduling): collected in path order, a 40-s file came last and kept one worker busy after the other
+# had finished (465 s against 413 s of work on the two workers). Measured once each, the wall time came
+# out the same (474 s in path order, 482 s longest first): the heavy files then overlap and contend for
+# the cores. The figures are file totals in seconds on two busy cores.
 LONG_FIRST = (
     "tests/browser/test_dashboard.py",               # ~215
     "tests/integration/test_runs.py",                # ~72
