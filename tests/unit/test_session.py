@@ -36,8 +36,12 @@ def test_a_failing_estimator_counts_errors_and_never_stops_the_loop(session):
 
     session.estimator = Broken()
     t_before = session.last_sample["t"] if session.last_sample else -1.0
-    wait_ticks(session, 20)
-    assert session.tick_errors >= 20
+    # the tick in flight when the estimator was swapped may still have run the old one: count from the
+    # first failure (a fresh-clone CI on a busy machine saw 19 errors in the 20 ticks after the swap)
+    wait_for(lambda: session.tick_errors >= 1, what="the first failing estimate")
+    errors = session.tick_errors
+    wait_ticks(session, 21)                 # the tick in flight at the snapshot may have counted its error already
+    assert session.tick_errors - errors >= 20
     assert session.last_sample["t"] > t_before, "samples keep coming"
     # the command path still works while the estimator fails
     session.command_voltage(1.0)
