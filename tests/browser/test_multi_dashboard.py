@@ -3,23 +3,13 @@ columns, a contact indicator per limb, each coil's supervisor and voltage, forms
 
 import pytest
 
-from tests.browser.test_dashboard import CHROMIUM_ARGS, open_dashboard
+from tests.browser.test_dashboard import open_dashboard
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.browser
 
 ACTS = ["limb0_fwd", "limb0_rev", "limb1_fwd", "limb1_rev"]
 INLINE_MODEL = {"a1": 0.9985, "a2": 0.0693, "a3": 0.0012, "dt_s": 0.05}
-
-
-@pytest.fixture
-def browser(chromium_path):
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=chromium_path, headless=True, args=CHROMIUM_ARGS)
-        yield b
-        b.close()
 
 
 def traces(page, chart: str) -> list[str]:

@@ -47,14 +47,19 @@ class LiveEstimator:
                                                                          ("contact_force", self.contact_force)) if d},
                 "thresholds_N": ((self.contact_force or {}).get("classifier") or {}).get("thresholds_N")}
 
-    def apply(self, sample: Sample) -> None:
+    def estimate(self, sample: Sample) -> Sample:
+        """The estimated columns for a tick's sample, by their bare names (``F_sma_hat``, ``F_hat``, ``contact``)."""
+        out: Sample = {}
         if self._g is not None:
-            sample["F_sma_hat"] = self._g(sample)
+            out["F_sma_hat"] = self._g(sample)
         if self._f is not None:
-            f_hat = self._f(sample)
-            sample["F_hat"] = f_hat
+            out["F_hat"] = self._f(sample)
             if self._classifier is not None:
-                sample["contact"] = self._classifier.update(f_hat)
+                out["contact"] = self._classifier.update(out["F_hat"])
+        return out
+
+    def apply(self, sample: Sample) -> None:
+        sample.update(self.estimate(sample))
 
 
 class LimbEstimators:
@@ -85,15 +90,8 @@ class LimbEstimators:
 
     def apply(self, sample: Sample) -> None:
         for name, est in self.by_limb.items():
-            out: Sample = {}
-            if est._g is not None:
-                out["F_sma_hat"] = est._g(sample)
-            if est._f is not None:
-                out["F_hat"] = est._f(sample)
-                if est._classifier is not None:
-                    out["contact"] = est._classifier.update(out["F_hat"])
             cols = self._cols[name]
-            for base, v in out.items():
+            for base, v in est.estimate(sample).items():
                 sample[cols[base]] = v
 
 

@@ -44,6 +44,12 @@ def run_plan(rig: SimulatedRig, plan: Plan, *, rate_hz: float, supervisor: Super
     (a :class:`~smasense.estimation.live.LiveEstimator`) when one is given.
     """
     step = ControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
+    return _tick_until_done(rig, plan, lambda reading, t: step.tick(reading, t_run_s=t, plan=plan, supervisor=supervisor,
+                                                                    estimator=estimator), rate_hz, progress)
+
+
+def _tick_until_done(rig, plan, tick, rate_hz: float, progress) -> tuple[list[Sample], str]:
+    """The batch loop of both tick kinds: read, ``tick(reading, t)``, apply, record, until done or a fault."""
     period = 1.0 / rate_hz
     t0 = rig.clock.now()
     samples: list[Sample] = []
@@ -52,13 +58,13 @@ def run_plan(rig: SimulatedRig, plan: Plan, *, rate_hz: float, supervisor: Super
     while True:
         t = k * period
         rig.clock.sleep_until(t0 + t)
-        tick = step.tick(rig.read(), t_run_s=t, plan=plan, supervisor=supervisor, estimator=estimator)
-        rig.apply(tick.u)
-        sample = tick.sample
+        result = tick(rig.read(), t)
+        rig.apply(result.u)
+        sample = result.sample
         sample["t"] = round(t, 9)
         samples.append(sample)
-        if tick.fault is not None:
-            reason = f"fault: {tick.fault}"
+        if result.fault is not None:
+            reason = f"fault: {result.fault}"
             break
         if plan.done(t):
             break
@@ -119,28 +125,8 @@ def run_multi_plan(rig: MultiSimulatedRig, plan: MultiPlan, *, rate_hz: float,
     """As :func:`run_plan`, on a rig with several actuators: each tick is the live session's
     :meth:`MultiControlStep.tick` (every coil's checks, a fault on one floors all)."""
     step = MultiControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
-    period = 1.0 / rate_hz
-    t0 = rig.clock.now()
-    samples: list[Sample] = []
-    k = 0
-    reason = "completed"
-    while True:
-        t = k * period
-        rig.clock.sleep_until(t0 + t)
-        tick = step.tick(rig.read(), t_run_s=t, plan=plan, supervisors=supervisors, estimator=estimator)
-        rig.apply(tick.u)
-        sample = tick.sample
-        sample["t"] = round(t, 9)
-        samples.append(sample)
-        if tick.fault is not None:
-            reason = f"fault: {tick.fault}"
-            break
-        if plan.done(t):
-            break
-        k += 1
-        if progress is not None and k % 200 == 0:
-            progress(t)
-    return samples, reason
+    return _tick_until_done(rig, plan, lambda reading, t: step.tick(reading, t_run_s=t, plan=plan, supervisors=supervisors,
+                                                                    estimator=estimator), rate_hz, progress)
 
 
 def simulate_limb_babbling(params: LimbBabblingParams, thermal_model: ThermalModel, *, seed: int, rig: str = "sim:pair",

@@ -102,6 +102,7 @@ class Session:
         self.supervisor: ActiveSupervisor | None = None          # one actuator: the loop's supervisor
         self.supervisors: dict[str, ActiveSupervisor] = {}       # several: each actuator's own
         self.limiting = False                       # the last tick's command was lowered by a supervisor
+        self._limited: tuple[str, ...] = ()         # several actuators: the ones whose supervisor lowered it
         self.interlock = Interlock(broadcaster)     # fault, rig lost, output off, the emergency stop
         self.last_sample: Sample | None = None
         self.ticks = 0
@@ -334,7 +335,7 @@ class Session:
         """Each actuator's supervisor and safety (GET /api/rig on a rig with several actuators)."""
         run = self._run
         run_sup = run.supervisor if run is not None and isinstance(run.supervisor, dict) else {}
-        limited = set(getattr(self, "_limited", ()))
+        limited = set(self._limited)
         out = []
         for a in self.description.layout.actuators:
             step = self.step.steps[a.name]

@@ -143,16 +143,10 @@ class MultiSimulatedRig:
         p = self.p
         self.period = np.array([1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz] * n_c + [1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz] * n_l)
         self.next_t = np.zeros(2 * (n_c + n_l))
-        self.C = sn.SensorBank(p, sn.Noise(0)).C.copy()
+        self.C = sn.sensor_constants(p)
         cal = sn.Noise(instrument_seed) if instrument_seed is not None else self.noise
-        self.Fc = np.zeros((n_c, sn.N_F))
-        for k in range(n_c):       # each instrument its own calibration errors, drawn once
-            self.Fc[k, sn.F_TC_BIAS] = cal.uniform(-p.tc_bias_C, p.tc_bias_C)
-            self.Fc[k, sn.F_I_GAIN] = 1.0 + cal.uniform(-p.i_gain_err, p.i_gain_err)
-            self.Fc[k, sn.F_I_OFFSET] = cal.uniform(-p.i_offset_err_A, p.i_offset_err_A)
-            self.Fc[k, sn.F_V_GAIN] = 1.0 + cal.uniform(-p.V_gain_err, p.V_gain_err)
-            self.Fc[k, sn.F_V_OFFSET] = cal.uniform(-p.V_offset_err_V, p.V_offset_err_V)
-            self.Fc[k, sn.F_I_STUCK] = np.nan
+        # each coil's supply channel and thermocouple its own calibration errors, drawn once
+        self.Fc = np.array([sn.calibration(p, cal) for _ in range(n_c)])
         self.Fl = np.zeros(n_l)
         self.Oc = np.full((n_c, 3), np.nan)
         self.Ol = np.full((n_l, 2), np.nan)

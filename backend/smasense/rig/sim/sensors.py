@@ -170,6 +170,29 @@ def advance_sampled(S, K, X, n_full, pulses, pads, next_t, period, C, F, O, pipe
         meta[1] -= 1
 
 
+def sensor_constants(p: SimParams) -> np.ndarray:
+    """The sensors' noise, resolution, latency and frame-loss constants ``C[...]``."""
+    C = np.zeros(N_C)
+    C[[C_V_NOISE, C_V_RES, C_I_NOISE, C_I_RES, C_TC_NOISE, C_TC_RES, C_CAM_NOISE, C_CAM_LATENCY, C_CAM_DROP,
+       C_CAM_OUTLIER_P, C_CAM_OUTLIER_DEG, C_PLATE_NOISE]] = (
+        p.V_noise_V, p.V_resolution_V, p.i_noise_A, p.i_resolution_A, p.tc_noise_C, p.tc_resolution_C,
+        p.cam_noise_deg, p.cam_latency_s, p.cam_drop_prob, p.cam_outlier_prob, p.cam_outlier_deg, p.plate_noise_N)
+    return C
+
+
+def calibration(p: SimParams, cal: Noise) -> np.ndarray:
+    """One supply channel's and thermocouple's per-session calibration errors and faults ``F[...]``, drawn
+    once from ``cal`` like a real instrument's (no fault on)."""
+    F = np.zeros(N_F)
+    F[F_TC_BIAS] = cal.uniform(-p.tc_bias_C, p.tc_bias_C)
+    F[F_I_GAIN] = 1.0 + cal.uniform(-p.i_gain_err, p.i_gain_err)
+    F[F_I_OFFSET] = cal.uniform(-p.i_offset_err_A, p.i_offset_err_A)
+    F[F_V_GAIN] = 1.0 + cal.uniform(-p.V_gain_err, p.V_gain_err)
+    F[F_V_OFFSET] = cal.uniform(-p.V_offset_err_V, p.V_offset_err_V)
+    F[F_I_STUCK] = np.nan
+    return F
+
+
 class SensorBank:
     """The four sensors' schedules, calibration, faults and last values, as the compiled code reads them."""
 
@@ -178,20 +201,8 @@ class SensorBank:
         instrument's draws ran on the same supply and thermocouple. None: from ``noise``."""
         self.period = np.array([1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz, 1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz])
         self.next_t = np.zeros(4)
-        self.C = np.zeros(N_C)
-        self.C[[C_V_NOISE, C_V_RES, C_I_NOISE, C_I_RES, C_TC_NOISE, C_TC_RES, C_CAM_NOISE, C_CAM_LATENCY, C_CAM_DROP,
-                C_CAM_OUTLIER_P, C_CAM_OUTLIER_DEG, C_PLATE_NOISE]] = (
-            p.V_noise_V, p.V_resolution_V, p.i_noise_A, p.i_resolution_A, p.tc_noise_C, p.tc_resolution_C,
-            p.cam_noise_deg, p.cam_latency_s, p.cam_drop_prob, p.cam_outlier_prob, p.cam_outlier_deg, p.plate_noise_N)
-        self.F = np.zeros(N_F)
-        # per-session calibration errors, drawn once like a real instrument's
-        cal = instrument or noise
-        self.F[F_TC_BIAS] = cal.uniform(-p.tc_bias_C, p.tc_bias_C)
-        self.F[F_I_GAIN] = 1.0 + cal.uniform(-p.i_gain_err, p.i_gain_err)
-        self.F[F_I_OFFSET] = cal.uniform(-p.i_offset_err_A, p.i_offset_err_A)
-        self.F[F_V_GAIN] = 1.0 + cal.uniform(-p.V_gain_err, p.V_gain_err)
-        self.F[F_V_OFFSET] = cal.uniform(-p.V_offset_err_V, p.V_offset_err_V)
-        self.F[F_I_STUCK] = np.nan
+        self.C = sensor_constants(p)
+        self.F = calibration(p, instrument or noise)
         self.O = np.full(N_O, np.nan)
         self.pipe = np.zeros((PIPE, 2))
         self.meta = np.zeros(2, dtype=np.int64)      # head, count
