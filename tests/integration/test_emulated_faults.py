@@ -48,17 +48,34 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("fault,reasons,safe", CASES, ids=lambda v: str(v) if isinstance(v, dict) else None)
-def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, reasons, safe):
-    emulator, server = bench
-    with server.client() as c:
-        wait_for(lambda: not c.get("/api/rig").json()["safety"]["rig_lost"], "the rig reachable")
-        wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "no fault before the case")
+def _running_before_the_fault(c, attempts: int = 3):
+    """A manual run at 1.5 V with 20 samples recorded, the precondition of every case.
+
+    The emulator's instruments live in this test process: on a machine busy with the rest of the suite a
+    supply reply once took longer than the 500 ms VISA timeout before any fault was injected, and the run
+    aborted as it should. That abort is not the case under test, so the precondition is tried again (at
+    most ``attempts`` times, each end reason kept in the failure message)."""
+    reasons = []
+    for _ in range(attempts):
+        wait_for(lambda: not c.get("/api/rig").json()["safety"]["rig_lost"], "the rig reachable", 30)
+        wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "no fault before the case", 30)
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         assert c.post("/api/rig/output", json={"voltage": 1.5}).status_code == 200
         wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 20
                  or c.get(f"/api/runs/{run['id']}").json()["status"] != "running", "20 samples")
         before = c.get(f"/api/runs/{run['id']}").json()
+        if before["status"] == "running":
+            return run, before
+        reasons.append(before["end_reason"])
+    before["end_reason"] = "; ".join(reasons)
+    return run, before
+
+
+@pytest.mark.parametrize("fault,reasons,safe", CASES, ids=lambda v: str(v) if isinstance(v, dict) else None)
+def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, reasons, safe):
+    emulator, server = bench
+    with server.client() as c:
+        run, before = _running_before_the_fault(c)
         assert before["status"] == "running", f"the run ended before the fault was injected: {before['end_reason']}"
         assert emulator.limb.voltage_set_V == pytest.approx(1.5)
         faults_before = c.get("/api/rig").json()["safety"]["faults"]

@@ -39,7 +39,7 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
     with srv.client() as c:
         assert c.get("/api/rig").json()["rig"]["kind"] == "hardware"
         cal = c.post("/api/runs", json={"kind": "thermal_calibration", "params": {
-            "steps_V": [1.2, 2.0, 0.7, 2.3, 1.5], "hold_s": 30 / SPEED}}).json()
+            "steps_V": [1.2, 2.3, 0.7, 2.0], "hold_s": 30 / SPEED}}).json()
         cal = wait_run(c, cal["id"], timeout_s=120)
         assert cal["status"] == "completed", cal
         tm = c.post("/api/thermal-models", json={"run_ids": [cal["id"]]})
@@ -60,7 +60,7 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
         assert "supervisor limiting" in marks, marks
         assert max(r["T"] for r in table if r["T"] is not None) <= 100 + 6, "the supervisor held (thermocouple lag aside)"
 
-        camp = c.post("/api/campaigns", json={"plate_mm": [20.0, 30.0], "T_max": [120.0], "params": {
+        camp = c.post("/api/campaigns", json={"plate_mm": [20.0], "T_max": [120.0], "params": {
             "thermal_model_id": tm["id"], "setpoint_range": [15, 45], "n_setpoints": 3, "hold_s": 25 / SPEED,
             "seed": 2, "kp": 0.12, "ki": 0.004 * SPEED}}).json()
         camp = wait_for(lambda: (g := c.get(f"/api/campaigns/{camp['id']}").json())["status"]

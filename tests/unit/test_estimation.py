@@ -253,3 +253,38 @@ def test_a_limbs_contact_model_is_fitted_and_thresholded_on_that_limbs_force(tmp
     # the truth was limb1's pushes (0.03 N), not limb0's constant 5 N: a threshold between 0 and 0.03 N
     assert 0.0 < thresholds[0] < 0.03, thresholds
     st.close()
+
+
+def test_threshold_calibration_reuses_the_fits_out_of_fold_predictions(tmp_path, monkeypatch):
+    """A calibration on the training runs takes the out-of-fold predictions the fit stored (no second
+    cross-validation), and gives exactly what cross-validating again gives; the API never shows them."""
+    import numpy as np
+
+    from smasense.estimation import registry as registry_module
+    from smasense.estimation.registry import OOF_KEY, Registry
+    from smasense.storage import Storage
+
+    st = Storage(f"sqlite:///{tmp_path / 'oof.db'}")
+    rng = np.random.default_rng(2)
+    rows = []
+    for k in range(4000):
+        T, theta = 40.0 + 30.0 * np.sin(k / 300), 20.0 + 10.0 * np.cos(k / 210)
+        pushed = (k // 120) % 3 == 0
+        rows.append({"t": k * 0.05, "T": T, "R": 1.8 - 0.004 * T, "theta": theta + (3.0 if pushed else 0.0),
+                     "F_ext": (0.05 if pushed else 0.0) + rng.normal(0, 0.003)})
+    run = st.import_run("imported", {}, rows)
+    reg = Registry(st)
+    model = reg.fit(kind="contact_force", run_ids=[run["id"]], inputs=["T", "theta"], degree=2, folds=3,
+                    shuffle=False, T_max=None, regimes="none", family="history")
+    assert OOF_KEY not in model["extra"] and OOF_KEY in st.get_model(model["id"])["extra"]
+    calls = []
+    monkeypatch.setattr(registry_module, "cross_validate", lambda *a, **k: calls.append(1) or None)
+    reused = reg.calibrate_threshold(model["id"], objective="f1", contact_floor_N=0.02, high_force_N=None, run_ids=None)
+    assert calls == [], "the stored predictions were used"
+    monkeypatch.undo()
+    st.update_model(model["id"], extra={OOF_KEY: None})          # as a model fitted before they were stored
+    again = reg.calibrate_threshold(model["id"], objective="f1", contact_floor_N=0.02, high_force_N=None, run_ids=None)
+    assert reused["classifier"]["thresholds_N"] == again["classifier"]["thresholds_N"]
+    assert reused["curve"] == again["curve"]
+    assert reused["classifier"]["calibrated_on"]["extrapolation"] == again["classifier"]["calibrated_on"]["extrapolation"]
+    st.close()

@@ -7,6 +7,7 @@ nothing (the T_max sweep, the families, the hysteresis view) are :mod:`smasense.
 
 from __future__ import annotations
 
+import base64
 import json
 import logging
 from typing import Literal
@@ -35,6 +36,27 @@ from smasense.layout import split_column
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
+
+
+OOF_KEY = "out_of_fold"
+OOF_MAX_ROWS = 500_000          # 4 MB of float64; a larger fit keeps none and calibration cross-validates again
+
+
+def out_of_fold_extra(data_sha256: str, predictions: np.ndarray) -> dict:
+    """A fit's out-of-fold predictions, kept with the model (float64, base64) so that a threshold
+    calibration on the training runs reuses them instead of cross-validating the family again."""
+    if len(predictions) > OOF_MAX_ROWS:
+        return {}
+    data = base64.b64encode(np.ascontiguousarray(predictions, dtype="<f8").tobytes()).decode("ascii")
+    return {OOF_KEY: {"data_sha256": data_sha256, "n": int(len(predictions)), "f8": data}}
+
+
+def stored_out_of_fold(extra: dict, data_sha256: str, n: int) -> np.ndarray | None:
+    """The stored out-of-fold predictions when they are of exactly these rows (same data hash and count)."""
+    oof = (extra or {}).get(OOF_KEY)
+    if not oof or oof.get("data_sha256") != data_sha256 or oof.get("n") != n:
+        return None
+    return np.frombuffer(base64.b64decode(oof["f8"]), dtype="<f8").copy()
 
 
 class Registry:
@@ -92,11 +114,14 @@ class Registry:
         stride = max(1, len(ds.y) // 3000)
         preview = {"t": ds.t[::stride].round(4).tolist(), "run_id": ds.run[::stride].tolist(),
                    "measured": ds.y[::stride].round(6).tolist(), "predicted": cv.predictions[::stride].round(6).tolist()}
-        stored = self.storage.add_model(kind, doc, extra={"preview": preview})
+        stored = self.storage.add_model(kind, doc, extra={"preview": preview, **out_of_fold_extra(ds.hash, cv.predictions)})
         return self.get(stored["id"])
 
     def get(self, model_id: int) -> dict:
-        return self.storage.get_model(model_id)
+        """A model's record as the API gives it (the stored out-of-fold predictions stay inside)."""
+        record = self.storage.get_model(model_id)
+        record["extra"] = {k: v for k, v in record["extra"].items() if k != OOF_KEY}
+        return record
 
     def document(self, model_id: int) -> dict:
         return self.storage.get_model(model_id)["document"]
@@ -129,10 +154,14 @@ class Registry:
         # out-of-fold predictions when calibrating on the training runs, so thresholds are honest
         if run_ids is None:
             v = doc["validation"]
-            cold = doc["regimes"][0]["when"] if len(doc.get("regimes") or []) > 1 else None
-            fit = family_fit(family, ds.names, doc.get("degree") or 0, cold)
-            cv = cross_validate(ds.X, ds.y, fit, folds=v["folds"], shuffle=v["shuffle"], inputs=ds.input_names)
-            F_hat, outside = cv.predictions, {k: v for k, v in cv.extrapolation().items() if k != "per_fold"}
+            F_hat = stored_out_of_fold(record["extra"], ds.hash, len(ds.y)) if truth == doc["target"] else None
+            if F_hat is not None:        # the fit's own cross-validation, on the same rows: not run again
+                outside = {k: x for k, x in v["extrapolation"].items() if k != "per_fold"}
+            else:
+                cold = doc["regimes"][0]["when"] if len(doc.get("regimes") or []) > 1 else None
+                fit = family_fit(family, ds.names, doc.get("degree") or 0, cold)
+                cv = cross_validate(ds.X, ds.y, fit, folds=v["folds"], shuffle=v["shuffle"], inputs=ds.input_names)
+                F_hat, outside = cv.predictions, {k: x for k, x in cv.extrapolation().items() if k != "per_fold"}
         else:
             F_hat, outside = model_from_document(doc).predict(ds.X), None
         truth = ds.y > contact_floor_N
