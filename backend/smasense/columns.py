@@ -5,12 +5,14 @@ from __future__ import annotations
 COLUMNS: tuple[str, ...] = (
     "t", "u_nom", "u", "V", "i", "R", "T", "theta", "setpoint",
     "F_ext", "F_sma", "F_sma_hat", "F_hat", "contact",
+    # after the contract's fourteen (DESIGN.md: "extra columns may follow"): proprioception
+    "theta_hat", "bend",
 )
 
 UNITS: dict[str, str] = {
     "t": "s", "u_nom": "V", "u": "V", "V": "V", "i": "A", "R": "ohm", "T": "degC",
     "theta": "deg", "setpoint": "deg", "F_ext": "N", "F_sma": "N", "F_sma_hat": "N",
-    "F_hat": "N", "contact": "-",
+    "F_hat": "N", "contact": "-", "theta_hat": "deg", "bend": "deg",
 }
 
 CONTACT_LEVELS: tuple[str, ...] = ("none", "contact", "high")

@@ -55,7 +55,9 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
         wait_for(lambda: c.get("/api/rig").json()["sim"]["plates"]["limb1"] == {"plate_mm": 30.0, "side": -1},
                  "the plate on limb1", 10)
         assert c.get("/api/rig").json()["sim"]["plates"]["limb0"] is None
-        assert "limb1: plate at 30 mm on side −1" in page.text_content("#sim-msg")
+        # the server's state changes before the page has its answer: wait for the page's message itself
+        page.wait_for_function("document.getElementById('sim-msg').textContent.includes('limb1: plate at 30 mm on side −1')",
+                               timeout=10000)
 
         # the babbling form is the per-limb one; a babbling run shows each coil's supervisor
         page.select_option("#run-kind", "babbling")

@@ -93,6 +93,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
                   description="Self-sensing control and contact detection for SMA soft robots")
     app.include_router(health.router)
     app.include_router(rig_routes.router)
+    app.include_router(rig_routes.reflex_router)
     app.include_router(runs.router)
     app.include_router(thermal.router)
     app.include_router(campaign_routes.router)

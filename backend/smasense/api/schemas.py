@@ -43,8 +43,9 @@ RunId = Annotated[int, Field(ge=1, le=limits.RUN_ID_MAX)]
 RunIds = Annotated[list[RunId], Field(min_length=1, max_length=limits.MAX_RUN_IDS,
                                       description=f"runs to read, each once (at most {limits.MAX_RUN_IDS})"),
                    AfterValidator(_distinct)]
-# a model reads T, R or theta, bare on a one-coil rig or named for a coil or limb: "T.limb0_fwd"
-Input = Annotated[str, StringConstraints(pattern=r"^(T|R|theta)(\.[A-Za-z][A-Za-z0-9_]{0,31})?$")]
+# a model reads T, R or an angle (the camera's theta, the pose model's theta_hat, the bend sensor's bend), bare
+# on a one-coil rig or named for a coil or limb: "T.limb0_fwd"
+Input = Annotated[str, StringConstraints(pattern=r"^(T|R|theta|theta_hat|bend)(\.[A-Za-z][A-Za-z0-9_]{0,31})?$")]
 Inputs = Annotated[list[Input], Field(min_length=1, max_length=limits.MAX_INPUTS), AfterValidator(_distinct)]
 Target = Annotated[str, StringConstraints(pattern=r"^(F_sma|F_ext|theta)(\.[A-Za-z][A-Za-z0-9_]{0,31})?$")]
 Degree = Annotated[int, Field(ge=1, le=limits.MAX_DEGREE, description="polynomial degree m")]
@@ -87,6 +88,9 @@ class RunPublic(BaseModel):
                                "voltage goes to the floor)")
     columns: list[str] | None = Field(None, description="its sample columns: the one-coil contract's, or its rig "
                                       "layout's (<column>.<name>)")
+    summary: dict[str, Any] | None = Field(None, description="what the run measured of itself when it ended: "
+                                           "tracking error against the camera per angle source, the estimate's "
+                                           "drift, the reflex's firings")
 
 
 class SimScenario(Strict):
@@ -162,7 +166,8 @@ class HistoryOptions(Strict):
 
 
 class ModelCreate(Strict):
-    kind: Literal["no_contact", "contact_force"]
+    kind: Literal["no_contact", "contact_force", "pose"] = Field(..., description="pose: theta from T and R alone "
+                                                                 "(fills theta_hat live once active)")
     run_ids: RunIds
     inputs: Inputs = Field(["T", "R", "theta"], description="columns the model reads")
     degree: Degree = 3
@@ -173,7 +178,8 @@ class ModelCreate(Strict):
     cold: dict[Literal["T", "R"], dict[Literal["lt", "gt"], float]] | None = Field(
         None, description="cold-regime bounds; default T < 100, R > 1.7")
     target: Target | None = Field(None, examples=["F_sma", "F_ext", "theta"], description="default: F_sma (no_contact), F_ext "
-                                                               "(contact_force); theta makes a no_contact pose model")
+                                                               "(contact_force), theta (pose); a no_contact fit of "
+                                                               "theta is stored as a pose model")
     family: Family = Field(
         "poly", description="poly: the paper's polynomial; history: polynomial over the inputs and play-operator "
         "features; gbm: gradient-boosted trees and mlp: a small neural network, both on those same features")
@@ -307,6 +313,7 @@ class RunProgress(BaseModel):
     id: int
     kind: RunKind
     n_samples: int
+    theta_source: Literal["camera", "bend", "estimate"] = Field("camera", description="the angle its controller reads")
     progress: dict[str, float | int | str | dict[str, float | None] | None] | None = Field(None, description=(
         "plan-specific: elapsed_s, total_s, the setpoint (per limb on a rig with several), the step and "
         "its actuator"))
@@ -363,6 +370,27 @@ class ActuatorState(Closed):
     blind_ticks: int
 
 
+class ReflexRequest(Strict):
+    """Arm the contact reflex of one limb: its heating to the floor while ``F_hat`` exceeds ``limit_N``."""
+
+    limit_N: float = Field(..., gt=0.0, le=10.0, description="the estimated external force that cuts the heating, N")
+    limb: Name | None = Field(None, description="the limb (default: the rig's only limb)")
+    release_fraction: float = Field(0.8, gt=0.0, le=1.0, description="heating resumes once F_hat falls below "
+                                    "this fraction of the limit")
+    onset_N: float = Field(0.01, gt=0.0, le=1.0, description="the force plate's contact onset, N (for the "
+                           "detection latency)")
+
+
+class ReflexState(BaseModel):
+    """The armed reflexes by limb, each with its limit, whether it cuts now, and its latest firings
+    (times in s; detection latency from the plate's onset, cut latency from the reading to the floored command)."""
+
+    armed: dict[str, dict[str, Any]]
+    limbs: list[str]
+    warning: str | None = Field(None, description="on arming: a limit below the contact model's calibrated "
+                                "threshold, where its estimate's noise alone will fire the reflex")
+
+
 class RigState(Closed):
     """``GET /api/rig``: the live session's state and the rig's description."""
 
@@ -394,3 +422,4 @@ class RigState(Closed):
     io: dict[str, dict[str, float | int | None]] | None = Field(None, description="hardware: time per instrument call")
     actuators: list[ActuatorState] | None = Field(None, description="a rig with several actuators: each one's "
                                                   "supervisor, temperature, resistance and floor")
+    reflex: "ReflexState"

@@ -20,6 +20,7 @@ from smasense import limits
 from smasense.columns import Sample
 from smasense.control.multi_step import MultiCommand
 from smasense.control.plans import InlineThermalModel, ThermalCalibrationParams
+from smasense.control.tracking import ANGLE_COLUMN, ThetaSource, Tracking
 from smasense.layout import Layout
 
 MAX_ANGLE_DEG = 80.0
@@ -48,6 +49,8 @@ class LimbBabblingParams(BaseModel):
     seed: int = Field(0, ge=0, le=limits.MAX_SEED)
     kp: float = Field(0.04, ge=0.0, le=10.0, description="V/deg")
     ki: float = Field(0.004, ge=0.0, le=10.0, description="V/(deg s)")
+    theta_source: ThetaSource = Field("camera", description="each limb's angle for its PI: camera (theta.<limb>), "
+                                      "bend (bend.<limb>) or estimate (theta_hat.<limb>, its pose model's)")
 
     @field_validator("setpoints")
     @classmethod
@@ -141,7 +144,9 @@ class LimbBabblingPlan:
         p = self.params
         self._pi = {limb: _SignedPI(p.kp, p.ki, self.V_max, self.dt_s) for limb in self.limbs}
         self._last_sp: dict[str, float] = {}
-        self._theta = {limb: self.layout.column("theta", limb) for limb in self.limbs}
+        self._theta = {limb: self.layout.column(ANGLE_COLUMN[p.theta_source], limb) for limb in self.limbs}
+        self._truth = {limb: self.layout.column("theta", limb) for limb in self.limbs}
+        self.tracking = {limb: Tracking(p.theta_source, p.hold_s) for limb in self.limbs}
         self._coils = {limb.name: [(a.name, a.side) for a in self.layout.actuators if a.limb == limb.name]
                        for limb in self.layout.limbs}
 
@@ -166,6 +171,7 @@ class LimbBabblingPlan:
                 self._pi[limb].integral = 0.0
                 self._last_sp[limb] = sp
             theta = sample.get(self._theta[limb])
+            self.tracking[limb].observe(t_s, sp, sample.get(self._truth[limb]), theta)
             c = self._pi[limb](None if theta is None else sp - theta)
             for name, side in self._coils[limb]:
                 drive = max(side * c, 0.0)
@@ -177,6 +183,9 @@ class LimbBabblingPlan:
 
     def done(self, t_s: float) -> bool:
         return t_s >= self.total_s
+
+    def summary(self) -> dict:
+        return {"limbs": {limb: tr.summary() for limb, tr in self.tracking.items()}}
 
     def progress(self, t_s: float) -> dict:
         return {"elapsed_s": t_s, "total_s": self.total_s,

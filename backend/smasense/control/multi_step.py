@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol
+from typing import Callable, NamedTuple, Protocol
 
 from smasense.columns import Sample
 from smasense.control.step import ControlStep, TickEstimator
@@ -45,6 +45,7 @@ class MultiTickResult(NamedTuple):
     blind: bool                # some coil's reading was missing: every coil is at its floor
     limiting: bool             # some supervisor lowered its actuator's command
     limited: tuple[str, ...]   # the actuators whose supervisor lowered the command
+    cut: tuple[str, ...] = ()  # the limbs the contact reflex floored
 
 
 @dataclass
@@ -61,7 +62,8 @@ class MultiControlStep:
         self._limb_of = {a.name: a.limb for a in layout.actuators}
         col = layout.column
         self._cols = {a.name: {b: col(b, a.name) for b in ("V", "i", "R", "T", "u_nom", "u")} for a in layout.actuators}
-        self._limb_cols = {limb.name: {b: col(b, limb.name) for b in ("theta", "F_ext", "F_sma", "setpoint")}
+        self._limb_cols = {limb.name: {b: col(b, limb.name) for b in ("theta", "F_ext", "F_sma", "setpoint", "bend",
+                                                                      "theta_hat", "F_hat")}
                            for limb in layout.limbs}
         # F_sma = zeta sin^2(theta)/theta with each limb's own zeta when the rig states it (the simulator
         # does: the two-limb rig's 94 mm limbs are stiffer than the paper's), else the paper's limb
@@ -89,8 +91,11 @@ class MultiControlStep:
 
     def tick(self, reading: MultiReading, *, t_run_s: float | None, plan: MultiPlan | None = None,
              manual_V: dict[str, float] | None = None, supervisors: dict[str, Supervisor | None] | None = None,
-             estimator: TickEstimator | None = None, hold: bool = False) -> MultiTickResult:
-        sample, fault, blind = self.measure(reading)
+             estimator: TickEstimator | None = None, hold: bool = False, angle: str = "theta",
+             cut: Callable[[Sample], tuple[str, ...]] | None = None) -> MultiTickResult:
+        """One tick of every actuator. ``angle``: the base column each limb's controller reads (``theta``,
+        ``bend``, ``theta_hat``); ``cut``: the limbs the contact reflex floors this tick."""
+        sample, fault, blind = self.measure(reading, camera_needed=angle == "theta")
         if estimator is not None:
             try:
                 estimator.apply(sample)
@@ -99,6 +104,9 @@ class MultiControlStep:
                 first.estimator_errors += 1
                 if first.estimator_errors == 1:
                     log.exception("live estimator failed (further failures are counted, not logged)")
+        if angle != "theta" and any(sample.get(cols[angle]) is None for cols in self._limb_cols.values()):
+            blind = True
+        cut_limbs = cut(sample) if cut is not None else ()
         manual_V = manual_V or {}
         if plan is not None and t_run_s is not None:
             u_nom, setpoints = plan.command(t_run_s, sample)
@@ -110,15 +118,16 @@ class MultiControlStep:
         for name, step in self.steps.items():
             step.blind_ticks += blind
             nominal = u_nom.get(name, 0.0)
-            u[name], lim = step.command(nominal, supervisor=supervisors.get(name), safe=safe)
+            u[name], lim = step.command(nominal, supervisor=supervisors.get(name),
+                                        safe=safe or self._limb_of[name] in cut_limbs)
             sample[self._cols[name]["u_nom"]], sample[self._cols[name]["u"]] = nominal, u[name]
             if lim:
                 limited.append(name)
         for limb, cols in self._limb_cols.items():
             sample[cols["setpoint"]] = setpoints.get(limb)
-        return MultiTickResult(sample, u, fault, blind, bool(limited), tuple(limited))
+        return MultiTickResult(sample, u, fault, blind, bool(limited), tuple(limited), tuple(cut_limbs))
 
-    def measure(self, reading: MultiReading) -> tuple[Sample, str | None, bool]:
+    def measure(self, reading: MultiReading, *, camera_needed: bool = True) -> tuple[Sample, str | None, bool]:
         """Every layout column measured this tick, the first fault (named by its actuator), and
         whether any coil is blind."""
         values = reading.values
@@ -127,13 +136,14 @@ class MultiControlStep:
         for limb, cols in self._limb_cols.items():
             theta = values.get(cols["theta"])
             sample[cols["theta"]], sample[cols["F_ext"]] = theta, values.get(cols["F_ext"])
+            sample[cols["bend"]] = values.get(cols["bend"])
             sample[cols["F_sma"]] = f_sma_from_theta_deg(theta, self._zeta[limb]) if theta is not None else None
         for name, step in self.steps.items():
             c = self._cols[name]
             limb = self._limb_cols[self._limb_of[name]]
             one = Reading(reading.t_s, values.get(c["V"]), values.get(c["i"]), values.get(c["T"]),
                           values.get(limb["theta"]), values.get(limb["F_ext"]))
-            s, f, b = step.measure(one)
+            s, f, b = step.measure(one, camera_needed=camera_needed)
             for base in ("V", "i", "R", "T"):
                 sample[c[base]] = s[base]
             if f is not None and fault is None:

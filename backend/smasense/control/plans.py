@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 
 from smasense import limits
 from smasense.columns import Sample
+from smasense.control.tracking import ANGLE_COLUMN, ThetaSource, Tracking
 from smasense.rig.base import SimControls
 
 
@@ -33,6 +34,13 @@ class Plan(Protocol):
     def command(self, t_s: float, sample: Sample) -> Command: ...
     def done(self, t_s: float) -> bool: ...
     def progress(self, t_s: float) -> dict: ...
+
+
+@runtime_checkable
+class Summarised(Protocol):
+    """A plan that measures its run (its tracking error): the summary is stored with the run when it ends."""
+
+    def summary(self) -> dict: ...
 
 
 class ManualParams(BaseModel):
@@ -97,6 +105,9 @@ class BabblingParams(BaseModel):
     kp: float = Field(0.04, ge=0.0, le=10.0, description="V/deg")
     ki: float = Field(0.004, ge=0.0, le=10.0, description="V/(deg s)")
     plate_mm: float | None = Field(None, ge=1.0, le=100.0, description="simulated rig only")
+    theta_source: ThetaSource = Field("camera", description="the angle the PI feeds back: camera (theta), bend "
+                                      "(the bend sensor) or estimate (theta_hat, the active pose model's, from T "
+                                      "and R); the camera records theta as ground truth whatever the source")
 
     @field_validator("gamma")
     @classmethod
@@ -189,10 +200,15 @@ class BabblingPlan:
 
     def __post_init__(self) -> None:
         self.setpoints = self.params.setpoint_list()
+        self.angle_column = ANGLE_COLUMN[self.params.theta_source]
+        self.tracking = Tracking(self.params.theta_source, self.params.hold_s)
 
     @property
     def total_s(self) -> float:
         return float(self.params.duration_s)
+
+    def summary(self) -> dict:
+        return self.tracking.summary()
 
     def hold_index(self, t_s: float) -> int:
         """The hold under way at run time ``t_s``; the tick that ends the run stays in the last one."""
@@ -204,8 +220,9 @@ class BabblingPlan:
 
     def command(self, t_s: float, sample: dict) -> Command:
         sp = self.setpoint_at(t_s)
-        theta = sample.get("theta")
-        if theta is None:                   # lost camera frame: hold the command
+        theta = sample.get(self.angle_column)
+        self.tracking.observe(t_s, sp, sample.get("theta"), theta)
+        if theta is None:                   # lost frame (or estimate): hold the command
             return Command(u_nom=self._last_u, setpoint=sp)
         e = sp - theta
         p = self.params

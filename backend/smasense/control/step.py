@@ -13,7 +13,7 @@ import logging
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol
+from typing import Callable, NamedTuple, Protocol
 
 from smasense.columns import COLUMNS, Sample
 from smasense.control.plans import Plan
@@ -38,6 +38,7 @@ class TickResult(NamedTuple):
     fault: str | None      # why the run must abort (hard trip, bad readback), or None
     blind: bool            # a reading the loop needs was missing: the output is at the floor
     limiting: bool         # the supervisor lowered the command
+    reflex: bool = False   # the contact reflex floored the command
 
 
 @dataclass
@@ -58,14 +59,17 @@ class ControlStep:
 
     def tick(self, reading: Reading, *, t_run_s: float | None, plan: Plan | None = None, manual_V: float = 0.0,
              supervisor: Supervisor | None = None, estimator: TickEstimator | None = None,
-             hold: bool = False) -> TickResult:
+             hold: bool = False, angle: str = "theta", cut: Callable[[Sample], bool] | None = None) -> TickResult:
         """One control tick: the sample, the command to apply, and why to abort (or None).
 
         With a ``plan`` and a run time ``t_run_s`` the plan gives the nominal command; otherwise
         the operator's ``manual_V``. ``hold`` (an emergency stop, a latched fault) puts the output
-        at the floor, as does a fault or a blind tick.
+        at the floor, as does a fault or a blind tick. ``angle`` is the column the controller reads
+        (``theta``, ``bend`` or ``theta_hat``): the camera is required only when it is ``theta``, and a
+        tick without the chosen angle is blind. ``cut`` (the contact reflex) floors the output on a
+        tick it returns True for, after the estimate and before the command.
         """
-        sample, fault, blind = self.measure(reading)
+        sample, fault, blind = self.measure(reading, camera_needed=angle == "theta")
         if estimator is not None:
             try:
                 estimator.apply(sample)
@@ -73,18 +77,23 @@ class ControlStep:
                 self.estimator_errors += 1
                 if self.estimator_errors == 1:
                     log.exception("live estimator failed (further failures are counted, not logged)")
+        if angle != "theta" and sample.get(angle) is None:
+            blind = True
+        reflex = cut is not None and cut(sample)
         setpoint = None
         if plan is not None and t_run_s is not None:
             u_nom, setpoint = plan.command(t_run_s, sample)
         else:
             u_nom = manual_V
         self.blind_ticks += blind
-        u, limiting = self.command(u_nom, supervisor=supervisor, safe=fault is not None or blind or hold)
+        u, limiting = self.command(u_nom, supervisor=supervisor, safe=fault is not None or blind or hold or reflex)
         sample["u_nom"], sample["u"], sample["setpoint"] = u_nom, u, setpoint
-        return TickResult(sample, u, fault, blind, limiting)
+        return TickResult(sample, u, fault, blind, limiting, reflex)
 
-    def measure(self, reading: Reading) -> tuple[Sample, str | None, bool]:
-        """The sample's measured columns, the reason to abort (or None), and whether the tick is blind."""
+    def measure(self, reading: Reading, *, camera_needed: bool = True) -> tuple[Sample, str | None, bool]:
+        """The sample's measured columns, the reason to abort (or None), and whether the tick is blind
+        (``camera_needed`` False: the controller reads another angle, and a silent camera is only a gap
+        in the ground truth)."""
         V, i, t = reading.V_V, reading.i_A, reading.t_s
         d, checks = self.description, self.checks
         if self.first_t is None:
@@ -105,15 +114,16 @@ class ControlStep:
             if bad is None and R is not None:
                 self.last_R = R               # the floor is computed from trusted readings only
             fault = fault or bad
-        if d.has_camera:
+        camera = d.has_camera and camera_needed
+        if camera:
             if reading.theta_deg is None:
                 fault = fault or checks.silent("camera", t, self.first_t if self.last_theta_t is None else self.last_theta_t)
             else:
                 self.last_theta_t = t
         blind = (reading.T_C is None or V is None or i is None or R is None
-                 or (d.has_camera and reading.theta_deg is None))
+                 or (camera and reading.theta_deg is None))
         sample: Sample = dict.fromkeys(COLUMNS)
-        sample.update(V=V, i=i, R=R, T=reading.T_C, theta=reading.theta_deg, F_ext=reading.F_ext_N)
+        sample.update(V=V, i=i, R=R, T=reading.T_C, theta=reading.theta_deg, F_ext=reading.F_ext_N, bend=reading.bend_deg)
         if reading.theta_deg is not None:
             sample["F_sma"] = f_sma_from_theta_deg(reading.theta_deg)
         return sample, fault, blind

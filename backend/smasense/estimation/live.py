@@ -1,4 +1,7 @@
-"""The live estimator: fills F_sma_hat, F_hat and contact on every tick from the active models."""
+"""The live estimator: fills theta_hat, F_sma_hat, F_hat and contact on every tick from the active models.
+
+The pose model runs first, so a contact model may read ``theta_hat`` (contact with no camera in the loop).
+"""
 
 from __future__ import annotations
 
@@ -20,11 +23,14 @@ def check_live(doc: dict, columns: tuple[str, ...]) -> None:
 class LiveEstimator:
     """Holds the active no-contact and contact-force models; cheap to call from the loop thread."""
 
-    def __init__(self, no_contact: dict | None = None, contact_force: dict | None = None) -> None:
+    def __init__(self, no_contact: dict | None = None, contact_force: dict | None = None,
+                 pose: dict | None = None) -> None:
         self.no_contact = no_contact
         self.contact_force = contact_force
+        self.pose = pose
         self._g = Evaluator(no_contact) if no_contact else None
         self._f = Evaluator(contact_force) if contact_force else None
+        self._p = Evaluator(pose) if pose else None
         cls = (contact_force or {}).get("classifier") or {}
         thresholds = cls.get("thresholds_N") or []
         self._classifier = None
@@ -36,20 +42,26 @@ class LiveEstimator:
 
     @classmethod
     def from_active(cls, active: dict[str, dict]) -> "LiveEstimator":
-        return cls(active.get("no_contact"), active.get("contact_force"))
+        return cls(active.get("no_contact"), active.get("contact_force"), active.get("pose"))
 
     def describe(self) -> dict | None:
-        if not (self.no_contact or self.contact_force):
+        if not (self.no_contact or self.contact_force or self.pose):
             return None
         return {"no_contact_model_id": (self.no_contact or {}).get("id"),
                 "contact_force_model_id": (self.contact_force or {}).get("id"),
+                "pose_model_id": (self.pose or {}).get("id"),
                 "families": {k: (d.get("family") or "poly") for k, d in (("no_contact", self.no_contact),
-                                                                         ("contact_force", self.contact_force)) if d},
+                                                                         ("contact_force", self.contact_force),
+                                                                         ("pose", self.pose)) if d},
                 "thresholds_N": ((self.contact_force or {}).get("classifier") or {}).get("thresholds_N")}
 
-    def estimate(self, sample: Sample) -> Sample:
-        """The estimated columns for a tick's sample, by their bare names (``F_sma_hat``, ``F_hat``, ``contact``)."""
+    def estimate(self, sample: Sample, theta_hat: str = "theta_hat") -> Sample:
+        """The estimated columns for a tick's sample, by their bare names (``theta_hat``, ``F_sma_hat``,
+        ``F_hat``, ``contact``). The pose estimate is written into ``sample`` (as ``theta_hat``, the
+        limb's column on a rig with several) before the contact model reads it."""
         out: Sample = {}
+        if self._p is not None:
+            out["theta_hat"] = sample[theta_hat] = self._p(sample)
         if self._g is not None:
             out["F_sma_hat"] = self._g(sample)
         if self._f is not None:
@@ -60,6 +72,10 @@ class LiveEstimator:
 
     def apply(self, sample: Sample) -> None:
         sample.update(self.estimate(sample))
+
+    def estimates(self, kind: str, limb: str | None = None) -> bool:
+        """Whether an active model of ``kind`` fills its column (the one-coil rig has one limb)."""
+        return {"no_contact": self._g, "contact_force": self._f, "pose": self._p}[kind] is not None
 
 
 class LimbEstimators:
@@ -78,20 +94,24 @@ class LimbEstimators:
             chosen = {d["kind"]: d for d in docs if split_column(d["target"])[1] == owner}
             if not chosen:
                 continue
-            self.by_limb[name] = LiveEstimator(chosen.get("no_contact"), chosen.get("contact_force"))
+            self.by_limb[name] = LiveEstimator(chosen.get("no_contact"), chosen.get("contact_force"), chosen.get("pose"))
             plus = next((a.name for a in layout.actuators if a.limb == name and a.side == 1), limbs[name].actuators[0])
             self._cols[name] = {"F_hat": layout.column("F_hat", name), "contact": layout.column("contact", name),
-                                "F_sma_hat": layout.column("F_sma_hat", plus)}
+                                "F_sma_hat": layout.column("F_sma_hat", plus), "theta_hat": layout.column("theta_hat", name)}
 
     def describe(self) -> dict | None:
         if not self.by_limb:
             return None
         return {"limbs": {name: est.describe() for name, est in self.by_limb.items()}}
 
+    def estimates(self, kind: str, limb: str | None = None) -> bool:
+        est = self.by_limb.get(limb)
+        return est is not None and est.estimates(kind)
+
     def apply(self, sample: Sample) -> None:
         for name, est in self.by_limb.items():
             cols = self._cols[name]
-            for base, v in est.estimate(sample).items():
+            for base, v in est.estimate(sample, cols["theta_hat"]).items():
                 sample[cols[base]] = v
 
 

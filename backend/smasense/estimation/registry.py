@@ -21,6 +21,7 @@ from smasense.estimation.document import model_document, model_from_document, pl
 from smasense.estimation.poly import PAPER_COLD, regime_bounds
 from smasense.estimation.threshold import best, default_thresholds, sweep
 from smasense.estimation.training import (
+    SELF_SENSING,
     TARGETS,
     check_request,
     check_runs,
@@ -69,17 +70,22 @@ class Registry:
         check_request(inputs, degree, folds, family)
         spec = requested_play(family, inputs, play_options)
         target = target or TARGETS[kind]
-        if split_column(target)[0] not in (TARGETS[kind], *(("theta",) if kind == "no_contact" else ())):
+        if kind == "no_contact" and split_column(target)[0] == "theta":
+            kind = "pose"                  # the angle from self-sensing: what a pose model is
+        if split_column(target)[0] != TARGETS[kind]:
             raise ParamError("target", f"a {kind} model predicts {TARGETS[kind]}"
                              + (" or theta (a pose model)" if kind == "no_contact" else ""))
         if target in inputs:
             raise ParamError("inputs", f"{target} is the target; it cannot also be an input")
+        if kind == "pose" and (bad := [i for i in inputs if split_column(i)[0] not in SELF_SENSING]):
+            raise ParamError("inputs", f"a pose model reads self-sensing signals only ({list(SELF_SENSING)}, any "
+                             f"coil's): {bad} would put an angle sensor back in the loop")
         bounds = None
         if family in ("gbm", "mlp"):
             if regimes == "split":
                 raise ParamError("regimes", f"a {family} model has no regimes (it learns them)")
             regimes = "none"
-        if regimes == "auto" and kind == "no_contact":
+        if regimes == "auto" and kind in ("no_contact", "pose"):
             bounds = regime_bounds(inputs, cold or PAPER_COLD)
         elif regimes == "split":
             bounds = regime_bounds(inputs, cold or PAPER_COLD)

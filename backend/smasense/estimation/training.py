@@ -32,8 +32,9 @@ from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
 
-ALLOWED_INPUTS = ("T", "R", "theta")
-TARGETS = {"no_contact": "F_sma", "contact_force": "F_ext"}
+ALLOWED_INPUTS = ("T", "R", "theta", "theta_hat", "bend")
+SELF_SENSING = ("T", "R")          # what a pose model may read: the coil's own signals, no angle sensor
+TARGETS = {"no_contact": "F_sma", "contact_force": "F_ext", "pose": "theta"}
 # default play radii by driver, in its unit: a few degC of reversal, and the resistance change over
 # about the same temperature span (dR/dT ~ -4 mOhm/degC on the limb's coils); stated, not fitted
 DEFAULT_RADII = {"T": (2.5, 7.5), "R": (0.01, 0.03)}

@@ -91,6 +91,7 @@ def prepare_babbling(session: Session, params: dict):
         field = "params.thermal_model_id"
     supervisor = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s)
     _check_plate(session, params)
+    check_theta_source(session, p.theta_source, [session.description.layout.limbs[0].name])
     plan = BabblingPlan(p, V_max, session.period)
     stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
                                            "setpoints_used": plan.setpoints}
@@ -123,6 +124,7 @@ def prepare_limb_babbling(session: Session, params: dict):
         plan = LimbBabblingPlan(p, layout, V_max, session.period)
     except ValueError as exc:
         raise ParamError("params.limbs", str(exc)) from None
+    check_theta_source(session, p.theta_source, plan.limbs)
     supervisors, records = {}, {}
     for a in layout.actuators:
         if p.thermal_model is not None:
@@ -136,6 +138,18 @@ def prepare_limb_babbling(session: Session, params: dict):
     stored = p.model_dump(mode="json") | {"limbs": plan.limbs, "setpoints_used": plan.setpoints,
                                            "rate_hz": session.rate_hz}
     return p, plan, supervisors, records, stored
+
+
+def check_theta_source(session: Session, source: str, limbs: list[str]) -> None:
+    """The angle a run's controller reads must exist on this rig now: a bend sensor for ``bend``, an
+    active pose model on every babbled limb for ``estimate``."""
+    if source == "bend" and not session.description.has_bend:
+        raise ParamError("params.theta_source", "this rig has no bend sensor (a rig file's [bend_sensor], or the simulator)")
+    if source == "estimate":
+        missing = [limb for limb in limbs if not session.estimator.estimates("pose", limb)]
+        if missing:
+            raise ParamError("params.theta_source", f"no active pose model estimates theta_hat on {missing}: fit one "
+                             "(POST /api/models {\"kind\": \"pose\", \"inputs\": [\"T\", \"R\"], ...}) and activate it")
 
 
 def _actuator_thermal_model(session: Session, actuator: str, model_id: int | None) -> dict:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 from smasense.columns import CONTACT_LEVELS, Sample
 
-KINDS = ("note", "run_start", "run_end", "setpoint", "supervisor", "contact", "fault")
+KINDS = ("note", "run_start", "run_end", "setpoint", "supervisor", "contact", "fault", "reflex")
 
 
 @dataclass

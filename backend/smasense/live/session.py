@@ -21,9 +21,11 @@ from dataclasses import dataclass, field
 
 from smasense.columns import CONTACT_LEVELS, UNITS, Sample
 from smasense.control.multi_step import MultiControlStep
-from smasense.control.plans import Plan
+from smasense.control.plans import Plan, Summarised
+from smasense.control.reflex import Reflex, ReflexArm
 from smasense.control.step import ControlStep
 from smasense.control.supervisor import Supervisor
+from smasense.control.tracking import ANGLE_COLUMN
 from smasense.control.trip import HardTrip
 from smasense.control.watchdog import Watchdog
 from smasense.errors import CommandRejected, ControlConflict, RunConflict
@@ -56,6 +58,8 @@ class ActiveRun:
     last_progress_t: float = -1e9
     last_t: float = 0.0                 # run time of its last recorded sample
     markers: Markers | LimbMarkers = field(default_factory=Markers)
+    angle: str = "theta"                # the column its controller reads (theta_source: camera, bend, estimate)
+    reflex_firings: list[dict] = field(default_factory=list)   # measured firings of the contact reflex
 
 
 @dataclass
@@ -99,6 +103,7 @@ class Session:
                      else ControlStep(self.description, trip or HardTrip(), current_floor_A))
         self.manual_V: float | dict[str, float] = self._no_output()
         self.estimator = live_estimator(storage, layout)
+        self.reflexes: dict[str, ReflexArm] = {}    # armed contact reflexes by limb (POST /api/reflex)
         self.supervisor: ActiveSupervisor | None = None          # one actuator: the loop's supervisor
         self.supervisors: dict[str, ActiveSupervisor] = {}       # several: each actuator's own
         self.limiting = False                       # the last tick's command was lowered by a supervisor
@@ -206,6 +211,33 @@ class Session:
         else:
             self.supervisors = {**self.supervisors, actuator: active}
 
+    def arm_reflex(self, reflex: Reflex) -> dict:
+        """Arm (or re-arm with a new limit) the contact reflex of ``reflex.limb``; from the next tick."""
+        layout = self.description.layout
+        if reflex.limb not in [limb.name for limb in layout.limbs]:
+            raise CommandRejected(f"no limb {reflex.limb!r}; this rig has {[limb.name for limb in layout.limbs]}")
+        arm = ReflexArm(reflex, {b: layout.column(b, reflex.limb) for b in ("F_hat", "F_ext")})
+        self.reflexes = {**self.reflexes, reflex.limb: arm}
+        return self.reflex_state()
+
+    def release_reflex(self, limb: str | None = None) -> dict:
+        """Disarm one limb's reflex (None: every limb's); a cut limb is heated again from the next tick."""
+        self.reflexes = {} if limb is None else {k: v for k, v in self.reflexes.items() if k != limb}
+        return self.reflex_state()
+
+    def reflex_state(self) -> dict:
+        return {"armed": {limb: arm.public() for limb, arm in self.reflexes.items()},
+                "limbs": [limb.name for limb in self.description.layout.limbs]}
+
+    def _reflex_cut(self, reflexes: dict[str, ReflexArm], t_s: float):
+        """The tick's ``cut`` callable: each armed limb's decision on this tick's sample."""
+        if not reflexes:
+            return None
+        if not self.multi:
+            arm = next(iter(reflexes.values()))
+            return lambda sample: arm.cut(t_s, sample)
+        return lambda sample: tuple(limb for limb, arm in reflexes.items() if arm.cut(t_s, sample))
+
     def emergency_stop(self, reason: str = "emergency stop", timeout_s: float = 0.9) -> dict:
         """Output to the floor and the run aborted. Returns once the loop has commanded the floor
         (``safe``) or declared the rig lost, or after ``timeout_s`` (``safe`` false)."""
@@ -252,7 +284,8 @@ class Session:
                     dropped_V = max(dropped_V.values(), default=0.0)
                 self.interlock.operator_acts()
                 self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor,
-                                      markers=Markers.for_layout(self.description.layout))
+                                      markers=Markers.for_layout(self.description.layout),
+                                      angle=ANGLE_COLUMN[params.get("theta_source") or "camera"])
             return record | {"notice": start_notice(kind, dropped_V, plan is not None)}
         finally:
             with self._lock:
@@ -316,6 +349,7 @@ class Session:
                        "blind_ticks": self.step.blind_ticks, "watchdog_trips": self.watchdog.trips,
                        "watchdog_s": self.watchdog.limit_s, "overrun_limit_s": self.overrun_limit_s},
             "run": self._run_state(run),
+            "reflex": self.reflex_state(),
             "last_sample": self.last_sample, "columns": list(self.description.layout.columns()),
             "units": self.description.layout.units(),
             "contact_levels": list(CONTACT_LEVELS),
@@ -352,7 +386,7 @@ class Session:
     def _run_state(self, run: ActiveRun | None) -> dict | None:
         if run is None:
             return None
-        out = {"id": run.id, "kind": run.kind, "n_samples": run.idx}
+        out = {"id": run.id, "kind": run.kind, "n_samples": run.idx, "theta_source": run.params.get("theta_source") or "camera"}
         if run.plan is not None and run.t0 is not None and self.last_sample is not None:
             out["progress"] = run.plan.progress(self.last_sample.get("t") or 0.0)
         return out
@@ -462,17 +496,21 @@ class Session:
         t_run = t_rig - run.t0 if recording else None
         hold = estop or overrun is not None
         plan = run.plan if recording else None
+        angle = run.angle if plan is not None else "theta"
+        reflexes = self.reflexes
+        t_mark = t_run if recording else t_rig - (self._t_session0 or 0.0)
+        cut = self._reflex_cut(reflexes, t_mark)
         if self.multi:
             supervisors = (run.supervisor if recording and run.supervisor is not None
                            else {k: v.supervisor for k, v in self.supervisors.items()})
             tick = self.step.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisors=supervisors,
-                                  estimator=self.estimator, hold=hold)
+                                  estimator=self.estimator, hold=hold, angle=angle, cut=cut)
             self._limited = tick.limited
         else:
             supervisor = (run.supervisor if recording and run.supervisor is not None
                           else self.supervisor.supervisor if self.supervisor is not None else None)
             tick = self.step.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisor=supervisor,
-                                  estimator=self.estimator, hold=hold)
+                                  estimator=self.estimator, hold=hold, angle=angle, cut=cut)
         sample, u = tick.sample, tick.u
         if self.interlock.output_off:
             if self.multi:
@@ -493,7 +531,10 @@ class Session:
         except RigError as exc:
             self._make_safe(run, f"rig: {exc}", lost=exc)
             return
+        applied = time.time()
         self.interlock.report(fault)
+        if reflexes:
+            self._reflex_bookkeeping(reflexes, run if recording else None, applied - acquired)
 
         if recording:
             sample["t"] = round(t_run, 9)
@@ -519,6 +560,22 @@ class Session:
         self._end_run_if_requested(run)
         self.interlock.acknowledge_stop()
 
+    def _reflex_bookkeeping(self, reflexes: dict[str, ReflexArm], run: ActiveRun | None, cut_s: float) -> None:
+        """A firing on this tick gets its cut latency (reading to the floored command's return) and an
+        event; a firing whose fall has been measured gets its annotation on the run it happened in."""
+        for limb, arm in reflexes.items():
+            last = arm.firings[-1] if arm.firings else None
+            if last is not None and last.cut_latency_s is None:
+                last.cut_latency_s, last.run_id = cut_s, run.id if run else None
+                self.broadcaster.event("reflex", limb=limb, fired=True, t=last.t_s, F_hat_N=last.F_hat_N,
+                                       limit_N=arm.reflex.limit_N, run_id=run.id if run else None)
+            label = f"{limb}: " if self.multi else ""
+            for firing in arm.take_completed():
+                if run is not None:
+                    self._annotate(run, {"t": firing.t_s, "t_end": firing.released_t_s, "kind": "reflex",
+                                         "text": firing.text(label)})
+                    run.reflex_firings.append({"limb": limb, **firing.public()})
+
     def _end_run_if_requested(self, run: ActiveRun | None) -> None:
         if run is None or not run.end or run.id in self._closing:
             return
@@ -539,8 +596,13 @@ class Session:
         self.recorder.call(lambda: self.storage.add_annotations(run.id, [marker]))
 
     def _finish(self, run: ActiveRun, status: RunStatus, reason: str) -> None:
+        summary = {}
+        if isinstance(run.plan, Summarised):
+            summary.update(run.plan.summary())
+        if run.reflex_firings:
+            summary["reflex_firings"] = run.reflex_firings
         try:
-            self.storage.finish_run(run.id, status, reason)
+            self.storage.finish_run(run.id, status, reason, summary=summary or None)
         except Exception:
             log.exception("could not close run %d", run.id)
         finally:

@@ -29,6 +29,7 @@ class Reading(NamedTuple):
     T_C: float | None
     theta_deg: float | None
     F_ext_N: float | None = None
+    bend_deg: float | None = None      # the bend sensor's angle, when the rig has one
 
 
 class MultiReading(NamedTuple):
@@ -50,6 +51,7 @@ class RigDescription:
     details: dict = field(default_factory=dict)
     has_camera: bool = True        # a tick without an angle is then a blind tick (see control.trip)
     layout: Layout = ONE_COIL      # its actuators and limbs (the column names they give)
+    has_bend: bool = False         # a bend sensor per limb (the ``bend`` columns; theta_source "bend")
 
 
 class Clock(Protocol):

@@ -120,6 +120,7 @@ def run_to_dict(row: RunRow) -> dict:
         "params": row.params or {}, "rig": row.rig or {}, "thermal_model": row.thermal_model,
         "estimator": row.estimator, "units": row.units, "n_samples": row.n_samples,
         "end_reason": row.end_reason, "rig_id": row.rig_id, "columns": list(row.columns or COLUMNS),
+        "summary": row.summary,
     }
 
 
@@ -194,8 +195,9 @@ class Storage:
                 setattr(row, key, value)
             return run_to_dict(row)
 
-    def finish_run(self, run_id: int, status: RunStatus | str, reason: str | None) -> dict:
-        """End a run: its status by the transition table (IllegalTransition if it has already ended)."""
+    def finish_run(self, run_id: int, status: RunStatus | str, reason: str | None, summary: dict | None = None) -> dict:
+        """End a run: its status by the transition table (IllegalTransition if it has already ended),
+        and what it measured of itself (``summary``), in one write."""
         with self._sessions.begin() as db:
             row = db.get(RunRow, run_id)
             if row is None:
@@ -203,6 +205,8 @@ class Storage:
             row.status = RunStatus(row.status).check(status).value
             row.end_reason, row.ended_at = reason, utcnow()
             row.n_samples = _count(db, run_id)
+            if summary is not None:
+                row.summary = summary
             out = run_to_dict(row)
         with self._arrays_lock:
             self._arrays.pop(run_id, None)

@@ -47,6 +47,8 @@ class RunRow(Base):
     # the sample columns of a run on a rig with several actuators or limbs (its samples are in
     # sample_blocks); None: the one-coil contract, one row per tick in the samples table
     columns: Mapped[list | None] = mapped_column(JSON, nullable=True)
+    # what the run measured of itself when it ended: tracking error per angle source, the reflex's firings
+    summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)
 
 
 class ThermalModelRow(Base):

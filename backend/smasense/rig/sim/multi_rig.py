@@ -24,6 +24,7 @@ from smasense.rig.base import Clock, DeviceNotConnectedError, MultiReading, RigD
 from smasense.rig.sim import multi
 from smasense.rig.sim import physics as ph
 from smasense.rig.sim import sensors as sn
+from smasense.rig.sim.bend import BendSensor
 from smasense.rig.sim.params import SimParams
 from smasense.rig.sim.rig import TooManyLoads
 
@@ -161,6 +162,9 @@ class MultiSimulatedRig:
         self.read_delay_s = 0.0       # each read takes this long in rig time (an overrunning tick)
         self.read_hang_s = 0.0        # each read blocks this long in wall time (a hung driver)
         self._tc_nan: set[str] = set()   # thermocouples that report NaN (a driver that parsed garbage)
+        # one bend sensor per limb (SIMULATOR.md 11), each with its own seeded noise
+        self.bends = {name: BendSensor(seed=None if seed is None else seed * 100 + j) for j, name in enumerate(self.limb_names)}
+        self._limb_coils = {limb.name: [self.names.index(a) for a in limb.actuators] for limb in layout.limbs}
         _warm(self.p)
         col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
         self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T")] + \
@@ -172,7 +176,7 @@ class MultiSimulatedRig:
             kind="sim", name=f"simulated SMA limbs, {len(self.names)} coils (physics: docs/simulator.md)",
             V_min_V=0.0, V_max_V=self.p.V_max_V,
             R_nominal_ohm=ph.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
-            has_force_plate=True, layout=self.layout,
+            has_force_plate=True, layout=self.layout, has_bend=True,
             details={"seed": self.seed, "T_amb_C": self.T_amb_C, "parents": self.parents,
                      "zeta_N": {n: float(self.LP[j, multi.LP_ZETA]) for j, n in enumerate(self.limb_names)}})
 
@@ -214,6 +218,11 @@ class MultiSimulatedRig:
                 out[name] = None if v != v else v
             for name in self._tc_nan:
                 out[self.layout.column("T", name)] = math.nan
+            for j, name in enumerate(self.limb_names):
+                sensor, coils = self.bends[name], self._limb_coils[name]
+                sensor.noise = self.noise.enabled
+                rise = float(np.mean([self.CS[k, ph.S_TW] for k in coils])) - self.T_amb_C
+                out[self.layout.column("bend", name)] = sensor.read(t, math.degrees(self.LS[j, multi.L_THETA]), rise)
             return out
 
     def close(self) -> None:

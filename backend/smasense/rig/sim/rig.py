@@ -20,6 +20,7 @@ from smasense.rig.base import (
     SimClock,
 )
 from smasense.rig.sim import physics, sensors
+from smasense.rig.sim.bend import BendSensor
 from smasense.rig.sim.params import SimParams
 from smasense.rig.sim.sensors import Noise, SensorBank
 
@@ -71,6 +72,7 @@ class SimulatedRig:
         # the same one (one bench's runs); None: drawn from the run's own noise
         self._sensors = SensorBank(self.p, self.noise, None if instrument_seed is None else Noise(instrument_seed))
         self._X = np.zeros(7)                  # the compiled advance's scalars (see sensors.advance_sampled)
+        self.bend = BendSensor(seed=seed)      # SIMULATOR.md 11: its own noise, so no other sensor's changed
         self._closed = False
         self._theta_c_for: float | None = None
         self._theta_c_val = physics.THETA_MAX_RAD
@@ -81,7 +83,7 @@ class SimulatedRig:
         return RigDescription(
             kind="sim", name="simulated SMA limb (physics: docs/simulator.md)", V_min_V=0.0, V_max_V=self.p.V_max_V,
             R_nominal_ohm=physics.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
-            has_force_plate=True,
+            has_force_plate=True, has_bend=True,
             details={"seed": self.seed, "plate_mm": self.plate_mm, "T_amb_C": self.T_amb_C,
                      "zeta_N": self.p.zeta_N, "physics_dt_s": self.p.physics_dt_s},
         )
@@ -105,12 +107,17 @@ class SimulatedRig:
             t = self.clock.now()
             self._advance(t)
             V, i, T, theta, F = self._sensors.reading_values()
-            return Reading(t, V, i, math.nan if f.tc_nan else T, theta, F)
+            return Reading(t, V, i, math.nan if f.tc_nan else T, theta, F, self._bend_reading(t))
 
     def close(self) -> None:
         with self._lock:
             self._voltage = 0.0
             self._closed = True
+
+    def _bend_reading(self, t: float) -> float:
+        S = self._state.S
+        self.bend.noise = self.noise.enabled
+        return self.bend.read(t, math.degrees(float(S[physics.S_THETA])), float(S[physics.S_TW]) - self.T_amb_C)
 
     # --- SimControls (PUT /api/rig/sim, POST /api/rig/sim/push, PUT /api/rig/sim/faults) -------
     @property

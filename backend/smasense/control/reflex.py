@@ -1,0 +1,171 @@
+"""The contact reflex (DESIGN.md, "Proprioception and the contact reflex"): when a limb's estimated
+external force passes a limit, that limb's heating goes to the floor until the estimate falls back.
+
+:class:`Reflex` is the law, frozen and checked; :class:`ReflexArm` is one armed reflex's state in the
+loop, with the measurements of each firing (:class:`Firing`). The tick asks :meth:`ReflexArm.cut`
+once per tick with that tick's sample; a cut limb's actuators are commanded through the same safe path
+as a fault (:meth:`smasense.control.step.ControlStep.command` with ``safe=True``), so the floor keeps
+current flowing for the resistance reading and nothing here can raise a command: the reflex only ever
+lowers it, and the hard trip and the supervisor stay in force beneath it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from smasense.columns import Sample
+
+
+@dataclass(frozen=True)
+class Reflex:
+    """Law: on a tick whose ``F_hat`` exceeds ``limit_N`` the limb is cut (its actuators at their
+    floor) on that same tick; it stays cut until ``F_hat`` falls below ``release_fraction * limit_N``.
+    A tick with no estimate (no model yet, an estimator that failed) keeps the state it finds: a cut
+    limb stays cut.
+
+    Guarantee: the first tick whose estimate passes the limit is already floored (zero ticks of
+    delay in the loop); what remains is the estimate's own delay (the detection latency) and the
+    wire's cooling, which the reflex cannot hurry.
+    """
+
+    limit_N: float
+    limb: str
+    release_fraction: float = 0.8
+    onset_N: float = 0.01          # contact onset on the force plate, for the detection latency
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.limit_N) and 0.0 < self.limit_N <= 10.0):
+            raise ValueError("limit_N must be in (0, 10] N")
+        if not 0.0 < self.release_fraction <= 1.0:
+            raise ValueError("release_fraction must be in (0, 1]")
+        if not (math.isfinite(self.onset_N) and 0.0 < self.onset_N < self.limit_N):
+            raise ValueError("onset_N must be positive and below limit_N")
+
+    def describe(self) -> dict:
+        return {"limb": self.limb, "limit_N": self.limit_N, "release_fraction": self.release_fraction,
+                "onset_N": self.onset_N}
+
+
+@dataclass
+class Firing:
+    """One firing: when, how late, and how the measured force fell after the cut (times in s, rig time;
+    ``cut_latency_s`` in wall seconds, from the reading to the floored command's return). The force at
+    the cut, its fall and its rise are of the plate's force low-passed over ``ReflexArm.smooth_s``."""
+
+    t_s: float
+    F_hat_N: float
+    F_at_cut_N: float | None
+    detection_latency_s: float | None = None   # force-plate onset to the estimate passing the limit
+    cut_latency_s: float | None = None
+    fall_50_s: float | None = None             # from the cut to the measured force at 50 % of its value at the cut
+    fall_10_s: float | None = None
+    peak_after_cut_N: float | None = None
+    released_t_s: float | None = None
+    run_id: int | None = None                  # the run it happened in (None: outside a run, session time)
+    refire: bool = False                       # the same contact fired before (no detection latency of its own)
+    complete: bool = False
+    reported: bool = False                     # its annotation has been written
+
+    @property
+    def rise_after_cut_N(self) -> float | None:
+        """How far the measured force rose above its value at the cut (0: it only fell). A rise is a
+        failure of the reflex to be explained (a push that went on, a limb still heating)."""
+        if self.F_at_cut_N is None or self.peak_after_cut_N is None:
+            return None
+        return max(0.0, self.peak_after_cut_N - self.F_at_cut_N)
+
+    def public(self) -> dict:
+        return {"t_s": self.t_s, "F_hat_N": self.F_hat_N, "F_at_cut_N": self.F_at_cut_N,
+                "detection_latency_s": self.detection_latency_s, "cut_latency_s": self.cut_latency_s,
+                "fall_50_s": self.fall_50_s, "fall_10_s": self.fall_10_s, "peak_after_cut_N": self.peak_after_cut_N,
+                "rise_after_cut_N": self.rise_after_cut_N, "released_t_s": self.released_t_s, "refire": self.refire,
+                "run_id": self.run_id,
+                "complete": self.complete}
+
+    def text(self, label: str = "") -> str:
+        def s(v, unit="s", fmt=".2f"):
+            return "n/a" if v is None else f"{v:{fmt}} {unit}"
+        rise = self.rise_after_cut_N
+        detection = ("re-fired during the same contact" if self.refire else
+                     f"detection {s(self.detection_latency_s)} after the plate's onset")
+        return (f"{label}reflex fired: F_hat {self.F_hat_N:.3f} N; {detection}, cut {s(None if self.cut_latency_s is None else self.cut_latency_s * 1e3, 'ms', '.1f')}; "
+                f"measured force to 50 % in {s(self.fall_50_s)}, to 10 % in {s(self.fall_10_s)}; "
+                + ("no rise after the cut" if not rise else f"ROSE {rise:.3f} N after the cut"))
+
+
+@dataclass
+class ReflexArm:
+    """An armed reflex in the loop: its law, whether the limb is cut, and its firings (newest last)."""
+
+    reflex: Reflex
+    columns: dict[str, str]          # the limb's F_hat and F_ext column names
+    cut_now: bool = False
+    firings: list[Firing] = field(default_factory=list)
+    onset_t: float | None = None     # when the plate's force last rose past onset_N (None: below it)
+    onset_fired: bool = False        # a firing has already answered this contact (later ones re-fire)
+    settle_s: float = 60.0           # a firing's fall is measured for at most this long after the cut
+    smooth_s: float = 0.25           # the plate's force is low-passed for the fall and rise (its noise is not a rise)
+    F_smooth: float | None = None
+    _t_last: float | None = None
+
+    def cut(self, t_s: float, sample: Sample) -> bool:
+        """This tick's decision (and the bookkeeping of the plate's onset and of an open firing)."""
+        r = self.reflex
+        F_ext = sample.get(self.columns["F_ext"])
+        if F_ext is not None and math.isfinite(F_ext):
+            if self.F_smooth is None or self._t_last is None:
+                self.F_smooth = float(F_ext)
+            else:
+                a = 1.0 - math.exp(-max(t_s - self._t_last, 0.0) / self.smooth_s)
+                self.F_smooth += a * (float(F_ext) - self.F_smooth)
+            self._t_last = t_s
+        F_meas = self.F_smooth if F_ext is not None else None
+        if F_ext is not None:
+            if F_ext > r.onset_N:
+                if self.onset_t is None:
+                    self.onset_t, self.onset_fired = t_s, False
+            else:
+                self.onset_t = None
+        self._follow(t_s, F_meas)
+        F_hat = sample.get(self.columns["F_hat"])
+        if F_hat is None or not math.isfinite(F_hat):
+            return self.cut_now
+        if not self.cut_now and F_hat > r.limit_N:
+            self.cut_now = True
+            if self.firings:
+                self.firings[-1].complete = True         # a new firing ends the last one's measurement
+            first = self.onset_t is not None and not self.onset_fired
+            self.onset_fired = self.onset_fired or self.onset_t is not None
+            self.firings.append(Firing(t_s, float(F_hat), F_meas,
+                                       detection_latency_s=t_s - self.onset_t if first else None,
+                                       peak_after_cut_N=F_meas,
+                                       refire=self.onset_t is not None and not first))
+        elif self.cut_now and F_hat < r.release_fraction * r.limit_N:
+            self.cut_now = False
+            if self.firings and self.firings[-1].released_t_s is None:
+                self.firings[-1].released_t_s = t_s
+        return self.cut_now
+
+    def _follow(self, t_s: float, F_ext: float | None) -> None:
+        if not self.firings or self.firings[-1].complete:
+            return
+        f = self.firings[-1]
+        if F_ext is not None and f.F_at_cut_N is not None:
+            f.peak_after_cut_N = max(f.peak_after_cut_N or F_ext, F_ext)
+            if f.fall_50_s is None and F_ext <= 0.5 * f.F_at_cut_N:
+                f.fall_50_s = t_s - f.t_s
+            if f.fall_10_s is None and F_ext <= 0.1 * f.F_at_cut_N:
+                f.fall_10_s = t_s - f.t_s
+        if f.fall_10_s is not None or t_s - f.t_s > self.settle_s or f.F_at_cut_N is None and f.released_t_s is not None:
+            f.complete = True
+
+    def take_completed(self) -> list[Firing]:
+        """Firings whose measurement has just completed (each returned once), for their annotations."""
+        done = [f for f in self.firings if f.complete and not f.reported]
+        for f in done:
+            f.reported = True
+        return done
+
+    def public(self) -> dict:
+        return {**self.reflex.describe(), "cut": self.cut_now, "firings": [f.public() for f in self.firings[-50:]]}

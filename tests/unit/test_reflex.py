@@ -1,0 +1,126 @@
+"""The contact reflex's law and its measurements, and the tick that applies it (one coil and several)."""
+
+from __future__ import annotations
+
+import pytest
+
+from smasense.control.reflex import Reflex, ReflexArm
+from smasense.control.step import ControlStep
+from smasense.control.trip import HardTrip
+from smasense.rig.base import Reading, RigDescription
+
+
+def arm(limit=0.1, **kw) -> ReflexArm:
+    return ReflexArm(Reflex(limit, "limb", **kw), {"F_hat": "F_hat", "F_ext": "F_ext"})
+
+
+@pytest.mark.parametrize("bad", [{"limit_N": 0.0}, {"limit_N": float("nan")}, {"limit_N": 0.1, "release_fraction": 0.0},
+                                 {"limit_N": 0.1, "onset_N": 0.2}])
+def test_a_reflex_that_cannot_be_is_refused(bad):
+    with pytest.raises(ValueError):
+        Reflex(limb="limb", **bad)
+
+
+def test_it_cuts_on_the_first_tick_past_the_limit_holds_and_releases_below_the_release_fraction():
+    a = arm(0.1, release_fraction=0.8)
+    decisions = [a.cut(0.05 * k, {"F_hat": f, "F_ext": None}) for k, f in
+                 enumerate([0.05, 0.09, 0.1, 0.11, 0.095, None, 0.085, 0.079, 0.09])]
+    # 0.1 is not past the limit; 0.11 is; it holds at 0.095 and 0.085 and through a missing estimate; 0.079 releases
+    assert decisions == [False, False, False, True, True, True, True, False, False]
+    assert len(a.firings) == 1 and a.firings[0].t_s == pytest.approx(0.15) and a.firings[0].released_t_s == pytest.approx(0.35)
+
+
+def test_a_firing_measures_its_detection_latency_and_the_fall_of_the_force():
+    a = arm(0.1)
+    a.smooth_s = 1e-6                       # no low-pass: the fall read off the samples as given
+    t, F_ext, F_hat = 0.0, 0.0, 0.0
+    events = []
+    for k in range(400):
+        t = 0.05 * k
+        if t < 1.0:
+            F_ext = 0.0
+        elif t < 2.0:                       # the contact's onset at 1 s: the plate's force rises
+            F_ext = 0.2 * (t - 1.0)
+        else:                               # after the cut (at 2 s) it falls with a time constant of 1 s
+            F_ext = 0.2 * 2.718281828 ** (-(t - 2.0))
+        F_hat = F_ext if t < 2.0 else F_ext     # the estimate follows the force: it passes 0.1 at 1.5 s
+        events.append(a.cut(t, {"F_hat": F_hat, "F_ext": F_ext}))
+    f = a.firings[0]
+    assert f.t_s == pytest.approx(1.55) and f.detection_latency_s == pytest.approx(0.5, abs=0.06)
+    assert f.F_at_cut_N == pytest.approx(0.11, abs=0.011)
+    # from 0.11 N at the cut it rose to the 0.2 N peak (the force went on rising): a rise, reported as such
+    assert f.rise_after_cut_N == pytest.approx(0.2 - f.F_at_cut_N, abs=0.011)
+    assert f.fall_50_s is not None and f.fall_10_s is not None and f.fall_10_s > f.fall_50_s
+    assert f.complete and a.take_completed() == [f] and a.take_completed() == []
+    assert "detection 0.5" in f.text() and "ROSE" in f.text()
+
+
+def test_a_second_firing_in_the_same_contact_is_a_refire_without_a_detection_latency():
+    a = arm(0.1, release_fraction=0.5)
+    seq = [(0.0, 0.05, 0.0), (0.1, 0.2, 0.12), (0.2, 0.04, 0.12), (0.3, 0.2, 0.12)]   # (t, F_hat, F_ext)
+    for t, F_hat, F_ext in seq:
+        a.cut(t, {"F_hat": F_hat, "F_ext": F_ext})
+    first, second = a.firings
+    assert not first.refire and first.detection_latency_s == pytest.approx(0.0) and first.complete
+    assert second.refire and second.detection_latency_s is None
+
+
+def _step_reading(t):
+    return Reading(t, 2.0, 1.0, 60.0, 20.0, 0.0)
+
+
+def test_the_tick_floors_the_command_on_the_tick_the_reflex_cuts_and_not_before():
+    step = ControlStep(RigDescription("sim", "test", 0.0, 3.2, 1.8, True), HardTrip(trip_C=120.0))
+    a = arm(0.1)
+
+    class Estimate:
+        F = 0.05
+
+        def apply(self, sample):
+            sample["F_hat"] = self.F
+
+    est = Estimate()
+    before = step.tick(_step_reading(0.0), t_run_s=None, manual_V=2.5, estimator=est, cut=lambda s: a.cut(0.0, s))
+    assert before.u == pytest.approx(2.5) and not before.reflex
+    est.F = 0.15
+    fired = step.tick(_step_reading(0.05), t_run_s=None, manual_V=2.5, estimator=est, cut=lambda s: a.cut(0.05, s))
+    assert fired.reflex and fired.u == pytest.approx(step.floor_V) and fired.sample["u_nom"] == 2.5
+    assert fired.fault is None and not fired.blind, "a cut is not a fault: the run goes on"
+
+
+def test_on_a_rig_with_several_limbs_the_cut_floors_that_limbs_coils_only():
+    from smasense.control.multi_step import MultiControlStep
+    from smasense.layout import two_limbs
+    from smasense.rig.base import MultiReading
+
+    d = RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=two_limbs())
+    step = MultiControlStep(d, HardTrip(trip_C=120.0))
+    values = {}
+    for a in d.layout.actuators:
+        values |= {f"V.{a.name}": 1.0, f"i.{a.name}": 0.55, f"T.{a.name}": 50.0}
+    values |= {"theta.limb0": 5.0, "theta.limb1": 0.0, "F_ext.limb0": 0.0, "F_ext.limb1": 0.0}
+    manual = {"limb0_fwd": 2.0, "limb1_fwd": 1.5}
+    tick = step.tick(MultiReading(0.0, values), t_run_s=None, manual_V=manual, cut=lambda s: ("limb1",))
+    assert tick.cut == ("limb1",)
+    assert tick.u["limb0_fwd"] == pytest.approx(2.0)
+    assert tick.u["limb1_fwd"] == pytest.approx(step.floor_V["limb1_fwd"])
+
+
+def test_a_run_on_the_estimate_is_not_blind_without_the_camera_but_is_without_the_estimate():
+    step = ControlStep(RigDescription("sim", "test", 0.0, 3.2, 1.8, True), HardTrip(trip_C=120.0))
+    no_camera = Reading(0.0, 2.0, 1.0, 60.0, None, 0.0)
+
+    class Pose:
+        value = 20.0
+
+        def apply(self, sample):
+            sample["theta_hat"] = self.value
+
+    pose = Pose()
+    on_camera = step.tick(no_camera, t_run_s=None, manual_V=2.0)
+    assert on_camera.blind, "the camera is the controller's angle: without it the tick is blind"
+    on_estimate = step.tick(no_camera._replace(t_s=0.05), t_run_s=None, manual_V=2.0, estimator=pose, angle="theta_hat")
+    assert not on_estimate.blind and on_estimate.u == pytest.approx(2.0)
+    pose.value = None
+    lost = step.tick(no_camera._replace(t_s=0.1), t_run_s=None, manual_V=2.0, estimator=pose, angle="theta_hat")
+    assert lost.blind and lost.u == pytest.approx(step.floor_V)
