@@ -99,6 +99,8 @@ class SimScenario(Strict):
     noise: bool | None = None
     limb: Name | None = Field(None, description="the limb the plate faces (a rig with several limbs)")
     side: Literal[1, -1] = Field(1, description="the side the plate is on: +1 blocks positive theta")
+    plate_at_mm: float | None = Field(None, gt=0.0, le=500.0, description="where the plate touches the limb, arc "
+                                      "length from the base, mm (null: the tip; the one-coil simulator)")
 
 
 class SimPush(Strict):
@@ -111,6 +113,8 @@ class SimPush(Strict):
     stiffness_N_per_mm: float = Field(0.8, gt=0.0, le=5.0, description="pad stiffness, N/mm (0.5-1 is a fingertip)")
     limb: Name | None = Field(None, description="the limb pushed (a rig with several limbs)")
     side: Literal[1, -1] = Field(1, description="pad: the side it presses from (+1 pushes toward negative theta)")
+    at_mm: float | None = Field(None, gt=0.0, le=500.0, description="where it pushes, arc length from the base, mm "
+                                "(default the tip; the one-coil simulator)")
 
     @model_validator(mode="after")
     def _what_the_mode_needs(self) -> "SimPush":
@@ -250,6 +254,8 @@ class CampaignCreate(Strict):
     limb: Name | None = Field(None, description="a rig with several limbs: the limb the plates face and that "
                               "babbles (the others are held at their floor)")
     side: Literal[1, -1] = Field(1, description="the side of the limb the plates are on (+1 blocks positive theta)")
+    plate_at_mm: float | None = Field(None, gt=0.0, le=500.0, description="where the plates touch the limb, arc "
+                                      "length from its base, mm (default the tip; SIMULATOR.md 11)")
 
     @field_validator("T_max")
     @classmethod

@@ -100,17 +100,19 @@ url = "{self.control.url}"
                 "output": {"on": self.limb.output_on, "voltage_set_V": self.limb.voltage_set_V}}
 
     def set_scenario(self, **changes) -> dict:
-        allowed = {"plate_mm", "T_amb_C", "noise"}
+        allowed = {"plate_mm", "T_amb_C", "noise", "plate_at_mm"}
         if set(changes) - allowed:
             raise ValueError(f"unknown scenario fields {sorted(set(changes) - allowed)}")
-        kw = {"plate_mm": changes["plate_mm"]} if "plate_mm" in changes else {}
+        kw = {k: changes[k] for k in ("plate_mm", "plate_at_mm") if k in changes}
         return self.limb.rig.set_scenario(**kw, T_amb_C=changes.get("T_amb_C"), noise=changes.get("noise"))
 
     def push(self, **kw) -> dict:
+        at = None if kw.get("at_mm") is None else float(kw["at_mm"])
         if "force_N" in kw:
-            self.limb.rig.push(float(kw["force_N"]), float(kw["duration_s"]))
+            self.limb.rig.push(float(kw["force_N"]), float(kw["duration_s"]), at_mm=at)
         else:
-            self.limb.rig.press(float(kw["depth_mm"]), float(kw["duration_s"]), float(kw.get("stiffness_N_per_mm", 0.8)))
+            self.limb.rig.press(float(kw["depth_mm"]), float(kw["duration_s"]), float(kw.get("stiffness_N_per_mm", 0.8)),
+                                at_mm=at)
         return kw
 
     def set_faults(self, body: dict) -> dict:

@@ -33,6 +33,7 @@ class Campaign:
     stop: threading.Event = field(default_factory=threading.Event)
     limb: str | None = None            # a rig with several limbs: the limb that faces the plates and babbles
     side: int = 1
+    plate_at_mm: float | None = None   # where the plates touch the limb, from its base (None: the tip)
 
     def move(self, to: CampaignStatus, reason: str | None = None) -> None:
         """Change state by the transition table (IllegalTransition otherwise)."""
@@ -43,7 +44,8 @@ class Campaign:
         return {"id": self.id, "status": self.status.value, "index": self.index, "n_runs": len(self.grid),
                 "grid": self.grid, "params": self.params, "run_ids": self.run_ids, "reason": self.reason,
                 "current": self.grid[self.index] if self.index < len(self.grid) else None,
-                **({"limb": self.limb, "side": self.side} if self.limb is not None else {})}
+                **({"limb": self.limb, "side": self.side} if self.limb is not None else {}),
+                **({"plate_at_mm": self.plate_at_mm} if self.plate_at_mm is not None else {})}
 
 
 class Campaigns:
@@ -55,13 +57,21 @@ class Campaigns:
         self._thread: threading.Thread | None = None
 
     def create(self, plates_mm: list[float], T_maxes: list[float], params: dict, *, limb: str | None = None,
-               side: int = 1) -> dict:
+               side: int = 1, plate_at_mm: float | None = None) -> dict:
         """Queue the grid plates x T_maxes of babbling runs sharing ``params``, each checked before any starts.
         On a rig with several limbs the campaign is of one ``limb`` (the only one may be left out): the
         plates face its ``side`` and it alone babbles."""
         limb = self._limb(limb, side)
         if limb is not None:
             params = params | {"limbs": [limb]}
+        if plate_at_mm is not None and self.session.multi:
+            raise ParamError("plate_at_mm", "on a rig with several limbs the plates touch each limb's tip")
+        sim = self.session.rig.sim
+        if sim is not None and not self.session.multi:
+            try:                    # where the plates touch (None: the tip), checked and placed before any run
+                sim.set_scenario(plate_at_mm=plate_at_mm)
+            except ValueError as exc:
+                raise ParamError("plate_at_mm", str(exc)) from None
         with self._lock:
             if any(not c.status.final for c in self._all.values()):
                 raise RunConflict("a campaign is already running")
@@ -73,7 +83,7 @@ class Campaigns:
             # check every cell's parameters before anything moves
             for cell in grid:
                 self._check(params | {"T_max": cell["T_max"]})
-            campaign = Campaign(next(self._ids), grid, params, limb=limb, side=side)
+            campaign = Campaign(next(self._ids), grid, params, limb=limb, side=side, plate_at_mm=plate_at_mm)
             self._all[campaign.id] = campaign
             self._thread = threading.Thread(target=self._run, args=(campaign,), name=f"smasense-campaign-{campaign.id}",
                                             daemon=True)
@@ -165,6 +175,8 @@ class Campaigns:
                 last_plate = cell["plate_mm"]
                 run = start_experiment(session, "babbling", params)
                 where = {"plate_limb": c.limb, "plate_side": c.side} if c.limb is not None else {}
+                if c.plate_at_mm is not None:
+                    where["plate_at_mm"] = c.plate_at_mm
                 session.storage.update_run(run["id"], params=run["params"] | {"campaign_id": c.id, "plate_mm": cell["plate_mm"],
                                                                               **where})
                 c.run_ids.append(run["id"])

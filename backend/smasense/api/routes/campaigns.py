@@ -15,7 +15,8 @@ def _campaigns(request: Request) -> Campaigns:
 
 @router.post("", status_code=status.HTTP_201_CREATED, dependencies=Writer)
 def create(body: CampaignCreate, request: Request) -> dict:
-    return _campaigns(request).create(body.plate_mm, body.T_max, body.params, limb=body.limb, side=body.side)
+    return _campaigns(request).create(body.plate_mm, body.T_max, body.params, limb=body.limb, side=body.side,
+                                      plate_at_mm=body.plate_at_mm)
 
 
 @router.get("")

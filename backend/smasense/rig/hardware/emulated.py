@@ -36,19 +36,21 @@ class EmulatorControls:
 
     def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None,
                      noise: bool | None = None, **where) -> dict:
-        body = {"T_amb_C": T_amb_C, "noise": noise, **where}
+        body = {"T_amb_C": T_amb_C, "noise": noise, **where}       # where: limb, side, plate_at_mm
         if plate_mm is not ...:
             body["plate_mm"] = plate_mm
         return self._call("PUT", "/scenario", body)
 
-    def push(self, force_N: float, duration_s: float, limb: str | None = None) -> None:
-        self._call("POST", "/push", {"force_N": force_N, "duration_s": duration_s, **({"limb": limb} if limb else {})})
+    def push(self, force_N: float, duration_s: float, limb: str | None = None, at_mm: float | None = None) -> None:
+        self._call("POST", "/push", {"force_N": force_N, "duration_s": duration_s, **({"limb": limb} if limb else {}),
+                                     **({"at_mm": at_mm} if at_mm is not None else {})})
 
     def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, limb: str | None = None,
-              side: int = 1) -> None:
+              side: int = 1, at_mm: float | None = None) -> None:
         self._call("POST", "/push", {"depth_mm": depth_mm, "duration_s": duration_s,
                                      "stiffness_N_per_mm": stiffness_N_per_mm,
-                                     **({"limb": limb, "side": side} if limb else {})})
+                                     **({"limb": limb, "side": side} if limb else {}),
+                                     **({"at_mm": at_mm} if at_mm is not None else {})})
 
     def set_faults(self, **changes) -> dict:
         return self._call("PUT", "/faults", {"sim": changes})["sim"]

@@ -210,13 +210,38 @@ def coil_force_jit(theta_rad: float, xi: float, xi_S: float, K) -> float:
 
 
 # --- 3. limb equilibrium and contact ----------------------------------------------------------------
-# Tip loads: ``pulses`` rows (start_s, peak_N, duration_s) are raised-cosine force pulses; ``pads``
-# rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm) are compliant pads moving in and out.
+# Loads: ``pulses`` rows (start_s, peak_N, duration_s, s_mm) are raised-cosine force pulses; ``pads``
+# rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm, s_mm) are compliant pads moving in and out.
+# Each acts at arc length ``s_mm`` from the base (SIMULATOR.md 11; ``s_mm`` >= L: the tip, as before).
 
 @njit
 def _raised_cosine(x: float) -> float:
     """0 -> 1 -> 0 over x in [0, 1]."""
     return 0.5 * (1.0 - math.cos(2.0 * math.pi * x))
+
+
+@njit
+def point_displacement_scalar(theta_rad: float, s_mm: float, L_mm: float) -> float:
+    """Lateral displacement of the point at arc length ``s_mm``: the paper's ``delta = s sin^2(phi)/phi``
+    on the arc up to it, bent by ``phi = theta s / L`` (the tip's ``delta_L`` at ``s_mm >= L``)."""
+    if s_mm >= L_mm:
+        return tip_displacement_scalar(theta_rad, L_mm)
+    return tip_displacement_scalar(theta_rad * s_mm / L_mm, s_mm)
+
+
+@njit
+def load_arm_mm(theta_rad: float, s_mm: float, L_mm: float) -> float:
+    """The lever of a load at arc length ``s_mm`` in the limb's moment balance (mm/rad): the tip's
+    ``d delta_L / d theta`` scaled by the ratio of the two points' moment arms about the base,
+    ``sin(theta s/L) / sin(theta)`` (-> s/L at small angles). At small angles a load F at s therefore
+    has the moment ``F s`` about the base; at the tip it is exactly the tip load's lever."""
+    J = tip_jacobian_scalar(theta_rad, L_mm)
+    if s_mm >= L_mm:
+        return J
+    sn = math.sin(theta_rad)
+    if abs(sn) < 1e-9:
+        return J * s_mm / L_mm
+    return J * math.sin(theta_rad * s_mm / L_mm) / sn
 
 
 @njit
@@ -230,50 +255,65 @@ def pulse_force_N(pulses, t_s: float) -> float:
 
 
 @njit
-def pad_force_N(pads, t_s: float, theta_rad: float, L_mm: float) -> float:
-    """A pad starts where the tip was, moves in by its depth and back; it pushes only while overlapping."""
+def pulse_moment(pulses, t_s: float, theta_rad: float, L_mm: float) -> float:
+    """Sum over the pulses of force times lever (N mm/rad), each at its own arc length."""
+    total = 0.0
+    for j in range(pulses.shape[0]):
+        x = (t_s - pulses[j, 0]) / pulses[j, 2]
+        if 0.0 <= x <= 1.0:
+            total += pulses[j, 1] * _raised_cosine(x) * load_arm_mm(theta_rad, pulses[j, 3], L_mm)
+    return total
+
+
+@njit
+def _pad_forces(pads, t_s: float, theta_rad: float, L_mm: float, moment: bool) -> float:
     if pads.shape[0] == 0:
         return 0.0
-    y = tip_displacement_scalar(theta_rad, L_mm)
     total = 0.0
     for j in range(pads.shape[0]):
         x = (t_s - pads[j, 0]) / pads[j, 3]
         if not 0.0 <= x <= 1.0:
             continue
-        overlap = y - (pads[j, 1] - pads[j, 2] * _raised_cosine(x))
+        overlap = point_displacement_scalar(theta_rad, pads[j, 5], L_mm) - (pads[j, 1] - pads[j, 2] * _raised_cosine(x))
         if overlap > 0.0:
-            total += pads[j, 4] * overlap
+            f = pads[j, 4] * overlap
+            total += f * load_arm_mm(theta_rad, pads[j, 5], L_mm) if moment else f
     return total
 
 
 @njit
-def net_force_N(theta_rad, xi, xi_S, pulse_N, pads, t_s, K) -> float:
-    """Coil force minus what holds the limb at theta: elastic force, and the tip load mapped to the coil line."""
+def pad_force_N(pads, t_s: float, theta_rad: float, L_mm: float) -> float:
+    """A pad starts where its point was, moves in by its depth and back; it pushes only while overlapping."""
+    return _pad_forces(pads, t_s, theta_rad, L_mm, False)
+
+
+@njit
+def net_force_N(theta_rad, xi, xi_S, pulses, pads, t_s, K) -> float:
+    """Coil force minus what holds the limb at theta: elastic force, and each load's moment mapped to the coil line."""
     f = coil_force_jit(theta_rad, xi, xi_S, K) - elastic_force_scalar(theta_rad, K[K_ZETA])
-    load = pulse_N + pad_force_N(pads, t_s, theta_rad, K[K_L])
-    if load != 0.0:
-        f -= load * tip_jacobian_scalar(theta_rad, K[K_L]) / K[K_W]
+    if pulses.shape[0] or pads.shape[0]:
+        f -= (pulse_moment(pulses, t_s, theta_rad, K[K_L]) + _pad_forces(pads, t_s, theta_rad, K[K_L], True)) / K[K_W]
     return f
 
 
 @njit
-def equilibrium_rad(xi, xi_S, pulse_N, pads, t_s, hi, K) -> float:
+def equilibrium_rad(xi, xi_S, pulses, pads, t_s, hi, K) -> float:
     """Bending angle in [0, hi] where the coil balances the limb and the tip load.
 
     The net force falls monotonically with theta on [0, THETA_MAX_RAD], so the root is unique;
     the angle is clamped to ``hi`` (a plate) when the root lies beyond it. Illinois (regula falsi
     with halving): a handful of evaluations instead of bisection's thirty.
     """
-    f_lo = net_force_N(0.0, xi, xi_S, pulse_N, pads, t_s, K)
+    f_lo = net_force_N(0.0, xi, xi_S, pulses, pads, t_s, K)
     if f_lo <= 0.0:
         return 0.0
-    f_hi = net_force_N(hi, xi, xi_S, pulse_N, pads, t_s, K)
+    f_hi = net_force_N(hi, xi, xi_S, pulses, pads, t_s, K)
     if f_hi >= 0.0:
         return hi
     lo, side, x = 0.0, 0, 0.0
     for _ in range(60):
         x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        fx = net_force_N(x, xi, xi_S, pulse_N, pads, t_s, K)
+        fx = net_force_N(x, xi, xi_S, pulses, pads, t_s, K)
         if fx > 0.0:
             lo, f_lo = x, fx
             if side == 1:
@@ -290,22 +330,23 @@ def equilibrium_rad(xi, xi_S, pulse_N, pads, t_s, hi, K) -> float:
 
 
 @njit
-def _contact_angle(plate_mm: float, L_mm: float) -> float:
-    if plate_mm >= tip_displacement_scalar(THETA_MAX_RAD, L_mm):
+def _contact_angle(plate_mm: float, L_mm: float, s_mm: float = 1e9) -> float:
+    if plate_mm >= point_displacement_scalar(THETA_MAX_RAD, s_mm, L_mm):
         return THETA_MAX_RAD
     lo, hi = 0.0, THETA_MAX_RAD
     for _ in range(50):
         mid = 0.5 * (lo + hi)
-        if tip_displacement_scalar(mid, L_mm) < plate_mm:
+        if point_displacement_scalar(mid, s_mm, L_mm) < plate_mm:
             lo = mid
         else:
             hi = mid
     return 0.5 * (lo + hi)
 
 
-def contact_angle_rad(plate_mm: float, p: SimParams) -> float:
-    """Angle at which the tip's ``delta_L`` reaches a plate ``plate_mm`` away (SIMULATOR.md 9.1)."""
-    return float(_contact_angle(float(plate_mm), p.L_mm))
+def contact_angle_rad(plate_mm: float, p: SimParams, s_mm: float | None = None) -> float:
+    """Angle at which the tip's ``delta_L`` (or the point's at arc length ``s_mm``) reaches a plate
+    ``plate_mm`` away (SIMULATOR.md 9.1 and 11)."""
+    return float(_contact_angle(float(plate_mm), p.L_mm, 1e9 if s_mm is None else float(s_mm)))
 
 
 # --- 5. resistance ----------------------------------------------------------------------------------
@@ -328,11 +369,12 @@ def wire_resistance_ohm(T_C: float, xi: float, sigma_MPa: float, p: SimParams) -
 # --- the whole limb: one step -----------------------------------------------------------------------
 
 @njit
-def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads) -> None:
+def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads, plate_s=1e9) -> None:
     """Advance the state vector ``S`` by ``dt`` at supply voltage ``V`` (in place).
 
     Joule heat in the wire is ``i^2 R_wire`` with ``i = V/(R_wire + R_lead)``: the leads take their
-    share of the voltage and of the heat. ``plate`` says a rigid plate blocks the tip at ``theta_c``.
+    share of the voltage and of the heat. ``plate`` says a rigid plate blocks the limb at ``theta_c``,
+    touching it at arc length ``plate_s`` (the tip when at least L).
     """
     R_w = S[S_RWIRE]
     i = V / (R_w + K[K_RLEAD]) if V > 0.0 else 0.0
@@ -349,10 +391,11 @@ def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads) -> None:
 
     pulse = pulse_force_N(pulses, t_s)
     loaded = pulse != 0.0 or pads.shape[0] > 0
+    active = pulses if pulse != 0.0 else pulses[:0]
     if not loaded and S[S_EQ_XI] == xi and S[S_EQ_XIS] == xi_S and S[S_EQ_THC] == theta_c:
         theta_eq = S[S_THETA_EQ]                   # nothing the equilibrium depends on has changed
     else:
-        theta_eq = equilibrium_rad(xi, xi_S, pulse, pads, t_s, theta_c, K)
+        theta_eq = equilibrium_rad(xi, xi_S, active, pads, t_s, theta_c, K)
     theta = theta_eq + (S[S_THETA] - theta_eq) * math.exp(-dt / K[K_THETA_TAU])
     if abs(theta - theta_eq) < 2e-4:
         theta = theta_eq
@@ -360,8 +403,8 @@ def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads) -> None:
         theta = theta_c
     F_plate = 0.0
     if plate and theta >= theta_c:
-        net = net_force_N(theta_c, xi, xi_S, pulse, pads, t_s, K)
-        F_plate = max(0.0, net * K[K_W] / tip_jacobian_scalar(theta_c, K[K_L]))
+        net = net_force_N(theta_c, xi, xi_S, active, pads, t_s, K)
+        F_plate = max(0.0, net * K[K_W] / load_arm_mm(theta_c, plate_s, K[K_L]))
     F_coil = coil_force_jit(theta, xi, xi_S, K)
     R_w = wire_resistance_jit(T_w, xi, F_coil * K[K_AXIAL_PER_N], K)   # kappa acts on the axial stress
     target = T_amb + K[K_TC_BETA] * (T_w - T_amb)
@@ -379,7 +422,7 @@ def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads) -> None:
 
 # --- Python-facing views (tests, docs, the rig's truth) ----------------------------------------------
 
-NO_LOADS = (np.zeros((0, 3)), np.zeros((0, 5)))
+NO_LOADS = (np.zeros((0, 4)), np.zeros((0, 6)))
 
 
 @dataclass(slots=True)
@@ -452,7 +495,7 @@ def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
     _set_population(S, S_POP_T, ph)
     S[S_TW] = S[S_TTC] = T_amb_C
     S[S_XI] = ph.xi
-    theta = equilibrium_rad(ph.xi, ph.xi, 0.0, NO_LOADS[1], 0.0, THETA_MAX_RAD, K)
+    theta = equilibrium_rad(ph.xi, ph.xi, NO_LOADS[0], NO_LOADS[1], 0.0, THETA_MAX_RAD, K)
     f = coil_force_jit(theta, ph.xi, ph.xi, K)
     S[S_THETA] = S[S_THETA_EQ] = theta
     S[S_FCOIL] = f
@@ -463,10 +506,11 @@ def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
 
 def limb_step(s: LimbState, voltage_V: float, dt_s: float, p: SimParams, *, T_amb_C: float,
               plate_mm: float | None = None, t_s: float = 0.0, pulses: np.ndarray | None = None,
-              pads: np.ndarray | None = None) -> LimbState:
+              pads: np.ndarray | None = None, plate_s_mm: float | None = None) -> LimbState:
     """One physics step on a copy of ``s`` (the rig steps its own state in place, many at a time)."""
     out = s.copy()
-    theta_c = contact_angle_rad(plate_mm, p) if plate_mm is not None else THETA_MAX_RAD
+    theta_c = contact_angle_rad(plate_mm, p, plate_s_mm) if plate_mm is not None else THETA_MAX_RAD
     step(out.S, kernel_of(p), float(voltage_V), float(dt_s), float(T_amb_C), theta_c, plate_mm is not None, float(t_s),
-         NO_LOADS[0] if pulses is None else pulses, NO_LOADS[1] if pads is None else pads)
+         NO_LOADS[0] if pulses is None else pulses, NO_LOADS[1] if pads is None else pads,
+         1e9 if plate_s_mm is None else float(plate_s_mm))
     return out

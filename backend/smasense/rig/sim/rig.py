@@ -11,7 +11,6 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from smasense import limits
-from smasense.estimation.beam import tip_displacement_mm
 from smasense.rig.base import (
     Clock,
     DeviceNotConnectedError,
@@ -62,8 +61,9 @@ class SimulatedRig:
         self.plate_mm = plate_mm
         self.faults = Faults()
         self._lock = threading.Lock()
-        self._pulses = physics.NO_LOADS[0]     # rows (start_s, peak_N, duration_s)
-        self._pads = physics.NO_LOADS[1]       # rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm)
+        self._pulses = physics.NO_LOADS[0]     # rows (start_s, peak_N, duration_s, s_mm)
+        self._pads = physics.NO_LOADS[1]       # rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm, s_mm)
+        self.plate_at_mm: float | None = None  # where the plate touches, arc length from the base (None: the tip)
         self._state = physics.initial_state(self.T_amb_C, self.p)
         self._K = physics.kernel_of(self.p)
         self._t = self.clock.now()
@@ -71,7 +71,7 @@ class SimulatedRig:
         # instrument_seed: the supply's and thermocouple's calibration errors, shared by the rigs given
         # the same one (one bench's runs); None: drawn from the run's own noise
         self._sensors = SensorBank(self.p, self.noise, None if instrument_seed is None else Noise(instrument_seed))
-        self._X = np.zeros(7)                  # the compiled advance's scalars (see sensors.advance_sampled)
+        self._X = np.zeros(8)                  # the compiled advance's scalars (see sensors.advance_sampled)
         self.bend = BendSensor(seed=seed)      # SIMULATOR.md 11: its own noise, so no other sensor's changed
         self._closed = False
         self._theta_c_for: float | None = None
@@ -125,32 +125,49 @@ class SimulatedRig:
         return self
 
     def scenario(self) -> dict:
-        return {"plate_mm": self.plate_mm, "T_amb_C": self.T_amb_C, "noise": self.noise.enabled,
-                "speed": getattr(self.clock, "speed", None), "faults": asdict(self.faults)}
+        return {"plate_mm": self.plate_mm, "plate_at_mm": self.plate_at_mm, "T_amb_C": self.T_amb_C,
+                "noise": self.noise.enabled, "speed": getattr(self.clock, "speed", None), "faults": asdict(self.faults)}
 
     def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None,
-                     noise: bool | None = None) -> dict:
+                     noise: bool | None = None, plate_at_mm: float | None = ...) -> dict:
+        if plate_at_mm is not ... and plate_at_mm is not None:
+            self._check_at(plate_at_mm)
         with self._lock:
             if plate_mm is not ...:
                 self.plate_mm = plate_mm
+            if plate_at_mm is not ...:
+                self.plate_at_mm = plate_at_mm
+                self._theta_c_for = None
             if T_amb_C is not None:
                 self.T_amb_C = T_amb_C
             if noise is not None:
                 self.noise.enabled = noise
-        return {"plate_mm": self.plate_mm, "T_amb_C": self.T_amb_C, "noise": self.noise.enabled}
+        return {"plate_mm": self.plate_mm, "plate_at_mm": self.plate_at_mm, "T_amb_C": self.T_amb_C,
+                "noise": self.noise.enabled}
 
-    def push(self, force_N: float, duration_s: float) -> None:
-        """A raised-cosine force pulse of peak ``force_N`` on the tip, starting now."""
+    def _check_at(self, at_mm: float | None) -> float:
+        """Arc length from the base of a load or plate (None: the tip); ValueError beyond the limb."""
+        if at_mm is None:
+            return self.p.L_mm
+        if not 0.1 * self.p.L_mm <= at_mm <= self.p.L_mm:
+            raise ValueError(f"a contact acts {0.1 * self.p.L_mm:g}..{self.p.L_mm:g} mm from the base (the limb's "
+                             f"length), not at {at_mm:g} mm")
+        return float(at_mm)
+
+    def push(self, force_N: float, duration_s: float, at_mm: float | None = None) -> None:
+        """A raised-cosine force pulse of peak ``force_N`` at ``at_mm`` from the base (the tip), starting now."""
+        s = self._check_at(at_mm)
         with self._lock:
             self._check_loads()
-            self._pulses = np.vstack([self._pulses, [self.clock.now(), force_N, duration_s]])
+            self._pulses = np.vstack([self._pulses, [self.clock.now(), force_N, duration_s, s]])
 
-    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8) -> None:
-        """A compliant pad pressed ``depth_mm`` into the tip, starting now."""
+    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, at_mm: float | None = None) -> None:
+        """A compliant pad pressed ``depth_mm`` into the limb at ``at_mm`` from the base (the tip), starting now."""
+        s = self._check_at(at_mm)
         with self._lock:
             self._check_loads()
-            y0 = tip_displacement_mm(self._state.theta, self.p.L_mm)
-            self._pads = np.vstack([self._pads, [self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm]])
+            y0 = physics.point_displacement_scalar(self._state.theta, s, self.p.L_mm)
+            self._pads = np.vstack([self._pads, [self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm, s]])
 
     def _check_loads(self) -> None:
         """Pushes and pads cost every physics step: at most ``limits.MAX_ACTIVE_LOADS`` at once."""
@@ -193,7 +210,7 @@ class SimulatedRig:
         if self.plate_mm is None:
             return physics.THETA_MAX_RAD
         if self._theta_c_for != self.plate_mm:
-            self._theta_c_val = physics.contact_angle_rad(self.plate_mm, self.p)
+            self._theta_c_val = physics.contact_angle_rad(self.plate_mm, self.p, self.plate_at_mm)
             self._theta_c_for = self.plate_mm
         return self._theta_c_val
 
@@ -223,6 +240,7 @@ class SimulatedRig:
                 self._drop_finished_loads(self._t)
             X[0], X[1], X[2], X[3] = self._voltage, dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C
             X[4], X[5], X[6] = self._theta_c(), self.plate_mm is not None, self._t
+            X[7] = 1e9 if self.plate_at_mm is None else self.plate_at_mm
             noise.ensure()
             sensors.advance_sampled(self._state.S, self._K, X, n_full, self._pulses, self._pads, b.next_t, b.period,
                                     b.C, b.F, b.O, b.pipe, b.meta, noise.normals, noise.uniforms, noise.state)

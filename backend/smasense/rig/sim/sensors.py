@@ -154,15 +154,15 @@ def _push_frame(pipe, meta, visible_t, value) -> None:
 @njit
 def advance_sampled(S, K, X, n_full, pulses, pads, next_t, period, C, F, O, pipe, meta, normals, uniforms,
                     noise) -> None:
-    """Physics steps (``X`` = V, dt, dt_last, T_amb, theta_c, plate, t0), each followed by the sensors
-    that are due at its end; then the camera frames whose latency has passed become visible."""
-    V, dt, dt_last, T_amb, theta_c, plate, t0 = X[0], X[1], X[2], X[3], X[4], X[5] != 0.0, X[6]
+    """Physics steps (``X`` = V, dt, dt_last, T_amb, theta_c, plate, t0, plate_s), each followed by the
+    sensors that are due at its end; then the camera frames whose latency has passed become visible."""
+    V, dt, dt_last, T_amb, theta_c, plate, t0, plate_s = X[0], X[1], X[2], X[3], X[4], X[5] != 0.0, X[6], X[7]
     n = n_full + (1 if dt_last > 0.0 else 0)
     t = t0
     for j in range(n):
         h = dt if j < n_full else dt_last
         t = t0 + j * dt + h
-        physics.step(S, K, V, h, T_amb, theta_c, plate, t, pulses, pads)
+        physics.step(S, K, V, h, T_amb, theta_c, plate, t, pulses, pads, plate_s)
         _sample_due(t, V, S, K, next_t, period, C, F, O, pipe, meta, normals, uniforms, noise)
     while meta[1] > 0 and pipe[meta[0], 0] <= t + 1e-12:
         O[O_THETA] = pipe[meta[0], 1]
