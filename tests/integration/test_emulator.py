@@ -175,6 +175,38 @@ def test_the_emulate_command_and_serve_on_its_rig_file(start_server, tmp_path):
             assert state["sim"]["instrument_faults"]["force_plate"]["silent"] is True, "--fault took effect"
             assert state["last_sample"]["F_ext"] is None and 18 < state["last_sample"]["T"] < 32
             assert set(state["io"]) >= {"psu", "thermocouple", "camera", "force_plate"}
+            # the bend sensor's bridge streams its lines on its own pty: the bend column is live beside theta
+            state = wait_for(lambda: (s := c.get("/api/rig").json())["last_sample"]["bend"] is not None and s,
+                             "the bend sensor's first line", 10)
+            assert state["rig"]["has_bend"] is True
+            assert abs(state["last_sample"]["bend"]) < 5.0, "a cold limb: near zero"
     finally:
         emu.send_signal(signal.SIGTERM)
         assert emu.wait(timeout=10) == 0
+
+
+def test_the_bend_sensor_driver_reads_the_emulated_bridge_and_survives_its_faults():
+    """The serial driver (one line per reading, unasked) against the emulator's bridge: it follows the
+    limb as it bends, drops garbled and cut lines (counted), goes quiet when the bridge does (no stale
+    angle) and comes back when it speaks again."""
+    from smasense.emulate.emulator import Emulator
+    from smasense.rig.hardware.bend import BendStream, serial_source
+
+    emulator = Emulator(seed=5, speed=10.0).start()
+    stream = BendStream(lambda: serial_source(emulator.bend_sensor.path), max_age_s=0.2).start()
+    try:
+        assert abs(wait_for(lambda: stream.read_latest(), "a first line", 10)) < 5.0
+        emulator.limb.set_output(voltage_V=2.3, on=True)
+        bent = wait_for(lambda: (a := stream.read_latest()) is not None and a > 15 and a, "the limb to bend", 30)
+        import math
+        assert abs(bent - math.degrees(emulator.limb.rig.truth.theta)) < 4.0
+        errors = stream.errors
+        emulator.set_faults({"bend_sensor": {"garbled": True}})
+        wait_for(lambda: stream.errors > errors + 5, "garbled lines counted and dropped", 10)
+        emulator.set_faults({"bend_sensor": {"garbled": False, "silent": True}})
+        wait_for(lambda: stream.read_latest() is None, "no reading once the bridge is silent", 10)
+        emulator.set_faults({"bend_sensor": {"silent": False}})
+        wait_for(lambda: stream.read_latest() is not None, "the bridge back", 10)
+    finally:
+        stream.close()
+        emulator.close()

@@ -127,3 +127,33 @@ def test_a_whole_recording_imports_as_one_run_of_four_coils_and_two_limbs(ezloop
     ms, first_ms = (int(x.split(",")[0]) for x in (next(l for l in lines if l.split(",")[1] == ROW_1900), lines[3]))
     hand = next(r for r in rows if r["t"] == pytest.approx((ms - first_ms) / 1000))
     assert hand["theta.limb0"] == pytest.approx(-24.023, abs=0.001)
+
+
+def test_the_bend_labs_columns_import_as_bend_and_an_idle_sensor_as_empty(ezloophw_files):
+    """Bendlabs_0/1 are each limb's bend sensor; in these files they are zero throughout (the sensors were
+    not logging), so bend stays empty and the run says so; a file whose sensor logged gets its angles."""
+    from smasense.datasets.ezloophw import parse_whole
+
+    f = next(p for p in ezloophw_files if p.name.endswith("103045.csv"))
+    rows, params, _ = parse(f.read_bytes(), ez_mapping("limb0_rev"))
+    assert params["bend"] == {"imported": [], "not_logged": ["Bendlabs_0"]}
+    assert all(r["bend"] is None for r in rows)
+    # the same file with limb 0's sensor logging: its value (times theta_sign) is the bend column
+    lines = f.read_text().splitlines()
+    header = lines[2].split(",")
+    k = header.index("Bendlabs_0")
+    logged = []
+    for n, line in enumerate(lines):
+        if n < 3:
+            logged.append(line)
+            continue
+        cells = line.split(",")
+        cells[k] = f"{0.01 * n:.3f}"
+        logged.append(",".join(cells))
+    data = ("\n".join(logged) + "\n").encode()
+    rows, params, _ = parse(data, ez_mapping("limb0_rev") | {"theta_sign": -1})
+    assert params["bend"]["imported"] == ["Bendlabs_0"]
+    assert rows[10]["bend"] == pytest.approx(-0.13)
+    whole, wparams, _, layout = parse_whole(data)
+    assert wparams["bend"] == {"imported": {"limb0": "Bendlabs_0"}, "not_logged": {"limb1": "Bendlabs_1"}}
+    assert whole[10]["bend.limb0"] == pytest.approx(0.13) and whole[10]["bend.limb1"] is None

@@ -130,6 +130,23 @@ class _File:
             yield t, values
 
 
+BEND = {"limb0": "Bendlabs_0", "limb1": "Bendlabs_1"}     # each limb's Bend Labs sensor, in degrees
+
+
+def _bend_columns(f: _File, limbs: list[str]) -> tuple[dict[str, str], dict[str, str]]:
+    """The Bend Labs columns this file has, by limb, and the ones it has but never logged: a column that
+    is exactly zero on every row is a sensor that was not logging (the 2023 files), imported empty, not
+    as a limb held straight."""
+    present = {limb: BEND[limb] for limb in limbs if BEND.get(limb) in f.header}
+    silent = {}
+    for limb, col in present.items():
+        i = f.header.index(col)
+        if all(_is_number(row[i]) and float(row[i]) == 0.0 for row in csv.reader(io.StringIO("\n".join(f.lines)))
+               if len(row) == len(f.header)):
+            silent[limb] = col
+    return {k: v for k, v in present.items() if k not in silent}, silent
+
+
 def _read(data: bytes) -> _File:
     try:
         text = data.decode("utf-8-sig")
@@ -180,12 +197,17 @@ def parse(data: bytes, raw_mapping: dict | None) -> tuple[list[dict], dict, dict
                            f"thermocouples {f.available['temperatures']}, tags {f.available['tags']}")
     mapping = Mapping.parse(raw_mapping)
     duty, nominal = _actuator_columns(mapping.actuator)
-    needed = [TIMESTAMP, duty, nominal, mapping.temperature, *(f"tagid_{a}_{t}" for t in mapping.tags for a in ("x", "y"))]
+    limb_name = mapping.actuator.split("_")[0]
+    bend, silent = _bend_columns(f, [limb_name])
+    needed = [TIMESTAMP, duty, nominal, mapping.temperature, *(f"tagid_{a}_{t}" for t in mapping.tags for a in ("x", "y")),
+              *bend.values()]
     rows: list[dict] = []
     for t, values in f.rows(needed):
         sample = dict.fromkeys(COLUMNS)
         sample.update(t=t, u=values[duty], u_nom=values[nominal], T=values[mapping.temperature],
                       theta=_theta(values, mapping.tags, mapping.theta_sign))
+        if limb_name in bend:
+            sample["bend"] = mapping.theta_sign * values[bend[limb_name]]
         rows.append(sample)
     if len(rows) < 2:
         raise DatasetError(f"{len(rows)} data rows: at least 2 are needed")
@@ -200,6 +222,7 @@ def parse(data: bytes, raw_mapping: dict | None) -> tuple[list[dict], dict, dict
                     "theta_sign": mapping.theta_sign},
         "gamma": per_limb("supervisor_gamma"), "T_max": per_limb("temp_constraint"),
         "theta_lost_rows": sum(r["theta"] is None for r in rows),
+        "bend": {"imported": list(bend.values()), "not_logged": list(silent.values())},
     }
     units = dict(UNITS) | {"u": "duty", "u_nom": "duty"}
     return rows, params, units
@@ -224,6 +247,8 @@ def parse_whole(data: bytes) -> tuple[list[dict], dict, dict, Layout]:
     needed = [TIMESTAMP, *(c for a in coils for c in _actuator_columns(a)), *(COIL_THERMOCOUPLES[a] for a in coils),
               *(f"tagid_{x}_{tag}" for tag in sorted({t for tags in LIMB_TAGS.values() for t in tags}) for x in ("x", "y"))]
     columns = layout.columns()
+    bend, silent = _bend_columns(f, list(LIMB_TAGS))
+    needed += list(bend.values())
     rows: list[dict] = []
     for t, values in f.rows(needed):
         sample = dict.fromkeys(columns)
@@ -234,6 +259,8 @@ def parse_whole(data: bytes) -> tuple[list[dict], dict, dict, Layout]:
             sample[f"T.{a}"] = values[COIL_THERMOCOUPLES[a]]
         for limb, tags in LIMB_TAGS.items():
             sample[f"theta.{limb}"] = _theta(values, tuple(tags), 1)
+        for limb, col in bend.items():
+            sample[f"bend.{limb}"] = values[col]
         rows.append(sample)
     if len(rows) < 2:
         raise DatasetError(f"{len(rows)} data rows: at least 2 are needed")
@@ -242,6 +269,7 @@ def parse_whole(data: bytes) -> tuple[list[dict], dict, dict, Layout]:
                     "tags": {k: list(v) for k, v in LIMB_TAGS.items()}, "theta_sign": 1},
         "gamma": f.ctrl.get("supervisor_gamma"), "T_max": f.ctrl.get("temp_constraint"),
         "theta_lost_rows": {limb: sum(r[f"theta.{limb}"] is None for r in rows) for limb in LIMB_TAGS},
+        "bend": {"imported": {k: v for k, v in bend.items()}, "not_logged": {k: v for k, v in silent.items()}},
     }
     units = layout.units() | {c: "duty" for c in columns if split_column(c)[0] in ("u", "u_nom")}
     return rows, params, units, layout

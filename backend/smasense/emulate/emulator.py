@@ -10,7 +10,7 @@ from smasense.emulate.camera import MjpegCamera
 from smasense.emulate.control import ControlServer
 from smasense.emulate.limb import EmulatedLimb
 from smasense.emulate.scpi import ScpiInstrument, ScpiServer
-from smasense.emulate.serial_dev import force_plate_device, thermocouple_device
+from smasense.emulate.serial_dev import bend_sensor_device, force_plate_device, thermocouple_device
 from smasense.rig.sim import SimParams
 
 log = logging.getLogger(__name__)
@@ -26,6 +26,7 @@ class Emulator:
         self.psu = ScpiServer(ScpiInstrument(self.limb))
         self.thermocouple = thermocouple_device(self.limb, seed)
         self.force_plate = force_plate_device(self.limb, None if seed is None else seed + 1)
+        self.bend_sensor = bend_sensor_device(self.limb, None if seed is None else seed + 2)
         self.camera = MjpegCamera(self._theta_deg, TAGS, fps=camera_fps, seed=seed)
         self.control = ControlServer(self)
 
@@ -34,14 +35,14 @@ class Emulator:
         return math.degrees(self.limb.rig.truth.theta)
 
     def start(self) -> "Emulator":
-        for part in (self.psu, self.thermocouple, self.force_plate, self.camera, self.control):
+        for part in (self.psu, self.thermocouple, self.force_plate, self.bend_sensor, self.camera, self.control):
             part.start()
         log.info("emulator: psu %s, thermocouple %s, force plate %s, camera %s, control %s", self.psu.resource,
                  self.thermocouple.path, self.force_plate.path, self.camera.url, self.control.url)
         return self
 
     def close(self) -> None:
-        for part in (self.control, self.camera, self.force_plate, self.thermocouple, self.psu):
+        for part in (self.control, self.camera, self.bend_sensor, self.force_plate, self.thermocouple, self.psu):
             try:
                 part.close()
             except Exception:
@@ -72,6 +73,9 @@ timeout_s = 0.2
 port = "{self.force_plate.path}"
 timeout_s = 0.2
 
+[bend_sensor]
+port = "{self.bend_sensor.path}"
+
 [camera]
 source = "{self.camera.url}"
 tags = {TAGS}
@@ -92,10 +96,12 @@ url = "{self.control.url}"
                 "faults": {"psu": {"refuse": self.psu.faults.refuse, "mute": self.psu.faults.mute},
                            "thermocouple": vars(self.thermocouple.faults).copy(),
                            "force_plate": vars(self.force_plate.faults).copy(),
+                           "bend_sensor": vars(self.bend_sensor.faults).copy(),
                            "camera": vars(self.camera.faults).copy(),
                            "sim": self.limb.rig.scenario()["faults"]},
                 "counters": {"scpi_commands": self.psu.instrument.commands, "scpi_connections": self.psu.connections,
                              "tc_queries": self.thermocouple.queries, "plate_queries": self.force_plate.queries,
+                             "bend_lines": self.bend_sensor.lines_sent,
                              "frames_sent": self.camera.frames_sent},
                 "output": {"on": self.limb.output_on, "voltage_set_V": self.limb.voltage_set_V}}
 
@@ -117,7 +123,7 @@ url = "{self.control.url}"
 
     def set_faults(self, body: dict) -> dict:
         parts = {"psu": self.psu, "thermocouple": self.thermocouple, "force_plate": self.force_plate,
-                 "camera": self.camera, "sim": self.limb.rig}
+                 "bend_sensor": self.bend_sensor, "camera": self.camera, "sim": self.limb.rig}
         unknown = set(body) - set(parts)
         if unknown:
             raise ValueError(f"unknown fault groups {sorted(unknown)}; known: {sorted(parts)}")

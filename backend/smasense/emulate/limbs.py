@@ -21,7 +21,7 @@ from smasense.emulate.camera import MjpegCamera
 from smasense.emulate.control import ControlServer
 from smasense.emulate.limb import ScaledWallClock
 from smasense.emulate.scpi import ScpiInstrument, ScpiServer
-from smasense.emulate.serial_dev import PtyDevice
+from smasense.emulate.serial_dev import PtyDevice, StreamingPtyDevice
 from smasense.rig.sim import SimParams
 from smasense.rig.sim.multi_rig import built_in
 
@@ -115,6 +115,8 @@ class MultiEmulator:
                                                 "{:.2f}", "OPEN", base + k) for k, a in enumerate(layout.actuators)}
         self.plates = {limb.name: PtyDevice(f"force plate {limb.name}", b"F?", self._value(col("F_ext", limb.name)),
                                             "{:.4f}", "ERR", base + 50 + j) for j, limb in enumerate(layout.limbs)}
+        self.bends = {limb.name: StreamingPtyDevice(f"bend sensor {limb.name}", self._value(col("bend", limb.name)),
+                                                    "{:.3f}", 100.0, base + 70 + j) for j, limb in enumerate(layout.limbs)}
         self.cameras = {limb.name: MjpegCamera(self._theta(limb.name), chain_tags(j), fps=camera_fps,
                                                seed=base + 90 + j, origin=MIDDLE) for j, limb in enumerate(layout.limbs)}
         self.control = ControlServer(self)
@@ -129,7 +131,8 @@ class MultiEmulator:
         return theta
 
     def _parts(self):
-        return [self.psu, *self.thermocouples.values(), *self.plates.values(), *self.cameras.values(), self.control]
+        return [self.psu, *self.thermocouples.values(), *self.plates.values(), *self.bends.values(),
+                *self.cameras.values(), self.control]
 
     def start(self) -> "MultiEmulator":
         for part in self._parts():
@@ -160,7 +163,8 @@ class MultiEmulator:
         for j, limb in enumerate(layout.limbs):
             lines += ["[[limbs]]", f'name = "{limb.name}"',
                       f'camera = {{ source = "{self.cameras[limb.name].url}", tags = {chain_tags(j)}, max_age_s = 0.4 }}',
-                      f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}', ""]
+                      f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}',
+                      f'bend_sensor = {{ port = "{self.bends[limb.name].path}" }}', ""]
         lines += ["[emulator]", f'url = "{self.control.url}"', ""]
         return "\n".join(lines)
 

@@ -1,5 +1,6 @@
 """Line-protocol sensors on pseudo-terminals: a thermocouple amplifier (``T?`` -> degC or ``OPEN``)
-and a force plate (``F?`` -> N), answering from the emulated limb's sensor models.
+and a force plate (``F?`` -> N), answering from the emulated limb's sensor models; and a bend sensor's
+bridge, which streams one line per reading unasked (:class:`StreamingPtyDevice`).
 
 The reply is the sensor's latest conversion (the thermocouple converts at 10 Hz, the plate at
 50 Hz, simulated time), with the simulator's noise, lag and quantisation. Faults: ``garbled``
@@ -13,6 +14,7 @@ import logging
 import os
 import random
 import threading
+import time
 import tty
 from dataclasses import asdict, dataclass
 from typing import Callable
@@ -113,3 +115,32 @@ def thermocouple_device(limb: EmulatedLimb, seed: int | None = None) -> PtyDevic
 
 def force_plate_device(limb: EmulatedLimb, seed: int | None = None) -> PtyDevice:
     return PtyDevice("force plate", b"F?", lambda: limb.reading().F_ext_N, "{:.4f}", "ERR", seed)
+
+
+class StreamingPtyDevice(PtyDevice):
+    """A device that sends a line per reading at ``rate_hz`` (wall time) without being asked, as a
+    microcontroller bridging a Bend Labs sensor does. The faults are a query device's: garbled bytes,
+    a line cut short, silence."""
+
+    def __init__(self, name: str, value: Callable[[], float | None], fmt: str, rate_hz: float = 100.0,
+                 seed: int | None = None) -> None:
+        super().__init__(name, b"", value, fmt, "ERR", seed)
+        self.period_s = 1.0 / rate_hz
+        self.lines_sent = 0
+
+    def _run(self) -> None:
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            out = self.reply()
+            if out is not None:
+                try:
+                    os.write(self.master, out)
+                    self.lines_sent += 1
+                except OSError:
+                    return
+            next_t += self.period_s
+            self._stop.wait(max(0.0, next_t - time.monotonic()))
+
+
+def bend_sensor_device(limb: EmulatedLimb, seed: int | None = None, rate_hz: float = 100.0) -> StreamingPtyDevice:
+    return StreamingPtyDevice("bend sensor", lambda: limb.reading().bend_deg, "{:.3f}", rate_hz, seed)

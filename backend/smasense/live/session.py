@@ -331,7 +331,7 @@ class Session:
     def rig_info(self) -> dict:
         d = self.description
         return {"kind": d.kind, "name": d.name, "V_min_V": d.V_min_V, "V_max_V": d.V_max_V,
-                "has_force_plate": d.has_force_plate, "layout": d.layout.public(), **d.details}
+                "has_force_plate": d.has_force_plate, "has_bend": d.has_bend, "layout": d.layout.public(), **d.details}
 
     def state(self) -> dict:
         run = self._run

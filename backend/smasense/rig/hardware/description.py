@@ -35,6 +35,7 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from smasense.layout import Actuator, Layout, LayoutError, Limb
+from smasense.rig.hardware.bend import BendStream, serial_source
 from smasense.rig.hardware.camera import AprilTagCamera, ImageSource, OpenCVSource
 from smasense.rig.hardware.multi import MultiHardwareRig
 from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply
@@ -73,6 +74,14 @@ class CameraSpec(_Strict):
     max_age_s: float = Field(0.2, gt=0, le=5)
 
 
+class BendSpec(_Strict):
+    """A bend sensor's bridge streaming one line per reading (rig/hardware/bend.py)."""
+
+    port: str
+    baudrate: int = 115200
+    max_age_s: float = Field(0.1, gt=0, le=5, description="a reading older than this is no reading")
+
+
 class EmulatorSpec(_Strict):
     url: str = Field(..., pattern=r"^http://127\.0\.0\.1:\d+$", description="smasense emulate's control API")
 
@@ -101,6 +110,7 @@ class LimbSpec(_Strict):
     name: str = Field(..., pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
     camera: CameraSpec | None = None
     force_plate: SerialSpec | None = None
+    bend_sensor: BendSpec | None = None
 
 
 class RigSpec(_Strict):
@@ -113,6 +123,7 @@ class RigSpec(_Strict):
     thermocouple: SerialSpec | None = None
     camera: CameraSpec | None = None
     force_plate: SerialSpec | None = None
+    bend_sensor: BendSpec | None = None
     supplies: dict[str, SupplySpec] | None = None
     actuators: list[ActuatorSpec] | None = None
     limbs: list[LimbSpec] | None = None
@@ -196,10 +207,17 @@ def build_multi_rig(spec: RigSpec, base: Path) -> MultiHardwareRig:
     plates = {limb.name: force_plate(SerialTransport(limb.force_plate.port, baudrate=limb.force_plate.baudrate,
                                                      timeout_s=limb.force_plate.timeout_s), limb.force_plate.query or "F?")
               if limb.force_plate else None for limb in spec.limbs}
+    bends = {limb.name: _bend(limb.bend_sensor, limb.name) for limb in spec.limbs if limb.bend_sensor}
     return MultiHardwareRig(spec.layout(), supplies, tcs, cameras, plates, name=spec.name,
                             R_nominal_ohm=spec.R_nominal_ohm,
                             current_limit_A=min(s.current_limit_A for s in spec.supplies.values()),
-                            camera_max_age_s={limb.name: limb.camera.max_age_s for limb in spec.limbs if limb.camera})
+                            camera_max_age_s={limb.name: limb.camera.max_age_s for limb in spec.limbs if limb.camera},
+                            bends=bends)
+
+
+def _bend(spec: BendSpec, name: str = "") -> BendStream:
+    return BendStream(lambda: serial_source(spec.port, spec.baudrate), name=f"bend sensor {name}".strip(),
+                      max_age_s=spec.max_age_s)
 
 
 def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> HardwareRig | MultiHardwareRig:
@@ -226,9 +244,10 @@ def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> Hardwa
     if spec.force_plate:
         plate = force_plate(SerialTransport(spec.force_plate.port, baudrate=spec.force_plate.baudrate,
                                             timeout_s=spec.force_plate.timeout_s), spec.force_plate.query or "F?")
+    bend = _bend(spec.bend_sensor) if spec.bend_sensor else None
     rig = HardwareRig(psu, tc, camera, plate, name=spec.name, R_nominal_ohm=spec.R_nominal_ohm,
                       current_limit_A=spec.psu.current_limit_A,
-                      camera_max_age_s=spec.camera.max_age_s if spec.camera else 0.2)
+                      camera_max_age_s=spec.camera.max_age_s if spec.camera else 0.2, bend=bend)
     if spec.emulator is not None:             # instruments that are smasense emulate's: it offers SimControls
         from smasense.rig.hardware.emulated import EmulatorControls
 

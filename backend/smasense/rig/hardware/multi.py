@@ -13,6 +13,7 @@ import time
 
 from smasense.layout import Layout
 from smasense.rig.base import MultiReading, RigDescription, WallClock
+from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
 from smasense.rig.hardware.psu import ScpiPowerSupply
 from smasense.rig.hardware.sensors import LineSensor
@@ -24,7 +25,7 @@ class MultiHardwareRig:
     def __init__(self, layout: Layout, supplies: dict[str, ScpiPowerSupply], thermocouples: dict[str, LineSensor],
                  cameras: dict[str, AprilTagCamera | None], plates: dict[str, LineSensor | None], *,
                  name: str = "hardware rig", R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0,
-                 camera_max_age_s: dict[str, float] | None = None) -> None:
+                 camera_max_age_s: dict[str, float] | None = None, bends: dict[str, BendStream] | None = None) -> None:
         missing = [a.name for a in layout.actuators if a.name not in supplies or a.name not in thermocouples]
         if missing:
             raise ValueError(f"actuators {missing} need a supply channel and a thermocouple")
@@ -34,11 +35,13 @@ class MultiHardwareRig:
         self.cameras, self.plates = cameras, plates
         self.name, self.R_nominal_ohm, self.current_limit_A = name, R_nominal_ohm, current_limit_A
         self.camera_max_age_s = camera_max_age_s or {}
+        self.bends = bends or {}            # a bend sensor per limb that has one
         self.connected = False
         self._io: dict[str, list] = {}
         col = layout.column
         self._cols = {a.name: (col("V", a.name), col("i", a.name), col("T", a.name)) for a in layout.actuators}
         self._limb_cols = {limb.name: (col("theta", limb.name), col("F_ext", limb.name)) for limb in layout.limbs}
+        self._bend_cols = {limb.name: col("bend", limb.name) for limb in layout.limbs}
 
     def _transports(self):
         seen, out = set(), []
@@ -56,6 +59,8 @@ class MultiHardwareRig:
         for camera in self.cameras.values():
             if camera is not None:
                 camera.start()
+        for bend in self.bends.values():
+            bend.start()
         for psu in self.supplies.values():
             psu.current_limit = self.current_limit_A
             psu.voltage_setpoint = psu.V_range[0]
@@ -69,6 +74,7 @@ class MultiHardwareRig:
         return RigDescription(kind="hardware", name=self.name, V_min_V=lo, V_max_V=hi, R_nominal_ohm=self.R_nominal_ohm,
                               has_force_plate=any(p is not None for p in self.plates.values()),
                               has_camera=all(c is not None for c in self.cameras.values()), layout=self.layout,
+                              has_bend=bool(self.bends) and all(limb.name in self.bends for limb in self.layout.limbs),
                               details={"channels": {n: p.channel for n, p in self.supplies.items()},
                                        "camera_tags": {n: c.tags if c else None for n, c in self.cameras.items()}})
 
@@ -96,6 +102,8 @@ class MultiHardwareRig:
             age = self.camera_max_age_s.get(limb, 0.2)
             out[c_theta] = timed(f"camera {limb}", lambda: cam.read_latest(age)) if cam else None
             out[c_F] = timed(f"force plate {limb}", plate.read) if plate else None
+            bend = self.bends.get(limb)
+            out[self._bend_cols[limb]] = bend.read_latest() if bend else None
         return MultiReading(t, out)
 
     def _timed(self, name: str, call):
@@ -123,5 +131,7 @@ class MultiHardwareRig:
         for camera in self.cameras.values():
             if camera is not None:
                 camera.close()
+        for bend in self.bends.values():
+            bend.close()
         for dev in self._transports():
             dev.close()

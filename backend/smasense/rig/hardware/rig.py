@@ -7,6 +7,7 @@ import logging
 import time
 
 from smasense.rig.base import Reading, RigDescription, WallClock
+from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
 from smasense.rig.hardware.psu import ScpiPowerSupply
 from smasense.rig.hardware.sensors import LineSensor
@@ -17,12 +18,14 @@ log = logging.getLogger(__name__)
 class HardwareRig:
     def __init__(self, psu: ScpiPowerSupply, thermocouple: LineSensor, camera: AprilTagCamera | None = None,
                  force_plate: LineSensor | None = None, *, name: str = "hardware rig",
-                 R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0, camera_max_age_s: float = 0.2) -> None:
+                 R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0, camera_max_age_s: float = 0.2,
+                 bend: BendStream | None = None) -> None:
         self.clock = WallClock()
         self.sim = None                  # a real bench: no simulator controls (the emulator's rig sets them)
         self.psu, self.tc, self.camera, self.plate = psu, thermocouple, camera, force_plate
         self.name, self.R_nominal_ohm, self.camera_max_age_s = name, R_nominal_ohm, camera_max_age_s
         self.current_limit_A = current_limit_A
+        self.bend = bend                 # a bend sensor's bridge (optional): the bend column, theta_source "bend"
         self.connected = False
         self._io: dict[str, list] = {}
 
@@ -32,6 +35,8 @@ class HardwareRig:
             transport.open()
         if self.camera:
             self.camera.start()
+        if self.bend:
+            self.bend.start()
         self.psu.current_limit = self.current_limit_A
         self.psu.voltage_setpoint = self.psu.V_range[0]
         self.psu.output_enabled = True
@@ -45,6 +50,7 @@ class HardwareRig:
         lo, hi = self.psu.V_range
         return RigDescription(kind="hardware", name=self.name, V_min_V=lo, V_max_V=hi, R_nominal_ohm=self.R_nominal_ohm,
                               has_force_plate=self.plate is not None, has_camera=self.camera is not None,
+                              has_bend=self.bend is not None,
                               details={"psu_channel": self.psu.channel, "camera_tags": self.camera.tags if self.camera else None})
 
     def apply(self, voltage_V: float) -> None:
@@ -58,7 +64,8 @@ class HardwareRig:
         T = timed("thermocouple", self.tc.read)
         theta = timed("camera", lambda: self.camera.read_latest(self.camera_max_age_s)) if self.camera else None
         F = timed("force_plate", self.plate.read) if self.plate else None
-        return Reading(t_s=t, V_V=V, i_A=i, T_C=T, theta_deg=theta, F_ext_N=F)
+        bend = self.bend.read_latest() if self.bend else None
+        return Reading(t_s=t, V_V=V, i_A=i, T_C=T, theta_deg=theta, F_ext_N=F, bend_deg=bend)
 
     def _timed(self, name: str, call):
         t0 = time.perf_counter()
@@ -84,5 +91,7 @@ class HardwareRig:
             log.exception("could not switch the supply off")
         if self.camera:
             self.camera.close()
+        if self.bend:
+            self.bend.close()
         for dev in self._transports():
             dev.close()
