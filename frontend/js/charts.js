@@ -176,7 +176,7 @@ export function minmaxBuckets(t, ys, i0, n_buckets) {
 
 function plotWidth(id) { return Math.max(200, Math.round(($(id).clientWidth || 800) - 60)); }
 
-const MARKER_COLORS = { fault: "#dc2626", note: "#7c3aed", contact: "#0ea5e9", supervisor: "#b45309" };
+const MARKER_COLORS = { fault: "#dc2626", note: "#7c3aed", contact: "#0ea5e9", supervisor: "#b45309", reflex: "#db2777" };
 
 function shapes(id, x0, x1, markers) {
   const out = [];

@@ -52,6 +52,19 @@ export function wire() {
   wireReview();
   $("voltage-slider").oninput = () => { state.voltageEdited = true; $("voltage-input").value = $("voltage-slider").value; };
   $("voltage-input").oninput = () => { state.voltageEdited = true; $("voltage-slider").value = $("voltage-input").value; };
+  $("reflex-arm").onclick = async () => {
+    const body = { limit_N: Number($("reflex-limit").value) };
+    if (!$("reflex-limb-row").classList.contains("hidden")) body.limb = $("reflex-limb").value;
+    try {
+      const r = await api("POST", "/api/reflex", body);
+      msg("reflex-msg", r.warning ? `armed — ${r.warning}` : `armed at ${body.limit_N} N`);
+      refreshRig();
+    } catch (e) { msg("reflex-msg", e.message); }
+  };
+  $("reflex-release").onclick = async () => {
+    try { await api("DELETE", "/api/reflex"); msg("reflex-msg", "released"); refreshRig(); }
+    catch (e) { msg("reflex-msg", e.message); }
+  };
   $("apply-voltage").onclick = async () => {
     try { const r = await api("POST", "/api/rig/output", { voltage: parseFloat($("voltage-input").value) });
       state.voltageEdited = false; msg("output-msg", `commanded ${r.voltage} V`); } catch (e) { msg("output-msg", e.message); }

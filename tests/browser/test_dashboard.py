@@ -227,6 +227,29 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
     page.click("#push")
     page.wait_for_selector('[data-contact-state="contact"], [data-contact-state="high"]', timeout=10000)
     page.wait_for_selector('[data-contact-state="none"]', timeout=15000)
+
+    # proprioception on the page (issue 21): a pose model from the form fills theta_hat beside the camera's
+    # theta and the bend sensor's angle on the angle chart
+    page.select_option('#fit-form [name="kind"]', label="pose")
+    page.click("#runs-clear")
+    tick(page, nc_run)
+    page.fill('#fit-form [name="target"]', "")
+    page.fill('#fit-form [name="inputs"]', "T, R")
+    page.fill('#fit-form [name="degree"]', "3")
+    page.click("#fit-model")
+    page.wait_for_function("[...document.querySelectorAll('#models-table tbody tr')].some((tr) => tr.textContent.includes('pose'))",
+                           timeout=30000)
+    page.locator("#models-table tbody tr", has_text="pose").locator("button[data-act=activate]").click()
+    page.wait_for_function("window.smasense.last && window.smasense.last.theta_hat !== null", timeout=15000)
+    names = page.evaluate("document.getElementById('chart-theta').data.map((d) => d.name)")
+    assert any(n.startswith("theta_hat") for n in names) and any(n.startswith("bend") for n in names), names
+    # the reflex armed from its card: its state and limit shown, released again
+    page.fill("#reflex-limit", "0.3")
+    page.click("#reflex-arm")
+    page.wait_for_selector('#reflex-state[data-reflex-state="armed"]', timeout=10000)
+    assert "limit 0.3 N" in page.text_content("#reflex-state")
+    page.click("#reflex-release")
+    page.wait_for_selector('#reflex-state[data-reflex-state="off"]', timeout=10000)
     assert not errors, errors
 
 

@@ -5,7 +5,7 @@ import { $, esc, fmt, msg } from "../dom.js";
 import { splitColumn, state } from "../state.js";
 import { showProgress } from "./runs.js";
 
-const READOUT_BASES = [["u", 3, "V"], ["i", 3, "A"], ["R", 4, "Ω"], ["T", 2, "°C"], ["theta", 2, "deg"],
+const READOUT_BASES = [["u", 3, "V"], ["i", 3, "A"], ["R", 4, "Ω"], ["T", 2, "°C"], ["theta", 2, "deg"], ["theta_hat", 2, "deg"], ["bend", 2, "deg"],
   ["F_ext", 3, "N"], ["F_hat", 3, "N"]];
 
 /** Several actuators or limbs: every named column of the readout's bases, and a contact level per limb. */
@@ -42,7 +42,8 @@ export function showReadout(s) {
   if (!s) return;
   if (state.multi) { showMultiReadout(s); return; }
   const rows = [["t", fmt(s.t, 2), "s"], ["u", fmt(s.u, 3), "V"], ["i", fmt(s.i, 3), "A"], ["R", fmt(s.R, 4), "Ω"],
-    ["T", fmt(s.T, 2), "°C"], ["θ", fmt(s.theta, 2), "deg"], ["F_sma", fmt(s.F_sma, 3), "N"], ["F_ext", fmt(s.F_ext, 3), "N"],
+    ["T", fmt(s.T, 2), "°C"], ["θ", fmt(s.theta, 2), "deg"], ["θ̂ (pose model)", fmt(s.theta_hat, 2), "deg"],
+    ["bend sensor", fmt(s.bend, 2), "deg"], ["F_sma", fmt(s.F_sma, 3), "N"], ["F_ext", fmt(s.F_ext, 3), "N"],
     ["F_hat", fmt(s.F_hat, 3), "N"]];
   $("readout").innerHTML = rows.map((r) => `<tr><td>${esc(r[0])}</td><td>${esc(r[1])}</td><td>${esc(r[2])}</td></tr>`).join("");
   const levels = (state.rig && state.rig.contact_levels) || [];    // the server's names (columns.CONTACT_LEVELS)
@@ -73,7 +74,10 @@ export async function refreshRig() {
     }
     showSimLimbs(rig);
     state.runId = rig.run ? rig.run.id : null;
-    $("run-state").textContent = rig.run ? `run ${rig.run.id} (${rig.run.kind}) recording` : "no run";
+    const source = rig.run && rig.run.kind === "babbling" ? `, angle from ${ANGLE_SOURCES[rig.run.theta_source] || rig.run.theta_source}` : "";
+    $("run-state").textContent = rig.run ? `run ${rig.run.id} (${rig.run.kind}) recording${source}` : "no run";
+    $("run-state").dataset.thetaSource = rig.run ? rig.run.theta_source : "";
+    showReflex(rig);
     if (rig.run && rig.run.progress) showProgress(rig.run.progress, rig.run.id);
     $("start-run").disabled = !!rig.run;
     $("stop-run").disabled = !rig.run;
@@ -83,6 +87,29 @@ export async function refreshRig() {
     if (rig.fault) { $("fault").textContent = "Fault: " + rig.fault; $("fault").classList.remove("hidden"); }
     showSupervisor(rig.supervisor);
   } catch (e) { if (state.ws) console.warn("refreshRig:", e); }
+}
+
+const ANGLE_SOURCES = { camera: "the camera (θ)", bend: "the bend sensor", estimate: "the pose estimate θ̂ (no camera in the loop)" };
+
+/** The armed reflexes: each limb's limit, whether it cuts now, its last firing. */
+export function showReflex(rig) {
+  const r = rig.reflex || { armed: {}, limbs: [] };
+  const armed = Object.entries(r.armed);
+  const el = $("reflex-state");
+  el.dataset.reflexState = !armed.length ? "off" : armed.some(([, a]) => a.cut) ? "cut" : "armed";
+  el.textContent = !armed.length ? "reflex: off" : armed.map(([limb, a]) => {
+    const last = a.firings.length ? a.firings[a.firings.length - 1] : null;
+    return `${r.limbs.length > 1 ? limb + ": " : ""}limit ${a.limit_N} N — ${a.cut ? "CUT (heating at the floor)" : "armed"}` +
+      `, ${a.firings.length} firing${a.firings.length === 1 ? "" : "s"}` +
+      (last && last.detection_latency_s !== null ? `, last detected ${last.detection_latency_s.toFixed(2)} s after onset` : "");
+  }).join("; ");
+  el.classList.toggle("limiting", el.dataset.reflexState === "cut");
+  const row = $("reflex-limb-row"), sel = $("reflex-limb");
+  row.classList.toggle("hidden", r.limbs.length < 2);
+  if (sel.options.length !== r.limbs.length) {
+    sel.innerHTML = "";
+    for (const limb of r.limbs) { const o = document.createElement("option"); o.value = o.textContent = limb; sel.appendChild(o); }
+  }
 }
 
 export function showSupervisor(sup) {
