@@ -77,7 +77,22 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
     # the findings: each of the paper's claims with the simulator's numbers and a verdict
     summary = json.loads((out / "summary.json").read_text())
     found = {f["claim"]: f for f in summary["findings"]}
-    assert len(found) == 11 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    assert len(found) == 15 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    # issue 21: the same babbling fed by each angle source, contact by angle source, the reflex, contact at mid-limb
+    tracking = {r["source"]: r for r in csv.DictReader(open(out / "tracking.csv"))}
+    assert set(tracking) == {"camera", "bend", "estimate"} and all(float(r["tracking error vs camera (deg)"]) > 0
+                                                                   for r in tracking.values())
+    assert tracking["camera"]["source - camera, mean |e| (deg)"] == "" and float(tracking["estimate"]["drift (deg)"]) != 0
+    contact = {r["angle source"]: r for r in csv.DictReader(open(out / "true_proprioception.csv"))}
+    assert [contact[k]["inputs"] for k in ("camera", "bend", "estimate")] == ["T,R,theta", "T,R,bend", "T,R,theta_hat"]
+    reflex = list(csv.DictReader(open(out / "reflex.csv")))
+    assert [r["reflex"] for r in reflex] == ["off", "on", "off", "on"]
+    for off, on in zip(reflex[::2], reflex[1::2]):        # the same scenario and seed, without and with it
+        assert float(on["peak F_ext (N)"]) < float(off["peak F_ext (N)"]) and int(on["firings"]) >= 1 and off["firings"] == "0"
+    assert found["The contact reflex limits the force: with it, the peak force and the time above the limit are lower "
+                 "than without it in the same scenario"]["verdict"] == "reproduced"
+    anywhere = list(csv.DictReader(open(out / "contact_anywhere.csv")))
+    assert sum("mid-limb" in r["tested on"] for r in anywhere) == 2
     # the paper's limb with both coils: each case with and without the opposite coil, on its own scenario
     pair = list(csv.DictReader(open(out / "pair.csv")))
     assert [(r["data"], r["inputs"].count(".rev")) for r in pair] == [

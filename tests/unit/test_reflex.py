@@ -22,12 +22,18 @@ def test_a_reflex_that_cannot_be_is_refused(bad):
 
 
 def test_it_cuts_on_the_first_tick_past_the_limit_holds_and_releases_below_the_release_fraction():
-    a = arm(0.1, release_fraction=0.8)
+    a = arm(0.1, release_fraction=0.8, hold_s=0.0)
     decisions = [a.cut(0.05 * k, {"F_hat": f, "F_ext": None}) for k, f in
                  enumerate([0.05, 0.09, 0.1, 0.11, 0.095, None, 0.085, 0.079, 0.09])]
     # 0.1 is not past the limit; 0.11 is; it holds at 0.095 and 0.085 and through a missing estimate; 0.079 releases
     assert decisions == [False, False, False, True, True, True, True, False, False]
     assert len(a.firings) == 1 and a.firings[0].t_s == pytest.approx(0.15) and a.firings[0].released_t_s == pytest.approx(0.35)
+
+
+def test_a_cut_lasts_at_least_its_hold_even_when_the_estimate_falls_at_once():
+    a = arm(0.1, release_fraction=0.8, hold_s=1.0)
+    decisions = [a.cut(0.1 * k, {"F_hat": 0.2 if k == 0 else 0.01, "F_ext": None}) for k in range(15)]
+    assert decisions == [True] * 10 + [False] * 5, "cut from 0 s, released at the first tick 1 s on"
 
 
 def test_a_firing_measures_its_detection_latency_and_the_fall_of_the_force():
@@ -56,7 +62,7 @@ def test_a_firing_measures_its_detection_latency_and_the_fall_of_the_force():
 
 
 def test_a_second_firing_in_the_same_contact_is_a_refire_without_a_detection_latency():
-    a = arm(0.1, release_fraction=0.5)
+    a = arm(0.1, release_fraction=0.5, hold_s=0.0)
     seq = [(0.0, 0.05, 0.0), (0.1, 0.2, 0.12), (0.2, 0.04, 0.12), (0.3, 0.2, 0.12)]   # (t, F_hat, F_ext)
     for t, F_hat, F_ext in seq:
         a.cut(t, {"F_hat": F_hat, "F_ext": F_ext})

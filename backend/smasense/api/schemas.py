@@ -386,6 +386,8 @@ class ReflexRequest(Strict):
                                     "this fraction of the limit")
     onset_N: float = Field(0.01, gt=0.0, le=1.0, description="the force plate's contact onset, N (for the "
                            "detection latency)")
+    hold_s: float = Field(10.0, ge=0.0, le=600.0, description="the least time a cut lasts, s: the estimate may "
+                          "fall before the force the wire holds does")
 
 
 class ReflexState(BaseModel):

@@ -20,7 +20,11 @@ from smasense.columns import Sample
 @dataclass(frozen=True)
 class Reflex:
     """Law: on a tick whose ``F_hat`` exceeds ``limit_N`` the limb is cut (its actuators at their
-    floor) on that same tick; it stays cut until ``F_hat`` falls below ``release_fraction * limit_N``.
+    floor) on that same tick; it stays cut for at least ``hold_s`` and until ``F_hat`` falls below
+    ``release_fraction * limit_N``. The hold is there because the estimate can fall before the force
+    does: a memoryless model reads the cooling thermocouple as a released limb while the wire's
+    hysteresis still holds the force (seen on the simulator: with no hold the reflex re-heated within a
+    second and chattered on the limit).
     A tick with no estimate (no model yet, an estimator that failed) keeps the state it finds: a cut
     limb stays cut.
 
@@ -33,6 +37,7 @@ class Reflex:
     limb: str
     release_fraction: float = 0.8
     onset_N: float = 0.01          # contact onset on the force plate, for the detection latency
+    hold_s: float = 10.0           # the least time a cut lasts
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.limit_N) and 0.0 < self.limit_N <= 10.0):
@@ -41,10 +46,12 @@ class Reflex:
             raise ValueError("release_fraction must be in (0, 1]")
         if not (math.isfinite(self.onset_N) and 0.0 < self.onset_N < self.limit_N):
             raise ValueError("onset_N must be positive and below limit_N")
+        if not (math.isfinite(self.hold_s) and 0.0 <= self.hold_s <= 600.0):
+            raise ValueError("hold_s must be in [0, 600] s")
 
     def describe(self) -> dict:
         return {"limb": self.limb, "limit_N": self.limit_N, "release_fraction": self.release_fraction,
-                "onset_N": self.onset_N}
+                "onset_N": self.onset_N, "hold_s": self.hold_s}
 
 
 @dataclass
@@ -141,7 +148,7 @@ class ReflexArm:
                                        detection_latency_s=t_s - self.onset_t if first else None,
                                        peak_after_cut_N=F_meas,
                                        refire=self.onset_t is not None and not first))
-        elif self.cut_now and F_hat < r.release_fraction * r.limit_N:
+        elif self.cut_now and F_hat < r.release_fraction * r.limit_N and t_s - self.firings[-1].t_s >= r.hold_s:
             self.cut_now = False
             if self.firings and self.firings[-1].released_t_s is None:
                 self.firings[-1].released_t_s = t_s

@@ -20,6 +20,7 @@ from smasense.control.plans import (
     ThermalCalibrationParams,
     ThermalCalibrationPlan,
 )
+from smasense.control.reflex import ReflexArm
 from smasense.control.step import ControlStep, TickEstimator
 from smasense.control.supervisor import Supervisor
 from smasense.control.thermal import (
@@ -37,15 +38,20 @@ log = logging.getLogger(__name__)
 
 def run_plan(rig: SimulatedRig, plan: Plan, *, rate_hz: float, supervisor: Supervisor | None = None,
              trip: HardTrip | None = None, current_floor_A: float = 0.2, estimator: TickEstimator | None = None,
-             progress: Callable[[float], None] | None = None) -> tuple[list[Sample], str]:
+             progress: Callable[[float], None] | None = None, reflex: ReflexArm | None = None) -> tuple[list[Sample], str]:
     """Tick ``plan`` on ``rig`` until it is done or the hard trip fires; returns samples and the end reason.
 
     Each tick is :meth:`ControlStep.tick`, the server loop's own, with the same ``estimator``
-    (a :class:`~smasense.estimation.live.LiveEstimator`) when one is given.
+    (a :class:`~smasense.estimation.live.LiveEstimator`) when one is given, the angle the plan's
+    ``theta_source`` names, and the contact ``reflex`` when one is armed.
     """
     step = ControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
-    return _tick_until_done(rig, plan, lambda reading, t: step.tick(reading, t_run_s=t, plan=plan, supervisor=supervisor,
-                                                                    estimator=estimator), rate_hz, progress)
+    angle = plan.angle_column if isinstance(plan, BabblingPlan) else "theta"
+
+    def tick(reading, t):
+        return step.tick(reading, t_run_s=t, plan=plan, supervisor=supervisor, estimator=estimator, angle=angle,
+                         cut=None if reflex is None else (lambda sample: reflex.cut(t, sample)))
+    return _tick_until_done(rig, plan, tick, rate_hz, progress)
 
 
 def _tick_until_done(rig, plan, tick, rate_hz: float, progress) -> tuple[list[Sample], str]:
@@ -74,10 +80,14 @@ def _tick_until_done(rig, plan, tick, rate_hz: float, progress) -> tuple[list[Sa
     return samples, reason
 
 def new_sim_rig(seed: int | None, *, plate_mm: float | None = None, params: SimParams | None = None,
-                instrument_seed: int | None = None) -> SimulatedRig:
+                instrument_seed: int | None = None, plate_at_mm: float | None = None) -> SimulatedRig:
     """A simulated rig on a virtual clock. Rigs with the same ``instrument_seed`` share the supply's and
-    thermocouple's calibration errors, as one bench's runs do; the noise follows ``seed``."""
-    return SimulatedRig(params, seed=seed, clock=SimClock(None), plate_mm=plate_mm, instrument_seed=instrument_seed)
+    thermocouple's calibration errors, as one bench's runs do; the noise follows ``seed``. ``plate_at_mm``:
+    where the plate touches the limb (None: the tip)."""
+    rig = SimulatedRig(params, seed=seed, clock=SimClock(None), plate_mm=plate_mm, instrument_seed=instrument_seed)
+    if plate_at_mm is not None:
+        rig.set_scenario(plate_at_mm=plate_at_mm)
+    return rig
 
 def calibrate_thermal(rig: SimulatedRig, *, rate_hz: float = 20.0, params: ThermalCalibrationParams | None = None,
                       progress=None, input: str = "V") -> tuple[ThermalFit, list[Sample]]:
@@ -92,9 +102,10 @@ def fit_thermal_samples(samples: list[Sample], rate_hz: float, input: str = "V")
 def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.0,
                       thermal_model: ThermalModel | None = None, sim_params: SimParams | None = None,
                       estimator: TickEstimator | None = None, progress=None,
-                      instrument_seed: int | None = None) -> tuple[list[Sample], dict]:
+                      instrument_seed: int | None = None, plate_at_mm: float | None = None) -> tuple[list[Sample], dict]:
     """A babbling dataset; without a thermal model one is calibrated first on the same instrument."""
-    rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params, instrument_seed=instrument_seed)
+    rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params, instrument_seed=instrument_seed,
+                      plate_at_mm=plate_at_mm)
     info: dict = {}
     if thermal_model is None:
         cal_rig = new_sim_rig(seed + 1_000_003, params=sim_params, instrument_seed=instrument_seed)
@@ -106,7 +117,7 @@ def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.
     plan = BabblingPlan(params, rig.describe().V_max_V, 1.0 / rate_hz)
     samples, reason = run_plan(rig, plan, rate_hz=rate_hz, supervisor=supervisor, estimator=estimator,
                                progress=progress)
-    info.update(end_reason=reason, setpoints=plan.setpoints)
+    info.update(end_reason=reason, setpoints=plan.setpoints, summary=plan.summary())
     return samples, info
 
 def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimParams | None = None,

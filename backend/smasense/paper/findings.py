@@ -306,3 +306,78 @@ def opposite_coil(best: dict[str, dict[str, float]]) -> Finding:
              "temperature and a tiny axial stress (the resistivity of detwinned martensite, rho_detwinned_rel, is 0: "
              "no source gives a number), so it cannot report the stretch the driven coil gives it",
         scenario=PAIR_SCENARIO)
+
+
+PROPRIO_SCENARIO = "issue 21: the paper's future work on the simulated limb (its setpoints, T_max 115 degC)"
+
+
+def proprioceptive_tracking(summaries: dict[str, dict], minutes: float) -> Finding:
+    """Control on the estimate: the PI fed by theta_hat tracks within 1.5x of the camera-fed run's error."""
+    err = {k: v["tracking_error_deg"] for k, v in summaries.items()}
+    cam, est = err.get("camera"), err.get("estimate")
+    ratio = None if not cam or est is None else est / cam
+    drift = (summaries.get("estimate", {}).get("drift") or {}).get("change_deg")
+    return Finding(
+        claim="A babbling PI fed by the pose model's estimate from T and R alone tracks the camera's angle within 1.5x "
+              "of the camera-fed run's error",
+        paper="future work: 'true proprioception' needs the camera gone from the loop; the paper's detector still "
+              "reads theta from the camera",
+        simulated={"tracking_error_deg": err, "estimate_over_camera": ratio, "estimate_drift_deg": drift,
+                   "minutes": minutes},
+        rule="tracking error against the camera (settled half of each hold) with theta_source estimate <= 1.5 x with "
+             "theta_source camera, on the same setpoints and seed",
+        reproduced=ratio is not None and ratio <= 1.5,
+        note="the aim the issue sets, not a claim of the paper; the bend sensor's row is in the tracking table",
+        scenario=PROPRIO_SCENARIO)
+
+
+def true_proprioception(scores: dict[str, dict]) -> Finding:
+    """Contact detection with theta_hat in place of the camera's theta keeps most of its F1."""
+    f1 = {k: v["f1"] for k, v in scores.items()}
+    ratio = None if not f1.get("camera") else f1["estimate"] / f1["camera"]
+    return Finding(
+        claim="Contact is detected with no camera in the loop: with theta_hat in place of theta the F1 at the "
+              "calibrated threshold stays within 10 % of the camera's",
+        paper="future work: true proprioception (the paper's detector reads T, R and the camera's theta)",
+        simulated={"f1": f1, "estimate_over_camera": ratio, "scores": scores},
+        rule="F1 (contact when F_ext > 0.02 N, contiguous 3-fold, F1-optimal threshold) with theta_hat >= 0.9 x with theta",
+        reproduced=ratio is not None and ratio >= 0.9,
+        note="the same 16-run campaign and folds for every angle source; theta_hat was recorded live as the server "
+             "would (the pose model ran in every campaign run)",
+        scenario=PROPRIO_SCENARIO)
+
+
+def contact_reflex(results: dict[str, dict], limit_N: float) -> Finding:
+    """The reflex lowers the peak force and the time above the limit in each scenario."""
+    lower = {name: r["with"]["peak_N"] < r["without"]["peak_N"] and r["with"]["above_limit_s"] <= r["without"]["above_limit_s"]
+             for name, r in results.items()}
+    return Finding(
+        claim="The contact reflex limits the force: with it, the peak force and the time above the limit are lower "
+              "than without it in the same scenario",
+        paper="future work: 'detect contact forces and limit them' to protect a person",
+        simulated={"limit_N": limit_N, "peak_N": {n: {k: r[k]["peak_N"] for k in r} for n, r in results.items()},
+                   "above_limit_s": {n: {k: r[k]["above_limit_s"] for k in r} for n, r in results.items()},
+                   "rise_after_cut_N": {n: r["with"].get("rise_after_cut_N") for n, r in results.items()}},
+        rule="peak F_ext with the reflex < without, and time above the limit with <= without, in every scenario",
+        reproduced=bool(lower) and all(lower.values()),
+        note="cutting the heating stops the coil pulling harder, but the force it holds falls only as the wire cools "
+             "back through its transformation (its hysteresis holds the martensite fraction): the wire's cooling, "
+             "not the thermocouple's lag, limits how fast the force falls; a rise after the cut is the estimate's "
+             "delay and the wire's heat still flowing in",
+        scenario=PROPRIO_SCENARIO)
+
+
+def contact_anywhere(results: dict[str, dict]) -> Finding:
+    f1 = {k: {"tip": v["tip"]["f1"], "mid": v["mid"]["f1"]} for k, v in results.items()}
+    cam = f1.get("camera", {})
+    ratio = None if not cam.get("tip") else cam["mid"] / cam["tip"]
+    return Finding(
+        claim="A contact detector trained on tip contact generalises to contact at mid-limb (F1 within 20 % of its "
+              "tip F1)",
+        paper="future work: contact at more than one location (its contacts were at one location only)",
+        simulated={"f1": f1, "mid_over_tip": ratio},
+        rule="F1 on mid-limb plate runs at the tip-calibrated threshold >= 0.8 x the tip's out-of-fold F1",
+        reproduced=ratio is not None and ratio >= 0.8,
+        note="a contact at mid-limb has the moment F s (half the tip's for the same force): the coil's excess the "
+             "model reads maps to twice the force there, so a tip-trained model underestimates mid-limb forces",
+        scenario=PROPRIO_SCENARIO)

@@ -32,6 +32,7 @@ from smasense.errors import ParamError
 from smasense.estimation.analyses import compare_families, operating_limit
 from smasense.estimation.document import FAMILIES
 from smasense.estimation.evaluator import Evaluator
+from smasense.estimation.live import LiveEstimator
 from smasense.estimation.poly import fit_poly
 from smasense.estimation.registry import Registry
 from smasense.estimation.threshold import ContactClassifier, release_delays_s
@@ -47,6 +48,7 @@ from smasense.experiments.batch import (
     simulate_press_test,
 )
 from smasense.paper import findings
+from smasense.paper import proprioception as proprio
 from smasense.paper.report import BANNER, Figure, Part, Report, Table, Text
 from smasense.rig.sim import SimParams
 from smasense.storage import Storage
@@ -81,10 +83,14 @@ OUTSIDE = "rows outside the training range (CV, folds marked; MAE without them)"
 
 def _babble(job: tuple) -> list[dict]:
     """One babbling run (a worker process's job): (params dict, seed, thermal model, sim params,
-    instrument seed)."""
-    params, seed, tm, sim_params, instrument_seed = job
+    instrument seed[, extra]); ``extra``: a pose model document to run live (``pose``, it fills
+    theta_hat as the server would), where the plate touches (``plate_at_mm``)."""
+    params, seed, tm, sim_params, instrument_seed, *rest = job
+    extra = rest[0] if rest else {}
+    estimator = LiveEstimator(pose=extra["pose"]) if extra.get("pose") else None
     samples, _ = simulate_babbling(BabblingParams(**params), seed=seed, thermal_model=tm, sim_params=sim_params,
-                                   instrument_seed=instrument_seed)
+                                   instrument_seed=instrument_seed, estimator=estimator,
+                                   plate_at_mm=extra.get("plate_at_mm"))
     return samples
 
 
@@ -100,14 +106,15 @@ PLATES_MM, T_MAXES_C = (20.0, 30.0, 40.0, 50.0), (85.0, 100.0, 115.0, 130.0)
 
 
 def run_campaign(storage: Storage, thermal_model, sim_params: SimParams, *, minutes: float, seed: int = 0,
-                 workers: int = 1, instrument_seed: int | None = None) -> tuple[list[int], list[list]]:
+                 workers: int = 1, instrument_seed: int | None = None, pose: dict | None = None) -> tuple[list[int], list[list]]:
     """The paper's 16-run plate campaign (plates x T_max), stored; per run: plate, T_max, max T,
     theta p99, minutes of contact (F_ext > 10 mN) and max F_ext. Every run on one instrument
     (``instrument_seed``, default ``seed``): one bench's supply and thermocouple."""
     instrument_seed = seed if instrument_seed is None else instrument_seed
     cells = [BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * minutes, hold_s=30.0, seed=seed + 4 * i + j)
              for i, plate in enumerate(PLATES_MM) for j, T_max in enumerate(T_MAXES_C)]
-    jobs = [(p.model_dump(), seed + 100 + k, thermal_model, sim_params, instrument_seed) for k, p in enumerate(cells)]
+    jobs = [(p.model_dump(), seed + 100 + k, thermal_model, sim_params, instrument_seed, {"pose": pose})
+            for k, p in enumerate(cells)]
     ids, rows = [], []
     for p, samples in zip(cells, _in_parallel(_babble, jobs, workers)):
         ids.append(_store(storage, samples, p.model_dump(mode="json")))
@@ -149,6 +156,8 @@ class Context:
     train: list[int] = field(default_factory=list)         # the 16-run plate campaign
     press_ids: list[int] = field(default_factory=list)     # finger-push runs
     sweep: dict | None = None                     # the T_max sweep
+    pose: dict | None = None                      # the pose model's document (theta from T and R), run live from the campaign on
+    contact_docs: dict = field(default_factory=dict)   # contact models by angle source (camera, bend, estimate)
 
 
 @dataclass
@@ -228,7 +237,7 @@ def no_contact(ctx: Context) -> StageResult:
 def campaign(ctx: Context) -> StageResult:
     """The 16-run plate campaign, and two finger-push runs for the live demo."""
     ctx.train, rows = run_campaign(ctx.storage, ctx.thermal_model, ctx.sim_params, minutes=ctx.minutes, seed=ctx.seed,
-                                   workers=ctx.workers)
+                                   workers=ctx.workers, pose=ctx.pose)
     ctx.press_ids = [_store(ctx.storage, s, {"purpose": "finger pushes"}, "contact_test")
                      for s in _in_parallel(_press, [(ctx.seed + 300 + k, ctx.sim_params, ctx.seed) for k in range(2)], ctx.workers)]
     table = Table("campaign", "The 16-run contact campaign as simulated (what each run reached)",
@@ -407,6 +416,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("free_cycle", lambda c: "slow free heating/cooling cycle (20 min)", free_cycle),
     Stage("thermal_calibration", lambda c: "thermal calibration", thermal_calibration),
     Stage("no_contact", lambda c: "no-contact babbling (T_max 135 degC, ten setpoints in 10-40 deg)", no_contact),
+    Stage("pose_model", lambda c: "the pose model: theta from T and R alone (issue 21)", proprio.pose_model),
     Stage("campaign", lambda c: f"contact campaign: 16 runs x {c.minutes:g} min", campaign),
     Stage("table1", lambda c: "Table I: cubic contact-force models", table1),
     Stage("tmax_sweep", lambda c: "Fig. 7a: T_max sweep 60-130 degC", tmax_sweep),
@@ -416,6 +426,11 @@ STAGES: tuple[Stage, ...] = (
     Stage("families", lambda c: "estimator families: poly, history, gbm, mlp on the same folds", families),
     Stage("live_push", lambda c: "live push demo", live_push),
     Stage("pair", lambda c: "the paper's limb with both coils: does the opposite coil help?", pair),
+    Stage("tracking", lambda c: "proprioception: babbling fed by the camera, the bend sensor, the estimate", proprio.tracking),
+    Stage("true_proprioception", lambda c: "contact with the camera's theta, the bend sensor's, theta_hat",
+          proprio.true_proprioception),
+    Stage("reflex", lambda c: "the contact reflex: a plate and a finger press, with and without", proprio.reflex),
+    Stage("contact_anywhere", lambda c: "contact at mid-limb with the tip-trained detector", proprio.contact_anywhere),
 )
 
 

@@ -38,7 +38,7 @@ def arm_reflex(body: ReflexRequest, session: SessionDep) -> dict:
                          "fire (fit one, calibrate its threshold and activate it first)")
     if body.onset_N >= body.limit_N:
         raise ParamError("onset_N", "the plate's onset must lie below the limit")
-    state = session.arm_reflex(Reflex(body.limit_N, limb, body.release_fraction, body.onset_N))
+    state = session.arm_reflex(Reflex(body.limit_N, limb, body.release_fraction, body.onset_N, body.hold_s))
     described = session.estimator.describe() or {}
     thresholds = (described.get("limbs", {}).get(limb) or {} if session.multi else described).get("thresholds_N")
     if thresholds and body.limit_N < thresholds[0]:
