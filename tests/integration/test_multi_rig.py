@@ -207,3 +207,47 @@ def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_serv
     near = np.convolve(pushed, np.ones(41), mode="same") > 0             # within 1 s (20 ticks) of a push
     # at rest the indicator says none (a detector stuck on "contact" scores 0 here)
     assert (~near).sum() > 200 and np.mean(level[~near] == 0) > 0.9
+
+
+def test_two_limbs_pose_per_limb_theta_source_and_the_reflex_by_limb(start_server, tmp_path):
+    """Issue 21 on a rig with several limbs: a pose model on one limb's coils fills that limb's theta_hat
+    only; a run on the estimate needs a pose model on every limb it babbles; the reflex names its limb."""
+    from smasense.control.limb_plans import LimbBabblingParams
+    from smasense.control.thermal import ThermalModel
+    from smasense.experiments.batch import simulate_limb_babbling
+    from smasense.storage import Storage
+
+    tm = ThermalModel(**INLINE)
+    samples, info = simulate_limb_babbling(LimbBabblingParams(T_max=110, setpoint_range=(-30, 30), n_setpoints=10,
+                                                              hold_s=30, seed=4), tm, seed=4, rig="sim:two-limbs")
+    db = f"sqlite:///{tmp_path / 'limbs.db'}"
+    st = Storage(db)
+    train = st.import_run("babbling", {"purpose": "signed babbling"}, samples, columns=info["columns"],
+                          rig={"kind": "sim", "layout": info["layout"]})
+    st.close()
+    srv = start_server(args=["--rig", "sim:two-limbs", "--sim-speed", "50", "--seed", "3"], db_url=db)
+    coils = ["T.limb0_fwd", "R.limb0_fwd", "T.limb0_rev", "R.limb0_rev"]
+    with srv.client(timeout=60) as c:
+        m = c.post("/api/models", json={"kind": "pose", "run_ids": [train["id"]], "inputs": coils, "target": "theta.limb0",
+                                        "degree": 2, "regimes": "none"})
+        assert m.status_code == 201, m.text
+        assert c.post(f"/api/models/{m.json()['id']}/activate").status_code == 200
+        s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"]) and x["theta_hat.limb0"] is not None and x,
+                     "limb0's theta_hat", 20)
+        assert s["theta_hat.limb1"] is None and s["bend.limb0"] is not None and s["bend.limb1"] is not None
+        params = {"thermal_model": INLINE, "setpoints": {"limb0": [10.0, -10.0]}, "hold_s": 20, "theta_source": "estimate"}
+        refused = c.post("/api/runs", json={"kind": "babbling", "params": params})
+        assert refused.status_code == 422 and "limb1" in refused.text, refused.text
+        run = c.post("/api/runs", json={"kind": "babbling", "params": params | {"limbs": ["limb0"]}})
+        assert run.status_code == 201, run.text
+        done = wait_run(c, run.json()["id"], timeout_s=60)
+        assert done["status"] == "completed", done
+        limb0 = done["summary"]["limbs"]["limb0"]
+        assert limb0["theta_source"] == "estimate" and limb0["tracking_error_deg"] is not None
+        assert limb0["source_error_deg"] is not None
+        r = c.post("/api/reflex", json={"limit_N": 0.05})
+        assert r.status_code == 422 and "name one of" in r.text
+        r = c.post("/api/reflex", json={"limit_N": 0.05, "limb": "limb1"})
+        assert r.status_code == 422 and "no active contact_force model" in r.text
+        r = c.post("/api/rig/sim/push", json={"force_N": 0.05, "duration_s": 1.0, "limb": "limb0", "at_mm": 30})
+        assert r.status_code == 422 and "tip" in r.text

@@ -26,6 +26,7 @@ from smasense.estimation.threshold import sweep as threshold_sweep
 from smasense.estimation.training import load_dataset
 from smasense.experiments.batch import new_sim_rig, run_plan, simulate_babbling
 from smasense.paper import findings
+from smasense.paper.common import StageResult, babble_job, in_parallel, outside_note, store_run
 from smasense.paper.report import Table
 
 SCENARIO = "issue 21: the paper's future work on the simulated limb"
@@ -35,7 +36,6 @@ ANGLES = {"camera": "theta", "bend": "bend", "estimate": "theta_hat"}
 
 def pose_model(ctx):
     """theta from T and R alone, the history family, on the no-contact babbling (contiguous 3-fold CV)."""
-    from smasense.paper.reproduce import StageResult, outside_note
 
     m = ctx.registry.fit(kind="pose", run_ids=ctx.nc_ids, inputs=["T", "R"], degree=3, folds=3, shuffle=False,
                          T_max=None, regimes="none", family="history")
@@ -61,7 +61,6 @@ def _track(job: tuple) -> tuple[list[dict], dict]:
 
 def tracking(ctx):
     """The same babbling run three times, its PI fed by each angle source; the camera records the truth."""
-    from smasense.paper.reproduce import StageResult, _in_parallel, _store
 
     minutes = 10.0 if ctx.quick else 30.0
     hold = 30.0
@@ -70,8 +69,8 @@ def tracking(ctx):
     jobs = [(BabblingParams(**base, theta_source=src).model_dump(), ctx.seed + 1500, ctx.thermal_model, ctx.sim_params,
              ctx.seed, ctx.pose) for src in SOURCES]
     summaries = {}
-    for src, (samples, summary) in zip(SOURCES, _in_parallel(_track, jobs, ctx.workers)):
-        _store(ctx.storage, samples, {**base, "theta_source": src, "purpose": f"tracking on the {src}"})
+    for src, (samples, summary) in zip(SOURCES, in_parallel(_track, jobs, ctx.workers)):
+        store_run(ctx.storage, samples, {**base, "theta_source": src, "purpose": f"tracking on the {src}"})
         summaries[src] = summary
     cam = summaries["camera"]["tracking_error_deg"]
     rows = []
@@ -97,7 +96,6 @@ def _scores(F_hat: np.ndarray, F: np.ndarray, threshold: float, floor: float) ->
 
 def true_proprioception(ctx):
     """Contact detection with each angle source as the third input, on the same campaign and folds."""
-    from smasense.paper.reproduce import StageResult, outside_note
 
     rows, out = [], {}
     ctx.contact_docs = {}
@@ -147,7 +145,6 @@ def _reflex_run(rig, plan, supervisor, estimator, limit_N, armed: bool) -> dict:
 
 def reflex(ctx):
     """A plate the limb is driven into and a finger press, each with and without the reflex, on the same seed."""
-    from smasense.paper.reproduce import StageResult
 
     doc = ctx.contact_docs["camera"]
     threshold = doc["classifier"]["thresholds_N"][0]
@@ -206,7 +203,6 @@ class _Pressed:
 
 def contact_anywhere(ctx):
     """The detector trained on the campaign's tip contact, tested on plates that touch the limb at mid-length."""
-    from smasense.paper.reproduce import StageResult, _babble, _in_parallel, _store
 
     L = ctx.sim_params.L_mm
     at = 0.5 * L
@@ -214,8 +210,8 @@ def contact_anywhere(ctx):
     jobs = [(BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * ctx.minutes, hold_s=30.0,
                             seed=ctx.seed + 900 + k).model_dump(), ctx.seed + 1800 + k, ctx.thermal_model, ctx.sim_params,
              ctx.seed, {"pose": ctx.pose, "plate_at_mm": at}) for k, (plate, T_max) in enumerate(cells)]
-    ids = [_store(ctx.storage, s, {"plate_mm": c[0], "T_max": c[1], "plate_at_mm": at, "purpose": "mid-limb contact"})
-           for c, s in zip(cells, _in_parallel(_babble, jobs, ctx.workers))]
+    ids = [store_run(ctx.storage, s, {"plate_mm": c[0], "T_max": c[1], "plate_at_mm": at, "purpose": "mid-limb contact"})
+           for c, s in zip(cells, in_parallel(babble_job, jobs, ctx.workers))]
     rows, out = [], {}
     for src in ("camera", "estimate"):
         doc = ctx.contact_docs[src]

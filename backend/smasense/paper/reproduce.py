@@ -17,7 +17,6 @@ import json
 import logging
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -32,7 +31,6 @@ from smasense.errors import ParamError
 from smasense.estimation.analyses import compare_families, operating_limit
 from smasense.estimation.document import FAMILIES
 from smasense.estimation.evaluator import Evaluator
-from smasense.estimation.live import LiveEstimator
 from smasense.estimation.poly import fit_poly
 from smasense.estimation.registry import Registry
 from smasense.estimation.threshold import ContactClassifier, release_delays_s
@@ -43,13 +41,16 @@ from smasense.experiments.batch import (
     calibrate_thermal,
     new_sim_rig,
     run_plan,
-    simulate_babbling,
     simulate_limb_babbling,
     simulate_press_test,
 )
 from smasense.paper import findings
 from smasense.paper import proprioception as proprio
-from smasense.paper.report import BANNER, Figure, Part, Report, Table, Text
+from smasense.paper.common import OUTSIDE, StageResult, outside_note
+from smasense.paper.common import babble_job as _babble
+from smasense.paper.common import in_parallel as _in_parallel
+from smasense.paper.common import store_run as _store
+from smasense.paper.report import BANNER, Figure, Report, Table, Text
 from smasense.rig.sim import SimParams
 from smasense.storage import Storage
 
@@ -63,43 +64,6 @@ PAPER = {
     "limit_C": 90.0, "thresholds_N": (0.1, 0.5),
 }
 DEFAULT_REAL_DATA = Path(__file__).resolve().parents[4] / "shared" / "data" / "ezloophw"
-
-
-def outside_note(extrapolation: dict | None) -> str:
-    """A table cell: how many held-out rows lay outside their fold's training range, and the error without them."""
-    if not extrapolation:
-        return ""
-    n = extrapolation["n_outside"]
-    if not n:
-        return "0"
-    folds = ", ".join(str(k + 1) for k in extrapolation["folds"])
-    inside = extrapolation["mae_inside"]
-    return (f"{n} ({f'fold {folds} extrapolates' if folds else 'no fold marked'}; "
-            f"MAE without: {'-' if inside is None else f'{inside:.4g}'})")
-
-
-OUTSIDE = "rows outside the training range (CV, folds marked; MAE without them)"
-
-
-def _babble(job: tuple) -> list[dict]:
-    """One babbling run (a worker process's job): (params dict, seed, thermal model, sim params,
-    instrument seed[, extra]); ``extra``: a pose model document to run live (``pose``, it fills
-    theta_hat as the server would), where the plate touches (``plate_at_mm``)."""
-    params, seed, tm, sim_params, instrument_seed, *rest = job
-    extra = rest[0] if rest else {}
-    estimator = LiveEstimator(pose=extra["pose"]) if extra.get("pose") else None
-    samples, _ = simulate_babbling(BabblingParams(**params), seed=seed, thermal_model=tm, sim_params=sim_params,
-                                   instrument_seed=instrument_seed, estimator=estimator,
-                                   plate_at_mm=extra.get("plate_at_mm"))
-    return samples
-
-
-def _in_parallel(fn, jobs: list, workers: int) -> list:
-    """``fn`` over ``jobs`` on up to ``workers`` processes (results in order); serial with one worker."""
-    if workers <= 1 or len(jobs) == 1:
-        return [fn(j) for j in jobs]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(fn, jobs))
 
 
 PLATES_MM, T_MAXES_C = (20.0, 30.0, 40.0, 50.0), (85.0, 100.0, 115.0, 130.0)
@@ -123,14 +87,6 @@ def run_campaign(storage: Storage, thermal_model, sim_params: SimParams, *, minu
         rows.append([p.plate_mm, p.T_max, float(np.nanmax(a["T"])), float(np.nanpercentile(a["theta"], 99)),
                      float(np.mean(F > 0.01)) * minutes, float(F.max())])
     return ids, rows
-
-
-def _store(storage: Storage, samples: list[dict], params: dict, kind: str = "babbling", info: dict | None = None) -> int:
-    """Store a simulated run; ``info`` from a rig with several actuators gives its layout and columns."""
-    if info is not None and "columns" in info:
-        return storage.import_run(kind, params, samples, columns=info["columns"],
-                                  rig={"kind": "sim", "name": "simulated SMA limb, both coils", "layout": info["layout"]})["id"]
-    return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb"})["id"]
 
 
 def _pair_babble(job: tuple) -> tuple[list[dict], dict]:
@@ -158,21 +114,6 @@ class Context:
     sweep: dict | None = None                     # the T_max sweep
     pose: dict | None = None                      # the pose model's document (theta from T and R), run live from the campaign on
     contact_docs: dict = field(default_factory=dict)   # contact models by angle source (camera, bend, estimate)
-
-
-@dataclass
-class StageResult:
-    parts: list[Part] = field(default_factory=list)        # tables, figures and text, in report order
-    findings: list[findings.Finding] = field(default_factory=list)
-    summary: dict = field(default_factory=dict)            # entries of summary.json
-
-    @property
-    def tables(self) -> list[Table]:
-        return [p for p in self.parts if isinstance(p, Table)]
-
-    @property
-    def figures(self) -> list[Figure]:
-        return [p for p in self.parts if isinstance(p, Figure)]
 
 
 @dataclass(frozen=True)
