@@ -34,3 +34,28 @@ def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server
         assert stopped["status"] == "stopped" and len(stopped["run_ids"]) == 1
         assert c.get(f"/api/runs/{stopped['run_ids'][0]}").json()["status"] == "stopped"
         assert c.get("/api/rig").json()["run"] is None
+
+
+def test_a_campaign_places_its_plates_at_mid_limb(start_server):
+    """SIMULATOR.md 11: the plates touch the limb at plate_at_mm from its base; each run records where, and a
+    plate 8 mm from the mid-limb point is met and pressed."""
+    srv = start_server(args=["--sim-speed", "200", "--seed", "32"])
+    with srv.client() as c:
+        tm = {"a1": 0.998, "a2": 0.1, "a3": -0.02, "dt_s": 0.05}
+        bad = c.post("/api/campaigns", json={"plate_mm": [8], "T_max": [115], "plate_at_mm": 400.0,
+                                             "params": {"thermal_model": tm}})
+        assert bad.status_code == 422 and "plate_at_mm" in bad.text
+        camp = c.post("/api/campaigns", json={"plate_mm": [8], "T_max": [115], "plate_at_mm": 52.5,
+                                              "params": {"thermal_model": tm, "setpoints": [40], "hold_s": 90}}).json()
+        assert camp["plate_at_mm"] == 52.5 and c.get("/api/rig").json()["sim"]["plate_at_mm"] == 52.5
+        done = wait_for(lambda: (g := c.get(f"/api/campaigns/{camp['id']}").json())["status"] != "running" and g,
+                        "the campaign to end", timeout_s=60, poll_s=0.2)
+        assert done["status"] == "completed", done["reason"]
+        run = c.get(f"/api/runs/{done['run_ids'][0]}").json()
+        assert run["params"]["plate_at_mm"] == 52.5
+        rows = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
+        assert max(r["F_ext"] for r in rows if r["F_ext"] is not None) > 0.02
+        # the next campaign without it puts the plates back at the tip
+        c.post("/api/campaigns", json={"plate_mm": [30], "T_max": [100], "params": {"thermal_model": tm, "hold_s": 5,
+                                                                                     "setpoints": [10]}})
+        assert c.get("/api/rig").json()["sim"]["plate_at_mm"] is None
