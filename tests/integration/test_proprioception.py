@@ -13,7 +13,7 @@ from tests.waiting import wait_for, wait_run
 
 from .test_models_rest import upload
 
-SPEED = 20.0
+SPEED = 40.0
 
 
 @pytest.fixture(scope="module")
