@@ -249,5 +249,10 @@ def test_two_limbs_pose_per_limb_theta_source_and_the_reflex_by_limb(start_serve
         assert r.status_code == 422 and "name one of" in r.text
         r = c.post("/api/reflex", json={"limit_N": 0.05, "limb": "limb1"})
         assert r.status_code == 422 and "no active contact_force model" in r.text
-        r = c.post("/api/rig/sim/push", json={"force_N": 0.05, "duration_s": 1.0, "limb": "limb0", "at_mm": 30})
-        assert r.status_code == 422 and "tip" in r.text
+        r = c.post("/api/rig/sim/push", json={"force_N": 0.05, "duration_s": 1.0, "limb": "limb0", "at_mm": 300})
+        assert r.status_code == 422 and r.json()["field"] == "at_mm", r.text
+        assert c.post("/api/rig/sim/push", json={"force_N": 0.05, "duration_s": 1.0, "limb": "limb0",
+                                                 "at_mm": 30}).status_code == 200
+        placed = c.put("/api/rig/sim", json={"plate_mm": 5.0, "limb": "limb1", "plate_at_mm": 40.0})
+        assert placed.status_code == 200, placed.text
+        assert c.get("/api/rig").json()["sim"]["plates"]["limb1"] == {"plate_mm": 5.0, "side": 1, "at_mm": 40.0}

@@ -62,3 +62,39 @@ def test_loads_beyond_the_limb_are_refused():
         rig.push(0.1, 1.0, at_mm=2 * L)
     with pytest.raises(ValueError):
         rig.set_scenario(plate_at_mm=0.0)
+
+
+def _pair_drop(at_mm, force_N=0.02):
+    from smasense.rig.sim.multi_rig import built_in
+
+    rig = built_in("sim:pair", seed=2, clock=SimClock(None))
+    rig.set_scenario(noise=False)
+    rig.apply({"fwd": 2.1})
+    rig.clock.sleep_until(120.0)
+    rig.read_columns()
+    before = rig.limb("limb").theta
+    rig.push(force_N, 4.0, at_mm=at_mm)
+    rig.clock.sleep_until(122.0)
+    rig.read_columns()
+    return before - rig.limb("limb").theta
+
+
+def test_on_the_pair_the_same_push_at_mid_limb_bends_it_back_about_half_as_much():
+    tip, mid = _pair_drop(None), _pair_drop(0.5 * L)
+    assert tip > 0.0 and 0.4 < mid / tip < 0.6, (tip, mid)
+
+
+def test_a_push_on_the_outer_limb_passes_the_moment_F_s_to_the_inner_one():
+    from smasense.rig.sim import multi
+    from smasense.rig.sim.multi_rig import built_in
+
+    rig = built_in("sim:two-limbs", seed=2, clock=SimClock(None))
+    rig.set_scenario(noise=False)
+    s = 40.0
+    rig.push(0.05, 4.0, limb="limb1", at_mm=s)
+    rig.clock.sleep_until(2.0)                      # the pulse's peak, the limbs cold and straight
+    rig.read_columns()
+    outer = rig.limb_names.index("limb1")
+    F = rig.LS[outer, multi.L_LOAD]
+    assert F == pytest.approx(0.05, rel=0.05)
+    assert rig.LS[outer, multi.L_LOAD_M] == pytest.approx(F * s, rel=1e-9)

@@ -188,21 +188,22 @@ class MultiEmulator:
                            for ch in self.limbs.channels.values()}}
 
     def set_scenario(self, **changes) -> dict:
-        allowed = {"plate_mm", "T_amb_C", "noise", "limb", "side"}
+        allowed = {"plate_mm", "T_amb_C", "noise", "limb", "side", "plate_at_mm"}
         if set(changes) - allowed:
             raise ValueError(f"unknown scenario fields {sorted(set(changes) - allowed)}")
-        kw = {k: changes[k] for k in ("plate_mm", "limb", "side") if k in changes}
+        kw = {k: changes[k] for k in ("plate_mm", "limb", "side", "plate_at_mm") if k in changes}
         out = self.limbs.rig.set_scenario(**kw, T_amb_C=changes.get("T_amb_C"), noise=changes.get("noise"))
         self.limbs.invalidate()
         return out
 
     def push(self, **kw) -> dict:
         limb = kw.get("limb")
+        at = None if kw.get("at_mm") is None else float(kw["at_mm"])
         if "force_N" in kw:
-            self.limbs.rig.push(float(kw["force_N"]), float(kw["duration_s"]), limb)
+            self.limbs.rig.push(float(kw["force_N"]), float(kw["duration_s"]), limb, at)
         else:
             self.limbs.rig.press(float(kw["depth_mm"]), float(kw["duration_s"]), float(kw.get("stiffness_N_per_mm", 0.8)),
-                                 limb, int(kw.get("side", 1)))
+                                 limb, int(kw.get("side", 1)), at)
         return kw
 
     def set_faults(self, body: dict) -> dict:

@@ -64,14 +64,6 @@ class Campaigns:
         limb = self._limb(limb, side)
         if limb is not None:
             params = params | {"limbs": [limb]}
-        if plate_at_mm is not None and self.session.multi:
-            raise ParamError("plate_at_mm", "on a rig with several limbs the plates touch each limb's tip")
-        sim = self.session.rig.sim
-        if sim is not None and not self.session.multi:
-            try:                    # where the plates touch (None: the tip), checked and placed before any run
-                sim.set_scenario(plate_at_mm=plate_at_mm)
-            except ValueError as exc:
-                raise ParamError("plate_at_mm", str(exc)) from None
         with self._lock:
             if any(not c.status.final for c in self._all.values()):
                 raise RunConflict("a campaign is already running")
@@ -83,12 +75,27 @@ class Campaigns:
             # check every cell's parameters before anything moves
             for cell in grid:
                 self._check(params | {"T_max": cell["T_max"]})
+            self._place(plates_mm[0], limb, side, plate_at_mm)
             campaign = Campaign(next(self._ids), grid, params, limb=limb, side=side, plate_at_mm=plate_at_mm)
             self._all[campaign.id] = campaign
             self._thread = threading.Thread(target=self._run, args=(campaign,), name=f"smasense-campaign-{campaign.id}",
                                             daemon=True)
             self._thread.start()
             return campaign.public()
+
+    def _place(self, plate_mm: float, limb: str | None, side: int, plate_at_mm: float | None) -> None:
+        """Where the plates touch the limb (None: its tip), on a simulated or emulated rig: checked, and set,
+        before any run starts (a plate beyond the limb is a 422, not a failed campaign)."""
+        sim = self.session.rig.sim
+        if sim is None:
+            return
+        try:
+            if self.session.multi:
+                sim.set_scenario(plate_mm=plate_mm, limb=limb, side=side, plate_at_mm=plate_at_mm)
+            else:
+                sim.set_scenario(plate_at_mm=plate_at_mm)
+        except ValueError as exc:
+            raise ParamError("plate_at_mm", str(exc)) from None
 
     def _check(self, params: dict) -> None:
         if self.session.multi:
@@ -160,7 +167,8 @@ class Campaigns:
                     break
                 params = c.params | {"T_max": cell["T_max"]}
                 if sim and c.limb is not None:
-                    session.rig.sim.set_scenario(plate_mm=cell["plate_mm"], limb=c.limb, side=c.side)
+                    session.rig.sim.set_scenario(plate_mm=cell["plate_mm"], limb=c.limb, side=c.side,
+                                                 plate_at_mm=c.plate_at_mm)
                 elif sim:
                     params["plate_mm"] = cell["plate_mm"]
                 elif cell["plate_mm"] != last_plate:

@@ -96,20 +96,12 @@ def set_scenario(scenario: SimScenario, session: SessionDep) -> dict:
     given = scenario.model_fields_set
     where = _where(session, scenario.limb, side=scenario.side if "side" in given else None)
     if "plate_at_mm" in given:
-        where["plate_at_mm"] = _at(session, scenario.plate_at_mm, "plate_at_mm")
+        where["plate_at_mm"] = scenario.plate_at_mm        # checked against the limb by the rig
     try:
         return _sim(session).set_scenario(plate_mm=scenario.plate_mm if "plate_mm" in given else ...,
                                           T_amb_C=scenario.T_amb_C, noise=scenario.noise, **where)
     except ValueError as exc:
-        raise ParamError("limb", str(exc)) from None
-
-
-def _at(session: Session, at_mm: float | None, field: str) -> float | None:
-    """A contact's place along the limb: the one-coil simulator's (and emulator's) physics has it."""
-    if session.multi:
-        raise ParamError(field, "on a rig with several limbs pushes and plates act at each limb's tip (the "
-                         "multi-coil physics has no contact location yet)")
-    return at_mm
+        raise ParamError("plate_at_mm" if "contact acts" in str(exc) else "limb", str(exc)) from None
 
 
 def _where(session: Session, limb: str | None, side: int | None = None) -> dict:
@@ -130,15 +122,15 @@ def push(cmd: SimPush, session: SessionDep) -> dict:
     given = cmd.model_fields_set
     where = _where(session, cmd.limb, side=cmd.side if "side" in given else None)
     if cmd.at_mm is not None:
-        where["at_mm"] = _at(session, cmd.at_mm, "at_mm")
+        where["at_mm"] = cmd.at_mm                          # checked against the limb by the rig
     try:
         if cmd.mode == "pulse":
             where.pop("side", None)
             rig.push(cmd.force_N, cmd.duration_s, **where)
         else:
             rig.press(cmd.depth_mm, cmd.duration_s, cmd.stiffness_N_per_mm, **where)
-    except ValueError as exc:          # too many in progress (the simulator's, or the emulator's answer)
-        raise ParamError("mode", str(exc)) from None
+    except ValueError as exc:          # too many in progress, or beyond the limb (the simulator's, or the emulator's answer)
+        raise ParamError("at_mm" if "contact acts" in str(exc) else "mode", str(exc)) from None
     return cmd.model_dump()
 
 

@@ -47,7 +47,7 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from smasense.estimation.beam import elastic_force_scalar, tip_displacement_scalar, tip_jacobian_scalar
+from smasense.estimation.beam import elastic_force_scalar, tip_jacobian_scalar
 from smasense.jit import njit
 from smasense.layout import Layout
 from smasense.rig.sim import physics as ph
@@ -60,11 +60,12 @@ C_WS = ph.N_S            # weight of the detwinned population (xi_S0 at installa
 C_EQ_XI, C_EQ_MS = ph.N_S + 1, ph.N_S + 2    # xi and m_S its limb's last equilibrium was solved for
 N_CS = ph.N_S + 3
 # --- per-limb constants LP[l, ...] and state LS[l, ...] ------------------------------------------------
-LP_L, LP_W, LP_ZETA, LP_PARENT, LP_THC, LP_PLATE_SIDE, N_LP = range(7)
+LP_L, LP_W, LP_ZETA, LP_PARENT, LP_THC, LP_PLATE_SIDE, LP_PLATE_S, N_LP = range(8)
 # L_LOAD: the tip force a limb passes to its parent; L_EQ_*: what its last equilibrium was solved for
 # (plate side and angle, the children's load; L_EQ_SIDE NaN: solve again), so an unchanged limb is not re-solved
-L_THETA, L_THETA_EQ, L_FPLATE, L_TIP, L_LOAD, L_EQ_SIDE, L_EQ_THC, L_EQ_CHILD, N_LS = range(9)
-# loads: pulses rows (limb, start_s, peak_N, duration_s); pads rows (limb, side, start_s, y0_mm, depth_mm,
+# L_LOAD_M: that load's moment about the limb's base (N mm; the load times L when it acts at the tip)
+L_THETA, L_THETA_EQ, L_FPLATE, L_TIP, L_LOAD, L_EQ_SIDE, L_EQ_THC, L_EQ_CHILD, L_LOAD_M, N_LS = range(10)
+# loads: pulses rows (limb, start_s, peak_N, duration_s, s_mm); pads rows (limb, side, start_s, y0_mm, depth_mm,
 # duration_s, k_N_per_mm). A positive push opposes positive bending; a pad on side s pushes toward -s.
 
 
@@ -118,6 +119,7 @@ def build_constants(layout: Layout, p: SimParams, q: PairParams, *, parents: dic
             raise ValueError(f"limb {limb.name}: its parent {parent!r} must be a limb listed before it")
         LP[j, LP_PARENT] = -1 if parent is None else limb_index[parent]
         LP[j, LP_THC] = ph.THETA_MAX_RAD
+        LP[j, LP_PLATE_S] = L                 # a plate touches the tip unless placed along the limb
     k0 = ph.kernel_of(p)
     pre_N = q.pretension_N if q.pretension_N is not None else p.sigma_cr_MPa / ph.wire_stress_MPa(1.0, p)
     for k, a in enumerate(layout.actuators):
@@ -237,27 +239,31 @@ def detwin(theta, CSk, Kk, Ek) -> float:
 # --- limbs ---------------------------------------------------------------------------------------------
 
 @njit
-def _limb_loads(l, theta, pulses, pads, t_s, L_mm) -> float:
-    """The tip force on limb ``l`` (positive opposes positive bending) at angle ``theta``."""
+def _limb_loads(l, theta, pulses, pads, t_s, L_mm, what) -> float:
+    """Limb ``l``'s pushes and pads at angle ``theta`` (positive opposes positive bending), each at its arc
+    length s from the base (SIMULATOR.md 11): ``what`` 0 their force (N), 1 their moment in the balance
+    (force times ``ph.load_arm_mm``), 2 their moment about the base at rest (force times s, N mm)."""
     total = 0.0
     for j in range(pulses.shape[0]):
         if int(pulses[j, 0]) != l:
             continue
         x = (t_s - pulses[j, 1]) / pulses[j, 3]
         if 0.0 <= x <= 1.0:
-            total += pulses[j, 2] * ph._raised_cosine(x)
-    if pads.shape[0]:
-        y = tip_displacement_scalar(theta, L_mm)
-        for j in range(pads.shape[0]):
-            if int(pads[j, 0]) != l:
-                continue
-            x = (t_s - pads[j, 2]) / pads[j, 5]
-            if not 0.0 <= x <= 1.0:
-                continue
-            side = pads[j, 1]
-            overlap = side * y - (pads[j, 3] - pads[j, 4] * ph._raised_cosine(x))
-            if overlap > 0.0:
-                total += side * pads[j, 6] * overlap
+            f = pulses[j, 2] * ph._raised_cosine(x)
+            s = pulses[j, 4]
+            total += f if what == 0 else f * ph.load_arm_mm(abs(theta), s, L_mm) if what == 1 else f * min(s, L_mm)
+    for j in range(pads.shape[0]):
+        if int(pads[j, 0]) != l:
+            continue
+        x = (t_s - pads[j, 2]) / pads[j, 5]
+        if not 0.0 <= x <= 1.0:
+            continue
+        side, s = pads[j, 1], pads[j, 7]
+        y = math.copysign(ph.point_displacement_scalar(abs(theta), s, L_mm), theta)
+        overlap = side * y - (pads[j, 3] - pads[j, 4] * ph._raised_cosine(x))
+        if overlap > 0.0:
+            f = side * pads[j, 6] * overlap
+            total += f if what == 0 else f * ph.load_arm_mm(abs(theta), s, L_mm) if what == 1 else f * min(s, L_mm)
     return total
 
 
@@ -268,16 +274,16 @@ def limb_net_N(theta, l, CS, K, E, LP, LS, pulses, pads, t_s) -> float:
     for k in range(CS.shape[0]):
         if int(E[k, E_LIMB]) == l:
             f += E[k, E_SIDE] * coil_force(theta, CS[k], K[k], E[k])
-    load = _limb_loads(l, theta, pulses, pads, t_s, LP[l, LP_L])
-    moment = 0.0
+    own = _limb_loads(l, theta, pulses, pads, t_s, LP[l, LP_L], 1) if pulses.shape[0] or pads.shape[0] else 0.0
+    load, moment = 0.0, 0.0
     for c in range(LP.shape[0]):
         if int(LP[c, LP_PARENT]) == l:
             load += LS[c, L_LOAD]
-            moment += LS[c, L_LOAD] * LP[c, LP_L]
+            moment += LS[c, L_LOAD_M]
     if load != 0.0:
-        f -= load * tip_jacobian_scalar(theta, LP[l, LP_L]) / LP[l, LP_W]
-    if moment != 0.0:
-        f -= moment / LP[l, LP_W]
+        own += load * tip_jacobian_scalar(theta, LP[l, LP_L])
+    if own != 0.0 or moment != 0.0:
+        f -= (own + moment) / LP[l, LP_W]
     return f
 
 
@@ -394,10 +400,12 @@ def step(CS, K, E, LS, LP, order, V, dt, T_amb, t_s, pulses, pads) -> None:
         if plate != 0.0 and (theta >= hi if plate > 0.0 else theta <= lo):
             at = hi if plate > 0.0 else lo
             net = limb_net_N(at, l, CS, K, E, LP, LS, pulses, pads, t_s)
-            F_plate = max(0.0, plate * net * LP[l, LP_W] / tip_jacobian_scalar(at, LP[l, LP_L]))
-        tip = _limb_loads(l, theta_eq, pulses, pads, t_s, LP[l, LP_L])
+            F_plate = max(0.0, plate * net * LP[l, LP_W] / ph.load_arm_mm(abs(at), LP[l, LP_PLATE_S], LP[l, LP_L]))
+        tip = _limb_loads(l, theta_eq, pulses, pads, t_s, LP[l, LP_L], 0)
         LS[l, L_THETA], LS[l, L_THETA_EQ], LS[l, L_FPLATE], LS[l, L_TIP] = theta, theta_eq, F_plate, abs(tip)
         LS[l, L_LOAD] = tip + plate * F_plate
+        LS[l, L_LOAD_M] = (_limb_loads(l, theta_eq, pulses, pads, t_s, LP[l, LP_L], 2)
+                           + plate * F_plate * min(LP[l, LP_PLATE_S], LP[l, LP_L]))
     # 3. coil forces at the new angles, detwinning, resistance and thermocouple
     for k in range(n_c):
         Kk, CSk, Ek = K[k], CS[k], E[k]
@@ -440,4 +448,4 @@ def initial_state(T_amb_C: float, K: np.ndarray, E: np.ndarray, LP: np.ndarray, 
     return CS, LS
 
 
-NO_PULSES, NO_PADS = np.zeros((0, 4)), np.zeros((0, 7))
+NO_PULSES, NO_PADS = np.zeros((0, 5)), np.zeros((0, 8))

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from smasense import limits
-from smasense.estimation.beam import tip_displacement_mm
 from smasense.jit import njit
 from smasense.layout import Layout, pair, two_limbs
 from smasense.rig.base import Clock, DeviceNotConnectedError, MultiReading, RigDescription, SimClock
@@ -231,40 +230,57 @@ class MultiSimulatedRig:
             self._closed = True
 
     # --- scenario -------------------------------------------------------------------------------------
-    def set_plate(self, limb: str, plate_mm: float | None, side: int = 1) -> None:
-        """A rigid plate ``plate_mm`` from limb ``limb``'s tip on side ``side`` (None: no plate)."""
+    def set_plate(self, limb: str, plate_mm: float | None, side: int = 1, at_mm: float | None = None) -> None:
+        """A rigid plate ``plate_mm`` from limb ``limb``'s tip (or from its point at ``at_mm`` from the base)
+        on side ``side`` (None: no plate)."""
         j = self._limb(limb)
         if side not in (1, -1):
             raise ValueError("a plate's side is +1 or -1")
         with self._lock:
             self._advance(self.clock.now())
-            self._plates[limb] = None if plate_mm is None else (float(plate_mm), side)
+            self._plates[limb] = None if plate_mm is None else (float(plate_mm), side, at_mm)
             if plate_mm is None:
                 self.LP[j, multi.LP_PLATE_SIDE] = 0.0
             else:
-                self.LP[j, multi.LP_THC] = ph._contact_angle(float(plate_mm), float(self.LP[j, multi.LP_L]))
+                L = float(self.LP[j, multi.LP_L])
+                self.LP[j, multi.LP_PLATE_S] = s = self._check_at(j, at_mm)
+                self.LP[j, multi.LP_THC] = ph._contact_angle(float(plate_mm), L, s)
                 self.LP[j, multi.LP_PLATE_SIDE] = side
 
-    def push(self, force_N: float, duration_s: float, limb: str | None = None) -> None:
-        """A raised-cosine push of peak ``force_N`` on a limb's tip (positive opposes positive theta);
-        ``limb`` may be left out on a rig with one limb."""
+    def _check_at(self, j: int, at_mm: float | None) -> float:
+        """Arc length from limb ``j``'s base of a load or plate (None: its tip); ValueError beyond the limb."""
+        L = float(self.LP[j, multi.LP_L])
+        if at_mm is None:
+            return L
+        if not 0.1 * L <= at_mm <= L:
+            raise ValueError(f"a contact acts {0.1 * L:g}..{L:g} mm from the limb's base, not at {at_mm:g} mm")
+        return float(at_mm)
+
+    def push(self, force_N: float, duration_s: float, limb: str | None = None, at_mm: float | None = None) -> None:
+        """A raised-cosine push of peak ``force_N`` on a limb at ``at_mm`` from its base (its tip; positive
+        opposes positive theta); ``limb`` may be left out on a rig with one limb."""
         j = self._limb(limb)
+        s = self._check_at(j, at_mm)
         with self._lock:
             self._advance(self.clock.now())
             self._check_loads()
-            self._pulses = np.vstack([self._pulses, [j, self.clock.now(), force_N, duration_s]])
+            self._pulses = np.vstack([self._pulses, [j, self.clock.now(), force_N, duration_s, s]])
 
     def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, limb: str | None = None,
-              side: int = 1) -> None:
-        """A compliant pad on side ``side`` of a limb, pressed ``depth_mm`` into its tip, starting now."""
+              side: int = 1, at_mm: float | None = None) -> None:
+        """A compliant pad on side ``side`` of a limb, pressed ``depth_mm`` into it at ``at_mm`` from its base
+        (its tip), starting now."""
         j = self._limb(limb)
         if side not in (1, -1):
             raise ValueError("a pad's side is +1 or -1")
+        s = self._check_at(j, at_mm)
         with self._lock:
             self._advance(self.clock.now())
             self._check_loads()
-            y0 = side * tip_displacement_mm(float(self.LS[j, multi.L_THETA]), float(self.LP[j, multi.LP_L]))
-            self._pads = np.vstack([self._pads, [j, side, self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm]])
+            theta = float(self.LS[j, multi.L_THETA])
+            y0 = side * math.copysign(ph.point_displacement_scalar(abs(theta), s, float(self.LP[j, multi.LP_L])), theta)
+            self._pads = np.vstack([self._pads, [j, side, self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm,
+                                                 s]])
 
     def _check_loads(self) -> None:
         t = self.clock.now()
@@ -284,15 +300,18 @@ class MultiSimulatedRig:
         return self
 
     def scenario(self) -> dict:
-        return {"plates": {name: (None if v is None else {"plate_mm": v[0], "side": v[1]}) for name, v in self._plates.items()},
+        return {"plates": {name: (None if v is None else {"plate_mm": v[0], "side": v[1],
+                                                         **({"at_mm": v[2]} if v[2] is not None else {})})
+                           for name, v in self._plates.items()},
                 "T_amb_C": self.T_amb_C, "noise": self.noise.enabled, "speed": getattr(self.clock, "speed", None),
                 "faults": self.faults()}
 
     def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None, noise: bool | None = None,
-                     limb: str | None = None, side: int = 1) -> dict:
-        """As the one-coil rig's, with the plate placed at ``limb`` (needed when there are several) on ``side``."""
+                     limb: str | None = None, side: int = 1, plate_at_mm: float | None = None) -> dict:
+        """As the one-coil rig's, with the plate placed at ``limb`` (needed when there are several) on ``side``,
+        touching it at ``plate_at_mm`` from its base (None: its tip)."""
         if plate_mm is not ...:
-            self.set_plate(limb, plate_mm, side)
+            self.set_plate(limb, plate_mm, side, plate_at_mm)
         with self._lock:
             if T_amb_C is not None:
                 self.T_amb_C = T_amb_C
