@@ -139,7 +139,7 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     page.click("#start-run")
     page.wait_for_function("document.getElementById('run-progress').value > 20", timeout=20000)
     assert "setpoint" in page.text_content("#run-progress-text")
-    page.wait_for_function("(() => { const y = document.getElementById('chart-theta').data[1].y;"
+    page.wait_for_function("(() => { const y = document.getElementById('chart-theta').data.find((d) => d.name === 'setpoint').y;"
                            " return y.length > 0 && y[y.length - 1] !== null; })()", timeout=10000)
     page.click("#stop-run")
     page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000)

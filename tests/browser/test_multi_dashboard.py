@@ -22,7 +22,8 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
     page, errors = open_dashboard(browser, srv)
     page.wait_for_function("document.getElementById('chart-T').data.length === 8", timeout=15000)
     assert traces(page, "chart-T") == [f"T.{a}" for a in ACTS]
-    assert traces(page, "chart-theta") == ["theta.limb0", "theta.limb1", "setpoint.limb0", "setpoint.limb1"]
+    assert traces(page, "chart-theta") == ["theta.limb0", "theta.limb1", "setpoint.limb0", "setpoint.limb1",
+                                           "theta_hat.limb0", "theta_hat.limb1"]
     assert traces(page, "chart-u") == [f"u.{a}" for a in ACTS]
     page.wait_for_function("document.getElementById('chart-T').data[3].x.length > 10", timeout=15000)
 

@@ -109,34 +109,41 @@ def test_the_reflex_floors_the_heating_on_the_first_tick_and_lowers_the_peak_for
         c.post(f"/api/models/{m['id']}/activate")
         assert c.put("/api/rig/sim", json={"plate_mm": 20.0}).status_code == 200
 
-        def drive_into_the_plate():
+        def drive_into_the_plate(limit_N=None):
+            """A cold limb heated at 2.4 V into the plate for 90 s of a manual run; the reflex, when given, is
+            armed once the run records (so its first cut is the run's)."""
             wait_for(lambda: (c.get("/api/rig").json()["last_sample"] or {}).get("T", 99) < 35, "the limb cold", 60)
             run = c.post("/api/runs", json={"kind": "manual"}).json()
+            if limit_N is not None:
+                armed = c.post("/api/reflex", json={"limit_N": limit_N})
+                assert armed.status_code == 200 and armed.json()["armed"]["limb"]["limit_N"] == limit_N
+                assert not armed.json().get("warning"), armed.json()
             c.post("/api/rig/output", json={"voltage": 2.4})
             wait_for(lambda: (c.get(f"/api/runs/{run['id']}").json().get("elapsed_s") or 0) >= 90, "90 s of heating", 60)
+            state = c.get("/api/reflex").json()
             c.post(f"/api/runs/{run['id']}/stop")
             c.post("/api/rig/output", json={"voltage": 0.0})
-            return run["id"], c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
+            if limit_N is not None:
+                assert c.delete("/api/reflex").json()["armed"] == {}
+            return run["id"], c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"], state
 
-        free_id, free = drive_into_the_plate()
         threshold = c.get(f"/api/models/{m['id']}").json()["classifier"]["thresholds_N"][0]
-        low = c.post("/api/reflex", json={"limit_N": threshold / 2}).json()
+        low = c.post("/api/reflex", json={"limit_N": round(0.9 * threshold, 5), "onset_N": 0.005}).json()
         assert "noise will fire" in (low.get("warning") or ""), low
+        c.delete("/api/reflex")
         limit = round(max(threshold, 0.03), 4)
-        armed = c.post("/api/reflex", json={"limit_N": limit})
-        assert armed.status_code == 200 and armed.json()["armed"]["limb"]["limit_N"] == limit and not armed.json().get("warning")
-        reflex_id, held = drive_into_the_plate()
-        state = c.get("/api/reflex").json()["armed"]["limb"]
-        assert c.delete("/api/reflex").json()["armed"] == {}
+        free_id, free, _ = drive_into_the_plate()
+        reflex_id, held, state = drive_into_the_plate(limit)
         notes = [a for a in c.get(f"/api/runs/{reflex_id}/annotations").json() if a["kind"] == "reflex"]
         run = c.get(f"/api/runs/{reflex_id}").json()
     peak = {name: max(r["F_ext"] or 0 for r in rows) for name, rows in (("free", free), ("reflex", held))}
-    print(peak, limit, [f for f in state["firings"] if f["run_id"] == reflex_id][:3])
     assert peak["free"] > 0.06, "without the reflex the limb presses on the plate"
     assert peak["reflex"] < peak["free"], peak
-    first = next(k for k, r in enumerate(held) if (r["F_hat"] or 0) > limit)
-    assert held[first]["u"] < 0.5 < held[first]["u_nom"], "floored on the tick the estimate passed the limit"
-    assert held[first - 1]["u"] == pytest.approx(held[first - 1]["u_nom"]), "and not a tick before"
-    assert state["firings"] and state["firings"][0]["cut_latency_s"] is not None
+    fired = run["summary"]["reflex_firings"][0]
+    k = next(k for k, r in enumerate(held) if r["t"] == pytest.approx(fired["t_s"]))
+    assert held[k]["F_hat"] > limit and held[k]["u"] < 0.5 < held[k]["u_nom"], "floored on the tick the estimate passed"
+    assert held[k - 1]["u"] == pytest.approx(held[k - 1]["u_nom"]), "and not a tick before"
+    assert all(r["u"] == pytest.approx(r["u_nom"]) for r in held[:k] if r["u_nom"] > 0.5), "never cut before it fired"
+    assert state["armed"]["limb"]["firings"][0]["cut_latency_s"] is not None
     assert notes and "reflex fired" in notes[0]["text"] and "detection" in notes[0]["text"], notes
     assert run["summary"]["reflex_firings"][0]["limb"] == "limb"

@@ -66,7 +66,8 @@ def _rss_kB(pid: int) -> int:
 
 
 def test_a_stalled_viewer_drops_its_own_oldest_and_others_keep_flowing(start_server):
-    srv = start_server(args=["--rate-hz", "1000", "--seed", "4"])
+    # a queue of 32 messages (the default holds 256: eight seconds of messages to turn over, in wall time)
+    srv = start_server(args=["--rate-hz", "1000", "--seed", "4"], env={"SMASENSE_VIEWER_QUEUE_MESSAGES": "32"})
     stalled = _stalled_viewer(srv.port)
     try:
         with srv.client() as c:

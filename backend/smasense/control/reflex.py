@@ -167,6 +167,13 @@ class ReflexArm:
         if f.fall_10_s is not None or t_s - f.t_s > self.settle_s or f.F_at_cut_N is None and f.released_t_s is not None:
             f.complete = True
 
+    def take_for_run(self, run_id: int) -> list[Firing]:
+        """A run's firings not yet reported, measured or not (the run is ending), each returned once."""
+        left = [f for f in self.firings if f.run_id == run_id and not f.reported]
+        for f in left:
+            f.reported = True
+        return left
+
     def take_completed(self) -> list[Firing]:
         """Firings whose measurement has just completed (each returned once), for their annotations."""
         done = [f for f in self.firings if f.complete and not f.reported]

@@ -569,12 +569,15 @@ class Session:
                 last.cut_latency_s, last.run_id = cut_s, run.id if run else None
                 self.broadcaster.event("reflex", limb=limb, fired=True, t=last.t_s, F_hat_N=last.F_hat_N,
                                        limit_N=arm.reflex.limit_N, run_id=run.id if run else None)
-            label = f"{limb}: " if self.multi else ""
             for firing in arm.take_completed():
-                if run is not None:
-                    self._annotate(run, {"t": firing.t_s, "t_end": firing.released_t_s, "kind": "reflex",
-                                         "text": firing.text(label)})
-                    run.reflex_firings.append({"limb": limb, **firing.public()})
+                if run is not None and firing.run_id == run.id:
+                    self._record_firing(run, limb, firing)
+
+    def _record_firing(self, run: ActiveRun, limb: str, firing) -> None:
+        """A firing's annotation on its run, and its line in the run's summary."""
+        self._annotate(run, {"t": firing.t_s, "t_end": firing.released_t_s, "kind": "reflex",
+                             "text": firing.text(f"{limb}: " if self.multi else "")})
+        run.reflex_firings.append({"limb": limb, **firing.public()})
 
     def _end_run_if_requested(self, run: ActiveRun | None) -> None:
         if run is None or not run.end or run.id in self._closing:
@@ -585,6 +588,9 @@ class Session:
                 self._run = None
             self.manual_V = self._no_output()
         status, reason = run.end.value
+        for limb, arm in self.reflexes.items():          # firings still being measured: as far as they got
+            for firing in arm.take_for_run(run.id):
+                self._record_firing(run, limb, firing)
         self.broadcaster.event("run_ended", run_id=run.id, status=status.value, reason=reason, n_samples=run.idx)
         if run.t0 is not None:
             self._annotate(run, {"t": run.last_t, "kind": "run_end", "text": f"{status.value}: {reason}"})
