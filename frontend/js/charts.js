@@ -214,6 +214,12 @@ function source() {
 }
 
 let drawing = false;
+// The page draws at most every REDRAW_MS, and never spends more than about 1/DRAW_BUDGET of the time
+// drawing: after a redraw whose charts took C ms of script, the next waits at least DRAW_BUDGET x C ms.
+// On a slow machine (or a bench PC that also runs the server) the charts then update less often instead
+// of taking a core: Chromium without a GPU spent 1.26 cores on one live page at 150 ms redraws.
+const DRAW_BUDGET = 8;
+let lastCost = 0, lastEnd = 0;
 
 /**
  * Redraw every chart from the current source, one chart per task (each yields to the browser
@@ -222,6 +228,7 @@ let drawing = false;
  */
 export function redraw() {
   if (!state.dirty || drawing) return;
+  if (performance.now() - lastEnd < DRAW_BUDGET * lastCost) return;      // still inside the last draw's budget
   const src = source();
   if (!src) return;
   state.dirty = false;
@@ -229,7 +236,7 @@ export function redraw() {
   let i0 = 0;
   while (i0 < src.t.length && src.t[i0] < src.x0) i0++;
   const ids = Object.keys(CHARTS);
-  let k = 0;
+  let k = 0, cost = 0;
   state.drawn = 0;
   const step = () => {
     const started = performance.now();
@@ -239,11 +246,14 @@ export function redraw() {
       drawing = false;
       throw e;
     } finally {
-      state.frameMs.push(performance.now() - started);
+      const ms = performance.now() - started;
+      cost += ms;
+      state.frameMs.push(ms);
       if (state.frameMs.length > 2000) state.frameMs.shift();
     }
     k += 1;
-    if (k < ids.length) setTimeout(step, 0); else drawing = false;
+    if (k < ids.length) setTimeout(step, 0);
+    else { drawing = false; lastCost = cost; lastEnd = performance.now(); }
   };
   step();
 }
