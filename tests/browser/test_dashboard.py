@@ -168,10 +168,14 @@ def test_simulator_controls_set_the_plate_and_push_the_limb(browser, start_serve
     page.select_option("#push-mode", "pulse")
     page.fill("#push-force", "0.3")
     page.fill("#push-duration", "2")
+    t_push = page.evaluate("window.smasense.last.t")
     page.click("#push")
     page.wait_for_function("document.getElementById('sim-msg').textContent.includes('push 0.3 N')", timeout=5000)
-    page.wait_for_function("(() => { const y = document.getElementById('chart-F').data[1].y;"
-                           " return y.slice(-40).some((v) => v !== null && v > 0.1); })()", timeout=15000)
+    # the push on the chart: any drawn point after it was sent (the page draws within its drawing budget,
+    # so the last few buckets need not hold it at 10x, where the 2-s pulse lasts 0.2 s of wall time)
+    page.wait_for_function(f"(() => {{ const d = document.getElementById('chart-F').data[1];"
+                           f" return d.x.some((x, i) => x >= {t_push} && d.y[i] !== null && d.y[i] > 0.1); }})()",
+                           timeout=15000)
 
 
 def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_server, recordings):
@@ -222,7 +226,7 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
                            timeout=60000)
     page.wait_for_selector('[data-contact-state="none"]', timeout=10000)
     page.fill("#push-force", "0.2")
-    page.fill("#push-duration", "3")
+    page.fill("#push-duration", "8")          # 0.8 s of wall time at 10x: the indicator's state must be seen
     page.select_option("#push-mode", "pulse")
     page.click("#push")
     page.wait_for_selector('[data-contact-state="contact"], [data-contact-state="high"]', timeout=10000)

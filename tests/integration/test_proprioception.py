@@ -21,12 +21,14 @@ def sim(tmp_path_factory, recordings):
     from tests.conftest import ServerProcess
 
     srv = ServerProcess(tmp_path_factory.mktemp("proprio"), args=["--sim-speed", str(SPEED), "--seed", "21"]).start()
-    with srv.client(timeout=120) as c:
-        ids = {name: upload(c, recordings[name]).json()["id"] for name in ("free", "plate20", "push1")}
-        tm = c.post("/api/thermal-models", json={"run_ids": [ids["free"]]})
-        assert tm.status_code == 201, tm.text
-    yield srv, ids, tm.json()
-    srv.stop()
+    try:                        # stopped even when the set-up fails (a server left running loads every later test)
+        with srv.client(timeout=120) as c:
+            ids = {name: upload(c, recordings[name]).json()["id"] for name in ("free", "plate20", "push1")}
+            tm = c.post("/api/thermal-models", json={"run_ids": [ids["free"]]})
+            assert tm.status_code == 201, tm.text
+        yield srv, ids, tm.json()
+    finally:
+        srv.stop()
 
 
 def _load_module(text: str, path):
