@@ -301,3 +301,18 @@ LONG_FIRST = (
 def pytest_collection_modifyitems(session, config, items):
     rank = {path: k for k, path in enumerate(LONG_FIRST)}
     items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))     # stable within a file
+
+
+def pytest_sessionstart(session):
+    """Compile the simulator's kernels once, in the controlling process, before any worker starts: in a
+    fresh clone (no numba cache) every worker and every server subprocess otherwise compiled the same
+    kernels at the same time, seconds of CPU each while the suite's other tests waited for cores. With
+    the cache in place (``smasense.jit``: keyed by the kernels' source) this loads it and returns."""
+    if os.environ.get("PYTEST_XDIST_WORKER") or os.environ.get("SMASENSE_NO_JIT") == "1":
+        return
+    from smasense.rig.base import SimClock
+    from smasense.rig.sim.multi_rig import built_in
+    from smasense.rig.sim.rig import SimulatedRig
+
+    SimulatedRig(seed=0, clock=SimClock(None))
+    built_in("sim:two-limbs", seed=0, clock=SimClock(None))
