@@ -130,3 +130,13 @@ def test_a_run_on_the_estimate_is_not_blind_without_the_camera_but_is_without_th
     pose.value = None
     lost = step.tick(no_camera._replace(t_s=0.1), t_run_s=None, manual_V=2.0, estimator=pose, angle="theta_hat")
     assert lost.blind and lost.u == pytest.approx(step.floor_V)
+
+
+def test_a_chattering_reflex_keeps_a_bounded_record():
+    from smasense.control.reflex import KEPT_FIRINGS
+
+    a = arm(0.1, release_fraction=0.5, hold_s=0.0)
+    for k in range(3 * KEPT_FIRINGS):
+        a.cut(0.1 * k, {"F_hat": 0.2 if k % 2 == 0 else 0.01, "F_ext": None})
+    assert len(a.firings) == KEPT_FIRINGS and a.firings[-1].t_s == pytest.approx(0.1 * (3 * KEPT_FIRINGS - 2))
+    assert len(a.public()["firings"]) == 50

@@ -12,9 +12,12 @@ lowers it, and the hard trip and the supervisor stay in force beneath it.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 from smasense.columns import Sample
+
+KEPT_FIRINGS = 200
 
 
 @dataclass(frozen=True)
@@ -108,7 +111,8 @@ class ReflexArm:
     reflex: Reflex
     columns: dict[str, str]          # the limb's F_hat and F_ext column names
     cut_now: bool = False
-    firings: list[Firing] = field(default_factory=list)
+    # the newest firings (a reflex that chatters for hours must not grow the loop's memory or its per-tick work)
+    firings: deque = field(default_factory=lambda: deque(maxlen=KEPT_FIRINGS))
     onset_t: float | None = None     # when the plate's force last rose past onset_N (None: below it)
     onset_fired: bool = False        # a firing has already answered this contact (later ones re-fire)
     settle_s: float = 60.0           # a firing's fall is measured for at most this long after the cut
@@ -182,4 +186,4 @@ class ReflexArm:
         return done
 
     def public(self) -> dict:
-        return {**self.reflex.describe(), "cut": self.cut_now, "firings": [f.public() for f in self.firings[-50:]]}
+        return {**self.reflex.describe(), "cut": self.cut_now, "firings": [f.public() for f in list(self.firings)[-50:]]}

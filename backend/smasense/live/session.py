@@ -42,6 +42,7 @@ from smasense.storage.recorder import Recorder
 log = logging.getLogger(__name__)
 
 MANUAL_KINDS = ("manual", "contact_test")   # runs during which the operator commands the output
+MAX_SUMMARY_FIRINGS = 500                   # reflex firings listed in a run's summary (all are annotated)
 
 
 @dataclass
@@ -60,6 +61,7 @@ class ActiveRun:
     markers: Markers | LimbMarkers = field(default_factory=Markers)
     angle: str = "theta"                # the column its controller reads (theta_source: camera, bend, estimate)
     reflex_firings: list[dict] = field(default_factory=list)   # measured firings of the contact reflex
+    reflex_count: int = 0
 
 
 @dataclass
@@ -574,10 +576,13 @@ class Session:
                     self._record_firing(run, limb, firing)
 
     def _record_firing(self, run: ActiveRun, limb: str, firing) -> None:
-        """A firing's annotation on its run, and its line in the run's summary."""
+        """A firing's annotation on its run, and its line in the run's summary (the first
+        ``MAX_SUMMARY_FIRINGS``; the rest are counted)."""
         self._annotate(run, {"t": firing.t_s, "t_end": firing.released_t_s, "kind": "reflex",
                              "text": firing.text(f"{limb}: " if self.multi else "")})
-        run.reflex_firings.append({"limb": limb, **firing.public()})
+        run.reflex_count += 1
+        if len(run.reflex_firings) < MAX_SUMMARY_FIRINGS:
+            run.reflex_firings.append({"limb": limb, **firing.public()})
 
     def _end_run_if_requested(self, run: ActiveRun | None) -> None:
         if run is None or not run.end or run.id in self._closing:
@@ -607,6 +612,7 @@ class Session:
             summary.update(run.plan.summary())
         if run.reflex_firings:
             summary["reflex_firings"] = run.reflex_firings
+            summary["reflex_firings_total"] = run.reflex_count
         try:
             self.storage.finish_run(run.id, status, reason, summary=summary or None)
         except Exception:
