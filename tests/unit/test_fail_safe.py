@@ -188,7 +188,10 @@ def test_the_watchdog_floors_the_output_while_the_loop_is_stuck(make_session):
     run_id = manual_run(session)
     assert session.rig.applied_V == pytest.approx(NOMINAL_V)
     session.rig.set_faults(read_hang_s=2.0)           # the next read blocks for 2 s of wall time
-    wait_for(lambda: session.watchdog.trips >= 1, timeout_s=10, what="the watchdog")
+    # the watchdog counts its trip, then floors the output: wait for the floor itself (a loaded machine once
+    # read the count between the two)
+    wait_for(lambda: session.watchdog.trips >= 1 and session.rig.applied_V <= FLOOR_MAX_V, timeout_s=10,
+             what="the watchdog to floor the output")
     # the loop is still inside the hung read: the watchdog, not the loop, set the floor
     assert session.rig.applied_V <= FLOOR_MAX_V
     assert session.fault.startswith("watchdog")

@@ -82,7 +82,9 @@ def test_a_loop_faster_than_the_database_waits_for_it_on_simulated_time(tmp_path
 
     storage = Storage(f"sqlite:///{tmp_path / 'fast.db'}")
     insert = storage.insert_samples
-    storage.insert_samples = lambda rows: (time.sleep(0.05), insert(rows))[1]     # a slow disk: 50 ms a batch
+    # a slow disk, 200 ms a batch: slower than the unpaced loop even on a loaded machine (at 50 ms a busy CI
+    # run once made the loop the slower one, and it never had to wait)
+    storage.insert_samples = lambda rows: (time.sleep(0.2), insert(rows))[1]
     s = Session(SimulatedRig(seed=2, clock=SimClock(None)), storage, Broadcaster())
     s.start()
     try:
