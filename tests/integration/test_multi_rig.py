@@ -242,6 +242,9 @@ def test_two_limbs_pose_per_limb_theta_source_and_the_reflex_by_limb(start_serve
         assert run.status_code == 201, run.text
         done = wait_run(c, run.json()["id"], timeout_s=60)
         assert done["status"] == "completed", done
+        rows = c.get(f"/api/runs/{done['id']}/samples?format=json").json()["rows"]
+        assert max(max(r["u.limb0_fwd"], r["u.limb0_rev"]) for r in rows) > 1.0, \
+            "the babbled limb was driven (limb1, with no pose model and no setpoint, is no reason to floor it)"
         limb0 = done["summary"]["limbs"]["limb0"]
         assert limb0["theta_source"] == "estimate" and limb0["tracking_error_deg"] is not None
         assert limb0["source_error_deg"] is not None

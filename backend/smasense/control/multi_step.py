@@ -94,7 +94,8 @@ class MultiControlStep:
              estimator: TickEstimator | None = None, hold: bool = False, angle: str = "theta",
              cut: Callable[[Sample], tuple[str, ...]] | None = None) -> MultiTickResult:
         """One tick of every actuator. ``angle``: the base column each limb's controller reads (``theta``,
-        ``bend``, ``theta_hat``); ``cut``: the limbs the contact reflex floors this tick."""
+        ``bend``, ``theta_hat``; a limb the plan gives a setpoint is blind without it); ``cut``: the limbs
+        the contact reflex floors this tick."""
         sample, fault, blind = self.measure(reading, camera_needed=angle == "theta")
         if estimator is not None:
             try:
@@ -104,14 +105,15 @@ class MultiControlStep:
                 first.estimator_errors += 1
                 if first.estimator_errors == 1:
                     log.exception("live estimator failed (further failures are counted, not logged)")
-        if angle != "theta" and any(sample.get(cols[angle]) is None for cols in self._limb_cols.values()):
-            blind = True
         cut_limbs = cut(sample) if cut is not None else ()
         manual_V = manual_V or {}
         if plan is not None and t_run_s is not None:
             u_nom, setpoints = plan.command(t_run_s, sample)
         else:
             u_nom, setpoints = {n: manual_V.get(n, 0.0) for n in self.steps}, {}
+        if angle != "theta" and any(sp is not None and sample.get(self._limb_cols[limb][angle]) is None
+                                    for limb, sp in setpoints.items()):
+            blind = True                       # a limb under control without the angle it is controlled on
         safe = fault is not None or blind or hold
         supervisors = supervisors or {}
         u, limited = {}, []

@@ -29,6 +29,7 @@ from smasense.control.thermal import (
     fit_thermal_model,
     model_input,
 )
+from smasense.control.tracking import ANGLE_COLUMN
 from smasense.control.trip import HardTrip
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimParams, SimulatedRig
@@ -136,8 +137,9 @@ def run_multi_plan(rig: MultiSimulatedRig, plan: MultiPlan, *, rate_hz: float,
     """As :func:`run_plan`, on a rig with several actuators: each tick is the live session's
     :meth:`MultiControlStep.tick` (every coil's checks, a fault on one floors all)."""
     step = MultiControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
+    angle = ANGLE_COLUMN[plan.params.theta_source] if isinstance(plan, LimbBabblingPlan) else "theta"
     return _tick_until_done(rig, plan, lambda reading, t: step.tick(reading, t_run_s=t, plan=plan, supervisors=supervisors,
-                                                                    estimator=estimator), rate_hz, progress)
+                                                                    estimator=estimator, angle=angle), rate_hz, progress)
 
 
 def simulate_limb_babbling(params: LimbBabblingParams, thermal_model: ThermalModel, *, seed: int, rig: str = "sim:pair",
