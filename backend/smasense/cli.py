@@ -1,6 +1,6 @@
 """smasense: lab software for soft robots driven by shape memory alloy muscles. Serve the dashboard and
 API on a rig (the simulated one by default), write a simulated dataset, emulate instruments for a
-hardware rig file, import a recording, or reproduce the paper's pipeline. "smasense COMMAND --help"
+hardware rig file, import a recording, export a run, or reproduce the paper's pipeline. "smasense COMMAND --help"
 gives each command's options; README.md walks through them."""
 
 from __future__ import annotations
@@ -57,8 +57,6 @@ def _serve(args: argparse.Namespace) -> int:
 def _simulate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from tqdm import tqdm
-
     from smasense.control.plans import BabblingParams, ThermalCalibrationParams
     from smasense.datasets.exports import write_samples
     from smasense.experiments.batch import (  # noqa: F401
@@ -78,8 +76,7 @@ def _simulate(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:      # unreadable file, bad TOML/JSON, a parameter out of range
         print(f"smasense simulate: bad --sim-params: {exc}", file=sys.stderr)
         return 2
-    with tqdm(total=args.duration, unit="sim s", disable=args.quiet or not sys.stderr.isatty() and not args.progress,
-              mininterval=0.5) as bar:
+    with _bar(args, total=args.duration, unit="sim s") as bar:
         def progress(t: float) -> None:
             bar.update(max(0.0, min(t, args.duration) - bar.n))
 
@@ -124,20 +121,32 @@ def _simulate(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from tqdm import tqdm
-
-    from smasense.paper.reproduce import reproduce
+    from smasense.paper.reproduce import STAGES, reproduce
 
     t0 = time.monotonic()
+    with _bar(args, total=len(STAGES), unit="stage") as bar:
+        started: list[str] = []
 
-    def progress(msg: str) -> None:
-        if not args.quiet:
-            tqdm.write(f"[{time.monotonic() - t0:6.1f} s] {msg}", file=sys.stderr)
+        def progress(msg: str) -> None:           # called as each stage starts: the one before is done
+            if started:
+                bar.update(1)
+            started.append(msg)
+            if not args.quiet:
+                bar.write(f"[{time.monotonic() - t0:6.1f} s] {msg}", file=sys.stderr)
 
-    path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, progress=progress,
-                     real_data=Path(args.real_data) if args.real_data else None)
+        path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, progress=progress,
+                         real_data=Path(args.real_data) if args.real_data else None)
+        bar.update(bar.total - bar.n)
     print(f"wrote {path} (tables .md/.csv, figures .html) - numbers from the simulated rig")
     return 0
+
+
+def _bar(args: argparse.Namespace, **kw):
+    """A tqdm progress bar on stderr: shown on a terminal (or with ``--progress``), never with ``--quiet``."""
+    from tqdm import tqdm
+
+    shown = not getattr(args, "quiet", False) and (sys.stderr.isatty() or getattr(args, "progress", False))
+    return tqdm(disable=not shown, file=sys.stderr, mininterval=0.5, **kw)
 
 
 def _import(args: argparse.Namespace) -> int:
@@ -162,17 +171,62 @@ def _import(args: argparse.Namespace) -> int:
         mapping = {"actuator": args.actuator, "temperature": args.temperature, "tags": tags, "theta_sign": args.theta_sign}
     settings = Settings(**({"db_url": args.db} if args.db else {}))
     storage = Storage(settings.db_url)
-    try:
-        run = import_dataset(storage, path.read_bytes(), path.name, fmt=args.format, mapping=mapping)
-    except DatasetError as exc:
-        print(f"smasense import: {path.name}: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        storage.close()
+    with _bar(args, unit="samples", desc=f"importing {path.name}") as bar:
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        try:
+            run = import_dataset(storage, path.read_bytes(), path.name, fmt=args.format, mapping=mapping,
+                                 progress=progress)
+        except DatasetError as exc:
+            bar.close()
+            print(f"smasense import: {path.name}: {exc}", file=sys.stderr)
+            return 2
+        finally:
+            storage.close()
     layout = (run["rig"] or {}).get("layout")
     coils = f", {len(layout['actuators'])} actuators and {len(layout['limbs'])} limbs" if layout else ""
     print(f"imported {path.name} as run {run['id']} ({run['n_samples']} samples, format {run['params']['format']}"
           f"{coils}) into {settings.db_url}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from smasense.config import Settings
+    from smasense.datasets.exports import EXPORT_FORMATS, write_run
+    from smasense.datasets.run_export import counted, run_export
+    from smasense.errors import ParamError, RunNotFound
+    from smasense.storage import Storage
+
+    out = Path(args.out)
+    fmt = args.format or next((f for f, (_, suffix) in EXPORT_FORMATS.items() if out.suffix == suffix), None)
+    if fmt is None:
+        print(f"smasense export: give --format ({', '.join(EXPORT_FORMATS)}) or an --out ending in one of "
+              f"{', '.join(s for _, s in EXPORT_FORMATS.values())}", file=sys.stderr)
+        return 2
+    settings = Settings(**({"db_url": args.db} if args.db else {}))
+    storage = Storage(settings.db_url)
+    partial = out.with_name(out.name + ".partial")     # the file appears whole or not at all
+    try:
+        export = run_export(storage, args.run_id)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with _bar(args, total=export.n_samples or None, unit="samples", desc=f"run {args.run_id} to {fmt}") as bar, \
+                open(partial, "wb") as f:
+            n = write_run(export, fmt, f, counted(export.samples, bar))
+        partial.replace(out)
+    except (RunNotFound, ParamError) as exc:
+        partial.unlink(missing_ok=True)
+        print(f"smasense export: {exc}", file=sys.stderr)
+        return 2
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+    finally:
+        storage.close()
+    print(f"wrote run {args.run_id} ({n} samples, {fmt}) to {out}")
     return 0
 
 
@@ -295,8 +349,20 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("--temperature", help="ezloophw: thermocouple column, e.g. MCPtemp_0")
     imp.add_argument("--tags", help="ezloophw: ordered tag ids along the limb, e.g. 101,102,103,104,105")
     imp.add_argument("--theta-sign", type=int, default=1, choices=[1, -1])
+    imp.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
+    imp.add_argument("--quiet", action="store_true")
     imp.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     imp.set_defaults(func=_import)
+
+    ex = sub.add_parser("export", help="write one run's samples as CSV, Parquet, MCAP (Foxglove, PlotJuggler) or MATLAB .mat")
+    ex.add_argument("run_id", type=int, metavar="RUN_ID")
+    ex.add_argument("--format", choices=["csv", "parquet", "mcap", "mat"], help="default: from --out's suffix")
+    ex.add_argument("--out", required=True, help="FILE.csv, .parquet, .mcap or .mat")
+    ex.add_argument("--db", help="database URL (default SMASENSE_DB_URL or ./data/smasense.db)")
+    ex.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
+    ex.add_argument("--quiet", action="store_true")
+    ex.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
+    ex.set_defaults(func=_export)
 
     rep = sub.add_parser("reproduce", help="run the paper's pipeline on the simulated rig; write tables and figures")
     rep.add_argument("--out", required=True, help="output directory")
@@ -305,7 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--real-data", default=None,
                      help="the group's ezloophw recordings for the families comparison (default ../shared/data/ezloophw "
                           "beside the checkout, when it is there)")
-    rep.add_argument("--quiet", action="store_true")
+    rep.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
+    rep.add_argument("--quiet", action="store_true", help="no progress bar and no stage lines")
     rep.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     rep.set_defaults(func=_reproduce)
     return parser

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 from typing import Iterable, Iterator
 
 from smasense.columns import COLUMNS, Sample
@@ -56,12 +55,6 @@ def _table(rows: list[Sample], schema):
     return pa.table({f.name: pa.array([r.get(f.name) for r in rows], type=pa.float64()) for f in schema}, schema=schema)
 
 
-def parquet_bytes(samples: Iterable[Sample], columns: tuple[str, ...] = COLUMNS, metadata: dict | None = None) -> bytes:
-    buf = io.BytesIO()
-    write_parquet(samples, buf, columns, metadata)
-    return buf.getvalue()
-
-
 def write_samples(samples: list[Sample], path, columns: tuple[str, ...] = COLUMNS) -> None:
     """Write samples to ``path`` as CSV or Parquet, by its suffix."""
     from pathlib import Path
@@ -75,3 +68,49 @@ def write_samples(samples: list[Sample], path, columns: tuple[str, ...] = COLUMN
         with open(path, "w", newline="") as f:
             for chunk in csv_lines(samples, columns):
                 f.write(chunk)
+
+
+# --- a whole run, in any export format ------------------------------------------------------------
+EXPORT_FORMATS: dict[str, tuple[str, str]] = {        # format -> (media type, file suffix)
+    "csv": ("text/csv", ".csv"),
+    "parquet": ("application/vnd.apache.parquet", ".parquet"),
+    "mcap": ("application/x-mcap", ".mcap"),
+    "mat": ("application/x-matlab-data", ".mat"),
+}
+
+
+def parquet_metadata(export) -> dict:
+    """Parquet key-value metadata: the run id, its kind, and its annotations as JSON."""
+    import json
+
+    return {"run_id": export.run["id"], "kind": export.run["kind"], "annotations": json.dumps(export.annotations)}
+
+
+def write_run(export, fmt: str, out, samples: Iterable[Sample] | None = None) -> int:
+    """Write a :class:`~smasense.datasets.run_export.RunExport` as ``fmt`` to the seekable binary file
+    ``out`` (``samples``, when given, in place of the run's own: a window); returns the samples written.
+    Every format reads the samples from an iterator; only ``mat`` holds the columns in memory."""
+    rows = export.samples if samples is None else samples
+    n = 0
+
+    def count(it):
+        nonlocal n
+        for n, s in enumerate(it, 1):
+            yield s
+
+    if fmt == "csv":
+        for chunk in csv_lines(count(rows), export.columns):
+            out.write(chunk.encode())
+        return n
+    if fmt == "parquet":
+        write_parquet(count(rows), out, export.columns, metadata=parquet_metadata(export))
+        return n
+    if fmt == "mcap":
+        from smasense.datasets.mcap_export import write_mcap
+
+        return write_mcap(export, out, rows)
+    if fmt == "mat":
+        from smasense.datasets.matlab import write_mat
+
+        return write_mat(export, out, rows)
+    raise ValueError(f"unknown export format {fmt!r}: one of {', '.join(EXPORT_FORMATS)}")

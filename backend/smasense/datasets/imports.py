@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+from typing import Callable
 
 import numpy as np
 
@@ -121,8 +122,9 @@ def detect_format(data: bytes, filename: str) -> str:
 
 
 def import_dataset(storage: Storage, data: bytes, filename: str, *, fmt: str | None = None,
-                   mapping: dict | None = None) -> dict:
-    """Import a recording as a run of kind ``imported``; ``fmt`` None detects csv, parquet or ezloophw."""
+                   mapping: dict | None = None, progress: Callable[[int, int], None] | None = None) -> dict:
+    """Import a recording as a run of kind ``imported``; ``fmt`` None detects csv, parquet or ezloophw.
+    ``progress(rows_written, rows)`` is called as the samples are written."""
     if len(data) > MAX_BYTES:
         raise DatasetError(f"file larger than {MAX_BYTES // 2**20} MiB")
     if not data:
@@ -135,14 +137,15 @@ def import_dataset(storage: Storage, data: bytes, filename: str, *, fmt: str | N
             rows, params, units, layout = ezloophw.parse_whole(data)
             return storage.import_run("imported", {"source": filename, "format": fmt, **params}, rows, units=units,
                                       rig={"kind": "import", "name": "ezloophw logger", "layout": layout.public()},
-                                      columns=layout.columns())
+                                      columns=layout.columns(), progress=progress)
         rows, params, units = ezloophw.parse(data, mapping)
         return storage.import_run("imported", {"source": filename, "format": fmt, **params}, rows, units=units,
                                   rig={"kind": "import", "name": "ezloophw logger",
-                                       "layout": ezloophw.one_coil_layout(params["mapping"]["actuator"]).public()})
+                                       "layout": ezloophw.one_coil_layout(params["mapping"]["actuator"]).public()},
+                                  progress=progress)
     if mapping is not None:
         raise DatasetError(f"a mapping applies to ezloophw files, not to {fmt}")
     cols = parse_parquet(data) if fmt == "parquet" else parse_csv(data)
     rows = to_rows(cols)
     params = {"source": filename, "format": fmt, "columns": sorted(cols)}
-    return storage.import_run("imported", params, rows, units=dict(UNITS))
+    return storage.import_run("imported", params, rows, units=dict(UNITS), progress=progress)

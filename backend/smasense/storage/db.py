@@ -7,7 +7,7 @@ import math
 import threading
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 from sqlalchemy import create_engine, event, func, insert, select
@@ -225,9 +225,10 @@ class Storage:
             return [r.id for r in rows]
 
     def import_run(self, kind: str, params: dict, rows: list[Sample], *, units: dict | None = None,
-                   rig: dict | None = None, columns: tuple[str, ...] | list[str] | None = None) -> dict:
+                   rig: dict | None = None, columns: tuple[str, ...] | list[str] | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> dict:
         """A finished run with all its samples, in one transaction: all or nothing. ``columns`` as
-        :meth:`create_run`."""
+        :meth:`create_run`; ``progress(rows_written, rows)`` after each batch."""
         now = utcnow()
         own = _own_columns(columns)
         with self._sessions.begin() as db:
@@ -240,11 +241,15 @@ class Storage:
             if own is not None:
                 for start in range(0, len(rows), BLOCK_ROWS):
                     _insert_block(conn, row.id, start, rows[start:start + BLOCK_ROWS], own)
+                    if progress:
+                        progress(min(start + BLOCK_ROWS, len(rows)), len(rows))
                 return run_to_dict(row)
             for start in range(0, len(rows), 5000):
                 conn.execute(insert(SAMPLE_TABLE), [{"run_id": row.id, "idx": start + k,
                                                      **{c: _clean(r.get(c)) for c in COLUMNS}}
                                                     for k, r in enumerate(rows[start:start + 5000])])
+                if progress:
+                    progress(min(start + 5000, len(rows)), len(rows))
             return run_to_dict(row)
 
     # --- thermal models -------------------------------------------------------------------------

@@ -1,6 +1,5 @@
 """Run routes: start, list, inspect, stop, export samples."""
 
-import json
 import tempfile
 from datetime import datetime, timezone
 from typing import Annotated, Literal
@@ -17,7 +16,8 @@ from smasense.api.schemas import (
     RunPublic,
     RunStatus,
 )
-from smasense.datasets.exports import csv_lines, parquet_bytes, write_parquet
+from smasense.datasets.exports import EXPORT_FORMATS, csv_lines, write_run
+from smasense.datasets.run_export import run_export
 from smasense.decimate import minmax, to_rows, window
 from smasense.errors import ParamError
 from smasense.experiments.requests import start_experiment
@@ -65,31 +65,40 @@ def stop_run(run_id: Id, session: SessionDep) -> dict:
 
 
 @router.get("/{run_id}/samples")
-def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "json"] = "csv",
+def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "json", "mcap", "mat"] = "csv",
             t0: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="from this run time, s"),
             t1: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="to this run time, s"),
             max_points: int | None = Query(None, ge=2, le=limits.MAX_POINTS,
                                            description="min/max per time bucket down to this many rows: peaks survive")):
+    """The run's samples: CSV (the contract's headers), Parquet, JSON, MCAP (Foxglove, PlotJuggler) or a
+    MATLAB v5 file; docs/exports.md describes each. With t0/t1/max_points, that window, decimated."""
     run = storage.get_run(run_id)
     name = f"smasense-run-{run_id}"
     cols = tuple(run["columns"])        # the one-coil contract's, or the run's layout's
+    rows = None
     if t0 is not None or t1 is not None or max_points is not None:
         rows = _decimated(storage, run_id, t0, t1, max_points, cols)
-        return _export(rows, run, format, name + (f"-{max_points}pts" if max_points else ""), storage)
-    if format == "csv":
-        return StreamingResponse(csv_lines(storage.iter_samples(run_id), cols), media_type="text/csv",
-                                 headers={"Content-Disposition": f'attachment; filename="{name}.csv"'})
-    if format == "parquet":          # written in row groups to a spooled file, then streamed: bounded memory
-        out = tempfile.SpooledTemporaryFile(max_size=64 * 2**20)
-        write_parquet(storage.iter_samples(run_id), out, cols, metadata=_parquet_metadata(storage, run))
-        out.seek(0)
-        return StreamingResponse(_chunks(out), media_type="application/vnd.apache.parquet",
-                                 headers={"Content-Disposition": f'attachment; filename="{name}.parquet"'})
-    if run["n_samples"] > limits.MAX_JSON_ROWS:
-        raise ParamError("max_points", f"the run has {run['n_samples']} samples: a JSON export holds at most "
-                         f"{limits.MAX_JSON_ROWS}; give max_points (or t0/t1), or ask for csv or parquet")
-    return {"run_id": run_id, "columns": list(cols), "units": run["units"], "rows": storage.samples(run_id),
-            "annotations": storage.list_annotations(run_id)}
+        name += f"-{max_points}pts" if max_points else ""
+    if format == "json":
+        if rows is None and run["n_samples"] > limits.MAX_JSON_ROWS:
+            raise ParamError("max_points", f"the run has {run['n_samples']} samples: a JSON export holds at most "
+                             f"{limits.MAX_JSON_ROWS}; give max_points (or t0/t1), or ask for csv, parquet, mcap or mat")
+        return {"run_id": run_id, "columns": list(cols), "units": run["units"],
+                "rows": storage.samples(run_id) if rows is None else rows, "annotations": storage.list_annotations(run_id)}
+    media, suffix = EXPORT_FORMATS[format]
+    headers = {"Content-Disposition": f'attachment; filename="{name}{suffix}"'}
+    if format == "csv" and rows is None:     # streamed straight from the database
+        return StreamingResponse(csv_lines(storage.iter_samples(run_id), cols), media_type=media, headers=headers)
+    # written whole to a spooled file (memory up to 64 MiB, then disk), then streamed: bounded memory, and a
+    # file that cannot be made (a MATLAB field name) is a 422 before any byte is sent
+    out = tempfile.SpooledTemporaryFile(max_size=64 * 2**20)
+    try:
+        write_run(run_export(storage, run_id), format, out, rows)
+    except BaseException:
+        out.close()
+        raise
+    out.seek(0)
+    return StreamingResponse(_chunks(out), media_type=media, headers=headers)
 
 
 @router.get("/{run_id}/annotations")
@@ -119,30 +128,12 @@ def _chunks(f, size: int = 2**20):
         f.close()
 
 
-def _parquet_metadata(storage, run: dict) -> dict:
-    """Parquet key-value metadata: the run id, its kind, and its annotations as JSON."""
-    return {"run_id": run["id"], "kind": run["kind"], "annotations": json.dumps(storage.list_annotations(run["id"]))}
-
-
 def _decimated(storage, run_id: int, t0: float | None, t1: float | None, max_points: int | None,
                columns: tuple[str, ...]) -> list[dict]:
     arrays = window(storage.sample_arrays(run_id), t0, t1)
     if max_points is not None:
         arrays = minmax(arrays, max_points)
     return to_rows(arrays, columns)
-
-
-def _export(rows: list[dict], run: dict, format: str, name: str, storage):
-    cols = tuple(run["columns"])
-    if format == "csv":
-        return Response("".join(csv_lines(rows, cols)), media_type="text/csv",
-                        headers={"Content-Disposition": f'attachment; filename="{name}.csv"'})
-    if format == "parquet":
-        return Response(parquet_bytes(rows, cols, metadata=_parquet_metadata(storage, run)),
-                        media_type="application/vnd.apache.parquet",
-                        headers={"Content-Disposition": f'attachment; filename="{name}.parquet"'})
-    return {"run_id": run["id"], "columns": list(cols), "units": run["units"], "rows": rows,
-            "annotations": storage.list_annotations(run["id"])}
 
 
 @router.get("/{run_id}/hysteresis")
