@@ -20,7 +20,7 @@ from smasense.control.plans import BabblingParams
 from smasense.control.thermal import ThermalModel
 from smasense.datasets.exports import csv_lines, write_run
 from smasense.datasets.matlab import field_name, field_names
-from smasense.datasets.mcap_export import EVENTS_TOPIC, SAMPLES_TOPIC, run_start_ns
+from smasense.datasets.mcap_export import SAMPLES_TOPIC, run_start_ns
 from smasense.datasets.run_export import run_export
 from smasense.errors import ParamError
 from smasense.estimation.registry import Registry

@@ -8,7 +8,7 @@ from __future__ import annotations
 from smasense.columns import Sample
 from smasense.errors import ParamError
 from smasense.estimation.evaluator import Evaluator
-from smasense.estimation.threshold import ContactClassifier
+from smasense.estimation.threshold import classifier_of
 from smasense.layout import split_column
 
 
@@ -31,14 +31,7 @@ class LiveEstimator:
         self._g = Evaluator(no_contact) if no_contact else None
         self._f = Evaluator(contact_force) if contact_force else None
         self._p = Evaluator(pose) if pose else None
-        cls = (contact_force or {}).get("classifier") or {}
-        thresholds = cls.get("thresholds_N") or []
-        self._classifier = None
-        if thresholds:
-            release = cls.get("release") or {}
-            high = thresholds[1] if len(thresholds) > 1 else float("inf")
-            self._classifier = ContactClassifier((thresholds[0], high), hysteresis=release.get("hysteresis", 1.0),
-                                                 release_fraction=release.get("release_fraction"))
+        self._classifier = classifier_of(contact_force)
 
     @classmethod
     def from_active(cls, active: dict[str, dict]) -> "LiveEstimator":

@@ -110,6 +110,18 @@ class ContactClassifier:
         return np.array([self.update(float(f)) for f in F_hat])
 
 
+def classifier_of(doc: dict | None) -> ContactClassifier | None:
+    """A contact_force document's calibrated classifier with its release options; None before calibration."""
+    cls = (doc or {}).get("classifier") or {}
+    thresholds = cls.get("thresholds_N") or []
+    if not thresholds:
+        return None
+    release = cls.get("release") or {}
+    high = thresholds[1] if len(thresholds) > 1 else float("inf")
+    return ContactClassifier((thresholds[0], high), hysteresis=release.get("hysteresis", 1.0),
+                             release_fraction=release.get("release_fraction"))
+
+
 def release_delays_s(truth_contact: np.ndarray, predicted: np.ndarray, t: np.ndarray) -> list[float]:
     """For each end of a true contact episode, seconds until the detector shows no contact."""
     truth_contact = np.asarray(truth_contact, bool)
