@@ -23,7 +23,9 @@ def _serve(args: argparse.Namespace) -> int:
     overrides = {k: v for k, v in {"host": args.host, "port": args.port, "rig": args.rig, "db_url": args.db,
                                    "sim_speed": args.sim_speed, "rate_hz": args.rate_hz,
                                    "sim_seed": args.seed, "sim_params": args.sim_params,
-                                   "rig_id": args.rig_id}.items() if v is not None}
+                                   "rig_id": args.rig_id, "foxglove_port": args.foxglove_port,
+                                   "foxglove_host": args.foxglove_host,
+                                   "foxglove_allow_remote": args.foxglove_allow_remote or None}.items() if v is not None}
     try:
         settings = Settings(**overrides)
     except ValueError as exc:                 # pydantic's ValidationError: the field and the reason
@@ -39,6 +41,9 @@ def _serve(args: argparse.Namespace) -> int:
     app = create_app(settings, rig=rig)
     print(f"smasense: dashboard on http://{settings.host}:{settings.port}/  (rig: {settings.rig}, db: {settings.db_url})",
           flush=True)
+    if settings.foxglove_port is not None:
+        print(f"smasense: Foxglove live view on ws://{settings.foxglove_host}:{settings.foxglove_port} "
+              "(Foxglove: Open connection > Foxglove WebSocket; no authentication)", flush=True)
     code = 0
     try:
         # SIGTERM/SIGINT: uvicorn shuts the app down (run stopped, samples flushed, output off), then re-raises
@@ -302,6 +307,11 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--seed", type=int, help="simulator seed (SMASENSE_SIM_SEED)")
     serve.add_argument("--rig-id", help="name of this rig in a shared database (SMASENSE_RIG_ID)")
     serve.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters (SMASENSE_SIM_PARAMS)")
+    serve.add_argument("--foxglove-port", type=int, help="also publish the live stream to the Foxglove app on this "
+                       "port (SMASENSE_FOXGLOVE_PORT); no authentication: loopback only unless allowed")
+    serve.add_argument("--foxglove-host", help="the Foxglove server's bind address (default 127.0.0.1)")
+    serve.add_argument("--foxglove-allow-remote", action="store_true",
+                       help="allow a non-loopback --foxglove-host (anyone who reaches it sees the rig)")
     serve.add_argument("--log-level", default="info", choices=["debug", "info", "warning", "error"])
     serve.set_defaults(func=_serve)
 

@@ -4,10 +4,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def is_loopback(host: str) -> bool:
+    """``localhost`` or a loopback address (127.0.0.0/8, ::1)."""
+    import ipaddress
+
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 class Settings(BaseSettings):
@@ -44,6 +56,11 @@ class Settings(BaseSettings):
     frontend_dir: Path = REPO_ROOT / "frontend"
     viewer_queue_messages: int = Field(64, ge=2, le=100000, description="per-viewer queue bound (messages)")
     stream_max_hz: float = Field(30.0, gt=0, le=200, description="maximum messages a second to each viewer")
+    foxglove_port: int | None = Field(None, ge=0, le=65535, description="publish the live stream to the Foxglove app "
+                                      "on this port (0: any free one); off when unset")
+    foxglove_host: str = Field("127.0.0.1", description="the Foxglove server's bind address")
+    foxglove_allow_remote: bool = Field(False, description="allow a non-loopback foxglove_host: the Foxglove "
+                                        "server has no authentication, anyone reaching it sees the rig")
 
     @field_validator("db_url")
     @classmethod
@@ -51,6 +68,14 @@ class Settings(BaseSettings):
         if not url.startswith(("sqlite", "postgresql")):
             raise ValueError("db_url must be a sqlite:/// or postgresql:// URL")
         return url
+
+    @model_validator(mode="after")
+    def _foxglove_stays_local(self) -> "Settings":
+        if self.foxglove_port is not None and not is_loopback(self.foxglove_host) and not self.foxglove_allow_remote:
+            raise ValueError(f"foxglove_host {self.foxglove_host!r} is not a loopback address, and the Foxglove server "
+                             "has no authentication: anyone who reaches it sees the rig. Bind it to 127.0.0.1, or allow "
+                             "it explicitly with --foxglove-allow-remote (SMASENSE_FOXGLOVE_ALLOW_REMOTE=1)")
+        return self
 
     @field_validator("api_token")
     @classmethod

@@ -74,6 +74,16 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
         app.state.settings, app.state.storage = settings, session.storage
         app.state.broadcaster, app.state.session = broadcaster, session
         app.state.campaigns = Campaigns(session)
+        app.state.foxglove = None
+        if settings.foxglove_port is not None:
+            from smasense.live.foxglove import FoxgloveLive
+
+            layout = session.description.layout
+            app.state.foxglove = FoxgloveLive(settings.foxglove_host, settings.foxglove_port, layout.columns(),
+                                              layout.units(), session_id=session.id)
+            broadcaster.sinks.append(app.state.foxglove)
+            log.info("Foxglove live view on ws://%s:%d (no authentication)", settings.foxglove_host,
+                     app.state.foxglove.port)
         broadcaster.start()
         # what start-up built lives as long as the server: out of the collector's reach, so a full
         # collection while a request fits a model walks only the request's objects (bench/README.md)
@@ -88,6 +98,8 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
                 await asyncio.to_thread(close_services, app.state.campaigns, session)
             finally:
                 await broadcaster.stop()      # after the session: its last events reach the viewers
+                if app.state.foxglove is not None:
+                    app.state.foxglove.stop()
 
     app = FastAPI(title="smasense", version=__version__, lifespan=lifespan,
                   description="Self-sensing control and contact detection for SMA soft robots")

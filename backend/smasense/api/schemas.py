@@ -147,6 +147,8 @@ class Health(BaseModel):
     rig: str
     db: str
     version: str
+    foxglove_url: str | None = Field(None, description="the Foxglove live view's WebSocket (serve --foxglove-port), "
+                                     "for the Foxglove app's 'Open connection'")
 
 
 class ThermalFitRequest(Strict):

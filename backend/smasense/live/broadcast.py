@@ -19,7 +19,7 @@ import json
 import logging
 import math
 from collections import deque
-from typing import Any
+from typing import Any, Protocol
 
 from smasense.columns import Sample
 
@@ -144,6 +144,14 @@ class Viewer:
         return out
 
 
+class Sink(Protocol):
+    """Another consumer of every flush (the Foxglove server): all rows and events, finite, unthinned."""
+
+    def samples(self, run_id: int | None, rows: list[Sample], acquired_unix: list[float | None]) -> None: ...
+
+    def event(self, message: dict) -> None: ...
+
+
 class Broadcaster:
     def __init__(self, *, max_hz: float = 30.0, viewer_queue: int = 64, buffer_rows: int = 100_000) -> None:
         self.max_hz = max_hz
@@ -155,6 +163,8 @@ class Broadcaster:
         self.encodings = 0           # JSON encodings done for them (one per message and distinct row subset)
         self.nonfinite_values = 0    # NaN/inf values sent as null
         self.flush_errors = 0
+        self.sinks: list[Sink] = []
+        self.sink_errors = 0
 
     # --- called from any thread ---------------------------------------------------------------
     def publish(self, run_id: int | None, sample: Sample, acquired_unix: float | None = None) -> None:
@@ -179,7 +189,7 @@ class Broadcaster:
 
     def counters(self) -> dict:
         return {"messages": self.messages, "encodings": self.encodings, "nonfinite_values": self.nonfinite_values,
-                "flush_errors": self.flush_errors, "pending": len(self._pending), "viewers": len(self.viewers)}
+                "flush_errors": self.flush_errors, "sink_errors": self.sink_errors, "pending": len(self._pending), "viewers": len(self.viewers)}
 
     def start(self) -> None:
         self._task = asyncio.get_running_loop().create_task(self._flush_forever(), name="smasense-broadcast")
@@ -235,6 +245,7 @@ class Broadcaster:
                 self.encodings += 1
                 for viewer in viewers:
                     viewer.offer_text(frame)
+                self._to_sinks("event", message)
                 continue
             rows, bad = finite_rows(message["rows"])
             self.nonfinite_values += bad
@@ -254,7 +265,18 @@ class Broadcaster:
                     body = bodies[key] = (len(kept), encode(out)[1:])
                     self.encodings += 1
                 viewer.offer_samples(*body)
+            self._to_sinks("samples", message["run_id"], rows, walls)
         return len(messages)
+
+    def _to_sinks(self, method: str, *args) -> None:
+        """A sink that raises is logged and counted, and the viewers and other sinks still get the flush:
+        an optional output must not take the dashboard's stream down with it."""
+        for sink in self.sinks:
+            try:
+                getattr(sink, method)(*args)
+            except Exception:
+                self.sink_errors += 1
+                log.exception("stream sink %r failed", sink)
 
     async def _flush_forever(self) -> None:
         period = 1.0 / self.max_hz

@@ -1,4 +1,4 @@
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from smasense import __version__
 from smasense.api.deps import SessionDep, SettingsDep
@@ -8,6 +8,8 @@ router = APIRouter(tags=["health"])
 
 
 @router.get("/api/health", response_model=Health)
-def health(session: SessionDep, settings: SettingsDep) -> Health:
+def health(session: SessionDep, settings: SettingsDep, request: Request) -> Health:
     db = settings.db_url.split(":", 1)[0]
-    return Health(status="ok", session_id=session.id, rig=session.description.kind, db=db, version=__version__)
+    fox = getattr(request.app.state, "foxglove", None)
+    return Health(status="ok", session_id=session.id, rig=session.description.kind, db=db, version=__version__,
+                  foxglove_url=f"ws://{fox.host}:{fox.port}" if fox else None)
