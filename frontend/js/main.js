@@ -9,18 +9,20 @@ import { refreshModels } from "./panels/models.js";
 import { refreshRig, showReadout } from "./panels/rig.js";
 import { loadAnnotations, refreshRuns } from "./panels/runs.js";
 import { refreshThermal } from "./panels/thermal.js";
+import { refreshWorkflow, wireWorkflow } from "./panels/workflow.js";
 import { $ } from "./dom.js";
 import { REDRAW_MS, state } from "./state.js";
 import { connect } from "./stream.js";
 
 initCharts();
 wire();
+wireWorkflow();
 buildForms().catch((e) => console.error("forms:", e));
 connect({
   onHello: (hello) => {
     if ($("run-form").dataset.severalActuators !== String(state.multi)) runForm().catch((e) => console.error("run form:", e));
     if ($("camp-params").dataset.severalActuators !== String(state.multi)) campaignForm().catch((e) => console.error("campaign form:", e));
-    refreshRig().then(() => loadAnnotations(hello.run_id)); refreshRuns(); refreshThermal(); refreshCampaigns(); refreshModels();
+    refreshRig().then(() => loadAnnotations(hello.run_id)); refreshRuns(); refreshThermal(); refreshCampaigns(); refreshModels(); refreshWorkflow();
   },
   onSamples: () => {},
   onEvent,
@@ -28,3 +30,4 @@ connect({
 setInterval(() => { redraw(); showReadout(state.last); }, REDRAW_MS);
 setInterval(refreshRig, 3000);
 setInterval(refreshRuns, 10000);
+setInterval(refreshWorkflow, 4000);

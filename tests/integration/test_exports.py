@@ -97,7 +97,8 @@ def test_mcap_holds_every_sample_in_order_as_the_csv_and_the_annotations_as_even
     assert [(b["t"], b["t_end"], b["kind"], b["text"]) for _, b, _ in events] == \
         [(a["t"], a["t_end"], a["kind"], a["text"]) for a in notes]
     # events interleaved with the samples in time order: in the file's own order log times never go back
-    assert 0 < events[-2][0].log_time - start < samples[-1][0].log_time - start
+    note = next(m for m, b, _ in events if b["kind"] == "note")
+    assert note.log_time == start + 10 * 10**9
     file_order = [m.log_time for _, _, m in make_reader(io.BytesIO(export_bytes(storage, run_id, "mcap")))
                   .iter_messages(log_time_order=False)]
     assert file_order == sorted(file_order)
@@ -200,3 +201,21 @@ def test_the_rest_route_serves_mcap_and_mat_and_a_window(lab):
         r = c.get(f"/api/runs/{run_id}/samples?format=mcap&max_points=100")
         n = sum(1 for _, ch, _ in make_reader(io.BytesIO(r.content)).iter_messages() if ch.topic == SAMPLES_TOPIC)
         assert 50 <= n <= 100
+
+
+def test_export_and_import_show_progress_when_asked_and_never_with_quiet(lab):
+    tmp, url, run_id = lab["tmp"], lab["url"], lab["run_id"]
+    n = lab["storage"].get_run(run_id)["n_samples"]
+    cli = [sys.executable, "-m", "smasense.cli"]
+    shown = subprocess.run(cli + ["export", str(run_id), "--out", str(tmp / "p.csv"), "--db", url, "--progress"],
+                           capture_output=True, text=True, timeout=60)
+    assert shown.returncode == 0 and "100%" in shown.stderr and f"{n}/{n}" in shown.stderr
+    quiet = subprocess.run(cli + ["export", str(run_id), "--out", str(tmp / "q.csv"), "--db", url, "--progress", "--quiet"],
+                           capture_output=True, text=True, timeout=60)
+    assert quiet.returncode == 0 and quiet.stderr == ""
+    off_a_terminal = subprocess.run(cli + ["export", str(run_id), "--out", str(tmp / "r.csv"), "--db", url],
+                                    capture_output=True, text=True, timeout=60)
+    assert off_a_terminal.stderr == ""
+    imported = subprocess.run(cli + ["import", str(tmp / "p.csv"), "--db", url, "--progress"],
+                              capture_output=True, text=True, timeout=60)
+    assert imported.returncode == 0 and "importing p.csv" in imported.stderr and "100%" in imported.stderr

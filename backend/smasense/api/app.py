@@ -22,7 +22,7 @@ from smasense import __version__
 from smasense.api import openapi, ws
 from smasense.api.access import BodyLimit, ViewingToken
 from smasense.api.routes import campaigns as campaign_routes
-from smasense.api.routes import datasets, estimators, health, runs, stream, thermal
+from smasense.api.routes import datasets, estimators, health, runs, stream, thermal, workflow
 from smasense.api.routes import rig as rig_routes
 from smasense.config import Settings
 from smasense.control.trip import HardTrip
@@ -111,6 +111,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(campaign_routes.router)
     app.include_router(estimators.router)
     app.include_router(datasets.router)
+    app.include_router(workflow.router)
     app.include_router(stream.router)
     app.include_router(ws.router)
     _errors(app)

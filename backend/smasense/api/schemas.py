@@ -257,7 +257,7 @@ class CampaignCreate(Strict):
                               "babbles (the others are held at their floor)")
     side: Literal[1, -1] = Field(1, description="the side of the limb the plates are on (+1 blocks positive theta)")
     plate_at_mm: float | None = Field(None, gt=0.0, le=500.0, description="where the plates touch the limb, arc "
-                                      "length from its base, mm (default the tip; SIMULATOR.md 11)")
+                                      "length from its base, mm (default the tip)")
 
     @field_validator("T_max")
     @classmethod
@@ -352,6 +352,7 @@ class StreamCounters(Closed):
     encodings: int
     nonfinite_values: int
     flush_errors: int
+    sink_errors: int = Field(0, description="failures of another consumer of the stream (the Foxglove server)")
     pending: int
     viewers: int
 

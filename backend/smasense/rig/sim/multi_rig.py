@@ -172,7 +172,7 @@ class MultiSimulatedRig:
     # --- commands and readings ------------------------------------------------------------------------
     def describe(self) -> RigDescription:
         return RigDescription(
-            kind="sim", name=f"simulated SMA limbs, {len(self.names)} coils (physics: docs/simulator.md)",
+            kind="sim", name=f"simulated SMA limbs, {len(self.names)} coils",
             V_min_V=0.0, V_max_V=self.p.V_max_V,
             R_nominal_ohm=ph.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
             has_force_plate=True, layout=self.layout, has_bend=True,

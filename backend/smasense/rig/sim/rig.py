@@ -81,7 +81,7 @@ class SimulatedRig:
     # --- Rig protocol -------------------------------------------------------------------------
     def describe(self) -> RigDescription:
         return RigDescription(
-            kind="sim", name="simulated SMA limb (physics: docs/simulator.md)", V_min_V=0.0, V_max_V=self.p.V_max_V,
+            kind="sim", name="simulated SMA limb, one coil", V_min_V=0.0, V_max_V=self.p.V_max_V,
             R_nominal_ohm=physics.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
             has_force_plate=True, has_bend=True,
             details={"seed": self.seed, "plate_mm": self.plate_mm, "T_amb_C": self.T_amb_C,

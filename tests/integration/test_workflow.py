@@ -1,0 +1,72 @@
+"""GET /api/workflow: the steps are decided on the database, and their requests start them as they
+are, on the one-coil rig and on the paper's pair (one request per actuator, the pair's columns)."""
+
+from __future__ import annotations
+
+import pytest
+from fastapi.testclient import TestClient
+
+from smasense.api import create_app
+from smasense.config import Settings
+from tests.waiting import wait_for
+
+
+def steps(c) -> dict[str, dict]:
+    return {s["name"]: s for s in c.get("/api/workflow").json()["steps"]}
+
+
+def send(c, step: dict, **edits) -> list[dict]:
+    out = []
+    for req in step["requests"]:
+        body = req["body"] | edits
+        r = c.request(req["method"], req["path"], json=body)
+        assert r.status_code in (200, 201), (req, r.text)
+        out.append(r.json())
+    return out
+
+
+def wait_ended(c, run_id: int) -> dict:
+    return wait_for(lambda: (r := c.get(f"/api/runs/{run_id}").json())["status"] != "running" and r,
+                    f"run {run_id} to end", timeout_s=60, poll_s=0.1)
+
+
+@pytest.fixture
+def app(tmp_path, request):
+    settings = Settings(db_url=f"sqlite:///{tmp_path / 'lab.db'}", rig=request.param, sim_speed=100.0, rate_hz=20.0)
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+@pytest.mark.parametrize("app", ["sim"], indirect=True)
+def test_a_stopped_calibration_or_an_imported_run_does_not_count(app):
+    c = app
+    wf = c.get("/api/workflow").json()
+    assert wf["next"] == "thermal_calibration" and wf["done"] == 0
+    run = send(c, steps(c)["thermal_calibration"], params={"hold_s": 30.0})[0]
+    assert steps(c)["thermal_calibration"]["running"]["id"] == run["id"]
+    assert steps(c)["thermal_calibration"]["requests"]            # shown, but the page disables a running step
+    c.post(f"/api/runs/{run['id']}/stop")
+    wait_ended(c, run["id"])
+    c.post("/api/datasets", files={"file": ("x.csv", b"t,T,theta,R\n0,25,1,1.8\n0.1,25,1,1.8\n")})
+    s = steps(c)
+    assert not s["thermal_calibration"]["done"] and s["thermal_fit"]["blocked"]
+
+
+@pytest.mark.parametrize("app", ["sim:pair"], indirect=True)
+def test_on_the_pair_each_actuator_gets_its_thermal_model_and_supervisor(app):
+    c = app
+    run = send(c, steps(c)["thermal_calibration"], params={"hold_s": 5.0})[0]
+    assert wait_ended(c, run["id"])["status"] == "completed"
+    fit = steps(c)["thermal_fit"]
+    assert [r["body"]["actuator"] for r in fit["requests"]] == ["fwd", "rev"]
+    send(c, fit)
+    s = steps(c)
+    assert s["thermal_fit"]["done"] and len(s["thermal_fit"]["results"]) == 2
+    assert [r["body"]["actuator"] for r in s["supervisor"]["requests"]] == ["fwd", "rev"]
+    send(c, s["supervisor"])
+    s = steps(c)
+    assert s["supervisor"]["done"] and not s["babbling"]["blocked"]
+    assert s["campaign"]["requests"][0]["body"]["limb"] == "limb"
+    assert c.get("/api/workflow").json()["next"] == "babbling"
+    # the contact model the workflow will fit reads the pair's columns
+    assert "T.fwd, R.fwd, T.rev, R.rev, theta" in s["contact_model"]["what"]
