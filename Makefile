@@ -36,7 +36,7 @@ test: $(VENV)/.installed-test system-deps
 
 # the README's screenshots, remade by the browser tests that reach each view
 screenshots: $(VENV)/.installed-test system-deps
-	SMASENSE_SCREENSHOTS_DIR=docs/screenshots $(BIN)/python -m pytest -q tests/browser -k "forms_come or replays or estimator_views or long_window or real_units"
+	SMASENSE_SCREENSHOTS_DIR=docs/screenshots $(BIN)/python -m pytest -q tests/browser -k "forms_come or replays or estimator_views or long_window or real_units or walks_the_pipeline"
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python bench/run_all.py

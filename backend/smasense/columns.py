@@ -19,6 +19,18 @@ CONTACT_LEVELS: tuple[str, ...] = ("none", "contact", "high")
 
 Sample = dict[str, float | int | None]
 
+# a sample as a JSON message: the MCAP export's channel and the Foxglove live view's (one schema, one topic)
+SAMPLES_TOPIC = "/smasense/samples"
+EVENTS_TOPIC = "/smasense/events"
+SAMPLE_SCHEMA = "smasense.Sample"
+
+
+def sample_json_schema(columns: tuple[str, ...], units: dict[str, str]) -> dict:
+    """The JSON schema of one sample with these columns: each a number or null, its unit as the description."""
+    return {"title": SAMPLE_SCHEMA, "type": "object",
+            "properties": {c: {"type": ["number", "null"], "description": units.get(c, "")} for c in columns},
+            "required": list(columns)}
+
 
 def sample_columns(samples: list[Sample], columns: tuple[str, ...] = COLUMNS) -> dict:
     """Samples (dicts) as one float array per column, NaN where a value is missing.

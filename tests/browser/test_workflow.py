@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from tests.browser.test_dashboard import open_dashboard
+from tests.browser.test_dashboard import open_dashboard, screenshot
 
 pytestmark = pytest.mark.browser
 
@@ -54,6 +54,7 @@ def test_the_workflow_walks_the_pipeline_to_live_detection(browser, start_server
     start_step(page, "live_detection")
     page.wait_for_function("document.getElementById('wf-summary').dataset.done === '8'", timeout=10000)
     assert "the pipeline is complete" in page.text_content("#wf-summary")
+    screenshot(page, "workflow", "#workflow")
     # live detection is on: the indicator reads a level, not 'unknown'
     page.wait_for_function("['none', 'contact', 'high'].includes(document.getElementById('contact').dataset.contactState)",
                            timeout=15000)

@@ -28,6 +28,7 @@ ALLOWED = {
     "paper": {"rig", "control", "estimation", "storage", "datasets", "experiments"},
     "emulate": {"rig"},
     "api": {"rig", "control", "estimation", "storage", "datasets", "live", "experiments"},
+    "client": {"estimation"},         # the notebook client: REST, and the one evaluator for downloaded models
     "cli": {"rig", "control", "estimation", "storage", "datasets", "live", "experiments", "paper", "emulate", "api"},
 }
 
@@ -90,8 +91,8 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_rooms_the_tree_shows_are_the_ones_written_down():
     rooms = {p.name for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
-    assert rooms == set(ALLOWED) - {"cli"}
-    assert {p.stem for p in PKG.glob("*.py")} == CORE | {"cli"}
+    assert rooms == set(ALLOWED) - {"cli", "client"}
+    assert {p.stem for p in PKG.glob("*.py")} == CORE | {"cli", "client"}
 
 
 def test_each_room_imports_only_what_it_may():

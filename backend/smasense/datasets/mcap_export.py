@@ -25,12 +25,11 @@ import math
 from datetime import datetime, timezone
 from typing import IO, Iterable
 
-from smasense.columns import Sample
+from smasense.columns import EVENTS_TOPIC, SAMPLE_SCHEMA, SAMPLES_TOPIC, Sample, sample_json_schema
 from smasense.datasets.run_export import RunExport
 
-SAMPLES_TOPIC = "/smasense/samples"
-EVENTS_TOPIC = "/smasense/events"
-SAMPLE_SCHEMA = "smasense.Sample"
+__all__ = ["EVENTS_TOPIC", "SAMPLES_TOPIC", "run_start_ns", "write_mcap"]
+
 EVENT_SCHEMA = "smasense.Event"
 PROFILE = ""                 # no ROS profile: plain JSON channels
 
@@ -43,12 +42,6 @@ def run_start_ns(run: dict) -> int:
     t = datetime.fromisoformat(stamp.removesuffix("Z"))
     t = t.replace(tzinfo=timezone.utc) if t.tzinfo is None else t
     return int(t.timestamp()) * 1_000_000_000 + t.microsecond * 1000
-
-
-def sample_schema(columns: tuple[str, ...], units: dict[str, str]) -> dict:
-    return {"title": SAMPLE_SCHEMA, "type": "object",
-            "properties": {c: {"type": ["number", "null"], "description": units.get(c, "")} for c in columns},
-            "required": list(columns)}
 
 
 EVENT_JSON_SCHEMA = {
@@ -92,7 +85,7 @@ def write_mcap(export: RunExport, out: IO[bytes], samples: Iterable[Sample] | No
     writer = Writer(out, compression=CompressionType.ZSTD)
     writer.start(profile=PROFILE, library=f"smasense/{__version__}")
     samples_schema = writer.register_schema(SAMPLE_SCHEMA, "jsonschema",
-                                            json.dumps(sample_schema(columns, export.units)).encode())
+                                            json.dumps(sample_json_schema(columns, export.units)).encode())
     events_schema = writer.register_schema(EVENT_SCHEMA, "jsonschema", json.dumps(EVENT_JSON_SCHEMA).encode())
     samples_channel = writer.register_channel(SAMPLES_TOPIC, "json", samples_schema, {"run_id": str(export.run["id"])})
     events_channel = writer.register_channel(EVENTS_TOPIC, "json", events_schema, {"run_id": str(export.run["id"])})

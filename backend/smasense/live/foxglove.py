@@ -24,8 +24,7 @@ import json
 import logging
 import time
 
-from smasense.columns import Sample
-from smasense.datasets.mcap_export import EVENTS_TOPIC, SAMPLE_SCHEMA, SAMPLES_TOPIC, sample_schema
+from smasense.columns import EVENTS_TOPIC, SAMPLE_SCHEMA, SAMPLES_TOPIC, Sample, sample_json_schema
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +40,7 @@ class FoxgloveLive:
 
         self.columns = columns
         self._context = foxglove.Context()     # its own: two servers in one process do not share channels
-        schema = sample_schema(columns, units)
+        schema = sample_json_schema(columns, units)
         schema["properties"]["run_id"] = {"type": ["integer", "null"], "description": "the run recording it"}
         self._samples = foxglove.Channel(SAMPLES_TOPIC, context=self._context, message_encoding="json", schema=foxglove.Schema(
             name=SAMPLE_SCHEMA, encoding="jsonschema", data=json.dumps(schema).encode()))
