@@ -219,3 +219,28 @@ def test_export_and_import_show_progress_when_asked_and_never_with_quiet(lab):
     imported = subprocess.run(cli + ["import", str(tmp / "p.csv"), "--db", url, "--progress"],
                               capture_output=True, text=True, timeout=60)
     assert imported.returncode == 0 and "importing p.csv" in imported.stderr and "100%" in imported.stderr
+
+
+def test_mcap_is_written_chunk_by_chunk_while_the_samples_are_read():
+    """Bounded memory: the file grows as the iterator is consumed (bench/export_bench.py measures a 24-h run)."""
+    from smasense.datasets.run_export import RunExport
+
+    n, consumed, seen_at_write = 60_000, 0, []
+
+    def samples():
+        nonlocal consumed
+        for k in range(n):
+            consumed += 1
+            yield {"t": k * 0.05, "T": 25.0 + (k % 1000) * 0.01, "R": 1.8 - (k % 777) * 1e-4, "theta": (k % 400) * 0.1}
+
+    class Out(io.BytesIO):
+        def write(self, b):
+            seen_at_write.append(consumed)
+            return super().write(b)
+
+    run = {"id": 1, "kind": "babbling", "status": "completed", "started_at": "2026-12-15T10:00:00Z", "params": {}, "rig": {}}
+    export = RunExport(run=run, columns=("t", "T", "R", "theta"), units={"t": "s"}, annotations=[], models=[],
+                       samples=samples())
+    assert write_run(export, "mcap", Out()) == n
+    during = sorted({c for c in seen_at_write if 0 < c < n})
+    assert len(during) >= 3 and during[0] < n / 2, during      # several chunks flushed before the end

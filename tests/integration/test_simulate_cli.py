@@ -48,9 +48,13 @@ def test_simulate_refuses_bad_arguments(tmp_path):
 
 def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
     out = tmp_path / "rep"
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick"],
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick", "--progress"],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
+    from smasense.paper.reproduce import STAGES
+
+    n = len(STAGES)         # a bar of one step per stage, and each stage's line above it
+    assert f"{n}/{n}" in r.stderr and r.stderr.count(" s] ") == n
     readme = (out / "README.md").read_text()
     assert "SIMULATED rig" in readme and "paper" in readme
     for name in ("thermal_model", "no_contact", "campaign", "table1", "tmax_sweep", "table2", "push_demo"):
