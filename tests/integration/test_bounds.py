@@ -177,7 +177,7 @@ def test_a_whole_run_as_json_is_bounded_and_parquet_streams_in_row_groups(client
     assert len(client.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]) == n
     monkeypatch.setattr(limits, "MAX_JSON_ROWS", n - 1)
     r = client.get(f"/api/runs/{run['id']}/samples?format=json")
-    assert named(r, "max_points") and "csv or parquet" in r.json()["detail"], r.text
+    assert named(r, "max_points") and "csv, parquet, mcap or mat" in r.json()["detail"], r.text
     assert len(client.get(f"/api/runs/{run['id']}/samples?format=json&max_points=4").json()["rows"]) <= 4
     monkeypatch.setattr(exports, "ROW_GROUP", 5)
     f = pq.ParquetFile(io.BytesIO(client.get(f"/api/runs/{run['id']}/samples?format=parquet").content))

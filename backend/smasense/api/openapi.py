@@ -44,7 +44,8 @@ BODY_LINKS: dict[tuple[str, str], list[tuple[str, str, dict]]] = {
 }
 
 CONTENT_TYPES: dict[tuple[str, str], list[str]] = {
-    ("get", "/api/runs/{run_id}/samples"): ["text/csv", "application/vnd.apache.parquet", "application/json"],
+    ("get", "/api/runs/{run_id}/samples"): ["text/csv", "application/vnd.apache.parquet", "application/json",
+                                            "application/x-mcap", "application/x-matlab-data"],
     ("get", "/api/models/{model_id}/download"): ["application/json", "text/x-c", "text/x-python"],
     ("get", "/api/runs/{run_id}/annotations"): ["application/json", "text/csv"],
 }

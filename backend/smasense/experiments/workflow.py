@@ -189,7 +189,7 @@ def steps(facts: Facts) -> list[Step]:
     contact_runs = _completed(facts, "babbling", lambda p: "campaign_id" in p)
     s = Step("campaign", "Plate campaign", "Babbling against a plate at each distance, at each T_max: the contact data "
              "(the paper's 4 x 4 grid). On hardware the page asks you to move the plate between runs.")
-    s.done = bool(contact_runs)
+    s.done = bool(contact_runs) and facts.campaign is None      # a running campaign is not done yet
     plates = sorted({r["params"]["plate_mm"] for r in contact_runs if r["params"].get("plate_mm") is not None})
     s.results = [_run_result(r) for r in contact_runs[:16]]
     if facts.campaign:
@@ -228,6 +228,8 @@ def steps(facts: Facts) -> list[Step]:
                  for m in contact_models[:3]]
     if not contact_runs:
         s.blocked = "needs the plate campaign's runs"
+    elif facts.campaign is not None:
+        s.blocked = "waits for the running campaign to end"
     else:
         s.requests = [_req("POST", "/api/models", {"kind": "contact_force", "target": target, "inputs": inputs,
                                                    "run_ids": [r["id"] for r in contact_runs + babbled[:1]],
