@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 from smasense.api import create_app
 from smasense.client import Client, ServerError, load_model
 from smasense.config import Settings
+from tests.waiting import wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 TOKEN = "bench-token-123"
@@ -111,3 +112,16 @@ def test_wait_shows_a_progress_bar_in_run_time(lab, capsys):
     run = job.wait(progress=True, timeout_s=120)
     err = capsys.readouterr().err
     assert run.status == "completed" and f"run {run.id} (babbling)" in err and "100%" in err and "20/20 s of run time" in err
+
+
+def test_on_the_pair_the_client_speaks_the_layouts_column_names(tmp_path):
+    settings = Settings(db_url=f"sqlite:///{tmp_path / 'pair.db'}", rig="sim:pair", rate_hz=20.0, sim_speed=40.0)
+    with TestClient(create_app(settings)) as http:
+        c = Client("http://testserver", http=http, progress=False)
+        job = c.start("manual")
+        c.post("/api/rig/output", {"voltage": {"fwd": 2.0}})
+        wait_for(lambda: c.run(job.id).n_samples >= 200, "200 samples of the manual run", timeout_s=30, poll_s=0.05)
+        run = job.stop()
+        df = c.run(run.id).samples()
+    assert {"T.fwd", "T.rev", "R.fwd", "theta", "F_ext"} <= set(df.columns) and "T" not in df.columns
+    assert df["V.fwd"].max() > 1.5 and df["V.rev"].max() < 0.5

@@ -80,7 +80,8 @@ def test_mcap_holds_every_sample_in_order_as_the_csv_and_the_annotations_as_even
     notes = storage.list_annotations(run_id)
     assert len(rows) == run["n_samples"] > 1000 and {a["kind"] for a in notes} >= {"note", "setpoint"}
 
-    reader = make_reader(io.BytesIO(export_bytes(storage, run_id, "mcap")))
+    data = export_bytes(storage, run_id, "mcap")
+    reader = make_reader(io.BytesIO(data), validate_crcs=True)
     samples, events = [], []
     for schema, channel, message in reader.iter_messages(log_time_order=False):   # file order
         body = json.loads(message.data)
@@ -99,9 +100,15 @@ def test_mcap_holds_every_sample_in_order_as_the_csv_and_the_annotations_as_even
     # events interleaved with the samples in time order: in the file's own order log times never go back
     note = next(m for m, b, _ in events if b["kind"] == "note")
     assert note.log_time == start + 10 * 10**9
-    file_order = [m.log_time for _, _, m in make_reader(io.BytesIO(export_bytes(storage, run_id, "mcap")))
-                  .iter_messages(log_time_order=False)]
+    file_order = [m.log_time for _, _, m in make_reader(io.BytesIO(data)).iter_messages(log_time_order=False)]
     assert file_order == sorted(file_order)
+    # read front to back as a stream (no seeking, no summary), every CRC checked, as a streaming reader would
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    streamed = [r for r in StreamReader(io.BytesIO(data), skip_magic=False, emit_chunks=False, validate_crcs=True).records
+                if isinstance(r, Message)]
+    assert len(streamed) == len(samples) + len(events)
 
 
 def test_mcap_metadata_attachment_and_zstd_chunks(lab):

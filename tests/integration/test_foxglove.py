@@ -101,3 +101,30 @@ def test_a_non_loopback_bind_needs_the_explicit_flag():
     r = subprocess.run([sys.executable, "-m", "smasense.cli", "serve", "--foxglove-port", "8765", "--foxglove-host", "0.0.0.0"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--foxglove-allow-remote" in r.stderr
+
+
+def test_a_rig_with_several_actuators_advertises_its_layouts_columns():
+    from smasense.layout import two_limbs
+    from smasense.live.foxglove import FoxgloveLive
+
+    layout = two_limbs()
+    live = FoxgloveLive("127.0.0.1", 0, layout.columns(), layout.units())
+    try:
+        with connect(f"ws://127.0.0.1:{live.port}", subprotocols=["foxglove.sdk.v1"]) as fox:
+            channels = {ch["topic"]: ch for ch in recv_json(fox, "advertise")["channels"]}
+            props = json.loads(channels["/smasense/samples"]["schema"])["properties"]
+            assert {"T.limb0_fwd", "R.limb1_rev", "theta.limb1", "F_hat.limb0"} <= set(props)
+            assert props["T.limb1_rev"]["description"] == "degC"
+            fox.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 2, "channelId": channels["/smasense/samples"]["id"]}]}))
+            row = {c: None for c in layout.columns()} | {"t": 1.0, "T.limb0_fwd": 31.5}
+            got = []
+            for _ in range(100):      # the subscription lands on the server's own time: log until it is seen
+                live.samples(7, [row], [None])
+                try:
+                    got = recv_messages(fox, 1, {2}, timeout=0.2)
+                    break
+                except TimeoutError:
+                    continue
+    finally:
+        live.stop()
+    assert got[0][2]["T.limb0_fwd"] == 31.5 and got[0][2]["run_id"] == 7

@@ -287,7 +287,7 @@ class RigInfo(BaseModel):
     has_force_plate: bool
     has_bend: bool = Field(False, description="a bend sensor per limb: the bend columns, theta_source bend")
     layout: dict[str, Any] = Field(..., description="its actuators (name, limb, side) and limbs (name, actuators, "
-                                   "angle source): DESIGN.md, 'Rigs with several actuators'")
+                                   "angle source)")
 
 
 class SupervisorInfo(Closed):

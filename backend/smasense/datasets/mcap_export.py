@@ -82,7 +82,7 @@ def write_mcap(export: RunExport, out: IO[bytes], samples: Iterable[Sample] | No
 
     columns = export.columns
     t0_ns = run_start_ns(export.run)
-    writer = Writer(out, compression=CompressionType.ZSTD)
+    writer = Writer(out, compression=CompressionType.ZSTD, enable_crcs=True, enable_data_crcs=True)
     writer.start(profile=PROFILE, library=f"smasense/{__version__}")
     samples_schema = writer.register_schema(SAMPLE_SCHEMA, "jsonschema",
                                             json.dumps(sample_json_schema(columns, export.units)).encode())
