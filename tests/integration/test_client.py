@@ -33,7 +33,7 @@ def load_example():
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("client")
-    settings = Settings(db_url=f"sqlite:///{tmp / 'lab.db'}", rate_hz=20.0, sim_speed=40.0, api_token=TOKEN)
+    settings = Settings(db_url=f"sqlite:///{tmp / 'lab.db'}", rate_hz=20.0, sim_speed=100.0, api_token=TOKEN)
     with TestClient(create_app(settings)) as http:
         client = Client("http://testserver", token=TOKEN, http=http, progress=False)
         client_poll = 0.1

@@ -169,25 +169,34 @@ def test_a_layout_run_exports_its_dotted_columns_to_mcap_and_mat(tmp_path):
     storage.close()
 
 
-def test_the_cli_writes_each_format_and_an_unknown_run_leaves_no_file(lab):
+def cli(capsys, *argv: str) -> tuple[int, str, str]:
+    """``smasense ARGV`` in this process (its exit code, stdout, stderr): what the console script runs."""
+    from smasense.cli import main
+
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_the_cli_writes_each_format_and_an_unknown_run_leaves_no_file(lab, capsys):
     tmp, url, run_id = lab["tmp"], lab["url"], lab["run_id"]
     for suffix in ("mcap", "mat", "csv", "parquet"):
-        out = tmp / f"run.{suffix}"
-        r = subprocess.run([sys.executable, "-m", "smasense.cli", "export", str(run_id), "--out", str(out), "--db", url],
-                           capture_output=True, text=True, timeout=120)
-        assert r.returncode == 0, r.stderr
-        assert f"{lab['storage'].get_run(run_id)['n_samples']} samples, {suffix}" in r.stdout
+        code, out, err = cli(capsys, "export", str(run_id), "--out", str(tmp / f"run.{suffix}"), "--db", url)
+        assert code == 0, err
+        assert f"{lab['storage'].get_run(run_id)['n_samples']} samples, {suffix}" in out
     header, rows = csv_rows(lab["storage"], run_id)
     assert (tmp / "run.csv").read_text().splitlines()[0] == ",".join(header)
     n = sum(1 for _, c, _ in make_reader(open(tmp / "run.mcap", "rb")).iter_messages() if c.topic == SAMPLES_TOPIC)
     assert n == len(rows)
     bad = tmp / "nothing.mcap"
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "export", "999", "--out", str(bad), "--db", url],
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and "999" in r.stderr and not bad.exists() and not list(tmp.glob("*.partial"))
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "export", str(run_id), "--out", str(tmp / "x.txt"), "--db", url],
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and "--format" in r.stderr
+    code, _, err = cli(capsys, "export", "999", "--out", str(bad), "--db", url)
+    assert code == 2 and "999" in err and not bad.exists() and not list(tmp.glob("*.partial"))
+    code, _, err = cli(capsys, "export", str(run_id), "--out", str(tmp / "x.txt"), "--db", url)
+    assert code == 2 and "--format" in err
+    # the console script itself, once
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "export", str(run_id), "--out", str(tmp / "once.mat"),
+                        "--db", url], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "samples, mat" in r.stdout, r.stderr
 
 
 def test_the_rest_route_serves_mcap_and_mat_and_a_window(lab):
@@ -210,22 +219,17 @@ def test_the_rest_route_serves_mcap_and_mat_and_a_window(lab):
         assert 50 <= n <= 100
 
 
-def test_export_and_import_show_progress_when_asked_and_never_with_quiet(lab):
+def test_export_and_import_show_progress_when_asked_and_never_with_quiet(lab, capsys):
     tmp, url, run_id = lab["tmp"], lab["url"], lab["run_id"]
     n = lab["storage"].get_run(run_id)["n_samples"]
-    cli = [sys.executable, "-m", "smasense.cli"]
-    shown = subprocess.run(cli + ["export", str(run_id), "--out", str(tmp / "p.csv"), "--db", url, "--progress"],
-                           capture_output=True, text=True, timeout=60)
-    assert shown.returncode == 0 and "100%" in shown.stderr and f"{n}/{n}" in shown.stderr
-    quiet = subprocess.run(cli + ["export", str(run_id), "--out", str(tmp / "q.csv"), "--db", url, "--progress", "--quiet"],
-                           capture_output=True, text=True, timeout=60)
-    assert quiet.returncode == 0 and quiet.stderr == ""
-    off_a_terminal = subprocess.run(cli + ["export", str(run_id), "--out", str(tmp / "r.csv"), "--db", url],
-                                    capture_output=True, text=True, timeout=60)
-    assert off_a_terminal.stderr == ""
-    imported = subprocess.run(cli + ["import", str(tmp / "p.csv"), "--db", url, "--progress"],
-                              capture_output=True, text=True, timeout=60)
-    assert imported.returncode == 0 and "importing p.csv" in imported.stderr and "100%" in imported.stderr
+    code, _, err = cli(capsys, "export", str(run_id), "--out", str(tmp / "p.csv"), "--db", url, "--progress")
+    assert code == 0 and "100%" in err and f"{n}/{n}" in err
+    code, _, err = cli(capsys, "export", str(run_id), "--out", str(tmp / "q.csv"), "--db", url, "--progress", "--quiet")
+    assert code == 0 and err == ""
+    code, _, err = cli(capsys, "export", str(run_id), "--out", str(tmp / "r.csv"), "--db", url)   # not a terminal
+    assert code == 0 and err == ""
+    code, _, err = cli(capsys, "import", str(tmp / "p.csv"), "--db", url, "--progress")
+    assert code == 0 and "importing p.csv" in err and "100%" in err
 
 
 def test_mcap_is_written_chunk_by_chunk_while_the_samples_are_read():
