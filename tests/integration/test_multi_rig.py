@@ -107,7 +107,6 @@ def test_two_limbs_calibrate_each_coil_supervise_and_babble_both_limbs(two_limbs
 def test_a_fault_on_one_coil_floors_every_coil_on_the_tick_that_sees_it(two_limbs):
     with two_limbs.client() as c:
         c.post("/api/rig/output", json={"voltage": {"limb0_fwd": 2.0, "limb1_fwd": 1.5}})
-        floors = {a["name"]: a["floor_V"] for a in c.get("/api/rig").json()["actuators"]}
         assert c.put("/api/rig/sim/faults", json={"tc_open": True}).status_code == 422      # which coil?
         r = c.put("/api/rig/sim/faults", json={"tc_open": True, "actuator": "limb1_rev"})
         assert r.status_code == 200 and r.json()["actuators"]["limb1_rev"]["tc_open"] is True
@@ -120,8 +119,10 @@ def test_a_fault_on_one_coil_floors_every_coil_on_the_tick_that_sees_it(two_limb
     assert seen, "no tick saw the open thermocouple"
     first, before = rows[seen[0]], rows[seen[0] - 1]
     assert before["u.limb0_fwd"] == pytest.approx(2.0)                  # commanded until then
-    for a in ACTS:                                                       # floored on that very tick
-        assert first[f"u.{a}"] == pytest.approx(floors[a], rel=0.05), a
+    for a in ACTS:            # floored on that very tick: the current floor (0.2 A, 3 % margin) across its R then
+        # (not a floor read at another moment: a coil that was hot, or warmed by its neighbour, has another R)
+        R = first[f"R.{a}"] if first[f"R.{a}"] is not None else before[f"R.{a}"]
+        assert first[f"u.{a}"] == pytest.approx(0.2 * 1.03 * R, rel=0.05), a
 
 
 class _PushesOnFwd:

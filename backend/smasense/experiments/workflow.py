@@ -22,9 +22,11 @@ Everything here reads the database and the session; nothing is started.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from functools import cached_property
+from typing import Callable
 
 from smasense.control.plans import BabblingParams, ThermalCalibrationParams
+from smasense.layout import Layout
 
 DEFAULT_T_MAX_C: float = BabblingParams.model_fields["T_max"].default    # babbling's own default limit, degC
 DEFAULT_BABBLING_S = 600.0          # ten setpoints held a minute each
@@ -62,207 +64,244 @@ def _run_result(run: dict) -> dict:
     return {"type": "run", "id": run["id"], "label": label}
 
 
+def _free(params: dict) -> bool:
+    """Babbling with nothing in the way: no plate, not a campaign's run."""
+    return params.get("plate_mm") is None and "campaign_id" not in params
+
+
 @dataclass(frozen=True)
 class Facts:
-    """What the steps are decided on, read once."""
+    """What the steps are decided on, read once; the derived facts computed once, on first use."""
 
-    runs: list[dict]                 # this rig's runs, newest first
-    thermal_models: list[dict]
-    supervised: dict[str, int | None]   # actuator -> its active supervisor's thermal model id
-    models: list[dict]               # newest first
-    actuators: list[str]
-    limbs: list[tuple[str, tuple[str, ...]]]
-    layout: Any
-    multi: bool
+    runs: list[dict]                         # this rig's runs, newest first
+    thermal_models: list[dict]               # newest first
+    supervised: dict[str, int | None]        # actuator -> its active supervisor's thermal model id
+    models: list[dict]                       # newest first
+    layout: Layout
     active_run: dict | None
-    campaign: dict | None            # the newest campaign of this server, while it runs
+    campaign: dict | None                    # the newest campaign of this server, while it runs
+
+    @property
+    def multi(self) -> bool:
+        return not self.layout.single
+
+    @property
+    def actuators(self) -> list[str]:
+        return [a.name for a in self.layout.actuators]
+
+    def completed(self, kind: str, pred=lambda p: True) -> list[dict]:
+        return [r for r in self.runs if r["kind"] == kind and r["status"] == ENDED_OK and pred(r.get("params") or {})]
+
+    def running(self, kind: str, pred=lambda p: True) -> dict | None:
+        run = self.active_run
+        if run and run["kind"] == kind and pred(run["params"] or {}):
+            return {"type": "run", "id": run["id"], "label": f"run {run['id']} running"}
+        return None
+
+    @cached_property
+    def calibrations(self) -> list[dict]:
+        return self.completed("thermal_calibration")
+
+    @cached_property
+    def fitted(self) -> dict[str, dict | None]:
+        """Each actuator's newest thermal model (on the one-coil rig, the newest that names no actuator)."""
+        def of(actuator: str) -> dict | None:
+            want = actuator if self.multi else None
+            return next((m for m in self.thermal_models if m.get("actuator") == want), None)
+        return {a: of(a) for a in self.actuators}
+
+    @cached_property
+    def free_babbling(self) -> list[dict]:
+        return self.completed("babbling", _free)
+
+    @cached_property
+    def campaign_runs(self) -> list[dict]:
+        return self.completed("babbling", lambda p: "campaign_id" in p)
+
+    @cached_property
+    def contact_columns(self) -> tuple[str, list[str]]:
+        """The contact model's target and inputs: the campaign's limb, its coils' T and R, and its angle."""
+        limbs = {limb.name: limb.actuators for limb in self.layout.limbs}
+        limb = self.layout.limbs[0].name
+        if self.multi and self.campaign_runs:
+            p = self.campaign_runs[0]["params"]
+            limb = p.get("limb") or (p.get("limbs") or [limb])[0]
+        col = self.layout.column
+        return col("F_ext", limb), [col(b, a) for a in limbs[limb] for b in ("T", "R")] + [col("theta", limb)]
+
+    @cached_property
+    def contact_models(self) -> list[dict]:
+        target = self.contact_columns[0]
+        return [m for m in self.models if m["kind"] == "contact_force" and m["target"] == target]
+
+    @cached_property
+    def calibrated(self) -> list[dict]:
+        return [m for m in self.contact_models if (m.get("classifier") or {}).get("thresholds_N")]
 
 
 def gather(storage, session, campaigns=None) -> Facts:
-    layout = session.description.layout
     if session.multi:
         supervised = {a: (s.thermal_model_id if (s := session.supervisors.get(a)) else None) for a in session.actuators}
     else:
         supervised = {session.actuators[0]: session.supervisor.thermal_model_id if session.supervisor else None}
     run = session.active_run
-    active = None
-    if run is not None:
-        active = {"id": run.id, "kind": run.kind, "params": run.params}
     campaign = None
     if campaigns is not None:
         listed = campaigns.list()
         if listed and listed[0]["status"] in ("running", "waiting_operator"):
             campaign = listed[0]
     return Facts(runs=storage.list_runs(limit=5000, rig_id=session.rig_id), thermal_models=storage.list_thermal_models(),
-                 supervised=supervised, models=storage.list_models(), actuators=list(session.actuators),
-                 limbs=[(limb.name, limb.actuators) for limb in layout.limbs], layout=layout, multi=session.multi,
-                 active_run=active, campaign=campaign)
+                 supervised=supervised, models=storage.list_models(), layout=session.description.layout,
+                 active_run={"id": run.id, "kind": run.kind, "params": run.params} if run is not None else None,
+                 campaign=campaign)
 
 
-def _completed(facts: Facts, kind: str, pred=lambda p: True) -> list[dict]:
-    return [r for r in facts.runs if r["kind"] == kind and r["status"] == ENDED_OK and pred(r.get("params") or {})]
+# --- the steps: one function each, given the facts and the steps before it ---------------------------
+Before = dict[str, Step]
 
 
-def _running(facts: Facts, kind: str, pred=lambda p: True) -> dict | None:
-    run = facts.active_run
-    if run and run["kind"] == kind and pred(run["params"] or {}):
-        return {"type": "run", "id": run["id"], "label": f"run {run['id']} running"}
-    return None
-
-
-def _thermal_of(facts: Facts, actuator: str) -> dict | None:
-    """The newest thermal model for an actuator (one that names none is the one-coil rig's)."""
-    for m in facts.thermal_models:
-        if (m.get("actuator") if facts.multi else None) == (actuator if facts.multi else None):
-            return m
-    return None
-
-
-def steps(facts: Facts) -> list[Step]:
-    out: list[Step] = []
-    multi = facts.multi
-
-    # 1. thermal calibration
-    calib = _completed(facts, "thermal_calibration")
+def thermal_calibration(f: Facts, before: Before) -> Step:
     s = Step("thermal_calibration", "Thermal calibration",
              "Open-loop voltage steps, each held about three thermal time constants, to identify the wire's thermal response.")
-    hold = ThermalCalibrationParams().hold_s
-    s.done, s.results = bool(calib), [_run_result(r) for r in calib[:3]]
-    s.requests = [_req("POST", "/api/runs", {"kind": "thermal_calibration", "params": {"hold_s": hold}})]
-    s.fields = [{"path": "params.hold_s", "label": "hold per step", "unit": "s", "value": hold}]
-    s.expected_run_s = hold * len(ThermalCalibrationParams().steps(1.0)) * (len(facts.actuators) if multi else 1)
-    s.running = _running(facts, "thermal_calibration")
-    out.append(s)
+    defaults = ThermalCalibrationParams()
+    s.done, s.results = bool(f.calibrations), [_run_result(r) for r in f.calibrations[:3]]
+    s.requests = [_req("POST", "/api/runs", {"kind": "thermal_calibration", "params": {"hold_s": defaults.hold_s}})]
+    s.fields = [{"path": "params.hold_s", "label": "hold per step", "unit": "s", "value": defaults.hold_s}]
+    s.expected_run_s = defaults.hold_s * len(defaults.steps(1.0)) * len(f.actuators)     # each coil in turn
+    s.running = f.running("thermal_calibration")
+    return s
 
-    # 2. thermal fit, per actuator
+
+def thermal_fit(f: Facts, before: Before) -> Step:
     s = Step("thermal_fit", "Thermal model", "Fit T[k+1] = a1 T[k] + a2 u[k] + a3 on the calibration (least squares); "
              "its time constant and one-step error tell whether the fit is good.")
-    fitted = {a: _thermal_of(facts, a) for a in facts.actuators}
-    s.done = bool(calib) and all(fitted.values())
-    s.results = [{"type": "thermal_model", "id": m["id"],
-                  "label": f"thermal model {m['id']}" + (f" ({a})" if multi else "") +
-                           f": tau {m.get('tau_s', float('nan')):.1f} s, RMSE {m['rmse_C']:.2f} degC"}
-                 for a, m in fitted.items() if m]
-    if not calib:
+    s.done = bool(f.calibrations) and all(f.fitted.values())
+    s.results = [{"type": "thermal_model", "id": m["id"], "label": f"thermal model {m['id']}" + (f" ({a})" if f.multi else "")
+                  + f": tau {m.get('tau_s', float('nan')):.1f} s, RMSE {m['rmse_C']:.2f} degC"}
+                 for a, m in f.fitted.items() if m]
+    if not f.calibrations:
         s.blocked = "needs a completed thermal calibration"
-    else:
-        missing = [a for a in facts.actuators if not fitted[a]] or facts.actuators     # done: fit them all again
-        s.requests = [_req("POST", "/api/thermal-models", {"run_ids": [calib[0]["id"]], **({"actuator": a} if multi else {})})
-                      for a in missing]
-    out.append(s)
+        return s
+    missing = [a for a, m in f.fitted.items() if m is None] or f.actuators       # all done: fit them all again
+    s.requests = [_req("POST", "/api/thermal-models", {"run_ids": [f.calibrations[0]["id"]],
+                                                       **({"actuator": a} if f.multi else {})}) for a in missing]
+    return s
 
-    # 3. supervisor, per actuator
+
+def supervisor(f: Facts, before: Before) -> Step:
     s = Step("supervisor", "Supervisor", "The thermal model guards the loop: the voltage is capped so the predicted "
              "temperature stays below T_max (the paper's law, discount gamma).")
-    s.done = all(facts.supervised.get(a) for a in facts.actuators)
-    s.results = [{"type": "thermal_model", "id": mid, "label": f"{a}: thermal model {mid}" if multi else f"thermal model {mid} active"}
-                 for a, mid in facts.supervised.items() if mid]
-    if not all(fitted.values()):
-        s.blocked = "needs a thermal model" + (" for every actuator" if multi else "")
-    else:
-        s.requests = [_req("POST", f"/api/thermal-models/{fitted[a]['id']}/activate",
-                           {"T_max": DEFAULT_T_MAX_C, "gamma": 0.8, **({"actuator": a} if multi else {})})
-                      for a in facts.actuators]
-        s.fields = [{"path": "T_max", "label": "T_max", "unit": "degC", "value": DEFAULT_T_MAX_C}]
-    out.append(s)
+    s.done = all(f.supervised.get(a) for a in f.actuators)
+    s.results = [{"type": "thermal_model", "id": mid, "label": f"{a}: thermal model {mid}" if f.multi
+                  else f"thermal model {mid} active"} for a, mid in f.supervised.items() if mid]
+    if not all(f.fitted.values()):
+        s.blocked = "needs a thermal model" + (" for every actuator" if f.multi else "")
+        return s
+    s.requests = [_req("POST", f"/api/thermal-models/{f.fitted[a]['id']}/activate",
+                       {"T_max": DEFAULT_T_MAX_C, "gamma": 0.8, **({"actuator": a} if f.multi else {})}) for a in f.actuators]
+    s.fields = [{"path": "T_max", "label": "T_max", "unit": "degC", "value": DEFAULT_T_MAX_C}]
+    return s
 
-    # 4. free babbling (no plate, not a campaign's)
-    def free(p: dict) -> bool:
-        return p.get("plate_mm") is None and "campaign_id" not in p
 
-    babbled = _completed(facts, "babbling", free)
+def babbling(f: Facts, before: Before) -> Step:
     s = Step("babbling", "Motor babbling", "Random angle setpoints tracked by a PI loop under the supervisor, with "
              "nothing in the way: the no-contact data.")
-    s.done, s.results = bool(babbled), [_run_result(r) for r in babbled[:3]]
-    s.running = _running(facts, "babbling", free)
-    if not out[2].done:
-        s.blocked = "needs the supervisor active"
-    else:
-        s.requests = [_req("POST", "/api/runs", {"kind": "babbling", "params": {"T_max": DEFAULT_T_MAX_C,
-                                                                                "duration_s": DEFAULT_BABBLING_S}})]
-        s.fields = [{"path": "params.duration_s", "label": "duration", "unit": "s", "value": DEFAULT_BABBLING_S},
-                    {"path": "params.T_max", "label": "T_max", "unit": "degC", "value": DEFAULT_T_MAX_C}]
+    s.done, s.results = bool(f.free_babbling), [_run_result(r) for r in f.free_babbling[:3]]
+    s.running = f.running("babbling", _free)
     s.expected_run_s = DEFAULT_BABBLING_S
-    out.append(s)
+    if not before["supervisor"].done:
+        s.blocked = "needs the supervisor active"
+        return s
+    s.requests = [_req("POST", "/api/runs", {"kind": "babbling", "params": {"T_max": DEFAULT_T_MAX_C,
+                                                                            "duration_s": DEFAULT_BABBLING_S}})]
+    s.fields = [{"path": "params.duration_s", "label": "duration", "unit": "s", "value": DEFAULT_BABBLING_S},
+                {"path": "params.T_max", "label": "T_max", "unit": "degC", "value": DEFAULT_T_MAX_C}]
+    return s
 
-    # 5. plate campaign
-    contact_runs = _completed(facts, "babbling", lambda p: "campaign_id" in p)
+
+def campaign(f: Facts, before: Before) -> Step:
     s = Step("campaign", "Plate campaign", "Babbling against a plate at each distance, at each T_max: the contact data "
              "(the paper's 4 x 4 grid). On hardware the page asks you to move the plate between runs.")
-    s.done = bool(contact_runs) and facts.campaign is None      # a running campaign is not done yet
-    plates = sorted({r["params"]["plate_mm"] for r in contact_runs if r["params"].get("plate_mm") is not None})
-    s.results = [_run_result(r) for r in contact_runs[:16]]
-    if facts.campaign:
-        c = facts.campaign
-        s.running = {"type": "campaign", "id": c["id"], "label": f"campaign {c['id']} {c['status']}: run "
-                                                                 f"{min(c['index'] + 1, c['n_runs'])}/{c['n_runs']}"}
-    if not out[2].done:
-        s.blocked = "needs the supervisor active"
-    else:
-        body = {"plate_mm": CAMPAIGN_PLATES_MM, "T_max": CAMPAIGN_T_MAX_C, "params": {"duration_s": CAMPAIGN_RUN_S}}
-        if multi:
-            body["limb"] = facts.limbs[0][0]
-        s.requests = [_req("POST", "/api/campaigns", body)]
-        s.fields = [{"path": "plate_mm", "label": "plates", "unit": "mm", "value": CAMPAIGN_PLATES_MM},
-                    {"path": "T_max", "label": "T_max values", "unit": "degC", "value": CAMPAIGN_T_MAX_C},
-                    {"path": "params.duration_s", "label": "each run", "unit": "s", "value": CAMPAIGN_RUN_S}]
+    runs = f.campaign_runs
+    s.done = bool(runs) and f.campaign is None            # a campaign still running is not done yet
+    s.results = [_run_result(r) for r in runs[:16]]
     s.expected_run_s = CAMPAIGN_RUN_S * len(CAMPAIGN_PLATES_MM) * len(CAMPAIGN_T_MAX_C)
+    plates = sorted({r["params"]["plate_mm"] for r in runs if r["params"].get("plate_mm") is not None})
     if plates:
-        s.what += f" Done so far: {len(contact_runs)} runs at {', '.join(f'{p:g}' for p in plates)} mm."
-    out.append(s)
+        s.what += f" Done so far: {len(runs)} runs at {', '.join(f'{p:g}' for p in plates)} mm."
+    if (c := f.campaign) is not None:
+        s.running = {"type": "campaign", "id": c["id"],
+                     "label": f"campaign {c['id']} {c['status']}: run {min(c['index'] + 1, c['n_runs'])}/{c['n_runs']}"}
+    if not before["supervisor"].done:
+        s.blocked = "needs the supervisor active"
+        return s
+    body = {"plate_mm": CAMPAIGN_PLATES_MM, "T_max": CAMPAIGN_T_MAX_C, "params": {"duration_s": CAMPAIGN_RUN_S}}
+    if f.multi:
+        body["limb"] = f.layout.limbs[0].name
+    s.requests = [_req("POST", "/api/campaigns", body)]
+    s.fields = [{"path": "plate_mm", "label": "plates", "unit": "mm", "value": CAMPAIGN_PLATES_MM},
+                {"path": "T_max", "label": "T_max values", "unit": "degC", "value": CAMPAIGN_T_MAX_C},
+                {"path": "params.duration_s", "label": "each run", "unit": "s", "value": CAMPAIGN_RUN_S}]
+    return s
 
-    # 6. contact model
-    limb, limb_actuators = facts.limbs[0]
-    if multi and contact_runs:
-        limb = contact_runs[0]["params"].get("limb") or (contact_runs[0]["params"].get("limbs") or [limb])[0]
-        limb_actuators = dict(facts.limbs).get(limb, limb_actuators)
-    col = facts.layout.column
-    target = col("F_ext", limb)
-    inputs = [col(b, a) for a in limb_actuators for b in ("T", "R")] + [col("theta", limb)]
-    contact_models = [m for m in facts.models if m["kind"] == "contact_force" and m["target"] == target]
+
+def contact_model(f: Facts, before: Before) -> Step:
+    target, inputs = f.contact_columns
     s = Step("contact_model", "Contact model", f"The contact force {target} from {', '.join(inputs)}: a polynomial with "
              "hot and cold regimes, cross-validated in contiguous folds on the campaign and babbling runs.")
-    s.done = bool(contact_models)
+    s.done = bool(f.contact_models)
     s.results = [{"type": "model", "id": m["id"],
                   "label": f"model {m['id']} ({m['family']}): CV MAE {m['validation'].get('mae_N', float('nan')):.4f} N"}
-                 for m in contact_models[:3]]
-    if not contact_runs:
+                 for m in f.contact_models[:3]]
+    if not f.campaign_runs:
         s.blocked = "needs the plate campaign's runs"
-    elif facts.campaign is not None:
+    elif f.campaign is not None:
         s.blocked = "waits for the running campaign to end"
     else:
+        run_ids = [r["id"] for r in f.campaign_runs + f.free_babbling[:1]]     # contact, and a run with none
         s.requests = [_req("POST", "/api/models", {"kind": "contact_force", "target": target, "inputs": inputs,
-                                                   "run_ids": [r["id"] for r in contact_runs + babbled[:1]],
-                                                   "degree": 3, "folds": 3})]
+                                                   "run_ids": run_ids, "degree": 3, "folds": 3})]
         s.fields = [{"path": "degree", "label": "degree", "unit": "", "value": 3}]
-    out.append(s)
+    return s
 
-    # 7. threshold
-    newest = contact_models[0] if contact_models else None
-    calibrated = [m for m in contact_models if (m.get("classifier") or {}).get("thresholds_N")]
+
+def threshold(f: Facts, before: Before) -> Step:
     s = Step("threshold", "Contact threshold", "Precision, recall and F1 over a sweep of thresholds on F_hat, on "
              "out-of-fold predictions; the F1-best threshold separates contact from none.")
-    s.done = newest is not None and newest in calibrated
+    newest = f.contact_models[0] if f.contact_models else None
+    s.done = newest is not None and newest in f.calibrated
     s.results = [{"type": "model", "id": m["id"], "label": f"model {m['id']}: thresholds "
-                  + ", ".join(f"{t:.3f}" for t in m["classifier"]["thresholds_N"]) + " N"} for m in calibrated[:3]]
+                  + ", ".join(f"{t:.3f}" for t in m["classifier"]["thresholds_N"]) + " N"} for m in f.calibrated[:3]]
     if newest is None:
         s.blocked = "needs a contact model"
     else:
         s.requests = [_req("POST", f"/api/models/{newest['id']}/threshold", {"objective": "f1"})]
-    out.append(s)
+    return s
 
-    # 8. live detection
-    live = [m for m in calibrated if m["active"]]
+
+def live_detection(f: Facts, before: Before) -> Step:
     s = Step("live_detection", "Live contact detection", "The calibrated model runs in the loop: F_hat and the "
              "three-level contact indicator (none, contact, high) on every tick.")
+    live = [m for m in f.calibrated if m["active"]]
     s.done = bool(live)
     s.results = [{"type": "model", "id": m["id"], "label": f"model {m['id']} active"} for m in live]
-    if not calibrated:
+    if not f.calibrated:
         s.blocked = "needs a calibrated contact model"
     else:
-        s.requests = [_req("POST", f"/api/models/{calibrated[0]['id']}/activate")]
-    out.append(s)
-    return out
+        s.requests = [_req("POST", f"/api/models/{f.calibrated[0]['id']}/activate")]
+    return s
+
+
+STEPS: tuple[Callable[[Facts, Before], Step], ...] = (
+    thermal_calibration, thermal_fit, supervisor, babbling, campaign, contact_model, threshold, live_detection)
+
+
+def steps(facts: Facts) -> list[Step]:
+    before: Before = {}
+    for build in STEPS:
+        step = build(facts, before)
+        before[step.name] = step
+    return list(before.values())
 
 
 def workflow(storage, session, campaigns=None) -> dict:
@@ -270,4 +309,3 @@ def workflow(storage, session, campaigns=None) -> dict:
     nxt = next((s.name for s in found if not s.done), None)
     return {"steps": [s.public() for s in found], "next": nxt, "done": sum(s.done for s in found),
             "rig": session.description.kind}
-
