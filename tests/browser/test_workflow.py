@@ -39,14 +39,14 @@ def test_the_workflow_walks_the_pipeline_to_live_detection(browser, start_server
     header = page.text_content("header")
     assert ".md" not in header and "simulated SMA limb" in header
 
-    start_step(page, "thermal_calibration", {"params.hold_s": "10"})
+    start_step(page, "thermal_calibration", {"params.hold_s": "6"})
     assert page.get_attribute(step("thermal_fit"), "data-next") == "true"
     start_step(page, "thermal_fit")
     assert "tau" in page.text_content(f"{step('thermal_fit')} .wf-results")
     start_step(page, "supervisor", {"T_max": "110"})
     assert page.get_attribute("#supervisor", "data-supervisor-state") != "off"
-    start_step(page, "babbling", {"params.duration_s": "60", "params.T_max": "110"})
-    start_step(page, "campaign", {"plate_mm": "20, 30", "T_max": "110", "params.duration_s": "60"}, timeout_ms=120000)
+    start_step(page, "babbling", {"params.duration_s": "40", "params.T_max": "110"})
+    start_step(page, "campaign", {"plate_mm": "20, 30", "T_max": "110", "params.duration_s": "40"}, timeout_ms=120000)
     assert "plate 30 mm" in page.text_content(f"{step('campaign')} .wf-results")
     start_step(page, "contact_model", {"degree": "2"})
     assert "CV MAE" in page.text_content(f"{step('contact_model')} .wf-results")
@@ -66,7 +66,7 @@ def test_the_workflow_walks_the_pipeline_to_live_detection(browser, start_server
     campaign = sorted(r["params"]["plate_mm"] for r in runs if "campaign_id" in r["params"])
     assert campaign == [20.0, 30.0]
     calibration = next(r for r in runs if r["kind"] == "thermal_calibration")
-    assert calibration["params"]["hold_s"] == 10.0
+    assert calibration["params"]["hold_s"] == 6.0
 
     # each result links to it: a run opens in the replay, a model downloads
     page.click(f'{step("thermal_calibration")} a[data-open-run="{calibration["id"]}"]')
