@@ -13,48 +13,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import socket
 import statistics
 import struct
-import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import httpx
 from websockets.sync.client import connect
 
-CLK_TCK = os.sysconf("SC_CLK_TCK")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK
-
-
-def serve(rate_hz: float, tmp: str, foxglove_port: int | None) -> tuple[subprocess.Popen, int]:
-    port = free_port()
-    cmd = [sys.executable, "-m", "smasense.cli", "serve", "--port", str(port), "--rate-hz", str(rate_hz),
-           "--db", f"sqlite:///{tmp}/bench-{port}.db", "--log-level", "warning", "--seed", "1"]
-    if foxglove_port is not None:
-        cmd += ["--foxglove-port", str(foxglove_port)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    for _ in range(300):
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=1).status_code == 200:
-                return proc, port
-        except httpx.HTTPError:
-            time.sleep(0.1)
-    proc.kill()
-    raise RuntimeError("server did not start")
+from bench.reliability_bench import Server, free_port  # noqa: E402
+from tests.loadharness import cpu_s  # noqa: E402
 
 
 def window(proc, port: int, seconds: float, client_url: str | None) -> dict:
@@ -99,15 +71,15 @@ def main() -> None:
         for name, with_fox, with_client in (("no Foxglove", False, False), ("Foxglove server, no client", True, False),
                                             ("Foxglove server, 1 client on every sample", True, True)):
             fox_port = free_port() if with_fox else None
-            proc, port = serve(args.rate_hz, tmp, fox_port)
+            srv = Server(tmp, "--rate-hz", str(args.rate_hz), "--seed", "1",
+                         *(["--foxglove-port", str(fox_port)] if with_fox else []))
             try:
                 time.sleep(3)                         # past start-up
                 url = f"ws://127.0.0.1:{fox_port}" if with_client else None
-                rows.append({"scenario": name} | window(proc, port, args.seconds, url))
+                rows.append({"scenario": name} | window(srv.proc, srv.port, args.seconds, url))
                 print(json.dumps(rows[-1]), file=sys.stderr)
             finally:
-                proc.terminate()
-                proc.wait(timeout=30)
+                srv.close()
     print(f"| scenario ({args.rate_hz:g} Hz loop, {args.seconds:g} s) | loop (Hz) | server CPU (cores) | received (/s) | lag p50 (ms) | lag p99 (ms) |")
     print("|---|---|---|---|---|---|")
     for r in rows:

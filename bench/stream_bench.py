@@ -12,45 +12,19 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import os
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import httpx
 import websockets
 
-CLK_TCK = os.sysconf("SC_CLK_TCK")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def proc_cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK
-
-
-def start_server(rate_hz: float, tmp: str) -> tuple[subprocess.Popen, int]:
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "smasense.cli", "serve", "--port", str(port), "--rate-hz",
-                             str(rate_hz), "--db", f"sqlite:///{tmp}/bench-{port}.db", "--log-level", "warning",
-                             "--seed", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    for _ in range(300):
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=1).status_code == 200:
-                return proc, port
-        except httpx.HTTPError:
-            time.sleep(0.1)
-    proc.kill()
-    raise RuntimeError("server did not start")
+from bench.reliability_bench import Server  # noqa: E402
+from tests.loadharness import cpu_s  # noqa: E402
 
 
 async def viewer(port: int, seconds: float, latencies: list[float] | None, counts: list[int]) -> None:
@@ -90,10 +64,11 @@ def main() -> int:
     args = ap.parse_args()
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        proc, port = start_server(1000, tmp)
+        srv = Server(tmp, "--rate-hz", "1000", "--seed", "1")
+        proc, port = srv.proc, srv.port
         try:
             time.sleep(2)
-            cpu0, wall0 = proc_cpu_s(proc.pid), time.monotonic()
+            cpu0, wall0 = cpu_s(proc.pid), time.monotonic()
             ticks0 = httpx.get(f"http://127.0.0.1:{port}/api/rig").json()["ticks"]
             counts = asyncio.run(viewers(port, args.viewers, args.seconds))
             state = httpx.get(f"http://127.0.0.1:{port}/api/rig").json()
@@ -103,14 +78,14 @@ def main() -> int:
                 "achieved_hz_mean": round((state["ticks"] - ticks0) / wall, 1),
                 "achieved_hz_last_200_ticks": round(state["achieved_rate_hz"], 1),
                 "overruns": state["overruns"],
-                "server_cpu_percent_of_one_core": round(100 * (proc_cpu_s(proc.pid) - cpu0) / wall, 1),
+                "server_cpu_percent_of_one_core": round(100 * (cpu_s(proc.pid) - cpu0) / wall, 1),
                 "loop_thread_cpu_percent": round(100 * state["cpu_fraction"], 1),
                 "rows_per_viewer_per_s": round(statistics.mean(counts) / args.seconds, 1),
             }
         finally:
-            proc.terminate()
-            proc.wait()
-        proc, port = start_server(100, tmp)
+            srv.close()
+        srv = Server(tmp, "--rate-hz", "100", "--seed", "1")
+        port = srv.port
         try:
             time.sleep(2)
             lat: list[float] = []
@@ -121,8 +96,7 @@ def main() -> int:
                 "max_ms": round(1000 * max(lat), 1),
             }
         finally:
-            proc.terminate()
-            proc.wait()
+            srv.close()
     print(json.dumps(results, indent=2))
     return 0
 
