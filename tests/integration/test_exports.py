@@ -16,22 +16,18 @@ import pytest
 from mcap.reader import make_reader
 from scipy.io import loadmat
 
-from smasense.control.plans import BabblingParams
-from smasense.control.thermal import ThermalModel
 from smasense.datasets.exports import csv_lines, write_run
 from smasense.datasets.matlab import field_name, field_names
 from smasense.datasets.mcap_export import SAMPLES_TOPIC, run_start_ns
 from smasense.datasets.run_export import run_export
 from smasense.errors import ParamError
-from smasense.estimation.registry import Registry
-from smasense.experiments.batch import simulate_babbling
 from smasense.experiments.requests import start_experiment
-from smasense.experiments.thermal import fit_thermal_from_runs
 from smasense.live.broadcast import Broadcaster
 from smasense.live.session import Session
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
 from smasense.storage import Storage
+from tests.fitting import calibrated_contact_model
 
 
 @pytest.fixture(scope="module")
@@ -41,15 +37,7 @@ def lab(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("exports")
     url = f"sqlite:///{tmp / 'lab.db'}"
     storage = Storage(url)
-    rows, _ = simulate_babbling(BabblingParams(T_max=110.0, plate_mm=20.0, duration_s=150.0, hold_s=25.0, seed=2),
-                                seed=2, thermal_model=ThermalModel(0.9984, 0.096, -0.02, 0.05))
-    train = storage.import_run("babbling", {"plate_mm": 20.0}, rows, rig={"kind": "sim"})["id"]
-    fit_thermal_from_runs(storage, [train])
-    reg = Registry(storage)
-    model = reg.fit(kind="contact_force", run_ids=[train], inputs=["R", "T", "theta"], degree=2, folds=3,
-                    shuffle=False, T_max=None, regimes="none")
-    reg.calibrate_threshold(model["id"], objective="f1", contact_floor_N=0.02, high_force_N="auto", run_ids=None)
-    storage.activate_model(model["id"])
+    model = calibrated_contact_model(storage, T_max=110.0, duration_s=150.0, hold_s=25.0, seed=2, degree=2, shuffle=False)
     session = Session(SimulatedRig(seed=3, clock=SimClock(None)), storage, Broadcaster())
     run = start_experiment(session, "babbling", {"T_max": 110.0, "plate_mm": 20.0, "duration_s": 60.0, "hold_s": 15.0,
                                                  "seed": 3})

@@ -5,18 +5,14 @@ with an active estimator in the loop."""
 import subprocess
 import sys
 
-from smasense.control.plans import BabblingParams
-from smasense.control.thermal import ThermalModel
 from smasense.datasets.exports import csv_lines
-from smasense.estimation.registry import Registry
-from smasense.experiments.batch import simulate_babbling
 from smasense.experiments.requests import start_experiment
-from smasense.experiments.thermal import fit_thermal_from_runs
 from smasense.live.broadcast import Broadcaster
 from smasense.live.session import Session
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
 from smasense.storage import Storage
+from tests.fitting import calibrated_contact_model
 
 SEED, PLATE, T_MAX, DURATION, HOLD = 7, 25.0, 110.0, 240.0, 40.0
 
@@ -25,15 +21,7 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
     url = f"sqlite:///{tmp_path / 'lab.db'}"
     storage = Storage(url)
     # a thermal model and an active, calibrated contact model in the database
-    fit_rows, _ = simulate_babbling(BabblingParams(T_max=120.0, plate_mm=20.0, duration_s=300.0, hold_s=30.0, seed=1),
-                                    seed=1, thermal_model=ThermalModel(0.9984, 0.096, -0.02, 0.05))
-    train = storage.import_run("babbling", {"plate_mm": 20.0}, fit_rows, rig={"kind": "sim"})["id"]
-    fit_thermal_from_runs(storage, [train])
-    reg = Registry(storage)
-    model = reg.fit(kind="contact_force", run_ids=[train], inputs=["R", "T", "theta"], degree=3, folds=3,
-                    shuffle=True, T_max=None, regimes="none")
-    reg.calibrate_threshold(model["id"], objective="f1", contact_floor_N=0.02, high_force_N="auto", run_ids=None)
-    storage.activate_model(model["id"])
+    model = calibrated_contact_model(storage, T_max=120.0, duration_s=300.0, hold_s=30.0, seed=1, degree=3, shuffle=True)
 
     # batch: the CLI, with the database's estimator and thermal model
     out = tmp_path / "batch.csv"
