@@ -47,8 +47,9 @@ def units_of(run: dict, columns: tuple[str, ...]) -> dict[str, str]:
     return {c: own.get(c) or UNITS.get(split_column(c)[0], "") for c in columns}
 
 
-def run_export(storage, run_id: int) -> RunExport:
-    run = storage.get_run(run_id)
+def run_export(storage, run_id: int, run: dict | None = None) -> RunExport:
+    """``run``: the run's record when the caller has already read it."""
+    run = run or storage.get_run(run_id)
     columns = tuple(run["columns"])
     models = []
     for mid in model_ids(run.get("estimator")):

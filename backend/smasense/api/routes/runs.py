@@ -93,7 +93,7 @@ def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "
     # file that cannot be made (a MATLAB field name) is a 422 before any byte is sent
     out = tempfile.SpooledTemporaryFile(max_size=64 * 2**20)
     try:
-        write_run(run_export(storage, run_id), format, out, rows)
+        write_run(run_export(storage, run_id, run), format, out, rows)
     except BaseException:
         out.close()
         raise
