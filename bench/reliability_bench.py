@@ -1,7 +1,9 @@
 """Reliability figures (docs/reliability.md): faults and time to safe output, stop and signal
-latencies, 50 viewers on a 100 Hz loop for 60 s, the loop faster than storage (``--fast``), and (``--soak``) 24 h of simulated time through the server.
+latencies, 50 viewers on a 100 Hz loop for 60 s, the loop faster than storage (``--fast``), the
+adversary's uploads (``--attack``: the emergency stop, the watchdog and memory while a hostile or
+huge file is imported), and (``--soak``) 24 h of simulated time through the server.
 
-    .venv/bin/python bench/reliability_bench.py [--faults] [--stops] [--load] [--fast] [--soak] [--soak-speed 400]
+    .venv/bin/python bench/reliability_bench.py [--faults] [--stops] [--load] [--fast] [--attack] [--soak]
 
 With no section named, all but the soak run.
 """
@@ -254,16 +256,89 @@ def fast_section(speeds=(200.0, 2000.0, 10000.0), seconds: float = 10.0) -> None
     print()
 
 
+# --- attack ------------------------------------------------------------------------------------
+def worker_peak_mib(pid: int) -> float:
+    """The peak RSS (VmHWM) of the server's child processes: the import worker."""
+    peak = 0.0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            try:
+                for line in Path(f"/proc/{child}/status").read_text().splitlines():
+                    if line.startswith("VmHWM:"):
+                        peak = max(peak, int(line.split()[1]) / 1024)
+            except OSError:
+                pass
+    return peak
+
+
+def attack_section(rows: int = 1_000_000) -> None:
+    """Issue 35's uploads against a real server, a manual run at 1.5 V: while each is imported, the
+    emergency stop is sent again and again; its latency, whether it reported the floor commanded
+    (``safe``), the watchdog's trips and the loop's missed ticks meanwhile, and the server's peak RSS."""
+    import threading
+
+    from tests.ezloophw_synth import write
+
+    print(f"## Attack: the emergency stop during hostile uploads (real server, 20 Hz loop)\n")
+    print("| upload | answer | import s | stops sent | stop ms p50 / worst | all safe | watchdog trips | "
+          "missed ticks | server RSS MiB before -> peak | import worker peak MiB |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        files = [("ctrl_params of 2,000,000 numbers (4.5 MB)",
+                  write(Path(tmp) / "hostile.csv", 10,
+                        ctrl_params="{'kp': [" + ",".join(["0.008"] * 2_000_000) + "]}")),
+                 (f"{rows:,}-row ezloophw log", write(Path(tmp) / "big.csv", rows))]
+        srv = Server(tmp, "--seed", "3", "--sim-speed", "1")
+        c = httpx.Client(base_url=srv.url, timeout=600)
+        for name, path in files:
+            before = c.get("/api/rig").json()
+            run = c.post("/api/runs", json={"kind": "manual"}).json()
+            c.post("/api/rig/output", json={"voltage": 1.5})
+            rss0, peak, answer = rss_mib(srv.proc.pid), [0.0], {}
+
+            def upload():
+                t0 = time.perf_counter()
+                with open(path, "rb") as f:
+                    answer["r"] = httpx.post(srv.url + "/api/datasets", files={"file": (path.name, f)}, timeout=900)
+                answer["s"] = time.perf_counter() - t0
+
+            th = threading.Thread(target=upload)
+            th.start()
+            stops, safe = [], True
+            while th.is_alive():
+                t0 = time.perf_counter()
+                r = c.post("/api/rig/stop").json()
+                stops.append((time.perf_counter() - t0) * 1000)
+                safe = safe and r["safe"]
+                peak[0] = max(peak[0], rss_mib(srv.proc.pid))
+                c.post("/api/rig/output", json={"voltage": 1.5})
+                time.sleep(0.1)
+            th.join()
+            after = c.get("/api/rig").json()
+            c.post(f"/api/runs/{run['id']}/stop")
+            c.post("/api/rig/output", json={"voltage": 0.0})
+            stops.sort()
+            print(f"| {name} | {answer['r'].status_code} | {answer['s']:.1f} | {len(stops)} | "
+                  f"{stops[len(stops) // 2]:.0f} / {stops[-1]:.0f} | {safe} | "
+                  f"{after['safety']['watchdog_trips'] - before['safety']['watchdog_trips']} | "
+                  f"{after['overruns'] - before['overruns']} | {rss0:.0f} -> {peak[0]:.0f} | "
+                  f"{worker_peak_mib(srv.proc.pid):.0f} |", flush=True)
+        c.close()
+        srv.close()
+    print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    for name in ("faults", "stops", "load", "fast", "soak"):
+    for name in ("faults", "stops", "load", "fast", "attack", "soak"):
         ap.add_argument(f"--{name}", action="store_true")
+    ap.add_argument("--attack-rows", type=int, default=1_000_000)
     ap.add_argument("--soak-speed", type=float, default=400.0)
     ap.add_argument("--soak-hours", type=float, default=24.0)
     ap.add_argument("--load-seconds", type=float, default=60.0)
     a = ap.parse_args()
     logging.basicConfig(level=logging.CRITICAL)     # the faults below are meant; their log lines are not figures
-    every = not (a.faults or a.stops or a.load or a.fast or a.soak)
+    every = not (a.faults or a.stops or a.load or a.fast or a.attack or a.soak)
     if a.faults or every:
         faults_section()
     if a.stops or every:
@@ -272,6 +347,8 @@ def main() -> None:
         load_section(a.load_seconds)
     if a.fast or every:
         fast_section()
+    if a.attack or every:
+        attack_section(a.attack_rows)
     if a.soak:
         soak_section(a.soak_speed, a.soak_hours)
 

@@ -182,7 +182,7 @@ def _import(args: argparse.Namespace) -> int:
             bar.update(done - bar.n)
 
         try:
-            run = import_dataset(storage, path.read_bytes(), path.name, fmt=args.format, mapping=mapping,
+            run = import_dataset(storage, path, path.name, fmt=args.format, mapping=mapping,
                                  progress=progress)
         except DatasetError as exc:
             bar.close()

@@ -43,7 +43,8 @@ class Settings(BaseSettings):
     api_token: str | None = Field(None, description="when set, every state-changing request needs it (Bearer)")
     token_for_viewing: bool = Field(False, description="with a token set, reading (GET, the stream) needs it too")
     allowed_origins: list[str] = Field(default_factory=list,
-                                       description="WebSocket origins accepted besides the server's own")
+                                       description="browser origins besides the server's own that may open the "
+                                                   "WebSocket and send state-changing requests")
     max_upload_mb: float = Field(512.0, gt=0, le=4096, description="largest dataset upload")
     watchdog_s: float = Field(1.0, gt=0.05, le=60, description="loop silent this long (wall s): output to the floor")
     recent_s: float = Field(3600.0, ge=1, le=7 * 24 * 3600,

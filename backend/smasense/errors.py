@@ -45,8 +45,12 @@ class CommandRejected(ValueError):
     """A command outside the rig's limits (HTTP 422)."""
 
 
+class Busy(RuntimeError):
+    """The server is doing as much of this work at once as it allows; try again (HTTP 503)."""
+
+
 HTTP_STATUS: dict[type[Exception], int] = {
     ParamError: 422, DatasetError: 422, CommandRejected: 422,
     RunNotFound: 404, ModelNotFound: 404, CampaignNotFound: 404,
-    RunConflict: 409, ControlConflict: 409,
+    RunConflict: 409, ControlConflict: 409, Busy: 503,
 }

@@ -9,7 +9,14 @@ pushes in progress). ``docs/reliability.md`` lists them with the cost of the lar
 
 from __future__ import annotations
 
+from typing import Annotated
+
+from pydantic import Field
+
 RUN_ID_MAX = 2**62                 # ids are positive integers below this
+# any stored record's id in a request body (runs, thermal models, models), wherever it sits: a field, a
+# list's item, a dict's value (a value of 2^63 in a per-actuator dict once reached the database: a 500)
+RecordId = Annotated[int, Field(ge=1, le=RUN_ID_MAX)]
 
 # estimators and analyses
 MAX_RUN_IDS = 64                   # runs one fit, sweep, comparison or threshold calibration reads
@@ -33,9 +40,15 @@ MAX_CAMPAIGN_RUNS = 64             # cells of a campaign grid (plates x T_max)
 
 # reading recorded data
 MAX_UPLOAD_ROWS = 2_000_000        # rows of one uploaded dataset (about 28 h at 20 Hz)
+MAX_IMPORT_MIB = 6144              # the import worker's address space (datasets/worker.py): a parse's memory
+MAX_HEADER_LINE_BYTES = 65_536     # an ezloophw header line (ctrl_params: the group's logger writes ~600 bytes)
+MAX_FIELD_BYTES = 131_072          # one CSV field (the csv module's own limit, now a clear refusal)
 MAX_POINTS = 1_000_000             # rows of a decimated window
 MAX_JSON_ROWS = 200_000            # rows of a whole run as JSON (CSV and Parquet stream any length)
 MAX_ABS_T_S = 1e9                  # any t0/t1 of a window, s
+MAX_MAT_CELLS = 32_000_000         # samples x columns of one .mat export, held in memory (256 MB of doubles)
+MAT_BUILDS_AT_ONCE = 1             # .mat exports built at once; the others wait for their turn ...
+MAT_WAIT_S = 300.0                 # ... this long, then get a 503
 
 # the simulator's scenario
 MAX_ACTIVE_LOADS = 32              # finger pushes and pads in progress at once

@@ -412,6 +412,40 @@ def test_two_pages_stream_at_once_and_a_page_without_the_token_is_read_only(brow
     assert pages[1].is_visible("#estop")
 
 
+# buttons that read or only change the page itself: everything else sends a write, and a page without the
+# token must not show it (issue 35: the models table's activate and calibrate buttons were shown)
+READ_ONLY_BUTTONS = {"view", "Play", "Back to live", "Pause", "Resume", "Untick all", "Unlock controls",
+                     "Hysteresis branches of the first ticked run (with the picked model)"}
+
+
+def test_a_page_without_the_token_shows_no_button_that_writes(browser, start_server):
+    token = {"Authorization": "Bearer s3cret"}
+    srv = start_server(args=["--sim-speed", "10", "--seed", "25"], env={"SMASENSE_API_TOKEN": "s3cret"})
+    T, rows = 25.0, ""
+    for k in range(600):                       # a wire that heats with u: a thermal model fits it
+        u = 0.1 * (k // 30 % 20)
+        rows += f"{0.05 * k:.2f},{T:.3f},{(k % 30) * 0.5},{1.8 + 0.003 * (k % 13)},{0.01 * (k % 7)},{u:.2f}\n"
+        T = 0.98 * T + 2.0 * u + 0.5
+    with srv.client() as c:
+        run = c.post("/api/datasets", headers=token,
+                     files={"file": ("p.csv", "t,T,theta,R,F_ext,u\n" + rows, "text/csv")})
+        assert run.status_code == 201, run.text
+        m = c.post("/api/models", headers=token, json={"kind": "contact_force", "run_ids": [run.json()["id"]],
+                                                       "inputs": ["T", "R", "theta"], "degree": 1, "folds": 2})
+        assert m.status_code == 201, m.text
+        tm = c.post("/api/thermal-models", headers=token, json={"run_ids": [run.json()["id"]], "input": "V"})
+        assert tm.status_code == 201, tm.text
+    page = browser.new_page()
+    page.goto(srv.url + "/")
+    page.wait_for_function("document.body.classList.contains('read-only')", timeout=10000)
+    page.wait_for_selector("#models-table tbody tr", timeout=15000)
+    page.wait_for_selector("[data-show-tm]", timeout=15000)
+    visible = page.evaluate("""() => [...document.querySelectorAll('button:not(.modebar-btn), a[data-supervise-tm]')]
+        .filter((b) => b.offsetParent !== null).map((b) => b.textContent.trim() || b.outerHTML.slice(0, 120))""")
+    assert set(visible) <= READ_ONLY_BUTTONS, set(visible) - READ_ONLY_BUTTONS
+    assert "view" in visible, "the models table is shown, read-only"
+
+
 
 
 def test_forms_come_from_the_schemas_and_errors_land_on_their_fields(browser, start_server):

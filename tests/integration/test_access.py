@@ -77,3 +77,34 @@ def test_json_bodies_are_bounded_too(shared_server):
     r = httpx.post(f"{shared_server.url}/api/runs", content=b"[" + b"1," * (9 * 2**20) + b"1]",
                    headers={"Content-Type": "application/json"}, timeout=30)
     assert r.status_code == 413
+
+
+def test_a_page_from_another_origin_cannot_change_state(shared_server):
+    """Issue 35: a foreign page's no-cors fetch deactivated the supervisor, and its form POST reached the
+    upload parser. Both now get a 403 before any route runs; the server's own page and scripts pass."""
+    foreign = {"Origin": "http://evil.example:8080", "Sec-Fetch-Site": "cross-site"}
+    with shared_server.client() as c:
+        before = c.get("/api/rig").json()["supervisor"]
+        r = c.post("/api/thermal-models/deactivate", headers=foreign)
+        assert r.status_code == 403 and "cross-origin" in r.json()["detail"]
+        assert c.get("/api/rig").json()["supervisor"] == before
+        form = c.post("/api/datasets", headers=foreign, files={"file": ("x.csv", b"t,T\n0,1\n", "text/csv")})
+        assert form.status_code == 403
+        assert c.post("/api/rig/output", json={"voltage": 0.5}, headers={"Origin": "null"}).status_code == 403
+        no_origin = c.post("/api/rig/output", json={"voltage": 0.5}, headers={"Sec-Fetch-Site": "cross-site"})
+        assert no_origin.status_code == 403 and "Sec-Fetch-Site" in no_origin.json()["detail"]
+        host = c.base_url.netloc.decode()
+        own = c.post("/api/rig/output", json={"voltage": 0.5},
+                     headers={"Origin": f"http://{host}", "Sec-Fetch-Site": "same-origin"})
+        assert own.status_code == 200, own.text
+        assert c.get("/api/runs", headers=foreign).status_code == 200, "reading stays open to any origin"
+        assert c.post("/api/rig/output", json={"voltage": 0.0}).status_code == 200, "scripts send no Origin"
+
+
+def test_allowed_origins_may_write(start_server):
+    srv = start_server(env={"SMASENSE_ALLOWED_ORIGINS": '["http://lab-dashboard:3000"]'})
+    with srv.client() as c:
+        ok = c.post("/api/rig/output", json={"voltage": 0.3}, headers={"Origin": "http://lab-dashboard:3000"})
+        assert ok.status_code == 200
+        assert c.post("/api/rig/output", json={"voltage": 0.3},
+                      headers={"Origin": "http://other:3000"}).status_code == 403

@@ -182,3 +182,25 @@ def test_a_whole_run_as_json_is_bounded_and_parquet_streams_in_row_groups(client
     monkeypatch.setattr(exports, "ROW_GROUP", 5)
     f = pq.ParquetFile(io.BytesIO(client.get(f"/api/runs/{run['id']}/samples?format=parquet").content))
     assert f.metadata.num_rows == n and f.num_row_groups == -(-n // 5)
+
+
+def test_an_id_in_a_per_actuator_dict_is_bounded_like_any_id(tmp_path):
+    """Issue 35: the one-coil thermal_model_id was bounded, the per-actuator dict's values were not
+    (2^63 reached the database: a 500). One RecordId type bounds every id a body carries."""
+    with TestClient(create_app(Settings(db_url=f"sqlite:///{tmp_path / 'm.db'}", rig="sim:two-limbs"))) as c:
+        for bad in (2**63, 0, -1):
+            r = c.post("/api/runs", json={"kind": "babbling", "params": {"thermal_model_ids": {"limb0_fwd": bad}}})
+            assert r.status_code == 422, (bad, r.status_code, r.text)
+        r = c.post("/api/runs", json={"kind": "babbling", "params": {"thermal_model_ids": {"limb0_fwd": 7}}})
+        assert r.status_code == 422 and "thermal model 7 not found" in r.text, r.text
+        assert c.get("/api/rig").json()["run"] is None
+
+
+def test_a_csv_field_over_the_csv_limit_is_a_clear_refusal(client):
+    wide = b"t,T,theta,R\n0,25,1,1.8\n0.05,25,1," + b"1" * 200_000 + b"\n"
+    r = client.post("/api/datasets", files={"file": ("w.csv", wide, "text/csv")})
+    assert r.status_code == 422 and "not readable as CSV" in r.json()["detail"], r.text
+    mapping = '{"actuator": "limb0_rev", "temperature": "MCPtemp_0", "tags": [1e400, 2, 3]}'
+    r = client.post("/api/datasets", data={"mapping": mapping},
+                    files={"file": ("e.csv", b"ezloophw-py logger started on:,x\nctrl_params:,{}\na\n1\n", "text/csv")})
+    assert r.status_code == 422 and "not an integer" in r.json()["detail"], r.text

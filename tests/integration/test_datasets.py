@@ -73,3 +73,40 @@ def test_an_exported_run_reimports_identically(server):
     for ra, rb in zip(a, b):
         for k in ("t", "T", "theta", "R", "u"):
             assert ra[k] == rb[k]
+
+
+def test_the_emergency_stop_answers_while_a_large_file_is_parsed(shared_server, tmp_path):
+    """Issue 35: one upload stalled the loop, its watchdog and POST /api/rig/stop for 6.5 s. The file is
+    now parsed in the import worker process: during the parse the stop answers, the run it aborts ends
+    at the floor, and the hostile header line is refused without being evaluated."""
+    import threading
+
+    from tests.ezloophw_synth import write
+
+    big = write(tmp_path / "big.csv", 60_000)
+    hostile = write(tmp_path / "hostile.csv", 10, ctrl_params="{'kp': [" + ",".join(["0.008"] * 2_000_000) + "]}")
+    with shared_server.client(timeout=120) as c:
+        r = c.post("/api/datasets", files={"file": ("hostile.csv", hostile.read_bytes(), "text/csv")})
+        assert r.status_code == 422 and "line 2" in r.json()["detail"], r.text
+        answers: dict = {}
+
+        def upload():
+            with shared_server.client(timeout=300) as up:
+                answers["upload"] = up.post("/api/datasets", files={"file": ("big.csv", big.read_bytes(), "text/csv")})
+
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        c.post("/api/rig/output", json={"voltage": 1.5})
+        uploading = threading.Thread(target=upload)
+        uploading.start()
+        stops = []
+        while uploading.is_alive() and len(stops) < 3:
+            stop = c.post("/api/rig/stop")
+            assert stop.status_code == 200, stop.text
+            stops.append((stop.json(), uploading.is_alive()))
+            c.post("/api/rig/output", json={"voltage": 1.5})
+        uploading.join(timeout=300)
+        assert any(alive for _, alive in stops), "a stop answered while the upload was being parsed"
+        assert stops[0][0]["aborted_run_id"] == run["id"]
+        assert answers["upload"].status_code == 201, answers["upload"].text
+        assert answers["upload"].json()["n_samples"] == 60_000
+        c.post("/api/rig/output", json={"voltage": 0.0})

@@ -218,6 +218,9 @@ def test_export_and_import_show_progress_when_asked_and_never_with_quiet(lab, ca
     assert code == 0 and err == ""
     code, _, err = cli(capsys, "import", str(tmp / "p.csv"), "--db", url, "--progress")
     assert code == 0 and "importing p.csv" in err and "100%" in err
+    (tmp / "wide.csv").write_text("t,T,theta,R\n0,25,1,1.8\n0.05,25,1," + "1" * 200_000 + "\n")
+    code, _, err = cli(capsys, "import", str(tmp / "wide.csv"), "--db", url, "--quiet")
+    assert code == 2 and "not readable as CSV" in err and "Traceback" not in err, err   # issue 35: was a traceback
 
 
 def test_mcap_is_written_chunk_by_chunk_while_the_samples_are_read():
@@ -243,3 +246,27 @@ def test_mcap_is_written_chunk_by_chunk_while_the_samples_are_read():
     assert write_run(export, "mcap", Out()) == n
     during = sorted({c for c in seen_at_write if 0 < c < n})
     assert len(during) >= 3 and during[0] < n / 2, during      # several chunks flushed before the end
+
+
+def test_a_mat_export_is_bounded_in_size_and_built_one_at_a_time(lab, monkeypatch):
+    """Issue 35: four concurrent .mat exports of a long run took the server from 478 to 2,075 MiB. A .mat
+    export now holds at most MAX_MAT_CELLS values, and at most one is built at once."""
+    from smasense import limits
+    from smasense.datasets import matlab
+    from smasense.errors import Busy
+
+    storage, run_id = lab["storage"], lab["run_id"]
+    n, cols = storage.get_run(run_id)["n_samples"], len(storage.get_run(run_id)["columns"])
+    monkeypatch.setattr(limits, "MAX_MAT_CELLS", n * cols - 1)
+    with pytest.raises(ParamError, match="holds at most"):
+        export_bytes(storage, run_id, "mat")
+    assert export_bytes(storage, run_id, "mcap"), "MCAP streams any length"
+    monkeypatch.setattr(limits, "MAX_MAT_CELLS", n * cols)
+    monkeypatch.setattr(limits, "MAT_WAIT_S", 0.0)
+    assert matlab._BUILDING.acquire(blocking=False), "no other build holds the turn"
+    try:                                        # a build in progress: the next one waits, here not at all
+        with pytest.raises(Busy):
+            export_bytes(storage, run_id, "mat")
+    finally:
+        matlab._BUILDING.release()
+    assert loadmat(io.BytesIO(export_bytes(storage, run_id, "mat")))["smasense_run"] is not None

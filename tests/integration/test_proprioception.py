@@ -82,11 +82,18 @@ def test_babbling_on_the_estimate_or_the_bend_sensor_records_the_camera_truth_an
         m = c.post("/api/models", json={"kind": "pose", "run_ids": [ids["free"]], "inputs": ["T", "R"],
                                         "family": "history", "degree": 3}).json()
         c.post(f"/api/models/{m['id']}/activate")
+        other = c.post("/api/models", json={"kind": "pose", "run_ids": [ids["free"]], "inputs": ["T", "R"],
+                                            "degree": 2}).json()
         summaries = {}
         for source in ("camera", "estimate", "bend"):
             r = c.post("/api/runs", json={"kind": "babbling", "params": {**params, "theta_source": source}})
             assert r.status_code == 201, r.text
             assert c.get("/api/rig").json()["run"]["theta_source"] == source
+            if source == "estimate":            # issue 35: the pose model the run steers on cannot be swapped
+                swap = c.post(f"/api/models/{other['id']}/activate")
+                assert swap.status_code == 409 and "theta_hat" in swap.text, swap.text
+                assert c.get("/api/rig").json()["estimator"]["pose_model_id"] == m["id"]
+                assert r.json()["estimator"]["pose_model_id"] == m["id"]
             run = wait_run(c, r.json()["id"], timeout_s=60)
             assert run["status"] == "completed", run
             assert run["params"]["theta_source"] == source

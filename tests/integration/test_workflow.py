@@ -70,3 +70,31 @@ def test_on_the_pair_each_actuator_gets_its_thermal_model_and_supervisor(app):
     assert c.get("/api/workflow").json()["next"] == "babbling"
     # the contact model the workflow will fit reads the pair's columns
     assert "T.fwd, R.fwd, T.rev, R.rev, theta" in s["contact_model"]["what"]
+
+
+def test_a_calibration_older_than_thousands_of_runs_still_counts(tmp_path):
+    """Issue 35: the workflow read the newest 5,000 runs and said an older calibration was not done.
+    Each step now asks the database for its own kind of run."""
+    from smasense.experiments.workflow import RunQuery, gather, steps as decide
+    from smasense.storage import Storage
+
+    st = Storage(f"sqlite:///{tmp_path / 'lab.db'}")
+    cal = st.create_run("thermal_calibration", {}, {"kind": "sim"})
+    st.finish_run(cal["id"], "completed", "plan finished")
+    with st._sessions.begin() as db:               # 5,300 newer runs, written at once
+        from smasense.storage.tables import RunRow
+
+        now = db.get(RunRow, cal["id"]).created_at
+        db.add_all([RunRow(kind="manual", status="stopped", created_at=now, rig_id="default", params={},
+                           rig={"kind": "sim"}, n_samples=0) for _ in range(5_300)])
+    assert [r["id"] for r in RunQuery(st, "default").completed("thermal_calibration")] == [cal["id"]]
+
+    class Idle:                                    # what gather asks of a session
+        multi, actuators, supervisor, supervisors, active_run, rig_id = False, ["coil"], None, {}, None, "default"
+
+        class description:
+            from smasense.layout import ONE_COIL as layout
+
+    s = {step.name: step for step in decide(gather(st, Idle()))}
+    assert s["thermal_calibration"].done and not s["thermal_fit"].blocked
+    st.close()

@@ -157,3 +157,83 @@ def test_the_bend_labs_columns_import_as_bend_and_an_idle_sensor_as_empty(ezloop
     whole, wparams, _, layout = parse_whole(data)
     assert wparams["bend"] == {"imported": {"limb0": "Bendlabs_0"}, "not_logged": {"limb1": "Bendlabs_1"}}
     assert whole[10]["bend.limb0"] == pytest.approx(0.13) and whole[10]["bend.limb1"] is None
+
+
+# --- issue 35: what an adversary found in the importer ------------------------------------------------
+
+def _with(f, edit) -> bytes:
+    lines = f.read_text().splitlines()
+    edit(lines)
+    return ("\n".join(lines) + "\n").encode()
+
+
+def test_a_huge_ctrl_params_line_is_refused_before_it_is_evaluated(ezloophw_files):
+    def huge(lines):
+        lines[1] = "ctrl_params:,{'kp': [" + ",".join(["0.008"] * 2_000_000) + "]}"
+    with pytest.raises(DatasetError, match="line 2: .* characters"):
+        parse(_with(ezloophw_files[1], huge), ez_mapping("limb0_rev"))
+
+
+def test_the_row_limit_applies_to_ezloophw_files(ezloophw_files, monkeypatch):
+    from smasense.datasets import ezloophw
+
+    monkeypatch.setattr(ezloophw, "MAX_ROWS", 100)
+    with pytest.raises(DatasetError, match="more than 100 rows"):
+        parse(ezloophw_files[1].read_bytes(), ez_mapping("limb0_rev"))
+
+
+def test_a_field_over_the_csv_limit_is_a_clear_error(ezloophw_files):
+    def wide(lines):
+        lines[10] = lines[10] + "," + "9" * 200_000
+    with pytest.raises(DatasetError, match="line 11: not readable as CSV"):
+        parse(_with(ezloophw_files[1], wide), ez_mapping("limb0_rev"))
+
+
+def test_mappings_and_headers_are_checked_for_sense(ezloophw_files):
+    f = ezloophw_files[1]
+    stamp = ez_mapping("limb0_rev") | {"temperature": "Timestamp (millisec since midnight today)"}
+    with pytest.raises(DatasetError, match="not one of this file's thermocouple columns"):
+        parse(f.read_bytes(), stamp)
+    for bad in ({"tags": [1e400, 2, 3]}, {"theta_sign": 1e400}, {"tags": [101.5, 102, 103]}):
+        with pytest.raises(DatasetError, match="not an integer"):
+            parse(f.read_bytes(), ez_mapping("limb0_rev") | bad)
+
+    def dup(lines):
+        lines[2] = lines[2].replace("MCPtemp_1", "MCPtemp_0")
+    with pytest.raises(DatasetError, match="appear more than once"):
+        parse(_with(f, dup), ez_mapping("limb0_rev"))
+
+    def absurd(lines):                          # a thermocouple column that reads no temperature
+        cells = lines[50].split(",")
+        cells[lines[2].split(",").index("MCPtemp_0")] = "38000000"
+        lines[50] = ",".join(cells)
+    with pytest.raises(DatasetError, match="not a temperature"):
+        parse(_with(f, absurd), ez_mapping("limb0_rev"))
+
+
+def test_a_recording_across_midnight_imports_with_time_going_on(ezloophw_files):
+    f = ezloophw_files[1]
+    day = 86_400_000
+
+    def across(lines):
+        first = int(lines[3].split(",")[0])
+        for k in range(3, len(lines)):
+            cells = lines[k].split(",")
+            cells[0] = str((int(cells[0]) - first + day - 30_000) % day)   # midnight 30 s in
+            lines[k] = ",".join(cells)
+    rows, _, _ = parse(_with(f, across), ez_mapping("limb0_rev"))
+    plain, _, _ = parse(f.read_bytes(), ez_mapping("limb0_rev"))
+    assert [r["t"] for r in rows] == pytest.approx([r["t"] for r in plain])
+
+
+def test_imports_are_parsed_in_the_worker_process(ezloophw_files):
+    import os
+
+    from smasense.datasets.imports import parse_file
+
+    parsed = parse_file(ezloophw_files[1], ezloophw_files[1].name, None, ez_mapping("limb0_rev"))
+    assert parsed.pid != os.getpid() and parsed.data.shape[0] > 100
+    with pytest.raises(DatasetError, match="not one of this file's"):
+        parse_file(ezloophw_files[1], "x.csv", None, ez_mapping("limb0_rev") | {"temperature": "Test time"})
+    again = parse_file(ezloophw_files[1], ezloophw_files[1].name, None, None)
+    assert again.pid == parsed.pid, "one long-lived worker, alive after a refused file"

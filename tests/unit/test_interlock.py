@@ -20,8 +20,9 @@ from tests.waiting import wait_for
 
 def test_the_output_moves_only_by_the_table():
     assert OutputState.LIVE.check("faulted") is OutputState.FAULTED
+    assert OutputState.LIVE.check("off") is OutputState.OFF       # a hard trip turns the output off
     with pytest.raises(IllegalTransition):
-        OutputState.LIVE.check("off")          # off only follows a lost rig
+        OutputState.OFF.check("off")
     with pytest.raises(IllegalTransition):
         OutputState.LOST.check("live")         # a lost rig comes back off, never live
 

@@ -140,3 +140,60 @@ def test_a_chattering_reflex_keeps_a_bounded_record():
         a.cut(0.1 * k, {"F_hat": 0.2 if k % 2 == 0 else 0.01, "F_ext": None})
     assert len(a.firings) == KEPT_FIRINGS and a.firings[-1].t_s == pytest.approx(0.1 * (3 * KEPT_FIRINGS - 2))
     assert len(a.public()["firings"]) == 50
+
+
+class _ForcedEstimate:
+    """A live estimator whose F_hat the test sets."""
+
+    def __init__(self) -> None:
+        self.F_hat = 0.0
+
+    def describe(self) -> dict:
+        return {"test": True}
+
+    def apply(self, sample) -> None:
+        sample["F_hat"] = self.F_hat
+
+
+@pytest.mark.parametrize("how", ["disarm", "re-arm"])
+def test_a_firing_open_when_the_reflex_is_disarmed_or_re_armed_is_still_recorded(tmp_path, how):
+    """Issue 35: DELETE /api/reflex (or arming again) while a firing was open dropped it: the run ended
+    with no reflex annotation and no summary although the reflex had cut the heating."""
+    from smasense.control.reflex import Reflex
+    from smasense.live.session import Session
+    from smasense.rig.base import SimClock
+    from smasense.rig.sim import SimulatedRig
+    from smasense.storage import Storage
+    from tests.conftest import RecordingBroadcaster
+    from tests.waiting import wait_for
+
+    storage = Storage(f"sqlite:///{tmp_path / 's.db'}")
+    session = Session(SimulatedRig(seed=2, clock=SimClock(20.0)), storage, RecordingBroadcaster())
+    est = session.estimator = _ForcedEstimate()
+    session.start()
+    try:
+        run = session.start_run("manual", {})
+        session.command_voltage(1.5)
+        limb = session.description.layout.limbs[0].name
+        session.arm_reflex(Reflex(0.04, limb, hold_s=5.0))
+        wait_for(lambda: session.active_run is not None and session.active_run.idx > 20, what="samples")
+        est.F_hat = 0.1
+        wait_for(lambda: session.reflex_state()["armed"][limb]["cut"], what="the reflex to fire")
+        wait_for(lambda: session.reflex_state()["armed"][limb]["firings"][-1]["cut_latency_s"] is not None,
+                 what="the firing's cut latency")
+        if how == "disarm":
+            session.release_reflex(limb)
+        else:
+            session.arm_reflex(Reflex(0.5, limb))
+        est.F_hat = 0.0
+        n = session.active_run.idx
+        wait_for(lambda: session.active_run.idx > n + 10, what="ticks after the change")
+        session.stop_run(run["id"])
+        assert session.wait_run_closed(run["id"], timeout_s=20)
+        record = storage.get_run(run["id"])
+        notes = [a for a in storage.list_annotations(run["id"]) if a["kind"] == "reflex"]
+        assert len(notes) == 1 and "reflex fired" in notes[0]["text"]
+        assert record["summary"]["reflex_firings_total"] == 1
+    finally:
+        session.close()
+        storage.close()

@@ -127,5 +127,5 @@ def test_multi_step_floors_every_coil_when_one_coil_is_blind_or_faulted():
     assert blind.blind and all(blind.u[n] == pytest.approx(step.floor_V[n]) for n in names)
     hot = step.tick(reading(0.10, limb0_rev=125.0), t_run_s=None, manual_V=manual)     # 110 -> 125: above the trip
     assert hot.fault.startswith("limb0_rev: over-temperature")
-    assert all(hot.u[n] == pytest.approx(step.floor_V[n]) for n in names)
-    assert hot.sample["T.limb0_rev"] == 125.0 and hot.sample["u.limb0_fwd"] == pytest.approx(step.floor_V["limb0_fwd"])
+    assert hot.tripped and all(hot.u[n] == 0.0 for n in names), "over-temperature on one coil: every coil off"
+    assert hot.sample["T.limb0_rev"] == 125.0 and hot.sample["u.limb0_fwd"] == 0.0

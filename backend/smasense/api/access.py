@@ -1,4 +1,5 @@
-"""Access rules as ASGI middleware: upload size bounds and, when asked for, a token for viewing.
+"""Access rules as ASGI middleware: upload size bounds, same-origin writes and, when asked for, a
+token for viewing.
 
 State-changing routes carry :func:`~smasense.api.deps.require_token` themselves; this module adds
 what applies across routes before a body is read: a request whose body would exceed its bound
@@ -83,4 +84,39 @@ class ViewingToken:
             scheme, _, value = auth.partition(" ")
             if scheme.lower() != "bearer" or not secrets.compare_digest(value.strip(), s.api_token):
                 return await _reply(send, 401, "missing or wrong bearer token", [(b"www-authenticate", b"Bearer")])
+        return await self.app(scope, receive, send)
+
+
+def origin_allowed(origin: str | None, host: str, allowed: list[str]) -> bool:
+    """A request's ``Origin`` is this server's own (``Host``), one of ``allowed``, or absent (a script,
+    not a browser): the one rule of the WebSocket and of every state-changing request."""
+    if origin is None:
+        return True
+    return origin in (f"http://{host}", f"https://{host}") or origin in allowed
+
+
+class SameOrigin:
+    """403 for a state-changing request (any method but GET, HEAD, OPTIONS) that a browser sends from
+    another site: its ``Origin`` is not this server's nor on ``allowed_origins``, or, with no Origin,
+    its ``Sec-Fetch-Site`` says cross-site. Checked before any body is read or any route runs, with or
+    without a token: a page elsewhere cannot deactivate the supervisor (``fetch(..., {mode: "no-cors"})``)
+    nor post a form to the upload route. Scripts (curl, the notebook client) send neither header."""
+
+    SAFE = (b"GET", b"HEAD", b"OPTIONS")
+
+    def __init__(self, app, settings: Settings) -> None:
+        self.app, self.settings = app, settings
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http" and scope["method"].encode() not in self.SAFE:
+            headers = dict(scope.get("headers", ()))
+            origin = headers.get(b"origin")
+            origin = None if origin is None else origin.decode("latin-1")
+            host = headers.get(b"host", b"").decode("latin-1")
+            site = headers.get(b"sec-fetch-site", b"").decode("latin-1")
+            if origin == "null" or not origin_allowed(origin, host, self.settings.allowed_origins):
+                return await _reply(send, 403, f"cross-origin request refused: origin {origin!r} is not this "
+                                               f"server's (add it to allowed_origins to let it write)")
+            if origin is None and site in ("cross-site", "same-site"):
+                return await _reply(send, 403, f"cross-site request refused (Sec-Fetch-Site: {site})")
         return await self.app(scope, receive, send)

@@ -20,13 +20,14 @@ from fastapi.staticfiles import StaticFiles
 
 from smasense import __version__
 from smasense.api import openapi, ws
-from smasense.api.access import BodyLimit, ViewingToken
+from smasense.api.access import BodyLimit, SameOrigin, ViewingToken
 from smasense.api.routes import campaigns as campaign_routes
 from smasense.api.routes import datasets, estimators, health, runs, stream, thermal, workflow
 from smasense.api.routes import rig as rig_routes
 from smasense.config import Settings
 from smasense.control.trip import HardTrip
 from smasense.errors import HTTP_STATUS, ParamError
+from smasense.datasets import worker as import_worker
 from smasense.experiments.campaigns import Campaigns
 from smasense.experiments.thermal import restore_supervisor
 from smasense.lifecycle import IllegalTransition
@@ -66,6 +67,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
         campaigns.close()
         session.close()
         session.storage.close()
+        import_worker.shutdown()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -118,6 +120,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     _frontend(app, settings.frontend_dir)
     openapi.install(app)
     app.add_middleware(ViewingToken, settings=settings)
+    app.add_middleware(SameOrigin, settings=settings)
     app.add_middleware(BodyLimit, limit=JSON_BODY_LIMIT, upload_limit=int(settings.max_upload_mb * 2**20),
                        upload_paths=("/api/datasets",))
     return app

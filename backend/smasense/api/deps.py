@@ -7,6 +7,7 @@ from typing import Annotated
 
 from fastapi import Depends, HTTPException, Path, Request, status
 
+from smasense import limits
 from smasense.config import Settings
 from smasense.live.session import Session
 from smasense.storage import Storage
@@ -42,4 +43,4 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 Writer = [Depends(require_token)]
 
 # database ids: positive 63-bit integers (SQLite and PostgreSQL BIGINT); anything else is a 422, not a 500
-Id = Annotated[int, Path(ge=1, le=2**62)]
+Id = Annotated[int, Path(ge=1, le=limits.RUN_ID_MAX)]

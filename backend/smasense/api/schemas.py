@@ -39,7 +39,7 @@ def _distinct(values: list) -> list:
     return values
 
 
-RunId = Annotated[int, Field(ge=1, le=limits.RUN_ID_MAX)]
+RunId = limits.RecordId
 RunIds = Annotated[list[RunId], Field(min_length=1, max_length=limits.MAX_RUN_IDS,
                                       description=f"runs to read, each once (at most {limits.MAX_RUN_IDS})"),
                    AfterValidator(_distinct)]

@@ -15,6 +15,7 @@ import secrets
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
 
+from smasense.api.access import origin_allowed
 from smasense.columns import CONTACT_LEVELS
 from smasense.live.broadcast import encode
 
@@ -22,13 +23,8 @@ log = logging.getLogger(__name__)
 router = APIRouter()
 
 
-def origin_allowed(ws: WebSocket) -> bool:
-    origin = ws.headers.get("origin")
-    if origin is None:
-        return True
-    host = ws.headers.get("host", "")
-    own = {f"http://{host}", f"https://{host}"}
-    return origin in own or origin in ws.app.state.settings.allowed_origins
+def ws_origin_allowed(ws: WebSocket) -> bool:
+    return origin_allowed(ws.headers.get("origin"), ws.headers.get("host", ""), ws.app.state.settings.allowed_origins)
 
 
 def viewing_allowed(ws: WebSocket) -> bool:
@@ -41,7 +37,7 @@ def viewing_allowed(ws: WebSocket) -> bool:
 
 @router.websocket("/ws/stream")
 async def stream(ws: WebSocket) -> None:
-    if not origin_allowed(ws) or not viewing_allowed(ws):
+    if not ws_origin_allowed(ws) or not viewing_allowed(ws):
         log.warning("websocket refused: origin %r", ws.headers.get("origin"))
         await ws.close(code=status.WS_1008_POLICY_VIOLATION)
         return

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -39,9 +39,11 @@ class LimbBabblingParams(BaseModel):
     gamma: float = Field(0.8, gt=0.0, le=1.0)
     lead_s: float = Field(0.0, ge=0.0, le=60.0)
     thermal_model: InlineThermalModel | None = Field(None, description="one model for every actuator, given directly")
-    thermal_model_ids: dict[str, int] | None = Field(None, description="a thermal model per actuator; default: each "
-                                                     "actuator's active supervisor, else its latest thermal model")
-    setpoints: dict[str, list[float]] | None = Field(None, description="deg per limb, signed; overrides setpoint_range")
+    thermal_model_ids: dict[str, limits.RecordId] | None = Field(
+        None, max_length=64, description="a thermal model per actuator; default: each actuator's active supervisor, "
+        "else its latest thermal model")
+    setpoints: dict[str, Annotated[list[float], Field(max_length=limits.MAX_SETPOINTS)]] | None = Field(
+        None, max_length=16, description="deg per limb, signed; overrides setpoint_range")
     setpoint_range: tuple[float, float] = Field((-30.0, 30.0), description="deg, [lo, hi], signed")
     n_setpoints: int = Field(10, ge=1, le=limits.MAX_SETPOINTS)
     hold_s: float = Field(60.0, gt=0.5, le=3600.0)

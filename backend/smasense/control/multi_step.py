@@ -46,6 +46,7 @@ class MultiTickResult(NamedTuple):
     limiting: bool             # some supervisor lowered its actuator's command
     limited: tuple[str, ...]   # the actuators whose supervisor lowered the command
     cut: tuple[str, ...] = ()  # the limbs the contact reflex floored
+    tripped: bool = False      # some coil read over the hard trip: every coil is off (0 V)
 
 
 @dataclass
@@ -84,6 +85,11 @@ class MultiControlStep:
     def floor_V(self) -> dict[str, float]:
         """Each actuator's floor voltage (the current floor across its own last trusted resistance)."""
         return {name: s.floor_V for name, s in self.steps.items()}
+
+    def applied(self, t_s: float, u: dict[str, float]) -> None:
+        """The voltages applied at ``t_s``, per actuator (see :meth:`ControlStep.applied`)."""
+        for name, step in self.steps.items():
+            step.applied(t_s, u.get(name, 0.0))
 
     def last_T(self, actuator: str) -> float | None:
         last = self.steps[actuator].last_T
@@ -125,9 +131,14 @@ class MultiControlStep:
             sample[self._cols[name]["u_nom"]], sample[self._cols[name]["u"]] = nominal, u[name]
             if lim:
                 limited.append(name)
+        tripped = any(step.tripped for step in self.steps.values())
+        if tripped:                            # over-temperature on any coil: every coil off, not floored
+            for name in u:
+                u[name] = sample[self._cols[name]["u"]] = 0.0
+        self.applied(reading.t_s, u)
         for limb, cols in self._limb_cols.items():
             sample[cols["setpoint"]] = setpoints.get(limb)
-        return MultiTickResult(sample, u, fault, blind, bool(limited), tuple(limited), tuple(cut_limbs))
+        return MultiTickResult(sample, u, fault, blind, bool(limited), tuple(limited), tuple(cut_limbs), tripped)
 
     def measure(self, reading: MultiReading, *, camera_needed: bool = True) -> tuple[Sample, str | None, bool]:
         """Every layout column measured this tick, the first fault (named by its actuator), and

@@ -91,8 +91,8 @@ class BabblingParams(BaseModel):
     gamma: float = Field(0.8, description="supervisor discount, (0, 1]")
     lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation: the supervisor sees "
                           "T + lead_s dT/dt (0: the paper's law)")
-    thermal_model_id: int | None = Field(None, ge=1, le=limits.RUN_ID_MAX,
-                                         description="default: the most recently fitted thermal model")
+    thermal_model_id: limits.RecordId | None = Field(None,
+                                                     description="default: the most recently fitted thermal model")
     thermal_model: "InlineThermalModel | None" = Field(None, description="coefficients given directly instead of an id")
     setpoints: list[float] | None = Field(None, max_length=limits.MAX_SETPOINTS, description="deg; overrides setpoint_range")
     setpoint_range: tuple[float, float] = Field((10.0, 40.0), description="deg, [lo, hi]")

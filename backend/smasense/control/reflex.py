@@ -171,6 +171,15 @@ class ReflexArm:
         if f.fall_10_s is not None or t_s - f.t_s > self.settle_s or f.F_at_cut_N is None and f.released_t_s is not None:
             f.complete = True
 
+    def close(self) -> None:
+        """The reflex was disarmed or re-armed: its open firing ends at the last tick it saw, its fall
+        measured as far as it got (the loop calls this, then reports the firings on their runs)."""
+        self.cut_now = False
+        for f in self.firings:
+            if f.released_t_s is None:
+                f.released_t_s = self._t_last if self._t_last is not None else f.t_s
+            f.complete = True
+
     def take_for_run(self, run_id: int) -> list[Firing]:
         """A run's firings not yet reported, measured or not (the run is ending), each returned once."""
         left = [f for f in self.firings if f.run_id == run_id and not f.reported]

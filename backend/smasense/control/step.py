@@ -21,6 +21,7 @@ from smasense.control.supervisor import Supervisor
 from smasense.control.trip import HardTrip, ReadbackChecks
 from smasense.estimation.beam import f_sma_from_theta_deg
 from smasense.rig.base import Reading, RigDescription
+from smasense.safety import floor_V as safe_floor_V
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +40,7 @@ class TickResult(NamedTuple):
     blind: bool            # a reading the loop needs was missing: the output is at the floor
     limiting: bool         # the supervisor lowered the command
     reflex: bool = False   # the contact reflex floored the command
+    tripped: bool = False  # over-temperature: the output is off (0 V), latched by the session
 
 
 @dataclass
@@ -48,7 +50,8 @@ class ControlStep:
     current_floor_A: float = 0.2
     checks: ReadbackChecks = field(default_factory=ReadbackChecks)
     last_T: tuple[float, float] | None = None    # (T, t) of the last valid thermocouple reading
-    last_R: float | None = None
+    last_R: float | None = None                   # the last trusted resistance (in band): the floor's
+    last_R_seen: float | None = None              # the last measured one, trusted or not
     last_Vi: tuple[float, float, float] | None = None   # (V, i, t) of the last supply readback
     last_theta_t: float | None = None
     first_t: float | None = None                  # the first reading's time: "silent since start"
@@ -56,6 +59,9 @@ class ControlStep:
     slope_window_s: float = 0.5
     estimator_errors: int = 0                     # ticks whose live estimate failed (the tick went on)
     blind_ticks: int = 0                          # ticks commanded to the floor for a missing reading
+    tripped: bool = False                         # this tick's thermocouple read over the hard trip
+    commands: deque = field(default_factory=lambda: deque(maxlen=64))   # recent (t, u) applied
+    contradicted_since: float | None = None       # the readback has contradicted the command since then
 
     def tick(self, reading: Reading, *, t_run_s: float | None, plan: Plan | None = None, manual_V: float = 0.0,
              supervisor: Supervisor | None = None, estimator: TickEstimator | None = None,
@@ -87,8 +93,11 @@ class ControlStep:
             u_nom = manual_V
         self.blind_ticks += blind
         u, limiting = self.command(u_nom, supervisor=supervisor, safe=fault is not None or blind or hold or reflex)
+        if self.tripped:
+            u = 0.0                                # over-temperature: off, not the floor
+        self.applied(reading.t_s, u)
         sample["u_nom"], sample["u"], sample["setpoint"] = u_nom, u, setpoint
-        return TickResult(sample, u, fault, blind, limiting, reflex)
+        return TickResult(sample, u, fault, blind, limiting, reflex, self.tripped)
 
     def measure(self, reading: Reading, *, camera_needed: bool = True) -> tuple[Sample, str | None, bool]:
         """The sample's measured columns, the reason to abort (or None), and whether the tick is blind
@@ -101,7 +110,10 @@ class ControlStep:
         R = V / i if V is not None and i is not None and i > 1e-3 else None
         if R is not None and not math.isfinite(R):
             R = None
+        if R is not None and V >= checks.open_circuit_V:
+            self.last_R_seen = R
         fault = self.trip.check(reading.T_C, t, *(self.last_T or (None, None)))
+        self.tripped = self.trip.over(reading.T_C)
         if reading.T_C is not None and fault is None:
             self.last_T = (reading.T_C, t)
             self.T_history.append((t, reading.T_C))
@@ -109,7 +121,8 @@ class ControlStep:
             fault = fault or checks.silent("supply readback", t, self.last_Vi[2] if self.last_Vi else self.first_t)
         else:
             last_V, last_i = self.last_Vi[:2] if self.last_Vi else (None, None)
-            bad = checks.stuck_current(V, i, last_V, last_i) or checks.resistance(V, i, R, d.R_nominal_ohm)
+            bad = (checks.stuck_current(V, i, last_V, last_i) or checks.resistance(V, i, R, d.R_nominal_ohm)
+                   or self._contradiction(V, i, t))
             self.last_Vi = (V, i, t)
             if bad is None and R is not None:
                 self.last_R = R               # the floor is computed from trusted readings only
@@ -128,6 +141,28 @@ class ControlStep:
             sample["F_sma"] = f_sma_from_theta_deg(reading.theta_deg)
         return sample, fault, blind
 
+    def applied(self, t_s: float, u: float) -> None:
+        """The command applied at ``t_s`` (the tick records its own; a caller that overrides it, as the
+        session does while the output is off, records what it applied instead)."""
+        if self.commands and self.commands[-1][0] == t_s:
+            self.commands.pop()
+        self.commands.append((t_s, u))
+
+    def _contradiction(self, V: float, i: float, t: float) -> str | None:
+        """A fault once the voltage readback has contradicted every recent command for ``stale_s``: a
+        supply that does not do what it is told (two entries for one channel, a stuck output)."""
+        checks = self.checks
+        if not checks.contradicts(V, i, self.commands, t, self.description.I_max_A):
+            self.contradicted_since = None
+            return None
+        if self.contradicted_since is None:
+            self.contradicted_since = t
+        if t - self.contradicted_since < checks.stale_s:
+            return None
+        u = self.commands[-1][1]
+        return (f"supply readback {V:.3f} V contradicts the commanded {u:.3f} V for over {checks.stale_s} s "
+                f"(another program or entry driving this channel, or a stuck output)")
+
     def T_slope(self) -> float:
         """dT/dt (degC/s), least squares over the last ``slope_window_s`` of valid readings (0 if too few)."""
         h = self.T_history
@@ -145,9 +180,14 @@ class ControlStep:
 
     @property
     def floor_V(self) -> float:
-        """Voltage that keeps ``current_floor_A`` flowing (3 % margin for readback error)."""
-        R = self.last_R or self.description.R_nominal_ohm
-        return min(self.description.V_max_V, self.current_floor_A * R * 1.03)
+        """Voltage that keeps ``current_floor_A`` flowing (3 % margin for readback error), across the
+        last trusted resistance; before one, the lower of the nominal and the last measured one (a wrong
+        nominal or readback can only lower the floor). Never over the cap of :mod:`smasense.safety`."""
+        d = self.description
+        R = self.last_R
+        if R is None:
+            R = d.R_nominal_ohm if self.last_R_seen is None else min(d.R_nominal_ohm, self.last_R_seen)
+        return safe_floor_V(self.current_floor_A, R, d.V_max_V)
 
     def command(self, u_nom: float, *, supervisor: Supervisor | None = None, safe: bool = False) -> tuple[float, bool]:
         """The applied command and whether the supervisor limited it: supervisor, current floor,

@@ -1,5 +1,5 @@
-"""The hard trip: trusts no model. Output goes to the floor when the thermocouple says too hot,
-says nothing for too long, or says something physically implausible."""
+"""The hard trip: trusts no model. The output goes off when the thermocouple says too hot, and to the
+floor when it says nothing for too long or something physically implausible."""
 
 from __future__ import annotations
 
@@ -12,6 +12,11 @@ class HardTrip:
     stale_s: float = 1.0            # no thermocouple reading for this long trips
     plausible_C: tuple[float, float] = (-20.0, 400.0)
     max_jump_C: float = 40.0        # between consecutive readings: a broken junction, not physics
+
+    def over(self, T_C: float | None) -> bool:
+        """The reading is over the trip: the output goes off (0 V), not to the floor, and stays off until
+        the operator acts (the session's interlock latches it)."""
+        return T_C is not None and T_C > self.trip_C
 
     def check(self, T_C: float | None, t_s: float, last_T_C: float | None, last_T_t_s: float | None) -> str | None:
         """The reason to trip, or ``None``. ``last_*``: the previous valid reading and its time."""
@@ -64,6 +69,27 @@ class ReadbackChecks:
         if abs(V - last_V) >= max(self.stuck_min_dV_V, 0.1 * abs(last_V)) and i == last_i:
             return f"current readback stuck at {i:.4f} A while the voltage moved {last_V:.3f} -> {V:.3f} V"
         return None
+
+    contradiction_V: float = 0.1                 # the readback may miss the command by this (and 5 %) ...
+    command_lag_s: float = 0.5                   # ... against any command of this long before the reading
+
+    def contradicts(self, V: float, i: float, commands, t_s: float, I_max_A: float | None) -> bool:
+        """The voltage readback is none of the commands of the last ``command_lag_s`` (``commands``:
+        recent ``(t, u)``, oldest first), beyond the tolerance; a supply at its current limit may read
+        below the command."""
+        recent = [u for t, u in commands if t >= t_s - self.command_lag_s]
+        before = [u for t, u in commands if t < t_s - self.command_lag_s]
+        if before:
+            recent.append(before[-1])           # the command still in force when the window opened
+        if not recent:
+            return False
+        lo, hi = min(recent), max(recent)
+        tol = max(self.contradiction_V, 0.05 * hi)
+        if V > hi + tol:
+            return True
+        if V < lo - tol:
+            return not (I_max_A is not None and i >= 0.95 * I_max_A)
+        return False
 
     def silent(self, what: str, t_s: float, last_t_s: float | None) -> str | None:
         if last_t_s is not None and t_s - last_t_s > self.stale_s:

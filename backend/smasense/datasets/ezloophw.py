@@ -20,12 +20,16 @@ from __future__ import annotations
 
 import ast
 import csv
-import io
 import math
 import re
+from array import array
 from dataclasses import dataclass
 
+import numpy as np
+
 from smasense.columns import COLUMNS, UNITS
+from smasense.limits import MAX_HEADER_LINE_BYTES
+from smasense.limits import MAX_UPLOAD_ROWS as MAX_ROWS
 from smasense.errors import DatasetError
 from smasense.geometry import link_angle_deg
 from smasense.layout import Actuator, Layout, Limb, split_column, two_limbs
@@ -67,15 +71,33 @@ class Mapping:
         if unknown:
             raise DatasetError(f"mapping: unknown keys {sorted(unknown)}")
         try:
-            tags = tuple(int(t) for t in raw["tags"])
-            m = cls(str(raw["actuator"]), str(raw["temperature"]), tags, int(raw.get("theta_sign", 1)))
-        except (KeyError, TypeError, ValueError) as exc:
+            tags = tuple(_integer(t, "mapping.tags") for t in raw["tags"])
+            m = cls(str(raw["actuator"]), str(raw["temperature"]), tags,
+                    _integer(raw.get("theta_sign", 1), "mapping.theta_sign"))
+        except (KeyError, TypeError) as exc:
             raise DatasetError(f"mapping: needs actuator, temperature and a list of integer tags ({exc})") from None
+        if len(tags) > 64:
+            raise DatasetError(f"mapping.tags: {len(tags)} tags; a limb's chain has at most 64")
         if len(tags) < 3 or len(set(tags)) != len(tags):
             raise DatasetError("mapping.tags: give at least three distinct tag ids, in order along the limb")
         if m.theta_sign not in (1, -1):
             raise DatasetError("mapping.theta_sign must be 1 or -1")
         return m
+
+
+def _integer(value, field: str) -> int:
+    """A JSON integer, as a mapping's tags and sign must be (1e400 parses to infinity, 101.5 is no tag)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+            return int(value)
+        raise DatasetError(f"{field}: {value!r} is not an integer")
+    if abs(value) > 2**31:
+        raise DatasetError(f"{field}: {value} is out of range")
+    return value
+
+
+PLAUSIBLE_T_C = (-40.0, 400.0)      # a thermocouple on an SMA coil reads within this, or it is not one
+DAY_MS = 86_400_000.0               # the logger's timestamp counts from midnight: it wraps to 0 once a day
 
 
 def _actuator_columns(actuator: str) -> tuple[str, str]:
@@ -92,6 +114,7 @@ class _File:
     ctrl: dict
     header: list[str]
     lines: list[str]
+    max_rows: int = MAX_ROWS
 
     @property
     def available(self) -> dict:
@@ -108,9 +131,13 @@ class _File:
                                f"available: {self.available}")
         idx = {c: self.header.index(c) for c in needed}
         t0 = t_last = None
-        for lineno, row in enumerate(csv.reader(io.StringIO("\n".join(self.lines))), start=4):
+        wraps, ms_last, n = 0.0, None, 0
+        for lineno, row in enumerate(_csv_rows(self.lines), start=4):
             if not row or all(not c.strip() for c in row):
                 continue
+            n += 1
+            if n > self.max_rows:
+                raise DatasetError(f"more than {self.max_rows} rows")
             if len(row) != len(self.header):
                 raise DatasetError(f"line {lineno}: {len(row)} fields, the header has {len(self.header)} "
                                    "(truncated or garbled?)")
@@ -122,6 +149,10 @@ class _File:
             if not all(math.isfinite(v) for v in values.values()):
                 raise DatasetError(f"line {lineno}: a value is not finite")
             ms = values[TIMESTAMP]
+            if ms_last is not None and ms < ms_last - DAY_MS / 2:     # past midnight: the clock wrapped
+                wraps += DAY_MS
+            ms_last = ms
+            ms += wraps
             t0 = ms if t0 is None else t0
             t = (ms - t0) / 1000.0
             if t_last is not None and t <= t_last:
@@ -141,18 +172,22 @@ def _bend_columns(f: _File, limbs: list[str]) -> tuple[dict[str, str], dict[str,
     silent = {}
     for limb, col in present.items():
         i = f.header.index(col)
-        if all(_is_number(row[i]) and float(row[i]) == 0.0 for row in csv.reader(io.StringIO("\n".join(f.lines)))
+        if all(_is_number(row[i]) and float(row[i]) == 0.0 for row in _csv_rows(f.lines)
                if len(row) == len(f.header)):
             silent[limb] = col
     return {k: v for k, v in present.items() if k not in silent}, silent
 
 
-def _read(data: bytes) -> _File:
+def _read(data: bytes, max_rows: int | None = None) -> _File:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise DatasetError(f"not UTF-8 text (byte {exc.start})") from None
     lines = text.splitlines()
+    for k, line in enumerate(lines[:3]):
+        if len(line) > MAX_HEADER_LINE_BYTES:
+            raise DatasetError(f"line {k + 1}: {len(line)} characters; an ezloophw header line has at most "
+                               f"{MAX_HEADER_LINE_BYTES} (is this a logger file?)")
     if len(lines) < 4:
         raise DatasetError(f"{len(lines)} lines: an ezloophw file has two header lines, column names and data")
     first = next(csv.reader([lines[0]]))
@@ -168,7 +203,24 @@ def _read(data: bytes) -> _File:
     except (ValueError, SyntaxError) as exc:
         raise DatasetError(f"line 2: ctrl_params is not a Python dict literal ({exc})") from None
     header = [h.strip() for h in next(csv.reader([lines[2]]))]
-    return _File(first[1].strip(), ctrl, header, lines[3:])
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise DatasetError(f"line 3: the columns {dup[:6]} appear more than once; which one is meant?")
+    del lines[:3]
+    return _File(first[1].strip(), ctrl, header, lines, MAX_ROWS if max_rows is None else max_rows)
+
+
+def _csv_rows(lines: list[str]):
+    """The data lines as CSV rows; a line the csv module cannot read (a field over its 128 KiB limit)
+    is a DatasetError naming it."""
+    reader = csv.reader(lines)
+    while True:
+        try:
+            yield next(reader)
+        except StopIteration:
+            return
+        except csv.Error as exc:
+            raise DatasetError(f"line {reader.line_num + 3}: not readable as CSV ({exc})") from None
 
 
 def _theta(values: dict, tags: tuple[int, ...], sign: int) -> float | None:
@@ -188,29 +240,73 @@ def _ctrl_params(f: _File) -> dict:
             "theta_convention": "deg, first to last link, counter-clockwise as viewed positive, times theta_sign"}
 
 
-def parse(data: bytes, raw_mapping: dict | None) -> tuple[list[dict], dict, dict]:
-    """One actuator of the file (``raw_mapping``) as rows in the one-coil contract, the run parameters
-    and the units; DatasetError on any problem. :func:`parse_whole` takes the whole rig."""
-    f = _read(data)
+class _Table:
+    """Rows gathered as packed doubles (8 bytes a value, NaN where empty), not as a dict a row: a
+    10^6-row log fits the import worker's memory."""
+
+    def __init__(self, names) -> None:
+        self.names = list(names)
+        self.index = {c: j for j, c in enumerate(self.names)}
+        self._blank = [math.nan] * len(self.names)
+        self._data = array("d")
+        self.n = 0
+
+    def add(self, values: dict) -> None:
+        row = self._blank.copy()
+        for c, v in values.items():
+            if v is not None:
+                row[self.index[c]] = v
+        self._data.extend(row)
+        self.n += 1
+
+    def array(self) -> np.ndarray:
+        return np.frombuffer(self._data, dtype="<f8").reshape(self.n, len(self.names))
+
+    def column(self, name: str) -> np.ndarray:
+        return self.array()[:, self.index[name]]
+
+    def rows(self) -> list[dict]:
+        return [{c: (None if v != v else v) for c, v in zip(self.names, row)} for row in self.array().tolist()]
+
+
+def _enough(table: _Table) -> None:
+    if table.n < 2:
+        raise DatasetError(f"{table.n} data rows: at least 2 are needed")
+
+
+def _check_temperatures(column: str, values: np.ndarray) -> None:
+    lo, hi = PLAUSIBLE_T_C
+    bad = values[np.isfinite(values) & ((values < lo) | (values > hi))]
+    if bad.size:
+        raise DatasetError(f"column {column!r} reads {bad[0]:.4g}: not a temperature in degC ({lo:g}..{hi:g}); "
+                           "map a thermocouple column")
+
+
+def parse_table(data: bytes, raw_mapping: dict | None, *,
+                max_rows: int | None = None) -> tuple[list[str], np.ndarray, dict, dict]:
+    """One actuator of the file (``raw_mapping``) in the one-coil contract: the columns, the samples as
+    a float64 table (NaN: empty), the run parameters and the units; DatasetError on any problem.
+    :func:`parse_whole_table` takes the whole rig."""
+    f = _read(data, max_rows)
     if raw_mapping is None:
         raise DatasetError(f"one actuator needs a mapping; this file has actuators {f.available['actuators']}, "
                            f"thermocouples {f.available['temperatures']}, tags {f.available['tags']}")
     mapping = Mapping.parse(raw_mapping)
+    if mapping.temperature not in f.available["temperatures"]:
+        raise DatasetError(f"mapping.temperature {mapping.temperature[:60]!r} is not one of this file's thermocouple "
+                           f"columns {f.available['temperatures']}")
     duty, nominal = _actuator_columns(mapping.actuator)
     limb_name = mapping.actuator.split("_")[0]
     bend, silent = _bend_columns(f, [limb_name])
     needed = [TIMESTAMP, duty, nominal, mapping.temperature, *(f"tagid_{a}_{t}" for t in mapping.tags for a in ("x", "y")),
               *bend.values()]
-    rows: list[dict] = []
+    table = _Table(COLUMNS)
     for t, values in f.rows(needed):
-        sample = dict.fromkeys(COLUMNS)
-        sample.update(t=t, u=values[duty], u_nom=values[nominal], T=values[mapping.temperature],
-                      theta=_theta(values, mapping.tags, mapping.theta_sign))
-        if limb_name in bend:
-            sample["bend"] = mapping.theta_sign * values[bend[limb_name]]
-        rows.append(sample)
-    if len(rows) < 2:
-        raise DatasetError(f"{len(rows)} data rows: at least 2 are needed")
+        table.add({"t": t, "u": values[duty], "u_nom": values[nominal], "T": values[mapping.temperature],
+                   "theta": _theta(values, mapping.tags, mapping.theta_sign),
+                   "bend": mapping.theta_sign * values[bend[limb_name]] if limb_name in bend else None})
+    _enough(table)
+    _check_temperatures(mapping.temperature, table.column("T"))
     limb = int(re.fullmatch(r"limb(\d+)_(?:fwd|rev)", mapping.actuator).group(1))
 
     def per_limb(key):
@@ -221,11 +317,19 @@ def parse(data: bytes, raw_mapping: dict | None) -> tuple[list[dict], dict, dict
         "mapping": {"actuator": mapping.actuator, "temperature": mapping.temperature, "tags": list(mapping.tags),
                     "theta_sign": mapping.theta_sign},
         "gamma": per_limb("supervisor_gamma"), "T_max": per_limb("temp_constraint"),
-        "theta_lost_rows": sum(r["theta"] is None for r in rows),
+        "theta_lost_rows": int(np.isnan(table.column("theta")).sum()),
         "bend": {"imported": list(bend.values()), "not_logged": list(silent.values())},
     }
     units = dict(UNITS) | {"u": "duty", "u_nom": "duty"}
-    return rows, params, units
+    return table.names, table.array(), params, units
+
+
+def parse(data: bytes, raw_mapping: dict | None, *, max_rows: int | None = None) -> tuple[list[dict], dict, dict]:
+    """:func:`parse_table` as rows (a dict each, None where empty)."""
+    names, values, params, units = parse_table(data, raw_mapping, max_rows=max_rows)
+    table = _Table(names)
+    table._data, table.n = array("d", values.tobytes()), len(values)
+    return table.rows(), params, units
 
 
 def one_coil_layout(actuator: str) -> Layout:
@@ -235,13 +339,14 @@ def one_coil_layout(actuator: str) -> Layout:
     return Layout((Actuator(actuator, limb, 1 if actuator.endswith("_fwd") else -1),), (Limb(limb, (actuator,)),))
 
 
-def parse_whole(data: bytes) -> tuple[list[dict], dict, dict, Layout]:
-    """The whole group rig of the file (``layout.two_limbs``: four coils, two limbs): rows with the
-    layout's column names (``u.limb0_fwd``, ``T.limb1_rev``, ``theta.limb1``...), the run parameters,
-    the units and the layout. Each coil's duty is its ``u`` (nominal: ``u_nom``), its thermocouple its
-    ``T``; each limb's ``theta`` is measured from the first link of its own tag chain (the tangent at
-    its base) to its last. The files log no voltage or current: ``V``, ``i`` and ``R`` are empty."""
-    f = _read(data)
+def parse_whole_table(data: bytes, *, max_rows: int | None = None) -> tuple[list[str], np.ndarray, dict, dict, Layout]:
+    """The whole group rig of the file (``layout.two_limbs``: four coils, two limbs): the layout's
+    columns (``u.limb0_fwd``, ``T.limb1_rev``, ``theta.limb1``...), the samples as a float64 table, the
+    run parameters, the units and the layout. Each coil's duty is its ``u`` (nominal: ``u_nom``), its
+    thermocouple its ``T``; each limb's ``theta`` is measured from the first link of its own tag chain
+    (the tangent at its base) to its last. The files log no voltage or current: ``V``, ``i`` and ``R``
+    are empty."""
+    f = _read(data, max_rows)
     layout = two_limbs()
     coils = [a.name for a in layout.actuators]
     needed = [TIMESTAMP, *(c for a in coils for c in _actuator_columns(a)), *(COIL_THERMOCOUPLES[a] for a in coils),
@@ -249,30 +354,39 @@ def parse_whole(data: bytes) -> tuple[list[dict], dict, dict, Layout]:
     columns = layout.columns()
     bend, silent = _bend_columns(f, list(LIMB_TAGS))
     needed += list(bend.values())
-    rows: list[dict] = []
+    table = _Table(columns)
+    spelled = {a: _actuator_columns(a) for a in coils}
     for t, values in f.rows(needed):
-        sample = dict.fromkeys(columns)
-        sample["t"] = t
+        sample = {"t": t}
         for a in coils:
-            duty, nominal = _actuator_columns(a)
+            duty, nominal = spelled[a]
             sample[f"u.{a}"], sample[f"u_nom.{a}"] = values[duty], values[nominal]
             sample[f"T.{a}"] = values[COIL_THERMOCOUPLES[a]]
         for limb, tags in LIMB_TAGS.items():
             sample[f"theta.{limb}"] = _theta(values, tuple(tags), 1)
         for limb, col in bend.items():
             sample[f"bend.{limb}"] = values[col]
-        rows.append(sample)
-    if len(rows) < 2:
-        raise DatasetError(f"{len(rows)} data rows: at least 2 are needed")
+        table.add(sample)
+    _enough(table)
+    for a in coils:
+        _check_temperatures(COIL_THERMOCOUPLES[a], table.column(f"T.{a}"))
     params = _ctrl_params(f) | {
         "mapping": {"layout": "two-limbs", "thermocouples": dict(COIL_THERMOCOUPLES),
                     "tags": {k: list(v) for k, v in LIMB_TAGS.items()}, "theta_sign": 1},
         "gamma": f.ctrl.get("supervisor_gamma"), "T_max": f.ctrl.get("temp_constraint"),
-        "theta_lost_rows": {limb: sum(r[f"theta.{limb}"] is None for r in rows) for limb in LIMB_TAGS},
+        "theta_lost_rows": {limb: int(np.isnan(table.column(f"theta.{limb}")).sum()) for limb in LIMB_TAGS},
         "bend": {"imported": {k: v for k, v in bend.items()}, "not_logged": {k: v for k, v in silent.items()}},
     }
     units = layout.units() | {c: "duty" for c in columns if split_column(c)[0] in ("u", "u_nom")}
-    return rows, params, units, layout
+    return table.names, table.array(), params, units, layout
+
+
+def parse_whole(data: bytes, *, max_rows: int | None = None) -> tuple[list[dict], dict, dict, Layout]:
+    """:func:`parse_whole_table` as rows (a dict each, None where empty)."""
+    names, values, params, units, layout = parse_whole_table(data, max_rows=max_rows)
+    table = _Table(names)
+    table._data, table.n = array("d", values.tobytes()), len(values)
+    return table.rows(), params, units, layout
 
 
 def _is_number(s: str) -> bool:

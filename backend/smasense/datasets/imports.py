@@ -1,6 +1,8 @@
-"""Dataset import: CSV or Parquet recordings in the sample contract become runs of kind ``imported``.
+"""Dataset import: CSV or Parquet recordings in the sample contract (and ezloophw logs) become runs
+of kind ``imported``.
 
-Everything is parsed and checked before anything is written, and the run and its samples are
+Everything is parsed and checked before anything is written, in the import worker process
+(``datasets/worker.py``: the control loop never waits on a parser), and the run and its samples are
 written in one transaction: a bad file gets an error naming the problem and leaves nothing behind.
 """
 
@@ -9,6 +11,10 @@ from __future__ import annotations
 import csv
 import io
 import math
+import os
+import tempfile
+from pathlib import Path
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -35,11 +41,18 @@ def _number(text: str, column: str, line: int) -> float | None:
     return value
 
 
-def parse_csv(data: bytes) -> dict[str, list[float | None]]:
+def parse_csv(data: bytes, max_rows: int = MAX_ROWS) -> dict[str, list[float | None]]:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise DatasetError(f"not UTF-8 text (byte {exc.start}); is this a Parquet file?") from None
+    try:
+        return _parse_csv_text(text, max_rows)
+    except csv.Error as exc:               # a field over the csv module's limit, a NUL byte, ...
+        raise DatasetError(f"not readable as CSV: {exc}") from None
+
+
+def _parse_csv_text(text: str, max_rows: int) -> dict[str, list[float | None]]:
     reader = csv.reader(io.StringIO(text))
     try:
         header = [h.strip() for h in next(reader)]
@@ -57,19 +70,19 @@ def parse_csv(data: bytes) -> dict[str, list[float | None]]:
             raise DatasetError(f"line {line}: {len(row)} fields, the header has {len(header)} (truncated or garbled?)")
         for c in wanted:
             cols[c].append(_number(row[index[c]], c, line))
-        if line - 1 > MAX_ROWS:                # line 1 is the header
-            raise DatasetError(f"more than {MAX_ROWS} rows")
+        if line - 1 > max_rows:                # line 1 is the header
+            raise DatasetError(f"more than {max_rows} rows")
     return cols
 
 
-def parse_parquet(data: bytes) -> dict[str, list[float | None]]:
+def parse_parquet(data: bytes, max_rows: int = MAX_ROWS) -> dict[str, list[float | None]]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     try:
         rows = pq.ParquetFile(io.BytesIO(data)).metadata.num_rows     # counted before the table is read
-        if rows > MAX_ROWS:
-            raise DatasetError(f"{rows} rows: at most {MAX_ROWS}")
+        if rows > max_rows:
+            raise DatasetError(f"{rows} rows: at most {max_rows}")
         table = pq.read_table(io.BytesIO(data))
     except (pa.ArrowInvalid, OSError) as exc:
         raise DatasetError(f"not a readable Parquet file: {exc}") from None
@@ -121,10 +134,23 @@ def detect_format(data: bytes, filename: str) -> str:
     return "csv"
 
 
-def import_dataset(storage: Storage, data: bytes, filename: str, *, fmt: str | None = None,
-                   mapping: dict | None = None, progress: Callable[[int, int], None] | None = None) -> dict:
-    """Import a recording as a run of kind ``imported``; ``fmt`` None detects csv, parquet or ezloophw.
-    ``progress(rows_written, rows)`` is called as the samples are written."""
+@dataclass
+class Parsed:
+    """A recording parsed into the run it becomes: a table of samples and the run's record fields."""
+
+    params: dict
+    units: dict
+    names: list[str]              # the table's columns
+    data: np.ndarray              # (n, len(names)) float64, NaN where a value is empty
+    rig: dict | None = None
+    columns: list[str] | None = None   # the run's own columns (a layout's), None: the one-coil contract
+    pid: int = 0                  # the process that parsed it
+
+
+def parse_recording(data: bytes, filename: str, fmt: str | None = None, mapping: dict | None = None,
+                    max_rows: int = MAX_ROWS) -> Parsed:
+    """A recording's samples and run fields, checked; ``fmt`` None detects csv, parquet or ezloophw.
+    Pure: :func:`import_dataset` runs it in the import worker (:func:`parse_file`)."""
     if len(data) > MAX_BYTES:
         raise DatasetError(f"file larger than {MAX_BYTES // 2**20} MiB")
     if not data:
@@ -134,18 +160,60 @@ def import_dataset(storage: Storage, data: bytes, filename: str, *, fmt: str | N
         from smasense.datasets import ezloophw
 
         if mapping is None:           # the whole rig: every coil and limb, named by the layout
-            rows, params, units, layout = ezloophw.parse_whole(data)
-            return storage.import_run("imported", {"source": filename, "format": fmt, **params}, rows, units=units,
-                                      rig={"kind": "import", "name": "ezloophw logger", "layout": layout.public()},
-                                      columns=layout.columns(), progress=progress)
-        rows, params, units = ezloophw.parse(data, mapping)
-        return storage.import_run("imported", {"source": filename, "format": fmt, **params}, rows, units=units,
-                                  rig={"kind": "import", "name": "ezloophw logger",
-                                       "layout": ezloophw.one_coil_layout(params["mapping"]["actuator"]).public()},
-                                  progress=progress)
+            names, table, params, units, layout = ezloophw.parse_whole_table(data, max_rows=max_rows)
+            return Parsed({"source": filename, "format": fmt, **params}, units, names, table,
+                          rig={"kind": "import", "name": "ezloophw logger", "layout": layout.public()}, columns=names)
+        names, table, params, units = ezloophw.parse_table(data, mapping, max_rows=max_rows)
+        return Parsed({"source": filename, "format": fmt, **params}, units, names, table,
+                      rig={"kind": "import", "name": "ezloophw logger",
+                           "layout": ezloophw.one_coil_layout(params["mapping"]["actuator"]).public()})
     if mapping is not None:
         raise DatasetError(f"a mapping applies to ezloophw files, not to {fmt}")
-    cols = parse_parquet(data) if fmt == "parquet" else parse_csv(data)
+    cols = parse_parquet(data, max_rows) if fmt == "parquet" else parse_csv(data, max_rows)
     rows = to_rows(cols)
     params = {"source": filename, "format": fmt, "columns": sorted(cols)}
-    return storage.import_run("imported", params, rows, units=dict(UNITS), progress=progress)
+    return Parsed(params, dict(UNITS), list(COLUMNS), _table(rows, COLUMNS))
+
+
+def _table(rows: list[dict], names) -> np.ndarray:
+    out = np.full((len(rows), len(names)), np.nan, dtype="<f8")
+    for k, row in enumerate(rows):
+        out[k] = [np.nan if (v := row.get(c)) is None else v for c in names]
+    return out
+
+
+def _parse_path(path: str, filename: str, fmt: str | None, mapping: dict | None, max_rows: int) -> Parsed:
+    """In the import worker: read the file, parse and check it."""
+    parsed = parse_recording(Path(path).read_bytes(), filename, fmt, mapping, max_rows)
+    parsed.pid = os.getpid()
+    return parsed
+
+
+def parse_file(path: str | Path, filename: str, fmt: str | None = None, mapping: dict | None = None, *,
+               max_rows: int | None = None) -> Parsed:
+    """:func:`parse_recording` of the file at ``path``, in the import worker process."""
+    from smasense.datasets import worker
+
+    rows = MAX_ROWS if max_rows is None else max_rows
+    return worker.call(_parse_path, str(path), filename, fmt, mapping, rows, what=filename)
+
+
+def import_dataset(storage: Storage, source: bytes | str | Path, filename: str, *, fmt: str | None = None,
+                   mapping: dict | None = None, progress: Callable[[int, int], None] | None = None) -> dict:
+    """Import a recording (its bytes, or the path of a file holding them) as a run of kind ``imported``;
+    parsed in the import worker process. ``progress(rows_written, rows)`` is called as the samples are
+    written."""
+    if isinstance(source, bytes):
+        with tempfile.NamedTemporaryFile(prefix="smasense-import-", delete=False) as tmp:
+            tmp.write(source)
+        try:
+            parsed = parse_file(tmp.name, filename, fmt, mapping)
+        finally:
+            os.unlink(tmp.name)
+    else:
+        path = Path(source)
+        if path.stat().st_size > MAX_BYTES:
+            raise DatasetError(f"file larger than {MAX_BYTES // 2**20} MiB")
+        parsed = parse_file(path, filename, fmt, mapping)
+    return storage.import_table("imported", parsed.params, parsed.names, parsed.data, units=parsed.units,
+                                rig=parsed.rig, columns=parsed.columns, progress=progress)

@@ -20,13 +20,17 @@ columns that would share a field, or a field longer than 63 characters, are refu
 
 Memory: the columns are read from the sample iterator into packed arrays (8 bytes a value) and
 ``savemat`` writes them in one go: about 16 columns x 8 B = 128 B a sample, 220 MB for 24 hours at
-20 Hz. Use MCAP or Parquet for runs longer than that.
+20 Hz. So a ``.mat`` export is bounded twice: at most ``limits.MAX_MAT_CELLS`` samples x columns
+(refused by name beyond, before a sample is read: use MCAP or Parquet, which stream), and at most
+``limits.MAT_BUILDS_AT_ONCE`` built at once in this process, the others waiting their turn (a 503 after
+``limits.MAT_WAIT_S``): four concurrent exports of a long run cost the memory of one, not four.
 """
 
 from __future__ import annotations
 
 import json
 import re
+import threading
 from array import array
 from typing import IO, Iterable
 
@@ -34,11 +38,19 @@ import numpy as np
 
 from smasense.columns import Sample
 from smasense.datasets.run_export import RunExport
-from smasense.errors import ParamError
+from smasense import limits
+from smasense.errors import Busy, ParamError
 
 VARIABLE = "smasense_run"
 MAX_NAME = 63                   # MATLAB's namelengthmax
 RESERVED = ("units", "columns", "fields", "annotations", "meta")
+_BUILDING = threading.BoundedSemaphore(limits.MAT_BUILDS_AT_ONCE)
+
+
+def _too_large(n: int, columns: int) -> ParamError:
+    return ParamError("format", f"{n} samples x {columns} columns: a .mat export holds at most "
+                                f"{limits.MAX_MAT_CELLS} values in memory; ask for t0/t1 or max_points, or for "
+                                f"mcap or parquet, which stream any length")
 
 
 def field_name(column: str) -> str:
@@ -73,14 +85,28 @@ def _cell(items: list[str]) -> np.ndarray:
 def write_mat(export: RunExport, out: IO[bytes], samples: Iterable[Sample] | None = None) -> int:
     """Write ``export`` (or ``samples`` in place of its own: a window) to the binary file ``out``;
     returns the number of samples."""
-    from scipy.io import savemat
-
     columns = export.columns
     fields = field_names(columns)
+    cap = limits.MAX_MAT_CELLS // max(1, len(columns))
+    if samples is None and (export.run.get("n_samples") or 0) > cap:
+        raise _too_large(export.run["n_samples"], len(columns))
+    if not _BUILDING.acquire(timeout=limits.MAT_WAIT_S):
+        raise Busy(f"{limits.MAT_BUILDS_AT_ONCE} .mat export(s) are being built; try again, or ask for mcap or parquet")
+    try:
+        return _write(export, out, samples, columns, fields, cap)
+    finally:
+        _BUILDING.release()
+
+
+def _write(export: RunExport, out: IO[bytes], samples, columns, fields, cap: int) -> int:
+    from scipy.io import savemat
+
     packed = {c: array("d") for c in columns}
     nan = float("nan")
     n = 0
     for s in export.samples if samples is None else samples:
+        if n >= cap:
+            raise _too_large(n + 1, len(columns))
         for c in columns:
             v = s.get(c)
             packed[c].append(nan if v is None else float(v))

@@ -27,6 +27,7 @@ from typing import Callable
 
 from smasense.control.plans import BabblingParams, ThermalCalibrationParams
 from smasense.layout import Layout
+from smasense.limits import MAX_RUN_IDS
 
 DEFAULT_T_MAX_C: float = BabblingParams.model_fields["T_max"].default    # babbling's own default limit, degC
 DEFAULT_BABBLING_S = 600.0          # ten setpoints held a minute each
@@ -73,7 +74,7 @@ def _free(params: dict) -> bool:
 class Facts:
     """What the steps are decided on, read once; the derived facts computed once, on first use."""
 
-    runs: list[dict]                         # this rig's runs, newest first
+    runs: "RunQuery"                         # this rig's runs, asked of the database per step
     thermal_models: list[dict]               # newest first
     supervised: dict[str, int | None]        # actuator -> its active supervisor's thermal model id
     models: list[dict]                       # newest first
@@ -90,7 +91,7 @@ class Facts:
         return [a.name for a in self.layout.actuators]
 
     def completed(self, kind: str, pred=lambda p: True) -> list[dict]:
-        return [r for r in self.runs if r["kind"] == kind and r["status"] == ENDED_OK and pred(r.get("params") or {})]
+        return self.runs.completed(kind, pred)
 
     def running(self, kind: str, pred=lambda p: True) -> dict | None:
         run = self.active_run
@@ -139,6 +140,30 @@ class Facts:
         return [m for m in self.contact_models if (m.get("classifier") or {}).get("thresholds_N")]
 
 
+@dataclass(frozen=True)
+class RunQuery:
+    """The runs a step is decided on, asked of the database by kind and status (indexed), newest first:
+    at most ``want`` that match, however many runs the database holds (a step once looked only among the
+    newest 5,000 runs, and said a calibration older than them was not done)."""
+
+    storage: object
+    rig_id: str
+    want: int = MAX_RUN_IDS          # the most a step lists or hands to a fit
+    page: int = 500
+
+    def completed(self, kind: str, pred=lambda p: True) -> list[dict]:
+        found: list[dict] = []
+        offset = 0
+        while len(found) < self.want:
+            page = self.storage.list_runs(limit=self.page, offset=offset, rig_id=self.rig_id, kind=kind,
+                                          status=ENDED_OK)
+            found += [r for r in page if pred(r.get("params") or {})]
+            if len(page) < self.page:
+                break
+            offset += self.page
+        return found[:self.want]
+
+
 def gather(storage, session, campaigns=None) -> Facts:
     if session.multi:
         supervised = {a: (s.thermal_model_id if (s := session.supervisors.get(a)) else None) for a in session.actuators}
@@ -150,7 +175,7 @@ def gather(storage, session, campaigns=None) -> Facts:
         listed = campaigns.list()
         if listed and listed[0]["status"] in ("running", "waiting_operator"):
             campaign = listed[0]
-    return Facts(runs=storage.list_runs(limit=5000, rig_id=session.rig_id), thermal_models=storage.list_thermal_models(),
+    return Facts(runs=RunQuery(storage, session.rig_id), thermal_models=storage.list_thermal_models(),
                  supervised=supervised, models=storage.list_models(), layout=session.description.layout,
                  active_run={"id": run.id, "kind": run.kind, "params": run.params} if run is not None else None,
                  campaign=campaign)
@@ -258,7 +283,7 @@ def contact_model(f: Facts, before: Before) -> Step:
     elif f.campaign is not None:
         s.blocked = "waits for the running campaign to end"
     else:
-        run_ids = [r["id"] for r in f.campaign_runs + f.free_babbling[:1]]     # contact, and a run with none
+        run_ids = [r["id"] for r in f.campaign_runs[:MAX_RUN_IDS - 1] + f.free_babbling[:1]]   # contact, and none
         s.requests = [_req("POST", "/api/models", {"kind": "contact_force", "target": target, "inputs": inputs,
                                                    "run_ids": run_ids, "degree": 3, "folds": 3})]
         s.fields = [{"path": "degree", "label": "degree", "unit": "", "value": 3}]

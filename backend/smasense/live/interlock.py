@@ -7,8 +7,9 @@ raises :class:`~smasense.lifecycle.IllegalTransition`, as run states do):
 - ``faulted``: a fault holds the output at the current floor and aborts the run. It clears on the
   first tick that finds none, so a sensor that stays broken keeps it faulted;
 - ``lost``: the rig cannot be reached (a read or a command raised RigError); nothing is commanded;
-- ``off``: the rig answers again after a loss; 0 V until the operator acts (a manual voltage or a
-  run start). A fault seen while off is reported but the output stays at 0 V, below the floor.
+- ``off``: 0 V until the operator acts (a manual voltage or a run start): after the rig answers
+  again following a loss, and after a hard trip (a thermocouple over its trip temperature, whatever
+  was commanded). A fault seen while off is reported but the output stays at 0 V, below the floor.
 
 Beside the state: an emergency stop is a request that the loop acknowledges once it has commanded
 the floor (or found the rig lost), and the watchdog, on its own thread, floors the output when the
@@ -41,8 +42,8 @@ class OutputState(States):
 
 
 _OUTPUT_TRANSITIONS = {
-    OutputState.LIVE: frozenset({OutputState.FAULTED, OutputState.LOST}),
-    OutputState.FAULTED: frozenset({OutputState.LIVE, OutputState.LOST}),
+    OutputState.LIVE: frozenset({OutputState.FAULTED, OutputState.LOST, OutputState.OFF}),
+    OutputState.FAULTED: frozenset({OutputState.LIVE, OutputState.LOST, OutputState.OFF}),
     OutputState.LOST: frozenset({OutputState.OFF}),
     OutputState.OFF: frozenset({OutputState.LIVE, OutputState.FAULTED, OutputState.LOST}),
 }
@@ -108,6 +109,17 @@ class Interlock:
                 return False
             self._move(OutputState.OFF)
         self.broadcaster.event("rig_reconnected", output="off")
+        return True
+
+    def trip(self, reason: str) -> bool:
+        """A hard trip: the output is off (0 V) and stays off until the operator acts; True the first
+        time (one ``tripped`` event per trip, not one a tick)."""
+        with self._lock:
+            if self.state in (OutputState.OFF, OutputState.LOST):
+                return False
+            self._move(OutputState.OFF)
+        log.error("hard trip, output off until the operator acts: %s", reason)
+        self.broadcaster.event("tripped", reason=reason, output="off")
         return True
 
     def operator_acts(self) -> None:

@@ -36,6 +36,7 @@ from smasense.live.interlock import Interlock
 from smasense.live.markers import LimbMarkers, Markers
 from smasense.live.ring import SampleRing
 from smasense.rig.base import Rig, RigError
+from smasense.safety import nominal_problem
 from smasense.storage import Storage
 from smasense.storage.recorder import Recorder
 
@@ -88,6 +89,10 @@ class Session:
     def __init__(self, rig: Rig, storage: Storage, broadcaster: Broadcaster, *, rate_hz: float = 20.0,
                  trip: HardTrip | None = None, current_floor_A: float = 0.2, rig_id: str = "default",
                  watchdog_s: float = 1.0, overrun_limit_s: float = 0.25, recent_s: float = 3600.0) -> None:
+        d = rig.describe()
+        problem = nominal_problem(d.R_nominal_ohm, d.V_max_V, current_floor_A)
+        if problem:                             # refused before anything starts or commands the rig
+            raise RigError(f"{d.name}: {problem}")
         self.id = uuid.uuid4().hex[:12]
         self.rig_id = rig_id
         self.rig = rig
@@ -106,6 +111,7 @@ class Session:
         self.manual_V: float | dict[str, float] = self._no_output()
         self.estimator = live_estimator(storage, layout)
         self.reflexes: dict[str, ReflexArm] = {}    # armed contact reflexes by limb (POST /api/reflex)
+        self._retired: list[tuple[str, ReflexArm]] = []   # disarmed or replaced: their firings still to report
         self.supervisor: ActiveSupervisor | None = None          # one actuator: the loop's supervisor
         self.supervisors: dict[str, ActiveSupervisor] = {}       # several: each actuator's own
         self.limiting = False                       # the last tick's command was lowered by a supervisor
@@ -213,19 +219,44 @@ class Session:
         else:
             self.supervisors = {**self.supervisors, actuator: active}
 
+    def check_estimator_change(self, kind: str) -> None:
+        """Refuse (ControlConflict) to activate a model of ``kind`` that would change what the active run's
+        controller reads: a pose model while the run steers on ``theta_hat`` (the run records the pose
+        model it started with, and a swap would make that record false)."""
+        run = self._run
+        if kind == "pose" and run is not None and run.angle == "theta_hat":
+            raise ControlConflict(f"run {run.id} ({run.kind}) is controlled on theta_hat from the active pose model; "
+                                  "stop it before activating another pose model")
+
     def arm_reflex(self, reflex: Reflex) -> dict:
         """Arm (or re-arm with a new limit) the contact reflex of ``reflex.limb``; from the next tick."""
         layout = self.description.layout
         if reflex.limb not in [limb.name for limb in layout.limbs]:
             raise CommandRejected(f"no limb {reflex.limb!r}; this rig has {[limb.name for limb in layout.limbs]}")
         arm = ReflexArm(reflex, {b: layout.column(b, reflex.limb) for b in ("F_hat", "F_ext")})
-        self.reflexes = {**self.reflexes, reflex.limb: arm}
+        with self._lock:
+            old = self.reflexes.get(reflex.limb)
+            if old is not None:
+                self._retired = [*self._retired, (reflex.limb, old)]
+            self.reflexes = {**self.reflexes, reflex.limb: arm}
         return self.reflex_state()
 
     def release_reflex(self, limb: str | None = None) -> dict:
-        """Disarm one limb's reflex (None: every limb's); a cut limb is heated again from the next tick."""
-        self.reflexes = {} if limb is None else {k: v for k, v in self.reflexes.items() if k != limb}
+        """Disarm one limb's reflex (None: every limb's); a cut limb is heated again from the next tick.
+        Its firings, an open one included, are still annotated on their runs by the loop."""
+        with self._lock:
+            gone = [(k, v) for k, v in self.reflexes.items() if limb is None or k == limb]
+            self._retired = [*self._retired, *gone]
+            self.reflexes = {k: v for k, v in self.reflexes.items() if (k, v) not in gone}
         return self.reflex_state()
+
+    def _take_retired(self) -> list[tuple[str, ReflexArm]]:
+        """The loop's hand-over of disarmed reflexes: each closed (its open firing ended) once."""
+        with self._lock:
+            retired, self._retired = self._retired, []
+        for _, arm in retired:
+            arm.close()
+        return retired
 
     def reflex_state(self) -> dict:
         return {"armed": {limb: arm.public() for limb, arm in self.reflexes.items()},
@@ -514,6 +545,8 @@ class Session:
             tick = self.step.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisor=supervisor,
                                   estimator=self.estimator, hold=hold, angle=angle, cut=cut)
         sample, u = tick.sample, tick.u
+        if tick.tripped:                             # over-temperature: off, and off it stays
+            self.interlock.trip(tick.fault or "over-temperature")
         if self.interlock.output_off:
             if self.multi:
                 u = dict.fromkeys(u, 0.0)
@@ -521,6 +554,7 @@ class Session:
                     sample[self.description.layout.column("u", name)] = 0.0
             else:
                 u = sample["u"] = 0.0
+            self.step.applied(t_rig, u)
         if tick.limiting != self.limiting:           # a marker for the page (and issue 12's annotations)
             self.limiting = tick.limiting
             self.broadcaster.event("supervisor", limiting=tick.limiting, run_id=run.id if recording else None)
@@ -535,8 +569,15 @@ class Session:
             return
         applied = time.time()
         self.interlock.report(fault)
+        retired = self._take_retired() if self._retired else []
         if reflexes:
-            self._reflex_bookkeeping(reflexes, run if recording else None, applied - acquired)
+            self._reflex_bookkeeping(list(reflexes.items()), run if recording else None, applied - acquired)
+        for limb, arm in retired:                 # whatever the loop did not report above: on its run now
+            for rid in {f.run_id for f in arm.firings if not f.reported and f.run_id is not None}:
+                target = run if run is not None and run.id == rid else self._closing.get(rid)
+                if target is not None:
+                    for firing in arm.take_for_run(rid):
+                        self._record_firing(target, limb, firing)
 
         if recording:
             sample["t"] = round(t_run, 9)
@@ -562,10 +603,10 @@ class Session:
         self._end_run_if_requested(run)
         self.interlock.acknowledge_stop()
 
-    def _reflex_bookkeeping(self, reflexes: dict[str, ReflexArm], run: ActiveRun | None, cut_s: float) -> None:
+    def _reflex_bookkeeping(self, reflexes: list[tuple[str, ReflexArm]], run: ActiveRun | None, cut_s: float) -> None:
         """A firing on this tick gets its cut latency (reading to the floored command's return) and an
         event; a firing whose fall has been measured gets its annotation on the run it happened in."""
-        for limb, arm in reflexes.items():
+        for limb, arm in reflexes:
             last = arm.firings[-1] if arm.firings else None
             if last is not None and last.cut_latency_s is None:
                 last.cut_latency_s, last.run_id = cut_s, run.id if run else None
@@ -593,8 +634,8 @@ class Session:
                 self._run = None
             self.manual_V = self._no_output()
         status, reason = run.end.value
-        for limb, arm in self.reflexes.items():          # firings still being measured: as far as they got
-            for firing in arm.take_for_run(run.id):
+        for limb, arm in [*self.reflexes.items(), *self._take_retired()]:   # firings still being measured:
+            for firing in arm.take_for_run(run.id):                          # as far as they got
                 self._record_firing(run, limb, firing)
         self.broadcaster.event("run_ended", run_id=run.id, status=status.value, reason=reason, n_samples=run.idx)
         if run.t0 is not None:

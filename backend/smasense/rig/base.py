@@ -52,6 +52,7 @@ class RigDescription:
     has_camera: bool = True        # a tick without an angle is then a blind tick (see control.trip)
     layout: Layout = ONE_COIL      # its actuators and limbs (the column names they give)
     has_bend: bool = False         # a bend sensor per limb (the ``bend`` columns; theta_source "bend")
+    I_max_A: float | None = None   # the supply's current limit, when it has one: below the command at it is no fault
 
 
 class Clock(Protocol):

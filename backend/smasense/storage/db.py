@@ -229,27 +229,50 @@ class Storage:
                    progress: Callable[[int, int], None] | None = None) -> dict:
         """A finished run with all its samples, in one transaction: all or nothing. ``columns`` as
         :meth:`create_run`; ``progress(rows_written, rows)`` after each batch."""
+        names = list(columns) if columns is not None else list(COLUMNS)
+        data = np.array([[np.nan if (v := r.get(c)) is None else v for c in names] for r in rows],
+                        dtype="<f8").reshape(len(rows), len(names))
+        return self.import_table(kind, params, names, data, units=units, rig=rig, columns=columns, progress=progress)
+
+    def import_table(self, kind: str, params: dict, names: list[str], data: np.ndarray, *, units: dict | None = None,
+                     rig: dict | None = None, columns: tuple[str, ...] | list[str] | None = None,
+                     progress: Callable[[int, int], None] | None = None) -> dict:
+        """:meth:`import_run` from a table: ``data[k, j]`` is row k's ``names[j]`` (NaN: empty), the
+        form an import parsed in a worker process comes back in (no row of Python objects per sample)."""
         now = utcnow()
         own = _own_columns(columns)
+        n = int(data.shape[0])
+        where = {c: j for j, c in enumerate(names)}
         with self._sessions.begin() as db:
             row = RunRow(kind=kind, status="completed", created_at=now, started_at=now, ended_at=now, rig_id="import",
-                         params=params, rig=rig or {"kind": "import"}, units=units, n_samples=len(rows),
+                         params=params, rig=rig or {"kind": "import"}, units=units, n_samples=n,
                          end_reason="imported", columns=own)
             db.add(row)
             db.flush()
             conn = db.connection()
             if own is not None:
-                for start in range(0, len(rows), BLOCK_ROWS):
-                    _insert_block(conn, row.id, start, rows[start:start + BLOCK_ROWS], own)
+                pick = [where.get(c) for c in own]
+                for start in range(0, n, BLOCK_ROWS):
+                    part = data[start:start + BLOCK_ROWS]
+                    block = np.full((len(part), len(own)), np.nan, dtype="<f8")
+                    for j, k in enumerate(pick):
+                        if k is not None:
+                            block[:, j] = part[:, k]
+                    block[~np.isfinite(block)] = np.nan
+                    conn.execute(insert(BLOCK_TABLE), {"run_id": row.id, "first_idx": start, "n_rows": len(part),
+                                                       "data": block.tobytes()})
                     if progress:
-                        progress(min(start + BLOCK_ROWS, len(rows)), len(rows))
+                        progress(min(start + BLOCK_ROWS, n), n)
                 return run_to_dict(row)
-            for start in range(0, len(rows), 5000):
+            known = [(c, where[c]) for c in COLUMNS if c in where]
+            for start in range(0, n, 5000):
+                part = data[start:start + 5000]
                 conn.execute(insert(SAMPLE_TABLE), [{"run_id": row.id, "idx": start + k,
-                                                     **{c: _clean(r.get(c)) for c in COLUMNS}}
-                                                    for k, r in enumerate(rows[start:start + 5000])])
+                                                     **dict.fromkeys(COLUMNS),
+                                                     **{c: _clean(values[j]) for c, j in known}}
+                                                    for k, values in enumerate(part.tolist())])
                 if progress:
-                    progress(min(start + 5000, len(rows)), len(rows))
+                    progress(min(start + 5000, n), n)
             return run_to_dict(row)
 
     # --- thermal models -------------------------------------------------------------------------

@@ -25,8 +25,8 @@ export async function refreshModels() {
       <td ${m.validation.extrapolation && m.validation.extrapolation.folds.length ? `data-extrapolates="${m.validation.extrapolation.folds.map((k) => k + 1).join(",")}" title="${esc(extrapolationNote(m.validation.extrapolation, m.validation.unit))}"` : ""}>${(m.validation.mae ?? m.validation.mae_N).toFixed(4)}${m.validation.unit && m.validation.unit !== "N" ? " " + m.validation.unit : ""}${m.validation.extrapolation && m.validation.extrapolation.folds.length ? " ⚠" : ""}</td><td>${m.validation.normalised_error === null ? "—" : (100 * m.validation.normalised_error).toFixed(1) + " %"}</td>
       <td>${m.training.n_samples}</td><td>${m.classifier ? m.classifier.thresholds_N.map((x) => x.toFixed(3)).join(", ") : "—"}</td>
       <td><input type="radio" name="pick-model" data-pick-model="${esc(m.id)}" ${state.pickedModel === m.id ? "checked" : ""} aria-label="pick model ${esc(m.id)}"></td>
-      <td><button data-act="view">view</button><button data-act="activate">${m.active ? "active" : "activate"}</button>
-      ${m.kind === "contact_force" ? '<button data-act="threshold">calibrate</button>' : ""}
+      <td><button data-act="view">view</button><button class="control" data-act="activate">${m.active ? "active" : "activate"}</button>
+      ${m.kind === "contact_force" ? '<button class="control" data-act="threshold">calibrate</button>' : ""}
       <a href="/api/models/${m.id}/download?format=json" download>json</a><a href="/api/models/${m.id}/download?format=c" download>C</a><a href="/api/models/${m.id}/download?format=py" download>py</a></td></tr>`).join("");
     for (const tr of document.querySelectorAll("#models-table tbody tr")) {
       const id = tr.dataset.modelId;

@@ -12,7 +12,7 @@ export async function refreshThermal() {
     $("tm-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-tm-id="${esc(m.id)}" class="${state.rig && state.rig.supervisor.active && state.rig.supervisor.active.thermal_model_id === m.id ? "active-model" : ""}"><td>${esc(m.id)}</td><td>${esc(m.input)}</td>
       <td>${m.a1.toFixed(6)}</td><td>${m.a2.toExponential(4)}</td><td>${m.a3.toExponential(4)}</td><td>${m.rate_hz.toFixed(1)} Hz</td>
       <td>${(m.tau_s || NaN).toFixed(1)}</td><td>${m.rmse_C.toFixed(3)}</td><td>${esc(m.run_ids.join(", "))}</td>
-      <td><a href="#" data-show-tm="${esc(m.id)}">fit plot</a> · <a href="#" data-supervise-tm="${esc(m.id)}">supervise</a></td></tr>`).join("");
+      <td><a href="#" data-show-tm="${esc(m.id)}">fit plot</a><span class="control"> · <a href="#" data-supervise-tm="${esc(m.id)}">supervise</a></span></td></tr>`).join("");
     for (const a of document.querySelectorAll("[data-show-tm]")) a.onclick = (ev) => { ev.preventDefault(); showThermal(a.dataset.showTm); };
     for (const a of document.querySelectorAll("[data-supervise-tm]")) a.onclick = async (ev) => {
       ev.preventDefault();

@@ -1,11 +1,15 @@
 """Dataset import: ``POST /api/datasets`` (multipart field ``file``).
 
-A plain ``def``: FastAPI runs it on a worker thread, so parsing a large file never holds the event
-loop (the emergency stop included). The body is bounded by the server's ``max_upload_mb`` before it
-is read (api/access.py); the filename is kept as a label only, never used as a path.
+A plain ``def``: FastAPI runs it on a worker thread, and the file is parsed in the import worker
+process (``datasets/worker.py``), so a large or hostile file holds neither the event loop nor the
+control loop and its watchdog. The body is bounded by the server's ``max_upload_mb`` before it is
+read (api/access.py) and copied to a temporary file a MiB at a time; the filename is kept as a label
+only, never used as a path.
 """
 
 import json
+import tempfile
+from pathlib import Path
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, File, Form, Request, UploadFile, status
@@ -25,17 +29,19 @@ def import_file(storage: StorageDep, request: Request,
                 format: Annotated[Literal["csv", "parquet", "ezloophw"] | None, Form()] = None,
                 mapping: Annotated[str | None, Form(description="ezloophw: JSON {actuator, temperature, tags}")] = None) -> dict:
     limit = int(request.app.state.settings.max_upload_mb * 2**20)
-    parts, size = [], 0
-    while chunk := file.file.read(CHUNK):        # spooled by the form parser; read here, off the event loop
-        size += len(chunk)
-        if size > limit:
-            raise DatasetError(f"file over {limit} bytes")
-        parts.append(chunk)
     parsed = None
     if mapping is not None:
         try:
             parsed = json.loads(mapping)
-        except json.JSONDecodeError as exc:
+        except (json.JSONDecodeError, RecursionError) as exc:
             raise DatasetError(f"mapping is not JSON: {exc}") from None
     name = (file.filename or "upload").replace("\\", "/").rsplit("/", 1)[-1][:200]
-    return import_dataset(storage, b"".join(parts), name, fmt=format, mapping=parsed)
+    with tempfile.NamedTemporaryFile(prefix="smasense-upload-") as tmp:
+        size = 0
+        while chunk := file.file.read(CHUNK):    # spooled by the form parser; copied here a MiB at a time
+            size += len(chunk)
+            if size > limit:
+                raise DatasetError(f"file over {limit} bytes")
+            tmp.write(chunk)
+        tmp.flush()
+        return import_dataset(storage, Path(tmp.name), name, fmt=format, mapping=parsed)

@@ -42,7 +42,9 @@ def get_model(model_id: Id, request: Request) -> dict:
 
 @router.post("/api/models/{model_id}/activate", dependencies=Writer)
 def activate(model_id: Id, storage: StorageDep, session: SessionDep) -> dict:
-    check_live(storage.get_model(model_id)["document"], session.description.layout.columns())
+    model = storage.get_model(model_id)
+    check_live(model["document"], session.description.layout.columns())
+    session.check_estimator_change(model["kind"])          # 409 while a run steers on the active pose model
     record = storage.activate_model(model_id)
     session.estimator = live_estimator(storage, session.description.layout)
     return record

@@ -42,10 +42,16 @@ from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply
 from smasense.rig.hardware.rig import HardwareRig
 from smasense.rig.hardware.sensors import force_plate, thermocouple
 from smasense.rig.hardware.transports import SerialTransport, VisaTransport
+from smasense.safety import MAX_NOMINAL_OHM, nominal_problem
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # no NaN or infinity anywhere in a rig file: zero_deg = nan would make every angle NaN
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+MAX_FILE_BYTES = 1 << 20          # a rig file is a page of TOML; /dev/zero is not one
+APRILTAG_36H11_IDS = 587          # the family's ids are 0..586
 
 
 class PsuSpec(_Strict):
@@ -66,12 +72,26 @@ class SerialSpec(_Strict):
 
 
 class CameraSpec(_Strict):
-    source: int | str = 0
+    source: int | str = Field(0, description="a camera index (0, 1, ...), a video file or a stream URL")
     images: list[str] | None = Field(None, description="image files instead of a camera (offline checks)")
-    tags: list[int] = Field(..., min_length=3)
-    theta_sign: int = Field(1, ge=-1, le=1)
-    zero_deg: float = 0.0
+    tags: list[int] = Field(..., min_length=3, max_length=64)
+    theta_sign: int = Field(1, description="1 or -1")
+    zero_deg: float = Field(0.0, ge=-360, le=360)
     max_age_s: float = Field(0.2, gt=0, le=5)
+
+    @model_validator(mode="after")
+    def _sense(self) -> "CameraSpec":
+        if isinstance(self.source, int) and self.source < 0:
+            raise ValueError(f"camera source {self.source}: a camera index is 0 or more")
+        if isinstance(self.source, str) and not self.source.strip():
+            raise ValueError("camera source: an empty name")
+        if self.theta_sign not in (1, -1):
+            raise ValueError(f"theta_sign {self.theta_sign}: 1 or -1 (0 would hold theta at 0)")
+        if len(set(self.tags)) != len(self.tags):
+            raise ValueError(f"tags {self.tags}: each tag once, in order along the limb")
+        if any(not 0 <= t < APRILTAG_36H11_IDS for t in self.tags):
+            raise ValueError(f"tags {self.tags}: AprilTag 36h11 ids are 0..{APRILTAG_36H11_IDS - 1}")
+        return self
 
 
 class BendSpec(_Strict):
@@ -118,7 +138,8 @@ class RigSpec(_Strict):
     ([supplies.<name>], [[actuators]], [[limbs]])."""
 
     name: str = "hardware rig"
-    R_nominal_ohm: float = Field(1.8, gt=0)
+    R_nominal_ohm: float = Field(1.8, gt=0, le=MAX_NOMINAL_OHM, description="the coil's resistance at room "
+                                 "temperature, ohm; the current floor's voltage before the first trusted reading")
     psu: PsuSpec | None = None
     thermocouple: SerialSpec | None = None
     camera: CameraSpec | None = None
@@ -133,9 +154,9 @@ class RigSpec(_Strict):
     def _one_form(self) -> "RigSpec":
         several = self.actuators is not None or self.limbs is not None or self.supplies is not None
         if several:
-            if self.psu or self.thermocouple or self.camera or self.force_plate:
+            if self.psu or self.thermocouple or self.camera or self.force_plate or self.bend_sensor:
                 raise ValueError("a rig with [[actuators]] names its instruments per actuator and limb, "
-                                 "not in [psu], [thermocouple], [camera] or [force_plate]")
+                                 "not in [psu], [thermocouple], [camera], [force_plate] or [bend_sensor]")
             if not (self.actuators and self.limbs and self.supplies):
                 raise ValueError("a rig with several actuators needs [supplies.<name>], [[actuators]] and [[limbs]]")
             for a in self.actuators:
@@ -151,7 +172,47 @@ class RigSpec(_Strict):
         elif self.psu is None or self.thermocouple is None:
             raise ValueError("a rig needs [psu] and [thermocouple] (or, with several actuators, [supplies], "
                              "[[actuators]] and [[limbs]])")
+        self._instruments_once(several)
+        for V_max in ([s.V_max for s in self.supplies.values()] if several else [self.psu.V_max]):
+            problem = nominal_problem(self.R_nominal_ohm, V_max)
+            if problem:
+                raise ValueError(problem)
         return self
+
+    def _instruments_once(self, several: bool) -> None:
+        """Each instrument behind one entry: a serial port read by two sensors would leave one of them
+        never measured, and one supply behind two [supplies] entries would be commanded twice."""
+        if several:
+            resources = [s.resource for s in self.supplies.values()]
+            if len(set(resources)) != len(resources):
+                dup = next(r for r in resources if resources.count(r) > 1)
+                raise ValueError(f"two [supplies] entries name one instrument {dup!r}: give it one entry and "
+                                 "its channels to the actuators")
+            named = {limb.name for limb in self.limbs}
+            empty = [limb.name for limb in self.limbs if not any(a.limb == limb.name for a in self.actuators)]
+            if empty and all(a.limb in named for a in self.actuators):    # else the layout says which limb is missing
+                raise ValueError(f"limb {empty[0]!r} has no actuators")
+            ports = [(f"actuator {a.name}: thermocouple", a.thermocouple.port) for a in self.actuators]
+            for limb in self.limbs:
+                ports += [(f"limb {limb.name}: force_plate", limb.force_plate.port)] if limb.force_plate else []
+                ports += [(f"limb {limb.name}: bend_sensor", limb.bend_sensor.port)] if limb.bend_sensor else []
+            cameras = [(f"limb {limb.name}", limb.camera) for limb in self.limbs if limb.camera]
+        else:
+            ports = [("thermocouple", self.thermocouple.port)]
+            ports += [("force_plate", self.force_plate.port)] if self.force_plate else []
+            ports += [("bend_sensor", self.bend_sensor.port)] if self.bend_sensor else []
+            cameras = [("camera", self.camera)] if self.camera else []
+        seen: dict[str, str] = {}
+        for who, port in ports:
+            if port in seen:
+                raise ValueError(f"{who} and {seen[port]} read one port {port!r}: each sensor needs its own")
+            seen[port] = who
+        sources: dict[str, str] = {}
+        for who, cam in cameras:
+            key = str(cam.source) if not cam.images else ""
+            if key and key in sources:
+                raise ValueError(f"{who} and {sources[key]} open one camera {cam.source!r}")
+            sources[key] = who
 
     def layout(self) -> Layout:
         """The rig's actuators and limbs (LayoutError on a bad one, e.g. an actuator on no limb)."""
@@ -164,13 +225,29 @@ class RigDescriptionError(ValueError):
     pass
 
 
+def _read_bounded(path: Path) -> str:
+    """The file's text, refused past ``MAX_FILE_BYTES`` (read no further: ``/dev/zero`` never ends)."""
+    if not path.is_file():
+        raise RigDescriptionError(f"{path}: not a regular file")
+    with path.open("rb") as f:
+        data = f.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        raise RigDescriptionError(f"{path}: over {MAX_FILE_BYTES // 1024} KiB; a rig file is a page of TOML")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RigDescriptionError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+
+
 def load_spec(path: str | Path) -> RigSpec:
     path = Path(path)
     try:
-        spec = RigSpec(**tomllib.loads(path.read_text()))
+        spec = RigSpec(**tomllib.loads(_read_bounded(path)))
         if spec.actuators is not None:
             spec.layout()
         return spec
+    except RecursionError:
+        raise RigDescriptionError(f"{path}: nested too deeply to be a rig file") from None
     except (tomllib.TOMLDecodeError, OSError, LayoutError) as exc:
         raise RigDescriptionError(f"{path}: {exc}") from None
     except ValidationError as exc:

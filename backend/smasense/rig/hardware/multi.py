@@ -72,6 +72,7 @@ class MultiHardwareRig:
         lo = max(p.V_range[0] for p in self.supplies.values())
         hi = min(p.V_range[1] for p in self.supplies.values())
         return RigDescription(kind="hardware", name=self.name, V_min_V=lo, V_max_V=hi, R_nominal_ohm=self.R_nominal_ohm,
+                              I_max_A=self.current_limit_A,
                               has_force_plate=any(p is not None for p in self.plates.values()),
                               has_camera=all(c is not None for c in self.cameras.values()), layout=self.layout,
                               has_bend=bool(self.bends) and all(limb.name in self.bends for limb in self.layout.limbs),
