@@ -14,7 +14,7 @@ class ParamError(ValueError):
 
     def __init__(self, field: str, message: str) -> None:
         super().__init__(f"{field}: {message}")
-        self.field = field
+        self.field, self.message = field, message
 
 
 class DatasetError(ValueError):

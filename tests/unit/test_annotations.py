@@ -27,3 +27,19 @@ def test_markers_mark_changes_once_with_hysteresis_on_the_plate_force():
         (4, "contact", "force plate released"),
         (4, "fault", "thermocouple silent for over 1.0 s"),
     ]
+
+
+def test_a_rig_wide_marker_carries_no_limb_label():
+    """Issue 31: on the two-limb rig a fault of limb1's coil was marked "limb0: limb1_rev: ..."."""
+    from smasense.layout import two_limbs
+    from smasense.live.markers import Markers
+
+    layout = two_limbs()
+    markers = Markers.for_layout(layout)
+    sample = dict.fromkeys(layout.columns())
+    sample[layout.column("setpoint", "limb1")] = 10.0
+    out = markers.observe(0.0, sample, limiting=True, fault="limb1_rev: thermocouple silent for over 1.0 s")
+    texts = {m["kind"]: m["text"] for m in out}
+    assert texts["fault"] == "limb1_rev: thermocouple silent for over 1.0 s"
+    assert texts["supervisor"] == "supervisor limiting"
+    assert texts["setpoint"] == "limb1: setpoint 10 deg", "a limb's own marker keeps its label"

@@ -159,3 +159,41 @@ def test_each_coil_has_its_own_instruments_and_faults():
     assert cols["i.limb0_fwd"] > 0.5 and cols["i.limb1_fwd"] < 0.01
     with pytest.raises(ValueError, match="no actuator"):
         rig.apply({"fwd": 1.0})
+
+
+def test_faults_are_checked_whole_before_anything_changes():
+    """Issue 31: set_faults(actuator="fwd", tc_open=True, psu_disconnected=True, read_delay_s=10) raised
+    and left both faults set, though its docstring said "checked whole before anything changes"."""
+    from smasense.rig.base import SimClock
+    from smasense.rig.sim import SimulatedRig
+    from smasense.rig.sim.multi_rig import built_in
+
+    rig = built_in("sim:pair", seed=1, clock=SimClock(None))
+    before = rig.faults()
+    for bad in ({"actuator": "fwd", "tc_open": True, "psu_disconnected": True, "read_delay_s": 10},
+                {"actuator": "fwd", "tc_open": True, "tc_dropout_prob": 2.0},
+                {"psu_disconnected": True, "camera_lost": True, "limb": "arm"}):
+        with pytest.raises(ValueError):
+            rig.set_faults(**bad)
+        assert rig.faults() == before, bad
+    one = SimulatedRig(seed=1, clock=SimClock(None))
+    with pytest.raises(ValueError, match="unknown fault"):
+        one.set_faults(tc_open=True, no_such_fault=1)
+    assert one.faults.tc_open is False
+
+
+def test_a_contact_beyond_the_limb_names_its_field():
+    """Typed errors: the rig names the field (the route no longer matches the message's text)."""
+    from smasense.errors import ParamError
+    from smasense.rig.base import SimClock
+    from smasense.rig.sim import SimulatedRig
+    from smasense.rig.sim.multi_rig import built_in
+
+    for rig, where in ((SimulatedRig(seed=1, clock=SimClock(None)), {}),
+                       (built_in("sim:pair", seed=1, clock=SimClock(None)), {"limb": "limb"})):
+        with pytest.raises(ParamError) as err:
+            rig.push(0.1, 1.0, at_mm=500.0, **where)
+        assert err.value.field == "at_mm"
+        with pytest.raises(ParamError) as err:
+            rig.set_scenario(plate_mm=20.0, plate_at_mm=500.0, **where)
+        assert err.value.field == "plate_at_mm"

@@ -17,6 +17,8 @@ import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Protocol
 
+from smasense.errors import ParamError
+
 log = logging.getLogger(__name__)
 
 
@@ -76,6 +78,8 @@ class ControlServer:
                     if self.command == "PUT" and self.path == "/faults":
                         return self._reply(200, em.set_faults(body))
                     self._reply(404, {"detail": f"no {self.command} {self.path}"})
+                except ParamError as exc:          # the field it names travels with it
+                    self._reply(422, {"detail": str(exc), "field": exc.field, "message": exc.message})
                 except (ValueError, TypeError) as exc:
                     self._reply(422, {"detail": str(exc)})
 

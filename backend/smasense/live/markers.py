@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from smasense.columns import CONTACT_LEVELS, Sample
 
 KINDS = ("note", "run_start", "run_end", "setpoint", "supervisor", "contact", "fault", "reflex")
+RIG_WIDE = ("supervisor", "fault")      # marked once for the rig, whatever its limbs
 
 
 @dataclass
@@ -41,8 +42,8 @@ class Markers:
         out: list[dict] = []
         cols, label = self.columns, self.label
 
-        def mark(kind: str, text: str) -> None:
-            out.append({"t": t_s, "kind": kind, "text": label + text})
+        def mark(kind: str, text: str) -> None:       # the rig's own markers carry no limb's label
+            out.append({"t": t_s, "kind": kind, "text": (label if kind not in RIG_WIDE else "") + text})
 
         sp = sample.get(cols["setpoint"])
         if sp is not None and sp != self.setpoint:

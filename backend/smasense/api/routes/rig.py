@@ -100,8 +100,10 @@ def set_scenario(scenario: SimScenario, session: SessionDep) -> dict:
     try:
         return _sim(session).set_scenario(plate_mm=scenario.plate_mm if "plate_mm" in given else ...,
                                           T_amb_C=scenario.T_amb_C, noise=scenario.noise, **where)
+    except ParamError:                 # the rig named the field (a plate beyond the limb: plate_at_mm)
+        raise
     except ValueError as exc:
-        raise ParamError("plate_at_mm" if "contact acts" in str(exc) else "limb", str(exc)) from None
+        raise ParamError("limb", str(exc)) from None
 
 
 def _where(session: Session, limb: str | None, side: int | None = None) -> dict:
@@ -129,8 +131,10 @@ def push(cmd: SimPush, session: SessionDep) -> dict:
             rig.push(cmd.force_N, cmd.duration_s, **where)
         else:
             rig.press(cmd.depth_mm, cmd.duration_s, cmd.stiffness_N_per_mm, **where)
-    except ValueError as exc:          # too many in progress, or beyond the limb (the simulator's, or the emulator's answer)
-        raise ParamError("at_mm" if "contact acts" in str(exc) else "mode", str(exc)) from None
+    except ParamError:                 # the rig named the field (beyond the limb: at_mm)
+        raise
+    except ValueError as exc:          # too many in progress (the simulator's, or the emulator's answer)
+        raise ParamError("mode", str(exc)) from None
     return cmd.model_dump()
 
 

@@ -7,6 +7,7 @@ import json
 import urllib.error
 import urllib.request
 
+from smasense.errors import ParamError
 from smasense.rig.base import DeviceNotConnectedError
 
 
@@ -25,7 +26,10 @@ class EmulatorControls:
             with urllib.request.urlopen(req, timeout=self.timeout_s) as resp:
                 return json.loads(resp.read())
         except urllib.error.HTTPError as exc:
-            raise ValueError(json.loads(exc.read() or b"{}").get("detail", str(exc))) from None
+            body = json.loads(exc.read() or b"{}")
+            if body.get("field"):                  # the emulator named the field: so does the error
+                raise ParamError(body["field"], body.get("message") or body.get("detail", "")) from None
+            raise ValueError(body.get("detail", str(exc))) from None
         except (urllib.error.URLError, OSError) as exc:
             raise DeviceNotConnectedError(f"emulator at {self.url} not reachable: {exc}") from None
 

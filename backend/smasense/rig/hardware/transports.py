@@ -68,8 +68,8 @@ class _Reconnecting:
         if handle is not None:
             try:
                 self._disconnect(handle)
-            except Exception:
-                pass
+            except Exception as close_exc:    # the link is already broken: say so, keep the first error
+                log.warning("%s: closing the broken link failed too: %s", self, close_exc)
         return DeviceNotConnectedError(f"{message}: {exc}")
 
     def close(self) -> None:
@@ -79,8 +79,8 @@ class _Reconnecting:
             if handle is not None:
                 try:
                     self._disconnect(handle)
-                except Exception:
-                    pass
+                except Exception as exc:          # closing at shutdown: nothing more to do than say so
+                    log.warning("%s: closing failed: %s", self, exc)
 
 
 class VisaTransport(_Reconnecting):

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from smasense import limits
+from smasense.errors import ParamError
 from smasense.jit import njit
 from smasense.layout import Layout, pair, two_limbs
 from smasense.rig.base import Clock, DeviceNotConnectedError, MultiReading, RigDescription, SimClock
@@ -236,6 +237,7 @@ class MultiSimulatedRig:
         j = self._limb(limb)
         if side not in (1, -1):
             raise ValueError("a plate's side is +1 or -1")
+        s = self._check_at(j, at_mm, "plate_at_mm")          # checked before anything changes
         with self._lock:
             self._advance(self.clock.now())
             self._plates[limb] = None if plate_mm is None else (float(plate_mm), side, at_mm)
@@ -243,17 +245,18 @@ class MultiSimulatedRig:
                 self.LP[j, multi.LP_PLATE_SIDE] = 0.0
             else:
                 L = float(self.LP[j, multi.LP_L])
-                self.LP[j, multi.LP_PLATE_S] = s = self._check_at(j, at_mm)
+                self.LP[j, multi.LP_PLATE_S] = s
                 self.LP[j, multi.LP_THC] = ph._contact_angle(float(plate_mm), L, s)
                 self.LP[j, multi.LP_PLATE_SIDE] = side
 
-    def _check_at(self, j: int, at_mm: float | None) -> float:
-        """Arc length from limb ``j``'s base of a load or plate (None: its tip); ValueError beyond the limb."""
+    def _check_at(self, j: int, at_mm: float | None, field: str = "at_mm") -> float:
+        """Arc length from limb ``j``'s base of a load or plate (None: its tip); ParamError on ``field``
+        beyond the limb."""
         L = float(self.LP[j, multi.LP_L])
         if at_mm is None:
             return L
         if not 0.1 * L <= at_mm <= L:
-            raise ValueError(f"a contact acts {0.1 * L:g}..{L:g} mm from the limb's base, not at {at_mm:g} mm")
+            raise ParamError(field, f"a contact acts {0.1 * L:g}..{L:g} mm from the limb's base, not at {at_mm:g} mm")
         return float(at_mm)
 
     def push(self, force_N: float, duration_s: float, limb: str | None = None, at_mm: float | None = None) -> None:
@@ -330,46 +333,47 @@ class MultiSimulatedRig:
                 "camera_lost": {name: bool(self.Fl[j]) for j, name in enumerate(self.limb_names)}, "actuators": per}
 
     def set_faults(self, actuator: str | None = None, limb: str | None = None, **changes) -> dict:
-        """``psu_disconnected`` for the rig; ``tc_open``, ``tc_dropout_prob``, ``current_stuck_A`` for one
-        ``actuator``; ``camera_lost`` for one ``limb``. Checked whole before anything changes."""
+        """``psu_disconnected``, ``read_delay_s``, ``read_hang_s`` for the rig; ``tc_open``, ``tc_dropout_prob``,
+        ``current_stuck_A``, ``tc_nan`` for one ``actuator``; ``camera_lost`` for one ``limb``. Checked whole
+        before anything changes: a bad name or value leaves every fault as it was (ValueError)."""
         per_coil = {"tc_open", "tc_dropout_prob", "current_stuck_A", "tc_nan"}
         rig_wide = {"psu_disconnected", "read_delay_s", "read_hang_s"}
         unknown = set(changes) - per_coil - rig_wide - {"camera_lost"}
         if unknown:
             raise ValueError(f"unknown fault {sorted(unknown)[0]!r}")
-        if set(changes) & per_coil:
-            if actuator not in self.names:
-                raise ValueError(f"name the actuator for {sorted(set(changes) & per_coil)}: one of {self.names}")
-            self._coil_faults(actuator, **{k: v for k, v in changes.items() if k in per_coil})
-        with self._lock:
+        if set(changes) & per_coil and actuator not in self.names:
+            raise ValueError(f"name the actuator for {sorted(set(changes) & per_coil)}: one of {self.names}")
+        p = changes.get("tc_dropout_prob")
+        if p is not None and not 0.0 <= float(p) <= 1.0:
+            raise ValueError("tc_dropout_prob is a probability in [0, 1]")
+        delays = {key: float(changes[key] or 0.0) for key in ("read_delay_s", "read_hang_s") if key in changes}
+        bad = next((key for key, value in delays.items() if not 0.0 <= value <= 5.0), None)
+        if bad is not None:
+            raise ValueError(f"{bad} must be within 0..5 s")
+        j = self._limb(limb) if "camera_lost" in changes else None
+        with self._lock:                       # everything checked: apply it all
+            if set(changes) & per_coil:
+                self._coil_faults(actuator, **{k: v for k, v in changes.items() if k in per_coil})
             if "psu_disconnected" in changes:
                 self.psu_disconnected = bool(changes["psu_disconnected"])
-            for key in ("read_delay_s", "read_hang_s"):
-                if key in changes:
-                    value = float(changes[key] or 0.0)
-                    if not 0.0 <= value <= 5.0:
-                        raise ValueError(f"{key} must be within 0..5 s")
-                    setattr(self, key, value)
-            if "camera_lost" in changes:
-                self.Fl[self._limb(limb)] = float(bool(changes["camera_lost"]))
+            for key, value in delays.items():
+                setattr(self, key, value)
+            if j is not None:
+                self.Fl[j] = float(bool(changes["camera_lost"]))
         return self.faults()
 
     def _coil_faults(self, actuator: str, **faults) -> None:
+        """Apply checked per-coil faults (the caller holds the lock)."""
         k = self.names.index(actuator)
-        with self._lock:
-            for key, value in faults.items():
-                if key == "tc_open":
-                    self.Fc[k, sn.F_TC_OPEN] = float(bool(value))
-                elif key == "tc_dropout_prob":
-                    if value is not None and not 0.0 <= float(value) <= 1.0:
-                        raise ValueError("tc_dropout_prob is a probability in [0, 1]")
-                    self.Fc[k, sn.F_TC_DROPOUT] = float(value or 0.0)
-                elif key == "current_stuck_A":
-                    self.Fc[k, sn.F_I_STUCK] = math.nan if value is None else float(value)
-                elif key == "tc_nan":
-                    (self._tc_nan.add if value else self._tc_nan.discard)(actuator)
-                else:
-                    raise ValueError(f"unknown fault {key!r}")
+        for key, value in faults.items():
+            if key == "tc_open":
+                self.Fc[k, sn.F_TC_OPEN] = float(bool(value))
+            elif key == "tc_dropout_prob":
+                self.Fc[k, sn.F_TC_DROPOUT] = float(value or 0.0)
+            elif key == "current_stuck_A":
+                self.Fc[k, sn.F_I_STUCK] = math.nan if value is None else float(value)
+            elif key == "tc_nan":
+                (self._tc_nan.add if value else self._tc_nan.discard)(actuator)
 
     # --- truth -----------------------------------------------------------------------------------------
     def coil(self, name: str) -> CoilTruth:

@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from smasense import limits
+from smasense.errors import ParamError
 from smasense.rig.base import (
     Clock,
     DeviceNotConnectedError,
@@ -131,7 +132,7 @@ class SimulatedRig:
     def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None,
                      noise: bool | None = None, plate_at_mm: float | None = ...) -> dict:
         if plate_at_mm is not ... and plate_at_mm is not None:
-            self._check_at(plate_at_mm)
+            self._check_at(plate_at_mm, "plate_at_mm")
         with self._lock:
             if plate_mm is not ...:
                 self.plate_mm = plate_mm
@@ -145,12 +146,12 @@ class SimulatedRig:
         return {"plate_mm": self.plate_mm, "plate_at_mm": self.plate_at_mm, "T_amb_C": self.T_amb_C,
                 "noise": self.noise.enabled}
 
-    def _check_at(self, at_mm: float | None) -> float:
-        """Arc length from the base of a load or plate (None: the tip); ValueError beyond the limb."""
+    def _check_at(self, at_mm: float | None, field: str = "at_mm") -> float:
+        """Arc length from the base of a load or plate (None: the tip); ParamError on ``field`` beyond the limb."""
         if at_mm is None:
             return self.p.L_mm
         if not 0.1 * self.p.L_mm <= at_mm <= self.p.L_mm:
-            raise ValueError(f"a contact acts {0.1 * self.p.L_mm:g}..{self.p.L_mm:g} mm from the base (the limb's "
+            raise ParamError(field, f"a contact acts {0.1 * self.p.L_mm:g}..{self.p.L_mm:g} mm from the base (the limb's "
                              f"length), not at {at_mm:g} mm")
         return float(at_mm)
 
@@ -176,10 +177,12 @@ class SimulatedRig:
             raise TooManyLoads(f"{limits.MAX_ACTIVE_LOADS} pushes and pads are in progress: wait for one to end")
 
     def set_faults(self, **changes) -> dict:
+        """Inject or clear faults; checked whole before anything changes (ValueError: nothing changed)."""
+        unknown = sorted(k for k in changes if not hasattr(self.faults, k))
+        if unknown:
+            raise ValueError(f"unknown fault {unknown[0]!r}")
         with self._lock:
             for key, value in changes.items():
-                if not hasattr(self.faults, key):
-                    raise ValueError(f"unknown fault {key!r}")
                 if value is None and key != "current_stuck_A":     # null switches a fault off
                     value = type(getattr(Faults(), key))()
                 setattr(self.faults, key, value)
