@@ -193,6 +193,8 @@ def test_an_id_in_a_per_actuator_dict_is_bounded_like_any_id(tmp_path):
             assert r.status_code == 422, (bad, r.status_code, r.text)
         r = c.post("/api/runs", json={"kind": "babbling", "params": {"thermal_model_ids": {"limb0_fwd": 7}}})
         assert r.status_code == 422 and "thermal model 7 not found" in r.text, r.text
+        r = c.post("/api/runs", json={"kind": "babbling", "params": {"setpoints": [10, 20]}})   # two limbs: which?
+        assert named(r, "params.setpoints") and "per limb" in r.text, r.text
         assert c.get("/api/rig").json()["run"] is None
 
 

@@ -98,3 +98,26 @@ def test_a_calibration_older_than_thousands_of_runs_still_counts(tmp_path):
     s = {step.name: step for step in decide(gather(st, Idle()))}
     assert s["thermal_calibration"].done and not s["thermal_fit"].blocked
     st.close()
+
+
+@pytest.mark.parametrize("app", ["sim:pair"], indirect=True)
+def test_a_request_that_names_nothing_where_one_thing_fits_gets_that_thing(app):
+    """Issue 31: on the pair (one limb) a list of setpoints was refused ("a valid dictionary"), and a thermal
+    model fitted with "actuator": "rev" had to be told "actuator": "rev" again to activate."""
+    c = app
+    r = c.post("/api/runs", json={"kind": "babbling", "params": {"setpoints": [-20, 15], "hold_s": 5,
+                                                                  "thermal_model": {"a1": 0.99, "a2": 1.0, "a3": 0.25, "dt_s": 0.05}}})
+    assert r.status_code == 201, r.text
+    assert wait_ended(c, r.json()["id"])["status"] == "completed"
+    rows = c.get(f"/api/runs/{r.json()['id']}/samples?format=json").json()["rows"]
+    assert [x["setpoint"] for x in rows[::50]][:2] == [-20.0, -20.0] and rows[-1]["setpoint"] == 15.0, \
+        "the list is the one limb's setpoints, in order"
+    cal = send(c, steps(c)["thermal_calibration"], params={"hold_s": 5.0})[0]
+    assert wait_ended(c, cal["id"])["status"] == "completed"
+    tm = c.post("/api/thermal-models", json={"run_ids": [cal["id"]], "actuator": "rev"})
+    assert tm.status_code == 201, tm.text
+    act = c.post(f"/api/thermal-models/{tm.json()['id']}/activate", json={"T_max": 100, "gamma": 0.8})
+    assert act.status_code == 200 and act.json()["actuator"] == "rev", act.text
+    rig = {a["name"]: a for a in c.get("/api/rig").json()["actuators"]}
+    assert rig["rev"]["supervisor"]["active"]["thermal_model_id"] == tm.json()["id"]
+    assert rig["fwd"]["supervisor"]["active"] is None

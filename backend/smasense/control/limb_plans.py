@@ -17,6 +17,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from smasense import limits
+from smasense.errors import ParamError
 from smasense.columns import Sample
 from smasense.control.multi_step import MultiCommand
 from smasense.control.plans import InlineThermalModel, ThermalCalibrationParams
@@ -42,8 +43,10 @@ class LimbBabblingParams(BaseModel):
     thermal_model_ids: dict[str, limits.RecordId] | None = Field(
         None, max_length=64, description="a thermal model per actuator; default: each actuator's active supervisor, "
         "else its latest thermal model")
-    setpoints: dict[str, Annotated[list[float], Field(max_length=limits.MAX_SETPOINTS)]] | None = Field(
-        None, max_length=16, description="deg per limb, signed; overrides setpoint_range")
+    setpoints: (dict[str, Annotated[list[float], Field(max_length=limits.MAX_SETPOINTS)]]
+                | Annotated[list[float], Field(max_length=limits.MAX_SETPOINTS)] | None) = Field(
+        None, description="deg per limb, signed ({\"limb0\": [...]}); on a rig of one limb (the pair) a list "
+        "is that limb's; overrides setpoint_range")
     setpoint_range: tuple[float, float] = Field((-30.0, 30.0), description="deg, [lo, hi], signed")
     n_setpoints: int = Field(10, ge=1, le=limits.MAX_SETPOINTS)
     hold_s: float = Field(60.0, gt=0.5, le=3600.0)
@@ -59,10 +62,12 @@ class LimbBabblingParams(BaseModel):
     def _setpoints(cls, v):
         if v is None:
             return v
-        for limb, sps in v.items():
+        if isinstance(v, dict) and len(v) > 16:
+            raise ValueError("setpoints: at most 16 limbs")
+        for limb, sps in (v.items() if isinstance(v, dict) else [("", v)]):
             if not sps or len(sps) > limits.MAX_SETPOINTS or any(
                     not math.isfinite(x) or abs(x) > MAX_ANGLE_DEG for x in sps):
-                raise ValueError(f"setpoints[{limb}] must be 1..{limits.MAX_SETPOINTS} angles within "
+                raise ValueError(f"setpoints{f'[{limb}]' if limb else ''} must be 1..{limits.MAX_SETPOINTS} angles within "
                                  f"+-{MAX_ANGLE_DEG:g} deg")
         return v
 
@@ -77,7 +82,8 @@ class LimbBabblingParams(BaseModel):
     @model_validator(mode="after")
     def _duration(self):
         if self.duration_s is None:
-            n = max((len(s) for s in self.setpoints.values()), default=0) if self.setpoints else self.n_setpoints
+            sets = self.setpoints.values() if isinstance(self.setpoints, dict) else [self.setpoints or []]
+            n = max((len(s) for s in sets), default=0) if self.setpoints else self.n_setpoints
             if n * self.hold_s > limits.MAX_RUN_S:
                 raise ValueError(f"setpoints x hold_s = {n * self.hold_s:g} s: a run lasts at most {limits.MAX_RUN_S:g} s")
             self.duration_s = n * self.hold_s
@@ -89,6 +95,11 @@ class LimbBabblingParams(BaseModel):
         """The limbs to babble, checked against the rig (ValueError naming the unknown ones)."""
         names = [limb.name for limb in layout.limbs]
         limbs = self.limbs or names
+        if isinstance(self.setpoints, list):       # a list names no limb: it is the one limb's, if one fits
+            if len(limbs) != 1:
+                raise ParamError("params.setpoints", f"this run babbles {len(limbs)} limbs {limbs}: give setpoints per limb, "
+                                 f"{{\"{limbs[0]}\": [...]}}")
+            self.setpoints = {limbs[0]: self.setpoints}
         unknown = [x for x in limbs + list((self.setpoints or {}).keys()) if x not in names]
         if unknown:
             raise ValueError(f"no limb {unknown[0]!r}; this rig has {names}")

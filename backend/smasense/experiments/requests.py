@@ -122,6 +122,8 @@ def prepare_limb_babbling(session: Session, params: dict):
     check_below_trip(session, p.T_max, "params.T_max")
     try:
         plan = LimbBabblingPlan(p, layout, V_max, session.period)
+    except ParamError:
+        raise
     except ValueError as exc:
         raise ParamError("params.limbs", str(exc)) from None
     check_theta_source(session, p.theta_source, plan.limbs)

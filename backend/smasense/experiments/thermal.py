@@ -73,10 +73,13 @@ def _supervisor_key(session: Session, actuator: str | None) -> str:
 def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: float, lead_s: float = 0.0,
                         actuator: str | None = None) -> dict:
     """Make thermal model ``model_id`` the loop's supervisor (manual output, runs naming no model) of the
-    rig, or of ``actuator`` on a rig with several; stored per rig (and actuator)."""
-    key = _supervisor_key(session, actuator)
+    rig, or of ``actuator`` on a rig with several; stored per rig (and actuator). A model fitted on one
+    actuator's T and u, activated with no actuator named, supervises that actuator."""
     record = session.storage.get_thermal_model(model_id, preview=False)     # ModelNotFound -> 404
     fitted_on = record.get("actuator")
+    if session.multi and actuator is None and fitted_on in session.actuators:
+        actuator = fitted_on                   # only one thing fits: the actuator it was fitted on
+    key = _supervisor_key(session, actuator)
     if session.multi and fitted_on is not None and fitted_on != actuator:
         raise ParamError("actuator", f"thermal model {model_id} was fitted on {fitted_on}'s T and u, not {actuator}'s")
     supervisor = build_supervisor(session, record, T_max, gamma, "thermal_model_id", T_max_field="T_max", lead_s=lead_s)
