@@ -45,10 +45,14 @@ def main() -> int:
 
     X, y = data()
     inputs = ["T", "R", "theta"]
-    ours_fit_cv = lambda: (fit_poly(X, y, inputs, 3),
-                           cross_validate(X, y, lambda a, b: fit_poly(a, b, inputs, 3), folds=3))
-    pipe = lambda: make_pipeline(StandardScaler(), PolynomialFeatures(3), LinearRegression())
-    sk_fit_cv = lambda: (pipe().fit(X, y), cross_val_predict(pipe(), X, y, cv=KFold(3)))
+    def ours_fit_cv():
+        return fit_poly(X, y, inputs, 3), cross_validate(X, y, lambda a, b: fit_poly(a, b, inputs, 3), folds=3)
+
+    def pipe():
+        return make_pipeline(StandardScaler(), PolynomialFeatures(3), LinearRegression())
+
+    def sk_fit_cv():
+        return (pipe().fit(X, y), cross_val_predict(pipe(), X, y, cv=KFold(3)))
     t_ours, t_sk = best_of(ours_fit_cv), best_of(sk_fit_cv)
 
     levels = np.arange(60, 131, 5)

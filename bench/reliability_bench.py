@@ -279,7 +279,7 @@ def attack_section(rows: int = 1_000_000) -> None:
 
     from tests.ezloophw_synth import write
 
-    print(f"## Attack: the emergency stop during hostile uploads (real server, 20 Hz loop)\n")
+    print("## Attack: the emergency stop during hostile uploads (real server, 20 Hz loop)\n")
     print("| upload | answer | import s | stops sent | stop ms p50 / worst | all safe | watchdog trips | "
           "missed ticks | server RSS MiB before -> peak | import worker peak MiB |")
     print("|---|---|---|---|---|---|---|---|---|---|")

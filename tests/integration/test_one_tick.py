@@ -42,7 +42,8 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
     storage.close()
 
     batch = out.read_text()
-    as_numbers = lambda text: [[float(v) if v else None for v in line.split(",")] for line in text.splitlines()[1:]]
+    def as_numbers(text):
+        return [[float(v) if v else None for v in line.split(",")] for line in text.splitlines()[1:]]
     assert as_numbers("".join(csv_lines(live))) == as_numbers(batch)    # every value, bit for bit
     assert batch.count("\n") == int(DURATION * 20) + 2
     # the estimator really ran: its columns are filled and contact was seen

@@ -75,7 +75,8 @@ def test_on_the_pair_each_actuator_gets_its_thermal_model_and_supervisor(app):
 def test_a_calibration_older_than_thousands_of_runs_still_counts(tmp_path):
     """Issue 35: the workflow read the newest 5,000 runs and said an older calibration was not done.
     Each step now asks the database for its own kind of run."""
-    from smasense.experiments.workflow import RunQuery, gather, steps as decide
+    from smasense.experiments.workflow import RunQuery, gather
+    from smasense.experiments.workflow import steps as decide
     from smasense.storage import Storage
 
     st = Storage(f"sqlite:///{tmp_path / 'lab.db'}")

@@ -22,7 +22,7 @@ def test_link_angle_sign_convention():
 def test_theta_of_a_hand_computed_row(ezloophw_files):
     f = next(p for p in ezloophw_files if p.name.endswith("103045.csv"))
     rows, params, units = parse(f.read_bytes(), ez_mapping("limb0_rev"))
-    line = next(l for l in f.read_text().splitlines() if l.split(",")[1] == ROW_1900)
+    line = next(x for x in f.read_text().splitlines() if x.split(",")[1] == ROW_1900)
     ms = int(line.split(",")[0])
     first_ms = int(f.read_text().splitlines()[3].split(",")[0])
     row = next(r for r in rows if r["t"] == pytest.approx((ms - first_ms) / 1000))
@@ -124,7 +124,7 @@ def test_a_whole_recording_imports_as_one_run_of_four_coils_and_two_limbs(ezloop
     assert units["T.limb1_fwd"] == "degC" and units["u.limb0_rev"] == "duty" and units["theta.limb1"] == "deg"
     assert params["T_max"] == [115.0, 115.0] and set(params["theta_lost_rows"]) == {"limb0", "limb1"}
     # the hand-computed row of limb 0 (test_theta_of_a_hand_computed_row)
-    ms, first_ms = (int(x.split(",")[0]) for x in (next(l for l in lines if l.split(",")[1] == ROW_1900), lines[3]))
+    ms, first_ms = (int(x.split(",")[0]) for x in (next(x for x in lines if x.split(",")[1] == ROW_1900), lines[3]))
     hand = next(r for r in rows if r["t"] == pytest.approx((ms - first_ms) / 1000))
     assert hand["theta.limb0"] == pytest.approx(-24.023, abs=0.001)
 

@@ -154,7 +154,8 @@ def test_05_partial_reversals_make_minor_loops_without_jumps():
 
 # 6 -----------------------------------------------------------------------------------------------
 def test_06_blocked_limb_transforms_later_with_higher_R_and_F():
-    ramp = lambda t: 0.5 + 2.25 * min(t, 900) / 900
+    def ramp(t):
+        return 0.5 + 2.25 * min(t, 900) / 900
     free = run(sim(seed=2), ramp, 1000)
     blocked = run(sim(seed=2, plate_mm=15.0), ramp, 1000)
 
@@ -182,7 +183,8 @@ def test_06_blocked_limb_transforms_later_with_higher_R_and_F():
 
 
 def test_06_without_stress_shift_blocking_changes_nothing_in_the_kinetics():
-    ramp = lambda t: 0.5 + 2.25 * min(t, 900) / 900
+    def ramp(t):
+        return 0.5 + 2.25 * min(t, 900) / 900
     stiff = dict(C_A_MPa_per_C=1e6, C_M_MPa_per_C=1e6)
     free = run(sim(seed=2, **stiff), ramp, 1000)
     blocked = run(sim(seed=2, plate_mm=15.0, **stiff), ramp, 1000)
@@ -226,7 +228,8 @@ def test_08_first_order_thermal_response_slow_cooling_and_thermocouple_lag():
 
 
 def test_08_latent_heat_slows_the_passage_through_the_band():
-    volts = lambda t: 2.1
+    def volts(t):
+        return 2.1
     with_H = run(sim(seed=6), volts, 200)
     without = run(sim(seed=6, H_J_kg=0.0), volts, 200)
 

@@ -26,8 +26,8 @@ from smasense.api.routes import datasets, estimators, health, runs, stream, ther
 from smasense.api.routes import rig as rig_routes
 from smasense.config import Settings
 from smasense.control.trip import HardTrip
-from smasense.errors import HTTP_STATUS, ParamError
 from smasense.datasets import worker as import_worker
+from smasense.errors import HTTP_STATUS, ParamError
 from smasense.experiments.campaigns import Campaigns
 from smasense.experiments.thermal import restore_supervisor
 from smasense.lifecycle import IllegalTransition

@@ -17,11 +17,11 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from smasense import limits
-from smasense.errors import ParamError
 from smasense.columns import Sample
 from smasense.control.multi_step import MultiCommand
 from smasense.control.plans import InlineThermalModel, ThermalCalibrationParams
 from smasense.control.tracking import ANGLE_COLUMN, ThetaSource, Tracking
+from smasense.errors import ParamError
 from smasense.layout import Layout
 
 MAX_ANGLE_DEG = 80.0

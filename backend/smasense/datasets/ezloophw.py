@@ -28,11 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from smasense.columns import COLUMNS, UNITS
-from smasense.limits import MAX_HEADER_LINE_BYTES
-from smasense.limits import MAX_UPLOAD_ROWS as MAX_ROWS
 from smasense.errors import DatasetError
 from smasense.geometry import link_angle_deg
 from smasense.layout import Actuator, Layout, Limb, split_column, two_limbs
+from smasense.limits import MAX_HEADER_LINE_BYTES
+from smasense.limits import MAX_UPLOAD_ROWS as MAX_ROWS
 
 # the group's two-limb rig (../shared/data/ezloophw/README.md): the thermocouple each coil heats, the
 # tags along each limb, and which coil each recording moves (the files that have motion)

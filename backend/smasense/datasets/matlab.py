@@ -36,9 +36,9 @@ from typing import IO, Iterable
 
 import numpy as np
 
+from smasense import limits
 from smasense.columns import Sample
 from smasense.datasets.run_export import RunExport
-from smasense import limits
 from smasense.errors import Busy, ParamError
 
 VARIABLE = "smasense_run"

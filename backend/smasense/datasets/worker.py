@@ -25,7 +25,6 @@ from typing import Callable, TypeVar
 from smasense import limits
 from smasense.errors import DatasetError
 
-
 T = TypeVar("T")
 _pool: ProcessPoolExecutor | None = None
 _pool_lock = threading.Lock()

@@ -57,7 +57,8 @@ class Report:
             w = csv.writer(f)
             w.writerow(header)
             w.writerows(rows)
-        fmt = lambda v: f"{v:.4g}" if isinstance(v, float) else ("—" if v is None else str(v))
+        def fmt(v):
+            return f"{v:.4g}" if isinstance(v, float) else ("—" if v is None else str(v))
         self.md += [f"\n## {title}\n", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         self.md += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]
         self.md.append(f"\n(`{name}.csv`)\n")
