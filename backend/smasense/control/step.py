@@ -144,14 +144,23 @@ class ControlStep:
     def applied(self, t_s: float, u: float) -> None:
         """The command applied at ``t_s`` (the tick records its own; a caller that overrides it, as the
         session does while the output is off, records what it applied instead)."""
-        if self.commands and self.commands[-1][0] == t_s:
-            self.commands.pop()
-        self.commands.append((t_s, u))
+        commands = self.commands
+        if commands and commands[-1][0] == t_s:
+            commands.pop()
+        commands.append((t_s, u))
+        horizon = t_s - self.checks.command_lag_s          # keep the window and the command in force before it
+        while len(commands) > 2 and commands[1][0] < horizon:
+            commands.popleft()
 
     def _contradiction(self, V: float, i: float, t: float) -> str | None:
         """A fault once the voltage readback has contradicted every recent command for ``stale_s``: a
         supply that does not do what it is told (two entries for one channel, a stuck output)."""
         checks = self.checks
+        if self.commands:                          # the common case, at once: the readback is the last command
+            last = self.commands[-1][1]
+            if abs(V - last) <= max(checks.contradiction_V, 0.05 * last):
+                self.contradicted_since = None
+                return None
         if not checks.contradicts(V, i, self.commands, t, self.description.I_max_A):
             self.contradicted_since = None
             return None
