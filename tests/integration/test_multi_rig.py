@@ -169,14 +169,17 @@ def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_serv
         def sim_t() -> float:
             return (c.get("/api/rig").json()["last_sample"] or {}).get("t") or 0.0
 
-        def pushes(forces, start_s: float = 20.0, every_s: float = 6.0) -> None:
-            """Pushes of 3 s every ``every_s`` of rig time (each waits for the rig's clock, not the wall's)."""
-            t0 = sim_t()
-            for k, f in enumerate(forces):
-                wait_for(lambda: sim_t() >= t0 + start_s + every_s * k, "the rig's clock", 20)
+        def pushes(forces, start_s: float = 20.0, gap_s: float = 3.0) -> None:
+            """Pushes of 3 s, each sent once the rig's clock shows the last one over by ``gap_s``: a request
+            that a busy machine delays (at 40x, 0.1 s of wall time is 4 s of the rig's) spaces them further
+            apart, never closer (they were once scheduled on the clock, and two merged under load)."""
+            ready = sim_t() + start_s
+            for f in forces:
+                wait_for(lambda: sim_t() >= ready, "the rig's clock", 20)
                 r = c.post("/api/rig/sim/push", json={"force_N": float(f), "duration_s": 3.0})
                 assert r.status_code == 200, r.text
-            wait_for(lambda: sim_t() >= t0 + start_s + every_s * len(forces) + 3.0, "the last push to end", 20)
+                ready = sim_t() + 3.0 + gap_s              # at the latest the push began now
+            wait_for(lambda: sim_t() >= ready, "the last push to end", 20)
 
         fit = c.post("/api/models", json={"kind": "contact_force", "run_ids": [train["id"]], "degree": 2,
                                           "inputs": ["T.fwd", "R.fwd", "theta"], "target": "F_ext", "regimes": "none"})
