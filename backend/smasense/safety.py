@@ -50,6 +50,6 @@ def nominal_problem(R_nominal_ohm: float, V_max_V: float,
     if need > floor_cap_V(V_max_V) + 1e-12:
         return (f"R_nominal_ohm {R_nominal_ohm:g} ohm cannot be this rig's wire: its {current_floor_A:g} A current "
                 f"floor would need {need:.2f} V, more than {FLOOR_CAP_FRACTION:g} x V_max "
-                f"({floor_cap_V(V_max_V):.2f} V of {V_max_V:g} V), and the supply could drive only {V_max_V / R_nominal_ohm:.3f} A through it "
-                f"(a typo? the paper's coil is about 1.8 ohm)")
+                f"({floor_cap_V(V_max_V):.2f} V of {V_max_V:g} V), and the supply could drive only "
+                f"{V_max_V / R_nominal_ohm:.3f} A through it (a typo? the paper's coil is about 1.8 ohm)")
     return None

@@ -106,8 +106,9 @@ def test_a_request_that_names_nothing_where_one_thing_fits_gets_that_thing(app):
     """Issue 31: on the pair (one limb) a list of setpoints was refused ("a valid dictionary"), and a thermal
     model fitted with "actuator": "rev" had to be told "actuator": "rev" again to activate."""
     c = app
+    inline = {"a1": 0.99, "a2": 1.0, "a3": 0.25, "dt_s": 0.05}
     r = c.post("/api/runs", json={"kind": "babbling", "params": {"setpoints": [-20, 15], "hold_s": 5,
-                                                                  "thermal_model": {"a1": 0.99, "a2": 1.0, "a3": 0.25, "dt_s": 0.05}}})
+                                                                  "thermal_model": inline}})
     assert r.status_code == 201, r.text
     assert wait_ended(c, r.json()["id"])["status"] == "completed"
     rows = c.get(f"/api/runs/{r.json()['id']}/samples?format=json").json()["rows"]

@@ -67,7 +67,8 @@ class LimbBabblingParams(BaseModel):
         for limb, sps in (v.items() if isinstance(v, dict) else [("", v)]):
             if not sps or len(sps) > limits.MAX_SETPOINTS or any(
                     not math.isfinite(x) or abs(x) > MAX_ANGLE_DEG for x in sps):
-                raise ValueError(f"setpoints{f'[{limb}]' if limb else ''} must be 1..{limits.MAX_SETPOINTS} angles within "
+                where = f"[{limb}]" if limb else ""
+                raise ValueError(f"setpoints{where} must be 1..{limits.MAX_SETPOINTS} angles within "
                                  f"+-{MAX_ANGLE_DEG:g} deg")
         return v
 
@@ -97,8 +98,8 @@ class LimbBabblingParams(BaseModel):
         limbs = self.limbs or names
         if isinstance(self.setpoints, list):       # a list names no limb: it is the one limb's, if one fits
             if len(limbs) != 1:
-                raise ParamError("params.setpoints", f"this run babbles {len(limbs)} limbs {limbs}: give setpoints per limb, "
-                                 f"{{\"{limbs[0]}\": [...]}}")
+                raise ParamError("params.setpoints", f"this run babbles {len(limbs)} limbs {limbs}: give setpoints "
+                                 f"per limb, {{\"{limbs[0]}\": [...]}}")
             self.setpoints = {limbs[0]: self.setpoints}
         unknown = [x for x in limbs + list((self.setpoints or {}).keys()) if x not in names]
         if unknown:

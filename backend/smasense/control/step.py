@@ -156,11 +156,6 @@ class ControlStep:
         """A fault once the voltage readback has contradicted every recent command for ``stale_s``: a
         supply that does not do what it is told (two entries for one channel, a stuck output)."""
         checks = self.checks
-        if self.commands:                          # the common case, at once: the readback is the last command
-            last = self.commands[-1][1]
-            if abs(V - last) <= max(checks.contradiction_V, 0.05 * last):
-                self.contradicted_since = None
-                return None
         if not checks.contradicts(V, i, self.commands, t, self.description.I_max_A):
             self.contradicted_since = None
             return None

@@ -76,7 +76,12 @@ class ReadbackChecks:
     def contradicts(self, V: float, i: float, commands, t_s: float, I_max_A: float | None) -> bool:
         """The voltage readback is none of the commands of the last ``command_lag_s`` (``commands``:
         recent ``(t, u)``, oldest first), beyond the tolerance; a supply at its current limit may read
-        below the command."""
+        below the command. The common case first, at once: the readback is the last command."""
+        if not commands:
+            return False
+        last = commands[-1][1]
+        if abs(V - last) <= max(self.contradiction_V, 0.05 * last):
+            return False
         recent = [u for t, u in commands if t >= t_s - self.command_lag_s]
         before = [u for t, u in commands if t < t_s - self.command_lag_s]
         if before:

@@ -265,8 +265,10 @@ class _Table:
     def column(self, name: str) -> np.ndarray:
         return self.array()[:, self.index[name]]
 
-    def rows(self) -> list[dict]:
-        return [{c: (None if v != v else v) for c, v in zip(self.names, row)} for row in self.array().tolist()]
+
+def _as_rows(names: list[str], values: np.ndarray) -> list[dict]:
+    """A table as rows, a dict each, None where a value is empty (NaN)."""
+    return [{c: (None if v != v else v) for c, v in zip(names, row)} for row in values.tolist()]
 
 
 def _enough(table: _Table) -> None:
@@ -327,9 +329,7 @@ def parse_table(data: bytes, raw_mapping: dict | None, *,
 def parse(data: bytes, raw_mapping: dict | None, *, max_rows: int | None = None) -> tuple[list[dict], dict, dict]:
     """:func:`parse_table` as rows (a dict each, None where empty)."""
     names, values, params, units = parse_table(data, raw_mapping, max_rows=max_rows)
-    table = _Table(names)
-    table._data, table.n = array("d", values.tobytes()), len(values)
-    return table.rows(), params, units
+    return _as_rows(names, values), params, units
 
 
 def one_coil_layout(actuator: str) -> Layout:
@@ -384,9 +384,7 @@ def parse_whole_table(data: bytes, *, max_rows: int | None = None) -> tuple[list
 def parse_whole(data: bytes, *, max_rows: int | None = None) -> tuple[list[dict], dict, dict, Layout]:
     """:func:`parse_whole_table` as rows (a dict each, None where empty)."""
     names, values, params, units, layout = parse_whole_table(data, max_rows=max_rows)
-    table = _Table(names)
-    table._data, table.n = array("d", values.tobytes()), len(values)
-    return table.rows(), params, units, layout
+    return _as_rows(names, values), params, units, layout
 
 
 def _is_number(s: str) -> bool:

@@ -22,7 +22,7 @@ import numpy as np
 from smasense import limits
 from smasense.columns import COLUMNS, UNITS
 from smasense.errors import DatasetError
-from smasense.storage import Storage
+from smasense.storage import Storage, sample_table
 
 MAX_BYTES = 512 * 1024 * 1024
 MAX_ROWS = limits.MAX_UPLOAD_ROWS
@@ -172,14 +172,7 @@ def parse_recording(data: bytes, filename: str, fmt: str | None = None, mapping:
     cols = parse_parquet(data, max_rows) if fmt == "parquet" else parse_csv(data, max_rows)
     rows = to_rows(cols)
     params = {"source": filename, "format": fmt, "columns": sorted(cols)}
-    return Parsed(params, dict(UNITS), list(COLUMNS), _table(rows, COLUMNS))
-
-
-def _table(rows: list[dict], names) -> np.ndarray:
-    out = np.full((len(rows), len(names)), np.nan, dtype="<f8")
-    for k, row in enumerate(rows):
-        out[k] = [np.nan if (v := row.get(c)) is None else v for c in names]
-    return out
+    return Parsed(params, dict(UNITS), list(COLUMNS), sample_table(rows, COLUMNS))
 
 
 def _parse_path(path: str, filename: str, fmt: str | None, mapping: dict | None, max_rows: int) -> Parsed:

@@ -101,7 +101,7 @@ class Session:
         self.recorder = Recorder(storage)
         self.rate_hz = rate_hz
         self.period = 1.0 / rate_hz
-        self.description = rig.describe()
+        self.description = d
         layout = self.description.layout
         # several actuators: every check per actuator, a fault on one floors all (control.multi_step)
         self.multi = not layout.single

@@ -8,7 +8,6 @@ from smasense.config import Settings
 from smasense.rig.base import Rig, SimClock
 from smasense.rig.sim import SimulatedRig, load_params
 from smasense.rig.sim.multi_rig import SERIES, built_in
-from smasense.safety import nominal_problem
 
 MULTI_BUILT_IN = ("sim:pair", *SERIES)
 
@@ -40,11 +39,9 @@ def build_rig(settings: Settings) -> Rig:
 
     try:
         spec = load_spec(path)
-        V_maxes = [s.V_max for s in spec.supplies.values()] if spec.supplies else [spec.psu.V_max]
-        for V_max in V_maxes:            # the file was checked at the default floor; here at this server's
-            problem = nominal_problem(spec.R_nominal_ohm, V_max, settings.current_floor_A)
-            if problem:
-                raise RigDescriptionError(f"{path}: {problem} (current_floor_A {settings.current_floor_A:g})")
+        problem = spec.nominal_problem(settings.current_floor_A)   # checked at the default floor; now at this server's
+        if problem:
+            raise RigDescriptionError(f"{path}: {problem} (current_floor_A {settings.current_floor_A:g})")
         rig = build_hardware_rig(spec, base_dir=path.parent)
     except RigDescriptionError as exc:
         raise RigConfigError(str(exc)) from None

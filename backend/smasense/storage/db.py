@@ -89,8 +89,14 @@ def _own_columns(columns) -> list[str] | None:
     return columns
 
 
+def sample_table(rows: list[Sample], names) -> np.ndarray:
+    """Samples as a float64 table: ``out[k, j]`` is row k's ``names[j]``, NaN where it is None."""
+    return np.array([[np.nan if (v := r.get(c)) is None else v for c in names] for r in rows],
+                    dtype="<f8").reshape(len(rows), len(names))
+
+
 def _insert_block(conn, run_id: int, first_idx: int, rows: list[Sample], columns) -> None:
-    a = np.array([[np.nan if (v := r.get(c)) is None else v for c in columns] for r in rows], dtype="<f8")
+    a = sample_table(rows, columns)
     a[~np.isfinite(a)] = np.nan
     conn.execute(insert(BLOCK_TABLE), {"run_id": run_id, "first_idx": first_idx, "n_rows": len(rows),
                                        "data": a.tobytes()})
@@ -230,9 +236,8 @@ class Storage:
         """A finished run with all its samples, in one transaction: all or nothing. ``columns`` as
         :meth:`create_run`; ``progress(rows_written, rows)`` after each batch."""
         names = list(columns) if columns is not None else list(COLUMNS)
-        data = np.array([[np.nan if (v := r.get(c)) is None else v for c in names] for r in rows],
-                        dtype="<f8").reshape(len(rows), len(names))
-        return self.import_table(kind, params, names, data, units=units, rig=rig, columns=columns, progress=progress)
+        return self.import_table(kind, params, names, sample_table(rows, names), units=units, rig=rig,
+                                 columns=columns, progress=progress)
 
     def import_table(self, kind: str, params: dict, names: list[str], data: np.ndarray, *, units: dict | None = None,
                      rig: dict | None = None, columns: tuple[str, ...] | list[str] | None = None,

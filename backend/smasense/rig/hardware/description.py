@@ -42,7 +42,7 @@ from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply
 from smasense.rig.hardware.rig import HardwareRig
 from smasense.rig.hardware.sensors import force_plate, thermocouple
 from smasense.rig.hardware.transports import SerialTransport, VisaTransport
-from smasense.safety import MAX_NOMINAL_OHM, nominal_problem
+from smasense.safety import DEFAULT_CURRENT_FLOOR_A, MAX_NOMINAL_OHM, nominal_problem
 
 
 class _Strict(BaseModel):
@@ -173,11 +173,17 @@ class RigSpec(_Strict):
             raise ValueError("a rig needs [psu] and [thermocouple] (or, with several actuators, [supplies], "
                              "[[actuators]] and [[limbs]])")
         self._instruments_once(several)
-        for V_max in ([s.V_max for s in self.supplies.values()] if several else [self.psu.V_max]):
-            problem = nominal_problem(self.R_nominal_ohm, V_max)
-            if problem:
-                raise ValueError(problem)
+        problem = self.nominal_problem()
+        if problem:
+            raise ValueError(problem)
         return self
+
+    def nominal_problem(self, current_floor_A: float = DEFAULT_CURRENT_FLOOR_A) -> str | None:
+        """Why the file's nominal resistance cannot be its wire's at this current floor, for any of its
+        supplies (None: it can be); :func:`smasense.safety.nominal_problem`."""
+        V_maxes = [s.V_max for s in self.supplies.values()] if self.supplies else [self.psu.V_max]
+        return next((p for V_max in V_maxes if (p := nominal_problem(self.R_nominal_ohm, V_max, current_floor_A))),
+                    None)
 
     def _instruments_once(self, several: bool) -> None:
         """Each instrument behind one entry: a serial port read by two sensors would leave one of them

@@ -151,8 +151,8 @@ class SimulatedRig:
         if at_mm is None:
             return self.p.L_mm
         if not 0.1 * self.p.L_mm <= at_mm <= self.p.L_mm:
-            raise ParamError(field, f"a contact acts {0.1 * self.p.L_mm:g}..{self.p.L_mm:g} mm from the base (the limb's "
-                             f"length), not at {at_mm:g} mm")
+            raise ParamError(field, f"a contact acts {0.1 * self.p.L_mm:g}..{self.p.L_mm:g} mm from the base "
+                                    f"(the limb's length), not at {at_mm:g} mm")
         return float(at_mm)
 
     def push(self, force_N: float, duration_s: float, at_mm: float | None = None) -> None:
