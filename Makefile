@@ -32,7 +32,7 @@ system-deps:
 	bash scripts/system-deps.sh
 
 test: $(VENV)/.installed-test system-deps
-	$(BIN)/ruff check backend tests bench examples scripts
+	$(BIN)/ruff check backend tests bench examples scripts docs/figures
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 # the README's screenshots, remade by the browser tests that reach each view

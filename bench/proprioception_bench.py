@@ -38,11 +38,12 @@ def live_cost_us(storage: Storage, run_id: int, docs: dict, n: int = 20000) -> d
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--full", action="store_true")
+    ap.add_argument("--real-data", type=Path, default=None, help="a directory of the group's ezloophw recordings")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         storage = Storage(f"sqlite:///{Path(d) / 'bench.db'}")
         ctx = rep.Context(storage, Registry(storage), quick=not args.full, seed=0, workers=2, sim_params=SimParams(),
-                          real_data=rep.DEFAULT_REAL_DATA, minutes=25.0 if args.full else 5.0)
+                          real_data=args.real_data, minutes=25.0 if args.full else 5.0)
         out: dict = {"mode": "full" if args.full else "quick"}
         timings = {}
         for stage in (rep.free_cycle, rep.thermal_calibration, rep.no_contact, proprio.pose_model, rep.campaign, proprio.tracking,

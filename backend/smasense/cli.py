@@ -379,8 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quick", action="store_true", help="5-minute campaign runs and a 50 ms physics step")
     rep.add_argument("--seed", type=int, default=0)
     rep.add_argument("--real-data", default=None,
-                     help="the group's ezloophw recordings for the families comparison (default ../shared/data/ezloophw "
-                          "beside the checkout, when it is there)")
+                     help="a directory of the group's ezloophw recordings, compared in the families table "
+                          "(without it the table is of simulated data only)")
     rep.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
     rep.add_argument("--quiet", action="store_true", help="no progress bar and no stage lines")
     rep.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])

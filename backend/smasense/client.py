@@ -1,4 +1,4 @@
-"""A notebook client for a smasense server, over its REST API (DESIGN.md), with pandas.
+"""A notebook client for a smasense server, over its REST API (docs/contracts.md), with pandas.
 
 ::
 
@@ -112,7 +112,7 @@ class Client:
 
     def start(self, kind: str, **params) -> "Job":
         """Start a run (``POST /api/runs``): ``kind`` babbling, thermal_calibration, manual, ...,
-        with its parameters by name (DESIGN.md); returns the :class:`Job` to wait on."""
+        with its parameters by name (docs/contracts.md); returns the :class:`Job` to wait on."""
         return Job(self, self.post("/api/runs", {"kind": kind, "params": params}))
 
     # --- the thermal model and the supervisor --------------------------------------------------

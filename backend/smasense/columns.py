@@ -1,11 +1,11 @@
-"""The sample contract: column names, units and meanings of one control tick (DESIGN.md)."""
+"""The sample contract: column names, units and meanings of one control tick (docs/contracts.md)."""
 
 from __future__ import annotations
 
 COLUMNS: tuple[str, ...] = (
     "t", "u_nom", "u", "V", "i", "R", "T", "theta", "setpoint",
     "F_ext", "F_sma", "F_sma_hat", "F_hat", "contact",
-    # after the contract's fourteen (DESIGN.md: "extra columns may follow"): proprioception
+    # after the contract's fourteen (docs/contracts.md: "extra columns may follow"): proprioception
     "theta_hat", "bend",
 )
 

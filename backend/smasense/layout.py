@@ -1,4 +1,4 @@
-"""A rig's layout: its actuators and limbs, and the sample columns they give (DESIGN.md, "Rigs with
+"""A rig's layout: its actuators and limbs, and the sample columns they give (docs/contracts.md, "Rigs with
 several actuators").
 
 A column that belongs to an actuator (``ACTUATOR_COLUMNS``) or to a limb (``LIMB_COLUMNS``) is written

@@ -1,11 +1,14 @@
-"""Figures and numbers of docs/real-data.md, from ../shared/data/ezloophw through smasense's own importer.
+"""Figures and numbers of docs/real-data.md, from the group's ezloophw recordings through smasense's own importer.
 
-    .venv/bin/pip install -e '.[docs]' && .venv/bin/python docs/figures/make_real_data_figures.py
+    .venv/bin/pip install -e '.[docs]' && .venv/bin/python docs/figures/make_real_data_figures.py DIR
+
+DIR holds the four ``ezloophw_*.csv`` recordings (they are not part of this repository).
 """
 
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -15,12 +18,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from smasense.control.thermal import fit_thermal_model  # noqa: E402
+from smasense.datasets.ezloophw import parse  # noqa: E402
 from smasense.estimation.hysteresis import branch_gap, branches  # noqa: E402
 from smasense.estimation.poly import fit_poly  # noqa: E402
 from smasense.estimation.validation import cross_validate  # noqa: E402
-from smasense.datasets.ezloophw import parse  # noqa: E402
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "ezloophw"
 OUT = Path(__file__).parent
 COILS = {"limb0_rev": "MCPtemp_0", "limb0_fwd": "MCPtemp_1", "limb1_fwd": "MCPtemp_2", "limb1_rev": "MCPtemp_3"}
 TAGS = {"limb0": [101, 102, 103, 104, 105], "limb1": [105, 106, 107, 108, 109]}
@@ -30,12 +32,16 @@ SINGLE = {"103045": "limb0_rev", "103831": "limb0_fwd", "105056": "limb1_fwd"}
 def load(path: Path, actuator: str):
     rows, params, _ = parse(path.read_bytes(), {"actuator": actuator, "temperature": COILS[actuator],
                                                 "tags": TAGS[actuator[:5]]})
-    col = lambda c: np.array([np.nan if r[c] is None else r[c] for r in rows], dtype=float)
+    def col(c: str) -> np.ndarray:
+        return np.array([np.nan if r[c] is None else r[c] for r in rows], dtype=float)
+
     return {c: col(c) for c in ("t", "u", "u_nom", "T", "theta")}, params
 
 
-def main() -> None:
-    files = sorted(DATA.glob("ezloophw_*.csv"))
+def main(data: Path) -> None:
+    files = sorted(data.glob("ezloophw_*.csv"))
+    if not files:
+        sys.exit(f"no ezloophw_*.csv recordings in {data}")
     thermal, loops = [], []
     for f in files:
         stamp = f.stem.rsplit("_", 1)[1]
@@ -104,4 +110,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) != 2:
+        sys.exit(__doc__)
+    main(Path(sys.argv[1]))

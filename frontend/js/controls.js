@@ -8,7 +8,7 @@ import { state } from "./state.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
 import { extrapolationNote, refreshModels, showFamilies, showHysteresis, showModel, showSweep } from "./panels/models.js";
 import { refreshRig } from "./panels/rig.js";
-import { addAnnotation, pickedRuns, refreshRuns, wireRunFilters } from "./panels/runs.js";
+import { addAnnotation, pickedRuns, refreshRuns, showEnded, wireRunFilters } from "./panels/runs.js";
 import { clearBuffers, seedSoon } from "./charts.js";
 import { refreshThermal, showThermal } from "./panels/thermal.js";
 
@@ -133,8 +133,10 @@ export function wire() {
       refreshRig(); refreshThermal(); } catch (e) { msg("tm-msg", e.message); }
   };
   $("stop-run").onclick = async () => {
-    if (!state.runId) return;
-    try { const r = await api("POST", `/api/runs/${state.runId}/stop`); msg("run-msg", `run ${r.id} ${r.status}, ${r.n_samples} samples`); refreshRig(); refreshRuns(); }
+    if (!state.runId) { msg("run-msg", "no run is recording"); return; }
+    try { const r = await api("POST", `/api/runs/${state.runId}/stop`); msg("run-msg", `run ${r.id} ${r.status}, ${r.n_samples} samples`);
+      if (r.status !== "running") showEnded(r.id, r.status, r.end_reason);   // the stream says so too, unless it is reconnecting
+      refreshRig(); refreshRuns(); }
     catch (e) { msg("run-msg", e.message); }
   };
   $("set-plate").onclick = async () => {

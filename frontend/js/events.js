@@ -4,7 +4,7 @@ import { $ } from "./dom.js";
 import { state } from "./state.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
 import { refreshRig } from "./panels/rig.js";
-import { addAnnotation, loadAnnotations, refreshRuns, showProgress } from "./panels/runs.js";
+import { addAnnotation, loadAnnotations, refreshRuns, showEnded, showProgress } from "./panels/runs.js";
 import { refreshWorkflow } from "./panels/workflow.js";
 
 let lastRigRefresh = 0;   // limiting can toggle every tick: refresh the rig's state at most once a second
@@ -14,7 +14,7 @@ export function onEvent(msg) {
   if (msg.event === "annotation") addAnnotation(msg);
   if (msg.event === "supervisor" && Date.now() - lastRigRefresh > 1000) { lastRigRefresh = Date.now(); refreshRig(); }
   if (msg.event === "run_started" || msg.event === "run_ended") { refreshRig(); refreshRuns(); refreshWorkflow(); }
-  if (msg.event === "run_ended") { state.endedRuns.add(msg.run_id); $("run-progress").classList.add("hidden"); $("run-progress").value = 0; $("run-progress-text").textContent = `run ${msg.run_id} ${msg.status}: ${msg.reason}`; }
+  if (msg.event === "run_ended") showEnded(msg.run_id, msg.status, msg.reason);
   if (msg.event === "progress") showProgress(msg, msg.run_id);
   if (msg.event && msg.event.startsWith("campaign")) { refreshCampaigns(msg); refreshWorkflow(); }
   if (msg.event === "fault") { $("fault").textContent = "Fault: " + msg.reason; $("fault").classList.remove("hidden"); }

@@ -37,7 +37,7 @@ def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server
 
 
 def test_a_campaign_places_its_plates_at_mid_limb(start_server):
-    """SIMULATOR.md 11: the plates touch the limb at plate_at_mm from its base; each run records where, and a
+    """docs/physics.md 11: the plates touch the limb at plate_at_mm from its base; each run records where, and a
     plate 8 mm from the mid-limb point is met and pressed."""
     srv = start_server(args=["--sim-speed", "200", "--seed", "32"])
     with srv.client() as c:

@@ -147,7 +147,7 @@ def test_the_active_supervisor_guards_manual_output_and_runs(fast_server):
         assert tm_V["input"] == "V" and tm_P["input"] == "P" and tm_P["u_unit"] == "W"
         assert c.post(f"/api/thermal-models/{tm_V['id']}/activate", json={"T_max": 170}).status_code == 422
         assert c.post("/api/thermal-models/424242/activate", json={"T_max": 60}).status_code == 404
-        # the power law with the thermocouple's lag compensated (2.6 s: the simulated junction's, SIMULATOR.md)
+        # the power law with the thermocouple's lag compensated (2.6 s: the simulated junction's, docs/physics.md)
         r = c.post(f"/api/thermal-models/{tm_P['id']}/activate", json={"T_max": 60, "gamma": 0.8, "lead_s": 2.6})
         assert r.status_code == 200, r.text
         assert c.get("/api/rig").json()["supervisor"]["active"] == {

@@ -1,4 +1,4 @@
-"""SIMULATOR.md section 9, phenomena 14-17: what the corrected simulator shows over the paper's campaign.
+"""docs/physics.md section 9, phenomena 14-17: what the corrected simulator shows over the paper's campaign.
 
 Each runs the 16-run plate campaign (5 simulated minutes a run) and checks the claim with the rule
 ``smasense reproduce`` states for it (smasense.paper.findings). Where a tolerance alone would not prove
@@ -73,7 +73,7 @@ def test_16_signal_ordering_follows_the_papers_text(two_population):
     assert findings.signal_ordering(table1(storage, ids)).reproduced
 
 
-@pytest.mark.xfail(strict=True, reason="SIMULATOR.md 9.17 is not reproduced: below 90 degC the simulated plate "
+@pytest.mark.xfail(strict=True, reason="docs/physics.md 9.17 is not reproduced: below 90 degC the simulated plate "
                    "forces rarely exceed 0.04 N (docs/simulator.md, 'What the corrected simulator does not show')")
 def test_17_recall_gap_below_the_limit(two_population):
     storage, ids, _ = two_population

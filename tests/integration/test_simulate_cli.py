@@ -46,9 +46,10 @@ def test_simulate_refuses_bad_arguments(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
-def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
+def test_reproduce_quick_writes_the_tables_and_figures(tmp_path, ezloophw_files):
     out = tmp_path / "rep"
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick", "--progress"],
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick", "--progress",
+                        "--real-data", str(ezloophw_files[0].parent)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     from smasense.paper.reproduce import STAGES
@@ -76,6 +77,8 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path):
         html = (out / f"{fig}.html").read_text()
         assert 'src="plotly.min.js"' in html and 'src="http' not in html
     assert (out / "plotly.min.js").stat().st_size > 1_000_000
+    families = list(csv.reader(open(out / "families.csv")))        # the recordings --real-data names are compared
+    assert sum(row[0].startswith("real ") for row in families) == 3
     demo = list(csv.DictReader(open(out / "push_demo.csv")))
     assert all(row["pushes detected"].split("/")[0] == row["pushes detected"].split("/")[1] for row in demo)
     # the findings: each of the paper's claims with the simulator's numbers and a verdict

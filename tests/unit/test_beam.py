@@ -43,7 +43,7 @@ def test_elastic_force_is_zero_at_zero():
 
 
 def test_tip_displacement_is_the_papers_delta_L():
-    # SIMULATOR.md 9.1: plates at delta_L = 20/30/40/50 mm meet the tip near 11, 17, 23 and 30 deg
+    # docs/physics.md 9.1: plates at delta_L = 20/30/40/50 mm meet the tip near 11, 17, 23 and 30 deg
     theta = np.deg2rad(np.array([11.0, 17.0, 23.0, 30.0]))
     np.testing.assert_allclose(tip_displacement_mm(theta), [20.0, 30.0, 40.0, 50.0], atol=1.5)
 

@@ -1,4 +1,4 @@
-"""The simulated bend sensor's error model (SIMULATOR.md 11): one test per term, each against its control."""
+"""The simulated bend sensor's error model (docs/physics.md 11): one test per term, each against its control."""
 
 from __future__ import annotations
 

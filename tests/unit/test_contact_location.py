@@ -1,4 +1,4 @@
-"""Contact anywhere on the limb (SIMULATOR.md 11): a load at arc length s has the moment F s about the
+"""Contact anywhere on the limb (docs/physics.md 11): a load at arc length s has the moment F s about the
 base, the point it touches follows the arc up to s, and at the tip nothing changed."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Rig layouts and the column names they give (DESIGN.md, "Rigs with several actuators")."""
+"""Rig layouts and the column names they give (docs/contracts.md, "Rigs with several actuators")."""
 
 import pytest
 

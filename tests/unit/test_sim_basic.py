@@ -35,7 +35,7 @@ def test_joule_heating_and_cooling_follow_the_thermal_time_constant():
 
 
 def test_steady_state_check_of_the_spec():
-    # SIMULATOR.md 4: R' = 4.3 ohm/m, h = 50 W/m2K: 1 A gives +54 K, 1.5 A gives +121 K
+    # docs/physics.md 4: R' = 4.3 ohm/m, h = 50 W/m2K: 1 A gives +54 K, 1.5 A gives +121 K
     p = SimParams(h_W_m2K=50.0)
     per_metre = 4.3 / (p.h_W_m2K * math.pi * p.d_mm * 1e-3)
     assert per_metre * 1.0**2 == pytest.approx(54.0, abs=0.5)

@@ -1,4 +1,4 @@
-"""The simulator with several coils: SIMULATOR.md section 10's phenomena 18-22, each beside the control
+"""The simulator with several coils: docs/physics.md section 10's phenomena 18-22, each beside the control
 that removes the physics behind it, and the one-coil limit of the multi-coil step."""
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def test_19_the_cold_coil_detwins_and_pulls_harder_at_its_own_temperature(detwin
 def test_19_the_extra_detwinned_strain_is_recovered_by_the_next_heating():
     """What the next heating of a stretched coil recovers is its extra detwinned strain: the detwinned
     population's weight is back at the installed share once the coil has been austenite. (At equal
-    geometry a fully recovered coil then pulls as hard as one never stretched: SIMULATOR.md 10.2's
+    geometry a fully recovered coil then pulls as hard as one never stretched: docs/physics.md 10.2's
     "pulls harder" is not what this constitutive law gives; docs/simulator.md says so.)"""
     rig = pair_rig()
     installed = rig.coil("rev").detwinned_weight

@@ -1,4 +1,4 @@
-"""The simulator's acceptance: the twelve phenomena of SIMULATOR.md section 8, on simulated data.
+"""The simulator's acceptance: the twelve phenomena of docs/physics.md section 8, on simulated data.
 
 Each tolerance is tight enough that removing the physics behind the phenomenon fails the test;
 where that is not obvious, the test runs the same experiment with that physics switched off.
@@ -74,7 +74,7 @@ def test_02_cold_and_hot_resistance(triangle):
     hot = triangle["R_wire"][(triangle["T_w"] > 130)]
     assert 1.75 < cold.mean() < 1.9
     assert 1.6 < hot.mean() < 1.7
-    # SIMULATOR.md's "total drop 8-15 %" is cold R against hot R
+    # docs/physics.md's "total drop 8-15 %" is cold R against hot R
     assert 0.08 <= (cold.mean() - hot.mean()) / cold.mean() <= 0.15
     # Through the transformation (the martensite's peak just below A_s to the austenite's low) the
     # drop is larger: martensite's resistivity rises 1.2e-3/K up to A_s. Song et al.'s coefficients,
@@ -94,7 +94,7 @@ def resistance_knee_C(d) -> float:
 
 
 def test_03_resistance_saturates_while_force_keeps_rising(triangle):
-    # SIMULATOR.md 9.5 (replacing 8.3): above the knee R is flat while F and theta rise for
+    # docs/physics.md 9.5 (replacing 8.3): above the knee R is flat while F and theta rise for
     # another 20-30 degC of thermocouple reading
     heating = triangle["t"] < 600
     T = triangle["T_tc"]
@@ -286,7 +286,7 @@ def test_12_a_finger_push_lowers_theta_and_reads_a_force(how):
     assert abs(after["theta_true"][-1] - theta0) < 1.0, "the limb returns once released"
 
 
-# 13 (SIMULATOR.md section 9) -----------------------------------------------------------------------
+# 13 (docs/physics.md section 9) -----------------------------------------------------------------------
 def first_force_while_R(d, F0=0.3):
     """Measured R when the camera's F_sma first exceeds ``F0`` on heating (both filtered over 1 s
     as smasense.paper.findings does: R averaged, theta by its median, which drops outlier frames)."""

@@ -1,4 +1,4 @@
-"""Request and response models, all of them in one place (the REST contract of DESIGN.md).
+"""Request and response models, all of them in one place (the REST contract of docs/contracts.md).
 
 Enumerations are the services' own (run kinds and states from ``lifecycle``, estimator families from
 ``estimation.document``), never a second list of the same words.

@@ -1,4 +1,4 @@
-"""``/ws/stream``: hello, then batched samples and events (DESIGN.md).
+"""``/ws/stream``: hello, then batched samples and events (docs/contracts.md).
 
 A connection whose ``Origin`` is neither this server's own nor on ``allowed_origins`` is refused
 (a page on another site cannot watch the rig through a lab member's browser). Clients that send

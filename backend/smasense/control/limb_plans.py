@@ -1,10 +1,10 @@
 """Plans for rigs with several actuators: babbling per limb with one signed command mapped to the
-limb's pair (the group's scheme, DESIGN.md "Rigs with several actuators"), and a thermal
+limb's pair (the group's scheme, docs/contracts.md "Rigs with several actuators"), and a thermal
 calibration that steps each actuator in turn.
 
 A limb's PI output ``c`` (V, signed) heats its ``+1`` actuator when positive and its ``-1`` actuator
 when negative; ``co_contraction`` adds a bias to both, so both coils stay warm and the limb stiffens
-(SIMULATOR.md 10, phenomenon 21). Every actuator's command then passes its own supervisor in the tick.
+(docs/physics.md 10, phenomenon 21). Every actuator's command then passes its own supervisor in the tick.
 """
 
 from __future__ import annotations

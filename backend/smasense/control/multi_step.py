@@ -2,7 +2,7 @@
 
 Each actuator has its own :class:`~smasense.control.step.ControlStep` (its hard trip, readback checks,
 current floor, resistance and temperature history), fed that actuator's V, i and T and its limb's
-angle. What couples them is the safety rule of DESIGN.md: **a fault or a blind reading on any coil
+angle. What couples them is the safety rule of docs/contracts.md: **a fault or a blind reading on any coil
 floors every coil of the rig on the tick that sees it**, and a supervisor bounds each actuator's own
 command from its own thermocouple.
 

@@ -1,4 +1,4 @@
-"""The contact reflex (DESIGN.md, "Proprioception and the contact reflex"): when a limb's estimated
+"""The contact reflex (docs/contracts.md, "Proprioception and the contact reflex"): when a limb's estimated
 external force passes a limit, that limb's heating goes to the floor until the estimate falls back.
 
 :class:`Reflex` is the law, frozen and checked; :class:`ReflexArm` is one armed reflex's state in the

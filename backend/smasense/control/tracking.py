@@ -1,4 +1,4 @@
-"""Where a run's controller reads its angle, and how well it tracked (DESIGN.md, "Proprioception").
+"""Where a run's controller reads its angle, and how well it tracked (docs/contracts.md, "Proprioception").
 
 ``theta_source`` picks the column a babbling PI feeds back: ``camera`` (``theta``), ``bend`` (the bend
 sensor) or ``estimate`` (``theta_hat``, the active pose model's output from T and R alone). Whatever the

@@ -34,7 +34,7 @@ from smasense.layout import Actuator, Layout, Limb, split_column, two_limbs
 from smasense.limits import MAX_HEADER_LINE_BYTES
 from smasense.limits import MAX_UPLOAD_ROWS as MAX_ROWS
 
-# the group's two-limb rig (../shared/data/ezloophw/README.md): the thermocouple each coil heats, the
+# the group's two-limb rig (docs/real-data.md): the thermocouple each coil heats, the
 # tags along each limb, and which coil each recording moves (the files that have motion)
 COIL_THERMOCOUPLES = {"limb0_rev": "MCPtemp_0", "limb0_fwd": "MCPtemp_1", "limb1_fwd": "MCPtemp_2",
                       "limb1_rev": "MCPtemp_3"}

@@ -33,7 +33,7 @@ class LimbGeometry:
 
     @property
     def zeta_N(self) -> float:
-        """``zeta = 4 E I / (L w)``: 4.1767 N for the paper's limb (SIMULATOR.md section 3)."""
+        """``zeta = 4 E I / (L w)``: 4.1767 N for the paper's limb (docs/physics.md section 3)."""
         return 4.0 * self.E_MPa * self.I_mm4 / (self.L_mm * self.w_mm)
 
 
@@ -83,7 +83,7 @@ def tip_displacement_mm(theta_rad, L_mm: float = PAPER_LIMB.L_mm):
     """The paper's lateral tip displacement ``delta_L(theta) = L sin^2(theta)/theta`` (mm).
 
     The plates of the paper's campaign sit at ``delta_L^MAX`` = 20-50 mm in this measure
-    (SIMULATOR.md section 9.1), so contact, plate force and finger pads all use it.
+    (docs/physics.md section 9.1), so contact, plate force and finger pads all use it.
     """
     if isinstance(theta_rad, float):
         return tip_displacement_scalar(theta_rad, L_mm)

@@ -1,4 +1,4 @@
-"""The model file ``smasense-model/1`` (DESIGN.md): building a document from a fitted model of any
+"""The model file ``smasense-model/1`` (docs/contracts.md): building a document from a fitted model of any
 family, and reading it back into that model. Evaluation is ``evaluator.py``; exports ``export.py``.
 """
 

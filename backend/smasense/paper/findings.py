@@ -185,7 +185,7 @@ def campaign_contact(rows: list[dict], min_minutes: float = 2.0) -> list[Finding
                 simulated={"contact_minutes": cool}, rule=f"each run has >= {min_minutes:g} min of F_ext > 10 mN",
                 reproduced=bool(cool) and all(v >= min_minutes for v in cool.values()),
                 note="at T_max 85 degC the wire sits near 92 degC, 30 % into its transformation; the coil then "
-                     "makes about 0.5 N, less than the 0.79-1.19 N the near plates need (SIMULATOR.md 9.1). "
+                     "makes about 0.5 N, less than the 0.79-1.19 N the near plates need (docs/physics.md 9.1). "
                      "The defaults (A_s/A_f 88/98 degC, C = 10.3 MPa/degC) are left as sourced."),
     ]
 
@@ -210,7 +210,7 @@ def operating_limit(sweep: dict, knee_C: float) -> Finding:
 
 TABLE1_NOTE = ("The paper's Table I prints {T,theta} 0.0620 N against {R,theta} 0.0250 N, the opposite order. Its "
                "text, the Fig. 5 caption, Fig. 6 and Table II all say resistance adds little and does worse than "
-               "temperature above the limit, so the Table I headers look swapped (SIMULATOR.md 9, phenomenon 16). "
+               "temperature above the limit, so the Table I headers look swapped (docs/physics.md 9, phenomenon 16). "
                "The simulator's ordering follows the text.")
 
 
@@ -243,7 +243,7 @@ def recall_gap(rows: list[dict], T_max: float) -> Finding:
         rule="at each of the paper's thresholds (ground truth F_ext > F_thresh, out-of-fold predictions): "
              "recall{T,theta} > recall{R,theta}, |precision difference| <= 15 points, precision > 0",
         reproduced=bool(checks) and all(checks),
-        note="the simulated plate forces are small (about 0.035 x the coil's excess force, SIMULATOR.md 3), "
+        note="the simulated plate forces are small (about 0.035 x the coil's excess force, docs/physics.md 3), "
              "so below 90 degC few samples exceed 0.04 N and none 0.08 N")
 
 

@@ -225,7 +225,7 @@ def contact_anywhere(ctx):
                      tip["precision"], tip["recall"], tip["f1"]])
         rows.append([src, ",".join(doc["inputs"]), f"mid-limb (s = {at:g} mm, plates 8 and 12 mm, new runs)",
                      mid["mae_N"], mid["precision"], mid["recall"], mid["f1"]])
-    table = Table("contact_anywhere", "Contact anywhere on the limb (SIMULATOR.md 11): the detectors trained on the "
+    table = Table("contact_anywhere", "Contact anywhere on the limb (docs/physics.md 11): the detectors trained on the "
                   "campaign's tip contact, at their calibrated thresholds, on plates that touch the limb at mid-length",
                   ["angle source", "inputs", "tested on", "MAE (N)", "precision", "recall", "F1"], rows)
     return StageResult([table], [findings.contact_anywhere(out)], {"contact_anywhere": out})

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-BANNER = ("All smasense numbers below come from the SIMULATED rig (SIMULATOR.md physics), not from "
+BANNER = ("All smasense numbers below come from the SIMULATED rig (docs/physics.md physics), not from "
           "hardware; the paper's values (Jing et al.) are shown beside them for comparison only.")
 
 

@@ -1,6 +1,6 @@
 """``smasense reproduce --out DIR``: the paper's pipeline end to end on the simulated rig.
 
-Every number comes from the simulated rig (SIMULATOR.md), never from the paper; the paper's values
+Every number comes from the simulated rig (docs/physics.md), never from the paper; the paper's values
 stand beside ours for comparison. The datasets are stored in ``DIR/reproduce.db`` and can be opened
 in the dashboard with ``smasense serve --db sqlite:///DIR/reproduce.db``.
 
@@ -63,7 +63,6 @@ PAPER = {
                ("T,theta", 0.08, 90.28, 54.92, 68.06), ("R,theta", 0.08, 93.15, 31.40, 46.97)],
     "limit_C": 90.0, "thresholds_N": (0.1, 0.5),
 }
-DEFAULT_REAL_DATA = Path(__file__).resolve().parents[4] / "shared" / "data" / "ezloophw"
 
 
 PLATES_MM, T_MAXES_C = (20.0, 30.0, 40.0, 50.0), (85.0, 100.0, 115.0, 130.0)
@@ -104,7 +103,7 @@ class Context:
     seed: int
     workers: int
     sim_params: SimParams
-    real_data: Path
+    real_data: Path | None                        # the group's ezloophw recordings, when given
     minutes: float                                # length of each campaign run
     knee_C: float | None = None                   # the resistance knee of the free cycle
     thermal_model: ThermalModel | None = None
@@ -385,7 +384,7 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     storage = Storage(f"sqlite:///{db}")
     say = progress or log.info
     ctx = Context(storage, Registry(storage), quick=quick, seed=seed, workers=workers or min(2, os.cpu_count() or 1),
-                  sim_params=SimParams(), real_data=real_data or DEFAULT_REAL_DATA, minutes=5.0 if quick else 25.0)
+                  sim_params=SimParams(), real_data=real_data, minutes=5.0 if quick else 25.0)
     rep = Report(out)
     found: list[findings.Finding] = []
     summary: dict = {"banner": BANNER, "stages": []}
@@ -420,7 +419,7 @@ FAMILY_HEADER = ["data", "target", "inputs", "degree m", "samples", "poly", "his
 
 
 def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], quick: bool,
-                     real_data: Path) -> tuple[Table, list[dict]]:
+                     real_data: Path | None) -> tuple[Table, list[dict]]:
     """Every family on the same rows and contiguous folds, on the three kinds of data of issue 13."""
     from smasense.datasets.ezloophw import RECORDINGS, group_rig_mapping
     from smasense.datasets.imports import import_dataset
@@ -432,7 +431,7 @@ def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], q
         cases += [("simulated campaign", "no_contact", "F_sma", inputs, train, 3) for inputs in (["T", "theta"], ["R", "theta"])]
     cases += [("no-contact set", "no_contact", "F_sma", inputs, nc_ids, 2)
               for inputs in ((["T", "R"],) if quick else (["T", "R"], ["T"], ["R"]))]
-    files = sorted(real_data.glob("ezloophw_*.csv")) if real_data.is_dir() else []
+    files = sorted(real_data.glob("ezloophw_*.csv")) if real_data is not None and real_data.is_dir() else []
     for key, actuator in RECORDINGS.items():
         f = next((p for p in files if p.name.endswith(key + ".csv")), None)
         if f is not None:
@@ -457,7 +456,8 @@ def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], q
                      "; ".join(f"{k}: {outside_note(f.get('extrapolation'))}" for k, f in by.items() if "mae" in f)])
     return Table("families", "Estimator families on the same rows and contiguous 3-fold CV: MAE (N; deg for theta). "
               "history: the cubic over the inputs and play-operator features; gbm and mlp on those same features"
-              + ("" if files else f" (the real recordings were not found in {real_data}: not compared)"),
+              + ("" if files else " (no recordings given: --real-data DIR compares them)" if real_data is None
+                 else f" (the real recordings were not found in {real_data}: not compared)"),
                  FAMILY_HEADER, rows), results
 
 

@@ -55,9 +55,13 @@ export function showReadout(s) {
 
 // --- stream -------------------------------------------------------------------------------
 
+let rigAsked = 0;    // replies can arrive out of order: only the newest question's answer is drawn
+
 export async function refreshRig() {
+  const asked = ++rigAsked;
   try {
     const rig = await api("GET", "/api/rig");
+    if (asked !== rigAsked) return;            // a later refresh is on its way: this reply is stale
     state.rig = rig;
     showStatus(rig);
     setReadOnly(rig.access.writes_need_token && !token());

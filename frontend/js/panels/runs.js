@@ -16,6 +16,13 @@ export function showProgress(p, runId) {
   $("run-progress-text").textContent = `${p.elapsed_s.toFixed(0)} / ${p.total_s.toFixed(0)} s${extra}`;
 }
 
+/** A run has ended (told by the stream, or by the reply to a stop): its progress gives way to its outcome. */
+export function showEnded(runId, status, reason) {
+  state.endedRuns.add(runId);
+  $("run-progress").classList.add("hidden"); $("run-progress").value = 0;
+  $("run-progress-text").textContent = `run ${runId} ${status}: ${reason}`;
+}
+
 /** The filters' query: kind, status and dates on the server; plate and T_max (in the params) here. */
 function runQuery() {
   const q = new URLSearchParams({ limit: "500" });

@@ -1,6 +1,6 @@
 """SCPI programmable power supply: one output channel, its command set a profile table.
 
-The driver is declarations (STYLE.md habit 1): each quantity is a :class:`Control` (get and set) or a
+The driver is declarations (docs/style.md, "Layers" 1): each quantity is a :class:`Control` (get and set) or a
 :class:`Measurement` (get only) whose SCPI text comes from the supply's row in :data:`PROFILES`,
 so adding a supply is adding a row. Strict validators: a value outside the range raises; nothing
 clips silently. The transport is handed in; the driver never opens a port itself.

@@ -1,4 +1,4 @@
-"""The simulated rig (SIMULATOR.md): physics, sensor models and parameters."""
+"""The simulated rig (docs/physics.md): physics, sensor models and parameters."""
 
 from smasense.rig.sim.params import SimParams, load_params
 from smasense.rig.sim.rig import SimulatedRig

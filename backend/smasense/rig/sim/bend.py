@@ -1,4 +1,4 @@
-"""The simulated bend sensor (SIMULATOR.md 11): a soft capacitive strip along the limb, as a Bend
+"""The simulated bend sensor (docs/physics.md 11): a soft capacitive strip along the limb, as a Bend
 Labs sensor bridged by a microcontroller would report it, in degrees.
 
 The reading is

@@ -1,4 +1,4 @@
-"""Physics of several coils on one or more limbs (SIMULATOR.md section 10), as compiled pure functions.
+"""Physics of several coils on one or more limbs (docs/physics.md section 10), as compiled pure functions.
 
 Each coil keeps every part of the one-coil physics (:mod:`smasense.rig.sim.physics`) as its own row of
 state: wire and thermocouple temperature, both martensite populations, force and resistance. The
@@ -13,7 +13,7 @@ is what couples the coils:
    on the allowed interval (a plate on either side clamps it) is unique.
 2. **Pretension.** A pair is installed taut: each coil is stretched past its detwinned strain until it
    carries ``pretension_N`` (by default the force at the critical stress of detwinning: a cold coil
-   pulled further then detwins at once, SIMULATOR.md 10.2). A one-coil limb has none.
+   pulled further then detwins at once, docs/physics.md 10.2). A one-coil limb has none.
 3. **Stress-induced detwinning of the cold coil** (Brinson 1993). Twinned martensite turns into
    detwinned martensite where the coil's stress exceeds ``sigma_s(T) = sigma_cr + C_M max(T - M_s, 0)``;
    the detwinned share of the martensite follows Brinson's cosine from the installed share at
@@ -70,7 +70,7 @@ L_THETA, L_THETA_EQ, L_FPLATE, L_TIP, L_LOAD, L_EQ_SIDE, L_EQ_THC, L_EQ_CHILD, L
 
 
 class PairParams(BaseModel):
-    """What several coils add to the one-coil parameters (SIMULATOR.md 10). Units in the names."""
+    """What several coils add to the one-coil parameters (docs/physics.md 10). Units in the names."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -241,7 +241,7 @@ def detwin(theta, CSk, Kk, Ek) -> float:
 @njit
 def _limb_loads(l, theta, pulses, pads, t_s, L_mm, what) -> float:
     """Limb ``l``'s pushes and pads at angle ``theta`` (positive opposes positive bending), each at its arc
-    length s from the base (SIMULATOR.md 11): ``what`` 0 their force (N), 1 their moment in the balance
+    length s from the base (docs/physics.md 11): ``what`` 0 their force (N), 1 their moment in the balance
     (force times ``ph.load_arm_mm``), 2 their moment about the base at rest (force times s, N mm)."""
     total = 0.0
     for j in range(pulses.shape[0]):

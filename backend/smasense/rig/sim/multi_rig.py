@@ -1,6 +1,6 @@
 """A simulated rig with several coils (``sim:pair``, ``sim:two-limbs``): the physics of
 :mod:`smasense.rig.sim.multi` stepped in time, with one supply channel and one thermocouple per coil and
-one camera angle and force plate per limb, each with the one-coil sensors' models (SIMULATOR.md 6).
+one camera angle and force plate per limb, each with the one-coil sensors' models (docs/physics.md 6).
 
 Readings come as sample columns named by the layout (``V.fwd``, ``T.limb0_rev``, ``theta.limb1``, ...),
 so a session, recorder or export takes them as they are. Each instrument has its own calibration
@@ -162,7 +162,7 @@ class MultiSimulatedRig:
         self.read_delay_s = 0.0       # each read takes this long in rig time (an overrunning tick)
         self.read_hang_s = 0.0        # each read blocks this long in wall time (a hung driver)
         self._tc_nan: set[str] = set()   # thermocouples that report NaN (a driver that parsed garbage)
-        # one bend sensor per limb (SIMULATOR.md 11), each with its own seeded noise
+        # one bend sensor per limb (docs/physics.md 11), each with its own seeded noise
         self.bends = {name: BendSensor(seed=None if seed is None else seed * 100 + j) for j, name in enumerate(self.limb_names)}
         self._limb_coils = {limb.name: [self.names.index(a) for a in limb.actuators] for limb in layout.limbs}
         _warm(self.p)

@@ -1,4 +1,4 @@
-"""Simulator parameters: every default in one typed object, with its source (SIMULATOR.md section 7).
+"""Simulator parameters: every default in one typed object, with its source (docs/physics.md section 7).
 
 Load overrides from JSON or TOML with :func:`load_params`; unknown keys are an error.
 """
@@ -28,7 +28,7 @@ class SimParams(BaseModel):
     h_mm: float = _p(3.5, "limb thickness; paper", gt=0)
     w_mm: float = _p(3.5, "SMA offset from the neutral axis; paper", gt=0)
     E_limb_MPa: float = _p(1.79, "silicone Young's modulus; paper", gt=0)
-    theta_tau_s: float = _p(0.2, "limb settling time constant; SIMULATOR.md 3 (0.1-0.3 s)", gt=0)
+    theta_tau_s: float = _p(0.2, "limb settling time constant; docs/physics.md 3 (0.1-0.3 s)", gt=0)
 
     # Wire and coil
     d_mm: float = _p(0.508, "wire diameter, Flexinol 0.020 in; paper", gt=0)
@@ -49,14 +49,14 @@ class SimParams(BaseModel):
     M_s_C: float = _p(72.0, "martensite start, stress-free; typical Dynalloy HT")
     M_f_C: float = _p(62.0, "martensite finish, stress-free; typical Dynalloy HT")
     C_A_MPa_per_C: float = _p(10.3, "stress influence coefficient; Gilardi 2010, Brinson 1993 (typical 6-13); "
-                              "SIMULATOR.md 9.3", gt=0)
+                              "docs/physics.md 9.3", gt=0)
     C_M_MPa_per_C: float = _p(10.3, "stress influence coefficient; as C_A", gt=0)
     sigma_cr_MPa: float = _p(70.0, "critical stress of detwinning on cooling, against the wire stress the step computes "
                              "(no Wahl factor): the detwinned share re-forms at M + max(sigma - sigma_cr, 0)/C_M "
                              "(Brinson 1993, sigma_s^cr); Dynalloy's Flexinol springs: 'the cooling deformation force "
                              "is based on ~10,000 psi (70 MPa)'; 56-70 MPa with the Wahl factor (SIMULATOR issue 19)", ge=0)
     detwinned_fraction: float | None = _p(None, "share of the martensite that is detwinned and carries the coil's "
-                                          "strain; None: delta0/delta_L_coil (Brinson 1993's xi_S, SIMULATOR.md 9.2); "
+                                          "strain; None: delta0/delta_L_coil (Brinson 1993's xi_S, docs/physics.md 9.2); "
                                           "1.0: the single-population coil of sections 1-8", gt=0, le=1)
     E_A_MPa: float = _p(75e3, "austenite modulus; Gilardi 2010", gt=0)
     E_M_MPa: float = _p(28e3, "martensite modulus; Gilardi 2010", gt=0)
@@ -71,7 +71,7 @@ class SimParams(BaseModel):
                          "45 gives tau about 15 s and cooling from 150 C below M_f in just over 30 s", gt=0)
     T_amb_C: float = _p(25.0, "ambient temperature")
     tc_beta: float = _p(0.90, "thermocouple coupling to the wire at the base: conduction decays over sqrt(k d/4h), "
-                        "5-7 mm, so a junction a turn from the clamp reads 0.75-0.9 of the rise (SIMULATOR.md 9.4); "
+                        "5-7 mm, so a junction a turn from the clamp reads 0.75-0.9 of the rise (docs/physics.md 9.4); "
                         "calibrated to the stated target: the R knee (95 % of the heating drop) near the paper's 90 C "
                         "on the thermocouple (90.9 C on the 20-min triangle since kappa acts on the axial stress)", gt=0, le=1)
     tc_tau_s: float = _p(2.6, "thermocouple lag, 0.5 mm junction in air", gt=0)
@@ -88,7 +88,7 @@ class SimParams(BaseModel):
                                 "conductor, its axial resistivity to first order (issue 19 item 2)")
     kappa_A_per_MPa: float = _p(8.4e-5, "austenite stress coefficient; as kappa_M, on the axial stress")
 
-    # Power supply: a Rigol DP832 without its high-resolution option (SIMULATOR.md 6: 10 mV voltage and 1 mA
+    # Power supply: a Rigol DP832 without its high-resolution option (docs/physics.md 6: 10 mV voltage and 1 mA
     # current readback). The DP832A, or the DP832 with the option, reads back to 1 mV / 1 mA: V_resolution_V = 0.001.
     V_max_V: float = _p(3.2, "output limit of the simulated supply channel", gt=0)
     psu_rate_hz: float = _p(10.0, "readback rate; 5-10 Hz", gt=0)
@@ -98,7 +98,7 @@ class SimParams(BaseModel):
     i_offset_err_A: float = _p(5e-3, "current accuracy, offset part (per-session)", ge=0)
     V_noise_V: float = _p(3e-3, "voltage readback noise", ge=0)
     V_resolution_V: float = _p(10e-3, "voltage readback resolution; Rigol DP832 without its high-resolution option "
-                               "(SIMULATOR.md 6); 1 mV with it, or on a DP832A", gt=0)
+                               "(docs/physics.md 6); 1 mV with it, or on a DP832A", gt=0)
     V_gain_err: float = _p(0.0005, "voltage accuracy, proportional part (per-session)", ge=0)
     V_offset_err_V: float = _p(10e-3, "voltage accuracy, offset part (per-session)", ge=0)
 
@@ -121,7 +121,7 @@ class SimParams(BaseModel):
     plate_noise_N: float = _p(0.003, "noise floor of a few mN", ge=0)
 
     # Stepping
-    physics_dt_s: float = _p(0.01, "physics step; SIMULATOR.md", gt=0, le=0.05)
+    physics_dt_s: float = _p(0.01, "physics step; docs/physics.md", gt=0, le=0.05)
 
     @property
     def wire_area_m2(self) -> float:

@@ -1,9 +1,9 @@
-"""Physics of the simulated SMA limb as pure functions (SIMULATOR.md sections 1-5 and 9).
+"""Physics of the simulated SMA limb as pure functions (docs/physics.md sections 1-5 and 9).
 
 Units: temperatures in degC, stresses in MPa, lengths in mm, forces in N, angles in rad,
 resistances in ohm, time in s.
 
-The coil's martensite is two populations (SIMULATOR.md 9.2, Brinson 1993's ``xi = xi_S + xi_T``):
+The coil's martensite is two populations (docs/physics.md 9.2, Brinson 1993's ``xi = xi_S + xi_T``):
 a *detwinned* share ``xi_S0 = delta_0/delta_L_coil`` that carries the recoverable strain and is
 shifted by stress, and a *twinned* rest that carries none and is not. The coil force comes from
 the detwinned part; the total martensite fraction sets resistance, stiffness and latent heat.
@@ -51,7 +51,7 @@ N_S = 26
 
 
 def detwinned_fraction(p: SimParams) -> float:
-    """``xi_S0 = delta_0 / delta_L_coil`` (SIMULATOR.md 9.2) unless the parameters set it."""
+    """``xi_S0 = delta_0 / delta_L_coil`` (docs/physics.md 9.2) unless the parameters set it."""
     if p.detwinned_fraction is not None:
         return p.detwinned_fraction
     return min(1.0, p.delta0_mm / coil_transformation_length_mm(p))
@@ -83,7 +83,7 @@ def axial_stress_MPa(force_N: float, p: SimParams) -> float:
     (about 5 degrees here, so 0.46 MPa per newton against 101 MPa/N of equivalent stress). This is the
     stress the tensile coefficients of resistivity (``kappa``) apply to: for an isotropic conductor a
     shear stress does not change the axial resistivity to first order, and torsion changes neither
-    the wire's length nor its section (SIMULATOR.md 5; issue 19 item 2).
+    the wire's length nor its section (docs/physics.md 5; issue 19 item 2).
     """
     alpha = math.atan((p.d_mm + p.delta0_mm / p.n_turns) / (math.pi * p.D_mm))
     return force_N * math.sin(alpha) / (math.pi * p.d_mm**2 / 4.0)
@@ -212,7 +212,7 @@ def coil_force_jit(theta_rad: float, xi: float, xi_S: float, K) -> float:
 # --- 3. limb equilibrium and contact ----------------------------------------------------------------
 # Loads: ``pulses`` rows (start_s, peak_N, duration_s, s_mm) are raised-cosine force pulses; ``pads``
 # rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm, s_mm) are compliant pads moving in and out.
-# Each acts at arc length ``s_mm`` from the base (SIMULATOR.md 11; ``s_mm`` >= L: the tip, as before).
+# Each acts at arc length ``s_mm`` from the base (docs/physics.md 11; ``s_mm`` >= L: the tip, as before).
 
 @njit
 def _raised_cosine(x: float) -> float:
@@ -345,7 +345,7 @@ def _contact_angle(plate_mm: float, L_mm: float, s_mm: float = 1e9) -> float:
 
 def contact_angle_rad(plate_mm: float, p: SimParams, s_mm: float | None = None) -> float:
     """Angle at which the tip's ``delta_L`` (or the point's at arc length ``s_mm``) reaches a plate
-    ``plate_mm`` away (SIMULATOR.md 9.1 and 11)."""
+    ``plate_mm`` away (docs/physics.md 9.1 and 11)."""
     return float(_contact_angle(float(plate_mm), p.L_mm, 1e9 if s_mm is None else float(s_mm)))
 
 
@@ -380,7 +380,7 @@ def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads, plate_s=1e9) -> 
     i = V / (R_w + K[K_RLEAD]) if V > 0.0 else 0.0
     T_inf = T_amb + i * i * R_w / K[K_HA]
     T_w = T_inf + (S[S_TW] - T_inf) * math.exp(-dt / K[K_TAU_TH])
-    sigma = S[S_FCOIL] * K[K_SIGMA_PER_N]          # previous step's stress (SIMULATOR.md 1)
+    sigma = S[S_FCOIL] * K[K_SIGMA_PER_N]          # previous step's stress (docs/physics.md 1)
     # the detwinned share re-forms on cooling only where the stress exceeds the critical stress of
     # detwinning (Brinson 1993: sigma = sigma_s^cr + C_M (T - M_s)); it reverts on heating at A + sigma/C_A
     xi_S = _advance_population(S, S_POP_S, T_w, sigma / K[K_CA], max(sigma - K[K_SIGMA_CR], 0.0) / K[K_CM], K)

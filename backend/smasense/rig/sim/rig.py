@@ -73,7 +73,7 @@ class SimulatedRig:
         # the same one (one bench's runs); None: drawn from the run's own noise
         self._sensors = SensorBank(self.p, self.noise, None if instrument_seed is None else Noise(instrument_seed))
         self._X = np.zeros(8)                  # the compiled advance's scalars (see sensors.advance_sampled)
-        self.bend = BendSensor(seed=seed)      # SIMULATOR.md 11: its own noise, so no other sensor's changed
+        self.bend = BendSensor(seed=seed)      # docs/physics.md 11: its own noise, so no other sensor's changed
         self._closed = False
         self._theta_c_for: float | None = None
         self._theta_c_val = physics.THETA_MAX_RAD

@@ -1,4 +1,4 @@
-"""Sensor models of the simulated rig (SIMULATOR.md section 6): each samples at its own rate, adds
+"""Sensor models of the simulated rig (docs/physics.md section 6): each samples at its own rate, adds
 noise and quantisation, and holds its value; the camera's frames reach the reader after a latency.
 
 Sampling happens inside the compiled advance (:func:`advance_sampled`): after every physics step,
