@@ -19,7 +19,8 @@ export function initCharts() {
     Plotly.newPlot(id, [...traces, ...overlay], {
       title: { text: c.title, font: { size: 13 }, x: 0.02 }, height: 240, margin: { l: 48, r: 10, t: 30, b: 28 },
       xaxis: { title: { text: "t (s)", standoff: 2 } }, showlegend: c.series.length > 1,
-      legend: { orientation: "h", y: 1.15, x: 1, xanchor: "right", font: { size: 11 } },
+      // under the time axis, so the title above the plot stays readable (the margin grows to fit it)
+      legend: { orientation: "h", y: -0.3, yanchor: "top", x: 0, xanchor: "left", font: { size: 11 } },
       uirevision: "keep",
     }, { displaylogo: false, responsive: true });
   }

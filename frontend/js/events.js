@@ -19,4 +19,5 @@ export function onEvent(msg) {
   if (msg.event && msg.event.startsWith("campaign")) { refreshCampaigns(msg); refreshWorkflow(); }
   if (msg.event === "fault") { $("fault").textContent = "Fault: " + msg.reason; $("fault").classList.remove("hidden"); }
   if (msg.event === "fault_cleared") $("fault").classList.add("hidden");
+  if (msg.event === "dropped") { refreshRig(); refreshRuns(); }   // events may have been among the dropped
 }

@@ -4,6 +4,7 @@
 // names (``field`` of a ParamError, or ``loc`` of FastAPI's validation errors).
 
 import { api } from "./api.js";
+import { state } from "./state.js";
 
 let spec = null;
 
@@ -70,6 +71,14 @@ function fieldKind(p) {
   return { type: "text", nullable, schema: s };
 }
 
+// fields that name a part of the rig: choices of the layout's names (GET /api/rig), not free text
+const LAYOUT_FIELDS = { actuator: "actuators", limb: "limbs", limbs: "limbs" };
+function layoutNames(name, k) {
+  const layout = state.rig && state.rig.layout, of = LAYOUT_FIELDS[name];
+  if (!layout || !of || (name === "limbs" ? k.type !== "list" : k.type !== "text")) return null;
+  return layout[of].map((x) => x.name);
+}
+
 function el(tag, attrs = {}, text) {
   const e = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs)) if (v !== undefined && v !== null) e.setAttribute(k, v);
@@ -112,7 +121,19 @@ function addFields(container, schema, prefix, opts) {
       container.append(fs);
       continue;
     }
-    if (k.type === "select") {
+    const names = layoutNames(name, k);
+    if (names && k.type === "list") {            // several of the layout's names: pick any
+      input = el("select", { name: path, multiple: "", size: String(Math.min(names.length, 4)) });
+      for (const n of names) input.append(el("option", { value: n }, n));
+      if (Array.isArray(initial)) for (const o of input.options) o.selected = initial.includes(o.value);
+      input.dataset.kind = "names";
+    } else if (names) {                            // one of them, or none (the server's default)
+      input = el("select", { name: path });
+      input.append(el("option", { value: "" }, p.default !== undefined && p.default !== null ? `default (${p.default})` : "default"));
+      for (const n of names) input.append(el("option", { value: JSON.stringify(n) }, n));
+      if (initial !== undefined) input.value = JSON.stringify(initial);
+      input.dataset.kind = "select";
+    } else if (k.type === "select") {
       input = el("select", { name: path });
       if (k.nullable || !required.has(name)) input.append(el("option", { value: "" }, p.default !== undefined && p.default !== null ? `default (${p.default})` : "default"));
       for (const o of k.options) input.append(el("option", { value: JSON.stringify(o) }, String(o)));
@@ -142,7 +163,7 @@ function addFields(container, schema, prefix, opts) {
         label.append(list);
       }
     }
-    input.dataset.kind = k.type;
+    input.dataset.kind = input.dataset.kind || k.type;
     if (k.type === "list") input.dataset.items = k.items.type || "string";
     const limits = [p.minimum !== undefined ? `≥ ${p.minimum}` : p.exclusiveMinimum !== undefined ? `> ${p.exclusiveMinimum}` : "",
       p.maximum !== undefined ? `≤ ${p.maximum}` : p.exclusiveMaximum !== undefined ? `< ${p.exclusiveMaximum}` : ""].filter((x) => x).join(", ");
@@ -176,7 +197,8 @@ export function readForm(container) {
     if (text === "") continue;
     let v;
     const kind = input.dataset.kind;
-    if (kind === "select") v = JSON.parse(text);
+    if (kind === "names") v = [...input.selectedOptions].map((o) => o.value);
+    else if (kind === "select") v = JSON.parse(text);
     else if (kind === "boolean") v = text === "true";
     else if (kind === "integer" || kind === "number") v = parseOne(text, kind, path);
     else if (kind === "list") v = text.split(/[ ,;]+/).filter((x) => x !== "").map((x) => parseOne(x, input.dataset.items, path));

@@ -17,7 +17,8 @@ import { connect } from "./stream.js";
 initCharts();
 wire();
 wireWorkflow();
-buildForms().catch((e) => console.error("forms:", e));
+// the forms offer the layout's names as choices: built once the rig is known
+refreshRig().finally(() => buildForms().catch((e) => console.error("forms:", e)));
 connect({
   onHello: (hello) => {
     if ($("run-form").dataset.severalActuators !== String(state.multi)) runForm().catch((e) => console.error("run form:", e));

@@ -71,6 +71,7 @@ export const state = {
   readOnly: false,        // writes need a token this page does not have: no controls
   campaignId: null, voltageEdited: false,
   endedRuns: new Set(),   // runs whose run_ended event came: late progress about them is ignored
+  progressRun: null,      // the run whose progress the bar shows (settled from its record if its end went unseen)
   runs: [],               // the runs table as filtered
   pickedRuns: new Set(),  // run ids ticked in the runs table (fits, sweeps, hysteresis, overlay use them)
   pickedModel: null,      // the estimator picked in the models table

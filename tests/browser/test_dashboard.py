@@ -96,7 +96,8 @@ def test_run_start_stop_and_csv_download_from_the_page(browser, start_server):
     # the start says what it did to the output, where it happens
     page.wait_for_function("document.getElementById('run-msg').textContent.includes('current floor')", timeout=10000)
     assert "set the voltage now" in page.text_content("#output-msg")
-    page.wait_for_timeout(1500)
+    with srv.client() as c:                  # some samples recorded before the stop
+        wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) > 20, "the run to record", 20)
     page.click("#stop-run")
     row = page.wait_for_selector("#runs-table tbody tr[data-run-id]", timeout=10000)
     run_id = row.get_attribute("data-run-id")
@@ -144,6 +145,24 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     page.click("#stop-run")
     page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000)
     assert not errors, errors
+
+
+def test_a_run_that_ends_unseen_by_the_stream_is_shown_ended(browser, start_server):
+    """The stream drops a slow page's oldest messages, events included, and misses what happens while it
+    reconnects: a run whose end the page never heard of is settled from its record."""
+    srv = start_server(args=["--sim-speed", "20", "--seed", "4"])
+    page, errors = open_dashboard(browser, srv)
+    page.select_option("#run-kind", "thermal_calibration")
+    page.fill('[name="params.hold_s"]', "30")
+    page.click("#start-run")
+    page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('step')", timeout=20000)
+    page.evaluate("window.smasense.ws.onmessage = () => {}")       # deaf from here: no run_ended will arrive
+    with srv.client() as c:
+        run_id = c.get("/api/rig").json()["run"]["id"]
+        assert c.post(f"/api/runs/{run_id}/stop").status_code == 200
+    page.wait_for_function(f"document.getElementById('run-progress-text').textContent === 'run {run_id} stopped: stopped by user'",
+                           timeout=20000)
+    assert page.is_hidden("#run-progress") and errors == []
 
 
 def test_simulator_controls_set_the_plate_and_push_the_limb(browser, start_server):

@@ -26,6 +26,18 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
                                            "theta_hat.limb0", "theta_hat.limb1"]
     assert traces(page, "chart-u") == [f"u.{a}" for a in ACTS]
     page.wait_for_function("document.getElementById('chart-T').data[3].x.length > 10", timeout=15000)
+    # at 1400 px nothing the operator uses is cut off, and no legend covers its chart's title
+    page.wait_for_selector('#actuators tr[data-actuator="limb1_rev"] .act-apply', timeout=10000)
+    beyond = page.evaluate("() => [...document.querySelectorAll('button, input, select')].filter((e) => {"
+                           " const r = e.getBoundingClientRect(); return r.width > 0 && r.right > innerWidth + 0.5; })"
+                           ".map((e) => e.id || e.className)")
+    assert beyond == [] and page.evaluate("document.documentElement.scrollWidth") <= 1400
+    covered = page.evaluate("() => [...document.querySelectorAll('.js-plotly-plot')].filter((p) => {"
+                            " const t = p.querySelector('.gtitle'), l = p.querySelector('.legend');"
+                            " if (!t || !l) return false; const a = t.getBoundingClientRect(), b = l.getBoundingClientRect();"
+                            " return a.right > b.left && b.right > a.left && a.bottom > b.top && b.bottom > a.top; })"
+                            ".map((p) => p.id)")
+    assert covered == []
 
     # a contact indicator per limb, and the page-level one
     page.wait_for_selector('#contact-limbs [data-limb="limb1"]', timeout=10000)
@@ -66,6 +78,14 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
         assert page.is_visible('#run-form [data-path="params.mode"]')
         # the campaign names its limb and side, and shares the per-limb babbling parameters
         assert page.is_visible('#camp-grid [data-path="limb"]') and page.is_visible('#camp-grid [data-path="side"]')
+        # parts of the rig are chosen from the layout's names, not typed
+        def choices(selector):
+            return page.eval_on_selector(selector, "s => [...s.options].map((o) => o.textContent)")
+        assert choices('#camp-grid [name="limb"]') == ["default", "limb0", "limb1"]
+        assert choices('#tm-fit-form [name="actuator"]') == ["default", *ACTS]
+        assert choices('#run-form [name="params.limbs"]') == ["limb0", "limb1"]
+        page.select_option('#run-form [name="params.limbs"]', ["limb1"])
+        assert page.evaluate("async () => (await import('/static/js/forms.js')).readForm(document.getElementById('run-form'))")["limbs"] == ["limb1"]
         page.wait_for_selector('#camp-params[data-several-actuators="true"] [data-path="params.mode"]', state="attached",
                                timeout=10000)
         run = c.post("/api/runs", json={"kind": "babbling", "params": {

@@ -133,12 +133,12 @@ class _PushesOnFwd:
         self.rig, self.forces, self.k = rig, list(forces), 0
 
     def command(self, t_s, sample):
-        from smasense.control.multi_step import MultiCommand
+        from smasense.control.plans import Command
 
         if self.k < len(self.forces) and t_s >= 20.0 + 6.0 * self.k:
             self.rig.push(float(self.forces[self.k]), 3.0)
             self.k += 1
-        return MultiCommand({"fwd": 2.1, "rev": 0.0}, {})
+        return Command({"fwd": 2.1, "rev": 0.0}, {})
 
     def done(self, t_s):
         return t_s >= 20.0 + 6.0 * len(self.forces) + 3.0
@@ -151,14 +151,14 @@ def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_serv
     """The paper's limb with both coils: a contact-force model on named columns (T.fwd, R.fwd, theta),
     fitted on pushes (recorded in batch at exact rig times, through the live tick), thresholded and
     activated over REST, fills the limb's F_hat and contact live."""
-    from smasense.experiments.batch import run_multi_plan
+    from smasense.experiments.batch import run_plan
     from smasense.rig.base import SimClock
     from smasense.rig.sim.multi_rig import built_in
     from smasense.storage import Storage
 
     db = f"sqlite:///{tmp_path / 'pair.db'}"
     rig = built_in("sim:pair", seed=3, clock=SimClock(None))
-    samples, reason = run_multi_plan(rig, _PushesOnFwd(rig, np.random.default_rng(0).uniform(0.01, 0.05, 25)), rate_hz=20.0)
+    samples, reason = run_plan(rig, _PushesOnFwd(rig, np.random.default_rng(0).uniform(0.01, 0.05, 25)), rate_hz=20.0)
     assert reason == "completed"
     st = Storage(db)
     train = st.import_run("contact_test", {"purpose": "pushes on the held pair"}, samples, columns=rig.layout.columns(),

@@ -50,3 +50,32 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
     header, *rows = [line.split(",") for line in batch.splitlines()]
     F_hat, contact = header.index("F_hat"), header.index("contact")
     assert all(row[F_hat] for row in rows[40:]) and any(row[contact] not in ("", "0") for row in rows)
+
+
+def test_a_rig_of_several_coils_gives_identical_samples_live_and_in_batch(tmp_path):
+    """The same tick for several coils: babbling the two-limb rig's limbs through the server's session
+    and in batch (``simulate_limb_babbling``) gives the same samples, every column of every coil."""
+    from smasense.control.limb_plans import LimbBabblingParams
+    from smasense.control.thermal import ThermalModel
+    from smasense.experiments.batch import simulate_limb_babbling
+    from smasense.rig.sim.multi_rig import built_in
+
+    model = {"a1": 0.9985, "a2": 0.9, "a3": 0.035, "dt_s": 0.05}          # a plausible one, given inline
+    params = {"T_max": 100.0, "n_setpoints": 3, "hold_s": 20.0, "duration_s": 60.0, "seed": 5, "thermal_model": model}
+    batch, info = simulate_limb_babbling(LimbBabblingParams(**params), ThermalModel(**model), seed=SEED, rig="sim:two-limbs")
+    assert info["end_reason"] == "completed"
+
+    storage = Storage(f"sqlite:///{tmp_path / 'limbs.db'}")
+    session = Session(built_in("sim:two-limbs", seed=SEED, clock=SimClock(None)), storage, Broadcaster())
+    run = start_experiment(session, "babbling", params)
+    session.start()
+    assert session.wait_run_closed(run["id"], 120)
+    session.close()
+    live = storage.samples(run["id"])
+    storage.close()
+    assert len(live) == len(batch) == int(60.0 * 20) + 1
+    columns = info["columns"]
+    assert {"u.limb0_fwd", "T.limb1_rev", "theta.limb1", "setpoint.limb0"} <= set(columns)
+    assert [[s.get(c) for c in columns] for s in live] == [[s.get(c) for c in columns] for s in batch]
+    heated = [s["u.limb0_fwd"] for s in batch] + [s["u.limb0_rev"] for s in batch]
+    assert max(heated) > 1.0, "the limbs were driven, not only floored"

@@ -91,7 +91,7 @@ def test_a_sensor_fault_floors_the_output_on_the_tick_that_sees_it(make_session,
     assert len(samples) >= n_before, "every sample recorded before the fault is kept"
     assert_safe_from_first(samples, sees, n_before)
     assert session.rig.applied_V <= FLOOR_MAX_V
-    assert session.manual_V == 0.0, "nothing typed before the fault comes back"
+    assert session.state()["manual_V"] == 0.0, "nothing typed before the fault comes back"
 
 
 def test_intermittent_dropouts_floor_each_blind_tick_and_the_run_goes_on(make_session):
@@ -109,7 +109,7 @@ def test_intermittent_dropouts_floor_each_blind_tick_and_the_run_goes_on(make_se
     assert len(blind) > 20 and len(seen) > 20
     assert all(s["u"] <= FLOOR_MAX_V for s in blind), "no reading, no heat"
     assert all(s["u"] == pytest.approx(NOMINAL_V) for s in seen)
-    assert session.step.blind_ticks >= len(blind)
+    assert session.control.blind_ticks >= len(blind)
 
 
 def test_current_stuck_while_the_voltage_moves_is_a_fault(make_session):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan, StepEachPlan
-from smasense.control.plans import ThermalCalibrationParams
+from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan
+from smasense.control.plans import ThermalCalibrationParams, ThermalCalibrationPlan
 from smasense.control.thermal import ThermalModel
 from smasense.experiments.batch import simulate_limb_babbling
 from smasense.layout import pair, two_limbs
@@ -50,7 +50,7 @@ def test_babbling_names_only_limbs_the_rig_has():
 
 
 def test_the_thermal_calibration_steps_each_actuator_in_turn():
-    plan = StepEachPlan(ThermalCalibrationParams(steps_V=[1.0, 2.0], hold_s=10.0), two_limbs(), 3.2)
+    plan = ThermalCalibrationPlan(ThermalCalibrationParams(steps_V=[1.0, 2.0], hold_s=10.0), 3.2, two_limbs())
     assert plan.total_s == 80.0
     seen = [(t, plan.command(t, {}).u_nom) for t in (0.0, 15.0, 25.0, 75.0)]
     assert seen[0][1] == {"limb0_fwd": 1.0, "limb0_rev": 0.0, "limb1_fwd": 0.0, "limb1_rev": 0.0}
@@ -86,14 +86,14 @@ def test_the_t_max_sweep_on_the_pair_reads_the_named_coils_columns(tmp_path):
 
 
 def test_each_limbs_f_sma_uses_that_limbs_stiffness():
-    from smasense.control.multi_step import MultiControlStep
+    from smasense.control.tick import ControlTick
     from smasense.control.trip import HardTrip
     from smasense.estimation.beam import PAPER_LIMB, f_sma_from_theta_deg
     from smasense.rig.base import MultiReading, SimClock
     from smasense.rig.sim.multi_rig import built_in
 
     rig = built_in("sim:two-limbs", seed=1, clock=SimClock(None))
-    step = MultiControlStep(rig.describe(), HardTrip())
+    step = ControlTick(rig.describe(), HardTrip())
     values = {f"{b}.{a}": v for a in ("limb0_fwd", "limb0_rev", "limb1_fwd", "limb1_rev")
               for b, v in (("V", 1.0), ("i", 0.55), ("T", 40.0))} | {"theta.limb0": 20.0, "theta.limb1": 20.0}
     sample = step.tick(MultiReading(0.0, values), t_run_s=None).sample

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from smasense.control.plans import one_coil
 from smasense.control.reflex import Reflex, ReflexArm
-from smasense.control.step import ControlStep
+from smasense.control.tick import ControlTick
 from smasense.control.trip import HardTrip
 from smasense.rig.base import Reading, RigDescription
 
@@ -76,7 +77,7 @@ def _step_reading(t):
 
 
 def test_the_tick_floors_the_command_on_the_tick_the_reflex_cuts_and_not_before():
-    step = ControlStep(RigDescription("sim", "test", 0.0, 3.2, 1.8, True), HardTrip(trip_C=120.0))
+    step = ControlTick(RigDescription("sim", "test", 0.0, 3.2, 1.8, True), HardTrip(trip_C=120.0))
     a = arm(0.1)
 
     class Estimate:
@@ -86,21 +87,23 @@ def test_the_tick_floors_the_command_on_the_tick_the_reflex_cuts_and_not_before(
             sample["F_hat"] = self.F
 
     est = Estimate()
-    before = step.tick(_step_reading(0.0), t_run_s=None, manual_V=2.5, estimator=est, cut=lambda s: a.cut(0.0, s))
-    assert before.u == pytest.approx(2.5) and not before.reflex
+    def cut(t):
+        return lambda s: ("limb",) if a.cut(t, s) else ()
+
+    before = step.tick(_step_reading(0.0), t_run_s=None, manual_V={"coil": 2.5}, estimator=est, cut=cut(0.0))
+    assert before.u["coil"] == pytest.approx(2.5) and before.cut == ()
     est.F = 0.15
-    fired = step.tick(_step_reading(0.05), t_run_s=None, manual_V=2.5, estimator=est, cut=lambda s: a.cut(0.05, s))
-    assert fired.reflex and fired.u == pytest.approx(step.floor_V) and fired.sample["u_nom"] == 2.5
+    fired = step.tick(_step_reading(0.05), t_run_s=None, manual_V={"coil": 2.5}, estimator=est, cut=cut(0.05))
+    assert fired.cut == ("limb",) and fired.u["coil"] == pytest.approx(step.floor_V["coil"]) and fired.sample["u_nom"] == 2.5
     assert fired.fault is None and not fired.blind, "a cut is not a fault: the run goes on"
 
 
 def test_on_a_rig_with_several_limbs_the_cut_floors_that_limbs_coils_only():
-    from smasense.control.multi_step import MultiControlStep
     from smasense.layout import two_limbs
     from smasense.rig.base import MultiReading
 
     d = RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=two_limbs())
-    step = MultiControlStep(d, HardTrip(trip_C=120.0))
+    step = ControlTick(d, HardTrip(trip_C=120.0))
     values = {}
     for a in d.layout.actuators:
         values |= {f"V.{a.name}": 1.0, f"i.{a.name}": 0.55, f"T.{a.name}": 50.0}
@@ -112,9 +115,23 @@ def test_on_a_rig_with_several_limbs_the_cut_floors_that_limbs_coils_only():
     assert tick.u["limb1_fwd"] == pytest.approx(step.floor_V["limb1_fwd"])
 
 
+class _Track:
+    """A plan holding 2 V and a 20 deg setpoint: the limb is under control on its angle."""
+
+    def command(self, t_s, sample):
+        return one_coil(2.0, 20.0)
+
+    def done(self, t_s):
+        return False
+
+    def progress(self, t_s):
+        return {}
+
+
 def test_a_run_on_the_estimate_is_not_blind_without_the_camera_but_is_without_the_estimate():
-    step = ControlStep(RigDescription("sim", "test", 0.0, 3.2, 1.8, True), HardTrip(trip_C=120.0))
+    step = ControlTick(RigDescription("sim", "test", 0.0, 3.2, 1.8, True), HardTrip(trip_C=120.0))
     no_camera = Reading(0.0, 2.0, 1.0, 60.0, None, 0.0)
+    plan = _Track()
 
     class Pose:
         value = 20.0
@@ -123,13 +140,13 @@ def test_a_run_on_the_estimate_is_not_blind_without_the_camera_but_is_without_th
             sample["theta_hat"] = self.value
 
     pose = Pose()
-    on_camera = step.tick(no_camera, t_run_s=None, manual_V=2.0)
+    on_camera = step.tick(no_camera, t_run_s=0.0, plan=plan)
     assert on_camera.blind, "the camera is the controller's angle: without it the tick is blind"
-    on_estimate = step.tick(no_camera._replace(t_s=0.05), t_run_s=None, manual_V=2.0, estimator=pose, angle="theta_hat")
-    assert not on_estimate.blind and on_estimate.u == pytest.approx(2.0)
+    on_estimate = step.tick(no_camera._replace(t_s=0.05), t_run_s=0.05, plan=plan, estimator=pose, angle="theta_hat")
+    assert not on_estimate.blind and on_estimate.u["coil"] == pytest.approx(2.0)
     pose.value = None
-    lost = step.tick(no_camera._replace(t_s=0.1), t_run_s=None, manual_V=2.0, estimator=pose, angle="theta_hat")
-    assert lost.blind and lost.u == pytest.approx(step.floor_V)
+    lost = step.tick(no_camera._replace(t_s=0.1), t_run_s=0.1, plan=plan, estimator=pose, angle="theta_hat")
+    assert lost.blind and lost.u["coil"] == pytest.approx(step.floor_V["coil"])
 
 
 def test_a_chattering_reflex_keeps_a_bounded_record():

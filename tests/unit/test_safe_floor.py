@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from smasense.control.step import ControlStep
+from smasense.control.step import ActuatorStep
 from smasense.control.trip import HardTrip
 from smasense.live.interlock import OutputState
 from smasense.live.session import Session
@@ -84,7 +84,7 @@ def test_the_session_refuses_a_rig_whose_floor_at_nominal_is_over_the_cap(tmp_pa
 
 @given(R_nominal=st.floats(0.01, 1000), R_read=st.floats(1e-3, 1e6), V_max=st.floats(0.5, 60))
 def test_no_resistance_a_file_or_a_reading_gives_lifts_the_floor_over_the_cap(R_nominal, R_read, V_max):
-    step = ControlStep(describe(R_nominal, V_max), HardTrip())
+    step = ActuatorStep(describe(R_nominal, V_max), HardTrip())
     assert step.floor_V <= floor_cap_V(V_max) + 1e-12
     step.measure(Reading(0.0, 1.0, 1.0 / R_read, 25.0, None))       # trusted or not, the floor stays capped
     assert step.floor_V <= FLOOR_CAP_FRACTION * V_max + 1e-12
@@ -92,7 +92,7 @@ def test_no_resistance_a_file_or_a_reading_gives_lifts_the_floor_over_the_cap(R_
 
 
 def test_an_untrusted_reading_below_the_nominal_lowers_the_floor():
-    step = ControlStep(describe(R_nominal_ohm=4.0, V_max_V=12.0), HardTrip())
+    step = ActuatorStep(describe(R_nominal_ohm=4.0, V_max_V=12.0), HardTrip())
     before = step.floor_V
     step.measure(Reading(0.0, 0.36, 0.2, 25.0, None))                # 1.8 ohm: outside 2..8 of the nominal
     assert step.last_R is None and step.floor_V == pytest.approx(0.2 * 1.8 * 1.03) and step.floor_V < before
@@ -109,7 +109,7 @@ def test_an_over_temperature_trip_turns_the_output_off_and_off_it_stays(tmp_path
         assert any(kind == "tripped" for kind, _ in events.seen)
         seen = session.ticks
         wait_for(lambda: session.ticks >= seen + 40, what="40 more ticks")
-        assert session.last_sample["u"] == 0.0 and session.manual_V == 0.0
+        assert session.last_sample["u"] == 0.0 and session.state()["manual_V"] == 0.0
         assert session.interlock.state is OutputState.OFF, "a trip stays off while the wire cools"
         wait_for(lambda: session.last_sample["T"] < 40.0, timeout_s=120, what="the wire well below the trip")
         wait_for(lambda: session.ticks >= seen + 80, what="more ticks")
@@ -122,7 +122,7 @@ def test_an_over_temperature_trip_turns_the_output_off_and_off_it_stays(tmp_path
         storage.close()
 
 
-def command_then_read(step: ControlStep, commands, readings, I_A: float | None = None):
+def command_then_read(step: ActuatorStep, commands, readings, I_A: float | None = None):
     """Tick by tick: read the supply's (V, i), then apply the command; the faults seen. The current is
     ``I_A``, or V across the nominal resistance."""
     faults = []
@@ -136,7 +136,7 @@ def command_then_read(step: ControlStep, commands, readings, I_A: float | None =
 
 
 def test_a_readback_that_contradicts_the_command_for_a_second_is_a_fault():
-    step = ControlStep(describe(R_nominal_ohm=0.4), HardTrip())
+    step = ActuatorStep(describe(R_nominal_ohm=0.4), HardTrip())
     faults = command_then_read(step, [0.0] + [0.6] * 40, [0.0] + [0.39] * 40)
     assert all(f is None for f in faults[:20]), "the first second is a lag, not a fault"
     assert any(f and "contradicts the commanded 0.600 V" in f for f in faults[21:])
@@ -145,8 +145,8 @@ def test_a_readback_that_contradicts_the_command_for_a_second_is_a_fault():
 def test_a_lagging_readback_and_a_supply_at_its_current_limit_are_no_contradiction():
     ramp = [0.2 + 0.02 * k for k in range(60)]
     lagging = [ramp[max(0, k - 4)] for k in range(60)]             # 0.2 s behind a steady ramp
-    assert not any(command_then_read(ControlStep(describe(R_nominal_ohm=0.8), HardTrip()), ramp, lagging))
-    limited = ControlStep(describe(R_nominal_ohm=0.4, I_max_A=1.0), HardTrip())   # CC mode: V below the command
+    assert not any(command_then_read(ActuatorStep(describe(R_nominal_ohm=0.8), HardTrip()), ramp, lagging))
+    limited = ActuatorStep(describe(R_nominal_ohm=0.4, I_max_A=1.0), HardTrip())   # CC mode: V below the command
     assert not any(command_then_read(limited, [0.0] + [0.6] * 40, [0.0] + [0.39] * 40, I_A=1.0))
 
 

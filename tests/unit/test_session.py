@@ -104,13 +104,13 @@ def test_a_loop_faster_than_the_database_waits_for_it_on_simulated_time(tmp_path
 
 
 def test_multi_step_floors_every_coil_when_one_coil_is_blind_or_faulted():
-    from smasense.control.multi_step import MultiControlStep
+    from smasense.control.tick import ControlTick
     from smasense.control.trip import HardTrip
     from smasense.layout import two_limbs
     from smasense.rig.base import MultiReading, RigDescription
 
     d = RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=two_limbs())
-    step = MultiControlStep(d, HardTrip(trip_C=120.0))
+    step = ControlTick(d, HardTrip(trip_C=120.0))
     names = [a.name for a in d.layout.actuators]
 
     def reading(t, **T):

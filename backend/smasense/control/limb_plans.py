@@ -1,6 +1,5 @@
-"""Plans for rigs with several actuators: babbling per limb with one signed command mapped to the
-limb's pair (the group's scheme, docs/contracts.md "Rigs with several actuators"), and a thermal
-calibration that steps each actuator in turn.
+"""Babbling limbs: one signed command per limb mapped to the limb's pair (the group's scheme,
+docs/contracts.md "Rigs with several actuators").
 
 A limb's PI output ``c`` (V, signed) heats its ``+1`` actuator when positive and its ``-1`` actuator
 when negative; ``co_contraction`` adds a bias to both, so both coils stay warm and the limb stiffens
@@ -18,8 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from smasense import limits
 from smasense.columns import Sample
-from smasense.control.multi_step import MultiCommand
-from smasense.control.plans import InlineThermalModel, ThermalCalibrationParams
+from smasense.control.plans import Command, InlineThermalModel
 from smasense.control.tracking import ANGLE_COLUMN, ThetaSource, Tracking
 from smasense.errors import ParamError
 from smasense.layout import Layout
@@ -113,13 +111,19 @@ class LimbBabblingParams(BaseModel):
     def setpoint_lists(self, limbs: list[str]) -> dict[str, list[float]]:
         out = {}
         for j, limb in enumerate(limbs):
-            if self.setpoints and limb in self.setpoints:
+            if isinstance(self.setpoints, dict) and limb in self.setpoints:
                 out[limb] = list(self.setpoints[limb])
             else:
                 lo, hi = self.setpoint_range
                 rng = np.random.default_rng([self.seed, j])
                 out[limb] = [float(x) for x in np.round(rng.uniform(lo, hi, self.n_setpoints), 2)]
         return out
+
+
+def _duration(duration_s: float | None) -> float:
+    if duration_s is None:                     # the parameters' validator sets it from the setpoints and holds
+        raise ValueError("babbling parameters without a duration: build them through their model")
+    return float(duration_s)
 
 
 @dataclass
@@ -158,6 +162,7 @@ class LimbBabblingPlan:
         p = self.params
         self._pi = {limb: _SignedPI(p.kp, p.ki, self.V_max, self.dt_s) for limb in self.limbs}
         self._last_sp: dict[str, float] = {}
+        self.angle_column = ANGLE_COLUMN[p.theta_source]          # the base column each limb's PI reads
         self._theta = {limb: self.layout.column(ANGLE_COLUMN[p.theta_source], limb) for limb in self.limbs}
         self._truth = {limb: self.layout.column("theta", limb) for limb in self.limbs}
         self.tracking = {limb: Tracking(p.theta_source, p.hold_s) for limb in self.limbs}
@@ -166,14 +171,14 @@ class LimbBabblingPlan:
 
     @property
     def total_s(self) -> float:
-        return float(self.params.duration_s)
+        return _duration(self.params.duration_s)
 
     def setpoint_at(self, limb: str, t_s: float) -> float:
         sps = self.setpoints[limb]
         last = max(math.ceil(self.total_s / self.params.hold_s) - 1, 0)
         return sps[min(int(t_s // self.params.hold_s), last) % len(sps)]
 
-    def command(self, t_s: float, sample: Sample) -> MultiCommand:
+    def command(self, t_s: float, sample: Sample) -> Command:
         u = {a.name: 0.0 for a in self.layout.actuators}
         sps: dict[str, float | None] = {}
         p = self.params
@@ -193,7 +198,7 @@ class LimbBabblingPlan:
                     drive += p.bias_V
                 u[name] = min(drive, self.V_max)
             sps[limb] = sp
-        return MultiCommand(u, sps)
+        return Command(u, sps)
 
     def done(self, t_s: float) -> bool:
         return t_s >= self.total_s
@@ -205,53 +210,3 @@ class LimbBabblingPlan:
         return {"elapsed_s": t_s, "total_s": self.total_s,
                 "setpoints": {limb: self.setpoint_at(limb, t_s) for limb in self.limbs},
                 "setpoint_index": min(int(t_s // self.params.hold_s), max(math.ceil(self.total_s / self.params.hold_s) - 1, 0))}
-
-
-@dataclass
-class StepEachPlan:
-    """Thermal calibration on several actuators: the voltage steps on each actuator in turn, the
-    others at their floor (so each actuator's fit sees its own heating alone)."""
-
-    params: ThermalCalibrationParams
-    layout: Layout
-    V_max: float
-
-    def __post_init__(self) -> None:
-        self.steps = self.params.steps(self.V_max)
-        bad = [v for v in self.steps if v > self.V_max]
-        if bad:
-            raise ValueError(f"steps_V {bad} exceed the rig's {self.V_max} V")
-        self.actuators = [a.name for a in self.layout.actuators]
-        self._T = {a: self.layout.column("T", a) for a in self.actuators}
-        self._capped: tuple[int, int] = (-1, -1)
-
-    @property
-    def per_actuator_s(self) -> float:
-        return len(self.steps) * self.params.hold_s
-
-    @property
-    def total_s(self) -> float:
-        return len(self.actuators) * self.per_actuator_s
-
-    def _at(self, t_s: float) -> tuple[int, int]:
-        n = len(self.steps)
-        k = min(int(t_s // self.params.hold_s), len(self.actuators) * n - 1)
-        return k // n, k % n
-
-    def command(self, t_s: float, sample: Sample) -> MultiCommand:
-        a, k = self._at(t_s)
-        name = self.actuators[a]
-        T = sample.get(self._T[name])
-        if T is not None and T > self.params.T_cap_C:
-            self._capped = (a, k)                 # at the floor for the rest of this step
-        u = dict.fromkeys(self.actuators, 0.0)
-        u[name] = 0.0 if self._capped == (a, k) else self.steps[k]
-        return MultiCommand(u, {})
-
-    def done(self, t_s: float) -> bool:
-        return t_s >= self.total_s
-
-    def progress(self, t_s: float) -> dict:
-        a, k = self._at(t_s)
-        return {"elapsed_s": t_s, "total_s": self.total_s, "actuator": self.actuators[a], "step": k,
-                "n_steps": len(self.steps), "voltage": self.steps[k]}

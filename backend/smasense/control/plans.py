@@ -1,8 +1,9 @@
 """Run plans: what a run commands at each tick. Plans are data, checked before anything moves.
 
-Every plan meets :class:`Plan`: ``command(t_s, sample)`` returns the nominal command and the setpoint
-for run time ``t_s``, ``done(t_s)`` says when it is over, ``progress(t_s)`` what the page shows. PI
-feedback keeps its state in the plan object. The live session and batch simulation tick any plan
+Every plan meets :class:`Plan`: ``command(t_s, sample)`` returns each actuator's nominal command and
+each limb's setpoint for run time ``t_s`` (the plans here drive one coil, ``limb_plans`` limbs of any
+layout), ``done(t_s)`` says when it is over, ``progress(t_s)`` what the page shows. PI feedback keeps
+its state in the plan object. The live session and batch simulation tick any plan
 alike; :class:`TrianglePlan` and :class:`PressTestPlan` are the paper reproduction's open-loop cycles
 (the second pushes the simulated limb, so it needs the rig's :class:`~smasense.rig.base.SimControls`).
 """
@@ -19,17 +20,29 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 from smasense import limits
 from smasense.columns import Sample
 from smasense.control.tracking import ANGLE_COLUMN, ThetaSource, Tracking
+from smasense.layout import ONE_COIL, Layout
 from smasense.rig.base import SimControls
+
+COIL, LIMB = ONE_COIL.actuators[0].name, ONE_COIL.limbs[0].name   # the names one-coil plans command
 
 
 class Command(NamedTuple):
-    u_nom: float                   # V, before the supervisor
-    setpoint: float | None = None  # deg, or None when the plan tracks no angle
+    """A plan's command for one tick, by name: the nominal voltage of each actuator (V, before its
+    supervisor; an actuator not named gets 0 V) and the setpoint each limb tracks (deg; a limb not named,
+    or named with None, tracks no angle)."""
+
+    u_nom: dict[str, float]
+    setpoints: dict[str, float | None]
+
+
+def one_coil(u_nom: float, setpoint: float | None = None) -> Command:
+    """The command of a plan written for one actuator on one limb: the one-coil layout's names."""
+    return Command({COIL: u_nom}, {} if setpoint is None else {LIMB: setpoint})
 
 
 @runtime_checkable
 class Plan(Protocol):
-    """What a run commands, tick by tick, from its first tick (``t_s = 0``) until ``done``."""
+    """What a run commands, tick by tick, from its first tick (``t_s = 0``) until ``done``; any layout."""
 
     def command(self, t_s: float, sample: Sample) -> Command: ...
     def done(self, t_s: float) -> bool: ...
@@ -156,35 +169,53 @@ class BabblingParams(BaseModel):
 
 @dataclass
 class ThermalCalibrationPlan:
+    """Open-loop voltage steps on each actuator in turn, the others at their floor, so each actuator's
+    fit sees its own heating alone; a step whose thermocouple passes ``T_cap_C`` stays at the floor."""
+
     params: ThermalCalibrationParams
     V_max: float
-    steps: list[float] = field(init=False)
-    _capped_step: int = -1
+    layout: Layout = ONE_COIL
 
     def __post_init__(self) -> None:
         self.steps = self.params.steps(self.V_max)
         bad = [v for v in self.steps if v > self.V_max]
         if bad:
             raise ValueError(f"steps_V {bad} exceed the rig's {self.V_max} V")
+        self.actuators = [a.name for a in self.layout.actuators]
+        self._T = {a: self.layout.column("T", a) for a in self.actuators}
+        self._capped: tuple[int, int] = (-1, -1)
+
+    @property
+    def per_actuator_s(self) -> float:
+        return len(self.steps) * self.params.hold_s
 
     @property
     def total_s(self) -> float:
-        return len(self.steps) * self.params.hold_s
+        return len(self.actuators) * self.per_actuator_s
 
-    def command(self, t_s: float, sample: dict) -> Command:
-        k = min(int(t_s // self.params.hold_s), len(self.steps) - 1)
-        T = sample.get("T")
+    def _at(self, t_s: float) -> tuple[int, int]:
+        n = len(self.steps)
+        k = min(int(t_s // self.params.hold_s), len(self.actuators) * n - 1)
+        return k // n, k % n
+
+    def command(self, t_s: float, sample: Sample) -> Command:
+        a, k = self._at(t_s)
+        name = self.actuators[a]
+        T = sample.get(self._T[name])
         if T is not None and T > self.params.T_cap_C:
-            self._capped_step = k        # stays at the floor for the rest of this step
-        return Command(u_nom=0.0 if self._capped_step == k else self.steps[k])
+            self._capped = (a, k)                 # at the floor for the rest of this step
+        u = dict.fromkeys(self.actuators, 0.0)
+        u[name] = 0.0 if self._capped == (a, k) else self.steps[k]
+        return Command(u, {})
 
     def done(self, t_s: float) -> bool:
         return t_s >= self.total_s
 
     def progress(self, t_s: float) -> dict:
-        k = min(int(t_s // self.params.hold_s), len(self.steps) - 1)
-        return {"elapsed_s": t_s, "total_s": self.total_s, "step": k, "n_steps": len(self.steps),
-                "voltage": self.steps[k]}
+        a, k = self._at(t_s)
+        out = {"elapsed_s": t_s, "total_s": self.total_s, "step": k, "n_steps": len(self.steps),
+               "voltage": self.steps[k]}
+        return out | {"actuator": self.actuators[a]} if len(self.actuators) > 1 else out
 
 
 @dataclass
@@ -205,6 +236,8 @@ class BabblingPlan:
 
     @property
     def total_s(self) -> float:
+        if self.params.duration_s is None:     # the parameters' validator sets it from the setpoints and holds
+            raise ValueError("babbling parameters without a duration: build them through their model")
         return float(self.params.duration_s)
 
     def summary(self) -> dict:
@@ -223,7 +256,7 @@ class BabblingPlan:
         theta = sample.get(self.angle_column)
         self.tracking.observe(t_s, sp, sample.get("theta"), theta)
         if theta is None:                   # lost frame (or estimate): hold the command
-            return Command(u_nom=self._last_u, setpoint=sp)
+            return one_coil(self._last_u, sp)
         e = sp - theta
         p = self.params
         integral = self._integral + p.ki * e * self.dt_s
@@ -232,7 +265,7 @@ class BabblingPlan:
             self._integral = integral
         u = min(max(p.kp * e + self._integral, 0.0), self.V_max)
         self._last_u = u
-        return Command(u_nom=u, setpoint=sp)
+        return one_coil(u, sp)
 
     def done(self, t_s: float) -> bool:
         return t_s >= self.total_s
@@ -264,7 +297,7 @@ class PressTestPlan:
         if t_s >= self._next_press and t_s < self.total_s - self.press_s:
             self.rig.push(float(self.rng.uniform(*self.force_N)), self.press_s)
             self._next_press += self.press_every_s
-        return Command(self.voltages[min(int(t_s // self.hold_s), len(self.voltages) - 1)])
+        return one_coil(self.voltages[min(int(t_s // self.hold_s), len(self.voltages) - 1)])
 
     def done(self, t_s: float) -> bool:
         return t_s >= self.total_s
@@ -282,7 +315,7 @@ class TrianglePlan:
 
     def command(self, t_s: float, sample: Sample) -> Command:
         x = 1.0 - abs(2.0 * t_s / self.duration_s - 1.0)
-        return Command(self.V_lo + (self.V_hi - self.V_lo) * max(0.0, x))
+        return one_coil(self.V_lo + (self.V_hi - self.V_lo) * max(0.0, x))
 
     def done(self, t_s: float) -> bool:
         return t_s >= self.duration_s

@@ -4,7 +4,7 @@ external force passes a limit, that limb's heating goes to the floor until the e
 :class:`Reflex` is the law, frozen and checked; :class:`ReflexArm` is one armed reflex's state in the
 loop, with the measurements of each firing (:class:`Firing`). The tick asks :meth:`ReflexArm.cut`
 once per tick with that tick's sample; a cut limb's actuators are commanded through the same safe path
-as a fault (:meth:`smasense.control.step.ControlStep.command` with ``safe=True``), so the floor keeps
+as a fault (:meth:`smasense.control.step.ActuatorStep.command` with ``safe=True``), so the floor keeps
 current flowing for the resistance reading and nothing here can raise a command: the reflex only ever
 lowers it, and the hard trip and the supervisor stay in force beneath it.
 """
@@ -146,10 +146,11 @@ class ReflexArm:
             self.cut_now = True
             if self.firings:
                 self.firings[-1].complete = True         # a new firing ends the last one's measurement
-            first = self.onset_t is not None and not self.onset_fired
-            self.onset_fired = self.onset_fired or self.onset_t is not None
+            onset = self.onset_t
+            first = onset is not None and not self.onset_fired
+            self.onset_fired = self.onset_fired or onset is not None
             self.firings.append(Firing(t_s, float(F_hat), F_meas,
-                                       detection_latency_s=t_s - self.onset_t if first else None,
+                                       detection_latency_s=t_s - onset if first and onset is not None else None,
                                        peak_after_cut_N=F_meas,
                                        refire=self.onset_t is not None and not first))
         elif self.cut_now and F_hat < r.release_fraction * r.limit_N and t_s - self.firings[-1].t_s >= r.hold_s:

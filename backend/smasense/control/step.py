@@ -1,10 +1,9 @@
-"""The control tick, one function for the live session and batch simulation: measure, estimate,
-check, command.
+"""One actuator's part of the control tick (:class:`~smasense.control.tick.ControlTick`): its readings
+checked, its resistance, its current floor, and its command through its supervisor.
 
-:meth:`ControlStep.tick` turns a rig reading into the tick's sample and the command to apply. The
-server's loop (:class:`~smasense.live.session.Session`) and ``smasense simulate``
-(:func:`~smasense.experiments.batch.run_plan`) both call it, so the same seed and plan give the same samples
-through either path.
+An :class:`ActuatorStep` holds what the checks need of the past (the last trusted resistance and
+temperature, the recent commands and readback) for one coil; the tick owns one per actuator of the
+layout and couples them (a fault on one floors all).
 """
 
 from __future__ import annotations
@@ -13,38 +12,17 @@ import logging
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Protocol
 
-from smasense.columns import COLUMNS, Sample
-from smasense.control.plans import Plan
 from smasense.control.supervisor import Supervisor
 from smasense.control.trip import HardTrip, ReadbackChecks
-from smasense.estimation.beam import f_sma_from_theta_deg
 from smasense.rig.base import Reading, RigDescription
 from smasense.safety import floor_V as safe_floor_V
 
 log = logging.getLogger(__name__)
 
 
-class TickEstimator(Protocol):
-    """What the tick asks of the live estimator: fill the estimated columns of a measured sample
-    (``F_sma_hat``, ``F_hat``, ``contact``) in place. May raise: the tick counts it and goes on."""
-
-    def apply(self, sample: Sample) -> None: ...
-
-
-class TickResult(NamedTuple):
-    sample: Sample         # the tick's sample, without ``t``
-    u: float               # the voltage to apply
-    fault: str | None      # why the run must abort (hard trip, bad readback), or None
-    blind: bool            # a reading the loop needs was missing: the output is at the floor
-    limiting: bool         # the supervisor lowered the command
-    reflex: bool = False   # the contact reflex floored the command
-    tripped: bool = False  # over-temperature: the output is off (0 V), latched by the session
-
-
 @dataclass
-class ControlStep:
+class ActuatorStep:
     description: RigDescription
     trip: HardTrip
     current_floor_A: float = 0.2
@@ -57,52 +35,16 @@ class ControlStep:
     first_t: float | None = None                  # the first reading's time: "silent since start"
     T_history: deque = field(default_factory=lambda: deque(maxlen=512))   # recent (t, T): the supervisor's lead
     slope_window_s: float = 0.5
-    estimator_errors: int = 0                     # ticks whose live estimate failed (the tick went on)
     blind_ticks: int = 0                          # ticks commanded to the floor for a missing reading
     tripped: bool = False                         # this tick's thermocouple read over the hard trip
     commands: deque = field(default_factory=lambda: deque(maxlen=64))   # recent (t, u) applied
     contradicted_since: float | None = None       # the readback has contradicted the command since then
 
-    def tick(self, reading: Reading, *, t_run_s: float | None, plan: Plan | None = None, manual_V: float = 0.0,
-             supervisor: Supervisor | None = None, estimator: TickEstimator | None = None,
-             hold: bool = False, angle: str = "theta", cut: Callable[[Sample], bool] | None = None) -> TickResult:
-        """One control tick: the sample, the command to apply, and why to abort (or None).
-
-        With a ``plan`` and a run time ``t_run_s`` the plan gives the nominal command; otherwise
-        the operator's ``manual_V``. ``hold`` (an emergency stop, a latched fault) puts the output
-        at the floor, as does a fault or a blind tick. ``angle`` is the column the controller reads
-        (``theta``, ``bend`` or ``theta_hat``): the camera is required only when it is ``theta``, and a
-        tick without the chosen angle is blind. ``cut`` (the contact reflex) floors the output on a
-        tick it returns True for, after the estimate and before the command.
-        """
-        sample, fault, blind = self.measure(reading, camera_needed=angle == "theta")
-        if estimator is not None:
-            try:
-                estimator.apply(sample)
-            except Exception:                      # a bad model never stops the loop; it is counted
-                self.estimator_errors += 1
-                if self.estimator_errors == 1:
-                    log.exception("live estimator failed (further failures are counted, not logged)")
-        if angle != "theta" and sample.get(angle) is None:
-            blind = True
-        reflex = cut is not None and cut(sample)
-        setpoint = None
-        if plan is not None and t_run_s is not None:
-            u_nom, setpoint = plan.command(t_run_s, sample)
-        else:
-            u_nom = manual_V
-        self.blind_ticks += blind
-        u, limiting = self.command(u_nom, supervisor=supervisor, safe=fault is not None or blind or hold or reflex)
-        if self.tripped:
-            u = 0.0                                # over-temperature: off, not the floor
-        self.applied(reading.t_s, u)
-        sample["u_nom"], sample["u"], sample["setpoint"] = u_nom, u, setpoint
-        return TickResult(sample, u, fault, blind, limiting, reflex, self.tripped)
-
-    def measure(self, reading: Reading, *, camera_needed: bool = True) -> tuple[Sample, str | None, bool]:
-        """The sample's measured columns, the reason to abort (or None), and whether the tick is blind
-        (``camera_needed`` False: the controller reads another angle, and a silent camera is only a gap
-        in the ground truth)."""
+    def measure(self, reading: Reading, *, camera_needed: bool = True) -> tuple[dict, str | None, bool]:
+        """This actuator's ``V``, ``i``, ``R`` and ``T``, the reason to abort (or None), and whether the
+        tick is blind (``camera_needed`` False: the controller reads another angle, and a silent camera
+        is only a gap in the ground truth). ``reading`` holds this actuator's supply and thermocouple
+        and its limb's angle."""
         V, i, t = reading.V_V, reading.i_A, reading.t_s
         d, checks = self.description, self.checks
         if self.first_t is None:
@@ -110,7 +52,7 @@ class ControlStep:
         R = V / i if V is not None and i is not None and i > 1e-3 else None
         if R is not None and not math.isfinite(R):
             R = None
-        if R is not None and V >= checks.open_circuit_V:
+        if R is not None and V is not None and V >= checks.open_circuit_V:
             self.last_R_seen = R
         fault = self.trip.check(reading.T_C, t, *(self.last_T or (None, None)))
         self.tripped = self.trip.over(reading.T_C)
@@ -135,11 +77,7 @@ class ControlStep:
                 self.last_theta_t = t
         blind = (reading.T_C is None or V is None or i is None or R is None
                  or (camera and reading.theta_deg is None))
-        sample: Sample = dict.fromkeys(COLUMNS)
-        sample.update(V=V, i=i, R=R, T=reading.T_C, theta=reading.theta_deg, F_ext=reading.F_ext_N, bend=reading.bend_deg)
-        if reading.theta_deg is not None:
-            sample["F_sma"] = f_sma_from_theta_deg(reading.theta_deg)
-        return sample, fault, blind
+        return {"V": V, "i": i, "R": R, "T": reading.T_C}, fault, blind
 
     def applied(self, t_s: float, u: float) -> None:
         """The command applied at ``t_s`` (the tick records its own; a caller that overrides it, as the

@@ -71,7 +71,7 @@ class Tracking:
                 self.last_sum -= self.last.popleft()[1]
 
     def summary(self) -> dict:
-        out = {"theta_source": self.source, "angle_column": ANGLE_COLUMN[self.source],
+        out: dict[str, object] = {"theta_source": self.source, "angle_column": ANGLE_COLUMN[self.source],
                "tracking_error_deg": self.truth.mean, "tracking_error_source_deg": self.fed.mean,
                "settled_fraction": SETTLED_FRACTION, "n_settled": self.truth.n}
         if self.source != "camera":

@@ -64,7 +64,7 @@ class ReadbackChecks:
         return None
 
     def stuck_current(self, V: float | None, i: float | None, last_V: float | None, last_i: float | None) -> str | None:
-        if None in (V, i, last_V, last_i):
+        if V is None or i is None or last_V is None or last_i is None:
             return None
         if abs(V - last_V) >= max(self.stuck_min_dV_V, 0.1 * abs(last_V)) and i == last_i:
             return f"current readback stuck at {i:.4f} A while the voltage moved {last_V:.3f} -> {V:.3f} V"

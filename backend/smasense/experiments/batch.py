@@ -1,7 +1,7 @@
-"""Batch simulation: run a plan on the simulated rig as fast as the machine allows (no server).
+"""Batch simulation: run a plan on a simulated rig as fast as the machine allows (no server).
 
-The per-tick logic is the live session's (:class:`~smasense.control.step.ControlStep`), so a
-batch dataset is what the same plan would have recorded through the server.
+Each tick is the live session's (:class:`~smasense.control.tick.ControlTick`), so a batch dataset is
+what the same plan would have recorded through the server, on a rig of one coil or of several.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ from typing import Callable
 
 from smasense.columns import Sample, sample_columns
 from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan
-from smasense.control.multi_step import MultiControlStep, MultiPlan
 from smasense.control.plans import (
     BabblingParams,
     BabblingPlan,
@@ -21,7 +20,6 @@ from smasense.control.plans import (
     ThermalCalibrationPlan,
 )
 from smasense.control.reflex import ReflexArm
-from smasense.control.step import ControlStep, TickEstimator
 from smasense.control.supervisor import Supervisor
 from smasense.control.thermal import (
     ThermalFit,
@@ -29,34 +27,37 @@ from smasense.control.thermal import (
     fit_thermal_model,
     model_input,
 )
-from smasense.control.tracking import ANGLE_COLUMN
+from smasense.control.tick import ControlTick, TickEstimator
 from smasense.control.trip import HardTrip
-from smasense.rig.base import SimClock
+from smasense.rig.base import Rig, SimClock
 from smasense.rig.sim import SimParams, SimulatedRig
-from smasense.rig.sim.multi_rig import MultiSimulatedRig, built_in
+from smasense.rig.sim.multi_rig import built_in
 
 log = logging.getLogger(__name__)
 
-def run_plan(rig: SimulatedRig, plan: Plan, *, rate_hz: float, supervisor: Supervisor | None = None,
-             trip: HardTrip | None = None, current_floor_A: float = 0.2, estimator: TickEstimator | None = None,
-             progress: Callable[[float], None] | None = None, reflex: ReflexArm | None = None) -> tuple[list[Sample], str]:
-    """Tick ``plan`` on ``rig`` until it is done or the hard trip fires; returns samples and the end reason.
 
-    Each tick is :meth:`ControlStep.tick`, the server loop's own, with the same ``estimator``
+def run_plan(rig: Rig, plan: Plan, *, rate_hz: float, supervisor: Supervisor | None = None,
+             supervisors: dict[str, Supervisor] | None = None, trip: HardTrip | None = None,
+             current_floor_A: float = 0.2, estimator: TickEstimator | None = None,
+             progress: Callable[[float], None] | None = None, reflex: ReflexArm | None = None) -> tuple[list[Sample], str]:
+    """Tick ``plan`` on ``rig`` until it is done or a fault ends it; returns samples and the end reason.
+
+    Each tick is :meth:`ControlTick.tick`, the server loop's own, with the same ``estimator``
     (a :class:`~smasense.estimation.live.LiveEstimator`) when one is given, the angle the plan's
-    ``theta_source`` names, and the contact ``reflex`` when one is armed.
+    ``theta_source`` names, and the contact ``reflex`` when one is armed. ``supervisors`` bound each
+    actuator by name; ``supervisor`` is the one actuator's on a rig of one.
     """
-    step = ControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
-    angle = plan.angle_column if isinstance(plan, BabblingPlan) else "theta"
+    control = ControlTick(rig.describe(), trip or HardTrip(), current_floor_A)
+    if supervisor is not None:
+        (only,) = control.steps
+        supervisors = {only: supervisor}
+    angle = getattr(plan, "angle_column", "theta")   # the base column its controller reads (theta_source)
 
     def tick(reading, t):
-        return step.tick(reading, t_run_s=t, plan=plan, supervisor=supervisor, estimator=estimator, angle=angle,
-                         cut=None if reflex is None else (lambda sample: reflex.cut(t, sample)))
-    return _tick_until_done(rig, plan, tick, rate_hz, progress)
+        cut = None if reflex is None else (lambda sample: (reflex.reflex.limb,) if reflex.cut(t, sample) else ())
+        return control.tick(reading, t_run_s=t, plan=plan, supervisors=supervisors, estimator=estimator, angle=angle,
+                            cut=cut)
 
-
-def _tick_until_done(rig, plan, tick, rate_hz: float, progress) -> tuple[list[Sample], str]:
-    """The batch loop of both tick kinds: read, ``tick(reading, t)``, apply, record, until done or a fault."""
     period = 1.0 / rate_hz
     t0 = rig.clock.now()
     samples: list[Sample] = []
@@ -79,6 +80,7 @@ def _tick_until_done(rig, plan, tick, rate_hz: float, progress) -> tuple[list[Sa
         if progress is not None and k % 200 == 0:
             progress(t)
     return samples, reason
+
 
 def new_sim_rig(seed: int | None, *, plate_mm: float | None = None, params: SimParams | None = None,
                 instrument_seed: int | None = None, plate_at_mm: float | None = None) -> SimulatedRig:
@@ -130,18 +132,6 @@ def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimPara
 
 # --- rigs with several actuators ---------------------------------------------------------------------
 
-def run_multi_plan(rig: MultiSimulatedRig, plan: MultiPlan, *, rate_hz: float,
-                   supervisors: dict[str, Supervisor | None] | None = None, trip: HardTrip | None = None,
-                   current_floor_A: float = 0.2, estimator: TickEstimator | None = None,
-                   progress: Callable[[float], None] | None = None) -> tuple[list[Sample], str]:
-    """As :func:`run_plan`, on a rig with several actuators: each tick is the live session's
-    :meth:`MultiControlStep.tick` (every coil's checks, a fault on one floors all)."""
-    step = MultiControlStep(rig.describe(), trip or HardTrip(), current_floor_A)
-    angle = ANGLE_COLUMN[plan.params.theta_source] if isinstance(plan, LimbBabblingPlan) else "theta"
-    return _tick_until_done(rig, plan, lambda reading, t: step.tick(reading, t_run_s=t, plan=plan, supervisors=supervisors,
-                                                                    estimator=estimator, angle=angle), rate_hz, progress)
-
-
 def simulate_limb_babbling(params: LimbBabblingParams, thermal_model: ThermalModel, *, seed: int, rig: str = "sim:pair",
                            rate_hz: float = 20.0, plate: tuple[str, float, int] | None = None,
                            sim_params: SimParams | None = None, instrument_seed: int | None = None,
@@ -153,6 +143,6 @@ def simulate_limb_babbling(params: LimbBabblingParams, thermal_model: ThermalMod
         r.set_plate(*plate)
     plan = LimbBabblingPlan(params, r.layout, r.describe().V_max_V, 1.0 / rate_hz)
     supervisors = {a.name: Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s) for a in r.layout.actuators}
-    samples, reason = run_multi_plan(r, plan, rate_hz=rate_hz, supervisors=supervisors, progress=progress)
+    samples, reason = run_plan(r, plan, rate_hz=rate_hz, supervisors=supervisors, progress=progress)
     return samples, {"end_reason": reason, "setpoints": plan.setpoints, "columns": r.layout.columns(),
                      "layout": r.layout.public()}

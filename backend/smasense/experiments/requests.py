@@ -9,7 +9,7 @@ import logging
 
 from pydantic import ValidationError
 
-from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan, StepEachPlan
+from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan
 from smasense.control.plans import (
     BabblingParams,
     BabblingPlan,
@@ -46,30 +46,36 @@ def _parse(model, params: dict):
 
 
 def start_experiment(session: Session, kind: str, params: dict) -> dict:
-    V_max = session.description.V_max_V
-    if session.multi and kind in ("thermal_calibration", "babbling"):
-        return _start_multi(session, kind, params)
+    layout, V_max = session.description.layout, session.description.V_max_V
+    several = not layout.single
+    if kind == "imported":
+        raise ParamError("kind", "imported runs are created by POST /api/datasets")
     if kind in ("manual", "contact_test"):
         if "plate_mm" in params:
             _set_plate(session, _parse(ManualParams, {"plate_mm": params["plate_mm"]}).plate_mm, params)
         return session.start_run(kind, params)
-    if kind == "imported":
-        raise ParamError("kind", "imported runs are created by POST /api/datasets")
-    if kind == "thermal_calibration":
+    if kind not in ("thermal_calibration", "babbling"):
+        raise ParamError("kind", f"run kind {kind!r} cannot be started here")
+    if several and "plate_mm" in params:
+        raise ParamError("params.plate_mm", "on a rig with several limbs place the plate with PUT /api/rig/sim "
+                         "{\"plate_mm\", \"limb\", \"side\"} before the run")
+    if kind == "thermal_calibration":          # each actuator in turn (one coil: its steps)
         p = _parse(ThermalCalibrationParams, params)
         try:
-            plan = ThermalCalibrationPlan(p, V_max)
+            plan = ThermalCalibrationPlan(p, V_max, layout)
         except ValueError as exc:
             raise ParamError("params.steps_V", str(exc)) from None
         _set_plate(session, p.plate_mm, params)
-        return session.start_run(kind, p.model_dump(mode="json"), plan=plan)
-    if kind == "babbling":
-        p, plan, supervisor, record, stored = prepare_babbling(session, params)
-        _set_plate(session, p.plate_mm, params)
-        return session.start_run(kind, stored, plan=plan, supervisor=supervisor,
-                                 thermal_model={k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")}
-                                 | {"input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s})
-    raise ParamError("kind", f"run kind {kind!r} cannot be started here")
+        stored = p.model_dump(mode="json") | ({"actuators": plan.actuators} if several else {})
+        return session.start_run(kind, stored, plan=plan)
+    if several:                                # babbling per limb, one signed command each
+        lp, lplan, supervisors, records, lstored = prepare_limb_babbling(session, params)
+        return session.start_run(kind, lstored, plan=lplan, supervisors=supervisors, thermal_model={"actuators": records})
+    p, plan, supervisor, record, stored = prepare_babbling(session, params)
+    _set_plate(session, p.plate_mm, params)
+    return session.start_run(kind, stored, plan=plan, supervisors={session.actuators[0]: supervisor},
+                             thermal_model={k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")}
+                             | {"input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s})
 
 
 def prepare_babbling(session: Session, params: dict):
@@ -96,23 +102,6 @@ def prepare_babbling(session: Session, params: dict):
     stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
                                            "setpoints_used": plan.setpoints}
     return p, plan, supervisor, record, stored
-
-
-def _start_multi(session: Session, kind: str, params: dict) -> dict:
-    """A thermal calibration (each actuator in turn) or a babbling run (per limb) on a rig with several actuators."""
-    layout, V_max = session.description.layout, session.description.V_max_V
-    if "plate_mm" in params:
-        raise ParamError("params.plate_mm", "on a rig with several limbs place the plate with PUT /api/rig/sim "
-                         "{\"plate_mm\", \"limb\", \"side\"} before the run")
-    if kind == "thermal_calibration":
-        p = _parse(ThermalCalibrationParams, params)
-        try:
-            plan = StepEachPlan(p, layout, V_max)
-        except ValueError as exc:
-            raise ParamError("params.steps_V", str(exc)) from None
-        return session.start_run(kind, p.model_dump(mode="json") | {"actuators": plan.actuators}, plan=plan)
-    p, plan, supervisors, records, stored = prepare_limb_babbling(session, params)
-    return session.start_run(kind, stored, plan=plan, supervisor=supervisors, thermal_model={"actuators": records})
 
 
 def prepare_limb_babbling(session: Session, params: dict):

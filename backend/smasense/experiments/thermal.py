@@ -28,7 +28,7 @@ log = logging.getLogger(__name__)
 
 def check_below_trip(session: Session, T_max: float, field: str) -> None:
     """T_max must lie below the hard trip, which trusts no model."""
-    trip_C = session.step.trip.trip_C
+    trip_C = session.trip_C
     if not T_max < trip_C:
         raise ParamError(field, f"{T_max} degC must be below the {trip_C} degC hard trip")
 

@@ -20,11 +20,10 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from smasense.columns import CONTACT_LEVELS, UNITS, Sample
-from smasense.control.multi_step import MultiControlStep
 from smasense.control.plans import Plan, Summarised
 from smasense.control.reflex import Reflex, ReflexArm
-from smasense.control.step import ControlStep
 from smasense.control.supervisor import Supervisor
+from smasense.control.tick import ControlTick
 from smasense.control.tracking import ANGLE_COLUMN
 from smasense.control.trip import HardTrip
 from smasense.control.watchdog import Watchdog
@@ -56,7 +55,7 @@ class ActiveRun:
     end: EndRequest = field(default_factory=EndRequest)   # how it is to end: the first request wins
     ended: threading.Event = field(default_factory=threading.Event)
     plan: Plan | None = None            # None: the operator's manual voltage
-    supervisor: Supervisor | None = None   # the run's own; None: the session's active one
+    supervisors: dict[str, Supervisor] | None = None   # the run's own, by actuator; None: the session's active ones
     last_progress_t: float = -1e9
     last_t: float = 0.0                 # run time of its last recorded sample
     markers: Markers | LimbMarkers = field(default_factory=Markers)
@@ -103,19 +102,17 @@ class Session:
         self.period = 1.0 / rate_hz
         self.description = d
         layout = self.description.layout
-        # several actuators: every check per actuator, a fault on one floors all (control.multi_step)
-        self.multi = not layout.single
+        self.multi = not layout.single              # several actuators: responses name each one
         self.actuators = [a.name for a in layout.actuators]
-        self.step = (MultiControlStep(self.description, trip or HardTrip(), current_floor_A) if self.multi
-                     else ControlStep(self.description, trip or HardTrip(), current_floor_A))
-        self.manual_V: float | dict[str, float] = self._no_output()
+        # one tick for any layout: every check per actuator, a fault on one floors all (control.tick)
+        self.control = ControlTick(self.description, trip or HardTrip(), current_floor_A)
+        self.manual_V: dict[str, float] = self._no_output()       # the operator's command, per actuator
         self.estimator = live_estimator(storage, layout)
         self.reflexes: dict[str, ReflexArm] = {}    # armed contact reflexes by limb (POST /api/reflex)
         self._retired: list[tuple[str, ReflexArm]] = []   # disarmed or replaced: their firings still to report
-        self.supervisor: ActiveSupervisor | None = None          # one actuator: the loop's supervisor
-        self.supervisors: dict[str, ActiveSupervisor] = {}       # several: each actuator's own
+        self.supervisors: dict[str, ActiveSupervisor] = {}       # each actuator's active supervisor
         self.limiting = False                       # the last tick's command was lowered by a supervisor
-        self._limited: tuple[str, ...] = ()         # several actuators: the ones whose supervisor lowered it
+        self._limited: tuple[str, ...] = ()         # the actuators whose supervisor lowered it
         self.interlock = Interlock(broadcaster)     # fault, rig lost, output off, the emergency stop
         self.last_sample: Sample | None = None
         self.ticks = 0
@@ -174,12 +171,27 @@ class Session:
         return self.interlock.output_off
 
     # --- requests (any thread) ----------------------------------------------------------------
-    def _no_output(self) -> float | dict[str, float]:
-        return dict.fromkeys(self.actuators, 0.0) if self.multi else 0.0
+    def _no_output(self) -> dict[str, float]:
+        return dict.fromkeys(self.actuators, 0.0)
+
+    @property
+    def trip_C(self) -> float:
+        """The hard trip's temperature (every actuator's), degC."""
+        return self.control.trip.trip_C
+
+    @property
+    def supervisor(self) -> ActiveSupervisor | None:
+        """A rig of one actuator: its active supervisor (several: see ``supervisors``)."""
+        return None if self.multi else self.supervisors.get(self.actuators[0])
+
+    def squeeze(self, per_actuator: dict[str, float]) -> float | dict[str, float]:
+        """A value per actuator as responses give it: the number itself on a rig of one actuator."""
+        return per_actuator[self.actuators[0]] if not self.multi else per_actuator
 
     def command_voltage(self, voltage_V: float | dict[str, float]) -> float | dict[str, float]:
         """The operator's output: one voltage (one actuator), or a voltage per named actuator (the
-        others keep their command). Checked whole before anything changes."""
+        others keep their command). Checked whole before anything changes; returns the command in
+        force, squeezed (:meth:`squeeze`)."""
         d = self.description
         if isinstance(voltage_V, dict):
             if not voltage_V:
@@ -200,21 +212,20 @@ class Session:
         run = self._run
         if run is not None and run.kind not in MANUAL_KINDS:
             raise ControlConflict(f"run {run.id} ({run.kind}) commands the rig; stop it first")
-        if self.multi:
-            self.manual_V = {**self.manual_V, **{k: float(v) for k, v in wanted.items()}}
-        else:
-            self.manual_V = float(next(iter(wanted.values())))
+        self.manual_V = {**self.manual_V, **{k: float(v) for k, v in wanted.items()}}
         self.interlock.operator_acts()
-        return self.manual_V
+        return self.squeeze(self.manual_V)
 
     def set_supervisor(self, active: ActiveSupervisor | None, actuator: str | None = None) -> None:
-        """Make ``active`` the loop's supervisor (None releases it), of ``actuator`` on a rig with several;
-        takes effect at the next tick."""
-        if not self.multi:
-            self.supervisor = active
-        elif actuator is None:
-            raise CommandRejected(f"this rig has {len(self.actuators)} actuators: name the one to supervise")
-        elif active is None:
+        """Make ``active`` the loop's supervisor (None releases it) of ``actuator`` (on a rig of one
+        actuator, that one by default); takes effect at the next tick."""
+        if actuator is None:
+            if self.multi:
+                raise CommandRejected(f"this rig has {len(self.actuators)} actuators: name the one to supervise")
+            actuator = self.actuators[0]
+        if actuator not in self.actuators:
+            raise CommandRejected(f"no actuator {actuator!r}; this rig has {self.actuators}")
+        if active is None:
             self.supervisors = {k: v for k, v in self.supervisors.items() if k != actuator}
         else:
             self.supervisors = {**self.supervisors, actuator: active}
@@ -266,9 +277,6 @@ class Session:
         """The tick's ``cut`` callable: each armed limb's decision on this tick's sample."""
         if not reflexes:
             return None
-        if not self.multi:
-            arm = next(iter(reflexes.values()))
-            return lambda sample: arm.cut(t_s, sample)
         return lambda sample: tuple(limb for limb, arm in reflexes.items() if arm.cut(t_s, sample))
 
     def emergency_stop(self, reason: str = "emergency stop", timeout_s: float = 0.9) -> dict:
@@ -286,10 +294,12 @@ class Session:
         return {"aborted_run_id": run.id if run else None, "reason": reason, "safe": safe,
                 "rig_lost": self.rig_lost}
 
-    def start_run(self, kind: str, params: dict, *, plan: Plan | None = None, supervisor: Supervisor | None = None,
-                  units: dict | None = None, **record_fields) -> dict:
-        """Record a run; with a ``plan`` the run commands the rig, else the operator does.
-        The manual voltage goes to the floor: nothing typed before the run carries into it.
+    def start_run(self, kind: str, params: dict, *, plan: Plan | None = None,
+                  supervisors: dict[str, Supervisor] | None = None, units: dict | None = None,
+                  **record_fields) -> dict:
+        """Record a run; with a ``plan`` the run commands the rig, else the operator does. ``supervisors``:
+        the run's own, by actuator (None: the session's active ones). The manual voltage goes to the
+        floor: nothing typed before the run carries into it.
 
         The record is written with no lock held (the loop takes the same lock to end a run); a second
         start meanwhile is refused as a conflict."""
@@ -301,22 +311,20 @@ class Session:
             self._starting = True
         try:
             record_fields.setdefault("estimator", self.estimator.describe())
-            if supervisor is None and self.supervisor is not None:
-                record_fields.setdefault("thermal_model", self.supervisor.describe())
+            if supervisors is None and self.supervisors:
+                active = {k: v.describe() for k, v in self.supervisors.items()}
+                record_fields.setdefault("thermal_model", {"actuators": active} if self.multi else active[self.actuators[0]])
             if self.multi:
-                if supervisor is None and self.supervisors:
-                    record_fields.setdefault("thermal_model", {"actuators": {k: v.describe() for k, v in self.supervisors.items()}})
                 layout = self.description.layout
                 record_fields.setdefault("columns", layout.columns())
                 units = units or layout.units()
             record = self.storage.create_run(kind, params, self.rig_info(), session_id=self.id, rig_id=self.rig_id,
                                              units=units or dict(UNITS), **record_fields)
             with self._lock:
-                dropped_V, self.manual_V = self.manual_V, self._no_output()
-                if isinstance(dropped_V, dict):
-                    dropped_V = max(dropped_V.values(), default=0.0)
+                dropped, self.manual_V = self.manual_V, self._no_output()
+                dropped_V = max(dropped.values(), default=0.0)
                 self.interlock.operator_acts()
-                self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisor=supervisor,
+                self._run = ActiveRun(record["id"], kind, params, plan=plan, supervisors=supervisors,
                                       markers=Markers.for_layout(self.description.layout),
                                       angle=ANGLE_COLUMN[params.get("theta_source") or "camera"])
             return record | {"notice": start_notice(kind, dropped_V, plan is not None)}
@@ -355,7 +363,7 @@ class Session:
     @property
     def tick_errors(self) -> int:
         """Ticks that raised, plus ticks whose live estimate failed."""
-        return self.loop_errors + self.step.estimator_errors
+        return self.loop_errors + self.control.estimator_errors
 
     @property
     def active_run(self) -> ActiveRun | None:
@@ -374,12 +382,12 @@ class Session:
             "layout": self.description.layout.public(), "rate_hz": self.rate_hz,
             "achieved_rate_hz": self.achieved_rate_hz(), "cpu_fraction": self.cpu_fraction,
             "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
-            "manual_V": self.manual_V, "fault": self.interlock.fault, "estimator": self.estimator.describe(),
+            "manual_V": self.squeeze(self.manual_V), "fault": self.interlock.fault, "estimator": self.estimator.describe(),
             "supervisor": {"active": sup.describe() if sup else None, "limiting": self.limiting,
                            "run": self._describe_run_supervisor(run)},
             "safety": {"output": self.interlock.state.value, "rig_lost": self.interlock.rig_lost,
                        "output_off": self.interlock.output_off, "faults": self.interlock.faults_seen,
-                       "blind_ticks": self.step.blind_ticks, "watchdog_trips": self.watchdog.trips,
+                       "blind_ticks": self.control.blind_ticks, "watchdog_trips": self.watchdog.trips,
                        "watchdog_s": self.watchdog.limit_s, "overrun_limit_s": self.overrun_limit_s},
             "run": self._run_state(run),
             "reflex": self.reflex_state(),
@@ -392,23 +400,21 @@ class Session:
         }
 
     def _describe_run_supervisor(self, run: ActiveRun | None):
-        if run is None or not run.supervisor:
-            return None
-        if isinstance(run.supervisor, dict):
-            return None                  # one per actuator: GET /api/rig gives them under "actuators"
-        return run.supervisor.describe()
+        if run is None or not run.supervisors or self.multi:
+            return None                  # several: one per actuator, GET /api/rig gives them under "actuators"
+        return run.supervisors[self.actuators[0]].describe()
 
     def actuator_states(self) -> list[dict]:
         """Each actuator's supervisor and safety (GET /api/rig on a rig with several actuators)."""
         run = self._run
-        run_sup = run.supervisor if run is not None and isinstance(run.supervisor, dict) else {}
+        run_sup = run.supervisors if run is not None and run.supervisors else {}
         limited = set(self._limited)
         out = []
         for a in self.description.layout.actuators:
-            step = self.step.steps[a.name]
+            step = self.control.steps[a.name]
             active = self.supervisors.get(a.name)
             out.append({"name": a.name, "limb": a.limb, "side": a.side,
-                        "manual_V": self.manual_V.get(a.name, 0.0) if isinstance(self.manual_V, dict) else self.manual_V,
+                        "manual_V": self.manual_V.get(a.name, 0.0),
                         "supervisor": {"active": active.describe() if active else None,
                                        "run": run_sup[a.name].describe() if run_sup.get(a.name) else None,
                                        "limiting": a.name in limited},
@@ -485,7 +491,7 @@ class Session:
         then the run ends and the stop is acknowledged."""
         self._abort(run, reason)
         try:
-            self.rig.apply(self.step.floor_V)
+            self.rig.apply(self.control.floor_V)
         except Exception as exc:
             self._lose_rig(exc)
         if lost is not None:
@@ -503,7 +509,7 @@ class Session:
         reason = f"watchdog: control loop stalled for {stalled_s:.2f} s (limit {self.watchdog.limit_s} s)"
         self._abort(self._run, reason)
         try:
-            self.rig.apply(self.step.floor_V)
+            self.rig.apply(self.control.floor_V)
         except Exception as exc:
             self._lose_rig(exc)
 
@@ -533,28 +539,19 @@ class Session:
         reflexes = self.reflexes
         t_mark = t_run if recording else t_rig - (self._t_session0 or 0.0)
         cut = self._reflex_cut(reflexes, t_mark)
-        if self.multi:
-            supervisors = (run.supervisor if recording and run.supervisor is not None
-                           else {k: v.supervisor for k, v in self.supervisors.items()})
-            tick = self.step.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisors=supervisors,
-                                  estimator=self.estimator, hold=hold, angle=angle, cut=cut)
-            self._limited = tick.limited
-        else:
-            supervisor = (run.supervisor if recording and run.supervisor is not None
-                          else self.supervisor.supervisor if self.supervisor is not None else None)
-            tick = self.step.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisor=supervisor,
-                                  estimator=self.estimator, hold=hold, angle=angle, cut=cut)
+        supervisors = (run.supervisors if recording and run.supervisors is not None
+                       else {k: v.supervisor for k, v in self.supervisors.items()})
+        tick = self.control.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisors=supervisors,
+                                 estimator=self.estimator, hold=hold, angle=angle, cut=cut)
+        self._limited = tick.limited
         sample, u = tick.sample, tick.u
         if tick.tripped:                             # over-temperature: off, and off it stays
             self.interlock.trip(tick.fault or "over-temperature")
         if self.interlock.output_off:
-            if self.multi:
-                u = dict.fromkeys(u, 0.0)
-                for name in u:
-                    sample[self.description.layout.column("u", name)] = 0.0
-            else:
-                u = sample["u"] = 0.0
-            self.step.applied(t_rig, u)
+            u = dict.fromkeys(u, 0.0)
+            for name in u:
+                sample[self.description.layout.column("u", name)] = 0.0
+            self.control.applied(t_rig, u)
         if tick.limiting != self.limiting:           # a marker for the page (and issue 12's annotations)
             self.limiting = tick.limiting
             self.broadcaster.event("supervisor", limiting=tick.limiting, run_id=run.id if recording else None)

@@ -25,7 +25,7 @@ import numpy as np
 
 from smasense.columns import sample_columns
 from smasense.control.limb_plans import LimbBabblingParams
-from smasense.control.plans import BabblingParams, Command, TrianglePlan
+from smasense.control.plans import BabblingParams, TrianglePlan, one_coil
 from smasense.control.thermal import ThermalModel
 from smasense.errors import ParamError
 from smasense.estimation.analyses import compare_families, operating_limit
@@ -500,7 +500,7 @@ def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed:
             for start, force in pushes:
                 if abs(t - start) < 1e-6:
                     rig.push(force, 3.0)
-            return Command(2.3)
+            return one_coil(2.3)
 
         def done(self, t):
             return t >= 220.0

@@ -81,26 +81,33 @@ class SimControls(Protocol):
 
 
 class Rig(Protocol):
-    clock: Clock
-    sim: SimControls | None           # None on a real bench
+    """A rig of any layout (its description's layout names the actuators). ``apply`` takes a voltage per
+    named actuator (the others keep theirs), or one number for all of them (0: all off). ``read`` gives a
+    :class:`Reading` on a rig of one actuator, a :class:`MultiReading` on a rig of several."""
 
-    def describe(self) -> RigDescription: ...
-    def apply(self, voltage_V: float) -> None: ...
-    def read(self) -> Reading: ...
-    def close(self) -> None: ...
+    @property
+    def clock(self) -> Clock:
+        """The rig's time: real on hardware, virtual on the simulator."""
 
-
-class MultiRig(Protocol):
-    """A rig with several actuators (its description's layout names them). ``apply`` takes a voltage
-    per named actuator (the others keep theirs), or one number for all of them (0: all off)."""
-
-    clock: Clock
-    sim: SimControls | None
+    @property
+    def sim(self) -> SimControls | None:
+        """What only a simulated limb can do; None on a real bench."""
 
     def describe(self) -> RigDescription: ...
     def apply(self, voltages: "dict[str, float] | float") -> None: ...
-    def read(self) -> MultiReading: ...
+    def read(self) -> Reading | MultiReading: ...
     def close(self) -> None: ...
+
+
+def one_voltage(voltages: "dict[str, float] | float", actuator: str = ONE_COIL.actuators[0].name) -> float | None:
+    """The voltage a rig of one actuator is told to apply: the number, or its actuator's entry of a
+    dict (None: the dict leaves it as it is). A dict naming any other actuator is refused."""
+    if not isinstance(voltages, dict):
+        return float(voltages)
+    other = set(voltages) - {actuator}
+    if other:
+        raise RigError(f"this rig has one actuator ({actuator}), not {sorted(other)}")
+    return None if actuator not in voltages else float(voltages[actuator])
 
 
 class WallClock:

@@ -3,7 +3,7 @@
 import { api, token } from "../api.js";
 import { $, esc, fmt, msg } from "../dom.js";
 import { splitColumn, state } from "../state.js";
-import { showProgress } from "./runs.js";
+import { settleRun, showProgress } from "./runs.js";
 
 const READOUT_BASES = [["u", 3, "V"], ["i", 3, "A"], ["R", 4, "Ω"], ["T", 2, "°C"], ["theta", 2, "deg"], ["theta_hat", 2, "deg"], ["bend", 2, "deg"],
   ["F_ext", 3, "N"], ["F_hat", 3, "N"]];
@@ -55,13 +55,14 @@ export function showReadout(s) {
 
 // --- stream -------------------------------------------------------------------------------
 
-let rigAsked = 0;    // replies can arrive out of order: only the newest question's answer is drawn
+let rigAsked = 0, rigDrawn = 0;    // replies can arrive out of order: one older than the one drawn is dropped
 
 export async function refreshRig() {
   const asked = ++rigAsked;
   try {
     const rig = await api("GET", "/api/rig");
-    if (asked !== rigAsked) return;            // a later refresh is on its way: this reply is stale
+    if (asked < rigDrawn) return;              // a later question's answer is already on the page
+    rigDrawn = asked;
     state.rig = rig;
     showStatus(rig);
     setReadOnly(rig.access.writes_need_token && !token());
@@ -83,6 +84,8 @@ export async function refreshRig() {
     $("run-state").dataset.thetaSource = rig.run ? rig.run.theta_source : "";
     showReflex(rig);
     if (rig.run && rig.run.progress) showProgress(rig.run.progress, rig.run.id);
+    const shown = state.progressRun;
+    if (shown !== null && !state.endedRuns.has(shown) && (!rig.run || rig.run.id !== shown)) settleRun(shown);
     $("start-run").disabled = !!rig.run;
     $("stop-run").disabled = !rig.run;
     $("sim-card").classList.toggle("hidden", !rig.sim);
@@ -166,10 +169,12 @@ function showActuators(rig) {
     if (!tr) {
       tr = document.createElement("tr");
       tr.dataset.actuator = a.name;
-      tr.innerHTML = `<td>${esc(a.name)} <span class="muted">(${esc(a.limb)}, ${a.side > 0 ? "+" : "−"})</span></td>` +
-        `<td class="act-T"></td><td class="act-R"></td><td class="act-sup" data-supervisor-state="off"></td>` +
-        `<td><input class="act-V control" type="number" min="0" step="0.05" value="0" aria-label="voltage of ${esc(a.name)}"></td>` +
-        `<td><button class="act-apply control">Apply</button></td>`;
+      // four columns that fit the side column: the supervisor under the name, the voltage beside its Apply
+      tr.innerHTML = `<td>${esc(a.name)} <span class="muted">(${esc(a.limb)}, ${a.side > 0 ? "+" : "−"})</span>` +
+        `<div class="act-sup" data-supervisor-state="off"></div></td>` +
+        `<td class="act-T"></td><td class="act-R"></td>` +
+        `<td class="act-out"><input class="act-V control" type="number" min="0" step="0.05" value="0" aria-label="voltage of ${esc(a.name)}">` +
+        `<button class="act-apply control">Apply</button></td>`;
       tr.querySelector(".act-apply").onclick = async () => {
         const v = parseFloat(tr.querySelector(".act-V").value);
         try {

@@ -7,6 +7,7 @@ import { state } from "../state.js";
 
 export function showProgress(p, runId) {
   if (state.endedRuns.has(runId)) return;     // a late reply about a run that has ended must not bring it back
+  state.progressRun = runId;
   const bar = $("run-progress");
   bar.classList.remove("hidden");
   bar.max = p.total_s; bar.value = Math.min(p.elapsed_s, p.total_s);
@@ -21,6 +22,15 @@ export function showEnded(runId, status, reason) {
   state.endedRuns.add(runId);
   $("run-progress").classList.add("hidden"); $("run-progress").value = 0;
   $("run-progress-text").textContent = `run ${runId} ${status}: ${reason}`;
+}
+
+/** The run whose progress is shown has ended unseen (its event dropped for a slow page, or sent while the
+ * stream reconnected): its record says how. */
+export async function settleRun(runId) {
+  try {
+    const r = await api("GET", `/api/runs/${runId}`);
+    if (r.status !== "running" && r.status !== "pending") showEnded(runId, r.status, r.end_reason);
+  } catch (e) { /* gone: nothing to show */ }
 }
 
 /** The filters' query: kind, status and dates on the server; plate and T_max (in the params) here. */

@@ -1,5 +1,5 @@
 """A hardware rig with several actuators: a supply channel and a thermocouple per actuator, a camera
-and (optionally) a force plate per limb, behind the MultiRig protocol (``rig/base.py``).
+and (optionally) a force plate per limb, behind the Rig protocol (``rig/base.py``).
 
 Several actuators may share one supply (one instrument, one transport, a channel each: the DP800's
 and E36xx's commands name the channel, so the drivers never switch a selected channel behind each

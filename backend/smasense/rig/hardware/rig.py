@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 import time
 
-from smasense.rig.base import Reading, RigDescription, WallClock
+from smasense.rig.base import Reading, RigDescription, WallClock, one_voltage
 from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
 from smasense.rig.hardware.psu import ScpiPowerSupply
@@ -54,8 +54,10 @@ class HardwareRig:
                               has_bend=self.bend is not None,
                               details={"psu_channel": self.psu.channel, "camera_tags": self.camera.tags if self.camera else None})
 
-    def apply(self, voltage_V: float) -> None:
-        self.psu.voltage_setpoint = voltage_V
+    def apply(self, voltages: dict[str, float] | float) -> None:
+        voltage_V = one_voltage(voltages)
+        if voltage_V is not None:
+            self.psu.voltage_setpoint = voltage_V
 
     def read(self) -> Reading:
         t = self.clock.now()

@@ -18,6 +18,7 @@ from smasense.rig.base import (
     Reading,
     RigDescription,
     SimClock,
+    one_voltage,
 )
 from smasense.rig.sim import physics, sensors
 from smasense.rig.sim.bend import BendSensor
@@ -89,7 +90,10 @@ class SimulatedRig:
                      "zeta_N": self.p.zeta_N, "physics_dt_s": self.p.physics_dt_s},
         )
 
-    def apply(self, voltage_V: float) -> None:
+    def apply(self, voltages: dict[str, float] | float) -> None:
+        voltage_V = one_voltage(voltages)
+        if voltage_V is None:
+            return
         if not (0.0 <= voltage_V <= self.p.V_max_V):
             raise ValueError(f"voltage {voltage_V} V outside the supply's 0..{self.p.V_max_V} V")
         with self._lock:

@@ -1,0 +1,185 @@
+"""The control tick, one for every layout and for both the live session and batch simulation: measure,
+estimate, check, command.
+
+:meth:`ControlTick.tick` turns a rig reading into the tick's sample and the voltage to apply to each
+actuator. The server's loop (:class:`~smasense.live.session.Session`) and ``smasense simulate``
+(:func:`~smasense.experiments.batch.run_plan`) both call it, so the same seed and plan give the same
+samples through either path, for one coil as for four.
+
+Each actuator has its own :class:`~smasense.control.step.ActuatorStep` (its hard trip, readback checks,
+current floor, resistance and temperature history), fed that actuator's V, i and T and its limb's
+angle. What couples them is the safety rule of docs/contracts.md: **a fault or a blind reading on any
+coil floors every coil of the rig on the tick that sees it**, an over-temperature on any coil turns
+every coil off, and a supervisor bounds each actuator's own command from its own thermocouple.
+
+Column names follow the layout (:mod:`smasense.layout`): bare for one coil (``T``, ``theta``),
+``T.fwd``, ``u.limb0_rev``, ``theta.limb1`` with several.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Callable, NamedTuple, Protocol
+
+from smasense.columns import Sample
+from smasense.control.plans import Plan
+from smasense.control.step import ActuatorStep
+from smasense.control.supervisor import Supervisor
+from smasense.control.trip import HardTrip
+from smasense.estimation.beam import PAPER_LIMB, f_sma_from_theta_deg
+from smasense.rig.base import MultiReading, Reading, RigDescription
+
+log = logging.getLogger(__name__)
+
+# the columns a rig measures of each actuator and each limb, and the one-coil reading's field of each
+_MEASURED_ACTUATOR = {"V": "V_V", "i": "i_A", "T": "T_C"}
+_MEASURED_LIMB = {"theta": "theta_deg", "F_ext": "F_ext_N", "bend": "bend_deg"}
+LIMB_COLUMNS = ("theta", "F_ext", "F_sma", "setpoint", "bend", "theta_hat", "F_hat")
+
+
+class TickEstimator(Protocol):
+    """What the tick asks of the live estimator: fill the estimated columns of a measured sample
+    (``F_sma_hat``, ``F_hat``, ``contact``, ``theta_hat``) in place. May raise: the tick counts it and
+    goes on."""
+
+    def apply(self, sample: Sample) -> None: ...
+
+
+class TickResult(NamedTuple):
+    sample: Sample             # every layout column, without ``t``
+    u: dict[str, float]        # the voltage to apply, per actuator
+    fault: str | None          # why the run must abort (named by its actuator on a rig of several), or None
+    blind: bool                # some coil's reading was missing: every coil is at its floor
+    limiting: bool             # some supervisor lowered its actuator's command
+    limited: tuple[str, ...]   # the actuators whose supervisor lowered the command
+    cut: tuple[str, ...] = ()  # the limbs the contact reflex floored
+    tripped: bool = False      # some coil read over the hard trip: every coil is off (0 V)
+
+
+class ControlTick:
+    """The tick of a rig of any layout; one :class:`ActuatorStep` per actuator."""
+
+    def __init__(self, description: RigDescription, trip: HardTrip, current_floor_A: float = 0.2) -> None:
+        self.description, self.trip, self.current_floor_A = description, trip, current_floor_A
+        layout = self.layout = description.layout
+        self.steps = {a.name: ActuatorStep(description, trip, current_floor_A) for a in layout.actuators}
+        self.estimator_errors = 0                  # ticks whose live estimate failed (the tick went on)
+        self._limb_of = {a.name: a.limb for a in layout.actuators}
+        col = layout.column
+        self._cols = {a.name: {b: col(b, a.name) for b in ("V", "i", "R", "T", "u_nom", "u")} for a in layout.actuators}
+        self._limb_cols = {limb.name: {b: col(b, limb.name) for b in LIMB_COLUMNS} for limb in layout.limbs}
+        # F_sma = zeta sin^2(theta)/theta with each limb's own zeta when the rig states it (the simulator
+        # does: the two-limb rig's 94 mm limbs are stiffer than the paper's), else the paper's limb
+        zeta = description.details.get("zeta_N")
+        self._zeta = {limb.name: float(zeta[limb.name]) if isinstance(zeta, dict) and limb.name in zeta
+                      else PAPER_LIMB.zeta_N for limb in layout.limbs}
+        self._columns = layout.columns()
+
+    @property
+    def blind_ticks(self) -> int:
+        return max((s.blind_ticks for s in self.steps.values()), default=0)
+
+    @property
+    def floor_V(self) -> dict[str, float]:
+        """Each actuator's floor voltage (the current floor across its own last trusted resistance)."""
+        return {name: s.floor_V for name, s in self.steps.items()}
+
+    def applied(self, t_s: float, u: dict[str, float]) -> None:
+        """The voltages applied at ``t_s``, per actuator (see :meth:`ActuatorStep.applied`)."""
+        for name, step in self.steps.items():
+            step.applied(t_s, u.get(name, 0.0))
+
+    def last_T(self, actuator: str) -> float | None:
+        last = self.steps[actuator].last_T
+        return last[0] if last else None
+
+    def tick(self, reading: Reading | MultiReading, *, t_run_s: float | None, plan: Plan | None = None,
+             manual_V: dict[str, float] | None = None, supervisors: dict[str, Supervisor] | None = None,
+             estimator: TickEstimator | None = None, hold: bool = False, angle: str = "theta",
+             cut: Callable[[Sample], tuple[str, ...]] | None = None) -> TickResult:
+        """One tick of every actuator: the sample, each actuator's command, and why to abort (or None).
+
+        With a ``plan`` and a run time ``t_run_s`` the plan gives the nominal commands; otherwise the
+        operator's ``manual_V`` (an actuator not in it: 0 V). ``hold`` (an emergency stop, a latched
+        fault) puts every output at its floor, as does a fault or a blind tick. ``angle`` is the base
+        column each limb's controller reads (``theta``, ``bend`` or ``theta_hat``): the camera is
+        required only when it is ``theta``, and a limb the plan gives a setpoint is blind without it.
+        ``cut`` (the contact reflex) names the limbs to floor this tick, after the estimate and before
+        the command."""
+        sample, fault, blind = self.measure(reading, camera_needed=angle == "theta")
+        if estimator is not None:
+            try:
+                estimator.apply(sample)
+            except Exception:                      # a bad model never stops the loop; it is counted
+                self.estimator_errors += 1
+                if self.estimator_errors == 1:
+                    log.exception("live estimator failed (further failures are counted, not logged)")
+        cut_limbs = cut(sample) if cut is not None else ()
+        if plan is not None and t_run_s is not None:
+            u_nom, setpoints = plan.command(t_run_s, sample)
+            self._check_names(u_nom, setpoints)
+        else:
+            u_nom, setpoints = manual_V or {}, {}
+        if angle != "theta" and any(sp is not None and sample.get(self._limb_cols[limb][angle]) is None
+                                    for limb, sp in setpoints.items()):
+            blind = True                       # a limb under control without the angle it is controlled on
+        safe = fault is not None or blind or hold
+        supervisors = supervisors or {}
+        u, limited = {}, []
+        for name, step in self.steps.items():
+            step.blind_ticks += blind
+            nominal = u_nom.get(name, 0.0)
+            u[name], lim = step.command(nominal, supervisor=supervisors.get(name),
+                                        safe=safe or self._limb_of[name] in cut_limbs)
+            sample[self._cols[name]["u_nom"]], sample[self._cols[name]["u"]] = nominal, u[name]
+            if lim:
+                limited.append(name)
+        tripped = any(step.tripped for step in self.steps.values())
+        if tripped:                            # over-temperature on any coil: every coil off, not floored
+            for name in u:
+                u[name] = sample[self._cols[name]["u"]] = 0.0
+        self.applied(reading.t_s, u)
+        for limb, cols in self._limb_cols.items():
+            sample[cols["setpoint"]] = setpoints.get(limb)
+        return TickResult(sample, u, fault, blind, bool(limited), tuple(limited), tuple(cut_limbs), tripped)
+
+    def _check_names(self, u_nom: dict[str, float], setpoints: dict[str, float | None]) -> None:
+        """A plan that names an actuator or limb this rig does not have is a plan for another rig."""
+        unknown = (set(u_nom) - set(self.steps)) | (set(setpoints) - set(self._limb_cols))
+        if unknown:
+            raise ValueError(f"the plan commands {sorted(unknown)}, which this rig's layout does not have "
+                             f"(actuators {list(self.steps)}, limbs {list(self._limb_cols)})")
+
+    def values(self, reading: Reading | MultiReading) -> dict:
+        """The reading's measured columns by the layout's names. A rig of one coil reads a
+        :class:`Reading` (one of each field): its columns are the layout's bare names."""
+        if isinstance(reading, MultiReading):
+            return reading.values
+        (actuator,), (limb,) = self.layout.actuators, self.layout.limbs
+        col = self.layout.column
+        return {**{col(b, actuator.name): getattr(reading, f) for b, f in _MEASURED_ACTUATOR.items()},
+                **{col(b, limb.name): getattr(reading, f) for b, f in _MEASURED_LIMB.items()}}
+
+    def measure(self, reading: Reading | MultiReading, *, camera_needed: bool = True) -> tuple[Sample, str | None, bool]:
+        """Every layout column measured this tick, the first fault (named by its actuator on a rig of
+        several), and whether any coil is blind."""
+        values = self.values(reading)
+        sample: Sample = dict.fromkeys(c for c in self._columns if c != "t")
+        fault, blind = None, False
+        for limb, cols in self._limb_cols.items():
+            theta = values.get(cols["theta"])
+            sample[cols["theta"]], sample[cols["F_ext"]] = theta, values.get(cols["F_ext"])
+            sample[cols["bend"]] = values.get(cols["bend"])
+            sample[cols["F_sma"]] = f_sma_from_theta_deg(theta, self._zeta[limb]) if theta is not None else None
+        several = len(self.steps) > 1
+        for name, step in self.steps.items():
+            c, lc = self._cols[name], self._limb_cols[self._limb_of[name]]
+            one = Reading(reading.t_s, values.get(c["V"]), values.get(c["i"]), values.get(c["T"]),
+                          values.get(lc["theta"]), values.get(lc["F_ext"]))
+            s, f, b = step.measure(one, camera_needed=camera_needed)
+            for base in ("V", "i", "R", "T"):
+                sample[c[base]] = s[base]
+            if f is not None and fault is None:
+                fault = f"{name}: {f}" if several else f
+            blind = blind or b
+        return sample, fault, blind
