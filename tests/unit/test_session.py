@@ -103,7 +103,7 @@ def test_a_loop_faster_than_the_database_waits_for_it_on_simulated_time(tmp_path
     assert recorded["n_samples"] >= 20_000
 
 
-def test_multi_step_floors_every_coil_when_one_coil_is_blind_or_faulted():
+def test_the_tick_floors_every_coil_when_one_coil_is_blind_or_faulted():
     from smasense.control.tick import ControlTick
     from smasense.control.trip import HardTrip
     from smasense.layout import two_limbs
