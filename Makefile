@@ -33,6 +33,7 @@ system-deps:
 
 test: $(VENV)/.installed-test system-deps
 	$(BIN)/ruff check backend tests bench examples scripts docs/figures
+	$(BIN)/mypy
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 # the README's screenshots, remade by the browser tests that reach each view

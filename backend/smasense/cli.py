@@ -252,44 +252,46 @@ def _emulate(args: argparse.Namespace) -> int:
 
         profile = "rigol_dp800" if args.profile == "generic" else args.profile     # its commands name the channel
         try:
-            emulator = MultiEmulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=profile).start()
+            several = MultiEmulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=profile).start()
         except ValueError as exc:
             print(f"smasense emulate: {exc}", file=sys.stderr)
             return 2
+        close = several.close
         if args.fault:
-            emulator.close()
+            several.close()
             print("smasense emulate: --fault names one instrument of the one-coil rig; with several coils set faults "
                   "through the control API (PUT /faults {\"thermocouples\": {\"limb0_fwd\": {\"silent\": true}}})",
                   file=sys.stderr)
             return 2
-        path = emulator.write_rig_file(args.rig_file)
-        tcs = "\n".join(f"  thermocouple {name}  {d.path}" for name, d in emulator.thermocouples.items())
-        cams = "\n".join(f"  camera {name}  {c.url}" for name, c in emulator.cameras.items())
+        path = several.write_rig_file(args.rig_file)
+        tcs = "\n".join(f"  thermocouple {name}  {d.path}" for name, d in several.thermocouples.items())
+        cams = "\n".join(f"  camera {name}  {c.url}" for name, c in several.cameras.items())
         print(f"smasense emulate: {args.rig} instruments up; rig description in {path}\n"
-              f"  supply  {emulator.psu.resource} ({profile}, {len(emulator.limbs.channels)} channels)\n{tcs}\n{cams}\n"
-              f"  control {emulator.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
+              f"  supply  {several.psu.resource} ({profile}, {len(several.limbs.channels)} channels)\n{tcs}\n{cams}\n"
+              f"  control {several.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
               f"then: smasense serve --rig {path}", flush=True)
     else:
-        emulator = Emulator(seed=args.seed, speed=args.speed, params=params, profile=args.profile).start()
+        one = Emulator(seed=args.seed, speed=args.speed, params=params, profile=args.profile).start()
+        close = one.close
         try:
             for spec in args.fault or []:               # e.g. psu.mute, thermocouple.garbled, camera.lose_tag
                 group, _, name = spec.partition(".")
-                emulator.set_faults({group: {name: True}})
+                one.set_faults({group: {name: True}})
         except (ValueError, TypeError) as exc:
-            emulator.close()
+            one.close()
             print(f"smasense emulate: --fault: {exc}", file=sys.stderr)
             return 2
-        path = emulator.write_rig_file(args.rig_file)
+        path = one.write_rig_file(args.rig_file)
         print(f"smasense emulate: instruments up; rig description in {path}\n"
-              f"  supply  {emulator.psu.resource} ({args.profile})\n  thermocouple {emulator.thermocouple.path}\n"
-              f"  force plate  {emulator.force_plate.path}\n  camera  {emulator.camera.url}\n"
-              f"  control {emulator.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
+              f"  supply  {one.psu.resource} ({args.profile})\n  thermocouple {one.thermocouple.path}\n"
+              f"  force plate  {one.force_plate.path}\n  camera  {one.camera.url}\n"
+              f"  control {one.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
               f"then: smasense serve --rig {path}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     stop.wait()
-    emulator.close()
+    close()
     return 0
 
 

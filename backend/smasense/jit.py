@@ -45,7 +45,7 @@ else:
     import numba
     from numba import njit as _njit
 
-    numba.config.CACHE_DIR = str(cache_dir())     # read when each kernel below is decorated
+    numba.config.CACHE_DIR = str(cache_dir())     # type: ignore[attr-defined]  # read when each kernel is decorated
 
     def njit(fn=None, **kw):
         kw.setdefault("cache", True)

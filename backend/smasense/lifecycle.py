@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import threading
 from enum import Enum, StrEnum
+from typing import Self
 
 
 class RunKind(StrEnum):
@@ -35,7 +36,7 @@ class States(str, Enum):
     def final(self) -> bool:
         return not self.transitions().get(self)
 
-    def check(self, to: "States | str") -> "States":
+    def check(self, to: "States | str") -> Self:
         """``to`` as a member, if the table allows ``self -> to``; else IllegalTransition."""
         target = type(self)(to)
         if target not in self.transitions().get(self, ()):

@@ -197,3 +197,28 @@ def test_a_contact_beyond_the_limb_names_its_field():
         with pytest.raises(ParamError) as err:
             rig.set_scenario(plate_mm=20.0, plate_at_mm=500.0, **where)
         assert err.value.field == "plate_at_mm"
+
+
+def test_the_only_limb_need_not_be_named_and_every_simulated_rig_takes_the_same_scenario_calls():
+    """One SimControls for every simulated rig: the pair's plate placed without naming its only limb is that
+    limb's (it was stored under no name); the one-coil rig takes its limb's name and refuses another's."""
+    from smasense.errors import ParamError
+    from smasense.rig.base import SimClock
+    from smasense.rig.sim import SimulatedRig
+    from smasense.rig.sim.multi_rig import built_in
+
+    pair = built_in("sim:pair", seed=0, clock=SimClock(None))
+    pair.set_scenario(plate_mm=30.0)
+    assert pair.scenario()["plates"] == {"limb": {"plate_mm": 30.0, "side": 1}}
+    one = SimulatedRig(seed=0, clock=SimClock(None))
+    assert one.set_scenario(plate_mm=25.0, limb="limb")["plate_mm"] == 25.0
+    one.push(0.1, 1.0, limb="limb")
+    with pytest.raises(ParamError) as bad:
+        one.set_scenario(plate_mm=25.0, limb="limb1")
+    assert bad.value.field == "limb"
+    with pytest.raises(ParamError) as bad:
+        one.press(2.0, 1.0, side=-1)
+    assert bad.value.field == "side"
+    with pytest.raises(ValueError, match="one actuator"):
+        one.set_faults(actuator="fwd", tc_open=True)
+    assert one.set_faults(actuator="coil", tc_open=True)["tc_open"] is True

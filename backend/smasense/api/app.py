@@ -135,6 +135,7 @@ def _errors(app: FastAPI) -> None:
     for error, code in HTTP_STATUS.items():
         app.add_exception_handler(error, handler(code))
 
+    @app.exception_handler(RequestValidationError)
     async def invalid_request(_request: Request, exc: RequestValidationError) -> JSONResponse:
         """FastAPI's 422 (``detail``: every error with its ``loc``), plus the first error's ``field``,
         dotted as the request spells it (``history.radii``), as a ParamError names its field."""
@@ -151,12 +152,10 @@ def _errors(app: FastAPI) -> None:
         return JSONResponse({"detail": errors, "field": field, "message": f"{field}: {first.get('msg', 'invalid')}"},
                             status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)
 
-    app.add_exception_handler(RequestValidationError, invalid_request)
 
+    @app.exception_handler(ParamError)                       # the body also names the field
     async def param_error(_request: Request, exc: ParamError) -> JSONResponse:
         return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)
-
-    app.add_exception_handler(ParamError, param_error)      # the body also names the field
     app.add_exception_handler(IllegalTransition, handler(status.HTTP_409_CONFLICT))
 
 

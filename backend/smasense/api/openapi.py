@@ -108,7 +108,7 @@ def install(app: FastAPI) -> None:
         app.openapi_schema = schema
         return schema
 
-    app.openapi = openapi
+    app.openapi = openapi        # type: ignore[method-assign]  # FastAPI's way to extend its document
 
 
 def _add_model(components: dict, model) -> dict:

@@ -187,7 +187,7 @@ class ModelCreate(Strict):
                                                                "(contact_force), theta (pose); a no_contact fit of "
                                                                "theta is stored as a pose model")
     family: Family = Field(
-        "poly", description="poly: the paper's polynomial; history: polynomial over the inputs and play-operator "
+        Family.POLY, description="poly: the paper's polynomial; history: polynomial over the inputs and play-operator "
         "features; gbm: gradient-boosted trees and mlp: a small neural network, both on those same features")
     history: HistoryOptions | None = Field(None, description="the play operators (history, gbm, mlp); default: "
                                            "driven by T (else R) with radii 2.5 and 7.5 degC (0.01 and 0.03 ohm)")
@@ -214,7 +214,7 @@ class OperatingLimitRequest(Strict):
     folds: Folds = 3
     shuffle: bool = False
     tolerance: float = Field(0.25, ge=0.0, le=10.0, description="how much worse {R, theta} may be than {T, theta}")
-    family: Family = Field("poly", description="the estimator family swept "
+    family: Family = Field(Family.POLY, description="the estimator family swept "
                                                              "(history features driven by T for {T, theta}, by R for {R, theta})")
     actuator: Name | None = Field(None, description="runs with several actuators: sweep this actuator's T and R "
                                   "(with its limb's theta and F_ext)")

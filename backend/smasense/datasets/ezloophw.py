@@ -309,7 +309,10 @@ def parse_table(data: bytes, raw_mapping: dict | None, *,
                    "bend": mapping.theta_sign * values[bend[limb_name]] if limb_name in bend else None})
     _enough(table)
     _check_temperatures(mapping.temperature, table.column("T"))
-    limb = int(re.fullmatch(r"limb(\d+)_(?:fwd|rev)", mapping.actuator).group(1))
+    named = re.fullmatch(r"limb(\d+)_(?:fwd|rev)", mapping.actuator)
+    if named is None:                          # the mapping's validator admits only the group's four coils
+        raise DatasetError(f"actuator {mapping.actuator!r} is not one of the group's coils")
+    limb = int(named.group(1))
 
     def per_limb(key):
         v = f.ctrl.get(key)

@@ -118,8 +118,9 @@ def to_rows(cols: dict[str, list[float | None]]) -> list[dict]:
     rows = []
     for k in range(n):
         row = {c: cols[c][k] if c in cols else None for c in COLUMNS}
-        if row["R"] is None and row.get("V") is not None and row.get("i"):
-            row["R"] = row["V"] / row["i"] if row["i"] > 1e-6 else None
+        V, i = row.get("V"), row.get("i")
+        if row["R"] is None and V is not None and i:
+            row["R"] = V / i if i > 1e-6 else None
         rows.append(row)
     return rows
 

@@ -29,7 +29,7 @@ SPACING_PX, TAG_PX = 110.0, 60
 ORIGIN = (70.0, 340.0)
 
 
-def render_chain(theta_deg: float, tags: list[int], *, hide: set[int] = frozenset(),
+def render_chain(theta_deg: float, tags: list[int], *, hide: frozenset[int] | set[int] = frozenset(),
                  origin: tuple[float, float] = ORIGIN) -> np.ndarray:
     """A grayscale frame of the tag chain bent so that its chain angle is ``theta_deg`` (ccw as viewed);
     ``origin``: the first tag's centre (mid-height for a limb that bends both ways)."""
@@ -49,7 +49,7 @@ def render_chain(theta_deg: float, tags: list[int], *, hide: set[int] = frozense
             continue
         # placed at sub-pixel precision (a rounded position would cost up to 0.5 deg of chain angle)
         fx, fy = cx - math.floor(cx), cy - math.floor(cy)
-        shift = np.float32([[1, 0, 1 + fx], [0, 1, 1 + fy]])
+        shift = np.array([[1, 0, 1 + fx], [0, 1, 1 + fy]], np.float32)
         patch = cv2.warpAffine(_marker(tag), shift, (TAG_PX + 3, TAG_PX + 3), flags=cv2.INTER_LINEAR,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=255)
         img[y0: y0 + TAG_PX + 3, x0: x0 + TAG_PX + 3] = patch

@@ -6,6 +6,7 @@ import logging
 import math
 from pathlib import Path
 
+from smasense.emulate import Faultable
 from smasense.emulate.camera import MjpegCamera
 from smasense.emulate.control import ControlServer
 from smasense.emulate.limb import EmulatedLimb
@@ -122,7 +123,7 @@ url = "{self.control.url}"
         return kw
 
     def set_faults(self, body: dict) -> dict:
-        parts = {"psu": self.psu, "thermocouple": self.thermocouple, "force_plate": self.force_plate,
+        parts: dict[str, Faultable] = {"psu": self.psu, "thermocouple": self.thermocouple, "force_plate": self.force_plate,
                  "bend_sensor": self.bend_sensor, "camera": self.camera, "sim": self.limb.rig}
         unknown = set(body) - set(parts)
         if unknown:

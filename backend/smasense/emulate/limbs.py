@@ -16,7 +16,9 @@ import math
 import threading
 import time
 from pathlib import Path
+from typing import Mapping
 
+from smasense.emulate import Faultable
 from smasense.emulate.camera import MjpegCamera
 from smasense.emulate.control import ControlServer
 from smasense.emulate.limb import ScaledWallClock
@@ -209,7 +211,8 @@ class MultiEmulator:
     def set_faults(self, body: dict) -> dict:
         """``{"psu": {...}, "thermocouples": {name: {...}}, "force_plates": {limb: {...}}, "cameras": {limb: {...}},
         "sim": {"actuator"?, "limb"?, ...}}``: each instrument's own transport faults, or the simulator's."""
-        groups = {"thermocouples": self.thermocouples, "force_plates": self.plates, "cameras": self.cameras}
+        groups: dict[str, Mapping[str, Faultable]] = {"thermocouples": self.thermocouples, "force_plates": self.plates,
+                                                   "cameras": self.cameras}
         unknown = set(body) - set(groups) - {"psu", "sim"}
         if unknown:
             raise ValueError(f"unknown fault groups {sorted(unknown)}; known: psu, sim, {', '.join(sorted(groups))}")

@@ -18,7 +18,7 @@ import socketserver
 import threading
 from collections import deque
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Mapping, Protocol
 
 from smasense.emulate.limb import EmulatedLimb
 
@@ -52,10 +52,12 @@ class ScpiFaults:
 class Channel(Protocol):
     """One output of the supply: what :class:`~smasense.emulate.limb.EmulatedLimb` offers."""
 
-    V_max_V: float
     voltage_set_V: float
     current_limit_A: float
     output_on: bool
+
+    @property
+    def V_max_V(self) -> float: ...
 
     def set_output(self, *, voltage_V: float | None = None, on: bool | None = None) -> None: ...
     def measured(self, fresh: bool = True) -> tuple[float, float]: ...
@@ -66,10 +68,11 @@ class ScpiInstrument:
 
     IDN = "SMASENSE,EMU-PSU,0,1.0"
 
-    def __init__(self, limb: EmulatedLimb | dict[int, "Channel"], I_max_A: float = 5.0) -> None:
+    def __init__(self, limb: EmulatedLimb | Mapping[int, "Channel"], I_max_A: float = 5.0) -> None:
         """One limb's supply (channel 1), or one output per channel number (several coils)."""
-        self.channels = limb if isinstance(limb, dict) else {1: limb}
-        self.limb, self.I_max_A = self.channels[min(self.channels)], I_max_A
+        self.channels: Mapping[int, Channel] = limb if isinstance(limb, Mapping) else {1: limb}
+        self.limb: Channel = self.channels[min(self.channels)]
+        self.I_max_A = I_max_A
         self.errors: deque[str] = deque(maxlen=20)
         self.commands = 0
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from typing import Any
 
 import numpy as np
 
@@ -63,18 +64,20 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
             out.append({"family": family, "error": str(exc), "field": exc.field})
             continue
         e = cv.predictions - ds.y
-        row = {"family": family, "features": ds.names, "n_samples": int(len(ds.y)), "mae": cv.mae_N,
+        branch = ds.branch
+        assert branch is not None                  # loaded with its hysteresis branches (load_dataset)
+        row: dict[str, Any] = {"family": family, "features": ds.names, "n_samples": int(len(ds.y)), "mae": cv.mae_N,
                "per_fold": [f["mae_N"] for f in cv.per_fold], "extrapolation": cv.extrapolation(),
                "fit_and_cv_s": time.perf_counter() - t0}
         for name, b in (("heating", 1), ("cooling", -1)):
-            m = ds.branch == b
+            m = branch == b
             row[f"mae_{name}"] = float(np.mean(np.abs(e[m]))) if m.any() else None
             row[f"bias_{name}"] = float(np.mean(e[m])) if m.any() else None
         out.append(row)
         stride = max(1, len(ds.y) // preview_points)
         if preview is None:
             preview = {"t": ds.t[::stride].round(4).tolist(), "run_id": ds.run[::stride].tolist(),
-                       "branch": ds.branch[::stride].tolist(), "measured": ds.y[::stride].round(6).tolist(), "predicted": {}}
+                       "branch": branch[::stride].tolist(), "measured": ds.y[::stride].round(6).tolist(), "predicted": {}}
         preview["predicted"][family] = cv.predictions[::stride].round(6).tolist()
     ok = [r for r in out if "mae" in r]
     best_row = min(ok, key=lambda r: r["mae"]) if ok else None
@@ -122,7 +125,8 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     n_rows = check_runs(storage, run_ids)
     col = sweep_columns(storage, run_ids, actuator)
     Tc, Rc, thc = col["T"], col["R"], col["theta"]
-    n_play = 0 if family == "poly" else len(requested_play(family, [Tc, thc], None).radii)
+    play = None if family == "poly" else requested_play(family, [Tc, thc], None)
+    n_play = 0 if play is None else len(play.radii)
     check_work(fit_cost_s(n_rows, n_levels * 2 * folds, family, 2, degree, n_play),
                f"this sweep ({n_rows} samples, {n_levels} levels x 2 signal sets x {folds} folds)")
     # each signal set with its own play-operator features (the play operators driven by T, or by R)
@@ -140,7 +144,7 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     rows, limit, holding = [], None, True
     for T_max in levels:
         m = T <= T_max
-        row = {"T_max": float(T_max), "n_samples": int(m.sum()), "mae_T_theta_N": None, "mae_R_theta_N": None,
+        row: dict[str, Any] = {"T_max": float(T_max), "n_samples": int(m.sum()), "mae_T_theta_N": None, "mae_R_theta_N": None,
                "contact_fraction": float(np.mean(F[m] > NORMALISED_FLOOR_N)) if m.any() else None}
         if m.sum() < max(need, folds):
             row["note"] = f"too few samples (need {max(need, folds)})"

@@ -150,7 +150,13 @@ def _c_poly(doc: dict, features: list[str]) -> list[str]:
 
 
 def _c_gbm(doc: dict) -> list[str]:
-    feat, thr, left, right, leaf, value, roots = [], [], [], [], [], [], []
+    feat: list[int] = []
+    thr: list[float] = []
+    left: list[int] = []
+    right: list[int] = []
+    leaf: list[int] = []
+    value: list[float] = []
+    roots: list[int] = []
     for t in doc["gbm"]["trees"]:
         off = len(feat)
         roots.append(off)

@@ -20,6 +20,8 @@ the same features as ``history``).
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from smasense.estimation.cores import estimate, gbm_core, mlp_core, poly_core
@@ -32,7 +34,7 @@ from smasense.estimation.document import (
 )
 from smasense.estimation.play import play_features
 
-CORES = {"poly": poly_core, "history": poly_core, "gbm": gbm_core, "mlp": mlp_core}
+CORES: dict[str, Callable[..., float]] = {"poly": poly_core, "history": poly_core, "gbm": gbm_core, "mlp": mlp_core}
 
 
 def tables(doc: dict) -> tuple:
@@ -73,7 +75,7 @@ class Evaluator:
         self.spec = play_spec(doc)
         self._play = play_tables(doc)
         core, args = CORES[self.family], tables(doc)
-        self._core = lambda x: core(x, *args)
+        self._core: Callable[[np.ndarray], float] = lambda x: core(x, *args)
         self.reset()
 
     def reset(self) -> None:

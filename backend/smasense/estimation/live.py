@@ -98,7 +98,7 @@ class LimbEstimators:
         return {"limbs": {name: est.describe() for name, est in self.by_limb.items()}}
 
     def estimates(self, kind: str, limb: str | None = None) -> bool:
-        est = self.by_limb.get(limb)
+        est = self.by_limb.get(limb) if limb is not None else None
         return est is not None and est.estimates(kind)
 
     def apply(self, sample: Sample) -> None:

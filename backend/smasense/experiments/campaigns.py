@@ -158,7 +158,7 @@ class Campaigns:
 
     def _run(self, c: Campaign) -> None:
         session = self.session
-        sim = session.rig.sim is not None
+        sim = session.rig.sim
         last_plate = None
         try:
             for index, cell in enumerate(c.grid):
@@ -166,10 +166,9 @@ class Campaigns:
                 if c.stop.is_set():
                     break
                 params = c.params | {"T_max": cell["T_max"]}
-                if sim and c.limb is not None:
-                    session.rig.sim.set_scenario(plate_mm=cell["plate_mm"], limb=c.limb, side=c.side,
-                                                 plate_at_mm=c.plate_at_mm)
-                elif sim:
+                if sim is not None and c.limb is not None:
+                    sim.set_scenario(plate_mm=cell["plate_mm"], limb=c.limb, side=c.side, plate_at_mm=c.plate_at_mm)
+                elif sim is not None:
                     params["plate_mm"] = cell["plate_mm"]
                 elif cell["plate_mm"] != last_plate:
                     c.move(CampaignStatus.WAITING_OPERATOR)

@@ -170,5 +170,6 @@ def _check_plate(session: Session, params: dict) -> None:
 
 def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
     _check_plate(session, params)
-    if "plate_mm" in params:
-        session.rig.sim.set_scenario(plate_mm=plate_mm)
+    sim = session.rig.sim
+    if "plate_mm" in params and sim is not None:
+        sim.set_scenario(plate_mm=plate_mm)

@@ -28,6 +28,7 @@ from typing import Callable
 from smasense.control.plans import BabblingParams, ThermalCalibrationParams
 from smasense.layout import Layout
 from smasense.limits import MAX_RUN_IDS
+from smasense.storage import Storage
 
 DEFAULT_T_MAX_C: float = BabblingParams.model_fields["T_max"].default    # babbling's own default limit, degC
 DEFAULT_BABBLING_S = 600.0          # ten setpoints held a minute each
@@ -146,7 +147,7 @@ class RunQuery:
     at most ``want`` that match, however many runs the database holds (a step once looked only among the
     newest 5,000 runs, and said a calibration older than them was not done)."""
 
-    storage: object
+    storage: Storage
     rig_id: str
     want: int = MAX_RUN_IDS          # the most a step lists or hands to a fit
     page: int = 500
@@ -219,10 +220,11 @@ def supervisor(f: Facts, before: Before) -> Step:
     s.done = all(f.supervised.get(a) for a in f.actuators)
     s.results = [{"type": "thermal_model", "id": mid, "label": f"{a}: thermal model {mid}" if f.multi
                   else f"thermal model {mid} active"} for a, mid in f.supervised.items() if mid]
-    if not all(f.fitted.values()):
+    fitted = {a: m for a, m in f.fitted.items() if m is not None}
+    if len(fitted) < len(f.fitted):
         s.blocked = "needs a thermal model" + (" for every actuator" if f.multi else "")
         return s
-    s.requests = [_req("POST", f"/api/thermal-models/{f.fitted[a]['id']}/activate",
+    s.requests = [_req("POST", f"/api/thermal-models/{fitted[a]['id']}/activate",
                        {"T_max": DEFAULT_T_MAX_C, "gamma": 0.8, **({"actuator": a} if f.multi else {})}) for a in f.actuators]
     s.fields = [{"path": "T_max", "label": "T_max", "unit": "degC", "value": DEFAULT_T_MAX_C}]
     return s

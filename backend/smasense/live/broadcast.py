@@ -258,10 +258,10 @@ class Broadcaster:
                 key = (None if keep is None or len(keep) == len(rows) else tuple(keep), viewer.timing)
                 body = bodies.get(key)
                 if body is None:
-                    kept = rows if key[0] is None else [rows[k] for k in keep]
+                    kept = rows if keep is None else [rows[k] for k in keep]
                     out = {"run_id": message["run_id"], "rows": kept}
                     if viewer.timing:
-                        out["acquired_unix"] = walls if key[0] is None else [walls[k] for k in keep]
+                        out["acquired_unix"] = walls if keep is None else [walls[k] for k in keep]
                     body = bodies[key] = (len(kept), encode(out)[1:])
                     self.encodings += 1
                 viewer.offer_samples(*body)

@@ -531,15 +531,16 @@ class Session:
             run.t0 = t_rig
             self.broadcaster.event("run_started", run_id=run.id, kind=run.kind, params=run.params)
             self._annotate(run, {"t": 0.0, "kind": "run_start", "text": f"{run.kind} run started"})
-        recording = run is not None and run.t0 is not None and not run.end
-        t_run = t_rig - run.t0 if recording else None
+        # the run this tick records (started, not ending), and the tick's time on its clock
+        rec = run if run is not None and run.t0 is not None and not run.end else None
+        t_run = t_rig - rec.t0 if rec is not None and rec.t0 is not None else None
         hold = estop or overrun is not None
-        plan = run.plan if recording else None
-        angle = run.angle if plan is not None else "theta"
+        plan = rec.plan if rec is not None else None
+        angle = rec.angle if rec is not None and plan is not None else "theta"
         reflexes = self.reflexes
-        t_mark = t_run if recording else t_rig - (self._t_session0 or 0.0)
+        t_mark = t_run if t_run is not None else t_rig - (self._t_session0 or 0.0)
         cut = self._reflex_cut(reflexes, t_mark)
-        supervisors = (run.supervisors if recording and run.supervisors is not None
+        supervisors = (rec.supervisors if rec is not None and rec.supervisors is not None
                        else {k: v.supervisor for k, v in self.supervisors.items()})
         tick = self.control.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisors=supervisors,
                                  estimator=self.estimator, hold=hold, angle=angle, cut=cut)
@@ -554,7 +555,7 @@ class Session:
             self.control.applied(t_rig, u)
         if tick.limiting != self.limiting:           # a marker for the page (and issue 12's annotations)
             self.limiting = tick.limiting
-            self.broadcaster.event("supervisor", limiting=tick.limiting, run_id=run.id if recording else None)
+            self.broadcaster.event("supervisor", limiting=tick.limiting, run_id=rec.id if rec is not None else None)
         fault = tick.fault or overrun
         if fault is not None or estop:
             self.manual_V = self._no_output()
@@ -568,7 +569,7 @@ class Session:
         self.interlock.report(fault)
         retired = self._take_retired() if self._retired else []
         if reflexes:
-            self._reflex_bookkeeping(list(reflexes.items()), run if recording else None, applied - acquired)
+            self._reflex_bookkeeping(list(reflexes.items()), rec, applied - acquired)
         for limb, arm in retired:                 # whatever the loop did not report above: on its run now
             for rid in {f.run_id for f in arm.firings if not f.reported and f.run_id is not None}:
                 target = run if run is not None and run.id == rid else self._closing.get(rid)
@@ -576,24 +577,24 @@ class Session:
                     for firing in arm.take_for_run(rid):
                         self._record_firing(target, limb, firing)
 
-        if recording:
-            sample["t"] = round(t_run, 9)
-            self.recorder.submit(run.id, run.idx, sample)
-            run.idx += 1
-            run.last_t = sample["t"]
-            for marker in run.markers.observe(sample["t"], sample, limiting=tick.limiting, fault=fault):
-                self._annotate(run, marker)
-            self.broadcaster.publish(run.id, sample, acquired)
-            if run.plan is not None:
-                if t_run - run.last_progress_t >= 1.0:
-                    run.last_progress_t = t_run
-                    self.broadcaster.event("progress", run_id=run.id, **run.plan.progress(t_run))
-                if run.plan.done(t_run):
-                    run.end.request(RunStatus.COMPLETED, "plan finished")
+        if rec is not None and t_run is not None:
+            t = sample["t"] = round(t_run, 9)
+            self.recorder.submit(rec.id, rec.idx, sample)
+            rec.idx += 1
+            rec.last_t = t
+            for marker in rec.markers.observe(t, sample, limiting=tick.limiting, fault=fault):
+                self._annotate(rec, marker)
+            self.broadcaster.publish(rec.id, sample, acquired)
+            if rec.plan is not None:
+                if t_run - rec.last_progress_t >= 1.0:
+                    rec.last_progress_t = t_run
+                    self.broadcaster.event("progress", run_id=rec.id, **rec.plan.progress(t_run))
+                if rec.plan.done(t_run):
+                    rec.end.request(RunStatus.COMPLETED, "plan finished")
         else:
             sample["t"] = round(t_rig - (self._t_session0 or 0.0), 9)
             self.broadcaster.publish(None, sample, acquired)
-        self.recent.append(round(t_rig - (self._t_session0 or 0.0), 9), run.id if recording else None, sample)
+        self.recent.append(round(t_rig - (self._t_session0 or 0.0), 9), rec.id if rec is not None else None, sample)
         if fault is not None and run is not None:
             run.end.request(RunStatus.ABORTED, fault)      # after recording the tick that faulted
         self.last_sample = sample
@@ -623,14 +624,15 @@ class Session:
             run.reflex_firings.append({"limb": limb, **firing.public()})
 
     def _end_run_if_requested(self, run: ActiveRun | None) -> None:
-        if run is None or not run.end or run.id in self._closing:
+        asked = run.end.value if run is not None else None
+        if run is None or asked is None or run.id in self._closing:
             return
         with self._lock:
             self._closing[run.id] = run
             if self._run is run:
                 self._run = None
             self.manual_V = self._no_output()
-        status, reason = run.end.value
+        status, reason = asked
         for limb, arm in [*self.reflexes.items(), *self._take_retired()]:   # firings still being measured:
             for firing in arm.take_for_run(run.id):                          # as far as they got
                 self._record_firing(run, limb, firing)
@@ -645,7 +647,7 @@ class Session:
         self.recorder.call(lambda: self.storage.add_annotations(run.id, [marker]))
 
     def _finish(self, run: ActiveRun, status: RunStatus, reason: str) -> None:
-        summary = {}
+        summary: dict = {}
         if isinstance(run.plan, Summarised):
             summary.update(run.plan.summary())
         if run.reflex_firings:

@@ -142,7 +142,7 @@ def babbling_deconfliction(runs: list[dict[str, np.ndarray]], knee_C: float) -> 
              "(a cooling line with no critical stress) is the lead")
 
 
-def no_contact_model(mae_N: dict[str, float]) -> Finding:
+def no_contact_model(mae_N: dict[str, float | None]) -> Finding:
     """``mae_N``: contiguous 3-fold CV error of m = 2 fits, '{T,R} split' and '{T}'."""
     tr, t = mae_N.get("T,R split"), mae_N.get("T")
     ok = tr is not None and t is not None and tr <= 0.8 * t

@@ -32,7 +32,7 @@ def compare_supervisor_laws(*, seed: int = 1, T_max: float = 100.0, gamma: float
                                       hold_s=40.0, seed=seed)
     params = params.model_copy(update={"T_max": T_max, "gamma": gamma})
     _, cal = calibrate_thermal(new_sim_rig(seed + 1_000_003, params=sim_params), rate_hz=rate_hz)
-    out = {"T_max": T_max, "gamma": gamma, "lead_s": lead_s, "seed": seed, "duration_s": params.duration_s or params.n_setpoints * params.hold_s}
+    out: dict[str, object] = {"T_max": T_max, "gamma": gamma, "lead_s": lead_s, "seed": seed, "duration_s": params.duration_s or params.n_setpoints * params.hold_s}
     for law in ("V", "P"):
         fit = fit_thermal_samples(cal, rate_hz, law)
         rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params)

@@ -131,7 +131,7 @@ def _reflex_run(rig, plan, supervisor, estimator, limit_N, armed: bool) -> dict:
     samples, _ = run_plan(rig, plan, rate_hz=20.0, supervisor=supervisor, estimator=Watch(), reflex=arm)
     F = np.array([np.nan if s["F_ext"] is None else s["F_ext"] for s in samples])
     above = float(np.sum(F > limit_N) * 0.05)
-    out = {"peak_N": float(np.nanmax(F)), "above_limit_s": above, "firings": 0}
+    out: dict[str, float | None] = {"peak_N": float(np.nanmax(F)), "above_limit_s": above, "firings": 0}
     if arm is not None and arm.firings:
         first = arm.firings[0]
         k = int(round(first.t_s / 0.05))
@@ -151,19 +151,20 @@ def reflex(ctx):
     limit = round(max(threshold, 0.05), 4)
     estimator = LiveEstimator(contact_force=doc)
     tm, p = ctx.thermal_model, ctx.sim_params
-    scenarios = {
-        "plate at 20 mm, setpoint 45 deg": dict(plate_mm=20.0, setpoints=[45.0], hold_s=120.0, press=None),
-        "finger pad pressed 20 mm in at 0.8 N/mm for 60 s, setpoint 30 deg": dict(
-            plate_mm=None, setpoints=[30.0], hold_s=150.0, press=(60.0, 20.0, 60.0)),
+    # name: (plate mm, setpoint deg, hold s, a pad's (start s, depth mm, duration s) or None)
+    scenarios: dict[str, tuple[float | None, float, float, tuple[float, float, float] | None]] = {
+        "plate at 20 mm, setpoint 45 deg": (20.0, 45.0, 120.0, None),
+        "finger pad pressed 20 mm in at 0.8 N/mm for 60 s, setpoint 30 deg": (None, 30.0, 150.0, (60.0, 20.0, 60.0)),
     }
-    rows, out = [], {}
-    for name, sc in scenarios.items():
+    rows: list[list] = []
+    out: dict[str, dict] = {}
+    for name, (plate_mm, setpoint, hold_s, press) in scenarios.items():
         for armed in (False, True):
-            rig = new_sim_rig(ctx.seed + 1700, plate_mm=sc["plate_mm"], params=p, instrument_seed=ctx.seed)
-            params = BabblingParams(T_max=115.0, setpoints=sc["setpoints"], hold_s=sc["hold_s"], seed=ctx.seed)
-            plan = BabblingPlan(params, rig.describe().V_max_V, 0.05)
-            if sc["press"] is not None:
-                plan = _Pressed(plan, rig, *sc["press"])
+            rig = new_sim_rig(ctx.seed + 1700, plate_mm=plate_mm, params=p, instrument_seed=ctx.seed)
+            params = BabblingParams(T_max=115.0, setpoints=[setpoint], hold_s=hold_s, seed=ctx.seed)
+            plan: BabblingPlan | _Pressed = BabblingPlan(params, rig.describe().V_max_V, 0.05)
+            if press is not None:
+                plan = _Pressed(plan, rig, *press)
             r = _reflex_run(rig, plan, Supervisor(tm, 115.0, 0.8), estimator, limit, armed)
             out.setdefault(name, {})["with" if armed else "without"] = r
             rows.append([name, "on" if armed else "off", limit, r["peak_N"], r["above_limit_s"], r["firings"],

@@ -19,7 +19,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable, TypedDict
 
 import numpy as np
 
@@ -56,7 +56,17 @@ from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
 
-PAPER = {
+class PaperNumbers(TypedDict):
+    """The paper's published figures, printed beside ours (never fitted to)."""
+
+    no_contact: dict[str, float]
+    table1: dict[str, float]
+    table2: list[tuple[str, float, float, float, float]]     # signals, threshold N, precision, recall, F1 (%)
+    limit_C: float
+    thresholds_N: tuple[float, float]
+
+
+PAPER: PaperNumbers = {
     "no_contact": {"mae_N": 0.118, "normalised": 0.1528},
     "table1": {"R,T,theta": 0.0247, "R,theta": 0.0250, "T,theta": 0.0620},
     "table2": [("T,theta", 0.04, 76.24, 60.73, 67.61), ("R,theta", 0.04, 73.79, 42.94, 54.29),
@@ -105,14 +115,28 @@ class Context:
     sim_params: SimParams
     real_data: Path | None                        # the group's ezloophw recordings, when given
     minutes: float                                # length of each campaign run
-    knee_C: float | None = None                   # the resistance knee of the free cycle
+    knee_C: float | None = None                   # the resistance knee of the free cycle (its stage sets it)
     thermal_model: ThermalModel | None = None
     nc_ids: list[int] = field(default_factory=list)        # the no-contact babbling runs
     train: list[int] = field(default_factory=list)         # the 16-run plate campaign
     press_ids: list[int] = field(default_factory=list)     # finger-push runs
-    sweep: dict | None = None                     # the T_max sweep
+    sweep: dict | None = None                     # the T_max sweep (its stage sets it)
     pose: dict | None = None                      # the pose model's document (theta from T and R), run live from the campaign on
     contact_docs: dict = field(default_factory=dict)   # contact models by angle source (camera, bend, estimate)
+
+    @property
+    def knee(self) -> float:
+        """The free cycle's resistance knee (degC), which the later findings are judged against."""
+        if self.knee_C is None:
+            raise RuntimeError("the free_cycle stage finds the resistance knee before the stages that use it")
+        return self.knee_C
+
+    @property
+    def swept(self) -> dict:
+        """The T_max sweep's result, for the stages after it."""
+        if self.sweep is None:
+            raise RuntimeError("the tmax_sweep stage runs before the stages that use it")
+        return self.sweep
 
 
 @dataclass(frozen=True)
@@ -150,7 +174,7 @@ def no_contact(ctx: Context) -> StageResult:
     runs = _in_parallel(_babble, jobs, ctx.workers)
     ctx.nc_ids = [_store(ctx.storage, s, p.model_dump(mode="json") | {"trial": k})
                   for k, (p, s) in enumerate(zip(trials, runs))]
-    rows = []
+    rows: list[list[Any]] = []                     # a table's cells: text, numbers, ids
     for inputs, regimes in ((["T", "R"], "split"), (["T", "R"], "none"), (["T"], "none")):
         for degree in (1, 2):
             for shuffle in (False, True):
@@ -165,7 +189,7 @@ def no_contact(ctx: Context) -> StageResult:
                 rows.append([",".join(inputs), regimes, degree, cv, v["mae_N"], v["normalised_error"],
                              outside_note(v.get("extrapolation")), m["id"]])
     # the paper's claims judged on its own experiment first: this babbling, before the slow cycle
-    found = [findings.babbling_deconfliction([ctx.storage.sample_arrays(rid) for rid in ctx.nc_ids], ctx.knee_C)]
+    found = [findings.babbling_deconfliction([ctx.storage.sample_arrays(rid) for rid in ctx.nc_ids], ctx.knee)]
     at = {f"{r[0]}{' split' if r[1] == 'split' else ''}": r[4] for r in rows if r[2] == 2 and r[3] == "contiguous"}
     found.append(findings.no_contact_model({"T,R split": at.get("T,R split"), "T": at.get("T")}))
     return StageResult(findings=found, parts=[Table("no_contact", "No-contact force model g(T, R) -> F_sma (paper: m = 2 with the cold/hot "
@@ -188,7 +212,7 @@ def campaign(ctx: Context) -> StageResult:
 
 
 def table1(ctx: Context) -> StageResult:
-    rows = []
+    rows: list[list[Any]] = []                     # a table's cells: text, numbers, ids
     for inputs in (["R", "T", "theta"], ["R", "theta"], ["T", "theta"]):
         key = ",".join(inputs)
         m, ms = (ctx.registry.fit(kind="contact_force", run_ids=ctx.train, inputs=inputs, degree=3, folds=3,
@@ -223,7 +247,7 @@ def tmax_sweep(ctx: Context) -> StageResult:
     fig.update_layout(title="T_max sweep (simulated rig)", xaxis_title="T_max (°C)", yaxis_title="CV MAE of F_ext (N)")
     return StageResult([table, Figure("fig7a_tmax_sweep", fig, "cross-validated F_ext error of {T,θ} and {R,θ} cubic "
                                       "models per T_max")],
-                       [findings.operating_limit(sweep, ctx.knee_C)], {"limit_T_max": sweep["limit_T_max"]})
+                       [findings.operating_limit(sweep, ctx.knee)], {"limit_T_max": sweep["limit_T_max"]})
 
 
 def table2_paper(ctx: Context) -> StageResult:
@@ -245,10 +269,10 @@ def thresholds_at_limit(ctx: Context) -> StageResult:
     the report says so (the paper's 90 degC is not put in its place: table2_paper does that openly)."""
     from plotly.subplots import make_subplots
 
-    limit = ctx.sweep["limit_T_max"]
+    limit = ctx.swept["limit_T_max"]
     if limit is None:
         return StageResult([Text("**Table II at the operating limit: not computed.** The T_max sweep found no "
-                                 f"limit ({ctx.sweep['rule']}), so there is no T_max to calibrate thresholds at.")],
+                                 f"limit ({ctx.swept['rule']}), so there is no T_max to calibrate thresholds at.")],
                            summary={"table2": None})
     rows, curves = [], {}
     for key in ("T,theta", "R,theta"):
@@ -313,7 +337,8 @@ def pair(ctx: Context) -> StageResult:
     single coil (quick: poly and history only, fewer rows)."""
     hold = 30.0 if ctx.quick else 60.0
     n_trials = 1 if ctx.quick else 2
-    jobs, labels = [], []
+    jobs: list[tuple[dict, ThermalModel | None, dict]] = []
+    labels: list[tuple[str, LimbBabblingParams, float | None]] = []
     for trial in range(n_trials):
         for label, lo_hi in (("paper's babbling", (10.0, 40.0)), ("signed babbling", (-30.0, 30.0))):
             p = LimbBabblingParams(T_max=135.0, setpoint_range=lo_hi, n_setpoints=10, hold_s=hold, seed=ctx.seed + trial)
@@ -328,11 +353,12 @@ def pair(ctx: Context) -> StageResult:
                                                          "sim_params": ctx.sim_params, "plate": ("limb", plate, 1)}))
         labels.append(("plate campaign", p, plate))
     runs: dict[str, list[int]] = {}
-    for (label, p, plate), (samples, info) in zip(labels, _in_parallel(_pair_babble, jobs, ctx.workers)):
-        params = p.model_dump(mode="json") | {"rig": "sim:pair", **({"plate_mm": plate, "plate_side": 1} if plate else {})}
+    for (label, p, plate_mm), (samples, info) in zip(labels, _in_parallel(_pair_babble, jobs, ctx.workers)):
+        params = p.model_dump(mode="json") | {"rig": "sim:pair", **({"plate_mm": plate_mm, "plate_side": 1} if plate_mm else {})}
         runs.setdefault(label, []).append(_store(ctx.storage, samples, params, info=info))
     families = ("poly", "history") if ctx.quick else FAMILIES
-    rows, best = [], {}
+    rows: list[list] = []
+    best: dict[str, dict] = {}
     for label, kind, target, extra in (("paper's babbling", "no_contact", "theta", []),
                                        ("signed babbling", "no_contact", "theta", []),
                                        ("plate campaign", "contact_force", "F_ext", ["theta"])):
@@ -361,7 +387,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("table1", lambda c: "Table I: cubic contact-force models", table1),
     Stage("tmax_sweep", lambda c: "Fig. 7a: T_max sweep 60-130 degC", tmax_sweep),
     Stage("table2_paper", lambda c: "Table II at T_max 90 degC and the paper's thresholds 0.04 / 0.08 N", table2_paper),
-    Stage("thresholds_at_limit", lambda c: f"Fig. 7b / Table II: thresholds at T_max {_or_none(c.sweep['limit_T_max'])} degC",
+    Stage("thresholds_at_limit", lambda c: f"Fig. 7b / Table II: thresholds at T_max {_or_none(c.swept['limit_T_max'])} degC",
           thresholds_at_limit),
     Stage("families", lambda c: "estimator families: poly, history, gbm, mlp on the same folds", families),
     Stage("live_push", lambda c: "live push demo", live_push),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from types import EllipsisType
 from typing import NamedTuple, Protocol
 
 from smasense.layout import ONE_COIL, Layout
@@ -67,17 +68,22 @@ class Clock(Protocol):
 class SimControls(Protocol):
     """What only a simulated limb can do: move its plate, be pushed, have faults injected.
 
-    Offered by the simulated rig, and by a hardware rig whose instruments are the emulator's
-    (``smasense emulate``); ``Rig.sim`` is None on a real bench.
+    Offered by the simulated rigs, and by a hardware rig whose instruments are the emulator's
+    (``smasense emulate``); ``Rig.sim`` is None on a real bench. ``limb`` names the limb acted on (None:
+    the only one), ``side`` the plate's side (+1: where the limb bends toward positive theta), ``at_mm``
+    and ``plate_at_mm`` where along the limb the load touches (None: its tip; docs/physics.md 11);
+    ``actuator`` the coil a per-coil fault is for. ``plate_mm=...`` (and ``plate_at_mm=...``) leave the
+    plate as it is; None removes it.
     """
 
     def scenario(self) -> dict: ...
-    def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None,
-                     noise: bool | None = None) -> dict: ...
-    # the one-coil simulator also takes ``at_mm`` (where along the limb, docs/physics.md 11) on these three
-    def push(self, force_N: float, duration_s: float) -> None: ...
-    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8) -> None: ...
-    def set_faults(self, **changes) -> dict: ...
+    def set_scenario(self, *, plate_mm: float | None | EllipsisType = ..., T_amb_C: float | None = None,
+                     noise: bool | None = None, limb: str | None = None, side: int = 1,
+                     plate_at_mm: float | None | EllipsisType = ...) -> dict: ...
+    def push(self, force_N: float, duration_s: float, limb: str | None = None, at_mm: float | None = None) -> None: ...
+    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, limb: str | None = None,
+              side: int = 1, at_mm: float | None = None) -> None: ...
+    def set_faults(self, actuator: str | None = None, limb: str | None = None, **changes) -> dict: ...
 
 
 class Rig(Protocol):

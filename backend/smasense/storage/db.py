@@ -316,6 +316,8 @@ class Storage:
                 return None
             if db.get(ThermalModelRow, thermal_model_id) is None:
                 raise ModelNotFound(f"thermal model {thermal_model_id} not found")
+            if T_max is None or gamma is None:
+                raise ValueError("an active supervisor needs its T_max and gamma")
             if row is None:
                 row = SupervisorRow(rig_id=rig_id)
                 db.add(row)
@@ -423,7 +425,8 @@ class Storage:
     def insert_samples(self, rows: Iterable[tuple[int, int, Sample]]) -> int:
         """Insert ``(run_id, idx, sample)`` rows in one transaction (a run with its own columns gets
         its rows as one block per call: consecutive ``idx``, as the recorder writes them)."""
-        plain, own = [], {}
+        plain: list[dict] = []
+        own: dict[int, tuple[tuple[str, ...], list[tuple[int, Sample]]]] = {}
         for run_id, idx, s in rows:
             cols = self.columns_of(run_id)
             if cols is None:

@@ -28,7 +28,10 @@ def _config(connection) -> Config:
 
 
 def head_revision() -> str:
-    return ScriptDirectory(str(SCRIPTS)).get_current_head()
+    head = ScriptDirectory(str(SCRIPTS)).get_current_head()
+    if head is None:
+        raise RuntimeError(f"no migration in {SCRIPTS}")
+    return head
 
 
 def current_revision(engine: Engine) -> str | None:

@@ -94,43 +94,28 @@ def set_output(cmd: OutputCommand, session: SessionDep) -> dict:
 @router.put("/sim", dependencies=Writer)
 def set_scenario(scenario: SimScenario, session: SessionDep) -> dict:
     given = scenario.model_fields_set
-    where = _where(session, scenario.limb, side=scenario.side if "side" in given else None)
-    if "plate_at_mm" in given:
-        where["plate_at_mm"] = scenario.plate_at_mm        # checked against the limb by the rig
-    try:
+    try:                               # the rig checks the limb, side and place (its only limb may go unnamed)
         return _sim(session).set_scenario(plate_mm=scenario.plate_mm if "plate_mm" in given else ...,
-                                          T_amb_C=scenario.T_amb_C, noise=scenario.noise, **where)
+                                          T_amb_C=scenario.T_amb_C, noise=scenario.noise, limb=scenario.limb,
+                                          side=scenario.side,
+                                          plate_at_mm=scenario.plate_at_mm if "plate_at_mm" in given else ...)
     except ParamError:                 # the rig named the field (a plate beyond the limb: plate_at_mm)
         raise
     except ValueError as exc:
         raise ParamError("limb", str(exc)) from None
 
 
-def _where(session: Session, limb: str | None, side: int | None = None) -> dict:
-    """The limb (and side) of a scenario change: only a rig with several limbs takes them."""
-    if not session.multi:
-        if limb is not None or side not in (None, 1):
-            raise ParamError("limb", "this rig has one limb: leave out limb and side")
-        return {}
-    out = {"limb": limb}
-    if side is not None:
-        out["side"] = side
-    return out
-
-
 @router.post("/sim/push", dependencies=Writer)
 def push(cmd: SimPush, session: SessionDep) -> dict:
     rig = _sim(session)
-    given = cmd.model_fields_set
-    where = _where(session, cmd.limb, side=cmd.side if "side" in given else None)
-    if cmd.at_mm is not None:
-        where["at_mm"] = cmd.at_mm                          # checked against the limb by the rig
-    try:
+    try:                               # the rig checks the limb, side and place (at_mm)
         if cmd.mode == "pulse":
-            where.pop("side", None)
-            rig.push(cmd.force_N, cmd.duration_s, **where)
+            assert cmd.force_N is not None                   # SimPush's validator: a pulse has its force
+            rig.push(cmd.force_N, cmd.duration_s, limb=cmd.limb, at_mm=cmd.at_mm)
         else:
-            rig.press(cmd.depth_mm, cmd.duration_s, cmd.stiffness_N_per_mm, **where)
+            assert cmd.depth_mm is not None                  # ... and a pad its depth
+            rig.press(cmd.depth_mm, cmd.duration_s, cmd.stiffness_N_per_mm, limb=cmd.limb,
+                      side=cmd.side, at_mm=cmd.at_mm)
     except ParamError:                 # the rig named the field (beyond the limb: at_mm)
         raise
     except ValueError as exc:          # too many in progress (the simulator's, or the emulator's answer)
@@ -141,9 +126,7 @@ def push(cmd: SimPush, session: SessionDep) -> dict:
 @router.put("/sim/faults", dependencies=Writer)
 def set_faults(faults: SimFaults, session: SessionDep) -> dict:
     changes = {k: getattr(faults, k) for k in faults.model_fields_set}
-    if not session.multi and ({"actuator", "limb"} & set(changes)):
-        raise ParamError("actuator", "this rig has one actuator and one limb: leave out actuator and limb")
-    try:
+    try:                               # the rig checks the names (its only actuator and limb may go unnamed)
         return _sim(session).set_faults(**changes)
     except ValueError as exc:
         raise ParamError("faults", str(exc)) from None

@@ -13,7 +13,7 @@ import hashlib
 import logging
 import threading
 import time
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -40,7 +40,7 @@ class OpenCVSource:
 
     def __init__(self, source: int | str) -> None:
         self.source = source
-        self._cap = None
+        self._cap: Any = None                   # a cv2.VideoCapture once open
         self._failed = 0
         self._next_open = 0.0
         self.reopens = 0
@@ -48,8 +48,8 @@ class OpenCVSource:
     def open(self) -> None:
         import cv2
 
-        self._cap = cv2.VideoCapture(self.source)
-        if not self._cap.isOpened():
+        cap = self._cap = cv2.VideoCapture(self.source)
+        if not cap.isOpened():
             raise DeviceNotConnectedError(f"cannot open camera {self.source!r}")
 
     def read(self) -> np.ndarray | None:
@@ -110,7 +110,8 @@ def tag_centres(image: np.ndarray) -> dict[int, tuple[float, float]]:
     corners, ids, _ = detector.detectMarkers(gray)
     if ids is None:
         return {}
-    return {int(i): tuple(map(float, c.reshape(4, 2).mean(axis=0))) for i, c in zip(ids.ravel(), corners)}
+    centres = (c.reshape(4, 2).mean(axis=0) for c in corners)
+    return {int(i): (float(x), float(y)) for i, (x, y) in zip(ids.ravel(), centres)}
 
 
 _DETECTOR = None

@@ -30,17 +30,18 @@ port = "/dev/ttyACM1"
 from __future__ import annotations
 
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from smasense.layout import Actuator, Layout, LayoutError, Limb
+from smasense.layout import ONE_COIL, Actuator, Layout, LayoutError, Limb
 from smasense.rig.hardware.bend import BendStream, serial_source
 from smasense.rig.hardware.camera import AprilTagCamera, ImageSource, OpenCVSource
 from smasense.rig.hardware.multi import MultiHardwareRig
 from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply
 from smasense.rig.hardware.rig import HardwareRig
-from smasense.rig.hardware.sensors import force_plate, thermocouple
+from smasense.rig.hardware.sensors import LineSensor, force_plate, thermocouple
 from smasense.rig.hardware.transports import SerialTransport, VisaTransport
 from smasense.safety import DEFAULT_CURRENT_FLOOR_A, MAX_NOMINAL_OHM, nominal_problem
 
@@ -153,61 +154,75 @@ class RigSpec(_Strict):
     @model_validator(mode="after")
     def _one_form(self) -> "RigSpec":
         several = self.actuators is not None or self.limbs is not None or self.supplies is not None
-        if several:
-            if self.psu or self.thermocouple or self.camera or self.force_plate or self.bend_sensor:
-                raise ValueError("a rig with [[actuators]] names its instruments per actuator and limb, "
-                                 "not in [psu], [thermocouple], [camera], [force_plate] or [bend_sensor]")
-            if not (self.actuators and self.limbs and self.supplies):
-                raise ValueError("a rig with several actuators needs [supplies.<name>], [[actuators]] and [[limbs]]")
-            for a in self.actuators:
-                if a.supply not in self.supplies:
-                    raise ValueError(f"actuator {a.name}: no [supplies.{a.supply}]")
-            used = [(a.supply, a.channel) for a in self.actuators]
-            if len(set(used)) != len(used):
-                raise ValueError("two actuators on one supply channel")
-            shared = {s for s, _ in used if sum(1 for x, _ in used if x == s) > 1}
-            if any(self.supplies[s].profile == "generic" for s in shared):
-                raise ValueError("actuators sharing a supply need a profile whose commands name the channel "
-                                 "(rigol_dp800, keysight_e36xx); the generic one has none")
-        elif self.psu is None or self.thermocouple is None:
+        if several and (self.psu or self.thermocouple or self.camera or self.force_plate or self.bend_sensor):
+            raise ValueError("a rig with [[actuators]] names its instruments per actuator and limb, "
+                             "not in [psu], [thermocouple], [camera], [force_plate] or [bend_sensor]")
+        if several and not (self.actuators and self.limbs and self.supplies):
+            raise ValueError("a rig with several actuators needs [supplies.<name>], [[actuators]] and [[limbs]]")
+        if not several and (self.psu is None or self.thermocouple is None):
             raise ValueError("a rig needs [psu] and [thermocouple] (or, with several actuators, [supplies], "
                              "[[actuators]] and [[limbs]])")
-        self._instruments_once(several)
+        parts = self.parts()
+        for a in parts.actuators:
+            if a.supply not in parts.supplies:
+                raise ValueError(f"actuator {a.name}: no [supplies.{a.supply}]")
+        used = [(a.supply, a.channel) for a in parts.actuators]
+        if len(set(used)) != len(used):
+            raise ValueError("two actuators on one supply channel")
+        shared = {s for s, _ in used if sum(1 for x, _ in used if x == s) > 1}
+        if any(parts.supplies[s].profile == "generic" for s in shared):
+            raise ValueError("actuators sharing a supply need a profile whose commands name the channel "
+                             "(rigol_dp800, keysight_e36xx); the generic one has none")
+        self._instruments_once(parts)
         problem = self.nominal_problem()
         if problem:
             raise ValueError(problem)
         return self
 
+    def parts(self) -> "RigParts":
+        """The rig as supplies, actuators and limbs, whichever form the file used: the ``[psu]`` form is
+        one actuator (``coil``) on one limb (``limb``), the one-coil layout's names."""
+        if self.supplies is not None and self.actuators is not None and self.limbs is not None:
+            return RigParts(self.supplies, self.actuators, self.limbs, one_coil=False)
+        if self.psu is None or self.thermocouple is None:
+            raise ValueError("a rig needs [psu] and [thermocouple], or [supplies], [[actuators]] and [[limbs]]")
+        p = self.psu
+        supply = SupplySpec(resource=p.resource, backend=p.backend, profile=p.profile, V_max=p.V_max,
+                            current_limit_A=p.current_limit_A, timeout_ms=p.timeout_ms)
+        (coil,), (limb,) = ONE_COIL.actuators, ONE_COIL.limbs
+        return RigParts({"psu": supply},
+                        [ActuatorSpec(name=coil.name, limb=limb.name, supply="psu", channel=p.channel,
+                                      thermocouple=self.thermocouple)],
+                        [LimbSpec(name=limb.name, camera=self.camera, force_plate=self.force_plate,
+                                  bend_sensor=self.bend_sensor)], one_coil=True)
+
     def nominal_problem(self, current_floor_A: float = DEFAULT_CURRENT_FLOOR_A) -> str | None:
         """Why the file's nominal resistance cannot be its wire's at this current floor, for any of its
         supplies (None: it can be); :func:`smasense.safety.nominal_problem`."""
-        V_maxes = [s.V_max for s in self.supplies.values()] if self.supplies else [self.psu.V_max]
+        V_maxes = [s.V_max for s in self.parts().supplies.values()]
         return next((p for V_max in V_maxes if (p := nominal_problem(self.R_nominal_ohm, V_max, current_floor_A))),
                     None)
 
-    def _instruments_once(self, several: bool) -> None:
+    def _instruments_once(self, parts: "RigParts") -> None:
         """Each instrument behind one entry: a serial port read by two sensors would leave one of them
         never measured, and one supply behind two [supplies] entries would be commanded twice."""
-        if several:
-            resources = [s.resource for s in self.supplies.values()]
-            if len(set(resources)) != len(resources):
-                dup = next(r for r in resources if resources.count(r) > 1)
-                raise ValueError(f"two [supplies] entries name one instrument {dup!r}: give it one entry and "
-                                 "its channels to the actuators")
-            named = {limb.name for limb in self.limbs}
-            empty = [limb.name for limb in self.limbs if not any(a.limb == limb.name for a in self.actuators)]
-            if empty and all(a.limb in named for a in self.actuators):    # else the layout says which limb is missing
-                raise ValueError(f"limb {empty[0]!r} has no actuators")
-            ports = [(f"actuator {a.name}: thermocouple", a.thermocouple.port) for a in self.actuators]
-            for limb in self.limbs:
-                ports += [(f"limb {limb.name}: force_plate", limb.force_plate.port)] if limb.force_plate else []
-                ports += [(f"limb {limb.name}: bend_sensor", limb.bend_sensor.port)] if limb.bend_sensor else []
-            cameras = [(f"limb {limb.name}", limb.camera) for limb in self.limbs if limb.camera]
-        else:
-            ports = [("thermocouple", self.thermocouple.port)]
-            ports += [("force_plate", self.force_plate.port)] if self.force_plate else []
-            ports += [("bend_sensor", self.bend_sensor.port)] if self.bend_sensor else []
-            cameras = [("camera", self.camera)] if self.camera else []
+        resources = [s.resource for s in parts.supplies.values()]
+        if len(set(resources)) != len(resources):
+            dup = next(r for r in resources if resources.count(r) > 1)
+            raise ValueError(f"two [supplies] entries name one instrument {dup!r}: give it one entry and "
+                             "its channels to the actuators")
+        named = {limb.name for limb in parts.limbs}
+        empty = [limb.name for limb in parts.limbs if not any(a.limb == limb.name for a in parts.actuators)]
+        if empty and all(a.limb in named for a in parts.actuators):    # else the layout says which limb is missing
+            raise ValueError(f"limb {empty[0]!r} has no actuators")
+        # the [psu] form names its sensors bare (thermocouple, force_plate, camera), as its file does
+        own = (lambda kind, who: kind) if parts.one_coil else (lambda kind, who: f"{who}: {kind}")
+        ports = [(own("thermocouple", f"actuator {a.name}"), a.thermocouple.port) for a in parts.actuators]
+        for limb in parts.limbs:
+            ports += [(own("force_plate", f"limb {limb.name}"), limb.force_plate.port)] if limb.force_plate else []
+            ports += [(own("bend_sensor", f"limb {limb.name}"), limb.bend_sensor.port)] if limb.bend_sensor else []
+        cameras = [("camera" if parts.one_coil else f"limb {limb.name}", limb.camera)
+                   for limb in parts.limbs if limb.camera]
         seen: dict[str, str] = {}
         for who, port in ports:
             if port in seen:
@@ -222,9 +237,20 @@ class RigSpec(_Strict):
 
     def layout(self) -> Layout:
         """The rig's actuators and limbs (LayoutError on a bad one, e.g. an actuator on no limb)."""
-        acts = tuple(Actuator(a.name, a.limb, a.side) for a in self.actuators)
+        parts = self.parts()
+        acts = tuple(Actuator(a.name, a.limb, a.side) for a in parts.actuators)
         return Layout(acts, tuple(Limb(limb.name, tuple(a.name for a in acts if a.limb == limb.name))
-                                  for limb in self.limbs))
+                                  for limb in parts.limbs))
+
+
+@dataclass(frozen=True)
+class RigParts:
+    """A rig file read as one form: its supplies by name, its actuators and its limbs."""
+
+    supplies: dict[str, SupplySpec]
+    actuators: list[ActuatorSpec]
+    limbs: list[LimbSpec]
+    one_coil: bool                    # written in the [psu] form (one coil, every name bare)
 
 
 class RigDescriptionError(ValueError):
@@ -249,8 +275,7 @@ def load_spec(path: str | Path) -> RigSpec:
     path = Path(path)
     try:
         spec = RigSpec(**tomllib.loads(_read_bounded(path)))
-        if spec.actuators is not None:
-            spec.layout()
+        spec.layout()
         return spec
     except RecursionError:
         raise RigDescriptionError(f"{path}: nested too deeply to be a rig file") from None
@@ -274,28 +299,22 @@ def _camera(spec: CameraSpec, base: Path) -> AprilTagCamera:
     return AprilTagCamera(source, spec.tags, theta_sign=spec.theta_sign, zero_deg=spec.zero_deg)
 
 
-def build_multi_rig(spec: RigSpec, base: Path) -> MultiHardwareRig:
-    """A rig with several actuators: one transport per supply (its channels share it), per actuator a
-    thermocouple, per limb a camera and a force plate."""
+def _instruments(parts: RigParts, base: Path) -> tuple[dict[str, ScpiPowerSupply], dict[str, LineSensor]]:
+    """Per actuator its supply channel (the channels of one supply share its transport) and its thermocouple."""
     transports = {name: VisaTransport(s.resource, backend=_visa_backend(s.backend, base), timeout_ms=s.timeout_ms)
-                  for name, s in spec.supplies.items()}
+                  for name, s in parts.supplies.items()}
     supplies, tcs = {}, {}
-    for a in spec.actuators:
-        s = spec.supplies[a.supply]
+    for a in parts.actuators:
+        s = parts.supplies[a.supply]
         supplies[a.name] = ScpiPowerSupply(transports[a.supply], profile=s.profile, channel=a.channel,
                                            V_range=(0.0, s.V_max), I_range=(0.0, s.current_limit_A))
         tcs[a.name] = thermocouple(SerialTransport(a.thermocouple.port, baudrate=a.thermocouple.baudrate,
                                                    timeout_s=a.thermocouple.timeout_s), a.thermocouple.query or "T?")
-    cameras = {limb.name: _camera(limb.camera, base) if limb.camera else None for limb in spec.limbs}
-    plates = {limb.name: force_plate(SerialTransport(limb.force_plate.port, baudrate=limb.force_plate.baudrate,
-                                                     timeout_s=limb.force_plate.timeout_s), limb.force_plate.query or "F?")
-              if limb.force_plate else None for limb in spec.limbs}
-    bends = {limb.name: _bend(limb.bend_sensor, limb.name) for limb in spec.limbs if limb.bend_sensor}
-    return MultiHardwareRig(spec.layout(), supplies, tcs, cameras, plates, name=spec.name,
-                            R_nominal_ohm=spec.R_nominal_ohm,
-                            current_limit_A=min(s.current_limit_A for s in spec.supplies.values()),
-                            camera_max_age_s={limb.name: limb.camera.max_age_s for limb in spec.limbs if limb.camera},
-                            bends=bends)
+    return supplies, tcs
+
+
+def _plate(spec: SerialSpec) -> LineSensor:
+    return force_plate(SerialTransport(spec.port, baudrate=spec.baudrate, timeout_s=spec.timeout_s), spec.query or "F?")
 
 
 def _bend(spec: BendSpec, name: str = "") -> BendStream:
@@ -304,35 +323,33 @@ def _bend(spec: BendSpec, name: str = "") -> BendStream:
 
 
 def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> HardwareRig | MultiHardwareRig:
+    """The rig a file describes, from one reading of it (:meth:`RigSpec.parts`): per actuator a supply
+    channel and a thermocouple, per limb a camera, a force plate and a bend sensor, each when given."""
     base = base_dir or Path.cwd()
-    if spec.actuators is not None:
-        rig = build_multi_rig(spec, base)
-        if spec.emulator is not None:
-            from smasense.rig.hardware.emulated import EmulatorControls
-
-            rig.sim = EmulatorControls(spec.emulator.url, several=True)
-        return rig
-    backend = _visa_backend(spec.psu.backend, base)
-    psu = ScpiPowerSupply(VisaTransport(spec.psu.resource, backend=backend, timeout_ms=spec.psu.timeout_ms),
-                          profile=spec.psu.profile, channel=spec.psu.channel, V_range=(0.0, spec.psu.V_max),
-                          I_range=(0.0, spec.psu.current_limit_A))
-    tc = thermocouple(SerialTransport(spec.thermocouple.port, baudrate=spec.thermocouple.baudrate,
-                                      timeout_s=spec.thermocouple.timeout_s), spec.thermocouple.query or "T?")
-    camera = None
-    if spec.camera:
-        source = (ImageSource([str(base / p) for p in spec.camera.images]) if spec.camera.images
-                  else OpenCVSource(spec.camera.source))
-        camera = AprilTagCamera(source, spec.camera.tags, theta_sign=spec.camera.theta_sign, zero_deg=spec.camera.zero_deg)
-    plate = None
-    if spec.force_plate:
-        plate = force_plate(SerialTransport(spec.force_plate.port, baudrate=spec.force_plate.baudrate,
-                                            timeout_s=spec.force_plate.timeout_s), spec.force_plate.query or "F?")
-    bend = _bend(spec.bend_sensor) if spec.bend_sensor else None
-    rig = HardwareRig(psu, tc, camera, plate, name=spec.name, R_nominal_ohm=spec.R_nominal_ohm,
-                      current_limit_A=spec.psu.current_limit_A,
-                      camera_max_age_s=spec.camera.max_age_s if spec.camera else 0.2, bend=bend)
+    parts = spec.parts()
+    supplies, tcs = _instruments(parts, base)
+    current_limit_A = min(s.current_limit_A for s in parts.supplies.values())
+    controls = None
     if spec.emulator is not None:             # instruments that are smasense emulate's: it offers SimControls
         from smasense.rig.hardware.emulated import EmulatorControls
 
-        rig.sim = EmulatorControls(spec.emulator.url)
+        controls = EmulatorControls(spec.emulator.url, several=not parts.one_coil)
+    rig: HardwareRig | MultiHardwareRig
+    if parts.one_coil:
+        (a,), (limb,) = parts.actuators, parts.limbs
+        rig = HardwareRig(supplies[a.name], tcs[a.name], _camera(limb.camera, base) if limb.camera else None,
+                          _plate(limb.force_plate) if limb.force_plate else None, name=spec.name,
+                          R_nominal_ohm=spec.R_nominal_ohm, current_limit_A=current_limit_A,
+                          camera_max_age_s=limb.camera.max_age_s if limb.camera else 0.2,
+                          bend=_bend(limb.bend_sensor) if limb.bend_sensor else None)
+    else:
+        rig = MultiHardwareRig(spec.layout(), supplies, tcs,
+                               {limb.name: _camera(limb.camera, base) if limb.camera else None for limb in parts.limbs},
+                               {limb.name: _plate(limb.force_plate) if limb.force_plate else None for limb in parts.limbs},
+                               name=spec.name, R_nominal_ohm=spec.R_nominal_ohm, current_limit_A=current_limit_A,
+                               camera_max_age_s={limb.name: limb.camera.max_age_s for limb in parts.limbs if limb.camera},
+                               bends={limb.name: _bend(limb.bend_sensor, limb.name)
+                                      for limb in parts.limbs if limb.bend_sensor})
+    if controls is not None:
+        rig.sim = controls
     return rig

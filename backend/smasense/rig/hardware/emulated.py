@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import urllib.error
 import urllib.request
+from types import EllipsisType
 
 from smasense.errors import ParamError
 from smasense.rig.base import DeviceNotConnectedError
@@ -38,10 +39,15 @@ class EmulatorControls:
         return {**state["scenario"], "speed": state["speed"], "emulator": self.url,
                 "instrument_faults": state["faults"]}
 
-    def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None,
-                     noise: bool | None = None, **where) -> dict:
-        body = {"T_amb_C": T_amb_C, "noise": noise, **where}       # where: limb, side, plate_at_mm
-        if plate_mm is not ...:
+    def set_scenario(self, *, plate_mm: float | None | EllipsisType = ..., T_amb_C: float | None = None,
+                     noise: bool | None = None, limb: str | None = None, side: int = 1,
+                     plate_at_mm: float | None | EllipsisType = ...) -> dict:
+        body: dict = {"T_amb_C": T_amb_C, "noise": noise}
+        if limb is not None:
+            body |= {"limb": limb, "side": side}
+        if not isinstance(plate_at_mm, EllipsisType):
+            body["plate_at_mm"] = plate_at_mm
+        if not isinstance(plate_mm, EllipsisType):
             body["plate_mm"] = plate_mm
         return self._call("PUT", "/scenario", body)
 
@@ -56,5 +62,6 @@ class EmulatorControls:
                                      **({"limb": limb, "side": side} if limb else {}),
                                      **({"at_mm": at_mm} if at_mm is not None else {})})
 
-    def set_faults(self, **changes) -> dict:
-        return self._call("PUT", "/faults", {"sim": changes})["sim"]
+    def set_faults(self, actuator: str | None = None, limb: str | None = None, **changes) -> dict:
+        named = {k: v for k, v in (("actuator", actuator), ("limb", limb)) if v is not None}
+        return self._call("PUT", "/faults", {"sim": changes | named})["sim"]

@@ -12,7 +12,7 @@ import logging
 import time
 
 from smasense.layout import Layout
-from smasense.rig.base import MultiReading, RigDescription, WallClock
+from smasense.rig.base import MultiReading, RigDescription, SimControls, WallClock
 from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
 from smasense.rig.hardware.psu import ScpiPowerSupply
@@ -30,7 +30,7 @@ class MultiHardwareRig:
         if missing:
             raise ValueError(f"actuators {missing} need a supply channel and a thermocouple")
         self.clock = WallClock()
-        self.sim = None
+        self.sim: SimControls | None = None   # a real bench; the emulator's rig sets its controls
         self.layout, self.supplies, self.thermocouples = layout, supplies, thermocouples
         self.cameras, self.plates = cameras, plates
         self.name, self.R_nominal_ohm, self.current_limit_A = name, R_nominal_ohm, current_limit_A

@@ -88,7 +88,8 @@ class Control(Measurement):
 
 def _in(range_attr: str):
     def check(psu: "ScpiPowerSupply", name: str, value) -> float:
-        return strict_range(float(value), *getattr(psu, range_attr), name)
+        lo, hi = getattr(psu, range_attr)
+        return strict_range(float(value), lo, hi, name)
     return check
 
 

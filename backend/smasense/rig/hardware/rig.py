@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 import time
 
-from smasense.rig.base import Reading, RigDescription, WallClock, one_voltage
+from smasense.rig.base import Reading, RigDescription, SimControls, WallClock, one_voltage
 from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
 from smasense.rig.hardware.psu import ScpiPowerSupply
@@ -21,7 +21,7 @@ class HardwareRig:
                  R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0, camera_max_age_s: float = 0.2,
                  bend: BendStream | None = None) -> None:
         self.clock = WallClock()
-        self.sim = None                  # a real bench: no simulator controls (the emulator's rig sets them)
+        self.sim: SimControls | None = None   # a real bench: no simulator controls (the emulator's rig sets them)
         self.psu, self.tc, self.camera, self.plate = psu, thermocouple, camera, force_plate
         self.name, self.R_nominal_ohm, self.camera_max_age_s = name, R_nominal_ohm, camera_max_age_s
         self.current_limit_A = current_limit_A

@@ -13,6 +13,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass
+from types import EllipsisType
 
 import numpy as np
 
@@ -140,7 +141,8 @@ class MultiSimulatedRig:
         self.V = np.zeros(n_c)
         self._t = self.clock.now()
         self._pulses, self._pads = multi.NO_PULSES, multi.NO_PADS
-        self._plates: dict[str, tuple[float, int] | None] = {name: None for name in self.limb_names}
+        # each limb's plate: (mm from it, side, where along it: None the tip), or None
+        self._plates: dict[str, tuple[float, int, float | None] | None] = {name: None for name in self.limb_names}
         p = self.p
         self.period = np.array([1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz] * n_c + [1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz] * n_l)
         self.next_t = np.zeros(2 * (n_c + n_l))
@@ -200,7 +202,9 @@ class MultiSimulatedRig:
 
     def read(self) -> MultiReading:
         cols = self.read_columns()
-        return MultiReading(cols.pop("t"), cols)
+        t = cols.pop("t")
+        assert t is not None                   # the rig's own clock, never missing
+        return MultiReading(t, cols)
 
     def read_columns(self) -> dict[str, float | None]:
         """Every coil's V, i, T and every limb's theta and F_ext, named by the layout (None: no value)."""
@@ -231,10 +235,11 @@ class MultiSimulatedRig:
             self._closed = True
 
     # --- scenario -------------------------------------------------------------------------------------
-    def set_plate(self, limb: str, plate_mm: float | None, side: int = 1, at_mm: float | None = None) -> None:
+    def set_plate(self, limb: str | None, plate_mm: float | None, side: int = 1, at_mm: float | None = None) -> None:
         """A rigid plate ``plate_mm`` from limb ``limb``'s tip (or from its point at ``at_mm`` from the base)
-        on side ``side`` (None: no plate)."""
+        on side ``side`` (None: no plate); ``limb`` None names the only limb."""
         j = self._limb(limb)
+        limb = self.limb_names[j]
         if side not in (1, -1):
             raise ValueError("a plate's side is +1 or -1")
         s = self._check_at(j, at_mm, "plate_at_mm")          # checked before anything changes
@@ -309,12 +314,13 @@ class MultiSimulatedRig:
                 "T_amb_C": self.T_amb_C, "noise": self.noise.enabled, "speed": getattr(self.clock, "speed", None),
                 "faults": self.faults()}
 
-    def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None, noise: bool | None = None,
-                     limb: str | None = None, side: int = 1, plate_at_mm: float | None = None) -> dict:
+    def set_scenario(self, *, plate_mm: float | None | EllipsisType = ..., T_amb_C: float | None = None,
+                     noise: bool | None = None, limb: str | None = None, side: int = 1,
+                     plate_at_mm: float | None | EllipsisType = None) -> dict:
         """As the one-coil rig's, with the plate placed at ``limb`` (needed when there are several) on ``side``,
         touching it at ``plate_at_mm`` from its base (None: its tip)."""
-        if plate_mm is not ...:
-            self.set_plate(limb, plate_mm, side, plate_at_mm)
+        if not isinstance(plate_mm, EllipsisType):
+            self.set_plate(limb, plate_mm, side, None if isinstance(plate_at_mm, EllipsisType) else plate_at_mm)
         with self._lock:
             if T_amb_C is not None:
                 self.T_amb_C = T_amb_C
@@ -341,7 +347,8 @@ class MultiSimulatedRig:
         unknown = set(changes) - per_coil - rig_wide - {"camera_lost"}
         if unknown:
             raise ValueError(f"unknown fault {sorted(unknown)[0]!r}")
-        if set(changes) & per_coil and actuator not in self.names:
+        coil = actuator if actuator in self.names else None
+        if set(changes) & per_coil and coil is None:
             raise ValueError(f"name the actuator for {sorted(set(changes) & per_coil)}: one of {self.names}")
         p = changes.get("tc_dropout_prob")
         if p is not None and not 0.0 <= float(p) <= 1.0:
@@ -352,8 +359,8 @@ class MultiSimulatedRig:
             raise ValueError(f"{bad} must be within 0..5 s")
         j = self._limb(limb) if "camera_lost" in changes else None
         with self._lock:                       # everything checked: apply it all
-            if set(changes) & per_coil:
-                self._coil_faults(actuator, **{k: v for k, v in changes.items() if k in per_coil})
+            if coil is not None and set(changes) & per_coil:
+                self._coil_faults(coil, **{k: v for k, v in changes.items() if k in per_coil})
             if "psu_disconnected" in changes:
                 self.psu_disconnected = bool(changes["psu_disconnected"])
             for key, value in delays.items():

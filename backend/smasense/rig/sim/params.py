@@ -13,7 +13,7 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field
 
 
-def _p(default: float, source: str, **kw) -> float:
+def _p(default: float | None, source: str, **kw) -> float:
     return Field(default, description=source, **kw)
 
 
@@ -54,7 +54,7 @@ class SimParams(BaseModel):
     sigma_cr_MPa: float = _p(70.0, "critical stress of detwinning on cooling, against the wire stress the step computes "
                              "(no Wahl factor): the detwinned share re-forms at M + max(sigma - sigma_cr, 0)/C_M "
                              "(Brinson 1993, sigma_s^cr); Dynalloy's Flexinol springs: 'the cooling deformation force "
-                             "is based on ~10,000 psi (70 MPa)'; 56-70 MPa with the Wahl factor (SIMULATOR issue 19)", ge=0)
+                             "is based on ~10,000 psi (70 MPa)'; 56-70 MPa with the Wahl factor (issue 19)", ge=0)
     detwinned_fraction: float | None = _p(None, "share of the martensite that is detwinned and carries the coil's "
                                           "strain; None: delta0/delta_L_coil (Brinson 1993's xi_S, docs/physics.md 9.2); "
                                           "1.0: the single-population coil of sections 1-8", gt=0, le=1)

@@ -7,11 +7,13 @@ import math
 import threading
 import time
 from dataclasses import asdict, dataclass
+from types import EllipsisType
 
 import numpy as np
 
 from smasense import limits
 from smasense.errors import ParamError
+from smasense.layout import ONE_COIL
 from smasense.rig.base import (
     Clock,
     DeviceNotConnectedError,
@@ -24,6 +26,8 @@ from smasense.rig.sim import physics, sensors
 from smasense.rig.sim.bend import BendSensor
 from smasense.rig.sim.params import SimParams
 from smasense.rig.sim.sensors import Noise, SensorBank
+
+COIL, LIMB = ONE_COIL.actuators[0].name, ONE_COIL.limbs[0].name
 
 log = logging.getLogger(__name__)
 
@@ -133,8 +137,10 @@ class SimulatedRig:
         return {"plate_mm": self.plate_mm, "plate_at_mm": self.plate_at_mm, "T_amb_C": self.T_amb_C,
                 "noise": self.noise.enabled, "speed": getattr(self.clock, "speed", None), "faults": asdict(self.faults)}
 
-    def set_scenario(self, *, plate_mm: float | None = ..., T_amb_C: float | None = None,
-                     noise: bool | None = None, plate_at_mm: float | None = ...) -> dict:
+    def set_scenario(self, *, plate_mm: float | None | EllipsisType = ..., T_amb_C: float | None = None,
+                     noise: bool | None = None, limb: str | None = None, side: int = 1,
+                     plate_at_mm: float | None | EllipsisType = ...) -> dict:
+        self._check_where(limb, side)
         if plate_at_mm is not ... and plate_at_mm is not None:
             self._check_at(plate_at_mm, "plate_at_mm")
         with self._lock:
@@ -150,6 +156,13 @@ class SimulatedRig:
         return {"plate_mm": self.plate_mm, "plate_at_mm": self.plate_at_mm, "T_amb_C": self.T_amb_C,
                 "noise": self.noise.enabled}
 
+    def _check_where(self, limb: str | None, side: int = 1) -> None:
+        """The one limb, by its name or none; its plate on the side it bends toward (ParamError otherwise)."""
+        if limb not in (None, LIMB):
+            raise ParamError("limb", f"this rig has one limb ({LIMB}), not {limb!r}")
+        if side != 1:
+            raise ParamError("side", "the one-coil limb bends toward +1 only: its plate is on side +1")
+
     def _check_at(self, at_mm: float | None, field: str = "at_mm") -> float:
         """Arc length from the base of a load or plate (None: the tip); ParamError on ``field`` beyond the limb."""
         if at_mm is None:
@@ -159,15 +172,18 @@ class SimulatedRig:
                                     f"(the limb's length), not at {at_mm:g} mm")
         return float(at_mm)
 
-    def push(self, force_N: float, duration_s: float, at_mm: float | None = None) -> None:
+    def push(self, force_N: float, duration_s: float, limb: str | None = None, at_mm: float | None = None) -> None:
         """A raised-cosine force pulse of peak ``force_N`` at ``at_mm`` from the base (the tip), starting now."""
+        self._check_where(limb)
         s = self._check_at(at_mm)
         with self._lock:
             self._check_loads()
             self._pulses = np.vstack([self._pulses, [self.clock.now(), force_N, duration_s, s]])
 
-    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, at_mm: float | None = None) -> None:
+    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, limb: str | None = None,
+              side: int = 1, at_mm: float | None = None) -> None:
         """A compliant pad pressed ``depth_mm`` into the limb at ``at_mm`` from the base (the tip), starting now."""
+        self._check_where(limb, side)
         s = self._check_at(at_mm)
         with self._lock:
             self._check_loads()
@@ -180,8 +196,11 @@ class SimulatedRig:
         if len(self._pulses) + len(self._pads) >= limits.MAX_ACTIVE_LOADS:
             raise TooManyLoads(f"{limits.MAX_ACTIVE_LOADS} pushes and pads are in progress: wait for one to end")
 
-    def set_faults(self, **changes) -> dict:
-        """Inject or clear faults; checked whole before anything changes (ValueError: nothing changed)."""
+    def set_faults(self, actuator: str | None = None, limb: str | None = None, **changes) -> dict:
+        """Inject or clear faults; checked whole before anything changes (ValueError: nothing changed).
+        ``actuator`` and ``limb`` may name the one coil and limb."""
+        if actuator not in (None, COIL) or limb not in (None, LIMB):
+            raise ValueError(f"this rig has one actuator ({COIL}) on one limb ({LIMB})")
         unknown = sorted(k for k in changes if not hasattr(self.faults, k))
         if unknown:
             raise ValueError(f"unknown fault {unknown[0]!r}")
