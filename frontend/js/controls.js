@@ -13,16 +13,43 @@ import { clearBuffers, seedSoon } from "./charts.js";
 import { refreshThermal, showThermal } from "./panels/thermal.js";
 
 /** The run form for the chosen kind, from its params schema. */
-export async function runForm() {
-  buildForm($("run-form"), await runParamsSchema($("run-kind").value, state.multi), { prefix: "params" });
-  $("run-form").dataset.severalActuators = String(state.multi);
+// a form can be asked for again before the last request's schema arrives (the kind changed, the stream's
+// hello told the layout): only the newest request builds it, and every caller's promise settles once the
+// newest has built it, so a stale answer never replaces the form and nobody waits on the wrong build
+let runFormAsked = 0, campaignFormAsked = 0;
+let runFormBuilt = Promise.resolve(), campaignFormBuilt = Promise.resolve();
+
+export function runForm() {
+  const asked = ++runFormAsked, multi = state.multi, kind = $("run-kind").value;
+  runFormBuilt = runParamsSchema(kind, multi).then((schema) => {
+    if (asked !== runFormAsked) return runFormBuilt;
+    buildForm($("run-form"), schema, { prefix: "params" });
+    $("run-form").dataset.severalActuators = String(multi);
+  });
+  return runFormBuilt;
 }
 
 /** The campaign's shared babbling parameters: per limb on a rig with several actuators. */
-export async function campaignForm() {
-  buildForm($("camp-params"), await campaignParamsSchema(state.multi), { prefix: "params",
-    omit: ["T_max", "plate_mm", ...(state.multi ? ["limbs"] : [])] });
-  $("camp-params").dataset.severalActuators = String(state.multi);
+export function campaignForm() {
+  const asked = ++campaignFormAsked, multi = state.multi;
+  campaignFormBuilt = campaignParamsSchema(multi).then((schema) => {
+    if (asked !== campaignFormAsked) return campaignFormBuilt;
+    buildForm($("camp-params"), schema, { prefix: "params", omit: ["T_max", "plate_mm", ...(multi ? ["limbs"] : [])] });
+    $("camp-params").dataset.severalActuators = String(multi);
+  });
+  return campaignFormBuilt;
+}
+
+// body[data-forms="ready"] (what scripts and tests wait for) only while no form is being rebuilt
+let formsBuilt = false, rebuilding = 0;
+
+/** The run and campaign forms again, for the layout the stream's hello told. */
+export function rebuildForLayout() {
+  rebuilding++;
+  document.body.dataset.forms = "building";
+  return Promise.all([runForm(), campaignForm()]).finally(() => {
+    if (--rebuilding === 0 && formsBuilt) document.body.dataset.forms = "ready";
+  });
 }
 
 /** Every request form, from the OpenAPI document (run_ids come from the ticked runs, not a field). */
@@ -35,7 +62,8 @@ export async function buildForms() {
   buildForm($("fit-form"), await bodySchema("post", "/api/models"), { omit: ["run_ids"] });
   buildForm($("th-form"), await bodySchema("post", "/api/models/{model_id}/threshold"), { omit: ["run_ids"] });
   buildForm($("ol-form"), await bodySchema("post", "/api/analysis/operating-limit"), { omit: ["run_ids"] });
-  document.body.dataset.forms = "ready";
+  formsBuilt = true;
+  if (rebuilding === 0) document.body.dataset.forms = "ready";
 }
 
 /** The limb (and side) a scenario change names on a rig with several actuators; nothing on the one-coil rig. */
@@ -139,11 +167,13 @@ export function wire() {
       refreshRig(); refreshRuns(); }
     catch (e) { msg("run-msg", e.message); }
   };
+  for (const id of ["plate-input", "ambient-input"]) $(id).addEventListener("input", () => { state.scenarioEdited = true; });
   $("set-plate").onclick = async () => {
     const v = $("plate-input").value, amb = $("ambient-input").value;
     const body = { plate_mm: v === "" ? null : parseFloat(v), noise: $("noise-input").checked, ...simWhere(true) };
     if (amb !== "") body.T_amb_C = parseFloat(amb);
     try { const r = await api("PUT", "/api/rig/sim", body);
+      state.scenarioEdited = false;
       const plate = r.plates ? r.plates[body.limb] : { plate_mm: r.plate_mm };
       msg("sim-msg", (r.plates ? `${body.limb}: ` : "") + (!plate || plate.plate_mm === null ? "no plate" : `plate at ${plate.plate_mm} mm` +
         (plate.side ? ` on side ${plate.side > 0 ? "+1" : "−1"}` : "")) + `, ambient ${r.T_amb_C} °C, noise ${r.noise ? "on" : "off"}`);

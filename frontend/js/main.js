@@ -2,7 +2,7 @@
 // state.js (the one state, window.smasense), api.js, stream.js, charts.js, one module per panel.
 
 import { initCharts, redraw } from "./charts.js";
-import { buildForms, campaignForm, runForm, wire } from "./controls.js";
+import { buildForms, rebuildForLayout, wire } from "./controls.js";
 import { onEvent } from "./events.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
 import { refreshModels } from "./panels/models.js";
@@ -21,8 +21,8 @@ wireWorkflow();
 refreshRig().finally(() => buildForms().catch((e) => console.error("forms:", e)));
 connect({
   onHello: (hello) => {
-    if ($("run-form").dataset.severalActuators !== String(state.multi)) runForm().catch((e) => console.error("run form:", e));
-    if ($("camp-params").dataset.severalActuators !== String(state.multi)) campaignForm().catch((e) => console.error("campaign form:", e));
+    if ($("run-form").dataset.severalActuators !== String(state.multi) || $("camp-params").dataset.severalActuators !== String(state.multi))
+      rebuildForLayout().catch((e) => console.error("forms:", e));
     refreshRig().then(() => loadAnnotations(hello.run_id)); refreshRuns(); refreshThermal(); refreshCampaigns(); refreshModels(); refreshWorkflow();
   },
   onSamples: () => {},

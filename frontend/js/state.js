@@ -70,6 +70,7 @@ export const state = {
   annotations: [],        // markers of the run on screen: [{t, kind, text}]
   readOnly: false,        // writes need a token this page does not have: no controls
   campaignId: null, voltageEdited: false,
+  scenarioEdited: false,  // the plate or ambient typed and not yet set: refreshes leave them as typed
   endedRuns: new Set(),   // runs whose run_ended event came: late progress about them is ignored
   progressRun: null,      // the run whose progress the bar shows (settled from its record if its end went unseen)
   runs: [],               // the runs table as filtered

@@ -143,7 +143,15 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     page.wait_for_function("(() => { const y = document.getElementById('chart-theta').data.find((d) => d.name === 'setpoint').y;"
                            " return y.length > 0 && y[y.length - 1] !== null; })()", timeout=10000)
     page.click("#stop-run")
-    page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000)
+    try:
+        page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000)
+    except Exception as exc:                  # what the page and the server said, for the failure's report
+        with srv.client() as c:
+            seen = {"run-msg": page.text_content("#run-msg"), "progress": page.text_content("#run-progress-text"),
+                    "page": page.evaluate("[window.smasense.runId, window.smasense.progressRun, [...window.smasense.endedRuns]]"),
+                    "server run": c.get("/api/rig").json()["run"],
+                    "runs": [(r["id"], r["kind"], r["status"]) for r in c.get("/api/runs").json()], "errors": errors}
+        raise AssertionError(f"the stopped run was not shown stopped: {seen}") from exc
     assert not errors, errors
 
 
@@ -174,6 +182,9 @@ def test_simulator_controls_set_the_plate_and_push_the_limb(browser, start_serve
     page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
     page.fill("#plate-input", "25")
     page.fill("#ambient-input", "22")
+    # a refresh of the rig's state meanwhile leaves what was typed (it used to put the server's "no plate" back)
+    page.evaluate("async () => (await import('/static/js/panels/rig.js')).refreshRig()")
+    assert page.input_value("#plate-input") == "25" and page.input_value("#ambient-input") == "22"
     page.click("#set-plate")
     page.wait_for_function("document.getElementById('sim-msg').textContent.includes('plate at 25')", timeout=5000)
     with srv.client() as c:

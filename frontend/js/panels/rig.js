@@ -89,8 +89,9 @@ export async function refreshRig() {
     $("start-run").disabled = !!rig.run;
     $("stop-run").disabled = !rig.run;
     $("sim-card").classList.toggle("hidden", !rig.sim);
-    if (rig.sim && !rig.sim.plates && document.activeElement !== $("plate-input")) $("plate-input").value = rig.sim.plate_mm ?? "";
-    if (rig.sim && document.activeElement !== $("ambient-input")) $("ambient-input").value = rig.sim.T_amb_C;
+    const typing = state.scenarioEdited;         // what the operator typed stays until it is set
+    if (rig.sim && !rig.sim.plates && !typing && document.activeElement !== $("plate-input")) $("plate-input").value = rig.sim.plate_mm ?? "";
+    if (rig.sim && !typing && document.activeElement !== $("ambient-input")) $("ambient-input").value = rig.sim.T_amb_C;
     if (rig.fault) { $("fault").textContent = "Fault: " + rig.fault; $("fault").classList.remove("hidden"); }
     showSupervisor(rig.supervisor);
   } catch (e) { if (state.ws) console.warn("refreshRig:", e); }
@@ -209,7 +210,7 @@ function showSimLimbs(rig) {
     sel.innerHTML = limbs.map((l) => `<option value="${esc(l.name)}">${esc(l.name)}</option>`).join("");
   }
   sel.disabled = !several;
-  if (rig.sim && rig.sim.plates && document.activeElement !== $("plate-input")) {
+  if (rig.sim && rig.sim.plates && !state.scenarioEdited && document.activeElement !== $("plate-input")) {
     const plate = rig.sim.plates[sel.value];
     $("plate-input").value = plate ? plate.plate_mm : "";
   }
