@@ -1,8 +1,8 @@
 """Dashboard figures (issue 12): with a one-hour window at 20 Hz and at 100 Hz, the points the page
 holds, the redraw (frame) time while streaming in Chromium, and the server's CPU per viewer.
 
-The page's buffers hold one point a pixel for its window (charts.js: min and max per two-pixel bucket); each chart's redraw is one
-task, timed in ``window.smasense.frameMs``.
+The page's buffers hold one point a pixel for its window (charts.js: min and max per two-pixel bucket);
+each chart's redraw is one task, timed in ``window.smasense.frameMs``.
 
     .venv/bin/python bench/dashboard_bench.py [--measure-s 60] [--viewers 4]
 
@@ -99,12 +99,15 @@ def main() -> None:
         configs = [c for c in configs if (c[3] == 60) == (a.only == "live")]
     for rate, speed, fill, window in configs:
         r = run(rate, speed, fill, a.measure_s, a.viewers, window)
-        print(f"{rate:>3} Hz x{speed:g}, {window} s window: history {r['history_held_rows']} rows held by the server; page holds "
-              f"{r['rows']} points x {r['series']} series = {r['points']}, "
-              f"draws {r['drawn_per_trace']} a trace; redraw p50 {r['frame_ms_p50']:.1f} ms, p95 {r['frame_ms_p95']:.1f} ms "
-              f"({r['n_frames']} redraws); server CPU idle {100 * r['server_cpu_idle']:.1f} %, 1 viewer "
-              f"{100 * r['server_cpu_1']:.1f} %, {a.viewers} viewers {100 * r[f'server_cpu_{a.viewers}']:.1f} % "
-              f"-> {100 * r['cpu_per_viewer']:.1f} % of a core per viewer", flush=True)
+        print(
+            f"{rate:>3} Hz x{speed:g}, {window} s window: history {r['history_held_rows']} rows held by the server; page holds "  # noqa: E501
+            f"{r['rows']} points x {r['series']} series = {r['points']}, "
+            f"draws {r['drawn_per_trace']} a trace; redraw p50 {r['frame_ms_p50']:.1f} ms, p95 {r['frame_ms_p95']:.1f} ms "  # noqa: E501
+            f"({r['n_frames']} redraws); server CPU idle {100 * r['server_cpu_idle']:.1f} %, 1 viewer "
+            f"{100 * r['server_cpu_1']:.1f} %, {a.viewers} viewers {100 * r[f'server_cpu_{a.viewers}']:.1f} % "
+            f"-> {100 * r['cpu_per_viewer']:.1f} % of a core per viewer",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

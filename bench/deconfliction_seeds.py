@@ -52,8 +52,15 @@ def one_seed(job: tuple) -> dict:
             mae[name] = None
     cold = (a["T"] < 100.0) & (a["R"] > 1.7)
     mae["cold_share"] = float(cold[ok].mean())
-    return {"seed": seed, "gap_T_N": f["gap_at_equal_T_N"][0], "gap_R_N": f["gap_at_equal_R_N"][0],
-            "mae_TR_split_N": mae["T,R split"], "mae_T_N": mae["T"], "cold_share": round(mae["cold_share"], 4), "T_max_seen_C": float(np.nanmax(a["T"]))}
+    return {
+        "seed": seed,
+        "gap_T_N": f["gap_at_equal_T_N"][0],
+        "gap_R_N": f["gap_at_equal_R_N"][0],
+        "mae_TR_split_N": mae["T,R split"],
+        "mae_T_N": mae["T"],
+        "cold_share": round(mae["cold_share"], 4),
+        "T_max_seen_C": float(np.nanmax(a["T"])),
+    }
 
 
 def main() -> None:

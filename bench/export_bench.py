@@ -29,8 +29,12 @@ def make_run(storage, hours: float, estimator, seed: int = 1) -> int:
     from smasense.control.thermal import ThermalModel
     from smasense.experiments.batch import simulate_babbling
 
-    rows, _ = simulate_babbling(BabblingParams(T_max=110.0, plate_mm=20.0, duration_s=hours * 3600, hold_s=30.0, seed=seed),
-                                seed=seed, thermal_model=ThermalModel(0.9984, 0.096, -0.02, 0.05), estimator=estimator)
+    rows, _ = simulate_babbling(
+        BabblingParams(T_max=110.0, plate_mm=20.0, duration_s=hours * 3600, hold_s=30.0, seed=seed),
+        seed=seed,
+        thermal_model=ThermalModel(0.9984, 0.096, -0.02, 0.05),
+        estimator=estimator,
+    )
     run = storage.create_run("babbling", {"plate_mm": 20.0, "duration_s": hours * 3600, "bench": "export_bench"},
                              {"kind": "sim"}, estimator=estimator.describe())
     for start in range(0, len(rows), 5000):
@@ -76,8 +80,11 @@ def main() -> None:
         tmp = Path(tmp)
         url = f"sqlite:///{tmp / 'bench.db'}"
         storage = Storage(url)
-        train_rows, _ = simulate_babbling(BabblingParams(T_max=110.0, plate_mm=20.0, duration_s=600.0, hold_s=30.0, seed=0),
-                                          seed=0, thermal_model=ThermalModel(0.9984, 0.096, -0.02, 0.05))
+        train_rows, _ = simulate_babbling(
+            BabblingParams(T_max=110.0, plate_mm=20.0, duration_s=600.0, hold_s=30.0, seed=0),
+            seed=0,
+            thermal_model=ThermalModel(0.9984, 0.096, -0.02, 0.05),
+        )
         train = storage.import_run("babbling", {"plate_mm": 20.0}, train_rows, rig={"kind": "sim"})["id"]
         reg = Registry(storage)
         model = reg.fit(kind="contact_force", run_ids=[train], inputs=["R", "T", "theta"], degree=3, folds=3,
@@ -93,7 +100,10 @@ def main() -> None:
         results = []
         for name, (hours, run_id) in runs.items():
             for fmt in FORMATS:
-                row = export(url, run_id, fmt, tmp / f"run{run_id}.{fmt}") | {"run": name, "samples": int(hours * 3600 * 20) + 1}
+                row = export(url, run_id, fmt, tmp / f"run{run_id}.{fmt}") | {
+                    "run": name,
+                    "samples": int(hours * 3600 * 20) + 1,
+                }
                 results.append(row)
                 print(json.dumps(row), file=sys.stderr)
     print("| run | samples | format | time (s) | size (MB) | peak RSS (MB) |")

@@ -56,13 +56,16 @@ def main() -> int:
         "gbm": (X, fit_gbm, lambda: HistGradientBoostingRegressor(**GBM_PARAMS)),
         "mlp": (X, fit_mlp, lambda: make_pipeline(StandardScaler(), MLPRegressor(**MLP_PARAMS))),
     }
-    print("| family | fit + 3-fold CV, smasense (s) | scikit-learn's own pipeline (s) | CV MAE | live cost per tick (µs) |")
+    print(
+        "| family | fit + 3-fold CV, smasense (s) | scikit-learn's own pipeline (s) | CV MAE | live cost per tick (µs) |"  # noqa: E501
+    )
     print("|---|---|---|---|---|")
     for family, (data, fit, pipe) in fits.items():
         repeat = 3 if family in ("poly", "history") else 1
         ours = best_of(lambda fit=fit, data=data: (fit(data, y), cross_validate(data, y, fit, folds=3)), repeat)
-        theirs = best_of(lambda pipe=pipe, data=data: (pipe().fit(data, y), cross_val_predict(pipe(), data, y, cv=KFold(3))),
-                         repeat)
+        theirs = best_of(
+            lambda pipe=pipe, data=data: (pipe().fit(data, y), cross_val_predict(pipe(), data, y, cv=KFold(3))), repeat
+        )
         mae = cross_validate(data, y, fit, folds=3).mae_N
         model = fit(data, y)
         doc = model_document(model, id=1, kind="contact_force", target="F_ext", classifier=None, training={},

@@ -42,7 +42,11 @@ def window(proc, port: int, seconds: float, client_url: str | None) -> dict:
                 msg = json.loads(fox.recv(timeout=10))
                 if msg.get("op") == "advertise":
                     channels = {ch["topic"]: ch["id"] for ch in msg["channels"]}
-            fox.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channels["/smasense/samples"]}]}))
+            fox.send(
+                json.dumps(
+                    {"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channels["/smasense/samples"]}]}
+                )
+            )
             c0, t0 = cpu_s(proc.pid), time.monotonic()
             while time.monotonic() - t0 < seconds:
                 frame = fox.recv(timeout=5)
@@ -80,7 +84,9 @@ def main() -> None:
                 print(json.dumps(rows[-1]), file=sys.stderr)
             finally:
                 srv.close()
-    print(f"| scenario ({args.rate_hz:g} Hz loop, {args.seconds:g} s) | loop (Hz) | server CPU (cores) | received (/s) | lag p50 (ms) | lag p99 (ms) |")
+    print(
+        f"| scenario ({args.rate_hz:g} Hz loop, {args.seconds:g} s) | loop (Hz) | server CPU (cores) | received (/s) | lag p50 (ms) | lag p99 (ms) |"  # noqa: E501
+    )
     print("|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['scenario']} | {r['loop_hz']} | {r['server_cores']} | {r.get('received_per_s', '')} | "

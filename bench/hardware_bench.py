@@ -31,16 +31,35 @@ def loop_section(seconds: float) -> None:
     from smasense.emulate.emulator import Emulator
 
     print(f"## Loop rate and time per instrument (real drivers, emulated instruments, manual 1.5 V, {seconds:.0f} s)\n")
-    print("| loop | achieved (ticks / wall s) | overruns | psu, per query: mean / max ms | thermocouple | camera | force plate | tick errors |")
+    print(
+        "| loop | achieved (ticks / wall s) | overruns | psu, per query: mean / max ms | thermocouple | camera | force plate | tick errors |"  # noqa: E501
+    )
     print("|---|---|---|---|---|---|---|---|")
     for rate in (20, 100):
         with tempfile.TemporaryDirectory() as tmp:
             em = Emulator(seed=3, speed=1.0).start()
             rig = em.write_rig_file(Path(tmp) / "rig.toml")
             port = free_port()
-            proc = subprocess.Popen([sys.executable, "-m", "smasense.cli", "serve", "--rig", str(rig), "--port", str(port),
-                                     "--rate-hz", str(rate), "--db", f"sqlite:///{tmp}/b.db", "--log-level", "error"],
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            proc = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "smasense.cli",
+                    "serve",
+                    "--rig",
+                    str(rig),
+                    "--port",
+                    str(port),
+                    "--rate-hz",
+                    str(rate),
+                    "--db",
+                    f"sqlite:///{tmp}/b.db",
+                    "--log-level",
+                    "error",
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
             url = f"http://127.0.0.1:{port}"
             try:
                 for _ in range(300):
@@ -58,15 +77,20 @@ def loop_section(seconds: float) -> None:
                 io = s1["io"]
                 cell = lambda k, io=io: f"{io[k]['mean_ms']:.2f} / {io[k]['max_ms']:.1f}" if k in io else "-"  # noqa: E731
                 rate_got = (s1["ticks"] - s0["ticks"]) / (w1 - w0)
-                print(f"| {rate} Hz | {rate_got:.2f} ({100 * (rate_got / rate - 1):+.2f} %) | {s1['overruns'] - s0['overruns']} "
-                      f"| {cell('psu')} | {cell('thermocouple')} | {cell('camera')} | {cell('force_plate')} "
-                      f"| {s1['tick_errors']} |", flush=True)
+                print(
+                    f"| {rate} Hz | {rate_got:.2f} ({100 * (rate_got / rate - 1):+.2f} %) | {s1['overruns'] - s0['overruns']} "  # noqa: E501
+                    f"| {cell('psu')} | {cell('thermocouple')} | {cell('camera')} | {cell('force_plate')} "
+                    f"| {s1['tick_errors']} |",
+                    flush=True,
+                )
                 c.close()
             finally:
                 proc.terminate()
                 proc.wait(timeout=20)
                 em.close()
-    print("\n(psu: each tick makes two queries, MEAS:VOLT? and MEAS:CURR?; camera: the driver's latest angle, no I/O in the tick)\n")
+    print(
+        "\n(psu: each tick makes two queries, MEAS:VOLT? and MEAS:CURR?; camera: the driver's latest angle, no I/O in the tick)\n"  # noqa: E501
+    )
 
 
 def camera_section(trials: int) -> None:
@@ -96,8 +120,10 @@ def camera_section(trials: int) -> None:
     print(f"## Camera latency: angle step rendered -> the loop's read_latest shows it ({trials} steps, 30 fps MJPEG)\n")
     print("| p50 | p90 | max | frames decoded | repeats |")
     print("|---|---|---|---|---|")
-    print(f"| {statistics.median(lat):.0f} ms | {lat[int(0.9 * len(lat)) - 1]:.0f} ms | {lat[-1]:.0f} ms | {driver.frames} | "
-          f"{driver.repeats} |\n")
+    print(
+        f"| {statistics.median(lat):.0f} ms | {lat[int(0.9 * len(lat)) - 1]:.0f} ms | {lat[-1]:.0f} ms | {driver.frames} | "  # noqa: E501
+        f"{driver.repeats} |\n"
+    )
     print("(includes waiting for the next frame: up to 33 ms at 30 fps)\n")
 
 

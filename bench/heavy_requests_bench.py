@@ -79,7 +79,9 @@ def main() -> None:
             with httpx.Client(base_url=server.url, timeout=600) as c:
                 ids = [c.post("/api/datasets", files={"file": (f.name, f.read_bytes(), "text/csv")}).json()["id"]
                        for f in files]
-                long_id = c.post("/api/datasets", files={"file": (long.name, long.read_bytes(), "text/csv")}).json()["id"]
+                long_id = c.post("/api/datasets", files={"file": (long.name, long.read_bytes(), "text/csv")}).json()[
+                    "id"
+                ]
                 rows = sum(c.get(f"/api/runs/{i}").json()["n_samples"] for i in ids)
                 c.post("/api/runs", json={"kind": "manual"})
                 c.post("/api/rig/output", json={"voltage": 1.5})

@@ -81,9 +81,14 @@ def scenario(name: str, seconds: float, rate_hz: float, hogs: int) -> dict:
                 out = asyncio.run(watch(server.url.replace("http", "ws") + "/ws/stream", seconds))
                 after = c.get("/api/rig").json()
                 c.post(f"/api/runs/{run['id']}/stop")
-            out |= {"scenario": name, "watchdog_trips": after["safety"]["watchdog_trips"] - before["safety"]["watchdog_trips"],
-                    "overruns": after["overruns"] - before["overruns"], "faults": after["safety"]["faults"] - before["safety"]["faults"],
-                    "achieved_rate_hz": after["achieved_rate_hz"], "loop_cpu": after["cpu_fraction"]}
+            out |= {
+                "scenario": name,
+                "watchdog_trips": after["safety"]["watchdog_trips"] - before["safety"]["watchdog_trips"],
+                "overruns": after["overruns"] - before["overruns"],
+                "faults": after["safety"]["faults"] - before["safety"]["faults"],
+                "achieved_rate_hz": after["achieved_rate_hz"],
+                "loop_cpu": after["cpu_fraction"],
+            }
             return out
         finally:
             for p in procs:

@@ -46,8 +46,17 @@ def main() -> None:
                           real_data=args.real_data, minutes=25.0 if args.full else 5.0)
         out: dict = {"mode": "full" if args.full else "quick"}
         timings = {}
-        for stage in (rep.free_cycle, rep.thermal_calibration, rep.no_contact, proprio.pose_model, rep.campaign, proprio.tracking,
-                      proprio.true_proprioception, proprio.reflex, proprio.contact_anywhere):
+        for stage in (
+            rep.free_cycle,
+            rep.thermal_calibration,
+            rep.no_contact,
+            proprio.pose_model,
+            rep.campaign,
+            proprio.tracking,
+            proprio.true_proprioception,
+            proprio.reflex,
+            proprio.contact_anywhere,
+        ):
             t0 = time.perf_counter()
             result = stage(ctx)
             timings[stage.__name__] = round(time.perf_counter() - t0, 2)

@@ -40,9 +40,24 @@ class Server:
         self.port = free_port()
         self.db = f"{tmp}/bench-{self.port}.db"
         self.url = f"http://127.0.0.1:{self.port}"
-        self.proc = subprocess.Popen([sys.executable, "-m", "smasense.cli", "serve", "--port", str(self.port),
-                                      "--db", f"sqlite:///{self.db}", "--log-level", "warning", *args],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env={**os.environ, **(env or {})})
+        self.proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "smasense.cli",
+                "serve",
+                "--port",
+                str(self.port),
+                "--db",
+                f"sqlite:///{self.db}",
+                "--log-level",
+                "warning",
+                *args,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env={**os.environ, **(env or {})},
+        )
         for _ in range(600):
             try:
                 if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
@@ -246,10 +261,12 @@ def fast_section(speeds=(200.0, 2000.0, 10000.0), seconds: float = 10.0) -> None
                 state = c.get("/api/rig").json()
                 rec = state["recorder"]
                 final = c.get(f"/api/runs/{run['id']}").json()
-                print(f"| {speed:g} | {state['achieved_rate_hz'] / 20:.0f}x | {final['n_samples']} / {rec['dropped']} | "
-                      f"{rec.get('max_backlog', '-')} | {rec.get('storage_waits', '-')} | {statistics.median(lat) * 1e3:.1f} / "
-                      f"{max(lat) * 1e3:.0f} ms | {stop_s:.2f} s{'' if stopped['status'] != 'running' else ' (stop returned early)'} |",
-                      flush=True)
+                print(
+                    f"| {speed:g} | {state['achieved_rate_hz'] / 20:.0f}x | {final['n_samples']} / {rec['dropped']} | "
+                    f"{rec.get('max_backlog', '-')} | {rec.get('storage_waits', '-')} | {statistics.median(lat) * 1e3:.1f} / "  # noqa: E501
+                    f"{max(lat) * 1e3:.0f} ms | {stop_s:.2f} s{'' if stopped['status'] != 'running' else ' (stop returned early)'} |",  # noqa: E501
+                    flush=True,
+                )
             finally:                         # a failed measurement must not leave a spinning server
                 c.close()
                 srv.close()

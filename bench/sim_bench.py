@@ -65,7 +65,8 @@ def simulate_4h(out_dir: Path) -> dict:
     out = out_dir / "four_hours.parquet"
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", "--kind", "babbling", "--duration", "14400",
-                    "--t-max", "110", "--plate-mm", "30", "--out", str(out), "--quiet"], check=True, capture_output=True)
+                    "--t-max", "110", "--plate-mm", "30", "--out", str(out), "--quiet"],
+                   check=True, capture_output=True)
     wall = time.perf_counter() - t0
     return {"simulated_s": 14400, "wall_s_including_thermal_calibration_and_file": round(wall, 2),
             "sim_s_per_wall_s": round(14400 / wall), "file_MB": round(out.stat().st_size / 1e6, 1)}

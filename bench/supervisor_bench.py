@@ -15,7 +15,9 @@ def main() -> None:
     ap.add_argument("--t-max", type=float, nargs="+", default=[90.0, 100.0, 110.0])
     ap.add_argument("--leads", type=float, nargs="+", default=[0.0, 2.6])
     args = ap.parse_args()
-    print("| T_max | lead_s | law | peak - T_max (degC), per seed | worst | limiting (s of 480) | tracking error (deg) |")
+    print(
+        "| T_max | lead_s | law | peak - T_max (degC), per seed | worst | limiting (s of 480) | tracking error (deg) |"
+    )
     print("|---|---|---|---|---|---|---|")
     for T_max in args.t_max:
         for lead in args.leads:

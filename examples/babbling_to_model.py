@@ -20,7 +20,9 @@ from pathlib import Path
 from smasense.client import Client, load_model
 
 
-def main(lab: Client, *, babbling_s: float = 600.0, calibration_hold_s: float = 45.0, out_dir: Path | None = None) -> dict:
+def main(
+    lab: Client, *, babbling_s: float = 600.0, calibration_hold_s: float = 45.0, out_dir: Path | None = None
+) -> dict:
     # %% [markdown]
     # ## 1. Thermal calibration: open-loop voltage steps, then the affine model T[k+1] = a1 T[k] + a2 u[k] + a3
 
@@ -35,7 +37,9 @@ def main(lab: Client, *, babbling_s: float = 600.0, calibration_hold_s: float = 
     # ## 2. Motor babbling against a plate 20 mm from the tip, under the supervisor
 
     # %%
-    run = lab.start("babbling", T_max=110.0, duration_s=babbling_s, hold_s=min(30.0, babbling_s / 8), plate_mm=20.0).wait()
+    run = lab.start(
+        "babbling", T_max=110.0, duration_s=babbling_s, hold_s=min(30.0, babbling_s / 8), plate_mm=20.0
+    ).wait()
     df = run.samples()
     print(run, f"- {len(df)} rows, in contact {float((df['F_ext'] > 0.02).mean()):.0%} of the time")
 

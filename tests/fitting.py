@@ -18,8 +18,11 @@ def calibrated_contact_model(storage: Storage, *, T_max: float, duration_s: floa
     """Babble against a plate 20 mm away (simulated, imported as a run), fit the thermal model on that run,
     fit a contact_force model on {R, T, theta} (no regimes, 3 folds), calibrate its thresholds for F1 with
     contact above 0.02 N, and activate it. Returns the model's record."""
-    rows, _ = simulate_babbling(BabblingParams(T_max=T_max, plate_mm=20.0, duration_s=duration_s, hold_s=hold_s, seed=seed),
-                                seed=seed, thermal_model=CALIBRATION_MODEL)
+    rows, _ = simulate_babbling(
+        BabblingParams(T_max=T_max, plate_mm=20.0, duration_s=duration_s, hold_s=hold_s, seed=seed),
+        seed=seed,
+        thermal_model=CALIBRATION_MODEL,
+    )
     train = storage.import_run("babbling", {"plate_mm": 20.0}, rows, rig={"kind": "sim"})["id"]
     fit_thermal_from_runs(storage, [train])
     reg = Registry(storage)

@@ -20,12 +20,24 @@ def _serve(args: argparse.Namespace) -> int:
     from smasense.api import create_app
     from smasense.config import Settings
 
-    overrides = {k: v for k, v in {"host": args.host, "port": args.port, "rig": args.rig, "db_url": args.db,
-                                   "sim_speed": args.sim_speed, "rate_hz": args.rate_hz,
-                                   "sim_seed": args.seed, "sim_params": args.sim_params,
-                                   "rig_id": args.rig_id, "foxglove_port": args.foxglove_port,
-                                   "foxglove_host": args.foxglove_host,
-                                   "foxglove_allow_remote": args.foxglove_allow_remote or None}.items() if v is not None}
+    overrides = {
+        k: v
+        for k, v in {
+            "host": args.host,
+            "port": args.port,
+            "rig": args.rig,
+            "db_url": args.db,
+            "sim_speed": args.sim_speed,
+            "rate_hz": args.rate_hz,
+            "sim_seed": args.seed,
+            "sim_params": args.sim_params,
+            "rig_id": args.rig_id,
+            "foxglove_port": args.foxglove_port,
+            "foxglove_host": args.foxglove_host,
+            "foxglove_allow_remote": args.foxglove_allow_remote or None,
+        }.items()
+        if v is not None
+    }
     try:
         settings = Settings(**overrides)
     except ValueError as exc:                 # pydantic's ValidationError: the field and the reason
@@ -39,8 +51,10 @@ def _serve(args: argparse.Namespace) -> int:
         print(f"smasense serve: {exc}", file=sys.stderr)
         return 2
     app = create_app(settings, rig=rig)
-    print(f"smasense: dashboard on http://{settings.host}:{settings.port}/  (rig: {settings.rig}, db: {settings.db_url})",
-          flush=True)
+    print(
+        f"smasense: dashboard on http://{settings.host}:{settings.port}/  (rig: {settings.rig}, db: {settings.db_url})",
+        flush=True,
+    )
     if settings.foxglove_port is not None:
         print(f"smasense: Foxglove live view on ws://{settings.foxglove_host}:{settings.foxglove_port} "
               "(Foxglove: Open connection > Foxglove WebSocket; no authentication)", flush=True)
@@ -173,7 +187,12 @@ def _import(args: argparse.Namespace) -> int:
         except ValueError:
             print("smasense import: --tags must be comma-separated integers", file=sys.stderr)
             return 2
-        mapping = {"actuator": args.actuator, "temperature": args.temperature, "tags": tags, "theta_sign": args.theta_sign}
+        mapping = {
+            "actuator": args.actuator,
+            "temperature": args.temperature,
+            "tags": tags,
+            "theta_sign": args.theta_sign,
+        }
     settings = Settings(**({"db_url": args.db} if args.db else {}))
     storage = Storage(settings.db_url)
     with _bar(args, unit="samples", desc=f"importing {path.name}") as bar:
@@ -302,7 +321,10 @@ def build_parser() -> argparse.ArgumentParser:
     serve = sub.add_parser("serve", help="serve the dashboard and API")
     serve.add_argument("--host", help="bind address (default 127.0.0.1, or SMASENSE_HOST)")
     serve.add_argument("--port", type=int, help="port (default 8000, or SMASENSE_PORT)")
-    serve.add_argument("--rig", help="'sim' (default, one coil), 'sim:pair' (coils on both edges), 'sim:two-limbs' (the group's rig) or a rig description file (SMASENSE_RIG)")
+    serve.add_argument(
+        "--rig",
+        help="'sim' (default, one coil), 'sim:pair' (coils on both edges), 'sim:two-limbs' (the group's rig) or a rig description file (SMASENSE_RIG)",  # noqa: E501
+    )
     serve.add_argument("--db", help="database URL (default sqlite:///./data/smasense.db, SMASENSE_DB_URL)")
     serve.add_argument("--sim-speed", type=float, help="simulated seconds per wall second (SMASENSE_SIM_SPEED)")
     serve.add_argument("--rate-hz", type=float, help="control loop rate (default 20, SMASENSE_RATE_HZ)")
@@ -366,7 +388,9 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     imp.set_defaults(func=_import)
 
-    ex = sub.add_parser("export", help="write one run's samples as CSV, Parquet, MCAP (Foxglove, PlotJuggler) or MATLAB .mat")
+    ex = sub.add_parser(
+        "export", help="write one run's samples as CSV, Parquet, MCAP (Foxglove, PlotJuggler) or MATLAB .mat"
+    )
     ex.add_argument("run_id", type=int, metavar="RUN_ID")
     ex.add_argument("--format", choices=["csv", "parquet", "mcap", "mat"], help="default: from --out's suffix")
     ex.add_argument("--out", required=True, help="FILE.csv, .parquet, .mcap or .mat")

@@ -101,7 +101,18 @@ class Client:
 
         params = {k: (v.isoformat() if hasattr(v, "isoformat") else v) for k, v in filters.items()}
         records = self.get("/api/runs", **params)
-        cols = ["id", "kind", "status", "created_at", "started_at", "ended_at", "n_samples", "end_reason", "rig_id", "params"]
+        cols = [
+            "id",
+            "kind",
+            "status",
+            "created_at",
+            "started_at",
+            "ended_at",
+            "n_samples",
+            "end_reason",
+            "rig_id",
+            "params",
+        ]
         df = pd.DataFrame([{c: r.get(c) for c in cols} for r in records], columns=cols)
         for c in ("created_at", "started_at", "ended_at"):
             df[c] = pd.to_datetime(df[c], utc=True, format="ISO8601")
@@ -177,7 +188,9 @@ class Run:
         self.record = self.client.get(f"/api/runs/{self.record['id']}")
         return self
 
-    def samples(self, t0: float | None = None, t1: float | None = None, max_points: int | None = None) -> "pd.DataFrame":
+    def samples(
+        self, t0: float | None = None, t1: float | None = None, max_points: int | None = None
+    ) -> "pd.DataFrame":
         """The run's samples as a DataFrame (sent as Parquet); ``t0``/``t1`` a window in run time, s;
         ``max_points`` min/max per time bucket (peaks survive)."""
         import pandas as pd
@@ -228,9 +241,17 @@ class Job:
         shown = _progress_shown(progress if progress is not None else self.client.progress)
         total = (self.record.get("params") or {}).get("duration_s")
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        with tqdm(total=total, unit="s", desc=f"run {self.id} ({self.record['kind']})", disable=not shown,
-                  bar_format=("{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s of run time [{elapsed}<{remaining}]"
-                              if total else "{desc}: {n:.0f} s of run time [{elapsed}]")) as bar:
+        with tqdm(
+            total=total,
+            unit="s",
+            desc=f"run {self.id} ({self.record['kind']})",
+            disable=not shown,
+            bar_format=(
+                "{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s of run time [{elapsed}<{remaining}]"
+                if total
+                else "{desc}: {n:.0f} s of run time [{elapsed}]"
+            ),
+        ) as bar:
             while True:
                 record = self.client.get(f"/api/runs/{self.id}")
                 elapsed = record.get("elapsed_s")
@@ -277,7 +298,9 @@ class Model:
         if missing:
             raise KeyError(f"the DataFrame has no column {', '.join(map(repr, missing))} "
                            f"(this model reads {', '.join(self.needs)})")
-        values = self._evaluator.series({c: pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float) for c in self.needs})
+        values = self._evaluator.series(
+            {c: pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float) for c in self.needs}
+        )
         return pd.Series(values, index=df.index, name=f"{self.target}_hat")
 
     def classify(self, df: "pd.DataFrame") -> "pd.Series":

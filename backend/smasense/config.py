@@ -73,9 +73,11 @@ class Settings(BaseSettings):
     @model_validator(mode="after")
     def _foxglove_stays_local(self) -> "Settings":
         if self.foxglove_port is not None and not is_loopback(self.foxglove_host) and not self.foxglove_allow_remote:
-            raise ValueError(f"foxglove_host {self.foxglove_host!r} is not a loopback address, and the Foxglove server "
-                             "has no authentication: anyone who reaches it sees the rig. Bind it to 127.0.0.1, or allow "
-                             "it explicitly with --foxglove-allow-remote (SMASENSE_FOXGLOVE_ALLOW_REMOTE=1)")
+            raise ValueError(
+                f"foxglove_host {self.foxglove_host!r} is not a loopback address, and the Foxglove server "
+                "has no authentication: anyone who reaches it sees the rig. Bind it to 127.0.0.1, or allow "
+                "it explicitly with --foxglove-allow-remote (SMASENSE_FOXGLOVE_ALLOW_REMOTE=1)"
+            )
         return self
 
     @field_validator("api_token")

@@ -34,7 +34,10 @@ def cache_key(paths: list[Path]) -> str:
 
 
 def cache_dir() -> Path:
-    base = os.environ.get("NUMBA_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "smasense" / "numba"
+    base = (
+        os.environ.get("NUMBA_CACHE_DIR")
+        or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "smasense" / "numba"
+    )
     return Path(base) / cache_key(kernel_sources())
 
 

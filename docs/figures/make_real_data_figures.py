@@ -64,10 +64,21 @@ def main(data: Path) -> None:
                 err = cv.predictions - y
                 lo, hi = np.percentile(y, [5, 95])
                 gaps = branch_gap(d["T"], d["theta"], br, np.linspace(lo, hi, 8), tol=(hi - lo) / 16)
-                loops.append({"file": f.name[-21:-4], "coil": actuator, "d": d, "br": br, "ok": ok, "pred": cv.predictions,
-                              "mae_deg": cv.mae_N, "range_deg": float(np.ptp(y)),
-                              "err_heating_deg": float(err[br[ok] > 0].mean()), "err_cooling_deg": float(err[br[ok] < 0].mean()),
-                              "gap_C": float(np.mean([g["gap"] for g in gaps])) if gaps else None})
+                loops.append(
+                    {
+                        "file": f.name[-21:-4],
+                        "coil": actuator,
+                        "d": d,
+                        "br": br,
+                        "ok": ok,
+                        "pred": cv.predictions,
+                        "mae_deg": cv.mae_N,
+                        "range_deg": float(np.ptp(y)),
+                        "err_heating_deg": float(err[br[ok] > 0].mean()),
+                        "err_cooling_deg": float(err[br[ok] < 0].mean()),
+                        "gap_C": float(np.mean([g["gap"] for g in gaps])) if gaps else None,
+                    }
+                )
     # figure 1: theta-T loops and the T-only model
     fig, ax = plt.subplots(1, len(loops), figsize=(5 * len(loops), 4.2))
     for a, L in zip(np.atleast_1d(ax), loops):
@@ -104,7 +115,10 @@ def main(data: Path) -> None:
         a.set_xlabel("t (s)")
     fig.tight_layout()
     fig.savefig(OUT / "real_thermal_fit.png", dpi=100)
-    summary = {"thermal": thermal, "loops": [{k: v for k, v in L.items() if k not in ("d", "br", "ok", "pred")} for L in loops]}
+    summary = {
+        "thermal": thermal,
+        "loops": [{k: v for k, v in L.items() if k not in ("d", "br", "ok", "pred")} for L in loops],
+    }
     (OUT / "real_data_summary.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps(summary, indent=1))
 

@@ -56,7 +56,9 @@ def loops():
         ax[2].plot(major["R_wire"][mask], major["F_coil"][mask], "-", color=c, lw=1.5, label=name)
     ax[1].plot(minor["T_tc"], minor["F_coil"], "-", color="0.4", lw=0.8, label="partial cycle (minor loop)")
     ax[2].plot(minor["R_wire"], minor["F_coil"], "-", color="0.4", lw=0.8, label="partial cycle")
-    ax[0].set(xlabel="thermocouple T (°C)", ylabel="R (Ω)", title="R–T: martensite rise, drop through the transformation")
+    ax[0].set(
+        xlabel="thermocouple T (°C)", ylabel="R (Ω)", title="R–T: martensite rise, drop through the transformation"
+    )
     ax[1].set(xlabel="thermocouple T (°C)", ylabel="F_sma (N)", title="T–F_sma: a 20–25 °C hysteresis loop")
     ax[2].set(xlabel="R (Ω)", ylabel="F_sma (N)", title="R–F_sma: the branches nearly coincide")
     for a in ax:
@@ -82,7 +84,9 @@ def contact():
         a.axvspan(0, 360, color="0.9", zorder=0)
         a.legend(fontsize=8, loc="upper left")
         a.grid(alpha=0.3)
-    ax[0].set_title("Contact episode: plate at 25 mm (shaded), plate removed at 360 s, a force pulse at 380 s, a pad at 395 s")
+    ax[0].set_title(
+        "Contact episode: plate at 25 mm (shaded), plate removed at 360 s, a force pulse at 380 s, a pad at 395 s"
+    )
     ax[2].set_xlabel("t (s)")
     fig.tight_layout()
     fig.savefig(OUT / "sim_contact.png", dpi=110)

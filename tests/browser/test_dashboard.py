@@ -140,17 +140,28 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     page.click("#start-run")
     page.wait_for_function("document.getElementById('run-progress').value > 20", timeout=20000)
     assert "setpoint" in page.text_content("#run-progress-text")
-    page.wait_for_function("(() => { const y = document.getElementById('chart-theta').data.find((d) => d.name === 'setpoint').y;"
-                           " return y.length > 0 && y[y.length - 1] !== null; })()", timeout=10000)
+    page.wait_for_function(
+        "(() => { const y = document.getElementById('chart-theta').data.find((d) => d.name === 'setpoint').y;"
+        " return y.length > 0 && y[y.length - 1] !== null; })()",
+        timeout=10000,
+    )
     page.click("#stop-run")
     try:
-        page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000)
-    except Exception as exc:                  # what the page and the server said, for the failure's report
+        page.wait_for_function(
+            "document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000
+        )
+    except Exception as exc:  # what the page and the server said, for the failure's report
         with srv.client() as c:
-            seen = {"run-msg": page.text_content("#run-msg"), "progress": page.text_content("#run-progress-text"),
-                    "page": page.evaluate("[window.smasense.runId, window.smasense.progressRun, [...window.smasense.endedRuns]]"),
-                    "server run": c.get("/api/rig").json()["run"],
-                    "runs": [(r["id"], r["kind"], r["status"]) for r in c.get("/api/runs").json()], "errors": errors}
+            seen = {
+                "run-msg": page.text_content("#run-msg"),
+                "progress": page.text_content("#run-progress-text"),
+                "page": page.evaluate(
+                    "[window.smasense.runId, window.smasense.progressRun, [...window.smasense.endedRuns]]"
+                ),
+                "server run": c.get("/api/rig").json()["run"],
+                "runs": [(r["id"], r["kind"], r["status"]) for r in c.get("/api/runs").json()],
+                "errors": errors,
+            }
         raise AssertionError(f"the stopped run was not shown stopped: {seen}") from exc
     assert not errors, errors
 
@@ -168,8 +179,10 @@ def test_a_run_that_ends_unseen_by_the_stream_is_shown_ended(browser, start_serv
     with srv.client() as c:
         run_id = c.get("/api/rig").json()["run"]["id"]
         assert c.post(f"/api/runs/{run_id}/stop").status_code == 200
-    page.wait_for_function(f"document.getElementById('run-progress-text').textContent === 'run {run_id} stopped: stopped by user'",
-                           timeout=20000)
+    page.wait_for_function(
+        f"document.getElementById('run-progress-text').textContent === 'run {run_id} stopped: stopped by user'",
+        timeout=20000,
+    )
     assert page.is_hidden("#run-progress") and errors == []
 
 
@@ -271,8 +284,10 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
     page.fill('#fit-form [name="inputs"]', "T, R")
     page.fill('#fit-form [name="degree"]', "3")
     page.click("#fit-model")
-    page.wait_for_function("[...document.querySelectorAll('#models-table tbody tr')].some((tr) => tr.textContent.includes('pose'))",
-                           timeout=30000)
+    page.wait_for_function(
+        "[...document.querySelectorAll('#models-table tbody tr')].some((tr) => tr.textContent.includes('pose'))",
+        timeout=30000,
+    )
     page.locator("#models-table tbody tr", has_text="pose").locator("button[data-act=activate]").click()
     page.wait_for_function("window.smasense.last && window.smasense.last.theta_hat !== null", timeout=15000)
     names = page.evaluate("document.getElementById('chart-theta').data.map((d) => d.name)")
@@ -321,14 +336,19 @@ def test_an_imported_recording_shows_with_its_real_units(browser, start_server, 
     names = page.evaluate("document.getElementById('chart-fam-pred').data.map((d) => d.name)")
     assert "measured, heating" in names and "measured, cooling" in names
     assert {n.split(" ")[0] for n in names if "out of fold" in n} == {"poly", "history", "gbm", "mlp"}
-    assert "best history" in page.text_content("#chart-fam-folds") or "best gbm" in page.text_content("#chart-fam-folds") \
+    assert (
+        "best history" in page.text_content("#chart-fam-folds")
+        or "best gbm" in page.text_content("#chart-fam-folds")
         or "best mlp" in page.text_content("#chart-fam-folds")
+    )
     screenshot(page, "families", "#models-section")
     # a learned family fitted from the form and activated live
     page.select_option('#fit-form [name="family"]', label="gbm")
     page.click("#fit-model")
-    page.wait_for_function("[...document.querySelectorAll('#models-table tbody tr')].some((tr) => tr.textContent.includes('gbm'))",
-                           timeout=60000)
+    page.wait_for_function(
+        "[...document.querySelectorAll('#models-table tbody tr')].some((tr) => tr.textContent.includes('gbm'))",
+        timeout=60000,
+    )
     page.locator("#models-table tbody tr", has_text="gbm").locator("button[data-act=activate]").click()
     page.wait_for_function("document.querySelector('#models-table tbody tr.active-model') !== null && "
                            "document.querySelector('#models-table tbody tr.active-model').textContent.includes('gbm')",
@@ -359,8 +379,10 @@ def test_server_text_is_escaped_and_the_supervisor_is_shown(browser, start_serve
     markup = '<img src=x onerror="window.__pwned = 1">'
     st = Storage(f"sqlite:///{tmp_path / 'smasense.db'}")
     run = st.create_run("manual", {}, {"kind": "sim"})
-    st.finish_run(run["id"], "aborted", markup)                  # e.g. an instrument's error text
-    tm = st.add_thermal_model(a1=0.9984, a2=0.0956, a3=-0.024, dt_s=0.05, rmse_C=0.18, n_pairs=8000, run_ids=[run["id"]])
+    st.finish_run(run["id"], "aborted", markup)  # e.g. an instrument's error text
+    tm = st.add_thermal_model(
+        a1=0.9984, a2=0.0956, a3=-0.024, dt_s=0.05, rmse_C=0.18, n_pairs=8000, run_ids=[run["id"]]
+    )
     st.close()
     srv = start_server(args=["--sim-speed", "10", "--seed", "9"])
     page = browser.new_page()
@@ -394,14 +416,18 @@ def test_a_long_window_stays_within_its_point_budget_and_keeps_the_peak(browser,
     page.goto(srv.url + "/")
     page.wait_for_selector('[data-connection-state="connected"]', timeout=15000)
     page.select_option("#window-s", "3600")
-    page.wait_for_function("document.getElementById('window-note').textContent.includes('from the server')", timeout=15000)
+    page.wait_for_function(
+        "document.getElementById('window-note').textContent.includes('from the server')", timeout=15000
+    )
     # the charts redrawn with the window's past from the server (not only the page's own few seconds of rows)
     page.wait_for_function("window.smasense.seeded && window.smasense.seeded.rows > 10 &&"
                            " document.getElementById('chart-T').data[0].x[0] === window.smasense.t[0]", timeout=15000)
-    n, held, width, top = page.evaluate("[document.getElementById('chart-T').data[0].x.length, window.smasense.t.length,"
-                                        " Math.max(...['chart-R', 'chart-T', 'chart-theta', 'chart-F', 'chart-u']"
-                                        ".map((id) => document.getElementById(id).clientWidth - 60)),"
-                                        " Math.max(...document.getElementById('chart-T').data[0].y.filter((v) => v !== null))]")
+    n, held, width, top = page.evaluate(
+        "[document.getElementById('chart-T').data[0].x.length, window.smasense.t.length,"
+        " Math.max(...['chart-R', 'chart-T', 'chart-theta', 'chart-F', 'chart-u']"
+        ".map((id) => document.getElementById(id).clientWidth - 60)),"
+        " Math.max(...document.getElementById('chart-T').data[0].y.filter((v) => v !== null))]"
+    )
     assert n <= width + 4 and held <= width + 4, (n, held, width)
     assert top >= peak - 1e-9, "the peak survives decimation"
     screenshot(page, "live-hour-window")
@@ -438,7 +464,9 @@ def test_two_pages_stream_at_once_and_a_page_without_the_token_is_read_only(brow
     pages[1].evaluate("localStorage.setItem('smasense-token', 's3cret')")
     pages[1].reload()
     pages[1].wait_for_selector('[data-connection-state="connected"]', timeout=15000)
-    pages[1].wait_for_function("!document.body.classList.contains('read-only') && window.smasense.rig !== null", timeout=10000)
+    pages[1].wait_for_function(
+        "!document.body.classList.contains('read-only') && window.smasense.rig !== null", timeout=10000
+    )
     assert pages[1].is_visible("#estop")
 
 
@@ -528,8 +556,12 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
             run = c.post("/api/runs", json={"kind": "manual"}).json()
             c.post("/api/rig/output", json={"voltage": V})
             span = f"/api/runs/{run['id']}/samples?format=json&max_points=2"
-            wait_for(lambda span=span: (rows := c.get(span).json()["rows"]) and rows[-1]["t"] >= 20,   # on the run's clock
-                     "20 s of the run", timeout_s=30, poll_s=0.05)
+            wait_for(
+                lambda span=span: (rows := c.get(span).json()["rows"]) and rows[-1]["t"] >= 20,  # on the run's clock
+                "20 s of the run",
+                timeout_s=30,
+                poll_s=0.05,
+            )
             c.post(f"/api/runs/{run['id']}/stop")
             start = c.get(span).json()["rows"][0]["t"]
             c.post(f"/api/runs/{run['id']}/annotations", json={"t": start + note_at, "text": "heater on"})
@@ -541,9 +573,12 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
     page.click(f'[data-replay-run="{a}"]')
     page.wait_for_selector(f'#review-bar[data-review-run="{a}"]', timeout=10000)
     # the first 10 s of run a, from the server, in the same charts
-    page.wait_for_function("window.smasense.review && window.smasense.review.view && "
-                           "document.getElementById('chart-T').data[0].x.length > 10 && "
-                           "document.getElementById('chart-T').data[0].x[0] === window.smasense.review.view.t[0]", timeout=10000)
+    page.wait_for_function(
+        "window.smasense.review && window.smasense.review.view && "
+        "document.getElementById('chart-T').data[0].x.length > 10 && "
+        "document.getElementById('chart-T').data[0].x[0] === window.smasense.review.view.t[0]",
+        timeout=10000,
+    )
     x = page.evaluate("document.getElementById('chart-T').data[0].x")
     assert a0 <= x[0] and x[-1] <= a0 + 10.0 + 1e-9
     assert page.text_content('#review-dl [data-info="kind"]') == "manual"

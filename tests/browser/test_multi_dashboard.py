@@ -32,11 +32,13 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
                            " const r = e.getBoundingClientRect(); return r.width > 0 && r.right > innerWidth + 0.5; })"
                            ".map((e) => e.id || e.className)")
     assert beyond == [] and page.evaluate("document.documentElement.scrollWidth") <= 1400
-    covered = page.evaluate("() => [...document.querySelectorAll('.js-plotly-plot')].filter((p) => {"
-                            " const t = p.querySelector('.gtitle'), l = p.querySelector('.legend');"
-                            " if (!t || !l) return false; const a = t.getBoundingClientRect(), b = l.getBoundingClientRect();"
-                            " return a.right > b.left && b.right > a.left && a.bottom > b.top && b.bottom > a.top; })"
-                            ".map((p) => p.id)")
+    covered = page.evaluate(
+        "() => [...document.querySelectorAll('.js-plotly-plot')].filter((p) => {"
+        " const t = p.querySelector('.gtitle'), l = p.querySelector('.legend');"
+        " if (!t || !l) return false; const a = t.getBoundingClientRect(), b = l.getBoundingClientRect();"
+        " return a.right > b.left && b.right > a.left && a.bottom > b.top && b.bottom > a.top; })"
+        ".map((p) => p.id)"
+    )
     assert covered == []
 
     # a contact indicator per limb, and the page-level one
@@ -69,8 +71,9 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
                  "the plate on limb1", 10)
         assert c.get("/api/rig").json()["sim"]["plates"]["limb0"] is None
         # the server's state changes before the page has its answer: wait for the page's message itself
-        page.wait_for_function("document.getElementById('sim-msg').textContent.includes('limb1: plate at 30 mm on side −1')",
-                               timeout=10000)
+        page.wait_for_function(
+            "document.getElementById('sim-msg').textContent.includes('limb1: plate at 30 mm on side −1')", timeout=10000
+        )
 
         # the babbling form is the per-limb one; a babbling run shows each coil's supervisor
         page.select_option("#run-kind", "babbling")
@@ -85,15 +88,20 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
         assert choices('#tm-fit-form [name="actuator"]') == ["default", *ACTS]
         assert choices('#run-form [name="params.limbs"]') == ["limb0", "limb1"]
         page.select_option('#run-form [name="params.limbs"]', ["limb1"])
-        assert page.evaluate("async () => (await import('/static/js/forms.js')).readForm(document.getElementById('run-form'))")["limbs"] == ["limb1"]
-        page.wait_for_selector('#camp-params[data-several-actuators="true"] [data-path="params.mode"]', state="attached",
-                               timeout=10000)
+        assert page.evaluate(
+            "async () => (await import('/static/js/forms.js')).readForm(document.getElementById('run-form'))"
+        )["limbs"] == ["limb1"]
+        page.wait_for_selector(
+            '#camp-params[data-several-actuators="true"] [data-path="params.mode"]', state="attached", timeout=10000
+        )
         run = c.post("/api/runs", json={"kind": "babbling", "params": {
             "hold_s": 60, "n_setpoints": 10, "T_max": 90, "thermal_model": INLINE_MODEL}})
         assert run.status_code == 201, run.text
-    page.wait_for_function("[...document.querySelectorAll('#actuators .act-sup')]"
-                           ".every((td) => td.textContent.includes(\"T_max 90\") && td.textContent.includes(\"run's\"))",
-                           timeout=15000)
+    page.wait_for_function(
+        "[...document.querySelectorAll('#actuators .act-sup')]"
+        '.every((td) => td.textContent.includes("T_max 90") && td.textContent.includes("run\'s"))',
+        timeout=15000,
+    )
     page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('setpoints limb0')",
                            timeout=15000)
     assert errors == []

@@ -56,8 +56,9 @@ def test_the_workflow_walks_the_pipeline_to_live_detection(browser, start_server
     assert "the pipeline is complete" in page.text_content("#wf-summary")
     screenshot(page, "workflow", "#workflow")
     # live detection is on: the indicator reads a level, not 'unknown'
-    page.wait_for_function("['none', 'contact', 'high'].includes(document.getElementById('contact').dataset.contactState)",
-                           timeout=15000)
+    page.wait_for_function(
+        "['none', 'contact', 'high'].includes(document.getElementById('contact').dataset.contactState)", timeout=15000
+    )
 
     # what the page did is what the database holds
     wf = json.loads(page.evaluate("fetch('/api/workflow').then((r) => r.text())"))

@@ -15,13 +15,18 @@ def test_every_state_changing_route_needs_the_token(start_server):
     srv = start_server(env={"SMASENSE_API_TOKEN": TOKEN})
     with srv.client() as c:
         schema = c.get("/openapi.json").json()
-        writes = [(m, p) for p, item in schema["paths"].items() for m in item if m in ("post", "put", "patch", "delete")]
+        writes = [
+            (m, p) for p, item in schema["paths"].items() for m in item if m in ("post", "put", "patch", "delete")
+        ]
         assert len(writes) >= 15
         for method, path in writes:
             url = path.replace("{run_id}", "1").replace("{model_id}", "1").replace("{campaign_id}", "1")
             r = c.request(method.upper(), url, json={})
             assert r.status_code == 401, (method, path, r.status_code)
-        assert c.post("/api/rig/output", json={"voltage": 1.0}, headers={"Authorization": "Bearer wrong"}).status_code == 401
+        assert (
+            c.post("/api/rig/output", json={"voltage": 1.0}, headers={"Authorization": "Bearer wrong"}).status_code
+            == 401
+        )
         ok = c.post("/api/rig/output", json={"voltage": 1.0}, headers={"Authorization": f"Bearer {TOKEN}"})
         assert ok.status_code == 200
         assert c.get("/api/rig").status_code == 200, "viewing stays open by default"
@@ -68,7 +73,9 @@ def test_uploads_are_bounded_and_a_refused_one_leaves_nothing(start_server):
         r = c.post("/api/datasets", content=chunks(), headers={"Content-Type": "multipart/form-data; boundary=b"})
         assert r.status_code == 413
         assert c.get("/api/runs").json() == before, "nothing imported"
-        small = c.post("/api/datasets", files={"file": ("../../etc/passwd", b"t,T,theta,R\n0,25,10,1.8\n0.05,25,10,1.8\n")})
+        small = c.post(
+            "/api/datasets", files={"file": ("../../etc/passwd", b"t,T,theta,R\n0,25,10,1.8\n0.05,25,10,1.8\n")}
+        )
         assert small.status_code == 201, small.text
         assert small.json()["params"]["source"] == "passwd", "a file name is a label, never a path"
 

@@ -47,9 +47,11 @@ CASES = [
     ("families", "post", "/api/analysis/families",
      {"kind": "no_contact", "run_ids": [1], "families": ["poly", "history", "gbm", "mlp"]},
      {"kind": "no_contact", "run_ids": [1], "families": ["poly", "history", "gbm", "mlp", "poly"]}, "families"),
-    ("families degree", "post", "/api/analysis/families", {"kind": "no_contact", "run_ids": [1], "degree": limits.MAX_DEGREE},
+    ("families degree", "post", "/api/analysis/families",
+     {"kind": "no_contact", "run_ids": [1], "degree": limits.MAX_DEGREE},
      {"kind": "no_contact", "run_ids": [1], "degree": limits.MAX_DEGREE + 1}, "degree"),
-    ("families max_samples", "post", "/api/analysis/families", {"kind": "no_contact", "run_ids": [1], "max_samples": 500_000},
+    ("families max_samples", "post", "/api/analysis/families",
+     {"kind": "no_contact", "run_ids": [1], "max_samples": 500_000},
      {"kind": "no_contact", "run_ids": [1], "max_samples": 500_001}, "max_samples"),
     ("thermal run_ids", "post", "/api/thermal-models", {"run_ids": ids(limits.MAX_RUN_IDS)},
      {"run_ids": ids(limits.MAX_RUN_IDS + 1)}, "run_ids"),
@@ -60,11 +62,13 @@ CASES = [
     ("campaign grid", "post", "/api/campaigns", {"plate_mm": list(range(1, 9)), "T_max": list(range(90, 98))},
      {"plate_mm": list(range(1, 14)), "T_max": list(range(90, 95))}, "T_max"),
     ("campaign plates twice", "post", "/api/campaigns", {"plate_mm": [20, 30]}, {"plate_mm": [20, 20]}, "plate_mm"),
-    ("babbling setpoints drawn", "post", "/api/runs", {"kind": "babbling", "params": {"n_setpoints": limits.MAX_SETPOINTS}},
+    ("babbling setpoints drawn", "post", "/api/runs",
+     {"kind": "babbling", "params": {"n_setpoints": limits.MAX_SETPOINTS}},
      {"kind": "babbling", "params": {"n_setpoints": limits.MAX_SETPOINTS + 1}}, "params.n_setpoints"),
     ("babbling setpoints given", "post", "/api/runs",
      {"kind": "babbling", "params": {"setpoints": [20.0] * limits.MAX_SETPOINTS, "hold_s": 1.0}},
-     {"kind": "babbling", "params": {"setpoints": [20.0] * (limits.MAX_SETPOINTS + 1), "hold_s": 1.0}}, "params.setpoints"),
+     {"kind": "babbling", "params": {"setpoints": [20.0] * (limits.MAX_SETPOINTS + 1), "hold_s": 1.0}},
+     "params.setpoints"),
     ("babbling duration", "post", "/api/runs", {"kind": "babbling", "params": {"duration_s": limits.MAX_RUN_S}},
      {"kind": "babbling", "params": {"duration_s": limits.MAX_RUN_S + 1}}, "params.duration_s"),
     ("babbling default duration", "post", "/api/runs",
@@ -120,7 +124,8 @@ def test_thermal_steps_take_their_limit_and_refuse_one_more(client):
     r = client.post("/api/runs", json={"kind": "thermal_calibration", "params": {"steps_V": [1.0] * limits.MAX_STEPS}})
     assert r.status_code == 201, r.text
     assert client.post(f"/api/runs/{r.json()['id']}/stop").json()["status"] == "stopped"
-    r = client.post("/api/runs", json={"kind": "thermal_calibration", "params": {"steps_V": [1.0] * (limits.MAX_STEPS + 1)}})
+    too_many = {"steps_V": [1.0] * (limits.MAX_STEPS + 1)}
+    r = client.post("/api/runs", json={"kind": "thermal_calibration", "params": too_many})
     assert named(r, "params.steps_V"), r.text
 
 

@@ -19,7 +19,12 @@ def test_campaign_runs_the_grid_setting_the_plate_and_stops_cleanly(start_server
                         "the campaign to end", timeout_s=60, poll_s=0.2)
         assert done["status"] == "completed", done["reason"]
         runs = [c.get(f"/api/runs/{rid}").json() for rid in done["run_ids"]]
-        assert [(r["params"]["plate_mm"], r["params"]["T_max"]) for r in runs] == [(20, 85), (20, 115), (40, 85), (40, 115)]
+        assert [(r["params"]["plate_mm"], r["params"]["T_max"]) for r in runs] == [
+            (20, 85),
+            (20, 115),
+            (40, 85),
+            (40, 115),
+        ]
         assert all(r["status"] == "completed" and r["params"]["campaign_id"] == camp["id"] for r in runs)
         # the plate was really there: a 20 mm plate stops the limb near its contact angle
         hot = c.get(f"/api/runs/{runs[1]['id']}/samples?format=json").json()["rows"]

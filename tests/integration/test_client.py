@@ -111,7 +111,12 @@ def test_wait_shows_a_progress_bar_in_run_time(lab, capsys):
     job.poll_s = lab["poll"]
     run = job.wait(progress=True, timeout_s=120)
     err = capsys.readouterr().err
-    assert run.status == "completed" and f"run {run.id} (babbling)" in err and "100%" in err and "20/20 s of run time" in err
+    assert (
+        run.status == "completed"
+        and f"run {run.id} (babbling)" in err
+        and "100%" in err
+        and "20/20 s of run time" in err
+    )
 
 
 def test_on_the_pair_the_client_speaks_the_layouts_column_names(tmp_path):

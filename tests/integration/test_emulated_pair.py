@@ -36,7 +36,10 @@ def test_both_coils_on_their_own_channels_and_a_fault_on_one_floors_both(emulate
     assert [(a.name, a.supply, a.channel) for a in spec.actuators] == [("fwd", "main", 1), ("rev", "main", 2)]
     with srv.client() as c:
         state = c.get("/api/rig").json()
-        assert state["rig"]["kind"] == "hardware" and [a["name"] for a in state["layout"]["actuators"]] == ["fwd", "rev"]
+        assert state["rig"]["kind"] == "hardware" and [a["name"] for a in state["layout"]["actuators"]] == [
+            "fwd",
+            "rev",
+        ]
         assert {"T.fwd", "i.rev", "theta", "F_ext"} <= set(state["columns"])
         c.post("/api/rig/output", json={"voltage": {"fwd": 2.2}})
         s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"])["theta"] is not None
@@ -56,7 +59,24 @@ def test_both_coils_on_their_own_channels_and_a_fault_on_one_floors_both(emulate
         assert state["fault"].startswith("rev: ")
         floors = {a["name"]: a["floor_V"] for a in state["actuators"]}
         s = state["last_sample"]
-        assert s["u.fwd"] == pytest.approx(floors["fwd"], rel=0.05) and s["u.rev"] == pytest.approx(floors["rev"], rel=0.05)
+        assert s["u.fwd"] == pytest.approx(floors["fwd"], rel=0.05) and s["u.rev"] == pytest.approx(
+            floors["rev"], rel=0.05
+        )
+
+
+def test_each_limbs_bend_sensor_takes_faults_as_the_one_coil_emulators_does(emulated_pair):
+    """The emulator of several coils had no bend-sensor faults (issue 31): a silenced bend sensor is a gap in
+    the limb's bend column, as on the one-coil emulator."""
+    emulator, srv, rig_file = emulated_pair
+    control = EmulatorControls(load_spec(rig_file).emulator.url)
+    with srv.client() as c:
+        wait_for(lambda: (c.get("/api/rig").json()["last_sample"] or {}).get("bend") is not None, "a bend reading", 30)
+        faults = control._call("PUT", "/faults", {"bend_sensors": {"limb": {"silent": True}}})
+        assert faults["bend_sensors"]["limb"]["silent"] is True and faults["thermocouples"]["fwd"]["silent"] is False
+        wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"])["bend"] is None and x["T.fwd"] is not None,
+                 "the bend column to go empty while the rest reads on", 30)
+        with pytest.raises(ValueError, match="bend_sensors"):
+            control._call("PUT", "/faults", {"bend_sensors": {"limb9": {"silent": True}}})
 
 
 def test_emulate_two_limbs_writes_a_rig_file_with_four_coils_and_two_cameras(tmp_path):

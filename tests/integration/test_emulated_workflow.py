@@ -58,7 +58,9 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
         assert max(thetas) - thetas[0] > 15, "the camera saw the limb bend"
         marks = [a["text"] for a in c.get(f"/api/runs/{free['id']}/annotations").json()]
         assert "supervisor limiting" in marks, marks
-        assert max(r["T"] for r in table if r["T"] is not None) <= 100 + 6, "the supervisor held (thermocouple lag aside)"
+        assert max(r["T"] for r in table if r["T"] is not None) <= 100 + 6, (
+            "the supervisor held (thermocouple lag aside)"
+        )
 
         camp = c.post("/api/campaigns", json={"plate_mm": [20.0], "T_max": [120.0], "params": {
             "thermal_model_id": tm["id"], "setpoint_range": [15, 45], "n_setpoints": 3, "hold_s": 25 / SPEED,

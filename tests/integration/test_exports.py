@@ -37,7 +37,9 @@ def lab(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("exports")
     url = f"sqlite:///{tmp / 'lab.db'}"
     storage = Storage(url)
-    model = calibrated_contact_model(storage, T_max=110.0, duration_s=150.0, hold_s=25.0, seed=2, degree=2, shuffle=False)
+    model = calibrated_contact_model(
+        storage, T_max=110.0, duration_s=150.0, hold_s=25.0, seed=2, degree=2, shuffle=False
+    )
     session = Session(SimulatedRig(seed=3, clock=SimClock(None)), storage, Broadcaster())
     run = start_experiment(session, "babbling", {"T_max": 110.0, "plate_mm": 20.0, "duration_s": 60.0, "hold_s": 15.0,
                                                  "seed": 3})
@@ -94,8 +96,11 @@ def test_mcap_holds_every_sample_in_order_as_the_csv_and_the_annotations_as_even
     from mcap.records import Message
     from mcap.stream_reader import StreamReader
 
-    streamed = [r for r in StreamReader(io.BytesIO(data), skip_magic=False, emit_chunks=False, validate_crcs=True).records
-                if isinstance(r, Message)]
+    streamed = [
+        r
+        for r in StreamReader(io.BytesIO(data), skip_magic=False, emit_chunks=False, validate_crcs=True).records
+        if isinstance(r, Message)
+    ]
     assert len(streamed) == len(samples) + len(events)
 
 
@@ -146,13 +151,20 @@ def test_matlab_field_names_follow_the_stated_rule_and_a_clash_is_refused():
 def test_a_layout_run_exports_its_dotted_columns_to_mcap_and_mat(tmp_path):
     storage = Storage(f"sqlite:///{tmp_path / 'pair.db'}")
     cols = ("t", "T.fwd", "T.rev", "theta")
-    rows = [{"t": k * 0.05, "T.fwd": 25.0 + k, "T.rev": None if k == 1 else 30.0 - k, "theta": 0.5 * k} for k in range(5)]
-    run = storage.import_run("imported", {}, rows, columns=cols, units={"t": "s", "T.fwd": "degC", "T.rev": "degC", "theta": "deg"})
+    rows = [
+        {"t": k * 0.05, "T.fwd": 25.0 + k, "T.rev": None if k == 1 else 30.0 - k, "theta": 0.5 * k} for k in range(5)
+    ]
+    run = storage.import_run(
+        "imported", {}, rows, columns=cols, units={"t": "s", "T.fwd": "degC", "T.rev": "degC", "theta": "deg"}
+    )
     mat = loadmat(io.BytesIO(export_bytes(storage, run["id"], "mat")), simplify_cells=True)["smasense_run"]
     assert list(mat["fields"]) == ["t", "T__fwd", "T__rev", "theta"] and list(mat["columns"]) == list(cols)
     np.testing.assert_array_equal(mat["T__rev"], [30.0, math.nan, 28.0, 27.0, 26.0])
     assert mat["units"]["T__fwd"] == "degC"
-    bodies = [json.loads(m.data) for _, _, m in make_reader(io.BytesIO(export_bytes(storage, run["id"], "mcap"))).iter_messages()]
+    bodies = [
+        json.loads(m.data)
+        for _, _, m in make_reader(io.BytesIO(export_bytes(storage, run["id"], "mcap"))).iter_messages()
+    ]
     assert bodies == [{c: r.get(c) for c in cols} for r in rows]
     storage.close()
 
@@ -240,7 +252,14 @@ def test_mcap_is_written_chunk_by_chunk_while_the_samples_are_read():
             seen_at_write.append(consumed)
             return super().write(b)
 
-    run = {"id": 1, "kind": "babbling", "status": "completed", "started_at": "2026-12-15T10:00:00Z", "params": {}, "rig": {}}
+    run = {
+        "id": 1,
+        "kind": "babbling",
+        "status": "completed",
+        "started_at": "2026-12-15T10:00:00Z",
+        "params": {},
+        "rig": {},
+    }
     export = RunExport(run=run, columns=("t", "T", "R", "theta"), units={"t": "s"}, annotations=[], models=[],
                        samples=samples())
     assert write_run(export, "mcap", Out()) == n

@@ -67,7 +67,9 @@ def body_cases(spec: dict, schema: dict):
     base = plausible(spec, schema)
     props = schema.get("properties", {})
     for name, p in props.items():
-        if numeric(spec, p) or (deref(spec, p).get("type") == "array" and numeric(spec, deref(spec, p).get("items", {}))):
+        if numeric(spec, p) or (
+            deref(spec, p).get("type") == "array" and numeric(spec, deref(spec, p).get("items", {}))
+        ):
             is_list = deref(spec, p).get("type") == "array"
             for x in EXTREMES:
                 yield f"{name}={x!r}", {**base, name: [x] if is_list else x}

@@ -77,8 +77,17 @@ def test_events_reach_foxglove_with_the_run(app_with_foxglove):
     c = app_with_foxglove
     with connect(c.get("/api/health").json()["foxglove_url"], subprotocols=["foxglove.sdk.v1"]) as fox:
         channels = {ch["topic"]: ch["id"] for ch in recv_json(fox, "advertise")["channels"]}
-        fox.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 5, "channelId": channels["/smasense/events"]},
-                                                                  {"id": 6, "channelId": channels["/smasense/samples"]}]}))
+        fox.send(
+            json.dumps(
+                {
+                    "op": "subscribe",
+                    "subscriptions": [
+                        {"id": 5, "channelId": channels["/smasense/events"]},
+                        {"id": 6, "channelId": channels["/smasense/samples"]},
+                    ],
+                }
+            )
+        )
         recv_messages(fox, 1, {6})                             # subscribed: samples are flowing
         run = c.post("/api/runs", json={"kind": "manual", "params": {}}).json()
         events, in_run = [], []
@@ -98,8 +107,12 @@ def test_a_non_loopback_bind_needs_the_explicit_flag():
         Settings(foxglove_port=8765, foxglove_host="0.0.0.0")
     assert Settings(foxglove_port=8765, foxglove_host="0.0.0.0", foxglove_allow_remote=True).foxglove_host == "0.0.0.0"
     assert Settings(foxglove_port=8765, foxglove_host="::1").foxglove_port == 8765
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "serve", "--foxglove-port", "8765", "--foxglove-host", "0.0.0.0"],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "smasense.cli", "serve", "--foxglove-port", "8765", "--foxglove-host", "0.0.0.0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "--foxglove-allow-remote" in r.stderr
 
 
@@ -115,7 +128,11 @@ def test_a_rig_with_several_actuators_advertises_its_layouts_columns():
             props = json.loads(channels["/smasense/samples"]["schema"])["properties"]
             assert {"T.limb0_fwd", "R.limb1_rev", "theta.limb1", "F_hat.limb0"} <= set(props)
             assert props["T.limb1_rev"]["description"] == "degC"
-            fox.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 2, "channelId": channels["/smasense/samples"]["id"]}]}))
+            fox.send(
+                json.dumps(
+                    {"op": "subscribe", "subscriptions": [{"id": 2, "channelId": channels["/smasense/samples"]["id"]}]}
+                )
+            )
             row = {c: None for c in layout.columns()} | {"t": 1.0, "T.limb0_fwd": 31.5}
             got = []
             for _ in range(100):      # the subscription lands on the server's own time: log until it is seen

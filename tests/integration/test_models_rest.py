@@ -88,7 +88,9 @@ def test_model_exports_from_the_server_agree_with_its_document(start_server, rec
     srv = start_server(args=["--seed", "6"])
     with srv.client() as c:
         rid = upload(c, recordings["plate20"]).json()["id"]
-        m = c.post("/api/models", json={"kind": "contact_force", "run_ids": [rid], "inputs": ["R", "theta"], "degree": 2}).json()
+        m = c.post(
+            "/api/models", json={"kind": "contact_force", "run_ids": [rid], "inputs": ["R", "theta"], "degree": 2}
+        ).json()
         doc = c.get(f"/api/models/{m['id']}/download").json()
         (tmp_path / "exported.py").write_text(c.get(f"/api/models/{m['id']}/download?format=py").text)
     spec = importlib.util.spec_from_file_location("exported", tmp_path / "exported.py")
@@ -97,7 +99,9 @@ def test_model_exports_from_the_server_agree_with_its_document(start_server, rec
     import numpy as np
 
     pts = np.array([[1.68, 10.0], [1.7, 25.0], [1.85, 0.5]])
-    np.testing.assert_allclose([mod.predict(R=a, theta=b) for a, b in pts], model_from_document(doc).predict(pts), rtol=1e-10)
+    np.testing.assert_allclose(
+        [mod.predict(R=a, theta=b) for a, b in pts], model_from_document(doc).predict(pts), rtol=1e-10
+    )
 
 
 BAD_FITS = [

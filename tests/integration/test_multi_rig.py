@@ -68,7 +68,9 @@ def test_two_limbs_calibrate_each_coil_supervise_and_babble_both_limbs(two_limbs
 
         T_max = 100.0
         setpoints = {"limb0": [15.0, -15.0, 20.0], "limb1": [-15.0, 15.0, -20.0]}
-        run = c.post("/api/runs", json={"kind": "babbling", "params": {"hold_s": 60, "setpoints": setpoints, "T_max": T_max}})
+        run = c.post(
+            "/api/runs", json={"kind": "babbling", "params": {"hold_s": 60, "setpoints": setpoints, "T_max": T_max}}
+        )
         assert run.status_code == 201, run.text
         run = run.json()
         during = c.get("/api/rig")
@@ -232,14 +234,28 @@ def test_two_limbs_pose_per_limb_theta_source_and_the_reflex_by_limb(start_serve
     srv = start_server(args=["--rig", "sim:two-limbs", "--sim-speed", "50", "--seed", "3"], db_url=db)
     coils = ["T.limb0_fwd", "R.limb0_fwd", "T.limb0_rev", "R.limb0_rev"]
     with srv.client(timeout=60) as c:
-        m = c.post("/api/models", json={"kind": "pose", "run_ids": [train["id"]], "inputs": coils, "target": "theta.limb0",
-                                        "degree": 2, "regimes": "none"})
+        m = c.post(
+            "/api/models",
+            json={
+                "kind": "pose",
+                "run_ids": [train["id"]],
+                "inputs": coils,
+                "target": "theta.limb0",
+                "degree": 2,
+                "regimes": "none",
+            },
+        )
         assert m.status_code == 201, m.text
         assert c.post(f"/api/models/{m.json()['id']}/activate").status_code == 200
         s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"]) and x["theta_hat.limb0"] is not None and x,
                      "limb0's theta_hat", 20)
         assert s["theta_hat.limb1"] is None and s["bend.limb0"] is not None and s["bend.limb1"] is not None
-        params = {"thermal_model": INLINE, "setpoints": {"limb0": [10.0, -10.0]}, "hold_s": 20, "theta_source": "estimate"}
+        params = {
+            "thermal_model": INLINE,
+            "setpoints": {"limb0": [10.0, -10.0]},
+            "hold_s": 20,
+            "theta_source": "estimate",
+        }
         refused = c.post("/api/runs", json={"kind": "babbling", "params": params})
         assert refused.status_code == 422 and "limb1" in refused.text, refused.text
         run = c.post("/api/runs", json={"kind": "babbling", "params": params | {"limbs": ["limb0"]}})

@@ -21,13 +21,16 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
     url = f"sqlite:///{tmp_path / 'lab.db'}"
     storage = Storage(url)
     # a thermal model and an active, calibrated contact model in the database
-    model = calibrated_contact_model(storage, T_max=120.0, duration_s=300.0, hold_s=30.0, seed=1, degree=3, shuffle=True)
+    model = calibrated_contact_model(
+        storage, T_max=120.0, duration_s=300.0, hold_s=30.0, seed=1, degree=3, shuffle=True
+    )
 
     # batch: the CLI, with the database's estimator and thermal model
     out = tmp_path / "batch.csv"
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", "--kind", "babbling", "--duration", str(DURATION),
-                        "--t-max", str(T_MAX), "--plate-mm", str(PLATE), "--hold-s", str(HOLD), "--seed", str(SEED),
-                        "--db", url, "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=300)
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", "--kind", "babbling",
+                        "--duration", str(DURATION), "--t-max", str(T_MAX), "--plate-mm", str(PLATE),
+                        "--hold-s", str(HOLD), "--seed", str(SEED), "--db", url, "--out", str(out), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
 
     # live: the server's session, the run registered before the loop's first tick
@@ -62,7 +65,9 @@ def test_a_rig_of_several_coils_gives_identical_samples_live_and_in_batch(tmp_pa
 
     model = {"a1": 0.9985, "a2": 0.9, "a3": 0.035, "dt_s": 0.05}          # a plausible one, given inline
     params = {"T_max": 100.0, "n_setpoints": 3, "hold_s": 20.0, "duration_s": 60.0, "seed": 5, "thermal_model": model}
-    batch, info = simulate_limb_babbling(LimbBabblingParams(**params), ThermalModel(**model), seed=SEED, rig="sim:two-limbs")
+    batch, info = simulate_limb_babbling(
+        LimbBabblingParams(**params), ThermalModel(**model), seed=SEED, rig="sim:two-limbs"
+    )
     assert info["end_reason"] == "completed"
 
     storage = Storage(f"sqlite:///{tmp_path / 'limbs.db'}")

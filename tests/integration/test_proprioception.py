@@ -43,8 +43,10 @@ def _load_module(text: str, path):
 def test_a_source_the_rig_cannot_give_is_refused_before_anything_moves(sim):
     srv, _, tm = sim
     with srv.client() as c:
-        for source, field in (("sonar", "theta_source"), ("estimate", "pose model")):    # no pose model active yet
-            r = c.post("/api/runs", json={"kind": "babbling", "params": {"thermal_model_id": tm["id"], "theta_source": source}})
+        for source, field in (("sonar", "theta_source"), ("estimate", "pose model")):  # no pose model active yet
+            r = c.post(
+                "/api/runs", json={"kind": "babbling", "params": {"thermal_model_id": tm["id"], "theta_source": source}}
+            )
             assert r.status_code == 422 and field in r.text, r.text
         assert c.get("/api/rig").json()["run"] is None
 
@@ -111,7 +113,9 @@ def test_babbling_on_the_estimate_or_the_bend_sensor_records_the_camera_truth_an
 def test_the_reflex_floors_the_heating_on_the_first_tick_and_lowers_the_peak_force(sim):
     srv, ids, _ = sim
     with srv.client(timeout=120) as c:
-        assert c.post("/api/reflex", json={"limit_N": 0.03}).status_code == 422, "no contact model yet: it could never fire"
+        assert c.post("/api/reflex", json={"limit_N": 0.03}).status_code == 422, (
+            "no contact model yet: it could never fire"
+        )
         m = c.post("/api/models", json={"kind": "contact_force", "run_ids": [ids["plate20"], ids["push1"]],
                                         "inputs": ["T", "R", "theta"], "degree": 3}).json()
         assert c.post(f"/api/models/{m['id']}/threshold", json={"objective": "f1"}).status_code == 200
@@ -128,7 +132,9 @@ def test_the_reflex_floors_the_heating_on_the_first_tick_and_lowers_the_peak_for
                 assert armed.status_code == 200 and armed.json()["armed"]["limb"]["limit_N"] == limit_N
                 assert not armed.json().get("warning"), armed.json()
             c.post("/api/rig/output", json={"voltage": 2.4})
-            wait_for(lambda: (c.get(f"/api/runs/{run['id']}").json().get("elapsed_s") or 0) >= 90, "90 s of heating", 60)
+            wait_for(
+                lambda: (c.get(f"/api/runs/{run['id']}").json().get("elapsed_s") or 0) >= 90, "90 s of heating", 60
+            )
             state = c.get("/api/reflex").json()
             c.post(f"/api/runs/{run['id']}/stop")
             c.post("/api/rig/output", json={"voltage": 0.0})

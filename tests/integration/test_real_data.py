@@ -70,8 +70,16 @@ def test_import_every_file_fit_the_thermal_model_and_see_the_hysteresis(server, 
             assert isinstance(est, float) and np.isfinite(est)
             if "predict" in mod:
                 assert mod["predict"](T_limb0_fwd=60.0, T_limb0_rev=40.0) == est
-        fam = c.post("/api/analysis/families", json={"kind": "no_contact", "target": "theta.limb1", "run_ids": [allfour],
-                                                     "inputs": ["T.limb1_fwd", "T.limb1_rev"], "families": ["poly", "history"]})
+        fam = c.post(
+            "/api/analysis/families",
+            json={
+                "kind": "no_contact",
+                "target": "theta.limb1",
+                "run_ids": [allfour],
+                "inputs": ["T.limb1_fwd", "T.limb1_rev"],
+                "families": ["poly", "history"],
+            },
+        )
         assert fam.status_code == 200 and fam.json()["unit"] == "deg", fam.text
         # this server's rig has one coil: a model for the group's rig cannot run live on it
         live = c.post(f"/api/models/{pose0.json()['id']}/activate")
@@ -79,7 +87,9 @@ def test_import_every_file_fit_the_thermal_model_and_see_the_hysteresis(server, 
         bad = c.post("/api/models", json={"kind": "no_contact", "target": "theta.limb0", "run_ids": [whole["id"]],
                                           "inputs": ["T.limb0 fwd"]})
         assert bad.status_code == 422, bad.text
-        bad = upload(c, ezloophw_files[1], {"actuator": "limb0_rev", "temperature": "MCPtemp_0", "tags": [101, 999, 103]})
+        bad = upload(
+            c, ezloophw_files[1], {"actuator": "limb0_rev", "temperature": "MCPtemp_0", "tags": [101, 999, 103]}
+        )
         assert bad.status_code == 422 and "tagid_x_999" in bad.json()["detail"]
         n_runs = len(c.get("/api/runs").json())
 
@@ -131,8 +141,12 @@ def test_cli_import(tmp_path, ezloophw_files):
                            text=True, timeout=60)
     assert whole.returncode == 0, whole.stderr
     assert "as run 2" in whole.stdout and "4 actuators and 2 limbs" in whole.stdout
-    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db, "--actuator", "limb0_fwd"],
-                         capture_output=True, text=True, timeout=60)
+    bad = subprocess.run(
+        [sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db, "--actuator", "limb0_fwd"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode == 2 and "mapping" in bad.stderr, bad.stderr
 
 

@@ -23,7 +23,10 @@ def n_samples(c) -> int:
 def test_a_signal_stops_the_run_cleanly_with_every_sample(start_server, sig):
     srv = start_server(args=["--sim-speed", "5", "--seed", "4", "--rate-hz", "50"])
     # close_timeout: once the server has gone, the closing handshake has no one to answer it (the default waits 10 s)
-    with srv.client() as c, connect(srv.ws_url, open_timeout=10, close_timeout=0.5) as viewer:   # a viewer must not hold the exit
+    with (
+        srv.client() as c,
+        connect(srv.ws_url, open_timeout=10, close_timeout=0.5) as viewer,
+    ):  # a viewer must not hold the exit
         viewer.recv(timeout=10)
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         c.post("/api/rig/output", json={"voltage": 1.5})

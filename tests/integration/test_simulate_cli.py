@@ -84,18 +84,26 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path, ezloophw_files)
     # the findings: each of the paper's claims with the simulator's numbers and a verdict
     summary = json.loads((out / "summary.json").read_text())
     found = {f["claim"]: f for f in summary["findings"]}
-    assert len(found) == 15 and all(f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values())
+    assert len(found) == 15 and all(
+        f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values()
+    )
     # issue 21: the same babbling fed by each angle source, contact by angle source, the reflex, contact at mid-limb
     tracking = {r["source"]: r for r in csv.DictReader(open(out / "tracking.csv"))}
     assert set(tracking) == {"camera", "bend", "estimate"} and all(float(r["tracking error vs camera (deg)"]) > 0
                                                                    for r in tracking.values())
-    assert tracking["camera"]["source - camera, mean |e| (deg)"] == "" and float(tracking["estimate"]["drift (deg)"]) != 0
+    assert (
+        tracking["camera"]["source - camera, mean |e| (deg)"] == "" and float(tracking["estimate"]["drift (deg)"]) != 0
+    )
     contact = {r["angle source"]: r for r in csv.DictReader(open(out / "true_proprioception.csv"))}
     assert [contact[k]["inputs"] for k in ("camera", "bend", "estimate")] == ["T,R,theta", "T,R,bend", "T,R,theta_hat"]
     reflex = list(csv.DictReader(open(out / "reflex.csv")))
     assert [r["reflex"] for r in reflex] == ["off", "on", "off", "on"]
-    for off, on in zip(reflex[::2], reflex[1::2]):        # the same scenario and seed, without and with it
-        assert float(on["peak F_ext (N)"]) < float(off["peak F_ext (N)"]) and int(on["firings"]) >= 1 and off["firings"] == "0"
+    for off, on in zip(reflex[::2], reflex[1::2]):  # the same scenario and seed, without and with it
+        assert (
+            float(on["peak F_ext (N)"]) < float(off["peak F_ext (N)"])
+            and int(on["firings"]) >= 1
+            and off["firings"] == "0"
+        )
     assert found["The contact reflex limits the force: with it, the peak force and the time above the limit are lower "
                  "than without it in the same scenario"]["verdict"] == "reproduced"
     anywhere = list(csv.DictReader(open(out / "contact_anywhere.csv")))
@@ -107,10 +115,14 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path, ezloophw_files)
         ("plate campaign", 0), ("plate campaign", 2)]
     assert all(float(r["poly"]) > 0 and float(r["history"]) > 0 for r in pair)
     opposite = next(f for c, f in found.items() if c.startswith("On the paper's limb with both coils"))
-    assert opposite["scenario"] == "the paper's limb with both coils (sim:pair)" and opposite["simulated"]["both_over_own"]
+    assert (
+        opposite["scenario"] == "the paper's limb with both coils (sim:pair)" and opposite["simulated"]["both_over_own"]
+    )
     # judged on the paper's own experiment first (its babbling, T_max 135, setpoints 10-40 deg), the slow cycle beside
     first = summary["findings"][0]
-    assert first["scenario"] == "the paper's experiment" and first["claim"].startswith("on the paper's no-contact babbling")
+    assert first["scenario"] == "the paper's experiment" and first["claim"].startswith(
+        "on the paper's no-contact babbling"
+    )
     assert all(g is not None and g > 0 for g in first["simulated"]["gap_at_equal_T_N"]), first
     model = found["the no-contact model {T,R} with the cold/hot split is clearly better than {T} alone"]
     assert set(model["simulated"]["mae_N"]) == {"T,R split", "T"} and all(model["simulated"]["mae_N"].values())

@@ -18,7 +18,10 @@ def test_stream_rate_sequence_and_columns(server):
     assert hello["layout"] == {"actuators": [{"name": "coil", "limb": "limb", "side": 1}],
                                "limbs": [{"name": "limb", "actuators": ["coil"], "angle": "camera"}]}
     assert hello["rate_hz"] == 20.0
-    assert hello["contact_levels"] == ["none", "contact", "high"] and (hello["fault"], hello["output"]) == (None, "live")
+    assert hello["contact_levels"] == ["none", "contact", "high"] and (hello["fault"], hello["output"]) == (
+        None,
+        "live",
+    )
     samples = [m for m in messages if m["type"] == "samples"]
     seqs = [m["seq"] for m in samples]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), "seq must increase by one per message"

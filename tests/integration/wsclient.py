@@ -31,4 +31,6 @@ def read_stream(url: str, seconds: float, *, subscribe: dict | None = None, unti
 
 
 def rows(messages: list[dict], run_id=...) -> list[dict]:
-    return [r for m in messages if m["type"] == "samples" and (run_id is ... or m["run_id"] == run_id) for r in m["rows"]]
+    return [
+        r for m in messages if m["type"] == "samples" and (run_id is ... or m["run_id"] == run_id) for r in m["rows"]
+    ]

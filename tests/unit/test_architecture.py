@@ -49,7 +49,12 @@ def imports() -> dict[str, set[str]]:
         name = module_name(path)
         found = set()
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 and node.module.startswith("smasense"):
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.module
+                and node.level == 0
+                and node.module.startswith("smasense")
+            ):
                 for alias in node.names:       # "from smasense.x import y": y may be a module
                     sub = f"{node.module}.{alias.name}"
                     found.add(sub if sub in modules else node.module)

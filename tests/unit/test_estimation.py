@@ -198,12 +198,20 @@ def test_exports_predict_the_same_numbers(tmp_path):
     (tmp_path / "model.h").write_text(to_c(doc))
     (tmp_path / "main.c").write_text(
         '#include <stdio.h>\n#include "model.h"\nint main(void) { double x[3];\n'
-        ' while (scanf("%lf %lf %lf", &x[0], &x[1], &x[2]) == 3) printf("%.17g %d\\n", smasense_predict(x), smasense_classify(smasense_predict(x)));\n'
-        ' return 0; }\n')
+        ' while (scanf("%lf %lf %lf", &x[0], &x[1], &x[2]) == 3) printf("%.17g %d\\n", smasense_predict(x), smasense_classify(smasense_predict(x)));\n'  # noqa: E501
+        " return 0; }\n"
+    )
     exe = tmp_path / "main"
-    subprocess.run([gcc, "-std=c99", "-O2", "-Wall", "-Werror", "-o", str(exe), str(tmp_path / "main.c"), "-lm"], check=True)
-    out = subprocess.run([str(exe)], input="\n".join(" ".join(repr(float(v)) for v in p) for p in pts), capture_output=True,
-                         text=True, check=True).stdout.split("\n")
+    subprocess.run(
+        [gcc, "-std=c99", "-O2", "-Wall", "-Werror", "-o", str(exe), str(tmp_path / "main.c"), "-lm"], check=True
+    )
+    out = subprocess.run(
+        [str(exe)],
+        input="\n".join(" ".join(repr(float(v)) for v in p) for p in pts),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split("\n")
     c_pred = np.array([float(line.split()[0]) for line in out if line])
     np.testing.assert_allclose(c_pred, server, rtol=1e-10, atol=1e-12)
 
@@ -213,7 +221,9 @@ def test_exports_predict_the_same_numbers(tmp_path):
 def test_python_export_and_document_agree_everywhere(T, R, theta):
     m, doc, _ = _MODEL
     x = np.array([[T, R, theta]])
-    assert _PY.predict(T=T, R=R, theta=theta) == pytest.approx(model_from_document(doc).predict(x)[0], rel=1e-9, abs=1e-12)
+    assert _PY.predict(T=T, R=R, theta=theta) == pytest.approx(
+        model_from_document(doc).predict(x)[0], rel=1e-9, abs=1e-12
+    )
 
 
 _MODEL = _model(seed=4)
@@ -286,5 +296,7 @@ def test_threshold_calibration_reuses_the_fits_out_of_fold_predictions(tmp_path,
     again = reg.calibrate_threshold(model["id"], objective="f1", contact_floor_N=0.02, high_force_N=None, run_ids=None)
     assert reused["classifier"]["thresholds_N"] == again["classifier"]["thresholds_N"]
     assert reused["curve"] == again["curve"]
-    assert reused["classifier"]["calibrated_on"]["extrapolation"] == again["classifier"]["calibrated_on"]["extrapolation"]
+    assert (
+        reused["classifier"]["calibrated_on"]["extrapolation"] == again["classifier"]["calibrated_on"]["extrapolation"]
+    )
     st.close()

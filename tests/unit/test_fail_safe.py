@@ -53,7 +53,9 @@ def manual_run(session: Session, n_before: int = 40) -> int:
     wait_for(lambda: (session.last_sample or {}).get("theta") is not None, what="a first camera frame")
     run = session.start_run("manual", {})
     session.command_voltage(NOMINAL_V)
-    wait_for(lambda: session.active_run is not None and session.active_run.idx >= n_before, what="samples before the fault")
+    wait_for(
+        lambda: session.active_run is not None and session.active_run.idx >= n_before, what="samples before the fault"
+    )
     return run["id"]
 
 
@@ -74,13 +76,21 @@ def assert_safe_from_first(samples, sees, n_before: int):
     return first
 
 
-@pytest.mark.parametrize("fault,changes,sees,reason", [
-    ("thermocouple open", {"tc_open": True}, lambda s: s["T"] is None, "thermocouple silent"),
-    ("thermocouple dropout (every conversion)", {"tc_dropout_prob": 1.0}, lambda s: s["T"] is None, "thermocouple silent"),
-    ("thermocouple NaN", {"tc_nan": True}, lambda s: s["T"] is None, "implausible thermocouple reading nan"),
-    ("camera lost", {"camera_lost": True}, lambda s: s["theta"] is None, "camera silent"),
-    ("current readback stuck high", {"current_stuck_A": 0.3}, lambda s: s["i"] == 0.3, "resistance readback"),
-])
+@pytest.mark.parametrize(
+    "fault,changes,sees,reason",
+    [
+        ("thermocouple open", {"tc_open": True}, lambda s: s["T"] is None, "thermocouple silent"),
+        (
+            "thermocouple dropout (every conversion)",
+            {"tc_dropout_prob": 1.0},
+            lambda s: s["T"] is None,
+            "thermocouple silent",
+        ),
+        ("thermocouple NaN", {"tc_nan": True}, lambda s: s["T"] is None, "implausible thermocouple reading nan"),
+        ("camera lost", {"camera_lost": True}, lambda s: s["theta"] is None, "camera silent"),
+        ("current readback stuck high", {"current_stuck_A": 0.3}, lambda s: s["i"] == 0.3, "resistance readback"),
+    ],
+)
 def test_a_sensor_fault_floors_the_output_on_the_tick_that_sees_it(make_session, fault, changes, sees, reason):
     session = make_session()
     run_id = manual_run(session)

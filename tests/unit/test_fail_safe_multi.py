@@ -21,7 +21,9 @@ FLOOR_MAX_V = 0.2 * 2.0 * 1.03
 @pytest.fixture
 def session(tmp_path):
     storage = Storage(f"sqlite:///{tmp_path / 's.db'}")
-    s = Session(built_in("sim:two-limbs", seed=5, clock=SimClock(20.0)), storage, RecordingBroadcaster(), watchdog_s=0.3)
+    s = Session(
+        built_in("sim:two-limbs", seed=5, clock=SimClock(20.0)), storage, RecordingBroadcaster(), watchdog_s=0.3
+    )
     s.start()
     yield s
     s.close()
@@ -32,17 +34,39 @@ def manual_run(session: Session, n_before: int = 40) -> int:
     wait_for(lambda: (session.last_sample or {}).get("theta.limb1") is not None, what="a first camera frame")
     run = session.start_run("manual", {})
     session.command_voltage(dict(NOMINAL))
-    wait_for(lambda: session.active_run is not None and session.active_run.idx >= n_before, what="samples before the fault")
+    wait_for(
+        lambda: session.active_run is not None and session.active_run.idx >= n_before, what="samples before the fault"
+    )
     return run["id"]
 
 
-@pytest.mark.parametrize("changes, sees, reason", [
-    ({"tc_open": True, "actuator": "limb1_fwd"}, lambda s: s["T.limb1_fwd"] is None, "limb1_fwd: thermocouple silent"),
-    ({"tc_dropout_prob": 1.0, "actuator": "limb0_rev"}, lambda s: s["T.limb0_rev"] is None, "limb0_rev: thermocouple silent"),
-    ({"tc_nan": True, "actuator": "limb0_fwd"}, lambda s: s["T.limb0_fwd"] is None, "limb0_fwd: implausible thermocouple"),
-    ({"camera_lost": True, "limb": "limb1"}, lambda s: s["theta.limb1"] is None, "camera silent"),
-    ({"current_stuck_A": 0.3, "actuator": "limb1_rev"}, lambda s: s["i.limb1_rev"] == 0.3, "limb1_rev: resistance readback"),
-], ids=["thermocouple open", "thermocouple dropout", "thermocouple NaN", "camera lost", "current stuck"])
+@pytest.mark.parametrize(
+    "changes, sees, reason",
+    [
+        (
+            {"tc_open": True, "actuator": "limb1_fwd"},
+            lambda s: s["T.limb1_fwd"] is None,
+            "limb1_fwd: thermocouple silent",
+        ),
+        (
+            {"tc_dropout_prob": 1.0, "actuator": "limb0_rev"},
+            lambda s: s["T.limb0_rev"] is None,
+            "limb0_rev: thermocouple silent",
+        ),
+        (
+            {"tc_nan": True, "actuator": "limb0_fwd"},
+            lambda s: s["T.limb0_fwd"] is None,
+            "limb0_fwd: implausible thermocouple",
+        ),
+        ({"camera_lost": True, "limb": "limb1"}, lambda s: s["theta.limb1"] is None, "camera silent"),
+        (
+            {"current_stuck_A": 0.3, "actuator": "limb1_rev"},
+            lambda s: s["i.limb1_rev"] == 0.3,
+            "limb1_rev: resistance readback",
+        ),
+    ],
+    ids=["thermocouple open", "thermocouple dropout", "thermocouple NaN", "camera lost", "current stuck"],
+)
 def test_a_fault_on_one_coil_floors_every_coil_on_the_tick_that_sees_it(session, changes, sees, reason):
     run_id = manual_run(session)
     n_before = session.active_run.idx

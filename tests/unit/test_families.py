@@ -100,7 +100,12 @@ def test_each_family_beats_poly_on_a_set_that_needs_memory_and_gets_the_branches
     # small and unbiased; poly errs in opposite directions on the two
     for branch in (h > 0.99, h < -0.99):
         assert abs(np.mean(cv.predictions[branch] - y[branch])) < 0.05, family
-    assert np.mean(poly.predictions[h > 0.99] - y[h > 0.99]) < -0.1 < 0.1 < np.mean(poly.predictions[h < -0.99] - y[h < -0.99])
+    assert (
+        np.mean(poly.predictions[h > 0.99] - y[h > 0.99])
+        < -0.1
+        < 0.1
+        < np.mean(poly.predictions[h < -0.99] - y[h < -0.99])
+    )
 
 
 # --- one evaluator --------------------------------------------------------------------------------

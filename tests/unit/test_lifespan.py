@@ -39,7 +39,9 @@ async def test_shutdown_leaves_the_event_loop_free_while_the_rig_closes(tmp_path
         # this coroutine resumes while the rig is inside close(): had the shutdown blocked the loop, it
         # would resume only after the close returned (HOLD_S later), with the shutdown done
         assert await asyncio.to_thread(rig.closing.wait, HOLD_S)
-        assert not rig.closed.is_set(), "the rig had closed before this coroutine could run: the shutdown blocked the loop"
+        assert not rig.closed.is_set(), (
+            "the rig had closed before this coroutine could run: the shutdown blocked the loop"
+        )
     finally:
         rig.release_close.set()
         await asyncio.wait_for(shutdown, 30)

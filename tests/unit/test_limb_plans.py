@@ -17,7 +17,9 @@ TM = ThermalModel(0.9984, 0.096, -0.02, 0.05)
 
 
 def test_a_limbs_signed_command_heats_the_coil_on_the_side_of_its_sign():
-    plan = LimbBabblingPlan(LimbBabblingParams(setpoints={"limb": [20.0]}, hold_s=10.0, kp=0.1, ki=0.0), pair(), 3.2, 0.05)
+    plan = LimbBabblingPlan(
+        LimbBabblingParams(setpoints={"limb": [20.0]}, hold_s=10.0, kp=0.1, ki=0.0), pair(), 3.2, 0.05
+    )
     up = plan.command(0.0, {"theta": 0.0})          # error +20 deg: c = +2 V
     assert up.u_nom == {"fwd": pytest.approx(2.0), "rev": 0.0} and up.setpoints == {"limb": 20.0}
     down = plan.command(0.05, {"theta": 45.0})      # error -25 deg: c = -2.5 V

@@ -28,7 +28,11 @@ def test_it_cuts_on_the_first_tick_past_the_limit_holds_and_releases_below_the_r
                  enumerate([0.05, 0.09, 0.1, 0.11, 0.095, None, 0.085, 0.079, 0.09])]
     # 0.1 is not past the limit; 0.11 is; it holds at 0.095 and 0.085 and through a missing estimate; 0.079 releases
     assert decisions == [False, False, False, True, True, True, True, False, False]
-    assert len(a.firings) == 1 and a.firings[0].t_s == pytest.approx(0.15) and a.firings[0].released_t_s == pytest.approx(0.35)
+    assert (
+        len(a.firings) == 1
+        and a.firings[0].t_s == pytest.approx(0.15)
+        and a.firings[0].released_t_s == pytest.approx(0.35)
+    )
 
 
 def test_a_cut_lasts_at_least_its_hold_even_when_the_estimate_falls_at_once():
@@ -94,7 +98,11 @@ def test_the_tick_floors_the_command_on_the_tick_the_reflex_cuts_and_not_before(
     assert before.u["coil"] == pytest.approx(2.5) and before.cut == ()
     est.F = 0.15
     fired = step.tick(_step_reading(0.05), t_run_s=None, manual_V={"coil": 2.5}, estimator=est, cut=cut(0.05))
-    assert fired.cut == ("limb",) and fired.u["coil"] == pytest.approx(step.floor_V["coil"]) and fired.sample["u_nom"] == 2.5
+    assert (
+        fired.cut == ("limb",)
+        and fired.u["coil"] == pytest.approx(step.floor_V["coil"])
+        and fired.sample["u_nom"] == 2.5
+    )
     assert fired.fault is None and not fired.blind, "a cut is not a fault: the run goes on"
 
 

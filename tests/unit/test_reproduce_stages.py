@@ -28,16 +28,39 @@ class Storage:
 
 
 def context(registry=None, **kw) -> reproduce.Context:
-    return reproduce.Context(storage=Storage(), registry=registry, quick=True, seed=0, workers=1, sim_params=SimParams(),
-                             real_data=Path("/nonexistent"), minutes=5.0, **kw)
+    return reproduce.Context(
+        storage=Storage(),
+        registry=registry,
+        quick=True,
+        seed=0,
+        workers=1,
+        sim_params=SimParams(),
+        real_data=Path("/nonexistent"),
+        minutes=5.0,
+        **kw,
+    )
 
 
 def test_the_pipeline_is_the_papers_order_of_stages():
     assert [s.name for s in reproduce.STAGES] == [
-        "free_cycle", "thermal_calibration", "no_contact", "pose_model", "campaign", "table1", "tmax_sweep", "table2_paper",
-        "thresholds_at_limit", "families", "live_push", "pair",
+        "free_cycle",
+        "thermal_calibration",
+        "no_contact",
+        "pose_model",
+        "campaign",
+        "table1",
+        "tmax_sweep",
+        "table2_paper",
+        "thresholds_at_limit",
+        "families",
+        "live_push",
+        "pair",
         # issue 21, the paper's future work: the pose model runs live from the campaign on (theta_hat recorded)
-        "tracking", "true_proprioception", "reflex", "contact_anywhere"]
+        "tracking",
+        "true_proprioception",
+        "reflex",
+        "contact_anywhere",
+    ]
 
 
 def test_no_operating_limit_means_no_thresholds_at_it_not_the_papers_90C():

@@ -18,7 +18,13 @@ def test_environment_variables_configure_the_server(monkeypatch):
     monkeypatch.setenv("SMASENSE_DB_URL", "sqlite:////tmp/x.db")
     monkeypatch.setenv("SMASENSE_API_TOKEN", "abc")
     s = Settings()
-    assert (s.port, s.sim_speed, s.db_url, s.api_token, s.host) == (9123, 4.0, "sqlite:////tmp/x.db", "abc", "127.0.0.1")
+    assert (s.port, s.sim_speed, s.db_url, s.api_token, s.host) == (
+        9123,
+        4.0,
+        "sqlite:////tmp/x.db",
+        "abc",
+        "127.0.0.1",
+    )
     assert Settings(port=8001).port == 8001       # flags override the environment
 
 

@@ -129,7 +129,11 @@ def test_the_multi_coil_step_with_one_coil_is_the_one_coil_step():
         b.clock.sleep_until(k * 0.5)
         a.read_columns()
         b.read()
-        d = (a.limb("limb").theta - b.truth.theta, a.coil("coil").T_w - b.truth.T_w, a.coil("coil").R_wire - b.truth.R_wire)
+        d = (
+            a.limb("limb").theta - b.truth.theta,
+            a.coil("coil").T_w - b.truth.T_w,
+            a.coil("coil").R_wire - b.truth.R_wire,
+        )
         worst = np.maximum(worst, np.abs(d))
     assert b.truth.theta > 0.0 or worst[0] < 1e-3
     assert worst[0] < 2e-3 and worst[1] < 0.1 and worst[2] < 1e-3

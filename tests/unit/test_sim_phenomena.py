@@ -121,12 +121,16 @@ def test_04_temperature_hysteresis_and_resistance_deconflicts_it(triangle):
     gaps = [branch_T(triangle, F0, True) - branch_T(triangle, F0, False) for F0 in (0.5, 1.0, 1.5, 2.0)]
     assert all(18.0 <= g <= 30.0 for g in gaps), gaps
     cold = triangle["T_tc"] < 100
-    ratio = loop_area(triangle["T_tc"][cold], triangle["F_coil"][cold]) / loop_area(triangle["R_wire"][cold], triangle["F_coil"][cold])
+    ratio = loop_area(triangle["T_tc"][cold], triangle["F_coil"][cold]) / loop_area(
+        triangle["R_wire"][cold], triangle["F_coil"][cold]
+    )
     assert ratio >= 3.0, ratio
 
 
 def test_04_without_hysteresis_the_loop_closes():
-    flat = run(sim(M_s_C=98.0, M_f_C=88.0, A_s_C=88.0, A_f_C=98.0), lambda t: 0.5 + 2.05 * (1 - abs(t - 600) / 600), 1200)
+    flat = run(
+        sim(M_s_C=98.0, M_f_C=88.0, A_s_C=88.0, A_f_C=98.0), lambda t: 0.5 + 2.05 * (1 - abs(t - 600) / 600), 1200
+    )
     gap = branch_T(flat, 1.0, True) - branch_T(flat, 1.0, False)
     assert gap < 12.0     # only lag and latent heat remain
 
@@ -242,7 +246,11 @@ def test_08_latent_heat_slows_the_passage_through_the_band():
 # 9 -----------------------------------------------------------------------------------------------
 def test_09_affine_thermal_model_fits(triangle):
     steps = run(sim(seed=7), lambda t: [0.8, 1.8, 1.2, 2.2, 0.5, 2.0][int(t // 60) % 6], 360)
-    fit = fit_thermal_model(steps["T"], np.array([[0.8, 1.8, 1.2, 2.2, 0.5, 2.0][int(t // 60) % 6] for t in steps["t"] - 1 / RATE]), 1 / RATE)
+    fit = fit_thermal_model(
+        steps["T"],
+        np.array([[0.8, 1.8, 1.2, 2.2, 0.5, 2.0][int(t // 60) % 6] for t in steps["t"] - 1 / RATE]),
+        1 / RATE,
+    )
     assert 0.9 < fit.model.a1 < 1.0 and fit.model.a2 > 0
 
 

@@ -132,9 +132,15 @@ def _pre_migration_database(url: str) -> None:
         conn.execute(text("DROP TABLE alembic_version"))
         conn.execute(text("INSERT INTO runs (kind, status, created_at, params, rig, n_samples, rig_id) "
                           "VALUES ('manual', 'completed', '2026-01-01 00:00:00', '{}', '{}', 2, 'default')"))
-        conn.execute(text("INSERT INTO samples (run_id, idx, t_s, temp_c) VALUES (1, 0, 0.0, 25.0), (1, 1, 0.05, 25.5)"))
-        conn.execute(text("INSERT INTO thermal_models (created_at, a1, a2, a3, dt_s, \"rmse_C\", n_pairs, run_ids, u_unit, extra) "
-                          "VALUES ('2026-01-01 00:00:00', 0.998, 0.1, 0.0, 0.05, 0.2, 100, '[1]', 'V', '{}')"))
+        conn.execute(
+            text("INSERT INTO samples (run_id, idx, t_s, temp_c) VALUES (1, 0, 0.0, 25.0), (1, 1, 0.05, 25.5)")
+        )
+        conn.execute(
+            text(
+                'INSERT INTO thermal_models (created_at, a1, a2, a3, dt_s, "rmse_C", n_pairs, run_ids, u_unit, extra) '
+                "VALUES ('2026-01-01 00:00:00', 0.998, 0.1, 0.0, 0.05, 0.2, 100, '[1]', 'V', '{}')"
+            )
+        )
     engine.dispose()
 
 

@@ -16,21 +16,47 @@ from fastapi import FastAPI
 
 # producer (method, path) -> the operations that take its "id" as their path parameter
 LINKS: dict[tuple[str, str], tuple[str, list[tuple[str, str]]]] = {
-    ("post", "/api/runs"): ("run_id", [("get", "/api/runs/{run_id}"), ("post", "/api/runs/{run_id}/stop"),
-                                       ("get", "/api/runs/{run_id}/samples"), ("get", "/api/runs/{run_id}/hysteresis"),
-                                       ("get", "/api/runs/{run_id}/annotations"),
-                                       ("post", "/api/runs/{run_id}/annotations")]),
-    ("post", "/api/datasets"): ("run_id", [("get", "/api/runs/{run_id}"), ("get", "/api/runs/{run_id}/samples"),
-                                           ("get", "/api/runs/{run_id}/hysteresis")]),
-    ("post", "/api/thermal-models"): ("model_id", [("get", "/api/thermal-models/{model_id}"),
-                                                   ("post", "/api/thermal-models/{model_id}/activate")]),
-    ("post", "/api/models"): ("model_id", [("get", "/api/models/{model_id}"), ("post", "/api/models/{model_id}/activate"),
-                                           ("post", "/api/models/{model_id}/threshold"),
-                                           ("get", "/api/models/{model_id}/download"),
-                                           ("get", "/api/models/{model_id}/surface")]),
-    ("post", "/api/campaigns"): ("campaign_id", [("get", "/api/campaigns/{campaign_id}"),
-                                                 ("post", "/api/campaigns/{campaign_id}/confirm"),
-                                                 ("post", "/api/campaigns/{campaign_id}/stop")]),
+    ("post", "/api/runs"): (
+        "run_id",
+        [
+            ("get", "/api/runs/{run_id}"),
+            ("post", "/api/runs/{run_id}/stop"),
+            ("get", "/api/runs/{run_id}/samples"),
+            ("get", "/api/runs/{run_id}/hysteresis"),
+            ("get", "/api/runs/{run_id}/annotations"),
+            ("post", "/api/runs/{run_id}/annotations"),
+        ],
+    ),
+    ("post", "/api/datasets"): (
+        "run_id",
+        [
+            ("get", "/api/runs/{run_id}"),
+            ("get", "/api/runs/{run_id}/samples"),
+            ("get", "/api/runs/{run_id}/hysteresis"),
+        ],
+    ),
+    ("post", "/api/thermal-models"): (
+        "model_id",
+        [("get", "/api/thermal-models/{model_id}"), ("post", "/api/thermal-models/{model_id}/activate")],
+    ),
+    ("post", "/api/models"): (
+        "model_id",
+        [
+            ("get", "/api/models/{model_id}"),
+            ("post", "/api/models/{model_id}/activate"),
+            ("post", "/api/models/{model_id}/threshold"),
+            ("get", "/api/models/{model_id}/download"),
+            ("get", "/api/models/{model_id}/surface"),
+        ],
+    ),
+    ("post", "/api/campaigns"): (
+        "campaign_id",
+        [
+            ("get", "/api/campaigns/{campaign_id}"),
+            ("post", "/api/campaigns/{campaign_id}/confirm"),
+            ("post", "/api/campaigns/{campaign_id}/stop"),
+        ],
+    ),
 }
 
 
@@ -55,7 +81,9 @@ ERROR = {
     "type": "object",
     "required": ["detail"],
     "properties": {
-        "detail": {"anyOf": [{"type": "string"}, {"type": "array", "items": {"$ref": "#/components/schemas/ValidationError"}}]},
+        "detail": {
+            "anyOf": [{"type": "string"}, {"type": "array", "items": {"$ref": "#/components/schemas/ValidationError"}}]
+        },
         "field": {"type": "string", "description": "the request field at fault"},
     },
 }

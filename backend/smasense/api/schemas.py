@@ -94,7 +94,9 @@ class RunPublic(BaseModel):
 
 
 class SimScenario(Strict):
-    plate_mm: float | None = Field(None, ge=1.0, le=100.0, description="plate distance from the tip's neutral position, mm; null removes it")
+    plate_mm: float | None = Field(
+        None, ge=1.0, le=100.0, description="plate distance from the tip's neutral position, mm; null removes it"
+    )
     T_amb_C: float | None = Field(None, ge=-10.0, le=60.0)
     noise: bool | None = None
     limb: Name | None = Field(None, description="the limb the plate faces (a rig with several limbs)")
@@ -183,9 +185,13 @@ class ModelCreate(Strict):
     regimes: Literal["auto", "none", "split"] = "auto"
     cold: dict[Literal["T", "R"], dict[Literal["lt", "gt"], float]] | None = Field(
         None, description="cold-regime bounds; default T < 100, R > 1.7")
-    target: Target | None = Field(None, examples=["F_sma", "F_ext", "theta"], description="default: F_sma (no_contact), F_ext "
-                                                               "(contact_force), theta (pose); a no_contact fit of "
-                                                               "theta is stored as a pose model")
+    target: Target | None = Field(
+        None,
+        examples=["F_sma", "F_ext", "theta"],
+        description="default: F_sma (no_contact), F_ext "
+        "(contact_force), theta (pose); a no_contact fit of "
+        "theta is stored as a pose model",
+    )
     family: Family = Field(
         Family.POLY, description="poly: the paper's polynomial; history: polynomial over the inputs and play-operator "
         "features; gbm: gradient-boosted trees and mlp: a small neural network, both on those same features")
@@ -197,11 +203,14 @@ class ThresholdRequest(Strict):
     objective: Literal["f1", "precision"] = "f1"
     contact_floor_N: float = Field(0.02, gt=0.0, le=5.0, description="ground truth: contact when F_ext is above this")
     high_force_N: Annotated[float, Field(gt=0.0, le=100.0)] | Literal["auto"] | None = Field(
-        "auto", description="ground truth of 'high' contact, N; 'auto': the 80th percentile of F_ext in contact; null: two levels")
+        "auto",
+        description="ground truth of 'high' contact, N; 'auto': the 80th percentile of F_ext in contact; null: two levels",  # noqa: E501
+    )
     run_ids: RunIds | None = Field(None, description="default: the training runs, with out-of-fold predictions")
     hysteresis: float = Field(1.0, gt=0.0, le=1.0, description="leave a level below this x its threshold")
-    release_fraction: float | None = Field(None, gt=0.0, lt=1.0,
-                                           description="leave contact once a falling F_hat is this fraction below its peak")
+    release_fraction: float | None = Field(
+        None, gt=0.0, lt=1.0, description="leave contact once a falling F_hat is this fraction below its peak"
+    )
 
 
 class OperatingLimitRequest(Strict):
@@ -214,8 +223,10 @@ class OperatingLimitRequest(Strict):
     folds: Folds = 3
     shuffle: bool = False
     tolerance: float = Field(0.25, ge=0.0, le=10.0, description="how much worse {R, theta} may be than {T, theta}")
-    family: Family = Field(Family.POLY, description="the estimator family swept "
-                                                             "(history features driven by T for {T, theta}, by R for {R, theta})")
+    family: Family = Field(
+        Family.POLY,
+        description="the estimator family swept (history features driven by T for {T, theta}, by R for {R, theta})",
+    )
     actuator: Name | None = Field(None, description="runs with several actuators: sweep this actuator's T and R "
                                   "(with its limb's theta and F_ext)")
 
@@ -232,12 +243,16 @@ class FamilyComparison(Strict):
     families: Annotated[list[Family], Field(min_length=1, max_length=limits.MAX_FAMILIES),
                         AfterValidator(_distinct)] = Field(list(Family), description="each at most once")
     history: HistoryOptions | None = None
-    max_samples: int = Field(24000, ge=100, le=500_000, description="every k-th row beyond this (the same rows for all)")
+    max_samples: int = Field(
+        24000, ge=100, le=500_000, description="every k-th row beyond this (the same rows for all)"
+    )
 
 
 class AnnotationCreate(Strict):
     t: float = Field(..., ge=0.0, le=1e9, description="on the run's sample clock (its t column), s")
-    t_end: float | None = Field(None, ge=0.0, le=1e9, description="end of a range on the same clock, s; null for a moment")
+    t_end: float | None = Field(
+        None, ge=0.0, le=1e9, description="end of a range on the same clock, s; null for a moment"
+    )
     text: str = Field(..., min_length=1, max_length=2000)
 
     @model_validator(mode="after")
@@ -416,7 +431,9 @@ class RigState(Closed):
     ticks: int
     overruns: int
     tick_errors: int
-    manual_V: float | dict[str, float] = Field(..., description="the operator's voltage; per actuator on a rig with several")
+    manual_V: float | dict[str, float] = Field(
+        ..., description="the operator's voltage; per actuator on a rig with several"
+    )
     fault: str | None
     estimator: dict[str, Any] | None
     supervisor: Supervisors
@@ -430,7 +447,9 @@ class RigState(Closed):
     viewers: list[ViewerInfo]
     stream: StreamCounters
     access: Access
-    sim: dict[str, Any] | None = Field(None, description="the simulator's or the emulator's scenario; absent on hardware")
+    sim: dict[str, Any] | None = Field(
+        None, description="the simulator's or the emulator's scenario; absent on hardware"
+    )
     io: dict[str, dict[str, float | int | None]] | None = Field(None, description="hardware: time per instrument call")
     actuators: list[ActuatorState] | None = Field(None, description="a rig with several actuators: each one's "
                                                   "supervisor, temperature, resistance and floor")

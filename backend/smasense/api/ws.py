@@ -70,7 +70,7 @@ async def stream(ws: WebSocket) -> None:
 
 
 async def _receive(ws: WebSocket, viewer) -> None:
-    """Client messages: ``{"type": "subscribe", "max_hz": n, "timing": bool}``; anything else is answered with an error."""
+    """Client messages: ``{"type": "subscribe", "max_hz": n, "timing": bool}``; anything else is answered with an error."""  # noqa: E501
     import json
 
     try:

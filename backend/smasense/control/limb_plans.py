@@ -33,8 +33,12 @@ class LimbBabblingParams(BaseModel):
                                     "the others are held at their floor")
     mode: Literal["antagonist", "co_contraction"] = Field("antagonist", description="antagonist: one coil of a "
                                                           "pair at a time; co_contraction: both, with bias_V")
-    bias_V: float = Field(0.0, ge=0.0, le=10.0, description="co_contraction: the voltage both coils get besides the PI's")
-    T_max: float = Field(100.0, gt=30.0, le=limits.T_MAX_RANGE_C[1], description="every actuator's supervisor limit, degC")
+    bias_V: float = Field(
+        0.0, ge=0.0, le=10.0, description="co_contraction: the voltage both coils get besides the PI's"
+    )
+    T_max: float = Field(
+        100.0, gt=30.0, le=limits.T_MAX_RANGE_C[1], description="every actuator's supervisor limit, degC"
+    )
     gamma: float = Field(0.8, gt=0.0, le=1.0)
     lead_s: float = Field(0.0, ge=0.0, le=60.0)
     thermal_model: InlineThermalModel | None = Field(None, description="one model for every actuator, given directly")
@@ -84,7 +88,9 @@ class LimbBabblingParams(BaseModel):
             sets = self.setpoints.values() if isinstance(self.setpoints, dict) else [self.setpoints or []]
             n = max((len(s) for s in sets), default=0) if self.setpoints else self.n_setpoints
             if n * self.hold_s > limits.MAX_RUN_S:
-                raise ValueError(f"setpoints x hold_s = {n * self.hold_s:g} s: a run lasts at most {limits.MAX_RUN_S:g} s")
+                raise ValueError(
+                    f"setpoints x hold_s = {n * self.hold_s:g} s: a run lasts at most {limits.MAX_RUN_S:g} s"
+                )
             self.duration_s = n * self.hold_s
         if self.thermal_model is not None and self.thermal_model_ids:
             raise ValueError("give thermal_model or thermal_model_ids, not both")
@@ -207,6 +213,11 @@ class LimbBabblingPlan:
         return {"limbs": {limb: tr.summary() for limb, tr in self.tracking.items()}}
 
     def progress(self, t_s: float) -> dict:
-        return {"elapsed_s": t_s, "total_s": self.total_s,
-                "setpoints": {limb: self.setpoint_at(limb, t_s) for limb in self.limbs},
-                "setpoint_index": min(int(t_s // self.params.hold_s), max(math.ceil(self.total_s / self.params.hold_s) - 1, 0))}
+        return {
+            "elapsed_s": t_s,
+            "total_s": self.total_s,
+            "setpoints": {limb: self.setpoint_at(limb, t_s) for limb in self.limbs},
+            "setpoint_index": min(
+                int(t_s // self.params.hold_s), max(math.ceil(self.total_s / self.params.hold_s) - 1, 0)
+            ),
+        }

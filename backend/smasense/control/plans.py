@@ -107,7 +107,9 @@ class BabblingParams(BaseModel):
     thermal_model_id: limits.RecordId | None = Field(None,
                                                      description="default: the most recently fitted thermal model")
     thermal_model: "InlineThermalModel | None" = Field(None, description="coefficients given directly instead of an id")
-    setpoints: list[float] | None = Field(None, max_length=limits.MAX_SETPOINTS, description="deg; overrides setpoint_range")
+    setpoints: list[float] | None = Field(
+        None, max_length=limits.MAX_SETPOINTS, description="deg; overrides setpoint_range"
+    )
     setpoint_range: tuple[float, float] = Field((10.0, 40.0), description="deg, [lo, hi]")
     n_setpoints: int = Field(10, ge=1, le=limits.MAX_SETPOINTS)
     hold_s: float = Field(60.0, gt=0.5, le=3600.0, description="hold per setpoint, s")

@@ -99,9 +99,11 @@ class Firing:
         rise = self.rise_after_cut_N
         detection = ("re-fired during the same contact" if self.refire else
                      f"detection {s(self.detection_latency_s)} after the plate's onset")
-        return (f"{label}reflex fired: F_hat {self.F_hat_N:.3f} N; {detection}, cut {s(None if self.cut_latency_s is None else self.cut_latency_s * 1e3, 'ms', '.1f')}; "
-                f"measured force to 50 % in {s(self.fall_50_s)}, to 10 % in {s(self.fall_10_s)}; "
-                + ("no rise after the cut" if not rise else f"ROSE {rise:.3f} N after the cut"))
+        return (
+            f"{label}reflex fired: F_hat {self.F_hat_N:.3f} N; {detection}, cut {s(None if self.cut_latency_s is None else self.cut_latency_s * 1e3, 'ms', '.1f')}; "  # noqa: E501
+            f"measured force to 50 % in {s(self.fall_50_s)}, to 10 % in {s(self.fall_10_s)}; "
+            + ("no rise after the cut" if not rise else f"ROSE {rise:.3f} N after the cut")
+        )
 
 
 @dataclass
@@ -169,7 +171,12 @@ class ReflexArm:
                 f.fall_50_s = t_s - f.t_s
             if f.fall_10_s is None and F_ext <= 0.1 * f.F_at_cut_N:
                 f.fall_10_s = t_s - f.t_s
-        if f.fall_10_s is not None or t_s - f.t_s > self.settle_s or f.F_at_cut_N is None and f.released_t_s is not None:
+        if (
+            f.fall_10_s is not None
+            or t_s - f.t_s > self.settle_s
+            or f.F_at_cut_N is None
+            and f.released_t_s is not None
+        ):
             f.complete = True
 
     def close(self) -> None:
@@ -196,4 +203,8 @@ class ReflexArm:
         return done
 
     def public(self) -> dict:
-        return {**self.reflex.describe(), "cut": self.cut_now, "firings": [f.public() for f in list(self.firings)[-50:]]}
+        return {
+            **self.reflex.describe(),
+            "cut": self.cut_now,
+            "firings": [f.public() for f in list(self.firings)[-50:]],
+        }

@@ -72,7 +72,9 @@ class ActuatorStep:
         camera = d.has_camera and camera_needed
         if camera:
             if reading.theta_deg is None:
-                fault = fault or checks.silent("camera", t, self.first_t if self.last_theta_t is None else self.last_theta_t)
+                fault = fault or checks.silent(
+                    "camera", t, self.first_t if self.last_theta_t is None else self.last_theta_t
+                )
             else:
                 self.last_theta_t = t
         blind = (reading.T_C is None or V is None or i is None or R is None

@@ -160,7 +160,9 @@ class ControlTick:
         return {**{col(b, actuator.name): getattr(reading, f) for b, f in _MEASURED_ACTUATOR.items()},
                 **{col(b, limb.name): getattr(reading, f) for b, f in _MEASURED_LIMB.items()}}
 
-    def measure(self, reading: Reading | MultiReading, *, camera_needed: bool = True) -> tuple[Sample, str | None, bool]:
+    def measure(
+        self, reading: Reading | MultiReading, *, camera_needed: bool = True
+    ) -> tuple[Sample, str | None, bool]:
         """Every layout column measured this tick, the first fault (named by its actuator on a rig of
         several), and whether any coil is blind."""
         values = self.values(reading)

@@ -59,8 +59,10 @@ class ReadbackChecks:
             return f"no current at {V:.3f} V: wire open or current readback stuck at {i:.4f} A"
         lo, hi = self.R_band
         if not lo * R_nominal_ohm <= R_ohm <= hi * R_nominal_ohm:
-            return (f"resistance readback {R_ohm:.3f} ohm outside {lo * R_nominal_ohm:.2f}..{hi * R_nominal_ohm:.2f} ohm "
-                    f"(supply readback wrong)")
+            return (
+                f"resistance readback {R_ohm:.3f} ohm outside {lo * R_nominal_ohm:.2f}..{hi * R_nominal_ohm:.2f} ohm "
+                f"(supply readback wrong)"
+            )
         return None
 
     def stuck_current(self, V: float | None, i: float | None, last_V: float | None, last_i: float | None) -> str | None:

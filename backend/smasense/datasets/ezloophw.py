@@ -127,8 +127,10 @@ class _File:
         """``(t, values)`` per data row for the ``needed`` columns: numbers, finite, time increasing."""
         missing = [c for c in needed if c not in self.header]
         if missing:
-            raise DatasetError(f"this file does not have the columns {missing[:6]}{' ...' if len(missing) > 6 else ''}; "
-                               f"available: {self.available}")
+            raise DatasetError(
+                f"this file does not have the columns {missing[:6]}{' ...' if len(missing) > 6 else ''}; "
+                f"available: {self.available}"
+            )
         idx = {c: self.header.index(c) for c in needed}
         t0 = t_last = None
         wraps, ms_last, n = 0.0, None, 0
@@ -233,11 +235,15 @@ def _theta(values: dict, tags: tuple[int, ...], sign: int) -> float | None:
 
 def _ctrl_params(f: _File) -> dict:
     ctrl = f.ctrl
-    return {"source_format": "ezloophw", "logger_started": f.started,
-            "ctrl_period_s": (ctrl["ctrl_period"] / 1000.0) if isinstance(ctrl.get("ctrl_period"), (int, float)) else None,
-            "ctrl_params": {k: (v if isinstance(v, (int, float, str, bool, list, type(None))) else repr(v))
-                            for k, v in ctrl.items()},
-            "theta_convention": "deg, first to last link, counter-clockwise as viewed positive, times theta_sign"}
+    return {
+        "source_format": "ezloophw",
+        "logger_started": f.started,
+        "ctrl_period_s": (ctrl["ctrl_period"] / 1000.0) if isinstance(ctrl.get("ctrl_period"), (int, float)) else None,
+        "ctrl_params": {
+            k: (v if isinstance(v, (int, float, str, bool, list, type(None))) else repr(v)) for k, v in ctrl.items()
+        },
+        "theta_convention": "deg, first to last link, counter-clockwise as viewed positive, times theta_sign",
+    }
 
 
 class _Table:
@@ -300,8 +306,14 @@ def parse_table(data: bytes, raw_mapping: dict | None, *,
     duty, nominal = _actuator_columns(mapping.actuator)
     limb_name = mapping.actuator.split("_")[0]
     bend, silent = _bend_columns(f, [limb_name])
-    needed = [TIMESTAMP, duty, nominal, mapping.temperature, *(f"tagid_{a}_{t}" for t in mapping.tags for a in ("x", "y")),
-              *bend.values()]
+    needed = [
+        TIMESTAMP,
+        duty,
+        nominal,
+        mapping.temperature,
+        *(f"tagid_{a}_{t}" for t in mapping.tags for a in ("x", "y")),
+        *bend.values(),
+    ]
     table = _Table(COLUMNS)
     for t, values in f.rows(needed):
         table.add({"t": t, "u": values[duty], "u_nom": values[nominal], "T": values[mapping.temperature],
@@ -352,8 +364,12 @@ def parse_whole_table(data: bytes, *, max_rows: int | None = None) -> tuple[list
     f = _read(data, max_rows)
     layout = two_limbs()
     coils = [a.name for a in layout.actuators]
-    needed = [TIMESTAMP, *(c for a in coils for c in _actuator_columns(a)), *(COIL_THERMOCOUPLES[a] for a in coils),
-              *(f"tagid_{x}_{tag}" for tag in sorted({t for tags in LIMB_TAGS.values() for t in tags}) for x in ("x", "y"))]
+    needed = [
+        TIMESTAMP,
+        *(c for a in coils for c in _actuator_columns(a)),
+        *(COIL_THERMOCOUPLES[a] for a in coils),
+        *(f"tagid_{x}_{tag}" for tag in sorted({t for tags in LIMB_TAGS.values() for t in tags}) for x in ("x", "y")),
+    ]
     columns = layout.columns()
     bend, silent = _bend_columns(f, list(LIMB_TAGS))
     needed += list(bend.values())

@@ -118,7 +118,9 @@ def _write(export: RunExport, out: IO[bytes], samples, columns, fields, cap: int
     notes = export.annotations
     struct["annotations"] = {
         "t": np.array([[a["t"]] for a in notes], dtype=float).reshape(len(notes), 1),
-        "t_end": np.array([[nan if a.get("t_end") is None else a["t_end"]] for a in notes], dtype=float).reshape(len(notes), 1),
+        "t_end": np.array([[nan if a.get("t_end") is None else a["t_end"]] for a in notes], dtype=float).reshape(
+            len(notes), 1
+        ),
         "kind": _cell([a["kind"] for a in notes]),
         "text": _cell([a["text"] for a in notes]),
     }

@@ -45,10 +45,16 @@ def run_start_ns(run: dict) -> int:
 
 
 EVENT_JSON_SCHEMA = {
-    "title": EVENT_SCHEMA, "type": "object",
-    "properties": {"t": {"type": "number", "description": "s"}, "t_end": {"type": ["number", "null"], "description": "s"},
-                   "kind": {"type": "string"}, "text": {"type": "string"}},
-    "required": ["t", "t_end", "kind", "text"]}
+    "title": EVENT_SCHEMA,
+    "type": "object",
+    "properties": {
+        "t": {"type": "number", "description": "s"},
+        "t_end": {"type": ["number", "null"], "description": "s"},
+        "kind": {"type": "string"},
+        "text": {"type": "string"},
+    },
+    "required": ["t", "t_end", "kind", "text"],
+}
 
 
 def _finite(v):

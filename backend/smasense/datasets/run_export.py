@@ -57,8 +57,14 @@ def run_export(storage, run_id: int, run: dict | None = None) -> RunExport:
             models.append(storage.get_model(mid)["document"])
         except ModelNotFound:               # deleted since: the record still names it in the metadata
             continue
-    return RunExport(run=run, columns=columns, units=units_of(run, columns), annotations=storage.list_annotations(run_id),
-                     models=models, samples=storage.iter_samples(run_id))
+    return RunExport(
+        run=run,
+        columns=columns,
+        units=units_of(run, columns),
+        annotations=storage.list_annotations(run_id),
+        models=models,
+        samples=storage.iter_samples(run_id),
+    )
 
 
 def counted(samples: Iterable[Sample], bar) -> Iterator[Sample]:

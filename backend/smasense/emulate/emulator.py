@@ -118,13 +118,20 @@ url = "{self.control.url}"
         if "force_N" in kw:
             self.limb.rig.push(float(kw["force_N"]), float(kw["duration_s"]), at_mm=at)
         else:
-            self.limb.rig.press(float(kw["depth_mm"]), float(kw["duration_s"]), float(kw.get("stiffness_N_per_mm", 0.8)),
-                                at_mm=at)
+            self.limb.rig.press(
+                float(kw["depth_mm"]), float(kw["duration_s"]), float(kw.get("stiffness_N_per_mm", 0.8)), at_mm=at
+            )
         return kw
 
     def set_faults(self, body: dict) -> dict:
-        parts: dict[str, Faultable] = {"psu": self.psu, "thermocouple": self.thermocouple, "force_plate": self.force_plate,
-                 "bend_sensor": self.bend_sensor, "camera": self.camera, "sim": self.limb.rig}
+        parts: dict[str, Faultable] = {
+            "psu": self.psu,
+            "thermocouple": self.thermocouple,
+            "force_plate": self.force_plate,
+            "bend_sensor": self.bend_sensor,
+            "camera": self.camera,
+            "sim": self.limb.rig,
+        }
         unknown = set(body) - set(parts)
         if unknown:
             raise ValueError(f"unknown fault groups {sorted(unknown)}; known: {sorted(parts)}")

@@ -36,7 +36,9 @@ MIDDLE = (70.0, 200.0)  # a chain that bends both ways starts at mid-height
 class EmulatedLimbs:
     """The multi-coil simulator on a scaled wall clock; every instrument reads the same advance."""
 
-    def __init__(self, rig: str, *, seed: int | None = None, speed: float = 1.0, params: SimParams | None = None) -> None:
+    def __init__(
+        self, rig: str, *, seed: int | None = None, speed: float = 1.0, params: SimParams | None = None
+    ) -> None:
         self.clock = ScaledWallClock(speed)
         self.rig = built_in(rig, params, seed=seed, clock=self.clock)
         self.name = rig
@@ -106,7 +108,9 @@ class MultiEmulator:
     def __init__(self, rig: str = "sim:two-limbs", *, seed: int | None = None, speed: float = 1.0,
                  params: SimParams | None = None, profile: str = "rigol_dp800", camera_fps: float = 15.0) -> None:
         if profile == "generic":
-            raise ValueError("a supply with several channels speaks a dialect that names them: rigol_dp800 or keysight_e36xx")
+            raise ValueError(
+                "a supply with several channels speaks a dialect that names them: rigol_dp800 or keysight_e36xx"
+            )
         self.limbs = EmulatedLimbs(rig, seed=seed, speed=speed, params=params)
         self.profile = profile
         layout = self.limbs.rig.layout
@@ -117,10 +121,18 @@ class MultiEmulator:
                                                 "{:.2f}", "OPEN", base + k) for k, a in enumerate(layout.actuators)}
         self.plates = {limb.name: PtyDevice(f"force plate {limb.name}", b"F?", self._value(col("F_ext", limb.name)),
                                             "{:.4f}", "ERR", base + 50 + j) for j, limb in enumerate(layout.limbs)}
-        self.bends = {limb.name: StreamingPtyDevice(f"bend sensor {limb.name}", self._value(col("bend", limb.name)),
-                                                    "{:.3f}", 100.0, base + 70 + j) for j, limb in enumerate(layout.limbs)}
-        self.cameras = {limb.name: MjpegCamera(self._theta(limb.name), chain_tags(j), fps=camera_fps,
-                                               seed=base + 90 + j, origin=MIDDLE) for j, limb in enumerate(layout.limbs)}
+        self.bends = {
+            limb.name: StreamingPtyDevice(
+                f"bend sensor {limb.name}", self._value(col("bend", limb.name)), "{:.3f}", 100.0, base + 70 + j
+            )
+            for j, limb in enumerate(layout.limbs)
+        }
+        self.cameras = {
+            limb.name: MjpegCamera(
+                self._theta(limb.name), chain_tags(j), fps=camera_fps, seed=base + 90 + j, origin=MIDDLE
+            )
+            for j, limb in enumerate(layout.limbs)
+        }
         self.control = ControlServer(self)
 
     def _value(self, column: str):
@@ -153,20 +165,41 @@ class MultiEmulator:
     # --- the rig description -------------------------------------------------------------------
     def rig_toml(self) -> str:
         rig, layout = self.limbs.rig, self.limbs.rig.layout
-        lines = [f'# written by `smasense emulate --rig {self.limbs.name}`: the hardware drivers against physics-backed '
-                 'instruments on loopback',
-                 f'name = "emulated {self.limbs.name} (seed {rig.seed}, speed {self.limbs.clock.speed:g}x)"',
-                 f"R_nominal_ohm = {rig.describe().R_nominal_ohm:.4f}", "",
-                 "[supplies.main]", f'resource = "{self.psu.resource}"', 'backend = "@py"', f'profile = "{self.profile}"',
-                 f"V_max = {rig.p.V_max_V}", "current_limit_A = 2.0", "timeout_ms = 500", ""]
+        lines = [
+            f"# written by `smasense emulate --rig {self.limbs.name}`: the hardware drivers against physics-backed "
+            "instruments on loopback",
+            f'name = "emulated {self.limbs.name} (seed {rig.seed}, speed {self.limbs.clock.speed:g}x)"',
+            f"R_nominal_ohm = {rig.describe().R_nominal_ohm:.4f}",
+            "",
+            "[supplies.main]",
+            f'resource = "{self.psu.resource}"',
+            'backend = "@py"',
+            f'profile = "{self.profile}"',
+            f"V_max = {rig.p.V_max_V}",
+            "current_limit_A = 2.0",
+            "timeout_ms = 500",
+            "",
+        ]
         for k, a in enumerate(layout.actuators):
-            lines += ["[[actuators]]", f'name = "{a.name}"', f'limb = "{a.limb}"', f"side = {a.side}", 'supply = "main"',
-                      f"channel = {k + 1}", f'thermocouple = {{ port = "{self.thermocouples[a.name].path}", timeout_s = 0.2 }}', ""]
+            lines += [
+                "[[actuators]]",
+                f'name = "{a.name}"',
+                f'limb = "{a.limb}"',
+                f"side = {a.side}",
+                'supply = "main"',
+                f"channel = {k + 1}",
+                f'thermocouple = {{ port = "{self.thermocouples[a.name].path}", timeout_s = 0.2 }}',
+                "",
+            ]
         for j, limb in enumerate(layout.limbs):
-            lines += ["[[limbs]]", f'name = "{limb.name}"',
-                      f'camera = {{ source = "{self.cameras[limb.name].url}", tags = {chain_tags(j)}, max_age_s = 0.4 }}',
-                      f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}',
-                      f'bend_sensor = {{ port = "{self.bends[limb.name].path}" }}', ""]
+            lines += [
+                "[[limbs]]",
+                f'name = "{limb.name}"',
+                f'camera = {{ source = "{self.cameras[limb.name].url}", tags = {chain_tags(j)}, max_age_s = 0.4 }}',
+                f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}',
+                f'bend_sensor = {{ port = "{self.bends[limb.name].path}" }}',
+                "",
+            ]
         lines += ["[emulator]", f'url = "{self.control.url}"', ""]
         return "\n".join(lines)
 
@@ -181,6 +214,7 @@ class MultiEmulator:
                 "faults": {"psu": {"refuse": self.psu.faults.refuse, "mute": self.psu.faults.mute},
                            "thermocouples": {n: vars(d.faults).copy() for n, d in self.thermocouples.items()},
                            "force_plates": {n: vars(d.faults).copy() for n, d in self.plates.items()},
+                           "bend_sensors": {n: vars(d.faults).copy() for n, d in self.bends.items()},
                            "cameras": {n: vars(c.faults).copy() for n, c in self.cameras.items()},
                            "sim": self.limbs.rig.faults()},
                 "counters": {"scpi_commands": self.psu.instrument.commands, "scpi_connections": self.psu.connections,
@@ -204,15 +238,21 @@ class MultiEmulator:
         if "force_N" in kw:
             self.limbs.rig.push(float(kw["force_N"]), float(kw["duration_s"]), limb, at)
         else:
-            self.limbs.rig.press(float(kw["depth_mm"]), float(kw["duration_s"]), float(kw.get("stiffness_N_per_mm", 0.8)),
-                                 limb, int(kw.get("side", 1)), at)
+            self.limbs.rig.press(
+                float(kw["depth_mm"]),
+                float(kw["duration_s"]),
+                float(kw.get("stiffness_N_per_mm", 0.8)),
+                limb,
+                int(kw.get("side", 1)),
+                at,
+            )
         return kw
 
     def set_faults(self, body: dict) -> dict:
         """``{"psu": {...}, "thermocouples": {name: {...}}, "force_plates": {limb: {...}}, "cameras": {limb: {...}},
         "sim": {"actuator"?, "limb"?, ...}}``: each instrument's own transport faults, or the simulator's."""
         groups: dict[str, Mapping[str, Faultable]] = {"thermocouples": self.thermocouples, "force_plates": self.plates,
-                                                   "cameras": self.cameras}
+                                                   "bend_sensors": self.bends, "cameras": self.cameras}
         unknown = set(body) - set(groups) - {"psu", "sim"}
         if unknown:
             raise ValueError(f"unknown fault groups {sorted(unknown)}; known: psu, sim, {', '.join(sorted(groups))}")

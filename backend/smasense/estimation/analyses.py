@@ -76,16 +76,31 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
         out.append(row)
         stride = max(1, len(ds.y) // preview_points)
         if preview is None:
-            preview = {"t": ds.t[::stride].round(4).tolist(), "run_id": ds.run[::stride].tolist(),
-                       "branch": branch[::stride].tolist(), "measured": ds.y[::stride].round(6).tolist(), "predicted": {}}
+            preview = {
+                "t": ds.t[::stride].round(4).tolist(),
+                "run_id": ds.run[::stride].tolist(),
+                "branch": branch[::stride].tolist(),
+                "measured": ds.y[::stride].round(6).tolist(),
+                "predicted": {},
+            }
         preview["predicted"][family] = cv.predictions[::stride].round(6).tolist()
     ok = [r for r in out if "mae" in r]
     best_row = min(ok, key=lambda r: r["mae"]) if ok else None
     poly = next((r for r in ok if r["family"] == "poly"), None)
-    return {"kind": kind, "target": target, "inputs": inputs, "degree": degree, "folds": folds, "shuffle": shuffle,
-            "unit": "deg" if split_column(target)[0] == "theta" else "N", "run_ids": run_ids, "families": out, "preview": preview,
-            "best": best_row["family"] if best_row else None,
-            "gain_over_poly": (poly["mae"] / best_row["mae"]) if poly and best_row and best_row["mae"] > 0 else None}
+    return {
+        "kind": kind,
+        "target": target,
+        "inputs": inputs,
+        "degree": degree,
+        "folds": folds,
+        "shuffle": shuffle,
+        "unit": "deg" if split_column(target)[0] == "theta" else "N",
+        "run_ids": run_ids,
+        "families": out,
+        "preview": preview,
+        "best": best_row["family"] if best_row else None,
+        "gain_over_poly": (poly["mae"] / best_row["mae"]) if poly and best_row and best_row["mae"] > 0 else None,
+    }
 
 
 def sweep_columns(storage: Storage, run_ids: list[int], actuator: str | None) -> dict[str, str]:
@@ -144,8 +159,13 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     rows, limit, holding = [], None, True
     for T_max in levels:
         m = T <= T_max
-        row: dict[str, Any] = {"T_max": float(T_max), "n_samples": int(m.sum()), "mae_T_theta_N": None, "mae_R_theta_N": None,
-               "contact_fraction": float(np.mean(F[m] > NORMALISED_FLOOR_N)) if m.any() else None}
+        row: dict[str, Any] = {
+            "T_max": float(T_max),
+            "n_samples": int(m.sum()),
+            "mae_T_theta_N": None,
+            "mae_R_theta_N": None,
+            "contact_fraction": float(np.mean(F[m] > NORMALISED_FLOOR_N)) if m.any() else None,
+        }
         if m.sum() < max(need, folds):
             row["note"] = f"too few samples (need {max(need, folds)})"
             rows.append(row)
@@ -165,11 +185,21 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
             if holding:
                 limit = float(T_max)
         rows.append(row)
-    return {"run_ids": run_ids, "family": family, "degree": degree, "folds": folds, "shuffle": shuffle, "tolerance": tolerance,
-            **({"actuator": actuator, "columns": col} if actuator is not None else {}),
-            "rule": f"highest T_max up to which MAE{{R,theta}} <= (1 + {tolerance}) x MAE{{T,theta}} at every swept T_max",
-            "limit_T_max": limit, "sweep": rows, "n_samples": int(len(F)), "data_sha256": ds.hash,
-            "extrapolation_rule": EXTRAPOLATION_RULE}
+    return {
+        "run_ids": run_ids,
+        "family": family,
+        "degree": degree,
+        "folds": folds,
+        "shuffle": shuffle,
+        "tolerance": tolerance,
+        **({"actuator": actuator, "columns": col} if actuator is not None else {}),
+        "rule": f"highest T_max up to which MAE{{R,theta}} <= (1 + {tolerance}) x MAE{{T,theta}} at every swept T_max",
+        "limit_T_max": limit,
+        "sweep": rows,
+        "n_samples": int(len(F)),
+        "data_sha256": ds.hash,
+        "extrapolation_rule": EXTRAPOLATION_RULE,
+    }
 
 
 def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: int | None = None) -> dict:
@@ -199,11 +229,15 @@ def hysteresis_view(storage: Storage, run_id: int, *, x: str, y: str, model_id: 
         pred = Evaluator(doc).series(arrays)
         good = np.isfinite(pred) & np.isfinite(Y)
         err = pred - Y
-        out["model"] = {"id": model_id, "inputs": doc["inputs"], "family": doc.get("family") or "poly",
-                        "predicted": _json_floats(pred[pick]),
-                        "mean_error_heating": float(np.nanmean(err[good & (br > 0)])) if (good & (br > 0)).any() else None,
-                        "mean_error_cooling": float(np.nanmean(err[good & (br < 0)])) if (good & (br < 0)).any() else None,
-                        "mae": float(np.nanmean(np.abs(err[good])))}
+        out["model"] = {
+            "id": model_id,
+            "inputs": doc["inputs"],
+            "family": doc.get("family") or "poly",
+            "predicted": _json_floats(pred[pick]),
+            "mean_error_heating": float(np.nanmean(err[good & (br > 0)])) if (good & (br > 0)).any() else None,
+            "mean_error_cooling": float(np.nanmean(err[good & (br < 0)])) if (good & (br < 0)).any() else None,
+            "mae": float(np.nanmean(np.abs(err[good]))),
+        }
     return out
 
 
@@ -220,7 +254,10 @@ def surface_view(storage: Storage, model_id: int, *, n: int = 40) -> dict:
         c, s = model.scaling.center, model.scaling.scale
         regimes = model.regimes
     else:
-        c, s = np.asarray(stats.get("center", np.zeros(len(names)))), np.asarray(stats.get("scale", np.ones(len(names))))
+        c, s = (
+            np.asarray(stats.get("center", np.zeros(len(names)))),
+            np.asarray(stats.get("scale", np.ones(len(names)))),
+        )
         regimes = []
     axes = [np.linspace(c[i] - 2 * s[i], c[i] + 2 * s[i], n) for i in range(min(2, len(names)))]
 
@@ -233,8 +270,13 @@ def surface_view(storage: Storage, model_id: int, *, n: int = 40) -> dict:
     regime_names = [r.name for r in regimes] or ["all"]
     if len(names) == 1:
         X = axes[0][:, None]
-        return {"inputs": names, "x": axes[0].tolist(), "z": _json_floats(model.predict(X)), "regime": regime_of(X).tolist(),
-                "regimes": regime_names}
+        return {
+            "inputs": names,
+            "x": axes[0].tolist(),
+            "z": _json_floats(model.predict(X)),
+            "regime": regime_of(X).tolist(),
+            "regimes": regime_names,
+        }
     gx, gy = np.meshgrid(axes[0], axes[1])
     X = np.tile(c, (gx.size, 1))
     X[:, 0], X[:, 1] = gx.ravel(), gy.ravel()

@@ -85,11 +85,14 @@ def to_python(doc: dict) -> str:
         _PY_ESTIMATOR,
     ]
     if _memoryless(doc):
-        lines += ["",
-                  f"def predict(*, {args}):",
-                  f'    """{doc["target"]} ({target_unit(doc["target"])}) for the inputs in their declared units (None if one is missing)."""',
-                  # the inputs by their column names (a named column, T.fwd, is not an identifier)
-                  f"    return Estimator().step(**{{{', '.join(f'{n!r}: {_ident(n)}' for n in inputs)}}})", ""]
+        lines += [
+            "",
+            f"def predict(*, {args}):",
+            f'    """{doc["target"]} ({target_unit(doc["target"])}) for the inputs in their declared units (None if one is missing)."""',  # noqa: E501
+            # the inputs by their column names (a named column, T.fwd, is not an identifier)
+            f"    return Estimator().step(**{{{', '.join(f'{n!r}: {_ident(n)}' for n in inputs)}}})",
+            "",
+        ]
     lines += [
         f"THRESHOLDS_N = {tuple((doc.get('classifier') or {}).get('thresholds_N') or ())!r}",
         f"LEVELS = {tuple((doc.get('classifier') or {}).get('levels') or CONTACT_LEVELS)!r}",
@@ -112,29 +115,34 @@ def to_python(doc: dict) -> str:
 # --- C99 ---------------------------------------------------------------------------------------------
 def _c_poly(doc: dict, features: list[str]) -> list[str]:
     n = len(features)
-    out = [f"static const double smasense_center[{n}] = {{{', '.join(_c_num(doc['scaling'].get(k, {'center': 0.0})['center']) for k in features)}}};",
-           f"static const double smasense_scale[{n}] = {{{', '.join(_c_num(doc['scaling'].get(k, {'scale': 1.0})['scale']) for k in features)}}};",
-           "",
-           "static inline double smasense_ipow(double z, int k) { double r = 1.0; while (k-- > 0) r *= z; return r; }",
-           ""]
+    out = [
+        f"static const double smasense_center[{n}] = {{{', '.join(_c_num(doc['scaling'].get(k, {'center': 0.0})['center']) for k in features)}}};",  # noqa: E501
+        f"static const double smasense_scale[{n}] = {{{', '.join(_c_num(doc['scaling'].get(k, {'scale': 1.0})['scale']) for k in features)}}};",  # noqa: E501
+        "",
+        "static inline double smasense_ipow(double z, int k) { double r = 1.0; while (k-- > 0) r *= z; return r; }",
+        "",
+    ]
     for j, r in enumerate(doc["regimes"]):
         m = len(r["weights"])
         exps = ", ".join("{" + ", ".join(str(e) for e in row) + "}" for row in r["exponents"])
         out.append(f"static const int smasense_exp_{j}[{m}][{n}] = {{{exps}}};")
         out.append(f"static const double smasense_w_{j}[{m}] = {{{', '.join(_c_num(w) for w in r['weights'])}}};")
-    out += ["", "static inline double smasense_eval(const double z[], const int (*e)[SMASENSE_N_FEATURES], const double *w, int m) {",
-            "    double total = 0.0;",
-            "    for (int j = 0; j < m; j++) {",
-            "        double term = w[j];",
-            "        for (int i = 0; i < SMASENSE_N_FEATURES; i++) term *= smasense_ipow(z[i], e[j][i]);",
-            "        total += term;",
-            "    }",
-            "    return total;",
-            "}",
-            "",
-            "static inline double smasense_core(const double x[]) {",
-            f"    double z[{n}];",
-            f"    for (int i = 0; i < {n}; i++) z[i] = (x[i] - smasense_center[i]) / smasense_scale[i];"]
+    out += [
+        "",
+        "static inline double smasense_eval(const double z[], const int (*e)[SMASENSE_N_FEATURES], const double *w, int m) {",  # noqa: E501
+        "    double total = 0.0;",
+        "    for (int j = 0; j < m; j++) {",
+        "        double term = w[j];",
+        "        for (int i = 0; i < SMASENSE_N_FEATURES; i++) term *= smasense_ipow(z[i], e[j][i]);",
+        "        total += term;",
+        "    }",
+        "    return total;",
+        "}",
+        "",
+        "static inline double smasense_core(const double x[]) {",
+        f"    double z[{n}];",
+        f"    for (int i = 0; i < {n}; i++) z[i] = (x[i] - smasense_center[i]) / smasense_scale[i];",
+    ]
     for j, r in enumerate(doc["regimes"]):
         conds = []
         for k, b in (r["when"] or {}).items():
@@ -168,30 +176,34 @@ def _c_gbm(doc: dict) -> list[str]:
         value += t["value"]
     n, nt = len(feat), len(roots)
     ints = lambda xs: ", ".join(str(int(v)) for v in xs)          # noqa: E731
-    return [f"#define SMASENSE_N_TREES {nt}",
-            f"static const int smasense_root[{nt}] = {{{ints(roots)}}};",
-            f"static const int smasense_feature[{n}] = {{{ints(feat)}}};",
-            f"static const double smasense_threshold[{n}] = {{{', '.join(_c_num(v) for v in thr)}}};",
-            f"static const int smasense_left[{n}] = {{{ints(left)}}};",
-            f"static const int smasense_right[{n}] = {{{ints(right)}}};",
-            f"static const unsigned char smasense_leaf[{n}] = {{{ints(leaf)}}};",
-            f"static const double smasense_value[{n}] = {{{', '.join(_c_num(v) for v in value)}}};",
-            "",
-            "static inline double smasense_core(const double x[]) {",
-            f"    double total = {_c_num(doc['gbm']['baseline'])};",
-            "    for (int t = 0; t < SMASENSE_N_TREES; t++) {",
-            "        int n = smasense_root[t];",
-            "        while (!smasense_leaf[n]) n = x[smasense_feature[n]] <= smasense_threshold[n] ? smasense_left[n] : smasense_right[n];",
-            "        total += smasense_value[n];",
-            "    }",
-            "    return total;",
-            "}"]
+    return [
+        f"#define SMASENSE_N_TREES {nt}",
+        f"static const int smasense_root[{nt}] = {{{ints(roots)}}};",
+        f"static const int smasense_feature[{n}] = {{{ints(feat)}}};",
+        f"static const double smasense_threshold[{n}] = {{{', '.join(_c_num(v) for v in thr)}}};",
+        f"static const int smasense_left[{n}] = {{{ints(left)}}};",
+        f"static const int smasense_right[{n}] = {{{ints(right)}}};",
+        f"static const unsigned char smasense_leaf[{n}] = {{{ints(leaf)}}};",
+        f"static const double smasense_value[{n}] = {{{', '.join(_c_num(v) for v in value)}}};",
+        "",
+        "static inline double smasense_core(const double x[]) {",
+        f"    double total = {_c_num(doc['gbm']['baseline'])};",
+        "    for (int t = 0; t < SMASENSE_N_TREES; t++) {",
+        "        int n = smasense_root[t];",
+        "        while (!smasense_leaf[n]) n = x[smasense_feature[n]] <= smasense_threshold[n] ? smasense_left[n] : smasense_right[n];",  # noqa: E501
+        "        total += smasense_value[n];",
+        "    }",
+        "    return total;",
+        "}",
+    ]
 
 
 def _c_mlp(doc: dict) -> list[str]:
     m = doc["mlp"]
-    out = [f"static const double smasense_center[{len(m['center'])}] = {{{', '.join(_c_num(v) for v in m['center'])}}};",
-           f"static const double smasense_scale[{len(m['scale'])}] = {{{', '.join(_c_num(v) for v in m['scale'])}}};"]
+    out = [
+        f"static const double smasense_center[{len(m['center'])}] = {{{', '.join(_c_num(v) for v in m['center'])}}};",
+        f"static const double smasense_scale[{len(m['scale'])}] = {{{', '.join(_c_num(v) for v in m['scale'])}}};",
+    ]
     sizes = []
     for k, layer in enumerate(m["layers"]):
         n_in, n_out = len(layer["W"]), len(layer["b"])
@@ -205,9 +217,11 @@ def _c_mlp(doc: dict) -> list[str]:
             f"    for (int i = 0; i < {sizes[0][0]}; i++) a[i] = (x[i] - smasense_center[i]) / smasense_scale[i];"]
     for k, (n_in, n_out) in enumerate(sizes):
         last = k == len(sizes) - 1
-        out += [f"    for (int j = 0; j < {n_out}; j++) o[j] = smasense_b{k}[j];",
-                f"    for (int i = 0; i < {n_in}; i++) for (int j = 0; j < {n_out}; j++) o[j] += a[i] * smasense_W{k}[i][j];",
-                f"    for (int j = 0; j < {n_out}; j++) a[j] = {'o[j]' if last else 'tanh(o[j])'};"]
+        out += [
+            f"    for (int j = 0; j < {n_out}; j++) o[j] = smasense_b{k}[j];",
+            f"    for (int i = 0; i < {n_in}; i++) for (int j = 0; j < {n_out}; j++) o[j] += a[i] * smasense_W{k}[i][j];",  # noqa: E501
+            f"    for (int j = 0; j < {n_out}; j++) a[j] = {'o[j]' if last else 'tanh(o[j])'};",
+        ]
     out += [f"    return {_c_num(m['y_center'])} + {_c_num(m['y_scale'])} * a[0];", "}"]
     return out
 
@@ -277,7 +291,9 @@ def to_c(doc: dict) -> str:
             "static inline int smasense_classify(double f_hat) {",
             "    int level = 0;"]
     if thr:
-        out.append("    for (int k = 0; k < SMASENSE_N_THRESHOLDS; k++) if (f_hat > smasense_thresholds_N[k]) level = k + 1;")
+        out.append(
+            "    for (int k = 0; k < SMASENSE_N_THRESHOLDS; k++) if (f_hat > smasense_thresholds_N[k]) level = k + 1;"
+        )
     else:
         out.append("    level = -1; (void)f_hat;")
     out += ["    return level;", "}", "", f"#endif /* {guard} */", ""]

@@ -74,16 +74,21 @@ def model_from_document(doc: dict):
     if fam in ("poly", "history"):
         scaling = Scaling(np.array([doc["scaling"].get(n, {"center": 0.0})["center"] for n in names], dtype=float),
                           np.array([doc["scaling"].get(n, {"scale": 1.0})["scale"] for n in names], dtype=float))
-        regimes = [Regime(r["name"], r["when"], np.array(r["exponents"], dtype=int), np.array(r["weights"], dtype=float))
-                   for r in doc["regimes"]]
+        regimes = [
+            Regime(r["name"], r["when"], np.array(r["exponents"], dtype=int), np.array(r["weights"], dtype=float))
+            for r in doc["regimes"]
+        ]
         return PolyModel(names, int(doc.get("degree") or 0), scaling, regimes)
     if fam == "gbm":
         return GBMModel(float(doc["gbm"]["baseline"]), doc["gbm"]["trees"])
     if fam == "mlp":
         m = doc["mlp"]
-        return MLPModel(Scaling(np.array(m["center"]), np.array(m["scale"])),
-                        [(np.array(layer["W"], dtype=float), np.array(layer["b"], dtype=float)) for layer in m["layers"]],
-                        float(m["y_center"]), float(m["y_scale"]))
+        return MLPModel(
+            Scaling(np.array(m["center"]), np.array(m["scale"])),
+            [(np.array(layer["W"], dtype=float), np.array(layer["b"], dtype=float)) for layer in m["layers"]],
+            float(m["y_center"]),
+            float(m["y_scale"]),
+        )
     raise ValueError(f"unknown model family {fam!r}")
 
 

@@ -88,7 +88,11 @@ class Evaluator:
     def series(self, columns: dict[str, np.ndarray]) -> np.ndarray:
         """One run's column arrays (time order) in, predictions out (NaN where missing)."""
         n = len(next(iter(columns.values())))
-        X = np.column_stack([np.asarray(columns[c], dtype=float) for c in self.inputs]) if self.inputs else np.empty((n, 0))
+        X = (
+            np.column_stack([np.asarray(columns[c], dtype=float) for c in self.inputs])
+            if self.inputs
+            else np.empty((n, 0))
+        )
         if self.spec is not None:
             X = np.column_stack([X, play_features(columns[self.spec.driver], self.spec.radii)])
         out = np.full(n, np.nan)

@@ -39,7 +39,9 @@ class GBMModel:
     """Trees as node tables: feature, threshold, left, right, is_leaf, value; plus the baseline."""
 
     baseline: float
-    trees: list[dict]          # {"feature": [...], "threshold": [...], "left": [...], "right": [...], "leaf": [...], "value": [...]}
+    trees: list[
+        dict
+    ]  # {"feature": [...], "threshold": [...], "left": [...], "right": [...], "leaf": [...], "value": [...]}
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         X = np.atleast_2d(np.asarray(X, dtype=float))

@@ -87,10 +87,16 @@ class LimbEstimators:
             chosen = {d["kind"]: d for d in docs if split_column(d["target"])[1] == owner}
             if not chosen:
                 continue
-            self.by_limb[name] = LiveEstimator(chosen.get("no_contact"), chosen.get("contact_force"), chosen.get("pose"))
+            self.by_limb[name] = LiveEstimator(
+                chosen.get("no_contact"), chosen.get("contact_force"), chosen.get("pose")
+            )
             plus = next((a.name for a in layout.actuators if a.limb == name and a.side == 1), limbs[name].actuators[0])
-            self._cols[name] = {"F_hat": layout.column("F_hat", name), "contact": layout.column("contact", name),
-                                "F_sma_hat": layout.column("F_sma_hat", plus), "theta_hat": layout.column("theta_hat", name)}
+            self._cols[name] = {
+                "F_hat": layout.column("F_hat", name),
+                "contact": layout.column("contact", name),
+                "F_sma_hat": layout.column("F_sma_hat", plus),
+                "theta_hat": layout.column("theta_hat", name),
+            }
 
     def describe(self) -> dict | None:
         if not self.by_limb:

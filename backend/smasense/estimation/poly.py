@@ -168,7 +168,9 @@ def fit_poly(X: np.ndarray, y: np.ndarray, inputs: list[str], degree: int, *,
     scaling = Scaling.fit(X)
     Z = scaling.apply(X)
     if cold is None:
-        return PolyModel(list(inputs), degree, scaling, [Regime("all", None, exps, lstsq_weights(features(Z, exps), y))])
+        return PolyModel(
+            list(inputs), degree, scaling, [Regime("all", None, exps, lstsq_weights(features(Z, exps), y))]
+        )
     need = min_regime_samples or 2 * len(exps)
     cold_regime = Regime("cold", cold, exps, np.zeros(len(exps)))
     m = cold_regime.holds(X, list(inputs))

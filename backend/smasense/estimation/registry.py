@@ -118,9 +118,15 @@ class Registry:
                              training=training, validation=validation, family=family, inputs=inputs, play=spec)
         # a preview of out-of-fold predictions for the page (time series of measured vs predicted)
         stride = max(1, len(ds.y) // 3000)
-        preview = {"t": ds.t[::stride].round(4).tolist(), "run_id": ds.run[::stride].tolist(),
-                   "measured": ds.y[::stride].round(6).tolist(), "predicted": cv.predictions[::stride].round(6).tolist()}
-        stored = self.storage.add_model(kind, doc, extra={"preview": preview, **out_of_fold_extra(ds.hash, cv.predictions)})
+        preview = {
+            "t": ds.t[::stride].round(4).tolist(),
+            "run_id": ds.run[::stride].tolist(),
+            "measured": ds.y[::stride].round(6).tolist(),
+            "predicted": cv.predictions[::stride].round(6).tolist(),
+        }
+        stored = self.storage.add_model(
+            kind, doc, extra={"preview": preview, **out_of_fold_extra(ds.hash, cv.predictions)}
+        )
         return self.get(stored["id"])
 
     def get(self, model_id: int) -> dict:

@@ -30,7 +30,15 @@ def scores(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
 
 def sweep(F_hat: np.ndarray, F_ext: np.ndarray, contact_floor_N: float, thresholds: np.ndarray) -> dict:
     truth = np.asarray(F_ext) > contact_floor_N
-    rows: dict[str, list[float]] = {"threshold_N": [], "precision": [], "recall": [], "f1": [], "tp": [], "fp": [], "fn": []}
+    rows: dict[str, list[float]] = {
+        "threshold_N": [],
+        "precision": [],
+        "recall": [],
+        "f1": [],
+        "tp": [],
+        "fp": [],
+        "fn": [],
+    }
     for thr in thresholds:
         tp, fp, fn, _ = confusion(truth, np.asarray(F_hat) > thr)
         pre, rec, f1 = scores(tp, fp, fn)

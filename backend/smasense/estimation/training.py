@@ -135,7 +135,9 @@ def load_dataset(storage: Storage, run_ids: list[int], inputs: list[str], target
     extra = list(range(len(cols), A.shape[1]))
     X = A[:, [cols.index(c) for c in inputs] + extra]
     y = A[:, cols.index(target)]
-    digest = hashlib.sha256(np.ascontiguousarray(A[:, [cols.index(c) for c in [*inputs, target]]]).tobytes()).hexdigest()
+    digest = hashlib.sha256(
+        np.ascontiguousarray(A[:, [cols.index(c) for c in [*inputs, target]]]).tobytes()
+    ).hexdigest()
     return Dataset(X, y, np.concatenate(ts), np.concatenate(runs), digest[:16], dropped,
                    list(inputs) + (play.names if play else []), np.concatenate(brs) if with_branches else None)
 
@@ -160,9 +162,12 @@ def fit_cost_s(rows: int, fits: int, family: str, n_inputs: int, degree: int, n_
 def check_work(cost_s: float, what: str) -> None:
     """Refuse a request whose fitting would take more than ``limits.MAX_FIT_WORK_S`` (a 422 on run_ids)."""
     if cost_s > limits.MAX_FIT_WORK_S:
-        raise ParamError("run_ids", f"{what} would take about {cost_s:.0f} s of fitting: at most "
-                         f"{limits.MAX_FIT_WORK_S:g} s; use fewer or shorter runs, fewer folds or levels, a lower degree "
-                         "or a memoryless family")
+        raise ParamError(
+            "run_ids",
+            f"{what} would take about {cost_s:.0f} s of fitting: at most "
+            f"{limits.MAX_FIT_WORK_S:g} s; use fewer or shorter runs, fewer folds or levels, a lower degree "
+            "or a memoryless family",
+        )
 
 
 def check_runs(storage: Storage, run_ids: list[int]) -> int:
@@ -192,7 +197,9 @@ def check_request(inputs: list[str], degree: int, folds: int, family: str = "pol
     if degree < 1:
         raise ParamError("degree", "degree must be >= 1")
     if degree > limits.MAX_DEGREE:
-        raise ParamError("degree", f"degree above {limits.MAX_DEGREE} is not supported (ill-conditioned and overfitted)")
+        raise ParamError(
+            "degree", f"degree above {limits.MAX_DEGREE} is not supported (ill-conditioned and overfitted)"
+        )
     if not 2 <= folds <= limits.MAX_FOLDS:
         raise ParamError("folds", f"folds must be 2 to {limits.MAX_FOLDS}")
 
@@ -232,7 +239,9 @@ def fit_and_validate(ds: Dataset, degree: int, *, cold: dict | None, folds: int,
         model = fit(ds.X, ds.y)
         cv = cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed, inputs=ds.input_names)
     except FitError as exc:
-        raise ParamError("degree" if "underdetermined" in str(exc) or "rank" in str(exc) else "regimes", str(exc)) from None
+        raise ParamError(
+            "degree" if "underdetermined" in str(exc) or "rank" in str(exc) else "regimes", str(exc)
+        ) from None
     return model, cv
 
 

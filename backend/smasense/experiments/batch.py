@@ -36,10 +36,19 @@ from smasense.rig.sim.multi_rig import built_in
 log = logging.getLogger(__name__)
 
 
-def run_plan(rig: Rig, plan: Plan, *, rate_hz: float, supervisor: Supervisor | None = None,
-             supervisors: dict[str, Supervisor] | None = None, trip: HardTrip | None = None,
-             current_floor_A: float = 0.2, estimator: TickEstimator | None = None,
-             progress: Callable[[float], None] | None = None, reflex: ReflexArm | None = None) -> tuple[list[Sample], str]:
+def run_plan(
+    rig: Rig,
+    plan: Plan,
+    *,
+    rate_hz: float,
+    supervisor: Supervisor | None = None,
+    supervisors: dict[str, Supervisor] | None = None,
+    trip: HardTrip | None = None,
+    current_floor_A: float = 0.2,
+    estimator: TickEstimator | None = None,
+    progress: Callable[[float], None] | None = None,
+    reflex: ReflexArm | None = None,
+) -> tuple[list[Sample], str]:
     """Tick ``plan`` on ``rig`` until it is done or a fault ends it; returns samples and the end reason.
 
     Each tick is :meth:`ControlTick.tick`, the server loop's own, with the same ``estimator``
@@ -102,10 +111,18 @@ def fit_thermal_samples(samples: list[Sample], rate_hz: float, input: str = "V")
     cols = sample_columns(samples, ("T", "u", "R"))
     return fit_thermal_model(cols["T"], model_input(cols["u"], cols["R"], input), 1.0 / rate_hz, input=input)
 
-def simulate_babbling(params: BabblingParams, *, seed: int, rate_hz: float = 20.0,
-                      thermal_model: ThermalModel | None = None, sim_params: SimParams | None = None,
-                      estimator: TickEstimator | None = None, progress=None,
-                      instrument_seed: int | None = None, plate_at_mm: float | None = None) -> tuple[list[Sample], dict]:
+def simulate_babbling(
+    params: BabblingParams,
+    *,
+    seed: int,
+    rate_hz: float = 20.0,
+    thermal_model: ThermalModel | None = None,
+    sim_params: SimParams | None = None,
+    estimator: TickEstimator | None = None,
+    progress=None,
+    instrument_seed: int | None = None,
+    plate_at_mm: float | None = None,
+) -> tuple[list[Sample], dict]:
     """A babbling dataset; without a thermal model one is calibrated first on the same instrument."""
     rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params, instrument_seed=instrument_seed,
                       plate_at_mm=plate_at_mm)
@@ -142,7 +159,9 @@ def simulate_limb_babbling(params: LimbBabblingParams, thermal_model: ThermalMod
     if plate is not None:
         r.set_plate(*plate)
     plan = LimbBabblingPlan(params, r.layout, r.describe().V_max_V, 1.0 / rate_hz)
-    supervisors = {a.name: Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s) for a in r.layout.actuators}
+    supervisors = {
+        a.name: Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s) for a in r.layout.actuators
+    }
     samples, reason = run_plan(r, plan, rate_hz=rate_hz, supervisors=supervisors, progress=progress)
     return samples, {"end_reason": reason, "setpoints": plan.setpoints, "columns": r.layout.columns(),
                      "layout": r.layout.public()}

@@ -184,8 +184,9 @@ class Campaigns:
                 where = {"plate_limb": c.limb, "plate_side": c.side} if c.limb is not None else {}
                 if c.plate_at_mm is not None:
                     where["plate_at_mm"] = c.plate_at_mm
-                session.storage.update_run(run["id"], params=run["params"] | {"campaign_id": c.id, "plate_mm": cell["plate_mm"],
-                                                                              **where})
+                session.storage.update_run(
+                    run["id"], params=run["params"] | {"campaign_id": c.id, "plate_mm": cell["plate_mm"], **where}
+                )
                 c.run_ids.append(run["id"])
                 session.broadcaster.event("campaign_progress", campaign_id=c.id, index=c.index, n_runs=len(c.grid),
                                           run_id=run["id"], **cell)

@@ -70,12 +70,19 @@ def start_experiment(session: Session, kind: str, params: dict) -> dict:
         return session.start_run(kind, stored, plan=plan)
     if several:                                # babbling per limb, one signed command each
         lp, lplan, supervisors, records, lstored = prepare_limb_babbling(session, params)
-        return session.start_run(kind, lstored, plan=lplan, supervisors=supervisors, thermal_model={"actuators": records})
+        return session.start_run(
+            kind, lstored, plan=lplan, supervisors=supervisors, thermal_model={"actuators": records}
+        )
     p, plan, supervisor, record, stored = prepare_babbling(session, params)
     _set_plate(session, p.plate_mm, params)
-    return session.start_run(kind, stored, plan=plan, supervisors={session.actuators[0]: supervisor},
-                             thermal_model={k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")}
-                             | {"input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s})
+    return session.start_run(
+        kind,
+        stored,
+        plan=plan,
+        supervisors={session.actuators[0]: supervisor},
+        thermal_model={k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")}
+        | {"input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s},
+    )
 
 
 def prepare_babbling(session: Session, params: dict):
@@ -135,7 +142,9 @@ def check_theta_source(session: Session, source: str, limbs: list[str]) -> None:
     """The angle a run's controller reads must exist on this rig now: a bend sensor for ``bend``, an
     active pose model on every babbled limb for ``estimate``."""
     if source == "bend" and not session.description.has_bend:
-        raise ParamError("params.theta_source", "this rig has no bend sensor (a rig file's [bend_sensor], or the simulator)")
+        raise ParamError(
+            "params.theta_source", "this rig has no bend sensor (a rig file's [bend_sensor], or the simulator)"
+        )
     if source == "estimate":
         missing = [limb for limb in limbs if not session.estimator.estimates("pose", limb)]
         if missing:

@@ -39,7 +39,7 @@ def thermal_model_from_record(record: dict) -> ThermalModel:
 
 def build_supervisor(session: Session, record: dict, T_max: float, gamma: float, field: str,
                      T_max_field: str = "params.T_max", lead_s: float = 0.0) -> Supervisor:
-    """A supervisor of ``record``'s model at T_max and gamma, checked against this loop (ParamError naming ``field``)."""
+    """A supervisor of ``record``'s model at T_max and gamma, checked against this loop (ParamError naming ``field``)."""  # noqa: E501
     check_below_trip(session, T_max, T_max_field)
     model = thermal_model_from_record(record)
     try:
@@ -165,11 +165,25 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
     pick = idx[::stride]
     preview = {"k": pick.tolist(), "T_next": T[1:][pick].round(4).tolist(),
                "T_pred": (m.a1 * T[:-1][pick] + m.a2 * u[:-1][pick] + m.a3).round(4).tolist()}
-    extra = {"tau_s": m.tau_s, **({"actuator": actuator} if actuator else {}), "residual_max_C": float(np.max(np.abs(fit.residuals_C))),
-             "residual_p95_C": float(np.percentile(np.abs(fit.residuals_C), 95)), "preview": preview}
-    return storage.add_thermal_model(a1=m.a1, a2=m.a2, a3=m.a3, dt_s=m.dt_s, rmse_C=fit.rmse_C,
-                                     n_pairs=fit.n_pairs, run_ids=run_ids, input=input, extra=extra,
-                                     u_unit=INPUTS["P"] if input == "P" else units.pop() if len(units) == 1 else "mixed")
+    extra = {
+        "tau_s": m.tau_s,
+        **({"actuator": actuator} if actuator else {}),
+        "residual_max_C": float(np.max(np.abs(fit.residuals_C))),
+        "residual_p95_C": float(np.percentile(np.abs(fit.residuals_C), 95)),
+        "preview": preview,
+    }
+    return storage.add_thermal_model(
+        a1=m.a1,
+        a2=m.a2,
+        a3=m.a3,
+        dt_s=m.dt_s,
+        rmse_C=fit.rmse_C,
+        n_pairs=fit.n_pairs,
+        run_ids=run_ids,
+        input=input,
+        extra=extra,
+        u_unit=INPUTS["P"] if input == "P" else units.pop() if len(units) == 1 else "mixed",
+    )
 
 
 def _actuator_columns(run: dict, run_id: int, actuator: str | None) -> dict[str, str]:

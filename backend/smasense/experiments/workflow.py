@@ -187,8 +187,11 @@ Before = dict[str, Step]
 
 
 def thermal_calibration(f: Facts, before: Before) -> Step:
-    s = Step("thermal_calibration", "Thermal calibration",
-             "Open-loop voltage steps, each held about three thermal time constants, to identify the wire's thermal response.")
+    s = Step(
+        "thermal_calibration",
+        "Thermal calibration",
+        "Open-loop voltage steps, each held about three thermal time constants, to identify the wire's thermal response.",  # noqa: E501
+    )
     defaults = ThermalCalibrationParams()
     s.done, s.results = bool(f.calibrations), [_run_result(r) for r in f.calibrations[:3]]
     s.requests = [_req("POST", "/api/runs", {"kind": "thermal_calibration", "params": {"hold_s": defaults.hold_s}})]
@@ -202,9 +205,17 @@ def thermal_fit(f: Facts, before: Before) -> Step:
     s = Step("thermal_fit", "Thermal model", "Fit T[k+1] = a1 T[k] + a2 u[k] + a3 on the calibration (least squares); "
              "its time constant and one-step error tell whether the fit is good.")
     s.done = bool(f.calibrations) and all(f.fitted.values())
-    s.results = [{"type": "thermal_model", "id": m["id"], "label": f"thermal model {m['id']}" + (f" ({a})" if f.multi else "")
-                  + f": tau {m.get('tau_s', float('nan')):.1f} s, RMSE {m['rmse_C']:.2f} degC"}
-                 for a, m in f.fitted.items() if m]
+    s.results = [
+        {
+            "type": "thermal_model",
+            "id": m["id"],
+            "label": f"thermal model {m['id']}"
+            + (f" ({a})" if f.multi else "")
+            + f": tau {m.get('tau_s', float('nan')):.1f} s, RMSE {m['rmse_C']:.2f} degC",
+        }
+        for a, m in f.fitted.items()
+        if m
+    ]
     if not f.calibrations:
         s.blocked = "needs a completed thermal calibration"
         return s
@@ -224,8 +235,14 @@ def supervisor(f: Facts, before: Before) -> Step:
     if len(fitted) < len(f.fitted):
         s.blocked = "needs a thermal model" + (" for every actuator" if f.multi else "")
         return s
-    s.requests = [_req("POST", f"/api/thermal-models/{fitted[a]['id']}/activate",
-                       {"T_max": DEFAULT_T_MAX_C, "gamma": 0.8, **({"actuator": a} if f.multi else {})}) for a in f.actuators]
+    s.requests = [
+        _req(
+            "POST",
+            f"/api/thermal-models/{fitted[a]['id']}/activate",
+            {"T_max": DEFAULT_T_MAX_C, "gamma": 0.8, **({"actuator": a} if f.multi else {})},
+        )
+        for a in f.actuators
+    ]
     s.fields = [{"path": "T_max", "label": "T_max", "unit": "degC", "value": DEFAULT_T_MAX_C}]
     return s
 
@@ -274,12 +291,21 @@ def campaign(f: Facts, before: Before) -> Step:
 
 def contact_model(f: Facts, before: Before) -> Step:
     target, inputs = f.contact_columns
-    s = Step("contact_model", "Contact model", f"The contact force {target} from {', '.join(inputs)}: a polynomial with "
-             "hot and cold regimes, cross-validated in contiguous folds on the campaign and babbling runs.")
+    s = Step(
+        "contact_model",
+        "Contact model",
+        f"The contact force {target} from {', '.join(inputs)}: a polynomial with "
+        "hot and cold regimes, cross-validated in contiguous folds on the campaign and babbling runs.",
+    )
     s.done = bool(f.contact_models)
-    s.results = [{"type": "model", "id": m["id"],
-                  "label": f"model {m['id']} ({m['family']}): CV MAE {m['validation'].get('mae_N', float('nan')):.4f} N"}
-                 for m in f.contact_models[:3]]
+    s.results = [
+        {
+            "type": "model",
+            "id": m["id"],
+            "label": f"model {m['id']} ({m['family']}): CV MAE {m['validation'].get('mae_N', float('nan')):.4f} N",
+        }
+        for m in f.contact_models[:3]
+    ]
     if not f.campaign_runs:
         s.blocked = "needs the plate campaign's runs"
     elif f.campaign is not None:

@@ -110,7 +110,9 @@ class Viewer:
         """Queue a message given as a dict (encoded here; the broadcaster shares encodings instead)."""
         if message.get("type") == "samples":
             rows, _ = finite_rows(message.get("rows", []))
-            self.offer_samples(len(rows), encode({k: v for k, v in message.items() if k != "type"} | {"rows": rows})[1:])
+            self.offer_samples(
+                len(rows), encode({k: v for k, v in message.items() if k != "type"} | {"rows": rows})[1:]
+            )
         else:
             self.offer_text(encode(finite(message)[0]))
 
@@ -188,8 +190,15 @@ class Broadcaster:
                 for v in list(self.viewers.values())]
 
     def counters(self) -> dict:
-        return {"messages": self.messages, "encodings": self.encodings, "nonfinite_values": self.nonfinite_values,
-                "flush_errors": self.flush_errors, "sink_errors": self.sink_errors, "pending": len(self._pending), "viewers": len(self.viewers)}
+        return {
+            "messages": self.messages,
+            "encodings": self.encodings,
+            "nonfinite_values": self.nonfinite_values,
+            "flush_errors": self.flush_errors,
+            "sink_errors": self.sink_errors,
+            "pending": len(self._pending),
+            "viewers": len(self.viewers),
+        }
 
     def start(self) -> None:
         self._task = asyncio.get_running_loop().create_task(self._flush_forever(), name="smasense-broadcast")

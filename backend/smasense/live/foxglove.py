@@ -42,12 +42,29 @@ class FoxgloveLive:
         self._context = foxglove.Context()     # its own: two servers in one process do not share channels
         schema = sample_json_schema(columns, units)
         schema["properties"]["run_id"] = {"type": ["integer", "null"], "description": "the run recording it"}
-        self._samples = foxglove.Channel(SAMPLES_TOPIC, context=self._context, message_encoding="json", schema=foxglove.Schema(
-            name=SAMPLE_SCHEMA, encoding="jsonschema", data=json.dumps(schema).encode()))
-        self._events = foxglove.Channel(EVENTS_TOPIC, context=self._context, message_encoding="json", schema=foxglove.Schema(
-            name="smasense.StreamEvent", encoding="jsonschema", data=json.dumps(
-                {"title": "smasense.StreamEvent", "type": "object", "properties": {"event": {"type": "string"}},
-                 "required": ["event"]}).encode()))
+        self._samples = foxglove.Channel(
+            SAMPLES_TOPIC,
+            context=self._context,
+            message_encoding="json",
+            schema=foxglove.Schema(name=SAMPLE_SCHEMA, encoding="jsonschema", data=json.dumps(schema).encode()),
+        )
+        self._events = foxglove.Channel(
+            EVENTS_TOPIC,
+            context=self._context,
+            message_encoding="json",
+            schema=foxglove.Schema(
+                name="smasense.StreamEvent",
+                encoding="jsonschema",
+                data=json.dumps(
+                    {
+                        "title": "smasense.StreamEvent",
+                        "type": "object",
+                        "properties": {"event": {"type": "string"}},
+                        "required": ["event"],
+                    }
+                ).encode(),
+            ),
+        )
         self._server = foxglove.start_server(name=name, host=host, port=port, context=self._context,
                                              session_id=session_id, message_backlog_size=BACKLOG_MESSAGES)
         self.host, self.port = host, self._server.port

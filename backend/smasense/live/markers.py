@@ -26,7 +26,9 @@ class Markers:
     plate_contact: bool = False
     fault: str | None = None
     # the limb this watches on a rig with several (its columns, and the prefix of its markers' text)
-    columns: dict[str, str] = field(default_factory=lambda: {"setpoint": "setpoint", "contact": "contact", "F_ext": "F_ext"})
+    columns: dict[str, str] = field(
+        default_factory=lambda: {"setpoint": "setpoint", "contact": "contact", "F_ext": "F_ext"}
+    )
     label: str = ""
 
     @classmethod
@@ -55,7 +57,10 @@ class Markers:
         level = sample.get(cols["contact"])
         if level is not None and level != self.contact:
             if self.contact is not None or level > 0:
-                mark("contact", f"estimated contact: {CONTACT_LEVELS[int(level)] if 0 <= level < len(CONTACT_LEVELS) else level}")
+                mark(
+                    "contact",
+                    f"estimated contact: {CONTACT_LEVELS[int(level)] if 0 <= level < len(CONTACT_LEVELS) else level}",
+                )
             self.contact = int(level)
         F = sample.get(cols["F_ext"])
         if F is not None:

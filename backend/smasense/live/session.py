@@ -131,7 +131,9 @@ class Session:
         self._wall_ticks: deque[float] = deque(maxlen=200)
         self.cpu_fraction = 0.0
         self.watchdog = Watchdog(watchdog_s, self._watchdog_fired)
-        self.recent = SampleRing(max(2, min(int(recent_s * rate_hz), 5_000_000)), layout.columns())   # GET /api/stream/history
+        self.recent = SampleRing(
+            max(2, min(int(recent_s * rate_hz), 5_000_000)), layout.columns()
+        )  # GET /api/stream/history
 
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -313,7 +315,9 @@ class Session:
             record_fields.setdefault("estimator", self.estimator.describe())
             if supervisors is None and self.supervisors:
                 active = {k: v.describe() for k, v in self.supervisors.items()}
-                record_fields.setdefault("thermal_model", {"actuators": active} if self.multi else active[self.actuators[0]])
+                record_fields.setdefault(
+                    "thermal_model", {"actuators": active} if self.multi else active[self.actuators[0]]
+                )
             if self.multi:
                 layout = self.description.layout
                 record_fields.setdefault("columns", layout.columns())
@@ -378,25 +382,48 @@ class Session:
         run = self._run
         sup = self.supervisor
         return {
-            "session_id": self.id, "rig_id": self.rig_id, "rig": self.rig_info(),
-            "layout": self.description.layout.public(), "rate_hz": self.rate_hz,
-            "achieved_rate_hz": self.achieved_rate_hz(), "cpu_fraction": self.cpu_fraction,
-            "ticks": self.ticks, "overruns": self.overruns, "tick_errors": self.tick_errors,
-            "manual_V": self.squeeze(self.manual_V), "fault": self.interlock.fault, "estimator": self.estimator.describe(),
-            "supervisor": {"active": sup.describe() if sup else None, "limiting": self.limiting,
-                           "run": self._describe_run_supervisor(run)},
-            "safety": {"output": self.interlock.state.value, "rig_lost": self.interlock.rig_lost,
-                       "output_off": self.interlock.output_off, "faults": self.interlock.faults_seen,
-                       "blind_ticks": self.control.blind_ticks, "watchdog_trips": self.watchdog.trips,
-                       "watchdog_s": self.watchdog.limit_s, "overrun_limit_s": self.overrun_limit_s},
+            "session_id": self.id,
+            "rig_id": self.rig_id,
+            "rig": self.rig_info(),
+            "layout": self.description.layout.public(),
+            "rate_hz": self.rate_hz,
+            "achieved_rate_hz": self.achieved_rate_hz(),
+            "cpu_fraction": self.cpu_fraction,
+            "ticks": self.ticks,
+            "overruns": self.overruns,
+            "tick_errors": self.tick_errors,
+            "manual_V": self.squeeze(self.manual_V),
+            "fault": self.interlock.fault,
+            "estimator": self.estimator.describe(),
+            "supervisor": {
+                "active": sup.describe() if sup else None,
+                "limiting": self.limiting,
+                "run": self._describe_run_supervisor(run),
+            },
+            "safety": {
+                "output": self.interlock.state.value,
+                "rig_lost": self.interlock.rig_lost,
+                "output_off": self.interlock.output_off,
+                "faults": self.interlock.faults_seen,
+                "blind_ticks": self.control.blind_ticks,
+                "watchdog_trips": self.watchdog.trips,
+                "watchdog_s": self.watchdog.limit_s,
+                "overrun_limit_s": self.overrun_limit_s,
+            },
             "run": self._run_state(run),
             "reflex": self.reflex_state(),
-            "last_sample": self.last_sample, "columns": list(self.description.layout.columns()),
+            "last_sample": self.last_sample,
+            "columns": list(self.description.layout.columns()),
             "units": self.description.layout.units(),
             "contact_levels": list(CONTACT_LEVELS),
-            "recorder": {"written": self.recorder.written, "dropped": self.recorder.dropped,
-                         "errors": self.recorder.errors, "backlog": self.recorder.backlog,
-                         "max_backlog": self.recorder.max_backlog, "storage_waits": self.recorder.waits},
+            "recorder": {
+                "written": self.recorder.written,
+                "dropped": self.recorder.dropped,
+                "errors": self.recorder.errors,
+                "backlog": self.recorder.backlog,
+                "max_backlog": self.recorder.max_backlog,
+                "storage_waits": self.recorder.waits,
+            },
         }
 
     def _describe_run_supervisor(self, run: ActiveRun | None):
@@ -425,7 +452,12 @@ class Session:
     def _run_state(self, run: ActiveRun | None) -> dict | None:
         if run is None:
             return None
-        out = {"id": run.id, "kind": run.kind, "n_samples": run.idx, "theta_source": run.params.get("theta_source") or "camera"}
+        out = {
+            "id": run.id,
+            "kind": run.kind,
+            "n_samples": run.idx,
+            "theta_source": run.params.get("theta_source") or "camera",
+        }
         if run.plan is not None and run.t0 is not None and self.last_sample is not None:
             out["progress"] = run.plan.progress(self.last_sample.get("t") or 0.0)
         return out

@@ -51,11 +51,18 @@ def in_parallel(fn, jobs: list, workers: int) -> list:
         return list(pool.map(fn, jobs))
 
 
-def store_run(storage: Storage, samples: list[dict], params: dict, kind: str = "babbling", info: dict | None = None) -> int:
+def store_run(
+    storage: Storage, samples: list[dict], params: dict, kind: str = "babbling", info: dict | None = None
+) -> int:
     """Store a simulated run; ``info`` from a rig with several actuators gives its layout and columns."""
     if info is not None and "columns" in info:
-        return storage.import_run(kind, params, samples, columns=info["columns"],
-                                  rig={"kind": "sim", "name": "simulated SMA limb, both coils", "layout": info["layout"]})["id"]
+        return storage.import_run(
+            kind,
+            params,
+            samples,
+            columns=info["columns"],
+            rig={"kind": "sim", "name": "simulated SMA limb, both coils", "layout": info["layout"]},
+        )["id"]
     return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb"})["id"]
 
 

@@ -161,11 +161,17 @@ def saturation(c: Cycle, knee_C: float) -> Finding:
     return Finding(
         claim="R saturates above the knee while the force still rises",
         paper="resistance saturates around the 90 degC transition; temperature keeps informing the force",
-        simulated={"knee_C": round(knee_C, 1), "R_drop_in_band_ohm": round(band, 4),
-                   "R_change_knee_to_knee_plus_20_ohm": round(above, 4), "F_sma_rise_N": round(dF, 3)},
+        simulated={
+            "knee_C": round(knee_C, 1),
+            "R_drop_in_band_ohm": round(band, 4),
+            "R_change_knee_to_knee_plus_20_ohm": round(above, 4),
+            "F_sma_rise_N": round(dF, 3),
+        },
         rule="over the 20 degC above the knee R changes by < 10 % of its drop through the band, "
-             "while F_sma rises by > 0.5 N",
-        reproduced=bool(above < 0.1 * band and dF > 0.5), scenario="a slow free heating/cooling cycle (20 min triangle)")
+        "while F_sma rises by > 0.5 N",
+        reproduced=bool(above < 0.1 * band and dF > 0.5),
+        scenario="a slow free heating/cooling cycle (20 min triangle)",
+    )
 
 
 def campaign_contact(rows: list[dict], min_minutes: float = 2.0) -> list[Finding]:
@@ -218,10 +224,12 @@ def signal_ordering(mae: dict[str, float]) -> Finding:
     rtt, rt, tt = mae["R,T,theta"], mae["R,theta"], mae["T,theta"]
     return Finding(
         claim="Table I ordering: {R,T,theta} about as good as {T,theta}; {R,theta} clearly worse",
-        paper="text: R adds little over T; Table I as printed: {R,T,theta} 0.0247, {R,theta} 0.0250, {T,theta} 0.0620 N",
+        paper="text: R adds little over T; Table I as printed: {R,T,theta} 0.0247, {R,theta} 0.0250, {T,theta} 0.0620 N",  # noqa: E501
         simulated={"mae_N": {k: round(v, 5) for k, v in mae.items()}, "R_theta_over_T_theta": round(rt / tt, 2)},
         rule="MAE{R,T,theta} <= 1.25 MAE{T,theta} and MAE{R,theta} >= 1.25 MAE{T,theta} (contiguous 3-fold CV)",
-        reproduced=bool(rtt <= 1.25 * tt and rt >= 1.25 * tt), note=TABLE1_NOTE)
+        reproduced=bool(rtt <= 1.25 * tt and rt >= 1.25 * tt),
+        note=TABLE1_NOTE,
+    )
 
 
 def recall_gap(rows: list[dict], T_max: float) -> Finding:
@@ -337,20 +345,24 @@ def true_proprioception(scores: dict[str, dict]) -> Finding:
     ratio = None if not f1.get("camera") else f1["estimate"] / f1["camera"]
     return Finding(
         claim="Contact is detected with no camera in the loop: with theta_hat in place of theta the F1 at the "
-              "calibrated threshold stays within 10 % of the camera's",
+        "calibrated threshold stays within 10 % of the camera's",
         paper="future work: true proprioception (the paper's detector reads T, R and the camera's theta)",
         simulated={"f1": f1, "estimate_over_camera": ratio, "scores": scores},
-        rule="F1 (contact when F_ext > 0.02 N, contiguous 3-fold, F1-optimal threshold) with theta_hat >= 0.9 x with theta",
+        rule="F1 (contact when F_ext > 0.02 N, contiguous 3-fold, F1-optimal threshold) with theta_hat >= 0.9 x with theta",  # noqa: E501
         reproduced=ratio is not None and ratio >= 0.9,
         note="the same 16-run campaign and folds for every angle source; theta_hat was recorded live as the server "
-             "would (the pose model ran in every campaign run)",
-        scenario=PROPRIO_SCENARIO)
+        "would (the pose model ran in every campaign run)",
+        scenario=PROPRIO_SCENARIO,
+    )
 
 
 def contact_reflex(results: dict[str, dict], limit_N: float) -> Finding:
     """The reflex lowers the peak force and the time above the limit in each scenario."""
-    lower = {name: r["with"]["peak_N"] < r["without"]["peak_N"] and r["with"]["above_limit_s"] <= r["without"]["above_limit_s"]
-             for name, r in results.items()}
+    lower = {
+        name: r["with"]["peak_N"] < r["without"]["peak_N"]
+        and r["with"]["above_limit_s"] <= r["without"]["above_limit_s"]
+        for name, r in results.items()
+    }
     return Finding(
         claim="The contact reflex limits the force: with it, the peak force and the time above the limit are lower "
               "than without it in the same scenario",

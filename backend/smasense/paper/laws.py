@@ -32,7 +32,13 @@ def compare_supervisor_laws(*, seed: int = 1, T_max: float = 100.0, gamma: float
                                       hold_s=40.0, seed=seed)
     params = params.model_copy(update={"T_max": T_max, "gamma": gamma})
     _, cal = calibrate_thermal(new_sim_rig(seed + 1_000_003, params=sim_params), rate_hz=rate_hz)
-    out: dict[str, object] = {"T_max": T_max, "gamma": gamma, "lead_s": lead_s, "seed": seed, "duration_s": params.duration_s or params.n_setpoints * params.hold_s}
+    out: dict[str, object] = {
+        "T_max": T_max,
+        "gamma": gamma,
+        "lead_s": lead_s,
+        "seed": seed,
+        "duration_s": params.duration_s or params.n_setpoints * params.hold_s,
+    }
     for law in ("V", "P"):
         fit = fit_thermal_samples(cal, rate_hz, law)
         rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params)
@@ -41,8 +47,13 @@ def compare_supervisor_laws(*, seed: int = 1, T_max: float = 100.0, gamma: float
         c = sample_columns(samples, ("T", "u", "u_nom", "theta", "setpoint"))
         limiting = c["u"] < c["u_nom"] - 1e-9
         track = np.abs(c["theta"] - c["setpoint"])
-        out[law] = {"peak_minus_T_max_C": float(np.nanmax(c["T"]) - T_max), "limiting_s": float(limiting.sum() / rate_hz),
-                    "limiting_fraction": float(limiting.mean()), "mean_tracking_error_deg": float(np.nanmean(track)),
-                    "thermal_rmse_C": fit.rmse_C, "end_reason": reason,
-                    "model": {"a1": fit.model.a1, "a2": fit.model.a2, "a3": fit.model.a3, "input": law}}
+        out[law] = {
+            "peak_minus_T_max_C": float(np.nanmax(c["T"]) - T_max),
+            "limiting_s": float(limiting.sum() / rate_hz),
+            "limiting_fraction": float(limiting.mean()),
+            "mean_tracking_error_deg": float(np.nanmean(track)),
+            "thermal_rmse_C": fit.rmse_C,
+            "end_reason": reason,
+            "model": {"a1": fit.model.a1, "a2": fit.model.a2, "a3": fit.model.a3, "input": law},
+        }
     return out

@@ -41,11 +41,23 @@ def pose_model(ctx):
                          T_max=None, regimes="none", family="history")
     ctx.pose = ctx.registry.document(m["id"]) | {"id": m["id"]}
     v = m["validation"]
-    table = Table("pose_model", "The pose model: theta (deg) from T and R alone (history family), on the no-contact "
-                  "babbling; it runs live in every later simulated run and fills theta_hat",
-                  ["family", "inputs", "samples", "MAE contiguous 3-fold (deg)", "per fold (deg)", "model id", OUTSIDE_PLAIN],
-                  [["history", "T,R", m["training"]["n_samples"], v["mae"],
-                    ", ".join(f"{f['mae_N']:.3f}" for f in v["per_fold"]), m["id"], outside_note(v.get("extrapolation"))]])
+    table = Table(
+        "pose_model",
+        "The pose model: theta (deg) from T and R alone (history family), on the no-contact "
+        "babbling; it runs live in every later simulated run and fills theta_hat",
+        ["family", "inputs", "samples", "MAE contiguous 3-fold (deg)", "per fold (deg)", "model id", OUTSIDE_PLAIN],
+        [
+            [
+                "history",
+                "T,R",
+                m["training"]["n_samples"],
+                v["mae"],
+                ", ".join(f"{f['mae_N']:.3f}" for f in v["per_fold"]),
+                m["id"],
+                outside_note(v.get("extrapolation")),
+            ]
+        ],
+    )
     return StageResult([table], summary={"pose_model": {"id": m["id"], "mae_deg": v["mae"]}})
 
 
@@ -76,9 +88,19 @@ def tracking(ctx):
     rows = []
     for src, s in summaries.items():
         drift = s.get("drift") or {}
-        rows.append([src, ANGLES[src], s["tracking_error_deg"], s["tracking_error_source_deg"], s.get("source_error_deg"),
-                     drift.get("first_mean_error_deg"), drift.get("last_mean_error_deg"), drift.get("change_deg"),
-                     s["tracking_error_deg"] / cam if cam else None])
+        rows.append(
+            [
+                src,
+                ANGLES[src],
+                s["tracking_error_deg"],
+                s["tracking_error_source_deg"],
+                s.get("source_error_deg"),
+                drift.get("first_mean_error_deg"),
+                drift.get("last_mean_error_deg"),
+                drift.get("change_deg"),
+                s["tracking_error_deg"] / cam if cam else None,
+            ]
+        )
     table = Table("tracking", f"Babbling ({minutes:g} min, setpoints in 10-40 deg, T_max 115 degC, the same seed) with "
                   "the PI fed by each angle source; errors against the camera's theta over the settled half of each "
                   "hold; the source's mean error against the camera in the first and last 5 min (its drift)",
@@ -107,7 +129,10 @@ def true_proprioception(ctx):
                                                run_ids=None)
         best = cal["classifier"]["f1_optimal"]
         ctx.contact_docs[src] = ctx.registry.document(m["id"]) | {"id": m["id"]}
-        out[src] = {"mae_N": m["validation"]["mae_N"], **{k: best[k] for k in ("threshold_N", "precision", "recall", "f1")}}
+        out[src] = {
+            "mae_N": m["validation"]["mae_N"],
+            **{k: best[k] for k in ("threshold_N", "precision", "recall", "f1")},
+        }
         rows.append([src, f"T,R,{angle}", m["validation"]["mae_N"], best["threshold_N"], best["precision"],
                      best["recall"], best["f1"], m["id"], outside_note(m["validation"].get("extrapolation"))])
     table = Table("true_proprioception", "Contact detection on the 16-run campaign with the camera's theta, the bend "
@@ -208,11 +233,23 @@ def contact_anywhere(ctx):
     L = ctx.sim_params.L_mm
     at = 0.5 * L
     cells = [(8.0, 115.0), (12.0, 115.0)]
-    jobs = [(BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * ctx.minutes, hold_s=30.0,
-                            seed=ctx.seed + 900 + k).model_dump(), ctx.seed + 1800 + k, ctx.thermal_model, ctx.sim_params,
-             ctx.seed, {"pose": ctx.pose, "plate_at_mm": at}) for k, (plate, T_max) in enumerate(cells)]
-    ids = [store_run(ctx.storage, s, {"plate_mm": c[0], "T_max": c[1], "plate_at_mm": at, "purpose": "mid-limb contact"})
-           for c, s in zip(cells, in_parallel(babble_job, jobs, ctx.workers))]
+    jobs = [
+        (
+            BabblingParams(
+                T_max=T_max, plate_mm=plate, duration_s=60 * ctx.minutes, hold_s=30.0, seed=ctx.seed + 900 + k
+            ).model_dump(),
+            ctx.seed + 1800 + k,
+            ctx.thermal_model,
+            ctx.sim_params,
+            ctx.seed,
+            {"pose": ctx.pose, "plate_at_mm": at},
+        )
+        for k, (plate, T_max) in enumerate(cells)
+    ]
+    ids = [
+        store_run(ctx.storage, s, {"plate_mm": c[0], "T_max": c[1], "plate_at_mm": at, "purpose": "mid-limb contact"})
+        for c, s in zip(cells, in_parallel(babble_job, jobs, ctx.workers))
+    ]
     rows, out = [], {}
     for src in ("camera", "estimate"):
         doc = ctx.contact_docs[src]

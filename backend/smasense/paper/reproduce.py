@@ -78,8 +78,17 @@ PAPER: PaperNumbers = {
 PLATES_MM, T_MAXES_C = (20.0, 30.0, 40.0, 50.0), (85.0, 100.0, 115.0, 130.0)
 
 
-def run_campaign(storage: Storage, thermal_model, sim_params: SimParams, *, minutes: float, seed: int = 0,
-                 workers: int = 1, instrument_seed: int | None = None, pose: dict | None = None) -> tuple[list[int], list[list]]:
+def run_campaign(
+    storage: Storage,
+    thermal_model,
+    sim_params: SimParams,
+    *,
+    minutes: float,
+    seed: int = 0,
+    workers: int = 1,
+    instrument_seed: int | None = None,
+    pose: dict | None = None,
+) -> tuple[list[int], list[list]]:
     """The paper's 16-run plate campaign (plates x T_max), stored; per run: plate, T_max, max T,
     theta p99, minutes of contact (F_ext > 10 mN) and max F_ext. Every run on one instrument
     (``instrument_seed``, default ``seed``): one bench's supply and thermocouple."""
@@ -120,8 +129,8 @@ class Context:
     nc_ids: list[int] = field(default_factory=list)        # the no-contact babbling runs
     train: list[int] = field(default_factory=list)         # the 16-run plate campaign
     press_ids: list[int] = field(default_factory=list)     # finger-push runs
-    sweep: dict | None = None                     # the T_max sweep (its stage sets it)
-    pose: dict | None = None                      # the pose model's document (theta from T and R), run live from the campaign on
+    sweep: dict | None = None  # the T_max sweep (its stage sets it)
+    pose: dict | None = None  # the pose model's document (theta from T and R), run live from the campaign on
     contact_docs: dict = field(default_factory=dict)   # contact models by angle source (camera, bend, estimate)
 
     @property
@@ -170,7 +179,9 @@ def no_contact(ctx: Context) -> StageResult:
     """The no-contact babbling set and the g(T, R) fits, with and without the paper's regime split."""
     trials = [BabblingParams(T_max=135.0, n_setpoints=10, hold_s=30.0 if ctx.quick else 60.0, seed=ctx.seed + trial)
               for trial in range(1 if ctx.quick else 3)]
-    jobs = [(p.model_dump(), ctx.seed + 10 + k, ctx.thermal_model, ctx.sim_params, ctx.seed) for k, p in enumerate(trials)]
+    jobs = [
+        (p.model_dump(), ctx.seed + 10 + k, ctx.thermal_model, ctx.sim_params, ctx.seed) for k, p in enumerate(trials)
+    ]
     runs = _in_parallel(_babble, jobs, ctx.workers)
     ctx.nc_ids = [_store(ctx.storage, s, p.model_dump(mode="json") | {"trial": k})
                   for k, (p, s) in enumerate(zip(trials, runs))]
@@ -192,18 +203,37 @@ def no_contact(ctx: Context) -> StageResult:
     found = [findings.babbling_deconfliction([ctx.storage.sample_arrays(rid) for rid in ctx.nc_ids], ctx.knee)]
     at = {f"{r[0]}{' split' if r[1] == 'split' else ''}": r[4] for r in rows if r[2] == 2 and r[3] == "contiguous"}
     found.append(findings.no_contact_model({"T,R split": at.get("T,R split"), "T": at.get("T")}))
-    return StageResult(findings=found, parts=[Table("no_contact", "No-contact force model g(T, R) -> F_sma (paper: m = 2 with the cold/hot "
-                              f"split: MAE {PAPER['no_contact']['mae_N']} N, normalised {PAPER['no_contact']['normalised']:.2%})",
-                              ["inputs", "regimes", "degree m", "3-fold CV", "MAE (N)", "normalised error",
-                               OUTSIDE, "model id / note"], rows)])
+    return StageResult(
+        findings=found,
+        parts=[
+            Table(
+                "no_contact",
+                "No-contact force model g(T, R) -> F_sma (paper: m = 2 with the cold/hot "
+                f"split: MAE {PAPER['no_contact']['mae_N']} N, normalised {PAPER['no_contact']['normalised']:.2%})",
+                [
+                    "inputs",
+                    "regimes",
+                    "degree m",
+                    "3-fold CV",
+                    "MAE (N)",
+                    "normalised error",
+                    OUTSIDE,
+                    "model id / note",
+                ],
+                rows,
+            )
+        ],
+    )
 
 
 def campaign(ctx: Context) -> StageResult:
     """The 16-run plate campaign, and two finger-push runs for the live demo."""
     ctx.train, rows = run_campaign(ctx.storage, ctx.thermal_model, ctx.sim_params, minutes=ctx.minutes, seed=ctx.seed,
                                    workers=ctx.workers, pose=ctx.pose)
-    ctx.press_ids = [_store(ctx.storage, s, {"purpose": "finger pushes"}, "contact_test")
-                     for s in _in_parallel(_press, [(ctx.seed + 300 + k, ctx.sim_params, ctx.seed) for k in range(2)], ctx.workers)]
+    ctx.press_ids = [
+        _store(ctx.storage, s, {"purpose": "finger pushes"}, "contact_test")
+        for s in _in_parallel(_press, [(ctx.seed + 300 + k, ctx.sim_params, ctx.seed) for k in range(2)], ctx.workers)
+    ]
     table = Table("campaign", "The 16-run contact campaign as simulated (what each run reached)",
                   ["plate (mm)", "T_max (degC)", "max T (degC)", "theta p99 (deg)", "contact (min, F_ext > 10 mN)",
                    "max F_ext (N)"], rows)
@@ -255,12 +285,34 @@ def table2_paper(ctx: Context) -> StageResult:
     rows = table2_at(ctx.storage, ctx.train, T_max=PAPER["limit_C"], thresholds=(0.04, 0.08))
     paper = lambda r: next((f"{p}/{rc}/{f}" for s, t, p, rc, f in PAPER["table2"]    # noqa: E731
                             if s == r["signals"] and t == r["F_thresh_N"]), None)
-    table = Table("table2_paper_thresholds", f"Table II at the paper's T_max {PAPER['limit_C']:g} degC and thresholds "
-                  "(ground truth F_ext > F_thresh, out-of-fold predictions of shuffled 3-fold cubic fits)",
-                  ["signals", "F_thresh (N)", "contact samples", "precision (%)", "recall (%)", "F1 (%)", "paper P/R/F1 (%)",
-                   OUTSIDE],
-                  [[r["signals"], r["F_thresh_N"], r["n_contact"], r["precision"], r["recall"], r["f1"], paper(r),
-                    outside_note(r["extrapolation"])] for r in rows])
+    table = Table(
+        "table2_paper_thresholds",
+        f"Table II at the paper's T_max {PAPER['limit_C']:g} degC and thresholds "
+        "(ground truth F_ext > F_thresh, out-of-fold predictions of shuffled 3-fold cubic fits)",
+        [
+            "signals",
+            "F_thresh (N)",
+            "contact samples",
+            "precision (%)",
+            "recall (%)",
+            "F1 (%)",
+            "paper P/R/F1 (%)",
+            OUTSIDE,
+        ],
+        [
+            [
+                r["signals"],
+                r["F_thresh_N"],
+                r["n_contact"],
+                r["precision"],
+                r["recall"],
+                r["f1"],
+                paper(r),
+                outside_note(r["extrapolation"]),
+            ]
+            for r in rows
+        ],
+    )
     return StageResult([table], [findings.recall_gap(rows, PAPER["limit_C"])], {"table2_paper_thresholds": rows})
 
 
@@ -289,10 +341,21 @@ def thresholds_at_limit(ctx: Context) -> StageResult:
             b = cal["classifier"][name]
             rows.append([key, name.replace("_", "-"), b["threshold_N"], 100 * b["precision"], 100 * b["recall"],
                          100 * b["f1"], outside_note(cal["classifier"]["calibrated_on"]["extrapolation"])])
-    table = Table("table2", f"Table II: contact classifier statistics at T_max = {limit:g} degC (ground truth F_ext > "
-                  "0.02 N; paper: " + "; ".join(f"{s} at {t} N: P {p}, R {r}, F1 {f}" for s, t, p, r, f in PAPER["table2"])
-                  + ")", ["signals", "threshold choice", "F_thresh (N)", "precision (%)", "recall (%)", "F1 (%)",
-                          "calibrated on out-of-fold predictions: " + OUTSIDE], rows)
+    table = Table(
+        "table2",
+        f"Table II: contact classifier statistics at T_max = {limit:g} degC (ground truth F_ext > "
+        "0.02 N; paper: " + "; ".join(f"{s} at {t} N: P {p}, R {r}, F1 {f}" for s, t, p, r, f in PAPER["table2"]) + ")",
+        [
+            "signals",
+            "threshold choice",
+            "F_thresh (N)",
+            "precision (%)",
+            "recall (%)",
+            "F1 (%)",
+            "calibrated on out-of-fold predictions: " + OUTSIDE,
+        ],
+        rows,
+    )
     fig = make_subplots(rows=1, cols=2, subplot_titles=list(curves))
     for col, (key, c) in enumerate(curves.items(), start=1):
         for metric in ("precision", "recall", "f1"):
@@ -341,20 +404,42 @@ def pair(ctx: Context) -> StageResult:
     labels: list[tuple[str, LimbBabblingParams, float | None]] = []
     for trial in range(n_trials):
         for label, lo_hi in (("paper's babbling", (10.0, 40.0)), ("signed babbling", (-30.0, 30.0))):
-            p = LimbBabblingParams(T_max=135.0, setpoint_range=lo_hi, n_setpoints=10, hold_s=hold, seed=ctx.seed + trial)
-            jobs.append((p.model_dump(), ctx.thermal_model, {"seed": ctx.seed + 1200 + len(jobs), "instrument_seed": ctx.seed,
-                                                             "sim_params": ctx.sim_params}))
+            p = LimbBabblingParams(
+                T_max=135.0, setpoint_range=lo_hi, n_setpoints=10, hold_s=hold, seed=ctx.seed + trial
+            )
+            jobs.append(
+                (
+                    p.model_dump(),
+                    ctx.thermal_model,
+                    {"seed": ctx.seed + 1200 + len(jobs), "instrument_seed": ctx.seed, "sim_params": ctx.sim_params},
+                )
+            )
             labels.append((label, p, None))
-    cells = [(20.0, 100.0), (30.0, 115.0)] if ctx.quick else [(20.0, 100.0), (20.0, 115.0), (30.0, 100.0), (30.0, 115.0)]
+    cells = (
+        [(20.0, 100.0), (30.0, 115.0)] if ctx.quick else [(20.0, 100.0), (20.0, 115.0), (30.0, 100.0), (30.0, 115.0)]
+    )
     for plate, T_max in cells:
         p = LimbBabblingParams(T_max=T_max, setpoint_range=(10.0, 40.0), n_setpoints=int(60 * ctx.minutes / 30.0) or 1,
                                hold_s=30.0, seed=ctx.seed + int(plate + T_max))
-        jobs.append((p.model_dump(), ctx.thermal_model, {"seed": ctx.seed + 1300 + len(jobs), "instrument_seed": ctx.seed,
-                                                         "sim_params": ctx.sim_params, "plate": ("limb", plate, 1)}))
+        jobs.append(
+            (
+                p.model_dump(),
+                ctx.thermal_model,
+                {
+                    "seed": ctx.seed + 1300 + len(jobs),
+                    "instrument_seed": ctx.seed,
+                    "sim_params": ctx.sim_params,
+                    "plate": ("limb", plate, 1),
+                },
+            )
+        )
         labels.append(("plate campaign", p, plate))
     runs: dict[str, list[int]] = {}
     for (label, p, plate_mm), (samples, info) in zip(labels, _in_parallel(_pair_babble, jobs, ctx.workers)):
-        params = p.model_dump(mode="json") | {"rig": "sim:pair", **({"plate_mm": plate_mm, "plate_side": 1} if plate_mm else {})}
+        params = p.model_dump(mode="json") | {
+            "rig": "sim:pair",
+            **({"plate_mm": plate_mm, "plate_side": 1} if plate_mm else {}),
+        }
         runs.setdefault(label, []).append(_store(ctx.storage, samples, params, info=info))
     families = ("poly", "history") if ctx.quick else FAMILIES
     rows: list[list] = []
@@ -369,8 +454,17 @@ def pair(ctx: Context) -> StageResult:
             by = {f["family"]: f for f in r["families"]}
             maes = [by.get(k, {}).get("mae") for k in FAMILIES]
             best.setdefault(label, {})[which] = min(m for m in maes if m is not None)
-            rows.append([label, target, ",".join(inputs), len(runs[label]), *maes, r["best"],
-                         "; ".join(f"{k}: {outside_note(f.get('extrapolation'))}" for k, f in by.items() if "mae" in f)])
+            rows.append(
+                [
+                    label,
+                    target,
+                    ",".join(inputs),
+                    len(runs[label]),
+                    *maes,
+                    r["best"],
+                    "; ".join(f"{k}: {outside_note(f.get('extrapolation'))}" for k, f in by.items() if "mae" in f),
+                ]
+            )
     table = Table("pair", "The paper's limb with both coils (sim:pair): pose (theta, deg) and contact force (F_ext, N) "
                   "with the driven coil's T and R alone, and with the opposite coil's added; contiguous 3-fold CV MAE"
                   + (" (quick: poly and history only)" if ctx.quick else ""),
@@ -387,14 +481,24 @@ STAGES: tuple[Stage, ...] = (
     Stage("table1", lambda c: "Table I: cubic contact-force models", table1),
     Stage("tmax_sweep", lambda c: "Fig. 7a: T_max sweep 60-130 degC", tmax_sweep),
     Stage("table2_paper", lambda c: "Table II at T_max 90 degC and the paper's thresholds 0.04 / 0.08 N", table2_paper),
-    Stage("thresholds_at_limit", lambda c: f"Fig. 7b / Table II: thresholds at T_max {_or_none(c.swept['limit_T_max'])} degC",
-          thresholds_at_limit),
+    Stage(
+        "thresholds_at_limit",
+        lambda c: f"Fig. 7b / Table II: thresholds at T_max {_or_none(c.swept['limit_T_max'])} degC",
+        thresholds_at_limit,
+    ),
     Stage("families", lambda c: "estimator families: poly, history, gbm, mlp on the same folds", families),
     Stage("live_push", lambda c: "live push demo", live_push),
     Stage("pair", lambda c: "the paper's limb with both coils: does the opposite coil help?", pair),
-    Stage("tracking", lambda c: "proprioception: babbling fed by the camera, the bend sensor, the estimate", proprio.tracking),
-    Stage("true_proprioception", lambda c: "contact with the camera's theta, the bend sensor's, theta_hat",
-          proprio.true_proprioception),
+    Stage(
+        "tracking",
+        lambda c: "proprioception: babbling fed by the camera, the bend sensor, the estimate",
+        proprio.tracking,
+    ),
+    Stage(
+        "true_proprioception",
+        lambda c: "contact with the camera's theta, the bend sensor's, theta_hat",
+        proprio.true_proprioception,
+    ),
     Stage("reflex", lambda c: "the contact reflex: a plate and a finger press, with and without", proprio.reflex),
     Stage("contact_anywhere", lambda c: "contact at mid-limb with the tip-trained detector", proprio.contact_anywhere),
 )
@@ -427,8 +531,10 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
             summary["stages"].append({"name": stage.name, "seconds": round(time.perf_counter() - t0, 2)})
     finally:
         storage.close()
-    rep.text(f"\nTotal time: {time.perf_counter() - t_start:.0f} s{' (quick mode: 5-min campaign runs)' if quick else ''}. "
-             f"Datasets and models: `reproduce.db` (open with `smasense serve --db sqlite:///{db}`).")
+    rep.text(
+        f"\nTotal time: {time.perf_counter() - t_start:.0f} s{' (quick mode: 5-min campaign runs)' if quick else ''}. "
+        f"Datasets and models: `reproduce.db` (open with `smasense serve --db sqlite:///{db}`)."
+    )
     found.sort(key=lambda f: f.scenario != findings.PAPER_EXPERIMENT)     # the paper's own experiment first
     rep.findings(found)
     summary["findings"] = [f.public() for f in found]
@@ -440,8 +546,22 @@ def _or_none(v) -> str:
     return "none" if v is None else f"{v:g}"
 
 
-FAMILY_HEADER = ["data", "target", "inputs", "degree m", "samples", "poly", "history", "gbm", "mlp", "best", "best / poly",
-                 "poly bias heating / cooling", "best bias heating / cooling", OUTSIDE]
+FAMILY_HEADER = [
+    "data",
+    "target",
+    "inputs",
+    "degree m",
+    "samples",
+    "poly",
+    "history",
+    "gbm",
+    "mlp",
+    "best",
+    "best / poly",
+    "poly bias heating / cooling",
+    "best bias heating / cooling",
+    OUTSIDE,
+]
 
 
 def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], quick: bool,
@@ -454,7 +574,10 @@ def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], q
     cases = [("simulated campaign", "contact_force", "F_ext", inputs, train, 3)
              for inputs in ((["R", "T", "theta"],) if quick else (["T", "theta"], ["R", "theta"], ["R", "T", "theta"]))]
     if not quick:
-        cases += [("simulated campaign", "no_contact", "F_sma", inputs, train, 3) for inputs in (["T", "theta"], ["R", "theta"])]
+        cases += [
+            ("simulated campaign", "no_contact", "F_sma", inputs, train, 3)
+            for inputs in (["T", "theta"], ["R", "theta"])
+        ]
     cases += [("no-contact set", "no_contact", "F_sma", inputs, nc_ids, 2)
               for inputs in ((["T", "R"],) if quick else (["T", "R"], ["T"], ["R"]))]
     files = sorted(real_data.glob("ezloophw_*.csv")) if real_data is not None and real_data.is_dir() else []
@@ -465,8 +588,18 @@ def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], q
             cases.append((f"real {key} ({actuator})", "no_contact", "theta", ["T"], [rid], 3))
     results = []
     for data, kind, target, inputs, runs, degree in cases:
-        r = compare_families(storage, runs, kind=kind, inputs=inputs, target=target, degree=degree, folds=3, shuffle=False,
-                             max_samples=6000 if quick else 24000, preview_points=10)
+        r = compare_families(
+            storage,
+            runs,
+            kind=kind,
+            inputs=inputs,
+            target=target,
+            degree=degree,
+            folds=3,
+            shuffle=False,
+            max_samples=6000 if quick else 24000,
+            preview_points=10,
+        )
         r.pop("preview")
         r["data"] = data
         results.append(r)
@@ -475,7 +608,11 @@ def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], q
         by = {f["family"]: f for f in r["families"]}
         best = by.get(r["best"]) or {}
         poly = by.get("poly") or {}
-        bias = lambda f: None if not f or f.get("bias_heating") is None else f"{f['bias_heating']:+.3g} / {f['bias_cooling']:+.3g}"   # noqa: E731
+        def bias(f: dict) -> str | None:
+            if not f or f.get("bias_heating") is None:
+                return None
+            return f"{f['bias_heating']:+.3g} / {f['bias_cooling']:+.3g}"
+
         rows.append([r["data"], r["target"], ",".join(r["inputs"]), r["degree"], poly.get("n_samples"),
                      *[by.get(k, {}).get("mae", by.get(k, {}).get("error")) for k in ("poly", "history", "gbm", "mlp")],
                      r["best"], r["gain_over_poly"], bias(poly), bias(best),
@@ -541,8 +678,10 @@ def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed:
     truth = np.nan_to_num(F) > 0.02
     high = thresholds[1] if len(thresholds) > 1 else float("inf")
     rows, levels = [], {}
-    for name, cls in (("plain thresholds", ContactClassifier((thresholds[0], high))),
-                      ("release aid (fall 30 % from peak)", ContactClassifier((thresholds[0], high), release_fraction=0.3))):
+    for name, cls in (
+        ("plain thresholds", ContactClassifier((thresholds[0], high))),
+        ("release aid (fall 30 % from peak)", ContactClassifier((thresholds[0], high), release_fraction=0.3)),
+    ):
         level = np.array([cls.update(None if np.isnan(f) else float(f)) or 0 for f in F_hat])
         levels[name] = level
         delays = release_delays_s(truth, level, t)

@@ -174,8 +174,16 @@ class Storage:
                 raise RunNotFound(f"run {run_id} not found")
             return run_to_dict(row)
 
-    def list_runs(self, limit: int = 200, offset: int = 0, rig_id: str | None = None, kind: str | None = None,
-                  status: str | None = None, since: datetime | None = None, until: datetime | None = None) -> list[dict]:
+    def list_runs(
+        self,
+        limit: int = 200,
+        offset: int = 0,
+        rig_id: str | None = None,
+        kind: str | None = None,
+        status: str | None = None,
+        since: datetime | None = None,
+        until: datetime | None = None,
+    ) -> list[dict]:
         """Newest first; each filter given narrows the list (``since``/``until``: creation time, UTC)."""
         with self._sessions() as db:
             q = select(RunRow)
@@ -323,7 +331,13 @@ class Storage:
                 db.add(row)
             row.thermal_model_id, row.T_max, row.gamma, row.lead_s = thermal_model_id, T_max, gamma, lead_s
             row.activated_at = utcnow()
-            return {"rig_id": rig_id, "thermal_model_id": thermal_model_id, "T_max": T_max, "gamma": gamma, "lead_s": lead_s}
+            return {
+                "rig_id": rig_id,
+                "thermal_model_id": thermal_model_id,
+                "T_max": T_max,
+                "gamma": gamma,
+                "lead_s": lead_s,
+            }
 
     def get_supervisor(self, rig_id: str) -> dict | None:
         with self._sessions() as db:

@@ -94,7 +94,9 @@ class Recorder:
                     self.dropped += len(batch)
                     log.exception("writing %d samples failed %d times: they are lost", len(batch), attempt + 1)
                     break
-                log.warning("writing %d samples failed (attempt %d), retrying in %.1f s", len(batch), attempt + 1, pause)
+                log.warning(
+                    "writing %d samples failed (attempt %d), retrying in %.1f s", len(batch), attempt + 1, pause
+                )
                 time.sleep(pause)
         batch.clear()
 

@@ -24,10 +24,13 @@ CHUNK = 1 << 20
 
 
 @router.post("/api/datasets", status_code=status.HTTP_201_CREATED, dependencies=Writer)
-def import_file(storage: StorageDep, request: Request,
-                file: Annotated[UploadFile, File(description="CSV, Parquet or ezloophw log")],
-                format: Annotated[Literal["csv", "parquet", "ezloophw"] | None, Form()] = None,
-                mapping: Annotated[str | None, Form(description="ezloophw: JSON {actuator, temperature, tags}")] = None) -> dict:
+def import_file(
+    storage: StorageDep,
+    request: Request,
+    file: Annotated[UploadFile, File(description="CSV, Parquet or ezloophw log")],
+    format: Annotated[Literal["csv", "parquet", "ezloophw"] | None, Form()] = None,
+    mapping: Annotated[str | None, Form(description="ezloophw: JSON {actuator, temperature, tags}")] = None,
+) -> dict:
     limit = int(request.app.state.settings.max_upload_mb * 2**20)
     parsed = None
     if mapping is not None:

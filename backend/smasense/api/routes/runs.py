@@ -31,13 +31,17 @@ def start_run(body: RunCreate, session: SessionDep) -> dict:
 
 
 @router.get("", response_model=list[RunPublic])
-def list_runs(storage: StorageDep, session: SessionDep, limit: int = Query(200, ge=1, le=5000), offset: int = Query(0, ge=0, le=2**62),
-              rig_id: str | None = Query(None, max_length=64, description="only this rig's runs"),
-              kind: Annotated[RunKind | None, Query(description="only runs of this kind")] = None,
-              status: Annotated[RunStatus | None, Query(description="only runs in this state")] = None,
-              since: Annotated[datetime | None, Query(description="created at or after (ISO 8601; no zone: UTC)")] = None,
-              until: Annotated[datetime | None, Query(description="created before (ISO 8601; no zone: UTC)")] = None,
-              ) -> list[dict]:
+def list_runs(
+    storage: StorageDep,
+    session: SessionDep,
+    limit: int = Query(200, ge=1, le=5000),
+    offset: int = Query(0, ge=0, le=2**62),
+    rig_id: str | None = Query(None, max_length=64, description="only this rig's runs"),
+    kind: Annotated[RunKind | None, Query(description="only runs of this kind")] = None,
+    status: Annotated[RunStatus | None, Query(description="only runs in this state")] = None,
+    since: Annotated[datetime | None, Query(description="created at or after (ISO 8601; no zone: UTC)")] = None,
+    until: Annotated[datetime | None, Query(description="created before (ISO 8601; no zone: UTC)")] = None,
+) -> list[dict]:
     return [session.live(r) for r in storage.list_runs(limit=limit, offset=offset, rig_id=rig_id,
                                                        kind=kind.value if kind else None,
                                                        status=status.value if status else None,
@@ -65,11 +69,16 @@ def stop_run(run_id: Id, session: SessionDep) -> dict:
 
 
 @router.get("/{run_id}/samples")
-def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "json", "mcap", "mat"] = "csv",
-            t0: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="from this run time, s"),
-            t1: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="to this run time, s"),
-            max_points: int | None = Query(None, ge=2, le=limits.MAX_POINTS,
-                                           description="min/max per time bucket down to this many rows: peaks survive")):
+def samples(
+    run_id: Id,
+    storage: StorageDep,
+    format: Literal["csv", "parquet", "json", "mcap", "mat"] = "csv",
+    t0: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="from this run time, s"),
+    t1: float | None = Query(None, ge=-limits.MAX_ABS_T_S, le=limits.MAX_ABS_T_S, description="to this run time, s"),
+    max_points: int | None = Query(
+        None, ge=2, le=limits.MAX_POINTS, description="min/max per time bucket down to this many rows: peaks survive"
+    ),
+):
     """The run's samples: CSV (the contract's headers), Parquet, JSON, MCAP (Foxglove, PlotJuggler) or a
     MATLAB v5 file; docs/exports.md describes each. With t0/t1/max_points, that window, decimated."""
     run = storage.get_run(run_id)
@@ -81,10 +90,18 @@ def samples(run_id: Id, storage: StorageDep, format: Literal["csv", "parquet", "
         name += f"-{max_points}pts" if max_points else ""
     if format == "json":
         if rows is None and run["n_samples"] > limits.MAX_JSON_ROWS:
-            raise ParamError("max_points", f"the run has {run['n_samples']} samples: a JSON export holds at most "
-                             f"{limits.MAX_JSON_ROWS}; give max_points (or t0/t1), or ask for csv, parquet, mcap or mat")
-        return {"run_id": run_id, "columns": list(cols), "units": run["units"],
-                "rows": storage.samples(run_id) if rows is None else rows, "annotations": storage.list_annotations(run_id)}
+            raise ParamError(
+                "max_points",
+                f"the run has {run['n_samples']} samples: a JSON export holds at most "
+                f"{limits.MAX_JSON_ROWS}; give max_points (or t0/t1), or ask for csv, parquet, mcap or mat",
+            )
+        return {
+            "run_id": run_id,
+            "columns": list(cols),
+            "units": run["units"],
+            "rows": storage.samples(run_id) if rows is None else rows,
+            "annotations": storage.list_annotations(run_id),
+        }
     media, suffix = EXPORT_FORMATS[format]
     headers = {"Content-Disposition": f'attachment; filename="{name}{suffix}"'}
     if format == "csv" and rows is None:     # streamed straight from the database
@@ -107,10 +124,22 @@ def annotations(run_id: Id, storage: StorageDep, format: Literal["json", "csv"] 
     contact onset and release, faults), in time order."""
     items = storage.list_annotations(run_id)
     if format == "csv":
-        lines = ["t,t_end,kind,text"] + [",".join([repr(a["t"]), "" if a["t_end"] is None else repr(a["t_end"]), a["kind"],
-                                                   '"' + a["text"].replace('"', '""') + '"']) for a in items]
-        return Response("\n".join(lines) + "\n", media_type="text/csv",
-                        headers={"Content-Disposition": f'attachment; filename="smasense-run-{run_id}-annotations.csv"'})
+        lines = ["t,t_end,kind,text"] + [
+            ",".join(
+                [
+                    repr(a["t"]),
+                    "" if a["t_end"] is None else repr(a["t_end"]),
+                    a["kind"],
+                    '"' + a["text"].replace('"', '""') + '"',
+                ]
+            )
+            for a in items
+        ]
+        return Response(
+            "\n".join(lines) + "\n",
+            media_type="text/csv",
+            headers={"Content-Disposition": f'attachment; filename="smasense-run-{run_id}-annotations.csv"'},
+        )
     return items
 
 
@@ -137,8 +166,13 @@ def _decimated(storage, run_id: int, t0: float | None, t1: float | None, max_poi
 
 
 @router.get("/{run_id}/hysteresis")
-def hysteresis(run_id: Id, storage: StorageDep, x: Literal["T", "R"] = "T", y: Literal["theta", "F_sma", "F_ext"] = "theta",
-               model_id: int | None = Query(None, ge=1, le=2**62)) -> dict:
+def hysteresis(
+    run_id: Id,
+    storage: StorageDep,
+    x: Literal["T", "R"] = "T",
+    y: Literal["theta", "F_sma", "F_ext"] = "theta",
+    model_id: int | None = Query(None, ge=1, le=2**62),
+) -> dict:
     """The run's y against x split into heating and cooling branches (by dT/dt), and, with a model,
     its prediction error on each branch: what a temperature-only estimator gets wrong."""
     from smasense.estimation.analyses import hysteresis_view

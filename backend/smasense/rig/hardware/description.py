@@ -343,13 +343,18 @@ def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> Hardwa
                           camera_max_age_s=limb.camera.max_age_s if limb.camera else 0.2,
                           bend=_bend(limb.bend_sensor) if limb.bend_sensor else None)
     else:
-        rig = MultiHardwareRig(spec.layout(), supplies, tcs,
-                               {limb.name: _camera(limb.camera, base) if limb.camera else None for limb in parts.limbs},
-                               {limb.name: _plate(limb.force_plate) if limb.force_plate else None for limb in parts.limbs},
-                               name=spec.name, R_nominal_ohm=spec.R_nominal_ohm, current_limit_A=current_limit_A,
-                               camera_max_age_s={limb.name: limb.camera.max_age_s for limb in parts.limbs if limb.camera},
-                               bends={limb.name: _bend(limb.bend_sensor, limb.name)
-                                      for limb in parts.limbs if limb.bend_sensor})
+        rig = MultiHardwareRig(
+            spec.layout(),
+            supplies,
+            tcs,
+            {limb.name: _camera(limb.camera, base) if limb.camera else None for limb in parts.limbs},
+            {limb.name: _plate(limb.force_plate) if limb.force_plate else None for limb in parts.limbs},
+            name=spec.name,
+            R_nominal_ohm=spec.R_nominal_ohm,
+            current_limit_A=current_limit_A,
+            camera_max_age_s={limb.name: limb.camera.max_age_s for limb in parts.limbs if limb.camera},
+            bends={limb.name: _bend(limb.bend_sensor, limb.name) for limb in parts.limbs if limb.bend_sensor},
+        )
     if controls is not None:
         rig.sim = controls
     return rig

@@ -48,11 +48,18 @@ class HardwareRig:
 
     def describe(self) -> RigDescription:
         lo, hi = self.psu.V_range
-        return RigDescription(kind="hardware", name=self.name, V_min_V=lo, V_max_V=hi, R_nominal_ohm=self.R_nominal_ohm,
-                              I_max_A=self.current_limit_A,
-                              has_force_plate=self.plate is not None, has_camera=self.camera is not None,
-                              has_bend=self.bend is not None,
-                              details={"psu_channel": self.psu.channel, "camera_tags": self.camera.tags if self.camera else None})
+        return RigDescription(
+            kind="hardware",
+            name=self.name,
+            V_min_V=lo,
+            V_max_V=hi,
+            R_nominal_ohm=self.R_nominal_ohm,
+            I_max_A=self.current_limit_A,
+            has_force_plate=self.plate is not None,
+            has_camera=self.camera is not None,
+            has_bend=self.bend is not None,
+            details={"psu_channel": self.psu.channel, "camera_tags": self.camera.tags if self.camera else None},
+        )
 
     def apply(self, voltages: dict[str, float] | float) -> None:
         voltage_V = one_voltage(voltages)

@@ -55,7 +55,9 @@ class _Reconnecting:
             raise DeviceNotConnectedError(f"{self.what} is not connected. Try calling connect() first")
         now = time.monotonic()
         if not force and now < self._next_try:
-            raise DeviceNotConnectedError(f"{self.what} lost; next reconnection attempt in {self._next_try - now:.1f} s")
+            raise DeviceNotConnectedError(
+                f"{self.what} lost; next reconnection attempt in {self._next_try - now:.1f} s"
+            )
         self._next_try = now + self.retry_s
         self._handle = self._connect()
         if self._opened_once:
@@ -84,7 +86,7 @@ class _Reconnecting:
 
 
 class VisaTransport(_Reconnecting):
-    """A PyVISA resource: hardware (``@py``, NI-VISA, ``TCPIP::host::port::SOCKET``) or pyvisa-sim (``file.yaml@sim``)."""
+    """A PyVISA resource: hardware (``@py``, NI-VISA, ``TCPIP::host::port::SOCKET``) or pyvisa-sim (``file.yaml@sim``)."""  # noqa: E501
 
     def __init__(self, resource: str, *, backend: str = "@py", timeout_ms: int = 500,
                  read_termination: str = "\n", write_termination: str = "\n") -> None:
@@ -101,7 +103,9 @@ class VisaTransport(_Reconnecting):
             res = rm.open_resource(self.resource, timeout=self.timeout_ms, read_termination=self.terminations[0],
                                    write_termination=self.terminations[1])
         except Exception as exc:  # pyvisa raises many kinds; the operator needs one clear message
-            raise DeviceNotConnectedError(f"cannot open VISA resource {self.resource!r} ({self.backend}): {exc}") from exc
+            raise DeviceNotConnectedError(
+                f"cannot open VISA resource {self.resource!r} ({self.backend}): {exc}"
+            ) from exc
         if self.resource.upper().endswith("::SOCKET"):
             # a raw socket: no Nagle delay on our short commands (NI-VISA's default; pyvisa-py leaves it off,
             # and a query then waits on the instrument's delayed ACK: ~20 ms a query at 100 Hz, see bench/)

@@ -98,7 +98,9 @@ class BendSensor:
         dt = max(0.0, t_s - self.t_s)
         self.t_s = t_s
         if dt > 0:
-            self.theta_lag_deg += (theta_deg - self.theta_lag_deg) * (1.0 - math.exp(-dt / p.lag_s) if p.lag_s > 0 else 1.0)
+            self.theta_lag_deg += (theta_deg - self.theta_lag_deg) * (
+                1.0 - math.exp(-dt / p.lag_s) if p.lag_s > 0 else 1.0
+            )
             self.dT_s_C += (p.coupling * coil_rise_C - self.dT_s_C) * (1.0 - math.exp(-dt / p.tau_thermal_s))
             if self.noise and p.drift_deg_per_sqrt_min > 0:
                 self.drift_deg += p.drift_deg_per_sqrt_min * math.sqrt(dt / 60.0) * float(self.rng.standard_normal())

@@ -144,7 +144,9 @@ class MultiSimulatedRig:
         # each limb's plate: (mm from it, side, where along it: None the tip), or None
         self._plates: dict[str, tuple[float, int, float | None] | None] = {name: None for name in self.limb_names}
         p = self.p
-        self.period = np.array([1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz] * n_c + [1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz] * n_l)
+        self.period = np.array(
+            [1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz] * n_c + [1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz] * n_l
+        )
         self.next_t = np.zeros(2 * (n_c + n_l))
         self.C = sn.sensor_constants(p)
         cal = sn.Noise(instrument_seed) if instrument_seed is not None else self.noise
@@ -165,7 +167,9 @@ class MultiSimulatedRig:
         self.read_hang_s = 0.0        # each read blocks this long in wall time (a hung driver)
         self._tc_nan: set[str] = set()   # thermocouples that report NaN (a driver that parsed garbage)
         # one bend sensor per limb (docs/physics.md 11), each with its own seeded noise
-        self.bends = {name: BendSensor(seed=None if seed is None else seed * 100 + j) for j, name in enumerate(self.limb_names)}
+        self.bends = {
+            name: BendSensor(seed=None if seed is None else seed * 100 + j) for j, name in enumerate(self.limb_names)
+        }
         self._limb_coils = {limb.name: [self.names.index(a) for a in limb.actuators] for limb in layout.limbs}
         _warm(self.p)
         col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
@@ -287,8 +291,9 @@ class MultiSimulatedRig:
             self._check_loads()
             theta = float(self.LS[j, multi.L_THETA])
             y0 = side * math.copysign(ph.point_displacement_scalar(abs(theta), s, float(self.LP[j, multi.LP_L])), theta)
-            self._pads = np.vstack([self._pads, [j, side, self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm,
-                                                 s]])
+            self._pads = np.vstack(
+                [self._pads, [j, side, self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm, s]]
+            )
 
     def _check_loads(self) -> None:
         t = self.clock.now()
@@ -332,8 +337,12 @@ class MultiSimulatedRig:
         per = {}
         for k, name in enumerate(self.names):
             stuck = float(self.Fc[k, sn.F_I_STUCK])
-            per[name] = {"tc_open": bool(self.Fc[k, sn.F_TC_OPEN]), "tc_dropout_prob": float(self.Fc[k, sn.F_TC_DROPOUT]),
-                         "current_stuck_A": None if stuck != stuck else stuck, "tc_nan": name in self._tc_nan}
+            per[name] = {
+                "tc_open": bool(self.Fc[k, sn.F_TC_OPEN]),
+                "tc_dropout_prob": float(self.Fc[k, sn.F_TC_DROPOUT]),
+                "current_stuck_A": None if stuck != stuck else stuck,
+                "tc_nan": name in self._tc_nan,
+            }
         return {"psu_disconnected": self.psu_disconnected, "read_delay_s": self.read_delay_s,
                 "read_hang_s": self.read_hang_s,
                 "camera_lost": {name: bool(self.Fl[j]) for j, name in enumerate(self.limb_names)}, "actuators": per}

@@ -34,7 +34,9 @@ class SimParams(BaseModel):
     d_mm: float = _p(0.508, "wire diameter, Flexinol 0.020 in; paper", gt=0)
     D_mm: float = _p(3.0, "coil mean diameter; estimate", gt=0)
     n_turns: float = _p(42.0, "active turns; estimate", gt=0)
-    delta0_mm: float = _p(15.6, "installed pre-extension; calibrated: coil caps near 2.66 N (45 deg), 2.5 N at ~145 C wire", gt=0)
+    delta0_mm: float = _p(
+        15.6, "installed pre-extension; calibrated: coil caps near 2.66 N (45 deg), 2.5 N at ~145 C wire", gt=0
+    )
     L_wire_m: float = _p(0.39, "wire length; calibrated: R about 1.80 ohm cold, 1.66-1.68 hot", gt=0)
     R_lead_ohm: float = _p(0.0, "lead and contact resistance; calibration knob", ge=0)
 
@@ -51,13 +53,22 @@ class SimParams(BaseModel):
     C_A_MPa_per_C: float = _p(10.3, "stress influence coefficient; Gilardi 2010, Brinson 1993 (typical 6-13); "
                               "docs/physics.md 9.3", gt=0)
     C_M_MPa_per_C: float = _p(10.3, "stress influence coefficient; as C_A", gt=0)
-    sigma_cr_MPa: float = _p(70.0, "critical stress of detwinning on cooling, against the wire stress the step computes "
-                             "(no Wahl factor): the detwinned share re-forms at M + max(sigma - sigma_cr, 0)/C_M "
-                             "(Brinson 1993, sigma_s^cr); Dynalloy's Flexinol springs: 'the cooling deformation force "
-                             "is based on ~10,000 psi (70 MPa)'; 56-70 MPa with the Wahl factor (issue 19)", ge=0)
-    detwinned_fraction: float | None = _p(None, "share of the martensite that is detwinned and carries the coil's "
-                                          "strain; None: delta0/delta_L_coil (Brinson 1993's xi_S, docs/physics.md 9.2); "
-                                          "1.0: the single-population coil of sections 1-8", gt=0, le=1)
+    sigma_cr_MPa: float = _p(
+        70.0,
+        "critical stress of detwinning on cooling, against the wire stress the step computes "
+        "(no Wahl factor): the detwinned share re-forms at M + max(sigma - sigma_cr, 0)/C_M "
+        "(Brinson 1993, sigma_s^cr); Dynalloy's Flexinol springs: 'the cooling deformation force "
+        "is based on ~10,000 psi (70 MPa)'; 56-70 MPa with the Wahl factor (issue 19)",
+        ge=0,
+    )
+    detwinned_fraction: float | None = _p(
+        None,
+        "share of the martensite that is detwinned and carries the coil's "
+        "strain; None: delta0/delta_L_coil (Brinson 1993's xi_S, docs/physics.md 9.2); "
+        "1.0: the single-population coil of sections 1-8",
+        gt=0,
+        le=1,
+    )
     E_A_MPa: float = _p(75e3, "austenite modulus; Gilardi 2010", gt=0)
     E_M_MPa: float = _p(28e3, "martensite modulus; Gilardi 2010", gt=0)
     nu: float = _p(0.33, "Poisson ratio; Dynalloy", gt=0, lt=0.5)
@@ -70,10 +81,15 @@ class SimParams(BaseModel):
     h_W_m2K: float = _p(45.0, "effective convection (Churchill-Chu + radiation + clamps), 30-70; "
                          "45 gives tau about 15 s and cooling from 150 C below M_f in just over 30 s", gt=0)
     T_amb_C: float = _p(25.0, "ambient temperature")
-    tc_beta: float = _p(0.90, "thermocouple coupling to the wire at the base: conduction decays over sqrt(k d/4h), "
-                        "5-7 mm, so a junction a turn from the clamp reads 0.75-0.9 of the rise (docs/physics.md 9.4); "
-                        "calibrated to the stated target: the R knee (95 % of the heating drop) near the paper's 90 C "
-                        "on the thermocouple (90.9 C on the 20-min triangle since kappa acts on the axial stress)", gt=0, le=1)
+    tc_beta: float = _p(
+        0.90,
+        "thermocouple coupling to the wire at the base: conduction decays over sqrt(k d/4h), "
+        "5-7 mm, so a junction a turn from the clamp reads 0.75-0.9 of the rise (docs/physics.md 9.4); "
+        "calibrated to the stated target: the R knee (95 % of the heating drop) near the paper's 90 C "
+        "on the thermocouple (90.9 C on the 20-min triangle since kappa acts on the axial stress)",
+        gt=0,
+        le=1,
+    )
     tc_tau_s: float = _p(2.6, "thermocouple lag, 0.5 mm junction in air", gt=0)
 
     # Resistance (Song, Kubica & Gorbet, CANSMART 2011). TCF1140's approximate values (martensite 80,

@@ -476,7 +476,9 @@ class LimbState:
     F_plate = property(lambda self: float(self.S[S_FPLATE]), doc="plate normal force, N")
     R_wire = property(lambda self: float(self.S[S_RWIRE]), doc="wire resistance without leads, ohm")
     xi = property(lambda self: float(self.S[S_XI]), doc="total martensite fraction")
-    xi_detwinned = property(lambda self: float(self.S[S_POP_S + P_XI]), doc="martensite fraction of the detwinned share")
+    xi_detwinned = property(
+        lambda self: float(self.S[S_POP_S + P_XI]), doc="martensite fraction of the detwinned share"
+    )
     xi_twinned = property(lambda self: float(self.S[S_POP_T + P_XI]), doc="martensite fraction of the twinned share")
 
     def copy(self) -> "LimbState":
