@@ -12,33 +12,29 @@ import { addAnnotation, pickedRuns, refreshRuns, showEnded, wireRunFilters } fro
 import { clearBuffers, seedSoon } from "./charts.js";
 import { refreshThermal, showThermal } from "./panels/thermal.js";
 
-/** The run form for the chosen kind, from its params schema. */
-// a form can be asked for again before the last request's schema arrives (the kind changed, the stream's
+// A form can be asked for again before the last request's schema arrives (the kind changed, the stream's
 // hello told the layout): only the newest request builds it, and every caller's promise settles once the
-// newest has built it, so a stale answer never replaces the form and nobody waits on the wrong build
-let runFormAsked = 0, campaignFormAsked = 0;
-let runFormBuilt = Promise.resolve(), campaignFormBuilt = Promise.resolve();
-
-export function runForm() {
-  const asked = ++runFormAsked, multi = state.multi, kind = $("run-kind").value;
-  runFormBuilt = runParamsSchema(kind, multi).then((schema) => {
-    if (asked !== runFormAsked) return runFormBuilt;
-    buildForm($("run-form"), schema, { prefix: "params" });
-    $("run-form").dataset.severalActuators = String(multi);
-  });
-  return runFormBuilt;
+// newest has built it, so a stale answer never replaces the form and nobody waits on the wrong build.
+function newestBuilds(container, ask) {
+  let asked = 0, built = Promise.resolve();
+  return () => {
+    const mine = ++asked, multi = state.multi;
+    const [schema, opts] = ask(multi);
+    built = schema.then((s) => {
+      if (mine !== asked) return built;
+      buildForm($(container), s, opts);
+      $(container).dataset.severalActuators = String(multi);
+    });
+    return built;
+  };
 }
+
+/** The run form for the chosen kind, from its params schema. */
+export const runForm = newestBuilds("run-form", (multi) => [runParamsSchema($("run-kind").value, multi), { prefix: "params" }]);
 
 /** The campaign's shared babbling parameters: per limb on a rig with several actuators. */
-export function campaignForm() {
-  const asked = ++campaignFormAsked, multi = state.multi;
-  campaignFormBuilt = campaignParamsSchema(multi).then((schema) => {
-    if (asked !== campaignFormAsked) return campaignFormBuilt;
-    buildForm($("camp-params"), schema, { prefix: "params", omit: ["T_max", "plate_mm", ...(multi ? ["limbs"] : [])] });
-    $("camp-params").dataset.severalActuators = String(multi);
-  });
-  return campaignFormBuilt;
-}
+export const campaignForm = newestBuilds("camp-params", (multi) => [campaignParamsSchema(multi),
+  { prefix: "params", omit: ["T_max", "plate_mm", ...(multi ? ["limbs"] : [])] }]);
 
 // body[data-forms="ready"] (what scripts and tests wait for) only while no form is being rebuilt
 let formsBuilt = false, rebuilding = 0;

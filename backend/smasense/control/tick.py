@@ -74,6 +74,11 @@ class ControlTick:
         self._zeta = {limb.name: float(zeta[limb.name]) if isinstance(zeta, dict) and limb.name in zeta
                       else PAPER_LIMB.zeta_N for limb in layout.limbs}
         self._columns = layout.columns()
+        self._empty = dict.fromkeys(c for c in self._columns if c != "t")    # every tick's sample starts as this
+        self._names = frozenset(self.steps), frozenset(self._limb_cols)     # what a plan may command
+        # a rig of one coil reads a Reading: each of its fields is one of the layout's (bare) columns
+        self._fields = (tuple((col(b, a.name), f) for a in layout.actuators for b, f in _MEASURED_ACTUATOR.items())
+                        + tuple((col(b, limb.name), f) for limb in layout.limbs for b, f in _MEASURED_LIMB.items()))
 
     @property
     def blind_ticks(self) -> int:
@@ -95,15 +100,17 @@ class ControlTick:
 
     def tick(self, reading: Reading | MultiReading, *, t_run_s: float | None, plan: Plan | None = None,
              manual_V: dict[str, float] | None = None, supervisors: dict[str, Supervisor] | None = None,
-             estimator: TickEstimator | None = None, hold: bool = False, angle: str = "theta",
+             estimator: TickEstimator | None = None, hold: bool = False, off: bool = False, angle: str = "theta",
              cut: Callable[[Sample], tuple[str, ...]] | None = None) -> TickResult:
         """One tick of every actuator: the sample, each actuator's command, and why to abort (or None).
 
         With a ``plan`` and a run time ``t_run_s`` the plan gives the nominal commands; otherwise the
         operator's ``manual_V`` (an actuator not in it: 0 V). ``hold`` (an emergency stop, a latched
-        fault) puts every output at its floor, as does a fault or a blind tick. ``angle`` is the base
-        column each limb's controller reads (``theta``, ``bend`` or ``theta_hat``): the camera is
-        required only when it is ``theta``, and a limb the plan gives a setpoint is blind without it.
+        fault) puts every output at its floor, as does a fault or a blind tick; ``off`` (the session's
+        interlock holds the output off) and an over-temperature on this tick put every output at 0 V.
+        ``angle`` is the base column each limb's controller reads (``theta``, ``bend`` or ``theta_hat``):
+        the camera is required only when it is ``theta``, and a limb the plan gives a setpoint is blind
+        without it.
         ``cut`` (the contact reflex) names the limbs to floor this tick, after the estimate and before
         the command."""
         sample, fault, blind = self.measure(reading, camera_needed=angle == "theta")
@@ -135,7 +142,7 @@ class ControlTick:
             if lim:
                 limited.append(name)
         tripped = any(step.tripped for step in self.steps.values())
-        if tripped:                            # over-temperature on any coil: every coil off, not floored
+        if tripped or off:                     # over-temperature on any coil: every coil off, not floored
             for name in u:
                 u[name] = sample[self._cols[name]["u"]] = 0.0
         self.applied(reading.t_s, u)
@@ -145,7 +152,8 @@ class ControlTick:
 
     def _check_names(self, u_nom: dict[str, float], setpoints: dict[str, float | None]) -> None:
         """A plan that names an actuator or limb this rig does not have is a plan for another rig."""
-        unknown = (set(u_nom) - set(self.steps)) | (set(setpoints) - set(self._limb_cols))
+        actuators, limbs = self._names
+        unknown = (u_nom.keys() - actuators) | (setpoints.keys() - limbs)
         if unknown:
             raise ValueError(f"the plan commands {sorted(unknown)}, which this rig's layout does not have "
                              f"(actuators {list(self.steps)}, limbs {list(self._limb_cols)})")
@@ -155,10 +163,7 @@ class ControlTick:
         :class:`Reading` (one of each field): its columns are the layout's bare names."""
         if isinstance(reading, MultiReading):
             return reading.values
-        (actuator,), (limb,) = self.layout.actuators, self.layout.limbs
-        col = self.layout.column
-        return {**{col(b, actuator.name): getattr(reading, f) for b, f in _MEASURED_ACTUATOR.items()},
-                **{col(b, limb.name): getattr(reading, f) for b, f in _MEASURED_LIMB.items()}}
+        return {column: getattr(reading, f) for column, f in self._fields}
 
     def measure(
         self, reading: Reading | MultiReading, *, camera_needed: bool = True
@@ -166,7 +171,7 @@ class ControlTick:
         """Every layout column measured this tick, the first fault (named by its actuator on a rig of
         several), and whether any coil is blind."""
         values = self.values(reading)
-        sample: Sample = dict.fromkeys(c for c in self._columns if c != "t")
+        sample: Sample = dict(self._empty)
         fault, blind = None, False
         for limb, cols in self._limb_cols.items():
             theta = values.get(cols["theta"])

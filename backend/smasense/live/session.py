@@ -575,16 +575,12 @@ class Session:
         supervisors = (rec.supervisors if rec is not None and rec.supervisors is not None
                        else {k: v.supervisor for k, v in self.supervisors.items()})
         tick = self.control.tick(reading, t_run_s=t_run, plan=plan, manual_V=self.manual_V, supervisors=supervisors,
-                                 estimator=self.estimator, hold=hold, angle=angle, cut=cut)
+                                 estimator=self.estimator, hold=hold, off=self.interlock.output_off, angle=angle,
+                                 cut=cut)
         self._limited = tick.limited
         sample, u = tick.sample, tick.u
-        if tick.tripped:                             # over-temperature: off, and off it stays
+        if tick.tripped:                             # over-temperature: 0 V from this tick, and off it stays
             self.interlock.trip(tick.fault or "over-temperature")
-        if self.interlock.output_off:
-            u = dict.fromkeys(u, 0.0)
-            for name in u:
-                sample[self.description.layout.column("u", name)] = 0.0
-            self.control.applied(t_rig, u)
         if tick.limiting != self.limiting:           # a marker for the page (and issue 12's annotations)
             self.limiting = tick.limiting
             self.broadcaster.event("supervisor", limiting=tick.limiting, run_id=rec.id if rec is not None else None)
