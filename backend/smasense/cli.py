@@ -266,46 +266,30 @@ def _emulate(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         print(f"smasense emulate: --sim-params: {exc}", file=sys.stderr)
         return 2
-    if args.rig != "sim":
-        from smasense.emulate.limbs import MultiEmulator
-
-        profile = "rigol_dp800" if args.profile == "generic" else args.profile     # its commands name the channel
-        try:
-            several = MultiEmulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=profile).start()
-        except ValueError as exc:
-            print(f"smasense emulate: {exc}", file=sys.stderr)
-            return 2
-        close = several.close
-        if args.fault:
-            several.close()
-            print("smasense emulate: --fault names one instrument of the one-coil rig; with several coils set faults "
-                  "through the control API (PUT /faults {\"thermocouples\": {\"limb0_fwd\": {\"silent\": true}}})",
-                  file=sys.stderr)
-            return 2
-        path = several.write_rig_file(args.rig_file)
-        tcs = "\n".join(f"  thermocouple {name}  {d.path}" for name, d in several.thermocouples.items())
-        cams = "\n".join(f"  camera {name}  {c.url}" for name, c in several.cameras.items())
-        print(f"smasense emulate: {args.rig} instruments up; rig description in {path}\n"
-              f"  supply  {several.psu.resource} ({profile}, {len(several.limbs.channels)} channels)\n{tcs}\n{cams}\n"
-              f"  control {several.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
-              f"then: smasense serve --rig {path}", flush=True)
-    else:
-        one = Emulator(seed=args.seed, speed=args.speed, params=params, profile=args.profile).start()
-        close = one.close
-        try:
-            for spec in args.fault or []:               # e.g. psu.mute, thermocouple.garbled, camera.lose_tag
-                group, _, name = spec.partition(".")
-                one.set_faults({group: {name: True}})
-        except (ValueError, TypeError) as exc:
-            one.close()
-            print(f"smasense emulate: --fault: {exc}", file=sys.stderr)
-            return 2
-        path = one.write_rig_file(args.rig_file)
-        print(f"smasense emulate: instruments up; rig description in {path}\n"
-              f"  supply  {one.psu.resource} ({args.profile})\n  thermocouple {one.thermocouple.path}\n"
-              f"  force plate  {one.force_plate.path}\n  camera  {one.camera.url}\n"
-              f"  control {one.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
-              f"then: smasense serve --rig {path}", flush=True)
+    try:
+        em = Emulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=args.profile).start()
+    except ValueError as exc:
+        print(f"smasense emulate: {exc}", file=sys.stderr)
+        return 2
+    close = em.close
+    try:
+        for spec in args.fault or []:       # psu.mute, thermocouple.silent; with several, thermocouple.fwd.silent
+            group, _, rest = spec.partition(".")
+            name, _, fault = rest.rpartition(".")
+            em.set_faults({group: {name: {fault: True}} if name else {fault: True}})
+    except (ValueError, TypeError) as exc:
+        em.close()
+        print(f"smasense emulate: --fault: {exc}", file=sys.stderr)
+        return 2
+    path = em.write_rig_file(args.rig_file)
+    tcs = "\n".join(f"  thermocouple {name}  {d.path}" for name, d in em.thermocouples.items())
+    plates = "\n".join(f"  force plate {name}  {d.path}" for name, d in em.plates.items())
+    cams = "\n".join(f"  camera {name}  {c.url}" for name, c in em.cameras.items())
+    print(f"smasense emulate: {args.rig} instruments up; rig description in {path}\n"
+          f"  supply  {em.psu.resource} ({em.profile}, {len(em.bench.channels)} channel"
+          f"{'s' if len(em.bench.channels) > 1 else ''})\n{tcs}\n{plates}\n{cams}\n"
+          f"  control {em.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
+          f"then: smasense serve --rig {path}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
@@ -368,9 +352,11 @@ def build_parser() -> argparse.ArgumentParser:
     emu.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
     emu.add_argument("--seed", type=int, default=None)
     emu.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters")
-    emu.add_argument("--profile", default="generic", choices=["generic", "rigol_dp800", "keysight_e36xx"],
-                     help="the SCPI dialect the rig description asks the driver to speak (the supply answers all)")
-    emu.add_argument("--fault", action="append", help="start with a fault on, e.g. psu.mute, thermocouple.silent")
+    emu.add_argument("--profile", choices=["generic", "rigol_dp800", "keysight_e36xx"],
+                     help="the SCPI dialect the rig description asks the driver to speak (the supply answers all; "
+                          "default generic for one coil, rigol_dp800 for several)")
+    emu.add_argument("--fault", action="append",
+                     help="start with a fault on: psu.mute, thermocouple.silent (several: thermocouple.fwd.silent)")
     emu.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     emu.set_defaults(func=_emulate)
 

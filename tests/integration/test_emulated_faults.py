@@ -77,7 +77,7 @@ def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, rea
     with server.client() as c:
         run, before = _running_before_the_fault(c)
         assert before["status"] == "running", f"the run ended before the fault was injected: {before['end_reason']}"
-        assert emulator.limb.voltage_set_V == pytest.approx(1.5)
+        assert emulator.bench.channels[1].voltage_set_V == pytest.approx(1.5)
         faults_before = c.get("/api/rig").json()["safety"]["faults"]
         emulator.set_faults(fault)
         got = wait_for(lambda: (r := c.get(f"/api/runs/{run['id']}").json())["status"] != "running" and r,
@@ -87,13 +87,13 @@ def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, rea
         state = c.get("/api/rig").json()
         assert state["safety"]["faults"] > faults_before, "the fault was raised and counted"
         if safe == "floor":
-            assert emulator.limb.voltage_set_V <= FLOOR_MAX_V, "the supply was set to the floor"
+            assert emulator.bench.channels[1].voltage_set_V <= FLOOR_MAX_V, "the supply was set to the floor"
         elif safe == "lost":
             assert state["safety"]["rig_lost"], "the supply cannot be reached: the rig is declared lost"
         emulator.set_faults(CLEAR)
         if safe in ("lost", "back"):      # back after the loss: the server switches the output off
             wait_for(lambda: c.get("/api/rig").json()["safety"]["output_off"], "reconnection", 30)
-            wait_for(lambda: emulator.limb.voltage_set_V == 0.0, "the output off at reconnect")
+            wait_for(lambda: emulator.bench.channels[1].voltage_set_V == 0.0, "the output off at reconnect")
         wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "the fault cleared", 30)
 
 
@@ -115,7 +115,7 @@ def test_the_emulated_rig_offers_its_sim_controls_and_a_real_one_does_not(bench,
     emulator, server = bench
     with server.client() as c:
         assert c.put("/api/rig/sim", json={"plate_mm": 35.0}).json()["plate_mm"] == 35.0
-        assert emulator.limb.rig.plate_mm == 35.0
+        assert emulator.bench.rig.plate_mm == 35.0
         assert c.get("/api/rig").json()["sim"]["emulator"] == emulator.control.url
         assert c.post("/api/rig/sim/push", json={"force_N": 0.1, "duration_s": 0.5}).status_code == 200
         assert c.put("/api/rig/sim", json={"plate_mm": None}).json()["plate_mm"] is None

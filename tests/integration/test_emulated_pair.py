@@ -12,7 +12,7 @@ import tomllib
 
 import pytest
 
-from smasense.emulate.limbs import MultiEmulator
+from smasense.emulate.emulator import Emulator
 from smasense.rig.hardware.description import RigDescriptionError, load_spec
 from smasense.rig.hardware.emulated import EmulatorControls
 from tests.waiting import wait_for
@@ -22,7 +22,7 @@ SPEED = 10.0
 
 @pytest.fixture
 def emulated_pair(start_server, tmp_path):
-    emulator = MultiEmulator("sim:pair", seed=5, speed=SPEED).start()
+    emulator = Emulator("sim:pair", seed=5, speed=SPEED).start()
     rig_file = emulator.write_rig_file(tmp_path / "pair.toml")
     server = start_server(args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": str(1.0 * SPEED)})
     yield emulator, server, rig_file
@@ -46,15 +46,15 @@ def test_both_coils_on_their_own_channels_and_a_fault_on_one_floors_both(emulate
                      and x["theta"] > 10 and x, "the camera to see the limb bend toward fwd", 30)
         assert s["i.fwd"] > 1.0 and s["i.rev"] < 0.3                 # each coil's current on its own channel
         assert s["T.fwd"] > 60 and s["T.rev"] < 35
-        assert emulator.limbs.channels[1].voltage_set_V == pytest.approx(2.2)
-        assert emulator.limbs.channels[2].voltage_set_V < 0.5
+        assert emulator.bench.channels[1].voltage_set_V == pytest.approx(2.2)
+        assert emulator.bench.channels[2].voltage_set_V < 0.5
 
         # the scenario names the limb; the emulator's own plate moves
         r = c.put("/api/rig/sim", json={"plate_mm": 30.0, "limb": "limb", "side": -1})
         assert r.status_code == 200 and r.json()["plates"]["limb"] == {"plate_mm": 30.0, "side": -1}
 
         # a transport fault on rev's thermocouple: the loop sees it go silent and floors every coil
-        EmulatorControls(spec.emulator.url)._call("PUT", "/faults", {"thermocouples": {"rev": {"silent": True}}})
+        EmulatorControls(spec.emulator.url)._call("PUT", "/faults", {"thermocouple": {"rev": {"silent": True}}})
         state = wait_for(lambda: (x := c.get("/api/rig").json())["fault"] and x, "the fault", 30)
         assert state["fault"].startswith("rev: ")
         floors = {a["name"]: a["floor_V"] for a in state["actuators"]}
@@ -71,12 +71,12 @@ def test_each_limbs_bend_sensor_takes_faults_as_the_one_coil_emulators_does(emul
     control = EmulatorControls(load_spec(rig_file).emulator.url)
     with srv.client() as c:
         wait_for(lambda: (c.get("/api/rig").json()["last_sample"] or {}).get("bend") is not None, "a bend reading", 30)
-        faults = control._call("PUT", "/faults", {"bend_sensors": {"limb": {"silent": True}}})
-        assert faults["bend_sensors"]["limb"]["silent"] is True and faults["thermocouples"]["fwd"]["silent"] is False
+        faults = control._call("PUT", "/faults", {"bend_sensor": {"limb": {"silent": True}}})
+        assert faults["bend_sensor"]["limb"]["silent"] is True and faults["thermocouple"]["fwd"]["silent"] is False
         wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"])["bend"] is None and x["T.fwd"] is not None,
                  "the bend column to go empty while the rest reads on", 30)
-        with pytest.raises(ValueError, match="bend_sensors"):
-            control._call("PUT", "/faults", {"bend_sensors": {"limb9": {"silent": True}}})
+        with pytest.raises(ValueError, match="bend_sensor"):
+            control._call("PUT", "/faults", {"bend_sensor": {"limb9": {"silent": True}}})
 
 
 def test_emulate_two_limbs_writes_a_rig_file_with_four_coils_and_two_cameras(tmp_path):
@@ -114,10 +114,10 @@ def test_a_rig_file_with_several_actuators_that_cannot_be_is_refused_saying_why(
 
 
 def test_the_emulated_supply_answers_each_channel_in_both_dialects():
-    from smasense.emulate.limbs import EmulatedLimbs
+    from smasense.emulate.limb import EmulatedBench
     from smasense.emulate.scpi import ScpiInstrument
 
-    limbs = EmulatedLimbs("sim:pair", seed=1, speed=50.0)
+    limbs = EmulatedBench("sim:pair", seed=1, speed=50.0)
     inst = ScpiInstrument(limbs.channels)
     for line in (":SOUR2:VOLT 1.25", ":OUTP CH2,ON", "VOLT 0.75,(@1)", "OUTP 1,(@1)"):
         assert inst.handle(line) is None, line
@@ -125,3 +125,26 @@ def test_the_emulated_supply_answers_each_channel_in_both_dialects():
     assert inst.handle(":OUTP? CH2") == "1" and limbs.channels[2].output_on and limbs.rig.V[1] == 1.25
     assert limbs.rig.V[0] == 0.75 and inst.handle(":OUTP CH2,OFF") is None and limbs.rig.V[1] == 0.0
     assert inst.handle(":SOUR3:VOLT 1.0") is None and inst.handle("SYST:ERR?").startswith("-114")
+
+
+def test_one_fault_map_for_every_layout_checked_whole_before_anything_changes():
+    """The one-coil emulator and the pair's take the same fault map: instruments by name, the name left
+    out only where one of that kind fits; a bad part of a body changes nothing."""
+    one, two = Emulator("sim", seed=1).start(), Emulator("sim:pair", seed=1).start()
+    try:
+        faults = one.set_faults({"thermocouple": {"silent": True}})
+        assert faults["thermocouple"] == {"coil": {"garbled": False, "partial": False, "silent": True, "open": False}}
+        assert one.set_faults({"thermocouple": {"coil": {"silent": False}}})["thermocouple"]["coil"]["silent"] is False
+        with pytest.raises(ValueError, match="name one of"):
+            two.set_faults({"thermocouple": {"silent": True}})           # two thermocouples: which?
+        before = two.state()["faults"]
+        for bad in ({"thermocouple": {"fwd": {"silent": True}}, "camera": {"limb": {"smoke": True}}},
+                    {"thermocouple": {"fwd": {"silent": True}}, "psu": {"smoke": True}},
+                    {"thermocouple": {"fwd": {"silent": True}}, "sim": {"smoke": True}},
+                    {"thermocouple": {"fwd": {"silent": True}}, "force_plate": {"limb9": {"silent": True}}}):
+            with pytest.raises(ValueError):
+                two.set_faults(bad)
+            assert two.state()["faults"] == before, f"{bad} changed something"
+    finally:
+        one.close()
+        two.close()

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from smasense.emulate.camera import MjpegCamera
-from smasense.emulate.emulator import TAGS, Emulator
+from smasense.emulate.emulator import Emulator, chain_tags
 from smasense.rig.base import DeviceNotConnectedError
 from smasense.rig.hardware.camera import AprilTagCamera, OpenCVSource
 from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply, ValidationError
@@ -78,8 +78,8 @@ def test_bad_scpi_gets_scpi_errors(emulator):
 
 
 def test_thermocouple_and_force_plate_on_ptys(emulator):
-    tc_t = SerialTransport(emulator.thermocouple.path, timeout_s=0.3)
-    plate_t = SerialTransport(emulator.force_plate.path, timeout_s=0.3)
+    tc_t = SerialTransport(emulator.thermocouples["coil"].path, timeout_s=0.3)
+    plate_t = SerialTransport(emulator.plates["limb"].path, timeout_s=0.3)
     tc_t.open()
     plate_t.open()
     try:
@@ -106,8 +106,8 @@ def test_thermocouple_and_force_plate_on_ptys(emulator):
 def test_the_camera_angle_from_rendered_frames_is_within_half_a_degree(tmp_path):
     """cv2.VideoCapture on the MJPEG stream, tag detection, the chain angle: against the angle rendered."""
     theta = {"deg": 0.0}
-    cam = MjpegCamera(lambda: theta["deg"], TAGS, fps=30.0, seed=1).start()
-    driver = AprilTagCamera(OpenCVSource(cam.url), TAGS).start()
+    cam = MjpegCamera(lambda: theta["deg"], chain_tags(0), fps=30.0, seed=1).start()
+    driver = AprilTagCamera(OpenCVSource(cam.url), chain_tags(0)).start()
     try:
         errors = []
         for target in range(0, 46, 5):
@@ -137,7 +137,7 @@ def test_the_emulated_limb_bends_when_heated(emulator):
     """The camera renders the simulated limb: heat it through the supply and the angle follows."""
     t = VisaTransport(emulator.psu.resource, timeout_ms=1000)
     t.open()
-    driver = AprilTagCamera(OpenCVSource(emulator.camera.url), TAGS).start()
+    driver = AprilTagCamera(OpenCVSource(emulator.cameras["limb"].url), chain_tags(0)).start()
     try:
         psu = ScpiPowerSupply(t, V_range=(0.0, 3.2))
         wait_for(lambda: driver.read_latest(0.5) is not None, "a first angle")
@@ -145,7 +145,7 @@ def test_the_emulated_limb_bends_when_heated(emulator):
         psu.voltage_setpoint = 2.5
         psu.output_enabled = True
         bent = wait_for(lambda: (a := driver.read_latest(0.5)) is not None and a > 20 and a, "the limb to bend", 30)
-        truth = math.degrees(emulator.limb.rig.truth.theta)
+        truth = math.degrees(emulator.bench.rig.truth.theta)
         assert bent == pytest.approx(truth, abs=3.0), "the camera sees the simulated angle (within its latency)"
         with pytest.raises(ValidationError):
             psu.voltage_setpoint = 3.5
@@ -172,7 +172,7 @@ def test_the_emulate_command_and_serve_on_its_rig_file(start_server, tmp_path):
             state = wait_for(lambda: (s := c.get("/api/rig").json())["last_sample"] and
                              s["last_sample"]["T"] is not None and s, "a first hardware sample")
             assert state["rig"]["kind"] == "hardware" and "emulated SMA limb" in state["rig"]["name"]
-            assert state["sim"]["instrument_faults"]["force_plate"]["silent"] is True, "--fault took effect"
+            assert state["sim"]["instrument_faults"]["force_plate"]["limb"]["silent"] is True, "--fault took effect"
             assert state["last_sample"]["F_ext"] is None and 18 < state["last_sample"]["T"] < 32
             assert set(state["io"]) >= {"psu", "thermocouple", "camera", "force_plate"}
             # the bend sensor's bridge streams its lines on its own pty: the bend column is live beside theta
@@ -193,13 +193,13 @@ def test_the_bend_sensor_driver_reads_the_emulated_bridge_and_survives_its_fault
     from smasense.rig.hardware.bend import BendStream, serial_source
 
     emulator = Emulator(seed=5, speed=10.0).start()
-    stream = BendStream(lambda: serial_source(emulator.bend_sensor.path), max_age_s=0.2).start()
+    stream = BendStream(lambda: serial_source(emulator.bends["limb"].path), max_age_s=0.2).start()
     try:
         assert abs(wait_for(lambda: stream.read_latest(), "a first line", 10)) < 5.0
-        emulator.limb.set_output(voltage_V=2.3, on=True)
+        emulator.bench.channels[1].set_output(voltage_V=2.3, on=True)
         bent = wait_for(lambda: (a := stream.read_latest()) is not None and a > 15 and a, "the limb to bend", 30)
         import math
-        assert abs(bent - math.degrees(emulator.limb.rig.truth.theta)) < 4.0
+        assert abs(bent - math.degrees(emulator.bench.rig.truth.theta)) < 4.0
         errors = stream.errors
         emulator.set_faults({"bend_sensor": {"garbled": True}})
         wait_for(lambda: stream.errors > errors + 5, "garbled lines counted and dropped", 10)

@@ -97,5 +97,5 @@ def test_the_simulated_rig_reports_the_bend_beside_the_camera():
     rig.apply(2.2)
     rig.clock.sleep_until(60.0)
     r = rig.read()
-    assert r.bend_deg is not None and r.theta_deg is not None
-    assert abs(r.bend_deg - math.degrees(rig.truth.theta)) < 3.0 and rig.describe().has_bend
+    assert r.values["bend"] is not None and r.values["theta"] is not None
+    assert abs(r.values["bend"] - math.degrees(rig.truth.theta)) < 3.0 and rig.describe().has_bend

@@ -91,14 +91,14 @@ def test_each_limbs_f_sma_uses_that_limbs_stiffness():
     from smasense.control.tick import ControlTick
     from smasense.control.trip import HardTrip
     from smasense.estimation.beam import PAPER_LIMB, f_sma_from_theta_deg
-    from smasense.rig.base import MultiReading, SimClock
+    from smasense.rig.base import Reading, SimClock
     from smasense.rig.sim.multi_rig import built_in
 
     rig = built_in("sim:two-limbs", seed=1, clock=SimClock(None))
     step = ControlTick(rig.describe(), HardTrip())
     values = {f"{b}.{a}": v for a in ("limb0_fwd", "limb0_rev", "limb1_fwd", "limb1_rev")
               for b, v in (("V", 1.0), ("i", 0.55), ("T", 40.0))} | {"theta.limb0": 20.0, "theta.limb1": 20.0}
-    sample = step.tick(MultiReading(0.0, values), t_run_s=None).sample
+    sample = step.tick(Reading(0.0, values), t_run_s=None).sample
     zeta = rig.describe().details["zeta_N"]["limb0"]
     assert zeta > PAPER_LIMB.zeta_N * 1.1                             # 94 mm limbs: stiffer than the paper's 105 mm
     assert sample["F_sma.limb0"] == pytest.approx(f_sma_from_theta_deg(20.0, zeta))

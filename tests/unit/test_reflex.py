@@ -77,7 +77,7 @@ def test_a_second_firing_in_the_same_contact_is_a_refire_without_a_detection_lat
 
 
 def _step_reading(t):
-    return Reading(t, 2.0, 1.0, 60.0, 20.0, 0.0)
+    return Reading(t, {"V": 2.0, "i": 1.0, "T": 60.0, "theta": 20.0, "F_ext": 0.0})
 
 
 def test_the_tick_floors_the_command_on_the_tick_the_reflex_cuts_and_not_before():
@@ -108,7 +108,7 @@ def test_the_tick_floors_the_command_on_the_tick_the_reflex_cuts_and_not_before(
 
 def test_on_a_rig_with_several_limbs_the_cut_floors_that_limbs_coils_only():
     from smasense.layout import two_limbs
-    from smasense.rig.base import MultiReading
+    from smasense.rig.base import Reading
 
     d = RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=two_limbs())
     step = ControlTick(d, HardTrip(trip_C=120.0))
@@ -117,7 +117,7 @@ def test_on_a_rig_with_several_limbs_the_cut_floors_that_limbs_coils_only():
         values |= {f"V.{a.name}": 1.0, f"i.{a.name}": 0.55, f"T.{a.name}": 50.0}
     values |= {"theta.limb0": 5.0, "theta.limb1": 0.0, "F_ext.limb0": 0.0, "F_ext.limb1": 0.0}
     manual = {"limb0_fwd": 2.0, "limb1_fwd": 1.5}
-    tick = step.tick(MultiReading(0.0, values), t_run_s=None, manual_V=manual, cut=lambda s: ("limb1",))
+    tick = step.tick(Reading(0.0, values), t_run_s=None, manual_V=manual, cut=lambda s: ("limb1",))
     assert tick.cut == ("limb1",)
     assert tick.u["limb0_fwd"] == pytest.approx(2.0)
     assert tick.u["limb1_fwd"] == pytest.approx(step.floor_V["limb1_fwd"])
@@ -138,7 +138,7 @@ class _Track:
 
 def test_a_run_on_the_estimate_is_not_blind_without_the_camera_but_is_without_the_estimate():
     step = ControlTick(RigDescription("sim", "test", 0.0, 3.2, 1.8, True), HardTrip(trip_C=120.0))
-    no_camera = Reading(0.0, 2.0, 1.0, 60.0, None, 0.0)
+    no_camera = Reading(0.0, {"V": 2.0, "i": 1.0, "T": 60.0, "theta": None, "F_ext": 0.0})
     plan = _Track()
 
     class Pose:

@@ -16,7 +16,7 @@ from smasense.control.step import ActuatorStep
 from smasense.control.trip import HardTrip
 from smasense.live.interlock import OutputState
 from smasense.live.session import Session
-from smasense.rig.base import Reading, RigDescription, RigError, SimClock
+from smasense.rig.base import RigDescription, RigError, SimClock
 from smasense.rig.hardware.description import RigDescriptionError, load_spec
 from smasense.rig.sim import SimulatedRig
 from smasense.safety import FLOOR_CAP_FRACTION, floor_cap_V, nominal_problem
@@ -86,7 +86,7 @@ def test_the_session_refuses_a_rig_whose_floor_at_nominal_is_over_the_cap(tmp_pa
 def test_no_resistance_a_file_or_a_reading_gives_lifts_the_floor_over_the_cap(R_nominal, R_read, V_max):
     step = ActuatorStep(describe(R_nominal, V_max), HardTrip())
     assert step.floor_V <= floor_cap_V(V_max) + 1e-12
-    step.measure(Reading(0.0, 1.0, 1.0 / R_read, 25.0, None))       # trusted or not, the floor stays capped
+    step.measure(0.0, 1.0, 1.0 / R_read, 25.0, None)       # trusted or not, the floor stays capped
     assert step.floor_V <= FLOOR_CAP_FRACTION * V_max + 1e-12
     assert step.command(V_max, safe=True)[0] <= floor_cap_V(V_max) + 1e-12
 
@@ -94,7 +94,7 @@ def test_no_resistance_a_file_or_a_reading_gives_lifts_the_floor_over_the_cap(R_
 def test_an_untrusted_reading_below_the_nominal_lowers_the_floor():
     step = ActuatorStep(describe(R_nominal_ohm=4.0, V_max_V=12.0), HardTrip())
     before = step.floor_V
-    step.measure(Reading(0.0, 0.36, 0.2, 25.0, None))                # 1.8 ohm: outside 2..8 of the nominal
+    step.measure(0.0, 0.36, 0.2, 25.0, None)                # 1.8 ohm: outside 2..8 of the nominal
     assert step.last_R is None and step.floor_V == pytest.approx(0.2 * 1.8 * 1.03) and step.floor_V < before
 
 
@@ -129,7 +129,7 @@ def command_then_read(step: ActuatorStep, commands, readings, I_A: float | None 
     for k, (u, V) in enumerate(zip(commands, readings)):
         t = 0.05 * k
         i = I_A if I_A is not None else V / step.description.R_nominal_ohm
-        _, fault, _ = step.measure(Reading(t, V, i if V > 0.1 else 0.0, 25.0, None))
+        _, fault, _ = step.measure(t, V, i if V > 0.1 else 0.0, 25.0, None)
         faults.append(fault)
         step.applied(t, u)
     return faults
@@ -154,7 +154,7 @@ def test_the_capped_floor_held_ten_minutes_keeps_the_simulated_wire_near_ambient
     """The figure docs/reliability.md quotes: the cap's steady warming of the paper's coil."""
     rig = SimulatedRig(seed=0, clock=SimClock(None))
     rig.clock.sleep_until(0.5)
-    T0 = rig.read().T_C
+    T0 = rig.read().values["T"]
     cap = floor_cap_V(rig.describe().V_max_V)
     t = 0.5
     while t < 600.0:
@@ -162,7 +162,7 @@ def test_the_capped_floor_held_ten_minutes_keeps_the_simulated_wire_near_ambient
         t += 0.05
         rig.clock.sleep_until(t)
         reading = rig.read()
-    assert math.isfinite(reading.T_C) and reading.T_C - T0 < 20.0
+    assert math.isfinite(reading.values["T"]) and reading.values["T"] - T0 < 20.0
 
 
 ONE = """R_nominal_ohm = 1.8

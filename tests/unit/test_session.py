@@ -107,7 +107,7 @@ def test_the_tick_floors_every_coil_when_one_coil_is_blind_or_faulted():
     from smasense.control.tick import ControlTick
     from smasense.control.trip import HardTrip
     from smasense.layout import two_limbs
-    from smasense.rig.base import MultiReading, RigDescription
+    from smasense.rig.base import Reading, RigDescription
 
     d = RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=two_limbs())
     step = ControlTick(d, HardTrip(trip_C=120.0))
@@ -118,7 +118,7 @@ def test_the_tick_floors_every_coil_when_one_coil_is_blind_or_faulted():
         for n in names:
             values |= {f"V.{n}": 1.0, f"i.{n}": 0.55, f"T.{n}": T.get(n, 110.0)}
         values |= {"theta.limb0": 5.0, "theta.limb1": 0.0, "F_ext.limb0": 0.0, "F_ext.limb1": 0.0}
-        return MultiReading(t, values)
+        return Reading(t, values)
 
     manual = {"limb0_fwd": 2.0, "limb1_fwd": 1.5}
     ok = step.tick(reading(0.0), t_run_s=None, manual_V=manual)

@@ -62,17 +62,17 @@ def test_heating_the_wire_bends_the_limb_and_lowers_resistance():
     rig = SimulatedRig(seed=3, clock=SimClock(None))
     cold = run_rig(rig, 1.2, 5)[-1]
     hot = run_rig(rig, 2.45, 90)[-1]
-    assert cold.theta_deg < 2.0 and hot.theta_deg > 30.0
-    assert cold.V_V / cold.i_A > 1.75 and hot.V_V / hot.i_A < 1.75
-    assert hot.T_C > 100.0
+    assert cold.values["theta"] < 2.0 and hot.values["theta"] > 30.0
+    assert cold.values["V"] / cold.values["i"] > 1.75 and hot.values["V"] / hot.values["i"] < 1.75
+    assert hot.values["T"] > 100.0
 
 
 def test_plate_blocks_the_limb_and_reads_a_force():
     rig = SimulatedRig(seed=3, clock=SimClock(None), plate_mm=20.0)
     last = run_rig(rig, 2.45, 90)[-1]
     theta_c = math.degrees(physics.contact_angle_rad(20.0, rig.p))
-    assert last.theta_deg == pytest.approx(theta_c, abs=1.0)
-    assert last.F_ext_N > 0.02
+    assert last.values["theta"] == pytest.approx(theta_c, abs=1.0)
+    assert last.values["F_ext"] > 0.02
 
 
 def test_same_seed_same_commands_same_samples():
@@ -92,7 +92,7 @@ def test_rigs_on_one_instrument_share_its_calibration_errors_and_not_its_noise()
 
     def settled(r):
         last = run_rig(r, 1.0, 20)[-1]
-        return last.V_V, last.i_A, last.T_C
+        return last.values["V"], last.values["i"], last.values["T"]
 
     assert settled(rig(1, 7)) == settled(rig(2, 7))            # noise off: only calibration differs
     assert settled(rig(1, 7)) != settled(rig(1, 8))
@@ -133,19 +133,19 @@ def test_injected_faults():
     rig = SimulatedRig(seed=5, clock=SimClock(None))
     run_rig(rig, 1.5, 2)
     rig.set_faults(tc_dropout_prob=0.5)
-    lost = [r.T_C is None for r in run_rig(rig, 1.5, 20)]
+    lost = [r.values["T"] is None for r in run_rig(rig, 1.5, 20)]
     # a lost conversion holds nothing: about half the 10 Hz conversions give no reading
     assert 0.3 < sum(lost) / len(lost) < 0.7
     rig.set_faults(tc_dropout_prob=0.0, camera_lost=True)
-    assert all(r.theta_deg is None for r in run_rig(rig, 1.5, 2)[-10:])
+    assert all(r.values["theta"] is None for r in run_rig(rig, 1.5, 2)[-10:])
     rig.set_faults(camera_lost=False, current_stuck_A=0.5)
     stuck = run_rig(rig, 2.0, 3)
-    assert {r.i_A for r in stuck[-20:]} == {0.5}
+    assert {r.values["i"] for r in stuck[-20:]} == {0.5}
     rig.set_faults(current_stuck_A=None, psu_disconnected=True)
     with pytest.raises(DeviceNotConnectedError):
         rig.read()
     rig.set_faults(psu_disconnected=False)
-    assert run_rig(rig, 2.0, 1)[-1].i_A != 0.5
+    assert run_rig(rig, 2.0, 1)[-1].values["i"] != 0.5
     with pytest.raises(ValueError, match="unknown fault"):
         rig.set_faults(smoke=True)
 
@@ -158,8 +158,8 @@ def test_lead_resistance_is_counted_once():
     last = run_rig(rig, 1.5, 200)[-1]              # 20 thermal time constants: steady state, cold phase
     s, p = rig.truth, rig.p
     i = 1.5 / (s.R_wire + R_lead)
-    assert last.i_A == pytest.approx(i, abs=7e-3)          # readback accuracy 0.15 % + 5 mA, 1 mA steps
-    assert last.V_V / last.i_A == pytest.approx(s.R_wire + R_lead, rel=0.015)
+    assert last.values["i"] == pytest.approx(i, abs=7e-3)          # readback accuracy 0.15 % + 5 mA, 1 mA steps
+    assert last.values["V"] / last.values["i"] == pytest.approx(s.R_wire + R_lead, rel=0.015)
     assert s.T_w - 25.0 == pytest.approx(i**2 * s.R_wire / (p.h_W_m2K * p.wire_surface_m2), rel=1e-3)
     # the same wire without leads runs hotter at the same voltage (more current, all its heat)
     bare = SimulatedRig(SimParams(H_J_kg=0.0), seed=2, clock=SimClock(None))
@@ -170,21 +170,21 @@ def test_lead_resistance_is_counted_once():
 def test_null_faults_switch_off_and_the_rig_keeps_reading():
     rig = SimulatedRig(seed=1, clock=SimClock(None))
     rig.set_faults(tc_open=True, camera_lost=True)
-    assert run_rig(rig, 1.0, 1)[-1].T_C is None
+    assert run_rig(rig, 1.0, 1)[-1].values["T"] is None
     f = rig.set_faults(tc_open=None, camera_lost=None, psu_disconnected=None, tc_dropout_prob=None)
     assert (f["tc_open"], f["camera_lost"], f["psu_disconnected"], f["tc_dropout_prob"]) == (False, False, False, 0.0)
     last = run_rig(rig, 1.0, 1)[-1]
-    assert last.T_C is not None and last.theta_deg is not None
+    assert last.values["T"] is not None and last.values["theta"] is not None
 
 
 def test_noise_switched_off_on_the_noise_source_reaches_the_sensors():
     rig = SimulatedRig(seed=4, clock=SimClock(None))
     rig.noise.enabled = False
     readings = run_rig(rig, 0.37, 30)[-200:]            # cold and settled: nothing physical changes
-    assert len({r.V_V for r in readings}) == 1 and len({r.theta_deg for r in readings}) == 1
-    assert len({r.F_ext_N for r in readings}) == 1
+    assert len({r.values["V"] for r in readings}) == 1 and len({r.values["theta"] for r in readings}) == 1
+    assert len({r.values["F_ext"] for r in readings}) == 1
     rig.set_scenario(noise=True)
-    assert len({r.F_ext_N for r in run_rig(rig, 0.37, 5)}) > 10
+    assert len({r.values["F_ext"] for r in run_rig(rig, 0.37, 5)}) > 10
 
 
 def test_a_long_gap_between_reads_never_runs_past_the_noise_block():
@@ -193,7 +193,7 @@ def test_a_long_gap_between_reads_never_runs_past_the_noise_block():
     rig.apply(1.2)
     rig.clock.sleep_until(600.0)
     r = rig.read()
-    assert r.T_C is not None and 40.0 < r.T_C < 70.0 and r.V_V == pytest.approx(1.2, abs=0.05)
+    assert r.values["T"] is not None and 40.0 < r.values["T"] < 70.0 and r.values["V"] == pytest.approx(1.2, abs=0.05)
     assert max(rig.noise.state[:2]) <= rig.noise.BLOCK
 
 
@@ -230,7 +230,7 @@ def test_an_edit_to_the_physics_is_never_run_from_a_stale_compiled_cache(tmp_pat
     env = {**os.environ, "PYTHONPATH": str(pkg.parent), "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     read_R = ("from smasense.rig.sim import SimulatedRig\nfrom smasense.rig.base import SimClock\n"
               "r = SimulatedRig(seed=1, clock=SimClock(None)); r.apply(1.0); r.clock.sleep_until(2.0)\n"
-              "s = r.read(); print(s.V_V / s.i_A)\n")
+              "s = r.read(); print(s.values['V'] / s.values['i'])\n")
 
     def R() -> float:
         out = subprocess.run([sys.executable, "-c", read_R], capture_output=True, text=True, timeout=300, env=env)

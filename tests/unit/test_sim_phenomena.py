@@ -30,10 +30,10 @@ def run(rig: SimulatedRig, volts, seconds: float) -> dict[str, np.ndarray]:
         t = t0 + k / RATE
         rig.clock.sleep_until(t)
         r, s = rig.read(), rig.truth
-        R = r.V_V / r.i_A if r.V_V is not None and r.i_A else math.nan
-        rows.append((t, r.T_C if r.T_C is not None else math.nan, R,
-                     r.theta_deg if r.theta_deg is not None else math.nan, r.V_V, r.i_A,
-                     r.F_ext_N if r.F_ext_N is not None else math.nan,
+        R = r.values["V"] / r.values["i"] if r.values["V"] is not None and r.values["i"] else math.nan
+        rows.append((t, r.values["T"] if r.values["T"] is not None else math.nan, R,
+                     r.values["theta"] if r.values["theta"] is not None else math.nan, r.values["V"], r.values["i"],
+                     r.values["F_ext"] if r.values["F_ext"] is not None else math.nan,
                      s.T_w, s.T_tc, s.F_coil, s.R_wire, s.xi, math.degrees(s.theta)))
         rig.apply(volts(t))
     a = np.array(rows, dtype=float)

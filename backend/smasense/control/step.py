@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 from smasense.control.supervisor import Supervisor
 from smasense.control.trip import HardTrip, ReadbackChecks
-from smasense.rig.base import Reading, RigDescription
+from smasense.rig.base import RigDescription
 from smasense.safety import floor_V as safe_floor_V
 
 log = logging.getLogger(__name__)
@@ -40,12 +40,12 @@ class ActuatorStep:
     commands: deque = field(default_factory=lambda: deque(maxlen=64))   # recent (t, u) applied
     contradicted_since: float | None = None       # the readback has contradicted the command since then
 
-    def measure(self, reading: Reading, *, camera_needed: bool = True) -> tuple[dict, str | None, bool]:
+    def measure(self, t: float, V: float | None, i: float | None, T: float | None, theta: float | None, *,
+                camera_needed: bool = True) -> tuple[dict, str | None, bool]:
         """This actuator's ``V``, ``i``, ``R`` and ``T``, the reason to abort (or None), and whether the
         tick is blind (``camera_needed`` False: the controller reads another angle, and a silent camera
-        is only a gap in the ground truth). ``reading`` holds this actuator's supply and thermocouple
-        and its limb's angle."""
-        V, i, t = reading.V_V, reading.i_A, reading.t_s
+        is only a gap in the ground truth). ``V``, ``i`` and ``T`` are this actuator's supply readback and
+        thermocouple at rig time ``t``, ``theta`` its limb's camera angle (None: nothing usable)."""
         d, checks = self.description, self.checks
         if self.first_t is None:
             self.first_t = t
@@ -54,11 +54,11 @@ class ActuatorStep:
             R = None
         if R is not None and V is not None and V >= checks.open_circuit_V:
             self.last_R_seen = R
-        fault = self.trip.check(reading.T_C, t, *(self.last_T or (None, None)))
-        self.tripped = self.trip.over(reading.T_C)
-        if reading.T_C is not None and fault is None:
-            self.last_T = (reading.T_C, t)
-            self.T_history.append((t, reading.T_C))
+        fault = self.trip.check(T, t, *(self.last_T or (None, None)))
+        self.tripped = self.trip.over(T)
+        if T is not None and fault is None:
+            self.last_T = (T, t)
+            self.T_history.append((t, T))
         if V is None or i is None:
             fault = fault or checks.silent("supply readback", t, self.last_Vi[2] if self.last_Vi else self.first_t)
         else:
@@ -71,15 +71,15 @@ class ActuatorStep:
             fault = fault or bad
         camera = d.has_camera and camera_needed
         if camera:
-            if reading.theta_deg is None:
+            if theta is None:
                 fault = fault or checks.silent(
                     "camera", t, self.first_t if self.last_theta_t is None else self.last_theta_t
                 )
             else:
                 self.last_theta_t = t
-        blind = (reading.T_C is None or V is None or i is None or R is None
-                 or (camera and reading.theta_deg is None))
-        return {"V": V, "i": i, "R": R, "T": reading.T_C}, fault, blind
+        blind = (T is None or V is None or i is None or R is None
+                 or (camera and theta is None))
+        return {"V": V, "i": i, "R": R, "T": T}, fault, blind
 
     def applied(self, t_s: float, u: float) -> None:
         """The command applied at ``t_s`` (the tick records its own; a caller that overrides it, as the

@@ -27,13 +27,10 @@ from smasense.control.step import ActuatorStep
 from smasense.control.supervisor import Supervisor
 from smasense.control.trip import HardTrip
 from smasense.estimation.beam import PAPER_LIMB, f_sma_from_theta_deg
-from smasense.rig.base import MultiReading, Reading, RigDescription
+from smasense.rig.base import Reading, RigDescription
 
 log = logging.getLogger(__name__)
 
-# the columns a rig measures of each actuator and each limb, and the one-coil reading's field of each
-_MEASURED_ACTUATOR = {"V": "V_V", "i": "i_A", "T": "T_C"}
-_MEASURED_LIMB = {"theta": "theta_deg", "F_ext": "F_ext_N", "bend": "bend_deg"}
 LIMB_COLUMNS = ("theta", "F_ext", "F_sma", "setpoint", "bend", "theta_hat", "F_hat")
 
 
@@ -76,9 +73,6 @@ class ControlTick:
         self._columns = layout.columns()
         self._empty = dict.fromkeys(c for c in self._columns if c != "t")    # every tick's sample starts as this
         self._names = frozenset(self.steps), frozenset(self._limb_cols)     # what a plan may command
-        # a rig of one coil reads a Reading: each of its fields is one of the layout's (bare) columns
-        self._fields = (tuple((col(b, a.name), f) for a in layout.actuators for b, f in _MEASURED_ACTUATOR.items())
-                        + tuple((col(b, limb.name), f) for limb in layout.limbs for b, f in _MEASURED_LIMB.items()))
 
     @property
     def blind_ticks(self) -> int:
@@ -98,7 +92,7 @@ class ControlTick:
         last = self.steps[actuator].last_T
         return last[0] if last else None
 
-    def tick(self, reading: Reading | MultiReading, *, t_run_s: float | None, plan: Plan | None = None,
+    def tick(self, reading: Reading, *, t_run_s: float | None, plan: Plan | None = None,
              manual_V: dict[str, float] | None = None, supervisors: dict[str, Supervisor] | None = None,
              estimator: TickEstimator | None = None, hold: bool = False, off: bool = False, angle: str = "theta",
              cut: Callable[[Sample], tuple[str, ...]] | None = None) -> TickResult:
@@ -158,19 +152,12 @@ class ControlTick:
             raise ValueError(f"the plan commands {sorted(unknown)}, which this rig's layout does not have "
                              f"(actuators {list(self.steps)}, limbs {list(self._limb_cols)})")
 
-    def values(self, reading: Reading | MultiReading) -> dict:
-        """The reading's measured columns by the layout's names. A rig of one coil reads a
-        :class:`Reading` (one of each field): its columns are the layout's bare names."""
-        if isinstance(reading, MultiReading):
-            return reading.values
-        return {column: getattr(reading, f) for column, f in self._fields}
-
     def measure(
-        self, reading: Reading | MultiReading, *, camera_needed: bool = True
+        self, reading: Reading, *, camera_needed: bool = True
     ) -> tuple[Sample, str | None, bool]:
         """Every layout column measured this tick, the first fault (named by its actuator on a rig of
         several), and whether any coil is blind."""
-        values = self.values(reading)
+        values, t = reading.values, reading.t_s
         sample: Sample = dict(self._empty)
         fault, blind = None, False
         for limb, cols in self._limb_cols.items():
@@ -181,9 +168,8 @@ class ControlTick:
         several = len(self.steps) > 1
         for name, step in self.steps.items():
             c, lc = self._cols[name], self._limb_cols[self._limb_of[name]]
-            one = Reading(reading.t_s, values.get(c["V"]), values.get(c["i"]), values.get(c["T"]),
-                          values.get(lc["theta"]), values.get(lc["F_ext"]))
-            s, f, b = step.measure(one, camera_needed=camera_needed)
+            s, f, b = step.measure(t, values.get(c["V"]), values.get(c["i"]), values.get(c["T"]),
+                                   values.get(lc["theta"]), camera_needed=camera_needed)
             for base in ("V", "i", "R", "T"):
                 sample[c[base]] = s[base]
             if f is not None and fault is None:

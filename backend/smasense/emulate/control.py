@@ -3,10 +3,13 @@ while it runs. What the server's ``rig.sim`` (:class:`~smasense.rig.hardware.emu
 and the tests talk to.
 
 - ``GET /state``: scenario, faults, instrument counters
-- ``PUT /scenario`` ``{"plate_mm": 30, "T_amb_C": 24, "noise": true}``
-- ``POST /push`` ``{"force_N": 0.2, "duration_s": 1.5}`` or ``{"depth_mm": 2, "duration_s": 3}``
-- ``PUT /faults`` ``{"psu": {"drop"|"refuse"|"mute": bool}, "thermocouple": {"garbled"|"partial"|"silent"|"open": bool},
-  "force_plate": {...}, "camera": {"freeze"|"drop"|"lose_tag": bool}, "sim": {simulator sensor faults}}``
+- ``PUT /scenario`` ``{"plate_mm": 30, "T_amb_C": 24, "noise": true, "limb"?, "side"?}``
+- ``POST /push`` ``{"force_N": 0.2, "duration_s": 1.5, "limb"?}`` or ``{"depth_mm": 2, "duration_s": 3}``
+- ``PUT /faults`` ``{"psu": {"drop"|"refuse"|"mute": bool},
+  "thermocouple": {"fwd": {"garbled"|"partial"|"silent"|"open": bool}}, "force_plate": {limb: {...}},
+  "bend_sensor": {limb: {...}}, "camera": {limb: {"freeze"|"drop"|"lose_tag": bool}},
+  "sim": {simulator sensor faults}}``; where the rig has one instrument of a kind, its faults may be given
+  without its name (``"thermocouple": {"silent": true}``)
 """
 
 from __future__ import annotations

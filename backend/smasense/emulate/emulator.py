@@ -1,49 +1,103 @@
-"""The emulator: one limb, its instruments, the control API, and the rig description that points at them."""
+"""The emulator of a rig of any layout (``smasense emulate --rig sim|sim:pair|sim:two-limbs``): the
+simulator behind one SCPI supply with a channel per coil, a serial thermocouple per coil, and per limb a
+serial force plate, a bend sensor's bridge and an MJPEG camera of that limb's tag chain; the control API;
+and the rig description that points at them. One coil is the layout of one actuator on one limb.
+
+The supply answers the generic SCPI set and the Rigol DP800 and Keysight E36xx channel syntaxes
+(``:SOUR2:VOLT``, ``(@2)``) with as many channels as coils; a DP832 has three, so a real four-coil bench
+would use two supplies or a four-channel one (the rig file names a supply per actuator, either way). Each
+limb's camera renders that limb's own chain (its angle relative to its base); the group's rig has one
+chain over both limbs, which the hardware driver reads as one camera per limb here.
+
+Faults, one map for every layout (``PUT /faults``): ``psu`` and ``sim`` (the simulator's sensor faults, as
+``PUT /api/rig/sim/faults``) take their fields; ``thermocouple``, ``force_plate``, ``bend_sensor`` and
+``camera`` take ``{name: {fault: bool}}`` by actuator or limb name, or the fields themselves where the
+rig has one of that instrument.
+"""
 
 from __future__ import annotations
 
 import logging
-import math
 from pathlib import Path
+from typing import Any, Mapping, Protocol
 
-from smasense.emulate import Faultable
-from smasense.emulate.camera import MjpegCamera
+from smasense.emulate.camera import ORIGIN, MjpegCamera
 from smasense.emulate.control import ControlServer
-from smasense.emulate.limb import EmulatedLimb
+from smasense.emulate.limb import EmulatedBench
 from smasense.emulate.scpi import ScpiInstrument, ScpiServer
-from smasense.emulate.serial_dev import bend_sensor_device, force_plate_device, thermocouple_device
+from smasense.emulate.serial_dev import PtyDevice, StreamingPtyDevice
 from smasense.rig.sim import SimParams
 
 log = logging.getLogger(__name__)
 
-TAGS = [101, 102, 103, 104, 105]
+MIDDLE = (70.0, 200.0)  # a chain that bends both ways starts at mid-height
+INSTRUMENTS = ("thermocouple", "force_plate", "bend_sensor", "camera")   # the fault groups named per instrument
+
+
+class Instrument(Protocol):
+    """A serial device or a camera: its faults (a dataclass of flags) and how to set them."""
+
+    faults: Any
+
+    def set_faults(self, **changes: Any) -> dict: ...
+
+
+def chain_tags(limb_index: int) -> list[int]:
+    """The tag ids of a limb's chain: 101-105 for the first, 105-109 for the second (the group's chain)."""
+    return [101 + 4 * limb_index + k for k in range(5)]
 
 
 class Emulator:
-    def __init__(self, *, seed: int | None = None, speed: float = 1.0, params: SimParams | None = None,
-                 profile: str = "generic", camera_fps: float = 30.0) -> None:
-        self.limb = EmulatedLimb(seed=seed, speed=speed, params=params)
+    def __init__(self, rig: str = "sim", *, seed: int | None = None, speed: float = 1.0,
+                 params: SimParams | None = None, profile: str | None = None, camera_fps: float | None = None) -> None:
+        """``profile``: the SCPI dialect the rig file asks the driver to speak (the supply answers all);
+        None: generic for one channel, the Rigol DP800's (whose commands name the channel) for several."""
+        self.bench = EmulatedBench(rig, seed=seed, speed=speed, params=params)
+        layout = self.layout = self.bench.layout
+        if profile is None:
+            profile = "generic" if len(layout.actuators) == 1 else "rigol_dp800"
+        if profile == "generic" and len(layout.actuators) > 1:
+            raise ValueError(
+                "a supply with several channels speaks a dialect that names them: rigol_dp800 or keysight_e36xx"
+            )
         self.profile = profile
-        self.psu = ScpiServer(ScpiInstrument(self.limb))
-        self.thermocouple = thermocouple_device(self.limb, seed)
-        self.force_plate = force_plate_device(self.limb, None if seed is None else seed + 1)
-        self.bend_sensor = bend_sensor_device(self.limb, None if seed is None else seed + 2)
-        self.camera = MjpegCamera(self._theta_deg, TAGS, fps=camera_fps, seed=seed)
+        self.psu = ScpiServer(ScpiInstrument(self.bench.channels))
+        col, value = layout.column, self.bench.value
+
+        def seeded(offset: int) -> int | None:
+            return None if seed is None else seed + offset
+
+        both_ways = any(a.side < 0 for a in layout.actuators)      # a limb that bends to either side
+        fps = camera_fps if camera_fps is not None else 30.0 if len(layout.limbs) == 1 else 15.0
+        self.thermocouples = {a.name: PtyDevice(f"thermocouple {a.name}", b"T?", value(col("T", a.name)), "{:.2f}",
+                                                "OPEN", seeded(k)) for k, a in enumerate(layout.actuators)}
+        self.plates = {limb.name: PtyDevice(f"force plate {limb.name}", b"F?", value(col("F_ext", limb.name)),
+                                            "{:.4f}", "ERR", seeded(50 + j)) for j, limb in enumerate(layout.limbs)}
+        self.bends = {limb.name: StreamingPtyDevice(f"bend sensor {limb.name}", value(col("bend", limb.name)),
+                                                    "{:.3f}", 100.0, seeded(70 + j))
+                      for j, limb in enumerate(layout.limbs)}
+        self.cameras = {limb.name: MjpegCamera(self.bench.theta_deg(limb.name), chain_tags(j), fps=fps,
+                                               seed=seeded(90 + j), origin=MIDDLE if both_ways else ORIGIN)
+                        for j, limb in enumerate(layout.limbs)}
         self.control = ControlServer(self)
 
-    def _theta_deg(self) -> float:
-        self.limb.reading()                          # advance the physics to now
-        return math.degrees(self.limb.rig.truth.theta)
+    def _instruments(self) -> dict[str, Mapping[str, Instrument]]:
+        return {"thermocouple": self.thermocouples, "force_plate": self.plates, "bend_sensor": self.bends,
+                "camera": self.cameras}
+
+    def _parts(self):
+        return [self.psu, *self.thermocouples.values(), *self.plates.values(), *self.bends.values(),
+                *self.cameras.values(), self.control]
 
     def start(self) -> "Emulator":
-        for part in (self.psu, self.thermocouple, self.force_plate, self.bend_sensor, self.camera, self.control):
+        for part in self._parts():
             part.start()
-        log.info("emulator: psu %s, thermocouple %s, force plate %s, camera %s, control %s", self.psu.resource,
-                 self.thermocouple.path, self.force_plate.path, self.camera.url, self.control.url)
+        log.info("emulator %s: psu %s (%d channels), control %s", self.bench.name, self.psu.resource,
+                 len(self.bench.channels), self.control.url)
         return self
 
     def close(self) -> None:
-        for part in (self.control, self.camera, self.bend_sensor, self.force_plate, self.thermocouple, self.psu):
+        for part in reversed(self._parts()):
             try:
                 part.close()
             except Exception:
@@ -51,40 +105,45 @@ class Emulator:
 
     # --- the rig description -------------------------------------------------------------------
     def rig_toml(self) -> str:
-        p = self.limb.rig.p
-        R0 = self.limb.rig.describe().R_nominal_ohm
-        return f'''# written by `smasense emulate`: the hardware drivers against physics-backed instruments on loopback
-name = "emulated SMA limb (seed {self.limb.rig.seed}, speed {self.limb.clock.speed:g}x)"
-R_nominal_ohm = {R0:.4f}
-
-[psu]
-resource = "{self.psu.resource}"
-backend = "@py"
-profile = "{self.profile}"
-channel = 1
-V_max = {p.V_max_V}
-current_limit_A = 2.0
-timeout_ms = 500
-
-[thermocouple]
-port = "{self.thermocouple.path}"
-timeout_s = 0.2
-
-[force_plate]
-port = "{self.force_plate.path}"
-timeout_s = 0.2
-
-[bend_sensor]
-port = "{self.bend_sensor.path}"
-
-[camera]
-source = "{self.camera.url}"
-tags = {TAGS}
-max_age_s = 0.3
-
-[emulator]
-url = "{self.control.url}"
-'''
+        rig, layout = self.bench.rig, self.layout
+        lines = [
+            f"# written by `smasense emulate --rig {self.bench.name}`: the hardware drivers against physics-backed "
+            "instruments on loopback",
+            f'name = "{rig.describe().name.replace("simulated", "emulated", 1)} ({self.bench.name}, seed {rig.seed}, '
+            f'speed {self.bench.clock.speed:g}x)"',
+            f"R_nominal_ohm = {rig.describe().R_nominal_ohm:.4f}",
+            "",
+            "[supplies.main]",
+            f'resource = "{self.psu.resource}"',
+            'backend = "@py"',
+            f'profile = "{self.profile}"',
+            f"V_max = {rig.p.V_max_V}",
+            "current_limit_A = 2.0",
+            "timeout_ms = 500",
+            "",
+        ]
+        for k, a in enumerate(layout.actuators):
+            lines += [
+                "[[actuators]]",
+                f'name = "{a.name}"',
+                f'limb = "{a.limb}"',
+                f"side = {a.side}",
+                'supply = "main"',
+                f"channel = {k + 1}",
+                f'thermocouple = {{ port = "{self.thermocouples[a.name].path}", timeout_s = 0.2 }}',
+                "",
+            ]
+        for j, limb in enumerate(layout.limbs):
+            lines += [
+                "[[limbs]]",
+                f'name = "{limb.name}"',
+                f'camera = {{ source = "{self.cameras[limb.name].url}", tags = {chain_tags(j)}, max_age_s = 0.4 }}',
+                f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}',
+                f'bend_sensor = {{ port = "{self.bends[limb.name].path}" }}',
+                "",
+            ]
+        lines += ["[emulator]", f'url = "{self.control.url}"', ""]
+        return "\n".join(lines)
 
     def write_rig_file(self, path: str | Path) -> Path:
         path = Path(path)
@@ -93,50 +152,74 @@ url = "{self.control.url}"
 
     # --- the control API -----------------------------------------------------------------------
     def state(self) -> dict:
-        return {"scenario": self.limb.rig.scenario(), "speed": self.limb.clock.speed,
+        rig = self.bench.rig
+        return {"scenario": rig.scenario(), "speed": self.bench.clock.speed,
                 "faults": {"psu": {"refuse": self.psu.faults.refuse, "mute": self.psu.faults.mute},
-                           "thermocouple": vars(self.thermocouple.faults).copy(),
-                           "force_plate": vars(self.force_plate.faults).copy(),
-                           "bend_sensor": vars(self.bend_sensor.faults).copy(),
-                           "camera": vars(self.camera.faults).copy(),
-                           "sim": self.limb.rig.scenario()["faults"]},
+                           **{group: {n: vars(d.faults).copy() for n, d in devices.items()}
+                              for group, devices in self._instruments().items()},
+                           "sim": rig.scenario()["faults"]},
                 "counters": {"scpi_commands": self.psu.instrument.commands, "scpi_connections": self.psu.connections,
-                             "tc_queries": self.thermocouple.queries, "plate_queries": self.force_plate.queries,
-                             "bend_lines": self.bend_sensor.lines_sent,
-                             "frames_sent": self.camera.frames_sent},
-                "output": {"on": self.limb.output_on, "voltage_set_V": self.limb.voltage_set_V}}
+                             "tc_queries": {n: d.queries for n, d in self.thermocouples.items()},
+                             "plate_queries": {n: d.queries for n, d in self.plates.items()},
+                             "bend_lines": {n: d.lines_sent for n, d in self.bends.items()},
+                             "frames_sent": {n: c.frames_sent for n, c in self.cameras.items()}},
+                "output": {ch.actuator: {"on": ch.output_on, "voltage_set_V": ch.voltage_set_V}
+                           for ch in self.bench.channels.values()}}
 
     def set_scenario(self, **changes) -> dict:
-        allowed = {"plate_mm", "T_amb_C", "noise", "plate_at_mm"}
+        allowed = {"plate_mm", "T_amb_C", "noise", "limb", "side", "plate_at_mm"}
         if set(changes) - allowed:
             raise ValueError(f"unknown scenario fields {sorted(set(changes) - allowed)}")
-        kw = {k: changes[k] for k in ("plate_mm", "plate_at_mm") if k in changes}
-        return self.limb.rig.set_scenario(**kw, T_amb_C=changes.get("T_amb_C"), noise=changes.get("noise"))
+        kw = {k: changes[k] for k in ("plate_mm", "limb", "side", "plate_at_mm") if k in changes}
+        out = self.bench.rig.set_scenario(**kw, T_amb_C=changes.get("T_amb_C"), noise=changes.get("noise"))
+        self.bench.invalidate()
+        return out
 
     def push(self, **kw) -> dict:
+        limb = kw.get("limb")
         at = None if kw.get("at_mm") is None else float(kw["at_mm"])
         if "force_N" in kw:
-            self.limb.rig.push(float(kw["force_N"]), float(kw["duration_s"]), at_mm=at)
+            self.bench.rig.push(float(kw["force_N"]), float(kw["duration_s"]), limb, at)
         else:
-            self.limb.rig.press(
-                float(kw["depth_mm"]), float(kw["duration_s"]), float(kw.get("stiffness_N_per_mm", 0.8)), at_mm=at
-            )
+            self.bench.rig.press(float(kw["depth_mm"]), float(kw["duration_s"]),
+                                 float(kw.get("stiffness_N_per_mm", 0.8)), limb, int(kw.get("side", 1)), at)
         return kw
 
     def set_faults(self, body: dict) -> dict:
-        parts: dict[str, Faultable] = {
-            "psu": self.psu,
-            "thermocouple": self.thermocouple,
-            "force_plate": self.force_plate,
-            "bend_sensor": self.bend_sensor,
-            "camera": self.camera,
-            "sim": self.limb.rig,
-        }
-        unknown = set(body) - set(parts)
+        """Set the faults ``body`` names (see the module's doc). Checked whole first: a bad group, name or
+        body changes nothing (ValueError)."""
+        groups = self._instruments()
+        unknown = set(body) - set(groups) - {"psu", "sim"}
         if unknown:
-            raise ValueError(f"unknown fault groups {sorted(unknown)}; known: {sorted(parts)}")
+            raise ValueError(f"unknown fault groups {sorted(unknown)}; known: psu, sim, {', '.join(INSTRUMENTS)}")
+        plan: list[tuple[str, Instrument, dict]] = []
         for group, changes in body.items():
             if not isinstance(changes, dict):
                 raise ValueError(f"faults.{group} must be an object")
-            parts[group].set_faults(**changes)
+            if group in ("psu", "sim"):
+                continue
+            devices = groups[group]
+            if changes and all(isinstance(v, dict) for v in changes.values()):
+                for name, per in changes.items():
+                    if name not in devices:
+                        raise ValueError(f"faults.{group}: no {group} {name!r}; this rig's are {sorted(devices)}")
+                    plan.append((f"{group} {name}", devices[name], per))
+            elif len(devices) == 1:              # the fields themselves: the one instrument of its kind
+                (name, device), = devices.items()
+                plan.append((f"{group} {name}", device, changes))
+            else:
+                raise ValueError(f"faults.{group}: name one of {sorted(devices)}, each with an object")
+        psu_unknown = sorted(set(body.get("psu", {})) - {"drop", "refuse", "mute"})
+        if psu_unknown:
+            raise ValueError(f"unknown fault {psu_unknown[0]!r} for the psu")
+        for who, device, per in plan:
+            unknown_fault = sorted(set(per) - set(vars(device.faults)))
+            if unknown_fault:
+                raise ValueError(f"unknown fault {unknown_fault[0]!r} for the {who}")
+        if "sim" in body:                        # the simulator checks its own whole before it changes any
+            self.bench.rig.set_faults(**body["sim"])
+        if "psu" in body:
+            self.psu.set_faults(**body["psu"])
+        for _, device, per in plan:
+            device.set_faults(**per)
         return self.state()["faults"]

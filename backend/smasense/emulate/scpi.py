@@ -20,8 +20,6 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Mapping, Protocol
 
-from smasense.emulate.limb import EmulatedLimb
-
 log = logging.getLogger(__name__)
 
 NUM = r"(?P<num>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
@@ -53,7 +51,7 @@ class ScpiFaults:
 
 
 class Channel(Protocol):
-    """One output of the supply: what :class:`~smasense.emulate.limb.EmulatedLimb` offers."""
+    """One output of the supply: what :class:`~smasense.emulate.limb.EmulatedChannel` offers."""
 
     voltage_set_V: float
     current_limit_A: float
@@ -71,10 +69,9 @@ class ScpiInstrument:
 
     IDN = "SMASENSE,EMU-PSU,0,1.0"
 
-    def __init__(self, limb: EmulatedLimb | Mapping[int, "Channel"], I_max_A: float = 5.0) -> None:
-        """One limb's supply (channel 1), or one output per channel number (several coils)."""
-        self.channels: Mapping[int, Channel] = limb if isinstance(limb, Mapping) else {1: limb}
-        self.limb: Channel = self.channels[min(self.channels)]
+    def __init__(self, channels: Mapping[int, Channel], I_max_A: float = 5.0) -> None:
+        """One output per channel number, from 1 (a supply of one channel: a one-coil rig)."""
+        self.channels = channels
         self.I_max_A = I_max_A
         self.errors: deque[str] = deque(maxlen=20)
         self.commands = 0
@@ -106,31 +103,31 @@ class ScpiInstrument:
     def _do(self, action: str, m: re.Match) -> str | None:
         groups = m.groupdict()
         number = next((int(groups[k]) for k in ("src", "at", "ch") if groups.get(k)), min(self.channels))
-        limb = self.channels.get(number)
-        if limb is None:
+        channel = self.channels.get(number)
+        if channel is None:
             self.errors.append('-114,"Header suffix out of range"')
             return None
         if action in ("set_v", "set_i"):
             value = float(m.group("num"))
-            hi = limb.V_max_V if action == "set_v" else self.I_max_A
+            hi = channel.V_max_V if action == "set_v" else self.I_max_A
             if not 0.0 <= value <= hi:
                 self.errors.append('-222,"Data out of range"')
                 return None
             if action == "set_v":
-                limb.set_output(voltage_V=value)
+                channel.set_output(voltage_V=value)
             else:
-                limb.current_limit_A = value
+                channel.current_limit_A = value
             return None
         if action == "set_out":
-            limb.set_output(on=m.group("on").upper() in ("ON", "1"))
+            channel.set_output(on=m.group("on").upper() in ("ON", "1"))
             return None
         if action == "get_v":
-            return f"{limb.voltage_set_V:.4f}"
+            return f"{channel.voltage_set_V:.4f}"
         if action == "get_i":
-            return f"{limb.current_limit_A:.4f}"
+            return f"{channel.current_limit_A:.4f}"
         if action == "get_out":
-            return "1" if limb.output_on else "0"
-        V, i = limb.measured(fresh=action == "meas_v")
+            return "1" if channel.output_on else "0"
+        V, i = channel.measured(fresh=action == "meas_v")
         return f"{V:.4f}" if action == "meas_v" else f"{i:.5f}"
 
 

@@ -19,8 +19,6 @@ import tty
 from dataclasses import asdict, dataclass
 from typing import Callable
 
-from smasense.emulate.limb import EmulatedLimb
-
 log = logging.getLogger(__name__)
 
 
@@ -109,14 +107,6 @@ class PtyDevice:
             pass
 
 
-def thermocouple_device(limb: EmulatedLimb, seed: int | None = None) -> PtyDevice:
-    return PtyDevice("thermocouple", b"T?", lambda: limb.reading().T_C, "{:.2f}", "OPEN", seed)
-
-
-def force_plate_device(limb: EmulatedLimb, seed: int | None = None) -> PtyDevice:
-    return PtyDevice("force plate", b"F?", lambda: limb.reading().F_ext_N, "{:.4f}", "ERR", seed)
-
-
 class StreamingPtyDevice(PtyDevice):
     """A device that sends a line per reading at ``rate_hz`` (wall time) without being asked, as a
     microcontroller bridging a Bend Labs sensor does. The faults are a query device's: garbled bytes,
@@ -141,6 +131,3 @@ class StreamingPtyDevice(PtyDevice):
             next_t += self.period_s
             self._stop.wait(max(0.0, next_t - time.monotonic()))
 
-
-def bend_sensor_device(limb: EmulatedLimb, seed: int | None = None, rate_hz: float = 100.0) -> StreamingPtyDevice:
-    return StreamingPtyDevice("bend sensor", lambda: limb.reading().bend_deg, "{:.3f}", rate_hz, seed)

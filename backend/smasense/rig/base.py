@@ -19,26 +19,13 @@ class DeviceNotConnectedError(RigError):
 
 
 class Reading(NamedTuple):
-    """One acquisition. ``None`` means the sensor gave nothing usable this tick.
-
-    ``t_s`` is the rig clock's time at acquisition. (A tuple: built on every tick, it must be cheap.)
-    """
-
-    t_s: float
-    V_V: float | None
-    i_A: float | None
-    T_C: float | None
-    theta_deg: float | None
-    F_ext_N: float | None = None
-    bend_deg: float | None = None      # the bend sensor's angle, when the rig has one
-
-
-class MultiReading(NamedTuple):
-    """One acquisition of a rig with several actuators: every measured column, named by its layout
-    (``V.fwd``, ``i.fwd``, ``T.fwd``, ..., ``theta.limb0``, ``F_ext.limb0``); None: nothing usable."""
+    """One acquisition of a rig of any layout: the time on the rig's clock and every measured column by
+    the layout's name: ``V``, ``i``, ``T`` of each actuator and ``theta``, ``F_ext``, ``bend`` of each limb
+    (bare on a rig of one coil; ``T.fwd``, ``theta.limb0`` on a rig of several). A column that is None or
+    absent gave nothing usable this tick. (A tuple: built on every tick, it must be cheap.)"""
 
     t_s: float
-    values: dict
+    values: dict[str, float | None]
 
 
 @dataclass(frozen=True)
@@ -89,7 +76,7 @@ class SimControls(Protocol):
 class Rig(Protocol):
     """A rig of any layout (its description's layout names the actuators). ``apply`` takes a voltage per
     named actuator (the others keep theirs), or one number for all of them (0: all off). ``read`` gives a
-    :class:`Reading` on a rig of one actuator, a :class:`MultiReading` on a rig of several."""
+    :class:`Reading` of the layout's columns."""
 
     @property
     def clock(self) -> Clock:
@@ -101,7 +88,7 @@ class Rig(Protocol):
 
     def describe(self) -> RigDescription: ...
     def apply(self, voltages: "dict[str, float] | float") -> None: ...
-    def read(self) -> Reading | MultiReading: ...
+    def read(self) -> Reading: ...
     def close(self) -> None: ...
 
 

@@ -138,7 +138,10 @@ export function showStatus(rig) {
   const kind = rig.rig.kind === "sim" ? "simulated" : rig.sim ? "emulated" : "hardware";
   const el = $("st-rig");
   el.dataset.rigKind = kind;
-  el.textContent = `rig: ${kind}` + (rig.rig.kind === "hardware" && rig.rig.psu_channel ? `, supply channel ${rig.rig.psu_channel}` : "") +
+  const channels = Object.entries(rig.rig.channels || {});
+  const supply = channels.length === 1 ? `, supply channel ${channels[0][1]}`
+    : channels.length ? `, supply channels ${channels.map(([a, ch]) => `${a} ${ch}`).join(", ")}` : "";
+  el.textContent = `rig: ${kind}` + (rig.rig.kind === "hardware" ? supply : "") +
     (rig.achieved_rate_hz ? `, loop ${rig.achieved_rate_hz.toFixed(1)} / ${rig.rate_hz} Hz` : "");
   const sup = rig.supervisor.run || rig.supervisor.active;
   $("st-thermal").textContent = sup ? `thermal model ${sup.thermal_model_id ?? "(run's)"} (${sup.input}), T_max ${sup.T_max} °C` +

@@ -38,7 +38,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from smasense.layout import ONE_COIL, Actuator, Layout, LayoutError, Limb
 from smasense.rig.hardware.bend import BendStream, serial_source
 from smasense.rig.hardware.camera import AprilTagCamera, ImageSource, OpenCVSource
-from smasense.rig.hardware.multi import MultiHardwareRig
 from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply
 from smasense.rig.hardware.rig import HardwareRig
 from smasense.rig.hardware.sensors import LineSensor, force_plate, thermocouple
@@ -322,7 +321,7 @@ def _bend(spec: BendSpec, name: str = "") -> BendStream:
                       max_age_s=spec.max_age_s)
 
 
-def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> HardwareRig | MultiHardwareRig:
+def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> HardwareRig:
     """The rig a file describes, from one reading of it (:meth:`RigSpec.parts`): per actuator a supply
     channel and a thermocouple, per limb a camera, a force plate and a bend sensor, each when given."""
     base = base_dir or Path.cwd()
@@ -333,28 +332,20 @@ def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> Hardwa
     if spec.emulator is not None:             # instruments that are smasense emulate's: it offers SimControls
         from smasense.rig.hardware.emulated import EmulatorControls
 
-        controls = EmulatorControls(spec.emulator.url, several=not parts.one_coil)
-    rig: HardwareRig | MultiHardwareRig
-    if parts.one_coil:
-        (a,), (limb,) = parts.actuators, parts.limbs
-        rig = HardwareRig(supplies[a.name], tcs[a.name], _camera(limb.camera, base) if limb.camera else None,
-                          _plate(limb.force_plate) if limb.force_plate else None, name=spec.name,
-                          R_nominal_ohm=spec.R_nominal_ohm, current_limit_A=current_limit_A,
-                          camera_max_age_s=limb.camera.max_age_s if limb.camera else 0.2,
-                          bend=_bend(limb.bend_sensor) if limb.bend_sensor else None)
-    else:
-        rig = MultiHardwareRig(
-            spec.layout(),
-            supplies,
-            tcs,
-            {limb.name: _camera(limb.camera, base) if limb.camera else None for limb in parts.limbs},
-            {limb.name: _plate(limb.force_plate) if limb.force_plate else None for limb in parts.limbs},
-            name=spec.name,
-            R_nominal_ohm=spec.R_nominal_ohm,
-            current_limit_A=current_limit_A,
-            camera_max_age_s={limb.name: limb.camera.max_age_s for limb in parts.limbs if limb.camera},
-            bends={limb.name: _bend(limb.bend_sensor, limb.name) for limb in parts.limbs if limb.bend_sensor},
-        )
+        controls = EmulatorControls(spec.emulator.url)
+    rig = HardwareRig(
+        spec.layout(),
+        supplies,
+        tcs,
+        {limb.name: _camera(limb.camera, base) for limb in parts.limbs if limb.camera},
+        {limb.name: _plate(limb.force_plate) for limb in parts.limbs if limb.force_plate},
+        name=spec.name,
+        R_nominal_ohm=spec.R_nominal_ohm,
+        current_limit_A=current_limit_A,
+        camera_max_age_s={limb.name: limb.camera.max_age_s for limb in parts.limbs if limb.camera},
+        bends={limb.name: _bend(limb.bend_sensor, "" if len(parts.limbs) == 1 else limb.name)
+               for limb in parts.limbs if limb.bend_sensor},
+    )
     if controls is not None:
         rig.sim = controls
     return rig

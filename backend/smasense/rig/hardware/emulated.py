@@ -13,11 +13,11 @@ from smasense.rig.base import DeviceNotConnectedError
 
 
 class EmulatorControls:
-    """``several``: the emulator of a rig with several actuators (``smasense emulate --rig sim:pair``): the
-    scenario and pushes name a limb, simulator faults an actuator or limb."""
+    """The controls of the emulator at ``url``, for a rig of any layout: the scenario and pushes name a
+    limb, simulator faults an actuator or limb (None: the only one)."""
 
-    def __init__(self, url: str, timeout_s: float = 2.0, several: bool = False) -> None:
-        self.url, self.timeout_s, self.several = url.rstrip("/"), timeout_s, several
+    def __init__(self, url: str, timeout_s: float = 2.0) -> None:
+        self.url, self.timeout_s = url.rstrip("/"), timeout_s
 
     def _call(self, method: str, path: str, body: dict | None = None) -> dict:
         data = None if body is None else json.dumps(body).encode()

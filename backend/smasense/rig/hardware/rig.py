@@ -1,12 +1,20 @@
-"""The hardware rig: a power supply, a thermocouple, an AprilTag camera and (optionally) a force plate
-behind the same Rig protocol as the simulator."""
+"""The hardware rig of any layout behind the Rig protocol (``rig/base.py``): a supply channel and a
+thermocouple per actuator, and per limb a camera, a force plate and a bend sensor, each when it has one.
+A one-coil rig is the layout of one actuator on one limb (its columns bare: ``V``, ``T``, ``theta``).
+
+Several actuators may share one supply (one instrument, one transport, a channel each: the DP800's
+and E36xx's commands name the channel, so the drivers never switch a selected channel behind each
+other's back) or have a supply each. Every exchange holds its transport's lock.
+"""
 
 from __future__ import annotations
 
 import logging
 import time
+from typing import Callable, TypeVar
 
-from smasense.rig.base import Reading, RigDescription, SimControls, WallClock, one_voltage
+from smasense.layout import ONE_COIL, Layout
+from smasense.rig.base import Reading, RigDescription, SimControls, WallClock
 from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
 from smasense.rig.hardware.psu import ScpiPowerSupply
@@ -14,70 +22,117 @@ from smasense.rig.hardware.sensors import LineSensor
 
 log = logging.getLogger(__name__)
 
+T = TypeVar("T")
+
 
 class HardwareRig:
-    def __init__(self, psu: ScpiPowerSupply, thermocouple: LineSensor, camera: AprilTagCamera | None = None,
-                 force_plate: LineSensor | None = None, *, name: str = "hardware rig",
-                 R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0, camera_max_age_s: float = 0.2,
-                 bend: BendStream | None = None) -> None:
+    """``supplies`` and ``thermocouples`` name an instrument per actuator of ``layout``; ``cameras``,
+    ``plates``, ``bends`` and ``camera_max_age_s`` one per limb that has it (a limb left out has none)."""
+
+    def __init__(self, layout: Layout, supplies: dict[str, ScpiPowerSupply], thermocouples: dict[str, LineSensor],
+                 cameras: dict[str, AprilTagCamera] | None = None, plates: dict[str, LineSensor] | None = None, *,
+                 name: str = "hardware rig", R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0,
+                 camera_max_age_s: dict[str, float] | None = None, bends: dict[str, BendStream] | None = None) -> None:
+        missing = [a.name for a in layout.actuators if a.name not in supplies or a.name not in thermocouples]
+        if missing:
+            raise ValueError(f"actuators {missing} need a supply channel and a thermocouple")
+        limbs = {limb.name for limb in layout.limbs}
+        for what, given in (("camera", cameras), ("force plate", plates), ("bend sensor", bends)):
+            other = set(given or {}) - limbs
+            if other:
+                raise ValueError(f"a {what} for {sorted(other)}, which the layout's limbs {sorted(limbs)} do not name")
         self.clock = WallClock()
-        self.sim: SimControls | None = None   # a real bench: no simulator controls (the emulator's rig sets them)
-        self.psu, self.tc, self.camera, self.plate = psu, thermocouple, camera, force_plate
-        self.name, self.R_nominal_ohm, self.camera_max_age_s = name, R_nominal_ohm, camera_max_age_s
-        self.current_limit_A = current_limit_A
-        self.bend = bend                 # a bend sensor's bridge (optional): the bend column, theta_source "bend"
+        self.sim: SimControls | None = None   # a real bench; the emulator's rig sets its controls
+        self.layout, self.supplies, self.thermocouples = layout, supplies, thermocouples
+        self.cameras, self.plates, self.bends = cameras or {}, plates or {}, bends or {}
+        self.name, self.R_nominal_ohm, self.current_limit_A = name, R_nominal_ohm, current_limit_A
+        self.camera_max_age_s = camera_max_age_s or {}
         self.connected = False
         self._io: dict[str, list] = {}
+        col = layout.column
+        several_a, several_l = len(layout.actuators) > 1, len(layout.limbs) > 1
+        # per actuator: its V, i, T columns and the names its instruments' times are kept under
+        self._cols = {a.name: (col("V", a.name), col("i", a.name), col("T", a.name),
+                               f"psu {a.name}" if several_a else "psu",
+                               f"thermocouple {a.name}" if several_a else "thermocouple") for a in layout.actuators}
+        self._limb_cols = {limb.name: (col("theta", limb.name), col("F_ext", limb.name), col("bend", limb.name),
+                                       f"camera {limb.name}" if several_l else "camera",
+                                       f"force_plate {limb.name}" if several_l else "force_plate")
+                           for limb in layout.limbs}
+
+    @classmethod
+    def one_coil(cls, psu: ScpiPowerSupply, thermocouple: LineSensor, camera: AprilTagCamera | None = None,
+                 force_plate: LineSensor | None = None, *, bend: BendStream | None = None,
+                 camera_max_age_s: float = 0.2, **kwargs) -> "HardwareRig":
+        """The rig of one coil on one limb (:data:`~smasense.layout.ONE_COIL`) from its instruments."""
+        (a,), (limb,) = ONE_COIL.actuators, ONE_COIL.limbs
+        return cls(ONE_COIL, {a.name: psu}, {a.name: thermocouple}, {limb.name: camera} if camera else None,
+                   {limb.name: force_plate} if force_plate else None, bends={limb.name: bend} if bend else None,
+                   camera_max_age_s={limb.name: camera_max_age_s}, **kwargs)
+
+    def _transports(self):
+        seen, out = set(), []
+        for dev in [*(p.transport for p in self.supplies.values()), *(t.transport for t in self.thermocouples.values()),
+                    *(p.transport for p in self.plates.values())]:
+            if dev is not None and id(dev) not in seen:
+                seen.add(id(dev))
+                out.append(dev)
+        return out
 
     def connect(self) -> "HardwareRig":
-        """Open every transport and bring the supply to a known state: current limit, minimum voltage, on."""
+        """Open every transport, then each channel: its current limit, its minimum voltage, on."""
         for transport in self._transports():
             transport.open()
-        if self.camera:
-            self.camera.start()
-        if self.bend:
-            self.bend.start()
-        self.psu.current_limit = self.current_limit_A
-        self.psu.voltage_setpoint = self.psu.V_range[0]
-        self.psu.output_enabled = True
+        for camera in self.cameras.values():
+            camera.start()
+        for bend in self.bends.values():
+            bend.start()
+        for psu in self.supplies.values():
+            psu.current_limit = self.current_limit_A
+            psu.voltage_setpoint = psu.V_range[0]
+            psu.output_enabled = True
         self.connected = True
         return self
 
-    def _transports(self):
-        return [t for t in (self.psu.transport, self.tc.transport, self.plate.transport if self.plate else None) if t]
-
     def describe(self) -> RigDescription:
-        lo, hi = self.psu.V_range
-        return RigDescription(
-            kind="hardware",
-            name=self.name,
-            V_min_V=lo,
-            V_max_V=hi,
-            R_nominal_ohm=self.R_nominal_ohm,
-            I_max_A=self.current_limit_A,
-            has_force_plate=self.plate is not None,
-            has_camera=self.camera is not None,
-            has_bend=self.bend is not None,
-            details={"psu_channel": self.psu.channel, "camera_tags": self.camera.tags if self.camera else None},
-        )
+        lo = max(p.V_range[0] for p in self.supplies.values())
+        hi = min(p.V_range[1] for p in self.supplies.values())
+        limbs = [limb.name for limb in self.layout.limbs]
+        return RigDescription(kind="hardware", name=self.name, V_min_V=lo, V_max_V=hi, R_nominal_ohm=self.R_nominal_ohm,
+                              I_max_A=self.current_limit_A, has_force_plate=bool(self.plates),
+                              has_camera=all(limb in self.cameras for limb in limbs), layout=self.layout,
+                              has_bend=all(limb in self.bends for limb in limbs),
+                              details={"channels": {n: p.channel for n, p in self.supplies.items()},
+                                       "camera_tags": {n: c.tags for n, c in self.cameras.items()}})
 
     def apply(self, voltages: dict[str, float] | float) -> None:
-        voltage_V = one_voltage(voltages)
-        if voltage_V is not None:
-            self.psu.voltage_setpoint = voltage_V
+        """Set the named actuators' channels (one number: every channel). Each value is checked by the
+        channel's strict range before it is sent."""
+        if not isinstance(voltages, dict):
+            voltages = dict.fromkeys(self.supplies, float(voltages))
+        unknown = set(voltages) - set(self.supplies)
+        if unknown:
+            raise ValueError(f"no actuator {sorted(unknown)[0]!r}; this rig has {sorted(self.supplies)}")
+        for name, v in voltages.items():
+            self.supplies[name].voltage_setpoint = v
 
     def read(self) -> Reading:
         t = self.clock.now()
-        timed = self._timed
-        V = timed("psu", lambda: self.psu.voltage)      # DeviceNotConnectedError propagates: the loop faults
-        i = timed("psu", lambda: self.psu.current)
-        T = timed("thermocouple", self.tc.read)
-        theta = timed("camera", lambda: self.camera.read_latest(self.camera_max_age_s)) if self.camera else None
-        F = timed("force_plate", self.plate.read) if self.plate else None
-        bend = self.bend.read_latest() if self.bend else None
-        return Reading(t_s=t, V_V=V, i_A=i, T_C=T, theta_deg=theta, F_ext_N=F, bend_deg=bend)
+        timed, out = self._timed, {}
+        for name, psu in self.supplies.items():
+            cV, ci, cT, io_psu, io_tc = self._cols[name]
+            out[cV] = timed(io_psu, lambda: psu.voltage)        # DeviceNotConnectedError propagates: the loop faults
+            out[ci] = timed(io_psu, lambda: psu.current)
+            out[cT] = timed(io_tc, self.thermocouples[name].read)
+        for limb, (c_theta, c_F, c_bend, io_cam, io_plate) in self._limb_cols.items():
+            cam, plate, bend = self.cameras.get(limb), self.plates.get(limb), self.bends.get(limb)
+            age = self.camera_max_age_s.get(limb, 0.2)
+            out[c_theta] = timed(io_cam, lambda: cam.read_latest(age)) if cam else None
+            out[c_F] = timed(io_plate, plate.read) if plate else None
+            out[c_bend] = bend.read_latest() if bend else None
+        return Reading(t, out)
 
-    def _timed(self, name: str, call):
+    def _timed(self, name: str, call: Callable[[], T]) -> T:
         t0 = time.perf_counter()
         try:
             return call()
@@ -94,14 +149,15 @@ class HardwareRig:
                 for name, (n, total, worst) in self._io.items()}
 
     def close(self) -> None:
-        try:
-            self.psu.voltage_setpoint = self.psu.V_range[0]
-            self.psu.output_enabled = False
-        except Exception:
-            log.exception("could not switch the supply off")
-        if self.camera:
-            self.camera.close()
-        if self.bend:
-            self.bend.close()
+        for name, psu in self.supplies.items():
+            try:
+                psu.voltage_setpoint = psu.V_range[0]
+                psu.output_enabled = False
+            except Exception:
+                log.exception("could not switch %s's channel off", name)
+        for camera in self.cameras.values():
+            camera.close()
+        for bend in self.bends.values():
+            bend.close()
         for dev in self._transports():
             dev.close()

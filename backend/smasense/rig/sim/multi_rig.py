@@ -21,7 +21,7 @@ from smasense import limits
 from smasense.errors import ParamError
 from smasense.jit import njit
 from smasense.layout import Layout, pair, two_limbs
-from smasense.rig.base import Clock, DeviceNotConnectedError, MultiReading, RigDescription, SimClock
+from smasense.rig.base import Clock, DeviceNotConnectedError, Reading, RigDescription, SimClock
 from smasense.rig.sim import multi
 from smasense.rig.sim import physics as ph
 from smasense.rig.sim import sensors as sn
@@ -204,11 +204,11 @@ class MultiSimulatedRig:
             for k, v in idx.items():
                 self.V[k] = v
 
-    def read(self) -> MultiReading:
+    def read(self) -> Reading:
         cols = self.read_columns()
         t = cols.pop("t")
         assert t is not None                   # the rig's own clock, never missing
-        return MultiReading(t, cols)
+        return Reading(t, cols)
 
     def read_columns(self) -> dict[str, float | None]:
         """Every coil's V, i, T and every limb's theta and F_ext, named by the layout (None: no value)."""

@@ -116,7 +116,8 @@ class SimulatedRig:
             t = self.clock.now()
             self._advance(t)
             V, i, T, theta, F = self._sensors.reading_values()
-            return Reading(t, V, i, math.nan if f.tc_nan else T, theta, F, self._bend_reading(t))
+            return Reading(t, {"V": V, "i": i, "T": math.nan if f.tc_nan else T, "theta": theta, "F_ext": F,
+                               "bend": self._bend_reading(t)})
 
     def close(self) -> None:
         with self._lock:
@@ -223,6 +224,11 @@ class SimulatedRig:
     @property
     def truth(self) -> physics.LimbState:
         """The hidden physical state (for tests and docs; the controller never sees it)."""
+        return self._state
+
+    def limb(self, name: str | None = None) -> physics.LimbState:
+        """The hidden state of limb ``name``, the rig's one limb (as a rig of several limbs names them)."""
+        self._check_where(name)
         return self._state
 
     # --- internals ----------------------------------------------------------------------------
