@@ -54,7 +54,7 @@ def test_calibrate_fit_babble_watch_stop_export(fast_server):
     assert len(progress) >= 10
     assert all(p["total_s"] == 240 for p in progress)
     assert progress[-1]["elapsed_s"] > progress[0]["elapsed_s"]
-    assert {p["setpoint"] for p in progress} <= set(run["params"]["setpoints_used"])
+    assert {p["setpoints"]["limb"] for p in progress} <= set(run["params"]["setpoints_used"]["limb"])
     table = list(csv.DictReader(io.StringIO(text)))
     assert len(table) == stopped["n_samples"] == len(rows(result["messages"], run["id"]))
     assert all(row["setpoint"] != "" for row in table)

@@ -99,7 +99,7 @@ def test_babbling_on_the_estimate_or_the_bend_sensor_records_the_camera_truth_an
             run = wait_run(c, r.json()["id"], timeout_s=60)
             assert run["status"] == "completed", run
             assert run["params"]["theta_source"] == source
-            summaries[source] = run["summary"]
+            summaries[source] = run["summary"]["limbs"]["limb"]
             rows = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
             assert sum(x["theta"] is not None for x in rows) > 0.9 * len(rows), "the camera kept recording"
             assert all(x["theta_hat"] is not None for x in rows[5:]) and all(x["bend"] is not None for x in rows)
@@ -138,6 +138,7 @@ def test_the_reflex_floors_the_heating_on_the_first_tick_and_lowers_the_peak_for
             state = c.get("/api/reflex").json()
             c.post(f"/api/runs/{run['id']}/stop")
             c.post("/api/rig/output", json={"voltage": 0.0})
+            wait_run(c, run["id"])        # the stop answers within its own bound; the record is final after
             if limit_N is not None:
                 assert c.delete("/api/reflex").json()["armed"] == {}
             return run["id"], c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"], state

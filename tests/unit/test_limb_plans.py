@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan
+from smasense.control.limb_plans import BabblingPlan, LimbBabblingParams
 from smasense.control.plans import ThermalCalibrationParams, ThermalCalibrationPlan
 from smasense.control.thermal import ThermalModel
 from smasense.experiments.batch import simulate_limb_babbling
@@ -17,8 +17,8 @@ TM = ThermalModel(0.9984, 0.096, -0.02, 0.05)
 
 
 def test_a_limbs_signed_command_heats_the_coil_on_the_side_of_its_sign():
-    plan = LimbBabblingPlan(
-        LimbBabblingParams(setpoints={"limb": [20.0]}, hold_s=10.0, kp=0.1, ki=0.0), pair(), 3.2, 0.05
+    plan = BabblingPlan(
+        LimbBabblingParams(setpoints={"limb": [20.0]}, hold_s=10.0, kp=0.1, ki=0.0), 3.2, 0.05, pair()
     )
     up = plan.command(0.0, {"theta": 0.0})          # error +20 deg: c = +2 V
     assert up.u_nom == {"fwd": pytest.approx(2.0), "rev": 0.0} and up.setpoints == {"limb": 20.0}
@@ -30,7 +30,7 @@ def test_a_limbs_signed_command_heats_the_coil_on_the_side_of_its_sign():
 
 def test_co_contraction_keeps_both_coils_warm_with_the_bias():
     p = LimbBabblingParams(setpoints={"limb": [10.0]}, hold_s=10.0, kp=0.1, ki=0.0, mode="co_contraction", bias_V=0.9)
-    plan = LimbBabblingPlan(p, pair(), 3.2, 0.05)
+    plan = BabblingPlan(p, 3.2, 0.05, pair())
     cmd = plan.command(0.0, {"theta": 5.0})          # c = +0.5 V
     assert cmd.u_nom == {"fwd": pytest.approx(1.4), "rev": pytest.approx(0.9)}
     long = LimbBabblingParams(setpoints={"limb": [10.0]}, hold_s=90.0, mode="co_contraction", bias_V=1.6, T_max=110.0)
@@ -42,10 +42,10 @@ def test_co_contraction_keeps_both_coils_warm_with_the_bias():
 
 def test_babbling_names_only_limbs_the_rig_has():
     with pytest.raises(ValueError, match="no limb 'arm'"):
-        LimbBabblingPlan(LimbBabblingParams(limbs=["arm"]), two_limbs(), 3.2, 0.05)
+        BabblingPlan(LimbBabblingParams(limbs=["arm"]), 3.2, 0.05, two_limbs())
     with pytest.raises(ValidationError, match="within"):
         LimbBabblingParams(setpoints={"limb0": [95.0]})
-    plan = LimbBabblingPlan(LimbBabblingParams(limbs=["limb1"], n_setpoints=3, seed=4), two_limbs(), 3.2, 0.05)
+    plan = BabblingPlan(LimbBabblingParams(limbs=["limb1"], n_setpoints=3, seed=4), 3.2, 0.05, two_limbs())
     cmd = plan.command(0.0, {"theta.limb0": 0.0, "theta.limb1": 0.0})
     assert cmd.u_nom["limb0_fwd"] == cmd.u_nom["limb0_rev"] == 0.0      # an unnamed limb stays at its floor
     assert set(cmd.setpoints) == {"limb1"}
@@ -102,3 +102,30 @@ def test_each_limbs_f_sma_uses_that_limbs_stiffness():
     zeta = rig.describe().details["zeta_N"]["limb0"]
     assert zeta > PAPER_LIMB.zeta_N * 1.1                             # 94 mm limbs: stiffer than the paper's 105 mm
     assert sample["F_sma.limb0"] == pytest.approx(f_sma_from_theta_deg(20.0, zeta))
+
+
+def test_one_babbling_plan_bounds_each_limbs_pi_by_what_its_coils_can_give():
+    """One coil is the layout of one: its PI cannot ask for a negative voltage, so it does not wind up below
+    0 V, and it keeps its integral (the effort that holds the bend) into the next setpoint; a limb with a
+    coil on each side restarts it, as its signed command would otherwise have to unwind it first."""
+    from smasense.control.plans import BabblingParams
+
+    def run(plan):
+        over = plan.command(0.0, {"theta": 40.0, "theta.limb": 40.0})        # past the setpoint
+        inside = plan.command(0.05, {"theta": 15.0})                         # error +5 deg
+        at_new = plan.command(1.0, {"theta": 30.0})                          # the next setpoint, met exactly
+        return over.u_nom, inside.u_nom, at_new.u_nom
+
+    one = BabblingPlan(BabblingParams(setpoints=[20.0, 30.0], hold_s=1.0, kp=0.1, ki=0.5), 3.2, 0.05)
+    over, inside, at_new = run(one)
+    assert over == {"coil": 0.0} and one._pi["limb"].integral == pytest.approx(0.125), \
+        "below 0 V nothing integrates: only the in-range tick's integral is kept"
+    assert inside["coil"] == pytest.approx(0.5 + 0.125)
+    assert at_new["coil"] == pytest.approx(0.125), "one coil carries its integral into the next setpoint"
+    two = BabblingPlan(LimbBabblingParams(setpoints={"limb": [20.0, 30.0]}, hold_s=1.0, kp=0.1, ki=0.5), 3.2, 0.05,
+                       pair())
+    over, _, at_new = run(two)
+    assert over["rev"] == pytest.approx(2.5), "a pair's limb drives its opposite coil past the setpoint"
+    assert at_new == {"fwd": 0.0, "rev": 0.0}, "a pair restarts its integral on a new setpoint"
+    with pytest.raises(ValueError, match="per limb"):
+        BabblingPlan(BabblingParams(setpoints=[20.0]), 3.2, 0.05, two_limbs())

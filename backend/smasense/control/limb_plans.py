@@ -1,5 +1,5 @@
-"""Babbling limbs: one signed command per limb mapped to the limb's pair (the group's scheme,
-docs/contracts.md "Rigs with several actuators").
+"""Motor babbling on a rig of any layout: one PI per limb, its signed command mapped to the limb's coils (the
+group's scheme for a pair, docs/contracts.md "Rigs with several actuators"; one coil is the layout of one).
 
 A limb's PI output ``c`` (V, signed) heats its ``+1`` actuator when positive and its ``-1`` actuator
 when negative; ``co_contraction`` adds a bias to both, so both coils stay warm and the limb stiffens
@@ -17,10 +17,10 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from smasense import limits
 from smasense.columns import Sample
-from smasense.control.plans import Command, InlineThermalModel
+from smasense.control.plans import BabblingParams, Command, InlineThermalModel
 from smasense.control.tracking import ANGLE_COLUMN, ThetaSource, Tracking
 from smasense.errors import ParamError
-from smasense.layout import Layout
+from smasense.layout import ONE_COIL, Layout
 
 MAX_ANGLE_DEG = 80.0
 
@@ -132,11 +132,24 @@ def _duration(duration_s: float | None) -> float:
     return float(duration_s)
 
 
+def limb_params(p: BabblingParams, limb: str) -> LimbBabblingParams:
+    """The one-coil request (unsigned setpoints on the rig's one limb) as the babbling of that limb: the
+    same setpoints (drawn as the one-coil request draws them), holds, gains and angle source."""
+    return LimbBabblingParams(setpoints={limb: p.setpoint_list()}, hold_s=p.hold_s, duration_s=p.duration_s,
+                              seed=p.seed, kp=p.kp, ki=p.ki, T_max=p.T_max, gamma=p.gamma, lead_s=p.lead_s,
+                              theta_source=p.theta_source)
+
+
 @dataclass
-class _SignedPI:
+class _PI:
+    """A limb's PI on its angle error, its output bounded to what the limb's coils can give: ``[lo, hi]``
+    V, signed (a limb with a coil on each side: ``-V_max..V_max``; with coils on one side: ``0..V_max``).
+    Anti-windup by clamping: the integral moves only while the output is inside the bounds."""
+
     kp: float
     ki: float
-    limit: float
+    lo: float
+    hi: float
     dt_s: float
     integral: float = 0.0
     last: float = 0.0
@@ -145,55 +158,82 @@ class _SignedPI:
         if error is None:                      # lost frame: hold the command
             return self.last
         integral = self.integral + self.ki * error * self.dt_s
-        if -self.limit <= self.kp * error + integral <= self.limit:     # integrate only while unsaturated
+        if self.lo <= self.kp * error + integral <= self.hi:     # integrate only while unsaturated
             self.integral = integral
-        self.last = min(max(self.kp * error + self.integral, -self.limit), self.limit)
+        self.last = min(max(self.kp * error + self.integral, self.lo), self.hi)
         return self.last
 
 
 @dataclass
-class LimbBabblingPlan:
-    """Each babbled limb holds its setpoints in turn; its signed PI output drives its pair."""
+class BabblingPlan:
+    """Motor babbling on a rig of any layout: each babbled limb holds its setpoints in turn, and its PI
+    output drives its coils (positive heats the ``+1`` side, negative the ``-1`` side). ``params`` is the
+    limbs' request, or the one-coil request (:class:`~smasense.control.plans.BabblingParams`) on the
+    layout of one limb.
 
-    params: LimbBabblingParams
-    layout: Layout
+    A new setpoint restarts the integral of a limb with coils on both sides: its signed command would
+    otherwise have to unwind the last hold's integral (tens of seconds at ki) before the opposite coil
+    could heat. A limb with coils on one side keeps it: the integral is the effort that holds the bend,
+    and the next setpoint starts from it."""
+
+    params: LimbBabblingParams | BabblingParams
     V_max: float
     dt_s: float
+    layout: Layout = ONE_COIL
     limbs: list[str] = field(init=False)
     setpoints: dict[str, list[float]] = field(init=False)
 
     def __post_init__(self) -> None:
-        self.limbs = self.params.check_layout(self.layout)
-        self.setpoints = self.params.setpoint_lists(self.limbs)
+        if isinstance(self.params, BabblingParams):
+            if len(self.layout.limbs) != 1:
+                raise ParamError("params.setpoints", f"this rig has {len(self.layout.limbs)} limbs: give setpoints "
+                                 f"per limb, {{\"{self.layout.limbs[0].name}\": [...]}}")
+            self.params = limb_params(self.params, self.layout.limbs[0].name)
         p = self.params
-        self._pi = {limb: _SignedPI(p.kp, p.ki, self.V_max, self.dt_s) for limb in self.limbs}
+        self.limbs = p.check_layout(self.layout)
+        self.setpoints = p.setpoint_lists(self.limbs)
+        self._coils = {limb.name: [(a.name, a.side) for a in self.layout.actuators if a.limb == limb.name]
+                       for limb in self.layout.limbs}
+        sides = {limb: {side for _, side in coils} for limb, coils in self._coils.items()}
+        self._pi = {limb: _PI(p.kp, p.ki, -self.V_max if -1 in sides[limb] else 0.0,
+                              self.V_max if 1 in sides[limb] else 0.0, self.dt_s) for limb in self.limbs}
+        self._reset = {limb: len(sides[limb]) > 1 for limb in self.limbs}
         self._last_sp: dict[str, float] = {}
         self.angle_column = ANGLE_COLUMN[p.theta_source]          # the base column each limb's PI reads
         self._theta = {limb: self.layout.column(ANGLE_COLUMN[p.theta_source], limb) for limb in self.limbs}
         self._truth = {limb: self.layout.column("theta", limb) for limb in self.limbs}
         self.tracking = {limb: Tracking(p.theta_source, p.hold_s) for limb in self.limbs}
-        self._coils = {limb.name: [(a.name, a.side) for a in self.layout.actuators if a.limb == limb.name]
-                       for limb in self.layout.limbs}
+
+    @property
+    def lp(self) -> LimbBabblingParams:
+        assert isinstance(self.params, LimbBabblingParams)        # converted at construction
+        return self.params
 
     @property
     def total_s(self) -> float:
         return _duration(self.params.duration_s)
 
-    def setpoint_at(self, limb: str, t_s: float) -> float:
-        sps = self.setpoints[limb]
+    def hold_index(self, t_s: float) -> int:
+        """The hold under way at run time ``t_s``; the tick that ends the run stays in the last one."""
         last = max(math.ceil(self.total_s / self.params.hold_s) - 1, 0)
-        return sps[min(int(t_s // self.params.hold_s), last) % len(sps)]
+        return min(int(t_s // self.params.hold_s), last)
+
+    def setpoint_at(self, t_s: float, limb: str | None = None) -> float:
+        """Limb ``limb``'s setpoint at run time ``t_s`` (None: the only babbled limb)."""
+        if limb is None:
+            (limb,) = self.limbs
+        sps = self.setpoints[limb]
+        return sps[self.hold_index(t_s) % len(sps)]
 
     def command(self, t_s: float, sample: Sample) -> Command:
         u = {a.name: 0.0 for a in self.layout.actuators}
         sps: dict[str, float | None] = {}
-        p = self.params
+        p = self.lp
         for limb in self.limbs:
-            sp = self.setpoint_at(limb, t_s)
+            sp = self.setpoint_at(t_s, limb)
             if self._last_sp.get(limb) != sp:
-                # a new setpoint restarts the integral: a signed command would otherwise have to unwind
-                # the last hold's integral (tens of seconds at ki) before the opposite coil could heat
-                self._pi[limb].integral = 0.0
+                if self._reset[limb]:
+                    self._pi[limb].integral = 0.0
                 self._last_sp[limb] = sp
             theta = sample.get(self._theta[limb])
             self.tracking[limb].observe(t_s, sp, sample.get(self._truth[limb]), theta)
@@ -213,11 +253,6 @@ class LimbBabblingPlan:
         return {"limbs": {limb: tr.summary() for limb, tr in self.tracking.items()}}
 
     def progress(self, t_s: float) -> dict:
-        return {
-            "elapsed_s": t_s,
-            "total_s": self.total_s,
-            "setpoints": {limb: self.setpoint_at(limb, t_s) for limb in self.limbs},
-            "setpoint_index": min(
-                int(t_s // self.params.hold_s), max(math.ceil(self.total_s / self.params.hold_s) - 1, 0)
-            ),
-        }
+        return {"elapsed_s": t_s, "total_s": self.total_s,
+                "setpoints": {limb: self.setpoint_at(t_s, limb) for limb in self.limbs},
+                "setpoint_index": self.hold_index(t_s)}

@@ -11,7 +11,7 @@ alike; :class:`TrianglePlan` and :class:`PressTestPlan` are the paper reproducti
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 
 from smasense import limits
 from smasense.columns import Sample
-from smasense.control.tracking import ANGLE_COLUMN, ThetaSource, Tracking
+from smasense.control.tracking import ThetaSource
 from smasense.layout import ONE_COIL, Layout
 from smasense.rig.base import SimControls
 
@@ -218,63 +218,6 @@ class ThermalCalibrationPlan:
         out = {"elapsed_s": t_s, "total_s": self.total_s, "step": k, "n_steps": len(self.steps),
                "voltage": self.steps[k]}
         return out | {"actuator": self.actuators[a]} if len(self.actuators) > 1 else out
-
-
-@dataclass
-class BabblingPlan:
-    """Setpoints held in turn; PI feedback on theta produces u_nom (anti-windup by clamping)."""
-
-    params: BabblingParams
-    V_max: float
-    dt_s: float
-    setpoints: list[float] = field(init=False)
-    _integral: float = 0.0
-    _last_u: float = 0.0
-
-    def __post_init__(self) -> None:
-        self.setpoints = self.params.setpoint_list()
-        self.angle_column = ANGLE_COLUMN[self.params.theta_source]
-        self.tracking = Tracking(self.params.theta_source, self.params.hold_s)
-
-    @property
-    def total_s(self) -> float:
-        if self.params.duration_s is None:     # the parameters' validator sets it from the setpoints and holds
-            raise ValueError("babbling parameters without a duration: build them through their model")
-        return float(self.params.duration_s)
-
-    def summary(self) -> dict:
-        return self.tracking.summary()
-
-    def hold_index(self, t_s: float) -> int:
-        """The hold under way at run time ``t_s``; the tick that ends the run stays in the last one."""
-        last = max(math.ceil(self.total_s / self.params.hold_s) - 1, 0)
-        return min(int(t_s // self.params.hold_s), last)
-
-    def setpoint_at(self, t_s: float) -> float:
-        return self.setpoints[self.hold_index(t_s) % len(self.setpoints)]
-
-    def command(self, t_s: float, sample: dict) -> Command:
-        sp = self.setpoint_at(t_s)
-        theta = sample.get(self.angle_column)
-        self.tracking.observe(t_s, sp, sample.get("theta"), theta)
-        if theta is None:                   # lost frame (or estimate): hold the command
-            return one_coil(self._last_u, sp)
-        e = sp - theta
-        p = self.params
-        integral = self._integral + p.ki * e * self.dt_s
-        u = p.kp * e + integral
-        if 0.0 <= u <= self.V_max:           # integrate only while unsaturated
-            self._integral = integral
-        u = min(max(p.kp * e + self._integral, 0.0), self.V_max)
-        self._last_u = u
-        return one_coil(u, sp)
-
-    def done(self, t_s: float) -> bool:
-        return t_s >= self.total_s
-
-    def progress(self, t_s: float) -> dict:
-        return {"elapsed_s": t_s, "total_s": self.total_s, "setpoint": self.setpoint_at(t_s),
-                "setpoint_index": self.hold_index(t_s)}
 
 
 class PressTestPlan:

@@ -10,10 +10,9 @@ import logging
 from typing import Callable
 
 from smasense.columns import Sample, sample_columns
-from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan
+from smasense.control.limb_plans import BabblingPlan, LimbBabblingParams
 from smasense.control.plans import (
     BabblingParams,
-    BabblingPlan,
     Plan,
     PressTestPlan,
     ThermalCalibrationParams,
@@ -158,7 +157,7 @@ def simulate_limb_babbling(params: LimbBabblingParams, thermal_model: ThermalMod
     r = built_in(rig, sim_params, seed=seed, clock=SimClock(None), instrument_seed=instrument_seed)
     if plate is not None:
         r.set_plate(*plate)
-    plan = LimbBabblingPlan(params, r.layout, r.describe().V_max_V, 1.0 / rate_hz)
+    plan = BabblingPlan(params, r.describe().V_max_V, 1.0 / rate_hz, r.layout)
     supervisors = {
         a.name: Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s) for a in r.layout.actuators
     }

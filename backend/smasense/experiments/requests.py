@@ -9,10 +9,9 @@ import logging
 
 from pydantic import ValidationError
 
-from smasense.control.limb_plans import LimbBabblingParams, LimbBabblingPlan
+from smasense.control.limb_plans import BabblingPlan, LimbBabblingParams
 from smasense.control.plans import (
     BabblingParams,
-    BabblingPlan,
     ManualParams,
     ThermalCalibrationParams,
     ThermalCalibrationPlan,
@@ -105,7 +104,7 @@ def prepare_babbling(session: Session, params: dict):
     supervisor = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s)
     _check_plate(session, params)
     check_theta_source(session, p.theta_source, [session.description.layout.limbs[0].name])
-    plan = BabblingPlan(p, V_max, session.period)
+    plan = BabblingPlan(p, V_max, session.period, session.description.layout)
     stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
                                            "setpoints_used": plan.setpoints}
     return p, plan, supervisor, record, stored
@@ -117,7 +116,7 @@ def prepare_limb_babbling(session: Session, params: dict):
     p = _parse(LimbBabblingParams, params)
     check_below_trip(session, p.T_max, "params.T_max")
     try:
-        plan = LimbBabblingPlan(p, layout, V_max, session.period)
+        plan = BabblingPlan(p, V_max, session.period, layout)
     except ParamError:
         raise
     except ValueError as exc:

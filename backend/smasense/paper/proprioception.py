@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from smasense.control.plans import BabblingParams, BabblingPlan
+from smasense.control.limb_plans import BabblingPlan
+from smasense.control.plans import BabblingParams
 from smasense.control.reflex import Reflex, ReflexArm
 from smasense.control.supervisor import Supervisor
 from smasense.estimation.document import model_from_document, play_spec
@@ -68,7 +69,8 @@ def _track(job: tuple) -> tuple[list[dict], dict]:
     params, seed, tm, sim_params, instrument_seed, pose = job
     samples, info = simulate_babbling(BabblingParams(**params), seed=seed, thermal_model=tm, sim_params=sim_params,
                                       instrument_seed=instrument_seed, estimator=LiveEstimator(pose=pose))
-    return samples, info["summary"]
+    (summary,) = info["summary"]["limbs"].values()         # the one limb's
+    return samples, summary
 
 
 def tracking(ctx):
