@@ -31,6 +31,14 @@ def tick(page, *run_ids) -> None:
                            timeout=5000)
 
 
+def fit_replied(page, condition: str, timeout_ms: float = 10000) -> None:
+    """Wait for a fit or comparison the page asked for: first for the server's reply (the page's message
+    stops saying "…" once it has it), however long the work takes (pytest's timeout bounds it), then for
+    ``condition``, which the reply draws within ``timeout_ms``."""
+    page.wait_for_function("!document.getElementById('fit-msg').textContent.endsWith('…')", timeout=0)
+    page.wait_for_function(condition, timeout=timeout_ms)
+
+
 def screenshot(page, name: str, selector: str | None = None) -> None:
     """The README's screenshots come from these tests: ``make screenshots`` points this at docs/screenshots."""
     import os
@@ -331,8 +339,8 @@ def test_an_imported_recording_shows_with_its_real_units(browser, start_server, 
     page.fill('#fit-form [name="target"]', "theta")
     page.fill('#fit-form [name="inputs"]', "T")
     page.click("#fam-compare")
-    page.wait_for_function("document.getElementById('chart-fam-folds').data && "
-                           "document.getElementById('chart-fam-folds').data.length === 4", timeout=60000)
+    fit_replied(page, "document.getElementById('chart-fam-folds').data && "
+                "document.getElementById('chart-fam-folds').data.length === 4")
     names = page.evaluate("document.getElementById('chart-fam-pred').data.map((d) => d.name)")
     assert "measured, heating" in names and "measured, cooling" in names
     assert {n.split(" ")[0] for n in names if "out of fold" in n} == {"poly", "history", "gbm", "mlp"}
@@ -345,10 +353,8 @@ def test_an_imported_recording_shows_with_its_real_units(browser, start_server, 
     # a learned family fitted from the form and activated live
     page.select_option('#fit-form [name="family"]', label="gbm")
     page.click("#fit-model")
-    page.wait_for_function(
-        "[...document.querySelectorAll('#models-table tbody tr')].some((tr) => tr.textContent.includes('gbm'))",
-        timeout=60000,
-    )
+    fit_replied(page, "[...document.querySelectorAll('#models-table tbody tr')].some((tr) => "
+                "tr.textContent.includes('gbm'))")
     page.locator("#models-table tbody tr", has_text="gbm").locator("button[data-act=activate]").click()
     page.wait_for_function("document.querySelector('#models-table tbody tr.active-model') !== null && "
                            "document.querySelector('#models-table tbody tr.active-model').textContent.includes('gbm')",
@@ -631,8 +637,7 @@ def test_a_fold_that_extrapolates_is_marked_on_the_page(browser, start_server, t
     page.fill('#fit-form [name="target"]', "theta")
     page.fill('#fit-form [name="inputs"]', "T")
     page.click("#fam-compare")
-    page.wait_for_function("document.getElementById('fam-extrapolation').dataset.extrapolatingFolds !== undefined",
-                           timeout=60000)
+    fit_replied(page, "document.getElementById('fam-extrapolation').dataset.extrapolatingFolds !== undefined")
     note = page.locator("#fam-extrapolation")
     assert note.get_attribute("data-extrapolating-folds") == "1" and note.is_visible()
     assert "fold 1:" in note.text_content() and "MAE without those rows" in note.text_content()
@@ -641,7 +646,8 @@ def test_a_fold_that_extrapolates_is_marked_on_the_page(browser, start_server, t
     # a fitted model says it in its table row and in the fit's message
     page.select_option('#fit-form [name="family"]', label="poly")
     page.click("#fit-model")
-    cell = page.wait_for_selector("#models-table tbody td[data-extrapolates]", timeout=60000)
+    fit_replied(page, "document.querySelector('#models-table tbody td[data-extrapolates]') !== null")
+    cell = page.wait_for_selector("#models-table tbody td[data-extrapolates]", timeout=10000)
     assert cell.get_attribute("data-extrapolates") == "1" and "⚠" in cell.text_content()
     assert "fold 1" in cell.get_attribute("title")
     page.wait_for_function("document.getElementById('fit-msg').textContent.includes('extrapolates')", timeout=10000)

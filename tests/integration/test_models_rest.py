@@ -1,5 +1,7 @@
 """Estimators through a real server: import simulated recordings, fit, calibrate, export, activate, detect."""
 
+import pytest
+
 from tests.waiting import wait_for, wait_samples
 
 from .wsclient import read_stream, rows
@@ -165,9 +167,13 @@ def test_operating_limit_sweep(start_server, recordings):
         assert bad.status_code == 422
 
 
+@pytest.mark.timeout(900)          # four families fitted and checked live: minutes of CPU on a busy machine
 def test_every_family_fits_calibrates_exports_and_runs_live(start_server, recordings):
+    import httpx
+
     srv = start_server(args=["--sim-speed", "10", "--seed", "8"])
-    with srv.client(timeout=120) as c:
+    # a fit's reply is the event waited on, however long the work takes under load (the test's timeout bounds it)
+    with srv.client(timeout=httpx.Timeout(20, read=None)) as c:
         train = [upload(c, recordings[k]).json()["id"] for k in ("plate20", "push1")]
         for family in ("poly", "history", "gbm", "mlp"):
             r = c.post("/api/models", json={"kind": "contact_force", "run_ids": train, "inputs": ["R", "theta"],
