@@ -108,11 +108,11 @@ def faults_section() -> None:
             session = Session(SimulatedRig(seed=5, clock=SimClock(20.0)), storage, Broadcaster())
             session.start()
             run = session.start_run("manual", {})
-            session.command_voltage(1.5)
-            wait_for(lambda s=session: s.active_run is not None and s.active_run.idx >= 40)
-            n_before, t_inject = session.active_run.idx, session.last_sample["t"]
+            session.outputs.command_voltage(1.5)
+            wait_for(lambda s=session: s.runs.active is not None and s.runs.active.idx >= 40)
+            n_before, t_inject = session.runs.active.idx, session.last_sample["t"]
             session.rig.set_faults(**changes)
-            session.wait_run_closed(run["id"], 20)
+            session.runs.wait_closed(run["id"], 20)
             rec = storage.get_run(run["id"])
             samples = storage.samples(run["id"])
             if sees is not None:

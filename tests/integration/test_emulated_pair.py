@@ -46,7 +46,8 @@ def test_both_coils_on_their_own_channels_and_a_fault_on_one_floors_both(emulate
                      and x["theta"] > 10 and x, "the camera to see the limb bend toward fwd", 30)
         assert s["i.fwd"] > 1.0 and s["i.rev"] < 0.3                 # each coil's current on its own channel
         assert s["T.fwd"] > 60 and s["T.rev"] < 35
-        assert emulator.bench.channels[1].voltage_set_V == pytest.approx(2.2)
+        assert emulator.bench.channels[1].voltage_set_V == pytest.approx(2.2), \
+            f"fwd's channel is not at the command: the server says {c.get('/api/rig').json()['fault']!r}"
         assert emulator.bench.channels[2].voltage_set_V < 0.5
 
         # the scenario names the limb; the emulator's own plate moves

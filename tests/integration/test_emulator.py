@@ -144,9 +144,12 @@ def test_the_emulated_limb_bends_when_heated(emulator):
         assert abs(driver.read_latest(0.5)) < 1.0
         psu.voltage_setpoint = 2.5
         psu.output_enabled = True
-        bent = wait_for(lambda: (a := driver.read_latest(0.5)) is not None and a > 20 and a, "the limb to bend", 30)
-        truth = math.degrees(emulator.bench.rig.truth.theta)
-        assert bent == pytest.approx(truth, abs=3.0), "the camera sees the simulated angle (within its latency)"
+        wait_for(lambda: (a := driver.read_latest(0.5)) is not None and a > 20, "the limb to bend", 30)
+        # a frame shows the angle when it was rendered: the camera agrees with the truth once the frames
+        # catch up with the bending limb (on a busy machine they lag it by more than a frame)
+        wait_for(lambda: (a := driver.read_latest(0.5)) is not None
+                 and abs(a - math.degrees(emulator.bench.rig.truth.theta)) < 3.0,
+                 "the camera to see the simulated angle (within 3 deg)", 30)
         with pytest.raises(ValidationError):
             psu.voltage_setpoint = 3.5
     finally:

@@ -44,7 +44,7 @@ def lab(tmp_path_factory):
     run = start_experiment(session, "babbling", {"T_max": 110.0, "plate_mm": 20.0, "duration_s": 60.0, "hold_s": 15.0,
                                                  "seed": 3})
     session.start()
-    assert session.wait_run_closed(run["id"], 120)
+    assert session.runs.wait_closed(run["id"], 120)
     session.close()
     storage.add_annotations(run["id"], [{"t": 10.0, "t_end": 20.0, "kind": "note", "text": 'pressed "gently", twice'}])
     yield {"url": url, "storage": storage, "run_id": run["id"], "model_id": model["id"], "tmp": tmp}

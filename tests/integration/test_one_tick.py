@@ -39,7 +39,7 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
     run = start_experiment(session, "babbling", {"T_max": T_MAX, "plate_mm": PLATE, "duration_s": DURATION,
                                                  "hold_s": HOLD, "seed": SEED})
     session.start()
-    assert session.wait_run_closed(run["id"], 120)
+    assert session.runs.wait_closed(run["id"], 120)
     session.close()
     live = storage.samples(run["id"])
     storage.close()
@@ -74,7 +74,7 @@ def test_a_rig_of_several_coils_gives_identical_samples_live_and_in_batch(tmp_pa
     session = Session(built_in("sim:two-limbs", seed=SEED, clock=SimClock(None)), storage, Broadcaster())
     run = start_experiment(session, "babbling", params)
     session.start()
-    assert session.wait_run_closed(run["id"], 120)
+    assert session.runs.wait_closed(run["id"], 120)
     session.close()
     live = storage.samples(run["id"])
     storage.close()

@@ -91,7 +91,13 @@ def test_a_calibration_older_than_thousands_of_runs_still_counts(tmp_path):
     assert [r["id"] for r in RunQuery(st, "default").completed("thermal_calibration")] == [cal["id"]]
 
     class Idle:                                    # what gather asks of a session
-        multi, actuators, supervisor, supervisors, active_run, rig_id = False, ["coil"], None, {}, None, "default"
+        multi, actuators, rig_id = False, ["coil"], "default"
+
+        class outputs:
+            supervisors: dict = {}
+
+        class runs:
+            active = None
 
         class description:
             from smasense.layout import ONE_COIL as layout

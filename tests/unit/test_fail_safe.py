@@ -52,15 +52,15 @@ def manual_run(session: Session, n_before: int = 40) -> int:
     # begin blind, and the tick "that sees" an injected camera loss would be its first
     wait_for(lambda: (session.last_sample or {}).get("theta") is not None, what="a first camera frame")
     run = session.start_run("manual", {})
-    session.command_voltage(NOMINAL_V)
+    session.outputs.command_voltage(NOMINAL_V)
     wait_for(
-        lambda: session.active_run is not None and session.active_run.idx >= n_before, what="samples before the fault"
+        lambda: session.runs.active is not None and session.runs.active.idx >= n_before, what="samples before the fault"
     )
     return run["id"]
 
 
 def closed_run(session: Session, run_id: int):
-    assert session.wait_run_closed(run_id, 10), "the run closes"
+    assert session.runs.wait_closed(run_id, 10), "the run closes"
     record = session.storage.get_run(run_id)
     samples = session.storage.samples(run_id)
     assert record["n_samples"] == len(samples)
@@ -94,7 +94,7 @@ def assert_safe_from_first(samples, sees, n_before: int):
 def test_a_sensor_fault_floors_the_output_on_the_tick_that_sees_it(make_session, fault, changes, sees, reason):
     session = make_session()
     run_id = manual_run(session)
-    n_before = session.active_run.idx
+    n_before = session.runs.active.idx
     session.rig.set_faults(**changes)
     record, samples = closed_run(session, run_id)
     assert record["status"] == "aborted" and reason in record["end_reason"], record["end_reason"]
@@ -108,10 +108,10 @@ def test_intermittent_dropouts_floor_each_blind_tick_and_the_run_goes_on(make_se
     session = make_session()
     run_id = manual_run(session)
     session.rig.set_faults(tc_dropout_prob=0.5)
-    start = session.active_run.idx
-    wait_for(lambda: session.active_run.idx >= start + 200, what="200 ticks with dropouts")
+    start = session.runs.active.idx
+    wait_for(lambda: session.runs.active.idx >= start + 200, what="200 ticks with dropouts")
     session.rig.set_faults(tc_dropout_prob=0.0)
-    record = session.stop_run(run_id)
+    record = session.runs.stop(run_id)
     assert record["status"] == "stopped"
     samples = session.storage.samples(run_id)[start:start + 200]
     blind = [s for s in samples if s["T"] is None]
@@ -127,8 +127,8 @@ def test_current_stuck_while_the_voltage_moves_is_a_fault(make_session):
     run_id = manual_run(session)
     stuck = session.last_sample["i"]
     session.rig.set_faults(current_stuck_A=stuck)
-    wait_for(lambda: session.active_run is None or session.active_run.idx > 50, what="a few stuck ticks")
-    session.command_voltage(2.2)
+    wait_for(lambda: session.runs.active is None or session.runs.active.idx > 50, what="a few stuck ticks")
+    session.outputs.command_voltage(2.2)
     record, samples = closed_run(session, run_id)
     assert record["status"] == "aborted" and "current readback stuck" in record["end_reason"]
     k = next(k for k, s in enumerate(samples) if s["u_nom"] == 2.2 and s["V"] is not None and s["V"] > 1.8)
@@ -149,7 +149,7 @@ def test_supply_disconnect_declares_the_rig_lost_and_reconnects_with_the_output_
     ticks = session.ticks
     wait_for(lambda: session.ticks > ticks + 5, what="ticks after reconnection")
     assert session.output_off and session.rig.applied_V == 0.0 and session.last_sample["u"] == 0.0
-    session.command_voltage(1.0)                      # the operator acts: output back under control
+    session.outputs.command_voltage(1.0)                      # the operator acts: output back under control
     wait_for(lambda: session.last_sample["u_nom"] == 1.0, what="the operator's command")
     assert not session.output_off and session.rig.applied_V == pytest.approx(1.0)
 
@@ -158,7 +158,7 @@ def test_a_tick_that_overruns_floors_the_output_and_aborts(make_session):
     session = make_session()
     run_id = manual_run(session)
     session.rig.set_faults(read_delay_s=0.5)          # each read now holds the output 0.5 s (rig time)
-    wait_for(lambda: session.active_run is None, what="the run to end")
+    wait_for(lambda: session.runs.active is None, what="the run to end")
     session.rig.set_faults(read_delay_s=0.0)
     record, samples = closed_run(session, run_id)
     assert record["status"] == "aborted" and "tick overran" in record["end_reason"]
@@ -233,8 +233,8 @@ def test_a_stop_and_a_completing_plan_do_not_race(make_session):
     assert end.value == (RunStatus.COMPLETED, "plan finished")
     session = make_session()
     run_id = manual_run(session, n_before=5)
-    session.active_run.end.request(RunStatus.COMPLETED, "plan finished")
-    record = session.stop_run(run_id)
+    session.runs.active.end.request(RunStatus.COMPLETED, "plan finished")
+    record = session.runs.stop(run_id)
     assert record["status"] == "completed"
     assert not math.isnan(record["n_samples"])
 

@@ -33,9 +33,9 @@ def session(tmp_path):
 def manual_run(session: Session, n_before: int = 40) -> int:
     wait_for(lambda: (session.last_sample or {}).get("theta.limb1") is not None, what="a first camera frame")
     run = session.start_run("manual", {})
-    session.command_voltage(dict(NOMINAL))
+    session.outputs.command_voltage(dict(NOMINAL))
     wait_for(
-        lambda: session.active_run is not None and session.active_run.idx >= n_before, what="samples before the fault"
+        lambda: session.runs.active is not None and session.runs.active.idx >= n_before, what="samples before the fault"
     )
     return run["id"]
 
@@ -69,9 +69,9 @@ def manual_run(session: Session, n_before: int = 40) -> int:
 )
 def test_a_fault_on_one_coil_floors_every_coil_on_the_tick_that_sees_it(session, changes, sees, reason):
     run_id = manual_run(session)
-    n_before = session.active_run.idx
+    n_before = session.runs.active.idx
     session.rig.set_faults(**changes)
-    assert session.wait_run_closed(run_id, 10)
+    assert session.runs.wait_closed(run_id, 10)
     record, samples = session.storage.get_run(run_id), session.storage.samples(run_id)
     assert record["status"] == "aborted" and reason in record["end_reason"], record["end_reason"]
     assert len(samples) >= n_before
@@ -81,13 +81,13 @@ def test_a_fault_on_one_coil_floors_every_coil_on_the_tick_that_sees_it(session,
     for s in samples[first:]:
         assert all(s[f"u.{a}"] <= FLOOR_MAX_V for a in ACTS), "every coil at its floor from that tick"
     assert all(v <= FLOOR_MAX_V for v in session.rig.V), "and the rig's outputs with them"
-    assert session.manual_V == dict.fromkeys(ACTS, 0.0)
+    assert session.outputs.manual_V == dict.fromkeys(ACTS, 0.0)
 
 
 def test_an_overrunning_tick_and_a_stalled_loop_floor_every_coil(session):
     run_id = manual_run(session)
     session.rig.set_faults(read_delay_s=0.5)
-    assert session.wait_run_closed(run_id, 10)
+    assert session.runs.wait_closed(run_id, 10)
     assert "tick overran" in session.storage.get_run(run_id)["end_reason"]
     session.rig.set_faults(read_delay_s=0.0)
     run_id = manual_run(session)
@@ -95,7 +95,7 @@ def test_an_overrunning_tick_and_a_stalled_loop_floor_every_coil(session):
     wait_for(lambda: session.watchdog.trips >= 1, what="the watchdog", timeout_s=10)
     assert all(v <= FLOOR_MAX_V for v in session.rig.V), "floored by the watchdog while the read hangs"
     session.rig.set_faults(read_hang_s=0.0)
-    assert session.wait_run_closed(run_id, 10)
+    assert session.runs.wait_closed(run_id, 10)
     assert "watchdog" in session.storage.get_run(run_id)["end_reason"]
 
 
@@ -103,7 +103,7 @@ def test_a_disconnected_supply_loses_the_rig_and_floors_it_when_back(session):
     run_id = manual_run(session)
     session.rig.set_faults(psu_disconnected=True)
     wait_for(lambda: session.rig_lost, what="the rig declared lost")
-    assert session.wait_run_closed(run_id, 10)
+    assert session.runs.wait_closed(run_id, 10)
     assert "power supply not responding" in session.storage.get_run(run_id)["end_reason"]
     session.rig.set_faults(psu_disconnected=False)
     wait_for(lambda: session.output_off, what="the rig back, its output off")

@@ -84,16 +84,16 @@ def test_starting_a_run_holds_no_lock_while_its_record_is_written(tmp_path):
         t.start()
         assert storage.writing.wait(10)
         # the loop's lock is free while the record is written: the loop can end runs meanwhile
-        assert session._lock.acquire(timeout=2), "start_run held the loop's lock over the database write"
-        session._lock.release()
+        assert session.runs.lock.acquire(timeout=2), "start_run held the loop's lock over the database write"
+        session.runs.lock.release()
         ticks = session.ticks
         wait_for(lambda: session.ticks >= ticks + 5, "the loop ticks during the write")
         with pytest.raises(RunConflict, match="being started"):
             session.start_run("manual", {})
         storage.release.set()
         t.join(10)
-        assert session.active_run is not None and session.active_run.id == started["id"]
-        session.stop_run(started["id"])
+        assert session.runs.active is not None and session.runs.active.id == started["id"]
+        session.runs.stop(started["id"])
     finally:
         storage.release.set()
         session.close()

@@ -198,23 +198,23 @@ def test_a_firing_open_when_the_reflex_is_disarmed_or_re_armed_is_still_recorded
     session.start()
     try:
         run = session.start_run("manual", {})
-        session.command_voltage(1.5)
+        session.outputs.command_voltage(1.5)
         limb = session.description.layout.limbs[0].name
-        session.arm_reflex(Reflex(0.04, limb, hold_s=5.0))
-        wait_for(lambda: session.active_run is not None and session.active_run.idx > 20, what="samples")
+        session.outputs.arm_reflex(Reflex(0.04, limb, hold_s=5.0))
+        wait_for(lambda: session.runs.active is not None and session.runs.active.idx > 20, what="samples")
         est.F_hat = 0.1
-        wait_for(lambda: session.reflex_state()["armed"][limb]["cut"], what="the reflex to fire")
-        wait_for(lambda: session.reflex_state()["armed"][limb]["firings"][-1]["cut_latency_s"] is not None,
+        wait_for(lambda: session.outputs.reflex_state()["armed"][limb]["cut"], what="the reflex to fire")
+        wait_for(lambda: session.outputs.reflex_state()["armed"][limb]["firings"][-1]["cut_latency_s"] is not None,
                  what="the firing's cut latency")
         if how == "disarm":
-            session.release_reflex(limb)
+            session.outputs.release_reflex(limb)
         else:
-            session.arm_reflex(Reflex(0.5, limb))
+            session.outputs.arm_reflex(Reflex(0.5, limb))
         est.F_hat = 0.0
-        n = session.active_run.idx
-        wait_for(lambda: session.active_run.idx > n + 10, what="ticks after the change")
-        session.stop_run(run["id"])
-        assert session.wait_run_closed(run["id"], timeout_s=20)
+        n = session.runs.active.idx
+        wait_for(lambda: session.runs.active.idx > n + 10, what="ticks after the change")
+        session.runs.stop(run["id"])
+        assert session.runs.wait_closed(run["id"], timeout_s=20)
         record = storage.get_run(run["id"])
         notes = [a for a in storage.list_annotations(run["id"]) if a["kind"] == "reflex"]
         assert len(notes) == 1 and "reflex fired" in notes[0]["text"]

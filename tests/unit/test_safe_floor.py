@@ -104,7 +104,7 @@ def test_an_over_temperature_trip_turns_the_output_off_and_off_it_stays(tmp_path
     session = Session(SimulatedRig(seed=3, clock=SimClock(20.0)), storage, events, trip=HardTrip(trip_C=45.0))
     session.start()
     try:
-        session.command_voltage(3.0)
+        session.outputs.command_voltage(3.0)
         wait_for(lambda: session.interlock.state is OutputState.OFF, timeout_s=60, what="the over-temperature trip")
         assert any(kind == "tripped" for kind, _ in events.seen)
         seen = session.ticks
@@ -114,7 +114,7 @@ def test_an_over_temperature_trip_turns_the_output_off_and_off_it_stays(tmp_path
         wait_for(lambda: session.last_sample["T"] < 40.0, timeout_s=120, what="the wire well below the trip")
         wait_for(lambda: session.ticks >= seen + 80, what="more ticks")
         assert session.last_sample["u"] == 0.0, "cooled below the trip, the output is still off"
-        session.command_voltage(0.5)                                  # the operator acts
+        session.outputs.command_voltage(0.5)                                  # the operator acts
         wait_for(lambda: session.last_sample["u"] == pytest.approx(0.5), what="the operator's voltage")
         assert session.interlock.state is OutputState.LIVE
     finally:

@@ -44,21 +44,21 @@ def test_a_failing_estimator_counts_errors_and_never_stops_the_loop(session):
     assert session.tick_errors - errors >= 20
     assert session.last_sample["t"] > t_before, "samples keep coming"
     # the command path still works while the estimator fails
-    session.command_voltage(1.0)
+    session.outputs.command_voltage(1.0)
     wait_ticks(session, 20)
     assert session.last_sample["u_nom"] == 1.0
 
 
 def test_commands_are_checked_and_runs_exclusive(session):
     with pytest.raises(CommandRejected, match="3.2 V"):
-        session.command_voltage(3.3)
+        session.outputs.command_voltage(3.3)
     with pytest.raises(CommandRejected):
-        session.command_voltage(float("nan"))
+        session.outputs.command_voltage(float("nan"))
     run = session.start_run("manual", {})
     with pytest.raises(RunConflict):
         session.start_run("manual", {})
-    wait_for(lambda: session.active_run.idx >= 10, "the run's own samples, not the loop's ticks")
-    done = session.stop_run(run["id"])
+    wait_for(lambda: session.runs.active.idx >= 10, "the run's own samples, not the loop's ticks")
+    done = session.runs.stop(run["id"])
     assert done["status"] == "stopped" and done["n_samples"] >= 10
 
 
@@ -68,7 +68,7 @@ def test_a_rig_that_disconnects_faults_and_recovers(session):
     session.rig.set_faults(psu_disconnected=True)
     wait_ticks(session, 5)
     assert session.fault and session.fault.startswith("rig:")
-    assert session.wait_run_closed(run["id"], 5)
+    assert session.runs.wait_closed(run["id"], 5)
     assert session.storage.get_run(run["id"])["status"] == "aborted"
     session.rig.set_faults(psu_disconnected=False)
     wait_ticks(session, 5)
@@ -89,10 +89,10 @@ def test_a_loop_faster_than_the_database_waits_for_it_on_simulated_time(tmp_path
     s.start()
     try:
         run = s.start_run("manual", {})
-        s.command_voltage(1.5)
-        wait_for(lambda: s.active_run.idx >= 20_000, "20,000 samples", timeout_s=120)
-        s.stop_run(run["id"])
-        assert s.wait_run_closed(run["id"], 30)
+        s.outputs.command_voltage(1.5)
+        wait_for(lambda: s.runs.active.idx >= 20_000, "20,000 samples", timeout_s=120)
+        s.runs.stop(run["id"])
+        assert s.runs.wait_closed(run["id"], 30)
         recorded = storage.get_run(run["id"])
         recorder = s.state()["recorder"]
     finally:

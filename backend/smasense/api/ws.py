@@ -49,7 +49,7 @@ async def stream(ws: WebSocket) -> None:
     await ws.send_text(encode({"type": "hello", "session_id": session.id, "columns": list(layout.columns()),
                                "units": layout.units(), "layout": layout.public(), "rate_hz": session.rate_hz,
                                "contact_levels": list(CONTACT_LEVELS),
-                               "run_id": session.active_run.id if session.active_run else None,
+                               "run_id": session.runs.active.id if session.runs.active else None,
                                # a viewer arriving during a fault (a stalled loop sends no samples) is told at once
                                "fault": session.interlock.fault, "output": session.interlock.state.value}))
     receiver = asyncio.create_task(_receive(ws, viewer))

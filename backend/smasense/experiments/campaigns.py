@@ -67,8 +67,8 @@ class Campaigns:
         with self._lock:
             if any(not c.status.final for c in self._all.values()):
                 raise RunConflict("a campaign is already running")
-            if self.session.active_run is not None:
-                raise RunConflict(f"run {self.session.active_run.id} is running")
+            if self.session.runs.active is not None:
+                raise RunConflict(f"run {self.session.runs.active.id} is running")
             grid = [{"plate_mm": p, "T_max": t} for p in plates_mm for t in T_maxes]
             if len(grid) > limits.MAX_CAMPAIGN_RUNS:
                 raise ParamError("T_max", f"{len(grid)} runs (plates x T_max): at most {limits.MAX_CAMPAIGN_RUNS}")
@@ -138,9 +138,9 @@ class Campaigns:
         c = self.get(campaign_id)
         c.stop.set()
         c.confirmed.set()
-        run = self.session.active_run
+        run = self.session.runs.active
         if run is not None and run.id in c.run_ids:
-            self.session.stop_run(run.id, reason=f"campaign {c.id} stopped")
+            self.session.runs.stop(run.id, reason=f"campaign {c.id} stopped")
         if self._thread:
             self._thread.join(timeout=10)
         return c.public()
@@ -150,9 +150,9 @@ class Campaigns:
         for c in self._all.values():
             c.stop.set()
             c.confirmed.set()
-            run = self.session.active_run
+            run = self.session.runs.active
             if run is not None and run.id in c.run_ids:
-                self.session.stop_run(run.id, status=RunStatus.STOPPED, reason="server shut down during the campaign")
+                self.session.runs.stop(run.id, status=RunStatus.STOPPED, reason="server shut down during the campaign")
         if self._thread:
             self._thread.join(timeout=10)
 
@@ -190,7 +190,7 @@ class Campaigns:
                 c.run_ids.append(run["id"])
                 session.broadcaster.event("campaign_progress", campaign_id=c.id, index=c.index, n_runs=len(c.grid),
                                           run_id=run["id"], **cell)
-                session.wait_run_closed(run["id"])
+                session.runs.wait_closed(run["id"])
                 ended = session.storage.get_run(run["id"])
                 if ended["status"] != RunStatus.COMPLETED:
                     c.move(CampaignStatus.STOPPED if c.stop.is_set() else CampaignStatus.FAILED,

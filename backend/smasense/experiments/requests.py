@@ -160,7 +160,7 @@ def _actuator_thermal_model(session: Session, actuator: str, model_id: int | Non
             return storage.get_thermal_model(model_id, preview=False)
         except ModelNotFound:
             raise ParamError("params.thermal_model_ids", f"thermal model {model_id} not found") from None
-    active = session.supervisors.get(actuator)
+    active = session.outputs.supervisors.get(actuator)
     if active is not None:
         return storage.get_thermal_model(active.thermal_model_id, preview=False)
     for record in storage.list_thermal_models():

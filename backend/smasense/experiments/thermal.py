@@ -85,7 +85,7 @@ def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: fl
     supervisor = build_supervisor(session, record, T_max, gamma, "thermal_model_id", T_max_field="T_max", lead_s=lead_s)
     session.storage.set_supervisor(key, model_id, T_max, gamma, lead_s)
     active = ActiveSupervisor(supervisor, model_id)
-    session.set_supervisor(active, actuator if session.multi else None)
+    session.outputs.set_supervisor(active, actuator if session.multi else None)
     return active.describe() | ({"actuator": actuator} if session.multi else {})
 
 
@@ -94,7 +94,7 @@ def deactivate_supervisor(session: Session, actuator: str | None = None) -> dict
     names = [actuator] if actuator is not None or not session.multi else list(session.actuators)
     for name in names:
         session.storage.set_supervisor(_supervisor_key(session, name), None)
-        session.set_supervisor(None, name if session.multi else None)
+        session.outputs.set_supervisor(None, name if session.multi else None)
     return {"active": None}
 
 
@@ -114,8 +114,10 @@ def restore_supervisor(session: Session) -> None:
 
 
 def resolve_thermal_model(storage: Storage, model_id: int | None, session: Session | None = None) -> dict:
-    if model_id is None and session is not None and session.supervisor is not None:
-        return storage.get_thermal_model(session.supervisor.thermal_model_id, preview=False)
+    active = session.outputs.supervisors.get(session.actuators[0]) if session is not None and \
+        len(session.actuators) == 1 else None
+    if model_id is None and active is not None:
+        return storage.get_thermal_model(active.thermal_model_id, preview=False)
     if model_id is None:
         record = storage.latest_thermal_model()
         if record is None:

@@ -166,11 +166,9 @@ class RunQuery:
 
 
 def gather(storage, session, campaigns=None) -> Facts:
-    if session.multi:
-        supervised = {a: (s.thermal_model_id if (s := session.supervisors.get(a)) else None) for a in session.actuators}
-    else:
-        supervised = {session.actuators[0]: session.supervisor.thermal_model_id if session.supervisor else None}
-    run = session.active_run
+    active = session.outputs.supervisors
+    supervised = {a: (s.thermal_model_id if (s := active.get(a)) else None) for a in session.actuators}
+    run = session.runs.active
     campaign = None
     if campaigns is not None:
         listed = campaigns.list()

@@ -14,6 +14,7 @@ from smasense.api.schemas import (
 )
 from smasense.control.reflex import Reflex
 from smasense.errors import ParamError
+from smasense.live import report
 from smasense.live.session import Session
 from smasense.rig.base import SimControls
 
@@ -23,7 +24,7 @@ reflex_router = APIRouter(prefix="/api/reflex", tags=["reflex"])
 
 @reflex_router.get("", response_model=ReflexState)
 def reflex_state(session: SessionDep) -> dict:
-    return session.reflex_state()
+    return session.outputs.reflex_state()
 
 
 @reflex_router.post("", response_model=ReflexState, dependencies=Writer)
@@ -38,7 +39,7 @@ def arm_reflex(body: ReflexRequest, session: SessionDep) -> dict:
                          "fire (fit one, calibrate its threshold and activate it first)")
     if body.onset_N >= body.limit_N:
         raise ParamError("onset_N", "the plate's onset must lie below the limit")
-    state = session.arm_reflex(Reflex(body.limit_N, limb, body.release_fraction, body.onset_N, body.hold_s))
+    state = session.outputs.arm_reflex(Reflex(body.limit_N, limb, body.release_fraction, body.onset_N, body.hold_s))
     described = session.estimator.describe() or {}
     thresholds = (described.get("limbs", {}).get(limb) or {} if session.multi else described).get("thresholds_N")
     if thresholds and body.limit_N < thresholds[0]:
@@ -50,9 +51,9 @@ def arm_reflex(body: ReflexRequest, session: SessionDep) -> dict:
 @reflex_router.delete("", response_model=ReflexState, dependencies=Writer)
 def release_reflex(session: SessionDep, limb: str | None = None) -> dict:
     """Disarm the reflex of ``limb`` (default: every limb's)."""
-    if limb is not None and limb not in session.reflexes:
-        raise ParamError("limb", f"no reflex is armed on {limb!r} (armed: {sorted(session.reflexes)})")
-    return session.release_reflex(limb)
+    if limb is not None and limb not in session.outputs.reflexes:
+        raise ParamError("limb", f"no reflex is armed on {limb!r} (armed: {sorted(session.outputs.reflexes)})")
+    return session.outputs.release_reflex(limb)
 
 
 def _sim(session: Session) -> SimControls:
@@ -74,7 +75,7 @@ def rig_state(session: SessionDep, request: Request) -> dict:
     if session.rig.sim is not None:
         state["sim"] = session.rig.sim.scenario()
     if session.multi:
-        state["actuators"] = session.actuator_states()
+        state["actuators"] = report.actuator_states(session)
     io_stats = getattr(session.rig, "io_stats", None)     # hardware rigs time their instruments
     if io_stats is not None:
         state["io"] = io_stats()
@@ -88,7 +89,7 @@ def emergency_stop(session: SessionDep) -> dict:
 
 @router.post("/output", dependencies=Writer)
 def set_output(cmd: OutputCommand, session: SessionDep) -> dict:
-    return {"voltage": session.command_voltage(cmd.voltage)}
+    return {"voltage": session.squeeze(session.outputs.command_voltage(cmd.voltage))}
 
 
 @router.put("/sim", dependencies=Writer)

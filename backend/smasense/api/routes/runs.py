@@ -42,7 +42,7 @@ def list_runs(
     since: Annotated[datetime | None, Query(description="created at or after (ISO 8601; no zone: UTC)")] = None,
     until: Annotated[datetime | None, Query(description="created before (ISO 8601; no zone: UTC)")] = None,
 ) -> list[dict]:
-    return [session.live(r) for r in storage.list_runs(limit=limit, offset=offset, rig_id=rig_id,
+    return [session.runs.live(r) for r in storage.list_runs(limit=limit, offset=offset, rig_id=rig_id,
                                                        kind=kind.value if kind else None,
                                                        status=status.value if status else None,
                                                        since=_naive_utc(since), until=_naive_utc(until))]
@@ -60,12 +60,12 @@ def _naive_utc(t: datetime | None) -> datetime | None:
 
 @router.get("/{run_id}", response_model=RunPublic)
 def get_run(run_id: Id, storage: StorageDep, session: SessionDep) -> dict:
-    return session.live(storage.get_run(run_id))
+    return session.runs.live(storage.get_run(run_id))
 
 
 @router.post("/{run_id}/stop", response_model=RunPublic, dependencies=Writer)
 def stop_run(run_id: Id, session: SessionDep) -> dict:
-    return session.stop_run(run_id)
+    return session.runs.stop(run_id)
 
 
 @router.get("/{run_id}/samples")
