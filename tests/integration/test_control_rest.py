@@ -103,7 +103,7 @@ def test_hard_trip_on_an_injected_thermocouple_fault(server):
         state = c.get("/api/rig").json()
     assert got["status"] == "aborted" and "thermocouple silent" in got["end_reason"]
     assert "thermocouple" in state["fault"]
-    assert state["manual_V"] == 0.0 and state["last_sample"]["u"] < 0.5
+    assert state["manual_V"] == {"coil": 0.0} and state["last_sample"]["u"] < 0.5
 
 
 def test_hard_trip_on_over_temperature(start_server):
@@ -153,7 +153,7 @@ def test_the_active_supervisor_guards_manual_output_and_runs(fast_server):
         assert c.get("/api/rig").json()["supervisor"]["active"] == {
             "thermal_model_id": tm_P["id"], "T_max": 60, "gamma": 0.8, "input": "P", "lead_s": 2.6}
         # manual output, no run: 2.6 V would take the wire to ~150 degC; the supervisor holds it near 60
-        assert c.post("/api/rig/output", json={"voltage": 2.6}).json()["voltage"] == 2.6
+        assert c.post("/api/rig/output", json={"voltage": 2.6}).json()["voltage"] == {"coil": 2.6}
         def limited() -> bool:        # one snapshot: the flag and the sample it describes
             state = c.get("/api/rig").json()
             sample = state["last_sample"]
@@ -163,11 +163,11 @@ def test_the_active_supervisor_guards_manual_output_and_runs(fast_server):
         # a run that names no model of its own runs under the active one, and starts from the floor
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         assert run["thermal_model"]["thermal_model_id"] == tm_P["id"]
-        assert c.get("/api/rig").json()["manual_V"] == 0.0, "manual_V to the floor at run start"
+        assert c.get("/api/rig").json()["manual_V"] == {"coil": 0.0}, "manual_V to the floor at run start"
         c.post("/api/rig/output", json={"voltage": 2.6})
         wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 400, "20 s of the run", 60)
         done = c.post(f"/api/runs/{run['id']}/stop").json()
-        assert done["status"] == "stopped" and c.get("/api/rig").json()["manual_V"] == 0.0, "and at run end"
+        assert done["status"] == "stopped" and c.get("/api/rig").json()["manual_V"] == {"coil": 0.0}, "and at run end"
         table = list(csv.DictReader(io.StringIO(c.get(f"/api/runs/{run['id']}/samples?format=csv").text)))
         assert max(float(r["T"]) for r in table if r["T"]) <= 61.0, "within 1 degC of T_max"
         assert any(float(r["u"]) < float(r["u_nom"]) for r in table)

@@ -121,7 +121,7 @@ def _manual_started(r, cwd, seen, c):
 
 
 def _voltage(r, cwd, seen, c):
-    assert r.json() == {"voltage": 2.2} and c.get("/api/rig").json()["manual_V"] == 2.2
+    assert r.json() == {"voltage": {"coil": 2.2}} and c.get("/api/rig").json()["manual_V"] == {"coil": 2.2}
 
 
 def _run1_live(r, cwd, seen, c):

@@ -101,7 +101,7 @@ def test_a_sensor_fault_floors_the_output_on_the_tick_that_sees_it(make_session,
     assert len(samples) >= n_before, "every sample recorded before the fault is kept"
     assert_safe_from_first(samples, sees, n_before)
     assert session.rig.applied_V <= FLOOR_MAX_V
-    assert session.state()["manual_V"] == 0.0, "nothing typed before the fault comes back"
+    assert session.state()["manual_V"] == {"coil": 0.0}, "nothing typed before the fault comes back"
 
 
 def test_intermittent_dropouts_floor_each_blind_tick_and_the_run_goes_on(make_session):

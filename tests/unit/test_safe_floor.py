@@ -109,7 +109,7 @@ def test_an_over_temperature_trip_turns_the_output_off_and_off_it_stays(tmp_path
         assert any(kind == "tripped" for kind, _ in events.seen)
         seen = session.ticks
         wait_for(lambda: session.ticks >= seen + 40, what="40 more ticks")
-        assert session.last_sample["u"] == 0.0 and session.state()["manual_V"] == 0.0
+        assert session.last_sample["u"] == 0.0 and session.state()["manual_V"] == {"coil": 0.0}
         assert session.interlock.state is OutputState.OFF, "a trip stays off while the wire cools"
         wait_for(lambda: session.last_sample["T"] < 40.0, timeout_s=120, what="the wire well below the trip")
         wait_for(lambda: session.ticks >= seen + 80, what="more ticks")

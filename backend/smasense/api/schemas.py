@@ -431,9 +431,8 @@ class RigState(Closed):
     ticks: int
     overruns: int
     tick_errors: int
-    manual_V: float | dict[str, float] = Field(
-        ..., description="the operator's voltage; per actuator on a rig with several"
-    )
+    manual_V: dict[str, float] = Field(..., description="the operator's voltage per actuator (one coil: "
+                                       "{\"coil\": V})")
     fault: str | None
     estimator: dict[str, Any] | None
     supervisor: Supervisors
@@ -451,6 +450,6 @@ class RigState(Closed):
         None, description="the simulator's or the emulator's scenario; absent on hardware"
     )
     io: dict[str, dict[str, float | int | None]] | None = Field(None, description="hardware: time per instrument call")
-    actuators: list[ActuatorState] | None = Field(None, description="a rig with several actuators: each one's "
-                                                  "supervisor, temperature, resistance and floor")
+    actuators: list[ActuatorState] = Field(..., description="each actuator's supervisor, temperature, "
+                                           "resistance and floor (one on a one-coil rig)")
     reflex: "ReflexState"

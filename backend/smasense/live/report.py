@@ -41,7 +41,6 @@ class Reported(Protocol):
     @property
     def tick_errors(self) -> int: ...
     def achieved_rate_hz(self) -> float | None: ...
-    def squeeze(self, per_actuator: dict[str, float]) -> float | dict[str, float]: ...
 
 
 def rig_info(d: RigDescription) -> dict:
@@ -66,7 +65,8 @@ def state(session: Reported) -> dict:
         "ticks": s.ticks,
         "overruns": s.overruns,
         "tick_errors": s.tick_errors,
-        "manual_V": s.squeeze(out.manual_V),
+        "manual_V": dict(out.manual_V),
+        "actuators": actuator_states(s),
         "fault": s.interlock.fault,
         "estimator": s.estimator.describe(),
         "supervisor": {

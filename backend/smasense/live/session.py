@@ -146,10 +146,6 @@ class Session:
         """Ticks that raised, plus ticks whose live estimate failed."""
         return self.loop_errors + self.control.estimator_errors
 
-    def squeeze(self, per_actuator: dict[str, float]) -> float | dict[str, float]:
-        """A value per actuator as responses give it: the number itself on a rig of one actuator."""
-        return per_actuator[self.actuators[0]] if not self.multi else per_actuator
-
     def state(self) -> dict:
         return report.state(self)
 

@@ -69,13 +69,13 @@ export async function refreshRig() {
     $("rig-name").textContent = rig.rig.name;
     const speed = rig.sim && rig.sim.speed && rig.sim.speed !== 1 ? ` (sim ×${rig.sim.speed})` : "";
     $("loop-rate").textContent = rig.achieved_rate_hz ? `loop ${rig.achieved_rate_hz.toFixed(1)} ticks/s${speed}` : "";
-    const multi = !!rig.actuators;
+    const multi = rig.layout.actuators.length > 1;
     $("one-output").classList.toggle("hidden", multi);
     $("actuators").classList.toggle("hidden", !multi);
     if (multi) showActuators(rig);
     else for (const id of ["voltage-input", "voltage-slider"]) {
       $(id).max = rig.rig.V_max_V;
-      if (document.activeElement !== $(id) && !state.voltageEdited) $(id).value = rig.manual_V;
+      if (document.activeElement !== $(id) && !state.voltageEdited) $(id).value = rig.manual_V[rig.layout.actuators[0].name];
     }
     showSimLimbs(rig);
     state.runId = rig.run ? rig.run.id : null;

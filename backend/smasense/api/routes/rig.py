@@ -14,7 +14,6 @@ from smasense.api.schemas import (
 )
 from smasense.control.reflex import Reflex
 from smasense.errors import ParamError
-from smasense.live import report
 from smasense.live.session import Session
 from smasense.rig.base import SimControls
 
@@ -74,8 +73,6 @@ def rig_state(session: SessionDep, request: Request) -> dict:
                        "viewing_needs_token": settings.api_token is not None and settings.token_for_viewing}
     if session.rig.sim is not None:
         state["sim"] = session.rig.sim.scenario()
-    if session.multi:
-        state["actuators"] = report.actuator_states(session)
     io_stats = getattr(session.rig, "io_stats", None)     # hardware rigs time their instruments
     if io_stats is not None:
         state["io"] = io_stats()
@@ -89,7 +86,7 @@ def emergency_stop(session: SessionDep) -> dict:
 
 @router.post("/output", dependencies=Writer)
 def set_output(cmd: OutputCommand, session: SessionDep) -> dict:
-    return {"voltage": session.squeeze(session.outputs.command_voltage(cmd.voltage))}
+    return {"voltage": session.outputs.command_voltage(cmd.voltage)}
 
 
 @router.put("/sim", dependencies=Writer)
