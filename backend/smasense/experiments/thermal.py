@@ -53,17 +53,23 @@ def build_supervisor(session: Session, record: dict, T_max: float, gamma: float,
     return supervisor
 
 
-def _supervisor_key(session: Session, actuator: str | None) -> str:
-    """Where a supervisor is stored: the rig's id; on a rig with several actuators ``<rig_id>/<actuator>``
-    (each actuator its own), which must fit the 64 characters of the key."""
-    if not session.multi:
-        if actuator not in (None, session.actuators[0]):
-            raise ParamError("actuator", f"this rig has one actuator ({session.actuators[0]})")
-        return session.rig_id
+def _actuator(session: Session, actuator: str | None, fitted_on: str | None = None) -> str:
+    """The actuator a supervisor request is for: the one named; naming none, the one its model was fitted
+    on, else the rig's only one (ParamError on ``actuator`` when none fits)."""
+    names = session.actuators
     if actuator is None:
-        raise ParamError("actuator", f"this rig has several actuators: name the one to supervise ({session.actuators})")
-    if actuator not in session.actuators:
-        raise ParamError("actuator", f"no actuator {actuator!r}; this rig has {session.actuators}")
+        actuator = fitted_on if fitted_on in names else names[0] if len(names) == 1 else None
+        if actuator is None:
+            raise ParamError("actuator", f"this rig has several actuators: name the one to supervise ({names})")
+    if actuator not in names:
+        raise ParamError("actuator", f"no actuator {actuator!r}; this rig has {names}")
+    return actuator
+
+
+def _supervisor_key(session: Session, actuator: str) -> str:
+    """Where an actuator's supervisor is stored: ``<rig_id>/<actuator>``, which must fit the 64 characters
+    of the key. (A one-coil rig's was stored under ``<rig_id>`` before; :func:`restore_supervisor` reads
+    it there once and moves it.)"""
     key = f"{session.rig_id}/{actuator}"
     if len(key) > 64:
         raise ParamError("actuator", f"{key!r}: the rig id and the actuator's name take at most 63 characters together")
@@ -72,37 +78,40 @@ def _supervisor_key(session: Session, actuator: str | None) -> str:
 
 def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: float, lead_s: float = 0.0,
                         actuator: str | None = None) -> dict:
-    """Make thermal model ``model_id`` the loop's supervisor (manual output, runs naming no model) of the
-    rig, or of ``actuator`` on a rig with several; stored per rig (and actuator). A model fitted on one
-    actuator's T and u, activated with no actuator named, supervises that actuator."""
+    """Make thermal model ``model_id`` the loop's supervisor (manual output, runs naming no model) of
+    ``actuator`` (naming none: the one the model was fitted on, else the rig's only one); stored per
+    actuator. A model fitted on one actuator's T and u supervises that actuator only."""
     record = session.storage.get_thermal_model(model_id, preview=False)     # ModelNotFound -> 404
     fitted_on = record.get("actuator")
-    if session.multi and actuator is None and fitted_on in session.actuators:
-        actuator = fitted_on                   # only one thing fits: the actuator it was fitted on
+    actuator = _actuator(session, actuator, fitted_on)
     key = _supervisor_key(session, actuator)
-    if session.multi and fitted_on is not None and fitted_on != actuator:
+    if fitted_on is not None and fitted_on != actuator:
         raise ParamError("actuator", f"thermal model {model_id} was fitted on {fitted_on}'s T and u, not {actuator}'s")
     supervisor = build_supervisor(session, record, T_max, gamma, "thermal_model_id", T_max_field="T_max", lead_s=lead_s)
     session.storage.set_supervisor(key, model_id, T_max, gamma, lead_s)
     active = ActiveSupervisor(supervisor, model_id)
-    session.outputs.set_supervisor(active, actuator if session.multi else None)
-    return active.describe() | ({"actuator": actuator} if session.multi else {})
+    session.outputs.set_supervisor(active, actuator)
+    return active.describe() | {"actuator": actuator}
 
 
 def deactivate_supervisor(session: Session, actuator: str | None = None) -> dict:
-    """Release the rig's supervisor, or one actuator's; on a rig with several and no name, every one."""
-    names = [actuator] if actuator is not None or not session.multi else list(session.actuators)
+    """Release one actuator's supervisor (naming none: every actuator's)."""
+    names = [_actuator(session, actuator)] if actuator is not None else list(session.actuators)
     for name in names:
         session.storage.set_supervisor(_supervisor_key(session, name), None)
-        session.outputs.set_supervisor(None, name if session.multi else None)
+        session.outputs.set_supervisor(None, name)
     return {"active": None}
 
 
 def restore_supervisor(session: Session) -> None:
-    """At start-up: the rig's stored supervisors, if their models still suit this loop (else released, loudly)."""
-    for name in (session.actuators if session.multi else [None]):
+    """At start-up: the rig's stored supervisors, if their models still suit this loop (else released, loudly).
+    A one-coil rig's supervisor stored under the rig's id alone (before supervisors were kept per actuator)
+    is restored and moved to its actuator's key."""
+    for name in session.actuators:
         key = _supervisor_key(session, name)
         stored = session.storage.get_supervisor(key)
+        legacy = stored is None and len(session.actuators) == 1 and \
+            (stored := session.storage.get_supervisor(session.rig_id)) is not None
         if stored is None:
             continue
         try:
@@ -111,6 +120,8 @@ def restore_supervisor(session: Session) -> None:
         except (ParamError, ModelNotFound) as exc:
             log.warning("stored supervisor (thermal model %s) not restored: %s", stored["thermal_model_id"], exc)
             session.storage.set_supervisor(key, None)
+        if legacy:
+            session.storage.set_supervisor(session.rig_id, None)
 
 
 def resolve_thermal_model(storage: Storage, model_id: int | None, session: Session | None = None) -> dict:
