@@ -112,7 +112,7 @@ def test_mcap_metadata_attachment_and_zstd_chunks(lab):
     assert json.loads(meta["run"]["params"]) == run["params"] and meta["run"]["kind"] == "babbling"
     assert json.loads(meta["rig"]["description"]) == run["rig"]
     assert json.loads(meta["thermal_model"]["json"]) == run["thermal_model"]
-    assert json.loads(meta["estimator"]["json"])["contact_force_model_id"] == lab["model_id"]
+    assert json.loads(meta["estimator"]["json"])["limbs"]["limb"]["contact_force_model_id"] == lab["model_id"]
     assert meta["units"]["R"] == "ohm"
     attachments = list(reader.iter_attachments())
     assert [a.name for a in attachments] == [f"smasense_model_{lab['model_id']}.json"]

@@ -62,7 +62,7 @@ def test_fit_calibrate_export_activate_and_detect_a_push(start_server, recording
         assert c.post(f"/api/models/{model_id}/activate").json()["active"] is True
         assert c.post(f"/api/models/{nc.json()['id']}/activate").json()["active"] is True
         state = c.get("/api/rig").json()
-        assert state["estimator"]["contact_force_model_id"] == model_id
+        assert state["estimator"]["limbs"]["limb"]["contact_force_model_id"] == model_id
         c.post("/api/rig/output", json={"voltage": 2.3})
         # warm up to a steady bend, then push the limb with a finger
         last = wait_for(lambda: (s := c.get("/api/rig").json()["last_sample"])["theta"] is not None
@@ -195,7 +195,7 @@ def test_every_family_fits_calibrates_exports_and_runs_live(start_server, record
             hy = c.get(f"/api/runs/{train[0]}/hysteresis", params={"x": "T", "y": "F_ext", "model_id": m["id"]}).json()
             assert hy["model"]["family"] == family and hy["model"]["mae"] < 0.2
             assert c.post(f"/api/models/{m['id']}/activate").json()["active"] is True
-            assert c.get("/api/rig").json()["estimator"]["families"]["contact_force"] == family
+            assert c.get("/api/rig").json()["estimator"]["limbs"]["limb"]["families"]["contact_force"] == family
             if family == "history":              # the T_max sweep takes any family (one learned family is enough here)
                 sw = c.post("/api/analysis/operating-limit", json={"run_ids": train, "family": family,
                                                                    "T_max_from": 100, "T_max_to": 130, "step": 15})

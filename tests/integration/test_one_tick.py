@@ -35,7 +35,7 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
 
     # live: the server's session, the run registered before the loop's first tick
     session = Session(SimulatedRig(seed=SEED, clock=SimClock(None)), storage, Broadcaster())
-    assert session.estimator.describe()["contact_force_model_id"] == model["id"]
+    assert session.estimator.describe()["limbs"]["limb"]["contact_force_model_id"] == model["id"]
     run = start_experiment(session, "babbling", {"T_max": T_MAX, "plate_mm": PLATE, "duration_s": DURATION,
                                                  "hold_s": HOLD, "seed": SEED})
     session.start()

@@ -61,7 +61,7 @@ def test_a_pose_model_fills_theta_hat_live_as_its_export_computes_it(sim, tmp_pa
         m = m.json()
         assert m["kind"] == "pose" and m["target"] == "theta" and m["validation"]["unit"] == "deg"
         assert c.post(f"/api/models/{m['id']}/activate").json()["active"] is True
-        assert c.get("/api/rig").json()["estimator"]["pose_model_id"] == m["id"]
+        assert c.get("/api/rig").json()["estimator"]["limbs"]["limb"]["pose_model_id"] == m["id"]
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         c.post("/api/rig/output", json={"voltage": 2.0})
         wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 200, "200 samples", 60)
@@ -94,8 +94,8 @@ def test_babbling_on_the_estimate_or_the_bend_sensor_records_the_camera_truth_an
             if source == "estimate":            # issue 35: the pose model the run steers on cannot be swapped
                 swap = c.post(f"/api/models/{other['id']}/activate")
                 assert swap.status_code == 409 and "theta_hat" in swap.text, swap.text
-                assert c.get("/api/rig").json()["estimator"]["pose_model_id"] == m["id"]
-                assert r.json()["estimator"]["pose_model_id"] == m["id"]
+                assert c.get("/api/rig").json()["estimator"]["limbs"]["limb"]["pose_model_id"] == m["id"]
+                assert r.json()["estimator"]["limbs"]["limb"]["pose_model_id"] == m["id"]
             run = wait_run(c, r.json()["id"], timeout_s=60)
             assert run["status"] == "completed", run
             assert run["params"]["theta_source"] == source

@@ -72,10 +72,10 @@ class LiveEstimator:
 
 
 class LimbEstimators:
-    """A rig with several limbs: each limb's active contact-force model fills that limb's ``F_hat`` and
-    ``contact`` (and its no-contact model the ``F_sma_hat`` of the limb's ``+1`` actuator), as
-    :class:`LiveEstimator` does for the one-coil rig. A model's limb is its target's (``F_ext.limb0``);
-    its inputs are read by name from the tick's sample (``T.limb0_fwd``, ``R.limb0_rev``, ...)."""
+    """The live estimator of a rig of any layout: each limb's active models (a :class:`LiveEstimator` per
+    limb) fill that limb's ``theta_hat``, ``F_hat`` and ``contact`` and the ``F_sma_hat`` of the limb's
+    ``+1`` actuator. A model's limb is its target's (``F_ext.limb0``; bare on a rig of one limb); its inputs
+    are read by name from the tick's sample (``T.limb0_fwd``, ``R.limb0_rev``; ``T``, ``R`` on one coil)."""
 
     def __init__(self, docs: list[dict], layout) -> None:
         self.layout = layout
@@ -104,6 +104,9 @@ class LimbEstimators:
         return {"limbs": {name: est.describe() for name, est in self.by_limb.items()}}
 
     def estimates(self, kind: str, limb: str | None = None) -> bool:
+        """Whether an active model of ``kind`` fills its column on ``limb`` (None: the rig's only limb)."""
+        if limb is None and len(self.layout.limbs) == 1:
+            limb = self.layout.limbs[0].name
         est = self.by_limb.get(limb) if limb is not None else None
         return est is not None and est.estimates(kind)
 
@@ -114,8 +117,6 @@ class LimbEstimators:
                 sample[cols[base]] = v
 
 
-def live_estimator(storage, layout):
-    """The live estimator a rig's loop runs: the one-coil rig's, or one per limb."""
-    if layout.single:
-        return LiveEstimator.from_active(storage.active_models())
+def live_estimator(storage, layout) -> LimbEstimators:
+    """The live estimator a rig's loop runs: the active models of each of its limbs."""
     return LimbEstimators(storage.active_model_documents(), layout)

@@ -146,9 +146,10 @@ export function showStatus(rig) {
   const sup = rig.supervisor.run || rig.supervisor.active;
   $("st-thermal").textContent = sup ? `thermal model ${sup.thermal_model_id ?? "(run's)"} (${sup.input}), T_max ${sup.T_max} °C` +
     (rig.supervisor.limiting ? ", limiting" : "") : "no thermal model active";
-  const est = rig.estimator || {};
-  const parts = Object.entries(est).filter(([, v]) => v !== null && v !== undefined).map(([k, v]) => `${k} ${typeof v === "object" ? JSON.stringify(v) : v}`);
-  $("st-estimator").textContent = parts.length ? `estimator: ${parts.join(", ")}` : "no estimator active";
+  const limbs = Object.entries((rig.estimator || {}).limbs || {});
+  const parts = limbs.map(([limb, est]) => (limbs.length > 1 ? `${limb}: ` : "") +
+    Object.entries(est).filter(([, v]) => v !== null && v !== undefined).map(([k, v]) => `${k} ${typeof v === "object" ? JSON.stringify(v) : v}`).join(", "));
+  $("st-estimator").textContent = parts.length ? `estimator: ${parts.join("; ")}` : "no estimator active";
   const st = $("st-stream");
   st.dataset.gaps = state.gaps; st.dataset.dropped = state.dropped;
   st.textContent = `stream: ${state.gaps} gaps, ${state.dropped} messages dropped` + (state.paused ? " (view paused)" : "");

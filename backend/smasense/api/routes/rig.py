@@ -40,7 +40,7 @@ def arm_reflex(body: ReflexRequest, session: SessionDep) -> dict:
         raise ParamError("onset_N", "the plate's onset must lie below the limit")
     state = session.outputs.arm_reflex(Reflex(body.limit_N, limb, body.release_fraction, body.onset_N, body.hold_s))
     described = session.estimator.describe() or {}
-    thresholds = (described.get("limbs", {}).get(limb) or {} if session.multi else described).get("thresholds_N")
+    thresholds = (described.get("limbs", {}).get(limb) or {}).get("thresholds_N")
     if thresholds and body.limit_N < thresholds[0]:
         state["warning"] = (f"limit {body.limit_N:g} N is below the contact model's calibrated threshold "
                             f"{thresholds[0]:.3g} N: the estimate's own noise will fire the reflex")
