@@ -203,6 +203,7 @@ class BabblingPlan:
         self._theta = {limb: self.layout.column(ANGLE_COLUMN[p.theta_source], limb) for limb in self.limbs}
         self._truth = {limb: self.layout.column("theta", limb) for limb in self.limbs}
         self.tracking = {limb: Tracking(p.theta_source, p.hold_s) for limb in self.limbs}
+        self._last_hold = max(math.ceil(self.total_s / p.hold_s) - 1, 0)
 
     @property
     def lp(self) -> LimbBabblingParams:
@@ -215,8 +216,7 @@ class BabblingPlan:
 
     def hold_index(self, t_s: float) -> int:
         """The hold under way at run time ``t_s``; the tick that ends the run stays in the last one."""
-        last = max(math.ceil(self.total_s / self.params.hold_s) - 1, 0)
-        return min(int(t_s // self.params.hold_s), last)
+        return min(int(t_s // self.params.hold_s), self._last_hold)
 
     def setpoint_at(self, t_s: float, limb: str | None = None) -> float:
         """Limb ``limb``'s setpoint at run time ``t_s`` (None: the only babbled limb)."""

@@ -41,8 +41,8 @@ class ActuatorStep:
     contradicted_since: float | None = None       # the readback has contradicted the command since then
 
     def measure(self, t: float, V: float | None, i: float | None, T: float | None, theta: float | None, *,
-                camera_needed: bool = True) -> tuple[dict, str | None, bool]:
-        """This actuator's ``V``, ``i``, ``R`` and ``T``, the reason to abort (or None), and whether the
+                camera_needed: bool = True) -> tuple[tuple[float | None, ...], str | None, bool]:
+        """This actuator's ``(V, i, R, T)``, the reason to abort (or None), and whether the
         tick is blind (``camera_needed`` False: the controller reads another angle, and a silent camera
         is only a gap in the ground truth). ``V``, ``i`` and ``T`` are this actuator's supply readback and
         thermocouple at rig time ``t``, ``theta`` its limb's camera angle (None: nothing usable)."""
@@ -79,7 +79,7 @@ class ActuatorStep:
                 self.last_theta_t = t
         blind = (T is None or V is None or i is None or R is None
                  or (camera and theta is None))
-        return {"V": V, "i": i, "R": R, "T": T}, fault, blind
+        return (V, i, R, T), fault, blind
 
     def applied(self, t_s: float, u: float) -> None:
         """The command applied at ``t_s`` (the tick records its own; a caller that overrides it, as the

@@ -73,6 +73,13 @@ class ControlTick:
         self._columns = layout.columns()
         self._empty = dict.fromkeys(c for c in self._columns if c != "t")    # every tick's sample starts as this
         self._names = frozenset(self.steps), frozenset(self._limb_cols)     # what a plan may command
+        # what measure() walks every tick, looked up once: each limb's columns and zeta, each actuator's
+        # step and columns (and its limb's angle column)
+        self._limb_rows = tuple((c["theta"], c["F_ext"], c["bend"], c["F_sma"], self._zeta[limb])
+                                for limb, c in self._limb_cols.items())
+        self._act_rows = tuple((name, step, self._cols[name]["V"], self._cols[name]["i"], self._cols[name]["R"],
+                                self._cols[name]["T"], self._limb_cols[self._limb_of[name]]["theta"])
+                               for name, step in self.steps.items())
 
     @property
     def blind_ticks(self) -> int:
@@ -147,6 +154,8 @@ class ControlTick:
     def _check_names(self, u_nom: dict[str, float], setpoints: dict[str, float | None]) -> None:
         """A plan that names an actuator or limb this rig does not have is a plan for another rig."""
         actuators, limbs = self._names
+        if u_nom.keys() <= actuators and setpoints.keys() <= limbs:
+            return
         unknown = (u_nom.keys() - actuators) | (setpoints.keys() - limbs)
         if unknown:
             raise ValueError(f"the plan commands {sorted(unknown)}, which this rig's layout does not have "
@@ -158,20 +167,18 @@ class ControlTick:
         """Every layout column measured this tick, the first fault (named by its actuator on a rig of
         several), and whether any coil is blind."""
         values, t = reading.values, reading.t_s
+        get = values.get
         sample: Sample = dict(self._empty)
         fault, blind = None, False
-        for limb, cols in self._limb_cols.items():
-            theta = values.get(cols["theta"])
-            sample[cols["theta"]], sample[cols["F_ext"]] = theta, values.get(cols["F_ext"])
-            sample[cols["bend"]] = values.get(cols["bend"])
-            sample[cols["F_sma"]] = f_sma_from_theta_deg(theta, self._zeta[limb]) if theta is not None else None
-        several = len(self.steps) > 1
-        for name, step in self.steps.items():
-            c, lc = self._cols[name], self._limb_cols[self._limb_of[name]]
-            s, f, b = step.measure(t, values.get(c["V"]), values.get(c["i"]), values.get(c["T"]),
-                                   values.get(lc["theta"]), camera_needed=camera_needed)
-            for base in ("V", "i", "R", "T"):
-                sample[c[base]] = s[base]
+        for c_theta, c_F, c_bend, c_F_sma, zeta in self._limb_rows:
+            theta = get(c_theta)
+            sample[c_theta], sample[c_F], sample[c_bend] = theta, get(c_F), get(c_bend)
+            sample[c_F_sma] = f_sma_from_theta_deg(theta, zeta) if theta is not None else None
+        several = len(self._act_rows) > 1
+        for name, step, c_V, c_i, c_R, c_T, c_theta in self._act_rows:
+            (V, i, R, T), f, b = step.measure(t, get(c_V), get(c_i), get(c_T), get(c_theta),
+                                              camera_needed=camera_needed)
+            sample[c_V], sample[c_i], sample[c_R], sample[c_T] = V, i, R, T
             if f is not None and fault is None:
                 fault = f"{name}: {f}" if several else f
             blind = blind or b
