@@ -21,6 +21,7 @@ import logging
 from pathlib import Path
 from typing import Any, Mapping, Protocol
 
+from smasense.emulate import Faultable
 from smasense.emulate.camera import ORIGIN, MjpegCamera
 from smasense.emulate.control import ControlServer
 from smasense.emulate.limb import EmulatedBench
@@ -34,12 +35,11 @@ MIDDLE = (70.0, 200.0)  # a chain that bends both ways starts at mid-height
 INSTRUMENTS = ("thermocouple", "force_plate", "bend_sensor", "camera")   # the fault groups named per instrument
 
 
-class Instrument(Protocol):
-    """A serial device or a camera: its faults (a dataclass of flags) and how to set them."""
+class Instrument(Faultable, Protocol):
+    """An instrument the fault map reaches (the supply, a serial device, a camera): its faults (a dataclass
+    of flags) beside how to set them."""
 
     faults: Any
-
-    def set_faults(self, **changes: Any) -> dict: ...
 
 
 def chain_tags(limb_index: int) -> list[int]:
@@ -209,17 +209,14 @@ class Emulator:
                 plan.append((f"{group} {name}", device, changes))
             else:
                 raise ValueError(f"faults.{group}: name one of {sorted(devices)}, each with an object")
-        psu_unknown = sorted(set(body.get("psu", {})) - {"drop", "refuse", "mute"})
-        if psu_unknown:
-            raise ValueError(f"unknown fault {psu_unknown[0]!r} for the psu")
+        if "psu" in body:
+            plan.insert(0, ("psu", self.psu, body["psu"]))
         for who, device, per in plan:
             unknown_fault = sorted(set(per) - set(vars(device.faults)))
             if unknown_fault:
                 raise ValueError(f"unknown fault {unknown_fault[0]!r} for the {who}")
         if "sim" in body:                        # the simulator checks its own whole before it changes any
             self.bench.rig.set_faults(**body["sim"])
-        if "psu" in body:
-            self.psu.set_faults(**body["psu"])
         for _, device, per in plan:
             device.set_faults(**per)
         return self.state()["faults"]

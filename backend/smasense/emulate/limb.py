@@ -12,6 +12,7 @@ import threading
 import time
 
 from smasense.layout import Layout
+from smasense.rig.factory import simulated_rig
 from smasense.rig.sim import SimParams
 
 
@@ -42,8 +43,6 @@ class EmulatedBench:
 
     def __init__(self, rig: str = "sim", *, seed: int | None = None, speed: float = 1.0,
                  params: SimParams | None = None) -> None:
-        from smasense.rig.factory import simulated_rig
-
         self.clock = ScaledWallClock(speed)
         self.rig = simulated_rig(rig, params, seed=seed, clock=self.clock)
         self.name = rig

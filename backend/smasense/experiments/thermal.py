@@ -20,7 +20,8 @@ from smasense.control.thermal import (
 )
 from smasense.errors import ModelNotFound, ParamError
 from smasense.estimation.training import check_runs
-from smasense.live.session import ActiveSupervisor, Session
+from smasense.live.outputs import ActiveSupervisor
+from smasense.live.session import Session
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
@@ -109,9 +110,10 @@ def restore_supervisor(session: Session) -> None:
     is restored and moved to its actuator's key."""
     for name in session.actuators:
         key = _supervisor_key(session, name)
-        stored = session.storage.get_supervisor(key)
-        legacy = stored is None and len(session.actuators) == 1 and \
-            (stored := session.storage.get_supervisor(session.rig_id)) is not None
+        stored, legacy = session.storage.get_supervisor(key), False
+        if stored is None and len(session.actuators) == 1:
+            stored = session.storage.get_supervisor(session.rig_id)
+            legacy = stored is not None
         if stored is None:
             continue
         try:

@@ -38,7 +38,7 @@ from smasense.live import report
 from smasense.live.broadcast import Broadcaster
 from smasense.live.interlock import Interlock
 from smasense.live.markers import Markers
-from smasense.live.outputs import ActiveSupervisor, Outputs
+from smasense.live.outputs import Outputs
 from smasense.live.ring import SampleRing
 from smasense.live.runs import ActiveRun, Runs, start_notice
 from smasense.rig.base import Rig, RigError
@@ -47,9 +47,6 @@ from smasense.storage import Storage
 from smasense.storage.recorder import Recorder
 
 log = logging.getLogger(__name__)
-
-__all__ = ["ActiveRun", "ActiveSupervisor", "Session"]
-
 
 class Session:
     """One rig's loop, with its parts: ``runs`` (the run lifecycle), ``outputs`` (the operator's commands)

@@ -13,7 +13,7 @@ import logging
 import time
 from typing import Callable, TypeVar
 
-from smasense.layout import ONE_COIL, Layout
+from smasense.layout import Layout
 from smasense.rig.base import Reading, RigDescription, SimControls, WallClock
 from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
@@ -59,16 +59,6 @@ class HardwareRig:
                                        f"camera {limb.name}" if several_l else "camera",
                                        f"force_plate {limb.name}" if several_l else "force_plate")
                            for limb in layout.limbs}
-
-    @classmethod
-    def one_coil(cls, psu: ScpiPowerSupply, thermocouple: LineSensor, camera: AprilTagCamera | None = None,
-                 force_plate: LineSensor | None = None, *, bend: BendStream | None = None,
-                 camera_max_age_s: float = 0.2, **kwargs) -> "HardwareRig":
-        """The rig of one coil on one limb (:data:`~smasense.layout.ONE_COIL`) from its instruments."""
-        (a,), (limb,) = ONE_COIL.actuators, ONE_COIL.limbs
-        return cls(ONE_COIL, {a.name: psu}, {a.name: thermocouple}, {limb.name: camera} if camera else None,
-                   {limb.name: force_plate} if force_plate else None, bends={limb.name: bend} if bend else None,
-                   camera_max_age_s={limb.name: camera_max_age_s}, **kwargs)
 
     def _transports(self):
         seen, out = set(), []
