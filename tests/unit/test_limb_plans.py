@@ -129,3 +129,17 @@ def test_one_babbling_plan_bounds_each_limbs_pi_by_what_its_coils_can_give():
     assert at_new == {"fwd": 0.0, "rev": 0.0}, "a pair restarts its integral on a new setpoint"
     with pytest.raises(ValueError, match="per limb"):
         BabblingPlan(BabblingParams(setpoints=[20.0]), 3.2, 0.05, two_limbs())
+
+
+def test_a_planned_runs_state_has_its_progress_from_the_moment_it_is_accepted():
+    """``GET /api/rig`` right after ``POST /api/runs`` (before the loop's first tick of the run) already says
+    where the plan stands: at 0 s, at its first setpoint of every limb."""
+    from smasense.live.report import run_state
+    from smasense.live.runs import ActiveRun
+
+    plan = BabblingPlan(LimbBabblingParams(setpoints={"limb0": [15.0], "limb1": [-15.0]}, hold_s=60.0), 3.2, 0.05,
+                        two_limbs())
+    accepted = run_state(ActiveRun(id=1, kind="babbling", params={}, plan=plan))
+    assert accepted is not None and accepted["n_samples"] == 0
+    assert accepted["progress"]["elapsed_s"] == 0.0
+    assert accepted["progress"]["setpoints"] == {"limb0": 15.0, "limb1": -15.0}

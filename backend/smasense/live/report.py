@@ -86,7 +86,7 @@ def state(session: Reported) -> dict:
             "watchdog_s": s.watchdog.limit_s,
             "overrun_limit_s": s.overrun_limit_s,
         },
-        "run": run_state(s, run),
+        "run": run_state(run),
         "reflex": out.reflex_state(),
         "last_sample": s.last_sample,
         "columns": list(s.description.layout.columns()),
@@ -122,12 +122,11 @@ def actuator_states(session: Reported) -> list[dict]:
     return out
 
 
-def run_state(session: Reported, run: ActiveRun | None) -> dict | None:
+def run_state(run: ActiveRun | None) -> dict | None:
     if run is None:
         return None
     out = {"id": run.id, "kind": run.kind, "n_samples": run.idx,
            "theta_source": run.params.get("theta_source") or "camera"}
-    last = session.last_sample
-    if run.plan is not None and run.t0 is not None and last is not None:
-        out["progress"] = run.plan.progress(last.get("t") or 0.0)
+    if run.plan is not None:   # from the moment the run is accepted: at 0 s until its first sample
+        out["progress"] = run.plan.progress(run.last_t)
     return out
