@@ -1,4 +1,4 @@
-"""Speed of the multi-coil simulator: ``sim:two-limbs`` (four coils, two limbs in series) stepped as fast
+"""Speed of the simulator on every layout: ``sim:two-limbs`` (four coils, two limbs in series) stepped as fast
 as one core allows, read at 20 Hz with every coil commanded in turn (an open-loop duty pattern like
 the group's logger: one coil of each limb on at a time, 20 s each).
 
@@ -14,17 +14,13 @@ import argparse
 import json
 import time
 
-from smasense.layout import ONE_COIL
 from smasense.rig.base import SimClock
-from smasense.rig.sim import multi
-from smasense.rig.sim.multi_rig import MultiSimulatedRig, built_in
+from smasense.rig.sim.rig import SimulatedRig, built_in
 
 RATE_HZ = 20.0
 
 
-def rig_named(name: str) -> MultiSimulatedRig:
-    if name == "sim":
-        return MultiSimulatedRig(ONE_COIL, pair_params=multi.PairParams(detwinning=False), seed=0, clock=SimClock(None))
+def rig_named(name: str) -> SimulatedRig:
     return built_in(name, seed=0, clock=SimClock(None))
 
 
@@ -32,7 +28,7 @@ def run(name: str, minutes: float) -> dict:
     t_build = time.perf_counter()
     rig = rig_named(name)
     rig.clock.sleep_until(0.1)
-    rig.read_columns()                         # compiles (or loads the cache) on the first advance
+    rig.read()                         # compiles (or loads the cache) on the first advance
     compile_s = time.perf_counter() - t_build
     names = rig.names
     limbs = {}
@@ -50,7 +46,7 @@ def run(name: str, minutes: float) -> dict:
                     volts[c] = 2.1 if phase == j else 0.0
             rig.apply(volts)
         rig.clock.sleep_until(t)
-        rig.read_columns()
+        rig.read()
     wall = time.perf_counter() - t0
     return {"rig": name, "coils": len(names), "simulated_s": minutes * 60, "wall_s": round(wall, 3),
             "x_real_time": round(minutes * 60 / wall), "first_read_s": round(compile_s, 2)}

@@ -307,21 +307,10 @@ def pytest_sessionstart(session):
     """Compile the simulator's kernels once, in the controlling process, before any worker starts: in a
     fresh clone (no numba cache) every worker and every server subprocess otherwise compiled the same
     kernels at the same time, seconds of CPU each while the suite's other tests waited for cores. With
-    the cache in place (``smasense.jit``: keyed by the kernels' source) this loads it and returns.
-    The multi-coil kernels compile in a second process meanwhile, on the other core (numba writes each
-    cache file to a temporary name and renames it, so two compilers of a shared kernel do not clash):
-    12 s cold in one process, 6-7 s in two."""
+    the cache in place (``smasense.jit``: keyed by the kernels' source) this loads it and returns."""
     if os.environ.get("PYTEST_XDIST_WORKER") or os.environ.get("SMASENSE_NO_JIT") == "1":
         return
-    import subprocess
-    import sys
-
-    multi = subprocess.Popen([sys.executable, "-c", "from smasense.rig.base import SimClock\n"
-                              "from smasense.rig.sim.multi_rig import built_in\n"
-                              "built_in('sim:two-limbs', seed=0, clock=SimClock(None))"])
     from smasense.rig.base import SimClock
     from smasense.rig.sim.rig import SimulatedRig
 
     SimulatedRig(seed=0, clock=SimClock(None))
-    if multi.wait(timeout=600) != 0:
-        raise RuntimeError("compiling the multi-coil kernels failed (see above)")

@@ -3,8 +3,8 @@
 Numba is used only where a measured gain justifies it (the simulator's physics step, see
 bench/README.md). ``SMASENSE_NO_JIT=1`` runs the same source as plain Python, for debugging.
 
-Numba's own cache checks only the file of the function it compiles: ``sensors.advance_sampled``
-calls ``physics.step``, so after an edit to ``physics.py`` the cached ``advance_sampled`` kept the old
+Numba's own cache checks only the file of the function it compiles: the rig's ``advance`` calls
+``kernel.step``, which calls ``physics``; after an edit to ``physics.py`` a cached ``advance`` kept the old
 physics, silently, until the cache was deleted. Here the cache lives in a directory named by a hash
 of every source file that holds a compiled kernel (:func:`cache_key`): any edit to any of them
 starts a fresh cache, and nothing compiled from other source is ever loaded.

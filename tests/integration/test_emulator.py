@@ -148,7 +148,7 @@ def test_the_emulated_limb_bends_when_heated(emulator):
         # a frame shows the angle when it was rendered: the camera agrees with the truth once the frames
         # catch up with the bending limb (on a busy machine they lag it by more than a frame)
         wait_for(lambda: (a := driver.read_latest(0.5)) is not None
-                 and abs(a - math.degrees(emulator.bench.rig.truth.theta)) < 3.0,
+                 and abs(a - math.degrees(emulator.bench.rig.limb().theta)) < 3.0,
                  "the camera to see the simulated angle (within 3 deg)", 30)
         with pytest.raises(ValidationError):
             psu.voltage_setpoint = 3.5
@@ -202,7 +202,7 @@ def test_the_bend_sensor_driver_reads_the_emulated_bridge_and_survives_its_fault
         emulator.bench.channels[1].set_output(voltage_V=2.3, on=True)
         bent = wait_for(lambda: (a := stream.read_latest()) is not None and a > 15 and a, "the limb to bend", 30)
         import math
-        assert abs(bent - math.degrees(emulator.bench.rig.truth.theta)) < 4.0
+        assert abs(bent - math.degrees(emulator.bench.rig.limb().theta)) < 4.0
         errors = stream.errors
         emulator.set_faults({"bend_sensor": {"garbled": True}})
         wait_for(lambda: stream.errors > errors + 5, "garbled lines counted and dropped", 10)

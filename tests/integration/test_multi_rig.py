@@ -155,7 +155,7 @@ def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_serv
     activated over REST, fills the limb's F_hat and contact live."""
     from smasense.experiments.batch import run_plan
     from smasense.rig.base import SimClock
-    from smasense.rig.sim.multi_rig import built_in
+    from smasense.rig.sim.rig import built_in
     from smasense.storage import Storage
 
     db = f"sqlite:///{tmp_path / 'pair.db'}"

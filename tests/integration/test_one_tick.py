@@ -61,7 +61,7 @@ def test_a_rig_of_several_coils_gives_identical_samples_live_and_in_batch(tmp_pa
     from smasense.control.limb_plans import LimbBabblingParams
     from smasense.control.thermal import ThermalModel
     from smasense.experiments.batch import simulate_limb_babbling
-    from smasense.rig.sim.multi_rig import built_in
+    from smasense.rig.sim.rig import built_in
 
     model = {"a1": 0.9985, "a2": 0.9, "a3": 0.035, "dt_s": 0.05}          # a plausible one, given inline
     params = {"T_max": 100.0, "n_setpoints": 3, "hold_s": 20.0, "duration_s": 60.0, "seed": 5, "thermal_model": model}

@@ -98,4 +98,4 @@ def test_the_simulated_rig_reports_the_bend_beside_the_camera():
     rig.clock.sleep_until(60.0)
     r = rig.read()
     assert r.values["bend"] is not None and r.values["theta"] is not None
-    assert abs(r.values["bend"] - math.degrees(rig.truth.theta)) < 3.0 and rig.describe().has_bend
+    assert abs(r.values["bend"] - math.degrees(rig.limb().theta)) < 3.0 and rig.describe().has_bend

@@ -44,11 +44,11 @@ def _pushed_drop(at_mm, force_N=0.02):
     rig.apply(2.1)
     rig.clock.sleep_until(120.0)
     rig.read()
-    before = rig.truth.theta
+    before = rig.limb().theta
     rig.push(force_N, 4.0, at_mm=at_mm)
     rig.clock.sleep_until(122.0)                     # the pulse's peak
     rig.read()
-    return before - rig.truth.theta
+    return before - rig.limb().theta
 
 
 def test_the_same_push_at_mid_limb_bends_the_limb_back_about_half_as_much():
@@ -65,17 +65,17 @@ def test_loads_beyond_the_limb_are_refused():
 
 
 def _pair_drop(at_mm, force_N=0.02):
-    from smasense.rig.sim.multi_rig import built_in
+    from smasense.rig.sim.rig import built_in
 
     rig = built_in("sim:pair", seed=2, clock=SimClock(None))
     rig.set_scenario(noise=False)
     rig.apply({"fwd": 2.1})
     rig.clock.sleep_until(120.0)
-    rig.read_columns()
+    rig.read()
     before = rig.limb("limb").theta
     rig.push(force_N, 4.0, at_mm=at_mm)
     rig.clock.sleep_until(122.0)
-    rig.read_columns()
+    rig.read()
     return before - rig.limb("limb").theta
 
 
@@ -85,16 +85,16 @@ def test_on_the_pair_the_same_push_at_mid_limb_bends_it_back_about_half_as_much(
 
 
 def test_a_push_on_the_outer_limb_passes_the_moment_F_s_to_the_inner_one():
-    from smasense.rig.sim import multi
-    from smasense.rig.sim.multi_rig import built_in
+    from smasense.rig.sim import kernel
+    from smasense.rig.sim.rig import built_in
 
     rig = built_in("sim:two-limbs", seed=2, clock=SimClock(None))
     rig.set_scenario(noise=False)
     s = 40.0
     rig.push(0.05, 4.0, limb="limb1", at_mm=s)
     rig.clock.sleep_until(2.0)                      # the pulse's peak, the limbs cold and straight
-    rig.read_columns()
+    rig.read()
     outer = rig.limb_names.index("limb1")
-    F = rig.LS[outer, multi.L_LOAD]
+    F = rig.LS[outer, kernel.L_LOAD]
     assert F == pytest.approx(0.05, rel=0.05)
-    assert rig.LS[outer, multi.L_LOAD_M] == pytest.approx(F * s, rel=1e-9)
+    assert rig.LS[outer, kernel.L_LOAD_M] == pytest.approx(F * s, rel=1e-9)

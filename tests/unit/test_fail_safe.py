@@ -100,7 +100,7 @@ def test_a_sensor_fault_floors_the_output_on_the_tick_that_sees_it(make_session,
     assert record["status"] == "aborted" and reason in record["end_reason"], record["end_reason"]
     assert len(samples) >= n_before, "every sample recorded before the fault is kept"
     assert_safe_from_first(samples, sees, n_before)
-    assert session.rig.applied_V <= FLOOR_MAX_V
+    assert session.rig.applied_V["coil"] <= FLOOR_MAX_V
     assert session.state()["manual_V"] == {"coil": 0.0}, "nothing typed before the fault comes back"
 
 
@@ -148,10 +148,10 @@ def test_supply_disconnect_declares_the_rig_lost_and_reconnects_with_the_output_
     wait_for(lambda: not session.rig_lost, what="reconnection")
     ticks = session.ticks
     wait_for(lambda: session.ticks > ticks + 5, what="ticks after reconnection")
-    assert session.output_off and session.rig.applied_V == 0.0 and session.last_sample["u"] == 0.0
+    assert session.output_off and session.rig.applied_V["coil"] == 0.0 and session.last_sample["u"] == 0.0
     session.outputs.command_voltage(1.0)                      # the operator acts: output back under control
     wait_for(lambda: session.last_sample["u_nom"] == 1.0, what="the operator's command")
-    assert not session.output_off and session.rig.applied_V == pytest.approx(1.0)
+    assert not session.output_off and session.rig.applied_V["coil"] == pytest.approx(1.0)
 
 
 def test_a_tick_that_overruns_floors_the_output_and_aborts(make_session):
@@ -179,7 +179,7 @@ def test_an_exception_anywhere_in_the_tick_makes_it_safe(make_session):
     record, samples = closed_run(session, run_id)
     session.broadcaster.publish = real_publish
     assert record["status"] == "aborted" and "control tick failed: RuntimeError" in record["end_reason"]
-    assert session.loop_errors >= 1 and session.rig.applied_V <= FLOOR_MAX_V
+    assert session.loop_errors >= 1 and session.rig.applied_V["coil"] <= FLOOR_MAX_V
 
 
 def test_a_driver_raising_something_unexpected_is_made_safe(make_session):
@@ -190,20 +190,20 @@ def test_a_driver_raising_something_unexpected_is_made_safe(make_session):
     record, _ = closed_run(session, run_id)
     session.rig.read = real_read
     assert record["status"] == "aborted" and "ValueError" in record["end_reason"]
-    assert session.rig.applied_V <= FLOOR_MAX_V
+    assert session.rig.applied_V["coil"] <= FLOOR_MAX_V
 
 
 def test_the_watchdog_floors_the_output_while_the_loop_is_stuck(make_session):
     session = make_session(watchdog_s=0.3)
     run_id = manual_run(session)
-    assert session.rig.applied_V == pytest.approx(NOMINAL_V)
+    assert session.rig.applied_V["coil"] == pytest.approx(NOMINAL_V)
     session.rig.set_faults(read_hang_s=2.0)           # the next read blocks for 2 s of wall time
     # the watchdog counts its trip, then floors the output: wait for the floor itself (a loaded machine once
     # read the count between the two)
-    wait_for(lambda: session.watchdog.trips >= 1 and session.rig.applied_V <= FLOOR_MAX_V, timeout_s=10,
+    wait_for(lambda: session.watchdog.trips >= 1 and session.rig.applied_V["coil"] <= FLOOR_MAX_V, timeout_s=10,
              what="the watchdog to floor the output")
     # the loop is still inside the hung read: the watchdog, not the loop, set the floor
-    assert session.rig.applied_V <= FLOOR_MAX_V
+    assert session.rig.applied_V["coil"] <= FLOOR_MAX_V
     assert session.fault.startswith("watchdog")
     assert session.interlock.state.value == "faulted"
     # the stream is not silent while the loop is stuck: the watchdog's fault went to the viewers
@@ -218,7 +218,7 @@ def test_emergency_stop_is_acknowledged_after_the_floor_is_commanded(make_sessio
     run_id = manual_run(session)
     out = session.emergency_stop()
     assert out["safe"] and out["aborted_run_id"] == run_id
-    assert session.rig.applied_V <= FLOOR_MAX_V, "acknowledged only once the floor was commanded"
+    assert session.rig.applied_V["coil"] <= FLOOR_MAX_V, "acknowledged only once the floor was commanded"
     record, _ = closed_run(session, run_id)
     assert record["status"] == "aborted"
 
@@ -248,4 +248,4 @@ def test_closing_the_session_stops_the_run_writes_every_sample_and_switches_off(
     record = storage.get_run(run_id)
     assert record["status"] == "stopped" and record["end_reason"] == "server shut down (SIGTERM)"
     assert record["n_samples"] == len(storage.samples(run_id)) >= 40
-    assert rig.applied_V == 0.0, "output off"
+    assert rig.applied_V == {"coil": 0.0}, "output off"

@@ -8,7 +8,7 @@ import pytest
 
 from smasense.live.session import Session
 from smasense.rig.base import SimClock
-from smasense.rig.sim.multi_rig import built_in
+from smasense.rig.sim.rig import built_in
 from smasense.storage import Storage
 from tests.conftest import RecordingBroadcaster
 from tests.waiting import wait_for

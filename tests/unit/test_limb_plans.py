@@ -92,7 +92,7 @@ def test_each_limbs_f_sma_uses_that_limbs_stiffness():
     from smasense.control.trip import HardTrip
     from smasense.estimation.beam import PAPER_LIMB, f_sma_from_theta_deg
     from smasense.rig.base import Reading, SimClock
-    from smasense.rig.sim.multi_rig import built_in
+    from smasense.rig.sim.rig import built_in
 
     rig = built_in("sim:two-limbs", seed=1, clock=SimClock(None))
     step = ControlTick(rig.describe(), HardTrip())

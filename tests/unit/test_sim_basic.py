@@ -21,12 +21,14 @@ def run_rig(rig: SimulatedRig, voltage: float, seconds: float, rate_hz: float = 
 
 def test_joule_heating_and_cooling_follow_the_thermal_time_constant():
     p = SimParams()
-    s = physics.initial_state(25.0, p)
-    for _ in range(int(p.thermal_tau_s / p.physics_dt_s)):
-        s = physics.limb_step(s, 1.5, p.physics_dt_s, p, T_amb_C=25.0)   # about 0.8 A, below A_s
-    rise_after_tau = s.T_w - 25.0
-    for _ in range(int(20 * p.thermal_tau_s / p.physics_dt_s)):
-        s = physics.limb_step(s, 1.5, p.physics_dt_s, p, T_amb_C=25.0)
+    rig = SimulatedRig(p, seed=0, clock=SimClock(None))
+    rig.apply(1.5)                                                  # about 0.8 A, below A_s
+    rig.clock.sleep_until(p.thermal_tau_s)
+    rig.read()
+    rise_after_tau = rig.coil().T_w - 25.0
+    rig.clock.sleep_until(21 * p.thermal_tau_s)
+    rig.read()
+    s = rig.coil()
     # first order: 63 % of the final rise after one time constant; about +54 K at 1 A
     assert rise_after_tau / (s.T_w - 25.0) == pytest.approx(1 - math.exp(-1), abs=0.035)  # R(T) shifts it slightly
     # steady state P/(h A)
@@ -156,7 +158,7 @@ def test_lead_resistance_is_counted_once():
     rig = SimulatedRig(SimParams(R_lead_ohm=R_lead, H_J_kg=0.0), seed=2, clock=SimClock(None))
     rig.noise.enabled = False
     last = run_rig(rig, 1.5, 200)[-1]              # 20 thermal time constants: steady state, cold phase
-    s, p = rig.truth, rig.p
+    s, p = rig.coil(), rig.p
     i = 1.5 / (s.R_wire + R_lead)
     assert last.values["i"] == pytest.approx(i, abs=7e-3)          # readback accuracy 0.15 % + 5 mA, 1 mA steps
     assert last.values["V"] / last.values["i"] == pytest.approx(s.R_wire + R_lead, rel=0.015)
@@ -164,7 +166,7 @@ def test_lead_resistance_is_counted_once():
     # the same wire without leads runs hotter at the same voltage (more current, all its heat)
     bare = SimulatedRig(SimParams(H_J_kg=0.0), seed=2, clock=SimClock(None))
     run_rig(bare, 1.5, 200)
-    assert bare.truth.T_w > s.T_w + 10.0
+    assert bare.coil().T_w > s.T_w + 10.0
 
 
 def test_null_faults_switch_off_and_the_rig_keeps_reading():
@@ -172,7 +174,9 @@ def test_null_faults_switch_off_and_the_rig_keeps_reading():
     rig.set_faults(tc_open=True, camera_lost=True)
     assert run_rig(rig, 1.0, 1)[-1].values["T"] is None
     f = rig.set_faults(tc_open=None, camera_lost=None, psu_disconnected=None, tc_dropout_prob=None)
-    assert (f["tc_open"], f["camera_lost"], f["psu_disconnected"], f["tc_dropout_prob"]) == (False, False, False, 0.0)
+    coil = f["actuators"]["coil"]
+    assert (coil["tc_open"], f["camera_lost"]["limb"], f["psu_disconnected"], coil["tc_dropout_prob"]) == \
+        (False, False, False, 0.0)
     last = run_rig(rig, 1.0, 1)[-1]
     assert last.values["T"] is not None and last.values["theta"] is not None
 
@@ -203,8 +207,8 @@ def test_building_the_rig_compiles_what_the_loop_will_call():
     import subprocess
     import sys
 
-    code = ("from smasense.rig.sim import SimulatedRig, physics, sensors\n"
-            "kernels = [sensors.advance_sampled, physics._contact_angle, physics.wire_resistance_jit]\n"
+    code = ("from smasense.rig.sim import SimulatedRig, physics, rig\n"
+            "kernels = [rig.advance, physics._contact_angle, physics.wire_resistance_jit]\n"
             "assert not any(k.signatures for k in kernels), 'compiled before the rig was built'\n"
             "SimulatedRig(seed=1)\n"
             "missing = [k.py_func.__name__ for k in kernels if not k.signatures]\n"
@@ -215,7 +219,7 @@ def test_building_the_rig_compiles_what_the_loop_will_call():
 
 def test_an_edit_to_the_physics_is_never_run_from_a_stale_compiled_cache(tmp_path):
     """Numba's cache checks only the compiled function's own file: after an edit to physics.py the
-    cached sensors.advance_sampled (which calls into physics) ran the old physics. The cache now
+    cached advance of the rig (which calls into physics) ran the old physics. The cache now
     follows every kernel source (smasense/jit.py): the edited wire resistance shows in the reading."""
     import os
     import shutil

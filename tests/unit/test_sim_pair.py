@@ -1,5 +1,5 @@
 """The simulator with several coils: docs/physics.md section 10's phenomena 18-22, each beside the control
-that removes the physics behind it, and the one-coil limit of the multi-coil step."""
+that removes the physics behind it; and one coil as the layout of one, on the same step."""
 
 from __future__ import annotations
 
@@ -8,25 +8,24 @@ import math
 import numpy as np
 import pytest
 
-from smasense.layout import ONE_COIL
 from smasense.rig.base import SimClock
-from smasense.rig.sim import SimulatedRig, multi
-from smasense.rig.sim.multi_rig import MultiSimulatedRig, built_in
+from smasense.rig.sim import kernel
+from smasense.rig.sim.rig import SimulatedRig, built_in
 
 
-def pair_rig(q: multi.PairParams | None = None, *, noise: bool = False, seed: int = 1) -> MultiSimulatedRig:
-    rig = built_in("sim:pair", pair_params=q, seed=seed, clock=SimClock(None))
+def pair_rig(q: kernel.CouplingParams | None = None, *, noise: bool = False, seed: int = 1) -> SimulatedRig:
+    rig = built_in("sim:pair", coupling=q, seed=seed, clock=SimClock(None))
     rig.noise.enabled = noise
     return rig
 
 
-def hold(rig: MultiSimulatedRig, volts: dict[str, float], seconds: float, every_s: float = 0.5) -> list[dict]:
+def hold(rig: SimulatedRig, volts: dict[str, float], seconds: float, every_s: float = 0.5) -> list[dict]:
     """Apply ``volts`` for ``seconds``; the hidden state every ``every_s``."""
     rig.apply(volts)
     t0, out = rig.clock.now(), []
     for k in range(1, int(round(seconds / every_s)) + 1):
         rig.clock.sleep_until(t0 + k * every_s)
-        rig.read_columns()
+        rig.read()
         out.append({"theta": math.degrees(rig.limb("limb").theta), "fwd": rig.coil("fwd"), "rev": rig.coil("rev")})
     return out
 
@@ -46,7 +45,7 @@ def test_18_each_coil_bends_its_own_way_and_the_two_are_mirror_images():
 
 @pytest.mark.parametrize("detwinning", [True, False])
 def test_19_the_cold_coil_detwins_and_pulls_harder_at_its_own_temperature(detwinning):
-    rig = pair_rig(multi.PairParams(detwinning=detwinning))
+    rig = pair_rig(kernel.CouplingParams(detwinning=detwinning))
     before = rig.coil("rev")
     states = hold(rig, {"fwd": 2.4}, 30)
     after = states[-1]["rev"]
@@ -76,7 +75,7 @@ def test_19_the_extra_detwinned_strain_is_recovered_by_the_next_heating():
 
 @pytest.mark.parametrize("detwinning", [True, False])
 def test_20_a_residual_bend_remains_until_the_opposite_coil_is_heated(detwinning):
-    rig = pair_rig(multi.PairParams(detwinning=detwinning))
+    rig = pair_rig(kernel.CouplingParams(detwinning=detwinning))
     hold(rig, {"fwd": 2.2}, 40)
     late = hold(rig, {"fwd": 0.0}, 120)
     at_60, at_120 = late[119]["theta"], late[-1]["theta"]
@@ -102,9 +101,9 @@ def test_21_heating_both_coils_stiffens_the_limb():
     assert warm < 0.95 * cold                                # about 8 % less (7.0 against 6.5 deg)
 
 
-@pytest.mark.parametrize("g", [multi.PairParams().cross_conductance_W_K, 0.0])
+@pytest.mark.parametrize("g", [kernel.CouplingParams().cross_conductance_W_K, 0.0])
 def test_22_the_opposite_thermocouple_rises_by_at_most_one_percent(g):
-    rig = pair_rig(multi.PairParams(cross_conductance_W_K=g))
+    rig = pair_rig(kernel.CouplingParams(cross_conductance_W_K=g))
     end = hold(rig, {"fwd": 1.6}, 300, every_s=5)[-1]
     hot_rise, cold_rise = end["fwd"].T_tc - 25.0, end["rev"].T_tc - 25.0
     assert hot_rise > 40.0
@@ -114,40 +113,34 @@ def test_22_the_opposite_thermocouple_rises_by_at_most_one_percent(g):
         assert 0.002 * hot_rise < cold_rise <= 0.01 * hot_rise
 
 
-def test_the_multi_coil_step_with_one_coil_is_the_one_coil_step():
-    """One coil, no opposing coil (so no pretension), detwinning off: the one-coil physics, to the root
-    finder's tolerance amplified by the branch logic over a heating and cooling cycle."""
-    a = MultiSimulatedRig(ONE_COIL, pair_params=multi.PairParams(detwinning=False), seed=3, clock=SimClock(None))
-    b = SimulatedRig(seed=3, clock=SimClock(None))
-    a.noise.enabled = b.noise.enabled = False
-    worst = np.zeros(3)
-    for k in range(1, 240):
-        v = 2.3 if (k // 40) % 2 == 0 else 0.0
-        a.apply({"coil": v})
-        b.apply(v)
-        a.clock.sleep_until(k * 0.5)
-        b.clock.sleep_until(k * 0.5)
-        a.read_columns()
-        b.read()
-        d = (
-            a.limb("limb").theta - b.truth.theta,
-            a.coil("coil").T_w - b.truth.T_w,
-            a.coil("coil").R_wire - b.truth.R_wire,
-        )
-        worst = np.maximum(worst, np.abs(d))
-    assert b.truth.theta > 0.0 or worst[0] < 1e-3
-    assert worst[0] < 2e-3 and worst[1] < 0.1 and worst[2] < 1e-3
+def test_one_coil_is_the_layout_of_one_a_push_on_its_straight_limb_bends_it_past_zero():
+    """One coil runs the step of every layout: its angle is signed, so a push on the straight cold limb
+    bends it backwards and stretches the coil, which resists and whose R sees the stress. (The one-coil
+    step this replaced clamped theta at 0: the push moved none of theta, F or R.)"""
+    rig = SimulatedRig(seed=3, clock=SimClock(None))
+    rig.noise.enabled = False
+    rig.clock.sleep_until(5.0)
+    rig.read()
+    theta0, coil0 = rig.limb().theta, rig.coil()
+    assert abs(theta0) < 1e-6 and coil0.F_coil < 1e-6                       # at rest: straight, slack
+    rig.push(0.02, 4.0)                                                      # 20 mN at the tip, peak at 2 s
+    rig.clock.sleep_until(7.0)
+    rig.read()
+    pushed = rig.coil()
+    assert rig.limb().theta < theta0 - math.radians(1.0)
+    assert pushed.F_coil > 0.005 and pushed.R_wire != coil0.R_wire
+    assert set(rig.read().values) == {"V", "i", "T", "theta", "F_ext", "bend"}   # the layout of one: bare names
 
 
 def test_two_limbs_in_series_the_base_limb_carries_the_tip_limbs_load():
     rig = built_in("sim:two-limbs", seed=1, clock=SimClock(None))
     rig.noise.enabled = False
     rig.clock.sleep_until(5)
-    rig.read_columns()
+    rig.read()
     base0, tip0 = rig.limb("limb0").theta, rig.limb("limb1").theta
     rig.push(0.01, 4.0, "limb1")
     rig.clock.sleep_until(7)
-    cols = rig.read_columns()
+    cols = rig.read().values
     assert rig.limb("limb1").theta < tip0 - 0.02              # the pushed limb bends back
     assert rig.limb("limb0").theta < base0 - 0.02             # and the limb that carries it too
     assert set(cols) >= {"T.limb0_fwd", "T.limb1_rev", "theta.limb0", "theta.limb1", "F_ext.limb1"}
@@ -158,7 +151,7 @@ def test_each_coil_has_its_own_instruments_and_faults():
     rig.set_faults(actuator="limb1_rev", tc_open=True)
     rig.apply({"limb0_fwd": 2.0})
     rig.clock.sleep_until(3)
-    cols = rig.read_columns()
+    cols = rig.read().values
     assert cols["T.limb1_rev"] is None and cols["T.limb0_rev"] is not None
     assert cols["i.limb0_fwd"] > 0.5 and cols["i.limb1_fwd"] < 0.01
     with pytest.raises(ValueError, match="no actuator"):
@@ -170,7 +163,7 @@ def test_faults_are_checked_whole_before_anything_changes():
     and left both faults set, though its docstring said "checked whole before anything changes"."""
     from smasense.rig.base import SimClock
     from smasense.rig.sim import SimulatedRig
-    from smasense.rig.sim.multi_rig import built_in
+    from smasense.rig.sim.rig import built_in
 
     rig = built_in("sim:pair", seed=1, clock=SimClock(None))
     before = rig.faults()
@@ -183,7 +176,7 @@ def test_faults_are_checked_whole_before_anything_changes():
     one = SimulatedRig(seed=1, clock=SimClock(None))
     with pytest.raises(ValueError, match="unknown fault"):
         one.set_faults(tc_open=True, no_such_fault=1)
-    assert one.faults.tc_open is False
+    assert one.faults()["actuators"]["coil"]["tc_open"] is False
 
 
 def test_a_contact_beyond_the_limb_names_its_field():
@@ -191,7 +184,7 @@ def test_a_contact_beyond_the_limb_names_its_field():
     from smasense.errors import ParamError
     from smasense.rig.base import SimClock
     from smasense.rig.sim import SimulatedRig
-    from smasense.rig.sim.multi_rig import built_in
+    from smasense.rig.sim.rig import built_in
 
     for rig, where in ((SimulatedRig(seed=1, clock=SimClock(None)), {}),
                        (built_in("sim:pair", seed=1, clock=SimClock(None)), {"limb": "limb"})):
@@ -209,20 +202,20 @@ def test_the_only_limb_need_not_be_named_and_every_simulated_rig_takes_the_same_
     from smasense.errors import ParamError
     from smasense.rig.base import SimClock
     from smasense.rig.sim import SimulatedRig
-    from smasense.rig.sim.multi_rig import built_in
+    from smasense.rig.sim.rig import built_in
 
     pair = built_in("sim:pair", seed=0, clock=SimClock(None))
     pair.set_scenario(plate_mm=30.0)
     assert pair.scenario()["plates"] == {"limb": {"plate_mm": 30.0, "side": 1}}
     one = SimulatedRig(seed=0, clock=SimClock(None))
-    assert one.set_scenario(plate_mm=25.0, limb="limb")["plate_mm"] == 25.0
+    assert one.set_scenario(plate_mm=25.0, limb="limb")["plates"] == {"limb": {"plate_mm": 25.0, "side": 1}}
     one.push(0.1, 1.0, limb="limb")
     with pytest.raises(ParamError) as bad:
         one.set_scenario(plate_mm=25.0, limb="limb1")
     assert bad.value.field == "limb"
     with pytest.raises(ParamError) as bad:
-        one.press(2.0, 1.0, side=-1)
+        one.press(2.0, 1.0, side=0)
     assert bad.value.field == "side"
-    with pytest.raises(ValueError, match="one actuator"):
+    with pytest.raises(ValueError, match="no actuator 'fwd'"):
         one.set_faults(actuator="fwd", tc_open=True)
-    assert one.set_faults(actuator="coil", tc_open=True)["tc_open"] is True
+    assert one.set_faults(actuator="coil", tc_open=True)["actuators"]["coil"]["tc_open"] is True

@@ -29,12 +29,12 @@ def run(rig: SimulatedRig, volts, seconds: float) -> dict[str, np.ndarray]:
     for k in range(1, int(seconds * RATE) + 1):
         t = t0 + k / RATE
         rig.clock.sleep_until(t)
-        r, s = rig.read(), rig.truth
+        r, s, limb = rig.read(), rig.coil(), rig.limb()
         R = r.values["V"] / r.values["i"] if r.values["V"] is not None and r.values["i"] else math.nan
         rows.append((t, r.values["T"] if r.values["T"] is not None else math.nan, R,
                      r.values["theta"] if r.values["theta"] is not None else math.nan, r.values["V"], r.values["i"],
                      r.values["F_ext"] if r.values["F_ext"] is not None else math.nan,
-                     s.T_w, s.T_tc, s.F_coil, s.R_wire, s.xi, math.degrees(s.theta)))
+                     s.T_w, s.T_tc, s.F_coil, s.R_wire, s.xi, math.degrees(limb.theta)))
         rig.apply(volts(t))
     a = np.array(rows, dtype=float)
     return {c: a[:, j] for j, c in enumerate(COLS)}

@@ -30,7 +30,7 @@ from smasense.control.tick import ControlTick, TickEstimator
 from smasense.control.trip import HardTrip
 from smasense.rig.base import Rig, SimClock
 from smasense.rig.sim import SimParams, SimulatedRig
-from smasense.rig.sim.multi_rig import built_in
+from smasense.rig.sim.rig import built_in
 
 log = logging.getLogger(__name__)
 

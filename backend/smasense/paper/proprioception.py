@@ -152,7 +152,7 @@ def _reflex_run(rig, plan, supervisor, estimator, limit_N, armed: bool) -> dict:
     class Watch:                            # the truth beside each tick: the wire's temperature and the thermocouple's
         def apply(self, sample):
             estimator.apply(sample)
-            wire.append(rig.truth.T_w)
+            wire.append(rig.coil().T_w)
             tc.append(sample["T"])
 
     samples, _ = run_plan(rig, plan, rate_hz=20.0, supervisor=supervisor, estimator=Watch(), reflex=arm)

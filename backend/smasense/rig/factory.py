@@ -7,26 +7,22 @@ from pathlib import Path
 from smasense.config import Settings
 from smasense.rig.base import Rig, SimClock
 from smasense.rig.sim import SimParams, SimulatedRig, load_params
-from smasense.rig.sim.multi_rig import SERIES, MultiSimulatedRig, built_in
-
-MULTI_BUILT_IN = ("sim:pair", *SERIES)
+from smasense.rig.sim.rig import BUILT_IN, built_in
 
 
 class RigConfigError(ValueError):
     pass
 
 
-def simulated_rig(name: str, params: SimParams | None = None, **kw) -> SimulatedRig | MultiSimulatedRig:
+def simulated_rig(name: str, params: SimParams | None = None, **kw) -> SimulatedRig:
     """The built-in simulated rig ``name``: ``sim`` (one coil), ``sim:pair`` or ``sim:two-limbs``."""
-    if name == "sim":
-        return SimulatedRig(params, **kw)
-    if name in MULTI_BUILT_IN:
-        return built_in(name, params, **kw)
-    raise RigConfigError(f"no built-in simulated rig {name!r}: one of {', '.join(('sim', *MULTI_BUILT_IN))}")
+    if name not in BUILT_IN:
+        raise RigConfigError(f"no built-in simulated rig {name!r}: one of {', '.join(BUILT_IN)}")
+    return built_in(name, params, **kw)
 
 
 def build_rig(settings: Settings) -> Rig:
-    if settings.rig == "sim" or settings.rig in MULTI_BUILT_IN:
+    if settings.rig in BUILT_IN:
         return simulated_rig(settings.rig, load_params(settings.sim_params), seed=settings.sim_seed,
                              clock=SimClock(settings.sim_speed))
     path = Path(settings.rig)

@@ -1,4 +1,4 @@
-"""Physics of the simulated SMA limb as pure functions (docs/physics.md sections 1-5 and 9).
+"""The coil's materials and the limb's geometry as pure functions (docs/physics.md sections 1-5 and 9).
 
 Units: temperatures in degC, stresses in MPa, lengths in mm, forces in N, angles in rad,
 resistances in ohm, time in s.
@@ -9,10 +9,10 @@ shifted by stress, and a *twinned* rest that carries none and is not. The coil f
 the detwinned part; the total martensite fraction sets resistance, stiffness and latent heat.
 ``detwinned_fraction = 1`` in :class:`SimParams` gives the single-population coil of sections 1-8.
 
-The step runs every 10 ms of simulated time, so it is compiled (``smasense.jit``): the state is a
-flat float array (indices below) and the constants another (:func:`kernel_constants`). The
-Python-facing helpers (:class:`LimbState`, :func:`limb_step`, :func:`phase_update`) wrap the same
-compiled functions, so there is one physics.
+The step that advances a rig of any layout (:mod:`smasense.rig.sim.kernel`) runs every 10 ms of simulated
+time, so these are compiled (``smasense.jit``): a coil's state is a row of floats (indices below) and its
+constants another (:func:`kernel_constants`). The Python-facing helpers (:func:`phase_update`, ...) wrap
+the same compiled functions, so there is one physics.
 """
 
 from __future__ import annotations
@@ -23,11 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from smasense.estimation.beam import (
-    elastic_force_scalar,
-    tip_displacement_scalar,
-    tip_jacobian_scalar,
-)
+from smasense.estimation.beam import tip_displacement_scalar, tip_jacobian_scalar
 from smasense.jit import njit
 from smasense.rig.sim.params import SimParams
 
@@ -40,14 +36,13 @@ THETA_MAX_RAD = 1.1  # F_el and delta_L rise monotonically up to about 1.166 rad
  K_MF, K_HA, K_TAU_TH, K_LATENT, K_TC_BETA, K_TC_TAU, K_THETA_TAU, K_RLEAD, K_RM, K_RA, K_ALPHA_M,
  K_ALPHA_A, K_KAPPA_M, K_KAPPA_A, K_SIGMA_CR, K_AXIAL_PER_N, N_K) = range(31)
 
-# --- the state vector (S[...]) ----------------------------------------------------------------------
+# --- a coil's state (S[...], a row of the kernel's coil state) ----------------------------------------
 # a phase population occupies 7 slots: xi, xi_M_hat, xi_A_hat, ta_prev, tm_prev, direction, moved
 P_XI, P_XIM, P_XIA, P_TA, P_TM, P_DIR, P_MOVED = range(7)
-(S_TW, S_TTC, S_THETA, S_THETA_EQ, S_FCOIL, S_FPLATE, S_RWIRE, S_XI, S_TIP,
- S_EQ_XI, S_EQ_XIS, S_EQ_THC) = range(12)  # S_EQ_*: what theta_eq was solved for (skips unchanged solves)
-S_POP_S = 12          # detwinned population
-S_POP_T = 19          # twinned population
-N_S = 26
+S_TW, S_TTC, S_FCOIL, S_RWIRE, S_XI = range(5)   # wire and junction degC, coil force N, wire ohm, martensite
+S_POP_S = 5           # detwinned population
+S_POP_T = 12          # twinned population
+N_S = 19
 
 
 def detwinned_fraction(p: SimParams) -> float:
@@ -200,19 +195,7 @@ def _advance_population(S, o, T_C, shift_A_C, shift_M_C, K):
     return S[o + P_XI]
 
 
-# --- 2. coil spring ---------------------------------------------------------------------------------
-
-@njit
-def coil_force_jit(theta_rad: float, xi: float, xi_S: float, K) -> float:
-    """``F = k(xi) (delta_0 - w theta - delta_L_coil xi_S0 xi_S)+``: only the detwinned share stretches."""
-    stretch = K[K_DELTA0] - K[K_W] * theta_rad - K[K_DLC] * K[K_XIS0] * xi_S
-    return (xi * K[K_KM] + (1.0 - xi) * K[K_KA]) * stretch if stretch > 0.0 else 0.0
-
-
-# --- 3. limb equilibrium and contact ----------------------------------------------------------------
-# Loads: ``pulses`` rows (start_s, peak_N, duration_s, s_mm) are raised-cosine force pulses; ``pads``
-# rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm, s_mm) are compliant pads moving in and out.
-# Each acts at arc length ``s_mm`` from the base (docs/physics.md 11; ``s_mm`` >= L: the tip, as before).
+# --- 3. where a load or plate touches the limb (docs/physics.md 9.1 and 11) -------------------------
 
 @njit
 def _raised_cosine(x: float) -> float:
@@ -242,91 +225,6 @@ def load_arm_mm(theta_rad: float, s_mm: float, L_mm: float) -> float:
     if abs(sn) < 1e-9:
         return J * s_mm / L_mm
     return J * math.sin(theta_rad * s_mm / L_mm) / sn
-
-
-@njit
-def pulse_force_N(pulses, t_s: float) -> float:
-    total = 0.0
-    for j in range(pulses.shape[0]):
-        x = (t_s - pulses[j, 0]) / pulses[j, 2]
-        if 0.0 <= x <= 1.0:
-            total += pulses[j, 1] * _raised_cosine(x)
-    return total
-
-
-@njit
-def pulse_moment(pulses, t_s: float, theta_rad: float, L_mm: float) -> float:
-    """Sum over the pulses of force times lever (N mm/rad), each at its own arc length."""
-    total = 0.0
-    for j in range(pulses.shape[0]):
-        x = (t_s - pulses[j, 0]) / pulses[j, 2]
-        if 0.0 <= x <= 1.0:
-            total += pulses[j, 1] * _raised_cosine(x) * load_arm_mm(theta_rad, pulses[j, 3], L_mm)
-    return total
-
-
-@njit
-def _pad_forces(pads, t_s: float, theta_rad: float, L_mm: float, moment: bool) -> float:
-    if pads.shape[0] == 0:
-        return 0.0
-    total = 0.0
-    for j in range(pads.shape[0]):
-        x = (t_s - pads[j, 0]) / pads[j, 3]
-        if not 0.0 <= x <= 1.0:
-            continue
-        overlap = point_displacement_scalar(theta_rad, pads[j, 5], L_mm) - (pads[j, 1] - pads[j, 2] * _raised_cosine(x))
-        if overlap > 0.0:
-            f = pads[j, 4] * overlap
-            total += f * load_arm_mm(theta_rad, pads[j, 5], L_mm) if moment else f
-    return total
-
-
-@njit
-def pad_force_N(pads, t_s: float, theta_rad: float, L_mm: float) -> float:
-    """A pad starts where its point was, moves in by its depth and back; it pushes only while overlapping."""
-    return _pad_forces(pads, t_s, theta_rad, L_mm, False)
-
-
-@njit
-def net_force_N(theta_rad, xi, xi_S, pulses, pads, t_s, K) -> float:
-    """Coil force minus what holds the limb at theta: elastic force, and each load's moment mapped to the coil line."""
-    f = coil_force_jit(theta_rad, xi, xi_S, K) - elastic_force_scalar(theta_rad, K[K_ZETA])
-    if pulses.shape[0] or pads.shape[0]:
-        f -= (pulse_moment(pulses, t_s, theta_rad, K[K_L]) + _pad_forces(pads, t_s, theta_rad, K[K_L], True)) / K[K_W]
-    return f
-
-
-@njit
-def equilibrium_rad(xi, xi_S, pulses, pads, t_s, hi, K) -> float:
-    """Bending angle in [0, hi] where the coil balances the limb and the tip load.
-
-    The net force falls monotonically with theta on [0, THETA_MAX_RAD], so the root is unique;
-    the angle is clamped to ``hi`` (a plate) when the root lies beyond it. Illinois (regula falsi
-    with halving): a handful of evaluations instead of bisection's thirty.
-    """
-    f_lo = net_force_N(0.0, xi, xi_S, pulses, pads, t_s, K)
-    if f_lo <= 0.0:
-        return 0.0
-    f_hi = net_force_N(hi, xi, xi_S, pulses, pads, t_s, K)
-    if f_hi >= 0.0:
-        return hi
-    lo, side, x = 0.0, 0, 0.0
-    for _ in range(60):
-        x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        fx = net_force_N(x, xi, xi_S, pulses, pads, t_s, K)
-        if fx > 0.0:
-            lo, f_lo = x, fx
-            if side == 1:
-                f_hi *= 0.5
-            side = 1
-        else:
-            hi, f_hi = x, fx
-            if side == -1:
-                f_lo *= 0.5
-            side = -1
-        if hi - lo < 1e-10 or fx == 0.0:
-            break
-    return x
 
 
 @njit
@@ -366,64 +264,7 @@ def wire_resistance_ohm(T_C: float, xi: float, sigma_MPa: float, p: SimParams) -
     return float(wire_resistance_jit(T_C, xi, sigma_MPa, kernel_of(p)))
 
 
-# --- the whole limb: one step -----------------------------------------------------------------------
-
-@njit
-def step(S, K, V, dt, T_amb, theta_c, plate, t_s, pulses, pads, plate_s=1e9) -> None:
-    """Advance the state vector ``S`` by ``dt`` at supply voltage ``V`` (in place).
-
-    Joule heat in the wire is ``i^2 R_wire`` with ``i = V/(R_wire + R_lead)``: the leads take their
-    share of the voltage and of the heat. ``plate`` says a rigid plate blocks the limb at ``theta_c``,
-    touching it at arc length ``plate_s`` (the tip when at least L).
-    """
-    R_w = S[S_RWIRE]
-    i = V / (R_w + K[K_RLEAD]) if V > 0.0 else 0.0
-    T_inf = T_amb + i * i * R_w / K[K_HA]
-    T_w = T_inf + (S[S_TW] - T_inf) * math.exp(-dt / K[K_TAU_TH])
-    sigma = S[S_FCOIL] * K[K_SIGMA_PER_N]          # previous step's stress (docs/physics.md 1)
-    # the detwinned share re-forms on cooling only where the stress exceeds the critical stress of
-    # detwinning (Brinson 1993: sigma = sigma_s^cr + C_M (T - M_s)); it reverts on heating at A + sigma/C_A
-    xi_S = _advance_population(S, S_POP_S, T_w, sigma / K[K_CA], max(sigma - K[K_SIGMA_CR], 0.0) / K[K_CM], K)
-    xi_T = _advance_population(S, S_POP_T, T_w, 0.0, 0.0, K)
-    xis0 = K[K_XIS0]
-    xi = xis0 * xi_S + (1.0 - xis0) * xi_T
-    T_w += K[K_LATENT] * (xi - S[S_XI])            # heating (dxi < 0) absorbs heat
-
-    pulse = pulse_force_N(pulses, t_s)
-    loaded = pulse != 0.0 or pads.shape[0] > 0
-    active = pulses if pulse != 0.0 else pulses[:0]
-    if not loaded and S[S_EQ_XI] == xi and S[S_EQ_XIS] == xi_S and S[S_EQ_THC] == theta_c:
-        theta_eq = S[S_THETA_EQ]                   # nothing the equilibrium depends on has changed
-    else:
-        theta_eq = equilibrium_rad(xi, xi_S, active, pads, t_s, theta_c, K)
-    theta = theta_eq + (S[S_THETA] - theta_eq) * math.exp(-dt / K[K_THETA_TAU])
-    if abs(theta - theta_eq) < 2e-4:
-        theta = theta_eq
-    if theta > theta_c:
-        theta = theta_c
-    F_plate = 0.0
-    if plate and theta >= theta_c:
-        net = net_force_N(theta_c, xi, xi_S, active, pads, t_s, K)
-        F_plate = max(0.0, net * K[K_W] / load_arm_mm(theta_c, plate_s, K[K_L]))
-    F_coil = coil_force_jit(theta, xi, xi_S, K)
-    R_w = wire_resistance_jit(T_w, xi, F_coil * K[K_AXIAL_PER_N], K)   # kappa acts on the axial stress
-    target = T_amb + K[K_TC_BETA] * (T_w - T_amb)
-    S[S_TTC] = target + (S[S_TTC] - target) * math.exp(-dt / K[K_TC_TAU])
-    S[S_TW], S[S_THETA], S[S_THETA_EQ], S[S_FCOIL], S[S_FPLATE], S[S_RWIRE], S[S_XI] = (
-        T_w, theta, theta_eq, F_coil, F_plate, R_w, xi)
-    # the finger's force at the loaded equilibrium: the settling lag (theta_tau_s) is kinematic
-    # smoothing, and a force taken at the lagging angle would be an artefact
-    S[S_TIP] = pulse + pad_force_N(pads, t_s, theta_eq, K[K_L]) if loaded else 0.0
-    if not loaded:
-        S[S_EQ_XI], S[S_EQ_XIS], S[S_EQ_THC] = xi, xi_S, theta_c
-    else:
-        S[S_EQ_XI] = -1.0
-
-
-# --- Python-facing views (tests, docs, the rig's truth) ----------------------------------------------
-
-NO_LOADS = (np.zeros((0, 4)), np.zeros((0, 6)))
-
+# --- Python-facing views (tests, docs) ---------------------------------------------------------------
 
 @dataclass(slots=True)
 class PhaseState:
@@ -460,59 +301,5 @@ def initial_phase(T_C: float, p: SimParams) -> PhaseState:
     return PhaseState(xi=xi, xi_M_hat=xi, xi_A_hat=xi, ta_prev=T_C, tm_prev=T_C)
 
 
-class LimbState:
-    """A named view of the state vector (the hidden physical truth: the controller never sees it)."""
-
-    __slots__ = ("S",)
-
-    def __init__(self, S: np.ndarray) -> None:
-        self.S = S
-
-    T_w = property(lambda self: float(self.S[S_TW]), doc="wire temperature, degC")
-    T_tc = property(lambda self: float(self.S[S_TTC]), doc="thermocouple junction temperature, degC")
-    theta = property(lambda self: float(self.S[S_THETA]), doc="bending angle, rad")
-    theta_eq = property(lambda self: float(self.S[S_THETA_EQ]), doc="angle the limb relaxes to, rad")
-    F_coil = property(lambda self: float(self.S[S_FCOIL]), doc="coil force, N")
-    F_plate = property(lambda self: float(self.S[S_FPLATE]), doc="plate normal force, N")
-    R_wire = property(lambda self: float(self.S[S_RWIRE]), doc="wire resistance without leads, ohm")
-    xi = property(lambda self: float(self.S[S_XI]), doc="total martensite fraction")
-    xi_detwinned = property(
-        lambda self: float(self.S[S_POP_S + P_XI]), doc="martensite fraction of the detwinned share"
-    )
-    xi_twinned = property(lambda self: float(self.S[S_POP_T + P_XI]), doc="martensite fraction of the twinned share")
-
-    def copy(self) -> "LimbState":
-        return LimbState(self.S.copy())
-
-
 def _set_population(S: np.ndarray, o: int, ph: PhaseState) -> None:
     S[o:o + 7] = (ph.xi, ph.xi_M_hat, ph.xi_A_hat, ph.ta_prev, ph.tm_prev, ph.direction, float(ph.moved))
-
-
-def initial_state(T_amb_C: float, p: SimParams) -> LimbState:
-    K = kernel_of(p)
-    S = np.zeros(N_S)
-    ph = initial_phase(T_amb_C, p)
-    _set_population(S, S_POP_S, ph)
-    _set_population(S, S_POP_T, ph)
-    S[S_TW] = S[S_TTC] = T_amb_C
-    S[S_XI] = ph.xi
-    theta = equilibrium_rad(ph.xi, ph.xi, NO_LOADS[0], NO_LOADS[1], 0.0, THETA_MAX_RAD, K)
-    f = coil_force_jit(theta, ph.xi, ph.xi, K)
-    S[S_THETA] = S[S_THETA_EQ] = theta
-    S[S_FCOIL] = f
-    S[S_RWIRE] = wire_resistance_jit(T_amb_C, ph.xi, f * K[K_AXIAL_PER_N], K)
-    S[S_EQ_XI] = -1.0
-    return LimbState(S)
-
-
-def limb_step(s: LimbState, voltage_V: float, dt_s: float, p: SimParams, *, T_amb_C: float,
-              plate_mm: float | None = None, t_s: float = 0.0, pulses: np.ndarray | None = None,
-              pads: np.ndarray | None = None, plate_s_mm: float | None = None) -> LimbState:
-    """One physics step on a copy of ``s`` (the rig steps its own state in place, many at a time)."""
-    out = s.copy()
-    theta_c = contact_angle_rad(plate_mm, p, plate_s_mm) if plate_mm is not None else THETA_MAX_RAD
-    step(out.S, kernel_of(p), float(voltage_V), float(dt_s), float(T_amb_C), theta_c, plate_mm is not None, float(t_s),
-         NO_LOADS[0] if pulses is None else pulses, NO_LOADS[1] if pads is None else pads,
-         1e9 if plate_s_mm is None else float(plate_s_mm))
-    return out

@@ -1,307 +1,475 @@
-"""The simulated rig: limb physics stepped in time behind the same Rig protocol as hardware."""
+"""The simulated rig, of any layout: the physics of :mod:`smasense.rig.sim.kernel` stepped in time behind
+the same Rig protocol as hardware, with one supply channel and one thermocouple per coil and one camera
+angle, force plate and bend sensor per limb, each with its sensor model (docs/physics.md 6 and 11).
+
+One coil (``sim``) is the layout of one; ``sim:pair`` and ``sim:two-limbs`` are the built-in layouts of
+several. Readings come as the layout's sample columns (bare on one coil, ``V.fwd``, ``T.limb0_rev``,
+``theta.limb1``, ... with several), so a session, recorder or export takes them as they are. Each
+instrument has its own calibration errors and faults; noise comes from one seeded source, so a run is a
+function of its seed and of the commands at its ticks.
+"""
 
 from __future__ import annotations
 
-import logging
 import math
 import threading
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from types import EllipsisType
 
 import numpy as np
 
 from smasense import limits
 from smasense.errors import ParamError
-from smasense.layout import ONE_COIL
-from smasense.rig.base import (
-    Clock,
-    DeviceNotConnectedError,
-    Reading,
-    RigDescription,
-    SimClock,
-    one_voltage,
-)
-from smasense.rig.sim import physics, sensors
+from smasense.jit import njit
+from smasense.layout import ONE_COIL, Layout, pair, two_limbs
+from smasense.rig.base import Clock, DeviceNotConnectedError, Reading, RigDescription, SimClock
+from smasense.rig.sim import kernel
+from smasense.rig.sim import physics as ph
+from smasense.rig.sim import sensors as sn
 from smasense.rig.sim.bend import BendSensor
 from smasense.rig.sim.params import SimParams
-from smasense.rig.sim.sensors import Noise, SensorBank
 
-COIL, LIMB = ONE_COIL.actuators[0].name, ONE_COIL.limbs[0].name
-
-log = logging.getLogger(__name__)
-
-
-@dataclass
-class Faults:
-    """Injected faults (for reliability work and the safety tests)."""
-
-    tc_open: bool = False              # thermocouple open circuit: no reading
-    tc_dropout_prob: float = 0.0       # chance a thermocouple conversion is lost
-    camera_lost: bool = False          # no frames at all
-    psu_disconnected: bool = False     # reads and writes raise
-    current_stuck_A: float | None = None  # current readback frozen at this value
-    tc_nan: bool = False               # the thermocouple reports NaN (a driver that parsed garbage)
-    read_delay_s: float = 0.0          # each read takes this long in rig time (an overrunning tick)
-    read_hang_s: float = 0.0           # each read blocks this long in wall time (a hung driver)
+PER_COIL_FAULTS = ("tc_open", "tc_dropout_prob", "current_stuck_A", "tc_nan")
+RIG_FAULTS = ("psu_disconnected", "read_delay_s", "read_hang_s")
+PER_LIMB_FAULTS = ("camera_lost",)
 
 
 class TooManyLoads(ValueError):
     """A push or pad beyond ``limits.MAX_ACTIVE_LOADS`` in progress (HTTP 422 at the API)."""
 
 
-class SimulatedRig:
-    """A physics-based stand-in for the limb, supply, thermocouple, camera and force plate.
+@njit
+def advance(CS, K, E, LS, LP, order, V, X, n_full, pulses, pads, next_t, period, C, Fc, Fl, Oc, Ol, pipe, meta,
+            normals, uniforms, noise) -> None:
+    """Physics steps (``X`` = dt, dt_last, T_amb, t0), each followed by the instruments due at its end;
+    then the camera frames whose latency has passed become visible."""
+    dt, dt_last, T_amb, t0 = X[0], X[1], X[2], X[3]
+    n = n_full + (1 if dt_last > 0.0 else 0)
+    t = t0
+    for j in range(n):
+        h = dt if j < n_full else dt_last
+        t = t0 + j * dt + h
+        kernel.step(CS, K, E, LS, LP, order, V, h, T_amb, t, pulses, pads)
+        sn.sample_due(t, V, CS, K, LS, next_t, period, C, Fc, Fl, Oc, Ol, pipe, meta, normals, uniforms, noise)
+    for l in range(LS.shape[0]):
+        while meta[l, 1] > 0 and pipe[l, meta[l, 0], 0] <= t + 1e-12:
+            Ol[l, sn.O_THETA] = pipe[l, meta[l, 0], 1]
+            meta[l, 0] = (meta[l, 0] + 1) % sn.PIPE
+            meta[l, 1] -= 1
 
-    Physics advances in ``physics_dt_s`` steps up to ``clock.now()`` whenever the rig is read,
-    so the same seed and the same commands at the same ticks give identical samples.
+
+@dataclass(frozen=True)
+class CoilTruth:
+    """One coil's hidden state (for tests and docs; the controller never sees it)."""
+
+    T_w: float            # wire temperature, degC
+    T_tc: float           # thermocouple junction, degC
+    F_coil: float         # coil force, N
+    R_wire: float         # wire resistance without leads, ohm
+    xi: float             # total martensite fraction
+    detwinned: float      # detwinned martensite, as a fraction of the wire (m_S)
+    detwinned_weight: float   # the detwinned population's share of the wire
+
+
+@dataclass(frozen=True)
+class LimbTruth:
+    """One limb's hidden state."""
+
+    theta: float          # rad, relative to the base (or the parent's tip) tangent
+    theta_eq: float       # rad, the angle it relaxes to
+    F_plate: float        # N, the plate's normal force
+    F_tip: float          # N, pushes and pads
+
+
+SERIES = {"sim:two-limbs": {"limb1": "limb0"}}
+LIMB_LENGTHS_MM = {"sim:two-limbs": (94.0, 94.0)}   # the group's tag chain: 0.188 m over two limbs
+
+
+class SimulatedRig:
+    """Simulated coils on one or more limbs, behind the layout's readings.
+
+    Physics advances in ``physics_dt_s`` steps up to ``clock.now()`` whenever the rig is read or
+    commanded, so the same seed and the same commands at the same ticks give identical samples.
+    ``apply({name: V})`` sets named coils (the others keep their voltage); one number sets every coil.
+    ``instrument_seed``: the supplies' and thermocouples' calibration errors, shared by the rigs given
+    the same one (one bench's runs); None: drawn from the run's own noise.
     """
 
-    def __init__(self, params: SimParams | None = None, *, seed: int | None = None,
-                 clock: Clock | None = None, plate_mm: float | None = None, instrument_seed: int | None = None) -> None:
+    def __init__(self, params: SimParams | None = None, *, layout: Layout = ONE_COIL,
+                 coupling: kernel.CouplingParams | None = None, parents: dict[str, str] | None = None,
+                 seed: int | None = None, clock: Clock | None = None, plate_mm: float | None = None,
+                 instrument_seed: int | None = None) -> None:
+        self.layout = layout
         self.p = params or SimParams()
+        self.q = coupling or kernel.CouplingParams()
         self.clock = clock or SimClock(1.0)
         self.seed = seed
-        self.noise = Noise(seed)
+        self.noise = sn.Noise(seed)
         self.T_amb_C = self.p.T_amb_C
-        self.plate_mm = plate_mm
-        self.faults = Faults()
+        self.parents = dict(parents or {})
         self._lock = threading.Lock()
-        self._pulses = physics.NO_LOADS[0]     # rows (start_s, peak_N, duration_s, s_mm)
-        self._pads = physics.NO_LOADS[1]       # rows (start_s, y0_mm, depth_mm, duration_s, k_N_per_mm, s_mm)
-        self.plate_at_mm: float | None = None  # where the plate touches, arc length from the base (None: the tip)
-        self._state = physics.initial_state(self.T_amb_C, self.p)
-        self._K = physics.kernel_of(self.p)
+        self.K, self.E, self.LP, self.order = kernel.build_constants(layout, self.p, self.q, parents=self.parents)
+        self.CS, self.LS = kernel.initial_state(self.T_amb_C, self.K, self.E, self.LP, self.order, self.p)
+        self.names = [a.name for a in layout.actuators]
+        self.limb_names = [limb.name for limb in layout.limbs]
+        n_c, n_l = len(self.names), len(self.limb_names)
+        self.V = np.zeros(n_c)
         self._t = self.clock.now()
-        self._voltage = 0.0
-        # instrument_seed: the supply's and thermocouple's calibration errors, shared by the rigs given
-        # the same one (one bench's runs); None: drawn from the run's own noise
-        self._sensors = SensorBank(self.p, self.noise, None if instrument_seed is None else Noise(instrument_seed))
-        self._X = np.zeros(8)                  # the compiled advance's scalars (see sensors.advance_sampled)
-        self.bend = BendSensor(seed=seed)      # docs/physics.md 11: its own noise, so no other sensor's changed
-        self._closed = False
-        self._theta_c_for: float | None = None
-        self._theta_c_val = physics.THETA_MAX_RAD
-        _compile_kernels(self.p)
-
-    # --- Rig protocol -------------------------------------------------------------------------
-    def describe(self) -> RigDescription:
-        return RigDescription(
-            kind="sim", name="simulated SMA limb, one coil", V_min_V=0.0, V_max_V=self.p.V_max_V,
-            R_nominal_ohm=physics.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
-            has_force_plate=True, has_bend=True,
-            details={"seed": self.seed, "plate_mm": self.plate_mm, "T_amb_C": self.T_amb_C,
-                     "zeta_N": self.p.zeta_N, "physics_dt_s": self.p.physics_dt_s},
+        self._pulses, self._pads = kernel.NO_PULSES, kernel.NO_PADS
+        # each limb's plate: (mm from it or None: no plate, side, where along it: None the tip)
+        self._plates: dict[str, tuple[float | None, int, float | None]] = {n: (None, 1, None) for n in self.limb_names}
+        p = self.p
+        self.period = np.array(
+            [1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz] * n_c + [1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz] * n_l
         )
+        self.next_t = np.zeros(2 * (n_c + n_l))
+        self.C = sn.sensor_constants(p)
+        cal = sn.Noise(instrument_seed) if instrument_seed is not None else self.noise
+        # each coil's supply channel and thermocouple its own calibration errors, drawn once
+        self.Fc = np.array([sn.calibration(p, cal) for _ in range(n_c)])
+        self.Fl = np.zeros(n_l)
+        self.Oc = np.full((n_c, 3), np.nan)
+        self.Ol = np.full((n_l, 2), np.nan)
+        self.pipe = np.zeros((n_l, sn.PIPE, 2))
+        self.meta = np.zeros((n_l, 2), dtype=np.int64)
+        self._X = np.zeros(4)
+        # draws per step at most: normals V, i, T per coil and theta, F per limb; uniforms a dropout per coil
+        # and a frame drop, an outlier and its sign per limb
+        self._max_steps = sn.Noise.RESERVE // max(3 * n_c + 2 * n_l, n_c + 3 * n_l)
+        self._closed = False
+        self.psu_disconnected = False
+        self.read_delay_s = 0.0       # each read takes this long in rig time (an overrunning tick)
+        self.read_hang_s = 0.0        # each read blocks this long in wall time (a hung driver)
+        self._tc_nan: set[str] = set()   # thermocouples that report NaN (a driver that parsed garbage)
+        # one bend sensor per limb (docs/physics.md 11), each with its own seeded noise
+        self.bends = {
+            name: BendSensor(seed=None if seed is None else seed * 100 + j) for j, name in enumerate(self.limb_names)
+        }
+        self._limb_coils = {limb.name: [self.names.index(a) for a in limb.actuators] for limb in layout.limbs}
+        _warm(self.p)
+        col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
+        self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T")] + \
+            [col(base, name) for name in self.limb_names for base in ("theta", "F_ext")]
+        if plate_mm is not None:
+            self.set_plate(None, plate_mm)
+
+    # --- Rig protocol ---------------------------------------------------------------------------------
+    def describe(self) -> RigDescription:
+        n = len(self.names)
+        return RigDescription(
+            kind="sim", name="simulated SMA limb, one coil" if n == 1 else f"simulated SMA limbs, {n} coils",
+            V_min_V=0.0, V_max_V=self.p.V_max_V,
+            R_nominal_ohm=ph.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
+            has_force_plate=True, layout=self.layout, has_bend=True,
+            details={"seed": self.seed, "T_amb_C": self.T_amb_C, "parents": self.parents,
+                     "physics_dt_s": self.p.physics_dt_s,
+                     "zeta_N": {n: float(self.LP[j, kernel.LP_ZETA]) for j, n in enumerate(self.limb_names)}})
 
     def apply(self, voltages: dict[str, float] | float) -> None:
-        voltage_V = one_voltage(voltages)
-        if voltage_V is None:
-            return
-        if not (0.0 <= voltage_V <= self.p.V_max_V):
-            raise ValueError(f"voltage {voltage_V} V outside the supply's 0..{self.p.V_max_V} V")
+        """Set the named coils' supply voltages (each in 0..V_max); the others keep theirs. One number
+        sets every coil (``apply(0.0)``: all off)."""
+        if not isinstance(voltages, dict):
+            voltages = dict.fromkeys(self.names, float(voltages))
+        idx = {}
+        for name, v in voltages.items():
+            if name not in self.names:
+                raise ValueError(f"no actuator {name!r}; this rig has {self.names}")
+            if not (0.0 <= v <= self.p.V_max_V):
+                raise ValueError(f"voltage {v} V for {name} outside the supply's 0..{self.p.V_max_V} V")
+            idx[self.names.index(name)] = float(v)
         with self._lock:
             self._check_connected()
             self._advance(self.clock.now())
-            self._voltage = float(voltage_V)
+            for k, v in idx.items():
+                self.V[k] = v
 
     def read(self) -> Reading:
-        f = self.faults
-        if f.read_hang_s > 0:                      # outside the lock: a hung transport, not a locked rig
-            time.sleep(f.read_hang_s)
-        if f.read_delay_s > 0:
-            self.clock.sleep_until(self.clock.now() + f.read_delay_s)
+        """Every coil's V, i, T and every limb's theta, F_ext and bend, named by the layout (None: no value)."""
+        if self.read_hang_s > 0:                   # outside the lock: a hung transport, not a locked rig
+            time.sleep(self.read_hang_s)
+        if self.read_delay_s > 0:
+            self.clock.sleep_until(self.clock.now() + self.read_delay_s)
         with self._lock:
             self._check_connected()
             t = self.clock.now()
             self._advance(t)
-            V, i, T, theta, F = self._sensors.reading_values()
-            return Reading(t, {"V": V, "i": i, "T": math.nan if f.tc_nan else T, "theta": theta, "F_ext": F,
-                               "bend": self._bend_reading(t)})
+            values = self.Oc.ravel().tolist() + self.Ol.ravel().tolist()
+            out: dict[str, float | None] = {}
+            for name, v in zip(self._columns, values):
+                out[name] = None if v != v else v
+            for name in self._tc_nan:
+                out[self.layout.column("T", name)] = math.nan
+            for j, name in enumerate(self.limb_names):
+                sensor, coils = self.bends[name], self._limb_coils[name]
+                sensor.noise = self.noise.enabled
+                rise = float(np.mean([self.CS[k, ph.S_TW] for k in coils])) - self.T_amb_C
+                out[self.layout.column("bend", name)] = sensor.read(t, math.degrees(self.LS[j, kernel.L_THETA]), rise)
+            return Reading(t, out)
 
     def close(self) -> None:
         with self._lock:
-            self._voltage = 0.0
+            self.V[:] = 0.0
             self._closed = True
 
-    def _bend_reading(self, t: float) -> float:
-        S = self._state.S
-        self.bend.noise = self.noise.enabled
-        return self.bend.read(t, math.degrees(float(S[physics.S_THETA])), float(S[physics.S_TW]) - self.T_amb_C)
+    @property
+    def applied_V(self) -> dict[str, float]:
+        """The voltage each supply channel is set to now (what the last successful apply commanded)."""
+        return {name: float(v) for name, v in zip(self.names, self.V)}
 
-    # --- SimControls (PUT /api/rig/sim, POST /api/rig/sim/push, PUT /api/rig/sim/faults) -------
+    # --- scenario -------------------------------------------------------------------------------------
+    def set_plate(self, limb: str | None, plate_mm: float | None, side: int = 1, at_mm: float | None = None) -> None:
+        """A rigid plate ``plate_mm`` from limb ``limb``'s tip (or from its point at ``at_mm`` from the base)
+        on side ``side`` (None: no plate); ``limb`` None names the only limb."""
+        j = self._limb(limb)
+        limb = self.limb_names[j]
+        if side not in (1, -1):
+            raise ParamError("side", "a plate's side is +1 or -1")
+        s = self._check_at(j, at_mm, "plate_at_mm")          # checked before anything changes
+        with self._lock:
+            self._advance(self.clock.now())
+            self._plates[limb] = (None if plate_mm is None else float(plate_mm), side, at_mm)
+            self.LP[j, kernel.LP_PLATE_S] = s
+            if plate_mm is None:
+                self.LP[j, kernel.LP_PLATE_SIDE] = 0.0
+            else:
+                self.LP[j, kernel.LP_THC] = ph._contact_angle(float(plate_mm), float(self.LP[j, kernel.LP_L]), s)
+                self.LP[j, kernel.LP_PLATE_SIDE] = side
+
+    def _check_at(self, j: int, at_mm: float | None, field: str = "at_mm") -> float:
+        """Arc length from limb ``j``'s base of a load or plate (None: its tip); ParamError on ``field``
+        beyond the limb."""
+        L = float(self.LP[j, kernel.LP_L])
+        if at_mm is None:
+            return L
+        if not 0.1 * L <= at_mm <= L:
+            raise ParamError(field, f"a contact acts {0.1 * L:g}..{L:g} mm from the limb's base, not at {at_mm:g} mm")
+        return float(at_mm)
+
+    def push(self, force_N: float, duration_s: float, limb: str | None = None, at_mm: float | None = None) -> None:
+        """A raised-cosine push of peak ``force_N`` on a limb at ``at_mm`` from its base (its tip; positive
+        opposes positive theta), starting now; ``limb`` may be left out on a rig with one limb."""
+        j = self._limb(limb)
+        s = self._check_at(j, at_mm)
+        with self._lock:
+            self._advance(self.clock.now())
+            self._check_loads()
+            self._pulses = np.vstack([self._pulses, [j, self.clock.now(), force_N, duration_s, s]])
+
+    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, limb: str | None = None,
+              side: int = 1, at_mm: float | None = None) -> None:
+        """A compliant pad on side ``side`` of a limb, pressed ``depth_mm`` into it at ``at_mm`` from its base
+        (its tip), starting now."""
+        j = self._limb(limb)
+        if side not in (1, -1):
+            raise ParamError("side", "a pad's side is +1 or -1")
+        s = self._check_at(j, at_mm)
+        with self._lock:
+            self._advance(self.clock.now())
+            self._check_loads()
+            theta = float(self.LS[j, kernel.L_THETA])
+            y0 = side * math.copysign(ph.point_displacement_scalar(abs(theta), s, float(self.LP[j, kernel.LP_L])),
+                                      theta)
+            self._pads = np.vstack(
+                [self._pads, [j, side, self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm, s]]
+            )
+
+    def _check_loads(self) -> None:
+        """Pushes and pads cost every physics step: at most ``limits.MAX_ACTIVE_LOADS`` at once."""
+        self._drop_finished(self.clock.now())
+        if len(self._pulses) + len(self._pads) >= limits.MAX_ACTIVE_LOADS:
+            raise TooManyLoads(f"{limits.MAX_ACTIVE_LOADS} pushes and pads are in progress: wait for one to end")
+
+    def _drop_finished(self, t: float) -> None:
+        if len(self._pulses):
+            self._pulses = self._pulses[self._pulses[:, 1] + self._pulses[:, 3] >= t]
+        if len(self._pads):
+            self._pads = self._pads[self._pads[:, 2] + self._pads[:, 5] >= t]
+
+    # --- SimControls (PUT /api/rig/sim, POST /api/rig/sim/push, PUT /api/rig/sim/faults) -----------------
     @property
     def sim(self) -> "SimulatedRig":
         return self
 
     def scenario(self) -> dict:
-        return {"plate_mm": self.plate_mm, "plate_at_mm": self.plate_at_mm, "T_amb_C": self.T_amb_C,
-                "noise": self.noise.enabled, "speed": getattr(self.clock, "speed", None), "faults": asdict(self.faults)}
+        return {"plates": {name: (None if mm is None else {"plate_mm": mm, "side": side,
+                                                          **({"at_mm": at} if at is not None else {})})
+                           for name, (mm, side, at) in self._plates.items()},
+                "T_amb_C": self.T_amb_C, "noise": self.noise.enabled, "speed": getattr(self.clock, "speed", None),
+                "faults": self.faults()}
 
     def set_scenario(self, *, plate_mm: float | None | EllipsisType = ..., T_amb_C: float | None = None,
                      noise: bool | None = None, limb: str | None = None, side: int = 1,
                      plate_at_mm: float | None | EllipsisType = ...) -> dict:
-        self._check_where(limb, side)
-        if plate_at_mm is not ... and plate_at_mm is not None:
-            self._check_at(plate_at_mm, "plate_at_mm")
+        """The plate of ``limb`` (None: the only limb) on ``side``, touching it at ``plate_at_mm`` from its
+        base (None: its tip); ``...`` leaves either as it is. Checked whole before anything changes."""
+        if not (isinstance(plate_mm, EllipsisType) and isinstance(plate_at_mm, EllipsisType)):
+            mm, _, at = self._plates[self.limb_names[self._limb(limb)]]
+            self.set_plate(limb, mm if isinstance(plate_mm, EllipsisType) else plate_mm, side,
+                           at if isinstance(plate_at_mm, EllipsisType) else plate_at_mm)
         with self._lock:
-            if plate_mm is not ...:
-                self.plate_mm = plate_mm
-            if plate_at_mm is not ...:
-                self.plate_at_mm = plate_at_mm
-                self._theta_c_for = None
             if T_amb_C is not None:
                 self.T_amb_C = T_amb_C
             if noise is not None:
                 self.noise.enabled = noise
-        return {"plate_mm": self.plate_mm, "plate_at_mm": self.plate_at_mm, "T_amb_C": self.T_amb_C,
-                "noise": self.noise.enabled}
+        return self.scenario()
 
-    def _check_where(self, limb: str | None, side: int = 1) -> None:
-        """The one limb, by its name or none; its plate on the side it bends toward (ParamError otherwise)."""
-        if limb not in (None, LIMB):
-            raise ParamError("limb", f"this rig has one limb ({LIMB}), not {limb!r}")
-        if side != 1:
-            raise ParamError("side", "the one-coil limb bends toward +1 only: its plate is on side +1")
-
-    def _check_at(self, at_mm: float | None, field: str = "at_mm") -> float:
-        """Arc length from the base of a load or plate (None: the tip); ParamError on ``field`` beyond the limb."""
-        if at_mm is None:
-            return self.p.L_mm
-        if not 0.1 * self.p.L_mm <= at_mm <= self.p.L_mm:
-            raise ParamError(field, f"a contact acts {0.1 * self.p.L_mm:g}..{self.p.L_mm:g} mm from the base "
-                                    f"(the limb's length), not at {at_mm:g} mm")
-        return float(at_mm)
-
-    def push(self, force_N: float, duration_s: float, limb: str | None = None, at_mm: float | None = None) -> None:
-        """A raised-cosine force pulse of peak ``force_N`` at ``at_mm`` from the base (the tip), starting now."""
-        self._check_where(limb)
-        s = self._check_at(at_mm)
-        with self._lock:
-            self._check_loads()
-            self._pulses = np.vstack([self._pulses, [self.clock.now(), force_N, duration_s, s]])
-
-    def press(self, depth_mm: float, duration_s: float, stiffness_N_per_mm: float = 0.8, limb: str | None = None,
-              side: int = 1, at_mm: float | None = None) -> None:
-        """A compliant pad pressed ``depth_mm`` into the limb at ``at_mm`` from the base (the tip), starting now."""
-        self._check_where(limb, side)
-        s = self._check_at(at_mm)
-        with self._lock:
-            self._check_loads()
-            y0 = physics.point_displacement_scalar(self._state.theta, s, self.p.L_mm)
-            self._pads = np.vstack([self._pads, [self.clock.now(), y0, depth_mm, duration_s, stiffness_N_per_mm, s]])
-
-    def _check_loads(self) -> None:
-        """Pushes and pads cost every physics step: at most ``limits.MAX_ACTIVE_LOADS`` at once."""
-        self._drop_finished_loads(self.clock.now())
-        if len(self._pulses) + len(self._pads) >= limits.MAX_ACTIVE_LOADS:
-            raise TooManyLoads(f"{limits.MAX_ACTIVE_LOADS} pushes and pads are in progress: wait for one to end")
+    def faults(self) -> dict:
+        """The faults on now: the rig's, each limb's camera and each coil's thermocouple and current readback."""
+        per = {}
+        for k, name in enumerate(self.names):
+            stuck = float(self.Fc[k, sn.F_I_STUCK])
+            per[name] = {
+                "tc_open": bool(self.Fc[k, sn.F_TC_OPEN]),
+                "tc_dropout_prob": float(self.Fc[k, sn.F_TC_DROPOUT]),
+                "current_stuck_A": None if stuck != stuck else stuck,
+                "tc_nan": name in self._tc_nan,
+            }
+        return {"psu_disconnected": self.psu_disconnected, "read_delay_s": self.read_delay_s,
+                "read_hang_s": self.read_hang_s,
+                "camera_lost": {name: bool(self.Fl[j]) for j, name in enumerate(self.limb_names)}, "actuators": per}
 
     def set_faults(self, actuator: str | None = None, limb: str | None = None, **changes) -> dict:
-        """Inject or clear faults; checked whole before anything changes (ValueError: nothing changed).
-        ``actuator`` and ``limb`` may name the one coil and limb."""
-        if actuator not in (None, COIL) or limb not in (None, LIMB):
-            raise ValueError(f"this rig has one actuator ({COIL}) on one limb ({LIMB})")
-        unknown = sorted(k for k in changes if not hasattr(self.faults, k))
+        """``psu_disconnected``, ``read_delay_s``, ``read_hang_s`` for the rig; ``tc_open``, ``tc_dropout_prob``,
+        ``current_stuck_A``, ``tc_nan`` for one ``actuator``; ``camera_lost`` for one ``limb`` (either may be
+        left out where the rig has one). Checked whole before anything changes: a bad name or value leaves
+        every fault as it was (ValueError). None switches a fault off."""
+        unknown = set(changes) - set(PER_COIL_FAULTS) - set(RIG_FAULTS) - set(PER_LIMB_FAULTS)
         if unknown:
-            raise ValueError(f"unknown fault {unknown[0]!r}")
-        with self._lock:
-            for key, value in changes.items():
-                if value is None and key != "current_stuck_A":     # null switches a fault off
-                    value = type(getattr(Faults(), key))()
-                setattr(self.faults, key, value)
-            f, F = self.faults, self._sensors.F
-            F[sensors.F_TC_OPEN], F[sensors.F_TC_DROPOUT] = float(f.tc_open), f.tc_dropout_prob
-            F[sensors.F_CAM_LOST] = float(f.camera_lost)
-            F[sensors.F_I_STUCK] = math.nan if f.current_stuck_A is None else f.current_stuck_A
-            return asdict(self.faults)
+            raise ValueError(f"unknown fault {sorted(unknown)[0]!r}")
+        coil_changes = {k: v for k, v in changes.items() if k in PER_COIL_FAULTS}
+        if actuator is None and len(self.names) == 1:
+            actuator = self.names[0]
+        if (coil_changes or actuator is not None) and actuator not in self.names:
+            raise ValueError(f"name the actuator for {sorted(coil_changes)}: one of {self.names}" if actuator is None
+                             else f"no actuator {actuator!r}; this rig has {self.names}")
+        p = changes.get("tc_dropout_prob")
+        if p is not None and not 0.0 <= float(p) <= 1.0:
+            raise ValueError("tc_dropout_prob is a probability in [0, 1]")
+        delays = {key: float(changes[key] or 0.0) for key in ("read_delay_s", "read_hang_s") if key in changes}
+        bad = next((key for key, value in delays.items() if not 0.0 <= value <= 5.0), None)
+        if bad is not None:
+            raise ValueError(f"{bad} must be within 0..5 s")
+        j = self._limb(limb) if "camera_lost" in changes or limb is not None else None
+        k = self.names.index(actuator) if actuator is not None else None
+        with self._lock:                       # everything checked: apply it all
+            if coil_changes and k is not None:
+                self._coil_faults(k, **coil_changes)
+            if "psu_disconnected" in changes:
+                self.psu_disconnected = bool(changes["psu_disconnected"])
+            for key, value in delays.items():
+                setattr(self, key, value)
+            if j is not None and "camera_lost" in changes:
+                self.Fl[j] = float(bool(changes["camera_lost"]))
+        return self.faults()
 
-    @property
-    def applied_V(self) -> float:
-        """The voltage the supply is set to now (what the last successful apply commanded)."""
-        return self._voltage
+    def _coil_faults(self, k: int, **faults) -> None:
+        """Apply checked per-coil faults to coil ``k`` (the caller holds the lock)."""
+        for key, value in faults.items():
+            if key == "tc_open":
+                self.Fc[k, sn.F_TC_OPEN] = float(bool(value))
+            elif key == "tc_dropout_prob":
+                self.Fc[k, sn.F_TC_DROPOUT] = float(value or 0.0)
+            elif key == "current_stuck_A":
+                self.Fc[k, sn.F_I_STUCK] = math.nan if value is None else float(value)
+            elif key == "tc_nan":
+                (self._tc_nan.add if value else self._tc_nan.discard)(self.names[k])
 
-    @property
-    def truth(self) -> physics.LimbState:
-        """The hidden physical state (for tests and docs; the controller never sees it)."""
-        return self._state
+    # --- truth -----------------------------------------------------------------------------------------
+    def coil(self, name: str | None = None) -> CoilTruth:
+        """Coil ``name``'s hidden state (None: the rig's only coil)."""
+        if name is None and len(self.names) == 1:
+            name = self.names[0]
+        if name not in self.names:
+            raise ValueError(f"no actuator {name!r}; this rig has {self.names}")
+        r = self.CS[self.names.index(name)]
+        w_S = float(r[kernel.C_WS])
+        return CoilTruth(float(r[ph.S_TW]), float(r[ph.S_TTC]), float(r[ph.S_FCOIL]), float(r[ph.S_RWIRE]),
+                         float(r[ph.S_XI]), w_S * float(r[ph.S_POP_S + ph.P_XI]), w_S)
 
-    def limb(self, name: str | None = None) -> physics.LimbState:
-        """The hidden state of limb ``name``, the rig's one limb (as a rig of several limbs names them)."""
-        self._check_where(name)
-        return self._state
+    def limb(self, name: str | None = None) -> LimbTruth:
+        """Limb ``name``'s hidden state (None: the rig's only limb)."""
+        r = self.LS[self._limb(name)]
+        return LimbTruth(float(r[kernel.L_THETA]), float(r[kernel.L_THETA_EQ]), float(r[kernel.L_FPLATE]),
+                         float(r[kernel.L_TIP]))
 
-    # --- internals ----------------------------------------------------------------------------
+    # --- internals ------------------------------------------------------------------------------------
+    def _limb(self, name: str | None) -> int:
+        if name is None and len(self.limb_names) == 1:
+            return 0
+        if name not in self.limb_names:
+            raise ParamError("limb", f"no limb {name!r}; this rig has {self.limb_names}")
+        return self.limb_names.index(name)
+
     def _check_connected(self) -> None:
         if self._closed:
             raise DeviceNotConnectedError("simulated rig is closed")
-        if self.faults.psu_disconnected:
+        if self.psu_disconnected:
             raise DeviceNotConnectedError("power supply not responding (injected fault)")
-
-    def _theta_c(self) -> float:
-        if self.plate_mm is None:
-            return physics.THETA_MAX_RAD
-        if self._theta_c_for != self.plate_mm:
-            self._theta_c_val = physics.contact_angle_rad(self.plate_mm, self.p, self.plate_at_mm)
-            self._theta_c_for = self.plate_mm
-        return self._theta_c_val
-
-    def _drop_finished_loads(self, t: float) -> None:
-        if len(self._pulses) and np.any(self._pulses[:, 0] + self._pulses[:, 2] < t):
-            self._pulses = self._pulses[self._pulses[:, 0] + self._pulses[:, 2] >= t]
-        if len(self._pads) and np.any(self._pads[:, 0] + self._pads[:, 3] < t):
-            self._pads = self._pads[self._pads[:, 0] + self._pads[:, 3] >= t]
 
     def _advance(self, t_end: float) -> None:
         """Step the physics up to ``t_end`` in ``physics_dt_s`` steps (the last one shorter if need be);
-        each sensor samples at the first step end at or after each of its due times.
-
-        A long span goes in chunks of at most ``sensors.MAX_STEPS_PER_CALL`` steps, so that one
-        compiled call never draws more noise than the block has left.
-        """
+        each instrument samples at the first step end at or after each of its due times. A long span goes
+        in chunks, so that one compiled call never draws more noise than the block has left."""
         dt = self.p.physics_dt_s
-        b, noise, X = self._sensors, self.noise, self._X
+        X = self._X
         while t_end - self._t > 1e-12:
             span = t_end - self._t
             n_full = int(span / dt + 1e-9)
-            if n_full > sensors.MAX_STEPS_PER_CALL:
-                n_full, dt_last, chunk_end = sensors.MAX_STEPS_PER_CALL, 0.0, self._t + sensors.MAX_STEPS_PER_CALL * dt
+            if n_full > self._max_steps:
+                n_full, dt_last, chunk_end = self._max_steps, 0.0, self._t + self._max_steps * dt
             else:
                 dt_last, chunk_end = span - n_full * dt, t_end
             if len(self._pulses) or len(self._pads):
-                self._drop_finished_loads(self._t)
-            X[0], X[1], X[2], X[3] = self._voltage, dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C
-            X[4], X[5], X[6] = self._theta_c(), self.plate_mm is not None, self._t
-            X[7] = 1e9 if self.plate_at_mm is None else self.plate_at_mm
-            noise.ensure()
-            sensors.advance_sampled(self._state.S, self._K, X, n_full, self._pulses, self._pads, b.next_t, b.period,
-                                    b.C, b.F, b.O, b.pipe, b.meta, noise.normals, noise.uniforms, noise.state)
+                self._drop_finished(self._t)
+            X[0], X[1], X[2], X[3] = dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C, self._t
+            self.noise.ensure()
+            advance(self.CS, self.K, self.E, self.LS, self.LP, self.order, self.V, X, n_full, self._pulses,
+                    self._pads, self.next_t, self.period, self.C, self.Fc, self.Fl, self.Oc, self.Ol, self.pipe,
+                    self.meta, self.noise.normals, self.noise.uniforms, self.noise.state)
             self._t = chunk_end
 
 
-_kernels_ready = False
-_kernels_lock = threading.RLock()         # the scratch rig re-enters
+_warmed = False
+_warm_lock = threading.RLock()          # the scratch rig re-enters
 
 
-def _compile_kernels(p: SimParams) -> None:
+def _warm(p: SimParams) -> None:
     """Compile every kernel a read calls, once per process, before any loop runs.
 
     Numba compiles on the first call; without its on-disk cache (a fresh clone, a new Python) that
-    took 1.4 s at construction and 2.9 s in the first read on this machine, and the first read is
-    the control loop's first tick: the watchdog fired at start-up. A scratch rig (its own noise,
-    never the caller's) reads once with the output on, a plate, a push and a pad, so the types the
-    loop will meet are all compiled here, on the thread that builds the rig.
+    took seconds in the first read, and the first read is the control loop's first tick: the watchdog
+    fired at start-up. A scratch pair (its own noise, never the caller's) reads once with a coil on, a
+    plate, a push and a pad, so the types the loop will meet are all compiled here, on the thread that
+    builds the rig.
     """
-    global _kernels_ready
-    with _kernels_lock:
-        if _kernels_ready:
+    global _warmed
+    with _warm_lock:
+        if _warmed:
             return
-        _kernels_ready = True              # before the scratch rig, which must not warm itself
-        scratch = SimulatedRig(p, seed=0, clock=SimClock(None), plate_mm=30.0)
-        scratch.apply(min(1.0, p.V_max_V))
-        scratch.push(0.1, 0.05)
+        _warmed = True                 # before the scratch rig, which must not warm itself
+        scratch = SimulatedRig(p, layout=pair(), seed=0, clock=SimClock(None))
+        scratch.set_plate("limb", 30.0, -1)
+        scratch.apply({"fwd": min(1.0, p.V_max_V)})
+        scratch.push(0.01, 0.05)
         scratch.press(1.0, 0.05)
         scratch.clock.sleep_until(0.1)
         scratch.read()
         scratch.close()
 
+
+BUILT_IN = ("sim", "sim:pair", *SERIES)
+
+
+def built_in(name: str, params: SimParams | None = None, coupling: kernel.CouplingParams | None = None,
+             **kw) -> SimulatedRig:
+    """``sim`` (one coil), ``sim:pair`` (the paper's limb with coils on both edges) or ``sim:two-limbs``
+    (the group's rig)."""
+    if name == "sim":
+        return SimulatedRig(params, coupling=coupling, **kw)
+    if name == "sim:pair":
+        return SimulatedRig(params, layout=pair(), coupling=coupling, **kw)
+    if name == "sim:two-limbs":
+        q = coupling or kernel.CouplingParams(limb_L_mm=LIMB_LENGTHS_MM[name])
+        return SimulatedRig(params, layout=two_limbs(), coupling=q, parents=SERIES[name], **kw)
+    raise ValueError(f"no built-in rig {name!r}: one of {', '.join(BUILT_IN)}")

@@ -1,10 +1,11 @@
 """Sensor models of the simulated rig (docs/physics.md section 6): each samples at its own rate, adds
 noise and quantisation, and holds its value; the camera's frames reach the reader after a latency.
 
-Sampling happens inside the compiled advance (:func:`advance_sampled`): after every physics step,
-each sensor that is due takes its value from the state at that step end. The sensors' state lives
-in a few small arrays owned by :class:`SensorBank`; noise comes from seeded blocks drawn ahead by
-:class:`Noise`, so a run is a pure function of the seed.
+Each coil has a supply channel and a thermocouple, each limb a camera angle and a force plate. Sampling
+happens inside the rig's compiled advance (:func:`sample_due` after every physics step): each instrument
+that is due takes its value from the state at that step end. The instruments' schedules, calibration
+errors, faults and last values live in small arrays the rig owns; noise comes from seeded blocks drawn
+ahead by :class:`Noise`, so a run is a pure function of the seed.
 """
 
 from __future__ import annotations
@@ -14,25 +15,21 @@ import math
 import numpy as np
 
 from smasense.jit import njit
-from smasense.rig.sim import physics
+from smasense.rig.sim import kernel
+from smasense.rig.sim import physics as ph
 from smasense.rig.sim.params import SimParams
-
-PSU, TC, CAM, PLATE = range(4)
 
 # constants C[...] (from SimParams)
 (C_V_NOISE, C_V_RES, C_I_NOISE, C_I_RES, C_TC_NOISE, C_TC_RES, C_CAM_NOISE, C_CAM_LATENCY, C_CAM_DROP,
  C_CAM_OUTLIER_P, C_CAM_OUTLIER_DEG, C_PLATE_NOISE, N_C) = range(13)
 # session calibration and faults F[...] (mutable; NaN current_stuck = not stuck)
-(F_V_GAIN, F_V_OFFSET, F_I_GAIN, F_I_OFFSET, F_TC_BIAS, F_TC_OPEN, F_TC_DROPOUT, F_CAM_LOST, F_I_STUCK,
- N_F) = range(10)
+(F_V_GAIN, F_V_OFFSET, F_I_GAIN, F_I_OFFSET, F_TC_BIAS, F_TC_OPEN, F_TC_DROPOUT, F_I_STUCK, N_F) = range(9)
 # the noise source's state (Noise.state[...]): next normal, next uniform, noise on (1) or off (0)
 N_NEXT_NORMAL, N_NEXT_UNIFORM, N_ON = range(3)
-# what a read sees O[...]; NaN = nothing usable
-O_V, O_I, O_T, O_THETA, O_F, N_O = range(6)
+# what a read sees, NaN for nothing usable: a coil's Oc[k, ...] and a limb's Ol[l, ...]
+O_V, O_I, O_T = range(3)
+O_THETA, O_F = range(2)
 PIPE = 32          # camera frames in flight (latency / frame period, with room to spare)
-# a physics step samples each sensor at most once: at most 5 normals (V, i, T, theta, F) and
-# 5 uniforms (dropout, frame drop, outlier, its sign, ...) per step
-MAX_DRAWS_PER_STEP = 5
 
 
 @njit
@@ -49,7 +46,7 @@ class Noise:
     """
 
     BLOCK = 8192
-    RESERVE = 1024     # draws left before a compiled advance, which takes at most MAX_STEPS_PER_CALL steps
+    RESERVE = 1024     # draws left before a compiled advance (the rig bounds its steps per call by it)
     LOW = BLOCK - RESERVE
 
     def __init__(self, seed: int | None) -> None:
@@ -83,9 +80,6 @@ class Noise:
         return lo + (hi - lo) * u
 
 
-MAX_STEPS_PER_CALL = Noise.RESERVE // MAX_DRAWS_PER_STEP
-
-
 @njit
 def _normal(sigma, normals, noise) -> float:
     if noise[N_ON] == 0 or sigma <= 0.0:
@@ -111,34 +105,40 @@ def _take(next_t, period, k, t) -> None:
 
 
 @njit
-def _sample_due(t, V, S, K, next_t, period, C, F, O, pipe, meta, normals, uniforms, noise) -> None:
-    if t + 1e-12 >= next_t[PSU]:
-        Vr = V * F[F_V_GAIN] + F[F_V_OFFSET] + _normal(C[C_V_NOISE], normals, noise)
-        i = V / (S[physics.S_RWIRE] + K[physics.K_RLEAD]) * F[F_I_GAIN] + F[F_I_OFFSET] \
-            + _normal(C[C_I_NOISE], normals, noise)
-        if not math.isnan(F[F_I_STUCK]):
-            i = F[F_I_STUCK]
-        O[O_V] = _quantise(max(Vr, 0.0), C[C_V_RES])
-        O[O_I] = _quantise(max(i, 0.0), C[C_I_RES])
-        _take(next_t, period, PSU, t)
-    if t + 1e-12 >= next_t[TC]:
-        lost = F[F_TC_OPEN] != 0.0 or _chance(F[F_TC_DROPOUT], uniforms, noise)
-        O[O_T] = np.nan if lost else _quantise(S[physics.S_TTC] + F[F_TC_BIAS] + _normal(C[C_TC_NOISE], normals, noise),
-                                               C[C_TC_RES])
-        _take(next_t, period, TC, t)
-    if t + 1e-12 >= next_t[CAM]:
-        if F[F_CAM_LOST] != 0.0:
-            _push_frame(pipe, meta, t + C[C_CAM_LATENCY], np.nan)
-        elif not _chance(C[C_CAM_DROP], uniforms, noise):
-            theta = math.degrees(S[physics.S_THETA]) + _normal(C[C_CAM_NOISE], normals, noise)
-            if _chance(C[C_CAM_OUTLIER_P], uniforms, noise):
-                theta += C[C_CAM_OUTLIER_DEG] * (1.0 if _chance(0.5, uniforms, noise) else -1.0)
-            _push_frame(pipe, meta, t + C[C_CAM_LATENCY], theta)
-        # a dropped frame pushes nothing: the last value holds
-        _take(next_t, period, CAM, t)
-    if t + 1e-12 >= next_t[PLATE]:
-        O[O_F] = S[physics.S_FPLATE] + S[physics.S_TIP] + _normal(C[C_PLATE_NOISE], normals, noise)
-        _take(next_t, period, PLATE, t)
+def sample_due(t, V, CS, K, LS, next_t, period, C, Fc, Fl, Oc, Ol, pipe, meta, normals, uniforms, noise) -> None:
+    """Every instrument due at ``t`` takes its value: coil k's supply (slot 2k) and thermocouple (2k+1),
+    limb l's camera (2n+2l) and plate (2n+2l+1). A dropped frame pushes nothing: the last value holds."""
+    n_c = CS.shape[0]
+    for k in range(n_c):
+        a = 2 * k
+        if t + 1e-12 >= next_t[a]:
+            Vr = V[k] * Fc[k, F_V_GAIN] + Fc[k, F_V_OFFSET] + _normal(C[C_V_NOISE], normals, noise)
+            i = V[k] / (CS[k, ph.S_RWIRE] + K[k, ph.K_RLEAD]) * Fc[k, F_I_GAIN] + Fc[k, F_I_OFFSET] \
+                + _normal(C[C_I_NOISE], normals, noise)
+            if not math.isnan(Fc[k, F_I_STUCK]):
+                i = Fc[k, F_I_STUCK]
+            Oc[k, O_V] = _quantise(max(Vr, 0.0), C[C_V_RES])
+            Oc[k, O_I] = _quantise(max(i, 0.0), C[C_I_RES])
+            _take(next_t, period, a, t)
+        if t + 1e-12 >= next_t[a + 1]:
+            lost = Fc[k, F_TC_OPEN] != 0.0 or _chance(Fc[k, F_TC_DROPOUT], uniforms, noise)
+            Oc[k, O_T] = np.nan if lost else _quantise(
+                CS[k, ph.S_TTC] + Fc[k, F_TC_BIAS] + _normal(C[C_TC_NOISE], normals, noise), C[C_TC_RES])
+            _take(next_t, period, a + 1, t)
+    for l in range(LS.shape[0]):
+        a = 2 * n_c + 2 * l
+        if t + 1e-12 >= next_t[a]:
+            if Fl[l] != 0.0:
+                _push_frame(pipe[l], meta[l], t + C[C_CAM_LATENCY], np.nan)
+            elif not _chance(C[C_CAM_DROP], uniforms, noise):
+                theta = math.degrees(LS[l, kernel.L_THETA]) + _normal(C[C_CAM_NOISE], normals, noise)
+                if _chance(C[C_CAM_OUTLIER_P], uniforms, noise):
+                    theta += C[C_CAM_OUTLIER_DEG] * (1.0 if _chance(0.5, uniforms, noise) else -1.0)
+                _push_frame(pipe[l], meta[l], t + C[C_CAM_LATENCY], theta)
+            _take(next_t, period, a, t)
+        if t + 1e-12 >= next_t[a + 1]:
+            Ol[l, O_F] = LS[l, kernel.L_FPLATE] + LS[l, kernel.L_TIP] + _normal(C[C_PLATE_NOISE], normals, noise)
+            _take(next_t, period, a + 1, t)
 
 
 @njit
@@ -149,25 +149,6 @@ def _push_frame(pipe, meta, visible_t, value) -> None:
         meta[1] += 1
     else:
         meta[0] = (meta[0] + 1) % PIPE          # full: the oldest frame is overwritten
-
-
-@njit
-def advance_sampled(S, K, X, n_full, pulses, pads, next_t, period, C, F, O, pipe, meta, normals, uniforms,
-                    noise) -> None:
-    """Physics steps (``X`` = V, dt, dt_last, T_amb, theta_c, plate, t0, plate_s), each followed by the
-    sensors that are due at its end; then the camera frames whose latency has passed become visible."""
-    V, dt, dt_last, T_amb, theta_c, plate, t0, plate_s = X[0], X[1], X[2], X[3], X[4], X[5] != 0.0, X[6], X[7]
-    n = n_full + (1 if dt_last > 0.0 else 0)
-    t = t0
-    for j in range(n):
-        h = dt if j < n_full else dt_last
-        t = t0 + j * dt + h
-        physics.step(S, K, V, h, T_amb, theta_c, plate, t, pulses, pads, plate_s)
-        _sample_due(t, V, S, K, next_t, period, C, F, O, pipe, meta, normals, uniforms, noise)
-    while meta[1] > 0 and pipe[meta[0], 0] <= t + 1e-12:
-        O[O_THETA] = pipe[meta[0], 1]
-        meta[0] = (meta[0] + 1) % PIPE
-        meta[1] -= 1
 
 
 def sensor_constants(p: SimParams) -> np.ndarray:
@@ -191,22 +172,3 @@ def calibration(p: SimParams, cal: Noise) -> np.ndarray:
     F[F_V_OFFSET] = cal.uniform(-p.V_offset_err_V, p.V_offset_err_V)
     F[F_I_STUCK] = np.nan
     return F
-
-
-class SensorBank:
-    """The four sensors' schedules, calibration, faults and last values, as the compiled code reads them."""
-
-    def __init__(self, p: SimParams, noise: Noise, instrument: Noise | None = None) -> None:
-        """``instrument``: where the per-session calibration errors come from; runs that share an
-        instrument's draws ran on the same supply and thermocouple. None: from ``noise``."""
-        self.period = np.array([1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz, 1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz])
-        self.next_t = np.zeros(4)
-        self.C = sensor_constants(p)
-        self.F = calibration(p, instrument or noise)
-        self.O = np.full(N_O, np.nan)
-        self.pipe = np.zeros((PIPE, 2))
-        self.meta = np.zeros(2, dtype=np.int64)      # head, count
-
-    def reading_values(self) -> list[float | None]:
-        """V, i, T, theta, F as a read sees them (None for nothing usable)."""
-        return [None if v != v else v for v in self.O.tolist()]

@@ -1,34 +1,34 @@
-"""Physics of several coils on one or more limbs (docs/physics.md section 10), as compiled pure functions.
+"""The compiled step of a simulated rig of any layout: coils on limbs (docs/physics.md sections 1-5, 9, 10).
 
-Each coil keeps every part of the one-coil physics (:mod:`smasense.rig.sim.physics`) as its own row of
-state: wire and thermocouple temperature, both martensite populations, force and resistance. The
-compiled helpers of that module (phase kinetics, resistance) are called as they are; what is new here
-is what couples the coils:
+One coil is the layout of one: the same step, with no partner, no opposing coil and so no pretension.
+Each coil is a row of state (wire and thermocouple temperature, both martensite populations, force and
+resistance) advanced by the material helpers of :mod:`smasense.rig.sim.physics` (phase kinetics,
+resistance); what couples the coils and the limbs is here:
 
 1. **Moment balance with a signed angle.** A coil on side ``s`` (+1 bends the limb toward positive
    theta) changes length by ``s w theta``, so its elastic stretch is
    ``delta_0 + e_pre - s w theta - delta_L_coil m_S`` (``m_S``: detwinned martensite). The limb is at
    rest where ``sum_k s_k F_k(theta) = zeta sin^2(theta)/theta + load J(theta)/w`` (the paper's beam
    law is odd, so it holds for both signs). The left side falls monotonically with theta, so the root
-   on the allowed interval (a plate on either side clamps it) is unique.
+   on the allowed interval (a plate on either side clamps it) is unique. A push on a straight limb of
+   one coil bends it past 0 and stretches its coil, which resists (and its R sees the stress).
 2. **Pretension.** A pair is installed taut: each coil is stretched past its detwinned strain until it
    carries ``pretension_N`` (by default the force at the critical stress of detwinning: a cold coil
-   pulled further then detwins at once, docs/physics.md 10.2). A one-coil limb has none.
-3. **Stress-induced detwinning of the cold coil** (Brinson 1993). Twinned martensite turns into
-   detwinned martensite where the coil's stress exceeds ``sigma_s(T) = sigma_cr + C_M max(T - M_s, 0)``;
-   the detwinned share of the martensite follows Brinson's cosine from the installed share at
-   ``sigma_s`` to 1 at ``sigma_f(T)``. The conversion lengthens the coil's rest length, which lowers
-   its stress, so the step solves for the conversion implicitly (the stress it ends at is the one the
-   law asks for). Detwinned martensite is what the next heating recovers: a coil that was stretched
-   pulls harder when heated next. Detwinned weight beyond the installed share goes back to the twinned
-   population as it turns into austenite (martensite formed without load is twinned), so one heating
-   resets it.
+   pulled further then detwins at once, docs/physics.md 10.2). A limb with coils on one side has none.
+3. **Stress-induced detwinning** (Brinson 1993). Twinned martensite turns into detwinned martensite
+   where the coil's stress exceeds ``sigma_s(T) = sigma_cr + C_M max(T - M_s, 0)``; the detwinned share
+   of the martensite follows Brinson's cosine from the installed share at ``sigma_s`` to 1 at
+   ``sigma_f(T)``. The conversion lengthens the coil's rest length, which lowers its stress, so the step
+   solves for the conversion implicitly (the stress it ends at is the one the law asks for). Detwinned
+   martensite is what the next heating recovers: a coil that was stretched pulls harder when heated
+   next. Detwinned weight beyond the installed share goes back to the twinned population as it turns
+   into austenite (martensite formed without load is twinned), so one heating resets it.
 4. **Residual bend.** Nothing more is needed: after ``fwd`` heats and cools, ``rev`` has detwinned and
    pulls less than its pretension, so the limb rests bent toward ``fwd`` until ``rev`` is heated.
 5. **Resistance of the pulled coil.** The wire of a coil twists rather than lengthens, so the geometric
    change of R is nil here; detwinned martensite's resistivity differs from twinned by
    ``rho_detwinned_rel`` (a parameter: no source gives a number for coiled Flexinol; see
-   :class:`PairParams`). The stress coefficients act on the axial stress as in the one-coil physics.
+   :class:`CouplingParams`). The stress coefficients act on the axial stress.
 6. **Thermal cross-coupling** of the coils of one limb through the silicone: a conductance ``g`` from
    each coil to its partner, taken from the previous step (explicit; g is 1 % of the convective
    conductance, so the lag is immaterial).
@@ -36,8 +36,7 @@ is what couples the coils:
    the parent's tip tangent. The parent carries the child's tip load as a force at its own tip and as a
    moment ``P L_child`` (the child's length as the lever arm: small-angle).
 
-Units as in :mod:`smasense.rig.sim.physics`. With one coil, no pretension and no detwinning, the step
-is the one-coil step (a test checks it sample for sample).
+Units as in :mod:`smasense.rig.sim.physics`.
 """
 
 from __future__ import annotations
@@ -69,8 +68,9 @@ L_THETA, L_THETA_EQ, L_FPLATE, L_TIP, L_LOAD, L_EQ_SIDE, L_EQ_THC, L_EQ_CHILD, L
 # duration_s, k_N_per_mm). A positive push opposes positive bending; a pad on side s pushes toward -s.
 
 
-class PairParams(BaseModel):
-    """What several coils add to the one-coil parameters (docs/physics.md 10). Units in the names."""
+class CouplingParams(BaseModel):
+    """How a rig's coils sit on its limbs and couple (docs/physics.md 10), beside the coil and limb
+    parameters of :class:`~smasense.rig.sim.params.SimParams`. Units in the names."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -93,10 +93,10 @@ class PairParams(BaseModel):
         "0.9 C, about 1 % of the rise; silicone (k about 0.2 W/(m K)) over the 7 mm between the coils along "
         "the 0.1 m limb gives the same order. 2.5e-4 W/K is 0.9 % of the wire's convective conductance"))
     limb_L_mm: tuple[float, ...] | None = Field(None, description=(
-        "each limb's length, base first; None: the one-coil limb's L_mm for every limb"))
+        "each limb's length, base first; None: SimParams.L_mm for every limb"))
 
 
-def build_constants(layout: Layout, p: SimParams, q: PairParams, *, parents: dict[str, str] | None = None):
+def build_constants(layout: Layout, p: SimParams, q: CouplingParams, *, parents: dict[str, str] | None = None):
     """``K`` (n_coils x N_K), ``E`` (n_coils x N_E) and ``LP`` (n_limbs x N_LP) for a layout.
 
     ``parents`` maps a limb to the limb it is mounted on (at that limb's tip); every limb of a chain
