@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from smasense.columns import sample_columns
-from smasense.control.plans import BabblingParams
+from smasense.control.babbling import BabblingParams
 from smasense.estimation.beam import f_sma_from_theta_deg
 from smasense.estimation.poly import PAPER_COLD, FitError, fit_poly
 from smasense.estimation.validation import cross_validate

@@ -25,7 +25,7 @@ FORMATS = ("csv", "parquet", "mcap", "mat")
 
 
 def make_run(storage, hours: float, estimator, seed: int = 1) -> int:
-    from smasense.control.plans import BabblingParams
+    from smasense.control.babbling import BabblingParams
     from smasense.control.thermal import ThermalModel
     from smasense.experiments.batch import simulate_babbling
 
@@ -69,7 +69,7 @@ def main() -> None:
     ap.add_argument("--skip-long", action="store_true", help="the one-hour run only")
     args = ap.parse_args()
 
-    from smasense.control.plans import BabblingParams
+    from smasense.control.babbling import BabblingParams
     from smasense.control.thermal import ThermalModel
     from smasense.estimation.live import LiveEstimator
     from smasense.estimation.registry import Registry

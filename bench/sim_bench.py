@@ -23,7 +23,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 CAMPAIGN = """
 import json, sys, time
-from smasense.control.plans import BabblingParams
+try:
+    from smasense.control.babbling import BabblingParams
+except ImportError:                     # revisions before one babbling request served every layout
+    from smasense.control.plans import BabblingParams
 try:
     from smasense.experiments.batch import calibrate_thermal, new_sim_rig, simulate_babbling
 except ImportError:                     # revisions before the package was regrouped

@@ -3,7 +3,7 @@ shared by tests that need the live loop (or a batch run) to run a real estimator
 
 from __future__ import annotations
 
-from smasense.control.plans import BabblingParams
+from smasense.control.babbling import BabblingParams
 from smasense.control.thermal import ThermalModel
 from smasense.estimation.registry import Registry
 from smasense.experiments.batch import simulate_babbling

@@ -76,7 +76,8 @@ def _serve(args: argparse.Namespace) -> int:
 def _simulate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from smasense.control.plans import BabblingParams, ThermalCalibrationParams
+    from smasense.control.babbling import BabblingParams
+    from smasense.control.plans import ThermalCalibrationParams
     from smasense.datasets.exports import write_samples
     from smasense.experiments.batch import (  # noqa: F401
         calibrate_thermal,

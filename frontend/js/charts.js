@@ -179,10 +179,18 @@ function plotWidth(id) { return Math.max(200, Math.round(($(id).clientWidth || 8
 
 const MARKER_COLORS = { fault: "#dc2626", note: "#7c3aed", contact: "#0ea5e9", supervisor: "#b45309", reflex: "#db2777" };
 
+/** A run's supervisor as its record keeps it: per actuator (``{"actuators": {name: ...}}``; runs recorded
+ * before one shape served every layout kept one coil's flat), the first actuator's for the T_max line. */
+export function runSupervisor(run) {
+  const tm = run && run.thermal_model;
+  if (!tm) return null;
+  return tm.actuators ? Object.values(tm.actuators)[0] || null : tm;
+}
+
 function shapes(id, x0, x1, markers) {
   const out = [];
   const sup = state.rig && state.rig.supervisor;
-  const active = state.review ? state.review.run.thermal_model : sup && (sup.run || sup.active);
+  const active = state.review ? runSupervisor(state.review.run) : sup && (sup.run || sup.active);
   if (id === "chart-T" && active && active.T_max !== undefined && active.T_max !== null) {
     out.push({ type: "line", xref: "paper", x0: 0, x1: 1, y0: active.T_max, y1: active.T_max,
       line: { color: !state.review && sup.limiting ? "#b45309" : "#dc2626", width: 1, dash: "dash" }, name: "T_max" });

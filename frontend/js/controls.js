@@ -2,7 +2,7 @@
 
 import { api, token } from "./api.js";
 import { $, msg } from "./dom.js";
-import { bodySchema, buildForm, campaignParamsSchema, runParamsSchema, submit } from "./forms.js";
+import { bodySchema, buildForm, campaignParamsSchema, layoutOmits, runParamsSchema, submit } from "./forms.js";
 import { fetchView, wireReview } from "./review.js";
 import { state } from "./state.js";
 import { refreshCampaigns } from "./panels/campaigns.js";
@@ -29,12 +29,13 @@ function newestBuilds(container, ask) {
   };
 }
 
-/** The run form for the chosen kind, from its params schema. */
-export const runForm = newestBuilds("run-form", (multi) => [runParamsSchema($("run-kind").value, multi), { prefix: "params" }]);
+/** The run form for the chosen kind, from its params schema (one for every layout, less what this one ignores). */
+export const runForm = newestBuilds("run-form", (multi) => [runParamsSchema($("run-kind").value),
+  { prefix: "params", omit: layoutOmits(multi) }]);
 
-/** The campaign's shared babbling parameters: per limb on a rig with several actuators. */
-export const campaignForm = newestBuilds("camp-params", (multi) => [campaignParamsSchema(multi),
-  { prefix: "params", omit: ["T_max", "plate_mm", ...(multi ? ["limbs"] : [])] }]);
+/** The campaign's shared babbling parameters: the campaign sets T_max, the plate and its limb itself. */
+export const campaignForm = newestBuilds("camp-params", (multi) => [campaignParamsSchema(),
+  { prefix: "params", omit: ["T_max", "plate_mm", "limbs", ...layoutOmits(multi)] }]);
 
 // body[data-forms="ready"] (what scripts and tests wait for) only while no form is being rebuilt
 let formsBuilt = false, rebuilding = 0;

@@ -24,16 +24,21 @@ export async function bodySchema(method, path) {
   return deref(spec.paths[path][method].requestBody.content["application/json"].schema);
 }
 
-/** The schema of a run kind's params (RunCreate's ``x-params-by-kind``). */
-export async function runParamsSchema(kind, severalActuators = false) {
+/** The schema of a run kind's params (RunCreate's ``x-params-by-kind``: one per kind, for every layout). */
+export async function runParamsSchema(kind) {
   const run = await bodySchema("post", "/api/runs");
-  const key = severalActuators ? "x-params-several-actuators" : "x-params-by-kind";
-  return deref(run.properties.params[key][kind]);
+  return deref(run.properties.params["x-params-by-kind"][kind]);
 }
 
-export async function campaignParamsSchema(severalActuators = false) {
+export async function campaignParamsSchema() {
   const c = await bodySchema("post", "/api/campaigns");
-  return deref(c.properties.params[severalActuators ? "x-params-several-actuators" : "x-params"]);
+  return deref(c.properties.params["x-params"]);
+}
+
+/** The babbling fields a layout gives no meaning to, left out of its forms: on one actuator the pair's
+ * (limbs, co-contraction, a model per actuator), with several the one actuator's model id. */
+export function layoutOmits(severalActuators) {
+  return severalActuators ? ["thermal_model_id"] : ["limbs", "mode", "bias_V", "thermal_model_ids"];
 }
 
 // units by the name's suffix (the codebase's convention: T_max_C, hold_s, plate_mm, ...), then the description's

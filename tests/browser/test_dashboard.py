@@ -210,7 +210,7 @@ def test_simulator_controls_set_the_plate_and_push_the_limb(browser, start_serve
     page.wait_for_function("document.getElementById('sim-msg').textContent.includes('plate at 25')", timeout=5000)
     with srv.client() as c:
         sim = c.get("/api/rig").json()["sim"]
-    assert sim["plate_mm"] == 25.0 and sim["T_amb_C"] == 22.0
+    assert sim["plates"]["limb"]["plate_mm"] == 25.0 and sim["T_amb_C"] == 22.0
     # heating against the plate: the force plate reads the contact on the chart
     page.wait_for_function("(() => { const y = document.getElementById('chart-F').data[1].y;"
                            " return y.slice(-20).some((v) => v !== null && v > 0.03); })()", timeout=60000)

@@ -52,7 +52,7 @@ def test_a_campaign_places_its_plates_at_mid_limb(start_server):
         assert bad.status_code == 422 and "plate_at_mm" in bad.text
         camp = c.post("/api/campaigns", json={"plate_mm": [8], "T_max": [115], "plate_at_mm": 52.5,
                                               "params": {"thermal_model": tm, "setpoints": [40], "hold_s": 90}}).json()
-        assert camp["plate_at_mm"] == 52.5 and c.get("/api/rig").json()["sim"]["plate_at_mm"] == 52.5
+        assert camp["plate_at_mm"] == 52.5 and c.get("/api/rig").json()["sim"]["plates"]["limb"]["at_mm"] == 52.5
         done = wait_for(lambda: (g := c.get(f"/api/campaigns/{camp['id']}").json())["status"] != "running" and g,
                         "the campaign to end", timeout_s=60, poll_s=0.2)
         assert done["status"] == "completed", done["reason"]
@@ -63,4 +63,4 @@ def test_a_campaign_places_its_plates_at_mid_limb(start_server):
         # the next campaign without it puts the plates back at the tip
         c.post("/api/campaigns", json={"plate_mm": [30], "T_max": [100], "params": {"thermal_model": tm, "hold_s": 5,
                                                                                      "setpoints": [10]}})
-        assert c.get("/api/rig").json()["sim"]["plate_at_mm"] is None
+        assert "at_mm" not in c.get("/api/rig").json()["sim"]["plates"]["limb"]

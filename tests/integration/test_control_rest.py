@@ -40,8 +40,9 @@ def test_calibrate_fit_babble_watch_stop_export(fast_server):
         assert connected.wait(10)
         run = c.post("/api/runs", json={"kind": "babbling", "params": {
             "T_max": 100, "gamma": 0.8, "n_setpoints": 4, "hold_s": 60, "seed": 3}}).json()
-        assert run["params"]["thermal_model_id"] == tm["id"]
-        assert run["thermal_model"]["a1"] == tm["a1"] and run["thermal_model"]["T_max"] == 100
+        assert run["params"]["thermal_models_used"] == {"coil": tm["id"]}
+        guard = run["thermal_model"]["actuators"]["coil"]                 # per actuator, on every rig
+        assert guard["a1"] == tm["a1"] and guard["T_max"] == 100
         # manual output is refused while babbling commands the rig
         assert c.post("/api/rig/output", json={"voltage": 1.0}).status_code == 409
         wait_for(lambda: ((c.get("/api/rig").json()["run"] or {}).get("progress") or {}).get("elapsed_s", 0) >= 150,
@@ -98,7 +99,7 @@ def test_hard_trip_on_an_injected_thermocouple_fault(server):
         run = c.post("/api/runs", json={"kind": "manual"}).json()
         c.post("/api/rig/output", json={"voltage": 2.0})
         wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 10, "samples")
-        assert c.put("/api/rig/sim/faults", json={"tc_open": True}).json()["tc_open"] is True
+        assert c.put("/api/rig/sim/faults", json={"tc_open": True}).json()["actuators"]["coil"]["tc_open"] is True
         got = wait_run(c, run["id"], timeout_s=10)
         state = c.get("/api/rig").json()
     assert got["status"] == "aborted" and "thermocouple silent" in got["end_reason"]
@@ -162,7 +163,7 @@ def test_the_active_supervisor_guards_manual_output_and_runs(fast_server):
         wait_for(limited, "the supervisor to limit", timeout_s=30)
         # a run that names no model of its own runs under the active one, and starts from the floor
         run = c.post("/api/runs", json={"kind": "manual"}).json()
-        assert run["thermal_model"]["thermal_model_id"] == tm_P["id"]
+        assert run["thermal_model"]["actuators"]["coil"]["thermal_model_id"] == tm_P["id"]
         assert c.get("/api/rig").json()["manual_V"] == {"coil": 0.0}, "manual_V to the floor at run start"
         c.post("/api/rig/output", json={"voltage": 2.6})
         wait_for(lambda: (c.get("/api/rig").json()["run"] or {}).get("n_samples", 0) >= 400, "20 s of the run", 60)

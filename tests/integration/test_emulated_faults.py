@@ -114,11 +114,11 @@ def test_an_optional_sensor_fault_does_not_stop_the_run(bench):
 def test_the_emulated_rig_offers_its_sim_controls_and_a_real_one_does_not(bench, start_server, tmp_path):
     emulator, server = bench
     with server.client() as c:
-        assert c.put("/api/rig/sim", json={"plate_mm": 35.0}).json()["plate_mm"] == 35.0
-        assert emulator.bench.rig.plate_mm == 35.0
+        assert c.put("/api/rig/sim", json={"plate_mm": 35.0}).json()["plates"]["limb"]["plate_mm"] == 35.0
+        assert emulator.bench.rig.scenario()["plates"]["limb"]["plate_mm"] == 35.0
         assert c.get("/api/rig").json()["sim"]["emulator"] == emulator.control.url
         assert c.post("/api/rig/sim/push", json={"force_N": 0.1, "duration_s": 0.5}).status_code == 200
-        assert c.put("/api/rig/sim", json={"plate_mm": None}).json()["plate_mm"] is None
+        assert c.put("/api/rig/sim", json={"plate_mm": None}).json()["plates"]["limb"] is None
     # the same description without [emulator]: a real bench, no simulator controls
     text = (emulator.rig_toml().split("[emulator]")[0])
     (tmp_path / "real.toml").write_text(text)

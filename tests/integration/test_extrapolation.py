@@ -12,7 +12,7 @@ from fastapi.testclient import TestClient
 from smasense.api.app import create_app
 from smasense.columns import sample_columns
 from smasense.config import Settings
-from smasense.control.plans import BabblingParams
+from smasense.control.babbling import BabblingParams
 from smasense.datasets.exports import csv_lines
 from smasense.experiments.batch import simulate_babbling
 

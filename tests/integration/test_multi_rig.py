@@ -218,14 +218,14 @@ def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_serv
 def test_two_limbs_pose_per_limb_theta_source_and_the_reflex_by_limb(start_server, tmp_path):
     """Issue 21 on a rig with several limbs: a pose model on one limb's coils fills that limb's theta_hat
     only; a run on the estimate needs a pose model on every limb it babbles; the reflex names its limb."""
-    from smasense.control.limb_plans import LimbBabblingParams
+    from smasense.control.babbling import BabblingParams
     from smasense.control.thermal import ThermalModel
-    from smasense.experiments.batch import simulate_limb_babbling
+    from smasense.experiments.batch import simulate_babbling
     from smasense.storage import Storage
 
     tm = ThermalModel(**INLINE)
-    samples, info = simulate_limb_babbling(LimbBabblingParams(T_max=110, setpoint_range=(-30, 30), n_setpoints=10,
-                                                              hold_s=30, seed=4), tm, seed=4, rig="sim:two-limbs")
+    params = BabblingParams(T_max=110, setpoint_range=(-30, 30), n_setpoints=10, hold_s=30, seed=4)
+    samples, info = simulate_babbling(params, thermal_model=tm, seed=4, rig="sim:two-limbs")
     db = f"sqlite:///{tmp_path / 'limbs.db'}"
     st = Storage(db)
     train = st.import_run("babbling", {"purpose": "signed babbling"}, samples, columns=info["columns"],

@@ -57,16 +57,16 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
 
 def test_a_rig_of_several_coils_gives_identical_samples_live_and_in_batch(tmp_path):
     """The same tick for several coils: babbling the two-limb rig's limbs through the server's session
-    and in batch (``simulate_limb_babbling``) gives the same samples, every column of every coil."""
-    from smasense.control.limb_plans import LimbBabblingParams
+    and in batch (``simulate_babbling``) gives the same samples, every column of every coil."""
+    from smasense.control.babbling import BabblingParams
     from smasense.control.thermal import ThermalModel
-    from smasense.experiments.batch import simulate_limb_babbling
+    from smasense.experiments.batch import simulate_babbling
     from smasense.rig.sim.rig import built_in
 
     model = {"a1": 0.9985, "a2": 0.9, "a3": 0.035, "dt_s": 0.05}          # a plausible one, given inline
     params = {"T_max": 100.0, "n_setpoints": 3, "hold_s": 20.0, "duration_s": 60.0, "seed": 5, "thermal_model": model}
-    batch, info = simulate_limb_babbling(
-        LimbBabblingParams(**params), ThermalModel(**model), seed=SEED, rig="sim:two-limbs"
+    batch, info = simulate_babbling(
+        BabblingParams(**params), thermal_model=ThermalModel(**model), seed=SEED, rig="sim:two-limbs"
     )
     assert info["end_reason"] == "completed"
 

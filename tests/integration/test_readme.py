@@ -187,7 +187,7 @@ def _families(r, cwd, seen, c):
 
 
 def _plate(r, cwd, seen, c):
-    assert c.get("/api/rig").json()["sim"]["plate_mm"] == 30
+    assert c.get("/api/rig").json()["sim"]["plates"]["limb"]["plate_mm"] == 30
 
 
 def _push(r, cwd, seen, c):

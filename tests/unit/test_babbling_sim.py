@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from smasense.control.limb_plans import BabblingPlan
-from smasense.control.plans import BabblingParams
+from smasense.control.babbling import BabblingParams, BabblingPlan
 from smasense.control.supervisor import Supervisor
 from smasense.control.thermal import ThermalModel
 from smasense.control.trip import HardTrip

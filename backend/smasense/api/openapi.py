@@ -149,12 +149,8 @@ def _add_model(components: dict, model) -> dict:
 
 
 def _run_params(components: dict) -> None:
-    from smasense.experiments.requests import RUN_PARAMS, RUN_PARAMS_SEVERAL
+    from smasense.experiments.requests import RUN_PARAMS
 
-    by_kind = {kind: _add_model(components, model) for kind, model in RUN_PARAMS.items()}
+    by_kind = {kind: _add_model(components, model) for kind, model in RUN_PARAMS.items()}   # one per kind, any layout
     components["RunCreate"]["properties"]["params"]["x-params-by-kind"] = by_kind
-    # a rig with several actuators takes other parameters for the runs it plans per actuator or limb
-    several = {kind: _add_model(components, model) for kind, model in RUN_PARAMS_SEVERAL.items()}
-    components["RunCreate"]["properties"]["params"]["x-params-several-actuators"] = several
-    components["CampaignCreate"]["properties"]["params"]["x-params-several-actuators"] = several["babbling"]
     components["CampaignCreate"]["properties"]["params"]["x-params"] = by_kind["babbling"]

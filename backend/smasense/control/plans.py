@@ -1,11 +1,11 @@
 """Run plans: what a run commands at each tick. Plans are data, checked before anything moves.
 
 Every plan meets :class:`Plan`: ``command(t_s, sample)`` returns each actuator's nominal command and
-each limb's setpoint for run time ``t_s`` (the plans here drive one coil, ``limb_plans`` limbs of any
-layout), ``done(t_s)`` says when it is over, ``progress(t_s)`` what the page shows. PI feedback keeps
-its state in the plan object. The live session and batch simulation tick any plan
-alike; :class:`TrianglePlan` and :class:`PressTestPlan` are the paper reproduction's open-loop cycles
-(the second pushes the simulated limb, so it needs the rig's :class:`~smasense.rig.base.SimControls`).
+each limb's setpoint for run time ``t_s`` (``babbling`` drives the limbs of any layout; the thermal
+calibration steps each actuator in turn), ``done(t_s)`` says when it is over, ``progress(t_s)`` what the
+page shows. PI feedback keeps its state in the plan object. The live session and batch simulation tick
+any plan alike; :class:`TrianglePlan` and :class:`PressTestPlan` are the paper reproduction's open-loop
+cycles (the second pushes the simulated limb, so it needs the rig's :class:`~smasense.rig.base.SimControls`).
 """
 
 from __future__ import annotations
@@ -15,11 +15,10 @@ from dataclasses import dataclass
 from typing import Literal, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from smasense import limits
 from smasense.columns import Sample
-from smasense.control.tracking import ThetaSource
 from smasense.layout import ONE_COIL, Layout
 from smasense.rig.base import SimControls
 
@@ -94,79 +93,6 @@ class InlineThermalModel(BaseModel):
     a3: float
     dt_s: float = Field(..., gt=0.0)
     input: Literal["V", "P"] = "V"
-
-
-class BabblingParams(BaseModel):
-    """Motor babbling: seeded random bending-angle setpoints held under the temperature supervisor."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    T_max: float = Field(100.0, gt=30.0, le=limits.T_MAX_RANGE_C[1], description="supervisor limit, degC")
-    gamma: float = Field(0.8, description="supervisor discount, (0, 1]")
-    lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation: the supervisor sees "
-                          "T + lead_s dT/dt (0: the paper's law)")
-    thermal_model_id: limits.RecordId | None = Field(None,
-                                                     description="default: the most recently fitted thermal model")
-    thermal_model: "InlineThermalModel | None" = Field(None, description="coefficients given directly instead of an id")
-    setpoints: list[float] | None = Field(
-        None, max_length=limits.MAX_SETPOINTS, description="deg; overrides setpoint_range"
-    )
-    setpoint_range: tuple[float, float] = Field((10.0, 40.0), description="deg, [lo, hi]")
-    n_setpoints: int = Field(10, ge=1, le=limits.MAX_SETPOINTS)
-    hold_s: float = Field(60.0, gt=0.5, le=3600.0, description="hold per setpoint, s")
-    duration_s: float | None = Field(None, gt=0.0, le=limits.MAX_RUN_S, validate_default=True,
-                                     description="default n_setpoints * hold_s")
-    rate_hz: float | None = Field(None, gt=0.0, le=5000.0, description="control rate; default the loop's")
-    seed: int = Field(0, ge=0, le=limits.MAX_SEED)
-    kp: float = Field(0.04, ge=0.0, le=10.0, description="V/deg")
-    ki: float = Field(0.004, ge=0.0, le=10.0, description="V/(deg s)")
-    plate_mm: float | None = Field(None, ge=1.0, le=100.0, description="simulated rig only")
-    theta_source: ThetaSource = Field("camera", description="the angle the PI feeds back: camera (theta), bend "
-                                      "(the bend sensor) or estimate (theta_hat, the active pose model's, from T "
-                                      "and R); the camera records theta as ground truth whatever the source")
-
-    @field_validator("gamma")
-    @classmethod
-    def _gamma(cls, g: float) -> float:
-        if not 0.0 < g <= 1.0:
-            raise ValueError("gamma must be in (0, 1]")
-        return g
-
-    @field_validator("setpoints")
-    @classmethod
-    def _setpoints(cls, v):
-        if v is not None and (not v or any(not math.isfinite(x) or not 0.0 <= x <= 80.0 for x in v)):
-            raise ValueError("setpoints must be a non-empty list of angles in [0, 80] deg")
-        return v
-
-    @field_validator("setpoint_range")
-    @classmethod
-    def _range(cls, r):
-        lo, hi = r
-        if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
-            raise ValueError("setpoint_range must be [lo, hi] with lo < hi")
-        if lo < 0.0 or hi > 80.0:
-            raise ValueError("setpoint_range must lie within [0, 80] deg")
-        return r
-
-    @field_validator("duration_s")
-    @classmethod
-    def _duration(cls, d: float | None, info: ValidationInfo) -> float | None:
-        """Default: every setpoint held once; given or not, at most ``limits.MAX_RUN_S``."""
-        if d is None:
-            hold, given = info.data.get("hold_s"), info.data.get("setpoints")
-            if hold is None:
-                return None                    # hold_s itself was refused; its error says why
-            d = len(given) * hold if given else info.data.get("n_setpoints", 0) * hold
-            if d > limits.MAX_RUN_S:
-                raise ValueError(f"setpoints x hold_s = {d:g} s: a run lasts at most {limits.MAX_RUN_S:g} s")
-        return d
-
-    def setpoint_list(self) -> list[float]:
-        if self.setpoints:
-            return list(self.setpoints)
-        lo, hi = self.setpoint_range
-        rng = np.random.default_rng(self.seed)
-        return [float(x) for x in np.round(rng.uniform(lo, hi, self.n_setpoints), 2)]
 
 
 @dataclass

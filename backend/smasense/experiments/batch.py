@@ -10,9 +10,8 @@ import logging
 from typing import Callable
 
 from smasense.columns import Sample, sample_columns
-from smasense.control.limb_plans import BabblingPlan, LimbBabblingParams
+from smasense.control.babbling import BabblingParams, BabblingPlan
 from smasense.control.plans import (
-    BabblingParams,
     Plan,
     PressTestPlan,
     ThermalCalibrationParams,
@@ -90,15 +89,16 @@ def run_plan(
     return samples, reason
 
 
-def new_sim_rig(seed: int | None, *, plate_mm: float | None = None, params: SimParams | None = None,
+def new_sim_rig(seed: int | None, *, rig: str = "sim", plate_mm: float | None = None, params: SimParams | None = None,
                 instrument_seed: int | None = None, plate_at_mm: float | None = None) -> SimulatedRig:
-    """A simulated rig on a virtual clock. Rigs with the same ``instrument_seed`` share the supply's and
-    thermocouple's calibration errors, as one bench's runs do; the noise follows ``seed``. ``plate_at_mm``:
-    where the plate touches the limb (None: the tip)."""
-    rig = SimulatedRig(params, seed=seed, clock=SimClock(None), plate_mm=plate_mm, instrument_seed=instrument_seed)
-    if plate_at_mm is not None:
-        rig.set_scenario(plate_at_mm=plate_at_mm)
-    return rig
+    """The built-in simulated rig ``rig`` on a virtual clock. Rigs with the same ``instrument_seed`` share the
+    supplies' and thermocouples' calibration errors, as one bench's runs do; the noise follows ``seed``.
+    ``plate_mm`` and ``plate_at_mm``: a plate facing the only limb, touching it there (None: the tip)."""
+    r = built_in(rig, params, seed=seed, clock=SimClock(None), instrument_seed=instrument_seed)
+    if plate_mm is not None or plate_at_mm is not None:
+        r.set_scenario(plate_mm=plate_mm, plate_at_mm=plate_at_mm)
+    return r
+
 
 def calibrate_thermal(rig: SimulatedRig, *, rate_hz: float = 20.0, params: ThermalCalibrationParams | None = None,
                       progress=None, input: str = "V") -> tuple[ThermalFit, list[Sample]]:
@@ -114,6 +114,7 @@ def simulate_babbling(
     params: BabblingParams,
     *,
     seed: int,
+    rig: str = "sim",
     rate_hz: float = 20.0,
     thermal_model: ThermalModel | None = None,
     sim_params: SimParams | None = None,
@@ -121,10 +122,16 @@ def simulate_babbling(
     progress=None,
     instrument_seed: int | None = None,
     plate_at_mm: float | None = None,
+    plate: tuple[str, float, int] | None = None,
 ) -> tuple[list[Sample], dict]:
-    """A babbling dataset; without a thermal model one is calibrated first on the same instrument."""
-    rig = new_sim_rig(seed, plate_mm=params.plate_mm, params=sim_params, instrument_seed=instrument_seed,
-                      plate_at_mm=plate_at_mm)
+    """A babbling dataset on the built-in rig ``rig`` (``sim``, ``sim:pair``, ``sim:two-limbs``), each
+    actuator under a supervisor of ``thermal_model`` (the coils are alike); without one, one is calibrated
+    first on the same instrument (a one-coil rig's calibration). The plate: ``params.plate_mm`` facing the
+    only limb (touching it at ``plate_at_mm``), or ``plate`` = (limb, mm, side) on any rig."""
+    r = new_sim_rig(seed, rig=rig, plate_mm=params.plate_mm, params=sim_params, instrument_seed=instrument_seed,
+                    plate_at_mm=plate_at_mm)
+    if plate is not None:
+        r.set_plate(*plate)
     info: dict = {}
     if thermal_model is None:
         cal_rig = new_sim_rig(seed + 1_000_003, params=sim_params, instrument_seed=instrument_seed)
@@ -132,35 +139,19 @@ def simulate_babbling(
         thermal_model = fit.model
         info["thermal_fit"] = {"a1": fit.model.a1, "a2": fit.model.a2, "a3": fit.model.a3,
                                "dt_s": fit.model.dt_s, "rmse_C": fit.rmse_C}
-    supervisor = Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s)
-    plan = BabblingPlan(params, rig.describe().V_max_V, 1.0 / rate_hz)
-    samples, reason = run_plan(rig, plan, rate_hz=rate_hz, supervisor=supervisor, estimator=estimator,
+    plan = BabblingPlan(params, r.describe().V_max_V, 1.0 / rate_hz, r.layout)
+    supervisors = {
+        a.name: Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s) for a in r.layout.actuators
+    }
+    samples, reason = run_plan(r, plan, rate_hz=rate_hz, supervisors=supervisors, estimator=estimator,
                                progress=progress)
-    info.update(end_reason=reason, setpoints=plan.setpoints, summary=plan.summary())
+    info.update(end_reason=reason, setpoints=plan.setpoints, summary=plan.summary(), columns=r.layout.columns(),
+                layout=r.layout.public(), rig_name=r.describe().name)
     return samples, info
+
 
 def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimParams | None = None,
                         instrument_seed: int | None = None, **plan_kw) -> list[Sample]:
     rig = new_sim_rig(seed, params=sim_params, instrument_seed=instrument_seed)
     samples, _ = run_plan(rig, PressTestPlan(rig, seed=seed, **plan_kw), rate_hz=rate_hz)
     return samples
-
-
-# --- rigs with several actuators ---------------------------------------------------------------------
-
-def simulate_limb_babbling(params: LimbBabblingParams, thermal_model: ThermalModel, *, seed: int, rig: str = "sim:pair",
-                           rate_hz: float = 20.0, plate: tuple[str, float, int] | None = None,
-                           sim_params: SimParams | None = None, instrument_seed: int | None = None,
-                           progress=None) -> tuple[list[Sample], dict]:
-    """Babbling on a built-in rig with several actuators (``sim:pair``, ``sim:two-limbs``), one supervisor
-    per actuator on ``thermal_model`` (the coils are alike); ``plate``: (limb, mm, side)."""
-    r = built_in(rig, sim_params, seed=seed, clock=SimClock(None), instrument_seed=instrument_seed)
-    if plate is not None:
-        r.set_plate(*plate)
-    plan = BabblingPlan(params, r.describe().V_max_V, 1.0 / rate_hz, r.layout)
-    supervisors = {
-        a.name: Supervisor(thermal_model, params.T_max, params.gamma, params.lead_s) for a in r.layout.actuators
-    }
-    samples, reason = run_plan(r, plan, rate_hz=rate_hz, supervisors=supervisors, progress=progress)
-    return samples, {"end_reason": reason, "setpoints": plan.setpoints, "columns": r.layout.columns(),
-                     "layout": r.layout.public()}

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from smasense import limits
 from smasense.errors import CampaignNotFound, ParamError, RunConflict
-from smasense.experiments.requests import prepare_babbling, prepare_limb_babbling, start_experiment
+from smasense.experiments.requests import prepare_babbling, start_experiment
 from smasense.lifecycle import CampaignStatus, RunStatus
 from smasense.live.session import Session
 
@@ -31,8 +31,8 @@ class Campaign:
     reason: str | None = None
     confirmed: threading.Event = field(default_factory=threading.Event)
     stop: threading.Event = field(default_factory=threading.Event)
-    limb: str | None = None            # a rig with several limbs: the limb that faces the plates and babbles
-    side: int = 1
+    limb: str = ""                     # the limb that faces the plates and babbles
+    side: int = 1                      # the side of it the plates are on (where its coils bend it)
     plate_at_mm: float | None = None   # where the plates touch the limb, from its base (None: the tip)
 
     def move(self, to: CampaignStatus, reason: str | None = None) -> None:
@@ -44,7 +44,7 @@ class Campaign:
         return {"id": self.id, "status": self.status.value, "index": self.index, "n_runs": len(self.grid),
                 "grid": self.grid, "params": self.params, "run_ids": self.run_ids, "reason": self.reason,
                 "current": self.grid[self.index] if self.index < len(self.grid) else None,
-                **({"limb": self.limb, "side": self.side} if self.limb is not None else {}),
+                "limb": self.limb, "side": self.side,
                 **({"plate_at_mm": self.plate_at_mm} if self.plate_at_mm is not None else {})}
 
 
@@ -59,11 +59,12 @@ class Campaigns:
     def create(self, plates_mm: list[float], T_maxes: list[float], params: dict, *, limb: str | None = None,
                side: int = 1, plate_at_mm: float | None = None) -> dict:
         """Queue the grid plates x T_maxes of babbling runs sharing ``params``, each checked before any starts.
-        On a rig with several limbs the campaign is of one ``limb`` (the only one may be left out): the
-        plates face its ``side`` and it alone babbles."""
+        The campaign is of one ``limb`` (the only one may be left out): the plates face its ``side`` and it
+        alone babbles; the campaign places each plate itself."""
         limb = self._limb(limb, side)
-        if limb is not None:
-            params = params | {"limbs": [limb]}
+        if "plate_mm" in params:
+            raise ParamError("params.plate_mm", "the campaign places the plate itself (its plate_mm, limb and side)")
+        params = params | {"limbs": [limb]}
         with self._lock:
             if any(not c.status.final for c in self._all.values()):
                 raise RunConflict("a campaign is already running")
@@ -83,41 +84,34 @@ class Campaigns:
             self._thread.start()
             return campaign.public()
 
-    def _place(self, plate_mm: float, limb: str | None, side: int, plate_at_mm: float | None) -> None:
-        """Where the plates touch the limb (None: its tip), on a simulated or emulated rig: checked, and set,
-        before any run starts (a plate beyond the limb is a 422, not a failed campaign)."""
+    def _place(self, plate_mm: float, limb: str, side: int, plate_at_mm: float | None) -> None:
+        """The first plate, where it touches the limb (None: its tip), on a simulated or emulated rig: checked,
+        and set, before any run starts (a plate beyond the limb is a 422, not a failed campaign)."""
         sim = self.session.rig.sim
         if sim is None:
             return
         try:
-            if self.session.multi:
-                sim.set_scenario(plate_mm=plate_mm, limb=limb, side=side, plate_at_mm=plate_at_mm)
-            else:
-                sim.set_scenario(plate_at_mm=plate_at_mm)
+            sim.set_scenario(plate_mm=plate_mm, limb=limb, side=side, plate_at_mm=plate_at_mm)
+        except ParamError:
+            raise
         except ValueError as exc:
             raise ParamError("plate_at_mm", str(exc)) from None
 
     def _check(self, params: dict) -> None:
-        if self.session.multi:
-            if "plate_mm" in params:
-                raise ParamError("params.plate_mm", "the campaign places the plate itself (its plate_mm and limb)")
-            prepare_limb_babbling(self.session, params)
-        else:
-            prepare_babbling(self.session, params)
+        prepare_babbling(self.session, params)
 
-    def _limb(self, limb: str | None, side: int) -> str | None:
-        """The campaign's limb on a rig with several (None on the one-coil rig, which names none)."""
-        names = [x.name for x in self.session.description.layout.limbs]
-        if not self.session.multi:
-            if limb is not None or side != 1:
-                raise ParamError("limb", "this rig has one limb: leave out limb and side")
-            return None
+    def _limb(self, limb: str | None, side: int) -> str:
+        """The campaign's limb (the only one may go unnamed), with a coil that bends it toward ``side``."""
+        layout = self.session.description.layout
+        names = [x.name for x in layout.limbs]
         if limb is None:
             if len(names) > 1:
                 raise ParamError("limb", f"this rig has several limbs: name the campaign's ({names})")
-            return names[0]
+            limb = names[0]
         if limb not in names:
             raise ParamError("limb", f"no limb {limb!r}; this rig has {names}")
+        if side not in {a.side for a in layout.actuators if a.limb == limb}:
+            raise ParamError("side", f"{limb} has no coil on side {side:+d}: it never bends toward a plate there")
         return limb
 
     def get(self, campaign_id: int) -> Campaign:
@@ -166,10 +160,8 @@ class Campaigns:
                 if c.stop.is_set():
                     break
                 params = c.params | {"T_max": cell["T_max"]}
-                if sim is not None and c.limb is not None:
+                if sim is not None:
                     sim.set_scenario(plate_mm=cell["plate_mm"], limb=c.limb, side=c.side, plate_at_mm=c.plate_at_mm)
-                elif sim is not None:
-                    params["plate_mm"] = cell["plate_mm"]
                 elif cell["plate_mm"] != last_plate:
                     c.move(CampaignStatus.WAITING_OPERATOR)
                     c.confirmed.clear()
@@ -181,7 +173,7 @@ class Campaigns:
                     c.move(CampaignStatus.RUNNING)
                 last_plate = cell["plate_mm"]
                 run = start_experiment(session, "babbling", params)
-                where = {"plate_limb": c.limb, "plate_side": c.side} if c.limb is not None else {}
+                where = {"plate_limb": c.limb, "plate_side": c.side}
                 if c.plate_at_mm is not None:
                     where["plate_at_mm"] = c.plate_at_mm
                 session.storage.update_run(

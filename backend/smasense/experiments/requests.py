@@ -9,9 +9,8 @@ import logging
 
 from pydantic import ValidationError
 
-from smasense.control.limb_plans import BabblingPlan, LimbBabblingParams
+from smasense.control.babbling import BabblingParams, BabblingPlan
 from smasense.control.plans import (
-    BabblingParams,
     ManualParams,
     ThermalCalibrationParams,
     ThermalCalibrationPlan,
@@ -20,19 +19,16 @@ from smasense.errors import ModelNotFound, ParamError
 from smasense.experiments.thermal import (
     build_supervisor,
     check_below_trip,
-    resolve_thermal_model,
 )
 from smasense.live.session import Session
 
 log = logging.getLogger(__name__)
 
 
-# each startable run kind's parameters: checked here, and published in the OpenAPI document for the page's forms
+# each startable run kind's parameters, one model per kind for every layout: checked here, and published in
+# the OpenAPI document for the page's forms
 RUN_PARAMS = {"babbling": BabblingParams, "thermal_calibration": ThermalCalibrationParams,
               "manual": ManualParams, "contact_test": ManualParams}
-# ... and on a rig with several actuators (the thermal calibration then steps each actuator in turn)
-RUN_PARAMS_SEVERAL = {"babbling": LimbBabblingParams, "thermal_calibration": ThermalCalibrationParams,
-                      "manual": ManualParams, "contact_test": ManualParams}
 
 
 def _parse(model, params: dict):
@@ -46,7 +42,6 @@ def _parse(model, params: dict):
 
 def start_experiment(session: Session, kind: str, params: dict) -> dict:
     layout, V_max = session.description.layout, session.description.V_max_V
-    several = not layout.single
     if kind == "imported":
         raise ParamError("kind", "imported runs are created by POST /api/datasets")
     if kind in ("manual", "contact_test"):
@@ -55,9 +50,6 @@ def start_experiment(session: Session, kind: str, params: dict) -> dict:
         return session.start_run(kind, params)
     if kind not in ("thermal_calibration", "babbling"):
         raise ParamError("kind", f"run kind {kind!r} cannot be started here")
-    if several and "plate_mm" in params:
-        raise ParamError("params.plate_mm", "on a rig with several limbs place the plate with PUT /api/rig/sim "
-                         "{\"plate_mm\", \"limb\", \"side\"} before the run")
     if kind == "thermal_calibration":          # each actuator in turn (one coil: its steps)
         p = _parse(ThermalCalibrationParams, params)
         try:
@@ -65,75 +57,47 @@ def start_experiment(session: Session, kind: str, params: dict) -> dict:
         except ValueError as exc:
             raise ParamError("params.steps_V", str(exc)) from None
         _set_plate(session, p.plate_mm, params)
-        stored = p.model_dump(mode="json") | ({"actuators": plan.actuators} if several else {})
-        return session.start_run(kind, stored, plan=plan)
-    if several:                                # babbling per limb, one signed command each
-        lp, lplan, supervisors, records, lstored = prepare_limb_babbling(session, params)
-        return session.start_run(
-            kind, lstored, plan=lplan, supervisors=supervisors, thermal_model={"actuators": records}
-        )
-    p, plan, supervisor, record, stored = prepare_babbling(session, params)
-    _set_plate(session, p.plate_mm, params)
-    return session.start_run(
-        kind,
-        stored,
-        plan=plan,
-        supervisors={session.actuators[0]: supervisor},
-        thermal_model={k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")}
-        | {"input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s},
-    )
+        return session.start_run(kind, p.model_dump(mode="json") | {"actuators": plan.actuators}, plan=plan)
+    bp, plan, supervisors, records, stored = prepare_babbling(session, params)
+    _set_plate(session, bp.plate_mm, params)
+    return session.start_run(kind, stored, plan=plan, supervisors=supervisors, thermal_model={"actuators": records})
 
 
 def prepare_babbling(session: Session, params: dict):
-    """Check a babbling request completely (parameters, trip, rate, thermal model) without starting it."""
-    storage = session.storage
-    V_max = session.description.V_max_V
+    """Check a babbling request completely (parameters against the rig's layout, trip, rate, each actuator's
+    thermal model) without starting it: the parameters, the plan, each actuator's supervisor and the record
+    of its model, and the parameters to store."""
+    layout, V_max = session.description.layout, session.description.V_max_V
     p = _parse(BabblingParams, params)
+    given = [name for name in ("thermal_model", "thermal_model_id", "thermal_model_ids")
+             if getattr(p, name) is not None]
+    if len(given) > 1:
+        raise ParamError(f"params.{given[0]}", f"give one of {' or '.join(given)}, not both")
+    if "plate_mm" in params and len(layout.limbs) > 1:
+        raise ParamError("params.plate_mm", "on a rig with several limbs place the plate with PUT /api/rig/sim "
+                         "{\"plate_mm\", \"limb\", \"side\"} before the run")
+    _check_plate(session, params)
     check_below_trip(session, p.T_max, "params.T_max")
     if p.rate_hz is not None and abs(p.rate_hz - session.rate_hz) > 1e-9:
         raise ParamError("params.rate_hz", f"the loop runs at {session.rate_hz} Hz; start the server "
                          f"with --rate-hz {p.rate_hz} for this rate")
-    if p.thermal_model is not None:
-        if p.thermal_model_id is not None:
-            raise ParamError("params.thermal_model", "give thermal_model or thermal_model_id, not both")
-        record = {"id": None, **p.thermal_model.model_dump()}
-        field = "params.thermal_model"
-    else:
-        record = resolve_thermal_model(storage, p.thermal_model_id, session)
-        field = "params.thermal_model_id"
-    supervisor = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s)
-    _check_plate(session, params)
-    check_theta_source(session, p.theta_source, [session.description.layout.limbs[0].name])
-    plan = BabblingPlan(p, V_max, session.period, session.description.layout)
-    stored = p.model_dump(mode="json") | {"thermal_model_id": record["id"], "rate_hz": session.rate_hz,
-                                           "setpoints_used": plan.setpoints}
-    return p, plan, supervisor, record, stored
-
-
-def prepare_limb_babbling(session: Session, params: dict):
-    """Check a babbling request on a rig with several actuators completely, without starting it."""
-    layout, V_max = session.description.layout, session.description.V_max_V
-    p = _parse(LimbBabblingParams, params)
-    check_below_trip(session, p.T_max, "params.T_max")
-    try:
-        plan = BabblingPlan(p, V_max, session.period, layout)
-    except ParamError:
-        raise
-    except ValueError as exc:
-        raise ParamError("params.limbs", str(exc)) from None
+    plan = BabblingPlan(p, V_max, session.period, layout)    # checks the limbs and setpoints against the layout
     check_theta_source(session, p.theta_source, plan.limbs)
     supervisors, records = {}, {}
     for a in layout.actuators:
         if p.thermal_model is not None:
             record, field = {"id": None, **p.thermal_model.model_dump()}, "params.thermal_model"
         else:
-            record, field = _actuator_thermal_model(session, a.name, (p.thermal_model_ids or {}).get(a.name)), \
-                "params.thermal_model_ids"
+            named = p.thermal_model_id if p.thermal_model_id is not None else (p.thermal_model_ids or {}).get(a.name)
+            field = "params.thermal_model_id" if p.thermal_model_id is not None or len(layout.actuators) == 1 \
+                else "params.thermal_model_ids"
+            record = _actuator_thermal_model(session, a.name, named, field)
         supervisors[a.name] = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s)
         records[a.name] = {k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")} | {
             "input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s}
     stored = p.model_dump(mode="json") | {"limbs": plan.limbs, "setpoints_used": plan.setpoints,
-                                           "rate_hz": session.rate_hz}
+                                           "rate_hz": session.rate_hz,
+                                           "thermal_models_used": {a: r["id"] for a, r in records.items()}}
     return p, plan, supervisors, records, stored
 
 
@@ -151,24 +115,25 @@ def check_theta_source(session: Session, source: str, limbs: list[str]) -> None:
                              "(POST /api/models {\"kind\": \"pose\", \"inputs\": [\"T\", \"R\"], ...}) and activate it")
 
 
-def _actuator_thermal_model(session: Session, actuator: str, model_id: int | None) -> dict:
+def _actuator_thermal_model(session: Session, actuator: str, model_id: int | None, field: str) -> dict:
     """The thermal model that guards ``actuator``: the one named, else its active supervisor's, else the
-    latest fitted on that actuator."""
+    latest fitted on it (on a rig of one actuator, a model fitted on a one-coil run names none and fits)."""
     storage = session.storage
     if model_id is not None:
         try:
             return storage.get_thermal_model(model_id, preview=False)
         except ModelNotFound:
-            raise ParamError("params.thermal_model_ids", f"thermal model {model_id} not found") from None
+            raise ParamError(field, f"thermal model {model_id} not found") from None
     active = session.outputs.supervisors.get(actuator)
     if active is not None:
         return storage.get_thermal_model(active.thermal_model_id, preview=False)
+    one = len(session.actuators) == 1
     for record in storage.list_thermal_models():
-        if record.get("actuator") == actuator:
+        if record.get("actuator") == actuator or (one and record.get("actuator") is None):
             return storage.get_thermal_model(record["id"], preview=False)
-    raise ParamError("params.thermal_model_ids", f"no thermal model for {actuator}: run a thermal_calibration and "
-                     f"POST /api/thermal-models {{\"run_ids\": [...], \"actuator\": \"{actuator}\"}}, or give "
-                     "thermal_model (one for every actuator)")
+    how = "" if one else f", \"actuator\": \"{actuator}\""
+    raise ParamError(field, f"no thermal model for {actuator}: run a thermal_calibration and "
+                     f"POST /api/thermal-models {{\"run_ids\": [...]{how}}}, or give thermal_model")
 
 
 def _check_plate(session: Session, params: dict) -> None:

@@ -126,23 +126,6 @@ def restore_supervisor(session: Session) -> None:
             session.storage.set_supervisor(session.rig_id, None)
 
 
-def resolve_thermal_model(storage: Storage, model_id: int | None, session: Session | None = None) -> dict:
-    active = session.outputs.supervisors.get(session.actuators[0]) if session is not None and \
-        len(session.actuators) == 1 else None
-    if model_id is None and active is not None:
-        return storage.get_thermal_model(active.thermal_model_id, preview=False)
-    if model_id is None:
-        record = storage.latest_thermal_model()
-        if record is None:
-            raise ParamError("params.thermal_model_id", "no thermal model fitted yet: run a thermal_calibration "
-                             "and POST /api/thermal-models first, or give thermal_model_id")
-        return record
-    try:
-        return storage.get_thermal_model(model_id, preview=False)
-    except ModelNotFound:
-        raise ParamError("params.thermal_model_id", f"thermal model {model_id} not found") from None
-
-
 def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V", actuator: str | None = None) -> dict:
     """Fit the affine model on the runs' (T, u) and store it, with a preview for the page.
 

@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable
 
-from smasense.control.plans import BabblingParams, ThermalCalibrationParams
+from smasense.control.babbling import BabblingParams
+from smasense.control.plans import ThermalCalibrationParams
 from smasense.layout import Layout
 from smasense.limits import MAX_RUN_IDS
 from smasense.storage import Storage
@@ -125,9 +126,9 @@ class Facts:
         """The contact model's target and inputs: the campaign's limb, its coils' T and R, and its angle."""
         limbs = {limb.name: limb.actuators for limb in self.layout.limbs}
         limb = self.layout.limbs[0].name
-        if self.multi and self.campaign_runs:
+        if self.campaign_runs:
             p = self.campaign_runs[0]["params"]
-            limb = p.get("limb") or (p.get("limbs") or [limb])[0]
+            limb = p.get("plate_limb") or (p.get("limbs") or [limb])[0]
         col = self.layout.column
         return col("F_ext", limb), [col(b, a) for a in limbs[limb] for b in ("T", "R")] + [col("theta", limb)]
 
@@ -277,9 +278,8 @@ def campaign(f: Facts, before: Before) -> Step:
     if not before["supervisor"].done:
         s.blocked = "needs the supervisor active"
         return s
-    body = {"plate_mm": CAMPAIGN_PLATES_MM, "T_max": CAMPAIGN_T_MAX_C, "params": {"duration_s": CAMPAIGN_RUN_S}}
-    if f.multi:
-        body["limb"] = f.layout.limbs[0].name
+    body = {"plate_mm": CAMPAIGN_PLATES_MM, "T_max": CAMPAIGN_T_MAX_C, "params": {"duration_s": CAMPAIGN_RUN_S},
+            "limb": f.layout.limbs[0].name}
     s.requests = [_req("POST", "/api/campaigns", body)]
     s.fields = [{"path": "plate_mm", "label": "plates", "unit": "mm", "value": CAMPAIGN_PLATES_MM},
                 {"path": "T_max", "label": "T_max values", "unit": "degC", "value": CAMPAIGN_T_MAX_C},

@@ -69,7 +69,6 @@ class Session:
         self.period = 1.0 / rate_hz
         self.description = d
         layout = self.description.layout
-        self.multi = not layout.single              # several actuators: responses name each one
         self.actuators = [a.name for a in layout.actuators]
         # one tick for any layout: every check per actuator, a fault on one floors all (control.tick)
         self.control = ControlTick(self.description, trip or HardTrip(), current_floor_A)
@@ -173,13 +172,10 @@ class Session:
         layout = self.description.layout
         active = self.outputs.supervisors
         if supervisors is None and active:
-            described = {k: v.describe() for k, v in active.items()}
-            record_fields.setdefault("thermal_model",
-                                     {"actuators": described} if self.multi else described[self.actuators[0]])
+            record_fields.setdefault("thermal_model", {"actuators": {k: v.describe() for k, v in active.items()}})
         record_fields.setdefault("estimator", self.estimator.describe())
-        if self.multi:
-            record_fields.setdefault("columns", layout.columns())
-            units = units or layout.units()
+        record_fields.setdefault("columns", layout.columns())     # storage keeps the one-coil contract's as None
+        units = units or layout.units()
         dropped_V = 0.0
 
         def create() -> dict:
@@ -389,7 +385,8 @@ class Session:
 
     def _record_firing(self, run: ActiveRun, limb: str, firing) -> None:
         """A firing's annotation on its run, and its line in the run's summary."""
-        self.runs.annotate(run, run.record_firing(limb, firing, f"{limb}: " if self.multi else ""))
+        several = len(self.description.layout.limbs) > 1      # markers name the limb where there are several
+        self.runs.annotate(run, run.record_firing(limb, firing, f"{limb}: " if several else ""))
 
     def _end_run_if_requested(self, run: ActiveRun | None) -> None:
         self.runs.end_if_requested(run, on_end=self.outputs.drop, flush=self._flush_firings)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
-from smasense.control.plans import BabblingParams
+from smasense.control.babbling import BabblingParams
 from smasense.estimation.live import LiveEstimator
 from smasense.experiments.batch import simulate_babbling
 from smasense.paper import findings
@@ -54,16 +54,12 @@ def in_parallel(fn, jobs: list, workers: int) -> list:
 def store_run(
     storage: Storage, samples: list[dict], params: dict, kind: str = "babbling", info: dict | None = None
 ) -> int:
-    """Store a simulated run; ``info`` from a rig with several actuators gives its layout and columns."""
+    """Store a simulated run; ``info`` (a batch simulation's) gives its rig's layout and columns (None: the
+    one-coil rig's)."""
     if info is not None and "columns" in info:
-        return storage.import_run(
-            kind,
-            params,
-            samples,
-            columns=info["columns"],
-            rig={"kind": "sim", "name": "simulated SMA limb, both coils", "layout": info["layout"]},
-        )["id"]
-    return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb"})["id"]
+        return storage.import_run(kind, params, samples, columns=info["columns"],
+                                  rig={"kind": "sim", "name": info["rig_name"], "layout": info["layout"]})["id"]
+    return storage.import_run(kind, params, samples, rig={"kind": "sim", "name": "simulated SMA limb, one coil"})["id"]
 
 
 @dataclass

@@ -8,8 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from smasense.columns import sample_columns
-from smasense.control.limb_plans import BabblingPlan
-from smasense.control.plans import BabblingParams
+from smasense.control.babbling import BabblingParams, BabblingPlan
 from smasense.control.supervisor import Supervisor
 from smasense.experiments.batch import (
     calibrate_thermal,

@@ -17,8 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smasense.control.limb_plans import BabblingPlan
-from smasense.control.plans import BabblingParams
+from smasense.control.babbling import BabblingParams, BabblingPlan
 from smasense.control.reflex import Reflex, ReflexArm
 from smasense.control.supervisor import Supervisor
 from smasense.estimation.document import model_from_document, play_spec

@@ -24,8 +24,8 @@ from typing import Any, Callable, TypedDict
 import numpy as np
 
 from smasense.columns import sample_columns
-from smasense.control.limb_plans import LimbBabblingParams
-from smasense.control.plans import BabblingParams, TrianglePlan, one_coil
+from smasense.control.babbling import BabblingParams
+from smasense.control.plans import TrianglePlan, one_coil
 from smasense.control.thermal import ThermalModel
 from smasense.errors import ParamError
 from smasense.estimation.analyses import compare_families, operating_limit
@@ -41,7 +41,7 @@ from smasense.experiments.batch import (
     calibrate_thermal,
     new_sim_rig,
     run_plan,
-    simulate_limb_babbling,
+    simulate_babbling,
     simulate_press_test,
 )
 from smasense.paper import findings
@@ -109,7 +109,7 @@ def run_campaign(
 
 def _pair_babble(job: tuple) -> tuple[list[dict], dict]:
     params, thermal_model, kw = job
-    return simulate_limb_babbling(LimbBabblingParams(**params), thermal_model, **kw)
+    return simulate_babbling(BabblingParams(**params), thermal_model=thermal_model, rig="sim:pair", **kw)
 
 
 @dataclass
@@ -401,10 +401,10 @@ def pair(ctx: Context) -> StageResult:
     hold = 30.0 if ctx.quick else 60.0
     n_trials = 1 if ctx.quick else 2
     jobs: list[tuple[dict, ThermalModel | None, dict]] = []
-    labels: list[tuple[str, LimbBabblingParams, float | None]] = []
+    labels: list[tuple[str, BabblingParams, float | None]] = []
     for trial in range(n_trials):
         for label, lo_hi in (("paper's babbling", (10.0, 40.0)), ("signed babbling", (-30.0, 30.0))):
-            p = LimbBabblingParams(
+            p = BabblingParams(
                 T_max=135.0, setpoint_range=lo_hi, n_setpoints=10, hold_s=hold, seed=ctx.seed + trial
             )
             jobs.append(
@@ -419,7 +419,7 @@ def pair(ctx: Context) -> StageResult:
         [(20.0, 100.0), (30.0, 115.0)] if ctx.quick else [(20.0, 100.0), (20.0, 115.0), (30.0, 100.0), (30.0, 115.0)]
     )
     for plate, T_max in cells:
-        p = LimbBabblingParams(T_max=T_max, setpoint_range=(10.0, 40.0), n_setpoints=int(60 * ctx.minutes / 30.0) or 1,
+        p = BabblingParams(T_max=T_max, setpoint_range=(10.0, 40.0), n_setpoints=int(60 * ctx.minutes / 30.0) or 1,
                                hold_s=30.0, seed=ctx.seed + int(plate + T_max))
         jobs.append(
             (

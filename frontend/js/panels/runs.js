@@ -2,6 +2,7 @@
 
 import { api } from "../api.js";
 import { $, esc, fmt, VIEW_LAYOUT } from "../dom.js";
+import { runSupervisor } from "../charts.js";
 import { openReview, overlayChoices } from "../review.js";
 import { state } from "../state.js";
 
@@ -47,7 +48,11 @@ function runQuery() {
 }
 
 function plateOf(r) { return r.params && r.params.plate_mm !== undefined ? r.params.plate_mm : null; }
-function tmaxOf(r) { return r.params && r.params.T_max !== undefined ? r.params.T_max : r.thermal_model ? r.thermal_model.T_max ?? null : null; }
+function tmaxOf(r) {
+  if (r.params && r.params.T_max !== undefined) return r.params.T_max;
+  const sup = runSupervisor(r);
+  return sup ? sup.T_max ?? null : null;
+}
 
 function near(value, wanted) { return wanted === "" || (value !== null && Math.abs(Number(value) - Number(wanted)) < 1e-6); }
 

@@ -57,7 +57,8 @@ E_SIDE, E_LIMB, E_PRE_MM, E_SIGF, E_DETWIN, E_G, E_PARTNER, E_RHO_DETW, N_E = ra
 # --- per-coil state CS[k, ...]: the one-coil state's slots, plus the detwinned population's weight -----
 C_WS = ph.N_S            # weight of the detwinned population (xi_S0 at installation)
 C_EQ_XI, C_EQ_MS = ph.N_S + 1, ph.N_S + 2    # xi and m_S its limb's last equilibrium was solved for
-N_CS = ph.N_S + 3
+C_T_PREV = ph.N_S + 3    # the wire's temperature at the start of the step (its partner's heat flow reads it)
+N_CS = ph.N_S + 4
 # --- per-limb constants LP[l, ...] and state LS[l, ...] ------------------------------------------------
 LP_L, LP_W, LP_ZETA, LP_PARENT, LP_THC, LP_PLATE_SIDE, LP_PLATE_S, N_LP = range(8)
 # L_LOAD: the tip force a limb passes to its parent; L_EQ_*: what its last equilibrium was solved for
@@ -356,9 +357,8 @@ def _remember(l, CS, E, LP, LS, pulses, pads) -> None:
 def step(CS, K, E, LS, LP, order, V, dt, T_amb, t_s, pulses, pads) -> None:
     """Advance every coil and limb by ``dt`` (``V[k]``: coil k's supply voltage), in place."""
     n_c = CS.shape[0]
-    T_prev = np.empty(n_c)
     for k in range(n_c):
-        T_prev[k] = CS[k, ph.S_TW]
+        CS[k, C_T_PREV] = CS[k, ph.S_TW]
     # 1. heat and phase, coil by coil
     for k in range(n_c):
         Kk, CSk, Ek = K[k], CS[k], E[k]
@@ -366,7 +366,7 @@ def step(CS, K, E, LS, LP, order, V, dt, T_amb, t_s, pulses, pads) -> None:
         i = V[k] / (R_w + Kk[ph.K_RLEAD]) if V[k] > 0.0 else 0.0
         hA, g = Kk[ph.K_HA], Ek[E_G]
         j = int(Ek[E_PARTNER])
-        T_other = T_prev[j] if j >= 0 else T_amb
+        T_other = CS[j, C_T_PREV] if j >= 0 else T_amb
         T_inf = (hA * T_amb + i * i * R_w + g * T_other) / (hA + g)
         T_w = T_inf + (CSk[ph.S_TW] - T_inf) * math.exp(-dt * (hA + g) / (hA * Kk[ph.K_TAU_TH]))
         sigma = CSk[ph.S_FCOIL] * Kk[ph.K_SIGMA_PER_N]

@@ -146,11 +146,14 @@ class SimulatedRig:
         self.bends = {
             name: BendSensor(seed=None if seed is None else seed * 100 + j) for j, name in enumerate(self.limb_names)
         }
-        self._limb_coils = {limb.name: [self.names.index(a) for a in limb.actuators] for limb in layout.limbs}
+        self._index = {name: k for k, name in enumerate(self.names)}
         _warm(self.p)
         col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
         self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T")] + \
             [col(base, name) for name in self.limb_names for base in ("theta", "F_ext")]
+        # what each read walks for the bend sensors: limb row, sensor, column, the limb's coils' rows
+        self._bend_rows = tuple((j, self.bends[limb.name], col("bend", limb.name),
+                                 tuple(self._index[a] for a in limb.actuators)) for j, limb in enumerate(layout.limbs))
         if plate_mm is not None:
             self.set_plate(None, plate_mm)
 
@@ -173,11 +176,12 @@ class SimulatedRig:
             voltages = dict.fromkeys(self.names, float(voltages))
         idx = {}
         for name, v in voltages.items():
-            if name not in self.names:
+            k = self._index.get(name)
+            if k is None:
                 raise ValueError(f"no actuator {name!r}; this rig has {self.names}")
             if not (0.0 <= v <= self.p.V_max_V):
                 raise ValueError(f"voltage {v} V for {name} outside the supply's 0..{self.p.V_max_V} V")
-            idx[self.names.index(name)] = float(v)
+            idx[k] = float(v)
         with self._lock:
             self._check_connected()
             self._advance(self.clock.now())
@@ -194,17 +198,16 @@ class SimulatedRig:
             self._check_connected()
             t = self.clock.now()
             self._advance(t)
-            values = self.Oc.ravel().tolist() + self.Ol.ravel().tolist()
-            out: dict[str, float | None] = {}
-            for name, v in zip(self._columns, values):
-                out[name] = None if v != v else v
+            values = self.Oc.ravel().tolist()
+            values += self.Ol.ravel().tolist()
+            out: dict[str, float | None] = {name: None if v != v else v for name, v in zip(self._columns, values)}
             for name in self._tc_nan:
                 out[self.layout.column("T", name)] = math.nan
-            for j, name in enumerate(self.limb_names):
-                sensor, coils = self.bends[name], self._limb_coils[name]
-                sensor.noise = self.noise.enabled
-                rise = float(np.mean([self.CS[k, ph.S_TW] for k in coils])) - self.T_amb_C
-                out[self.layout.column("bend", name)] = sensor.read(t, math.degrees(self.LS[j, kernel.L_THETA]), rise)
+            T_w, theta, noise = self.CS[:, ph.S_TW].tolist(), self.LS[:, kernel.L_THETA].tolist(), self.noise.enabled
+            for j, sensor, column, coils in self._bend_rows:       # the strip warms with its limb's coils' mean
+                sensor.noise = noise
+                rise = sum(T_w[k] for k in coils) / len(coils) - self.T_amb_C
+                out[column] = sensor.read(t, math.degrees(theta[j]), rise)
             return Reading(t, out)
 
     def close(self) -> None:

@@ -1,5 +1,5 @@
-"""Plans for rigs with several actuators: one signed command per limb mapped to its pair, co-contraction,
-and the thermal calibration that steps each actuator in turn."""
+"""Babbling and calibration plans on every layout: one request, one signed command per limb mapped to its
+coils, co-contraction, and the thermal calibration that steps each actuator in turn."""
 
 from __future__ import annotations
 
@@ -7,18 +7,19 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from smasense.control.limb_plans import BabblingPlan, LimbBabblingParams
+from smasense.control.babbling import BabblingParams, BabblingPlan
 from smasense.control.plans import ThermalCalibrationParams, ThermalCalibrationPlan
 from smasense.control.thermal import ThermalModel
-from smasense.experiments.batch import simulate_limb_babbling
-from smasense.layout import pair, two_limbs
+from smasense.errors import ParamError
+from smasense.experiments.batch import simulate_babbling
+from smasense.layout import ONE_COIL, Actuator, Layout, Limb, pair, two_limbs
 
 TM = ThermalModel(0.9984, 0.096, -0.02, 0.05)
 
 
 def test_a_limbs_signed_command_heats_the_coil_on_the_side_of_its_sign():
     plan = BabblingPlan(
-        LimbBabblingParams(setpoints={"limb": [20.0]}, hold_s=10.0, kp=0.1, ki=0.0), 3.2, 0.05, pair()
+        BabblingParams(setpoints={"limb": [20.0]}, hold_s=10.0, kp=0.1, ki=0.0), 3.2, 0.05, pair()
     )
     up = plan.command(0.0, {"theta": 0.0})          # error +20 deg: c = +2 V
     assert up.u_nom == {"fwd": pytest.approx(2.0), "rev": 0.0} and up.setpoints == {"limb": 20.0}
@@ -29,12 +30,12 @@ def test_a_limbs_signed_command_heats_the_coil_on_the_side_of_its_sign():
 
 
 def test_co_contraction_keeps_both_coils_warm_with_the_bias():
-    p = LimbBabblingParams(setpoints={"limb": [10.0]}, hold_s=10.0, kp=0.1, ki=0.0, mode="co_contraction", bias_V=0.9)
+    p = BabblingParams(setpoints={"limb": [10.0]}, hold_s=10.0, kp=0.1, ki=0.0, mode="co_contraction", bias_V=0.9)
     plan = BabblingPlan(p, 3.2, 0.05, pair())
     cmd = plan.command(0.0, {"theta": 5.0})          # c = +0.5 V
     assert cmd.u_nom == {"fwd": pytest.approx(1.4), "rev": pytest.approx(0.9)}
-    long = LimbBabblingParams(setpoints={"limb": [10.0]}, hold_s=90.0, mode="co_contraction", bias_V=1.6, T_max=110.0)
-    samples, info = simulate_limb_babbling(long, TM, seed=3)
+    long = BabblingParams(setpoints={"limb": [10.0]}, hold_s=90.0, mode="co_contraction", bias_V=1.6, T_max=110.0)
+    samples, info = simulate_babbling(long, thermal_model=TM, rig="sim:pair", seed=3)
     assert info["end_reason"] == "completed" and len(samples) == 1801
     T_rev = np.array([s["T.rev"] for s in samples[-400:] if s["T.rev"] is not None])
     assert T_rev.min() > 55.0                        # the opposite coil is kept warm, not at ambient
@@ -42,10 +43,10 @@ def test_co_contraction_keeps_both_coils_warm_with_the_bias():
 
 def test_babbling_names_only_limbs_the_rig_has():
     with pytest.raises(ValueError, match="no limb 'arm'"):
-        BabblingPlan(LimbBabblingParams(limbs=["arm"]), 3.2, 0.05, two_limbs())
+        BabblingPlan(BabblingParams(limbs=["arm"]), 3.2, 0.05, two_limbs())
     with pytest.raises(ValidationError, match="within"):
-        LimbBabblingParams(setpoints={"limb0": [95.0]})
-    plan = BabblingPlan(LimbBabblingParams(limbs=["limb1"], n_setpoints=3, seed=4), 3.2, 0.05, two_limbs())
+        BabblingParams(setpoints={"limb0": [95.0]})
+    plan = BabblingPlan(BabblingParams(limbs=["limb1"], n_setpoints=3, seed=4), 3.2, 0.05, two_limbs())
     cmd = plan.command(0.0, {"theta.limb0": 0.0, "theta.limb1": 0.0})
     assert cmd.u_nom["limb0_fwd"] == cmd.u_nom["limb0_rev"] == 0.0      # an unnamed limb stays at its floor
     assert set(cmd.setpoints) == {"limb1"}
@@ -70,8 +71,9 @@ def test_the_t_max_sweep_on_the_pair_reads_the_named_coils_columns(tmp_path):
     st = Storage(f"sqlite:///{tmp_path / 'pair.db'}")
     ids = []
     for plate, T_max in ((20.0, 110.0), (30.0, 125.0)):
-        p = LimbBabblingParams(T_max=T_max, setpoint_range=(10.0, 40.0), n_setpoints=8, hold_s=30.0, seed=int(plate))
-        samples, info = simulate_limb_babbling(p, TM, seed=int(plate + T_max), plate=("limb", plate, 1))
+        p = BabblingParams(T_max=T_max, setpoint_range=(10.0, 40.0), n_setpoints=8, hold_s=30.0, seed=int(plate))
+        samples, info = simulate_babbling(p, thermal_model=TM, rig="sim:pair", seed=int(plate + T_max),
+                                          plate=("limb", plate, 1))
         ids.append(st.import_run("babbling", {}, samples, columns=info["columns"],
                                  rig={"kind": "sim", "layout": info["layout"]})["id"])
     with pytest.raises(ParamError, match="name the one"):
@@ -108,8 +110,6 @@ def test_one_babbling_plan_bounds_each_limbs_pi_by_what_its_coils_can_give():
     """One coil is the layout of one: its PI cannot ask for a negative voltage, so it does not wind up below
     0 V, and it keeps its integral (the effort that holds the bend) into the next setpoint; a limb with a
     coil on each side restarts it, as its signed command would otherwise have to unwind it first."""
-    from smasense.control.plans import BabblingParams
-
     def run(plan):
         over = plan.command(0.0, {"theta": 40.0, "theta.limb": 40.0})        # past the setpoint
         inside = plan.command(0.05, {"theta": 15.0})                         # error +5 deg
@@ -122,7 +122,7 @@ def test_one_babbling_plan_bounds_each_limbs_pi_by_what_its_coils_can_give():
         "below 0 V nothing integrates: only the in-range tick's integral is kept"
     assert inside["coil"] == pytest.approx(0.5 + 0.125)
     assert at_new["coil"] == pytest.approx(0.125), "one coil carries its integral into the next setpoint"
-    two = BabblingPlan(LimbBabblingParams(setpoints={"limb": [20.0, 30.0]}, hold_s=1.0, kp=0.1, ki=0.5), 3.2, 0.05,
+    two = BabblingPlan(BabblingParams(setpoints={"limb": [20.0, 30.0]}, hold_s=1.0, kp=0.1, ki=0.5), 3.2, 0.05,
                        pair())
     over, _, at_new = run(two)
     assert over["rev"] == pytest.approx(2.5), "a pair's limb drives its opposite coil past the setpoint"
@@ -137,9 +137,38 @@ def test_a_planned_runs_state_has_its_progress_from_the_moment_it_is_accepted():
     from smasense.live.report import run_state
     from smasense.live.runs import ActiveRun
 
-    plan = BabblingPlan(LimbBabblingParams(setpoints={"limb0": [15.0], "limb1": [-15.0]}, hold_s=60.0), 3.2, 0.05,
+    plan = BabblingPlan(BabblingParams(setpoints={"limb0": [15.0], "limb1": [-15.0]}, hold_s=60.0), 3.2, 0.05,
                         two_limbs())
     accepted = run_state(ActiveRun(id=1, kind="babbling", params={}, plan=plan))
     assert accepted is not None and accepted["n_samples"] == 0
     assert accepted["progress"]["elapsed_s"] == 0.0
     assert accepted["progress"]["setpoints"] == {"limb0": 15.0, "limb1": -15.0}
+
+
+def test_one_babbling_request_reads_the_layout_for_the_way_each_limb_bends():
+    """One request for every layout: a list of setpoints is the one limb's; each limb takes the angles its
+    coils can hold it at (one coil: 0..80 deg, a coil on each side: signed), and with no setpoints it draws
+    from the range its coils give (the paper's 10..40 deg on one coil, -30..30 on a pair)."""
+    signed = BabblingParams(setpoints=[-20.0, 15.0], hold_s=10.0)
+    assert BabblingPlan(signed, 3.2, 0.05, pair()).setpoints == {"limb": [-20.0, 15.0]}
+    with pytest.raises(ParamError) as refused:
+        BabblingPlan(BabblingParams(setpoints=[-20.0, 15.0], hold_s=10.0), 3.2, 0.05, ONE_COIL)
+    assert refused.value.field == "params.setpoints" and "positive angles only" in refused.value.message
+    with pytest.raises(ParamError) as refused:
+        BabblingPlan(BabblingParams(setpoint_range=(-30.0, 30.0)), 3.2, 0.05, ONE_COIL)
+    assert refused.value.field == "params.setpoint_range"
+    one = BabblingPlan(BabblingParams(n_setpoints=50, seed=3), 3.2, 0.05).setpoints["limb"]
+    both = BabblingPlan(BabblingParams(n_setpoints=50, seed=3), 3.2, 0.05, pair()).setpoints["limb"]
+    assert 10.0 <= min(one) and max(one) <= 40.0
+    assert min(both) < 0.0 < max(both) and -30.0 <= min(both) and max(both) <= 30.0
+    # a limb whose coils are on side -1 only bends the other way, and draws the mirrored range
+    back = Layout((Actuator("back", "limb", -1),), (Limb("limb", ("back",)),))
+    drawn = BabblingPlan(BabblingParams(n_setpoints=20), 3.2, 0.05, back).setpoints["limb"]
+    assert -40.0 <= min(drawn) and max(drawn) <= -10.0
+    # one stored model id is the one actuator's; with several, a model per actuator
+    with pytest.raises(ParamError) as refused:
+        BabblingPlan(BabblingParams(thermal_model_id=1), 3.2, 0.05, pair())
+    assert refused.value.field == "params.thermal_model_id"
+    with pytest.raises(ParamError) as refused:
+        BabblingPlan(BabblingParams(limbs=["arm"]), 3.2, 0.05, two_limbs())
+    assert refused.value.field == "params.limbs"
