@@ -63,10 +63,10 @@ export async function buildForms() {
   if (rebuilding === 0) document.body.dataset.forms = "ready";
 }
 
-/** The limb (and side) a scenario change names on a rig with several actuators; nothing on the one-coil rig. */
+/** The limb (and side) a scenario change names: every simulated rig takes them (its only limb by name too). */
 function simWhere(withSide) {
   const r = state.rig;
-  if (!r || !r.sim || !r.sim.plates) return {};
+  if (!r || !r.sim) return {};
   const out = { limb: $("sim-limb").value };
   if (withSide) out.side = parseInt($("sim-side").value, 10);
   return out;
@@ -171,8 +171,8 @@ export function wire() {
     if (amb !== "") body.T_amb_C = parseFloat(amb);
     try { const r = await api("PUT", "/api/rig/sim", body);
       state.scenarioEdited = false;
-      const plate = r.plates ? r.plates[body.limb] : { plate_mm: r.plate_mm };
-      msg("sim-msg", (r.plates ? `${body.limb}: ` : "") + (!plate || plate.plate_mm === null ? "no plate" : `plate at ${plate.plate_mm} mm` +
+      const plate = r.plates[body.limb], several = Object.keys(r.plates).length > 1;
+      msg("sim-msg", (several ? `${body.limb}: ` : "") + (!plate || plate.plate_mm === null ? "no plate" : `plate at ${plate.plate_mm} mm` +
         (plate.side ? ` on side ${plate.side > 0 ? "+1" : "−1"}` : "")) + `, ambient ${r.T_amb_C} °C, noise ${r.noise ? "on" : "off"}`);
     } catch (e) { msg("sim-msg", e.message); }
   };

@@ -90,7 +90,6 @@ export async function refreshRig() {
     $("stop-run").disabled = !rig.run;
     $("sim-card").classList.toggle("hidden", !rig.sim);
     const typing = state.scenarioEdited;         // what the operator typed stays until it is set
-    if (rig.sim && !rig.sim.plates && !typing && document.activeElement !== $("plate-input")) $("plate-input").value = rig.sim.plate_mm ?? "";
     if (rig.sim && !typing && document.activeElement !== $("ambient-input")) $("ambient-input").value = rig.sim.T_amb_C;
     if (rig.fault) { $("fault").textContent = "Fault: " + rig.fault; $("fault").classList.remove("hidden"); }
     showSupervisor(rig.supervisor);
@@ -207,14 +206,14 @@ function showActuators(rig) {
 /** The simulator's scenario names the limb (and side) on a rig with several limbs. */
 function showSimLimbs(rig) {
   const limbs = (rig.layout && rig.layout.limbs) || [];
-  const several = !!(rig.sim && rig.sim.plates) && limbs.length > 1;
-  $("sim-limb-row").classList.toggle("hidden", !(rig.sim && rig.sim.plates));
+  const several = !!rig.sim && limbs.length > 1;
+  $("sim-limb-row").classList.toggle("hidden", !rig.sim);       // the side is a choice on every limb
   const sel = $("sim-limb");
   if (sel.options.length !== limbs.length) {
     sel.innerHTML = limbs.map((l) => `<option value="${esc(l.name)}">${esc(l.name)}</option>`).join("");
   }
   sel.disabled = !several;
-  if (rig.sim && rig.sim.plates && !state.scenarioEdited && document.activeElement !== $("plate-input")) {
+  if (rig.sim && !state.scenarioEdited && document.activeElement !== $("plate-input")) {
     const plate = rig.sim.plates[sel.value];
     $("plate-input").value = plate ? plate.plate_mm : "";
   }
