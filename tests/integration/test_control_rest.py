@@ -29,6 +29,7 @@ def test_calibrate_fit_babble_watch_stop_export(fast_server):
         assert tm.status_code == 201, tm.text
         tm = tm.json()
         assert 0.9 < tm["a1"] < 1 and tm["a2"] > 0 and tm["rate_hz"] == pytest.approx(20.0)
+        assert tm["actuator"] == "coil", "every model names the actuator it guards, one coil's too"
         assert tm["rmse_C"] < 0.5 and len(tm["preview"]["T_pred"]) > 100
         assert c.get("/api/thermal-models").json()[0]["id"] == tm["id"]
 

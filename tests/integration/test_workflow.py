@@ -91,7 +91,7 @@ def test_a_calibration_older_than_thousands_of_runs_still_counts(tmp_path):
     assert [r["id"] for r in RunQuery(st, "default").completed("thermal_calibration")] == [cal["id"]]
 
     class Idle:                                    # what gather asks of a session
-        multi, actuators, rig_id = False, ["coil"], "default"
+        actuators, rig_id = ["coil"], "default"
 
         class outputs:
             supervisors: dict = {}

@@ -20,6 +20,7 @@ from smasense.control.thermal import (
 )
 from smasense.errors import ModelNotFound, ParamError
 from smasense.estimation.training import check_runs
+from smasense.layout import ONE_COIL
 from smasense.live.outputs import ActiveSupervisor
 from smasense.live.session import Session
 from smasense.storage import Storage
@@ -143,7 +144,7 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
         if n < 3:
             raise ParamError("run_ids", f"run {rid} has only {n} samples")
         dts.append(float(np.median(np.diff(arrays["t"]))))
-        cols = _actuator_columns(run, rid, actuator)
+        named, cols = _actuator_columns(run, rid, actuator)
         Ts.append(arrays[cols["T"]])
         us.append(model_input(arrays[cols["u"]], arrays[cols["R"]], input))
         segs.append(np.full(n, rid))
@@ -165,7 +166,7 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
                "T_pred": (m.a1 * T[:-1][pick] + m.a2 * u[:-1][pick] + m.a3).round(4).tolist()}
     extra = {
         "tau_s": m.tau_s,
-        **({"actuator": actuator} if actuator else {}),
+        "actuator": named,             # every model names the actuator it guards (one coil's: "coil")
         "residual_max_C": float(np.max(np.abs(fit.residuals_C))),
         "residual_p95_C": float(np.percentile(np.abs(fit.residuals_C), 95)),
         "preview": preview,
@@ -184,16 +185,18 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
     )
 
 
-def _actuator_columns(run: dict, run_id: int, actuator: str | None) -> dict[str, str]:
-    """The columns holding ``actuator``'s T, u and R in ``run`` (bare on a one-coil run)."""
+def _actuator_columns(run: dict, run_id: int, actuator: str | None) -> tuple[str, dict[str, str]]:
+    """The actuator to fit in ``run`` (naming none: its only one) and the columns holding its T, u and R
+    (bare on a run of one actuator)."""
     columns = run.get("columns") or []
     named = sorted({c.split(".", 1)[1] for c in columns if c.startswith("T.")})
     if not named:
-        if actuator is not None and actuator != "coil":
-            raise ParamError("actuator", f"run {run_id} has one actuator: leave out actuator")
-        return {"T": "T", "u": "u", "R": "R"}
+        only = ONE_COIL.actuators[0].name
+        if actuator is not None and actuator != only:
+            raise ParamError("actuator", f"run {run_id} has one actuator ({only}): leave out actuator")
+        return only, {"T": "T", "u": "u", "R": "R"}
     if actuator is None:
         raise ParamError("actuator", f"run {run_id} has several actuators {named}: name the one to fit")
     if actuator not in named:
         raise ParamError("actuator", f"run {run_id} has no actuator {actuator!r} (it has {named})")
-    return {b: f"{b}.{actuator}" for b in ("T", "u", "R")}
+    return actuator, {b: f"{b}.{actuator}" for b in ("T", "u", "R")}

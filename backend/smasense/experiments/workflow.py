@@ -85,7 +85,8 @@ class Facts:
     campaign: dict | None                    # the newest campaign of this server, while it runs
 
     @property
-    def multi(self) -> bool:
+    def several(self) -> bool:
+        """Labels name the actuator where there are several to tell apart."""
         return not self.layout.single
 
     @property
@@ -107,10 +108,13 @@ class Facts:
 
     @cached_property
     def fitted(self) -> dict[str, dict | None]:
-        """Each actuator's newest thermal model (on the one-coil rig, the newest that names no actuator)."""
+        """Each actuator's newest thermal model (on a rig of one actuator, a model from before every model named
+        its actuator, naming none, counts too)."""
+        one = len(self.actuators) == 1
+
         def of(actuator: str) -> dict | None:
-            want = actuator if self.multi else None
-            return next((m for m in self.thermal_models if m.get("actuator") == want), None)
+            return next((m for m in self.thermal_models
+                         if m.get("actuator") == actuator or (one and m.get("actuator") is None)), None)
         return {a: of(a) for a in self.actuators}
 
     @cached_property
@@ -209,7 +213,7 @@ def thermal_fit(f: Facts, before: Before) -> Step:
             "type": "thermal_model",
             "id": m["id"],
             "label": f"thermal model {m['id']}"
-            + (f" ({a})" if f.multi else "")
+            + (f" ({a})" if f.several else "")
             + f": tau {m.get('tau_s', float('nan')):.1f} s, RMSE {m['rmse_C']:.2f} degC",
         }
         for a, m in f.fitted.items()
@@ -219,8 +223,8 @@ def thermal_fit(f: Facts, before: Before) -> Step:
         s.blocked = "needs a completed thermal calibration"
         return s
     missing = [a for a, m in f.fitted.items() if m is None] or f.actuators       # all done: fit them all again
-    s.requests = [_req("POST", "/api/thermal-models", {"run_ids": [f.calibrations[0]["id"]],
-                                                       **({"actuator": a} if f.multi else {})}) for a in missing]
+    s.requests = [_req("POST", "/api/thermal-models", {"run_ids": [f.calibrations[0]["id"]], "actuator": a})
+                  for a in missing]
     return s
 
 
@@ -228,17 +232,17 @@ def supervisor(f: Facts, before: Before) -> Step:
     s = Step("supervisor", "Supervisor", "The thermal model guards the loop: the voltage is capped so the predicted "
              "temperature stays below T_max (the paper's law, discount gamma).")
     s.done = all(f.supervised.get(a) for a in f.actuators)
-    s.results = [{"type": "thermal_model", "id": mid, "label": f"{a}: thermal model {mid}" if f.multi
+    s.results = [{"type": "thermal_model", "id": mid, "label": f"{a}: thermal model {mid}" if f.several
                   else f"thermal model {mid} active"} for a, mid in f.supervised.items() if mid]
     fitted = {a: m for a, m in f.fitted.items() if m is not None}
     if len(fitted) < len(f.fitted):
-        s.blocked = "needs a thermal model" + (" for every actuator" if f.multi else "")
+        s.blocked = "needs a thermal model" + (" for every actuator" if f.several else "")
         return s
     s.requests = [
         _req(
             "POST",
             f"/api/thermal-models/{fitted[a]['id']}/activate",
-            {"T_max": DEFAULT_T_MAX_C, "gamma": 0.8, **({"actuator": a} if f.multi else {})},
+            {"T_max": DEFAULT_T_MAX_C, "gamma": 0.8, "actuator": a},
         )
         for a in f.actuators
     ]
