@@ -15,6 +15,8 @@ from pathlib import Path
 import httpx
 import pytest
 
+from tests.forkserver import ForkedProcess, ForkServer, forkable
+
 IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
@@ -64,7 +66,7 @@ class ServerProcess:
         self.args = args or []
         self.env = {**os.environ, **(env or {})}
         self.log = tmp / f"server-{self.port}.log"
-        self.proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen | ForkedProcess | None = None
 
     @property
     def url(self) -> str:
@@ -75,10 +77,14 @@ class ServerProcess:
         return f"ws://127.0.0.1:{self.port}/ws/stream"
 
     def start(self, timeout_s: float = 30.0) -> "ServerProcess":
-        cmd = [sys.executable, "-m", "smasense.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
-               "--db", self.db_url, "--log-level", "warning", *self.args]
-        self._logf = open(self.log, "ab")
-        self.proc = subprocess.Popen(cmd, stdout=self._logf, stderr=subprocess.STDOUT, env=self.env)
+        argv = ["serve", "--host", "127.0.0.1", "--port", str(self.port), "--db", self.db_url, "--log-level",
+                "warning", *self.args]
+        if forkable(self.env):                 # forked from a process that imported smasense once (forkserver.py)
+            self.proc = ForkServer.get().spawn(argv, self.env, self.log)
+        else:
+            self._logf = open(self.log, "ab")
+            self.proc = subprocess.Popen([sys.executable, "-m", "smasense.cli", *argv], stdout=self._logf,
+                                         stderr=subprocess.STDOUT, env=self.env)
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
@@ -301,6 +307,10 @@ LONG_FIRST = (
 def pytest_collection_modifyitems(session, config, items):
     rank = {path: k for k, path in enumerate(LONG_FIRST)}
     items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))     # stable within a file
+
+
+def pytest_sessionfinish(session, exitstatus):
+    ForkServer.close()
 
 
 def pytest_sessionstart(session):

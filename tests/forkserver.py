@@ -1,0 +1,180 @@
+"""``smasense serve`` for the tests, forked from a process that has imported it already.
+
+A server started as ``python -m smasense.cli serve`` spends about 2.5 of its 3 CPU-seconds importing
+(FastAPI, SQLAlchemy, SciPy, scikit-learn, the compiled simulator); the suite starts about eighty. Each
+xdist worker keeps one *fork server*: a process that imports the command line and loads the compiled
+kernels once, then forks a child per request that runs ``smasense.cli.main(argv)`` exactly as the
+command would, with the test's environment, working directory and log file. The child is the server;
+the test talks to it over HTTP and signals it by pid like any process.
+
+The fork server reaps its children and writes each one's exit code (as ``subprocess`` reports it:
+``-N`` for signal N) to a file beside the log, which :class:`ForkedProcess` reads for ``poll`` and
+``wait``. A server whose environment changes what is read at import time (the JIT switch, numba's
+cache, the import path) is started as a plain subprocess instead (:func:`forkable`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+# read when smasense is imported, so a fork of a process that imported it cannot honour a change of them
+IMPORT_TIME_ENV = ("SMASENSE_NO_JIT", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "PYTHONPATH", "PYTHONHASHSEED", "HOME")
+
+SERVER = r"""
+import json, os, signal, sys, traceback
+
+import smasense.cli
+from smasense.api import create_app                      # noqa: F401  (imported once, here)
+from smasense.rig.base import SimClock
+from smasense.rig.sim.rig import SimulatedRig
+
+SimulatedRig(seed=0, clock=SimClock(None)).close()       # the compiled kernels, loaded once
+status_of = {}
+
+
+def reap(*_):
+    while True:
+        try:
+            pid, status = os.waitpid(-1, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if pid == 0:
+            return
+        path = status_of.pop(pid, None)
+        if path is not None:
+            with open(path + ".tmp", "w") as f:
+                f.write(str(os.waitstatus_to_exitcode(status)))
+            os.replace(path + ".tmp", path)
+
+
+signal.signal(signal.SIGCHLD, reap)
+print(json.dumps({"ready": os.getpid()}), flush=True)
+for line in sys.stdin:
+    req = json.loads(line)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGCHLD})   # status_of is set before it can be reaped
+    pid = os.fork()
+    if pid == 0:
+        signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGCHLD})
+        code = 1
+        try:
+            log = os.open(req["log"], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+            null = os.open(os.devnull, os.O_RDONLY)
+            os.dup2(null, 0)
+            os.dup2(log, 1)
+            os.dup2(log, 2)
+            os.close(log)
+            os.close(null)
+            sys.stdin = open(os.devnull)
+            sys.stdout = os.fdopen(1, "w", buffering=1)
+            sys.stderr = os.fdopen(2, "w", buffering=1)
+            os.environ.clear()
+            os.environ.update(req["env"])
+            os.chdir(req["cwd"])
+            sys.argv = ["smasense", *req["argv"]]
+            code = smasense.cli.main(req["argv"]) or 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:
+            traceback.print_exc()
+        finally:
+            try:
+                sys.stdout.flush()
+                sys.stderr.flush()
+            finally:
+                os._exit(code)
+    status_of[pid] = req["status"]
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGCHLD})
+    print(json.dumps({"pid": pid}), flush=True)
+"""
+
+
+class ForkedProcess:
+    """The part of ``subprocess.Popen`` the tests use, for a server forked by the fork server."""
+
+    def __init__(self, pid: int, status: Path) -> None:
+        self.pid, self._status, self.returncode = pid, status, None
+
+    def poll(self) -> int | None:
+        if self.returncode is None and self._status.exists():
+            self.returncode = int(self._status.read_text())
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if deadline is not None and time.monotonic() > deadline:
+                raise subprocess.TimeoutExpired(["smasense", "serve"], timeout)
+            time.sleep(0.02)
+        assert self.returncode is not None
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        if self.poll() is None:                 # never a signal to a pid that may have been reused
+            os.kill(self.pid, sig)
+
+    def terminate(self) -> None:
+        self.send_signal(signal.SIGTERM)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+class ForkServer:
+    """One per test process, started on first use; forks servers on request (see the module's doc)."""
+
+    _instance: "ForkServer | None" = None
+    _lock = threading.Lock()
+
+    def __init__(self) -> None:
+        self.proc = subprocess.Popen([sys.executable, "-c", SERVER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     text=True, bufsize=1)
+        assert self.proc.stdout is not None
+        ready = self.proc.stdout.readline()
+        if not ready:
+            raise RuntimeError("the fork server did not start (its error is above)")
+        self.env = dict(os.environ)             # what it imported under
+
+    @classmethod
+    def get(cls) -> "ForkServer":
+        with cls._lock:
+            if cls._instance is None or cls._instance.proc.poll() is not None:
+                cls._instance = ForkServer()
+            return cls._instance
+
+    def spawn(self, argv: list[str], env: dict, log: Path) -> ForkedProcess:
+        status = log.with_suffix(log.suffix + f".exit-{time.monotonic_ns()}")
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        with self._lock:
+            self.proc.stdin.write(json.dumps({"argv": argv, "env": env, "log": str(log), "status": str(status),
+                                              "cwd": os.getcwd()}) + "\n")
+            self.proc.stdin.flush()
+            reply = self.proc.stdout.readline()
+        if not reply:
+            raise RuntimeError("the fork server died")
+        return ForkedProcess(json.loads(reply)["pid"], status)
+
+    @classmethod
+    def close(cls) -> None:
+        with cls._lock:
+            if cls._instance is not None and cls._instance.proc.poll() is None:
+                assert cls._instance.proc.stdin is not None
+                cls._instance.proc.stdin.close()
+                try:
+                    cls._instance.proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    cls._instance.proc.kill()
+            cls._instance = None
+
+
+def forkable(env: dict) -> bool:
+    """Whether a server with ``env`` may be forked: nothing read at import time differs from the test's."""
+    return os.environ.get("SMASENSE_TEST_FORK", "1") != "0" and \
+        all(env.get(k) == os.environ.get(k) for k in IMPORT_TIME_ENV)
