@@ -286,7 +286,8 @@ def storage_url(request, tmp_path):
 # out the same (474 s in path order, 482 s longest first): the heavy files then overlap and contend for
 # the cores. The figures are file totals in seconds on two busy cores.
 LONG_FIRST = (
-    "tests/browser/test_dashboard.py",               # ~215
+    "tests/browser/test_dashboard.py",               # ~126 (two files since issue 31: ~225 on one worker)
+    "tests/browser/test_dashboard_review.py",        # ~99
     "tests/integration/test_runs.py",                # ~72
     "tests/integration/test_models_rest.py",         # ~67
     "tests/integration/test_emulated_workflow.py",   # ~44

@@ -3,7 +3,7 @@ columns, a contact indicator per limb, each coil's supervisor and voltage, forms
 
 import pytest
 
-from tests.browser.test_dashboard import open_dashboard
+from tests.browser.pages import open_dashboard
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.browser

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from tests.browser.test_dashboard import open_dashboard, screenshot
+from tests.browser.pages import open_dashboard, screenshot
 
 pytestmark = pytest.mark.browser
 
