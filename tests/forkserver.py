@@ -140,7 +140,6 @@ class ForkServer:
         ready = self.proc.stdout.readline()
         if not ready:
             raise RuntimeError("the fork server did not start (its error is above)")
-        self.env = dict(os.environ)             # what it imported under
 
     @classmethod
     def get(cls) -> "ForkServer":

@@ -69,6 +69,10 @@ class Layout:
             if list(limb.actuators) != listed:
                 raise LayoutError(f"limb {limb.name}: lists {list(limb.actuators)}, the actuators on it are {listed}")
 
+    def sides(self, limb: str) -> frozenset[int]:
+        """The sides limb ``limb``'s actuators pull it toward: ``{1}`` (one coil), ``{1, -1}`` (a pair)."""
+        return frozenset(a.side for a in self.actuators if a.limb == limb)
+
     @property
     def single(self) -> bool:
         """One actuator on one limb: every column bare."""

@@ -172,13 +172,9 @@ class BabblingParams(BaseModel):
         return out
 
 
-def _sides(layout: Layout, limb: str) -> set[int]:
-    return {a.side for a in layout.actuators if a.limb == limb}
-
-
 def bend_range(layout: Layout, limb: str) -> tuple[float, float, str]:
     """The angles limb ``limb``'s coils can hold it at (deg) and the way it bends, said in words."""
-    sides = _sides(layout, limb)
+    sides = layout.sides(limb)
     if sides == {1}:
         return 0.0, MAX_ANGLE_DEG, "toward positive angles only (its coils are on side +1)"
     if sides == {-1}:
@@ -189,7 +185,7 @@ def bend_range(layout: Layout, limb: str) -> tuple[float, float, str]:
 def default_range(layout: Layout, limb: str) -> tuple[float, float]:
     """Where babbling draws a limb's setpoints when none are given: the paper's 10..40 deg for a limb its
     coils bend one way (mirrored on side -1), -30..30 for one with a coil on each side."""
-    sides = _sides(layout, limb)
+    sides = layout.sides(limb)
     return (10.0, 40.0) if sides == {1} else (-40.0, -10.0) if sides == {-1} else (-30.0, 30.0)
 
 
@@ -246,7 +242,7 @@ class BabblingPlan:
         self.setpoints = p.setpoint_lists(self.limbs, self.layout)
         self._coils = {limb.name: [(a.name, a.side) for a in self.layout.actuators if a.limb == limb.name]
                        for limb in self.layout.limbs}
-        sides = {limb: {side for _, side in coils} for limb, coils in self._coils.items()}
+        sides = {limb: self.layout.sides(limb) for limb in self.limbs}
         self._pi = {limb: _PI(p.kp, p.ki, -self.V_max if -1 in sides[limb] else 0.0,
                               self.V_max if 1 in sides[limb] else 0.0, self.dt_s) for limb in self.limbs}
         self._reset = {limb: len(sides[limb]) > 1 for limb in self.limbs}

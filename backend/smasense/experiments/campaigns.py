@@ -75,7 +75,7 @@ class Campaigns:
                 raise ParamError("T_max", f"{len(grid)} runs (plates x T_max): at most {limits.MAX_CAMPAIGN_RUNS}")
             # check every cell's parameters before anything moves
             for cell in grid:
-                self._check(params | {"T_max": cell["T_max"]})
+                prepare_babbling(self.session, params | {"T_max": cell["T_max"]})
             self._place(plates_mm[0], limb, side, plate_at_mm)
             campaign = Campaign(next(self._ids), grid, params, limb=limb, side=side, plate_at_mm=plate_at_mm)
             self._all[campaign.id] = campaign
@@ -97,9 +97,6 @@ class Campaigns:
         except ValueError as exc:
             raise ParamError("plate_at_mm", str(exc)) from None
 
-    def _check(self, params: dict) -> None:
-        prepare_babbling(self.session, params)
-
     def _limb(self, limb: str | None, side: int) -> str:
         """The campaign's limb (the only one may go unnamed), with a coil that bends it toward ``side``."""
         layout = self.session.description.layout
@@ -110,7 +107,7 @@ class Campaigns:
             limb = names[0]
         if limb not in names:
             raise ParamError("limb", f"no limb {limb!r}; this rig has {names}")
-        if side not in {a.side for a in layout.actuators if a.limb == limb}:
+        if side not in layout.sides(limb):
             raise ParamError("side", f"{limb} has no coil on side {side:+d}: it never bends toward a plate there")
         return limb
 

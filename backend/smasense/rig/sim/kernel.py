@@ -52,9 +52,9 @@ from smasense.layout import Layout
 from smasense.rig.sim import physics as ph
 from smasense.rig.sim.params import SimParams
 
-# --- per-coil constants E[k, ...] (besides the one-coil constants K[k, ...]) ---------------------------
+# --- per-coil constants E[k, ...]: how coil k sits on its limb (its material constants are K[k, ...]) ---
 E_SIDE, E_LIMB, E_PRE_MM, E_SIGF, E_DETWIN, E_G, E_PARTNER, E_RHO_DETW, N_E = range(9)
-# --- per-coil state CS[k, ...]: the one-coil state's slots, plus the detwinned population's weight -----
+# --- per-coil state CS[k, ...]: a coil's slots (physics.S_*), plus the detwinned population's weight ----
 C_WS = ph.N_S            # weight of the detwinned population (xi_S0 at installation)
 C_EQ_XI, C_EQ_MS = ph.N_S + 1, ph.N_S + 2    # xi and m_S its limb's last equilibrium was solved for
 C_T_PREV = ph.N_S + 3    # the wire's temperature at the start of the step (its partner's heat flow reads it)
@@ -127,10 +127,9 @@ def build_constants(layout: Layout, p: SimParams, q: CouplingParams, *, parents:
         j = limb_index[a.limb]
         K[k] = k0
         K[k, ph.K_L], K[k, ph.K_ZETA] = LP[j, LP_L], LP[j, LP_ZETA]
-        opposing = [b for b in layout.actuators if b.limb == a.limb and b.side != a.side]
         partners = [i for i, b in enumerate(layout.actuators) if b.limb == a.limb and i != k]
         E[k, E_SIDE], E[k, E_LIMB] = a.side, j
-        E[k, E_PRE_MM] = pre_N / k0[ph.K_KM] if opposing else 0.0
+        E[k, E_PRE_MM] = pre_N / k0[ph.K_KM] if -a.side in layout.sides(a.limb) else 0.0   # opposed: taut
         E[k, E_SIGF], E[k, E_DETWIN] = q.sigma_f_cr_MPa, 1.0 if q.detwinning else 0.0
         E[k, E_G] = q.cross_conductance_W_K if partners else 0.0
         E[k, E_PARTNER] = partners[0] if partners else -1

@@ -167,7 +167,7 @@ class SimulatedRig:
             has_force_plate=True, layout=self.layout, has_bend=True,
             details={"seed": self.seed, "T_amb_C": self.T_amb_C, "parents": self.parents,
                      "physics_dt_s": self.p.physics_dt_s,
-                     "zeta_N": {n: float(self.LP[j, kernel.LP_ZETA]) for j, n in enumerate(self.limb_names)}})
+                     "zeta_N": {limb: float(self.LP[j, kernel.LP_ZETA]) for j, limb in enumerate(self.limb_names)}})
 
     def apply(self, voltages: dict[str, float] | float) -> None:
         """Set the named coils' supply voltages (each in 0..V_max); the others keep theirs. One number
@@ -354,7 +354,7 @@ class SimulatedRig:
         if bad is not None:
             raise ValueError(f"{bad} must be within 0..5 s")
         j = self._limb(limb) if "camera_lost" in changes or limb is not None else None
-        k = self.names.index(actuator) if actuator is not None else None
+        k = self._index[actuator] if actuator is not None else None
         with self._lock:                       # everything checked: apply it all
             if coil_changes and k is not None:
                 self._coil_faults(k, **coil_changes)
@@ -385,7 +385,7 @@ class SimulatedRig:
             name = self.names[0]
         if name not in self.names:
             raise ValueError(f"no actuator {name!r}; this rig has {self.names}")
-        r = self.CS[self.names.index(name)]
+        r = self.CS[self._index[name]]
         w_S = float(r[kernel.C_WS])
         return CoilTruth(float(r[ph.S_TW]), float(r[ph.S_TTC]), float(r[ph.S_FCOIL]), float(r[ph.S_RWIRE]),
                          float(r[ph.S_XI]), w_S * float(r[ph.S_POP_S + ph.P_XI]), w_S)
