@@ -42,6 +42,7 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
             "steps_V": [1.2, 2.3, 0.7, 2.0], "hold_s": 30 / SPEED}}).json()
         cal = wait_run(c, cal["id"], timeout_s=120)
         assert cal["status"] == "completed", cal
+        assert cal["rig"]["loop_rate_hz"] == 20.0        # what a fit on it steps at, not its clock's jittered gaps
         tm = c.post("/api/thermal-models", json={"run_ids": [cal["id"]]})
         assert tm.status_code == 201, tm.text
         tm = tm.json()

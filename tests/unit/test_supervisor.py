@@ -78,3 +78,34 @@ def test_fit_recovers_known_coefficients_and_respects_segments():
 def test_fit_needs_varying_input():
     with pytest.raises(ThermalModelError, match="never changes"):
         fit_thermal_model(np.linspace(25, 30, 100), np.ones(100), 0.05)
+
+
+def test_a_model_fitted_on_a_real_clocks_run_steps_at_its_loops_period(tmp_path):
+    """On hardware a run's sample times are the rig's clock: the gaps jitter, and a loop under load runs each
+    tick a little late, so their median was 0.05005 s on a 20-Hz loop. The model took that median as its
+    period and was then refused by the loop it was fitted on ("holds for 19.98 Hz, the loop runs at 20 Hz").
+    A run records its loop's rate; the fit steps at that period, and refuses samples far off it."""
+    from smasense.errors import ParamError
+    from smasense.experiments.thermal import fit_thermal_from_runs
+    from smasense.storage import Storage
+
+    rng = np.random.default_rng(3)
+    n = 1200
+    t = np.cumsum(0.05 + np.abs(rng.normal(0.0, 1e-4, n)))           # every gap a little long, as under load
+    u = np.repeat([1.0, 2.5, 0.5, 2.0], n // 4)
+    T = np.empty(n)
+    T[0] = 25.0
+    for k in range(n - 1):
+        T[k + 1] = 0.998 * T[k] + 0.09 * u[k] + 0.05
+    rows = [{"t": float(t[k]), "T": float(T[k]), "u": float(u[k]), "V": float(u[k]), "i": float(u[k]) / 3.0,
+             "R": 3.0} for k in range(n)]
+    storage = Storage(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    try:
+        assert np.median(np.diff(t)) > 0.05 * (1 + 1e-3)            # the gaps alone would not give the loop's period
+        run = storage.import_run("thermal_calibration", {}, rows, rig={"kind": "hardware", "loop_rate_hz": 20.0})
+        assert fit_thermal_from_runs(storage, [run["id"]])["dt_s"] == 0.05
+        slow = storage.import_run("thermal_calibration", {}, rows, rig={"kind": "hardware", "loop_rate_hz": 10.0})
+        with pytest.raises(ParamError, match="did not keep its rate"):
+            fit_thermal_from_runs(storage, [slow["id"]])
+    finally:
+        storage.close()

@@ -143,7 +143,7 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
         n = len(arrays["t"])
         if n < 3:
             raise ParamError("run_ids", f"run {rid} has only {n} samples")
-        dts.append(float(np.median(np.diff(arrays["t"]))))
+        dts.append(_sample_period(run, arrays["t"]))
         named, cols = _actuator_columns(run, rid, actuator)
         Ts.append(arrays[cols["T"]])
         us.append(model_input(arrays[cols["u"]], arrays[cols["R"]], input))
@@ -183,6 +183,22 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
         extra=extra,
         u_unit=INPUTS["P"] if input == "P" else units.pop() if len(units) == 1 else "mixed",
     )
+
+
+def _sample_period(run: dict, t: np.ndarray) -> float:
+    """The period a model fitted on ``run`` steps at: the loop's own (recorded on every run the server
+    ran since it was), not the median gap between its samples, which a real clock's jitter moves off the
+    loop's period; a recording or an older run gives only the gaps. A run whose samples are not
+    spaced at its loop's period (a loop that could not keep its rate) is refused, naming it."""
+    measured = float(np.median(np.diff(t)))
+    rate = (run.get("rig") or {}).get("loop_rate_hz")
+    if not rate:
+        return measured
+    period = 1.0 / float(rate)
+    if abs(measured - period) > 0.05 * period:
+        raise ParamError("run_ids", f"run {run['id']}'s samples are {measured:.4g} s apart, its loop ran at "
+                         f"{float(rate):g} Hz: the loop did not keep its rate")
+    return period
 
 
 def _actuator_columns(run: dict, run_id: int, actuator: str | None) -> tuple[str, dict[str, str]]:

@@ -179,7 +179,8 @@ class Session:
         dropped_V = 0.0
 
         def create() -> dict:
-            return self.storage.create_run(kind, params, self.rig_info(), session_id=self.id, rig_id=self.rig_id,
+            rig = {**self.rig_info(), "loop_rate_hz": self.rate_hz}      # the period a fit on this run steps at
+            return self.storage.create_run(kind, params, rig, session_id=self.id, rig_id=self.rig_id,
                                            units=units or dict(UNITS), **record_fields)
 
         def activate(record: dict) -> ActiveRun:
