@@ -88,6 +88,14 @@ class BendSensor:
         p = self.params
         self.g = 1.0 + float(self.rng.uniform(-p.gain_err, p.gain_err))
         self.b0 = float(self.rng.uniform(-p.offset_err_deg, p.offset_err_deg))
+        self._normals: list[float] = []        # the generator's next standard normals, drawn a block at a time
+        self._dt = self._factors = None        # the last interval's decay factors (a loop reads at one period)
+
+    def _normal(self) -> float:
+        """The generator's next standard normal (the same sequence as drawing one at a time)."""
+        if not self._normals:
+            self._normals = self.rng.standard_normal(256).tolist()[::-1]
+        return self._normals.pop()
 
     def read(self, t_s: float, theta_deg: float, coil_rise_C: float) -> float:
         """The latest line the bridge has sent by ``t_s``, given the true angle and the coils' mean
@@ -98,17 +106,20 @@ class BendSensor:
         dt = max(0.0, t_s - self.t_s)
         self.t_s = t_s
         if dt > 0:
-            self.theta_lag_deg += (theta_deg - self.theta_lag_deg) * (
-                1.0 - math.exp(-dt / p.lag_s) if p.lag_s > 0 else 1.0
-            )
-            self.dT_s_C += (p.coupling * coil_rise_C - self.dT_s_C) * (1.0 - math.exp(-dt / p.tau_thermal_s))
+            if dt != self._dt:
+                self._dt, self._factors = dt, (1.0 - math.exp(-dt / p.lag_s) if p.lag_s > 0 else 1.0,
+                                               1.0 - math.exp(-dt / p.tau_thermal_s),
+                                               p.drift_deg_per_sqrt_min * math.sqrt(dt / 60.0))
+            lag, thermal, drift = self._factors
+            self.theta_lag_deg += (theta_deg - self.theta_lag_deg) * lag
+            self.dT_s_C += (p.coupling * coil_rise_C - self.dT_s_C) * thermal
             if self.noise and p.drift_deg_per_sqrt_min > 0:
-                self.drift_deg += p.drift_deg_per_sqrt_min * math.sqrt(dt / 60.0) * float(self.rng.standard_normal())
+                self.drift_deg += drift * self._normal()
         self.h_deg = play(self.theta_lag_deg, self.h_deg, 0.5 * p.hysteresis_frac * p.span_deg)
         if self.last is None or t_s + 1e-12 >= self.next_sample_t:      # a new line at the bridge's rate
             y = bend_reading(self.h_deg, self.dT_s_C, self.drift_deg, self.g, self.b0, p)
             if self.noise and p.noise_deg > 0:
-                y += p.noise_deg * float(self.rng.standard_normal())
+                y += p.noise_deg * self._normal()
             self.last = round(float(y), 3)
             self.next_sample_t = (math.floor(t_s * p.rate_hz) + 1) / p.rate_hz
         return self.last
