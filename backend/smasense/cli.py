@@ -10,6 +10,7 @@ import logging
 import os
 import sys
 import time
+from pathlib import Path
 
 log = logging.getLogger("smasense")
 
@@ -398,7 +399,81 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quiet", action="store_true", help="no progress bar and no stage lines")
     rep.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     rep.set_defaults(func=_reproduce)
+
+    twin = sub.add_parser("twin", help="identify the twin on the lab's recordings, replay one, or check it on one "
+                                       "left out")
+    tsub = twin.add_subparsers(dest="twin_command", required=True)
+    for name, helptext in (("fit", "fit the twin's free parameters to recordings; write the twin's TOML"),
+                           ("replay", "run a recording's command through a twin; write the simulated columns"),
+                           ("check", "leave one file out: fit on the others, judge on it, beside the datasheet twin")):
+        t = tsub.add_parser(name, help=helptext)
+        t.add_argument("files", nargs=1 if name == "replay" else "+", help="ezloophw recordings of the two-limb rig")
+        t.add_argument("--out", required=name != "check", help="the TOML (fit), CSV (replay) or JSON report (check)")
+        if name != "fit":
+            t.add_argument("--params", help="a twin's TOML (without it: the datasheet twin)")
+        if name != "replay":
+            t.add_argument("--starts", type=int, default=4, help="least-squares starts, run in parallel")
+            t.add_argument("--workers", type=int, default=None, help="processes (default: the machine's cores)")
+            t.add_argument("--max-evaluations", type=int, default=60, help="function evaluations per start")
+            t.add_argument("--seed", type=int, default=0, help="draws the starts after the first")
+        t.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
+        t.set_defaults(func=_twin)
     return parser
+
+
+def _twin(args: argparse.Namespace) -> int:
+    """``twin fit``, ``twin replay`` and ``twin check`` (docs/twin.md)."""
+    import csv
+    import json
+
+    import numpy as np
+
+    from smasense.errors import DatasetError
+    from smasense.twin import files, identify, recording, replay
+
+    try:
+        recs = [recording.load(f) for f in args.files]
+    except (DatasetError, OSError) as exc:
+        print(f"smasense twin {args.twin_command}: {exc}", file=sys.stderr)
+        return 2
+    if args.twin_command == "fit":
+        fit = identify.fit(recs, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
+                           seed=args.seed)
+        path = files.write(args.out, fit)
+        for name in identify.NAMES:
+            sd = fit.std[name]
+            print(f"  {name:24s} {fit.values[name]:11.5g}  +- {'at a bound' if sd is None else f'{sd:.3g}'}")
+        print(f"smasense twin fit: {len(recs)} file(s), {fit.starts} starts, {fit.nfev} evaluations; wrote {path}")
+        return 0
+    try:
+        twin = files.read(args.params)[0] if args.params else replay.Twin()
+    except (ValueError, OSError) as exc:
+        print(f"smasense twin {args.twin_command}: --params: {exc}", file=sys.stderr)
+        return 2
+    if args.twin_command == "replay":
+        (rec,) = recs
+        cols = replay.as_recorded(rec, replay.replay(rec, twin))
+        with open(args.out, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(list(cols))
+            for row in np.column_stack(list(cols.values())):
+                w.writerow([f"{v:.6g}" for v in row])
+        print(f"smasense twin replay: {len(rec.t)} rows of {rec.name} through the twin; wrote {args.out}")
+        return 0
+    # check: leave one file out, the identified twin beside the datasheet twin on the file it never saw
+    report = []
+    for k, held in enumerate(recs):
+        train = recs[:k] + recs[k + 1:]
+        held_fit = identify.fit(train, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
+                                seed=args.seed) if train else None
+        row = {"held_out": held.name, "fitted_on": [r.name for r in train],
+               "datasheet": identify.metrics(held, replay.Twin()),
+               "identified": identify.metrics(held, held_fit.twin()) if held_fit else None}
+        report.append(row)
+        print(json.dumps(row), flush=True)
+    if args.out:
+        Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -89,7 +89,8 @@ class BendSensor:
         self.g = 1.0 + float(self.rng.uniform(-p.gain_err, p.gain_err))
         self.b0 = float(self.rng.uniform(-p.offset_err_deg, p.offset_err_deg))
         self._normals: list[float] = []        # the generator's next standard normals, drawn a block at a time
-        self._dt = self._factors = None        # the last interval's decay factors (a loop reads at one period)
+        self._dt: float | None = None        # the last interval, and its decay factors (a loop reads at one period)
+        self._factors: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def _normal(self) -> float:
         """The generator's next standard normal (the same sequence as drawing one at a time)."""

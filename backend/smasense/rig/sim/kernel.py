@@ -58,7 +58,8 @@ E_SIDE, E_LIMB, E_PRE_MM, E_SIGF, E_DETWIN, E_G, E_PARTNER, E_RHO_DETW, N_E = ra
 C_WS = ph.N_S            # weight of the detwinned population (xi_S0 at installation)
 C_EQ_XI, C_EQ_MS = ph.N_S + 1, ph.N_S + 2    # xi and m_S its limb's last equilibrium was solved for
 C_T_PREV = ph.N_S + 3    # the wire's temperature at the start of the step (its partner's heat flow reads it)
-N_CS = ph.N_S + 4
+C_TJ = ph.N_S + 4        # the junction's temperature (a node of its own when K_CJ > 0; docs/physics.md 12)
+N_CS = ph.N_S + 5
 # --- per-limb constants LP[l, ...] and state LS[l, ...] ------------------------------------------------
 LP_L, LP_W, LP_ZETA, LP_PARENT, LP_THC, LP_PLATE_SIDE, LP_PLATE_S, N_LP = range(8)
 # L_LOAD: the tip force a limb passes to its parent; L_EQ_*: what its last equilibrium was solved for
@@ -363,11 +364,11 @@ def step(CS, K, E, LS, LP, order, V, dt, T_amb, t_s, pulses, pads) -> None:
         Kk, CSk, Ek = K[k], CS[k], E[k]
         R_w = CSk[ph.S_RWIRE]
         i = V[k] / (R_w + Kk[ph.K_RLEAD]) if V[k] > 0.0 else 0.0
-        hA, g = Kk[ph.K_HA], Ek[E_G]
+        hA, g, G_j = Kk[ph.K_HA], Ek[E_G], Kk[ph.K_GWJ]
         j = int(Ek[E_PARTNER])
         T_other = CS[j, C_T_PREV] if j >= 0 else T_amb
-        T_inf = (hA * T_amb + i * i * R_w + g * T_other) / (hA + g)
-        T_w = T_inf + (CSk[ph.S_TW] - T_inf) * math.exp(-dt * (hA + g) / (hA * Kk[ph.K_TAU_TH]))
+        T_inf = (hA * T_amb + i * i * R_w + g * T_other + G_j * CSk[C_TJ]) / (hA + g + G_j)
+        T_w = T_inf + (CSk[ph.S_TW] - T_inf) * math.exp(-dt * (hA + g + G_j) / (hA * Kk[ph.K_TAU_TH]))
         sigma = CSk[ph.S_FCOIL] * Kk[ph.K_SIGMA_PER_N]
         xi_S = ph._advance_population(CSk, ph.S_POP_S, T_w, sigma / Kk[ph.K_CA],
                                       max(sigma - Kk[ph.K_SIGMA_CR], 0.0) / Kk[ph.K_CM], Kk)
@@ -415,7 +416,12 @@ def step(CS, K, E, LS, LP, order, V, dt, T_amb, t_s, pulses, pads) -> None:
         R_w = ph.wire_resistance_jit(T_w, xi, F * Kk[ph.K_AXIAL_PER_N], Kk)
         extra = max(CSk[C_WS] * CSk[ph.S_POP_S + ph.P_XI] - Kk[ph.K_XIS0] * xi, 0.0)
         R_w += Kk[ph.K_RM] * Ek[E_RHO_DETW] * extra
-        target = T_amb + Kk[ph.K_TC_BETA] * (T_w - T_amb)
+        if Kk[ph.K_CJ] > 0.0:            # the junction a node: heated by the wire, cooled by the room
+            G = Kk[ph.K_GWJ] + Kk[ph.K_GJA]
+            T_j_inf = (Kk[ph.K_GWJ] * T_w + Kk[ph.K_GJA] * T_amb) / G
+            target = CSk[C_TJ] = T_j_inf + (CSk[C_TJ] - T_j_inf) * math.exp(-dt * G / Kk[ph.K_CJ])
+        else:
+            target = T_amb + Kk[ph.K_TC_BETA] * (T_w - T_amb)
         CSk[ph.S_TTC] = target + (CSk[ph.S_TTC] - target) * math.exp(-dt / Kk[ph.K_TC_TAU])
         CSk[ph.S_FCOIL], CSk[ph.S_RWIRE] = F, R_w
 
@@ -433,7 +439,7 @@ def initial_state(T_amb_C: float, K: np.ndarray, E: np.ndarray, LP: np.ndarray, 
     for k in range(n_c):
         ph._set_population(CS[k], ph.S_POP_S, phase)
         ph._set_population(CS[k], ph.S_POP_T, phase)
-        CS[k, ph.S_TW] = CS[k, ph.S_TTC] = T_amb_C
+        CS[k, ph.S_TW] = CS[k, ph.S_TTC] = CS[k, C_TJ] = T_amb_C
         CS[k, ph.S_XI], CS[k, C_WS] = phase.xi, K[k, ph.K_XIS0]
     none3, none7 = np.zeros((0, 4)), np.zeros((0, 7))
     for l in order:

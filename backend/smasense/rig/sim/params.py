@@ -10,7 +10,7 @@ import math
 import tomllib
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 
 def _p(default: float | None, source: str, **kw) -> float:
@@ -91,6 +91,13 @@ class SimParams(BaseModel):
         le=1,
     )
     tc_tau_s: float = _p(2.6, "thermocouple lag, 0.5 mm junction in air", gt=0)
+    # The junction as a node of its own (docs/physics.md 12): a bead in the silicone at the coil's base that
+    # the wire heats through G_wire and that loses heat to the room through G_amb. Its capacity 0 (the
+    # datasheet twin): no node, and the reading is the lag above of tc_beta times the wire's rise. The
+    # values come from identification on the lab's recordings (smasense twin fit), not from a datasheet.
+    junction_C_J_K: float = _p(0.0, "heat capacity of the junction and the silicone it sits in; 0: no node", ge=0)
+    junction_G_wire_W_K: float = _p(0.0, "conductance from the wire to the junction (heat leaves the wire)", ge=0)
+    junction_G_amb_W_K: float = _p(0.0, "conductance from the junction to the room", ge=0)
 
     # Resistance (Song, Kubica & Gorbet, CANSMART 2011). TCF1140's approximate values (martensite 80,
     # austenite 100 uohm cm) would make R rise on heating, against the drop the paper measures.
@@ -139,6 +146,12 @@ class SimParams(BaseModel):
     # Stepping
     physics_dt_s: float = _p(0.01, "physics step; docs/physics.md", gt=0, le=0.05)
 
+    @model_validator(mode="after")
+    def _junction(self) -> "SimParams":
+        if self.junction_C_J_K > 0 and self.junction_G_wire_W_K + self.junction_G_amb_W_K <= 0:
+            raise ValueError("a junction node (junction_C_J_K > 0) needs a conductance to the wire or the room")
+        return self
+
     @property
     def wire_area_m2(self) -> float:
         return math.pi * (self.d_mm * 1e-3) ** 2 / 4.0
@@ -161,11 +174,14 @@ class SimParams(BaseModel):
 
 
 def load_params(path: str | Path | None = None, **overrides) -> SimParams:
-    """Defaults, then a JSON/TOML file's values, then keyword overrides."""
+    """Defaults, then a JSON/TOML file's values, then keyword overrides. A twin file (``smasense twin fit``,
+    docs/twin.md) gives its ``[params]`` table."""
     values: dict = {}
     if path is not None:
         path = Path(path)
         text = path.read_bytes()
         values = tomllib.loads(text.decode()) if path.suffix == ".toml" else json.loads(text)
+        if isinstance(values.get("params"), dict) and "identification" in values:
+            values = dict(values["params"])
     values.update(overrides)
     return SimParams(**values)

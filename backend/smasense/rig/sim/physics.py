@@ -34,7 +34,7 @@ THETA_MAX_RAD = 1.1  # F_el and delta_L rise monotonically up to about 1.166 rad
 # --- constants of a parameter set (K[...]) --------------------------------------------------------
 (K_L, K_W, K_ZETA, K_DELTA0, K_DLC, K_XIS0, K_KA, K_KM, K_SIGMA_PER_N, K_CA, K_CM, K_AS, K_AF, K_MS,
  K_MF, K_HA, K_TAU_TH, K_LATENT, K_TC_BETA, K_TC_TAU, K_THETA_TAU, K_RLEAD, K_RM, K_RA, K_ALPHA_M,
- K_ALPHA_A, K_KAPPA_M, K_KAPPA_A, K_SIGMA_CR, K_AXIAL_PER_N, N_K) = range(31)
+ K_ALPHA_A, K_KAPPA_M, K_KAPPA_A, K_SIGMA_CR, K_AXIAL_PER_N, K_CJ, K_GWJ, K_GJA, N_K) = range(34)
 
 # --- a coil's state (S[...], a row of the kernel's coil state) ----------------------------------------
 # a phase population occupies 7 slots: xi, xi_M_hat, xi_A_hat, ta_prev, tm_prev, direction, moved
@@ -111,6 +111,8 @@ def kernel_constants(p: SimParams) -> np.ndarray:
     K[K_RA] = p.rho_A_uohm_cm * 1e-6 * length_cm / area_cm2
     K[K_ALPHA_M], K[K_ALPHA_A] = p.alpha_M_per_K, p.alpha_A_per_K
     K[K_KAPPA_M], K[K_KAPPA_A] = p.kappa_M_per_MPa, p.kappa_A_per_MPa
+    # the thermocouple's junction as a node of its own (docs/physics.md 12; capacity 0: no node)
+    K[K_CJ], K[K_GWJ], K[K_GJA] = p.junction_C_J_K, p.junction_G_wire_W_K, p.junction_G_amb_W_K
     K.setflags(write=False)
     return K
 

@@ -70,6 +70,7 @@ class CoilTruth:
     xi: float             # total martensite fraction
     detwinned: float      # detwinned martensite, as a fraction of the wire (m_S)
     detwinned_weight: float   # the detwinned population's share of the wire
+    T_junction: float = math.nan   # the junction node's temperature, degC (docs/physics.md 12; NaN: no node)
 
 
 @dataclass(frozen=True)
@@ -317,6 +318,25 @@ class SimulatedRig:
                 self.noise.enabled = noise
         return self.scenario()
 
+    def start_at(self, temperatures_C: dict[str, float]) -> None:
+        """Put the named coils' wire, junction and thermocouple at these temperatures now, as a recording's
+        first readings found them (the others stay where they are). Only below the austenite start, where
+        the wire is martensite as it started: a warmer start has a phase history this cannot know."""
+        rows = {}
+        for name, T in temperatures_C.items():
+            k = self._index.get(name)
+            if k is None:
+                raise ParamError("actuator", f"no actuator {name!r}; this rig has {self.names}")
+            if not (math.isfinite(T) and -20.0 <= T < float(self.K[k, ph.K_AS])):
+                raise ParamError("temperatures_C", f"{name}: {T} degC is not a martensite start "
+                                 f"(below the austenite start, {float(self.K[k, ph.K_AS]):g} degC)")
+            rows[k] = float(T)
+        with self._lock:
+            self._advance(self.clock.now())
+            for k, T in rows.items():
+                self.CS[k, ph.S_TW] = self.CS[k, ph.S_TTC] = self.CS[k, kernel.C_TJ] = T
+                self.CS[k, kernel.C_T_PREV] = T
+
     def faults(self) -> dict:
         """The faults on now: the rig's, each limb's camera and each coil's thermocouple and current readback."""
         per = {}
@@ -388,7 +408,8 @@ class SimulatedRig:
         r = self.CS[self._index[name]]
         w_S = float(r[kernel.C_WS])
         return CoilTruth(float(r[ph.S_TW]), float(r[ph.S_TTC]), float(r[ph.S_FCOIL]), float(r[ph.S_RWIRE]),
-                         float(r[ph.S_XI]), w_S * float(r[ph.S_POP_S + ph.P_XI]), w_S)
+                         float(r[ph.S_XI]), w_S * float(r[ph.S_POP_S + ph.P_XI]), w_S,
+                         float(r[kernel.C_TJ]) if self.K[self._index[name], ph.K_CJ] > 0 else math.nan)
 
     def limb(self, name: str | None = None) -> LimbTruth:
         """Limb ``name``'s hidden state (None: the rig's only limb)."""

@@ -1,0 +1,80 @@
+"""The identified twin as a TOML file (docs/twin.md): the simulator parameters it sets, the coupling, the
+drive gain, and the identification's record (every fitted value with its uncertainty, bounds and their
+source, the residuals per file, the files and their hashes, the code's version).
+
+``[params]`` is what ``--sim-params`` reads (:func:`smasense.rig.sim.params.load_params` takes a twin
+file as well as a flat one); :func:`read` gives the whole twin back.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import math
+import tomllib
+from pathlib import Path
+
+from smasense.rig.sim import SimParams
+from smasense.twin.identify import FREE, Fit, code_version
+from smasense.twin.replay import Twin
+
+
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        if isinstance(v, float) and not math.isfinite(v):
+            return '"nan"'
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    return json.dumps(str(v))          # a TOML basic string is a JSON string
+
+
+def _table(name: str, values: dict) -> str:
+    lines = [f"[{name}]"]
+    lines += [f"{json.dumps(k)} = {_value(v)}" for k, v in values.items() if v is not None]
+    return "\n".join(lines)
+
+
+def write(path: str | Path, fit: Fit, *, datasheet: Twin | None = None) -> Path:
+    """Write the fitted twin to ``path``."""
+    twin = fit.twin()
+    base = (datasheet or Twin()).params
+    params = {k: v for k, v in twin.params.model_dump().items() if v != getattr(base, k)}
+    coupling = {k: v for k, v in twin.coupling.model_dump().items() if v is not None}
+    parts = [
+        "# The twin of the group's two-limb rig, identified by `smasense twin fit` (docs/twin.md).\n"
+        "# [params] is what --sim-params reads; [identification] is how the values were found.",
+        _table("params", params),
+        _table("coupling", coupling),
+        _table("drive", {"drive_V": twin.drive_V}),
+        _table("identification", {"code": code_version(),
+                                   "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+                                   "starts": fit.starts, "evaluations": fit.nfev, "cost": fit.cost,
+                                   "at_bound": fit.at_bound}),
+    ]
+    for f in FREE:
+        parts.append(_table(f"identification.values.{json.dumps(f.name)}",
+                            {"value": fit.values[f.name], "std": fit.std[f.name], "lo": f.lo, "hi": f.hi,
+                             "source": f.source}))
+    for name, rms in fit.rms.items():
+        parts.append(_table(f"identification.residuals.{json.dumps(name)}", rms))
+    for file in fit.files:
+        parts.append(f"[[identification.files]]\nname = {json.dumps(file['name'])}\n"
+                     f"sha256 = {json.dumps(file['sha256'])}")
+    path = Path(path)
+    path.write_text("\n\n".join(parts) + "\n")
+    return path
+
+
+def read(path: str | Path) -> tuple[Twin, dict]:
+    """The twin a file holds and its identification record ({} for a flat parameters file)."""
+    doc = tomllib.loads(Path(path).read_text())
+    if "params" not in doc:
+        return Twin(SimParams(**doc)), {}
+    base = Twin()
+    params = SimParams(**doc["params"])
+    coupling = type(base.coupling)(**(base.coupling.model_dump() | doc.get("coupling", {})))     # validated
+    drive_V = float(doc.get("drive", {}).get("drive_V", base.drive_V))
+    return Twin(params, coupling, drive_V), doc.get("identification", {})

@@ -1,0 +1,244 @@
+"""Identification of the twin on recordings: a stated subset of the simulator's parameters fitted to the
+recorded thermocouples and bend angles given the recorded command (docs/twin.md).
+
+Least squares (``scipy.optimize.least_squares``, trust-region reflective, within the bounds of
+:data:`FREE`) over :func:`smasense.twin.replay.replay`, from several starts run in parallel; the best
+start wins. Residuals are each coil's thermocouple in units of ``SIGMA_T_C`` and each limb's angle in
+units of ``SIGMA_THETA_DEG``, at every row of every file. The uncertainty of each value is the square root
+of the diagonal of ``s^2 (J^T J)^-1`` at the optimum (``s^2`` the residuals' variance): a local figure,
+which a value held at a bound does not have (reported as such).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+import smasense
+from smasense.twin.recording import COILS, LIMBS, Recording
+from smasense.twin.replay import Twin, replay
+
+SIGMA_T_C = 1.0          # a thermocouple residual of 1 degC weighs as ...
+SIGMA_THETA_DEG = 1.0    # ... an angle residual of 1 deg
+
+
+@dataclass(frozen=True)
+class Free:
+    """One fitted parameter: where it goes, its bounds, its start, and where the bounds come from."""
+
+    name: str
+    lo: float
+    hi: float
+    start: float
+    log: bool               # fitted as log(value): a conductance, a capacity
+    source: str
+
+
+FREE: tuple[Free, ...] = (
+    Free("drive_V", 3.0, 15.0, 6.0, False,
+         "the supply behind the logger's PWM, not recorded: bench supplies for ~2-ohm coils, 3-15 V"),
+    Free("h_W_m2K", 30.0, 400.0, 250.0, True,
+         "wire to air: 30-70 in free air (Churchill-Chu, docs/physics.md 4); up to 400 where the coil lies on "
+         "the silicone and conducts into it"),
+    Free("junction_C_J_K", 0.01, 5.0, 0.5, True,
+         "the junction's bead (about 1e-3 J/K) with the silicone around it: 0.01-5 g of silicone at ~1.3 J/(g K)"),
+    Free("junction_G_wire_W_K", 1e-4, 0.05, 0.005, True,
+         "wire to junction: a bead touching the wire conducts ~0.05 W/K; through a millimetre of silicone 1e-4"),
+    Free("junction_G_amb_W_K", 1e-4, 0.05, 0.03, True,
+         "junction to the room through the silicone and the base: as the wire-to-junction bound"),
+    Free("transformation_shift_C", -25.0, 5.0, 0.0, False,
+         "A_s, A_f, M_s, M_f shifted together from Dynalloy's HT (90 degC) values: its LT (70 degC) alloy is "
+         "20 degC lower; the bands' widths are kept"),
+    Free("E_limb_MPa", 0.6, 3.6, 1.79, True,
+         "the silicone's modulus: the paper's 1.79 MPa, a factor of 3 either way for another cure or mix"),
+    Free("pretension_N", 0.05, 2.5, 0.5, True,
+         "each coil's tension at installation: slack (0.05 N) to the force of detwinning (about 2.5 N)"),
+)
+NAMES = tuple(f.name for f in FREE)
+SHIFTED = ("A_s_C", "A_f_C", "M_s_C", "M_f_C")
+
+
+def twin_of(values: dict[str, float], base: Twin | None = None) -> Twin:
+    """The twin with ``values`` (names of :data:`FREE`) set on ``base`` (the datasheet twin)."""
+    base = base or Twin()
+    p, update = base.params, dict[str, float]()
+    for name, v in values.items():
+        if name == "transformation_shift_C":
+            update |= {k: getattr(p, k) + v for k in SHIFTED}
+        elif name not in ("drive_V", "pretension_N"):
+            update[name] = v
+    coupling = base.coupling.model_copy(update={"pretension_N": values["pretension_N"]}) \
+        if "pretension_N" in values else base.coupling
+    return Twin(p.model_copy(update=update), coupling, values.get("drive_V", base.drive_V))
+
+
+def residuals(rec: Recording, twin: Twin) -> np.ndarray:
+    """Every coil's thermocouple and every limb's angle, twin minus recording, in sigma units (finite rows)."""
+    sim = replay(rec, twin)
+    parts = []
+    for c in COILS:
+        ok = np.isfinite(rec.T[c])
+        parts.append((sim[f"T.{c}"][ok] - rec.T[c][ok]) / SIGMA_T_C)
+    for limb in LIMBS:
+        ok = np.isfinite(rec.theta[limb])
+        parts.append((sim[f"theta.{limb}"][ok] - rec.theta[limb][ok]) / SIGMA_THETA_DEG)
+    return np.concatenate(parts)
+
+
+def _x_of(values: dict[str, float]) -> np.ndarray:
+    return np.array([math.log(values[f.name]) if f.log else values[f.name] for f in FREE])
+
+
+def _values_of(x: np.ndarray) -> dict[str, float]:
+    return {f.name: float(math.exp(v) if f.log else v) for f, v in zip(FREE, x)}
+
+
+def _bounds() -> tuple[np.ndarray, np.ndarray]:
+    lo = np.array([math.log(f.lo) if f.log else f.lo for f in FREE])
+    hi = np.array([math.log(f.hi) if f.log else f.hi for f in FREE])
+    return lo, hi
+
+
+def _all_residuals(x: np.ndarray, recs: list[Recording]) -> np.ndarray:
+    twin = twin_of(_values_of(x))
+    return np.concatenate([residuals(r, twin) for r in recs])
+
+
+def _one_start(args: tuple[np.ndarray, list[Recording], int]):
+    x0, recs, max_nfev = args
+    lo, hi = _bounds()
+    r = least_squares(_all_residuals, np.clip(x0, lo, hi), args=(recs,), bounds=(lo, hi), x_scale="jac",
+                      diff_step=1e-2, max_nfev=max_nfev)
+    return r.x, r.cost, r.jac, r.fun, r.nfev, r.status
+
+
+def starts(n: int, seed: int = 0) -> list[np.ndarray]:
+    """The recordings' own reading first (a wire that cools in a few seconds, a junction that follows it with a
+    time constant of about 15 s: docs/twin.md), then ``n - 1`` starts drawn uniformly within the bounds
+    (log-uniform where fitted as log)."""
+    lo, hi = _bounds()
+    rng = np.random.default_rng(seed)
+    first = _x_of({f.name: f.start for f in FREE})
+    return [first] + [lo + (hi - lo) * rng.random(len(FREE)) for _ in range(n - 1)]
+
+
+@dataclass(frozen=True)
+class Fit:
+    values: dict[str, float]
+    std: dict[str, float | None]      # None: at a bound, or not determined by the data
+    at_bound: list[str]
+    rms: dict[str, dict[str, float]]  # per file: "T" (degC over its driven coils) and "theta" (deg over its limbs)
+    cost: float
+    nfev: int
+    starts: int
+    files: list[dict]
+
+    def twin(self) -> Twin:
+        return twin_of(self.values)
+
+
+def metrics(rec: Recording, twin: Twin) -> dict[str, float]:
+    """What the check reports of a twin on a recording: the thermocouple RMS over its driven coils, the
+    angle RMS over its moving limbs, and for each pulse of the recording the peak bend (deg, from the angle
+    the pulse found) and the time from power-off until the limb is back within 10 % of that peak (s),
+    recording against twin (each the mean over the file's pulses)."""
+    sim = replay(rec, twin)
+    out: dict[str, float] = {}
+    driven = rec.driven()
+    dT = np.concatenate([(sim[f"T.{c}"] - rec.T[c])[np.isfinite(rec.T[c])] for c in driven]) if driven else np.zeros(1)
+    out["T_rms_C"] = float(np.sqrt(np.mean(dT**2)))
+    limbs = sorted({c.split("_")[0] for c in driven})
+    dth = np.concatenate([(sim[f"theta.{limb}"] - rec.theta[limb])[np.isfinite(rec.theta[limb])] for limb in limbs]) \
+        if limbs else np.zeros(1)
+    out["theta_rms_deg"] = float(np.sqrt(np.mean(dth**2)))
+    pulses = []
+    for c in driven:
+        limb = c.split("_")[0]
+        for on, off in _pulses(rec.t, rec.duty[c]):
+            end = _next_on(rec.t, rec.duty[c], off)
+            for who, th in (("rec", rec.theta[limb]), ("twin", sim[f"theta.{limb}"])):
+                before = th[:on + 1][np.isfinite(th[:on + 1])]
+                if not len(before) or not np.isfinite(th[on:end]).any():
+                    continue
+                seg = np.abs(th[on:end] - before[-1])          # the bend from where the pulse found the limb
+                k_pk = int(np.nanargmax(seg))
+                peak = float(seg[k_pk])
+                after = np.flatnonzero((np.arange(on, end) >= off) & (seg <= 0.1 * peak))
+                back = float(rec.t[on + after[0]] - rec.t[off]) if len(after) else math.nan
+                pulses.append((c, who, peak, back))
+    for who in ("rec", "twin"):
+        mine = [p for p in pulses if p[1] == who]
+        if mine:
+            out[f"peak_bend_deg_{who}"] = float(np.mean([p[2] for p in mine]))
+            backs = [p[3] for p in mine if math.isfinite(p[3])]
+            out[f"back_within_10pct_s_{who}"] = float(np.mean(backs)) if backs else math.nan
+    return out
+
+
+def _pulses(t: np.ndarray, duty: np.ndarray) -> list[tuple[int, int]]:
+    """(first row on, first row off) of each run of nonzero duty."""
+    on = duty > 0
+    edges = np.flatnonzero(np.diff(on.astype(int)))
+    starts = [int(e) + 1 for e in edges if not on[e]] + ([0] if on[0] else [])
+    out = []
+    for s in sorted(starts):
+        off = np.flatnonzero(~on[s:])
+        out.append((s, s + int(off[0]) if len(off) else len(t) - 1))
+    return out
+
+
+def _next_on(t: np.ndarray, duty: np.ndarray, off: int) -> int:
+    later = np.flatnonzero(duty[off:] > 0)
+    return off + int(later[0]) if len(later) else len(t)
+
+
+def fit(recs: list[Recording], *, n_starts: int = 4, workers: int | None = None, max_nfev: int = 60,
+        seed: int = 0) -> Fit:
+    """The best of ``n_starts`` least-squares fits of :data:`FREE` to ``recs``, run on ``workers`` processes."""
+    if not recs:
+        raise ValueError("no recording to fit")
+    jobs = [(x0, recs, max_nfev) for x0 in starts(n_starts, seed)]
+    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            results = list(pool.map(_one_start, jobs))
+    else:
+        results = [_one_start(j) for j in jobs]
+    x, cost, J, fun, _, _ = min(results, key=lambda r: r[1])
+    values = _values_of(x)
+    lo, hi = _bounds()
+    at_bound = [f.name for f, v, a, b in zip(FREE, x, lo, hi) if min(v - a, b - v) < 1e-6 * max(1.0, b - a)]
+    dof = max(len(fun) - len(x), 1)
+    s2 = float(fun @ fun) / dof
+    std: dict[str, float | None] = {}
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        cov = None
+    for i, f in enumerate(FREE):
+        if cov is None or f.name in at_bound or not cov[i, i] > 0:
+            std[f.name] = None
+        else:
+            sd = math.sqrt(cov[i, i])
+            std[f.name] = values[f.name] * sd if f.log else sd      # log-parameters: d(value) = value d(log value)
+    twin = twin_of(values)
+    rms = {r.name: {k: v for k, v in metrics(r, twin).items() if k in ("T_rms_C", "theta_rms_deg")} for r in recs}
+    return Fit(values, std, at_bound, rms, float(cost), int(sum(r[4] for r in results)), len(jobs),
+               [{"name": r.name, "sha256": r.sha256} for r in recs])
+
+
+def code_version() -> str:
+    """The package's version and, from a checkout, its commit."""
+    try:
+        rev = subprocess.run(["git", "-C", str(Path(smasense.__file__).parent), "rev-parse", "--short", "HEAD"],
+                             capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        rev = ""
+    return f"{getattr(smasense, '__version__', '0')}{'+' + rev if rev else ''}"

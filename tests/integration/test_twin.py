@@ -1,0 +1,144 @@
+"""The twin of the group's rig (docs/twin.md): the logger's duty as its input, the thermocouple's junction
+as a node of its own, identification on the lab's recordings, and replay."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from smasense.errors import DatasetError, ParamError
+from smasense.rig.base import SimClock
+from smasense.rig.sim import SimParams, load_params
+from smasense.rig.sim.rig import built_in
+
+JUNCTION = {"junction_C_J_K": 0.5, "junction_G_wire_W_K": 0.01, "junction_G_amb_W_K": 0.03, "h_W_m2K": 250.0}
+
+
+def _file(ezloophw_files, stamp: str):
+    (path,) = [p for p in ezloophw_files if stamp in p.name]
+    return path
+
+
+def test_a_junction_node_reads_slower_than_the_wire_it_sits_beside():
+    """The recordings' signature: force follows a fast wire, the reading a slow junction, which keeps
+    rising after the power falls. With the node the wire has cooled most of the way back while the
+    reading is still near its peak; without it (the datasheet twin) the reading is a 2.6 s lag of the wire."""
+    def pulse(params: SimParams):
+        rig = built_in("sim", params, seed=0, clock=SimClock(None))
+        rig.set_scenario(noise=False)
+        rig.apply(3.0)
+        rig.clock.sleep_until(8.0)
+        rig.read()
+        rig.apply(0.0)
+        wire, tc = [], []
+        for k in range(1, 101):
+            rig.clock.sleep_until(8.0 + 0.1 * k)
+            rig.read()
+            wire.append(rig.coil().T_w)
+            tc.append(rig.coil().T_tc)
+        return np.array(wire), np.array(tc), rig.coil().T_junction
+
+    wire, tc, T_j = pulse(SimParams(**JUNCTION))
+    assert np.isfinite(T_j)
+    assert np.argmax(tc) > 10, "the reading peaks over a second after power-off"
+    k5 = 49                                                     # 5 s after power-off
+    assert (wire[k5] - 25.0) < 0.2 * (wire[0] - 25.0), "the wire is most of the way back to the room"
+    assert (tc[k5] - 25.0) > 0.6 * (tc.max() - 25.0), "the reading is still near its peak"
+    wire0, tc0, T_j0 = pulse(SimParams())
+    assert np.isnan(T_j0) and np.argmax(tc0) < np.argmax(tc)
+
+
+def test_a_junction_needs_a_conductance_and_start_at_takes_only_a_martensite_start():
+    with pytest.raises(ValueError, match="needs a conductance"):
+        SimParams(junction_C_J_K=1.0)
+    rig = built_in("sim:two-limbs", seed=0, clock=SimClock(None))
+    rig.start_at({"limb0_fwd": 31.0})
+    assert rig.coil("limb0_fwd").T_tc == 31.0 and rig.coil("limb0_rev").T_tc == 25.0
+    with pytest.raises(ParamError, match="austenite start"):
+        rig.start_at({"limb0_fwd": 95.0})
+    with pytest.raises(ParamError):
+        rig.start_at({"nope": 30.0})
+    assert rig.coil("limb0_fwd").T_tc == 31.0, "a refused start changes nothing"
+
+
+def test_a_recording_reads_as_the_twin_sees_it(ezloophw_files, tmp_path):
+    from smasense.twin.recording import load
+
+    rec = load(_file(ezloophw_files, "103831"))               # limb0_fwd heated
+    assert rec.driven() == ["limb0_fwd"]
+    assert rec.sha256 == hashlib.sha256(_file(ezloophw_files, "103831").read_bytes()).hexdigest()
+    assert np.nanmax(rec.theta["limb0"]) > 15, "a fwd coil bends its limb toward positive angles in the twin"
+    assert abs(np.nanmedian(rec.theta["limb1"])) < 2, "the other limb stays at its rest angle"
+    assert 20 < rec.T_amb_C < 23
+    bad = tmp_path / "x.csv"
+    bad.write_text("t,T\n0,25\n")
+    with pytest.raises(DatasetError, match="not an ezloophw"):
+        load(bad)
+
+
+def test_duty_drives_the_twin_and_the_drive_gain_scales_its_power(ezloophw_files):
+    from smasense.twin.recording import load
+    from smasense.twin.replay import Twin, replay
+
+    rec = load(_file(ezloophw_files, "103045"))               # limb0_rev heated twice
+    cold = replay(rec, Twin(drive_V=0.0))
+    # no drive, no heat: the coil stays at its start but for the little its warmer neighbours pass it
+    # through the silicone (the other coils start 0.2-2 degC over it; cross_conductance_W_K)
+    assert np.ptp(cold["T.limb0_rev"]) < 0.02
+    weak, strong = replay(rec, Twin(drive_V=5.0)), replay(rec, Twin(drive_V=9.0))
+    rise = {k: s["T.limb0_rev"].max() - rec.T_amb_C for k, s in (("weak", weak), ("strong", strong))}
+    assert rise["strong"] > 2.0 * rise["weak"], rise          # power goes as V_s^2: (9/5)^2 = 3.2
+    assert strong["T.limb0_fwd"].max() - rec.T_amb_C < 0.05 * rise["strong"], "only the driven coil heats"
+    assert strong["theta.limb0"].min() < -3.0, "the rev coil bends its limb toward negative angles"
+
+
+def test_twin_fit_writes_values_uncertainties_and_provenance_and_beats_the_datasheet(ezloophw_files, tmp_path):
+    """A small fit (one start, a few evaluations) on one file: the twin's own residual falls below the
+    datasheet twin's on it, and the TOML holds what docs/twin.md says it does, read back by --sim-params."""
+    from smasense.twin import files, identify
+    from smasense.twin.recording import load
+    from smasense.twin.replay import Twin
+
+    path = _file(ezloophw_files, "103045")
+    out = tmp_path / "twin.toml"
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "twin", "fit", str(path), "--out", str(out),
+                        "--starts", "1", "--workers", "1", "--max-evaluations", "6"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    twin, record = files.read(out)
+    assert record["files"] == [{"name": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}]
+    assert set(record["values"]) == set(identify.NAMES)
+    for name, v in record["values"].items():
+        assert v["lo"] <= v["value"] <= v["hi"] and v["source"], name
+        assert name in record["at_bound"] or v["std"] > 0, name
+    assert record["residuals"][path.name]["T_rms_C"] >= 0 and record["code"]
+    assert load_params(out) == twin.params, "--sim-params reads the twin's [params]"
+    rec = load(path)
+    fitted = float(np.sum(identify.residuals(rec, twin) ** 2))
+    datasheet = float(np.sum(identify.residuals(rec, Twin()) ** 2))
+    assert fitted < 0.8 * datasheet, (fitted, datasheet)
+
+
+def test_twin_replay_writes_the_importers_columns_in_the_loggers_convention(ezloophw_files, tmp_path):
+    from smasense.twin.recording import load
+
+    path = _file(ezloophw_files, "105056")
+    out = tmp_path / "replay.csv"
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "twin", "replay", str(path), "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = list(csv.DictReader(open(out)))
+    rec = load(path)
+    assert len(rows) == len(rec.t)
+    assert list(rows[0]) == ["t", "T.limb0_fwd", "T.limb0_rev", "T.limb1_fwd", "T.limb1_rev", "theta.limb0",
+                             "theta.limb1"]
+    assert float(rows[0]["theta.limb1"]) == pytest.approx(rec.theta_rest["limb1"], abs=1e-3), "from the file's rest"
+    assert float(rows[0]["T.limb1_fwd"]) == pytest.approx(rec.T_start["limb1_fwd"], abs=0.01)
+    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "twin", "replay", str(path), "--out", str(out),
+                          "--params", str(tmp_path / "missing.toml")], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--params" in bad.stderr
