@@ -143,7 +143,13 @@ def _reproduce(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from smasense.paper.reproduce import STAGES, reproduce
+    from smasense.rig.sim import load_params
 
+    try:
+        params = load_params(args.sim_params)
+    except (ValueError, OSError) as exc:
+        print(f"smasense reproduce: --sim-params: {exc}", file=sys.stderr)
+        return 2
     t0 = time.monotonic()
     with _bar(args, total=len(STAGES), unit="stage") as bar:
         started: list[str] = []
@@ -156,7 +162,8 @@ def _reproduce(args: argparse.Namespace) -> int:
                 bar.write(f"[{time.monotonic() - t0:6.1f} s] {msg}", file=sys.stderr)
 
         path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, progress=progress,
-                         real_data=Path(args.real_data) if args.real_data else None)
+                         real_data=Path(args.real_data) if args.real_data else None, sim_params=params,
+                         sim_params_file=args.sim_params)
         bar.update(bar.total - bar.n)
     print(f"wrote {path} (tables .md/.csv, figures .html) - numbers from the simulated rig")
     return 0
@@ -395,6 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--real-data", default=None,
                      help="a directory of the group's ezloophw recordings, compared in the families table "
                           "(without it the table is of simulated data only)")
+    rep.add_argument("--sim-params", default=None,
+                     help="a JSON/TOML file of simulator parameters, or a twin's TOML (docs/twin.md)")
     rep.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
     rep.add_argument("--quiet", action="store_true", help="no progress bar and no stage lines")
     rep.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
@@ -411,6 +420,9 @@ def build_parser() -> argparse.ArgumentParser:
         t.add_argument("--out", required=name != "check", help="the TOML (fit), CSV (replay) or JSON report (check)")
         if name != "fit":
             t.add_argument("--params", help="a twin's TOML (without it: the datasheet twin)")
+        if name == "replay":
+            t.add_argument("--figure", help="also write the twin over the recording as an HTML figure (plotly.min.js "
+                                            "beside it)")
         if name != "replay":
             t.add_argument("--starts", type=int, default=4, help="least-squares starts, run in parallel")
             t.add_argument("--workers", type=int, default=None, help="processes (default: the machine's cores)")
@@ -452,7 +464,11 @@ def _twin(args: argparse.Namespace) -> int:
         return 2
     if args.twin_command == "replay":
         (rec,) = recs
-        cols = replay.as_recorded(rec, replay.replay(rec, twin))
+        sim = replay.replay(rec, twin)
+        cols = replay.as_recorded(rec, sim)
+        if args.figure:
+            replay.figure(rec, sim, f"{rec.name}: {'twin ' + args.params if args.params else 'datasheet twin'} over "
+                          "the recording").write_html(args.figure, include_plotlyjs="directory")
         with open(args.out, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(list(cols))

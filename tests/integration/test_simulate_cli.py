@@ -48,8 +48,13 @@ def test_simulate_refuses_bad_arguments(tmp_path):
 
 def test_reproduce_quick_writes_the_tables_and_figures(tmp_path, ezloophw_files):
     out = tmp_path / "rep"
+    params = tmp_path / "params.json"           # --sim-params: the datasheet's own room temperature, so nothing moves
+    params.write_text('{"T_amb_C": 25.0}')
+    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick",
+                          "--sim-params", str(tmp_path / "missing.toml")], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--sim-params" in bad.stderr and not out.exists()
     r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick", "--progress",
-                        "--real-data", str(ezloophw_files[0].parent)],
+                        "--real-data", str(ezloophw_files[0].parent), "--sim-params", str(params)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     from smasense.paper.reproduce import STAGES
@@ -83,6 +88,7 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path, ezloophw_files)
     assert all(row["pushes detected"].split("/")[0] == row["pushes detected"].split("/")[1] for row in demo)
     # the findings: each of the paper's claims with the simulator's numbers and a verdict
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["sim_params_file"] == str(params) and summary["sim_params"]["T_amb_C"] == 25.0
     found = {f["claim"]: f for f in summary["findings"]}
     assert len(found) == 15 and all(
         f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values()

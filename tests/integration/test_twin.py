@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import json
 import subprocess
 import sys
 
@@ -15,6 +16,8 @@ from smasense.errors import DatasetError, ParamError
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimParams, load_params
 from smasense.rig.sim.rig import built_in
+
+from ..conftest import ez_mapping
 
 JUNCTION = {"junction_C_J_K": 0.5, "junction_G_wire_W_K": 0.01, "junction_G_amb_W_K": 0.03, "h_W_m2K": 250.0}
 
@@ -142,3 +145,51 @@ def test_twin_replay_writes_the_importers_columns_in_the_loggers_convention(ezlo
     bad = subprocess.run([sys.executable, "-m", "smasense.cli", "twin", "replay", str(path), "--out", str(out),
                           "--params", str(tmp_path / "missing.toml")], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--params" in bad.stderr
+
+
+def test_the_twin_fits_over_rest_on_stored_runs_and_refuses_a_run_of_another_rig(start_server, ezloophw_files):
+    import httpx
+
+    from smasense.twin import files
+
+    srv = start_server()
+    path = _file(ezloophw_files, "105056")
+    with srv.client(timeout=httpx.Timeout(20, read=None)) as c:      # the reply is the event: the fit's own time
+        run = c.post("/api/datasets", files={"file": (path.name, path.read_bytes())})
+        assert run.status_code == 201, run.text
+        run = run.json()
+        r = c.post("/api/twin/fit", json={"run_ids": [run["id"]], "starts": 1, "max_evaluations": 3})
+        assert r.status_code == 200, r.text
+        body = r.json()
+        assert body["runs"][0]["run_id"] == run["id"] and len(body["runs"][0]["sha256"]) == 64
+        twin, record = files.loads(body["toml"])
+        assert record["values"]["drive_V"]["value"] == pytest.approx(body["values"]["drive_V"])
+        assert twin.drive_V == pytest.approx(body["values"]["drive_V"])
+        one = c.post("/api/datasets", files={"file": (path.name, path.read_bytes())},      # one coil of it
+                     data={"mapping": json.dumps(ez_mapping("limb1_fwd"))})
+        assert one.status_code == 201, one.text
+        bad = c.post("/api/twin/fit", json={"run_ids": [one.json()["id"]], "starts": 1, "max_evaluations": 1})
+        assert bad.status_code == 422 and bad.json()["field"] == "run_ids", bad.text
+        assert c.post("/api/twin/fit", json={"run_ids": [run["id"]], "starts": 0}).status_code == 422
+
+
+def test_each_coils_junction_takes_its_own_share_of_its_wires_heat():
+    """Thermocouples are placed by hand: a coil's junction scale moves its reading alone, and a scale
+    for a coil the layout lacks is refused."""
+    from smasense.rig.sim.kernel import CouplingParams
+    from smasense.rig.sim.rig import LIMB_LENGTHS_MM
+
+    def reading(scale):
+        q = CouplingParams(limb_L_mm=LIMB_LENGTHS_MM["sim:two-limbs"], junction_G_wire_scale=scale)
+        rig = built_in("sim:two-limbs", SimParams(**JUNCTION), q, seed=0, clock=SimClock(None))
+        rig.set_scenario(noise=False)
+        rig.apply({"limb0_fwd": 3.0, "limb1_fwd": 3.0})
+        rig.clock.sleep_until(10.0)
+        rig.read()
+        return rig.coil("limb0_fwd").T_tc, rig.coil("limb1_fwd").T_tc
+
+    same, scaled = reading(None), reading({"limb1_fwd": 3.0})
+    assert scaled[0] == pytest.approx(same[0], abs=0.05) and scaled[1] > same[1] + 2.0, (same, scaled)
+    with pytest.raises(ValueError, match="not a coil"):
+        built_in("sim:two-limbs", coupling=CouplingParams(limb_L_mm=(94.0, 94.0), junction_G_wire_scale={"x": 1.0}),
+                 seed=0, clock=SimClock(None))

@@ -28,9 +28,11 @@ ALLOWED = {
     "experiments": {"rig", "control", "estimation", "storage", "live"},
     "paper": {"rig", "control", "estimation", "storage", "datasets", "experiments"},
     "emulate": {"rig"},
-    "api": {"rig", "control", "estimation", "storage", "datasets", "live", "experiments"},
+    "twin": {"rig", "datasets"},      # the twin identified on recordings (docs/twin.md)
+    "api": {"rig", "control", "estimation", "storage", "datasets", "live", "experiments", "twin"},
     "client": {"estimation"},         # the notebook client: REST, and the one evaluator for downloaded models
-    "cli": {"rig", "control", "estimation", "storage", "datasets", "live", "experiments", "paper", "emulate", "api"},
+    "cli": {"rig", "control", "estimation", "storage", "datasets", "live", "experiments", "paper", "emulate", "api",
+            "twin"},
 }
 
 

@@ -24,6 +24,7 @@ from smasense.api.access import BodyLimit, SameOrigin, ViewingToken
 from smasense.api.routes import campaigns as campaign_routes
 from smasense.api.routes import datasets, estimators, health, runs, stream, thermal, workflow
 from smasense.api.routes import rig as rig_routes
+from smasense.api.routes import twin as twin_routes
 from smasense.config import Settings
 from smasense.control.trip import HardTrip
 from smasense.datasets import worker as import_worker
@@ -114,6 +115,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(estimators.router)
     app.include_router(datasets.router)
     app.include_router(workflow.router)
+    app.include_router(twin_routes.router)
     app.include_router(stream.router)
     app.include_router(ws.router)
     _errors(app)

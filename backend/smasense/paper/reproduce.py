@@ -505,8 +505,10 @@ STAGES: tuple[Stage, ...] = (
 
 
 def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, workers: int | None = None,
-              real_data: Path | None = None) -> Path:
-    """Run every stage in order into ``out``; returns the report's path."""
+              real_data: Path | None = None, sim_params: SimParams | None = None,
+              sim_params_file: str | None = None) -> Path:
+    """Run every stage in order into ``out``; returns the report's path. ``sim_params``: the simulator's
+    parameters (default the datasheet twin's; a twin's TOML through ``--sim-params``, docs/twin.md)."""
     out.mkdir(parents=True, exist_ok=True)
     db = out / "reproduce.db"
     if db.exists():
@@ -514,10 +516,11 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     storage = Storage(f"sqlite:///{db}")
     say = progress or log.info
     ctx = Context(storage, Registry(storage), quick=quick, seed=seed, workers=workers or min(2, os.cpu_count() or 1),
-                  sim_params=SimParams(), real_data=real_data, minutes=5.0 if quick else 25.0)
+                  sim_params=sim_params or SimParams(), real_data=real_data, minutes=5.0 if quick else 25.0)
     rep = Report(out)
     found: list[findings.Finding] = []
-    summary: dict = {"banner": BANNER, "stages": []}
+    summary: dict = {"banner": BANNER, "stages": [], "sim_params_file": sim_params_file,
+                     "sim_params": (sim_params or SimParams()).model_dump()}
     t_start = time.perf_counter()
     try:
         for stage in STAGES:

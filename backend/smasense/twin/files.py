@@ -26,6 +26,8 @@ def _value(v) -> str:
         if isinstance(v, float) and not math.isfinite(v):
             return '"nan"'
         return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{json.dumps(k)} = {_value(x)}" for k, x in v.items()) + " }"
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     return json.dumps(str(v))          # a TOML basic string is a JSON string
@@ -37,8 +39,15 @@ def _table(name: str, values: dict) -> str:
     return "\n".join(lines)
 
 
-def write(path: str | Path, fit: Fit, *, datasheet: Twin | None = None) -> Path:
+def write(path: str | Path, fit: Fit) -> Path:
     """Write the fitted twin to ``path``."""
+    path = Path(path)
+    path.write_text(dumps(fit))
+    return path
+
+
+def dumps(fit: Fit, *, datasheet: Twin | None = None) -> str:
+    """The fitted twin's TOML."""
     twin = fit.twin()
     base = (datasheet or Twin()).params
     params = {k: v for k, v in twin.params.model_dump().items() if v != getattr(base, k)}
@@ -63,14 +72,17 @@ def write(path: str | Path, fit: Fit, *, datasheet: Twin | None = None) -> Path:
     for file in fit.files:
         parts.append(f"[[identification.files]]\nname = {json.dumps(file['name'])}\n"
                      f"sha256 = {json.dumps(file['sha256'])}")
-    path = Path(path)
-    path.write_text("\n\n".join(parts) + "\n")
-    return path
+    return "\n\n".join(parts) + "\n"
 
 
 def read(path: str | Path) -> tuple[Twin, dict]:
     """The twin a file holds and its identification record ({} for a flat parameters file)."""
-    doc = tomllib.loads(Path(path).read_text())
+    return loads(Path(path).read_text())
+
+
+def loads(text: str) -> tuple[Twin, dict]:
+    """The twin a TOML text holds and its identification record."""
+    doc = tomllib.loads(text)
     if "params" not in doc:
         return Twin(SimParams(**doc)), {}
     base = Twin()

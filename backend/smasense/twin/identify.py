@@ -12,6 +12,7 @@ which a value held at a bound does not have (reported as such).
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import subprocess
 from concurrent.futures import ProcessPoolExecutor
@@ -39,28 +40,39 @@ class Free:
     start: float
     log: bool               # fitted as log(value): a conductance, a capacity
     source: str
+    offset: float = 0.0     # fitted as value + offset (a temperature shift about 0: its finite-difference step,
+                            # 1 % of the fitted number, is then about 1 degC, not 0.01)
 
 
 FREE: tuple[Free, ...] = (
-    Free("drive_V", 3.0, 15.0, 6.0, False,
+    Free("drive_V", 3.0, 15.0, 10.0, False,
          "the supply behind the logger's PWM, not recorded: bench supplies for ~2-ohm coils, 3-15 V"),
-    Free("h_W_m2K", 30.0, 400.0, 250.0, True,
+    Free("h_W_m2K", 30.0, 400.0, 170.0, True,
          "wire to air: 30-70 in free air (Churchill-Chu, docs/physics.md 4); up to 400 where the coil lies on "
          "the silicone and conducts into it"),
-    Free("junction_C_J_K", 0.01, 5.0, 0.5, True,
+    Free("junction_C_J_K", 0.01, 5.0, 0.15, True,
          "the junction's bead (about 1e-3 J/K) with the silicone around it: 0.01-5 g of silicone at ~1.3 J/(g K)"),
-    Free("junction_G_wire_W_K", 1e-4, 0.05, 0.005, True,
+    Free("junction_G_wire_W_K", 1e-4, 0.05, 0.009, True,
          "wire to junction: a bead touching the wire conducts ~0.05 W/K; through a millimetre of silicone 1e-4"),
-    Free("junction_G_amb_W_K", 1e-4, 0.05, 0.03, True,
+    Free("junction_G_amb_W_K", 1e-4, 0.05, 0.001, True,
          "junction to the room through the silicone and the base: as the wire-to-junction bound"),
     Free("transformation_shift_C", -25.0, 5.0, 0.0, False,
          "A_s, A_f, M_s, M_f shifted together from Dynalloy's HT (90 degC) values: its LT (70 degC) alloy is "
-         "20 degC lower; the bands' widths are kept"),
-    Free("E_limb_MPa", 0.6, 3.6, 1.79, True,
-         "the silicone's modulus: the paper's 1.79 MPa, a factor of 3 either way for another cure or mix"),
+         "20 degC lower; the bands' widths are kept", offset=100.0),
+    Free("E_limb_MPa", 0.36, 9.0, 1.79, True,
+         "the limb's bending stiffness, through the modulus at the paper's 3.5 mm: its 1.79 MPa for its own limb; "
+         "the group's silicone and thickness are not recorded, so E h^3 within a factor of 5 either way "
+         "(a cast 1 mm thicker alone doubles it)"),
     Free("pretension_N", 0.05, 2.5, 0.5, True,
          "each coil's tension at installation: slack (0.05 N) to the force of detwinning (about 2.5 N)"),
 )
+REFERENCE_COIL = COILS[0]       # junction_G_wire_W_K is its conductance; the others' are scaled from it
+FREE += tuple(
+    Free(f"junction_scale.{coil}", 0.2, 5.0, 1.0, True,
+         f"this coil's wire-to-junction conductance relative to {REFERENCE_COIL}'s (junction_G_wire_W_K): each "
+         "thermocouple is placed by hand, and the same duty heats limb0_fwd's to 72-81 degC and the others' to "
+         "104-115 degC")
+    for coil in COILS if coil != REFERENCE_COIL)
 NAMES = tuple(f.name for f in FREE)
 SHIFTED = ("A_s_C", "A_f_C", "M_s_C", "M_f_C")
 
@@ -68,14 +80,18 @@ SHIFTED = ("A_s_C", "A_f_C", "M_s_C", "M_f_C")
 def twin_of(values: dict[str, float], base: Twin | None = None) -> Twin:
     """The twin with ``values`` (names of :data:`FREE`) set on ``base`` (the datasheet twin)."""
     base = base or Twin()
-    p, update = base.params, dict[str, float]()
+    p, update, coupled = base.params, dict[str, float](), dict[str, object]()
+    scales = {name.split(".", 1)[1]: v for name, v in values.items() if name.startswith("junction_scale.")}
     for name, v in values.items():
         if name == "transformation_shift_C":
             update |= {k: getattr(p, k) + v for k in SHIFTED}
-        elif name not in ("drive_V", "pretension_N"):
+        elif name == "pretension_N":
+            coupled[name] = v
+        elif name != "drive_V" and not name.startswith("junction_scale."):
             update[name] = v
-    coupling = base.coupling.model_copy(update={"pretension_N": values["pretension_N"]}) \
-        if "pretension_N" in values else base.coupling
+    if scales:
+        coupled["junction_G_wire_scale"] = scales
+    coupling = type(base.coupling)(**(base.coupling.model_dump() | coupled))
     return Twin(p.model_copy(update=update), coupling, values.get("drive_V", base.drive_V))
 
 
@@ -93,16 +109,16 @@ def residuals(rec: Recording, twin: Twin) -> np.ndarray:
 
 
 def _x_of(values: dict[str, float]) -> np.ndarray:
-    return np.array([math.log(values[f.name]) if f.log else values[f.name] for f in FREE])
+    return np.array([math.log(values[f.name]) if f.log else values[f.name] + f.offset for f in FREE])
 
 
 def _values_of(x: np.ndarray) -> dict[str, float]:
-    return {f.name: float(math.exp(v) if f.log else v) for f, v in zip(FREE, x)}
+    return {f.name: float(math.exp(v) if f.log else v - f.offset) for f, v in zip(FREE, x)}
 
 
 def _bounds() -> tuple[np.ndarray, np.ndarray]:
-    lo = np.array([math.log(f.lo) if f.log else f.lo for f in FREE])
-    hi = np.array([math.log(f.hi) if f.log else f.hi for f in FREE])
+    lo = np.array([math.log(f.lo) if f.log else f.lo + f.offset for f in FREE])
+    hi = np.array([math.log(f.hi) if f.log else f.hi + f.offset for f in FREE])
     return lo, hi
 
 
@@ -120,9 +136,9 @@ def _one_start(args: tuple[np.ndarray, list[Recording], int]):
 
 
 def starts(n: int, seed: int = 0) -> list[np.ndarray]:
-    """The recordings' own reading first (a wire that cools in a few seconds, a junction that follows it with a
-    time constant of about 15 s: docs/twin.md), then ``n - 1`` starts drawn uniformly within the bounds
-    (log-uniform where fitted as log)."""
+    """The recordings' own reading first (a wire that cools in a few seconds, h 170; a junction reading 0.9
+    of its rise, as the datasheet's beta, with a time constant of 15 s: docs/twin.md), then ``n - 1``
+    starts drawn uniformly within the bounds (log-uniform where fitted as log)."""
     lo, hi = _bounds()
     rng = np.random.default_rng(seed)
     first = _x_of({f.name: f.start for f in FREE})
@@ -171,7 +187,8 @@ def metrics(rec: Recording, twin: Twin) -> dict[str, float]:
                 k_pk = int(np.nanargmax(seg))
                 peak = float(seg[k_pk])
                 after = np.flatnonzero((np.arange(on, end) >= off) & (seg <= 0.1 * peak))
-                back = float(rec.t[on + after[0]] - rec.t[off]) if len(after) else math.nan
+                # NaN: not back before the next pulse or the file's end, or no bend to come back from
+                back = float(rec.t[on + after[0]] - rec.t[off]) if len(after) and peak >= 0.5 else math.nan
                 pulses.append((c, who, peak, back))
     for who in ("rec", "twin"):
         mine = [p for p in pulses if p[1] == who]
@@ -206,8 +223,8 @@ def fit(recs: list[Recording], *, n_starts: int = 4, workers: int | None = None,
         raise ValueError("no recording to fit")
     jobs = [(x0, recs, max_nfev) for x0 in starts(n_starts, seed)]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
+    if workers > 1:          # spawned, not forked: a server's threads are not copied into the children
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             results = list(pool.map(_one_start, jobs))
     else:
         results = [_one_start(j) for j in jobs]

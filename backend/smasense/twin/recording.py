@@ -60,21 +60,49 @@ def load(path: str | Path) -> Recording:
     if not ezloophw.looks_like(data):
         raise DatasetError(f"{path.name}: not an ezloophw logger file")
     names, values, _params, _units, _layout = ezloophw.parse_whole_table(data)
-    col = {n: values[:, i] for i, n in enumerate(names)}
-    t = col["t"]
+    return of_columns(path.name, hashlib.sha256(data).hexdigest(), {n: values[:, i] for i, n in enumerate(names)})
+
+
+def from_run(storage, run_id: int) -> Recording:
+    """A stored run of the two-limb rig (an ezloophw file imported whole, or a run recorded on the rig), by
+    its columns ``u.<coil>`` (duty), ``T.<coil>`` and ``theta.<limb>``. Its hash is of those columns' values."""
+    from smasense.errors import ParamError
+
+    run = storage.get_run(run_id)                  # RunNotFound -> 404
+    arrays = storage.sample_arrays(run_id)
+    needed = ["t", *(f"{b}.{c}" for c in COILS for b in ("u", "T")), *(f"theta.{limb}" for limb in LIMBS)]
+    missing = [c for c in needed if c not in arrays]
+    if missing:
+        raise ParamError("run_ids", f"run {run_id} is not of the two-limb rig: it has no {missing[0]}")
+    units = run.get("units") or {}
+    if any(units.get(f"u.{c}") not in ("duty", None) for c in COILS):
+        raise ParamError("run_ids", f"run {run_id}'s commands are not PWM duty (the twin's input is the logger's duty)")
+    h = hashlib.sha256()
+    for c in needed:
+        h.update(np.ascontiguousarray(arrays[c], dtype=np.float64).tobytes())
+    return of_columns(f"run {run_id}", h.hexdigest(), arrays)
+
+
+def of_columns(name: str, sha256: str, col: dict[str, np.ndarray]) -> Recording:
+    """A recording from the layout's columns (the logger's convention for the angle)."""
+    t = np.asarray(col["t"], dtype=float)
+    if len(t) < 10:
+        raise DatasetError(f"{name}: {len(t)} rows; the twin needs at least 10")
     duty = {c: np.nan_to_num(col[f"u.{c}"], nan=0.0) for c in COILS}
     if any(np.any((d < 0) | (d > 1)) for d in duty.values()):
-        raise DatasetError(f"{path.name}: a duty outside 0..1")
+        raise DatasetError(f"{name}: a duty outside 0..1")
     on = np.flatnonzero(np.any(np.stack(list(duty.values())) > 0, axis=0))
     first = int(on[0]) if len(on) else len(t)
     theta, rest = {}, {}
     for limb in LIMBS:
-        th = col[f"theta.{limb}"]
+        th = np.asarray(col[f"theta.{limb}"], dtype=float)
         seen = th[np.isfinite(th)]
         if not len(seen):
-            raise DatasetError(f"{path.name}: {limb} has no camera frame")
+            raise DatasetError(f"{name}: {limb} has no camera frame")
         before = th[:first][np.isfinite(th[:first])]
         rest[limb] = float(np.median(before)) if len(before) else float(seen[0])
         theta[limb] = -(th - rest[limb])
-    return Recording(path.name, hashlib.sha256(data).hexdigest(), t, duty,
-                     {c: col[f"T.{c}"] for c in COILS}, theta, rest)
+    T = {c: np.asarray(col[f"T.{c}"], dtype=float) for c in COILS}
+    if any(not np.isfinite(v).any() for v in T.values()):
+        raise DatasetError(f"{name}: a coil without any thermocouple reading")
+    return Recording(name, sha256, t, duty, T, theta, rest)

@@ -65,3 +65,22 @@ def as_recorded(rec: Recording, sim: dict[str, np.ndarray]) -> dict[str, np.ndar
     """The replay's columns in the logger's convention (its sign, from its rest angle), to plot over the file."""
     return {"t": sim["t"], **{f"T.{c}": sim[f"T.{c}"] for c in COILS},
             **{f"theta.{limb}": rec.theta_rest[limb] - sim[f"theta.{limb}"] for limb in LIMBS}}
+
+
+def figure(rec: Recording, sim: dict[str, np.ndarray], title: str = ""):
+    """Twin over recording: each coil's thermocouple and each limb's angle (the logger's convention)."""
+    from plotly.subplots import make_subplots
+
+    shown = as_recorded(rec, sim)
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, subplot_titles=("thermocouple (degC)", "angle (deg)"))
+    for c in COILS:
+        fig.add_scatter(x=rec.t, y=rec.T[c], mode="markers", marker={"size": 3}, name=f"T.{c} recorded", row=1, col=1)
+        fig.add_scatter(x=rec.t, y=shown[f"T.{c}"], mode="lines", name=f"T.{c} twin", row=1, col=1)
+    for limb in LIMBS:
+        recorded = rec.theta_rest[limb] - rec.theta[limb]
+        fig.add_scatter(x=rec.t, y=recorded, mode="markers", marker={"size": 3}, name=f"theta.{limb} recorded",
+                        row=2, col=1)
+        fig.add_scatter(x=rec.t, y=shown[f"theta.{limb}"], mode="lines", name=f"theta.{limb} twin", row=2, col=1)
+    fig.update_layout(title=title or rec.name, height=700, legend={"orientation": "h", "y": -0.12})
+    fig.update_xaxes(title_text="t (s)", row=2, col=1)
+    return fig

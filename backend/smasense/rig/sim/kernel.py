@@ -96,6 +96,9 @@ class CouplingParams(BaseModel):
         "the 0.1 m limb gives the same order. 2.5e-4 W/K is 0.9 % of the wire's convective conductance"))
     limb_L_mm: tuple[float, ...] | None = Field(None, description=(
         "each limb's length, base first; None: SimParams.L_mm for every limb"))
+    junction_G_wire_scale: dict[str, float] | None = Field(None, description=(
+        "per coil, its wire-to-junction conductance relative to SimParams.junction_G_wire_W_K: thermocouples "
+        "are placed by hand, each its own distance from its wire (docs/twin.md); a coil not named: 1"))
 
 
 def build_constants(layout: Layout, p: SimParams, q: CouplingParams, *, parents: dict[str, str] | None = None):
@@ -135,6 +138,13 @@ def build_constants(layout: Layout, p: SimParams, q: CouplingParams, *, parents:
         E[k, E_G] = q.cross_conductance_W_K if partners else 0.0
         E[k, E_PARTNER] = partners[0] if partners else -1
         E[k, E_RHO_DETW] = q.rho_detwinned_rel
+        if q.junction_G_wire_scale is not None:
+            K[k, ph.K_GWJ] *= q.junction_G_wire_scale.get(a.name, 1.0)
+    for name, scale in (q.junction_G_wire_scale or {}).items():
+        if name not in {a.name for a in layout.actuators}:
+            raise ValueError(f"junction_G_wire_scale names {name!r}, not a coil of this layout")
+        if not 0.0 < scale < 100.0:
+            raise ValueError(f"junction_G_wire_scale of {name}: {scale} outside 0..100")
     # solve tip-most limbs first: a limb's load on its parent is known before the parent is solved
     depth = [0] * n_l
     for j in range(n_l):
