@@ -269,14 +269,17 @@ def _emulate(args: argparse.Namespace) -> int:
 
     from smasense.emulate.emulator import Emulator
     from smasense.rig.sim import load_params
+    from smasense.rig.sim.rig import load_coupling
 
     try:
         params = load_params(args.sim_params)
+        coupling = load_coupling(args.sim_params, args.rig)
     except (ValueError, OSError) as exc:
         print(f"smasense emulate: --sim-params: {exc}", file=sys.stderr)
         return 2
     try:
-        em = Emulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=args.profile).start()
+        em = Emulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=args.profile,
+                      coupling=coupling).start()
     except ValueError as exc:
         print(f"smasense emulate: {exc}", file=sys.stderr)
         return 2

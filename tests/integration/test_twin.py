@@ -193,3 +193,29 @@ def test_each_coils_junction_takes_its_own_share_of_its_wires_heat():
     with pytest.raises(ValueError, match="not a coil"):
         built_in("sim:two-limbs", coupling=CouplingParams(limb_L_mm=(94.0, 94.0), junction_G_wire_scale={"x": 1.0}),
                  seed=0, clock=SimClock(None))
+
+
+def test_a_twins_file_gives_the_rig_it_was_identified_on_its_coupling_and_others_only_what_names_nothing(tmp_path):
+    """``--sim-params twin.toml`` on ``serve`` and ``emulate``: the two-limb rig takes the twin's per-coil
+    junction scales and limb lengths; the pair takes only its pretension (its coils have other names)."""
+    from smasense.config import Settings
+    from smasense.rig import factory
+    from smasense.rig.sim import physics as ph
+    from smasense.rig.sim.rig import load_coupling
+
+    twin = tmp_path / "twin.toml"
+    twin.write_text(
+        '[params]\n"junction_C_J_K" = 0.5\n"junction_G_wire_W_K" = 0.01\n"junction_G_amb_W_K" = 0.03\n\n'
+        '[coupling]\n"pretension_N" = 0.7\n"limb_L_mm" = [94.0, 94.0]\n'
+        '"junction_G_wire_scale" = { "limb1_fwd" = 3.0 }\n\n'
+        '[identification]\n"rig" = "sim:two-limbs"\n')
+    rig = factory.build_rig(Settings(rig="sim:two-limbs", sim_params=str(twin)))
+    G = {a: float(rig.K[k, ph.K_GWJ]) for k, a in enumerate(rig.names)}
+    assert G["limb1_fwd"] == pytest.approx(3.0 * G["limb0_fwd"]) and G["limb0_fwd"] == pytest.approx(0.01)
+    assert rig.q.pretension_N == 0.7
+    pair = load_coupling(twin, "sim:pair")
+    assert pair is not None and pair.pretension_N == 0.7 and pair.junction_G_wire_scale is None
+    assert pair.limb_L_mm is None
+    flat = tmp_path / "flat.toml"
+    flat.write_text("h_W_m2K = 60.0\n")
+    assert load_coupling(flat, "sim:two-limbs") is None

@@ -28,6 +28,7 @@ from smasense.emulate.limb import EmulatedBench
 from smasense.emulate.scpi import ScpiInstrument, ScpiServer
 from smasense.emulate.serial_dev import PtyDevice, StreamingPtyDevice
 from smasense.rig.sim import SimParams
+from smasense.rig.sim.kernel import CouplingParams
 
 log = logging.getLogger(__name__)
 
@@ -49,10 +50,11 @@ def chain_tags(limb_index: int) -> list[int]:
 
 class Emulator:
     def __init__(self, rig: str = "sim", *, seed: int | None = None, speed: float = 1.0,
-                 params: SimParams | None = None, profile: str | None = None, camera_fps: float | None = None) -> None:
+                 params: SimParams | None = None, profile: str | None = None, camera_fps: float | None = None,
+                 coupling: CouplingParams | None = None) -> None:
         """``profile``: the SCPI dialect the rig file asks the driver to speak (the supply answers all);
         None: generic for one channel, the Rigol DP800's (whose commands name the channel) for several."""
-        self.bench = EmulatedBench(rig, seed=seed, speed=speed, params=params)
+        self.bench = EmulatedBench(rig, seed=seed, speed=speed, params=params, coupling=coupling)
         layout = self.layout = self.bench.layout
         if profile is None:
             profile = "generic" if len(layout.actuators) == 1 else "rigol_dp800"

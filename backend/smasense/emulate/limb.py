@@ -14,6 +14,7 @@ import time
 from smasense.layout import Layout
 from smasense.rig.factory import simulated_rig
 from smasense.rig.sim import SimParams
+from smasense.rig.sim.kernel import CouplingParams
 
 
 class ScaledWallClock:
@@ -42,9 +43,9 @@ class EmulatedBench:
     supply's outputs from 1, one per actuator in the layout's order."""
 
     def __init__(self, rig: str = "sim", *, seed: int | None = None, speed: float = 1.0,
-                 params: SimParams | None = None) -> None:
+                 params: SimParams | None = None, coupling: CouplingParams | None = None) -> None:
         self.clock = ScaledWallClock(speed)
-        self.rig = simulated_rig(rig, params, seed=seed, clock=self.clock)
+        self.rig = simulated_rig(rig, params, coupling, seed=seed, clock=self.clock)
         self.name = rig
         self.layout: Layout = self.rig.describe().layout
         self._lock = threading.RLock()

@@ -7,23 +7,26 @@ from pathlib import Path
 from smasense.config import Settings
 from smasense.rig.base import Rig, SimClock
 from smasense.rig.sim import SimParams, SimulatedRig, load_params
-from smasense.rig.sim.rig import BUILT_IN, built_in
+from smasense.rig.sim.kernel import CouplingParams
+from smasense.rig.sim.rig import BUILT_IN, built_in, load_coupling
 
 
 class RigConfigError(ValueError):
     pass
 
 
-def simulated_rig(name: str, params: SimParams | None = None, **kw) -> SimulatedRig:
+def simulated_rig(name: str, params: SimParams | None = None, coupling: CouplingParams | None = None,
+                  **kw) -> SimulatedRig:
     """The built-in simulated rig ``name``: ``sim`` (one coil), ``sim:pair`` or ``sim:two-limbs``."""
     if name not in BUILT_IN:
         raise RigConfigError(f"no built-in simulated rig {name!r}: one of {', '.join(BUILT_IN)}")
-    return built_in(name, params, **kw)
+    return built_in(name, params, coupling, **kw)
 
 
 def build_rig(settings: Settings) -> Rig:
     if settings.rig in BUILT_IN:
-        return simulated_rig(settings.rig, load_params(settings.sim_params), seed=settings.sim_seed,
+        return simulated_rig(settings.rig, load_params(settings.sim_params),
+                             load_coupling(settings.sim_params, settings.rig), seed=settings.sim_seed,
                              clock=SimClock(settings.sim_speed))
     path = Path(settings.rig)
     if not path.exists():

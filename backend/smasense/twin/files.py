@@ -16,7 +16,7 @@ from pathlib import Path
 
 from smasense.rig.sim import SimParams
 from smasense.twin.identify import FREE, Fit, code_version
-from smasense.twin.replay import Twin
+from smasense.twin.replay import RIG, Twin
 
 
 def _value(v) -> str:
@@ -58,7 +58,7 @@ def dumps(fit: Fit, *, datasheet: Twin | None = None) -> str:
         _table("params", params),
         _table("coupling", coupling),
         _table("drive", {"drive_V": twin.drive_V}),
-        _table("identification", {"code": code_version(),
+        _table("identification", {"rig": RIG, "code": code_version(),
                                    "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                                    "starts": fit.starts, "evaluations": fit.nfev, "cost": fit.cost,
                                    "at_bound": fit.at_bound}),

@@ -14,7 +14,9 @@ from __future__ import annotations
 import math
 import threading
 import time
+import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 from types import EllipsisType
 
 import numpy as np
@@ -497,3 +499,20 @@ def built_in(name: str, params: SimParams | None = None, coupling: kernel.Coupli
         q = coupling or kernel.CouplingParams(limb_L_mm=LIMB_LENGTHS_MM[name])
         return SimulatedRig(params, layout=two_limbs(), coupling=q, parents=SERIES[name], **kw)
     raise ValueError(f"no built-in rig {name!r}: one of {', '.join(BUILT_IN)}")
+
+
+def load_coupling(path: str | Path | None, name: str) -> kernel.CouplingParams | None:
+    """The coupling a twin's TOML (``smasense twin fit``, docs/twin.md) gives the built-in rig ``name``: all
+    of it on the rig it was identified on; on another, only the fields that name no coil or limb (its
+    pretension, detwinning, cross-conductance). None: the file is not a twin's, or gives no coupling."""
+    if path is None or Path(path).suffix != ".toml":
+        return None
+    doc = tomllib.loads(Path(path).read_text())
+    if not isinstance(doc.get("identification"), dict) or not isinstance(doc.get("coupling"), dict):
+        return None
+    values = dict(doc["coupling"])
+    if doc["identification"].get("rig") != name:
+        for own in ("limb_L_mm", "junction_G_wire_scale"):
+            values.pop(own, None)
+    base = kernel.CouplingParams(limb_L_mm=LIMB_LENGTHS_MM.get(name))
+    return kernel.CouplingParams(**(base.model_dump() | values))
