@@ -10,11 +10,13 @@ import sys
 from pathlib import Path
 
 import httpx
+import pytest
 
 from smasense import limits
 from tests.waiting import wait_for
 
 
+@pytest.mark.timeout(900)   # a hang guard over the fuzzer's own 600-s bound: 46-62 s alone, past 180 s beside a hog
 def test_generated_request_sequences_never_break_the_server(start_server, tmp_path):
     server = start_server(args=["--seed", "1", "--sim-speed", "20"])
     exe = Path(sys.executable).parent / "schemathesis"

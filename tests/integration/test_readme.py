@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import httpx
+import pytest
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 
@@ -82,6 +83,7 @@ def until(client, command, cwd, shows: str, timeout_s: float = 240.0) -> httpx.R
         time.sleep(0.2)
 
 
+@pytest.mark.timeout(900)   # a hang guard: 24 s alone, over 180 s beside a CPU-bound process on a slow hour
 def test_the_readme_rest_sequence_answers_what_it_says(start_server, tmp_path):
     # 60x real time; the overrun limit (rig seconds) at 1 s of wall time, as the overrun is not under test
     # here and a stall of 5 ms on a busy machine would otherwise be 0.3 s of rig time
@@ -89,7 +91,9 @@ def test_the_readme_rest_sequence_answers_what_it_says(start_server, tmp_path):
     lines = readme_lines()
     assert len(lines) >= 25, "the README's REST block was not found whole"
     seen = {}
-    with httpx.Client(base_url=srv.url, timeout=60.0) as c:
+    # each reply (a fit's, a comparison's) is the event waited on, however long the work takes beside a busy
+    # neighbour: a fixed 60-s read timed out once there (the test's own timeout bounds it)
+    with httpx.Client(base_url=srv.url, timeout=httpx.Timeout(20.0, read=None)) as c:
         for command, comment in lines:
             if comment.startswith("repeat until"):
                 r = until(c, command, tmp_path, comment.removeprefix("repeat until").strip())

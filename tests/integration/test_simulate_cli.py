@@ -46,6 +46,7 @@ def test_simulate_refuses_bad_arguments(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
+@pytest.mark.timeout(900)   # a hang guard: 63-78 s alone, past 180 s beside a CPU-bound process on a slow hour
 def test_reproduce_quick_writes_the_tables_and_figures(tmp_path, ezloophw_files):
     out = tmp_path / "rep"
     params = tmp_path / "params.json"           # --sim-params: the datasheet's own room temperature, so nothing moves
