@@ -15,6 +15,7 @@ import tomllib
 from pathlib import Path
 
 from smasense.rig.sim import SimParams
+from smasense.rig.sim.rig import coupling_of
 from smasense.twin.identify import FREE, Fit, code_version
 from smasense.twin.replay import RIG, Twin
 
@@ -87,6 +88,6 @@ def loads(text: str) -> tuple[Twin, dict]:
         return Twin(SimParams(**doc)), {}
     base = Twin()
     params = SimParams(**doc["params"])
-    coupling = type(base.coupling)(**(base.coupling.model_dump() | doc.get("coupling", {})))     # validated
+    coupling = coupling_of(doc, RIG) or base.coupling      # as serve and emulate read it for the rig it names
     drive_V = float(doc.get("drive", {}).get("drive_V", base.drive_V))
     return Twin(params, coupling, drive_V), doc.get("identification", {})

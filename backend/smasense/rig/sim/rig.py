@@ -507,7 +507,11 @@ def load_coupling(path: str | Path | None, name: str) -> kernel.CouplingParams |
     pretension, detwinning, cross-conductance). None: the file is not a twin's, or gives no coupling."""
     if path is None or Path(path).suffix != ".toml":
         return None
-    doc = tomllib.loads(Path(path).read_text())
+    return coupling_of(tomllib.loads(Path(path).read_text()), name)
+
+
+def coupling_of(doc: dict, name: str) -> kernel.CouplingParams | None:
+    """:func:`load_coupling` of a twin's TOML already parsed."""
     if not isinstance(doc.get("identification"), dict) or not isinstance(doc.get("coupling"), dict):
         return None
     values = dict(doc["coupling"])
