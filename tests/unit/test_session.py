@@ -77,7 +77,9 @@ def test_a_rig_that_disconnects_faults_and_recovers(session):
 
 def test_a_loop_faster_than_the_database_waits_for_it_on_simulated_time(tmp_path):
     """Unpaced, the loop makes samples far faster than a slow disk stores them: simulated time waits for
-    the recorder, so none is dropped, the backlog stays bounded and the run closes promptly."""
+    the recorder, so none is dropped, the backlog stays bounded and the run closes promptly. The wait is
+    no stall: the watchdog (0.1 s here, shorter than one hold-back of up to 0.2 s) times the rig's unpaced
+    clock, which stands still while the loop waits (a busy CI run once aborted this run at 1.25 s of wall)."""
     import time
 
     storage = Storage(f"sqlite:///{tmp_path / 'fast.db'}")
@@ -85,12 +87,14 @@ def test_a_loop_faster_than_the_database_waits_for_it_on_simulated_time(tmp_path
     # a slow disk, 200 ms a batch: slower than the unpaced loop even on a loaded machine (at 50 ms a busy CI
     # run once made the loop the slower one, and it never had to wait)
     storage.insert_samples = lambda rows: (time.sleep(0.2), insert(rows))[1]
-    s = Session(SimulatedRig(seed=2, clock=SimClock(None)), storage, Broadcaster())
+    s = Session(SimulatedRig(seed=2, clock=SimClock(None)), storage, Broadcaster(), watchdog_s=0.1)
     s.start()
     try:
         run = s.start_run("manual", {})
         s.outputs.command_voltage(1.5)
-        wait_for(lambda: s.runs.active.idx >= 20_000, "20,000 samples", timeout_s=120)
+        wait_for(lambda: s.runs.active is None or s.runs.active.idx >= 20_000, "20,000 samples", timeout_s=120)
+        assert s.runs.active is not None, storage.get_run(run["id"])["end_reason"]
+        assert s.watchdog.trips == 0
         s.runs.stop(run["id"])
         assert s.runs.wait_closed(run["id"], 30)
         recorded = storage.get_run(run["id"])

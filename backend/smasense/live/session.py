@@ -90,7 +90,11 @@ class Session:
         self._t_session0: float | None = None
         self._wall_ticks: deque[float] = deque(maxlen=200)
         self.cpu_fraction = 0.0
-        self.watchdog = Watchdog(watchdog_s, self._watchdog_fired)
+        # the stall is timed in wall seconds, except on a simulated rig's unpaced clock, whose wire heats
+        # only as the loop advances it (control.watchdog)
+        clock = rig.clock
+        unpaced = getattr(clock, "virtual", False) and getattr(clock, "speed", 1.0) is None
+        self.watchdog = Watchdog(watchdog_s, self._watchdog_fired, now=clock.now if unpaced else time.monotonic)
         self.recent = SampleRing(
             max(2, min(int(recent_s * rate_hz), 5_000_000)), layout.columns()
         )  # GET /api/stream/history
