@@ -12,10 +12,18 @@ import threading
 import time
 from pathlib import Path
 
-import httpx
-import pytest
+# one BLAS thread per process, as every smasense command sets (docs/architecture.md, "Threads"): set here,
+# before NumPy loads in this process and in everything it starts, and limited again if a plugin loaded it first
+for _blas in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_blas, "1")
 
-from tests.forkserver import ForkedProcess, ForkServer, forkable
+import httpx  # noqa: E402
+import pytest  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+from tests.forkserver import ForkedProcess, ForkServer, forkable  # noqa: E402
+
+threadpool_limits(1)
 
 IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 REPO = Path(__file__).resolve().parents[1]

@@ -12,6 +12,12 @@ import sys
 import time
 from pathlib import Path
 
+# One BLAS thread per process, set before NumPy loads (docs/architecture.md, "Threads"): OpenBLAS's workers
+# spin while they wait, so on the bench's two cores a model fit beside the control loop took the loop's core,
+# and an MLP fit ran 3x slower with two (6.5 s against 2.3 s on an idle machine). An explicit value is kept.
+for _blas in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_blas, "1")
+
 log = logging.getLogger("smasense")
 
 
