@@ -148,16 +148,22 @@ def _simulate(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from smasense.paper.reproduce import STAGES, reproduce
+    from smasense.paper.reproduce import STAGES, check_coupling, reproduce
     from smasense.rig.sim import load_params
+    from smasense.rig.sim.rig import load_coupling
 
     try:
         params = load_params(args.sim_params)
+        coupling = load_coupling(args.sim_params, "sim:pair")     # a twin's TOML: the pair's coupling
+        check_coupling(coupling)
     except (ValueError, OSError) as exc:
         print(f"smasense reproduce: --sim-params: {exc}", file=sys.stderr)
         return 2
+    twin = coupling is not None            # an identified twin: every finding beside the datasheet twin's
     t0 = time.monotonic()
-    with _bar(args, total=len(STAGES), unit="stage") as bar:
+    beside = twin and not args.no_datasheet
+    # each stage's start is a step; beside the datasheet twin, its stages and the step that starts them too
+    with _bar(args, total=len(STAGES) * 2 + 1 if beside else len(STAGES), unit="stage") as bar:
         started: list[str] = []
 
         def progress(msg: str) -> None:           # called as each stage starts: the one before is done
@@ -169,7 +175,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
         path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, progress=progress,
                          real_data=Path(args.real_data) if args.real_data else None, sim_params=params,
-                         sim_params_file=args.sim_params)
+                         sim_params_file=args.sim_params, coupling=coupling, beside_datasheet=beside)
         bar.update(bar.total - bar.n)
     print(f"wrote {path} (tables .md/.csv, figures .html) - numbers from the simulated rig")
     return 0
@@ -412,7 +418,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a directory of the group's ezloophw recordings, compared in the families table "
                           "(without it the table is of simulated data only)")
     rep.add_argument("--sim-params", default=None,
-                     help="a JSON/TOML file of simulator parameters, or a twin's TOML (docs/twin.md)")
+                     help="a JSON/TOML file of simulator parameters, or a twin's TOML (docs/twin.md): then every "
+                          "stage runs again on the datasheet twin (into OUT/datasheet) and each finding is "
+                          "stated beside its datasheet counterpart")
+    rep.add_argument("--no-datasheet", action="store_true",
+                     help="with a twin's TOML: skip the datasheet twin's run (half the time, no comparison)")
     rep.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
     rep.add_argument("--quiet", action="store_true", help="no progress bar and no stage lines")
     rep.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])

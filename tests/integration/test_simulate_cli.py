@@ -4,12 +4,15 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
 
 from smasense.columns import COLUMNS
 from smasense.storage import Storage
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def simulate(*args):
@@ -46,22 +49,42 @@ def test_simulate_refuses_bad_arguments(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
-@pytest.mark.timeout(900)   # a hang guard: 63-78 s alone, past 180 s beside a CPU-bound process on a slow hour
-def test_reproduce_quick_writes_the_tables_and_figures(tmp_path, ezloophw_files):
-    out = tmp_path / "rep"
-    params = tmp_path / "params.json"           # --sim-params: the datasheet's own room temperature, so nothing moves
-    params.write_text('{"T_amb_C": 25.0}')
-    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick",
+@pytest.mark.timeout(900)   # a hang guard: about 50 s alone (the twin and the datasheet twin), more under load
+def test_reproduce_quick_on_a_twin_writes_the_tables_and_figures_beside_the_datasheet_twin(tmp_path, ezloophw_files):
+    """``reproduce --quick --sim-params twin.toml``: every stage on the identified twin, then again on the
+    datasheet twin into ``datasheet/``, and each finding beside its datasheet counterpart. The datasheet
+    run's tables and findings are checked in full (they are the one-bench reproduction the paper's claims
+    are judged on); the twin's are checked for their shape and provenance, not for a verdict."""
+    root = tmp_path / "rep"
+    twin_file = ROOT / "examples" / "twin_group_rig.toml"
+    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(root), "--quick",
                           "--sim-params", str(tmp_path / "missing.toml")], capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2 and "--sim-params" in bad.stderr and not out.exists()
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick", "--progress",
-                        "--real-data", str(ezloophw_files[0].parent), "--sim-params", str(params)],
-                       capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and "--sim-params" in bad.stderr and not root.exists()
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(root), "--quick", "--progress",
+                        "--real-data", str(ezloophw_files[0].parent), "--sim-params", str(twin_file)],
+                       capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
     from smasense.paper.reproduce import STAGES
+    from smasense.rig.sim import load_params
+    from smasense.rig.sim.rig import load_coupling
 
-    n = len(STAGES)         # a bar of one step per stage, and each stage's line above it
-    assert f"{n}/{n}" in r.stderr and r.stderr.count(" s] ") == n
+    n = len(STAGES)         # a bar of one step per stage on each twin and one between, each stage's line above it
+    assert f"{2 * n + 1}/{2 * n + 1}" in r.stderr and r.stderr.count(" s] ") == 2 * n + 1
+    twin = json.loads((root / "summary.json").read_text())
+    assert twin["sim_params_file"] == str(twin_file) and twin["sim_params"] == load_params(twin_file).model_dump()
+    assert twin["sim_params"]["V_max_V"] == pytest.approx(13.345, abs=1e-3)     # the identified supply, [drive]
+    assert twin["coupling"] == load_coupling(twin_file, "sim:pair").model_dump()
+    assert twin["coupling"]["pretension_N"] == pytest.approx(0.945, abs=1e-3) and twin["coupling"]["limb_L_mm"] is None
+    out = root / "datasheet"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["sim_params_file"] is None and summary["sim_params"] == load_params(None).model_dump()
+    # every finding of either run, once, with both verdicts (the twin's as they came out)
+    beside = twin["beside_datasheet"]
+    assert [(f["claim"], f["scenario"]) for f in twin["findings"]] == [(b["claim"], b["scenario"]) for b in beside]
+    assert [b["datasheet_verdict"] for b in beside] == [f["verdict"] for f in summary["findings"]]
+    assert [b["verdict"] for b in beside] == [f["verdict"] for f in twin["findings"]]
+    rows = list(csv.reader(open(root / "beside_datasheet.csv")))
+    assert len(rows) == 1 + len(beside) and "(`beside_datasheet.csv`)" in (root / "README.md").read_text()
     readme = (out / "README.md").read_text()
     assert "SIMULATED rig" in readme and "paper" in readme
     for name in ("thermal_model", "no_contact", "campaign", "table1", "tmax_sweep", "table2", "push_demo"):
@@ -88,8 +111,6 @@ def test_reproduce_quick_writes_the_tables_and_figures(tmp_path, ezloophw_files)
     demo = list(csv.DictReader(open(out / "push_demo.csv")))
     assert all(row["pushes detected"].split("/")[0] == row["pushes detected"].split("/")[1] for row in demo)
     # the findings: each of the paper's claims with the simulator's numbers and a verdict
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["sim_params_file"] == str(params) and summary["sim_params"]["T_amb_C"] == 25.0
     found = {f["claim"]: f for f in summary["findings"]}
     assert len(found) == 15 and all(
         f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values()

@@ -116,3 +116,42 @@ def test_the_babbling_branch_gap_tells_a_single_valued_signal_from_a_looped_one(
     assert good.simulated["gap_at_equal_R_N"][0] < 0.05
     bad = findings.babbling_deconfliction([{"t": t, "T": T, "R": 1.9 - 0.001 * T, "F_sma": F}], 90.0)
     assert not bad.reproduced, "R that follows T carries T's loop"
+
+
+def test_each_finding_stands_beside_the_datasheet_twins_and_none_is_dropped():
+    def f(claim, verdict, scenario="the paper's experiment", **sim):
+        return {"claim": claim, "scenario": scenario, "verdict": verdict, "simulated": sim}
+
+    ours = [f("a", "reproduced", x=1), f("b", "not reproduced", y=2), f("a", "reproduced", "a slow cycle", z=3)]
+    theirs = [f("a", "not reproduced", "a slow cycle", z=4), f("a", "reproduced", x=5), f("c", "reproduced", w=6)]
+    rows = reproduce.beside(ours, theirs)
+    assert [(r["claim"], r["scenario"], r["verdict"], r["datasheet_verdict"]) for r in rows] == [
+        ("a", "the paper's experiment", "reproduced", "reproduced"),
+        ("b", "the paper's experiment", "not reproduced", "absent"),       # only this twin stated it
+        ("a", "a slow cycle", "reproduced", "not reproduced"),            # matched on claim and scenario
+        ("c", "the paper's experiment", "absent", "reproduced"),          # only the datasheet twin stated it
+    ]
+    assert rows[0]["simulated"] == "x: 1" and rows[0]["datasheet_simulated"] == "x: 5"
+
+
+def test_a_coupling_the_one_coil_stages_would_ignore_is_refused_before_anything_is_written(tmp_path):
+    from smasense.rig.sim.kernel import CouplingParams
+
+    reproduce.check_coupling(CouplingParams(pretension_N=0.9))        # the pair's own: taken by the pair stage
+    with pytest.raises(ValueError, match="detwinning"):
+        reproduce.reproduce(tmp_path / "out", quick=True, coupling=CouplingParams(detwinning=False))
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_twins_file_gives_the_simulator_its_identified_supply(tmp_path):
+    from smasense.rig.sim import load_params
+
+    twin = tmp_path / "twin.toml"
+    twin.write_text('[params]\nh_W_m2K = 150.0\n[drive]\ndrive_V = 13.3\n[identification]\nrig = "sim:two-limbs"\n')
+    assert load_params(twin).V_max_V == 13.3 and load_params(twin).h_W_m2K == 150.0
+    twin.write_text('[params]\nV_max_V = 20.0\n[drive]\ndrive_V = 13.3\n[identification]\nrig = "sim:two-limbs"\n')
+    assert load_params(twin).V_max_V == 20.0           # a limit the file states is kept when it is higher
+    plain = tmp_path / "p.toml"
+    plain.write_text('h_W_m2K = 150.0\n[drive]\ndrive_V = 13.3\n')
+    with pytest.raises(ValueError):                      # not a twin's file: its tables are parameters, refused
+        load_params(plain)

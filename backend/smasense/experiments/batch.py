@@ -29,6 +29,7 @@ from smasense.control.tick import ControlTick, TickEstimator
 from smasense.control.trip import HardTrip
 from smasense.rig.base import Rig, SimClock
 from smasense.rig.sim import SimParams, SimulatedRig
+from smasense.rig.sim.kernel import CouplingParams
 from smasense.rig.sim.rig import built_in
 
 log = logging.getLogger(__name__)
@@ -90,11 +91,13 @@ def run_plan(
 
 
 def new_sim_rig(seed: int | None, *, rig: str = "sim", plate_mm: float | None = None, params: SimParams | None = None,
-                instrument_seed: int | None = None, plate_at_mm: float | None = None) -> SimulatedRig:
+                instrument_seed: int | None = None, plate_at_mm: float | None = None,
+                coupling: CouplingParams | None = None) -> SimulatedRig:
     """The built-in simulated rig ``rig`` on a virtual clock. Rigs with the same ``instrument_seed`` share the
     supplies' and thermocouples' calibration errors, as one bench's runs do; the noise follows ``seed``.
-    ``plate_mm`` and ``plate_at_mm``: a plate facing the only limb, touching it there (None: the tip)."""
-    r = built_in(rig, params, seed=seed, clock=SimClock(None), instrument_seed=instrument_seed)
+    ``plate_mm`` and ``plate_at_mm``: a plate facing the only limb, touching it there (None: the tip).
+    ``coupling``: how its coils sit on its limbs (None: the rig's default)."""
+    r = built_in(rig, params, coupling, seed=seed, clock=SimClock(None), instrument_seed=instrument_seed)
     if plate_mm is not None or plate_at_mm is not None:
         r.set_scenario(plate_mm=plate_mm, plate_at_mm=plate_at_mm)
     return r
@@ -123,13 +126,15 @@ def simulate_babbling(
     instrument_seed: int | None = None,
     plate_at_mm: float | None = None,
     plate: tuple[str, float, int] | None = None,
+    coupling: CouplingParams | None = None,
 ) -> tuple[list[Sample], dict]:
     """A babbling dataset on the built-in rig ``rig`` (``sim``, ``sim:pair``, ``sim:two-limbs``), each
     actuator under a supervisor of ``thermal_model`` (the coils are alike); without one, one is calibrated
     first on the same instrument (a one-coil rig's calibration). The plate: ``params.plate_mm`` facing the
-    only limb (touching it at ``plate_at_mm``), or ``plate`` = (limb, mm, side) on any rig."""
+    only limb (touching it at ``plate_at_mm``), or ``plate`` = (limb, mm, side) on any rig. ``coupling``: how the
+    rig's coils sit on its limbs (a twin's, docs/twin.md; None: the rig's default)."""
     r = new_sim_rig(seed, rig=rig, plate_mm=params.plate_mm, params=sim_params, instrument_seed=instrument_seed,
-                    plate_at_mm=plate_at_mm)
+                    plate_at_mm=plate_at_mm, coupling=coupling)
     if plate is not None:
         r.set_plate(*plate)
     info: dict = {}

@@ -52,6 +52,7 @@ from smasense.paper.common import in_parallel as _in_parallel
 from smasense.paper.common import store_run as _store
 from smasense.paper.report import BANNER, Figure, Report, Table, Text
 from smasense.rig.sim import SimParams
+from smasense.rig.sim.kernel import CouplingParams
 from smasense.storage import Storage
 
 log = logging.getLogger(__name__)
@@ -124,6 +125,7 @@ class Context:
     sim_params: SimParams
     real_data: Path | None                        # the group's ezloophw recordings, when given
     minutes: float                                # length of each campaign run
+    coupling: CouplingParams | None = None        # how the pair's coils sit on its limb (a twin's; None: default)
     knee_C: float | None = None                   # the resistance knee of the free cycle (its stage sets it)
     thermal_model: ThermalModel | None = None
     nc_ids: list[int] = field(default_factory=list)        # the no-contact babbling runs
@@ -411,7 +413,8 @@ def pair(ctx: Context) -> StageResult:
                 (
                     p.model_dump(),
                     ctx.thermal_model,
-                    {"seed": ctx.seed + 1200 + len(jobs), "instrument_seed": ctx.seed, "sim_params": ctx.sim_params},
+                    {"seed": ctx.seed + 1200 + len(jobs), "instrument_seed": ctx.seed, "sim_params": ctx.sim_params,
+                     "coupling": ctx.coupling},
                 )
             )
             labels.append((label, p, None))
@@ -429,6 +432,7 @@ def pair(ctx: Context) -> StageResult:
                     "seed": ctx.seed + 1300 + len(jobs),
                     "instrument_seed": ctx.seed,
                     "sim_params": ctx.sim_params,
+                    "coupling": ctx.coupling,
                     "plate": ("limb", plate, 1),
                 },
             )
@@ -506,9 +510,15 @@ STAGES: tuple[Stage, ...] = (
 
 def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, workers: int | None = None,
               real_data: Path | None = None, sim_params: SimParams | None = None,
-              sim_params_file: str | None = None) -> Path:
+              sim_params_file: str | None = None, coupling: CouplingParams | None = None,
+              beside_datasheet: bool = False) -> Path:
     """Run every stage in order into ``out``; returns the report's path. ``sim_params``: the simulator's
-    parameters (default the datasheet twin's; a twin's TOML through ``--sim-params``, docs/twin.md)."""
+    parameters (default the datasheet twin's; a twin's TOML through ``--sim-params``, docs/twin.md), and
+    ``coupling`` the pair's (a twin's pretension). The one-coil stages take no coupling: a coupling that
+    would change a coil without a partner (detwinning's law, detwinned resistivity) is refused.
+    ``beside_datasheet``: the same stages, seed and benches again on the datasheet twin, into
+    ``out/datasheet``, and every finding stated beside its datasheet counterpart."""
+    check_coupling(coupling)
     out.mkdir(parents=True, exist_ok=True)
     db = out / "reproduce.db"
     if db.exists():
@@ -516,11 +526,13 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     storage = Storage(f"sqlite:///{db}")
     say = progress or log.info
     ctx = Context(storage, Registry(storage), quick=quick, seed=seed, workers=workers or min(2, os.cpu_count() or 1),
-                  sim_params=sim_params or SimParams(), real_data=real_data, minutes=5.0 if quick else 25.0)
+                  sim_params=sim_params or SimParams(), real_data=real_data, minutes=5.0 if quick else 25.0,
+                  coupling=coupling)
     rep = Report(out)
     found: list[findings.Finding] = []
     summary: dict = {"banner": BANNER, "stages": [], "sim_params_file": sim_params_file,
-                     "sim_params": (sim_params or SimParams()).model_dump()}
+                     "sim_params": (sim_params or SimParams()).model_dump(),
+                     "coupling": None if coupling is None else coupling.model_dump()}
     t_start = time.perf_counter()
     try:
         for stage in STAGES:
@@ -541,8 +553,56 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     found.sort(key=lambda f: f.scenario != findings.PAPER_EXPERIMENT)     # the paper's own experiment first
     rep.findings(found)
     summary["findings"] = [f.public() for f in found]
+    if beside_datasheet:
+        say("the same stages on the datasheet twin, for comparison")
+        reproduce(out / "datasheet", quick=quick, seed=seed, workers=workers, real_data=real_data,
+                  progress=lambda msg: say(f"datasheet: {msg}"))
+        theirs = json.loads((out / "datasheet" / "summary.json").read_text())["findings"]
+        summary["beside_datasheet"] = rows = beside(summary["findings"], theirs)
+        rep.table("beside_datasheet", "Every finding on this twin beside the datasheet twin's (the same stages, "
+                  "seed and benches; the datasheet run's own report: `datasheet/README.md`)", BESIDE_HEADER,
+                  [[r["claim"], r["scenario"], r["verdict"], r["simulated"], r["datasheet_verdict"],
+                    r["datasheet_simulated"], "same" if r["verdict"] == r["datasheet_verdict"] else "**moved**"]
+                   for r in rows])
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
     return rep.write()
+
+
+# the coupling fields that act on a coil without a partner (the pretension and cross-conductance need one)
+ONE_COIL_COUPLING = ("detwinning", "sigma_f_cr_MPa", "rho_detwinned_rel")
+
+
+def check_coupling(coupling: CouplingParams | None) -> None:
+    """ValueError for a coupling the one-coil stages would have to ignore (they take none)."""
+    if coupling is None:
+        return
+    moved = [k for k in ONE_COIL_COUPLING if getattr(coupling, k) != getattr(CouplingParams(), k)]
+    if moved:
+        raise ValueError(f"reproduce runs its one-coil stages without a coupling, and this one sets {moved}, "
+                         f"which would change a coil without a partner: leave them at their defaults")
+BESIDE_HEADER = ["claim", "judged on", "verdict", "figures", "datasheet twin", "its figures", ""]
+
+
+def beside(ours: list[dict], theirs: list[dict]) -> list[dict]:
+    """Each of our findings (``Finding.public()``) with the datasheet run's finding of the same claim and
+    scenario; one the datasheet run did not state shows as ``absent`` (and one only it stated is listed
+    too), so nothing is dropped from the comparison."""
+    def key(f: dict) -> tuple[str, str]:
+        return f["claim"], f["scenario"]
+
+    def figures(f: dict | None) -> str:
+        return "" if f is None else "; ".join(f"{k}: {v}" for k, v in f["simulated"].items() if k != "rows")
+
+    by_key = {key(f): f for f in theirs}
+    rows = []
+    for f in ours:
+        d = by_key.pop(key(f), None)
+        rows.append({"claim": f["claim"], "scenario": f["scenario"], "verdict": f["verdict"],
+                     "simulated": figures(f), "datasheet_verdict": "absent" if d is None else d["verdict"],
+                     "datasheet_simulated": figures(d)})
+    rows += [{"claim": d["claim"], "scenario": d["scenario"], "verdict": "absent", "simulated": "",
+              "datasheet_verdict": d["verdict"], "datasheet_simulated": figures(d)} for d in by_key.values()]
+    return rows
 
 
 def _or_none(v) -> str:

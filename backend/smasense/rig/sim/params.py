@@ -175,13 +175,17 @@ class SimParams(BaseModel):
 
 def load_params(path: str | Path | None = None, **overrides) -> SimParams:
     """Defaults, then a JSON/TOML file's values, then keyword overrides. A twin file (``smasense twin fit``,
-    docs/twin.md) gives its ``[params]`` table."""
+    docs/twin.md) gives its ``[params]`` table, and its supply: the output limit is at least the identified
+    drive voltage (the voltage at duty 1, ``[drive] drive_V``), as its replay drives it."""
     values: dict = {}
     if path is not None:
         path = Path(path)
         text = path.read_bytes()
         values = tomllib.loads(text.decode()) if path.suffix == ".toml" else json.loads(text)
         if isinstance(values.get("params"), dict) and "identification" in values:
+            drive = values.get("drive", {}).get("drive_V") if isinstance(values.get("drive"), dict) else None
             values = dict(values["params"])
+            if drive is not None:
+                values["V_max_V"] = max(float(values.get("V_max_V", SimParams().V_max_V)), float(drive))
     values.update(overrides)
     return SimParams(**values)
