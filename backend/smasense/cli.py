@@ -37,6 +37,7 @@ def _serve(args: argparse.Namespace) -> int:
             "sim_speed": args.sim_speed,
             "rate_hz": args.rate_hz,
             "sim_seed": args.seed,
+            "sim_bench_seed": args.bench_seed,
             "sim_params": args.sim_params,
             "rig_id": args.rig_id,
             "foxglove_port": args.foxglove_port,
@@ -126,16 +127,17 @@ def _simulate(args: argparse.Namespace) -> int:
                 print(f"smasense simulate: {exc}", file=sys.stderr)
                 return 2
             samples, info = simulate_babbling(params, seed=args.seed, rate_hz=args.rate_hz, progress=progress,
-                                              sim_params=sim_params, thermal_model=thermal_model, estimator=estimator)
+                                              sim_params=sim_params, thermal_model=thermal_model, estimator=estimator,
+                                              instrument_seed=args.bench_seed)
         elif args.kind == "contact_test":
             from smasense.experiments.batch import simulate_press_test
 
             samples = simulate_press_test(seed=args.seed, rate_hz=args.rate_hz, sim_params=sim_params,
-                                          hold_s=args.duration / 5)
+                                          hold_s=args.duration / 5, instrument_seed=args.bench_seed)
             info = {"end_reason": "completed"}
         else:
             hold = args.duration / 9
-            rig = new_sim_rig(args.seed, plate_mm=args.plate_mm, params=sim_params)
+            rig = new_sim_rig(args.seed, plate_mm=args.plate_mm, params=sim_params, instrument_seed=args.bench_seed)
             _, samples = calibrate_thermal(rig, rate_hz=args.rate_hz, params=ThermalCalibrationParams(hold_s=hold),
                                            progress=progress)
             info = {"end_reason": "completed"}
@@ -173,9 +175,9 @@ def _reproduce(args: argparse.Namespace) -> int:
             if not args.quiet:
                 bar.write(f"[{time.monotonic() - t0:6.1f} s] {msg}", file=sys.stderr)
 
-        path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, progress=progress,
-                         real_data=Path(args.real_data) if args.real_data else None, sim_params=params,
-                         sim_params_file=args.sim_params, coupling=coupling, beside_datasheet=beside)
+        path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, bench_seed=args.bench_seed,
+                         progress=progress, real_data=Path(args.real_data) if args.real_data else None,
+                         sim_params=params, sim_params_file=args.sim_params, coupling=coupling, beside_datasheet=beside)
         bar.update(bar.total - bar.n)
     print(f"wrote {path} (tables .md/.csv, figures .html) - numbers from the simulated rig")
     return 0
@@ -291,6 +293,7 @@ def _emulate(args: argparse.Namespace) -> int:
         return 2
     try:
         em = Emulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=args.profile,
+                      bench_seed=args.bench_seed,
                       coupling=coupling).start()
     except ValueError as exc:
         print(f"smasense emulate: {exc}", file=sys.stderr)
@@ -337,6 +340,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--sim-speed", type=float, help="simulated seconds per wall second (SMASENSE_SIM_SPEED)")
     serve.add_argument("--rate-hz", type=float, help="control loop rate (default 20, SMASENSE_RATE_HZ)")
     serve.add_argument("--seed", type=int, help="simulator seed (SMASENSE_SIM_SEED)")
+    serve.add_argument("--bench-seed", type=int, help="the simulated bench: its supplies' and thermocouples' "
+                       "calibration errors (default 0, SMASENSE_SIM_BENCH_SEED; docs/simulator.md, 'One bench')")
     serve.add_argument("--rig-id", help="name of this rig in a shared database (SMASENSE_RIG_ID)")
     serve.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters (SMASENSE_SIM_PARAMS)")
     serve.add_argument("--foxglove-port", type=int, help="also publish the live stream to the Foxglove app on this "
@@ -356,6 +361,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--hold-s", type=float, default=60.0, help="hold per setpoint, s")
     sim.add_argument("--plate-mm", type=float, default=None, help="plate distance, mm (default: no plate)")
     sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--bench-seed", type=int, default=0, help="the bench: its supplies' and thermocouples' "
+                     "calibration errors, shared by every run given the same one (docs/simulator.md, 'One bench')")
     sim.add_argument("--rate-hz", type=float, default=20.0)
     sim.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters")
     sim.add_argument("--physics-dt", type=float, default=None,
@@ -375,6 +382,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "(a supply channel and a thermocouple per coil, a camera and a force plate per limb)")
     emu.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
     emu.add_argument("--seed", type=int, default=None)
+    emu.add_argument("--bench-seed", type=int, default=0, help="the bench: its supplies' and thermocouples' "
+                     "calibration errors (docs/simulator.md, 'One bench')")
     emu.add_argument("--sim-params", help="JSON/TOML file overriding simulator parameters")
     emu.add_argument("--profile", choices=["generic", "rigol_dp800", "keysight_e36xx"],
                      help="the SCPI dialect the rig description asks the driver to speak (the supply answers all; "
@@ -414,6 +423,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", required=True, help="output directory")
     rep.add_argument("--quick", action="store_true", help="5-minute campaign runs and a 50 ms physics step")
     rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--bench-seed", type=int, default=None, help="the bench every stage runs on: its supplies' and "
+                     "thermocouples' calibration errors (default: --seed; docs/simulator.md, 'One bench')")
     rep.add_argument("--real-data", default=None,
                      help="a directory of the group's ezloophw recordings, compared in the families table "
                           "(without it the table is of simulated data only)")

@@ -38,6 +38,9 @@ class Settings(BaseSettings):
                         description="names this rig's runs in a database shared by several rigs")
     sim_speed: float = Field(1.0, gt=0, le=10000, description="simulated seconds per wall second")
     sim_seed: int | None = Field(None, description="seed of the simulated rig; random when unset")
+    sim_bench_seed: int | None = Field(0, description=(
+        "the simulated bench: its supplies' and thermocouples' calibration errors, drawn once from this seed and "
+        "shared by every run and server on the same bench (docs/simulator.md, 'One bench'); null: from sim_seed"))
     sim_params: Path | None = Field(None, description="JSON/TOML file overriding simulator parameters")
     rate_hz: float = Field(20.0, gt=0, le=5000, description="control loop rate")
     api_token: str | None = Field(None, description="when set, every state-changing request needs it (Bearer)")

@@ -51,10 +51,12 @@ def chain_tags(limb_index: int) -> list[int]:
 class Emulator:
     def __init__(self, rig: str = "sim", *, seed: int | None = None, speed: float = 1.0,
                  params: SimParams | None = None, profile: str | None = None, camera_fps: float | None = None,
-                 coupling: CouplingParams | None = None) -> None:
+                 coupling: CouplingParams | None = None, bench_seed: int | None = 0) -> None:
         """``profile``: the SCPI dialect the rig file asks the driver to speak (the supply answers all);
-        None: generic for one channel, the Rigol DP800's (whose commands name the channel) for several."""
-        self.bench = EmulatedBench(rig, seed=seed, speed=speed, params=params, coupling=coupling)
+        None: generic for one channel, the Rigol DP800's (whose commands name the channel) for several.
+        ``bench_seed``: the bench's instrument calibration errors (docs/simulator.md, "One bench")."""
+        self.bench = EmulatedBench(rig, seed=seed, speed=speed, params=params, coupling=coupling,
+                                   bench_seed=bench_seed)
         layout = self.layout = self.bench.layout
         if profile is None:
             profile = "generic" if len(layout.actuators) == 1 else "rigol_dp800"

@@ -43,9 +43,10 @@ class EmulatedBench:
     supply's outputs from 1, one per actuator in the layout's order."""
 
     def __init__(self, rig: str = "sim", *, seed: int | None = None, speed: float = 1.0,
-                 params: SimParams | None = None, coupling: CouplingParams | None = None) -> None:
+                 params: SimParams | None = None, coupling: CouplingParams | None = None,
+                 bench_seed: int | None = 0) -> None:
         self.clock = ScaledWallClock(speed)
-        self.rig = simulated_rig(rig, params, coupling, seed=seed, clock=self.clock)
+        self.rig = simulated_rig(rig, params, coupling, seed=seed, clock=self.clock, instrument_seed=bench_seed)
         self.name = rig
         self.layout: Layout = self.rig.describe().layout
         self._lock = threading.RLock()

@@ -80,7 +80,7 @@ def tracking(ctx):
     base = dict(T_max=115.0, setpoint_range=(10.0, 40.0), n_setpoints=int(minutes * 60 / hold), hold_s=hold,
                 seed=ctx.seed + 77)
     jobs = [(BabblingParams(**base, theta_source=src).model_dump(), ctx.seed + 1500, ctx.thermal_model, ctx.sim_params,
-             ctx.seed, ctx.pose) for src in SOURCES]
+             ctx.bench, ctx.pose) for src in SOURCES]
     summaries = {}
     for src, (samples, summary) in zip(SOURCES, in_parallel(_track, jobs, ctx.workers)):
         store_run(ctx.storage, samples, {**base, "theta_source": src, "purpose": f"tracking on the {src}"})
@@ -186,7 +186,7 @@ def reflex(ctx):
     out: dict[str, dict] = {}
     for name, (plate_mm, setpoint, hold_s, press) in scenarios.items():
         for armed in (False, True):
-            rig = new_sim_rig(ctx.seed + 1700, plate_mm=plate_mm, params=p, instrument_seed=ctx.seed)
+            rig = new_sim_rig(ctx.seed + 1700, plate_mm=plate_mm, params=p, instrument_seed=ctx.bench)
             params = BabblingParams(T_max=115.0, setpoints=[setpoint], hold_s=hold_s, seed=ctx.seed)
             plan: BabblingPlan | _Pressed = BabblingPlan(params, rig.describe().V_max_V, 0.05)
             if press is not None:
@@ -242,7 +242,7 @@ def contact_anywhere(ctx):
             ctx.seed + 1800 + k,
             ctx.thermal_model,
             ctx.sim_params,
-            ctx.seed,
+            ctx.bench,
             {"pose": ctx.pose, "plate_at_mm": at},
         )
         for k, (plate, T_max) in enumerate(cells)

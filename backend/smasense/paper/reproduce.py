@@ -120,12 +120,13 @@ class Context:
     storage: Storage
     registry: Registry
     quick: bool
-    seed: int
+    seed: int                                     # the runs' noise and setpoints
     workers: int
     sim_params: SimParams
     real_data: Path | None                        # the group's ezloophw recordings, when given
     minutes: float                                # length of each campaign run
     coupling: CouplingParams | None = None        # how the pair's coils sit on its limb (a twin's; None: default)
+    bench_seed: int | None = None                 # the bench's instrument errors (None: the seed's bench)
     knee_C: float | None = None                   # the resistance knee of the free cycle (its stage sets it)
     thermal_model: ThermalModel | None = None
     nc_ids: list[int] = field(default_factory=list)        # the no-contact babbling runs
@@ -134,6 +135,11 @@ class Context:
     sweep: dict | None = None  # the T_max sweep (its stage sets it)
     pose: dict | None = None  # the pose model's document (theta from T and R), run live from the campaign on
     contact_docs: dict = field(default_factory=dict)   # contact models by angle source (camera, bend, estimate)
+
+    @property
+    def bench(self) -> int:
+        """The bench every stage's rigs share (their supplies' and thermocouples' calibration errors)."""
+        return self.seed if self.bench_seed is None else self.bench_seed
 
     @property
     def knee(self) -> float:
@@ -159,7 +165,7 @@ class Stage:
 
 def free_cycle(ctx: Context) -> StageResult:
     """A slow free heating/cooling cycle: the knee, the loops; de-confliction and saturation."""
-    samples, _ = run_plan(new_sim_rig(ctx.seed + 700, params=ctx.sim_params, instrument_seed=ctx.seed),
+    samples, _ = run_plan(new_sim_rig(ctx.seed + 700, params=ctx.sim_params, instrument_seed=ctx.bench),
                           TrianglePlan(duration_s=1200.0), rate_hz=20.0)
     rid = _store(ctx.storage, samples, {"purpose": "slow free cycle 0.5-2.55-0.5 V"}, "manual")
     cycle = findings.Cycle.from_columns(ctx.storage.sample_arrays(rid))
@@ -169,7 +175,7 @@ def free_cycle(ctx: Context) -> StageResult:
 
 
 def thermal_calibration(ctx: Context) -> StageResult:
-    fit, cal = calibrate_thermal(new_sim_rig(ctx.seed + 900, params=ctx.sim_params, instrument_seed=ctx.seed))
+    fit, cal = calibrate_thermal(new_sim_rig(ctx.seed + 900, params=ctx.sim_params, instrument_seed=ctx.bench))
     tm = ctx.thermal_model = fit.model
     _store(ctx.storage, cal, {"purpose": "thermal calibration"}, "thermal_calibration")
     return StageResult([Table("thermal_model", "Affine thermal model T[k+1] = a1 T[k] + a2 u[k] + a3 (20 Hz)",
@@ -182,7 +188,7 @@ def no_contact(ctx: Context) -> StageResult:
     trials = [BabblingParams(T_max=135.0, n_setpoints=10, hold_s=30.0 if ctx.quick else 60.0, seed=ctx.seed + trial)
               for trial in range(1 if ctx.quick else 3)]
     jobs = [
-        (p.model_dump(), ctx.seed + 10 + k, ctx.thermal_model, ctx.sim_params, ctx.seed) for k, p in enumerate(trials)
+        (p.model_dump(), ctx.seed + 10 + k, ctx.thermal_model, ctx.sim_params, ctx.bench) for k, p in enumerate(trials)
     ]
     runs = _in_parallel(_babble, jobs, ctx.workers)
     ctx.nc_ids = [_store(ctx.storage, s, p.model_dump(mode="json") | {"trial": k})
@@ -231,10 +237,10 @@ def no_contact(ctx: Context) -> StageResult:
 def campaign(ctx: Context) -> StageResult:
     """The 16-run plate campaign, and two finger-push runs for the live demo."""
     ctx.train, rows = run_campaign(ctx.storage, ctx.thermal_model, ctx.sim_params, minutes=ctx.minutes, seed=ctx.seed,
-                                   workers=ctx.workers, pose=ctx.pose)
+                                   workers=ctx.workers, pose=ctx.pose, instrument_seed=ctx.bench)
     ctx.press_ids = [
         _store(ctx.storage, s, {"purpose": "finger pushes"}, "contact_test")
-        for s in _in_parallel(_press, [(ctx.seed + 300 + k, ctx.sim_params, ctx.seed) for k in range(2)], ctx.workers)
+        for s in _in_parallel(_press, [(ctx.seed + 300 + k, ctx.sim_params, ctx.bench) for k in range(2)], ctx.workers)
     ]
     table = Table("campaign", "The 16-run contact campaign as simulated (what each run reached)",
                   ["plate (mm)", "T_max (degC)", "max T (degC)", "theta p99 (deg)", "contact (min, F_ext > 10 mN)",
@@ -382,7 +388,7 @@ def live_push(ctx: Context) -> StageResult:
     cal = ctx.registry.calibrate_threshold(model["id"], objective="f1", contact_floor_N=0.02, high_force_N="auto",
                                            run_ids=None)
     demo = push_demo(ctx.storage, model["id"], cal["classifier"]["thresholds_N"], seed=ctx.seed + 500,
-                     sim_params=ctx.sim_params, instrument_seed=ctx.seed)
+                     sim_params=ctx.sim_params, instrument_seed=ctx.bench)
     table = Table("push_demo", "Live push demo: {R,T,θ} model with the calibrated two-level classifier "
                   f"(paper's levels: {PAPER['thresholds_N'][0]} and {PAPER['thresholds_N'][1]} N)",
                   ["classifier", "thresholds (N)", "pushes detected", "false-contact ticks at rest",
@@ -413,7 +419,7 @@ def pair(ctx: Context) -> StageResult:
                 (
                     p.model_dump(),
                     ctx.thermal_model,
-                    {"seed": ctx.seed + 1200 + len(jobs), "instrument_seed": ctx.seed, "sim_params": ctx.sim_params,
+                    {"seed": ctx.seed + 1200 + len(jobs), "instrument_seed": ctx.bench, "sim_params": ctx.sim_params,
                      "coupling": ctx.coupling},
                 )
             )
@@ -430,7 +436,7 @@ def pair(ctx: Context) -> StageResult:
                 ctx.thermal_model,
                 {
                     "seed": ctx.seed + 1300 + len(jobs),
-                    "instrument_seed": ctx.seed,
+                    "instrument_seed": ctx.bench,
                     "sim_params": ctx.sim_params,
                     "coupling": ctx.coupling,
                     "plate": ("limb", plate, 1),
@@ -508,7 +514,8 @@ STAGES: tuple[Stage, ...] = (
 )
 
 
-def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, workers: int | None = None,
+def reproduce(out: Path, *, quick: bool = False, seed: int = 0, bench_seed: int | None = None, progress=None,
+              workers: int | None = None,
               real_data: Path | None = None, sim_params: SimParams | None = None,
               sim_params_file: str | None = None, coupling: CouplingParams | None = None,
               beside_datasheet: bool = False) -> Path:
@@ -516,8 +523,9 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     parameters (default the datasheet twin's; a twin's TOML through ``--sim-params``, docs/twin.md), and
     ``coupling`` the pair's (a twin's pretension). The one-coil stages take no coupling: a coupling that
     would change a coil without a partner (detwinning's law, detwinned resistivity) is refused.
-    ``beside_datasheet``: the same stages, seed and benches again on the datasheet twin, into
-    ``out/datasheet``, and every finding stated beside its datasheet counterpart."""
+    ``bench_seed``: the bench every stage runs on, its supplies' and thermocouples' calibration errors
+    (None: the bench named by ``seed``). ``beside_datasheet``: the same stages, seed and benches again on
+    the datasheet twin, into ``out/datasheet``, and every finding stated beside its datasheet counterpart."""
     check_coupling(coupling)
     out.mkdir(parents=True, exist_ok=True)
     db = out / "reproduce.db"
@@ -527,12 +535,13 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     say = progress or log.info
     ctx = Context(storage, Registry(storage), quick=quick, seed=seed, workers=workers or min(2, os.cpu_count() or 1),
                   sim_params=sim_params or SimParams(), real_data=real_data, minutes=5.0 if quick else 25.0,
-                  coupling=coupling)
+                  coupling=coupling, bench_seed=bench_seed)
     rep = Report(out)
     found: list[findings.Finding] = []
     summary: dict = {"banner": BANNER, "stages": [], "sim_params_file": sim_params_file,
                      "sim_params": (sim_params or SimParams()).model_dump(),
-                     "coupling": None if coupling is None else coupling.model_dump()}
+                     "coupling": None if coupling is None else coupling.model_dump(), "seed": seed,
+                     "bench_seed": ctx.bench}
     t_start = time.perf_counter()
     try:
         for stage in STAGES:
@@ -555,8 +564,8 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, progress=None, w
     summary["findings"] = [f.public() for f in found]
     if beside_datasheet:
         say("the same stages on the datasheet twin, for comparison")
-        reproduce(out / "datasheet", quick=quick, seed=seed, workers=workers, real_data=real_data,
-                  progress=lambda msg: say(f"datasheet: {msg}"))
+        reproduce(out / "datasheet", quick=quick, seed=seed, bench_seed=bench_seed, workers=workers,
+                  real_data=real_data, progress=lambda msg: say(f"datasheet: {msg}"))
         theirs = json.loads((out / "datasheet" / "summary.json").read_text())["findings"]
         summary["beside_datasheet"] = rows = beside(summary["findings"], theirs)
         rep.table("beside_datasheet", "Every finding on this twin beside the datasheet twin's (the same stages, "

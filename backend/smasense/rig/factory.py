@@ -27,7 +27,7 @@ def build_rig(settings: Settings) -> Rig:
     if settings.rig in BUILT_IN:
         return simulated_rig(settings.rig, load_params(settings.sim_params),
                              load_coupling(settings.sim_params, settings.rig), seed=settings.sim_seed,
-                             clock=SimClock(settings.sim_speed))
+                             clock=SimClock(settings.sim_speed), instrument_seed=settings.sim_bench_seed)
     path = Path(settings.rig)
     if not path.exists():
         raise RigConfigError(f"--rig must be 'sim', 'sim:pair', 'sim:two-limbs' or an existing rig description "
