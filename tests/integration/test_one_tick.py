@@ -34,7 +34,8 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
     assert r.returncode == 0, r.stderr
 
     # live: the server's session, the run registered before the loop's first tick
-    session = Session(SimulatedRig(seed=SEED, clock=SimClock(None)), storage, Broadcaster())
+    # on simulate's bench (its --bench-seed, default 0): the same supply and thermocouple errors
+    session = Session(SimulatedRig(seed=SEED, clock=SimClock(None), instrument_seed=0), storage, Broadcaster())
     assert session.estimator.describe()["limbs"]["limb"]["contact_force_model_id"] == model["id"]
     run = start_experiment(session, "babbling", {"T_max": T_MAX, "plate_mm": PLATE, "duration_s": DURATION,
                                                  "hold_s": HOLD, "seed": SEED})

@@ -5,6 +5,7 @@ and the reflex floors a limb's heating on the first tick its estimated force pas
 from __future__ import annotations
 
 import importlib.util
+import math
 import sys
 
 import pytest
@@ -147,7 +148,7 @@ def test_the_reflex_floors_the_heating_on_the_first_tick_and_lowers_the_peak_for
         low = c.post("/api/reflex", json={"limit_N": round(0.9 * threshold, 5), "onset_N": 0.005}).json()
         assert "noise will fire" in (low.get("warning") or ""), low
         c.delete("/api/reflex")
-        limit = round(max(threshold, 0.03), 4)
+        limit = math.ceil(max(threshold, 0.03) * 1e4) / 1e4      # at or above it: rounded, not rounded down
         free_id, free, _ = drive_into_the_plate()
         reflex_id, held, state = drive_into_the_plate(limit)
         notes = [a for a in c.get(f"/api/runs/{reflex_id}/annotations").json() if a["kind"] == "reflex"]

@@ -120,7 +120,8 @@ def test_twin_fit_writes_values_uncertainties_and_provenance_and_beats_the_datas
         assert v["lo"] <= v["value"] <= v["hi"] and v["source"], name
         assert name in record["at_bound"] or v["std"] > 0, name
     assert record["residuals"][path.name]["T_rms_C"] >= 0 and record["code"]
-    assert load_params(out) == twin.params, "--sim-params reads the twin's [params]"
+    # --sim-params reads the twin's [params], with the supply raised to the identified drive (as the replay drives it)
+    assert load_params(out) == twin.params.model_copy(update={"V_max_V": max(twin.params.V_max_V, twin.drive_V)})
     rec = load(path)
     fitted = float(np.sum(identify.residuals(rec, twin) ** 2))
     datasheet = float(np.sum(identify.residuals(rec, Twin()) ** 2))

@@ -8,7 +8,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from smasense.config import Settings
 from smasense.paper import reproduce
