@@ -42,7 +42,7 @@ def test_both_coils_on_their_own_channels_and_a_fault_on_one_floors_both(emulate
         ]
         assert {"T.fwd", "i.rev", "theta", "F_ext"} <= set(state["columns"])
         c.post("/api/rig/output", json={"voltage": {"fwd": 2.2}})
-        s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"])["theta"] is not None
+        s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"] or {}).get("theta") is not None
                      and x["theta"] > 10 and x, "the camera to see the limb bend toward fwd", 30)
         assert s["i.fwd"] > 1.0 and s["i.rev"] < 0.3                 # each coil's current on its own channel
         assert s["T.fwd"] > 60 and s["T.rev"] < 35
@@ -74,8 +74,8 @@ def test_each_limbs_bend_sensor_takes_faults_as_the_one_coil_emulators_does(emul
         wait_for(lambda: (c.get("/api/rig").json()["last_sample"] or {}).get("bend") is not None, "a bend reading", 30)
         faults = control._call("PUT", "/faults", {"bend_sensor": {"limb": {"silent": True}}})
         assert faults["bend_sensor"]["limb"]["silent"] is True and faults["thermocouple"]["fwd"]["silent"] is False
-        wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"])["bend"] is None and x["T.fwd"] is not None,
-                 "the bend column to go empty while the rest reads on", 30)
+        wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"] or {}).get("bend") is None
+                 and x.get("T.fwd") is not None, "the bend column to go empty while the rest reads on", 30)
         with pytest.raises(ValueError, match="bend_sensor"):
             control._call("PUT", "/faults", {"bend_sensor": {"limb9": {"silent": True}}})
 

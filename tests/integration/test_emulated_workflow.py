@@ -85,7 +85,7 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
 
         assert c.put("/api/rig/sim", json={"plate_mm": None}).status_code == 200     # the plate out of the way
         c.post("/api/rig/output", json={"voltage": 2.2})
-        wait_for(lambda: ((s := c.get("/api/rig").json()["last_sample"])["theta"] or 0) >= 20 and s,
+        wait_for(lambda: ((s := c.get("/api/rig").json()["last_sample"] or {}).get("theta") or 0) >= 20 and s,
                  "the limb bent past 20 deg", timeout_s=60, poll_s=0.2)
         _, before = read_stream(srv.ws_url, 1.5)
         F_before = max(r["F_hat"] for r in rows(before) if r["F_hat"] is not None)

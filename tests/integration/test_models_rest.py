@@ -65,7 +65,7 @@ def test_fit_calibrate_export_activate_and_detect_a_push(start_server, recording
         assert state["estimator"]["limbs"]["limb"]["contact_force_model_id"] == model_id
         c.post("/api/rig/output", json={"voltage": 2.3})
         # warm up to a steady bend, then push the limb with a finger
-        last = wait_for(lambda: (s := c.get("/api/rig").json()["last_sample"])["theta"] is not None
+        last = wait_for(lambda: (s := c.get("/api/rig").json()["last_sample"] or {}).get("theta") is not None
                         and s["theta"] > 25 and s["t"] > 150 and s, "a steady bend", timeout_s=60, poll_s=0.5)
         assert last["F_hat"] is not None and last["F_sma_hat"] is not None
         assert last["contact"] == 0, last
