@@ -287,22 +287,23 @@ def storage_url(request, tmp_path):
         admin.dispose()
 
 
-# The suite runs on two workers, one test file at a time each (``--dist loadfile``), handed out in
-# collection order. The longest files go first and the short ones fill in at the end (longest-first
+# The suite runs on three workers (pyproject's addopts), one test file at a time each (``--dist loadfile``),
+# handed out in collection order. The longest files go first and the short ones fill in at the end (longest-first
 # scheduling): collected in path order, a 40-s file came last and kept one worker busy after the other
 # had finished (465 s against 413 s of work on the two workers). Measured once each, the wall time came
 # out the same (474 s in path order, 482 s longest first): the heavy files then overlap and contend for
-# the cores. The figures are file totals in seconds on two busy cores.
+# the cores. The figures are file totals in seconds on two busy cores (two workers, before one BLAS thread per
+# process); test_simulate_cli's reproduce on a twin, with the datasheet twin beside it, is about 60 s alone.
 LONG_FIRST = (
     "tests/browser/test_dashboard.py",               # ~126 (two files since issue 31: ~225 on one worker)
     "tests/browser/test_dashboard_review.py",        # ~99
     "tests/integration/test_runs.py",                # ~72
     "tests/integration/test_models_rest.py",         # ~67
+    "tests/integration/test_simulate_cli.py",        # ~65
     "tests/integration/test_emulated_workflow.py",   # ~44
     "tests/integration/test_control_rest.py",        # ~43
     "tests/integration/test_api_fuzz.py",            # ~37
     "tests/integration/test_emulated_faults.py",     # ~37
-    "tests/integration/test_simulate_cli.py",        # ~34
     "tests/integration/test_stream.py",              # ~30
     "tests/integration/test_sim_findings.py",        # ~26
     "tests/integration/test_shutdown.py",            # ~22

@@ -42,9 +42,12 @@ def test_both_coils_on_their_own_channels_and_a_fault_on_one_floors_both(emulate
         ]
         assert {"T.fwd", "i.rev", "theta", "F_ext"} <= set(state["columns"])
         c.post("/api/rig/output", json={"voltage": {"fwd": 2.2}})
+        # the tick that shows it: the limb bent toward fwd with fwd's current on (a sample polled late, past a
+        # hard trip that turned every coil off, once read 0 A on fwd)
         s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"] or {}).get("theta") is not None
-                     and x["theta"] > 10 and x, "the camera to see the limb bend toward fwd", 30)
-        assert s["i.fwd"] > 1.0 and s["i.rev"] < 0.3                 # each coil's current on its own channel
+                     and x["theta"] > 10 and (x["i.fwd"] or 0) > 1.0 and x,
+                     "the camera to see the limb bend toward fwd with fwd's current on", 30)
+        assert s["i.rev"] < 0.3                                       # each coil's current on its own channel
         assert s["T.fwd"] > 60 and s["T.rev"] < 35
         assert emulator.bench.channels[1].voltage_set_V == pytest.approx(2.2), \
             f"fwd's channel is not at the command: the server says {c.get('/api/rig').json()['fault']!r}"

@@ -22,8 +22,8 @@ FLOOR_MAX_V = 0.2 * 2.0 * 1.03
 def session(tmp_path):
     storage = Storage(f"sqlite:///{tmp_path / 's.db'}")
     s = Session(
-        built_in("sim:two-limbs", seed=5, clock=SimClock(20.0)), storage, RecordingBroadcaster(), watchdog_s=0.3
-    )
+        built_in("sim:two-limbs", seed=5, clock=SimClock(20.0)), storage, RecordingBroadcaster(), watchdog_s=1.0
+    )   # the default limit: at 0.3 s a busy machine's 0.35-s stall aborted a run that tests something else
     s.start()
     yield s
     s.close()
@@ -91,7 +91,7 @@ def test_an_overrunning_tick_and_a_stalled_loop_floor_every_coil(session):
     assert "tick overran" in session.storage.get_run(run_id)["end_reason"]
     session.rig.set_faults(read_delay_s=0.0)
     run_id = manual_run(session)
-    session.rig.set_faults(read_hang_s=1.0)
+    session.rig.set_faults(read_hang_s=3.0)                   # three times the watchdog's limit
     wait_for(lambda: session.watchdog.trips >= 1, what="the watchdog", timeout_s=10)
     assert all(v <= FLOOR_MAX_V for v in session.rig.V), "floored by the watchdog while the read hangs"
     session.rig.set_faults(read_hang_s=0.0)
