@@ -17,7 +17,7 @@ from smasense.layout import Layout
 from smasense.rig.base import Reading, RigDescription, SimControls, WallClock
 from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
-from smasense.rig.hardware.psu import ScpiPowerSupply, protection_levels
+from smasense.rig.hardware.psu import ScpiPowerSupply
 from smasense.rig.hardware.sensors import LineSensor
 
 log = logging.getLogger(__name__)
@@ -48,7 +48,6 @@ class HardwareRig:
         self.name, self.R_nominal_ohm, self.current_limit_A = name, R_nominal_ohm, current_limit_A
         self.camera_max_age_s = camera_max_age_s or {}
         self.connected = False
-        self.protection: dict[str, dict] = {}     # per actuator: its channel's protection as read back at connect
         self._io: dict[str, list] = {}
         col = layout.column
         several_a, several_l = len(layout.actuators) > 1, len(layout.limbs) > 1
@@ -71,19 +70,13 @@ class HardwareRig:
         return out
 
     def connect(self) -> "HardwareRig":
-        """Open every transport, then each channel: its own over-voltage and over-current protection from the
-        rig file's limits (:func:`~smasense.rig.hardware.psu.protection_levels`), read back before anything
-        is switched on (a mismatch raises :class:`~smasense.rig.hardware.psu.ProtectionError`: the rig refuses
-        to run), then its current limit, its minimum voltage, on."""
+        """Open every transport, then each channel: its current limit, its minimum voltage, on."""
         for transport in self._transports():
             transport.open()
         for camera in self.cameras.values():
             camera.start()
         for bend in self.bends.values():
             bend.start()
-        for name, psu in self.supplies.items():
-            psu.output_enabled = False
-            self.protection[name] = psu.protect(*protection_levels(psu.V_range[1], psu.I_range[1]))
         for psu in self.supplies.values():
             psu.current_limit = self.current_limit_A
             psu.voltage_setpoint = psu.V_range[0]
@@ -100,7 +93,6 @@ class HardwareRig:
                               has_camera=all(limb in self.cameras for limb in limbs), layout=self.layout,
                               has_bend=all(limb in self.bends for limb in limbs),
                               details={"channels": {n: p.channel for n, p in self.supplies.items()},
-                                       "protection": self.protection,
                                        "camera_tags": {n: c.tags for n, c in self.cameras.items()}})
 
     def apply(self, voltages: dict[str, float] | float) -> None:
