@@ -42,8 +42,8 @@ def test_both_coils_on_their_own_channels_and_a_fault_on_one_floors_both(emulate
         ]
         assert {"T.fwd", "i.rev", "theta", "F_ext"} <= set(state["columns"])
         c.post("/api/rig/output", json={"voltage": {"fwd": 2.2}})
-        # the tick that shows it: the limb bent toward fwd with fwd's current on (a sample polled late, past a
-        # hard trip that turned every coil off, once read 0 A on fwd)
+        # the tick that shows it: the limb bent toward fwd with fwd's current on (in a full-suite run a sample
+        # once read 0 A on fwd while bent; the cause is not found yet)
         s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"] or {}).get("theta") is not None
                      and x["theta"] > 10 and (x["i.fwd"] or 0) > 1.0 and x,
                      "the camera to see the limb bend toward fwd with fwd's current on", 30)
