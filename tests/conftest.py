@@ -12,16 +12,15 @@ import threading
 import time
 from pathlib import Path
 
-# one BLAS thread per process, as every smasense command sets (docs/architecture.md, "Threads"): set here,
-# before NumPy loads in this process and in everything it starts, and limited again if a plugin loaded it first
-for _blas in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_blas, "1")
+import httpx
+import pytest
+from threadpoolctl import threadpool_limits
 
-import httpx  # noqa: E402
-import pytest  # noqa: E402
-from threadpoolctl import threadpool_limits  # noqa: E402
-
-from tests.forkserver import ForkedProcess, ForkServer, forkable  # noqa: E402
+# one BLAS thread per process (docs/architecture.md, "Threads"): the command line sets it on import, before
+# NumPy loads (none of the imports above loads it), for this process and everything it starts; limited again
+# in case a plugin loaded NumPy first
+import smasense.cli  # noqa: F401
+from tests.forkserver import ForkedProcess, ForkServer, forkable
 
 threadpool_limits(1)
 

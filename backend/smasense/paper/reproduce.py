@@ -589,6 +589,8 @@ def check_coupling(coupling: CouplingParams | None) -> None:
     if moved:
         raise ValueError(f"reproduce runs its one-coil stages without a coupling, and this one sets {moved}, "
                          f"which would change a coil without a partner: leave them at their defaults")
+
+
 BESIDE_HEADER = ["claim", "judged on", "verdict", "figures", "datasheet twin", "its figures", ""]
 
 
