@@ -44,7 +44,8 @@ def test_the_workflow_walks_the_pipeline_to_live_detection(browser, start_server
     start_step(page, "thermal_fit")
     assert "tau" in page.text_content(f"{step('thermal_fit')} .wf-results")
     start_step(page, "supervisor", {"T_max": "110"})
-    assert page.get_attribute("#supervisor", "data-supervisor-state") != "off"
+    # the supervisor card follows the rig's state, which reaches the page after the step's own reply: wait for it
+    page.wait_for_function("document.getElementById('supervisor').dataset.supervisorState !== 'off'", timeout=15000)
     start_step(page, "babbling", {"params.duration_s": "40", "params.T_max": "110"})
     start_step(page, "campaign", {"plate_mm": "20, 30", "T_max": "110", "params.duration_s": "40"}, timeout_ms=120000)
     assert "plate 30 mm" in page.text_content(f"{step('campaign')} .wf-results")
