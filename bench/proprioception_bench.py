@@ -23,6 +23,7 @@ from smasense.paper import proprioception as proprio
 from smasense.paper import reproduce as rep
 from smasense.rig.sim import SimParams
 from smasense.storage import Storage
+from smasense.tasks import Tasks
 
 
 def live_cost_us(storage: Storage, run_id: int, docs: dict, n: int = 20000) -> dict:
@@ -42,7 +43,8 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         storage = Storage(f"sqlite:///{Path(d) / 'bench.db'}")
-        ctx = rep.Context(storage, Registry(storage), quick=not args.full, seed=0, workers=2, sim_params=SimParams(),
+        ctx = rep.Context(storage, Registry(storage), quick=not args.full, seed=0, sim_params=SimParams(),
+                          tasks=Tasks(2),
                           real_data=args.real_data, minutes=25.0 if args.full else 5.0)
         out: dict = {"mode": "full" if args.full else "quick"}
         timings = {}
@@ -70,6 +72,7 @@ def main() -> None:
             v["share_of_a_20_Hz_tick"] = v["us_per_tick"] / tick_us
         out["stage_seconds"] = timings
         storage.close()
+        ctx.tasks.close()
     print(json.dumps(out, indent=1, default=float))
 
 

@@ -147,12 +147,18 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# the full reproduction's benches by default (docs/simulator.md, "Many benches": the time on 2 cores with it)
+FULL_BENCHES = 4
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from smasense.paper.reproduce import STAGES, check_coupling, reproduce
+    from smasense.paper.benches import BenchJob, reproduce_benches
+    from smasense.paper.reproduce import check_coupling, reproduce, stages_until
     from smasense.rig.sim import load_params
     from smasense.rig.sim.rig import load_coupling
+    from smasense.tasks import SchedulerError, Tasks, cores
 
     try:
         params = load_params(args.sim_params)
@@ -161,24 +167,57 @@ def _reproduce(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         print(f"smasense reproduce: --sim-params: {exc}", file=sys.stderr)
         return 2
+    try:
+        stages = stages_until(args.until)
+    except ValueError as exc:
+        print(f"smasense reproduce: --until: {exc}", file=sys.stderr)
+        return 2
+    n = args.seeds if args.seeds is not None else (1 if args.quick else FULL_BENCHES)
+    if n < 1 or (args.workers is not None and args.workers < 1):
+        print("smasense reproduce: --seeds and --workers must be at least 1", file=sys.stderr)
+        return 2
     twin = coupling is not None            # an identified twin: every finding beside the datasheet twin's
     t0 = time.monotonic()
     beside = twin and not args.no_datasheet
-    # each stage's start is a step; beside the datasheet twin, its stages and the step that starts them too
-    with _bar(args, total=len(STAGES) * 2 + 1 if beside else len(STAGES), unit="stage") as bar:
-        started: list[str] = []
+    real_data = Path(args.real_data) if args.real_data else None
+    tasks = Tasks(args.workers or (min(n, cores()) if n > 1 else min(2, cores())), args.scheduler)
+    try:
+        with tasks:
+            if n > 1:
+                with _bar(args, total=n, unit="bench") as bar:
+                    def done(k: int) -> None:
+                        bar.update(1)
+                        if not args.quiet:
+                            bar.write(f"[{time.monotonic() - t0:6.1f} s] bench {k} done", file=sys.stderr)
 
-        def progress(msg: str) -> None:           # called as each stage starts: the one before is done
-            if started:
-                bar.update(1)
-            started.append(msg)
-            if not args.quiet:
-                bar.write(f"[{time.monotonic() - t0:6.1f} s] {msg}", file=sys.stderr)
+                    bench = args.seed if args.bench_seed is None else args.bench_seed
+                    path = reproduce_benches(
+                        Path(args.out), n,
+                        BenchJob(k=0, seed=args.seed, bench_seed=bench, quick=args.quick,
+                                 out=None if args.scheduler else args.out,
+                                 real_data=args.real_data, sim_params=params, sim_params_file=args.sim_params,
+                                 coupling=coupling, beside_datasheet=beside, until=args.until),
+                        tasks, progress=None if args.quiet else lambda m: bar.write(m, file=sys.stderr), on_done=done)
+            else:
+                # each stage's start is a step; beside the datasheet twin, its stages and the step that starts them
+                with _bar(args, total=len(stages) * 2 + 1 if beside else len(stages), unit="stage") as bar:
+                    started: list[str] = []
 
-        path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, bench_seed=args.bench_seed,
-                         progress=progress, real_data=Path(args.real_data) if args.real_data else None,
-                         sim_params=params, sim_params_file=args.sim_params, coupling=coupling, beside_datasheet=beside)
-        bar.update(bar.total - bar.n)
+                    def progress(msg: str) -> None:       # called as each stage starts: the one before is done
+                        if started:
+                            bar.update(1)
+                        started.append(msg)
+                        if not args.quiet:
+                            bar.write(f"[{time.monotonic() - t0:6.1f} s] {msg}", file=sys.stderr)
+
+                    path = reproduce(Path(args.out), quick=args.quick, seed=args.seed, bench_seed=args.bench_seed,
+                                     progress=progress, tasks=tasks, real_data=real_data, sim_params=params,
+                                     sim_params_file=args.sim_params, coupling=coupling, beside_datasheet=beside,
+                                     until=args.until)
+                    bar.update(bar.total - bar.n)
+    except SchedulerError as exc:
+        print(f"smasense reproduce: --scheduler: {exc}", file=sys.stderr)
+        return 2
     print(f"wrote {path} (tables .md/.csv, figures .html) - numbers from the simulated rig")
     return 0
 
@@ -434,6 +473,15 @@ def build_parser() -> argparse.ArgumentParser:
                           "stated beside its datasheet counterpart")
     rep.add_argument("--no-datasheet", action="store_true",
                      help="with a twin's TOML: skip the datasheet twin's run (half the time, no comparison)")
+    rep.add_argument("--seeds", type=int, default=None, help="repeat the whole reproduction on N benches, each its "
+                     "own rig tolerances, instrument and setpoints, and state each finding's rate over them "
+                     f"(default: 1 with --quick, {FULL_BENCHES} without; docs/simulator.md, 'Many benches')")
+    rep.add_argument("--workers", type=int, default=None, help="local processes (default: the machine's cores for "
+                     "several benches, two for one)")
+    rep.add_argument("--scheduler", default=None, help="a Dask scheduler's address (tcp://HOST:8786): the benches "
+                     "(or one bench's runs) run on that cluster (pip install 'smasense[cluster]')")
+    rep.add_argument("--until", default=None, metavar="STAGE", help="stop after this stage (the stages before it "
+                     "run too)")
     rep.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")
     rep.add_argument("--quiet", action="store_true", help="no progress bar and no stage lines")
     rep.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
@@ -456,6 +504,8 @@ def build_parser() -> argparse.ArgumentParser:
         if name != "replay":
             t.add_argument("--starts", type=int, default=4, help="least-squares starts, run in parallel")
             t.add_argument("--workers", type=int, default=None, help="processes (default: the machine's cores)")
+            t.add_argument("--scheduler", default=None, help="a Dask scheduler's address (tcp://HOST:8786): the "
+                           "starts run on that cluster (pip install 'smasense[cluster]')")
             t.add_argument("--max-evaluations", type=int, default=60, help="function evaluations per start")
             t.add_argument("--seed", type=int, default=0, help="draws the starts after the first")
         t.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
@@ -471,6 +521,7 @@ def _twin(args: argparse.Namespace) -> int:
     import numpy as np
 
     from smasense.errors import DatasetError
+    from smasense.tasks import SchedulerError
     from smasense.twin import files, identify, recording, replay
 
     try:
@@ -479,8 +530,12 @@ def _twin(args: argparse.Namespace) -> int:
         print(f"smasense twin {args.twin_command}: {exc}", file=sys.stderr)
         return 2
     if args.twin_command == "fit":
-        fit = identify.fit(recs, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
-                           seed=args.seed)
+        try:
+            fit = identify.fit(recs, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
+                               seed=args.seed, scheduler=args.scheduler)
+        except SchedulerError as exc:
+            print(f"smasense twin fit: --scheduler: {exc}", file=sys.stderr)
+            return 2
         path = files.write(args.out, fit)
         for name in identify.NAMES:
             sd = fit.std[name]
@@ -510,8 +565,12 @@ def _twin(args: argparse.Namespace) -> int:
     report = []
     for k, held in enumerate(recs):
         train = recs[:k] + recs[k + 1:]
-        held_fit = identify.fit(train, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
-                                seed=args.seed) if train else None
+        try:
+            held_fit = identify.fit(train, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
+                                    seed=args.seed, scheduler=args.scheduler) if train else None
+        except SchedulerError as exc:
+            print(f"smasense twin check: --scheduler: {exc}", file=sys.stderr)
+            return 2
         row = {"held_out": held.name, "fitted_on": [r.name for r in train],
                "datasheet": identify.metrics(held, replay.Twin()),
                "identified": identify.metrics(held, held_fit.twin()) if held_fit else None}

@@ -15,13 +15,15 @@ from smasense.paper import findings
 from smasense.paper.reproduce import run_campaign, table2_at
 from smasense.rig.sim import SimParams
 from smasense.storage import Storage
+from smasense.tasks import Tasks
 
 
 def campaign(tmp_path_factory, **params):
     sim_params = SimParams(**params)
     storage = Storage(f"sqlite:///{tmp_path_factory.mktemp('campaign') / 'c.db'}")
     fit, _ = calibrate_thermal(new_sim_rig(900, params=sim_params, instrument_seed=0))
-    ids, rows = run_campaign(storage, fit.model, sim_params, minutes=5.0, workers=2)
+    with Tasks(2) as tasks:
+        ids, rows = run_campaign(storage, fit.model, sim_params, minutes=5.0, tasks=tasks)
     return storage, ids, [{"plate_mm": r[0], "T_max": r[1], "contact_min": r[4]} for r in rows]
 
 
@@ -101,16 +103,25 @@ def babbling_set(seeds, **params):
     return out
 
 
-def test_resistance_deconflicts_the_hysteresis_on_the_papers_babbling():
+@pytest.fixture(scope="module")
+def papers_babbling():
+    return babbling_set(range(6))
+
+
+# The judge is reproduce's own rule, per run: a median over seeds was a loosened judge (issue 33, part 4).
+# Measured on these six runs (2026-12-21): R's gap is 0.06-0.17 of T's on four, 0.56 and 0.57 on two.
+@pytest.mark.xfail(strict=True, reason="the per-run rule holds on 4 of 6 seeds: R's branch gap is 0.56-0.57 of T's "
+                   "on seeds 0 and 4 (docs/simulator.md, 'Many benches' states the rate over benches)")
+def test_resistance_deconflicts_the_hysteresis_on_the_papers_babbling(papers_babbling):
+    assert findings.babbling_deconfliction(papers_babbling, 90.0).reproduced
+
+
+def test_the_papers_cold_set_needs_the_critical_stress_of_detwinning(papers_babbling):
     import numpy as np
 
-    runs = babbling_set(range(6))
-    gaps = findings.babbling_deconfliction(runs, 90.0).simulated
-    # over seeds, not seed by seed: docs/simulator.md reports the seeds where R's gap is 0.57-0.64 of T's
-    assert np.median(gaps["gap_at_equal_R_N"]) <= 0.5 * np.median(gaps["gap_at_equal_T_N"]), gaps
     # the paper's cold set (T < 100 degC, R > 1.7 ohm) holds samples only because of the critical
     # stress of detwinning: without it the detwinned share (the force) re-forms on cooling well above
     # the twinned share's M_s, the babbling wire never cools into it, and R stays parked low
-    cold = [np.mean((a["T"] < 100.0) & (a["R"] > 1.7)) for a in runs]
+    cold = [np.mean((a["T"] < 100.0) & (a["R"] > 1.7)) for a in papers_babbling]
     no_cr = [np.mean((a["T"] < 100.0) & (a["R"] > 1.7)) for a in babbling_set(range(6), sigma_cr_MPa=0.0)]
     assert np.median(cold) > 0.08 and np.median(no_cr) < 0.06, (cold, no_cr)

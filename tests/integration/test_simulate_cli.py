@@ -49,42 +49,55 @@ def test_simulate_refuses_bad_arguments(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
-@pytest.mark.timeout(900)   # a hang guard: about 50 s alone (the twin and the datasheet twin), more under load
-def test_reproduce_quick_on_a_twin_writes_the_tables_and_figures_beside_the_datasheet_twin(tmp_path, ezloophw_files):
-    """``reproduce --quick --sim-params twin.toml``: every stage on the identified twin, then again on the
-    datasheet twin into ``datasheet/``, and each finding beside its datasheet counterpart. The datasheet
-    run's tables and findings are checked in full (they are the one-bench reproduction the paper's claims
-    are judged on); the twin's are checked for their shape and provenance, not for a verdict."""
+@pytest.mark.timeout(600)   # a hang guard: about 10 s alone (three stages, twice), more under load
+def test_reproduce_on_a_twin_states_each_finding_beside_the_datasheet_twins(tmp_path):
+    """``reproduce --quick --sim-params twin.toml``: the stages on the identified twin, then again on the
+    datasheet twin into ``datasheet/``, and each finding beside its datasheet counterpart (the first three
+    stages: the whole pipeline is checked on the datasheet twin below)."""
     root = tmp_path / "rep"
     twin_file = ROOT / "examples" / "twin_group_rig.toml"
     bad = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(root), "--quick",
                           "--sim-params", str(tmp_path / "missing.toml")], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--sim-params" in bad.stderr and not root.exists()
     r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(root), "--quick", "--progress",
-                        "--real-data", str(ezloophw_files[0].parent), "--sim-params", str(twin_file)],
-                       capture_output=True, text=True)
+                        "--sim-params", str(twin_file), "--until", "no_contact"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
-    from smasense.paper.reproduce import STAGES
     from smasense.rig.sim import load_params
     from smasense.rig.sim.rig import load_coupling
 
-    n = len(STAGES)         # a bar of one step per stage on each twin and one between, each stage's line above it
+    n = 3                   # a bar of one step per stage on each twin and one between, each stage's line above it
     assert f"{2 * n + 1}/{2 * n + 1}" in r.stderr and r.stderr.count(" s] ") == 2 * n + 1
     twin = json.loads((root / "summary.json").read_text())
     assert twin["sim_params_file"] == str(twin_file) and twin["sim_params"] == load_params(twin_file).model_dump()
     assert twin["sim_params"]["V_max_V"] == pytest.approx(13.345, abs=1e-3)     # the identified supply, [drive]
     assert twin["coupling"] == load_coupling(twin_file, "sim:pair").model_dump()
     assert twin["coupling"]["pretension_N"] == pytest.approx(0.945, abs=1e-3) and twin["coupling"]["limb_L_mm"] is None
-    out = root / "datasheet"
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((root / "datasheet" / "summary.json").read_text())
     assert summary["sim_params_file"] is None and summary["sim_params"] == load_params(None).model_dump()
+    assert [s["name"] for s in summary["stages"]] == ["free_cycle", "thermal_calibration", "no_contact"]
     # every finding of either run, once, with both verdicts (the twin's as they came out)
     beside = twin["beside_datasheet"]
+    assert len(beside) == 4
     assert [(f["claim"], f["scenario"]) for f in twin["findings"]] == [(b["claim"], b["scenario"]) for b in beside]
     assert [b["datasheet_verdict"] for b in beside] == [f["verdict"] for f in summary["findings"]]
     assert [b["verdict"] for b in beside] == [f["verdict"] for f in twin["findings"]]
     rows = list(csv.reader(open(root / "beside_datasheet.csv")))
     assert len(rows) == 1 + len(beside) and "(`beside_datasheet.csv`)" in (root / "README.md").read_text()
+
+
+@pytest.mark.timeout(900)   # a hang guard: about 30 s alone, more under load
+def test_reproduce_quick_writes_every_table_figure_and_finding(tmp_path, ezloophw_files):
+    """``reproduce --quick``: every stage on the datasheet twin, its tables and findings checked in full
+    (the one-bench reproduction the paper's claims are judged on)."""
+    out = tmp_path / "rep"
+    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick", "--progress",
+                        "--real-data", str(ezloophw_files[0].parent)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    from smasense.paper.reproduce import STAGES
+
+    assert f"{len(STAGES)}/{len(STAGES)}" in r.stderr and r.stderr.count(" s] ") == len(STAGES)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["sim_params_file"] is None and "beside_datasheet" not in summary
     readme = (out / "README.md").read_text()
     assert "SIMULATED rig" in readme and "paper" in readme
     for name in ("thermal_model", "no_contact", "campaign", "table1", "tmax_sweep", "table2", "push_demo"):
@@ -115,6 +128,8 @@ def test_reproduce_quick_on_a_twin_writes_the_tables_and_figures_beside_the_data
     assert len(found) == 15 and all(
         f["rule"] and f["verdict"] in ("reproduced", "not reproduced") for f in found.values()
     )
+    # each names the one figure its rule turns on (what --seeds N spreads over the benches), with its value
+    assert all(f["figure"] for f in found.values()) and sum(f["value"] is not None for f in found.values()) >= 13
     # issue 21: the same babbling fed by each angle source, contact by angle source, the reflex, contact at mid-limb
     tracking = {r["source"]: r for r in csv.DictReader(open(out / "tracking.csv"))}
     assert set(tracking) == {"camera", "bend", "estimate"} and all(float(r["tracking error vs camera (deg)"]) > 0
@@ -166,4 +181,16 @@ def test_reproduce_quick_on_a_twin_writes_the_tables_and_figures_beside_the_data
                   "an operating limit emerges near the resistance knee"):
         assert found[claim]["verdict"] == "reproduced", found[claim]
     assert 85.0 < summary["knee_C"] < 95.0
+    # the constants that decide findings, at the other values their sources allow, on the same seed and bench
+    swept = summary["sensitivity"]
+    assert {r["constant"] for r in swept} == {"tc_beta", "sigma_cr reading", "transformation temperatures' reading"}
+    assert {r["value"] for r in swept if r["constant"] == "tc_beta"} == {"0.75"}      # --quick: the range's far end
+    for r in swept:                      # each row beside the finding it varies; the finding records the sweep
+        assert r["value_default"] == found[r["claim"]]["value"]
+        across = found[r["claim"]]["across"][r["constant"]]
+        assert across[r["value"]]["reproduced"] == (r["verdict"] == "reproduced")
+        assert any(label.endswith("(default)") for label in across)
+    assert any(r["value_there"] != r["value_default"] for r in swept if r["constant"] == "tc_beta"), \
+        "a swept constant moves the figures it decides"
+    assert "across the sourced range" in readme and (out / "sensitivity.csv").exists()
     assert "## Findings" in readme and "Table I headers look swapped" in readme

@@ -33,7 +33,6 @@ def context(registry=None, **kw) -> reproduce.Context:
         registry=registry,
         quick=True,
         seed=0,
-        workers=1,
         sim_params=SimParams(),
         real_data=Path("/nonexistent"),
         minutes=5.0,
@@ -60,6 +59,8 @@ def test_the_pipeline_is_the_papers_order_of_stages():
         "true_proprioception",
         "reflex",
         "contact_anywhere",
+        # issue 33: the constants that decide findings, across their sourced ranges
+        "sensitivity",
     ]
 
 
@@ -83,7 +84,7 @@ class Registry:
 
 @pytest.fixture
 def no_simulation(monkeypatch):
-    monkeypatch.setattr(reproduce, "_in_parallel", lambda fn, jobs, workers: [[] for _ in jobs])
+    monkeypatch.setattr(reproduce.Tasks, "map", lambda self, fn, jobs: [[] for _ in jobs])
     monkeypatch.setattr(reproduce, "_store", lambda storage, samples, params, kind="babbling": 1)
 
 

@@ -1,9 +1,8 @@
 """What the reproduction's stages share: a stage's result, the cell that says a fold extrapolated, a
-babbling run as a worker process's job, runs in parallel, a simulated run stored."""
+babbling run as a task (:mod:`smasense.tasks` runs them), a simulated run stored."""
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 from smasense.control.babbling import BabblingParams
@@ -31,7 +30,7 @@ OUTSIDE = "rows outside the training range (CV, folds marked; MAE without them)"
 
 
 def babble_job(job: tuple) -> list[dict]:
-    """One babbling run (a worker process's job): (params dict, seed, thermal model, sim params,
+    """One babbling run (a task): (params dict, seed, thermal model, sim params,
     instrument seed[, extra]); ``extra``: a pose model document to run live (``pose``, it fills
     theta_hat as the server would), where the plate touches (``plate_at_mm``)."""
     params, seed, tm, sim_params, instrument_seed, *rest = job
@@ -41,14 +40,6 @@ def babble_job(job: tuple) -> list[dict]:
                                    instrument_seed=instrument_seed, estimator=estimator,
                                    plate_at_mm=extra.get("plate_at_mm"))
     return samples
-
-
-def in_parallel(fn, jobs: list, workers: int) -> list:
-    """``fn`` over ``jobs`` on up to ``workers`` processes (results in order); serial with one worker."""
-    if workers <= 1 or len(jobs) == 1:
-        return [fn(j) for j in jobs]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(fn, jobs))
 
 
 def store_run(

@@ -29,9 +29,23 @@ class Finding:
     reproduced: bool
     note: str = ""
     scenario: str = PAPER_EXPERIMENT      # what it was judged on; the paper's own experiment is listed first
+    # the one number the rule turns on, and the rule's bound for it (None: the rule has several parts);
+    # over many benches (reproduce --seeds N) its median and 5-95 % range are stated
+    figure: str = ""
+    value: float | None = None
+    bound: float | None = None
+    # how far it holds across the sourced range of a constant that decides it (reproduce's sensitivity stage):
+    # per constant, per value's label, whether the rule held and the figure there; the default's label included
+    across: dict[str, dict[str, dict]] = field(default_factory=dict)
 
     def public(self) -> dict:
         return asdict(self) | {"verdict": "reproduced" if self.reproduced else "not reproduced"}
+
+    def across_text(self) -> str:
+        """``constant: value held/missed, ...`` for each constant swept."""
+        return "; ".join(f"{name}: " + ", ".join(f"{label} {'held' if v['reproduced'] else 'missed'}"
+                                                 for label, v in values.items())
+                         for name, values in self.across.items())
 
 
 @dataclass
@@ -56,6 +70,11 @@ class Cycle:
         theta = _moving(columns["theta"], n, np.nanmedian)
         return cls(t, _moving(columns["T"], n, np.nanmean), _moving(columns["R"], n, np.nanmean),
                    f_sma_from_theta_deg(np.nan_to_num(theta)))
+
+
+def _num(x) -> float | None:
+    """A figure as a plain float, None for NaN or nothing."""
+    return None if x is None or not np.isfinite(x) else float(x)
 
 
 def _moving(x: np.ndarray, n: int, stat) -> np.ndarray:
@@ -96,7 +115,8 @@ def deconfliction(c: Cycle, knee_C: float) -> Finding:
         paper="R-F is nearly single-valued while T-F shows a wide heating/cooling loop below about 90 degC",
         simulated={"loop_area_ratio_T_over_R": round(ratio, 2), "below_C": round(knee_C, 1)},
         rule="normalised loop area of T-F_sma at least 3x that of R-F_sma, thermocouple below the knee",
-        reproduced=bool(ratio >= 3.0), scenario="a slow free heating/cooling cycle (20 min triangle)")
+        reproduced=bool(ratio >= 3.0), scenario="a slow free heating/cooling cycle (20 min triangle)",
+        figure="loop area T-F / R-F", value=_num(ratio), bound=3.0)
 
 
 def branch_gap_N(x: np.ndarray, F: np.ndarray, branch: np.ndarray, bins: int = 10, min_n: int = 20) -> float | None:
@@ -127,6 +147,7 @@ def babbling_deconfliction(runs: list[dict[str, np.ndarray]], knee_C: float) -> 
         per_run.append((gap_T, gap_R))
     usable = [(t, r) for t, r in per_run if t is not None and r is not None]
     ok = bool(usable) and all(r <= 0.5 * t for t, r in usable)
+    worst = max((r / t for t, r in usable if t > 0), default=None)
     return Finding(
         claim="on the paper's no-contact babbling, resistance de-conflicts the hysteresis below the knee",
         paper="R-F is nearly single-valued while T-F shows a wide heating/cooling loop below about 90 degC",
@@ -136,7 +157,7 @@ def babbling_deconfliction(runs: list[dict[str, np.ndarray]], knee_C: float) -> 
         rule="in every babbling run, the median heating/cooling gap of F_sma over ten quantile bins at equal R "
              "is at most half the gap at equal T (thermocouple below the knee; branches by the sign of a 1-s "
              "smoothed dT/dt)",
-        reproduced=ok,
+        reproduced=ok, figure="worst run's gap at equal R / at equal T", value=_num(worst), bound=0.5,
         note="" if ok else "judged on the paper's experiment (babbling, T_max 135 degC, setpoints 10-40 deg); the "
              "slow free cycle below shows the de-confliction, this experiment does not: the open simulator issue "
              "(a cooling line with no critical stress) is the lead")
@@ -151,7 +172,8 @@ def no_contact_model(mae_N: dict[str, float | None]) -> Finding:
         paper="MAE 0.118 N (normalised 15.28 %) with {T,R} and the split, 'significantly improved' over T alone",
         simulated={"mae_N": {k: None if v is None else round(v, 4) for k, v in mae_N.items()}},
         rule="contiguous 3-fold CV, degree m = 2, the same rows: MAE{T,R, split} <= 0.8 MAE{T}",
-        reproduced=bool(ok))
+        reproduced=bool(ok), figure="MAE{T,R split} / MAE{T}",
+        value=_num(tr / t) if tr is not None and t else None, bound=0.8)
 
 
 def saturation(c: Cycle, knee_C: float) -> Finding:
@@ -171,6 +193,7 @@ def saturation(c: Cycle, knee_C: float) -> Finding:
         "while F_sma rises by > 0.5 N",
         reproduced=bool(above < 0.1 * band and dF > 0.5),
         scenario="a slow free heating/cooling cycle (20 min triangle)",
+        figure="R change above the knee / drop through the band", value=_num(above / band) if band else None,
     )
 
 
@@ -185,11 +208,13 @@ def campaign_contact(rows: list[dict], min_minutes: float = 2.0) -> list[Finding
         Finding(claim="the campaign reaches every plate at T_max 100-130 degC",
                 paper="contact at every plate distance 20-50 mm (the contact dataset)",
                 simulated={"contact_minutes": hot}, rule=f"each run has >= {min_minutes:g} min of F_ext > 10 mN",
-                reproduced=bool(hot) and all(v >= min_minutes for v in hot.values())),
+                reproduced=bool(hot) and all(v >= min_minutes for v in hot.values()),
+                figure="least contact of a run (min)", value=min(hot.values(), default=None), bound=min_minutes),
         Finding(claim="the 20 and 30 mm plates are reached at T_max 85 degC",
                 paper="contact at the near plates even at the lowest T_max",
                 simulated={"contact_minutes": cool}, rule=f"each run has >= {min_minutes:g} min of F_ext > 10 mN",
                 reproduced=bool(cool) and all(v >= min_minutes for v in cool.values()),
+                figure="least contact of a run (min)", value=min(cool.values(), default=None), bound=min_minutes,
                 note="at T_max 85 degC the wire sits near 92 degC, 30 % into its transformation; the coil then "
                      "makes about 0.5 N, less than the 0.79-1.19 N the near plates need (docs/physics.md 9.1). "
                      "The defaults (A_s/A_f 88/98 degC, C = 10.3 MPa/degC) are left as sourced."),
@@ -211,7 +236,7 @@ def operating_limit(sweep: dict, knee_C: float) -> Finding:
                    "ratio_min_above": round(min(above), 3) if above else None},
         rule="ratio MAE{R,theta}/MAE{T,theta} in [0.8, 1.25] for T_max <= knee - 3 degC, >= 1.5 for T_max >= "
              f"knee + 10 degC, and the sweep's limit ({sweep['rule']}) within 10 degC of the knee",
-        reproduced=bool(ok))
+        reproduced=bool(ok), figure="limit - knee (degC)", value=None if limit is None else _num(limit - knee_C))
 
 
 TABLE1_NOTE = ("The paper's Table I prints {T,theta} 0.0620 N against {R,theta} 0.0250 N, the opposite order. Its "
@@ -228,7 +253,7 @@ def signal_ordering(mae: dict[str, float]) -> Finding:
         simulated={"mae_N": {k: round(v, 5) for k, v in mae.items()}, "R_theta_over_T_theta": round(rt / tt, 2)},
         rule="MAE{R,T,theta} <= 1.25 MAE{T,theta} and MAE{R,theta} >= 1.25 MAE{T,theta} (contiguous 3-fold CV)",
         reproduced=bool(rtt <= 1.25 * tt and rt >= 1.25 * tt),
-        note=TABLE1_NOTE,
+        note=TABLE1_NOTE, figure="MAE{R,theta} / MAE{T,theta}", value=_num(rt / tt), bound=1.25,
     )
 
 
@@ -244,6 +269,8 @@ def recall_gap(rows: list[dict], T_max: float) -> Finding:
                           and t["precision"] > 0)
         else:
             checks.append(False)
+    gaps = [by[("T,theta", thr)]["recall"] - by[("R,theta", thr)]["recall"] for thr in thresholds
+            if ("T,theta", thr) in by and ("R,theta", thr) in by]
     return Finding(
         claim="Table II: below the limit {T,theta} recalls more contacts than {R,theta} at similar precision",
         paper="at T_max 90 degC, 0.04 N: recall 60.7 vs 42.9 %; 0.08 N: 54.9 vs 31.4 %; precision within 3 points",
@@ -251,6 +278,7 @@ def recall_gap(rows: list[dict], T_max: float) -> Finding:
         rule="at each of the paper's thresholds (ground truth F_ext > F_thresh, out-of-fold predictions): "
              "recall{T,theta} > recall{R,theta}, |precision difference| <= 15 points, precision > 0",
         reproduced=bool(checks) and all(checks),
+        figure="least recall{T,theta} - recall{R,theta} (points)", value=_num(min(gaps)) if gaps else None, bound=0.0,
         note="the simulated plate forces are small (about 0.035 x the coil's excess force, docs/physics.md 3), "
              "so below 90 degC few samples exceed 0.04 N and none 0.08 N")
 
@@ -283,6 +311,7 @@ def memory_helps(results: list[dict]) -> Finding:
         rule="on every real recording, the best memory family's contiguous-CV MAE of theta from T is at most half "
              "the polynomial's",
         reproduced=bool(gains) and all(g >= 2.0 for g in gains.values()),
+        figure="least gain over poly on a recording", value=min(gains.values(), default=None), bound=2.0,
         note="an answer rather than a reproduction: the paper did not try estimators with memory; "
              "the real recordings have no resistance, so whether R helps once memory is there is judged on the "
              "simulated campaign only" if gains else "the real recordings were not available")
@@ -309,7 +338,8 @@ def opposite_coil(best: dict[str, dict[str, float]]) -> Finding:
         rule="the best family's contiguous 3-fold MAE with the opposite coil's T and R is at least 0.9 x without them "
              "on the one-coil experiments (the paper's babbling, the plate campaign) and at most 0.7 x on signed "
              "babbling that drives both coils",
-        reproduced=holds,
+        reproduced=holds, figure="most both/own on signed babbling",
+        value=max((ratio[k] for k in signed), default=None), bound=0.7,
         note="an answer from the simulator, not a reproduction: the opposite coil's R changes there only with its own "
              "temperature and a tiny axial stress (the resistivity of detwinned martensite, rho_detwinned_rel, is 0: "
              "no source gives a number), so it cannot report the stretch the driven coil gives it",
@@ -335,6 +365,7 @@ def proprioceptive_tracking(summaries: dict[str, dict], minutes: float) -> Findi
         rule="tracking error against the camera (settled half of each hold) with theta_source estimate <= 1.5 x with "
              "theta_source camera, on the same setpoints and seed",
         reproduced=ratio is not None and ratio <= 1.5,
+        figure="error on the estimate / on the camera", value=_num(ratio), bound=1.5,
         note="the aim the issue sets, not a claim of the paper; the bend sensor's row is in the tracking table",
         scenario=PROPRIO_SCENARIO)
 
@@ -350,6 +381,7 @@ def true_proprioception(scores: dict[str, dict]) -> Finding:
         simulated={"f1": f1, "estimate_over_camera": ratio, "scores": scores},
         rule="F1 (contact when F_ext > 0.02 N, contiguous 3-fold, F1-optimal threshold) with theta_hat >= 0.9 x with theta",  # noqa: E501
         reproduced=ratio is not None and ratio >= 0.9,
+        figure="F1 on theta_hat / on theta", value=_num(ratio), bound=0.9,
         note="the same 16-run campaign and folds for every angle source; theta_hat was recorded live as the server "
         "would (the pose model ran in every campaign run)",
         scenario=PROPRIO_SCENARIO,
@@ -372,6 +404,10 @@ def contact_reflex(results: dict[str, dict], limit_N: float) -> Finding:
                    "rise_after_cut_N": {n: r["with"].get("rise_after_cut_N") for n, r in results.items()}},
         rule="peak F_ext with the reflex < without, and time above the limit with <= without, in every scenario",
         reproduced=bool(lower) and all(lower.values()),
+        figure="most peak with / without the reflex", bound=1.0,
+        value=max((v for r in results.values()
+                   if r["without"]["peak_N"] and (v := _num(r["with"]["peak_N"] / r["without"]["peak_N"])) is not None),
+                  default=None),
         note="cutting the heating stops the coil pulling harder, but the force it holds falls only as the wire cools "
              "back through its transformation (its hysteresis holds the martensite fraction): the wire's cooling, "
              "not the thermocouple's lag, limits how fast the force falls; a rise after the cut is the estimate's "
@@ -390,6 +426,7 @@ def contact_anywhere(results: dict[str, dict]) -> Finding:
         simulated={"f1": f1, "mid_over_tip": ratio},
         rule="F1 on mid-limb plate runs at the tip-calibrated threshold >= 0.8 x the tip's out-of-fold F1",
         reproduced=ratio is not None and ratio >= 0.8,
+        figure="F1 mid-limb / tip", value=_num(ratio), bound=0.8,
         note="a contact at mid-limb has the moment F s (half the tip's for the same force): the coil's excess the "
              "model reads maps to twice the force there, so a tip-trained model underestimates mid-limb forces",
         scenario=PROPRIO_SCENARIO)

@@ -26,7 +26,7 @@ from smasense.estimation.threshold import sweep as threshold_sweep
 from smasense.estimation.training import load_dataset
 from smasense.experiments.batch import new_sim_rig, run_plan, simulate_babbling
 from smasense.paper import findings
-from smasense.paper.common import StageResult, babble_job, in_parallel, outside_note, store_run
+from smasense.paper.common import StageResult, babble_job, outside_note, store_run
 from smasense.paper.report import Table
 
 SCENARIO = "issue 21: the paper's future work on the simulated limb"
@@ -82,7 +82,7 @@ def tracking(ctx):
     jobs = [(BabblingParams(**base, theta_source=src).model_dump(), ctx.seed + 1500, ctx.thermal_model, ctx.sim_params,
              ctx.bench, ctx.pose) for src in SOURCES]
     summaries = {}
-    for src, (samples, summary) in zip(SOURCES, in_parallel(_track, jobs, ctx.workers)):
+    for src, (samples, summary) in zip(SOURCES, ctx.tasks.map(_track, jobs)):
         store_run(ctx.storage, samples, {**base, "theta_source": src, "purpose": f"tracking on the {src}"})
         summaries[src] = summary
     cam = summaries["camera"]["tracking_error_deg"]
@@ -249,7 +249,7 @@ def contact_anywhere(ctx):
     ]
     ids = [
         store_run(ctx.storage, s, {"plate_mm": c[0], "T_max": c[1], "plate_at_mm": at, "purpose": "mid-limb contact"})
-        for c, s in zip(cells, in_parallel(babble_job, jobs, ctx.workers))
+        for c, s in zip(cells, ctx.tasks.map(babble_job, jobs))
     ]
     rows, out = [], {}
     for src in ("camera", "estimate"):

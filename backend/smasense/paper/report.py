@@ -40,9 +40,9 @@ Part = Table | Figure | Text
 
 
 class Report:
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, title: str = "smasense reproduce: the paper's pipeline on the simulated rig") -> None:
         self.out = out
-        self.md: list[str] = [f"# smasense reproduce: the paper's pipeline on the simulated rig\n\n> {BANNER}\n"]
+        self.md: list[str] = [f"# {title}\n\n> {BANNER}\n"]
 
     def add(self, part: Part) -> None:
         if isinstance(part, Table):
@@ -73,11 +73,12 @@ class Report:
     def findings(self, found: list) -> None:
         """The findings go near the top, right after the banner."""
         lines = ["\n## Findings: the paper's claims on the simulated rig\n",
-                 "| claim | judged on | simulated | rule | verdict |", "|---|---|---|---|---|"]
+                 "| claim | judged on | simulated | rule | verdict | across the sourced range |",
+                 "|---|---|---|---|---|---|"]
         for f in found:
             sim = "; ".join(f"{k}: {v}" for k, v in f.simulated.items() if k != "rows")
             lines.append(f"| {f.claim} | {f.scenario} | {sim} | {f.rule} | "
-                         f"**{'reproduced' if f.reproduced else 'not reproduced'}** |")
+                         f"**{'reproduced' if f.reproduced else 'not reproduced'}** | {f.across_text()} |")
         lines += [f"\n- *{f.claim}*: {f.note}" for f in found if f.note]
         lines.append("\n(`summary.json` holds the same, with the paper's statement of each claim.)\n")
         self.md[1:1] = lines

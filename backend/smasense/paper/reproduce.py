@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +25,7 @@ import numpy as np
 from smasense.columns import sample_columns
 from smasense.control.babbling import BabblingParams
 from smasense.control.plans import TrianglePlan, one_coil
-from smasense.control.thermal import ThermalModel
+from smasense.control.thermal import ThermalModel, ThermalModelError
 from smasense.errors import ParamError
 from smasense.estimation.analyses import compare_families, operating_limit
 from smasense.estimation.document import FAMILIES
@@ -48,12 +47,12 @@ from smasense.paper import findings
 from smasense.paper import proprioception as proprio
 from smasense.paper.common import OUTSIDE, StageResult, outside_note
 from smasense.paper.common import babble_job as _babble
-from smasense.paper.common import in_parallel as _in_parallel
 from smasense.paper.common import store_run as _store
 from smasense.paper.report import BANNER, Figure, Report, Table, Text
 from smasense.rig.sim import SimParams
 from smasense.rig.sim.kernel import CouplingParams
 from smasense.storage import Storage
+from smasense.tasks import Tasks, cores
 
 log = logging.getLogger(__name__)
 
@@ -86,7 +85,7 @@ def run_campaign(
     *,
     minutes: float,
     seed: int = 0,
-    workers: int = 1,
+    tasks: Tasks | None = None,
     instrument_seed: int | None = None,
     pose: dict | None = None,
 ) -> tuple[list[int], list[list]]:
@@ -99,7 +98,7 @@ def run_campaign(
     jobs = [(p.model_dump(), seed + 100 + k, thermal_model, sim_params, instrument_seed, {"pose": pose})
             for k, p in enumerate(cells)]
     ids, rows = [], []
-    for p, samples in zip(cells, _in_parallel(_babble, jobs, workers)):
+    for p, samples in zip(cells, (tasks or Tasks()).map(_babble, jobs)):
         ids.append(_store(storage, samples, p.model_dump(mode="json")))
         a = storage.sample_arrays(ids[-1])
         F = a["F_ext"][np.isfinite(a["F_ext"])]
@@ -121,10 +120,10 @@ class Context:
     registry: Registry
     quick: bool
     seed: int                                     # the runs' noise and setpoints
-    workers: int
     sim_params: SimParams
     real_data: Path | None                        # the group's ezloophw recordings, when given
     minutes: float                                # length of each campaign run
+    tasks: Tasks = field(default_factory=Tasks)   # where the stages' runs go (this process, a pool, a cluster)
     coupling: CouplingParams | None = None        # how the pair's coils sit on its limb (a twin's; None: default)
     bench_seed: int | None = None                 # the bench's instrument errors (None: the seed's bench)
     knee_C: float | None = None                   # the resistance knee of the free cycle (its stage sets it)
@@ -135,6 +134,7 @@ class Context:
     sweep: dict | None = None  # the T_max sweep (its stage sets it)
     pose: dict | None = None  # the pose model's document (theta from T and R), run live from the campaign on
     contact_docs: dict = field(default_factory=dict)   # contact models by angle source (camera, bend, estimate)
+    findings: list[findings.Finding] = field(default_factory=list)   # the earlier stages' findings, as they came
 
     @property
     def bench(self) -> int:
@@ -190,7 +190,7 @@ def no_contact(ctx: Context) -> StageResult:
     jobs = [
         (p.model_dump(), ctx.seed + 10 + k, ctx.thermal_model, ctx.sim_params, ctx.bench) for k, p in enumerate(trials)
     ]
-    runs = _in_parallel(_babble, jobs, ctx.workers)
+    runs = ctx.tasks.map(_babble, jobs)
     ctx.nc_ids = [_store(ctx.storage, s, p.model_dump(mode="json") | {"trial": k})
                   for k, (p, s) in enumerate(zip(trials, runs))]
     rows: list[list[Any]] = []                     # a table's cells: text, numbers, ids
@@ -237,10 +237,10 @@ def no_contact(ctx: Context) -> StageResult:
 def campaign(ctx: Context) -> StageResult:
     """The 16-run plate campaign, and two finger-push runs for the live demo."""
     ctx.train, rows = run_campaign(ctx.storage, ctx.thermal_model, ctx.sim_params, minutes=ctx.minutes, seed=ctx.seed,
-                                   workers=ctx.workers, pose=ctx.pose, instrument_seed=ctx.bench)
+                                   tasks=ctx.tasks, pose=ctx.pose, instrument_seed=ctx.bench)
     ctx.press_ids = [
         _store(ctx.storage, s, {"purpose": "finger pushes"}, "contact_test")
-        for s in _in_parallel(_press, [(ctx.seed + 300 + k, ctx.sim_params, ctx.bench) for k in range(2)], ctx.workers)
+        for s in ctx.tasks.map(_press, [(ctx.seed + 300 + k, ctx.sim_params, ctx.bench) for k in range(2)])
     ]
     table = Table("campaign", "The 16-run contact campaign as simulated (what each run reached)",
                   ["plate (mm)", "T_max (degC)", "max T (degC)", "theta p99 (deg)", "contact (min, F_ext > 10 mN)",
@@ -445,7 +445,7 @@ def pair(ctx: Context) -> StageResult:
         )
         labels.append(("plate campaign", p, plate))
     runs: dict[str, list[int]] = {}
-    for (label, p, plate_mm), (samples, info) in zip(labels, _in_parallel(_pair_babble, jobs, ctx.workers)):
+    for (label, p, plate_mm), (samples, info) in zip(labels, ctx.tasks.map(_pair_babble, jobs)):
         params = p.model_dump(mode="json") | {
             "rig": "sim:pair",
             **({"plate_mm": plate_mm, "plate_side": 1} if plate_mm else {}),
@@ -482,6 +482,99 @@ def pair(ctx: Context) -> StageResult:
     return StageResult([table], [findings.opposite_coil(best)], {"pair": best})
 
 
+@dataclass(frozen=True)
+class Swept:
+    """A constant at the edge of its sourced range that decides findings: the other values its sources allow
+    (``shift``: added to each named field, else set), and the stages whose findings it decides."""
+
+    name: str
+    default: str                                  # the default's label
+    values: tuple[tuple[str, dict[str, float]], ...]
+    source: str
+    stages: tuple[str, ...]
+    shift: bool = False
+    quick: tuple[str, ...] | None = None          # the values --quick sweeps (None: all)
+
+    def updates(self, params: SimParams, quick: bool = False) -> list[tuple[str, dict[str, float]]]:
+        return [(label, {k: getattr(params, k) + v for k, v in u.items()} if self.shift else u)
+                for label, u in self.values if not quick or self.quick is None or label in self.quick]
+
+
+CAMPAIGN_STAGES = ("free_cycle", "thermal_calibration", "campaign", "table1", "tmax_sweep")
+SWEPT = (
+    Swept("tc_beta", "0.90 (default)", (("0.75", {"tc_beta": 0.75}), ("0.80", {"tc_beta": 0.80}),
+                                        ("0.85", {"tc_beta": 0.85})),
+          "the thermocouple reads 0.75-0.9 of the wire's rise a turn from the clamp (docs/physics.md 9.4)",
+          CAMPAIGN_STAGES, quick=("0.75",)),
+    Swept("sigma_cr reading", "70 MPa against the stress without the Wahl factor (default)",
+          (("56 MPa: with the Wahl factor", {"sigma_cr_MPa": 56.0}),),
+          "Dynalloy: Flexinol springs' cooling deformation force 'based on ~10,000 psi (70 MPa)', which does not "
+          "say which stress; 56-70 MPa with the Wahl factor", ("free_cycle", "thermal_calibration", "no_contact")),
+    Swept("transformation temperatures' reading", "stress-free (default)",
+          (("off TCF1140's 172 MPa curves: 17 degC lower", {"A_s_C": -17.0, "A_f_C": -17.0, "M_s_C": -17.0,
+                                                             "M_f_C": -17.0}),),
+          "TCF1140 names the alloy by its 90 degC A_s and draws its curves 'at 172 MPa'; the standards (ASTM F2004, "
+          "F2082) specify them without load", ("free_cycle", "thermal_calibration", "no_contact", *CAMPAIGN_STAGES[2:]),
+          shift=True),
+)
+
+
+def _variant(job: tuple) -> tuple[list[dict], str | None]:
+    """One swept value's findings (a task): the stages it decides, on a database of its own, on the seed and
+    bench of the run it varies; and what stopped them, when the value's own data could not give a model."""
+    import tempfile
+
+    sim_params, names, quick, seed, bench = job
+    found: list[findings.Finding] = []
+    with tempfile.TemporaryDirectory() as d:
+        storage = Storage(f"sqlite:///{Path(d) / 'variant.db'}")
+        try:
+            ctx = Context(storage, Registry(storage), quick=quick, seed=seed, sim_params=sim_params, real_data=None,
+                          minutes=5.0 if quick else 25.0, bench_seed=bench)
+            for stage in STAGES:
+                if stage.name in names:
+                    found += stage.run(ctx).findings
+        except (ThermalModelError, ParamError) as exc:       # the findings after it are not stated at this value
+            return [f.public() for f in found], f"{type(exc).__name__}: {exc}"
+        finally:
+            storage.close()
+    return [f.public() for f in found], None
+
+
+def sensitivity(ctx: Context) -> StageResult:
+    """Issue 33: each constant of :data:`SWEPT` at the other values its sources allow, the stages it decides
+    rerun on the same seed and bench; each finding those stages make states whether it held at each value
+    (``Finding.across``). With a junction node (a twin) the thermocouple reads the node, and β is not swept."""
+    swept = [w for w in SWEPT if not (w.name == "tc_beta" and ctx.sim_params.junction_C_J_K > 0)]
+    jobs, labels = [], []
+    for w in swept:
+        for label, updates in w.updates(ctx.sim_params, ctx.quick):
+            jobs.append((ctx.sim_params.model_copy(update=updates), w.stages, ctx.quick, ctx.seed, ctx.bench))
+            labels.append((w, label, updates))
+    rows: list[list[Any]] = []
+    base = {(f.claim, f.scenario): f for f in ctx.findings}
+    for (w, label, updates), (found, stopped) in zip(labels, ctx.tasks.map(_variant, jobs)):
+        params = ", ".join(f"{k} {x:g}" for k, x in updates.items())
+        if stopped is not None:
+            note = f"(the findings of the stages from here on are not stated: {stopped})"
+            rows.append([w.name, label, params, note, None, None, None, ""])
+        for v in found:
+            f = base.get((v["claim"], v["scenario"]))
+            if f is None:
+                continue
+            f.across.setdefault(w.name, {w.default: {"reproduced": f.reproduced, "value": f.value}})
+            f.across[w.name][label] = {"reproduced": v["reproduced"], "value": v["value"]}
+            rows.append([w.name, label, params, v["claim"], v["verdict"], v["value"], f.value,
+                         "same" if v["reproduced"] == f.reproduced else "**moved**"])
+    table = Table("sensitivity", "The constants that decide findings, at the other values their sources allow (the "
+                  "stages each decides, rerun on the same seed and bench): "
+                  + "; ".join(f"{w.name}: {w.source}" for w in swept),
+                  ["constant", "value", "parameters", "finding", "verdict there", "key figure there",
+                   "key figure at the default", ""], rows)
+    keys = ["constant", "value", "parameters", "claim", "verdict", "value_there", "value_default", "moved"]
+    return StageResult([table], summary={"sensitivity": [dict(zip(keys, r)) for r in rows]})
+
+
 STAGES: tuple[Stage, ...] = (
     Stage("free_cycle", lambda c: "slow free heating/cooling cycle (20 min)", free_cycle),
     Stage("thermal_calibration", lambda c: "thermal calibration", thermal_calibration),
@@ -511,31 +604,40 @@ STAGES: tuple[Stage, ...] = (
     ),
     Stage("reflex", lambda c: "the contact reflex: a plate and a finger press, with and without", proprio.reflex),
     Stage("contact_anywhere", lambda c: "contact at mid-limb with the tip-trained detector", proprio.contact_anywhere),
+    Stage("sensitivity", lambda c: "the constants that decide findings, across their sourced ranges", sensitivity),
 )
 
 
 def reproduce(out: Path, *, quick: bool = False, seed: int = 0, bench_seed: int | None = None, progress=None,
-              workers: int | None = None,
+              tasks: Tasks | None = None,
               real_data: Path | None = None, sim_params: SimParams | None = None,
               sim_params_file: str | None = None, coupling: CouplingParams | None = None,
-              beside_datasheet: bool = False) -> Path:
+              beside_datasheet: bool = False, until: str | None = None) -> Path:
     """Run every stage in order into ``out``; returns the report's path. ``sim_params``: the simulator's
     parameters (default the datasheet twin's; a twin's TOML through ``--sim-params``, docs/twin.md), and
     ``coupling`` the pair's (a twin's pretension). The one-coil stages take no coupling: a coupling that
     would change a coil without a partner (detwinning's law, detwinned resistivity) is refused.
     ``bench_seed``: the bench every stage runs on, its supplies' and thermocouples' calibration errors
     (None: the bench named by ``seed``). ``beside_datasheet``: the same stages, seed and benches again on
-    the datasheet twin, into ``out/datasheet``, and every finding stated beside its datasheet counterpart."""
+    the datasheet twin, into ``out/datasheet``, and every finding stated beside its datasheet counterpart.
+    ``tasks``: where the stages' runs go (default: up to two local processes); ``until``: the last stage
+    to run (the stages before it run too: each reads what the earlier ones left)."""
     check_coupling(coupling)
+    stages = stages_until(until)
+    if tasks is None:                     # runs on up to two local processes, kept for every stage
+        with Tasks(min(2, cores())) as tasks:
+            return reproduce(out, quick=quick, seed=seed, bench_seed=bench_seed, progress=progress, tasks=tasks,
+                             real_data=real_data, sim_params=sim_params, sim_params_file=sim_params_file,
+                             coupling=coupling, beside_datasheet=beside_datasheet, until=until)
     out.mkdir(parents=True, exist_ok=True)
     db = out / "reproduce.db"
     if db.exists():
         db.unlink()
     storage = Storage(f"sqlite:///{db}")
     say = progress or log.info
-    ctx = Context(storage, Registry(storage), quick=quick, seed=seed, workers=workers or min(2, os.cpu_count() or 1),
-                  sim_params=sim_params or SimParams(), real_data=real_data, minutes=5.0 if quick else 25.0,
-                  coupling=coupling, bench_seed=bench_seed)
+    ctx = Context(storage, Registry(storage), quick=quick, seed=seed, sim_params=sim_params or SimParams(),
+                  real_data=real_data, minutes=5.0 if quick else 25.0, tasks=tasks, coupling=coupling,
+                  bench_seed=bench_seed)
     rep = Report(out)
     found: list[findings.Finding] = []
     summary: dict = {"banner": BANNER, "stages": [], "sim_params_file": sim_params_file,
@@ -544,13 +646,14 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, bench_seed: int 
                      "bench_seed": ctx.bench}
     t_start = time.perf_counter()
     try:
-        for stage in STAGES:
+        for stage in stages:
             say(stage.title(ctx))
             t0 = time.perf_counter()
             result = stage.run(ctx)
             for part in result.parts:
                 rep.add(part)
             found += result.findings
+            ctx.findings += result.findings
             summary |= result.summary
             summary["stages"].append({"name": stage.name, "seconds": round(time.perf_counter() - t0, 2)})
     finally:
@@ -564,8 +667,8 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, bench_seed: int 
     summary["findings"] = [f.public() for f in found]
     if beside_datasheet:
         say("the same stages on the datasheet twin, for comparison")
-        reproduce(out / "datasheet", quick=quick, seed=seed, bench_seed=bench_seed, workers=workers,
-                  real_data=real_data, progress=lambda msg: say(f"datasheet: {msg}"))
+        reproduce(out / "datasheet", quick=quick, seed=seed, bench_seed=bench_seed, tasks=tasks,
+                  real_data=real_data, progress=lambda msg: say(f"datasheet: {msg}"), until=until)
         theirs = json.loads((out / "datasheet" / "summary.json").read_text())["findings"]
         summary["beside_datasheet"] = rows = beside(summary["findings"], theirs)
         rep.table("beside_datasheet", "Every finding on this twin beside the datasheet twin's (the same stages, "
@@ -575,6 +678,16 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, bench_seed: int 
                    for r in rows])
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
     return rep.write()
+
+
+def stages_until(name: str | None) -> tuple[Stage, ...]:
+    """The stages up to and including ``name`` (None: all); ValueError naming the stages for another name."""
+    names = [s.name for s in STAGES]
+    if name is None:
+        return STAGES
+    if name not in names:
+        raise ValueError(f"no stage {name!r}: the stages are {', '.join(names)}")
+    return STAGES[: names.index(name) + 1]
 
 
 # the coupling fields that act on a coil without a partner (the pretension and cross-conductance need one)

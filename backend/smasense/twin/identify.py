@@ -12,10 +12,7 @@ which a value held at a bound does not have (reported as such).
 from __future__ import annotations
 
 import math
-import multiprocessing
-import os
 import subprocess
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +20,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 import smasense
+from smasense.tasks import Tasks, cores
 from smasense.twin.recording import COILS, LIMBS, Recording
 from smasense.twin.replay import Twin, replay
 
@@ -217,17 +215,15 @@ def _next_on(t: np.ndarray, duty: np.ndarray, off: int) -> int:
 
 
 def fit(recs: list[Recording], *, n_starts: int = 4, workers: int | None = None, max_nfev: int = 60,
-        seed: int = 0) -> Fit:
-    """The best of ``n_starts`` least-squares fits of :data:`FREE` to ``recs``, run on ``workers`` processes."""
+        seed: int = 0, scheduler: str | None = None) -> Fit:
+    """The best of ``n_starts`` least-squares fits of :data:`FREE` to ``recs``, the starts as tasks
+    (:mod:`smasense.tasks`): on ``workers`` local processes (default one per start, up to the cores), or on
+    the Dask cluster at ``scheduler``."""
     if not recs:
         raise ValueError("no recording to fit")
     jobs = [(x0, recs, max_nfev) for x0 in starts(n_starts, seed)]
-    workers = workers or min(len(jobs), os.cpu_count() or 1)
-    if workers > 1:          # spawned, not forked: a server's threads are not copied into the children
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            results = list(pool.map(_one_start, jobs))
-    else:
-        results = [_one_start(j) for j in jobs]
+    with Tasks(workers or min(len(jobs), cores()), scheduler) as tasks:
+        results = tasks.map(_one_start, jobs)
     x, cost, J, fun, _, _ = min(results, key=lambda r: r[1])
     values = _values_of(x)
     lo, hi = _bounds()

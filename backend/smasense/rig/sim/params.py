@@ -124,6 +124,10 @@ class SimParams(BaseModel):
                                "(docs/physics.md 6); 1 mV with it, or on a DP832A", gt=0)
     V_gain_err: float = _p(0.0005, "voltage accuracy, proportional part (per-session)", ge=0)
     V_offset_err_V: float = _p(10e-3, "voltage accuracy, offset part (per-session)", ge=0)
+    run_drift: float = _p(0.0, "how far a run's supply and thermocouple errors move about its bench's, as a share of "
+                          "the accuracy specification above: each run adds a draw of that share of it (0: a bench's "
+                          "runs read through one unchanging instrument; docs/simulator.md, 'What a lab must hold')",
+                          ge=0, le=1)
 
     # Thermocouple (MAX31855K-like)
     tc_rate_hz: float = _p(10.0, "conversion rate", gt=0)
@@ -134,6 +138,9 @@ class SimParams(BaseModel):
     # Camera (AprilTag)
     cam_rate_hz: float = _p(30.0, "frame rate", gt=0)
     cam_noise_deg: float = _p(0.2, "angle noise; 0.1-0.3 deg", ge=0)
+    cam_bias_deg: float = _p(0.7, "per-session error of the angle's zero, drawn in U(-b, b): the lab's undriven limbs "
+                             "rest at -0.68 and -0.73 deg (limb1, two sessions) and -0.03 deg (limb0) in the ezloophw "
+                             "recordings (docs/simulator.md, 'One bench')", ge=0)
     cam_latency_s: float = _p(0.045, "latency; 30-60 ms", ge=0)
     cam_drop_prob: float = _p(0.01, "probability a frame is lost (value held)", ge=0, le=1)
     cam_outlier_prob: float = _p(0.002, "probability of an outlier frame", ge=0, le=1)

@@ -89,6 +89,9 @@ SERIES = {"sim:two-limbs": {"limb1": "limb0"}}
 LIMB_LENGTHS_MM = {"sim:two-limbs": (94.0, 94.0)}   # the group's tag chain: 0.188 m over two limbs
 
 
+DRIFT_STREAM = 1          # a run's drift draws from its seed's second stream, so its noise stays what it was
+
+
 class SimulatedRig:
     """Simulated coils on one or more limbs, behind the layout's readings.
 
@@ -131,7 +134,14 @@ class SimulatedRig:
         cal = sn.Noise(instrument_seed) if instrument_seed is not None else self.noise
         # each coil's supply channel and thermocouple its own calibration errors, drawn once
         self.Fc = np.array([sn.calibration(p, cal) for _ in range(n_c)])
-        self.Fl = np.zeros(n_l)
+        self.Fl = np.array([sn.camera_calibration(p, cal) for _ in range(n_l)]).reshape(n_l, sn.N_FL)
+        if instrument_seed is not None and p.run_drift > 0:      # this run's drift about its bench's instrument
+            drift = sn.Noise(None if seed is None else [seed, DRIFT_STREAM])    # apart from the run's noise
+            fresh = np.array([sn.calibration(p, drift) for _ in range(n_c)])
+            for j, nominal in sn.CALIBRATED:
+                self.Fc[:, j] += p.run_drift * (fresh[:, j] - nominal)
+            self.Fl += p.run_drift * np.array([sn.camera_calibration(p, drift) for _ in range(n_l)]).reshape(
+                n_l, sn.N_FL)
         self.Oc = np.full((n_c, 3), np.nan)
         self.Ol = np.full((n_l, 2), np.nan)
         self.pipe = np.zeros((n_l, sn.PIPE, 2))
@@ -352,7 +362,8 @@ class SimulatedRig:
             }
         return {"psu_disconnected": self.psu_disconnected, "read_delay_s": self.read_delay_s,
                 "read_hang_s": self.read_hang_s,
-                "camera_lost": {name: bool(self.Fl[j]) for j, name in enumerate(self.limb_names)}, "actuators": per}
+                "camera_lost": {name: bool(self.Fl[j, sn.FL_CAM_LOST]) for j, name in enumerate(self.limb_names)},
+                "actuators": per}
 
     def set_faults(self, actuator: str | None = None, limb: str | None = None, **changes) -> dict:
         """``psu_disconnected``, ``read_delay_s``, ``read_hang_s`` for the rig; ``tc_open``, ``tc_dropout_prob``,
@@ -385,7 +396,7 @@ class SimulatedRig:
             for key, value in delays.items():
                 setattr(self, key, value)
             if j is not None and "camera_lost" in changes:
-                self.Fl[j] = float(bool(changes["camera_lost"]))
+                self.Fl[j, sn.FL_CAM_LOST] = float(bool(changes["camera_lost"]))
         return self.faults()
 
     def _coil_faults(self, k: int, **faults) -> None:

@@ -29,6 +29,8 @@ N_NEXT_NORMAL, N_NEXT_UNIFORM, N_ON = range(3)
 # what a read sees, NaN for nothing usable: a coil's Oc[k, ...] and a limb's Ol[l, ...]
 O_V, O_I, O_T = range(3)
 O_THETA, O_F = range(2)
+# a limb's camera: lost (1) or not, and its zero's calibration error Fl[l, ...]
+FL_CAM_LOST, FL_CAM_BIAS, N_FL = range(3)
 PIPE = 32          # camera frames in flight (latency / frame period, with room to spare)
 
 
@@ -49,7 +51,7 @@ class Noise:
     RESERVE = 1024     # draws left before a compiled advance (the rig bounds its steps per call by it)
     LOW = BLOCK - RESERVE
 
-    def __init__(self, seed: int | None) -> None:
+    def __init__(self, seed: int | list[int] | None) -> None:
         self.rng = np.random.default_rng(seed)
         self.normals = self.rng.standard_normal(self.BLOCK)
         self.uniforms = self.rng.random(self.BLOCK)
@@ -128,10 +130,11 @@ def sample_due(t, V, CS, K, LS, next_t, period, C, Fc, Fl, Oc, Ol, pipe, meta, n
     for l in range(LS.shape[0]):
         a = 2 * n_c + 2 * l
         if t + 1e-12 >= next_t[a]:
-            if Fl[l] != 0.0:
+            if Fl[l, FL_CAM_LOST] != 0.0:
                 _push_frame(pipe[l], meta[l], t + C[C_CAM_LATENCY], np.nan)
             elif not _chance(C[C_CAM_DROP], uniforms, noise):
-                theta = math.degrees(LS[l, kernel.L_THETA]) + _normal(C[C_CAM_NOISE], normals, noise)
+                theta = math.degrees(LS[l, kernel.L_THETA]) + Fl[l, FL_CAM_BIAS] + _normal(C[C_CAM_NOISE], normals,
+                                                                                          noise)
                 if _chance(C[C_CAM_OUTLIER_P], uniforms, noise):
                     theta += C[C_CAM_OUTLIER_DEG] * (1.0 if _chance(0.5, uniforms, noise) else -1.0)
                 _push_frame(pipe[l], meta[l], t + C[C_CAM_LATENCY], theta)
@@ -159,6 +162,17 @@ def sensor_constants(p: SimParams) -> np.ndarray:
         p.V_noise_V, p.V_resolution_V, p.i_noise_A, p.i_resolution_A, p.tc_noise_C, p.tc_resolution_C,
         p.cam_noise_deg, p.cam_latency_s, p.cam_drop_prob, p.cam_outlier_prob, p.cam_outlier_deg, p.plate_noise_N)
     return C
+
+
+# the calibration errors of F[...] and their values on a perfect instrument
+CALIBRATED = ((F_TC_BIAS, 0.0), (F_I_GAIN, 1.0), (F_I_OFFSET, 0.0), (F_V_GAIN, 1.0), (F_V_OFFSET, 0.0))
+
+
+def camera_calibration(p: SimParams, cal: Noise) -> np.ndarray:
+    """One limb's camera: not lost, and its zero's error drawn once from ``cal`` (``Fl[l, ...]``)."""
+    F = np.zeros(N_FL)
+    F[FL_CAM_BIAS] = cal.uniform(-p.cam_bias_deg, p.cam_bias_deg)
+    return F
 
 
 def calibration(p: SimParams, cal: Noise) -> np.ndarray:
