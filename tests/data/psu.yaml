@@ -13,6 +13,10 @@ devices:
         r: "SMASENSE,SIM-PSU,0,1.0"
       - q: "MEAS:CURR?"
         r: "0.5120"
+      - q: "VOLT:PROT:TRIP?"
+        r: "0"
+      - q: "CURR:PROT:TRIP?"
+        r: "0"
     properties:
       voltage:
         default: 0.0
@@ -43,6 +47,48 @@ devices:
           r: "{:d}"
         setter:
           q: "OUTP {}"
+        specs:
+          valid: [0, 1]
+          type: int
+      ovp_level:
+        default: 33.0
+        getter:
+          q: "VOLT:PROT?"
+          r: "{:.4f}"
+        setter:
+          q: "VOLT:PROT {}"
+        specs:
+          min: 0
+          max: 33
+          type: float
+      ovp_state:
+        default: 1
+        getter:
+          q: "VOLT:PROT:STAT?"
+          r: "{:d}"
+        setter:
+          q: "VOLT:PROT:STAT {}"
+        specs:
+          valid: [0, 1]
+          type: int
+      ocp_level:
+        default: 5.5
+        getter:
+          q: "CURR:PROT?"
+          r: "{:.4f}"
+        setter:
+          q: "CURR:PROT {}"
+        specs:
+          min: 0
+          max: 5.5
+          type: float
+      ocp_state:
+        default: 1
+        getter:
+          q: "CURR:PROT:STAT?"
+          r: "{:d}"
+        setter:
+          q: "CURR:PROT:STAT {}"
         specs:
           valid: [0, 1]
           type: int

@@ -42,6 +42,9 @@ def test_serve_a_hardware_rig_description(start_server, bench):
         state = c.get("/api/rig").json()
         assert state["rig"]["kind"] == "hardware" and state["rig"]["name"] == "test bench"
         assert state["rig"]["V_max_V"] == 3.0 and state["rig"]["has_force_plate"] is True
+        # the supply's own protection, programmed from the file's limits and read back at connect
+        assert state["rig"]["protection"] == {"coil": {"ovp_V": 3.11, "ovp_on": True, "ovp_tripped": False,
+                                                       "ocp_A": 2.09, "ocp_on": True, "ocp_tripped": False}}
         assert c.put("/api/rig/sim", json={"plate_mm": 20}).status_code == 409, "no simulator here"
         assert c.post("/api/rig/output", json={"voltage": 3.5}).status_code == 422
         assert c.post("/api/rig/output", json={"voltage": 1.0}).status_code == 200

@@ -140,7 +140,12 @@ export function showStatus(rig) {
   const channels = Object.entries(rig.rig.channels || {});
   const supply = channels.length === 1 ? `, supply channel ${channels[0][1]}`
     : channels.length ? `, supply channels ${channels.map(([a, ch]) => `${a} ${ch}`).join(", ")}` : "";
-  el.textContent = `rig: ${kind}` + (rig.rig.kind === "hardware" ? supply : "") +
+  // the supply's own protection as read back at connect (and after a trip): docs/hardware.md
+  const prot = Object.entries(rig.rig.protection || {});
+  const guard = prot.length ? ", supply protection " + prot.map(([a, p]) => (prot.length > 1 ? `${a} ` : "") +
+    (p.ovp_tripped || p.ocp_tripped ? `TRIPPED (${p.ovp_tripped ? "over-voltage" : "over-current"})`
+      : `OVP ${p.ovp_V} V, OCP ${p.ocp_A === null ? "at the current limit" : `${p.ocp_A} A`}`)).join("; ") : "";
+  el.textContent = `rig: ${kind}` + (rig.rig.kind === "hardware" ? supply + guard : "") +
     (rig.achieved_rate_hz ? `, loop ${rig.achieved_rate_hz.toFixed(1)} / ${rig.rate_hz} Hz` : "");
   const sup = rig.supervisor.run || rig.supervisor.active;
   $("st-thermal").textContent = sup ? `thermal model ${sup.thermal_model_id ?? "(run's)"} (${sup.input}), T_max ${sup.T_max} °C` +

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
+from smasense.rig.base import RigError
 from smasense.rig.hardware.transports import Transport
 
 
@@ -29,12 +30,20 @@ def _on(reply: str) -> bool:
 
 # profile -> quantity -> (query, setting); "{ch}" is the channel, "{value}" the value sent
 PROFILES: dict[str, dict[str, tuple[str, str | None]]] = {
+    # the protection commands of each dialect: VOLTage:PROTection[:LEVel], :STATe, :TRIPped? and :CLEar, the
+    # same for CURRent (Keysight E3632A/E3633A user's guides; Rigol DP800 programming guide, on [:SOURce<n>:])
     "generic": {
         "voltage_setpoint": ("VOLT?", "VOLT {value:.4f}"),
         "current_limit": ("CURR?", "CURR {value:.4f}"),
         "output_enabled": ("OUTP?", "OUTP {value}"),
         "voltage": ("MEAS:VOLT?", None),
         "current": ("MEAS:CURR?", None),
+        "ovp_level": ("VOLT:PROT?", "VOLT:PROT {value:.4f}"),
+        "ovp_enabled": ("VOLT:PROT:STAT?", "VOLT:PROT:STAT {value}"),
+        "ovp_tripped": ("VOLT:PROT:TRIP?", None),
+        "ocp_level": ("CURR:PROT?", "CURR:PROT {value:.4f}"),
+        "ocp_enabled": ("CURR:PROT:STAT?", "CURR:PROT:STAT {value}"),
+        "ocp_tripped": ("CURR:PROT:TRIP?", None),
     },
     "rigol_dp800": {
         "voltage_setpoint": (":SOUR{ch}:VOLT?", ":SOUR{ch}:VOLT {value:.3f}"),
@@ -42,6 +51,12 @@ PROFILES: dict[str, dict[str, tuple[str, str | None]]] = {
         "output_enabled": (":OUTP? CH{ch}", ":OUTP CH{ch},{value}"),
         "voltage": (":MEAS:VOLT? CH{ch}", None),
         "current": (":MEAS:CURR? CH{ch}", None),
+        "ovp_level": (":SOUR{ch}:VOLT:PROT?", ":SOUR{ch}:VOLT:PROT {value:.3f}"),
+        "ovp_enabled": (":SOUR{ch}:VOLT:PROT:STAT?", ":SOUR{ch}:VOLT:PROT:STAT {value}"),
+        "ovp_tripped": (":SOUR{ch}:VOLT:PROT:TRIP?", None),
+        "ocp_level": (":SOUR{ch}:CURR:PROT?", ":SOUR{ch}:CURR:PROT {value:.3f}"),
+        "ocp_enabled": (":SOUR{ch}:CURR:PROT:STAT?", ":SOUR{ch}:CURR:PROT:STAT {value}"),
+        "ocp_tripped": (":SOUR{ch}:CURR:PROT:TRIP?", None),
     },
     "keysight_e36xx": {                          # E36312A / E36313A channel-list syntax
         "voltage_setpoint": ("VOLT? (@{ch})", "VOLT {value:.4f},(@{ch})"),
@@ -49,8 +64,33 @@ PROFILES: dict[str, dict[str, tuple[str, str | None]]] = {
         "output_enabled": ("OUTP? (@{ch})", "OUTP {value},(@{ch})"),
         "voltage": ("MEAS:VOLT? (@{ch})", None),
         "current": ("MEAS:CURR? (@{ch})", None),
+        "ovp_level": ("VOLT:PROT? (@{ch})", "VOLT:PROT {value:.4f},(@{ch})"),
+        "ovp_enabled": ("VOLT:PROT:STAT? (@{ch})", "VOLT:PROT:STAT {value},(@{ch})"),
+        "ovp_tripped": ("VOLT:PROT:TRIP? (@{ch})", None),
+        # no over-current level: with the protection on, the output goes off when it enters constant current,
+        # at the current limit (CURRent:PROTection:STATe and :DELay, no :LEVel: an extract of the E36300
+        # programming guide; the guide itself not at hand here)
+        "ocp_enabled": ("CURR:PROT:STAT? (@{ch})", "CURR:PROT:STAT {value},(@{ch})"),
+        "ocp_tripped": ("CURR:PROT:TRIP? (@{ch})", None),
     },
 }
+# the supply's own protection, programmed at connect from the rig file's limits: over-voltage at V_max plus
+# 2 % and 50 mV (above a supply's programming accuracy, DP800 0.02 % + 2 mV, so a command at V_max never trips
+# it); over-current, where the dialect has a level, at current_limit_A plus 2 % and 50 mA: the supply's
+# constant-current regulation holds the current at the limit, and the protection turns the output off when it
+# does not (a current at the limit plus the readback's error and noise must not trip a healthy run)
+OVP_REL, OVP_ABS_V = 0.02, 0.05
+OCP_REL, OCP_ABS_A = 0.02, 0.05
+READBACK_TOL = (0.005, 0.01)     # a level read back within 0.5 % and 10 mV (mA) of what was sent: the supply rounds
+
+
+class ProtectionError(RigError):
+    """The supply's protection does not read back as programmed: the rig refuses to run."""
+
+
+def protection_levels(V_max: float, current_limit_A: float) -> tuple[float, float]:
+    """The over-voltage and over-current levels the supply is given for a rig file's limits."""
+    return round(V_max * (1 + OVP_REL) + OVP_ABS_V, 3), round(current_limit_A * (1 + OCP_REL) + OCP_ABS_A, 3)
 ON_OFF = {"generic": ("1", "0"), "rigol_dp800": ("ON", "OFF"), "keysight_e36xx": ("1", "0")}
 
 
@@ -105,6 +145,12 @@ class ScpiPowerSupply:
     output_enabled = Control("Output on or off.", parse=_on, validator=_switch)
     voltage = Measurement("Measured output voltage, V.")
     current = Measurement("Measured output current, A.")
+    ovp_level = Control("Over-voltage protection level, V: above it the supply turns its output off.")
+    ovp_enabled = Control("Over-voltage protection on or off.", parse=_on, validator=_switch)
+    ovp_tripped = Measurement("The over-voltage protection has tripped and is latched.", parse=_on)
+    ocp_level = Control("Over-current protection level, A: above it the supply turns its output off.")
+    ocp_enabled = Control("Over-current protection on or off.", parse=_on, validator=_switch)
+    ocp_tripped = Measurement("The over-current protection has tripped and is latched.", parse=_on)
 
     def __init__(self, transport: Transport, *, profile: str = "generic", channel: int = 1,
                  V_range: tuple[float, float] = (0.0, 5.0), I_range: tuple[float, float] = (0.0, 3.0)) -> None:
@@ -120,3 +166,38 @@ class ScpiPowerSupply:
         if template is None:
             raise AttributeError(f"{quantity} cannot be set")
         return template.format(ch=self.channel, **kw)
+
+    def protect(self, ovp_V: float, ocp_A: float) -> dict:
+        """Program the supply's own over-voltage and over-current protection and switch both on, then read
+        them back: :class:`ProtectionError` if a level or a state is not what was sent, or one has tripped.
+        A server that dies mid-run then leaves a wire the supply itself limits. A dialect with no over-current
+        level (Keysight's E36300) trips at its current limit: ``ocp_A`` is not sent, and reads back as None."""
+        self.ovp_level = ovp_V
+        levels = [("over-voltage level", "ovp_V", ovp_V)]
+        if self.has_ocp_level:
+            self.ocp_level = ocp_A
+            levels.append(("over-current level", "ocp_A", ocp_A))
+        self.ovp_enabled = self.ocp_enabled = True
+        state = self.protection()
+        rel, absolute = READBACK_TOL
+        wrong = [f"{name} reads {state[key]} (sent {want})" for name, key, want in levels
+                 if not abs(state[key] - want) <= rel * abs(want) + absolute]
+        for name, key in (("over-voltage", "ovp"), ("over-current", "ocp")):
+            if not state[f"{key}_on"]:
+                wrong.append(f"{name} protection is off")
+            if state[f"{key}_tripped"]:
+                wrong.append(f"{name} protection has tripped")
+        if wrong:
+            raise ProtectionError(f"channel {self.channel}: " + "; ".join(wrong))
+        return state
+
+    def protection(self) -> dict:
+        """The protection as the supply reports it: levels, states and whether either has tripped."""
+        return {"ovp_V": self.ovp_level, "ovp_on": self.ovp_enabled, "ovp_tripped": self.ovp_tripped,
+                "ocp_A": self.ocp_level if self.has_ocp_level else None, "ocp_on": self.ocp_enabled,
+                "ocp_tripped": self.ocp_tripped}
+
+    @property
+    def has_ocp_level(self) -> bool:
+        """Whether the dialect sets an over-current level (else it trips at the current limit)."""
+        return "ocp_level" in self.table

@@ -17,10 +17,13 @@ from smasense.layout import Layout
 from smasense.rig.base import Reading, RigDescription, SimControls, WallClock
 from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
-from smasense.rig.hardware.psu import ScpiPowerSupply
+from smasense.rig.hardware.psu import ProtectionError, ScpiPowerSupply, protection_levels
 from smasense.rig.hardware.sensors import LineSensor
 
 log = logging.getLogger(__name__)
+
+# an output reading below this while at least this much was commanded is asked whether its protection tripped
+TRIP_READ_V = 0.05
 
 T = TypeVar("T")
 
@@ -48,6 +51,8 @@ class HardwareRig:
         self.name, self.R_nominal_ohm, self.current_limit_A = name, R_nominal_ohm, current_limit_A
         self.camera_max_age_s = camera_max_age_s or {}
         self.connected = False
+        self.protection: dict[str, dict] = {}     # per actuator: its channel's protection as read back at connect
+        self._commanded: dict[str, float] = {}    # per actuator: the last voltage sent
         self._io: dict[str, list] = {}
         col = layout.column
         several_a, several_l = len(layout.actuators) > 1, len(layout.limbs) > 1
@@ -70,13 +75,19 @@ class HardwareRig:
         return out
 
     def connect(self) -> "HardwareRig":
-        """Open every transport, then each channel: its current limit, its minimum voltage, on."""
+        """Open every transport, then each channel: its own over-voltage and over-current protection from the
+        rig file's limits (:func:`~smasense.rig.hardware.psu.protection_levels`), read back before anything
+        is switched on (a mismatch raises :class:`~smasense.rig.hardware.psu.ProtectionError`: the rig refuses
+        to run), then its current limit, its minimum voltage, on."""
         for transport in self._transports():
             transport.open()
         for camera in self.cameras.values():
             camera.start()
         for bend in self.bends.values():
             bend.start()
+        for name, psu in self.supplies.items():
+            psu.output_enabled = False
+            self.protection[name] = psu.protect(*protection_levels(psu.V_range[1], psu.I_range[1]))
         for psu in self.supplies.values():
             psu.current_limit = self.current_limit_A
             psu.voltage_setpoint = psu.V_range[0]
@@ -93,6 +104,7 @@ class HardwareRig:
                               has_camera=all(limb in self.cameras for limb in limbs), layout=self.layout,
                               has_bend=all(limb in self.bends for limb in limbs),
                               details={"channels": {n: p.channel for n, p in self.supplies.items()},
+                                       "protection": self.protection,
                                        "camera_tags": {n: c.tags for n, c in self.cameras.items()}})
 
     def apply(self, voltages: dict[str, float] | float) -> None:
@@ -105,6 +117,7 @@ class HardwareRig:
             raise ValueError(f"no actuator {sorted(unknown)[0]!r}; this rig has {sorted(self.supplies)}")
         for name, v in voltages.items():
             self.supplies[name].voltage_setpoint = v
+            self._commanded[name] = v
 
     def read(self) -> Reading:
         t = self.clock.now()
@@ -113,6 +126,8 @@ class HardwareRig:
             cV, ci, cT, io_psu, io_tc = self._cols[name]
             out[cV] = timed(io_psu, lambda: psu.voltage)        # DeviceNotConnectedError propagates: the loop faults
             out[ci] = timed(io_psu, lambda: psu.current)
+            if out[cV] is not None and out[cV] < TRIP_READ_V <= self._commanded.get(name, 0.0):
+                self._check_trip(name, psu)                     # no output where one was commanded: a trip?
             out[cT] = timed(io_tc, self.thermocouples[name].read)
         for limb, (c_theta, c_F, c_bend, io_cam, io_plate) in self._limb_cols.items():
             cam, plate, bend = self.cameras.get(limb), self.plates.get(limb), self.bends.get(limb)
@@ -121,6 +136,17 @@ class HardwareRig:
             out[c_F] = timed(io_plate, plate.read) if plate else None
             out[c_bend] = bend.read_latest() if bend else None
         return Reading(t, out)
+
+    def _check_trip(self, name: str, psu: ScpiPowerSupply) -> None:
+        """ProtectionError when the channel's own protection has tripped: the supply turned the output off and
+        keeps it off (the loop faults the run with the reason). Asked only when an output reads none."""
+        state = self._timed(self._cols[name][3], psu.protection)
+        tripped = [what for what, key in (("over-voltage", "ovp_tripped"), ("over-current", "ocp_tripped"))
+                   if state[key]]
+        if tripped:
+            self.protection[name] = state
+            raise ProtectionError(f"{name}: the supply's {' and '.join(tripped)} protection has tripped on channel "
+                                  f"{psu.channel}; its output is off until the trip is cleared at the supply")
 
     def _timed(self, name: str, call: Callable[[], T]) -> T:
         t0 = time.perf_counter()
