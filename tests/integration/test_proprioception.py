@@ -153,6 +153,23 @@ def test_the_reflex_floors_the_heating_on_the_first_tick_and_lowers_the_peak_for
         reflex_id, held, state = drive_into_the_plate(limit)
         notes = [a for a in c.get(f"/api/runs/{reflex_id}/annotations").json() if a["kind"] == "reflex"]
         run = c.get(f"/api/runs/{reflex_id}").json()
+        # a cut that began before a run is that run's firing too (issue 34, part 4): fired outside any run,
+        # still holding the limb when a run starts, it is annotated on that run
+        wait_for(lambda: (c.get("/api/rig").json()["last_sample"] or {}).get("T", 99) < 35, "the limb cold", 60)
+        # held 60 s (1.5 s here at 40x): the run starts while the limb is cut
+        assert c.post("/api/reflex", json={"limit_N": limit, "hold_s": 60.0}).status_code == 200
+        c.post("/api/rig/output", json={"voltage": 2.4})
+        wait_for(lambda: c.get("/api/reflex").json()["armed"]["limb"]["cut"], "the reflex to fire outside a run", 60)
+        later = c.post("/api/runs", json={"kind": "manual"}).json()
+        wait_for(lambda: (c.get(f"/api/runs/{later['id']}").json().get("elapsed_s") or 0) >= 5, "5 s of the run", 60)
+        c.post(f"/api/runs/{later['id']}/stop")
+        c.post("/api/rig/output", json={"voltage": 0.0})
+        wait_run(c, later["id"])
+        before = c.get("/api/reflex").json()["armed"]["limb"]["firings"][0]
+        c.delete("/api/reflex")
+        later_notes = [a for a in c.get(f"/api/runs/{later['id']}/annotations").json() if a["kind"] == "reflex"]
+    assert before["run_id"] is None and before["run_ids"] == [later["id"]], before
+    assert later_notes and "reflex fired" in later_notes[0]["text"], later_notes
     peak = {name: max(r["F_ext"] or 0 for r in rows) for name, rows in (("free", free), ("reflex", held))}
     assert peak["free"] > 0.06, "without the reflex the limb presses on the plate"
     assert peak["reflex"] < peak["free"], peak

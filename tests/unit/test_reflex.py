@@ -62,7 +62,8 @@ def test_a_firing_measures_its_detection_latency_and_the_fall_of_the_force():
     # from 0.11 N at the cut it rose to the 0.2 N peak (the force went on rising): a rise, reported as such
     assert f.rise_after_cut_N == pytest.approx(0.2 - f.F_at_cut_N, abs=0.011)
     assert f.fall_50_s is not None and f.fall_10_s is not None and f.fall_10_s > f.fall_50_s
-    assert f.complete and a.take_completed() == [f] and a.take_completed() == []
+    f.overlaps(7)                           # a run it overlaps: reported on it once
+    assert f.complete and a.take_completed(7) == [f] and a.take_completed(7) == [] and a.take_completed(8) == []
     assert "detection 0.5" in f.text() and "ROSE" in f.text()
 
 
@@ -222,3 +223,33 @@ def test_a_firing_open_when_the_reflex_is_disarmed_or_re_armed_is_still_recorded
     finally:
         session.close()
         storage.close()
+
+
+def test_an_estimate_drifting_over_the_limit_at_rest_fires_nothing_while_the_indicator_says_no_contact():
+    a = ReflexArm(Reflex(0.04, "limb", hold_s=1.0), {"F_hat": "F_hat", "F_ext": "F_ext", "contact": "contact"})
+    rest = [a.cut(0.05 * k, {"F_hat": 0.06, "F_ext": 0.0, "contact": 0}) for k in range(100)]
+    assert not any(rest) and not a.firings, "F_hat 0.06 N over a 0.04 N limit, under the calibrated threshold"
+    assert a.cut(5.0, {"F_hat": 0.3, "F_ext": 0.25, "contact": 1}) and len(a.firings) == 1
+    held = [a.cut(5.0 + 0.05 * k, {"F_hat": 0.06, "F_ext": 0.05, "contact": 0}) for k in range(1, 40)]
+    # the indicator says no contact: released once the hold has passed, though F_hat is over the limit
+    assert held[:19] == [True] * 19 and not any(held[20:]) and a.firings[0].released_t_s == pytest.approx(6.0)
+    # where the model has no classifier (no contact column), the estimate alone decides
+    plain = arm(0.04)
+    assert plain.cut(0.0, {"F_hat": 0.06, "F_ext": 0.0})
+
+
+def test_a_cut_that_began_before_a_run_is_that_runs_firing_too():
+    a = arm(0.1, hold_s=30.0)
+    a.cut(0.0, {"F_hat": 0.3, "F_ext": 0.2})          # fired outside any run
+    assert a.firings[0].run_id is None
+    a.overlap(4)                                     # a run starts while the limb is still cut
+    a.cut(1.0, {"F_hat": 0.3, "F_ext": 0.2})
+    a.overlap(5)                                     # and another
+    f = a.firings[0]
+    assert f.run_ids == [4, 5] and f.run_id is None and a.unreported_runs() == {4, 5}
+    assert a.take_for_run(4) == [f] and a.take_for_run(4) == [] and a.unreported_runs() == {5}
+    released = arm(0.1, hold_s=0.0)
+    released.cut(0.0, {"F_hat": 0.3, "F_ext": 0.2})
+    released.cut(0.1, {"F_hat": 0.01, "F_ext": 0.0})
+    released.overlap(9)                              # released before the run: not the run's
+    assert released.firings[0].run_ids == []

@@ -22,9 +22,12 @@ KEPT_FIRINGS = 200
 
 @dataclass(frozen=True)
 class Reflex:
-    """Law: on a tick whose ``F_hat`` exceeds ``limit_N`` the limb is cut (its actuators at their
-    floor) on that same tick; it stays cut for at least ``hold_s`` and until ``F_hat`` falls below
-    ``release_fraction * limit_N``. The hold is there because the estimate can fall before the force
+    """Law: on a tick whose ``F_hat`` exceeds ``limit_N`` while the contact indicator says contact (level
+    1 or 2 of the calibrated classifier; where the model has none, the estimate alone) the limb is cut (its
+    actuators at their floor) on that same tick; it stays cut for at least ``hold_s`` and until ``F_hat``
+    falls below ``release_fraction * limit_N`` or the indicator says no contact. An estimate that drifts
+    over the limit at rest, under the calibrated threshold, says no contact and fires nothing.
+    The hold is there because the estimate can fall before the force
     does: a memoryless model reads the cooling thermocouple as a released limb while the wire's
     hysteresis still holds the force (seen on the simulator: with no hold the reflex re-heated within a
     second and chattered on the limit).
@@ -72,10 +75,16 @@ class Firing:
     fall_10_s: float | None = None
     peak_after_cut_N: float | None = None
     released_t_s: float | None = None
-    run_id: int | None = None                  # the run it happened in (None: outside a run, session time)
+    run_id: int | None = None                  # the run it fired in (None: outside a run, session time)
+    run_ids: list[int] = field(default_factory=list)   # every run it overlaps: that one, and any that started
+                                                       # while it held the limb
+    reported_for: set[int] = field(default_factory=set)   # the runs it has been annotated on
     refire: bool = False                       # the same contact fired before (no detection latency of its own)
     complete: bool = False
-    reported: bool = False                     # its annotation has been written
+
+    def overlaps(self, run_id: int) -> None:
+        if run_id not in self.run_ids:
+            self.run_ids.append(run_id)
 
     @property
     def rise_after_cut_N(self) -> float | None:
@@ -90,8 +99,7 @@ class Firing:
                 "detection_latency_s": self.detection_latency_s, "cut_latency_s": self.cut_latency_s,
                 "fall_50_s": self.fall_50_s, "fall_10_s": self.fall_10_s, "peak_after_cut_N": self.peak_after_cut_N,
                 "rise_after_cut_N": self.rise_after_cut_N, "released_t_s": self.released_t_s, "refire": self.refire,
-                "run_id": self.run_id,
-                "complete": self.complete}
+                "run_id": self.run_id, "run_ids": list(self.run_ids), "complete": self.complete}
 
     def text(self, label: str = "") -> str:
         def s(v, unit="s", fmt=".2f"):
@@ -111,7 +119,7 @@ class ReflexArm:
     """An armed reflex in the loop: its law, whether the limb is cut, and its firings (newest last)."""
 
     reflex: Reflex
-    columns: dict[str, str]          # the limb's F_hat and F_ext column names
+    columns: dict[str, str]          # the limb's F_hat, F_ext and contact (the indicator's level) column names
     cut_now: bool = False
     # the newest firings (a reflex that chatters for hours must not grow the loop's memory or its per-tick work)
     firings: deque = field(default_factory=lambda: deque(maxlen=KEPT_FIRINGS))
@@ -144,7 +152,9 @@ class ReflexArm:
         F_hat = sample.get(self.columns["F_hat"])
         if F_hat is None or not math.isfinite(F_hat):
             return self.cut_now
-        if not self.cut_now and F_hat > r.limit_N:
+        level = sample.get(self.columns["contact"]) if "contact" in self.columns else None
+        says = level is None or level >= 1               # no classifier: the estimate alone
+        if not self.cut_now and F_hat > r.limit_N and says:
             self.cut_now = True
             if self.firings:
                 self.firings[-1].complete = True         # a new firing ends the last one's measurement
@@ -155,7 +165,8 @@ class ReflexArm:
                                        detection_latency_s=t_s - onset if first and onset is not None else None,
                                        peak_after_cut_N=F_meas,
                                        refire=self.onset_t is not None and not first))
-        elif self.cut_now and F_hat < r.release_fraction * r.limit_N and t_s - self.firings[-1].t_s >= r.hold_s:
+        elif (self.cut_now and (F_hat < r.release_fraction * r.limit_N or level == 0)
+              and t_s - self.firings[-1].t_s >= r.hold_s):
             self.cut_now = False
             if self.firings and self.firings[-1].released_t_s is None:
                 self.firings[-1].released_t_s = t_s
@@ -188,18 +199,26 @@ class ReflexArm:
                 f.released_t_s = self._t_last if self._t_last is not None else f.t_s
             f.complete = True
 
+    def overlap(self, run_id: int) -> None:
+        """A run is recording while this tick's cut holds the limb: the firing is that run's too."""
+        if self.cut_now and self.firings:
+            self.firings[-1].overlaps(run_id)
+
+    def unreported_runs(self) -> set[int]:
+        return {rid for f in self.firings for rid in f.run_ids if rid not in f.reported_for}
+
     def take_for_run(self, run_id: int) -> list[Firing]:
-        """A run's firings not yet reported, measured or not (the run is ending), each returned once."""
-        left = [f for f in self.firings if f.run_id == run_id and not f.reported]
+        """A run's firings not yet reported on it, measured or not (the run is ending), each returned once."""
+        left = [f for f in self.firings if run_id in f.run_ids and run_id not in f.reported_for]
         for f in left:
-            f.reported = True
+            f.reported_for.add(run_id)
         return left
 
-    def take_completed(self) -> list[Firing]:
-        """Firings whose measurement has just completed (each returned once), for their annotations."""
-        done = [f for f in self.firings if f.complete and not f.reported]
+    def take_completed(self, run_id: int) -> list[Firing]:
+        """Firings overlapping ``run_id`` whose measurement has completed, each returned once per run."""
+        done = [f for f in self.firings if f.complete and run_id in f.run_ids and run_id not in f.reported_for]
         for f in done:
-            f.reported = True
+            f.reported_for.add(run_id)
         return done
 
     def public(self) -> dict:

@@ -104,7 +104,7 @@ class Outputs:
         layout = self.description.layout
         if reflex.limb not in self.limbs:
             raise CommandRejected(f"no limb {reflex.limb!r}; this rig has {self.limbs}")
-        arm = ReflexArm(reflex, {b: layout.column(b, reflex.limb) for b in ("F_hat", "F_ext")})
+        arm = ReflexArm(reflex, {b: layout.column(b, reflex.limb) for b in ("F_hat", "F_ext", "contact")})
         with self._lock:
             old = self.reflexes.get(reflex.limb)
             if old is not None:

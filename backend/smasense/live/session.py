@@ -345,7 +345,7 @@ class Session:
         if reflexes:
             self._reflex_bookkeeping(list(reflexes.items()), rec, applied - acquired)
         for limb, arm in retired:                 # whatever the loop did not report above: on its run now
-            for rid in {f.run_id for f in arm.firings if not f.reported and f.run_id is not None}:
+            for rid in arm.unreported_runs():
                 target = run if run is not None and run.id == rid else self.runs.closing(rid)
                 if target is not None:
                     for firing in arm.take_for_run(rid):
@@ -384,8 +384,9 @@ class Session:
                 last.cut_latency_s, last.run_id = cut_s, run.id if run else None
                 self.broadcaster.event("reflex", limb=limb, fired=True, t=last.t_s, F_hat_N=last.F_hat_N,
                                        limit_N=arm.reflex.limit_N, run_id=run.id if run else None)
-            for firing in arm.take_completed():
-                if run is not None and firing.run_id == run.id:
+            if run is not None:
+                arm.overlap(run.id)             # a cut from before the run started is the run's too
+                for firing in arm.take_completed(run.id):
                     self._record_firing(run, limb, firing)
 
     def _record_firing(self, run: ActiveRun, limb: str, firing) -> None:

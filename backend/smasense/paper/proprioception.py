@@ -145,7 +145,8 @@ def true_proprioception(ctx):
 
 
 def _reflex_run(rig, plan, supervisor, estimator, limit_N, armed: bool) -> dict:
-    arm = ReflexArm(Reflex(limit_N, "limb"), {"F_hat": "F_hat", "F_ext": "F_ext"}) if armed else None
+    columns = {"F_hat": "F_hat", "F_ext": "F_ext", "contact": "contact"}
+    arm = ReflexArm(Reflex(limit_N, "limb"), columns) if armed else None
     wire, tc = [], []
 
     class Watch:                            # the truth beside each tick: the wire's temperature and the thermocouple's
