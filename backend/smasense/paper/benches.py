@@ -68,27 +68,34 @@ class BenchJob:
 
 def run_bench(job: BenchJob) -> dict:
     """One bench's whole reproduction (a task): its summary, its report's text, the datasheet twin's findings
-    when it ran beside it, and the seconds it took."""
+    when it runs beside it (its own reproduction, into ``datasheet/``, whatever became of the twin's), the
+    seconds it took, and what stopped either, when the bench's own data could not give a model."""
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(job.out) if job.out else Path(tmp)
-        try:
-            with Tasks(1) as tasks:
-                path = reproduce(out, quick=job.quick, seed=job.seed, bench_seed=job.bench_seed, tasks=tasks,
-                                 real_data=Path(job.real_data) if job.real_data else None, sim_params=job.sim_params,
-                                 sim_params_file=job.sim_params_file, coupling=job.coupling,
-                                 beside_datasheet=job.beside_datasheet, until=job.until)
-        except (ThermalModelError, ParamError) as exc:
-            # what a bench's own data cannot give (an unstable thermal fit, a model too few samples support) is
-            # that bench's result, stated; a bug is raised
-            return {"k": job.k, "seed": job.seed, "bench_seed": job.bench_seed, "summary": {"findings": []},
-                    "datasheet_findings": None, "report": "", "seconds": round(time.perf_counter() - t0, 1),
-                    "error": f"{type(exc).__name__}: {exc}"}
-        summary = json.loads((out / "summary.json").read_text())
-        datasheet = out / "datasheet" / "summary.json"
+        summary, report, error = _reproduce_one(out, job)
+        datasheet = ds_error = None
+        if job.beside_datasheet:
+            ds, _, ds_error = _reproduce_one(out / "datasheet", replace(job, sim_params=None, sim_params_file=None,
+                                                                        coupling=None))
+            datasheet = ds["findings"]
         return {"k": job.k, "seed": job.seed, "bench_seed": job.bench_seed, "summary": summary,
-                "datasheet_findings": json.loads(datasheet.read_text())["findings"] if datasheet.exists() else None,
-                "report": path.read_text(), "seconds": round(time.perf_counter() - t0, 1), "error": None}
+                "datasheet_findings": datasheet, "report": report, "seconds": round(time.perf_counter() - t0, 1),
+                "error": error, "datasheet_error": ds_error}
+
+
+def _reproduce_one(out: Path, job: BenchJob) -> tuple[dict, str, str | None]:
+    """One reproduction of ``job`` into ``out``: its summary, its report, and what stopped it (None: nothing).
+    What a bench's own data cannot give (an unstable thermal fit, a model too few samples support) is that
+    bench's result, stated; a bug is raised."""
+    try:
+        with Tasks(1) as tasks:
+            path = reproduce(out, quick=job.quick, seed=job.seed, bench_seed=job.bench_seed, tasks=tasks,
+                             real_data=Path(job.real_data) if job.real_data else None, sim_params=job.sim_params,
+                             sim_params_file=job.sim_params_file, coupling=job.coupling, until=job.until)
+    except (ThermalModelError, ParamError) as exc:
+        return {"findings": []}, "", f"{type(exc).__name__}: {exc}"
+    return json.loads((out / "summary.json").read_text()), path.read_text(), None
 
 
 def bench_jobs(n: int, job: BenchJob) -> list[BenchJob]:
@@ -184,9 +191,10 @@ def reproduce_benches(out: Path, n: int, job: BenchJob, tasks: Tasks, progress=N
     wall = time.perf_counter() - t0
     for r in results:                          # a bench that ran elsewhere sent its report back: keep it here
         d = out / f"bench_{r['k']}"
-        if r["error"] is not None:
-            say(f"bench {r['k']} stopped: {r['error']}")
-        elif not (d / "summary.json").exists():
+        for what, err in (("", r["error"]), ("datasheet twin's ", r.get("datasheet_error"))):
+            if err is not None:
+                say(f"bench {r['k']}: the {what}reproduction stopped: {err}")
+        if r["error"] is None and not (d / "summary.json").exists():
             d.mkdir(exist_ok=True)
             (d / "README.md").write_text(r["report"])
             (d / "summary.json").write_text(json.dumps(r["summary"], indent=1, default=str))
@@ -194,7 +202,8 @@ def reproduce_benches(out: Path, n: int, job: BenchJob, tasks: Tasks, progress=N
     summary: dict = {"banner": BANNER, "benches": n, "ran_on": tasks.where(), "wall_s": round(wall, 1),
                      "verdict_rule": {"reproduced_at": REPRODUCED_AT, "not_reproduced_at": NOT_REPRODUCED_AT},
                      "per_bench": [{"k": r["k"], "seed": r["seed"], "bench_seed": r["bench_seed"],
-                                    "seconds": r["seconds"], "error": r["error"], "findings": r["summary"]["findings"]}
+                                    "seconds": r["seconds"], "error": r["error"],
+                                    "datasheet_error": r.get("datasheet_error"), "findings": r["summary"]["findings"]}
                                    for r in results],
                      "findings": rows, "quick": job.quick, "until": job.until,
                      "sim_params_file": job.sim_params_file}
@@ -222,6 +231,8 @@ def reproduce_benches(out: Path, n: int, job: BenchJob, tasks: Tasks, progress=N
               ["bench", "seed", "bench seed", "findings held", "seconds", "stopped by"],
               [[r["k"], r["seed"], r["bench_seed"],
                 f"{sum(f['reproduced'] for f in r['summary']['findings'])}/{len(r['summary']['findings'])}",
-                r["seconds"], r["error"] or ""] for r in results])
+                r["seconds"], "; ".join(x for x in (r["error"], r.get("datasheet_error") and
+                                                     f"datasheet twin: {r['datasheet_error']}") if x)]
+               for r in results])
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
     return rep.write()
