@@ -69,7 +69,8 @@ def test_reproduce_on_a_twin_states_each_finding_beside_the_datasheet_twins(tmp_
     assert f"{2 * n + 1}/{2 * n + 1}" in r.stderr and r.stderr.count(" s] ") == 2 * n + 1
     twin = json.loads((root / "summary.json").read_text())
     assert twin["sim_params_file"] == str(twin_file) and twin["sim_params"] == load_params(twin_file).model_dump()
-    assert twin["sim_params"]["V_max_V"] == pytest.approx(13.345, abs=1e-3)     # the identified supply, [drive]
+    # the steady voltage that heats as the lab's largest duty (0.35) on the identified supply did: 13.345 V sqrt(0.35)
+    assert twin["sim_params"]["V_max_V"] == pytest.approx(13.345 * 0.35 ** 0.5, abs=1e-3)
     assert twin["coupling"] == load_coupling(twin_file, "sim:pair").model_dump()
     assert twin["coupling"]["pretension_N"] == pytest.approx(0.945, abs=1e-3) and twin["coupling"]["limb_L_mm"] is None
     summary = json.loads((root / "datasheet" / "summary.json").read_text())

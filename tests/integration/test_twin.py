@@ -8,6 +8,7 @@ import hashlib
 import json
 import subprocess
 import sys
+import tomllib
 
 import numpy as np
 import pytest
@@ -120,8 +121,12 @@ def test_twin_fit_writes_values_uncertainties_and_provenance_and_beats_the_datas
         assert v["lo"] <= v["value"] <= v["hi"] and v["source"], name
         assert name in record["at_bound"] or v["std"] > 0, name
     assert record["residuals"][path.name]["T_rms_C"] >= 0 and record["code"]
-    # --sim-params reads the twin's [params], with the supply raised to the identified drive (as the replay drives it)
-    assert load_params(out) == twin.params.model_copy(update={"V_max_V": max(twin.params.V_max_V, twin.drive_V)})
+    # --sim-params reads the twin's [params], its supply raised to the steady voltage of the recording's largest duty
+    assert record.get("values") and twin.drive_V > 0
+    duty_max = tomllib.loads(out.read_text())["drive"]["duty_max"]
+    assert duty_max == pytest.approx(0.35)                  # the logger's largest duty in 103045
+    envelope = twin.drive_V * duty_max ** 0.5
+    assert load_params(out) == twin.params.model_copy(update={"V_max_V": max(twin.params.V_max_V, envelope)})
     rec = load(path)
     fitted = float(np.sum(identify.residuals(rec, twin) ** 2))
     datasheet = float(np.sum(identify.residuals(rec, Twin()) ** 2))

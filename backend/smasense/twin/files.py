@@ -58,7 +58,7 @@ def dumps(fit: Fit, *, datasheet: Twin | None = None) -> str:
         "# [params] is what --sim-params reads; [identification] is how the values were found.",
         _table("params", params),
         _table("coupling", coupling),
-        _table("drive", {"drive_V": twin.drive_V}),
+        _table("drive", {"drive_V": twin.drive_V, "duty_max": fit.duty_max}),
         _table("identification", {"rig": RIG, "code": code_version(),
                                    "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                                    "starts": fit.starts, "evaluations": fit.nfev, "cost": fit.cost,

@@ -153,6 +153,7 @@ class Fit:
     nfev: int
     starts: int
     files: list[dict]
+    duty_max: float = 1.0             # the largest duty of any coil in the recordings: the lab's envelope
 
     def twin(self) -> Twin:
         return twin_of(self.values)
@@ -244,7 +245,8 @@ def fit(recs: list[Recording], *, n_starts: int = 4, workers: int | None = None,
     twin = twin_of(values)
     rms = {r.name: {k: v for k, v in metrics(r, twin).items() if k in ("T_rms_C", "theta_rms_deg")} for r in recs}
     return Fit(values, std, at_bound, rms, float(cost), int(sum(r[4] for r in results)), len(jobs),
-               [{"name": r.name, "sha256": r.sha256} for r in recs])
+               [{"name": r.name, "sha256": r.sha256} for r in recs],
+               max(float(np.nanmax(np.abs(d))) for r in recs for d in r.duty.values()))
 
 
 def code_version() -> str:

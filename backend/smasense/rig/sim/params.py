@@ -180,19 +180,27 @@ class SimParams(BaseModel):
         return 4.0 * self.E_limb_MPa * (self.b_mm * self.h_mm**3 / 12.0) / (self.L_mm * self.w_mm)
 
 
+# the ezloophw logger's largest duty: 0.35 on every coil it drove in each of the lab's four recordings (a twin file
+# written before [drive] recorded its own duty_max takes it)
+LOGGER_DUTY_MAX = 0.35
+
+
 def load_params(path: str | Path | None = None, **overrides) -> SimParams:
     """Defaults, then a JSON/TOML file's values, then keyword overrides. A twin file (``smasense twin fit``,
-    docs/twin.md) gives its ``[params]`` table, and its supply: the output limit is at least the identified
-    drive voltage (the voltage at duty 1, ``[drive] drive_V``), as its replay drives it."""
+    docs/twin.md) gives its ``[params]`` table, and its supply: the output limit is at least the steady voltage
+    that heats as the lab's largest duty did, ``drive_V * sqrt(duty_max)`` (``[drive]``; its replay drives a
+    duty d as ``drive_V * sqrt(d)``). Not ``drive_V`` itself: that is duty 1, which the lab never used, and a
+    thermal calibration stepping to 0.75 of it put 6 A through the twin's coil."""
     values: dict = {}
     if path is not None:
         path = Path(path)
         text = path.read_bytes()
         values = tomllib.loads(text.decode()) if path.suffix == ".toml" else json.loads(text)
         if isinstance(values.get("params"), dict) and "identification" in values:
-            drive = values.get("drive", {}).get("drive_V") if isinstance(values.get("drive"), dict) else None
+            drive: dict = values["drive"] if isinstance(values.get("drive"), dict) else {}
             values = dict(values["params"])
-            if drive is not None:
-                values["V_max_V"] = max(float(values.get("V_max_V", SimParams().V_max_V)), float(drive))
+            if drive.get("drive_V") is not None:
+                envelope = float(drive["drive_V"]) * math.sqrt(float(drive.get("duty_max", LOGGER_DUTY_MAX)))
+                values["V_max_V"] = max(float(values.get("V_max_V", SimParams().V_max_V)), envelope)
     values.update(overrides)
     return SimParams(**values)
