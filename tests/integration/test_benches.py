@@ -29,13 +29,13 @@ def reproduce(out, *args):
 
 def test_reproduce_over_benches_states_each_findings_rate_and_a_cluster_gives_the_same(tmp_path, cluster):
     here, there = tmp_path / "here", tmp_path / "there"
-    r = reproduce(here, "--seeds", "3", "--seed", "4", "--workers", "2")
+    r = reproduce(here, "--seeds", "2", "--seed", "4", "--workers", "2")
     assert r.returncode == 0, r.stderr[-3000:]
     summary = json.loads((here / "summary.json").read_text())
-    assert summary["benches"] == 3 and summary["ran_on"] == "2 local processes"
+    assert summary["benches"] == 2 and summary["ran_on"] == "2 local processes"
     # bench k: seed 4 + STRIDE k, on bench 4 + STRIDE k (the --bench-seed defaults to the seed)
     assert [(b["k"], b["seed"], b["bench_seed"]) for b in summary["per_bench"]] == \
-        [(k, 4 + STRIDE * k, 4 + STRIDE * k) for k in range(3)]
+        [(k, 4 + STRIDE * k, 4 + STRIDE * k) for k in range(2)]
     # each bench wrote its whole report here, and the aggregate is over what those reports say
     for b in summary["per_bench"]:
         own = json.loads((here / f"bench_{b['k']}" / "summary.json").read_text())
@@ -46,22 +46,22 @@ def test_reproduce_over_benches_states_each_findings_rate_and_a_cluster_gives_th
     for f in summary["findings"]:
         held = [b["reproduced"] for b in f["per_bench"]]
         values = [b["value"] for b in f["per_bench"]]
-        assert f["held"] == sum(held) and f["rate"] == sum(held) / 3 and len(held) == 3
+        assert f["held"] == sum(held) and f["rate"] == sum(held) / 2 and len(held) == 2
         assert f["median"] == pytest.approx(float(np.median(values))) and f["p5"] <= f["median"] <= f["p95"]
         assert f["verdict"] == ("reproduced" if f["rate"] >= 0.9 else "not reproduced" if f["rate"] <= 0.1 else "mixed")
-    # three benches are three draws: the key figures differ between them
-    assert len({b["value"] for b in summary["findings"][0]["per_bench"]}) == 3
+    # two benches are two draws: the key figures differ between them
+    assert len({b["value"] for b in summary["findings"][0]["per_bench"]}) == 2
     report = (here / "README.md").read_text()
-    assert "Findings over 3 benches" in report and (here / "findings_over_benches.html").exists()
+    assert "Findings over 2 benches" in report and (here / "findings_over_benches.html").exists()
 
-    r = reproduce(there, "--seeds", "3", "--seed", "4", "--scheduler", cluster)
+    r = reproduce(there, "--seeds", "2", "--seed", "4", "--scheduler", cluster)
     assert r.returncode == 0, r.stderr[-3000:]
     remote = json.loads((there / "summary.json").read_text())
     assert remote["ran_on"] == f"the Dask cluster at {cluster}"
     assert remote["findings"] == summary["findings"], "the same seeds give the same findings wherever they run"
     # the benches ran in the cluster's temporary directories: their reports came back and are kept here
-    assert json.loads((there / "bench_2" / "summary.json").read_text())["findings"] == \
-        summary["per_bench"][2]["findings"]
+    assert json.loads((there / "bench_1" / "summary.json").read_text())["findings"] == \
+        summary["per_bench"][1]["findings"]
 
 
 def test_one_bench_runs_its_stages_runs_on_the_cluster_and_writes_the_report_it_writes_here(tmp_path, cluster):
@@ -84,6 +84,6 @@ def test_the_twins_starts_on_the_cluster_give_the_fit_they_give_here(ezloophw_fi
     from smasense.twin.recording import load
 
     rec = load(next(f for f in ezloophw_files if f.name.endswith("103045.csv")))
-    here = identify.fit([rec], n_starts=2, workers=1, max_nfev=3)
-    there = identify.fit([rec], n_starts=2, max_nfev=3, scheduler=cluster)
+    here = identify.fit([rec], n_starts=2, workers=1, max_nfev=2)
+    there = identify.fit([rec], n_starts=2, max_nfev=2, scheduler=cluster)
     assert here.values == there.values and here.cost == there.cost

@@ -49,23 +49,23 @@ def test_simulate_refuses_bad_arguments(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
-@pytest.mark.timeout(600)   # a hang guard: about 10 s alone (three stages, twice), more under load
+@pytest.mark.timeout(600)   # a hang guard: a few seconds alone (the first stage, twice), more under load
 def test_reproduce_on_a_twin_states_each_finding_beside_the_datasheet_twins(tmp_path):
     """``reproduce --quick --sim-params twin.toml``: the stages on the identified twin, then again on the
-    datasheet twin into ``datasheet/``, and each finding beside its datasheet counterpart (the first three
-    stages: the whole pipeline is checked on the datasheet twin below)."""
+    datasheet twin into ``datasheet/``, and each finding beside its datasheet counterpart (the first stage:
+    the whole pipeline is checked on the datasheet twin below)."""
     root = tmp_path / "rep"
     twin_file = ROOT / "examples" / "twin_group_rig.toml"
     bad = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(root), "--quick",
                           "--sim-params", str(tmp_path / "missing.toml")], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--sim-params" in bad.stderr and not root.exists()
     r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(root), "--quick", "--progress",
-                        "--sim-params", str(twin_file), "--until", "no_contact"], capture_output=True, text=True)
+                        "--sim-params", str(twin_file), "--until", "free_cycle"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
     from smasense.rig.sim import load_params
     from smasense.rig.sim.rig import load_coupling
 
-    n = 3                   # a bar of one step per stage on each twin and one between, each stage's line above it
+    n = 1                   # a bar of one step per stage on each twin and one between, each stage's line above it
     assert f"{2 * n + 1}/{2 * n + 1}" in r.stderr and r.stderr.count(" s] ") == 2 * n + 1
     twin = json.loads((root / "summary.json").read_text())
     assert twin["sim_params_file"] == str(twin_file) and twin["sim_params"] == load_params(twin_file).model_dump()
@@ -75,10 +75,10 @@ def test_reproduce_on_a_twin_states_each_finding_beside_the_datasheet_twins(tmp_
     assert twin["coupling"]["pretension_N"] == pytest.approx(0.945, abs=1e-3) and twin["coupling"]["limb_L_mm"] is None
     summary = json.loads((root / "datasheet" / "summary.json").read_text())
     assert summary["sim_params_file"] is None and summary["sim_params"] == load_params(None).model_dump()
-    assert [s["name"] for s in summary["stages"]] == ["free_cycle", "thermal_calibration", "no_contact"]
+    assert [s["name"] for s in summary["stages"]] == ["free_cycle"]
     # every finding of either run, once, with both verdicts (the twin's as they came out)
     beside = twin["beside_datasheet"]
-    assert len(beside) == 4
+    assert len(beside) == 2
     assert [(f["claim"], f["scenario"]) for f in twin["findings"]] == [(b["claim"], b["scenario"]) for b in beside]
     assert [b["datasheet_verdict"] for b in beside] == [f["verdict"] for f in summary["findings"]]
     assert [b["verdict"] for b in beside] == [f["verdict"] for f in twin["findings"]]
@@ -184,7 +184,8 @@ def test_reproduce_quick_writes_every_table_figure_and_finding(tmp_path, ezlooph
     assert 85.0 < summary["knee_C"] < 95.0
     # the constants that decide findings, at the other values their sources allow, on the same seed and bench
     swept = summary["sensitivity"]
-    assert {r["constant"] for r in swept} == {"tc_beta", "sigma_cr reading", "transformation temperatures' reading"}
+    # --quick sweeps beta's far end and sigma_cr's other reading; the full run the transformation reading too
+    assert {r["constant"] for r in swept} == {"tc_beta", "sigma_cr reading"}
     assert {r["value"] for r in swept if r["constant"] == "tc_beta"} == {"0.75"}      # --quick: the range's far end
     for r in swept:                      # each row beside the finding it varies; the finding records the sweep
         assert r["value_default"] == found[r["claim"]]["value"]

@@ -148,8 +148,12 @@ def test_a_twins_file_gives_the_simulator_its_identified_supply(tmp_path):
     from smasense.rig.sim import load_params
 
     twin = tmp_path / "twin.toml"
+    # the steady voltage of the lab's largest duty on the identified supply: drive_V sqrt(duty_max)
+    twin.write_text('[params]\nh_W_m2K = 150.0\n[drive]\ndrive_V = 13.3\nduty_max = 0.25\n'
+                    '[identification]\nrig = "sim:two-limbs"\n')
+    assert load_params(twin).V_max_V == pytest.approx(6.65) and load_params(twin).h_W_m2K == 150.0
     twin.write_text('[params]\nh_W_m2K = 150.0\n[drive]\ndrive_V = 13.3\n[identification]\nrig = "sim:two-limbs"\n')
-    assert load_params(twin).V_max_V == 13.3 and load_params(twin).h_W_m2K == 150.0
+    assert load_params(twin).V_max_V == pytest.approx(13.3 * 0.35 ** 0.5)   # no duty_max: the logger's 0.35
     twin.write_text('[params]\nV_max_V = 20.0\n[drive]\ndrive_V = 13.3\n[identification]\nrig = "sim:two-limbs"\n')
     assert load_params(twin).V_max_V == 20.0           # a limit the file states is kept when it is higher
     plain = tmp_path / "p.toml"

@@ -493,7 +493,7 @@ class Swept:
     source: str
     stages: tuple[str, ...]
     shift: bool = False
-    quick: tuple[str, ...] | None = None          # the values --quick sweeps (None: all)
+    quick: tuple[str, ...] | None = None          # the values --quick sweeps (None: all; () none)
 
     def updates(self, params: SimParams, quick: bool = False) -> list[tuple[str, dict[str, float]]]:
         return [(label, {k: getattr(params, k) + v for k, v in u.items()} if self.shift else u)
@@ -515,7 +515,7 @@ SWEPT = (
                                                              "M_f_C": -17.0}),),
           "TCF1140 names the alloy by its 90 degC A_s and draws its curves 'at 172 MPa'; the standards (ASTM F2004, "
           "F2082) specify them without load", ("free_cycle", "thermal_calibration", "no_contact", *CAMPAIGN_STAGES[2:]),
-          shift=True),
+          shift=True, quick=()),
 )
 
 
