@@ -184,15 +184,14 @@ def test_reproduce_quick_writes_every_table_figure_and_finding(tmp_path, ezlooph
     assert 85.0 < summary["knee_C"] < 95.0
     # the constants that decide findings, at the other values their sources allow, on the same seed and bench
     swept = summary["sensitivity"]
-    # --quick sweeps beta's far end and sigma_cr's other reading; the full run the transformation reading too
-    assert {r["constant"] for r in swept} == {"tc_beta", "sigma_cr reading"}
-    assert {r["value"] for r in swept if r["constant"] == "tc_beta"} == {"0.75"}      # --quick: the range's far end
+    # --quick sweeps sigma_cr's other reading (it reruns three stages); the full run beta and the transformation
+    # temperatures' reading too (they rerun the campaign: tests/unit/test_reproduce_stages.py checks their values)
+    assert {(r["constant"], r["value"]) for r in swept} == {("sigma_cr reading", "56 MPa: with the Wahl factor")}
     for r in swept:                      # each row beside the finding it varies; the finding records the sweep
         assert r["value_default"] == found[r["claim"]]["value"]
         across = found[r["claim"]]["across"][r["constant"]]
         assert across[r["value"]]["reproduced"] == (r["verdict"] == "reproduced")
         assert any(label.endswith("(default)") for label in across)
-    assert any(r["value_there"] != r["value_default"] for r in swept if r["constant"] == "tc_beta"), \
-        "a swept constant moves the figures it decides"
+    assert any(r["value_there"] != r["value_default"] for r in swept), "a swept constant moves the figures it decides"
     assert "across the sourced range" in readme and (out / "sensitivity.csv").exists()
     assert "## Findings" in readme and "Table I headers look swapped" in readme

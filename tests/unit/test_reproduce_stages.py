@@ -160,3 +160,17 @@ def test_a_twins_file_gives_the_simulator_its_identified_supply(tmp_path):
     plain.write_text('h_W_m2K = 150.0\n[drive]\ndrive_V = 13.3\n')
     with pytest.raises(ValueError):                      # not a twin's file: its tables are parameters, refused
         load_params(plain)
+
+
+def test_each_swept_constant_takes_the_values_its_source_allows_and_quick_takes_the_cheap_ones():
+    p = SimParams()
+    by = {w.name: w for w in reproduce.SWEPT}
+    assert [u for _, u in by["tc_beta"].updates(p)] == [{"tc_beta": 0.75}, {"tc_beta": 0.80}, {"tc_beta": 0.85}]
+    (label, shifted), = by["transformation temperatures' reading"].updates(p)
+    assert shifted == {"A_s_C": p.A_s_C - 17.0, "A_f_C": p.A_f_C - 17.0, "M_s_C": p.M_s_C - 17.0,
+                       "M_f_C": p.M_f_C - 17.0}, "read off the 172 MPa curves: every temperature 17 degC lower"
+    assert [u for _, u in by["sigma_cr reading"].updates(p)] == [{"sigma_cr_MPa": 56.0}]
+    quick = {w.name: [label for label, _ in w.updates(p, quick=True)] for w in reproduce.SWEPT}
+    assert quick == {"tc_beta": [], "sigma_cr reading": ["56 MPa: with the Wahl factor"],
+                     "transformation temperatures' reading": []}
+    assert all(set(w.stages) <= {s.name for s in reproduce.STAGES} for w in reproduce.SWEPT)

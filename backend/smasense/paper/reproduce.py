@@ -505,7 +505,7 @@ SWEPT = (
     Swept("tc_beta", "0.90 (default)", (("0.75", {"tc_beta": 0.75}), ("0.80", {"tc_beta": 0.80}),
                                         ("0.85", {"tc_beta": 0.85})),
           "the thermocouple reads 0.75-0.9 of the wire's rise a turn from the clamp (docs/physics.md 9.4)",
-          CAMPAIGN_STAGES, quick=("0.75",)),
+          CAMPAIGN_STAGES, quick=()),
     Swept("sigma_cr reading", "70 MPa against the stress without the Wahl factor (default)",
           (("56 MPa: with the Wahl factor", {"sigma_cr_MPa": 56.0}),),
           "Dynalloy: Flexinol springs' cooling deformation force 'based on ~10,000 psi (70 MPa)', which does not "
