@@ -207,19 +207,18 @@ class ReflexArm:
     def unreported_runs(self) -> set[int]:
         return {rid for f in self.firings for rid in f.run_ids if rid not in f.reported_for}
 
-    def take_for_run(self, run_id: int) -> list[Firing]:
-        """A run's firings not yet reported on it, measured or not (the run is ending), each returned once."""
-        left = [f for f in self.firings if run_id in f.run_ids and run_id not in f.reported_for]
-        for f in left:
+    def take_for_run(self, run_id: int, completed_only: bool = False) -> list[Firing]:
+        """The firings overlapping ``run_id`` not yet reported on it, each returned once per run: every one
+        (the run is ending), or those whose measurement has completed."""
+        taken = [f for f in self.firings if run_id in f.run_ids and run_id not in f.reported_for
+                 and (f.complete or not completed_only)]
+        for f in taken:
             f.reported_for.add(run_id)
-        return left
+        return taken
 
     def take_completed(self, run_id: int) -> list[Firing]:
         """Firings overlapping ``run_id`` whose measurement has completed, each returned once per run."""
-        done = [f for f in self.firings if f.complete and run_id in f.run_ids and run_id not in f.reported_for]
-        for f in done:
-            f.reported_for.add(run_id)
-        return done
+        return self.take_for_run(run_id, completed_only=True)
 
     def public(self) -> dict:
         return {

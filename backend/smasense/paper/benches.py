@@ -30,10 +30,8 @@ from typing import Callable
 
 import numpy as np
 
-from smasense.control.thermal import ThermalModelError
-from smasense.errors import ParamError
 from smasense.paper.report import BANNER, Report
-from smasense.paper.reproduce import reproduce
+from smasense.paper.reproduce import DATA_STOPS, reproduce
 from smasense.rig.sim import SimParams
 from smasense.rig.sim.kernel import CouplingParams
 from smasense.tasks import Tasks
@@ -93,7 +91,7 @@ def _reproduce_one(out: Path, job: BenchJob) -> tuple[dict, str, str | None]:
             path = reproduce(out, quick=job.quick, seed=job.seed, bench_seed=job.bench_seed, tasks=tasks,
                              real_data=Path(job.real_data) if job.real_data else None, sim_params=job.sim_params,
                              sim_params_file=job.sim_params_file, coupling=job.coupling, until=job.until)
-    except (ThermalModelError, ParamError) as exc:
+    except DATA_STOPS as exc:
         return {"findings": []}, "", f"{type(exc).__name__}: {exc}"
     return json.loads((out / "summary.json").read_text()), path.read_text(), None
 

@@ -482,6 +482,11 @@ def pair(ctx: Context) -> StageResult:
     return StageResult([table], [findings.opposite_coil(best)], {"pair": best})
 
 
+# what a run's own data cannot give (an unstable thermal fit, a model too few samples support): it stops that
+# run's reproduction and is reported as its result, where a bug is raised
+DATA_STOPS = (ThermalModelError, ParamError)
+
+
 @dataclass(frozen=True)
 class Swept:
     """A constant at the edge of its sourced range that decides findings: the other values its sources allow
@@ -534,7 +539,7 @@ def _variant(job: tuple) -> tuple[list[dict], str | None]:
             for stage in STAGES:
                 if stage.name in names:
                     found += stage.run(ctx).findings
-        except (ThermalModelError, ParamError) as exc:       # the findings after it are not stated at this value
+        except DATA_STOPS as exc:                          # the findings after it are not stated at this value
             return [f.public() for f in found], f"{type(exc).__name__}: {exc}"
         finally:
             storage.close()
@@ -639,7 +644,6 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, bench_seed: int 
                   real_data=real_data, minutes=5.0 if quick else 25.0, tasks=tasks, coupling=coupling,
                   bench_seed=bench_seed)
     rep = Report(out)
-    found: list[findings.Finding] = []
     summary: dict = {"banner": BANNER, "stages": [], "sim_params_file": sim_params_file,
                      "sim_params": (sim_params or SimParams()).model_dump(),
                      "coupling": None if coupling is None else coupling.model_dump(), "seed": seed,
@@ -652,7 +656,6 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, bench_seed: int 
             result = stage.run(ctx)
             for part in result.parts:
                 rep.add(part)
-            found += result.findings
             ctx.findings += result.findings
             summary |= result.summary
             summary["stages"].append({"name": stage.name, "seconds": round(time.perf_counter() - t0, 2)})
@@ -662,7 +665,7 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, bench_seed: int 
         f"\nTotal time: {time.perf_counter() - t_start:.0f} s{' (quick mode: 5-min campaign runs)' if quick else ''}. "
         f"Datasets and models: `reproduce.db` (open with `smasense serve --db sqlite:///{db}`)."
     )
-    found.sort(key=lambda f: f.scenario != findings.PAPER_EXPERIMENT)     # the paper's own experiment first
+    found = sorted(ctx.findings, key=lambda f: f.scenario != findings.PAPER_EXPERIMENT)   # the paper's own first
     rep.findings(found)
     summary["findings"] = [f.public() for f in found]
     if beside_datasheet:

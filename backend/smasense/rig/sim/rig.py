@@ -134,14 +134,13 @@ class SimulatedRig:
         cal = sn.Noise(instrument_seed) if instrument_seed is not None else self.noise
         # each coil's supply channel and thermocouple its own calibration errors, drawn once
         self.Fc = np.array([sn.calibration(p, cal) for _ in range(n_c)])
-        self.Fl = np.array([sn.camera_calibration(p, cal) for _ in range(n_l)]).reshape(n_l, sn.N_FL)
+        self.Fl = sn.camera_calibration(p, cal, n_l)
         if instrument_seed is not None and p.run_drift > 0:      # this run's drift about its bench's instrument
             drift = sn.Noise(None if seed is None else [seed, DRIFT_STREAM])    # apart from the run's noise
             fresh = np.array([sn.calibration(p, drift) for _ in range(n_c)])
             for j, nominal in sn.CALIBRATED:
                 self.Fc[:, j] += p.run_drift * (fresh[:, j] - nominal)
-            self.Fl += p.run_drift * np.array([sn.camera_calibration(p, drift) for _ in range(n_l)]).reshape(
-                n_l, sn.N_FL)
+            self.Fl += p.run_drift * sn.camera_calibration(p, drift, n_l)
         self.Oc = np.full((n_c, 3), np.nan)
         self.Ol = np.full((n_l, 2), np.nan)
         self.pipe = np.zeros((n_l, sn.PIPE, 2))

@@ -168,10 +168,11 @@ def sensor_constants(p: SimParams) -> np.ndarray:
 CALIBRATED = ((F_TC_BIAS, 0.0), (F_I_GAIN, 1.0), (F_I_OFFSET, 0.0), (F_V_GAIN, 1.0), (F_V_OFFSET, 0.0))
 
 
-def camera_calibration(p: SimParams, cal: Noise) -> np.ndarray:
-    """One limb's camera: not lost, and its zero's error drawn once from ``cal`` (``Fl[l, ...]``)."""
-    F = np.zeros(N_FL)
-    F[FL_CAM_BIAS] = cal.uniform(-p.cam_bias_deg, p.cam_bias_deg)
+def camera_calibration(p: SimParams, cal: Noise, n_limbs: int) -> np.ndarray:
+    """Each of ``n_limbs`` cameras: not lost, and its zero's error drawn once from ``cal`` (``Fl[l, ...]``)."""
+    F = np.zeros((n_limbs, N_FL))
+    for l in range(n_limbs):
+        F[l, FL_CAM_BIAS] = cal.uniform(-p.cam_bias_deg, p.cam_bias_deg)
     return F
 
 
