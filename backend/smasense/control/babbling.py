@@ -252,6 +252,11 @@ class BabblingPlan:
         self._truth = {limb: self.layout.column("theta", limb) for limb in self.limbs}
         self.tracking = {limb: Tracking(p.theta_source, p.hold_s) for limb in self.limbs}
         self._last_hold = max(math.ceil(self.total_s / p.hold_s) - 1, 0)
+        # what command() walks every tick, per babbled limb, and every actuator at rest
+        self._rows = tuple((limb, self.setpoints[limb], self._pi[limb], self.tracking[limb], self._theta[limb],
+                            self._truth[limb], self._coils[limb], self._reset[limb]) for limb in self.limbs)
+        self._off = {a.name: 0.0 for a in self.layout.actuators}
+        self._total_s = self.total_s
 
     @property
     def total_s(self) -> float:
@@ -269,28 +274,29 @@ class BabblingPlan:
         return sps[self.hold_index(t_s) % len(sps)]
 
     def command(self, t_s: float, sample: Sample) -> Command:
-        u = {a.name: 0.0 for a in self.layout.actuators}
+        u = dict(self._off)
         sps: dict[str, float | None] = {}
-        p = self.params
-        for limb in self.limbs:
-            sp = self.setpoint_at(t_s, limb)
+        bias = self.params.bias_V if self.params.mode == "co_contraction" else None
+        hold = min(int(t_s // self.params.hold_s), self._last_hold)
+        for limb, sp_list, pi, tracking, c_theta, c_truth, coils, reset in self._rows:
+            sp = sp_list[hold % len(sp_list)]
             if self._last_sp.get(limb) != sp:
-                if self._reset[limb]:
-                    self._pi[limb].integral = 0.0
+                if reset:
+                    pi.integral = 0.0
                 self._last_sp[limb] = sp
-            theta = sample.get(self._theta[limb])
-            self.tracking[limb].observe(t_s, sp, sample.get(self._truth[limb]), theta)
-            c = self._pi[limb](None if theta is None else sp - theta)
-            for name, side in self._coils[limb]:
+            theta = sample.get(c_theta)
+            tracking.observe(t_s, sp, sample.get(c_truth), theta)
+            c = pi(None if theta is None else sp - theta)
+            for name, side in coils:
                 drive = max(side * c, 0.0)
-                if p.mode == "co_contraction":
-                    drive += p.bias_V
+                if bias is not None:
+                    drive += bias
                 u[name] = min(drive, self.V_max)
             sps[limb] = sp
         return Command(u, sps)
 
     def done(self, t_s: float) -> bool:
-        return t_s >= self.total_s
+        return t_s >= self._total_s
 
     def summary(self) -> dict:
         return {"limbs": {limb: tr.summary() for limb, tr in self.tracking.items()}}

@@ -17,7 +17,7 @@ heating and the measured peak overshoots T_max by a few degrees whatever the law
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from smasense.control.thermal import ThermalModel
 
@@ -32,6 +32,7 @@ class Supervisor:
     T_max_C: float
     gamma: float
     lead_s: float = 0.0
+    _T_adj_C: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma <= 1.0:
@@ -41,16 +42,17 @@ class Supervisor:
         if not math.isfinite(self.T_max_C):
             raise SupervisorError("T_max must be finite")
         self.model.validate()
+        a1, a3, g = self.model.a1, self.model.a3, self.gamma
+        object.__setattr__(self, "_T_adj_C", (1.0 / g - a1 * (1.0 - g) / g) * self.T_max_C - a3 * (1.0 - g) / g)
 
     @property
     def T_adj_C(self) -> float:
-        a1, a3, g = self.model.a1, self.model.a3, self.gamma
-        return (1.0 / g - a1 * (1.0 - g) / g) * self.T_max_C - a3 * (1.0 - g) / g
+        return self._T_adj_C
 
     def u_star(self, T_C: float) -> float:
         """The model input (V or W) that would take T to T_adj in one step."""
         m = self.model
-        return (self.T_adj_C - m.a1 * T_C - m.a3) / m.a2
+        return (self._T_adj_C - m.a1 * T_C - m.a3) / m.a2
 
     def limit(self, u_nom: float, T_C: float, u_floor: float = 0.0, R_ohm: float | None = None) -> float:
         """The applied voltage for a nominal one at measured temperature ``T_C`` (and, for a power

@@ -80,6 +80,10 @@ class ControlTick:
         self._act_rows = tuple((name, step, self._cols[name]["V"], self._cols[name]["i"], self._cols[name]["R"],
                                 self._cols[name]["T"], self._limb_cols[self._limb_of[name]]["theta"])
                                for name, step in self.steps.items())
+        # and what tick() walks: each actuator's step, limb and command columns, each limb's setpoint column
+        self._command_rows = tuple((name, step, self._limb_of[name], self._cols[name]["u_nom"], self._cols[name]["u"])
+                                   for name, step in self.steps.items())
+        self._setpoint_rows = tuple((limb, c["setpoint"]) for limb, c in self._limb_cols.items())
 
     @property
     def blind_ticks(self) -> int:
@@ -92,7 +96,7 @@ class ControlTick:
 
     def applied(self, t_s: float, u: dict[str, float]) -> None:
         """The voltages applied at ``t_s``, per actuator (see :meth:`ActuatorStep.applied`)."""
-        for name, step in self.steps.items():
+        for name, step, _, _, _ in self._command_rows:
             step.applied(t_s, u.get(name, 0.0))
 
     def last_T(self, actuator: str) -> float | None:
@@ -133,22 +137,22 @@ class ControlTick:
             blind = True                       # a limb under control without the angle it is controlled on
         safe = fault is not None or blind or hold
         supervisors = supervisors or {}
-        u, limited = {}, []
-        for name, step in self.steps.items():
+        u, limited, tripped = {}, [], False
+        for name, step, limb, c_u_nom, c_u in self._command_rows:
             step.blind_ticks += blind
             nominal = u_nom.get(name, 0.0)
             u[name], lim = step.command(nominal, supervisor=supervisors.get(name),
-                                        safe=safe or self._limb_of[name] in cut_limbs)
-            sample[self._cols[name]["u_nom"]], sample[self._cols[name]["u"]] = nominal, u[name]
+                                        safe=safe or (limb in cut_limbs if cut_limbs else False))
+            sample[c_u_nom], sample[c_u] = nominal, u[name]
             if lim:
                 limited.append(name)
-        tripped = any(step.tripped for step in self.steps.values())
+            tripped = tripped or step.tripped
         if tripped or off:                     # over-temperature on any coil: every coil off, not floored
-            for name in u:
-                u[name] = sample[self._cols[name]["u"]] = 0.0
+            for name, _, _, _, c_u in self._command_rows:
+                u[name] = sample[c_u] = 0.0
         self.applied(reading.t_s, u)
-        for limb, cols in self._limb_cols.items():
-            sample[cols["setpoint"]] = setpoints.get(limb)
+        for limb, c_setpoint in self._setpoint_rows:
+            sample[c_setpoint] = setpoints.get(limb)
         return TickResult(sample, u, fault, blind, bool(limited), tuple(limited), tuple(cut_limbs), tripped)
 
     def _check_names(self, u_nom: dict[str, float], setpoints: dict[str, float | None]) -> None:

@@ -7,6 +7,7 @@ what the same plan would have recorded through the server, on a rig of one coil 
 from __future__ import annotations
 
 import logging
+from functools import partial
 from typing import Callable
 
 from smasense.columns import Sample, sample_columns
@@ -60,21 +61,19 @@ def run_plan(
         (only,) = control.steps
         supervisors = {only: supervisor}
     angle = getattr(plan, "angle_column", "theta")   # the base column its controller reads (theta_source)
-
-    def tick(reading, t):
-        cut = None if reflex is None else (lambda sample: (reflex.reflex.limb,) if reflex.cut(t, sample) else ())
-        return control.tick(reading, t_run_s=t, plan=plan, supervisors=supervisors, estimator=estimator, angle=angle,
-                            cut=cut)
-
     period = 1.0 / rate_hz
     t0 = rig.clock.now()
     samples: list[Sample] = []
     k = 0
     reason = "completed"
+    cut = None
     while True:
         t = k * period
         rig.clock.sleep_until(t0 + t)
-        result = tick(rig.read(), t)
+        if reflex is not None:
+            cut = partial(_reflex_cut, reflex, t)
+        result = control.tick(rig.read(), t_run_s=t, plan=plan, supervisors=supervisors, estimator=estimator,
+                              angle=angle, cut=cut)
         rig.apply(result.u)
         sample = result.sample
         sample["t"] = round(t, 9)
@@ -88,6 +87,11 @@ def run_plan(
         if progress is not None and k % 200 == 0:
             progress(t)
     return samples, reason
+
+
+def _reflex_cut(reflex: ReflexArm, t: float, sample: Sample) -> tuple[str, ...]:
+    """The limbs the armed ``reflex`` floors on the tick at run time ``t``."""
+    return (reflex.reflex.limb,) if reflex.cut(t, sample) else ()
 
 
 def new_sim_rig(seed: int | None, *, rig: str = "sim", plate_mm: float | None = None, params: SimParams | None = None,

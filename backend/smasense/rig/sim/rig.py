@@ -26,7 +26,7 @@ from smasense.errors import ParamError
 from smasense.jit import njit
 from smasense.layout import ONE_COIL, Layout, pair, two_limbs
 from smasense.rig.base import Clock, DeviceNotConnectedError, Reading, RigDescription, SimClock
-from smasense.rig.sim import kernel
+from smasense.rig.sim import bend, kernel
 from smasense.rig.sim import physics as ph
 from smasense.rig.sim import sensors as sn
 from smasense.rig.sim.bend import BendSensor
@@ -41,11 +41,18 @@ class TooManyLoads(ValueError):
     """A push or pad beyond ``limits.MAX_ACTIVE_LOADS`` in progress (HTTP 422 at the API)."""
 
 
+# what a compiled advance reports (bits of its return value)
+STRIPS_LOW, NOISE_LOW, SOME_NAN = 1, 2, 4
+
+
 @njit
 def advance(CS, K, E, LS, LP, order, V, X, n_full, pulses, pads, next_t, period, C, Fc, Fl, Oc, Ol, pipe, meta,
-            normals, uniforms, noise) -> None:
+            normals, uniforms, noise, strips, strip_normals, read) -> int:
     """Physics steps (``X`` = dt, dt_last, T_amb, t0), each followed by the instruments due at its end;
-    then the camera frames whose latency has passed become visible."""
+    then the camera frames whose latency has passed become visible. With ``read``, each limb's bend
+    strip is read at the end too (``Ol[l, O_BEND]``), warmed by the mean rise of its limb's coils.
+    Returns ``STRIPS_LOW | NOISE_LOW | SOME_NAN``, as they hold: a strip's or the instruments' block of
+    draws needs refilling before the next call; a reading has no usable value."""
     dt, dt_last, T_amb, t0 = X[0], X[1], X[2], X[3]
     n = n_full + (1 if dt_last > 0.0 else 0)
     t = t0
@@ -54,11 +61,31 @@ def advance(CS, K, E, LS, LP, order, V, X, n_full, pulses, pads, next_t, period,
         t = t0 + j * dt + h
         kernel.step(CS, K, E, LS, LP, order, V, h, T_amb, t, pulses, pads)
         sn.sample_due(t, V, CS, K, LS, next_t, period, C, Fc, Fl, Oc, Ol, pipe, meta, normals, uniforms, noise)
+    flags = NOISE_LOW if noise[sn.N_NEXT_NORMAL] > sn.LOW or noise[sn.N_NEXT_UNIFORM] > sn.LOW else 0
     for l in range(LS.shape[0]):
         while meta[l, 1] > 0 and pipe[l, meta[l, 0], 0] <= t + 1e-12:
             Ol[l, sn.O_THETA] = pipe[l, meta[l, 0], 1]
             meta[l, 0] = (meta[l, 0] + 1) % sn.PIPE
             meta[l, 1] -= 1
+        if read:
+            rise, n_coils = 0.0, 0
+            for k in range(CS.shape[0]):
+                if int(E[k, kernel.E_LIMB]) == l:
+                    rise += CS[k, ph.S_TW]
+                    n_coils += 1
+            rise = rise / n_coils - T_amb
+            Ol[l, sn.O_BEND] = bend.strip_read(strips[l], strip_normals[l], t, math.degrees(LS[l, kernel.L_THETA]),
+                                               rise, noise[sn.N_ON] != 0)
+            if strips[l, bend.S_CURSOR] > bend.LOW:
+                flags |= STRIPS_LOW
+    if read:
+        for x in Oc.flat:
+            if math.isnan(x):
+                return flags | SOME_NAN
+        for x in Ol.flat:
+            if math.isnan(x):
+                return flags | SOME_NAN
+    return flags
 
 
 @dataclass(frozen=True)
@@ -141,8 +168,9 @@ class SimulatedRig:
             for j, nominal in sn.CALIBRATED:
                 self.Fc[:, j] += p.run_drift * (fresh[:, j] - nominal)
             self.Fl += p.run_drift * sn.camera_calibration(p, drift, n_l)
-        self.Oc = np.full((n_c, 3), np.nan)
-        self.Ol = np.full((n_l, 2), np.nan)
+        # what a read sees, one flat row in the order of the reading's columns: each coil's cells, then each limb's
+        self._out = np.full(3 * n_c + 3 * n_l, np.nan)
+        self.Oc, self.Ol = self._out[:3 * n_c].reshape(n_c, 3), self._out[3 * n_c:].reshape(n_l, 3)
         self.pipe = np.zeros((n_l, sn.PIPE, 2))
         self.meta = np.zeros((n_l, 2), dtype=np.int64)
         self._X = np.zeros(4)
@@ -154,18 +182,19 @@ class SimulatedRig:
         self.read_delay_s = 0.0       # each read takes this long in rig time (an overrunning tick)
         self.read_hang_s = 0.0        # each read blocks this long in wall time (a hung driver)
         self._tc_nan: set[str] = set()   # thermocouples that report NaN (a driver that parsed garbage)
-        # one bend sensor per limb (docs/physics.md 11), each with its own seeded noise
+        # one bend sensor per limb (docs/physics.md 11), each with its own seeded noise; their rows live in
+        # the arrays the compiled read walks
         self.bends = {
             name: BendSensor(seed=None if seed is None else seed * 100 + j) for j, name in enumerate(self.limb_names)
         }
+        self.strips, self.strip_normals = np.zeros((n_l, bend.N_S)), np.zeros((n_l, bend.BLOCK))
+        for j, name in enumerate(self.limb_names):
+            self.bends[name].adopt(self.strips[j], self.strip_normals[j])
         self._index = {name: k for k, name in enumerate(self.names)}
         _warm(self.p)
         col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
         self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T")] + \
-            [col(base, name) for name in self.limb_names for base in ("theta", "F_ext")]
-        # what each read walks for the bend sensors: limb row, sensor, column, the limb's coils' rows
-        self._bend_rows = tuple((j, self.bends[limb.name], col("bend", limb.name),
-                                 tuple(self._index[a] for a in limb.actuators)) for j, limb in enumerate(layout.limbs))
+            [col(base, name) for name in self.limb_names for base in ("theta", "F_ext", "bend")]
         if plate_mm is not None:
             self.set_plate(None, plate_mm)
 
@@ -186,19 +215,23 @@ class SimulatedRig:
         sets every coil (``apply(0.0)``: all off)."""
         if not isinstance(voltages, dict):
             voltages = dict.fromkeys(self.names, float(voltages))
-        idx = {}
+        index, V_max = self._index, self.p.V_max_V
+        rows = []
         for name, v in voltages.items():
-            k = self._index.get(name)
+            k = index.get(name)
             if k is None:
                 raise ValueError(f"no actuator {name!r}; this rig has {self.names}")
-            if not (0.0 <= v <= self.p.V_max_V):
-                raise ValueError(f"voltage {v} V for {name} outside the supply's 0..{self.p.V_max_V} V")
-            idx[k] = float(v)
+            if not (0.0 <= v <= V_max):
+                raise ValueError(f"voltage {v} V for {name} outside the supply's 0..{V_max} V")
+            rows.append((k, float(v)))
         with self._lock:
             self._check_connected()
-            self._advance(self.clock.now())
-            for k, v in idx.items():
-                self.V[k] = v
+            t = self.clock.now()
+            if t - self._t > 1e-12:
+                self._advance(t)
+            V = self.V
+            for k, v in rows:
+                V[k] = v
 
     def read(self) -> Reading:
         """Every coil's V, i, T and every limb's theta, F_ext and bend, named by the layout (None: no value)."""
@@ -207,19 +240,16 @@ class SimulatedRig:
         if self.read_delay_s > 0:
             self.clock.sleep_until(self.clock.now() + self.read_delay_s)
         with self._lock:
-            self._check_connected()
+            if self._closed or self.psu_disconnected:
+                self._check_connected()
             t = self.clock.now()
-            self._advance(t)
-            values = self.Oc.ravel().tolist()
-            values += self.Ol.ravel().tolist()
-            out: dict[str, float | None] = {name: None if v != v else v for name, v in zip(self._columns, values)}
+            flags = self._advance(t, read=True)
+            values = self._out.tolist()
+            out: dict[str, float | None] = dict(zip(self._columns, values))
+            if flags & SOME_NAN:
+                out = {name: None if v != v else v for name, v in out.items()}
             for name in self._tc_nan:
                 out[self.layout.column("T", name)] = math.nan
-            T_w, theta, noise = self.CS[:, ph.S_TW].tolist(), self.LS[:, kernel.L_THETA].tolist(), self.noise.enabled
-            for j, sensor, column, coils in self._bend_rows:       # the strip warms with its limb's coils' mean
-                sensor.noise = noise
-                rise = sum(T_w[k] for k in coils) / len(coils) - self.T_amb_C
-                out[column] = sensor.read(t, math.degrees(theta[j]), rise)
             return Reading(t, out)
 
     def close(self) -> None:
@@ -443,27 +473,42 @@ class SimulatedRig:
         if self.psu_disconnected:
             raise DeviceNotConnectedError("power supply not responding (injected fault)")
 
-    def _advance(self, t_end: float) -> None:
+    def _advance(self, t_end: float, read: bool = False) -> int:
         """Step the physics up to ``t_end`` in ``physics_dt_s`` steps (the last one shorter if need be);
         each instrument samples at the first step end at or after each of its due times. A long span goes
-        in chunks, so that one compiled call never draws more noise than the block has left."""
-        dt = self.p.physics_dt_s
-        X = self._X
-        while t_end - self._t > 1e-12:
-            span = t_end - self._t
-            n_full = int(span / dt + 1e-9)
-            if n_full > self._max_steps:
-                n_full, dt_last, chunk_end = self._max_steps, 0.0, self._t + self._max_steps * dt
+        in chunks, so that one compiled call never draws more noise than the block has left. ``read``: the
+        bend strips are read at ``t_end`` (by the last call, one of no steps when no time has passed).
+        Returns the last call's flags (0 when none was made)."""
+        dt, X = self.p.physics_dt_s, self._X
+        while True:
+            t0 = self._t
+            span = t_end - t0
+            if span > 1e-12:
+                n_full = int(span / dt + 1e-9)
+                last = n_full <= self._max_steps
+                if last:
+                    dt_last, chunk_end = span - n_full * dt, t_end
+                else:
+                    n_full, dt_last, chunk_end = self._max_steps, 0.0, t0 + self._max_steps * dt
+            elif read:
+                n_full, dt_last, chunk_end, last = 0, 0.0, t0, True
             else:
-                dt_last, chunk_end = span - n_full * dt, t_end
-            if len(self._pulses) or len(self._pads):
-                self._drop_finished(self._t)
-            X[0], X[1], X[2], X[3] = dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C, self._t
-            self.noise.ensure()
-            advance(self.CS, self.K, self.E, self.LS, self.LP, self.order, self.V, X, n_full, self._pulses,
-                    self._pads, self.next_t, self.period, self.C, self.Fc, self.Fl, self.Oc, self.Ol, self.pipe,
-                    self.meta, self.noise.normals, self.noise.uniforms, self.noise.state)
+                return 0
+            if self._pulses.shape[0] or self._pads.shape[0]:
+                self._drop_finished(t0)
+            X[0], X[1], X[2], X[3] = dt, dt_last if dt_last > 1e-12 else 0.0, self.T_amb_C, t0
+            flags = advance(self.CS, self.K, self.E, self.LS, self.LP, self.order, self.V, X, n_full, self._pulses,
+                            self._pads, self.next_t, self.period, self.C, self.Fc, self.Fl, self.Oc, self.Ol,
+                            self.pipe, self.meta, self.noise.normals, self.noise.uniforms, self.noise.state,
+                            self.strips, self.strip_normals, read and last)
+            if flags & NOISE_LOW:
+                self.noise.ensure()
+            if flags & STRIPS_LOW:
+                for sensor in self.bends.values():
+                    sensor.refill()
             self._t = chunk_end
+            if last:
+                return flags
 
 
 _warmed = False

@@ -28,10 +28,13 @@ from smasense.rig.sim.params import SimParams
 N_NEXT_NORMAL, N_NEXT_UNIFORM, N_ON = range(3)
 # what a read sees, NaN for nothing usable: a coil's Oc[k, ...] and a limb's Ol[l, ...]
 O_V, O_I, O_T = range(3)
-O_THETA, O_F = range(2)
+O_THETA, O_F, O_BEND = range(3)
 # a limb's camera: lost (1) or not, and its zero's calibration error Fl[l, ...]
 FL_CAM_LOST, FL_CAM_BIAS, N_FL = range(3)
 PIPE = 32          # camera frames in flight (latency / frame period, with room to spare)
+BLOCK = 8192       # draws generated ahead per block
+RESERVE = 1024     # draws left before a compiled advance (the rig bounds its steps per call by it)
+LOW = BLOCK - RESERVE
 
 
 @njit
@@ -47,9 +50,9 @@ class Noise:
     sequence is a function of the seed.
     """
 
-    BLOCK = 8192
-    RESERVE = 1024     # draws left before a compiled advance (the rig bounds its steps per call by it)
-    LOW = BLOCK - RESERVE
+    BLOCK = BLOCK
+    RESERVE = RESERVE
+    LOW = LOW
 
     def __init__(self, seed: int | list[int] | None) -> None:
         self.rng = np.random.default_rng(seed)
@@ -66,7 +69,8 @@ class Noise:
         self.state[N_ON] = 1 if on else 0
 
     def ensure(self) -> None:
-        """Fresh blocks when fewer than ``RESERVE`` draws are left (called before each compiled advance)."""
+        """Fresh blocks when fewer than ``RESERVE`` draws are left (the rig calls it when its compiled advance
+        reports a block low, so the next advance finds ``RESERVE`` draws)."""
         if self.state[N_NEXT_NORMAL] > self.LOW:
             self.normals = self.rng.standard_normal(self.BLOCK)
             self.state[N_NEXT_NORMAL] = 0
