@@ -48,8 +48,10 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
         tm = tm.json()
         assert 0.9 < tm["a1"] < 1.0 and tm["a2"] > 0 and tm["rmse_C"] < 1.0
 
+        # T_max 95: the 38-degree hold needs more than the supervisor allows, however late the loaded loop ticks
+        # (at 100 it limited on 16 of 152 ticks alone, and on none in one loaded CI run; at 95 on about 70)
         free = c.post("/api/runs", json={"kind": "babbling", "params": {
-            "T_max": 100, "gamma": 0.8, "thermal_model_id": tm["id"], "setpoint_range": [10, 40], "n_setpoints": 3,
+            "T_max": 95, "gamma": 0.8, "thermal_model_id": tm["id"], "setpoint_range": [10, 40], "n_setpoints": 3,
             "hold_s": 25 / SPEED, "seed": 1, "kp": 0.12, "ki": 0.004 * SPEED}})
         assert free.status_code == 201, free.text
         free = wait_run(c, free.json()["id"], timeout_s=120)
@@ -59,7 +61,7 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
         assert max(thetas) - thetas[0] > 15, "the camera saw the limb bend"
         marks = [a["text"] for a in c.get(f"/api/runs/{free['id']}/annotations").json()]
         assert "supervisor limiting" in marks, marks
-        assert max(r["T"] for r in table if r["T"] is not None) <= 100 + 6, (
+        assert max(r["T"] for r in table if r["T"] is not None) <= 95 + 6, (
             "the supervisor held (thermocouple lag aside)"
         )
 
