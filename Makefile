@@ -14,12 +14,14 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
+# --no-compile: pip would byte-compile every installed file (most never imported); Python compiles what
+# it imports on first use. A fresh test install took 78 s with it and 32 s without.
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e '.[hardware]'
+	$(BIN)/pip install -q --no-compile -e '.[hardware]'
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/pip install -q --no-compile -e '.[test]'
 	touch $@ $(VENV)/.installed
 
 install: $(VENV)/.installed
