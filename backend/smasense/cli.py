@@ -515,10 +515,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _twin(args: argparse.Namespace) -> int:
     """``twin fit``, ``twin replay`` and ``twin check`` (docs/twin.md)."""
-    import csv
     import json
-
-    import numpy as np
 
     from smasense.errors import DatasetError
     from smasense.tasks import SchedulerError
@@ -554,11 +551,7 @@ def _twin(args: argparse.Namespace) -> int:
         if args.figure:
             replay.figure(rec, sim, f"{rec.name}: {'twin ' + args.params if args.params else 'datasheet twin'} over "
                           "the recording").write_html(args.figure, include_plotlyjs="directory")
-        with open(args.out, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(list(cols))
-            for row in np.column_stack(list(cols.values())):
-                w.writerow([f"{v:.6g}" for v in row])
+        replay.write_csv(args.out, cols)
         print(f"smasense twin replay: {len(rec.t)} rows of {rec.name} through the twin; wrote {args.out}")
         return 0
     # check: leave one file out, the identified twin beside the datasheet twin on the file it never saw

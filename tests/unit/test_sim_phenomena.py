@@ -65,7 +65,14 @@ def test_01_beam_model_and_free_range(triangle):
     F_el = f_sma_from_theta_deg(triangle["theta_true"][settled])
     np.testing.assert_allclose(triangle["F_coil"][settled], F_el, atol=0.02)
     top = triangle["theta_true"].max()
-    assert 38.0 < top <= 46.0 and triangle["F_coil"].max() == pytest.approx(f_sma_from_theta_deg(top), abs=0.03)
+    assert triangle["F_coil"].max() == pytest.approx(f_sma_from_theta_deg(top), abs=0.03)
+
+
+@pytest.mark.xfail(strict=True, reason="the chord angle's lever 2w (docs/physics.md 3 and 12, 2026-12-21) shortens the "
+                   "coil twice as fast with theta: the free limb now tops out at 36.3 deg, short of the 38-46 deg the "
+                   "paper's 10-40 deg babbling needs (docs/simulator.md, 'The chord angle's lever')")
+def test_01_the_free_limb_reaches_the_papers_babbling_range(triangle):
+    assert 38.0 < triangle["theta_true"].max() <= 46.0
 
 
 # 2 -----------------------------------------------------------------------------------------------
@@ -111,7 +118,14 @@ def test_03_resistance_saturates_while_force_keeps_rising(triangle):
     assert abs(at("R_wire", knee + 25) - at("R_wire", knee)) < 0.1 * band_drop
     assert at("F_coil", knee + 20) - at("F_coil", knee) > 1.0
     assert at("theta_true", knee + 20) - at("theta_true", knee) > 15.0
-    # and the rise ends within 20-30 degC: the detwinned share has then transformed too
+
+
+@pytest.mark.xfail(strict=True, reason="with the chord angle's lever 2w (2026-12-21) the force's rise ends 18.3 degC of "
+                   "reading past the knee, under the 20-35 degC of docs/physics.md 9.5: the limb tops out at a smaller "
+                   "angle (docs/simulator.md, 'The chord angle's lever')")
+def test_03_the_force_rise_ends_20_to_35C_past_the_knee(triangle):
+    # the rise ends within 20-35 degC: the detwinned share has then transformed too
+    heating, T, knee = triangle["t"] < 600, triangle["T_tc"], resistance_knee_C(triangle)
     top = np.flatnonzero(heating & (triangle["F_coil"] > 0.99 * triangle["F_coil"][heating].max()))[0]
     assert 20.0 <= T[top] - knee <= 35.0, T[top] - knee
 

@@ -279,8 +279,8 @@ def recall_gap(rows: list[dict], T_max: float) -> Finding:
              "recall{T,theta} > recall{R,theta}, |precision difference| <= 15 points, precision > 0",
         reproduced=bool(checks) and all(checks),
         figure="least recall{T,theta} - recall{R,theta} (points)", value=_num(min(gaps)) if gaps else None, bound=0.0,
-        note="the simulated plate forces are small (about 0.035 x the coil's excess force, docs/physics.md 3), "
-             "so below 90 degC few samples exceed 0.04 N and none 0.08 N")
+        note="the simulated plate forces are small (about 0.07 x the coil's excess force, 2w/J, docs/physics.md 3): "
+             "below 90 degC few samples reach the paper's thresholds")
 
 
 def memory_helps(results: list[dict]) -> Finding:

@@ -13,6 +13,7 @@ before it commanded.
 
 from __future__ import annotations
 
+import csv
 import math
 from dataclasses import dataclass, field
 
@@ -47,17 +48,18 @@ def replay(rec: Recording, twin: Twin) -> dict[str, np.ndarray]:
     n = len(rec.t)
     out = {"t": rec.t.copy(), **{f"T.{c}": np.empty(n) for c in COILS},
            **{f"theta.{limb}": np.empty(n) for limb in LIMBS}}
-    T_cols = [(c, out[f"T.{c}"]) for c in COILS]
-    th_cols = [(limb, out[f"theta.{limb}"]) for limb in LIMBS]
+    T_cols = [(rig.names.index(c), out[f"T.{c}"]) for c in COILS]
+    th_cols = [(rig.limb_names.index(limb), out[f"theta.{limb}"]) for limb in LIMBS]
     duty = [(c, rec.duty[c]) for c in COILS]
     t0 = float(rec.t[0])
     for k in range(n):
         rig.clock.sleep_until(float(rec.t[k]) - t0)
         rig.apply({c: twin.drive_V * math.sqrt(d[k]) for c, d in duty})   # advances to this row, then commands
-        for c, col in T_cols:
-            col[k] = rig.coil(c).T_tc
-        for limb, col in th_cols:
-            col[k] = math.degrees(rig.limb(limb).theta)
+        T_tc, theta = rig.truths()
+        for j, col in T_cols:
+            col[k] = T_tc[j]
+        for j, col in th_cols:
+            col[k] = math.degrees(theta[j])
     return out
 
 
@@ -65,6 +67,15 @@ def as_recorded(rec: Recording, sim: dict[str, np.ndarray]) -> dict[str, np.ndar
     """The replay's columns in the logger's convention (its sign, from its rest angle), to plot over the file."""
     return {"t": sim["t"], **{f"T.{c}": sim[f"T.{c}"] for c in COILS},
             **{f"theta.{limb}": rec.theta_rest[limb] - sim[f"theta.{limb}"] for limb in LIMBS}}
+
+
+def write_csv(path, cols: dict[str, np.ndarray]) -> None:
+    """The replay's columns as CSV, six significant digits (``smasense twin replay --out``)."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(list(cols))
+        for row in np.column_stack(list(cols.values())):
+            w.writerow([f"{v:.6g}" for v in row])
 
 
 def figure(rec: Recording, sim: dict[str, np.ndarray], title: str = ""):

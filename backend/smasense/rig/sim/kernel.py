@@ -61,6 +61,11 @@ C_T_PREV = ph.N_S + 3    # the wire's temperature at the start of the step (its 
 C_TJ = ph.N_S + 4        # the junction's temperature (a node of its own when K_CJ > 0; docs/physics.md 12)
 N_CS = ph.N_S + 5
 # --- per-limb constants LP[l, ...] and state LS[l, ...] ------------------------------------------------
+# The coil's lever in a limb's balance, in units of its offset w (docs/physics.md 3). The limb's angle theta is
+# the chord angle: the paper's tip displacement L sin^2(theta)/theta is the constant-curvature arc's of total
+# bend phi = 2 theta, so a coil at offset w shortens by w phi = 2 w theta, and by virtual work its force acts
+# on theta through 2 w: loads' moments divide by 2 w, and the plate's force is 2 w times the net over its lever.
+LEVER = 2.0
 LP_L, LP_W, LP_ZETA, LP_PARENT, LP_THC, LP_PLATE_SIDE, LP_PLATE_S, N_LP = range(8)
 # L_LOAD: the tip force a limb passes to its parent; L_EQ_*: what its last equilibrium was solved for
 # (plate side and angle, the children's load; L_EQ_SIDE NaN: solve again), so an unchanged limb is not re-solved
@@ -160,9 +165,9 @@ def build_constants(layout: Layout, p: SimParams, q: CouplingParams, *, parents:
 
 @njit
 def coil_force(theta, CSk, Kk, Ek) -> float:
-    """``k(xi) (delta_0 + e_pre - s w theta - delta_L_coil m_S)+`` with ``m_S`` the detwinned martensite."""
+    """``k(xi) (delta_0 + e_pre - 2 s w theta - delta_L_coil m_S)+`` with ``m_S`` the detwinned martensite."""
     m_S = CSk[C_WS] * CSk[ph.S_POP_S + ph.P_XI]
-    stretch = Kk[ph.K_DELTA0] + Ek[E_PRE_MM] - Ek[E_SIDE] * Kk[ph.K_W] * theta - Kk[ph.K_DLC] * m_S
+    stretch = Kk[ph.K_DELTA0] + Ek[E_PRE_MM] - Ek[E_SIDE] * LEVER * Kk[ph.K_W] * theta - Kk[ph.K_DLC] * m_S
     xi = CSk[ph.S_XI]
     return (xi * Kk[ph.K_KM] + (1.0 - xi) * Kk[ph.K_KA]) * stretch if stretch > 0.0 else 0.0
 
@@ -280,7 +285,8 @@ def _limb_loads(l, theta, pulses, pads, t_s, L_mm, what) -> float:
 
 @njit
 def limb_net_N(theta, l, CS, K, E, LP, LS, pulses, pads, t_s) -> float:
-    """Coils' net force on limb ``l`` minus what holds it at ``theta`` (elastic, own and child loads)."""
+    """Coils' net force on limb ``l`` minus what holds it at ``theta`` (elastic, own and child loads; a load's
+    moment counts through the coil's lever ``LEVER w``)."""
     f = -elastic_force_scalar(theta, LP[l, LP_ZETA])
     for k in range(CS.shape[0]):
         if int(E[k, E_LIMB]) == l:
@@ -294,7 +300,7 @@ def limb_net_N(theta, l, CS, K, E, LP, LS, pulses, pads, t_s) -> float:
     if load != 0.0:
         own += load * tip_jacobian_scalar(theta, LP[l, LP_L])
     if own != 0.0 or moment != 0.0:
-        f -= (own + moment) / LP[l, LP_W]
+        f -= (own + moment) / (LEVER * LP[l, LP_W])
     return f
 
 
@@ -410,7 +416,7 @@ def step(CS, K, E, LS, LP, order, V, dt, T_amb, t_s, pulses, pads) -> None:
         if plate != 0.0 and (theta >= hi if plate > 0.0 else theta <= lo):
             at = hi if plate > 0.0 else lo
             net = limb_net_N(at, l, CS, K, E, LP, LS, pulses, pads, t_s)
-            F_plate = max(0.0, plate * net * LP[l, LP_W] / ph.load_arm_mm(abs(at), LP[l, LP_PLATE_S], LP[l, LP_L]))
+            F_plate = max(0.0, plate * net * LEVER * LP[l, LP_W] / ph.load_arm_mm(abs(at), LP[l, LP_PLATE_S], LP[l, LP_L]))
         tip = _limb_loads(l, theta_eq, pulses, pads, t_s, LP[l, LP_L], 0)
         LS[l, L_THETA], LS[l, L_THETA_EQ], LS[l, L_FPLATE], LS[l, L_TIP] = theta, theta_eq, F_plate, abs(tip)
         LS[l, L_LOAD] = tip + plate * F_plate

@@ -453,6 +453,11 @@ class SimulatedRig:
                          float(r[ph.S_XI]), w_S * float(r[ph.S_POP_S + ph.P_XI]), w_S,
                          float(r[kernel.C_TJ]) if self.K[self._index[name], ph.K_CJ] > 0 else math.nan)
 
+    def truths(self) -> tuple[list[float], list[float]]:
+        """Every coil's thermocouple junction (degC, in the layout's order) and every limb's angle (rad), as
+        :meth:`coil` and :meth:`limb` give them one at a time (a replay reads them on every row)."""
+        return self.CS[:, ph.S_TTC].tolist(), self.LS[:, kernel.L_THETA].tolist()
+
     def limb(self, name: str | None = None) -> LimbTruth:
         """Limb ``name``'s hidden state (None: the rig's only limb)."""
         r = self.LS[self._limb(name)]
