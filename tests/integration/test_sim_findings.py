@@ -56,8 +56,8 @@ def test_14_the_campaign_reaches_every_plate_from_100C(two_population):
     assert findings.campaign_contact(two_population[2])[0].reproduced
 
 
-@pytest.mark.xfail(strict=True, reason="with the chord angle's lever 2w (2026-12-21) one martensite population also reaches "
-                   "every plate from 100 degC: the second population is no longer what makes contact possible "
+@pytest.mark.xfail(strict=True, reason="with the chord angle's lever 2w (2026-12-21) one martensite population also "
+                   "reaches every plate from 100 degC: the second population is no longer what makes contact possible "
                    "(docs/simulator.md, 'The chord angle's lever')")
 def test_14_one_population_alone_misses_a_plate(single_population):
     assert not findings.campaign_contact(single_population[2])[0].reproduced

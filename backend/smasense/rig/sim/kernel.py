@@ -416,7 +416,8 @@ def step(CS, K, E, LS, LP, order, V, dt, T_amb, t_s, pulses, pads) -> None:
         if plate != 0.0 and (theta >= hi if plate > 0.0 else theta <= lo):
             at = hi if plate > 0.0 else lo
             net = limb_net_N(at, l, CS, K, E, LP, LS, pulses, pads, t_s)
-            F_plate = max(0.0, plate * net * LEVER * LP[l, LP_W] / ph.load_arm_mm(abs(at), LP[l, LP_PLATE_S], LP[l, LP_L]))
+            arm = ph.load_arm_mm(abs(at), LP[l, LP_PLATE_S], LP[l, LP_L])
+            F_plate = max(0.0, plate * net * LEVER * LP[l, LP_W] / arm)
         tip = _limb_loads(l, theta_eq, pulses, pads, t_s, LP[l, LP_L], 0)
         LS[l, L_THETA], LS[l, L_THETA_EQ], LS[l, L_FPLATE], LS[l, L_TIP] = theta, theta_eq, F_plate, abs(tip)
         LS[l, L_LOAD] = tip + plate * F_plate
