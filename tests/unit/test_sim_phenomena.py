@@ -121,8 +121,8 @@ def test_03_resistance_saturates_while_force_keeps_rising(triangle):
 
 
 @pytest.mark.xfail(strict=True, reason="with the chord angle's lever 2w (2026-12-21) the force's rise ends 18.3 degC "
-                   "of reading past the knee, under the 20-35 degC of docs/physics.md 9.5: the limb tops out at a smaller "
-                   "angle (docs/simulator.md, 'The chord angle's lever')")
+                   "of reading past the knee, under the 20-35 degC of docs/physics.md 9.5: the limb tops out at a "
+                   "smaller angle (docs/simulator.md, 'The chord angle's lever')")
 def test_03_the_force_rise_ends_20_to_35C_past_the_knee(triangle):
     # the rise ends within 20-35 degC: the detwinned share has then transformed too
     heating, T, knee = triangle["t"] < 600, triangle["T_tc"], resistance_knee_C(triangle)
