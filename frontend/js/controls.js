@@ -80,6 +80,10 @@ export function wire() {
   $("reflex-arm").onclick = async () => {
     const body = { limit_N: Number($("reflex-limit").value) };
     if (!$("reflex-limb-row").classList.contains("hidden")) body.limb = $("reflex-limb").value;
+    if (!$("reflex-retract-row").classList.contains("hidden") && $("reflex-retract").checked) {
+      body.retract = true;
+      body.retract_s = Number($("reflex-retract-s").value);
+    }
     try {
       const r = await api("POST", "/api/reflex", body);
       msg("reflex-msg", r.warning ? `armed — ${r.warning}` : `armed at ${body.limit_N} N`);

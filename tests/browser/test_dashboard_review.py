@@ -85,6 +85,8 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
     page.click("#reflex-arm")
     page.wait_for_selector('#reflex-state[data-reflex-state="armed"]', timeout=10000)
     assert "limit 0.3 N" in page.text_content("#reflex-state")
+    assert page.is_hidden("#reflex-retract-row"), "one coil: nothing can pull the limb back"
+    assert page.is_hidden("#reflex-limb-row"), "one limb: no limb to choose (a label's display once overrode .hidden)"
     page.click("#reflex-release")
     page.wait_for_selector('#reflex-state[data-reflex-state="off"]', timeout=10000)
     assert not errors, errors

@@ -47,6 +47,8 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
                                       "els => els.map((e) => [e.dataset.limb, e.dataset.contactState])")
     assert limbs == [["limb0", "unknown"], ["limb1", "unknown"]]
     assert page.get_attribute("#contact", "data-contact-state") == "unknown"
+    # each limb has a coil on each side: the reflex may retract with the opposite coil
+    page.wait_for_selector("#reflex-retract-row:not(.hidden)", timeout=10000)
 
     # each coil's own voltage, applied by name
     assert page.is_hidden("#voltage-input")

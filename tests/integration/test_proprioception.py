@@ -148,6 +148,9 @@ def test_the_reflex_floors_the_heating_on_the_first_tick_and_lowers_the_peak_for
         low = c.post("/api/reflex", json={"limit_N": round(0.9 * threshold, 5), "onset_N": 0.005}).json()
         assert "noise will fire" in (low.get("warning") or ""), low
         c.delete("/api/reflex")
+        one_sided = c.post("/api/reflex", json={"limit_N": 0.05, "retract": True})
+        assert one_sided.status_code == 422 and one_sided.json()["field"] == "retract", one_sided.json()
+        assert c.get("/api/reflex").json()["armed"] == {}, "a refused reflex arms nothing"
         limit = math.ceil(max(threshold, 0.03) * 1e4) / 1e4      # at or above it: rounded, not rounded down
         free_id, free, _ = drive_into_the_plate()
         reflex_id, held, state = drive_into_the_plate(limit)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from smasense.control.plans import one_coil
-from smasense.control.reflex import Reflex, ReflexArm
+from smasense.control.reflex import Cut, Reflex, ReflexArm, arm_for, decide_all
 from smasense.control.tick import ControlTick
 from smasense.control.trip import HardTrip
 from smasense.rig.base import Reading, RigDescription
@@ -93,7 +93,7 @@ def test_the_tick_floors_the_command_on_the_tick_the_reflex_cuts_and_not_before(
 
     est = Estimate()
     def cut(t):
-        return lambda s: ("limb",) if a.cut(t, s) else ()
+        return lambda s: Cut(("limb",)) if a.cut(t, s) else Cut()
 
     before = step.tick(_step_reading(0.0), t_run_s=None, manual_V={"coil": 2.5}, estimator=est, cut=cut(0.0))
     assert before.u["coil"] == pytest.approx(2.5) and before.cut == ()
@@ -118,7 +118,7 @@ def test_on_a_rig_with_several_limbs_the_cut_floors_that_limbs_coils_only():
         values |= {f"V.{a.name}": 1.0, f"i.{a.name}": 0.55, f"T.{a.name}": 50.0}
     values |= {"theta.limb0": 5.0, "theta.limb1": 0.0, "F_ext.limb0": 0.0, "F_ext.limb1": 0.0}
     manual = {"limb0_fwd": 2.0, "limb1_fwd": 1.5}
-    tick = step.tick(Reading(0.0, values), t_run_s=None, manual_V=manual, cut=lambda s: ("limb1",))
+    tick = step.tick(Reading(0.0, values), t_run_s=None, manual_V=manual, cut=lambda s: Cut(("limb1",)))
     assert tick.cut == ("limb1",)
     assert tick.u["limb0_fwd"] == pytest.approx(2.0)
     assert tick.u["limb1_fwd"] == pytest.approx(step.floor_V["limb1_fwd"])
@@ -253,3 +253,95 @@ def test_a_cut_that_began_before_a_run_is_that_runs_firing_too():
     released.cut(0.1, {"F_hat": 0.01, "F_ext": 0.0})
     released.overlap(9)                              # released before the run: not the run's
     assert released.firings[0].run_ids == []
+
+
+def _pair_tick(T_rev: float = 40.0):
+    from smasense.layout import pair
+
+    d = RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=pair())
+    return d, ControlTick(d, HardTrip(trip_C=150.0))
+
+
+def _pair_reading(t: float, theta: float, T_rev: float = 40.0, i_rev: float = 0.22) -> Reading:
+    return Reading(t, {"V.fwd": 2.0, "i.fwd": 1.1, "T.fwd": 90.0, "V.rev": 0.4, "i.rev": i_rev, "T.rev": T_rev,
+                       "theta": theta, "F_ext": 0.2, "bend": theta})
+
+
+class _Estimate:
+    def __init__(self, F: float) -> None:
+        self.F = F
+
+    def apply(self, sample):
+        sample["F_hat"], sample["contact"] = self.F, 1
+
+
+def test_a_retracting_reflex_floors_the_pushing_coil_and_drives_the_opposite_one_for_its_pulse_only():
+    d, tick = _pair_tick()
+    a = arm_for(Reflex(0.1, "limb", hold_s=0.0, retract=True, retract_V=1.5, retract_s=1.0), d.layout)
+    est, manual = _Estimate(0.3), {"fwd": 2.5}
+    ticks = [tick.tick(_pair_reading(0.1 * k, 20.0, 40.0 + k), t_run_s=None, manual_V=manual, estimator=est,
+                       cut=lambda s, k=k: decide_all({"limb": a}, 0.1 * k, s)) for k in range(15)]
+    first = ticks[0]
+    assert first.cut == ("limb",) and first.retracting == ("rev",)
+    assert first.u["fwd"] == pytest.approx(tick.floor_V["fwd"]) and first.u["rev"] == pytest.approx(1.5)
+    assert first.sample["u_nom.rev"] == 1.5, "the pulse is the retracting coil's nominal command on its ticks"
+    pulling = [k for k, r in enumerate(ticks) if r.retracting]
+    assert pulling == list(range(10)), "the pulse lasts retract_s (1 s at 10 Hz), not as long as the cut"
+    assert all(r.cut == ("limb",) and r.u["rev"] == pytest.approx(tick.floor_V["rev"]) for r in ticks[10:])
+    f = a.firings[0]
+    assert f.retracted_with == ("rev",) and f.retract_s == pytest.approx(0.9) and f.retract_peak_T_C == 49.0
+    assert "retracted with rev" in f.text() and f.public()["retracted_with"] == ["rev"]
+
+
+def test_the_retraction_pulls_against_the_bend_the_contact_stopped_and_is_bounded_by_that_coils_supervisor():
+    from smasense.control.supervisor import Supervisor
+    from smasense.control.thermal import ThermalModel
+
+    d, tick = _pair_tick()
+    a = arm_for(Reflex(0.1, "limb", retract=True, retract_V=3.0), d.layout)
+    hot = Supervisor(ThermalModel(a1=0.99, a2=0.5, a3=0.3, dt_s=0.05), T_max_C=60.0, gamma=0.8)
+    r = tick.tick(_pair_reading(0.0, -20.0, T_rev=59.0), t_run_s=None, manual_V={"rev": 2.5}, estimator=_Estimate(0.3),
+                  supervisors={"fwd": hot}, cut=lambda s: decide_all({"limb": a}, 0.0, s))
+    assert r.retracting == ("fwd",), "bent negative (the rev coil pushed): the fwd coil pulls it back"
+    assert r.u["rev"] == pytest.approx(tick.floor_V["rev"])
+    assert r.u["fwd"] < 3.0 and "fwd" in r.limited, "the retracting coil's own supervisor bounds its pulse"
+
+
+def test_a_retraction_is_refused_on_a_limb_with_coils_on_one_side_and_over_the_supply():
+    import threading
+
+    from smasense.errors import ParamError
+    from smasense.layout import ONE_COIL, pair
+    from smasense.live.broadcast import Broadcaster
+    from smasense.live.interlock import Interlock
+    from smasense.live.outputs import Outputs
+
+    def outputs(layout):
+        return Outputs(RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=layout),
+                       Interlock(Broadcaster()), threading.Lock(), lambda: None)
+
+    one = outputs(ONE_COIL)
+    with pytest.raises(ParamError) as e:
+        one.arm_reflex(Reflex(0.1, "limb", retract=True, retract_V=1.0))
+    assert e.value.field == "retract"
+    two = outputs(pair())
+    with pytest.raises(ParamError) as e:
+        two.arm_reflex(Reflex(0.1, "limb", retract=True, retract_V=5.0))
+    assert e.value.field == "retract_V"
+    assert two.arm_reflex(Reflex(0.1, "limb", retract=True, retract_V=1.0))["armed"]["limb"]["retract"]
+    with pytest.raises(ValueError):
+        Reflex(0.1, "limb", retract=True, retract_V=1.0, retract_s=30.0)
+
+
+def test_a_coils_pull_ends_once_its_resistance_has_fallen_through_its_transformation():
+    """Heating the pulling wire past its transformation only heats it (on the identified twin a 10-s pulse at the
+    supply's maximum took it to 352 degC while its thermocouple read under 100): its own R says when it is done."""
+    d, tick = _pair_tick()
+    a = arm_for(Reflex(0.1, "limb", retract=True, retract_V=1.5, retract_s=2.0), d.layout)
+    currents = [0.22, 0.22, 0.225, 0.23, 0.24, 0.245, 0.25, 0.25]       # R.rev 1.82 -> 1.60 ohm (-12 %)
+    ticks = [tick.tick(_pair_reading(0.1 * k, 20.0, i_rev=i), t_run_s=None, manual_V={"fwd": 2.5},
+                       estimator=_Estimate(0.3), cut=lambda s, k=k: decide_all({"limb": a}, 0.1 * k, s))
+             for k, i in enumerate(currents)]
+    assert [bool(r.retracting) for r in ticks] == [True, True, True, True, False, False, False, False], (
+        "the pull ends on the first tick its R is 8 % below the start (0.4/0.24 = 1.667 against 1.818)")
+    assert a.firings[0].retract_s == pytest.approx(0.3) and ticks[-1].cut == ("limb",)

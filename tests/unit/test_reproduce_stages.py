@@ -174,3 +174,35 @@ def test_each_swept_constant_takes_the_values_its_source_allows_and_quick_takes_
     assert quick == {"tc_beta": [], "sigma_cr reading": ["56 MPa: with the Wahl factor"],
                      "transformation temperatures' reading": []}
     assert all(set(w.stages) <= {s.name for s in reproduce.STAGES} for w in reproduce.SWEPT)
+
+
+def test_a_stage_its_data_cannot_support_stops_the_run_with_its_reason_and_keeps_what_came_before(tmp_path,
+                                                                                                 monkeypatch):
+    """The re-identified twin's campaign held no contact over 0.02 N: the contact stage's calibration raised, and
+    the whole reproduction died with a traceback, its report unwritten. Now the run stops there and says why."""
+    import json
+
+    from smasense.errors import ParamError
+    from smasense.paper import reproduce as rp
+    from smasense.paper.common import StageResult
+    from smasense.paper.report import Text
+
+    def fine(ctx):
+        return StageResult([Text("the first stage ran")], [], {"first": 1})
+
+    def starved(ctx):
+        raise ParamError("contact_floor_N", "with a floor of 0.02 N the data have no contact samples; both are needed")
+
+    def never(ctx):
+        raise AssertionError("a stage after the stop ran")
+
+    stages = (rp.Stage("first", lambda c: "first", fine), rp.Stage("contact", lambda c: "contact", starved),
+              rp.Stage("after", lambda c: "after", never))
+    monkeypatch.setattr(rp, "stages_until", lambda name: stages)
+    rp.reproduce(tmp_path / "out", quick=True)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["stopped"] == {"stage": "contact", "reason": "ParamError: contact_floor_N: with a floor of 0.02 N "
+                                  "the data have no contact samples; both are needed"}
+    assert summary["first"] == 1 and [s["name"] for s in summary["stages"]] == ["first"]
+    readme = (tmp_path / "out" / "README.md").read_text()
+    assert "the first stage ran" in readme and "Stopped at the stage 'contact'" in readme

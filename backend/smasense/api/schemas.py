@@ -406,6 +406,14 @@ class ReflexRequest(Strict):
                            "detection latency)")
     hold_s: float = Field(10.0, ge=0.0, le=600.0, description="the least time a cut lasts, s: the estimate may "
                           "fall before the force the wire holds does")
+    retract: bool = Field(False, description="on a limb with a coil on each side: also drive the coils opposite the "
+                          "contact for a bounded pulse, through their own supervisor, to pull the limb off")
+    retract_V: float | None = Field(None, gt=0.0, le=100.0, description="the retracting coils' nominal voltage "
+                                    "(default: the supply's maximum; the pull of each coil ends once its resistance "
+                                    "has fallen retract_R_drop below its start)")
+    retract_s: float = Field(2.0, gt=0.0, le=10.0, description="the pulse's length at most, s (it ends with the cut)")
+    retract_R_drop: float = Field(0.08, gt=0.0, lt=0.5, description="a pulling coil stops once its resistance is this "
+                                  "fraction below its value at the pulse's start: its wire has transformed")
 
 
 class ReflexState(BaseModel):

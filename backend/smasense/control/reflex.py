@@ -1,12 +1,15 @@
 """The contact reflex (docs/contracts.md, "Proprioception and the contact reflex"): when a limb's estimated
-external force passes a limit, that limb's heating goes to the floor until the estimate falls back.
+external force passes a limit, that limb's heating goes to the floor until the estimate falls back; on a limb
+with a coil on each side it may also drive the opposite coil for a bounded pulse, to pull the limb off.
 
 :class:`Reflex` is the law, frozen and checked; :class:`ReflexArm` is one armed reflex's state in the
 loop, with the measurements of each firing (:class:`Firing`). The tick asks :meth:`ReflexArm.cut`
 once per tick with that tick's sample; a cut limb's actuators are commanded through the same safe path
 as a fault (:meth:`smasense.control.step.ActuatorStep.command` with ``safe=True``), so the floor keeps
 current flowing for the resistance reading and nothing here can raise a command: the reflex only ever
-lowers it, and the hard trip and the supervisor stay in force beneath it.
+lowers it, and the hard trip and the supervisor stay in force beneath it. A retracting reflex asks the
+tick to drive the coils opposite the contact at ``retract_V`` for at most ``retract_s`` (:class:`Cut`): that
+command too goes through the coil's own supervisor, its floor and the hard trip.
 """
 
 from __future__ import annotations
@@ -14,10 +17,23 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from smasense.columns import Sample
 
 KEPT_FIRINGS = 200
+MAX_RETRACT_S = 10.0      # the longest pulse a retraction drives the opposite coil for
+
+
+class Cut(NamedTuple):
+    """What the armed reflexes ask of one tick: the limbs whose actuators go to their floor, and the actuators
+    a retraction drives instead (nominal volts, through their own supervisor and floor)."""
+
+    limbs: tuple[str, ...] = ()
+    drive: dict[str, float] | None = None
+
+
+NO_CUT = Cut()
 
 
 @dataclass(frozen=True)
@@ -44,6 +60,12 @@ class Reflex:
     release_fraction: float = 0.8
     onset_N: float = 0.01          # contact onset on the force plate, for the detection latency
     hold_s: float = 10.0           # the least time a cut lasts
+    retract: bool = False          # also drive the coils opposite the contact (a limb with a coil on each side)
+    retract_V: float = 0.0         # their nominal voltage during the pulse
+    retract_s: float = 2.0         # the pulse's length at most; it ends earlier when the cut is released
+    retract_R_drop: float = 0.08   # ... and, coil by coil, once its resistance has fallen this fraction below its
+                                   # value at the pulse's start: the wire has transformed (the cold-to-hot drop is
+                                   # 8-15 %, docs/physics.md 2), and heating it further only heats it
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.limit_N) and 0.0 < self.limit_N <= 10.0):
@@ -54,10 +76,18 @@ class Reflex:
             raise ValueError("onset_N must be positive and below limit_N")
         if not (math.isfinite(self.hold_s) and 0.0 <= self.hold_s <= 600.0):
             raise ValueError("hold_s must be in [0, 600] s")
+        if self.retract and not (math.isfinite(self.retract_V) and self.retract_V > 0.0):
+            raise ValueError("retract_V must be a positive voltage")
+        if not (math.isfinite(self.retract_s) and 0.0 < self.retract_s <= MAX_RETRACT_S):
+            raise ValueError(f"retract_s must be in (0, {MAX_RETRACT_S:g}] s")
+        if not 0.0 < self.retract_R_drop < 0.5:
+            raise ValueError("retract_R_drop must be in (0, 0.5)")
 
     def describe(self) -> dict:
         return {"limb": self.limb, "limit_N": self.limit_N, "release_fraction": self.release_fraction,
-                "onset_N": self.onset_N, "hold_s": self.hold_s}
+                "onset_N": self.onset_N, "hold_s": self.hold_s, "retract": self.retract,
+                **({"retract_V": self.retract_V, "retract_s": self.retract_s, "retract_R_drop": self.retract_R_drop}
+                   if self.retract else {})}
 
 
 @dataclass
@@ -81,6 +111,9 @@ class Firing:
     reported_for: set[int] = field(default_factory=set)   # the runs it has been annotated on
     refire: bool = False                       # the same contact fired before (no detection latency of its own)
     complete: bool = False
+    retracted_with: tuple[str, ...] = ()       # the coils the retraction drove (none: no retraction)
+    retract_s: float | None = None             # how long it drove them
+    retract_peak_T_C: float | None = None      # their thermocouples' peak during the pulse
 
     def overlaps(self, run_id: int) -> None:
         if run_id not in self.run_ids:
@@ -99,7 +132,9 @@ class Firing:
                 "detection_latency_s": self.detection_latency_s, "cut_latency_s": self.cut_latency_s,
                 "fall_50_s": self.fall_50_s, "fall_10_s": self.fall_10_s, "peak_after_cut_N": self.peak_after_cut_N,
                 "rise_after_cut_N": self.rise_after_cut_N, "released_t_s": self.released_t_s, "refire": self.refire,
-                "run_id": self.run_id, "run_ids": list(self.run_ids), "complete": self.complete}
+                "run_id": self.run_id, "run_ids": list(self.run_ids), "complete": self.complete,
+                "retracted_with": list(self.retracted_with), "retract_s": self.retract_s,
+                "retract_peak_T_C": self.retract_peak_T_C}
 
     def text(self, label: str = "") -> str:
         def s(v, unit="s", fmt=".2f"):
@@ -111,6 +146,8 @@ class Firing:
             f"{label}reflex fired: F_hat {self.F_hat_N:.3f} N; {detection}, cut {s(None if self.cut_latency_s is None else self.cut_latency_s * 1e3, 'ms', '.1f')}; "  # noqa: E501
             f"measured force to 50 % in {s(self.fall_50_s)}, to 10 % in {s(self.fall_10_s)}; "
             + ("no rise after the cut" if not rise else f"ROSE {rise:.3f} N after the cut")
+            + (f"; retracted with {', '.join(self.retracted_with)} for {s(self.retract_s)} "
+               f"(its thermocouple's peak {s(self.retract_peak_T_C, 'degC', '.1f')})" if self.retracted_with else "")
         )
 
 
@@ -120,6 +157,10 @@ class ReflexArm:
 
     reflex: Reflex
     columns: dict[str, str]          # the limb's F_hat, F_ext and contact (the indicator's level) column names
+    # a retraction's: the limb's coils by side, each with its thermocouple's and resistance's columns, and the
+    # limb's angle column
+    sides: dict[int, tuple[tuple[str, str, str], ...]] = field(default_factory=dict)
+    theta_column: str = "theta"
     cut_now: bool = False
     # the newest firings (a reflex that chatters for hours must not grow the loop's memory or its per-tick work)
     firings: deque = field(default_factory=lambda: deque(maxlen=KEPT_FIRINGS))
@@ -129,6 +170,9 @@ class ReflexArm:
     smooth_s: float = 0.25           # the plate's force is low-passed for the fall and rise (its noise is not a rise)
     F_smooth: float | None = None
     _t_last: float | None = None
+    _retract: tuple[tuple[tuple[str, str, str], ...], float] | None = None   # (coils, pulse end) while on
+    _R_start: dict[str, float | None] = field(default_factory=dict)   # each pulling coil's R when its pulse began
+    _pulling: set[str] = field(default_factory=set)                   # the coils still pulling
 
     def cut(self, t_s: float, sample: Sample) -> bool:
         """This tick's decision (and the bookkeeping of the plate's onset and of an open firing)."""
@@ -165,12 +209,65 @@ class ReflexArm:
                                        detection_latency_s=t_s - onset if first and onset is not None else None,
                                        peak_after_cut_N=F_meas,
                                        refire=self.onset_t is not None and not first))
+            self._start_retraction(t_s, sample)
         elif (self.cut_now and (F_hat < r.release_fraction * r.limit_N or level == 0)
               and t_s - self.firings[-1].t_s >= r.hold_s):
             self.cut_now = False
             if self.firings and self.firings[-1].released_t_s is None:
                 self.firings[-1].released_t_s = t_s
         return self.cut_now
+
+    def _start_retraction(self, t_s: float, sample: Sample) -> None:
+        """On a firing: the coils on the side opposite the limb's bend (the bend the contact stopped) pull it
+        back, from this tick for ``retract_s``. No angle this tick, or no coil on that side: no retraction."""
+        r = self.reflex
+        theta = sample.get(self.theta_column)
+        if not r.retract or theta is None or not math.isfinite(theta) or theta == 0.0:
+            return
+        coils = self.sides.get(-1 if theta > 0.0 else 1, ())
+        if coils:
+            self._retract = (coils, t_s + r.retract_s)
+            self._R_start = {name: sample.get(c_R) for name, _, c_R in coils}
+            self._pulling = {name for name, _, _ in coils}
+            f = self.firings[-1]
+            f.retracted_with, f.retract_s = tuple(name for name, _, _ in coils), 0.0
+
+    def retraction(self, t_s: float, sample: Sample) -> dict[str, float]:
+        """The coils a retraction drives on this tick, and their nominal voltage: none once the pulse is over
+        or the cut released, and not a coil whose resistance has fallen ``retract_R_drop`` below its value at
+        the pulse's start (it has transformed: the pull is made). The pulse's length and its coils' peak
+        thermocouple go on the firing."""
+        if self._retract is None:
+            return {}
+        coils, until = self._retract
+        f = self.firings[-1]
+        if not self.cut_now or t_s >= until - 1e-9:
+            self._retract = None
+            return {}
+        drive = {}
+        for name, c_T, c_R in coils:
+            if name not in self._pulling:
+                continue
+            T, R = sample.get(c_T), sample.get(c_R)
+            if T is not None and math.isfinite(T):
+                f.retract_peak_T_C = T if f.retract_peak_T_C is None else max(f.retract_peak_T_C, T)
+            R0 = self._R_start.get(name)
+            if R0 is None:                             # no reading when the pulse began: the first one since
+                self._R_start[name] = R0 = R
+            if R is not None and R0 is not None and R <= (1.0 - self.reflex.retract_R_drop) * R0:
+                self._pulling.discard(name)            # transformed: this coil's pull is made
+                continue
+            drive[name] = self.reflex.retract_V
+        if not drive:
+            self._retract = None
+            return {}
+        f.retract_s = t_s - f.t_s
+        return drive
+
+    def decide(self, t_s: float, sample: Sample) -> tuple[bool, dict[str, float]]:
+        """This tick's cut and the retraction's drive on it."""
+        cut = self.cut(t_s, sample)
+        return cut, self.retraction(t_s, sample)
 
     def _follow(self, t_s: float, F_ext: float | None) -> None:
         if not self.firings or self.firings[-1].complete:
@@ -194,6 +291,7 @@ class ReflexArm:
         """The reflex was disarmed or re-armed: its open firing ends at the last tick it saw, its fall
         measured as far as it got (the loop calls this, then reports the firings on their runs)."""
         self.cut_now = False
+        self._retract = None
         for f in self.firings:
             if f.released_t_s is None:
                 f.released_t_s = self._t_last if self._t_last is not None else f.t_s
@@ -226,3 +324,26 @@ class ReflexArm:
             "cut": self.cut_now,
             "firings": [f.public() for f in list(self.firings)[-50:]],
         }
+
+
+def decide_all(reflexes: dict[str, ReflexArm], t_s: float, sample: Sample) -> Cut:
+    """Every armed limb's decision on this tick's sample (the tick's ``cut``)."""
+    limbs: list[str] = []
+    drive: dict[str, float] = {}
+    for limb, arm in reflexes.items():
+        cut, pulls = arm.decide(t_s, sample)
+        if cut:
+            limbs.append(limb)
+        drive.update(pulls)
+    return Cut(tuple(limbs), drive or None)
+
+
+def arm_for(reflex: Reflex, layout) -> ReflexArm:
+    """An armed reflex on ``layout``'s limb ``reflex.limb``: its columns, and its coils by side for a retraction."""
+    col = layout.column
+    sides: dict[int, list[tuple[str, str, str]]] = {}
+    for a in layout.actuators:
+        if a.limb == reflex.limb:
+            sides.setdefault(a.side, []).append((a.name, col("T", a.name), col("R", a.name)))
+    return ReflexArm(reflex, {b: col(b, reflex.limb) for b in ("F_hat", "F_ext", "contact")},
+                     sides={side: tuple(v) for side, v in sides.items()}, theta_column=col("theta", reflex.limb))

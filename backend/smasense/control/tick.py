@@ -23,6 +23,7 @@ from typing import Callable, NamedTuple, Protocol
 
 from smasense.columns import Sample
 from smasense.control.plans import Plan
+from smasense.control.reflex import NO_CUT, Cut
 from smasense.control.step import ActuatorStep
 from smasense.control.supervisor import Supervisor
 from smasense.control.trip import HardTrip
@@ -51,6 +52,7 @@ class TickResult(NamedTuple):
     limited: tuple[str, ...]   # the actuators whose supervisor lowered the command
     cut: tuple[str, ...] = ()  # the limbs the contact reflex floored
     tripped: bool = False      # some coil read over the hard trip: every coil is off (0 V)
+    retracting: tuple[str, ...] = ()   # the actuators a retracting reflex drove (their nominal its pulse)
 
 
 class ControlTick:
@@ -106,7 +108,7 @@ class ControlTick:
     def tick(self, reading: Reading, *, t_run_s: float | None, plan: Plan | None = None,
              manual_V: dict[str, float] | None = None, supervisors: dict[str, Supervisor] | None = None,
              estimator: TickEstimator | None = None, hold: bool = False, off: bool = False, angle: str = "theta",
-             cut: Callable[[Sample], tuple[str, ...]] | None = None) -> TickResult:
+             cut: Callable[[Sample], Cut] | None = None) -> TickResult:
         """One tick of every actuator: the sample, each actuator's command, and why to abort (or None).
 
         With a ``plan`` and a run time ``t_run_s`` the plan gives the nominal commands; otherwise the
@@ -117,7 +119,8 @@ class ControlTick:
         the camera is required only when it is ``theta``, and a limb the plan gives a setpoint is blind
         without it.
         ``cut`` (the contact reflex) names the limbs to floor this tick, after the estimate and before
-        the command."""
+        the command, and the actuators a retraction drives instead (their nominal its pulse's voltage,
+        through their supervisor and floor like any command; a fault, a blind tick or a hold floors them too)."""
         sample, fault, blind = self.measure(reading, camera_needed=angle == "theta")
         if estimator is not None:
             try:
@@ -126,7 +129,8 @@ class ControlTick:
                 self.estimator_errors += 1
                 if self.estimator_errors == 1:
                     log.exception("live estimator failed (further failures are counted, not logged)")
-        cut_limbs = cut(sample) if cut is not None else ()
+        reflex = cut(sample) if cut is not None else NO_CUT
+        cut_limbs, drive = reflex.limbs, reflex.drive or {}
         if plan is not None and t_run_s is not None:
             u_nom, setpoints = plan.command(t_run_s, sample)
             self._check_names(u_nom, setpoints)
@@ -140,9 +144,10 @@ class ControlTick:
         u, limited, tripped = {}, [], False
         for name, step, limb, c_u_nom, c_u in self._command_rows:
             step.blind_ticks += blind
-            nominal = u_nom.get(name, 0.0)
+            pulled = name in drive if drive else False
+            nominal = drive[name] if pulled else u_nom.get(name, 0.0)
             u[name], lim = step.command(nominal, supervisor=supervisors.get(name),
-                                        safe=safe or (limb in cut_limbs if cut_limbs else False))
+                                        safe=safe or (limb in cut_limbs and not pulled if cut_limbs else False))
             sample[c_u_nom], sample[c_u] = nominal, u[name]
             if lim:
                 limited.append(name)
@@ -153,7 +158,8 @@ class ControlTick:
         self.applied(reading.t_s, u)
         for limb, c_setpoint in self._setpoint_rows:
             sample[c_setpoint] = setpoints.get(limb)
-        return TickResult(sample, u, fault, blind, bool(limited), tuple(limited), tuple(cut_limbs), tripped)
+        return TickResult(sample, u, fault, blind, bool(limited), tuple(limited), tuple(cut_limbs), tripped,
+                          tuple(drive))
 
     def _check_names(self, u_nom: dict[str, float], setpoints: dict[str, float | None]) -> None:
         """A plan that names an actuator or limb this rig does not have is a plan for another rig."""

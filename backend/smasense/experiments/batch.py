@@ -18,7 +18,7 @@ from smasense.control.plans import (
     ThermalCalibrationParams,
     ThermalCalibrationPlan,
 )
-from smasense.control.reflex import ReflexArm
+from smasense.control.reflex import Cut, ReflexArm, decide_all
 from smasense.control.supervisor import Supervisor
 from smasense.control.thermal import (
     ThermalFit,
@@ -89,9 +89,9 @@ def run_plan(
     return samples, reason
 
 
-def _reflex_cut(reflex: ReflexArm, t: float, sample: Sample) -> tuple[str, ...]:
-    """The limbs the armed ``reflex`` floors on the tick at run time ``t``."""
-    return (reflex.reflex.limb,) if reflex.cut(t, sample) else ()
+def _reflex_cut(reflex: ReflexArm, t: float, sample: Sample) -> Cut:
+    """What the armed ``reflex`` asks of the tick at run time ``t``."""
+    return decide_all({reflex.reflex.limb: reflex}, t, sample)
 
 
 def new_sim_rig(seed: int | None, *, rig: str = "sim", plate_mm: float | None = None, params: SimParams | None = None,

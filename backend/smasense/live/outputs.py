@@ -11,12 +11,13 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass
+from functools import partial
 from typing import Callable
 
 from smasense.columns import Sample
-from smasense.control.reflex import Reflex, ReflexArm
+from smasense.control.reflex import Cut, Reflex, ReflexArm, arm_for, decide_all
 from smasense.control.supervisor import Supervisor
-from smasense.errors import CommandRejected, ControlConflict
+from smasense.errors import CommandRejected, ControlConflict, ParamError
 from smasense.live.interlock import Interlock
 from smasense.live.runs import MANUAL_KINDS, ActiveRun
 from smasense.rig.base import RigDescription
@@ -104,7 +105,11 @@ class Outputs:
         layout = self.description.layout
         if reflex.limb not in self.limbs:
             raise CommandRejected(f"no limb {reflex.limb!r}; this rig has {self.limbs}")
-        arm = ReflexArm(reflex, {b: layout.column(b, reflex.limb) for b in ("F_hat", "F_ext", "contact")})
+        if reflex.retract and layout.sides(reflex.limb) != {1, -1}:
+            raise ParamError("retract", f"limb {reflex.limb!r} has coils on one side only: no coil can pull it back")
+        if reflex.retract and reflex.retract_V > self.description.V_max_V:
+            raise ParamError("retract_V", f"{reflex.retract_V:g} V is over the supply's {self.description.V_max_V:g} V")
+        arm = arm_for(reflex, layout)
         with self._lock:
             old = self.reflexes.get(reflex.limb)
             if old is not None:
@@ -137,8 +142,8 @@ class Outputs:
         return retired
 
     @staticmethod
-    def reflex_cut(reflexes: dict[str, ReflexArm], t_s: float) -> Callable[[Sample], tuple[str, ...]] | None:
+    def reflex_cut(reflexes: dict[str, ReflexArm], t_s: float) -> Callable[[Sample], Cut] | None:
         """The tick's ``cut`` callable: each armed limb's decision on this tick's sample."""
         if not reflexes:
             return None
-        return lambda sample: tuple(limb for limb, arm in reflexes.items() if arm.cut(t_s, sample))
+        return partial(decide_all, reflexes, t_s)

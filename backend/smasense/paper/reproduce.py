@@ -653,7 +653,14 @@ def reproduce(out: Path, *, quick: bool = False, seed: int = 0, bench_seed: int 
         for stage in stages:
             say(stage.title(ctx))
             t0 = time.perf_counter()
-            result = stage.run(ctx)
+            try:
+                result = stage.run(ctx)
+            except DATA_STOPS as exc:            # this run's data cannot go on: say so, keep what it found
+                summary["stopped"] = {"stage": stage.name, "reason": f"{type(exc).__name__}: {exc}"}
+                rep.text(f"\n**Stopped at the stage '{stage.name}'**: {type(exc).__name__}: {exc}. The findings of "
+                         "this stage and the stages after it are not stated on this run.")
+                say(f"stopped at {stage.name}: {exc}")
+                break
             for part in result.parts:
                 rep.add(part)
             ctx.findings += result.findings

@@ -117,6 +117,20 @@ export function showReflex(rig) {
     sel.innerHTML = "";
     for (const limb of r.limbs) { const o = document.createElement("option"); o.value = o.textContent = limb; sel.appendChild(o); }
   }
+  // retraction: only where the chosen limb has a coil on each side
+  const limb = r.limbs.length > 1 ? sel.value : r.limbs[0];
+  const sides = new Set(((rig.layout && rig.layout.actuators) || []).filter((a) => a.limb === limb).map((a) => a.side));
+  $("reflex-retract-row").classList.toggle("hidden", !(sides.has(1) && sides.has(-1)));
+  // the newest firing of any limb, with its cause and what followed
+  const firings = armed.flatMap(([name, a]) => a.firings.map((f) => [name, a, f])).sort((x, y) => x[2].t_s - y[2].t_s);
+  const newest = firings.length ? firings[firings.length - 1] : null;
+  $("reflex-last").textContent = !newest ? "" : (([name, a, f]) =>
+    `last firing${r.limbs.length > 1 ? " on " + name : ""} at t ${f.t_s.toFixed(1)} s: F̂ ${f.F_hat_N.toFixed(3)} N over ` +
+    `the ${a.limit_N} N limit with contact indicated` +
+    (f.fall_50_s !== null ? `; measured force to 50 % in ${f.fall_50_s.toFixed(2)} s` : "") +
+    (f.retracted_with && f.retracted_with.length ? `; pulled back with ${f.retracted_with.join(", ")} for ` +
+      `${(f.retract_s || 0).toFixed(2)} s (its thermocouple's peak ` +
+      `${f.retract_peak_T_C === null ? "n/a" : f.retract_peak_T_C.toFixed(1) + " °C"})` : ""))(newest);
 }
 
 export function showSupervisor(sup) {

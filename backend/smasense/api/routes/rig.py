@@ -38,7 +38,10 @@ def arm_reflex(body: ReflexRequest, session: SessionDep) -> dict:
                          "fire (fit one, calibrate its threshold and activate it first)")
     if body.onset_N >= body.limit_N:
         raise ParamError("onset_N", "the plate's onset must lie below the limit")
-    state = session.outputs.arm_reflex(Reflex(body.limit_N, limb, body.release_fraction, body.onset_N, body.hold_s))
+    retract_V = body.retract_V if body.retract_V is not None else session.description.V_max_V
+    state = session.outputs.arm_reflex(Reflex(body.limit_N, limb, body.release_fraction, body.onset_N, body.hold_s,
+                                              retract=body.retract, retract_V=retract_V, retract_s=body.retract_s,
+                                              retract_R_drop=body.retract_R_drop))
     described = session.estimator.describe() or {}
     thresholds = (described.get("limbs", {}).get(limb) or {}).get("thresholds_N")
     if thresholds and body.limit_N < thresholds[0]:
