@@ -69,10 +69,14 @@ def test_reproduce_on_a_twin_states_each_finding_beside_the_datasheet_twins(tmp_
     assert f"{2 * n + 1}/{2 * n + 1}" in r.stderr and r.stderr.count(" s] ") == 2 * n + 1
     twin = json.loads((root / "summary.json").read_text())
     assert twin["sim_params_file"] == str(twin_file) and twin["sim_params"] == load_params(twin_file).model_dump()
-    # the steady voltage that heats as the lab's largest duty (0.35) on the identified supply did: 13.345 V sqrt(0.35)
-    assert twin["sim_params"]["V_max_V"] == pytest.approx(13.345 * 0.35 ** 0.5, abs=1e-3)
+    # the steady voltage that heats as the lab's largest duty did on the identified supply: drive_V sqrt(duty_max)
+    import tomllib
+
+    doc = tomllib.loads(twin_file.read_text())
+    assert doc["drive"]["duty_max"] == 0.35
+    assert twin["sim_params"]["V_max_V"] == pytest.approx(doc["drive"]["drive_V"] * 0.35 ** 0.5, abs=1e-9)
     assert twin["coupling"] == load_coupling(twin_file, "sim:pair").model_dump()
-    assert twin["coupling"]["pretension_N"] == pytest.approx(0.945, abs=1e-3) and twin["coupling"]["limb_L_mm"] is None
+    assert twin["coupling"]["pretension_N"] == doc["coupling"]["pretension_N"] and twin["coupling"]["limb_L_mm"] is None
     summary = json.loads((root / "datasheet" / "summary.json").read_text())
     assert summary["sim_params_file"] is None and summary["sim_params"] == load_params(None).model_dump()
     assert [s["name"] for s in summary["stages"]] == ["free_cycle"]
