@@ -18,7 +18,7 @@ from tests.waiting import wait_for, wait_run
 
 from .wsclient import read_stream, rows
 
-SPEED = 10.0
+SPEED = 5.0
 
 
 @pytest.fixture
@@ -49,7 +49,10 @@ def test_calibrate_babble_campaign_fit_activate_detect_on_emulated_hardware(emul
         assert 0.9 < tm["a1"] < 1.0 and tm["a2"] > 0 and tm["rmse_C"] < 1.0
 
         # T_max 95: the 38-degree hold needs more than the supervisor allows, however late the loaded loop ticks
-        # (at 100 it limited on 16 of 152 ticks alone, and on none in one loaded CI run; at 95 on about 70)
+        # (at 100 it limited on 16 of 152 ticks alone, and on none in one loaded CI run). SPEED 5, not 10: a late
+        # tick of the server's loop is SPEED times as much rig time at the last command, and at 10 the reading
+        # peaked at 102.5 degC in a CI run beside a CPU-bound process; at 5, beside two, 96.5-96.75 degC, the
+        # supervisor limiting on 111-135 of 301 ticks
         free = c.post("/api/runs", json={"kind": "babbling", "params": {
             "T_max": 95, "gamma": 0.8, "thermal_model_id": tm["id"], "setpoint_range": [10, 40], "n_setpoints": 3,
             "hold_s": 25 / SPEED, "seed": 1, "kp": 0.12, "ki": 0.004 * SPEED}})
