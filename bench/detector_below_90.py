@@ -14,12 +14,11 @@ import sys
 
 import numpy as np
 
-from smasense.control.plans import one_coil
 from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.registry import Registry
 from smasense.estimation.threshold import ContactClassifier
 from smasense.experiments.batch import new_sim_rig, run_plan
-from smasense.paper.reproduce import push_demo
+from smasense.paper.reproduce import PushedHold, push_demo
 from smasense.rig.sim import SimParams
 from smasense.storage.db import Storage
 
@@ -33,21 +32,7 @@ def column(samples, name: str) -> np.ndarray:
 def pushes_at_rest(model_doc: dict, thresholds: list[float]) -> tuple[int, float, float]:
     """Pushes on the straight limb at 0 V: how many the classifier flags, the angle's lowest, R's largest move."""
     rig = new_sim_rig(501, instrument_seed=0)
-
-    class Rest:
-        def command(self, t, sample):
-            for start, force in PUSHES:
-                if abs(t - start) < 1e-6:
-                    rig.push(force, 3.0)
-            return one_coil(0.0)
-
-        def done(self, t):
-            return t >= 125.0
-
-        def progress(self, t):
-            return {}
-
-    samples, _ = run_plan(rig, Rest(), rate_hz=20.0)
+    samples, _ = run_plan(rig, PushedHold(rig, 0.0, PUSHES, 125.0), rate_hz=20.0)
     t, theta, R = column(samples, "t"), column(samples, "theta"), column(samples, "R")
     evaluate = Evaluator(model_doc)
     F_hat = np.array([np.nan if (v := evaluate(s)) is None else v for s in samples])

@@ -18,7 +18,7 @@ from smasense.control.plans import (
     ThermalCalibrationParams,
     ThermalCalibrationPlan,
 )
-from smasense.control.reflex import Cut, ReflexArm, decide_all
+from smasense.control.reflex import ReflexArm, decide_all
 from smasense.control.supervisor import Supervisor
 from smasense.control.thermal import (
     ThermalFit,
@@ -67,11 +67,12 @@ def run_plan(
     k = 0
     reason = "completed"
     cut = None
+    armed = None if reflex is None else {reflex.reflex.limb: reflex}
     while True:
         t = k * period
         rig.clock.sleep_until(t0 + t)
-        if reflex is not None:
-            cut = partial(_reflex_cut, reflex, t)
+        if armed is not None:
+            cut = partial(decide_all, armed, t)
         result = control.tick(rig.read(), t_run_s=t, plan=plan, supervisors=supervisors, estimator=estimator,
                               angle=angle, cut=cut)
         rig.apply(result.u)
@@ -87,11 +88,6 @@ def run_plan(
         if progress is not None and k % 200 == 0:
             progress(t)
     return samples, reason
-
-
-def _reflex_cut(reflex: ReflexArm, t: float, sample: Sample) -> Cut:
-    """What the armed ``reflex`` asks of the tick at run time ``t``."""
-    return decide_all({reflex.reflex.limb: reflex}, t, sample)
 
 
 def new_sim_rig(seed: int | None, *, rig: str = "sim", plate_mm: float | None = None, params: SimParams | None = None,

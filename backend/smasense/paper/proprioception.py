@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from smasense.control.babbling import BabblingParams, BabblingPlan
-from smasense.control.reflex import Reflex, ReflexArm
+from smasense.control.reflex import Reflex, arm_for
 from smasense.control.supervisor import Supervisor
 from smasense.estimation.document import model_from_document, play_spec
 from smasense.estimation.live import LiveEstimator
@@ -145,8 +145,7 @@ def true_proprioception(ctx):
 
 
 def _reflex_run(rig, plan, supervisor, estimator, limit_N, armed: bool) -> dict:
-    columns = {"F_hat": "F_hat", "F_ext": "F_ext", "contact": "contact"}
-    arm = ReflexArm(Reflex(limit_N, "limb"), columns) if armed else None
+    arm = arm_for(Reflex(limit_N, "limb"), rig.layout) if armed else None
     wire, tc = [], []
 
     class Watch:                            # the truth beside each tick: the wire's temperature and the thermocouple's

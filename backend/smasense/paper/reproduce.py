@@ -844,6 +844,25 @@ def _press(job: tuple) -> list[dict]:
     return simulate_press_test(seed=seed, sim_params=sim_params, hold_s=60.0, instrument_seed=instrument_seed)
 
 
+class PushedHold:
+    """A one-coil plan: ``V`` held on the coil, and a 3-s finger push of each ``(start s, peak N)`` on the limb."""
+
+    def __init__(self, rig, V: float, pushes: list[tuple[float, float]], total_s: float) -> None:
+        self.rig, self.V, self.pushes, self.total_s = rig, V, pushes, total_s
+
+    def command(self, t, sample):
+        for start, force in self.pushes:
+            if abs(t - start) < 1e-6:
+                self.rig.push(force, 3.0)
+        return one_coil(self.V)
+
+    def done(self, t):
+        return t >= self.total_s
+
+    def progress(self, t):
+        return {"elapsed_s": t, "total_s": self.total_s}
+
+
 def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed: int, sim_params: SimParams,
               instrument_seed: int | None = None) -> dict:
     """Hold the limb bent, push it with a finger now and then; the live estimator and the classifier
@@ -854,21 +873,7 @@ def push_demo(storage: Storage, model_id: int, thresholds: list[float], *, seed:
     predictor = Evaluator(doc)
     rig = new_sim_rig(seed, params=sim_params, instrument_seed=instrument_seed)
     pushes = [(60.0 + 15.0 * k, 0.06 + 0.06 * (k % 5)) for k in range(10)]
-
-    class Hold:
-        def command(self, t, sample):
-            for start, force in pushes:
-                if abs(t - start) < 1e-6:
-                    rig.push(force, 3.0)
-            return one_coil(2.3)
-
-        def done(self, t):
-            return t >= 220.0
-
-        def progress(self, t):
-            return {"elapsed_s": t, "total_s": 220.0}
-
-    samples, _ = run_plan(rig, Hold(), rate_hz=20.0)
+    samples, _ = run_plan(rig, PushedHold(rig, 2.3, pushes, 220.0), rate_hz=20.0)
     cols = sample_columns(samples, ("t", "F_ext"))
     t, F = cols["t"], cols["F_ext"]
     F_hat = np.array([np.nan if (v := predictor(s)) is None else v for s in samples])
