@@ -96,7 +96,9 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     page.select_option("#run-kind", "babbling")
     page.wait_for_selector('[name="params.n_setpoints"]')
     page.fill('[name="params.T_max"]', "100")
-    page.fill('[name="params.hold_s"]', "600")                  # long enough to stop it
+    # long enough to stop on a loaded machine: 3 x 3600 s is 108 s at 100x (3 x 600 s, 18 s, once ended
+    # before the page's waits below had let the stop be clicked)
+    page.fill('[name="params.hold_s"]', "3600")
     page.fill('[name="params.n_setpoints"]', "3")
     page.click("#start-run")
     page.wait_for_function("document.getElementById('run-progress').value > 20", timeout=20000)

@@ -106,7 +106,8 @@ def test_an_over_temperature_trip_turns_the_output_off_and_off_it_stays(tmp_path
     try:
         session.outputs.command_voltage(3.0)
         wait_for(lambda: session.interlock.state is OutputState.OFF, timeout_s=60, what="the over-temperature trip")
-        assert any(kind == "tripped" for kind, _ in events.seen)
+        # the loop's thread moves the state, then tells: the event follows the state, it is waited for
+        wait_for(lambda: any(kind == "tripped" for kind, _ in events.seen), what="the tripped event")
         seen = session.ticks
         wait_for(lambda: session.ticks >= seen + 40, what="40 more ticks")
         assert session.last_sample["u"] == 0.0 and session.state()["manual_V"] == {"coil": 0.0}
