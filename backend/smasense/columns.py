@@ -7,12 +7,16 @@ COLUMNS: tuple[str, ...] = (
     "F_ext", "F_sma", "F_sma_hat", "F_hat", "contact",
     # after the contract's fourteen (docs/contracts.md: "extra columns may follow"): proprioception
     "theta_hat", "bend",
+    # the wire's temperature: the two-node model's estimate (with such a model active) and, on the
+    # simulator, the truth (docs/thermal.md)
+    "T_wire_hat", "T_wire",
 )
 
 UNITS: dict[str, str] = {
     "t": "s", "u_nom": "V", "u": "V", "V": "V", "i": "A", "R": "ohm", "T": "degC",
     "theta": "deg", "setpoint": "deg", "F_ext": "N", "F_sma": "N", "F_sma_hat": "N",
     "F_hat": "N", "contact": "-", "theta_hat": "deg", "bend": "deg",
+    "T_wire_hat": "degC", "T_wire": "degC",
 }
 
 CONTACT_LEVELS: tuple[str, ...] = ("none", "contact", "high")

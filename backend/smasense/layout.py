@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from smasense.columns import COLUMNS, UNITS
 
-ACTUATOR_COLUMNS: tuple[str, ...] = ("u_nom", "u", "V", "i", "R", "T", "F_sma_hat")
+ACTUATOR_COLUMNS: tuple[str, ...] = ("u_nom", "u", "V", "i", "R", "T", "F_sma_hat", "T_wire_hat", "T_wire")
 LIMB_COLUMNS: tuple[str, ...] = ("theta", "setpoint", "F_ext", "F_sma", "F_hat", "contact", "theta_hat", "bend")
 NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
 

@@ -8,12 +8,12 @@ export const RETRY_MAX_MS = 3000;      // up to this
 
 export const CHARTS = {
   "chart-R": { title: "Resistance R (Ω)", series: ["R"] },
-  "chart-T": { title: "Temperature T (°C)", series: ["T"] },
+  "chart-T": { title: "Temperature (°C): thermocouple T, wire estimate T̂_wire, wire (simulator)", series: ["T", "T_wire_hat", "T_wire"] },
   "chart-theta": { title: "Bending angle θ (deg): camera, pose estimate θ̂, bend sensor", series: ["theta", "theta_hat", "bend", "setpoint"] },
   "chart-F": { title: "Forces (N)", series: ["F_sma", "F_ext", "F_hat", "F_sma_hat"] },
   "chart-u": { title: "Command (V)", series: ["u_nom", "u", "V"] },
 };
-export const COLORS = { R: "#7c3aed", T: "#dc2626", theta: "#2563eb", theta_hat: "#f59e0b", bend: "#059669", setpoint: "#94a3b8", F_sma: "#059669",
+export const COLORS = { R: "#7c3aed", T: "#dc2626", T_wire_hat: "#f59e0b", T_wire: "#111827", theta: "#2563eb", theta_hat: "#f59e0b", bend: "#059669", setpoint: "#94a3b8", F_sma: "#059669",
   F_ext: "#111827", F_hat: "#f59e0b", F_sma_hat: "#0ea5e9", u_nom: "#94a3b8", u: "#2563eb", V: "#16a34a" };
 const ONE_COIL_CHARTS = JSON.parse(JSON.stringify(CHARTS));
 
@@ -25,10 +25,10 @@ export function splitColumn(name) {
 
 // a rig with several actuators or limbs: each chart shows its bases over every actuator or limb, one colour
 // per owner and a dash per base, with fewer bases than the one-coil charts so four coils do not crowd them
-const MULTI_BASES = { "chart-R": ["R"], "chart-T": ["T"], "chart-theta": ["theta", "theta_hat", "setpoint"],
+const MULTI_BASES = { "chart-R": ["R"], "chart-T": ["T", "T_wire_hat"], "chart-theta": ["theta", "theta_hat", "setpoint"],
   "chart-F": ["F_ext", "F_hat"], "chart-u": ["u"] };
 const OWNER_COLORS = ["#2563eb", "#dc2626", "#059669", "#d97706", "#7c3aed", "#0ea5e9", "#111827", "#db2777"];
-export const DASH = { setpoint: "dot", u_nom: "dot", F_hat: "dash", theta_hat: "dash", bend: "dashdot" };
+export const DASH = { setpoint: "dot", u_nom: "dot", F_hat: "dash", theta_hat: "dash", bend: "dashdot", T_wire_hat: "dash", T_wire: "dot" };
 
 /** Chart series from the stream's hello columns; true when they changed (the charts are then rebuilt). */
 export function layoutCharts(columns) {

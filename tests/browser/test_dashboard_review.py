@@ -193,15 +193,15 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
     # overlay run b aligned at the operator's note: shifted by the notes' times on the two clocks
     page.select_option("#review-align", "note")
     page.select_option("#review-overlay", str(b))
-    page.wait_for_function("document.getElementById('chart-T').data[1] && "
-                           "document.getElementById('chart-T').data[1].x.length > 10", timeout=10000)
+    page.wait_for_function("(() => { const o = document.getElementById('chart-T').data"
+                           ".find((t) => t.name === 'T (overlay)'); return o && o.x.length > 10; })()", timeout=10000)
     assert abs(float(page.get_attribute("#review-bar", "data-overlay-offset")) - ((b0 + 6.0) - (a0 + 4.0))) < 1e-6
-    assert page.evaluate("document.getElementById('chart-T').data[1].name") == "T (overlay)"
     screenshot(page, "replay")
     page.click("#review-live")
     page.wait_for_function("window.smasense.review === null", timeout=5000)
     assert not page.is_visible("#review-bar")
-    page.wait_for_function("document.getElementById('chart-T').data[1].x.length === 0", timeout=10000)
+    page.wait_for_function("!document.getElementById('chart-T').data"
+                           ".some((t) => t.name === 'T (overlay)' && t.x.length)", timeout=10000)
     assert not errors, errors
 
 

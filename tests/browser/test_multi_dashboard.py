@@ -20,8 +20,9 @@ def traces(page, chart: str) -> list[str]:
 def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
     srv = start_server(args=["--rig", "sim:two-limbs", "--sim-speed", "20", "--seed", "5"])
     page, errors = open_dashboard(browser, srv)
-    page.wait_for_function("document.getElementById('chart-T').data.length === 8", timeout=15000)
-    assert traces(page, "chart-T") == [f"T.{a}" for a in ACTS]
+    # each coil's thermocouple and its wire's estimate (empty until a two-node model is active), and their overlays
+    page.wait_for_function("document.getElementById('chart-T').data.length === 16", timeout=15000)
+    assert traces(page, "chart-T") == [f"T.{a}" for a in ACTS] + [f"T_wire_hat.{a}" for a in ACTS]
     assert traces(page, "chart-theta") == ["theta.limb0", "theta.limb1", "setpoint.limb0", "setpoint.limb1",
                                            "theta_hat.limb0", "theta_hat.limb1"]
     assert traces(page, "chart-u") == [f"u.{a}" for a in ACTS]
@@ -101,9 +102,40 @@ def test_two_limbs_page_per_limb_and_per_coil(browser, start_server):
         assert run.status_code == 201, run.text
     page.wait_for_function(
         "[...document.querySelectorAll('#actuators .act-sup')]"
-        '.every((td) => td.textContent.includes("T_max 90") && td.textContent.includes("run\'s"))',
+        '.every((td) => td.textContent.includes("T_max 90 °C on the thermocouple") && td.textContent.includes("run\'s")'
+        ' && td.dataset.guard === "thermocouple")',
         timeout=15000,
     )
     page.wait_for_function("document.getElementById('run-progress-text').textContent.includes('setpoints limb0')",
                            timeout=15000)
     assert errors == []
+
+
+def test_the_page_shows_the_wires_estimate_beside_the_thermocouple_and_what_each_coil_guards(browser, start_server):
+    """One coil of the identified twin under a two-node model guarding the wire (docs/thermal.md): the readout
+    and the temperature chart carry the estimate and the simulator's truth, the supervisor line and the
+    coil's row say the wire is guarded."""
+    from pathlib import Path
+
+    from tests.waiting import wait_run
+
+    twin = Path(__file__).resolve().parents[2] / "examples" / "twin_group_rig.toml"
+    srv = start_server(args=["--sim-speed", "50", "--seed", "6", "--sim-params", str(twin)])
+    with srv.client(timeout=60) as c:
+        cal = c.post("/api/runs", json={"kind": "thermal_calibration", "params": {"hold_s": 12}}).json()
+        assert wait_run(c, cal["id"], timeout_s=120)["status"] == "completed"
+        tm = c.post("/api/thermal-models", json={"run_ids": [cal["id"]], "input": "P", "structure": "two_node"}).json()
+        r = c.post(f"/api/thermal-models/{tm['id']}/activate", json={"T_max": 90, "guard": "wire"})
+        assert r.status_code == 200, r.text
+        c.post("/api/rig/output", json={"voltage": 4.0})
+    page, errors = open_dashboard(browser, srv)
+    page.wait_for_function("document.getElementById('supervisor').textContent.includes('guarding the wire')",
+                           timeout=15000)
+    # (a rig of several lists each coil's guard in its row: test_two_limbs_page_per_limb_and_per_coil)
+    page.wait_for_function(
+        "(() => { const d = document.getElementById('chart-T').data; const named = (n) => d.find((t) => t.name === n);"
+        " const has = (t) => t && t.y.some((v) => v !== null && v > 40);"
+        " return has(named('T_wire_hat')) && has(named('T_wire')); })()", timeout=15000)
+    readout = page.text_content("#readout")
+    assert "T̂ wire (observer)" in readout and "T wire (simulator's truth)" in readout
+    assert not errors, errors

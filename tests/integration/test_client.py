@@ -50,7 +50,9 @@ def test_the_example_goes_from_babbling_to_an_evaluated_model(example):
     assert example["calibration"].status == "completed" and example["run"].status == "completed"
     assert 0.9 < example["thermal"]["a1"] < 1.0
     df = example["samples"]
-    assert list(df.columns[:16]) == example["run"].columns and len(df) == example["run"].n_samples == 240 * 20 + 1
+    n = len(example["run"].columns)               # the run's columns, then the example's offline estimates
+    assert list(df.columns[:n]) == example["run"].columns and "T_wire" in example["run"].columns
+    assert len(df) == example["run"].n_samples == 240 * 20 + 1
     assert example["path"].is_file() and json.loads(example["path"].read_text())["format"] == "smasense-model/1"
     assert (df["F_ext"] > 0.02).any() and df["F_hat_offline"].notna().mean() > 0.9
     assert df["contact_offline"].isin([0, 1, 2]).all()

@@ -153,7 +153,8 @@ def test_the_active_supervisor_guards_manual_output_and_runs(fast_server):
         r = c.post(f"/api/thermal-models/{tm_P['id']}/activate", json={"T_max": 60, "gamma": 0.8, "lead_s": 2.6})
         assert r.status_code == 200, r.text
         assert c.get("/api/rig").json()["supervisor"]["active"] == {
-            "thermal_model_id": tm_P["id"], "T_max": 60, "gamma": 0.8, "input": "P", "lead_s": 2.6}
+            "thermal_model_id": tm_P["id"], "T_max": 60, "gamma": 0.8, "input": "P", "lead_s": 2.6,
+            "guard": "thermocouple", "structure": "affine"}
         # manual output, no run: 2.6 V would take the wire to ~150 degC; the supervisor holds it near 60
         assert c.post("/api/rig/output", json={"voltage": 2.6}).json()["voltage"] == {"coil": 2.6}
         def limited() -> bool:        # one snapshot: the flag and the sample it describes

@@ -23,7 +23,7 @@ def test_the_pair_names_its_coils_and_keeps_the_one_limb_bare():
 def test_the_two_limb_rig_names_coils_and_limbs():
     layout = two_limbs()
     cols = layout.columns()
-    assert len(cols) == 1 + 7 * 4 + 8 * 2              # the limb columns include theta_hat and bend
+    assert len(cols) == 1 + 9 * 4 + 8 * 2      # limbs: theta_hat and bend among them; coils: T_wire_hat, T_wire
     assert {"T.limb0_fwd", "T.limb1_rev", "theta.limb0", "theta.limb1", "F_ext.limb1", "contact.limb0"} <= set(cols)
     assert [a["side"] for a in layout.public()["actuators"]] == [1, -1, 1, -1]
     assert layout.public()["limbs"][1] == {"name": "limb1", "actuators": ["limb1_fwd", "limb1_rev"], "angle": "camera"}

@@ -129,7 +129,7 @@ def test_one_coil_is_the_layout_of_one_a_push_on_its_straight_limb_bends_it_past
     pushed = rig.coil()
     assert rig.limb().theta < theta0 - math.radians(1.0)
     assert pushed.F_coil > 0.005 and pushed.R_wire != coil0.R_wire
-    assert set(rig.read().values) == {"V", "i", "T", "theta", "F_ext", "bend"}   # the layout of one: bare names
+    assert set(rig.read().values) == {"V", "i", "T", "T_wire", "theta", "F_ext", "bend"}   # a layout of one: bare names
 
 
 def test_two_limbs_in_series_the_base_limb_carries_the_tip_limbs_load():

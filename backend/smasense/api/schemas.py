@@ -157,6 +157,12 @@ class ThermalFitRequest(Strict):
     run_ids: RunIds
     input: Literal["V", "P"] = Field("V", description="u: the voltage (the paper's) or the electrical power V i")
     actuator: Name | None = Field(None, description="a run with several actuators: fit on this actuator's T and u")
+    structure: Literal["affine", "two_node"] = Field("affine", description="affine: the paper's model of the reading; "
+                                                     "two_node: the wire and the thermocouple's junction, with the "
+                                                     "wire's observer (T_wire_hat), as well")
+    junction_share: float | None = Field(None, gt=0.0, le=1.0, description="two_node: the junction's steady share of "
+                                         "the wire's rise, which the thermocouple cannot tell (default 0.33: the "
+                                         "smallest of the lab's coils, docs/thermal.md)")
 
 
 class SupervisorActivate(Strict):
@@ -164,6 +170,9 @@ class SupervisorActivate(Strict):
     gamma: float = Field(0.8, gt=0.0, le=1.0)
     lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation, s (0: the paper's law)")
     actuator: Name | None = Field(None, description="a rig with several actuators: the one this supervisor guards")
+    guard: Literal["thermocouple", "wire"] = Field("thermocouple", description="the temperature the law bounds: the "
+                                                   "thermocouple's reading (the paper's) or the wire's estimate "
+                                                   "(a two_node model)")
 
 
 class HistoryOptions(Strict):
@@ -310,6 +319,8 @@ class SupervisorInfo(Closed):
     gamma: float
     input: Literal["V", "P"]
     lead_s: float
+    guard: Literal["thermocouple", "wire"] = Field(..., description="the temperature the law bounds")
+    structure: Literal["affine", "two_node"] = Field(..., description="two_node: the wire is estimated (T_wire_hat)")
     thermal_model_id: int | None = None
 
 

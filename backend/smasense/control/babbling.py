@@ -50,6 +50,9 @@ class BabblingParams(BaseModel):
     gamma: float = Field(0.8, gt=0.0, le=1.0, description="supervisor discount, (0, 1]")
     lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation: the supervisor sees "
                           "T + lead_s dT/dt (0: the paper's law)")
+    guard: Literal["thermocouple", "wire"] = Field("thermocouple", description="what each supervisor bounds: the "
+                                                   "thermocouple's reading (the paper's) or the wire's estimate (a "
+                                                   "two_node thermal model's)")
     thermal_model: InlineThermalModel | None = Field(None, description="one model for every actuator, given directly")
     thermal_model_id: limits.RecordId | None = Field(
         None, description="a rig of one actuator: its stored thermal model (default: its active supervisor's, "

@@ -14,6 +14,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from smasense.control.supervisor import Supervisor
+from smasense.control.thermal import WireEstimate, WireObserver
 from smasense.control.trip import HardTrip, ReadbackChecks
 from smasense.rig.base import RigDescription
 from smasense.safety import floor_V as safe_floor_V
@@ -39,6 +40,25 @@ class ActuatorStep:
     tripped: bool = False                         # this tick's thermocouple read over the hard trip
     commands: deque = field(default_factory=lambda: deque(maxlen=64))   # recent (t, u) applied
     contradicted_since: float | None = None       # the readback has contradicted the command since then
+    wire: WireObserver | None = None              # the observer of its supervisor's two-node model, if any
+    T_wire_hat: float | None = None               # its estimate of the wire's temperature this tick
+
+    def estimate_wire(self, estimate: WireEstimate | None, T: float | None) -> float | None:
+        """This tick's estimate of the wire's temperature under ``estimate`` (None, no two-node model: none),
+        from this tick's reading ``T`` (None: predicted only) and the command applied since the last tick,
+        as the model's input (V, or V^2/R across the last trusted resistance). A new model starts a new
+        observer, at rest at the reading."""
+        if estimate is None:
+            self.wire = self.T_wire_hat = None
+            return None
+        if self.wire is None or self.wire.estimate is not estimate:
+            self.wire = WireObserver(estimate)
+        u_prev = None
+        if self.commands:
+            V = self.commands[-1][1]
+            u_prev = V if estimate.model.input == "V" else V * V / self.last_R if self.last_R else None
+        self.T_wire_hat = self.wire.step(T, u_prev)
+        return self.T_wire_hat
 
     def measure(self, t: float, V: float | None, i: float | None, T: float | None, theta: float | None, *,
                 camera_needed: bool = True) -> tuple[tuple[float | None, ...], str | None, bool]:
@@ -141,9 +161,12 @@ class ActuatorStep:
             return floor, False
         u = u_nom
         if supervisor is not None:
-            T = self.last_T[0] if self.last_T else None
-            if T is not None and supervisor.lead_s > 0.0:
-                T += supervisor.lead_s * max(0.0, self.T_slope())
+            if supervisor.guard == "wire":
+                T = self.T_wire_hat          # the tick estimated it before the command (estimate_wire)
+            else:
+                T = self.last_T[0] if self.last_T else None
+                if T is not None and supervisor.lead_s > 0.0:
+                    T += supervisor.lead_s * max(0.0, self.T_slope())
             u = floor if T is None else supervisor.limit(u_nom, T, floor, self.last_R)
         u = min(max(u, floor), self.description.V_max_V)
         return u, u < min(max(u_nom, floor), self.description.V_max_V) - 1e-12

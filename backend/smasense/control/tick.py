@@ -65,7 +65,8 @@ class ControlTick:
         self.estimator_errors = 0                  # ticks whose live estimate failed (the tick went on)
         self._limb_of = {a.name: a.limb for a in layout.actuators}
         col = layout.column
-        self._cols = {a.name: {b: col(b, a.name) for b in ("V", "i", "R", "T", "u_nom", "u")} for a in layout.actuators}
+        self._cols = {a.name: {b: col(b, a.name) for b in ("V", "i", "R", "T", "u_nom", "u", "T_wire_hat", "T_wire")}
+                      for a in layout.actuators}
         self._limb_cols = {limb.name: {b: col(b, limb.name) for b in LIMB_COLUMNS} for limb in layout.limbs}
         # F_sma = zeta sin^2(theta)/theta with each limb's own zeta when the rig states it (the simulator
         # does: the two-limb rig's 94 mm limbs are stiffer than the paper's), else the paper's limb
@@ -80,11 +81,14 @@ class ControlTick:
         self._limb_rows = tuple((c["theta"], c["F_ext"], c["bend"], c["F_sma"], self._zeta[limb])
                                 for limb, c in self._limb_cols.items())
         self._act_rows = tuple((name, step, self._cols[name]["V"], self._cols[name]["i"], self._cols[name]["R"],
-                                self._cols[name]["T"], self._limb_cols[self._limb_of[name]]["theta"])
+                                self._cols[name]["T"], self._limb_cols[self._limb_of[name]]["theta"],
+                                self._cols[name]["T_wire"])
                                for name, step in self.steps.items())
         # and what tick() walks: each actuator's step, limb and command columns, each limb's setpoint column
         self._command_rows = tuple((name, step, self._limb_of[name], self._cols[name]["u_nom"], self._cols[name]["u"])
                                    for name, step in self.steps.items())
+        self._wire_rows = tuple((name, step, self._cols[name]["T"], self._cols[name]["T_wire_hat"])
+                                for name, step in self.steps.items())
         self._setpoint_rows = tuple((limb, c["setpoint"]) for limb, c in self._limb_cols.items())
 
     @property
@@ -141,6 +145,12 @@ class ControlTick:
             blind = True                       # a limb under control without the angle it is controlled on
         safe = fault is not None or blind or hold
         supervisors = supervisors or {}
+        for name, step, c_T, c_hat in self._wire_rows:   # the wire's estimate, where a two-node model is active
+            sup = supervisors.get(name)
+            estimate = sup.wire if sup is not None else None
+            if estimate is not None or step.wire is not None:
+                T = sample[c_T]
+                sample[c_hat] = step.estimate_wire(estimate, None if T is None else float(T))
         u, limited, tripped = {}, [], False
         for name, step, limb, c_u_nom, c_u in self._command_rows:
             step.blind_ticks += blind
@@ -185,10 +195,10 @@ class ControlTick:
             sample[c_theta], sample[c_F], sample[c_bend] = theta, get(c_F), get(c_bend)
             sample[c_F_sma] = f_sma_from_theta_deg(theta, zeta) if theta is not None else None
         several = len(self._act_rows) > 1
-        for name, step, c_V, c_i, c_R, c_T, c_theta in self._act_rows:
+        for name, step, c_V, c_i, c_R, c_T, c_theta, c_T_wire in self._act_rows:
             (V, i, R, T), f, b = step.measure(t, get(c_V), get(c_i), get(c_T), get(c_theta),
                                               camera_needed=camera_needed)
-            sample[c_V], sample[c_i], sample[c_R], sample[c_T] = V, i, R, T
+            sample[c_V], sample[c_i], sample[c_R], sample[c_T], sample[c_T_wire] = V, i, R, T, get(c_T_wire)
             if f is not None and fault is None:
                 fault = f"{name}: {f}" if several else f
             blind = blind or b

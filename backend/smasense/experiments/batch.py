@@ -21,9 +21,12 @@ from smasense.control.plans import (
 from smasense.control.reflex import ReflexArm, decide_all
 from smasense.control.supervisor import Supervisor
 from smasense.control.thermal import (
+    JUNCTION_SHARE_DEFAULT,
     ThermalFit,
     ThermalModel,
+    TwoNodeFit,
     fit_thermal_model,
+    fit_two_node,
     model_input,
 )
 from smasense.control.tick import ControlTick, TickEstimator
@@ -112,6 +115,13 @@ def calibrate_thermal(rig: SimulatedRig, *, rate_hz: float = 20.0, params: Therm
 def fit_thermal_samples(samples: list[Sample], rate_hz: float, input: str = "V") -> ThermalFit:
     cols = sample_columns(samples, ("T", "u", "R"))
     return fit_thermal_model(cols["T"], model_input(cols["u"], cols["R"], input), 1.0 / rate_hz, input=input)
+
+
+def fit_two_node_samples(samples: list[Sample], rate_hz: float, input: str = "P",
+                         rho: float = JUNCTION_SHARE_DEFAULT) -> TwoNodeFit:
+    """The two-node model and the wire's observer fitted on one calibration's samples (one coil's columns)."""
+    cols = sample_columns(samples, ("T", "u", "R"))
+    return fit_two_node(cols["T"], model_input(cols["u"], cols["R"], input), 1.0 / rate_hz, input=input, rho=rho)
 
 def simulate_babbling(
     params: BabblingParams,

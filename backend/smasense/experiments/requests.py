@@ -92,9 +92,11 @@ def prepare_babbling(session: Session, params: dict):
             field = "params.thermal_model_id" if p.thermal_model_id is not None or len(layout.actuators) == 1 \
                 else "params.thermal_model_ids"
             record = _actuator_thermal_model(session, a.name, named, field)
-        supervisors[a.name] = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s)
+        supervisors[a.name] = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s,
+                                               guard=p.guard, guard_field="params.guard")
         records[a.name] = {k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")} | {
-            "input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s}
+            "input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s,
+            "guard": p.guard, "structure": record.get("structure", "affine")}
     stored = p.model_dump(mode="json") | {"limbs": plan.limbs, "setpoints_used": plan.setpoints,
                                            "rate_hz": session.rate_hz,
                                            "thermal_models_used": {a: r["id"] for a, r in records.items()}}

@@ -10,12 +10,17 @@ import logging
 
 import numpy as np
 
-from smasense.control.supervisor import Supervisor, SupervisorError
+from smasense.control.supervisor import GUARDS, Supervisor, SupervisorError
 from smasense.control.thermal import (
     INPUTS,
+    JUNCTION_SHARE_DEFAULT,
+    STRUCTURES,
     ThermalModel,
     ThermalModelError,
+    TwoNodeModel,
+    WireEstimate,
     fit_thermal_model,
+    fit_two_node,
     model_input,
 )
 from smasense.errors import ModelNotFound, ParamError
@@ -39,14 +44,38 @@ def thermal_model_from_record(record: dict) -> ThermalModel:
     return ThermalModel(record["a1"], record["a2"], record["a3"], record["dt_s"], record.get("input") or "V")
 
 
+def wire_estimate_from_record(record: dict) -> WireEstimate | None:
+    """A two-node record's model and observer (None for the affine structure)."""
+    doc = record.get("two_node")
+    if record.get("structure", "affine") != "two_node" or not doc:
+        return None
+    m = doc["model"]
+    model = TwoNodeModel(m["a1"], m["a2"], m["T_amb_C"], m["tau_j_s"], m["rho"], m["dt_s"], m["input"])
+    obs = doc["observer"]
+    return WireEstimate(model, (obs["gain"][0], obs["gain"][1]), obs["q_wire_C2"], obs["r_tc_C2"])
+
+
 def build_supervisor(session: Session, record: dict, T_max: float, gamma: float, field: str,
-                     T_max_field: str = "params.T_max", lead_s: float = 0.0) -> Supervisor:
-    """A supervisor of ``record``'s model at T_max and gamma, checked against this loop (ParamError naming ``field``)."""  # noqa: E501
+                     T_max_field: str = "params.T_max", lead_s: float = 0.0, guard: str = "thermocouple",
+                     guard_field: str = "guard") -> Supervisor:
+    """A supervisor of ``record``'s model at T_max and gamma guarding ``guard``, checked against this loop
+    (ParamError naming ``field``, or ``guard_field`` for a guard the model cannot give)."""
     check_below_trip(session, T_max, T_max_field)
     model = thermal_model_from_record(record)
+    if guard not in GUARDS:
+        raise ParamError(guard_field, f"{guard!r}: must be one of {list(GUARDS)}")
+    try:
+        wire = wire_estimate_from_record(record)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ParamError(field, f"thermal model {record['id']}: its two-node document is unreadable ({exc})") from None
+    if guard == "wire" and wire is None:
+        raise ParamError(guard_field, f"thermal model {record['id'] or '(inline)'} is affine: guarding the wire needs "
+                         "one fitted with \"structure\": \"two_node\"")
+    if guard == "wire" and lead_s > 0.0:
+        raise ParamError("lead_s", "lead_s compensates the thermocouple's lag: leave it out to guard the wire")
     try:
         model.validate()
-        supervisor = Supervisor(model, T_max, gamma, lead_s)
+        supervisor = Supervisor(model, T_max, gamma, lead_s, guard, wire)
     except (ThermalModelError, SupervisorError) as exc:
         raise ParamError(field, str(exc)) from None
     if abs(model.dt_s - session.period) > 1e-3 * session.period:     # a real clock's jitter is not a mismatch
@@ -79,9 +108,10 @@ def _supervisor_key(session: Session, actuator: str) -> str:
 
 
 def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: float, lead_s: float = 0.0,
-                        actuator: str | None = None) -> dict:
+                        actuator: str | None = None, guard: str = "thermocouple") -> dict:
     """Make thermal model ``model_id`` the loop's supervisor (manual output, runs naming no model) of
-    ``actuator`` (naming none: the one the model was fitted on, else the rig's only one); stored per
+    ``actuator`` (naming none: the one the model was fitted on, else the rig's only one), bounding the
+    thermocouple's reading or (``guard="wire"``, a two-node model) the wire's estimate; stored per
     actuator. A model fitted on one actuator's T and u supervises that actuator only."""
     record = session.storage.get_thermal_model(model_id, preview=False)     # ModelNotFound -> 404
     fitted_on = record.get("actuator")
@@ -89,8 +119,9 @@ def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: fl
     key = _supervisor_key(session, actuator)
     if fitted_on is not None and fitted_on != actuator:
         raise ParamError("actuator", f"thermal model {model_id} was fitted on {fitted_on}'s T and u, not {actuator}'s")
-    supervisor = build_supervisor(session, record, T_max, gamma, "thermal_model_id", T_max_field="T_max", lead_s=lead_s)
-    session.storage.set_supervisor(key, model_id, T_max, gamma, lead_s)
+    supervisor = build_supervisor(session, record, T_max, gamma, "thermal_model_id", T_max_field="T_max", lead_s=lead_s,
+                                  guard=guard)
+    session.storage.set_supervisor(key, model_id, T_max, gamma, lead_s, guard)
     active = ActiveSupervisor(supervisor, model_id)
     session.outputs.set_supervisor(active, actuator)
     return active.describe() | {"actuator": actuator}
@@ -119,7 +150,7 @@ def restore_supervisor(session: Session) -> None:
             continue
         try:
             activate_supervisor(session, stored["thermal_model_id"], stored["T_max"], stored["gamma"], stored["lead_s"],
-                                actuator=name)
+                                actuator=name, guard=stored.get("guard", "thermocouple"))
         except (ParamError, ModelNotFound) as exc:
             log.warning("stored supervisor (thermal model %s) not restored: %s", stored["thermal_model_id"], exc)
             session.storage.set_supervisor(key, None)
@@ -127,14 +158,22 @@ def restore_supervisor(session: Session) -> None:
             session.storage.set_supervisor(session.rig_id, None)
 
 
-def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V", actuator: str | None = None) -> dict:
+def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V", actuator: str | None = None,
+                          structure: str = "affine", junction_share: float | None = None) -> dict:
     """Fit the affine model on the runs' (T, u) and store it, with a preview for the page.
 
     ``input="P"`` fits on the electrical power ``u^2/R`` (R = V/i measured on the same tick). On runs
     with several actuators ``actuator`` names whose ``T``, ``u`` and ``R`` (``T.<actuator>``, ...) to fit;
-    the model records it, and only guards that actuator."""
+    the model records it, and only guards that actuator. ``structure="two_node"`` fits the wire and the
+    junction as well (:func:`~smasense.control.thermal.fit_two_node`, at the junction's share of the wire's
+    rise ``junction_share``, default :data:`~smasense.control.thermal.JUNCTION_SHARE_DEFAULT`) and designs
+    the wire's observer; the record keeps the affine fit beside it (the paper's law on the reading)."""
     if input not in INPUTS:
         raise ParamError("input", f"{input!r}: must be one of {sorted(INPUTS)}")
+    if structure not in STRUCTURES:
+        raise ParamError("structure", f"{structure!r}: must be one of {list(STRUCTURES)}")
+    if junction_share is not None and structure != "two_node":
+        raise ParamError("junction_share", "the junction's share belongs to the two-node structure: leave it out")
     check_runs(storage, run_ids)
     Ts, us, segs, dts, units = [], [], [], [], set()
     for rid in run_ids:
@@ -170,7 +209,10 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
         "residual_max_C": float(np.max(np.abs(fit.residuals_C))),
         "residual_p95_C": float(np.percentile(np.abs(fit.residuals_C), 95)),
         "preview": preview,
+        "structure": structure,
     }
+    if structure == "two_node":
+        extra["two_node"] = _fit_two_node(T, u, seg, dts[0], input, junction_share, preview)
     return storage.add_thermal_model(
         a1=m.a1,
         a2=m.a2,
@@ -183,6 +225,40 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
         extra=extra,
         u_unit=INPUTS["P"] if input == "P" else units.pop() if len(units) == 1 else "mixed",
     )
+
+
+def _fit_two_node(T: np.ndarray, u: np.ndarray, seg: np.ndarray, dt_s: float, input: str,
+                  junction_share: float | None, preview: dict) -> dict:
+    """The two-node fit's record: the model, each fitted value's standard error, the observer's gain and
+    noise model, and the simulated wire and reading at the preview's samples (for the page)."""
+    rho = JUNCTION_SHARE_DEFAULT if junction_share is None else junction_share
+    try:
+        fit = fit_two_node(T, u, dt_s, seg, input=input, rho=rho)
+    except ThermalModelError as exc:
+        raise ParamError("run_ids", f"two-node fit: {exc}") from None
+    est = fit.estimate
+    m = est.model
+    Tw, Tj = np.full(len(T), np.nan), np.full(len(T), np.nan)
+    for s in np.unique(seg):
+        idx = np.flatnonzero(seg == s)
+        ok = idx[np.isfinite(T[idx])]
+        if len(ok):
+            Tw[idx], Tj[idx] = m.simulate(u[idx], float(T[ok[0]]))
+    pick = np.asarray(preview["k"], dtype=int)
+    return {
+        "model": m.describe(),
+        "sigma": fit.sigma,
+        "rmse_C": fit.rmse_C,
+        "n_samples": fit.n_samples,
+        "junction_share_source": "the request's" if junction_share is not None else "the default (docs/thermal.md)",
+        "observer": {"gain": list(est.gain), "q_wire_C2": est.q_wire_C2, "r_tc_C2": est.r_tc_C2},
+        "preview": {"k": preview["k"], "T_wire_sim": _json_floats(Tw[pick + 1]),
+                    "T_tc_sim": _json_floats(Tj[pick + 1])},
+    }
+
+
+def _json_floats(x: np.ndarray) -> list[float | None]:
+    return [None if not np.isfinite(v) else round(float(v), 3) for v in x]
 
 
 def _sample_period(run: dict, t: np.ndarray) -> float:

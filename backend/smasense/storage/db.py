@@ -314,7 +314,7 @@ class Storage:
         return models[0] if models else None
 
     def set_supervisor(self, rig_id: str, thermal_model_id: int | None, T_max: float | None = None,
-                       gamma: float | None = None, lead_s: float = 0.0) -> dict | None:
+                       gamma: float | None = None, lead_s: float = 0.0, guard: str = "thermocouple") -> dict | None:
         """Store (or, with ``thermal_model_id=None``, remove) ``rig_id``'s active supervisor."""
         with self._sessions.begin() as db:
             row = db.get(SupervisorRow, rig_id)
@@ -330,6 +330,7 @@ class Storage:
                 row = SupervisorRow(rig_id=rig_id)
                 db.add(row)
             row.thermal_model_id, row.T_max, row.gamma, row.lead_s = thermal_model_id, T_max, gamma, lead_s
+            row.guard = guard
             row.activated_at = utcnow()
             return {
                 "rig_id": rig_id,
@@ -337,6 +338,7 @@ class Storage:
                 "T_max": T_max,
                 "gamma": gamma,
                 "lead_s": lead_s,
+                "guard": guard,
             }
 
     def get_supervisor(self, rig_id: str) -> dict | None:
@@ -345,7 +347,7 @@ class Storage:
             if row is None:
                 return None
             return {"rig_id": rig_id, "thermal_model_id": row.thermal_model_id, "T_max": row.T_max, "gamma": row.gamma,
-                    "lead_s": row.lead_s or 0.0}
+                    "lead_s": row.lead_s or 0.0, "guard": row.guard or "thermocouple"}
 
     # --- annotations ------------------------------------------------------------------------------
     def add_annotations(self, run_id: int, items: list[dict]) -> list[dict]:

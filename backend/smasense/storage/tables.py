@@ -78,6 +78,7 @@ class SupervisorRow(Base):
     T_max: Mapped[float] = mapped_column(Float)
     gamma: Mapped[float] = mapped_column(Float)
     lead_s: Mapped[float] = mapped_column(Float, default=0.0, server_default="0")
+    guard: Mapped[str] = mapped_column(String(16), default="thermocouple", server_default="thermocouple")
     activated_at: Mapped[datetime]
 
 

@@ -5,7 +5,7 @@ import { $, esc, fmt, msg } from "../dom.js";
 import { splitColumn, state } from "../state.js";
 import { settleRun, showProgress } from "./runs.js";
 
-const READOUT_BASES = [["u", 3, "V"], ["i", 3, "A"], ["R", 4, "Ω"], ["T", 2, "°C"], ["theta", 2, "deg"], ["theta_hat", 2, "deg"], ["bend", 2, "deg"],
+const READOUT_BASES = [["u", 3, "V"], ["i", 3, "A"], ["R", 4, "Ω"], ["T", 2, "°C"], ["T_wire_hat", 1, "°C"], ["T_wire", 1, "°C"], ["theta", 2, "deg"], ["theta_hat", 2, "deg"], ["bend", 2, "deg"],
   ["F_ext", 3, "N"], ["F_hat", 3, "N"]];
 
 /** Several actuators or limbs: every named column of the readout's bases, and a contact level per limb. */
@@ -42,7 +42,8 @@ export function showReadout(s) {
   if (!s) return;
   if (state.multi) { showMultiReadout(s); return; }
   const rows = [["t", fmt(s.t, 2), "s"], ["u", fmt(s.u, 3), "V"], ["i", fmt(s.i, 3), "A"], ["R", fmt(s.R, 4), "Ω"],
-    ["T", fmt(s.T, 2), "°C"], ["θ", fmt(s.theta, 2), "deg"], ["θ̂ (pose model)", fmt(s.theta_hat, 2), "deg"],
+    ["T", fmt(s.T, 2), "°C"], ["T̂ wire (observer)", fmt(s.T_wire_hat, 1), "°C"], ["T wire (simulator's truth)", fmt(s.T_wire, 1), "°C"],
+    ["θ", fmt(s.theta, 2), "deg"], ["θ̂ (pose model)", fmt(s.theta_hat, 2), "deg"],
     ["bend sensor", fmt(s.bend, 2), "deg"], ["F_sma", fmt(s.F_sma, 3), "N"], ["F_ext", fmt(s.F_ext, 3), "N"],
     ["F_hat", fmt(s.F_hat, 3), "N"]];
   $("readout").innerHTML = rows.map((r) => `<tr><td>${esc(r[0])}</td><td>${esc(r[1])}</td><td>${esc(r[2])}</td></tr>`).join("");
@@ -133,13 +134,19 @@ export function showReflex(rig) {
       `${f.retract_peak_T_C === null ? "n/a" : f.retract_peak_T_C.toFixed(1) + " °C"})` : ""))(newest);
 }
 
+/** Which temperature a supervisor's law bounds, as the page says it. */
+export function guardText(s) {
+  return s.guard === "wire" ? "guarding the wire (estimate)" : "guarding the thermocouple" +
+    (s.structure === "two_node" ? ", wire estimated" : "");
+}
+
 export function showSupervisor(sup) {
   const el = $("supervisor");
   const s = sup && (sup.run || sup.active);
   const st = !s ? "off" : sup.limiting ? "limiting" : "armed";
   el.dataset.supervisorState = st;
   el.textContent = !s ? "supervisor: none (hard trip only)"
-    : `supervisor: thermal model ${s.thermal_model_id ?? "(run's)"} (${s.input}), T_max ${s.T_max} °C, γ ${s.gamma}` +
+    : `supervisor: thermal model ${s.thermal_model_id ?? "(run's)"} (${s.input}), ${guardText(s)}, T_max ${s.T_max} °C, γ ${s.gamma}` +
       (sup.run ? " — the run's own" : "") + (sup.limiting ? " — LIMITING" : "");
   el.classList.toggle("limiting", !!sup && sup.limiting);
 }
@@ -214,7 +221,9 @@ function showActuators(rig) {
     const sup = a.supervisor.run || a.supervisor.active;
     const cell = tr.querySelector(".act-sup");
     cell.dataset.supervisorState = !sup ? "off" : a.supervisor.limiting ? "limiting" : "armed";
-    cell.textContent = !sup ? "none" : `T_max ${sup.T_max} °C, γ ${sup.gamma}` + (a.supervisor.run ? " (run's)" : "") +
+    cell.dataset.guard = sup ? sup.guard || "thermocouple" : "";
+    cell.textContent = !sup ? "none" : `T_max ${sup.T_max} °C on the ${sup.guard === "wire" ? "wire" : "thermocouple"}, γ ${sup.gamma}` +
+      (a.supervisor.run ? " (run's)" : "") +
       (a.supervisor.limiting ? ", LIMITING" : "");
     const input = tr.querySelector(".act-V");
     input.max = rig.rig.V_max_V;

@@ -9,7 +9,7 @@ import { refreshRig } from "./rig.js";
 export async function refreshThermal() {
   try {
     const models = await api("GET", "/api/thermal-models");
-    $("tm-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-tm-id="${esc(m.id)}" class="${state.rig && state.rig.supervisor.active && state.rig.supervisor.active.thermal_model_id === m.id ? "active-model" : ""}"><td>${esc(m.id)}</td><td>${esc(m.input)}</td>
+    $("tm-table").querySelector("tbody").innerHTML = models.map((m) => `<tr data-tm-id="${esc(m.id)}" class="${state.rig && state.rig.supervisor.active && state.rig.supervisor.active.thermal_model_id === m.id ? "active-model" : ""}"><td>${esc(m.id)}</td><td>${esc(m.input)}${m.structure === "two_node" ? " · two-node" : ""}</td>
       <td>${m.a1.toFixed(6)}</td><td>${m.a2.toExponential(4)}</td><td>${m.a3.toExponential(4)}</td><td>${m.rate_hz.toFixed(1)} Hz</td>
       <td>${(m.tau_s || NaN).toFixed(1)}</td><td>${m.rmse_C.toFixed(3)}</td><td>${esc(m.run_ids.join(", "))}</td>
       <td><a href="#" data-show-tm="${esc(m.id)}">fit plot</a><span class="control"> · <a href="#" data-supervise-tm="${esc(m.id)}">supervise</a></span></td></tr>`).join("");
@@ -18,7 +18,7 @@ export async function refreshThermal() {
       ev.preventDefault();
       const s = await submit($("tm-sup-form"), (body) => api("POST", `/api/thermal-models/${a.dataset.superviseTm}/activate`, body));
       if (!s) return;
-      msg("tm-msg", `thermal model ${s.thermal_model_id} supervises the loop: T_max ${s.T_max} °C, γ ${s.gamma}`);
+      msg("tm-msg", `thermal model ${s.thermal_model_id} supervises ${s.actuator}: the ${s.guard === "wire" ? "wire's estimate" : "thermocouple"} ≤ ${s.T_max} °C, γ ${s.gamma}`);
       refreshRig(); refreshThermal();
     };
   } catch (e) { console.warn("refresh (thermal):", e); }
@@ -29,10 +29,16 @@ export async function showThermal(id) {
   const el = $("chart-thermal");
   el.classList.remove("hidden");
   const p = m.preview;
-  Plotly.newPlot(el, [
+  const traces = [
     { x: p.k, y: p.T_next, name: "measured T[k+1]", mode: "lines", line: { color: "#dc2626", width: 1 } },
     { x: p.k, y: p.T_pred, name: "a1 T[k] + a2 u[k] + a3", mode: "lines", line: { color: "#2563eb", width: 1, dash: "dot" } },
-  ], { title: { text: `Thermal model ${m.id}: one-step prediction (RMSE ${m.rmse_C.toFixed(3)} °C)`, font: { size: 13 } },
+  ];
+  const two = m.structure === "two_node" ? m.two_node : null;
+  if (two) traces.push(   // the two-node model run from each run's start: its reading and the wire it implies
+    { x: two.preview.k, y: two.preview.T_tc_sim, name: "two-node: thermocouple", mode: "lines", line: { color: "#059669", width: 1, dash: "dash" } },
+    { x: two.preview.k, y: two.preview.T_wire_sim, name: `two-node: wire (ρ ${two.model.rho})`, mode: "lines", line: { color: "#f59e0b", width: 1 } });
+  Plotly.newPlot(el, traces, { title: { text: `Thermal model ${m.id}: one-step prediction (RMSE ${m.rmse_C.toFixed(3)} °C)` +
+    (two ? `; two-node simulated RMSE ${two.rmse_C.toFixed(2)} °C` : ""), font: { size: 13 } },
        height: 300, margin: { l: 48, r: 10, t: 30, b: 30 }, xaxis: { title: { text: "sample k" } }, yaxis: { title: { text: "T (°C)" } } },
      { displaylogo: false, responsive: true });
 }

@@ -1,5 +1,5 @@
-"""Thermal models: fit ``T[k+1] = a1 T[k] + a2 u[k] + a3`` on chosen runs; list; inspect; make one
-the loop's supervisor."""
+"""Thermal models: fit ``T[k+1] = a1 T[k] + a2 u[k] + a3`` (and, asked, the two-node model of the wire and
+the junction) on chosen runs; list; inspect; make one the loop's supervisor, guarding the reading or the wire."""
 
 from fastapi import APIRouter, Query, status
 
@@ -16,7 +16,8 @@ router = APIRouter(prefix="/api/thermal-models", tags=["thermal models"])
 
 @router.post("", status_code=status.HTTP_201_CREATED, dependencies=Writer)
 def fit(body: ThermalFitRequest, storage: StorageDep) -> dict:
-    return fit_thermal_from_runs(storage, body.run_ids, body.input, actuator=body.actuator)
+    return fit_thermal_from_runs(storage, body.run_ids, body.input, actuator=body.actuator, structure=body.structure,
+                                 junction_share=body.junction_share)
 
 
 @router.get("")
@@ -39,5 +40,7 @@ def get_model(model_id: Id, storage: StorageDep) -> dict:
 @router.post("/{model_id}/activate", dependencies=Writer)
 def activate(model_id: Id, body: SupervisorActivate, session: SessionDep) -> dict:
     """Make this model the loop's supervisor, ``u = min(u_nom, gamma u*)``, for manual output and any
-    run that names no model of its own."""
-    return activate_supervisor(session, model_id, body.T_max, body.gamma, body.lead_s, actuator=body.actuator)
+    run that names no model of its own. ``guard`` says what it bounds: the thermocouple's reading (the
+    paper's law) or the wire's estimate (a two-node model's)."""
+    return activate_supervisor(session, model_id, body.T_max, body.gamma, body.lead_s, actuator=body.actuator,
+                               guard=body.guard)

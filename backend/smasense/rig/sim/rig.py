@@ -50,7 +50,8 @@ def advance(CS, K, E, LS, LP, order, V, X, n_full, pulses, pads, next_t, period,
             normals, uniforms, noise, strips, strip_normals, read) -> int:
     """Physics steps (``X`` = dt, dt_last, T_amb, t0), each followed by the instruments due at its end;
     then the camera frames whose latency has passed become visible. With ``read``, each limb's bend
-    strip is read at the end too (``Ol[l, O_BEND]``), warmed by the mean rise of its limb's coils.
+    strip is read at the end too (``Ol[l, O_BEND]``), warmed by the mean rise of its limb's coils, and each
+    coil's true wire temperature copied (``Oc[k, O_TW]``).
     Returns ``STRIPS_LOW | NOISE_LOW | SOME_NAN``, as they hold: a strip's or the instruments' block of
     draws needs refilling before the next call; a reading has no usable value."""
     dt, dt_last, T_amb, t0 = X[0], X[1], X[2], X[3]
@@ -79,6 +80,8 @@ def advance(CS, K, E, LS, LP, order, V, X, n_full, pulses, pads, next_t, period,
             if strips[l, bend.S_CURSOR] > bend.LOW:
                 flags |= STRIPS_LOW
     if read:
+        for k in range(CS.shape[0]):
+            Oc[k, sn.O_TW] = CS[k, ph.S_TW]
         for x in Oc.flat:
             if math.isnan(x):
                 return flags | SOME_NAN
@@ -169,8 +172,8 @@ class SimulatedRig:
                 self.Fc[:, j] += p.run_drift * (fresh[:, j] - nominal)
             self.Fl += p.run_drift * sn.camera_calibration(p, drift, n_l)
         # what a read sees, one flat row in the order of the reading's columns: each coil's cells, then each limb's
-        self._out = np.full(3 * n_c + 3 * n_l, np.nan)
-        self.Oc, self.Ol = self._out[:3 * n_c].reshape(n_c, 3), self._out[3 * n_c:].reshape(n_l, 3)
+        self._out = np.full(4 * n_c + 3 * n_l, np.nan)
+        self.Oc, self.Ol = self._out[:4 * n_c].reshape(n_c, 4), self._out[4 * n_c:].reshape(n_l, 3)
         self.pipe = np.zeros((n_l, sn.PIPE, 2))
         self.meta = np.zeros((n_l, 2), dtype=np.int64)
         self._X = np.zeros(4)
@@ -193,7 +196,7 @@ class SimulatedRig:
         self._index = {name: k for k, name in enumerate(self.names)}
         _warm(self.p)
         col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
-        self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T")] + \
+        self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T", "T_wire")] + \
             [col(base, name) for name in self.limb_names for base in ("theta", "F_ext", "bend")]
         if plate_mm is not None:
             self.set_plate(None, plate_mm)

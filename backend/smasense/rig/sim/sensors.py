@@ -26,8 +26,9 @@ from smasense.rig.sim.params import SimParams
 (F_V_GAIN, F_V_OFFSET, F_I_GAIN, F_I_OFFSET, F_TC_BIAS, F_TC_OPEN, F_TC_DROPOUT, F_I_STUCK, N_F) = range(9)
 # the noise source's state (Noise.state[...]): next normal, next uniform, noise on (1) or off (0)
 N_NEXT_NORMAL, N_NEXT_UNIFORM, N_ON = range(3)
-# what a read sees, NaN for nothing usable: a coil's Oc[k, ...] and a limb's Ol[l, ...]
-O_V, O_I, O_T = range(3)
+# what a read sees, NaN for nothing usable: a coil's Oc[k, ...] and a limb's Ol[l, ...]; a coil's O_TW is
+# no instrument's but the wire's true temperature at the read (the truth column T_wire, as F_ext is the plate's)
+O_V, O_I, O_T, O_TW = range(4)
 O_THETA, O_F, O_BEND = range(3)
 # a limb's camera: lost (1) or not, and its zero's calibration error Fl[l, ...]
 FL_CAM_LOST, FL_CAM_BIAS, N_FL = range(3)
