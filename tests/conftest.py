@@ -286,30 +286,32 @@ def storage_url(request, tmp_path):
         admin.dispose()
 
 
-# The suite runs on three workers (pyproject's addopts), one test file at a time each (``--dist loadfile``),
-# handed out in collection order. The longest files go first and the short ones fill in at the end (longest-first
-# scheduling): collected in path order, a 40-s file came last and kept one worker busy after the other
-# had finished (465 s against 413 s of work on the two workers). Measured once each, the wall time came
-# out the same (474 s in path order, 482 s longest first): the heavy files then overlap and contend for
-# the cores. The figures are file totals in seconds on two busy cores (two workers, before one BLAS thread per
-# process); test_simulate_cli's reproduce on a twin, with the datasheet twin beside it, is about 60 s alone.
-LONG_FIRST = (
-    "tests/browser/test_dashboard.py",               # ~126 (two files since issue 31: ~225 on one worker)
-    "tests/browser/test_dashboard_review.py",        # ~99
-    "tests/integration/test_runs.py",                # ~72
-    "tests/integration/test_models_rest.py",         # ~67
-    "tests/integration/test_simulate_cli.py",        # ~65
-    "tests/integration/test_emulated_workflow.py",   # ~44
-    "tests/integration/test_control_rest.py",        # ~43
-    "tests/integration/test_api_fuzz.py",            # ~37
-    "tests/integration/test_emulated_faults.py",     # ~37
-    "tests/integration/test_stream.py",              # ~30
-    "tests/integration/test_sim_findings.py",        # ~26
-    "tests/integration/test_shutdown.py",            # ~22
-    "tests/integration/test_emulator.py",            # ~22
-    "tests/integration/test_multi_rig.py",           # ~21
-    "tests/integration/test_readme.py",              # ~21
-    "tests/integration/test_load.py",                # ~21
+# The suite runs on several workers (pyproject's addopts), one test file at a time each (``--dist loadfile``),
+# handed out in the order this hook leaves them: the longest files first, the short ones filling in at the
+# end (longest-first scheduling), so no long file starts last and keeps one worker busy after the others
+# have finished. ``--no-loadscope-reorder`` keeps the order: without it xdist sorts the files by their
+# number of tests, which put this list's order aside (found 2026-12-21).
+LONG_FIRST = (      # worker-seconds per file, measured 2026-12-21 (JUnit times of a full run, three workers)
+    "tests/browser/test_dashboard.py",               # ~166
+    "tests/integration/test_benches.py",             # ~135
+    "tests/integration/test_simulate_cli.py",        # ~119
+    "tests/browser/test_dashboard_review.py",        # ~115
+    "tests/integration/test_emulated_workflow.py",   # ~65
+    "tests/integration/test_models_rest.py",         # ~63
+    "tests/integration/test_api_fuzz.py",            # ~50
+    "tests/integration/test_sim_findings.py",        # ~49
+    "tests/integration/test_datasets.py",            # ~46
+    "tests/integration/test_emulated_faults.py",     # ~44
+    "tests/unit/test_sim_basic.py",                  # ~42
+    "tests/integration/test_readme.py",              # ~42
+    "tests/browser/test_multi_dashboard.py",         # ~40
+    "tests/integration/test_runs.py",                # ~37
+    "tests/integration/test_proprioception.py",      # ~35
+    "tests/integration/test_exports.py",             # ~33
+    "tests/integration/test_control_rest.py",        # ~33
+    "tests/integration/test_stream.py",              # ~31
+    "tests/integration/test_one_tick.py",            # ~31
+    "tests/integration/test_emulator.py",            # ~30
 )
 
 

@@ -180,7 +180,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     t0 = time.monotonic()
     beside = twin and not args.no_datasheet
     real_data = Path(args.real_data) if args.real_data else None
-    tasks = Tasks(args.workers or (min(n, cores()) if n > 1 else min(2, cores())), args.scheduler)
+    tasks = Tasks(args.workers or (min(n, cores()) if n > 1 else min(2, cores())), args.scheduler,
+                  args.scheduler_timeout)
     try:
         with tasks:
             if n > 1:
@@ -220,6 +221,17 @@ def _reproduce(args: argparse.Namespace) -> int:
         return 2
     print(f"wrote {path} (tables .md/.csv, figures .html) - numbers from the simulated rig")
     return 0
+
+
+def _positive(text: str) -> float:
+    """An argument that must be a number of seconds above zero."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text} must be above 0")
+    return value
 
 
 def _bar(args: argparse.Namespace, **kw):
@@ -480,6 +492,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "several benches, two for one)")
     rep.add_argument("--scheduler", default=None, help="a Dask scheduler's address (tcp://HOST:8786): the benches "
                      "(or one bench's runs) run on that cluster (pip install 'smasense[cluster]')")
+    rep.add_argument("--scheduler-timeout", type=_positive, default=10.0, metavar="S", help="how long the "
+                     "scheduler may take to answer before reproduce gives up, writing nothing (default 10 s)")
     rep.add_argument("--until", default=None, metavar="STAGE", help="stop after this stage (the stages before it "
                      "run too)")
     rep.add_argument("--progress", action="store_true", help="show the progress bar even when not on a terminal")

@@ -38,11 +38,14 @@ class Tasks:
     made on the first map that needs it and kept until :meth:`close` (or the ``with`` block's end), so a
     run of many stages pays for its workers' start once."""
 
-    def __init__(self, workers: int = 1, scheduler: str | None = None) -> None:
+    def __init__(self, workers: int = 1, scheduler: str | None = None, connect_timeout_s: float = 10.0) -> None:
         if workers < 1:
             raise ValueError(f"workers must be at least 1, not {workers}")
+        if not connect_timeout_s > 0:
+            raise ValueError(f"the scheduler's connect timeout must be > 0 s, not {connect_timeout_s}")
         self.workers = workers
         self.scheduler = scheduler
+        self.connect_timeout_s = connect_timeout_s     # how long a scheduler may take to answer
         self._executor: Executor | None = None
         self._client: Any = None
 
@@ -82,7 +85,7 @@ class Tasks:
     def _get(self) -> Executor:
         if self._executor is None:
             if self.scheduler is not None:
-                self._client, self._executor = connect(self.scheduler)
+                self._client, self._executor = connect(self.scheduler, self.connect_timeout_s)
             else:
                 self._executor = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
         return self._executor

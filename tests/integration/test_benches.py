@@ -74,9 +74,12 @@ def test_one_bench_runs_its_stages_runs_on_the_cluster_and_writes_the_report_it_
 
 
 def test_an_unreachable_scheduler_is_a_clear_error_and_nothing_is_written(tmp_path):
-    r = reproduce(tmp_path / "x", "--scheduler", "tcp://127.0.0.1:9", "--seeds", "2")
+    # (the wait is the option's, 10 s by default: one second here, where nothing listens on port 9)
+    r = reproduce(tmp_path / "x", "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "1", "--seeds", "2")
     assert r.returncode == 2 and "no Dask scheduler answered at tcp://127.0.0.1:9" in r.stderr, r.stderr[-2000:]
     assert not (tmp_path / "x").exists()
+    r = reproduce(tmp_path / "x", "--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "0")
+    assert r.returncode == 2 and "--scheduler-timeout" in r.stderr and not (tmp_path / "x").exists()
 
 
 def test_the_twins_starts_on_the_cluster_give_the_fit_they_give_here(ezloophw_files, cluster):

@@ -177,6 +177,8 @@ def test_the_emulate_command_and_serve_on_its_rig_file(start_server, tmp_path):
             assert state["rig"]["kind"] == "hardware" and "emulated SMA limb" in state["rig"]["name"]
             assert state["sim"]["instrument_faults"]["force_plate"]["limb"]["silent"] is True, "--fault took effect"
             assert state["last_sample"]["F_ext"] is None and 18 < state["last_sample"]["T"] < 32
+            # the wire's truth is the simulator's, not an instrument's: empty on hardware, emulated or not
+            assert "T_wire" in state["last_sample"] and state["last_sample"]["T_wire"] is None
             assert set(state["io"]) >= {"psu", "thermocouple", "camera", "force_plate"}
             # the bend sensor's bridge streams its lines on its own pty: the bend column is live beside theta
             state = wait_for(lambda: (s := c.get("/api/rig").json())["last_sample"]["bend"] is not None and s,

@@ -38,9 +38,10 @@ def test_a_two_node_model_estimates_the_wire_and_its_guard_holds_the_wire_over_r
         assert affine["structure"] == "affine" and "two_node" not in affine
         r = c.post("/api/thermal-models", json={"run_ids": runs, "junction_share": 0.5})
         assert r.status_code == 422 and r.json()["field"] == "junction_share"
-        r = c.post("/api/thermal-models", json={"run_ids": runs, "input": "P", "structure": "two_node"})
+        r = c.post("/api/thermal-models", json={"run_ids": runs, "structure": "two_node"})    # in power by default
         assert r.status_code == 201, r.text
         tm = r.json()
+        assert tm["input"] == "P" and tm["two_node"]["model"]["input"] == "P"
         two = tm["two_node"]
         assert tm["structure"] == "two_node" and two["model"]["rho"] == 0.33
         assert "default" in two["junction_share_source"] and all(g > 0 for g in two["observer"]["gain"])

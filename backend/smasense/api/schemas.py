@@ -155,7 +155,9 @@ class Health(BaseModel):
 
 class ThermalFitRequest(Strict):
     run_ids: RunIds
-    input: Literal["V", "P"] = Field("V", description="u: the voltage (the paper's) or the electrical power V i")
+    input: Literal["V", "P"] | None = Field(None, description="u: the voltage (the paper's, the affine model's "
+                                            "default) or the electrical power V i (the two-node model's default: "
+                                            "Joule heat goes as V^2/R)")
     actuator: Name | None = Field(None, description="a run with several actuators: fit on this actuator's T and u")
     structure: Literal["affine", "two_node"] = Field("affine", description="affine: the paper's model of the reading; "
                                                      "two_node: the wire and the thermocouple's junction, with the "

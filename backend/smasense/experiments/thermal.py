@@ -158,7 +158,7 @@ def restore_supervisor(session: Session) -> None:
             session.storage.set_supervisor(session.rig_id, None)
 
 
-def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V", actuator: str | None = None,
+def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str | None = None, actuator: str | None = None,
                           structure: str = "affine", junction_share: float | None = None) -> dict:
     """Fit the affine model on the runs' (T, u) and store it, with a preview for the page.
 
@@ -167,7 +167,10 @@ def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str = "V"
     the model records it, and only guards that actuator. ``structure="two_node"`` fits the wire and the
     junction as well (:func:`~smasense.control.thermal.fit_two_node`, at the junction's share of the wire's
     rise ``junction_share``, default :data:`~smasense.control.thermal.JUNCTION_SHARE_DEFAULT`) and designs
-    the wire's observer; the record keeps the affine fit beside it (the paper's law on the reading)."""
+    the wire's observer; the record keeps the affine fit beside it (the paper's law on the reading).
+    ``input`` left out: ``"V"`` for the affine model (the paper's), ``"P"`` for the two-node one."""
+    if input is None:
+        input = "P" if structure == "two_node" else "V"
     if input not in INPUTS:
         raise ParamError("input", f"{input!r}: must be one of {sorted(INPUTS)}")
     if structure not in STRUCTURES:
