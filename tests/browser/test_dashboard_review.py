@@ -8,6 +8,10 @@ from tests.waiting import wait_for
 
 pytestmark = pytest.mark.browser
 
+# a hang guard for each of the review's fetches (a window of a run, an overlay), not a figure of speed: a
+# loaded CI machine once took longer than 10 s to draw an overlay the page had asked for
+REVIEW_MS = 60000
+
 
 def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_server, recordings):
     srv = start_server(args=["--sim-speed", "10", "--seed", "13"])
@@ -166,13 +170,13 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
     page.select_option("#window-s", "10")
     assert not page.is_visible("#review-bar"), "live: no replay controls"
     page.click(f'[data-replay-run="{a}"]')
-    page.wait_for_selector(f'#review-bar[data-review-run="{a}"]', timeout=10000)
+    page.wait_for_selector(f'#review-bar[data-review-run="{a}"]', timeout=REVIEW_MS)
     # the first 10 s of run a, from the server, in the same charts
     page.wait_for_function(
         "window.smasense.review && window.smasense.review.view && "
         "document.getElementById('chart-T').data[0].x.length > 10 && "
         "document.getElementById('chart-T').data[0].x[0] === window.smasense.review.view.t[0]",
-        timeout=10000,
+        timeout=REVIEW_MS,
     )
     x = page.evaluate("document.getElementById('chart-T').data[0].x")
     assert a0 <= x[0] and x[-1] <= a0 + 10.0 + 1e-9
@@ -182,26 +186,27 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
     page.evaluate("(() => { const s = document.getElementById('review-scrub'); s.value = s.max;"
                   " s.dispatchEvent(new Event('input')); })()")
     page.wait_for_function("(() => { const x = document.getElementById('chart-T').data[0].x;"
-                           f" return x.length && x[x.length - 1] > {a0 + 19}; }})()", timeout=10000)
+                           f" return x.length && x[x.length - 1] > {a0 + 19}; }})()", timeout=REVIEW_MS)
     # replay from the start at 30x: the cursor moves on its own and stops at the end
     page.evaluate("(() => { const s = document.getElementById('review-scrub'); s.value = s.min;"
                   " s.dispatchEvent(new Event('input')); })()")
     page.select_option("#review-speed", "30")
     page.click("#review-play")
-    page.wait_for_function(f"window.smasense.review.cursor > {a0 + 15}", timeout=10000)
-    page.wait_for_selector('#review-play[data-playing="false"]', timeout=15000)
+    page.wait_for_function(f"window.smasense.review.cursor > {a0 + 15}", timeout=REVIEW_MS)
+    page.wait_for_selector('#review-play[data-playing="false"]', timeout=REVIEW_MS)
     # overlay run b aligned at the operator's note: shifted by the notes' times on the two clocks
     page.select_option("#review-align", "note")
     page.select_option("#review-overlay", str(b))
     page.wait_for_function("(() => { const o = document.getElementById('chart-T').data"
-                           ".find((t) => t.name === 'T (overlay)'); return o && o.x.length > 10; })()", timeout=10000)
+                           ".find((t) => t.name === 'T (overlay)'); return o && o.x.length > 10; })()",
+                           timeout=REVIEW_MS)
     assert abs(float(page.get_attribute("#review-bar", "data-overlay-offset")) - ((b0 + 6.0) - (a0 + 4.0))) < 1e-6
     screenshot(page, "replay")
     page.click("#review-live")
     page.wait_for_function("window.smasense.review === null", timeout=5000)
     assert not page.is_visible("#review-bar")
     page.wait_for_function("!document.getElementById('chart-T').data"
-                           ".some((t) => t.name === 'T (overlay)' && t.x.length)", timeout=10000)
+                           ".some((t) => t.name === 'T (overlay)' && t.x.length)", timeout=REVIEW_MS)
     assert not errors, errors
 
 
