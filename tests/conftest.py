@@ -194,10 +194,16 @@ def recordings(tmp_path_factory):
         "push1": ["--kind", "contact_test", "--duration", "300", "--seed", "11"],
         "push2": ["--kind", "contact_test", "--duration", "300", "--seed", "12"],
     }
-    procs = {name: subprocess.Popen([sys.executable, "-m", "smasense.cli", "simulate", *args, "--out",
-                                     str(d / f"{name}.csv"), "--quiet"]) for name, args in jobs.items()}
-    for p in procs.values():
-        assert p.wait(timeout=300) == 0
+    # forked from the fork server, in parallel (the imports paid once; a subprocess each where they cannot be)
+    env = dict(os.environ)
+    procs = {}
+    for name, args in jobs.items():
+        argv = ["simulate", *args, "--out", str(d / f"{name}.csv"), "--quiet"]
+        procs[name] = ForkServer.get().spawn(argv, env, d / f"{name}.log") if forkable(env) else \
+            subprocess.Popen([sys.executable, "-m", "smasense.cli", *argv])
+    for name, p in procs.items():
+        log = d / f"{name}.log"
+        assert p.wait(timeout=300) == 0, log.read_text()[-2000:] if log.exists() else name
     done.touch()
     return {name: d / f"{name}.csv" for name in jobs}
 

@@ -66,11 +66,14 @@ for line in sys.stdin:
         code = 1
         try:
             log = os.open(req["log"], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+            err = os.open(req["err"], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644) if req.get("err") else log
             null = os.open(os.devnull, os.O_RDONLY)
             os.dup2(null, 0)
             os.dup2(log, 1)
-            os.dup2(log, 2)
+            os.dup2(err, 2)
             os.close(log)
+            if err != log:
+                os.close(err)
             os.close(null)
             sys.stdin = open(os.devnull)
             sys.stdout = os.fdopen(1, "w", buffering=1)
@@ -148,12 +151,13 @@ class ForkServer:
                 cls._instance = ForkServer()
             return cls._instance
 
-    def spawn(self, argv: list[str], env: dict, log: Path) -> ForkedProcess:
+    def spawn(self, argv: list[str], env: dict, log: Path, err: Path | None = None) -> ForkedProcess:
+        """``smasense <argv>`` forked, its output to ``log`` (and its errors to ``err``, else to ``log`` too)."""
         status = log.with_suffix(log.suffix + f".exit-{time.monotonic_ns()}")
         assert self.proc.stdin is not None and self.proc.stdout is not None
         with self._lock:
             self.proc.stdin.write(json.dumps({"argv": argv, "env": env, "log": str(log), "status": str(status),
-                                              "cwd": os.getcwd()}) + "\n")
+                                              "err": str(err) if err else None, "cwd": os.getcwd()}) + "\n")
             self.proc.stdin.flush()
             reply = self.proc.stdout.readline()
         if not reply:
@@ -177,3 +181,32 @@ def forkable(env: dict) -> bool:
     """Whether a server with ``env`` may be forked: nothing read at import time differs from the test's."""
     return os.environ.get("SMASENSE_TEST_FORK", "1") != "0" and \
         all(env.get(k) == os.environ.get(k) for k in IMPORT_TIME_ENV)
+
+
+def run_cli(argv: list[str], *, timeout: float | None = 600, env: dict | None = None,
+            check: bool = False) -> subprocess.CompletedProcess:
+    """``python -m smasense.cli <argv>`` as ``subprocess.run(..., capture_output=True, text=True)`` gives it,
+    forked from the fork server (the imports already paid, about 2.5 CPU-seconds a command) when ``env``
+    changes nothing read at import time; otherwise a subprocess. A command past ``timeout`` is killed and
+    ``subprocess.TimeoutExpired`` raised, as ``subprocess.run`` does; ``check``: a failure raises
+    ``subprocess.CalledProcessError``."""
+    import tempfile
+
+    env = dict(os.environ if env is None else env)
+    if not forkable(env):
+        return subprocess.run([sys.executable, "-m", "smasense.cli", *argv], capture_output=True, text=True,
+                              timeout=timeout, env=env, check=check)
+    with tempfile.TemporaryDirectory(prefix="smasense-cli-") as tmp:
+        out, err = Path(tmp) / "out", Path(tmp) / "err"
+        proc = ForkServer.get().spawn(list(argv), env, out, err)
+        try:
+            code = proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(10)
+            raise subprocess.TimeoutExpired(["smasense", *argv], timeout or 0) from None
+        read = lambda p: p.read_text() if p.exists() else ""     # noqa: E731
+        done = subprocess.CompletedProcess(["smasense", *argv], code, read(out), read(err))
+    if check:
+        done.check_returncode()
+    return done

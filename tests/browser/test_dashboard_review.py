@@ -4,6 +4,7 @@ replaying a recorded run, and a fold that extrapolates."""
 import pytest
 
 from tests.browser.pages import fit_replied, open_dashboard, ready, screenshot, tick
+from tests.forkserver import run_cli
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.browser
@@ -61,11 +62,13 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
                            timeout=60000)
     page.wait_for_selector('[data-contact-state="none"]', timeout=10000)
     page.fill("#push-force", "0.2")
-    page.fill("#push-duration", "8")          # 0.8 s of wall time at 10x: the indicator's state must be seen
+    # 3 s of wall time at 10x: long enough to be seen by a page whose stream lags on a loaded machine (8 s,
+    # 0.8 s of wall time, once went unseen in a clean-clone run)
+    page.fill("#push-duration", "30")
     page.select_option("#push-mode", "pulse")
     page.click("#push")
-    page.wait_for_selector('[data-contact-state="contact"], [data-contact-state="high"]', timeout=10000)
-    page.wait_for_selector('[data-contact-state="none"]', timeout=15000)
+    page.wait_for_selector('[data-contact-state="contact"], [data-contact-state="high"]', timeout=30000)
+    page.wait_for_selector('[data-contact-state="none"]', timeout=30000)
 
     # proprioception on the page (issue 21): a pose model from the form fills theta_hat beside the camera's
     # theta and the bend sensor's angle on the angle chart
@@ -212,12 +215,10 @@ def test_a_recorded_run_replays_scrubs_and_overlays_in_the_live_charts(browser, 
 
 def test_a_fold_that_extrapolates_is_marked_on_the_page(browser, start_server, tmp_path):
     # a run that starts cold: the first contiguous fold's temperatures lie below what the others trained on
-    import subprocess
-    import sys
 
     csv = tmp_path / "cold.csv"
-    subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", "--t-max", "130", "--duration", "240",
-                    "--hold-s", "20", "--seed", "3", "--out", str(csv), "--quiet"], check=True, timeout=120)
+    run_cli(["simulate", "--t-max", "130", "--duration", "240", "--hold-s", "20", "--seed", "3", "--out", str(csv),
+             "--quiet"], timeout=120, check=True)
     srv = start_server(args=["--seed", "15"])
     with srv.client() as c:
         rid = c.post("/api/datasets", files={"file": (csv.name, csv.read_bytes())}).json()["id"]

@@ -139,3 +139,31 @@ def test_the_page_shows_the_wires_estimate_beside_the_thermocouple_and_what_each
     readout = page.text_content("#readout")
     assert "T̂ wire (observer)" in readout and "T wire (simulator's truth)" in readout
     assert not errors, errors
+
+
+def test_the_status_line_shows_the_supplys_own_protection_on_emulated_hardware(browser, start_server, tmp_path):
+    """``smasense emulate`` and ``serve --rig FILE``: the hardware rig programs the supply's over-voltage and
+    over-current protection at connect and reads it back (docs/hardware.md); the page says what it read."""
+    import signal
+    import subprocess
+    import sys
+
+    rig_file = tmp_path / "emulated.toml"
+    emu = subprocess.Popen([sys.executable, "-m", "smasense.cli", "emulate", "--rig-file", str(rig_file), "--seed", "4",
+                            "--speed", "2"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        line = emu.stdout.readline()                   # printed once every instrument is up
+        assert "instruments up" in line and rig_file.exists(), line
+        srv = start_server(args=["--rig", str(rig_file)])
+        with srv.client() as c:
+            prot = wait_for(lambda: c.get("/api/rig").json()["rig"].get("protection"), "the protection read back")
+        (p,) = prot.values()
+        page, errors = open_dashboard(browser, srv)
+        page.wait_for_function("document.getElementById('st-rig').textContent.includes('supply protection')",
+                               timeout=15000)
+        text = page.text_content("#st-rig")
+        assert f"OVP {p['ovp_V']} V" in text and "OCP" in text and "TRIPPED" not in text, text
+        assert not errors, errors
+    finally:
+        emu.send_signal(signal.SIGTERM)
+        assert emu.wait(timeout=10) == 0

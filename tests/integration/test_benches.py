@@ -4,14 +4,13 @@ the same results for the same seeds; the twin's starts on the same cluster give 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from distributed import LocalCluster
 
 from smasense.paper.benches import STRIDE
+from tests.forkserver import run_cli
 
 
 @pytest.fixture(scope="module")
@@ -23,8 +22,7 @@ def cluster():
 
 
 def reproduce(out, *args):
-    return subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--quick", "--until", "free_cycle",
-                           "--quiet", "--out", str(out), *args], capture_output=True, text=True, timeout=600)
+    return run_cli(["reproduce", "--quick", "--until", "free_cycle", "--quiet", "--out", str(out), *args], timeout=600)
 
 
 def test_reproduce_over_benches_states_each_findings_rate_and_a_cluster_gives_the_same(tmp_path, cluster):

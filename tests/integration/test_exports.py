@@ -8,8 +8,6 @@ import csv
 import io
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -28,6 +26,7 @@ from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
 from smasense.storage import Storage
 from tests.fitting import calibrated_contact_model
+from tests.forkserver import run_cli
 
 
 @pytest.fixture(scope="module")
@@ -194,8 +193,7 @@ def test_the_cli_writes_each_format_and_an_unknown_run_leaves_no_file(lab, capsy
     code, _, err = cli(capsys, "export", str(run_id), "--out", str(tmp / "x.txt"), "--db", url)
     assert code == 2 and "--format" in err
     # the console script itself, once
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "export", str(run_id), "--out", str(tmp / "once.mat"),
-                        "--db", url], capture_output=True, text=True, timeout=120)
+    r = run_cli(["export", str(run_id), "--out", str(tmp / "once.mat"), "--db", url], timeout=120)
     assert r.returncode == 0 and "samples, mat" in r.stdout, r.stderr
 
 

@@ -2,8 +2,6 @@
 ``smasense simulate`` and through the server's session (in process, on the simulated clock),
 with an active estimator in the loop."""
 
-import subprocess
-import sys
 
 from smasense.datasets.exports import csv_lines
 from smasense.experiments.requests import start_experiment
@@ -13,6 +11,7 @@ from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
 from smasense.storage import Storage
 from tests.fitting import calibrated_contact_model
+from tests.forkserver import run_cli
 
 SEED, PLATE, T_MAX, DURATION, HOLD = 7, 25.0, 110.0, 240.0, 40.0
 
@@ -27,10 +26,9 @@ def test_simulate_and_the_server_give_identical_samples(tmp_path):
 
     # batch: the CLI, with the database's estimator and thermal model
     out = tmp_path / "batch.csv"
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", "--kind", "babbling",
-                        "--duration", str(DURATION), "--t-max", str(T_MAX), "--plate-mm", str(PLATE),
-                        "--hold-s", str(HOLD), "--seed", str(SEED), "--db", url, "--out", str(out), "--quiet"],
-                       capture_output=True, text=True, timeout=300)
+    r = run_cli(["simulate", "--kind", "babbling", "--duration", str(DURATION), "--t-max", str(T_MAX), "--plate-mm",
+                 str(PLATE), "--hold-s", str(HOLD), "--seed", str(SEED), "--db", url, "--out", str(out), "--quiet"],
+                 timeout=300)
     assert r.returncode == 0, r.stderr
 
     # live: the server's session, the run registered before the loop's first tick

@@ -3,11 +3,11 @@
 import csv
 import io
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+
+from tests.forkserver import run_cli
 
 from ..conftest import ez_mapping
 
@@ -132,21 +132,14 @@ def test_import_every_file_fit_the_thermal_model_and_see_the_hysteresis(server, 
 def test_cli_import(tmp_path, ezloophw_files):
     db = f"sqlite:///{tmp_path / 'cli.db'}"
     f = ezloophw_files[2]
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db, "--actuator", "limb0_fwd",
-                        "--temperature", "MCPtemp_1", "--tags", "101,102,103,104,105", "--theta-sign", "-1"],
-                       capture_output=True, text=True, timeout=60)
+    r = run_cli(["import", str(f), "--db", db, "--actuator", "limb0_fwd", "--temperature", "MCPtemp_1", "--tags",
+                 "101,102,103,104,105", "--theta-sign", "-1"], timeout=60)
     assert r.returncode == 0, r.stderr
     assert "as run 1" in r.stdout and "ezloophw" in r.stdout
-    whole = subprocess.run([sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db], capture_output=True,
-                           text=True, timeout=60)
+    whole = run_cli(["import", str(f), "--db", db], timeout=60)
     assert whole.returncode == 0, whole.stderr
     assert "as run 2" in whole.stdout and "4 actuators and 2 limbs" in whole.stdout
-    bad = subprocess.run(
-        [sys.executable, "-m", "smasense.cli", "import", str(f), "--db", db, "--actuator", "limb0_fwd"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    bad = run_cli(["import", str(f), "--db", db, "--actuator", "limb0_fwd"], timeout=60)
     assert bad.returncode == 2 and "mapping" in bad.stderr, bad.stderr
 
 

@@ -2,8 +2,6 @@
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -11,13 +9,13 @@ import pytest
 
 from smasense.columns import COLUMNS
 from smasense.storage import Storage
+from tests.forkserver import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def simulate(*args):
-    return subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", *args], capture_output=True, text=True,
-                          timeout=120)
+    return run_cli(["simulate", *args], timeout=120)
 
 
 def test_simulate_csv_and_parquet_are_the_same_data(tmp_path):
@@ -56,11 +54,11 @@ def test_reproduce_on_a_twin_states_each_finding_beside_the_datasheet_twins(tmp_
     the whole pipeline is checked on the datasheet twin below)."""
     root = tmp_path / "rep"
     twin_file = ROOT / "examples" / "twin_group_rig.toml"
-    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(root), "--quick",
-                          "--sim-params", str(tmp_path / "missing.toml")], capture_output=True, text=True, timeout=120)
+    bad = run_cli(["reproduce", "--out", str(root), "--quick", "--sim-params", str(tmp_path / "missing.toml")],
+                   timeout=120)
     assert bad.returncode == 2 and "--sim-params" in bad.stderr and not root.exists()
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(root), "--quick", "--progress",
-                        "--sim-params", str(twin_file), "--until", "free_cycle"], capture_output=True, text=True)
+    r = run_cli(["reproduce", "--out", str(root), "--quick", "--progress", "--sim-params", str(twin_file), "--until",
+                 "free_cycle"])
     assert r.returncode == 0, r.stderr[-2000:]
     from smasense.rig.sim import load_params
     from smasense.rig.sim.rig import load_coupling
@@ -95,8 +93,7 @@ def test_reproduce_quick_writes_every_table_figure_and_finding(tmp_path, ezlooph
     """``reproduce --quick``: every stage on the datasheet twin, its tables and findings checked in full
     (the one-bench reproduction the paper's claims are judged on)."""
     out = tmp_path / "rep"
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "reproduce", "--out", str(out), "--quick", "--progress",
-                        "--real-data", str(ezloophw_files[0].parent)], capture_output=True, text=True)
+    r = run_cli(["reproduce", "--out", str(out), "--quick", "--progress", "--real-data", str(ezloophw_files[0].parent)])
     assert r.returncode == 0, r.stderr[-2000:]
     from smasense.paper.reproduce import STAGES
 

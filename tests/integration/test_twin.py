@@ -6,8 +6,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import subprocess
-import sys
 import tomllib
 
 import numpy as np
@@ -17,6 +15,7 @@ from smasense.errors import DatasetError, ParamError
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimParams, load_params
 from smasense.rig.sim.rig import built_in
+from tests.forkserver import run_cli
 
 from ..conftest import ez_mapping
 
@@ -110,9 +109,8 @@ def test_twin_fit_writes_values_uncertainties_and_provenance_and_beats_the_datas
 
     path = _file(ezloophw_files, "103045")
     out = tmp_path / "twin.toml"
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "twin", "fit", str(path), "--out", str(out),
-                        "--starts", "1", "--workers", "1", "--max-evaluations", "6"],
-                       capture_output=True, text=True, timeout=600)
+    r = run_cli(["twin", "fit", str(path), "--out", str(out), "--starts", "1", "--workers", "1", "--max-evaluations",
+                 "6"], timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     twin, record = files.read(out)
     assert record["files"] == [{"name": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}]
@@ -138,8 +136,7 @@ def test_twin_replay_writes_the_importers_columns_in_the_loggers_convention(ezlo
 
     path = _file(ezloophw_files, "105056")
     out = tmp_path / "replay.csv"
-    r = subprocess.run([sys.executable, "-m", "smasense.cli", "twin", "replay", str(path), "--out", str(out)],
-                       capture_output=True, text=True, timeout=300)
+    r = run_cli(["twin", "replay", str(path), "--out", str(out)], timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     rows = list(csv.DictReader(open(out)))
     rec = load(path)
@@ -148,8 +145,8 @@ def test_twin_replay_writes_the_importers_columns_in_the_loggers_convention(ezlo
                              "theta.limb1"]
     assert float(rows[0]["theta.limb1"]) == pytest.approx(rec.theta_rest["limb1"], abs=1e-3), "from the file's rest"
     assert float(rows[0]["T.limb1_fwd"]) == pytest.approx(rec.T_start["limb1_fwd"], abs=0.01)
-    bad = subprocess.run([sys.executable, "-m", "smasense.cli", "twin", "replay", str(path), "--out", str(out),
-                          "--params", str(tmp_path / "missing.toml")], capture_output=True, text=True, timeout=120)
+    bad = run_cli(["twin", "replay", str(path), "--out", str(out), "--params", str(tmp_path / "missing.toml")],
+                   timeout=120)
     assert bad.returncode == 2 and "--params" in bad.stderr
 
 

@@ -4,15 +4,13 @@ bench")."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 
 from smasense.config import Settings
 from smasense.paper import reproduce
 from smasense.rig.factory import build_rig
 from smasense.rig.sim.sensors import F_TC_BIAS, F_V_GAIN
+from tests.forkserver import run_cli
 
 
 def same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -56,9 +54,8 @@ def test_simulate_runs_on_one_bench_read_one_thermocouple(tmp_path):
 
     def first_T(seed, bench):
         out = tmp_path / f"s{seed}b{bench}.csv"
-        subprocess.run([sys.executable, "-m", "smasense.cli", "simulate", "--kind", "babbling", "--duration", "10",
-                        "--hold-s", "5", "--seed", str(seed), "--bench-seed", str(bench), "--sim-params", str(quiet),
-                        "--out", str(out), "--quiet"], check=True, capture_output=True, text=True)
+        run_cli(["simulate", "--kind", "babbling", "--duration", "10", "--hold-s", "5", "--seed", str(seed),
+                 "--bench-seed", str(bench), "--sim-params", str(quiet), "--out", str(out), "--quiet"], check=True)
         return float(pd.read_csv(out)["T"].dropna().iloc[0])
 
     a, b, other = first_T(1, 0), first_T(2, 0), first_T(1, 9)
