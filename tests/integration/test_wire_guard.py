@@ -110,3 +110,28 @@ def test_on_the_twins_babbling_the_readings_guard_lets_the_wire_run_hot_and_the_
     err = np.nanmax(np.abs(wire["T_wire_hat"] - wire["T_wire"]))
     assert np.nanmax(wire["T_wire"]) <= T_MAX + err + 1.0 and err < 10.0
     assert np.isfinite(tc["T_wire_hat"]).mean() > 0.95, "the reading's guard on a two-node model estimates the wire too"
+
+
+def test_on_the_pair_each_coil_has_its_own_model_and_guard(start_server):
+    """Per actuator: on ``sim:pair`` a two-node model fitted on fwd's columns guards fwd's wire, and only fwd
+    carries the wire's estimate; rev keeps the paper's law on its own reading."""
+    srv = start_server(args=["--rig", "sim:pair", "--sim-speed", "50", "--seed", "24"])
+    with srv.client(timeout=60) as c:
+        cal = c.post("/api/runs", json={"kind": "thermal_calibration", "params": {"hold_s": 8}}).json()
+        cal = wait_run(c, cal["id"], timeout_s=120)
+        assert cal["status"] == "completed"
+        fwd = c.post("/api/thermal-models", json={"run_ids": [cal["id"]], "actuator": "fwd",
+                                                  "structure": "two_node"}).json()
+        rev = c.post("/api/thermal-models", json={"run_ids": [cal["id"]], "actuator": "rev"}).json()
+        assert fwd["actuator"] == "fwd" and fwd["structure"] == "two_node" and rev["structure"] == "affine"
+        r = c.post(f"/api/thermal-models/{fwd['id']}/activate", json={"T_max": 80, "guard": "wire"})
+        assert r.status_code == 200 and r.json()["actuator"] == "fwd", r.text
+        r = c.post(f"/api/thermal-models/{rev['id']}/activate", json={"T_max": 80, "guard": "wire"})
+        assert r.status_code == 422 and r.json()["field"] == "guard"
+        assert c.post(f"/api/thermal-models/{rev['id']}/activate", json={"T_max": 80}).status_code == 200
+        coils = {a["name"]: a["supervisor"]["active"] for a in c.get("/api/rig").json()["actuators"]}
+        assert coils["fwd"]["guard"] == "wire" and coils["rev"]["guard"] == "thermocouple"
+        sample = wait_for(lambda: (s := c.get("/api/rig").json()["last_sample"]).get("T_wire_hat.fwd") is not None
+                          and s, "fwd's wire estimate")
+        assert sample["T_wire_hat.rev"] is None
+        assert sample["T_wire.fwd"] is not None and sample["T_wire.rev"] is not None
