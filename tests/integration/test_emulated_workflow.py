@@ -25,6 +25,14 @@ SPEED = 5.0
 def emulated(start_server, tmp_path):
     emulator = Emulator(seed=21, speed=SPEED).start()
     rig_file = emulator.write_rig_file(tmp_path / "rig.toml")
+    # the instruments answer from threads of this test's process: beside a CPU-bound process a supply reply
+    # once took over the 500 ms VISA timeout and the campaign aborted, as it should on a silent supply. A
+    # hung instrument is test_emulated_faults.py's case, not this one's: its replies get 2 s here (the
+    # thermocouple's and force plate's 1 s), the rig file's own limits for a slow instrument
+    text = rig_file.read_text().replace("timeout_ms = 500", "timeout_ms = 2000")
+    text = text.replace("timeout_s = 0.2", "timeout_s = 1.0")
+    assert "timeout_ms = 2000" in text and "timeout_s = 1.0" in text
+    rig_file.write_text(text)
     # the emulator's clock runs SPEED x wall time, so the overrun limit (rig seconds) scales with it; 1 s of
     # wall time, as the overrun itself is not under test here and a machine busy with the rest of the
     # suite held the loop 0.27 s once (tests/unit/test_fail_safe.py tests the overrun)
