@@ -277,7 +277,8 @@ def fit_two_node(T_C: np.ndarray, u: np.ndarray, dt_s: float, segments: np.ndarr
     if not 0.0 < rho <= 1.0:
         raise ThermalModelError(f"junction share rho = {rho:g}: must be in (0, 1]")
     seg = np.zeros(len(T), dtype=int) if segments is None else np.asarray(segments)
-    affine = fit_thermal_model(T, uu, dt_s, seg, input=input).model
+    one_step = fit_thermal_model(T, uu, dt_s, seg, input=input)      # the start, and the reading's noise
+    affine = one_step.model
     pieces = []
     for s in np.unique(seg):
         idx = np.flatnonzero(seg == s)
@@ -324,8 +325,7 @@ def fit_two_node(T_C: np.ndarray, u: np.ndarray, dt_s: float, segments: np.ndarr
         sig = np.full(k, np.nan)
     model = model_of(best.x).validate()
     rmse = float(np.sqrt(np.mean(r ** 2)))
-    one_step = fit_thermal_model(T, uu, dt_s, seg, input=input).rmse_C
-    r_tc = max(one_step, 0.05) ** 2
+    r_tc = max(one_step.rmse_C, 0.05) ** 2
     q_wire = max((rmse / model.rho) ** 2 * (1.0 - model.a1 ** 2), 1e-6)
     estimate = observer_gain(model, q_wire, r_tc)
     names = ("tau_w_s", "K_w", "tau_j_s", "T_amb_C")
