@@ -85,10 +85,10 @@ class ControlTick:
                                 self._cols[name]["T_wire"])
                                for name, step in self.steps.items())
         # and what tick() walks: each actuator's step, limb and command columns, each limb's setpoint column
-        self._command_rows = tuple((name, step, self._limb_of[name], self._cols[name]["u_nom"], self._cols[name]["u"])
+        self._command_rows = tuple((name, step, self._limb_of[name], self._cols[name]["u_nom"], self._cols[name]["u"],
+                                    self._cols[name]["T"], self._cols[name]["T_wire_hat"])
                                    for name, step in self.steps.items())
-        self._wire_rows = tuple((name, step, self._cols[name]["T"], self._cols[name]["T_wire_hat"])
-                                for name, step in self.steps.items())
+        self._several = len(self._act_rows) > 1
         self._setpoint_rows = tuple((limb, c["setpoint"]) for limb, c in self._limb_cols.items())
 
     @property
@@ -102,7 +102,7 @@ class ControlTick:
 
     def applied(self, t_s: float, u: dict[str, float]) -> None:
         """The voltages applied at ``t_s``, per actuator (see :meth:`ActuatorStep.applied`)."""
-        for name, step, _, _, _ in self._command_rows:
+        for name, step, *_ in self._command_rows:
             step.applied(t_s, u.get(name, 0.0))
 
     def last_T(self, actuator: str) -> float | None:
@@ -145,27 +145,28 @@ class ControlTick:
             blind = True                       # a limb under control without the angle it is controlled on
         safe = fault is not None or blind or hold
         supervisors = supervisors or {}
-        for name, step, c_T, c_hat in self._wire_rows:   # the wire's estimate, where a two-node model is active
+        u, limited, tripped = {}, [], False
+        for name, step, limb, c_u_nom, c_u, c_T, c_hat in self._command_rows:
             sup = supervisors.get(name)
             estimate = sup.wire if sup is not None else None
-            if estimate is not None or step.wire is not None:
-                T = sample[c_T]
+            if estimate is not None or step.wire is not None:   # the wire's estimate, where a two-node model is
+                T = sample[c_T]                                 # active: before the command, which may guard it
                 sample[c_hat] = step.estimate_wire(estimate, None if T is None else float(T))
-        u, limited, tripped = {}, [], False
-        for name, step, limb, c_u_nom, c_u in self._command_rows:
             step.blind_ticks += blind
             pulled = name in drive if drive else False
             nominal = drive[name] if pulled else u_nom.get(name, 0.0)
-            u[name], lim = step.command(nominal, supervisor=supervisors.get(name),
+            u[name], lim = step.command(nominal, supervisor=sup,
                                         safe=safe or (limb in cut_limbs and not pulled if cut_limbs else False))
             sample[c_u_nom], sample[c_u] = nominal, u[name]
             if lim:
                 limited.append(name)
             tripped = tripped or step.tripped
         if tripped or off:                     # over-temperature on any coil: every coil off, not floored
-            for name, _, _, _, c_u in self._command_rows:
+            for name, _, _, _, c_u, _, _ in self._command_rows:
                 u[name] = sample[c_u] = 0.0
-        self.applied(reading.t_s, u)
+        t_s = reading.t_s
+        for name, step, *_ in self._command_rows:        # what is applied (self.applied, without its lookups)
+            step.applied(t_s, u[name])
         for limb, c_setpoint in self._setpoint_rows:
             sample[c_setpoint] = setpoints.get(limb)
         return TickResult(sample, u, fault, blind, bool(limited), tuple(limited), tuple(cut_limbs), tripped,
@@ -194,7 +195,7 @@ class ControlTick:
             theta = get(c_theta)
             sample[c_theta], sample[c_F], sample[c_bend] = theta, get(c_F), get(c_bend)
             sample[c_F_sma] = f_sma_from_theta_deg(theta, zeta) if theta is not None else None
-        several = len(self._act_rows) > 1
+        several = self._several
         for name, step, c_V, c_i, c_R, c_T, c_theta, c_T_wire in self._act_rows:
             (V, i, R, T), f, b = step.measure(t, get(c_V), get(c_i), get(c_T), get(c_theta),
                                               camera_needed=camera_needed)

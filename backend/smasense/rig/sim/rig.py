@@ -251,8 +251,9 @@ class SimulatedRig:
             out: dict[str, float | None] = dict(zip(self._columns, values))
             if flags & SOME_NAN:
                 out = {name: None if v != v else v for name, v in out.items()}
-            for name in self._tc_nan:
-                out[self.layout.column("T", name)] = math.nan
+            if self._tc_nan:
+                for name in self._tc_nan:
+                    out[self.layout.column("T", name)] = math.nan
             return Reading(t, out)
 
     def close(self) -> None:
