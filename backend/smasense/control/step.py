@@ -73,7 +73,7 @@ class ActuatorStep:
         if R is not None:
             if not math.isfinite(R):
                 R = None
-            elif V >= checks.open_circuit_V:
+            elif V is not None and V >= checks.open_circuit_V:
                 self.last_R_seen = R
         fault = trip.check(T, t, last_T[0], last_T[1]) if last_T is not None else trip.check(T, t, None, None)
         self.tripped = trip.over(T)
