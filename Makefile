@@ -33,10 +33,16 @@ run: $(VENV)/.installed
 system-deps:
 	bash scripts/system-deps.sh
 
-test: $(VENV)/.installed-test system-deps
+# The Python packages and the system packages install side by side (one waits on PyPI, the other on Debian);
+# the type check runs beside the suite (the suite keeps about 1.4 of the two cores busy) and its report is
+# printed after the suite's. Either failing fails the target.
+test:
+	$(MAKE) --no-print-directory -j2 install-test system-deps
 	$(BIN)/ruff check backend tests bench examples scripts docs/figures
-	$(BIN)/mypy
-	$(BIN)/python -m pytest $(PYTEST_ARGS)
+	@$(BIN)/mypy > $(VENV)/mypy.log 2>&1 & mypy=$$!; \
+	$(BIN)/python -m pytest $(PYTEST_ARGS); suite=$$?; \
+	wait $$mypy; typed=$$?; echo "$(BIN)/mypy"; cat $(VENV)/mypy.log; \
+	[ $$suite -eq 0 ] && [ $$typed -eq 0 ]
 
 # the README's screenshots, remade by the browser tests that reach each view
 screenshots: $(VENV)/.installed-test system-deps
