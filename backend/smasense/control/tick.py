@@ -84,7 +84,8 @@ class ControlTick:
                                 self._cols[name]["T"], self._limb_cols[self._limb_of[name]]["theta"],
                                 self._cols[name]["T_wire"])
                                for name, step in self.steps.items())
-        # and what tick() walks: each actuator's step, limb and command columns, each limb's setpoint column
+        # and what tick() walks: each actuator's step, limb, command columns and the thermocouple and wire-estimate
+        # columns its two-node model reads and fills; each limb's setpoint column; whether names carry an actuator
         self._command_rows = tuple((name, step, self._limb_of[name], self._cols[name]["u_nom"], self._cols[name]["u"],
                                     self._cols[name]["T"], self._cols[name]["T_wire_hat"])
                                    for name, step in self.steps.items())
