@@ -7,6 +7,9 @@ kernels once, then forks a child per request that runs ``smasense.cli.main(argv)
 command would, with the test's environment, working directory and log file. The child is the server;
 the test talks to it over HTTP and signals it by pid like any process.
 
+Each child dies with the fork server (``PR_SET_PDEATHSIG``), and the fork server ends when its test process
+closes its input, by exiting or by being killed: a killed test run leaves nothing of its own running.
+
 The fork server reaps its children and writes each one's exit code (as ``subprocess`` reports it:
 ``-N`` for signal N) to a file beside the log, which :class:`ForkedProcess` reads for ``poll`` and
 ``wait``. A server whose environment changes what is read at import time (the JIT switch, numba's
@@ -28,7 +31,7 @@ from pathlib import Path
 IMPORT_TIME_ENV = ("SMASENSE_NO_JIT", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME", "PYTHONPATH", "PYTHONHASHSEED", "HOME")
 
 SERVER = r"""
-import json, os, signal, sys, traceback
+import ctypes, json, os, signal, sys, traceback
 
 import smasense.cli
 from smasense.api import create_app                      # noqa: F401  (imported once, here)
@@ -37,6 +40,15 @@ from smasense.rig.sim.rig import SimulatedRig
 
 SimulatedRig(seed=0, clock=SimClock(None)).close()       # the compiled kernels, loaded once
 status_of = {}
+libc = ctypes.CDLL(None, use_errno=True)
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(parent):
+    # SIGTERM once the fork server is gone (it ends when its test process does, on the end of its input),
+    # so a test run that is killed leaves no server or command running behind it
+    if libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM) != 0 or os.getppid() != parent:
+        os._exit(1)                                          # gone before it could be asked, or cannot be
 
 
 def reap(*_):
@@ -59,8 +71,10 @@ print(json.dumps({"ready": os.getpid()}), flush=True)
 for line in sys.stdin:
     req = json.loads(line)
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGCHLD})   # status_of is set before it can be reaped
+    me = os.getpid()
     pid = os.fork()
     if pid == 0:
+        die_with_parent(me)
         signal.signal(signal.SIGCHLD, signal.SIG_DFL)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGCHLD})
         code = 1
