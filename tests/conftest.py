@@ -116,7 +116,9 @@ class ServerProcess:
         self.proc = None
 
     def client(self, **kw) -> httpx.Client:
-        return httpx.Client(base_url=self.url, **{"timeout": 20, **kw})
+        """A client whose timeout is a hang guard, not a bound on how fast the server answers: 120 s, within the
+        tests' 180-s guard (20 s failed an upload of a 12,000-row recording beside a CPU-bound process)."""
+        return httpx.Client(base_url=self.url, **{"timeout": 120, **kw})
 
 
 @pytest.fixture
