@@ -132,6 +132,28 @@ def test_underdetermined_and_constant_inputs_are_refused():
         fit_poly(np.vstack([X, [[np.nan, 1, 1]]]), np.append(y, 0), ["T", "R", "theta"], 1)
 
 
+def test_a_fit_its_data_cannot_carry_names_the_request_field_to_change():
+    """Typed errors, not message text: more terms than the data can determine is the degree's doing (422 on
+    ``degree``), a regime split that leaves a regime too few samples is the regimes' (422 on ``regimes``)."""
+    from smasense.errors import ParamError
+    from smasense.estimation.training import Dataset, fit_and_validate
+
+    X, y = synthetic(200)
+    n = len(y)
+
+    def dataset(X):
+        return Dataset(X, y, np.arange(n, dtype=float), np.zeros(n), "h", 0, ["T", "R", "theta"])
+
+    flat = X.copy()
+    flat[:, 2] = 5.0                                   # theta does not vary: rank deficient at degree 2
+    with pytest.raises(ParamError) as refused:
+        fit_and_validate(dataset(flat), 2, cold=None, folds=3, shuffle=False)
+    assert refused.value.field == "degree" and "rank" in refused.value.message
+    with pytest.raises(ParamError) as refused:          # no sample is this cold
+        fit_and_validate(dataset(X), 1, cold={"T": {"lt": 0.0}}, folds=3, shuffle=False)
+    assert refused.value.field == "regimes" and "regime split" in refused.value.message
+
+
 def test_threshold_metrics_equal_a_hand_count():
     F_ext = np.array([0.0, 0.0, 0.05, 0.10, 0.30, 0.0, 0.08, 0.0])
     F_hat = np.array([0.01, 0.06, 0.02, 0.07, 0.20, 0.00, 0.09, 0.04])

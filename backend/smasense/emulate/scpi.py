@@ -244,8 +244,8 @@ class ScpiServer:
                         reply = None if outer.faults.mute else outer.instrument.handle(raw.decode(errors="replace"))
                         if reply is not None:
                             self.wfile.write(reply.encode() + b"\n")
-                except OSError:
-                    pass
+                except OSError as exc:             # the client went away (or drop_connections cut it)
+                    log.debug("emulated instrument connection closed: %s", exc)
                 finally:
                     with outer._lock:
                         outer._conns.discard(self.connection)
@@ -281,8 +281,8 @@ class ScpiServer:
         for c in conns:
             try:
                 c.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
+            except OSError:                        # already closed by its client: nothing left to cut
+                continue
 
     def close(self) -> None:
         self.drop_connections()

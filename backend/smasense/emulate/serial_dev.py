@@ -96,15 +96,17 @@ class PtyDevice:
 
     def close(self) -> None:
         self._stop.set()
-        try:
-            os.close(self._slave)
-        except OSError:
-            pass
+        _close_end(self._slave)
         self._thread.join(timeout=2)
-        try:
-            os.close(self.master)
-        except OSError:
-            pass
+        _close_end(self.master)
+
+
+def _close_end(fd: int) -> None:
+    """Close one end of the pty; one closed already (a second ``close``) has nothing left to release."""
+    try:
+        os.close(fd)
+    except OSError as exc:
+        log.debug("pty end %d already closed: %s", fd, exc)
 
 
 class StreamingPtyDevice(PtyDevice):

@@ -18,6 +18,11 @@ class FitError(ValueError):
     pass
 
 
+class TooManyTerms(FitError):
+    """The data cannot determine the polynomial's terms (fewer samples than terms, or an input that does not
+    vary enough for its degree): a lower degree can fit where this one cannot."""
+
+
 def monomial_exponents(n_inputs: int, degree: int) -> np.ndarray:
     """All exponent vectors of total degree <= ``degree``, shape (n_terms, n_inputs).
 
@@ -121,10 +126,10 @@ class PolyModel:
 
 def lstsq_weights(Phi: np.ndarray, y: np.ndarray) -> np.ndarray:
     if Phi.shape[0] <= Phi.shape[1]:
-        raise FitError(f"{Phi.shape[0]} samples for {Phi.shape[1]} polynomial terms: the fit is underdetermined")
+        raise TooManyTerms(f"{Phi.shape[0]} samples for {Phi.shape[1]} polynomial terms: the fit is underdetermined")
     w, _res, rank, _sv = np.linalg.lstsq(Phi, y, rcond=None)
     if rank < Phi.shape[1]:
-        raise FitError(f"the design matrix has rank {rank} < {Phi.shape[1]} terms: an input does not vary enough "
+        raise TooManyTerms(f"the design matrix has rank {rank} < {Phi.shape[1]} terms: an input does not vary enough "
                        "for this degree")
     if not np.all(np.isfinite(w)):
         raise FitError("the fit produced non-finite weights")

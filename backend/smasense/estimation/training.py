@@ -25,7 +25,7 @@ from smasense.estimation.play import (
     is_play_feature,
     play_features,
 )
-from smasense.estimation.poly import FitError, fit_poly, term_exponents
+from smasense.estimation.poly import FitError, TooManyTerms, fit_poly, term_exponents
 from smasense.estimation.validation import cross_validate
 from smasense.layout import split_column
 from smasense.storage import Storage
@@ -238,10 +238,10 @@ def fit_and_validate(ds: Dataset, degree: int, *, cold: dict | None, folds: int,
     try:
         model = fit(ds.X, ds.y)
         cv = cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed, inputs=ds.input_names)
-    except FitError as exc:
-        raise ParamError(
-            "degree" if "underdetermined" in str(exc) or "rank" in str(exc) else "regimes", str(exc)
-        ) from None
+    except TooManyTerms as exc:             # the degree asks more than the data can determine
+        raise ParamError("degree", str(exc)) from None
+    except FitError as exc:                 # the rest: the regime split the request asked for
+        raise ParamError("regimes", str(exc)) from None
     return model, cv
 
 

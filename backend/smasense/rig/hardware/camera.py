@@ -66,8 +66,8 @@ class OpenCVSource:
             try:
                 self.open()
                 self.reopens += 1
-            except DeviceNotConnectedError:
-                pass
+            except DeviceNotConnectedError as exc:    # still absent: tried again in a second, the frames stay None
+                log.debug("camera reopen failed: %s", exc)
         return None
 
     def close(self) -> None:
