@@ -127,7 +127,7 @@ class MjpegCamera:
                                              + str(len(body)).encode() + b"\r\n\r\n" + body + b"\r\n")
                             outer.frames_sent += 1
                         time.sleep(max(0.0, next_t - time.monotonic()))
-                except OSError:
+                except OSError:              # the viewer went away: this stream ends, the server goes on
                     return
 
         class Server(ThreadingHTTPServer):

@@ -77,7 +77,7 @@ class PtyDevice:
         while not self._stop.is_set():
             try:
                 chunk = os.read(self.master, 256)
-            except OSError:
+            except OSError:                  # the pty was closed (close()): this device's thread ends
                 return
             if not chunk:
                 return
@@ -91,7 +91,7 @@ class PtyDevice:
                 if out is not None:
                     try:
                         os.write(self.master, out)
-                    except OSError:
+                    except OSError:          # the pty was closed: the thread ends
                         return
 
     def close(self) -> None:
@@ -128,7 +128,7 @@ class StreamingPtyDevice(PtyDevice):
                 try:
                     os.write(self.master, out)
                     self.lines_sent += 1
-                except OSError:
+                except OSError:              # the pty was closed: the thread ends
                     return
             next_t += self.period_s
             self._stop.wait(max(0.0, next_t - time.monotonic()))
