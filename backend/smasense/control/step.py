@@ -66,24 +66,23 @@ class ActuatorStep:
         tick is blind (``camera_needed`` False: the controller reads another angle, and a silent camera
         is only a gap in the ground truth). ``V``, ``i`` and ``T`` are this actuator's supply readback and
         thermocouple at rig time ``t``, ``theta`` its limb's camera angle (None: nothing usable)."""
-        d, checks, trip, last_T, last_Vi = self.description, self.checks, self.trip, self.last_T, self.last_Vi
+        d, checks = self.description, self.checks
         if self.first_t is None:
             self.first_t = t
         R = V / i if V is not None and i is not None and i > 1e-3 else None
-        if R is not None:
-            if not math.isfinite(R):
-                R = None
-            elif V is not None and V >= checks.open_circuit_V:
-                self.last_R_seen = R
-        fault = trip.check(T, t, last_T[0], last_T[1]) if last_T is not None else trip.check(T, t, None, None)
-        self.tripped = trip.over(T)
+        if R is not None and not math.isfinite(R):
+            R = None
+        if R is not None and V is not None and V >= checks.open_circuit_V:
+            self.last_R_seen = R
+        fault = self.trip.check(T, t, *(self.last_T or (None, None)))
+        self.tripped = self.trip.over(T)
         if T is not None and fault is None:
             self.last_T = (T, t)
             self.T_history.append((t, T))
         if V is None or i is None:
-            fault = fault or checks.silent("supply readback", t, last_Vi[2] if last_Vi else self.first_t)
+            fault = fault or checks.silent("supply readback", t, self.last_Vi[2] if self.last_Vi else self.first_t)
         else:
-            last_V, last_i = (last_Vi[0], last_Vi[1]) if last_Vi is not None else (None, None)
+            last_V, last_i = self.last_Vi[:2] if self.last_Vi else (None, None)
             bad = (checks.stuck_current(V, i, last_V, last_i) or checks.resistance(V, i, R, d.R_nominal_ohm)
                    or self._contradiction(V, i, t))
             self.last_Vi = (V, i, t)
@@ -169,6 +168,5 @@ class ActuatorStep:
                 if T is not None and supervisor.lead_s > 0.0:
                     T += supervisor.lead_s * max(0.0, self.T_slope())
             u = floor if T is None else supervisor.limit(u_nom, T, floor, self.last_R)
-        V_max = self.description.V_max_V
-        u = min(max(u, floor), V_max)
-        return u, u < min(max(u_nom, floor), V_max) - 1e-12
+        u = min(max(u, floor), self.description.V_max_V)
+        return u, u < min(max(u_nom, floor), self.description.V_max_V) - 1e-12

@@ -165,9 +165,7 @@ class ControlTick:
         if tripped or off:                     # over-temperature on any coil: every coil off, not floored
             for name, _, _, _, c_u, _, _ in self._command_rows:
                 u[name] = sample[c_u] = 0.0
-        t_s = reading.t_s
-        for name, step, *_ in self._command_rows:        # what is applied (self.applied, without its lookups)
-            step.applied(t_s, u[name])
+        self.applied(reading.t_s, u)
         for limb, c_setpoint in self._setpoint_rows:
             sample[c_setpoint] = setpoints.get(limb)
         return TickResult(sample, u, fault, blind, bool(limited), tuple(limited), tuple(cut_limbs), tripped,

@@ -251,9 +251,8 @@ class SimulatedRig:
             out: dict[str, float | None] = dict(zip(self._columns, values))
             if flags & SOME_NAN:
                 out = {name: None if v != v else v for name, v in out.items()}
-            if self._tc_nan:
-                for name in self._tc_nan:
-                    out[self.layout.column("T", name)] = math.nan
+            for name in self._tc_nan:
+                out[self.layout.column("T", name)] = math.nan
             return Reading(t, out)
 
     def close(self) -> None:
