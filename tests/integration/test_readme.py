@@ -201,7 +201,24 @@ def _plate(r, cwd, seen, c):
 
 
 def _push(r, cwd, seen, c):
-    assert r.json()
+    """The push shows in the live stream's F_ext (its peak 0.2 N; the limb is at rest, off the plate). It
+    follows the contact model's activation, after the campaign: a push just before the campaign fell in
+    run 4's first seconds or not, as the machine's load had it, and moved the contact model's error."""
+    assert r.json()["force_N"] == 0.2
+    t_push = seen["t_before_push"]
+    deadline = time.monotonic() + 60
+    while True:
+        rows = c.get(f"/api/stream/history?t0={t_push}&max_points=2000").json()["rows"]
+        if any((row.get("F_ext") or 0.0) > 0.15 for row in rows):
+            return
+        assert time.monotonic() < deadline, f"no push in F_ext since t={t_push}: {rows[-3:]}"
+        time.sleep(0.1)
+
+
+def _model_active(r, cwd, seen, c):
+    assert r.json()["active"] is True
+    rows = c.get("/api/stream/history?max_points=2").json()["rows"]
+    seen["t_before_push"] = rows[-1]["t"]                 # the session's time before the next line's push
 
 
 def _campaign(r, cwd, seen, c):
@@ -225,10 +242,6 @@ def _threshold(r, cwd, seen, c):
     cls = r.json()["classifier"]
     assert cls["thresholds_N"] and 0 <= cls["f1_optimal"]["f1"] <= 1
     assert "extrapolation" in cls["calibrated_on"]
-
-
-def _model_active(r, cwd, seen, c):
-    assert r.json()["active"] is True
 
 
 def _header(r, cwd, seen, c):
