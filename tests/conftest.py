@@ -7,7 +7,6 @@ import shutil
 import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -20,7 +19,7 @@ from threadpoolctl import threadpool_limits
 # NumPy loads (none of the imports above loads it), for this process and everything it starts; limited again
 # in case a plugin loaded NumPy first
 import smasense.cli  # noqa: F401
-from tests.forkserver import ForkedProcess, ForkServer, forkable
+from tests.forkserver import ForkedProcess, ForkServer, start_cli
 
 threadpool_limits(1)
 
@@ -64,7 +63,7 @@ class RecordingBroadcaster:
 
 
 class ServerProcess:
-    """``smasense serve`` in a subprocess, as a user would run it."""
+    """``smasense serve`` as its own process (forked when it can be: forkserver.py), as a user would run it."""
 
     def __init__(self, tmp: Path, *, port: int | None = None, db_url: str | None = None,
                  args: list[str] | None = None, env: dict | None = None) -> None:
@@ -86,12 +85,7 @@ class ServerProcess:
     def start(self, timeout_s: float = 30.0) -> "ServerProcess":
         argv = ["serve", "--host", "127.0.0.1", "--port", str(self.port), "--db", self.db_url, "--log-level",
                 "warning", *self.args]
-        if forkable(self.env):                 # forked from a process that imported smasense once (forkserver.py)
-            self.proc = ForkServer.get().spawn(argv, self.env, self.log)
-        else:
-            self._logf = open(self.log, "ab")
-            self.proc = subprocess.Popen([sys.executable, "-m", "smasense.cli", *argv], stdout=self._logf,
-                                         stderr=subprocess.STDOUT, env=self.env)
+        self.proc = start_cli(argv, self.env, self.log)    # forked when it can be (forkserver.py)
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
@@ -196,13 +190,10 @@ def recordings(tmp_path_factory):
         "push1": ["--kind", "contact_test", "--duration", "300", "--seed", "11"],
         "push2": ["--kind", "contact_test", "--duration", "300", "--seed", "12"],
     }
-    # forked from the fork server, in parallel (the imports paid once; a subprocess each where they cannot be)
+    # in parallel, each forked where it can be (forkserver.py)
     env = dict(os.environ)
-    procs = {}
-    for name, args in jobs.items():
-        argv = ["simulate", *args, "--out", str(d / f"{name}.csv"), "--quiet"]
-        procs[name] = ForkServer.get().spawn(argv, env, d / f"{name}.log") if forkable(env) else \
-            subprocess.Popen([sys.executable, "-m", "smasense.cli", *argv])
+    procs = {name: start_cli(["simulate", *args, "--out", str(d / f"{name}.csv"), "--quiet"], env, d / f"{name}.log")
+             for name, args in jobs.items()}
     for name, p in procs.items():
         log = d / f"{name}.log"
         assert p.wait(timeout=300) == 0, log.read_text()[-2000:] if log.exists() else name

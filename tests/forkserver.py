@@ -197,22 +197,30 @@ def forkable(env: dict) -> bool:
         all(env.get(k) == os.environ.get(k) for k in IMPORT_TIME_ENV)
 
 
+def start_cli(argv: list[str], env: dict, out: Path, err: Path | None = None) -> "ForkedProcess | subprocess.Popen":
+    """``smasense <argv>`` started, not waited for: its output appended to ``out`` (its errors to ``err``, else
+    to ``out`` too). Forked from the fork server when ``env`` changes nothing read at import time
+    (:func:`forkable`), otherwise a subprocess; either answers ``poll``, ``wait``, ``send_signal``,
+    ``terminate`` and ``kill``. The one place the tests choose between the two."""
+    if forkable(env):
+        return ForkServer.get().spawn(list(argv), env, out, err)
+    with open(out, "ab") as o, open(err or os.devnull, "ab") as e:
+        return subprocess.Popen([sys.executable, "-m", "smasense.cli", *argv], stdout=o,
+                                stderr=e if err else subprocess.STDOUT, env=env)
+
+
 def run_cli(argv: list[str], *, timeout: float | None = 600, env: dict | None = None,
             check: bool = False) -> subprocess.CompletedProcess:
     """``python -m smasense.cli <argv>`` as ``subprocess.run(..., capture_output=True, text=True)`` gives it,
-    forked from the fork server (the imports already paid, about 2.5 CPU-seconds a command) when ``env``
-    changes nothing read at import time; otherwise a subprocess. A command past ``timeout`` is killed and
-    ``subprocess.TimeoutExpired`` raised, as ``subprocess.run`` does; ``check``: a failure raises
-    ``subprocess.CalledProcessError``."""
+    started by :func:`start_cli` (forked, the imports already paid, about 2.5 CPU-seconds a command, when it
+    can be). A command past ``timeout`` is killed and ``subprocess.TimeoutExpired`` raised, as
+    ``subprocess.run`` does; ``check``: a failure raises ``subprocess.CalledProcessError``."""
     import tempfile
 
     env = dict(os.environ if env is None else env)
-    if not forkable(env):
-        return subprocess.run([sys.executable, "-m", "smasense.cli", *argv], capture_output=True, text=True,
-                              timeout=timeout, env=env, check=check)
     with tempfile.TemporaryDirectory(prefix="smasense-cli-") as tmp:
         out, err = Path(tmp) / "out", Path(tmp) / "err"
-        proc = ForkServer.get().spawn(list(argv), env, out, err)
+        proc = start_cli(argv, env, out, err)
         try:
             code = proc.wait(timeout)
         except subprocess.TimeoutExpired:
