@@ -18,6 +18,7 @@ cache, the import path) is started as a plain subprocess instead (:func:`forkabl
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -204,9 +205,9 @@ def start_cli(argv: list[str], env: dict, out: Path, err: Path | None = None) ->
     ``terminate`` and ``kill``. The one place the tests choose between the two."""
     if forkable(env):
         return ForkServer.get().spawn(list(argv), env, out, err)
-    with open(out, "ab") as o, open(err or os.devnull, "ab") as e:
-        return subprocess.Popen([sys.executable, "-m", "smasense.cli", *argv], stdout=o,
-                                stderr=e if err else subprocess.STDOUT, env=env)
+    with open(out, "ab") as o, contextlib.ExitStack() as files:
+        e = files.enter_context(open(err, "ab")) if err else subprocess.STDOUT
+        return subprocess.Popen([sys.executable, "-m", "smasense.cli", *argv], stdout=o, stderr=e, env=env)
 
 
 def run_cli(argv: list[str], *, timeout: float | None = 600, env: dict | None = None,

@@ -130,7 +130,7 @@ def lstsq_weights(Phi: np.ndarray, y: np.ndarray) -> np.ndarray:
     w, _res, rank, _sv = np.linalg.lstsq(Phi, y, rcond=None)
     if rank < Phi.shape[1]:
         raise TooManyTerms(f"the design matrix has rank {rank} < {Phi.shape[1]} terms: an input does not vary enough "
-                       "for this degree")
+                           "for this degree")
     if not np.all(np.isfinite(w)):
         raise FitError("the fit produced non-finite weights")
     return w
