@@ -23,6 +23,10 @@ from tests.forkserver import ForkedProcess, ForkServer, start_cli
 
 threadpool_limits(1)
 
+# FastAPI's TestClient sends ``Host: testserver``: a name the tests' in-process apps must answer besides the
+# loopback names (api/access.py, TrustedHost). Servers started as processes are reached on 127.0.0.1.
+os.environ.setdefault("SMASENSE_ALLOWED_HOSTS", '["testserver"]')
+
 IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"

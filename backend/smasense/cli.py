@@ -43,6 +43,7 @@ def _serve(args: argparse.Namespace) -> int:
             "foxglove_port": args.foxglove_port,
             "foxglove_host": args.foxglove_host,
             "foxglove_allow_remote": args.foxglove_allow_remote or None,
+            "allowed_hosts": args.allow_host,
         }.items()
         if v is not None
     }
@@ -382,6 +383,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     serve = sub.add_parser("serve", help="serve the dashboard and API")
     serve.add_argument("--host", help="bind address (default 127.0.0.1, or SMASENSE_HOST)")
+    serve.add_argument("--allow-host", action="append", metavar="NAME",
+                       help="a host name requests may carry besides the loopback names and the bind address "
+                            "(the LAN name or a proxy's; repeat for more; SMASENSE_ALLOWED_HOSTS)")
     serve.add_argument("--port", type=int, help="port (default 8000, or SMASENSE_PORT)")
     serve.add_argument(
         "--rig",

@@ -22,6 +22,18 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+WILDCARD_BINDS = ("0.0.0.0", "::", "")
+
+
+def served_hosts(settings: "Settings") -> frozenset[str]:
+    """The names a request's ``Host`` may carry: the loopback names, the bind address unless it is a
+    wildcard, and ``allowed_hosts`` (``*``: any, which gives up the DNS-rebinding guard)."""
+    names = {"localhost", "127.0.0.1", "::1", *(h.lower().rstrip(".") for h in settings.allowed_hosts)}
+    if settings.host not in WILDCARD_BINDS:
+        names.add(settings.host.lower())
+    return frozenset(names)
+
+
 class Settings(BaseSettings):
     """Everything the server needs to start; injectable in tests.
 
@@ -48,6 +60,9 @@ class Settings(BaseSettings):
     allowed_origins: list[str] = Field(default_factory=list,
                                        description="browser origins besides the server's own that may open the "
                                                    "WebSocket and send state-changing requests")
+    allowed_hosts: list[str] = Field(default_factory=list, description=(
+        "host names besides the loopback names and the bind address that requests may carry in Host: the "
+        "LAN address or name the lab reaches the server by, a proxy's public name; '*' accepts any"))
     max_upload_mb: float = Field(512.0, gt=0, le=4096, description="largest dataset upload")
     watchdog_s: float = Field(1.0, gt=0.05, le=60, description="loop silent this long (wall s): output to the floor")
     recent_s: float = Field(3600.0, ge=1, le=7 * 24 * 3600,
@@ -86,4 +101,7 @@ class Settings(BaseSettings):
     @field_validator("api_token")
     @classmethod
     def _empty_token_is_none(cls, token: str | None) -> str | None:
+        if token and not all(33 <= ord(c) < 127 for c in token):
+            raise ValueError("api_token must be printable ASCII without spaces: HTTP headers carry it as sent, "
+                             "and a browser or curl would send other characters in an encoding of its own")
         return token or None

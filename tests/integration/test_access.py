@@ -115,3 +115,82 @@ def test_allowed_origins_may_write(start_server):
         assert ok.status_code == 200
         assert c.post("/api/rig/output", json={"voltage": 0.3},
                       headers={"Origin": "http://other:3000"}).status_code == 403
+
+
+def _ws_handshake(port: int, host: str, origin: str | None = None, path: str = "/ws/stream",
+                  authorization: bytes | None = None) -> int:
+    """The status of a WebSocket handshake sent by hand (a client library sets Host itself)."""
+    import socket
+
+    lines = [f"GET {path} HTTP/1.1".encode(), f"Host: {host}".encode(), b"Upgrade: websocket", b"Connection: Upgrade",
+             b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==", b"Sec-WebSocket-Version: 13"]
+    if origin:
+        lines.append(f"Origin: {origin}".encode())
+    if authorization:
+        lines.append(b"Authorization: " + authorization)
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
+        s.sendall(b"\r\n".join(lines) + b"\r\n\r\n")
+        head = b""
+        while b"\r\n" not in head:
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            head += chunk
+    return int(head.split(b" ", 2)[1])
+
+
+def test_a_rebound_host_name_is_refused_on_rest_and_the_websocket(shared_server):
+    """DNS rebinding: a page on rebind.attacker.example, its name pointed at 127.0.0.1, is its own origin
+    to the browser (Origin and Host agree); the server answers only the names it serves."""
+    port = shared_server.port
+    rebound = {"Host": f"rebind.attacker.example:{port}", "Origin": f"http://rebind.attacker.example:{port}"}
+    with shared_server.client() as c:
+        before = c.get("/api/rig").json()
+        for method, path, body in (("POST", "/api/rig/output", {"voltage": 3.2}),
+                                   ("POST", "/api/thermal-models/deactivate", None), ("GET", "/api/rig", None)):
+            r = c.request(method, path, json=body, headers=rebound)
+            assert r.status_code == 400, (path, r.status_code, r.text)
+            assert "allowed_hosts" in r.json()["detail"]
+        after = c.get("/api/rig").json()
+        assert after["supervisor"] == before["supervisor"] and after["manual_V"] == before["manual_V"]
+        for host in ("localhost", f"localhost:{port}", f"127.0.0.1:{port}", f"[::1]:{port}"):
+            assert c.get("/api/health", headers={"Host": host}).status_code == 200, host
+    assert _ws_handshake(port, rebound["Host"], rebound["Origin"]) == 403
+    assert _ws_handshake(port, f"rebind.attacker.example:{port}") == 403, "no Origin, same refusal"
+    assert _ws_handshake(port, f"127.0.0.1:{port}", f"http://127.0.0.1:{port}") == 101
+
+
+def test_a_configured_host_name_is_answered(start_server):
+    srv = start_server(env={"SMASENSE_ALLOWED_HOSTS": '["lab-pc.local"]'})
+    with srv.client() as c:
+        own = {"Host": f"lab-pc.local:{srv.port}", "Origin": f"http://lab-pc.local:{srv.port}"}
+        assert c.post("/api/rig/output", json={"voltage": 0.3}, headers=own).status_code == 200
+        assert c.get("/api/rig", headers={"Host": f"other.local:{srv.port}"}).status_code == 400
+    assert _ws_handshake(srv.port, f"lab-pc.local:{srv.port}") == 101
+
+
+def test_a_token_of_any_characters_is_a_401_never_a_500(start_server):
+    srv = start_server(env={"SMASENSE_API_TOKEN": TOKEN, "SMASENSE_TOKEN_FOR_VIEWING": "true"})
+    with srv.client() as c:
+        for value in (b"Bearer \xe9", b"Bearer \xc3\xa9", b"Bearer " + TOKEN[:-1].encode() + b"\xe9"):
+            headers = {"Authorization": value}
+            assert c.post("/api/rig/output", json={"voltage": 0.3}, headers=headers).status_code == 401
+            assert c.get("/api/rig", headers=headers).status_code == 401
+        assert c.get("/api/rig", headers={"Authorization": f"Basic {TOKEN}"}).status_code == 401
+    host = f"127.0.0.1:{srv.port}"
+    assert _ws_handshake(srv.port, host, path="/ws/stream?token=%C3%A9") == 403
+    assert _ws_handshake(srv.port, host, authorization=f"Basic {TOKEN}".encode()) == 403, "Bearer only"
+    assert _ws_handshake(srv.port, host, authorization=b"Bearer \xe9") == 403
+    assert _ws_handshake(srv.port, host, authorization=f"Bearer {TOKEN}".encode()) == 101
+    assert _ws_handshake(srv.port, host, path=f"/ws/stream?token={TOKEN}") == 101
+
+
+def test_a_token_that_headers_cannot_carry_is_refused_at_start_up():
+    from pydantic import ValidationError
+
+    from smasense.config import Settings
+
+    for token in ("caf\xe9", "two words"):
+        with pytest.raises(ValidationError, match="printable ASCII"):
+            Settings(api_token=token)
+    assert Settings(api_token=TOKEN).api_token == TOKEN

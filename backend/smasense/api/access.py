@@ -1,5 +1,5 @@
-"""Access rules as ASGI middleware: upload size bounds, same-origin writes and, when asked for, a
-token for viewing.
+"""Access rules as ASGI middleware: the host names the server answers, upload size bounds, same-origin
+writes and, when asked for, a token for viewing.
 
 State-changing routes carry :func:`~smasense.api.deps.require_token` themselves; this module adds
 what applies across routes before a body is read: a request whose body would exceed its bound
@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import secrets
 
-from smasense.config import Settings
+from smasense.config import Settings, is_loopback, served_hosts
 
 
 async def _reply(send, status: int, detail: str, headers: list | None = None) -> None:
@@ -21,6 +21,51 @@ async def _reply(send, status: int, detail: str, headers: list | None = None) ->
                 "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
                             *(headers or [])]})
     await send({"type": "http.response.body", "body": body})
+
+
+def token_matches(given: str, token: str) -> bool:
+    """Constant-time comparison of the bytes (``secrets.compare_digest`` refuses non-ASCII ``str``, which a
+    client can send: a wrong token of any characters is a 401, never a 500)."""
+    return secrets.compare_digest(given.encode("utf-8", "surrogateescape"), token.encode("utf-8"))
+
+
+def bearer_matches(authorization: str, token: str) -> bool:
+    """``Authorization: Bearer <token>``: the scheme too, not any word before the token."""
+    scheme, _, value = authorization.partition(" ")
+    return scheme.lower() == "bearer" and token_matches(value.strip(), token)
+
+
+def host_name(host_header: str) -> str:
+    """The name in a ``Host`` header, without its port: ``[::1]:8000`` -> ``::1``, ``Lab.Local:80`` -> ``lab.local``."""
+    host = host_header.strip().lower()
+    if host.startswith("["):
+        return host[1:].partition("]")[0]
+    if host.count(":") == 1:
+        host = host.partition(":")[0]
+    return host.rstrip(".")
+
+
+class TrustedHost:
+    """400 for a request, HTTP or WebSocket, whose ``Host`` is not a name this server serves (the loopback
+    names, the bind address, ``allowed_hosts``). A page on a name an attacker's DNS points at 127.0.0.1
+    (DNS rebinding) is that page's own origin to the browser, so the same-origin rule alone would let it
+    drive the rig; its requests carry its own name in ``Host``, and are refused here before anything else."""
+
+    def __init__(self, app, settings: Settings) -> None:
+        self.app, self.hosts = app, served_hosts(settings)
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] in ("http", "websocket") and "*" not in self.hosts:
+            host = dict(scope.get("headers", ())).get(b"host", b"").decode("latin-1")
+            name = host_name(host)
+            if name not in self.hosts and not is_loopback(name):
+                detail = (f"host {host!r} is not a name this server answers; add it to allowed_hosts "
+                          "(SMASENSE_ALLOWED_HOSTS) if the server is reached by that name")
+                if scope["type"] == "websocket":
+                    await send({"type": "websocket.close", "code": 1008, "reason": "host not allowed"})
+                    return None
+                return await _reply(send, 400, detail)
+        return await self.app(scope, receive, send)
 
 
 class BodyLimit:
@@ -81,8 +126,7 @@ class ViewingToken:
         if (scope["type"] == "http" and s.api_token and s.token_for_viewing and scope["path"].startswith("/api/")
                 and scope["path"] not in self.OPEN):
             auth = dict(scope.get("headers", ())).get(b"authorization", b"").decode("latin-1")
-            scheme, _, value = auth.partition(" ")
-            if scheme.lower() != "bearer" or not secrets.compare_digest(value.strip(), s.api_token):
+            if not bearer_matches(auth, s.api_token):
                 return await _reply(send, 401, "missing or wrong bearer token", [(b"www-authenticate", b"Bearer")])
         return await self.app(scope, receive, send)
 

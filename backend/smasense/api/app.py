@@ -20,7 +20,7 @@ from fastapi.staticfiles import StaticFiles
 
 from smasense import __version__
 from smasense.api import openapi, ws
-from smasense.api.access import BodyLimit, SameOrigin, ViewingToken
+from smasense.api.access import BodyLimit, SameOrigin, TrustedHost, ViewingToken
 from smasense.api.routes import campaigns as campaign_routes
 from smasense.api.routes import datasets, estimators, health, runs, stream, thermal, workflow
 from smasense.api.routes import rig as rig_routes
@@ -125,6 +125,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.add_middleware(SameOrigin, settings=settings)
     app.add_middleware(BodyLimit, limit=JSON_BODY_LIMIT, upload_limit=int(settings.max_upload_mb * 2**20),
                        upload_paths=("/api/datasets",))
+    app.add_middleware(TrustedHost, settings=settings)    # outermost: a foreign Host gets nothing else
     return app
 
 

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import secrets
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Path, Request, status
 
 from smasense import limits
+from smasense.api.access import bearer_matches
 from smasense.config import Settings
 from smasense.live.session import Session
 from smasense.storage import Storage
@@ -30,9 +30,7 @@ def require_token(request: Request) -> None:
     token = request.app.state.settings.api_token
     if token is None:
         return
-    given = request.headers.get("authorization", "")
-    scheme, _, value = given.partition(" ")
-    if scheme.lower() != "bearer" or not secrets.compare_digest(value.strip(), token):
+    if not bearer_matches(request.headers.get("authorization", ""), token):
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "missing or wrong bearer token",
                             headers={"WWW-Authenticate": "Bearer"})
 

@@ -3,7 +3,7 @@
 A connection whose ``Origin`` is neither this server's own nor on ``allowed_origins`` is refused
 (a page on another site cannot watch the rig through a lab member's browser). Clients that send
 no Origin (scripts, not browsers) are accepted. With ``token_for_viewing`` the token is needed
-here too, as ``?token=`` or a Bearer header. Client messages only shape this viewer's own stream,
+here too, as ``?token=`` or a Bearer header (that scheme only). Client messages only shape this viewer's own stream,
 so they need no token.
 """
 
@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import secrets
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, status
 
-from smasense.api.access import origin_allowed
+from smasense.api.access import bearer_matches, origin_allowed, token_matches
 from smasense.columns import CONTACT_LEVELS
 from smasense.live.broadcast import encode
 
@@ -31,8 +30,10 @@ def viewing_allowed(ws: WebSocket) -> bool:
     settings = ws.app.state.settings
     if settings.api_token is None or not settings.token_for_viewing:
         return True
-    given = ws.query_params.get("token") or ws.headers.get("authorization", "").partition(" ")[2].strip()
-    return secrets.compare_digest(given, settings.api_token)
+    given = ws.query_params.get("token")
+    if given is not None:
+        return token_matches(given, settings.api_token)
+    return bearer_matches(ws.headers.get("authorization", ""), settings.api_token)
 
 
 @router.websocket("/ws/stream")
