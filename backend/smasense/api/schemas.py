@@ -86,6 +86,9 @@ class RunPublic(BaseModel):
     rig_id: str | None = None
     notice: str | None = Field(None, description="on a start: what the start did to the output (the manual "
                                "voltage goes to the floor)")
+    supervisor_notice: str | None = Field(None, description="on a babbling start: how its supervisor guards less "
+                                          "than the active one (another model, a higher T_max, the reading for the "
+                                          "wire); null when it guards as much")
     columns: list[str] | None = Field(None, description="its sample columns: the one-coil contract's, or its rig "
                                       "layout's (<column>.<name>)")
     summary: dict[str, Any] | None = Field(None, description="what the run measured of itself when it ended: "
@@ -170,7 +173,9 @@ class ThermalFitRequest(Strict):
 class SupervisorActivate(Strict):
     T_max: TMax = Field(..., description="degC; below the hard trip")
     gamma: float = Field(0.8, gt=0.0, le=1.0)
-    lead_s: float = Field(0.0, ge=0.0, le=60.0, description="thermocouple lag compensation, s (0: the paper's law)")
+    lead_s: float | None = Field(None, ge=0.0, le=60.0, description="thermocouple lag compensation, s: the law "
+                                 "bounds T + lead_s dT/dt. Default: the rig's thermocouple lag (GET /api/rig, "
+                                 "rig.thermocouple_lag_s; 0 with guard wire); 0: the paper's law as written")
     actuator: Name | None = Field(None, description="a rig with several actuators: the one this supervisor guards")
     guard: Literal["thermocouple", "wire"] = Field("thermocouple", description="the temperature the law bounds: the "
                                                    "thermocouple's reading (the paper's) or the wire's estimate "
@@ -312,6 +317,10 @@ class RigInfo(BaseModel):
     V_max_V: float
     has_force_plate: bool
     has_bend: bool = Field(False, description="a bend sensor per limb: the bend columns, theta_source bend")
+    A_s_C: float | None = Field(None, description="the alloy's austenite start, degC: the thermocouple's check "
+                                "against the resistance")
+    thermocouple_lag_s: float | None = Field(None, description="the junction's lag behind the wire, s: the "
+                                             "supervisor's default lead_s (0: unknown)")
     layout: dict[str, Any] = Field(..., description="its actuators (name, limb, side) and limbs (name, actuators, "
                                    "angle source)")
 

@@ -13,6 +13,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+from smasense.control.coupling import CouplingRule, CouplingWatch
 from smasense.control.supervisor import Supervisor
 from smasense.control.thermal import WireEstimate, WireObserver
 from smasense.control.trip import HardTrip, ReadbackChecks
@@ -42,6 +43,12 @@ class ActuatorStep:
     contradicted_since: float | None = None       # the readback has contradicted the command since then
     wire: WireObserver | None = None              # the observer of its supervisor's two-node model, if any
     T_wire_hat: float | None = None               # its estimate of the wire's temperature this tick
+    coupling: CouplingWatch | None = None         # the thermocouple against the resistance (control/coupling.py)
+
+    def __post_init__(self) -> None:
+        d = self.description
+        if self.coupling is None:
+            self.coupling = CouplingWatch(CouplingRule(A_s_C=d.A_s_C), d.V_max_V, d.R_nominal_ohm)
 
     def estimate_wire(self, estimate: WireEstimate | None, T: float | None) -> float | None:
         """This tick's estimate of the wire's temperature under ``estimate`` (None, no two-node model: none),
@@ -88,6 +95,8 @@ class ActuatorStep:
             self.last_Vi = (V, i, t)
             if bad is None and R is not None:
                 self.last_R = R               # the floor is computed from trusted readings only
+                if T is not None and fault is None and self.coupling is not None:
+                    bad = self.coupling.check(t, V, i, R, T)
             fault = fault or bad
         camera = d.has_camera and camera_needed
         if camera:

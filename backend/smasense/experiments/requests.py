@@ -20,6 +20,7 @@ from smasense.experiments.thermal import (
     build_supervisor,
     check_below_trip,
 )
+from smasense.live.outputs import ActiveSupervisor
 from smasense.live.session import Session
 
 log = logging.getLogger(__name__)
@@ -60,7 +61,8 @@ def start_experiment(session: Session, kind: str, params: dict) -> dict:
         return session.start_run(kind, p.model_dump(mode="json") | {"actuators": plan.actuators}, plan=plan)
     bp, plan, supervisors, records, stored = prepare_babbling(session, params)
     _set_plate(session, bp.plate_mm, params)
-    return session.start_run(kind, stored, plan=plan, supervisors=supervisors, thermal_model={"actuators": records})
+    started = session.start_run(kind, stored, plan=plan, supervisors=supervisors, thermal_model={"actuators": records})
+    return started | {"supervisor_notice": stored["supervisor_notice"]}
 
 
 def prepare_babbling(session: Session, params: dict):
@@ -77,30 +79,78 @@ def prepare_babbling(session: Session, params: dict):
         raise ParamError("params.plate_mm", "on a rig with several limbs place the plate with PUT /api/rig/sim "
                          "{\"plate_mm\", \"limb\", \"side\"} before the run")
     _check_plate(session, params)
-    check_below_trip(session, p.T_max, "params.T_max")
+    check_below_trip(session, p.T_max, "params.T_max")      # the request's own, before any model is looked up
     if p.rate_hz is not None and abs(p.rate_hz - session.rate_hz) > 1e-9:
         raise ParamError("params.rate_hz", f"the loop runs at {session.rate_hz} Hz; start the server "
                          f"with --rate-hz {p.rate_hz} for this rate")
     plan = BabblingPlan(p, V_max, session.period, layout)    # checks the limbs and setpoints against the layout
     check_theta_source(session, p.theta_source, plan.limbs)
-    supervisors, records = {}, {}
+    supervisors, records, laxer = {}, {}, []
     for a in layout.actuators:
         if p.thermal_model is not None:
-            record, field = {"id": None, **p.thermal_model.model_dump()}, "params.thermal_model"
+            record, field, named = {"id": None, **p.thermal_model.model_dump()}, "params.thermal_model", True
         else:
-            named = p.thermal_model_id if p.thermal_model_id is not None else (p.thermal_model_ids or {}).get(a.name)
+            named_id = p.thermal_model_id if p.thermal_model_id is not None else (p.thermal_model_ids or {}).get(a.name)
+            named = named_id is not None
             field = "params.thermal_model_id" if p.thermal_model_id is not None or len(layout.actuators) == 1 \
                 else "params.thermal_model_ids"
-            record = _actuator_thermal_model(session, a.name, named, field)
-        supervisors[a.name] = build_supervisor(session, record, p.T_max, p.gamma, field, lead_s=p.lead_s,
-                                               guard=p.guard, guard_field="params.guard")
+            record = _actuator_thermal_model(session, a.name, named_id, field)
+        law = inherited_law(p, session.outputs.supervisors.get(a.name), named)
+        check_below_trip(session, law["T_max"], "params.T_max")
+        supervisors[a.name] = build_supervisor(session, record, law["T_max"], law["gamma"], field, lead_s=law["lead_s"],
+                                               guard=law["guard"], guard_field="params.guard")
         records[a.name] = {k: record[k] for k in ("id", "a1", "a2", "a3", "dt_s")} | {
-            "input": record.get("input") or "V", "gamma": p.gamma, "T_max": p.T_max, "lead_s": p.lead_s,
-            "guard": p.guard, "structure": record.get("structure", "affine")}
-    stored = p.model_dump(mode="json") | {"limbs": plan.limbs, "setpoints_used": plan.setpoints,
-                                           "rate_hz": session.rate_hz,
-                                           "thermal_models_used": {a: r["id"] for a, r in records.items()}}
+            "input": record.get("input") or "V", **law, "structure": record.get("structure", "affine")}
+        laxer += guards_less(a.name if len(layout.actuators) > 1 else None, records[a.name],
+                             session.outputs.supervisors.get(a.name))
+    laws = {k: {r[k] for r in records.values()} for k in ("T_max", "gamma", "lead_s", "guard")}
+    one = {k: next(iter(v)) for k, v in laws.items() if len(v) == 1}      # what every actuator's law shares
+    model_ids = {r["id"] for r in records.values()}
+    stored = p.model_dump(mode="json") | one | {
+        "limbs": plan.limbs, "setpoints_used": plan.setpoints, "rate_hz": session.rate_hz,
+        "thermal_models_used": {a: r["id"] for a, r in records.items()},
+        "supervisor_notice": "; ".join(laxer) or None}
+    if p.thermal_model is None and p.thermal_model_ids is None and len(model_ids) == 1:
+        stored["thermal_model_id"] = next(iter(model_ids))
     return p, plan, supervisors, records, stored
+
+
+LAW_FIELDS = ("T_max", "gamma", "lead_s", "guard")
+
+
+def inherited_law(p: BabblingParams, active: ActiveSupervisor | None, model_named: bool) -> dict:
+    """The supervisor law of one actuator in a babbling run: what the request gives; what it leaves out, the
+    actuator's active supervisor's (unless the request names a model of its own); else the defaults."""
+    given = p.model_fields_set
+    law = {k: getattr(p, k) for k in LAW_FIELDS}
+    if active is not None and not model_named:
+        sup = active.supervisor
+        law |= {k: v for k, v in {"T_max": sup.T_max_C, "gamma": sup.gamma, "lead_s": sup.lead_s,
+                                  "guard": sup.guard}.items() if k not in given}
+    return law
+
+
+def guards_less(actuator: str | None, law: dict, active: ActiveSupervisor | None) -> list[str]:
+    """How a run's law for one actuator guards less than its active supervisor (empty: not less)."""
+    if active is None:
+        return []
+    sup, lax = active.supervisor, []
+    if law["id"] != active.thermal_model_id:
+        lax.append(f"thermal model {law['id'] if law['id'] is not None else 'given inline'} instead of the active "
+                   f"{active.thermal_model_id}")
+    if law["guard"] == "thermocouple" and sup.guard == "wire":
+        lax.append("the thermocouple's reading guarded instead of the wire's estimate")
+    if law["T_max"] > sup.T_max_C:
+        lax.append(f"T_max {law['T_max']:g} degC above the active {sup.T_max_C:g}")
+    if law["gamma"] > sup.gamma:
+        lax.append(f"gamma {law['gamma']:g} above the active {sup.gamma:g}")
+    if law["lead_s"] < sup.lead_s:
+        lax.append(f"lead_s {law['lead_s']:g} s below the active {sup.lead_s:g}")
+    if not lax:
+        return []
+    who = f"{actuator}: " if actuator else ""
+    return [f"{who}this run guards less than the active supervisor ({', '.join(lax)}); the active one guards "
+            "again when the run ends"]
 
 
 def check_theta_source(session: Session, source: str, limbs: list[str]) -> None:

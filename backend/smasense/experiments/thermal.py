@@ -107,13 +107,17 @@ def _supervisor_key(session: Session, actuator: str) -> str:
     return key
 
 
-def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: float, lead_s: float = 0.0,
+def activate_supervisor(session: Session, model_id: int, T_max: float, gamma: float, lead_s: float | None = None,
                         actuator: str | None = None, guard: str = "thermocouple") -> dict:
     """Make thermal model ``model_id`` the loop's supervisor (manual output, runs naming no model) of
     ``actuator`` (naming none: the one the model was fitted on, else the rig's only one), bounding the
     thermocouple's reading or (``guard="wire"``, a two-node model) the wire's estimate; stored per
-    actuator. A model fitted on one actuator's T and u supervises that actuator only."""
+    actuator. A model fitted on one actuator's T and u supervises that actuator only. ``lead_s`` None: the rig's
+    thermocouple lag (the reading's lag is what overshoots: the datasheet twin at V_max peaked 6 degC past T_max
+    under the paper's law as written, within 1 degC with the lead), 0 when the wire's estimate is guarded."""
     record = session.storage.get_thermal_model(model_id, preview=False)     # ModelNotFound -> 404
+    if lead_s is None:
+        lead_s = 0.0 if guard == "wire" else session.description.thermocouple_lag_s
     fitted_on = record.get("actuator")
     actuator = _actuator(session, actuator, fitted_on)
     key = _supervisor_key(session, actuator)

@@ -46,7 +46,8 @@ class Reported(Protocol):
 def rig_info(d: RigDescription) -> dict:
     """The rig as a run's record and ``GET /api/rig`` give it."""
     return {"kind": d.kind, "name": d.name, "V_min_V": d.V_min_V, "V_max_V": d.V_max_V,
-            "has_force_plate": d.has_force_plate, "has_bend": d.has_bend, "layout": d.layout.public(), **d.details}
+            "has_force_plate": d.has_force_plate, "has_bend": d.has_bend, "layout": d.layout.public(),
+            "A_s_C": d.A_s_C, "thermocouple_lag_s": d.thermocouple_lag_s, **d.details}
 
 
 def state(session: Reported) -> dict:

@@ -41,6 +41,8 @@ class RigDescription:
     layout: Layout = ONE_COIL      # its actuators and limbs (the column names they give)
     has_bend: bool = False         # a bend sensor per limb (the ``bend`` columns; theta_source "bend")
     I_max_A: float | None = None   # the supply's current limit, when it has one: below the command at it is no fault
+    A_s_C: float = 88.0            # the alloy's austenite start, stress-free (datasheet): the thermocouple's check
+    thermocouple_lag_s: float = 0.0   # the junction's time constant, where stated: the supervisor's default lead
 
 
 class Clock(Protocol):

@@ -140,6 +140,12 @@ class RigSpec(_Strict):
     name: str = "hardware rig"
     R_nominal_ohm: float = Field(1.8, gt=0, le=MAX_NOMINAL_OHM, description="the coil's resistance at room "
                                  "temperature, ohm; the current floor's voltage before the first trusted reading")
+    A_s_C: float = Field(88.0, ge=0, le=200, description="the alloy's austenite start, stress-free, degC, from "
+                         "its datasheet (Dynalloy HT Flexinol 88-90, LT 68): a thermocouple reading far below it "
+                         "while the resistance shows the wire transformed is a fault (docs/reliability.md)")
+    thermocouple_lag_s: float = Field(0.0, ge=0, le=60, description="the thermocouple junction's time constant "
+                                      "behind the wire, s (its datasheet or a step response): the supervisor's "
+                                      "default lead_s; 0, unknown: the paper's law as written")
     psu: PsuSpec | None = None
     thermocouple: SerialSpec | None = None
     camera: CameraSpec | None = None
@@ -341,6 +347,8 @@ def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> Hardwa
         {limb.name: _plate(limb.force_plate) for limb in parts.limbs if limb.force_plate},
         name=spec.name,
         R_nominal_ohm=spec.R_nominal_ohm,
+        A_s_C=spec.A_s_C,
+        thermocouple_lag_s=spec.thermocouple_lag_s,
         current_limit_A=current_limit_A,
         camera_max_age_s={limb.name: limb.camera.max_age_s for limb in parts.limbs if limb.camera},
         bends={limb.name: _bend(limb.bend_sensor, "" if len(parts.limbs) == 1 else limb.name)

@@ -34,7 +34,8 @@ class HardwareRig:
 
     def __init__(self, layout: Layout, supplies: dict[str, ScpiPowerSupply], thermocouples: dict[str, LineSensor],
                  cameras: dict[str, AprilTagCamera] | None = None, plates: dict[str, LineSensor] | None = None, *,
-                 name: str = "hardware rig", R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0,
+                 name: str = "hardware rig", R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0, A_s_C: float = 88.0,
+                 thermocouple_lag_s: float = 0.0,
                  camera_max_age_s: dict[str, float] | None = None, bends: dict[str, BendStream] | None = None) -> None:
         missing = [a.name for a in layout.actuators if a.name not in supplies or a.name not in thermocouples]
         if missing:
@@ -50,6 +51,7 @@ class HardwareRig:
         self.cameras, self.plates, self.bends = cameras or {}, plates or {}, bends or {}
         self.name, self.R_nominal_ohm, self.current_limit_A = name, R_nominal_ohm, current_limit_A
         self.camera_max_age_s = camera_max_age_s or {}
+        self.A_s_C, self.thermocouple_lag_s = A_s_C, thermocouple_lag_s
         self.connected = False
         self.protection: dict[str, dict] = {}     # per actuator: its channel's protection as read back at connect
         self._commanded: dict[str, float] = {}    # per actuator: the last voltage sent
@@ -102,7 +104,8 @@ class HardwareRig:
         return RigDescription(kind="hardware", name=self.name, V_min_V=lo, V_max_V=hi, R_nominal_ohm=self.R_nominal_ohm,
                               I_max_A=self.current_limit_A, has_force_plate=bool(self.plates),
                               has_camera=all(limb in self.cameras for limb in limbs), layout=self.layout,
-                              has_bend=all(limb in self.bends for limb in limbs),
+                              has_bend=all(limb in self.bends for limb in limbs), A_s_C=self.A_s_C,
+                              thermocouple_lag_s=self.thermocouple_lag_s,
                               details={"channels": {n: p.channel for n, p in self.supplies.items()},
                                        "protection": self.protection,
                                        "camera_tags": {n: c.tags for n, c in self.cameras.items()}})

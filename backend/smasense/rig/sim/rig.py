@@ -208,10 +208,19 @@ class SimulatedRig:
             kind="sim", name="simulated SMA limb, one coil" if n == 1 else f"simulated SMA limbs, {n} coils",
             V_min_V=0.0, V_max_V=self.p.V_max_V,
             R_nominal_ohm=ph.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
-            has_force_plate=True, layout=self.layout, has_bend=True,
+            has_force_plate=True, layout=self.layout, has_bend=True, A_s_C=self.p.A_s_C,
+            thermocouple_lag_s=self._thermocouple_lag_s(),
             details={"seed": self.seed, "T_amb_C": self.T_amb_C, "parents": self.parents,
                      "physics_dt_s": self.p.physics_dt_s,
                      "zeta_N": {limb: float(self.LP[j, kernel.LP_ZETA]) for j, limb in enumerate(self.limb_names)}})
+
+    def _thermocouple_lag_s(self) -> float:
+        """The reading's time constant behind the wire: the junction node's C / (G_wire + G_amb) where the
+        twin has one (its first coil's), else the datasheet twin's first-order lag ``tc_tau_s``."""
+        p = self.p
+        if p.junction_C_J_K > 0:
+            return p.junction_C_J_K / (p.junction_G_wire_W_K + p.junction_G_amb_W_K)
+        return p.tc_tau_s
 
     def apply(self, voltages: dict[str, float] | float) -> None:
         """Set the named coils' supply voltages (each in 0..V_max); the others keep theirs. One number
