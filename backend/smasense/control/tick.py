@@ -127,6 +127,8 @@ class ControlTick:
         the command, and the actuators a retraction drives instead (their nominal its pulse's voltage,
         through their supervisor and floor like any command; a fault, a blind tick or a hold floors them too)."""
         sample, fault, blind = self.measure(reading, camera_needed=angle == "theta")
+        if reading.fault is not None and fault is None:
+            fault = reading.fault
         if estimator is not None:
             try:
                 estimator.apply(sample)

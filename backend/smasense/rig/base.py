@@ -26,6 +26,7 @@ class Reading(NamedTuple):
 
     t_s: float
     values: dict[str, float | None]
+    fault: str | None = None       # what the rig itself found wrong this read (a supply's protection changed)
 
 
 @dataclass(frozen=True)

@@ -84,6 +84,22 @@ OCP_REL, OCP_ABS_A = 0.02, 0.05
 READBACK_TOL = (0.005, 0.01)     # a level read back within 0.5 % and 10 mV (mA) of what was sent: the supply rounds
 
 
+PROTECTION_ITEMS = {"ovp_V": ("over-voltage level", "ovp_level"), "ovp_on": ("over-voltage protection", "ovp_enabled"),
+                    "ocp_A": ("over-current level", "ocp_level"), "ocp_on": ("over-current protection", "ocp_enabled")}
+
+
+def protection_differs(key: str, read, programmed) -> str | None:
+    """How one protection quantity read back differs from what was programmed at connect (None: it does not):
+    a level beyond the readback's rounding, a state switched."""
+    what = PROTECTION_ITEMS[key][0]
+    if key.endswith("_on"):
+        return None if bool(read) == bool(programmed) else f"{what} is {'on' if read else 'off'}, was switched on"
+    rel, absolute = READBACK_TOL
+    if programmed is None or abs(read - programmed) <= rel * abs(programmed) + absolute:
+        return None
+    return f"{what} reads {read:g}, programmed {programmed:g}"
+
+
 class ProtectionError(RigError):
     """The supply's protection does not read back as programmed: the rig refuses to run."""
 

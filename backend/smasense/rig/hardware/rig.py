@@ -17,13 +17,22 @@ from smasense.layout import Layout
 from smasense.rig.base import Reading, RigDescription, SimControls, WallClock
 from smasense.rig.hardware.bend import BendStream
 from smasense.rig.hardware.camera import AprilTagCamera
-from smasense.rig.hardware.psu import ProtectionError, ScpiPowerSupply, protection_levels
+from smasense.rig.hardware.psu import (
+    PROTECTION_ITEMS,
+    ProtectionError,
+    ScpiPowerSupply,
+    protection_differs,
+    protection_levels,
+)
 from smasense.rig.hardware.sensors import LineSensor
 
 log = logging.getLogger(__name__)
 
 # an output reading below this while at least this much was commanded is asked whether its protection tripped
 TRIP_READ_V = 0.05
+# every channel's protection levels and states are read back within this (rig s): one quantity a read, spread
+# over the reads so the loop keeps its rate; a level or state unlike the one programmed at connect is a fault
+PROTECTION_AUDIT_S = 2.0
 
 T = TypeVar("T")
 
@@ -54,6 +63,9 @@ class HardwareRig:
         self.A_s_C, self.thermocouple_lag_s = A_s_C, thermocouple_lag_s
         self.connected = False
         self.protection: dict[str, dict] = {}     # per actuator: its channel's protection as read back at connect
+        self._audit_items: list[tuple[str, str]] = []   # (actuator, quantity) in the order they are read back
+        self._audit_k, self._audit_next_t = 0, 0.0
+        self._protection_wrong: dict[tuple[str, str], str] = {}   # what reads back unlike connect, until it does
         self._commanded: dict[str, float] = {}    # per actuator: the last voltage sent
         self._io: dict[str, list] = {}
         col = layout.column
@@ -90,6 +102,9 @@ class HardwareRig:
         for name, psu in self.supplies.items():
             psu.output_enabled = False
             self.protection[name] = psu.protect(*protection_levels(psu.V_range[1], psu.I_range[1]))
+        self._audit_items = [(name, key) for name, psu in self.supplies.items() for key in PROTECTION_ITEMS
+                             if key != "ocp_A" or psu.has_ocp_level]
+        self._protection_wrong.clear()
         for psu in self.supplies.values():
             psu.current_limit = self.current_limit_A
             psu.voltage_setpoint = psu.V_range[0]
@@ -138,7 +153,27 @@ class HardwareRig:
             out[c_theta] = timed(io_cam, lambda: cam.read_latest(age)) if cam else None
             out[c_F] = timed(io_plate, plate.read) if plate else None
             out[c_bend] = bend.read_latest() if bend else None
-        return Reading(t, out)
+        return Reading(t, out, self._audit_protection(t) if self._audit_items else None)
+
+    def _audit_protection(self, t: float) -> str | None:
+        """Read back the next protection quantity when its turn has come (the whole round within
+        ``PROTECTION_AUDIT_S``); the fault while any reads back unlike what connect programmed. Another
+        program on the same instrument can raise a level or switch the protection off, as on a real supply."""
+        items = self._audit_items
+        if t >= self._audit_next_t:
+            self._audit_next_t = t + PROTECTION_AUDIT_S / len(items)
+            name, key = items[self._audit_k]
+            self._audit_k = (self._audit_k + 1) % len(items)
+            psu = self.supplies[name]
+            read = self._timed(self._cols[name][3], lambda: getattr(psu, PROTECTION_ITEMS[key][1]))
+            wrong = protection_differs(key, read, self.protection[name][key])
+            if wrong is None:
+                self._protection_wrong.pop((name, key), None)
+            else:
+                self._protection_wrong[(name, key)] = (
+                    f"{name}: the supply's {wrong} on channel {psu.channel} (changed under the server: another "
+                    "program or the front panel)")
+        return next(iter(self._protection_wrong.values()), None)
 
     def _check_trip(self, name: str, psu: ScpiPowerSupply) -> None:
         """ProtectionError when the channel's own protection has tripped: the supply turned the output off and
