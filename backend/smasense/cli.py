@@ -247,6 +247,7 @@ def _import(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from smasense.config import Settings
+    from smasense.datasets import worker as import_worker
     from smasense.datasets.imports import import_dataset
     from smasense.errors import DatasetError
     from smasense.storage import Storage
@@ -284,6 +285,7 @@ def _import(args: argparse.Namespace) -> int:
             return 2
         finally:
             storage.close()
+            import_worker.shutdown()           # the worker ends with the command, not when the interpreter is torn down
     layout = (run["rig"] or {}).get("layout")
     coils = f", {len(layout['actuators'])} actuators and {len(layout['limbs'])} limbs" if layout else ""
     print(f"imported {path.name} as run {run['id']} ({run['n_samples']} samples, format {run['params']['format']}"

@@ -17,6 +17,8 @@ import os
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from typing import Any, Callable, Iterable, TypeVar
 
+from smasense.lifetime import exit_with_parent
+
 J = TypeVar("J")
 R = TypeVar("R")
 
@@ -87,7 +89,8 @@ class Tasks:
             if self.scheduler is not None:
                 self._client, self._executor = connect(self.scheduler, self.connect_timeout_s)
             else:
-                self._executor = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+                self._executor = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                                     initializer=exit_with_parent)
         return self._executor
 
     def close(self) -> None:

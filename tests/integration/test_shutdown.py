@@ -87,3 +87,48 @@ def test_kill_9_leaves_the_run_interrupted_with_every_sample_older_than_the_batc
     assert len(old) > 100
     missing = [t for t in old if round(t, 6) not in stored]
     assert not missing, f"{len(missing)} samples older than the batch interval lost: {missing[:5]}"
+
+
+def _gone(pids: list[int]) -> bool:
+    import psutil
+
+    return not [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+
+
+def test_a_killed_server_takes_its_import_worker_with_it(start_server):
+    """kill -9 of a server that imported a file: its spawned import worker (and multiprocessing's resource
+    tracker beside it) end too, instead of living on, parented to init, for ever."""
+    import psutil
+
+    srv = start_server()
+    with srv.client() as c:
+        r = c.post("/api/datasets", files={"file": ("x.csv", b"t,T,theta,R\n0,25,10,1.8\n0.05,25,10,1.8\n")})
+        assert r.status_code == 201, r.text
+    children = [p.pid for p in psutil.Process(srv.proc.pid).children(recursive=True)]
+    assert children, "the import ran in a worker process"
+    srv.proc.kill()
+    srv.proc.wait(timeout=30)
+    srv.proc = None
+    wait_for(lambda: _gone(children), f"the server's workers {children} to end", timeout_s=30)
+
+
+def test_a_killed_command_takes_its_task_pool_with_it(tmp_path):
+    import subprocess
+    import sys
+
+    import psutil
+
+    script = ("from smasense.tasks import Tasks\nimport time\nt = Tasks(workers=2)\nt.map(abs, [1, 2])\n"
+              "print('ready', flush=True)\ntime.sleep(600)\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
+        children = [p.pid for p in psutil.Process(proc.pid).children(recursive=True)]
+        assert len(children) >= 2, children
+        proc.kill()
+        proc.wait(timeout=30)
+        wait_for(lambda: _gone(children), f"the pool's workers {children} to end", timeout_s=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -24,6 +24,7 @@ from typing import Callable, TypeVar
 
 from smasense import limits
 from smasense.errors import DatasetError
+from smasense.lifetime import exit_with_parent
 
 T = TypeVar("T")
 _pool: ProcessPoolExecutor | None = None
@@ -31,6 +32,8 @@ _pool_lock = threading.Lock()
 
 
 def _limit_memory(limit_mib: int) -> None:
+    """The worker's start: it ends with the server (:mod:`smasense.lifetime`), one BLAS thread, its memory cap."""
+    exit_with_parent()
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import resource
