@@ -235,6 +235,34 @@ def _positive(text: str) -> float:
     return value
 
 
+def _count(lo: int, hi: int):
+    """An argument that must be a whole number in [lo, hi]."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{text} must be in {lo}..{hi}")
+        return value
+    return parse
+
+
+def _unwritable(path: str | None) -> str | None:
+    """Why ``path`` cannot be written (checked before the work, not after it): None when it can."""
+    if path is None:
+        return None
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        return f"{path} is a directory"
+    if not parent.is_dir():
+        return f"{parent} is not a directory (create it first)"
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        return f"{path} cannot be written"
+    return None
+
+
 def _bar(args: argparse.Namespace, **kw):
     """A tqdm progress bar on stderr: shown on a terminal (or with ``--progress``), never with ``--quiet``."""
     from tqdm import tqdm
@@ -522,11 +550,17 @@ def build_parser() -> argparse.ArgumentParser:
             t.add_argument("--figure", help="also write the twin over the recording as an HTML figure (plotly.min.js "
                                             "beside it)")
         if name != "replay":
-            t.add_argument("--starts", type=int, default=4, help="least-squares starts, run in parallel")
-            t.add_argument("--workers", type=int, default=None, help="processes (default: the machine's cores)")
+            t.add_argument("--starts", type=_count(1, 64), default=4, help="least-squares starts, run in parallel "
+                           "(1-64)")
+            t.add_argument("--workers", type=_count(1, 256), default=None, help="processes (default: the machine's "
+                           "cores)")
             t.add_argument("--scheduler", default=None, help="a Dask scheduler's address (tcp://HOST:8786): the "
                            "starts run on that cluster (pip install 'smasense[cluster]')")
-            t.add_argument("--max-evaluations", type=int, default=60, help="function evaluations per start")
+            t.add_argument("--scheduler-timeout", type=_positive, default=10.0, metavar="S", help="how long the "
+                           "scheduler may take to answer, its handshake included, before giving up, writing "
+                           "nothing (default 10 s)")
+            t.add_argument("--max-evaluations", type=_count(1, 100_000), default=60,
+                           help="function evaluations per start (1-100000)")
             t.add_argument("--seed", type=int, default=0, help="draws the starts after the first")
         t.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
         t.set_defaults(func=_twin)
@@ -541,6 +575,10 @@ def _twin(args: argparse.Namespace) -> int:
     from smasense.tasks import SchedulerError
     from smasense.twin import files, identify, recording, replay
 
+    bad_out = _unwritable(args.out)
+    if bad_out:
+        print(f"smasense twin {args.twin_command}: --out: {bad_out}", file=sys.stderr)
+        return 2
     try:
         recs = [recording.load(f) for f in args.files]
     except (DatasetError, OSError) as exc:
@@ -549,7 +587,7 @@ def _twin(args: argparse.Namespace) -> int:
     if args.twin_command == "fit":
         try:
             fit = identify.fit(recs, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
-                               seed=args.seed, scheduler=args.scheduler)
+                               seed=args.seed, scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout)
         except SchedulerError as exc:
             print(f"smasense twin fit: --scheduler: {exc}", file=sys.stderr)
             return 2
@@ -580,7 +618,8 @@ def _twin(args: argparse.Namespace) -> int:
         train = recs[:k] + recs[k + 1:]
         try:
             held_fit = identify.fit(train, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
-                                    seed=args.seed, scheduler=args.scheduler) if train else None
+                                    seed=args.seed, scheduler=args.scheduler,
+                                    scheduler_timeout_s=args.scheduler_timeout) if train else None
         except SchedulerError as exc:
             print(f"smasense twin check: --scheduler: {exc}", file=sys.stderr)
             return 2

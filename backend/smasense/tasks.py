@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from typing import Any, Callable, Iterable, TypeVar
 
@@ -111,13 +112,32 @@ class Tasks:
 
 def connect(scheduler: str, timeout_s: float = 10.0) -> tuple[Any, Executor]:
     """A Dask client on ``scheduler`` and its executor (``pure=False``: a task seeded the same twice is
-    two tasks, not one cached result). SchedulerError when Dask is missing or the scheduler does not answer."""
+    two tasks, not one cached result). SchedulerError when Dask is missing or the scheduler does not answer as
+    one within ``timeout_s``, the whole handshake included: a listener that accepts and never speaks hung
+    ``Client`` past its own timeout, and an HTTP service at the address (the dashboard's port, 8787, is an easy
+    typo for the scheduler's 8786) had it read "HTTP/1.1" as a frame's length and ask for 3 EiB."""
     try:
         from distributed import Client
     except ImportError as exc:
         raise SchedulerError("--scheduler needs Dask distributed: pip install 'smasense[cluster]'") from exc
-    try:
-        client = Client(scheduler, timeout=timeout_s)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise SchedulerError(f"no Dask scheduler answered at {scheduler}: {exc}") from exc
+    outcome: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            outcome["client"] = Client(scheduler, timeout=timeout_s)
+        except BaseException as exc:         # whatever the peer made of the handshake, reported as one line
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=attempt, name="smasense-scheduler-connect", daemon=True)
+    thread.start()
+    thread.join(timeout_s + 2.0)            # Client's own timeout, and a little for it to give up by itself
+    if thread.is_alive():
+        raise SchedulerError(f"{scheduler} accepted the connection but did not answer as a Dask scheduler within "
+                             f"{timeout_s:g} s (the scheduler's port is 8786 by default; 8787 is its dashboard)")
+    error = outcome.get("error")
+    if error is not None:
+        what = "what answered there does not speak Dask's protocol (a web server?)" \
+            if isinstance(error, (MemoryError, ValueError, TypeError)) else str(error)
+        raise SchedulerError(f"no Dask scheduler answered at {scheduler}: {what}") from None
+    client = outcome["client"]
     return client, client.get_executor(pure=False)

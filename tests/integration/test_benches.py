@@ -88,3 +88,58 @@ def test_the_twins_starts_on_the_cluster_give_the_fit_they_give_here(ezloophw_fi
     here = identify.fit([rec], n_starts=2, workers=1, max_nfev=2)
     there = identify.fit([rec], n_starts=2, max_nfev=2, scheduler=cluster)
     assert here.values == there.values and here.cost == there.cost
+
+
+@pytest.fixture
+def impostors():
+    """Two loopback listeners that are not Dask schedulers: one accepts and never speaks, one is a web
+    server (the dashboard's port is an easy typo). Closed, with their threads, at the end."""
+    import socket
+    import threading
+
+    servers, conns = [], []
+
+    def serve(sock, http):
+        while True:
+            try:
+                conn, _ = sock.accept()
+            except OSError:
+                return
+            conns.append(conn)
+            if http:
+                try:
+                    conn.recv(65536)
+                    conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+                except OSError:
+                    pass
+
+    addresses = {}
+    for name, http in (("silent", False), ("http", True)):
+        sock = socket.socket()
+        sock.bind(("127.0.0.1", 0))
+        sock.listen()
+        thread = threading.Thread(target=serve, args=(sock, http), daemon=True)
+        thread.start()
+        servers.append((sock, thread))
+        addresses[name] = f"tcp://127.0.0.1:{sock.getsockname()[1]}"
+    yield addresses
+    for sock, thread in servers:
+        sock.close()
+        thread.join(5)
+    for conn in conns:
+        conn.close()
+
+
+@pytest.mark.parametrize("kind,says", [("silent", "did not answer as a Dask scheduler within 2 s"),
+                                       ("http", "does not speak Dask's protocol")])
+def test_a_scheduler_that_is_not_one_is_one_line_and_exit_2_with_nothing_written(tmp_path, impostors, kind, says,
+                                                                                  ezloophw_files):
+    r = reproduce(tmp_path / "x", "--scheduler", impostors[kind], "--scheduler-timeout", "2", "--seeds", "2")
+    assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "x").exists()
+    out = tmp_path / "twin.toml"
+    r = run_cli(["twin", "fit", str(ezloophw_files[0]), "--out", str(out), "--scheduler", impostors[kind],
+                 "--scheduler-timeout", "2"], timeout=120)
+    assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert not out.exists()
+

@@ -222,3 +222,16 @@ def test_a_twins_file_gives_the_rig_it_was_identified_on_its_coupling_and_others
     flat = tmp_path / "flat.toml"
     flat.write_text("h_W_m2K = 60.0\n")
     assert load_coupling(flat, "sim:two-limbs") is None
+
+
+@pytest.mark.parametrize("args,says", [
+    (["--out", "{tmp}/missing/twin.toml"], "--out: {tmp}/missing is not a directory"),
+    (["--out", "{tmp}"], "is a directory"),
+    (["--out", "{tmp}/t.toml", "--max-evaluations", "0"], "--max-evaluations: 0 must be in 1..100000"),
+    (["--out", "{tmp}/t.toml", "--starts", "0"], "--starts: 0 must be in 1..64"),
+    (["--out", "{tmp}/t.toml", "--starts", "-3"], "--starts: -3 must be in 1..64"),
+])
+def test_twin_fit_refuses_what_it_cannot_do_before_the_work(ezloophw_files, tmp_path, args, says):
+    r = run_cli(["twin", "fit", str(ezloophw_files[0]), *[a.format(tmp=tmp_path) for a in args]], timeout=120)
+    assert r.returncode == 2 and says.format(tmp=tmp_path) in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert list(tmp_path.iterdir()) == [], "nothing written"
