@@ -17,7 +17,7 @@ from pathlib import Path
 from smasense.control.babbling import BabblingParams
 from smasense.control.plans import Command
 from smasense.experiments.batch import new_sim_rig, run_plan, simulate_babbling
-from smasense.rig.sim.params import load_params
+from smasense.rig.sim.document import load_params
 from smasense.rig.sim.rig import load_coupling
 
 TWIN = Path(__file__).resolve().parents[1] / "examples" / "twin_group_rig.toml"
@@ -71,7 +71,8 @@ def main() -> None:
 
     print("\n| twin | rig | seed | end of a babbling run (T_max 110, 12 setpoints) |")
     print("|---|---|---|---|")
-    twins = {"datasheet": (load_params(), None), "identified": (load_params(TWIN), load_coupling(TWIN, "sim:two-limbs"))}
+    twins = {"datasheet": (load_params(), None),
+             "identified": (load_params(TWIN), load_coupling(TWIN, "sim:two-limbs"))}
     for twin, (sp, coupling) in twins.items():
         for rig in args.rigs:
             for seed in args.seeds:

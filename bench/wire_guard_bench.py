@@ -16,7 +16,7 @@ from pathlib import Path
 
 from smasense.paper.laws import compare_guards
 from smasense.rig.sim import physics as ph
-from smasense.rig.sim.params import load_params
+from smasense.rig.sim.document import load_params
 from smasense.rig.sim.rig import built_in, load_coupling
 
 TWIN = Path(__file__).resolve().parents[1] / "examples" / "twin_group_rig.toml"

@@ -20,7 +20,7 @@ from smasense.experiments.batch import (
     new_sim_rig,
     run_plan,
 )
-from smasense.rig.sim.params import load_params
+from smasense.rig.sim.document import load_params
 from tests.waiting import wait_for, wait_run
 
 TWIN = Path(__file__).resolve().parents[2] / "examples" / "twin_group_rig.toml"

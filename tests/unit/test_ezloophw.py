@@ -237,3 +237,12 @@ def test_imports_are_parsed_in_the_worker_process(ezloophw_files):
         parse_file(ezloophw_files[1], "x.csv", None, ez_mapping("limb0_rev") | {"temperature": "Test time"})
     again = parse_file(ezloophw_files[1], ezloophw_files[1].name, None, None)
     assert again.pid == parsed.pid, "one long-lived worker, alive after a refused file"
+
+
+def test_a_timestamp_that_is_no_time_of_day_is_refused_naming_its_line(ezloophw_files):
+    def negative(lines):
+        cells = lines[5].split(",")
+        cells[0] = "-1500"
+        lines[5] = ",".join(cells)
+    with pytest.raises(DatasetError, match="line 6: timestamp -1500 ms is not a time of day"):
+        parse(_with(ezloophw_files[1], negative), ez_mapping("limb0_rev"))

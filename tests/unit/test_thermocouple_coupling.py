@@ -8,7 +8,7 @@ from smasense.control.babbling import BabblingParams
 from smasense.control.plans import Command
 from smasense.control.supervisor import Supervisor
 from smasense.experiments.batch import calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
-from smasense.rig.sim.params import load_params
+from smasense.rig.sim.document import load_params
 
 DETACHED = "thermocouple off the wire"
 

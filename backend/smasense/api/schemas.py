@@ -25,9 +25,10 @@ from smasense.lifecycle import RunKind, RunStatus
 
 
 class Strict(BaseModel):
-    """A request body: unknown fields, NaN and infinities are refused (422 naming the field)."""
+    """A request body: unknown fields, NaN and infinities are refused, and values of the wrong JSON type (``true``
+    or ``"3.2"`` for a voltage: strict types, no coercion) too (422 naming the field)."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 def _distinct(values: list) -> list:
@@ -54,6 +55,9 @@ TMax = Annotated[float, Field(ge=limits.T_MAX_RANGE_C[0], le=limits.T_MAX_RANGE_
 
 
 Name = Annotated[str, StringConstraints(pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")]
+# the enumerations a request names by their string (strict mode would ask for the Python enum itself)
+RunKindName = Annotated[RunKind, Field(strict=False)]
+FamilyName = Annotated[Family, Field(strict=False)]
 FiniteV = Annotated[float, Field(allow_inf_nan=False)]
 
 
@@ -63,7 +67,7 @@ class OutputCommand(Strict):
 
 
 class RunCreate(Strict):
-    kind: RunKind
+    kind: RunKindName
     params: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -208,7 +212,7 @@ class ModelCreate(Strict):
         "(contact_force), theta (pose); a no_contact fit of "
         "theta is stored as a pose model",
     )
-    family: Family = Field(
+    family: FamilyName = Field(
         Family.POLY, description="poly: the paper's polynomial; history: polynomial over the inputs and play-operator "
         "features; gbm: gradient-boosted trees and mlp: a small neural network, both on those same features")
     history: HistoryOptions | None = Field(None, description="the play operators (history, gbm, mlp); default: "
@@ -239,7 +243,7 @@ class OperatingLimitRequest(Strict):
     folds: Folds = 3
     shuffle: bool = False
     tolerance: float = Field(0.25, ge=0.0, le=10.0, description="how much worse {R, theta} may be than {T, theta}")
-    family: Family = Field(
+    family: FamilyName = Field(
         Family.POLY,
         description="the estimator family swept (history features driven by T for {T, theta}, by R for {R, theta})",
     )
@@ -256,7 +260,7 @@ class FamilyComparison(Strict):
     degree: Degree = Field(3, description="polynomial degree m (poly, history)")
     folds: Folds = Field(3, description="the same contiguous (or shuffled) folds for every family")
     shuffle: bool = False
-    families: Annotated[list[Family], Field(min_length=1, max_length=limits.MAX_FAMILIES),
+    families: Annotated[list[FamilyName], Field(min_length=1, max_length=limits.MAX_FAMILIES),
                         AfterValidator(_distinct)] = Field(list(Family), description="each at most once")
     history: HistoryOptions | None = None
     max_samples: int = Field(

@@ -26,6 +26,30 @@ def csv_lines(samples: Iterable[Sample], columns: tuple[str, ...] = COLUMNS) -> 
         yield "\n".join(chunk) + "\n"
 
 
+# a cell a spreadsheet would run as a formula (CSV injection; OWASP's advice: a leading quote neutralises it)
+FORMULA_LEADS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def spreadsheet_text(text: str) -> str:
+    """``text`` as a CSV cell that Excel, LibreOffice and Sheets show as text, never evaluate."""
+    return "'" + text if text.startswith(FORMULA_LEADS) else text
+
+
+def annotations_csv(items: Iterable[dict]) -> str:
+    """A run's annotations as CSV (t, t_end, kind, text): times written with ``repr``, text quoted and
+    neutralised (:func:`spreadsheet_text`)."""
+    import csv
+    import io
+
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n", quoting=csv.QUOTE_MINIMAL)
+    writer.writerow(["t", "t_end", "kind", "text"])
+    for a in items:
+        writer.writerow([repr(a["t"]), "" if a["t_end"] is None else repr(a["t_end"]),
+                         spreadsheet_text(a["kind"]), spreadsheet_text(a["text"])])
+    return out.getvalue()
+
+
 ROW_GROUP = 10_000          # rows held in memory at once while a Parquet file is written
 
 

@@ -151,6 +151,9 @@ class _File:
             if not all(math.isfinite(v) for v in values.values()):
                 raise DatasetError(f"line {lineno}: a value is not finite")
             ms = values[TIMESTAMP]
+            if not 0.0 <= ms < DAY_MS:      # milliseconds since midnight: a day's worth, never negative
+                raise DatasetError(f"line {lineno}: timestamp {ms:.0f} ms is not a time of day (the logger counts "
+                                   f"0..{DAY_MS:.0f} ms from midnight)")
             if ms_last is not None and ms < ms_last - DAY_MS / 2:     # past midnight: the clock wrapped
                 wraps += DAY_MS
             ms_last = ms

@@ -5,10 +5,12 @@ Everything is validated before anything moves; a bad parameter raises ParamError
 
 from __future__ import annotations
 
+import json
 import logging
 
 from pydantic import ValidationError
 
+from smasense import limits
 from smasense.control.babbling import BabblingParams, BabblingPlan
 from smasense.control.plans import (
     ManualParams,
@@ -45,9 +47,14 @@ def start_experiment(session: Session, kind: str, params: dict) -> dict:
     layout, V_max = session.description.layout, session.description.V_max_V
     if kind == "imported":
         raise ParamError("kind", "imported runs are created by POST /api/datasets")
+    size = len(json.dumps(params))
+    if size > limits.MAX_RUN_PARAMS_BYTES:           # params are stored with the run and listed with it
+        raise ParamError("params", f"{size} bytes of JSON: a run's params hold at most {limits.MAX_RUN_PARAMS_BYTES} "
+                         "(settings and notes; data goes in as a dataset or annotations)")
     if kind in ("manual", "contact_test"):
+        manual = _parse(ManualParams, params)
         if "plate_mm" in params:
-            _set_plate(session, _parse(ManualParams, {"plate_mm": params["plate_mm"]}).plate_mm, params)
+            _set_plate(session, manual.plate_mm, params)
         return session.start_run(kind, params)
     if kind not in ("thermal_calibration", "babbling"):
         raise ParamError("kind", f"run kind {kind!r} cannot be started here")

@@ -13,6 +13,7 @@ import threading
 from dataclasses import dataclass, field
 from typing import Callable
 
+from smasense import limits
 from smasense.control.plans import Plan, Summarised
 from smasense.control.supervisor import Supervisor
 from smasense.errors import RunConflict
@@ -109,6 +110,17 @@ class Runs:
         if run is None or run.id != record["id"]:
             return record
         return record | {"n_samples": run.idx, "elapsed_s": run.last_t if run.t0 is not None else 0.0}
+
+    def listed(self, record: dict) -> dict:
+        """A run as a listing shows it: :meth:`live`, its text parameters (an operator's note) cut to
+        ``limits.MAX_LISTED_TEXT`` characters (the run itself gives them whole)."""
+        record = self.live(record)
+        params = record.get("params") or {}
+        cut = limits.MAX_LISTED_TEXT
+        if any(isinstance(v, str) and len(v) > cut for v in params.values()):
+            record = record | {"params": {k: f"{v[:cut]}... ({len(v)} characters: GET /api/runs/{record['id']})"
+                                          if isinstance(v, str) and len(v) > cut else v for k, v in params.items()}}
+        return record
 
     def stop(self, run_id: int, *, status: RunStatus = RunStatus.STOPPED, reason: str = "stopped by user",
              timeout_s: float = 0.9) -> dict:

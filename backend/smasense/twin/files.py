@@ -2,7 +2,7 @@
 drive gain, and the identification's record (every fitted value with its uncertainty, bounds and their
 source, the residuals per file, the files and their hashes, the code's version).
 
-``[params]`` is what ``--sim-params`` reads (:func:`smasense.rig.sim.params.load_params` takes a twin
+``[params]`` is what ``--sim-params`` reads (:func:`smasense.rig.sim.document.load_params` takes a twin
 file as well as a flat one); :func:`read` gives the whole twin back.
 """
 
@@ -15,6 +15,7 @@ import tomllib
 from pathlib import Path
 
 from smasense.rig.sim import SimParams
+from smasense.rig.sim.document import parse
 from smasense.rig.sim.rig import coupling_of
 from smasense.twin.identify import FREE, Fit, code_version
 from smasense.twin.replay import RIG, Twin
@@ -84,10 +85,11 @@ def read(path: str | Path) -> tuple[Twin, dict]:
 def loads(text: str) -> tuple[Twin, dict]:
     """The twin a TOML text holds and its identification record."""
     doc = tomllib.loads(text)
-    if "params" not in doc:
-        return Twin(SimParams(**doc)), {}
+    checked = parse(doc)                                   # the whole file's schema: ParamsFileError names the field
+    if checked.coupling is None:
+        return Twin(SimParams(**checked.params)), {}
     base = Twin()
-    params = SimParams(**doc["params"])
+    params = SimParams(**checked.params)
     coupling = coupling_of(doc, RIG) or base.coupling      # as serve and emulate read it for the rig it names
-    drive_V = float(doc.get("drive", {}).get("drive_V", base.drive_V))
-    return Twin(params, coupling, drive_V), doc.get("identification", {})
+    drive_V = checked.drive.drive_V if checked.drive is not None else base.drive_V
+    return Twin(params, coupling, drive_V), checked.identification

@@ -16,7 +16,7 @@ from smasense.api.schemas import (
     RunPublic,
     RunStatus,
 )
-from smasense.datasets.exports import EXPORT_FORMATS, csv_lines, write_run
+from smasense.datasets.exports import EXPORT_FORMATS, annotations_csv, csv_lines, write_run
 from smasense.datasets.run_export import run_export
 from smasense.decimate import minmax, to_rows, window
 from smasense.errors import ParamError
@@ -42,7 +42,7 @@ def list_runs(
     since: Annotated[datetime | None, Query(description="created at or after (ISO 8601; no zone: UTC)")] = None,
     until: Annotated[datetime | None, Query(description="created before (ISO 8601; no zone: UTC)")] = None,
 ) -> list[dict]:
-    return [session.runs.live(r) for r in storage.list_runs(limit=limit, offset=offset, rig_id=rig_id,
+    return [session.runs.listed(r) for r in storage.list_runs(limit=limit, offset=offset, rig_id=rig_id,
                                                        kind=kind.value if kind else None,
                                                        status=status.value if status else None,
                                                        since=_naive_utc(since), until=_naive_utc(until))]
@@ -124,19 +124,8 @@ def annotations(run_id: Id, storage: StorageDep, format: Literal["json", "csv"] 
     contact onset and release, faults), in time order."""
     items = storage.list_annotations(run_id)
     if format == "csv":
-        lines = ["t,t_end,kind,text"] + [
-            ",".join(
-                [
-                    repr(a["t"]),
-                    "" if a["t_end"] is None else repr(a["t_end"]),
-                    a["kind"],
-                    '"' + a["text"].replace('"', '""') + '"',
-                ]
-            )
-            for a in items
-        ]
         return Response(
-            "\n".join(lines) + "\n",
+            annotations_csv(items),
             media_type="text/csv",
             headers={"Content-Disposition": f'attachment; filename="smasense-run-{run_id}-annotations.csv"'},
         )

@@ -43,8 +43,8 @@ class HardwareRig:
 
     def __init__(self, layout: Layout, supplies: dict[str, ScpiPowerSupply], thermocouples: dict[str, LineSensor],
                  cameras: dict[str, AprilTagCamera] | None = None, plates: dict[str, LineSensor] | None = None, *,
-                 name: str = "hardware rig", R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0, A_s_C: float = 88.0,
-                 thermocouple_lag_s: float = 0.0,
+                 name: str = "hardware rig", R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0,
+                 A_s_C: float = 88.0, thermocouple_lag_s: float = 0.0,
                  camera_max_age_s: dict[str, float] | None = None, bends: dict[str, BendStream] | None = None) -> None:
         missing = [a.name for a in layout.actuators if a.name not in supplies or a.name not in thermocouples]
         if missing:

@@ -42,6 +42,7 @@ Units as in :mod:`smasense.rig.sim.physics`.
 from __future__ import annotations
 
 import math
+from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -79,13 +80,13 @@ class CouplingParams(BaseModel):
     """How a rig's coils sit on its limbs and couple (docs/physics.md 10), beside the coil and limb
     parameters of :class:`~smasense.rig.sim.params.SimParams`. Units in the names."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    pretension_N: float | None = Field(None, ge=0, description=(
+    pretension_N: float | None = Field(None, ge=0, le=100.0, description=(
         "each coil's tension at installation on a limb with opposing coils; None: the force at the critical "
         "stress of detwinning (sigma_cr_MPa through the coil's stress per newton): a pair installed taut, "
         "each coil stretched until it starts to detwin (Dynalloy's ~70 MPa 'cooling deformation' stress)"))
-    sigma_f_cr_MPa: float = Field(170.0, gt=0, description=(
+    sigma_f_cr_MPa: float = Field(170.0, gt=0, le=2000.0, description=(
         "finish stress of detwinning: the detwinned share reaches 1 (Brinson 1993, sigma_f^cr = 170 MPa); "
         "its start is SimParams.sigma_cr_MPa"))
     detwinning: bool = Field(True, description="stress-induced detwinning of twinned martensite (off: the control)")
@@ -94,14 +95,15 @@ class CouplingParams(BaseModel):
         "Flexinol: Furst, Crews and Seelecke (JIMSS 2013) show that an opposing wire distorts a wire's "
         "resistance-strain map, mostly through the wire's own strain, which a coil's twisting wire does not "
         "see. Kept at 0 with a range of +-5 %, so whether the opposite coil's R helps is the simulator's answer"))
-    cross_conductance_W_K: float = Field(2.5e-4, ge=0, description=(
+    cross_conductance_W_K: float = Field(2.5e-4, ge=0, le=1.0, description=(
         "thermal conductance between the two coils of a limb through the silicone. The group's recordings "
         "(data/ezloophw) bound it: heating one coil to 104-111 C raised the opposite thermocouple by at most "
         "0.9 C, about 1 % of the rise; silicone (k about 0.2 W/(m K)) over the 7 mm between the coils along "
         "the 0.1 m limb gives the same order. 2.5e-4 W/K is 0.9 % of the wire's convective conductance"))
-    limb_L_mm: tuple[float, ...] | None = Field(None, description=(
+    limb_L_mm: tuple[Annotated[float, Field(ge=1.0, le=1000.0)], ...] | None = Field(None, max_length=16, description=(
         "each limb's length, base first; None: SimParams.L_mm for every limb"))
-    junction_G_wire_scale: dict[str, float] | None = Field(None, description=(
+    junction_G_wire_scale: dict[str, Annotated[float, Field(gt=0.0, lt=100.0)]] | None = Field(None, max_length=64,
+                                                                                             description=(
         "per coil, its wire-to-junction conductance relative to SimParams.junction_G_wire_W_K: thermocouples "
         "are placed by hand, each its own distance from its wire (docs/twin.md); a coil not named: 1"))
 

@@ -5,12 +5,38 @@ Load overrides from JSON or TOML with :func:`load_params`; unknown keys are an e
 
 from __future__ import annotations
 
-import json
 import math
-import tomllib
-from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+# The physical range of every value, beyond the sign and share constraints on each field: what a bench SMA rig of
+# this kind (a coiled Flexinol actuator in a silicone limb, a bench supply, a thermocouple, a camera) can have. A
+# value outside is a typo or an attack, not a rig: 1e308 for a supply's voltage once raised the simulated supply's
+# limit with it. Supplies: 60 V DC, the safety extra-low voltage limit (IEC 61140) no bench SMA supply exceeds.
+MAX_SUPPLY_V = 60.0
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "L_mm": (1.0, 1000.0), "b_mm": (1.0, 1000.0), "h_mm": (0.1, 100.0), "w_mm": (0.1, 100.0),
+    "E_limb_MPa": (0.01, 1e4), "theta_tau_s": (1e-3, 100.0),
+    "d_mm": (0.01, 5.0), "D_mm": (0.1, 100.0), "n_turns": (1.0, 10000.0), "delta0_mm": (0.01, 1000.0),
+    "L_wire_m": (0.001, 100.0), "R_lead_ohm": (0.0, 100.0),
+    "A_s_C": (-100.0, 300.0), "A_f_C": (-100.0, 300.0), "M_s_C": (-100.0, 300.0), "M_f_C": (-100.0, 300.0),
+    "C_A_MPa_per_C": (0.1, 1e6), "C_M_MPa_per_C": (0.1, 1e6),   # 1e6: no stress shift (the control of a test)
+    "sigma_cr_MPa": (0.0, 2000.0),
+    "detwinned_fraction": (0.0, 1.0), "E_A_MPa": (1e3, 3e5), "E_M_MPa": (1e3, 3e5), "nu": (0.0, 0.5),
+    "eps_L": (1e-4, 0.2),
+    "density_kg_m3": (1e3, 2e4), "c_J_kgK": (100.0, 5000.0), "H_J_kg": (0.0, 1e6), "h_W_m2K": (0.1, 1e4),
+    "T_amb_C": (-50.0, 100.0), "tc_beta": (0.0, 1.0), "tc_tau_s": (1e-3, 600.0),
+    "junction_C_J_K": (0.0, 1e3), "junction_G_wire_W_K": (0.0, 100.0), "junction_G_amb_W_K": (0.0, 100.0),
+    "rho_M_uohm_cm": (1.0, 1e4), "rho_A_uohm_cm": (1.0, 1e4), "alpha_M_per_K": (-0.1, 0.1),
+    "alpha_A_per_K": (-0.1, 0.1), "kappa_M_per_MPa": (-0.1, 0.1), "kappa_A_per_MPa": (-0.1, 0.1),
+    "V_max_V": (0.01, MAX_SUPPLY_V), "psu_rate_hz": (0.1, 1e4), "i_noise_A": (0.0, 1.0),
+    "i_resolution_A": (1e-9, 1.0), "i_gain_err": (0.0, 0.5), "i_offset_err_A": (0.0, 1.0), "V_noise_V": (0.0, 1.0),
+    "V_resolution_V": (1e-9, 1.0), "V_gain_err": (0.0, 0.5), "V_offset_err_V": (0.0, 1.0), "run_drift": (0.0, 1.0),
+    "tc_rate_hz": (0.1, 1e4), "tc_noise_C": (0.0, 50.0), "tc_resolution_C": (1e-6, 10.0), "tc_bias_C": (0.0, 50.0),
+    "cam_rate_hz": (0.1, 1e4), "cam_noise_deg": (0.0, 90.0), "cam_bias_deg": (0.0, 90.0), "cam_latency_s": (0.0, 10.0),
+    "cam_drop_prob": (0.0, 1.0), "cam_outlier_prob": (0.0, 1.0), "cam_outlier_deg": (0.0, 180.0),
+    "plate_rate_hz": (0.1, 1e4), "plate_noise_N": (0.0, 10.0), "physics_dt_s": (1e-5, 0.05),
+}
 
 
 def _p(default: float | None, source: str, **kw) -> float:
@@ -20,7 +46,7 @@ def _p(default: float | None, source: str, **kw) -> float:
 class SimParams(BaseModel):
     """Physical and sensor parameters of the simulated limb. Units are in the names."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=False)
 
     # Limb (paper, section II/III)
     L_mm: float = _p(105.0, "limb length; paper", gt=0)
@@ -154,6 +180,14 @@ class SimParams(BaseModel):
     physics_dt_s: float = _p(0.01, "physics step; docs/physics.md", gt=0, le=0.05)
 
     @model_validator(mode="after")
+    def _physical(self) -> "SimParams":
+        for name, (lo, hi) in PLAUSIBLE.items():
+            v = getattr(self, name)
+            if v is not None and not lo <= v <= hi:
+                raise ValueError(f"{name} = {v:g} is outside the physical range {lo:g}..{hi:g} of a bench SMA rig")
+        return self
+
+    @model_validator(mode="after")
     def _junction(self) -> "SimParams":
         if self.junction_C_J_K > 0 and self.junction_G_wire_W_K + self.junction_G_amb_W_K <= 0:
             raise ValueError("a junction node (junction_C_J_K > 0) needs a conductance to the wire or the room")
@@ -183,24 +217,3 @@ class SimParams(BaseModel):
 # the ezloophw logger's largest duty: 0.35 on every coil it drove in each of the lab's four recordings (a twin file
 # written before [drive] recorded its own duty_max takes it)
 LOGGER_DUTY_MAX = 0.35
-
-
-def load_params(path: str | Path | None = None, **overrides) -> SimParams:
-    """Defaults, then a JSON/TOML file's values, then keyword overrides. A twin file (``smasense twin fit``,
-    docs/twin.md) gives its ``[params]`` table, and its supply: the output limit is at least the steady voltage
-    that heats as the lab's largest duty did, ``drive_V * sqrt(duty_max)`` (``[drive]``; its replay drives a
-    duty d as ``drive_V * sqrt(d)``). Not ``drive_V`` itself: that is duty 1, which the lab never used, and a
-    thermal calibration stepping to 0.75 of it put 6 A through the twin's coil."""
-    values: dict = {}
-    if path is not None:
-        path = Path(path)
-        text = path.read_bytes()
-        values = tomllib.loads(text.decode()) if path.suffix == ".toml" else json.loads(text)
-        if isinstance(values.get("params"), dict) and "identification" in values:
-            drive: dict = values["drive"] if isinstance(values.get("drive"), dict) else {}
-            values = dict(values["params"])
-            if drive.get("drive_V") is not None:
-                envelope = float(drive["drive_V"]) * math.sqrt(float(drive.get("duty_max", LOGGER_DUTY_MAX)))
-                values["V_max_V"] = max(float(values.get("V_max_V", SimParams().V_max_V)), envelope)
-    values.update(overrides)
-    return SimParams(**values)
