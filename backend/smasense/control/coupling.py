@@ -85,4 +85,5 @@ class CouplingWatch:
             return None
         return (f"thermocouple reads {T:.1f} degC ({T - T_rest:+.1f} K over the room's {T_rest:.1f}) while the coil "
                 f"takes {V * i:.2f} W and its resistance has fallen {100 * (1 - R_now / R_peak):.0f} % from "
-                f"{R_peak:.3f} ohm (the wire past its {rule.A_s_C:.0f} degC austenite start): thermocouple off the wire?")
+                f"{R_peak:.3f} ohm (the wire past its {rule.A_s_C:.0f} degC austenite start): "
+                "thermocouple off the wire?")
