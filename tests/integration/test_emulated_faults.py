@@ -97,6 +97,29 @@ def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, rea
         wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "the fault cleared", 30)
 
 
+@pytest.mark.parametrize("change,says", [("VOLT:PROT 3.5", "over-voltage level reads"),
+                                         ("VOLT:PROT:STAT OFF", "over-voltage protection is off")])
+def test_protection_changed_under_the_server_is_a_fault(bench, change, says):
+    """Any local client may reprogram the supply, as on a real one: the server reads every channel's
+    protection back within a few seconds of rig time during a run and faults while it differs. (Before the
+    module's last test, whose second server switches the shared supply off when it closes.)"""
+    import socket
+
+    emulator, server = bench
+    with server.client() as c:
+        run, before = _running_before_the_fault(c)
+        assert before["status"] == "running", before["end_reason"]
+        set_at_connect = emulator.psu.instrument.handle("VOLT:PROT?")
+        with socket.create_connection(("127.0.0.1", emulator.psu.port), timeout=10) as other:
+            other.sendall(change.encode() + b"\n")
+            got = wait_for(lambda: (r := c.get(f"/api/runs/{run['id']}").json())["status"] != "running" and r,
+                           "the run to end", 30)
+            assert got["status"] == "aborted" and says in got["end_reason"], got["end_reason"]
+            assert emulator.bench.channels[1].voltage_set_V <= FLOOR_MAX_V, "the supply was set to the floor"
+            other.sendall(f"VOLT:PROT {set_at_connect}\nVOLT:PROT:STAT ON\n".encode())
+            wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "the fault cleared once it reads back", 30)
+
+
 def test_an_optional_sensor_fault_does_not_stop_the_run(bench):
     """The force plate is ground truth, not safety: garbled lines leave F_ext empty and the run goes on."""
     emulator, server = bench
@@ -131,24 +154,3 @@ def test_the_emulated_rig_offers_its_sim_controls_and_a_real_one_does_not(bench,
         assert r.status_code == 422 and r.json()["field"] == "params.plate_mm"
     assert httpx.get(server.url + "/api/health").status_code == 200
 
-
-@pytest.mark.parametrize("change,says", [("VOLT:PROT 3.5", "over-voltage level reads"),
-                                         ("VOLT:PROT:STAT OFF", "over-voltage protection is off")])
-def test_protection_changed_under_the_server_is_a_fault(bench, change, says):
-    """Any local client may reprogram the supply, as on a real one: the server reads every channel's
-    protection back within a few seconds of rig time during a run and faults while it differs."""
-    import socket
-
-    emulator, server = bench
-    with server.client() as c:
-        run, before = _running_before_the_fault(c)
-        assert before["status"] == "running", before["end_reason"]
-        set_at_connect = emulator.psu.instrument.handle("VOLT:PROT?")
-        with socket.create_connection(("127.0.0.1", emulator.psu.port), timeout=10) as other:
-            other.sendall(change.encode() + b"\n")
-            got = wait_for(lambda: (r := c.get(f"/api/runs/{run['id']}").json())["status"] != "running" and r,
-                           "the run to end", 30)
-            assert got["status"] == "aborted" and says in got["end_reason"], got["end_reason"]
-            assert emulator.bench.channels[1].voltage_set_V <= FLOOR_MAX_V, "the supply was set to the floor"
-            other.sendall(f"VOLT:PROT {set_at_connect}\nVOLT:PROT:STAT ON\n".encode())
-            wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "the fault cleared once it reads back", 30)

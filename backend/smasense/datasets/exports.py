@@ -38,16 +38,12 @@ def spreadsheet_text(text: str) -> str:
 def annotations_csv(items: Iterable[dict]) -> str:
     """A run's annotations as CSV (t, t_end, kind, text): times written with ``repr``, text quoted and
     neutralised (:func:`spreadsheet_text`)."""
-    import csv
-    import io
-
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n", quoting=csv.QUOTE_MINIMAL)
-    writer.writerow(["t", "t_end", "kind", "text"])
+    lines = ["t,t_end,kind,text"]
     for a in items:
-        writer.writerow([repr(a["t"]), "" if a["t_end"] is None else repr(a["t_end"]),
-                         spreadsheet_text(a["kind"]), spreadsheet_text(a["text"])])
-    return out.getvalue()
+        text = spreadsheet_text(a["text"]).replace('"', '""')
+        lines.append(",".join([repr(a["t"]), "" if a["t_end"] is None else repr(a["t_end"]),
+                               spreadsheet_text(a["kind"]), f'"{text}"']))
+    return "\n".join(lines) + "\n"
 
 
 ROW_GROUP = 10_000          # rows held in memory at once while a Parquet file is written
