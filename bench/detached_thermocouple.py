@@ -15,28 +15,12 @@ import argparse
 from pathlib import Path
 
 from smasense.control.babbling import BabblingParams
-from smasense.control.plans import Command
+from smasense.control.plans import HoldPlan as Hold
 from smasense.experiments.batch import new_sim_rig, run_plan, simulate_babbling
 from smasense.rig.sim.document import load_params
 from smasense.rig.sim.rig import load_coupling
 
 TWIN = Path(__file__).resolve().parents[1] / "examples" / "twin_group_rig.toml"
-
-
-class Hold:
-    """``V`` on one actuator from t = 2 s for ``duration_s``; the others at 0."""
-
-    def __init__(self, actuator: str, V: float, duration_s: float) -> None:
-        self.actuator, self.V, self.duration_s = actuator, V, duration_s
-
-    def command(self, t_s, sample):
-        return Command({self.actuator: self.V if t_s >= 2.0 else 0.0}, {})
-
-    def done(self, t_s):
-        return t_s >= self.duration_s
-
-    def progress(self, t_s):
-        return {}
 
 
 def held(beta: float, V: float, seed: int, rig: str = "sim") -> dict:

@@ -25,6 +25,11 @@ def _watch(parent: int) -> None:
             os._exit(1)
 
 
-def exit_with_parent() -> None:
-    """In a worker: end it within ``WATCH_S`` of its parent's death (called once, at the worker's start)."""
-    threading.Thread(target=_watch, args=(os.getppid(),), name="smasense-parent-watch", daemon=True).start()
+def exit_with_parent(parent: int | None = None) -> None:
+    """In a worker: end it within ``WATCH_S`` of its parent's death (called once, at the worker's start).
+    ``parent``: the pid the parent gave when it made the pool (``os.getpid()`` there): a worker still
+    importing when its parent died would otherwise take its new parent, init, for its own."""
+    parent = os.getppid() if parent is None else parent
+    if os.getppid() != parent:
+        os._exit(1)
+    threading.Thread(target=_watch, args=(parent,), name="smasense-parent-watch", daemon=True).start()

@@ -91,7 +91,7 @@ class Tasks:
                 self._client, self._executor = connect(self.scheduler, self.connect_timeout_s)
             else:
                 self._executor = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                                     initializer=exit_with_parent)
+                                                     initializer=exit_with_parent, initargs=(os.getpid(),))
         return self._executor
 
     def close(self) -> None:

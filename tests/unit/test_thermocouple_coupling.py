@@ -5,26 +5,12 @@ reading at 36 degC and nothing tripping."""
 import pytest
 
 from smasense.control.babbling import BabblingParams
-from smasense.control.plans import Command
+from smasense.control.plans import HoldPlan as Hold
 from smasense.control.supervisor import Supervisor
 from smasense.experiments.batch import calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
 from smasense.rig.sim.document import load_params
 
 DETACHED = "thermocouple off the wire"
-
-
-class Hold:
-    def __init__(self, actuator: str, V: float, duration_s: float = 120.0) -> None:
-        self.actuator, self.V, self.duration_s = actuator, V, duration_s
-
-    def command(self, t_s, sample):
-        return Command({self.actuator: self.V if t_s >= 2.0 else 0.0}, {})
-
-    def done(self, t_s):
-        return t_s >= self.duration_s
-
-    def progress(self, t_s):
-        return {}
 
 
 @pytest.mark.parametrize("rig", ["sim", "sim:pair", "sim:two-limbs"])

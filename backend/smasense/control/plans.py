@@ -146,6 +146,26 @@ class ThermalCalibrationPlan:
         return out | {"actuator": self.actuators[a]} if len(self.actuators) > 1 else out
 
 
+@dataclass
+class HoldPlan:
+    """``V`` held on one actuator from ``start_s`` until ``duration_s`` (the others at 0 V): a step response,
+    the worst case of a supervisor's overshoot, a safety check's test at V_max."""
+
+    actuator: str
+    V: float
+    duration_s: float = 120.0
+    start_s: float = 2.0
+
+    def command(self, t_s: float, sample: Sample) -> Command:
+        return Command({self.actuator: self.V if t_s >= self.start_s else 0.0}, {})
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.duration_s
+
+    def progress(self, t_s: float) -> dict:
+        return {"t_s": t_s, "of_s": self.duration_s}
+
+
 class PressTestPlan:
     """Simulated rig only: voltage holds with finger pushes (force pulses) of seeded random peak force.
 

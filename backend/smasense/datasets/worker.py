@@ -31,9 +31,9 @@ _pool: ProcessPoolExecutor | None = None
 _pool_lock = threading.Lock()
 
 
-def _limit_memory(limit_mib: int) -> None:
+def _limit_memory(limit_mib: int, parent: int) -> None:
     """The worker's start: it ends with the server (:mod:`smasense.lifetime`), one BLAS thread, its memory cap."""
-    exit_with_parent()
+    exit_with_parent(parent)
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import resource
@@ -47,7 +47,7 @@ def _executor() -> ProcessPoolExecutor:
     with _pool_lock:
         if _pool is None:
             _pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"), initializer=_limit_memory,
-                                        initargs=(limits.MAX_IMPORT_MIB,))
+                                        initargs=(limits.MAX_IMPORT_MIB, os.getpid()))
         return _pool
 
 
