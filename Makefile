@@ -18,10 +18,12 @@ $(BIN)/python:
 # it imports on first use. A fresh test install took 78 s with it and 32 s without.
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q --no-compile -e '.[hardware]'
+	$(BIN)/smasense prepare
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q --no-compile -e '.[test]'
+	$(BIN)/smasense prepare
 	touch $@ $(VENV)/.installed
 
 install: $(VENV)/.installed

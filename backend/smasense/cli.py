@@ -52,26 +52,42 @@ def _serve(args: argparse.Namespace) -> int:
     except ValueError as exc:                 # pydantic's ValidationError: the field and the reason
         print(f"smasense serve: bad settings: {exc}", file=sys.stderr)
         return 2
+    from smasense.jit import cache_is_warm
     from smasense.rig.base import RigError
     from smasense.rig.factory import build_rig
+    if settings.rig.startswith("sim") and not cache_is_warm():
+        print("smasense: compiling the simulator's kernels: once after an install or an upgrade, about a minute "
+              "(make run does it at install)...", flush=True)
+    t_build = time.monotonic()
     try:
         rig = build_rig(settings)
     except (RigError, ValueError, OSError) as exc:  # a rig that cannot be built or reached: say why, exit 2
         print(f"smasense serve: {exc}", file=sys.stderr)
         return 2
+    print(f"smasense: rig ready in {time.monotonic() - t_build:.1f} s ({rig.describe().name}); opening the database "
+          "and starting the loop...", flush=True)
     app = create_app(settings, rig=rig)
-    print(
-        f"smasense: dashboard on http://{settings.host}:{settings.port}/  (rig: {settings.rig}, db: {settings.db_url})",
-        flush=True,
-    )
+    announce = [f"smasense: dashboard on http://{settings.host}:{settings.port}/  (rig: {settings.rig}, "
+                f"db: {settings.db_url})"]
     if settings.foxglove_port is not None:
-        print(f"smasense: Foxglove live view on ws://{settings.foxglove_host}:{settings.foxglove_port} "
-              "(Foxglove: Open connection > Foxglove WebSocket; no authentication)", flush=True)
+        announce.append(f"smasense: Foxglove live view on ws://{settings.foxglove_host}:{settings.foxglove_port} "
+                        "(Foxglove: Open connection > Foxglove WebSocket; no authentication)")
+
+    class Announcing(uvicorn.Server):
+        """Says where the dashboard is once the server listens, not before."""
+
+        async def startup(self, sockets=None) -> None:
+            await super().startup(sockets=sockets)
+            if self.started:
+                print("\n".join(announce), flush=True)
+
+    server = Announcing(uvicorn.Config(app, host=settings.host, port=settings.port, log_level=args.log_level,
+                                       ws="websockets-sansio", timeout_graceful_shutdown=1))
     code = 0
     try:
         # SIGTERM/SIGINT: uvicorn shuts the app down (run stopped, samples flushed, output off), then re-raises
-        uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level, ws="websockets-sansio",
-                    timeout_graceful_shutdown=1)
+        server.run()
+        code = 0 if server.started else 3          # uvicorn's own code for a server that never started
     except KeyboardInterrupt:
         code = 130
     # everything is written and closed by now; skip the interpreter's slow teardown of numba and pyarrow
@@ -80,6 +96,21 @@ def _serve(args: argparse.Namespace) -> int:
     sys.stderr.flush()
     logging.shutdown()
     os._exit(code)
+
+
+def _prepare(args: argparse.Namespace) -> int:
+    from smasense.jit import cache_dir, cache_is_warm
+    from smasense.rig.base import SimClock
+    from smasense.rig.sim.rig import SimulatedRig
+
+    if cache_is_warm():
+        print(f"smasense prepare: the simulator's kernels are compiled ({cache_dir()})")
+        return 0
+    print("smasense prepare: compiling the simulator's kernels (about a minute, once)...", flush=True)
+    t0 = time.monotonic()
+    SimulatedRig(seed=0, clock=SimClock(None)).close()       # builds, and so compiles, every kernel a read calls
+    print(f"smasense prepare: compiled in {time.monotonic() - t0:.0f} s into {cache_dir()}")
+    return 0
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -477,6 +508,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="start with a fault on: psu.mute, thermocouple.silent (several: thermocouple.fwd.silent)")
     emu.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
     emu.set_defaults(func=_emulate)
+
+    prep = sub.add_parser("prepare", help="compile the simulator's kernels now, once, so the first serve starts "
+                                          "in seconds (make run and make test do it at install)")
+    prep.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])
+    prep.set_defaults(func=_prepare)
 
     imp = sub.add_parser("import", help="import a recording (CSV, Parquet, ezloophw log) as a run")
     imp.add_argument("file")

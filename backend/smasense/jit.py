@@ -41,6 +41,14 @@ def cache_dir() -> Path:
     return Path(base) / cache_key(kernel_sources())
 
 
+def cache_is_warm() -> bool:
+    """Whether this source's kernels are already compiled on disk (a start then takes seconds, not a minute)."""
+    if os.environ.get("SMASENSE_NO_JIT") == "1":
+        return True
+    d = cache_dir()
+    return d.is_dir() and any(d.rglob("*.nbi"))
+
+
 if os.environ.get("SMASENSE_NO_JIT") == "1":
     def njit(fn=None, **_kw):
         return fn if fn is not None else (lambda f: f)
@@ -54,4 +62,4 @@ else:
         kw.setdefault("cache", True)
         return _njit(**kw)(fn) if fn is not None else _njit(**kw)
 
-__all__ = ["njit", "cache_dir", "cache_key", "kernel_sources"]
+__all__ = ["njit", "cache_dir", "cache_is_warm", "cache_key", "kernel_sources"]
