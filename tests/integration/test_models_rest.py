@@ -48,6 +48,13 @@ def test_fit_calibrate_export_activate_and_detect_a_push(start_server, recording
         assert cls["f1_optimal"]["f1"] > 0.7 and len(cls["thresholds_N"]) == 2
         assert cls["thresholds_N"][1] >= cls["thresholds_N"][0]
         assert cls["precision_optimal"]["precision"] >= cls["f1_optimal"]["precision"]
+        # the threshold stays above the live model's estimate with nothing touching (issue 47): the no-contact
+        # spread is the least threshold, the F1-best and the precision-best shown beside it
+        assert cls["no_contact_spread_N"] > 0 and cls["thresholds_N"][0] >= cls["no_contact_spread_N"]
+        assert cls["thresholds_N"][0] == max(cls["f1_optimal"]["threshold_N"], cls["no_contact_spread_N"])
+        assert cls["chosen"]["threshold_N"] == cls["thresholds_N"][0]
+        m = c.get(f"/api/models/{model_id}").json()
+        assert set(m["document"]["training"]["input_range"]) == {"T", "R", "theta"}
         curve = th.json()["curve"]
         assert len(curve["threshold_N"]) == len(curve["f1"]) > 50
 

@@ -322,3 +322,29 @@ def test_threshold_calibration_reuses_the_fits_out_of_fold_predictions(tmp_path,
         reused["classifier"]["calibrated_on"]["extrapolation"] == again["classifier"]["calibrated_on"]["extrapolation"]
     )
     st.close()
+
+
+def test_the_live_indicator_says_when_its_inputs_are_outside_what_the_model_was_trained_on():
+    import numpy as np
+
+    from smasense.estimation.document import model_document
+    from smasense.estimation.live import LiveEstimator
+    from smasense.estimation.training import family_fit
+
+    rng = np.random.default_rng(0)
+    X = np.column_stack([rng.uniform(60, 110, 500), rng.uniform(1.6, 1.9, 500), rng.uniform(5, 25, 500)])
+    y = 0.01 * (X[:, 2] - 5)
+    names = ["T", "R", "theta"]
+    model = family_fit("poly", names, 1, None)(X, y)
+    doc = model_document(model, id=1, kind="contact_force", target="F_ext", classifier=None, inputs=names,
+                         training={"input_range": {n: [float(X[:, k].min()), float(X[:, k].max())]
+                                                   for k, n in enumerate(names)}}, validation={})
+    live = LiveEstimator(contact_force=doc)
+    inside = {"T": 80.0, "R": 1.7, "theta": 15.0}
+    assert live.estimate(dict(inside))["F_hat"] == pytest.approx(0.1, abs=0.01)
+    assert live.outside == [] and live.outside_ticks == 0
+    live.estimate(inside | {"T": 27.0})                  # the limb at rest: colder than any training row
+    assert live.outside == ["T"] and live.outside_ticks == 1
+    assert live.describe()["outside_training"] == ["T"]
+    live.estimate(inside | {"T": 57.0})                  # within a tenth of the range below it: no extrapolation
+    assert live.outside == []

@@ -20,8 +20,29 @@ def check_live(doc: dict, columns: tuple[str, ...]) -> None:
                          f"(its columns: {[c for c in columns if split_column(c)[0] in ('T', 'R', 'theta')]})")
 
 
+# how far past the range of its training rows an input may be before the contact model's estimate is not
+# given: a tenth of the range on each side (the thermocouple's resting reading a little below the coolest
+# training row is no extrapolation; the angle of free motion past every plate of the campaign is)
+RANGE_MARGIN = 0.1
+
+
+def trained_ranges(doc: dict | None) -> list[tuple[str, float, float]]:
+    """(input, lo, hi) for each measured input of a model whose document records its training range (older
+    documents do not: nothing is checked)."""
+    ranges = ((doc or {}).get("training") or {}).get("input_range") or {}
+    out = []
+    for name, (lo, hi) in ranges.items():
+        m = RANGE_MARGIN * (hi - lo)
+        out.append((name, lo - m, hi + m))
+    return out
+
+
 class LiveEstimator:
-    """Holds the active no-contact and contact-force models; cheap to call from the loop thread."""
+    """Holds the active no-contact and contact-force models; cheap to call from the loop thread.
+
+    While the contact model's inputs are outside what it was trained on (:func:`trained_ranges`),
+    :attr:`outside` names them and :attr:`outside_ticks` counts the ticks (``GET /api/rig`` -> ``estimator``):
+    its estimate there is an extrapolation, and the status says so beside it."""
 
     def __init__(self, no_contact: dict | None = None, contact_force: dict | None = None,
                  pose: dict | None = None) -> None:
@@ -32,6 +53,9 @@ class LiveEstimator:
         self._f = Evaluator(contact_force) if contact_force else None
         self._p = Evaluator(pose) if pose else None
         self._classifier = classifier_of(contact_force)
+        self._ranges = trained_ranges(contact_force)
+        self.outside: list[str] = []          # the contact model's inputs outside its training range, last tick
+        self.outside_ticks = 0
 
     @classmethod
     def from_active(cls, active: dict[str, dict]) -> "LiveEstimator":
@@ -46,7 +70,8 @@ class LiveEstimator:
                 "families": {k: (d.get("family") or "poly") for k, d in (("no_contact", self.no_contact),
                                                                          ("contact_force", self.contact_force),
                                                                          ("pose", self.pose)) if d},
-                "thresholds_N": ((self.contact_force or {}).get("classifier") or {}).get("thresholds_N")}
+                "thresholds_N": ((self.contact_force or {}).get("classifier") or {}).get("thresholds_N"),
+                "outside_training": list(self.outside), "outside_ticks": self.outside_ticks}
 
     def estimate(self, sample: Sample, theta_hat: str = "theta_hat") -> Sample:
         """The estimated columns for a tick's sample, by their bare names (``theta_hat``, ``F_sma_hat``,
@@ -58,6 +83,11 @@ class LiveEstimator:
         if self._g is not None:
             out["F_sma_hat"] = self._g(sample)
         if self._f is not None:
+            outside = [name for name, lo, hi in self._ranges
+                       if (v := sample.get(name)) is not None and not lo <= v <= hi]
+            self.outside = outside
+            if outside:                        # the model was not trained here: said beside the estimate
+                self.outside_ticks += 1
             out["F_hat"] = self._f(sample)
             if self._classifier is not None:
                 out["contact"] = self._classifier.update(out["F_hat"])

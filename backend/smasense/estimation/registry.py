@@ -60,6 +60,9 @@ def stored_out_of_fold(extra: dict, data_sha256: str, n: int) -> np.ndarray | No
     return np.frombuffer(base64.b64decode(oof["f8"]), dtype="<f8").copy()
 
 
+# the share of the no-contact rows whose out-of-fold estimate the threshold stays above (percent)
+NO_CONTACT_QUANTILE = 99.5
+
 class Registry:
     def __init__(self, storage: Storage) -> None:
         self.storage = storage
@@ -108,7 +111,11 @@ class Registry:
         training = {"run_ids": list(run_ids), "n_samples": int(len(ds.y)), "n_dropped": ds.n_dropped,
                     "data_sha256": ds.hash, "filters": {"T_max": T_max}, "regimes": regime_note,
                     "features": {"names": ds.names, "center": ds.X.mean(axis=0).tolist(),
-                                 "scale": [float(v) if v > 0 else 1.0 for v in ds.X.std(axis=0)]}}
+                                 "scale": [float(v) if v > 0 else 1.0 for v in ds.X.std(axis=0)]},
+                    # what the model was trained on, per measured input: the live indicator says "unknown"
+                    # outside it (estimation/live.py) instead of guessing
+                    "input_range": {name: [float(ds.X[:, k].min()), float(ds.X[:, k].max())]
+                                    for k, name in enumerate(ds.names) if name in ds.input_names}}
         unit = "deg" if split_column(target)[0] == "theta" else "N"
         validation = {"folds": folds, "shuffle": shuffle, "mae_N": cv.mae_N if unit == "N" else None,
                       "mae": cv.mae_N, "unit": unit, "normalised_error": cv.normalised,
@@ -182,7 +189,17 @@ class Registry:
                              f"{'only' if truth.all() else 'no'} contact samples; both are needed")
         curve = sweep(F_hat, ds.y, contact_floor_N, default_thresholds(F_hat))
         f1_best, pre_best = best(curve, "f1"), best(curve, "precision")
-        chosen = f1_best if objective == "f1" else pre_best
+        chosen = dict(f1_best if objective == "f1" else pre_best)
+        # the estimate with nothing touching must stay below the threshold: the live model's own F_hat on the
+        # training rows with no contact, its 99.5th percentile, is the least threshold (the F1-best alone was
+        # 0.011 N on a workflow's model while F_hat at rest reached 0.049 N). The live model's, not the
+        # out-of-fold one's: a contiguous fold predicts a whole run from the others and its no-contact rows'
+        # estimates reach 2 N where it extrapolates, which the live indicator does not (estimation/live.py)
+        live_hat = model_from_document(doc).predict(ds.X)
+        spread = float(np.nanpercentile(live_hat[~truth], NO_CONTACT_QUANTILE))
+        if spread > chosen["threshold_N"]:
+            at = sweep(F_hat, ds.y, contact_floor_N, np.array([spread]))
+            chosen = {"threshold_N": spread, **{k: at[k][0] for k in ("precision", "recall", "f1")}}
         high = None
         if high_force_N == "auto":
             high_force_N = float(np.percentile(ds.y[truth], 80))
@@ -195,6 +212,8 @@ class Registry:
         classifier = {"thresholds_N": thresholds, "levels": list(CONTACT_LEVELS[:len(thresholds) + 1]),
                       "objective": objective, "contact_floor_N": contact_floor_N, "high_force_N": high_force_N,
                       "f1_optimal": f1_best, "precision_optimal": pre_best, "high": high,
+                      "no_contact_spread_N": spread, "no_contact_quantile": NO_CONTACT_QUANTILE,
+                      "chosen": chosen,
                       "calibrated_on": {"run_ids": runs, "out_of_fold": run_ids is None,
                                         "extrapolation": outside}}
         if release is not None:
