@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import sys
 import time
@@ -648,10 +649,18 @@ def _twin(args: argparse.Namespace) -> int:
         replay.write_csv(args.out, cols)
         print(f"smasense twin replay: {len(rec.t)} rows of {rec.name} through the twin; wrote {args.out}")
         return 0
-    # check: leave one file out, the identified twin beside the datasheet twin on the file it never saw
+    # check: leave one file out, the identified twin beside the datasheet twin on the file it never saw; each fold
+    # printed and written as it ends (a stopped check keeps what it finished), as JSON a browser or jq reads
+    if len(recs) < 2:
+        print("smasense twin check: leaving one file out needs two files or more; with one, only the datasheet "
+              "twin is judged on it (identified: null)", file=sys.stderr)
     report = []
+    t0 = time.monotonic()
     for k, held in enumerate(recs):
         train = recs[:k] + recs[k + 1:]
+        if train:
+            print(f"smasense twin check: fold {k + 1}/{len(recs)}: fitting on {len(train)} file(s), judging on "
+                  f"{held.name} [{time.monotonic() - t0:.0f} s]", file=sys.stderr, flush=True)
         try:
             held_fit = identify.fit(train, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
                                     seed=args.seed, scheduler=args.scheduler,
@@ -659,14 +668,28 @@ def _twin(args: argparse.Namespace) -> int:
         except SchedulerError as exc:
             print(f"smasense twin check: --scheduler: {exc}", file=sys.stderr)
             return 2
-        row = {"held_out": held.name, "fitted_on": [r.name for r in train],
-               "datasheet": identify.metrics(held, replay.Twin()),
-               "identified": identify.metrics(held, held_fit.twin()) if held_fit else None}
+        row = _finite({"held_out": held.name, "fitted_on": [r.name for r in train],
+                       "datasheet": identify.metrics(held, replay.Twin()),
+                       "identified": identify.metrics(held, held_fit.twin()) if held_fit else None})
         report.append(row)
-        print(json.dumps(row), flush=True)
-    if args.out:
-        Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
+        print(json.dumps(row, allow_nan=False), flush=True)
+        if args.out:                        # the folds so far, a whole JSON document each time
+            tmp = Path(args.out).with_name(Path(args.out).name + ".tmp")
+            tmp.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+            tmp.replace(args.out)
+    print(f"smasense twin check: {len(recs)} fold(s) in {time.monotonic() - t0:.0f} s", file=sys.stderr)
     return 0
+
+
+def _finite(value):
+    """``value`` with every NaN or infinity as None: JSON has no NaN (jq and a browser refuse the file)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -51,6 +51,12 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
     row = page.locator("#models-table tbody tr").first
     row.locator("button[data-act=activate]").click()
     page.wait_for_function("document.querySelector('#models-table tbody tr.active-model') !== null", timeout=10000)
+    # the status line says it in words (issue 47): the model, its family, the thresholds in N; no raw JSON
+    page.wait_for_function("document.getElementById('st-estimator').textContent.includes('contact model')",
+                           timeout=20000)
+    status = page.text_content("#st-estimator")
+    assert "{" not in status and "contact above" in status and " N" in status, status
+    assert "ticks/s (set" in page.text_content("#st-rig") and "ticks/s (set" in page.text_content("#loop-rate")
     page.click("#ol-run")                                         # on the same ticked runs
     page.wait_for_function("document.getElementById('chart-sweep').data && "
                            "document.getElementById('chart-sweep').data[0].x.length === 15", timeout=30000)

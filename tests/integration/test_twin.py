@@ -235,3 +235,15 @@ def test_twin_fit_refuses_what_it_cannot_do_before_the_work(ezloophw_files, tmp_
     r = run_cli(["twin", "fit", str(ezloophw_files[0]), *[a.format(tmp=tmp_path) for a in args]], timeout=120)
     assert r.returncode == 2 and says.format(tmp=tmp_path) in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert list(tmp_path.iterdir()) == [], "nothing written"
+
+
+def test_twin_check_on_one_file_says_why_nothing_is_identified_and_writes_json_a_browser_reads(ezloophw_files,
+                                                                                               tmp_path):
+    out = tmp_path / "check.json"
+    r = run_cli(["twin", "check", str(ezloophw_files[0]), "--out", str(out)], timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "leaving one file out needs two files or more" in r.stderr
+    for text in (r.stdout, out.read_text()):
+        assert "NaN" not in text and "Infinity" not in text
+    (row,) = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    assert row["fitted_on"] == [] and row["identified"] is None and row["datasheet"]["T_rms_C"] > 0

@@ -129,3 +129,19 @@ def test_a_request_that_names_nothing_where_one_thing_fits_gets_that_thing(app):
     rig = {a["name"]: a for a in c.get("/api/rig").json()["actuators"]}
     assert rig["rev"]["supervisor"]["active"]["thermal_model_id"] == tm.json()["id"]
     assert rig["fwd"]["supervisor"]["active"] is None
+
+
+def test_the_threshold_step_is_done_when_a_model_is_thresholded_even_if_a_newer_one_is_not():
+    """Issue 47: "7 of 8 steps done, next: Contact threshold" while model 1 was thresholded and live, because a
+    model 2 (not thresholded) had been fitted after it."""
+    from types import SimpleNamespace
+
+    from smasense.experiments.workflow import live_detection, threshold
+
+    one = {"id": 1, "classifier": {"thresholds_N": [0.04]}, "active": True}
+    two = {"id": 2, "classifier": None, "active": False}
+    facts = SimpleNamespace(contact_models=[two, one], calibrated=[one])
+    step = threshold(facts, {})
+    assert step.done and step.requests[0]["path"] == "/api/models/2/threshold", "offered for the newest"
+    assert live_detection(facts, {}).done
+    assert not threshold(SimpleNamespace(contact_models=[two], calibrated=[]), {}).done

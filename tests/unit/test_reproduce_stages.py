@@ -206,3 +206,25 @@ def test_a_stage_its_data_cannot_support_stops_the_run_with_its_reason_and_keeps
     assert summary["first"] == 1 and [s["name"] for s in summary["stages"]] == ["first"]
     readme = (tmp_path / "out" / "README.md").read_text()
     assert "the first stage ran" in readme and "Stopped at the stage 'contact'" in readme
+
+
+def test_a_finding_without_its_data_is_not_judged_and_report_cells_are_plain():
+    """Issue 47: reproduce --quick has no real recordings; the memory finding read "not reproduced", and its
+    table cells were Python reprs (``mae_N: {'T,R split': 0.1926, ...}``)."""
+    from smasense.paper.benches import over_benches
+    from smasense.paper.findings import memory_helps
+    from smasense.paper.report import Report, labelled, plain
+
+    f = memory_helps([])
+    assert f.verdict == "not judged" and f.public()["verdict"] == "not judged" and not f.judged
+    assert over_benches([[f.public()], [f.public()]])[0]["verdict"] == "not judged"
+    assert labelled("mae_N") == "mae (N)" and labelled("peak_deg") == "peak (deg)"
+    assert plain({"T,R split": 0.19263, "T": 0.31691}) == "T,R split 0.1926, T 0.3169"
+    assert plain({}) == "—" and plain(None) == "—" and plain(True) == "yes"
+    import tempfile
+    from pathlib import Path
+
+    report = Report(Path(tempfile.mkdtemp()))
+    report.findings([f])
+    text = "\n".join(report.md)
+    assert "**not judged**" in text and "{" not in text.split("## Findings")[1].split("\n(`summary")[0]

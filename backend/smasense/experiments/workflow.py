@@ -324,7 +324,9 @@ def threshold(f: Facts, before: Before) -> Step:
     s = Step("threshold", "Contact threshold", "Precision, recall and F1 over a sweep of thresholds on F_hat, on "
              "out-of-fold predictions; the F1-best threshold separates contact from none.")
     newest = f.contact_models[0] if f.contact_models else None
-    s.done = newest is not None and newest in f.calibrated
+    # done once any contact model has thresholds (model 1 calibrated and live is done, whatever was fitted
+    # after it); the request offered calibrates the newest model
+    s.done = bool(f.calibrated)
     s.results = [{"type": "model", "id": m["id"], "label": f"model {m['id']}: thresholds "
                   + ", ".join(f"{t:.3f}" for t in m["classifier"]["thresholds_N"]) + " N"} for m in f.calibrated[:3]]
     if newest is None:

@@ -117,6 +117,7 @@ def over_benches(per_bench: list[list[dict]]) -> list[dict]:
                   for found in per_bench]
         first = next(f for f in stated if f is not None)
         held = sum(bool(f and f["reproduced"]) for f in stated)
+        judged = sum(bool(f and f.get("judged", True)) for f in stated)
         values = [f["value"] for f in stated if f is not None and f.get("value") is not None]
         across: dict[str, dict[str, int]] = {}            # per constant swept, per value: benches it held on
         for f in stated:
@@ -127,7 +128,8 @@ def over_benches(per_bench: list[list[dict]]) -> list[dict]:
         rows.append({
             "claim": claim, "scenario": scenario, "rule": first["rule"], "figure": first.get("figure", ""),
             "bound": first.get("bound"), "benches": n, "stated": sum(f is not None for f in stated), "held": held,
-            "rate": held / n, "verdict": verdict(held / n), "valued": len(values),
+            "judged": judged,
+            "rate": held / n, "verdict": verdict(held / n) if judged else "not judged", "valued": len(values),
             "median": float(np.median(values)) if values else None,
             "p5": float(np.percentile(values, 5)) if values else None,
             "p95": float(np.percentile(values, 95)) if values else None,

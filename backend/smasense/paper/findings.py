@@ -37,9 +37,16 @@ class Finding:
     # how far it holds across the sourced range of a constant that decides it (reproduce's sensitivity stage):
     # per constant, per value's label, whether the rule held and the figure there; the default's label included
     across: dict[str, dict[str, dict]] = field(default_factory=dict)
+    # False: the data the rule needs were not given (reproduce --quick has no real recordings): "not judged",
+    # never "not reproduced"
+    judged: bool = True
+
+    @property
+    def verdict(self) -> str:
+        return "not judged" if not self.judged else "reproduced" if self.reproduced else "not reproduced"
 
     def public(self) -> dict:
-        return asdict(self) | {"verdict": "reproduced" if self.reproduced else "not reproduced"}
+        return asdict(self) | {"verdict": self.verdict}
 
     def across_text(self) -> str:
         """``constant: value held/missed, ...`` for each constant swept."""
@@ -310,7 +317,7 @@ def memory_helps(results: list[dict]) -> Finding:
                    "resistance_once_memory_is_there": resistance},
         rule="on every real recording, the best memory family's contiguous-CV MAE of theta from T is at most half "
              "the polynomial's",
-        reproduced=bool(gains) and all(g >= 2.0 for g in gains.values()),
+        reproduced=bool(gains) and all(g >= 2.0 for g in gains.values()), judged=bool(gains),
         figure="least gain over poly on a recording", value=min(gains.values(), default=None), bound=2.0,
         note="an answer rather than a reproduction: the paper did not try estimators with memory; "
              "the real recordings have no resistance, so whether R helps once memory is there is judged on the "

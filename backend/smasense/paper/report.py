@@ -16,6 +16,33 @@ BANNER = ("All smasense numbers below come from the SIMULATED rig (docs/physics.
           "hardware; the paper's values (Jing et al.) are shown beside them for comparison only.")
 
 
+UNITS = {"_N": "N", "_deg": "deg", "_C": "degC", "_s": "s", "_mm": "mm", "_V": "V", "_ohm": "ohm", "_W": "W"}
+
+
+def labelled(key: str) -> str:
+    """A figure's name with its unit as a reader writes it: ``mae_N`` -> ``mae (N)``."""
+    for suffix, unit in UNITS.items():
+        if key.endswith(suffix):
+            return f"{key[:-len(suffix)].replace('_', ' ')} ({unit})"
+    return key.replace("_", " ")
+
+
+def plain(value) -> str:
+    """A table cell: numbers to 4 significant digits, a mapping as "name value, ...", nothing as a dash,
+    never a Python repr."""
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, dict):
+        return ", ".join(f"{labelled(str(k))} {plain(v)}" for k, v in value.items()) if value else "—"
+    if isinstance(value, (list, tuple)):
+        return ", ".join(plain(v) for v in value) if value else "—"
+    return str(value)
+
+
 @dataclass(frozen=True)
 class Table:
     name: str              # the CSV's file stem
@@ -57,8 +84,7 @@ class Report:
             w = csv.writer(f)
             w.writerow(header)
             w.writerows(rows)
-        def fmt(v):
-            return f"{v:.4g}" if isinstance(v, float) else ("—" if v is None else str(v))
+        fmt = plain
         self.md += [f"\n## {title}\n", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         self.md += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]
         self.md.append(f"\n(`{name}.csv`)\n")
@@ -76,9 +102,8 @@ class Report:
                  "| claim | judged on | simulated | rule | verdict | across the sourced range |",
                  "|---|---|---|---|---|---|"]
         for f in found:
-            sim = "; ".join(f"{k}: {v}" for k, v in f.simulated.items() if k != "rows")
-            lines.append(f"| {f.claim} | {f.scenario} | {sim} | {f.rule} | "
-                         f"**{'reproduced' if f.reproduced else 'not reproduced'}** | {f.across_text()} |")
+            sim = "; ".join(f"{labelled(k)}: {plain(v)}" for k, v in f.simulated.items() if k != "rows")
+            lines.append(f"| {f.claim} | {f.scenario} | {sim} | {f.rule} | **{f.verdict}** | {f.across_text()} |")
         lines += [f"\n- *{f.claim}*: {f.note}" for f in found if f.note]
         lines.append("\n(`summary.json` holds the same, with the paper's statement of each claim.)\n")
         self.md[1:1] = lines

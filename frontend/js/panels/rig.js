@@ -69,7 +69,7 @@ export async function refreshRig() {
     setReadOnly(rig.access.writes_need_token && !token());
     $("rig-name").textContent = rig.rig.name;
     const speed = rig.sim && rig.sim.speed && rig.sim.speed !== 1 ? ` (sim ×${rig.sim.speed})` : "";
-    $("loop-rate").textContent = rig.achieved_rate_hz ? `loop ${rig.achieved_rate_hz.toFixed(1)} ticks/s${speed}` : "";
+    $("loop-rate").textContent = rig.achieved_rate_hz ? loopRate(rig) + speed : "";
     const multi = rig.layout.actuators.length > 1;
     $("one-output").classList.toggle("hidden", multi);
     $("actuators").classList.toggle("hidden", !multi);
@@ -153,6 +153,25 @@ export function showSupervisor(sup) {
 
 let dbShown = false;
 
+/** The loop's rate in one form everywhere: ticks a second of wall time against the rate it is set to. */
+export function loopRate(rig) {
+  return `loop ${rig.achieved_rate_hz.toFixed(1)} ticks/s (set ${rig.rate_hz} Hz)`;
+}
+
+/** One limb's estimator as a reader says it: its models and family, thresholds in N, and a warning while the
+ * contact model's inputs are outside what it was trained on. */
+export function estimatorText(est) {
+  const fam = est.families || {};
+  const models = [["contact_force", "contact model"], ["no_contact", "no-contact model"], ["pose", "pose model"]]
+    .filter(([kind]) => est[`${kind}_model_id`] !== null && est[`${kind}_model_id`] !== undefined)
+    .map(([kind, label]) => `${label} ${est[`${kind}_model_id`]}${fam[kind] ? ` (${fam[kind]})` : ""}`);
+  const th = est.thresholds_N;
+  const thresholds = th && th.length ? `, contact above ${th.map((v) => v.toFixed(3)).join(" / ")} N` : "";
+  const outside = est.outside_training && est.outside_training.length
+    ? `, ⚠ ${est.outside_training.join(", ")} outside what the contact model was trained on` : "";
+  return models.join(", ") + thresholds + outside;
+}
+
 /** Status at a glance: which rig, the supervisor's model, the estimator, stream continuity, the database. */
 export function showStatus(rig) {
   const kind = rig.rig.kind === "sim" ? "simulated" : rig.sim ? "emulated" : "hardware";
@@ -167,13 +186,12 @@ export function showStatus(rig) {
     (p.ovp_tripped || p.ocp_tripped ? `TRIPPED (${p.ovp_tripped ? "over-voltage" : "over-current"})`
       : `OVP ${p.ovp_V} V, OCP ${p.ocp_A === null ? "at the current limit" : `${p.ocp_A} A`}`)).join("; ") : "";
   el.textContent = `rig: ${kind}` + (rig.rig.kind === "hardware" ? supply + guard : "") +
-    (rig.achieved_rate_hz ? `, loop ${rig.achieved_rate_hz.toFixed(1)} / ${rig.rate_hz} Hz` : "");
+    (rig.achieved_rate_hz ? `, ${loopRate(rig)}` : "");
   const sup = rig.supervisor.run || rig.supervisor.active;
   $("st-thermal").textContent = sup ? `thermal model ${sup.thermal_model_id ?? "(run's)"} (${sup.input}), T_max ${sup.T_max} °C` +
     (rig.supervisor.limiting ? ", limiting" : "") : "no thermal model active";
   const limbs = Object.entries((rig.estimator || {}).limbs || {});
-  const parts = limbs.map(([limb, est]) => (limbs.length > 1 ? `${limb}: ` : "") +
-    Object.entries(est).filter(([, v]) => v !== null && v !== undefined).map(([k, v]) => `${k} ${typeof v === "object" ? JSON.stringify(v) : v}`).join(", "));
+  const parts = limbs.map(([limb, est]) => (limbs.length > 1 ? `${limb}: ` : "") + estimatorText(est));
   $("st-estimator").textContent = parts.length ? `estimator: ${parts.join("; ")}` : "no estimator active";
   const st = $("st-stream");
   st.dataset.gaps = state.gaps; st.dataset.dropped = state.dropped;
