@@ -4,11 +4,26 @@
 // the pixels there are, so a day-long run costs what a minute does.
 
 import { api } from "./api.js";
-import { pointBudget } from "./charts.js";
+import { initCharts, pointBudget, seedSoon } from "./charts.js";
 import { $ } from "./dom.js";
-import { CHARTS, REDRAW_MS, state } from "./state.js";
+import { CHARTS, layoutCharts, REDRAW_MS, state } from "./state.js";
 
-const SERIES = [...new Set(Object.values(CHARTS).flatMap((c) => c.series))];
+function chartSeries() { return [...new Set(Object.values(CHARTS).flatMap((c) => c.series))]; }
+
+/** The charts in ``columns``' layout (a run recorded on another rig: the lab's two limbs on a one-coil
+ * server), the command chart titled in the run's own unit (PWM duty, or volts). */
+function chartsFor(columns, units) {
+  if (columns && columns.length && layoutCharts(columns)) {
+    initCharts();
+    if (!state.review) seedSoon();             // back live: the live buffers refilled from the server
+  }
+  const unit = (units || {})[Object.keys(units || {}).find((c) => c.split(".")[0] === "u") || "u"];
+  const title = unit && unit !== "V" ? `Command (${unit})` : "Command (V)";
+  if (CHARTS["chart-u"] && CHARTS["chart-u"].title !== title) {
+    CHARTS["chart-u"].title = title;
+    Plotly.relayout("chart-u", { "title.text": title });
+  }
+}
 
 async function runSpan(runId) {
   const d = await api("GET", `/api/runs/${runId}/samples?format=json&max_points=2`);
@@ -22,6 +37,7 @@ export async function openReview(runId) {
     api("GET", `/api/runs/${runId}/annotations`), runSpan(runId)]);
   state.review = { run, annotations, t0: span[0], t1: span[1], cursor: Math.min(span[1], span[0] + state.windowS),
     speed: Number($("review-speed").value), playing: false, overlay: null, view: null, inflight: false, stale: true };
+  chartsFor(run.columns, run.units);            // a run replays in its own layout on any server
   const bar = $("review-bar");
   bar.classList.remove("hidden");
   bar.dataset.reviewRun = String(runId);
@@ -37,6 +53,7 @@ export async function openReview(runId) {
 
 export function closeReview() {
   state.review = null;
+  chartsFor(state.liveColumns, null);          // back to the live rig's charts
   $("review-bar").classList.add("hidden");
   $("review-bar").dataset.reviewRun = "";
   state.dirty = true;
@@ -86,7 +103,7 @@ async function setOverlay(id) {
 
 function columns(rows, shift = 0) {
   const series = {};
-  for (const s of SERIES) series[s] = rows.map((row) => row[s] ?? null);
+  for (const s of chartSeries()) series[s] = rows.map((row) => row[s] ?? null);
   return { t: rows.map((row) => row.t - shift), series };
 }
 

@@ -27,7 +27,9 @@ export function connect({ onHello, onEvent, onSamples }) {
       if (state.sessionId !== msg.session_id) clearBuffers();
       state.sessionId = msg.session_id; state.rateHz = msg.rate_hz; state.lastSeq = null;
       state.streamRun = msg.run_id ?? null;
-      if (layoutCharts(msg.columns || [])) initCharts();     // the charts follow the rig's columns
+      state.liveColumns = msg.columns || [];
+      // the charts follow the rig's columns (a run replayed in its own layout keeps its charts until it closes)
+      if (!state.review && layoutCharts(state.liveColumns)) initCharts();
       clearBuffers();
       seedSoon();
       setConnection(true);

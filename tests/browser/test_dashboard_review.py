@@ -253,3 +253,34 @@ def test_a_fold_that_extrapolates_is_marked_on_the_page(browser, start_server, t
     assert "fold 1" in cell.get_attribute("title")
     page.wait_for_function("document.getElementById('fit-msg').textContent.includes('extrapolates')", timeout=10000)
     assert not errors, errors
+
+
+def test_the_labs_two_limb_recording_replays_in_its_own_layout_on_a_one_coil_server(browser, start_server,
+                                                                                     ezloophw_files):
+    """Issue 47: an imported ezloophw run (4 actuators, 2 limbs) replayed as empty charts on the default
+    one-coil server, with no message. It replays in its own layout, the command chart in PWM duty, and the
+    live charts come back after."""
+    srv = start_server(args=["--seed", "15"])
+    f = next(p for p in ezloophw_files if p.name.endswith("103045.csv"))
+    with srv.client() as c:
+        run = c.post("/api/datasets", files={"file": (f.name, f.read_bytes())})
+        assert run.status_code == 201, run.text
+        rid = run.json()["id"]
+    page = browser.new_page(viewport={"width": 1400, "height": 1200})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(srv.url + "/")
+    page.wait_for_selector(f'[data-replay-run="{rid}"]', timeout=15000)
+    page.click(f'[data-replay-run="{rid}"]')
+    page.wait_for_selector(f'#review-bar[data-review-run="{rid}"]', timeout=REVIEW_MS)
+    page.wait_for_function(
+        "(() => { const d = document.getElementById('chart-T').data; return d && d.some((s) => "
+        "s.name === 'T.limb0_fwd' && s.y.some((v) => v !== null)); })()", timeout=REVIEW_MS)
+    names = page.evaluate("document.getElementById('chart-theta').data.map((d) => d.name)")
+    assert "theta.limb0" in names and "theta.limb1" in names, names
+    title = page.evaluate("document.getElementById('chart-u').layout.title.text")
+    assert "duty" in title, title
+    page.click("#review-live")
+    page.wait_for_function("document.getElementById('chart-T').data.some((s) => s.name === 'T')", timeout=REVIEW_MS)
+    assert "(V)" in page.evaluate("document.getElementById('chart-u').layout.title.text")
+    assert not errors, errors
