@@ -160,18 +160,14 @@ def test_a_rebound_host_name_is_refused_on_rest_and_the_websocket(shared_server)
     assert _ws_handshake(port, f"127.0.0.1:{port}", f"http://127.0.0.1:{port}") == 101
 
 
-def test_a_configured_host_name_is_answered(start_server):
-    srv = start_server(env={"SMASENSE_ALLOWED_HOSTS": '["lab-pc.local"]'})
+def test_a_token_of_any_characters_is_a_401_never_a_500_and_a_configured_host_is_answered(start_server):
+    srv = start_server(env={"SMASENSE_API_TOKEN": TOKEN, "SMASENSE_TOKEN_FOR_VIEWING": "true",
+                            "SMASENSE_ALLOWED_HOSTS": '["lab-pc.local"]'})
+    auth = {"Authorization": f"Bearer {TOKEN}"}
     with srv.client() as c:
-        own = {"Host": f"lab-pc.local:{srv.port}", "Origin": f"http://lab-pc.local:{srv.port}"}
+        own = {"Host": f"lab-pc.local:{srv.port}", "Origin": f"http://lab-pc.local:{srv.port}", **auth}
         assert c.post("/api/rig/output", json={"voltage": 0.3}, headers=own).status_code == 200
-        assert c.get("/api/rig", headers={"Host": f"other.local:{srv.port}"}).status_code == 400
-    assert _ws_handshake(srv.port, f"lab-pc.local:{srv.port}") == 101
-
-
-def test_a_token_of_any_characters_is_a_401_never_a_500(start_server):
-    srv = start_server(env={"SMASENSE_API_TOKEN": TOKEN, "SMASENSE_TOKEN_FOR_VIEWING": "true"})
-    with srv.client() as c:
+        assert c.get("/api/rig", headers={"Host": f"other.local:{srv.port}", **auth}).status_code == 400
         for value in (b"Bearer \xe9", b"Bearer \xc3\xa9", b"Bearer " + TOKEN[:-1].encode() + b"\xe9"):
             headers = {"Authorization": value}
             assert c.post("/api/rig/output", json={"voltage": 0.3}, headers=headers).status_code == 401
@@ -183,6 +179,7 @@ def test_a_token_of_any_characters_is_a_401_never_a_500(start_server):
     assert _ws_handshake(srv.port, host, authorization=b"Bearer \xe9") == 403
     assert _ws_handshake(srv.port, host, authorization=f"Bearer {TOKEN}".encode()) == 101
     assert _ws_handshake(srv.port, host, path=f"/ws/stream?token={TOKEN}") == 101
+    assert _ws_handshake(srv.port, f"lab-pc.local:{srv.port}", path=f"/ws/stream?token={TOKEN}") == 101
 
 
 def test_a_token_that_headers_cannot_carry_is_refused_at_start_up():

@@ -130,16 +130,17 @@ def impostors():
         conn.close()
 
 
-@pytest.mark.parametrize("kind,says", [("silent", "did not answer as a Dask scheduler within 2 s"),
-                                       ("http", "does not speak Dask's protocol")])
-def test_a_scheduler_that_is_not_one_is_one_line_and_exit_2_with_nothing_written(tmp_path, impostors, kind, says,
+def test_a_scheduler_that_is_not_one_is_one_line_and_exit_2_with_nothing_written(tmp_path, impostors,
                                                                                   ezloophw_files):
-    r = reproduce(tmp_path / "x", "--scheduler", impostors[kind], "--scheduler-timeout", "2", "--seeds", "2")
+    """One connect for every command (tasks.connect): reproduce meets the silent listener, twin fit the web
+    server; each is one line, exit 2, nothing written."""
+    r = reproduce(tmp_path / "x", "--scheduler", impostors["silent"], "--scheduler-timeout", "2", "--seeds", "2")
+    says = "did not answer as a Dask scheduler within 2 s"
     assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "x").exists()
     out = tmp_path / "twin.toml"
-    r = run_cli(["twin", "fit", str(ezloophw_files[0]), "--out", str(out), "--scheduler", impostors[kind],
+    r = run_cli(["twin", "fit", str(ezloophw_files[0]), "--out", str(out), "--scheduler", impostors["http"],
                  "--scheduler-timeout", "2"], timeout=120)
+    says = "does not speak Dask's protocol"
     assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
-    assert not out.exists()
-
+    assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()

@@ -97,20 +97,20 @@ def test_a_transport_fault_aborts_the_run_with_the_output_safe(bench, fault, rea
         wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "the fault cleared", 30)
 
 
-@pytest.mark.parametrize("change,says", [("VOLT:PROT 3.5", "over-voltage level reads"),
-                                         ("VOLT:PROT:STAT OFF", "over-voltage protection is off")])
-def test_protection_changed_under_the_server_is_a_fault(bench, change, says):
+def test_protection_changed_under_the_server_is_a_fault(bench):
     """Any local client may reprogram the supply, as on a real one: the server reads every channel's
-    protection back within a few seconds of rig time during a run and faults while it differs. (Before the
-    module's last test, whose second server switches the shared supply off when it closes.)"""
+    protection back within a few seconds of rig time during a run and faults while it differs: a raised level,
+    then the protection switched off. (Before the module's last test, whose second server switches the shared
+    supply off when it closes.)"""
     import socket
 
     emulator, server = bench
-    with server.client() as c:
-        run, before = _running_before_the_fault(c)
-        assert before["status"] == "running", before["end_reason"]
+    with server.client() as c, socket.create_connection(("127.0.0.1", emulator.psu.port), timeout=10) as other:
         set_at_connect = emulator.psu.instrument.handle("VOLT:PROT?")
-        with socket.create_connection(("127.0.0.1", emulator.psu.port), timeout=10) as other:
+        for change, says in (("VOLT:PROT 3.5", "over-voltage level reads"),
+                             ("VOLT:PROT:STAT OFF", "over-voltage protection is off")):
+            run, before = _running_before_the_fault(c)
+            assert before["status"] == "running", before["end_reason"]
             other.sendall(change.encode() + b"\n")
             got = wait_for(lambda: (r := c.get(f"/api/runs/{run['id']}").json())["status"] != "running" and r,
                            "the run to end", 30)
@@ -118,7 +118,6 @@ def test_protection_changed_under_the_server_is_a_fault(bench, change, says):
             assert emulator.bench.channels[1].voltage_set_V <= FLOOR_MAX_V, "the supply was set to the floor"
             other.sendall(f"VOLT:PROT {set_at_connect}\nVOLT:PROT:STAT ON\n".encode())
             wait_for(lambda: c.get("/api/rig").json()["fault"] is None, "the fault cleared once it reads back", 30)
-
 
 def test_an_optional_sensor_fault_does_not_stop_the_run(bench):
     """The force plate is ground truth, not safety: garbled lines leave F_ext empty and the run goes on."""
