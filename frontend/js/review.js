@@ -4,7 +4,7 @@
 // the pixels there are, so a day-long run costs what a minute does.
 
 import { api } from "./api.js";
-import { initCharts, pointBudget, seedSoon } from "./charts.js";
+import { clearBuffers, initCharts, pointBudget, seedSoon } from "./charts.js";
 import { $ } from "./dom.js";
 import { CHARTS, layoutCharts, REDRAW_MS, state } from "./state.js";
 
@@ -15,6 +15,7 @@ function chartSeries() { return [...new Set(Object.values(CHARTS).flatMap((c) =>
 function chartsFor(columns, units) {
   if (columns && columns.length && layoutCharts(columns)) {
     initCharts();
+    clearBuffers();                              // the live buffers (and their open bucket) were the other layout's
     if (!state.review) seedSoon();             // back live: the live buffers refilled from the server
   }
   const unit = (units || {})[Object.keys(units || {}).find((c) => c.split(".")[0] === "u") || "u"];

@@ -124,6 +124,10 @@ def impostors():
         addresses[name] = f"tcp://127.0.0.1:{sock.getsockname()[1]}"
     yield addresses
     for sock, thread in servers:
+        try:
+            sock.shutdown(socket.SHUT_RDWR)        # wakes the thread blocked in accept() (close alone does not)
+        except OSError:
+            pass
         sock.close()
         thread.join(5)
     for conn in conns:
@@ -134,13 +138,13 @@ def test_a_scheduler_that_is_not_one_is_one_line_and_exit_2_with_nothing_written
                                                                                   ezloophw_files):
     """One connect for every command (tasks.connect): reproduce meets the silent listener, twin fit the web
     server; each is one line, exit 2, nothing written."""
-    r = reproduce(tmp_path / "x", "--scheduler", impostors["silent"], "--scheduler-timeout", "2", "--seeds", "2")
-    says = "did not answer as a Dask scheduler within 2 s"
+    r = reproduce(tmp_path / "x", "--scheduler", impostors["silent"], "--scheduler-timeout", "1", "--seeds", "2")
+    says = "did not answer as a Dask scheduler within 1 s"
     assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "x").exists()
     out = tmp_path / "twin.toml"
     r = run_cli(["twin", "fit", str(ezloophw_files[0]), "--out", str(out), "--scheduler", impostors["http"],
-                 "--scheduler-timeout", "2"], timeout=120)
+                 "--scheduler-timeout", "1"], timeout=120)
     says = "does not speak Dask's protocol"
     assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
     assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()

@@ -16,7 +16,7 @@ def test_the_dashboard_address_is_printed_once_the_server_answers_there(tmp_path
     proc = start_cli(["serve", "--host", "127.0.0.1", "--port", str(port), "--db", f"sqlite:///{tmp_path / 's.db'}",
                       "--log-level", "warning"], dict(os.environ), log)
     try:
-        wait_for(lambda: "dashboard on" in log.read_text(), "the dashboard's address", timeout_s=120)
+        wait_for(lambda: log.exists() and "dashboard on" in log.read_text(), "the dashboard's address", timeout_s=120)
         # the line is out: the server answers now, at once, without a retry
         assert httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=10).status_code == 200
         text = log.read_text()
