@@ -17,7 +17,9 @@ export function initCharts() {
     const overlay = c.series.map((s) => ({ x: [], y: [], name: `${s} (overlay)`, mode: "lines", type: "scatter",
       line: { width: 1.2, color: COLORS[s], dash: "dash" }, opacity: 0.55, showlegend: false, connectgaps: false }));
     Plotly.newPlot(id, [...traces, ...overlay], {
-      title: { text: c.title, font: { size: 13 }, x: 0.02 }, height: 240, margin: { l: 48, r: 10, t: 30, b: 28 },
+      // the toolbar upright in a right margin of its own, so it never covers the end of a long title
+      title: { text: c.title, font: { size: 13 }, x: 0.02 }, height: 240, margin: { l: 48, r: 40, t: 30, b: 28 },
+      modebar: { orientation: "v" },
       xaxis: { title: { text: "t (s)", standoff: 2 } }, showlegend: c.series.length > 1,
       // under the time axis, so the title above the plot stays readable (the margin grows to fit it)
       legend: { orientation: "h", y: -0.3, yanchor: "top", x: 0, xanchor: "left", font: { size: 11 } },

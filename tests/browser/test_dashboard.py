@@ -24,6 +24,15 @@ def test_live_charts_voltage_control_and_reconnect(browser, start_server):
     page.wait_for_function("['chart-R', 'chart-T', 'chart-theta', 'chart-F', 'chart-u']"
                            ".every((id) => document.getElementById(id).data[0].x.length > 20)", timeout=15000)
     assert page.get_attribute("[data-contact-state]", "data-contact-state") == "unknown"
+    # Plotly's toolbar, shown on hover, covers no part of the longest chart title (issue 47)
+    page.hover("#chart-T .plotly")
+    page.wait_for_selector("#chart-T .modebar-container .modebar", state="visible", timeout=10000)
+    overlap = page.evaluate("""(() => {
+      const a = document.querySelector('#chart-T .gtitle').getBoundingClientRect();
+      const b = document.querySelector('#chart-T .modebar').getBoundingClientRect();
+      return a.width > 0 && b.width > 0 && a.left < b.right && b.left < a.right && a.top < b.bottom && b.top < a.bottom;
+    })()""")
+    assert overlap is False, "the toolbar covers the title"
 
     T0 = last_T(page)
     page.fill("#voltage-input", "2.3")
