@@ -39,3 +39,14 @@ def wait_ticks(client, n: int, timeout_s: float = 20.0) -> dict:
         state = client.get("/api/rig").json()
         return state if state["ticks"] >= start + n else None
     return wait_for(ticked, f"{n} ticks", timeout_s, poll_s=0.05)
+
+
+def job_result(client, reply, timeout_s: float = 300.0) -> dict:
+    """The job a ``202`` reply started, once it has ended (``GET /api/jobs/{id}?wait_s=``); returns the job."""
+    assert reply.status_code == 202, reply.text
+    job_id = reply.json()["id"]
+
+    def ended():
+        job = client.get(f"/api/jobs/{job_id}", params={"wait_s": 5}).json()
+        return job if job["status"] not in ("queued", "running") else None
+    return wait_for(ended, f"job {job_id} to end", timeout_s, poll_s=0.0)

@@ -33,6 +33,10 @@ class CampaignNotFound(LookupError):
     """No campaign has that id (HTTP 404)."""
 
 
+class JobNotFound(LookupError):
+    """No job has that id on this server (HTTP 404): jobs live as long as the server, the newest kept."""
+
+
 class RunConflict(RuntimeError):
     """Another run is active (HTTP 409)."""
 
@@ -51,6 +55,6 @@ class Busy(RuntimeError):
 
 HTTP_STATUS: dict[type[Exception], int] = {
     ParamError: 422, DatasetError: 422, CommandRejected: 422,
-    RunNotFound: 404, ModelNotFound: 404, CampaignNotFound: 404,
+    RunNotFound: 404, ModelNotFound: 404, CampaignNotFound: 404, JobNotFound: 404,
     RunConflict: 409, ControlConflict: 409, Busy: 503,
 }

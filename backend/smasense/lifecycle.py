@@ -1,4 +1,4 @@
-"""Run kinds; run and campaign states, and the transitions between them, written down once.
+"""Run kinds; run, campaign and job states, and the transitions between them, written down once.
 
 Every status change goes through :func:`RunStatus.check` / :func:`CampaignStatus.check`; an illegal
 one raises :class:`IllegalTransition` instead of silently overwriting a final state. A run's end is
@@ -87,6 +87,27 @@ _CAMPAIGN_ENDS = frozenset({CampaignStatus.COMPLETED, CampaignStatus.STOPPED, Ca
 _CAMPAIGN_TRANSITIONS = {
     CampaignStatus.RUNNING: frozenset({CampaignStatus.WAITING_OPERATOR}) | _CAMPAIGN_ENDS,
     CampaignStatus.WAITING_OPERATOR: frozenset({CampaignStatus.RUNNING, CampaignStatus.STOPPED, CampaignStatus.FAILED}),
+}
+
+
+class JobStatus(States):
+    """A long analysis run on the server's job thread (:mod:`smasense.live.jobs`)."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    COMPLETED = "completed"
+    FAILED = "failed"              # its input could not be analysed (the error says why), or the software failed
+    CANCELLED = "cancelled"        # by the user, or the server's shutdown
+
+    @classmethod
+    def transitions(cls) -> dict:
+        return _JOB_TRANSITIONS
+
+
+_JOB_ENDS = frozenset({JobStatus.COMPLETED, JobStatus.FAILED, JobStatus.CANCELLED})
+_JOB_TRANSITIONS = {
+    JobStatus.QUEUED: frozenset({JobStatus.RUNNING, JobStatus.CANCELLED}),
+    JobStatus.RUNNING: _JOB_ENDS,
 }
 
 

@@ -1,6 +1,6 @@
 // Every control's handler, wired once at start-up.
 
-import { api, token } from "./api.js";
+import { api, followJob, token } from "./api.js";
 import { $, msg } from "./dom.js";
 import { bodySchema, buildForm, campaignParamsSchema, layoutOmits, runParamsSchema, submit } from "./forms.js";
 import { fetchView, wireReview } from "./review.js";
@@ -126,20 +126,24 @@ export function wire() {
   };
   $("fam-compare").onclick = async () => {
     msg("fit-msg", "comparing families (every family fitted on every fold)…");
-    const r = await submit($("fit-form"), (body) => {
+    const job = await submit($("fit-form"), (body) => {
       const keep = ["kind", "inputs", "target", "degree", "folds", "shuffle", "history"];
       const req = Object.fromEntries(Object.entries(body).filter(([k]) => keep.includes(k)));
       return api("POST", "/api/analysis/families", { ...req, run_ids: pickedRuns() });
     });
-    if (!r) { msg("fit-msg", ""); return; }
+    if (!job) { msg("fit-msg", ""); return; }
+    let r;
+    try { r = await followJob(job, "fit-msg", "comparing families"); } catch (e) { msg("fit-msg", e.message); return; }
     msg("fit-msg", `best: ${r.best}` + (r.gain_over_poly ? `, ${r.gain_over_poly.toFixed(2)}× lower error than poly` : ""));
     showFamilies(r);
   };
   $("hy-show").onclick = showHysteresis;
   $("ol-run").onclick = async () => {
     msg("ol-msg", "sweeping…");
-    const r = await submit($("ol-form"), (body) => api("POST", "/api/analysis/operating-limit", { ...body, run_ids: pickedRuns() }));
-    if (!r) { msg("ol-msg", ""); return; }
+    const job = await submit($("ol-form"), (body) => api("POST", "/api/analysis/operating-limit", { ...body, run_ids: pickedRuns() }));
+    if (!job) { msg("ol-msg", ""); return; }
+    let r;
+    try { r = await followJob(job, "ol-msg", "sweeping T_max"); } catch (e) { msg("ol-msg", e.message); return; }
     msg("ol-msg", `limit: ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"} (${r.rule})`); showSweep(r);
   };
   $("import-btn").onclick = async () => {

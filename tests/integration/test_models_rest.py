@@ -2,7 +2,7 @@
 
 import pytest
 
-from tests.waiting import wait_for, wait_samples
+from tests.waiting import job_result, wait_for, wait_samples
 
 from .wsclient import read_stream, rows
 
@@ -159,8 +159,10 @@ def test_operating_limit_sweep(start_server, recordings):
         ids = [upload(c, recordings[k]).json()["id"] for k in ("plate20", "plate30", "push1")]
         r = c.post("/api/analysis/operating-limit", json={"run_ids": ids, "T_max_from": 60, "T_max_to": 130, "step": 5,
                                                           "shuffle": True})
-        assert r.status_code == 200, r.text
-        out = r.json()
+        job = job_result(c, r)
+        assert job["status"] == "completed" and job["kind"] == "operating_limit", job
+        assert job["progress"]["done"] == job["progress"]["total"] == 15
+        out = job["result"]
         assert [row["T_max"] for row in out["sweep"]] == list(range(60, 131, 5))
         full = [row for row in out["sweep"] if row["mae_T_theta_N"] is not None]
         assert full and all(row["n_samples"] > 0 for row in full)
@@ -172,6 +174,19 @@ def test_operating_limit_sweep(start_server, recordings):
         assert "rule" in out
         bad = c.post("/api/analysis/operating-limit", json={"run_ids": ids, "step": 0})
         assert bad.status_code == 422
+        # a long comparison, cancelled while it fits: it stops at its next fit, with what it had done
+        r = c.post("/api/analysis/families", json={"kind": "contact_force", "inputs": ["R", "theta"], "run_ids": ids,
+                                                   "families": ["history", "gbm", "mlp"]})
+        assert r.status_code == 202, r.text
+        job_id = r.json()["id"]
+        wait_for(lambda: c.get(f"/api/jobs/{job_id}").json()["progress"]["done"] >= 1, "the comparison's first fit",
+                 timeout_s=120, poll_s=0.05)
+        assert c.post(f"/api/jobs/{job_id}/cancel").json()["cancel_requested"] is True
+        job = wait_for(lambda: (j := c.get(f"/api/jobs/{job_id}", params={"wait_s": 5}).json())["status"]
+                       not in ("queued", "running") and j, "the cancelled job to stop", timeout_s=180, poll_s=0.0)
+        assert job["status"] == "cancelled" and job["progress"]["done"] < job["progress"]["total"] == 12, job
+        assert job["result"] is None and [j["id"] for j in c.get("/api/jobs").json()][:1] == [job_id]
+        assert c.get("/api/jobs/999").status_code == 404
 
 
 @pytest.mark.timeout(900)          # four families fitted and checked live: minutes of CPU on a busy machine
@@ -206,8 +221,8 @@ def test_every_family_fits_calibrates_exports_and_runs_live(start_server, record
             if family == "history":              # the T_max sweep takes any family (one learned family is enough here)
                 sw = c.post("/api/analysis/operating-limit", json={"run_ids": train, "family": family,
                                                                    "T_max_from": 100, "T_max_to": 130, "step": 15})
-                assert sw.status_code == 200, sw.text
-                assert sw.json()["family"] == family and all(r["mae_R_theta_N"] is not None for r in sw.json()["sweep"])
+                out = job_result(c, sw)["result"]
+                assert out["family"] == family and all(r["mae_R_theta_N"] is not None for r in out["sweep"])
             wait_for(lambda: (c.get("/api/rig").json()["last_sample"] or {}).get("F_hat") is not None,
                      f"the live loop to fill F_hat with the {family} model", timeout_s=30, poll_s=0.1)
 

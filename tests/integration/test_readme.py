@@ -78,7 +78,7 @@ def until(client, command, cwd, shows: str, timeout_s: float = 240.0) -> httpx.R
         assert r.status_code == 200, r.text
         if r.json().get(key) == value:
             return r
-        assert r.json().get("status") in ("running", "waiting_operator", value), r.text
+        assert r.json().get("status") in ("queued", "running", "waiting_operator", value), r.text
         assert time.monotonic() < deadline, f"{command}: not {shows} after {timeout_s} s: {r.text[:300]}"
         time.sleep(0.2)
 
@@ -179,8 +179,16 @@ def _activated(r, cwd, seen, c):
     assert sup["thermal_model_id"] == 1 and sup["T_max"] == 110
 
 
+def _families_job(r, cwd, seen, c):
+    job = r.json()
+    assert r.status_code == 202 and job["id"] == 1 and job["kind"] == "families"
+    assert job["status"] in ("queued", "running", "completed") and "stage" in job["progress"]
+
+
 def _families(r, cwd, seen, c):
-    f = r.json()
+    job = r.json()
+    assert 0 < job["progress"]["done"] <= job["progress"]["total"], job["progress"]
+    f = job["result"]
     assert f["kind"] == "no_contact" and f["target"] == "F_sma" and f["inputs"] == ["T", "R"] and f["run_ids"] == [3]
     ok = [fam for fam in f["families"] if "mae" in fam]
     # Each family's error is what the README promises; how good each is, is reproduce's to judge (its memory
@@ -284,7 +292,8 @@ CHECKS = {
     "POST /api/thermal-models/1/activate": _activated,
     "POST /api/runs#babbling": _started(3, "babbling"),
     "GET /api/runs/3": _completed(3),
-    "POST /api/analysis/families": _families,
+    "POST /api/analysis/families": _families_job,
+    "GET /api/jobs/1?wait_s=10": _families,
     "PUT /api/rig/sim": _plate,
     "POST /api/rig/sim/push": _push,
     "POST /api/campaigns": _campaign,

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tests.forkserver import run_cli
+from tests.waiting import job_result
 
 from ..conftest import ez_mapping
 
@@ -80,7 +81,8 @@ def test_import_every_file_fit_the_thermal_model_and_see_the_hysteresis(server, 
                 "families": ["poly", "history"],
             },
         )
-        assert fam.status_code == 200 and fam.json()["unit"] == "deg", fam.text
+        fam = job_result(c, fam)
+        assert fam["status"] == "completed" and fam["result"]["unit"] == "deg", fam
         # this server's rig has one coil: a model for the group's rig cannot run live on it
         live = c.post(f"/api/models/{pose0.json()['id']}/activate")
         assert live.status_code == 422 and "does not record" in live.json()["detail"], live.text

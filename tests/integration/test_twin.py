@@ -16,6 +16,7 @@ from smasense.rig.base import SimClock
 from smasense.rig.sim import SimParams, load_params
 from smasense.rig.sim.rig import built_in
 from tests.forkserver import run_cli
+from tests.waiting import job_result
 
 from ..conftest import ez_mapping
 
@@ -162,8 +163,9 @@ def test_the_twin_fits_over_rest_on_stored_runs_and_refuses_a_run_of_another_rig
         assert run.status_code == 201, run.text
         run = run.json()
         r = c.post("/api/twin/fit", json={"run_ids": [run["id"]], "starts": 1, "max_evaluations": 3})
-        assert r.status_code == 200, r.text
-        body = r.json()
+        job = job_result(c, r)
+        assert job["status"] == "completed" and (job["progress"]["done"], job["progress"]["total"]) == (1, 1)
+        body = job["result"]
         assert body["runs"][0]["run_id"] == run["id"] and len(body["runs"][0]["sha256"]) == 64
         twin, record = files.loads(body["toml"])
         assert record["values"]["drive_V"]["value"] == pytest.approx(body["values"]["drive_V"])

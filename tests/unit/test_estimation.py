@@ -343,7 +343,8 @@ def test_the_live_indicator_says_when_its_inputs_are_outside_what_the_model_was_
     inside = {"T": 80.0, "R": 1.7, "theta": 15.0}
     assert live.estimate(dict(inside))["F_hat"] == pytest.approx(0.1, abs=0.01)
     assert live.outside == [] and live.outside_ticks == 0
-    live.estimate(inside | {"T": 27.0})                  # the limb at rest: colder than any training row
+    cold = live.estimate(inside | {"T": 27.0})           # the limb at rest: colder than any training row
+    assert cold["F_hat"] is None, "no guess outside what the model was trained on"
     assert live.outside == ["T"] and live.outside_ticks == 1
     assert live.describe()["outside_training"] == ["T"]
     live.estimate(inside | {"T": 57.0})                  # within a tenth of the range below it: no extrapolation

@@ -33,6 +33,16 @@ def test_it_cuts_on_the_first_tick_past_the_limit_holds_and_releases_below_the_r
         and a.firings[0].t_s == pytest.approx(0.15)
         and a.firings[0].released_t_s == pytest.approx(0.35)
     )
+    assert a.unjudged_ticks == 1 and a.public()["unjudged_ticks"] == 1
+
+
+def test_ticks_with_no_estimate_neither_fire_nor_release_and_are_counted():
+    """The contact model gives no estimate outside what it was trained on: the reflex has nothing to judge."""
+    a = arm(0.1, release_fraction=0.8, hold_s=0.0)
+    seen = [a.cut(0.05 * k, {"F_hat": None, "F_ext": 0.5, "contact": None}) for k in range(20)]
+    assert seen == [False] * 20 and not a.firings and a.unjudged_ticks == 20
+    a.cut(1.0, {"F_hat": 0.2, "F_ext": None})
+    assert a.cut_now and [a.cut(1.05 + 0.05 * k, {"F_hat": None, "F_ext": None}) for k in range(5)] == [True] * 5
 
 
 def test_a_cut_lasts_at_least_its_hold_even_when_the_estimate_falls_at_once():

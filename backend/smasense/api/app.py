@@ -23,6 +23,7 @@ from smasense.api import openapi, ws
 from smasense.api.access import BodyLimit, SameOrigin, TrustedHost, ViewingToken
 from smasense.api.routes import campaigns as campaign_routes
 from smasense.api.routes import datasets, estimators, health, runs, stream, thermal, workflow
+from smasense.api.routes import jobs as job_routes
 from smasense.api.routes import rig as rig_routes
 from smasense.api.routes import twin as twin_routes
 from smasense.config import Settings
@@ -33,6 +34,7 @@ from smasense.experiments.campaigns import Campaigns
 from smasense.experiments.thermal import restore_supervisor
 from smasense.lifecycle import IllegalTransition
 from smasense.live.broadcast import Broadcaster
+from smasense.live.jobs import Jobs
 from smasense.live.session import Session
 from smasense.rig.base import Rig
 from smasense.rig.factory import build_rig
@@ -63,8 +65,9 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
         restore_supervisor(session)
         return session
 
-    def close_services(campaigns: Campaigns, session: Session) -> None:
-        """Joins and flushes (the campaign thread, the loop, the recorder, the rig): off the event loop."""
+    def close_services(campaigns: Campaigns, jobs: Jobs, session: Session) -> None:
+        """Joins and flushes (the jobs and campaign threads, the loop, the recorder, the rig): off the event loop."""
+        jobs.close()
         campaigns.close()
         session.close()
         session.storage.close()
@@ -77,6 +80,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
         app.state.settings, app.state.storage = settings, session.storage
         app.state.broadcaster, app.state.session = broadcaster, session
         app.state.campaigns = Campaigns(session)
+        app.state.jobs = Jobs()
         app.state.foxglove = None
         if settings.foxglove_port is not None:
             from smasense.live.foxglove import FoxgloveLive
@@ -98,7 +102,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
             yield
         finally:
             try:
-                await asyncio.to_thread(close_services, app.state.campaigns, session)
+                await asyncio.to_thread(close_services, app.state.campaigns, app.state.jobs, session)
             finally:
                 await broadcaster.stop()      # after the session: its last events reach the viewers
                 if app.state.foxglove is not None:
@@ -116,6 +120,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(datasets.router)
     app.include_router(workflow.router)
     app.include_router(twin_routes.router)
+    app.include_router(job_routes.router)
     app.include_router(stream.router)
     app.include_router(ws.router)
     _errors(app)

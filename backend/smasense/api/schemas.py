@@ -21,7 +21,7 @@ from pydantic import (
 
 from smasense import limits
 from smasense.estimation.document import Family
-from smasense.lifecycle import RunKind, RunStatus
+from smasense.lifecycle import JobStatus, RunKind, RunStatus
 
 
 class Strict(BaseModel):
@@ -452,6 +452,11 @@ class ReflexState(BaseModel):
                                 "threshold, where its estimate's noise alone will fire the reflex")
 
 
+class CameraSpikes(Closed):
+    held: int = Field(..., description="frames that jumped more than 2 deg from the last accepted one, held a tick")
+    rejected: int = Field(..., description="held frames the next one did not confirm: dropped as outliers")
+
+
 class RigState(Closed):
     """``GET /api/rig``: the live session's state and the rig's description."""
 
@@ -469,6 +474,8 @@ class RigState(Closed):
                                        "{\"coil\": V})")
     fault: str | None
     estimator: dict[str, Any] | None
+    camera: dict[str, CameraSpikes] = Field(..., description="each limb's camera frames held back a tick and "
+                                            "dropped as lone outliers (docs/contracts.md)")
     supervisor: Supervisors
     safety: Safety
     run: RunProgress | None
@@ -487,3 +494,36 @@ class RigState(Closed):
     actuators: list[ActuatorState] = Field(..., description="each actuator's supervisor, temperature, "
                                            "resistance and floor (one on a one-coil rig)")
     reflex: "ReflexState"
+
+
+class JobProgress(Closed):
+    done: int = Field(..., description="steps done (a fit, a swept level, a least-squares start)")
+    total: int | None = Field(..., description="steps in all, once known")
+    stage: str = Field(..., description="what the job is doing")
+
+
+class JobPublic(Closed):
+    """A long analysis run on the server's job thread: ``POST`` answers 202 with it; follow it with
+    ``GET /api/jobs/{id}`` until its status is final; its ``result`` is what the request used to answer."""
+
+    id: int
+    kind: str = Field(..., description="families, operating_limit or twin_fit")
+    what: str
+    status: JobStatus
+    progress: JobProgress
+    cancel_requested: bool
+    created_s: float = Field(..., description="when it was asked for, Unix time (s)")
+    elapsed_s: float | None = Field(..., description="how long it has run (s); null while queued")
+    error: str | None = Field(..., description="why it failed")
+    field: str | None = Field(..., description="the request's field the error is about, as a 422 names it")
+    result: Any = Field(None, description="the analysis, once completed (absent from the list)")
+
+
+class TwinFitRequest(Strict):
+    """Fit the twin's free parameters to stored runs of the two-limb rig (docs/twin.md)."""
+
+    run_ids: RunIds = Field(..., description="runs of the two-limb rig with PWM duty commands (ezloophw imports)")
+    starts: int = Field(4, ge=1, le=16, description="least-squares starts, run in parallel")
+    max_evaluations: int = Field(60, ge=1, le=500, description="function evaluations per start")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="draws the starts after the first")
+

@@ -168,6 +168,7 @@ class ReflexArm:
     onset_fired: bool = False        # a firing has already answered this contact (later ones re-fire)
     settle_s: float = 60.0           # a firing's fall is measured for at most this long after the cut
     smooth_s: float = 0.25           # the plate's force is low-passed for the fall and rise (its noise is not a rise)
+    unjudged_ticks: int = 0          # ticks with no estimate (none, or inputs outside its training): the cut held
     F_smooth: float | None = None
     _t_last: float | None = None
     _retract: tuple[tuple[tuple[str, str, str], ...], float] | None = None   # (coils, pulse end) while on
@@ -195,6 +196,7 @@ class ReflexArm:
         self._follow(t_s, F_meas)
         F_hat = sample.get(self.columns["F_hat"])
         if F_hat is None or not math.isfinite(F_hat):
+            self.unjudged_ticks += 1             # nothing to judge by: neither fire nor release
             return self.cut_now
         level = sample.get(self.columns["contact"]) if "contact" in self.columns else None
         says = level is None or level >= 1               # no classifier: the estimate alone
@@ -322,6 +324,7 @@ class ReflexArm:
         return {
             **self.reflex.describe(),
             "cut": self.cut_now,
+            "unjudged_ticks": self.unjudged_ticks,
             "firings": [f.public() for f in list(self.firings)[-50:]],
         }
 

@@ -24,6 +24,7 @@ from typing import Callable, NamedTuple, Protocol
 from smasense.columns import Sample
 from smasense.control.plans import Plan
 from smasense.control.reflex import NO_CUT, Cut
+from smasense.control.spikes import SpikeFilter
 from smasense.control.step import ActuatorStep
 from smasense.control.supervisor import Supervisor
 from smasense.control.trip import HardTrip
@@ -91,6 +92,9 @@ class ControlTick:
                                    for name, step in self.steps.items())
         self._several = len(self._act_rows) > 1
         self._setpoint_rows = tuple((limb, c["setpoint"]) for limb, c in self._limb_cols.items())
+        # each limb's camera angle, its lone outlier frames dropped before the beam model and the estimators
+        self.spikes = {limb: SpikeFilter() for limb in self._limb_cols}
+        self._spike_rows = tuple((c["theta"], self.spikes[limb]) for limb, c in self._limb_cols.items())
 
     @property
     def blind_ticks(self) -> int:
@@ -189,6 +193,11 @@ class ControlTick:
         """Every layout column measured this tick, the first fault (named by its actuator on a rig of
         several), and whether any coil is blind."""
         values, t = reading.values, reading.t_s
+        if self._spike_rows:
+            values = dict(values)
+            for c_theta, spikes in self._spike_rows:
+                if c_theta in values:
+                    values[c_theta] = spikes(values[c_theta])
         get = values.get
         sample: Sample = dict(self._empty)
         fault, blind = None, False

@@ -8,7 +8,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from typing import Any
+from functools import partial
+from typing import Any, Callable, Protocol
 
 import numpy as np
 
@@ -36,11 +37,26 @@ from smasense.storage import Storage
 log = logging.getLogger(__name__)
 
 
-def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs: list[str], target: str | None = None,
-                     degree: int = 3, folds: int = 3, shuffle: bool = False, families=FAMILIES,
-                     play_options: dict | None = None, max_samples: int = 24000, preview_points: int = 3000) -> dict:
+class Steps(Protocol):
+    """Where a long analysis reports its steps (a job): each may raise to cancel it."""
+
+    def begin(self, stage: str, total: int | None = None) -> None: ...
+
+    def step(self, stage: str | None = None, total: int | None = None) -> None: ...
+
+
+def compare_families(storage: Storage, run_ids: list[int], **kw) -> dict:
     """Every family on one dataset with the same folds: errors per fold and per hysteresis branch,
     fit time, and out-of-fold predictions over time (strided) for the page. Nothing is stored."""
+    return families_work(storage, run_ids, **kw)(None)
+
+
+def families_work(storage: Storage, run_ids: list[int], *, kind: str, inputs: list[str], target: str | None = None,
+                  degree: int = 3, folds: int = 3, shuffle: bool = False, families=FAMILIES,
+                  play_options: dict | None = None, max_samples: int = 24000,
+                  preview_points: int = 3000) -> Callable[[Steps | None], dict]:
+    """:func:`compare_families` checked now (a ParamError names what is wrong) and run later: the work,
+    which reports each fit to ``steps`` (a job, :mod:`smasense.live.jobs`) when it is given one."""
     for family in families:
         check_request(inputs, degree, folds, family)
     target = target or TARGETS[kind]
@@ -53,13 +69,24 @@ def compare_families(storage: Storage, run_ids: list[int], *, kind: str, inputs:
     n_play = len(spec.radii) if spec else 0
     check_work(sum(fit_cost_s(n_rows, folds, f, len(inputs), degree, 0 if f == "poly" else n_play) for f in families),
                f"this comparison ({n_rows} samples, {folds} folds, {len(families)} families)")
+    return partial(_compare_families, storage, run_ids, kind, inputs, target, degree, folds, shuffle, families,
+                   spec, max_samples, preview_points)
+
+
+def _compare_families(storage: Storage, run_ids: list[int], kind: str, inputs: list[str], target: str, degree: int,
+                      folds: int, shuffle: bool, families, spec, max_samples: int, preview_points: int,
+                      steps: Steps | None) -> dict:
+    if steps is not None:
+        steps.begin("loading the runs", total=len(families) * (folds + 1))
     full = load_dataset(storage, run_ids, inputs, target, None, spec, with_branches=True).strided(max_samples)
     out, preview = [], None
     for family in families:
         ds = full.inputs_only() if family == "poly" else full
         t0 = time.perf_counter()
+        before = None if steps is None else partial(steps.step, f"fitting {family} ({folds} folds and the whole)")
         try:
-            _, cv = fit_and_validate(ds, degree, cold=None, folds=folds, shuffle=shuffle, family=family)
+            _, cv = fit_and_validate(ds, degree, cold=None, folds=folds, shuffle=shuffle, family=family,
+                                     before_fit=before)
         except ParamError as exc:
             out.append({"family": family, "error": str(exc), "field": exc.field})
             continue
@@ -121,15 +148,20 @@ def sweep_columns(storage: Storage, run_ids: list[int], actuator: str | None) ->
             "theta": layout.column("theta", limb), "F_ext": layout.column("F_ext", limb)}
 
 
-def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, T_max_to: float, step: float,
-                    degree: int = 3, folds: int = 3, shuffle: bool = False, tolerance: float = 0.25,
-                    family: str = "poly", actuator: str | None = None) -> dict:
+def operating_limit(storage: Storage, run_ids: list[int], **kw) -> dict:
     """The paper's sweep (Fig. 7a): CV error of {T, theta} and {R, theta} contact-force models per T_max.
 
     The limit is the highest T_max up to which, at every swept T_max, the {R, theta} error stays
     within ``(1 + tolerance)`` of the {T, theta} error: where R can stand in for T. On runs with several
     actuators the sweep is of one ``actuator`` (its T and R, its limb's theta and F_ext).
     """
+    return sweep_work(storage, run_ids, **kw)(None)
+
+
+def sweep_work(storage: Storage, run_ids: list[int], *, T_max_from: float, T_max_to: float, step: float,
+               degree: int = 3, folds: int = 3, shuffle: bool = False, tolerance: float = 0.25,
+               family: str = "poly", actuator: str | None = None) -> Callable[[Steps | None], dict]:
+    """:func:`operating_limit` checked now and run later, reporting each level to ``steps``."""
     if not (step > 0 and T_max_to >= T_max_from):
         raise ParamError("step", "need step > 0 and T_max_to >= T_max_from")
     n_levels = math.floor((T_max_to - T_max_from) / step + 0.5) + 1     # counted before anything is allocated
@@ -139,11 +171,18 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     check_request(["T", "R", "theta"], degree, folds, family)
     n_rows = check_runs(storage, run_ids)
     col = sweep_columns(storage, run_ids, actuator)
-    Tc, Rc, thc = col["T"], col["R"], col["theta"]
-    play = None if family == "poly" else requested_play(family, [Tc, thc], None)
+    play = None if family == "poly" else requested_play(family, [col["T"], col["theta"]], None)
     n_play = 0 if play is None else len(play.radii)
     check_work(fit_cost_s(n_rows, n_levels * 2 * folds, family, 2, degree, n_play),
                f"this sweep ({n_rows} samples, {n_levels} levels x 2 signal sets x {folds} folds)")
+    return partial(_sweep, storage, run_ids, levels, degree, folds, shuffle, tolerance, family, actuator, col)
+
+
+def _sweep(storage: Storage, run_ids: list[int], levels: np.ndarray, degree: int, folds: int, shuffle: bool,
+           tolerance: float, family: str, actuator: str | None, col: dict[str, str], steps: Steps | None) -> dict:
+    Tc, Rc, thc = col["T"], col["R"], col["theta"]
+    if steps is not None:
+        steps.begin("loading the runs", total=len(levels))
     # each signal set with its own play-operator features (the play operators driven by T, or by R)
     sets, loaded = {}, {}
     for name, inputs in (("T_theta", [Tc, thc]), ("R_theta", [Rc, thc])):
@@ -158,6 +197,8 @@ def operating_limit(storage: Storage, run_ids: list[int], *, T_max_from: float, 
     need = len(term_exponents(["T", "theta"], degree)) * 3
     rows, limit, holding = [], None, True
     for T_max in levels:
+        if steps is not None:
+            steps.step(f"T_max {T_max:g} degC: {{T, theta}} and {{R, theta}}, {folds} folds each")
         m = T <= T_max
         row: dict[str, Any] = {
             "T_max": float(T_max),

@@ -40,9 +40,9 @@ def trained_ranges(doc: dict | None) -> list[tuple[str, float, float]]:
 class LiveEstimator:
     """Holds the active no-contact and contact-force models; cheap to call from the loop thread.
 
-    While the contact model's inputs are outside what it was trained on (:func:`trained_ranges`),
-    :attr:`outside` names them and :attr:`outside_ticks` counts the ticks (``GET /api/rig`` -> ``estimator``):
-    its estimate there is an extrapolation, and the status says so beside it."""
+    While the contact model's inputs are outside what it was trained on (:func:`trained_ranges`), it does
+    not guess: ``F_hat`` and ``contact`` are None (unknown), :attr:`outside` names the inputs and
+    :attr:`outside_ticks` counts the ticks (``GET /api/rig`` -> ``estimator``)."""
 
     def __init__(self, no_contact: dict | None = None, contact_force: dict | None = None,
                  pose: dict | None = None) -> None:
@@ -86,11 +86,15 @@ class LiveEstimator:
             outside = [name for name, lo, hi in self._ranges
                        if (v := sample.get(name)) is not None and not lo <= v <= hi]
             self.outside = outside
-            if outside:                        # the model was not trained here: said beside the estimate
+            if outside:                        # the model was not trained here: no guess, and the status says why
                 self.outside_ticks += 1
-            out["F_hat"] = self._f(sample)
-            if self._classifier is not None:
-                out["contact"] = self._classifier.update(out["F_hat"])
+                out["F_hat"] = None
+                if self._classifier is not None:
+                    out["contact"] = None
+            else:
+                out["F_hat"] = self._f(sample)
+                if self._classifier is not None:
+                    out["contact"] = self._classifier.update(out["F_hat"])
         return out
 
     def apply(self, sample: Sample) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import logging
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -215,13 +216,25 @@ def family_fit(family: str, names: list[str], degree: int, cold: dict | None):
     return fit_gbm if family == "gbm" else fit_mlp
 
 
+def announced(fit, before: Callable[[], None] | None):
+    """``fit`` that calls ``before()`` first: a job's step (and its chance to be cancelled) per fit."""
+    if before is None:
+        return fit
+
+    def announced_fit(X, y):
+        before()
+        return fit(X, y)
+    return announced_fit
+
+
 def fit_and_validate(ds: Dataset, degree: int, *, cold: dict | None, folds: int,
-                     shuffle: bool, seed: int = 0, family: str = "poly"):
+                     shuffle: bool, seed: int = 0, family: str = "poly", before_fit: Callable[[], None] | None = None):
+    """The model on every row and its k-fold CV: ``folds + 1`` fits, each after ``before_fit()``."""
     names = ds.names
     if family in ("gbm", "mlp"):
         if folds > len(ds.y):
             raise ParamError("folds", f"folds ({folds}) exceed the {len(ds.y)} usable samples")
-        fit = family_fit(family, names, degree, None)
+        fit = announced(family_fit(family, names, degree, None), before_fit)
         try:
             return fit(ds.X, ds.y), cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed,
                                                    inputs=ds.input_names)
@@ -234,7 +247,7 @@ def fit_and_validate(ds: Dataset, degree: int, *, cold: dict | None, folds: int,
                          f"(degree {degree} needs more than {need - 1}); lower the degree or add runs")
     if folds > len(ds.y):
         raise ParamError("folds", f"folds ({folds}) exceed the {len(ds.y)} usable samples")
-    fit = family_fit(family, names, degree, cold)
+    fit = announced(family_fit(family, names, degree, cold), before_fit)
     try:
         model = fit(ds.X, ds.y)
         cv = cross_validate(ds.X, ds.y, fit, folds=folds, shuffle=shuffle, seed=seed, inputs=ds.input_names)

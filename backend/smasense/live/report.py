@@ -70,6 +70,7 @@ def state(session: Reported) -> dict:
         "actuators": actuator_states(s),
         "fault": s.interlock.fault,
         "estimator": s.estimator.describe(),
+        "camera": {limb: {"held": f.held, "rejected": f.rejected} for limb, f in s.control.spikes.items()},
         "supervisor": {
             "active": sup.describe() if sup else None,
             "limiting": s.limiting,

@@ -77,6 +77,14 @@ def dumps(fit: Fit, *, datasheet: Twin | None = None) -> str:
     return "\n\n".join(parts) + "\n"
 
 
+def fit_reply(fit: Fit, run_ids: list[int]) -> dict:
+    """A fit as ``POST /api/twin/fit``'s job gives it: each value, its uncertainty, the residuals per run, the
+    runs (their ids and hashes), and the twin's TOML."""
+    return {"values": fit.values, "std": fit.std, "at_bound": fit.at_bound, "residuals": fit.rms,
+            "runs": [{"run_id": rid, **f} for rid, f in zip(run_ids, fit.files)],
+            "evaluations": fit.nfev, "starts": fit.starts, "toml": dumps(fit)}
+
+
 def read(path: str | Path) -> tuple[Twin, dict]:
     """The twin a file holds and its identification record ({} for a flat parameters file)."""
     return loads(Path(path).read_text())

@@ -15,6 +15,7 @@ import math
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -216,17 +217,19 @@ def _next_on(t: np.ndarray, duty: np.ndarray, off: int) -> int:
 
 
 def fit(recs: list[Recording], *, n_starts: int = 4, workers: int | None = None, max_nfev: int = 60,
-        seed: int = 0, scheduler: str | None = None, scheduler_timeout_s: float = 10.0) -> Fit:
+        seed: int = 0, scheduler: str | None = None, scheduler_timeout_s: float = 10.0,
+        on_start_done: Callable[[int], None] | None = None) -> Fit:
     """The best of ``n_starts`` least-squares fits of :data:`FREE` to ``recs``, the starts as tasks
     (:mod:`smasense.tasks`): on ``workers`` local processes (default one per start, up to the cores), or on
-    the Dask cluster at ``scheduler``."""
+    the Dask cluster at ``scheduler``. ``on_start_done(i)`` as start ``i`` ends; what it raises stops the
+    fit (the starts not begun are cancelled, the running ones end first)."""
     if not recs:
         raise ValueError("no recording to fit")
     if n_starts < 1 or max_nfev < 1:
         raise ValueError(f"n_starts ({n_starts}) and max_nfev ({max_nfev}) must be at least 1")
     jobs = [(x0, recs, max_nfev) for x0 in starts(n_starts, seed)]
     with Tasks(workers or min(len(jobs), cores()), scheduler, scheduler_timeout_s) as tasks:
-        results = tasks.map(_one_start, jobs)
+        results = tasks.map(_one_start, jobs, on_done=on_start_done)
     x, cost, J, fun, _, _ = min(results, key=lambda r: r[1])
     values = _values_of(x)
     lo, hi = _bounds()

@@ -35,7 +35,20 @@ function showMultiReadout(s) {
   }
   const main = $("contact"), st = worst.level < 0 ? "unknown" : worst.st;
   if (main.dataset.contactState !== st) { main.dataset.contactState = st; main.textContent = st; }
-  $("contact-detail").textContent = st === "unknown" ? "no estimator active on any limb" : "the most severe of the limbs";
+  const why = limbs.map((l) => unknownWhy(l)).find((w) => w && w !== NO_ESTIMATOR);
+  $("contact-detail").textContent = st === "unknown" ? why || "no estimator active on any limb" : "the most severe of the limbs";
+}
+
+const NO_ESTIMATOR = "no estimator active";
+
+/** Why a limb's contact level is unknown: no contact model, or its inputs outside what it was trained on
+ * (the server then gives no estimate rather than a guess). */
+function unknownWhy(limb) {
+  const limbs = (state.rig && state.rig.estimator && state.rig.estimator.limbs) || {};
+  const est = limb ? limbs[limb] : Object.values(limbs)[0];
+  if (!est || est.contact_force_model_id === null || est.contact_force_model_id === undefined) return NO_ESTIMATOR;
+  const outside = est.outside_training || [];
+  return outside.length ? `outside training: ${outside.join(", ")}` : "no threshold calibrated";
 }
 
 export function showReadout(s) {
@@ -51,7 +64,7 @@ export function showReadout(s) {
   const st = s.contact === null || s.contact === undefined ? "unknown" : levels[s.contact] || "unknown";
   const el = $("contact");
   if (el.dataset.contactState !== st) { el.dataset.contactState = st; el.textContent = st; }
-  $("contact-detail").textContent = st === "unknown" ? "no estimator active" : `F_hat = ${fmt(s.F_hat, 3)} N`;
+  $("contact-detail").textContent = st === "unknown" ? unknownWhy(null) : `F_hat = ${fmt(s.F_hat, 3)} N`;
 }
 
 // --- stream -------------------------------------------------------------------------------

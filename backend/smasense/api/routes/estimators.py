@@ -8,6 +8,7 @@ from smasense import limits
 from smasense.api.deps import Id, SessionDep, StorageDep, Writer
 from smasense.api.schemas import (
     FamilyComparison,
+    JobPublic,
     ModelCreate,
     OperatingLimitRequest,
     ThresholdRequest,
@@ -66,25 +67,33 @@ def download(model_id: Id, request: Request, format: Literal["json", "c", "py"] 
     return Response(text, media_type=media, headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
 
-@router.post("/api/analysis/operating-limit", dependencies=Writer)
-def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep) -> dict:
-    from smasense.estimation.analyses import operating_limit
+@router.post("/api/analysis/operating-limit", status_code=status.HTTP_202_ACCEPTED, response_model=JobPublic,
+             dependencies=Writer)
+def operating_limit_sweep(body: OperatingLimitRequest, storage: StorageDep, request: Request) -> dict:
+    """The paper's T_max sweep, checked now and run as a job (``GET /api/jobs/{id}``: its result)."""
+    from smasense.estimation.analyses import sweep_work
 
-    return operating_limit(storage, body.run_ids, T_max_from=body.T_max_from, T_max_to=body.T_max_to, step=body.step,
-                           degree=body.degree, folds=body.folds, shuffle=body.shuffle, tolerance=body.tolerance,
-                           family=body.family, actuator=body.actuator)
+    work = sweep_work(storage, body.run_ids, T_max_from=body.T_max_from, T_max_to=body.T_max_to, step=body.step,
+                      degree=body.degree, folds=body.folds, shuffle=body.shuffle, tolerance=body.tolerance,
+                      family=body.family, actuator=body.actuator)
+    what = f"T_max {body.T_max_from:g}-{body.T_max_to:g} degC on runs {body.run_ids} ({body.family})"
+    return request.app.state.jobs.submit("operating_limit", what, work).public()
 
 
-@router.post("/api/analysis/families", dependencies=Writer)
-def families(body: FamilyComparison, storage: StorageDep) -> dict:
-    """Every family on the same rows and folds: CV error per fold and per hysteresis branch, fit time,
-    out-of-fold predictions over time. Nothing is stored."""
-    from smasense.estimation.analyses import compare_families
+@router.post("/api/analysis/families", status_code=status.HTTP_202_ACCEPTED, response_model=JobPublic,
+             dependencies=Writer)
+def families(body: FamilyComparison, storage: StorageDep, request: Request) -> dict:
+    """Every family on the same rows and folds, checked now and run as a job (``GET /api/jobs/{id}``): its
+    result gives the CV error per fold and per hysteresis branch, fit time, out-of-fold predictions over time.
+    Nothing is stored."""
+    from smasense.estimation.analyses import families_work
 
-    return compare_families(storage, body.run_ids, kind=body.kind, inputs=body.inputs, target=body.target,
-                            degree=body.degree, folds=body.folds, shuffle=body.shuffle, families=body.families,
-                            play_options=body.history.model_dump(exclude_none=True) if body.history else None,
-                            max_samples=body.max_samples)
+    work = families_work(storage, body.run_ids, kind=body.kind, inputs=body.inputs, target=body.target,
+                         degree=body.degree, folds=body.folds, shuffle=body.shuffle, families=body.families,
+                         play_options=body.history.model_dump(exclude_none=True) if body.history else None,
+                         max_samples=body.max_samples)
+    what = f"{', '.join(body.families)} for {body.kind} on runs {body.run_ids}"
+    return request.app.state.jobs.submit("families", what, work).public()
 
 
 @router.get("/api/models/{model_id}/surface")

@@ -169,8 +169,10 @@ class SimParams(BaseModel):
                              "recordings (docs/simulator.md, 'One bench')", ge=0)
     cam_latency_s: float = _p(0.045, "latency; 30-60 ms", ge=0)
     cam_drop_prob: float = _p(0.01, "probability a frame is lost (value held)", ge=0, le=1)
-    cam_outlier_prob: float = _p(0.002, "probability of an outlier frame", ge=0, le=1)
-    cam_outlier_deg: float = _p(5.0, "outlier size", ge=0)
+    cam_outlier_prob: float = _p(1.5e-4, "probability of an outlier frame: the lab's ezloophw recordings hold one "
+                                 "lone jump of more than 2 deg (6 deg and back) in 6,574 frames of the two limbs "
+                                 "(95 % Poisson interval 4e-6 to 8.5e-4)", ge=0, le=1)
+    cam_outlier_deg: float = _p(5.0, "outlier size (the recordings' one: 6 deg)", ge=0)
 
     # Force plate
     plate_rate_hz: float = _p(50.0, "force plate rate", gt=0)
