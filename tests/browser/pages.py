@@ -28,9 +28,10 @@ def tick(page, *run_ids) -> None:
 
 def fit_replied(page, condition: str, timeout_ms: float = 10000) -> None:
     """Wait for a fit or comparison the page asked for: first for the server's reply (the page's message
-    stops saying "…" once it has it), however long the work takes (pytest's timeout bounds it), then for
-    ``condition``, which the reply draws within ``timeout_ms``."""
-    page.wait_for_function("!document.getElementById('fit-msg').textContent.endsWith('…')", timeout=0)
+    stops saying "…" once it has it; a job's Cancel button goes once it ends), however long the work takes
+    (pytest's timeout bounds it), then for ``condition``, which the reply draws within ``timeout_ms``."""
+    page.wait_for_function("!document.getElementById('fit-msg').textContent.endsWith('…') && "
+                           "!document.querySelector('#fit-msg .job-cancel')", timeout=0)   # a job: until it ends
     page.wait_for_function(condition, timeout=timeout_ms)
 
 

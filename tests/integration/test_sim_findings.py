@@ -115,9 +115,10 @@ def papers_babbling():
 
 
 # The judge is reproduce's own rule, per run: a median over seeds was a loosened judge (issue 33, part 4).
-# Measured on these six runs (2026-12-21): R's gap is 0.06-0.17 of T's on four, 0.56 and 0.57 on two.
-@pytest.mark.xfail(strict=True, reason="the per-run rule holds on 4 of 6 seeds: R's branch gap is 0.56-0.57 of T's "
-                   "on seeds 0 and 4 (docs/simulator.md, 'Many benches' states the rate over benches)")
+# Measured on these six runs (2026-12-21): R's gap was 0.06-0.17 of T's on four, 0.56 and 0.57 on two (a strict
+# xfail). Since the camera's lone outliers fell to the recordings' rate and are dropped before the beam model
+# (2026-12-25, docs/contracts.md), each had put up to 0.4 N into F_sma at a random instant: R's gap is now
+# 0.12, 0.14, 0.06, 0.48, 0.44 and 0.20 of T's, the rule held on all six, seeds 3 and 4 near its bound (0.5).
 def test_resistance_deconflicts_the_hysteresis_on_the_papers_babbling(papers_babbling):
     assert findings.babbling_deconfliction(papers_babbling, 90.0).reproduced
 

@@ -349,3 +349,5 @@ def test_the_live_indicator_says_when_its_inputs_are_outside_what_the_model_was_
     assert live.describe()["outside_training"] == ["T"]
     live.estimate(inside | {"T": 57.0})                  # within a tenth of the range below it: no extrapolation
     assert live.outside == []
+    bent = live.estimate(inside | {"theta": 40.0})       # a push bends the limb past the free runs: named, estimated
+    assert live.outside == ["theta"] and bent["F_hat"] == pytest.approx(0.35, abs=0.01)

@@ -24,6 +24,10 @@ def check_live(doc: dict, columns: tuple[str, ...]) -> None:
 # given: a tenth of the range on each side (the thermocouple's resting reading a little below the coolest
 # training row is no extrapolation; the angle of free motion past every plate of the campaign is)
 RANGE_MARGIN = 0.1
+# inputs that contact itself moves: a push bends the limb past every angle of the free runs, which is what the
+# model is there to see, so an angle outside its range is named but the estimate is given; the thermal inputs
+# (T, R), which contact does not move, outside theirs withhold it
+CONTACT_MOVES = ("theta", "theta_hat", "bend")
 
 
 def trained_ranges(doc: dict | None) -> list[tuple[str, float, float]]:
@@ -40,9 +44,10 @@ def trained_ranges(doc: dict | None) -> list[tuple[str, float, float]]:
 class LiveEstimator:
     """Holds the active no-contact and contact-force models; cheap to call from the loop thread.
 
-    While the contact model's inputs are outside what it was trained on (:func:`trained_ranges`), it does
-    not guess: ``F_hat`` and ``contact`` are None (unknown), :attr:`outside` names the inputs and
-    :attr:`outside_ticks` counts the ticks (``GET /api/rig`` -> ``estimator``)."""
+    While the contact model's inputs are outside what it was trained on (:func:`trained_ranges`),
+    :attr:`outside` names them and :attr:`outside_ticks` counts the ticks (``GET /api/rig`` -> ``estimator``);
+    where a thermal input is among them (not an angle, :data:`CONTACT_MOVES`) it does not guess: ``F_hat``
+    and ``contact`` are None (unknown)."""
 
     def __init__(self, no_contact: dict | None = None, contact_force: dict | None = None,
                  pose: dict | None = None) -> None:
@@ -86,8 +91,10 @@ class LiveEstimator:
             outside = [name for name, lo, hi in self._ranges
                        if (v := sample.get(name)) is not None and not lo <= v <= hi]
             self.outside = outside
-            if outside:                        # the model was not trained here: no guess, and the status says why
+            if outside:
                 self.outside_ticks += 1
+            if any(split_column(name)[0] not in CONTACT_MOVES for name in outside):
+                # a thermal state the model was never trained in: no guess, and the status says why
                 out["F_hat"] = None
                 if self._classifier is not None:
                     out["contact"] = None
