@@ -5,7 +5,8 @@ touching (issue 47, part 1).
 
 Per seed, a real ``smasense serve`` on a fresh database (the simulated rig at ``--speed``), the README's REST
 sequence to a thresholded, active contact model (thermal calibration, model, supervisor at 110 degC, free
-babbling, the 2 x 2 plate campaign, the contact model on T, R and theta, the F1-best threshold); then:
+babbling (``--free``: the paper's and the workflow's 10 setpoints x 60 s by default), the 2 x 2 plate
+campaign, the contact model on T, R and theta, the F1-best threshold floored by the no-contact spread); then:
 
 - the limb at rest, no plate, nothing touching, for ``--rest-s`` of rig time: the share of ticks whose
   ``contact`` is none (0), contact (1 or more), or unknown (null: the inputs outside what the model was
@@ -71,7 +72,8 @@ def levels_since(c: httpx.Client, t0: float, column: str = "contact") -> dict:
                              default=None)}
 
 
-def demo(seed: int, speed: float, rest_s: float, babble_s: float) -> dict:
+def demo(seed: int, speed: float, rest_s: float, babble_s: float, free_setpoints: int = 10,
+         free_hold_s: float = 60.0) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="contact-at-rest-"))
     port = free_port()
     env = {**os.environ, "SMASENSE_OVERRUN_LIMIT_S": "60", "SMASENSE_RECENT_S": str(max(rest_s, babble_s) + 600)}
@@ -95,8 +97,8 @@ def demo(seed: int, speed: float, rest_s: float, babble_s: float) -> dict:
             wait(c, f"/api/runs/{cal['id']}", "status", "completed")
             tm = post("/api/thermal-models", json={"run_ids": [cal["id"]], "input": "V"}).json()
             post(f"/api/thermal-models/{tm['id']}/activate", json={"T_max": 110, "gamma": 0.8})
-            free = post("/api/runs", json={"kind": "babbling", "params": {"T_max": 110, "n_setpoints": 6,
-                                                                          "hold_s": 30}}).json()
+            free = post("/api/runs", json={"kind": "babbling", "params": {"T_max": 110, "n_setpoints": free_setpoints,
+                                                                          "hold_s": free_hold_s}}).json()
             wait(c, f"/api/runs/{free['id']}", "status", "completed")
             c.put("/api/rig/sim", json={"plate_mm": 30})
             camp = post("/api/campaigns", json={"plate_mm": [20, 30], "T_max": [100, 115],
@@ -117,6 +119,7 @@ def demo(seed: int, speed: float, rest_s: float, babble_s: float) -> dict:
             wait_rig(c, t_push + 5.0)
             push = levels_since(c, t_push)
             post("/api/reflex", json={"limit_N": 0.05})
+            t_babble = rig_t(c)
             babble = post("/api/runs", json={"kind": "babbling", "params": {"n_setpoints": max(1, int(babble_s // 60)),
                                                                             "hold_s": 60, "seed": seed}}).json()
             wait(c, f"/api/runs/{babble['id']}", "status", "completed", timeout_s=3600)
@@ -127,7 +130,11 @@ def demo(seed: int, speed: float, rest_s: float, babble_s: float) -> dict:
             return {"seed": seed, "thresholds_N": (classifier or {}).get("thresholds_N"),
                     "spread_N": (classifier or {}).get("no_contact_spread_N"), "rest": rest,
                     "push_seen": push["contact"] > 0, "push_F_hat_max": push["F_hat_max"],
-                    "reflex_firings": len(firings), "estimator": c.get("/api/rig").json()["estimator"]}
+                    "reflex_firings": len(firings), "reflex_unjudged_ticks": sum(
+                        arm.get("unjudged_ticks", 0) for arm in (reflex.get("armed") or {}).values()),
+                    "firings": [{k: f.get(k) for k in ("t_s", "F_hat_N", "F_ext_N", "run_id")} for f in firings[:10]],
+                    "babble_F_hat": levels_since(c, t_babble),
+                    "estimator": c.get("/api/rig").json()["estimator"]}
     finally:
         proc.send_signal(signal.SIGTERM)
         try:
@@ -142,9 +149,13 @@ def main() -> None:
     ap.add_argument("--rest-s", type=float, default=600.0)
     ap.add_argument("--babble-s", type=float, default=1800.0)
     ap.add_argument("--speed", type=float, default=60.0)
+    ap.add_argument("--free", type=float, nargs=2, default=[10, 60.0], metavar=("SETPOINTS", "HOLD_S"),
+                    help="the free babbling run the model trains on: the paper's ten setpoints held a minute each "
+                         "(the workflow's), or the README's 6 x 30 s")
     args = ap.parse_args()
     for seed in args.seeds:
-        print(json.dumps(demo(seed, args.speed, args.rest_s, args.babble_s)), flush=True)
+        print(json.dumps(demo(seed, args.speed, args.rest_s, args.babble_s, int(args.free[0]), args.free[1])),
+              flush=True)
 
 
 if __name__ == "__main__":
