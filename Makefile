@@ -8,7 +8,7 @@ HOST   ?= 127.0.0.1
 PORT   ?= 8000
 PYTEST_ARGS ?=
 
-.PHONY: run test install install-test system-deps bench reproduce screenshots clean
+.PHONY: run test install install-test system-deps firmware flash bench reproduce screenshots clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -35,11 +35,21 @@ run: $(VENV)/.installed
 system-deps:
 	bash scripts/system-deps.sh
 
+# the board's firmware for the AVR (Debian's avr-gcc and Arduino core), its flash and RAM against their
+# budgets; `make flash PORT=/dev/ttyACM0` puts it on a board (docs/firmware.md)
+firmware:
+	$(MAKE) --no-print-directory -C firmware
+
+flash:
+	@case "$(PORT)" in /dev/*|COM*) ;; *) echo "name the board's serial port: make flash PORT=/dev/ttyACM0"; exit 2;; esac
+	$(MAKE) --no-print-directory -C firmware flash PORT=$(PORT) BOARD=$(or $(BOARD),mega)
+
 # The Python packages and the system packages install side by side (one waits on PyPI, the other on Debian);
 # the type check runs beside the suite (the suite keeps about 1.4 of the two cores busy) and its report is
 # printed after the suite's. Either failing fails the target.
 test:
 	$(MAKE) --no-print-directory -j2 install-test system-deps
+	$(MAKE) --no-print-directory firmware
 	$(BIN)/ruff check backend tests bench examples scripts docs/figures
 	@$(BIN)/mypy > $(VENV)/mypy.log 2>&1 & mypy=$$!; \
 	$(BIN)/python -m pytest $(PYTEST_ARGS); suite=$$?; \
