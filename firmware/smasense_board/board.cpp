@@ -20,6 +20,7 @@ constexpr uint16_t EEPROM_MAGIC = 0x5A17;
 
 struct State {
   bool armed;
+  uint8_t used;                    // bit c: channel c has had a duty above 0 since ARM (its sensors must answer)
   bool silent;                     // no valid command for silence_ms: every channel at its floor
   uint16_t cap;                    // duty cap, permille, set at ARM
   uint16_t duty[NCH];              // asked for, permille
@@ -104,10 +105,13 @@ void all_off() {
   }
 }
 
-// this period's on-time of channel c (us): off when disarmed or tripped, the sensing pulse at the floor
+// this period's on-time of channel c (us): off when disarmed, tripped or at duty 0; any other duty is at
+// least the sensing pulse, and a silent host leaves every channel at that floor
 uint32_t on_time(uint8_t c) {
-  if (!s.armed || s.trip[c] != TRIP_NONE) return 0;
-  uint32_t asked = s.silent ? 0 : (uint32_t)s.duty[c] * cfg::PWM_PERIOD_US / 1000;
+  if (!s.armed || s.trip[c] != TRIP_NONE || !(s.used & (1u << c))) return 0;
+  if (s.silent) return cfg::SENSE_PULSE_US;
+  if (s.duty[c] == 0) return 0;
+  uint32_t asked = (uint32_t)s.duty[c] * cfg::PWM_PERIOD_US / 1000;
   return asked > cfg::SENSE_PULSE_US ? asked : cfg::SENSE_PULSE_US;
 }
 
@@ -130,7 +134,7 @@ void read_thermocouple(uint8_t k) {
   uint8_t st = mcp9600::read(cfg::MCP9600_ADDR[k], &t);
   s.tc_status[k] = st;
   if (st == mcp9600::OK) s.T[k] = t;
-  if (k < cfg::CHANNELS && s.armed) {
+  if (k < cfg::CHANNELS && s.armed && (s.used & (1u << k))) {
     if (st == mcp9600::OPEN) trip(k, TRIP_TC_OPEN);
     else if (st == mcp9600::SHORT) trip(k, TRIP_TC_SHORT);
     else if (st == mcp9600::ABSENT) trip(k, TRIP_TC_ABSENT);
@@ -147,7 +151,7 @@ void read_currents() {
       s.V_mV[c] = v;
       s.I_mA[c] = i;
       if (i > (int16_t)cfg::OVERCURRENT_MA || i < -(int16_t)cfg::OVERCURRENT_MA) trip(c, TRIP_OVERCURRENT);
-    } else if (s.armed) {
+    } else if (s.armed && (s.used & (1u << c))) {
       trip(c, TRIP_INA_ABSENT);
     }
   }
@@ -268,6 +272,7 @@ void command(char* text) {
   }
   if (!strcmp(cmd, "DISARM") && argc == 1) {
     s.armed = false;
+    s.used = 0;
     for (uint8_t c = 0; c < cfg::CHANNELS; ++c) s.duty[c] = 0;
     all_off();
     reply("OK", "DISARM");
@@ -279,6 +284,7 @@ void command(char* text) {
     if (b < 0 || b > s.cap) { reply("ERR", "DUTY", "above_cap"); return; }
     if (s.trip[a] != TRIP_NONE) { reply("ERR", "DUTY", "tripped"); return; }
     s.duty[a] = (uint16_t)b;
+    if (b > 0) s.used |= (uint8_t)(1u << a);
     reply("OK", "DUTY");
     return;
   }

@@ -78,14 +78,15 @@ def test_at_power_up_every_output_is_off_and_the_board_says_who_it_is_and_what_i
     assert reply(b, "DUTY", 0, 100).fields == ("DUTY", "not_armed"), "nothing runs before the host arms it"
 
 
-def test_a_duty_runs_as_the_gates_on_time_and_an_armed_channel_never_falls_below_its_sensing_pulse(board):
+def test_a_duty_runs_as_the_gates_on_time_and_no_live_channel_falls_below_its_sensing_pulse(board):
     keep = reply(board, "ARM", 800)
     assert keep.tag == "OK"
-    assert reply(board, "DUTY", 0, 500).tag == "OK"
+    assert reply(board, "DUTY", 0, 500).tag == "OK" and reply(board, "DUTY", 1, 5).tag == "OK"
     board.send("PING")
     board.run(PERIOD_S - board.now_s % PERIOD_S)          # to a period's start
     assert duty_over(board, 0, 0.2) == pytest.approx(0.5, abs=0.01)
-    assert duty_over(board, 1, 0.2) == pytest.approx(FLOOR, abs=0.003), "R is known at rest: the sensing pulse"
+    assert duty_over(board, 1, 0.2) == pytest.approx(FLOOR, abs=0.003), "R is known at the floor: the sensing pulse"
+    assert duty_over(board, 2, 0.2) == 0.0, "duty 0: off"
 
 
 def test_the_cap_is_set_at_connect_and_cannot_be_raised_while_armed(board):
@@ -113,7 +114,7 @@ def test_garbled_lines_are_counted_and_never_obeyed(board):
     lines = board.lines()
     assert "ERR" not in tags(lines) and tags(lines).count("OK") == 1
     sample = next(x for x in lines if x.tag == "S")
-    assert sample.fields[3] == "15", "channel 0 at its floor (15 permille): the garbled DUTY was not obeyed"
+    assert sample.fields[3] == "0", "channel 0 off: the garbled DUTY was not obeyed"
     assert next(x for x in lines if x.tag == "T").fields[-1] == "4", "4 garbled lines counted"
 
 
@@ -130,7 +131,7 @@ def test_host_silence_puts_every_channel_at_its_floor_within_the_timeout_and_one
     assert reply(board, "SILENCE", 600).fields == ("SILENCE", "out_of_range"), "at most 500 ms"
     board.send("PING")
     board.run(0.2)
-    assert duty_over(board, 0, 0.4) == pytest.approx(FLOOR, abs=0.003), "the host must command again"
+    assert duty_over(board, 0, 0.4) == 0.0, "back from silence every duty is 0: the host must command again"
 
 
 def test_an_over_temperature_trips_its_channel_latched_until_cleared_below_the_limit(board):
@@ -155,7 +156,7 @@ def test_an_over_temperature_trips_its_channel_latched_until_cleared_below_the_l
     assert reply(board, "CLEAR", 1).tag == "OK"
     board.send("PING")
     board.run(0.1)
-    assert duty_over(board, 1, 0.2) == pytest.approx(FLOOR, abs=0.003), "cleared to its floor, not its old duty"
+    assert duty_over(board, 1, 0.2) == 0.0, "cleared to off, not to its old duty"
 
 
 @pytest.mark.parametrize("fault, cause", [("open", "thermocouple_open"), ("short", "thermocouple_short"),

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import math
 import shutil
 import subprocess
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
+
+from smasense.rig.hardware.board import Line, frame
 
 FIRMWARE = Path(__file__).resolve().parents[3] / "firmware" / "smasense_board"
 SOURCES = ("board.cpp", "drivers.cpp", "hal_host.cpp")
@@ -24,39 +26,6 @@ HEADERS = ("board.h", "config.h", "drivers.h", "hal.h")
 
 class FirmwareError(RuntimeError):
     """The firmware could not be built or loaded for the host."""
-
-
-def checksum(text: str) -> str:
-    """The two hex digits a line carries after ``*``: the XOR of its bytes before the ``*``."""
-    x = 0
-    for b in text.encode("ascii"):
-        x ^= b
-    return f"{x:02X}"
-
-
-def frame(command: str, *args: int | str) -> bytes:
-    """A command line as the board takes it: ``<CMD,arg,...>*HH\\n``."""
-    body = "<" + ",".join([command, *map(str, args)]) + ">"
-    return f"{body}*{checksum(body)}\n".encode("ascii")
-
-
-@dataclass(frozen=True)
-class Line:
-    """One line from the board: ``[TAG]: fields*HH``, its checksum checked."""
-
-    tag: str
-    fields: tuple[str, ...]
-
-    @classmethod
-    def parse(cls, raw: str) -> "Line | None":
-        """The line, or None when its frame or checksum is wrong (such a line is counted, never used)."""
-        if len(raw) < 6 or raw[0] != "[" or raw[-3] != "*" or "]:" not in raw:
-            return None
-        body, cs = raw[:-3], raw[-2:]
-        if checksum(body) != cs:
-            return None
-        tag, _, rest = body[1:].partition("]:")
-        return cls(tag, tuple(rest.split()))
 
 
 def build(out_dir: Path | None = None, compiler: str = "g++") -> Path:
@@ -156,3 +125,179 @@ class HostBoard:
             else:
                 out.append(line)
         return out
+
+
+class HostLink:
+    """The board's serial line as a :class:`~smasense.rig.hardware.board.ByteLink`."""
+
+    def __init__(self, board: HostBoard) -> None:
+        self.board = board
+
+    def write(self, data: bytes) -> None:
+        self.board.write(data)
+
+    def read(self) -> bytes:
+        return self.board.read_bytes()
+
+
+# the load cell on the board's HX711: its zero and its counts per newton (a 1 kg cell at gain 128 gives
+# about 2e4 counts per N); the rig tares and scales the board at connect, as a lab does once
+LOAD_CELL_ZERO = 84_000
+LOAD_CELL_COUNTS_PER_N = 20_000
+
+
+class FirmwareInLoopRig:
+    """The simulated limb with the board's firmware between it and the loop: the loop's voltage per actuator
+    becomes a duty on the board (``d = (V / V_s)^2``: the same mean power), the board's gates drive the
+    simulated coils with the power their on-time gives (``V_eff = V_s sqrt(d)``), and what the loop reads
+    is what the board measures and streams: each channel's bus voltage and on-phase current (reported as
+    their effective values, ``V_s sqrt(d)`` and ``i_on sqrt(d)``, so ``R = V / i`` is the on-phase ratio),
+    its thermocouples and its load cell. The camera's angle and the bend sensor come from the simulator, as
+    the emulator's camera serves them. The board runs in lockstep with the simulator, one PWM period at a
+    time, on the rig's virtual clock.
+
+    A board trip or a board reset is the reading's fault: the run aborts with its cause."""
+
+    PERIOD_S = 0.04                     # the firmware's PWM period (config.h)
+
+    def __init__(self, sim, board: HostBoard, *, clock, supply_V: float | None = None, cap: float = 1.0,
+                 T_trip_C: float = 150.0) -> None:
+        from smasense.rig.base import SimClock
+        from smasense.rig.hardware.board import Board
+
+        if not isinstance(sim.clock, SimClock) or sim.clock.speed is not None:
+            raise ValueError("the simulated rig runs on its own unpaced clock (SimClock(None)): this rig moves it")
+        if len(sim.layout.actuators) > board.channels:
+            raise ValueError(f"{len(sim.layout.actuators)} actuators for a board of {board.channels} channels")
+        self.physics, self.host, self.clock = sim, board, clock
+        self.sim = None                          # the plate and pushes act on the physics (self.physics)
+        self.layout = sim.layout
+        self.names = [a.name for a in self.layout.actuators]
+        self.V_s = float(supply_V or sim.describe().V_max_V)
+        self.cap = cap
+        self.driver = Board(HostLink(board))
+        self.junction_status: dict[int, int] = {}    # a fault to inject: channel -> MCP9600 STATUS (0x10 open)
+        self._t = 0.0
+        self._col = {base: {n: self.layout.column(base, n) for n in self.names} for base in ("V", "i", "T")}
+        self._limb_cols = [(limb.name, self.layout.column("theta", limb.name), self.layout.column("F_ext", limb.name),
+                            self.layout.column("bend", limb.name)) for limb in self.layout.limbs]
+        self._last = sim.read().values
+        self._T = [float(sim.describe().details.get("T_amb_C") or 25.0)] * len(self.names)
+        self._R = [float(sim.describe().R_nominal_ohm)] * len(self.names)
+        self._applied = [0.0] * len(self.names)
+        self._applied_before = [0.0] * len(self.names)
+        self._feed(self._last)
+        self.host.load_cell(LOAD_CELL_ZERO)
+        board.reset()
+        pump = self._pump
+        self.driver.command("ID", pump=pump)
+        ident = self.driver.identity
+        assert ident is not None
+        if ident.protocol != 1 or ident.role != "driver":
+            raise ValueError(f"the board answers protocol {ident.protocol}, role {ident.role}: not a driver board")
+        self.driver.command("TARE", pump=pump)
+        self.driver.command("SCALE", LOAD_CELL_COUNTS_PER_N, pump=pump)
+        for k in range(len(self.names)):
+            self.driver.command("LIMIT", k, int(round(T_trip_C * 100)), pump=pump)
+        self.driver.command("SILENCE", 250, pump=pump)
+        self.driver.command("ARM", int(round(cap * 1000)), pump=pump)
+        self.driver.command("STREAM", 100, pump=pump)
+        self._resets = self.driver.resets
+        self._t0 = self.clock.now()
+
+    def _pump(self) -> None:
+        """Connect-time: the board runs while it answers (the physics waits; nothing is driven yet)."""
+        self.host.run(0.005)
+
+    def _feed(self, values: dict) -> None:
+        """The simulator's truth into the board's chips: each coil's on-phase current at the supply voltage,
+        its thermocouple, the plate's force on the load cell."""
+        for k, name in enumerate(self.names):
+            col = self._col
+            V, i, T = values.get(col["V"][name]), values.get(col["i"][name]), values.get(col["T"][name])
+            steady = abs(self._applied[k] - self._applied_before[k]) < 0.02
+            if V is not None and i is not None and V > 0.05 and i > 0.01 and steady \
+                    and abs(V - self._applied[k]) < 0.02:
+                # the coil's resistance as the simulated supply measured it, once its readback (10 a second,
+                # held between) shows the voltage of the last two periods: never a new V over an old i
+                self._R[k] = V / i
+            self.host.current_sensor(k, self.V_s, self.V_s / self._R[k])   # what flows while the gate is on
+            if T is not None:
+                self._T[k] = T
+            self.host.thermocouple(k, self._T[k], status=self.junction_status.get(k, 0))
+        F = values.get(self._limb_cols[0][2]) if self._limb_cols else None
+        self.host.load_cell(LOAD_CELL_ZERO + int(round((F or 0.0) * LOAD_CELL_COUNTS_PER_N)))
+
+    def _advance(self, t_end: float) -> None:
+        while self._t < t_end - 1e-9:
+            dt = min(self.PERIOD_S, t_end - self._t)
+            self.physics.clock.sleep_until(self._t)
+            self._last = self.physics.read().values
+            self._feed(self._last)
+            on0 = [self.host.on_time_s(k) for k in range(len(self.names))]
+            self.host.run(dt)
+            share = [(self.host.on_time_s(k) - on0[k]) / dt for k in range(len(self.names))]
+            V_eff = [min(self.V_s * math.sqrt(max(s, 0.0)), self.physics.p.V_max_V) for s in share]
+            self.physics.apply(dict(zip(self.names, V_eff)))
+            self._applied_before, self._applied = self._applied, V_eff
+            self._t += dt
+
+    # --- the Rig protocol ---------------------------------------------------------------------------
+    def describe(self):
+        from smasense.rig.base import RigDescription
+
+        d = self.physics.describe()
+        ident = self.driver.identity
+        return RigDescription(
+            kind="hardware", name=f"{d.name}, through the board's firmware (in the loop)", V_min_V=0.0,
+            V_max_V=self.V_s * math.sqrt(self.cap), R_nominal_ohm=d.R_nominal_ohm, has_force_plate=True,
+            layout=self.layout, has_bend=d.has_bend, A_s_C=d.A_s_C, thermocouple_lag_s=d.thermocouple_lag_s,
+            details={"board": ident.public() if ident else None, "supply_V": self.V_s,
+                     "firmware_in_the_loop": True, "zeta_N": d.details.get("zeta_N")})
+
+    def apply(self, voltages) -> None:
+        if not isinstance(voltages, dict):
+            voltages = dict.fromkeys(self.names, float(voltages))
+        for name, V in voltages.items():
+            k = self.names.index(name)
+            d = min(max(float(V), 0.0) / self.V_s, 1.0) ** 2
+            self.driver.send("DUTY", k, min(int(round(d * 1000)), int(round(self.cap * 1000))))
+
+    def read(self):
+        from smasense.rig.base import Reading
+
+        self._advance(self.clock.now() - self._t0)
+        self.driver.poll()
+        drv, values = self.driver, {}
+        sample = drv.sample
+        for k, name in enumerate(self.names):
+            d = sample.duty[k] if sample else None
+            bus = sample.bus_V[k] if sample else None
+            i_on = sample.current_A[k] if sample else None
+            V = i = None
+            if d == 0:                                # off: nothing flows, as a supply at 0 V
+                V = i = 0.0
+            elif d is not None and bus is not None and i_on is not None:
+                V, i = bus * math.sqrt(d), i_on * math.sqrt(d)
+            values[self._col["V"][name]], values[self._col["i"][name]] = V, i
+            values[self._col["T"][name]] = drv.T_C[k] if k < len(drv.T_C) else None
+        for name in self.names:                       # the simulator's truth, as the simulated rig gives it
+            c = self.layout.column("T_wire", name)
+            values[c] = self._last.get(c)
+        for j, (limb, c_theta, c_F, c_bend) in enumerate(self._limb_cols):
+            values[c_theta] = self._last.get(c_theta)
+            values[c_bend] = self._last.get(c_bend)
+            values[c_F] = drv.force_N if j == 0 else self._last.get(c_F)
+        fault = None
+        if drv.trips:
+            c, cause = next(iter(sorted(drv.trips.items())))
+            fault = f"board: channel {c} ({self.names[c]}) tripped: {cause.replace('_', ' ')}"
+        elif drv.resets > self._resets:
+            fault = "board: it restarted (watchdog or power): every output off, disarmed"
+        elif drv.errors:
+            fault = f"board: refused {' '.join(drv.errors.popleft().fields)}"
+        return Reading(self.clock.now(), values, fault)
+
+    def close(self) -> None:
+        self.driver.send("DISARM")
+        self.host.run(0.01)
