@@ -407,9 +407,8 @@ def _emulate(args: argparse.Namespace) -> int:
         return 2
     try:
         em = Emulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=args.profile,
-                      bench_seed=args.bench_seed,
-                      coupling=coupling).start()
-    except ValueError as exc:
+                      bench_seed=args.bench_seed, coupling=coupling, board=args.board).start()
+    except (ValueError, RuntimeError) as exc:          # RuntimeError: the firmware did not build (no g++)
         print(f"smasense emulate: {exc}", file=sys.stderr)
         return 2
     close = em.close
@@ -426,9 +425,12 @@ def _emulate(args: argparse.Namespace) -> int:
     tcs = "\n".join(f"  thermocouple {name}  {d.path}" for name, d in em.thermocouples.items())
     plates = "\n".join(f"  force plate {name}  {d.path}" for name, d in em.plates.items())
     cams = "\n".join(f"  camera {name}  {c.url}" for name, c in em.cameras.items())
+    n = len(em.bench.channels)
+    coils = (f"  board   {em.board.path} (the firmware's host build; {n} channel{'s' if n > 1 else ''} in use)"
+             if em.board is not None else
+             f"  supply  {em.psu.resource if em.psu else ''} ({em.profile}, {n} channel{'s' if n > 1 else ''})")
     print(f"smasense emulate: {args.rig} instruments up; rig description in {path}\n"
-          f"  supply  {em.psu.resource} ({em.profile}, {len(em.bench.channels)} channel"
-          f"{'s' if len(em.bench.channels) > 1 else ''})\n{tcs}\n{plates}\n{cams}\n"
+          f"{coils}\n{tcs}\n{plates}\n{cams}\n"
           f"  control {em.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
           f"then: smasense serve --rig {path}", flush=True)
     stop = threading.Event()
@@ -505,6 +507,9 @@ def build_parser() -> argparse.ArgumentParser:
     emu.add_argument("--profile", choices=["generic", "rigol_dp800", "keysight_e36xx"],
                      help="the SCPI dialect the rig description asks the driver to speak (the supply answers all; "
                           "default generic for one coil, rigol_dp800 for several)")
+    emu.add_argument("--board", action="store_true",
+                     help="the coils on the board's firmware (its host build on a pseudo-terminal; docs/firmware.md) "
+                          "instead of a supply and thermocouples")
     emu.add_argument("--fault", action="append",
                      help="start with a fault on: psu.mute, thermocouple.silent (several: thermocouple.fwd.silent)")
     emu.add_argument("--log-level", default="warning", choices=["debug", "info", "warning", "error"])

@@ -15,6 +15,7 @@ import math
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 from smasense.rig.hardware.board import Line, frame
@@ -146,78 +147,38 @@ LOAD_CELL_ZERO = 84_000
 LOAD_CELL_COUNTS_PER_N = 20_000
 
 
-class FirmwareInLoopRig:
-    """The simulated limb with the board's firmware between it and the loop: the loop's voltage per actuator
-    becomes a duty on the board (``d = (V / V_s)^2``: the same mean power), the board's gates drive the
-    simulated coils with the power their on-time gives (``V_eff = V_s sqrt(d)``), and what the loop reads
-    is what the board measures and streams: each channel's bus voltage and on-phase current (reported as
-    their effective values, ``V_s sqrt(d)`` and ``i_on sqrt(d)``, so ``R = V / i`` is the on-phase ratio),
-    its thermocouples and its load cell. The camera's angle and the bend sensor come from the simulator, as
-    the emulator's camera serves them. The board runs in lockstep with the simulator, one PWM period at a
-    time, on the rig's virtual clock.
-
-    A board trip or a board reset is the reading's fault: the run aborts with its cause."""
+class Coils:
+    """The simulated coils on the board's channels, one PWM period at a time: the simulator's readings into
+    the board's chips (each coil's on-phase current at the supply voltage, its thermocouple, the plate's
+    force on the load cell), the board run for the period, and its gates' on-time back to the simulated
+    supply as the voltage of the same mean power (``V_eff = V_s sqrt(share)``)."""
 
     PERIOD_S = 0.04                     # the firmware's PWM period (config.h)
 
-    def __init__(self, sim, board: HostBoard, *, clock, supply_V: float | None = None, cap: float = 1.0,
-                 T_trip_C: float = 150.0) -> None:
-        from smasense.rig.base import SimClock
-        from smasense.rig.hardware.board import Board
-
-        if not isinstance(sim.clock, SimClock) or sim.clock.speed is not None:
-            raise ValueError("the simulated rig runs on its own unpaced clock (SimClock(None)): this rig moves it")
+    def __init__(self, sim, board: HostBoard, supply_V: float) -> None:
         if len(sim.layout.actuators) > board.channels:
             raise ValueError(f"{len(sim.layout.actuators)} actuators for a board of {board.channels} channels")
-        self.physics, self.host, self.clock = sim, board, clock
-        self.sim = None                          # the plate and pushes act on the physics (self.physics)
-        self.layout = sim.layout
-        self.names = [a.name for a in self.layout.actuators]
-        self.V_s = float(supply_V or sim.describe().V_max_V)
-        self.cap = cap
-        self.driver = Board(HostLink(board))
+        self.sim, self.host, self.V_s = sim, board, float(supply_V)
+        layout = sim.layout
+        self.names = [a.name for a in layout.actuators]
+        d = sim.describe()
+        self._col = {base: {n: layout.column(base, n) for n in self.names} for base in ("V", "i", "T")}
+        self._plate_col = layout.column("F_ext", layout.limbs[0].name)
         self.junction_status: dict[int, int] = {}    # a fault to inject: channel -> MCP9600 STATUS (0x10 open)
-        self._t = 0.0
-        self._col = {base: {n: self.layout.column(base, n) for n in self.names} for base in ("V", "i", "T")}
-        self._limb_cols = [(limb.name, self.layout.column("theta", limb.name), self.layout.column("F_ext", limb.name),
-                            self.layout.column("bend", limb.name)) for limb in self.layout.limbs]
-        self._last = sim.read().values
-        self._T = [float(sim.describe().details.get("T_amb_C") or 25.0)] * len(self.names)
-        self._R = [float(sim.describe().R_nominal_ohm)] * len(self.names)
-        self._applied = [0.0] * len(self.names)
-        self._applied_before = [0.0] * len(self.names)
-        self._feed(self._last)
-        self.host.load_cell(LOAD_CELL_ZERO)
-        board.reset()
-        pump = self._pump
-        self.driver.command("ID", pump=pump)
-        ident = self.driver.identity
-        assert ident is not None
-        if ident.protocol != 1 or ident.role != "driver":
-            raise ValueError(f"the board answers protocol {ident.protocol}, role {ident.role}: not a driver board")
-        self.driver.command("TARE", pump=pump)
-        self.driver.command("SCALE", LOAD_CELL_COUNTS_PER_N, pump=pump)
-        for k in range(len(self.names)):
-            self.driver.command("LIMIT", k, int(round(T_trip_C * 100)), pump=pump)
-        self.driver.command("SILENCE", 250, pump=pump)
-        self.driver.command("ARM", int(round(cap * 1000)), pump=pump)
-        self.driver.command("STREAM", 100, pump=pump)
-        self._resets = self.driver.resets
-        self._t0 = self.clock.now()
+        self._T = [float(d.details.get("T_amb_C") or 25.0)] * len(self.names)
+        self._R = [float(d.R_nominal_ohm)] * len(self.names)
+        self.applied_V = [0.0] * len(self.names)
+        self._before = [0.0] * len(self.names)
+        self.last: dict = {}
 
-    def _pump(self) -> None:
-        """Connect-time: the board runs while it answers (the physics waits; nothing is driven yet)."""
-        self.host.run(0.005)
-
-    def _feed(self, values: dict) -> None:
-        """The simulator's truth into the board's chips: each coil's on-phase current at the supply voltage,
-        its thermocouple, the plate's force on the load cell."""
+    def feed(self, values: dict) -> None:
+        self.last = values
+        col = self._col
         for k, name in enumerate(self.names):
-            col = self._col
             V, i, T = values.get(col["V"][name]), values.get(col["i"][name]), values.get(col["T"][name])
-            steady = abs(self._applied[k] - self._applied_before[k]) < 0.02
+            steady = abs(self.applied_V[k] - self._before[k]) < 0.02
             if V is not None and i is not None and V > 0.05 and i > 0.01 and steady \
-                    and abs(V - self._applied[k]) < 0.02:
+                    and abs(V - self.applied_V[k]) < 0.02:
                 # the coil's resistance as the simulated supply measured it, once its readback (10 a second,
                 # held between) shows the voltage of the last two periods: never a new V over an old i
                 self._R[k] = V / i
@@ -225,79 +186,220 @@ class FirmwareInLoopRig:
             if T is not None:
                 self._T[k] = T
             self.host.thermocouple(k, self._T[k], status=self.junction_status.get(k, 0))
-        F = values.get(self._limb_cols[0][2]) if self._limb_cols else None
+        F = values.get(self._plate_col)
         self.host.load_cell(LOAD_CELL_ZERO + int(round((F or 0.0) * LOAD_CELL_COUNTS_PER_N)))
 
-    def _advance(self, t_end: float) -> None:
+    def period(self, values: dict, dt: float | None = None) -> list[float]:
+        """One period (or ``dt``): the chips fed ``values``, the board run, the supply set; the voltages set."""
+        dt = self.PERIOD_S if dt is None else dt
+        self.feed(values)
+        on0 = [self.host.on_time_s(k) for k in range(len(self.names))]
+        self.host.run(dt)
+        share = [(self.host.on_time_s(k) - on0[k]) / dt for k in range(len(self.names))]
+        V_eff = [min(self.V_s * math.sqrt(max(x, 0.0)), self.sim.p.V_max_V) for x in share]
+        self.sim.apply(dict(zip(self.names, V_eff)))
+        self._before, self.applied_V = self.applied_V, V_eff
+        return V_eff
+
+
+class FirmwareInLoopRig:
+    """The simulated limb with the board's firmware between it and the loop: a
+    :class:`~smasense.rig.hardware.board.BoardRig` over the firmware's host build, whose gates drive the
+    simulated coils (:class:`Coils`), in lockstep one PWM period at a time up to the rig's clock at each read.
+    The camera's angle and the bend sensor come from the simulator, as the emulator's camera serves them."""
+
+    PERIOD_S = Coils.PERIOD_S
+
+    def __init__(self, sim, board: HostBoard, *, clock, supply_V: float | None = None, cap: float = 1.0,
+                 T_trip_C: float = 150.0) -> None:
+        from smasense.rig.base import SimClock
+        from smasense.rig.hardware.board import BoardRig
+
+        if not isinstance(sim.clock, SimClock) or sim.clock.speed is not None:
+            raise ValueError("the simulated rig runs on its own unpaced clock (SimClock(None)): this rig moves it")
+        self.physics, self.host, self.clock = sim, board, clock
+        self.sim = None                          # the plate and pushes act on the physics (self.physics)
+        self.layout = sim.layout
+        d = sim.describe()
+        self.coils = Coils(sim, board, supply_V or d.V_max_V)
+        self.junction_status = self.coils.junction_status
+        self.names = self.coils.names
+        self._t = 0.0
+        self.coils.feed(sim.read().values)
+        board.reset()
+        self._t0 = 0.0
+        self.rig = BoardRig(self.layout, HostLink(board), channels={n: k for k, n in enumerate(self.names)},
+                            supply_V=self.coils.V_s, clock=clock, cap=cap, T_trip_C=T_trip_C,
+                            R_nominal_ohm=d.R_nominal_ohm, A_s_C=d.A_s_C, thermocouple_lag_s=d.thermocouple_lag_s,
+                            name=f"{d.name}, through the board's firmware (in the loop)",
+                            plate_limb=self.layout.limbs[0].name, limb_values=self._limb_values,
+                            before_read=self._to_now, pump=self._pump, has_bend=d.has_bend,
+                            load_cell_counts_per_N=LOAD_CELL_COUNTS_PER_N,
+                            details={"firmware_in_the_loop": True, "zeta_N": d.details.get("zeta_N")}).connect()
+        self.driver = self.rig.driver
+        self._t0 = self.clock.now()
+
+    def _pump(self) -> None:
+        """Connect-time: the board runs while it answers (the physics waits; nothing is driven yet)."""
+        self.host.run(0.005)
+
+    def _to_now(self) -> None:
+        t_end = self.clock.now() - self._t0
         while self._t < t_end - 1e-9:
-            dt = min(self.PERIOD_S, t_end - self._t)
+            dt = min(Coils.PERIOD_S, t_end - self._t)
             self.physics.clock.sleep_until(self._t)
-            self._last = self.physics.read().values
-            self._feed(self._last)
-            on0 = [self.host.on_time_s(k) for k in range(len(self.names))]
-            self.host.run(dt)
-            share = [(self.host.on_time_s(k) - on0[k]) / dt for k in range(len(self.names))]
-            V_eff = [min(self.V_s * math.sqrt(max(s, 0.0)), self.physics.p.V_max_V) for s in share]
-            self.physics.apply(dict(zip(self.names, V_eff)))
-            self._applied_before, self._applied = self._applied, V_eff
+            self.coils.period(self.physics.read().values, dt)
             self._t += dt
+
+    def _limb_values(self) -> dict:
+        """What the simulator's cameras, bend sensors and plates read (the board's load cell overrides the
+        first limb's plate), and the wire's true temperature, as the simulated rig gives it."""
+        keep = [self.layout.column(b, limb.name) for limb in self.layout.limbs for b in ("theta", "F_ext", "bend")]
+        keep += [self.layout.column("T_wire", n) for n in self.names]
+        return {c: self.coils.last.get(c) for c in keep}
 
     # --- the Rig protocol ---------------------------------------------------------------------------
     def describe(self):
-        from smasense.rig.base import RigDescription
-
-        d = self.physics.describe()
-        ident = self.driver.identity
-        return RigDescription(
-            kind="hardware", name=f"{d.name}, through the board's firmware (in the loop)", V_min_V=0.0,
-            V_max_V=self.V_s * math.sqrt(self.cap), R_nominal_ohm=d.R_nominal_ohm, has_force_plate=True,
-            layout=self.layout, has_bend=d.has_bend, A_s_C=d.A_s_C, thermocouple_lag_s=d.thermocouple_lag_s,
-            details={"board": ident.public() if ident else None, "supply_V": self.V_s,
-                     "firmware_in_the_loop": True, "zeta_N": d.details.get("zeta_N")})
+        return self.rig.describe()
 
     def apply(self, voltages) -> None:
-        if not isinstance(voltages, dict):
-            voltages = dict.fromkeys(self.names, float(voltages))
-        for name, V in voltages.items():
-            k = self.names.index(name)
-            d = min(max(float(V), 0.0) / self.V_s, 1.0) ** 2
-            self.driver.send("DUTY", k, min(int(round(d * 1000)), int(round(self.cap * 1000))))
+        self.rig.apply(voltages)
 
     def read(self):
-        from smasense.rig.base import Reading
-
-        self._advance(self.clock.now() - self._t0)
-        self.driver.poll()
-        drv, values = self.driver, {}
-        sample = drv.sample
-        for k, name in enumerate(self.names):
-            d = sample.duty[k] if sample else None
-            bus = sample.bus_V[k] if sample else None
-            i_on = sample.current_A[k] if sample else None
-            V = i = None
-            if d == 0:                                # off: nothing flows, as a supply at 0 V
-                V = i = 0.0
-            elif d is not None and bus is not None and i_on is not None:
-                V, i = bus * math.sqrt(d), i_on * math.sqrt(d)
-            values[self._col["V"][name]], values[self._col["i"][name]] = V, i
-            values[self._col["T"][name]] = drv.T_C[k] if k < len(drv.T_C) else None
-        for name in self.names:                       # the simulator's truth, as the simulated rig gives it
-            c = self.layout.column("T_wire", name)
-            values[c] = self._last.get(c)
-        for j, (limb, c_theta, c_F, c_bend) in enumerate(self._limb_cols):
-            values[c_theta] = self._last.get(c_theta)
-            values[c_bend] = self._last.get(c_bend)
-            values[c_F] = drv.force_N if j == 0 else self._last.get(c_F)
-        fault = None
-        if drv.trips:
-            c, cause = next(iter(sorted(drv.trips.items())))
-            fault = f"board: channel {c} ({self.names[c]}) tripped: {cause.replace('_', ' ')}"
-        elif drv.resets > self._resets:
-            fault = "board: it restarted (watchdog or power): every output off, disarmed"
-        elif drv.errors:
-            fault = f"board: refused {' '.join(drv.errors.popleft().fields)}"
-        return Reading(self.clock.now(), values, fault)
+        return self.rig.read()
 
     def close(self) -> None:
-        self.driver.send("DISARM")
+        self.rig.close()
         self.host.run(0.01)
+
+
+class _Tee:
+    """What the board wrote, kept for a :class:`~smasense.rig.hardware.board.Board` that only listens."""
+
+    def __init__(self) -> None:
+        self.buf = b""
+
+    def write(self, data: bytes) -> None:       # the listener never sends
+        pass
+
+    def read(self) -> bytes:
+        out, self.buf = self.buf, b""
+        return out
+
+
+class BoardDevice:
+    """The board's firmware on a pseudo-terminal beside the emulated limb (``smasense emulate --board``): the
+    host build in real time (its timeouts are the server's; the physics may run faster, each PWM period then
+    spanning that much more of it), its gates on the simulated coils (:class:`Coils`), its
+    serial line at ``path`` for ``serve --rig FILE``. ``state()`` gives each channel's applied duty and the
+    board's trips, resets and garbled lines; ``set_faults(open={actuator: bool})`` opens a thermocouple."""
+
+    def __init__(self, bench, lib: Path, supply_V: float | None = None) -> None:
+        import os
+        import threading
+        import tty
+
+        from smasense.rig.hardware.board import Board
+
+        self.bench = bench
+        self.host = HostBoard(lib)
+        self.coils = Coils(bench.rig, self.host, supply_V or bench.V_max_V)
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        os.set_blocking(self.master, False)
+        self.path = os.ttyname(self._slave)
+        self._tee = _Tee()
+        self.listener = Board(self._tee)
+        self.faults = {"open": {n: False for n in self.coils.names}}
+        self.dropped = 0                          # bytes the board wrote with no reader to take them
+        self._hang_s = 0.0                        # a hang to make (its thread's): the watchdog resets the chip
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="emulate-board", daemon=True)
+
+    def start(self) -> "BoardDevice":
+        self.coils.feed(self.bench.values())
+        self.host.reset()
+        self._t = time.monotonic()
+        self._thread.start()
+        return self
+
+    def check_faults(self, **changes) -> None:
+        unknown = set(changes) - set(self.faults)
+        if unknown:
+            raise ValueError(f"unknown board faults {sorted(unknown)}; known: open")
+        opened = changes.get("open") or {}
+        if not isinstance(opened, dict):
+            raise ValueError("faults.board.open: {actuator: true | false}")
+        for name in opened:
+            if name not in self.faults["open"]:
+                raise ValueError(f"no actuator {name!r} on the board; its are {self.coils.names}")
+
+    def set_faults(self, **changes) -> dict:
+        self.check_faults(**changes)
+        for name, on in (changes.get("open") or {}).items():
+            self.faults["open"][name] = bool(on)
+            k = self.coils.names.index(name)
+            if on:
+                self.coils.junction_status[k] = 0x10
+            else:
+                self.coils.junction_status.pop(k, None)
+        return {"open": dict(self.faults["open"])}
+
+    def hang(self, seconds: float = 0.3) -> None:
+        """Make the board's loop hang for ``seconds`` of its clock (done by its own thread)."""
+        self._hang_s = seconds
+
+    def state(self) -> dict:
+        V_s = self.coils.V_s
+        lst = self.listener
+        return {"duty": {n: round((V / V_s) ** 2, 4) for n, V in zip(self.coils.names, self.coils.applied_V)},
+                "trips": {self.coils.names[c] if c < len(self.coils.names) else str(c): cause
+                          for c, cause in lst.trips.items()},
+                "resets": self.host.resets - 1, "board_garbled": lst.board_garbled, "dropped_bytes": self.dropped,
+                "armed": bool(lst.sample and lst.sample.armed), "silent": bool(lst.sample and lst.sample.silent)}
+
+    def _run(self) -> None:
+        import os
+        import select
+
+        P = Coils.PERIOD_S
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select([self.master], [], [], 0.002)
+                if ready:
+                    self.host.write(os.read(self.master, 4096))
+            except (BlockingIOError, InterruptedError):
+                pass
+            except OSError:                        # the pty was closed: the device's thread ends
+                return
+            if self._hang_s > 0:                 # the loop stuck: the watchdog resets the chip, all off
+                self.host.run(self._hang_s, hung=True)
+                self._hang_s = 0.0
+            now = time.monotonic()               # the board's clock is the wall's, whatever the physics' speed:
+            while self._t + P <= now and not self._stop.is_set():   # its timeouts are the server's real time
+                with self.bench._lock:
+                    self.coils.period(self.bench.rig.read().values)
+                    self.bench.invalidate()
+                self._t += P
+            out = self.host.read_bytes()
+            if out:
+                self._tee.buf = out
+                self.listener.poll()
+                try:
+                    os.write(self.master, out)
+                except BlockingIOError:             # nobody reads: the line's bytes are lost, as on a wire
+                    self.dropped += len(out)
+                except OSError:
+                    return
+
+    def close(self) -> None:
+        import os
+
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5)
+        for fd in (self.master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping, Protocol
 
 from smasense.emulate import Faultable
+from smasense.emulate.board import LOAD_CELL_COUNTS_PER_N
 from smasense.emulate.camera import ORIGIN, MjpegCamera
 from smasense.emulate.control import ControlServer
 from smasense.emulate.limb import EmulatedBench
@@ -51,10 +52,12 @@ def chain_tags(limb_index: int) -> list[int]:
 class Emulator:
     def __init__(self, rig: str = "sim", *, seed: int | None = None, speed: float = 1.0,
                  params: SimParams | None = None, profile: str | None = None, camera_fps: float | None = None,
-                 coupling: CouplingParams | None = None, bench_seed: int | None = 0) -> None:
+                 coupling: CouplingParams | None = None, bench_seed: int | None = 0, board: bool = False) -> None:
         """``profile``: the SCPI dialect the rig file asks the driver to speak (the supply answers all);
         None: generic for one channel, the Rigol DP800's (whose commands name the channel) for several.
-        ``bench_seed``: the bench's instrument calibration errors (docs/simulator.md, "One bench")."""
+        ``bench_seed``: the bench's instrument calibration errors (docs/simulator.md, "One bench").
+        ``board``: the coils on the board's firmware (its host build on a pseudo-terminal, docs/firmware.md)
+        instead of a supply and thermocouples; its load cell is the first limb's plate."""
         self.bench = EmulatedBench(rig, seed=seed, speed=speed, params=params, coupling=coupling,
                                    bench_seed=bench_seed)
         layout = self.layout = self.bench.layout
@@ -65,7 +68,12 @@ class Emulator:
                 "a supply with several channels speaks a dialect that names them: rigol_dp800 or keysight_e36xx"
             )
         self.profile = profile
-        self.psu = ScpiServer(ScpiInstrument(self.bench.channels))
+        self.board = None
+        if board:
+            from smasense.emulate.board import BoardDevice, build
+
+            self.board = BoardDevice(self.bench, build())
+        self.psu = None if board else ScpiServer(ScpiInstrument(self.bench.channels))
         col, value = layout.column, self.bench.value
 
         def seeded(offset: int) -> int | None:
@@ -73,10 +81,12 @@ class Emulator:
 
         both_ways = any(a.side < 0 for a in layout.actuators)      # a limb that bends to either side
         fps = camera_fps if camera_fps is not None else 30.0 if len(layout.limbs) == 1 else 15.0
-        self.thermocouples = {a.name: PtyDevice(f"thermocouple {a.name}", b"T?", value(col("T", a.name)), "{:.2f}",
-                                                "OPEN", seeded(k)) for k, a in enumerate(layout.actuators)}
+        self.thermocouples = {} if board else {
+            a.name: PtyDevice(f"thermocouple {a.name}", b"T?", value(col("T", a.name)), "{:.2f}", "OPEN", seeded(k))
+            for k, a in enumerate(layout.actuators)}
         self.plates = {limb.name: PtyDevice(f"force plate {limb.name}", b"F?", value(col("F_ext", limb.name)),
-                                            "{:.4f}", "ERR", seeded(50 + j)) for j, limb in enumerate(layout.limbs)}
+                                            "{:.4f}", "ERR", seeded(50 + j)) for j, limb in enumerate(layout.limbs)
+                       if not (board and j == 0)}
         self.bends = {limb.name: StreamingPtyDevice(f"bend sensor {limb.name}", value(col("bend", limb.name)),
                                                     "{:.3f}", 100.0, seeded(70 + j))
                       for j, limb in enumerate(layout.limbs)}
@@ -90,14 +100,16 @@ class Emulator:
                 "camera": self.cameras}
 
     def _parts(self):
-        return [self.psu, *self.thermocouples.values(), *self.plates.values(), *self.bends.values(),
-                *self.cameras.values(), self.control]
+        return [p for p in (self.psu, self.board) if p is not None] + [
+            *self.thermocouples.values(), *self.plates.values(), *self.bends.values(), *self.cameras.values(),
+            self.control]
 
     def start(self) -> "Emulator":
         for part in self._parts():
             part.start()
-        log.info("emulator %s: psu %s (%d channels), control %s", self.bench.name, self.psu.resource,
-                 len(self.bench.channels), self.control.url)
+        where = f"board {self.board.path}" if self.board else f"psu {self.psu.resource}" if self.psu else ""
+        log.info("emulator %s: %s (%d channels), control %s", self.bench.name, where, len(self.bench.channels),
+                 self.control.url)
         return self
 
     def close(self) -> None:
@@ -108,8 +120,46 @@ class Emulator:
                 log.exception("closing %s", type(part).__name__)
 
     # --- the rig description -------------------------------------------------------------------
+    def _board_toml(self) -> str:
+        rig, layout, board = self.bench.rig, self.layout, self.board
+        assert board is not None
+        lines = [
+            f"# written by `smasense emulate --board --rig {self.bench.name}`: the board's firmware (its host build) "
+            "on a pseudo-terminal, driving physics",
+            f'name = "{rig.describe().name.replace("simulated", "emulated", 1)} on the board ({self.bench.name}, '
+            f'seed {rig.seed}, speed {self.bench.clock.speed:g}x)"',
+            f"R_nominal_ohm = {rig.describe().R_nominal_ohm:.4f}",
+            f"A_s_C = {rig.p.A_s_C}",
+            "",
+            "[board]",
+            f'port = "{board.path}"',
+            f"supply_V = {rig.p.V_max_V}",
+            f'plate_limb = "{layout.limbs[0].name}"',
+            f"counts_per_N = {LOAD_CELL_COUNTS_PER_N}",
+            "channels = 4",
+            "",
+        ]
+        for k, a in enumerate(layout.actuators):
+            lines += ["[[actuators]]", f'name = "{a.name}"', f'limb = "{a.limb}"', f"side = {a.side}",
+                      f"channel = {k}", ""]
+        for j, limb in enumerate(layout.limbs):
+            lines += [
+                "[[limbs]]",
+                f'name = "{limb.name}"',
+                f'camera = {{ source = "{self.cameras[limb.name].url}", tags = {chain_tags(j)}, max_age_s = 0.4 }}',
+                *([f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}']
+                  if limb.name in self.plates else []),
+                f'bend_sensor = {{ port = "{self.bends[limb.name].path}" }}',
+                "",
+            ]
+        lines += ["[emulator]", f'url = "{self.control.url}"', ""]
+        return "\n".join(lines)
+
     def rig_toml(self) -> str:
+        if self.board is not None:
+            return self._board_toml()
         rig, layout = self.bench.rig, self.layout
+        assert self.psu is not None
         lines = [
             f"# written by `smasense emulate --rig {self.bench.name}`: the hardware drivers against physics-backed "
             "instruments on loopback",
@@ -157,6 +207,11 @@ class Emulator:
     # --- the control API -----------------------------------------------------------------------
     def state(self) -> dict:
         rig = self.bench.rig
+        if self.board is not None:
+            return {"scenario": rig.scenario(), "speed": self.bench.clock.speed, "board": self.board.state(),
+                    "faults": {"board": dict(self.board.faults), "sim": rig.scenario()["faults"]},
+                    "output": {n: {"duty": d} for n, d in self.board.state()["duty"].items()}}
+        assert self.psu is not None
         return {"scenario": rig.scenario(), "speed": self.bench.clock.speed,
                 "faults": {"psu": {"refuse": self.psu.faults.refuse, "mute": self.psu.faults.mute},
                            **{group: {n: vars(d.faults).copy() for n, d in devices.items()}
@@ -193,6 +248,13 @@ class Emulator:
         """Set the faults ``body`` names (see the module's doc). Checked whole first: a bad group, name or
         body changes nothing (ValueError)."""
         groups = self._instruments()
+        board_faults = None
+        if self.board is not None and "board" in body:
+            board_faults = body["board"]
+            if not isinstance(board_faults, dict):
+                raise ValueError("faults.board must be an object")
+            self.board.check_faults(**board_faults)
+            body = {k: v for k, v in body.items() if k != "board"}
         unknown = set(body) - set(groups) - {"psu", "sim"}
         if unknown:
             raise ValueError(f"unknown fault groups {sorted(unknown)}; known: psu, sim, {', '.join(INSTRUMENTS)}")
@@ -214,6 +276,8 @@ class Emulator:
             else:
                 raise ValueError(f"faults.{group}: name one of {sorted(devices)}, each with an object")
         if "psu" in body:
+            if self.psu is None:
+                raise ValueError("faults.psu: this bench's coils are on the board, not a supply")
             plan.insert(0, ("psu", self.psu, body["psu"]))
         for who, device, per in plan:
             unknown_fault = sorted(set(per) - set(vars(device.faults)))
@@ -223,4 +287,6 @@ class Emulator:
             self.bench.rig.set_faults(**body["sim"])
         for _, device, per in plan:
             device.set_faults(**per)
+        if board_faults is not None and self.board is not None:
+            self.board.set_faults(**board_faults)
         return self.state()["faults"]

@@ -47,6 +47,22 @@ def build_rig(settings: Settings) -> Rig:
         problem = spec.nominal_problem(settings.current_floor_A)   # checked at the default floor; now at this server's
         if problem:
             raise RigDescriptionError(f"{path}: {problem} (current_floor_A {settings.current_floor_A:g})")
+        if spec.board is not None:
+            from smasense.rig.hardware.board import BoardError
+            from smasense.rig.hardware.description import build_board_rig
+
+            try:
+                board = build_board_rig(spec, base_dir=path.parent)
+            except BoardError as exc:           # its port cannot be opened
+                raise RigConfigError(f"{path}: {exc}") from None
+            try:
+                return board.connect()
+            except BoardError as exc:           # not this board, or silent: nothing was armed
+                board.close()
+                raise RigConfigError(f"{path}: {exc}") from None
+            except Exception:
+                board.close()
+                raise
         rig = build_hardware_rig(spec, base_dir=path.parent)
     except RigDescriptionError as exc:
         raise RigConfigError(str(exc)) from None

@@ -9,12 +9,14 @@ which waits for the board's answer within a bound.
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
-from smasense.rig.base import RigError
+from smasense.layout import Layout
+from smasense.rig.base import Reading, RigDescription, RigError, SimControls
 
 PROTOCOL = 1
 
@@ -223,3 +225,184 @@ class Board:
                     return line
             if time.monotonic() > deadline:
                 raise BoardError(f"the board did not answer {command} within {timeout_s} s")
+
+
+def duty_permille(V: float, supply_V: float, cap: float) -> int:
+    """The duty that gives a coil the mean power ``V`` would from a supply: ``d = (V / V_s)^2``, at most the
+    cap, in the board's permille."""
+    d = min(max(float(V), 0.0) / supply_V, 1.0) ** 2
+    return min(int(round(d * 1000)), int(round(cap * 1000)))
+
+
+def effective(duty: float | None, bus_V: float | None, current_A: float | None) -> tuple[float | None, float | None]:
+    """A channel's voltage and current as a supply's readback would give them: their effective values over the
+    period, ``V_s sqrt(d)`` and ``i_on sqrt(d)`` (so ``R = V / i`` is the on-phase ratio); 0 when off."""
+    if duty == 0:
+        return 0.0, 0.0
+    if duty is None or bus_V is None or current_A is None:
+        return None, None
+    root = math.sqrt(duty)
+    return bus_V * root, current_A * root
+
+
+class BoardRig:
+    """A rig whose coils a smasense board drives (docs/firmware.md), behind the Rig protocol: each actuator
+    on a board channel, the loop's volts as duty (:func:`duty_permille`), the board's measurements as a
+    supply's would read (:func:`effective`), its thermocouples and its load cell (the force plate of
+    ``plate_limb``). The angle, the bend and any other limb's force come from ``limb_values()`` (the rig's
+    cameras and bend sensors, or a simulator). A board trip, a board reset or a refused command is the
+    reading's fault, with its cause.
+
+    ``before_read`` runs first in every read (the firmware in the loop advances the board and the simulated
+    limb there); ``pump`` moves the link while a connect-time command waits for its answer."""
+
+    def __init__(self, layout: Layout, link: ByteLink, *, channels: dict[str, int], supply_V: float, clock,
+                 cap: float = 1.0, T_trip_C: float = 150.0, silence_ms: int = 250, stream_hz: int = 100,
+                 R_nominal_ohm: float = 1.8, A_s_C: float = 88.0, thermocouple_lag_s: float = 0.0,
+                 name: str = "board rig", plate_limb: str | None = None,
+                 limb_values: Callable[[], dict] | None = None, before_read: Callable[[], None] | None = None,
+                 pump: Callable[[], None] | None = None, has_bend: bool = False,
+                 load_cell_counts_per_N: int | None = None, expect: dict | None = None,
+                 details: dict | None = None, instruments: tuple = ()) -> None:
+        missing = [a.name for a in layout.actuators if a.name not in channels]
+        if missing:
+            raise ValueError(f"actuators {missing} need a board channel")
+        self.layout, self.driver, self.clock = layout, Board(link), clock
+        self.sim: SimControls | None = None       # a bench of smasense emulate's: its controls
+        self.channels, self.V_s, self.cap = dict(channels), float(supply_V), float(cap)
+        self.name, self.R_nominal_ohm, self.A_s_C, self.lag_s = name, R_nominal_ohm, A_s_C, thermocouple_lag_s
+        self.plate_limb = plate_limb
+        self._limb_values = limb_values or dict
+        self._before_read = before_read
+        self._has_bend = has_bend
+        self._details = details or {}
+        col = layout.column
+        self._act = [(a.name, self.channels[a.name], col("V", a.name), col("i", a.name), col("T", a.name))
+                     for a in layout.actuators]
+        self._limbs = [(limb.name, col("theta", limb.name), col("F_ext", limb.name), col("bend", limb.name))
+                       for limb in layout.limbs]
+        self._pump, self._expect, self._counts = pump, expect or {}, load_cell_counts_per_N
+        self._T_trip_C, self._silence_ms, self._stream_hz = T_trip_C, silence_ms, stream_hz
+        self._instruments = instruments          # the cameras and bend sensors beside the board (start, close)
+        self._resets = 0
+
+    def connect(self) -> "BoardRig":
+        """The handshake (a board that is not the one named refuses to start, nothing armed), the load cell's
+        tare and scale where the rig file gives one, each channel's trip, the silence timeout, the cap, the
+        stream; then the instruments beside it."""
+        d, pump = self.driver, self._pump
+        d.command("ID", pump=pump)
+        ident = d.identity
+        if ident is None:
+            raise BoardError("the board did not identify itself")
+        self._check(ident, self._expect)
+        if self._counts is not None:
+            d.command("TARE", pump=pump)
+            d.command("SCALE", self._counts, pump=pump)
+        for _, ch, *_ in self._act:
+            d.command("LIMIT", ch, int(round(self._T_trip_C * 100)), pump=pump)
+        d.command("SILENCE", self._silence_ms, pump=pump)
+        d.command("ARM", int(round(self.cap * 1000)), pump=pump)
+        d.command("STREAM", self._stream_hz, pump=pump)
+        self._resets = d.resets
+        for instrument in self._instruments:
+            instrument.start()
+        return self
+
+    def _check(self, ident: Identity, expect: dict) -> None:
+        """A board that is not the one the rig file names refuses to start, the field named."""
+        if ident.protocol != PROTOCOL:
+            raise BoardError(f"board.protocol: the board speaks protocol {ident.protocol}, this host {PROTOCOL}")
+        if ident.role != "driver":
+            raise BoardError(f"board.role: the board answers role {ident.role!r}: coils need a driver board")
+        for key, value in expect.items():
+            got = getattr(ident, key)
+            if got != value:
+                raise BoardError(f"board.{key}: the rig file names {value!r}, the board answers {got!r}")
+        over = [ch for _, ch, *_ in self._act if ch >= ident.channels]
+        if over:
+            raise BoardError(f"board channels {over}: the board has {ident.channels}")
+
+    def describe(self) -> RigDescription:
+        ident = self.driver.identity
+        limbs = [limb.name for limb in self.layout.limbs]
+        return RigDescription(
+            kind="hardware", name=self.name, V_min_V=0.0, V_max_V=self.V_s * math.sqrt(self.cap),
+            R_nominal_ohm=self.R_nominal_ohm, has_force_plate=self.plate_limb is not None, layout=self.layout,
+            has_bend=self._has_bend, A_s_C=self.A_s_C, thermocouple_lag_s=self.lag_s,
+            details={"board": ident.public() if ident else None, "supply_V": self.V_s, "duty_cap": self.cap,
+                     "channels": dict(self.channels), **self._details, "limbs": limbs})
+
+    def status(self) -> dict:
+        d = self.driver
+        return {"lost": d.lost, "garbled": d.garbled, "board_garbled": d.board_garbled, "resets": d.resets,
+                "trips": {str(c): cause for c, cause in d.trips.items()},
+                "duty": dict(zip(self.channels, d.sample.duty)) if d.sample else None}
+
+    def apply(self, voltages: dict[str, float] | float) -> None:
+        if not isinstance(voltages, dict):
+            voltages = dict.fromkeys(self.channels, float(voltages))
+        unknown = set(voltages) - set(self.channels)
+        if unknown:
+            raise RigError(f"no actuator {sorted(unknown)} on this board rig ({sorted(self.channels)})")
+        for name, V in voltages.items():
+            self.driver.send("DUTY", self.channels[name], duty_permille(V, self.V_s, self.cap))
+
+    def read(self) -> Reading:
+        if self._before_read is not None:
+            self._before_read()
+        d = self.driver
+        d.poll()
+        values: dict[str, float | None] = dict(self._limb_values())
+        s = d.sample
+        for _, ch, c_V, c_i, c_T in self._act:
+            if s is None or ch >= len(s.duty):
+                values[c_V] = values[c_i] = None
+            else:
+                values[c_V], values[c_i] = effective(s.duty[ch], s.bus_V[ch], s.current_A[ch])
+            values[c_T] = d.T_C[ch] if ch < len(d.T_C) else None
+        for limb, c_theta, c_F, c_bend in self._limbs:
+            if limb == self.plate_limb:
+                values[c_F] = d.force_N
+        fault = None
+        if d.trips:
+            ch, cause = min(d.trips.items())
+            who = next((n for n, c, *_ in self._act if c == ch), f"channel {ch}")
+            fault = f"board: channel {ch} ({who}) tripped: {cause.replace('_', ' ')}"
+        elif d.resets > self._resets:
+            fault = "board: it restarted (watchdog or power): every output off, disarmed"
+        elif d.errors:
+            fault = f"board: refused {' '.join(d.errors.popleft().fields)}"
+        return Reading(self.clock.now(), values, fault)
+
+    def close(self) -> None:
+        try:
+            self.driver.send("DISARM")
+        finally:
+            for instrument in self._instruments:
+                instrument.close()
+            closing = getattr(self.driver.link, "close", None)
+            if closing is not None:
+                closing()
+
+
+class SerialLink:
+    """A board on a serial port (pyserial), read without blocking."""
+
+    def __init__(self, port: str, baudrate: int = 115200) -> None:
+        import serial
+
+        try:
+            self._s = serial.Serial(port, baudrate=baudrate, timeout=0, write_timeout=0.5)
+        except (serial.SerialException, OSError) as exc:
+            raise BoardError(f"board.port: cannot open {port}: {exc}") from None
+
+    def write(self, data: bytes) -> None:
+        self._s.write(data)
+
+    def read(self) -> bytes:
+        n = self._s.in_waiting
+        return self._s.read(n) if n else b""
+
+    def close(self) -> None:
+        self._s.close()

@@ -106,6 +106,23 @@ class EmulatorSpec(_Strict):
     url: str = Field(..., pattern=r"^http://127\.0\.0\.1:\d+$", description="smasense emulate's control API")
 
 
+class BoardSpec(_Strict):
+    """A board running smasense's firmware (docs/firmware.md) that drives the coils: [board] with
+    [[actuators]] on its channels and [[limbs]]."""
+
+    port: str
+    baudrate: int = 115200
+    supply_V: float = Field(..., gt=0, le=60, description="the gates' supply voltage, V")
+    cap: float = Field(1.0, gt=0, le=1, description="the duty cap set at ARM (it cannot rise while armed)")
+    T_trip_C: float = Field(150.0, ge=40, le=200, description="each channel's on-board temperature trip, degC")
+    silence_ms: int = Field(250, ge=10, le=500, description="host silence before every channel is floored, ms")
+    stream_hz: int = Field(100, ge=50, le=200, description="the board's sample rate")
+    plate_limb: str | None = Field(None, description="the limb whose force plate is the board's load cell")
+    counts_per_N: int | None = Field(None, ge=1, description="the load cell's scale; given: tared at connect")
+    channels: int | None = Field(None, ge=1, le=8, description="the channel count the handshake must answer")
+    version: str | None = Field(None, description="the firmware version the handshake must answer")
+
+
 class SupplySpec(_Strict):
     """One SCPI instrument that several actuators may share, a channel each."""
 
@@ -121,9 +138,9 @@ class ActuatorSpec(_Strict):
     name: str = Field(..., pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
     limb: str
     side: int = Field(1, description="+1 bends the limb toward positive theta, -1 the other way")
-    supply: str = Field(..., description="a [supplies.<name>] entry")
-    channel: int = Field(1, ge=1, le=8)
-    thermocouple: SerialSpec
+    supply: str | None = Field(None, description="a [supplies.<name>] entry (not on a [board] rig)")
+    channel: int = Field(1, ge=0, le=8, description="its supply's channel (1..), or its board's channel (0..)")
+    thermocouple: SerialSpec | None = Field(None, description="its thermocouple (on a [board] rig: the board's)")
 
 
 class LimbSpec(_Strict):
@@ -154,10 +171,13 @@ class RigSpec(_Strict):
     supplies: dict[str, SupplySpec] | None = None
     actuators: list[ActuatorSpec] | None = None
     limbs: list[LimbSpec] | None = None
+    board: BoardSpec | None = None
     emulator: EmulatorSpec | None = None
 
     @model_validator(mode="after")
     def _one_form(self) -> "RigSpec":
+        if self.board is not None:
+            return self._board_form()
         several = self.actuators is not None or self.limbs is not None or self.supplies is not None
         if several and (self.psu or self.thermocouple or self.camera or self.force_plate or self.bend_sensor):
             raise ValueError("a rig with [[actuators]] names its instruments per actuator and limb, "
@@ -171,7 +191,11 @@ class RigSpec(_Strict):
         for a in parts.actuators:
             if a.supply not in parts.supplies:
                 raise ValueError(f"actuator {a.name}: no [supplies.{a.supply}]")
-        used = [(a.supply, a.channel) for a in parts.actuators]
+            if a.thermocouple is None:
+                raise ValueError(f"actuator {a.name}: no thermocouple")
+            if a.channel < 1:
+                raise ValueError(f"actuator {a.name}: supply channels count from 1")
+        used = [(a.supply or "", a.channel) for a in parts.actuators]
         if len(set(used)) != len(used):
             raise ValueError("two actuators on one supply channel")
         shared = {s for s, _ in used if sum(1 for x, _ in used if x == s) > 1}
@@ -184,9 +208,37 @@ class RigSpec(_Strict):
             raise ValueError(problem)
         return self
 
+    def _board_form(self) -> "RigSpec":
+        b = self.board
+        assert b is not None
+        if self.psu or self.thermocouple or self.supplies or self.camera or self.force_plate or self.bend_sensor:
+            raise ValueError("a [board] rig names its coils in [[actuators]] (a board channel each) and its "
+                             "cameras in [[limbs]]: not [psu], [thermocouple], [supplies], [camera], [force_plate]")
+        if not (self.actuators and self.limbs):
+            raise ValueError("a [board] rig needs [[actuators]] and [[limbs]]")
+        for a in self.actuators:
+            if a.supply is not None or a.thermocouple is not None:
+                raise ValueError(f"actuator {a.name}: on a [board] rig its supply and thermocouple are the board's")
+            if a.channel > 3:
+                raise ValueError(f"actuator {a.name}: board channels are 0..3")
+        channels = [a.channel for a in self.actuators]
+        if len(set(channels)) != len(channels):
+            raise ValueError("two actuators on one board channel")
+        limbs = {limb.name for limb in self.limbs}
+        if b.plate_limb is not None and b.plate_limb not in limbs:
+            raise ValueError(f"board.plate_limb {b.plate_limb!r} is not one of the limbs {sorted(limbs)}")
+        if any(limb.force_plate for limb in self.limbs if limb.name == b.plate_limb):
+            raise ValueError(f"limb {b.plate_limb}: its plate is the board's load cell, not a [force_plate]")
+        problem = nominal_problem(self.R_nominal_ohm, b.supply_V * b.cap ** 0.5, DEFAULT_CURRENT_FLOOR_A)
+        if problem:
+            raise ValueError(problem)
+        return self
+
     def parts(self) -> "RigParts":
         """The rig as supplies, actuators and limbs, whichever form the file used: the ``[psu]`` form is
         one actuator (``coil``) on one limb (``limb``), the one-coil layout's names."""
+        if self.board is not None and self.actuators is not None and self.limbs is not None:
+            return RigParts({}, self.actuators, self.limbs, one_coil=False)
         if self.supplies is not None and self.actuators is not None and self.limbs is not None:
             return RigParts(self.supplies, self.actuators, self.limbs, one_coil=False)
         if self.psu is None or self.thermocouple is None:
@@ -205,6 +257,8 @@ class RigSpec(_Strict):
         """Why the file's nominal resistance cannot be its wire's at this current floor, for any of its
         supplies (None: it can be); :func:`smasense.safety.nominal_problem`."""
         V_maxes = [s.V_max for s in self.parts().supplies.values()]
+        if self.board is not None:
+            V_maxes = [self.board.supply_V * self.board.cap ** 0.5]
         return next((p for V_max in V_maxes if (p := nominal_problem(self.R_nominal_ohm, V_max, current_floor_A))),
                     None)
 
@@ -222,7 +276,8 @@ class RigSpec(_Strict):
             raise ValueError(f"limb {empty[0]!r} has no actuators")
         # the [psu] form names its sensors bare (thermocouple, force_plate, camera), as its file does
         own = (lambda kind, who: kind) if parts.one_coil else (lambda kind, who: f"{who}: {kind}")
-        ports = [(own("thermocouple", f"actuator {a.name}"), a.thermocouple.port) for a in parts.actuators]
+        ports = [(own("thermocouple", f"actuator {a.name}"), a.thermocouple.port) for a in parts.actuators
+                 if a.thermocouple is not None]
         for limb in parts.limbs:
             ports += [(own("force_plate", f"limb {limb.name}"), limb.force_plate.port)] if limb.force_plate else []
             ports += [(own("bend_sensor", f"limb {limb.name}"), limb.bend_sensor.port)] if limb.bend_sensor else []
@@ -310,6 +365,7 @@ def _instruments(parts: RigParts, base: Path) -> tuple[dict[str, ScpiPowerSupply
                   for name, s in parts.supplies.items()}
     supplies, tcs = {}, {}
     for a in parts.actuators:
+        assert a.supply is not None and a.thermocouple is not None       # the supplies' form (_one_form)
         s = parts.supplies[a.supply]
         supplies[a.name] = ScpiPowerSupply(transports[a.supply], profile=s.profile, channel=a.channel,
                                            V_range=(0.0, s.V_max), I_range=(0.0, s.current_limit_A))
@@ -325,6 +381,44 @@ def _plate(spec: SerialSpec) -> LineSensor:
 def _bend(spec: BendSpec, name: str = "") -> BendStream:
     return BendStream(lambda: serial_source(spec.port, spec.baudrate), name=f"bend sensor {name}".strip(),
                       max_age_s=spec.max_age_s)
+
+
+def build_board_rig(spec: RigSpec, *, base_dir: Path | None = None):
+    """A [board] rig: its coils on the board's channels over its serial port, per limb a camera and a bend
+    sensor when given (the board's load cell is ``plate_limb``'s force plate)."""
+    from smasense.rig.base import WallClock
+    from smasense.rig.hardware.board import BoardRig, SerialLink
+
+    base = base_dir or Path.cwd()
+    b = spec.board
+    assert b is not None and spec.actuators is not None and spec.limbs is not None
+    layout = spec.layout()
+    cameras = {limb.name: (_camera(limb.camera, base), limb.camera.max_age_s) for limb in spec.limbs if limb.camera}
+    bends = {limb.name: _bend(limb.bend_sensor, "" if len(spec.limbs) == 1 else limb.name)
+             for limb in spec.limbs if limb.bend_sensor}
+    cols = {limb.name: (layout.column("theta", limb.name), layout.column("bend", limb.name)) for limb in spec.limbs}
+
+    def limb_values() -> dict:
+        out: dict[str, float | None] = {}
+        for limb, (c_theta, c_bend) in cols.items():
+            cam = cameras.get(limb)
+            out[c_theta] = cam[0].read_latest(cam[1]) if cam else None
+            out[c_bend] = bends[limb].read_latest() if limb in bends else None
+        return out
+
+    expect = {k: v for k, v in (("channels", b.channels), ("version", b.version)) if v is not None}
+    rig = BoardRig(layout, SerialLink(b.port, b.baudrate), channels={a.name: a.channel for a in spec.actuators},
+                   supply_V=b.supply_V, clock=WallClock(), cap=b.cap, T_trip_C=b.T_trip_C, silence_ms=b.silence_ms,
+                   stream_hz=b.stream_hz, R_nominal_ohm=spec.R_nominal_ohm, A_s_C=spec.A_s_C,
+                   thermocouple_lag_s=spec.thermocouple_lag_s, name=spec.name, plate_limb=b.plate_limb,
+                   limb_values=limb_values, has_bend=len(bends) == len(spec.limbs),
+                   load_cell_counts_per_N=b.counts_per_N, expect=expect,
+                   instruments=(*(c for c, _ in cameras.values()), *bends.values()))
+    if spec.emulator is not None:
+        from smasense.rig.hardware.emulated import EmulatorControls
+
+        rig.sim = EmulatorControls(spec.emulator.url)
+    return rig
 
 
 def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> HardwareRig:

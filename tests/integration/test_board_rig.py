@@ -1,0 +1,86 @@
+"""A [board] rig through the real server: ``smasense emulate --board``'s firmware (its host build on a
+pseudo-terminal, driving physics) and ``smasense serve --rig FILE`` over it, as a lab would run its own board
+(docs/firmware.md). The server drives volts as duty; the board keeps its own safety with the server gone."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+
+import pytest
+
+from smasense.config import Settings
+from smasense.emulate.emulator import Emulator
+from smasense.rig.factory import RigConfigError, build_rig
+from tests.conftest import require
+from tests.waiting import wait_for, wait_run
+
+SPEED = 5.0
+
+
+@pytest.fixture
+def board_bench(start_server, tmp_path):
+    require(shutil.which("g++") is not None, "the host's C++ compiler (g++)")
+    emulator = Emulator(seed=5, speed=SPEED, board=True).start()
+    rig_file = emulator.write_rig_file(tmp_path / "board.toml")
+    yield emulator, rig_file
+    emulator.close()
+
+
+def test_the_server_drives_the_board_and_the_board_floors_every_channel_when_the_server_dies(board_bench,
+                                                                                           start_server):
+    emulator, rig_file = board_bench
+    srv = start_server(args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": "5"})
+    with srv.client() as c:
+        rig = c.get("/api/rig").json()
+        assert rig["rig"]["board"]["role"] == "driver" and rig["rig"]["supply_V"] == 3.2
+        assert c.post("/api/runs", json={"kind": "manual"}).status_code == 201
+        assert c.post("/api/rig/output", json={"voltage": 2.0}).status_code == 200
+        wait_for(lambda: emulator.board.state()["duty"]["coil"] > 0.35, "the board at the duty of 2.0 V", 30, 0.1)
+        assert emulator.board.state()["duty"]["coil"] == pytest.approx((2.0 / 3.2) ** 2, abs=0.01)
+        wait_for(lambda: ((c.get("/api/rig").json()["last_sample"] or {}).get("T") or 0) > 45,
+                 "the coil heated through the board", 60, 0.2)
+        sample = c.get("/api/rig").json()["last_sample"]
+        assert sample["V"] == pytest.approx(2.0, abs=0.1) and 1.5 < sample["R"] < 2.1, sample
+
+    srv.stop(signal.SIGKILL)                              # the server killed while heating
+    wait_for(lambda: emulator.board.state()["silent"], "the board to notice the silent host", 10, 0.02)
+    floor = 0.6e-3 / 0.04                                  # the sensing pulse's share of a period
+    wait_for(lambda: emulator.board.state()["duty"]["coil"] < 2 * floor, "the coil at its floor", 5, 0.02)
+    assert emulator.board.state()["duty"]["coil"] == pytest.approx(floor, abs=0.005)
+
+
+
+def test_a_board_reset_mid_run_aborts_it_with_the_reason_and_keeps_what_was_stored(board_bench, start_server):
+    emulator, rig_file = board_bench
+    srv = start_server(args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": "5"})
+    with srv.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        c.post("/api/rig/output", json={"voltage": 1.5})
+        wait_for(lambda: c.get(f"/api/runs/{run['id']}").json()["n_samples"] > 40, "the run to record", 30, 0.1)
+        emulator.board.hang(0.3)
+        ended = wait_run(c, run["id"], timeout_s=30)
+        assert ended["status"] == "aborted" and "board: it restarted" in (ended["end_reason"] or ""), ended
+        rows = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
+        assert len(rows) >= 40 and all(r["T"] is not None for r in rows[10:]), "what was recorded is kept"
+        assert emulator.board.state()["resets"] == 1
+
+
+def test_a_rig_file_naming_another_board_or_a_port_that_is_none_refuses_to_start(board_bench, tmp_path):
+    emulator, rig_file = board_bench
+    other = tmp_path / "other.toml"
+    other.write_text(rig_file.read_text().replace("channels = 4", "channels = 2"))
+    with pytest.raises(RigConfigError, match="board.channels: the rig file names 2, the board answers 4"):
+        build_rig(Settings(rig=str(other)))
+    master, slave = os.openpty()                           # a port where nothing answers
+    try:
+        silent = tmp_path / "silent.toml"
+        silent.write_text(rig_file.read_text().replace(emulator.board.path, os.ttyname(slave)))
+        with pytest.raises(RigConfigError, match="did not answer ID"):
+            build_rig(Settings(rig=str(silent)))
+        sent = os.read(master, 4096).decode().split()
+        assert [x.split(">")[0] for x in sent] == ["<ID", "<DISARM"], f"asked who it is, armed nothing: {sent}"
+    finally:
+        os.close(master)
+        os.close(slave)
