@@ -289,18 +289,25 @@ class Model:
         d = self.document
         return f"Model(id={d.get('id')}, kind={d['kind']!r}, target={d['target']!r}, inputs={d['inputs']})"
 
-    def predict(self, df: "pd.DataFrame") -> "pd.Series":
+    def predict(self, df: "pd.DataFrame", *, outside_training: str = "withhold") -> "pd.Series":
         """The model's estimate for each row of ``df`` (rows in time order: history families carry
-        state from row to row), NaN where an input is missing; a Series named ``<target>_hat``."""
+        state from row to row), NaN where an input is missing; a Series named ``<target>_hat``. As the live
+        loop does, a contact model gives NaN where a thermal input lies outside what it was trained on
+        (docs/contracts.md); ``outside_training="predict"`` gives its extrapolation there instead."""
         import pandas as pd
 
+        from smasense.estimation.live import withheld_rows
+
+        if outside_training not in ("withhold", "predict"):
+            raise ValueError(f"outside_training is 'withhold' or 'predict', not {outside_training!r}")
         missing = [c for c in self.needs if c not in df.columns]
         if missing:
             raise KeyError(f"the DataFrame has no column {', '.join(map(repr, missing))} "
                            f"(this model reads {', '.join(self.needs)})")
-        values = self._evaluator.series(
-            {c: pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float) for c in self.needs}
-        )
+        columns = {c: pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float) for c in self.needs}
+        values = self._evaluator.series(columns)
+        if outside_training == "withhold":
+            values = np.where(withheld_rows(self.document, columns), np.nan, values)
         return pd.Series(values, index=df.index, name=f"{self.target}_hat")
 
     def classify(self, df: "pd.DataFrame") -> "pd.Series":

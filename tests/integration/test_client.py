@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 from smasense.api import create_app
 from smasense.client import Client, ServerError, load_model
 from smasense.config import Settings
+from smasense.estimation.live import withheld_rows
 from tests.waiting import wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -69,6 +70,12 @@ def test_a_downloaded_model_predicts_offline_what_the_live_loop_computed(lab, ex
     assert live.notna().sum() > 1000
     np.testing.assert_allclose(offline.to_numpy(), live.to_numpy(), rtol=0, atol=1e-9, equal_nan=True)
     assert model.classify(df).astype("float").equals(df["contact"].astype("float").rename("contact"))
+    # where the loop withheld its estimate (a thermal input outside the model's training rows, by the model
+    # file's own ranges) the extrapolation is there when asked for, and the same everywhere else
+    raw = model.predict(df, outside_training="predict")
+    outside = withheld_rows(model.document, {c: df[c].to_numpy(dtype=float) for c in model.needs})
+    np.testing.assert_array_equal(live.isna().to_numpy() & raw.notna().to_numpy(), outside & raw.notna().to_numpy())
+    np.testing.assert_allclose(raw[live.notna()].to_numpy(), live[live.notna()].to_numpy(), rtol=0, atol=1e-9)
 
 
 def test_runs_and_windows_as_dataframes(lab, example):

@@ -5,11 +5,16 @@ The pose model runs first, so a contact model may read ``theta_hat`` (contact wi
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from smasense.columns import Sample
 from smasense.errors import ParamError
 from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.threshold import classifier_of
 from smasense.layout import split_column
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def check_live(doc: dict, columns: tuple[str, ...]) -> None:
@@ -39,6 +44,23 @@ def trained_ranges(doc: dict | None) -> list[tuple[str, float, float]]:
         m = RANGE_MARGIN * (hi - lo)
         out.append((name, lo - m, hi + m))
     return out
+
+
+def withheld_rows(doc: dict, values: dict) -> "np.ndarray":
+    """The rows a contact model gives no estimate for, live and offline alike: a thermal input (not an angle,
+    :data:`CONTACT_MOVES`) outside its training range. ``values``: each input's column as an array."""
+    import numpy as np
+
+    n = len(next(iter(values.values()))) if values else 0
+    mask = np.zeros(n, dtype=bool)
+    if doc.get("kind") != "contact_force":
+        return mask
+    for name, lo, hi in trained_ranges(doc):
+        v = values.get(name)
+        if v is not None and split_column(name)[0] not in CONTACT_MOVES:
+            v = np.asarray(v, dtype=float)
+            mask |= np.isfinite(v) & ((v < lo) | (v > hi))
+    return mask
 
 
 class LiveEstimator:
@@ -93,15 +115,16 @@ class LiveEstimator:
             self.outside = outside
             if outside:
                 self.outside_ticks += 1
+            F_hat = self._f(sample)            # evaluated on every tick: a history family's state moves on
             if any(split_column(name)[0] not in CONTACT_MOVES for name in outside):
                 # a thermal state the model was never trained in: no guess, and the status says why
                 out["F_hat"] = None
                 if self._classifier is not None:
                     out["contact"] = None
             else:
-                out["F_hat"] = self._f(sample)
+                out["F_hat"] = F_hat
                 if self._classifier is not None:
-                    out["contact"] = self._classifier.update(out["F_hat"])
+                    out["contact"] = self._classifier.update(F_hat)
         return out
 
     def apply(self, sample: Sample) -> None:
