@@ -52,22 +52,8 @@ def test_the_server_drives_the_board_and_the_board_floors_every_channel_when_the
 
 
 
-def test_a_board_reset_mid_run_aborts_it_with_the_reason_and_keeps_what_was_stored(board_bench, start_server):
-    emulator, rig_file = board_bench
-    srv = start_server(args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": "5"})
-    with srv.client() as c:
-        run = c.post("/api/runs", json={"kind": "manual"}).json()
-        c.post("/api/rig/output", json={"voltage": 1.5})
-        wait_for(lambda: c.get(f"/api/runs/{run['id']}").json()["n_samples"] > 40, "the run to record", 30, 0.1)
-        emulator.board.hang(0.3)
-        ended = wait_run(c, run["id"], timeout_s=30)
-        assert ended["status"] == "aborted" and "board: it restarted" in (ended["end_reason"] or ""), ended
-        rows = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
-        assert len(rows) >= 40 and all(r["T"] is not None for r in rows[10:]), "what was recorded is kept"
-        assert emulator.board.state()["resets"] == 1
-
-
-def test_a_rig_file_naming_another_board_or_a_port_that_is_none_refuses_to_start(board_bench, tmp_path):
+def test_another_board_or_a_silent_port_refuses_to_start_and_a_board_reset_aborts_the_run(board_bench,
+                                                                                            start_server, tmp_path):
     emulator, rig_file = board_bench
     other = tmp_path / "other.toml"
     other.write_text(rig_file.read_text().replace("channels = 4", "channels = 2"))
@@ -84,3 +70,16 @@ def test_a_rig_file_naming_another_board_or_a_port_that_is_none_refuses_to_start
     finally:
         os.close(master)
         os.close(slave)
+
+    # the board that is the one named: a run on it, then its loop hangs and the watchdog resets it
+    srv = start_server(args=["--rig", str(rig_file)], env={"SMASENSE_OVERRUN_LIMIT_S": "5"})
+    with srv.client() as c:
+        run = c.post("/api/runs", json={"kind": "manual"}).json()
+        c.post("/api/rig/output", json={"voltage": 1.5})
+        wait_for(lambda: c.get(f"/api/runs/{run['id']}").json()["n_samples"] > 40, "the run to record", 30, 0.1)
+        emulator.board.hang(0.3)
+        ended = wait_run(c, run["id"], timeout_s=30)
+        assert ended["status"] == "aborted" and "board: it restarted" in (ended["end_reason"] or ""), ended
+        rows = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
+        assert len(rows) >= 40 and all(r["T"] is not None for r in rows[10:]), "what was recorded is kept"
+        assert emulator.board.state()["resets"] == 1

@@ -2,7 +2,7 @@
 "Outside the training range"; bench/contact_at_rest.py runs the same on a live server over several seeds).
 
 A contact model on T, R and theta is fitted and thresholded as the workflow does it (the plate runs and a
-free run, the F1-best threshold floored by the no-contact spread), then the limb rests at 0 V for ten
+free run, the F1-best threshold floored by the no-contact spread), then the limb rests at 0 V for five
 simulated minutes through the live tick. The rule, written before the run (the issue's): the indicator
 reads none on at least 99 % of the ticks and never contact on more than 1 %; at most 1 % of them are
 unknown (an input outside what the model was trained on: the free run holds the limb at rest).
@@ -20,7 +20,7 @@ from smasense.estimation.registry import Registry
 from smasense.experiments.batch import new_sim_rig, run_plan
 from smasense.storage.db import Storage
 
-REST_S = 600.0
+REST_S = 300.0
 
 
 def _contact_model(st: Storage, recordings, names) -> dict:

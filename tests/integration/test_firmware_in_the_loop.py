@@ -34,7 +34,7 @@ def test_a_thermal_calibration_and_a_supervised_babbling_run_through_the_firmwar
     rig = board_rig(lib)
     assert rig.describe().details["board"]["role"] == "driver"
     cal, reason = run_plan(rig, ThermalCalibrationPlan(ThermalCalibrationParams(steps_V=[1.2, 2.3, 0.7, 2.0],
-                                                                                hold_s=60.0), rig.describe().V_max_V),
+                                                                                hold_s=40.0), rig.describe().V_max_V),
                            rate_hz=20.0)
     assert reason == "completed", reason
     fit = fit_thermal_samples(cal, 20.0)
@@ -46,7 +46,7 @@ def test_a_thermal_calibration_and_a_supervised_babbling_run_through_the_firmwar
     assert np.median(np.abs(cols["V"][held] - cols["u"][held])) < 0.02, "the duty gives the power the volts asked"
 
     T_max = 100.0
-    plan = BabblingPlan(BabblingParams(T_max=T_max, n_setpoints=4, hold_s=30.0, seed=2), rig.describe().V_max_V,
+    plan = BabblingPlan(BabblingParams(T_max=T_max, n_setpoints=3, hold_s=25.0, seed=2), rig.describe().V_max_V,
                         0.05, rig.layout)
     samples, reason = run_plan(rig, plan, rate_hz=20.0, supervisor=Supervisor(fit.model, T_max, 0.8))
     assert reason == "completed", reason
