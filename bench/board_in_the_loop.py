@@ -48,8 +48,8 @@ def silence() -> dict:
     b.send("ARM", 1000)
     for c in range(4):
         b.send("DUTY", c, 1000)
+    t_last = b.now_s                             # the commands are taken in the board's next pass (50 us on)
     b.run(0.05)
-    t_last = b.now_s                             # the last command taken (each is taken within a pass: 50 us)
     silent_at = floor_at = None
     while b.now_s - t_last < 1.0 and floor_at is None:
         b.run(0.0001)
