@@ -72,6 +72,23 @@ def levels_since(c: httpx.Client, t0: float, column: str = "contact") -> dict:
                              default=None)}
 
 
+def excursions(c: httpx.Client, t0: float, limit_N: float) -> list[int]:
+    """The runs of consecutive ticks since ``t0`` whose estimate is over ``limit_N`` with the indicator at
+    contact: what an armed reflex at that limit would fire on, and for how long."""
+    rows = c.get("/api/stream/history", params={"max_points": 1_000_000}).json()["rows"]
+    out, n = [], 0
+    for r in rows:
+        if r["t"] < t0:
+            continue
+        over = r.get("F_hat") is not None and r["F_hat"] > limit_N and (r.get("contact") or 0) >= 1
+        if over:
+            n += 1
+        elif n:
+            out.append(n)
+            n = 0
+    return out + ([n] if n else [])
+
+
 def demo(seed: int, speed: float, rest_s: float, babble_s: float, free_setpoints: int = 10,
          free_hold_s: float = 60.0) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="contact-at-rest-"))
@@ -134,6 +151,8 @@ def demo(seed: int, speed: float, rest_s: float, babble_s: float, free_setpoints
                         arm.get("unjudged_ticks", 0) for arm in (reflex.get("armed") or {}).values()),
                     "firings": [{k: f.get(k) for k in ("t_s", "F_hat_N", "F_ext_N", "run_id")} for f in firings[:10]],
                     "babble_F_hat": levels_since(c, t_babble),
+                    "babble_excursions_ticks": excursions(c, t_babble, 0.05),
+                    "push_excursions_ticks": excursions(c, t_push, 0.05) if push["contact"] else [],
                     "estimator": c.get("/api/rig").json()["estimator"]}
     finally:
         proc.send_signal(signal.SIGTERM)

@@ -41,8 +41,19 @@ def test_the_server_drives_the_board_and_the_board_floors_every_channel_when_the
         assert emulator.board.state()["duty"]["coil"] == pytest.approx((2.0 / 3.2) ** 2, abs=0.01)
         wait_for(lambda: ((c.get("/api/rig").json()["last_sample"] or {}).get("T") or 0) > 45,
                  "the coil heated through the board", 60, 0.2)
-        sample = c.get("/api/rig").json()["last_sample"]
+        state = c.get("/api/rig").json()
+        sample = state["last_sample"]
         assert sample["V"] == pytest.approx(2.0, abs=0.1) and 1.5 < sample["R"] < 2.1, sample
+        assert state["board"]["lost"] == 0 and state["board"]["trips"] == {}
+        assert state["board"]["duty"]["coil"] == pytest.approx(0.39, abs=0.01)
+        # the same output in the board's own unit
+        r = c.post("/api/rig/output", json={"duty": 0.25})
+        assert r.status_code == 200 and r.json()["duty"]["coil"] == pytest.approx(0.25, abs=1e-6), r.text
+        assert r.json()["voltage"]["coil"] == pytest.approx(3.2 * 0.5)
+        wait_for(lambda: abs(emulator.board.state()["duty"]["coil"] - 0.25) < 0.01, "the board at duty 0.25", 10, 0.05)
+        assert c.post("/api/rig/output", json={"duty": 1.2}).status_code == 422
+        assert c.post("/api/rig/output", json={"duty": 0.3, "voltage": 1.0}).status_code == 422
+        c.post("/api/rig/output", json={"duty": 0.39})
 
     srv.stop(signal.SIGKILL)                              # the server killed while heating
     wait_for(lambda: emulator.board.state()["silent"], "the board to notice the silent host", 10, 0.02)

@@ -28,6 +28,14 @@ def test_a_command_of_the_wrong_json_type_is_refused_not_coerced(c, body):
     assert c.post("/api/rig/output", json={"voltage": 0}).status_code == 200, "an integer is a number"
 
 
+def test_a_duty_on_a_rig_of_supplies_or_no_output_at_all_is_refused(c):
+    before = c.get("/api/rig").json()["manual_V"]
+    r = c.post("/api/rig/output", json={"duty": 0.5})
+    assert r.status_code == 422 and "command a voltage" in r.json()["detail"], r.text
+    assert c.post("/api/rig/output", json={}).status_code == 422
+    assert c.get("/api/rig").json()["manual_V"] == before
+
+
 def test_run_params_are_bounded_and_listed_without_a_notes_body(c):
     r = c.post("/api/runs", json={"kind": "manual", "params": {"note": "x" * 2_000_000}})
     assert r.status_code == 422 and r.json()["field"] == "params" and "bytes" in r.json()["detail"], r.text[:300]

@@ -62,8 +62,17 @@ FiniteV = Annotated[float, Field(allow_inf_nan=False)]
 
 
 class OutputCommand(Strict):
-    voltage: FiniteV | dict[Name, FiniteV] = Field(..., description="commanded voltage, V; on a rig with several "
-                                                   "actuators a voltage per named actuator (the others keep theirs)")
+    voltage: FiniteV | dict[Name, FiniteV] | None = Field(None, description="commanded voltage, V; on a rig with "
+                                                          "several actuators a voltage per named actuator (the "
+                                                          "others keep theirs)")
+    duty: FiniteV | dict[Name, FiniteV] | None = Field(None, description="on a board rig: PWM duty, 0..1 (per "
+                                                       "named actuator on several), the voltage of the same power")
+
+    @model_validator(mode="after")
+    def _one(self) -> "OutputCommand":
+        if (self.voltage is None) == (self.duty is None):
+            raise ValueError("give a voltage or a duty, one of them")
+        return self
 
 
 class RunCreate(Strict):
@@ -491,6 +500,8 @@ class RigState(Closed):
         None, description="the simulator's or the emulator's scenario; absent on hardware"
     )
     io: dict[str, dict[str, float | int | None]] | None = Field(None, description="hardware: time per instrument call")
+    board: dict[str, Any] | None = Field(None, description="a board rig (docs/firmware.md): each channel's applied "
+                                         "duty, its trips, the sample lines lost and the lines garbled each way")
     actuators: list[ActuatorState] = Field(..., description="each actuator's supervisor, temperature, "
                                            "resistance and floor (one on a one-coil rig)")
     reflex: "ReflexState"

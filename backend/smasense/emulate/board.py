@@ -262,6 +262,9 @@ class FirmwareInLoopRig:
     def describe(self):
         return self.rig.describe()
 
+    def status(self) -> dict:
+        return self.rig.status()
+
     def apply(self, voltages) -> None:
         self.rig.apply(voltages)
 

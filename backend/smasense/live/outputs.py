@@ -58,6 +58,28 @@ class Outputs:
         return dropped
 
     # --- the manual voltage -------------------------------------------------------------------------
+    def command_duty(self, duty: float | dict[str, float]) -> dict[str, float]:
+        """The operator's output as PWM duty (0..1), on a board rig (docs/firmware.md): each duty as the
+        voltage of the same mean power from the board's supply, ``V = V_s sqrt(d)``, then as
+        :meth:`command_voltage`. Returns the duty in force per actuator."""
+        V_s = self.description.details.get("supply_V")
+        if V_s is None:
+            raise CommandRejected("this rig's coils are on supplies: command a voltage ({\"voltage\": 1.5})")
+        wanted = duty if isinstance(duty, dict) else (
+            {self.actuators[0]: duty} if len(self.actuators) == 1 else None)
+        if wanted is None:
+            raise CommandRejected(f"this rig has {len(self.actuators)} actuators: give a duty per name "
+                                  f"({self.actuators})")
+        for name, d in wanted.items():
+            if not isinstance(d, (int, float)) or not math.isfinite(d) or not 0.0 <= d <= 1.0:
+                raise CommandRejected(f"{name}: duty must be within 0..1")
+        cap = float(self.description.details.get("duty_cap", 1.0))
+        over = {n: d for n, d in wanted.items() if d > cap + 1e-9}
+        if over:
+            raise CommandRejected(f"duty {over} above the board's cap {cap:g}")
+        volts = self.command_voltage({n: min(V_s * math.sqrt(d), self.description.V_max_V) for n, d in wanted.items()})
+        return {n: round((v / V_s) ** 2, 6) for n, v in volts.items()}
+
     def command_voltage(self, voltage_V: float | dict[str, float]) -> dict[str, float]:
         """The operator's output: a voltage per named actuator (the others keep their command), or one
         number where the rig has one actuator. Checked whole before anything changes; returns the command

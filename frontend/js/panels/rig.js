@@ -185,6 +185,17 @@ export function estimatorText(est) {
   return models.join(", ") + thresholds + outside;
 }
 
+/** A board rig (docs/firmware.md) as a reader says it: its firmware, each channel's duty, its trips and the
+ * lines lost or garbled on the way. */
+export function boardText(rig) {
+  const b = rig.rig.board, st = rig.board || {};
+  const duty = Object.entries(st.duty || {}).map(([a, d]) => `${a} ${d === null ? "–" : d.toFixed(3)}`).join(", ");
+  const trips = Object.entries(st.trips || {});
+  return `, board ${b.board} (firmware ${b.version}, PWM ${b.pwm_hz} Hz), duty ${duty || "–"}` +
+    (trips.length ? `, TRIPPED ${trips.map(([c, why]) => `channel ${c} ${why.replace(/_/g, " ")}`).join("; ")}` : "") +
+    `, lines lost ${st.lost ?? 0}, garbled ${st.garbled ?? 0} here / ${st.board_garbled ?? 0} at the board`;
+}
+
 /** Status at a glance: which rig, the supervisor's model, the estimator, stream continuity, the database. */
 export function showStatus(rig) {
   const kind = rig.rig.kind === "sim" ? "simulated" : rig.sim ? "emulated" : "hardware";
@@ -198,7 +209,7 @@ export function showStatus(rig) {
   const guard = prot.length ? ", supply protection " + prot.map(([a, p]) => (prot.length > 1 ? `${a} ` : "") +
     (p.ovp_tripped || p.ocp_tripped ? `TRIPPED (${p.ovp_tripped ? "over-voltage" : "over-current"})`
       : `OVP ${p.ovp_V} V, OCP ${p.ocp_A === null ? "at the current limit" : `${p.ocp_A} A`}`)).join("; ") : "";
-  el.textContent = `rig: ${kind}` + (rig.rig.kind === "hardware" ? supply + guard : "") +
+  el.textContent = `rig: ${kind}` + (rig.rig.board ? boardText(rig) : rig.rig.kind === "hardware" ? supply + guard : "") +
     (rig.achieved_rate_hz ? `, ${loopRate(rig)}` : "");
   const sup = rig.supervisor.run || rig.supervisor.active;
   $("st-thermal").textContent = sup ? `thermal model ${sup.thermal_model_id ?? "(run's)"} (${sup.input}), T_max ${sup.T_max} °C` +

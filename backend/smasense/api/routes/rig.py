@@ -79,6 +79,9 @@ def rig_state(session: SessionDep, request: Request) -> dict:
     io_stats = getattr(session.rig, "io_stats", None)     # hardware rigs time their instruments
     if io_stats is not None:
         state["io"] = io_stats()
+    board = getattr(session.rig, "status", None)          # a board rig: its duties, trips, lost and garbled lines
+    if board is not None:
+        state["board"] = board()
     return state
 
 
@@ -89,6 +92,10 @@ def emergency_stop(session: SessionDep) -> dict:
 
 @router.post("/output", dependencies=Writer)
 def set_output(cmd: OutputCommand, session: SessionDep) -> dict:
+    if cmd.duty is not None:
+        duty = session.outputs.command_duty(cmd.duty)
+        return {"duty": duty, "voltage": dict(session.outputs.manual_V)}
+    assert cmd.voltage is not None
     return {"voltage": session.outputs.command_voltage(cmd.voltage)}
 
 

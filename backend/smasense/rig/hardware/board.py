@@ -337,7 +337,8 @@ class BoardRig:
         d = self.driver
         return {"lost": d.lost, "garbled": d.garbled, "board_garbled": d.board_garbled, "resets": d.resets,
                 "trips": {str(c): cause for c, cause in d.trips.items()},
-                "duty": dict(zip(self.channels, d.sample.duty)) if d.sample else None}
+                "duty": {name: d.sample.duty[ch] for name, ch in self.channels.items() if ch < len(d.sample.duty)}
+                if d.sample else None}
 
     def apply(self, voltages: dict[str, float] | float) -> None:
         if not isinstance(voltages, dict):
