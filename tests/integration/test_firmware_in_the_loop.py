@@ -14,9 +14,12 @@ from smasense.control.babbling import BabblingParams, BabblingPlan
 from smasense.control.plans import HoldPlan, ThermalCalibrationParams, ThermalCalibrationPlan
 from smasense.control.supervisor import Supervisor
 from smasense.emulate.board import FirmwareInLoopRig, HostBoard, build
+from smasense.estimation.live import live_estimator
+from smasense.estimation.registry import Registry
 from smasense.experiments.batch import fit_thermal_samples, run_plan
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
+from smasense.storage import Storage
 from tests.conftest import require
 
 
@@ -30,7 +33,9 @@ def board_rig(lib, seed: int = 3) -> FirmwareInLoopRig:
     return FirmwareInLoopRig(SimulatedRig(seed=seed, clock=SimClock(None)), HostBoard(lib), clock=SimClock(None))
 
 
-def test_a_thermal_calibration_and_a_supervised_babbling_run_through_the_firmware(lib):
+def test_the_papers_workflow_through_the_firmware(lib, tmp_path):
+    """A thermal calibration, a supervised babbling run, a plate's contact data, a contact-force model, and a
+    push seen live: every sample measured by the board."""
     rig = board_rig(lib)
     assert rig.describe().details["board"]["role"] == "driver"
     cal, reason = run_plan(rig, ThermalCalibrationPlan(ThermalCalibrationParams(steps_V=[1.2, 2.3, 0.7, 2.0],
@@ -54,6 +59,40 @@ def test_a_thermal_calibration_and_a_supervised_babbling_run_through_the_firmwar
     assert np.nanmax(b["T"]) <= T_max + 3.0, "the supervisor held the thermocouple the board reads"
     assert np.nanmax(b["theta"]) - np.nanmin(b["theta"]) > 10, "the limb babbled"
     assert rig.driver.lost == 0 and rig.driver.garbled == 0 and rig.driver.board_garbled == 0
+
+    # the contact data through the board: babbling against a plate 20 mm from the tip (the board's load cell
+    # is the plate), a contact-force model fitted on it and the free run, and a finger push seen live
+    rig.physics.set_scenario(plate_mm=20.0)
+    plate = BabblingPlan(BabblingParams(T_max=120.0, n_setpoints=3, hold_s=25.0, seed=4, setpoint_range=[15, 45]),
+                         rig.describe().V_max_V, 0.05, rig.layout)
+    pressed, reason = run_plan(rig, plate, rate_hz=20.0, supervisor=Supervisor(fit.model, 120.0, 0.8))
+    assert reason == "completed", reason
+    assert max(s["F_ext"] or 0 for s in pressed) > 0.05, "the board's load cell read the plate"
+    rig.physics.set_scenario(plate_mm=None)
+    st = Storage(f"sqlite:///{tmp_path / 'board.db'}")
+    try:
+        ids = [st.import_run("babbling", {}, rows, columns=rig.layout.columns())["id"] for rows in (samples, pressed)]
+        reg = Registry(st)
+        m = reg.fit(kind="contact_force", run_ids=ids, inputs=["T", "R", "theta"], degree=2, folds=3, shuffle=False,
+                    T_max=None, regimes="auto")
+        reg.calibrate_threshold(m["id"], objective="f1", contact_floor_N=0.05, high_force_N=None, run_ids=None)
+        st.activate_model(m["id"])
+        est = live_estimator(st, rig.layout)
+    finally:
+        st.close()
+
+    class PushAt(HoldPlan):
+        def command(self, t_s, sample):
+            if abs(t_s - 20.0) < 1e-6:
+                rig.physics.push(0.4, 3.0)
+            return super().command(t_s, sample)
+
+    live, reason = run_plan(rig, PushAt("coil", 2.2, duration_s=26.0, start_s=0.5), rate_hz=20.0, estimator=est)
+    assert reason == "completed", reason
+    during = [s for s in live if 20.0 <= s["t"] <= 23.0]
+    before = [s for s in live if 15.0 <= s["t"] < 20.0 and s["F_hat"] is not None]
+    assert max(s["contact"] or 0 for s in during) >= 1, "the live indicator saw the push through the board"
+    assert max(s["F_hat"] or 0 for s in during) > max(s["F_hat"] for s in before) + 0.03
     rig.close()
 
 
