@@ -104,6 +104,19 @@ def _number(text: str) -> int | None:
         return None
 
 
+# what each field of the board's lines can be, in its own units: a value outside is no value (and counted)
+RANGES = {"duty": (0, 1000), "bus_mV": (0, 32_000), "current_mA": (-3_300, 3_300), "T_centi": (-5_000, 40_000),
+          "force_mN": (-50_000, 50_000), "bend": (0, 1023)}
+
+
+def _within(value: int | None, what: str) -> tuple[int | None, bool]:
+    """``value`` if it is in its field's range, else None; and whether it was refused."""
+    if value is None:
+        return None, False
+    lo, hi = RANGES[what]
+    return (value, False) if lo <= value <= hi else (None, True)
+
+
 @dataclass
 class Sample:
     """The latest fast line: the board's time (us), its flags and per channel the applied duty (0..1),
@@ -131,6 +144,7 @@ class Board:
     bend_counts: int | None = None
     board_garbled: int = 0              # lines the board rejected (its count)
     garbled: int = 0                    # lines from the board that failed their frame or checksum here
+    out_of_range: int = 0               # values outside what their field can be: taken as no value
     lost: int = 0                       # sample lines missing from the sequence
     resets: int = 0                     # identifications seen after the first: the board restarted
     trips: dict[int, str] = field(default_factory=dict)
@@ -163,10 +177,11 @@ class Board:
             if n < 0 or values[0] is None:
                 self.garbled += 1
                 return
-            self.T_C = [None if v is None else v / 100.0 for v in values[1:1 + n]]
-            mN = values[1 + n]
+            T = [self._checked(v, "T_centi") for v in values[1:1 + n]]
+            self.T_C = [None if v is None else v / 100.0 for v in T]
+            mN = self._checked(values[1 + n], "force_mN")
             self.force_N = None if mN is None else mN / 1000.0
-            self.bend_counts = values[2 + n]
+            self.bend_counts = self._checked(values[2 + n], "bend")
             self.board_garbled = values[3 + n] or 0
         elif tag == "TRIP" and len(f) >= 2 and (c := _number(f[0])) is not None:
             self.trips[c] = f[1]
@@ -191,11 +206,17 @@ class Board:
         seq, t_us, flags = values[0], values[1], values[2]
         if self.sample is not None and seq > self.sample.seq + 1:
             self.lost += seq - self.sample.seq - 1
-        ch = [values[3 + 3 * c: 6 + 3 * c] for c in range(n)]
+        ch = [(self._checked(values[3 + 3 * c], "duty"), self._checked(values[4 + 3 * c], "bus_mV"),
+               self._checked(values[5 + 3 * c], "current_mA")) for c in range(n)]
         self.sample = Sample(seq, t_us, bool(flags & 0x80), bool(flags & 0x40), flags & 0x3F,
                              [None if d is None else d / 1000.0 for d, _, _ in ch],
                              [None if v is None else v / 1000.0 for _, v, _ in ch],
                              [None if i is None else i / 1000.0 for _, _, i in ch])
+
+    def _checked(self, value: int | None, what: str) -> int | None:
+        kept, refused = _within(value, what)
+        self.out_of_range += refused
+        return kept
 
     def send(self, command: str, *args: int) -> None:
         self.link.write(frame(command, *args))
@@ -335,7 +356,8 @@ class BoardRig:
 
     def status(self) -> dict:
         d = self.driver
-        return {"lost": d.lost, "garbled": d.garbled, "board_garbled": d.board_garbled, "resets": d.resets,
+        return {"lost": d.lost, "garbled": d.garbled, "board_garbled": d.board_garbled,
+                "out_of_range": d.out_of_range, "resets": d.resets,
                 "trips": {str(c): cause for c, cause in d.trips.items()},
                 "duty": {name: d.sample.duty[ch] for name, ch in self.channels.items() if ch < len(d.sample.duty)}
                 if d.sample else None}
