@@ -35,22 +35,18 @@ def drive(image, seconds: float, *lines: bytes) -> list[Line]:
     return [p for p in parsed if p is not None]
 
 
-def test_the_image_fits_its_budgets_and_boots_saying_who_it_is_with_every_output_off(image):
-    lines = drive(image, 0.4)
-    ident = lines[0]
+def test_the_image_boots_saying_who_it_is_answers_its_uart_and_arms_nothing_without_its_sensors(image):
+    lines = drive(image, 0.8, frame("ID"), b"<ID>*00\n", frame("ARM", 500), frame("DUTY", 0, 600),
+                  frame("DUTY", 0, 100), frame("STREAM", 50))
+    ident = lines[0]                                       # unasked, once it is ready
     assert ident.tag == "ID" and "board=mega2560" in ident.fields and "role=driver" in ident.fields
     assert "thermocouples=0" in ident.fields and "current_sensors=0" in ident.fields
     missing = {x.fields for x in lines if x.tag == "MISSING"}
     assert {("thermocouple", "0"), ("current_sensor", "3"), ("load_cell",)} <= missing
-
-
-def test_its_uart_answers_refuses_garbled_lines_and_arms_nothing_without_its_sensors(image):
-    lines = drive(image, 0.8, frame("ID"), b"<ID>*00\n", frame("ARM", 500), frame("DUTY", 0, 600),
-                  frame("DUTY", 0, 100), frame("STREAM", 50))
     answers = [x for x in lines if x.tag in ("ID", "OK", "ERR", "TRIP")]
     assert [x.tag for x in answers][:3] == ["ID", "ID", "OK"], "the garbled ID is not answered"
     assert ("DUTY", "above_cap") in [x.fields for x in answers]
-    # armed with no current sensor and no thermocouple: every channel trips at once, nothing is driven
+    # armed with no current sensor and no thermocouple: the channel given a duty trips at once, nothing is driven
     trips = {x.fields for x in answers if x.tag == "TRIP"}
     assert {(str(c), "thermocouple_absent") for c in range(4)} | {(str(c), "current_sensor_absent")
                                                                    for c in range(4)} >= trips and trips

@@ -16,7 +16,7 @@ from smasense.rig.factory import RigConfigError, build_rig
 from tests.conftest import require
 from tests.waiting import wait_for, wait_run
 
-SPEED = 5.0
+SPEED = 10.0
 
 
 @pytest.fixture
