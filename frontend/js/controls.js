@@ -95,8 +95,15 @@ export function wire() {
     catch (e) { msg("reflex-msg", e.message); }
   };
   $("apply-voltage").onclick = async () => {
-    try { const r = await api("POST", "/api/rig/output", { voltage: parseFloat($("voltage-input").value) });
-      state.voltageEdited = false; msg("output-msg", `commanded ${r.voltage} V`); } catch (e) { msg("output-msg", e.message); }
+    const value = parseFloat($("voltage-input").value);
+    const board = state.rig && state.rig.rig.board;
+    try {
+      const r = await api("POST", "/api/rig/output", board ? { duty: value } : { voltage: value });
+      state.voltageEdited = false;
+      const name = Object.keys(r.voltage)[0];
+      msg("output-msg", board ? `commanded duty ${r.duty[name]} (${r.voltage[name].toFixed(3)} V of the same power)`
+        : `commanded ${r.voltage[name] ?? r.voltage} V`);
+    } catch (e) { msg("output-msg", e.message); }
   };
   $("estop").onclick = async () => {
     try { await api("POST", "/api/rig/stop"); $("voltage-input").value = 0; $("voltage-slider").value = 0;

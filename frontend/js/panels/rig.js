@@ -87,9 +87,16 @@ export async function refreshRig() {
     $("one-output").classList.toggle("hidden", multi);
     $("actuators").classList.toggle("hidden", !multi);
     if (multi) showActuators(rig);
-    else for (const id of ["voltage-input", "voltage-slider"]) {
-      $(id).max = rig.rig.V_max_V;
-      if (document.activeElement !== $(id) && !state.voltageEdited) $(id).value = rig.manual_V[rig.layout.actuators[0].name];
+    else {
+      // a board rig is commanded in its own unit, PWM duty (docs/firmware.md); a supply in volts
+      const Vs = rig.rig.board ? rig.rig.supply_V : null;
+      $("output-unit").textContent = Vs ? `Duty (0-${rig.rig.duty_cap})` : "Voltage (V)";
+      const V = rig.manual_V[rig.layout.actuators[0].name] || 0;
+      for (const id of ["voltage-input", "voltage-slider"]) {
+        $(id).max = Vs ? rig.rig.duty_cap : rig.rig.V_max_V;
+        $(id).step = Vs ? 0.005 : 0.05;
+        if (document.activeElement !== $(id) && !state.voltageEdited) $(id).value = Vs ? ((V / Vs) ** 2).toFixed(3) : V;
+      }
     }
     showSimLimbs(rig);
     state.runId = rig.run ? rig.run.id : null;
