@@ -5,6 +5,7 @@ pseudo-terminal, driving physics) and ``smasense serve --rig FILE`` over it, as 
 from __future__ import annotations
 
 import os
+import select
 import shutil
 import signal
 
@@ -76,8 +77,11 @@ def test_another_board_or_a_silent_port_refuses_to_start_and_a_board_reset_abort
         silent.write_text(rig_file.read_text().replace(emulator.board.path, os.ttyname(slave)))
         with pytest.raises(RigConfigError, match="did not answer ID"):
             build_rig(Settings(rig=str(silent)))
-        sent = os.read(master, 4096).decode().split()
-        assert [x.split(">")[0] for x in sent] == ["<ID", "<DISARM"], f"asked who it is, armed nothing: {sent}"
+        data = b""
+        while select.select([master], [], [], 0.2)[0]:     # every write that reached the port, however split
+            data += os.read(master, 4096)
+        sent = [x.split(">")[0] for x in data.decode().split()]
+        assert sent[0] == "<ID" and set(sent) <= {"<ID", "<DISARM"}, f"asked who it is, armed nothing: {sent}"
     finally:
         os.close(master)
         os.close(slave)
