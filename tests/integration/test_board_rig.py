@@ -38,8 +38,8 @@ def test_the_server_drives_the_board_and_the_board_floors_every_channel_when_the
         assert rig["rig"]["board"]["role"] == "driver" and rig["rig"]["supply_V"] == 3.2
         assert c.post("/api/runs", json={"kind": "manual"}).status_code == 201
         assert c.post("/api/rig/output", json={"voltage": 2.0}).status_code == 200
-        wait_for(lambda: emulator.board.state()["duty"]["coil"] > 0.35, "the board at the duty of 2.0 V", 30, 0.1)
-        assert emulator.board.state()["duty"]["coil"] == pytest.approx((2.0 / 3.2) ** 2, abs=0.01)
+        wait_for(lambda: abs(emulator.board.state()["duty"]["coil"] - (2.0 / 3.2) ** 2) < 0.01,
+                 "the board at the duty of 2.0 V: (2.0 / 3.2)^2", 30, 0.05)
         wait_for(lambda: ((c.get("/api/rig").json()["last_sample"] or {}).get("T") or 0) > 45,
                  "the coil heated through the board", 60, 0.2)
         state = c.get("/api/rig").json()
@@ -59,8 +59,9 @@ def test_the_server_drives_the_board_and_the_board_floors_every_channel_when_the
     srv.stop(signal.SIGKILL)                              # the server killed while heating
     wait_for(lambda: emulator.board.state()["silent"], "the board to notice the silent host", 10, 0.02)
     floor = 0.6e-3 / 0.04                                  # the sensing pulse's share of a period
-    wait_for(lambda: emulator.board.state()["duty"]["coil"] < 2 * floor, "the coil at its floor", 5, 0.02)
-    assert emulator.board.state()["duty"]["coil"] == pytest.approx(floor, abs=0.005)
+    # the emulator measures each 40-ms slice of the board's clock, which need not start with a PWM period: the
+    # slice of the change holds a piece of the last full period, the next ones the floor alone
+    wait_for(lambda: abs(emulator.board.state()["duty"]["coil"] - floor) < 0.003, "the coil at its floor", 5, 0.02)
 
 
 
