@@ -35,9 +35,10 @@ run: $(VENV)/.installed
 system-deps:
 	bash scripts/system-deps.sh
 
-# the board's firmware for the AVR (Debian's avr-gcc and Arduino core), its flash and RAM against their
-# budgets; `make flash PORT=/dev/ttyACM0` puts it on a board (docs/firmware.md)
-firmware:
+# the board's firmware for the AVR (Debian's gcc-avr, avr-libc and arduino-core-avr, with simavr and
+# libsimavr-dev for its test: system-deps installs them), its flash and RAM against their budgets;
+# `make flash PORT=/dev/ttyACM0` puts it on a board (docs/firmware.md)
+firmware: system-deps
 	$(MAKE) --no-print-directory -C firmware
 
 flash:

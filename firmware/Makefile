@@ -58,7 +58,7 @@ $(foreach b,$(BOARDS),$(eval $(call board_rules,$(b))))
 BOARD ?= mega
 flash: $(BUILD)/$(BOARD)/$(SKETCH).hex
 	@test -n "$(PORT)" || { echo "name the board's port: make flash PORT=/dev/ttyACM0"; exit 2; }
-	avrdude -p $($(BOARD)_MCU) -c $($(BOARD)_PROG) -P $(PORT) -b $(if $(filter mega,$(BOARD)),115200,115200) -D \
+	avrdude -p $($(BOARD)_MCU) -c $($(BOARD)_PROG) -P $(PORT) -b 115200 -D \
 	  -U flash:w:$<:i
 
 clean:

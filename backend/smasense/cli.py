@@ -395,6 +395,7 @@ def _emulate(args: argparse.Namespace) -> int:
     import signal
     import threading
 
+    from smasense.emulate.board import FirmwareError
     from smasense.emulate.emulator import Emulator
     from smasense.rig.sim import load_params
     from smasense.rig.sim.rig import load_coupling
@@ -408,7 +409,7 @@ def _emulate(args: argparse.Namespace) -> int:
     try:
         em = Emulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=args.profile,
                       bench_seed=args.bench_seed, coupling=coupling, board=args.board).start()
-    except (ValueError, RuntimeError) as exc:          # RuntimeError: the firmware did not build (no g++)
+    except (ValueError, FirmwareError) as exc:         # FirmwareError: the firmware did not build (no g++)
         print(f"smasense emulate: {exc}", file=sys.stderr)
         return 2
     close = em.close

@@ -99,3 +99,8 @@ def test_another_board_or_a_silent_port_refuses_to_start_and_a_board_reset_abort
         rows = c.get(f"/api/runs/{run['id']}/samples?format=json").json()["rows"]
         assert len(rows) >= 40 and all(r["T"] is not None for r in rows[10:]), "what was recorded is kept"
         assert emulator.board.state()["resets"] == 1
+    # the emulator's fault map reaches the board's junctions, checked whole first
+    with pytest.raises(ValueError, match="no actuator 'fwd'"):
+        emulator.set_faults({"board": {"open": {"fwd": True}}})
+    assert emulator.set_faults({"board": {"open": {"coil": True}}})["board"] == {"open": {"coil": True}}
+    assert emulator.board.coils.junction_status == {0: 0x10}

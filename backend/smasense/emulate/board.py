@@ -227,7 +227,6 @@ class FirmwareInLoopRig:
         self._t = 0.0
         self.coils.feed(sim.read().values)
         board.reset()
-        self._t0 = 0.0
         self.rig = BoardRig(self.layout, HostLink(board), channels={n: k for k, n in enumerate(self.names)},
                             supply_V=self.coils.V_s, clock=clock, cap=cap, T_trip_C=T_trip_C,
                             R_nominal_ohm=d.R_nominal_ohm, A_s_C=d.A_s_C, thermocouple_lag_s=d.thermocouple_lag_s,
@@ -313,7 +312,6 @@ class BoardDevice:
         self.path = os.ttyname(self._slave)
         self._tee = _Tee()
         self.listener = Board(self._tee)
-        self.faults = {"open": {n: False for n in self.coils.names}}
         self.dropped = 0                          # bytes the board wrote with no reader to take them
         self._hang_s = 0.0                        # a hang to make (its thread's): the watchdog resets the chip
         self._stop = threading.Event()
@@ -326,27 +324,31 @@ class BoardDevice:
         self._thread.start()
         return self
 
+    @property
+    def faults(self) -> dict:
+        """The faults set, read off the injected junction states: ``{"open": {actuator: bool}}``."""
+        return {"open": {n: k in self.coils.junction_status for k, n in enumerate(self.coils.names)}}
+
     def check_faults(self, **changes) -> None:
-        unknown = set(changes) - set(self.faults)
+        unknown = set(changes) - {"open"}
         if unknown:
             raise ValueError(f"unknown board faults {sorted(unknown)}; known: open")
         opened = changes.get("open") or {}
         if not isinstance(opened, dict):
             raise ValueError("faults.board.open: {actuator: true | false}")
         for name in opened:
-            if name not in self.faults["open"]:
+            if name not in self.coils.names:
                 raise ValueError(f"no actuator {name!r} on the board; its are {self.coils.names}")
 
     def set_faults(self, **changes) -> dict:
         self.check_faults(**changes)
         for name, on in (changes.get("open") or {}).items():
-            self.faults["open"][name] = bool(on)
             k = self.coils.names.index(name)
             if on:
                 self.coils.junction_status[k] = 0x10
             else:
                 self.coils.junction_status.pop(k, None)
-        return {"open": dict(self.faults["open"])}
+        return self.faults
 
     def hang(self, seconds: float = 0.3) -> None:
         """Make the board's loop hang for ``seconds`` of its clock (done by its own thread)."""
