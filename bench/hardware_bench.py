@@ -95,12 +95,12 @@ def loop_section(seconds: float) -> None:
 
 def camera_section(trials: int) -> None:
     from smasense.emulate.camera import MjpegCamera
-    from smasense.emulate.emulator import chain_tags
+    from smasense.geometry import GROUP_CHAIN
     from smasense.rig.hardware.camera import AprilTagCamera, OpenCVSource
 
     theta = {"deg": 0.0}
-    cam = MjpegCamera(lambda: theta["deg"], chain_tags(0), fps=30.0, seed=1).start()
-    driver = AprilTagCamera(OpenCVSource(cam.url), chain_tags(0)).start()
+    cam = MjpegCamera(lambda: theta["deg"], list(GROUP_CHAIN.segments()["limb0"]), fps=30.0, seed=1).start()
+    driver = AprilTagCamera(OpenCVSource(cam.url), list(GROUP_CHAIN.segments()["limb0"])).start()
     lat = []
     try:
         while driver.read_latest(0.5) is None:

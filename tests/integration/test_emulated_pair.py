@@ -1,13 +1,12 @@
 """The paper's limb with both coils on emulated hardware (``smasense emulate --rig sim:pair``): a rig file
-with a supply channel and a thermocouple per actuator and a camera per limb, read by the unchanged drivers
+with a supply channel and a thermocouple per actuator and a camera (one chain over two limbs on the group's
+rig), read by the unchanged drivers
 through a real server; each coil commanded on its own channel; a transport fault on one coil's
 thermocouple floors both."""
 
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 import tomllib
 
 import pytest
@@ -83,21 +82,53 @@ def test_each_limbs_bend_sensor_takes_faults_as_the_one_coil_emulators_does(emul
             control._call("PUT", "/faults", {"bend_sensor": {"limb9": {"silent": True}}})
 
 
-def test_emulate_two_limbs_writes_a_rig_file_with_four_coils_and_two_cameras(tmp_path):
-    out = tmp_path / "two.toml"
-    proc = subprocess.Popen([sys.executable, "-m", "smasense.cli", "emulate", "--rig", "sim:two-limbs", "--rig-file",
-                             str(out), "--seed", "1"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+def test_two_limbs_one_camera_gives_both_angles_from_one_chain(tmp_path):
+    """The group's rig (issue 46, part 5): the emulator's one camera renders the chain 101-109 over both limbs
+    (the base 105 shared); its rig file gives one [camera] with the chain, and the hardware rig built from it
+    reads each limb's angle from the same frames. Heating limb0's coil bends limb0 and not limb1; the chain's
+    last tag hidden loses limb1's angle and keeps limb0's."""
+    from smasense.geometry import GROUP_CHAIN
+    from smasense.rig.hardware.description import build_hardware_rig
+
+    emulator = Emulator("sim:two-limbs", seed=1, speed=SPEED).start()
+    rig = None
     try:
-        line = proc.stdout.readline()             # the emulator writes the file, then says so
-        assert "instruments up" in line, line
+        out = emulator.write_rig_file(tmp_path / "two.toml")
         doc = tomllib.loads(out.read_text())
+        assert [a["name"] for a in doc["actuators"]] == ["limb0_fwd", "limb0_rev", "limb1_fwd", "limb1_rev"]
+        assert [a["channel"] for a in doc["actuators"]] == [1, 2, 3, 4]
+        assert {k: doc["camera"][k] for k in ("tags", "base", "limbs")} == {
+            "tags": list(GROUP_CHAIN.tags), "base": 105, "limbs": ["limb0", "limb1"]}
+        assert all("camera" not in limb for limb in doc["limbs"])
+        spec = load_spec(out)
+        assert {limb: list(chain.segments()[limb]) for limb, (_, chain) in spec.parts().cameras().items()} == {
+            "limb0": [101, 102, 103, 104, 105], "limb1": [105, 106, 107, 108, 109]}
+        assert spec.layout().columns()[:3] == ("t", "u_nom.limb0_fwd", "u_nom.limb0_rev")
+        rig = build_hardware_rig(spec, base_dir=tmp_path).connect()
+        cams = {id(rig.cameras[limb].device) for limb in ("limb0", "limb1")}
+        assert len(cams) == 1, "one camera behind both limbs"
+        truth = {limb: emulator.bench.theta_deg(limb) for limb in ("limb0", "limb1")}
+
+        def thetas():
+            s = rig.read().values
+            return s["theta.limb0"], s["theta.limb1"]
+
+        wait_for(lambda: None not in thetas(), "both limbs' angles from the one camera", 20)
+        rig.apply({"limb0_fwd": 2.5})
+        bent = wait_for(lambda: (a := thetas())[0] is not None and a[0] > 15 and a, "limb0 to bend", 60)
+        assert abs(bent[1]) < 3.0, f"limb1 bent with limb0's coil: {bent}"
+        wait_for(lambda: (a := thetas())[0] is not None and abs(a[0] - truth["limb0"]()) < 3.0
+                 and a[1] is not None and abs(a[1] - truth["limb1"]()) < 3.0,
+                 "each limb's angle to agree with its own truth (within 3 deg)", 30)
+        rig.apply({"limb0_fwd": 0.0})
+        emulator.set_faults({"camera": {"lose_tag": True}})        # 109, the chain's last: limb1's tip
+        wait_for(lambda: (a := thetas())[1] is None and a[0] is not None, "limb1 lost, limb0 still seen", 20)
+        with pytest.raises(ValueError, match="chain"):
+            emulator.set_faults({"camera": {"limb1": {"freeze": True}}})
     finally:
-        proc.terminate()
-        proc.wait(timeout=20)
-    assert [a["name"] for a in doc["actuators"]] == ["limb0_fwd", "limb0_rev", "limb1_fwd", "limb1_rev"]
-    assert [a["channel"] for a in doc["actuators"]] == [1, 2, 3, 4]
-    assert [limb["camera"]["tags"] for limb in doc["limbs"]] == [[101, 102, 103, 104, 105], [105, 106, 107, 108, 109]]
-    assert load_spec(out).layout().columns()[:3] == ("t", "u_nom.limb0_fwd", "u_nom.limb0_rev")
+        if rig is not None:
+            rig.close()
+        emulator.close()
 
 
 @pytest.mark.parametrize("bad, says", [

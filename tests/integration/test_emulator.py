@@ -8,7 +8,8 @@ import math
 import pytest
 
 from smasense.emulate.camera import MjpegCamera
-from smasense.emulate.emulator import Emulator, chain_tags
+from smasense.emulate.emulator import Emulator
+from smasense.geometry import GROUP_CHAIN
 from smasense.rig.base import DeviceNotConnectedError
 from smasense.rig.hardware.camera import AprilTagCamera, OpenCVSource
 from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply, ValidationError
@@ -106,8 +107,8 @@ def test_thermocouple_and_force_plate_on_ptys(emulator):
 def test_the_camera_angle_from_rendered_frames_is_within_half_a_degree(tmp_path):
     """cv2.VideoCapture on the MJPEG stream, tag detection, the chain angle: against the angle rendered."""
     theta = {"deg": 0.0}
-    cam = MjpegCamera(lambda: theta["deg"], chain_tags(0), fps=30.0, seed=1).start()
-    driver = AprilTagCamera(OpenCVSource(cam.url), chain_tags(0)).start()
+    cam = MjpegCamera(lambda: theta["deg"], list(GROUP_CHAIN.segments()["limb0"]), fps=30.0, seed=1).start()
+    driver = AprilTagCamera(OpenCVSource(cam.url), list(GROUP_CHAIN.segments()["limb0"])).start()
     try:
         errors = []
         for target in range(0, 46, 5):
@@ -137,7 +138,7 @@ def test_the_emulated_limb_bends_when_heated(emulator):
     """The camera renders the simulated limb: heat it through the supply and the angle follows."""
     t = VisaTransport(emulator.psu.resource, timeout_ms=1000)
     t.open()
-    driver = AprilTagCamera(OpenCVSource(emulator.cameras["limb"].url), chain_tags(0)).start()
+    driver = AprilTagCamera(OpenCVSource(emulator.cameras["limb"].url), list(GROUP_CHAIN.segments()["limb0"])).start()
     try:
         psu = ScpiPowerSupply(t, V_range=(0.0, 3.2))
         wait_for(lambda: driver.read_latest(0.5) is not None, "a first angle")

@@ -29,16 +29,17 @@ import numpy as np
 
 from smasense.columns import COLUMNS, UNITS
 from smasense.errors import DatasetError
-from smasense.geometry import link_angle_deg
+from smasense.geometry import GROUP_CHAIN, link_angle_deg
 from smasense.layout import Actuator, Layout, Limb, split_column, two_limbs
 from smasense.limits import MAX_HEADER_LINE_BYTES
 from smasense.limits import MAX_UPLOAD_ROWS as MAX_ROWS
 
 # the group's two-limb rig (docs/real-data.md): the thermocouple each coil heats, the
-# tags along each limb, and which coil each recording moves (the files that have motion)
+# tags along each limb (the halves of its one camera's chain, GROUP_CHAIN: 101-109, the base 105 shared),
+# and which coil each recording moves (the files that have motion)
 COIL_THERMOCOUPLES = {"limb0_rev": "MCPtemp_0", "limb0_fwd": "MCPtemp_1", "limb1_fwd": "MCPtemp_2",
                       "limb1_rev": "MCPtemp_3"}
-LIMB_TAGS = {"limb0": [101, 102, 103, 104, 105], "limb1": [105, 106, 107, 108, 109]}
+LIMB_TAGS = {limb: list(tags) for limb, tags in GROUP_CHAIN.segments().items()}
 RECORDINGS = {"2023-4-5_103045": "limb0_rev", "2023-4-5_103831": "limb0_fwd", "2023-4-5_105056": "limb1_fwd"}
 
 
@@ -371,7 +372,7 @@ def parse_whole_table(data: bytes, *, max_rows: int | None = None) -> tuple[list
         TIMESTAMP,
         *(c for a in coils for c in _actuator_columns(a)),
         *(COIL_THERMOCOUPLES[a] for a in coils),
-        *(f"tagid_{x}_{tag}" for tag in sorted({t for tags in LIMB_TAGS.values() for t in tags}) for x in ("x", "y")),
+        *(f"tagid_{x}_{tag}" for tag in GROUP_CHAIN.tags for x in ("x", "y")),
     ]
     columns = layout.columns()
     bend, silent = _bend_columns(f, list(LIMB_TAGS))
@@ -384,8 +385,10 @@ def parse_whole_table(data: bytes, *, max_rows: int | None = None) -> tuple[list
             duty, nominal = spelled[a]
             sample[f"u.{a}"], sample[f"u_nom.{a}"] = values[duty], values[nominal]
             sample[f"T.{a}"] = values[COIL_THERMOCOUPLES[a]]
-        for limb, tags in LIMB_TAGS.items():
-            sample[f"theta.{limb}"] = _theta(values, tuple(tags), 1)
+        seen = {tag: xy for tag in GROUP_CHAIN.tags                   # (0, 0): the tag was not detected
+                if (xy := (values[f"tagid_x_{tag}"], values[f"tagid_y_{tag}"])) != (0.0, 0.0)}
+        for limb, theta in GROUP_CHAIN.angles(seen).items():            # both limbs' angles from one frame
+            sample[f"theta.{limb}"] = theta
         for limb, col in bend.items():
             sample[f"bend.{limb}"] = values[col]
         table.add(sample)
@@ -394,7 +397,9 @@ def parse_whole_table(data: bytes, *, max_rows: int | None = None) -> tuple[list
         _check_temperatures(COIL_THERMOCOUPLES[a], table.column(f"T.{a}"))
     params = _ctrl_params(f) | {
         "mapping": {"layout": "two-limbs", "thermocouples": dict(COIL_THERMOCOUPLES),
-                    "tags": {k: list(v) for k, v in LIMB_TAGS.items()}, "theta_sign": 1},
+                    "tags": {k: list(v) for k, v in LIMB_TAGS.items()}, "theta_sign": 1,
+                    "chain": {"tags": list(GROUP_CHAIN.tags), "base": GROUP_CHAIN.base,
+                              "limbs": list(GROUP_CHAIN.limbs)}},
         "gamma": f.ctrl.get("supervisor_gamma"), "T_max": f.ctrl.get("temp_constraint"),
         "theta_lost_rows": {limb: int(np.isnan(table.column(f"theta.{limb}")).sum()) for limb in LIMB_TAGS},
         "bend": {"imported": {k: v for k, v in bend.items()}, "not_logged": {k: v for k, v in silent.items()}},

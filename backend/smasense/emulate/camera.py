@@ -1,5 +1,6 @@
 """A camera OpenCV can open: an MJPEG stream over HTTP on loopback, rendering the limb's AprilTag
-chain (36h11) at the simulated bending angle.
+chain (36h11) at the simulated bending angle, or one chain over two limbs (the group's rig: tags 101-109,
+the shared base 105 at the frame's centre, each limb bent by its own angle; :class:`TagChain`).
 
 The tags sit on a constant-curvature arc, as on the paper's limb; with five equally spaced tags the
 chain angle (first link to last link, what the camera driver measures) is 3/4 of the arc's total
@@ -18,9 +19,11 @@ import threading
 import time
 from dataclasses import asdict, dataclass
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
+
+from smasense.geometry import TagChain
 
 log = logging.getLogger(__name__)
 
@@ -29,30 +32,60 @@ SPACING_PX, TAG_PX = 110.0, 60
 ORIGIN = (70.0, 340.0)
 
 
+CHAIN_SIZE = (1040, 480)     # a chain over two limbs: four spacings either side of the base, bent either way
+
+
 def render_chain(theta_deg: float, tags: list[int], *, hide: frozenset[int] | set[int] = frozenset(),
                  origin: tuple[float, float] = ORIGIN) -> np.ndarray:
     """A grayscale frame of the tag chain bent so that its chain angle is ``theta_deg`` (ccw as viewed);
     ``origin``: the first tag's centre (mid-height for a limb that bends both ways)."""
+    return render_arcs([(list(tags), 0.0, theta_deg)], origin, (WIDTH, HEIGHT), hide)
+
+
+def render_tag_chain(chain: TagChain, theta_deg: Mapping[str, float], *, hide: frozenset[int] | set[int] = frozenset(),
+                     origin: tuple[float, float] | None = None) -> np.ndarray:
+    """A frame of ``chain`` with each limb at its angle: one limb as :func:`render_chain`; two from the shared
+    base at the frame's centre, the first limb drawn leftwards (walked from its base outwards, so against
+    its chain order: its angle's sign turns) and the second rightwards."""
+    if len(chain.limbs) == 1:
+        return render_chain(theta_deg[chain.limbs[0]], list(chain.tags), hide=hide, origin=origin or ORIGIN)
+    first, second = (chain.segments()[limb] for limb in chain.limbs)
+    w, h = CHAIN_SIZE
+    return render_arcs([(list(reversed(first)), 180.0, -theta_deg[chain.limbs[0]]),
+                        (list(second), 0.0, theta_deg[chain.limbs[1]])], origin or (w / 2, h / 2), CHAIN_SIZE, hide)
+
+
+def render_arcs(arcs: list[tuple[list[int], float, float]], origin: tuple[float, float], size: tuple[int, int],
+                hide: frozenset[int] | set[int] = frozenset()) -> np.ndarray:
+    """Tags on constant-curvature arcs from ``origin``: each arc's tags in walking order, its heading at the
+    origin (deg, ccw as viewed from +x) and the chain angle it bends by (first link to last, ccw)."""
     import cv2
 
-    img = np.full((HEIGHT, WIDTH), 255, np.uint8)
-    n = len(tags)
-    bend = math.radians(theta_deg) * (n - 1) / (n - 2)          # total bend of the arc
-    kappa = bend / ((n - 1) * SPACING_PX) if abs(bend) > 1e-9 else 0.0
+    width, height = size
+    img = np.full((height, width), 255, np.uint8)
     half = TAG_PX // 2
-    for k, tag in enumerate(tags):
-        s = k * SPACING_PX
-        x, y = (math.sin(kappa * s) / kappa, (1 - math.cos(kappa * s)) / kappa) if kappa else (s, 0.0)
-        cx, cy = origin[0] + x, origin[1] - y                    # image y down: bend upwards
-        x0, y0 = int(math.floor(cx)) - half - 1, int(math.floor(cy)) - half - 1
-        if tag in hide or not (0 <= x0 and x0 + TAG_PX + 3 <= WIDTH and 0 <= y0 and y0 + TAG_PX + 3 <= HEIGHT):
-            continue
-        # placed at sub-pixel precision (a rounded position would cost up to 0.5 deg of chain angle)
-        fx, fy = cx - math.floor(cx), cy - math.floor(cy)
-        shift = np.array([[1, 0, 1 + fx], [0, 1, 1 + fy]], np.float32)
-        patch = cv2.warpAffine(_marker(tag), shift, (TAG_PX + 3, TAG_PX + 3), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_CONSTANT, borderValue=255)
-        img[y0: y0 + TAG_PX + 3, x0: x0 + TAG_PX + 3] = patch
+    for tags, heading_deg, theta in arcs:
+        n = len(tags)
+        h0 = math.radians(heading_deg)
+        bend = math.radians(theta) * (n - 1) / (n - 2)          # total bend of the arc
+        kappa = bend / ((n - 1) * SPACING_PX) if abs(bend) > 1e-9 else 0.0
+        for k, tag in enumerate(tags):
+            s = k * SPACING_PX
+            if kappa:
+                x = (math.sin(h0 + kappa * s) - math.sin(h0)) / kappa
+                y = (math.cos(h0) - math.cos(h0 + kappa * s)) / kappa
+            else:
+                x, y = s * math.cos(h0), s * math.sin(h0)
+            cx, cy = origin[0] + x, origin[1] - y                    # image y down: bend upwards
+            x0, y0 = int(math.floor(cx)) - half - 1, int(math.floor(cy)) - half - 1
+            if tag in hide or not (0 <= x0 and x0 + TAG_PX + 3 <= width and 0 <= y0 and y0 + TAG_PX + 3 <= height):
+                continue
+            # placed at sub-pixel precision (a rounded position would cost up to 0.5 deg of chain angle)
+            fx, fy = cx - math.floor(cx), cy - math.floor(cy)
+            shift = np.array([[1, 0, 1 + fx], [0, 1, 1 + fy]], np.float32)
+            patch = cv2.warpAffine(_marker(tag), shift, (TAG_PX + 3, TAG_PX + 3), flags=cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_CONSTANT, borderValue=255)
+            img[y0: y0 + TAG_PX + 3, x0: x0 + TAG_PX + 3] = patch
     return img
 
 
@@ -85,11 +118,18 @@ class CameraFaults:
 
 
 class MjpegCamera:
-    """``http://127.0.0.1:PORT/stream.mjpg`` at ``fps`` frames a second of wall time."""
+    """``http://127.0.0.1:PORT/stream.mjpg`` at ``fps`` frames a second of wall time: one limb's chain
+    (``theta_deg`` its angle, ``tags`` its ids), or a :class:`TagChain` over two limbs with ``theta_deg``
+    each limb's angle by name."""
 
-    def __init__(self, theta_deg: Callable[[], float], tags: list[int], *, fps: float = 30.0, port: int = 0,
-                 noise: float = 2.0, seed: int | None = None, origin: tuple[float, float] = ORIGIN) -> None:
-        self.theta_deg, self.tags, self.fps, self.noise, self.origin = theta_deg, list(tags), fps, noise, origin
+    def __init__(self, theta_deg: Callable[[], float] | Mapping[str, Callable[[], float]], tags: list[int] | TagChain,
+                 *, fps: float = 30.0, port: int = 0, noise: float = 2.0, seed: int | None = None,
+                 origin: tuple[float, float] | None = None) -> None:
+        self.chain = tags if isinstance(tags, TagChain) else TagChain(tuple(tags))
+        self.angles = dict(theta_deg) if isinstance(theta_deg, Mapping) else {self.chain.limbs[0]: theta_deg}
+        if set(self.angles) != set(self.chain.limbs):
+            raise ValueError(f"an angle for each limb of the chain {list(self.chain.limbs)}, not {sorted(self.angles)}")
+        self.tags, self.fps, self.noise, self.origin = list(self.chain.tags), fps, noise, origin
         self._rng = np.random.default_rng(seed)
         self.faults = CameraFaults()
         self.frames_sent = 0
@@ -152,7 +192,8 @@ class MjpegCamera:
         if self.faults.freeze and self._frozen is not None:
             return self._frozen
         hide = {self.tags[-1]} if self.faults.lose_tag else set()
-        frame = render_chain(self.theta_deg(), self.tags, hide=hide, origin=self.origin)
+        frame = render_tag_chain(self.chain, {limb: angle() for limb, angle in self.angles.items()}, hide=hide,
+                                 origin=self.origin)
         if self.noise:
             frame = np.clip(frame + self._rng.normal(0.0, self.noise, frame.shape), 0, 255).astype(np.uint8)
         ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, 90])

@@ -1,18 +1,19 @@
 """The emulator of a rig of any layout (``smasense emulate --rig sim|sim:pair|sim:two-limbs``): the
 simulator behind one SCPI supply with a channel per coil, a serial thermocouple per coil, and per limb a
-serial force plate, a bend sensor's bridge and an MJPEG camera of that limb's tag chain; the control API;
-and the rig description that points at them. One coil is the layout of one actuator on one limb.
+serial force plate and a bend sensor's bridge, an MJPEG camera of the tag chain; the control API; and the
+rig description that points at them. One coil is the layout of one actuator on one limb.
 
 The supply answers the generic SCPI set and the Rigol DP800 and Keysight E36xx channel syntaxes
 (``:SOUR2:VOLT``, ``(@2)``) with as many channels as coils; a DP832 has three, so a real four-coil bench
-would use two supplies or a four-channel one (the rig file names a supply per actuator, either way). Each
-limb's camera renders that limb's own chain (its angle relative to its base); the group's rig has one
-chain over both limbs, which the hardware driver reads as one camera per limb here.
+would use two supplies or a four-channel one (the rig file names a supply per actuator, either way). The
+camera renders one limb's chain (tags 101-105), or on two limbs the group's one chain over both
+(:data:`smasense.geometry.GROUP_CHAIN`: 101-109, the base 105 shared), which the rig file gives as one
+``[camera]`` and the driver reads as two angles from each frame.
 
 Faults, one map for every layout (``PUT /faults``): ``psu`` and ``sim`` (the simulator's sensor faults, as
 ``PUT /api/rig/sim/faults``) take their fields; ``thermocouple``, ``force_plate``, ``bend_sensor`` and
-``camera`` take ``{name: {fault: bool}}`` by actuator or limb name, or the fields themselves where the
-rig has one of that instrument.
+``camera`` take ``{name: {fault: bool}}`` by actuator or limb name (the camera over two limbs is ``chain``),
+or the fields themselves where the rig has one of that instrument.
 """
 
 from __future__ import annotations
@@ -23,11 +24,13 @@ from typing import Any, Mapping, Protocol
 
 from smasense.emulate import Faultable
 from smasense.emulate.board import LOAD_CELL_COUNTS_PER_N
-from smasense.emulate.camera import ORIGIN, MjpegCamera
+from smasense.emulate.camera import MjpegCamera
 from smasense.emulate.control import ControlServer
 from smasense.emulate.limb import EmulatedBench
 from smasense.emulate.scpi import ScpiInstrument, ScpiServer
 from smasense.emulate.serial_dev import PtyDevice, StreamingPtyDevice
+from smasense.geometry import GROUP_CHAIN, TagChain
+from smasense.layout import Layout
 from smasense.rig.sim import SimParams
 from smasense.rig.sim.kernel import CouplingParams
 
@@ -44,9 +47,15 @@ class Instrument(Faultable, Protocol):
     faults: Any
 
 
-def chain_tags(limb_index: int) -> list[int]:
-    """The tag ids of a limb's chain: 101-105 for the first, 105-109 for the second (the group's chain)."""
-    return [101 + 4 * limb_index + k for k in range(5)]
+def emulated_chain(layout: Layout) -> TagChain:
+    """The chain the emulator's camera renders: the group's (101-109, the base 105) over a layout's two limbs,
+    its first limb's half (101-105) on a layout of one."""
+    names = tuple(limb.name for limb in layout.limbs)
+    if len(names) == 2:
+        return TagChain(GROUP_CHAIN.tags, names, base=GROUP_CHAIN.base)
+    if len(names) == 1:
+        return TagChain(GROUP_CHAIN.segments()[GROUP_CHAIN.limbs[0]], names)
+    raise ValueError(f"the emulator's camera spans one limb or two, not {len(names)}")
 
 
 class Emulator:
@@ -90,9 +99,10 @@ class Emulator:
         self.bends = {limb.name: StreamingPtyDevice(f"bend sensor {limb.name}", value(col("bend", limb.name)),
                                                     "{:.3f}", 100.0, seeded(70 + j))
                       for j, limb in enumerate(layout.limbs)}
-        self.cameras = {limb.name: MjpegCamera(self.bench.theta_deg(limb.name), chain_tags(j), fps=fps,
-                                               seed=seeded(90 + j), origin=MIDDLE if both_ways else ORIGIN)
-                        for j, limb in enumerate(layout.limbs)}
+        chain = self.chain = emulated_chain(layout)
+        camera = MjpegCamera({limb: self.bench.theta_deg(limb) for limb in chain.limbs}, chain, fps=fps,
+                             seed=seeded(90), origin=MIDDLE if both_ways and len(chain.limbs) == 1 else None)
+        self.cameras = {"chain" if len(chain.limbs) > 1 else chain.limbs[0]: camera}
         self.control = ControlServer(self)
 
     def _instruments(self) -> dict[str, Mapping[str, Instrument]]:
@@ -120,6 +130,19 @@ class Emulator:
                 log.exception("closing %s", type(part).__name__)
 
     # --- the rig description -------------------------------------------------------------------
+    def _camera_toml(self, limb: str | None = None) -> list[str]:
+        """The camera's lines: on one limb its entry's ``camera = {...}`` (``limb`` given), on two the file's
+        one ``[camera]`` over both (``limb`` None)."""
+        chain, (camera,) = self.chain, self.cameras.values()
+        if len(chain.limbs) == 1:
+            line = f'camera = {{ source = "{camera.url}", tags = {list(chain.tags)}, max_age_s = 0.4 }}'
+            return [line] if limb else []
+        if limb is not None:
+            return []
+        return ["[camera]                    # one camera over both limbs: the group's chain, the base tag shared",
+                f'source = "{camera.url}"', f"tags = {list(chain.tags)}", f"base = {chain.base}",
+                f"limbs = {list(chain.limbs)}".replace("'", '"'), "max_age_s = 0.4", ""]
+
     def _board_toml(self) -> str:
         rig, layout, board = self.bench.rig, self.layout, self.board
         assert board is not None
@@ -138,15 +161,16 @@ class Emulator:
             f"counts_per_N = {LOAD_CELL_COUNTS_PER_N}",
             "channels = 4",
             "",
+            *self._camera_toml(),
         ]
         for k, a in enumerate(layout.actuators):
             lines += ["[[actuators]]", f'name = "{a.name}"', f'limb = "{a.limb}"', f"side = {a.side}",
                       f"channel = {k}", ""]
-        for j, limb in enumerate(layout.limbs):
+        for limb in layout.limbs:
             lines += [
                 "[[limbs]]",
                 f'name = "{limb.name}"',
-                f'camera = {{ source = "{self.cameras[limb.name].url}", tags = {chain_tags(j)}, max_age_s = 0.4 }}',
+                *self._camera_toml(limb.name),
                 *([f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}']
                   if limb.name in self.plates else []),
                 f'bend_sensor = {{ port = "{self.bends[limb.name].path}" }}',
@@ -175,6 +199,7 @@ class Emulator:
             "current_limit_A = 2.0",
             "timeout_ms = 500",
             "",
+            *self._camera_toml(),
         ]
         for k, a in enumerate(layout.actuators):
             lines += [
@@ -187,11 +212,11 @@ class Emulator:
                 f'thermocouple = {{ port = "{self.thermocouples[a.name].path}", timeout_s = 0.2 }}',
                 "",
             ]
-        for j, limb in enumerate(layout.limbs):
+        for limb in layout.limbs:
             lines += [
                 "[[limbs]]",
                 f'name = "{limb.name}"',
-                f'camera = {{ source = "{self.cameras[limb.name].url}", tags = {chain_tags(j)}, max_age_s = 0.4 }}',
+                *self._camera_toml(limb.name),
                 f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}',
                 f'bend_sensor = {{ port = "{self.bends[limb.name].path}" }}',
                 "",

@@ -2,6 +2,9 @@
 
 θ is the angle from the first link of the tag chain (first two tags) to the last link (last two),
 counter-clockwise as the image is viewed, times ``theta_sign``, minus ``zero_deg`` (the straight limb).
+One camera may see a chain over two limbs (:class:`smasense.geometry.TagChain`: the group's tags 101-109
+with the shared base 105): each frame gives both angles, and :meth:`AprilTagCamera.for_limb` is the
+limb's view the rig reads.
 
 A frame bit-identical to the one before is not news: a real sensor's frames always differ by their
 noise, so repeats mean a frozen camera or pipeline, and they do not refresh the angle's age.
@@ -17,7 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from smasense.geometry import chain_angle_deg
+from smasense.geometry import TagChain
 from smasense.rig.base import DeviceNotConnectedError
 
 log = logging.getLogger(__name__)
@@ -128,16 +131,24 @@ def _detector():
 
 
 class AprilTagCamera:
-    def __init__(self, source: FrameSource, tags: list[int], *, theta_sign: int = 1, zero_deg: float = 0.0) -> None:
-        if len(tags) < 3:
+    """One camera and the tag chain it reads: ``tags`` (one limb's ids, base to tip) or a :class:`TagChain`
+    over one or two limbs. ``device`` is the camera itself (a :class:`CameraView` shares it)."""
+
+    def __init__(self, source: FrameSource, tags: "list[int] | TagChain", *, theta_sign: int = 1,
+                 zero_deg: float = 0.0) -> None:
+        chain = tags if isinstance(tags, TagChain) else TagChain(tuple(tags))
+        if len(chain.tags) < 3:
             raise ValueError("give at least three tag ids along the limb")
-        self.source, self.tags, self.theta_sign, self.zero_deg = source, list(tags), theta_sign, zero_deg
-        self._latest: tuple[float, float] | None = None   # (monotonic time, theta)
+        self.source, self.chain, self.theta_sign, self.zero_deg = source, chain, theta_sign, zero_deg
+        self.tags = list(chain.tags)
+        self._latest: dict[str, tuple[float, float]] = {}   # per limb: (monotonic time, theta)
         self.frames = self.lost = self.repeats = 0
+        self.lost_by_limb = dict.fromkeys(chain.limbs, 0)  # frames without every tag of this limb
         self.read_errors = 0                  # reads that raised (the source is down)
         self._last_digest: bytes | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self.device = self
 
     def start(self) -> "AprilTagCamera":
         """Open the source and start the frame thread (the rig's ``connect()`` step)."""
@@ -146,16 +157,27 @@ class AprilTagCamera:
         self._thread.start()
         return self
 
-    def angle(self, image: np.ndarray) -> float | None:
-        theta = chain_angle_deg(tag_centres(image), self.tags)
-        return None if theta is None else self.theta_sign * theta - self.zero_deg
+    def angles(self, image: np.ndarray) -> dict[str, float | None]:
+        """Every limb's angle in one frame (None where its tags are not all seen)."""
+        return {limb: None if theta is None else self.theta_sign * theta - self.zero_deg
+                for limb, theta in self.chain.angles(tag_centres(image)).items()}
 
-    def read_latest(self, max_age_s: float = 0.2) -> float | None:
-        """The newest angle if it is younger than ``max_age_s``, else None (a stale pose is no pose)."""
-        latest = self._latest
+    def angle(self, image: np.ndarray) -> float | None:
+        """The first limb's angle (a camera of one limb: its only one)."""
+        return self.angles(image)[self.chain.limbs[0]]
+
+    def read_latest(self, max_age_s: float = 0.2, limb: str | None = None) -> float | None:
+        """The newest angle of ``limb`` (default: the first) if it is younger than ``max_age_s``, else None
+        (a stale pose is no pose)."""
+        latest = self._latest.get(self.chain.limbs[0] if limb is None else limb)
         if latest is None or time.monotonic() - latest[0] > max_age_s:
             return None
         return latest[1]
+
+    def for_limb(self, limb: str) -> "CameraView":
+        if limb not in self.chain.limbs:
+            raise ValueError(f"limb {limb!r} is not on this camera's chain {list(self.chain.limbs)}")
+        return CameraView(self, limb)
 
     def _run(self) -> None:
         down_since: float | None = None       # a source that raises is logged once when it goes, once when back
@@ -186,14 +208,38 @@ class AprilTagCamera:
                 self.repeats += 1
                 continue
             self._last_digest = digest
-            theta = self.angle(frame)
-            if theta is None:
+            now, seen = time.monotonic(), 0
+            for limb, theta in self.angles(frame).items():
+                if theta is None:
+                    self.lost_by_limb[limb] += 1
+                else:
+                    self._latest[limb] = (now, theta)
+                    seen += 1
+            if not seen:
                 self.lost += 1
-            else:
-                self._latest = (time.monotonic(), theta)
 
     def close(self) -> None:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2)
         self.source.close()
+
+
+class CameraView:
+    """One limb's angle from a camera that may see several (the rig reads each limb through its view; the
+    camera is started and closed once, as ``device``)."""
+
+    def __init__(self, camera: AprilTagCamera, limb: str) -> None:
+        self.device, self.limb = camera, limb
+        self.tags = list(camera.chain.segments()[limb])
+
+    def read_latest(self, max_age_s: float = 0.2) -> float | None:
+        return self.device.read_latest(max_age_s, self.limb)
+
+
+def devices(cameras) -> list[AprilTagCamera]:
+    """The distinct cameras behind some cameras and views (each started and closed once)."""
+    out: dict[int, AprilTagCamera] = {}
+    for c in cameras:
+        out.setdefault(id(c.device), c.device)
+    return list(out.values())

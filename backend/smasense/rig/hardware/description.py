@@ -21,6 +21,8 @@ source = 0                  # camera index, video file or stream URL
 tags = [0, 1, 2, 3, 4]
 theta_sign = 1
 zero_deg = 0.0
+                            # (with [[limbs]]: one camera over two limbs, tags = [101, ..., 109],
+                            #  base = 105, limbs = ["limb0", "limb1"]; or a camera per [[limbs]] entry)
 
 [force_plate]               # optional: answers "F?" with newtons
 port = "/dev/ttyACM1"
@@ -35,9 +37,10 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from smasense.geometry import ChainError, TagChain
 from smasense.layout import ONE_COIL, Actuator, Layout, LayoutError, Limb
 from smasense.rig.hardware.bend import BendStream, serial_source
-from smasense.rig.hardware.camera import AprilTagCamera, ImageSource, OpenCVSource
+from smasense.rig.hardware.camera import AprilTagCamera, CameraView, ImageSource, OpenCVSource, devices
 from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply
 from smasense.rig.hardware.rig import HardwareRig
 from smasense.rig.hardware.sensors import LineSensor, force_plate, thermocouple
@@ -78,6 +81,18 @@ class CameraSpec(_Strict):
     theta_sign: int = Field(1, description="1 or -1")
     zero_deg: float = Field(0.0, ge=-360, le=360)
     max_age_s: float = Field(0.2, gt=0, le=5)
+    base: int | None = Field(None, description="the tag two limbs share, on a chain over both")
+    limbs: list[str] | None = Field(None, min_length=1, max_length=2,
+                                    description="the limbs the chain spans, in its order (a top-level [camera] "
+                                    "beside [[limbs]])")
+
+    def chain(self, limbs: list[str] | None = None) -> TagChain:
+        """The chain this camera reads, over ``limbs`` (default: its own ``limbs``, or one unnamed limb)."""
+        names = limbs or self.limbs or [""]
+        try:
+            return TagChain(tuple(self.tags), tuple(names), base=self.base)
+        except ChainError as exc:
+            raise ValueError(str(exc)) from None
 
     @model_validator(mode="after")
     def _sense(self) -> "CameraSpec":
@@ -91,6 +106,8 @@ class CameraSpec(_Strict):
             raise ValueError(f"tags {self.tags}: each tag once, in order along the limb")
         if any(not 0 <= t < APRILTAG_36H11_IDS for t in self.tags):
             raise ValueError(f"tags {self.tags}: AprilTag 36h11 ids are 0..{APRILTAG_36H11_IDS - 1}")
+        if self.limbs is not None:        # else the chain's limbs are the file's (RigParts.cameras)
+            self.chain()
         return self
 
 
@@ -179,9 +196,13 @@ class RigSpec(_Strict):
         if self.board is not None:
             return self._board_form()
         several = self.actuators is not None or self.limbs is not None or self.supplies is not None
-        if several and (self.psu or self.thermocouple or self.camera or self.force_plate or self.bend_sensor):
+        if several and (self.psu or self.thermocouple or self.force_plate or self.bend_sensor):
             raise ValueError("a rig with [[actuators]] names its instruments per actuator and limb, "
-                             "not in [psu], [thermocouple], [camera], [force_plate] or [bend_sensor]")
+                             "not in [psu], [thermocouple], [force_plate] or [bend_sensor] (a top-level "
+                             "[camera] is one camera over the limbs it names)")
+        if not several and self.camera is not None and self.camera.limbs is not None:
+            raise ValueError("camera.limbs: a [psu] rig has one limb; limbs name a chain's on a rig with [[limbs]]")
+        self._one_limb_chain()
         if several and not (self.actuators and self.limbs and self.supplies):
             raise ValueError("a rig with several actuators needs [supplies.<name>], [[actuators]] and [[limbs]]")
         if not several and (self.psu is None or self.thermocouple is None):
@@ -211,9 +232,10 @@ class RigSpec(_Strict):
     def _board_form(self) -> "RigSpec":
         b = self.board
         assert b is not None
-        if self.psu or self.thermocouple or self.supplies or self.camera or self.force_plate or self.bend_sensor:
+        if self.psu or self.thermocouple or self.supplies or self.force_plate or self.bend_sensor:
             raise ValueError("a [board] rig names its coils in [[actuators]] (a board channel each) and its "
-                             "cameras in [[limbs]]: not [psu], [thermocouple], [supplies], [camera], [force_plate]")
+                             "sensors in [[limbs]] (or one [camera] over them): not [psu], [thermocouple], "
+                             "[supplies], [force_plate]")
         if not (self.actuators and self.limbs):
             raise ValueError("a [board] rig needs [[actuators]] and [[limbs]]")
         for a in self.actuators:
@@ -229,6 +251,7 @@ class RigSpec(_Strict):
             raise ValueError(f"board.plate_limb {b.plate_limb!r} is not one of the limbs {sorted(limbs)}")
         if any(limb.force_plate for limb in self.limbs if limb.name == b.plate_limb):
             raise ValueError(f"limb {b.plate_limb}: its plate is the board's load cell, not a [force_plate]")
+        self._instruments_once(self.parts())
         problem = nominal_problem(self.R_nominal_ohm, b.supply_V * b.cap ** 0.5, DEFAULT_CURRENT_FLOOR_A)
         if problem:
             raise ValueError(problem)
@@ -238,9 +261,9 @@ class RigSpec(_Strict):
         """The rig as supplies, actuators and limbs, whichever form the file used: the ``[psu]`` form is
         one actuator (``coil``) on one limb (``limb``), the one-coil layout's names."""
         if self.board is not None and self.actuators is not None and self.limbs is not None:
-            return RigParts({}, self.actuators, self.limbs, one_coil=False)
+            return RigParts({}, self.actuators, self.limbs, one_coil=False, camera=self.camera)
         if self.supplies is not None and self.actuators is not None and self.limbs is not None:
-            return RigParts(self.supplies, self.actuators, self.limbs, one_coil=False)
+            return RigParts(self.supplies, self.actuators, self.limbs, one_coil=False, camera=self.camera)
         if self.psu is None or self.thermocouple is None:
             raise ValueError("a rig needs [psu] and [thermocouple], or [supplies], [[actuators]] and [[limbs]]")
         p = self.psu
@@ -261,6 +284,13 @@ class RigSpec(_Strict):
             V_maxes = [self.board.supply_V * self.board.cap ** 0.5]
         return next((p for V_max in V_maxes if (p := nominal_problem(self.R_nominal_ohm, V_max, current_floor_A))),
                     None)
+
+    def _one_limb_chain(self) -> None:
+        if self.camera is not None and self.board is None and self.actuators is None:
+            try:                          # the [psu] form: one limb, its base (if named) at an end
+                self.camera.chain()
+            except ValueError as exc:
+                raise ValueError(f"camera: {exc}") from None
 
     def _instruments_once(self, parts: "RigParts") -> None:
         """Each instrument behind one entry: a serial port read by two sensors would leave one of them
@@ -283,6 +313,21 @@ class RigSpec(_Strict):
             ports += [(own("bend_sensor", f"limb {limb.name}"), limb.bend_sensor.port)] if limb.bend_sensor else []
         cameras = [("camera" if parts.one_coil else f"limb {limb.name}", limb.camera)
                    for limb in parts.limbs if limb.camera]
+        if parts.camera is not None and not parts.one_coil:
+            chained = parts.chain_limbs()
+            if len(chained) > 2:
+                raise ValueError(f"[camera] over {chained}: a chain spans one limb or two; name them in camera.limbs")
+            unknown = [n for n in chained if n not in named]
+            if unknown:
+                raise ValueError(f"camera.limbs: {unknown[0]!r} is not one of the limbs {sorted(named)}")
+            both = [limb.name for limb in parts.limbs if limb.camera and limb.name in chained]
+            if both:
+                raise ValueError(f"limb {both[0]}: on the [camera] chain and with a camera of its own; give it one")
+            try:
+                parts.camera.chain(chained)
+            except ValueError as exc:
+                raise ValueError(f"camera: {exc}") from None
+            cameras.append(("[camera]", parts.camera))
         seen: dict[str, str] = {}
         for who, port in ports:
             if port in seen:
@@ -311,6 +356,21 @@ class RigParts:
     actuators: list[ActuatorSpec]
     limbs: list[LimbSpec]
     one_coil: bool                    # written in the [psu] form (one coil, every name bare)
+    camera: CameraSpec | None = None  # beside [[limbs]]: one camera over the limbs it names
+
+    def chain_limbs(self) -> list[str]:
+        """The limbs the one camera's chain spans (its ``limbs``, or every limb of the file)."""
+        if self.camera is None:
+            return []
+        return list(self.camera.limbs or [limb.name for limb in self.limbs])
+
+    def cameras(self) -> dict[str, tuple[CameraSpec, TagChain]]:
+        """Per limb with a camera: its camera's spec and the chain it reads (one chain may serve two limbs)."""
+        out = {limb.name: (limb.camera, limb.camera.chain()) for limb in self.limbs if limb.camera}
+        if self.camera is not None:
+            chain = self.camera.chain(self.chain_limbs())
+            out |= dict.fromkeys(chain.limbs, (self.camera, chain))
+        return out
 
 
 class RigDescriptionError(ValueError):
@@ -354,9 +414,18 @@ def _visa_backend(backend: str, base: Path) -> str:
     return backend
 
 
-def _camera(spec: CameraSpec, base: Path) -> AprilTagCamera:
-    source = ImageSource([str(base / p) for p in spec.images]) if spec.images else OpenCVSource(spec.source)
-    return AprilTagCamera(source, spec.tags, theta_sign=spec.theta_sign, zero_deg=spec.zero_deg)
+def _cameras(parts: RigParts, base: Path) -> dict[str, tuple[AprilTagCamera | CameraView, float]]:
+    """Per limb with a camera: what the rig reads its angle from, and the oldest frame it takes (s). One camera
+    over two limbs is opened once, each limb reading its own view of it."""
+    built: dict[int, AprilTagCamera] = {}
+    out: dict[str, tuple[AprilTagCamera | CameraView, float]] = {}
+    for limb, (spec, chain) in parts.cameras().items():
+        if id(spec) not in built:
+            source = ImageSource([str(base / p) for p in spec.images]) if spec.images else OpenCVSource(spec.source)
+            built[id(spec)] = AprilTagCamera(source, chain, theta_sign=spec.theta_sign, zero_deg=spec.zero_deg)
+        cam = built[id(spec)]
+        out[limb] = (cam if len(chain.limbs) == 1 else cam.for_limb(limb), spec.max_age_s)
+    return out
 
 
 def _instruments(parts: RigParts, base: Path) -> tuple[dict[str, ScpiPowerSupply], dict[str, LineSensor]]:
@@ -393,7 +462,7 @@ def build_board_rig(spec: RigSpec, *, base_dir: Path | None = None):
     b = spec.board
     assert b is not None and spec.actuators is not None and spec.limbs is not None
     layout = spec.layout()
-    cameras = {limb.name: (_camera(limb.camera, base), limb.camera.max_age_s) for limb in spec.limbs if limb.camera}
+    cameras = _cameras(spec.parts(), base)
     bends = {limb.name: _bend(limb.bend_sensor, "" if len(spec.limbs) == 1 else limb.name)
              for limb in spec.limbs if limb.bend_sensor}
     cols = {limb.name: (layout.column("theta", limb.name), layout.column("bend", limb.name)) for limb in spec.limbs}
@@ -413,7 +482,7 @@ def build_board_rig(spec: RigSpec, *, base_dir: Path | None = None):
                    thermocouple_lag_s=spec.thermocouple_lag_s, name=spec.name, plate_limb=b.plate_limb,
                    limb_values=limb_values, has_bend=len(bends) == len(spec.limbs),
                    load_cell_counts_per_N=b.counts_per_N, expect=expect,
-                   instruments=(*(c for c, _ in cameras.values()), *bends.values()))
+                   instruments=(*devices(c for c, _ in cameras.values()), *bends.values()))
     if spec.emulator is not None:
         from smasense.rig.hardware.emulated import EmulatorControls
 
@@ -428,6 +497,7 @@ def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> Hardwa
     parts = spec.parts()
     supplies, tcs = _instruments(parts, base)
     current_limit_A = min(s.current_limit_A for s in parts.supplies.values())
+    cameras = _cameras(parts, base)
     controls = None
     if spec.emulator is not None:             # instruments that are smasense emulate's: it offers SimControls
         from smasense.rig.hardware.emulated import EmulatorControls
@@ -437,14 +507,14 @@ def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> Hardwa
         spec.layout(),
         supplies,
         tcs,
-        {limb.name: _camera(limb.camera, base) for limb in parts.limbs if limb.camera},
+        {limb: cam for limb, (cam, _) in cameras.items()},
         {limb.name: _plate(limb.force_plate) for limb in parts.limbs if limb.force_plate},
         name=spec.name,
         R_nominal_ohm=spec.R_nominal_ohm,
         A_s_C=spec.A_s_C,
         thermocouple_lag_s=spec.thermocouple_lag_s,
         current_limit_A=current_limit_A,
-        camera_max_age_s={limb.name: limb.camera.max_age_s for limb in parts.limbs if limb.camera},
+        camera_max_age_s={limb: age for limb, (_, age) in cameras.items()},
         bends={limb.name: _bend(limb.bend_sensor, "" if len(parts.limbs) == 1 else limb.name)
                for limb in parts.limbs if limb.bend_sensor},
     )

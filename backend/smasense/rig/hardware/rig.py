@@ -16,7 +16,7 @@ from typing import Callable, TypeVar
 from smasense.layout import Layout
 from smasense.rig.base import Reading, RigDescription, SimControls, WallClock
 from smasense.rig.hardware.bend import BendStream
-from smasense.rig.hardware.camera import AprilTagCamera
+from smasense.rig.hardware.camera import AprilTagCamera, CameraView, devices
 from smasense.rig.hardware.psu import (
     PROTECTION_ITEMS,
     ProtectionError,
@@ -39,10 +39,12 @@ T = TypeVar("T")
 
 class HardwareRig:
     """``supplies`` and ``thermocouples`` name an instrument per actuator of ``layout``; ``cameras``,
-    ``plates``, ``bends`` and ``camera_max_age_s`` one per limb that has it (a limb left out has none)."""
+    ``plates``, ``bends`` and ``camera_max_age_s`` one per limb that has it (a limb left out has none); one
+    camera over two limbs is each limb's :class:`CameraView` of it."""
 
     def __init__(self, layout: Layout, supplies: dict[str, ScpiPowerSupply], thermocouples: dict[str, LineSensor],
-                 cameras: dict[str, AprilTagCamera] | None = None, plates: dict[str, LineSensor] | None = None, *,
+                 cameras: dict[str, AprilTagCamera | CameraView] | None = None,
+                 plates: dict[str, LineSensor] | None = None, *,
                  name: str = "hardware rig", R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0,
                  A_s_C: float = 88.0, thermocouple_lag_s: float = 0.0,
                  camera_max_age_s: dict[str, float] | None = None, bends: dict[str, BendStream] | None = None) -> None:
@@ -95,7 +97,7 @@ class HardwareRig:
         to run), then its current limit, its minimum voltage, on."""
         for transport in self._transports():
             transport.open()
-        for camera in self.cameras.values():
+        for camera in devices(self.cameras.values()):
             camera.start()
         for bend in self.bends.values():
             bend.start()
@@ -209,7 +211,7 @@ class HardwareRig:
                 psu.output_enabled = False
             except Exception:
                 log.exception("could not switch %s's channel off", name)
-        for camera in self.cameras.values():
+        for camera in devices(self.cameras.values()):
             camera.close()
         for bend in self.bends.values():
             bend.close()
