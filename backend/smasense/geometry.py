@@ -66,7 +66,8 @@ class TagChain:
         """Each limb's tags in chain order, the shared base in both."""
         if len(self.limbs) == 1:
             return {self.limbs[0]: self.tags}
-        k = self.tags.index(self.base)      # type: ignore[arg-type]   (two limbs: a base, __post_init__)
+        assert self.base is not None        # two limbs have a base (__post_init__)
+        k = self.tags.index(self.base)
         return {self.limbs[0]: self.tags[:k + 1], self.limbs[1]: self.tags[k:]}
 
     def angles(self, centres: dict[int, tuple[float, float]]) -> dict[str, float | None]:

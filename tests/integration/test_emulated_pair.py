@@ -88,7 +88,7 @@ def test_two_limbs_one_camera_gives_both_angles_from_one_chain(tmp_path):
     reads each limb's angle from the same frames. Heating limb0's coil bends limb0 and not limb1; the chain's
     last tag hidden loses limb1's angle and keeps limb0's."""
     from smasense.geometry import GROUP_CHAIN
-    from smasense.rig.hardware.description import build_hardware_rig
+    from smasense.rig.hardware.description import build_rig
 
     emulator = Emulator("sim:two-limbs", seed=1, speed=SPEED).start()
     rig = None
@@ -101,10 +101,12 @@ def test_two_limbs_one_camera_gives_both_angles_from_one_chain(tmp_path):
             "tags": list(GROUP_CHAIN.tags), "base": 105, "limbs": ["limb0", "limb1"]}
         assert all("camera" not in limb for limb in doc["limbs"])
         spec = load_spec(out)
-        assert {limb: list(chain.segments()[limb]) for limb, (_, chain) in spec.parts().cameras().items()} == {
+        parts = spec.parts()
+        chain = parts.spanning["camera"].chain(parts.spanned("camera"))
+        assert {limb: list(tags) for limb, tags in chain.segments().items()} == {
             "limb0": [101, 102, 103, 104, 105], "limb1": [105, 106, 107, 108, 109]}
         assert spec.layout().columns()[:3] == ("t", "u_nom.limb0_fwd", "u_nom.limb0_rev")
-        rig = build_hardware_rig(spec, base_dir=tmp_path).connect()
+        rig = build_rig(spec, base_dir=tmp_path).connect()
         cams = {id(rig.cameras[limb].device) for limb in ("limb0", "limb1")}
         assert len(cams) == 1, "one camera behind both limbs"
         truth = {limb: emulator.bench.theta_deg(limb) for limb in ("limb0", "limb1")}

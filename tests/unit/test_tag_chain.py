@@ -8,7 +8,7 @@ import pytest
 from smasense.emulate.camera import render_tag_chain
 from smasense.geometry import GROUP_CHAIN, ChainError, TagChain
 from smasense.rig.hardware.camera import AprilTagCamera, devices
-from smasense.rig.hardware.description import RigDescriptionError, load_spec
+from smasense.rig.hardware.description import RigDescriptionError, build_sensors, load_spec
 
 
 def test_the_group_chain_splits_at_its_shared_base():
@@ -75,9 +75,12 @@ name = "limb1"
 def test_the_rig_file_gives_one_camera_over_both_limbs(tmp_path):
     path = tmp_path / "rig.toml"
     path.write_text(RIG)
-    cameras = load_spec(path).parts().cameras()
-    assert set(cameras) == {"limb0", "limb1"} and cameras["limb0"][0] is cameras["limb1"][0]
-    assert cameras["limb1"][1].segments()["limb1"] == (105, 106, 107, 108, 109)
+    parts = load_spec(path).parts()
+    assert parts.spanned("camera") == ["limb0", "limb1"]
+    sensors = build_sensors(parts, tmp_path)          # built, not opened: one camera, each limb its view
+    views = sensors.of("cameras")
+    assert set(views) == {"limb0", "limb1"} and views["limb0"].device is views["limb1"].device
+    assert views["limb1"].tags == [105, 106, 107, 108, 109] and sensors.max_age_s == {"limb0": 0.2, "limb1": 0.2}
 
 
 @pytest.mark.parametrize("change, says", [

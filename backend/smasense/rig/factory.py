@@ -33,11 +33,8 @@ def build_rig(settings: Settings) -> Rig:
         raise RigConfigError(f"--rig must be 'sim', 'sim:pair', 'sim:two-limbs' or an existing rig description "
                              f"file; {path} does not exist")
     try:
-        from smasense.rig.hardware.description import (
-            RigDescriptionError,
-            build_hardware_rig,
-            load_spec,
-        )
+        from smasense.rig.hardware.description import RigDescriptionError, build_rig, load_spec
+        from smasense.rig.hardware.kinds import resolve
     except ImportError as exc:
         raise RigConfigError(f"hardware rigs need the hardware extras ({exc.name} is missing): "
                              "pip install -e '.[hardware]'") from None
@@ -47,27 +44,20 @@ def build_rig(settings: Settings) -> Rig:
         problem = spec.nominal_problem(settings.current_floor_A)   # checked at the default floor; now at this server's
         if problem:
             raise RigDescriptionError(f"{path}: {problem} (current_floor_A {settings.current_floor_A:g})")
-        if spec.board is not None:
-            from smasense.rig.hardware.board import BoardError
-            from smasense.rig.hardware.description import build_board_rig
-
-            try:
-                board = build_board_rig(spec, base_dir=path.parent)
-            except BoardError as exc:           # its port cannot be opened
-                raise RigConfigError(f"{path}: {exc}") from None
-            try:
-                return board.connect()
-            except BoardError as exc:           # not this board, or silent: nothing was armed
-                board.close()
-                raise RigConfigError(f"{path}: {exc}") from None
-            except Exception:
-                board.close()
-                raise
-        rig = build_hardware_rig(spec, base_dir=path.parent)
     except RigDescriptionError as exc:
         raise RigConfigError(str(exc)) from None
+    driver = spec.driver()
+    # the driver's errors for a bench unlike its file (not this board, a silent port): the server refuses to start
+    unlike: tuple[type[BaseException], ...] = (resolve(driver.config_errors),) if driver.config_errors else ()
+    try:
+        rig = build_rig(spec, base_dir=path.parent)
+    except unlike as exc:                    # its port cannot be opened
+        raise RigConfigError(f"{path}: {exc}") from None
     try:
         return rig.connect()
+    except unlike as exc:                    # nothing was armed
+        rig.close()
+        raise RigConfigError(f"{path}: {exc}") from None
     except Exception:
         rig.close()
         raise

@@ -14,7 +14,12 @@ import math
 import re
 import threading
 import time
+from pathlib import Path
 from typing import Protocol
+
+from pydantic import Field
+
+from smasense.rig.hardware.kinds import Entry, Kind, register
 
 log = logging.getLogger(__name__)
 
@@ -108,3 +113,22 @@ class BendStream:
         self._close_source()
         if self._thread is not None:
             self._thread.join(timeout=2)
+
+
+# --- the rig file's bend sensor (rig/hardware/kinds.py) ----------------------------------------------------------
+class BendSpec(Entry):
+    """A bend sensor's bridge streaming one line per reading (rig/hardware/bend.py)."""
+
+    port: str
+    baudrate: int = 115200
+    max_age_s: float = Field(0.1, gt=0, le=5, description="a reading older than this is no reading")
+
+
+def build_bend(entry: BendSpec, base_dir: Path, label: str = "") -> BendStream:
+    return BendStream(lambda: serial_source(entry.port, entry.baudrate), name=f"bend sensor {label}".strip(),
+                      max_age_s=entry.max_age_s)
+
+
+BEND_SENSOR = register(Kind("bend_sensor", "limb", BendSpec, "smasense.rig.hardware.bend:build_bend",
+                            "smasense.emulate.serial_dev:StreamingPtyDevice",
+                            "a limb's bend sensor: a bridge streaming one angle line per reading", slot="bends"))

@@ -15,8 +15,11 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
+from pydantic import Field
+
 from smasense.layout import Layout
 from smasense.rig.base import Reading, RigDescription, RigError, SimControls
+from smasense.rig.hardware.kinds import Entry, Kind, register
 
 PROTOCOL = 1
 
@@ -429,3 +432,89 @@ class SerialLink:
 
     def close(self) -> None:
         self._s.close()
+
+
+# --- the rig file's board (rig/hardware/kinds.py) ----------------------------------------------------------------
+class BoardSpec(Entry):
+    """A board running smasense's firmware (docs/firmware.md) that drives the coils: [board] with
+    [[actuators]] on its channels and [[limbs]]."""
+
+    port: str
+    baudrate: int = 115200
+    supply_V: float = Field(..., gt=0, le=60, description="the gates' supply voltage, V")
+    cap: float = Field(1.0, gt=0, le=1, description="the duty cap set at ARM (it cannot rise while armed)")
+    T_trip_C: float = Field(150.0, ge=40, le=200, description="each channel's on-board temperature trip, degC")
+    silence_ms: int = Field(250, ge=10, le=500, description="host silence before every channel is floored, ms")
+    stream_hz: int = Field(100, ge=50, le=200, description="the board's sample rate")
+    plate_limb: str | None = Field(None, description="the limb whose force plate is the board's load cell")
+    counts_per_N: int | None = Field(None, ge=1, description="the load cell's scale; given: tared at connect")
+    channels: int | None = Field(None, ge=1, le=8, description="the channel count the handshake must answer")
+    version: str | None = Field(None, description="the firmware version the handshake must answer")
+
+
+def check_board_form(spec) -> None:
+    """[board] with [[actuators]] on its channels (0..3, one each) and [[limbs]]; the board reads every coil's
+    thermocouple and current itself, and its load cell is ``plate_limb``'s force plate."""
+    b = spec.entry("board")
+    if not (spec.actuators and spec.limbs):
+        raise ValueError("a [board] rig needs [[actuators]] and [[limbs]]")
+    for a in spec.actuators:
+        if a.supply is not None or a.entry("thermocouple") is not None:
+            raise ValueError(f"actuator {a.name}: on a [board] rig its supply and thermocouple are the board's")
+        if a.channel > 3:
+            raise ValueError(f"actuator {a.name}: board channels are 0..3")
+    channels = [a.channel for a in spec.actuators]
+    if len(set(channels)) != len(channels):
+        raise ValueError("two actuators on one board channel")
+    limbs = {limb.name for limb in spec.limbs}
+    if b.plate_limb is not None and b.plate_limb not in limbs:
+        raise ValueError(f"board.plate_limb {b.plate_limb!r} is not one of the limbs {sorted(limbs)}")
+    if any(limb.entry("force_plate") for limb in spec.limbs if limb.name == b.plate_limb):
+        raise ValueError(f"limb {b.plate_limb}: its plate is the board's load cell, not a [force_plate]")
+
+
+def board_voltages(spec) -> list[float]:
+    """The most a channel applies, as a supply's voltage would give the same power: V_s sqrt(cap)."""
+    b = spec.entry("board")
+    return [b.supply_V * b.cap ** 0.5]
+
+
+def build_board_rig(spec, *, base_dir) -> "BoardRig":
+    """A [board] rig: its coils on the board's channels over its serial port, per limb a camera and a bend
+    sensor when given (the board's load cell is ``plate_limb``'s force plate)."""
+    from smasense.rig.base import WallClock
+    from smasense.rig.hardware.description import build_sensors, emulator_controls
+
+    b = spec.entry("board")
+    layout = spec.layout()
+    sensors = build_sensors(spec.parts(), base_dir, levels=("limb",))
+    cameras, bends = sensors.of("cameras"), sensors.of("bends")
+    cols = {limb.name: (layout.column("theta", limb.name), layout.column("bend", limb.name)) for limb in layout.limbs}
+
+    def limb_values() -> dict:
+        out: dict[str, float | None] = {}
+        for limb, (c_theta, c_bend) in cols.items():
+            cam = cameras.get(limb)
+            out[c_theta] = cam.read_latest(sensors.max_age_s[limb]) if cam else None
+            out[c_bend] = bends[limb].read_latest() if limb in bends else None
+        return out
+
+    expect = {k: v for k, v in (("channels", b.channels), ("version", b.version)) if v is not None}
+    rig = BoardRig(layout, SerialLink(b.port, b.baudrate), channels={a.name: a.channel for a in spec.actuators},
+                   supply_V=b.supply_V, clock=WallClock(), cap=b.cap, T_trip_C=b.T_trip_C, silence_ms=b.silence_ms,
+                   stream_hz=b.stream_hz, R_nominal_ohm=spec.R_nominal_ohm, A_s_C=spec.A_s_C,
+                   thermocouple_lag_s=spec.thermocouple_lag_s, name=spec.name, plate_limb=b.plate_limb,
+                   limb_values=limb_values, has_bend=len(bends) == len(layout.limbs),
+                   load_cell_counts_per_N=b.counts_per_N, expect=expect, instruments=tuple(sensors.devices()))
+    controls = emulator_controls(spec)
+    if controls is not None:
+        rig.sim = controls
+    return rig
+
+
+BOARD = register(Kind("board", "driver", BoardSpec, "smasense.rig.hardware.board:build_board_rig",
+                      "smasense.emulate.board:BoardDevice",
+                      "smasense's firmware on a microcontroller: a PWM channel per coil (docs/firmware.md)",
+                      config_errors="smasense.rig.hardware.board:BoardError",
+                      check="smasense.rig.hardware.board:check_board_form",
+                      voltages="smasense.rig.hardware.board:board_voltages"))

@@ -16,12 +16,15 @@ import hashlib
 import logging
 import threading
 import time
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+from pydantic import Field, model_validator
 
-from smasense.geometry import TagChain
+from smasense.geometry import ChainError, TagChain
 from smasense.rig.base import DeviceNotConnectedError
+from smasense.rig.hardware.kinds import Entry, Kind, register
 
 log = logging.getLogger(__name__)
 
@@ -243,3 +246,59 @@ def devices(cameras) -> list[AprilTagCamera]:
     for c in cameras:
         out.setdefault(id(c.device), c.device)
     return list(out.values())
+
+
+# --- the rig file's camera (rig/hardware/kinds.py) ---------------------------------------------------------------
+APRILTAG_36H11_IDS = 587          # the family's ids are 0..586
+
+
+class CameraSpec(Entry):
+    source: int | str = Field(0, description="a camera index (0, 1, ...), a video file or a stream URL")
+    images: list[str] | None = Field(None, description="image files instead of a camera (offline checks)")
+    tags: list[int] = Field(..., min_length=3, max_length=64)
+    theta_sign: int = Field(1, description="1 or -1")
+    zero_deg: float = Field(0.0, ge=-360, le=360)
+    max_age_s: float = Field(0.2, gt=0, le=5)
+    base: int | None = Field(None, description="the tag two limbs share, on a chain over both")
+    limbs: list[str] | None = Field(None, min_length=1, max_length=2,
+                                    description="the limbs the chain spans, in its order (a top-level [camera] "
+                                    "beside [[limbs]])")
+
+    def address(self) -> tuple[str, str] | None:
+        return None if self.images else ("open one camera", str(self.source))
+
+    def chain(self, limbs: list[str] | None = None) -> TagChain:
+        """The chain this camera reads, over ``limbs`` (default: its own ``limbs``, or one unnamed limb)."""
+        names = limbs or self.limbs or [""]
+        try:
+            return TagChain(tuple(self.tags), tuple(names), base=self.base)
+        except ChainError as exc:
+            raise ValueError(str(exc)) from None
+
+    @model_validator(mode="after")
+    def _sense(self) -> "CameraSpec":
+        if isinstance(self.source, int) and self.source < 0:
+            raise ValueError(f"camera source {self.source}: a camera index is 0 or more")
+        if isinstance(self.source, str) and not self.source.strip():
+            raise ValueError("camera source: an empty name")
+        if self.theta_sign not in (1, -1):
+            raise ValueError(f"theta_sign {self.theta_sign}: 1 or -1 (0 would hold theta at 0)")
+        if len(set(self.tags)) != len(self.tags):
+            raise ValueError(f"tags {self.tags}: each tag once, in order along the limb")
+        if any(not 0 <= t < APRILTAG_36H11_IDS for t in self.tags):
+            raise ValueError(f"tags {self.tags}: AprilTag 36h11 ids are 0..{APRILTAG_36H11_IDS - 1}")
+        if self.limbs is not None:        # else the chain's limbs are the file's (RigParts.cameras)
+            self.chain()
+        return self
+
+
+def build_camera(entry: CameraSpec, base_dir: Path, label: str = "") -> AprilTagCamera:
+    """The camera of ``entry``, reading its chain (over the limbs it names: :meth:`CameraSpec.chain`)."""
+    source = (ImageSource([str(base_dir / p) for p in entry.images]) if entry.images
+              else OpenCVSource(entry.source))
+    return AprilTagCamera(source, entry.chain(), theta_sign=entry.theta_sign, zero_deg=entry.zero_deg)
+
+
+CAMERA = register(Kind("camera", "limb", CameraSpec, "smasense.rig.hardware.camera:build_camera",
+                       "smasense.emulate.camera:MjpegCamera",
+                       "an AprilTag 36h11 chain on a camera: a limb's, or one over two limbs", slot="cameras"))

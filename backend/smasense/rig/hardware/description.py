@@ -1,5 +1,11 @@
 """Rig description files (TOML): which instruments, on which ports, within which limits.
 
+What a file may name is the registry's (:mod:`smasense.rig.hardware.kinds`): one driver of the coils, and the
+sensors of each ``[[actuators]]`` and ``[[limbs]]`` entry (or, for one coil, at the top level), each kind's
+schema and constructor declared in its driver's module. This module reads the file through them: the form's
+rules that hold for every kind, then the driver's own (its ``check``), and builds the rig with the driver's
+constructor, handing it the sensors built by one loop over the kinds the file names.
+
 ```toml
 name = "bench A"
 R_nominal_ohm = 1.8
@@ -32,144 +38,69 @@ port = "/dev/ttyACM1"
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, create_model, model_validator
 
-from smasense.geometry import ChainError, TagChain
 from smasense.layout import ONE_COIL, Actuator, Layout, LayoutError, Limb
-from smasense.rig.hardware.bend import BendStream, serial_source
-from smasense.rig.hardware.camera import AprilTagCamera, CameraView, ImageSource, OpenCVSource, devices
-from smasense.rig.hardware.psu import PROFILES, ScpiPowerSupply
-from smasense.rig.hardware.rig import HardwareRig
-from smasense.rig.hardware.sensors import LineSensor, force_plate, thermocouple
-from smasense.rig.hardware.transports import SerialTransport, VisaTransport
+from smasense.rig.hardware.kinds import Entry, Kind, kinds, resolve
 from smasense.safety import DEFAULT_CURRENT_FLOOR_A, MAX_NOMINAL_OHM, nominal_problem
 
-
-class _Strict(BaseModel):
-    # no NaN or infinity anywhere in a rig file: zero_deg = nan would make every angle NaN
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-
-
 MAX_FILE_BYTES = 1 << 20          # a rig file is a page of TOML; /dev/zero is not one
-APRILTAG_36H11_IDS = 587          # the family's ids are 0..586
+NAME = r"^[A-Za-z][A-Za-z0-9_]{0,31}$"
 
 
-class PsuSpec(_Strict):
-    resource: str
-    backend: str = "@py"
-    profile: str = Field("generic", pattern="^(" + "|".join(PROFILES) + ")$")
-    channel: int = Field(1, ge=1, le=8)
-    V_max: float = Field(..., gt=0, le=60)
-    current_limit_A: float = Field(2.0, gt=0, le=20)
-    timeout_ms: int = Field(500, ge=10, le=10_000)
-
-
-class SerialSpec(_Strict):
-    port: str
-    baudrate: int = 115200
-    query: str | None = None
-    timeout_s: float = Field(0.5, gt=0, le=10)
-
-
-class CameraSpec(_Strict):
-    source: int | str = Field(0, description="a camera index (0, 1, ...), a video file or a stream URL")
-    images: list[str] | None = Field(None, description="image files instead of a camera (offline checks)")
-    tags: list[int] = Field(..., min_length=3, max_length=64)
-    theta_sign: int = Field(1, description="1 or -1")
-    zero_deg: float = Field(0.0, ge=-360, le=360)
-    max_age_s: float = Field(0.2, gt=0, le=5)
-    base: int | None = Field(None, description="the tag two limbs share, on a chain over both")
-    limbs: list[str] | None = Field(None, min_length=1, max_length=2,
-                                    description="the limbs the chain spans, in its order (a top-level [camera] "
-                                    "beside [[limbs]])")
-
-    def chain(self, limbs: list[str] | None = None) -> TagChain:
-        """The chain this camera reads, over ``limbs`` (default: its own ``limbs``, or one unnamed limb)."""
-        names = limbs or self.limbs or [""]
-        try:
-            return TagChain(tuple(self.tags), tuple(names), base=self.base)
-        except ChainError as exc:
-            raise ValueError(str(exc)) from None
-
-    @model_validator(mode="after")
-    def _sense(self) -> "CameraSpec":
-        if isinstance(self.source, int) and self.source < 0:
-            raise ValueError(f"camera source {self.source}: a camera index is 0 or more")
-        if isinstance(self.source, str) and not self.source.strip():
-            raise ValueError("camera source: an empty name")
-        if self.theta_sign not in (1, -1):
-            raise ValueError(f"theta_sign {self.theta_sign}: 1 or -1 (0 would hold theta at 0)")
-        if len(set(self.tags)) != len(self.tags):
-            raise ValueError(f"tags {self.tags}: each tag once, in order along the limb")
-        if any(not 0 <= t < APRILTAG_36H11_IDS for t in self.tags):
-            raise ValueError(f"tags {self.tags}: AprilTag 36h11 ids are 0..{APRILTAG_36H11_IDS - 1}")
-        if self.limbs is not None:        # else the chain's limbs are the file's (RigParts.cameras)
-            self.chain()
-        return self
-
-
-class BendSpec(_Strict):
-    """A bend sensor's bridge streaming one line per reading (rig/hardware/bend.py)."""
-
-    port: str
-    baudrate: int = 115200
-    max_age_s: float = Field(0.1, gt=0, le=5, description="a reading older than this is no reading")
-
-
-class EmulatorSpec(_Strict):
+class EmulatorSpec(Entry):
     url: str = Field(..., pattern=r"^http://127\.0\.0\.1:\d+$", description="smasense emulate's control API")
 
 
-class BoardSpec(_Strict):
-    """A board running smasense's firmware (docs/firmware.md) that drives the coils: [board] with
-    [[actuators]] on its channels and [[limbs]]."""
-
-    port: str
-    baudrate: int = 115200
-    supply_V: float = Field(..., gt=0, le=60, description="the gates' supply voltage, V")
-    cap: float = Field(1.0, gt=0, le=1, description="the duty cap set at ARM (it cannot rise while armed)")
-    T_trip_C: float = Field(150.0, ge=40, le=200, description="each channel's on-board temperature trip, degC")
-    silence_ms: int = Field(250, ge=10, le=500, description="host silence before every channel is floored, ms")
-    stream_hz: int = Field(100, ge=50, le=200, description="the board's sample rate")
-    plate_limb: str | None = Field(None, description="the limb whose force plate is the board's load cell")
-    counts_per_N: int | None = Field(None, ge=1, description="the load cell's scale; given: tared at connect")
-    channels: int | None = Field(None, ge=1, le=8, description="the channel count the handshake must answer")
-    version: str | None = Field(None, description="the firmware version the handshake must answer")
+class _Named(Entry):
+    def entry(self, key: str) -> Any:
+        """This entry's sensor of kind ``key`` (None: none given)."""
+        return getattr(self, key, None)
 
 
-class SupplySpec(_Strict):
-    """One SCPI instrument that several actuators may share, a channel each."""
-
-    resource: str
-    backend: str = "@py"
-    profile: str = Field("rigol_dp800", pattern="^(" + "|".join(PROFILES) + ")$")
-    V_max: float = Field(..., gt=0, le=60)
-    current_limit_A: float = Field(2.0, gt=0, le=20)
-    timeout_ms: int = Field(500, ge=10, le=10_000)
-
-
-class ActuatorSpec(_Strict):
-    name: str = Field(..., pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
+class ActuatorBase(_Named):
+    name: str = Field(..., pattern=NAME)
     limb: str
     side: int = Field(1, description="+1 bends the limb toward positive theta, -1 the other way")
     supply: str | None = Field(None, description="a [supplies.<name>] entry (not on a [board] rig)")
     channel: int = Field(1, ge=0, le=8, description="its supply's channel (1..), or its board's channel (0..)")
-    thermocouple: SerialSpec | None = Field(None, description="its thermocouple (on a [board] rig: the board's)")
 
 
-class LimbSpec(_Strict):
-    name: str = Field(..., pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
-    camera: CameraSpec | None = None
-    force_plate: SerialSpec | None = None
-    bend_sensor: BendSpec | None = None
+class LimbBase(_Named):
+    name: str = Field(..., pattern=NAME)
 
 
-class RigSpec(_Strict):
-    """A one-coil rig ([psu], [thermocouple], [camera], [force_plate]) or one with several actuators
-    ([supplies.<name>], [[actuators]], [[limbs]])."""
+def _with_kinds(base: type[Entry], levels: tuple[str, ...], name: str, **more: Any) -> type[Entry]:
+    """``base`` with an optional field for every registered kind of ``levels`` (a driver's entries by name
+    when it takes several)."""
+    fields: dict[str, Any] = dict(more)
+    for level in levels:
+        for k in kinds(level):   # type: ignore[arg-type]
+            spec: Any = dict[str, k.spec] if k.many else k.spec    # type: ignore[name-defined]
+            fields[k.key] = (spec | None, Field(None, description=k.summary))
+    return create_model(name, __base__=base, **fields)
+
+
+if TYPE_CHECKING:
+    ActuatorSpec = ActuatorBase
+    LimbSpec = LimbBase
+else:
+    ActuatorSpec = _with_kinds(ActuatorBase, ("actuator",), "ActuatorSpec")
+    LimbSpec = _with_kinds(LimbBase, ("limb",), "LimbSpec")
+
+
+def _spans(k: Kind) -> bool:
+    """A limb kind whose one entry may span several limbs (a camera over a chain: its ``limbs``)."""
+    return "limbs" in k.spec.model_fields
+
+
+class RigBase(_Named):
+    """A one-coil rig (a driver, and its sensors at the top level: [psu], [thermocouple], [camera],
+    [force_plate]) or one with several actuators (a driver, [[actuators]], [[limbs]])."""
 
     name: str = "hardware rig"
     R_nominal_ohm: float = Field(1.8, gt=0, le=MAX_NOMINAL_OHM, description="the coil's resistance at room "
@@ -180,165 +111,99 @@ class RigSpec(_Strict):
     thermocouple_lag_s: float = Field(0.0, ge=0, le=60, description="the thermocouple junction's time constant "
                                       "behind the wire, s (its datasheet or a step response): the supervisor's "
                                       "default lead_s; 0, unknown: the paper's law as written")
-    psu: PsuSpec | None = None
-    thermocouple: SerialSpec | None = None
-    camera: CameraSpec | None = None
-    force_plate: SerialSpec | None = None
-    bend_sensor: BendSpec | None = None
-    supplies: dict[str, SupplySpec] | None = None
     actuators: list[ActuatorSpec] | None = None
     limbs: list[LimbSpec] | None = None
-    board: BoardSpec | None = None
     emulator: EmulatorSpec | None = None
 
+    @property
+    def several(self) -> bool:
+        """Written with [[actuators]] and [[limbs]] (else: one coil, its sensors at the top level)."""
+        return self.actuators is not None or self.limbs is not None
+
+    def driver(self) -> Kind:
+        """The one kind that drives the coils ([psu], [supplies.<name>], [board])."""
+        named = [k for k in kinds("driver") if self.entry(k.key) is not None]
+        if len(named) != 1:
+            one_of = ", ".join(f"[{k.key}]" for k in kinds("driver"))
+            raise ValueError(f"a rig needs one driver of its coils, one of {one_of}"
+                             + (f"; this file names {', '.join(f'[{k.key}]' for k in named)}" if named else
+                                " (for one coil: [psu] and [thermocouple]; for several: [supplies.<name>] or "
+                                "[board], with [[actuators]] and [[limbs]])"))
+        return named[0]
+
     @model_validator(mode="after")
-    def _one_form(self) -> "RigSpec":
-        if self.board is not None:
-            return self._board_form()
-        several = self.actuators is not None or self.limbs is not None or self.supplies is not None
-        if several and (self.psu or self.thermocouple or self.force_plate or self.bend_sensor):
-            raise ValueError("a rig with [[actuators]] names its instruments per actuator and limb, "
-                             "not in [psu], [thermocouple], [force_plate] or [bend_sensor] (a top-level "
-                             "[camera] is one camera over the limbs it names)")
-        if not several and self.camera is not None and self.camera.limbs is not None:
-            raise ValueError("camera.limbs: a [psu] rig has one limb; limbs name a chain's on a rig with [[limbs]]")
-        self._one_limb_chain()
-        if several and not (self.actuators and self.limbs and self.supplies):
-            raise ValueError("a rig with several actuators needs [supplies.<name>], [[actuators]] and [[limbs]]")
-        if not several and (self.psu is None or self.thermocouple is None):
-            raise ValueError("a rig needs [psu] and [thermocouple] (or, with several actuators, [supplies], "
-                             "[[actuators]] and [[limbs]])")
-        parts = self.parts()
-        for a in parts.actuators:
-            if a.supply not in parts.supplies:
-                raise ValueError(f"actuator {a.name}: no [supplies.{a.supply}]")
-            if a.thermocouple is None:
-                raise ValueError(f"actuator {a.name}: no thermocouple")
-            if a.channel < 1:
-                raise ValueError(f"actuator {a.name}: supply channels count from 1")
-        used = [(a.supply or "", a.channel) for a in parts.actuators]
-        if len(set(used)) != len(used):
-            raise ValueError("two actuators on one supply channel")
-        shared = {s for s, _ in used if sum(1 for x, _ in used if x == s) > 1}
-        if any(parts.supplies[s].profile == "generic" for s in shared):
-            raise ValueError("actuators sharing a supply need a profile whose commands name the channel "
-                             "(rigol_dp800, keysight_e36xx); the generic one has none")
-        self._instruments_once(parts)
+    def _checked(self) -> "RigBase":
+        driver = self.driver()
+        top = [k for k in (*kinds("actuator"), *kinds("limb")) if self.entry(k.key) is not None]
+        if self.several:
+            loose = [k.key for k in top if not _spans(k)]
+            if loose:
+                raise ValueError("a rig with [[actuators]] names its instruments per actuator and limb, not in "
+                                 + ", ".join(f"[{key}]" for key in loose) + " (a top-level "
+                                 + " or ".join(f"[{k.key}]" for k in kinds("limb") if _spans(k))
+                                 + " is one instrument over the limbs it names)")
+        else:
+            for k in top:
+                if _spans(k) and self.entry(k.key).limbs is not None:
+                    raise ValueError(f"{k.key}.limbs: a rig of one coil has one limb; limbs name a chain's on a rig "
+                                     "with [[limbs]]")
+        resolve(driver.check)(self)
+        self._instruments_once(self.parts())
         problem = self.nominal_problem()
         if problem:
             raise ValueError(problem)
         return self
 
-    def _board_form(self) -> "RigSpec":
-        b = self.board
-        assert b is not None
-        if self.psu or self.thermocouple or self.supplies or self.force_plate or self.bend_sensor:
-            raise ValueError("a [board] rig names its coils in [[actuators]] (a board channel each) and its "
-                             "sensors in [[limbs]] (or one [camera] over them): not [psu], [thermocouple], "
-                             "[supplies], [force_plate]")
-        if not (self.actuators and self.limbs):
-            raise ValueError("a [board] rig needs [[actuators]] and [[limbs]]")
-        for a in self.actuators:
-            if a.supply is not None or a.thermocouple is not None:
-                raise ValueError(f"actuator {a.name}: on a [board] rig its supply and thermocouple are the board's")
-            if a.channel > 3:
-                raise ValueError(f"actuator {a.name}: board channels are 0..3")
-        channels = [a.channel for a in self.actuators]
-        if len(set(channels)) != len(channels):
-            raise ValueError("two actuators on one board channel")
-        limbs = {limb.name for limb in self.limbs}
-        if b.plate_limb is not None and b.plate_limb not in limbs:
-            raise ValueError(f"board.plate_limb {b.plate_limb!r} is not one of the limbs {sorted(limbs)}")
-        if any(limb.force_plate for limb in self.limbs if limb.name == b.plate_limb):
-            raise ValueError(f"limb {b.plate_limb}: its plate is the board's load cell, not a [force_plate]")
-        self._instruments_once(self.parts())
-        problem = nominal_problem(self.R_nominal_ohm, b.supply_V * b.cap ** 0.5, DEFAULT_CURRENT_FLOOR_A)
-        if problem:
-            raise ValueError(problem)
-        return self
-
     def parts(self) -> "RigParts":
-        """The rig as supplies, actuators and limbs, whichever form the file used: the ``[psu]`` form is
-        one actuator (``coil``) on one limb (``limb``), the one-coil layout's names."""
-        if self.board is not None and self.actuators is not None and self.limbs is not None:
-            return RigParts({}, self.actuators, self.limbs, one_coil=False, camera=self.camera)
-        if self.supplies is not None and self.actuators is not None and self.limbs is not None:
-            return RigParts(self.supplies, self.actuators, self.limbs, one_coil=False, camera=self.camera)
-        if self.psu is None or self.thermocouple is None:
-            raise ValueError("a rig needs [psu] and [thermocouple], or [supplies], [[actuators]] and [[limbs]]")
-        p = self.psu
-        supply = SupplySpec(resource=p.resource, backend=p.backend, profile=p.profile, V_max=p.V_max,
-                            current_limit_A=p.current_limit_A, timeout_ms=p.timeout_ms)
+        """The rig as actuators and limbs, whichever form the file used: one coil is one actuator (``coil``) on
+        one limb (``limb``), the one-coil layout's names, its sensors the file's top-level ones."""
+        if self.several:
+            spanning = {k.key: self.entry(k.key) for k in kinds("limb") if _spans(k) and self.entry(k.key)}
+            return RigParts(list(self.actuators or []), list(self.limbs or []), one_coil=False, spanning=spanning)
         (coil,), (limb,) = ONE_COIL.actuators, ONE_COIL.limbs
-        return RigParts({"psu": supply},
-                        [ActuatorSpec(name=coil.name, limb=limb.name, supply="psu", channel=p.channel,
-                                      thermocouple=self.thermocouple)],
-                        [LimbSpec(name=limb.name, camera=self.camera, force_plate=self.force_plate,
-                                  bend_sensor=self.bend_sensor)], one_coil=True)
+        actuator = ActuatorSpec(name=coil.name, limb=limb.name,
+                                **{k.key: self.entry(k.key) for k in kinds("actuator")})
+        return RigParts([actuator], [LimbSpec(name=limb.name, **{k.key: self.entry(k.key) for k in kinds("limb")})],
+                        one_coil=True)
 
     def nominal_problem(self, current_floor_A: float = DEFAULT_CURRENT_FLOOR_A) -> str | None:
-        """Why the file's nominal resistance cannot be its wire's at this current floor, for any of its
-        supplies (None: it can be); :func:`smasense.safety.nominal_problem`."""
-        V_maxes = [s.V_max for s in self.parts().supplies.values()]
-        if self.board is not None:
-            V_maxes = [self.board.supply_V * self.board.cap ** 0.5]
+        """Why the file's nominal resistance cannot be its wire's at this current floor, for any voltage its
+        driver may apply (None: it can be); :func:`smasense.safety.nominal_problem`."""
+        V_maxes = resolve(self.driver().voltages)(self)
         return next((p for V_max in V_maxes if (p := nominal_problem(self.R_nominal_ohm, V_max, current_floor_A))),
                     None)
 
-    def _one_limb_chain(self) -> None:
-        if self.camera is not None and self.board is None and self.actuators is None:
-            try:                          # the [psu] form: one limb, its base (if named) at an end
-                self.camera.chain()
-            except ValueError as exc:
-                raise ValueError(f"camera: {exc}") from None
-
     def _instruments_once(self, parts: "RigParts") -> None:
-        """Each instrument behind one entry: a serial port read by two sensors would leave one of them
-        never measured, and one supply behind two [supplies] entries would be commanded twice."""
-        resources = [s.resource for s in parts.supplies.values()]
-        if len(set(resources)) != len(resources):
-            dup = next(r for r in resources if resources.count(r) > 1)
-            raise ValueError(f"two [supplies] entries name one instrument {dup!r}: give it one entry and "
-                             "its channels to the actuators")
+        """Each instrument behind one entry: a serial port read by two sensors would leave one of them never
+        measured, one camera opened twice fights itself. A limb on a spanning entry (one camera over two limbs)
+        has none of that kind of its own."""
         named = {limb.name for limb in parts.limbs}
         empty = [limb.name for limb in parts.limbs if not any(a.limb == limb.name for a in parts.actuators)]
         if empty and all(a.limb in named for a in parts.actuators):    # else the layout says which limb is missing
             raise ValueError(f"limb {empty[0]!r} has no actuators")
-        # the [psu] form names its sensors bare (thermocouple, force_plate, camera), as its file does
-        own = (lambda kind, who: kind) if parts.one_coil else (lambda kind, who: f"{who}: {kind}")
-        ports = [(own("thermocouple", f"actuator {a.name}"), a.thermocouple.port) for a in parts.actuators
-                 if a.thermocouple is not None]
-        for limb in parts.limbs:
-            ports += [(own("force_plate", f"limb {limb.name}"), limb.force_plate.port)] if limb.force_plate else []
-            ports += [(own("bend_sensor", f"limb {limb.name}"), limb.bend_sensor.port)] if limb.bend_sensor else []
-        cameras = [("camera" if parts.one_coil else f"limb {limb.name}", limb.camera)
-                   for limb in parts.limbs if limb.camera]
-        if parts.camera is not None and not parts.one_coil:
-            chained = parts.chain_limbs()
+        for key, entry in parts.spanning.items():
+            chained = parts.spanned(key)
             if len(chained) > 2:
-                raise ValueError(f"[camera] over {chained}: a chain spans one limb or two; name them in camera.limbs")
+                raise ValueError(f"[{key}] over {chained}: it spans one limb or two; name them in {key}.limbs")
             unknown = [n for n in chained if n not in named]
             if unknown:
-                raise ValueError(f"camera.limbs: {unknown[0]!r} is not one of the limbs {sorted(named)}")
-            both = [limb.name for limb in parts.limbs if limb.camera and limb.name in chained]
+                raise ValueError(f"{key}.limbs: {unknown[0]!r} is not one of the limbs {sorted(named)}")
+            both = [limb.name for limb in parts.limbs if limb.entry(key) is not None and limb.name in chained]
             if both:
-                raise ValueError(f"limb {both[0]}: on the [camera] chain and with a camera of its own; give it one")
+                raise ValueError(f"limb {both[0]}: on the [{key}] chain and with a {key} of its own; give it one")
             try:
-                parts.camera.chain(chained)
+                entry.chain(chained)
             except ValueError as exc:
-                raise ValueError(f"camera: {exc}") from None
-            cameras.append(("[camera]", parts.camera))
-        seen: dict[str, str] = {}
-        for who, port in ports:
-            if port in seen:
-                raise ValueError(f"{who} and {seen[port]} read one port {port!r}: each sensor needs its own")
-            seen[port] = who
-        sources: dict[str, str] = {}
-        for who, cam in cameras:
-            key = str(cam.source) if not cam.images else ""
-            if key and key in sources:
-                raise ValueError(f"{who} and {sources[key]} open one camera {cam.source!r}")
-            sources[key] = who
+                raise ValueError(f"{key}: {exc}") from None
+        seen: dict[tuple[str, str], str] = {}
+        driver = self.entry(self.driver().key)
+        for who, entry in [(f"[{self.driver().key}]", driver), *parts.entries()]:
+            if not hasattr(entry, "address") or (where := entry.address()) is None:
+                continue
+            if where in seen:
+                verb, address = where
+                raise ValueError(f"{who} and {seen[where]} {verb} {address!r}: each needs its own")
+            seen[where] = who
 
     def layout(self) -> Layout:
         """The rig's actuators and limbs (LayoutError on a bad one, e.g. an actuator on no limb)."""
@@ -348,29 +213,35 @@ class RigSpec(_Strict):
                                   for limb in parts.limbs))
 
 
+if TYPE_CHECKING:
+    RigSpec = RigBase
+else:
+    RigSpec = _with_kinds(RigBase, ("driver", "actuator", "limb"), "RigSpec")
+
+
 @dataclass(frozen=True)
 class RigParts:
-    """A rig file read as one form: its supplies by name, its actuators and its limbs."""
+    """A rig file read as one form: its actuators and its limbs, and the entries that span limbs."""
 
-    supplies: dict[str, SupplySpec]
-    actuators: list[ActuatorSpec]
-    limbs: list[LimbSpec]
-    one_coil: bool                    # written in the [psu] form (one coil, every name bare)
-    camera: CameraSpec | None = None  # beside [[limbs]]: one camera over the limbs it names
+    actuators: list[Any]              # ActuatorSpec
+    limbs: list[Any]                  # LimbSpec
+    one_coil: bool                    # written in the one-coil form (every name bare)
+    spanning: dict[str, Any] = field(default_factory=dict)   # beside [[limbs]]: one instrument over several
 
-    def chain_limbs(self) -> list[str]:
-        """The limbs the one camera's chain spans (its ``limbs``, or every limb of the file)."""
-        if self.camera is None:
+    def spanned(self, key: str) -> list[str]:
+        """The limbs the spanning entry ``key`` covers (its ``limbs``, or every limb of the file)."""
+        entry = self.spanning.get(key)
+        if entry is None:
             return []
-        return list(self.camera.limbs or [limb.name for limb in self.limbs])
+        return list(entry.limbs or [limb.name for limb in self.limbs])
 
-    def cameras(self) -> dict[str, tuple[CameraSpec, TagChain]]:
-        """Per limb with a camera: its camera's spec and the chain it reads (one chain may serve two limbs)."""
-        out = {limb.name: (limb.camera, limb.camera.chain()) for limb in self.limbs if limb.camera}
-        if self.camera is not None:
-            chain = self.camera.chain(self.chain_limbs())
-            out |= dict.fromkeys(chain.limbs, (self.camera, chain))
-        return out
+    def entries(self) -> list[tuple[str, Entry]]:
+        """Every sensor entry with who it belongs to, as messages name it."""
+        own = (lambda kind, who: kind) if self.one_coil else (lambda kind, who: f"{who}: {kind}")
+        out = [(own(k.key, f"actuator {a.name}"), a.entry(k.key)) for a in self.actuators for k in kinds("actuator")]
+        out += [(own(k.key, f"limb {limb.name}"), limb.entry(k.key)) for limb in self.limbs for k in kinds("limb")]
+        out += [(f"[{key}]", entry) for key, entry in self.spanning.items()]
+        return [(who, e) for who, e in out if e is not None]
 
 
 class RigDescriptionError(ValueError):
@@ -391,7 +262,7 @@ def _read_bounded(path: Path) -> str:
         raise RigDescriptionError(f"{path}: not UTF-8 text (byte {exc.start})") from None
 
 
-def load_spec(path: str | Path) -> RigSpec:
+def load_spec(path: str | Path) -> RigBase:
     path = Path(path)
     try:
         spec = RigSpec(**tomllib.loads(_read_bounded(path)))
@@ -408,116 +279,62 @@ def load_spec(path: str | Path) -> RigSpec:
         raise RigDescriptionError(f"{path}: {where + ': ' if where else ''}{msg}") from None
 
 
-def _visa_backend(backend: str, base: Path) -> str:
-    if backend.endswith("@sim") and not Path(backend[:-4]).is_absolute():
-        return str(base / backend[:-4]) + "@sim"
-    return backend
+@dataclass
+class Sensors:
+    """The sensors a file names, built: by the rig's argument each kind fills (``slot``), then by actuator or
+    limb; and per limb the oldest reading its camera may give."""
+
+    by_slot: dict[str, dict[str, Any]]
+    max_age_s: dict[str, float]
+
+    def of(self, slot: str) -> dict[str, Any]:
+        return self.by_slot.get(slot, {})
+
+    def devices(self) -> list[Any]:
+        """The distinct instruments behind them (each started and closed once: one camera, two limbs' views)."""
+        out: dict[int, Any] = {}
+        for per in self.by_slot.values():
+            for inst in per.values():
+                device = getattr(inst, "device", inst)
+                out.setdefault(id(device), device)
+        return list(out.values())
 
 
-def _cameras(parts: RigParts, base: Path) -> dict[str, tuple[AprilTagCamera | CameraView, float]]:
-    """Per limb with a camera: what the rig reads its angle from, and the oldest frame it takes (s). One camera
-    over two limbs is opened once, each limb reading its own view of it."""
-    built: dict[int, AprilTagCamera] = {}
-    out: dict[str, tuple[AprilTagCamera | CameraView, float]] = {}
-    for limb, (spec, chain) in parts.cameras().items():
-        if id(spec) not in built:
-            source = ImageSource([str(base / p) for p in spec.images]) if spec.images else OpenCVSource(spec.source)
-            built[id(spec)] = AprilTagCamera(source, chain, theta_sign=spec.theta_sign, zero_deg=spec.zero_deg)
-        cam = built[id(spec)]
-        out[limb] = (cam if len(chain.limbs) == 1 else cam.for_limb(limb), spec.max_age_s)
-    return out
+def build_sensors(parts: RigParts, base: Path, levels: tuple[str, ...] = ("actuator", "limb")) -> Sensors:
+    """Every sensor of ``levels`` the parts name, by one loop over the registered kinds; an entry spanning two
+    limbs is built once and each limb handed its view (``for_limb``)."""
+    by_slot: dict[str, dict[str, Any]] = {}
+    ages: dict[str, float] = {}
+    for level in levels:
+        owners = parts.actuators if level == "actuator" else parts.limbs
+        several = len(owners) > 1                      # a label names its owner only where there are several
+        for k in kinds(level):   # type: ignore[arg-type]
+            build = k.constructor()
+            for owner in owners:
+                entry = owner.entry(k.key)
+                if entry is not None:
+                    by_slot.setdefault(k.slot, {})[owner.name] = build(entry, base, owner.name if several else "")
+                    if hasattr(entry, "max_age_s") and k.slot == "cameras":
+                        ages[owner.name] = entry.max_age_s
+            if level == "limb" and k.key in parts.spanning:
+                entry = parts.spanning[k.key].model_copy(update={"limbs": parts.spanned(k.key)})
+                device = build(entry, base, "")
+                for limb in entry.limbs:
+                    by_slot.setdefault(k.slot, {})[limb] = device.for_limb(limb)
+                    if k.slot == "cameras":
+                        ages[limb] = entry.max_age_s
+    return Sensors(by_slot, ages)
 
 
-def _instruments(parts: RigParts, base: Path) -> tuple[dict[str, ScpiPowerSupply], dict[str, LineSensor]]:
-    """Per actuator its supply channel (the channels of one supply share its transport) and its thermocouple."""
-    transports = {name: VisaTransport(s.resource, backend=_visa_backend(s.backend, base), timeout_ms=s.timeout_ms)
-                  for name, s in parts.supplies.items()}
-    supplies, tcs = {}, {}
-    for a in parts.actuators:
-        assert a.supply is not None and a.thermocouple is not None       # the supplies' form (_one_form)
-        s = parts.supplies[a.supply]
-        supplies[a.name] = ScpiPowerSupply(transports[a.supply], profile=s.profile, channel=a.channel,
-                                           V_range=(0.0, s.V_max), I_range=(0.0, s.current_limit_A))
-        tcs[a.name] = thermocouple(SerialTransport(a.thermocouple.port, baudrate=a.thermocouple.baudrate,
-                                                   timeout_s=a.thermocouple.timeout_s), a.thermocouple.query or "T?")
-    return supplies, tcs
+def build_rig(spec: RigBase, *, base_dir: Path | None = None):
+    """The rig the file describes, by its driver's constructor (not yet connected)."""
+    return resolve(spec.driver().build)(spec, base_dir=base_dir or Path.cwd())
 
 
-def _plate(spec: SerialSpec) -> LineSensor:
-    return force_plate(SerialTransport(spec.port, baudrate=spec.baudrate, timeout_s=spec.timeout_s), spec.query or "F?")
+def emulator_controls(spec: RigBase):
+    """``smasense emulate``'s controls, where the file's instruments are its (``[emulator] url``)."""
+    if spec.emulator is None:
+        return None
+    from smasense.rig.hardware.emulated import EmulatorControls
 
-
-def _bend(spec: BendSpec, name: str = "") -> BendStream:
-    return BendStream(lambda: serial_source(spec.port, spec.baudrate), name=f"bend sensor {name}".strip(),
-                      max_age_s=spec.max_age_s)
-
-
-def build_board_rig(spec: RigSpec, *, base_dir: Path | None = None):
-    """A [board] rig: its coils on the board's channels over its serial port, per limb a camera and a bend
-    sensor when given (the board's load cell is ``plate_limb``'s force plate)."""
-    from smasense.rig.base import WallClock
-    from smasense.rig.hardware.board import BoardRig, SerialLink
-
-    base = base_dir or Path.cwd()
-    b = spec.board
-    assert b is not None and spec.actuators is not None and spec.limbs is not None
-    layout = spec.layout()
-    cameras = _cameras(spec.parts(), base)
-    bends = {limb.name: _bend(limb.bend_sensor, "" if len(spec.limbs) == 1 else limb.name)
-             for limb in spec.limbs if limb.bend_sensor}
-    cols = {limb.name: (layout.column("theta", limb.name), layout.column("bend", limb.name)) for limb in spec.limbs}
-
-    def limb_values() -> dict:
-        out: dict[str, float | None] = {}
-        for limb, (c_theta, c_bend) in cols.items():
-            cam = cameras.get(limb)
-            out[c_theta] = cam[0].read_latest(cam[1]) if cam else None
-            out[c_bend] = bends[limb].read_latest() if limb in bends else None
-        return out
-
-    expect = {k: v for k, v in (("channels", b.channels), ("version", b.version)) if v is not None}
-    rig = BoardRig(layout, SerialLink(b.port, b.baudrate), channels={a.name: a.channel for a in spec.actuators},
-                   supply_V=b.supply_V, clock=WallClock(), cap=b.cap, T_trip_C=b.T_trip_C, silence_ms=b.silence_ms,
-                   stream_hz=b.stream_hz, R_nominal_ohm=spec.R_nominal_ohm, A_s_C=spec.A_s_C,
-                   thermocouple_lag_s=spec.thermocouple_lag_s, name=spec.name, plate_limb=b.plate_limb,
-                   limb_values=limb_values, has_bend=len(bends) == len(spec.limbs),
-                   load_cell_counts_per_N=b.counts_per_N, expect=expect,
-                   instruments=(*devices(c for c, _ in cameras.values()), *bends.values()))
-    if spec.emulator is not None:
-        from smasense.rig.hardware.emulated import EmulatorControls
-
-        rig.sim = EmulatorControls(spec.emulator.url)
-    return rig
-
-
-def build_hardware_rig(spec: RigSpec, *, base_dir: Path | None = None) -> HardwareRig:
-    """The rig a file describes, from one reading of it (:meth:`RigSpec.parts`): per actuator a supply
-    channel and a thermocouple, per limb a camera, a force plate and a bend sensor, each when given."""
-    base = base_dir or Path.cwd()
-    parts = spec.parts()
-    supplies, tcs = _instruments(parts, base)
-    current_limit_A = min(s.current_limit_A for s in parts.supplies.values())
-    cameras = _cameras(parts, base)
-    controls = None
-    if spec.emulator is not None:             # instruments that are smasense emulate's: it offers SimControls
-        from smasense.rig.hardware.emulated import EmulatorControls
-
-        controls = EmulatorControls(spec.emulator.url)
-    rig = HardwareRig(
-        spec.layout(),
-        supplies,
-        tcs,
-        {limb: cam for limb, (cam, _) in cameras.items()},
-        {limb.name: _plate(limb.force_plate) for limb in parts.limbs if limb.force_plate},
-        name=spec.name,
-        R_nominal_ohm=spec.R_nominal_ohm,
-        A_s_C=spec.A_s_C,
-        thermocouple_lag_s=spec.thermocouple_lag_s,
-        current_limit_A=current_limit_A,
-        camera_max_age_s={limb: age for limb, (_, age) in cameras.items()},
-        bends={limb.name: _bend(limb.bend_sensor, "" if len(parts.limbs) == 1 else limb.name)
-               for limb in parts.limbs if limb.bend_sensor},
-    )
-    if controls is not None:
-        rig.sim = controls
-    return rig
+    return EmulatorControls(spec.emulator.url)

@@ -8,9 +8,13 @@ clips silently. The transport is handed in; the driver never opens a port itself
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, Callable
 
+from pydantic import Field
+
 from smasense.rig.base import RigError
+from smasense.rig.hardware.kinds import Entry, Kind, register
 from smasense.rig.hardware.transports import Transport
 
 
@@ -217,3 +221,116 @@ class ScpiPowerSupply:
     def has_ocp_level(self) -> bool:
         """Whether the dialect sets an over-current level (else it trips at the current limit)."""
         return "ocp_level" in self.table
+
+
+# --- the rig file's supplies (rig/hardware/kinds.py): [psu] for one coil, [supplies.<name>] for several ----------
+class SupplySpec(Entry):
+    """One SCPI instrument that several actuators may share, a channel each; its dialect a row of
+    :data:`PROFILES` (adding a dialect is adding a row)."""
+
+    resource: str
+    backend: str = "@py"
+    profile: str = Field("rigol_dp800", pattern="^(" + "|".join(PROFILES) + ")$")
+    V_max: float = Field(..., gt=0, le=60)
+    current_limit_A: float = Field(2.0, gt=0, le=20)
+    timeout_ms: int = Field(500, ge=10, le=10_000)
+
+
+class PsuSpec(Entry):
+    """The one-coil form's supply: one channel of one SCPI instrument."""
+
+    resource: str
+    backend: str = "@py"
+    profile: str = Field("generic", pattern="^(" + "|".join(PROFILES) + ")$")
+    channel: int = Field(1, ge=1, le=8)
+    V_max: float = Field(..., gt=0, le=60)
+    current_limit_A: float = Field(2.0, gt=0, le=20)
+    timeout_ms: int = Field(500, ge=10, le=10_000)
+
+    def as_supply(self) -> SupplySpec:
+        return SupplySpec(resource=self.resource, backend=self.backend, profile=self.profile, V_max=self.V_max,
+                          current_limit_A=self.current_limit_A, timeout_ms=self.timeout_ms)
+
+
+def supplies_of(spec) -> dict[str, tuple[str, SupplySpec | None, int]]:
+    """Per actuator its supply's name and entry and its channel: the one coil's on [psu], or each
+    ``[[actuators]]`` entry's on its ``[supplies.<name>]``."""
+    if spec.entry("psu") is not None:
+        (coil,) = spec.parts().actuators
+        psu = spec.entry("psu")
+        return {coil.name: ("psu", psu.as_supply(), psu.channel)}
+    supplies = spec.entry("supplies") or {}
+    return {a.name: (a.supply, supplies.get(a.supply), a.channel) for a in spec.actuators or []}
+
+
+def check_supply_form(spec) -> None:
+    """[psu] for one coil with its [thermocouple]; [supplies.<name>] with [[actuators]] and [[limbs]], each
+    actuator on a channel of a named supply with a thermocouple of its own."""
+    if spec.entry("psu") is not None and spec.several:
+        raise ValueError("a rig with [[actuators]] names its instruments per actuator and limb, not in [psu]: "
+                         "give its supplies as [supplies.<name>]")
+    if spec.entry("supplies") is not None and not (spec.actuators and spec.limbs):
+        raise ValueError("a rig with several actuators needs [supplies.<name>], [[actuators]] and [[limbs]]")
+    parts = spec.parts()
+    if spec.entry("psu") is not None and parts.actuators[0].entry("thermocouple") is None:
+        raise ValueError("a rig needs [psu] and [thermocouple] (or, with several actuators, [supplies], "
+                         "[[actuators]] and [[limbs]])")
+    channels = supplies_of(spec)
+    for a in parts.actuators:
+        name, supply, channel = channels[a.name]
+        if supply is None:
+            raise ValueError(f"actuator {a.name}: no [supplies.{name}]")
+        if a.entry("thermocouple") is None:
+            raise ValueError(f"actuator {a.name}: no thermocouple")
+        if channel < 1:
+            raise ValueError(f"actuator {a.name}: supply channels count from 1")
+    used = [(name, channel) for name, _, channel in channels.values()]
+    if len(set(used)) != len(used):
+        raise ValueError("two actuators on one supply channel")
+    shared = {s for s, _ in used if sum(1 for x, _ in used if x == s) > 1}
+    if any(supply is not None and supply.profile == "generic" for name, supply, _ in channels.values()
+           if name in shared):
+        raise ValueError("actuators sharing a supply need a profile whose commands name the channel "
+                         "(rigol_dp800, keysight_e36xx); the generic one has none")
+    resources = [s.resource for s in (spec.entry("supplies") or {}).values()]
+    if len(set(resources)) != len(resources):
+        dup = next(r for r in resources if resources.count(r) > 1)
+        raise ValueError(f"two [supplies] entries name one instrument {dup!r}: give it one entry and "
+                         "its channels to the actuators")
+
+
+def supply_voltages(spec) -> list[float]:
+    return [supply.V_max for _, supply, _ in supplies_of(spec).values() if supply is not None]
+
+
+def _visa_backend(backend: str, base: Path) -> str:
+    if backend.endswith("@sim") and not Path(backend[:-4]).is_absolute():
+        return str(base / backend[:-4]) + "@sim"
+    return backend
+
+
+def supply_channels(spec, base: Path) -> dict[str, ScpiPowerSupply]:
+    """Per actuator its supply channel; the channels of one supply share its transport."""
+    from smasense.rig.hardware.transports import VisaTransport
+
+    transports: dict[str, VisaTransport] = {}
+    out = {}
+    for actuator, (name, s, channel) in supplies_of(spec).items():
+        assert s is not None                      # checked: every actuator names a supply (check_supply_form)
+        if name not in transports:
+            transports[name] = VisaTransport(s.resource, backend=_visa_backend(s.backend, base),
+                                             timeout_ms=s.timeout_ms)
+        out[actuator] = ScpiPowerSupply(transports[name], profile=s.profile, channel=channel, V_range=(0.0, s.V_max),
+                                        I_range=(0.0, s.current_limit_A))
+    return out
+
+
+def _supply_kind(key: str, spec: type[Entry], summary: str, many: bool = False) -> Kind:
+    return register(Kind(key, "driver", spec, "smasense.rig.hardware.rig:build_supply_rig",
+                         "smasense.emulate.scpi:ScpiServer", summary, many=many,
+                         check="smasense.rig.hardware.psu:check_supply_form",
+                         voltages="smasense.rig.hardware.psu:supply_voltages"))
+
+
+PSU = _supply_kind("psu", PsuSpec, "one coil on one channel of an SCPI supply (PyVISA)")
+SUPPLIES = _supply_kind("supplies", SupplySpec, "SCPI supplies by name, a channel per actuator", many=True)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import time
+from pathlib import Path
 from typing import Callable, TypeVar
 
 from smasense.layout import Layout
@@ -217,3 +218,23 @@ class HardwareRig:
             bend.close()
         for dev in self._transports():
             dev.close()
+
+
+def build_supply_rig(spec, *, base_dir: Path) -> HardwareRig:
+    """The rig of a [psu] or [supplies.<name>] file (the registry's constructor for both, rig/hardware/kinds.py):
+    per actuator a supply channel and its thermocouple, per limb its camera, force plate and bend sensor, each
+    when given."""
+    from smasense.rig.hardware.description import build_sensors, emulator_controls
+    from smasense.rig.hardware.psu import supplies_of, supply_channels
+
+    parts = spec.parts()
+    sensors = build_sensors(parts, base_dir)
+    rig = HardwareRig(spec.layout(), supply_channels(spec, base_dir), sensors.of("thermocouples"),
+                      sensors.of("cameras"), sensors.of("plates"), name=spec.name, R_nominal_ohm=spec.R_nominal_ohm,
+                      A_s_C=spec.A_s_C, thermocouple_lag_s=spec.thermocouple_lag_s,
+                      current_limit_A=min(s.current_limit_A for _, s, _ in supplies_of(spec).values() if s),
+                      camera_max_age_s=sensors.max_age_s, bends=sensors.of("bends"))
+    controls = emulator_controls(spec)
+    if controls is not None:             # instruments that are smasense emulate's: it offers SimControls
+        rig.sim = controls
+    return rig

@@ -8,9 +8,13 @@ from __future__ import annotations
 
 import logging
 import math
+from pathlib import Path
+
+from pydantic import Field
 
 from smasense.rig.base import DeviceNotConnectedError
-from smasense.rig.hardware.transports import Transport
+from smasense.rig.hardware.kinds import Entry, Kind, register
+from smasense.rig.hardware.transports import SerialTransport, Transport
 
 log = logging.getLogger(__name__)
 
@@ -49,3 +53,30 @@ def thermocouple(transport: Transport, query: str = "T?") -> LineSensor:
 
 def force_plate(transport: Transport, query: str = "F?") -> LineSensor:
     return LineSensor(transport, query, name="force plate", unit="N", plausible=(-50.0, 50.0))
+
+
+# --- the rig file's line sensors (rig/hardware/kinds.py) ---------------------------------------------------------
+class SerialSpec(Entry):
+    """A line sensor on a serial port: one query line, one value line."""
+
+    port: str
+    baudrate: int = 115200
+    query: str | None = None
+    timeout_s: float = Field(0.5, gt=0, le=10)
+
+
+def build_thermocouple(entry: SerialSpec, base_dir: Path, label: str = "") -> LineSensor:
+    return thermocouple(SerialTransport(entry.port, baudrate=entry.baudrate, timeout_s=entry.timeout_s),
+                        entry.query or "T?")
+
+
+def build_force_plate(entry: SerialSpec, base_dir: Path, label: str = "") -> LineSensor:
+    return force_plate(SerialTransport(entry.port, baudrate=entry.baudrate, timeout_s=entry.timeout_s),
+                       entry.query or "F?")
+
+
+THERMOCOUPLE = register(Kind("thermocouple", "actuator", SerialSpec, "smasense.rig.hardware.sensors:build_thermocouple",
+                             "smasense.emulate.serial_dev:PtyDevice", "a coil's thermocouple: T? -> degC (OPEN)",
+                             slot="thermocouples"))
+FORCE_PLATE = register(Kind("force_plate", "limb", SerialSpec, "smasense.rig.hardware.sensors:build_force_plate",
+                            "smasense.emulate.serial_dev:PtyDevice", "a limb's force plate: F? -> N", slot="plates"))
