@@ -2,6 +2,7 @@
 touching (issue 47, part 1).
 
     .venv/bin/python bench/contact_at_rest.py [--seeds 1 2 3] [--rest-s 600] [--babble-s 1800] [--speed 60]
+        [--free SETPOINTS HOLD_S] [--family poly|history|gbm|mlp]
 
 Per seed, a real ``smasense serve`` on a fresh database (the simulated rig at ``--speed``), the README's REST
 sequence to a thresholded, active contact model (thermal calibration, model, supervisor at 110 degC, free
@@ -90,7 +91,7 @@ def excursions(c: httpx.Client, t0: float, limit_N: float) -> list[int]:
 
 
 def demo(seed: int, speed: float, rest_s: float, babble_s: float, free_setpoints: int = 10,
-         free_hold_s: float = 60.0) -> dict:
+         free_hold_s: float = 60.0, family: str = "poly") -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="contact-at-rest-"))
     port = free_port()
     env = {**os.environ, "SMASENSE_OVERRUN_LIMIT_S": "60", "SMASENSE_RECENT_S": str(max(rest_s, babble_s) + 600)}
@@ -122,7 +123,7 @@ def demo(seed: int, speed: float, rest_s: float, babble_s: float, free_setpoints
                                                 "params": {"n_setpoints": 4, "hold_s": 20}}).json()
             camp = wait(c, f"/api/campaigns/{camp['id']}", "status", "completed")
             runs = [free["id"], *camp["run_ids"]]          # contact, and none (as the workflow trains it)
-            model = post("/api/models", json={"kind": "contact_force", "run_ids": runs,
+            model = post("/api/models", json={"kind": "contact_force", "run_ids": runs, "family": family,
                                               "inputs": ["T", "R", "theta"]}).json()
             cal_t = post(f"/api/models/{model['id']}/threshold", json={"objective": "f1"}).json()
             post(f"/api/models/{model['id']}/activate")
@@ -144,7 +145,7 @@ def demo(seed: int, speed: float, rest_s: float, babble_s: float, free_setpoints
             # each armed limb lists its last 50 firings: 50 reads "50 or more"
             firings = [f for arm in (reflex.get("armed") or {}).values() for f in arm.get("firings", [])]
             classifier = cal_t.get("document", cal_t).get("classifier") if isinstance(cal_t, dict) else None
-            return {"seed": seed, "thresholds_N": (classifier or {}).get("thresholds_N"),
+            return {"seed": seed, "family": family, "thresholds_N": (classifier or {}).get("thresholds_N"),
                     "spread_N": (classifier or {}).get("no_contact_spread_N"), "rest": rest,
                     "push_seen": push["contact"] > 0, "push_F_hat_max": push["F_hat_max"],
                     "reflex_firings": len(firings), "reflex_unjudged_ticks": sum(
@@ -171,10 +172,13 @@ def main() -> None:
     ap.add_argument("--free", type=float, nargs=2, default=[10, 60.0], metavar=("SETPOINTS", "HOLD_S"),
                     help="the free babbling run the model trains on: the paper's ten setpoints held a minute each "
                          "(the workflow's), or the README's 6 x 30 s")
+    ap.add_argument("--family", default="poly", choices=["poly", "history", "gbm", "mlp"],
+                    help="the contact model's family: the paper's memoryless polynomial, or one with play-operator "
+                         "features of the past (history, and the learned ones on the same features)")
     args = ap.parse_args()
     for seed in args.seeds:
-        print(json.dumps(demo(seed, args.speed, args.rest_s, args.babble_s, int(args.free[0]), args.free[1])),
-              flush=True)
+        print(json.dumps(demo(seed, args.speed, args.rest_s, args.babble_s, int(args.free[0]), args.free[1],
+                              args.family)), flush=True)
 
 
 if __name__ == "__main__":
