@@ -46,16 +46,17 @@ flash:
 	$(MAKE) --no-print-directory -C firmware flash PORT=$(PORT) BOARD=$(or $(BOARD),mega)
 
 # The Python packages and the system packages install side by side (one waits on PyPI, the other on Debian);
-# the type check runs beside the suite (the suite keeps about 1.4 of the two cores busy) and its report is
-# printed after the suite's. Either failing fails the target.
+# the type check runs beside the firmware's build and before the suite: beside the suite it took the suite's
+# idle share and then some (the suite 490 s with it, 428 s without, on the 2-core machine, 2026-12-25).
+# Either failing fails the target, and both are reported.
 test:
 	$(MAKE) --no-print-directory -j2 install-test system-deps
-	$(MAKE) --no-print-directory firmware
-	$(BIN)/ruff check backend tests bench examples scripts docs/figures
 	@$(BIN)/mypy > $(VENV)/mypy.log 2>&1 & mypy=$$!; \
-	$(BIN)/python -m pytest $(PYTEST_ARGS); suite=$$?; \
+	$(MAKE) --no-print-directory firmware; built=$$?; \
 	wait $$mypy; typed=$$?; echo "$(BIN)/mypy"; cat $(VENV)/mypy.log; \
-	[ $$suite -eq 0 ] && [ $$typed -eq 0 ]
+	[ $$built -eq 0 ] && [ $$typed -eq 0 ]
+	$(BIN)/ruff check backend tests bench examples scripts docs/figures
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 # the README's screenshots, remade by the browser tests that reach each view
 screenshots: $(VENV)/.installed-test system-deps

@@ -294,27 +294,27 @@ def storage_url(request, tmp_path):
 # end (longest-first scheduling), so no long file starts last and keeps one worker busy after the others
 # have finished. ``--no-loadscope-reorder`` keeps the order: without it xdist sorts the files by their
 # number of tests, which put this list's order aside (found 2026-12-21).
-LONG_FIRST = (      # worker-seconds per file, measured 2026-12-21 (JUnit times of a full run, three workers)
-    "tests/browser/test_dashboard.py",               # ~166
-    "tests/integration/test_benches.py",             # ~135
-    "tests/integration/test_simulate_cli.py",        # ~119
-    "tests/browser/test_dashboard_review.py",        # ~115
-    "tests/integration/test_emulated_workflow.py",   # ~65
-    "tests/integration/test_models_rest.py",         # ~63
-    "tests/integration/test_api_fuzz.py",            # ~50
-    "tests/integration/test_sim_findings.py",        # ~49
-    "tests/integration/test_datasets.py",            # ~46
-    "tests/integration/test_emulated_faults.py",     # ~44
-    "tests/unit/test_sim_basic.py",                  # ~42
-    "tests/integration/test_readme.py",              # ~42
-    "tests/browser/test_multi_dashboard.py",         # ~40
-    "tests/integration/test_runs.py",                # ~37
-    "tests/integration/test_proprioception.py",      # ~35
-    "tests/integration/test_exports.py",             # ~33
-    "tests/integration/test_control_rest.py",        # ~33
-    "tests/integration/test_stream.py",              # ~31
-    "tests/integration/test_one_tick.py",            # ~31
-    "tests/integration/test_emulator.py",            # ~30
+LONG_FIRST = (      # worker-seconds per file, measured 2026-12-25 (JUnit times of a full run, three workers, idle)
+    "tests/browser/test_dashboard.py",               # ~123
+    "tests/integration/test_simulate_cli.py",        # ~107
+    "tests/browser/test_dashboard_review.py",        # ~101
+    "tests/integration/test_benches.py",             # ~95
+    "tests/integration/test_models_rest.py",         # ~65
+    "tests/integration/test_emulated_workflow.py",   # ~62
+    "tests/integration/test_sim_findings.py",        # ~46
+    "tests/integration/test_emulated_faults.py",     # ~39
+    "tests/integration/test_readme.py",              # ~36
+    "tests/integration/test_api_fuzz.py",            # ~34
+    "tests/unit/test_sim_basic.py",                  # ~33
+    "tests/integration/test_control_rest.py",        # ~31
+    "tests/browser/test_multi_dashboard.py",         # ~30
+    "tests/integration/test_emulator.py",            # ~29
+    "tests/integration/test_proprioception.py",      # ~26
+    "tests/integration/test_runs.py",                # ~23
+    "tests/integration/test_datasets.py",            # ~21
+    "tests/integration/test_stream.py",              # ~21
+    "tests/integration/test_load.py",                # ~19
+    "tests/integration/test_emulated_pair.py",       # ~17
 )
 
 

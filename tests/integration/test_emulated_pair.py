@@ -90,7 +90,9 @@ def test_two_limbs_one_camera_gives_both_angles_from_one_chain(tmp_path):
     from smasense.geometry import GROUP_CHAIN
     from smasense.rig.hardware.description import build_rig
 
-    emulator = Emulator("sim:two-limbs", seed=1, speed=SPEED).start()
+    # at 3x the limb moves slowly enough that a frame a busy machine hands over late still shows the angle
+    # within 3 deg (at 10x one frame's lag was seen to cost more)
+    emulator = Emulator("sim:two-limbs", seed=1, speed=3.0).start()
     rig = None
     try:
         out = emulator.write_rig_file(tmp_path / "two.toml")
@@ -116,7 +118,7 @@ def test_two_limbs_one_camera_gives_both_angles_from_one_chain(tmp_path):
             return s["theta.limb0"], s["theta.limb1"]
 
         wait_for(lambda: None not in thetas(), "both limbs' angles from the one camera", 20)
-        rig.apply({"limb0_fwd": 2.5})
+        rig.apply({"limb0_fwd": 3.0})
         bent = wait_for(lambda: (a := thetas())[0] is not None and a[0] > 15 and a, "limb0 to bend", 60)
         assert abs(bent[1]) < 3.0, f"limb1 bent with limb0's coil: {bent}"
         wait_for(lambda: (a := thetas())[0] is not None and abs(a[0] - truth["limb0"]()) < 3.0
@@ -185,3 +187,27 @@ def test_one_fault_map_for_every_layout_checked_whole_before_anything_changes():
     finally:
         one.close()
         two.close()
+
+
+def test_the_board_rig_of_two_limbs_reads_both_angles_from_its_one_camera_and_the_second_limbs_plate(tmp_path):
+    """`smasense emulate --board --rig sim:two-limbs`: its rig file's one [camera] over both limbs and limb1's
+    plate on its own port (limb0's is the board's load cell) are read beside the board (the board rig once
+    left any other limb's plate unread)."""
+    from smasense.rig.hardware.description import build_rig
+
+    emulator = Emulator("sim:two-limbs", seed=2, speed=SPEED, board=True).start()
+    rig = None
+    try:
+        spec = load_spec(emulator.write_rig_file(tmp_path / "board.toml"))
+        assert spec.driver().key == "board" and spec.parts().spanned("camera") == ["limb0", "limb1"]
+        rig = build_rig(spec, base_dir=tmp_path).connect()
+        cols = ("theta.limb0", "theta.limb1", "F_ext.limb0", "F_ext.limb1")
+        values = wait_for(lambda: None not in ((v := rig.read().values).get(c) for c in cols) and v,
+                          "both angles and both plates", 20)
+        assert all(abs(values[c]) < 3.0 for c in cols[:2]) and all(abs(values[c]) < 0.05 for c in cols[2:])
+        emulator.push(force_N=0.3, duration_s=2.0 * SPEED, limb="limb1")
+        wait_for(lambda: (rig.read().values.get("F_ext.limb1") or 0.0) > 0.1, "limb1's push on its own plate", 20)
+    finally:
+        if rig is not None:
+            rig.close()
+        emulator.close()

@@ -38,3 +38,41 @@ def test_malformed_lines_and_out_of_range_values_never_reach_the_loop_as_numbers
     assert b.board_garbled == 3
     assert effective(None, 3.2, 1.7) == (None, None) and effective(0.0, None, None) == (0.0, 0.0)
     assert Line.parse("[OK]: ARM*00") is None and Line.parse(line("[OK]: ARM").decode().strip()).tag == "OK"
+
+
+class Settling(Wire):
+    """A board whose load cell has no reading for its first ``refusals`` TAREs (an HX711 settling after the
+    board's reset), then tares; every other command is answered OK."""
+
+    def __init__(self, refusals: int) -> None:
+        super().__init__()
+        self.refusals, self.tares = refusals, 0
+
+    def write(self, data: bytes) -> None:
+        super().write(data)
+        cmd = data.decode().strip().lstrip("<").split(">")[0].split(",")[0]
+        if cmd == "TARE":
+            self.tares += 1
+            if self.tares <= self.refusals:
+                self.incoming += line("[ERR]: TARE no_load_cell")
+                return
+        self.incoming += line(f"[OK]: {cmd}")
+
+
+def test_the_tare_waits_for_the_load_cells_first_reading_and_a_board_without_one_still_refuses():
+    import pytest
+
+    from smasense.layout import ONE_COIL
+    from smasense.rig.base import WallClock
+    from smasense.rig.hardware.board import BoardError, BoardRig
+
+    def rig(wire):
+        return BoardRig(ONE_COIL, wire, channels={"coil": 0}, supply_V=3.2, clock=WallClock())
+
+    settling = Settling(refusals=3)
+    rig(settling)._tare(None)
+    assert settling.tares == 4, "asked again until the load cell had a reading"
+    absent = Settling(refusals=10 ** 6)
+    with pytest.raises(BoardError, match="no_load_cell"):
+        rig(absent)._tare(None)
+    assert absent.tares > 1

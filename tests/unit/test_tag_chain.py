@@ -95,3 +95,12 @@ def test_a_rig_files_chain_that_cannot_be_true_is_refused_by_field(tmp_path, cha
     path.write_text(RIG.replace(*change))
     with pytest.raises(RigDescriptionError, match=says):
         load_spec(path)
+
+
+def test_a_limbs_own_camera_has_its_base_at_an_end(tmp_path):
+    path = tmp_path / "rig.toml"
+    own = RIG.replace("[camera]\nsource = 0\ntags = [101, 102, 103, 104, 105, 106, 107, 108, 109]\nbase = 105\n", "")
+    path.write_text(own.replace('name = "limb0"\n', 'name = "limb0"\ncamera = { source = 2, tags = [1, 2, 3, 4], '
+                                'base = 2 }\n'))
+    with pytest.raises(RigDescriptionError, match="limb limb0: camera: base 2: a chain of one limb has its base"):
+        load_spec(path)

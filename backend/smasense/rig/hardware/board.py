@@ -310,6 +310,23 @@ class BoardRig:
         self._instruments = instruments          # the cameras and bend sensors beside the board (start, close)
         self._resets = 0
 
+    TARE_WAIT_S = 1.0     # an HX711's first conversion: 400 ms of settling after power-up at 10 SPS (its datasheet)
+
+    def _tare(self, pump) -> None:
+        """TARE once the load cell has a first reading: the board refuses it (``no_load_cell``) until then, and
+        a host that connects at once after the board's reset asks before the HX711 has settled. A board with no
+        load cell refuses it still after ``TARE_WAIT_S``: that refusal stands."""
+        deadline = time.monotonic() + self.TARE_WAIT_S
+        while True:
+            try:
+                self.driver.command("TARE", pump=pump)
+                return
+            except BoardError as exc:
+                if "no_load_cell" not in str(exc) or time.monotonic() > deadline:
+                    raise
+            if pump is None:
+                time.sleep(0.02)
+
     def connect(self) -> "BoardRig":
         """The handshake (a board that is not the one named refuses to start, nothing armed), the load cell's
         tare and scale where the rig file gives one, each channel's trip, the silence timeout, the cap, the
@@ -321,7 +338,7 @@ class BoardRig:
             raise BoardError("the board did not identify itself")
         self._check(ident, self._expect)
         if self._counts is not None:
-            d.command("TARE", pump=pump)
+            self._tare(pump)
             d.command("SCALE", self._counts, pump=pump)
         for _, ch, *_ in self._act:
             d.command("LIMIT", ch, int(round(self._T_trip_C * 100)), pump=pump)
@@ -479,6 +496,23 @@ def board_voltages(spec) -> list[float]:
     return [b.supply_V * b.cap ** 0.5]
 
 
+class _Started:
+    """An instrument beside the board as the rig starts and closes it: a camera or a bend sensor as it is, a
+    line sensor by its transport (opened at start)."""
+
+    def __init__(self, device) -> None:
+        self.device = device
+
+    def start(self) -> None:
+        if hasattr(self.device, "start"):
+            self.device.start()
+        else:
+            self.device.transport.open()
+
+    def close(self) -> None:
+        (self.device if hasattr(self.device, "start") else self.device.transport).close()
+
+
 def build_board_rig(spec, *, base_dir) -> "BoardRig":
     """A [board] rig: its coils on the board's channels over its serial port, per limb a camera and a bend
     sensor when given (the board's load cell is ``plate_limb``'s force plate)."""
@@ -488,15 +522,19 @@ def build_board_rig(spec, *, base_dir) -> "BoardRig":
     b = spec.entry("board")
     layout = spec.layout()
     sensors = build_sensors(spec.parts(), base_dir, levels=("limb",))
-    cameras, bends = sensors.of("cameras"), sensors.of("bends")
-    cols = {limb.name: (layout.column("theta", limb.name), layout.column("bend", limb.name)) for limb in layout.limbs}
+    cameras, bends, plates = sensors.of("cameras"), sensors.of("bends"), sensors.of("plates")
+    col = layout.column
+    cols = {limb.name: (col("theta", limb.name), col("bend", limb.name), col("F_ext", limb.name))
+            for limb in layout.limbs}
 
     def limb_values() -> dict:
         out: dict[str, float | None] = {}
-        for limb, (c_theta, c_bend) in cols.items():
+        for limb, (c_theta, c_bend, c_F) in cols.items():
             cam = cameras.get(limb)
             out[c_theta] = cam.read_latest(sensors.max_age_s[limb]) if cam else None
             out[c_bend] = bends[limb].read_latest() if limb in bends else None
+            if limb in plates:                 # another limb's plate on its own port (the board's is its load cell)
+                out[c_F] = plates[limb].read()
         return out
 
     expect = {k: v for k, v in (("channels", b.channels), ("version", b.version)) if v is not None}
@@ -505,7 +543,8 @@ def build_board_rig(spec, *, base_dir) -> "BoardRig":
                    stream_hz=b.stream_hz, R_nominal_ohm=spec.R_nominal_ohm, A_s_C=spec.A_s_C,
                    thermocouple_lag_s=spec.thermocouple_lag_s, name=spec.name, plate_limb=b.plate_limb,
                    limb_values=limb_values, has_bend=len(bends) == len(layout.limbs),
-                   load_cell_counts_per_N=b.counts_per_N, expect=expect, instruments=tuple(sensors.devices()))
+                   load_cell_counts_per_N=b.counts_per_N, expect=expect,
+                   instruments=tuple(_Started(d) for d in sensors.devices()))
     controls = emulator_controls(spec)
     if controls is not None:
         rig.sim = controls

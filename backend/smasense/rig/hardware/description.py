@@ -195,6 +195,13 @@ class RigBase(_Named):
                 entry.chain(chained)
             except ValueError as exc:
                 raise ValueError(f"{key}: {exc}") from None
+        spanning = [id(e) for e in parts.spanning.values()]
+        for who, entry in parts.entries():      # a limb's own chain: one limb, its base (if named) at an end
+            if hasattr(entry, "chain") and id(entry) not in spanning:
+                try:
+                    entry.chain()
+                except ValueError as exc:
+                    raise ValueError(f"{who}: {exc}") from None
         seen: dict[tuple[str, str], str] = {}
         driver = self.entry(self.driver().key)
         for who, entry in [(f"[{self.driver().key}]", driver), *parts.entries()]:
