@@ -80,7 +80,8 @@ def test_the_rig_file_gives_one_camera_over_both_limbs(tmp_path):
     sensors = build_sensors(parts, tmp_path)          # built, not opened: one camera, each limb its view
     views = sensors.of("cameras")
     assert set(views) == {"limb0", "limb1"} and views["limb0"].device is views["limb1"].device
-    assert views["limb1"].tags == [105, 106, 107, 108, 109] and sensors.max_age_s == {"limb0": 0.2, "limb1": 0.2}
+    assert views["limb1"].tags == [105, 106, 107, 108, 109]
+    assert {limb: view.device.max_age_s for limb, view in views.items()} == {"limb0": 0.2, "limb1": 0.2}
 
 
 @pytest.mark.parametrize("change, says", [

@@ -29,7 +29,7 @@ import numpy as np
 
 from smasense.columns import COLUMNS, UNITS
 from smasense.errors import DatasetError
-from smasense.geometry import GROUP_CHAIN, link_angle_deg
+from smasense.geometry import GROUP_CHAIN, chain_angle_deg
 from smasense.layout import Actuator, Layout, Limb, split_column, two_limbs
 from smasense.limits import MAX_HEADER_LINE_BYTES
 from smasense.limits import MAX_UPLOAD_ROWS as MAX_ROWS
@@ -229,12 +229,15 @@ def _csv_rows(lines: list[str]):
             raise DatasetError(f"line {reader.line_num + 3}: not readable as CSV ({exc})") from None
 
 
+def _detected(values: dict, tags) -> dict[int, tuple[float, float]]:
+    """The centres of ``tags`` the row has (a tag reported at 0, 0 was not detected)."""
+    return {tag: xy for tag in tags if (xy := (values[f"tagid_x_{tag}"], values[f"tagid_y_{tag}"])) != (0.0, 0.0)}
+
+
 def _theta(values: dict, tags: tuple[int, ...], sign: int) -> float | None:
-    """The angle from the first link to the last (None when a tag was not detected: reported at 0, 0)."""
-    pts = {tag: (values[f"tagid_x_{tag}"], values[f"tagid_y_{tag}"]) for tag in (*tags[:2], *tags[-2:])}
-    if any(p == (0.0, 0.0) for p in pts.values()):
-        return None
-    return sign * link_angle_deg(pts[tags[0]], pts[tags[1]], pts[tags[-2]], pts[tags[-1]])
+    """The angle from the first link to the last (None when a tag it needs was not detected)."""
+    theta = chain_angle_deg(_detected(values, tags), list(tags))
+    return None if theta is None else sign * theta
 
 
 def _ctrl_params(f: _File) -> dict:
@@ -385,9 +388,7 @@ def parse_whole_table(data: bytes, *, max_rows: int | None = None) -> tuple[list
             duty, nominal = spelled[a]
             sample[f"u.{a}"], sample[f"u_nom.{a}"] = values[duty], values[nominal]
             sample[f"T.{a}"] = values[COIL_THERMOCOUPLES[a]]
-        seen = {tag: xy for tag in GROUP_CHAIN.tags                   # (0, 0): the tag was not detected
-                if (xy := (values[f"tagid_x_{tag}"], values[f"tagid_y_{tag}"])) != (0.0, 0.0)}
-        for limb, theta in GROUP_CHAIN.angles(seen).items():            # both limbs' angles from one frame
+        for limb, theta in GROUP_CHAIN.angles(_detected(values, GROUP_CHAIN.tags)).items():   # both, one frame
             sample[f"theta.{limb}"] = theta
         for limb, col in bend.items():
             sample[f"bend.{limb}"] = values[col]

@@ -496,23 +496,6 @@ def board_voltages(spec) -> list[float]:
     return [b.supply_V * b.cap ** 0.5]
 
 
-class _Started:
-    """An instrument beside the board as the rig starts and closes it: a camera or a bend sensor as it is, a
-    line sensor by its transport (opened at start)."""
-
-    def __init__(self, device) -> None:
-        self.device = device
-
-    def start(self) -> None:
-        if hasattr(self.device, "start"):
-            self.device.start()
-        else:
-            self.device.transport.open()
-
-    def close(self) -> None:
-        (self.device if hasattr(self.device, "start") else self.device.transport).close()
-
-
 def build_board_rig(spec, *, base_dir) -> "BoardRig":
     """A [board] rig: its coils on the board's channels over its serial port, per limb a camera and a bend
     sensor when given (the board's load cell is ``plate_limb``'s force plate)."""
@@ -531,7 +514,7 @@ def build_board_rig(spec, *, base_dir) -> "BoardRig":
         out: dict[str, float | None] = {}
         for limb, (c_theta, c_bend, c_F) in cols.items():
             cam = cameras.get(limb)
-            out[c_theta] = cam.read_latest(sensors.max_age_s[limb]) if cam else None
+            out[c_theta] = cam.read_latest() if cam else None
             out[c_bend] = bends[limb].read_latest() if limb in bends else None
             if limb in plates:                 # another limb's plate on its own port (the board's is its load cell)
                 out[c_F] = plates[limb].read()
@@ -544,7 +527,7 @@ def build_board_rig(spec, *, base_dir) -> "BoardRig":
                    thermocouple_lag_s=spec.thermocouple_lag_s, name=spec.name, plate_limb=b.plate_limb,
                    limb_values=limb_values, has_bend=len(bends) == len(layout.limbs),
                    load_cell_counts_per_N=b.counts_per_N, expect=expect,
-                   instruments=tuple(_Started(d) for d in sensors.devices()))
+                   instruments=tuple(sensors.devices()))
     controls = emulator_controls(spec)
     if controls is not None:
         rig.sim = controls

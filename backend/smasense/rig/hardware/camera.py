@@ -135,14 +135,16 @@ def _detector():
 
 class AprilTagCamera:
     """One camera and the tag chain it reads: ``tags`` (one limb's ids, base to tip) or a :class:`TagChain`
-    over one or two limbs. ``device`` is the camera itself (a :class:`CameraView` shares it)."""
+    over one or two limbs; ``max_age_s`` the oldest angle it gives (a stale pose is no pose). ``device`` is the
+    camera itself (a :class:`CameraView` shares it)."""
 
     def __init__(self, source: FrameSource, tags: "list[int] | TagChain", *, theta_sign: int = 1,
-                 zero_deg: float = 0.0) -> None:
+                 zero_deg: float = 0.0, max_age_s: float = 0.2) -> None:
         chain = tags if isinstance(tags, TagChain) else TagChain(tuple(tags))
         if len(chain.tags) < 3:
             raise ValueError("give at least three tag ids along the limb")
         self.source, self.chain, self.theta_sign, self.zero_deg = source, chain, theta_sign, zero_deg
+        self.max_age_s = max_age_s
         self.tags = list(chain.tags)
         self._latest: dict[str, tuple[float, float]] = {}   # per limb: (monotonic time, theta)
         self.frames = self.lost = self.repeats = 0
@@ -169,11 +171,12 @@ class AprilTagCamera:
         """The first limb's angle (a camera of one limb: its only one)."""
         return self.angles(image)[self.chain.limbs[0]]
 
-    def read_latest(self, max_age_s: float = 0.2, limb: str | None = None) -> float | None:
-        """The newest angle of ``limb`` (default: the first) if it is younger than ``max_age_s``, else None
-        (a stale pose is no pose)."""
+    def read_latest(self, max_age_s: float | None = None, limb: str | None = None) -> float | None:
+        """The newest angle of ``limb`` (default: the first) if it is younger than ``max_age_s`` (default: the
+        camera's own), else None (a stale pose is no pose)."""
         latest = self._latest.get(self.chain.limbs[0] if limb is None else limb)
-        if latest is None or time.monotonic() - latest[0] > max_age_s:
+        age = self.max_age_s if max_age_s is None else max_age_s
+        if latest is None or time.monotonic() - latest[0] > age:
             return None
         return latest[1]
 
@@ -236,15 +239,17 @@ class CameraView:
         self.device, self.limb = camera, limb
         self.tags = list(camera.chain.segments()[limb])
 
-    def read_latest(self, max_age_s: float = 0.2) -> float | None:
+    def read_latest(self, max_age_s: float | None = None) -> float | None:
         return self.device.read_latest(max_age_s, self.limb)
 
 
-def devices(cameras) -> list[AprilTagCamera]:
-    """The distinct cameras behind some cameras and views (each started and closed once)."""
-    out: dict[int, AprilTagCamera] = {}
-    for c in cameras:
-        out.setdefault(id(c.device), c.device)
+def devices(instruments) -> list[Any]:
+    """The distinct instruments behind some instruments and views (each started and closed once: one camera
+    behind two limbs' views); an instrument with no ``device`` is its own."""
+    out: dict[int, Any] = {}
+    for inst in instruments:
+        device = getattr(inst, "device", inst)
+        out.setdefault(id(device), device)
     return list(out.values())
 
 
@@ -296,7 +301,8 @@ def build_camera(entry: CameraSpec, base_dir: Path, label: str = "") -> AprilTag
     """The camera of ``entry``, reading its chain (over the limbs it names: :meth:`CameraSpec.chain`)."""
     source = (ImageSource([str(base_dir / p) for p in entry.images]) if entry.images
               else OpenCVSource(entry.source))
-    return AprilTagCamera(source, entry.chain(), theta_sign=entry.theta_sign, zero_deg=entry.zero_deg)
+    return AprilTagCamera(source, entry.chain(), theta_sign=entry.theta_sign, zero_deg=entry.zero_deg,
+                          max_age_s=entry.max_age_s)
 
 
 CAMERA = register(Kind("camera", "limb", CameraSpec, "smasense.rig.hardware.camera:build_camera",

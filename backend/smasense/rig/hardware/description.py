@@ -45,7 +45,8 @@ from typing import TYPE_CHECKING, Any
 from pydantic import Field, ValidationError, create_model, model_validator
 
 from smasense.layout import ONE_COIL, Actuator, Layout, LayoutError, Limb
-from smasense.rig.hardware.kinds import Entry, Kind, kinds, resolve
+from smasense.rig.hardware.camera import devices
+from smasense.rig.hardware.kinds import Entry, Kind, Level, kinds, resolve
 from smasense.safety import DEFAULT_CURRENT_FLOOR_A, MAX_NOMINAL_OHM, nominal_problem
 
 MAX_FILE_BYTES = 1 << 20          # a rig file is a page of TOML; /dev/zero is not one
@@ -74,12 +75,12 @@ class LimbBase(_Named):
     name: str = Field(..., pattern=NAME)
 
 
-def _with_kinds(base: type[Entry], levels: tuple[str, ...], name: str, **more: Any) -> type[Entry]:
+def _with_kinds(base: type[Entry], levels: tuple[Level, ...], name: str) -> type[Entry]:
     """``base`` with an optional field for every registered kind of ``levels`` (a driver's entries by name
     when it takes several)."""
-    fields: dict[str, Any] = dict(more)
+    fields: dict[str, Any] = {}
     for level in levels:
-        for k in kinds(level):   # type: ignore[arg-type]
+        for k in kinds(level):
             spec: Any = dict[str, k.spec] if k.many else k.spec    # type: ignore[name-defined]
             fields[k.key] = (spec | None, Field(None, description=k.summary))
     return create_model(name, __base__=base, **fields)
@@ -195,16 +196,15 @@ class RigBase(_Named):
                 entry.chain(chained)
             except ValueError as exc:
                 raise ValueError(f"{key}: {exc}") from None
-        spanning = [id(e) for e in parts.spanning.values()]
-        for who, entry in parts.entries():      # a limb's own chain: one limb, its base (if named) at an end
-            if hasattr(entry, "chain") and id(entry) not in spanning:
+        for who, entry in parts.entries(spanning=False):   # a limb's own chain: one limb, its base at an end
+            if hasattr(entry, "chain"):
                 try:
                     entry.chain()
                 except ValueError as exc:
                     raise ValueError(f"{who}: {exc}") from None
         seen: dict[tuple[str, str], str] = {}
-        driver = self.entry(self.driver().key)
-        for who, entry in [(f"[{self.driver().key}]", driver), *parts.entries()]:
+        driver = self.driver().key
+        for who, entry in [(f"[{driver}]", self.entry(driver)), *parts.entries()]:
             if not hasattr(entry, "address") or (where := entry.address()) is None:
                 continue
             if where in seen:
@@ -242,12 +242,13 @@ class RigParts:
             return []
         return list(entry.limbs or [limb.name for limb in self.limbs])
 
-    def entries(self) -> list[tuple[str, Entry]]:
-        """Every sensor entry with who it belongs to, as messages name it."""
+    def entries(self, spanning: bool = True) -> list[tuple[str, Entry]]:
+        """Every sensor entry with who it belongs to, as messages name it (``spanning``: with the entries that
+        span limbs)."""
         own = (lambda kind, who: kind) if self.one_coil else (lambda kind, who: f"{who}: {kind}")
         out = [(own(k.key, f"actuator {a.name}"), a.entry(k.key)) for a in self.actuators for k in kinds("actuator")]
         out += [(own(k.key, f"limb {limb.name}"), limb.entry(k.key)) for limb in self.limbs for k in kinds("limb")]
-        out += [(f"[{key}]", entry) for key, entry in self.spanning.items()]
+        out += [(f"[{key}]", entry) for key, entry in self.spanning.items()] if spanning else []
         return [(who, e) for who, e in out if e is not None]
 
 
@@ -289,48 +290,37 @@ def load_spec(path: str | Path) -> RigBase:
 @dataclass
 class Sensors:
     """The sensors a file names, built: by the rig's argument each kind fills (``slot``), then by actuator or
-    limb; and per limb the oldest reading its camera may give."""
+    limb."""
 
     by_slot: dict[str, dict[str, Any]]
-    max_age_s: dict[str, float]
 
     def of(self, slot: str) -> dict[str, Any]:
         return self.by_slot.get(slot, {})
 
     def devices(self) -> list[Any]:
         """The distinct instruments behind them (each started and closed once: one camera, two limbs' views)."""
-        out: dict[int, Any] = {}
-        for per in self.by_slot.values():
-            for inst in per.values():
-                device = getattr(inst, "device", inst)
-                out.setdefault(id(device), device)
-        return list(out.values())
+        return devices(inst for per in self.by_slot.values() for inst in per.values())
 
 
-def build_sensors(parts: RigParts, base: Path, levels: tuple[str, ...] = ("actuator", "limb")) -> Sensors:
+def build_sensors(parts: RigParts, base: Path, levels: tuple[Level, ...] = ("actuator", "limb")) -> Sensors:
     """Every sensor of ``levels`` the parts name, by one loop over the registered kinds; an entry spanning two
     limbs is built once and each limb handed its view (``for_limb``)."""
     by_slot: dict[str, dict[str, Any]] = {}
-    ages: dict[str, float] = {}
     for level in levels:
         owners = parts.actuators if level == "actuator" else parts.limbs
         several = len(owners) > 1                      # a label names its owner only where there are several
-        for k in kinds(level):   # type: ignore[arg-type]
+        for k in kinds(level):
             build = k.constructor()
             for owner in owners:
                 entry = owner.entry(k.key)
                 if entry is not None:
                     by_slot.setdefault(k.slot, {})[owner.name] = build(entry, base, owner.name if several else "")
-                    if hasattr(entry, "max_age_s") and k.slot == "cameras":
-                        ages[owner.name] = entry.max_age_s
             if level == "limb" and k.key in parts.spanning:
                 entry = parts.spanning[k.key].model_copy(update={"limbs": parts.spanned(k.key)})
                 device = build(entry, base, "")
                 for limb in entry.limbs:
                     by_slot.setdefault(k.slot, {})[limb] = device.for_limb(limb)
-                    if k.slot == "cameras":
-                        ages[limb] = entry.max_age_s
-    return Sensors(by_slot, ages)
+    return Sensors(by_slot)
 
 
 def build_rig(spec: RigBase, *, base_dir: Path | None = None):

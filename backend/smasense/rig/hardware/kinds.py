@@ -97,13 +97,6 @@ def kinds(level: Level | None = None) -> list[Kind]:
     return [k for k in _KINDS.values() if level is None or k.level == level]
 
 
-def kind(key: str) -> Kind:
-    found = {k.key: k for k in kinds()}
-    if key not in found:
-        raise KeyError(f"no rig kind {key!r}; known: {sorted(found)}")
-    return found[key]
-
-
 def resolve(name: str) -> Any:
     module, _, attr = name.partition(":")
     return getattr(importlib.import_module(module), attr)

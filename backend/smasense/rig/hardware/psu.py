@@ -13,6 +13,7 @@ from typing import Any, Callable
 
 from pydantic import Field
 
+from smasense.layout import ONE_COIL
 from smasense.rig.base import RigError
 from smasense.rig.hardware.kinds import Entry, Kind, register
 from smasense.rig.hardware.transports import Transport
@@ -255,10 +256,9 @@ class PsuSpec(Entry):
 def supplies_of(spec) -> dict[str, tuple[str, SupplySpec | None, int]]:
     """Per actuator its supply's name and entry and its channel: the one coil's on [psu], or each
     ``[[actuators]]`` entry's on its ``[supplies.<name>]``."""
-    if spec.entry("psu") is not None:
-        (coil,) = spec.parts().actuators
-        psu = spec.entry("psu")
-        return {coil.name: ("psu", psu.as_supply(), psu.channel)}
+    psu = spec.entry("psu")
+    if psu is not None:                   # the one-coil form: its one actuator, the one-coil layout's
+        return {ONE_COIL.actuators[0].name: ("psu", psu.as_supply(), psu.channel)}
     supplies = spec.entry("supplies") or {}
     return {a.name: (a.supply, supplies.get(a.supply), a.channel) for a in spec.actuators or []}
 

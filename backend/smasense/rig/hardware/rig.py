@@ -40,7 +40,7 @@ T = TypeVar("T")
 
 class HardwareRig:
     """``supplies`` and ``thermocouples`` name an instrument per actuator of ``layout``; ``cameras``,
-    ``plates``, ``bends`` and ``camera_max_age_s`` one per limb that has it (a limb left out has none); one
+    ``plates`` and ``bends`` one per limb that has it (a limb left out has none); one
     camera over two limbs is each limb's :class:`CameraView` of it."""
 
     def __init__(self, layout: Layout, supplies: dict[str, ScpiPowerSupply], thermocouples: dict[str, LineSensor],
@@ -48,7 +48,7 @@ class HardwareRig:
                  plates: dict[str, LineSensor] | None = None, *,
                  name: str = "hardware rig", R_nominal_ohm: float = 1.8, current_limit_A: float = 2.0,
                  A_s_C: float = 88.0, thermocouple_lag_s: float = 0.0,
-                 camera_max_age_s: dict[str, float] | None = None, bends: dict[str, BendStream] | None = None) -> None:
+                 bends: dict[str, BendStream] | None = None) -> None:
         missing = [a.name for a in layout.actuators if a.name not in supplies or a.name not in thermocouples]
         if missing:
             raise ValueError(f"actuators {missing} need a supply channel and a thermocouple")
@@ -62,7 +62,6 @@ class HardwareRig:
         self.layout, self.supplies, self.thermocouples = layout, supplies, thermocouples
         self.cameras, self.plates, self.bends = cameras or {}, plates or {}, bends or {}
         self.name, self.R_nominal_ohm, self.current_limit_A = name, R_nominal_ohm, current_limit_A
-        self.camera_max_age_s = camera_max_age_s or {}
         self.A_s_C, self.thermocouple_lag_s = A_s_C, thermocouple_lag_s
         self.connected = False
         self.protection: dict[str, dict] = {}     # per actuator: its channel's protection as read back at connect
@@ -152,8 +151,7 @@ class HardwareRig:
             out[cT] = timed(io_tc, self.thermocouples[name].read)
         for limb, (c_theta, c_F, c_bend, io_cam, io_plate) in self._limb_cols.items():
             cam, plate, bend = self.cameras.get(limb), self.plates.get(limb), self.bends.get(limb)
-            age = self.camera_max_age_s.get(limb, 0.2)
-            out[c_theta] = timed(io_cam, lambda: cam.read_latest(age)) if cam else None
+            out[c_theta] = timed(io_cam, cam.read_latest) if cam else None
             out[c_F] = timed(io_plate, plate.read) if plate else None
             out[c_bend] = bend.read_latest() if bend else None
         return Reading(t, out, self._audit_protection(t) if self._audit_items else None)
@@ -233,7 +231,7 @@ def build_supply_rig(spec, *, base_dir: Path) -> HardwareRig:
                       sensors.of("cameras"), sensors.of("plates"), name=spec.name, R_nominal_ohm=spec.R_nominal_ohm,
                       A_s_C=spec.A_s_C, thermocouple_lag_s=spec.thermocouple_lag_s,
                       current_limit_A=min(s.current_limit_A for _, s, _ in supplies_of(spec).values() if s),
-                      camera_max_age_s=sensors.max_age_s, bends=sensors.of("bends"))
+                      bends=sensors.of("bends"))
     controls = emulator_controls(spec)
     if controls is not None:             # instruments that are smasense emulate's: it offers SimControls
         rig.sim = controls

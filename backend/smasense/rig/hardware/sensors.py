@@ -25,6 +25,14 @@ class LineSensor:
         self.transport, self.query_cmd, self.name, self.unit, self.plausible = transport, query, name, unit, plausible
         self.errors = 0
 
+    def start(self) -> "LineSensor":
+        """Open its transport (a sensor beside a board, which has no transports of its own to open)."""
+        self.transport.open()
+        return self
+
+    def close(self) -> None:
+        self.transport.close()
+
     def read(self) -> float | None:
         """The value, or None when the device reports a fault or says something unreadable."""
         try:
