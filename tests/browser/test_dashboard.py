@@ -117,7 +117,9 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
         " return y.length > 0 && y[y.length - 1] !== null; })()",
         timeout=10000,
     )
-    page.click("#stop-run")
+    # the click's own wait for navigations it might start is a round trip to a renderer that, at 100x on a
+    # loaded machine, once took over 30 s to answer (CI, 2026-12-25): the page's answer is waited on below
+    page.click("#stop-run", no_wait_after=True)
     try:
         page.wait_for_function(
             "document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000

@@ -71,11 +71,24 @@ def test_a_two_node_model_estimates_the_wire_and_its_guard_holds_the_wire_over_r
     assert len(rows) >= 0.95 * len(table), "every tick with a reading carries the estimate and the truth"
     hat, wire = np.array([float(r["T_wire_hat"]) for r in rows]), np.array([float(r["T_wire"]) for r in rows])
     err = np.abs(hat - wire)
-    # the law bounds the model's next wire temperature by T_max; the observer's correction on the next reading
-    # (its wire gain, about 1.9, times the reading's noise and quantisation) may lift the estimate a degree or
-    # two past it. (This bound was set after a run read 92.1 degC; the law's own guarantee is the model's.)
+    # The law's guarantee (docs/thermal.md) is the model's: from this tick's estimate T, the wire node's
+    # prediction under the applied command, across this tick's resistance, is at most
+    # T_max + (1 - gamma) a1 max(0, T - T_max) wherever the command is above the current floor (the law cannot
+    # go below it): at most T_max from an estimate at or below it, and back towards it from one above. Checked
+    # tick by tick, to rounding. The estimate itself may
+    # pass T_max by the observer's correction on the next reading (its wire gain times the innovation, which
+    # holds the model's mismatch with the rig as well as the reading's noise). This replaces a bound of
+    # T_max + 3 degC on the estimate, set after a run read 92.1 degC and missed by a CI run at 93.1 degC:
+    # it judged the correction, not the law.
+    m = two["model"]
+    law = [(float(r["T_wire_hat"]), float(r["u"]), float(r["R"])) for r in rows if r["u"] and r["R"]]
+    above_floor = [(h, u, R) for h, u, R in law if u > 1.1 * 0.2 * R]      # 10 % over the 0.2 A floor's voltage
+    predicted = np.array([m["T_amb_C"] + m["a1"] * (h - m["T_amb_C"]) + m["a2"] * u * u / R for h, u, R in above_floor])
+    start = np.array([h for h, _, _ in above_floor])
+    excess = predicted - T_MAX - (1.0 - 0.8) * m["a1"] * np.maximum(0.0, start - T_MAX)
+    assert len(above_floor) > 200 and excess.max() <= 1e-6, (len(above_floor), excess.max(), predicted.max())
     # The wire exceeds T_max by at most the estimate's error.
-    assert hat.max() <= T_MAX + 3.0 and wire.max() <= T_MAX + err.max() + 1.0, (hat.max(), wire.max(), err.max())
+    assert wire.max() <= T_MAX + err.max() + 1.0, (hat.max(), wire.max(), err.max())
     # the estimate errs high, the side a guard may err on: within 15 degC of the wire and never more than
     # 3 degC below it (bounds set after a run's 12.3 degC, high: a 12-s calibration's fit, at steady heat)
     assert err.max() < 15.0 and (hat - wire).min() > -3.0, (err.max(), (hat - wire).min())
