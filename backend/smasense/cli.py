@@ -423,15 +423,14 @@ def _emulate(args: argparse.Namespace) -> int:
         print(f"smasense emulate: --fault: {exc}", file=sys.stderr)
         return 2
     path = em.write_rig_file(args.rig_file)
-    tcs = "\n".join(f"  thermocouple {name}  {d.path}" for name, d in em.thermocouples.items())
-    plates = "\n".join(f"  force plate {name}  {d.path}" for name, d in em.plates.items())
-    cams = "\n".join(f"  camera {name}  {c.url}" for name, c in em.cameras.items())
+    sensors = "\n".join(f"  {kind} {name}  {d.where()}" for kind, devices in em.instruments.items()
+                         for name, d in devices.items())
     n = len(em.bench.channels)
     coils = (f"  board   {em.board.path} (the firmware's host build; {n} channel{'s' if n > 1 else ''} in use)"
              if em.board is not None else
              f"  supply  {em.psu.resource if em.psu else ''} ({em.profile}, {n} channel{'s' if n > 1 else ''})")
     print(f"smasense emulate: {args.rig} instruments up; rig description in {path}\n"
-          f"{coils}\n{tcs}\n{plates}\n{cams}\n"
+          f"{coils}\n{sensors}\n"
           f"  control {em.control.url}  (GET /state, PUT /scenario, POST /push, PUT /faults)\n"
           f"then: smasense serve --rig {path}", flush=True)
     stop = threading.Event()

@@ -79,8 +79,8 @@ def test_bad_scpi_gets_scpi_errors(emulator):
 
 
 def test_thermocouple_and_force_plate_on_ptys(emulator):
-    tc_t = SerialTransport(emulator.thermocouples["coil"].path, timeout_s=0.3)
-    plate_t = SerialTransport(emulator.plates["limb"].path, timeout_s=0.3)
+    tc_t = SerialTransport(emulator.instruments["thermocouple"]["coil"].path, timeout_s=0.3)
+    plate_t = SerialTransport(emulator.instruments["force_plate"]["limb"].path, timeout_s=0.3)
     tc_t.open()
     plate_t.open()
     try:
@@ -138,7 +138,8 @@ def test_the_emulated_limb_bends_when_heated(emulator):
     """The camera renders the simulated limb: heat it through the supply and the angle follows."""
     t = VisaTransport(emulator.psu.resource, timeout_ms=1000)
     t.open()
-    driver = AprilTagCamera(OpenCVSource(emulator.cameras["limb"].url), list(GROUP_CHAIN.segments()["limb0"])).start()
+    camera = emulator.instruments["camera"]["limb"].where()
+    driver = AprilTagCamera(OpenCVSource(camera), list(GROUP_CHAIN.segments()["limb0"])).start()
     try:
         psu = ScpiPowerSupply(t, V_range=(0.0, 3.2))
         wait_for(lambda: driver.read_latest(0.5) is not None, "a first angle")
@@ -199,7 +200,7 @@ def test_the_bend_sensor_driver_reads_the_emulated_bridge_and_survives_its_fault
     from smasense.rig.hardware.bend import BendStream, serial_source
 
     emulator = Emulator(seed=5, speed=10.0).start()
-    stream = BendStream(lambda: serial_source(emulator.bends["limb"].path), max_age_s=0.2).start()
+    stream = BendStream(lambda: serial_source(emulator.instruments["bend_sensor"]["limb"].path), max_age_s=0.2).start()
     try:
         assert abs(wait_for(lambda: stream.read_latest(), "a first line", 10)) < 5.0
         emulator.bench.channels[1].set_output(voltage_V=2.3, on=True)

@@ -329,6 +329,12 @@ class BoardDevice:
         """The faults set, read off the injected junction states: ``{"open": {actuator: bool}}``."""
         return {"open": {n: k in self.coils.junction_status for k, n in enumerate(self.coils.names)}}
 
+    def covers(self) -> dict[str, set[str]]:
+        """The sensor kinds' entries the board reads itself, which need no stand-in of their own: every coil's
+        thermocouple (an MCP9600 per channel) and the first limb's force plate (its HX711 load cell)."""
+        layout = self.bench.layout
+        return {"thermocouple": {a.name for a in layout.actuators}, "force_plate": {layout.limbs[0].name}}
+
     def check_faults(self, **changes) -> None:
         unknown = set(changes) - {"open"}
         if unknown:

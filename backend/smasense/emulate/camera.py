@@ -186,6 +186,19 @@ class MjpegCamera:
         self._thread.start()
         return self
 
+    def entry(self) -> dict:
+        """The rig file's camera entry: a limb's over one, the file's ``[camera]`` (its base and limbs) over two."""
+        chain, out = self.chain, dict[str, object](source=self.url, tags=list(self.chain.tags))
+        if len(chain.limbs) > 1:
+            out |= {"base": chain.base, "limbs": list(chain.limbs)}
+        return out | {"max_age_s": 0.4}
+
+    def served(self) -> int:
+        return self.frames_sent
+
+    def where(self) -> str:
+        return self.url
+
     def jpeg(self) -> bytes:
         import cv2
 

@@ -1,61 +1,56 @@
 """The emulator of a rig of any layout (``smasense emulate --rig sim|sim:pair|sim:two-limbs``): the
-simulator behind one SCPI supply with a channel per coil, a serial thermocouple per coil, and per limb a
-serial force plate and a bend sensor's bridge, an MJPEG camera of the tag chain; the control API; and the
-rig description that points at them. One coil is the layout of one actuator on one limb.
+simulator behind what drives its coils (one SCPI supply with a channel per coil, or with ``--board`` the
+board's firmware on a pseudo-terminal), a stand-in for each sensor entry of the rig's kinds (per coil a
+serial thermocouple; per limb a serial force plate and a bend sensor's bridge; an MJPEG camera of the tag
+chain: :mod:`.stand_ins`, each kind's ``emulator`` in :mod:`smasense.rig.hardware.kinds`), the control API,
+and the rig description that points at them. One coil is the layout of one actuator on one limb.
 
 The supply answers the generic SCPI set and the Rigol DP800 and Keysight E36xx channel syntaxes
 (``:SOUR2:VOLT``, ``(@2)``) with as many channels as coils; a DP832 has three, so a real four-coil bench
 would use two supplies or a four-channel one (the rig file names a supply per actuator, either way). The
 camera renders one limb's chain (tags 101-105), or on two limbs the group's one chain over both
 (:data:`smasense.geometry.GROUP_CHAIN`: 101-109, the base 105 shared), which the rig file gives as one
-``[camera]`` and the driver reads as two angles from each frame.
+``[camera]`` and the driver reads as two angles from each frame. The board reads the thermocouples and the
+first limb's load cell itself: those entries get no stand-in.
 
 Faults, one map for every layout (``PUT /faults``): ``psu`` and ``sim`` (the simulator's sensor faults, as
-``PUT /api/rig/sim/faults``) take their fields; ``thermocouple``, ``force_plate``, ``bend_sensor`` and
-``camera`` take ``{name: {fault: bool}}`` by actuator or limb name (the camera over two limbs is ``chain``),
-or the fields themselves where the rig has one of that instrument.
+``PUT /api/rig/sim/faults``) take their fields, ``board`` its own; each sensor kind (``thermocouple``,
+``force_plate``, ``bend_sensor``, ``camera``) takes ``{name: {fault: bool}}`` by actuator or limb name (the
+camera over two limbs is ``chain``), or the fields themselves where the rig has one of that instrument.
 """
 
 from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any, Mapping, Protocol
+from typing import Any
 
-from smasense.emulate import Faultable
 from smasense.emulate.board import LOAD_CELL_COUNTS_PER_N
-from smasense.emulate.camera import MjpegCamera
 from smasense.emulate.control import ControlServer
 from smasense.emulate.limb import EmulatedBench
 from smasense.emulate.scpi import ScpiInstrument, ScpiServer
-from smasense.emulate.serial_dev import PtyDevice, StreamingPtyDevice
-from smasense.geometry import GROUP_CHAIN, TagChain
-from smasense.layout import Layout
+from smasense.emulate.stand_ins import Bench, StandIn, emulated_chain
+from smasense.rig.hardware.kinds import Level, kinds
 from smasense.rig.sim import SimParams
 from smasense.rig.sim.kernel import CouplingParams
 
 log = logging.getLogger(__name__)
 
-MIDDLE = (70.0, 200.0)  # a chain that bends both ways starts at mid-height
-INSTRUMENTS = ("thermocouple", "force_plate", "bend_sensor", "camera")   # the fault groups named per instrument
 
 
-class Instrument(Faultable, Protocol):
-    """An instrument the fault map reaches (the supply, a serial device, a camera): its faults (a dataclass
-    of flags) beside how to set them."""
+def toml_value(v: Any) -> str:
+    """A value as TOML writes it (strings in double quotes, lists bracketed)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    return f"{v}"
 
-    faults: Any
 
-
-def emulated_chain(layout: Layout) -> TagChain:
-    """The chain the emulator's camera renders: the group's (101-109, the base 105) over a layout's two limbs,
-    its first limb's half (101-105) on a layout of one."""
-    names = tuple(limb.name for limb in layout.limbs)
-    if len(names) == 2:
-        return TagChain(GROUP_CHAIN.tags, names, base=GROUP_CHAIN.base)
-    if len(names) == 1:
-        return TagChain(GROUP_CHAIN.segments()[GROUP_CHAIN.limbs[0]], names)
-    raise ValueError(f"the emulator's camera spans one limb or two, not {len(names)}")
+def inline_table(fields: dict[str, Any]) -> str:
+    return "{ " + ", ".join(f"{k} = {toml_value(v)}" for k, v in fields.items()) + " }"
 
 
 class Emulator:
@@ -83,36 +78,21 @@ class Emulator:
 
             self.board = BoardDevice(self.bench, build())
         self.psu = None if board else ScpiServer(ScpiInstrument(self.bench.channels))
-        col, value = layout.column, self.bench.value
-
-        def seeded(offset: int) -> int | None:
-            return None if seed is None else seed + offset
-
-        both_ways = any(a.side < 0 for a in layout.actuators)      # a limb that bends to either side
-        fps = camera_fps if camera_fps is not None else 30.0 if len(layout.limbs) == 1 else 15.0
-        self.thermocouples = {} if board else {
-            a.name: PtyDevice(f"thermocouple {a.name}", b"T?", value(col("T", a.name)), "{:.2f}", "OPEN", seeded(k))
-            for k, a in enumerate(layout.actuators)}
-        self.plates = {limb.name: PtyDevice(f"force plate {limb.name}", b"F?", value(col("F_ext", limb.name)),
-                                            "{:.4f}", "ERR", seeded(50 + j)) for j, limb in enumerate(layout.limbs)
-                       if not (board and j == 0)}
-        self.bends = {limb.name: StreamingPtyDevice(f"bend sensor {limb.name}", value(col("bend", limb.name)),
-                                                    "{:.3f}", 100.0, seeded(70 + j))
-                      for j, limb in enumerate(layout.limbs)}
-        chain = self.chain = emulated_chain(layout)
-        camera = MjpegCamera({limb: self.bench.theta_deg(limb) for limb in chain.limbs}, chain, fps=fps,
-                             seed=seeded(90), origin=MIDDLE if both_ways and len(chain.limbs) == 1 else None)
-        self.cameras = {"chain" if len(chain.limbs) > 1 else chain.limbs[0]: camera}
+        self.chain = emulated_chain(layout)
+        source = Bench(self.bench, lambda offset: None if seed is None else seed + offset, camera_fps)
+        covered = self.board.covers() if self.board is not None else {}
+        entries: dict[Level, list[str]] = {"actuator": [a.name for a in layout.actuators],
+                                           "limb": [limb.name for limb in layout.limbs]}
+        # each sensor kind's stand-ins, keyed by the entry they go on (the fault map's groups, in the
+        # registry's order)
+        self.instruments: dict[str, dict[str, StandIn]] = {
+            k.key: k.stand_in()(source, entries[k.level], covered.get(k.key, ()))
+            for level in entries for k in kinds(level)}
         self.control = ControlServer(self)
-
-    def _instruments(self) -> dict[str, Mapping[str, Instrument]]:
-        return {"thermocouple": self.thermocouples, "force_plate": self.plates, "bend_sensor": self.bends,
-                "camera": self.cameras}
 
     def _parts(self):
         return [p for p in (self.psu, self.board) if p is not None] + [
-            *self.thermocouples.values(), *self.plates.values(), *self.bends.values(), *self.cameras.values(),
-            self.control]
+            d for devices in self.instruments.values() for d in devices.values()] + [self.control]
 
     def start(self) -> "Emulator":
         for part in self._parts():
@@ -130,97 +110,57 @@ class Emulator:
                 log.exception("closing %s", type(part).__name__)
 
     # --- the rig description -------------------------------------------------------------------
-    def _camera_toml(self, limb: str | None = None) -> list[str]:
-        """The camera's lines: on one limb its entry's ``camera = {...}`` (``limb`` given), on two the file's
-        one ``[camera]`` over both (``limb`` None)."""
-        chain, (camera,) = self.chain, self.cameras.values()
-        if len(chain.limbs) == 1:
-            line = f'camera = {{ source = "{camera.url}", tags = {list(chain.tags)}, max_age_s = 0.4 }}'
-            return [line] if limb else []
-        if limb is not None:
-            return []
-        return ["[camera]                    # one camera over both limbs: the group's chain, the base tag shared",
-                f'source = "{camera.url}"', f"tags = {list(chain.tags)}", f"base = {chain.base}",
-                f"limbs = {list(chain.limbs)}".replace("'", '"'), "max_age_s = 0.4", ""]
+    def _entry_lines(self, level: Level, name: str) -> list[str]:
+        """An ``[[actuators]]`` or ``[[limbs]]`` entry's sensor lines: each kind's stand-in on it."""
+        return [f"{k.key} = {inline_table(self.instruments[k.key][name].entry())}"
+                for k in kinds(level) if name in self.instruments[k.key]]
 
-    def _board_toml(self) -> str:
-        rig, layout, board = self.bench.rig, self.layout, self.board
-        assert board is not None
-        lines = [
-            f"# written by `smasense emulate --board --rig {self.bench.name}`: the board's firmware (its host build) "
-            "on a pseudo-terminal, driving physics",
-            f'name = "{rig.describe().name.replace("simulated", "emulated", 1)} on the board ({self.bench.name}, '
-            f'seed {rig.seed}, speed {self.bench.clock.speed:g}x)"',
-            f"R_nominal_ohm = {rig.describe().R_nominal_ohm:.4f}",
-            f"A_s_C = {rig.p.A_s_C}",
-            "",
-            "[board]",
-            f'port = "{board.path}"',
-            f"supply_V = {rig.p.V_max_V}",
-            f'plate_limb = "{layout.limbs[0].name}"',
-            f"counts_per_N = {LOAD_CELL_COUNTS_PER_N}",
-            "channels = 4",
-            "",
-            *self._camera_toml(),
-        ]
-        for k, a in enumerate(layout.actuators):
-            lines += ["[[actuators]]", f'name = "{a.name}"', f'limb = "{a.limb}"', f"side = {a.side}",
-                      f"channel = {k}", ""]
-        for limb in layout.limbs:
-            lines += [
-                "[[limbs]]",
-                f'name = "{limb.name}"',
-                *self._camera_toml(limb.name),
-                *([f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}']
-                  if limb.name in self.plates else []),
-                f'bend_sensor = {{ port = "{self.bends[limb.name].path}" }}',
-                "",
-            ]
-        lines += ["[emulator]", f'url = "{self.control.url}"', ""]
-        return "\n".join(lines)
+    def _spanning_lines(self) -> list[str]:
+        """The file's own table of a stand-in that spans entries (the camera over both limbs)."""
+        names = {a.name for a in self.layout.actuators} | {limb.name for limb in self.layout.limbs}
+        lines = []
+        for kind, devices in self.instruments.items():
+            for key, device in devices.items():
+                if key not in names:
+                    lines += [f"[{kind}]                    # one {kind} over the limbs ({key})",
+                              *(f"{f} = {toml_value(v)}" for f, v in device.entry().items()), ""]
+        return lines
+
+    def _driver_lines(self) -> tuple[str, list[str]]:
+        """What drives the coils: the file's header comment and table, and each actuator's fields for it."""
+        rig, layout = self.bench.rig, self.layout
+        if self.board is not None:
+            return (f"# written by `smasense emulate --board --rig {self.bench.name}`: the board's firmware (its "
+                    "host build) on a pseudo-terminal, driving physics"), [
+                "[board]", f'port = "{self.board.path}"', f"supply_V = {rig.p.V_max_V}",
+                f'plate_limb = "{layout.limbs[0].name}"', f"counts_per_N = {LOAD_CELL_COUNTS_PER_N}", "channels = 4",
+                ""]
+        assert self.psu is not None
+        return (f"# written by `smasense emulate --rig {self.bench.name}`: the hardware drivers against "
+                "physics-backed instruments on loopback"), [
+            "[supplies.main]", f'resource = "{self.psu.resource}"', 'backend = "@py"', f'profile = "{self.profile}"',
+            f"V_max = {rig.p.V_max_V}", "current_limit_A = 2.0", "timeout_ms = 500", ""]
 
     def rig_toml(self) -> str:
-        if self.board is not None:
-            return self._board_toml()
         rig, layout = self.bench.rig, self.layout
-        assert self.psu is not None
+        comment, driver = self._driver_lines()
+        on = f"on the board ({self.bench.name}," if self.board is not None else f"({self.bench.name},"
         lines = [
-            f"# written by `smasense emulate --rig {self.bench.name}`: the hardware drivers against physics-backed "
-            "instruments on loopback",
-            f'name = "{rig.describe().name.replace("simulated", "emulated", 1)} ({self.bench.name}, seed {rig.seed}, '
+            comment,
+            f'name = "{rig.describe().name.replace("simulated", "emulated", 1)} {on} seed {rig.seed}, '
             f'speed {self.bench.clock.speed:g}x)"',
             f"R_nominal_ohm = {rig.describe().R_nominal_ohm:.4f}",
+            *([f"A_s_C = {rig.p.A_s_C}"] if self.board is not None else []),
             "",
-            "[supplies.main]",
-            f'resource = "{self.psu.resource}"',
-            'backend = "@py"',
-            f'profile = "{self.profile}"',
-            f"V_max = {rig.p.V_max_V}",
-            "current_limit_A = 2.0",
-            "timeout_ms = 500",
-            "",
-            *self._camera_toml(),
+            *driver,
+            *self._spanning_lines(),
         ]
         for k, a in enumerate(layout.actuators):
-            lines += [
-                "[[actuators]]",
-                f'name = "{a.name}"',
-                f'limb = "{a.limb}"',
-                f"side = {a.side}",
-                'supply = "main"',
-                f"channel = {k + 1}",
-                f'thermocouple = {{ port = "{self.thermocouples[a.name].path}", timeout_s = 0.2 }}',
-                "",
-            ]
+            channel = [f"channel = {k}"] if self.board is not None else ['supply = "main"', f"channel = {k + 1}"]
+            lines += ["[[actuators]]", f'name = "{a.name}"', f'limb = "{a.limb}"', f"side = {a.side}", *channel,
+                      *self._entry_lines("actuator", a.name), ""]
         for limb in layout.limbs:
-            lines += [
-                "[[limbs]]",
-                f'name = "{limb.name}"',
-                *self._camera_toml(limb.name),
-                f'force_plate = {{ port = "{self.plates[limb.name].path}", timeout_s = 0.2 }}',
-                f'bend_sensor = {{ port = "{self.bends[limb.name].path}" }}',
-                "",
-            ]
+            lines += ["[[limbs]]", f'name = "{limb.name}"', *self._entry_lines("limb", limb.name), ""]
         lines += ["[emulator]", f'url = "{self.control.url}"', ""]
         return "\n".join(lines)
 
@@ -240,13 +180,11 @@ class Emulator:
         return {"scenario": rig.scenario(), "speed": self.bench.clock.speed,
                 "faults": {"psu": {"refuse": self.psu.faults.refuse, "mute": self.psu.faults.mute},
                            **{group: {n: vars(d.faults).copy() for n, d in devices.items()}
-                              for group, devices in self._instruments().items()},
+                              for group, devices in self.instruments.items()},
                            "sim": rig.scenario()["faults"]},
                 "counters": {"scpi_commands": self.psu.instrument.commands, "scpi_connections": self.psu.connections,
-                             "tc_queries": {n: d.queries for n, d in self.thermocouples.items()},
-                             "plate_queries": {n: d.queries for n, d in self.plates.items()},
-                             "bend_lines": {n: d.lines_sent for n, d in self.bends.items()},
-                             "frames_sent": {n: c.frames_sent for n, c in self.cameras.items()}},
+                             "served": {group: {n: d.served() for n, d in devices.items()}
+                                        for group, devices in self.instruments.items()}},
                 "output": {ch.actuator: {"on": ch.output_on, "voltage_set_V": ch.voltage_set_V}
                            for ch in self.bench.channels.values()}}
 
@@ -272,7 +210,7 @@ class Emulator:
     def set_faults(self, body: dict) -> dict:
         """Set the faults ``body`` names (see the module's doc). Checked whole first: a bad group, name or
         body changes nothing (ValueError)."""
-        groups = self._instruments()
+        groups = self.instruments
         board_faults = None
         if self.board is not None and "board" in body:
             board_faults = body["board"]
@@ -282,8 +220,8 @@ class Emulator:
             body = {k: v for k, v in body.items() if k != "board"}
         unknown = set(body) - set(groups) - {"psu", "sim"}
         if unknown:
-            raise ValueError(f"unknown fault groups {sorted(unknown)}; known: psu, sim, {', '.join(INSTRUMENTS)}")
-        plan: list[tuple[str, Instrument, dict]] = []
+            raise ValueError(f"unknown fault groups {sorted(unknown)}; known: psu, sim, {', '.join(groups)}")
+        plan: list[tuple[str, Any, dict]] = []
         for group, changes in body.items():
             if not isinstance(changes, dict):
                 raise ValueError(f"faults.{group} must be an object")

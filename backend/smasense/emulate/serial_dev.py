@@ -49,6 +49,16 @@ class PtyDevice:
         self._thread.start()
         return self
 
+    def entry(self) -> dict:
+        """The rig file's entry the host reads this device by."""
+        return {"port": self.path, "timeout_s": 0.2}
+
+    def served(self) -> int:
+        return self.queries
+
+    def where(self) -> str:
+        return self.path
+
     def set_faults(self, **changes) -> dict:
         for key, value in changes.items():
             if not hasattr(self.faults, key):
@@ -119,6 +129,12 @@ class StreamingPtyDevice(PtyDevice):
         super().__init__(name, b"", value, fmt, "ERR", seed)
         self.period_s = 1.0 / rate_hz
         self.lines_sent = 0
+
+    def entry(self) -> dict:
+        return {"port": self.path}
+
+    def served(self) -> int:
+        return self.lines_sent
 
     def _run(self) -> None:
         next_t = time.monotonic()

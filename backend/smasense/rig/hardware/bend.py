@@ -130,5 +130,5 @@ def build_bend(entry: BendSpec, base_dir: Path, label: str = "") -> BendStream:
 
 
 BEND_SENSOR = register(Kind("bend_sensor", "limb", BendSpec, "smasense.rig.hardware.bend:build_bend",
-                            "smasense.emulate.serial_dev:StreamingPtyDevice",
+                            "smasense.emulate.stand_ins:bend_sensors",
                             "a limb's bend sensor: a bridge streaming one angle line per reading", slot="bends"))

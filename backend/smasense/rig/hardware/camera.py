@@ -306,5 +306,5 @@ def build_camera(entry: CameraSpec, base_dir: Path, label: str = "") -> AprilTag
 
 
 CAMERA = register(Kind("camera", "limb", CameraSpec, "smasense.rig.hardware.camera:build_camera",
-                       "smasense.emulate.camera:MjpegCamera",
+                       "smasense.emulate.stand_ins:cameras",
                        "an AprilTag 36h11 chain on a camera: a limb's, or one over two limbs", slot="cameras"))

@@ -56,7 +56,8 @@ class Kind:
     level: Level
     spec: type[Entry]         # the schema of its entry
     build: str                # "module:function": driver (spec, base_dir) -> Rig; sensor (entry, base_dir, label)
-    emulator: str             # "module:Class": the stand-in smasense emulate serves for it
+    emulator: str             # what smasense emulate serves for it: a driver's "module:Class"; a sensor's
+                              # "module:function" making its stand-ins (smasense.emulate.stand_ins)
     summary: str              # one line, as docs/hardware.md lists it
     slot: str = ""            # a sensor's: the rig's argument it is handed in (cameras, plates, bends, thermocouples)
     many: bool = False        # a driver's entries by name ([supplies.<name>]), not one table

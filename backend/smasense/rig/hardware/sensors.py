@@ -84,7 +84,7 @@ def build_force_plate(entry: SerialSpec, base_dir: Path, label: str = "") -> Lin
 
 
 THERMOCOUPLE = register(Kind("thermocouple", "actuator", SerialSpec, "smasense.rig.hardware.sensors:build_thermocouple",
-                             "smasense.emulate.serial_dev:PtyDevice", "a coil's thermocouple: T? -> degC (OPEN)",
+                             "smasense.emulate.stand_ins:thermocouples", "a coil's thermocouple: T? -> degC (OPEN)",
                              slot="thermocouples"))
 FORCE_PLATE = register(Kind("force_plate", "limb", SerialSpec, "smasense.rig.hardware.sensors:build_force_plate",
-                            "smasense.emulate.serial_dev:PtyDevice", "a limb's force plate: F? -> N", slot="plates"))
+                            "smasense.emulate.stand_ins:force_plates", "a limb's force plate: F? -> N", slot="plates"))
