@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from sklearn.neighbors import NearestNeighbors
 
 from smasense.storage.db import Storage
 
@@ -38,6 +37,8 @@ def rows(st: Storage, run_id: int) -> dict[str, np.ndarray]:
 
 
 def distances(db: str) -> dict:
+    from sklearn.neighbors import NearestNeighbors
+
     st = Storage(f"sqlite:///{db}")
     try:
         doc = next(m for m in reversed(st.list_models()) if m["kind"] == "contact_force")

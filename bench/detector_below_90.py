@@ -10,7 +10,7 @@ the straight limb detected (docs/simulator.md, "The chord angle's lever").
 
 from __future__ import annotations
 
-import sys
+import argparse
 
 import numpy as np
 
@@ -47,7 +47,10 @@ def pushes_at_rest(model_doc: dict, thresholds: list[float]) -> tuple[int, float
 
 
 def main() -> None:
-    storage = Storage(f"sqlite:///{sys.argv[1]}")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("db", help="a reproduction's database: OUT/reproduce.db of `smasense reproduce --out OUT`")
+    args = ap.parse_args()
+    storage = Storage(f"sqlite:///{args.db}")
     registry = Registry(storage)
     runs = storage.list_runs(limit=500)
     campaign = [r["id"] for r in runs if r["kind"] == "babbling" and "R" in (r.get("columns") or [])

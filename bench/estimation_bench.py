@@ -6,17 +6,22 @@ scikit-learn doing the same work in the same process; and the live prediction co
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from smasense.estimation.document import model_document
-from smasense.estimation.evaluator import Evaluator
-from smasense.estimation.live import LiveEstimator
-from smasense.estimation.poly import fit_poly
-from smasense.estimation.validation import cross_validate
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.common import best_of  # noqa: E402
+from smasense.estimation.document import model_document  # noqa: E402
+from smasense.estimation.evaluator import Evaluator  # noqa: E402
+from smasense.estimation.live import LiveEstimator  # noqa: E402
+from smasense.estimation.poly import fit_poly  # noqa: E402
+from smasense.estimation.validation import cross_validate  # noqa: E402
 
 
 def data(n=24_000, seed=0):
@@ -28,16 +33,8 @@ def data(n=24_000, seed=0):
     return np.column_stack([T, R, theta]), F
 
 
-def best_of(fn, repeat=5):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
-
-
 def main() -> int:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     from sklearn.linear_model import LinearRegression
     from sklearn.model_selection import KFold, cross_val_predict
     from sklearn.pipeline import make_pipeline

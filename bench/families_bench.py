@@ -9,6 +9,7 @@ random targets, R and a force-like target follow T and a play operator of T (tes
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -18,7 +19,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.estimation_bench import best_of  # noqa: E402
+from bench.common import best_of  # noqa: E402
 from smasense.estimation.document import model_document  # noqa: E402
 from smasense.estimation.evaluator import Evaluator  # noqa: E402
 from smasense.estimation.learned import GBM_PARAMS, MLP_PARAMS, fit_gbm, fit_mlp  # noqa: E402
@@ -31,6 +32,7 @@ SPEC = PlaySpec("T", (2.5, 7.5))
 
 
 def main() -> int:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     import warnings
 
     from sklearn.ensemble import HistGradientBoostingRegressor

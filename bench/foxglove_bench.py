@@ -25,7 +25,7 @@ from websockets.sync.client import connect
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.reliability_bench import Server, free_port  # noqa: E402
+from bench.common import Server, free_port  # noqa: E402
 from tests.loadharness import cpu_s  # noqa: E402
 
 

@@ -22,12 +22,9 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "bench"))
-sys.path.insert(0, str(REPO / "backend"))
+sys.path.insert(0, str(REPO))
 
-from loaded_loop_bench import print_table, watch  # noqa: E402
-from reliability_bench import Server  # noqa: E402
-
+from bench.common import Server, print_table, watch  # noqa: E402
 from smasense import limits  # noqa: E402
 from smasense.estimation.training import fit_cost_s  # noqa: E402
 

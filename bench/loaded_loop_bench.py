@@ -16,10 +16,8 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import json
 import multiprocessing as mp
 import os
-import statistics
 import sys
 import tempfile
 import time
@@ -28,9 +26,9 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "bench"))
+sys.path.insert(0, str(REPO))
 
-from reliability_bench import Server  # noqa: E402
+from bench.common import Server, print_table, watch  # noqa: E402
 
 
 def hog(stop_at: float) -> None:
@@ -39,30 +37,6 @@ def hog(stop_at: float) -> None:
     while time.time() < stop_at:
         for k in range(10_000):
             x += k * k
-
-
-async def watch(ws_url: str, seconds: float) -> dict:
-    import websockets
-
-    acquired: list[float] = []
-    arrivals: list[float] = []
-    async with websockets.connect(ws_url, max_size=None) as ws:
-        await ws.recv()                                            # hello
-        await ws.send(json.dumps({"type": "subscribe", "timing": True}))
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            try:
-                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=max(0.01, end - time.monotonic())))
-            except asyncio.TimeoutError:
-                break
-            arrivals.append(time.monotonic())
-            if msg.get("type") == "samples":
-                acquired += [w for w in msg.get("acquired_unix") or [] if w is not None]
-    ticks = [b - a for a, b in zip(acquired, acquired[1:])]
-    silences = [b - a for a, b in zip(arrivals, arrivals[1:])]
-    q = statistics.quantiles(ticks, n=1000) if len(ticks) > 10 else [float("nan")] * 999
-    return {"rows": len(acquired), "tick_p50_ms": 1e3 * statistics.median(ticks), "tick_p99_ms": 1e3 * q[989],
-            "tick_p999_ms": 1e3 * q[998], "tick_max_ms": 1e3 * max(ticks), "stream_silence_max_ms": 1e3 * max(silences)}
 
 
 def scenario(name: str, seconds: float, rate_hz: float, hogs: int) -> dict:
@@ -119,14 +93,6 @@ def cold_start(hogs: int, settle_s: float = 5.0) -> dict:
             for p in procs:
                 p.terminate()
                 p.join()
-
-
-def print_table(rows: list[dict], keys: list[str]) -> None:
-    """The rows as a Markdown table (floats to one decimal), as bench/README.md shows them."""
-    print("| " + " | ".join(keys) + " |")
-    print("|" + "---|" * len(keys))
-    for r in rows:
-        print("| " + " | ".join(f"{r[k]:.1f}" if isinstance(r[k], float) else str(r[k]) for k in keys) + " |")
 
 
 def main() -> None:

@@ -24,10 +24,9 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "bench"))
+sys.path.insert(0, str(REPO))
 
-from reliability_bench import Server  # noqa: E402
-from stream_bench import pct, proc_cpu_s, viewers  # noqa: E402
+from bench.common import Server, cpu_s, pct, viewers  # noqa: E402
 
 
 def loop_rate(seconds: float, n_viewers: int) -> dict:
@@ -38,7 +37,7 @@ def loop_rate(seconds: float, n_viewers: int) -> dict:
             time.sleep(2)
             run = c.post("/api/runs", json={"kind": "manual", "params": {}}).json()
             c.post("/api/rig/output", json={"voltage": {"limb0_fwd": 1.8, "limb1_rev": 1.8}})
-            cpu0, wall0 = proc_cpu_s(srv.proc.pid), time.monotonic()
+            cpu0, wall0 = cpu_s(srv.proc.pid), time.monotonic()
             ticks0 = c.get("/api/rig").json()["ticks"]
             lat: list[float] = []
             counts = asyncio.run(viewers(srv.port, n_viewers, seconds, lat))
@@ -50,7 +49,7 @@ def loop_rate(seconds: float, n_viewers: int) -> dict:
                     "seconds": round(wall, 1), "achieved_hz_mean": round(ticks / wall, 1),
                     "overruns": state["overruns"], "run_samples": run["n_samples"],
                     "recorder_dropped": state["recorder"]["dropped"], "recorder_errors": state["recorder"]["errors"],
-                    "server_cpu_percent_of_one_core": round(100 * (proc_cpu_s(srv.proc.pid) - cpu0) / wall, 1),
+                    "server_cpu_percent_of_one_core": round(100 * (cpu_s(srv.proc.pid) - cpu0) / wall, 1),
                     "loop_thread_cpu_percent": round(100 * state["cpu_fraction"], 1),
                     "rows_per_viewer_per_s": round(statistics.mean(counts) / seconds, 1),
                     "latency_p50_ms": round(1000 * pct(lat, 0.5), 1), "latency_p99_ms": round(1000 * pct(lat, 0.99), 1)}
@@ -67,7 +66,7 @@ def estimator_cost(repeats: int = 20000) -> dict:
 
     with tempfile.TemporaryDirectory() as tmp:
         app = create_app(Settings(rig="sim:two-limbs", sim_speed=200, db_url=f"sqlite:///{tmp}/e.db", sim_seed=2))
-        with TestClient(app) as c:
+        with TestClient(app, base_url="http://127.0.0.1") as c:       # a name the server answers
             session = app.state.session
             run = c.post("/api/runs", json={"kind": "contact_test", "params": {}}).json()
             c.post("/api/rig/output", json={"voltage": {"limb0_fwd": 2.0, "limb1_fwd": 2.0}})

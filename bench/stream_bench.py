@@ -19,42 +19,10 @@ import time
 from pathlib import Path
 
 import httpx
-import websockets
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.reliability_bench import Server  # noqa: E402
-from tests.loadharness import cpu_s  # noqa: E402
-
-
-async def viewer(port: int, seconds: float, latencies: list[float] | None, counts: list[int]) -> None:
-    async with websockets.connect(f"ws://127.0.0.1:{port}/ws/stream", max_size=None) as ws:
-        await ws.recv()
-        await ws.send(json.dumps({"type": "subscribe", "max_hz": None, "timing": latencies is not None}))
-        deadline = time.monotonic() + seconds
-        n = 0
-        while time.monotonic() < deadline:
-            try:
-                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=deadline - time.monotonic()))
-            except asyncio.TimeoutError:
-                break
-            now = time.time()
-            if msg["type"] == "samples":
-                n += len(msg["rows"])
-                if latencies is not None and msg.get("acquired_unix"):
-                    latencies.extend(now - a for a in msg["acquired_unix"] if a is not None)
-        counts.append(n)
-
-
-async def viewers(port: int, n: int, seconds: float, latencies=None) -> list[int]:
-    counts: list[int] = []
-    await asyncio.gather(*(viewer(port, seconds, latencies, counts) for _ in range(n)))
-    return counts
-
-
-def pct(values: list[float], q: float) -> float:
-    values = sorted(values)
-    return values[min(len(values) - 1, int(q * len(values)))]
+from bench.common import Server, cpu_s, pct, viewers  # noqa: E402
 
 
 def main() -> int:
