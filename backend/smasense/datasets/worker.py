@@ -3,7 +3,7 @@
 A parser's big single calls (``ast.literal_eval`` of a long ``ctrl_params`` line, decoding and
 splitting a 250 MB log, the csv module on a huge field) hold the interpreter lock for as long as they
 run, and the loop and its watchdog are threads of the same interpreter: one upload stalled both for
-6 s (issue 35). So every import is parsed in one long-lived worker process (started on first use,
+6 s. So every import is parsed in one long-lived worker process (started on first use,
 ``spawn``: no copy of the server's threads), its address space capped at ``MAX_IMPORT_MIB``.
 :func:`call` runs a function there; ``datasets/imports.py`` hands it the file by path, and the parsed
 samples come back as one float64 table: the server then unpickles a single buffer (a copy, not a

@@ -327,7 +327,7 @@ class Session:
         sample, u = tick.sample, tick.u
         if tick.tripped:                             # over-temperature: 0 V from this tick, and off it stays
             self.interlock.trip(tick.fault or "over-temperature")
-        if tick.limiting != self.limiting:           # a marker for the page (and issue 12's annotations)
+        if tick.limiting != self.limiting:           # a marker for the page and the run's annotations
             self.limiting = tick.limiting
             self.broadcaster.event("supervisor", limiting=tick.limiting, run_id=rec.id if rec is not None else None)
         fault = tick.fault or overrun

@@ -328,7 +328,7 @@ PAIR_SCENARIO = "the paper's limb with both coils (sim:pair)"
 
 
 def opposite_coil(best: dict[str, dict[str, float]]) -> Finding:
-    """Does the opposite coil's T and R help the pose and contact estimates (issue 20)?
+    """Does the opposite coil's T and R help the pose and contact estimates?
 
     ``best``: per dataset, the best family's contiguous-CV MAE with the driven coil's signals alone
     (``"own"``) and with the opposite coil's added (``"both"``)."""
@@ -353,7 +353,7 @@ def opposite_coil(best: dict[str, dict[str, float]]) -> Finding:
         scenario=PAIR_SCENARIO)
 
 
-PROPRIO_SCENARIO = "issue 21: the paper's future work on the simulated limb (its setpoints, T_max 115 degC)"
+PROPRIO_SCENARIO = "the paper's future work on the simulated limb (its setpoints, T_max 115 degC)"
 
 
 def proprioceptive_tracking(summaries: dict[str, dict], minutes: float) -> Finding:

@@ -1,4 +1,4 @@
-"""The paper's future work on the simulated rig (issue 21): a limb that senses itself, a contact reflex,
+"""The paper's future work on the simulated rig: a limb that senses itself, a contact reflex,
 contact anywhere on the limb. Stages of ``smasense reproduce`` (:mod:`smasense.paper.reproduce`).
 
 * :func:`pose_model` fits theta from T and R alone (the ``history`` family) on the no-contact babbling;
@@ -29,7 +29,7 @@ from smasense.paper import findings
 from smasense.paper.common import StageResult, babble_job, outside_note, store_run
 from smasense.paper.report import Table
 
-SCENARIO = "issue 21: the paper's future work on the simulated limb"
+SCENARIO = "the paper's future work on the simulated limb"
 SOURCES = ("camera", "bend", "estimate")
 ANGLES = {"camera": "theta", "bend": "bend", "estimate": "theta_hat"}
 

@@ -401,7 +401,7 @@ PAIR_OWN, PAIR_BOTH = ["T.fwd", "R.fwd"], ["T.fwd", "R.fwd", "T.rev", "R.rev"]
 
 
 def pair(ctx: Context) -> StageResult:
-    """Issue 20: the paper's limb with both coils (``sim:pair``). Does the opposite coil's R or T help the
+    """The paper's limb with both coils (``sim:pair``). Does the opposite coil's R or T help the
     pose and contact estimates? The paper's babbling (T_max 135 degC, setpoints in 10-40 deg: only ``fwd``
     drives), babbling on signed setpoints (both coils drive), and a plate campaign on the ``fwd`` side; every
     case with and without the opposite coil's signals, on the same contiguous folds and families as the
@@ -547,7 +547,7 @@ def _variant(job: tuple) -> tuple[list[dict], str | None]:
 
 
 def sensitivity(ctx: Context) -> StageResult:
-    """Issue 33: each constant of :data:`SWEPT` at the other values its sources allow, the stages it decides
+    """Each constant of :data:`SWEPT` at the other values its sources allow, the stages it decides
     rerun on the same seed and bench; each finding those stages make states whether it held at each value
     (``Finding.across``). With a junction node (a twin) the thermocouple reads the node, and β is not swept."""
     swept = [w for w in SWEPT if not (w.name == "tc_beta" and ctx.sim_params.junction_C_J_K > 0)]
@@ -584,7 +584,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("free_cycle", lambda c: "slow free heating/cooling cycle (20 min)", free_cycle),
     Stage("thermal_calibration", lambda c: "thermal calibration", thermal_calibration),
     Stage("no_contact", lambda c: "no-contact babbling (T_max 135 degC, ten setpoints in 10-40 deg)", no_contact),
-    Stage("pose_model", lambda c: "the pose model: theta from T and R alone (issue 21)", proprio.pose_model),
+    Stage("pose_model", lambda c: "the pose model: theta from T and R alone", proprio.pose_model),
     Stage("campaign", lambda c: f"contact campaign: 16 runs x {c.minutes:g} min", campaign),
     Stage("table1", lambda c: "Table I: cubic contact-force models", table1),
     Stage("tmax_sweep", lambda c: "Fig. 7a: T_max sweep 60-130 degC", tmax_sweep),
@@ -763,7 +763,8 @@ FAMILY_HEADER = [
 
 def families_section(storage: Storage, *, train: list[int], nc_ids: list[int], quick: bool,
                      real_data: Path | None) -> tuple[Table, list[dict]]:
-    """Every family on the same rows and contiguous folds, on the three kinds of data of issue 13."""
+    """Every family on the same rows and contiguous folds, on three kinds of data: the simulated campaign, the
+    no-contact set and the lab's recordings (those ``real_data`` holds)."""
     from smasense.datasets.ezloophw import RECORDINGS, group_rig_mapping
     from smasense.datasets.imports import import_dataset
 

@@ -71,7 +71,7 @@ class SimParams(BaseModel):
     # ASTM F2004; bend and free recovery, ASTM F2082), and Dynalloy's TCF1140 names the HT alloy by its
     # 90 degC austenite start while drawing its strain curves, separately, "at 172 MPa". The step adds the
     # stress shift sigma/C itself. The other reading (these read off the 172 MPa curves, the stress-free
-    # values about 17 degC lower) was tried and is reported in docs/simulator.md (issue 19 item 3).
+    # values about 17 degC lower) was tried and is reported in docs/simulator.md.
     A_s_C: float = _p(88.0, "austenite start, stress-free; Dynalloy HT (TCF1140: the 90 degC alloy)")
     A_f_C: float = _p(98.0, "austenite finish, stress-free; typical Dynalloy HT")
     M_s_C: float = _p(72.0, "martensite start, stress-free; typical Dynalloy HT")
@@ -84,7 +84,7 @@ class SimParams(BaseModel):
         "critical stress of detwinning on cooling, against the wire stress the step computes "
         "(no Wahl factor): the detwinned share re-forms at M + max(sigma - sigma_cr, 0)/C_M "
         "(Brinson 1993, sigma_s^cr); Dynalloy's Flexinol springs: 'the cooling deformation force "
-        "is based on ~10,000 psi (70 MPa)'; 56-70 MPa with the Wahl factor (issue 19)",
+        "is based on ~10,000 psi (70 MPa)'; 56-70 MPa with the Wahl factor",
         ge=0,
     )
     detwinned_fraction: float | None = _p(
@@ -134,7 +134,7 @@ class SimParams(BaseModel):
     kappa_M_per_MPa: float = _p(1.6e-4, "martensite stress coefficient, measured on wires in tension; the step applies "
                                 "it to the coil wire's axial normal stress F sin(alpha)/A (physics.axial_stress_MPa), "
                                 "not to its shear: torsion changes neither the wire's length nor, for an isotropic "
-                                "conductor, its axial resistivity to first order (issue 19 item 2)")
+                                "conductor, its axial resistivity to first order")
     kappa_A_per_MPa: float = _p(8.4e-5, "austenite stress coefficient; as kappa_M, on the axial stress")
 
     # Power supply: a Rigol DP832 without its high-resolution option (docs/physics.md 6: 10 mV voltage and 1 mA

@@ -78,7 +78,7 @@ def axial_stress_MPa(force_N: float, p: SimParams) -> float:
     (about 5 degrees here, so 0.46 MPa per newton against 101 MPa/N of equivalent stress). This is the
     stress the tensile coefficients of resistivity (``kappa``) apply to: for an isotropic conductor a
     shear stress does not change the axial resistivity to first order, and torsion changes neither
-    the wire's length nor its section (docs/physics.md 5; issue 19 item 2).
+    the wire's length nor its section (docs/physics.md 5).
     """
     alpha = math.atan((p.d_mm + p.delta0_mm / p.n_turns) / (math.pi * p.D_mm))
     return force_N * math.sin(alpha) / (math.pi * p.d_mm**2 / 4.0)
