@@ -94,8 +94,8 @@ def babbling_set(seeds, **params):
     run per seed, as sample columns with the beam model's F_sma."""
     import numpy as np
 
+    from smasense.beam import f_sma_from_theta_deg
     from smasense.control.babbling import BabblingParams
-    from smasense.estimation.beam import f_sma_from_theta_deg
     from smasense.experiments.batch import simulate_babbling
 
     sim_params = SimParams(**params)

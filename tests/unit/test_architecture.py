@@ -14,14 +14,14 @@ import pytest
 PKG = Path(__file__).resolve().parents[2] / "backend" / "smasense"
 
 # the modules at the top level that every room may use: no state, no service
-CORE = {"columns", "config", "errors", "limits", "lifecycle", "decimate", "geometry", "jit", "layout", "safety",
+CORE = {"columns", "config", "errors", "limits", "lifecycle", "decimate", "geometry", "beam", "jit", "layout", "safety",
         "tasks", "lifetime", "__init__"}
 
 # room -> the rooms it may import (besides itself and CORE); written once, here and in docs/architecture.md
 ALLOWED = {
-    "rig": {"estimation"},            # the simulator's mechanics are the beam model's (estimation.beam only)
+    "rig": set(),
     "storage": set(),
-    "control": {"rig", "estimation"},
+    "control": {"rig"},
     "estimation": {"storage"},
     "datasets": {"storage"},
     "live": {"rig", "control", "estimation", "storage"},
@@ -114,10 +114,9 @@ def test_each_room_imports_only_what_it_may():
     assert not bad, "imports across rooms that docs/architecture.md does not allow:\n" + "\n".join(sorted(bad))
 
 
-def test_the_rig_takes_only_the_beam_model_from_estimation():
-    used = {dep for module, deps in imports().items() if room(module) in ("rig", "control")
-            for dep in deps if room(dep) == "estimation"}
-    assert used == {"smasense.estimation.beam"}
+def test_the_rig_and_the_control_read_the_beam_model_from_the_core_not_an_estimator():
+    used = {dep for module, deps in imports().items() if room(module) in ("rig", "control") for dep in deps}
+    assert "smasense.beam" in used and not {dep for dep in used if room(dep) == "estimation"}
 
 
 def test_no_module_imports_itself_through_others():

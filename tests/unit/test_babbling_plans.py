@@ -90,9 +90,9 @@ def test_the_t_max_sweep_on_the_pair_reads_the_named_coils_columns(tmp_path):
 
 
 def test_each_limbs_f_sma_uses_that_limbs_stiffness():
+    from smasense.beam import PAPER_LIMB, f_sma_from_theta_deg
     from smasense.control.tick import ControlTick
     from smasense.control.trip import HardTrip
-    from smasense.estimation.beam import PAPER_LIMB, f_sma_from_theta_deg
     from smasense.rig.base import Reading, SimClock
     from smasense.rig.sim.rig import built_in
 

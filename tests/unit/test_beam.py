@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from smasense.estimation.beam import (
+from smasense.beam import (
     PAPER_LIMB,
     LimbGeometry,
     elastic_force_N,

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from smasense.estimation.beam import tip_displacement_scalar, tip_jacobian_scalar
+from smasense.beam import tip_displacement_scalar, tip_jacobian_scalar
 from smasense.rig.base import SimClock
 from smasense.rig.sim import physics
 from smasense.rig.sim.params import SimParams

@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
+from smasense.beam import f_sma_from_theta_deg
 from smasense.control.thermal import fit_thermal_model
-from smasense.estimation.beam import f_sma_from_theta_deg
 from smasense.paper import findings
 from smasense.paper.findings import loop_area
 from smasense.rig.base import SimClock

@@ -21,6 +21,7 @@ from __future__ import annotations
 import logging
 from typing import Callable, NamedTuple, Protocol
 
+from smasense.beam import PAPER_LIMB, f_sma_from_theta_deg
 from smasense.columns import Sample
 from smasense.control.plans import Plan
 from smasense.control.reflex import NO_CUT, Cut
@@ -28,7 +29,6 @@ from smasense.control.spikes import SpikeFilter
 from smasense.control.step import ActuatorStep
 from smasense.control.supervisor import Supervisor
 from smasense.control.trip import HardTrip
-from smasense.estimation.beam import PAPER_LIMB, f_sma_from_theta_deg
 from smasense.rig.base import Reading, RigDescription
 
 log = logging.getLogger(__name__)

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from smasense.estimation.beam import f_sma_from_theta_deg
+from smasense.beam import f_sma_from_theta_deg
 from smasense.estimation.hysteresis import branches
 
 PAPER_EXPERIMENT = "the paper's experiment"

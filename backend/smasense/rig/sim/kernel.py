@@ -47,7 +47,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from smasense.estimation.beam import elastic_force_scalar, tip_jacobian_scalar
+from smasense.beam import elastic_force_scalar, tip_jacobian_scalar
 from smasense.jit import njit
 from smasense.layout import Layout
 from smasense.rig.sim import physics as ph

@@ -23,7 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from smasense.estimation.beam import tip_displacement_scalar, tip_jacobian_scalar
+from smasense.beam import tip_displacement_scalar, tip_jacobian_scalar
 from smasense.jit import njit
 from smasense.rig.sim.params import SimParams
 
