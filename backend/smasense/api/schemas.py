@@ -21,6 +21,7 @@ from pydantic import (
 
 from smasense import limits
 from smasense.estimation.document import Family
+from smasense.experiments import grid
 from smasense.lifecycle import JobStatus, RunKind, RunStatus
 
 
@@ -293,9 +294,9 @@ class AnnotationCreate(Strict):
 
 class CampaignCreate(Strict):
     plate_mm: Annotated[list[Annotated[float, Field(ge=1.0, le=100.0)]], AfterValidator(_distinct)] = Field(
-        [20.0, 30.0, 40.0, 50.0], min_length=1, max_length=limits.MAX_CAMPAIGN_RUNS, description="mm, each once")
+        list(grid.PLATES_MM), min_length=1, max_length=limits.MAX_CAMPAIGN_RUNS, description="mm, each once")
     T_max: Annotated[list[TMax], AfterValidator(_distinct)] = Field(
-        [85.0, 100.0, 115.0, 130.0], min_length=1, max_length=limits.MAX_CAMPAIGN_RUNS, description="degC, each once")
+        list(grid.T_MAX_C), min_length=1, max_length=limits.MAX_CAMPAIGN_RUNS, description="degC, each once")
     params: dict = Field(default_factory=dict, description="babbling parameters shared by every run")
     limb: Name | None = Field(None, description="a rig with several limbs: the limb the plates face and that "
                               "babbles (the others are held at their floor)")

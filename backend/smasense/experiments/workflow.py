@@ -27,14 +27,13 @@ from typing import Callable
 
 from smasense.control.babbling import BabblingParams
 from smasense.control.plans import ThermalCalibrationParams
+from smasense.experiments import grid
 from smasense.layout import Layout
 from smasense.limits import MAX_RUN_IDS
 from smasense.storage import Storage
 
 DEFAULT_T_MAX_C: float = BabblingParams.model_fields["T_max"].default    # babbling's own default limit, degC
 DEFAULT_BABBLING_S = 600.0          # ten setpoints held a minute each
-CAMPAIGN_PLATES_MM = [20.0, 30.0, 40.0, 50.0]
-CAMPAIGN_T_MAX_C = [85.0, 100.0, 115.0, 130.0]
 CAMPAIGN_RUN_S = 600.0
 ENDED_OK = "completed"
 
@@ -272,7 +271,7 @@ def campaign(f: Facts, before: Before) -> Step:
     runs = f.campaign_runs
     s.done = bool(runs) and f.campaign is None            # a campaign still running is not done yet
     s.results = [_run_result(r) for r in runs[:16]]
-    s.expected_run_s = CAMPAIGN_RUN_S * len(CAMPAIGN_PLATES_MM) * len(CAMPAIGN_T_MAX_C)
+    s.expected_run_s = CAMPAIGN_RUN_S * len(grid.PLATES_MM) * len(grid.T_MAX_C)
     plates = sorted({r["params"]["plate_mm"] for r in runs if r["params"].get("plate_mm") is not None})
     if plates:
         s.what += f" Done so far: {len(runs)} runs at {', '.join(f'{p:g}' for p in plates)} mm."
@@ -282,11 +281,11 @@ def campaign(f: Facts, before: Before) -> Step:
     if not before["supervisor"].done:
         s.blocked = "needs the supervisor active"
         return s
-    body = {"plate_mm": CAMPAIGN_PLATES_MM, "T_max": CAMPAIGN_T_MAX_C, "params": {"duration_s": CAMPAIGN_RUN_S},
+    body = {"plate_mm": list(grid.PLATES_MM), "T_max": list(grid.T_MAX_C), "params": {"duration_s": CAMPAIGN_RUN_S},
             "limb": f.layout.limbs[0].name}
     s.requests = [_req("POST", "/api/campaigns", body)]
-    s.fields = [{"path": "plate_mm", "label": "plates", "unit": "mm", "value": CAMPAIGN_PLATES_MM},
-                {"path": "T_max", "label": "T_max values", "unit": "degC", "value": CAMPAIGN_T_MAX_C},
+    s.fields = [{"path": "plate_mm", "label": "plates", "unit": "mm", "value": list(grid.PLATES_MM)},
+                {"path": "T_max", "label": "T_max values", "unit": "degC", "value": list(grid.T_MAX_C)},
                 {"path": "params.duration_s", "label": "each run", "unit": "s", "value": CAMPAIGN_RUN_S}]
     return s
 

@@ -36,6 +36,7 @@ from smasense.estimation.threshold import ContactClassifier, release_delays_s
 from smasense.estimation.threshold import sweep as threshold_sweep
 from smasense.estimation.training import load_dataset
 from smasense.estimation.validation import cross_validate
+from smasense.experiments import grid
 from smasense.experiments.batch import (
     calibrate_thermal,
     new_sim_rig,
@@ -75,7 +76,6 @@ PAPER: PaperNumbers = {
 }
 
 
-PLATES_MM, T_MAXES_C = (20.0, 30.0, 40.0, 50.0), (85.0, 100.0, 115.0, 130.0)
 
 
 def run_campaign(
@@ -94,7 +94,7 @@ def run_campaign(
     (``instrument_seed``, default ``seed``): one bench's supply and thermocouple."""
     instrument_seed = seed if instrument_seed is None else instrument_seed
     cells = [BabblingParams(T_max=T_max, plate_mm=plate, duration_s=60 * minutes, hold_s=30.0, seed=seed + 4 * i + j)
-             for i, plate in enumerate(PLATES_MM) for j, T_max in enumerate(T_MAXES_C)]
+             for i, plate in enumerate(grid.PLATES_MM) for j, T_max in enumerate(grid.T_MAX_C)]
     jobs = [(p.model_dump(), seed + 100 + k, thermal_model, sim_params, instrument_seed, {"pose": pose})
             for k, p in enumerate(cells)]
     ids, rows = [], []
