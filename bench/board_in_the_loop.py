@@ -17,8 +17,8 @@ import json
 import time
 
 from smasense.control.babbling import BabblingParams, BabblingPlan
+from smasense.control.batch import run_plan
 from smasense.emulate.board import FirmwareInLoopRig, HostBoard, build
-from smasense.experiments.batch import run_plan
 from smasense.rig.base import SimClock
 from smasense.rig.factory import simulated_rig
 

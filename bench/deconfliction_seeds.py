@@ -22,9 +22,9 @@ import numpy as np
 from smasense.beam import f_sma_from_theta_deg
 from smasense.columns import sample_columns
 from smasense.control.babbling import BabblingParams
+from smasense.control.batch import calibrate_thermal, new_sim_rig, simulate_babbling
 from smasense.estimation.poly import PAPER_COLD, FitError, fit_poly
 from smasense.estimation.validation import cross_validate
-from smasense.experiments.batch import calibrate_thermal, new_sim_rig, simulate_babbling
 from smasense.paper import findings
 from smasense.rig.sim import SimParams
 

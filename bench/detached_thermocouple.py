@@ -15,8 +15,8 @@ import argparse
 from pathlib import Path
 
 from smasense.control.babbling import BabblingParams
+from smasense.control.batch import new_sim_rig, run_plan, simulate_babbling
 from smasense.control.plans import HoldPlan as Hold
-from smasense.experiments.batch import new_sim_rig, run_plan, simulate_babbling
 from smasense.rig.sim.document import load_params
 from smasense.rig.sim.rig import load_coupling
 

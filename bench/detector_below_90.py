@@ -14,10 +14,10 @@ import argparse
 
 import numpy as np
 
+from smasense.control.batch import new_sim_rig, run_plan
 from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.registry import Registry
 from smasense.estimation.threshold import ContactClassifier
-from smasense.experiments.batch import new_sim_rig, run_plan
 from smasense.paper.reproduce import PushedHold, push_demo
 from smasense.rig.sim import SimParams
 from smasense.storage.db import Storage

@@ -26,8 +26,8 @@ FORMATS = ("csv", "parquet", "mcap", "mat")
 
 def make_run(storage, hours: float, estimator, seed: int = 1) -> int:
     from smasense.control.babbling import BabblingParams
+    from smasense.control.batch import simulate_babbling
     from smasense.control.thermal import ThermalModel
-    from smasense.experiments.batch import simulate_babbling
 
     rows, _ = simulate_babbling(
         BabblingParams(T_max=110.0, plate_mm=20.0, duration_s=hours * 3600, hold_s=30.0, seed=seed),
@@ -70,10 +70,10 @@ def main() -> None:
     args = ap.parse_args()
 
     from smasense.control.babbling import BabblingParams
+    from smasense.control.batch import simulate_babbling
     from smasense.control.thermal import ThermalModel
     from smasense.estimation.live import LiveEstimator
     from smasense.estimation.registry import Registry
-    from smasense.experiments.batch import simulate_babbling
     from smasense.storage import Storage
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -25,7 +25,7 @@ try:
     from smasense.control.babbling import BabblingParams
 except ImportError:                     # revisions before one babbling request served every layout
     from smasense.control.plans import BabblingParams
-from smasense.experiments.batch import calibrate_thermal, new_sim_rig, simulate_babbling
+from smasense.control.batch import calibrate_thermal, new_sim_rig, simulate_babbling
 from smasense.rig.sim import SimParams
 sp = SimParams()
 fit, _ = calibrate_thermal(new_sim_rig(0, params=sp))

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from smasense.control.batch import calibrate_thermal, new_sim_rig, run_plan
 from smasense.control.plans import Command
 from smasense.control.reflex import Reflex, arm_for
 from smasense.control.supervisor import Supervisor
-from smasense.experiments.batch import calibrate_thermal, new_sim_rig, run_plan
 from smasense.rig.sim import load_params
 from smasense.rig.sim.rig import load_coupling
 

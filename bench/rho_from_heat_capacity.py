@@ -25,9 +25,9 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from smasense.columns import sample_columns
+from smasense.control.batch import model_input, new_sim_rig, run_plan
 from smasense.control.plans import ThermalCalibrationParams, ThermalCalibrationPlan
 from smasense.control.thermal import TwoNodeModel
-from smasense.experiments.batch import model_input, new_sim_rig, run_plan
 from smasense.rig.sim import SimParams
 from smasense.rig.sim import physics as ph
 from smasense.rig.sim.document import load_params

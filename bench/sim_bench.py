@@ -28,7 +28,7 @@ try:
 except ImportError:                     # revisions before one babbling request served every layout
     from smasense.control.plans import BabblingParams
 try:
-    from smasense.experiments.batch import calibrate_thermal, new_sim_rig, simulate_babbling
+    from smasense.control.batch import calibrate_thermal, new_sim_rig, simulate_babbling
 except ImportError:                     # revisions before the package was regrouped
     from smasense.simulate import calibrate_thermal, new_sim_rig, simulate_babbling
 from smasense.rig.sim import SimParams

@@ -19,8 +19,8 @@ import time
 from pathlib import Path
 
 from smasense.control.babbling import BabblingParams
+from smasense.control.batch import simulate_babbling
 from smasense.datasets.exports import write_samples
-from smasense.experiments.batch import simulate_babbling
 from smasense.rig.base import SimClock
 from smasense.rig.sim import load_params
 from smasense.rig.sim.rig import SimulatedRig

@@ -4,9 +4,9 @@ shared by tests that need the live loop (or a batch run) to run a real estimator
 from __future__ import annotations
 
 from smasense.control.babbling import BabblingParams
+from smasense.control.batch import simulate_babbling
 from smasense.control.thermal import ThermalModel
 from smasense.estimation.registry import Registry
-from smasense.experiments.batch import simulate_babbling
 from smasense.experiments.thermal import fit_thermal_from_runs
 from smasense.storage import Storage
 

@@ -118,13 +118,13 @@ def _simulate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from smasense.control.babbling import BabblingParams
-    from smasense.control.plans import ThermalCalibrationParams
-    from smasense.datasets.exports import write_samples
-    from smasense.experiments.batch import (  # noqa: F401
+    from smasense.control.batch import (  # noqa: F401
         calibrate_thermal,
         new_sim_rig,
         simulate_babbling,
     )
+    from smasense.control.plans import ThermalCalibrationParams
+    from smasense.datasets.exports import write_samples
     from smasense.rig.sim import load_params
 
     out = Path(args.out)
@@ -163,7 +163,7 @@ def _simulate(args: argparse.Namespace) -> int:
                                               sim_params=sim_params, thermal_model=thermal_model, estimator=estimator,
                                               instrument_seed=args.bench_seed)
         elif args.kind == "contact_test":
-            from smasense.experiments.batch import simulate_press_test
+            from smasense.control.batch import simulate_press_test
 
             samples = simulate_press_test(seed=args.seed, rate_hz=args.rate_hz, sim_params=sim_params,
                                           hold_s=args.duration / 5, instrument_seed=args.bench_seed)

@@ -13,11 +13,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from smasense.control.batch import new_sim_rig, run_plan
 from smasense.control.plans import HoldPlan
 from smasense.datasets.imports import parse_recording
 from smasense.estimation.live import live_estimator
 from smasense.estimation.registry import Registry
-from smasense.experiments.batch import new_sim_rig, run_plan
 from smasense.storage.db import Storage
 
 REST_S = 300.0

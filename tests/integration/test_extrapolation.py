@@ -13,8 +13,8 @@ from smasense.api.app import create_app
 from smasense.columns import sample_columns
 from smasense.config import Settings
 from smasense.control.babbling import BabblingParams
+from smasense.control.batch import simulate_babbling
 from smasense.datasets.exports import csv_lines
-from smasense.experiments.batch import simulate_babbling
 from tests.waiting import job_result
 
 

@@ -11,12 +11,12 @@ import pytest
 
 from smasense.columns import sample_columns
 from smasense.control.babbling import BabblingParams, BabblingPlan
+from smasense.control.batch import fit_thermal_samples, run_plan
 from smasense.control.plans import HoldPlan, ThermalCalibrationParams, ThermalCalibrationPlan
 from smasense.control.supervisor import Supervisor
 from smasense.emulate.board import FirmwareInLoopRig, HostBoard, build
 from smasense.estimation.live import live_estimator
 from smasense.estimation.registry import Registry
-from smasense.experiments.batch import fit_thermal_samples, run_plan
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig
 from smasense.storage import Storage

@@ -153,7 +153,7 @@ def test_push_demo_on_the_pair_detects_contact_from_the_named_columns(start_serv
     """The paper's limb with both coils: a contact-force model on named columns (T.fwd, R.fwd, theta),
     fitted on pushes (recorded in batch at exact rig times, through the live tick), thresholded and
     activated over REST, fills the limb's F_hat and contact live."""
-    from smasense.experiments.batch import run_plan
+    from smasense.control.batch import run_plan
     from smasense.rig.base import SimClock
     from smasense.rig.sim.rig import built_in
     from smasense.storage import Storage
@@ -219,8 +219,8 @@ def test_two_limbs_pose_per_limb_theta_source_and_the_reflex_by_limb(start_serve
     """Issue 21 on a rig with several limbs: a pose model on one limb's coils fills that limb's theta_hat
     only; a run on the estimate needs a pose model on every limb it babbles; the reflex names its limb."""
     from smasense.control.babbling import BabblingParams
+    from smasense.control.batch import simulate_babbling
     from smasense.control.thermal import ThermalModel
-    from smasense.experiments.batch import simulate_babbling
     from smasense.storage import Storage
 
     tm = ThermalModel(**INLINE)

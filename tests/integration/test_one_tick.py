@@ -58,8 +58,8 @@ def test_a_rig_of_several_coils_gives_identical_samples_live_and_in_batch(tmp_pa
     """The same tick for several coils: babbling the two-limb rig's limbs through the server's session
     and in batch (``simulate_babbling``) gives the same samples, every column of every coil."""
     from smasense.control.babbling import BabblingParams
+    from smasense.control.batch import simulate_babbling
     from smasense.control.thermal import ThermalModel
-    from smasense.experiments.batch import simulate_babbling
     from smasense.rig.sim.rig import built_in
 
     model = {"a1": 0.9985, "a2": 0.9, "a3": 0.035, "dt_s": 0.05}          # a plausible one, given inline

@@ -8,9 +8,9 @@ the two-population coil is needed, the same check runs on the single-population 
 import pytest
 
 from smasense.columns import sample_columns
+from smasense.control.batch import calibrate_thermal, new_sim_rig
 from smasense.estimation.analyses import operating_limit
 from smasense.estimation.registry import Registry
-from smasense.experiments.batch import calibrate_thermal, new_sim_rig
 from smasense.paper import findings
 from smasense.paper.reproduce import run_campaign, table2_at
 from smasense.rig.sim import SimParams
@@ -38,8 +38,8 @@ def single_population(tmp_path_factory):
 
 
 def knee_C():
+    from smasense.control.batch import run_plan
     from smasense.control.plans import TrianglePlan
-    from smasense.experiments.batch import run_plan
 
     samples, _ = run_plan(new_sim_rig(700), TrianglePlan(duration_s=1200.0), rate_hz=20.0)
     return findings.resistance_knee_C(findings.Cycle.from_columns(sample_columns(samples)))
@@ -96,7 +96,7 @@ def babbling_set(seeds, **params):
 
     from smasense.beam import f_sma_from_theta_deg
     from smasense.control.babbling import BabblingParams
-    from smasense.experiments.batch import simulate_babbling
+    from smasense.control.batch import simulate_babbling
 
     sim_params = SimParams(**params)
     fit, _ = calibrate_thermal(new_sim_rig(901, params=sim_params))

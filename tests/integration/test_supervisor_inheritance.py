@@ -7,7 +7,7 @@ from fastapi.testclient import TestClient
 
 from smasense.api import create_app
 from smasense.config import Settings
-from smasense.experiments.batch import calibrate_thermal, new_sim_rig
+from smasense.control.batch import calibrate_thermal, new_sim_rig
 from tests.waiting import wait_for
 
 T_MAX = 100.0

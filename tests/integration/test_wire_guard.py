@@ -12,14 +12,14 @@ import pytest
 
 from smasense.columns import sample_columns
 from smasense.control.babbling import BabblingParams, BabblingPlan
-from smasense.control.supervisor import Supervisor
-from smasense.experiments.batch import (
+from smasense.control.batch import (
     calibrate_thermal,
     fit_thermal_samples,
     fit_two_node_samples,
     new_sim_rig,
     run_plan,
 )
+from smasense.control.supervisor import Supervisor
 from smasense.rig.sim.document import load_params
 from tests.waiting import wait_for, wait_run
 

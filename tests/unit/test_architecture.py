@@ -26,7 +26,7 @@ ALLOWED = {
     "datasets": {"storage"},
     "live": {"rig", "control", "estimation", "storage"},
     "experiments": {"rig", "control", "estimation", "storage", "live"},
-    "paper": {"rig", "control", "estimation", "storage", "datasets", "experiments"},
+    "paper": {"rig", "control", "estimation", "storage", "datasets"},
     "emulate": {"rig"},
     "twin": {"rig", "datasets"},      # the twin identified on recordings (docs/twin.md)
     "api": {"rig", "control", "estimation", "storage", "datasets", "live", "experiments", "twin"},

@@ -8,10 +8,10 @@ import pytest
 from pydantic import ValidationError
 
 from smasense.control.babbling import BabblingParams, BabblingPlan
+from smasense.control.batch import simulate_babbling
 from smasense.control.plans import ThermalCalibrationParams, ThermalCalibrationPlan
 from smasense.control.thermal import ThermalModel
 from smasense.errors import ParamError
-from smasense.experiments.batch import simulate_babbling
 from smasense.layout import ONE_COIL, Actuator, Layout, Limb, pair, two_limbs
 
 TM = ThermalModel(0.9984, 0.096, -0.02, 0.05)

@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 
 from smasense.control.babbling import BabblingParams, BabblingPlan
-from smasense.control.supervisor import Supervisor
-from smasense.control.thermal import ThermalModel
-from smasense.control.trip import HardTrip
-from smasense.experiments.batch import (
+from smasense.control.batch import (
     calibrate_thermal,
     new_sim_rig,
     run_plan,
     simulate_babbling,
 )
+from smasense.control.supervisor import Supervisor
+from smasense.control.thermal import ThermalModel
+from smasense.control.trip import HardTrip
 
 RATE = 20.0
 

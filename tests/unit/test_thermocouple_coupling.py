@@ -5,9 +5,9 @@ reading at 36 degC and nothing tripping."""
 import pytest
 
 from smasense.control.babbling import BabblingParams
+from smasense.control.batch import calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
 from smasense.control.plans import HoldPlan as Hold
 from smasense.control.supervisor import Supervisor
-from smasense.experiments.batch import calibrate_thermal, new_sim_rig, run_plan, simulate_babbling
 from smasense.rig.sim.document import load_params
 
 DETACHED = "thermocouple off the wire"

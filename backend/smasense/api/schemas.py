@@ -20,8 +20,8 @@ from pydantic import (
 )
 
 from smasense import limits
+from smasense.control import grid
 from smasense.estimation.document import Family
-from smasense.experiments import grid
 from smasense.lifecycle import JobStatus, RunKind, RunStatus
 
 

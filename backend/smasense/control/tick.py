@@ -3,7 +3,7 @@ estimate, check, command.
 
 :meth:`ControlTick.tick` turns a rig reading into the tick's sample and the voltage to apply to each
 actuator. The server's loop (:class:`~smasense.live.session.Session`) and ``smasense simulate``
-(:func:`~smasense.experiments.batch.run_plan`) both call it, so the same seed and plan give the same
+(:func:`~smasense.control.batch.run_plan`) both call it, so the same seed and plan give the same
 samples through either path, for one coil as for four.
 
 Each actuator has its own :class:`~smasense.control.step.ActuatorStep` (its hard trip, readback checks,

@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable
 
+from smasense.control import grid
 from smasense.control.babbling import BabblingParams
 from smasense.control.plans import ThermalCalibrationParams
-from smasense.experiments import grid
 from smasense.layout import Layout
 from smasense.limits import MAX_RUN_IDS
 from smasense.storage import Storage

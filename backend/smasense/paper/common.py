@@ -6,8 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from smasense.control.babbling import BabblingParams
+from smasense.control.batch import simulate_babbling
 from smasense.estimation.live import LiveEstimator
-from smasense.experiments.batch import simulate_babbling
 from smasense.paper import findings
 from smasense.paper.report import Figure, Part, Table
 from smasense.storage import Storage

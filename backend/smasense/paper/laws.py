@@ -10,16 +10,16 @@ import numpy as np
 
 from smasense.columns import sample_columns
 from smasense.control.babbling import BabblingParams, BabblingPlan
-from smasense.control.plans import ThermalCalibrationParams, ThermalCalibrationPlan
-from smasense.control.supervisor import Supervisor
-from smasense.control.thermal import JUNCTION_SHARE_DEFAULT
-from smasense.experiments.batch import (
+from smasense.control.batch import (
     calibrate_thermal,
     fit_thermal_samples,
     fit_two_node_samples,
     new_sim_rig,
     run_plan,
 )
+from smasense.control.plans import ThermalCalibrationParams, ThermalCalibrationPlan
+from smasense.control.supervisor import Supervisor
+from smasense.control.thermal import JUNCTION_SHARE_DEFAULT
 from smasense.rig.sim import SimParams
 from smasense.rig.sim.kernel import CouplingParams
 

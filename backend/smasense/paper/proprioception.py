@@ -18,13 +18,13 @@ from __future__ import annotations
 import numpy as np
 
 from smasense.control.babbling import BabblingParams, BabblingPlan
+from smasense.control.batch import new_sim_rig, run_plan, simulate_babbling
 from smasense.control.reflex import Reflex, arm_for
 from smasense.control.supervisor import Supervisor
 from smasense.estimation.document import model_from_document, play_spec
 from smasense.estimation.live import LiveEstimator
 from smasense.estimation.threshold import sweep as threshold_sweep
 from smasense.estimation.training import load_dataset
-from smasense.experiments.batch import new_sim_rig, run_plan, simulate_babbling
 from smasense.paper import findings
 from smasense.paper.common import StageResult, babble_job, outside_note, store_run
 from smasense.paper.report import Table

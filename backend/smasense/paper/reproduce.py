@@ -23,7 +23,15 @@ from typing import Any, Callable, TypedDict
 import numpy as np
 
 from smasense.columns import sample_columns
+from smasense.control import grid
 from smasense.control.babbling import BabblingParams
+from smasense.control.batch import (
+    calibrate_thermal,
+    new_sim_rig,
+    run_plan,
+    simulate_babbling,
+    simulate_press_test,
+)
 from smasense.control.plans import TrianglePlan, one_coil
 from smasense.control.thermal import ThermalModel, ThermalModelError
 from smasense.errors import ParamError
@@ -36,14 +44,6 @@ from smasense.estimation.threshold import ContactClassifier, release_delays_s
 from smasense.estimation.threshold import sweep as threshold_sweep
 from smasense.estimation.training import load_dataset
 from smasense.estimation.validation import cross_validate
-from smasense.experiments import grid
-from smasense.experiments.batch import (
-    calibrate_thermal,
-    new_sim_rig,
-    run_plan,
-    simulate_babbling,
-    simulate_press_test,
-)
 from smasense.paper import findings
 from smasense.paper import proprioception as proprio
 from smasense.paper.common import OUTSIDE, StageResult, outside_note
