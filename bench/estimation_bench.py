@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench.common import best_of  # noqa: E402
 from smasense.estimation.document import model_document  # noqa: E402
 from smasense.estimation.evaluator import Evaluator  # noqa: E402
-from smasense.estimation.live import LiveEstimator  # noqa: E402
+from smasense.estimation.live_estimator import LiveEstimator  # noqa: E402
 from smasense.estimation.poly import fit_poly  # noqa: E402
 from smasense.estimation.validation import cross_validate  # noqa: E402
 

@@ -72,7 +72,7 @@ def main() -> None:
     from smasense.control.babbling import BabblingParams
     from smasense.control.batch import simulate_babbling
     from smasense.control.thermal import ThermalModel
-    from smasense.estimation.live import LiveEstimator
+    from smasense.estimation.live_estimator import LiveEstimator
     from smasense.estimation.registry import Registry
     from smasense.storage import Storage
 

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from smasense.estimation.live import LiveEstimator
+from smasense.estimation.live_estimator import LiveEstimator
 from smasense.estimation.registry import Registry
 from smasense.paper import proprioception as proprio
 from smasense.paper import reproduce as rep

@@ -7,7 +7,7 @@ from smasense.control.babbling import BabblingParams
 from smasense.control.batch import simulate_babbling
 from smasense.control.thermal import ThermalModel
 from smasense.estimation.registry import Registry
-from smasense.experiments.thermal import fit_thermal_from_runs
+from smasense.experiments.supervision import fit_thermal_from_runs
 from smasense.storage import Storage
 
 CALIBRATION_MODEL = ThermalModel(0.9984, 0.096, -0.02, 0.05)     # the simulated limb's, to babble the training run

@@ -143,8 +143,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
         estimator = thermal_model = None
         if args.db:
-            from smasense.estimation.live import LiveEstimator
-            from smasense.experiments.thermal import thermal_model_from_record
+            from smasense.estimation.live_estimator import LiveEstimator
+            from smasense.experiments.supervision import thermal_model_from_record
             from smasense.storage import Storage
 
             storage = Storage(args.db)

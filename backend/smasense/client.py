@@ -296,7 +296,7 @@ class Model:
         (docs/contracts.md); ``outside_training="predict"`` gives its extrapolation there instead."""
         import pandas as pd
 
-        from smasense.estimation.live import withheld_rows
+        from smasense.estimation.live_estimator import withheld_rows
 
         if outside_training not in ("withhold", "predict"):
             raise ValueError(f"outside_training is 'withhold' or 'predict', not {outside_training!r}")

@@ -17,7 +17,7 @@ from mcap.reader import make_reader
 from smasense.api import create_app
 from smasense.client import Client, ServerError, load_model
 from smasense.config import Settings
-from smasense.estimation.live import withheld_rows
+from smasense.estimation.live_estimator import withheld_rows
 from tests.waiting import wait_for
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -16,7 +16,7 @@ import pytest
 from smasense.control.batch import new_sim_rig, run_plan
 from smasense.control.plans import HoldPlan
 from smasense.datasets.imports import parse_recording
-from smasense.estimation.live import live_estimator
+from smasense.estimation.live_estimator import live_estimator
 from smasense.estimation.registry import Registry
 from smasense.storage.db import Storage
 

@@ -15,7 +15,7 @@ from smasense.control.batch import fit_thermal_samples, run_plan
 from smasense.control.plans import HoldPlan, ThermalCalibrationParams, ThermalCalibrationPlan
 from smasense.control.supervisor import Supervisor
 from smasense.emulate.board import FirmwareInLoopRig, HostBoard, build
-from smasense.estimation.live import live_estimator
+from smasense.estimation.live_estimator import live_estimator
 from smasense.estimation.registry import Registry
 from smasense.rig.base import SimClock
 from smasense.rig.sim import SimulatedRig

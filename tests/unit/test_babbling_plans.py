@@ -134,8 +134,8 @@ def test_one_babbling_plan_bounds_each_limbs_pi_by_what_its_coils_can_give():
 def test_a_planned_runs_state_has_its_progress_from_the_moment_it_is_accepted():
     """``GET /api/rig`` right after ``POST /api/runs`` (before the loop's first tick of the run) already says
     where the plan stands: at 0 s, at its first setpoint of every limb."""
-    from smasense.live.report import run_state
     from smasense.live.runs import ActiveRun
+    from smasense.live.status import run_state
 
     plan = BabblingPlan(BabblingParams(setpoints={"limb0": [15.0], "limb1": [-15.0]}, hold_s=60.0), 3.2, 0.05,
                         two_limbs())

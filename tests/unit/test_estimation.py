@@ -328,7 +328,7 @@ def test_the_live_indicator_says_when_its_inputs_are_outside_what_the_model_was_
     import numpy as np
 
     from smasense.estimation.document import model_document
-    from smasense.estimation.live import LiveEstimator
+    from smasense.estimation.live_estimator import LiveEstimator
     from smasense.estimation.training import family_fit
 
     rng = np.random.default_rng(0)

@@ -139,7 +139,7 @@ def test_supervisors_are_kept_per_actuator_and_a_one_coil_rigs_stored_one_is_mov
     """One storage key for every layout (``<rig_id>/<actuator>``); a one-coil rig's supervisor stored under
     the rig's id alone, as before, is restored and moved, so a stored activation survives the change."""
     from smasense.errors import ParamError
-    from smasense.experiments.thermal import activate_supervisor, restore_supervisor
+    from smasense.experiments.supervision import activate_supervisor, restore_supervisor
 
     storage = Storage(f"sqlite:///{tmp_path / 's.db'}")
     run = storage.create_run("manual", {}, {"kind": "sim"})

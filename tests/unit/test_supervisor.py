@@ -86,7 +86,7 @@ def test_a_model_fitted_on_a_real_clocks_run_steps_at_its_loops_period(tmp_path)
     period and was then refused by the loop it was fitted on ("holds for 19.98 Hz, the loop runs at 20 Hz").
     A run records its loop's rate; the fit steps at that period, and refuses samples far off it."""
     from smasense.errors import ParamError
-    from smasense.experiments.thermal import fit_thermal_from_runs
+    from smasense.experiments.supervision import fit_thermal_from_runs
     from smasense.storage import Storage
 
     rng = np.random.default_rng(3)

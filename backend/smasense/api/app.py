@@ -22,7 +22,7 @@ from smasense import __version__
 from smasense.api import openapi, ws
 from smasense.api.access import BodyLimit, SameOrigin, TrustedHost, ViewingToken
 from smasense.api.routes import campaigns as campaign_routes
-from smasense.api.routes import datasets, estimators, health, runs, stream, thermal, workflow
+from smasense.api.routes import datasets, estimators, health, runs, stream, thermal_models, workflow
 from smasense.api.routes import jobs as job_routes
 from smasense.api.routes import rig as rig_routes
 from smasense.api.routes import twin as twin_routes
@@ -31,7 +31,7 @@ from smasense.control.trip import HardTrip
 from smasense.datasets import worker as import_worker
 from smasense.errors import HTTP_STATUS, ParamError
 from smasense.experiments.campaigns import Campaigns
-from smasense.experiments.thermal import restore_supervisor
+from smasense.experiments.supervision import restore_supervisor
 from smasense.lifecycle import IllegalTransition
 from smasense.live.broadcast import Broadcaster
 from smasense.live.jobs import Jobs
@@ -114,7 +114,7 @@ def create_app(settings: Settings | None = None, *, rig: Rig | None = None) -> F
     app.include_router(rig_routes.router)
     app.include_router(rig_routes.reflex_router)
     app.include_router(runs.router)
-    app.include_router(thermal.router)
+    app.include_router(thermal_models.router)
     app.include_router(campaign_routes.router)
     app.include_router(estimators.router)
     app.include_router(datasets.router)

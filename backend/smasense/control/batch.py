@@ -55,7 +55,7 @@ def run_plan(
     """Tick ``plan`` on ``rig`` until it is done or a fault ends it; returns samples and the end reason.
 
     Each tick is :meth:`ControlTick.tick`, the server loop's own, with the same ``estimator``
-    (a :class:`~smasense.estimation.live.LiveEstimator`) when one is given, the angle the plan's
+    (a :class:`~smasense.estimation.live_estimator.LiveEstimator`) when one is given, the angle the plan's
     ``theta_source`` names, and the contact ``reflex`` when one is armed. ``supervisors`` bound each
     actuator by name; ``supervisor`` is the one actuator's on a rig of one.
     """

@@ -6,7 +6,7 @@ models) on a wall clock scaled by ``--speed``; in front of it sit an SCPI supply
 plate and a bend sensor on pseudo-terminals (:mod:`.serial_dev`), an MJPEG camera over HTTP that
 renders the AprilTag chain at the simulated angle (:mod:`.camera`): each sensor kind's stand-ins made
 by its factory (:mod:`.stand_ins`); and a small JSON control API for the scenario and transport-level
-faults (:mod:`.control`). :mod:`.emulator` puts them together and writes the rig file.
+faults (:mod:`.control_api`). :mod:`.emulator` puts them together and writes the rig file.
 """
 
 from typing import Any, Protocol

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from smasense.emulate.board import LOAD_CELL_COUNTS_PER_N
-from smasense.emulate.control import ControlServer
+from smasense.emulate.control_api import ControlServer
 from smasense.emulate.limb import EmulatedBench
 from smasense.emulate.scpi import ScpiInstrument, ScpiServer
 from smasense.emulate.stand_ins import Bench, StandIn, emulated_chain

@@ -113,7 +113,7 @@ class Registry:
                     "features": {"names": ds.names, "center": ds.X.mean(axis=0).tolist(),
                                  "scale": [float(v) if v > 0 else 1.0 for v in ds.X.std(axis=0)]},
                     # what the model was trained on, per measured input: the live indicator says "unknown"
-                    # outside it (estimation/live.py) instead of guessing
+                    # outside it (estimation/live_estimator.py) instead of guessing
                     "input_range": {name: [float(ds.X[:, k].min()), float(ds.X[:, k].max())]
                                     for k, name in enumerate(ds.names) if name in ds.input_names}}
         unit = "deg" if split_column(target)[0] == "theta" else "N"
@@ -194,7 +194,7 @@ class Registry:
         # training rows with no contact, its 99.5th percentile, is the least threshold (the F1-best alone was
         # 0.011 N on a workflow's model while F_hat at rest reached 0.049 N). The live model's, not the
         # out-of-fold one's: a contiguous fold predicts a whole run from the others and its no-contact rows'
-        # estimates reach 2 N where it extrapolates, which the live indicator does not (estimation/live.py)
+        # estimates reach 2 N where it extrapolates, which the live indicator does not (estimation/live_estimator.py)
         live_hat = model_from_document(doc).predict(ds.X)
         spread = float(np.nanpercentile(live_hat[~truth], NO_CONTACT_QUANTILE))
         if spread > chosen["threshold_N"]:

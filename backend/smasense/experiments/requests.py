@@ -18,7 +18,7 @@ from smasense.control.plans import (
     ThermalCalibrationPlan,
 )
 from smasense.errors import ModelNotFound, ParamError
-from smasense.experiments.thermal import (
+from smasense.experiments.supervision import (
     build_supervisor,
     check_below_trip,
 )

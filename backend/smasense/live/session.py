@@ -7,7 +7,7 @@ Requests from the API only set what the loop reads at its next tick, through the
 - :class:`~smasense.live.runs.Runs` (``session.runs``): the run lifecycle;
 - :class:`~smasense.live.outputs.Outputs` (``session.outputs``): the operator's commands (manual voltage,
   active supervisors, armed reflexes);
-- :mod:`smasense.live.report` (``session.state()``): the state report;
+- :mod:`smasense.live.status` (``session.state()``): the state report;
 - the session itself: the loop and what it does when something fails.
 
 Safety (docs/reliability.md): whatever fails in a tick, the tick ends with the output at the floor
@@ -32,9 +32,9 @@ from smasense.control.tracking import ANGLE_COLUMN
 from smasense.control.trip import HardTrip
 from smasense.control.watchdog import Watchdog
 from smasense.errors import ControlConflict
-from smasense.estimation.live import live_estimator
+from smasense.estimation.live_estimator import live_estimator
 from smasense.lifecycle import RunStatus
-from smasense.live import report
+from smasense.live import status
 from smasense.live.broadcast import Broadcaster
 from smasense.live.interlock import Interlock
 from smasense.live.markers import Markers
@@ -147,10 +147,10 @@ class Session:
         return self.loop_errors + self.control.estimator_errors
 
     def state(self) -> dict:
-        return report.state(self)
+        return status.state(self)
 
     def rig_info(self) -> dict:
-        return report.rig_info(self.description)
+        return status.rig_info(self.description)
 
     def achieved_rate_hz(self) -> float | None:
         ticks = self._wall_ticks

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from smasense.control.babbling import BabblingParams
 from smasense.control.batch import simulate_babbling
-from smasense.estimation.live import LiveEstimator
+from smasense.estimation.live_estimator import LiveEstimator
 from smasense.paper import findings
 from smasense.paper.report import Figure, Part, Table
 from smasense.storage import Storage

@@ -22,7 +22,7 @@ from smasense.control.batch import new_sim_rig, run_plan, simulate_babbling
 from smasense.control.reflex import Reflex, arm_for
 from smasense.control.supervisor import Supervisor
 from smasense.estimation.document import model_from_document, play_spec
-from smasense.estimation.live import LiveEstimator
+from smasense.estimation.live_estimator import LiveEstimator
 from smasense.estimation.threshold import sweep as threshold_sweep
 from smasense.estimation.training import load_dataset
 from smasense.paper import findings

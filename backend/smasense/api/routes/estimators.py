@@ -13,7 +13,7 @@ from smasense.api.schemas import (
     OperatingLimitRequest,
     ThresholdRequest,
 )
-from smasense.estimation.live import check_live, live_estimator
+from smasense.estimation.live_estimator import check_live, live_estimator
 from smasense.estimation.registry import Registry
 
 router = APIRouter(tags=["models"])

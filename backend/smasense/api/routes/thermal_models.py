@@ -5,7 +5,7 @@ from fastapi import APIRouter, Query, status
 
 from smasense.api.deps import Id, SessionDep, StorageDep, Writer
 from smasense.api.schemas import SupervisorActivate, ThermalFitRequest
-from smasense.experiments.thermal import (
+from smasense.experiments.supervision import (
     activate_supervisor,
     deactivate_supervisor,
     fit_thermal_from_runs,

@@ -8,7 +8,7 @@ from typing import Protocol
 from smasense.columns import CONTACT_LEVELS, Sample
 from smasense.control.tick import ControlTick
 from smasense.control.watchdog import Watchdog
-from smasense.estimation.live import LimbEstimators
+from smasense.estimation.live_estimator import LimbEstimators
 from smasense.live.interlock import Interlock
 from smasense.live.outputs import Outputs
 from smasense.live.runs import ActiveRun, Runs
