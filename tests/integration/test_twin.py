@@ -217,7 +217,7 @@ def test_a_twins_file_gives_the_rig_it_was_identified_on_its_coupling_and_others
     rig = factory.build_rig(Settings(rig="sim:two-limbs", sim_params=str(twin)))
     G = {a: float(rig.K[k, ph.K_GWJ]) for k, a in enumerate(rig.names)}
     assert G["limb1_fwd"] == pytest.approx(3.0 * G["limb0_fwd"]) and G["limb0_fwd"] == pytest.approx(0.01)
-    assert rig.q.pretension_N == 0.7
+    assert rig.coupling.pretension_N == 0.7
     pair = load_coupling(twin, "sim:pair")
     assert pair is not None and pair.pretension_N == 0.7 and pair.junction_G_wire_scale is None
     assert pair.limb_L_mm is None

@@ -324,10 +324,10 @@ def test_a_retraction_is_refused_on_a_limb_with_coils_on_one_side_and_over_the_s
     from smasense.layout import ONE_COIL, pair
     from smasense.live.broadcast import Broadcaster
     from smasense.live.interlock import Interlock
-    from smasense.live.outputs import Outputs
+    from smasense.live.outputs import OperatorCommands
 
     def outputs(layout):
-        return Outputs(RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=layout),
+        return OperatorCommands(RigDescription("sim", "test", 0.0, 3.2, 1.8, True, layout=layout),
                        Interlock(Broadcaster()), threading.Lock(), lambda: None)
 
     one = outputs(ONE_COIL)

@@ -72,7 +72,7 @@ def test_heating_the_wire_bends_the_limb_and_lowers_resistance():
 def test_plate_blocks_the_limb_and_reads_a_force():
     rig = SimulatedRig(seed=3, clock=SimClock(None), plate_mm=20.0)
     last = run_rig(rig, 2.45, 90)[-1]
-    theta_c = math.degrees(physics.contact_angle_rad(20.0, rig.p))
+    theta_c = math.degrees(physics.contact_angle_rad(20.0, rig.params))
     assert last.values["theta"] == pytest.approx(theta_c, abs=1.0)
     assert last.values["F_ext"] > 0.02
 
@@ -158,7 +158,7 @@ def test_lead_resistance_is_counted_once():
     rig = SimulatedRig(SimParams(R_lead_ohm=R_lead, H_J_kg=0.0), seed=2, clock=SimClock(None))
     rig.noise.enabled = False
     last = run_rig(rig, 1.5, 200)[-1]              # 20 thermal time constants: steady state, cold phase
-    s, p = rig.coil(), rig.p
+    s, p = rig.coil(), rig.params
     i = 1.5 / (s.R_wire + R_lead)
     assert last.values["i"] == pytest.approx(i, abs=7e-3)          # readback accuracy 0.15 % + 5 mA, 1 mA steps
     assert last.values["V"] / last.values["i"] == pytest.approx(s.R_wire + R_lead, rel=0.015)

@@ -214,7 +214,7 @@ def test_06_without_stress_shift_blocking_changes_nothing_in_the_kinetics():
 def test_07_contact_holds_the_angle_and_plate_force_rises_with_T():
     rig = sim(seed=3, plate_mm=25.0)
     d = run(rig, lambda t: 0.5 + 2.1 * min(t, 900) / 900, 900)
-    theta_c = math.degrees(physics.contact_angle_rad(25.0, rig.p))
+    theta_c = math.degrees(physics.contact_angle_rad(25.0, rig.params))
     before = d["theta_true"] < theta_c - 2.0
     after = d["theta_true"] >= theta_c - 1e-6
     assert before.sum() > 100 and after.sum() > 100

@@ -196,7 +196,7 @@ class Coils:
         on0 = [self.host.on_time_s(k) for k in range(len(self.names))]
         self.host.run(dt)
         share = [(self.host.on_time_s(k) - on0[k]) / dt for k in range(len(self.names))]
-        V_eff = [min(self.V_s * math.sqrt(max(x, 0.0)), self.sim.p.V_max_V) for x in share]
+        V_eff = [min(self.V_s * math.sqrt(max(x, 0.0)), self.sim.params.V_max_V) for x in share]
         self.sim.apply(dict(zip(self.names, V_eff)))
         self._before, self.applied_V = self.applied_V, V_eff
         return V_eff

@@ -132,14 +132,14 @@ class Emulator:
         if self.board is not None:
             return (f"# written by `smasense emulate --board --rig {self.bench.name}`: the board's firmware (its "
                     "host build) on a pseudo-terminal, driving physics"), [
-                "[board]", f'port = "{self.board.path}"', f"supply_V = {rig.p.V_max_V}",
+                "[board]", f'port = "{self.board.path}"', f"supply_V = {rig.params.V_max_V}",
                 f'plate_limb = "{layout.limbs[0].name}"', f"counts_per_N = {LOAD_CELL_COUNTS_PER_N}", "channels = 4",
                 ""]
         assert self.psu is not None
         return (f"# written by `smasense emulate --rig {self.bench.name}`: the hardware drivers against "
                 "physics-backed instruments on loopback"), [
             "[supplies.main]", f'resource = "{self.psu.resource}"', 'backend = "@py"', f'profile = "{self.profile}"',
-            f"V_max = {rig.p.V_max_V}", "current_limit_A = 2.0", "timeout_ms = 500", ""]
+            f"V_max = {rig.params.V_max_V}", "current_limit_A = 2.0", "timeout_ms = 500", ""]
 
     def rig_toml(self) -> str:
         rig, layout = self.bench.rig, self.layout
@@ -150,7 +150,7 @@ class Emulator:
             f'name = "{rig.describe().name.replace("simulated", "emulated", 1)} {on} seed {rig.seed}, '
             f'speed {self.bench.clock.speed:g}x)"',
             f"R_nominal_ohm = {rig.describe().R_nominal_ohm:.4f}",
-            *([f"A_s_C = {rig.p.A_s_C}"] if self.board is not None else []),
+            *([f"A_s_C = {rig.params.A_s_C}"] if self.board is not None else []),
             "",
             *driver,
             *self._spanning_lines(),

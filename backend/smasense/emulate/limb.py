@@ -56,7 +56,7 @@ class EmulatedBench:
 
     @property
     def V_max_V(self) -> float:
-        return self.rig.p.V_max_V
+        return self.rig.params.V_max_V
 
     def values(self) -> dict:
         """Every sensor's latest value by the layout's column names (one physics advance serves every

@@ -34,7 +34,7 @@ class ActiveSupervisor:
         return {"thermal_model_id": self.thermal_model_id, **self.supervisor.describe()}
 
 
-class Outputs:
+class OperatorCommands:
     """The operator's commands for a rig described by ``description``; ``active_run`` gives the run in
     progress (a run whose plan commands the rig refuses manual voltages)."""
 

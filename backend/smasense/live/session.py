@@ -5,7 +5,7 @@ through the recorder's queue (batched writes) and the broadcaster (per-viewer, d
 Requests from the API only set what the loop reads at its next tick, through the session's parts:
 
 - :class:`~smasense.live.runs.Runs` (``session.runs``): the run lifecycle;
-- :class:`~smasense.live.outputs.Outputs` (``session.outputs``): the operator's commands (manual voltage,
+- :class:`~smasense.live.outputs.OperatorCommands` (``session.outputs``): the operator's commands (manual voltage,
   active supervisors, armed reflexes);
 - :mod:`smasense.live.status` (``session.state()``): the state report;
 - the session itself: the loop and what it does when something fails.
@@ -38,7 +38,7 @@ from smasense.live import status
 from smasense.live.broadcast import Broadcaster
 from smasense.live.interlock import Interlock
 from smasense.live.markers import Markers
-from smasense.live.outputs import Outputs
+from smasense.live.outputs import OperatorCommands
 from smasense.live.ring import SampleRing
 from smasense.live.runs import ActiveRun, Runs, start_notice
 from smasense.rig.base import Rig, RigError
@@ -75,7 +75,7 @@ class Session:
         self.estimator = live_estimator(storage, layout)
         self.interlock = Interlock(broadcaster)     # fault, rig lost, output off, the emergency stop
         self.runs = Runs(storage, self.recorder, broadcaster)
-        self.outputs = Outputs(d, self.interlock, self.runs.lock, lambda: self.runs.active)
+        self.outputs = OperatorCommands(d, self.interlock, self.runs.lock, lambda: self.runs.active)
         self.limiting = False                       # the last tick's command was lowered by a supervisor
         self.limited: tuple[str, ...] = ()          # the actuators whose supervisor lowered it
         self.last_sample: Sample | None = None

@@ -10,13 +10,13 @@ from smasense.control.tick import ControlTick
 from smasense.control.watchdog import Watchdog
 from smasense.estimation.live_estimator import LimbEstimators
 from smasense.live.interlock import Interlock
-from smasense.live.outputs import Outputs
+from smasense.live.outputs import OperatorCommands
 from smasense.live.runs import ActiveRun, Runs
 from smasense.rig.base import RigDescription
 from smasense.storage.recorder import Recorder
 
 
-class Reported(Protocol):
+class SessionView(Protocol):
     """What the report reads of a session (:class:`~smasense.live.session.Session` is one)."""
 
     id: str
@@ -31,7 +31,7 @@ class Reported(Protocol):
     limited: tuple[str, ...]
     last_sample: Sample | None
     runs: Runs
-    outputs: Outputs
+    outputs: OperatorCommands
     control: ControlTick
     interlock: Interlock
     watchdog: Watchdog
@@ -50,7 +50,7 @@ def rig_info(d: RigDescription) -> dict:
             "A_s_C": d.A_s_C, "thermocouple_lag_s": d.thermocouple_lag_s, **d.details}
 
 
-def state(session: Reported) -> dict:
+def state(session: SessionView) -> dict:
     s, out = session, session.outputs
     run = s.runs.active
     one = s.description.layout.single
@@ -105,7 +105,7 @@ def state(session: Reported) -> dict:
     }
 
 
-def actuator_states(session: Reported) -> list[dict]:
+def actuator_states(session: SessionView) -> list[dict]:
     """Each actuator's supervisor and safety (``GET /api/rig``'s ``actuators`` on a rig with several)."""
     run = session.runs.active
     run_sup = run.supervisors if run is not None and run.supervisors else {}

@@ -137,16 +137,17 @@ class SimulatedRig:
                  seed: int | None = None, clock: Clock | None = None, plate_mm: float | None = None,
                  instrument_seed: int | None = None) -> None:
         self.layout = layout
-        self.p = params or SimParams()
-        self.q = coupling or kernel.CouplingParams()
+        self.params = params or SimParams()
+        self.coupling = coupling or kernel.CouplingParams()
         self.clock = clock or SimClock(1.0)
         self.seed = seed
         self.noise = sn.Noise(seed)
-        self.T_amb_C = self.p.T_amb_C
+        self.T_amb_C = self.params.T_amb_C
         self.parents = dict(parents or {})
         self._lock = threading.Lock()
-        self.K, self.E, self.LP, self.order = kernel.build_constants(layout, self.p, self.q, parents=self.parents)
-        self.CS, self.LS = kernel.initial_state(self.T_amb_C, self.K, self.E, self.LP, self.order, self.p)
+        self.K, self.E, self.LP, self.order = kernel.build_constants(layout, self.params, self.coupling,
+                                                                     parents=self.parents)
+        self.CS, self.LS = kernel.initial_state(self.T_amb_C, self.K, self.E, self.LP, self.order, self.params)
         self.names = [a.name for a in layout.actuators]
         self.limb_names = [limb.name for limb in layout.limbs]
         n_c, n_l = len(self.names), len(self.limb_names)
@@ -155,7 +156,7 @@ class SimulatedRig:
         self._pulses, self._pads = kernel.NO_PULSES, kernel.NO_PADS
         # each limb's plate: (mm from it or None: no plate, side, where along it: None the tip)
         self._plates: dict[str, tuple[float | None, int, float | None]] = {n: (None, 1, None) for n in self.limb_names}
-        p = self.p
+        p = self.params
         self.period = np.array(
             [1.0 / p.psu_rate_hz, 1.0 / p.tc_rate_hz] * n_c + [1.0 / p.cam_rate_hz, 1.0 / p.plate_rate_hz] * n_l
         )
@@ -194,7 +195,7 @@ class SimulatedRig:
         for j, name in enumerate(self.limb_names):
             self.bends[name].adopt(self.strips[j], self.strip_normals[j])
         self._index = {name: k for k, name in enumerate(self.names)}
-        _warm(self.p)
+        _warm(self.params)
         col = layout.column        # the reading's column names, in the order of Oc's and Ol's cells
         self._columns = [col(base, name) for name in self.names for base in ("V", "i", "T", "T_wire")] + \
             [col(base, name) for name in self.limb_names for base in ("theta", "F_ext", "bend")]
@@ -206,18 +207,18 @@ class SimulatedRig:
         n = len(self.names)
         return RigDescription(
             kind="sim", name="simulated SMA limb, one coil" if n == 1 else f"simulated SMA limbs, {n} coils",
-            V_min_V=0.0, V_max_V=self.p.V_max_V,
-            R_nominal_ohm=ph.wire_resistance_ohm(self.p.T_amb_C, 1.0, 0.0, self.p) + self.p.R_lead_ohm,
-            has_force_plate=True, layout=self.layout, has_bend=True, A_s_C=self.p.A_s_C,
+            V_min_V=0.0, V_max_V=self.params.V_max_V,
+            R_nominal_ohm=ph.wire_resistance_ohm(self.params.T_amb_C, 1.0, 0.0, self.params) + self.params.R_lead_ohm,
+            has_force_plate=True, layout=self.layout, has_bend=True, A_s_C=self.params.A_s_C,
             thermocouple_lag_s=self._thermocouple_lag_s(),
             details={"seed": self.seed, "T_amb_C": self.T_amb_C, "parents": self.parents,
-                     "physics_dt_s": self.p.physics_dt_s,
+                     "physics_dt_s": self.params.physics_dt_s,
                      "zeta_N": {limb: float(self.LP[j, kernel.LP_ZETA]) for j, limb in enumerate(self.limb_names)}})
 
     def _thermocouple_lag_s(self) -> float:
         """The reading's time constant behind the wire: the junction node's C / (G_wire + G_amb) where the
         twin has one (its first coil's), else the datasheet twin's first-order lag ``tc_tau_s``."""
-        p = self.p
+        p = self.params
         if p.junction_C_J_K > 0:
             return p.junction_C_J_K / (p.junction_G_wire_W_K + p.junction_G_amb_W_K)
         return p.tc_tau_s
@@ -227,7 +228,7 @@ class SimulatedRig:
         sets every coil (``apply(0.0)``: all off)."""
         if not isinstance(voltages, dict):
             voltages = dict.fromkeys(self.names, float(voltages))
-        index, V_max = self._index, self.p.V_max_V
+        index, V_max = self._index, self.params.V_max_V
         rows = []
         for name, v in voltages.items():
             k = index.get(name)
@@ -496,7 +497,7 @@ class SimulatedRig:
         in chunks, so that one compiled call never draws more noise than the block has left. ``read``: the
         bend strips are read at ``t_end`` (by the last call, one of no steps when no time has passed).
         Returns the last call's flags (0 when none was made)."""
-        dt, X = self.p.physics_dt_s, self._X
+        dt, X = self.params.physics_dt_s, self._X
         while True:
             t0 = self._t
             span = t_end - t0
