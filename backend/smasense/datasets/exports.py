@@ -1,4 +1,5 @@
-"""Sample exports: CSV with exactly the contract's headers, Parquet, JSON."""
+"""Sample exports: CSV with exactly the contract's headers, Parquet with its metadata, the annotations' CSV, and
+the dispatcher that writes a run in the format asked (MCAP and MATLAB in their own modules)."""
 
 from __future__ import annotations
 

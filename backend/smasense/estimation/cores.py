@@ -1,9 +1,9 @@
 """The per-tick arithmetic of every family, written once.
 
 The live evaluator (``evaluator.py``) calls these functions; the exported Python module carries
-their source text (``export.py`` copies it with ``inspect.getsource``), so the two run the same
+their source text (``codegen.py`` copies it with ``inspect.getsource``), so the two run the same
 lines. Plain floats and lists only, no imports beyond ``math``: the exported module has no
-dependencies. The C header (``export.py``) is the same arithmetic in C, tested against these.
+dependencies. The C header (``codegen.py``) is the same arithmetic in C, tested against these.
 
 Each family's core takes the feature vector and that family's tables, prepared once per model
 (``tables`` in ``evaluator.py``; written as constants into the export).

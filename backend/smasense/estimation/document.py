@@ -1,5 +1,6 @@
 """The model file ``smasense-model/1`` (docs/contracts.md): building a document from a fitted model of any
-family, and reading it back into that model. Evaluation is ``evaluator.py``; exports ``export.py``.
+family, and reading it back into that model. Evaluation is ``evaluator.py``; the exported Python module and C
+header are ``codegen.py``'s.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Both are fitted with scikit-learn and then *written out* as plain numbers (tree nodes; layer
 weights), so that the document, the live loop, the exported Python module and the C header all
-evaluate the same arithmetic without scikit-learn (``evaluator.py``, ``export.py``).
+evaluate the same arithmetic without scikit-learn (``evaluator.py``, ``codegen.py``).
 
 - ``gbm``: ``HistGradientBoostingRegressor`` (squared error, 150 trees of at most 15 leaves,
   learning rate 0.1, no early stopping so a fit is deterministic). Its trees split on raw feature
