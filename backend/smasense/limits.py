@@ -42,7 +42,6 @@ MAX_CAMPAIGN_RUNS = 64             # cells of a campaign grid (plates x T_max)
 MAX_UPLOAD_ROWS = 2_000_000        # rows of one uploaded dataset (about 28 h at 20 Hz)
 MAX_IMPORT_MIB = 6144              # the import worker's address space (datasets/worker.py): a parse's memory
 MAX_HEADER_LINE_BYTES = 65_536     # an ezloophw header line (ctrl_params: the group's logger writes ~600 bytes)
-MAX_FIELD_BYTES = 131_072          # one CSV field (the csv module's own limit, now a clear refusal)
 MAX_RUN_PARAMS_BYTES = 65_536      # a run's params as stored (JSON): notes and settings, not data
 MAX_LISTED_TEXT = 200              # characters of a text parameter a run listing shows (the run itself: all)
 MAX_POINTS = 1_000_000             # rows of a decimated window

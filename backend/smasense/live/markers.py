@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 
 from smasense.columns import CONTACT_LEVELS, Sample
 
-KINDS = ("note", "run_start", "run_end", "setpoint", "supervisor", "contact", "fault", "reflex")
 RIG_WIDE = ("supervisor", "fault")      # marked once for the rig, whatever its limbs
 
 

@@ -14,8 +14,6 @@ import numpy as np
 
 from smasense.columns import COLUMNS, Sample
 
-FIELDS = ("t", "run_id", *(c for c in COLUMNS if c != "t"))
-
 
 def fields_for(columns: tuple[str, ...]) -> tuple[str, ...]:
     """The ring's fields for a layout's sample columns: session time, run id, then the columns."""

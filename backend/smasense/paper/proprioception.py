@@ -29,7 +29,6 @@ from smasense.paper import findings
 from smasense.paper.common import StageResult, babble_job, outside_note, store_run
 from smasense.paper.report import Table
 
-SCENARIO = "the paper's future work on the simulated limb"
 SOURCES = ("camera", "bend", "estimate")
 ANGLES = {"camera": "theta", "bend": "bend", "estimate": "theta_hat"}
 

@@ -129,6 +129,6 @@ def build_bend(entry: BendSpec, base_dir: Path, label: str = "") -> BendStream:
                       max_age_s=entry.max_age_s)
 
 
-BEND_SENSOR = register(Kind("bend_sensor", "limb", BendSpec, "smasense.rig.hardware.bend:build_bend",
-                            "smasense.emulate.stand_ins:bend_sensors",
-                            "a limb's bend sensor: a bridge streaming one angle line per reading", slot="bends"))
+register(Kind("bend_sensor", "limb", BendSpec, "smasense.rig.hardware.bend:build_bend",
+              "smasense.emulate.stand_ins:bend_sensors",
+              "a limb's bend sensor: a bridge streaming one angle line per reading", slot="bends"))

@@ -534,9 +534,9 @@ def build_board_rig(spec, *, base_dir) -> "BoardRig":
     return rig
 
 
-BOARD = register(Kind("board", "driver", BoardSpec, "smasense.rig.hardware.board:build_board_rig",
-                      "smasense.emulate.board:BoardDevice",
-                      "smasense's firmware on a microcontroller: a PWM channel per coil (docs/firmware.md)",
-                      config_errors="smasense.rig.hardware.board:BoardError",
-                      check="smasense.rig.hardware.board:check_board_form",
-                      voltages="smasense.rig.hardware.board:board_voltages"))
+register(Kind("board", "driver", BoardSpec, "smasense.rig.hardware.board:build_board_rig",
+              "smasense.emulate.board:BoardDevice",
+              "smasense's firmware on a microcontroller: a PWM channel per coil (docs/firmware.md)",
+              config_errors="smasense.rig.hardware.board:BoardError",
+              check="smasense.rig.hardware.board:check_board_form",
+              voltages="smasense.rig.hardware.board:board_voltages"))

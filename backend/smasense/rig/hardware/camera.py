@@ -305,6 +305,6 @@ def build_camera(entry: CameraSpec, base_dir: Path, label: str = "") -> AprilTag
                           max_age_s=entry.max_age_s)
 
 
-CAMERA = register(Kind("camera", "limb", CameraSpec, "smasense.rig.hardware.camera:build_camera",
-                       "smasense.emulate.stand_ins:cameras",
-                       "an AprilTag 36h11 chain on a camera: a limb's, or one over two limbs", slot="cameras"))
+register(Kind("camera", "limb", CameraSpec, "smasense.rig.hardware.camera:build_camera",
+              "smasense.emulate.stand_ins:cameras",
+              "an AprilTag 36h11 chain on a camera: a limb's, or one over two limbs", slot="cameras"))

@@ -332,5 +332,5 @@ def _supply_kind(key: str, spec: type[Entry], summary: str, many: bool = False) 
                          voltages="smasense.rig.hardware.psu:supply_voltages"))
 
 
-PSU = _supply_kind("psu", PsuSpec, "one coil on one channel of an SCPI supply (PyVISA)")
-SUPPLIES = _supply_kind("supplies", SupplySpec, "SCPI supplies by name, a channel per actuator", many=True)
+_supply_kind("psu", PsuSpec, "one coil on one channel of an SCPI supply (PyVISA)")
+_supply_kind("supplies", SupplySpec, "SCPI supplies by name, a channel per actuator", many=True)

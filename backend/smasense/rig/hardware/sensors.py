@@ -83,8 +83,8 @@ def build_force_plate(entry: SerialSpec, base_dir: Path, label: str = "") -> Lin
                        entry.query or "F?")
 
 
-THERMOCOUPLE = register(Kind("thermocouple", "actuator", SerialSpec, "smasense.rig.hardware.sensors:build_thermocouple",
-                             "smasense.emulate.stand_ins:thermocouples", "a coil's thermocouple: T? -> degC (OPEN)",
-                             slot="thermocouples"))
-FORCE_PLATE = register(Kind("force_plate", "limb", SerialSpec, "smasense.rig.hardware.sensors:build_force_plate",
-                            "smasense.emulate.stand_ins:force_plates", "a limb's force plate: F? -> N", slot="plates"))
+register(Kind("thermocouple", "actuator", SerialSpec, "smasense.rig.hardware.sensors:build_thermocouple",
+              "smasense.emulate.stand_ins:thermocouples", "a coil's thermocouple: T? -> degC (OPEN)",
+              slot="thermocouples"))
+register(Kind("force_plate", "limb", SerialSpec, "smasense.rig.hardware.sensors:build_force_plate",
+              "smasense.emulate.stand_ins:force_plates", "a limb's force plate: F? -> N", slot="plates"))
