@@ -17,6 +17,7 @@ from smasense.control.plans import (
     ThermalCalibrationParams,
     ThermalCalibrationPlan,
 )
+from smasense.control.reflex import Reflex
 from smasense.errors import ModelNotFound, ParamError
 from smasense.experiments.supervision import (
     build_supervisor,
@@ -205,3 +206,37 @@ def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
     sim = session.rig.sim
     if "plate_mm" in params and sim is not None:
         sim.set_scenario(plate_mm=plate_mm)
+
+
+def arm_reflex(session: Session, *, limit_N: float, limb: str | None = None, release_fraction: float = 0.8,
+               onset_N: float = 0.01, hold_s: float = 10.0, retract: bool = False, retract_V: float | None = None,
+               retract_s: float = 2.0, retract_R_drop: float = 0.08) -> dict:
+    """A reflex request checked into a :class:`~smasense.control.reflex.Reflex` and armed on ``session``: the
+    limb (default: the rig's only one) must have an active contact-force model, the onset must lie below the
+    limit, and the retraction drives at the rig's maximum unless told. The state, with a warning where the
+    limit lies below the model's calibrated threshold (the estimate's own noise would fire it)."""
+    limbs = [lb.name for lb in session.description.layout.limbs]
+    limb = limb or (limbs[0] if len(limbs) == 1 else None)
+    if limb is None:
+        raise ParamError("limb", f"this rig has {len(limbs)} limbs: name one of {limbs}")
+    if not session.estimator.estimates("contact_force", limb):
+        raise ParamError("limb", f"no active contact_force model estimates F_hat on {limb}: the reflex would never "
+                         "fire (fit one, calibrate its threshold and activate it first)")
+    if onset_N >= limit_N:
+        raise ParamError("onset_N", "the plate's onset must lie below the limit")
+    V = retract_V if retract_V is not None else session.description.V_max_V
+    state = session.outputs.arm_reflex(Reflex(limit_N, limb, release_fraction, onset_N, hold_s, retract=retract,
+                                              retract_V=V, retract_s=retract_s, retract_R_drop=retract_R_drop))
+    described = session.estimator.describe() or {}
+    thresholds = (described.get("limbs", {}).get(limb) or {}).get("thresholds_N")
+    if thresholds and limit_N < thresholds[0]:
+        state["warning"] = (f"limit {limit_N:g} N is below the contact model's calibrated threshold "
+                            f"{thresholds[0]:.3g} N: the estimate's own noise will fire the reflex")
+    return state
+
+
+def release_reflex(session: Session, limb: str | None = None) -> dict:
+    """Disarm the reflex of ``limb`` (None: every limb's); a limb with none armed is refused."""
+    if limb is not None and limb not in session.outputs.reflexes:
+        raise ParamError("limb", f"no reflex is armed on {limb!r} (armed: {sorted(session.outputs.reflexes)})")
+    return session.outputs.release_reflex(limb)

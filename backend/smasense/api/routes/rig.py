@@ -12,8 +12,8 @@ from smasense.api.schemas import (
     SimPush,
     SimScenario,
 )
-from smasense.control.reflex import Reflex
 from smasense.errors import ParamError
+from smasense.experiments import requests
 from smasense.live.session import Session
 from smasense.rig.base import SimControls
 
@@ -29,33 +29,13 @@ def reflex_state(session: SessionDep) -> dict:
 @reflex_router.post("", response_model=ReflexState, dependencies=Writer)
 def arm_reflex(body: ReflexRequest, session: SessionDep) -> dict:
     """The contact reflex: while the limb's ``F_hat`` exceeds ``limit_N`` its heating is at the floor."""
-    limbs = [limb.name for limb in session.description.layout.limbs]
-    limb = body.limb or (limbs[0] if len(limbs) == 1 else None)
-    if limb is None:
-        raise ParamError("limb", f"this rig has {len(limbs)} limbs: name one of {limbs}")
-    if not session.estimator.estimates("contact_force", limb):
-        raise ParamError("limb", f"no active contact_force model estimates F_hat on {limb}: the reflex would never "
-                         "fire (fit one, calibrate its threshold and activate it first)")
-    if body.onset_N >= body.limit_N:
-        raise ParamError("onset_N", "the plate's onset must lie below the limit")
-    retract_V = body.retract_V if body.retract_V is not None else session.description.V_max_V
-    state = session.outputs.arm_reflex(Reflex(body.limit_N, limb, body.release_fraction, body.onset_N, body.hold_s,
-                                              retract=body.retract, retract_V=retract_V, retract_s=body.retract_s,
-                                              retract_R_drop=body.retract_R_drop))
-    described = session.estimator.describe() or {}
-    thresholds = (described.get("limbs", {}).get(limb) or {}).get("thresholds_N")
-    if thresholds and body.limit_N < thresholds[0]:
-        state["warning"] = (f"limit {body.limit_N:g} N is below the contact model's calibrated threshold "
-                            f"{thresholds[0]:.3g} N: the estimate's own noise will fire the reflex")
-    return state
+    return requests.arm_reflex(session, **body.model_dump())
 
 
 @reflex_router.delete("", response_model=ReflexState, dependencies=Writer)
 def release_reflex(session: SessionDep, limb: str | None = None) -> dict:
     """Disarm the reflex of ``limb`` (default: every limb's)."""
-    if limb is not None and limb not in session.outputs.reflexes:
-        raise ParamError("limb", f"no reflex is armed on {limb!r} (armed: {sorted(session.outputs.reflexes)})")
-    return session.outputs.release_reflex(limb)
+    return requests.release_reflex(session, limb)
 
 
 def _sim(session: Session) -> SimControls:
