@@ -1,6 +1,5 @@
 """Run routes: start, list, inspect, stop, export samples."""
 
-import tempfile
 from datetime import datetime, timezone
 from typing import Annotated, Literal
 
@@ -16,9 +15,8 @@ from smasense.api.schemas import (
     RunPublic,
     RunStatus,
 )
-from smasense.datasets.exports import EXPORT_FORMATS, annotations_csv, csv_lines, write_run
-from smasense.datasets.run_export import run_export
-from smasense.decimate import minmax, to_rows, window
+from smasense.datasets.exports import annotations_csv
+from smasense.datasets.run_export import sample_export
 from smasense.errors import ParamError
 from smasense.experiments.requests import start_experiment
 
@@ -81,41 +79,11 @@ def samples(
 ):
     """The run's samples: CSV (the contract's headers), Parquet, JSON, MCAP (Foxglove, PlotJuggler) or a
     MATLAB v5 file; docs/exports.md describes each. With t0/t1/max_points, that window, decimated."""
-    run = storage.get_run(run_id)
-    name = f"smasense-run-{run_id}"
-    cols = tuple(run["columns"])        # the one-coil contract's, or the run's layout's
-    rows = None
-    if t0 is not None or t1 is not None or max_points is not None:
-        rows = _decimated(storage, run_id, t0, t1, max_points, cols)
-        name += f"-{max_points}pts" if max_points else ""
-    if format == "json":
-        if rows is None and run["n_samples"] > limits.MAX_JSON_ROWS:
-            raise ParamError(
-                "max_points",
-                f"the run has {run['n_samples']} samples: a JSON export holds at most "
-                f"{limits.MAX_JSON_ROWS}; give max_points (or t0/t1), or ask for csv, parquet, mcap or mat",
-            )
-        return {
-            "run_id": run_id,
-            "columns": list(cols),
-            "units": run["units"],
-            "rows": storage.samples(run_id) if rows is None else rows,
-            "annotations": storage.list_annotations(run_id),
-        }
-    media, suffix = EXPORT_FORMATS[format]
-    headers = {"Content-Disposition": f'attachment; filename="{name}{suffix}"'}
-    if format == "csv" and rows is None:     # streamed straight from the database
-        return StreamingResponse(csv_lines(storage.iter_samples(run_id), cols), media_type=media, headers=headers)
-    # written whole to a spooled file (memory up to 64 MiB, then disk), then streamed: bounded memory, and a
-    # file that cannot be made (a MATLAB field name) is a 422 before any byte is sent
-    out = tempfile.SpooledTemporaryFile(max_size=64 * 2**20)
-    try:
-        write_run(run_export(storage, run_id, run), format, out, rows)
-    except BaseException:
-        out.close()
-        raise
-    out.seek(0)
-    return StreamingResponse(_chunks(out), media_type=media, headers=headers)
+    out = sample_export(storage, run_id, format, t0=t0, t1=t1, max_points=max_points)
+    if isinstance(out, dict):
+        return out
+    return StreamingResponse(out.chunks, media_type=out.media,
+                             headers={"Content-Disposition": f'attachment; filename="{out.filename}"'})
 
 
 @router.get("/{run_id}/annotations")
@@ -136,22 +104,6 @@ def annotations(run_id: Id, storage: StorageDep, format: Literal["json", "csv"] 
 def annotate(run_id: Id, body: AnnotationCreate, storage: StorageDep) -> dict:
     """An operator's note at a time or over a range of the run."""
     return storage.add_annotations(run_id, [{"t": body.t, "t_end": body.t_end, "kind": "note", "text": body.text}])[0]
-
-
-def _chunks(f, size: int = 2**20):
-    try:
-        while chunk := f.read(size):
-            yield chunk
-    finally:
-        f.close()
-
-
-def _decimated(storage, run_id: int, t0: float | None, t1: float | None, max_points: int | None,
-               columns: tuple[str, ...]) -> list[dict]:
-    arrays = window(storage.sample_arrays(run_id), t0, t1)
-    if max_points is not None:
-        arrays = minmax(arrays, max_points)
-    return to_rows(arrays, columns)
 
 
 @router.get("/{run_id}/hysteresis")
