@@ -1,6 +1,6 @@
 // Every control's handler, wired once at start-up.
 
-import { api, followJob, token } from "./api.js";
+import { api, authHeaders, followJob } from "./api.js";
 import { $, msg } from "./dom.js";
 import { bodySchema, buildForm, campaignParamsSchema, layoutOmits, runParamsSchema, submit } from "./forms.js";
 import { fetchView, wireReview } from "./review.js";
@@ -157,7 +157,7 @@ export function wire() {
     const f = $("import-file").files[0];
     if (!f) { msg("import-msg", "choose a file first"); return; }
     const form = new FormData(); form.append("file", f);
-    const headers = token() ? { Authorization: "Bearer " + token() } : {};
+    const headers = authHeaders();
     const res = await fetch("/api/datasets", { method: "POST", body: form, headers });
     const data = await res.json().catch(() => ({}));
     msg("import-msg", res.ok ? `imported as run ${data.id} (${data.n_samples} samples)` : (data.detail || res.statusText));

@@ -32,10 +32,16 @@ async function runSpan(runId) {
   return t.length ? [Math.min(...t), Math.max(...t)] : [0, 0];
 }
 
-/** Open ``runId`` in the charts (the live stream keeps arriving behind it). */
-export async function openReview(runId) {
+/** A run as the review reads it, in one round of requests: its record, its annotations and its time span. */
+async function loadRun(runId) {
   const [run, annotations, span] = await Promise.all([api("GET", `/api/runs/${runId}`),
     api("GET", `/api/runs/${runId}/annotations`), runSpan(runId)]);
+  return { run, annotations, span };
+}
+
+/** Open ``runId`` in the charts (the live stream keeps arriving behind it). */
+export async function openReview(runId) {
+  const { run, annotations, span } = await loadRun(runId);
   state.review = { run, annotations, t0: span[0], t1: span[1], cursor: Math.min(span[1], span[0] + state.windowS),
     speed: Number($("review-speed").value), playing: false, overlay: null, view: null, inflight: false, stale: true };
   chartsFor(run.columns, run.units);            // a run replays in its own layout on any server
@@ -87,7 +93,7 @@ async function setOverlay(id) {
   const r = state.review;
   if (!r) return;
   if (!id) { r.overlay = null; r.stale = true; return fetchView(); }
-  const [run, annotations, span] = await Promise.all([api("GET", `/api/runs/${id}`), api("GET", `/api/runs/${id}/annotations`), runSpan(id)]);
+  const { run, annotations, span } = await loadRun(id);
   const align = $("review-align").value;
   let offset = span[0] - r.t0, note = "at their starts";
   if (align !== "start") {
