@@ -22,6 +22,11 @@ for _blas in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 log = logging.getLogger("smasense")
 
 
+class CliError(Exception):
+    """A command refused: :func:`main` prints its message after the command's name on stderr (``smasense
+    import: ...``) and exits with 2, having changed nothing a later run depends on."""
+
+
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
@@ -51,8 +56,7 @@ def _serve(args: argparse.Namespace) -> int:
     try:
         settings = Settings(**overrides)
     except ValueError as exc:                 # pydantic's ValidationError: the field and the reason
-        print(f"smasense serve: bad settings: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"bad settings: {exc}")
     from smasense.jit import cache_is_warm
     from smasense.rig.base import RigError
     from smasense.rig.factory import build_rig
@@ -63,8 +67,7 @@ def _serve(args: argparse.Namespace) -> int:
     try:
         rig = build_rig(settings)
     except (RigError, ValueError, OSError) as exc:  # a rig that cannot be built or reached: say why, exit 2
-        print(f"smasense serve: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"{exc}")
     print(f"smasense: rig ready in {time.monotonic() - t_build:.1f} s ({rig.describe().name}); opening the database "
           "and starting the loop...", flush=True)
     app = create_app(settings, rig=rig)
@@ -129,14 +132,12 @@ def _simulate(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     if out.suffix not in (".csv", ".parquet"):
-        print("smasense simulate: --out must end in .csv or .parquet", file=sys.stderr)
-        return 2
+        raise CliError("--out must end in .csv or .parquet")
     try:
         overrides = {"physics_dt_s": args.physics_dt} if args.physics_dt is not None else {}
         sim_params = load_params(args.sim_params, **overrides)
     except (ValueError, OSError) as exc:      # unreadable file, bad TOML/JSON, a parameter out of range
-        print(f"smasense simulate: bad --sim-params: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"bad --sim-params: {exc}")
     with _bar(args, total=args.duration, unit="sim s") as bar:
         def progress(t: float) -> None:
             bar.update(max(0.0, min(t, args.duration) - bar.n))
@@ -157,8 +158,7 @@ def _simulate(args: argparse.Namespace) -> int:
                 params = BabblingParams(T_max=args.t_max, plate_mm=args.plate_mm, duration_s=args.duration,
                                         seed=args.seed, hold_s=args.hold_s, gamma=args.gamma)
             except ValueError as exc:
-                print(f"smasense simulate: {exc}", file=sys.stderr)
-                return 2
+                raise CliError(f"{exc}")
             samples, info = simulate_babbling(params, seed=args.seed, rate_hz=args.rate_hz, progress=progress,
                                               sim_params=sim_params, thermal_model=thermal_model, estimator=estimator,
                                               instrument_seed=args.bench_seed)
@@ -198,17 +198,14 @@ def _reproduce(args: argparse.Namespace) -> int:
         coupling = load_coupling(args.sim_params, "sim:pair")     # a twin's TOML: the pair's coupling
         check_coupling(coupling)
     except (ValueError, OSError) as exc:
-        print(f"smasense reproduce: --sim-params: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"--sim-params: {exc}")
     try:
         stages = stages_until(args.until)
     except ValueError as exc:
-        print(f"smasense reproduce: --until: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"--until: {exc}")
     n = args.seeds if args.seeds is not None else (1 if args.quick else FULL_BENCHES)
     if n < 1 or (args.workers is not None and args.workers < 1):
-        print("smasense reproduce: --seeds and --workers must be at least 1", file=sys.stderr)
-        return 2
+        raise CliError("--seeds and --workers must be at least 1")
     twin = coupling is not None            # an identified twin: every finding beside the datasheet twin's
     t0 = time.monotonic()
     beside = twin and not args.no_datasheet
@@ -250,8 +247,7 @@ def _reproduce(args: argparse.Namespace) -> int:
                                      until=args.until)
                     bar.update(bar.total - bar.n)
     except SchedulerError as exc:
-        print(f"smasense reproduce: --scheduler: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"--scheduler: {exc}")
     print(f"wrote {path} (tables .md/.csv, figures .html) - numbers from the simulated rig")
     return 0
 
@@ -314,15 +310,13 @@ def _import(args: argparse.Namespace) -> int:
 
     path = Path(args.file)
     if not path.is_file():
-        print(f"smasense import: {path} is not a file", file=sys.stderr)
-        return 2
+        raise CliError(f"{path} is not a file")
     mapping = None
     if args.actuator or args.temperature or args.tags:
         try:
             tags = [int(t) for t in (args.tags or "").replace(" ", "").split(",") if t]
         except ValueError:
-            print("smasense import: --tags must be comma-separated integers", file=sys.stderr)
-            return 2
+            raise CliError("--tags must be comma-separated integers")
         mapping = {
             "actuator": args.actuator,
             "temperature": args.temperature,
@@ -341,8 +335,7 @@ def _import(args: argparse.Namespace) -> int:
                                  progress=progress)
         except DatasetError as exc:
             bar.close()
-            print(f"smasense import: {path.name}: {exc}", file=sys.stderr)
-            return 2
+            raise CliError(f"{path.name}: {exc}")
         finally:
             storage.close()
             import_worker.shutdown()           # the worker ends with the command, not when the interpreter is torn down
@@ -365,9 +358,8 @@ def _export(args: argparse.Namespace) -> int:
     out = Path(args.out)
     fmt = args.format or next((f for f, (_, suffix) in EXPORT_FORMATS.items() if out.suffix == suffix), None)
     if fmt is None:
-        print(f"smasense export: give --format ({', '.join(EXPORT_FORMATS)}) or an --out ending in one of "
-              f"{', '.join(s for _, s in EXPORT_FORMATS.values())}", file=sys.stderr)
-        return 2
+        raise CliError(f"give --format ({', '.join(EXPORT_FORMATS)}) or an --out ending in one of "
+                       f"{', '.join(s for _, s in EXPORT_FORMATS.values())}")
     settings = Settings(**({"db_url": args.db} if args.db else {}))
     storage = Storage(settings.db_url)
     partial = out.with_name(out.name + ".partial")     # the file appears whole or not at all
@@ -380,8 +372,7 @@ def _export(args: argparse.Namespace) -> int:
         partial.replace(out)
     except (RunNotFound, ParamError) as exc:
         partial.unlink(missing_ok=True)
-        print(f"smasense export: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"{exc}")
     except BaseException:
         partial.unlink(missing_ok=True)
         raise
@@ -404,14 +395,12 @@ def _emulate(args: argparse.Namespace) -> int:
         params = load_params(args.sim_params)
         coupling = load_coupling(args.sim_params, args.rig)
     except (ValueError, OSError) as exc:
-        print(f"smasense emulate: --sim-params: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"--sim-params: {exc}")
     try:
         em = Emulator(args.rig, seed=args.seed, speed=args.speed, params=params, profile=args.profile,
                       bench_seed=args.bench_seed, coupling=coupling, board=args.board).start()
     except (ValueError, FirmwareError) as exc:         # FirmwareError: the firmware did not build (no g++)
-        print(f"smasense emulate: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"{exc}")
     close = em.close
     try:
         for spec in args.fault or []:       # psu.mute, thermocouple.silent; with several, thermocouple.fwd.silent
@@ -420,8 +409,7 @@ def _emulate(args: argparse.Namespace) -> int:
             em.set_faults({group: {name: {fault: True}} if name else {fault: True}})
     except (ValueError, TypeError) as exc:
         em.close()
-        print(f"smasense emulate: --fault: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"--fault: {exc}")
     path = em.write_rig_file(args.rig_file)
     sensors = "\n".join(f"  {kind} {name}  {d.where()}" for kind, devices in em.instruments.items()
                          for name, d in devices.items())
@@ -619,20 +607,17 @@ def _twin(args: argparse.Namespace) -> int:
 
     bad_out = _unwritable(args.out)
     if bad_out:
-        print(f"smasense twin {args.twin_command}: --out: {bad_out}", file=sys.stderr)
-        return 2
+        raise CliError(f"--out: {bad_out}")
     try:
         recs = [recording.load(f) for f in args.files]
     except (DatasetError, OSError) as exc:
-        print(f"smasense twin {args.twin_command}: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"{exc}")
     if args.twin_command == "fit":
         try:
             fit = identify.fit(recs, n_starts=args.starts, workers=args.workers, max_nfev=args.max_evaluations,
                                seed=args.seed, scheduler=args.scheduler, scheduler_timeout_s=args.scheduler_timeout)
         except SchedulerError as exc:
-            print(f"smasense twin fit: --scheduler: {exc}", file=sys.stderr)
-            return 2
+            raise CliError(f"--scheduler: {exc}")
         path = files.write(args.out, fit)
         for name in identify.NAMES:
             sd = fit.std[name]
@@ -642,8 +627,7 @@ def _twin(args: argparse.Namespace) -> int:
     try:
         twin = files.read(args.params)[0] if args.params else replay.Twin()
     except (ValueError, OSError) as exc:
-        print(f"smasense twin {args.twin_command}: --params: {exc}", file=sys.stderr)
-        return 2
+        raise CliError(f"--params: {exc}")
     if args.twin_command == "replay":
         (rec,) = recs
         sim = replay.replay(rec, twin)
@@ -671,8 +655,7 @@ def _twin(args: argparse.Namespace) -> int:
                                     seed=args.seed, scheduler=args.scheduler,
                                     scheduler_timeout_s=args.scheduler_timeout) if train else None
         except SchedulerError as exc:
-            print(f"smasense twin check: --scheduler: {exc}", file=sys.stderr)
-            return 2
+            raise CliError(f"--scheduler: {exc}")
         row = _finite({"held_out": held.name, "fitted_on": [r.name for r in train],
                        "datasheet": identify.metrics(held, replay.Twin()),
                        "identified": identify.metrics(held, held_fit.twin()) if held_fit else None})
@@ -701,7 +684,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=getattr(logging, args.log_level.upper(), logging.INFO),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    return args.func(args)
+    try:
+        return args.func(args)
+    except CliError as exc:
+        name = " ".join(filter(None, (args.command, getattr(args, "twin_command", None))))
+        print(f"smasense {name}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
