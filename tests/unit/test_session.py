@@ -135,9 +135,9 @@ def test_the_tick_floors_every_coil_when_one_coil_is_blind_or_faulted():
     assert hot.sample["T.limb0_rev"] == 125.0 and hot.sample["u.limb0_fwd"] == 0.0
 
 
-def test_supervisors_are_kept_per_actuator_and_a_one_coil_rigs_stored_one_is_moved_to_its_key(tmp_path):
-    """One storage key for every layout (``<rig_id>/<actuator>``); a one-coil rig's supervisor stored under
-    the rig's id alone, as before, is restored and moved, so a stored activation survives the change."""
+def test_supervisors_are_kept_per_actuator_and_restored_from_their_key(tmp_path):
+    """One storage key for every layout (``<rig_id>/<actuator>``), restored at start-up (a one-coil rig's older
+    key is moved there by migration 0007: tests/unit/test_storage.py)."""
     from smasense.errors import ParamError
     from smasense.experiments.supervision import activate_supervisor, restore_supervisor
 
@@ -145,12 +145,12 @@ def test_supervisors_are_kept_per_actuator_and_a_one_coil_rigs_stored_one_is_mov
     run = storage.create_run("manual", {}, {"kind": "sim"})
     tm = storage.add_thermal_model(a1=0.9984, a2=0.0956, a3=-0.024, dt_s=0.05, rmse_C=0.18, n_pairs=800,
                                    run_ids=[run["id"]])
-    storage.set_supervisor("default", tm["id"], 95.0, 0.8)            # as a one-coil rig stored it before
+    storage.set_supervisor("default/coil", tm["id"], 95.0, 0.8)
     s = Session(SimulatedRig(seed=1, clock=SimClock(None)), storage, Broadcaster())
     try:
         restore_supervisor(s)
         assert s.outputs.supervisors["coil"].thermal_model_id == tm["id"]
-        assert storage.get_supervisor("default") is None and storage.get_supervisor("default/coil")["T_max"] == 95.0
+        assert storage.get_supervisor("default/coil")["T_max"] == 95.0
         assert activate_supervisor(s, tm["id"], 90.0, 0.8)["actuator"] == "coil", "naming none: the only one"
         with pytest.raises(ParamError, match="no actuator 'rev'"):
             activate_supervisor(s, tm["id"], 90.0, 0.8, actuator="rev")

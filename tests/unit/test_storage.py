@@ -161,6 +161,32 @@ def test_an_old_database_is_upgraded_in_place_keeping_its_data(storage_url):
     again.close()
 
 
+def test_a_one_coil_rigs_older_supervisor_key_is_moved_to_its_actuators_by_migration(tmp_path):
+    """Revision 0007: ``<rig_id>`` becomes ``<rig_id>/coil``; where both were stored the per-actuator row (what
+    start-up restored) stays; a per-actuator key of any layout is untouched; nothing else is lost."""
+    from alembic import command
+
+    url = f"sqlite:///{tmp_path / 'k.db'}"
+    engine = create_engine(url)
+    with engine.begin() as conn:
+        command.upgrade(migrate._config(conn), "0006")
+        conn.execute(text(
+            'INSERT INTO thermal_models (created_at, a1, a2, a3, dt_s, "rmse_C", n_pairs, run_ids, u_unit, extra, '
+            "input) VALUES ('2026-01-01 00:00:00', 0.998, 0.1, 0.0, 0.05, 0.2, 100, '[]', 'V', '{}', 'V')"))
+        for key, T_max in (("default", 95.0), ("bench2", 90.0), ("bench2/coil", 85.0), ("pair/fwd", 80.0)):
+            conn.execute(text('INSERT INTO supervisors (rig_id, thermal_model_id, "T_max", gamma, lead_s, '
+                              f"activated_at) VALUES ('{key}', 1, {T_max}, 0.8, 0.0, '2026-01-01 00:00:00')"))
+    engine.dispose()
+    st = Storage(url)                            # upgraded to the head at start
+    try:
+        assert migrate.current_revision(st.engine) == migrate.head_revision()
+        assert st.get_supervisor("default") is None and st.get_supervisor("default/coil")["T_max"] == 95.0
+        assert st.get_supervisor("bench2") is None and st.get_supervisor("bench2/coil")["T_max"] == 85.0
+        assert st.get_supervisor("pair/fwd")["T_max"] == 80.0
+    finally:
+        st.close()
+
+
 def test_each_migration_states_its_own_columns(tmp_path, monkeypatch):
     """A revision is history: it must not read today's column list, or a new column would change what
     revision 0001 creates on a fresh database and collide with the revision that adds it."""

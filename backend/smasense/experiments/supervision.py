@@ -99,8 +99,7 @@ def _actuator(session: Session, actuator: str | None, fitted_on: str | None = No
 
 def _supervisor_key(session: Session, actuator: str) -> str:
     """Where an actuator's supervisor is stored: ``<rig_id>/<actuator>``, which must fit the 64 characters
-    of the key. (A one-coil rig's was stored under ``<rig_id>`` before; :func:`restore_supervisor` reads
-    it there once and moves it.)"""
+    of the key (a one-coil rig's older ``<rig_id>`` key is moved by migration 0007)."""
     key = f"{session.rig_id}/{actuator}"
     if len(key) > 64:
         raise ParamError("actuator", f"{key!r}: the rig id and the actuator's name take at most 63 characters together")
@@ -141,15 +140,10 @@ def deactivate_supervisor(session: Session, actuator: str | None = None) -> dict
 
 
 def restore_supervisor(session: Session) -> None:
-    """At start-up: the rig's stored supervisors, if their models still suit this loop (else released, loudly).
-    A one-coil rig's supervisor stored under the rig's id alone (before supervisors were kept per actuator)
-    is restored and moved to its actuator's key."""
+    """At start-up: the rig's stored supervisors, if their models still suit this loop (else released, loudly)."""
     for name in session.actuators:
         key = _supervisor_key(session, name)
-        stored, legacy = session.storage.get_supervisor(key), False
-        if stored is None and len(session.actuators) == 1:
-            stored = session.storage.get_supervisor(session.rig_id)
-            legacy = stored is not None
+        stored = session.storage.get_supervisor(key)
         if stored is None:
             continue
         try:
@@ -158,8 +152,6 @@ def restore_supervisor(session: Session) -> None:
         except (ParamError, ModelNotFound) as exc:
             log.warning("stored supervisor (thermal model %s) not restored: %s", stored["thermal_model_id"], exc)
             session.storage.set_supervisor(key, None)
-        if legacy:
-            session.storage.set_supervisor(session.rig_id, None)
 
 
 def fit_thermal_from_runs(storage: Storage, run_ids: list[int], input: str | None = None, actuator: str | None = None,
