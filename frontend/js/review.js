@@ -4,9 +4,9 @@
 // the pixels there are, so a day-long run costs what a minute does.
 
 import { api } from "./api.js";
-import { clearBuffers, initCharts, pointBudget, seedSoon } from "./charts.js";
+import { CHARTS, clearBuffers, initCharts, layoutCharts, pointBudget, seedSoon } from "./charts.js";
 import { $ } from "./dom.js";
-import { CHARTS, layoutCharts, REDRAW_MS, state } from "./state.js";
+import { REDRAW_MS, state } from "./state.js";
 
 function chartSeries() { return [...new Set(Object.values(CHARTS).flatMap((c) => c.series))]; }
 

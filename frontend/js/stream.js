@@ -2,8 +2,8 @@
 
 import { token } from "./api.js";
 import { $ } from "./dom.js";
-import { addRows, clearBuffers, initCharts, seedSoon } from "./charts.js";
-import { layoutCharts, RETRY_MAX_MS, RETRY_MIN_MS, state, SUBSCRIBE_HZ } from "./state.js";
+import { addRows, clearBuffers, initCharts, layoutCharts, seedSoon } from "./charts.js";
+import { RETRY_MAX_MS, RETRY_MIN_MS, state, SUBSCRIBE_HZ } from "./state.js";
 
 function setConnection(connected) {
   const el = $("connection");

@@ -1,6 +1,7 @@
 """The dashboard on a board rig (``smasense emulate --board`` and ``serve --rig FILE``; docs/firmware.md): the
 status line names the board and shows each channel's duty, trips and lines; the output is commanded in duty."""
 
+import re
 import shutil
 
 import pytest
@@ -30,7 +31,17 @@ def test_the_page_commands_a_board_in_duty_and_shows_what_the_board_says(browser
         page.wait_for_function("document.getElementById('st-rig').textContent.includes('duty coil 0.300')",
                                timeout=15000)
         text = page.text_content("#st-rig")
-        assert "firmware 1.0.0, PWM 25 Hz" in text and "lines lost 0" in text and "TRIPPED" not in text, text
+        assert "firmware 1.0.0, PWM 25 Hz" in text and "TRIPPED" not in text, text
+        # the page shows the link's counts as GET /api/rig gave them at its last refresh (they only grow). This
+        # asked for "lines lost 0" until a run beside two other browser files on 2 cores lost 132 lines of the
+        # board's stream to a starved reader (2026-12-25): the loss is counted by design, and what the test
+        # names is that the page shows it; an unloaded link loses none (bench/board_in_the_loop.py).
+        shown = re.search(r"lines lost (\d+), garbled (\d+) here / (\d+) at the board", text)
+        assert shown, text
+        with srv.client() as c:
+            now = c.get("/api/rig").json()["board"]
+        counts = (now["lost"], now["garbled"], now["board_garbled"])
+        assert all(int(x) <= n for x, n in zip(shown.groups(), counts)), (text, now)
         assert not errors, errors
     finally:
         emulator.close()
