@@ -15,8 +15,7 @@ from smasense.api.schemas import (
     RunPublic,
     RunStatus,
 )
-from smasense.datasets.exports import annotations_csv
-from smasense.datasets.run_export import sample_export
+from smasense.datasets.exports import annotations_csv, sample_export
 from smasense.errors import ParamError
 from smasense.experiments.requests import start_experiment
 
