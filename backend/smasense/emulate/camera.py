@@ -23,6 +23,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from smasense.emulate.loopback import LoopbackServer
 from smasense.geometry import TagChain
 
 log = logging.getLogger(__name__)
@@ -170,20 +171,16 @@ class MjpegCamera:
                 except OSError:              # the viewer went away: this stream ends, the server goes on
                     return
 
-        class Server(ThreadingHTTPServer):
-            daemon_threads = True
-
         self._stop = threading.Event()
-        self._server = Server(("127.0.0.1", port), Handler)
-        self.port = self._server.server_address[1]
-        self._thread = threading.Thread(target=self._server.serve_forever, name="emulate-camera", daemon=True)
+        self._loop = LoopbackServer(ThreadingHTTPServer, Handler, "emulate-camera", port)
+        self.port = self._loop.port
 
     @property
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}/stream.mjpg"
 
     def start(self) -> "MjpegCamera":
-        self._thread.start()
+        self._loop.start()
         return self
 
     def entry(self) -> dict:
@@ -222,6 +219,4 @@ class MjpegCamera:
 
     def close(self) -> None:
         self._stop.set()
-        if self._thread.is_alive():          # shutdown() waits for serve_forever, which never started
-            self._server.shutdown()
-        self._server.server_close()
+        self._loop.close()

@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import json
 import logging
-import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Protocol
 
+from smasense.emulate.loopback import LoopbackServer
 from smasense.errors import ParamError
 
 log = logging.getLogger(__name__)
@@ -86,22 +86,16 @@ class ControlServer:
                 except (ValueError, TypeError) as exc:
                     self._reply(422, {"detail": str(exc)})
 
-        class Server(ThreadingHTTPServer):
-            daemon_threads = True
-
-        self._server = Server(("127.0.0.1", port), Handler)
-        self.port = self._server.server_address[1]
-        self._thread = threading.Thread(target=self._server.serve_forever, name="emulate-control", daemon=True)
+        self._loop = LoopbackServer(ThreadingHTTPServer, Handler, "emulate-control", port)
+        self.port = self._loop.port
 
     @property
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
 
     def start(self) -> "ControlServer":
-        self._thread.start()
+        self._loop.start()
         return self
 
     def close(self) -> None:
-        if self._thread.is_alive():          # shutdown() waits for serve_forever, which never started
-            self._server.shutdown()
-        self._server.server_close()
+        self._loop.close()

@@ -22,6 +22,8 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Mapping, Protocol
 
+from smasense.emulate.loopback import LoopbackServer
+
 log = logging.getLogger(__name__)
 
 NUM = r"(?P<num>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
@@ -250,20 +252,15 @@ class ScpiServer:
                     with outer._lock:
                         outer._conns.discard(self.connection)
 
-        class Server(socketserver.ThreadingTCPServer):
-            daemon_threads = True
-            allow_reuse_address = True
-
-        self._server = Server(("127.0.0.1", port), Handler)
-        self.port = self._server.server_address[1]
-        self._thread = threading.Thread(target=self._server.serve_forever, name="emulate-scpi", daemon=True)
+        self._loop = LoopbackServer(socketserver.ThreadingTCPServer, Handler, "emulate-scpi", port)
+        self.port = self._loop.port
 
     @property
     def resource(self) -> str:
         return f"TCPIP::127.0.0.1::{self.port}::SOCKET"
 
     def start(self) -> "ScpiServer":
-        self._thread.start()
+        self._loop.start()
         return self
 
     def set_faults(self, *, drop: bool | None = None, refuse: bool | None = None, mute: bool | None = None) -> dict:
@@ -286,6 +283,4 @@ class ScpiServer:
 
     def close(self) -> None:
         self.drop_connections()
-        if self._thread.is_alive():          # shutdown() waits for serve_forever, which never started
-            self._server.shutdown()
-        self._server.server_close()
+        self._loop.close()
