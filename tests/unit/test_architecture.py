@@ -14,8 +14,8 @@ import pytest
 PKG = Path(__file__).resolve().parents[2] / "backend" / "smasense"
 
 # the modules at the top level that every room may use: no state, no service
-CORE = {"columns", "config", "errors", "limits", "lifecycle", "decimate", "geometry", "beam", "jit", "layout", "safety",
-        "tasks", "lifetime", "__init__"}
+CORE = {"columns", "config", "errors", "limits", "lifecycle", "decimate", "geometry", "beam", "tomltext", "jit",
+        "layout", "safety", "tasks", "lifetime", "__init__"}
 
 # room -> the rooms it may import (besides itself and CORE); written once, here and in docs/architecture.md
 ALLOWED = {

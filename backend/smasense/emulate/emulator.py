@@ -29,28 +29,18 @@ from smasense.emulate.board import LOAD_CELL_COUNTS_PER_N
 from smasense.emulate.control_api import ControlServer
 from smasense.emulate.limb import EmulatedBench
 from smasense.emulate.scpi import ScpiInstrument, ScpiServer
-from smasense.emulate.stand_ins import Bench, StandIn, emulated_chain
+from smasense.emulate.stand_ins import Bench, StandIn
 from smasense.rig.hardware.kinds import Level, kinds
 from smasense.rig.sim import SimParams
 from smasense.rig.sim.kernel import CouplingParams
+from smasense.tomltext import value
 
 log = logging.getLogger(__name__)
 
 
-
-def toml_value(v: Any) -> str:
-    """A value as TOML writes it (strings in double quotes, lists bracketed)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    return f"{v}"
-
-
 def inline_table(fields: dict[str, Any]) -> str:
-    return "{ " + ", ".join(f"{k} = {toml_value(v)}" for k, v in fields.items()) + " }"
+    """A rig file's entry as an inline table (its keys bare, as the docs write them)."""
+    return "{ " + ", ".join(f"{k} = {value(v)}" for k, v in fields.items()) + " }"
 
 
 class Emulator:
@@ -78,7 +68,6 @@ class Emulator:
 
             self.board = BoardDevice(self.bench, build())
         self.psu = None if board else ScpiServer(ScpiInstrument(self.bench.channels))
-        self.chain = emulated_chain(layout)
         source = Bench(self.bench, lambda offset: None if seed is None else seed + offset, camera_fps)
         covered = self.board.covers() if self.board is not None else {}
         entries: dict[Level, list[str]] = {"actuator": [a.name for a in layout.actuators],
@@ -123,7 +112,7 @@ class Emulator:
             for key, device in devices.items():
                 if key not in names:
                     lines += [f"[{kind}]                    # one {kind} over the limbs ({key})",
-                              *(f"{f} = {toml_value(v)}" for f, v in device.entry().items()), ""]
+                              *(f"{f} = {value(v)}" for f, v in device.entry().items()), ""]
         return lines
 
     def _driver_lines(self) -> tuple[str, list[str]]:

@@ -54,9 +54,6 @@ class Bench:
         return self.bench.value(self.bench.layout.column(base, name))
 
 
-Factory = Callable[[Bench, Sequence[str], Collection[str]], dict[str, StandIn]]
-
-
 def emulated_chain(layout: Layout) -> TagChain:
     """The chain the emulator's camera renders: the group's (101-109, the base 105) over a layout's two limbs,
     its first limb's half (101-105) on a layout of one."""

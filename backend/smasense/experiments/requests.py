@@ -208,9 +208,8 @@ def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
         sim.set_scenario(plate_mm=plate_mm)
 
 
-def arm_reflex(session: Session, *, limit_N: float, limb: str | None = None, release_fraction: float = 0.8,
-               onset_N: float = 0.01, hold_s: float = 10.0, retract: bool = False, retract_V: float | None = None,
-               retract_s: float = 2.0, retract_R_drop: float = 0.08) -> dict:
+def arm_reflex(session: Session, *, limit_N: float, limb: str | None, release_fraction: float, onset_N: float,
+               hold_s: float, retract: bool, retract_V: float | None, retract_s: float, retract_R_drop: float) -> dict:
     """A reflex request checked into a :class:`~smasense.control.reflex.Reflex` and armed on ``session``: the
     limb (default: the rig's only one) must have an active contact-force model, the onset must lie below the
     limit, and the retraction drives at the rig's maximum unless told. The state, with a warning where the

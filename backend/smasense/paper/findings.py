@@ -166,8 +166,8 @@ def babbling_deconfliction(runs: list[dict[str, np.ndarray]], knee_C: float) -> 
              "smoothed dT/dt)",
         reproduced=ok, figure="worst run's gap at equal R / at equal T", value=_num(worst), bound=0.5,
         note="" if ok else "judged on the paper's experiment (babbling, T_max 135 degC, setpoints 10-40 deg); the "
-             "slow free cycle below shows the de-confliction, this experiment does not: the open simulator issue "
-             "(a cooling line with no critical stress) is the lead")
+             "slow free cycle below shows the de-confliction, this experiment does not: the simulator's cooling line "
+             "with no critical stress is the lead")
 
 
 def no_contact_model(mae_N: dict[str, float | None]) -> Finding:
@@ -373,7 +373,7 @@ def proprioceptive_tracking(summaries: dict[str, dict], minutes: float) -> Findi
              "theta_source camera, on the same setpoints and seed",
         reproduced=ratio is not None and ratio <= 1.5,
         figure="error on the estimate / on the camera", value=_num(ratio), bound=1.5,
-        note="the aim the issue sets, not a claim of the paper; the bend sensor's row is in the tracking table",
+        note="smasense's own aim, not a claim of the paper; the bend sensor's row is in the tracking table",
         scenario=PROPRIO_SCENARIO)
 
 

@@ -10,34 +10,20 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import math
 import tomllib
 from pathlib import Path
 
 from smasense.rig.sim import SimParams
 from smasense.rig.sim.document import parse
 from smasense.rig.sim.rig import coupling_of
+from smasense.tomltext import value
 from smasense.twin.identify import FREE, Fit, code_version
 from smasense.twin.replay import RIG, Twin
 
 
-def _value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        if isinstance(v, float) and not math.isfinite(v):
-            return '"nan"'
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{json.dumps(k)} = {_value(x)}" for k, x in v.items()) + " }"
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    return json.dumps(str(v))          # a TOML basic string is a JSON string
-
-
 def _table(name: str, values: dict) -> str:
     lines = [f"[{name}]"]
-    lines += [f"{json.dumps(k)} = {_value(v)}" for k, v in values.items() if v is not None]
+    lines += [f"{json.dumps(k)} = {value(v)}" for k, v in values.items() if v is not None]
     return "\n".join(lines)
 
 
