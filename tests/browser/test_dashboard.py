@@ -112,11 +112,23 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     page.click("#start-run")
     page.wait_for_function("document.getElementById('run-progress').value > 20", timeout=20000)
     assert "setpoint" in page.text_content("#run-progress-text")
-    page.wait_for_function(
-        "(() => { const y = document.getElementById('chart-theta').data.find((d) => d.name === 'setpoint').y;"
-        " return y.length > 0 && y[y.length - 1] !== null; })()",
-        timeout=10000,
-    )
+    # the charts redraw at most once per eight times their last draw's cost (charts.js, DRAW_BUDGET): on a
+    # loaded machine at 100x a draw has taken seconds, and 10 s once passed with the setpoint not yet drawn
+    # (CI, 2026-12-25); the bound is the run's own, as for the waits above
+    try:
+        page.wait_for_function(
+            "(() => { const y = document.getElementById('chart-theta').data.find((d) => d.name === 'setpoint').y;"
+            " return y.length > 0 && y[y.length - 1] !== null; })()",
+            timeout=30000,
+        )
+    except Exception as exc:  # what the page held and drew, for the failure's report
+        seen = page.evaluate(
+            "(() => { const s = window.smasense, y = s.series.setpoint || [];"
+            " const d = document.getElementById('chart-theta').data.find((t) => t.name === 'setpoint').y;"
+            " return {buffered: s.t.length, last_setpoints: y.slice(-3), drawn: d.slice(-3), dirty: s.dirty,"
+            " stream_run: s.streamRun, frame_ms: s.frameMs.slice(-5)}; })()"
+        )
+        raise AssertionError(f"the setpoint was not drawn: {seen}") from exc
     # the click's own wait for navigations it might start is a round trip to a renderer that, at 100x on a
     # loaded machine, once took over 30 s to answer (CI, 2026-12-25): the page's answer is waited on below
     page.click("#stop-run", no_wait_after=True)
