@@ -23,6 +23,7 @@ import tempfile
 import numpy as np
 
 from smasense.estimation.document import model_from_document
+from smasense.estimation.poly import fit_poly
 from smasense.estimation.registry import Registry
 from smasense.storage.db import Storage
 
@@ -46,16 +47,30 @@ def lead(t: np.ndarray, T: np.ndarray, tau_s: float, filter_s: float) -> np.ndar
     return out
 
 
+def free_pose(src: Storage, free_N: float = 0.005):
+    """The pose the limb's own heating explains: a cubic of (T, R) fitted on the training runs' free rows."""
+    rows = [np.column_stack([src.sample_arrays(r)[c] for c in ("T", "R", "theta", "F_ext")]) for r in (2, 3, 4, 5, 6)]
+    d = np.vstack(rows)
+    d = d[np.isfinite(d).all(1) & (d[:, 3] < free_N)]
+    return fit_poly(d[:, :2], d[:, 2], ["T", "R"], 3)
+
+
 def refit(db: str, variant: str, tau_s: float, filter_s: float) -> dict:
     src = Storage(f"sqlite:///{db}")
     st = Storage(f"sqlite:///{tempfile.mkdtemp()}/refit.db")
     try:
         ids = {}
+        pose = free_pose(src) if variant == "residual" else None
         for rid in (2, 3, 4, 5, 6, 7):
             a = src.sample_arrays(rid)
             data = np.column_stack([a[c] for c in COLUMNS])
             if variant == "lead":
                 data[:, 1] = lead(a["t"], a["T"], tau_s, filter_s)
+            if pose is not None:     # theta replaced by how far the limb is from the pose its heating explains
+                ok = np.isfinite(data[:, 1:3]).all(1)
+                free = np.full(len(data), np.nan)
+                free[ok] = pose.predict(data[ok, 1:3])
+                data[:, 3] = data[:, 3] - free
             ids[rid] = st.import_table("imported", {}, COLUMNS, data)["id"]
         reg = Registry(st)
         m = reg.fit(kind="contact_force", run_ids=[ids[r] for r in (2, 3, 4, 5, 6)], inputs=["T", "R", "theta"],
@@ -84,10 +99,11 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tau-s", type=float, default=2.6, help="the junction's lag (the simulator's tc_tau_s)")
     ap.add_argument("--filter-s", type=float, default=0.5)
+    ap.add_argument("--variants", nargs="+", default=["as_read", "lead"], choices=["as_read", "lead", "residual"])
     ap.add_argument("dbs", nargs="+")
     args = ap.parse_args()
     for db in args.dbs:
-        print(json.dumps({"db": db, **{v: refit(db, v, args.tau_s, args.filter_s) for v in ("as_read", "lead")}}),
+        print(json.dumps({"db": db, **{v: refit(db, v, args.tau_s, args.filter_s) for v in args.variants}}),
               flush=True)
 
 
