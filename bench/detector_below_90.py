@@ -18,7 +18,7 @@ from smasense.control.batch import new_sim_rig, run_plan
 from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.registry import Registry
 from smasense.estimation.threshold import ContactClassifier
-from smasense.paper.reproduce import PushedHold, push_demo
+from smasense.paper.push import PushedHold, push_demo
 from smasense.rig.sim import SimParams
 from smasense.storage.db import Storage
 

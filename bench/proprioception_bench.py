@@ -19,8 +19,9 @@ from pathlib import Path
 
 from smasense.estimation.live_estimator import LiveEstimator
 from smasense.estimation.registry import Registry
+from smasense.paper import campaign
 from smasense.paper import proprioception as proprio
-from smasense.paper import reproduce as rep
+from smasense.paper.pipeline import Context
 from smasense.rig.sim import SimParams
 from smasense.storage import Storage
 from smasense.tasks import Tasks
@@ -43,17 +44,17 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         storage = Storage(f"sqlite:///{Path(d) / 'bench.db'}")
-        ctx = rep.Context(storage, Registry(storage), quick=not args.full, seed=0, sim_params=SimParams(),
+        ctx = Context(storage, Registry(storage), quick=not args.full, seed=0, sim_params=SimParams(),
                           tasks=Tasks(2),
                           real_data=args.real_data, minutes=25.0 if args.full else 5.0)
         out: dict = {"mode": "full" if args.full else "quick"}
         timings = {}
         for stage in (
-            rep.free_cycle,
-            rep.thermal_calibration,
-            rep.no_contact,
+            campaign.free_cycle,
+            campaign.thermal_calibration,
+            campaign.no_contact,
             proprio.pose_model,
-            rep.campaign,
+            campaign.campaign,
             proprio.tracking,
             proprio.true_proprioception,
             proprio.reflex,

@@ -12,7 +12,8 @@ from smasense.control.batch import calibrate_thermal, new_sim_rig
 from smasense.estimation.analyses import operating_limit
 from smasense.estimation.registry import Registry
 from smasense.paper import findings
-from smasense.paper.reproduce import run_campaign, table2_at
+from smasense.paper.campaign import run_campaign
+from smasense.paper.contact import table2_at
 from smasense.rig.sim import SimParams
 from smasense.storage import Storage
 from smasense.tasks import Tasks

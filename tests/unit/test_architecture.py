@@ -99,8 +99,8 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_rooms_the_tree_shows_are_the_ones_written_down():
     rooms = {p.name for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
-    assert rooms == set(ALLOWED) - {"cli", "client"}
-    assert {p.stem for p in PKG.glob("*.py")} == CORE | {"cli", "client"}
+    assert rooms == set(ALLOWED) - {"client"}
+    assert {p.stem for p in PKG.glob("*.py")} == CORE | {"client"}
 
 
 def test_each_room_imports_only_what_it_may():

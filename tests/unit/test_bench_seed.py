@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from smasense.config import Settings
-from smasense.paper import reproduce
+from smasense.paper.pipeline import Context
 from smasense.rig.factory import build_rig
 from smasense.rig.sim.sensors import F_TC_BIAS, F_V_GAIN
 from tests.forkserver import run_cli
@@ -68,7 +68,7 @@ def test_reproduce_runs_every_stage_on_the_bench_it_names():
     from smasense.rig.sim import SimParams
 
     def ctx(**kw):
-        return reproduce.Context(storage=None, registry=None, quick=True, seed=3, sim_params=SimParams(),
+        return Context(storage=None, registry=None, quick=True, seed=3, sim_params=SimParams(),
                                  real_data=Path("/nonexistent"), minutes=5.0, **kw)
 
     assert ctx().bench == 3 and ctx(bench_seed=0).bench == 0

@@ -11,9 +11,11 @@ from pathlib import Path
 import pytest
 
 from smasense.errors import ParamError
-from smasense.paper import reproduce
+from smasense.paper import campaign, contact, reproduce, sensitivity
+from smasense.paper.pipeline import Context, Stage
 from smasense.paper.report import Table, Text
 from smasense.rig.sim import SimParams
+from smasense.tasks import Tasks
 
 
 class Storage:
@@ -27,8 +29,8 @@ class Storage:
         return {"t": t, "T": T, "R": 1.8 - 0.001 * T, "F_sma": 0.01 * T}
 
 
-def context(registry=None, **kw) -> reproduce.Context:
-    return reproduce.Context(
+def context(registry=None, **kw) -> Context:
+    return Context(
         storage=Storage(),
         registry=registry,
         quick=True,
@@ -67,7 +69,7 @@ def test_the_pipeline_is_the_papers_order_of_stages():
 def test_no_operating_limit_means_no_thresholds_at_it_not_the_papers_90C():
     ctx = context(sweep={"limit_T_max": None, "rule": "highest T_max up to which ..."}, knee_C=90.0)
     # registry=None: the stage must not fit anything (an attribute error here would be a fit)
-    result = reproduce.thresholds_at_limit(ctx)
+    result = contact.thresholds_at_limit(ctx)
     assert result.tables == [] and result.summary == {"table2": None}
     (text,) = result.parts
     assert isinstance(text, Text) and "not computed" in text.text and "found no limit" in text.text
@@ -84,12 +86,12 @@ class Registry:
 
 @pytest.fixture
 def no_simulation(monkeypatch):
-    monkeypatch.setattr(reproduce.Tasks, "map", lambda self, fn, jobs: [[] for _ in jobs])
-    monkeypatch.setattr(reproduce, "_store", lambda storage, samples, params, kind="babbling": 1)
+    monkeypatch.setattr(Tasks, "map", lambda self, fn, jobs: [[] for _ in jobs])
+    monkeypatch.setattr(campaign, "store_run", lambda storage, samples, params, kind="babbling": 1)
 
 
 def test_a_fit_the_data_cannot_support_is_a_row_that_says_why(no_simulation):
-    result = reproduce.no_contact(context(Registry(ParamError("regimes", "too few cold samples")), knee_C=90.0))
+    result = campaign.no_contact(context(Registry(ParamError("regimes", "too few cold samples")), knee_C=90.0))
     (table,) = result.parts
     assert isinstance(table, Table) and table.name == "no_contact" and len(table.rows) == 12
     no_model = next(f for f in result.findings if f.claim.startswith("the no-contact model"))
@@ -99,7 +101,7 @@ def test_a_fit_the_data_cannot_support_is_a_row_that_says_why(no_simulation):
 
 def test_a_bug_in_a_stage_is_raised_not_written_into_its_table(no_simulation):
     with pytest.raises(ZeroDivisionError):
-        reproduce.no_contact(context(Registry(ZeroDivisionError("a bug")), knee_C=90.0))
+        campaign.no_contact(context(Registry(ZeroDivisionError("a bug")), knee_C=90.0))
 
 
 def test_the_babbling_branch_gap_tells_a_single_valued_signal_from_a_looped_one():
@@ -164,16 +166,16 @@ def test_a_twins_file_gives_the_simulator_its_identified_supply(tmp_path):
 
 def test_each_swept_constant_takes_the_values_its_source_allows_and_quick_takes_the_cheap_ones():
     p = SimParams()
-    by = {w.name: w for w in reproduce.SWEPT}
+    by = {w.name: w for w in sensitivity.SWEPT}
     assert [u for _, u in by["tc_beta"].updates(p)] == [{"tc_beta": 0.75}, {"tc_beta": 0.80}, {"tc_beta": 0.85}]
     (label, shifted), = by["transformation temperatures' reading"].updates(p)
     assert shifted == {"A_s_C": p.A_s_C - 17.0, "A_f_C": p.A_f_C - 17.0, "M_s_C": p.M_s_C - 17.0,
                        "M_f_C": p.M_f_C - 17.0}, "read off the 172 MPa curves: every temperature 17 degC lower"
     assert [u for _, u in by["sigma_cr reading"].updates(p)] == [{"sigma_cr_MPa": 56.0}]
-    quick = {w.name: [label for label, _ in w.updates(p, quick=True)] for w in reproduce.SWEPT}
+    quick = {w.name: [label for label, _ in w.updates(p, quick=True)] for w in sensitivity.SWEPT}
     assert quick == {"tc_beta": [], "sigma_cr reading": ["56 MPa: with the Wahl factor"],
                      "transformation temperatures' reading": []}
-    assert all(set(w.stages) <= {s.name for s in reproduce.STAGES} for w in reproduce.SWEPT)
+    assert all(set(w.stages) <= {s.name for s in reproduce.STAGES} for w in sensitivity.SWEPT)
 
 
 def test_a_stage_its_data_cannot_support_stops_the_run_with_its_reason_and_keeps_what_came_before(tmp_path,
@@ -196,8 +198,8 @@ def test_a_stage_its_data_cannot_support_stops_the_run_with_its_reason_and_keeps
     def never(ctx):
         raise AssertionError("a stage after the stop ran")
 
-    stages = (rp.Stage("first", lambda c: "first", fine), rp.Stage("contact", lambda c: "contact", starved),
-              rp.Stage("after", lambda c: "after", never))
+    stages = (Stage("first", lambda c: "first", fine), Stage("contact", lambda c: "contact", starved),
+              Stage("after", lambda c: "after", never))
     monkeypatch.setattr(rp, "stages_until", lambda name: stages)
     rp.reproduce(tmp_path / "out", quick=True)
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())

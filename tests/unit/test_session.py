@@ -157,3 +157,32 @@ def test_supervisors_are_kept_per_actuator_and_restored_from_their_key(tmp_path)
     finally:
         s.close()
         storage.close()
+
+
+def test_a_sink_of_ones_own_subscribes_to_every_tick_and_its_failures_never_stop_the_loop(session):
+    """The session hands each tick to its subscribers (live/subscribers.py): one joins without an edit to the
+    session, sees what the page and the recorder see, and what it raises is counted, not the loop's end."""
+    seen, broken = [], []
+
+    def fails(doc):
+        broken.append(doc.t_session)
+        raise RuntimeError("a sink that breaks")
+
+    stop_seen = session.subscribe(seen.append)
+    stop_fails = session.subscribe(fails)
+    wait_ticks(session, 10)
+    stop_fails()
+    n_broken = len(broken)
+    assert session.subscriber_errors == n_broken >= 10 and session.tick_errors >= n_broken
+    run = session.start_run("manual", {})                     # a recording run: its documents carry it
+    wait_for(lambda: any(d.run is not None for d in seen), "a tick the run records")
+    stop_seen()
+    n_seen = len(seen)
+    wait_ticks(session, 5)
+    assert len(seen) == n_seen and len(broken) == n_broken, "an unsubscribed sink hears nothing more"
+    free = [d for d in seen if d.run is None]
+    recorded = [d for d in seen if d.run is not None]
+    assert free and all(d.idx is None and d.sample["t"] == d.t == d.t_session for d in free)
+    assert [d.idx for d in recorded] == list(range(recorded[0].idx, recorded[0].idx + len(recorded)))
+    assert all(d.run.id == run["id"] for d in recorded)
+    assert session.last_sample["t"] >= 0.0, "the loop went on through every failure"

@@ -243,8 +243,8 @@ class BabblingPlan:
         p = self.params
         self.limbs = p.check_layout(self.layout)
         self.setpoints = p.setpoint_lists(self.limbs, self.layout)
-        self._coils = {limb.name: [(a.name, a.side) for a in self.layout.actuators if a.limb == limb.name]
-                       for limb in self.layout.limbs}
+        self._actuators = {limb.name: [(a.name, a.side) for a in self.layout.actuators if a.limb == limb.name]
+                           for limb in self.layout.limbs}
         sides = {limb: self.layout.sides(limb) for limb in self.limbs}
         self._pi = {limb: _PI(p.kp, p.ki, -self.V_max if -1 in sides[limb] else 0.0,
                               self.V_max if 1 in sides[limb] else 0.0, self.dt_s) for limb in self.limbs}
@@ -257,7 +257,7 @@ class BabblingPlan:
         self._last_hold = max(math.ceil(self.total_s / p.hold_s) - 1, 0)
         # what command() walks every tick, per babbled limb, and every actuator at rest
         self._rows = tuple((limb, self.setpoints[limb], self._pi[limb], self.tracking[limb], self._theta[limb],
-                            self._truth[limb], self._coils[limb], self._reset[limb]) for limb in self.limbs)
+                            self._truth[limb], self._actuators[limb], self._reset[limb]) for limb in self.limbs)
         self._off = {a.name: 0.0 for a in self.layout.actuators}
         self._total_s = self.total_s
 
@@ -281,7 +281,7 @@ class BabblingPlan:
         sps: dict[str, float | None] = {}
         bias = self.params.bias_V if self.params.mode == "co_contraction" else None
         hold = min(int(t_s // self.params.hold_s), self._last_hold)
-        for limb, sp_list, pi, tracking, c_theta, c_truth, coils, reset in self._rows:
+        for limb, sp_list, pi, tracking, c_theta, c_truth, actuators, reset in self._rows:
             sp = sp_list[hold % len(sp_list)]
             if self._last_sp.get(limb) != sp:
                 if reset:
@@ -290,7 +290,7 @@ class BabblingPlan:
             theta = sample.get(c_theta)
             tracking.observe(t_s, sp, sample.get(c_truth), theta)
             c = pi(None if theta is None else sp - theta)
-            for name, side in coils:
+            for name, side in actuators:
                 drive = max(side * c, 0.0)
                 if bias is not None:
                     drive += bias

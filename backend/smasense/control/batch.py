@@ -170,3 +170,31 @@ def simulate_press_test(*, seed: int, rate_hz: float = 20.0, sim_params: SimPara
     rig = new_sim_rig(seed, params=sim_params, instrument_seed=instrument_seed)
     samples, _ = run_plan(rig, PressTestPlan(rig, seed=seed, **plan_kw), rate_hz=rate_hz)
     return samples
+
+
+SIMULATE_KINDS = ("babbling", "thermal_calibration", "contact_test")
+
+
+def simulate(kind: str, *, duration_s: float, seed: int, rate_hz: float = 20.0, sim_params: SimParams | None = None,
+             instrument_seed: int | None = None, T_max: float = 100.0, gamma: float = 0.8, hold_s: float = 60.0,
+             plate_mm: float | None = None, thermal_model: ThermalModel | None = None,
+             estimator: TickEstimator | None = None, progress=None) -> tuple[list[Sample], dict]:
+    """One dataset of ``kind`` (:data:`SIMULATE_KINDS`) on the one-coil simulated rig, ``duration_s`` of rig time:
+    babbling under the supervisor (``T_max``, ``gamma``, ``hold_s`` per setpoint, the plate at ``plate_mm``;
+    ValueError for parameters a babbling run refuses), a thermal calibration (nine holds), or voltage holds with
+    finger pushes (``contact_test``, five holds). Returns the samples and how the run ended."""
+    if kind == "babbling":
+        params = BabblingParams(T_max=T_max, plate_mm=plate_mm, duration_s=duration_s, seed=seed, hold_s=hold_s,
+                                gamma=gamma)
+        return simulate_babbling(params, seed=seed, rate_hz=rate_hz, progress=progress, sim_params=sim_params,
+                                 thermal_model=thermal_model, estimator=estimator, instrument_seed=instrument_seed)
+    if kind == "contact_test":
+        samples = simulate_press_test(seed=seed, rate_hz=rate_hz, sim_params=sim_params, hold_s=duration_s / 5,
+                                      instrument_seed=instrument_seed)
+        return samples, {"end_reason": "completed"}
+    if kind == "thermal_calibration":
+        rig = new_sim_rig(seed, plate_mm=plate_mm, params=sim_params, instrument_seed=instrument_seed)
+        _, samples = calibrate_thermal(rig, rate_hz=rate_hz, params=ThermalCalibrationParams(hold_s=duration_s / 9),
+                                       progress=progress)
+        return samples, {"end_reason": "completed"}
+    raise ValueError(f"no simulated kind {kind!r}: the kinds are {', '.join(SIMULATE_KINDS)}")

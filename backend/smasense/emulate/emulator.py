@@ -38,6 +38,16 @@ from smasense.tomltext import value
 log = logging.getLogger(__name__)
 
 
+def fault_from_spec(spec: str) -> dict:
+    """A fault named as ``smasense emulate --fault`` names it, as the body :meth:`Emulator.set_faults` takes:
+    ``psu.mute``, ``thermocouple.silent``; with several instruments of a kind, ``thermocouple.fwd.silent``."""
+    group, _, rest = spec.partition(".")
+    name, _, fault = rest.rpartition(".")
+    if not group or not fault:
+        raise ValueError(f"{spec!r} is not GROUP.FAULT or GROUP.NAME.FAULT (psu.mute, thermocouple.fwd.silent)")
+    return {group: {name: {fault: True}} if name else {fault: True}}
+
+
 def inline_table(fields: dict[str, Any]) -> str:
     """A rig file's entry as an inline table (its keys bare, as the docs write them)."""
     return "{ " + ", ".join(f"{k} = {value(v)}" for k, v in fields.items()) + " }"

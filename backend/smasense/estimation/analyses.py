@@ -15,21 +15,11 @@ import numpy as np
 
 from smasense import limits
 from smasense.errors import ParamError
+from smasense.estimation import training
 from smasense.estimation.document import FAMILIES, feature_names, model_from_document
 from smasense.estimation.evaluator import Evaluator
 from smasense.estimation.hysteresis import branch_gap, branches
 from smasense.estimation.poly import FitError, term_exponents
-from smasense.estimation.training import (
-    TARGETS,
-    check_request,
-    check_runs,
-    check_work,
-    family_fit,
-    fit_and_validate,
-    fit_cost_s,
-    load_dataset,
-    requested_play,
-)
 from smasense.estimation.validation import EXTRAPOLATION_RULE, NORMALISED_FLOOR_N, cross_validate
 from smasense.layout import Layout, split_column
 from smasense.storage import Storage
@@ -58,17 +48,16 @@ def families_work(storage: Storage, run_ids: list[int], *, kind: str, inputs: li
     """:func:`compare_families` checked now (a ParamError names what is wrong) and run later: the work,
     which reports each fit to ``steps`` (a job, :mod:`smasense.live.jobs`) when it is given one."""
     for family in families:
-        check_request(inputs, degree, folds, family)
-    target = target or TARGETS[kind]
+        training.check_request(inputs, degree, folds, family)
+    target = target or training.TARGETS[kind]
     if target in inputs:
         raise ParamError("inputs", f"{target} is the target; it cannot also be an input")
     # one load for every family: the same rows; poly sees the inputs alone
-    spec = requested_play("history", inputs, play_options) if any(f != "poly" for f in families) \
-        else requested_play("poly", inputs, play_options)
-    n_rows = min(check_runs(storage, run_ids), max_samples)
-    n_play = len(spec.radii) if spec else 0
-    check_work(sum(fit_cost_s(n_rows, folds, f, len(inputs), degree, 0 if f == "poly" else n_play) for f in families),
-               f"this comparison ({n_rows} samples, {folds} folds, {len(families)} families)")
+    spec = training.requested_play("history", inputs, play_options) if any(f != "poly" for f in families) \
+        else training.requested_play("poly", inputs, play_options)
+    training.check_fit_work(storage, run_ids, families=families, fits=folds, n_inputs=len(inputs), degree=degree,
+                            n_play=len(spec.radii) if spec else 0, max_rows=max_samples,
+                            what=f"this comparison ({{rows}} samples, {folds} folds, {len(families)} families)")
     return partial(_compare_families, storage, run_ids, kind, inputs, target, degree, folds, shuffle, families,
                    spec, max_samples, preview_points)
 
@@ -78,15 +67,15 @@ def _compare_families(storage: Storage, run_ids: list[int], kind: str, inputs: l
                       steps: Steps | None) -> dict:
     if steps is not None:
         steps.begin("loading the runs", total=len(families) * (folds + 1))
-    full = load_dataset(storage, run_ids, inputs, target, None, spec, with_branches=True).strided(max_samples)
+    full = training.load_dataset(storage, run_ids, inputs, target, None, spec, with_branches=True).strided(max_samples)
     out, preview = [], None
     for family in families:
         ds = full.inputs_only() if family == "poly" else full
         t0 = time.perf_counter()
         before = None if steps is None else partial(steps.step, f"fitting {family} ({folds} folds and the whole)")
         try:
-            _, cv = fit_and_validate(ds, degree, cold=None, folds=folds, shuffle=shuffle, family=family,
-                                     before_fit=before)
+            _, cv = training.fit_and_validate(ds, degree, cold=None, folds=folds, shuffle=shuffle, family=family,
+                                              before_fit=before)
         except ParamError as exc:
             out.append({"family": family, "error": str(exc), "field": exc.field})
             continue
@@ -168,13 +157,13 @@ def sweep_work(storage: Storage, run_ids: list[int], *, T_max_from: float, T_max
     if n_levels > limits.MAX_SWEEP_LEVELS:
         raise ParamError("step", f"{n_levels} levels: at most {limits.MAX_SWEEP_LEVELS}")
     levels = T_max_from + step * np.arange(n_levels)
-    check_request(["T", "R", "theta"], degree, folds, family)
-    n_rows = check_runs(storage, run_ids)
+    training.check_request(["T", "R", "theta"], degree, folds, family)
+    training.check_runs(storage, run_ids)             # before the columns are looked up in them
     col = sweep_columns(storage, run_ids, actuator)
-    play = None if family == "poly" else requested_play(family, [col["T"], col["theta"]], None)
-    n_play = 0 if play is None else len(play.radii)
-    check_work(fit_cost_s(n_rows, n_levels * 2 * folds, family, 2, degree, n_play),
-               f"this sweep ({n_rows} samples, {n_levels} levels x 2 signal sets x {folds} folds)")
+    play = None if family == "poly" else training.requested_play(family, [col["T"], col["theta"]], None)
+    training.check_fit_work(storage, run_ids, families=(family,), fits=n_levels * 2 * folds, n_inputs=2,
+                            degree=degree, n_play=0 if play is None else len(play.radii),
+                            what=f"this sweep ({{rows}} samples, {n_levels} levels x 2 signal sets x {folds} folds)")
     return partial(_sweep, storage, run_ids, levels, degree, folds, shuffle, tolerance, family, actuator, col)
 
 
@@ -186,13 +175,13 @@ def _sweep(storage: Storage, run_ids: list[int], levels: np.ndarray, degree: int
     # each signal set with its own play-operator features (the play operators driven by T, or by R)
     sets, loaded = {}, {}
     for name, inputs in (("T_theta", [Tc, thc]), ("R_theta", [Rc, thc])):
-        spec = requested_play(family, inputs, None)
+        spec = training.requested_play(family, inputs, None)
         if spec not in loaded:                    # poly: both sets read the same rows
-            loaded[spec] = load_dataset(storage, run_ids, [Tc, Rc, thc], col["F_ext"], None, spec)
+            loaded[spec] = training.load_dataset(storage, run_ids, [Tc, Rc, thc], col["F_ext"], None, spec)
         ds = loaded[spec]
         cols = [0 if name == "T_theta" else 1, 2, *range(3, ds.X.shape[1])]
         names = inputs + (spec.names if spec else [])
-        sets[name] = (ds.X[:, cols], family_fit(family, names, degree, None), inputs)
+        sets[name] = (ds.X[:, cols], training.family_fit(family, names, degree, None), inputs)
     T, F = ds.X[:, 0], ds.y
     need = len(term_exponents(["T", "theta"], degree)) * 3
     rows, limit, holding = [], None, True

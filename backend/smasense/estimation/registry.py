@@ -23,12 +23,11 @@ from smasense.estimation.threshold import best, default_thresholds, sweep
 from smasense.estimation.training import (
     SELF_SENSING,
     TARGETS,
+    check_fit_work,
     check_request,
     check_runs,
-    check_work,
     family_fit,
     fit_and_validate,
-    fit_cost_s,
     load_dataset,
     requested_play,
 )
@@ -94,9 +93,10 @@ class Registry:
             bounds = regime_bounds(inputs, cold or PAPER_COLD)
             if bounds is None:
                 raise ParamError("regimes", "a regime split needs T or R among the inputs")
-        rows = check_runs(self.storage, run_ids)
-        check_work(fit_cost_s(rows, folds + 1, family, len(inputs), degree, len(spec.radii) if spec else 0) * (
-            2 if regimes == "auto" and bounds is not None else 1), f"this fit ({rows} samples, {folds} folds)")
+        check_fit_work(self.storage, run_ids, families=(family,),
+                       fits=(folds + 1) * (2 if regimes == "auto" and bounds is not None else 1),
+                       n_inputs=len(inputs), degree=degree, n_play=len(spec.radii) if spec else 0,
+                       what=f"this fit ({{rows}} samples, {folds} folds)")
         ds = load_dataset(self.storage, run_ids, inputs, target, T_max, spec)
         regime_note = None
         try:

@@ -1,7 +1,8 @@
 """The session owns one rig and runs its fixed-rate control loop, with safety in the loop.
 
-The loop runs on its own thread. It never waits on the web server or the database: samples leave
-through the recorder's queue (batched writes) and the broadcaster (per-viewer, drop-oldest).
+The loop runs on its own thread. It never waits on the web server or the database: each tick's sample leaves
+as a :class:`~smasense.live.subscribers.TickDocument` to the session's subscribers (the recorder's queue,
+the run's markers, the broadcaster, the ring of recent samples; a caller's own through :meth:`Session.subscribe`).
 Requests from the API only set what the loop reads at its next tick, through the session's parts:
 
 - :class:`~smasense.live.runs.Runs` (``session.runs``): the run lifecycle;
@@ -22,6 +23,7 @@ import threading
 import time
 import uuid
 from collections import deque
+from typing import Callable
 
 from smasense.columns import UNITS, Sample
 from smasense.control.plans import Plan
@@ -41,6 +43,7 @@ from smasense.live.markers import Markers
 from smasense.live.outputs import OperatorCommands
 from smasense.live.ring import SampleRing
 from smasense.live.runs import ActiveRun, Runs, start_notice
+from smasense.live.subscribers import Subscriber, TickDocument
 from smasense.rig.base import Rig, RigError
 from smasense.safety import nominal_problem
 from smasense.storage import Storage
@@ -98,6 +101,22 @@ class Session:
         self.recent = SampleRing(
             max(2, min(int(recent_s * rate_hz), 5_000_000)), layout.columns()
         )  # GET /api/stream/history
+        # who each tick's sample goes to: the session's own (what they raise is the tick's failure), then the
+        # subscribers callers add (live/subscribers.py)
+        self._own: tuple[Subscriber, ...] = (self._record, self._mark, self._publish, self._remember)
+        self._subscribers: tuple[Subscriber, ...] = ()
+        self.subscriber_errors = 0
+
+    def subscribe(self, subscriber: Subscriber) -> Callable[[], None]:
+        """``subscriber(doc)`` for every tick from the next on (:mod:`smasense.live.subscribers`); returns the
+        call that unsubscribes it."""
+        with self.runs.lock:
+            self._subscribers = (*self._subscribers, subscriber)
+
+        def unsubscribe() -> None:
+            with self.runs.lock:
+                self._subscribers = tuple(s for s in self._subscribers if s is not subscriber)
+        return unsubscribe
 
     # --- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -143,8 +162,8 @@ class Session:
 
     @property
     def tick_errors(self) -> int:
-        """Ticks that raised, plus ticks whose live estimate failed."""
-        return self.loop_errors + self.control.estimator_errors
+        """Ticks that raised, plus ticks whose live estimate failed, plus a subscriber's failures."""
+        return self.loop_errors + self.control.estimator_errors + self.subscriber_errors
 
     def state(self) -> dict:
         return status.state(self)
@@ -351,29 +370,55 @@ class Session:
                     for firing in arm.take_for_run(rid):
                         self._record_firing(target, limb, firing)
 
-        if rec is not None and t_run is not None:
-            t = sample["t"] = round(t_run, 9)
-            self.recorder.submit(rec.id, rec.idx, sample)
-            rec.idx += 1
-            rec.last_t = t
-            for marker in rec.markers.observe(t, sample, limiting=tick.limiting, fault=fault):
-                self.runs.annotate(rec, marker)
-            self.broadcaster.publish(rec.id, sample, acquired)
-            if rec.plan is not None:
-                if t_run - rec.last_progress_t >= 1.0:
-                    rec.last_progress_t = t_run
-                    self.broadcaster.event("progress", run_id=rec.id, **rec.plan.progress(t_run))
-                if rec.plan.done(t_run):
-                    rec.end.request(RunStatus.COMPLETED, "plan finished")
+        t_session = round(t_rig - (self._t_session0 or 0.0), 9)
+        recording = rec is not None and t_run is not None
+        idx = None
+        if recording:
+            assert rec is not None and t_run is not None
+            t = rec.last_t = round(t_run, 9)
+            idx, rec.idx = rec.idx, rec.idx + 1
         else:
-            sample["t"] = round(t_rig - (self._t_session0 or 0.0), 9)
-            self.broadcaster.publish(None, sample, acquired)
-        self.recent.append(round(t_rig - (self._t_session0 or 0.0), 9), rec.id if rec is not None else None, sample)
+            t = t_session
+        sample["t"] = t
+        self._hand_out(TickDocument(sample, t, rec if recording else None, idx, t_session, acquired, tick.limiting,
+                                    fault))
+        if recording and rec is not None and rec.plan is not None and t_run is not None:
+            if t_run - rec.last_progress_t >= 1.0:
+                rec.last_progress_t = t_run
+                self.broadcaster.event("progress", run_id=rec.id, **rec.plan.progress(t_run))
+            if rec.plan.done(t_run):
+                rec.end.request(RunStatus.COMPLETED, "plan finished")
         if fault is not None and run is not None:
             run.end.request(RunStatus.ABORTED, fault)      # after recording the tick that faulted
         self.last_sample = sample
         self._end_run_if_requested(run)
         self.interlock.acknowledge_stop()
+
+    # --- the tick's document, to each subscriber --------------------------------------------------
+    def _hand_out(self, doc: TickDocument) -> None:
+        for own in self._own:
+            own(doc)
+        for subscriber in self._subscribers:
+            try:
+                subscriber(doc)
+            except Exception:
+                self.subscriber_errors += 1
+                log.exception("tick subscriber %r failed", subscriber)
+
+    def _record(self, doc: TickDocument) -> None:
+        if doc.run is not None and doc.idx is not None:
+            self.recorder.submit(doc.run.id, doc.idx, doc.sample)
+
+    def _mark(self, doc: TickDocument) -> None:
+        if doc.run is not None:
+            for marker in doc.run.markers.observe(doc.t, doc.sample, limiting=doc.limiting, fault=doc.fault):
+                self.runs.annotate(doc.run, marker)
+
+    def _publish(self, doc: TickDocument) -> None:
+        self.broadcaster.publish(doc.run.id if doc.run is not None else None, doc.sample, doc.acquired_unix)
+
+    def _remember(self, doc: TickDocument) -> None:
+        self.recent.append(doc.t_session, doc.run.id if doc.run is not None else None, doc.sample)
 
     def _reflex_bookkeeping(self, reflexes: list[tuple[str, ReflexArm]], run: ActiveRun | None, cut_s: float) -> None:
         """A firing on this tick gets its cut latency (reading to the floored command's return) and an

@@ -30,8 +30,9 @@ from typing import Callable
 
 import numpy as np
 
+from smasense.paper.pipeline import DATA_STOPS
 from smasense.paper.report import BANNER, Report
-from smasense.paper.reproduce import DATA_STOPS, reproduce
+from smasense.paper.reproduce import reproduce
 from smasense.rig.sim import SimParams
 from smasense.rig.sim.kernel import CouplingParams
 from smasense.tasks import Tasks

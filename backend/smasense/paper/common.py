@@ -29,6 +29,11 @@ def outside_note(extrapolation: dict | None) -> str:
 OUTSIDE = "rows outside the training range (CV, folds marked; MAE without them)"
 
 
+def or_none(v) -> str:
+    """A number for a title, or ``none`` where a stage found none (the T_max sweep's limit)."""
+    return "none" if v is None else f"{v:g}"
+
+
 def babble_job(job: tuple) -> list[dict]:
     """One babbling run (a task): (params dict, seed, thermal model, sim params,
     instrument seed[, extra]); ``extra``: a pose model document to run live (``pose``, it fills

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import logging
-import math
 import threading
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
-from sqlalchemy import create_engine, event, func, insert, select
+from sqlalchemy import create_engine, event, select
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import sessionmaker
 
@@ -19,9 +18,8 @@ from smasense.errors import ModelNotFound, RunNotFound
 from smasense.layout import split_column
 from smasense.lifecycle import RUN_ACTIVE, RUN_INITIAL, RunStatus
 from smasense.storage import migrate
+from smasense.storage.samples import FETCH_ROWS, SampleStore, sample_table, store_for
 from smasense.storage.tables import (
-    BLOCK_TABLE,
-    SAMPLE_TABLE,
     AnnotationRow,
     ModelRow,
     RunRow,
@@ -32,7 +30,6 @@ from smasense.storage.tables import (
 log = logging.getLogger(__name__)
 
 ACTIVE_STATUSES = tuple(s.value for s in RUN_ACTIVE)
-FETCH_ROWS = 1000          # samples read per block: the interpreter is free for the control loop between blocks
 
 
 def thermal_to_dict(row: ThermalModelRow, *, preview: bool = False) -> dict:
@@ -76,7 +73,6 @@ def make_engine(url: str) -> Engine:
     return create_engine(url, pool_pre_ping=True)
 
 
-BLOCK_ROWS = 10_000      # an imported run's samples per stored block (the recorder writes one per batch)
 
 
 def _own_columns(columns) -> list[str] | None:
@@ -87,34 +83,6 @@ def _own_columns(columns) -> list[str] | None:
     if not columns or columns[0] != "t" or len(set(columns)) != len(columns):
         raise ValueError(f"a run's columns start with t and are distinct: {columns[:5]}...")
     return columns
-
-
-def sample_table(rows: list[Sample], names) -> np.ndarray:
-    """Samples as a float64 table: ``out[k, j]`` is row k's ``names[j]``, NaN where it is None."""
-    return np.array([[np.nan if (v := r.get(c)) is None else v for c in names] for r in rows],
-                    dtype="<f8").reshape(len(rows), len(names))
-
-
-def _insert_block(conn, run_id: int, first_idx: int, rows: list[Sample], columns) -> None:
-    a = sample_table(rows, columns)
-    a[~np.isfinite(a)] = np.nan
-    conn.execute(insert(BLOCK_TABLE), {"run_id": run_id, "first_idx": first_idx, "n_rows": len(rows),
-                                       "data": a.tobytes()})
-
-
-def _count(conn, run_id: int) -> int:
-    """Samples stored for a run, in either table."""
-    plain = conn.scalar(select(func.count()).select_from(SAMPLE_TABLE).where(SAMPLE_TABLE.c.run_id == run_id)) or 0
-    blocks = conn.scalar(select(func.coalesce(func.sum(BLOCK_TABLE.c.n_rows), 0))
-                         .where(BLOCK_TABLE.c.run_id == run_id)) or 0
-    return int(plain) + int(blocks)
-
-
-def _clean(value: Any) -> float | None:
-    if value is None:
-        return None
-    value = float(value)
-    return value if math.isfinite(value) else None
 
 
 def run_to_dict(row: RunRow) -> dict:
@@ -218,7 +186,7 @@ class Storage:
                 raise RunNotFound(f"run {run_id} not found")
             row.status = RunStatus(row.status).check(status).value
             row.end_reason, row.ended_at = reason, utcnow()
-            row.n_samples = _count(db, run_id)
+            row.n_samples = store_for(row.columns).count(db, run_id)
             if summary is not None:
                 row.summary = summary
             out = run_to_dict(row)
@@ -235,7 +203,7 @@ class Storage:
                 row.status = RunStatus(row.status).check(RunStatus.INTERRUPTED).value
                 row.end_reason = "server stopped before the run finished"
                 row.ended_at = row.ended_at or utcnow()
-                row.n_samples = _count(db, row.id)
+                row.n_samples = store_for(row.columns).count(db, row.id)
             return [r.id for r in rows]
 
     def import_run(self, kind: str, params: dict, rows: list[Sample], *, units: dict | None = None,
@@ -255,37 +223,13 @@ class Storage:
         now = utcnow()
         own = _own_columns(columns)
         n = int(data.shape[0])
-        where = {c: j for j, c in enumerate(names)}
         with self._sessions.begin() as db:
             row = RunRow(kind=kind, status="completed", created_at=now, started_at=now, ended_at=now, rig_id="import",
                          params=params, rig=rig or {"kind": "import"}, units=units, n_samples=n,
                          end_reason="imported", columns=own)
             db.add(row)
             db.flush()
-            conn = db.connection()
-            if own is not None:
-                pick = [where.get(c) for c in own]
-                for start in range(0, n, BLOCK_ROWS):
-                    part = data[start:start + BLOCK_ROWS]
-                    block = np.full((len(part), len(own)), np.nan, dtype="<f8")
-                    for j, k in enumerate(pick):
-                        if k is not None:
-                            block[:, j] = part[:, k]
-                    block[~np.isfinite(block)] = np.nan
-                    conn.execute(insert(BLOCK_TABLE), {"run_id": row.id, "first_idx": start, "n_rows": len(part),
-                                                       "data": block.tobytes()})
-                    if progress:
-                        progress(min(start + BLOCK_ROWS, n), n)
-                return run_to_dict(row)
-            known = [(c, where[c]) for c in COLUMNS if c in where]
-            for start in range(0, n, 5000):
-                part = data[start:start + 5000]
-                conn.execute(insert(SAMPLE_TABLE), [{"run_id": row.id, "idx": start + k,
-                                                     **dict.fromkeys(COLUMNS),
-                                                     **{c: _clean(values[j]) for c, j in known}}
-                                                    for k, values in enumerate(part.tolist())])
-                if progress:
-                    progress(min(start + 5000, n), n)
+            store_for(own).insert_table(db.connection(), row.id, names, data, progress)
             return run_to_dict(row)
 
     # --- thermal models -------------------------------------------------------------------------
@@ -439,28 +383,23 @@ class Storage:
 
     # --- samples ------------------------------------------------------------------------------
     def insert_samples(self, rows: Iterable[tuple[int, int, Sample]]) -> int:
-        """Insert ``(run_id, idx, sample)`` rows in one transaction (a run with its own columns gets
-        its rows as one block per call: consecutive ``idx``, as the recorder writes them)."""
-        plain: list[dict] = []
-        own: dict[int, tuple[tuple[str, ...], list[tuple[int, Sample]]]] = {}
+        """Insert ``(run_id, idx, sample)`` rows in one transaction, each run's in index order (a run with its
+        own columns gets them as one block per call: consecutive ``idx``, as the recorder writes them)."""
+        by_run: dict[int, list[tuple[int, Sample]]] = {}
         for run_id, idx, s in rows:
-            cols = self.columns_of(run_id)
-            if cols is None:
-                plain.append({"run_id": run_id, "idx": idx, **{c: _clean(s.get(c)) for c in COLUMNS}})
-            else:
-                own.setdefault(run_id, (cols, []))[1].append((idx, s))
-        if not plain and not own:
+            by_run.setdefault(run_id, []).append((idx, s))
+        if not by_run:
             return 0
+        stores = {run_id: self.store(run_id) for run_id in by_run}         # RunNotFound before anything is written
         with self.engine.begin() as conn:
-            if plain:
-                conn.execute(insert(SAMPLE_TABLE), plain)
-            for run_id, (cols, items) in own.items():
+            for run_id, items in by_run.items():
                 items.sort(key=lambda item: item[0])
-                first = items[0][0]
-                if items[-1][0] - first != len(items) - 1:
-                    raise ValueError(f"run {run_id}: a block needs consecutive sample indices")
-                _insert_block(conn, run_id, first, [s for _, s in items], cols)
-        return len(plain) + sum(len(items) for _, items in own.values())
+                stores[run_id].insert(conn, run_id, items)
+        return sum(len(items) for items in by_run.values())
+
+    def store(self, run_id: int) -> SampleStore:
+        """The run's samples' store (:mod:`smasense.storage.samples`), by the columns its record keeps."""
+        return store_for(self.columns_of(run_id))
 
     def columns_of(self, run_id: int) -> tuple[str, ...] | None:
         """A run's own sample columns, or None for the one-coil contract (kept: they never change)."""
@@ -474,26 +413,10 @@ class Storage:
 
     def count_samples(self, run_id: int) -> int:
         with self.engine.connect() as conn:
-            return _count(conn, run_id)
+            return self.store(run_id).count(conn, run_id)
 
     def iter_samples(self, run_id: int, chunk: int = FETCH_ROWS) -> Iterator[Sample]:
-        own = self.columns_of(run_id)
-        if own is not None:
-            yield from self._iter_blocks(run_id, own)
-            return
-        cols = [SAMPLE_TABLE.c[c] for c in COLUMNS]
-        last = -1
-        while True:
-            with self.engine.connect() as conn:
-                rows = conn.execute(
-                    select(SAMPLE_TABLE.c.idx, *cols).where(SAMPLE_TABLE.c.run_id == run_id,
-                                                            SAMPLE_TABLE.c.idx > last)
-                    .order_by(SAMPLE_TABLE.c.idx).limit(chunk)).all()
-            if not rows:
-                return
-            for row in rows:
-                yield dict(zip(COLUMNS, row[1:]))
-            last = rows[-1][0]
+        return self.store(run_id).iter(self.engine, run_id, chunk)
 
     def samples(self, run_id: int) -> list[Sample]:
         return list(self.iter_samples(run_id))
@@ -508,26 +431,10 @@ class Storage:
         if cached is not None:
             return cached
         final = self.get_run(run_id)["status"] not in ACTIVE_STATUSES
-        own = self.columns_of(run_id)
-        if own is not None:
-            a = self._block_array(run_id, own)
-            a.setflags(write=False)
-            arrays = {c: a[:, j] for j, c in enumerate(own)}
-            if final:
-                self._keep(run_id, arrays, len(a))
-            return arrays
-        cols = [SAMPLE_TABLE.c[c] for c in COLUMNS]
-        blocks = []
-        with self.engine.connect() as conn:
-            result = conn.execution_options(stream_results=True).execute(
-                select(*cols).where(SAMPLE_TABLE.c.run_id == run_id).order_by(SAMPLE_TABLE.c.idx))
-            # in blocks: converting all rows at once held the interpreter for 330 ms on a 4-hour run,
-            # and the control loop waited that long for its tick (bench/README.md)
-            for part in result.partitions(FETCH_ROWS):
-                blocks.append(np.array(part, dtype=float).reshape(len(part), len(COLUMNS)))   # None -> nan
-        a = np.concatenate(blocks) if blocks else np.zeros((0, len(COLUMNS)))
+        store = self.store(run_id)
+        a = store.array(self.engine, run_id)
         a.setflags(write=False)               # shared by every caller of a cached run
-        arrays = {c: a[:, j] for j, c in enumerate(COLUMNS)}
+        arrays = {c: a[:, j] for j, c in enumerate(store.columns)}
         if final:
             self._keep(run_id, arrays, len(a))
         return arrays
@@ -537,29 +444,3 @@ class Storage:
             while self._arrays and sum(len(v["t"]) for v in self._arrays.values()) + n > self.ARRAY_CACHE_SAMPLES:
                 self._arrays.pop(next(iter(self._arrays)))
             self._arrays[run_id] = arrays
-
-    def _block_array(self, run_id: int, columns: tuple[str, ...]) -> np.ndarray:
-        """The run's blocks decoded and stacked, (n, len(columns)), in index order."""
-        parts = []
-        with self.engine.connect() as conn:
-            result = conn.execution_options(stream_results=True).execute(
-                select(BLOCK_TABLE.c.n_rows, BLOCK_TABLE.c.data).where(BLOCK_TABLE.c.run_id == run_id)
-                .order_by(BLOCK_TABLE.c.first_idx))
-            for n, data in result:
-                parts.append(np.frombuffer(data, dtype="<f8").reshape(n, len(columns)))
-        return np.concatenate(parts) if parts else np.zeros((0, len(columns)))
-
-    def _iter_blocks(self, run_id: int, columns: tuple[str, ...]) -> Iterator[Sample]:
-        last = -1
-        while True:
-            with self.engine.connect() as conn:
-                block = conn.execute(select(BLOCK_TABLE.c.first_idx, BLOCK_TABLE.c.n_rows, BLOCK_TABLE.c.data)
-                                     .where(BLOCK_TABLE.c.run_id == run_id, BLOCK_TABLE.c.first_idx > last)
-                                     .order_by(BLOCK_TABLE.c.first_idx).limit(1)).first()
-            if block is None:
-                return
-            first, n, data = block
-            a = np.frombuffer(data, dtype="<f8").reshape(n, len(columns))
-            for row in a.tolist():
-                yield {c: (v if v == v else None) for c, v in zip(columns, row)}
-            last = first

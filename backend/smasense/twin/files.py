@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import tomllib
 from pathlib import Path
 
-from smasense.rig.sim import SimParams
-from smasense.rig.sim.document import parse
+from smasense.rig.sim import SimParams, document
 from smasense.rig.sim.rig import coupling_of
 from smasense.tomltext import value
 from smasense.twin.identify import FREE, Fit, code_version
@@ -78,8 +76,7 @@ def read(path: str | Path) -> tuple[Twin, dict]:
 
 def loads(text: str) -> tuple[Twin, dict]:
     """The twin a TOML text holds and its identification record."""
-    doc = tomllib.loads(text)
-    checked = parse(doc)                                   # the whole file's schema: ParamsFileError names the field
+    doc, checked = document.loads(text)                   # the whole file's schema: ParamsFileError names the field
     if checked.coupling is None:
         return Twin(SimParams(**checked.params)), {}
     base = Twin()

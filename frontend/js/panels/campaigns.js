@@ -1,7 +1,8 @@
 // Campaigns: the current one's state and its buttons.
 
 import { api } from "../api.js";
-import { $ } from "../dom.js";
+import { $, msg } from "../dom.js";
+import { submit } from "../forms.js";
 import { state } from "../state.js";
 
 export async function refreshCampaigns(msg) {
@@ -17,4 +18,14 @@ export async function refreshCampaigns(msg) {
       (c.status === "waiting_operator" ? ` — move the plate to ${c.current.plate_mm} mm, then continue` : "") + (c.reason ? ` — ${c.reason}` : "");
     state.campaignId = c ? c.id : null;
   } catch (e) { console.warn("refresh (campaigns):", e); }
+}
+
+/** Start, stop and confirm a campaign. */
+export function wireCampaigns() {
+  $("camp-start").onclick = async () => {
+    const c = await submit($("camp-form"), (body) => api("POST", "/api/campaigns", body));
+    if (c) { $("camp-state").textContent = `campaign ${c.id} started: ${c.n_runs} runs`; refreshCampaigns(); }
+  };
+  $("camp-stop").onclick = async () => { if (state.campaignId) { await api("POST", `/api/campaigns/${state.campaignId}/stop`).catch((e) => msg("camp-state", e.message)); refreshCampaigns(); } };
+  $("camp-confirm").onclick = async () => { if (state.campaignId) { await api("POST", `/api/campaigns/${state.campaignId}/confirm`); refreshCampaigns(); } };
 }

@@ -1,6 +1,6 @@
 // Estimators: the table and its actions, the model views, the hysteresis view, the T_max sweep.
 
-import { api } from "../api.js";
+import { api, followJob } from "../api.js";
 import { $, esc, msg, PLOT_CONFIG, VIEW_LAYOUT } from "../dom.js";
 import { submit } from "../forms.js";
 import { pickedRuns } from "./runs.js";
@@ -154,4 +154,37 @@ export function showFamilies(r) {
   }
   Plotly.newPlot(pred, lines, VIEW_LAYOUT(`${r.target}: measured (by branch) and each family's out-of-fold prediction`,
     { xaxis: { title: { text: "sample (time order, strided)" } }, yaxis: { title: { text: `${r.target} (${r.unit})` } } }), PLOT_CONFIG);
+}
+
+/** Fit a model, compare the families, show the hysteresis, sweep the operating limit. */
+export function wireModels() {
+  $("fit-model").onclick = async () => {
+    msg("fit-msg", "fitting…");
+    const m = await submit($("fit-form"), (body) => api("POST", "/api/models", { ...body, run_ids: pickedRuns() }));
+    if (!m) { msg("fit-msg", ""); return; }
+    msg("fit-msg", `model ${m.id}: CV MAE ${(m.validation.mae ?? m.validation.mae_N).toFixed(4)} ${m.validation.unit || "N"} on ${m.training.n_samples} samples ${extrapolationNote(m.validation.extrapolation, m.validation.unit || "N")}`);
+    await refreshModels(); showModel(m.id);
+  };
+  $("fam-compare").onclick = async () => {
+    msg("fit-msg", "comparing families (every family fitted on every fold)…");
+    const job = await submit($("fit-form"), (body) => {
+      const keep = ["kind", "inputs", "target", "degree", "folds", "shuffle", "history"];
+      const req = Object.fromEntries(Object.entries(body).filter(([k]) => keep.includes(k)));
+      return api("POST", "/api/analysis/families", { ...req, run_ids: pickedRuns() });
+    });
+    if (!job) { msg("fit-msg", ""); return; }
+    let r;
+    try { r = await followJob(job, "fit-msg", "comparing families"); } catch (e) { msg("fit-msg", e.message); return; }
+    msg("fit-msg", `best: ${r.best}` + (r.gain_over_poly ? `, ${r.gain_over_poly.toFixed(2)}× lower error than poly` : ""));
+    showFamilies(r);
+  };
+  $("hy-show").onclick = showHysteresis;
+  $("ol-run").onclick = async () => {
+    msg("ol-msg", "sweeping…");
+    const job = await submit($("ol-form"), (body) => api("POST", "/api/analysis/operating-limit", { ...body, run_ids: pickedRuns() }));
+    if (!job) { msg("ol-msg", ""); return; }
+    let r;
+    try { r = await followJob(job, "ol-msg", "sweeping T_max"); } catch (e) { msg("ol-msg", e.message); return; }
+    msg("ol-msg", `limit: ${r.limit_T_max === null ? "none" : r.limit_T_max + " °C"} (${r.rule})`); showSweep(r);
+  };
 }

@@ -295,3 +295,70 @@ function showSimLimbs(rig) {
     $("plate-input").value = plate ? plate.plate_mm : "";
   }
 }
+
+/** The limb (and side) a scenario change names: every simulated rig takes them (its only limb by name too). */
+function simWhere(withSide) {
+  const r = state.rig;
+  if (!r || !r.sim) return {};
+  const out = { limb: $("sim-limb").value };
+  if (withSide) out.side = parseInt($("sim-side").value, 10);
+  return out;
+}
+
+/** The output, the emergency stop, the reflex and the simulator's scenario and push. */
+export function wireRig() {
+  $("voltage-slider").oninput = () => { state.voltageEdited = true; $("voltage-input").value = $("voltage-slider").value; };
+  $("voltage-input").oninput = () => { state.voltageEdited = true; $("voltage-slider").value = $("voltage-input").value; };
+  $("reflex-arm").onclick = async () => {
+    const body = { limit_N: Number($("reflex-limit").value) };
+    if (!$("reflex-limb-row").classList.contains("hidden")) body.limb = $("reflex-limb").value;
+    if (!$("reflex-retract-row").classList.contains("hidden") && $("reflex-retract").checked) {
+      body.retract = true;
+      body.retract_s = Number($("reflex-retract-s").value);
+    }
+    try {
+      const r = await api("POST", "/api/reflex", body);
+      msg("reflex-msg", r.warning ? `armed — ${r.warning}` : `armed at ${body.limit_N} N`);
+      refreshRig();
+    } catch (e) { msg("reflex-msg", e.message); }
+  };
+  $("reflex-release").onclick = async () => {
+    try { await api("DELETE", "/api/reflex"); msg("reflex-msg", "released"); refreshRig(); }
+    catch (e) { msg("reflex-msg", e.message); }
+  };
+  $("apply-voltage").onclick = async () => {
+    const value = parseFloat($("voltage-input").value);
+    const board = state.rig && state.rig.rig.board;
+    try {
+      const r = await api("POST", "/api/rig/output", board ? { duty: value } : { voltage: value });
+      state.voltageEdited = false;
+      const name = Object.keys(r.voltage)[0];
+      msg("output-msg", board ? `commanded duty ${r.duty[name]} (${r.voltage[name].toFixed(3)} V of the same power)`
+        : `commanded ${r.voltage[name] ?? r.voltage} V`);
+    } catch (e) { msg("output-msg", e.message); }
+  };
+  $("estop").onclick = async () => {
+    try { await api("POST", "/api/rig/stop"); $("voltage-input").value = 0; $("voltage-slider").value = 0;
+      msg("output-msg", "emergency stop: output at the floor"); refreshRig(); } catch (e) { msg("output-msg", e.message); }
+  };
+  for (const id of ["plate-input", "ambient-input"]) $(id).addEventListener("input", () => { state.scenarioEdited = true; });
+  $("set-plate").onclick = async () => {
+    const v = $("plate-input").value, amb = $("ambient-input").value;
+    const body = { plate_mm: v === "" ? null : parseFloat(v), noise: $("noise-input").checked, ...simWhere(true) };
+    if (amb !== "") body.T_amb_C = parseFloat(amb);
+    try { const r = await api("PUT", "/api/rig/sim", body);
+      state.scenarioEdited = false;
+      const plate = r.plates[body.limb], several = Object.keys(r.plates).length > 1;
+      msg("sim-msg", (several ? `${body.limb}: ` : "") + (!plate || plate.plate_mm === null ? "no plate" : `plate at ${plate.plate_mm} mm` +
+        (plate.side ? ` on side ${plate.side > 0 ? "+1" : "−1"}` : "")) + `, ambient ${r.T_amb_C} °C, noise ${r.noise ? "on" : "off"}`);
+    } catch (e) { msg("sim-msg", e.message); }
+  };
+  $("push").onclick = async () => {
+    const mode = $("push-mode").value, duration_s = parseFloat($("push-duration").value);
+    const body = { ...(mode === "pad" ? { mode, depth_mm: parseFloat($("push-depth").value), duration_s } : { mode, force_N: parseFloat($("push-force").value), duration_s }),
+      ...simWhere(mode === "pad") };
+    try { const r = await api("POST", "/api/rig/sim/push", body);
+      msg("sim-msg", mode === "pad" ? `pad pressed ${r.depth_mm} mm for ${r.duration_s} s` : `push ${r.force_N} N for ${r.duration_s} s`);
+    } catch (e) { msg("sim-msg", e.message); }
+  };
+}

@@ -1,7 +1,7 @@
 // Runs: progress, the runs table, a recorded run's view.
 
-import { api } from "../api.js";
-import { $, esc, fmt, VIEW_LAYOUT } from "../dom.js";
+import { api, authHeaders } from "../api.js";
+import { $, esc, fmt, msg, VIEW_LAYOUT } from "../dom.js";
 import { runSupervisor } from "../charts.js";
 import { openReview, overlayChoices } from "../review.js";
 import { state } from "../state.js";
@@ -145,4 +145,35 @@ export function showAnnotations() {
   $("ann-table").querySelector("tbody").innerHTML = rows.map((a) => `<tr data-kind="${esc(a.kind)}"><td>${esc(fmt(a.t, 2))}` +
     `${a.t_end !== null && a.t_end !== undefined ? "–" + esc(fmt(a.t_end, 2)) : ""}</td><td>${esc(a.kind)}</td><td>${esc(a.text)}</td></tr>`).join("");
   state.dirty = true;
+}
+
+/** Import a recording; add a note to a run. */
+export function wireRuns() {
+  $("import-btn").onclick = async () => {
+    const f = $("import-file").files[0];
+    if (!f) { msg("import-msg", "choose a file first"); return; }
+    const form = new FormData(); form.append("file", f);
+    const headers = authHeaders();
+    const res = await fetch("/api/datasets", { method: "POST", body: form, headers });
+    const data = await res.json().catch(() => ({}));
+    msg("import-msg", res.ok ? `imported as run ${data.id} (${data.n_samples} samples)` : (data.detail || res.statusText));
+    refreshRuns();
+  };
+  $("ann-add").onclick = async () => {
+    // on the run under review at its cursor, else on the recording run now; or at the times typed
+    const text = $("ann-text").value.trim();
+    const review = state.review;
+    const runId = review ? review.run.id : state.annotationsRun;
+    if (!text || runId === null || runId === undefined) { msg("run-msg", "notes go on a run: start one or open one first"); return; }
+    const now = review ? review.cursor : Math.max(0, (state.last && state.last.t) || 0);
+    const t = $("ann-t").value === "" ? now : Number($("ann-t").value);
+    const body = { t, text, t_end: $("ann-t-end").value === "" ? null : Number($("ann-t-end").value) };
+    try {
+      const a = await api("POST", `/api/runs/${runId}/annotations`, body);
+      $("ann-text").value = ""; $("ann-t").value = ""; $("ann-t-end").value = "";
+      if (review) { review.annotations.push(a); state.dirty = true; }
+      addAnnotation(a);
+      msg("run-msg", "");
+    } catch (e) { msg("run-msg", e.message); }
+  };
 }

@@ -5,6 +5,7 @@ import { $, esc, msg } from "../dom.js";
 import { submit } from "../forms.js";
 import { state } from "../state.js";
 import { refreshRig } from "./rig.js";
+import { pickedRuns } from "./runs.js";
 
 export async function refreshThermal() {
   try {
@@ -41,4 +42,17 @@ export async function showThermal(id) {
     (two ? `; two-node simulated RMSE ${two.rmse_C.toFixed(2)} °C` : ""), font: { size: 13 } },
        height: 300, margin: { l: 48, r: 10, t: 30, b: 30 }, xaxis: { title: { text: "sample k" } }, yaxis: { title: { text: "T (°C)" } } },
      { displaylogo: false, responsive: true });
+}
+
+/** Fit a thermal model; release the supervisor. */
+export function wireThermal() {
+  $("tm-fit").onclick = async () => {
+    const m = await submit($("tm-fit-form"), (body) => api("POST", "/api/thermal-models", { ...body, run_ids: pickedRuns() }));
+    if (!m) return;
+    msg("tm-msg", `model ${m.id} (${m.input}): a1 = ${m.a1.toFixed(5)}, RMSE ${m.rmse_C.toFixed(3)} °C`); await refreshThermal(); showThermal(m.id);
+  };
+  $("tm-deactivate").onclick = async () => {
+    try { await api("POST", "/api/thermal-models/deactivate"); msg("tm-msg", "supervisor released: the hard trip alone bounds manual output");
+      refreshRig(); refreshThermal(); } catch (e) { msg("tm-msg", e.message); }
+  };
 }

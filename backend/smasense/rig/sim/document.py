@@ -99,6 +99,21 @@ def _check(table: str | None, model, values: dict) -> None:
         raise ParamsFileError(f"[{table}] {exc}" if table else str(exc)) from None
 
 
+def loads(text: str, *, toml: bool = True) -> tuple[dict, ParamsFile]:
+    """A parameters file's text (TOML, else JSON) parsed and checked whole: the document, and its tables
+    checked (:class:`ParamsFileError` naming the table and the field). The one reader of these files: the
+    simulator's parameters (:func:`load_params`), a twin's coupling (``rig.sim.rig.load_coupling``) and the
+    twin itself (``twin.files``) are each read from what it returns."""
+    doc = tomllib.loads(text) if toml else json.loads(text)
+    return doc, parse(doc)
+
+
+def read(path: str | Path) -> tuple[dict, ParamsFile]:
+    """:func:`loads` of the file at ``path`` (TOML by its ``.toml`` suffix, else JSON)."""
+    path = Path(path)
+    return loads(path.read_bytes().decode(), toml=path.suffix == ".toml")
+
+
 def load_params(path: str | Path | None = None, **overrides) -> SimParams:
     """Defaults, then a JSON/TOML file's values, then keyword overrides. A twin file (``smasense twin fit``,
     docs/twin.md) gives its ``[params]`` table, and its supply: the output limit is at least the steady voltage
@@ -107,10 +122,7 @@ def load_params(path: str | Path | None = None, **overrides) -> SimParams:
     thermal calibration stepping to 0.75 of it put 6 A through the twin's coil."""
     values: dict = {}
     if path is not None:
-        path = Path(path)
-        text = path.read_bytes()
-        doc = tomllib.loads(text.decode()) if path.suffix == ".toml" else json.loads(text)
-        checked = parse(doc)                            # ParamsFileError (a ValueError) naming the field
+        _, checked = read(path)                        # ParamsFileError (a ValueError) naming the field
         values = dict(checked.params)
         if checked.drive is not None:
             envelope = checked.drive.drive_V * math.sqrt(checked.drive.duty_max)

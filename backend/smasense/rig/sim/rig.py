@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from types import EllipsisType
@@ -26,7 +25,7 @@ from smasense.errors import ParamError
 from smasense.jit import njit
 from smasense.layout import ONE_COIL, Layout, pair, two_limbs
 from smasense.rig.base import Clock, DeviceNotConnectedError, Reading, RigDescription, SimClock
-from smasense.rig.sim import bend, kernel
+from smasense.rig.sim import bend, document, kernel
 from smasense.rig.sim import physics as ph
 from smasense.rig.sim import sensors as sn
 from smasense.rig.sim.bend import BendSensor
@@ -580,7 +579,7 @@ def load_coupling(path: str | Path | None, name: str) -> kernel.CouplingParams |
     pretension, detwinning, cross-conductance). None: the file is not a twin's, or gives no coupling."""
     if path is None or Path(path).suffix != ".toml":
         return None
-    return coupling_of(tomllib.loads(Path(path).read_text()), name)
+    return coupling_of(document.read(path)[0], name)
 
 
 def coupling_of(doc: dict, name: str) -> kernel.CouplingParams | None:
