@@ -53,6 +53,12 @@ export function layoutCharts(columns) {
 
 export function initCharts() {
   for (const [id, c] of Object.entries(CHARTS)) {
+    if (!$(id)) {                               // each chart's place, made here once from CHARTS
+      const div = document.createElement("div");
+      div.className = "chart";
+      div.id = id;
+      document.querySelector("section.charts").append(div);
+    }
     if ($(id).data) Plotly.purge(id);           // rebuilt for another rig's columns (the stream's hello)
     // SVG traces: decimated to at most one point a pixel, they draw fast; WebGL (scattergl) helped nothing at
     // that size and crawled on software GL (headless Chromium, remote desktops), so it is not used here.
