@@ -120,6 +120,11 @@ def test_twin_fit_writes_values_uncertainties_and_provenance_and_beats_the_datas
         assert v["lo"] <= v["value"] <= v["hi"] and v["source"], name
         assert name in record["at_bound"] or v["std"] > 0, name
     assert record["residuals"][path.name]["T_rms_C"] >= 0 and record["code"]
+    # how the one start ended: at its 6 evaluations, not converged, and the spread of one start is its point
+    (start,) = record["by_start"]
+    assert (start["evaluations"], start["converged"], start["stopped_by"]) == (6, False, "max evaluations")
+    assert record["converged_starts"] == 0 and record["best_starts"] == 1
+    assert all(v["best_starts_lo"] == v["best_starts_hi"] == v["value"] for v in record["values"].values())
     # --sim-params reads the twin's [params], its supply raised to the steady voltage of the recording's largest duty
     assert record.get("values") and twin.drive_V > 0
     duty_max = tomllib.loads(out.read_text())["drive"]["duty_max"]
@@ -249,3 +254,18 @@ def test_twin_check_on_one_file_says_why_nothing_is_identified_and_writes_json_a
         assert "NaN" not in text and "Infinity" not in text
     (row,) = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
     assert row["fitted_on"] == [] and row["identified"] is None and row["datasheet"]["T_rms_C"] > 0
+
+
+def test_the_best_starts_spread_says_how_far_the_data_pin_each_value_beyond_one_starts_interval():
+    from smasense.twin import identify
+
+    base = {n: f.start for n, f in zip(identify.NAMES, identify.FREE)}
+    runs = (identify.Start(100.0, 40, 2, base | {"h_W_m2K": 40.0}),
+            identify.Start(104.0, 60, 0, base | {"h_W_m2K": 90.0}),        # within 5 % of the best: one of them
+            identify.Start(120.0, 12, 3, base | {"h_W_m2K": 300.0}))       # 20 % above: not
+    fit = identify.Fit(base | {"h_W_m2K": 40.0}, dict.fromkeys(identify.NAMES), [], {}, 100.0, 112, 3, [],
+                       runs=runs)
+    assert [s.cost for s in fit.best_starts] == [100.0, 104.0]
+    assert fit.spread()["h_W_m2K"] == (40.0, 90.0) and fit.spread()["drive_V"] == (base["drive_V"],) * 2
+    assert [s.public()["stopped_by"] for s in runs] == ["ftol", "max evaluations", "xtol"]
+    assert [s.converged for s in runs] == [True, False, True]

@@ -65,10 +65,17 @@ def run(args: argparse.Namespace) -> int:
         except SchedulerError as exc:
             raise CliError(f"--scheduler: {exc}")
         path = files.write(args.out, fit)
+        spread = fit.spread()
         for name in identify.NAMES:
-            sd = fit.std[name]
-            print(f"  {name:24s} {fit.values[name]:11.5g}  +- {'at a bound' if sd is None else f'{sd:.3g}'}")
-        print(f"smasense twin fit: {len(recs)} file(s), {fit.starts} starts, {fit.nfev} evaluations; wrote {path}")
+            sd, (lo, hi) = fit.std[name], spread[name]
+            print(f"  {name:24s} {fit.values[name]:11.5g}  +- {'at a bound' if sd is None else f'{sd:.3g}':>10s}"
+                  f"   best starts {lo:.4g} .. {hi:.4g}")
+        for k, s in enumerate(fit.runs):
+            print(f"  start {k + 1}: cost {s.cost:.6g}, {s.nfev} evaluations, "
+                  f"{'converged' if s.converged else 'stopped'} ({identify.STOPPED_BY.get(s.status, s.status)})")
+        print(f"smasense twin fit: {len(recs)} file(s), {fit.starts} starts ({sum(s.converged for s in fit.runs)} "
+              f"converged, {len(fit.best_starts)} within {identify.NEAR_BEST:.0%} of the best cost), {fit.nfev} "
+              f"evaluations; wrote {path}")
         return 0
     try:
         twin = files.read(args.params)[0] if args.params else replay.Twin()

@@ -15,7 +15,7 @@ from pathlib import Path
 from smasense.rig.sim import SimParams, document
 from smasense.rig.sim.rig import coupling_of
 from smasense.tomltext import value
-from smasense.twin.identify import FREE, Fit, code_version
+from smasense.twin.identify import FREE, NEAR_BEST, Fit, code_version
 from smasense.twin.replay import RIG, Twin
 
 
@@ -47,12 +47,19 @@ def dumps(fit: Fit, *, datasheet: Twin | None = None) -> str:
         _table("identification", {"rig": RIG, "code": code_version(),
                                    "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
                                    "starts": fit.starts, "evaluations": fit.nfev, "cost": fit.cost,
-                                   "at_bound": fit.at_bound}),
+                                   "at_bound": fit.at_bound,
+                                   "converged_starts": sum(s.converged for s in fit.runs),
+                                   "best_starts": len(fit.best_starts), "near_best": NEAR_BEST}),
     ]
+    spread = fit.spread()
     for f in FREE:
+        lo_hi = spread.get(f.name)
         parts.append(_table(f"identification.values.{json.dumps(f.name)}",
                             {"value": fit.values[f.name], "std": fit.std[f.name], "lo": f.lo, "hi": f.hi,
-                             "source": f.source}))
+                             "best_starts_lo": lo_hi[0] if lo_hi else None,
+                             "best_starts_hi": lo_hi[1] if lo_hi else None, "source": f.source}))
+    for s in fit.runs:
+        parts.append("[[identification.by_start]]\n" + "\n".join(f"{k} = {value(v)}" for k, v in s.public().items()))
     for name, rms in fit.rms.items():
         parts.append(_table(f"identification.residuals.{json.dumps(name)}", rms))
     for file in fit.files:
@@ -66,7 +73,8 @@ def fit_reply(fit: Fit, run_ids: list[int]) -> dict:
     runs (their ids and hashes), and the twin's TOML."""
     return {"values": fit.values, "std": fit.std, "at_bound": fit.at_bound, "residuals": fit.rms,
             "runs": [{"run_id": rid, **f} for rid, f in zip(run_ids, fit.files)],
-            "evaluations": fit.nfev, "starts": fit.starts, "toml": dumps(fit)}
+            "evaluations": fit.nfev, "starts": fit.starts, "by_start": [s.public() for s in fit.runs],
+            "best_starts_spread": {k: list(v) for k, v in fit.spread().items()}, "toml": dumps(fit)}
 
 
 def read(path: str | Path) -> tuple[Twin, dict]:

@@ -126,11 +126,20 @@ def _all_residuals(x: np.ndarray, recs: list[Recording]) -> np.ndarray:
     return np.concatenate([residuals(r, twin) for r in recs])
 
 
+# The convergence test: a start ends converged when the cost, the step or the gradient stops moving by these
+# (scipy's least_squares defaults, stated here so that the record says what "converged" meant); a start that
+# reached max_nfev first is reported as stopped there, not converged
+FTOL = XTOL = GTOL = 1e-8
+STOPPED_BY = {-1: "no improvement possible", 0: "max evaluations", 1: "gtol", 2: "ftol", 3: "xtol",
+              4: "ftol and xtol"}
+NEAR_BEST = 0.05          # the best starts: those whose cost lies within 5 % of the lowest
+
+
 def _one_start(args: tuple[np.ndarray, list[Recording], int]):
     x0, recs, max_nfev = args
     lo, hi = _bounds()
     r = least_squares(_all_residuals, np.clip(x0, lo, hi), args=(recs,), bounds=(lo, hi), x_scale="jac",
-                      diff_step=1e-2, max_nfev=max_nfev)
+                      diff_step=1e-2, max_nfev=max_nfev, ftol=FTOL, xtol=XTOL, gtol=GTOL)
     return r.x, r.cost, r.jac, r.fun, r.nfev, r.status
 
 
@@ -145,6 +154,24 @@ def starts(n: int, seed: int = 0) -> list[np.ndarray]:
 
 
 @dataclass(frozen=True)
+class Start:
+    """How one start of the least squares ended."""
+
+    cost: float
+    nfev: int
+    status: int                       # scipy's: > 0 converged (:data:`STOPPED_BY`), 0 at max_nfev
+    values: dict[str, float]
+
+    @property
+    def converged(self) -> bool:
+        return self.status > 0
+
+    def public(self) -> dict:
+        return {"cost": self.cost, "evaluations": self.nfev, "converged": self.converged,
+                "stopped_by": STOPPED_BY.get(self.status, str(self.status)), "values": self.values}
+
+
+@dataclass(frozen=True)
 class Fit:
     values: dict[str, float]
     std: dict[str, float | None]      # None: at a bound, or not determined by the data
@@ -155,9 +182,22 @@ class Fit:
     starts: int
     files: list[dict]
     duty_max: float = 1.0             # the largest duty of any coil in the recordings: the lab's envelope
+    runs: tuple[Start, ...] = ()      # every start, in the order they were given
 
     def twin(self) -> Twin:
         return twin_of(self.values)
+
+    @property
+    def best_starts(self) -> tuple[Start, ...]:
+        """The starts whose cost lies within :data:`NEAR_BEST` of the lowest."""
+        return tuple(s for s in self.runs if s.cost <= self.cost * (1.0 + NEAR_BEST))
+
+    def spread(self) -> dict[str, tuple[float, float]]:
+        """Each value's lowest and highest over the best starts: how far the data pin it down beyond one start's
+        local interval (one best start: a point)."""
+        best = self.best_starts
+        return {name: (min(s.values[name] for s in best), max(s.values[name] for s in best)) for name in NAMES} \
+            if best else {}
 
 
 def metrics(rec: Recording, twin: Twin) -> dict[str, float]:
@@ -218,16 +258,18 @@ def _next_on(t: np.ndarray, duty: np.ndarray, off: int) -> int:
 
 def fit(recs: list[Recording], *, n_starts: int = 4, workers: int | None = None, max_nfev: int = 60,
         seed: int = 0, scheduler: str | None = None, scheduler_timeout_s: float = 10.0,
-        on_start_done: Callable[[int], None] | None = None) -> Fit:
+        on_start_done: Callable[[int], None] | None = None, start_values: list[dict[str, float]] | None = None) -> Fit:
     """The best of ``n_starts`` least-squares fits of :data:`FREE` to ``recs``, the starts as tasks
     (:mod:`smasense.tasks`): on ``workers`` local processes (default one per start, up to the cores), or on
     the Dask cluster at ``scheduler``. ``on_start_done(i)`` as start ``i`` ends; what it raises stops the
-    fit (the starts not begun are cancelled, the running ones end first)."""
+    fit (the starts not begun are cancelled, the running ones end first). ``start_values``: the starts
+    themselves (every name of :data:`FREE` each), in place of :func:`starts`' list."""
     if not recs:
         raise ValueError("no recording to fit")
     if n_starts < 1 or max_nfev < 1:
         raise ValueError(f"n_starts ({n_starts}) and max_nfev ({max_nfev}) must be at least 1")
-    jobs = [(x0, recs, max_nfev) for x0 in starts(n_starts, seed)]
+    x0s = [_x_of(v) for v in start_values] if start_values else starts(n_starts, seed)
+    jobs = [(x0, recs, max_nfev) for x0 in x0s]
     with Tasks(workers or min(len(jobs), cores()), scheduler, scheduler_timeout_s) as tasks:
         results = tasks.map(_one_start, jobs, on_done=on_start_done)
     x, cost, J, fun, _, _ = min(results, key=lambda r: r[1])
@@ -251,7 +293,8 @@ def fit(recs: list[Recording], *, n_starts: int = 4, workers: int | None = None,
     rms = {r.name: {k: v for k, v in metrics(r, twin).items() if k in ("T_rms_C", "theta_rms_deg")} for r in recs}
     return Fit(values, std, at_bound, rms, float(cost), int(sum(r[4] for r in results)), len(jobs),
                [{"name": r.name, "sha256": r.sha256} for r in recs],
-               max(float(np.nanmax(np.abs(d))) for r in recs for d in r.duty.values()))
+               max(float(np.nanmax(np.abs(d))) for r in recs for d in r.duty.values()),
+               tuple(Start(float(r[1]), int(r[4]), int(r[5]), _values_of(r[0])) for r in results))
 
 
 def code_version() -> str:
