@@ -269,3 +269,22 @@ def test_the_best_starts_spread_says_how_far_the_data_pin_each_value_beyond_one_
     assert fit.spread()["h_W_m2K"] == (40.0, 90.0) and fit.spread()["drive_V"] == (base["drive_V"],) * 2
     assert [s.public()["stopped_by"] for s in runs] == ["ftol", "max evaluations", "xtol"]
     assert [s.converged for s in runs] == [True, False, True]
+
+
+def test_a_powell_start_is_recorded_as_the_least_squares_ones_are(ezloophw_files):
+    """The derivative-free search (--method powell): within its budget, its end point's cost below its start's,
+    its local interval from the Jacobian at that point, and its ending said (stopped at the budget here)."""
+    from smasense.twin import identify
+    from smasense.twin.recording import load
+
+    rec = load(_file(ezloophw_files, "103045"))
+    first = {f.name: f.start for f in identify.FREE}
+    fit = identify.fit([rec], start_values=[first], max_nfev=40, workers=1, method="powell")
+    (start,) = fit.runs
+    assert start.nfev <= 40 + 2 * len(identify.FREE) and not start.converged          # Powell may overrun a line
+    assert start.public()["stopped_by"] == "max evaluations" and fit.method == "powell"
+    start_cost = 0.5 * float(np.sum(identify.residuals(rec, identify.twin_of(first)) ** 2))
+    assert fit.cost < start_cost
+    assert any(sd is not None and sd > 0 for sd in fit.std.values())
+    with pytest.raises(ValueError, match="no method 'newton'"):
+        identify.fit([rec], method="newton")

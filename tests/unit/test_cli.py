@@ -28,9 +28,13 @@ def test_the_shared_flags_mean_the_same_on_every_command_that_takes_them(argv):
 def test_the_parser_names_the_domains_kinds_and_formats_as_the_domain_does():
     from smasense.control.batch import SIMULATE_KINDS
     from smasense.datasets.exports import EXPORT_FORMATS
+    from smasense.twin.identify import METHODS
 
     assert simulate.KINDS == list(SIMULATE_KINDS)
     assert export.FORMATS == list(EXPORT_FORMATS)
+    assert build_parser().parse_args(["twin", "fit", "f.csv", "--out", "t.toml"]).method == METHODS[0]
+    for method in METHODS:
+        assert build_parser().parse_args(["twin", "check", "f.csv", "--method", method]).method == method
 
 
 def test_a_fault_named_on_the_command_line_is_the_body_the_emulator_takes():

@@ -36,13 +36,16 @@ def add(sub) -> None:
             t.add_argument("--max-evaluations", type=common.count(1, 100_000), default=60,
                            help="function evaluations per start (1-100000)")
             t.add_argument("--seed", type=int, default=0, help="draws the starts after the first")
+            t.add_argument("--method", choices=["lsq", "powell"], default="lsq",
+                           help="each start's search: least squares (default) or Powell's derivative-free search, "
+                                "which wants --max-evaluations in the thousands (docs/twin.md)")
         common.log_level(t)
         t.set_defaults(func=run)
 
 
 def fit_options(args: argparse.Namespace) -> dict:
     return {"n_starts": args.starts, "workers": args.workers, "max_nfev": args.max_evaluations, "seed": args.seed,
-            "scheduler": args.scheduler, "scheduler_timeout_s": args.scheduler_timeout}
+            "scheduler": args.scheduler, "scheduler_timeout_s": args.scheduler_timeout, "method": args.method}
 
 
 def run(args: argparse.Namespace) -> int:

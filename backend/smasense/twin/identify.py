@@ -131,15 +131,53 @@ def _all_residuals(x: np.ndarray, recs: list[Recording]) -> np.ndarray:
 # reached max_nfev first is reported as stopped there, not converged
 FTOL = XTOL = GTOL = 1e-8
 STOPPED_BY = {-1: "no improvement possible", 0: "max evaluations", 1: "gtol", 2: "ftol", 3: "xtol",
-              4: "ftol and xtol"}
+              4: "ftol and xtol", 5: "Powell's ftol or xtol"}
 NEAR_BEST = 0.05          # the best starts: those whose cost lies within 5 % of the lowest
 
 
-def _one_start(args: tuple[np.ndarray, list[Recording], int]):
-    x0, recs, max_nfev = args
+# the methods a start may take: scipy's trust-region least squares on a finite-difference Jacobian (the
+# default), or Powell's derivative-free search on the same cost, whose steps the phase's rough cost does not
+# collapse (bench/README.md, "Does the twin's identification hang on its start?"); Powell's own test: the
+# cost's relative change over an iteration below POWELL_FTOL, its steps below POWELL_XTOL (in the fitted units)
+METHODS = ("lsq", "powell")
+POWELL_FTOL, POWELL_XTOL = 1e-6, 1e-3
+DIFF_STEP = 1e-2          # the finite-difference step, relative: smaller ones see the hysteresis's discontinuities
+
+
+def _jacobian(x: np.ndarray, f0: np.ndarray, recs: list[Recording]) -> np.ndarray:
+    """Forward differences of the residuals at ``x``, scipy's relative step (``DIFF_STEP * max(1, |x|)``, inward
+    at an upper bound)."""
     lo, hi = _bounds()
+    J = np.empty((len(f0), len(x)))
+    for i in range(len(x)):
+        h = DIFF_STEP * max(1.0, abs(x[i]))
+        if x[i] + h > hi[i]:
+            h = -h
+        xi = x.copy()
+        xi[i] += h
+        J[:, i] = (_all_residuals(xi, recs) - f0) / h
+    return J
+
+
+def _one_start(args: tuple):
+    x0, recs, max_nfev, *rest = args
+    method = rest[0] if rest else "lsq"
+    lo, hi = _bounds()
+    if method == "powell":
+        from scipy.optimize import minimize
+
+        def cost(x: np.ndarray) -> float:
+            r = _all_residuals(np.clip(x, lo, hi), recs)
+            return 0.5 * float(r @ r)
+
+        m = minimize(cost, np.clip(x0, lo, hi), method="Powell", bounds=list(zip(lo, hi)),
+                     options={"maxfev": max_nfev, "ftol": POWELL_FTOL, "xtol": POWELL_XTOL})
+        x = np.clip(m.x, lo, hi)
+        fun = _all_residuals(x, recs)
+        # the local interval's Jacobian, at the end point (len(x) more evaluations, not counted in the budget)
+        return x, 0.5 * float(fun @ fun), _jacobian(x, fun, recs), fun, int(m.nfev), 5 if m.success else 0
     r = least_squares(_all_residuals, np.clip(x0, lo, hi), args=(recs,), bounds=(lo, hi), x_scale="jac",
-                      diff_step=1e-2, max_nfev=max_nfev, ftol=FTOL, xtol=XTOL, gtol=GTOL)
+                      diff_step=DIFF_STEP, max_nfev=max_nfev, ftol=FTOL, xtol=XTOL, gtol=GTOL)
     return r.x, r.cost, r.jac, r.fun, r.nfev, r.status
 
 
@@ -183,6 +221,7 @@ class Fit:
     files: list[dict]
     duty_max: float = 1.0             # the largest duty of any coil in the recordings: the lab's envelope
     runs: tuple[Start, ...] = ()      # every start, in the order they were given
+    method: str = "lsq"               # how each start searched (:data:`METHODS`)
 
     def twin(self) -> Twin:
         return twin_of(self.values)
@@ -258,18 +297,23 @@ def _next_on(t: np.ndarray, duty: np.ndarray, off: int) -> int:
 
 def fit(recs: list[Recording], *, n_starts: int = 4, workers: int | None = None, max_nfev: int = 60,
         seed: int = 0, scheduler: str | None = None, scheduler_timeout_s: float = 10.0,
-        on_start_done: Callable[[int], None] | None = None, start_values: list[dict[str, float]] | None = None) -> Fit:
+        on_start_done: Callable[[int], None] | None = None, start_values: list[dict[str, float]] | None = None,
+        method: str = "lsq") -> Fit:
     """The best of ``n_starts`` least-squares fits of :data:`FREE` to ``recs``, the starts as tasks
     (:mod:`smasense.tasks`): on ``workers`` local processes (default one per start, up to the cores), or on
     the Dask cluster at ``scheduler``. ``on_start_done(i)`` as start ``i`` ends; what it raises stops the
     fit (the starts not begun are cancelled, the running ones end first). ``start_values``: the starts
-    themselves (every name of :data:`FREE` each), in place of :func:`starts`' list."""
+    themselves (every name of :data:`FREE` each), in place of :func:`starts`' list. ``method``: how each start
+    searches (:data:`METHODS`); ``max_nfev`` bounds its cost evaluations either way (a Powell search needs
+    hundreds where the least squares stops after tens)."""
     if not recs:
         raise ValueError("no recording to fit")
     if n_starts < 1 or max_nfev < 1:
         raise ValueError(f"n_starts ({n_starts}) and max_nfev ({max_nfev}) must be at least 1")
+    if method not in METHODS:
+        raise ValueError(f"no method {method!r}: one of {', '.join(METHODS)}")
     x0s = [_x_of(v) for v in start_values] if start_values else starts(n_starts, seed)
-    jobs = [(x0, recs, max_nfev) for x0 in x0s]
+    jobs = [(x0, recs, max_nfev, method) for x0 in x0s]
     with Tasks(workers or min(len(jobs), cores()), scheduler, scheduler_timeout_s) as tasks:
         results = tasks.map(_one_start, jobs, on_done=on_start_done)
     x, cost, J, fun, _, _ = min(results, key=lambda r: r[1])
@@ -294,7 +338,7 @@ def fit(recs: list[Recording], *, n_starts: int = 4, workers: int | None = None,
     return Fit(values, std, at_bound, rms, float(cost), int(sum(r[4] for r in results)), len(jobs),
                [{"name": r.name, "sha256": r.sha256} for r in recs],
                max(float(np.nanmax(np.abs(d))) for r in recs for d in r.duty.values()),
-               tuple(Start(float(r[1]), int(r[4]), int(r[5]), _values_of(r[0])) for r in results))
+               tuple(Start(float(r[1]), int(r[4]), int(r[5]), _values_of(r[0])) for r in results), method)
 
 
 def code_version() -> str:
