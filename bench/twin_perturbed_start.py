@@ -9,6 +9,7 @@ the budget). The rule, written before the run: the identification holds where ev
 within twice the larger of the two fits' sd.
 
     .venv/bin/python bench/twin_perturbed_start.py FILE [FILE ...] [--perturb 0.01] [--max-evaluations 60]
+        [--method lsq|powell]
 """
 
 from __future__ import annotations
@@ -16,8 +17,16 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 from smasense.twin import identify, recording
+
+
+def fit_from(job: tuple) -> identify.Fit:
+    """One fit from one start (a worker process's job): (files, start values, evaluations, method)."""
+    files, values, max_nfev, method = job
+    return identify.fit([recording.load(f) for f in files], start_values=[values], max_nfev=max_nfev, workers=1,
+                        method=method)
 
 
 def main() -> None:
@@ -25,15 +34,16 @@ def main() -> None:
     ap.add_argument("files", nargs="+", help="ezloophw recordings of the two-limb rig")
     ap.add_argument("--perturb", type=float, default=0.01)
     ap.add_argument("--max-evaluations", type=int, default=60)
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2, help="processes: the two fits side by side (default 2)")
+    ap.add_argument("--method", choices=identify.METHODS, default="lsq", help="each start's search (twin fit's)")
     args = ap.parse_args()
     recs = [recording.load(f) for f in args.files]
     first = {f.name: f.start for f in identify.FREE}
     moved = {f.name: (v * (1 + args.perturb) if f.log else min(f.hi, v + args.perturb * (f.hi - f.lo)))
              for f, v in zip(identify.FREE, first.values())}
     t0 = time.monotonic()
-    a, b = (identify.fit(recs, start_values=[v], max_nfev=args.max_evaluations, workers=args.workers)
-            for v in (first, moved))
+    with ProcessPoolExecutor(max(1, min(args.workers, 2))) as pool:
+        a, b = pool.map(fit_from, [(args.files, v, args.max_evaluations, args.method) for v in (first, moved)])
     rows, holds = [], True
     for name in identify.NAMES:
         sds = [s for s in (a.std[name], b.std[name]) if s is not None]
@@ -43,7 +53,7 @@ def main() -> None:
         rows.append({"name": name, "from_reading": a.values[name], "perturbed": b.values[name],
                      "sd": a.std[name], "sd_perturbed": b.std[name],
                      "diff_in_sd": None if not sds else round(diff / max(sds), 2), "within_2_sd": within})
-    print(json.dumps({"files": [r.name for r in recs], "perturb": args.perturb,
+    print(json.dumps({"files": [r.name for r in recs], "perturb": args.perturb, "method": args.method,
                       "starts": [a.runs[0].public() | {"values": None}, b.runs[0].public() | {"values": None}],
                       "costs": [a.cost, b.cost], "values": rows, "holds": holds,
                       "wall_s": round(time.monotonic() - t0, 1)}, indent=1))
