@@ -43,9 +43,18 @@ def test_both_coils_on_their_own_channels_and_a_fault_on_one_floors_both(emulate
         c.post("/api/rig/output", json={"voltage": {"fwd": 2.2}})
         # the tick that shows it: the limb bent toward fwd with fwd's current on (in a full-suite run a sample
         # once read 0 A on fwd while bent; the cause is not found yet)
-        s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"] or {}).get("theta") is not None
-                     and x["theta"] > 10 and (x["i.fwd"] or 0) > 1.0 and x,
-                     "the camera to see the limb bend toward fwd with fwd's current on", 30)
+        try:
+            s = wait_for(lambda: (x := c.get("/api/rig").json()["last_sample"] or {}).get("theta") is not None
+                         and x["theta"] > 10 and (x["i.fwd"] or 0) > 1.0 and x,
+                         "the camera to see the limb bend toward fwd with fwd's current on", 30)
+        except AssertionError as exc:        # what the server and the emulator said, for the failure's report (CI
+            now = c.get("/api/rig").json()   # once timed out here, 2026-12-25, with nothing to say why)
+            last = now["last_sample"] or {}
+            raise AssertionError(f"{exc}: last sample theta {last.get('theta')}, i.fwd {last.get('i.fwd')}, "
+                                 f"u.fwd {last.get('u.fwd')}, T.fwd {last.get('T.fwd')}; fault {now['fault']!r}, "
+                                 f"ticks {now['ticks']}, overruns {now['overruns']}, manual {now['manual_V']}; "
+                                 f"the emulator's fwd channel at {emulator.bench.channels[1].voltage_set_V} V, "
+                                 f"on {emulator.bench.channels[1].output_on}") from exc
         assert s["i.rev"] < 0.3                                       # each coil's current on its own channel
         assert s["T.fwd"] > 60 and s["T.rev"] < 35
         assert emulator.bench.channels[1].voltage_set_V == pytest.approx(2.2), \
