@@ -17,8 +17,8 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
 
+from smasense.tasks import Tasks
 from smasense.twin import identify, recording
 
 
@@ -42,8 +42,8 @@ def main() -> None:
     moved = {f.name: (v * (1 + args.perturb) if f.log else min(f.hi, v + args.perturb * (f.hi - f.lo)))
              for f, v in zip(identify.FREE, first.values())}
     t0 = time.monotonic()
-    with ProcessPoolExecutor(max(1, min(args.workers, 2))) as pool:
-        a, b = pool.map(fit_from, [(args.files, v, args.max_evaluations, args.method) for v in (first, moved)])
+    with Tasks(max(1, min(args.workers, 2))) as tasks:
+        a, b = tasks.map(fit_from, [(args.files, v, args.max_evaluations, args.method) for v in (first, moved)])
     rows, holds = [], True
     for name in identify.NAMES:
         sds = [s for s in (a.std[name], b.std[name]) if s is not None]

@@ -55,9 +55,10 @@ def families_work(storage: Storage, run_ids: list[int], *, kind: str, inputs: li
     # one load for every family: the same rows; poly sees the inputs alone
     spec = training.requested_play("history", inputs, play_options) if any(f != "poly" for f in families) \
         else training.requested_play("poly", inputs, play_options)
-    training.check_fit_work(storage, run_ids, families=families, fits=folds, n_inputs=len(inputs), degree=degree,
-                            n_play=len(spec.radii) if spec else 0, max_rows=max_samples,
-                            what=f"this comparison ({{rows}} samples, {folds} folds, {len(families)} families)")
+    n_rows = min(training.check_runs(storage, run_ids), max_samples)
+    training.check_fit_work(n_rows, families=families, fits=folds, n_inputs=len(inputs), degree=degree,
+                            n_play=len(spec.radii) if spec else 0,
+                            what=f"this comparison ({n_rows} samples, {folds} folds, {len(families)} families)")
     return partial(_compare_families, storage, run_ids, kind, inputs, target, degree, folds, shuffle, families,
                    spec, max_samples, preview_points)
 
@@ -158,12 +159,12 @@ def sweep_work(storage: Storage, run_ids: list[int], *, T_max_from: float, T_max
         raise ParamError("step", f"{n_levels} levels: at most {limits.MAX_SWEEP_LEVELS}")
     levels = T_max_from + step * np.arange(n_levels)
     training.check_request(["T", "R", "theta"], degree, folds, family)
-    training.check_runs(storage, run_ids)             # before the columns are looked up in them
+    n_rows = training.check_runs(storage, run_ids)     # before the columns are looked up in them
     col = sweep_columns(storage, run_ids, actuator)
     play = None if family == "poly" else training.requested_play(family, [col["T"], col["theta"]], None)
-    training.check_fit_work(storage, run_ids, families=(family,), fits=n_levels * 2 * folds, n_inputs=2,
-                            degree=degree, n_play=0 if play is None else len(play.radii),
-                            what=f"this sweep ({{rows}} samples, {n_levels} levels x 2 signal sets x {folds} folds)")
+    training.check_fit_work(n_rows, families=(family,), fits=n_levels * 2 * folds, n_inputs=2, degree=degree,
+                            n_play=0 if play is None else len(play.radii),
+                            what=f"this sweep ({n_rows} samples, {n_levels} levels x 2 signal sets x {folds} folds)")
     return partial(_sweep, storage, run_ids, levels, degree, folds, shuffle, tolerance, family, actuator, col)
 
 

@@ -93,10 +93,11 @@ class Registry:
             bounds = regime_bounds(inputs, cold or PAPER_COLD)
             if bounds is None:
                 raise ParamError("regimes", "a regime split needs T or R among the inputs")
-        check_fit_work(self.storage, run_ids, families=(family,),
+        rows = check_runs(self.storage, run_ids)
+        check_fit_work(rows, families=(family,),
                        fits=(folds + 1) * (2 if regimes == "auto" and bounds is not None else 1),
                        n_inputs=len(inputs), degree=degree, n_play=len(spec.radii) if spec else 0,
-                       what=f"this fit ({{rows}} samples, {folds} folds)")
+                       what=f"this fit ({rows} samples, {folds} folds)")
         ds = load_dataset(self.storage, run_ids, inputs, target, T_max, spec)
         regime_note = None
         try:

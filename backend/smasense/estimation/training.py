@@ -171,18 +171,13 @@ def check_work(cost_s: float, what: str) -> None:
         )
 
 
-def check_fit_work(storage: Storage, run_ids: list[int], *, families, fits: int, n_inputs: int, degree: int,
-                   n_play: int = 0, max_rows: int | None = None, what: str) -> int:
-    """The one check before a fit: the runs (:func:`check_runs`, from their records) and the fitting they ask
-    for (:func:`check_work`): ``fits`` fits of each of ``families`` on their rows, at most ``max_rows`` of them,
-    the play features for every family but poly. ``what`` names the work in the refusal (``{rows}``: the rows).
-    Returns the rows."""
-    rows = check_runs(storage, run_ids)
-    if max_rows is not None:
-        rows = min(rows, max_rows)
+def check_fit_work(rows: int, *, families, fits: int, n_inputs: int, degree: int, n_play: int = 0,
+                   what: str) -> None:
+    """The one bound on a fit's work (:func:`check_work`): ``fits`` fits of each of ``families`` on ``rows`` rows
+    (as :func:`check_runs` counted them, or fewer where the fit strides), the play features for every family but
+    poly. ``what`` names the work in the refusal."""
     check_work(sum(fit_cost_s(rows, fits, f, n_inputs, degree, 0 if f == "poly" else n_play) for f in families),
-               what.format(rows=rows))
-    return rows
+               what)
 
 
 def check_runs(storage: Storage, run_ids: list[int]) -> int:

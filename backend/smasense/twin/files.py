@@ -19,8 +19,9 @@ from smasense.twin.identify import FREE, NEAR_BEST, Fit, code_version
 from smasense.twin.replay import RIG, Twin
 
 
-def _table(name: str, values: dict) -> str:
-    lines = [f"[{name}]"]
+def _table(name: str, values: dict, *, array: bool = False) -> str:
+    """A TOML table of ``values`` (None left out); ``array``: one entry of the array of tables ``name``."""
+    lines = [f"[[{name}]]" if array else f"[{name}]"]
     lines += [f"{json.dumps(k)} = {value(v)}" for k, v in values.items() if v is not None]
     return "\n".join(lines)
 
@@ -60,7 +61,7 @@ def dumps(fit: Fit, *, datasheet: Twin | None = None) -> str:
                              "best_starts_lo": lo_hi[0] if lo_hi else None,
                              "best_starts_hi": lo_hi[1] if lo_hi else None, "source": f.source}))
     for s in fit.runs:
-        parts.append("[[identification.by_start]]\n" + "\n".join(f"{k} = {value(v)}" for k, v in s.public().items()))
+        parts.append(_table("identification.by_start", s.public(), array=True))
     for name, rms in fit.rms.items():
         parts.append(_table(f"identification.residuals.{json.dumps(name)}", rms))
     for file in fit.files:
