@@ -2,7 +2,7 @@
 touching (issue 47, part 1).
 
     .venv/bin/python bench/contact_at_rest.py [--seeds 1 2 3] [--rest-s 600] [--babble-s 1800] [--speed 60]
-        [--free SETPOINTS HOLD_S] [--family poly|history|gbm|mlp]
+        [--free SETPOINTS HOLD_S] [--family poly|history|gbm|mlp] [--confirm-s 0.25]
 
 Per seed, a real ``smasense serve`` on a fresh database (the simulated rig at ``--speed``), the README's REST
 sequence to a thresholded, active contact model (thermal calibration, model, supervisor at 110 degC, free
@@ -13,7 +13,8 @@ campaign, the contact model on T, R and theta, the F1-best threshold floored by 
   ``contact`` is none (0), contact (1 or more), or unknown (null: the inputs outside what the model was
   trained on);
 - a finger push of 0.2 N for 1.5 s: whether the indicator sees it;
-- the reflex armed (limit 0.05 N) through ``--babble-s`` of free babbling with nothing touching: its firings.
+- the reflex armed (limit 0.05 N; ``--confirm-s``: how long the estimate must stay over it before the cut, the
+  server's default unless given) through ``--babble-s`` of free babbling with nothing touching: its firings.
 
 The rule, written before the runs (the issue's): at rest the indicator reads none on at least 99 % of the
 ticks it judges, and never contact on more than 1 %; the push is detected; the reflex fires 0 times.
@@ -87,7 +88,7 @@ def excursions(c: httpx.Client, t0: float, limit_N: float) -> list[int]:
 
 
 def demo(seed: int, speed: float, rest_s: float, babble_s: float, free_setpoints: int = 10,
-         free_hold_s: float = 60.0, family: str = "poly") -> dict:
+         free_hold_s: float = 60.0, family: str = "poly", confirm_s: float | None = None) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="contact-at-rest-"))
     port = free_port()
     env = {**os.environ, "SMASENSE_OVERRUN_LIMIT_S": "60", "SMASENSE_RECENT_S": str(max(rest_s, babble_s) + 600)}
@@ -132,7 +133,9 @@ def demo(seed: int, speed: float, rest_s: float, babble_s: float, free_setpoints
             post("/api/rig/sim/push", json={"force_N": 0.2, "duration_s": 1.5})
             wait_rig(c, t_push + 5.0)
             push = levels_since(c, t_push)
-            post("/api/reflex", json={"limit_N": 0.05})
+            law_args = {} if confirm_s is None else {"confirm_s": confirm_s}
+            armed = post("/api/reflex", json={"limit_N": 0.05} | law_args)
+            armed.raise_for_status()
             t_babble = rig_t(c)
             babble = post("/api/runs", json={"kind": "babbling", "params": {"n_setpoints": max(1, int(babble_s // 60)),
                                                                             "hold_s": 60, "seed": seed}}).json()
@@ -141,7 +144,9 @@ def demo(seed: int, speed: float, rest_s: float, babble_s: float, free_setpoints
             # each armed limb lists its last 50 firings: 50 reads "50 or more"
             firings = [f for arm in (reflex.get("armed") or {}).values() for f in arm.get("firings", [])]
             classifier = cal_t.get("document", cal_t).get("classifier") if isinstance(cal_t, dict) else None
-            return {"seed": seed, "family": family, "thresholds_N": (classifier or {}).get("thresholds_N"),
+            law = next(iter(armed.json()["armed"].values()))
+            return {"seed": seed, "family": family, "confirm_s": law.get("confirm_s"),
+                    "thresholds_N": (classifier or {}).get("thresholds_N"),
                     "spread_N": (classifier or {}).get("no_contact_spread_N"), "rest": rest,
                     "push_seen": push["contact"] > 0, "push_F_hat_max": push["F_hat_max"],
                     "reflex_firings": len(firings), "reflex_unjudged_ticks": sum(
@@ -171,10 +176,12 @@ def main() -> None:
     ap.add_argument("--family", default="poly", choices=["poly", "history", "gbm", "mlp"],
                     help="the contact model's family: the paper's memoryless polynomial, or one with play-operator "
                          "features of the past (history, and the learned ones on the same features)")
+    ap.add_argument("--confirm-s", type=float, default=None,
+                    help="the reflex's confirmation time, s (default: the server's)")
     args = ap.parse_args()
     for seed in args.seeds:
         print(json.dumps(demo(seed, args.speed, args.rest_s, args.babble_s, int(args.free[0]), args.free[1],
-                              args.family)), flush=True)
+                              args.family, args.confirm_s)), flush=True)
 
 
 if __name__ == "__main__":

@@ -132,9 +132,13 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     # the click's own wait for navigations it might start is a round trip to a renderer that, at 100x on a
     # loaded machine, once took over 30 s to answer (CI, 2026-12-25): the page's answer is waited on below
     page.click("#stop-run", no_wait_after=True)
+    # the record is finished behind the run's samples (at 100x a loaded machine's recorder has been seconds
+    # behind) and the page reads it again until it is, if the stream's run_ended is late: the run's own bound
+    page.wait_for_function("document.getElementById('run-msg').textContent.match(/run \\d+ (stopping|stopped)/)",
+                           timeout=30000)
     try:
         page.wait_for_function(
-            "document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=15000
+            "document.getElementById('run-progress-text').textContent.includes('stopped')", timeout=30000
         )
     except Exception as exc:  # what the page and the server said, for the failure's report
         with srv.client() as c:

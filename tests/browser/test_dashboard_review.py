@@ -95,9 +95,12 @@ def test_estimator_views_and_the_contact_indicator_follow_a_push(browser, start_
     assert any(n.startswith("theta_hat") for n in names) and any(n.startswith("bend") for n in names), names
     # the reflex armed from its card: its state and limit shown, released again
     page.fill("#reflex-limit", "0.3")
+    page.fill("#reflex-confirm", "0.25")
     page.click("#reflex-arm")
     page.wait_for_selector('#reflex-state[data-reflex-state="armed"]', timeout=10000)
-    assert "limit 0.3 N" in page.text_content("#reflex-state")
+    assert "limit 0.3 N for 0.25 s" in page.text_content("#reflex-state")
+    with srv.client() as c:
+        assert c.get("/api/reflex").json()["armed"]["limb"]["confirm_s"] == 0.25
     assert page.is_hidden("#reflex-retract-row"), "one coil: nothing can pull the limb back"
     assert page.is_hidden("#reflex-limb-row"), "one limb: no limb to choose (a label's display once overrode .hidden)"
     page.click("#reflex-release")

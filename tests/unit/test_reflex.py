@@ -36,6 +36,25 @@ def test_it_cuts_on_the_first_tick_past_the_limit_holds_and_releases_below_the_r
     assert a.unjudged_ticks == 1 and a.public()["unjudged_ticks"] == 1
 
 
+def test_a_confirmation_time_lets_a_lone_tick_over_the_limit_pass_and_cuts_once_it_has_lasted():
+    """With ``confirm_s`` the estimate must stay over the limit, the indicator at contact, that long: a tick
+    under it, or one where the indicator says none, starts the count again; a tick with no estimate keeps it."""
+    a = arm(0.1, hold_s=0.0, confirm_s=0.15)
+    F = [0.2, 0.05, 0.2, 0.2, 0.2, None, 0.2, 0.2, 0.2]
+    decisions = [a.cut(0.05 * k, {"F_hat": f, "F_ext": None, "contact": 1}) for k, f in enumerate(F)]
+    # 0 s over, 0.05 s under: no cut; over again from 0.10 s, lasted 0.15 s at 0.25 s (the missing estimate at
+    # 0.25 s keeps the count, and judges nothing): cut at 0.30 s
+    assert decisions == [False] * 6 + [True] * 3 and a.firings[0].t_s == pytest.approx(0.30)
+    b = ReflexArm(Reflex(0.1, "limb", hold_s=0.0, confirm_s=0.1),
+                  {"F_hat": "F_hat", "F_ext": "F_ext", "contact": "contact"})
+    says = [1, 1, 0, 1, 1, 1]
+    assert [b.cut(0.05 * k, {"F_hat": 0.2, "F_ext": None, "contact": c}) for k, c in enumerate(says)] == \
+        [False] * 5 + [True], "the indicator's none restarts the count"
+    assert Reflex(0.1, "limb", confirm_s=0.25).describe()["confirm_s"] == 0.25
+    with pytest.raises(ValueError):
+        Reflex(0.1, "limb", confirm_s=-0.1)
+
+
 def test_ticks_with_no_estimate_neither_fire_nor_release_and_are_counted():
     """The contact model gives no estimate outside what it was trained on: the reflex has nothing to judge."""
     a = arm(0.1, release_fraction=0.8, hold_s=0.0)

@@ -62,6 +62,26 @@ def test_commands_are_checked_and_runs_exclusive(session):
     assert done["status"] == "stopped" and done["n_samples"] >= 10
 
 
+def test_a_stop_answered_before_the_record_is_final_says_so_with_the_samples_so_far(session):
+    """The recorder finishes a run's record behind its samples: a stop answered while it is still doing so
+    says running (not a status it does not have yet) with the samples recorded, not the stored 0."""
+    import threading
+
+    release = threading.Event()
+    finish = session.storage.finish_run
+    session.storage.finish_run = lambda *a, **k: (release.wait(30), finish(*a, **k))[1]
+    run = session.start_run("manual", {})
+    wait_for(lambda: session.runs.active.idx >= 10, "the run's own samples")
+    try:
+        reply = session.runs.stop(run["id"], timeout_s=0.2)
+        assert reply["status"] == "running" and reply["n_samples"] >= 10, reply
+        assert session.storage.get_run(run["id"])["n_samples"] == 0
+    finally:
+        release.set()
+    assert session.runs.wait_closed(run["id"], 30)
+    assert session.storage.get_run(run["id"])["status"] == "stopped"
+
+
 def test_a_rig_that_disconnects_faults_and_recovers(session):
     run = session.start_run("manual", {})
     wait_ticks(session, 5)

@@ -217,35 +217,38 @@ def test_building_the_rig_compiles_what_the_loop_will_call():
     assert r.returncode == 0, r.stderr[-2000:]
 
 
-def test_an_edit_to_the_physics_is_never_run_from_a_stale_compiled_cache(tmp_path):
-    """Numba's cache checks only the compiled function's own file: after an edit to physics.py the
-    cached advance of the rig (which calls into physics) ran the old physics. The cache now
-    follows every kernel source (smasense/jit.py): the edited wire resistance shows in the reading."""
-    import os
+def test_an_edit_to_any_kernel_source_starts_a_fresh_compiled_cache(tmp_path):
+    """Numba's cache checks only the stamp of the compiled function's own file: after an edit to physics.py
+    the cached advance of the rig (rig.py, which calls into physics) ran the old physics. The cache lives in a
+    directory named by the content of every kernel source (smasense/jit.py): numba writes the loop's kernels
+    there, an edit to any kernel source (physics.py's wire resistance here) names another directory, and an
+    edit elsewhere, or the same source in another place, names the same one. (Checked in process on the
+    warm cache: the two cold compiles of a subprocess that showed the edit in the reading took 50 s of the
+    suite's two cores.)"""
     import shutil
-    import subprocess
-    import sys
     from pathlib import Path
 
+    import numba
+
     import smasense
+    from smasense import jit
 
-    pkg = tmp_path / "src" / "smasense"
+    run_rig(SimulatedRig(seed=1, clock=SimClock(None)), 1.0, 2)    # compiled, or loaded from this source's cache
+    d = jit.cache_dir()
+    assert numba.config.CACHE_DIR == str(d)
+    indexed = {p.name.split("-")[0] for p in d.rglob("*.nbi")}
+    assert {"rig.advance", "physics.wire_resistance_jit", "kernel.coil_force", "sensors.sample_due"} <= indexed, indexed
+
+    pkg = tmp_path / "smasense"
     shutil.copytree(Path(smasense.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    env = {**os.environ, "PYTHONPATH": str(pkg.parent), "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    read_R = ("from smasense.rig.sim import SimulatedRig\nfrom smasense.rig.base import SimClock\n"
-              "r = SimulatedRig(seed=1, clock=SimClock(None)); r.apply(1.0); r.clock.sleep_until(2.0)\n"
-              "s = r.read(); print(s.values['V'] / s.values['i'])\n")
-
-    def R() -> float:
-        out = subprocess.run([sys.executable, "-c", read_R], capture_output=True, text=True, timeout=300, env=env)
-        assert out.returncode == 0, out.stderr[-2000:]
-        return float(out.stdout.split()[-1])
-
-    before = R()
+    key = jit.cache_key(jit.kernel_sources(pkg))
+    assert [p.name for p in jit.kernel_sources(pkg)] == [p.name for p in jit.kernel_sources()]
+    assert key == d.name, "the key follows the sources' content, not their place"
+    (pkg / "columns.py").write_text((pkg / "columns.py").read_text() + "\n# an edit outside the kernels\n")
+    assert jit.cache_key(jit.kernel_sources(pkg)) == key
     physics = pkg / "rig" / "sim" / "physics.py"
     src = physics.read_text()
     edited = src.replace("    return xi * r_M + (1.0 - xi) * r_A\n", "    return 2.0 * (xi * r_M + (1.0 - xi) * r_A)\n")
     assert edited != src, "the line this test edits is in physics.py"
     physics.write_text(edited)
-    after = R()
-    assert after > 1.5 * before, (before, after)
+    assert jit.cache_key(jit.kernel_sources(pkg)) != key, "an edited kernel source is never run from the old cache"

@@ -442,6 +442,8 @@ class ReflexRequest(Strict):
                            "detection latency)")
     hold_s: float = Field(10.0, ge=0.0, le=600.0, description="the least time a cut lasts, s: the estimate may "
                           "fall before the force the wire holds does")
+    confirm_s: float = Field(0.0, ge=0.0, le=5.0, description="the estimate must stay over the limit this long, s, "
+                             "before the cut (0: the first tick over it cuts)")
     retract: bool = Field(False, description="on a limb with a coil on each side: also drive the coils opposite the "
                           "contact for a bounded pulse, through their own supervisor, to pull the limb off")
     retract_V: float | None = Field(None, gt=0.0, le=100.0, description="the retracting coils' nominal voltage "

@@ -50,9 +50,13 @@ class Reflex:
     A tick with no estimate (no model yet, an estimator that failed) keeps the state it finds: a cut
     limb stays cut.
 
-    Guarantee: the first tick whose estimate passes the limit is already floored (zero ticks of
-    delay in the loop); what remains is the estimate's own delay (the detection latency) and the
-    wire's cooling, which the reflex cannot hurry.
+    With ``confirm_s`` above zero the estimate must stay over the limit, the indicator saying contact, for
+    that long (every tick of it) before the cut: a lone tick of the estimate's error over the limit fires
+    nothing, at the cost of that much more detection latency.
+
+    Guarantee: the first tick that meets the law (with ``confirm_s`` 0, the first whose estimate passes the
+    limit) is already floored (zero ticks of delay in the loop); what remains is the estimate's own delay
+    (the detection latency), ``confirm_s``, and the wire's cooling, which the reflex cannot hurry.
     """
 
     limit_N: float
@@ -66,6 +70,8 @@ class Reflex:
     retract_R_drop: float = 0.08   # ... and, coil by coil, once its resistance has fallen this fraction below its
                                    # value at the pulse's start: the wire has transformed (the cold-to-hot drop is
                                    # 8-15 %, docs/physics.md 2), and heating it further only heats it
+    confirm_s: float = 0.0         # the estimate must stay over the limit (the indicator saying contact) this long
+                                   # before the cut: 0 cuts on the first tick over it
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.limit_N) and 0.0 < self.limit_N <= 10.0):
@@ -82,10 +88,12 @@ class Reflex:
             raise ValueError(f"retract_s must be in (0, {MAX_RETRACT_S:g}] s")
         if not 0.0 < self.retract_R_drop < 0.5:
             raise ValueError("retract_R_drop must be in (0, 0.5)")
+        if not (math.isfinite(self.confirm_s) and 0.0 <= self.confirm_s <= 5.0):
+            raise ValueError("confirm_s must be in [0, 5] s")
 
     def describe(self) -> dict:
         return {"limb": self.limb, "limit_N": self.limit_N, "release_fraction": self.release_fraction,
-                "onset_N": self.onset_N, "hold_s": self.hold_s, "retract": self.retract,
+                "onset_N": self.onset_N, "hold_s": self.hold_s, "confirm_s": self.confirm_s, "retract": self.retract,
                 **({"retract_V": self.retract_V, "retract_s": self.retract_s, "retract_R_drop": self.retract_R_drop}
                    if self.retract else {})}
 
@@ -169,6 +177,7 @@ class ReflexArm:
     settle_s: float = 60.0           # a firing's fall is measured for at most this long after the cut
     smooth_s: float = 0.25           # the plate's force is low-passed for the fall and rise (its noise is not a rise)
     unjudged_ticks: int = 0          # ticks with no estimate (none, or inputs outside its training): the cut held
+    over_since: float | None = None  # the first tick of the estimate's present stretch over the limit (None: under it)
     F_smooth: float | None = None
     _t_last: float | None = None
     _retract: tuple[tuple[tuple[str, str, str], ...], float] | None = None   # (coils, pulse end) while on
@@ -200,7 +209,12 @@ class ReflexArm:
             return self.cut_now
         level = sample.get(self.columns["contact"]) if "contact" in self.columns else None
         says = level is None or level >= 1               # no classifier: the estimate alone
-        if not self.cut_now and F_hat > r.limit_N and says:
+        over = F_hat > r.limit_N and says
+        if not over:
+            self.over_since = None
+        elif self.over_since is None:
+            self.over_since = t_s
+        if not self.cut_now and over and t_s - self.over_since >= r.confirm_s - 1e-9:
             self.cut_now = True
             if self.firings:
                 self.firings[-1].complete = True         # a new firing ends the last one's measurement

@@ -209,7 +209,8 @@ def _set_plate(session: Session, plate_mm: float | None, params: dict) -> None:
 
 
 def arm_reflex(session: Session, *, limit_N: float, limb: str | None, release_fraction: float, onset_N: float,
-               hold_s: float, retract: bool, retract_V: float | None, retract_s: float, retract_R_drop: float) -> dict:
+               hold_s: float, retract: bool, retract_V: float | None, retract_s: float, retract_R_drop: float,
+               confirm_s: float = 0.0) -> dict:
     """A reflex request checked into a :class:`~smasense.control.reflex.Reflex` and armed on ``session``: the
     limb (default: the rig's only one) must have an active contact-force model, the onset must lie below the
     limit, and the retraction drives at the rig's maximum unless told. The state, with a warning where the
@@ -225,7 +226,8 @@ def arm_reflex(session: Session, *, limit_N: float, limb: str | None, release_fr
         raise ParamError("onset_N", "the plate's onset must lie below the limit")
     V = retract_V if retract_V is not None else session.description.V_max_V
     state = session.outputs.arm_reflex(Reflex(limit_N, limb, release_fraction, onset_N, hold_s, retract=retract,
-                                              retract_V=V, retract_s=retract_s, retract_R_drop=retract_R_drop))
+                                              retract_V=V, retract_s=retract_s, retract_R_drop=retract_R_drop,
+                                              confirm_s=confirm_s))
     described = session.estimator.describe() or {}
     thresholds = (described.get("limbs", {}).get(limb) or {}).get("thresholds_N")
     if thresholds and limit_N < thresholds[0]:

@@ -124,14 +124,17 @@ class Runs:
 
     def stop(self, run_id: int, *, status: RunStatus = RunStatus.STOPPED, reason: str = "stopped by user",
              timeout_s: float = 0.9) -> dict:
-        """Ask the loop to end the run; returns its record once it has ended, or after ``timeout_s``."""
+        """Ask the loop to end the run; returns its record once it has ended, or after ``timeout_s`` its
+        record as it stands (status still running, the samples recorded so far) while the recorder finishes it
+        behind its samples: ``run_ended`` on the stream, or the record read again, says when it has."""
         run = self.find(run_id)
         if run is None:
             return self.storage.get_run(run_id)   # raises RunNotFound; a finished run is returned as is
         run.end.request(status, reason)
-        if not run.ended.wait(timeout=timeout_s):
-            log.warning("run %d not yet closed after %.1f s; it closes in the background", run_id, timeout_s)
-        return self.storage.get_run(run_id)
+        if run.ended.wait(timeout=timeout_s):
+            return self.storage.get_run(run_id)
+        log.warning("run %d not yet closed after %.1f s; it closes in the background", run_id, timeout_s)
+        return self.storage.get_run(run_id) | {"n_samples": run.idx}
 
     def wait_closed(self, run_id: int, timeout_s: float | None = None) -> bool:
         """Block until run ``run_id`` has ended and its record is final (samples written, status set)."""

@@ -127,7 +127,7 @@ export function showReflex(rig) {
   el.dataset.reflexState = !armed.length ? "off" : armed.some(([, a]) => a.cut) ? "cut" : "armed";
   el.textContent = !armed.length ? "reflex: off" : armed.map(([limb, a]) => {
     const last = a.firings.length ? a.firings[a.firings.length - 1] : null;
-    return `${r.limbs.length > 1 ? limb + ": " : ""}limit ${a.limit_N} N — ${a.cut ? "CUT (heating at the floor)" : "armed"}` +
+    return `${r.limbs.length > 1 ? limb + ": " : ""}limit ${a.limit_N} N${a.confirm_s ? ` for ${a.confirm_s} s` : ""} — ${a.cut ? "CUT (heating at the floor)" : "armed"}` +
       `, ${a.firings.length} firing${a.firings.length === 1 ? "" : "s"}` +
       (last && last.detection_latency_s !== null ? `, last detected ${last.detection_latency_s.toFixed(2)} s after onset` : "");
   }).join("; ");
@@ -310,7 +310,7 @@ export function wireRig() {
   $("voltage-slider").oninput = () => { state.voltageEdited = true; $("voltage-input").value = $("voltage-slider").value; };
   $("voltage-input").oninput = () => { state.voltageEdited = true; $("voltage-slider").value = $("voltage-input").value; };
   $("reflex-arm").onclick = async () => {
-    const body = { limit_N: Number($("reflex-limit").value) };
+    const body = { limit_N: Number($("reflex-limit").value), confirm_s: Number($("reflex-confirm").value || 0) };
     if (!$("reflex-limb-row").classList.contains("hidden")) body.limb = $("reflex-limb").value;
     if (!$("reflex-retract-row").classList.contains("hidden") && $("reflex-retract").checked) {
       body.retract = true;
