@@ -14,15 +14,23 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
-# --no-compile: pip would byte-compile every installed file (most never imported); Python compiles what
-# it imports on first use. A fresh test install took 78 s with it and 32 s without.
+# --no-compile, then compileall: pip byte-compiles file by file on one core (a fresh test install took 78 s
+# with it, 32 s without), and skips it altogether where PYTHONDONTWRITEBYTECODE is set, as on the 2-core
+# machine the suite is timed on. There nothing imported was ever cached, and every process (a server, a
+# spawned worker, a command) compiled its imports again: 9.6 s of CPU to import the server, scikit-learn and
+# SciPy, 2.5 s from the bytecode (2026-12-25). compileall writes the bytecode whatever that variable says, on
+# every core (about 16 s for a test install).
+COMPILE = $(BIN)/python -m compileall -q -j 0 $(VENV)/lib backend/smasense
+
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q --no-compile -e '.[hardware]'
+	$(COMPILE)
 	$(BIN)/smasense prepare
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q --no-compile -e '.[test]'
+	$(COMPILE)
 	$(BIN)/smasense prepare
 	touch $@ $(VENV)/.installed
 
