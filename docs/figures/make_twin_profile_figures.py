@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -34,12 +35,13 @@ def main(path: str) -> None:
         x = [p[0] for p in v["profile"]] + [v["value"]]
         y = [p[1] for p in v["profile"]] + [0.0]
         order = np.argsort(x)
-        ax.plot(np.array(x)[order], np.maximum(np.array(y)[order], 1.0), "o-", ms=3)
+        ax.plot(np.array(x)[order], np.array(y)[order], "o-", ms=3)
         ax.axhline(rise, color="tab:red", lw=0.8)
         ax.axvline(v["value"], color="0.5", lw=0.8, ls=":")
-        ax.set_yscale("log")
+        ax.set_yscale("symlog", linthresh=10.0)      # a point below the twin's cost shows below zero
         if name.startswith("junction") or name in ("h_W_m2K", "E_limb_MPa", "pretension_N"):
             ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_title(name + (" (flat)" if v["unidentifiable"] else ""), fontsize=8)
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[len(names):]:
