@@ -214,7 +214,8 @@ class ReflexArm:
             self.over_since = None
         elif self.over_since is None:
             self.over_since = t_s
-        if not self.cut_now and over and t_s - self.over_since >= r.confirm_s - 1e-9:
+        lasted = t_s - self.over_since if self.over_since is not None else -1.0
+        if not self.cut_now and over and lasted >= r.confirm_s - 1e-9:
             self.cut_now = True
             if self.firings:
                 self.firings[-1].complete = True         # a new firing ends the last one's measurement
