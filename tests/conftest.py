@@ -294,28 +294,29 @@ def storage_url(request, tmp_path):
 # end (longest-first scheduling), so no long file starts last and keeps one worker busy after the others
 # have finished. ``--no-loadscope-reorder`` keeps the order: without it xdist sorts the files by their
 # number of tests, which put this list's order aside (found 2026-12-21).
-LONG_FIRST = (      # worker-seconds per file, measured 2026-12-25 (JUnit times of a full run, three workers, idle)
-    "tests/browser/test_dashboard.py",               # ~123
-    "tests/integration/test_benches.py",             # ~95   the two long browser files kept apart: with them
-    "tests/integration/test_simulate_cli.py",        # ~107  first together, two clean-clone runs took 517 and
-    "tests/browser/test_dashboard_review.py",        # ~101  593 s, their browser files 110 s longer (the cause
+LONG_FIRST = (      # worker-seconds per file (JUnit times of a full run, three workers, idle), 2026-12-25 after the
+                    # installed packages' bytecode was written (Makefile, COMPILE); the order is that of before
+    "tests/browser/test_dashboard.py",               # ~135
+    "tests/integration/test_benches.py",             # ~69   the two long browser files kept apart: with them
+    "tests/integration/test_simulate_cli.py",        # ~97   first together, two clean-clone runs took 517 and
+    "tests/browser/test_dashboard_review.py",        # ~112  593 s, their browser files 110 s longer (the cause
                                                      #       not isolated: a clean clone against a warm tree)
-    "tests/integration/test_emulated_workflow.py",   # ~62
-    "tests/integration/test_models_rest.py",         # ~65
+    "tests/integration/test_emulated_workflow.py",   # ~63
+    "tests/integration/test_models_rest.py",         # ~74
     "tests/integration/test_api_fuzz.py",            # ~34
-    "tests/integration/test_sim_findings.py",        # ~46
+    "tests/integration/test_sim_findings.py",        # ~47
     "tests/integration/test_datasets.py",            # ~21
-    "tests/integration/test_emulated_faults.py",     # ~39
-    "tests/unit/test_sim_basic.py",                  # ~33
-    "tests/integration/test_readme.py",              # ~36
-    "tests/browser/test_multi_dashboard.py",         # ~30
-    "tests/integration/test_runs.py",                # ~23
-    "tests/integration/test_proprioception.py",      # ~26
-    "tests/integration/test_exports.py",             # ~11
-    "tests/integration/test_control_rest.py",        # ~31
+    "tests/integration/test_emulated_faults.py",     # ~43
+    "tests/unit/test_sim_basic.py",                  # ~3 (its two cold compiles are gone)
+    "tests/integration/test_readme.py",              # ~44
+    "tests/browser/test_multi_dashboard.py",         # ~31
+    "tests/integration/test_runs.py",                # ~20
+    "tests/integration/test_proprioception.py",      # ~24
+    "tests/integration/test_exports.py",             # ~6
+    "tests/integration/test_control_rest.py",        # ~29
     "tests/integration/test_stream.py",              # ~21
-    "tests/integration/test_one_tick.py",            # ~7
-    "tests/integration/test_emulator.py",            # ~29
+    "tests/integration/test_one_tick.py",            # ~3
+    "tests/integration/test_emulator.py",            # ~26
 )
 
 
