@@ -9,7 +9,7 @@ import { state } from "./state.js";
 import { wireCampaigns } from "./panels/campaigns.js";
 import { wireModels } from "./panels/models.js";
 import { refreshRig, wireRig } from "./panels/rig.js";
-import { refreshRuns, settleWhenClosed, showEnded, wireRunFilters, wireRuns } from "./panels/runs.js";
+import { refreshRuns, showEnded, wireRunFilters, wireRuns } from "./panels/runs.js";
 import { clearBuffers, seedSoon } from "./charts.js";
 import { wireThermal } from "./panels/thermal.js";
 
@@ -87,8 +87,9 @@ export function wire() {
     try { const r = await api("POST", `/api/runs/${state.runId}/stop`);
       const ended = r.status !== "running";
       msg("run-msg", `run ${r.id} ${ended ? r.status : "stopping"}, ${r.n_samples} samples`);
-      if (ended) showEnded(r.id, r.status, r.end_reason);   // the stream says so too, unless it is reconnecting
-      else settleWhenClosed(r.id);                          // its record is finished behind its samples
+      // the stream says so too, unless it is reconnecting; a run still closing (its record is finished behind its
+      // samples) is settled from its record by the rig's poll (panels/rig.js) once it has closed
+      if (ended) showEnded(r.id, r.status, r.end_reason);
       refreshRig(); refreshRuns(); }
     catch (e) { msg("run-msg", e.message); }
   };

@@ -133,7 +133,8 @@ def test_calibrate_fit_and_babble_from_the_page(browser, start_server):
     # loaded machine, once took over 30 s to answer (CI, 2026-12-25): the page's answer is waited on below
     page.click("#stop-run", no_wait_after=True)
     # the record is finished behind the run's samples (at 100x a loaded machine's recorder has been seconds
-    # behind) and the page reads it again until it is, if the stream's run_ended is late: the run's own bound
+    # behind) and the page's rig poll reads it again until it is, if the stream's run_ended is late: the run's
+    # own bound
     page.wait_for_function("document.getElementById('run-msg').textContent.match(/run \\d+ (stopping|stopped)/)",
                            timeout=30000)
     try:

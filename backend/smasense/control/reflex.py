@@ -210,12 +210,8 @@ class ReflexArm:
         level = sample.get(self.columns["contact"]) if "contact" in self.columns else None
         says = level is None or level >= 1               # no classifier: the estimate alone
         over = F_hat > r.limit_N and says
-        if not over:
-            self.over_since = None
-        elif self.over_since is None:
-            self.over_since = t_s
-        lasted = t_s - self.over_since if self.over_since is not None else -1.0
-        if not self.cut_now and over and lasted >= r.confirm_s - 1e-9:
+        since = self.over_since = (t_s if self.over_since is None else self.over_since) if over else None
+        if not self.cut_now and since is not None and t_s - since >= r.confirm_s - 1e-9:
             self.cut_now = True
             if self.firings:
                 self.firings[-1].complete = True         # a new firing ends the last one's measurement

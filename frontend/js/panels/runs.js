@@ -30,19 +30,8 @@ export function showEnded(runId, status, reason) {
 export async function settleRun(runId) {
   try {
     const r = await api("GET", `/api/runs/${runId}`);
-    if (r.status !== "running" && r.status !== "pending") { showEnded(runId, r.status, r.end_reason); return true; }
-    return false;
-  } catch (e) { return true; /* gone: nothing to show */ }
-}
-
-/** A stopped run whose record is still being finished (the recorder writes its samples first): read again,
- * once a second, until it says how the run ended or the stream has (a stream backed up behind a slow page's
- * rows may tell it late). Gives up after ``tries``. */
-export async function settleWhenClosed(runId, tries = 120) {
-  for (let k = 0; k < tries && !state.endedRuns.has(runId); k++) {
-    await new Promise((resolve) => setTimeout(resolve, 1000));
-    if (state.endedRuns.has(runId) || await settleRun(runId)) return;
-  }
+    if (r.status !== "running" && r.status !== "pending") showEnded(runId, r.status, r.end_reason);
+  } catch (e) { /* gone: nothing to show */ }
 }
 
 /** The filters' query: kind, status and dates on the server; plate and T_max (in the params) here. */
